@@ -1,0 +1,31 @@
+"""facers: three photos of a person to a textured, animatable 3D head.
+
+The pipeline (see ARCHITECTURE.md) follows Mei Li (2002), "A Practical Editorial System for Facial
+Customization and Expression Animation"; the heavy kernels run in Rust (``facers._core``).
+"""
+
+from __future__ import annotations
+
+from . import _core
+from .errors import (
+    DTypeError,
+    FacersError,
+    FacersIOError,
+    IndexRangeError,
+    InputError,
+    NonFiniteError,
+    ShapeError,
+)
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "DTypeError",
+    "FacersError",
+    "FacersIOError",
+    "IndexRangeError",
+    "InputError",
+    "NonFiniteError",
+    "ShapeError",
+    "__version__",
+]

@@ -1,0 +1,5 @@
+"""``python -m facers``: the command line."""
+
+from facers.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,152 @@
+"""Input coercion at the API boundary: one place that turns user input into the arrays the Rust
+core expects, with messages that name the argument.
+
+The conventions (see ``facers.conventions`` and the README) are: vertices and 2D points as
+float32 (float64 for RBF data), triangles as ``(T, 3)`` uint32 indices, images as ``(H, W, C)``
+uint8 C-contiguous. Inputs that convert without loss (int vertices, read-only or strided arrays)
+are converted; inputs that do not (complex, object, float indices) raise.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import DTypeError, IndexRangeError, InputError, NonFiniteError, ShapeError
+
+__all__ = [
+    "as_float_array",
+    "as_image",
+    "as_indices",
+    "as_unit_interval",
+    "as_positive",
+    "shape_str",
+]
+
+
+def shape_str(shape: Sequence[int | None]) -> str:
+    """``(N, 3)``-style text for an expected or actual shape (None prints as the given letter)."""
+    parts = ["?" if s is None else str(s) for s in shape]
+    return f"({parts[0]},)" if len(parts) == 1 else "(" + ", ".join(parts) + ")"
+
+
+def _asarray(value: Any, name: str) -> NDArray[Any]:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: cannot be read as an array ({exc})") from None
+
+
+def _check_shape(arr: NDArray[Any], name: str, shape: Sequence[int | str]) -> None:
+    ok = arr.ndim == len(shape) and all(
+        isinstance(want, str) or want == got for want, got in zip(shape, arr.shape, strict=False)
+    )
+    if not ok:
+        want = "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+        raise ShapeError(f"{name}: expected shape {want}, got {shape_str(arr.shape)}")
+
+
+def as_float_array(
+    value: Any,
+    name: str,
+    shape: Sequence[int | str],
+    dtype: type[np.floating[Any]] = np.float32,
+    *,
+    allow_empty: bool = False,
+    finite: bool = True,
+) -> NDArray[Any]:
+    """Coerce to a C-contiguous float array of ``dtype`` with the given shape.
+
+    ``shape`` holds ints for fixed extents and letters (``"N"``) for free ones.
+    """
+    arr = _asarray(value, name)
+    if arr.dtype.kind not in "biuf":
+        raise DTypeError(f"{name}: expected a real-valued numeric array, got dtype {arr.dtype}")
+    _check_shape(arr, name, shape)
+    if not allow_empty and arr.size == 0:
+        raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
+    out = np.ascontiguousarray(arr, dtype=dtype)
+    if finite and out.size and not np.isfinite(out).all():
+        bad = int(np.flatnonzero(~np.isfinite(out))[0])
+        raise NonFiniteError(f"{name}: element {bad} is not finite ({out.flat[bad]})")
+    return out
+
+
+def as_indices(
+    value: Any,
+    name: str,
+    shape: Sequence[int | str],
+    bound: int,
+    *,
+    what: str = "vertices",
+    allow_empty: bool = False,
+) -> NDArray[np.uint32]:
+    """Coerce an integer index array (e.g. triangles) to C-contiguous uint32, checking
+    ``0 <= index < bound``."""
+    arr = _asarray(value, name)
+    if arr.dtype.kind not in "biu":
+        raise DTypeError(f"{name}: expected an integer array, got dtype {arr.dtype}")
+    _check_shape(arr, name, shape)
+    if not allow_empty and arr.size == 0:
+        raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
+    if arr.size:
+        lo, hi = int(arr.min()), int(arr.max())
+        if lo < 0 or hi >= bound:
+            bad_value = lo if lo < 0 else hi
+            pos = int(np.flatnonzero(arr.ravel() == bad_value)[0])
+            raise IndexRangeError(
+                f"{name}: index {bad_value} at position {pos} is out of range for {bound} {what}"
+            )
+    return np.ascontiguousarray(arr, dtype=np.uint32)
+
+
+def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -> NDArray[np.uint8]:
+    """Coerce to a C-contiguous ``(H, W, C)`` uint8 image; ``(H, W)`` becomes ``(H, W, 1)``.
+
+    Only uint8 (or bool) images are accepted: a float image's range (0..1 or 0..255) is
+    ambiguous, so convert it yourself, e.g. ``(img * 255).round().astype(np.uint8)``.
+    """
+    arr = _asarray(value, name)
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.uint8) * 255
+    if arr.dtype != np.uint8:
+        raise DTypeError(
+            f"{name}: expected a uint8 image, got dtype {arr.dtype} "
+            "(convert floats in [0, 1] with (img * 255).round().astype(np.uint8))"
+        )
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3:
+        raise ShapeError(f"{name}: expected shape (H, W) or (H, W, C), got {shape_str(arr.shape)}")
+    h, w, c = arr.shape
+    if h == 0 or w == 0:
+        raise InputError(f"{name}: image is empty ({h} x {w} pixels)")
+    if c not in channels:
+        allowed = ", ".join(str(k) for k in channels)
+        raise ShapeError(f"{name}: expected {allowed} channels, got {c}")
+    return np.ascontiguousarray(arr)
+
+
+def as_unit_interval(value: Any, name: str) -> float:
+    """A finite float in [0, 1]."""
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number in [0, 1], got {value!r}") from None
+    if not 0.0 <= t <= 1.0:  # also rejects NaN
+        raise InputError(f"{name}: must lie in [0, 1], got {t}")
+    return t
+
+
+def as_positive(value: Any, name: str) -> float:
+    """A finite float > 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a positive number, got {value!r}") from None
+    if not (x > 0.0 and np.isfinite(x)):
+        raise InputError(f"{name}: must be a finite number > 0, got {x}")
+    return x

@@ -1,0 +1,143 @@
+//! Borrowed images and bilinear sampling.
+//!
+//! Images are row-major with interleaved channels, `u8` per channel (the numpy layout
+//! `(H, W, C)`, C-contiguous). Continuous pixel coordinates follow OpenCV: the centre of pixel
+//! `(col, row)` is at `(col, row)`, so the image spans `[-0.5, W - 0.5] × [-0.5, H - 0.5]`.
+//! Texture coordinates `(u, v) ∈ [0, 1]²` (origin top-left, v down, as glTF) map to pixel
+//! coordinates by [`uv_to_pixel`].
+
+use crate::error::{CoreError, Result};
+
+/// The most channels an image may have.
+pub const MAX_CHANNELS: usize = 4;
+
+/// A borrowed `(height, width, channels)` image of `u8`.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageRef<'a> {
+    data: &'a [u8],
+    width: usize,
+    height: usize,
+    channels: usize,
+}
+
+impl<'a> ImageRef<'a> {
+    /// Wraps `data` as an image, checking that the sizes agree and are non-zero.
+    pub fn new(arg: &'static str, data: &'a [u8], height: usize, width: usize, channels: usize) -> Result<Self> {
+        if height == 0 || width == 0 {
+            return Err(CoreError::value(arg, format!("image is empty ({height} x {width} pixels)")));
+        }
+        if channels == 0 || channels > MAX_CHANNELS {
+            return Err(CoreError::value(arg, format!("expected 1 to {MAX_CHANNELS} channels, got {channels}")));
+        }
+        let expected = height.checked_mul(width).and_then(|n| n.checked_mul(channels));
+        if expected != Some(data.len()) {
+            return Err(CoreError::value(
+                arg,
+                format!("buffer of {} bytes does not hold {height} x {width} x {channels}", data.len()),
+            ));
+        }
+        Ok(ImageRef { data, width, height, channels })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Channels per pixel.
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+
+    /// The raw bytes.
+    pub fn data(&self) -> &'a [u8] {
+        self.data
+    }
+
+    /// Bilinear sample at continuous pixel coordinates `(x, y)` (pixel centres at integers),
+    /// clamping to the border. Writes `channels()` values (0..=255, unrounded) into `out`.
+    #[inline]
+    pub fn sample_bilinear(&self, x: f32, y: f32, out: &mut [f32; MAX_CHANNELS]) {
+        let max_x = (self.width - 1) as f32;
+        let max_y = (self.height - 1) as f32;
+        let x = x.clamp(0.0, max_x);
+        let y = y.clamp(0.0, max_y);
+        let x0 = x.floor();
+        let y0 = y.floor();
+        let fx = x - x0;
+        let fy = y - y0;
+        let x0 = x0 as usize;
+        let y0 = y0 as usize;
+        let x1 = (x0 + 1).min(self.width - 1);
+        let y1 = (y0 + 1).min(self.height - 1);
+        let c = self.channels;
+        let row0 = y0 * self.width;
+        let row1 = y1 * self.width;
+        let p00 = (row0 + x0) * c;
+        let p01 = (row0 + x1) * c;
+        let p10 = (row1 + x0) * c;
+        let p11 = (row1 + x1) * c;
+        let w00 = (1.0 - fx) * (1.0 - fy);
+        let w01 = fx * (1.0 - fy);
+        let w10 = (1.0 - fx) * fy;
+        let w11 = fx * fy;
+        for k in 0..c {
+            out[k] = w00 * f32::from(self.data[p00 + k])
+                + w01 * f32::from(self.data[p01 + k])
+                + w10 * f32::from(self.data[p10 + k])
+                + w11 * f32::from(self.data[p11 + k]);
+        }
+    }
+}
+
+/// Maps texture coordinates `(u, v) ∈ [0, 1]²` to continuous pixel coordinates of a
+/// `width × height` image: `x = u·W − ½`, `y = v·H − ½` (u = 0 is the left edge of the image,
+/// not the centre of its first column).
+#[inline]
+pub fn uv_to_pixel(u: f32, v: f32, width: usize, height: usize) -> (f32, f32) {
+    (u * width as f32 - 0.5, v * height as f32 - 0.5)
+}
+
+/// Rounds a sample in 0..=255 to the nearest `u8`.
+#[inline]
+pub fn to_u8(v: f32) -> u8 {
+    (v + 0.5).clamp(0.0, 255.0) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_bad_sizes() {
+        let data = [0u8; 12];
+        assert!(ImageRef::new("img", &data, 2, 2, 3).is_ok());
+        assert!(ImageRef::new("img", &data, 2, 3, 3).is_err());
+        assert!(ImageRef::new("img", &data, 0, 2, 3).is_err());
+        assert!(ImageRef::new("img", &data, 2, 2, 0).is_err());
+        assert!(ImageRef::new("img", &data, 1, 1, 12).is_err());
+    }
+
+    #[test]
+    fn bilinear_hits_pixel_centres_and_midpoints() {
+        let data = [0u8, 100, 200, 50];
+        let img = ImageRef::new("img", &data, 2, 2, 1).unwrap();
+        let mut out = [0.0; MAX_CHANNELS];
+        img.sample_bilinear(1.0, 0.0, &mut out);
+        assert_eq!(out[0], 100.0);
+        img.sample_bilinear(0.5, 0.5, &mut out);
+        assert!((out[0] - 87.5).abs() < 1e-4);
+        img.sample_bilinear(-3.0, 7.0, &mut out);
+        assert_eq!(out[0], 200.0);
+    }
+
+    #[test]
+    fn uv_maps_to_pixel_centres() {
+        assert_eq!(uv_to_pixel(0.5 / 4.0, 1.5 / 2.0, 4, 2), (0.0, 1.0));
+    }
+}

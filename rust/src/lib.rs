@@ -1,0 +1,24 @@
+//! Kernels of facers, in plain Rust: no Python types appear outside [`py`].
+//!
+//! The pipeline's heavy numerical work lives here, one module per kernel:
+//!
+//! - [`muscle`]: Waters-style linear muscles (paper eqs. 5–7), the playback path and the jaw (eq. 8).
+//! - [`rbf`]: evaluation of the exponential RBF plus affine interpolant (eq. 3).
+//! - [`raster`]: the one triangle rasterizer (fixed point, top-left fill rule) that the three
+//!   image kernels below share.
+//! - [`morph`]: triangle-based barycentric texture metamorphosis (eq. 9).
+//! - [`warp`]: piecewise-affine image warps and constrained Delaunay triangulation.
+//! - [`render`]: the z-buffered preview renderer.
+//!
+//! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
+//! Every input that Python can reach is validated and reported as [`error::CoreError`];
+//! nothing here panics on bad input.
+
+pub mod error;
+pub mod image;
+pub mod raster;
+
+#[cfg(feature = "python")]
+mod py;
+
+pub use error::{CoreError, Result};

@@ -1,0 +1,21 @@
+//! The Python bindings: the only code that touches pyo3 or numpy.
+//!
+//! Each binding borrows its numpy inputs (Python has already coerced them to C-contiguous
+//! arrays of the right dtype), re-checks shapes cheaply, copies what the kernel needs into plain
+//! Rust values, releases the GIL for the kernel (`py.detach`) and moves the result into a new
+//! numpy array. One file per domain.
+
+mod arrays;
+mod errors;
+
+use pyo3::prelude::*;
+
+/// `facers._core`: the Rust kernels of facers. Use the wrappers in `facers` instead; they coerce
+/// and validate inputs.
+#[pymodule]
+#[pyo3(name = "_core")]
+fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("SUBPIXEL_BITS", crate::raster::SUBPIXEL_BITS)?;
+    Ok(())
+}

@@ -1,0 +1,415 @@
+//! The one triangle rasterizer behind texture morphing, image warps and preview rendering.
+//!
+//! Vertices are snapped to a fixed-point grid of 1/256 pixel and edge functions are evaluated
+//! exactly in `i64`, so a shared edge evaluates to exactly opposite values in its two triangles.
+//! With the fill rule below, triangles that share an edge neither leave a gap between them nor
+//! cover a pixel twice, and a pixel centre on a shared vertex belongs to exactly one triangle of
+//! the fan around it.
+//!
+//! **Fill rule.** A pixel (centre at integer coordinates, see [`crate::image`]) belongs to a
+//! triangle if the centre nudged by an infinitesimal `(+1, +η)` (right, and a little down) lies
+//! strictly inside: the usual top-left rule. For an edge `a → b` of a positively oriented
+//! triangle (x right, y down), a centre exactly on the edge is kept when `b.y < a.y`, or when the
+//! edge is horizontal with `b.x > a.x`. As a consistent symbolic perturbation of the point, it
+//! assigns every centre to exactly one triangle of any partition.
+//!
+//! Work is handed out row by row as [`Span`]s, so callers interpolate attributes linearly along a
+//! row and can split the image into row bands for parallel work: a band touches only its rows.
+
+/// Sub-pixel precision of the snapped vertex coordinates, in bits.
+pub const SUBPIXEL_BITS: u32 = 8;
+const ONE: i64 = 1 << SUBPIXEL_BITS;
+
+/// Triangles with a vertex farther than this from the origin (in pixels) are skipped: beyond it
+/// the exact `i64` edge functions could overflow.
+pub const MAX_COORD: f32 = (1u32 << 20) as f32;
+
+/// A half-open rectangle of pixels `[x0, x1) × [y0, y1)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Clip {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// One past the last column.
+    pub x1: usize,
+    /// One past the last row.
+    pub y1: usize,
+}
+
+impl Clip {
+    /// The whole `width × height` image.
+    pub fn image(width: usize, height: usize) -> Self {
+        Clip { x0: 0, y0: 0, x1: width, y1: height }
+    }
+
+    /// Rows `[y0, y1)` of a `width`-wide image.
+    pub fn rows(width: usize, y0: usize, y1: usize) -> Self {
+        Clip { x0: 0, y0, x1: width, y1 }
+    }
+}
+
+/// The pixels of one row that a triangle covers: columns `[x_start, x_end)` of row `y`, with the
+/// barycentric weights of the triangle's vertices (in the caller's order) at `x_start` and their
+/// change per pixel. The weights at column `x` are `bary[k] + (x − x_start)·dbary_dx[k]`; they sum
+/// to 1 up to rounding.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    /// Row.
+    pub y: usize,
+    /// First covered column.
+    pub x_start: usize,
+    /// One past the last covered column.
+    pub x_end: usize,
+    /// Barycentric weights at `x_start`.
+    pub bary: [f32; 3],
+    /// Change of the weights per pixel along the row.
+    pub dbary_dx: [f32; 3],
+}
+
+impl Span {
+    /// Barycentric weights at column `x` of the span.
+    #[inline]
+    pub fn bary_at(&self, x: usize) -> [f32; 3] {
+        let k = (x - self.x_start) as f32;
+        [
+            self.bary[0] + k * self.dbary_dx[0],
+            self.bary[1] + k * self.dbary_dx[1],
+            self.bary[2] + k * self.dbary_dx[2],
+        ]
+    }
+}
+
+/// A triangle prepared for rasterization.
+#[derive(Debug, Clone)]
+pub struct Triangle {
+    /// Snapped vertices, reordered so that the orientation is positive.
+    v: [[i64; 2]; 3],
+    /// `perm[k]` is the caller's index of normalized vertex `k`.
+    perm: [usize; 3],
+    /// Twice the area, in fixed-point units squared (> 0).
+    area2: i64,
+    /// Whether the caller's order had positive orientation (x right, y down: clockwise on screen).
+    positive: bool,
+    /// Inclusive bounding box of the pixel centres the triangle may cover.
+    px_min: i64,
+    px_max: i64,
+    py_min: i64,
+    py_max: i64,
+}
+
+#[inline]
+fn floor_div(a: i64, b: i64) -> i64 {
+    a.div_euclid(b)
+}
+
+#[inline]
+fn ceil_div(a: i64, b: i64) -> i64 {
+    -(-a).div_euclid(b)
+}
+
+impl Triangle {
+    /// Prepares the triangle with pixel-coordinate vertices `pts`. Returns `None` for a triangle
+    /// that covers no area after snapping, or that has a non-finite vertex or one beyond
+    /// [`MAX_COORD`].
+    pub fn new(pts: [[f32; 2]; 3]) -> Option<Self> {
+        let mut v = [[0i64; 2]; 3];
+        for (dst, p) in v.iter_mut().zip(pts.iter()) {
+            for (d, &c) in dst.iter_mut().zip(p.iter()) {
+                if !c.is_finite() || c.abs() > MAX_COORD {
+                    return None;
+                }
+                *d = (f64::from(c) * ONE as f64).round() as i64;
+            }
+        }
+        let cross = (v[1][0] - v[0][0]) * (v[2][1] - v[0][1]) - (v[1][1] - v[0][1]) * (v[2][0] - v[0][0]);
+        if cross == 0 {
+            return None;
+        }
+        let positive = cross > 0;
+        let perm = if positive { [0, 1, 2] } else { [0, 2, 1] };
+        let v = [v[perm[0]], v[perm[1]], v[perm[2]]];
+        let min_x = v.iter().map(|p| p[0]).min().unwrap_or(0);
+        let max_x = v.iter().map(|p| p[0]).max().unwrap_or(0);
+        let min_y = v.iter().map(|p| p[1]).min().unwrap_or(0);
+        let max_y = v.iter().map(|p| p[1]).max().unwrap_or(0);
+        Some(Triangle {
+            v,
+            perm,
+            area2: cross.abs(),
+            positive,
+            px_min: ceil_div(min_x, ONE),
+            px_max: floor_div(max_x, ONE),
+            py_min: ceil_div(min_y, ONE),
+            py_max: floor_div(max_y, ONE),
+        })
+    }
+
+    /// Whether the caller's vertex order is positively oriented in image coordinates (x right,
+    /// y down), i.e. clockwise as seen on screen.
+    pub fn is_positive(&self) -> bool {
+        self.positive
+    }
+
+    /// Twice the (unsigned) area in square pixels, after snapping.
+    pub fn area2_pixels(&self) -> f64 {
+        self.area2 as f64 / (ONE * ONE) as f64
+    }
+
+    /// The rows `[first, last]` (inclusive) the triangle may cover, or `None` if it lies above
+    /// row 0 entirely.
+    pub fn row_range(&self) -> Option<(usize, usize)> {
+        if self.py_max < 0 || self.py_min > self.py_max {
+            return None;
+        }
+        Some((self.py_min.max(0) as usize, self.py_max as usize))
+    }
+
+    /// Calls `f` once for each row of `clip` that the triangle covers, top to bottom.
+    pub fn for_each_span(&self, clip: &Clip, mut f: impl FnMut(Span)) {
+        let x_lo = self.px_min.max(clip.x0 as i64);
+        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
+        let y_lo = self.py_min.max(clip.y0 as i64);
+        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        if x_lo > x_hi || y_lo > y_hi {
+            return;
+        }
+        let n = x_hi - x_lo; // last pixel offset in the row
+        // Edge k runs from v[k+1] to v[k+2] and is opposite vertex k.
+        let mut dx = [0i64; 3];
+        let mut dy = [0i64; 3];
+        let mut thresh = [0i64; 3];
+        let mut e_row = [0i64; 3];
+        let px = x_lo * ONE;
+        let py = y_lo * ONE;
+        for k in 0..3 {
+            let a = self.v[(k + 1) % 3];
+            let b = self.v[(k + 2) % 3];
+            dx[k] = b[0] - a[0];
+            dy[k] = b[1] - a[1];
+            let owned = dy[k] < 0 || (dy[k] == 0 && dx[k] > 0);
+            thresh[k] = if owned { 0 } else { 1 };
+            e_row[k] = dx[k] * (py - a[1]) - dy[k] * (px - a[0]);
+        }
+        let inv_area = 1.0 / self.area2 as f64;
+        let mut dbary_dx = [0f32; 3];
+        for k in 0..3 {
+            dbary_dx[self.perm[k]] = (-dy[k] * ONE) as f64 as f32 * inv_area as f32;
+        }
+        for y in y_lo..=y_hi {
+            let mut lo = 0i64;
+            let mut hi = n;
+            for k in 0..3 {
+                let s = -dy[k] * ONE; // change of E_k per pixel to the right
+                let e0 = e_row[k];
+                if s > 0 {
+                    lo = lo.max(ceil_div(thresh[k] - e0, s));
+                } else if s < 0 {
+                    hi = hi.min(floor_div(e0 - thresh[k], -s));
+                } else if e0 < thresh[k] {
+                    hi = -1;
+                }
+            }
+            if lo <= hi {
+                let mut bary = [0f32; 3];
+                for k in 0..3 {
+                    let e = e_row[k] - dy[k] * ONE * lo;
+                    bary[self.perm[k]] = (e as f64 * inv_area) as f32;
+                }
+                f(Span {
+                    y: y as usize,
+                    x_start: (x_lo + lo) as usize,
+                    x_end: (x_lo + hi + 1) as usize,
+                    bary,
+                    dbary_dx,
+                });
+            }
+            for k in 0..3 {
+                e_row[k] += dx[k] * ONE;
+            }
+        }
+    }
+
+    /// Calls `f(x, y, bary)` for every pixel of `clip` the triangle covers.
+    pub fn for_each_pixel(&self, clip: &Clip, mut f: impl FnMut(usize, usize, [f32; 3])) {
+        self.for_each_span(clip, |span| {
+            for x in span.x_start..span.x_end {
+                f(x, span.y, span.bary_at(x));
+            }
+        });
+    }
+
+    /// The exact per-pixel test, without spans: whether the centre of pixel `(x, y)` is covered.
+    /// Used to check [`Triangle::for_each_span`]; slow.
+    pub fn covers(&self, x: i64, y: i64) -> bool {
+        let p = [x * ONE, y * ONE];
+        (0..3).all(|k| {
+            let a = self.v[(k + 1) % 3];
+            let b = self.v[(k + 2) % 3];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let e = dx * (p[1] - a[1]) - dy * (p[0] - a[0]);
+            let owned = dy < 0 || (dy == 0 && dx > 0);
+            e > 0 || (e == 0 && owned)
+        })
+    }
+}
+
+/// Splits `height` rows into bands of about `rows_per_band` rows for parallel work; returns the
+/// band boundaries `[0, b1, ..., height]`.
+pub fn row_bands(height: usize, rows_per_band: usize) -> Vec<usize> {
+    let step = rows_per_band.max(1);
+    let mut bounds: Vec<usize> = (0..height).step_by(step).collect();
+    bounds.push(height);
+    bounds
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A jittered grid of `n × n` quads, each split into two triangles, with the given diagonal
+    /// pattern; covers [0, size]² exactly.
+    fn grid_mesh(n: usize, size: f32, jitter: &[f32]) -> (Vec<[f32; 2]>, Vec<[usize; 3]>) {
+        let mut pts = Vec::new();
+        let step = size / n as f32;
+        for j in 0..=n {
+            for i in 0..=n {
+                let interior = i > 0 && j > 0 && i < n && j < n;
+                let k = (j * (n + 1) + i) % jitter.len().max(1);
+                let (jx, jy) = if interior && !jitter.is_empty() {
+                    (jitter[k] * step * 0.3, jitter[(k + 1) % jitter.len()] * step * 0.3)
+                } else {
+                    (0.0, 0.0)
+                };
+                pts.push([i as f32 * step + jx - 0.5, j as f32 * step + jy - 0.5]);
+            }
+        }
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let a = j * (n + 1) + i;
+                let b = a + 1;
+                let c = a + n + 1;
+                let d = c + 1;
+                if (i + j) % 2 == 0 {
+                    tris.push([a, b, d]);
+                    tris.push([a, d, c]);
+                } else {
+                    tris.push([a, b, c]);
+                    tris.push([b, d, c]);
+                }
+            }
+        }
+        (pts, tris)
+    }
+
+    fn coverage(pts: &[[f32; 2]], tris: &[[usize; 3]], w: usize, h: usize) -> Vec<u32> {
+        let mut count = vec![0u32; w * h];
+        let clip = Clip::image(w, h);
+        for t in tris {
+            if let Some(tri) = Triangle::new([pts[t[0]], pts[t[1]], pts[t[2]]]) {
+                tri.for_each_pixel(&clip, |x, y, _| count[y * w + x] += 1);
+            }
+        }
+        count
+    }
+
+    #[test]
+    fn shared_edges_cover_every_pixel_once() {
+        let jitter = [0.3, -0.7, 0.9, 0.1, -0.4, 0.6, -0.95, 0.25];
+        let (pts, tris) = grid_mesh(7, 32.0, &jitter);
+        let count = coverage(&pts, &tris, 32, 32);
+        assert!(count.iter().all(|&c| c == 1), "{count:?}");
+    }
+
+    #[test]
+    fn vertices_on_pixel_centres_are_claimed_once() {
+        // Integer grid: every vertex and many edges pass exactly through pixel centres.
+        let (pts, tris) = grid_mesh(8, 16.0, &[]);
+        let pts: Vec<[f32; 2]> = pts.iter().map(|p| [p[0] + 0.5, p[1] + 0.5]).collect();
+        let count = coverage(&pts, &tris, 17, 17);
+        // Centres on the mesh's right and bottom border are not claimed (top-left rule).
+        for y in 0..17 {
+            for x in 0..17 {
+                let want = u32::from(x < 16 && y < 16);
+                assert_eq!(count[y * 17 + x], want, "pixel ({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn degenerate_and_far_triangles_are_skipped() {
+        assert!(Triangle::new([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]).is_none());
+        assert!(Triangle::new([[0.0, 0.0], [1e-4, 0.0], [0.0, 1e-4]]).is_none());
+        assert!(Triangle::new([[0.0, 0.0], [f32::NAN, 0.0], [0.0, 1.0]]).is_none());
+        assert!(Triangle::new([[0.0, 0.0], [2e6, 0.0], [0.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn orientation_is_reported_in_image_coordinates() {
+        // x right, y down: (0,0) -> (1,0) -> (0,1) turns clockwise on screen, positive here.
+        assert!(Triangle::new([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]]).unwrap().is_positive());
+        assert!(!Triangle::new([[0.0, 0.0], [0.0, 4.0], [4.0, 0.0]]).unwrap().is_positive());
+    }
+
+    proptest! {
+        #[test]
+        fn spans_match_the_per_pixel_test(
+            coords in proptest::array::uniform6(-20.0f32..60.0),
+            clip_x0 in 0usize..10, clip_y0 in 0usize..10,
+        ) {
+            let pts = [[coords[0], coords[1]], [coords[2], coords[3]], [coords[4], coords[5]]];
+            if let Some(tri) = Triangle::new(pts) {
+                let clip = Clip { x0: clip_x0, y0: clip_y0, x1: 40, y1: 36 };
+                let mut got = vec![false; 40 * 36];
+                tri.for_each_pixel(&clip, |x, y, _| {
+                    assert!(!got[y * 40 + x]);
+                    got[y * 40 + x] = true;
+                });
+                for y in 0..36 {
+                    for x in 0..40 {
+                        let inside_clip = x >= clip_x0 && y >= clip_y0;
+                        let want = inside_clip && tri.covers(x as i64, y as i64);
+                        prop_assert_eq!(got[y * 40 + x], want, "pixel ({}, {})", x, y);
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn barycentric_weights_sum_to_one_and_reproduce_the_pixel(
+            coords in proptest::array::uniform6(-5.0f32..50.0),
+        ) {
+            let pts = [[coords[0], coords[1]], [coords[2], coords[3]], [coords[4], coords[5]]];
+            if let Some(tri) = Triangle::new(pts) {
+                if tri.area2_pixels() > 1.0 {
+                    tri.for_each_pixel(&Clip::image(64, 64), |x, y, w| {
+                        assert!((w[0] + w[1] + w[2] - 1.0).abs() < 1e-4);
+                        assert!(w.iter().all(|&wk| wk > -1e-4));
+                        let px: f32 = (0..3).map(|k| w[k] * pts[k][0]).sum();
+                        let py: f32 = (0..3).map(|k| w[k] * pts[k][1]).sum();
+                        // Snapping moves vertices by up to 1/512 px.
+                        assert!((px - x as f32).abs() < 0.02 && (py - y as f32).abs() < 0.02);
+                    });
+                }
+            }
+        }
+
+        #[test]
+        fn random_meshes_have_no_holes_or_double_writes(
+            jitter in proptest::collection::vec(-1.0f32..1.0, 16),
+            n in 2usize..9,
+        ) {
+            let (pts, tris) = grid_mesh(n, 24.0, &jitter);
+            let count = coverage(&pts, &tris, 24, 24);
+            prop_assert!(count.iter().all(|&c| c == 1));
+        }
+    }
+
+    #[test]
+    fn row_bands_cover_all_rows() {
+        assert_eq!(row_bands(10, 4), vec![0, 4, 8, 10]);
+        assert_eq!(row_bands(0, 4), vec![0]);
+    }
+}
