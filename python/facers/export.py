@@ -1,0 +1,346 @@
+"""Mesh export: Wavefront OBJ (+ MTL and PNG) and glTF 2.0 binary (.glb).
+
+The .glb carries the expression rig so that any glTF viewer plays facers' expressions: one morph
+target per muscle (exact, since muscles add up on the neutral mesh), the presets as animations
+(and in ``extras``), and the jaw as a joint with skin weights.
+
+Texture coordinates follow glTF (origin top-left, v down); OBJ's ``vt`` is written as
+``(u, 1 − v)`` because OBJ puts the origin bottom-left.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pygltflib
+from numpy.typing import NDArray
+
+from ._io import atomic_outputs, output_path
+from ._validate import as_float_array, as_image, as_indices
+from .errors import FacersIOError, InputError, ShapeError
+
+__all__ = ["GlbRig", "export_mesh", "vertex_normals"]
+
+#: The colour of untextured exports (a neutral skin tone, linear RGBA).
+SKIN_RGBA = (0.80, 0.62, 0.52, 1.0)
+
+
+def vertex_normals(vertices: Any, triangles: Any) -> NDArray[np.float32]:
+    """Area-weighted unit vertex normals.
+
+    Parameters
+    ----------
+    vertices : (N, 3) float
+    triangles : (T, 3) int
+        Counter-clockwise seen from outside.
+
+    Returns
+    -------
+    (N, 3) float32
+        Unit normals; vertices used by no triangle get (0, 0, 1).
+    """
+    v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+    t = as_indices(triangles, "triangles", ("T", 3), len(v)).astype(np.intp)
+    face = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])  # length = 2 · area
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, t[:, k], face)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 0, n / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
+    return n.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class GlbRig:
+    """What a .glb carries besides the mesh.
+
+    Attributes
+    ----------
+    targets : mapping of name → (N, 3) float
+        Morph-target displacements (glTF weight 1 adds the whole displacement).
+    presets : mapping of preset name → (weights per target, jaw angle in degrees)
+        Written as one two-key animation each (neutral at t = 0, the preset at t = 1 s) and in
+        ``extras``.
+    jaw_pivot : (3,) float or None
+        The jaw joint's position; with ``jaw_weights`` makes a two-joint skin (head, jaw).
+    jaw_weights : (N,) float in [0, 1] or None
+        Skin weight of the jaw joint per vertex (the head joint gets 1 − w). glTF blends the
+        two joint transforms linearly, so a half-weighted vertex follows the chord of the arc
+        that ``facers.jaw_rotate`` (which scales the angle) moves it along: identical at weights
+        0 and 1, within a few thousandths of a unit between for jaw angles under 20°.
+    extras : mapping
+        Written into the asset's ``extras.facers``.
+    """
+
+    targets: Mapping[str, Any] = field(default_factory=dict)
+    presets: Mapping[str, tuple[Sequence[float], float]] = field(default_factory=dict)
+    jaw_pivot: Any = None
+    jaw_weights: Any = None
+    extras: Mapping[str, Any] = field(default_factory=dict)
+
+
+def export_mesh(
+    path: str | os.PathLike[str],
+    vertices: Any,
+    triangles: Any,
+    *,
+    normals: Any = None,
+    uv: Any = None,
+    texture: Any = None,
+    rig: GlbRig | None = None,
+    name: str = "facers_head",
+) -> Path:
+    """Write a mesh to ``path`` in the format its suffix names (``.obj`` or ``.glb``).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        ``.obj`` (writes ``.mtl`` and ``.png`` beside it when ``texture`` is given) or ``.glb``.
+    vertices : (N, 3) float
+    triangles : (T, 3) int
+    normals : (N, 3) float, optional
+        Defaults to :func:`vertex_normals`.
+    uv : (N, 2) float in [0, 1], optional
+        Per-vertex texture coordinates, origin top-left, v down.
+    texture : (H, W, 3) uint8, optional
+        RGB texture image; needs ``uv``.
+    rig : GlbRig, optional
+        Morph targets, presets and jaw (``.glb`` only).
+    name : str
+        Mesh and material name.
+
+    Returns
+    -------
+    Path
+        The written file. Nothing is left behind if writing fails.
+    """
+    target = output_path(path)
+    suffix = target.suffix.lower()
+    v = as_float_array(vertices, "vertices", ("N", 3))
+    t = as_indices(triangles, "triangles", ("T", 3), len(v))
+    n = vertex_normals(v, t) if normals is None else as_float_array(normals, "normals", (len(v), 3))
+    uv_arr = None if uv is None else as_float_array(uv, "uv", (len(v), 2))
+    tex = None if texture is None else as_image(texture, "texture", channels=(3,))
+    if tex is not None and uv_arr is None:
+        raise InputError("texture: a texture needs per-vertex uv coordinates")
+    if suffix == ".obj":
+        if rig is not None and (rig.targets or rig.presets):
+            raise InputError("rig: morph targets and presets need a .glb path, not .obj")
+        _write_obj(target, v, t, n, uv_arr, tex, name)
+    elif suffix == ".glb":
+        _write_glb(target, v, t, n, uv_arr, tex, rig or GlbRig(), name)
+    else:
+        raise FacersIOError(f"path: unknown mesh format {suffix!r} in {target} (use .obj or .glb)")
+    return target
+
+
+def _write_obj(
+    target: Path,
+    v: NDArray[np.float32],
+    t: NDArray[np.uint32],
+    n: NDArray[np.float32],
+    uv: NDArray[np.float32] | None,
+    tex: NDArray[np.uint8] | None,
+    name: str,
+) -> None:
+    lines = [f"# facers export: {len(v)} vertices, {len(t)} triangles"]
+    extra: list[Path] = []
+    if tex is not None:
+        extra = [target.with_suffix(".mtl"), target.with_suffix(".png")]
+        lines.append(f"mtllib {extra[0].name}")
+    lines.append(f"o {name}")
+    body = [
+        "\n".join(f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v),
+        "\n".join(f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in n),
+    ]
+    f1 = t.astype(np.int64) + 1  # OBJ indices start at 1
+    if uv is not None:
+        body.append("\n".join(f"vt {a:.6f} {1.0 - b:.6f}" for a, b in uv))
+        if tex is not None:
+            body.append(f"usemtl {name}")
+        body.append("\n".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in f1))
+    else:
+        body.append("\n".join(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f1))
+    text = "\n".join(lines + body) + "\n"
+    with atomic_outputs(target, *extra) as temps:
+        temps[0].write_text(text)
+        if tex is not None:
+            mtl = f"newmtl {name}\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\nmap_Kd {extra[1].name}\n"
+            temps[1].write_text(mtl)
+            if not cv2.imwrite(str(temps[2]), cv2.cvtColor(tex, cv2.COLOR_RGB2BGR)):
+                raise FacersIOError(f"path: cannot write the texture {extra[1]}")
+
+
+class _Blob:
+    """Accumulates the binary chunk of a .glb and its buffer views and accessors."""
+
+    def __init__(self, gltf: pygltflib.GLTF2) -> None:
+        self.gltf = gltf
+        self.data = bytearray()
+
+    def view(self, payload: bytes, target: int | None = None) -> int:
+        while len(self.data) % 4:
+            self.data.append(0)
+        self.gltf.bufferViews.append(
+            pygltflib.BufferView(
+                buffer=0, byteOffset=len(self.data), byteLength=len(payload), target=target
+            )
+        )
+        self.data.extend(payload)
+        return len(self.gltf.bufferViews) - 1
+
+    def accessor(
+        self, array: NDArray[Any], kind: str, *, target: int | None = None, bounds: bool = False
+    ) -> int:
+        components = {
+            np.dtype(np.float32): pygltflib.FLOAT,
+            np.dtype(np.uint32): pygltflib.UNSIGNED_INT,
+            np.dtype(np.uint8): pygltflib.UNSIGNED_BYTE,
+        }
+        arr = np.ascontiguousarray(array)
+        view = self.view(arr.tobytes(), target)
+        flat = arr.reshape(len(arr), -1)
+        self.gltf.accessors.append(
+            pygltflib.Accessor(
+                bufferView=view,
+                componentType=components[arr.dtype],
+                count=len(arr),
+                type=kind,
+                min=flat.min(axis=0).tolist() if bounds else None,
+                max=flat.max(axis=0).tolist() if bounds else None,
+            )
+        )
+        return len(self.gltf.accessors) - 1
+
+
+def _write_glb(
+    target: Path,
+    v: NDArray[np.float32],
+    t: NDArray[np.uint32],
+    n: NDArray[np.float32],
+    uv: NDArray[np.float32] | None,
+    tex: NDArray[np.uint8] | None,
+    rig: GlbRig,
+    name: str,
+) -> None:
+    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator="facers", version="2.0"))
+    blob = _Blob(gltf)
+    attrs = pygltflib.Attributes(
+        POSITION=blob.accessor(v, pygltflib.VEC3, target=pygltflib.ARRAY_BUFFER, bounds=True),
+        NORMAL=blob.accessor(n, pygltflib.VEC3, target=pygltflib.ARRAY_BUFFER),
+    )
+    if uv is not None:
+        attrs.TEXCOORD_0 = blob.accessor(uv, pygltflib.VEC2, target=pygltflib.ARRAY_BUFFER)
+    target_names = list(rig.targets)
+    morphs = []
+    for key in target_names:
+        d = as_float_array(rig.targets[key], f"rig.targets[{key!r}]", (len(v), 3))
+        morphs.append(pygltflib.Attributes(POSITION=blob.accessor(d, pygltflib.VEC3, bounds=True)))
+    skinned = rig.jaw_pivot is not None and rig.jaw_weights is not None
+    if skinned:
+        w = as_float_array(rig.jaw_weights, "rig.jaw_weights", (len(v),))
+        if w.min() < 0 or w.max() > 1:
+            raise InputError("rig.jaw_weights: weights must lie in [0, 1]")
+        joints = np.zeros((len(v), 4), np.uint8)
+        joints[:, 1] = 1
+        weights = np.zeros((len(v), 4), np.float32)
+        weights[:, 0] = 1.0 - w
+        weights[:, 1] = w
+        attrs.JOINTS_0 = blob.accessor(joints, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
+        attrs.WEIGHTS_0 = blob.accessor(weights, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
+    indices = blob.accessor(
+        t.reshape(-1), pygltflib.SCALAR, target=pygltflib.ELEMENT_ARRAY_BUFFER
+    )
+
+    material = pygltflib.Material(name=name, doubleSided=False)
+    pbr = pygltflib.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
+    if tex is not None:
+        ok, png = cv2.imencode(".png", cv2.cvtColor(tex, cv2.COLOR_RGB2BGR))
+        if not ok:
+            raise FacersIOError("texture: PNG encoding failed")
+        gltf.images.append(
+            pygltflib.Image(bufferView=blob.view(png.tobytes()), mimeType="image/png")
+        )
+        gltf.samplers.append(
+            pygltflib.Sampler(magFilter=pygltflib.LINEAR, minFilter=pygltflib.LINEAR)
+        )
+        gltf.textures.append(pygltflib.Texture(sampler=0, source=0))
+        pbr.baseColorTexture = pygltflib.TextureInfo(index=0)
+    else:
+        pbr.baseColorFactor = list(SKIN_RGBA)
+    material.pbrMetallicRoughness = pbr
+    gltf.materials.append(material)
+
+    primitive = pygltflib.Primitive(attributes=attrs, indices=indices, material=0, targets=morphs)
+    mesh = pygltflib.Mesh(name=name, primitives=[primitive])
+    if target_names:
+        mesh.weights = [0.0] * len(target_names)
+        mesh.extras = {"targetNames": target_names}
+    gltf.meshes.append(mesh)
+    gltf.nodes.append(pygltflib.Node(name=name, mesh=0))
+    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
+    gltf.scene = 0
+
+    jaw_node = None
+    if skinned:
+        pivot = as_float_array(rig.jaw_pivot, "rig.jaw_pivot", (3,))
+        gltf.nodes.append(pygltflib.Node(name="head", children=[2]))
+        gltf.nodes.append(pygltflib.Node(name="jaw", translation=pivot.tolist()))
+        jaw_node = 2
+        ibm = np.stack([np.eye(4, dtype=np.float32)] * 2)
+        ibm[1, :3, 3] = -pivot  # inverse bind matrix of the jaw: translate by −pivot
+        ibm_t = np.ascontiguousarray(ibm.transpose(0, 2, 1))  # glTF matrices are column-major
+        gltf.skins.append(
+            pygltflib.Skin(
+                name="jaw", joints=[1, 2], skeleton=1,
+                inverseBindMatrices=blob.accessor(ibm_t.reshape(2, 16), pygltflib.MAT4),
+            )
+        )  # fmt: skip
+        gltf.nodes[0].skin = 0
+        gltf.scenes[0].nodes.append(1)
+
+    for preset, (weights, jaw_deg) in rig.presets.items():
+        wts = np.asarray(weights, np.float32)
+        if wts.shape != (len(target_names),):
+            raise ShapeError(
+                f"rig.presets[{preset!r}]: expected {len(target_names)} weights, got {wts.shape}"
+            )
+        times = blob.accessor(np.array([0.0, 1.0], np.float32), pygltflib.SCALAR, bounds=True)
+        keyed = np.concatenate([np.zeros_like(wts), wts]).astype(np.float32)
+        samplers = [pygltflib.AnimationSampler(input=times, output=blob.accessor(keyed, "SCALAR"))]
+        channels = [
+            pygltflib.AnimationChannel(
+                sampler=0, target=pygltflib.AnimationChannelTarget(node=0, path="weights")
+            )
+        ]
+        if jaw_node is not None and jaw_deg:
+            half = np.radians(jaw_deg) / 2.0
+            quats = np.array([[0, 0, 0, 1], [np.sin(half), 0, 0, np.cos(half)]], np.float32)
+            samplers.append(
+                pygltflib.AnimationSampler(input=times, output=blob.accessor(quats, pygltflib.VEC4))
+            )
+            channels.append(
+                pygltflib.AnimationChannel(
+                    sampler=1,
+                    target=pygltflib.AnimationChannelTarget(node=jaw_node, path="rotation"),
+                )
+            )
+        gltf.animations.append(pygltflib.Animation(name=preset, samplers=samplers, channels=channels))
+
+    gltf.extras = {
+        "facers": {
+            **rig.extras,
+            "presets": {k: {"weights": list(map(float, w)), "jaw_deg": float(j)}
+                        for k, (w, j) in rig.presets.items()},
+        }
+    }  # fmt: skip
+    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob.data)))
+    gltf.set_binary_blob(bytes(blob.data))
+    with atomic_outputs(target) as temps:
+        gltf.save_binary(str(temps[0]))
