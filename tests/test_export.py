@@ -6,12 +6,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import facers
 import numpy as np
 import pygltflib
 import pytest
 import trimesh
-
-import facers
 from facers.export import GlbRig, export_mesh, vertex_normals
 
 
@@ -100,7 +99,9 @@ def test_bad_paths_and_formats_leave_nothing(tmp_path: Path) -> None:
     with pytest.raises(facers.InputError, match="needs per-vertex uv"):
         export_mesh(tmp_path / "m.obj", v, t, texture=np.zeros((4, 4, 3), np.uint8))
     with pytest.raises(facers.ShapeError, match="weights"):
-        export_mesh(tmp_path / "m.glb", v, t, rig=GlbRig(targets={"a": v}, presets={"p": ([1, 2], 0)}))
+        export_mesh(
+            tmp_path / "m.glb", v, t, rig=GlbRig(targets={"a": v}, presets={"p": ([1, 2], 0)})
+        )
     assert os.listdir(tmp_path) == []
 
 

@@ -37,11 +37,11 @@ def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
     temps: list[Path] = []
     try:
         for target in targets:
-            fd, tmp = tempfile.mkstemp(
-                prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent or "."
+            fd, name = tempfile.mkstemp(
+                prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
             )
             os.close(fd)
-            temps.append(Path(tmp))
+            temps.append(Path(name))
         yield temps
         for tmp, target in zip(temps, targets, strict=True):
             os.replace(tmp, target)

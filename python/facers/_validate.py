@@ -21,8 +21,8 @@ __all__ = [
     "as_float_array",
     "as_image",
     "as_indices",
-    "as_unit_interval",
     "as_positive",
+    "as_unit_interval",
     "shape_str",
 ]
 

@@ -171,8 +171,8 @@ def _write_obj(
     with atomic_outputs(target, *extra) as temps:
         temps[0].write_text(text)
         if tex is not None:
-            mtl = f"newmtl {name}\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 1\nmap_Kd {extra[1].name}\n"
-            temps[1].write_text(mtl)
+            mtl = ["newmtl " + name, "Ka 1 1 1", "Kd 1 1 1", "Ks 0 0 0", "d 1", "illum 1"]
+            temps[1].write_text("\n".join([*mtl, f"map_Kd {extra[1].name}"]) + "\n")
             if not cv2.imwrite(str(temps[2]), cv2.cvtColor(tex, cv2.COLOR_RGB2BGR)):
                 raise FacersIOError(f"path: cannot write the texture {extra[1]}")
 
@@ -254,9 +254,7 @@ def _write_glb(
         weights[:, 1] = w
         attrs.JOINTS_0 = blob.accessor(joints, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
         attrs.WEIGHTS_0 = blob.accessor(weights, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
-    indices = blob.accessor(
-        t.reshape(-1), pygltflib.SCALAR, target=pygltflib.ELEMENT_ARRAY_BUFFER
-    )
+    indices = blob.accessor(t.reshape(-1), pygltflib.SCALAR, target=pygltflib.ELEMENT_ARRAY_BUFFER)
 
     material = pygltflib.Material(name=name, doubleSided=False)
     pbr = pygltflib.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
@@ -305,8 +303,8 @@ def _write_glb(
         gltf.nodes[0].skin = 0
         gltf.scenes[0].nodes.append(1)
 
-    for preset, (weights, jaw_deg) in rig.presets.items():
-        wts = np.asarray(weights, np.float32)
+    for preset, (preset_weights, jaw_deg) in rig.presets.items():
+        wts = np.asarray(preset_weights, np.float32)
         if wts.shape != (len(target_names),):
             raise ShapeError(
                 f"rig.presets[{preset!r}]: expected {len(target_names)} weights, got {wts.shape}"
@@ -331,7 +329,9 @@ def _write_glb(
                     target=pygltflib.AnimationChannelTarget(node=jaw_node, path="rotation"),
                 )
             )
-        gltf.animations.append(pygltflib.Animation(name=preset, samplers=samplers, channels=channels))
+        gltf.animations.append(
+            pygltflib.Animation(name=preset, samplers=samplers, channels=channels)
+        )
 
     gltf.extras = {
         "facers": {

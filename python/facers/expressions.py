@@ -138,7 +138,5 @@ def _apply(
         ]  # fmt: skip
         if not targets:
             valid = sorted({n.rsplit("_", 1)[0] for n in index} | set(index))
-            raise InputError(
-                f"{arg}: unknown muscle {name!r}; valid names: {', '.join(valid)}"
-            )
+            raise InputError(f"{arg}: unknown muscle {name!r}; valid names: {', '.join(valid)}")
         out[targets] += c
