@@ -16,10 +16,15 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .render import VIEWS, Camera, Light, render
 
 __version__: str = _core.__version__
 
 __all__ = [
+    "VIEWS",
+    "Camera",
+    "Light",
+    "render",
     "DTypeError",
     "FacersError",
     "FacersIOError",

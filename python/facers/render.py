@@ -1,0 +1,508 @@
+"""The preview renderer: a mesh (or a Head/Face) to an RGB image, seen from a named view.
+
+Conventions (SPEC §0). The model frame has +y up, +z out of the face and +x the subject's left.
+Views name the subject's own sides, as the photos do:
+
+==========================  ============================  ===================================
+view                        camera                        in the image
+==========================  ============================  ===================================
+``"front"``                 on +z, looking along −z        subject's left (+x) on the right
+``"left"``                  on +x, looking along −x        the left cheek; nose points left
+``"right"``                 on −x, looking along +x        the right cheek; nose points right
+``"three_quarter"``         40° from front towards +x      between front and left
+``"three_quarter_right"``   40° from front towards −x      between front and right
+``"back"``                  on −z, looking along +z        back of the head; +x on the left
+``"top"``                   on +y, looking down            +x on the right, nose down
+==========================  ============================  ===================================
+
+A :class:`Camera` holds a world→camera rotation ``R`` and translation ``t`` (``q = R·p + t``;
+the camera frame is OpenCV's: x right, y down, z forward, so ``q.z`` is the depth) and a
+projection to pixels whose centres sit at integer (col, row) coordinates:
+
+- orthographic: ``(col, row) = (f·q.x + cx, f·q.y + cy)``;
+- perspective: ``(col, row) = (f·q.x / q.z + cx, f·q.y / q.z + cy)``; triangles crossing the
+  near plane ``q.z = near`` are clipped against it, parts behind it are not drawn.
+
+:meth:`Camera.project` applies exactly these formulas, the renderer (Rust, ``rust/src/render.rs``)
+too, so a vertex lands where ``project`` says (to float32 rounding). Build one camera with
+:meth:`Camera.for_view` and pass it as ``camera=`` to render several meshes (animation frames)
+identically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import _core
+from ._validate import as_float_array, as_image, as_indices
+from .errors import InputError, ShapeError
+
+__all__ = ["VIEWS", "Camera", "Light", "render", "view_rotation"]
+
+Projection = Literal["orthographic", "perspective"]
+
+#: The named views and the azimuth of their camera (degrees from +z towards +x), or ``None``.
+_VIEW_AZIMUTH: dict[str, float | None] = {
+    "front": 0.0,
+    "left": 90.0,
+    "right": -90.0,
+    "three_quarter": 40.0,
+    "three_quarter_right": -40.0,
+    "back": 180.0,
+    "top": None,
+}
+
+#: The names :func:`render` and :meth:`Camera.for_view` accept.
+VIEWS: tuple[str, ...] = tuple(_VIEW_AZIMUTH)
+
+_DEFAULT_SIZE = 512
+MAX_SIDE: int = _core.RENDER_MAX_SIDE
+
+
+def view_rotation(view: str) -> NDArray[np.float64]:
+    """The world→camera rotation ``R`` (3, 3) float64 of a named view (rows: the camera's x, y
+    and z axes in model coordinates). Raises :class:`~facers.InputError` listing the views."""
+    if not isinstance(view, str) or view not in _VIEW_AZIMUTH:
+        raise InputError(f"view: unknown view {view!r}; expected one of {', '.join(VIEWS)}")
+    azimuth = _VIEW_AZIMUTH[view]
+    if azimuth is None:  # top: looking down -y, image down = +z (the face towards the bottom)
+        return np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    a = math.radians(azimuth)
+    c, s = math.cos(a), math.sin(a)
+    # Camera at (sin a, 0, cos a)·distance looking at the origin, image up = model +y.
+    rot = np.array([[c, 0.0, -s], [0.0, -1.0, 0.0], [-s, 0.0, -c]])
+    rot[np.abs(rot) < 1e-15] = 0.0  # exact zeros for the axis-aligned views
+    return rot
+
+
+def _as_size(size: Any) -> tuple[int, int]:
+    """``size`` as (height, width): an int for a square image or a (height, width) pair."""
+    try:
+        if isinstance(size, (int, np.integer)):
+            h = w = int(size)
+        else:
+            h, w = (int(s) for s in size)
+    except (TypeError, ValueError):
+        raise InputError(f"size: expected an int or (height, width), got {size!r}") from None
+    if not (0 < h <= MAX_SIDE and 0 < w <= MAX_SIDE):
+        raise InputError(f"size: each side must be 1..{MAX_SIDE} pixels, got {h} x {w}")
+    return h, w
+
+
+def _as_projection(projection: Any) -> Projection:
+    if projection == "orthographic":
+        return "orthographic"
+    if projection == "perspective":
+        return "perspective"
+    raise InputError(
+        f"projection: expected 'orthographic' or 'perspective', got {projection!r}"
+    )
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a = np.array(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """A camera: world→camera rigid transform and projection to a ``width × height`` image.
+
+    Parameters
+    ----------
+    rotation : (3, 3) float64
+        World→camera rotation ``R`` (a proper rotation; rows are the camera axes x right,
+        y down, z forward, in model coordinates).
+    translation : (3,) float64
+        World→camera translation ``t``: ``q = R·p + t``.
+    focal : float
+        Pixels per model unit (orthographic) or focal length in pixels (perspective).
+    principal : (2,) float64
+        Pixel (col, row) of the optical axis; pixel centres are at integers.
+    width, height : int
+        Image size in pixels.
+    projection : "orthographic" or "perspective"
+    near : float
+        Perspective only: depth of the near clipping plane (> 0).
+    """
+
+    rotation: NDArray[np.float64]
+    translation: NDArray[np.float64]
+    focal: float
+    principal: NDArray[np.float64]
+    width: int
+    height: int
+    projection: Projection = "orthographic"
+    near: float = field(default=1e-3)
+
+    def __post_init__(self) -> None:
+        rot = _readonly(as_float_array(self.rotation, "rotation", (3, 3), np.float64))
+        if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
+            raise InputError("rotation: expected a proper rotation matrix (R·Rᵀ = I, det R = 1)")
+        object.__setattr__(self, "rotation", rot)
+        tr = as_float_array(self.translation, "translation", (3,), np.float64)
+        object.__setattr__(self, "translation", _readonly(tr))
+        pp = as_float_array(self.principal, "principal", (2,), np.float64)
+        object.__setattr__(self, "principal", _readonly(pp))
+        height, width = _as_size((self.height, self.width))
+        object.__setattr__(self, "width", width)
+        object.__setattr__(self, "height", height)
+        object.__setattr__(self, "projection", _as_projection(self.projection))
+        focal = float(self.focal)
+        if not (math.isfinite(focal) and focal > 0):
+            raise InputError(f"focal: must be a finite number > 0, got {self.focal!r}")
+        object.__setattr__(self, "focal", focal)
+        near = float(self.near)
+        if not (math.isfinite(near) and near > 0):
+            raise InputError(f"near: must be a finite number > 0, got {self.near!r}")
+        object.__setattr__(self, "near", near)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(height, width)``, the shape of the rendered image's first two axes."""
+        return self.height, self.width
+
+    @classmethod
+    def for_view(
+        cls,
+        view: str,
+        vertices: Any,
+        *,
+        size: int | tuple[int, int] = _DEFAULT_SIZE,
+        projection: Projection = "orthographic",
+        margin: float = 0.05,
+        fov_deg: float = 30.0,
+    ) -> Camera:
+        """A camera for a named view that frames ``vertices`` (n, 3).
+
+        The mesh's projected bounding box is centred in the image and scaled (the same scale in
+        both axes) to leave ``margin`` (a fraction of the image side) on each side of its longer
+        fit. ``perspective`` puts the camera at the distance where the mesh's bounding sphere
+        spans about ``fov_deg`` degrees, then fits the projected box the same way; the near plane
+        sits at 1 % of that distance. An orthographic camera stands a bounding-box diagonal in
+        front of the mesh (depths are positive).
+        """
+        rot = view_rotation(view)
+        h, w = _as_size(size)
+        proj = _as_projection(projection)
+        pts = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+        if not 0.0 <= margin < 0.5:
+            raise InputError(f"margin: must lie in [0, 0.5), got {margin}")
+        if not 0.0 < fov_deg < 180.0:
+            raise InputError(f"fov_deg: must lie in (0, 180), got {fov_deg}")
+        q = pts @ rot.T
+        lo, hi = q.min(axis=0), q.max(axis=0)
+        centre = (lo + hi) / 2
+        diag = float(np.linalg.norm(hi - lo)) or 1.0
+        near = 1e-3
+        if proj == "orthographic":
+            t = np.array([-centre[0], -centre[1], diag - lo[2]])
+            xy = q[:, :2] + t[:2]
+        else:
+            radius = diag / 2
+            distance = radius / math.sin(math.radians(fov_deg) / 2)
+            t = np.array([-centre[0], -centre[1], distance - centre[2]])
+            qc = q + t
+            xy = qc[:, :2] / qc[:, 2:3]
+            near = 0.01 * distance
+        xy_lo, xy_hi = xy.min(axis=0), xy.max(axis=0)
+        extent = np.maximum(xy_hi - xy_lo, 1e-12 * max(diag, 1e-12))
+        focal = (1.0 - 2.0 * margin) * min(w / extent[0], h / extent[1])
+        mid = (xy_lo + xy_hi) / 2
+        principal = np.array([(w - 1) / 2, (h - 1) / 2]) - focal * mid
+        return cls(rot, t, focal, principal, w, h, proj, near)
+
+    def to_camera(self, points: Any) -> NDArray[np.float64]:
+        """Camera-frame coordinates ``R·p + t`` (n, 3) float64 of model points (n, 3)."""
+        pts = as_float_array(points, "points", ("N", 3), np.float64, allow_empty=True)
+        out: NDArray[np.float64] = pts @ self.rotation.T + self.translation
+        return out
+
+    @overload
+    def project(self, points: Any, *, return_depth: Literal[False] = ...) -> NDArray[np.float64]: ...
+    @overload
+    def project(
+        self, points: Any, *, return_depth: Literal[True]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+
+    def project(
+        self, points: Any, *, return_depth: bool = False
+    ) -> NDArray[np.float64] | tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Pixel coordinates (n, 2) float64 as (col, row) of model points (n, 3), where the
+        renderer draws them; with ``return_depth`` also their camera-frame depth (n,) (the value
+        of the depth map there, if visible). Perspective: points at depth ≤ 0 give inf/NaN."""
+        q = self.to_camera(points)
+        if self.projection == "orthographic":
+            xy = q[:, :2] * self.focal + self.principal
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xy = q[:, :2] / q[:, 2:3] * self.focal + self.principal
+        return (xy, q[:, 2].copy()) if return_depth else xy
+
+    def __repr__(self) -> str:
+        return (
+            f"Camera({self.projection}, {self.height}x{self.width}, focal={self.focal:.4g}, "
+            f"rotation={self.rotation.round(4).tolist()}, translation="
+            f"{self.translation.round(4).tolist()}, principal={self.principal.round(3).tolist()})"
+        )
+
+
+@dataclass(frozen=True)
+class Light:
+    """Ambient + one directional light: ``shade = ambient + diffuse·max(0, n·l)``.
+
+    Parameters
+    ----------
+    direction : (3,) float
+        Direction *towards* the light. In the camera frame (x right, y down, z forward: the
+        default comes from the upper left, in front) when ``space="camera"``, so every view is
+        lit alike; in the model frame when ``space="model"``.
+    ambient, diffuse : float
+        Weights of the ambient and Lambert terms. ``Light(ambient=1, diffuse=0)`` renders
+        colours unshaded (the texture as is).
+    space : "camera" or "model"
+    """
+
+    direction: tuple[float, float, float] = (-0.4, -0.5, -1.0)
+    ambient: float = 0.3
+    diffuse: float = 0.75
+    space: Literal["camera", "model"] = "camera"
+
+    def camera_direction(self, camera: Camera) -> tuple[float, float, float]:
+        """The direction towards the light in ``camera``'s frame."""
+        d = as_float_array(self.direction, "light", (3,), np.float64)
+        if self.space == "model":
+            d = camera.rotation @ d
+        elif self.space != "camera":
+            raise InputError(f"light: space must be 'camera' or 'model', got {self.space!r}")
+        return float(d[0]), float(d[1]), float(d[2])
+
+
+UNLIT = Light(ambient=1.0, diffuse=0.0)
+
+
+def _as_color(value: Any, name: str) -> tuple[int, int, int]:
+    arr = np.asarray(value)
+    if arr.ndim == 0:
+        arr = np.repeat(arr, 3)
+    if arr.shape != (3,) or arr.dtype.kind not in "biuf":
+        raise InputError(f"{name}: expected an RGB triple of 0..255, got {value!r}")
+    if not (np.isfinite(arr).all() and (arr >= 0).all() and (arr <= 255).all()):
+        raise InputError(f"{name}: each channel must lie in 0..255, got {value!r}")
+    r, g, b = (round(float(c)) for c in arr)
+    return r, g, b
+
+
+def _unpack_mesh(mesh: Any, triangles: Any, extras: dict[str, Any]) -> tuple[Any, Any]:
+    """(vertices, triangles), taking ``.vertices``/``.triangles`` (and ``.texture``, ``.uv``,
+    ``.uv_triangles``, ``.normals`` where not given) from a Head/Face-like object."""
+    if triangles is not None:
+        return mesh, triangles
+    if hasattr(mesh, "vertices") and hasattr(mesh, "triangles"):
+        for name in extras:
+            if extras[name] is None:
+                extras[name] = getattr(mesh, name, None)
+        return mesh.vertices, mesh.triangles
+    raise InputError(
+        "triangles: required unless the first argument is a mesh with .vertices and .triangles"
+    )
+
+
+@overload
+def render(
+    mesh: Any,
+    triangles: Any = ...,
+    *,
+    size: int | tuple[int, int] | None = ...,
+    view: str = ...,
+    texture: Any = ...,
+    uv: Any = ...,
+    uv_triangles: Any = ...,
+    normals: Any = ...,
+    camera: Camera | None = ...,
+    projection: Projection = ...,
+    margin: float = ...,
+    background: Any = ...,
+    color: Any = ...,
+    light: Light | None = ...,
+    cull_backfaces: bool = ...,
+    return_depth: Literal[False] = ...,
+) -> NDArray[np.uint8]: ...
+@overload
+def render(
+    mesh: Any,
+    triangles: Any = ...,
+    *,
+    size: int | tuple[int, int] | None = ...,
+    view: str = ...,
+    texture: Any = ...,
+    uv: Any = ...,
+    uv_triangles: Any = ...,
+    normals: Any = ...,
+    camera: Camera | None = ...,
+    projection: Projection = ...,
+    margin: float = ...,
+    background: Any = ...,
+    color: Any = ...,
+    light: Light | None = ...,
+    cull_backfaces: bool = ...,
+    return_depth: Literal[True],
+) -> tuple[NDArray[np.uint8], NDArray[np.float32]]: ...
+
+
+def render(
+    mesh: Any,
+    triangles: Any = None,
+    *,
+    size: int | tuple[int, int] | None = None,
+    view: str = "front",
+    texture: Any = None,
+    uv: Any = None,
+    uv_triangles: Any = None,
+    normals: Any = None,
+    camera: Camera | None = None,
+    projection: Projection = "orthographic",
+    margin: float = 0.05,
+    background: Any = (24, 24, 28),
+    color: Any = (200, 200, 200),
+    light: Light | None = None,
+    cull_backfaces: bool = False,
+    return_depth: bool = False,
+) -> NDArray[np.uint8] | tuple[NDArray[np.uint8], NDArray[np.float32]]:
+    """Render a triangle mesh to an RGB image with a z-buffer, ambient + Lambert light.
+
+    Parameters
+    ----------
+    mesh : (N, 3) float array, or an object with ``.vertices`` and ``.triangles``
+        The vertices (model frame, SPEC §0), or a Head/Face: then its ``.texture``, ``.uv``,
+        ``.uv_triangles`` and ``.normals`` are used where present and not given here.
+    triangles : (T, 3) int array
+        Corner indices into the vertices. Lighting is two-sided (open meshes are fine); the
+        winding only decides which side the normals belong to (counter-clockwise seen from
+        outside, right-hand rule).
+    size : int or (height, width), default 512
+        Image size; ignored when ``camera`` is given (the camera has its size).
+    view : str, default "front"
+        One of :data:`VIEWS` (sides are the subject's own: ``"left"`` shows the left cheek, the
+        nose pointing to the image's left, as the ``left`` photo does). Ignored with ``camera``.
+    texture : (H, W, C) uint8, optional
+        C = 1 or 2 (grey) or 3 or 4 (RGB; alpha is ignored). Needs ``uv``.
+    uv : (N, 2) or (M, 2) float, optional
+        Texture coordinates in [0, 1], origin at the texture's top-left, v down (glTF); per
+        vertex, or a table indexed by ``uv_triangles``. Interpolated perspective-correctly and
+        sampled bilinearly (clamped at the border).
+    uv_triangles : (T, 3) int, optional
+        Per-corner indices into ``uv`` (for texture seams); default: ``triangles``.
+    normals : (N, 3) float, optional
+        Per-vertex normals; default: area-weighted averages of the face normals.
+    camera : Camera, optional
+        Use this camera instead of framing the mesh for ``view``; pass the same camera for every
+        frame of an animation so that nothing jitters.
+    projection : "orthographic" or "perspective", default "orthographic"
+        For the automatic camera (see :meth:`Camera.for_view`).
+    margin : float, default 0.05
+        For the automatic camera: fraction of the image left free on each side.
+    background, color : RGB triples of 0..255
+        Colour of empty pixels, and of the surface without a texture.
+    light : Light, optional
+        Default ``Light()``: ambient 0.3, diffuse 0.75, from the viewer's upper left.
+        ``facers.render.UNLIT`` draws colours unshaded.
+    cull_backfaces : bool, default False
+        Skip triangles seen from behind (clockwise on screen). For a closed mesh wound
+        counter-clockwise (seen from outside) the image is the same and rendering about twice as
+        fast; an open mesh (a head without a neck cap) then shows holes where its inside shows.
+    return_depth : bool, default False
+        Also return the (H, W) float32 camera-frame depth, ``inf`` where no surface is seen.
+
+    Returns
+    -------
+    image : (H, W, 3) uint8
+    depth : (H, W) float32, only with ``return_depth=True``
+
+    The GIL is released while rendering; calls from several threads run in parallel.
+    """
+    extras: dict[str, Any] = {
+        "texture": texture,
+        "uv": uv,
+        "uv_triangles": uv_triangles,
+        "normals": normals,
+    }
+    vertices, triangles = _unpack_mesh(mesh, triangles, extras)
+    texture, uv, uv_triangles, normals = (
+        extras["texture"],
+        extras["uv"],
+        extras["uv_triangles"],
+        extras["normals"],
+    )
+    v = as_float_array(vertices, "vertices", ("N", 3))
+    t = as_indices(triangles, "triangles", ("T", 3), len(v))
+    n = None if normals is None else as_float_array(normals, "normals", (len(v), 3))
+    tex = uvs = ut = None
+    if texture is not None or uv is not None or uv_triangles is not None:
+        if texture is None:
+            raise InputError("texture: uv was given without a texture")
+        if uv is None:
+            raise InputError("uv: a texture needs texture coordinates")
+        tex = as_image(texture, "texture")
+        uvs = as_float_array(uv, "uv", ("M", 2))
+        if uv_triangles is None:
+            if len(uvs) != len(v):
+                raise ShapeError(
+                    f"uv: expected one coordinate per vertex, shape ({len(v)}, 2), got "
+                    f"({len(uvs)}, 2) (or pass uv_triangles)"
+                )
+        else:
+            ut = as_indices(
+                uv_triangles, "uv_triangles", (len(t), 3), len(uvs), what="texture coordinates"
+            )
+    if camera is None:
+        camera = Camera.for_view(
+            view,
+            v,
+            size=_DEFAULT_SIZE if size is None else size,
+            projection=projection,
+            margin=margin,
+        )
+    elif not isinstance(camera, Camera):
+        raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
+    elif size is not None and _as_size(size) != camera.size:
+        raise InputError(f"size: {size!r} disagrees with the camera's (height, width) {camera.size}")
+    light = Light() if light is None else light
+    if not isinstance(light, Light):
+        raise InputError(f"light: expected a facers.Light, got {type(light).__name__}")
+    bg = _as_color(background, "background")
+    base = _as_color(color, "color")
+    rot = camera.rotation
+    image, depth = _core.render_mesh(
+        v,
+        t,
+        n,
+        tex,
+        uvs,
+        ut,
+        (
+            (float(rot[0, 0]), float(rot[0, 1]), float(rot[0, 2])),
+            (float(rot[1, 0]), float(rot[1, 1]), float(rot[1, 2])),
+            (float(rot[2, 0]), float(rot[2, 1]), float(rot[2, 2])),
+        ),
+        (float(camera.translation[0]), float(camera.translation[1]), float(camera.translation[2])),
+        camera.focal,
+        (float(camera.principal[0]), float(camera.principal[1])),
+        camera.width,
+        camera.height,
+        camera.projection == "perspective",
+        camera.near,
+        light.camera_direction(camera),
+        float(light.ambient),
+        float(light.diffuse),
+        bg,
+        base,
+        bool(cull_backfaces),
+    )
+    return (image, depth) if return_depth else image

@@ -1,0 +1,676 @@
+//! The z-buffered preview renderer: a triangle mesh, optionally textured, seen by an
+//! orthographic or perspective camera, shaded with ambient + two-sided Lambert light.
+//!
+//! **Camera frame.** A model point `p` goes to the camera frame by `q = R·p + t` (world→camera
+//! rotation `R`, translation `t`). The camera frame is OpenCV's: `x` right, `y` down, `z`
+//! forward, so the depth of a point is `q.z` (larger is farther). Pixels follow
+//! [`crate::image`]: the centre of pixel `(col, row)` is at `(col, row)`.
+//!
+//! - Orthographic: `(col, row) = (f·q.x + cx, f·q.y + cy)`; every depth is visible (points behind
+//!   the camera plane have a negative depth but are drawn like the others).
+//! - Perspective: `(col, row) = (f·q.x / q.z + cx, f·q.y / q.z + cy)`; only `q.z ≥ near` is
+//!   visible. Triangles crossing the near plane are **clipped** against it in camera space (one
+//!   Sutherland–Hodgman pass, giving one or two triangles), so a mesh the camera is inside of
+//!   still draws correctly; triangles entirely behind it are skipped.
+//!
+//! Python's `facers.Camera.project` applies the same formulas in float64; vertices are
+//! transformed here in float64 too, so both agree to float32 rounding.
+//!
+//! **Interpolation.** The rasterizer ([`crate::raster`]) gives screen-space barycentric weights
+//! `b_k`. Depth and attributes are interpolated perspective-correctly: with `w_k = b_k / z_k`,
+//! the depth is `1 / Σ w_k` and the attribute weights are `w_k / Σ w_k` (orthographic: `b_k`
+//! themselves). Clipped triangles carry the barycentric coordinates of their corners in the
+//! original triangle, so attributes are always looked up on the original triangle.
+//!
+//! **Shading.** `shade = ambient + diffuse · max(0, n·l)` with `l` the (camera-frame) direction
+//! towards the light and `n` the interpolated, normalized vertex normal. Lighting is two-sided:
+//! on a triangle seen from its back (its corners turn clockwise on screen, against the
+//! right-hand-rule normal `(b−a)×(c−a)`), `n` is flipped, so open meshes read correctly from
+//! inside. Normals are those given (expected to agree with the winding) or area-weighted
+//! averages of the face normals. The colour is the texture sample (bilinear; grey for 1–2
+//! channels, RGB for 3–4, alpha ignored) or the base colour, times `shade`.
+//!
+//! **Parallelism.** Vertices and triangle setup run in parallel; triangles are then binned into
+//! row bands, and each band rasterizes its triangles in mesh order (a visibility pass keeping
+//! depth, triangle and barycentric weights per pixel, then a shading pass over visible pixels
+//! only). Equal depths keep the earlier triangle, so results do not depend on the thread count.
+
+use rayon::prelude::*;
+
+use crate::error::{CoreError, Result, check_finite_f32, check_indices};
+use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
+use crate::raster::{Clip, Triangle};
+
+/// Largest image side the renderer accepts, in pixels.
+pub const MAX_SIDE: usize = 1 << 14;
+
+/// Rows per band of parallel work.
+const BAND_ROWS: usize = 16;
+
+/// How a camera maps camera-frame points to pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Projection {
+    /// Parallel projection: `f` is in pixels per model unit.
+    Orthographic,
+    /// Pinhole projection: `f` is the focal length in pixels; points nearer than `near`
+    /// (a camera-frame depth > 0) are clipped away.
+    Perspective {
+        /// The near clipping plane's depth.
+        near: f64,
+    },
+}
+
+/// A camera: world→camera rigid transform and projection to a `width × height` image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// World→camera rotation `R` (rows are the camera axes in model coordinates).
+    pub rotation: [[f64; 3]; 3],
+    /// World→camera translation `t`.
+    pub translation: [f64; 3],
+    /// Pixels per unit (orthographic) or focal length in pixels (perspective).
+    pub focal: f64,
+    /// Pixel coordinates `(cx, cy)` of the optical axis.
+    pub principal: [f64; 2],
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+    /// The projection.
+    pub projection: Projection,
+}
+
+impl Camera {
+    /// Checks the camera's numbers: finite, `focal > 0`, `near > 0`, sizes in `1..=MAX_SIDE`.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 || self.width > MAX_SIDE || self.height > MAX_SIDE {
+            return Err(CoreError::value(
+                "size",
+                format!("image size must be 1..={MAX_SIDE} pixels a side, got {} x {}", self.height, self.width),
+            ));
+        }
+        let numbers = self.rotation.iter().flatten().chain(&self.translation).chain(&self.principal);
+        if numbers.clone().any(|v| !v.is_finite()) {
+            return Err(CoreError::value("camera", "rotation, translation and principal point must be finite"));
+        }
+        if !(self.focal.is_finite() && self.focal > 0.0) {
+            return Err(CoreError::value("camera", format!("focal must be finite and > 0, got {}", self.focal)));
+        }
+        if let Projection::Perspective { near } = self.projection {
+            if !(near.is_finite() && near > 0.0) {
+                return Err(CoreError::value("camera", format!("near must be finite and > 0, got {near}")));
+            }
+        }
+        Ok(())
+    }
+
+    /// The camera-frame position `R·p + t`.
+    #[inline]
+    pub fn to_camera(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = &self.rotation;
+        let t = &self.translation;
+        [
+            r[0][0] * p[0] + r[0][1] * p[1] + r[0][2] * p[2] + t[0],
+            r[1][0] * p[0] + r[1][1] * p[1] + r[1][2] * p[2] + t[1],
+            r[2][0] * p[0] + r[2][1] * p[1] + r[2][2] * p[2] + t[2],
+        ]
+    }
+
+    /// Pixel coordinates `(col, row)` of a camera-frame point (perspective: meaningful only in
+    /// front of the camera).
+    #[inline]
+    pub fn to_pixel(&self, q: [f64; 3]) -> [f64; 2] {
+        match self.projection {
+            Projection::Orthographic => {
+                [self.focal * q[0] + self.principal[0], self.focal * q[1] + self.principal[1]]
+            }
+            Projection::Perspective { .. } => [
+                self.focal * q[0] / q[2] + self.principal[0],
+                self.focal * q[1] / q[2] + self.principal[1],
+            ],
+        }
+    }
+
+    /// Pixel coordinates and depth of a model point.
+    pub fn project(&self, p: [f64; 3]) -> ([f64; 2], f64) {
+        let q = self.to_camera(p);
+        (self.to_pixel(q), q[2])
+    }
+
+    fn rotate(&self, n: [f32; 3]) -> [f32; 3] {
+        let r = &self.rotation;
+        let n = [f64::from(n[0]), f64::from(n[1]), f64::from(n[2])];
+        [
+            (r[0][0] * n[0] + r[0][1] * n[1] + r[0][2] * n[2]) as f32,
+            (r[1][0] * n[0] + r[1][1] * n[1] + r[1][2] * n[2]) as f32,
+            (r[2][0] * n[0] + r[2][1] * n[1] + r[2][2] * n[2]) as f32,
+        ]
+    }
+}
+
+/// Ambient + directional light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Direction towards the light, in the camera frame (normalized here; zero means no
+    /// directional light).
+    pub direction: [f32; 3],
+    /// Ambient term.
+    pub ambient: f32,
+    /// Weight of the Lambert term.
+    pub diffuse: f32,
+}
+
+/// Colours and light.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Style {
+    /// Colour of pixels no triangle covers.
+    pub background: [u8; 3],
+    /// Surface colour when there is no texture.
+    pub base_color: [u8; 3],
+    /// The light.
+    pub light: Light,
+    /// Skip triangles seen from behind (clockwise on screen). Exact, and about twice as fast,
+    /// for closed consistently wound meshes; wrong for open ones seen from inside.
+    pub cull_backfaces: bool,
+}
+
+/// A triangle mesh: flat `(N, 3)` vertices, `(T, 3)` corner indices, optional `(N, 3)` normals.
+#[derive(Debug, Clone, Copy)]
+pub struct Mesh<'a> {
+    /// Vertex positions, `3·N` values.
+    pub vertices: &'a [f32],
+    /// Corner indices, `3·T` values below `N`.
+    pub triangles: &'a [u32],
+    /// Per-vertex normals, `3·N` values, or `None` to compute area-weighted ones.
+    pub normals: Option<&'a [f32]>,
+}
+
+/// A texture and where the mesh's corners sample it.
+#[derive(Debug, Clone, Copy)]
+pub struct Texture<'a> {
+    /// The image.
+    pub image: ImageRef<'a>,
+    /// Texture coordinates `(u, v)` (origin top-left, v down), `2·M` values.
+    pub uv: &'a [f32],
+    /// Per-corner indices into `uv` (`3·T` values, for seams), or `None` when `uv` is per vertex
+    /// (`M = N`, indexed by the triangles).
+    pub uv_triangles: Option<&'a [u32]>,
+}
+
+/// The renderer's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rendered {
+    /// `(H, W, 3)` RGB.
+    pub image: Vec<u8>,
+    /// `(H, W)` camera-frame depth, `+inf` where no triangle is seen.
+    pub depth: Vec<f32>,
+    /// Image width.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+}
+
+/// Area-weighted vertex normals: each vertex gets the sum of `(b−a)×(c−a)` over its triangles,
+/// normalized (zero where that sum vanishes). Indices must be in range.
+pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Vec<[f32; 3]> {
+    let n = vertices.len() / 3;
+    let mut acc = vec![[0f32; 3]; n];
+    let v = |i: u32| {
+        let i = i as usize * 3;
+        [vertices[i], vertices[i + 1], vertices[i + 2]]
+    };
+    for t in triangles.chunks_exact(3) {
+        let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
+        let fc = cross(sub(b, a), sub(c, a));
+        for &i in t {
+            let s = &mut acc[i as usize];
+            s[0] += fc[0];
+            s[1] += fc[1];
+            s[2] += fc[2];
+        }
+    }
+    acc.par_iter_mut().for_each(|s| *s = normalize(*s));
+    acc
+}
+
+#[inline]
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline]
+fn normalize(a: [f32; 3]) -> [f32; 3] {
+    let len2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+    if len2 > 0.0 && len2.is_finite() {
+        let inv = 1.0 / len2.sqrt();
+        [a[0] * inv, a[1] * inv, a[2] * inv]
+    } else {
+        [0.0; 3]
+    }
+}
+
+/// A triangle ready for the bands: the raster setup, its source triangle, per-corner depth data
+/// and, when clipped, its corners' barycentric coordinates in the source triangle.
+struct Prim {
+    tri: Triangle,
+    src: u32,
+    /// Perspective: `1 / z` per corner; orthographic: `z`.
+    zk: [f32; 3],
+    /// Row `k` holds corner `k`'s weights of the source triangle's vertices.
+    corners: Option<Box<[[f32; 3]; 3]>>,
+}
+
+fn check_mesh(mesh: &Mesh<'_>) -> Result<usize> {
+    if mesh.vertices.len() % 3 != 0 {
+        return Err(CoreError::value("vertices", "length is not a multiple of 3"));
+    }
+    if mesh.triangles.len() % 3 != 0 {
+        return Err(CoreError::value("triangles", "length is not a multiple of 3"));
+    }
+    let n = mesh.vertices.len() / 3;
+    if n == 0 {
+        return Err(CoreError::value("vertices", "array is empty"));
+    }
+    if mesh.triangles.is_empty() {
+        return Err(CoreError::value("triangles", "array is empty"));
+    }
+    check_finite_f32("vertices", mesh.vertices)?;
+    check_indices("triangles", mesh.triangles, n, "vertices")?;
+    if let Some(normals) = mesh.normals {
+        if normals.len() != mesh.vertices.len() {
+            return Err(CoreError::value(
+                "normals",
+                format!("expected one normal per vertex ({n}), got {}", normals.len() / 3),
+            ));
+        }
+        check_finite_f32("normals", normals)?;
+    }
+    Ok(n)
+}
+
+fn check_texture(tex: &Texture<'_>, n_vertices: usize, n_triangles: usize) -> Result<()> {
+    if tex.uv.len() % 2 != 0 {
+        return Err(CoreError::value("uv", "length is not a multiple of 2"));
+    }
+    check_finite_f32("uv", tex.uv)?;
+    let m = tex.uv.len() / 2;
+    match tex.uv_triangles {
+        None if m != n_vertices => Err(CoreError::value(
+            "uv",
+            format!("expected one texture coordinate per vertex ({n_vertices}), got {m} (or pass uv_triangles)"),
+        )),
+        None => Ok(()),
+        Some(ut) if ut.len() != 3 * n_triangles => Err(CoreError::value(
+            "uv_triangles",
+            format!("expected one row per triangle ({n_triangles}), got {}", ut.len() / 3),
+        )),
+        Some(ut) => check_indices("uv_triangles", ut, m, "texture coordinates"),
+    }
+}
+
+/// Renders `mesh` (optionally textured) as seen by `camera`. See the module docs for the
+/// conventions; errors name the offending argument.
+pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, style: &Style) -> Result<Rendered> {
+    camera.validate()?;
+    let n = check_mesh(mesh)?;
+    let n_tris = mesh.triangles.len() / 3;
+    if let Some(tex) = texture {
+        check_texture(tex, n, n_tris)?;
+    }
+    if !(style.light.ambient.is_finite() && style.light.diffuse.is_finite())
+        || style.light.direction.iter().any(|v| !v.is_finite())
+    {
+        return Err(CoreError::value("light", "ambient, diffuse and direction must be finite"));
+    }
+
+    // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
+    let cam: Vec<[f32; 3]> = mesh
+        .vertices
+        .par_chunks_exact(3)
+        .map(|p| {
+            let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
+            [q[0] as f32, q[1] as f32, q[2] as f32]
+        })
+        .collect();
+    let screen: Vec<[f32; 2]> = mesh
+        .vertices
+        .par_chunks_exact(3)
+        .map(|p| {
+            let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
+            let s = camera.to_pixel(q);
+            [s[0] as f32, s[1] as f32]
+        })
+        .collect();
+    let normals: Vec<[f32; 3]> = match mesh.normals {
+        Some(given) => given.par_chunks_exact(3).map(|n| normalize(camera.rotate([n[0], n[1], n[2]]))).collect(),
+        None => vertex_normals(mesh.vertices, mesh.triangles).into_par_iter().map(|n| camera.rotate(n)).collect(),
+    };
+
+    // Triangle setup and binning into row bands, by chunks of triangles in parallel; each
+    // chunk keeps its own bins so that the bands can visit triangles in mesh order.
+    let (w, h) = (camera.width, camera.height);
+    let n_bands = h.div_ceil(BAND_ROWS);
+    let chunks: Vec<Chunk> = mesh
+        .triangles
+        .par_chunks(3 * SETUP_CHUNK)
+        .enumerate()
+        .map(|(c, tris)| {
+            let first = c * SETUP_CHUNK;
+            let mut prims = Vec::with_capacity(tris.len() / 3);
+            for t in 0..tris.len() / 3 {
+                setup(first + t, mesh.triangles, &cam, &screen, camera, style.cull_backfaces, &mut prims);
+            }
+            let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
+            for (i, p) in prims.iter().enumerate() {
+                if let Some((y0, y1)) = p.tri.row_range() {
+                    if y0 < h {
+                        let last = (y1 / BAND_ROWS).min(n_bands - 1);
+                        for bin in &mut bins[y0 / BAND_ROWS..=last] {
+                            bin.push(i as u32);
+                        }
+                    }
+                }
+            }
+            Chunk { prims, bins }
+        })
+        .collect();
+
+    let mut image = vec![0u8; w * h * 3];
+    let mut depth = vec![f32::INFINITY; w * h];
+    let light = Light { direction: normalize(style.light.direction), ..style.light };
+    let ctx = Shading { mesh, texture, normals: &normals, style, light };
+    let perspective = matches!(camera.projection, Projection::Perspective { .. });
+    image.par_chunks_mut(BAND_ROWS * w * 3).zip(depth.par_chunks_mut(BAND_ROWS * w)).enumerate().for_each(
+        |(band, (img, dep))| {
+            let y0 = band * BAND_ROWS;
+            let rows = dep.len() / w;
+            // Visibility pass: the nearest prim per pixel and its screen-space weights.
+            let mut seen: Vec<Option<&Prim>> = vec![None; rows * w];
+            let mut bary = vec![[0f32; 2]; rows * w];
+            let clip = Clip::rows(w, y0, y0 + rows);
+            for chunk in &chunks {
+                for &pi in &chunk.bins[band] {
+                    let p = &chunk.prims[pi as usize];
+                    p.tri.for_each_span(&clip, |span| {
+                        let row = (span.y - y0) * w;
+                        let (b, d) = (span.bary, span.dbary_dx);
+                        // Σ b_k·zk_k is affine along the row.
+                        let s0 = b[0] * p.zk[0] + b[1] * p.zk[1] + b[2] * p.zk[2];
+                        let ds = d[0] * p.zk[0] + d[1] * p.zk[1] + d[2] * p.zk[2];
+                        for x in span.x_start..span.x_end {
+                            let k = (x - span.x_start) as f32;
+                            let s = s0 + k * ds;
+                            let z = if perspective { 1.0 / s } else { s };
+                            let i = row + x;
+                            if z < dep[i] {
+                                dep[i] = z;
+                                seen[i] = Some(p);
+                                bary[i] = [b[0] + k * d[0], b[1] + k * d[1]];
+                            }
+                        }
+                    });
+                }
+            }
+            // Shading pass, visible pixels only.
+            for ((px, p), b) in img.chunks_exact_mut(3).zip(&seen).zip(&bary) {
+                let rgb = match p {
+                    None => style.background,
+                    Some(p) => ctx.shade(p, *b, perspective),
+                };
+                px.copy_from_slice(&rgb);
+            }
+        },
+    );
+    Ok(Rendered { image, depth, width: w, height: h })
+}
+
+/// Triangles per unit of parallel setup.
+const SETUP_CHUNK: usize = 4096;
+
+/// The prims of a run of triangles, and for each band the indices of those that touch it.
+struct Chunk {
+    prims: Vec<Prim>,
+    bins: Vec<Vec<u32>>,
+}
+
+/// Prepares triangle `t`: pushes zero, one or two prims (two when the near plane cuts off a
+/// corner). With `cull`, triangles seen from behind are dropped.
+fn setup(
+    t: usize,
+    triangles: &[u32],
+    cam: &[[f32; 3]],
+    screen: &[[f32; 2]],
+    camera: &Camera,
+    cull: bool,
+    out: &mut Vec<Prim>,
+) {
+    let idx = [triangles[3 * t] as usize, triangles[3 * t + 1] as usize, triangles[3 * t + 2] as usize];
+    let q = [cam[idx[0]], cam[idx[1]], cam[idx[2]]];
+    let near = match camera.projection {
+        Projection::Orthographic => {
+            let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
+            if let Some(tri) = Triangle::new(pts) {
+                if !(cull && tri.is_positive()) {
+                    out.push(Prim { tri, src: t as u32, zk: [q[0][2], q[1][2], q[2][2]], corners: None });
+                }
+            }
+            return;
+        }
+        Projection::Perspective { near } => near as f32,
+    };
+    let inside = [q[0][2] >= near, q[1][2] >= near, q[2][2] >= near];
+    if inside.iter().all(|&b| b) {
+        let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
+        if let Some(tri) = Triangle::new(pts) {
+            if !(cull && tri.is_positive()) {
+                let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
+                out.push(Prim { tri, src: t as u32, zk, corners: None });
+            }
+        }
+        return;
+    }
+    if !inside.iter().any(|&b| b) {
+        return;
+    }
+    // Sutherland–Hodgman against z = near, carrying barycentric coordinates in the source.
+    const E: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut poly: Vec<([f32; 3], [f32; 3])> = Vec::with_capacity(4);
+    for k in 0..3 {
+        let j = (k + 1) % 3;
+        if inside[k] {
+            poly.push((q[k], E[k]));
+        }
+        if inside[k] != inside[j] {
+            let s = (near - q[k][2]) / (q[j][2] - q[k][2]);
+            let lerp = |a: [f32; 3], b: [f32; 3]| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])];
+            let mut p = lerp(q[k], q[j]);
+            p[2] = near;
+            poly.push((p, lerp(E[k], E[j])));
+        }
+    }
+    for fan in 1..poly.len() - 1 {
+        let c = [poly[0], poly[fan], poly[fan + 1]];
+        let pts = c.map(|(p, _)| {
+            let s = camera.to_pixel([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
+            [s[0] as f32, s[1] as f32]
+        });
+        if let Some(tri) = Triangle::new(pts).filter(|tri| !(cull && tri.is_positive())) {
+            out.push(Prim {
+                tri,
+                src: t as u32,
+                zk: c.map(|(p, _)| 1.0 / p[2]),
+                corners: Some(Box::new(c.map(|(_, b)| b))),
+            });
+        }
+    }
+}
+
+struct Shading<'a> {
+    mesh: &'a Mesh<'a>,
+    texture: Option<&'a Texture<'a>>,
+    normals: &'a [[f32; 3]],
+    style: &'a Style,
+    light: Light,
+}
+
+impl Shading<'_> {
+    /// The colour of a visible pixel of prim `p` at screen-space weights `(b0, b1, 1−b0−b1)`.
+    #[inline]
+    fn shade(&self, p: &Prim, b: [f32; 2], perspective: bool) -> [u8; 3] {
+        let mut w = [b[0], b[1], 1.0 - b[0] - b[1]];
+        if perspective {
+            let s = [w[0] * p.zk[0], w[1] * p.zk[1], w[2] * p.zk[2]];
+            let inv = 1.0 / (s[0] + s[1] + s[2]);
+            w = [s[0] * inv, s[1] * inv, s[2] * inv];
+        }
+        if let Some(c) = &p.corners {
+            w = [
+                w[0] * c[0][0] + w[1] * c[1][0] + w[2] * c[2][0],
+                w[0] * c[0][1] + w[1] * c[1][1] + w[2] * c[2][1],
+                w[0] * c[0][2] + w[1] * c[1][2] + w[2] * c[2][2],
+            ];
+        }
+        let t = p.src as usize;
+        let tri = &self.mesh.triangles[3 * t..3 * t + 3];
+        let mut n = [0f32; 3];
+        for k in 0..3 {
+            let nk = self.normals[tri[k] as usize];
+            n[0] += w[k] * nk[0];
+            n[1] += w[k] * nk[1];
+            n[2] += w[k] * nk[2];
+        }
+        let mut n = normalize(n);
+        if n == [0.0; 3] {
+            n = [0.0, 0.0, -1.0]; // no usable normal: face the camera
+        } else if p.tri.is_positive() {
+            // Seen from its back (clockwise on screen in y-down pixels = the winding normal
+            // points away from the camera): light the side we see.
+            n = [-n[0], -n[1], -n[2]];
+        }
+        let l = self.light.direction;
+        let lambert = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+        let shade = self.light.ambient + self.light.diffuse * lambert;
+        let color = match self.texture {
+            None => self.style.base_color.map(f32::from),
+            Some(tex) => {
+                let ut = tex.uv_triangles.map_or(tri, |ut| &ut[3 * t..3 * t + 3]);
+                let (mut u, mut v) = (0f32, 0f32);
+                for k in 0..3 {
+                    let j = ut[k] as usize * 2;
+                    u += w[k] * tex.uv[j];
+                    v += w[k] * tex.uv[j + 1];
+                }
+                let img = &tex.image;
+                let (x, y) = uv_to_pixel(u, v, img.width(), img.height());
+                let mut out = [0f32; MAX_CHANNELS];
+                img.sample_bilinear(x, y, &mut out);
+                if img.channels() >= 3 { [out[0], out[1], out[2]] } else { [out[0]; 3] }
+            }
+        };
+        color.map(|c| to_u8(c * shade))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn front_camera(size: usize, projection: Projection, distance: f64) -> Camera {
+        // Model +z towards the camera: R = diag(1, -1, -1).
+        Camera {
+            rotation: [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+            translation: [0.0, 0.0, distance],
+            focal: match projection {
+                Projection::Orthographic => size as f64 / 2.5,
+                Projection::Perspective { .. } => size as f64 * distance / 2.5,
+            },
+            principal: [(size as f64 - 1.0) / 2.0; 2],
+            width: size,
+            height: size,
+            projection,
+        }
+    }
+
+    fn style() -> Style {
+        Style {
+            background: [0, 0, 0],
+            base_color: [200, 200, 200],
+            light: Light { direction: [0.0, 0.0, -1.0], ambient: 0.2, diffuse: 0.8 },
+            cull_backfaces: false,
+        }
+    }
+
+    /// A closed octahedron of radius 1, wound counter-clockwise seen from outside.
+    fn octahedron() -> (Vec<f32>, Vec<u32>) {
+        let v = vec![1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1.];
+        let t = vec![0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5];
+        (v, t)
+    }
+
+    #[test]
+    fn octahedron_depth_and_silhouette() {
+        let (v, t) = octahedron();
+        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
+            let cam = front_camera(33, projection, 5.0);
+            let out = render(&mesh, None, &cam, &style()).unwrap();
+            // The centre pixel sees the +z tip at depth 4.
+            let c = 16 * 33 + 16;
+            assert!((out.depth[c] - 4.0).abs() < 1e-3, "{projection:?}: {}", out.depth[c]);
+            assert!(out.depth[0].is_infinite());
+            assert_eq!(&out.image[0..3], &[0, 0, 0]);
+            // Lit from the camera: bright facets.
+            assert!(out.image[3 * c] > 100);
+        }
+    }
+
+    #[test]
+    fn near_plane_clips_instead_of_dropping() {
+        // A big quad at z from -10 to +10 (model), camera at z = 5 looking down -z in
+        // perspective: the quad crosses the near plane; the part in front must be drawn.
+        let v = vec![-1., -1., 10., 1., -1., 10., 1., 1., -10., -1., 1., -10.];
+        let t = vec![0, 1, 2, 0, 2, 3];
+        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let cam = front_camera(64, Projection::Perspective { near: 0.5 }, 5.0);
+        let out = render(&mesh, None, &cam, &style()).unwrap();
+        let covered = out.depth.iter().filter(|d| d.is_finite()).count();
+        assert!(covered > 100);
+        assert!(out.depth.iter().filter(|d| d.is_finite()).all(|&d| d >= 0.5 - 1e-4));
+    }
+
+    #[test]
+    fn shared_edges_leave_no_holes() {
+        // A quad split in two, filling the frame: every pixel is covered.
+        let v = vec![-2., -2., 0., 2., -2., 0., 2., 2., 0., -2., 2., 0.];
+        let t = vec![0, 1, 2, 0, 2, 3];
+        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let cam = front_camera(40, Projection::Orthographic, 3.0);
+        let out = render(&mesh, None, &cam, &style()).unwrap();
+        assert!(out.depth.iter().all(|&d| (d - 3.0).abs() < 1e-5));
+    }
+
+    #[test]
+    fn bad_input_is_reported() {
+        let (v, t) = octahedron();
+        let cam = front_camera(8, Projection::Orthographic, 5.0);
+        let bad_t = vec![0, 1, 9];
+        let mesh = Mesh { vertices: &v, triangles: &bad_t, normals: None };
+        assert!(matches!(render(&mesh, None, &cam, &style()), Err(CoreError::Index { arg: "triangles", .. })));
+        let mut nan_v = v.clone();
+        nan_v[4] = f32::NAN;
+        let mesh = Mesh { vertices: &nan_v, triangles: &t, normals: None };
+        assert!(matches!(render(&mesh, None, &cam, &style()), Err(CoreError::NonFinite { arg: "vertices", .. })));
+        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let zero = Camera { width: 0, ..cam };
+        assert!(render(&mesh, None, &zero, &style()).is_err());
+        let tex_data = [0u8; 12];
+        let image = ImageRef::new("texture", &tex_data, 2, 2, 3).unwrap();
+        let short_uv = [0.0f32; 4];
+        let tex = Texture { image, uv: &short_uv, uv_triangles: None };
+        assert!(matches!(render(&mesh, Some(&tex), &cam, &style()), Err(CoreError::Value { arg: "uv", .. })));
+    }
+}
