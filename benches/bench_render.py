@@ -22,9 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _harness import median_seconds, report  # noqa: E402
-
-import facers  # noqa: E402
+import facers
+from _harness import median_seconds, report
 
 SIZE = 512
 
@@ -123,10 +122,14 @@ def main() -> None:
     report("render 50k tris 512^2 (ortho, grey)", ours, "OpenCV painter", peer, "<= 10 ms")
     peer_np = median_seconds(lambda: zbuffer_numpy(v, t, cam), repeat=5, warmup=1)
     report("render 50k tris 512^2 (ortho, grey)", ours, "numpy z-buffer", peer_np, "<= 10 ms")
-    textured = median_seconds(lambda: facers.render(v, t, camera=cam_p, texture=tex, uv=uv), repeat=30)
+    textured = median_seconds(
+        lambda: facers.render(v, t, camera=cam_p, texture=tex, uv=uv), repeat=30
+    )
     report("render 50k tris 512^2 (persp, textured)", textured, "OpenCV painter", peer, "<= 10 ms")
     culled = median_seconds(lambda: facers.render(v, t, camera=cam, cull_backfaces=True), repeat=30)
-    report("render 50k tris 512^2 (ortho, grey, culled)", culled, "OpenCV painter", peer, "<= 10 ms")
+    report(
+        "render 50k tris 512^2 (ortho, grey, culled)", culled, "OpenCV painter", peer, "<= 10 ms"
+    )
     # The same work with the mesh's arrays already in the core's dtypes and a fixed camera:
     # what an animation loop pays per frame.
     print(f"facers frames/s (ortho, grey): {1 / ours:.0f}; (persp, textured): {1 / textured:.0f}")

@@ -7,12 +7,11 @@ import math
 import threading
 from typing import Any
 
+import facers
 import numpy as np
 import pytest
-from numpy.typing import NDArray
-
-import facers
 from facers.render import UNLIT, view_rotation
+from numpy.typing import NDArray
 
 F = NDArray[np.float64]
 
@@ -52,7 +51,7 @@ def icosphere(subdivisions: int = 2) -> tuple[F, Any]:
     for _ in range(subdivisions):
         cache: dict[tuple[int, int], int] = {}
 
-        def mid(i: int, j: int) -> int:
+        def mid(i: int, j: int, cache: dict[tuple[int, int], int] = cache) -> int:
             key = (min(i, j), max(i, j))
             if key not in cache:
                 m = v[i] + v[j]
@@ -68,9 +67,9 @@ def icosphere(subdivisions: int = 2) -> tuple[F, Any]:
     return np.array(v), np.array(faces)
 
 
-def torus(n_major: int = 48, n_minor: int = 24, major: float = 1.0, minor: float = 0.4) -> tuple[
-    F, Any, F
-]:
+def torus(
+    n_major: int = 48, n_minor: int = 24, major: float = 1.0, minor: float = 0.4
+) -> tuple[F, Any, F]:
     """A torus around the y axis with a seamed uv grid (u around the ring, v around the tube)."""
     s = np.linspace(0, 2 * np.pi, n_major + 1)
     r = np.linspace(0, 2 * np.pi, n_minor + 1)
@@ -126,7 +125,7 @@ def bilinear(tex: NDArray[np.uint8], x: float, y: float) -> NDArray[np.float64]:
     h, w = tex.shape[:2]
     x = min(max(x, 0.0), w - 1.0)
     y = min(max(y, 0.0), h - 1.0)
-    x0, y0 = int(math.floor(x)), int(math.floor(y))
+    x0, y0 = math.floor(x), math.floor(y)
     x1, y1 = min(x0 + 1, w - 1), min(y0 + 1, h - 1)
     fx, fy = x - x0, y - y0
     t = tex.astype(np.float64)
@@ -245,12 +244,14 @@ def test_perspective_uv_is_perspective_correct() -> None:
     # A long floor quad receding from the camera: affine (screen-linear) uv would put the
     # middle of the texture at the middle of the screen; perspective-correct uv puts it nearer
     # the far edge.
-    v = np.array([[-1, 0, 0], [1, 0, 0], [1, 0, -8], [-1, 0, -8]], float) + [0, -1, 0]
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, -1, -8], [-1, -1, -8]], float)
     t = np.array([[0, 1, 2], [0, 2, 3]])
     uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float)
     tex = np.zeros((64, 1, 3), np.uint8)
     tex[:32] = 255  # the far half (v < 0.5) white
-    cam = facers.Camera(np.diag([1.0, -1.0, -1.0]), (0, 0, 2), 60.0, (31.5, 31.5), 64, 64, "perspective")
+    cam = facers.Camera(
+        np.diag([1.0, -1.0, -1.0]), (0, 0, 2), 60.0, (31.5, 31.5), 64, 64, "perspective"
+    )
     img = facers.render(v, t, texture=tex, uv=uv, camera=cam, light=UNLIT)
     col = img[:, 32, 0].astype(float)
     rows = np.flatnonzero(img[:, 32].astype(int).sum(-1) != 24 * 3)  # covered rows
@@ -296,7 +297,7 @@ def test_depth_is_inf_where_empty_and_matches_a_sphere() -> None:
 def test_camera_project_agrees_with_the_renderer(projection: str, view: str) -> None:
     # Tiny triangles around chosen points: the renderer must draw each at the pixel
     # Camera.project names, at the depth it names.
-    v, t = head_like(2)
+    v, _ = head_like(2)
     cam = facers.Camera.for_view(view, v, size=(60, 80), projection=projection)  # type: ignore[arg-type]
     rng = np.random.default_rng(1)
     for p in v[rng.choice(len(v), 8, replace=False)]:
@@ -310,7 +311,7 @@ def test_camera_project_agrees_with_the_renderer(projection: str, view: str) -> 
         else:
             q = np.c_[(pix - cam.principal) / cam.focal * z[0], np.full(3, z[0])]
         model = (q - cam.translation) @ cam.rotation
-        img, depth = facers.render(model, [[0, 1, 2]], camera=cam, return_depth=True)
+        _, depth = facers.render(model, [[0, 1, 2]], camera=cam, return_depth=True)
         covered = np.argwhere(np.isfinite(depth))
         assert covered.tolist() == [[int(centre[1]), int(centre[0])]]
         np.testing.assert_allclose(depth[int(centre[1]), int(centre[0])], z[0], rtol=1e-5)
@@ -318,7 +319,7 @@ def test_camera_project_agrees_with_the_renderer(projection: str, view: str) -> 
 
 
 def test_camera_for_view_frames_the_mesh() -> None:
-    v, t = head_like(2)
+    v, _ = head_like(2)
     for projection in ("orthographic", "perspective"):
         cam = facers.Camera.for_view("front", v, size=(100, 200), projection=projection)  # type: ignore[arg-type]
         xy = cam.project(v)
@@ -407,7 +408,7 @@ def test_other_views() -> None:
     offsets = {}
     for view in ("front", "three_quarter", "left", "three_quarter_right", "right"):
         cam = facers.Camera.for_view(view, v, size=128)
-        img, depth = facers.render(v, t, camera=cam, return_depth=True)
+        _, depth = facers.render(v, t, camera=cam, return_depth=True)
         (col, row), z = (a[0] for a in cam.project(tip, return_depth=True))
         if view == "front":  # the tip is seen (from the sides it is on the outline)
             assert depth[round(row), round(col)] == pytest.approx(z, abs=0.02)
@@ -552,8 +553,10 @@ def test_near_plane_clipping_when_the_camera_is_inside() -> None:
     # A camera at the centre of a big sphere sees its inside everywhere, at depth ≈ the radius.
     v, t = icosphere(3)
     v = v * 10
-    cam = facers.Camera(view_rotation("front"), (0, 0, 0), 20.0, (15.5, 15.5), 32, 32, "perspective", 0.5)
-    img, depth = facers.render(v, t, camera=cam, return_depth=True)
+    cam = facers.Camera(
+        view_rotation("front"), (0, 0, 0), 20.0, (15.5, 15.5), 32, 32, "perspective", 0.5
+    )
+    _, depth = facers.render(v, t, camera=cam, return_depth=True)
     assert np.isfinite(depth).all()
     yy, xx = np.mgrid[0:32, 0:32]
     distance = depth * np.sqrt(1 + ((xx - 15.5) ** 2 + (yy - 15.5) ** 2) / 20.0**2)
@@ -561,7 +564,9 @@ def test_near_plane_clipping_when_the_camera_is_inside() -> None:
     # A wide-angle camera 0.3 from the wall, looking away from it, near plane at 3: the inside
     # of the sphere is cut away exactly where it is nearer than 3 (triangles crossing the plane
     # are clipped, not dropped).
-    cam = facers.Camera(view_rotation("front"), (0, 0, 9.7), 5.0, (15.5, 15.5), 32, 32, "perspective", 3.0)
+    cam = facers.Camera(
+        view_rotation("front"), (0, 0, 9.7), 5.0, (15.5, 15.5), 32, 32, "perspective", 3.0
+    )
     _, depth = facers.render(v, t, camera=cam, return_depth=True)
     centre = -cam.rotation.T @ cam.translation
     ray = np.stack([(xx - 15.5) / 5.0, (yy - 15.5) / 5.0, np.ones((32, 32))], -1) @ cam.rotation
@@ -601,13 +606,33 @@ def _mesh() -> tuple[F, Any]:
         ({"size": "big"}, facers.InputError, "size"),
         ({"texture": np.zeros((8, 8, 3), np.uint8)}, facers.InputError, "uv"),
         ({"uv": np.zeros((42, 2))}, facers.InputError, "texture"),
-        ({"texture": np.zeros((8, 8, 3), np.uint8), "uv": np.zeros((5, 2))}, facers.ShapeError, "uv"),
-        ({"texture": np.zeros((8, 8, 3)), "uv": np.zeros((42, 2))}, facers.DTypeError, "texture"),
-        ({"texture": np.zeros((0, 8, 3), np.uint8), "uv": np.zeros((42, 2))}, facers.InputError, "texture"),
-        ({"texture": np.zeros((8, 8, 5), np.uint8), "uv": np.zeros((42, 2))}, facers.ShapeError, "texture"),
-        ({"texture": np.zeros((8, 8, 3), np.uint8), "uv": np.full((42, 2), np.inf)}, facers.NonFiniteError, "uv"),
         (
-            {"texture": np.zeros((8, 8, 3), np.uint8), "uv": np.zeros((5, 2)), "uv_triangles": [[0, 1, 7]]},
+            {"texture": np.zeros((8, 8, 3), np.uint8), "uv": np.zeros((5, 2))},
+            facers.ShapeError,
+            "uv",
+        ),
+        ({"texture": np.zeros((8, 8, 3)), "uv": np.zeros((42, 2))}, facers.DTypeError, "texture"),
+        (
+            {"texture": np.zeros((0, 8, 3), np.uint8), "uv": np.zeros((42, 2))},
+            facers.InputError,
+            "texture",
+        ),
+        (
+            {"texture": np.zeros((8, 8, 5), np.uint8), "uv": np.zeros((42, 2))},
+            facers.ShapeError,
+            "texture",
+        ),
+        (
+            {"texture": np.zeros((8, 8, 3), np.uint8), "uv": np.full((42, 2), np.inf)},
+            facers.NonFiniteError,
+            "uv",
+        ),
+        (
+            {
+                "texture": np.zeros((8, 8, 3), np.uint8),
+                "uv": np.zeros((5, 2)),
+                "uv_triangles": [[0, 1, 7]],
+            },
             facers.ShapeError,
             "uv_triangles",
         ),

@@ -23,14 +23,14 @@ __version__: str = _core.__version__
 __all__ = [
     "VIEWS",
     "Camera",
-    "Light",
-    "render",
     "DTypeError",
     "FacersError",
     "FacersIOError",
     "IndexRangeError",
     "InputError",
+    "Light",
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "render",
 ]

@@ -18,7 +18,9 @@ def render_mesh(
     texture: NDArray[np.uint8] | None,
     uv: NDArray[np.float32] | None,
     uv_triangles: NDArray[np.uint32] | None,
-    rotation: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]],
+    rotation: tuple[
+        tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]
+    ],
     translation: tuple[float, float, float],
     focal: float,
     principal: tuple[float, float],

@@ -99,9 +99,7 @@ def _as_projection(projection: Any) -> Projection:
         return "orthographic"
     if projection == "perspective":
         return "perspective"
-    raise InputError(
-        f"projection: expected 'orthographic' or 'perspective', got {projection!r}"
-    )
+    raise InputError(f"projection: expected 'orthographic' or 'perspective', got {projection!r}")
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -225,7 +223,9 @@ class Camera:
         return out
 
     @overload
-    def project(self, points: Any, *, return_depth: Literal[False] = ...) -> NDArray[np.float64]: ...
+    def project(
+        self, points: Any, *, return_depth: Literal[False] = ...
+    ) -> NDArray[np.float64]: ...
     @overload
     def project(
         self, points: Any, *, return_depth: Literal[True]
@@ -472,7 +472,9 @@ def render(
     elif not isinstance(camera, Camera):
         raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
     elif size is not None and _as_size(size) != camera.size:
-        raise InputError(f"size: {size!r} disagrees with the camera's (height, width) {camera.size}")
+        raise InputError(
+            f"size: {size!r} disagrees with the camera's (height, width) {camera.size}"
+        )
     light = Light() if light is None else light
     if not isinstance(light, Light):
         raise InputError(f"light: expected a facers.Light, got {type(light).__name__}")

@@ -85,19 +85,36 @@ impl Camera {
         if self.width == 0 || self.height == 0 || self.width > MAX_SIDE || self.height > MAX_SIDE {
             return Err(CoreError::value(
                 "size",
-                format!("image size must be 1..={MAX_SIDE} pixels a side, got {} x {}", self.height, self.width),
+                format!(
+                    "image size must be 1..={MAX_SIDE} pixels a side, got {} x {}",
+                    self.height, self.width
+                ),
             ));
         }
-        let numbers = self.rotation.iter().flatten().chain(&self.translation).chain(&self.principal);
+        let numbers = self
+            .rotation
+            .iter()
+            .flatten()
+            .chain(&self.translation)
+            .chain(&self.principal);
         if numbers.clone().any(|v| !v.is_finite()) {
-            return Err(CoreError::value("camera", "rotation, translation and principal point must be finite"));
+            return Err(CoreError::value(
+                "camera",
+                "rotation, translation and principal point must be finite",
+            ));
         }
         if !(self.focal.is_finite() && self.focal > 0.0) {
-            return Err(CoreError::value("camera", format!("focal must be finite and > 0, got {}", self.focal)));
+            return Err(CoreError::value(
+                "camera",
+                format!("focal must be finite and > 0, got {}", self.focal),
+            ));
         }
         if let Projection::Perspective { near } = self.projection {
             if !(near.is_finite() && near > 0.0) {
-                return Err(CoreError::value("camera", format!("near must be finite and > 0, got {near}")));
+                return Err(CoreError::value(
+                    "camera",
+                    format!("near must be finite and > 0, got {near}"),
+                ));
             }
         }
         Ok(())
@@ -120,9 +137,10 @@ impl Camera {
     #[inline]
     pub fn to_pixel(&self, q: [f64; 3]) -> [f64; 2] {
         match self.projection {
-            Projection::Orthographic => {
-                [self.focal * q[0] + self.principal[0], self.focal * q[1] + self.principal[1]]
-            }
+            Projection::Orthographic => [
+                self.focal * q[0] + self.principal[0],
+                self.focal * q[1] + self.principal[1],
+            ],
             Projection::Perspective { .. } => [
                 self.focal * q[0] / q[2] + self.principal[0],
                 self.focal * q[1] / q[2] + self.principal[1],
@@ -239,7 +257,11 @@ fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 #[inline]
 fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -301,12 +323,17 @@ fn check_texture(tex: &Texture<'_>, n_vertices: usize, n_triangles: usize) -> Re
     match tex.uv_triangles {
         None if m != n_vertices => Err(CoreError::value(
             "uv",
-            format!("expected one texture coordinate per vertex ({n_vertices}), got {m} (or pass uv_triangles)"),
+            format!(
+                "expected one texture coordinate per vertex ({n_vertices}), got {m} (or pass uv_triangles)"
+            ),
         )),
         None => Ok(()),
         Some(ut) if ut.len() != 3 * n_triangles => Err(CoreError::value(
             "uv_triangles",
-            format!("expected one row per triangle ({n_triangles}), got {}", ut.len() / 3),
+            format!(
+                "expected one row per triangle ({n_triangles}), got {}",
+                ut.len() / 3
+            ),
         )),
         Some(ut) => check_indices("uv_triangles", ut, m, "texture coordinates"),
     }
@@ -314,7 +341,12 @@ fn check_texture(tex: &Texture<'_>, n_vertices: usize, n_triangles: usize) -> Re
 
 /// Renders `mesh` (optionally textured) as seen by `camera`. See the module docs for the
 /// conventions; errors name the offending argument.
-pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, style: &Style) -> Result<Rendered> {
+pub fn render(
+    mesh: &Mesh<'_>,
+    texture: Option<&Texture<'_>>,
+    camera: &Camera,
+    style: &Style,
+) -> Result<Rendered> {
     camera.validate()?;
     let n = check_mesh(mesh)?;
     let n_tris = mesh.triangles.len() / 3;
@@ -324,30 +356,34 @@ pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, s
     if !(style.light.ambient.is_finite() && style.light.diffuse.is_finite())
         || style.light.direction.iter().any(|v| !v.is_finite())
     {
-        return Err(CoreError::value("light", "ambient, diffuse and direction must be finite"));
+        return Err(CoreError::value(
+            "light",
+            "ambient, diffuse and direction must be finite",
+        ));
     }
 
     // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
-    let cam: Vec<[f32; 3]> = mesh
-        .vertices
-        .par_chunks_exact(3)
-        .map(|p| {
-            let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
-            [q[0] as f32, q[1] as f32, q[2] as f32]
-        })
-        .collect();
-    let screen: Vec<[f32; 2]> = mesh
+    let (cam, screen): (Vec<[f32; 3]>, Vec<[f32; 2]>) = mesh
         .vertices
         .par_chunks_exact(3)
         .map(|p| {
             let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
             let s = camera.to_pixel(q);
-            [s[0] as f32, s[1] as f32]
+            (
+                [q[0] as f32, q[1] as f32, q[2] as f32],
+                [s[0] as f32, s[1] as f32],
+            )
         })
-        .collect();
+        .unzip();
     let normals: Vec<[f32; 3]> = match mesh.normals {
-        Some(given) => given.par_chunks_exact(3).map(|n| normalize(camera.rotate([n[0], n[1], n[2]]))).collect(),
-        None => vertex_normals(mesh.vertices, mesh.triangles).into_par_iter().map(|n| camera.rotate(n)).collect(),
+        Some(given) => given
+            .par_chunks_exact(3)
+            .map(|n| normalize(camera.rotate([n[0], n[1], n[2]])))
+            .collect(),
+        None => vertex_normals(mesh.vertices, mesh.triangles)
+            .into_par_iter()
+            .map(|n| camera.rotate(n))
+            .collect(),
     };
 
     // Triangle setup and binning into row bands, by chunks of triangles in parallel; each
@@ -362,7 +398,15 @@ pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, s
             let first = c * SETUP_CHUNK;
             let mut prims = Vec::with_capacity(tris.len() / 3);
             for t in 0..tris.len() / 3 {
-                setup(first + t, mesh.triangles, &cam, &screen, camera, style.cull_backfaces, &mut prims);
+                setup(
+                    first + t,
+                    mesh.triangles,
+                    &cam,
+                    &screen,
+                    camera,
+                    style.cull_backfaces,
+                    &mut prims,
+                );
             }
             let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
             for (i, p) in prims.iter().enumerate() {
@@ -381,11 +425,23 @@ pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, s
 
     let mut image = vec![0u8; w * h * 3];
     let mut depth = vec![f32::INFINITY; w * h];
-    let light = Light { direction: normalize(style.light.direction), ..style.light };
-    let ctx = Shading { mesh, texture, normals: &normals, style, light };
+    let light = Light {
+        direction: normalize(style.light.direction),
+        ..style.light
+    };
+    let ctx = Shading {
+        mesh,
+        texture,
+        normals: &normals,
+        style,
+        light,
+    };
     let perspective = matches!(camera.projection, Projection::Perspective { .. });
-    image.par_chunks_mut(BAND_ROWS * w * 3).zip(depth.par_chunks_mut(BAND_ROWS * w)).enumerate().for_each(
-        |(band, (img, dep))| {
+    image
+        .par_chunks_mut(BAND_ROWS * w * 3)
+        .zip(depth.par_chunks_mut(BAND_ROWS * w))
+        .enumerate()
+        .for_each(|(band, (img, dep))| {
             let y0 = band * BAND_ROWS;
             let rows = dep.len() / w;
             // Visibility pass: the nearest prim per pixel and its screen-space weights.
@@ -423,9 +479,13 @@ pub fn render(mesh: &Mesh<'_>, texture: Option<&Texture<'_>>, camera: &Camera, s
                 };
                 px.copy_from_slice(&rgb);
             }
-        },
-    );
-    Ok(Rendered { image, depth, width: w, height: h })
+        });
+    Ok(Rendered {
+        image,
+        depth,
+        width: w,
+        height: h,
+    })
 }
 
 /// Triangles per unit of parallel setup.
@@ -448,14 +508,23 @@ fn setup(
     cull: bool,
     out: &mut Vec<Prim>,
 ) {
-    let idx = [triangles[3 * t] as usize, triangles[3 * t + 1] as usize, triangles[3 * t + 2] as usize];
+    let idx = [
+        triangles[3 * t] as usize,
+        triangles[3 * t + 1] as usize,
+        triangles[3 * t + 2] as usize,
+    ];
     let q = [cam[idx[0]], cam[idx[1]], cam[idx[2]]];
     let near = match camera.projection {
         Projection::Orthographic => {
             let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
             if let Some(tri) = Triangle::new(pts) {
                 if !(cull && tri.is_positive()) {
-                    out.push(Prim { tri, src: t as u32, zk: [q[0][2], q[1][2], q[2][2]], corners: None });
+                    out.push(Prim {
+                        tri,
+                        src: t as u32,
+                        zk: [q[0][2], q[1][2], q[2][2]],
+                        corners: None,
+                    });
                 }
             }
             return;
@@ -468,7 +537,12 @@ fn setup(
         if let Some(tri) = Triangle::new(pts) {
             if !(cull && tri.is_positive()) {
                 let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
-                out.push(Prim { tri, src: t as u32, zk, corners: None });
+                out.push(Prim {
+                    tri,
+                    src: t as u32,
+                    zk,
+                    corners: None,
+                });
             }
         }
         return;
@@ -486,7 +560,13 @@ fn setup(
         }
         if inside[k] != inside[j] {
             let s = (near - q[k][2]) / (q[j][2] - q[k][2]);
-            let lerp = |a: [f32; 3], b: [f32; 3]| [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1]), a[2] + s * (b[2] - a[2])];
+            let lerp = |a: [f32; 3], b: [f32; 3]| {
+                [
+                    a[0] + s * (b[0] - a[0]),
+                    a[1] + s * (b[1] - a[1]),
+                    a[2] + s * (b[2] - a[2]),
+                ]
+            };
             let mut p = lerp(q[k], q[j]);
             p[2] = near;
             poly.push((p, lerp(E[k], E[j])));
@@ -568,7 +648,11 @@ impl Shading<'_> {
                 let (x, y) = uv_to_pixel(u, v, img.width(), img.height());
                 let mut out = [0f32; MAX_CHANNELS];
                 img.sample_bilinear(x, y, &mut out);
-                if img.channels() >= 3 { [out[0], out[1], out[2]] } else { [out[0]; 3] }
+                if img.channels() >= 3 {
+                    [out[0], out[1], out[2]]
+                } else {
+                    [out[0]; 3]
+                }
             }
         };
         color.map(|c| to_u8(c * shade))
@@ -599,28 +683,44 @@ mod tests {
         Style {
             background: [0, 0, 0],
             base_color: [200, 200, 200],
-            light: Light { direction: [0.0, 0.0, -1.0], ambient: 0.2, diffuse: 0.8 },
+            light: Light {
+                direction: [0.0, 0.0, -1.0],
+                ambient: 0.2,
+                diffuse: 0.8,
+            },
             cull_backfaces: false,
         }
     }
 
     /// A closed octahedron of radius 1, wound counter-clockwise seen from outside.
     fn octahedron() -> (Vec<f32>, Vec<u32>) {
-        let v = vec![1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1.];
-        let t = vec![0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5];
+        let v = vec![
+            1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1., 0., 0., 0., 1., 0., 0., -1.,
+        ];
+        let t = vec![
+            0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5,
+        ];
         (v, t)
     }
 
     #[test]
     fn octahedron_depth_and_silhouette() {
         let (v, t) = octahedron();
-        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
         for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
             let cam = front_camera(33, projection, 5.0);
             let out = render(&mesh, None, &cam, &style()).unwrap();
             // The centre pixel sees the +z tip at depth 4.
             let c = 16 * 33 + 16;
-            assert!((out.depth[c] - 4.0).abs() < 1e-3, "{projection:?}: {}", out.depth[c]);
+            assert!(
+                (out.depth[c] - 4.0).abs() < 1e-3,
+                "{projection:?}: {}",
+                out.depth[c]
+            );
             assert!(out.depth[0].is_infinite());
             assert_eq!(&out.image[0..3], &[0, 0, 0]);
             // Lit from the camera: bright facets.
@@ -634,12 +734,21 @@ mod tests {
         // perspective: the quad crosses the near plane; the part in front must be drawn.
         let v = vec![-1., -1., 10., 1., -1., 10., 1., 1., -10., -1., 1., -10.];
         let t = vec![0, 1, 2, 0, 2, 3];
-        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
         let cam = front_camera(64, Projection::Perspective { near: 0.5 }, 5.0);
         let out = render(&mesh, None, &cam, &style()).unwrap();
         let covered = out.depth.iter().filter(|d| d.is_finite()).count();
         assert!(covered > 100);
-        assert!(out.depth.iter().filter(|d| d.is_finite()).all(|&d| d >= 0.5 - 1e-4));
+        assert!(
+            out.depth
+                .iter()
+                .filter(|d| d.is_finite())
+                .all(|&d| d >= 0.5 - 1e-4)
+        );
     }
 
     #[test]
@@ -647,7 +756,11 @@ mod tests {
         // A quad split in two, filling the frame: every pixel is covered.
         let v = vec![-2., -2., 0., 2., -2., 0., 2., 2., 0., -2., 2., 0.];
         let t = vec![0, 1, 2, 0, 2, 3];
-        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
         let cam = front_camera(40, Projection::Orthographic, 3.0);
         let out = render(&mesh, None, &cam, &style()).unwrap();
         assert!(out.depth.iter().all(|&d| (d - 3.0).abs() < 1e-5));
@@ -658,19 +771,44 @@ mod tests {
         let (v, t) = octahedron();
         let cam = front_camera(8, Projection::Orthographic, 5.0);
         let bad_t = vec![0, 1, 9];
-        let mesh = Mesh { vertices: &v, triangles: &bad_t, normals: None };
-        assert!(matches!(render(&mesh, None, &cam, &style()), Err(CoreError::Index { arg: "triangles", .. })));
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &bad_t,
+            normals: None,
+        };
+        assert!(matches!(
+            render(&mesh, None, &cam, &style()),
+            Err(CoreError::Index { arg: "triangles", .. })
+        ));
         let mut nan_v = v.clone();
         nan_v[4] = f32::NAN;
-        let mesh = Mesh { vertices: &nan_v, triangles: &t, normals: None };
-        assert!(matches!(render(&mesh, None, &cam, &style()), Err(CoreError::NonFinite { arg: "vertices", .. })));
-        let mesh = Mesh { vertices: &v, triangles: &t, normals: None };
+        let mesh = Mesh {
+            vertices: &nan_v,
+            triangles: &t,
+            normals: None,
+        };
+        assert!(matches!(
+            render(&mesh, None, &cam, &style()),
+            Err(CoreError::NonFinite { arg: "vertices", .. })
+        ));
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
         let zero = Camera { width: 0, ..cam };
         assert!(render(&mesh, None, &zero, &style()).is_err());
         let tex_data = [0u8; 12];
         let image = ImageRef::new("texture", &tex_data, 2, 2, 3).unwrap();
         let short_uv = [0.0f32; 4];
-        let tex = Texture { image, uv: &short_uv, uv_triangles: None };
-        assert!(matches!(render(&mesh, Some(&tex), &cam, &style()), Err(CoreError::Value { arg: "uv", .. })));
+        let tex = Texture {
+            image,
+            uv: &short_uv,
+            uv_triangles: None,
+        };
+        assert!(matches!(
+            render(&mesh, Some(&tex), &cam, &style()),
+            Err(CoreError::Value { arg: "uv", .. })
+        ));
     }
 }

@@ -50,11 +50,19 @@ fn render_mesh<'py>(
     let (v, _) = slice("vertices", &vertices, &[None, Some(3)], "(N, 3)").into_py_result(py)?;
     let (t, _) = slice("triangles", &triangles, &[None, Some(3)], "(T, 3)").into_py_result(py)?;
     let n = match &normals {
-        Some(a) => Some(slice("normals", a, &[None, Some(3)], "(N, 3)").into_py_result(py)?.0),
+        Some(a) => Some(
+            slice("normals", a, &[None, Some(3)], "(N, 3)")
+                .into_py_result(py)?
+                .0,
+        ),
         None => None,
     };
     let ut = match &uv_triangles {
-        Some(a) => Some(slice("uv_triangles", a, &[None, Some(3)], "(T, 3)").into_py_result(py)?.0),
+        Some(a) => Some(
+            slice("uv_triangles", a, &[None, Some(3)], "(T, 3)")
+                .into_py_result(py)?
+                .0,
+        ),
         None => None,
     };
     let tex = match (&texture, &uv) {
@@ -62,15 +70,26 @@ fn render_mesh<'py>(
             let (data, shape) = slice("texture", img, &[None, None, None], "(H, W, C)").into_py_result(py)?;
             let image = ImageRef::new("texture", data, shape[0], shape[1], shape[2]).into_py_result(py)?;
             let (uv, _) = slice("uv", uv, &[None, Some(2)], "(M, 2)").into_py_result(py)?;
-            Some(Texture { image, uv, uv_triangles: ut })
+            Some(Texture {
+                image,
+                uv,
+                uv_triangles: ut,
+            })
         }
         (None, None) => None,
         (Some(_), None) => {
-            return Err(crate::CoreError::value("uv", "a texture needs texture coordinates")).into_py_result(py);
+            return Err(crate::CoreError::value(
+                "uv",
+                "a texture needs texture coordinates",
+            ))
+            .into_py_result(py);
         }
         (None, Some(_)) => {
-            return Err(crate::CoreError::value("texture", "texture coordinates were given without a texture"))
-                .into_py_result(py);
+            return Err(crate::CoreError::value(
+                "texture",
+                "texture coordinates were given without a texture",
+            ))
+            .into_py_result(py);
         }
     };
     let camera = Camera {
@@ -80,12 +99,31 @@ fn render_mesh<'py>(
         principal,
         width,
         height,
-        projection: if perspective { Projection::Perspective { near } } else { Projection::Orthographic },
+        projection: if perspective {
+            Projection::Perspective { near }
+        } else {
+            Projection::Orthographic
+        },
     };
-    let light = Light { direction: light_direction, ambient, diffuse };
-    let style = Style { background, base_color, light, cull_backfaces };
-    let mesh = Mesh { vertices: v, triangles: t, normals: n };
-    let out = py.detach(|| render::render(&mesh, tex.as_ref(), &camera, &style)).into_py_result(py)?;
+    let light = Light {
+        direction: light_direction,
+        ambient,
+        diffuse,
+    };
+    let style = Style {
+        background,
+        base_color,
+        light,
+        cull_backfaces,
+    };
+    let mesh = Mesh {
+        vertices: v,
+        triangles: t,
+        normals: n,
+    };
+    let out = py
+        .detach(|| render::render(&mesh, tex.as_ref(), &camera, &style))
+        .into_py_result(py)?;
     let image = Array3::from_shape_vec((out.height, out.width, 3), out.image)
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     let depth = Array2::from_shape_vec((out.height, out.width), out.depth)
