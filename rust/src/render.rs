@@ -300,6 +300,12 @@ fn check_mesh(mesh: &Mesh<'_>) -> Result<usize> {
     if mesh.triangles.is_empty() {
         return Err(CoreError::value("triangles", "array is empty"));
     }
+    if mesh.triangles.len() / 3 > MAX_TRIANGLES {
+        return Err(CoreError::value(
+            "triangles",
+            format!("more than {MAX_TRIANGLES} triangles"),
+        ));
+    }
     check_finite_f32("vertices", mesh.vertices)?;
     check_indices("triangles", mesh.triangles, n, "vertices")?;
     if let Some(normals) = mesh.normals {
@@ -444,19 +450,22 @@ pub fn render(
         .for_each(|(band, (img, dep))| {
             let y0 = band * BAND_ROWS;
             let rows = dep.len() / w;
-            // Visibility pass: the nearest prim per pixel and its screen-space weights.
-            let mut seen: Vec<Option<&Prim>> = vec![None; rows * w];
-            let mut bary = vec![[0f32; 2]; rows * w];
+            // Visibility pass: per pixel the nearest source triangle (tagged with its facing) and
+            // its attribute weights, so that the shading pass never reads the prims again.
+            let mut seen = vec![EMPTY; rows * w];
+            let mut weights = vec![[0f32; 2]; rows * w];
             let clip = Clip::rows(w, y0, y0 + rows);
             for chunk in &chunks {
                 for &pi in &chunk.bins[band] {
                     let p = &chunk.prims[pi as usize];
+                    let tag = p.src | if p.tri.is_positive() { BACK } else { 0 };
+                    let zk = p.zk;
                     p.tri.for_each_span(&clip, |span| {
                         let row = (span.y - y0) * w;
                         let (b, d) = (span.bary, span.dbary_dx);
                         // Σ b_k·zk_k is affine along the row.
-                        let s0 = b[0] * p.zk[0] + b[1] * p.zk[1] + b[2] * p.zk[2];
-                        let ds = d[0] * p.zk[0] + d[1] * p.zk[1] + d[2] * p.zk[2];
+                        let s0 = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                        let ds = d[0] * zk[0] + d[1] * zk[1] + d[2] * zk[2];
                         for x in span.x_start..span.x_end {
                             let k = (x - span.x_start) as f32;
                             let s = s0 + k * ds;
@@ -464,18 +473,20 @@ pub fn render(
                             let i = row + x;
                             if z < dep[i] {
                                 dep[i] = z;
-                                seen[i] = Some(p);
-                                bary[i] = [b[0] + k * d[0], b[1] + k * d[1]];
+                                seen[i] = tag;
+                                let b = [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]];
+                                weights[i] = p.attribute_weights(b, z, perspective);
                             }
                         }
                     });
                 }
             }
             // Shading pass, visible pixels only.
-            for ((px, p), b) in img.chunks_exact_mut(3).zip(&seen).zip(&bary) {
-                let rgb = match p {
-                    None => style.background,
-                    Some(p) => ctx.shade(p, *b, perspective),
+            for ((px, &tag), w) in img.chunks_exact_mut(3).zip(&seen).zip(&weights) {
+                let rgb = if tag == EMPTY {
+                    style.background
+                } else {
+                    ctx.shade(tag, *w)
                 };
                 px.copy_from_slice(&rgb);
             }
@@ -486,6 +497,39 @@ pub fn render(
         width: w,
         height: h,
     })
+}
+
+/// The visibility buffer's tag for "no triangle".
+const EMPTY: u32 = u32::MAX;
+/// Tag bit of triangles seen from behind.
+const BACK: u32 = 1 << 31;
+/// Most triangles a mesh may have (tags keep the top bit for the facing).
+pub const MAX_TRIANGLES: usize = (BACK - 1) as usize;
+
+impl Prim {
+    /// Weights of the source triangle's corners at screen-space weights `b` and depth `z`:
+    /// perspective-correct (`b_k / z_k`, normalized, i.e. `b_k·zk_k·z`), then composed with the
+    /// corners of a clipped prim.
+    #[inline]
+    fn attribute_weights(&self, b: [f32; 3], z: f32, perspective: bool) -> [f32; 2] {
+        let mut w = if perspective {
+            [
+                b[0] * self.zk[0] * z,
+                b[1] * self.zk[1] * z,
+                b[2] * self.zk[2] * z,
+            ]
+        } else {
+            b
+        };
+        if let Some(c) = &self.corners {
+            w = [
+                w[0] * c[0][0] + w[1] * c[1][0] + w[2] * c[2][0],
+                w[0] * c[0][1] + w[1] * c[1][1] + w[2] * c[2][1],
+                w[0] * c[0][2] + w[1] * c[1][2] + w[2] * c[2][2],
+            ];
+        }
+        [w[0], w[1]]
+    }
 }
 
 /// Triangles per unit of parallel setup.
@@ -598,23 +642,12 @@ struct Shading<'a> {
 }
 
 impl Shading<'_> {
-    /// The colour of a visible pixel of prim `p` at screen-space weights `(b0, b1, 1−b0−b1)`.
+    /// The colour of a visible pixel of the tagged source triangle, at attribute weights
+    /// `(w0, w1, 1 − w0 − w1)` of its corners.
     #[inline]
-    fn shade(&self, p: &Prim, b: [f32; 2], perspective: bool) -> [u8; 3] {
-        let mut w = [b[0], b[1], 1.0 - b[0] - b[1]];
-        if perspective {
-            let s = [w[0] * p.zk[0], w[1] * p.zk[1], w[2] * p.zk[2]];
-            let inv = 1.0 / (s[0] + s[1] + s[2]);
-            w = [s[0] * inv, s[1] * inv, s[2] * inv];
-        }
-        if let Some(c) = &p.corners {
-            w = [
-                w[0] * c[0][0] + w[1] * c[1][0] + w[2] * c[2][0],
-                w[0] * c[0][1] + w[1] * c[1][1] + w[2] * c[2][1],
-                w[0] * c[0][2] + w[1] * c[1][2] + w[2] * c[2][2],
-            ];
-        }
-        let t = p.src as usize;
+    fn shade(&self, tag: u32, w: [f32; 2]) -> [u8; 3] {
+        let w = [w[0], w[1], 1.0 - w[0] - w[1]];
+        let t = (tag & !BACK) as usize;
         let tri = &self.mesh.triangles[3 * t..3 * t + 3];
         let mut n = [0f32; 3];
         for k in 0..3 {
@@ -626,7 +659,7 @@ impl Shading<'_> {
         let mut n = normalize(n);
         if n == [0.0; 3] {
             n = [0.0, 0.0, -1.0]; // no usable normal: face the camera
-        } else if p.tri.is_positive() {
+        } else if tag & BACK != 0 {
             // Seen from its back (clockwise on screen in y-down pixels = the winding normal
             // points away from the camera): light the side we see.
             n = [-n[0], -n[1], -n[2]];
