@@ -240,21 +240,23 @@ def test_textured_render_matches_the_reference(projection: str) -> None:
     _parity(img, depth, want, tol=6)
 
 
-def test_perspective_uv_is_perspective_correct() -> None:
-    # A long floor quad receding from the camera: affine (screen-linear) uv would put the
-    # middle of the texture at the middle of the screen; perspective-correct uv puts it nearer
-    # the far edge.
+@pytest.mark.parametrize("near", [1e-3, 3.5])
+def test_perspective_uv_is_perspective_correct(near: float) -> None:
+    # A long floor quad receding from the camera (depth 2 to 10): affine (screen-linear) uv
+    # would put the middle of the texture at the middle of the screen; perspective-correct uv
+    # puts it nearer the far edge. With near = 3.5 the quad is clipped, and the texture must
+    # stay where it was.
     v = np.array([[-1, -1, 0], [1, -1, 0], [1, -1, -8], [-1, -1, -8]], float)
     t = np.array([[0, 1, 2], [0, 2, 3]])
     uv = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float)
     tex = np.zeros((64, 1, 3), np.uint8)
     tex[:32] = 255  # the far half (v < 0.5) white
     cam = facers.Camera(
-        np.diag([1.0, -1.0, -1.0]), (0, 0, 2), 60.0, (31.5, 31.5), 64, 64, "perspective"
+        np.diag([1.0, -1.0, -1.0]), (0, 0, 2), 60.0, (31.5, 31.5), 64, 64, "perspective", near
     )
     img = facers.render(v, t, texture=tex, uv=uv, camera=cam, light=UNLIT)
     col = img[:, 32, 0].astype(float)
-    rows = np.flatnonzero(img[:, 32].astype(int).sum(-1) != 24 * 3)  # covered rows
+    rows = np.flatnonzero((img[:, 32] != (24, 24, 28)).any(-1))  # covered rows
     col = col[rows]
     k = np.flatnonzero((col[:-1] >= 127.5) & (col[1:] < 127.5))[0]  # white (far) to black
     boundary = rows[k] + (col[k] - 127.5) / (col[k] - col[k + 1])
@@ -262,6 +264,9 @@ def test_perspective_uv_is_perspective_correct() -> None:
     assert abs(boundary - xy[0, 1]) <= 1.0
     near_row, far_row = cam.project(v[[0, 3]])[:, 1]
     assert abs(boundary - (near_row + far_row) / 2) > 5  # far from the affine answer
+    if near > 1:  # the lowest drawn row is where the floor crosses the near plane
+        cut = cam.project(np.array([[0, -1, 2 - near]]))[0, 1]
+        assert abs(rows.max() - cut) <= 1.0
 
 
 # --- depth and the camera --------------------------------------------------------------------
@@ -523,7 +528,9 @@ def test_two_sided_light_and_default_shading_read_as_3d() -> None:
 
 def test_options_background_color_and_unlit() -> None:
     v, t = icosphere(2)
-    img = facers.render(v, t, size=32, background=(1, 2, 3), color=(10, 200, 30), light=UNLIT)
+    img = facers.render(
+        v, t, size=32, background=(1, 2, 3), color=(10, 200, 30), light=facers.Light.unlit()
+    )
     assert (img[0, 0] == (1, 2, 3)).all()
     assert (img[16, 16] == (10, 200, 30)).all()
     # Normals given: pointing all one way, the whole sphere is one shade.

@@ -42,7 +42,7 @@ from . import _core
 from ._validate import as_float_array, as_image, as_indices
 from .errors import InputError, ShapeError
 
-__all__ = ["VIEWS", "Camera", "Light", "render", "view_rotation"]
+__all__ = ["UNLIT", "VIEWS", "Camera", "Light", "render", "view_rotation"]
 
 Projection = Literal["orthographic", "perspective"]
 
@@ -265,7 +265,7 @@ class Light:
         lit alike; in the model frame when ``space="model"``.
     ambient, diffuse : float
         Weights of the ambient and Lambert terms. ``Light(ambient=1, diffuse=0)`` renders
-        colours unshaded (the texture as is).
+        colours unshaded (the texture as is): :meth:`Light.unlit`.
     space : "camera" or "model"
     """
 
@@ -273,6 +273,11 @@ class Light:
     ambient: float = 0.3
     diffuse: float = 0.75
     space: Literal["camera", "model"] = "camera"
+
+    @classmethod
+    def unlit(cls) -> Light:
+        """No shading: every pixel shows the texture (or the base colour) as is."""
+        return cls(ambient=1.0, diffuse=0.0)
 
     def camera_direction(self, camera: Camera) -> tuple[float, float, float]:
         """The direction towards the light in ``camera``'s frame."""
@@ -284,7 +289,8 @@ class Light:
         return float(d[0]), float(d[1]), float(d[2])
 
 
-UNLIT = Light(ambient=1.0, diffuse=0.0)
+#: :meth:`Light.unlit`, as a constant.
+UNLIT = Light.unlit()
 
 
 def _as_color(value: Any, name: str) -> tuple[int, int, int]:
@@ -412,7 +418,7 @@ def render(
         Colour of empty pixels, and of the surface without a texture.
     light : Light, optional
         Default ``Light()``: ambient 0.3, diffuse 0.75, from the viewer's upper left.
-        ``facers.render.UNLIT`` draws colours unshaded.
+        ``facers.Light.unlit()`` draws colours unshaded (e.g. to compare with photos).
     cull_backfaces : bool, default False
         Skip triangles seen from behind (clockwise on screen). For a closed mesh wound
         counter-clockwise (seen from outside) the image is the same and rendering about twice as
