@@ -30,10 +30,13 @@
 //! averages of the face normals. The colour is the texture sample (bilinear; grey for 1–2
 //! channels, RGB for 3–4, alpha ignored) or the base colour, times `shade`.
 //!
-//! **Parallelism.** Vertices and triangle setup run in parallel; triangles are then binned into
-//! row bands, and each band rasterizes its triangles in mesh order (a visibility pass keeping
-//! depth, triangle and barycentric weights per pixel, then a shading pass over visible pixels
-//! only). Equal depths keep the earlier triangle, so results do not depend on the thread count.
+//! **Parallelism.** Vertices, then triangle setup and binning into row bands (by chunks of
+//! triangles), run in parallel; each band then rasterizes its triangles in mesh order: a
+//! visibility pass keeps per pixel the depth, the source triangle (tagged with its facing) and
+//! the perspective-correct attribute weights, then a shading pass visits visible pixels only,
+//! without touching the per-triangle setup again. Equal depths keep the earlier triangle, so
+//! results do not depend on the thread count. `Style::cull_backfaces` optionally drops
+//! triangles seen from behind (exact for closed meshes, about twice as fast).
 
 use rayon::prelude::*;
 
