@@ -550,6 +550,9 @@ def test_mesh_objects_are_duck_typed() -> None:
             self.vertices, self.triangles, self.uv = v, t, uv
             self.texture = checker(32, 4)
 
+        def normals(self) -> None:  # a method of that name is not mistaken for the array
+            raise AssertionError
+
     head = Head()
     a = facers.render(head, size=40)
     b = facers.render(head.vertices, head.triangles, size=40, texture=head.texture, uv=head.uv)

@@ -312,8 +312,9 @@ def _unpack_mesh(mesh: Any, triangles: Any, extras: dict[str, Any]) -> tuple[Any
         return mesh, triangles
     if hasattr(mesh, "vertices") and hasattr(mesh, "triangles"):
         for name in extras:
-            if extras[name] is None:
-                extras[name] = getattr(mesh, name, None)
+            value = getattr(mesh, name, None)
+            if extras[name] is None and value is not None and not callable(value):
+                extras[name] = value
         return mesh.vertices, mesh.triangles
     raise InputError(
         "triangles: required unless the first argument is a mesh with .vertices and .triangles"
