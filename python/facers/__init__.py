@@ -16,16 +16,21 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .render import VIEWS, Camera, Light, render
 
 __version__: str = _core.__version__
 
 __all__ = [
+    "VIEWS",
+    "Camera",
     "DTypeError",
     "FacersError",
     "FacersIOError",
     "IndexRangeError",
     "InputError",
+    "Light",
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "render",
 ]
