@@ -83,7 +83,11 @@ impl CoreError {
         } else {
             format!("({})", dims.join(", "))
         };
-        CoreError::Shape { arg, expected: expected.into(), actual }
+        CoreError::Shape {
+            arg,
+            expected: expected.into(),
+            actual,
+        }
     }
 }
 
@@ -103,7 +107,11 @@ pub fn check_finite_f32(arg: &'static str, values: &[f32]) -> Result<()> {
 pub fn check_finite_f64(arg: &'static str, values: &[f64]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
-        Some(position) => Err(CoreError::NonFinite { arg, position, value: Finite(values[position]) }),
+        Some(position) => Err(CoreError::NonFinite {
+            arg,
+            position,
+            value: Finite(values[position]),
+        }),
     }
 }
 

@@ -22,21 +22,41 @@ pub struct ImageRef<'a> {
 
 impl<'a> ImageRef<'a> {
     /// Wraps `data` as an image, checking that the sizes agree and are non-zero.
-    pub fn new(arg: &'static str, data: &'a [u8], height: usize, width: usize, channels: usize) -> Result<Self> {
+    pub fn new(
+        arg: &'static str,
+        data: &'a [u8],
+        height: usize,
+        width: usize,
+        channels: usize,
+    ) -> Result<Self> {
         if height == 0 || width == 0 {
-            return Err(CoreError::value(arg, format!("image is empty ({height} x {width} pixels)")));
+            return Err(CoreError::value(
+                arg,
+                format!("image is empty ({height} x {width} pixels)"),
+            ));
         }
         if channels == 0 || channels > MAX_CHANNELS {
-            return Err(CoreError::value(arg, format!("expected 1 to {MAX_CHANNELS} channels, got {channels}")));
+            return Err(CoreError::value(
+                arg,
+                format!("expected 1 to {MAX_CHANNELS} channels, got {channels}"),
+            ));
         }
         let expected = height.checked_mul(width).and_then(|n| n.checked_mul(channels));
         if expected != Some(data.len()) {
             return Err(CoreError::value(
                 arg,
-                format!("buffer of {} bytes does not hold {height} x {width} x {channels}", data.len()),
+                format!(
+                    "buffer of {} bytes does not hold {height} x {width} x {channels}",
+                    data.len()
+                ),
             ));
         }
-        Ok(ImageRef { data, width, height, channels })
+        Ok(ImageRef {
+            data,
+            width,
+            height,
+            channels,
+        })
     }
 
     /// Width in pixels.
@@ -86,8 +106,8 @@ impl<'a> ImageRef<'a> {
         let w01 = fx * (1.0 - fy);
         let w10 = (1.0 - fx) * fy;
         let w11 = fx * fy;
-        for k in 0..c {
-            out[k] = w00 * f32::from(self.data[p00 + k])
+        for (k, o) in out.iter_mut().enumerate().take(c) {
+            *o = w00 * f32::from(self.data[p00 + k])
                 + w01 * f32::from(self.data[p01 + k])
                 + w10 * f32::from(self.data[p10 + k])
                 + w11 * f32::from(self.data[p11 + k]);

@@ -40,12 +40,22 @@ pub struct Clip {
 impl Clip {
     /// The whole `width × height` image.
     pub fn image(width: usize, height: usize) -> Self {
-        Clip { x0: 0, y0: 0, x1: width, y1: height }
+        Clip {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
     }
 
     /// Rows `[y0, y1)` of a `width`-wide image.
     pub fn rows(width: usize, y0: usize, y1: usize) -> Self {
-        Clip { x0: 0, y0, x1: width, y1 }
+        Clip {
+            x0: 0,
+            y0,
+            x1: width,
+            y1,
+        }
     }
 }
 
@@ -278,7 +288,10 @@ mod tests {
                 let interior = i > 0 && j > 0 && i < n && j < n;
                 let k = (j * (n + 1) + i) % jitter.len().max(1);
                 let (jx, jy) = if interior && !jitter.is_empty() {
-                    (jitter[k] * step * 0.3, jitter[(k + 1) % jitter.len()] * step * 0.3)
+                    (
+                        jitter[k] * step * 0.3,
+                        jitter[(k + 1) % jitter.len()] * step * 0.3,
+                    )
                 } else {
                     (0.0, 0.0)
                 };
@@ -349,8 +362,16 @@ mod tests {
     #[test]
     fn orientation_is_reported_in_image_coordinates() {
         // x right, y down: (0,0) -> (1,0) -> (0,1) turns clockwise on screen, positive here.
-        assert!(Triangle::new([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]]).unwrap().is_positive());
-        assert!(!Triangle::new([[0.0, 0.0], [0.0, 4.0], [4.0, 0.0]]).unwrap().is_positive());
+        assert!(
+            Triangle::new([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
+                .unwrap()
+                .is_positive()
+        );
+        assert!(
+            !Triangle::new([[0.0, 0.0], [0.0, 4.0], [4.0, 0.0]])
+                .unwrap()
+                .is_positive()
+        );
     }
 
     proptest! {

@@ -1,7 +1,6 @@
 //! Borrowing numpy arrays as slices, with the argument's name in every error.
 
-use numpy::{Element, PyArrayMethods, PyReadonlyArray, PyUntypedArrayMethods};
-use pyo3::prelude::*;
+use numpy::{Element, PyReadonlyArray, PyUntypedArrayMethods};
 
 use crate::error::CoreError;
 
@@ -14,22 +13,16 @@ pub fn slice<'a, T: Element, D: numpy::ndarray::Dimension>(
     expected: &str,
 ) -> Result<(&'a [T], Vec<usize>), CoreError> {
     let shape = array.shape().to_vec();
-    if shape.len() != dims.len() || dims.iter().zip(&shape).any(|(want, &got)| want.is_some_and(|w| w != got)) {
+    if shape.len() != dims.len()
+        || dims
+            .iter()
+            .zip(&shape)
+            .any(|(want, &got)| want.is_some_and(|w| w != got))
+    {
         return Err(CoreError::shape(arg, expected, &shape));
     }
     let data = array
         .as_slice()
         .map_err(|_| CoreError::value(arg, "array must be C-contiguous (use np.ascontiguousarray)"))?;
     Ok((data, shape))
-}
-
-/// Like [`slice`], for arrays that Python hands over to be written.
-pub fn check_writable<T: Element, D: numpy::ndarray::Dimension>(
-    arg: &'static str,
-    array: &Bound<'_, numpy::PyArray<T, D>>,
-) -> Result<(), CoreError> {
-    if !array.is_contiguous() {
-        return Err(CoreError::value(arg, "output array must be C-contiguous"));
-    }
-    Ok(())
 }
