@@ -16,6 +16,7 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 
 __version__: str = _core.__version__
 
@@ -25,7 +26,12 @@ __all__ = [
     "FacersIOError",
     "IndexRangeError",
     "InputError",
+    "Muscle",
+    "MusclePlayer",
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "jaw_rotate",
+    "muscle_displace",
+    "paper_muscles",
 ]

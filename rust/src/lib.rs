@@ -16,6 +16,7 @@
 
 pub mod error;
 pub mod image;
+pub mod muscle;
 pub mod raster;
 
 #[cfg(feature = "python")]

@@ -1,0 +1,781 @@
+//! Waters-style linear muscles (paper §3, eqs. 5–7), their playback path, and the jaw (eq. 8).
+//!
+//! A muscle has a bone end `B` (Table 1's V2, the apex of its zone of influence) and a skin end
+//! `S` (V1). For a vertex `P` let `D = ‖P − B‖` and `μ` be the angle between `S − B` and `P − B`.
+//! `P` is affected only if `μ ≤ Ω` (the zone angle) and `D ≤ Rf` (SPEC §3).
+//!
+//! **Combination.** Every muscle acts on the *neutral* mesh and the displacements add up, so the
+//! displaced mesh is `V0 + Σ c_m·B_m(V0)`, where `B_m` is muscle `m`'s displacement field at unit
+//! contraction. Each muscle is exactly linear in its contraction, i.e. a morph target; this is what
+//! makes the [`Player`] (precompute every `B_m` once, then a frame is a sparse sum) equal to the
+//! direct path [`displace`]. SimpleFace instead applies its muscles in sequence, each to the mesh
+//! the previous ones left, which is neither linear nor order-independent.
+//!
+//! Geometry is evaluated in `f64` (vertices arrive as `f32`); the result is rounded to `f32` once.
+
+use rayon::prelude::*;
+
+use crate::error::{CoreError, Result, check_finite_f32, check_finite_f64};
+
+/// Values per muscle in the flat parameter layout: skin (3), bone (3), Rs, Rf, Ω in degrees, K.
+pub const MUSCLE_FIELDS: usize = 10;
+
+/// The largest zone angle Ω accepted, in degrees (exclusive). SimpleFace's angular factor divides
+/// by cos Ω, which vanishes at 90° and flips sign beyond; a zone wider than a half-space has no
+/// anatomical reading either. Table 1's widest zone is 65°.
+pub const MAX_ZONE_DEG: f64 = 90.0;
+
+/// SimpleFace's contraction unit: Table 2's factors are 0.02 × SimpleFace's expression values
+/// (SPEC §3), so the SimpleFace rule uses `v = contraction / 0.02`.
+pub const SIMPLEFACE_UNIT: f64 = 0.02;
+
+/// Vertices per block of the playback layout (local indices fit in `u16`).
+const BLOCK: usize = 2048;
+
+/// Vertices per rayon task in the direct path and the jaw.
+const CHUNK: usize = 4096;
+
+/// Vertices per culling tile of the direct path (see [`Prepared::reaches`]).
+const TILE: usize = 32;
+
+/// One muscle of Table 1, in the model frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MuscleParams {
+    /// Skin insertion `S` (Table 1's V1).
+    pub skin: [f64; 3],
+    /// Bone attachment `B` (Table 1's V2): the apex of the zone, the point skin is pulled towards.
+    pub bone: [f64; 3],
+    /// Start of the radial fall-off `Rs` (> 0).
+    pub rs: f64,
+    /// End of the radial fall-off `Rf` (> `Rs`).
+    pub rf: f64,
+    /// Zone angle `Ω` in degrees, in (0, [`MAX_ZONE_DEG`]).
+    pub zone_deg: f64,
+    /// Spring constant `K` of eq. 5 (finite; used by the paper rule only).
+    pub k: f64,
+}
+
+impl MuscleParams {
+    /// Reads one muscle from `MUSCLE_FIELDS` values: skin, bone, Rs, Rf, Ω (degrees), K.
+    /// Returns `None` if `row` is shorter than that.
+    pub fn from_flat(row: &[f64]) -> Option<Self> {
+        match *row {
+            [sx, sy, sz, bx, by, bz, rs, rf, zone_deg, k, ..] => Some(MuscleParams {
+                skin: [sx, sy, sz],
+                bone: [bx, by, bz],
+                rs,
+                rf,
+                zone_deg,
+                k,
+            }),
+            _ => None,
+        }
+    }
+
+    /// Checks the parameters; errors name `muscles` and the muscle's index.
+    pub fn validate(&self, index: usize) -> Result<()> {
+        let bad = |msg: String| Err(CoreError::value("muscles", format!("muscle {index}: {msg}")));
+        let values = [self.skin, self.bone].concat();
+        if values
+            .iter()
+            .chain([self.rs, self.rf, self.zone_deg, self.k].iter())
+            .any(|v| !v.is_finite())
+        {
+            return bad("every parameter must be finite".into());
+        }
+        // Finite by now, so the plain comparisons are exact negations.
+        if self.rs <= 0.0 {
+            return bad(format!("rs must be > 0, got {}", self.rs));
+        }
+        if self.rf <= self.rs {
+            return bad(format!(
+                "rf must be > rs, got rf = {} and rs = {}",
+                self.rf, self.rs
+            ));
+        }
+        if !(self.zone_deg > 0.0 && self.zone_deg < MAX_ZONE_DEG) {
+            return bad(format!(
+                "zone_deg must lie in (0, {MAX_ZONE_DEG}), got {}",
+                self.zone_deg
+            ));
+        }
+        if norm(sub(self.skin, self.bone)) == 0.0 {
+            return bad("skin and bone ends coincide".into());
+        }
+        Ok(())
+    }
+}
+
+/// Parses and validates a flat `(M, MUSCLE_FIELDS)` parameter array.
+pub fn muscles_from_flat(flat: &[f64]) -> Result<Vec<MuscleParams>> {
+    if flat.len() % MUSCLE_FIELDS != 0 {
+        return Err(CoreError::value(
+            "muscles",
+            format!(
+                "expected a multiple of {MUSCLE_FIELDS} values, got {}",
+                flat.len()
+            ),
+        ));
+    }
+    let muscles: Vec<MuscleParams> = flat
+        .chunks_exact(MUSCLE_FIELDS)
+        .filter_map(MuscleParams::from_flat)
+        .collect();
+    for (i, m) in muscles.iter().enumerate() {
+        m.validate(i)?;
+    }
+    Ok(muscles)
+}
+
+/// How a muscle moves a vertex in its zone.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rule {
+    /// The paper's rule (eqs. 5–7 as SPEC §3 reads them): `P` moves towards `B`, along
+    /// `(B − P)/D`, by the length `K·A·R·c`, with `A = cos(μ/Ω·π/2)` (eq. 6) and
+    /// `R = cos((1 − D/Rs)·π/2)` for `D < Rs`, `cos((D − Rs)/(Rf − Rs)·π/2)` for
+    /// `Rs ≤ D ≤ Rf` (eq. 7).
+    Paper,
+    /// Keith Waters' SimpleFace rule, which Table 2's factors were made for:
+    /// `P += (P − B)·v·(1 − cos μ / cos Ω)·R′`, `v = c / 0.02`, `R′ = 1` for `D < Rs` and
+    /// `cos((D − Rs)/(Rf − Rs)·π/2)` for `Rs ≤ D ≤ Rf`. `K` is not used.
+    SimpleFace,
+}
+
+impl Rule {
+    /// `"paper"` or `"simpleface"`.
+    pub fn parse(name: &str) -> Result<Rule> {
+        match name {
+            "paper" => Ok(Rule::Paper),
+            "simpleface" => Ok(Rule::SimpleFace),
+            other => Err(CoreError::value(
+                "rule",
+                format!("unknown rule {other:?}; expected \"paper\" or \"simpleface\""),
+            )),
+        }
+    }
+}
+
+#[inline]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// A muscle with everything per-muscle precomputed for the inner loop.
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    /// A box holding the zone, for culling (see [`Prepared::reaches`]).
+    zone_box: Aabb,
+    bone: [f64; 3],
+    /// Unit vector from `B` towards `S`: the zone's axis.
+    axis: [f64; 3],
+    cos2_zone: f64,
+    inv_cos_zone: f64,
+    /// 1/Ω, 1/Rs and 1/(Rf − Rs): the inner loop multiplies instead of dividing.
+    k_zone: f64,
+    k_inner: f64,
+    k_band: f64,
+    rs: f64,
+    rf2: f64,
+    k: f64,
+    rule: Rule,
+}
+
+impl Prepared {
+    fn new(m: &MuscleParams, rule: Rule) -> Self {
+        let a = sub(m.skin, m.bone);
+        let len = norm(a);
+        let zone = m.zone_deg.to_radians();
+        let axis = [a[0] / len, a[1] / len, a[2] / len];
+        // The zone's bounding box: the apex plus the cone's cap of radius Rf. Along coordinate k
+        // the cap reaches Rf·max u_k over the unit vectors u within Ω of the axis, which is 1 if
+        // e_k itself is within Ω, else cos(angle(axis, e_k) − Ω); the apex bounds it by 0.
+        let cap_max = |along: f64| {
+            let angle = along.clamp(-1.0, 1.0).acos();
+            if angle <= zone { 1.0 } else { (angle - zone).cos() }
+        };
+        let zone_box = Aabb {
+            lo: std::array::from_fn(|k| m.bone[k] - m.rf * cap_max(-axis[k]).max(0.0)),
+            hi: std::array::from_fn(|k| m.bone[k] + m.rf * cap_max(axis[k]).max(0.0)),
+        };
+        Prepared {
+            zone_box,
+            bone: m.bone,
+            axis,
+            cos2_zone: zone.cos() * zone.cos(),
+            inv_cos_zone: 1.0 / zone.cos(),
+            k_zone: 1.0 / zone,
+            k_inner: 1.0 / m.rs,
+            k_band: 1.0 / (m.rf - m.rs),
+            rs: m.rs,
+            rf2: m.rf * m.rf,
+            k: m.k,
+            rule,
+        }
+    }
+
+    /// Whether the zone's bounding box and the sphere of radius `Rf` about `B` both meet `tile`.
+    /// A cheap, conservative cull: vertex order in meshes is spatially coherent, so most tiles
+    /// of a few dozen vertices lie far from most muscles.
+    #[inline]
+    fn reaches(&self, tile: &Aabb) -> bool {
+        let mut d2 = 0.0;
+        for (k, &b) in self.bone.iter().enumerate() {
+            if tile.hi[k] < self.zone_box.lo[k] || tile.lo[k] > self.zone_box.hi[k] {
+                return false;
+            }
+            let gap = (tile.lo[k] - b).max(b - tile.hi[k]).max(0.0);
+            d2 += gap * gap;
+        }
+        d2 <= self.rf2
+    }
+
+    /// The displacement of `p` at unit contraction, or `None` outside the zone.
+    // Inlined into the vertex loops: a call per (vertex, muscle) pair costs more than the test.
+    #[inline(always)]
+    fn unit_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
+        let d = sub(p, self.bone);
+        let d2 = dot(d, d);
+        // Outside the sphere of radius Rf, or at the apex itself, where the direction of pull
+        // is undefined (the paper's R vanishes there; SimpleFace skips it too).
+        if d2 > self.rf2 || d2 == 0.0 {
+            return None;
+        }
+        // μ ≤ Ω ⇔ cos μ ≥ cos Ω ⇔ (as cos Ω > 0 for Ω < 90°) d·a ≥ 0 and (d·a)² ≥ cos²Ω·D²:
+        // vertices outside the cone are rejected without a square root or a division.
+        let along = dot(d, self.axis);
+        if along < 0.0 || along * along < self.cos2_zone * d2 {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let cos_mu = (along / dist).min(1.0);
+        let outer = || cos_half_pi((dist - self.rs) * self.k_band);
+        let s = match self.rule {
+            Rule::Paper => {
+                // eq. 6: A = cos(μ/Ω · π/2), 1 on the axis, 0 on the zone's boundary.
+                let a = cos_half_pi(cos_mu.acos() * self.k_zone);
+                // eq. 7: R rises from 0 at the apex to 1 at Rs, then falls back to 0 at Rf.
+                let r = if dist < self.rs {
+                    cos_half_pi((self.rs - dist) * self.k_inner)
+                } else {
+                    outer()
+                };
+                // eq. 5: a pull of length K·A·R towards B, i.e. along −d/D.
+                -self.k * a * r / dist
+            }
+            Rule::SimpleFace => {
+                // cos μ ≥ cos Ω > 0 in the zone, so this factor is ≤ 0: P moves towards B by a
+                // fraction of its distance, largest on the axis and 0 on the boundary.
+                let angular = 1.0 - cos_mu * self.inv_cos_zone;
+                let r = if dist < self.rs { 1.0 } else { outer() };
+                angular * r * (1.0 / SIMPLEFACE_UNIT)
+            }
+        };
+        Some([d[0] * s, d[1] * s, d[2] * s])
+    }
+}
+
+/// `cos(x·π/2)` for `x` in [0, 1] (clamped), the shape of every fall-off in eqs. 6–7.
+///
+/// Its Taylor series to the `x¹⁶` term, evaluated inline: on [0, 1] the series alternates with
+/// decreasing terms, so the error is below the first omitted term, `(π/2)¹⁸/18! < 6e-13`. A
+/// polynomial lets the inner loop overlap independent vertices, where a call to `cos` would
+/// serialize them (it was a third of the kernel's time).
+#[inline(always)]
+fn cos_half_pi(x: f64) -> f64 {
+    // (−1)ⁿ (π/2)²ⁿ / (2n)!, n = 0..=8.
+    const C: [f64; 9] = [
+        1.0,
+        -1.2337005501361697,
+        0.253669507901048,
+        -0.020863480763352957,
+        0.0009192602748394263,
+        -2.5202042373060596e-05,
+        4.710874778818169e-07,
+        -6.386603083791849e-09,
+        6.565963114979468e-11,
+    ];
+    let x = x.clamp(0.0, 1.0);
+    let y = x * x;
+    // Plain multiply-adds: `mul_add` would call libm's `fma` on targets built without FMA.
+    C.iter().rev().fold(0.0, |acc, &c| acc * y + c)
+}
+
+fn check_vertices(vertices: &[f32]) -> Result<usize> {
+    if vertices.is_empty() {
+        return Err(CoreError::value("vertices", "array is empty"));
+    }
+    if vertices.len() % 3 != 0 {
+        return Err(CoreError::value(
+            "vertices",
+            format!(
+                "expected (N, 3) values, got {} (not a multiple of 3)",
+                vertices.len()
+            ),
+        ));
+    }
+    check_finite_f32("vertices", vertices)?;
+    Ok(vertices.len() / 3)
+}
+
+fn check_contractions(contractions: &[f64], n_muscles: usize) -> Result<()> {
+    if contractions.len() != n_muscles {
+        return Err(CoreError::shape(
+            "contractions",
+            format!("({n_muscles},)"),
+            &[contractions.len()],
+        ));
+    }
+    check_finite_f64("contractions", contractions)
+}
+
+fn validate_all(muscles: &[MuscleParams]) -> Result<()> {
+    muscles.iter().enumerate().try_for_each(|(i, m)| m.validate(i))
+}
+
+#[inline]
+fn load(v: &[f32]) -> [f64; 3] {
+    [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])]
+}
+
+/// The displaced vertices `V0 + Σ c_m·B_m(V0)` (flat `(N, 3)` `f32`), computed directly.
+///
+/// Muscles with zero contraction are skipped. Errors name `vertices`, `muscles`,
+/// `contractions`.
+pub fn displace(
+    vertices: &[f32],
+    muscles: &[MuscleParams],
+    contractions: &[f64],
+    rule: Rule,
+) -> Result<Vec<f32>> {
+    check_vertices(vertices)?;
+    validate_all(muscles)?;
+    check_contractions(contractions, muscles.len())?;
+    let active: Vec<(Prepared, f64)> = muscles
+        .iter()
+        .zip(contractions)
+        .filter(|&(_, &c)| c != 0.0)
+        .map(|(m, &c)| (Prepared::new(m, rule), c))
+        .collect();
+    let mut out = vertices.to_vec();
+    if active.is_empty() {
+        return Ok(out);
+    }
+    out.par_chunks_mut(3 * CHUNK).for_each(|chunk| {
+        let mut near: Vec<(Prepared, f64)> = Vec::with_capacity(active.len());
+        for tile in chunk.chunks_mut(3 * TILE) {
+            let bounds = Aabb::of(tile);
+            near.clear();
+            near.extend(active.iter().filter(|(m, _)| m.reaches(&bounds)));
+            if near.is_empty() {
+                continue;
+            }
+            for v in tile.chunks_exact_mut(3) {
+                let p = load(v);
+                let mut acc = p;
+                for (m, c) in &near {
+                    if let Some(u) = m.unit_displacement(p) {
+                        acc[0] += c * u[0];
+                        acc[1] += c * u[1];
+                        acc[2] += c * u[2];
+                    }
+                }
+                // Rounding once to f32; vertices outside every zone come back bit for bit.
+                v[0] = acc[0] as f32;
+                v[1] = acc[1] as f32;
+                v[2] = acc[2] as f32;
+            }
+        }
+    });
+    Ok(out)
+}
+
+/// The bounding box of a run of vertices (flat `(n, 3)`), for culling muscles per tile.
+#[derive(Debug, Clone, Copy)]
+struct Aabb {
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl Aabb {
+    fn of(vertices: &[f32]) -> Aabb {
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for v in vertices.chunks_exact(3) {
+            for (k, &x) in v.iter().enumerate() {
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+            }
+        }
+        Aabb {
+            lo: lo.map(f64::from),
+            hi: hi.map(f64::from),
+        }
+    }
+}
+
+/// The playback path: every muscle's unit-contraction field precomputed once, sparse.
+///
+/// Layout: the vertices are cut into blocks of `BLOCK`; within a block, the non-zero entries are
+/// grouped by muscle (a local `u16` vertex index and an `f32` displacement each). A frame is a
+/// parallel pass over blocks — each writes only its own vertices, so there are no write
+/// conflicts — and within a block only the muscles with a non-zero contraction are read at all.
+/// A vertex-major CSR would read every entry of every frame, zero contraction or not.
+#[derive(Debug, Clone)]
+pub struct Player {
+    n_muscles: usize,
+    base: Vec<f32>,
+    /// Entries of block `b`, muscle `m`: `offsets[b·M + m] .. offsets[b·M + m + 1]`.
+    offsets: Vec<usize>,
+    local: Vec<u16>,
+    disp: Vec<[f32; 3]>,
+}
+
+impl Player {
+    /// Precomputes the unit fields of `muscles` on the neutral `vertices` (flat `(N, 3)`).
+    pub fn new(vertices: &[f32], muscles: &[MuscleParams], rule: Rule) -> Result<Player> {
+        check_vertices(vertices)?;
+        validate_all(muscles)?;
+        let prepared: Vec<Prepared> = muscles.iter().map(|m| Prepared::new(m, rule)).collect();
+        let n_muscles = muscles.len();
+        // Per block: the entry count of each muscle, then the entries in muscle order.
+        type BlockEntries = (Vec<usize>, Vec<u16>, Vec<[f32; 3]>);
+        let blocks: Vec<BlockEntries> = vertices
+            .par_chunks(3 * BLOCK)
+            .map(|chunk| {
+                let mut counts = Vec::with_capacity(n_muscles);
+                let mut local = Vec::new();
+                let mut disp = Vec::new();
+                for m in &prepared {
+                    let before = local.len();
+                    for (j, v) in chunk.chunks_exact(3).enumerate() {
+                        if let Some(u) = m.unit_displacement(load(v)) {
+                            // j < BLOCK ≤ u16::MAX + 1, so the index fits.
+                            local.push(j as u16);
+                            disp.push([u[0] as f32, u[1] as f32, u[2] as f32]);
+                        }
+                    }
+                    counts.push(local.len() - before);
+                }
+                (counts, local, disp)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(blocks.len() * n_muscles + 1);
+        offsets.push(0);
+        let total: usize = blocks.iter().map(|b| b.1.len()).sum();
+        let mut local = Vec::with_capacity(total);
+        let mut disp = Vec::with_capacity(total);
+        for (counts, l, d) in blocks {
+            for c in counts {
+                offsets.push(offsets.last().copied().unwrap_or(0) + c);
+            }
+            local.extend_from_slice(&l);
+            disp.extend_from_slice(&d);
+        }
+        Ok(Player {
+            n_muscles,
+            base: vertices.to_vec(),
+            offsets,
+            local,
+            disp,
+        })
+    }
+
+    /// Number of vertices.
+    pub fn n_vertices(&self) -> usize {
+        self.base.len() / 3
+    }
+
+    /// Number of muscles.
+    pub fn n_muscles(&self) -> usize {
+        self.n_muscles
+    }
+
+    /// Number of stored (vertex, muscle) displacements.
+    pub fn nnz(&self) -> usize {
+        self.disp.len()
+    }
+
+    /// The neutral vertices (flat `(N, 3)`).
+    pub fn base(&self) -> &[f32] {
+        &self.base
+    }
+
+    /// Writes the frame `V0 + Σ c_m·B_m` into `out` (flat `(N, 3)`).
+    pub fn frame_into(&self, contractions: &[f64], out: &mut [f32]) -> Result<()> {
+        check_contractions(contractions, self.n_muscles)?;
+        if out.len() != self.base.len() {
+            return Err(CoreError::shape(
+                "out",
+                format!("({}, 3)", self.n_vertices()),
+                &[out.len() / 3, 3],
+            ));
+        }
+        let active: Vec<(usize, f32)> = contractions
+            .iter()
+            .enumerate()
+            .filter(|&(_, &c)| c != 0.0)
+            .map(|(m, &c)| (m, c as f32))
+            .collect();
+        let m_count = self.n_muscles;
+        out.par_chunks_mut(3 * BLOCK)
+            .zip(self.base.par_chunks(3 * BLOCK))
+            .enumerate()
+            .for_each(|(b, (dst, src))| {
+                dst.copy_from_slice(src);
+                for &(m, c) in &active {
+                    let range = self.offsets[b * m_count + m]..self.offsets[b * m_count + m + 1];
+                    for (&j, u) in self.local[range.clone()].iter().zip(&self.disp[range]) {
+                        let v = &mut dst[3 * usize::from(j)..3 * usize::from(j) + 3];
+                        v[0] += c * u[0];
+                        v[1] += c * u[1];
+                        v[2] += c * u[2];
+                    }
+                }
+            });
+        Ok(())
+    }
+
+    /// The frame `V0 + Σ c_m·B_m` as a new flat `(N, 3)` array.
+    pub fn frame(&self, contractions: &[f64]) -> Result<Vec<f32>> {
+        let mut out = vec![0.0; self.base.len()];
+        self.frame_into(contractions, &mut out)?;
+        Ok(out)
+    }
+
+    /// The dense displacement field of muscle `index` at contraction 1 (flat `(N, 3)`), as a
+    /// morph target for export.
+    pub fn unit_field(&self, index: usize) -> Result<Vec<f32>> {
+        if index >= self.n_muscles {
+            return Err(CoreError::Index {
+                arg: "index",
+                index: index as i64,
+                position: 0,
+                len: self.n_muscles,
+                what: "muscles",
+            });
+        }
+        let mut out = vec![0.0f32; self.base.len()];
+        let n_blocks = self.offsets.len().saturating_sub(1) / self.n_muscles.max(1);
+        for b in 0..n_blocks {
+            let range =
+                self.offsets[b * self.n_muscles + index]..self.offsets[b * self.n_muscles + index + 1];
+            for (&j, u) in self.local[range.clone()].iter().zip(&self.disp[range]) {
+                let v = 3 * (b * BLOCK + usize::from(j));
+                out[v..v + 3].copy_from_slice(u);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Number of vertices that muscle `index` moves (0 for an index out of range).
+    pub fn muscle_nnz(&self, index: usize) -> usize {
+        if index >= self.n_muscles {
+            return 0;
+        }
+        let n_blocks = self.offsets.len().saturating_sub(1) / self.n_muscles;
+        (0..n_blocks)
+            .map(|b| self.offsets[b * self.n_muscles + index + 1] - self.offsets[b * self.n_muscles + index])
+            .sum()
+    }
+}
+
+/// Jaw rotation (eq. 8) about the axis parallel to x through `pivot`: vertex `v` turns by
+/// `weights[v]·angle_deg`. With `(y, z)` relative to the pivot,
+/// `y' = y cos θ − z sin θ`, `z' = y sin θ + z cos θ`; a positive angle moves a point in front
+/// of the pivot (`z > 0`) down, i.e. opens the mouth. `x` is unchanged.
+///
+/// Weights must lie in [0, 1]; weight-0 vertices come back bit for bit.
+pub fn jaw_rotate(vertices: &[f32], weights: &[f32], pivot: [f64; 3], angle_deg: f64) -> Result<Vec<f32>> {
+    let n = check_vertices(vertices)?;
+    if weights.len() != n {
+        return Err(CoreError::shape("weights", format!("({n},)"), &[weights.len()]));
+    }
+    check_finite_f32("weights", weights)?;
+    if let Some(position) = weights.iter().position(|w| !(0.0..=1.0).contains(w)) {
+        return Err(CoreError::value(
+            "weights",
+            format!("element {position} is {}, outside [0, 1]", weights[position]),
+        ));
+    }
+    check_finite_f64("pivot", &pivot)?;
+    check_finite_f64("angle_deg", &[angle_deg])?;
+    let angle = angle_deg.to_radians();
+    let mut out = vertices.to_vec();
+    out.par_chunks_mut(3 * CHUNK)
+        .zip(weights.par_chunks(CHUNK))
+        .for_each(|(chunk, w)| {
+            for (v, &w) in chunk.chunks_exact_mut(3).zip(w) {
+                if w == 0.0 || angle == 0.0 {
+                    continue;
+                }
+                let (sin, cos) = (f64::from(w) * angle).sin_cos();
+                let y = f64::from(v[1]) - pivot[1];
+                let z = f64::from(v[2]) - pivot[2];
+                v[1] = (pivot[1] + y * cos - z * sin) as f32;
+                v[2] = (pivot[2] + y * sin + z * cos) as f32;
+            }
+        });
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn zygomatic() -> MuscleParams {
+        MuscleParams {
+            skin: [-0.2027, -0.1772, 0.6053],
+            bone: [-0.4125, 0.1491, 0.5301],
+            rs: 0.0098,
+            rf: 0.4738,
+            zone_deg: 45.0,
+            k: 0.02,
+        }
+    }
+
+    fn grid(n: usize) -> Vec<f32> {
+        let mut v = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let x = -0.6 + 1.2 * i as f32 / (n - 1) as f32;
+                let y = -0.6 + 1.4 * j as f32 / (n - 1) as f32;
+                v.extend_from_slice(&[x, y, 0.6 - 0.5 * x * x]);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn zero_contraction_is_the_identity() {
+        let v = grid(40);
+        for rule in [Rule::Paper, Rule::SimpleFace] {
+            let out = displace(&v, &[zygomatic(), zygomatic()], &[0.0, 0.0], rule).unwrap();
+            assert_eq!(out, v);
+            let player = Player::new(&v, &[zygomatic()], rule).unwrap();
+            assert_eq!(player.frame(&[0.0]).unwrap(), v);
+        }
+    }
+
+    #[test]
+    fn vertices_outside_the_zone_do_not_move() {
+        let m = zygomatic();
+        let p = Prepared::new(&m, Rule::Paper);
+        let v = grid(60);
+        let out = displace(&v, &[m], &[0.05], Rule::SimpleFace).unwrap();
+        let mut moved = 0;
+        for (a, b) in v.chunks_exact(3).zip(out.chunks_exact(3)) {
+            let d = sub(load(a), m.bone);
+            let dist = norm(d);
+            let inside = dist > 0.0 && dist <= m.rf && dot(d, p.axis) / dist >= m.zone_deg.to_radians().cos();
+            if inside {
+                moved += 1;
+            } else {
+                assert_eq!(a, b);
+            }
+        }
+        assert!(moved > 50, "the test grid should reach into the zone");
+    }
+
+    #[test]
+    fn paper_rule_pulls_towards_the_bone() {
+        let m = zygomatic();
+        let p = Prepared::new(&m, Rule::Paper);
+        // A point on the axis between Rs and Rf.
+        let t = 0.2;
+        let q = [
+            m.bone[0] + t * p.axis[0],
+            m.bone[1] + t * p.axis[1],
+            m.bone[2] + t * p.axis[2],
+        ];
+        let u = p.unit_displacement(q).unwrap();
+        let r = ((t - m.rs) / (m.rf - m.rs) * FRAC_PI_2).cos();
+        // On the axis A = 1, so the pull has length K·R and points at B.
+        assert!((norm(u) - m.k * r).abs() < 1e-8);
+        assert!(dot(u, p.axis) < 0.0);
+    }
+
+    #[test]
+    fn the_fall_off_polynomial_is_the_cosine() {
+        for i in 0..=10_000 {
+            let x = f64::from(i) / 10_000.0;
+            assert!((cos_half_pi(x) - (x * FRAC_PI_2).cos()).abs() < 1e-12, "x = {x}");
+        }
+        assert_eq!(cos_half_pi(0.0), 1.0);
+        assert!(cos_half_pi(1.0 + 1e-12).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_parameters_are_rejected() {
+        let mut m = zygomatic();
+        m.rf = m.rs;
+        assert!(m.validate(0).is_err());
+        let mut m = zygomatic();
+        m.zone_deg = 90.0;
+        assert!(m.validate(0).is_err());
+        let mut m = zygomatic();
+        m.skin = m.bone;
+        assert!(m.validate(0).is_err());
+        let mut m = zygomatic();
+        m.k = f64::NAN;
+        assert!(m.validate(0).is_err());
+        assert!(Rule::parse("waters").is_err());
+        assert!(displace(&[0.0, 0.0], &[zygomatic()], &[1.0], Rule::Paper).is_err());
+        assert!(displace(&[0.0, 0.0, f32::NAN], &[zygomatic()], &[1.0], Rule::Paper).is_err());
+        assert!(displace(&[0.0, 0.0, 0.0], &[zygomatic()], &[1.0, 2.0], Rule::Paper).is_err());
+        assert!(jaw_rotate(&[0.0, 0.0, 0.0], &[1.5], [0.0; 3], 10.0).is_err());
+    }
+
+    #[test]
+    fn unit_field_matches_a_frame_at_unit_contraction() {
+        let v = grid(50);
+        let player = Player::new(&v, &[zygomatic()], Rule::Paper).unwrap();
+        let field = player.unit_field(0).unwrap();
+        let frame = player.frame(&[1.0]).unwrap();
+        for ((f, b), u) in frame.iter().zip(&v).zip(&field) {
+            assert!((f - (b + u)).abs() < 1e-6);
+        }
+        assert_eq!(player.muscle_nnz(0), player.nnz());
+        assert!(player.unit_field(1).is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn playback_equals_the_direct_path(c0 in -2.0f64..2.0, c1 in -2.0f64..2.0, simple in any::<bool>()) {
+            let rule = if simple { Rule::SimpleFace } else { Rule::Paper };
+            let mut other = zygomatic();
+            other.skin[0] = -other.skin[0];
+            other.bone[0] = -other.bone[0];
+            let muscles = [zygomatic(), other];
+            let v = grid(30);
+            let direct = displace(&v, &muscles, &[c0 * 0.02, c1 * 0.02], rule).unwrap();
+            let player = Player::new(&v, &muscles, rule).unwrap();
+            let played = player.frame(&[c0 * 0.02, c1 * 0.02]).unwrap();
+            for (a, b) in direct.iter().zip(&played) {
+                prop_assert!((a - b).abs() < 1e-6);
+            }
+        }
+
+        #[test]
+        fn jaw_preserves_distance_to_the_axis(w in 0.0f32..=1.0, angle in -60.0f64..60.0,
+                                              y in -1.0f32..1.0, z in -1.0f32..1.0) {
+            let pivot = [0.0, -0.1, 0.2];
+            let out = jaw_rotate(&[0.3, y, z], &[w], pivot, angle).unwrap();
+            let r0 = (f64::from(y) - pivot[1]).hypot(f64::from(z) - pivot[2]);
+            let r1 = (f64::from(out[1]) - pivot[1]).hypot(f64::from(out[2]) - pivot[2]);
+            prop_assert!((r0 - r1).abs() < 1e-6);
+            prop_assert_eq!(out[0], 0.3);
+        }
+    }
+}
