@@ -13,6 +13,8 @@
 //!
 //! Geometry is evaluated in `f64` (vertices arrive as `f32`); the result is rounded to `f32` once.
 
+use std::f64::consts::FRAC_PI_2;
+
 use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_finite_f64};
@@ -138,6 +140,18 @@ pub enum Rule {
     /// Keith Waters' SimpleFace rule, which Table 2's factors were made for:
     /// `P += (P − B)·v·(1 − cos μ / cos Ω)·R′`, `v = c / 0.02`, `R′ = 1` for `D < Rs` and
     /// `cos((D − Rs)/(Rf − Rs)·π/2)` for `Rs ≤ D ≤ Rf`. `K` is not used.
+    ///
+    /// Checked against the public SimpleFace sources (`activate_muscle` in a port of Waters'
+    /// code): the apex is the muscle's attachment end, a vertex is in the zone when
+    /// `cos μ ≥ cos Ω` and `D ≤ fin` (= Rf), the angular factor is `val·(1 − cos μ / cos Ω)`
+    /// (≤ 0, so the vertex moves towards the apex), the radial factor is 1 below `fstart`
+    /// (= Rs) and `cos((D − fstart)/(fin − fstart)·90°)` from there to `fin`, and the
+    /// displacement is `(P − apex)` times both. Decisions where facers differs on purpose:
+    /// SimpleFace adds each muscle's displacement to the mesh the previous muscles left and
+    /// visits a vertex once per incident polygon (so shared vertices move several times);
+    /// facers moves each vertex once, from the neutral mesh, so muscles add up linearly.
+    /// SimpleFace's per-muscle clamp (Table 1's K / 0.02) limits the user's input there, not
+    /// the kernel, and is not applied here (it would break linearity).
     SimpleFace,
 }
 
@@ -245,42 +259,61 @@ impl Prepared {
     fn unit_displacement(&self, p: [f64; 3]) -> Option<[f64; 3]> {
         let d = sub(p, self.bone);
         let d2 = dot(d, d);
+        let along = dot(d, self.axis);
+        if !self.in_zone(d2, along) {
+            return None;
+        }
+        let s = self.scale(d2, along);
+        Some([d[0] * s, d[1] * s, d[2] * s])
+    }
+
+    /// Whether a vertex at `d = P − B` with `d2 = ‖d‖²` and `along = d·axis` is in the zone.
+    #[inline(always)]
+    fn in_zone(&self, d2: f64, along: f64) -> bool {
         // Outside the sphere of radius Rf, or at the apex itself, where the direction of pull
         // is undefined (the paper's R vanishes there; SimpleFace skips it too).
-        if d2 > self.rf2 || d2 == 0.0 {
-            return None;
-        }
         // μ ≤ Ω ⇔ cos μ ≥ cos Ω ⇔ (as cos Ω > 0 for Ω < 90°) d·a ≥ 0 and (d·a)² ≥ cos²Ω·D²:
         // vertices outside the cone are rejected without a square root or a division.
-        let along = dot(d, self.axis);
-        if along < 0.0 || along * along < self.cos2_zone * d2 {
-            return None;
+        // Non-short-circuit `&`, so the test compiles to vector compares in the tile kernel.
+        (d2 <= self.rf2) & (d2 > 0.0) & (along >= 0.0) & (along * along >= self.cos2_zone * d2)
+    }
+
+    /// The displacement of an in-zone vertex at unit contraction is `d·scale`.
+    #[inline(always)]
+    fn scale(&self, d2: f64, along: f64) -> f64 {
+        match self.rule {
+            Rule::Paper => self.scale_paper(d2, along),
+            Rule::SimpleFace => self.scale_simpleface(d2, along),
         }
+    }
+
+    /// [`Prepared::scale`] for [`Rule::Paper`]. Branch-free (both pieces of R are evaluated
+    /// and one selected) so that it vectorizes.
+    #[inline(always)]
+    fn scale_paper(&self, d2: f64, along: f64) -> f64 {
         let dist = d2.sqrt();
         let cos_mu = (along / dist).min(1.0);
-        let outer = || cos_half_pi((dist - self.rs) * self.k_band);
-        let s = match self.rule {
-            Rule::Paper => {
-                // eq. 6: A = cos(μ/Ω · π/2), 1 on the axis, 0 on the zone's boundary.
-                let a = cos_half_pi(cos_mu.acos() * self.k_zone);
-                // eq. 7: R rises from 0 at the apex to 1 at Rs, then falls back to 0 at Rf.
-                let r = if dist < self.rs {
-                    cos_half_pi((self.rs - dist) * self.k_inner)
-                } else {
-                    outer()
-                };
-                // eq. 5: a pull of length K·A·R towards B, i.e. along −d/D.
-                -self.k * a * r / dist
-            }
-            Rule::SimpleFace => {
-                // cos μ ≥ cos Ω > 0 in the zone, so this factor is ≤ 0: P moves towards B by a
-                // fraction of its distance, largest on the axis and 0 on the boundary.
-                let angular = 1.0 - cos_mu * self.inv_cos_zone;
-                let r = if dist < self.rs { 1.0 } else { outer() };
-                angular * r * (1.0 / SIMPLEFACE_UNIT)
-            }
-        };
-        Some([d[0] * s, d[1] * s, d[2] * s])
+        // eq. 6: A = cos(μ/Ω · π/2), 1 on the axis, 0 on the zone's boundary.
+        let a = cos_half_pi(acos_unit(cos_mu) * self.k_zone);
+        // eq. 7: R rises from 0 at the apex to 1 at Rs, then falls back to 0 at Rf.
+        let inner = cos_half_pi((self.rs - dist) * self.k_inner);
+        let outer = cos_half_pi((dist - self.rs) * self.k_band);
+        let r = if dist < self.rs { inner } else { outer };
+        // eq. 5: a pull of length K·A·R towards B, i.e. along −d/D.
+        -self.k * a * r / dist
+    }
+
+    /// [`Prepared::scale`] for [`Rule::SimpleFace`], branch-free.
+    #[inline(always)]
+    fn scale_simpleface(&self, d2: f64, along: f64) -> f64 {
+        let dist = d2.sqrt();
+        let cos_mu = (along / dist).min(1.0);
+        // cos μ ≥ cos Ω > 0 in the zone, so this factor is ≤ 0: P moves towards B by a
+        // fraction of its distance, largest on the axis and 0 on the boundary.
+        let angular = 1.0 - cos_mu * self.inv_cos_zone;
+        let outer = cos_half_pi((dist - self.rs) * self.k_band);
+        let r = if dist < self.rs { 1.0 } else { outer };
+        angular * r * (1.0 / SIMPLEFACE_UNIT)
     }
 }
 
@@ -308,6 +341,36 @@ fn cos_half_pi(x: f64) -> f64 {
     let y = x * x;
     // Plain multiply-adds: `mul_add` would call libm's `fma` on targets built without FMA.
     C.iter().rev().fold(0.0, |acc, &c| acc * y + c)
+}
+
+/// `acos(x)` for `x` in [0, 1] (clamped): the angle μ of a vertex in a zone, where
+/// `cos μ ≥ cos Ω > 0`. Error below 1e-14 rad.
+///
+/// Both halves reduce to `asin(z)` with `z ≤ 1/2`: `acos x = 2·asin(√((1 − x)/2))` for
+/// `x ≥ 1/2` (well conditioned near the axis, where `1 − x` is exact) and `π/2 − asin x`
+/// below. `asin(z) = z·F(z²)` with `F` a degree-10 polynomial fitted on [0, 1/4]
+/// (Chebyshev least squares, max error 1.3e-14). Inline, so the vertex loop does not wait on
+/// a libm call per vertex.
+#[inline(always)]
+fn acos_unit(x: f64) -> f64 {
+    const F: [f64; 11] = [
+        1.0000000000000124,
+        0.1666666666605196,
+        0.07500000075479715,
+        0.044642816926488076,
+        0.030383098752001764,
+        0.02235233117966837,
+        0.01756756435722004,
+        0.012470014735964107,
+        0.018148133842989817,
+        -0.0076540322773453705,
+        0.03172540891765376,
+    ];
+    let x = x.clamp(0.0, 1.0);
+    let near_axis = x >= 0.5;
+    let z = if near_axis { ((1.0 - x) * 0.5).sqrt() } else { x };
+    let asin = z * F.iter().rev().fold(0.0, |acc, &c| acc * (z * z) + c);
+    if near_axis { 2.0 * asin } else { FRAC_PI_2 - asin }
 }
 
 fn check_vertices(vertices: &[f32]) -> Result<usize> {
@@ -370,33 +433,121 @@ pub fn displace(
     if active.is_empty() {
         return Ok(out);
     }
+    let kernel = tile_kernel();
     out.par_chunks_mut(3 * CHUNK).for_each(|chunk| {
-        let mut near: Vec<(Prepared, f64)> = Vec::with_capacity(active.len());
+        let mut near: Vec<&(Prepared, f64)> = Vec::with_capacity(active.len());
         for tile in chunk.chunks_mut(3 * TILE) {
             let bounds = Aabb::of(tile);
             near.clear();
             near.extend(active.iter().filter(|(m, _)| m.reaches(&bounds)));
-            if near.is_empty() {
-                continue;
-            }
-            for v in tile.chunks_exact_mut(3) {
-                let p = load(v);
-                let mut acc = p;
-                for (m, c) in &near {
-                    if let Some(u) = m.unit_displacement(p) {
-                        acc[0] += c * u[0];
-                        acc[1] += c * u[1];
-                        acc[2] += c * u[2];
-                    }
-                }
-                // Rounding once to f32; vertices outside every zone come back bit for bit.
-                v[0] = acc[0] as f32;
-                v[1] = acc[1] as f32;
-                v[2] = acc[2] as f32;
+            if !near.is_empty() {
+                kernel(tile, &near);
             }
         }
     });
     Ok(out)
+}
+
+/// A tile kernel: displaces the (at most `TILE`) vertices of `tile` in place by `near`.
+type TileKernel = fn(&mut [f32], &[&(Prepared, f64)]);
+
+/// The tile kernel for this CPU: the generic one compiled for AVX2 + FMA where the CPU has
+/// them (4 f64 lanes instead of SSE2's 2), else the baseline build of the same code.
+fn tile_kernel() -> TileKernel {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            return tile_avx2;
+        }
+    }
+    tile_generic
+}
+
+#[cfg(target_arch = "x86_64")]
+fn tile_avx2(tile: &mut [f32], near: &[&(Prepared, f64)]) {
+    #[target_feature(enable = "avx2,fma")]
+    fn inner(tile: &mut [f32], near: &[&(Prepared, f64)]) {
+        tile_body(tile, near);
+    }
+    #[allow(unsafe_code)]
+    // SAFETY: `tile_avx2` is only handed out by `tile_kernel` after it detected AVX2 and FMA
+    // on this CPU, the only requirement of a `#[target_feature(enable = "avx2,fma")]` function.
+    unsafe {
+        inner(tile, near)
+    }
+}
+
+fn tile_generic(tile: &mut [f32], near: &[&(Prepared, f64)]) {
+    tile_body(tile, near);
+}
+
+/// The direct path on one tile, structured for the vectorizer: coordinates in structure-of-
+/// arrays form; per muscle, a branch-free zone test over all lanes, a compaction of the lanes
+/// in the zone, a branch-free displacement over the compacted lanes, and a scatter-add.
+/// Each vertex accumulates its muscles in table order, in f64, and is rounded to f32 once.
+#[inline(always)]
+fn tile_body(tile: &mut [f32], near: &[&(Prepared, f64)]) {
+    let n = tile.len() / 3;
+    // Unused lanes sit at infinity, which fails every zone test.
+    let mut p = [[f64::INFINITY; TILE]; 3];
+    for (j, v) in tile.chunks_exact(3).enumerate() {
+        for k in 0..3 {
+            p[k][j] = f64::from(v[k]);
+        }
+    }
+    let mut acc = p;
+    let mut hit = [false; TILE];
+    let mut lanes = [0usize; TILE];
+    let mut s = [0.0f64; TILE];
+    let mut d2s = [0.0f64; TILE];
+    let mut alongs = [0.0f64; TILE];
+    for &&(ref m, c) in near {
+        let [bx, by, bz] = m.bone;
+        let [ax, ay, az] = m.axis;
+        for j in 0..TILE {
+            let (dx, dy, dz) = (p[0][j] - bx, p[1][j] - by, p[2][j] - bz);
+            hit[j] = m.in_zone(dx * dx + dy * dy + dz * dz, dx * ax + dy * ay + dz * az);
+        }
+        let mut count = 0;
+        for (j, &h) in hit.iter().enumerate() {
+            lanes[count] = j;
+            count += usize::from(h);
+        }
+        for (i, &j) in lanes[..count].iter().enumerate() {
+            let (dx, dy, dz) = (p[0][j] - bx, p[1][j] - by, p[2][j] - bz);
+            d2s[i] = dx * dx + dy * dy + dz * dz;
+            alongs[i] = dx * ax + dy * ay + dz * az;
+        }
+        // The rule is matched outside the loop, so the loop body is straight-line arithmetic
+        // over contiguous lanes.
+        // Plain indexed loops: an iterator adapter's `fold` may be left out of line, compiled
+        // without the caller's target features.
+        let count = count.min(TILE);
+        match m.rule {
+            Rule::Paper => {
+                for i in 0..count {
+                    s[i] = m.scale_paper(d2s[i], alongs[i]);
+                }
+            }
+            Rule::SimpleFace => {
+                for i in 0..count {
+                    s[i] = m.scale_simpleface(d2s[i], alongs[i]);
+                }
+            }
+        }
+        for (i, &j) in lanes[..count].iter().enumerate() {
+            let cs = c * s[i];
+            acc[0][j] += cs * (p[0][j] - bx);
+            acc[1][j] += cs * (p[1][j] - by);
+            acc[2][j] += cs * (p[2][j] - bz);
+        }
+    }
+    // Rounding once to f32; vertices outside every zone come back bit for bit.
+    for (j, v) in tile.chunks_exact_mut(3).enumerate().take(n) {
+        for k in 0..3 {
+            v[k] = acc[k][j] as f32;
+        }
+    }
 }
 
 /// The bounding box of a run of vertices (flat `(n, 3)`), for culling muscles per tile.
@@ -632,7 +783,6 @@ pub fn jaw_rotate(vertices: &[f32], weights: &[f32], pivot: [f64; 3], angle_deg:
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use std::f64::consts::FRAC_PI_2;
 
     fn zygomatic() -> MuscleParams {
         MuscleParams {
@@ -713,6 +863,10 @@ mod tests {
             assert!((cos_half_pi(x) - (x * FRAC_PI_2).cos()).abs() < 1e-12, "x = {x}");
         }
         assert_eq!(cos_half_pi(0.0), 1.0);
+        for i in 0..=100_000 {
+            let x = f64::from(i) / 100_000.0;
+            assert!((acos_unit(x) - x.acos()).abs() < 2e-14, "x = {x}");
+        }
         assert!(cos_half_pi(1.0 + 1e-12).abs() < 1e-12);
     }
 
