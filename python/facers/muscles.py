@@ -23,6 +23,10 @@ Two rules give ``B_m`` (``rule=``):
 
 D = ‖P − B‖, μ the angle between S − B and P − B, Ω the zone angle; a vertex is affected only if
 μ ≤ Ω and D ≤ Rf. Vertices are float32 (computed in float64 inside, rounded once).
+
+Table 1's numbers are used as printed; :mod:`facers.tables` records the decisions on which end
+is which, muscle 2's K (0.002) and muscle 8's direction. Zone angles are limited to
+(0°, 90°) (:data:`MAX_ZONE_DEG`).
 """
 
 from __future__ import annotations
@@ -157,7 +161,8 @@ def _muscle_table(muscles: Any) -> tuple[NDArray[np.float64], tuple[str, ...]]:
         if not isinstance(m, Muscle):
             raise InputError(f"muscles: item {i} is a {type(m).__name__}, not a facers.Muscle")
         items.append(m)
-    table = np.array([m.as_array() for m in items], dtype=np.float64).reshape(len(items), 10)
+    rows = [(*m.skin, *m.bone, m.rs, m.rf, m.zone_deg, m.k) for m in items]
+    table = np.array(rows, dtype=np.float64).reshape(len(items), 10)
     return table, tuple(m.name for m in items)
 
 

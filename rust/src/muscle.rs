@@ -192,6 +192,8 @@ struct Prepared {
     bone: [f64; 3],
     /// Unit vector from `B` towards `S`: the zone's axis.
     axis: [f64; 3],
+    cos_zone: f64,
+    sin_zone: f64,
     cos2_zone: f64,
     inv_cos_zone: f64,
     /// 1/Ω, 1/Rs and 1/(Rf − Rs): the inner loop multiplies instead of dividing.
@@ -225,6 +227,8 @@ impl Prepared {
             zone_box,
             bone: m.bone,
             axis,
+            cos_zone: zone.cos(),
+            sin_zone: zone.sin(),
             cos2_zone: zone.cos() * zone.cos(),
             inv_cos_zone: 1.0 / zone.cos(),
             k_zone: 1.0 / zone,
@@ -237,7 +241,8 @@ impl Prepared {
         }
     }
 
-    /// Whether the zone's bounding box and the sphere of radius `Rf` about `B` both meet `tile`.
+    /// Whether `tile` may hold vertices of the zone: its box must meet the zone's box and the
+    /// sphere of radius `Rf` about `B`, and its bounding sphere must meet the zone's cone.
     /// A cheap, conservative cull: vertex order in meshes is spatially coherent, so most tiles
     /// of a few dozen vertices lie far from most muscles.
     #[inline]
@@ -250,7 +255,22 @@ impl Prepared {
             let gap = (tile.lo[k] - b).max(b - tile.hi[k]).max(0.0);
             d2 += gap * gap;
         }
-        d2 <= self.rf2
+        if d2 > self.rf2 {
+            return false;
+        }
+        // A ball of radius r at distance L > r from the apex meets the cone iff the angle
+        // between its centre and the axis is at most Ω + δ, sin δ = r/L; Ω + δ < π, where cos
+        // is decreasing, so compare cosines: cos(Ω + δ) = cos Ω cos δ − sin Ω sin δ.
+        let centre: [f64; 3] = std::array::from_fn(|k| 0.5 * (tile.lo[k] + tile.hi[k]));
+        let radius = 0.5 * norm(sub(tile.hi, tile.lo));
+        let w = sub(centre, self.bone);
+        let len = norm(w);
+        if len <= radius {
+            return true;
+        }
+        let sin_d = radius / len;
+        let cos_d = (1.0 - sin_d * sin_d).sqrt();
+        dot(w, self.axis) >= len * (self.cos_zone * cos_d - self.sin_zone * sin_d)
     }
 
     /// The displacement of `p` at unit contraction, or `None` outside the zone.
@@ -296,9 +316,12 @@ impl Prepared {
         // eq. 6: A = cos(μ/Ω · π/2), 1 on the axis, 0 on the zone's boundary.
         let a = cos_half_pi(acos_unit(cos_mu) * self.k_zone);
         // eq. 7: R rises from 0 at the apex to 1 at Rs, then falls back to 0 at Rf.
-        let inner = cos_half_pi((self.rs - dist) * self.k_inner);
-        let outer = cos_half_pi((dist - self.rs) * self.k_band);
-        let r = if dist < self.rs { inner } else { outer };
+        // Both pieces are cos(x·π/2) of a different x: select x (from two plain values, so
+        // the select stays a blend), evaluate once.
+        let x_inner = (self.rs - dist) * self.k_inner;
+        let x_outer = (dist - self.rs) * self.k_band;
+        let x = if dist < self.rs { x_inner } else { x_outer };
+        let r = cos_half_pi(x);
         // eq. 5: a pull of length K·A·R towards B, i.e. along −d/D.
         -self.k * a * r / dist
     }
@@ -386,7 +409,10 @@ fn check_vertices(vertices: &[f32]) -> Result<usize> {
             ),
         ));
     }
-    check_finite_f32("vertices", vertices)?;
+    // A branch-free scan first (it vectorizes); the error path finds the position.
+    if !vertices.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        check_finite_f32("vertices", vertices)?;
+    }
     Ok(vertices.len() / 3)
 }
 
@@ -435,11 +461,18 @@ pub fn displace(
     }
     let kernel = tile_kernel();
     out.par_chunks_mut(3 * CHUNK).for_each(|chunk| {
-        let mut near: Vec<&(Prepared, f64)> = Vec::with_capacity(active.len());
+        // Two levels of culling: the chunk's box first, then each tile's against the muscles
+        // that reach the chunk.
+        let bounds = Aabb::of(chunk);
+        let candidates: Vec<&(Prepared, f64)> = active.iter().filter(|(m, _)| m.reaches(&bounds)).collect();
+        if candidates.is_empty() {
+            return;
+        }
+        let mut near: Vec<&(Prepared, f64)> = Vec::with_capacity(candidates.len());
         for tile in chunk.chunks_mut(3 * TILE) {
             let bounds = Aabb::of(tile);
             near.clear();
-            near.extend(active.iter().filter(|(m, _)| m.reaches(&bounds)));
+            near.extend(candidates.iter().filter(|(m, _)| m.reaches(&bounds)));
             if !near.is_empty() {
                 kernel(tile, &near);
             }
@@ -559,18 +592,32 @@ struct Aabb {
 
 impl Aabb {
     fn of(vertices: &[f32]) -> Aabb {
-        let mut lo = [f32::INFINITY; 3];
-        let mut hi = [f32::NEG_INFINITY; 3];
-        for v in vertices.chunks_exact(3) {
-            for (k, &x) in v.iter().enumerate() {
-                lo[k] = lo[k].min(x);
-                hi[k] = hi[k].max(x);
+        // Twelve running bounds (four vertices' worth), so the compares are independent and
+        // vectorize; plain compares rather than `f32::min`, whose NaN rule keeps it from
+        // compiling to `minps` (the vertices are finite by now).
+        let mut lo = [f32::INFINITY; 12];
+        let mut hi = [f32::NEG_INFINITY; 12];
+        let mut blocks = vertices.chunks_exact(12);
+        for block in &mut blocks {
+            for i in 0..12 {
+                lo[i] = if block[i] < lo[i] { block[i] } else { lo[i] };
+                hi[i] = if block[i] > hi[i] { block[i] } else { hi[i] };
             }
         }
-        Aabb {
-            lo: lo.map(f64::from),
-            hi: hi.map(f64::from),
+        for (i, &x) in blocks.remainder().iter().enumerate() {
+            lo[i] = if x < lo[i] { x } else { lo[i] };
+            hi[i] = if x > hi[i] { x } else { hi[i] };
         }
+        let mut bounds = Aabb {
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+        };
+        for i in 0..12 {
+            let k = i % 3;
+            bounds.lo[k] = bounds.lo[k].min(f64::from(lo[i]));
+            bounds.hi[k] = bounds.hi[k].max(f64::from(hi[i]));
+        }
+        bounds
     }
 }
 
