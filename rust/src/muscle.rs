@@ -35,7 +35,7 @@ pub const SIMPLEFACE_UNIT: f64 = 0.02;
 const BLOCK: usize = 2048;
 
 /// Vertices per rayon task in the direct path and the jaw.
-const CHUNK: usize = 4096;
+const CHUNK: usize = 1024;
 
 /// Vertices per culling tile of the direct path (see [`Prepared::reaches`]).
 const TILE: usize = 32;
