@@ -312,7 +312,8 @@ impl Prepared {
     #[inline(always)]
     fn scale_paper(&self, d2: f64, along: f64) -> f64 {
         let dist = d2.sqrt();
-        let cos_mu = (along / dist).min(1.0);
+        let inv_dist = 1.0 / dist;
+        let cos_mu = (along * inv_dist).min(1.0);
         // eq. 6: A = cos(μ/Ω · π/2), 1 on the axis, 0 on the zone's boundary.
         let a = cos_half_pi(acos_unit(cos_mu) * self.k_zone);
         // eq. 7: R rises from 0 at the apex to 1 at Rs, then falls back to 0 at Rf.
@@ -323,7 +324,7 @@ impl Prepared {
         let x = if dist < self.rs { x_inner } else { x_outer };
         let r = cos_half_pi(x);
         // eq. 5: a pull of length K·A·R towards B, i.e. along −d/D.
-        -self.k * a * r / dist
+        -self.k * a * r * inv_dist
     }
 
     /// [`Prepared::scale`] for [`Rule::SimpleFace`], branch-free.
@@ -362,8 +363,9 @@ fn cos_half_pi(x: f64) -> f64 {
     ];
     let x = x.clamp(0.0, 1.0);
     let y = x * x;
-    // Plain multiply-adds: `mul_add` would call libm's `fma` on targets built without FMA.
-    C.iter().rev().fold(0.0, |acc, &c| acc * y + c)
+    // `mul_add` is one instruction in the AVX2 + FMA build of the tile kernel, and a correctly
+    // rounded libm call elsewhere, so every path computes the same bits.
+    C.iter().rev().fold(0.0f64, |acc, &c| acc.mul_add(y, c))
 }
 
 /// `acos(x)` for `x` in [0, 1] (clamped): the angle μ of a vertex in a zone, where
@@ -392,7 +394,8 @@ fn acos_unit(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     let near_axis = x >= 0.5;
     let z = if near_axis { ((1.0 - x) * 0.5).sqrt() } else { x };
-    let asin = z * F.iter().rev().fold(0.0, |acc, &c| acc * (z * z) + c);
+    let z2 = z * z;
+    let asin = z * F.iter().rev().fold(0.0f64, |acc, &c| acc.mul_add(z2, c));
     if near_axis { 2.0 * asin } else { FRAC_PI_2 - asin }
 }
 
