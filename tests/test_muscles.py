@@ -244,6 +244,7 @@ def test_unit_fields_are_the_morph_targets(rule: str) -> None:
     for i in range(18):
         assert np.count_nonzero(np.any(fields[i] != 0, axis=1)) <= player.muscle_nnz(i)
     np.testing.assert_array_equal(player.unit_field(-1), player.unit_field(17))
+    np.testing.assert_array_equal(player.unit_fields(), fields.astype(np.float32))
     np.testing.assert_array_equal(player.neutral, MESH)
 
 

@@ -286,6 +286,14 @@ class MusclePlayer:
         (a morph target; zero outside the muscle's zone). Negative indices count from the end."""
         return self._core.unit_field(self._index(index))
 
+    def unit_fields(self) -> NDArray[np.float32]:
+        """``(M, N, 3)`` float32: every muscle's :meth:`unit_field`, in :attr:`muscle_names`
+        order (glTF morph targets)."""
+        fields = np.zeros((self.n_muscles, self.n_vertices, 3), dtype=np.float32)
+        for i in range(self.n_muscles):
+            fields[i] = self._core.unit_field(i)
+        return fields
+
     def frame(
         self, contractions: Any, *, out: NDArray[np.float32] | None = None
     ) -> NDArray[np.float32]:
