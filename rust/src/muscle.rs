@@ -907,6 +907,43 @@ mod tests {
     }
 
     #[test]
+    fn every_tile_kernel_matches_the_scalar_path() {
+        let mut other = zygomatic();
+        other.skin[0] = -other.skin[0];
+        other.bone[0] = -other.bone[0];
+        let v = grid(40);
+        for rule in [Rule::Paper, Rule::SimpleFace] {
+            let active = [
+                (Prepared::new(&zygomatic(), rule), 0.03),
+                (Prepared::new(&other, rule), -0.02),
+            ];
+            let near: Vec<&(Prepared, f64)> = active.iter().collect();
+            let mut kernels: Vec<TileKernel> = vec![tile_generic, tile_kernel()];
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                kernels.push(tile_avx2);
+            }
+            for kernel in kernels {
+                let mut out = v.clone();
+                for tile in out.chunks_mut(3 * TILE) {
+                    kernel(tile, &near);
+                }
+                for (a, b) in v.chunks_exact(3).zip(out.chunks_exact(3)) {
+                    let mut want = load(a);
+                    for (m, c) in &active {
+                        if let Some(u) = m.unit_displacement(load(a)) {
+                            (0..3).for_each(|k| want[k] += c * u[k]);
+                        }
+                    }
+                    for k in 0..3 {
+                        assert!((f64::from(b[k]) - want[k]).abs() < 1e-6);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_fall_off_polynomial_is_the_cosine() {
         for i in 0..=10_000 {
             let x = f64::from(i) / 10_000.0;
