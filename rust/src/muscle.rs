@@ -12,6 +12,13 @@
 //! the previous ones left, which is neither linear nor order-independent.
 //!
 //! Geometry is evaluated in `f64` (vertices arrive as `f32`); the result is rounded to `f32` once.
+//!
+//! **Speed.** The direct path splits the vertices into rayon tasks of `CHUNK` and tiles of
+//! `TILE`; muscles whose zone cannot reach a chunk's, then a tile's, bounding box are culled
+//! (vertex order in meshes is spatially coherent). A tile is processed muscle by muscle in
+//! branch-free, structure-of-arrays code, with the fall-offs' `acos` and `cos` as inline
+//! polynomials, so it vectorizes; on x86-64 CPUs with AVX2 and FMA the same code runs from a
+//! `#[target_feature]` build chosen at run time (the module's one `unsafe` block).
 
 use std::f64::consts::FRAC_PI_2;
 
