@@ -16,6 +16,7 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .render import VIEWS, Camera, Light, render
 
 __version__: str = _core.__version__
@@ -29,8 +30,13 @@ __all__ = [
     "IndexRangeError",
     "InputError",
     "Light",
+    "Muscle",
+    "MusclePlayer",
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "jaw_rotate",
+    "muscle_displace",
+    "paper_muscles",
     "render",
 ]

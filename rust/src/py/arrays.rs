@@ -26,3 +26,15 @@ pub fn slice<'a, T: Element, D: numpy::ndarray::Dimension>(
         .map_err(|_| CoreError::value(arg, "array must be C-contiguous (use np.ascontiguousarray)"))?;
     Ok((data, shape))
 }
+
+/// Checks that an array handed over to be written (an `out=` buffer) is C-contiguous; numpy's
+/// own borrow checking rejects read-only ones.
+pub fn check_writable<T: Element, D: numpy::ndarray::Dimension>(
+    arg: &'static str,
+    array: &pyo3::Bound<'_, numpy::PyArray<T, D>>,
+) -> Result<(), CoreError> {
+    if !array.is_contiguous() {
+        return Err(CoreError::value(arg, "output array must be C-contiguous"));
+    }
+    Ok(())
+}
