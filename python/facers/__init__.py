@@ -16,6 +16,8 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .morph import morph_texture
+from .warp import triangulate, warp_piecewise_affine
 
 __version__: str = _core.__version__
 
@@ -28,4 +30,7 @@ __all__ = [
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "morph_texture",
+    "triangulate",
+    "warp_piecewise_affine",
 ]

@@ -109,6 +109,97 @@ pub fn to_u8(v: f32) -> u8 {
     (v + 0.5).clamp(0.0, 255.0) as u8
 }
 
+// ---- Addition (wt/raster): a const-generic sampler for the morph and warp inner loops. ----
+// Same arithmetic and clamping as `sample_bilinear`, with the channel count known at compile
+// time so the per-channel loop unrolls; existing behaviour is unchanged.
+impl ImageRef<'_> {
+    /// Bilinear sample at continuous pixel coordinates `(x, y)`, like
+    /// [`ImageRef::sample_bilinear`], for an image of exactly `C` channels (the caller checks
+    /// `channels() == C`). Returns the `C` unrounded values in 0..=255.
+    #[inline(always)]
+    pub fn sample_bilinear_n<const C: usize>(&self, x: f32, y: f32) -> [f32; C] {
+        let max_x = (self.width - 1) as f32;
+        let max_y = (self.height - 1) as f32;
+        let x = x.clamp(0.0, max_x);
+        let y = y.clamp(0.0, max_y);
+        // After clamping to ≥ 0, truncation is `floor` (and avoids a libm call on baseline
+        // x86-64, which has no rounding instruction).
+        let x0 = x as usize;
+        let y0 = y as usize;
+        let fx = x - x0 as f32;
+        let fy = y - y0 as f32;
+        let x1 = (x0 + 1).min(self.width - 1);
+        let y1 = (y0 + 1).min(self.height - 1);
+        let row0 = y0 * self.width;
+        let row1 = y1 * self.width;
+        let p00 = (row0 + x0) * C;
+        let p01 = (row0 + x1) * C;
+        let p10 = (row1 + x0) * C;
+        let p11 = (row1 + x1) * C;
+        let w00 = (1.0 - fx) * (1.0 - fy);
+        let w01 = fx * (1.0 - fy);
+        let w10 = (1.0 - fx) * fy;
+        let w11 = fx * fy;
+        let d = self.data;
+        let mut out = [0.0f32; C];
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = w00 * f32::from(d[p00 + k])
+                + w01 * f32::from(d[p01 + k])
+                + w10 * f32::from(d[p10 + k])
+                + w11 * f32::from(d[p11 + k]);
+        }
+        out
+    }
+
+    /// Bilinear sample of a 3- or 4-channel image (`C` = 3 or 4) as four lanes, for the
+    /// vectorizing inner loops: same values as [`ImageRef::sample_bilinear_n`] in the first `C`
+    /// lanes (lane 3 is junk for `C` = 3). Each texel is read as 4 bytes at once, which the
+    /// compiler turns into one widening load; the last texel of a 3-channel image, whose fourth
+    /// byte lies past the buffer, is read byte by byte.
+    #[inline(always)]
+    pub fn sample_bilinear4<const C: usize>(&self, x: f32, y: f32) -> [f32; 4] {
+        let max_x = (self.width - 1) as f32;
+        let max_y = (self.height - 1) as f32;
+        let x = x.clamp(0.0, max_x);
+        let y = y.clamp(0.0, max_y);
+        let x0 = x as usize;
+        let y0 = y as usize;
+        let fx = x - x0 as f32;
+        let fy = y - y0 as f32;
+        let dx = usize::from(x0 + 1 < self.width) * C;
+        let dy = usize::from(y0 + 1 < self.height) * self.width * C;
+        let p00 = (y0 * self.width + x0) * C;
+        let d = self.data;
+        let texel = |p: usize| -> [f32; 4] {
+            let b: [u8; 4] = match d.get(p..p + 4) {
+                Some(four) => {
+                    let mut b = [0u8; 4];
+                    b.copy_from_slice(four);
+                    b
+                }
+                None => {
+                    let mut b = [0u8; 4];
+                    for (k, v) in b.iter_mut().enumerate().take(C) {
+                        *v = d.get(p + k).copied().unwrap_or(0);
+                    }
+                    b
+                }
+            };
+            b.map(f32::from)
+        };
+        let (t00, t01, t10, t11) = (texel(p00), texel(p00 + dx), texel(p00 + dy), texel(p00 + dy + dx));
+        let w00 = (1.0 - fx) * (1.0 - fy);
+        let w01 = fx * (1.0 - fy);
+        let w10 = (1.0 - fx) * fy;
+        let w11 = fx * fy;
+        let mut out = [0.0f32; 4];
+        for k in 0..4 {
+            out[k] = w00 * t00[k] + w01 * t01[k] + w10 * t10[k] + w11 * t11[k];
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -139,5 +230,18 @@ mod tests {
     #[test]
     fn uv_maps_to_pixel_centres() {
         assert_eq!(uv_to_pixel(0.5 / 4.0, 1.5 / 2.0, 4, 2), (0.0, 1.0));
+    }
+
+    #[test]
+    fn const_generic_sampler_matches_the_general_one() {
+        let data: Vec<u8> = (0..5 * 4 * 3).map(|i| (i * 37 % 256) as u8).collect();
+        let img = ImageRef::new("img", &data, 4, 5, 3).unwrap();
+        let mut out = [0.0; MAX_CHANNELS];
+        for &(x, y) in &[(0.3, 0.7), (3.9, 2.2), (-1.0, 5.0), (4.0, 3.0), (2.5, 0.0)] {
+            img.sample_bilinear(x, y, &mut out);
+            assert_eq!(img.sample_bilinear_n::<3>(x, y), [out[0], out[1], out[2]]);
+            let four = img.sample_bilinear4::<3>(x, y);
+            assert_eq!([four[0], four[1], four[2]], [out[0], out[1], out[2]]);
+        }
     }
 }

@@ -18,6 +18,11 @@ pub mod error;
 pub mod image;
 pub mod raster;
 
+// wt/raster: texture morph (eq. 9), piecewise-affine warp, constrained Delaunay triangulation.
+pub mod morph;
+pub mod triangulate;
+pub mod warp;
+
 #[cfg(feature = "python")]
 mod py;
 

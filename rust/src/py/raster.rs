@@ -1,0 +1,132 @@
+//! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp, and
+//! constrained Delaunay triangulation. Each borrows its inputs, runs the kernel with the GIL
+//! released and moves the result into a new numpy array.
+
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::prelude::*;
+
+use super::arrays::slice;
+use super::errors::IntoPyResult;
+use crate::error::CoreError;
+use crate::image::ImageRef;
+use crate::warp::Rendered;
+
+type ImageAndMask<'py> = (Bound<'py, PyArray3<u8>>, Option<Bound<'py, PyArray2<bool>>>);
+
+fn image<'a>(arg: &'static str, array: &'a PyReadonlyArray3<'_, u8>) -> Result<ImageRef<'a>, CoreError> {
+    let (data, shape) = slice(arg, array, &[None, None, None], "(H, W, C)")?;
+    ImageRef::new(arg, data, shape[0], shape[1], shape[2])
+}
+
+fn pairs<T: numpy::Element + Copy, const N: usize>(
+    arg: &'static str,
+    array: &PyReadonlyArray2<'_, T>,
+    expected: &str,
+) -> Result<Vec<[T; N]>, CoreError> {
+    let (data, _) = slice(arg, array, &[None, Some(N)], expected)?;
+    Ok(data
+        .chunks_exact(N)
+        .map(|c| std::array::from_fn(|k| c[k]))
+        .collect())
+}
+
+fn into_arrays(py: Python<'_>, r: Rendered, with_mask: bool) -> PyResult<ImageAndMask<'_>> {
+    let img = Array3::from_shape_vec((r.height, r.width, r.channels), r.data)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let mask = if with_mask {
+        let m = Array2::from_shape_vec((r.height, r.width), r.mask.into_iter().map(|v| v != 0).collect())
+            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        Some(m.into_pyarray(py))
+    } else {
+        None
+    };
+    Ok((img.into_pyarray(py), mask))
+}
+
+/// Texture morph (eq. 9). `tex_a`, `tex_b`: (H, W, C) uint8; `uv_a`, `uv_b`: (V, 2) float32 in
+/// [0, 1]; `triangles`: (T, 3) uint32; `t` in [0, 1]. Returns the image and, if `with_mask`,
+/// the (H, W) bool coverage mask.
+#[pyfunction]
+#[pyo3(signature = (tex_a, uv_a, tex_b, uv_b, triangles, t, with_mask=false))]
+#[allow(clippy::too_many_arguments)]
+fn morph_texture<'py>(
+    py: Python<'py>,
+    tex_a: PyReadonlyArray3<'py, u8>,
+    uv_a: PyReadonlyArray2<'py, f32>,
+    tex_b: PyReadonlyArray3<'py, u8>,
+    uv_b: PyReadonlyArray2<'py, f32>,
+    triangles: PyReadonlyArray2<'py, u32>,
+    t: f32,
+    with_mask: bool,
+) -> PyResult<ImageAndMask<'py>> {
+    let a = image("tex_a", &tex_a).into_py_result(py)?;
+    let b = image("tex_b", &tex_b).into_py_result(py)?;
+    let uv_a = pairs::<f32, 2>("uv_a", &uv_a, "(V, 2)").into_py_result(py)?;
+    let uv_b = pairs::<f32, 2>("uv_b", &uv_b, "(V, 2)").into_py_result(py)?;
+    let tris = pairs::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
+    let out = py
+        .detach(|| crate::morph::morph_texture(&a, &uv_a, &b, &uv_b, &tris, t))
+        .into_py_result(py)?;
+    into_arrays(py, out, with_mask)
+}
+
+/// Piecewise-affine warp. `image`: (H, W, C) uint8; `src_points`, `dst_points`: (P, 2) float32
+/// pixel coordinates (col, row); `triangles`: (T, 3) uint32; output `width × height`; `fill`:
+/// C bytes for uncovered pixels.
+#[pyfunction]
+#[pyo3(signature = (image, src_points, dst_points, triangles, width, height, fill, with_mask=false))]
+#[allow(clippy::too_many_arguments)]
+fn warp_piecewise_affine<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray3<'py, u8>,
+    src_points: PyReadonlyArray2<'py, f32>,
+    dst_points: PyReadonlyArray2<'py, f32>,
+    triangles: PyReadonlyArray2<'py, u32>,
+    width: usize,
+    height: usize,
+    fill: Vec<u8>,
+    with_mask: bool,
+) -> PyResult<ImageAndMask<'py>> {
+    let img = self::image("image", &image).into_py_result(py)?;
+    let src = pairs::<f32, 2>("src_points", &src_points, "(P, 2)").into_py_result(py)?;
+    let dst = pairs::<f32, 2>("dst_points", &dst_points, "(P, 2)").into_py_result(py)?;
+    let tris = pairs::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
+    let out = py
+        .detach(|| crate::warp::warp_piecewise_affine(&img, &src, &dst, &tris, width, height, &fill))
+        .into_py_result(py)?;
+    into_arrays(py, out, with_mask)
+}
+
+/// Constrained Delaunay triangulation. `points`: (P, 2) float64; `constraints`: (E, 2) uint32.
+/// Returns (T, 3) int32 indices, each triangle with positive signed area.
+#[pyfunction]
+fn triangulate<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    constraints: PyReadonlyArray2<'py, u32>,
+) -> PyResult<Bound<'py, PyArray2<i32>>> {
+    let pts = pairs::<f64, 2>("points", &points, "(P, 2)").into_py_result(py)?;
+    let cons = pairs::<u32, 2>("constraints", &constraints, "(E, 2)").into_py_result(py)?;
+    if pts.len() > i32::MAX as usize {
+        return Err(super::errors::to_pyerr(
+            py,
+            CoreError::value("points", "too many points for int32 indices"),
+        ));
+    }
+    let tris = py
+        .detach(|| crate::triangulate::triangulate(&pts, &cons))
+        .into_py_result(py)?;
+    let flat: Vec<i32> = tris.iter().flatten().map(|&i| i as i32).collect();
+    let arr = Array2::from_shape_vec((tris.len(), 3), flat)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    Ok(arr.into_pyarray(py))
+}
+
+/// Adds this domain's functions to `facers._core`.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(morph_texture, m)?)?;
+    m.add_function(wrap_pyfunction!(warp_piecewise_affine, m)?)?;
+    m.add_function(wrap_pyfunction!(triangulate, m)?)?;
+    Ok(())
+}

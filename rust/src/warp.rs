@@ -1,0 +1,455 @@
+//! Piecewise-affine image warps, and the banded triangle driver they share with [`crate::morph`].
+//!
+//! A warp maps each destination triangle affinely onto its source triangle: every destination
+//! pixel inside a triangle of `dst` is sampled (bilinearly) from the source image at the point
+//! with the same barycentric coordinates in the corresponding triangle of `src`. Coordinates are
+//! pixel coordinates `(col, row)` with pixel centres at integers (OpenCV / scikit-image), see
+//! [`crate::image`]. Coverage follows the top-left rule of [`crate::raster`], so a pixel on an
+//! edge shared by two triangles is written exactly once.
+//!
+//! **Parallelism.** The output is cut into bands of [`BAND_ROWS`] rows; each triangle is binned
+//! into the bands its rows overlap, and rayon processes the bands independently. A band writes
+//! only its own rows, so there are no write conflicts and the result does not depend on the
+//! number of threads. Where triangles overlap (a folded mesh), the one listed last wins, in every
+//! band alike.
+
+use rayon::prelude::*;
+
+use crate::error::{CoreError, Result, check_finite_f32, check_indices};
+use crate::image::{ImageRef, MAX_CHANNELS, to_u8};
+use crate::raster::{Clip, Span, Triangle};
+
+/// Rows per parallel band.
+pub const BAND_ROWS: usize = 16;
+
+/// An image produced by a warp or morph, with its coverage mask.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Rendered {
+    /// `(height, width, channels)` pixels, row-major, interleaved.
+    pub data: Vec<u8>,
+    /// `(height, width)`: 1 where a pixel was covered by a triangle, 0 where it was filled.
+    pub mask: Vec<u8>,
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Channels per pixel.
+    pub channels: usize,
+}
+
+/// A destination triangle ready to raster, with the caller's per-triangle payload.
+pub(crate) struct Prepared<P> {
+    pub tri: Triangle,
+    pub payload: P,
+}
+
+/// Rasterizes `tris` into a `width × height × channels` image, band by band in parallel.
+///
+/// `shade(span, payload, row, scratch)` writes the covered pixels of one span: `row` holds
+/// exactly the span's `x_end − x_start` pixels (`channels` bytes each); `scratch` is a per-band
+/// work area the shader may resize. Every pixel left uncovered is then written by
+/// `fill(x, y, pixel)`.
+pub(crate) fn raster_bands<P, S, F>(
+    width: usize,
+    height: usize,
+    channels: usize,
+    tris: &[Prepared<P>],
+    shade: S,
+    fill: F,
+) -> Rendered
+where
+    P: Sync,
+    S: Fn(&Span, &P, &mut [u8], &mut Scratch) + Sync,
+    F: Fn(usize, usize, &mut [u8]) + Sync,
+{
+    let n_bands = height.div_ceil(BAND_ROWS);
+    // Bin every triangle into the bands its rows overlap (in triangle order, which fixes the
+    // winner where a folded mesh overlaps itself).
+    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
+    for (i, p) in tris.iter().enumerate() {
+        if let Some((first, last)) = p.tri.row_range() {
+            if first >= height {
+                continue;
+            }
+            let last = last.min(height - 1);
+            for bin in &mut bins[first / BAND_ROWS..=last / BAND_ROWS] {
+                bin.push(i as u32);
+            }
+        }
+    }
+    let row_bytes = width * channels;
+    let mut data = vec![0u8; height * row_bytes];
+    let mut mask = vec![0u8; height * width];
+    data.par_chunks_mut(BAND_ROWS * row_bytes)
+        .zip(mask.par_chunks_mut(BAND_ROWS * width))
+        .zip(bins.par_iter())
+        .enumerate()
+        .for_each(|(band, ((out, cover), bin))| {
+            let y0 = band * BAND_ROWS;
+            let y1 = (y0 + BAND_ROWS).min(height);
+            let clip = Clip::rows(width, y0, y1);
+            let mut scratch = Scratch::default();
+            for &i in bin {
+                let p = &tris[i as usize];
+                p.tri.for_each_span(&clip, |span| {
+                    let r = span.y - y0;
+                    let row = &mut out
+                        [r * row_bytes + span.x_start * channels..r * row_bytes + span.x_end * channels];
+                    shade(&span, &p.payload, row, &mut scratch);
+                    cover[r * width + span.x_start..r * width + span.x_end].fill(1);
+                });
+            }
+            for (r, cover_row) in cover.chunks_exact(width).enumerate() {
+                for (x, _) in cover_row.iter().enumerate().filter(|(_, c)| **c == 0) {
+                    let at = r * row_bytes + x * channels;
+                    fill(x, y0 + r, &mut out[at..at + channels]);
+                }
+            }
+        });
+    Rendered {
+        data,
+        mask,
+        width,
+        height,
+        channels,
+    }
+}
+
+/// Per-band work buffers of the span shaders: one row of four-lane samples per source image.
+#[derive(Default)]
+pub(crate) struct Scratch {
+    pub a: Vec<[f32; 4]>,
+    pub b: Vec<[f32; 4]>,
+}
+
+/// Fixed point of [`sample_span`]'s fast path: 32 fractional bits in `i64`, so stepping along a
+/// span of any realistic length accumulates no visible error.
+const FRAC: u32 = 32;
+
+/// Samples `out.len()` points `start + k·step` (`k = 0, 1, ...`) of `img` bilinearly, as four
+/// lanes per point (the first `C` meaningful). Same values as the clamped per-pixel sampler up
+/// to float rounding.
+///
+/// Fast path: when the whole span (its end points suffice: the points are collinear) stays
+/// where no clamping is needed and every texel can be read as 4 bytes, the position steps in
+/// fixed point and the loop has no clamps or float-to-int conversions. Otherwise each point goes
+/// through the clamped sampler.
+#[inline(always)]
+pub(crate) fn sample_span<const C: usize>(
+    img: &ImageRef<'_>,
+    start: [f32; 2],
+    step: [f32; 2],
+    out: &mut [[f32; 4]],
+) {
+    let n = out.len();
+    if n == 0 {
+        return;
+    }
+    let (w, h) = (img.width(), img.height());
+    let last = (n - 1) as f32;
+    let end = [start[0] + last * step[0], start[1] + last * step[1]];
+    // x0 ≤ W − 3 keeps the 4-byte read of the bottom-right texel inside the buffer for C = 3.
+    let fast = C >= 3
+        && w >= 3
+        && h >= 2
+        && w < (1 << 24)
+        && h < (1 << 24)
+        && start[0].min(end[0]) >= 0.0
+        && start[1].min(end[1]) >= 0.0
+        && start[0].max(end[0]) < (w - 2) as f32
+        && start[1].max(end[1]) < (h - 1) as f32;
+    if !fast {
+        for (k, o) in out.iter_mut().enumerate() {
+            let kf = k as f32;
+            *o = sample4::<C>(img, start[0] + kf * step[0], start[1] + kf * step[1]);
+        }
+        return;
+    }
+    let one = (1i64 << FRAC) as f64;
+    let x0 = (f64::from(start[0]) * one).round() as i64;
+    let y0 = (f64::from(start[1]) * one).round() as i64;
+    let dx = (f64::from(step[0]) * one).round() as i64;
+    let dy = (f64::from(step[1]) * one).round() as i64;
+    let mask = (1i64 << FRAC) - 1;
+    let to_unit = 1.0 / one as f32;
+    let d = img.data();
+    let row = w * C;
+    let texel = |p: usize| -> [f32; 4] {
+        let mut b = [0u8; 4];
+        if let Some(four) = d.get(p..p + 4) {
+            b.copy_from_slice(four);
+        }
+        b.map(f32::from)
+    };
+    for (k, o) in out.iter_mut().enumerate() {
+        // Rounding and the end-point test above keep x, y within the image (≥ 0, < W − 2):
+        // a point off by the last rounding still clamps safely through `get` above.
+        let x = (x0 + k as i64 * dx).max(0);
+        let y = (y0 + k as i64 * dy).max(0);
+        let (xi, yi) = ((x >> FRAC) as usize, (y >> FRAC) as usize);
+        let fx = (x & mask) as f32 * to_unit;
+        let fy = (y & mask) as f32 * to_unit;
+        let p00 = (yi * w + xi) * C;
+        let (t00, t01, t10, t11) = (texel(p00), texel(p00 + C), texel(p00 + row), texel(p00 + row + C));
+        let (w00, w01) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy));
+        let (w10, w11) = ((1.0 - fx) * fy, fx * fy);
+        for c in 0..4 {
+            o[c] = w00 * t00[c] + w01 * t01[c] + w10 * t10[c] + w11 * t11[c];
+        }
+    }
+}
+
+/// The point with barycentric weights `bary` in triangle `pts`.
+#[inline]
+pub(crate) fn bary_point(bary: &[f32; 3], pts: &[[f32; 2]; 3]) -> [f32; 2] {
+    [
+        bary[0] * pts[0][0] + bary[1] * pts[1][0] + bary[2] * pts[2][0],
+        bary[0] * pts[0][1] + bary[1] * pts[1][1] + bary[2] * pts[2][1],
+    ]
+}
+
+/// The affine map of a span onto a source triangle: the source point at `x_start` and its step
+/// per destination pixel. The inner loops evaluate `start + k·step` (no accumulated error).
+#[inline]
+pub(crate) fn span_map(span: &Span, pts: &[[f32; 2]; 3]) -> ([f32; 2], [f32; 2]) {
+    (bary_point(&span.bary, pts), bary_point(&span.dbary_dx, pts))
+}
+
+/// Bilinear sample with `C` channels as four lanes (the first `C` meaningful): the 3- and
+/// 4-channel cases take the vectorizing four-lane sampler.
+#[inline(always)]
+pub(crate) fn sample4<const C: usize>(img: &ImageRef<'_>, x: f32, y: f32) -> [f32; 4] {
+    if C >= 3 {
+        img.sample_bilinear4::<C>(x, y)
+    } else {
+        let v = img.sample_bilinear_n::<C>(x, y);
+        let mut out = [0.0; 4];
+        out[..C].copy_from_slice(&v);
+        out
+    }
+}
+
+/// Checks a `(T, 3)` triangle list against `n` vertices.
+pub(crate) fn check_triangles(arg: &'static str, tris: &[[u32; 3]], n: usize) -> Result<()> {
+    check_indices(arg, tris.as_flattened(), n, "vertices")
+}
+
+/// Checks a list of 2D points for finite coordinates.
+pub(crate) fn check_points(arg: &'static str, pts: &[[f32; 2]]) -> Result<()> {
+    check_finite_f32(arg, pts.as_flattened())
+}
+
+/// Warps `image` piecewise-affinely: the destination triangle `dst[t]` receives the source
+/// triangle `src[t]` for each `t` in `tris`.
+///
+/// - `src`, `dst`: `(P, 2)` pixel coordinates `(col, row)`, pixel centres at integers.
+/// - `tris`: `(T, 3)` indices into both point lists; degenerate destination triangles are skipped.
+/// - `out_width × out_height`: the destination size (> 0).
+/// - `fill`: the `channels` values of pixels covered by no triangle.
+///
+/// Source samples outside the image clamp to its border.
+pub fn warp_piecewise_affine(
+    image: &ImageRef<'_>,
+    src: &[[f32; 2]],
+    dst: &[[f32; 2]],
+    tris: &[[u32; 3]],
+    out_width: usize,
+    out_height: usize,
+    fill: &[u8],
+) -> Result<Rendered> {
+    if src.len() != dst.len() {
+        return Err(CoreError::value(
+            "dst_points",
+            format!("has {} points but src_points has {}", dst.len(), src.len()),
+        ));
+    }
+    check_points("src_points", src)?;
+    check_points("dst_points", dst)?;
+    check_triangles("triangles", tris, src.len())?;
+    if out_width == 0 || out_height == 0 {
+        return Err(CoreError::value(
+            "out_size",
+            format!("must be positive, got ({out_width}, {out_height})"),
+        ));
+    }
+    let c = image.channels();
+    if fill.len() != c {
+        return Err(CoreError::value(
+            "fill",
+            format!("expected {c} values (one per channel), got {}", fill.len()),
+        ));
+    }
+    let prepared: Vec<Prepared<[[f32; 2]; 3]>> = tris
+        .iter()
+        .filter_map(|t| {
+            let d = [dst[t[0] as usize], dst[t[1] as usize], dst[t[2] as usize]];
+            let s = [src[t[0] as usize], src[t[1] as usize], src[t[2] as usize]];
+            Triangle::new(d).map(|tri| Prepared { tri, payload: s })
+        })
+        .collect();
+    let fill_px = |_x: usize, _y: usize, px: &mut [u8]| px.copy_from_slice(fill);
+    Ok(match c {
+        1 => raster_bands(
+            out_width,
+            out_height,
+            1,
+            &prepared,
+            shade_warp::<1>(image),
+            fill_px,
+        ),
+        2 => raster_bands(
+            out_width,
+            out_height,
+            2,
+            &prepared,
+            shade_warp::<2>(image),
+            fill_px,
+        ),
+        3 => raster_bands(
+            out_width,
+            out_height,
+            3,
+            &prepared,
+            shade_warp::<3>(image),
+            fill_px,
+        ),
+        _ => raster_bands(
+            out_width,
+            out_height,
+            MAX_CHANNELS,
+            &prepared,
+            shade_warp::<MAX_CHANNELS>(image),
+            fill_px,
+        ),
+    })
+}
+
+/// The warp's span shader for `C` channels.
+fn shade_warp<'a, const C: usize>(
+    image: &'a ImageRef<'a>,
+) -> impl Fn(&Span, &[[f32; 2]; 3], &mut [u8], &mut Scratch) + Sync + 'a {
+    move |span, src, row, scratch| {
+        let (start, step) = span_map(span, src);
+        scratch.a.resize(span.x_end - span.x_start, [0.0; 4]);
+        sample_span::<C>(image, start, step, &mut scratch.a);
+        for (px, v) in row.chunks_exact_mut(C).zip(&scratch.a) {
+            for (o, s) in px.iter_mut().zip(v) {
+                *o = to_u8(*s);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn image(w: usize, h: usize, c: usize) -> Vec<u8> {
+        (0..w * h * c).map(|i| ((i * 7919) % 251) as u8).collect()
+    }
+
+    #[test]
+    fn identity_warp_reproduces_the_image() {
+        let (w, h) = (13, 9);
+        let data = image(w, h, 3);
+        let img = ImageRef::new("image", &data, h, w, 3).unwrap();
+        let pts = [
+            [-0.5, -0.5],
+            [w as f32 - 0.5, -0.5],
+            [w as f32 - 0.5, h as f32 - 0.5],
+            [-0.5, h as f32 - 0.5],
+        ];
+        let tris = [[0, 1, 2], [0, 2, 3]];
+        let out = warp_piecewise_affine(&img, &pts, &pts, &tris, w, h, &[0, 0, 0]).unwrap();
+        assert_eq!(out.data, data);
+        assert!(out.mask.iter().all(|&m| m == 1));
+    }
+
+    #[test]
+    fn translation_by_whole_pixels_shifts_and_fills() {
+        let (w, h) = (8, 6);
+        let data = image(w, h, 1);
+        let img = ImageRef::new("image", &data, h, w, 1).unwrap();
+        let src = [[-0.5, -0.5], [7.5, -0.5], [7.5, 5.5], [-0.5, 5.5]];
+        let dst: Vec<[f32; 2]> = src.iter().map(|p| [p[0] + 2.0, p[1] + 1.0]).collect();
+        let out = warp_piecewise_affine(&img, &src, &dst, &[[0, 1, 2], [0, 2, 3]], w, h, &[9]).unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                let want = if x >= 2 && y >= 1 {
+                    data[(y - 1) * w + x - 2]
+                } else {
+                    9
+                };
+                assert_eq!(out.data[y * w + x], want, "({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let data = image(4, 4, 1);
+        let img = ImageRef::new("image", &data, 4, 4, 1).unwrap();
+        let p = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]];
+        assert!(warp_piecewise_affine(&img, &p, &p[..2], &[[0, 1, 2]], 4, 4, &[0]).is_err());
+        assert!(warp_piecewise_affine(&img, &p, &p, &[[0, 1, 3]], 4, 4, &[0]).is_err());
+        assert!(warp_piecewise_affine(&img, &p, &p, &[[0, 1, 2]], 0, 4, &[0]).is_err());
+        assert!(warp_piecewise_affine(&img, &p, &p, &[[0, 1, 2]], 4, 4, &[0, 0]).is_err());
+        let nan = [[0.0, f32::NAN], [3.0, 0.0], [0.0, 3.0]];
+        assert!(matches!(
+            warp_piecewise_affine(&img, &p, &nan, &[[0, 1, 2]], 4, 4, &[0]),
+            Err(CoreError::NonFinite {
+                arg: "dst_points",
+                ..
+            })
+        ));
+    }
+
+    proptest! {
+        /// A constant image warped over a random partition of the output leaves no holes and
+        /// writes no pixel twice: every pixel is covered once and has the constant colour.
+        /// (Jitter of at most 0.2 cell per axis cannot fold a cell.)
+        #[test]
+        fn random_meshes_leave_no_seams(
+            jitter in proptest::collection::vec(-0.2f32..0.2, 50),
+            n in 2usize..6,
+            h in 17usize..40,
+        ) {
+            let w = 23;
+            let step_x = w as f32 / n as f32;
+            let step_y = h as f32 / n as f32;
+            let mut pts = Vec::new();
+            for j in 0..=n {
+                for i in 0..=n {
+                    let interior = i > 0 && j > 0 && i < n && j < n;
+                    let k = (j * (n + 1) + i) % jitter.len();
+                    let (jx, jy) = if interior { (jitter[k] * step_x, jitter[(k + 7) % jitter.len()] * step_y) } else { (0.0, 0.0) };
+                    pts.push([i as f32 * step_x + jx - 0.5, j as f32 * step_y + jy - 0.5]);
+                }
+            }
+            let mut tris = Vec::new();
+            for j in 0..n {
+                for i in 0..n {
+                    let a = (j * (n + 1) + i) as u32;
+                    let (b, c) = (a + 1, a + n as u32 + 1);
+                    let d = c + 1;
+                    if (i * 3 + j) % 2 == 0 { tris.push([a, b, d]); tris.push([a, d, c]); }
+                    else { tris.push([a, c, b]); tris.push([b, c, d]); }
+                }
+            }
+            let data = vec![77u8; 5 * 5 * 2];
+            let img = ImageRef::new("image", &data, 5, 5, 2).unwrap();
+            let src: Vec<[f32; 2]> = pts.iter().map(|p| [p[0] * 0.1, p[1] * 0.1]).collect();
+            let out = warp_piecewise_affine(&img, &src, &pts, &tris, w, h, &[0, 0]).unwrap();
+            prop_assert!(out.mask.iter().all(|&m| m == 1));
+            prop_assert!(out.data.iter().all(|&v| v == 77));
+            // Exactly once: count coverage directly through the rasterizer.
+            let mut count = vec![0u32; w * h];
+            for t in &tris {
+                let tri = Triangle::new([pts[t[0] as usize], pts[t[1] as usize], pts[t[2] as usize]]).unwrap();
+                tri.for_each_pixel(&Clip::image(w, h), |x, y, _| count[y * w + x] += 1);
+            }
+            prop_assert!(count.iter().all(|&c| c == 1));
+        }
+    }
+}
