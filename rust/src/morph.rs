@@ -20,7 +20,7 @@ use crate::error::{CoreError, Result};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
 use crate::raster::{Span, Triangle};
 use crate::warp::{
-    Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, sample4, span_map,
+    Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, span_map,
 };
 
 /// The size of the intermediate texture: `round((1 − t)·a + t·b)` (halves away from zero),
@@ -113,6 +113,19 @@ pub fn morph_texture(
     })
 }
 
+/// Eq. 9 on a row of samples: `row = round(s·a + t·b)`, four lanes at a time so the compiler
+/// vectorizes it. Samples lie in [0, 255] and s + t = 1, so the rounded value is in 0..=255
+/// (the `min` guards the last float rounding).
+#[inline(always)]
+fn blend_row<const C: usize>(row: &mut [u8], a: &[[f32; 4]], b: &[[f32; 4]], s: f32, t: f32) {
+    for ((px, ca), cb) in row.chunks_exact_mut(C).zip(a).zip(b) {
+        let v: [i32; 4] = std::array::from_fn(|c| ((s * ca[c] + t * cb[c] + 0.5) as i32).min(255));
+        for (o, v) in px.iter_mut().zip(v) {
+            *o = v as u8;
+        }
+    }
+}
+
 #[inline]
 fn lerp2(p: [f32; 2], q: [f32; 2], t: f32) -> [f32; 2] {
     [(1.0 - t) * p[0] + t * q[0], (1.0 - t) * p[1] + t * q[1]]
@@ -144,11 +157,7 @@ impl Kernel<'_, '_> {
             scratch.b.resize(n, [0.0; 4]);
             sample_span::<C>(a, a0, da, &mut scratch.a);
             sample_span::<C>(b, b0, db, &mut scratch.b);
-            for ((px, ca), cb) in row.chunks_exact_mut(C).zip(&scratch.a).zip(&scratch.b) {
-                for ((o, va), vb) in px.iter_mut().zip(ca).zip(cb) {
-                    *o = to_u8(s * va + t * vb); // eq. 9
-                }
-            }
+            blend_row::<C>(row, &scratch.a, &scratch.b, s, t);
         };
         // Outside the charts: cross-dissolve at the same normalized position.
         let (w, h) = (self.width as f32, self.height as f32);

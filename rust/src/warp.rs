@@ -122,34 +122,25 @@ pub(crate) struct Scratch {
     pub b: Vec<[f32; 4]>,
 }
 
-/// Fixed point of [`sample_span`]'s fast path: 32 fractional bits in `i64`, so stepping along a
-/// span of any realistic length accumulates no visible error.
+/// Fixed point of the fast span paths: 32 fractional bits in `i64`, so stepping along a span
+/// of any realistic length accumulates no visible error.
 const FRAC: u32 = 32;
 
-/// Samples `out.len()` points `start + k·step` (`k = 0, 1, ...`) of `img` bilinearly, as four
-/// lanes per point (the first `C` meaningful). Same values as the clamped per-pixel sampler up
-/// to float rounding.
-///
-/// Fast path: when the whole span (its end points suffice: the points are collinear) stays
-/// where no clamping is needed and every texel can be read as 4 bytes, the position steps in
-/// fixed point and the loop has no clamps or float-to-int conversions. Otherwise each point goes
-/// through the clamped sampler.
+/// Whether the `n` points `start + k·step` all lie where bilinear sampling of a `C`-channel
+/// image (`C` ≥ 3) needs no clamping and every texel can be read as 4 bytes. The points are
+/// collinear, so the two end points decide. `x < W − 2` keeps the 4-byte read of the
+/// bottom-right texel inside the buffer for `C` = 3.
 #[inline(always)]
-pub(crate) fn sample_span<const C: usize>(
+pub(crate) fn span_is_interior<const C: usize>(
     img: &ImageRef<'_>,
     start: [f32; 2],
     step: [f32; 2],
-    out: &mut [[f32; 4]],
-) {
-    let n = out.len();
-    if n == 0 {
-        return;
-    }
+    n: usize,
+) -> bool {
     let (w, h) = (img.width(), img.height());
-    let last = (n - 1) as f32;
+    let last = n.saturating_sub(1) as f32;
     let end = [start[0] + last * step[0], start[1] + last * step[1]];
-    // x0 ≤ W − 3 keeps the 4-byte read of the bottom-right texel inside the buffer for C = 3.
-    let fast = C >= 3
+    C >= 3
         && w >= 3
         && h >= 2
         && w < (1 << 24)
@@ -157,23 +148,61 @@ pub(crate) fn sample_span<const C: usize>(
         && start[0].min(end[0]) >= 0.0
         && start[1].min(end[1]) >= 0.0
         && start[0].max(end[0]) < (w - 2) as f32
-        && start[1].max(end[1]) < (h - 1) as f32;
-    if !fast {
-        for (k, o) in out.iter_mut().enumerate() {
-            let kf = k as f32;
-            *o = sample4::<C>(img, start[0] + kf * step[0], start[1] + kf * step[1]);
+        && start[1].max(end[1]) < (h - 1) as f32
+}
+
+/// Points `start + k·step` in fixed point ([`FRAC`] fractional bits): exact integer steps.
+#[derive(Clone, Copy)]
+pub(crate) struct Stepper {
+    x0: i64,
+    y0: i64,
+    dx: i64,
+    dy: i64,
+}
+
+impl Stepper {
+    #[inline(always)]
+    pub(crate) fn new(start: [f32; 2], step: [f32; 2]) -> Self {
+        let one = (1i64 << FRAC) as f64;
+        let fix = |v: f32| (f64::from(v) * one).round() as i64;
+        Stepper {
+            x0: fix(start[0]),
+            y0: fix(start[1]),
+            dx: fix(step[0]),
+            dy: fix(step[1]),
         }
-        return;
     }
-    let one = (1i64 << FRAC) as f64;
-    let x0 = (f64::from(start[0]) * one).round() as i64;
-    let y0 = (f64::from(start[1]) * one).round() as i64;
-    let dx = (f64::from(step[0]) * one).round() as i64;
-    let dy = (f64::from(step[1]) * one).round() as i64;
+
+    /// Point `k`, clamped at 0 against the last rounding (the caller checked the span with
+    /// [`span_is_interior`]).
+    #[inline(always)]
+    pub(crate) fn at(&self, k: usize) -> (i64, i64) {
+        (
+            (self.x0 + k as i64 * self.dx).max(0),
+            (self.y0 + k as i64 * self.dy).max(0),
+        )
+    }
+}
+
+/// Adds `scale ×` the bilinear sample at fixed-point `(x, y)` of an interior point (see
+/// [`span_is_interior`]) to the four lanes of `acc`. Texels are read 4 bytes at a time (lane 3 is
+/// junk for `C` = 3); a read past the buffer, impossible for interior points, would give zeros.
+#[inline(always)]
+pub(crate) fn accumulate_interior<const C: usize>(
+    img: &ImageRef<'_>,
+    x: i64,
+    y: i64,
+    scale: f32,
+    acc: &mut [f32; 4],
+) {
     let mask = (1i64 << FRAC) - 1;
-    let to_unit = 1.0 / one as f32;
+    let to_unit = 1.0 / (1i64 << FRAC) as f32;
     let d = img.data();
-    let row = w * C;
+    let w = img.width();
+    let (xi, yi) = ((x >> FRAC) as usize, (y >> FRAC) as usize);
+    let fx = (x & mask) as f32 * to_unit;
+    let fy = (y & mask) as f32 * to_unit;
+    let p00 = (yi * w + xi) * C;
     let texel = |p: usize| -> [f32; 4] {
         let mut b = [0u8; 4];
         if let Some(four) = d.get(p..p + 4) {
@@ -181,21 +210,39 @@ pub(crate) fn sample_span<const C: usize>(
         }
         b.map(f32::from)
     };
-    for (k, o) in out.iter_mut().enumerate() {
-        // Rounding and the end-point test above keep x, y within the image (≥ 0, < W − 2):
-        // a point off by the last rounding still clamps safely through `get` above.
-        let x = (x0 + k as i64 * dx).max(0);
-        let y = (y0 + k as i64 * dy).max(0);
-        let (xi, yi) = ((x >> FRAC) as usize, (y >> FRAC) as usize);
-        let fx = (x & mask) as f32 * to_unit;
-        let fy = (y & mask) as f32 * to_unit;
-        let p00 = (yi * w + xi) * C;
-        let (t00, t01, t10, t11) = (texel(p00), texel(p00 + C), texel(p00 + row), texel(p00 + row + C));
-        let (w00, w01) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy));
-        let (w10, w11) = ((1.0 - fx) * fy, fx * fy);
-        for c in 0..4 {
-            o[c] = w00 * t00[c] + w01 * t01[c] + w10 * t10[c] + w11 * t11[c];
+    let row = w * C;
+    let (t00, t01, t10, t11) = (texel(p00), texel(p00 + C), texel(p00 + row), texel(p00 + row + C));
+    let (w00, w01) = ((1.0 - fx) * (1.0 - fy), fx * (1.0 - fy));
+    let (w10, w11) = ((1.0 - fx) * fy, fx * fy);
+    let (w00, w01, w10, w11) = (w00 * scale, w01 * scale, w10 * scale, w11 * scale);
+    for c in 0..4 {
+        acc[c] += w00 * t00[c] + w01 * t01[c] + w10 * t10[c] + w11 * t11[c];
+    }
+}
+
+/// Samples `out.len()` points `start + k·step` (`k = 0, 1, ...`) of `img` bilinearly, as four
+/// lanes per point (the first `C` meaningful). Same values as the clamped per-pixel sampler up
+/// to float rounding. Interior spans (see [`span_is_interior`]) step in fixed point with no
+/// clamps or float-to-int conversions; others go point by point through the clamped sampler.
+#[inline(always)]
+pub(crate) fn sample_span<const C: usize>(
+    img: &ImageRef<'_>,
+    start: [f32; 2],
+    step: [f32; 2],
+    out: &mut [[f32; 4]],
+) {
+    if !span_is_interior::<C>(img, start, step, out.len()) {
+        for (k, o) in out.iter_mut().enumerate() {
+            let kf = k as f32;
+            *o = sample4::<C>(img, start[0] + kf * step[0], start[1] + kf * step[1]);
         }
+        return;
+    }
+    let st = Stepper::new(start, step);
+    for (k, o) in out.iter_mut().enumerate() {
+        let (x, y) = st.at(k);
+        *o = [0.0; 4];
+        accumulate_interior::<C>(img, x, y, 1.0, o);
     }
 }
 
