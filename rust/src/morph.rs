@@ -20,7 +20,8 @@ use crate::error::{CoreError, Result};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
 use crate::raster::{Span, Triangle};
 use crate::warp::{
-    Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, span_map,
+    Prepared, Rendered, Scratch, Stepper, check_points, check_triangles, raster_bands, sample_span,
+    span_is_interior, span_map,
 };
 
 /// The size of the intermediate texture: `round((1 − t)·a + t·b)` (halves away from zero),
@@ -153,6 +154,16 @@ impl Kernel<'_, '_> {
             let (a0, da) = span_map(span, &p.a);
             let (b0, db) = span_map(span, &p.b);
             let n = span.x_end - span.x_start;
+            #[cfg(target_arch = "x86_64")]
+            if span_is_interior::<C>(a, a0, da, n) && span_is_interior::<C>(b, b0, db, n) {
+                let (sa, sb) = (Stepper::new(a0, da), Stepper::new(b0, db));
+                #[allow(unsafe_code)]
+                // SAFETY: `morph_span` requires only SSE2, which every x86-64 CPU has.
+                unsafe {
+                    crate::warp::sse2::morph_span::<C>(a, b, sa, sb, s, t, row)
+                };
+                return;
+            }
             scratch.a.resize(n, [0.0; 4]);
             scratch.b.resize(n, [0.0; 4]);
             sample_span::<C>(a, a0, da, &mut scratch.a);

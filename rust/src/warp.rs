@@ -164,7 +164,8 @@ impl Stepper {
     #[inline(always)]
     pub(crate) fn new(start: [f32; 2], step: [f32; 2]) -> Self {
         let one = (1i64 << FRAC) as f64;
-        let fix = |v: f32| (f64::from(v) * one).round() as i64;
+        // Truncation (not `round`, a libm call on baseline x86-64): off by < 2⁻³² pixel.
+        let fix = |v: f32| (f64::from(v) * one) as i64;
         Stepper {
             x0: fix(start[0]),
             y0: fix(start[1]),
@@ -243,6 +244,88 @@ pub(crate) fn sample_span<const C: usize>(
         let (x, y) = st.at(k);
         *o = [0.0; 4];
         accumulate_interior::<C>(img, x, y, 1.0, o);
+    }
+}
+
+/// SSE2 kernels of the fused interior paths (x86-64 only; SSE2 is part of its baseline).
+///
+/// Horizontal interpolation in 16-bit fixed point (`pmaddwd` of interleaved texel pairs with
+/// 11-bit weights: at most 255/4096 off), vertical interpolation and eq. 9's blend in `f32`.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod sse2 {
+    use std::arch::x86_64::*;
+
+    use super::{FRAC, Stepper};
+    use crate::image::ImageRef;
+
+    const XBITS: u32 = 11;
+
+    /// Texels `p` and `p + C` as interleaved 16-bit pairs `[a0, b0, a1, b1, a2, b2, a3, b3]`
+    /// (lane 3 junk or zero for `C` = 3). Reads 8 bytes; interior points never reach past the
+    /// buffer (a read that would gives zeros).
+    #[inline]
+    #[target_feature(enable = "sse2")]
+    fn pair<const C: usize>(d: &[u8], p: usize) -> __m128i {
+        let mut b = [0u8; 8];
+        if let Some(eight) = d.get(p..p + 8) {
+            b.copy_from_slice(eight);
+        }
+        let mut v = u64::from_le_bytes(b);
+        if C == 3 {
+            v = (v & 0xFF_FFFF) | (((v >> 24) & 0xFF_FFFF) << 32);
+        }
+        let zero = _mm_setzero_si128();
+        let x16 = _mm_unpacklo_epi8(_mm_cvtsi64_si128(v as i64), zero);
+        _mm_unpacklo_epi16(x16, _mm_srli_si128::<8>(x16))
+    }
+
+    /// `acc + scale × bilinear(img, x, y)` for an interior fixed-point point.
+    #[inline]
+    #[target_feature(enable = "sse2")]
+    fn accumulate<const C: usize>(img: &ImageRef<'_>, x: i64, y: i64, scale: f32, acc: __m128) -> __m128 {
+        let mask = (1i64 << FRAC) - 1;
+        let w = img.width();
+        let (xi, yi) = ((x >> FRAC) as usize, (y >> FRAC) as usize);
+        let fx = ((x & mask) >> (FRAC - XBITS)) as i32;
+        let fy = (y & mask) as f32 * (1.0 / (1i64 << FRAC) as f32);
+        let p00 = (yi * w + xi) * C;
+        let wx = _mm_set1_epi32((fx << 16) | ((1 << XBITS) - fx));
+        let d = img.data();
+        let h0 = _mm_cvtepi32_ps(_mm_madd_epi16(pair::<C>(d, p00), wx));
+        let h1 = _mm_cvtepi32_ps(_mm_madd_epi16(pair::<C>(d, p00 + w * C), wx));
+        let k = scale / (1 << XBITS) as f32;
+        let acc = _mm_add_ps(acc, _mm_mul_ps(h0, _mm_set1_ps(k * (1.0 - fy))));
+        _mm_add_ps(acc, _mm_mul_ps(h1, _mm_set1_ps(k * fy)))
+    }
+
+    /// Rounds four lanes in [0, 255] to bytes and writes the first `C` into `px`.
+    #[inline]
+    #[target_feature(enable = "sse2")]
+    fn store<const C: usize>(acc: __m128, px: &mut [u8]) {
+        let i = _mm_cvttps_epi32(acc);
+        let p16 = _mm_packs_epi32(i, i);
+        let bytes = (_mm_cvtsi128_si32(_mm_packus_epi16(p16, p16)) as u32).to_le_bytes();
+        px.copy_from_slice(&bytes[..C]);
+    }
+
+    /// Eq. 9 over an interior span: `row[k] = round(s·A(sa[k]) + t·B(sb[k]))`, `C` = 3 or 4.
+    #[target_feature(enable = "sse2")]
+    pub(crate) fn morph_span<const C: usize>(
+        a: &ImageRef<'_>,
+        b: &ImageRef<'_>,
+        sa: Stepper,
+        sb: Stepper,
+        s: f32,
+        t: f32,
+        row: &mut [u8],
+    ) {
+        for (k, px) in row.chunks_exact_mut(C).enumerate() {
+            let (xa, ya) = sa.at(k);
+            let (xb, yb) = sb.at(k);
+            let acc = accumulate::<C>(a, xa, ya, s, _mm_set1_ps(0.5));
+            let acc = accumulate::<C>(b, xb, yb, t, acc);
+            store::<C>(acc, px);
+        }
     }
 }
 
