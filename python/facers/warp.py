@@ -151,6 +151,14 @@ def warp_piecewise_affine(
     return_mask : bool, default False
         Also return the (H_out, W_out) bool mask of pixels covered by a triangle.
 
+    Notes
+    -----
+    Coverage follows the top-left rule: a pixel centre exactly on the mesh's right or bottom
+    outer edge is not covered (it gets ``fill``). To cover a whole ``W × H`` output, put the
+    outer points on the image border ``(-0.5, -0.5) … (W - 0.5, H - 0.5)`` rather than on the
+    outermost pixel centres. Where scikit-image counts such boundary pixels as inside, facers
+    may fill them.
+
     Returns
     -------
     warped : (H_out, W_out, C) or (H_out, W_out) uint8

@@ -100,6 +100,10 @@ where
                 });
             }
             for (r, cover_row) in cover.chunks_exact(width).enumerate() {
+                // Most rows are fully covered; this test vectorizes, the loop below does not.
+                if !cover_row.contains(&0) {
+                    continue;
+                }
                 for (x, _) in cover_row.iter().enumerate().filter(|(_, c)| **c == 0) {
                     let at = r * row_bytes + x * channels;
                     fill(x, y0 + r, &mut out[at..at + channels]);
