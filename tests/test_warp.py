@@ -272,6 +272,7 @@ def _args() -> dict[str, Any]:
         ("out_size", (0, 5), facers.InputError),
         ("out_size", (2.5, 5), facers.InputError),
         ("out_size", "big", facers.InputError),
+        ("out_size", (10**6, 10**6), facers.InputError),
         ("fill", [1, 2], facers.ShapeError),
         ("fill", 300, facers.InputError),
         ("fill", "x", facers.DTypeError),

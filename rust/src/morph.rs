@@ -20,8 +20,8 @@ use crate::error::{CoreError, Result};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
 use crate::raster::{Span, Triangle};
 use crate::warp::{
-    Prepared, Rendered, Scratch, Stepper, check_points, check_triangles, raster_bands, sample_span,
-    span_is_interior, span_map,
+    Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, span_is_interior,
+    span_map,
 };
 
 /// The size of the intermediate texture: `round((1 − t)·a + t·b)` (halves away from zero),
@@ -156,7 +156,10 @@ impl Kernel<'_, '_> {
             let n = span.x_end - span.x_start;
             #[cfg(target_arch = "x86_64")]
             if span_is_interior::<C>(a, a0, da, n) && span_is_interior::<C>(b, b0, db, n) {
-                let (sa, sb) = (Stepper::new(a0, da), Stepper::new(b0, db));
+                let (sa, sb) = (
+                    crate::warp::Stepper::new(a0, da),
+                    crate::warp::Stepper::new(b0, db),
+                );
                 #[allow(unsafe_code)]
                 // SAFETY: `morph_span` requires only SSE2, which every x86-64 CPU has.
                 unsafe {

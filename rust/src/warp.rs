@@ -312,6 +312,15 @@ pub(crate) mod sse2 {
         px.copy_from_slice(&bytes[..C]);
     }
 
+    /// The warp over an interior span: `row[k] = round(img(st[k]))`, `C` = 3 or 4.
+    #[target_feature(enable = "sse2")]
+    pub(crate) fn warp_span<const C: usize>(img: &ImageRef<'_>, st: Stepper, row: &mut [u8]) {
+        for (k, px) in row.chunks_exact_mut(C).enumerate() {
+            let (x, y) = st.at(k);
+            store::<C>(accumulate::<C>(img, x, y, 1.0, _mm_set1_ps(0.5)), px);
+        }
+    }
+
     /// Eq. 9 over an interior span: `row[k] = round(s·A(sa[k]) + t·B(sb[k]))`, `C` = 3 or 4.
     #[target_feature(enable = "sse2")]
     pub(crate) fn morph_span<const C: usize>(
@@ -400,6 +409,16 @@ pub fn warp_piecewise_affine(
     check_points("src_points", src)?;
     check_points("dst_points", dst)?;
     check_triangles("triangles", tris, src.len())?;
+    // A guard against sizes that could only exhaust memory (and abort the process).
+    let bytes = out_width
+        .checked_mul(out_height)
+        .and_then(|n| n.checked_mul(image.channels() + 1));
+    if bytes.is_none_or(|b| b > (1usize << 34)) {
+        return Err(CoreError::value(
+            "out_size",
+            format!("({out_width}, {out_height}) is too large (at most 16 GiB of output)"),
+        ));
+    }
     if out_width == 0 || out_height == 0 {
         return Err(CoreError::value(
             "out_size",
@@ -464,7 +483,17 @@ fn shade_warp<'a, const C: usize>(
 ) -> impl Fn(&Span, &[[f32; 2]; 3], &mut [u8], &mut Scratch) + Sync + 'a {
     move |span, src, row, scratch| {
         let (start, step) = span_map(span, src);
-        scratch.a.resize(span.x_end - span.x_start, [0.0; 4]);
+        let n = span.x_end - span.x_start;
+        #[cfg(target_arch = "x86_64")]
+        if span_is_interior::<C>(image, start, step, n) {
+            #[allow(unsafe_code)]
+            // SAFETY: `warp_span` requires only SSE2, which every x86-64 CPU has.
+            unsafe {
+                sse2::warp_span::<C>(image, Stepper::new(start, step), row)
+            };
+            return;
+        }
+        scratch.a.resize(n, [0.0; 4]);
         sample_span::<C>(image, start, step, &mut scratch.a);
         for (px, v) in row.chunks_exact_mut(C).zip(&scratch.a) {
             for (o, s) in px.iter_mut().zip(v) {
@@ -540,6 +569,48 @@ mod tests {
     }
 
     proptest! {
+        /// The SSE2 interior kernel agrees with the portable sampler within rounding: ½ for
+        /// the rounding to u8 plus 255/4096 for the 11-bit horizontal weights.
+        #[cfg(target_arch = "x86_64")]
+        #[test]
+        fn sse2_interior_spans_match_the_portable_sampler(
+            start in proptest::array::uniform2(0.0f32..20.0),
+            step in proptest::array::uniform2(-0.5f32..0.5),
+            n in 1usize..20,
+            four in proptest::bool::ANY,
+        ) {
+            let (w, h) = (31, 27);
+            let c = if four { 4 } else { 3 };
+            let data = image(w, h, c);
+            let img = ImageRef::new("image", &data, h, w, c).unwrap();
+            if c == 3 && span_is_interior::<3>(&img, start, step, n) {
+                let mut want = vec![[0.0; 4]; n];
+                sample_span::<3>(&img, start, step, &mut want);
+                let mut got = vec![0u8; n * 3];
+                #[allow(unsafe_code)]
+                // SAFETY: SSE2 is part of the x86-64 baseline.
+                unsafe { sse2::warp_span::<3>(&img, Stepper::new(start, step), &mut got) };
+                for (g, w) in got.chunks_exact(3).zip(&want) {
+                    for k in 0..3 {
+                        prop_assert!((f32::from(g[k]) - w[k]).abs() <= 0.5 + 255.0 / 4096.0 + 1e-3, "{} vs {}", g[k], w[k]);
+                    }
+                }
+            }
+            if c == 4 && span_is_interior::<4>(&img, start, step, n) {
+                let mut want = vec![[0.0; 4]; n];
+                sample_span::<4>(&img, start, step, &mut want);
+                let mut got = vec![0u8; n * 4];
+                #[allow(unsafe_code)]
+                // SAFETY: SSE2 is part of the x86-64 baseline.
+                unsafe { sse2::warp_span::<4>(&img, Stepper::new(start, step), &mut got) };
+                for (g, w) in got.chunks_exact(4).zip(&want) {
+                    for k in 0..4 {
+                        prop_assert!((f32::from(g[k]) - w[k]).abs() <= 0.5 + 255.0 / 4096.0 + 1e-3, "{} vs {}", g[k], w[k]);
+                    }
+                }
+            }
+        }
+
         /// A constant image warped over a random partition of the output leaves no holes and
         /// writes no pixel twice: every pixel is covered once and has the constant colour.
         /// (Jitter of at most 0.2 cell per axis cannot fold a cell.)
