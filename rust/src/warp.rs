@@ -290,7 +290,8 @@ pub(crate) mod sse2 {
         let mask = (1i64 << FRAC) - 1;
         let w = img.width();
         let (xi, yi) = ((x >> FRAC) as usize, (y >> FRAC) as usize);
-        let fx = ((x & mask) >> (FRAC - XBITS)) as i32;
+        // Rounded to 11 bits (0..=2048): at most 2⁻¹² of a pixel off, 255/4096 of a level.
+        let fx = (((x & mask) + (1 << (FRAC - XBITS - 1))) >> (FRAC - XBITS)) as i32;
         let fy = (y & mask) as f32 * (1.0 / (1i64 << FRAC) as f32);
         let p00 = (yi * w + xi) * C;
         let wx = _mm_set1_epi32((fx << 16) | ((1 << XBITS) - fx));
