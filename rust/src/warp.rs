@@ -151,9 +151,14 @@ pub(crate) fn span_is_interior<const C: usize>(
         && h < (1 << 24)
         && start[0].min(end[0]) >= 0.0
         && start[1].min(end[1]) >= 0.0
-        && start[0].max(end[0]) < (w - 2) as f32
-        && start[1].max(end[1]) < (h - 1) as f32
+        // The margin absorbs the difference between this f32 end point and the fixed-point
+        // stepping, so an interior point never reaches the last column or row.
+        && start[0].max(end[0]) < (w - 2) as f32 - MARGIN
+        && start[1].max(end[1]) < (h - 1) as f32 - MARGIN
 }
+
+/// Safety margin of [`span_is_interior`], in pixels.
+const MARGIN: f32 = 1.0 / 64.0;
 
 /// Points `start + k·step` in fixed point ([`FRAC`] fractional bits): exact integer steps.
 #[derive(Clone, Copy)]
