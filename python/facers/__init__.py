@@ -16,8 +16,10 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .render import VIEWS, Camera, Light, render
+from .warp import triangulate, warp_piecewise_affine
 
 __version__: str = _core.__version__
 
@@ -36,7 +38,10 @@ __all__ = [
     "ShapeError",
     "__version__",
     "jaw_rotate",
+    "morph_texture",
     "muscle_displace",
     "paper_muscles",
     "render",
+    "triangulate",
+    "warp_piecewise_affine",
 ]

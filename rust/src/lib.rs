@@ -20,6 +20,11 @@ pub mod muscle;
 pub mod raster;
 pub mod render;
 
+// wt/raster: texture morph (eq. 9), piecewise-affine warp, constrained Delaunay triangulation.
+pub mod morph;
+pub mod triangulate;
+pub mod warp;
+
 #[cfg(feature = "python")]
 mod py;
 

@@ -287,10 +287,12 @@ mod tests {
             for i in 0..=n {
                 let interior = i > 0 && j > 0 && i < n && j < n;
                 let k = (j * (n + 1) + i) % jitter.len().max(1);
+                // At most 0.2 of a cell per axis: larger jitter can fold a cell over, and a
+                // folded mesh covers pixels twice legitimately.
                 let (jx, jy) = if interior && !jitter.is_empty() {
                     (
-                        jitter[k] * step * 0.3,
-                        jitter[(k + 1) % jitter.len()] * step * 0.3,
+                        jitter[k] * step * 0.2,
+                        jitter[(k + 1) % jitter.len()] * step * 0.2,
                     )
                 } else {
                     (0.0, 0.0)

@@ -8,6 +8,7 @@
 mod arrays;
 mod errors;
 mod muscle;
+mod raster;
 mod render;
 
 use pyo3::prelude::*;
@@ -21,5 +22,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SUBPIXEL_BITS", crate::raster::SUBPIXEL_BITS)?;
     render::register(m)?;
     muscle::register(m)?;
+    raster::register(m)?;
     Ok(())
 }
