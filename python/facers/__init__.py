@@ -16,10 +16,12 @@ from .errors import (
     NonFiniteError,
     ShapeError,
 )
+from .rbf import RBF, rbf_eval, rbf_fit
 
 __version__: str = _core.__version__
 
 __all__ = [
+    "RBF",
     "DTypeError",
     "FacersError",
     "FacersIOError",
@@ -28,4 +30,6 @@ __all__ = [
     "NonFiniteError",
     "ShapeError",
     "__version__",
+    "rbf_eval",
+    "rbf_fit",
 ]

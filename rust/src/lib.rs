@@ -17,6 +17,7 @@
 pub mod error;
 pub mod image;
 pub mod raster;
+pub mod rbf;
 
 #[cfg(feature = "python")]
 mod py;

@@ -7,6 +7,7 @@
 
 mod arrays;
 mod errors;
+mod rbf;
 
 use pyo3::prelude::*;
 
@@ -17,5 +18,6 @@ use pyo3::prelude::*;
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("SUBPIXEL_BITS", crate::raster::SUBPIXEL_BITS)?;
+    rbf::register(m)?;
     Ok(())
 }

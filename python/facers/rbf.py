@@ -1,0 +1,257 @@
+"""Variational interpolation of displacements (paper §1.3, eq. 3).
+
+The interpolant is
+
+    f(p) = Σ_i c_i exp(−‖p − p_i‖ / σ) + [x, y, z, 1] · A
+
+with ``n`` centres ``p_i``, coefficients ``c`` of shape ``(n, k)`` and an affine block ``A`` of
+shape ``(4, k)`` whose rows multiply ``[x, y, z, 1]`` (the paper's ``M p + t``: ``A[:3] = Mᵀ``,
+``A[3] = t``). :func:`rbf_fit` solves for ``c`` and ``A`` from constraints ``f(p_i) = u_i`` and
+the side conditions ``Σ c_i = 0``, ``Σ c_i p_iᵀ = 0``; :func:`rbf_eval` (and :class:`RBF`)
+evaluate it in the Rust core. Everything is float64: the systems can be ill-conditioned.
+
+**The solver.** The (n+4)-square system ``[[Φ, P], [Pᵀ, 0]] [c; a] = [u; 0]`` is a symmetric
+saddle-point system. It is solved by the null-space method: with an economic QR factorization
+``P = Q₁ R`` and ``Π = I − Q₁Q₁ᵀ`` the projector onto ``null(Pᵀ)``, ``c`` is the solution in
+``range(Π)`` (so ``Pᵀ c = 0``, the side conditions) of ``Π Φ c = Π u``. ``exp(−r/σ)`` is strictly
+positive definite in 3D (the Matérn ν = ½ kernel), so ``Π Φ Π`` is positive definite on
+``range(Π)``; adding ``α Q₁Q₁ᵀ`` (α the mean eigenvalue of ``Π Φ Π`` there) makes the n × n
+matrix ``B = Π Φ Π + α Q₁Q₁ᵀ`` symmetric positive definite with the same conditioning, and
+``B c = Π u`` is solved by Cholesky. Then ``R a = Q₁ᵀ (u − Φ c)``.
+
+Why not a plain LU or LDLᵀ of the whole system: for σ large against the centres' spread Φ
+approaches the all-ones matrix and the full system becomes ill-conditioned, while Π removes
+exactly that constant part, so ``B`` keeps the conditioning of the information that is left;
+the side conditions hold to rounding by construction (``c`` is projected once more at the end);
+and a Cholesky failure says clearly that the fit is numerically meaningless instead of
+returning noise. Forming ``B`` costs only products with the n × 4 matrix ``Q₁`` (an explicit
+n × (n−4) null-space basis would cost two n³ products). ``P`` is built from centred, scaled
+coordinates so that ``R`` is well-conditioned whatever the units and position of the head; ``A``
+is mapped back to the caller's coordinates afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from . import _core
+from ._validate import as_float_array, as_positive, shape_str
+from .errors import InputError, ShapeError
+
+__all__ = ["RBF", "rbf_eval", "rbf_fit"]
+
+#: Centres closer than this fraction of their bounding-box diagonal count as duplicates.
+DUPLICATE_TOL = 1e-9
+#: σ larger than this many times the centres' extent is rejected: exp(−r/σ) ≈ 1 − r/σ then
+#: keeps fewer than ~9 of float64's digits of r/σ, which is all the fit has to go on (measured:
+#: the constraints are reproduced to ~1e-9 at this ratio, ~1e-3 at 1e12).
+MAX_SIGMA_RATIO = 1e6
+#: Centres whose smallest principal extent is below this fraction of the largest count as
+#: coplanar (or collinear): the affine part would be undetermined.
+COPLANAR_TOL = 1e-9
+
+
+def _as_values(value: Any, name: str, n: int) -> NDArray[np.float64]:
+    """Coerce coefficients or values: ``(n,)`` or ``(n, k)`` float64."""
+    ndim = np.ndim(value)
+    if ndim not in (1, 2):
+        shape = np.shape(value)
+        want = f"({n},) or ({n}, k)"
+        raise ShapeError(f"{name}: expected shape {want}, got {shape_str(shape)}")
+    return as_float_array(value, name, (n,) if ndim == 1 else (n, "k"), np.float64)
+
+
+def rbf_eval(
+    points: Any, centers: Any, coeffs: Any, affine: Any, sigma: float
+) -> NDArray[np.float64]:
+    """Evaluate the interpolant of eq. 3 at ``points`` (in the Rust core, with the GIL released).
+
+    Parameters
+    ----------
+    points : (N, 3) float64
+        Where to evaluate. Any real dtype, layout or read-only array is converted.
+    centers : (n, 3) float64
+        The centres ``p_i``.
+    coeffs : (n, k) or (n,) float64
+        The RBF coefficients ``c_i``, one column per value component.
+    affine : (4, k) or (4,) float64
+        The affine block; its rows multiply ``[x, y, z, 1]``. 1-D exactly when ``coeffs`` is.
+    sigma : float
+        The kernel width σ > 0 of ``exp(−r/σ)``.
+
+    Returns
+    -------
+    (N, k) float64, or (N,) when ``coeffs`` and ``affine`` are 1-D.
+
+    Raises
+    ------
+    DTypeError, ShapeError, NonFiniteError, InputError
+        For non-numeric, mis-shaped, NaN/inf or empty arrays and σ ≤ 0; the message names the
+        argument.
+    """
+    s = as_positive(sigma, "sigma")
+    c = as_float_array(centers, "centers", ("n", 3), np.float64)
+    w = _as_values(coeffs, "coeffs", c.shape[0])
+    if np.ndim(affine) != w.ndim:
+        want = "(4,)" if w.ndim == 1 else f"(4, {w.shape[1]})"
+        why = "1-D like coeffs" if w.ndim == 1 else "2-D like coeffs"
+        raise ShapeError(
+            f"affine: expected shape {want} ({why}), got {shape_str(np.shape(affine))}"
+        )
+    a = as_float_array(affine, "affine", (4,) if w.ndim == 1 else (4, w.shape[1]), np.float64)
+    p = as_float_array(points, "points", ("N", 3), np.float64)
+    if w.ndim == 1:
+        return _core.rbf_eval(p, c, w[:, None], a[:, None], s)[:, 0]
+    return _core.rbf_eval(p, c, w, a, s)
+
+
+@dataclass(frozen=True, eq=False)
+class RBF:
+    """A fitted interpolant of eq. 3; call it on points to evaluate (see :func:`rbf_eval`).
+
+    The arrays are read-only float64 copies. ``coeffs`` and ``affine`` are 2-D, ``(n, k)`` and
+    ``(4, k)``, or 1-D, ``(n,)`` and ``(4,)``, when the interpolant was fitted to 1-D values.
+
+    Attributes
+    ----------
+    centers : (n, 3) float64
+    coeffs : (n, k) or (n,) float64
+    affine : (4, k) or (4,) float64
+        Rows multiply ``[x, y, z, 1]``.
+    sigma : float
+    """
+
+    centers: NDArray[np.float64]
+    coeffs: NDArray[np.float64]
+    affine: NDArray[np.float64]
+    sigma: float
+
+    def __post_init__(self) -> None:
+        centers = as_float_array(self.centers, "centers", ("n", 3), np.float64)
+        coeffs = _as_values(self.coeffs, "coeffs", centers.shape[0])
+        k = () if coeffs.ndim == 1 else (coeffs.shape[1],)
+        affine = as_float_array(self.affine, "affine", (4, *k), np.float64)
+        for name, arr in (("centers", centers), ("coeffs", coeffs), ("affine", affine)):
+            arr = arr.copy()
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, "sigma", as_positive(self.sigma, "sigma"))
+
+    @property
+    def k(self) -> int:
+        """Number of value components (1 for 1-D values)."""
+        return 1 if self.coeffs.ndim == 1 else int(self.coeffs.shape[1])
+
+    def __call__(self, points: Any) -> NDArray[np.float64]:
+        """Evaluate at ``(N, 3)`` points: ``(N, k)`` float64, or ``(N,)`` for 1-D values."""
+        return rbf_eval(points, self.centers, self.coeffs, self.affine, self.sigma)
+
+    def __repr__(self) -> str:
+        n = self.centers.shape[0]
+        return f"RBF(n={n}, k={self.k}, sigma={self.sigma!r})"
+
+
+def _check_centers(c: NDArray[np.float64], sigma: float) -> None:
+    n = c.shape[0]
+    if n < 4:
+        raise InputError(
+            f"centers: at least 4 centres are needed to determine the affine part, got {n}"
+        )
+    diameter = float(np.linalg.norm(np.ptp(c, axis=0)))
+    pairs = cKDTree(c).query_pairs(DUPLICATE_TOL * diameter, output_type="ndarray")
+    if len(pairs):
+        i, j = sorted(int(x) for x in pairs[0])
+        raise InputError(
+            f"centers: centres {i} and {j} coincide (closer than {DUPLICATE_TOL:g} of the centres' "
+            f"extent): {c[i].tolist()} and {c[j].tolist()}; merge or drop duplicates"
+        )
+    extents = np.linalg.svd(c - c.mean(axis=0), compute_uv=False)
+    if extents[2] <= COPLANAR_TOL * extents[0]:
+        kind = "collinear" if extents[1] <= COPLANAR_TOL * extents[0] else "coplanar"
+        raise InputError(
+            f"centers: the {n} centres are {kind}, so the affine part [x, y, z, 1]·A is "
+            "undetermined; add centres off that plane"
+        )
+    if sigma > MAX_SIGMA_RATIO * diameter:
+        raise InputError(
+            f"sigma: {sigma:g} is {sigma / diameter:.3g} times the centres' extent; beyond "
+            f"{MAX_SIGMA_RATIO:g} the kernel is numerically constant over the centres and the "
+            "system numerically singular; use a smaller sigma"
+        )
+
+
+def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
+    """Fit the interpolant of eq. 3 to ``f(centers[i]) = values[i]`` with the side conditions.
+
+    Solves ``[[Φ, P], [Pᵀ, 0]] [c; a] = [u; 0]`` with ``Φ_ij = exp(−‖p_i − p_j‖/σ)`` and
+    ``P = [p, 1]``, i.e. ``Σ c_i = 0`` and ``Σ c_i p_iᵀ = 0``, in float64 by the null-space
+    method with a Cholesky factorization (see the module docstring for why). One factorization
+    serves all ``k`` columns.
+
+    Parameters
+    ----------
+    centers : (n, 3) float64
+        The constrained points ``p_i``, n ≥ 4, not coplanar, no two coinciding (within
+        ``DUPLICATE_TOL`` of their bounding-box diagonal).
+    values : (n, k) or (n,) float64
+        The prescribed values ``u_i`` (e.g. displacements, eq. 2).
+    sigma : float
+        The kernel width σ > 0, in the units of ``centers``.
+
+    Returns
+    -------
+    RBF
+        With ``coeffs`` (n, k) and ``affine`` (4, k), or 1-D when ``values`` is.
+
+    Raises
+    ------
+    DTypeError, ShapeError, NonFiniteError, InputError
+        Bad arrays or σ; fewer than 4, duplicate or coplanar centres; and a system that is
+        numerically singular (σ more than ``MAX_SIGMA_RATIO`` times the centres' extent).
+    """
+    s = as_positive(sigma, "sigma")
+    c = as_float_array(centers, "centers", ("n", 3), np.float64)
+    _check_centers(c, s)
+    u = _as_values(values, "values", c.shape[0])
+    n = c.shape[0]
+    u2 = u.reshape(n, -1)
+
+    # P in centred, scaled coordinates q = (p − mean) / scale: R stays well-conditioned.
+    mean = c.mean(axis=0)
+    scale = float(np.sqrt(((c - mean) ** 2).sum(axis=1).mean()))
+    p_mat = np.hstack([(c - mean) / scale, np.ones((n, 1))])
+    phi = np.exp(-cdist(c, c) / s)  # Φ_ij = exp(−‖p_i − p_j‖/σ), eq. 3
+
+    q1, r = scipy.linalg.qr(p_mat, mode="economic")  # (n, 4), (4, 4)
+    phi_q1 = phi @ q1
+    projected = phi - q1 @ phi_q1.T - phi_q1 @ q1.T + q1 @ (q1.T @ phi_q1) @ q1.T  # Π Φ Π
+    alpha = float(np.trace(projected)) / (n - 4) if n > 4 else 1.0
+    try:
+        factor = scipy.linalg.cho_factor(
+            projected + alpha * (q1 @ q1.T), lower=True, check_finite=False
+        )
+    except np.linalg.LinAlgError:
+        raise InputError(
+            f"sigma: the interpolation system is numerically singular for sigma={s}; "
+            "use a smaller sigma"
+        ) from None
+    coeffs = scipy.linalg.cho_solve(factor, u2 - q1 @ (q1.T @ u2), check_finite=False)
+    coeffs -= q1 @ (q1.T @ coeffs)  # Pᵀ c = 0 to rounding
+    if n == 4:
+        coeffs[:] = 0.0  # null(Pᵀ) = {0}: the affine part alone interpolates 4 points
+    a_scaled = scipy.linalg.solve_triangular(r, q1.T @ (u2 - phi @ coeffs))
+
+    # Back to the caller's coordinates: [q, 1]·Ã = [p, 1]·A with A[:3] = Ã[:3] / scale and
+    # A[3] = Ã[3] − mean·A[:3].
+    linear = a_scaled[:3] / scale
+    affine = np.vstack([linear, a_scaled[3] - mean @ linear])
+    if u.ndim == 1:
+        return RBF(c, coeffs[:, 0], affine[:, 0], s)
+    return RBF(c, coeffs, affine, s)
