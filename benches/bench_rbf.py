@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import os
 import sys
+import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -72,9 +74,20 @@ def main() -> None:
     def scipy_fit() -> object:
         return RBFInterpolator(centers, values, kernel="gaussian", epsilon=1 / SIGMA, degree=1)
 
-    t_fit = median_seconds(lambda: facers.rbf_fit(centers, values, SIGMA), repeat=11)
-    t_scipy_fit = median_seconds(scipy_fit, repeat=11)
+    t_fit = median_seconds(lambda: facers.rbf_fit(centers, values, SIGMA), repeat=21)
+    t_scipy_fit = median_seconds(scipy_fit, repeat=21)
     report("fit", t_fit, "scipy RBFInterpolator (gaussian) fit", t_scipy_fit)
+    # On a busy CPU the fits' medians are dominated by OpenBLAS waking its threads (its
+    # factorizations are threaded even at n = 300); the best run shows the arithmetic.
+    best = min(_timed(lambda: facers.rbf_fit(centers, values, SIGMA)) for _ in range(21))
+    best_scipy = min(_timed(scipy_fit) for _ in range(21))
+    report("fit, best of 21", best, "scipy RBFInterpolator (gaussian) fit", best_scipy)
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 if __name__ == "__main__":

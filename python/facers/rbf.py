@@ -230,23 +230,33 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
     phi = np.exp(-cdist(c, c) / s)  # Φ_ij = exp(−‖p_i − p_j‖/σ), eq. 3
 
     q1, r = scipy.linalg.qr(p_mat, mode="economic")  # (n, 4), (4, 4)
-    phi_q1 = phi @ q1
-    projected = phi - q1 @ phi_q1.T - phi_q1 @ q1.T + q1 @ (q1.T @ phi_q1) @ q1.T  # Π Φ Π
-    alpha = float(np.trace(projected)) / (n - 4) if n > 4 else 1.0
-    try:
-        factor = scipy.linalg.cho_factor(
-            projected + alpha * (q1 @ q1.T), lower=True, check_finite=False
-        )
-    except np.linalg.LinAlgError:
+    # B = Π Φ Π + α Q₁Q₁ᵀ = Φ − Q₁Vᵀ − VQ₁ᵀ with W = ΦQ₁, G = Q₁ᵀW, V = W − Q₁(G + αI)/2
+    # (expand Π = I − Q₁Q₁ᵀ); trace(Π Φ Π) = trace(Φ) − trace(G) = n − trace(G).
+    # The thin products use einsum rather than BLAS: OpenBLAS threads small, thin products,
+    # which measured 10-100x slower than this on a busy CPU.
+    w = np.einsum("ij,jk->ik", phi, q1)
+    g = np.einsum("ji,jk->ik", q1, w)
+    alpha = (n - float(np.trace(g))) / (n - 4) if n > 4 else 1.0
+    v = w - 0.5 * np.einsum("ij,jk->ik", q1, g + alpha * np.eye(4))
+    b = phi - np.einsum("ik,jk->ij", np.hstack([q1, v]), np.hstack([v, q1]))
+    # LAPACK potrf/potrs directly: the same factorization as scipy.linalg.cho_factor, which
+    # measured up to 100x slower here on a busy CPU (its threaded path). B is symmetric, so its
+    # transpose is the Fortran-ordered view LAPACK wants.
+    factor, info = scipy.linalg.lapack.dpotrf(b.T, lower=1, clean=0)
+    if info != 0:
         raise InputError(
-            f"sigma: the interpolation system is numerically singular for sigma={s}; "
-            "use a smaller sigma"
-        ) from None
-    coeffs = scipy.linalg.cho_solve(factor, u2 - q1 @ (q1.T @ u2), check_finite=False)
-    coeffs -= q1 @ (q1.T @ coeffs)  # Pᵀ c = 0 to rounding
+            f"sigma: the interpolation system is numerically singular for sigma={s} "
+            f"(Cholesky failed at column {info}); use a smaller sigma"
+        )
+    rhs = u2 - np.einsum("ij,kj,kl->il", q1, q1, u2, optimize=True)  # Π u
+    coeffs, info = scipy.linalg.lapack.dpotrs(factor, rhs, lower=1)
+    if info != 0:  # pragma: no cover - only for invalid arguments, which cannot happen here
+        raise InputError(f"values: LAPACK dpotrs failed (info={info})")
+    coeffs -= np.einsum("ij,kj,kl->il", q1, q1, coeffs, optimize=True)  # Pᵀ c = 0 to rounding
     if n == 4:
         coeffs[:] = 0.0  # null(Pᵀ) = {0}: the affine part alone interpolates 4 points
-    a_scaled = scipy.linalg.solve_triangular(r, q1.T @ (u2 - phi @ coeffs))
+    residual = u2 - np.einsum("ij,jk->ik", phi, coeffs)
+    a_scaled = scipy.linalg.solve_triangular(r, np.einsum("ji,jk->ik", q1, residual))
 
     # Back to the caller's coordinates: [q, 1]·Ã = [p, 1]·A with A[:3] = Ã[:3] / scale and
     # A[3] = Ã[3] − mean·A[:3].
