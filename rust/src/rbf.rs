@@ -763,6 +763,44 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// Every available kernel agrees with the naive loop for any sizes, σ and spread, and
+        /// is linear in the coefficients: f(c + c') = f(c) + f(c').
+        #[test]
+        fn kernels_agree_with_the_naive_loop_and_are_linear(
+            seed in 0u64..1_000_000,
+            n_points in 1usize..70,
+            n in 1usize..40,
+            k in 1usize..7,
+            sigma in 1e-3f64..1e3,
+            spread in 1e-3f64..1e3,
+        ) {
+            let points: Vec<f64> = noise(seed, 3 * n_points).iter().map(|v| v * spread).collect();
+            let centers: Vec<f64> = noise(seed + 1, 3 * n).iter().map(|v| v * spread).collect();
+            let coeffs = noise(seed + 2, n * k);
+            let other = noise(seed + 3, n * k);
+            let affine = noise(seed + 4, 4 * k);
+            let want = naive(&points, &centers, &coeffs, &affine, k, sigma);
+            let scale: f64 = coeffs.iter().chain(&other).map(|c| c.abs()).sum::<f64>()
+                + affine.iter().map(|a| a.abs()).sum::<f64>() * (1.0 + spread);
+            for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
+                let got = eval_with(simd, &points, &centers, &coeffs, &affine, k, sigma).unwrap();
+                for (g, w) in got.iter().zip(&want) {
+                    proptest::prop_assert!((g - w).abs() <= 1e-12 * scale, "{}: {} vs {}", simd.name(), g, w);
+                }
+                let sum: Vec<f64> = coeffs.iter().zip(&other).map(|(a, b)| a + b).collect();
+                let zero = vec![0.0; 4 * k];
+                let f_sum = eval_with(simd, &points, &centers, &sum, &affine, k, sigma).unwrap();
+                let f_other = eval_with(simd, &points, &centers, &other, &zero, k, sigma).unwrap();
+                for ((s, g), o) in f_sum.iter().zip(&got).zip(&f_other) {
+                    proptest::prop_assert!((s - g - o).abs() <= 1e-12 * scale);
+                }
+            }
+        }
+    }
+
     #[test]
     fn detection_names_round_trip() {
         assert!(Simd::detect().is_available());
