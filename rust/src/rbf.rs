@@ -13,14 +13,16 @@
 //! The cost is `N · n` kernel values, each a square root and an exponential. Points are taken in
 //! blocks of [`LANES`] as structure-of-arrays `[f64; LANES]`, and for each centre the same
 //! arithmetic runs on every lane of the block with no reductions and no branches, so LLVM
-//! vectorizes it over points. The exponential is [`exp`]'s branch-free polynomial rather than
-//! libm's (which is a scalar call). Coordinates are pre-scaled by `1/σ` so that the exponent is
-//! just `−‖p' − p'_i‖`.
+//! vectorizes it over points. The exponential is a branch-free range reduction and polynomial
+//! (see [`exp_neg`] and the notes in the source) rather than libm's, which is a scalar call.
+//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖`.
 //!
-//! The same generic kernel is compiled three times: for AVX-512 (F, DQ, VL), for AVX2 + FMA, and
+//! The same generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry
+//! table in registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA, and
 //! portably (whatever the build target allows, with separate multiply and add so that no libm
 //! `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon spreads chunks of
-//! points over the threads.
+//! points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe instructions per 8
+//! point–centre pairs, plus a square root and a permute.
 
 use rayon::prelude::*;
 
