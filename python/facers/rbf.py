@@ -17,15 +17,17 @@ saddle-point system. It is solved by the null-space method: with an economic QR 
 positive definite in 3D (the Matérn ν = ½ kernel), so ``Π Φ Π`` is positive definite on
 ``range(Π)``; adding ``α Q₁Q₁ᵀ`` (α the mean eigenvalue of ``Π Φ Π`` there) makes the n × n
 matrix ``B = Π Φ Π + α Q₁Q₁ᵀ`` symmetric positive definite with the same conditioning, and
-``B c = Π u`` is solved by Cholesky. Then ``R a = Q₁ᵀ (u − Φ c)``.
+``B c = Π u`` is solved by LAPACK ``gesv`` (see the note in :func:`rbf_fit` on why not
+Cholesky). Then ``R a = Q₁ᵀ (u − Φ c)``.
 
 Why not a plain LU or LDLᵀ of the whole system: for σ large against the centres' spread Φ
 approaches the all-ones matrix and the full system becomes ill-conditioned, while Π removes
 exactly that constant part, so ``B`` keeps the conditioning of the information that is left;
-the side conditions hold to rounding by construction (``c`` is projected once more at the end);
-and a Cholesky failure says clearly that the fit is numerically meaningless instead of
-returning noise. Forming ``B`` costs only products with the n × 4 matrix ``Q₁`` (an explicit
-n × (n−4) null-space basis would cost two n³ products). ``P`` is built from centred, scaled
+and the side conditions hold to rounding by construction (``c`` is projected once more at the
+end). Where the fit would be numerically meaningless (σ enormous against the centres' extent,
+see ``MAX_SIGMA_RATIO``) it is refused with a clear error instead of returning noise. Forming
+``B`` costs only products with the n × 4 matrix ``Q₁`` (an explicit n × (n−4) null-space basis
+would cost two n³ products). ``P`` is built from centred, scaled
 coordinates so that ``R`` is well-conditioned whatever the units and position of the head; ``A``
 is mapped back to the caller's coordinates afterwards.
 """
@@ -158,6 +160,13 @@ class RBF:
         return f"RBF(n={n}, k={self.k}, sigma={self.sigma!r})"
 
 
+def _thin(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a @ b`` for products with a thin factor (4 or k columns), without BLAS: OpenBLAS threads
+    them, which measured 10-100x slower than einsum's own loop on a busy CPU."""
+    out: NDArray[np.float64] = np.einsum("ij,jk->ik", a, b)
+    return out
+
+
 def _check_centers(c: NDArray[np.float64], sigma: float) -> None:
     n = c.shape[0]
     if n < 4:
@@ -192,8 +201,7 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
 
     Solves ``[[Φ, P], [Pᵀ, 0]] [c; a] = [u; 0]`` with ``Φ_ij = exp(−‖p_i − p_j‖/σ)`` and
     ``P = [p, 1]``, i.e. ``Σ c_i = 0`` and ``Σ c_i p_iᵀ = 0``, in float64 by the null-space
-    method with a Cholesky factorization (see the module docstring for why). One factorization
-    serves all ``k`` columns.
+    method (see the module docstring for why). One factorization serves all ``k`` columns.
 
     Parameters
     ----------
@@ -232,31 +240,29 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
     q1, r = scipy.linalg.qr(p_mat, mode="economic")  # (n, 4), (4, 4)
     # B = Π Φ Π + α Q₁Q₁ᵀ = Φ − Q₁Vᵀ − VQ₁ᵀ with W = ΦQ₁, G = Q₁ᵀW, V = W − Q₁(G + αI)/2
     # (expand Π = I − Q₁Q₁ᵀ); trace(Π Φ Π) = trace(Φ) − trace(G) = n − trace(G).
-    # The thin products use einsum rather than BLAS: OpenBLAS threads small, thin products,
-    # which measured 10-100x slower than this on a busy CPU.
-    w = np.einsum("ij,jk->ik", phi, q1)
-    g = np.einsum("ji,jk->ik", q1, w)
+    w = _thin(phi, q1)
+    g = _thin(q1.T, w)
     alpha = (n - float(np.trace(g))) / (n - 4) if n > 4 else 1.0
-    v = w - 0.5 * np.einsum("ij,jk->ik", q1, g + alpha * np.eye(4))
+    v = w - 0.5 * _thin(q1, g + alpha * np.eye(4))
     b = phi - np.einsum("ik,jk->ij", np.hstack([q1, v]), np.hstack([v, q1]))
-    # LAPACK potrf/potrs directly: the same factorization as scipy.linalg.cho_factor, which
-    # measured up to 100x slower here on a busy CPU (its threaded path). B is symmetric, so its
-    # transpose is the Fortran-ordered view LAPACK wants.
-    factor, info = scipy.linalg.lapack.dpotrf(b.T, lower=1, clean=0)
-    if info != 0:
+    # B is symmetric positive definite, so Cholesky would be the natural factorization, but
+    # OpenBLAS's threaded potrf measured 10-1000x slower than its getrf (~1 ms at n = 300) on
+    # this project's busy 2-core machines. LU with partial pivoting is backward stable for SPD
+    # matrices as well and costs twice the flops, so LAPACK gesv it is.
+    rhs = u2 - _thin(q1, _thin(q1.T, u2))  # Π u
+    _, _, coeffs, info = scipy.linalg.lapack.dgesv(b, rhs)
+    if info != 0 or not np.isfinite(coeffs).all():
         raise InputError(
-            f"sigma: the interpolation system is numerically singular for sigma={s} "
-            f"(Cholesky failed at column {info}); use a smaller sigma"
+            f"sigma: the interpolation system is numerically singular for sigma={s}; "
+            "use a smaller sigma"
         )
-    rhs = u2 - np.einsum("ij,kj,kl->il", q1, q1, u2, optimize=True)  # Π u
-    coeffs, info = scipy.linalg.lapack.dpotrs(factor, rhs, lower=1)
-    if info != 0:  # pragma: no cover - only for invalid arguments, which cannot happen here
-        raise InputError(f"values: LAPACK dpotrs failed (info={info})")
-    coeffs -= np.einsum("ij,kj,kl->il", q1, q1, coeffs, optimize=True)  # Pᵀ c = 0 to rounding
+    coeffs -= _thin(q1, _thin(q1.T, coeffs))  # Pᵀ c = 0 to rounding
     if n == 4:
         coeffs[:] = 0.0  # null(Pᵀ) = {0}: the affine part alone interpolates 4 points
-    residual = u2 - np.einsum("ij,jk->ik", phi, coeffs)
-    a_scaled = scipy.linalg.solve_triangular(r, np.einsum("ji,jk->ik", q1, residual))
+    residual = u2 - _thin(phi, coeffs)
+    # np.linalg.solve on the 4 × 4 R: scipy's solve_triangular and LAPACK trtrs (which calls
+    # threaded BLAS) measured 1-9 ms for it here, np.linalg.solve 0.1 ms.
+    a_scaled = np.linalg.solve(r, _thin(q1.T, residual))
 
     # Back to the caller's coordinates: [q, 1]·Ã = [p, 1]·A with A[:3] = Ã[:3] / scale and
     # A[3] = Ã[3] − mean·A[:3].
