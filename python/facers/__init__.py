@@ -18,12 +18,14 @@ from .errors import (
 )
 from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
+from .rbf import RBF, rbf_eval, rbf_fit
 from .render import VIEWS, Camera, Light, render
 from .warp import triangulate, warp_piecewise_affine
 
 __version__: str = _core.__version__
 
 __all__ = [
+    "RBF",
     "VIEWS",
     "Camera",
     "DTypeError",
@@ -41,6 +43,8 @@ __all__ = [
     "morph_texture",
     "muscle_displace",
     "paper_muscles",
+    "rbf_eval",
+    "rbf_fit",
     "render",
     "triangulate",
     "warp_piecewise_affine",

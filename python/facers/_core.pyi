@@ -112,3 +112,20 @@ def warp_piecewise_affine(
 def triangulate(
     points: NDArray[np.float64], constraints: NDArray[np.uint32]
 ) -> NDArray[np.int32]: ...
+
+# --- RBF interpolant (eq. 3; rust/src/py/rbf.rs) ---
+
+def rbf_eval(
+    points: NDArray[np.float64],
+    centers: NDArray[np.float64],
+    coeffs: NDArray[np.float64],
+    affine: NDArray[np.float64],
+    sigma: float,
+    simd: str | None = None,
+) -> NDArray[np.float64]:
+    """Eq. 3 at (N, 3) points for (n, 3) centres, (n, k) coefficients and a (4, k) affine block
+    (rows multiply [x, y, z, 1]), all C-contiguous float64; returns (N, k) float64. ``simd``
+    forces "avx512", "avx2-fma" or "portable" (default: the best this CPU has)."""
+
+def rbf_simd() -> str:
+    """The instruction set ``rbf_eval`` uses by default on this CPU."""

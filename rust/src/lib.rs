@@ -7,7 +7,7 @@
 //! - [`raster`]: the one triangle rasterizer (fixed point, top-left fill rule) that the three
 //!   image kernels below share.
 //! - [`morph`]: triangle-based barycentric texture metamorphosis (eq. 9).
-//! - [`warp`]: piecewise-affine image warps and constrained Delaunay triangulation.
+//! - [`warp`]: piecewise-affine image warps; [`triangulate`]: constrained Delaunay triangulation.
 //! - [`render`]: the z-buffered preview renderer.
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
@@ -16,12 +16,11 @@
 
 pub mod error;
 pub mod image;
+pub mod morph;
 pub mod muscle;
 pub mod raster;
+pub mod rbf;
 pub mod render;
-
-// wt/raster: texture morph (eq. 9), piecewise-affine warp, constrained Delaunay triangulation.
-pub mod morph;
 pub mod triangulate;
 pub mod warp;
 

@@ -117,7 +117,7 @@ impl MuscleParams {
 
 /// Parses and validates a flat `(M, MUSCLE_FIELDS)` parameter array.
 pub fn muscles_from_flat(flat: &[f64]) -> Result<Vec<MuscleParams>> {
-    if flat.len() % MUSCLE_FIELDS != 0 {
+    if !flat.len().is_multiple_of(MUSCLE_FIELDS) {
         return Err(CoreError::value(
             "muscles",
             format!(
@@ -410,7 +410,7 @@ fn check_vertices(vertices: &[f32]) -> Result<usize> {
     if vertices.is_empty() {
         return Err(CoreError::value("vertices", "array is empty"));
     }
-    if vertices.len() % 3 != 0 {
+    if !vertices.len().is_multiple_of(3) {
         return Err(CoreError::value(
             "vertices",
             format!(

@@ -21,6 +21,13 @@ pub fn slice<'a, T: Element, D: numpy::ndarray::Dimension>(
     {
         return Err(CoreError::shape(arg, expected, &shape));
     }
+    // `as_slice` also accepts Fortran order, which the kernels would read transposed.
+    if !array.is_c_contiguous() {
+        return Err(CoreError::value(
+            arg,
+            "array must be C-contiguous (use np.ascontiguousarray)",
+        ));
+    }
     let data = array
         .as_slice()
         .map_err(|_| CoreError::value(arg, "array must be C-contiguous (use np.ascontiguousarray)"))?;

@@ -9,6 +9,7 @@ mod arrays;
 mod errors;
 mod muscle;
 mod raster;
+mod rbf;
 mod render;
 
 use pyo3::prelude::*;
@@ -23,5 +24,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     render::register(m)?;
     muscle::register(m)?;
     raster::register(m)?;
+    rbf::register(m)?;
     Ok(())
 }
