@@ -112,13 +112,13 @@ impl Camera {
                 format!("focal must be finite and > 0, got {}", self.focal),
             ));
         }
-        if let Projection::Perspective { near } = self.projection {
-            if !(near.is_finite() && near > 0.0) {
-                return Err(CoreError::value(
-                    "camera",
-                    format!("near must be finite and > 0, got {near}"),
-                ));
-            }
+        if let Projection::Perspective { near } = self.projection
+            && !(near.is_finite() && near > 0.0)
+        {
+            return Err(CoreError::value(
+                "camera",
+                format!("near must be finite and > 0, got {near}"),
+            ));
         }
         Ok(())
     }
@@ -290,10 +290,10 @@ struct Prim {
 }
 
 fn check_mesh(mesh: &Mesh<'_>) -> Result<usize> {
-    if mesh.vertices.len() % 3 != 0 {
+    if !mesh.vertices.len().is_multiple_of(3) {
         return Err(CoreError::value("vertices", "length is not a multiple of 3"));
     }
-    if mesh.triangles.len() % 3 != 0 {
+    if !mesh.triangles.len().is_multiple_of(3) {
         return Err(CoreError::value("triangles", "length is not a multiple of 3"));
     }
     let n = mesh.vertices.len() / 3;
