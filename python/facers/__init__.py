@@ -14,8 +14,10 @@ from .errors import (
     IndexRangeError,
     InputError,
     NonFiniteError,
+    RigError,
     ShapeError,
 )
+from .head import Head, load_generic, load_head
 
 __version__: str = _core.__version__
 
@@ -23,9 +25,13 @@ __all__ = [
     "DTypeError",
     "FacersError",
     "FacersIOError",
+    "Head",
     "IndexRangeError",
     "InputError",
     "NonFiniteError",
+    "RigError",
     "ShapeError",
     "__version__",
+    "load_generic",
+    "load_head",
 ]

@@ -13,6 +13,7 @@ __all__ = [
     "IndexRangeError",
     "InputError",
     "NonFiniteError",
+    "RigError",
     "ShapeError",
 ]
 
@@ -43,3 +44,7 @@ class IndexRangeError(InputError, IndexError):
 
 class FacersIOError(FacersError, OSError):
     """A file cannot be read or written, or its contents are not what facers expects."""
+
+
+class RigError(InputError):
+    """A head's rig (feature lines, landmarks, muscles, jaw) is malformed or does not fit its mesh."""

@@ -1,0 +1,481 @@
+"""The generic head: a triangle mesh with its rig (feature lines, landmarks, muscles, jaw).
+
+facers ships one (:func:`load_generic`, made by :mod:`facers.headgen`); users can bring their
+own as a Wavefront OBJ plus a JSON rig file (:func:`load_head`).
+
+Rig file format (JSON, ``"format": "facers-rig"``, ``"version": 1``)::
+
+    {
+      "format": "facers-rig", "version": 1,
+      "vertex_count": 26821,                      # must match the OBJ
+      "feature_lines": {                          # the 11 lines of SPEC §1.2, all required
+        "eye_L": {"vertices": [i0, i1, ...],      # ordered vertex indices (0-based)
+                  "views": ["front"],             # where the line is a contour: front, side
+                  "closed": true},                # the last vertex joins the first
+        ...
+      },
+      "landmarks": {"nose_tip": 1234, ...},       # every name in LANDMARK_NAMES, 0-based
+      "muscles": [                                # the 18 muscles (Table 1, both sides)
+        {"name": "Zygomatic_Major_L", "skin": [x, y, z], "bone": [x, y, z],
+         "rs": 0.0098, "rf": 0.4738, "zone_deg": 45, "k": 0.02,
+         "skin_vertex": 123, "bone_vertex": 456}, # the vertices each end is attached to
+        ...
+      ],
+      "jaw": {"pivot": [x, y, z],                 # a point on the jaw's hinge axis (along x)
+              "weights": [w0, w1, ...]}           # one per vertex, in [0, 1]
+    }
+
+A feature line is *connected* when each pair of consecutive vertices shares a mesh edge or lies
+within 1 % of the head's height of each other (the two lips of a closed mouth are separate
+vertices a hair apart; a silhouette may step from one to the other).
+
+Coordinates are the paper's frame (SPEC §0): +y up, +z out of the face, +x the subject's left;
+``_L`` names the subject's left side (+x), ``_R`` the right (−x).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import FacersIOError, RigError
+from .tables import muscle_rows
+
+__all__ = [
+    "FEATURE_LINE_NAMES",
+    "LANDMARK_NAMES",
+    "RIG_FORMAT",
+    "RIG_VERSION",
+    "Head",
+    "Jaw",
+    "MuscleSpec",
+    "load_generic",
+    "load_head",
+    "read_obj",
+]
+
+RIG_FORMAT = "facers-rig"
+RIG_VERSION = 1
+
+#: The 11 feature lines of SPEC §1.2.
+FEATURE_LINE_NAMES: tuple[str, ...] = (
+    "nose_wing",
+    "mouth",
+    "neck",
+    "side_contour",
+    "front_contour",
+    "eye_L",
+    "eye_R",
+    "brow_L",
+    "brow_R",
+    "ear_L",
+    "ear_R",
+)
+
+#: Landmarks every head must name (subject's own sides, ``_L`` at +x).
+LANDMARK_NAMES: tuple[str, ...] = (
+    "head_top",
+    "chin",
+    "nose_tip",
+    "subnasale",
+    "back_of_head",
+    "eye_inner_L",
+    "eye_inner_R",
+    "eye_outer_L",
+    "eye_outer_R",
+    "mouth_corner_L",
+    "mouth_corner_R",
+    "upper_lip_mid",
+    "lower_lip_mid",
+    "brow_inner_L",
+    "brow_inner_R",
+    "brow_outer_L",
+    "brow_outer_R",
+    "ear_top_L",
+    "ear_top_R",
+    "ear_bottom_L",
+    "ear_bottom_R",
+)
+
+_VIEWS = ("front", "side")
+#: Consecutive feature-line vertices not sharing an edge may be this close (× head height).
+LINE_GAP = 0.01
+
+_DATA = "data"
+GENERIC_OBJ = "generic_head.obj"
+GENERIC_RIG = "generic_head.rig.json"
+
+
+class MuscleSpec(NamedTuple):
+    """One linear muscle (SPEC §3): Table 1's numbers and the vertices its ends attach to."""
+
+    name: str
+    skin: tuple[float, float, float]
+    bone: tuple[float, float, float]
+    rs: float
+    rf: float
+    zone_deg: float
+    k: float
+    skin_vertex: int
+    bone_vertex: int
+
+
+class Jaw(NamedTuple):
+    """The jaw (eq. 8): rotation about the x-parallel axis through ``pivot`` (3,) float64,
+    applied to each vertex in proportion to ``weights`` (N,) float32 in [0, 1]."""
+
+    pivot: NDArray[np.float64]
+    weights: NDArray[np.float32]
+
+
+class Head:
+    """A rigged head mesh.
+
+    Attributes
+    ----------
+    vertices : (N, 3) float32
+        Positions in the paper's frame.
+    triangles : (T, 3) int64
+        Vertex indices, counter-clockwise seen from outside.
+    feature_lines : dict[str, (n,) int64]
+        The 11 feature lines of SPEC §1.2, ordered vertex indices.
+    feature_line_views : dict[str, tuple[str, ...]]
+        The views (``"front"``, ``"side"``) in which each line is a contour (SPEC §1.6).
+    feature_line_closed : dict[str, bool]
+        Whether the line's last vertex joins its first.
+    landmarks : dict[str, int]
+        Named vertex indices (:data:`LANDMARK_NAMES`).
+    muscles : list[MuscleSpec]
+        The 18 muscles; ``muscle_rows`` is an alias.
+    jaw : Jaw
+        Pivot and per-vertex weights.
+    """
+
+    def __init__(
+        self,
+        vertices: NDArray[np.float32],
+        triangles: NDArray[np.int64],
+        feature_lines: dict[str, NDArray[np.int64]],
+        feature_line_views: dict[str, tuple[str, ...]],
+        feature_line_closed: dict[str, bool],
+        landmarks: dict[str, int],
+        muscles: list[MuscleSpec],
+        jaw: Jaw,
+    ) -> None:
+        self.vertices = vertices
+        self.triangles = triangles
+        self.feature_lines = feature_lines
+        self.feature_line_views = feature_line_views
+        self.feature_line_closed = feature_line_closed
+        self.landmarks = landmarks
+        self.muscles = muscles
+        self.jaw = jaw
+
+    @property
+    def muscle_rows(self) -> list[MuscleSpec]:
+        """The muscles (alias of :attr:`muscles`)."""
+        return self.muscles
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.vertices.shape[0])
+
+    def landmark(self, name: str) -> NDArray[np.float32]:
+        """Position (3,) of a named landmark."""
+        if name not in self.landmarks:
+            raise RigError(f"unknown landmark {name!r}; known: {', '.join(sorted(self.landmarks))}")
+        return self.vertices[self.landmarks[name]]  # type: ignore[no-any-return]
+
+    def __repr__(self) -> str:
+        return (
+            f"Head({self.n_vertices} vertices, {len(self.triangles)} triangles, "
+            f"{len(self.feature_lines)} feature lines, {len(self.muscles)} muscles)"
+        )
+
+
+# --- OBJ ------------------------------------------------------------------------------------
+
+
+def read_obj(path: str | Path) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """Read the vertices (N, 3) float32 and triangles (T, 3) int64 of a Wavefront OBJ.
+
+    ``v`` and ``f`` records are read (``f`` corners may be ``i``, ``i/t``, ``i//n``, ``i/t/n``,
+    negative indices count from the end; polygons are fanned into triangles); everything else
+    (``vn``, ``vt``, groups, materials) is ignored.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FacersIOError(f"{p}: cannot read OBJ file ({exc})") from None
+    verts: list[list[float]] = []
+    tris: list[tuple[int, int, int]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        parts = line.split()
+        if not parts:
+            continue
+        tag = parts[0]
+        if tag == "v":
+            try:
+                verts.append([float(x) for x in parts[1:4]])
+            except ValueError:
+                raise FacersIOError(f"{p}:{lineno}: bad vertex record {line!r}") from None
+            if len(verts[-1]) != 3:
+                raise FacersIOError(f"{p}:{lineno}: a vertex needs 3 coordinates: {line!r}")
+        elif tag == "f":
+            try:
+                idx = [int(c.split("/")[0]) for c in parts[1:]]
+            except ValueError:
+                raise FacersIOError(f"{p}:{lineno}: bad face record {line!r}") from None
+            if len(idx) < 3:
+                raise FacersIOError(f"{p}:{lineno}: a face needs at least 3 corners: {line!r}")
+            n = len(verts)
+            idx = [i - 1 if i > 0 else n + i for i in idx]
+            if any(i < 0 or i >= n for i in idx):
+                raise FacersIOError(
+                    f"{p}:{lineno}: face index out of range (1..{n} or negative): {line!r}"
+                )
+            tris.extend((idx[0], idx[k], idx[k + 1]) for k in range(1, len(idx) - 1))
+    if not verts:
+        raise FacersIOError(f"{p}: no vertices ('v' records) found")
+    if not tris:
+        raise FacersIOError(f"{p}: no faces ('f' records) found")
+    v = np.asarray(verts, dtype=np.float32)
+    if not np.isfinite(v).all():
+        raise FacersIOError(f"{p}: vertex coordinates must be finite")
+    return v, np.asarray(tris, dtype=np.int64)
+
+
+def write_obj(path: str | Path, vertices: NDArray[Any], triangles: NDArray[Any]) -> None:
+    """Write vertices and triangles as a Wavefront OBJ (6 decimals, 1-based faces)."""
+    lines = ["# facers generic head (generated by python -m facers.headgen)"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in np.asarray(vertices, dtype=np.float64)]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(triangles, dtype=np.int64)]
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+# --- rig ------------------------------------------------------------------------------------
+
+
+def _get(obj: Mapping[str, Any], key: str, where: str) -> Any:
+    if key not in obj:
+        raise RigError(f"{where}: missing key {key!r}")
+    return obj[key]
+
+
+def _as_mapping(value: Any, where: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise RigError(f"{where}: expected an object, got {type(value).__name__}")
+    return value
+
+
+def _as_index(value: Any, where: str, n: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise RigError(f"{where}: expected a vertex index (integer), got {value!r}")
+    if not 0 <= value < n:
+        raise RigError(f"{where}: vertex index {value} is out of range for {n} vertices")
+    return value
+
+
+def _as_number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise RigError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _as_point(value: Any, where: str) -> tuple[float, float, float]:
+    if not isinstance(value, list) or len(value) != 3:
+        raise RigError(f"{where}: expected a list of 3 numbers, got {value!r}")
+    x, y, z = (_as_number(c, f"{where}[{k}]") for k, c in enumerate(value))
+    return (x, y, z)
+
+
+def _edge_set(triangles: NDArray[np.int64], n: int) -> set[int]:
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    e = np.sort(e, axis=1)
+    return set((e[:, 0] * n + e[:, 1]).tolist())
+
+
+def _check_connected(
+    name: str, line: NDArray[np.int64], closed: bool, vertices: NDArray[np.float32],
+    edges: set[int], gap: float,
+) -> None:  # fmt: skip
+    a = line if not closed else np.concatenate([line, line[:1]])
+    n = len(vertices)
+    for k, (i, j) in enumerate(zip(a[:-1].tolist(), a[1:].tolist(), strict=True)):
+        if i == j:
+            raise RigError(f"feature line {name!r}: vertex {i} repeats at positions {k}, {k + 1}")
+        key = min(i, j) * n + max(i, j)
+        if key in edges:
+            continue
+        dist = float(np.linalg.norm(vertices[i] - vertices[j]))
+        if dist > gap:
+            raise RigError(
+                f"feature line {name!r} is not connected: vertices {i} and {j} (positions {k} "
+                f"and {k + 1}) share no mesh edge and are {dist:.4g} apart (allowed {gap:.4g})"
+            )
+
+
+def parse_rig(
+    rig: Any, vertices: NDArray[np.float32], triangles: NDArray[np.int64], source: str = "rig"
+) -> Head:
+    """Validate a rig (the parsed JSON) against its mesh and build the :class:`Head`."""
+    n = len(vertices)
+    top = _as_mapping(rig, source)
+    fmt = _get(top, "format", source)
+    if fmt != RIG_FORMAT:
+        raise RigError(f"{source}: 'format' must be {RIG_FORMAT!r}, got {fmt!r}")
+    version = _get(top, "version", source)
+    if version != RIG_VERSION:
+        raise RigError(f"{source}: unsupported rig version {version!r} (this facers reads {RIG_VERSION})")
+    count = _get(top, "vertex_count", source)
+    if count != n:
+        raise RigError(f"{source}: 'vertex_count' is {count!r} but the mesh has {n} vertices")
+
+    height = float(vertices[:, 1].max() - vertices[:, 1].min())
+    edges = _edge_set(triangles, n)
+    fl = _as_mapping(_get(top, "feature_lines", source), f"{source}: feature_lines")
+    missing = [k for k in FEATURE_LINE_NAMES if k not in fl]
+    if missing:
+        raise RigError(f"{source}: feature_lines: missing {', '.join(missing)}")
+    unknown = [k for k in fl if k not in FEATURE_LINE_NAMES]
+    if unknown:
+        raise RigError(
+            f"{source}: feature_lines: unknown {', '.join(unknown)} "
+            f"(known: {', '.join(FEATURE_LINE_NAMES)})"
+        )
+    lines: dict[str, NDArray[np.int64]] = {}
+    views: dict[str, tuple[str, ...]] = {}
+    closed: dict[str, bool] = {}
+    for name in FEATURE_LINE_NAMES:
+        where = f"{source}: feature_lines.{name}"
+        entry = _as_mapping(fl[name], where)
+        idx = _get(entry, "vertices", where)
+        if not isinstance(idx, list) or len(idx) < 2:
+            raise RigError(f"{where}.vertices: expected a list of at least 2 vertex indices")
+        arr = np.array([_as_index(i, f"{where}.vertices[{k}]", n) for k, i in enumerate(idx)])
+        vw = _get(entry, "views", where)
+        if not isinstance(vw, list) or not vw or any(v not in _VIEWS for v in vw):
+            raise RigError(f"{where}.views: expected a non-empty list of 'front'/'side', got {vw!r}")
+        cl = _get(entry, "closed", where)
+        if not isinstance(cl, bool):
+            raise RigError(f"{where}.closed: expected true or false, got {cl!r}")
+        _check_connected(name, arr, cl, vertices, edges, LINE_GAP * height)
+        lines[name] = arr.astype(np.int64)
+        views[name] = tuple(vw)
+        closed[name] = cl
+
+    lm_in = _as_mapping(_get(top, "landmarks", source), f"{source}: landmarks")
+    missing = [k for k in LANDMARK_NAMES if k not in lm_in]
+    if missing:
+        raise RigError(f"{source}: landmarks: missing {', '.join(missing)}")
+    landmarks = {k: _as_index(v, f"{source}: landmarks.{k}", n) for k, v in lm_in.items()}
+
+    ms = _get(top, "muscles", source)
+    if not isinstance(ms, list):
+        raise RigError(f"{source}: muscles: expected a list")
+    known = [r.name for r in muscle_rows()]
+    muscles: list[MuscleSpec] = []
+    for k, m in enumerate(ms):
+        where = f"{source}: muscles[{k}]"
+        mm = _as_mapping(m, where)
+        name = _get(mm, "name", where)
+        if name not in known:
+            raise RigError(f"{where}: unknown muscle {name!r} (known: {', '.join(known)})")
+        where = f"{source}: muscle {name}"
+        muscles.append(
+            MuscleSpec(
+                name=name,
+                skin=_as_point(_get(mm, "skin", where), f"{where}.skin"),
+                bone=_as_point(_get(mm, "bone", where), f"{where}.bone"),
+                rs=_as_number(_get(mm, "rs", where), f"{where}.rs"),
+                rf=_as_number(_get(mm, "rf", where), f"{where}.rf"),
+                zone_deg=_as_number(_get(mm, "zone_deg", where), f"{where}.zone_deg"),
+                k=_as_number(_get(mm, "k", where), f"{where}.k"),
+                skin_vertex=_as_index(_get(mm, "skin_vertex", where), f"{where}.skin_vertex", n),
+                bone_vertex=_as_index(_get(mm, "bone_vertex", where), f"{where}.bone_vertex", n),
+            )
+        )
+    names = [m.name for m in muscles]
+    dup = sorted({x for x in names if names.count(x) > 1})
+    if dup:
+        raise RigError(f"{source}: muscles: duplicated {', '.join(dup)}")
+    missing = [x for x in known if x not in names]
+    if missing:
+        raise RigError(f"{source}: muscles: missing {', '.join(missing)}")
+    for m in muscles:
+        if not 0.0 < m.rs < m.rf:
+            raise RigError(f"{source}: muscle {m.name}: need 0 < rs < rf, got rs={m.rs}, rf={m.rf}")
+        if not 0.0 < m.zone_deg <= 180.0:
+            raise RigError(f"{source}: muscle {m.name}: zone_deg must be in (0, 180], got {m.zone_deg}")
+
+    jaw_in = _as_mapping(_get(top, "jaw", source), f"{source}: jaw")
+    pivot = np.asarray(_as_point(_get(jaw_in, "pivot", f"{source}: jaw"), f"{source}: jaw.pivot"))
+    w = _get(jaw_in, "weights", f"{source}: jaw")
+    if not isinstance(w, list):
+        raise RigError(f"{source}: jaw.weights: expected a list of {n} numbers")
+    if len(w) != n:
+        raise RigError(f"{source}: jaw.weights: has {len(w)} entries but the mesh has {n} vertices")
+    try:
+        weights = np.asarray(w, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise RigError(f"{source}: jaw.weights: entries must be numbers") from None
+    if weights.ndim != 1:
+        raise RigError(f"{source}: jaw.weights: entries must be numbers")
+    bad = np.flatnonzero(~((weights >= 0.0) & (weights <= 1.0)))  # also catches NaN
+    if bad.size:
+        raise RigError(
+            f"{source}: jaw.weights[{int(bad[0])}] = {weights[bad[0]]} is outside [0, 1] "
+            f"({bad.size} such entries)"
+        )
+    return Head(
+        vertices=vertices,
+        triangles=triangles,
+        feature_lines=lines,
+        feature_line_views=views,
+        feature_line_closed=closed,
+        landmarks=landmarks,
+        muscles=muscles,
+        jaw=Jaw(pivot=pivot.astype(np.float64), weights=weights.astype(np.float32)),
+    )
+
+
+def load_head(obj_path: str | Path, rig_path: str | Path) -> Head:
+    """Load a user-supplied generic head: an OBJ mesh and its JSON rig (format above).
+
+    Raises
+    ------
+    FacersIOError
+        A file cannot be read or is not a valid OBJ / JSON document.
+    RigError
+        The rig is malformed or does not fit the mesh (the message says what and where).
+    """
+    v, t = read_obj(obj_path)
+    rp = Path(rig_path)
+    try:
+        rig = json.loads(rp.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise FacersIOError(f"{rp}: cannot read rig file ({exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise FacersIOError(f"{rp}: not a JSON document ({exc})") from None
+    return parse_rig(rig, v, t, source=str(rp))
+
+
+@lru_cache(maxsize=1)
+def _generic() -> Head:
+    base = resources.files("facers") / _DATA
+    with resources.as_file(base / GENERIC_OBJ) as obj, resources.as_file(base / GENERIC_RIG) as rig:
+        return load_head(obj, rig)
+
+
+def load_generic() -> Head:
+    """The packaged generic head (parsed once; treat the arrays as read-only)."""
+    return _generic()
