@@ -55,6 +55,9 @@ MOUTH_HALF_WIDTH = 0.2027
 #: Eyeball centre (subject's left; the right one is mirrored) and radius.
 EYE_CENTRE = (0.22, 0.30, 0.465)
 EYE_RADIUS = 0.083
+#: The lids' shell around the eyeball: wider than the eye, so the fissure can be as wide as the
+#: gap between the eyes (Farkas: ex–en ≈ en–en).
+LID_RADII = (0.118, 0.091, 0.091)
 #: The jaw pivot: between the jaw joints (condyles), just in front of the ear canals.
 JAW_PIVOT = (0.0, 0.08, 0.06)
 
@@ -130,9 +133,9 @@ def skin_sdf(p: F) -> F:
     # upper face mass (maxilla), lower face, and the mandible's body out to the jaw angles
     d = _smin(d, _ellipsoid(p, (0.0, 0.14, 0.19), (0.44, 0.40, 0.44)), 0.08)
     d = _smin(d, _ellipsoid(p, (0.0, -0.15, 0.12), (0.41, 0.36, 0.47)), 0.12)
-    d = _smin(d, _ellipsoid(p, (0.0, -0.31, 0.16), (0.40, 0.16, 0.30)), 0.12)
+    d = _smin(d, _ellipsoid(p, (0.0, -0.33, 0.16), (0.40, 0.18, 0.30)), 0.12)
     # chin
-    d = _smin(d, _ellipsoid(p, (0.0, -0.41, 0.39), (0.15, 0.12, 0.145)), 0.10)
+    d = _smin(d, _ellipsoid(p, (0.0, -0.445, 0.385), (0.15, 0.12, 0.145)), 0.10)
     # cheekbones, the fat below the eyes, and the cheeks
     d = _smin(d, _ellipsoid(s, (0.34, 0.13, 0.42), (0.11, 0.075, 0.13)), 0.10)
     d = _smin(d, _ellipsoid(s, (0.22, 0.20, 0.49), (0.12, 0.06, 0.09)), 0.06)
@@ -140,9 +143,10 @@ def skin_sdf(p: F) -> F:
     # eye sockets, carved under the brow
     cx, cy, cz = EYE_CENTRE
     d = _smax(d, -_ellipsoid(s, (cx, cy, cz + 0.085), (0.12, 0.075, 0.09)), 0.04)
-    # lids: a shell just outside the eyeball, cut away inside the almond opening
+    # lids: a shell just outside the eyeball (wider than it, so the corners wrap round it),
+    # cut away inside the almond opening
     lids = _smax(
-        np.linalg.norm(s - np.asarray(EYE_CENTRE), axis=-1) - (EYE_RADIUS + 0.007),
+        _ellipsoid(s, EYE_CENTRE, LID_RADII),
         -_almond(p[..., 0], p[..., 1]),
         0.006,
     )
@@ -389,8 +393,8 @@ def _build_skin(b: _Builder, g: SkinGrid) -> dict[str, Any]:
         "pole": pole, "cap": cap, "grid": grid, "lower": lower, "inner": inner,
         "corners": corners, "upper_chain": upper_chain, "lower_chain": lower_chain,
         "pocket": pocket, "n_skin_all": b.n, "mouth_row": m, "front": front,
-        "pocket_upper": np.concatenate([r[:n_up] for r in rings[1:]]),
-        "pocket_lower": np.concatenate([r[n_up:] for r in rings[1:]]),
+        "pocket_upper": np.concatenate([r[:n_up] for r in rings[2:4]]),
+        "pocket_lower": np.concatenate([r[n_up:] for r in rings[2:4]]),
     }  # fmt: skip
 
 
@@ -594,6 +598,15 @@ def _mirror_line(line: list[int], mirror: I) -> list[int]:
     return [int(mirror[i]) for i in line]
 
 
+#: Where the jaw weight is pinned to 1: the chin's front below y (for 0.08), in front of z,
+#: within |x|; and the lower lip (to the chin) within |x|.
+JAW_CORE = (-0.36, 0.44, 0.06, 0.06)
+
+
+#: Smoothing passes over the harmonic jaw weights.
+JAW_RELAX = 30
+
+
 def _jaw_weights(v: F, t: I, info: dict[str, Any], n: int) -> F:
     """Harmonic weights on the skin and mouth pocket: 1 on the chin, lower lip and lower pocket;
     0 on the upper lip, everything above the mouth, behind the jaw joint and on the lower neck."""
@@ -616,16 +629,25 @@ def _jaw_weights(v: F, t: I, info: dict[str, Any], n: int) -> F:
     grid = info["grid"]
     m = int(info["mouth_row"])
     upper_rows = grid[: m + 1].ravel()
-    central = np.abs(x) < 0.15
     sel = np.zeros(n_skin, bool)
     sel[upper_rows] = True
-    fixed[sel & central & (y > MOUTH_Y - 0.01)] = 0.0
-    fixed[(y < -0.34) & (z > 0.28)] = 1.0
+    fixed[sel] = 0.0  # the lip-line row (corners included) and every row above it
+    # the front of the chin (not its underside, where the rotation moves vertices along the
+    # surface and a pinned patch would fold its neighbours)
+    chin = (y < JAW_CORE[0]) & (y > JAW_CORE[0] - 0.08) & (z > JAW_CORE[1])
+    fixed[chin & (np.abs(x) < JAW_CORE[2])] = 1.0
     lower = info["lower"]
-    fixed[lower[np.abs(x[lower]) < 0.15]] = 1.0
+    # the lower lip follows the jaw fully in its middle; towards the corners it is free, so the
+    # opening tapers to the corners instead of tearing them
+    fixed[lower[np.abs(x[lower]) < JAW_CORE[3]]] = 1.0
+    # and the lower lip's body below them, down to the chin, moves as one piece
+    below_rows = grid[m + 1 :].ravel()
+    band = below_rows[(np.abs(x[below_rows]) < JAW_CORE[3]) & (z[below_rows] > JAW_CORE[1])
+                      & (y[below_rows] > JAW_CORE[0] - 0.08)]  # fmt: skip
+    fixed[band] = 1.0
     pocket_up, pocket_lo = info["pocket_upper"], info["pocket_lower"]
-    fixed[pocket_up[np.abs(x[pocket_up]) < 0.12]] = 0.0
-    fixed[pocket_lo[np.abs(x[pocket_lo]) < 0.12]] = 1.0
+    fixed[pocket_up] = 0.0
+    fixed[pocket_lo[np.abs(x[pocket_lo]) < JAW_CORE[3]]] = 1.0
     known = ~np.isnan(fixed)
     free = np.flatnonzero(~known)
     kn = np.flatnonzero(known)
@@ -634,6 +656,16 @@ def _jaw_weights(v: F, t: I, info: dict[str, Any], n: int) -> F:
     out = np.zeros(n)
     out[kn] = fixed[kn]
     out[free] = np.clip(sol, 0.0, 1.0)
+    # relax the pinned 1-patches too (their edges would fold neighbours when the jaw turns),
+    # keeping the zeros; then scale the lower lip's middle back to exactly 1
+    keep = known & (fixed == 0.0)
+    keep[lower] = True  # the lips' edge and the pocket keep their harmonic values
+    keep[info["pocket"]] = True
+    avg = diags(1.0 / np.asarray(w_adj.sum(axis=1)).ravel()) @ w_adj
+    ws = out[:n_skin].copy()
+    for _ in range(JAW_RELAX):
+        ws = np.where(keep, ws, avg @ ws)
+    out[:n_skin] = np.clip(ws, 0.0, 1.0)
     return out
 
 
@@ -706,15 +738,20 @@ def generate() -> GeneratedHead:
     face = front_facing(0.35)
     # eyes: the lid margin, just outside the eyeball along the almond's edge
     cx, cy, cz = EYE_CENTRE
+    # the lid margin runs over the visible lid: leave out the socket behind the eyeball
+    eye_dist = np.linalg.norm(v - np.asarray(EYE_CENTRE), axis=1)
+    lid = face[eye_dist[face] > EYE_RADIUS + 0.004]
+    lid_graph = _Graph(v, skin_tris[np.isin(skin_tris, lid).all(axis=1)])
     stops = []
     for k in np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False):
         uu = np.cos(k) * 0.96
         half_h = 0.036 * (1.0 - uu * uu) ** 0.7 * (1.0 + 0.12 * uu)
         vv = 0.006 + 0.01 * uu + (half_h if np.sin(k) >= 0 else -0.85 * half_h)
         px, py = cx + 0.112 * uu, cy + vv
-        pz = cz + np.sqrt(max((EYE_RADIUS + 0.007) ** 2 - (px - cx) ** 2 - (py - cy) ** 2, 0.0))
-        stops.append(_nearest(v, face, (px, py, pz)))
-    lines["eye_L"] = graph.through(stops, closed=True)
+        rx, ry, rz = LID_RADII
+        pz = cz + rz * np.sqrt(max(1.0 - ((px - cx) / rx) ** 2 - ((py - cy) / ry) ** 2, 0.0))
+        stops.append(_nearest(v, lid, (px, py, pz)))
+    lines["eye_L"] = lid_graph.through(stops, closed=True)
     lines["eye_R"] = _mirror_line(lines["eye_L"], mirror)
     # brows: along the top of the brow ridge, inner to outer end
     brow = snap_xy([(0.075, 0.395), (0.16, 0.43), (0.26, 0.445), (0.35, 0.42)], face)
@@ -776,8 +813,9 @@ def generate() -> GeneratedHead:
     subnasale = int(fc[sn_rows[int(np.argmin(v[fc[sn_rows], 2]))]])
     chin_cand = fc[v[fc, 2] > v[fc, 2][m:].max() - 0.12]
     chin_cand = chin_cand[v[chin_cand, 1] < MOUTH_Y]
+    mid_all = np.concatenate([[info["pole"]], grid_ids[:, front], grid_ids[:, 0]])
     lm: dict[str, int] = {
-        "head_top": int(info["pole"]),
+        "head_top": int(mid_all[int(np.argmax(v[mid_all, 1]))]),
         "chin": int(chin_cand[int(np.argmin(v[chin_cand, 1]))]),
         "nose_tip": int(fc[nose_row]),
         "subnasale": subnasale,
