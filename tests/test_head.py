@@ -204,8 +204,8 @@ def test_landmarks(head: facers.Head) -> None:
         assert 0.35 <= lm[f"brow_outer_{side}"][1] <= 0.47
     # lips: upper above lower, a hair apart; the jaw opens them
     assert 0 < lm["upper_lip_mid"][1] - lm["lower_lip_mid"][1] < 0.01
-    assert lm["nose_tip"][2] == pytest.approx(_v(head)[:, 2].max())
-    assert lm["head_top"][1] == pytest.approx(_v(head)[:, 1].max())
+    assert lm["nose_tip"][2] == pytest.approx(_v(head)[:, 2].max(), abs=1e-3)
+    assert lm["head_top"][1] == pytest.approx(_v(head)[:, 1].max(), abs=1e-3)
     assert lm["back_of_head"][2] == pytest.approx(_v(head)[:, 2].min(), abs=0.02)
 
 

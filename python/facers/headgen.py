@@ -53,7 +53,7 @@ NECK_CUT_Y = -0.98
 MOUTH_Y = -0.18
 MOUTH_HALF_WIDTH = 0.2027
 #: Eyeball centre (subject's left; the right one is mirrored) and radius.
-EYE_CENTRE = (0.22, 0.30, 0.465)
+EYE_CENTRE = (0.22, 0.30, 0.45)
 EYE_RADIUS = 0.083
 #: The lids' shell around the eyeball: wider than the eye, so the fissure can be as wide as the
 #: gap between the eyes (Farkas: ex–en ≈ en–en).
@@ -504,6 +504,37 @@ def _orient_components(v: F, t: I) -> I:
     return t
 
 
+#: Taubin smoothing passes over the skin (they round off the steps where neighbouring rays
+#: land on different parts: the lid margins, the alar creases).
+SKIN_SMOOTHING = 8
+
+
+def _smooth_skin(v: F, t: I, skin: I, info: dict[str, Any]) -> F:
+    """Taubin (λ|μ) smoothing of the skin surface; the lip line and the neck cut stay put."""
+    from scipy.sparse import coo_matrix, diags
+
+    n = len(v)
+    ts = t[np.isin(t, skin).all(axis=1)]
+    e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]]])
+    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    adj = ((adj + adj.T) > 0).astype(np.float64)
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    avg = diags(1.0 / np.maximum(deg, 1.0)) @ adj
+    move = np.zeros(n, bool)
+    move[skin] = True
+    grid = info["grid"]
+    move[grid[info["mouth_row"]]] = False
+    move[info["lower"]] = False
+    move[grid[-1]] = False
+    move[info["cap"]] = False
+    move[info["pole"]] = False
+    m = move[:, None]
+    for _ in range(SKIN_SMOOTHING):
+        v = np.where(m, v + 0.5 * (avg @ v - v), v)
+        v = np.where(m, v - 0.53 * (avg @ v - v), v)
+    return v
+
+
 def _fit_to_table(v: F, skin: I, targets: F) -> tuple[F, I]:
     """Move the skin smoothly so every target lies on it (Gaussian RBF on the displacements).
 
@@ -709,6 +740,7 @@ def generate() -> GeneratedHead:
     mirror = np.concatenate([b.mirror[0], eye_r, eye_l, ear_l, ear_r])
     v, t = b.arrays()
     t = _orient_components(v, t)
+    v = _smooth_skin(v, t, skin_surface, info)
     # fit the skin to Table 1's muscle ends (given in mirror pairs)
     rows = muscle_rows()
     ends = np.array([[r.skin, r.bone] for r in rows], dtype=np.float64).reshape(-1, 3)
