@@ -2,21 +2,21 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 from typing import Any
 
+import facers
 import numpy as np
 import pytest
+from facers import head as head_mod
+from facers import headgen
+from facers.tables import TABLE1, muscle_rows
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-
-import facers
-from facers import head as head_mod
-from facers import headgen
-from facers.tables import TABLE1, muscle_rows
 
 F = NDArray[np.float64]
 
@@ -164,7 +164,9 @@ def test_feature_lines(head: facers.Head) -> None:
     for name, line in head.feature_lines.items():
         assert head.feature_line_views[name] == SPEC_VIEWS[name], name
         assert len(line) >= 8, name
-        assert head.feature_line_closed[name] == (name in {"mouth", "eye_L", "eye_R", "ear_L", "ear_R"})
+        assert head.feature_line_closed[name] == (
+            name in {"mouth", "eye_L", "eye_R", "ear_L", "ear_R"}
+        )
     # left and right lines are mirror images, on their own sides
     v = _v(head)
     for base in ("eye", "brow", "ear"):
@@ -186,7 +188,7 @@ def test_feature_lines_connected(head: facers.Head) -> None:
         head_mod._check_connected(name, line, head.feature_line_closed[name], v, edges,
                                   head_mod.LINE_GAP * _height(head))  # fmt: skip
         a = np.concatenate([line, line[:1]]) if head.feature_line_closed[name] else line
-        shared = [min(i, j) * n + max(i, j) in edges for i, j in zip(a[:-1], a[1:], strict=True)]
+        shared = [min(i, j) * n + max(i, j) in edges for i, j in itertools.pairwise(a)]
         # all but the step between the lips share mesh edges
         assert sum(not s for s in shared) <= (1 if name == "side_contour" else 0), name
 
@@ -236,7 +238,14 @@ def test_muscles_are_table1_verbatim(head: facers.Head) -> None:
     assert len(head.muscles) == 18
     assert [m.name for m in head.muscles] == [r.name for r in rows]
     for m, r in zip(head.muscles, rows, strict=True):
-        assert (m.skin, m.bone, m.rs, m.rf, m.zone_deg, m.k) == (r.skin, r.bone, r.rs, r.rf, r.zone_deg, r.k)
+        assert (m.skin, m.bone, m.rs, m.rf, m.zone_deg, m.k) == (
+            r.skin,
+            r.bone,
+            r.rs,
+            r.rf,
+            r.zone_deg,
+            r.k,
+        )
     # the _R muscles are the table as printed (negative x)
     assert [m.skin for m in head.muscles if m.name.endswith("_R")] == [r.skin for r in TABLE1]
 

@@ -47,4 +47,5 @@ class FacersIOError(FacersError, OSError):
 
 
 class RigError(InputError):
-    """A head's rig (feature lines, landmarks, muscles, jaw) is malformed or does not fit its mesh."""
+    """A head's rig (feature lines, landmarks, muscles, jaw) is malformed or does not fit
+    its mesh."""

@@ -335,7 +335,9 @@ def parse_rig(
         raise RigError(f"{source}: 'format' must be {RIG_FORMAT!r}, got {fmt!r}")
     version = _get(top, "version", source)
     if version != RIG_VERSION:
-        raise RigError(f"{source}: unsupported rig version {version!r} (this facers reads {RIG_VERSION})")
+        raise RigError(
+            f"{source}: unsupported rig version {version!r} (this facers reads {RIG_VERSION})"
+        )
     count = _get(top, "vertex_count", source)
     if count != n:
         raise RigError(f"{source}: 'vertex_count' is {count!r} but the mesh has {n} vertices")
@@ -364,7 +366,9 @@ def parse_rig(
         arr = np.array([_as_index(i, f"{where}.vertices[{k}]", n) for k, i in enumerate(idx)])
         vw = _get(entry, "views", where)
         if not isinstance(vw, list) or not vw or any(v not in _VIEWS for v in vw):
-            raise RigError(f"{where}.views: expected a non-empty list of 'front'/'side', got {vw!r}")
+            raise RigError(
+                f"{where}.views: expected a non-empty list of 'front'/'side', got {vw!r}"
+            )
         cl = _get(entry, "closed", where)
         if not isinstance(cl, bool):
             raise RigError(f"{where}.closed: expected true or false, got {cl!r}")
@@ -415,7 +419,9 @@ def parse_rig(
         if not 0.0 < m.rs < m.rf:
             raise RigError(f"{source}: muscle {m.name}: need 0 < rs < rf, got rs={m.rs}, rf={m.rf}")
         if not 0.0 < m.zone_deg <= 180.0:
-            raise RigError(f"{source}: muscle {m.name}: zone_deg must be in (0, 180], got {m.zone_deg}")
+            raise RigError(
+                f"{source}: muscle {m.name}: zone_deg must be in (0, 180], got {m.zone_deg}"
+            )
 
     jaw_in = _as_mapping(_get(top, "jaw", source), f"{source}: jaw")
     pivot = np.asarray(_as_point(_get(jaw_in, "pivot", f"{source}: jaw"), f"{source}: jaw.pivot"))

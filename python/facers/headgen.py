@@ -39,13 +39,14 @@ brow and nose-base heights, nose projection 0.14 beyond the subnasale.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 F = NDArray[np.float64]
-I = NDArray[np.int64]
+Idx = NDArray[np.int64]
 
 #: Height of the neck's clean cut.
 NECK_CUT_Y = -0.98
@@ -68,7 +69,7 @@ JAW_PIVOT = (0.0, 0.08, 0.06)
 def _smin(a: F, b: F, k: float) -> F:
     """Polynomial smooth minimum (union) of two distances with blend radius ``k``."""
     h = np.clip(0.5 + 0.5 * (b - a) / k, 0.0, 1.0)
-    return b * (1.0 - h) + a * h - k * h * (1.0 - h)  # type: ignore[no-any-return]
+    return b * (1.0 - h) + a * h - k * h * (1.0 - h)
 
 
 def _smax(a: F, b: F, k: float) -> F:
@@ -84,7 +85,9 @@ def _ellipsoid(p: F, centre: tuple[float, float, float], radii: tuple[float, flo
     return k0 * (k0 - 1.0) / np.maximum(k1, 1e-12)  # type: ignore[no-any-return]
 
 
-def _cone(p: F, a: tuple[float, float, float], b: tuple[float, float, float], ra: float, rb: float) -> F:
+def _cone(
+    p: F, a: tuple[float, float, float], b: tuple[float, float, float], ra: float, rb: float
+) -> F:
     """A capsule from ``a`` to ``b`` whose radius goes linearly from ``ra`` to ``rb``."""
     pa = p - np.asarray(a)
     ba = np.asarray(b) - np.asarray(a)
@@ -93,10 +96,10 @@ def _cone(p: F, a: tuple[float, float, float], b: tuple[float, float, float], ra
 
 
 def _sym(p: F) -> F:
-    """Fold x ≥ 0 onto both sides, so a part placed once appears mirrored (and exactly symmetric)."""
+    """Fold x onto x ≥ 0, so a part placed once appears on both sides (exactly symmetric)."""
     q = p.copy()
     q[..., 0] = np.abs(q[..., 0])
-    return q
+    return q  # type: ignore[no-any-return]
 
 
 def _almond(x: F, y: F) -> F:
@@ -107,10 +110,12 @@ def _almond(x: F, y: F) -> F:
     half_h = 0.036 * np.clip(1.0 - u * u, 0.0, None) ** 0.7 * (1.0 + 0.12 * u)
     upper = v - half_h
     lower = -v - 0.85 * half_h
-    return np.maximum(np.maximum(upper, lower), (np.abs(u) - 1.0) * 0.112)  # type: ignore[no-any-return]
+    return np.maximum(np.maximum(upper, lower), (np.abs(u) - 1.0) * 0.112)
 
 
-def _super_ellipsoid(p: F, centre: tuple[float, float, float], radii: tuple[float, float, float]) -> F:
+def _super_ellipsoid(
+    p: F, centre: tuple[float, float, float], radii: tuple[float, float, float]
+) -> F:
     """An ellipsoid flattened across x (|x/rx|⁴): a broad, flat forehead."""
     q = (p - np.asarray(centre)) / np.asarray(radii)
     k = np.sqrt(q[..., 0] ** 4 + q[..., 1] ** 2 + q[..., 2] ** 2)
@@ -204,7 +209,7 @@ def _azimuths() -> F:
     """Column azimuths u (0 = facing +z, +π/2 = +x), denser at the face: u = πt − β sin πt."""
     t = -1.0 + 2.0 * np.arange(N_COLS) / N_COLS
     u = np.pi * t - 0.55 * np.sin(np.pi * t)
-    return u  # type: ignore[no-any-return]
+    return u
 
 
 def _row_fractions() -> F:
@@ -213,20 +218,18 @@ def _row_fractions() -> F:
     density = 1.0 + 1.6 / (1.0 + np.exp(-(f - 0.36) / 0.03))
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(f))])
     cum /= cum[-1]
-    return np.interp(np.arange(1, N_ROWS_HEAD + 1) / N_ROWS_HEAD, cum, f)  # type: ignore[no-any-return]
+    return np.interp(np.arange(1, N_ROWS_HEAD + 1) / N_ROWS_HEAD, cum, f)
 
 
 def _polar_max(u: F) -> F:
     """The last head row's polar angle per column: far under the chin at the front, less at
     the back, where the neck starts higher."""
-    return np.radians(118.0 + 47.0 * 0.5 * (1.0 + np.cos(u)))  # type: ignore[no-any-return]
+    return np.radians(118.0 + 47.0 * 0.5 * (1.0 + np.cos(u)))
 
 
 def _head_dirs(frac: F, u: F) -> F:
     theta = frac[:, None] * _polar_max(u)[None, :]
-    return np.stack(
-        [np.sin(theta) * np.sin(u), np.cos(theta), np.sin(theta) * np.cos(u)], axis=-1
-    )
+    return np.stack([np.sin(theta) * np.sin(u), np.cos(theta), np.sin(theta) * np.cos(u)], axis=-1)
 
 
 def _mouth_fraction(u0: float = 0.0) -> float:
@@ -262,9 +265,7 @@ class SkinGrid:
         ys = top[None, :] + (NECK_CUT_Y - top[None, :]) * s[:, None]  # (N, C)
         ndirs = np.stack([np.sin(u), np.zeros_like(u), np.cos(u)], axis=-1)
         nd = np.broadcast_to(ndirs, (N_ROWS_NECK, cols, 3)).reshape(-1, 3)
-        no = np.stack(
-            [np.zeros(ys.size), ys.ravel(), np.full(ys.size, _NECK_AXIS_Z)], axis=-1
-        )
+        no = np.stack([np.zeros(ys.size), ys.ravel(), np.full(ys.size, _NECK_AXIS_Z)], axis=-1)
         rn = _last_inside(no, nd, 0.9)
         neck = (no + rn[:, None] * nd).reshape(N_ROWS_NECK, cols, 3)
         self.points: F = np.concatenate([head, neck], axis=0)
@@ -284,11 +285,11 @@ class _Builder:
 
     def __init__(self) -> None:
         self.verts: list[F] = []
-        self.tris: list[I] = []
-        self.mirror: list[I] = []
+        self.tris: list[Idx] = []
+        self.mirror: list[Idx] = []
         self.n = 0
 
-    def add_verts(self, v: F) -> I:
+    def add_verts(self, v: F) -> Idx:
         ids = np.arange(self.n, self.n + len(v))
         self.verts.append(np.asarray(v, dtype=np.float64).reshape(-1, 3))
         self.n += len(v)
@@ -297,11 +298,11 @@ class _Builder:
     def add_tris(self, t: Any) -> None:
         self.tris.append(np.asarray(t, dtype=np.int64).reshape(-1, 3))
 
-    def arrays(self) -> tuple[F, I]:
+    def arrays(self) -> tuple[F, Idx]:
         return np.concatenate(self.verts), np.concatenate(self.tris)
 
 
-def _tube(b: _Builder, loop_a: I, loop_b: I) -> None:
+def _tube(b: _Builder, loop_a: Idx, loop_b: Idx) -> None:
     """Quads between two closed loops of equal length (same ordering)."""
     a1, b1 = np.roll(loop_a, -1), np.roll(loop_b, -1)
     b.add_tris(np.stack([loop_a, a1, b1], axis=1))
@@ -360,7 +361,7 @@ def _build_skin(b: _Builder, g: SkinGrid) -> dict[str, Any]:
                                   (0.12, 0.04, 0.68), (0.15, 0.016, 0.55)):  # fmt: skip
         ring = base.copy()
         ring[:, 0] *= shrink
-        ring[:, 1] = MOUTH_Y + side * height * prof ** 0.8
+        ring[:, 1] = MOUTH_Y + side * height * prof**0.8
         ring[:, 2] -= depth
         ids = b.add_verts(ring)
         _tube(b, rings[-1], ids)
@@ -398,7 +399,7 @@ def _build_skin(b: _Builder, g: SkinGrid) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _eyeball(centre: F, n_lat: int = 14, n_lon: int = 24) -> tuple[F, I]:
+def _eyeball(centre: F, n_lat: int = 14, n_lon: int = 24) -> tuple[F, Idx]:
     """A UV sphere looking along +z with a corneal bulge; poles on the gaze axis."""
     alpha = np.linspace(0.0, np.pi, n_lat + 1)[1:-1]
     phi = 2.0 * np.pi * np.arange(n_lon) / n_lon
@@ -453,13 +454,19 @@ def ear_sdf(p: F) -> F:
     bowl = _ellipsoid(np.stack([a, b, c], -1), (0.07, -0.015, 0.03), (0.045, 0.06, 0.05))
     d = _smax(d, -bowl, 0.015)
     # root into the head, lobule, tragus
-    d = _smin(d, _ellipsoid(np.stack([a, b, c], -1), (-0.01, -0.01, 0.04), (0.06, 0.13, 0.07)), 0.03)
-    d = _smin(d, _ellipsoid(np.stack([a, b, c], -1), (0.055, -0.175, 0.0), (0.022, 0.055, 0.05)), 0.03)
-    d = _smin(d, _ellipsoid(np.stack([a, b, c], -1), (0.055, -0.03, 0.085), (0.02, 0.03, 0.018)), 0.012)
-    return d  # type: ignore[no-any-return]
+    d = _smin(
+        d, _ellipsoid(np.stack([a, b, c], -1), (-0.01, -0.01, 0.04), (0.06, 0.13, 0.07)), 0.03
+    )
+    d = _smin(
+        d, _ellipsoid(np.stack([a, b, c], -1), (0.055, -0.175, 0.0), (0.022, 0.055, 0.05)), 0.03
+    )
+    d = _smin(
+        d, _ellipsoid(np.stack([a, b, c], -1), (0.055, -0.03, 0.085), (0.02, 0.03, 0.018)), 0.012
+    )
+    return d
 
 
-def _ear_mesh(h: float = 0.012) -> tuple[F, I]:
+def _ear_mesh(h: float = 0.012) -> tuple[F, Idx]:
     """Marching cubes of :func:`ear_sdf` on a grid around the right ear, lightly smoothed."""
     from skimage.measure import marching_cubes
 
@@ -469,7 +476,7 @@ def _ear_mesh(h: float = 0.012) -> tuple[F, I]:
     axes = [lo[k] + h * np.arange(n[k]) for k in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), -1)
     vol = ear_sdf(pts.reshape(-1, 3)).reshape(pts.shape[:3])
-    verts, faces, _, _ = marching_cubes(vol, level=0.0, spacing=(h, h, h), method="lewiner")
+    verts, faces, _, _ = marching_cubes(vol, level=0.0, spacing=(h, h, h), method="lewiner")  # type: ignore[no-untyped-call]
     v = verts.astype(np.float64) + lo
     f = faces.astype(np.int64)
     # Taubin smoothing (λ|μ): evens out marching-cubes slivers without shrinking the ear
@@ -485,7 +492,7 @@ def _ear_mesh(h: float = 0.012) -> tuple[F, I]:
     return v, f
 
 
-def _orient_components(v: F, t: I) -> I:
+def _orient_components(v: F, t: Idx) -> Idx:
     """Flip any connected component whose signed volume is negative (so all face outwards)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -509,7 +516,7 @@ def _orient_components(v: F, t: I) -> I:
 SKIN_SMOOTHING = 8
 
 
-def _smooth_skin(v: F, t: I, skin: I, info: dict[str, Any]) -> F:
+def _smooth_skin(v: F, t: Idx, skin: Idx, info: dict[str, Any]) -> F:
     """Taubin (λ|μ) smoothing of the skin surface; the lip line and the neck cut stay put."""
     from scipy.sparse import coo_matrix, diags
 
@@ -535,7 +542,7 @@ def _smooth_skin(v: F, t: I, skin: I, info: dict[str, Any]) -> F:
     return v
 
 
-def _fit_to_table(v: F, skin: I, targets: F) -> tuple[F, I]:
+def _fit_to_table(v: F, skin: Idx, targets: F) -> tuple[F, Idx]:
     """Move the skin smoothly so every target lies on it (Gaussian RBF on the displacements).
 
     Each target claims its nearest skin vertex; targets that claim the same vertex move it to
@@ -586,7 +593,7 @@ FEATURE_LINES: dict[str, tuple[tuple[str, ...], bool]] = {
 class _Graph:
     """Shortest paths over mesh edges (edge length weights) restricted to some triangles."""
 
-    def __init__(self, v: F, t: I) -> None:
+    def __init__(self, v: F, t: Idx) -> None:
         from scipy.sparse import coo_matrix
 
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
@@ -594,7 +601,10 @@ class _Graph:
         w = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
         n = len(v)
         self.m = coo_matrix(
-            (np.concatenate([w, w]), (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]]))),
+            (
+                np.concatenate([w, w]),
+                (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])),
+            ),
             shape=(n, n),
         ).tocsr()
 
@@ -615,17 +625,17 @@ class _Graph:
     def through(self, stops: list[int], closed: bool) -> list[int]:
         seq = [*stops, stops[0]] if closed else stops
         line = [seq[0]]
-        for a, b in zip(seq[:-1], seq[1:], strict=True):
+        for a, b in itertools.pairwise(seq):
             line += self.path(a, b)[1:]
         return line[:-1] if closed else line
 
 
-def _nearest(v: F, candidates: I, point: Any) -> int:
+def _nearest(v: F, candidates: Idx, point: Any) -> int:
     d = ((v[candidates] - np.asarray(point, dtype=np.float64)) ** 2).sum(axis=1)
     return int(candidates[int(np.argmin(d))])
 
 
-def _mirror_line(line: list[int], mirror: I) -> list[int]:
+def _mirror_line(line: list[int], mirror: Idx) -> list[int]:
     return [int(mirror[i]) for i in line]
 
 
@@ -638,7 +648,7 @@ JAW_CORE = (-0.36, 0.44, 0.06, 0.06)
 JAW_RELAX = 30
 
 
-def _jaw_weights(v: F, t: I, info: dict[str, Any], n: int) -> F:
+def _jaw_weights(v: F, t: Idx, info: dict[str, Any], n: int) -> F:
     """Harmonic weights on the skin and mouth pocket: 1 on the chin, lower lip and lower pocket;
     0 on the upper lip, everything above the mouth, behind the jaw joint and on the lower neck."""
     from scipy.sparse import coo_matrix, diags
@@ -649,7 +659,10 @@ def _jaw_weights(v: F, t: I, info: dict[str, Any], n: int) -> F:
     e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]]])
     e = np.unique(np.sort(e, axis=1), axis=0)
     w_adj = coo_matrix(
-        (np.ones(2 * len(e)), (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]]))),
+        (
+            np.ones(2 * len(e)),
+            (np.concatenate([e[:, 0], e[:, 1]]), np.concatenate([e[:, 1], e[:, 0]])),
+        ),
         shape=(n_skin, n_skin),
     ).tocsr()
     lap = diags(np.asarray(w_adj.sum(axis=1)).ravel()) - w_adj
@@ -706,7 +719,7 @@ class GeneratedHead:
 
     def __init__(self) -> None:
         self.vertices: F = np.zeros((0, 3))
-        self.triangles: I = np.zeros((0, 3), np.int64)
+        self.triangles: Idx = np.zeros((0, 3), np.int64)
         self.feature_lines: dict[str, list[int]] = {}
         self.landmarks: dict[str, int] = {}
         self.muscles: list[dict[str, Any]] = []
@@ -757,10 +770,10 @@ def generate() -> GeneratedHead:
     front, m = int(info["front"]), int(info["mouth_row"])
     lines: dict[str, list[int]] = {}
 
-    def front_facing(lo_z: float) -> I:
+    def front_facing(lo_z: float) -> Idx:
         return skin_surface[v[skin_surface, 2] > lo_z]  # type: ignore[no-any-return]
 
-    def snap_xy(points: list[tuple[float, float]], cand: I) -> list[int]:
+    def snap_xy(points: list[tuple[float, float]], cand: Idx) -> list[int]:
         out = []
         for x, y in points:
             d = (v[cand, 0] - x) ** 2 + (v[cand, 1] - y) ** 2 - 1e-4 * v[cand, 2]
@@ -896,10 +909,13 @@ def rig_document(head: GeneratedHead) -> dict[str, Any]:
         "generator": "facers.headgen",
         "vertex_count": len(head.vertices),
         "feature_lines": {
-            name: {"vertices": [int(i) for i in line], "views": list(FEATURE_LINES[name][0]),
-                   "closed": FEATURE_LINES[name][1]}
+            name: {
+                "vertices": [int(i) for i in line],
+                "views": list(FEATURE_LINES[name][0]),
+                "closed": FEATURE_LINES[name][1],
+            }
             for name, line in head.feature_lines.items()
-        },  # fmt: skip
+        },
         "landmarks": {k: int(v) for k, v in head.landmarks.items()},
         "muscles": head.muscles,
         "jaw": {
