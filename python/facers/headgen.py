@@ -118,13 +118,14 @@ def _super_ellipsoid(
 ) -> F:
     """An ellipsoid flattened across x (|x/rx|⁴): a broad, flat forehead."""
     q = (p - np.asarray(centre)) / np.asarray(radii)
-    k = np.sqrt(q[..., 0] ** 4 + q[..., 1] ** 2 + q[..., 2] ** 2)
+    k = np.sqrt(np.abs(q[..., 0]) ** FOREHEAD_POWER + q[..., 1] ** 2 + q[..., 2] ** 2)
     return (k - 1.0) * min(radii)  # type: ignore[no-any-return]
 
 
-CRANIUM_Z = -0.13
-FOREHEAD_C = (0.0, 0.60, 0.24)
-FOREHEAD_R = (0.54, 0.36, 0.44)
+CRANIUM_Z = -0.07
+FOREHEAD_C = (0.0, 0.64, 0.10)
+FOREHEAD_R = (0.54, 0.38, 0.58)
+FOREHEAD_POWER = 3.0
 
 
 def skin_sdf(p: F) -> F:
