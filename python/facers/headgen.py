@@ -647,6 +647,8 @@ JAW_CORE = (-0.36, 0.44, 0.06, 0.06)
 
 #: Smoothing passes over the harmonic jaw weights.
 JAW_RELAX = 30
+#: Relaxed weights at or above this become 1 (the chin and lower lip move rigidly).
+JAW_LIFT = 0.9
 
 
 def _jaw_weights(v: F, t: Idx, info: dict[str, Any], n: int) -> F:
@@ -710,7 +712,7 @@ def _jaw_weights(v: F, t: Idx, info: dict[str, Any], n: int) -> F:
     ws = out[:n_skin].copy()
     for _ in range(JAW_RELAX):
         ws = np.where(keep, ws, avg @ ws)
-    out[:n_skin] = np.clip(ws, 0.0, 1.0)
+    out[:n_skin] = np.clip(ws / JAW_LIFT, 0.0, 1.0)
     return out
 
 
