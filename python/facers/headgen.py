@@ -141,7 +141,7 @@ def skin_sdf(p: F) -> F:
     d = _smin(d, _ellipsoid(p, (0.0, -0.15, 0.12), (0.41, 0.36, 0.47)), 0.12)
     d = _smin(d, _ellipsoid(p, (0.0, -0.33, 0.16), (0.40, 0.18, 0.30)), 0.12)
     # chin
-    d = _smin(d, _ellipsoid(p, (0.0, -0.445, 0.385), (0.15, 0.12, 0.145)), 0.10)
+    d = _smin(d, _ellipsoid(p, (0.0, -0.445, 0.405), (0.15, 0.12, 0.145)), 0.10)
     # cheekbones, the fat below the eyes, and the cheeks
     d = _smin(d, _ellipsoid(s, (0.34, 0.13, 0.42), (0.11, 0.075, 0.13)), 0.10)
     d = _smin(d, _ellipsoid(s, (0.22, 0.20, 0.49), (0.12, 0.06, 0.09)), 0.06)
