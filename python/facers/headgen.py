@@ -422,7 +422,7 @@ def _eyeball(centre: F, n_lat: int = 14, n_lon: int = 24) -> tuple[F, Idx]:
 
 
 #: The right ear's frame: root on the side of the head, and its tilt (top leaning back).
-EAR_ROOT = (-0.475, 0.165, -0.02)
+EAR_ROOT = (-0.475, 0.18, -0.02)
 EAR_TILT_DEG = 14.0
 EAR_FLARE = 0.32
 
@@ -442,9 +442,9 @@ def ear_sdf(p: F) -> F:
     a, b, c = _ear_local(p)
     # the outline: an egg, wider at the top; e ≈ signed distance to it in the (b, c) plane
     c0 = c + 0.015
-    half_w = 0.105 + 0.03 * np.clip(b / 0.21, -1.0, 1.0)
-    rho = np.sqrt((c0 / half_w) ** 2 + (b / 0.215) ** 2)
-    e = (rho - 1.0) * np.minimum(half_w, 0.215)
+    half_w = 0.1 + 0.03 * np.clip(b / 0.2, -1.0, 1.0)
+    rho = np.sqrt((c0 / half_w) ** 2 + (b / 0.2) ** 2)
+    e = (rho - 1.0) * np.minimum(half_w, 0.2)
     lift = 0.06 * np.clip(1.0 - rho, 0.0, 1.0)  # the plate rises towards its rim
     rim = np.sqrt(e**2 + (a - 0.085 - lift * 0.0) ** 2) - 0.019
     plate = np.maximum(e + 0.012, np.abs(a - 0.045 - lift * 0.5) - 0.016)
