@@ -7,7 +7,7 @@ Rig file format (JSON, ``"format": "facers-rig"``, ``"version": 1``)::
 
     {
       "format": "facers-rig", "version": 1,
-      "vertex_count": 26821,                      # must match the OBJ
+      "vertex_count": 26331,                      # must match the OBJ
       "feature_lines": {                          # the 11 lines of SPEC §1.2, all required
         "eye_L": {"vertices": [i0, i1, ...],      # ordered vertex indices (0-based)
                   "views": ["front"],             # where the line is a contour: front, side
