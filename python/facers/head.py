@@ -25,9 +25,10 @@ Rig file format (JSON, ``"format": "facers-rig"``, ``"version": 1``)::
               "weights": [w0, w1, ...]}           # one per vertex, in [0, 1]
     }
 
-A feature line is *connected* when each pair of consecutive vertices shares a mesh edge or lies
-within 1 % of the head's height of each other (the two lips of a closed mouth are separate
-vertices a hair apart; a silhouette may step from one to the other).
+Other top-level keys (e.g. ``"generator"``) are ignored. A feature line is *connected* when each
+pair of consecutive vertices shares a mesh edge or lies within 1 % of the head's height of each
+other (the two lips of a closed mouth are separate vertices a hair apart; a silhouette may step
+from one to the other).
 
 Coordinates are the paper's frame (SPEC §0): +y up, +z out of the face, +x the subject's left;
 ``_L`` names the subject's left side (+x), ``_R`` the right (−x).
