@@ -14,8 +14,10 @@ from .errors import (
     IndexRangeError,
     InputError,
     NonFiniteError,
+    RigError,
     ShapeError,
 )
+from .head import Head, load_generic, load_head
 from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .rbf import RBF, rbf_eval, rbf_fit
@@ -31,15 +33,19 @@ __all__ = [
     "DTypeError",
     "FacersError",
     "FacersIOError",
+    "Head",
     "IndexRangeError",
     "InputError",
     "Light",
     "Muscle",
     "MusclePlayer",
     "NonFiniteError",
+    "RigError",
     "ShapeError",
     "__version__",
     "jaw_rotate",
+    "load_generic",
+    "load_head",
     "morph_texture",
     "muscle_displace",
     "paper_muscles",
