@@ -405,8 +405,8 @@ mod tests {
             coords in proptest::array::uniform6(-5.0f32..50.0),
         ) {
             let pts = [[coords[0], coords[1]], [coords[2], coords[3]], [coords[4], coords[5]]];
-            if let Some(tri) = Triangle::new(pts) {
-                if tri.area2_pixels() > 1.0 {
+            if let Some(tri) = Triangle::new(pts)
+                && tri.area2_pixels() > 1.0 {
                     tri.for_each_pixel(&Clip::image(64, 64), |x, y, w| {
                         assert!((w[0] + w[1] + w[2] - 1.0).abs() < 1e-4);
                         assert!(w.iter().all(|&wk| wk > -1e-4));
@@ -416,7 +416,6 @@ mod tests {
                         assert!((px - x as f32).abs() < 0.02 && (py - y as f32).abs() < 0.02);
                     });
                 }
-            }
         }
 
         #[test]

@@ -324,7 +324,7 @@ fn check_mesh(mesh: &Mesh<'_>) -> Result<usize> {
 }
 
 fn check_texture(tex: &Texture<'_>, n_vertices: usize, n_triangles: usize) -> Result<()> {
-    if tex.uv.len() % 2 != 0 {
+    if !tex.uv.len().is_multiple_of(2) {
         return Err(CoreError::value("uv", "length is not a multiple of 2"));
     }
     check_finite_f32("uv", tex.uv)?;
@@ -419,12 +419,12 @@ pub fn render(
             }
             let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
             for (i, p) in prims.iter().enumerate() {
-                if let Some((y0, y1)) = p.tri.row_range() {
-                    if y0 < h {
-                        let last = (y1 / BAND_ROWS).min(n_bands - 1);
-                        for bin in &mut bins[y0 / BAND_ROWS..=last] {
-                            bin.push(i as u32);
-                        }
+                if let Some((y0, y1)) = p.tri.row_range()
+                    && y0 < h
+                {
+                    let last = (y1 / BAND_ROWS).min(n_bands - 1);
+                    for bin in &mut bins[y0 / BAND_ROWS..=last] {
+                        bin.push(i as u32);
                     }
                 }
             }
@@ -564,15 +564,15 @@ fn setup(
     let near = match camera.projection {
         Projection::Orthographic => {
             let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
-            if let Some(tri) = Triangle::new(pts) {
-                if !(cull && tri.is_positive()) {
-                    out.push(Prim {
-                        tri,
-                        src: t as u32,
-                        zk: [q[0][2], q[1][2], q[2][2]],
-                        corners: None,
-                    });
-                }
+            if let Some(tri) = Triangle::new(pts)
+                && !(cull && tri.is_positive())
+            {
+                out.push(Prim {
+                    tri,
+                    src: t as u32,
+                    zk: [q[0][2], q[1][2], q[2][2]],
+                    corners: None,
+                });
             }
             return;
         }
@@ -581,16 +581,16 @@ fn setup(
     let inside = [q[0][2] >= near, q[1][2] >= near, q[2][2] >= near];
     if inside.iter().all(|&b| b) {
         let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
-        if let Some(tri) = Triangle::new(pts) {
-            if !(cull && tri.is_positive()) {
-                let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
-                out.push(Prim {
-                    tri,
-                    src: t as u32,
-                    zk,
-                    corners: None,
-                });
-            }
+        if let Some(tri) = Triangle::new(pts)
+            && !(cull && tri.is_positive())
+        {
+            let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
+            out.push(Prim {
+                tri,
+                src: t as u32,
+                zk,
+                corners: None,
+            });
         }
         return;
     }
