@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from facers import head as head_mod
 from facers import headgen
-from facers.tables import TABLE1, muscle_rows
+from facers.tables import REVERSED, TABLE1, muscle_rows
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -246,15 +246,17 @@ def test_muscles_are_table1_verbatim(head: facers.Head) -> None:
             r.zone_deg,
             r.k,
         )
-    # the _R muscles are the table as printed (negative x)
-    assert [m.skin for m in head.muscles if m.name.endswith("_R")] == [r.skin for r in TABLE1]
+    # the _R muscles are the table as printed (negative x), muscle 8 read reversed (tables.py)
+    for m, r in zip([m for m in head.muscles if m.name.endswith("_R")], TABLE1, strict=True):
+        ends = (r.bone, r.skin) if r.name in REVERSED else (r.skin, r.bone)
+        assert (m.skin, m.bone) == ends
 
 
 def test_muscle_ends_on_the_skin(head: facers.Head) -> None:
     ends = np.array([p for m in head.muscles for p in (m.skin, m.bone)], dtype=np.float64)
     assert _surface_distance(head, ends).max() <= 0.02
     v = _v(head)
-    for m in head.muscles:
+    for m in head.muscle_specs:
         assert np.linalg.norm(v[m.skin_vertex] - m.skin) <= 0.02, m.name
         assert np.linalg.norm(v[m.bone_vertex] - m.bone) <= 0.02, m.name
 

@@ -24,8 +24,9 @@ from numpy.typing import NDArray
 from ._io import atomic_outputs, output_path
 from ._validate import as_float_array, as_image, as_indices
 from .errors import FacersIOError, InputError, ShapeError
+from .expressions import DEFAULT_RULE, GAIN, PRESETS, contraction_vector
 
-__all__ = ["GlbRig", "export_mesh", "vertex_normals"]
+__all__ = ["GlbRig", "export_mesh", "head_rig", "vertex_normals"]
 
 #: The colour of untextured exports (a neutral skin tone, linear RGBA).
 SKIN_RGBA = (0.80, 0.62, 0.52, 1.0)
@@ -76,6 +77,10 @@ class GlbRig:
         0 and 1, within a few thousandths of a unit between for jaw angles under 20°.
     extras : mapping
         Written into the asset's ``extras.facers``.
+    weights : sequence of float, optional
+        The mesh's default morph weights (the pose a viewer shows before any animation).
+    jaw_deg : float
+        The jaw joint's default opening in degrees.
     """
 
     targets: Mapping[str, Any] = field(default_factory=dict)
@@ -83,6 +88,58 @@ class GlbRig:
     jaw_pivot: Any = None
     jaw_weights: Any = None
     extras: Mapping[str, Any] = field(default_factory=dict)
+    weights: Sequence[float] | None = None
+    jaw_deg: float = 0.0
+
+
+def head_rig(
+    head: Any,
+    rule: str = DEFAULT_RULE,
+    *,
+    contractions: Any = None,
+    jaw_deg: float = 0.0,
+) -> GlbRig:
+    """The .glb rig of a :class:`facers.Head`: one morph target per muscle, Table 2's presets
+    as animations, the jaw as a skinned joint.
+
+    Morph target m is muscle m's displacement at the largest contraction any preset gives it
+    (so preset weights lie in [0, 1]); because muscles add up on the neutral mesh, weights
+    ``c_m / scale_m`` reproduce ``head.pose(contractions=c)`` exactly (jaw closed). The scales
+    are stored in ``extras.facers.target_contraction``.
+
+    Parameters
+    ----------
+    head : Head
+    rule : {"simpleface", "paper"}
+    contractions : (M,) float, optional
+        Default pose, in Table 2's units (see :func:`facers.expressions.contraction_vector`).
+    jaw_deg : float
+        Default jaw opening.
+    """
+    if rule not in GAIN:
+        raise InputError(f"rule: unknown rule {rule!r}; valid: {', '.join(GAIN)}")
+    names = list(head.muscle_names)
+    table = np.array([contraction_vector(names, p)[0] for p in PRESETS])  # (presets, M)
+    scales = table.max(axis=0)
+    scales[scales <= 0] = 0.02  # a muscle no preset uses: weight 1 = contraction 0.02
+    fields = head.player(rule).unit_fields()  # (M, N, 3), contraction 1
+    targets = {n: fields[i] * (GAIN[rule] * scales[i]) for i, n in enumerate(names)}
+    presets = {p: ((table[i] / scales).tolist(), PRESETS[p].jaw_deg) for i, p in enumerate(PRESETS)}
+    weights = None if contractions is None else (np.asarray(contractions) / scales).tolist()
+    return GlbRig(
+        targets=targets,
+        presets=presets,
+        jaw_pivot=head.jaw.pivot,
+        jaw_weights=head.jaw.weights,
+        extras={
+            "rule": rule,
+            "gain": GAIN[rule],
+            "muscles": names,
+            "target_contraction": scales.tolist(),
+        },
+        weights=weights,
+        jaw_deg=float(jaw_deg),
+    )
 
 
 def export_mesh(
@@ -278,7 +335,14 @@ def _write_glb(
     primitive = pygltflib.Primitive(attributes=attrs, indices=indices, material=0, targets=morphs)
     mesh = pygltflib.Mesh(name=name, primitives=[primitive])
     if target_names:
-        mesh.weights = [0.0] * len(target_names)
+        if rig.weights is None:
+            mesh.weights = [0.0] * len(target_names)
+        else:
+            if len(rig.weights) != len(target_names):
+                raise ShapeError(
+                    f"rig.weights: expected {len(target_names)} weights, got {len(rig.weights)}"
+                )
+            mesh.weights = [float(w) for w in rig.weights]
         mesh.extras = {"targetNames": target_names}
     gltf.meshes.append(mesh)
     gltf.nodes.append(pygltflib.Node(name=name, mesh=0))
@@ -289,7 +353,14 @@ def _write_glb(
     if skinned:
         pivot = as_float_array(rig.jaw_pivot, "rig.jaw_pivot", (3,))
         gltf.nodes.append(pygltflib.Node(name="head", children=[2]))
-        gltf.nodes.append(pygltflib.Node(name="jaw", translation=pivot.tolist()))
+        half = np.radians(rig.jaw_deg) / 2.0
+        gltf.nodes.append(
+            pygltflib.Node(
+                name="jaw",
+                translation=pivot.tolist(),
+                rotation=[float(np.sin(half)), 0.0, 0.0, float(np.cos(half))],
+            )
+        )
         jaw_node = 2
         ibm = np.stack([np.eye(4, dtype=np.float32)] * 2)
         ibm[1, :3, 3] = -pivot  # inverse bind matrix of the jaw: translate by −pivot

@@ -20,10 +20,26 @@ from .errors import InputError
 from .tables import MUSCLE_NAMES, TABLE2
 
 __all__ = [
+    "DEFAULT_RULE",
+    "GAIN",
     "PRESETS",
     "Preset",
     "contraction_vector",
 ]
+
+#: The muscle rule poses use unless told otherwise. Table 2 was made for SimpleFace's rule
+#: (SPEC §3: its factors are 0.02 × SimpleFace's expression values), and with it the six presets
+#: read as Fig. 11 describes. Under the paper's rule as SPEC reads it (a displacement of length
+#: K·A·R·c), K multiplies each factor, which makes Frontalis_Inner (K = 0.08) four times stronger
+#: than Zygomatic_Major (K = 0.02): no single gain then gives both a visible smile and a sane
+#: frown, so the paper's rule is offered but is not the default.
+DEFAULT_RULE = "simpleface"
+
+#: The single gain per rule that turns Table 2's factors into a pose: contractions are multiplied
+#: by it before the kernel. SimpleFace's rule scales by v = c / 0.02 itself, so its gain is 1;
+#: the paper's rule gets 40, which matches the strongest preset's largest displacement under
+#: both rules (about 0.1 to 0.2 units, 6–12 % of the head height).
+GAIN: Mapping[str, float] = MappingProxyType({"simpleface": 1.0, "paper": 40.0})
 
 
 @dataclass(frozen=True)
@@ -52,7 +68,7 @@ class Preset:
 _LOOKS = {
     "happy": ("lifts the mouth corners up and outwards", 0.0),
     "angry": ("tightens and lowers the brows, tightens the lips", 0.0),
-    "surprise": ("raises the whole brows and opens the jaw", 12.0),
+    "surprise": ("raises the whole brows and opens the jaw", 10.0),
     "sad": ("raises the inner brows and lowers the mouth corners", 0.0),
     "fear": ("raises the brows and opens the mouth a little", 5.0),
     "disgust": ("raises the upper lip", 0.0),

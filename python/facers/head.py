@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import threading
 from collections.abc import Mapping
 from functools import lru_cache
 from importlib import resources
@@ -47,7 +49,11 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import FacersIOError, RigError
+from ._validate import as_float_array
+from .errors import FacersIOError, InputError, RigError
+from .export import export_mesh, head_rig
+from .expressions import DEFAULT_RULE, GAIN, contraction_vector
+from .muscles import Muscle, MusclePlayer, jaw_rotate
 from .tables import muscle_rows
 
 __all__ = [
@@ -138,14 +144,14 @@ class Jaw(NamedTuple):
 
 
 class Head:
-    """A rigged head mesh.
+    """A rigged head mesh: the generic head, or (later) a customized face with the same rig.
 
     Attributes
     ----------
     vertices : (N, 3) float32
-        Positions in the paper's frame.
+        Neutral positions in the paper's frame (read-only).
     triangles : (T, 3) int64
-        Vertex indices, counter-clockwise seen from outside.
+        Vertex indices, counter-clockwise seen from outside (read-only).
     feature_lines : dict[str, (n,) int64]
         The 11 feature lines of SPEC §1.2, ordered vertex indices.
     feature_line_views : dict[str, tuple[str, ...]]
@@ -154,10 +160,19 @@ class Head:
         Whether the line's last vertex joins its first.
     landmarks : dict[str, int]
         Named vertex indices (:data:`LANDMARK_NAMES`).
-    muscles : list[MuscleSpec]
-        The 18 muscles; ``muscle_rows`` is an alias.
+    muscles : list[facers.Muscle]
+        The 18 muscles (Table 1 and its mirror), at their current positions.
+    muscle_specs : list[MuscleSpec]
+        The same muscles with the vertices their ends are attached to (the rig file's form).
     jaw : Jaw
-        Pivot and per-vertex weights.
+        Pivot and per-vertex weights (eq. 8).
+
+    Examples
+    --------
+    >>> import facers
+    >>> head = facers.load_generic()
+    >>> smile = head.pose("happy")            # (N, 3) float32
+    >>> image = facers.render(smile, head.triangles, view="three_quarter")
     """
 
     def __init__(
@@ -171,22 +186,36 @@ class Head:
         muscles: list[MuscleSpec],
         jaw: Jaw,
     ) -> None:
-        self.vertices = vertices
-        self.triangles = triangles
-        self.feature_lines = feature_lines
-        self.feature_line_views = feature_line_views
-        self.feature_line_closed = feature_line_closed
-        self.landmarks = landmarks
-        self.muscles = muscles
-        self.jaw = jaw
+        self.vertices = _frozen(np.asarray(vertices, np.float32))
+        self.triangles = _frozen(np.asarray(triangles, np.int64))
+        self.feature_lines = {k: _frozen(np.asarray(v, np.int64)) for k, v in feature_lines.items()}
+        self.feature_line_views = dict(feature_line_views)
+        self.feature_line_closed = dict(feature_line_closed)
+        self.landmarks = dict(landmarks)
+        self.muscle_specs = list(muscles)
+        self.muscles = [
+            Muscle(m.name, m.skin, m.bone, m.rs, m.rf, m.zone_deg, m.k) for m in self.muscle_specs
+        ]
+        self.jaw = Jaw(
+            pivot=_frozen(np.asarray(jaw.pivot, np.float64)),
+            weights=_frozen(np.asarray(jaw.weights, np.float32)),
+        )
+        self._players: dict[str, MusclePlayer] = {}
+        self._lock = threading.Lock()
 
     @property
     def muscle_rows(self) -> list[MuscleSpec]:
-        """The muscles (alias of :attr:`muscles`)."""
-        return self.muscles
+        """The muscles with their attachment vertices (alias of :attr:`muscle_specs`)."""
+        return self.muscle_specs
+
+    @property
+    def muscle_names(self) -> list[str]:
+        """The muscles' names, in rig order."""
+        return [m.name for m in self.muscles]
 
     @property
     def n_vertices(self) -> int:
+        """Number of vertices N."""
         return int(self.vertices.shape[0])
 
     def landmark(self, name: str) -> NDArray[np.float32]:
@@ -195,11 +224,126 @@ class Head:
             raise RigError(f"unknown landmark {name!r}; known: {', '.join(sorted(self.landmarks))}")
         return self.vertices[self.landmarks[name]]  # type: ignore[no-any-return]
 
+    def with_vertices(self, vertices: Any) -> Head:
+        """The same rig on new vertex positions (same topology).
+
+        Feature lines, landmarks and jaw weights are per-vertex and carry over; each muscle end
+        keeps its offset from the vertex it is attached to, so the muscles follow the mesh.
+        """
+        new = as_float_array(vertices, "vertices", (self.n_vertices, 3))
+        old = self.vertices.astype(np.float64)
+        specs = []
+        for m in self.muscle_specs:
+            skin = new[m.skin_vertex] + (np.asarray(m.skin) - old[m.skin_vertex])
+            bone = new[m.bone_vertex] + (np.asarray(m.bone) - old[m.bone_vertex])
+            specs.append(
+                m._replace(skin=tuple(map(float, skin)), bone=tuple(map(float, bone)))  # type: ignore[arg-type]
+            )
+        pivot_vertex = int(np.argmin(np.linalg.norm(old - self.jaw.pivot, axis=1)))
+        pivot = new[pivot_vertex] + (self.jaw.pivot - old[pivot_vertex])
+        return Head(
+            new,
+            self.triangles,
+            self.feature_lines,
+            self.feature_line_views,
+            self.feature_line_closed,
+            self.landmarks,
+            specs,
+            Jaw(pivot=pivot, weights=self.jaw.weights),
+        )
+
+    def player(self, rule: str = DEFAULT_RULE) -> MusclePlayer:
+        """The muscles' precomputed unit displacement fields for ``rule`` (built once)."""
+        with self._lock:
+            if rule not in self._players:
+                self._players[rule] = MusclePlayer(self.vertices, self.muscles, rule=rule)
+            return self._players[rule]
+
+    def pose(
+        self,
+        preset: str | None = None,
+        *,
+        contractions: Mapping[str, float] | None = None,
+        intensity: float = 1.0,
+        jaw_deg: float | None = None,
+        rule: str = DEFAULT_RULE,
+        out: NDArray[np.float32] | None = None,
+    ) -> NDArray[np.float32]:
+        """Posed vertices: muscles on the neutral mesh, then the jaw (eqs. 5–8).
+
+        Parameters
+        ----------
+        preset : str, optional
+            A key of :data:`facers.PRESETS` (Table 2).
+        contractions : mapping of str → float, optional
+            Added to the preset: a Table 1 name (``"Zygomatic_Major"``) sets both sides, a
+            sided name (``"Zygomatic_Major_L"``) one side. Values are Table 2's units.
+        intensity : float
+            Scales muscles and jaw together; 0 is neutral, 1 the preset as tabled.
+        jaw_deg : float, optional
+            Jaw opening in degrees (positive opens); defaults to the preset's.
+        rule : {"simpleface", "paper"}
+            The muscle rule (see :mod:`facers.muscles` and :data:`facers.expressions.GAIN`).
+        out : (N, 3) float32, optional
+            Buffer for the result (for playback without allocation).
+
+        Returns
+        -------
+        (N, 3) float32
+        """
+        c, jaw = contraction_vector(
+            self.muscle_names, preset, contractions, intensity=intensity, jaw_deg=jaw_deg
+        )
+        if rule not in GAIN:
+            raise InputError(f"rule: unknown rule {rule!r}; valid: {', '.join(GAIN)}")
+        posed = self.player(rule).frame(c * GAIN[rule], out=out)
+        if jaw:
+            posed = jaw_rotate(posed, self.jaw.weights, self.jaw.pivot, jaw)
+            if out is not None:
+                out[...] = posed
+                return out
+        return posed
+
+    def export(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        preset: str | None = None,
+        contractions: Mapping[str, float] | None = None,
+        intensity: float = 1.0,
+        jaw_deg: float | None = None,
+        rule: str = DEFAULT_RULE,
+    ) -> Path:
+        """Write the head to ``path`` (``.obj`` or ``.glb``, by suffix).
+
+        ``.glb`` carries the neutral mesh, one morph target per muscle, the six presets as
+        animations and the jaw as a skinned joint (:func:`facers.export.head_rig`); a pose given
+        here is written as the mesh's default morph weights. ``.obj`` writes the posed mesh.
+        """
+        target = Path(path)
+        if target.suffix.lower() == ".glb":
+            c, jaw = contraction_vector(
+                self.muscle_names, preset, contractions, intensity=intensity, jaw_deg=jaw_deg
+            )
+            rig = head_rig(self, rule, contractions=c, jaw_deg=jaw)
+            return export_mesh(target, self.vertices, self.triangles, rig=rig)
+        posed = self.pose(
+            preset, contractions=contractions, intensity=intensity, jaw_deg=jaw_deg, rule=rule
+        )
+        return export_mesh(target, posed, self.triangles)
+
     def __repr__(self) -> str:
         return (
             f"Head({self.n_vertices} vertices, {len(self.triangles)} triangles, "
             f"{len(self.feature_lines)} feature lines, {len(self.muscles)} muscles)"
         )
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    """A read-only copy: a Head's arrays are shared (the generic head is cached)."""
+    a = np.array(a, copy=True)
+    a.flags.writeable = False
+    return a
 
 
 # --- OBJ ------------------------------------------------------------------------------------
@@ -417,12 +561,10 @@ def parse_rig(
     if missing:
         raise RigError(f"{source}: muscles: missing {', '.join(missing)}")
     for m in muscles:
-        if not 0.0 < m.rs < m.rf:
-            raise RigError(f"{source}: muscle {m.name}: need 0 < rs < rf, got rs={m.rs}, rf={m.rf}")
-        if not 0.0 < m.zone_deg <= 180.0:
-            raise RigError(
-                f"{source}: muscle {m.name}: zone_deg must be in (0, 180], got {m.zone_deg}"
-            )
+        try:
+            Muscle(m.name, m.skin, m.bone, m.rs, m.rf, m.zone_deg, m.k)
+        except InputError as exc:
+            raise RigError(f"{source}: muscle {m.name}: {exc}") from None
 
     jaw_in = _as_mapping(_get(top, "jaw", source), f"{source}: jaw")
     pivot = np.asarray(_as_point(_get(jaw_in, "pivot", f"{source}: jaw"), f"{source}: jaw.pivot"))

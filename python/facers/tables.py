@@ -8,7 +8,13 @@ and their mirrors (x → −x) the left ones (``_L``).
 Decisions recorded here (SPEC §3):
 
 - V1 (起点) is the skin insertion, V2 the bone attachment that skin is pulled towards.
-- Muscle 8 (Lateral_Corigator) has both ends near the midline; it is kept as the table reads.
+- Muscle 8 (Lateral_Corigator) has both ends near the midline and may read either way (SPEC §3).
+  facers reads it **reversed**: V2 (0, 0.587, 0.685), high on the forehead, is the skin end and V1
+  (∓0.0024, 0.420, 0.640), at the glabella, the bone end — the corrugator pulls the brow region
+  down and in, towards the glabella, as anatomy has it. Read as printed it would lift the inner
+  brows (angry would raise them, against Fig. 11), and its two mirrored copies would share one
+  bone end on the midline and, added up, pull the forehead through it. :data:`TABLE1` stays
+  verbatim; :func:`muscle_rows` applies the decision (see :data:`REVERSED`).
 - K of muscle 2 (Angular_Depressor, 0.002) breaks the K = 0.02 × SimpleFace-clamp pattern and
   may be a misprint; the table's number is kept.
 - The sixth preset, 愤怒 in the paper, is SimpleFace's "Disgust"; facers calls it ``disgust``.
@@ -18,7 +24,15 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-__all__ = ["MUSCLE_NAMES", "PRESET_NAMES", "TABLE1", "TABLE2", "MuscleRow", "muscle_rows"]
+__all__ = [
+    "MUSCLE_NAMES",
+    "PRESET_NAMES",
+    "REVERSED",
+    "TABLE1",
+    "TABLE2",
+    "MuscleRow",
+    "muscle_rows",
+]
 
 
 class MuscleRow(NamedTuple):
@@ -59,15 +73,21 @@ TABLE2: dict[str, tuple[float, ...]] = {
     "disgust": (0.016, 0.0, 0.004, 0.0, 0.008, 0.022, 0.014, 0.046, 0.0),
 }
 
+#: Table 1 muscles whose skin and bone ends facers swaps (see the module docstring).
+REVERSED: frozenset[str] = frozenset({"Lateral_Corigator"})
+
 #: The six preset names, in Table 2's order.
 PRESET_NAMES: tuple[str, ...] = tuple(TABLE2)
 
 
 def muscle_rows() -> list[MuscleRow]:
     """The 18 muscles: each Table 1 row as the subject's right muscle (``name_R``, as printed)
-    followed by its mirror x → −x, the subject's left (``name_L``)."""
+    followed by its mirror x → −x, the subject's left (``name_L``); the rows named in
+    :data:`REVERSED` have their ends swapped."""
     rows: list[MuscleRow] = []
     for row in TABLE1:
+        if row.name in REVERSED:
+            row = row._replace(skin=row.bone, bone=row.skin)
         rows.append(row._replace(name=f"{row.name}_R"))
         sx, sy, sz = row.skin
         bx, by, bz = row.bone
