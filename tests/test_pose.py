@@ -5,11 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import facers
 import numpy as np
 import pygltflib
 import pytest
-
-import facers
 from facers.expressions import DEFAULT_RULE, GAIN, PRESETS
 
 

@@ -11,10 +11,11 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 from .errors import FacersIOError
 
-__all__ = ["atomic_outputs", "output_path"]
+__all__ = ["atomic_outputs", "output_path", "write_image"]
 
 
 def output_path(path: str | os.PathLike[str], name: str = "path") -> Path:
@@ -53,3 +54,22 @@ def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
         for tmp in temps:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
+
+
+def write_image(path: str | os.PathLike[str], image: Any, name: str = "path") -> Path:
+    """Write an RGB uint8 image as PNG or JPEG (by suffix), atomically."""
+    import cv2
+    import numpy as np
+
+    target = output_path(path, name)
+    ext = target.suffix.lower()
+    if ext not in (".png", ".jpg", ".jpeg"):
+        raise FacersIOError(f"{name}: unknown image format {ext!r} in {target} (use .png or .jpg)")
+    arr = np.ascontiguousarray(image)
+    bgr = cv2.cvtColor(arr, cv2.COLOR_RGB2BGR) if arr.ndim == 3 and arr.shape[2] == 3 else arr
+    ok, data = cv2.imencode(ext, bgr)
+    if not ok:
+        raise FacersIOError(f"{name}: cannot encode {target}")
+    with atomic_outputs(target) as (tmp,):
+        tmp.write_bytes(data.tobytes())
+    return target

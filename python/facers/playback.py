@@ -137,7 +137,7 @@ def write_video(
             for frame in frames:
                 if writer is None:
                     h, w = frame.shape[:2]
-                    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*fourcc), fps, (w, h))
+                    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter.fourcc(*fourcc), fps, (w, h))
                     if not writer.isOpened():
                         raise FacersIOError(
                             f"path: OpenCV cannot open a {fourcc} writer for {target}"
