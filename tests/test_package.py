@@ -16,3 +16,9 @@ def test_every_error_is_a_facers_error() -> None:
     assert issubclass(facers.InputError, ValueError)
     assert issubclass(facers.FacersIOError, OSError)
     assert issubclass(facers.IndexRangeError, IndexError)
+
+
+def test_public_api_is_importable() -> None:
+    for name in facers.__all__:
+        assert getattr(facers, name) is not None, name
+    assert list(facers.PRESETS) == ["happy", "angry", "surprise", "sad", "fear", "disgust"]

@@ -17,6 +17,7 @@ from .errors import (
     RigError,
     ShapeError,
 )
+from .expressions import PRESETS, Preset
 from .head import Head, load_generic, load_head
 from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
@@ -27,6 +28,7 @@ from .warp import triangulate, warp_piecewise_affine
 __version__: str = _core.__version__
 
 __all__ = [
+    "PRESETS",
     "RBF",
     "VIEWS",
     "Camera",
@@ -40,6 +42,7 @@ __all__ = [
     "Muscle",
     "MusclePlayer",
     "NonFiniteError",
+    "Preset",
     "RigError",
     "ShapeError",
     "__version__",
