@@ -22,9 +22,10 @@ SIZE = 256
 def blurred(mask: NDArray[np.bool_], seed: int = 0) -> NDArray[np.uint8]:
     """A two-tone image of ``mask`` (grey 60 / 190), blurred (σ = 2 px) with a little noise."""
     img = np.where(mask, 190.0, 60.0).astype(np.float32)
-    img = cv2.GaussianBlur(img, (0, 0), 2.0)
+    img = np.asarray(cv2.GaussianBlur(img, (0, 0), 2.0), np.float32)
     img += np.random.default_rng(seed).normal(0.0, 3.0, img.shape).astype(np.float32)
-    return np.clip(img, 0, 255).round().astype(np.uint8)
+    out: NDArray[np.uint8] = np.clip(img, 0, 255).round().astype(np.uint8)
+    return out
 
 
 def ellipse_image(cx: float, cy: float, a: float, b: float) -> NDArray[np.uint8]:
@@ -201,6 +202,19 @@ def test_force_from_an_edge_map() -> None:
     assert fit.residual < 0.05
 
 
+def test_force_from_a_strength_map_is_sub_pixel() -> None:
+    rows, cols = np.mgrid[0:SIZE, 0:SIZE]
+    r = np.hypot(cols - 128.4, rows - 127.7)
+    ridge = np.exp(-((r - 50.0) ** 2) / (2.0 * 1.5**2))  # a boundary probability, say
+    force = snake.ForceField.from_edges(ridge, threshold=0.3)
+    assert force.edge_normals is not None
+    radial = np.abs(np.linalg.norm(force.edge_points - [128.4, 127.7], axis=1) - 50.0)
+    assert force.edge_points.shape[0] > 250 and radial.mean() < 0.05
+    fit = snake.fit_snake(force, ellipse(128.4, 127.7, 58.0, 58.0, 100), closed=True)
+    err = np.abs(np.linalg.norm(fit.points - [128.4, 127.7], axis=1) - 50.0)
+    assert fit.converged and err.mean() < 0.1
+
+
 def test_points_outside_the_region_are_pulled_in() -> None:
     img = ellipse_image(128.0, 128.0, 40.0, 40.0)
     force = snake.ForceField.from_image(img, roi=(78, 78, 178, 178))
@@ -316,6 +330,8 @@ LINE = np.stack([np.linspace(20.0, 200.0, 10), np.full(10, 60.0)], 1)
         ({"image": np.zeros((SIZE, SIZE), np.float64)}, DTypeError, "image"),
         ({"image": np.zeros((SIZE, SIZE, 5), np.uint8)}, ShapeError, "image"),
         ({"image": np.full((SIZE, SIZE), 90, np.uint8)}, InputError, "no edges"),
+        ({"init": LINE + 1000.0}, InputError, "lies outside the 256 x 256 image"),
+        ({"image": np.zeros((2, 2), np.uint8), "init": LINE / 100.0}, InputError, "outside"),
     ],
 )
 def test_bad_input_raises_facers_errors(

@@ -9,30 +9,35 @@ the convention of :mod:`facers.warp`). It minimizes
 where ``d`` is the distance to the nearest image edge, by the semi-implicit step of Kass, Witkin &
 Terzopoulos (SPEC §1.5)
 
-    x_t = (A + γI)⁻¹ (γ x_{t−1} + F(x_{t−1})),   F = −∂E_ext/∂x = κ (e(x) − x),
+    x_t = (A + γI)⁻¹ (γ x_{t−1} + F(x_{t−1})),   F = −∂E_ext/∂x = κ ((e − x)·n) n,
 
-with ``A`` the pentadiagonal stiffness matrix, rows ``[β, −α−4β, 2α+6β, −α−4β, β]``, and
-``e(x)`` the nearest edge point. The internal forces are implicit (unconditionally stable); the
-external force is explicit, so γ acts as an inverse step size: far from the other terms each
-step moves a point the fraction ``κ/γ`` of its distance to the edge (0.5 with the defaults).
+with ``A`` the pentadiagonal stiffness matrix, rows ``[β, −α−4β, 2α+6β, −α−4β, β]``, ``e`` the
+nearest edge point and ``n`` the edge's unit normal there (SPEC writes ``−f_x`` for ``F``). The
+internal forces are implicit (unconditionally stable); the external force is explicit, so γ
+acts as an inverse step size: each step moves a point about the fraction ``κ/γ`` of its
+distance to the edge (0.5 with the defaults, so a line 8 px off settles in ~11 steps).
 
 External force: a distance-transform force
 ------------------------------------------
-:class:`ForceField` stores, for every pixel of a region of interest, the vector from the pixel to
-its nearest edge point. It was chosen over gradient vector flow because
+:class:`ForceField` pulls every pixel of a region of interest towards its nearest edge point.
+It was chosen over gradient vector flow because
 
 - its reach is unlimited (GVF's grows with the square root of its diffusion iterations) and it
-  costs one edge detection and one distance transform, a few milliseconds for a 512² image,
-  where GVF needs hundreds of diffusion sweeps or a large sparse solve;
+  costs one edge detection and one distance transform, a few milliseconds for the region of a
+  snake on a 512² image, where GVF needs hundreds of diffusion sweeps or a large sparse solve;
 - its equilibrium is *on* the edge with sub-pixel accuracy: edge points are the ridge of the
   gradient magnitude refined by a parabola across the edge (like Canny's non-maximum
-  suppression, with hysteresis), and the vector field ``e − p`` is exactly linear inside each
-  Voronoi cell of the edge points, so bilinear sampling reproduces it there;
+  suppression, with hysteresis), and the force is exactly linear inside each Voronoi cell of
+  the edge points, so bilinear sampling reproduces it there;
+- the force acts across the edge only (towards the edge's tangent line at the nearest edge
+  point), so points do not snap to the discrete edge points along the line, which would fight
+  the tension and keep the line jittering;
 - its magnitude is a distance in pixels, which gives the fit a readable residual
   (:attr:`SnakeFit.residual`).
 
 Like GVF it pulls a point towards the *nearest* edge: start the snake closer to the wanted contour
-than to any other (the global alignment of §1.3.2 does that).
+than to any other (the global alignment of §1.3.2 does that), and give the region of interest a
+margin at least the expected distance.
 
 Linear systems
 --------------
@@ -224,12 +229,23 @@ class ForceField:
         Parameters
         ----------
         edges : (H, W) bool or real
-            Edge pixels: ``True``, or values ``>= threshold × max`` of a strength map (e.g. a
-            Canny output, a segmentation boundary). Edge points sit at the pixel centres.
+            A bool map marks edge pixels; the edge points sit at their centres and the force is
+            the vector to the nearest one. A real map is an edge *strength* (high on the
+            contour: a gradient magnitude, a boundary probability); its edge points are the
+            pixels on a ridge of the map (a maximum across the ridge, Steger's detector: the
+            Hessian's most negative direction) at least ``threshold × max`` strong, refined to
+            the ridge's sub-pixel centre, and the force is taken across the ridge as for
+            :meth:`from_image`. For a silhouette, pass the foreground mask as a uint8 image to
+            :meth:`from_image` instead: its edges come out sub-pixel.
         threshold : float
-            Fraction of the map's maximum (in the region) that makes a pixel an edge.
+            For a real map, the fraction of its maximum (in the region) a ridge must reach.
         roi : (col0, row0, col1, row1), optional
             As in :meth:`from_image`.
+
+        Raises
+        ------
+        InputError
+            No edge in the region, NaN or infinity in the map, an empty region.
         """
         arr = np.asarray(edges)
         if arr.dtype.kind not in "biuf":
@@ -243,12 +259,15 @@ class ForceField:
         crop = arr[r0:r1, c0:c1].astype(np.float64)
         if not np.isfinite(crop).all():
             raise InputError("edges: map holds NaN or infinity")
-        top = float(crop.max())
-        if top <= 0.0:
+        normals: NDArray[np.float64] | None = None
+        if arr.dtype == np.bool_:
+            rows, cols = np.nonzero(crop)
+            pts = np.stack([cols, rows], 1).astype(np.float64)
+        else:
+            pts, normals = _ridge_points(crop, frac)
+        if pts.shape[0] == 0:
             raise InputError(f"edges: no edge pixels in the region {(c0, r0, c1, r1)}")
-        rows, cols = np.nonzero(crop >= frac * top)
-        pts = np.stack([cols, rows], 1).astype(np.float64)
-        return _distance_field(pts, None, (c1 - c0, r1 - r0), (c0, r0))
+        return _distance_field(pts, normals, (c1 - c0, r1 - r0), (c0, r0))
 
     def sample(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Bilinear samples of the force at ``points`` (n, 2) ``(col, row)``; returns (n, 2)."""
@@ -318,6 +337,44 @@ def _edge_points(
     t, nx, ny = t[keep], nx[keep], ny[keep]
     pos = np.stack([cols[keep] + t * nx, rows[keep] + t * ny], 1)
     return pos, np.stack([nx, ny], 1)
+
+
+def _ridge_points(
+    strength: NDArray[np.float64], frac: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Sub-pixel ridge points of a strength map and their unit normals (Steger 1998): at each
+    pixel the eigenvector n of the Hessian's eigenvalue of largest magnitude, which must be
+    negative, is the direction across the ridge; the second-order Taylor model along n peaks at
+    t = −(∇S·n) / (nᵀHn), kept if it falls inside the pixel."""
+    top = float(strength.max())
+    if top <= 0.0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    cand = strength >= frac * top
+    cand[0, :] = cand[-1, :] = cand[:, 0] = cand[:, -1] = False
+    r, c = np.nonzero(cand)
+    s = strength
+    s0 = s[r, c]
+    gx = 0.5 * (s[r, c + 1] - s[r, c - 1])
+    gy = 0.5 * (s[r + 1, c] - s[r - 1, c])
+    hxx = s[r, c + 1] - 2.0 * s0 + s[r, c - 1]
+    hyy = s[r + 1, c] - 2.0 * s0 + s[r - 1, c]
+    hxy = 0.25 * (s[r + 1, c + 1] - s[r + 1, c - 1] - s[r - 1, c + 1] + s[r - 1, c - 1])
+    # The eigenvalue of largest magnitude must be negative: across a ridge the map curves down
+    # most strongly (the weaker, along-ridge curvature of a curved ridge is not a ridge).
+    mean, root = 0.5 * (hxx + hyy), np.sqrt(0.25 * (hxx - hyy) ** 2 + hxy**2)
+    lam = np.where(mean <= 0.0, mean - root, mean + root)
+    # Eigenvector of λ: (hxy, λ − hxx) or (λ − hyy, hxy), whichever is better conditioned.
+    v1 = np.stack([hxy, lam - hxx], 1)
+    v2 = np.stack([lam - hyy, hxy], 1)
+    v = np.where((np.abs(lam - hxx) > np.abs(lam - hyy))[:, None], v1, v2)
+    norm = np.hypot(v[:, 0], v[:, 1])
+    ok = (lam < 0.0) & (norm > 0.0)
+    n = v[ok] / norm[ok, None]
+    t = -(gx[ok] * n[:, 0] + gy[ok] * n[:, 1]) / lam[ok]
+    inside = (np.abs(t * n[:, 0]) <= 0.5) & (np.abs(t * n[:, 1]) <= 0.5)
+    n, t = n[inside], t[inside]
+    pts = np.stack([c[ok][inside] + t * n[:, 0], r[ok][inside] + t * n[:, 1]], 1)
+    return pts.astype(np.float64), n
 
 
 def _bilinear(img: NDArray[np.float32], x: NDArray[Any], y: NDArray[Any]) -> NDArray[np.float64]:
@@ -515,9 +572,9 @@ class SnakeFit:
     iterations : int
         Semi-implicit steps taken.
     converged : bool
-        Whether the last step moved no point by more than ``tol``.
+        Whether the last step moved no point by more than ``tol`` across the line.
     max_move : float
-        The largest point displacement of the last step, pixels.
+        The largest displacement across the line in the last step, pixels.
     residual : float
         Mean distance (pixels) from the fitted points to their nearest edge point, for a
         distance force; NaN for a given force.
@@ -558,7 +615,10 @@ def fit_snake(
     ends : "fixed" | "free" | (start, end)
         For open lines: fixed end points stay where ``init`` puts them; free ones move with the
         external force under natural boundary conditions. A pair sets the two ends separately.
-        Ignored for closed lines.
+        Ignored for closed lines. Under tension (α > 0) a free end also slides slowly along
+        the contour towards the line's middle, as a string with a loose end does; the fit
+        stops when the line stops moving *across* itself (see ``tol``), which bounds the slide
+        to about a pixel from the defaults. Use α = 0 to avoid it.
     alpha : float, default 0.05
         Tension (≥ 0): weight of the squared distance between neighbouring points. Pulls a
         closed line inwards by about ``α (2π/n)² r / κ`` pixels on a circle of radius r.
@@ -573,7 +633,8 @@ def fit_snake(
     iterations : int, default 200
         The most steps to take.
     tol : float, default 0.01
-        Convergence: stop once no point moves more than ``tol`` pixels in a step.
+        Convergence: stop once no point moves more than ``tol`` pixels across the line (along
+        the polyline's normal) in a step; motion along the line only re-spaces the points.
     resample_every : int, default 0
         Redistribute the points evenly along the line (by arc length, ends kept) every this
         many steps; 0 never. Off by default: the external force acts across the line only, so
@@ -612,8 +673,14 @@ def fit_snake(
         force = image_or_force
     else:
         img = as_image(image_or_force, "image")
-        lo = np.floor(x.min(0) - DEFAULT_MARGIN).astype(int)
-        hi = np.ceil(x.max(0) + DEFAULT_MARGIN).astype(int) + 1
+        h, w = img.shape[:2]
+        lo = np.maximum(np.floor(x.min(0) - DEFAULT_MARGIN), 0).astype(int)
+        hi = np.minimum(np.ceil(x.max(0) + DEFAULT_MARGIN) + 1, [w, h]).astype(int)
+        if np.any(hi - lo < 3):
+            raise InputError(
+                f"init: the line (columns {x[:, 0].min():.1f}..{x[:, 0].max():.1f}, rows "
+                f"{x[:, 1].min():.1f}..{x[:, 1].max():.1f}) lies outside the {w} x {h} image"
+            )
         force = ForceField.from_image(img, roi=(lo[0], lo[1], hi[0], hi[1]))
 
     system = _System(n, a, b, g, bool(closed), fixed)
