@@ -215,6 +215,20 @@ def test_force_from_a_strength_map_is_sub_pixel() -> None:
     assert fit.converged and err.mean() < 0.1
 
 
+def test_a_field_around_the_line() -> None:
+    img = ellipse_image(128.0, 128.0, 60.0, 40.0)
+    init = ellipse(128.0, 128.0, 68.0, 48.0, 80)
+    force = snake.ForceField.around(img, init, margin=10.0, sigma=1.5)
+    assert force.origin == (50, 70) and force.shape == (117, 157)
+    a = snake.fit_snake(force, init, closed=True)
+    b = snake.fit_snake(img, init, closed=True)
+    err = distance_to(ellipse(128.0, 128.0, 60.0, 40.0, 4000), a.points)
+    assert err.mean() < 0.3
+    assert np.abs(a.points - b.points).max() < 0.2  # σ 1.5 vs 2 px: the same edge
+    with pytest.raises(InputError, match="margin"):
+        snake.ForceField.around(img, init, margin=-1.0)
+
+
 def test_points_outside_the_region_are_pulled_in() -> None:
     img = ellipse_image(128.0, 128.0, 40.0, 40.0)
     force = snake.ForceField.from_image(img, roi=(78, 78, 178, 178))
@@ -295,7 +309,7 @@ def test_zero_force_shrinks_a_circle_as_predicted(resample_every: int) -> None:
     s = 2.0 - 2.0 * np.cos(2.0 * np.pi / n)
     expect = r0 * (gamma / (gamma + alpha * s + beta * s * s)) ** steps
     radii = np.linalg.norm(fit.points - 128.0, axis=1)
-    assert fit.iterations == steps and not fit.converged
+    assert fit.iterations == steps and not fit.converged and np.isnan(fit.residual)
     assert np.allclose(radii, expect, rtol=1e-9)
     assert expect < 0.9 * r0
 

@@ -221,6 +221,35 @@ class ForceField:
         return _distance_field(pts, normals, (c1 - c0, r1 - r0), (c0, r0))
 
     @staticmethod
+    def around(
+        image: ArrayLike,
+        points: ArrayLike,
+        *,
+        margin: float = DEFAULT_MARGIN,
+        sigma: float = 2.0,
+        low: float = 0.1,
+        high: float = 0.2,
+        name: str = "points",
+    ) -> ForceField:
+        """:meth:`from_image` on the bounding box of ``points`` (n, 2) ``(col, row)`` grown by
+        ``margin`` pixels (the most a line should travel), clipped to the image. This is what
+        :func:`fit_snake` builds from a photo; use it to set the edge parameters, or to share
+        one field between lines (pass all their points)."""
+        img = as_image(image, "image")
+        pts = as_float_array(points, name, ("N", 2), np.float64)
+        pad = _nonnegative(margin, "margin")
+        h, w = img.shape[:2]
+        lo = np.maximum(np.floor(pts.min(0) - pad), 0).astype(int)
+        hi = np.minimum(np.ceil(pts.max(0) + pad) + 1, [w, h]).astype(int)
+        if np.any(hi - lo < 3):
+            raise InputError(
+                f"{name}: the line (columns {pts[:, 0].min():.1f}..{pts[:, 0].max():.1f}, rows "
+                f"{pts[:, 1].min():.1f}..{pts[:, 1].max():.1f}) lies outside the {w} x {h} image"
+            )
+        roi = (int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+        return ForceField.from_image(img, sigma=sigma, low=low, high=high, roi=roi)
+
+    @staticmethod
     def from_edges(
         edges: ArrayLike, *, threshold: float = 0.5, roi: Sequence[int] | None = None
     ) -> ForceField:
@@ -576,8 +605,8 @@ class SnakeFit:
     max_move : float
         The largest displacement across the line in the last step, pixels.
     residual : float
-        Mean distance (pixels) from the fitted points to their nearest edge point, for a
-        distance force; NaN for a given force.
+        Mean distance (pixels) from the fitted points to the nearest edge, measured across it
+        (the force's magnitude), for a distance force; NaN for a given force.
     """
 
     points: NDArray[np.float64]
@@ -606,10 +635,12 @@ def fit_snake(
     Parameters
     ----------
     image_or_force : (H, W) or (H, W, C) uint8, or ForceField
-        A photo (its force field is built by :meth:`ForceField.from_image` with the defaults,
-        on the snake's bounding box grown by 32 pixels), or a prepared :class:`ForceField`.
+        A photo (its force field is built by :meth:`ForceField.around` with the defaults: edges
+        of the photo smoothed by σ = 2 px, on the snake's bounding box grown by 32 pixels), or
+        a prepared :class:`ForceField`.
     init : (n, 2) float
-        The starting polyline ``(col, row)``, pixels; n ≥ 3. Converted to float64.
+        The starting polyline ``(col, row)``, pixels; n ≥ 3. Converted to float64. For a
+        closed line do not repeat the first point at the end: the line closes itself.
     closed : bool
         A closed line (the last point joins the first) or an open one.
     ends : "fixed" | "free" | (start, end)
@@ -672,16 +703,7 @@ def fit_snake(
     if isinstance(image_or_force, ForceField):
         force = image_or_force
     else:
-        img = as_image(image_or_force, "image")
-        h, w = img.shape[:2]
-        lo = np.maximum(np.floor(x.min(0) - DEFAULT_MARGIN), 0).astype(int)
-        hi = np.minimum(np.ceil(x.max(0) + DEFAULT_MARGIN) + 1, [w, h]).astype(int)
-        if np.any(hi - lo < 3):
-            raise InputError(
-                f"init: the line (columns {x[:, 0].min():.1f}..{x[:, 0].max():.1f}, rows "
-                f"{x[:, 1].min():.1f}..{x[:, 1].max():.1f}) lies outside the {w} x {h} image"
-            )
-        force = ForceField.from_image(img, roi=(lo[0], lo[1], hi[0], hi[1]))
+        force = ForceField.around(image_or_force, x, name="init")
 
     system = _System(n, a, b, g, bool(closed), fixed)
     converged = False
