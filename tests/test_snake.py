@@ -373,6 +373,7 @@ def test_bad_input_raises_facers_errors(
         (lambda: snake.ForceField.from_edges(np.zeros((0, 9))), InputError, "edges"),
         (lambda: snake.ForceField.given(np.zeros((9, 9, 3))), ShapeError, "field"),
         (lambda: snake.ForceField.given(np.zeros((9, 9, 2)), origin=(1,)), InputError, "origin"),
+        (lambda: snake.ForceField((0, 0), "given"), InputError, "either field"),
     ],
 )
 def test_bad_force_field_input(call: Any, error: type[FacersError], words: str) -> None:

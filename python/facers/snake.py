@@ -88,7 +88,8 @@ MIN_GRADIENT = 0.5
 class ForceField:
     """An external force on a pixel grid covering a region of interest of an image.
 
-    Build one with :meth:`from_image`, :meth:`from_edges` or :meth:`given`.
+    Build one with :meth:`from_image`, :meth:`around`, :meth:`from_edges` or :meth:`given`
+    (the constructor itself takes the internal representation).
 
     Attributes
     ----------
@@ -101,7 +102,8 @@ class ForceField:
     edge_points : (m, 2) float64
         The edge points a distance force pulls towards, image coordinates (empty if given).
     edge_normals : (m, 2) float64 or None
-        Their unit normals (the image gradient's direction) for :meth:`from_image`, else None.
+        Their unit normals (across the edge) for :meth:`from_image` and real-valued maps in
+        :meth:`from_edges`; None for bool edge maps and given fields.
 
     A distance force is not stored per pixel: the region keeps, per pixel, the label of its
     nearest edge pixel (the distance transform's output), and :meth:`sample` evaluates the
@@ -126,6 +128,8 @@ class ForceField:
         edge_points: NDArray[np.float64] | None = None,
         edge_normals: NDArray[np.float64] | None = None,
     ) -> None:
+        if (field is None) == (labels is None or table is None):
+            raise InputError("ForceField: give either field, or labels and table")
         self.origin = origin
         self.kind = kind
         self._field = field
@@ -137,7 +141,8 @@ class ForceField:
     @property
     def shape(self) -> tuple[int, int]:
         grid = self._field if self._field is not None else self._labels
-        assert grid is not None
+        if grid is None:  # pragma: no cover - excluded by the constructor
+            raise InputError("ForceField: no grid")
         return int(grid.shape[0]), int(grid.shape[1])
 
     @property
@@ -152,7 +157,8 @@ class ForceField:
 
     def _at_pixels(self, pix: NDArray[np.intp]) -> NDArray[np.float64]:
         """The distance force at integer region pixels (k, 2) ``(col, row)``."""
-        assert self._labels is not None and self._table is not None
+        if self._labels is None or self._table is None:  # pragma: no cover - see __init__
+            raise InputError("ForceField: not a distance force")
         entry = self._table[self._labels[pix[:, 1], pix[:, 0]]]
         d = entry[:, :2] - pix
         if self.edge_normals is None:
