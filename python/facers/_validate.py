@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from .errors import DTypeError, IndexRangeError, InputError, NonFiniteError, ShapeError
 
 __all__ = [
+    "as_finite",
     "as_float_array",
     "as_image",
     "as_indices",
@@ -128,6 +129,17 @@ def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -
         allowed = ", ".join(str(k) for k in channels)
         raise ShapeError(f"{name}: expected {allowed} channels, got {c}")
     return np.ascontiguousarray(arr)
+
+
+def as_finite(value: Any, name: str) -> float:
+    """A finite float."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not np.isfinite(x):
+        raise InputError(f"{name}: must be finite, got {x}")
+    return x
 
 
 def as_unit_interval(value: Any, name: str) -> float:

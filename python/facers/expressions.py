@@ -7,15 +7,14 @@ precomputed once per mesh by :class:`facers.MusclePlayer`, so a frame costs one 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validate import as_finite
 from .errors import InputError
 from .tables import MUSCLE_NAMES, TABLE2
 
@@ -127,19 +126,9 @@ def contraction_vector(
     if contractions is not None:
         _apply(out, index, contractions, "contractions")
     if jaw_deg is not None:
-        jaw = _finite(jaw_deg, "jaw_deg")
-    scale = _finite(intensity, "intensity")
+        jaw = as_finite(jaw_deg, "jaw_deg")
+    scale = as_finite(intensity, "intensity")
     return out * scale, jaw * scale
-
-
-def _finite(value: Any, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise InputError(f"{name}: must be finite, got {x}")
-    return x
 
 
 def _apply(
@@ -148,7 +137,7 @@ def _apply(
     if not isinstance(values, Mapping):
         raise InputError(f"{arg}: expected a mapping of muscle names to contractions")
     for name, value in values.items():
-        c = _finite(value, f"{arg}[{name!r}]")
+        c = as_finite(value, f"{arg}[{name!r}]")
         targets = [index[name]] if name in index else [
             i for suffix in ("_L", "_R") if (i := index.get(f"{name}{suffix}")) is not None
         ]  # fmt: skip

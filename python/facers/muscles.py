@@ -40,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import as_float_array
+from ._validate import as_finite, as_float_array
 from .errors import DTypeError, InputError, ShapeError
 from .tables import MuscleRow, muscle_rows
 
@@ -71,16 +71,6 @@ def _point(value: Any, name: str) -> tuple[float, float, float]:
     if not all(math.isfinite(c) for c in (x, y, z)):
         raise InputError(f"{name}: every coordinate must be finite, got {(x, y, z)}")
     return (x, y, z)
-
-
-def _number(value: Any, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise InputError(f"{name}: must be finite, got {x}")
-    return x
 
 
 @dataclass(frozen=True)
@@ -123,7 +113,7 @@ class Muscle:
         set_(self, "skin", _point(self.skin, "skin"))
         set_(self, "bone", _point(self.bone, "bone"))
         for field in ("rs", "rf", "zone_deg", "k"):
-            set_(self, field, _number(getattr(self, field), field))
+            set_(self, field, as_finite(getattr(self, field), field))
         if not self.rs > 0.0:
             raise InputError(f"rs: must be > 0, got {self.rs}")
         if not self.rf > self.rs:
@@ -365,5 +355,5 @@ def jaw_rotate(vertices: Any, weights: Any, pivot: Any, angle_deg: float) -> NDA
         bad = int(np.flatnonzero((w < 0.0) | (w > 1.0))[0])
         raise InputError(f"weights: element {bad} is {w[bad]}, outside [0, 1]")
     p = _point(pivot, "pivot")
-    angle = _number(angle_deg, "angle_deg")
+    angle = as_finite(angle_deg, "angle_deg")
     return _core.jaw_rotate(v, w, p, angle)
