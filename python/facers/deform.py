@@ -1,0 +1,139 @@
+"""From feature-point displacements to a deformed mesh (paper §1.2–§1.3: eqs. 1 and 3).
+
+The customization fits feature lines in the photos and turns each fitted point into a
+displacement of its vertex (eq. 2). A point constrains only the components its views observe
+(SPEC §1.6: the front photo sees x and y, a profile sees z and y), so the interpolant is fitted
+**per component**, each with its own set of centres: one exponential RBF plus affine function
+(eq. 3) for u_x, one for u_y, one for u_z, evaluated on every vertex by the Rust kernel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validate import as_float_array, as_indices, as_positive
+from .errors import InputError, ShapeError
+from .rbf import rbf_eval, rbf_fit
+
+__all__ = ["DEFAULT_SIGMA_RATIO", "Constraints", "default_sigma", "deform", "global_transform"]
+
+#: σ of eq. 3 as a fraction of the mesh's height (top to bottom of its bounding box). exp(−r/σ)
+#: decays by e over σ: a fraction of the head's size lets a fitted nose move the nose and its
+#: surroundings without dragging the whole face (the affine part carries the global change).
+DEFAULT_SIGMA_RATIO = 0.25
+
+
+def global_transform(
+    vertices: Any, source_size: Any, target_size: Any, origin: Any = None
+) -> NDArray[np.float32]:
+    """Eq. 1: ``V'_i = (V_i − O_i)·l_i / L_i`` for i = x, y, z.
+
+    Parameters
+    ----------
+    vertices : (N, 3) float
+    source_size : (3,) float
+        The generic mesh's measures (L_x, L_y, L_z), e.g. cheek width, head height, depth.
+    target_size : (3,) float
+        The person's measures (l_x, l_y, l_z) in the same sense and units.
+    origin : (3,) float, optional
+        O; defaults to the centre of the vertices' bounding box.
+
+    Returns
+    -------
+    (N, 3) float32
+    """
+    v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+    big_l = as_float_array(source_size, "source_size", (3,), np.float64)
+    small_l = as_float_array(target_size, "target_size", (3,), np.float64)
+    if (big_l <= 0).any() or (small_l <= 0).any():
+        raise InputError("source_size and target_size: every measure must be > 0")
+    if origin is None:
+        o = (v.min(0) + v.max(0)) / 2
+    else:
+        o = as_float_array(origin, "origin", (3,), np.float64)
+    out: NDArray[np.float32] = ((v - o) * (small_l / big_l)).astype(np.float32)
+    return out
+
+
+def default_sigma(vertices: Any) -> float:
+    """σ of eq. 3 for a mesh: :data:`DEFAULT_SIGMA_RATIO` × its height."""
+    v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+    return DEFAULT_SIGMA_RATIO * float(np.ptp(v[:, 1]) or 1.0)
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Displacements of some vertices, component by component.
+
+    Attributes
+    ----------
+    indices : (n,) int
+        Vertex ids (a vertex may appear several times; its values are averaged).
+    values : (n, 3) float64
+        Displacements u (eq. 2); NaN where the component is not observed.
+    """
+
+    indices: NDArray[np.int64]
+    values: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        idx = np.asarray(self.indices)
+        val = np.asarray(self.values, dtype=np.float64)
+        if idx.ndim != 1 or val.shape != (len(idx), 3):
+            raise ShapeError(
+                f"constraints: expected indices (n,) and values (n, 3), got {idx.shape} and "
+                f"{val.shape}"
+            )
+        if np.isinf(val).any():
+            raise InputError("constraints: values must be finite or NaN (unobserved)")
+
+    @property
+    def observed(self) -> NDArray[np.bool_]:
+        """(n, 3) bool: which components each constraint observes."""
+        return ~np.isnan(np.asarray(self.values))
+
+
+def _per_vertex(idx: NDArray[np.int64], val: NDArray[np.float64]) -> tuple[Any, Any]:
+    """Average repeated vertices (NaNs ignored); returns unique ids and (m,) values."""
+    uniq, inverse = np.unique(idx, return_inverse=True)
+    sums = np.zeros(len(uniq))
+    counts = np.zeros(len(uniq))
+    np.add.at(sums, inverse, val)
+    np.add.at(counts, inverse, 1.0)
+    return uniq, sums / counts
+
+
+def deform(vertices: Any, constraints: Constraints, *, sigma: float | None = None) -> Any:
+    """Move every vertex by the interpolated displacement: ``V ← V + f(V)`` (eq. 3).
+
+    Each component of ``f`` is its own interpolant, fitted to the constraints that observe
+    that component (at least 4 non-coplanar vertices); a component nobody observes stays 0.
+
+    Parameters
+    ----------
+    vertices : (N, 3) float
+    constraints : Constraints
+    sigma : float, optional
+        Kernel width of exp(−r/σ) in model units; :func:`default_sigma` when omitted.
+
+    Returns
+    -------
+    (N, 3) float32
+    """
+    v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+    s = default_sigma(v) if sigma is None else as_positive(sigma, "sigma")
+    idx = as_indices(constraints.indices, "constraints.indices", ("n",), len(v)).astype(np.int64)
+    values = np.asarray(constraints.values, dtype=np.float64)
+    out = v.copy()
+    for k in range(3):
+        rows = ~np.isnan(values[:, k])
+        if not rows.any():
+            continue
+        ids, u = _per_vertex(idx[rows], values[rows, k])
+        fit = rbf_fit(v[ids], u, s)
+        out[:, k] += rbf_eval(v, fit.centers, fit.coeffs, fit.affine, s)
+    return out.astype(np.float32)

@@ -1,0 +1,66 @@
+"""Eq. 1 and the per-component eq. 3 deformation."""
+
+from __future__ import annotations
+
+import facers
+import numpy as np
+import pytest
+from facers.deform import Constraints, default_sigma, deform, global_transform
+
+
+def cloud(n: int = 400, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1, 1, (n, 3))
+
+
+def test_global_transform_is_eq_1() -> None:
+    v = cloud()
+    out = global_transform(v, (2.0, 1.0, 4.0), (1.0, 1.0, 2.0), origin=(0, 0, 0))
+    np.testing.assert_allclose(out, v * [0.5, 1.0, 0.5], atol=1e-6)
+    centred = global_transform(v + 5, (1, 1, 1), (1, 1, 1))
+    np.testing.assert_allclose(centred.min(0) + centred.max(0), 0, atol=1e-5)
+    with pytest.raises(facers.InputError, match="> 0"):
+        global_transform(v, (1, 0, 1), (1, 1, 1))
+
+
+def test_constraints_are_reproduced_component_by_component() -> None:
+    v = cloud()
+    idx = np.arange(0, 400, 7)
+    u = np.full((len(idx), 3), np.nan)
+    u[:, 0] = np.sin(v[idx, 1])  # x observed everywhere
+    u[::2, 2] = 0.1 * v[idx[::2], 0]  # z observed on half the points
+    out = deform(v, Constraints(idx, u))
+    d = out - v
+    np.testing.assert_allclose(d[idx, 0], u[:, 0], atol=1e-5)
+    np.testing.assert_allclose(d[idx[::2], 2], u[::2, 2], atol=1e-5)
+    np.testing.assert_allclose(d[:, 1], 0, atol=1e-6)  # y: no constraints, no motion
+
+
+def test_affine_displacements_move_everything_affinely() -> None:
+    v = cloud()
+    idx = np.arange(0, 400, 5)
+    m = np.array([[0.1, 0.0, 0.02], [0.0, -0.05, 0.0], [0.03, 0.0, 0.1]])
+    u = v[idx] @ m.T + [0.2, -0.1, 0.05]
+    out = deform(v, Constraints(idx, u), sigma=0.5)
+    np.testing.assert_allclose(out - v, v @ m.T + [0.2, -0.1, 0.05], atol=1e-5)
+
+
+def test_repeated_vertices_are_averaged() -> None:
+    v = cloud(50)
+    idx = np.r_[np.arange(10), [3]]
+    u = np.zeros((11, 3))
+    u[3, 0], u[10, 0] = 0.1, 0.3
+    d = deform(v, Constraints(idx, u)) - v
+    assert d[3, 0] == pytest.approx(0.2, abs=1e-5)
+
+
+def test_sigma_default_and_bad_input() -> None:
+    v = cloud()
+    assert default_sigma(v) == pytest.approx(0.25 * np.ptp(v[:, 1]))
+    with pytest.raises(facers.ShapeError):
+        Constraints(np.arange(3), np.zeros((3, 2)))
+    with pytest.raises(facers.InputError, match="finite or NaN"):
+        Constraints(np.arange(3), np.full((3, 3), np.inf))
+    with pytest.raises(facers.IndexRangeError):
+        deform(v, Constraints(np.array([0, 1, 2, 400]), np.zeros((4, 3))))
+    with pytest.raises(facers.InputError, match="sigma"):
+        deform(v, Constraints(np.arange(4), np.zeros((4, 3))), sigma=0)
