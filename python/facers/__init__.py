@@ -22,6 +22,7 @@ from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .rbf import RBF, rbf_eval, rbf_fit
 from .render import VIEWS, Camera, Light, render
+from .synthetic import SyntheticSubject, synthetic_subject
 from .warp import triangulate, warp_piecewise_affine
 
 __version__: str = _core.__version__
@@ -42,6 +43,7 @@ __all__ = [
     "NonFiniteError",
     "RigError",
     "ShapeError",
+    "SyntheticSubject",
     "__version__",
     "jaw_rotate",
     "load_generic",
@@ -52,6 +54,7 @@ __all__ = [
     "rbf_eval",
     "rbf_fit",
     "render",
+    "synthetic_subject",
     "triangulate",
     "warp_piecewise_affine",
 ]
