@@ -77,6 +77,14 @@ def test_outputs_shapes_and_topology(subjects: dict[int, facers.SyntheticSubject
     np.testing.assert_array_equal(sub.uv, subjects[1].uv)
 
 
+def test_texture_is_periodic_across_the_seam(subjects: dict[int, facers.SyntheticSubject]) -> None:
+    tex = subjects[0].texture
+    period = round(syn.TEX_W * 2 * np.pi / (2 * np.pi + 2 * syn.SEAM_PAD))
+    band = syn.TEX_W - period
+    # the same azimuths (θ and θ + 2π) have the same colour: the seam's corners see no jump
+    np.testing.assert_array_equal(tex[: syn.CYL_H, period:], tex[: syn.CYL_H, :band])
+
+
 def test_neutral_params_give_the_generic_head() -> None:
     sub = facers.synthetic_subject(0, size=64, params=syn.NEUTRAL)
     np.testing.assert_array_equal(sub.mesh, facers.load_generic().vertices)
@@ -244,10 +252,9 @@ def test_eyes_brows_and_lips_are_painted_where_they_belong(
             near = np.linalg.norm(sub.mesh[:, :2] - centre[:2], axis=1) < 0.02
             pupil = int(np.flatnonzero(near)[np.argmax(sub.mesh[near, 2])])
             assert _luma(img, sub.project("front", sub.mesh[[pupil]]))[0] < 70, side
-            # the brow is darker than the skin above it
-            brow = (
-                np.array(lm[f"brow_inner_{side}"]) * 0.4 + np.array(lm[f"brow_outer_{side}"]) * 0.6
-            )
+            # the brow is painted on its feature line, darker than the skin above it
+            line = head.feature_lines[f"brow_{side}"]
+            brow = sub.project("front", sub.mesh[line[len(line) // 2]][None])[0]
             above = brow - [0, 0.06 * sub.cameras["front"].focal]
             assert _luma(img, [brow])[0] < _luma(img, [above])[0] - 10, side
         # lips: redder than the cheeks

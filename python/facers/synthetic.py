@@ -18,8 +18,9 @@ measurements for the factors):
 name                      range               what it does
 ========================  ==================  =================================================
 ``face_width``            0.92 … 1.08         x scale of the whole head
-``face_height``           −0.07 … 0.07        relative vertical stretch between crown-of-brow
-                                              (y ≈ 0.45) and chin (y ≈ −0.55); neck follows
+``face_height``           −0.07 … 0.07        relative vertical stretch of the face between
+                                              the brows and the chin (full over y = −0.5 …
+                                              0.3, fading out by 0.5 and −0.7); neck follows
 ``nose_length``           −0.035 … 0.035      tip and columella down (+) / up, a little forward
 ``nose_width``            −0.12 … 0.18        relative widening of the nose and alae
 ``nose_projection``       −0.04 … 0.04        nose forward (+) / back
@@ -41,7 +42,8 @@ centre, zero beyond ``r = 1``), placed from the generic head's anatomy and mirro
 regions, so the head stays exactly symmetric and every displacement is C² and local. All local
 displacements are evaluated on the generic positions and summed; then the face-height stretch
 (a smooth monotone map of y) and the width scale follow. For the ranges above the displacement
-field's Jacobian has a spectral norm well below 1 (``tests/test_synthetic.py`` measures it), so
+field's Jacobian has a spectral norm below 0.55 (measured at the corners of the parameter box;
+``tests/test_synthetic.py`` checks < 0.75), so
 ``p ↦ p + d(p)`` is injective on all of space: no triangle flips, and separate parts (eyeballs,
 ears, lips a hair apart) cannot come to intersect.
 
@@ -55,9 +57,19 @@ projection along +z about the eye centre) and the ears (projection along x). Bro
 lines, cheeks and the hairline are painted from the generic head's feature lines and landmarks
 projected into the atlas, so they sit on the right geometry, and move with it. Per seed: skin
 tone (light to dark), hair, brow, iris and lip colours, hairline height, low-frequency blotches
-and fine noise. Each view gets its own exposure and white balance (per-channel gains
-0.9 … 1.1), applied to the whole photo, to exercise seam blending. Lighting is a studio set-up
+and fine noise. Each view gets its own exposure (0.92 … 1.08) and white balance (0.975 … 1.025
+per channel), the product clipped to per-channel gains in 0.9 … 1.1 and applied to the whole
+photo (background included), to exercise seam blending. Lighting is a studio set-up
 (mostly ambient, a soft key light from the camera's upper left).
+
+Notes for fitting. Hair is only painted on the scalp (a short cut), never modelled: silhouettes
+are the skull's. The rig's feature lines are shortest paths on the mesh grid and zigzag by about
+a grid step (≈ 0.01); the painted brows, lips and lash lines follow smooth least-squares fits of
+them (brows centred on the brow line, lips filling the mouth contour, lash lines on the edge of
+the lid opening), so image contours lie within about a grid step of the lines' projections.
+The three cameras share one scale (pixels per model unit), chosen so the largest of the three
+projected extents fills the photo less a 6 % margin; each view is centred on its own box, so
+the head spans the same rows in every photo.
 
 Everything depends only on ``seed`` (NumPy's PCG64 streams), so the same seed gives the same
 subject, bit for bit.
@@ -244,8 +256,8 @@ def deform(points: Any, params: Mapping[str, float]) -> F64:
 
 #: Skin tones from light to dark (sRGB), interpolated per seed.
 _SKIN_TONES = np.array(
-    [[243, 214, 192], [232, 190, 160], [212, 160, 124], [180, 124, 88], [140, 92, 62],
-     [98, 64, 44]], dtype=np.float64,
+    [[246, 222, 204], [238, 200, 172], [224, 178, 142], [200, 150, 110], [170, 118, 82],
+     [130, 88, 60], [92, 60, 42]], dtype=np.float64,
 )  # fmt: skip
 _HAIR = np.array(
     [[28, 22, 20], [52, 36, 28], [88, 60, 40], [140, 100, 62], [196, 160, 110], [150, 146, 140]],
@@ -270,8 +282,9 @@ def _sample_appearance(seed: int) -> dict[str, Any]:
     skin = skin * rng.uniform(0.97, 1.03, 3)  # a little hue variation
     # dark skin mostly with dark hair and eyes
     dark = t / (len(_SKIN_TONES) - 1)
-    hair_k = int(rng.integers(0, 2)) if dark > 0.45 else int(rng.integers(0, len(_HAIR)))
-    iris_k = int(rng.integers(0, 2)) if dark > 0.45 else int(rng.integers(0, len(_IRIS)))
+    hair_p = [0.55, 0.4, 0, 0, 0, 0.05] if dark > 0.5 else [0.2, 0.3, 0.2, 0.1, 0.12, 0.08]
+    hair_k = int(rng.choice(len(_HAIR), p=hair_p))
+    iris_k = int(rng.integers(0, 2)) if dark > 0.5 else int(rng.integers(0, len(_IRIS)))
     hair = _HAIR[hair_k] * rng.uniform(0.9, 1.1)
     brow = np.minimum(hair, _HAIR[hair_k] * 0.8 + 10.0)
     lip = skin * np.array([0.86, 0.6, 0.62]) + np.array([18.0, 0.0, 4.0])
@@ -461,6 +474,20 @@ def _smooth_curve(points: F64, xs: F64, deg: int, even: bool = False) -> F64:
     return out
 
 
+def _make_periodic(tex: NDArray[np.float32]) -> None:
+    """Make the two copies of the azimuths within ``SEAM_PAD`` of the back (θ = ±π) equal, so
+    the seam's per-corner coordinates see the same colours as the vertex coordinates: across the
+    band the shared value cross-fades from one copy to the other, staying continuous with the
+    texels on either side."""
+    period = round(TEX_W * 2 * math.pi / (2 * math.pi + 2 * SEAM_PAD))  # texels per 360°
+    band = TEX_W - period
+    w = ((np.arange(band) + 0.5) / band).astype(np.float32)[None, :, None]
+    rows = slice(0, CYL_H)
+    shared = (1.0 - w) * tex[rows, period:] + w * tex[rows, :band]
+    tex[rows, period:] = shared
+    tex[rows, :band] = shared
+
+
 def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
     """The atlas of one appearance (float32 painting, uint8 result)."""
     head = load_generic()
@@ -468,8 +495,8 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
     lm, fl = head.landmarks, head.feature_lines
     rng = np.random.default_rng(appearance["noise_seed"])
     skin = np.asarray(appearance["skin_rgb"], dtype=np.float32)
-    # skin with low-frequency blotches (±4 %) and fine grain (±2 %)
-    shade = 1.0 + 0.04 * _smooth_noise(rng, (TEX_H, TEX_W), (20, 32))
+    # skin with low-frequency blotches (±2.5 %) and fine grain (±2 %)
+    shade = 1.0 + 0.025 * _smooth_noise(rng, (TEX_H, TEX_W), (14, 24))
     shade += 0.02 * rng.standard_normal((TEX_H, TEX_W), dtype=np.float32)
     tex = shade[..., None] * skin
     # cheeks: a little redder
@@ -478,7 +505,7 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
         c = _texel(np.array([[sx * 0.3, 0.05, 0.58]]))[0]
         r0, r1, c0, c1 = int(c[1]) - 100, int(c[1]) + 100, int(c[0]) - 150, int(c[0]) + 150
         yy, xx = np.mgrid[r0:r1, c0:c1].astype(np.float32)
-        blush[r0:r1, c0:c1] = 0.18 * np.exp(-(((xx - c[0]) / 60) ** 2 + ((yy - c[1]) / 40) ** 2))
+        blush[r0:r1, c0:c1] = 0.12 * np.exp(-(((xx - c[0]) / 60) ** 2 + ((yy - c[1]) / 40) ** 2))
     _blend(tex, blush, skin * np.array([1.02, 0.8, 0.8]))
     # hair: above a hairline that runs across the forehead, back along the temples, down to the
     # sideburns, over the ears and down to the nape (azimuth in degrees from the front → y)
@@ -498,7 +525,8 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
     hair_col = np.asarray(appearance["hair_rgb"], dtype=np.float32)
     tex *= (1.0 - hair)[..., None]
     tex += (hair * strands)[..., None] * hair_col
-    # brows: a full head at the inner end, the arch at about two thirds, a thin tail
+    # brows: centred on (a smooth fit of) the brow feature line; a full head at the inner end,
+    # a thin tail
     brow_thick = appearance["brow_thickness"] * CYL_H / (CYL_Y_TOP - CYL_Y_BOTTOM)
     for side in ("L", "R"):
         sx = 1.0 if side == "L" else -1.0
@@ -506,7 +534,6 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
         x0, x1 = v[lm[f"brow_inner_{side}"], 0] * sx, v[lm[f"brow_outer_{side}"], 0] * sx
         curve = _smooth_curve(line, np.linspace(x0, x1 + 0.02, 28), 2)
         s = np.linspace(0.0, 1.0, len(curve))
-        curve[:, 1] += 0.012 * np.sin(np.pi * np.clip(s / 0.66, 0, 1) / 2) - 0.01 * s**3
         curve[:, 0] *= sx
         pts = _texel(curve)
         radii = 0.5 * brow_thick * (0.85 + 0.35 * np.sin(np.pi * np.clip(s, 0, 0.5))
@@ -549,6 +576,7 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
             curve[:, 1] += (-0.007 if is_upper else 0.004) * np.sin(np.linspace(0, np.pi, 30))
             curve[:, 0] *= sx
             _blend(tex, _stroke_mask(_texel(curve), radius, 0.8) * weight, color)
+    _make_periodic(tex)
     # eyeball islands: sclera, iris with a darker rim and radial streaks, pupil
     iris = np.asarray(appearance["iris_rgb"], dtype=np.float32)
     for side in ("L", "R"):
