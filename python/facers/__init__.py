@@ -23,6 +23,7 @@ from .morph import morph_texture
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .rbf import RBF, rbf_eval, rbf_fit
 from .render import VIEWS, Camera, Light, render
+from .synthetic import SyntheticSubject, synthetic_subject
 from .warp import triangulate, warp_piecewise_affine
 
 __version__: str = _core.__version__
@@ -45,6 +46,7 @@ __all__ = [
     "Preset",
     "RigError",
     "ShapeError",
+    "SyntheticSubject",
     "__version__",
     "jaw_rotate",
     "load_generic",
@@ -55,6 +57,7 @@ __all__ = [
     "rbf_eval",
     "rbf_fit",
     "render",
+    "synthetic_subject",
     "triangulate",
     "warp_piecewise_affine",
 ]
