@@ -68,7 +68,7 @@ def test_outputs_shapes_and_topology(subjects: dict[int, facers.SyntheticSubject
         assert sub.cameras[view].projection == "orthographic"
     assert sub.mesh.shape == generic.vertices.shape and sub.mesh.dtype == np.float32
     np.testing.assert_array_equal(sub.triangles, generic.triangles)
-    assert sub.head.vertices is sub.mesh
+    np.testing.assert_array_equal(sub.head.vertices, sub.mesh)
     assert sub.head.feature_lines.keys() == generic.feature_lines.keys()
     assert sub.uv.shape[0] >= len(sub.mesh) and sub.uv.dtype == np.float32
     assert sub.uv_triangles.shape == sub.triangles.shape

@@ -89,7 +89,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import InputError
-from .head import Head, Jaw, MuscleSpec, load_generic
+from .head import Head, Jaw, load_generic
 from .render import Camera, Light, render, view_rotation
 
 __all__ = ["PARAM_RANGES", "PHOTO_VIEWS", "SyntheticSubject", "deform", "synthetic_subject"]
@@ -783,14 +783,14 @@ def synthetic_subject(
             img = np.clip(img * gain + 0.5, 0, 255).astype(np.uint8)
         photos[view] = _readonly(np.ascontiguousarray(img))
     moved = deform(
-        np.array([[*m.skin, *m.bone] for m in generic.muscles]).reshape(-1, 3), identity
+        np.array([[*m.skin, *m.bone] for m in generic.muscle_specs]).reshape(-1, 3), identity
     ).reshape(-1, 2, 3)
     muscles = [
         m._replace(
             skin=(float(s[0]), float(s[1]), float(s[2])),
             bone=(float(b[0]), float(b[1]), float(b[2])),
         )
-        for m, (s, b) in zip(generic.muscles, moved, strict=True)
+        for m, (s, b) in zip(generic.muscle_specs, moved, strict=True)
     ]
     head = Head(
         vertices=_readonly(mesh),
@@ -799,7 +799,7 @@ def synthetic_subject(
         feature_line_views=dict(generic.feature_line_views),
         feature_line_closed=dict(generic.feature_line_closed),
         landmarks=dict(generic.landmarks),
-        muscles=[MuscleSpec(*m) for m in muscles],
+        muscles=muscles,
         jaw=Jaw(pivot=deform(generic.jaw.pivot[None], identity)[0], weights=generic.jaw.weights),
     )
     appearance_ro = dict(appearance)
