@@ -55,7 +55,7 @@ def test_repeated_vertices_are_averaged() -> None:
 
 def test_sigma_default_and_bad_input() -> None:
     v = cloud()
-    assert default_sigma(v) == pytest.approx(0.25 * np.ptp(v[:, 1]))
+    assert default_sigma(v) == pytest.approx(0.1 * np.ptp(v[:, 1]))
     with pytest.raises(facers.ShapeError):
         Constraints(np.arange(3), np.zeros((3, 2)))
     with pytest.raises(facers.InputError, match="finite or NaN"):
@@ -64,3 +64,26 @@ def test_sigma_default_and_bad_input() -> None:
         deform(v, Constraints(np.array([0, 1, 2, 400]), np.zeros((4, 3))))
     with pytest.raises(facers.InputError, match="sigma"):
         deform(v, Constraints(np.arange(4), np.zeros((4, 3))), sigma=0)
+
+
+def test_true_feature_lines_recover_a_synthetic_subject() -> None:
+    """With exact feature-line displacements (the best snakes could give), eq. 3 per component
+    removes most of what eq. 1 leaves: the bound the customization works towards."""
+    generic = facers.load_generic()
+    sub = facers.synthetic_subject(3, size=128)
+    g, t = generic.vertices.astype(np.float64), sub.mesh.astype(np.float64)
+    start = global_transform(g, np.ptp(g, axis=0), np.ptp(t, axis=0)) + (t.min(0) + t.max(0)) / 2
+    idx, vals = [], []
+    for name, line in generic.feature_lines.items():
+        u = np.full((len(line), 3), np.nan)
+        d = t[line] - start[line]
+        views = generic.feature_line_views[name]
+        if "front" in views:
+            u[:, :2] = d[:, :2]
+        if "side" in views:
+            u[:, 1:] = d[:, 1:]
+        idx.append(line)
+        vals.append(u)
+    out = deform(start, Constraints(np.concatenate(idx), np.concatenate(vals)))
+    rms = lambda v: float(np.sqrt(((v - t) ** 2).sum(1).mean()))  # noqa: E731
+    assert rms(out) < 0.3 * rms(start)

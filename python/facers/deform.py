@@ -21,10 +21,13 @@ from .rbf import rbf_eval, rbf_fit
 
 __all__ = ["DEFAULT_SIGMA_RATIO", "Constraints", "default_sigma", "deform", "global_transform"]
 
-#: σ of eq. 3 as a fraction of the mesh's height (top to bottom of its bounding box). exp(−r/σ)
-#: decays by e over σ: a fraction of the head's size lets a fitted nose move the nose and its
-#: surroundings without dragging the whole face (the affine part carries the global change).
-DEFAULT_SIGMA_RATIO = 0.25
+#: σ of eq. 3 as a fraction of the mesh's height (top to bottom of its bounding box, neck
+#: included). exp(−r/σ) decays by e over σ: a fraction of the head's size lets a fitted nose move
+#: the nose and its surroundings without dragging the whole face (the affine part carries the
+#: global change). Measured on synthetic subjects 0–4 with their true feature-line displacements
+#: as constraints (per component, SPEC §1.6): the vertex RMS error after eq. 3 is 24.8 %, 22.1 %,
+#: 22.9 %, 23.5 % and 23.9 % of eq. 1's alone for ratios 0.05, 0.1, 0.2, 0.3 and 0.5.
+DEFAULT_SIGMA_RATIO = 0.1
 
 
 def global_transform(
