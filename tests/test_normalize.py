@@ -1,0 +1,340 @@
+"""Photo loading, segmentation, keypoints and normalization (facers.normalize, SPEC §1.1).
+
+Real photos come from ../shared/faces/frll (skipped when absent); synthetic heads are drawn here.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+from facers import FacersError, FacersIOError, InputError
+from facers.normalize import (
+    FRONT_POINTS,
+    MIN_SIDE,
+    ImageTooSmallError,
+    KeypointsError,
+    NoFaceError,
+    OrientationWarning,
+    Similarity,
+    UnreadableImageError,
+    detect_keypoints,
+    facing,
+    load_keypoints,
+    load_photo,
+    normalize,
+    segment_foreground,
+)
+from numpy.typing import NDArray
+
+FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+from eval_keypoints import EYE_CORNERS, TEM_INDEX, errors, read_tem  # noqa: E402
+
+BG = (200, 200, 200)
+SKIN = (190, 140, 120)
+
+
+# ---------------------------------------------------------------------------------------------
+# Synthetic heads
+
+
+def profile_head(*, bun: bool = False, size: int = 600) -> tuple[NDArray[np.uint8], dict[str, Any]]:
+    """A profile head facing the image's left (a ``left`` photo) with adult proportions (vertex
+    80, eye 240, nose tip 312, menton 420), and its true points."""
+    img = np.full((size, size, 3), BG, np.uint8)
+    cx, cy, a, b = 330, 230, 125, 150
+    cv2.rectangle(img, (290, 380), (400, size - 1), SKIN, -1)  # neck
+    cv2.ellipse(img, (cx, cy), (a, b), 0, 0, 360, SKIN, -1)  # skull
+    nose_tip = (165, 312)
+    face = [(230, 140), (206, 200), (206, 240), nose_tip, (205, 330), (200, 350), (208, 372)]
+    face += [(202, 392), (215, 415), (235, 422), (300, 410), (330, 230)]
+    cv2.fillPoly(img, [np.array(face, np.int32)], SKIN)
+    cv2.ellipse(img, (237, 240), (12, 6), 0, 0, 360, (40, 30, 30), -1)  # eye
+    truth = {
+        "nose_tip": nose_tip,
+        "head_top": (cx, cy - b),
+        "back_of_head": (cx + a, cy),
+        "eye_corner": (249, 240),
+        "chin": (230, 420),
+    }
+    if bun:
+        cv2.circle(img, (cx + 40, 60), 55, (50, 35, 25), -1)
+    return img, truth
+
+
+def front_head(size: int = 600) -> tuple[NDArray[np.uint8], dict[str, list[float]]]:
+    """A drawn frontal head (no face a cascade would find) with a full set of user keypoints."""
+    img = np.full((size, size, 3), BG, np.uint8)
+    cv2.rectangle(img, (250, 380), (350, size - 1), SKIN, -1)
+    cv2.ellipse(img, (300, 250), (110, 160), 0, 0, 360, SKIN, -1)
+    pts = {
+        "head_top": [300, 90],
+        "chin": [300, 410],
+        "right_eye_outer": [230, 225],
+        "right_eye_inner": [275, 227],
+        "left_eye_inner": [325, 227],
+        "left_eye_outer": [370, 225],
+        "right_cheek": [195, 300],
+        "left_cheek": [405, 300],
+        "right_mouth": [265, 340],
+        "left_mouth": [335, 340],
+        "nose_tip": [300, 290],
+    }
+    return img, {k: [float(v[0]), float(v[1])] for k, v in pts.items()}
+
+
+def test_profile_silhouette_keypoints() -> None:
+    img, truth = profile_head()
+    kp = detect_keypoints(img, "left")
+    for name in ("nose_tip", "head_top", "back_of_head"):
+        got = np.array(kp[name])
+        want = np.array(truth[name])
+        # the back of the head: any point of the skull's rear within a few rows of its extreme
+        tol = np.array([6.0, 6.0]) if name == "nose_tip" else np.array([12.0, 40.0])
+        assert np.all(np.abs(got - want) <= tol), (name, got, want)
+    assert kp.source["head_top"] == "silhouette"
+    assert kp.source["back_of_head"] == "silhouette"
+    assert np.all(np.abs(np.array(kp["chin"]) - truth["chin"]) <= (25, 12)), kp["chin"]
+    assert np.all(np.abs(np.array(kp["eye_corner"]) - truth["eye_corner"]) <= 8), kp["eye_corner"]
+
+
+def test_hair_is_not_skull() -> None:
+    img, truth = profile_head(bun=True)
+    kp = detect_keypoints(img, "left")
+    assert kp.source["head_top"] == "anthropometric"
+    # the bun reaches row 5; the skull top stays near the real one (row 80)
+    assert kp["head_top"][1] > truth["head_top"][1] - 40
+
+
+def test_facing_and_mirror() -> None:
+    img, _ = profile_head()
+    assert facing(segment_foreground(img)) == "left"
+    assert facing(segment_foreground(np.ascontiguousarray(img[:, ::-1]))) == "right"
+
+
+def _views() -> tuple[
+    NDArray[np.uint8], dict[str, list[float]], NDArray[np.uint8], NDArray[np.uint8]
+]:
+    front, fpts = front_head()
+    left, _ = profile_head()
+    right = np.ascontiguousarray(left[:, ::-1])
+    return front, fpts, left, right
+
+
+def test_normalize_equal_heights_and_eye_rows() -> None:
+    front, fpts, left, right = _views()
+    small = cv2.resize(right, (450, 450))  # views of different sizes
+    res = normalize(front, left, small, keypoints={"front": fpts})
+    assert res.report == [] or all("mirror" not in r for r in res.report)
+    heights = {v: k["chin"][1] - k["head_top"][1] for v, k in res.normalized_keypoints.items()}
+    eyes = {
+        "front": np.mean([res.normalized_keypoints["front"][n][1] for n in EYE_CORNERS]),
+        "left": res.normalized_keypoints["left"]["eye_corner"][1],
+        "right": res.normalized_keypoints["right"]["eye_corner"][1],
+    }
+    for v in ("left", "right"):
+        assert heights[v] == pytest.approx(heights["front"], abs=1e-6)
+        assert eyes[v] == pytest.approx(eyes["front"], abs=1e-6)
+        assert res.photos[v].shape == res.photos["front"].shape
+    assert res.l_y == pytest.approx(320.0)
+    assert res.l_x == pytest.approx(210.0)
+    assert res.l_z > 0.5 * res.l_y
+    # the transforms map the original keypoints to the normalized ones, and back
+    t = res.transforms["right"]
+    p = res.keypoints["right"].array()
+    np.testing.assert_allclose(t.apply(p), res.normalized_keypoints["right"].array())
+    np.testing.assert_allclose(t.inverse().apply(t.apply(p)), p, atol=1e-9)
+
+
+def test_mirrored_side_is_reported_and_fixed() -> None:
+    front, fpts, left, _ = _views()
+    with pytest.warns(OrientationWarning, match="right photo looks mirrored"):
+        res = normalize(front, left, left, keypoints={"front": fpts})
+    assert any("mirrored" in r for r in res.report)
+    with pytest.warns(OrientationWarning, match="mirrored it"):
+        res = normalize(front, left, left, keypoints={"front": fpts}, fix_orientation=True)
+    kp = res.keypoints["right"]
+    assert kp["nose_tip"][0] > kp["back_of_head"][0]
+
+
+def test_swapped_sides_are_reported_and_fixed() -> None:
+    front, fpts, left, right = _views()
+    with pytest.warns(OrientationWarning, match="swapped"):
+        res = normalize(front, right, left, keypoints={"front": fpts}, fix_orientation=True)
+    assert res.keypoints["left"]["nose_tip"][0] < res.keypoints["left"]["back_of_head"][0]
+    assert res.keypoints["right"]["nose_tip"][0] > res.keypoints["right"]["back_of_head"][0]
+
+
+# ---------------------------------------------------------------------------------------------
+# User keypoints
+
+
+def test_user_keypoints_override(tmp_path: Path) -> None:
+    img, _ = profile_head()
+    kp = detect_keypoints(img, "left", {"nose_tip": [140, 300]})
+    assert kp["nose_tip"] == (140.0, 300.0) and kp.source["nose_tip"] == "user"
+    assert kp.source["chin"] != "user"
+    path = tmp_path / "k.json"
+    path.write_text(json.dumps({"left": {"chin": [250, 380]}, "front": {}}))
+    user = load_keypoints(path)
+    assert detect_keypoints(img, "left", user["left"])["chin"] == (250.0, 380.0)
+
+
+def test_full_user_keypoints_skip_detection() -> None:
+    blank = np.full((300, 300, 3), 128, np.uint8)
+    pts = {n: [150.0, 100.0 + i] for i, n in enumerate(FRONT_POINTS)}
+    kp = detect_keypoints(blank, "front", pts)
+    assert set(kp.source.values()) == {"user"}
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"left": {"nose": [1, 2]}}, "unknown keypoint 'nose'"),
+        ({"top": {}}, "unknown view 'top'"),
+        (
+            {"front": {"left_eye_outer": [1, 2]}, "left": {"left_eye_outer": [1, 2]}},
+            "left: unknown",
+        ),
+        ([1, 2], "expected an object"),
+    ],
+)
+def test_bad_keypoint_names(data: Any, match: str) -> None:
+    with pytest.raises(KeypointsError, match=match):
+        load_keypoints(data)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ([700, 10], "outside the 600 x 600 image"),
+        ([10, -1], "outside"),
+        ([1], "two finite"),
+        ("ab", "two finite"),
+    ],
+)
+def test_bad_keypoint_values(value: Any, match: str) -> None:
+    img, _ = profile_head()
+    with pytest.raises(KeypointsError, match=match):
+        detect_keypoints(img, "left", {"chin": value})
+
+
+def test_bad_keypoint_files(tmp_path: Path) -> None:
+    with pytest.raises(FacersIOError, match="no such file"):
+        load_keypoints(tmp_path / "missing.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(KeypointsError, match=r"bad\.json.*not valid JSON"):
+        load_keypoints(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading and bad input
+
+
+def test_load_photo_conversions(tmp_path: Path) -> None:
+    gray = np.full((250, 260), 77, np.uint8)
+    out = load_photo(gray, "front")
+    assert out.shape == (250, 260, 3) and out.dtype == np.uint8 and np.all(out == 77)
+    rgba = np.zeros((250, 260, 4), np.uint8)
+    rgba[..., 0] = 255
+    rgba[:100, :, 3] = 255  # opaque red top, transparent bottom
+    out = load_photo(rgba, "front")
+    assert tuple(out[0, 0]) == (255, 0, 0) and tuple(out[-1, -1]) == (205, 205, 205)
+    path = tmp_path / "p.png"
+    bgr = np.zeros((220, 230, 3), np.uint8)
+    bgr[..., 2] = 200  # red in OpenCV's BGR order
+    cv2.imwrite(str(path), bgr)
+    assert tuple(load_photo(path)[5, 5]) == (200, 0, 0)
+    cv2.imwrite(str(path), np.full((220, 230), 9, np.uint8))
+    assert load_photo(str(path)).shape == (220, 230, 3)
+
+
+def test_load_photo_errors(tmp_path: Path) -> None:
+    with pytest.raises(UnreadableImageError, match=r"front: .*nope\.jpg: no such file"):
+        load_photo(tmp_path / "nope.jpg", "front")
+    junk = tmp_path / "junk.jpg"
+    junk.write_bytes(b"this is not an image" * 10)
+    with pytest.raises(UnreadableImageError, match=r"junk\.jpg: not an image"):
+        load_photo(junk, "left")
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(FacersIOError, match="not an image"):
+        load_photo(tmp_path / "empty.png")
+    with pytest.raises(UnreadableImageError, match="is a directory"):
+        load_photo(tmp_path)
+    with pytest.raises(ImageTooSmallError, match=f"at least {MIN_SIDE} pixels"):
+        load_photo(np.zeros((100, 400, 3), np.uint8), "right")
+    with pytest.raises(InputError, match="uint8"):
+        load_photo(np.zeros((300, 300, 3), np.float32))
+    assert issubclass(UnreadableImageError, FacersError)
+
+
+def test_blank_and_faceless_images() -> None:
+    blank = np.full((400, 400, 3), 180, np.uint8)
+    with pytest.raises(NoFaceError, match="blank"):
+        detect_keypoints(blank, "left")
+    img, _ = profile_head()
+    with pytest.raises(NoFaceError, match="no face found"):
+        detect_keypoints(img, "front")
+    with pytest.raises(InputError, match="view"):
+        detect_keypoints(img, "top")
+
+
+def test_similarity() -> None:
+    t = Similarity(2.0, 3.0, -1.0)
+    np.testing.assert_allclose(t.apply([[1, 1]]), [[5.0, 1.0]])
+    np.testing.assert_allclose(t.matrix @ [1, 1, 1], [5.0, 1.0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Real photos (FRLL)
+
+frll = pytest.mark.skipif(not FRLL.is_dir(), reason=f"{FRLL} not present")
+SUBJECTS = (
+    sorted(p.name for p in FRLL.iterdir() if (p / "front.tem").is_file()) if FRLL.is_dir() else []
+)
+
+
+@pytest.fixture(scope="module")
+def front_errors() -> dict[str, dict[str, float]]:
+    out = {}
+    for s in SUBJECTS:
+        kp = detect_keypoints(FRLL / s / "front.jpg", "front")
+        out[s] = errors(kp, read_tem(FRLL / s / "front.tem"))
+    return out
+
+
+@frll
+def test_frll_eye_corners(front_errors: dict[str, dict[str, float]]) -> None:
+    eyes = [[e[k] for k in EYE_CORNERS] for e in front_errors.values()]
+    assert float(np.mean(eyes)) <= 0.05, eyes
+    assert float(np.max(eyes)) <= 0.10, eyes
+
+
+@frll
+def test_frll_other_points(front_errors: dict[str, dict[str, float]]) -> None:
+    for name in TEM_INDEX:
+        if name in EYE_CORNERS:
+            continue
+        errs = [e[name] for e in front_errors.values()]
+        assert float(np.mean(errs)) <= 0.10, (name, errs)
+
+
+@frll
+def test_frll_profiles_face_the_right_way() -> None:
+    s = SUBJECTS[0]
+    for view, fname in (("left", "profile_left.jpg"), ("right", "profile_right.jpg")):
+        img = load_photo(FRLL / s / fname)
+        kp = detect_keypoints(img, view)
+        # the nose points the photo's way, ahead of the eye corner; the chin is below the nose
+        assert (kp["nose_tip"][0] < kp["back_of_head"][0]) == (view == "left"), (s, view)
+        assert (kp["nose_tip"][0] < kp["eye_corner"][0]) == (view == "left")
+        assert kp["chin"][1] > kp["nose_tip"][1] > kp["eye_corner"][1] > kp["head_top"][1]
+        # hair: 001's bun does not count as skull
+        assert kp.source["head_top"] == "anthropometric"
