@@ -152,6 +152,14 @@ def test_normalize_equal_heights_and_eye_rows() -> None:
     np.testing.assert_allclose(t.inverse().apply(t.apply(p)), p, atol=1e-9)
 
 
+def test_very_different_head_sizes() -> None:
+    front, fpts, left, right = _views()
+    tiny = np.full_like(right, BG)
+    tiny[420:600, 300:480] = cv2.resize(right, (180, 180), interpolation=cv2.INTER_AREA)
+    with pytest.raises(InputError, match="differs .*-fold between the photos"):
+        normalize(front, left, tiny, keypoints={"front": fpts})
+
+
 def test_mirrored_side_is_reported_and_fixed() -> None:
     front, fpts, left, _ = _views()
     with pytest.warns(OrientationWarning, match="right photo looks mirrored"):

@@ -12,16 +12,25 @@ A photo goes through four steps here, each usable on its own:
    :data:`SIDE_POINTS`) in the original photo's pixels, ``(col, row)``:
 
    - front: Haar face and eye detection (OpenCV's cascades, shipped in ``cv2.data`` by
-     opencv-contrib-python-headless ≥ 5.1; 5.0.0.93 ships none) locate the eyes; the pupil is the
-     darkest iris-sized blob in each eye box and the corners are where the dark lid line
-     ends along the eye's horizontal profile; nostrils, mouth and chin are found on vertical
-     intensity profiles below the eyes (the mouth is the darkest line, the chin the strongest
-     light-to-dark edge to the shadowed neck); the cheeks are the ends of the skin run through
-     the face at the cheekbone row.
-   - side: the profile silhouette. The nose tip is the most protruding point of the face-side
-     contour in the middle of the head, the chin (menton) is where the contour turns under the
-     jaw, the back of head is the most posterior point of the skull above the nose row, the eye
-     corner the darkest eye-sized blob behind the nose at the eye height.
+     opencv-contrib-python-headless 5.1; 5.0.0.93 ships none) locate the eyes; the pupil is the
+     darkest iris-sized blob in each eye box. The eye corners are the ends of the eye opening:
+     pixels whose CIELAB colour is far (Otsu threshold) from the cheek's, in the band of rows
+     where corners lie, walked outwards from the pupil; the colour edge overshoots the outer
+     canthus (lashes) and stops short of the inner one (caruncle), corrected by
+     :data:`CANTHUS_SHIFT`. ``nose_tip`` (front) is the bottom of the nose on the midline, at the
+     nostrils (the darkest row of a central band), as the FRL template places it; the mouth line
+     is the darkest-and-reddest row below it and the mouth corners the ends of that line; the chin
+     (menton) is the strongest light-to-dark step (lit chin, shadowed neck) on the midline, weighted
+     towards :data:`CHIN_BELOW_MOUTH` IOD below the mouth; the cheeks are the ends of the
+     silhouette's run through the face at the row between nose and mouth (below the ears),
+     bounded to 0.62–1.05 IOD from the midline (hair hanging beside the face).
+   - side: the profile silhouette. The side whose contour is bumpier over the middle of the head
+     is the face (:func:`facing`). The nose tip is the most protruding face-side point between 30 %
+     and 90 % of the way from the silhouette top to the neck (its narrowest row); the chin
+     (menton) is found walking up the contour from the neck: past the flat underside of the jaw,
+     where the contour turns steep; the eye corner is the posterior end of the strongest small
+     dark feature (black-hat: lashes and iris) in the region where proportions put the eye; the
+     back of head is the most posterior silhouette point between the skull top and the nose.
 
    **Hair is not skull.** The silhouette includes hair, so a bun, curls or volume would make the
    head too tall or too long. Anthropometric ratios bound the skull: the vertex lies at most
@@ -76,6 +85,9 @@ from .errors import FacersIOError, InputError
 
 __all__ = [
     "CANTHUS_SHIFT",
+    "CHIN_BELOW_MOUTH",
+    "MAX_HEIGHT_RATIO",
+    "MOUTH_REDNESS",
     "FRONT_POINTS",
     "MIN_SIDE",
     "SIDE_POINTS",
@@ -136,6 +148,13 @@ SKULL_DEPTH_RATIO = 1.08
 #: the lashes and undershoots the inner one by the caruncle; measured on the FRLL sample (4
 #: subjects, 0.03–0.06 IOD each way), so it is a systematic, not a per-face, correction.
 CANTHUS_SHIFT = 0.04
+
+#: Menton below the mouth line, in IOD (0.66–0.72 on FRLL; adult norms sto–gn ≈ 0.7 IOD).
+CHIN_BELOW_MOUTH = 0.7
+
+#: Largest accepted ratio between the head's heights (top to chin, pixels) in the three photos;
+#: beyond it the photos hardly come from one session, or a keypoint is wrong.
+MAX_HEIGHT_RATIO = 3.0
 
 #: Weight of redness (CIELAB a*) against grey level when looking for the line between the lips.
 MOUTH_REDNESS = 2.0
@@ -548,8 +567,12 @@ def _eye_corners(
                 if gap > max(2, int(0.02 * iod)):
                     break
             i += sign
+        # The opening's last column is a few pixels tall and lashes bias it upwards: average its
+        # row with the usual corner height (canthal tilt: inner corners lower than outer ones).
+        outer = (sign < 0) == image_left
+        usual = py + (0.035 if outer else 0.06) * iod
         rows = np.flatnonzero(opening[:, best])
-        row = float(y0 + rows.mean()) if len(rows) else py + 0.05 * iod
+        row = 0.5 * (float(y0 + rows.mean()) + usual) if len(rows) else usual
         out.append((float(x0 + best), row))
     # The colour edge lies outside the outer canthus (lashes, liner) and inside the inner one (the
     # caruncle is skin-coloured): move both towards the nose by CANTHUS_SHIFT IOD.
@@ -681,18 +704,17 @@ def _detect_front(image: NDArray[np.uint8], user: Mapping[str, tuple[float, floa
     nose_row = P.points["nose_tip"][1]
 
     # Mouth: the darkest row of a narrow central band below the nose, counting redness (CIELAB
-    # a*) as lightness removed, so that the gap between the lips wins over a grey beard.
+    # a*) as lightness removed, so that the line between the lips wins over a grey beard; the
+    # corners are where that dark-and-red line ends.
     ra, rb = max(eye_row + 0.82 * iod, nose_row + 0.2 * iod), eye_row + 1.22 * iod
-    prof, r0 = _profile_min(sm, mid - 0.15 * iod, mid + 0.15 * iod, ra, rb, 1)
-    red, _ = _profile_min(_f32(lab_full[:, :, 1]), mid - 0.15 * iod, mid + 0.15 * iod, ra, rb, 1)
-    if len(prof):
-        score = _smooth1(prof, 0.015 * iod) - MOUTH_REDNESS * _smooth1(
-            red - np.median(red), 0.015 * iod
-        )
-        mouth_row = float(r0 + int(np.argmin(score)))
-    else:
-        mouth_row = nose_row + 0.45 * iod
-    band = sm[int(max(0, mouth_row - 0.04 * iod)) : int(min(h, mouth_row + 0.04 * iod + 1))]
+    ya, yb = int(max(0, ra - 0.1 * iod)), int(min(h, rb + 0.1 * iod))
+    a_star = lab_full[ya:yb, :, 1]
+    lipness = np.zeros_like(sm)
+    lipness[ya:yb] = sm[ya:yb] - MOUTH_REDNESS * (a_star - float(np.median(a_star)))
+    lipness = _f32(cv2.GaussianBlur(lipness, (0, 0), max(1.0, 0.01 * iod)))
+    prof, r0 = _profile_min(lipness, mid - 0.15 * iod, mid + 0.15 * iod, ra, rb, 1)
+    mouth_row = float(r0 + int(np.argmin(prof))) if len(prof) else nose_row + 0.45 * iod
+    band = lipness[int(max(0, mouth_row - 0.04 * iod)) : int(min(h, mouth_row + 0.04 * iod + 1))]
     x0 = int(max(0, mid - 0.7 * iod))
     x1 = int(min(w, mid + 0.7 * iod))
     mprof = band[:, x0:x1].min(axis=0).astype(np.float64)
@@ -708,23 +730,23 @@ def _detect_front(image: NDArray[np.uint8], user: Mapping[str, tuple[float, floa
         P.set(name, (float(x0 + i), float(b0 + margs[i])))
     mouth_row = float(np.mean([P.points["right_mouth"][1], P.points["left_mouth"][1]]))
 
-    # Chin: the strongest light-to-dark step (lit chin above, shadowed neck below) on the midline.
+    # Chin: the strongest light-to-dark step (lit chin above, shadowed neck below) on the midline,
+    # weighted by a Gaussian prior around mouth + CHIN_BELOW_MOUTH IOD so that the edges inside a
+    # beard or a double chin do not win over the jaw line.
+    prior = mouth_row + CHIN_BELOW_MOUTH * iod
     prof, r0 = _profile_min(
-        sm,
-        mid - 0.12 * iod,
-        mid + 0.12 * iod,
-        max(eye_row + 1.5 * iod, mouth_row + 0.4 * iod),
-        eye_row + 1.95 * iod,
-        1,
+        sm, mid - 0.12 * iod, mid + 0.12 * iod, prior - 0.3 * iod, prior + 0.35 * iod, 1
     )
     if len(prof) > 4:
         k = max(1, int(0.03 * iod))
         p = _smooth1(prof, 0.01 * iod)
-        step = np.full(len(p), np.inf)
-        step[k:-k] = p[2 * k :] - p[: -2 * k]
-        chin_row = float(r0 + int(np.argmin(step)))
+        step = np.zeros(len(p))
+        step[k:-k] = np.maximum(p[: -2 * k] - p[2 * k :], 0.0)
+        rows = r0 + np.arange(len(p))
+        weight = np.exp(-0.5 * ((rows - prior) / (0.12 * iod)) ** 2)
+        chin_row = float(rows[int(np.argmax(step * weight))]) if step.max() > 0 else prior
     else:
-        chin_row = mouth_row + 0.65 * iod
+        chin_row = prior
     P.set("chin", (mid, chin_row))
     chin_row = P.points["chin"][1]
 
@@ -1119,6 +1141,13 @@ def normalize(
                 f"row {kps[v]['chin'][1]:.0f}); expected at least a tenth of the photo: check the "
                 "keypoints"
             )
+    ratio = max(heights.values()) / min(heights.values())
+    if ratio > MAX_HEIGHT_RATIO:
+        sizes = ", ".join(f"{v} {hv:.0f} px" for v, hv in heights.items())
+        raise InputError(
+            f"the head's height differs {ratio:.1f}-fold between the photos ({sizes}; at most "
+            f"{MAX_HEIGHT_RATIO:g}-fold): are they photos of one session? Check the keypoints"
+        )
     target = float(head_height) if head_height is not None else heights["front"]
     s_f = target / heights["front"]
     fh, fw = imgs["front"].shape[:2]
