@@ -156,7 +156,7 @@ def test_very_different_head_sizes() -> None:
     front, fpts, left, right = _views()
     tiny = np.full_like(right, BG)
     tiny[420:600, 300:480] = cv2.resize(right, (180, 180), interpolation=cv2.INTER_AREA)
-    with pytest.raises(InputError, match="differs .*-fold between the photos"):
+    with pytest.raises(InputError, match=r"differs .*-fold between the photos"):
         normalize(front, left, tiny, keypoints={"front": fpts})
 
 

@@ -86,10 +86,10 @@ from .errors import FacersIOError, InputError
 __all__ = [
     "CANTHUS_SHIFT",
     "CHIN_BELOW_MOUTH",
-    "MAX_HEIGHT_RATIO",
-    "MOUTH_REDNESS",
     "FRONT_POINTS",
+    "MAX_HEIGHT_RATIO",
     "MIN_SIDE",
+    "MOUTH_REDNESS",
     "SIDE_POINTS",
     "SKULL_DEPTH_RATIO",
     "SKULL_TOP_RATIO",
