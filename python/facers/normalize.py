@@ -217,7 +217,11 @@ def load_photo(
             data = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
             raise UnreadableImageError(f"{name}: {path}: cannot be read ({exc})") from None
-        arr = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+        # JPEGs (no alpha) are decoded so that their EXIF orientation is applied, as a photo
+        # viewer shows them; other formats unchanged, to keep an alpha channel.
+        jpeg = data.size > 2 and data[0] == 0xFF and data[1] == 0xD8
+        flags = cv2.IMREAD_ANYCOLOR | cv2.IMREAD_ANYDEPTH if jpeg else cv2.IMREAD_UNCHANGED
+        arr = cv2.imdecode(data, flags) if data.size else None
         if arr is None:
             raise UnreadableImageError(
                 f"{name}: {path}: not an image OpenCV can decode (JPEG, PNG, TIFF, BMP, ...)"
@@ -842,7 +846,7 @@ def _head_rows(mask: NDArray[np.bool_]) -> tuple[int, int]:
     span = bottom - top
     head_w = float(np.max(width[top : top + max(1, int(0.5 * span))]))
     lo = top + int(0.35 * span)
-    cand = np.arange(lo, bottom + 1)
+    cand = np.arange(lo, bottom + 1 - int(0.03 * span))  # not the cut-off edge at the bottom
     if len(cand) == 0 or head_w < 20:
         raise NoFaceError("no head silhouette found")
     neck = int(cand[np.argmin(width[cand])])
@@ -901,14 +905,18 @@ def _detect_side(
     # where it turns steep again onto the front of the chin.
     fe = _smooth1(front_e, max(1.0, 0.01 * span))
     chin_row, src = float(nr + 0.7 * (neck - nr)), "estimated"
-    flat = False
+    flat, receded = False, 0.0
     for r in range(min(neck, h - 2), nr + int(0.3 * (neck - nr)), -1):
         slope = fe[r] - fe[r + 1]
-        if not flat and slope > 1.0:
+        if slope > 1.0:
             flat = True
+            receded += slope
         elif flat and slope < 0.7:
-            chin_row, src = float(r), "silhouette"
-            break
+            # a real jaw underside recedes by a few percent of the head; less is a ripple
+            if receded >= 0.03 * span:
+                chin_row, src = float(r), "silhouette"
+                break
+            flat, receded = False, 0.0
     cr = round(chin_row)
     P.set("chin", (sign * front_e[cr] if front_e[cr] > -1e8 else nose_c, chin_row), src)
     chin_row = P.points["chin"][1]
