@@ -346,3 +346,17 @@ def test_frll_profiles_face_the_right_way() -> None:
         assert kp["chin"][1] > kp["nose_tip"][1] > kp["eye_corner"][1] > kp["head_top"][1]
         # hair: 001's bun does not count as skull
         assert kp.source["head_top"] == "anthropometric"
+
+
+def test_rendered_generic_head_follows_the_side_convention() -> None:
+    """facers.render's left/right views (SPEC §0) read back as left/right photos, with the
+    profile's chin on the front's chin row (all orthographic, same scale)."""
+    import facers
+
+    head = facers.load_generic()
+    opts: dict[str, Any] = {"size": 400, "background": BG, "color": SKIN}
+    kps = {v: detect_keypoints(facers.render(head, view=v, **opts), v) for v in ("left", "right")}
+    assert kps["left"]["nose_tip"][0] < kps["left"]["back_of_head"][0]
+    assert kps["right"]["nose_tip"][0] > kps["right"]["back_of_head"][0]
+    assert abs(kps["left"]["chin"][1] - kps["right"]["chin"][1]) <= 4
+    assert abs(kps["left"]["nose_tip"][1] - kps["right"]["nose_tip"][1]) <= 4

@@ -34,10 +34,13 @@ A photo goes through four steps here, each usable on its own:
 
    **Hair is not skull.** The silhouette includes hair, so a bun, curls or volume would make the
    head too tall or too long. Anthropometric ratios bound the skull: the vertex lies at most
-   ``SKULL_TOP_RATIO`` × (eye-to-chin distance) above the eye row, and the back of the head at
-   most ``SKULL_DEPTH_RATIO`` × (head height) behind the nose tip. Where the silhouette goes
-   beyond, the bound is used and the keypoint's source says ``"anthropometric"``; otherwise the
-   source is ``"silhouette"``.
+   :data:`SKULL_TOP_RATIO` × (eye-to-chin distance) above the eye row, and the back of the head
+   at most :data:`SKULL_DEPTH_RATIO` × (head height) behind the nose tip. Where the silhouette
+   goes beyond a bound it is hair, which hides the skull: the typical proportion is used instead
+   (:data:`SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`) and the keypoint's source says
+   ``"anthropometric"`` (and :attr:`Normalized.report` says so); otherwise the source is
+   ``"silhouette"``. Hair within the bounds (short hair, some volume) is taken as head; correct
+   it with a user keypoint if needed.
 4. :func:`normalize` scales the three photos so the head (top to chin) has the same height in
    each and translates them so the eye corners share one row, returning the normalized photos,
    the per-view similarity transforms and the measures l_x, l_y, l_z.
@@ -92,7 +95,9 @@ __all__ = [
     "MOUTH_REDNESS",
     "SIDE_POINTS",
     "SKULL_DEPTH_RATIO",
+    "SKULL_DEPTH_TYPICAL",
     "SKULL_TOP_RATIO",
+    "SKULL_TOP_TYPICAL",
     "VIEWS",
     "ImageTooSmallError",
     "Keypoints",
@@ -139,10 +144,18 @@ SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
 #: bound leaves room for short hair and cuts buns and volume off.
 SKULL_TOP_RATIO = 1.1
 
+#: The skull top used where the silhouette is beyond the bound (hair): this many eye-to-chin
+#: distances above the eye row (0.9–1.0 on the FRLL subjects with short hair or none).
+SKULL_TOP_TYPICAL = 1.0
+
 #: Skull depth bound: nose tip to back of head at most this many head heights (vertex–menton).
 #: Adult head length (g–op) is about 0.8–0.95 head heights and the nose adds about 0.1; hair
 #: beyond this (a bun, a ponytail, curls) is cut off at the bound.
 SKULL_DEPTH_RATIO = 1.08
+
+#: The nose-tip-to-back-of-head depth used where the silhouette is beyond the bound (hair), in
+#: head heights (1.01–1.02 on the FRLL subjects with short hair or none).
+SKULL_DEPTH_TYPICAL = 1.0
 
 #: Eye-corner correction (in IOD): the eye opening's colour edge overshoots the outer canthus by
 #: the lashes and undershoots the inner one by the caruncle; measured on the FRLL sample (4
@@ -645,12 +658,10 @@ def _skull_top(
     c0, c1 = int(max(0, mid - half)), int(min(w, mid + half + 1))
     rows = np.flatnonzero(mask[:, c0:c1].any(axis=1))
     bound = eye_row - SKULL_TOP_RATIO * (chin_row - eye_row)
-    if len(rows) == 0:
-        return (mid, max(0.0, bound)), "anthropometric"
-    top = float(rows[0])
-    if top < bound:
-        return (mid, max(0.0, bound)), "anthropometric"
-    return (mid, top), "silhouette"
+    typical = max(0.0, eye_row - SKULL_TOP_TYPICAL * (chin_row - eye_row))
+    if len(rows) == 0 or rows[0] < bound:
+        return (mid, typical), "anthropometric"
+    return (mid, float(rows[0])), "silhouette"
 
 
 def _detect_front(image: NDArray[np.uint8], user: Mapping[str, tuple[float, float]]) -> Keypoints:
@@ -952,13 +963,13 @@ def _detect_side(
     else:
         P.set("eye_corner", est, "estimated")
     eye_row = P.points["eye_corner"][1]
-    # Head top: the silhouette top, bounded by facial proportions (hair is not skull).
+    # Head top: the silhouette top, unless it is beyond the skull's bound (hair is not skull).
     cols = np.flatnonzero(mask[top])
-    top_pt, tsrc = _skull_top(mask, float(cols.mean()), 0.25 * d, eye_row, chin_row)
     bound = eye_row - SKULL_TOP_RATIO * (chin_row - eye_row)
     if top < bound:
-        # The skull's vertex sits roughly above the ear, 0.45 head lengths behind the nose.
-        top_pt, tsrc = (nose_c - sign * 0.5 * (chin_row - bound), max(0.0, bound)), "anthropometric"
+        # The vertex sits roughly above the ear, about half a head height behind the nose tip.
+        typical = max(0.0, eye_row - SKULL_TOP_TYPICAL * (chin_row - eye_row))
+        top_pt, tsrc = (nose_c - sign * 0.5 * (chin_row - typical), typical), "anthropometric"
     else:
         top_pt, tsrc = (float(cols.mean()), float(top)), "silhouette"
     P.set("head_top", top_pt, tsrc)
@@ -974,9 +985,11 @@ def _detect_side(
             P.set("back_of_head", (-sign * back_e[br], float(br)), "silhouette")
         else:
             row = top_row + 0.4 * (chin_row - top_row)
-            P.set("back_of_head", (nose_c - sign * max_depth, row), "anthropometric")
+            depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
+            P.set("back_of_head", (nose_c - sign * depth, row), "anthropometric")
     else:
-        P.set("back_of_head", (nose_c - sign * 0.9 * (chin_row - top_row), nose_row), "estimated")
+        depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
+        P.set("back_of_head", (nose_c - sign * depth, nose_row), "estimated")
     kp = P.keypoints()
     return kp
 
