@@ -360,3 +360,19 @@ def test_rendered_generic_head_follows_the_side_convention() -> None:
     assert kps["right"]["nose_tip"][0] > kps["right"]["back_of_head"][0]
     assert abs(kps["left"]["chin"][1] - kps["right"]["chin"][1]) <= 4
     assert abs(kps["left"]["nose_tip"][1] - kps["right"]["nose_tip"][1]) <= 4
+
+
+@frll
+def test_frll_tilted_head_is_levelled() -> None:
+    """A head rolled by 8 degrees: the front is levelled for detection, points come back in the
+    photo's own pixels."""
+    s = SUBJECTS[0]
+    img = load_photo(FRLL / s / "front.jpg")
+    tem = read_tem(FRLL / s / "front.tem")
+    h, w = img.shape[:2]
+    m = cv2.getRotationMatrix2D((w / 2, h / 2), 8.0, 1.0)
+    rot = cv2.warpAffine(img, m, (w, h), borderMode=cv2.BORDER_REPLICATE)
+    tem_rot = np.c_[tem, np.ones(len(tem))] @ m.T
+    err = errors(detect_keypoints(rot, "front"), tem_rot)
+    assert float(np.mean([err[k] for k in EYE_CORNERS])) <= 0.07, err
+    assert err["chin"] <= 0.1 and err["nose_tip"] <= 0.1, err

@@ -93,6 +93,7 @@ __all__ = [
     "MAX_HEIGHT_RATIO",
     "MIN_SIDE",
     "MOUTH_REDNESS",
+    "ROLL_LEVEL_DEG",
     "SIDE_POINTS",
     "SKULL_DEPTH_RATIO",
     "SKULL_DEPTH_TYPICAL",
@@ -168,6 +169,10 @@ CHIN_BELOW_MOUTH = 0.7
 #: Largest accepted ratio between the head's heights (top to chin, pixels) in the three photos;
 #: beyond it the photos hardly come from one session, or a keypoint is wrong.
 MAX_HEIGHT_RATIO = 3.0
+
+#: Head roll (eye line tilt, degrees) above which the front photo is levelled before the
+#: mouth, nose, chin and cheeks are looked for along rows and columns.
+ROLL_LEVEL_DEG = 2.0
 
 #: Weight of redness (CIELAB a*) against grey level when looking for the line between the lips.
 MOUTH_REDNESS = 2.0
@@ -664,7 +669,9 @@ def _skull_top(
     return (mid, float(rows[0])), "silhouette"
 
 
-def _detect_front(image: NDArray[np.uint8], user: Mapping[str, tuple[float, float]]) -> Keypoints:
+def _detect_front(
+    image: NDArray[np.uint8], user: Mapping[str, tuple[float, float]], *, level: bool = True
+) -> Keypoints:
     gray = _gray(image)
     h, w = gray.shape
     P = _Points("front", user)
@@ -688,6 +695,11 @@ def _detect_front(image: NDArray[np.uint8], user: Mapping[str, tuple[float, floa
         iod = float(np.hypot(pupils[1][0] - pupils[0][0], pupils[1][1] - pupils[0][1]))
         if iod < 0.2 * fw:
             iod = 0.4 * fw
+        roll = float(
+            np.degrees(np.arctan2(pupils[1][1] - pupils[0][1], pupils[1][0] - pupils[0][0]))
+        )
+        if level and ROLL_LEVEL_DEG < abs(roll) < 30.0 and all(b is not None for b in boxes):
+            return _detect_front_levelled(image, user, pupils, roll)
         lab = _f32(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab))
         ro, ri = _eye_corners(lab, pupils[0], iod, image_left=True)
         lo, li = _eye_corners(lab, pupils[1], iod, image_left=False)
@@ -835,6 +847,36 @@ def detect_keypoints(
         raise NoFaceError(
             f"{view}: {exc}; points not given by the user: {', '.join(missing)}"
         ) from None
+
+
+def _detect_front_levelled(
+    image: NDArray[np.uint8],
+    user: Mapping[str, tuple[float, float]],
+    pupils: list[tuple[float, float]],
+    roll: float,
+) -> Keypoints:
+    """Front keypoints of a tilted head: rotate the photo about the pupils' midpoint so that the
+    eyes are level (the row and column profiles assume an upright face), detect, rotate back."""
+    h, w = image.shape[:2]
+    centre = (0.5 * (pupils[0][0] + pupils[1][0]), 0.5 * (pupils[0][1] + pupils[1][1]))
+    fwd = np.asarray(cv2.getRotationMatrix2D(centre, roll, 1.0), dtype=np.float64)
+    back = np.asarray(cv2.invertAffineTransform(fwd), dtype=np.float64)
+    rot = np.asarray(
+        cv2.warpAffine(image, fwd, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE),
+        dtype=np.uint8,
+    )
+
+    def move(m: NDArray[np.float64], p: tuple[float, float]) -> tuple[float, float]:
+        q = m @ np.array([p[0], p[1], 1.0])
+        return float(q[0]), float(q[1])
+
+    kp = _detect_front(rot, {k: move(fwd, v) for k, v in user.items()}, level=False)
+    points = {k: (user[k] if k in user else move(back, v)) for k, v in kp.points.items()}
+    # the silhouette points are clipped back into the image after the rotation
+    points = {
+        k: (min(max(c, 0.0), w - 1.0), min(max(r, 0.0), h - 1.0)) for k, (c, r) in points.items()
+    }
+    return Keypoints("front", points, dict(kp.source))
 
 
 def _boundaries(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
