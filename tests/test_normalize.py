@@ -294,6 +294,13 @@ def test_blank_and_faceless_images() -> None:
         detect_keypoints(img, "top")
 
 
+def test_background_not_plain() -> None:
+    rng = np.random.default_rng(0)
+    busy = rng.integers(0, 256, (400, 400, 3), dtype=np.uint8)
+    with pytest.raises(NoFaceError, match="background does not look plain"):
+        detect_keypoints(busy, "left")
+
+
 def test_similarity() -> None:
     t = Similarity(2.0, 3.0, -1.0)
     np.testing.assert_allclose(t.apply([[1, 1]]), [[5.0, 1.0]])

@@ -90,7 +90,9 @@ __all__ = [
     "CANTHUS_SHIFT",
     "CHIN_BELOW_MOUTH",
     "FRONT_POINTS",
+    "MAX_BACKGROUND_NOISE",
     "MAX_HEIGHT_RATIO",
+    "MIN_PLAIN_BORDER",
     "MIN_SIDE",
     "MOUTH_REDNESS",
     "ROLL_LEVEL_DEG",
@@ -173,6 +175,14 @@ MAX_HEIGHT_RATIO = 3.0
 #: Head roll (eye line tilt, degrees) above which the front photo is levelled before the
 #: mouth, nose, chin and cheeks are looked for along rows and columns.
 ROLL_LEVEL_DEG = 2.0
+
+#: Smallest fraction of the image border that must fit one smooth background colour (the
+#: subject and clothing may cover the rest).
+MIN_PLAIN_BORDER = 0.4
+
+#: Largest robust spread (grey levels) of the border's colour around the fitted background
+#: (1.3–7 on the FRLL photos, where clothing at the bottom bends the fit).
+MAX_BACKGROUND_NOISE = 15.0
 
 #: Weight of redness (CIELAB a*) against grey level when looking for the line between the lips.
 MOUTH_REDNESS = 2.0
@@ -303,7 +313,8 @@ def segment_foreground(
     Raises
     ------
     NoFaceError
-        Nothing stands out from the background.
+        Nothing stands out from the background, or the background is not plain (the border's
+        colour varies by more than :data:`MAX_BACKGROUND_NOISE` around a smooth surface).
     """
     img = as_image(image, "image", channels=(3,))
     h, w = img.shape[:2]
@@ -330,7 +341,21 @@ def segment_foreground(
         res = np.linalg.norm(samples - basis @ coef, axis=1)
         cut = max(3.0 * np.median(res[keep]) * 1.4826, 4.0)
         keep = res < cut
-    noise = float(np.median(res[keep]) * 1.4826) if keep.any() else 1.0
+    if keep.mean() < MIN_PLAIN_BORDER:
+        raise NoFaceError(
+            f"image: the background does not look plain: only {100 * keep.mean():.0f} % of the "
+            f"border fits one smooth colour (at least {100 * MIN_PLAIN_BORDER:.0f} % needed); "
+            "facers needs photos against a plain backdrop"
+        )
+    # The noise level from the upper part only: clothing at the bottom bends the fit there.
+    upper = keep & (rr < 0.6 * sh)
+    noise = float(np.median(res[upper]) * 1.4826) if upper.any() else float(np.median(res[keep]))
+    if noise > MAX_BACKGROUND_NOISE:
+        raise NoFaceError(
+            f"image: the background does not look plain: its colour varies by ±{noise:.0f} grey "
+            f"levels along the border (at most ±{MAX_BACKGROUND_NOISE:g}); facers needs photos "
+            "against a plain backdrop"
+        )
     yy, xx = np.mgrid[0:sh, 0:sw]
     U, V = xx / sw - 0.5, yy / sh - 0.5
     full = np.stack([np.ones_like(U), U, V, U * U, U * V, V * V], axis=-1) @ coef
