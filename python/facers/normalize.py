@@ -618,6 +618,7 @@ def _eye_corners(
         # row with the usual corner height (canthal tilt: inner corners lower than outer ones).
         outer = (sign < 0) == image_left
         usual = py + (0.035 if outer else 0.06) * iod
+        best = min(max(best, 0), len(has) - 1)
         rows = np.flatnonzero(opening[:, best])
         row = 0.5 * (float(y0 + rows.mean()) + usual) if len(rows) else usual
         out.append((float(x0 + best), row))
@@ -630,13 +631,17 @@ def _eye_corners(
     return (left_pt, right_pt) if image_left else (right_pt, left_pt)
 
 
-def _profile_min(
+def _band_profile(
     gray: NDArray[np.float32], c0: float, c1: float, r0: float, r1: float, axis: int
 ) -> tuple[NDArray[np.float64], int]:
+    """The mean of ``gray[r0:r1, c0:c1]`` along ``axis`` (1: one value per row) and the first
+    row (or column) it starts at; the box is clipped to the image."""
     h, w = gray.shape
     x0, x1 = int(max(0, c0)), int(min(w, c1))
     y0, y1 = int(max(0, r0)), int(min(h, r1))
     roi = gray[y0:y1, x0:x1].astype(np.float64)
+    if roi.size == 0:
+        return np.zeros(0), (y0 if axis == 1 else x0)
     return roi.mean(axis=axis), (y0 if axis == 1 else x0)
 
 
@@ -698,6 +703,7 @@ def _detect_front(
     image: NDArray[np.uint8], user: Mapping[str, tuple[float, float]], *, level: bool = True
 ) -> Keypoints:
     gray = _gray(image)
+    lab = _f32(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab))
     h, w = gray.shape
     P = _Points("front", user)
     eye_names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
@@ -725,7 +731,6 @@ def _detect_front(
         )
         if level and ROLL_LEVEL_DEG < abs(roll) < 30.0 and all(b is not None for b in boxes):
             return _detect_front_levelled(image, user, pupils, roll)
-        lab = _f32(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab))
         ro, ri = _eye_corners(lab, pupils[0], iod, image_left=True)
         lo, li = _eye_corners(lab, pupils[1], iod, image_left=False)
         P.set("right_eye_outer", ro)
@@ -738,15 +743,14 @@ def _detect_front(
     e = np.array([P.points[n] for n in eye_names])
     mid = float(e[:, 0].mean())
     eye_row = float(e[:, 1].mean())
-    # Pupils sit about 0.5 eye-width inside the corners; IOD from the corners (outer-outer ≈ 1.9 IOD
-    # is too variable; inner-inner + one eye width is closer).
+    # Each pupil sits about midway between its eye's corners, so the inter-ocular (pupil)
+    # distance is the mean of the outer-outer and inner-inner distances (also for user corners).
     iod = float(0.5 * ((e[3, 0] - e[0, 0]) + (e[2, 0] - e[1, 0])))
     iod = max(iod, 4.0)
     sm = _f32(cv2.GaussianBlur(gray, (0, 0), max(1.0, 0.02 * iod)))
-    lab_full = _f32(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab))
 
     # Nose: the nostrils are the darkest row of the central band between eyes and mouth.
-    prof, r0 = _profile_min(
+    prof, r0 = _band_profile(
         sm, mid - 0.25 * iod, mid + 0.25 * iod, eye_row + 0.45 * iod, eye_row + 0.8 * iod, 1
     )
     nostril = (
@@ -760,11 +764,12 @@ def _detect_front(
     # corners are where that dark-and-red line ends.
     ra, rb = max(eye_row + 0.82 * iod, nose_row + 0.2 * iod), eye_row + 1.22 * iod
     ya, yb = int(max(0, ra - 0.1 * iod)), int(min(h, rb + 0.1 * iod))
-    a_star = lab_full[ya:yb, :, 1]
-    lipness = np.zeros_like(sm)
-    lipness[ya:yb] = sm[ya:yb] - MOUTH_REDNESS * (a_star - float(np.median(a_star)))
+    a_star = lab[ya:yb, :, 1]
+    lipness = sm.copy()
+    if a_star.size:
+        lipness[ya:yb] = sm[ya:yb] - MOUTH_REDNESS * (a_star - float(np.median(a_star)))
     lipness = _f32(cv2.GaussianBlur(lipness, (0, 0), max(1.0, 0.01 * iod)))
-    prof, r0 = _profile_min(lipness, mid - 0.15 * iod, mid + 0.15 * iod, ra, rb, 1)
+    prof, r0 = _band_profile(lipness, mid - 0.15 * iod, mid + 0.15 * iod, ra, rb, 1)
     mouth_row = float(r0 + int(np.argmin(prof))) if len(prof) else nose_row + 0.45 * iod
     band = lipness[int(max(0, mouth_row - 0.04 * iod)) : int(min(h, mouth_row + 0.04 * iod + 1))]
     x0 = int(max(0, mid - 0.7 * iod))
@@ -786,7 +791,7 @@ def _detect_front(
     # weighted by a Gaussian prior around mouth + CHIN_BELOW_MOUTH IOD so that the edges inside a
     # beard or a double chin do not win over the jaw line.
     prior = mouth_row + CHIN_BELOW_MOUTH * iod
-    prof, r0 = _profile_min(
+    prof, r0 = _band_profile(
         sm, mid - 0.12 * iod, mid + 0.12 * iod, prior - 0.3 * iod, prior + 0.35 * iod, 1
     )
     if len(prof) > 4:
