@@ -19,7 +19,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from facers.normalize import Keypoints, detect_keypoints, load_photo
+from facers.normalize import Keypoints, detect_keypoints, load_photo, normalize
 from numpy.typing import NDArray
 
 # FRL template indices, found by drawing the 189 points with their numbers on the photos.
@@ -124,6 +124,32 @@ def main() -> int:
         f"mean error / IOD: eye corners {e:.3f} (limit {EYE_LIMIT}), "
         f"all points {a:.3f} (limit {ALL_LIMIT})"
     )
+    # Side views have no hand-placed points; as a consistency check, normalize each subject and
+    # report how far each profile's chin and nose tip rows land from the front's, in % of the
+    # head height (the eye rows agree by construction; the front nose point is the nose's bottom,
+    # the profile's the pronasale, so a few % are anatomy). Also the keypoints' sources.
+    print("\nsubject  chin L/R (% head)  nose L/R (% head)  l_x/l_y  l_z/l_y  hair-bounded points")
+    for subj in subjects:
+        views = [subj / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+        if not all(v.is_file() for v in views):
+            continue
+        res = normalize(*views)
+        nk = res.normalized_keypoints
+        height = res.l_y
+        chin = [
+            100 * (nk[v]["chin"][1] - nk["front"]["chin"][1]) / height for v in ("left", "right")
+        ]
+        nose = [
+            100 * (nk[v]["nose_tip"][1] - nk["front"]["nose_tip"][1]) / height
+            for v in ("left", "right")
+        ]
+        bounded = [
+            f"{v}:{n}" for v in nk for n, src in nk[v].source.items() if src == "anthropometric"
+        ]
+        print(
+            f"{subj.name:>7}  {chin[0]:+6.1f} {chin[1]:+6.1f}       {nose[0]:+6.1f} {nose[1]:+6.1f}"
+            f"       {res.l_x / height:5.2f}    {res.l_z / height:5.2f}  {' '.join(bounded)}"
+        )
     return 0 if e <= EYE_LIMIT and a <= ALL_LIMIT else 1
 
 

@@ -811,24 +811,34 @@ def _detect_front(
     top, src = _skull_top(mask, mid, 0.3 * iod, eye_row, chin_row)
     P.set("head_top", top, src)
 
-    # Cheeks: the silhouette's run through the midline at the row between nose and mouth (below
-    # the ears), bounded by proportions (face width at that row is 1.3-2.0 IOD) against hair.
+    # Cheeks: at the row between nose and mouth (below the ears' top half), the end of the
+    # silhouette's run through the midline if it lies 0.62-1.05 IOD from it; otherwise (hair or
+    # ears widen the run) the strongest vertical edge 0.7-1.3 IOD from the midline on the grey
+    # profile of a few rows (the cheek against hair, ear shadow or background).
     row = round(0.5 * (nose_row + mouth_row))
     row = min(max(row, 0), h - 1)
     run = mask[row]
-    c = round(mid)
-    lft = c
-    while lft > 0 and run[lft - 1]:
-        lft -= 1
-    rgt = c
-    while rgt < w - 1 and run[rgt + 1]:
-        rgt += 1
-    half_lo, half_hi = 0.62 * iod, 1.05 * iod
-    src_l = src_r = "silhouette"
-    if not half_lo <= mid - lft <= half_hi:
-        lft, src_l = round(mid - min(max(mid - lft, half_lo), half_hi)), "anthropometric"
-    if not half_lo <= rgt - mid <= half_hi:
-        rgt, src_r = round(mid + min(max(rgt - mid, half_lo), half_hi)), "anthropometric"
+    c = min(max(round(mid), 0), w - 1)
+    ends = []
+    for sign in (-1, 1):
+        i = c
+        while 0 <= i + sign < w and run[i + sign]:
+            i += sign
+        ends.append(i)
+    band = sm[max(0, row - int(0.05 * iod)) : row + int(0.05 * iod) + 1].mean(axis=0)
+    grad = np.abs(np.gradient(_smooth1(band.astype(np.float64), 0.01 * iod)))
+    cheeks: list[tuple[int, str]] = []
+    for sign, end in zip((-1, 1), ends, strict=True):
+        if 0.62 * iod <= abs(end - mid) <= 1.05 * iod:
+            cheeks.append((end, "silhouette"))
+            continue
+        lo, hi = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
+        a0, a1 = max(0, min(lo, hi)), min(w, max(lo, hi) + 1)
+        if a1 - a0 > 2:
+            cheeks.append((a0 + int(np.argmax(grad[a0:a1])), "detected"))
+        else:
+            cheeks.append((round(mid + sign * 0.9 * iod), "estimated"))
+    (lft, src_l), (rgt, src_r) = cheeks
     P.set("right_cheek", (float(lft), float(row)), src_l)
     P.set("left_cheek", (float(rgt), float(row)), src_r)
     return P.keypoints()
