@@ -832,8 +832,8 @@ def _detect_front(
         if 0.62 * iod <= abs(end - mid) <= 1.05 * iod:
             cheeks.append((end, "silhouette"))
             continue
-        lo, hi = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
-        a0, a1 = max(0, min(lo, hi)), min(w, max(lo, hi) + 1)
+        near, far = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
+        a0, a1 = max(0, min(near, far)), min(w, max(near, far) + 1)
         if a1 - a0 > 2:
             cheeks.append((a0 + int(np.argmax(grad[a0:a1])), "detected"))
         else:
