@@ -22,8 +22,9 @@ A photo goes through four steps here, each usable on its own:
      is the darkest-and-reddest row below it and the mouth corners the ends of that line; the chin
      (menton) is the strongest light-to-dark step (lit chin, shadowed neck) on the midline, weighted
      towards :data:`CHIN_BELOW_MOUTH` IOD below the mouth; the cheeks are the ends of the
-     silhouette's run through the face at the row between nose and mouth (below the ears),
-     bounded to 0.62–1.05 IOD from the midline (hair hanging beside the face).
+     silhouette's run through the face at the row between nose and mouth, or, where hair or
+     ears make that run wider than 1.05 IOD from the midline, the strongest vertical edge 0.7–1.3
+     IOD from it. A face rolled by more than :data:`ROLL_LEVEL_DEG` is levelled first.
    - side: the profile silhouette. The side whose contour is bumpier over the middle of the head
      is the face (:func:`facing`). The nose tip is the most protruding face-side point between 30 %
      and 90 % of the way from the silhouette top to the neck (its narrowest row); the chin
