@@ -175,6 +175,14 @@ impl Triangle {
         Some((self.py_min.max(0) as usize, self.py_max as usize))
     }
 
+    /// Per-vertex values in normalized order to the caller's order: `out[perm[k]] = e[k]`
+    /// (`perm` is the identity or swaps vertices 1 and 2).
+    #[inline(always)]
+    fn unpermute(&self, e: [f32; 3]) -> [f32; 3] {
+        debug_assert!(self.perm == if self.positive { [0, 1, 2] } else { [0, 2, 1] });
+        if self.positive { e } else { [e[0], e[2], e[1]] }
+    }
+
     /// Calls `f` once for each row of `clip` that the triangle covers, top to bottom.
     pub fn for_each_span(&self, clip: &Clip, mut f: impl FnMut(Span)) {
         let x_lo = self.px_min.max(clip.x0 as i64);
@@ -221,11 +229,11 @@ impl Triangle {
                 }
             }
             if lo <= hi {
-                let mut bary = [0f32; 3];
-                for k in 0..3 {
-                    let e = e_row[k] - dy[k] * ONE * lo;
-                    bary[self.perm[k]] = (e as f64 * inv_area) as f32;
-                }
+                let e: [f32; 3] =
+                    std::array::from_fn(|k| ((e_row[k] - dy[k] * ONE * lo) as f64 * inv_area) as f32);
+                // `bary[perm[k]] = e[k]`, written as a select: stores of single lanes followed by
+                // the span's wider reads stalled store forwarding on every span.
+                let bary = self.unpermute(e);
                 f(Span {
                     y: y as usize,
                     x_start: (x_lo + lo) as usize,
