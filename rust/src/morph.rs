@@ -226,9 +226,9 @@ impl Kernel<'_, '_> {
 /// neighbours always exist: at `x = W − 1` the corner is `W − 2` with weight 1, the value of the
 /// clamped sampler); texels loaded as 8-byte pairs of horizontal neighbours (AVX2 gathers are
 /// slower here); horizontal interpolation in 16-bit fixed point with 14-bit weights (`pmaddwd`,
-/// at most 255/32768 of a level off), vertical interpolation and the blend in `f32`; rounded and
+/// at most 255/16384 of a level off), vertical interpolation and the blend in `f32`; rounded and
 /// packed with saturating packs. So it differs from the portable path by at most 1 level, and
-/// only where the exact value is within 0.01 of a rounding tie.
+/// only where the exact value is within 0.02 of a rounding tie.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
@@ -290,115 +290,117 @@ mod avx2 {
     /// call passes the eight vectors through memory.
     macro_rules! sample {
         ($img:expr, $x:expr, $y:expr) => {{
-        let img: &ImageRef<'_> = $img;
-        let (x, y): (__m256, __m256) = ($x, $y);
-        let (w, h) = (img.width(), img.height());
-        let zero = _mm256_setzero_si256();
-        // `max` first: a NaN coordinate becomes 0 (vmaxps returns its second operand).
-        let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps((w - 1) as f32));
-        let y = _mm256_min_ps(_mm256_max_ps(y, _mm256_setzero_ps()), _mm256_set1_ps((h - 1) as f32));
-        // Truncation is `floor` for x ≥ 0; the integer clamp keeps the offsets in bounds
-        // whatever the float clamp let through.
-        let xi = _mm256_min_epi32(
-            _mm256_max_epi32(_mm256_cvttps_epi32(x), zero),
-            _mm256_set1_epi32(w as i32 - 2),
-        );
-        let yi = _mm256_min_epi32(
-            _mm256_max_epi32(_mm256_cvttps_epi32(y), zero),
-            _mm256_set1_epi32(h as i32 - 2),
-        );
-        let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
-        let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
-        let row = (w * C) as i32;
-        let p00 = _mm256_add_epi32(
-            _mm256_mullo_epi32(yi, _mm256_set1_epi32(row)),
-            _mm256_mullo_epi32(xi, _mm256_set1_epi32(C as i32)),
-        );
-        let mut off = [0i32; 8];
-        #[allow(unsafe_code)]
-        // SAFETY: `off` holds 32 bytes, an unaligned store of 32 bytes.
-        unsafe {
-            _mm256_storeu_si256(off.as_mut_ptr().cast(), p00)
-        };
-        // Texel pairs, two per pixel: (xi, yi) with its right neighbour, and the same one row
-        // down. AVX2 gathers are slow on some CPUs (microcoded on AMD); eight-byte loads and
-        // shuffles are not. With 0 ≤ xi ≤ W − 2, 0 ≤ yi ≤ H − 2 and rows of W·C ≥ 2C bytes,
-        // every read below ends inside the image: for C = 4 the pairs are exactly 8 bytes; for
-        // C = 3 the upper pair's two extra bytes belong to the lower row, and the lower pair is
-        // read two bytes early (its end would pass the end of the image at the last texel).
-        let d = img.data();
-        let (row, early) = (row as usize, if C == 3 { 2 } else { 0 });
-        #[allow(unsafe_code)]
-        // SAFETY: the reads stay inside the image, as just shown.
-        let up = |k: usize| unsafe { pair(d, off[k] as usize) };
-        #[allow(unsafe_code)]
-        // SAFETY: as above.
-        let down = |k: usize| unsafe { pair(d, off[k] as usize + row - early) };
-        // Pixels [0, 1, 4, 5] in one register and [2, 3, 6, 7] in the other: the 64-bit lanes
-        // come out in pixel order after `shuffle_ps` below.
-        let (u0, u1) = (quad(up(0), up(1), up(4), up(5)), quad(up(2), up(3), up(6), up(7)));
-        let (l0, l1) = (
-            quad(down(0), down(1), down(4), down(5)),
-            quad(down(2), down(3), down(6), down(7)),
-        );
-        // Horizontal interpolation in 16-bit fixed point: `pmaddwd` of (left, right) texel
-        // pairs with 14-bit weights (1 − fx, fx), at most 255/32768 of a level off; then the
-        // vertical one in `f32`. The results carry a factor 2¹⁴, divided out in the blend.
-        // The weight is quantized towards the nearer texel (truncating min(fx, 1 − fx)), so the
-        // fixed-point value is never farther from that texel than the exact one: where the
-        // portable path rounds a near-copy of a texel to the texel (t = 0 and t = 1, whose sample
-        // points sit within the vertex snapping of texel centres), so does this one.
-        let one = _mm256_set1_ps(1.0);
-        let near = _mm256_cvttps_epi32(_mm256_mul_ps(
-            _mm256_min_ps(fx, _mm256_sub_ps(one, fx)),
-            _mm256_set1_ps(16384.0),
-        ));
-        let far = _mm256_sub_epi32(_mm256_set1_epi32(16384), near);
-        let right = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(fx, _mm256_set1_ps(0.5)));
-        let fx14 = _mm256_blendv_epi8(near, far, right);
-        let wx = _mm256_or_si256(
-            _mm256_slli_epi32::<16>(fx14),
-            _mm256_sub_epi32(_mm256_set1_epi32(16384), fx14),
-        );
-        // Weights in the lanes of `u0`/`l0` (pixels 0, 1, 0, 1 | 4, 5, 4, 5) and `u1`/`l1`.
-        let (w0, w1) = (
-            _mm256_shuffle_epi32::<0b01_00_01_00>(wx),
-            _mm256_shuffle_epi32::<0b11_10_11_10>(wx),
-        );
-        // Per 128-bit lane (two pixels, q0 and q1), 16-bit words: channels 0 and 1 of
-        // [q0 left, q0 right, q1 left, q1 right] (`first`), then channels 2 and 3 (`second`).
-        let words = |o: i8, ch: [i8; 2]| {
-            let mut b = [-1i8; 16];
-            for (half, c) in ch.into_iter().enumerate() {
-                if c >= 0 {
-                    for (k, at) in [o + c, o + C as i8 + c, 8 + o + c, 8 + o + C as i8 + c].into_iter().enumerate() {
-                        b[half * 8 + k * 2] = at;
+            let img: &ImageRef<'_> = $img;
+            let (x, y): (__m256, __m256) = ($x, $y);
+            let (w, h) = (img.width(), img.height());
+            let zero = _mm256_setzero_si256();
+            // `max` first: a NaN coordinate becomes 0 (vmaxps returns its second operand).
+            let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps((w - 1) as f32));
+            let y = _mm256_min_ps(_mm256_max_ps(y, _mm256_setzero_ps()), _mm256_set1_ps((h - 1) as f32));
+            // Truncation is `floor` for x ≥ 0; the integer clamp keeps the offsets in bounds
+            // whatever the float clamp let through.
+            let xi = _mm256_min_epi32(
+                _mm256_max_epi32(_mm256_cvttps_epi32(x), zero),
+                _mm256_set1_epi32(w as i32 - 2),
+            );
+            let yi = _mm256_min_epi32(
+                _mm256_max_epi32(_mm256_cvttps_epi32(y), zero),
+                _mm256_set1_epi32(h as i32 - 2),
+            );
+            let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(xi));
+            let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(yi));
+            let row = (w * C) as i32;
+            let p00 = _mm256_add_epi32(
+                _mm256_mullo_epi32(yi, _mm256_set1_epi32(row)),
+                _mm256_mullo_epi32(xi, _mm256_set1_epi32(C as i32)),
+            );
+            let mut off = [0i32; 8];
+            #[allow(unsafe_code)]
+            // SAFETY: `off` holds 32 bytes, an unaligned store of 32 bytes.
+            unsafe {
+                _mm256_storeu_si256(off.as_mut_ptr().cast(), p00)
+            };
+            // Texel pairs, two per pixel: (xi, yi) with its right neighbour, and the same one row
+            // down. AVX2 gathers are slow on some CPUs (microcoded on AMD); eight-byte loads and
+            // shuffles are not. With 0 ≤ xi ≤ W − 2, 0 ≤ yi ≤ H − 2 and rows of W·C ≥ 2C bytes,
+            // every read below ends inside the image: for C = 4 the pairs are exactly 8 bytes; for
+            // C = 3 the upper pair's two extra bytes end before the lower pair does, and the lower
+            // pair is read two bytes early (its end would pass the end of the image at the last
+            // texel).
+            let d = img.data();
+            let (row, early) = (row as usize, if C == 3 { 2 } else { 0 });
+            #[allow(unsafe_code)]
+            // SAFETY: the reads stay inside the image, as just shown.
+            let up = |k: usize| unsafe { pair(d, off[k] as usize) };
+            #[allow(unsafe_code)]
+            // SAFETY: as above.
+            let down = |k: usize| unsafe { pair(d, off[k] as usize + row - early) };
+            // Pixels [0, 1, 4, 5] in one register and [2, 3, 6, 7] in the other: after `pmaddwd`,
+            // the 64-bit unpacks in `row_h` put the channels in pixel order.
+            let (u0, u1) = (quad(up(0), up(1), up(4), up(5)), quad(up(2), up(3), up(6), up(7)));
+            let (l0, l1) = (
+                quad(down(0), down(1), down(4), down(5)),
+                quad(down(2), down(3), down(6), down(7)),
+            );
+            // Horizontal interpolation in 16-bit fixed point: `pmaddwd` of (left, right) texel
+            // pairs with 14-bit weights (1 − fx, fx), at most 255/16384 of a level off; then the
+            // vertical one in `f32`. The results carry a factor 2¹⁴, divided out in the blend.
+            // The weight is quantized towards the nearer texel (truncating min(fx, 1 − fx)), so the
+            // fixed-point value is never farther from that texel than the exact one: where the
+            // portable path rounds a near-copy of a texel to the texel (t = 0 and t = 1, whose sample
+            // points sit within the vertex snapping of texel centres), so does this one.
+            let one = _mm256_set1_ps(1.0);
+            let near = _mm256_cvttps_epi32(_mm256_mul_ps(
+                _mm256_min_ps(fx, _mm256_sub_ps(one, fx)),
+                _mm256_set1_ps(16384.0),
+            ));
+            let far = _mm256_sub_epi32(_mm256_set1_epi32(16384), near);
+            let right = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_GT_OQ>(fx, _mm256_set1_ps(0.5)));
+            let fx14 = _mm256_blendv_epi8(near, far, right);
+            let wx = _mm256_or_si256(
+                _mm256_slli_epi32::<16>(fx14),
+                _mm256_sub_epi32(_mm256_set1_epi32(16384), fx14),
+            );
+            // Weights in the lanes of `u0`/`l0` (pixels 0, 1, 0, 1 | 4, 5, 4, 5) and `u1`/`l1`.
+            let (w0, w1) = (
+                _mm256_shuffle_epi32::<0b01_00_01_00>(wx),
+                _mm256_shuffle_epi32::<0b11_10_11_10>(wx),
+            );
+            // Per 128-bit lane (two pixels, q0 and q1), 16-bit words: channels 0 and 1 of
+            // [q0 left, q0 right, q1 left, q1 right] (`first`), then channels 2 and 3 (`second`).
+            let words = |o: i8, ch: [i8; 2]| {
+                let mut b = [-1i8; 16];
+                for (half, c) in ch.into_iter().enumerate() {
+                    if c >= 0 {
+                        let (l, r) = (o + c, o + C as i8 + c);
+                        for (k, at) in [l, r, 8 + l, 8 + r].into_iter().enumerate() {
+                            b[half * 8 + k * 2] = at;
+                        }
                     }
                 }
-            }
-            let x = u128::from_le_bytes(b.map(|v| v as u8));
-            _mm256_set_epi64x((x >> 64) as i64, x as i64, (x >> 64) as i64, x as i64)
-        };
-        let early = early as i8;
-        let c3 = if C == 4 { 3 } else { -1 };
-        let (first_up, second_up) = (words(0, [0, 1]), words(0, [2, c3]));
-        let (first_down, second_down) = (words(early, [0, 1]), words(early, [2, c3]));
-        // One row of pixel pairs to its channels in pixel order, interpolated horizontally.
-        let row_h = |q0: __m256i, q1: __m256i, first: __m256i, second: __m256i| {
-            let f0 = _mm256_madd_epi16(_mm256_shuffle_epi8(q0, first), w0);
-            let f1 = _mm256_madd_epi16(_mm256_shuffle_epi8(q1, first), w1);
-            let s0 = _mm256_madd_epi16(_mm256_shuffle_epi8(q0, second), w0);
-            let s1 = _mm256_madd_epi16(_mm256_shuffle_epi8(q1, second), w1);
-            [
-                _mm256_cvtepi32_ps(_mm256_unpacklo_epi64(f0, f1)),
-                _mm256_cvtepi32_ps(_mm256_unpackhi_epi64(f0, f1)),
-                _mm256_cvtepi32_ps(_mm256_unpacklo_epi64(s0, s1)),
-                _mm256_cvtepi32_ps(_mm256_unpackhi_epi64(s0, s1)),
-            ]
-        };
-        let top = row_h(u0, u1, first_up, second_up);
-        let bottom = row_h(l0, l1, first_down, second_down);
-        [0, 1, 2, 3].map(|c| lerp(top[c], bottom[c], fy))
+                let x = u128::from_le_bytes(b.map(|v| v as u8));
+                _mm256_set_epi64x((x >> 64) as i64, x as i64, (x >> 64) as i64, x as i64)
+            };
+            let early = early as i8;
+            let c3 = if C == 4 { 3 } else { -1 };
+            let (first_up, second_up) = (words(0, [0, 1]), words(0, [2, c3]));
+            let (first_down, second_down) = (words(early, [0, 1]), words(early, [2, c3]));
+            // One row of pixel pairs to its channels in pixel order, interpolated horizontally.
+            let row_h = |q0: __m256i, q1: __m256i, first: __m256i, second: __m256i| {
+                let f0 = _mm256_madd_epi16(_mm256_shuffle_epi8(q0, first), w0);
+                let f1 = _mm256_madd_epi16(_mm256_shuffle_epi8(q1, first), w1);
+                let s0 = _mm256_madd_epi16(_mm256_shuffle_epi8(q0, second), w0);
+                let s1 = _mm256_madd_epi16(_mm256_shuffle_epi8(q1, second), w1);
+                [
+                    _mm256_cvtepi32_ps(_mm256_unpacklo_epi64(f0, f1)),
+                    _mm256_cvtepi32_ps(_mm256_unpackhi_epi64(f0, f1)),
+                    _mm256_cvtepi32_ps(_mm256_unpacklo_epi64(s0, s1)),
+                    _mm256_cvtepi32_ps(_mm256_unpackhi_epi64(s0, s1)),
+                ]
+            };
+            let top = row_h(u0, u1, first_up, second_up);
+            let bottom = row_h(l0, l1, first_down, second_down);
+            [0, 1, 2, 3].map(|c| lerp(top[c], bottom[c], fy))
         }};
     }
 

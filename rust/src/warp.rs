@@ -78,13 +78,18 @@ where
         }
     }
     let row_bytes = width * channels;
-    let mut data = vec![0u8; height * row_bytes];
-    let mut mask = vec![0u8; height * width];
-    data.par_chunks_mut(BAND_ROWS * row_bytes)
-        .zip(mask.par_chunks_mut(BAND_ROWS * width))
+    // The buffers are zeroed band by band inside the parallel loop (cache-hot, just before
+    // the band is shaded) rather than by one serial memset of channels + 1 bytes a pixel.
+    let (data_len, mask_len) = (height * row_bytes, height * width);
+    let mut data: Vec<u8> = Vec::with_capacity(data_len);
+    let mut mask: Vec<u8> = Vec::with_capacity(mask_len);
+    data.spare_capacity_mut()[..data_len]
+        .par_chunks_mut(BAND_ROWS * row_bytes)
+        .zip(mask.spare_capacity_mut()[..mask_len].par_chunks_mut(BAND_ROWS * width))
         .zip(bins.par_iter())
         .enumerate()
         .for_each(|(band, ((out, cover), bin))| {
+            let (out, cover) = (zeroed(out), zeroed(cover));
             let y0 = band * BAND_ROWS;
             let y1 = (y0 + BAND_ROWS).min(height);
             let clip = Clip::rows(width, y0, y1);
@@ -110,12 +115,32 @@ where
                 }
             }
         });
+    #[allow(unsafe_code)]
+    // SAFETY: the bands partition `[0, data_len)` and `[0, mask_len)` (the chunks cover the
+    // whole slices), and `zeroed` initialized every byte of each band; `for_each` returns only
+    // after every band ran (a panic in one propagates before this line).
+    unsafe {
+        data.set_len(data_len);
+        mask.set_len(mask_len);
+    }
     Rendered {
         data,
         mask,
         width,
         height,
         channels,
+    }
+}
+
+/// Writes zeros over `buf` and returns it as initialized bytes.
+fn zeroed(buf: &mut [std::mem::MaybeUninit<u8>]) -> &mut [u8] {
+    for b in buf.iter_mut() {
+        b.write(0);
+    }
+    #[allow(unsafe_code)]
+    // SAFETY: every byte was just initialized, and `MaybeUninit<u8>` has the layout of `u8`.
+    unsafe {
+        &mut *(std::ptr::from_mut(buf) as *mut [u8])
     }
 }
 
