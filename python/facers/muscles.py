@@ -360,10 +360,8 @@ def jaw_rotate(vertices: Any, weights: Any, pivot: Any, angle_deg: float) -> NDA
     (N, 3) float32
     """
     v = _vertices(vertices)
+    # The range check ([0, 1]) is the core's, in the same words; it is one vectorized pass there.
     w = as_float_array(weights, "weights", (v.shape[0],), np.float32)
-    if ((w < 0.0) | (w > 1.0)).any():
-        bad = int(np.flatnonzero((w < 0.0) | (w > 1.0))[0])
-        raise InputError(f"weights: element {bad} is {w[bad]}, outside [0, 1]")
     p = _point(pivot, "pivot")
     angle = _number(angle_deg, "angle_deg")
     return _core.jaw_rotate(v, w, p, angle)

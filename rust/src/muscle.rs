@@ -13,12 +13,14 @@
 //!
 //! Geometry is evaluated in `f64` (vertices arrive as `f32`); the result is rounded to `f32` once.
 //!
-//! **Speed.** The direct path splits the vertices into rayon tasks of `CHUNK` and tiles of
-//! `TILE`; muscles whose zone cannot reach a chunk's, then a tile's, bounding box are culled
-//! (vertex order in meshes is spatially coherent). A tile is processed muscle by muscle in
-//! branch-free, structure-of-arrays code, with the fall-offs' `acos` and `cos` as inline
-//! polynomials, so it vectorizes; on x86-64 CPUs with AVX2 and FMA the same code runs from a
-//! `#[target_feature]` build chosen at run time (the module's one `unsafe` block).
+//! **Speed.** The direct path splits the vertices into rayon tasks of `CHUNK`, copied to
+//! structure-of-arrays form; muscles whose zone cannot reach a chunk's bounding box, then a
+//! `GROUP`'s, are culled (vertex order in meshes is spatially coherent). Each tile of `LANES`
+//! vertices then runs a branch-free zone test per remaining muscle and, if a lane is in the zone,
+//! the displacement, with the fall-offs' `acos` and `cos` as inline polynomials, so it
+//! vectorizes; on x86-64 CPUs the same code runs from `#[target_feature]` builds for AVX-512
+//! (one register per tile) or AVX2 + FMA, chosen at run time (the `x86` module's `unsafe` calls).
+//! The jaw works the same way, skipping tiles whose weights are all 0, with an inline sin/cos.
 
 use std::f64::consts::FRAC_PI_2;
 
@@ -44,8 +46,9 @@ const BLOCK: usize = 2048;
 /// Vertices per rayon task in the direct path and the jaw.
 const CHUNK: usize = 1024;
 
-/// Vertices per culling tile of the direct path (see [`Prepared::reaches`]).
-const TILE: usize = 32;
+/// Vertices per culling group of the direct path (see [`Prepared::reaches`]); divides `CHUNK`
+/// and is a multiple of `LANES`.
+const GROUP: usize = 64;
 
 /// One muscle of Table 1, in the model frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -254,17 +257,28 @@ impl Prepared {
     /// of a few dozen vertices lie far from most muscles.
     #[inline]
     fn reaches(&self, tile: &Aabb) -> bool {
+        self.reaches_sphere(tile) && self.reaches_cone(tile)
+    }
+
+    /// The first part of [`Prepared::reaches`]: `tile` meets the zone's box and the sphere of
+    /// radius `Rf` about `B`. Branch-free and inline; used alone per group, where the tile
+    /// kernel's zone test is cheaper than the cone test.
+    #[inline(always)]
+    fn reaches_sphere(&self, tile: &Aabb) -> bool {
         let mut d2 = 0.0;
-        for (k, &b) in self.bone.iter().enumerate() {
-            if tile.hi[k] < self.zone_box.lo[k] || tile.lo[k] > self.zone_box.hi[k] {
-                return false;
-            }
+        let mut overlap = true;
+        for k in 0..3 {
+            let b = self.bone[k];
+            overlap &= (tile.hi[k] >= self.zone_box.lo[k]) & (tile.lo[k] <= self.zone_box.hi[k]);
             let gap = (tile.lo[k] - b).max(b - tile.hi[k]).max(0.0);
             d2 += gap * gap;
         }
-        if d2 > self.rf2 {
-            return false;
-        }
+        overlap & (d2 <= self.rf2)
+    }
+
+    /// The second part of [`Prepared::reaches`]: the bounding sphere of `tile` meets the cone.
+    #[inline]
+    fn reaches_cone(&self, tile: &Aabb) -> bool {
         // A ball of radius r at distance L > r from the apex meets the cone iff the angle
         // between its centre and the axis is at most Ω + δ, sin δ = r/L; Ω + δ < π, where cos
         // is decreasing, so compare cosines: cos(Ω + δ) = cos Ω cos δ − sin Ω sin δ.
@@ -465,135 +479,326 @@ pub fn displace(
         .filter(|&(_, &c)| c != 0.0)
         .map(|(m, &c)| (Prepared::new(m, rule), c))
         .collect();
-    let mut out = vertices.to_vec();
     if active.is_empty() {
-        return Ok(out);
+        return Ok(vertices.to_vec());
     }
-    let kernel = tile_kernel();
-    out.par_chunks_mut(3 * CHUNK).for_each(|chunk| {
-        // Two levels of culling: the chunk's box first, then each tile's against the muscles
-        // that reach the chunk.
-        let bounds = Aabb::of(chunk);
-        let candidates: Vec<&(Prepared, f64)> = active.iter().filter(|(m, _)| m.reaches(&bounds)).collect();
-        if candidates.is_empty() {
-            return;
-        }
-        let mut near: Vec<&(Prepared, f64)> = Vec::with_capacity(candidates.len());
-        for tile in chunk.chunks_mut(3 * TILE) {
-            let bounds = Aabb::of(tile);
-            near.clear();
-            near.extend(candidates.iter().filter(|(m, _)| m.reaches(&bounds)));
-            if !near.is_empty() {
-                kernel(tile, &near);
-            }
-        }
-    });
+    // A copy, not a zeroed buffer filled in parallel: the allocator hands back the pages of the
+    // previous call's result, where a zeroed one costs a page fault per 4 KiB.
+    let mut out = vertices.to_vec();
+    let kernel = chunk_kernel();
+    out.par_chunks_mut(3 * CHUNK)
+        .for_each(|chunk| kernel(chunk, &active));
     Ok(out)
 }
 
-/// A tile kernel: displaces the (at most `TILE`) vertices of `tile` in place by `near`.
-type TileKernel = fn(&mut [f32], &[&(Prepared, f64)]);
+/// A chunk kernel: displaces the (at most `CHUNK`) vertices of `chunk` in place by `active`.
+type ChunkKernel = fn(&mut [f32], &[(Prepared, f64)]);
 
-/// The tile kernel for this CPU: the generic one compiled for AVX2 + FMA where the CPU has
-/// them (4 f64 lanes instead of SSE2's 2), else the baseline build of the same code.
-fn tile_kernel() -> TileKernel {
+/// The direct path's kernel for this CPU: the generic one compiled for AVX-512 (8 f64 lanes,
+/// one register per [`Lanes`]) or AVX2 + FMA (two registers) where the CPU has them, else the
+/// baseline build of the same code.
+fn chunk_kernel() -> ChunkKernel {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            return tile_avx2;
+        if x86::has_avx512() {
+            return x86::chunk_avx512;
+        }
+        if x86::has_avx2() {
+            return x86::chunk_avx2;
         }
     }
-    tile_generic
+    chunk_generic
+}
+
+/// Every build of the direct path's kernel this CPU can run (the tests compare them).
+#[cfg(test)]
+fn chunk_kernels() -> Vec<ChunkKernel> {
+    let mut kernels: Vec<ChunkKernel> = vec![chunk_generic];
+    #[cfg(target_arch = "x86_64")]
+    {
+        if x86::has_avx2() {
+            kernels.push(x86::chunk_avx2);
+        }
+        if x86::has_avx512() {
+            kernels.push(x86::chunk_avx512);
+        }
+    }
+    kernels
+}
+
+fn chunk_generic(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+    chunk_body(chunk, active);
+}
+
+/// A jaw kernel: turns the (at most `CHUNK`) vertices of `chunk` in place by `weights·angle`
+/// (radians) about the x-parallel axis through `pivot`.
+type JawKernel = fn(&mut [f32], &[f32], [f64; 3], f64);
+
+/// The jaw's kernel for this CPU (as [`chunk_kernel`]).
+fn jaw_kernel() -> JawKernel {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if x86::has_avx512() {
+            return x86::jaw_avx512;
+        }
+        if x86::has_avx2() {
+            return x86::jaw_avx2;
+        }
+    }
+    jaw_generic
+}
+
+/// Every build of the jaw's kernel this CPU can run (the tests compare them).
+#[cfg(test)]
+fn jaw_kernels() -> Vec<JawKernel> {
+    let mut kernels: Vec<JawKernel> = vec![jaw_generic];
+    #[cfg(target_arch = "x86_64")]
+    {
+        if x86::has_avx2() {
+            kernels.push(x86::jaw_avx2);
+        }
+        if x86::has_avx512() {
+            kernels.push(x86::jaw_avx512);
+        }
+    }
+    kernels
+}
+
+fn jaw_generic(chunk: &mut [f32], weights: &[f32], pivot: [f64; 3], angle: f64) {
+    jaw_body(chunk, weights, pivot, angle);
 }
 
 #[cfg(target_arch = "x86_64")]
-fn tile_avx2(tile: &mut [f32], near: &[&(Prepared, f64)]) {
+mod x86 {
+    //! The generic kernels compiled with x86 target features. Each safe wrapper here is handed
+    //! out only by a `*_kernel` chooser (or the tests' `*_kernels`) after `has_*` detected its
+    //! features at run time, which is what makes the `unsafe` calls sound; the module is private
+    //! so nothing else can reach them.
+
+    use super::{Prepared, chunk_body, jaw_body};
+
+    /// AVX-512 F/DQ/VL, AVX2 and FMA (the AVX-512 build also uses the AVX2 and FMA forms).
+    pub(super) fn has_avx512() -> bool {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && has_avx2()
+    }
+
+    /// AVX2 and FMA.
+    pub(super) fn has_avx2() -> bool {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn chunk_avx512_inner(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+        chunk_body(chunk, active);
+    }
+
     #[target_feature(enable = "avx2,fma")]
-    fn inner(tile: &mut [f32], near: &[&(Prepared, f64)]) {
-        tile_body(tile, near);
+    fn chunk_avx2_inner(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+        chunk_body(chunk, active);
     }
-    #[allow(unsafe_code)]
-    // SAFETY: `tile_avx2` is only handed out by `tile_kernel` after it detected AVX2 and FMA
-    // on this CPU, the only requirement of a `#[target_feature(enable = "avx2,fma")]` function.
-    unsafe {
-        inner(tile, near)
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn jaw_avx512_inner(chunk: &mut [f32], w: &[f32], pivot: [f64; 3], angle: f64) {
+        jaw_body(chunk, w, pivot, angle);
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    fn jaw_avx2_inner(chunk: &mut [f32], w: &[f32], pivot: [f64; 3], angle: f64) {
+        jaw_body(chunk, w, pivot, angle);
+    }
+
+    pub(super) fn chunk_avx512(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+        #[allow(unsafe_code)]
+        // SAFETY: handed out only after `has_avx512` detected every feature `chunk_avx512_inner`
+        // enables (see the module docs); that is its only requirement.
+        unsafe {
+            chunk_avx512_inner(chunk, active)
+        }
+    }
+
+    pub(super) fn chunk_avx2(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+        #[allow(unsafe_code)]
+        // SAFETY: handed out only after `has_avx2` detected AVX2 and FMA (see the module docs),
+        // the only requirement of `chunk_avx2_inner`.
+        unsafe {
+            chunk_avx2_inner(chunk, active)
+        }
+    }
+
+    pub(super) fn jaw_avx512(chunk: &mut [f32], w: &[f32], pivot: [f64; 3], angle: f64) {
+        #[allow(unsafe_code)]
+        // SAFETY: handed out only after `has_avx512` detected every feature `jaw_avx512_inner`
+        // enables (see the module docs); that is its only requirement.
+        unsafe {
+            jaw_avx512_inner(chunk, w, pivot, angle)
+        }
+    }
+
+    pub(super) fn jaw_avx2(chunk: &mut [f32], w: &[f32], pivot: [f64; 3], angle: f64) {
+        #[allow(unsafe_code)]
+        // SAFETY: handed out only after `has_avx2` detected AVX2 and FMA (see the module docs),
+        // the only requirement of `jaw_avx2_inner`.
+        unsafe {
+            jaw_avx2_inner(chunk, w, pivot, angle)
+        }
     }
 }
 
-fn tile_generic(tile: &mut [f32], near: &[&(Prepared, f64)]) {
-    tile_body(tile, near);
-}
+/// f64 lanes per step of the direct path's tile kernel: one AVX-512 register.
+const LANES: usize = 8;
 
-/// The direct path on one tile, structured for the vectorizer: coordinates in structure-of-
-/// arrays form; per muscle, a branch-free zone test over all lanes, a compaction of the lanes
-/// in the zone, a branch-free displacement over the compacted lanes, and a scatter-add.
-/// Each vertex accumulates its muscles in table order, in f64, and is rounded to f32 once.
+/// One value per lane of a tile.
+type Lanes = [f64; LANES];
+
+/// The direct path on one chunk of at most `CHUNK` vertices.
+///
+/// The chunk is copied to structure-of-arrays form; muscles whose zone cannot reach the chunk's
+/// bounding box, then a `GROUP`'s, are culled (vertex order in meshes is spatially coherent);
+/// each tile of `LANES` vertices of a group then runs [`tile_body`] for the muscles that reach
+/// the group. Only tiles that some muscle moved are written back, so every other vertex comes
+/// back bit for bit. Plain indexed loops throughout: an iterator adapter may be left out of
+/// line and compiled without the caller's target features.
 #[inline(always)]
-fn tile_body(tile: &mut [f32], near: &[&(Prepared, f64)]) {
-    let n = tile.len() / 3;
-    // Unused lanes sit at infinity, which fails every zone test.
-    let mut p = [[f64::INFINITY; TILE]; 3];
-    for (j, v) in tile.chunks_exact(3).enumerate() {
-        for k in 0..3 {
-            p[k][j] = f64::from(v[k]);
+fn chunk_body(chunk: &mut [f32], active: &[(Prepared, f64)]) {
+    let n = (chunk.len() / 3).min(CHUNK);
+    let n_tiles = n.div_ceil(LANES);
+    let n_groups = n.div_ceil(GROUP);
+    // Lanes past `n` repeat vertex 0: they widen no box, and they are never written back.
+    let mut soa = [[0.0f32; CHUNK]; 3];
+    {
+        let [xs, ys, zs] = &mut soa;
+        let lanes = xs.iter_mut().zip(ys.iter_mut()).zip(zs.iter_mut());
+        for (v, ((x, y), z)) in chunk.chunks_exact(3).zip(lanes) {
+            (*x, *y, *z) = (v[0], v[1], v[2]);
         }
     }
-    let mut acc = p;
-    let mut hit = [false; TILE];
-    let mut lanes = [0usize; TILE];
-    let mut s = [0.0f64; TILE];
-    let mut d2s = [0.0f64; TILE];
-    let mut alongs = [0.0f64; TILE];
-    for &&(ref m, c) in near {
-        let [bx, by, bz] = m.bone;
-        let [ax, ay, az] = m.axis;
-        for j in 0..TILE {
-            let (dx, dy, dz) = (p[0][j] - bx, p[1][j] - by, p[2][j] - bz);
-            hit[j] = m.in_zone(dx * dx + dy * dy + dz * dz, dx * ax + dy * ay + dz * az);
-        }
-        let mut count = 0;
-        for (j, &h) in hit.iter().enumerate() {
-            lanes[count] = j;
-            count += usize::from(h);
-        }
-        for (i, &j) in lanes[..count].iter().enumerate() {
-            let (dx, dy, dz) = (p[0][j] - bx, p[1][j] - by, p[2][j] - bz);
-            d2s[i] = dx * dx + dy * dy + dz * dz;
-            alongs[i] = dx * ax + dy * ay + dz * az;
-        }
-        // The rule is matched outside the loop, so the loop body is straight-line arithmetic
-        // over contiguous lanes.
-        // Plain indexed loops: an iterator adapter's `fold` may be left out of line, compiled
-        // without the caller's target features.
-        let count = count.min(TILE);
-        match m.rule {
-            Rule::Paper => {
-                for i in 0..count {
-                    s[i] = m.scale_paper(d2s[i], alongs[i]);
-                }
-            }
-            Rule::SimpleFace => {
-                for i in 0..count {
-                    s[i] = m.scale_simpleface(d2s[i], alongs[i]);
-                }
-            }
-        }
-        for (i, &j) in lanes[..count].iter().enumerate() {
-            let cs = c * s[i];
-            acc[0][j] += cs * (p[0][j] - bx);
-            acc[1][j] += cs * (p[1][j] - by);
-            acc[2][j] += cs * (p[2][j] - bz);
+    for row in &mut soa {
+        let first = row[0];
+        for x in &mut row[n..n_groups * GROUP] {
+            *x = first;
         }
     }
-    // Rounding once to f32; vertices outside every zone come back bit for bit.
-    for (j, v) in tile.chunks_exact_mut(3).enumerate().take(n) {
-        for k in 0..3 {
-            v[k] = acc[k][j] as f32;
+    // The groups' boxes: per lane running bounds first (vertical, vectorizable compares; the
+    // vertices are finite, so plain compares are exact), then across the lanes.
+    let mut boxes = [Aabb::EMPTY; CHUNK / GROUP];
+    let mut chunk_box = Aabb::EMPTY;
+    for (g, group_box) in boxes.iter_mut().enumerate().take(n_groups) {
+        for (k, row) in soa.iter().enumerate() {
+            let mut lo = [f32::INFINITY; LANES];
+            let mut hi = [f32::NEG_INFINITY; LANES];
+            for tile in row[g * GROUP..(g + 1) * GROUP].chunks_exact(LANES) {
+                for j in 0..LANES {
+                    let x = tile[j];
+                    lo[j] = if x < lo[j] { x } else { lo[j] };
+                    hi[j] = if x > hi[j] { x } else { hi[j] };
+                }
+            }
+            for j in 0..LANES {
+                group_box.lo[k] = group_box.lo[k].min(f64::from(lo[j]));
+                group_box.hi[k] = group_box.hi[k].max(f64::from(hi[j]));
+            }
+            chunk_box.lo[k] = chunk_box.lo[k].min(group_box.lo[k]);
+            chunk_box.hi[k] = chunk_box.hi[k].max(group_box.hi[k]);
+        }
+    }
+    let mut candidates: Vec<&(Prepared, f64)> = Vec::with_capacity(active.len());
+    for a in active {
+        if a.0.reaches(&chunk_box) {
+            candidates.push(a);
+        }
+    }
+    if candidates.is_empty() {
+        return;
+    }
+    let mut near: Vec<&(Prepared, f64)> = Vec::with_capacity(candidates.len());
+    for (g, group_box) in boxes.iter().enumerate().take(n_groups) {
+        near.clear();
+        for &a in &candidates {
+            if a.0.reaches_sphere(group_box) {
+                near.push(a);
+            }
+        }
+        if near.is_empty() {
+            continue;
+        }
+        for t in g * (GROUP / LANES)..((g + 1) * (GROUP / LANES)).min(n_tiles) {
+            let base = t * LANES;
+            let mut p = [[0.0f64; LANES]; 3];
+            for k in 0..3 {
+                for j in 0..LANES {
+                    p[k][j] = f64::from(soa[k][base + j]);
+                }
+            }
+            let mut acc = [[0.0f64; LANES]; 3];
+            let mut touched = [false; LANES];
+            for &&(ref m, c) in &near {
+                tile_body(&p, &mut acc, &mut touched, m, c);
+            }
+            // Rounding once to f32, and only where a muscle reached.
+            for j in 0..LANES.min(n - base) {
+                if touched[j] {
+                    for k in 0..3 {
+                        chunk[3 * (base + j) + k] = (p[k][j] + acc[k][j]) as f32;
+                    }
+                }
+            }
         }
     }
 }
 
-/// The bounding box of a run of vertices (flat `(n, 3)`), for culling muscles per tile.
+/// One muscle on one tile: a branch-free zone test over all lanes, then (if any lane is in the
+/// zone) the displacement over all lanes, added to `acc` in the lanes in the zone only.
+/// Each vertex accumulates its muscles in table order, in f64.
+#[inline(always)]
+fn tile_body(p: &[Lanes; 3], acc: &mut [Lanes; 3], touched: &mut [bool; LANES], m: &Prepared, c: f64) {
+    let [bx, by, bz] = m.bone;
+    let [ax, ay, az] = m.axis;
+    let mut d = [[0.0f64; LANES]; 3];
+    let mut d2 = [0.0f64; LANES];
+    let mut along = [0.0f64; LANES];
+    let mut hit = [false; LANES];
+    let mut any = false;
+    for j in 0..LANES {
+        let (dx, dy, dz) = (p[0][j] - bx, p[1][j] - by, p[2][j] - bz);
+        d[0][j] = dx;
+        d[1][j] = dy;
+        d[2][j] = dz;
+        d2[j] = dx * dx + dy * dy + dz * dz;
+        along[j] = dx * ax + dy * ay + dz * az;
+        hit[j] = m.in_zone(d2[j], along[j]);
+        any |= hit[j];
+    }
+    if !any {
+        return;
+    }
+    // The rule is matched outside the loops, so each loop body is straight-line arithmetic.
+    let mut s = [0.0f64; LANES];
+    match m.rule {
+        Rule::Paper => {
+            for j in 0..LANES {
+                s[j] = m.scale_paper(d2[j], along[j]);
+            }
+        }
+        Rule::SimpleFace => {
+            for j in 0..LANES {
+                s[j] = m.scale_simpleface(d2[j], along[j]);
+            }
+        }
+    }
+    for j in 0..LANES {
+        // A select, not a branch; lanes outside the zone may hold any value in `s`.
+        let cs = if hit[j] { c * s[j] } else { 0.0 };
+        for k in 0..3 {
+            acc[k][j] += cs * d[k][j];
+        }
+        touched[j] |= hit[j];
+    }
+}
+
+/// A box, for culling muscles per chunk and per group of vertices.
 #[derive(Debug, Clone, Copy)]
 struct Aabb {
     lo: [f64; 3],
@@ -601,33 +806,104 @@ struct Aabb {
 }
 
 impl Aabb {
-    fn of(vertices: &[f32]) -> Aabb {
-        // Twelve running bounds (four vertices' worth), so the compares are independent and
-        // vectorize; plain compares rather than `f32::min`, whose NaN rule keeps it from
-        // compiling to `minps` (the vertices are finite by now).
-        let mut lo = [f32::INFINITY; 12];
-        let mut hi = [f32::NEG_INFINITY; 12];
-        let mut blocks = vertices.chunks_exact(12);
-        for block in &mut blocks {
-            for i in 0..12 {
-                lo[i] = if block[i] < lo[i] { block[i] } else { lo[i] };
-                hi[i] = if block[i] > hi[i] { block[i] } else { hi[i] };
+    /// The empty box (the identity of the union).
+    const EMPTY: Aabb = Aabb {
+        lo: [f64::INFINITY; 3],
+        hi: [f64::NEG_INFINITY; 3],
+    };
+}
+
+/// `(sin x, cos x)` for `|x| ≤ π`: their Taylor series to the `x²⁵` and `x²⁶` terms, inline so
+/// the jaw's lanes vectorize (a libm call per vertex serialized them). On [−π, π] the error is
+/// below 4e-15, far under the f32 rounding of the result.
+#[inline(always)]
+fn sin_cos_pi(x: f64) -> (f64, f64) {
+    // (−1)ⁿ/(2n + 1)!, n = 0..=12, and (−1)ⁿ/(2n)!, n = 0..=13.
+    const S: [f64; 13] = [
+        1.0,
+        -0.16666666666666666,
+        0.008333333333333333,
+        -0.0001984126984126984,
+        2.7557319223985893e-06,
+        -2.505210838544172e-08,
+        1.6059043836821613e-10,
+        -7.647163731819816e-13,
+        2.8114572543455206e-15,
+        -8.22063524662433e-18,
+        1.9572941063391263e-20,
+        -3.868170170630684e-23,
+        6.446950284384474e-26,
+    ];
+    const C: [f64; 14] = [
+        1.0,
+        -0.5,
+        0.041666666666666664,
+        -0.001388888888888889,
+        2.48015873015873e-05,
+        -2.755731922398589e-07,
+        2.08767569878681e-09,
+        -1.1470745597729725e-11,
+        4.779477332387385e-14,
+        -1.5619206968586225e-16,
+        4.110317623312165e-19,
+        -8.896791392450574e-22,
+        1.6117375710961184e-24,
+        -2.4795962632247976e-27,
+    ];
+    let y = x * x;
+    let mut s = 0.0f64;
+    for &c in S.iter().rev() {
+        s = s.mul_add(y, c);
+    }
+    let mut c = 0.0f64;
+    for &k in C.iter().rev() {
+        c = c.mul_add(y, k);
+    }
+    (x * s, c)
+}
+
+/// The jaw on one chunk: blocks of `LANES` vertices whose weights are all 0 are skipped (most
+/// of a face), the others are turned lane by lane and written back where the weight is not 0,
+/// so weight-0 vertices come back bit for bit.
+#[inline(always)]
+fn jaw_body(chunk: &mut [f32], weights: &[f32], pivot: [f64; 3], angle: f64) {
+    // The series holds for |θ| ≤ π, and |w·θ| ≤ |θ| as w ∈ [0, 1]; wider angles use libm.
+    let series = angle.abs() <= std::f64::consts::PI;
+    for (b, w) in weights.chunks(LANES).enumerate() {
+        let mut any = false;
+        for &x in w {
+            any |= x != 0.0;
+        }
+        if !any {
+            continue;
+        }
+        let base = b * LANES;
+        let mut theta = [0.0f64; LANES];
+        let mut y = [0.0f64; LANES];
+        let mut z = [0.0f64; LANES];
+        for (j, &x) in w.iter().enumerate() {
+            theta[j] = f64::from(x) * angle;
+            y[j] = f64::from(chunk[3 * (base + j) + 1]) - pivot[1];
+            z[j] = f64::from(chunk[3 * (base + j) + 2]) - pivot[2];
+        }
+        let mut sin = [0.0f64; LANES];
+        let mut cos = [1.0f64; LANES];
+        if series {
+            for j in 0..LANES {
+                (sin[j], cos[j]) = sin_cos_pi(theta[j]);
+            }
+        } else {
+            for j in 0..w.len() {
+                (sin[j], cos[j]) = theta[j].sin_cos();
             }
         }
-        for (i, &x) in blocks.remainder().iter().enumerate() {
-            lo[i] = if x < lo[i] { x } else { lo[i] };
-            hi[i] = if x > hi[i] { x } else { hi[i] };
+        for (j, &x) in w.iter().enumerate() {
+            // eq. 8, about the pivot.
+            if x != 0.0 {
+                chunk[3 * (base + j) + 1] = (pivot[1] + y[j] * cos[j] - z[j] * sin[j]) as f32;
+                chunk[3 * (base + j) + 2] = (pivot[2] + y[j] * sin[j] + z[j] * cos[j]) as f32;
+            }
         }
-        let mut bounds = Aabb {
-            lo: [f64::INFINITY; 3],
-            hi: [f64::NEG_INFINITY; 3],
-        };
-        for i in 0..12 {
-            let k = i % 3;
-            bounds.lo[k] = bounds.lo[k].min(f64::from(lo[i]));
-            bounds.hi[k] = bounds.hi[k].max(f64::from(hi[i]));
-        }
-        bounds
     }
 }
 
@@ -808,31 +1084,27 @@ pub fn jaw_rotate(vertices: &[f32], weights: &[f32], pivot: [f64; 3], angle_deg:
     if weights.len() != n {
         return Err(CoreError::shape("weights", format!("({n},)"), &[weights.len()]));
     }
-    check_finite_f32("weights", weights)?;
-    if let Some(position) = weights.iter().position(|w| !(0.0..=1.0).contains(w)) {
-        return Err(CoreError::value(
-            "weights",
-            format!("element {position} is {}, outside [0, 1]", weights[position]),
-        ));
+    // One branch-free pass (it vectorizes; NaN fails it too); the error paths find the position.
+    if !weights.iter().fold(true, |ok, &w| ok & (0.0..=1.0).contains(&w)) {
+        check_finite_f32("weights", weights)?;
+        if let Some(position) = weights.iter().position(|w| !(0.0..=1.0).contains(w)) {
+            return Err(CoreError::value(
+                "weights",
+                format!("element {position} is {}, outside [0, 1]", weights[position]),
+            ));
+        }
     }
     check_finite_f64("pivot", &pivot)?;
     check_finite_f64("angle_deg", &[angle_deg])?;
     let angle = angle_deg.to_radians();
+    if angle == 0.0 {
+        return Ok(vertices.to_vec());
+    }
     let mut out = vertices.to_vec();
+    let kernel = jaw_kernel();
     out.par_chunks_mut(3 * CHUNK)
         .zip(weights.par_chunks(CHUNK))
-        .for_each(|(chunk, w)| {
-            for (v, &w) in chunk.chunks_exact_mut(3).zip(w) {
-                if w == 0.0 || angle == 0.0 {
-                    continue;
-                }
-                let (sin, cos) = (f64::from(w) * angle).sin_cos();
-                let y = f64::from(v[1]) - pivot[1];
-                let z = f64::from(v[2]) - pivot[2];
-                v[1] = (pivot[1] + y * cos - z * sin) as f32;
-                v[2] = (pivot[2] + y * sin + z * cos) as f32;
-            }
-        });
+        .for_each(|(chunk, w)| kernel(chunk, w, pivot, angle));
     Ok(out)
 }
 
@@ -914,40 +1186,107 @@ mod tests {
     }
 
     #[test]
-    fn every_tile_kernel_matches_the_scalar_path() {
+    fn every_chunk_kernel_matches_the_scalar_path() {
         let mut other = zygomatic();
         other.skin[0] = -other.skin[0];
         other.bone[0] = -other.bone[0];
+        // 1600 vertices: a full chunk and a partial one, with a partial group and tile.
         let v = grid(40);
         for rule in [Rule::Paper, Rule::SimpleFace] {
             let active = [
                 (Prepared::new(&zygomatic(), rule), 0.03),
                 (Prepared::new(&other, rule), -0.02),
             ];
-            let near: Vec<&(Prepared, f64)> = active.iter().collect();
-            let mut kernels: Vec<TileKernel> = vec![tile_generic, tile_kernel()];
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-                kernels.push(tile_avx2);
-            }
+            let kernels = chunk_kernels();
+            assert!(!kernels.is_empty());
+            let mut first: Option<Vec<f32>> = None;
             for kernel in kernels {
                 let mut out = v.clone();
-                for tile in out.chunks_mut(3 * TILE) {
-                    kernel(tile, &near);
+                for chunk in out.chunks_mut(3 * CHUNK) {
+                    kernel(chunk, &active);
                 }
+                let mut moved = 0;
                 for (a, b) in v.chunks_exact(3).zip(out.chunks_exact(3)) {
                     let mut want = load(a);
+                    let mut inside = false;
                     for (m, c) in &active {
                         if let Some(u) = m.unit_displacement(load(a)) {
+                            inside = true;
                             (0..3).for_each(|k| want[k] += c * u[k]);
                         }
                     }
-                    for k in 0..3 {
-                        assert!((f64::from(b[k]) - want[k]).abs() < 1e-6);
+                    if inside {
+                        moved += 1;
+                        for k in 0..3 {
+                            assert!((f64::from(b[k]) - want[k]).abs() < 1e-6);
+                        }
+                    } else {
+                        assert_eq!(
+                            a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                            b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+                        );
                     }
+                }
+                assert!(moved > 50);
+                // Every build computes the same f64 arithmetic (`mul_add` is fused in all).
+                match &first {
+                    None => first = Some(out),
+                    Some(f) => assert_eq!(f, &out),
                 }
             }
         }
+    }
+
+    #[test]
+    fn every_jaw_kernel_matches_libm() {
+        let v = grid(40);
+        let n = v.len() / 3;
+        // Runs of zero weights (skipped blocks), partial blocks and a partial chunk.
+        let w: Vec<f32> = (0..n)
+            .map(|i| {
+                if (i / 11) % 3 == 0 {
+                    0.0
+                } else {
+                    (i % 17) as f32 / 16.0
+                }
+            })
+            .collect();
+        let pivot = [0.0, -0.05, 0.1];
+        for angle_deg in [12.0f64, -35.0, 180.0, 250.0, -721.0] {
+            let angle = angle_deg.to_radians();
+            for kernel in jaw_kernels() {
+                let mut out = v.clone();
+                for (chunk, wc) in out.chunks_mut(3 * CHUNK).zip(w.chunks(CHUNK)) {
+                    kernel(chunk, wc, pivot, angle);
+                }
+                for ((a, b), &wv) in v.chunks_exact(3).zip(out.chunks_exact(3)).zip(&w) {
+                    if wv == 0.0 {
+                        assert_eq!(
+                            a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                            b.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+                        );
+                        continue;
+                    }
+                    let (sin, cos) = (f64::from(wv) * angle).sin_cos();
+                    let y = f64::from(a[1]) - pivot[1];
+                    let z = f64::from(a[2]) - pivot[2];
+                    assert_eq!(a[0].to_bits(), b[0].to_bits());
+                    assert!((f64::from(b[1]) - (pivot[1] + y * cos - z * sin)).abs() < 1e-6);
+                    assert!((f64::from(b[2]) - (pivot[2] + y * sin + z * cos)).abs() < 1e-6);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_sine_and_cosine_series_hold_on_minus_pi_to_pi() {
+        for i in -100_000..=100_000 {
+            let x = std::f64::consts::PI * f64::from(i) / 100_000.0;
+            let (s, c) = sin_cos_pi(x);
+            assert!((s - x.sin()).abs() < 5e-15, "x = {x}");
+            assert!((c - x.cos()).abs() < 5e-15, "x = {x}");
+        }
+        assert_eq!(sin_cos_pi(0.0), (0.0, 1.0));
     }
 
     #[test]
