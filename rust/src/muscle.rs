@@ -681,25 +681,11 @@ fn chunk_body(chunk: &mut [f32], active: &[(Prepared, f64)]) {
             *x = first;
         }
     }
-    // The groups' boxes: per lane running bounds first (vertical, vectorizable compares; the
-    // vertices are finite, so plain compares are exact), then across the lanes.
     let mut boxes = [Aabb::EMPTY; CHUNK / GROUP];
     let mut chunk_box = Aabb::EMPTY;
     for (g, group_box) in boxes.iter_mut().enumerate().take(n_groups) {
-        for (k, row) in soa.iter().enumerate() {
-            let mut lo = [f32::INFINITY; LANES];
-            let mut hi = [f32::NEG_INFINITY; LANES];
-            for tile in row[g * GROUP..(g + 1) * GROUP].chunks_exact(LANES) {
-                for j in 0..LANES {
-                    let x = tile[j];
-                    lo[j] = if x < lo[j] { x } else { lo[j] };
-                    hi[j] = if x > hi[j] { x } else { hi[j] };
-                }
-            }
-            for j in 0..LANES {
-                group_box.lo[k] = group_box.lo[k].min(f64::from(lo[j]));
-                group_box.hi[k] = group_box.hi[k].max(f64::from(hi[j]));
-            }
+        *group_box = Aabb::of(&chunk[3 * g * GROUP..(3 * (g + 1) * GROUP).min(3 * n)]);
+        for k in 0..3 {
             chunk_box.lo[k] = chunk_box.lo[k].min(group_box.lo[k]);
             chunk_box.hi[k] = chunk_box.hi[k].max(group_box.hi[k]);
         }
@@ -811,6 +797,38 @@ impl Aabb {
         lo: [f64::INFINITY; 3],
         hi: [f64::NEG_INFINITY; 3],
     };
+
+    /// The box of a run of vertices (flat `(n, 3)`, finite). Out of line on purpose: inlined
+    /// into the chunk loop, LLVM vectorized it across the groups instead, with gathers.
+    #[inline(never)]
+    fn of(vertices: &[f32]) -> Aabb {
+        // Twelve running bounds (four vertices' worth), so the compares are independent and
+        // vectorize; plain compares rather than `f32::min`, whose NaN rule keeps it from
+        // compiling to `minps` (the vertices are finite by now).
+        let mut lo = [f32::INFINITY; 12];
+        let mut hi = [f32::NEG_INFINITY; 12];
+        let mut blocks = vertices.chunks_exact(12);
+        for block in &mut blocks {
+            for i in 0..12 {
+                lo[i] = if block[i] < lo[i] { block[i] } else { lo[i] };
+                hi[i] = if block[i] > hi[i] { block[i] } else { hi[i] };
+            }
+        }
+        for (i, &x) in blocks.remainder().iter().enumerate() {
+            lo[i] = if x < lo[i] { x } else { lo[i] };
+            hi[i] = if x > hi[i] { x } else { hi[i] };
+        }
+        let mut bounds = Aabb {
+            lo: [f64::INFINITY; 3],
+            hi: [f64::NEG_INFINITY; 3],
+        };
+        for i in 0..12 {
+            let k = i % 3;
+            bounds.lo[k] = bounds.lo[k].min(f64::from(lo[i]));
+            bounds.hi[k] = bounds.hi[k].max(f64::from(hi[i]));
+        }
+        bounds
+    }
 }
 
 /// `(sin x, cos x)` for `|x| ≤ π`: their Taylor series to the `x²⁵` and `x²⁶` terms, inline so
@@ -1190,8 +1208,8 @@ mod tests {
         let mut other = zygomatic();
         other.skin[0] = -other.skin[0];
         other.bone[0] = -other.bone[0];
-        // 1600 vertices: a full chunk and a partial one, with a partial group and tile.
-        let v = grid(40);
+        // 1681 vertices: a full chunk, then 657 = 10 groups of 64, 2 tiles of 8 and 1 vertex.
+        let v = grid(41);
         for rule in [Rule::Paper, Rule::SimpleFace] {
             let active = [
                 (Prepared::new(&zygomatic(), rule), 0.03),
