@@ -881,47 +881,66 @@ fn sin_cos_pi(x: f64) -> (f64, f64) {
 }
 
 /// The jaw on one chunk: blocks of `LANES` vertices whose weights are all 0 are skipped (most
-/// of a face), the others are turned lane by lane and written back where the weight is not 0,
-/// so weight-0 vertices come back bit for bit.
+/// of a face), the others are turned lane by lane (see [`jaw_block`]).
 #[inline(always)]
 fn jaw_body(chunk: &mut [f32], weights: &[f32], pivot: [f64; 3], angle: f64) {
     // The series holds for |θ| ≤ π, and |w·θ| ≤ |θ| as w ∈ [0, 1]; wider angles use libm.
     let series = angle.abs() <= std::f64::consts::PI;
-    for (b, w) in weights.chunks(LANES).enumerate() {
-        let mut any = false;
-        for &x in w {
-            any |= x != 0.0;
+    let mut blocks = chunk.chunks_exact_mut(3 * LANES);
+    let mut block_weights = weights.chunks_exact(LANES);
+    for (v, w) in (&mut blocks).zip(&mut block_weights) {
+        if let (Ok(v), Ok(w)) = (<&mut [f32; 3 * LANES]>::try_from(v), <&[f32; LANES]>::try_from(w)) {
+            jaw_block(v, w, pivot, angle, series);
         }
-        if !any {
-            continue;
+    }
+    // The last, partial block through a padded copy (weight 0 in the padding).
+    let (rest, rest_weights) = (blocks.into_remainder(), block_weights.remainder());
+    if !rest_weights.is_empty() {
+        let mut v = [0.0f32; 3 * LANES];
+        let mut w = [0.0f32; LANES];
+        v[..rest.len()].copy_from_slice(rest);
+        w[..rest_weights.len()].copy_from_slice(rest_weights);
+        jaw_block(&mut v, &w, pivot, angle, series);
+        rest.copy_from_slice(&v[..rest.len()]);
+    }
+}
+
+/// Turns the vertices `v` of one block by `w·angle` (eq. 8, about the pivot), in f64, and
+/// rounds once; lanes of weight 0 keep their bits (a select, so the block stays branch-free).
+#[inline(always)]
+fn jaw_block(v: &mut [f32; 3 * LANES], w: &[f32; LANES], pivot: [f64; 3], angle: f64, series: bool) {
+    let mut any = false;
+    for &x in w {
+        any |= x != 0.0;
+    }
+    if !any {
+        return;
+    }
+    let mut theta = [0.0f64; LANES];
+    let mut y = [0.0f64; LANES];
+    let mut z = [0.0f64; LANES];
+    for j in 0..LANES {
+        theta[j] = f64::from(w[j]) * angle;
+        y[j] = f64::from(v[3 * j + 1]) - pivot[1];
+        z[j] = f64::from(v[3 * j + 2]) - pivot[2];
+    }
+    let mut sin = [0.0f64; LANES];
+    let mut cos = [1.0f64; LANES];
+    if series {
+        for j in 0..LANES {
+            (sin[j], cos[j]) = sin_cos_pi(theta[j]);
         }
-        let base = b * LANES;
-        let mut theta = [0.0f64; LANES];
-        let mut y = [0.0f64; LANES];
-        let mut z = [0.0f64; LANES];
-        for (j, &x) in w.iter().enumerate() {
-            theta[j] = f64::from(x) * angle;
-            y[j] = f64::from(chunk[3 * (base + j) + 1]) - pivot[1];
-            z[j] = f64::from(chunk[3 * (base + j) + 2]) - pivot[2];
+    } else {
+        for j in 0..LANES {
+            (sin[j], cos[j]) = theta[j].sin_cos();
         }
-        let mut sin = [0.0f64; LANES];
-        let mut cos = [1.0f64; LANES];
-        if series {
-            for j in 0..LANES {
-                (sin[j], cos[j]) = sin_cos_pi(theta[j]);
-            }
-        } else {
-            for j in 0..w.len() {
-                (sin[j], cos[j]) = theta[j].sin_cos();
-            }
-        }
-        for (j, &x) in w.iter().enumerate() {
-            // eq. 8, about the pivot.
-            if x != 0.0 {
-                chunk[3 * (base + j) + 1] = (pivot[1] + y[j] * cos[j] - z[j] * sin[j]) as f32;
-                chunk[3 * (base + j) + 2] = (pivot[2] + y[j] * sin[j] + z[j] * cos[j]) as f32;
-            }
-        }
+    }
+    for j in 0..LANES {
+        let turned_y = (pivot[1] + y[j] * cos[j] - z[j] * sin[j]) as f32;
+        let turned_z = (pivot[2] + y[j] * sin[j] + z[j] * cos[j]) as f32;
+        let fixed = w[j] == 0.0;
+        v[3 * j + 1] = if fixed { v[3 * j + 1] } else { turned_y };
+        v[3 * j + 2] = if fixed { v[3 * j + 2] } else { turned_z };
     }
 }
 
@@ -1257,7 +1276,8 @@ mod tests {
 
     #[test]
     fn every_jaw_kernel_matches_libm() {
-        let v = grid(40);
+        // 1681 vertices: the second chunk ends in a partial block.
+        let v = grid(41);
         let n = v.len() / 3;
         // Runs of zero weights (skipped blocks), partial blocks and a partial chunk.
         let w: Vec<f32> = (0..n)
