@@ -181,8 +181,8 @@ def _contractions(value: Any, n_muscles: int) -> NDArray[np.float64]:
     return c
 
 
-def _vertices(value: Any) -> NDArray[np.float32]:
-    return as_float_array(value, "vertices", ("N", 3), np.float32)
+def _vertices(value: Any, *, finite: bool = True) -> NDArray[np.float32]:
+    return as_float_array(value, "vertices", ("N", 3), np.float32, finite=finite)
 
 
 def muscle_displace(
@@ -207,7 +207,9 @@ def muscle_displace(
         ``V0 + Σ c_m·B_m(V0)``; a new array.
     """
     rule = _rule(rule)
-    v = _vertices(vertices)
+    # The core checks the vertices are finite in one vectorized pass, with the same message
+    # (``vertices: element i is not finite (nan)``), so that pass is not made twice here.
+    v = _vertices(vertices, finite=False)
     table, _ = _muscle_table(muscles)
     c = _contractions(contractions, table.shape[0])
     return _core.muscle_displace(v, table, c, rule)
@@ -359,9 +361,10 @@ def jaw_rotate(vertices: Any, weights: Any, pivot: Any, angle_deg: float) -> NDA
     -------
     (N, 3) float32
     """
-    v = _vertices(vertices)
-    # The range check ([0, 1]) is the core's, in the same words; it is one vectorized pass there.
-    w = as_float_array(weights, "weights", (v.shape[0],), np.float32)
+    # The finiteness and range ([0, 1]) checks are the core's, in the same words (as in
+    # muscle_displace); they are one vectorized pass there.
+    v = _vertices(vertices, finite=False)
+    w = as_float_array(weights, "weights", (v.shape[0],), np.float32, finite=False)
     p = _point(pivot, "pivot")
     angle = _number(angle_deg, "angle_deg")
     return _core.jaw_rotate(v, w, p, angle)
