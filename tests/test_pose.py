@@ -24,6 +24,13 @@ def height(head: facers.Head) -> float:
     return float(v[head.landmarks["head_top"], 1] - v[head.landmarks["chin"], 1])
 
 
+def face_height(head: facers.Head) -> float:
+    """Brows to chin (about nasion–menton, the anthropometric face height)."""
+    v, lm = head.vertices, head.landmarks
+    brows = (v[lm["brow_inner_L"], 1] + v[lm["brow_inner_R"], 1]) / 2
+    return float(brows - v[lm["chin"], 1])
+
+
 def moved(head: facers.Head, posed: np.ndarray, name: str) -> np.ndarray:
     i = head.landmarks[name]
     return (posed[i] - head.vertices[i]).astype(np.float64)
@@ -38,8 +45,9 @@ def test_happy_lifts_the_mouth_corners_up_and_out(head: facers.Head) -> None:
     posed = head.pose("happy")
     for side, out in (("L", 1.0), ("R", -1.0)):
         d = moved(head, posed, f"mouth_corner_{side}")
-        assert d[1] >= 0.02 * height(head), d
-        assert d[0] * out > 0.01 * height(head), d
+        assert d[1] >= 0.02 * face_height(head), d
+        assert d[0] * out >= 0.02 * face_height(head), d
+        assert d[1] >= 0.02 * height(head), d  # also against the whole head's height
 
 
 def test_surprise_raises_the_brows_and_opens_the_mouth(head: facers.Head) -> None:
