@@ -132,7 +132,9 @@ def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -
 
 
 def as_finite(value: Any, name: str) -> float:
-    """A finite float."""
+    """A finite float (bools are refused: ``True`` is rarely meant as 1.0)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name}: expected a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):

@@ -65,7 +65,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_float_array, as_image, shape_str
+from ._validate import as_finite, as_float_array, as_image, shape_str
 from .errors import DTypeError, InputError, ShapeError
 
 __all__ = ["ForceField", "SnakeFit", "fit_snake", "snake_matrix"]
@@ -773,28 +773,16 @@ def _resample(x: NDArray[np.float64], closed: bool) -> NDArray[np.float64]:
 
 
 def _positive(value: Any, name: str) -> float:
-    x = _number(value, name)
+    x = as_finite(value, name)
     if not x > 0.0:
         raise InputError(f"{name}: must be a finite number > 0, got {x}")
     return x
 
 
 def _nonnegative(value: Any, name: str) -> float:
-    x = _number(value, name)
+    x = as_finite(value, name)
     if not x >= 0.0:
         raise InputError(f"{name}: must be a finite number >= 0, got {x}")
-    return x
-
-
-def _number(value: Any, name: str) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise InputError(f"{name}: expected a number, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not np.isfinite(x):
-        raise InputError(f"{name}: must be finite, got {x}")
     return x
 
 
