@@ -17,6 +17,7 @@ EPILOG = """examples:
   facers express --contact-sheet -o sheet.png
   facers express --animate -o expressions.mp4
   facers export --preset surprise -o surprise.glb
+  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face
 """
 
 
@@ -128,6 +129,80 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def fit_outputs(output: str | Path) -> dict[str, Path]:
+    """The files ``facers fit -o person.face`` writes: the face, one overlay per photo
+    (``person.front.png`` ...) and ``person.report.json``."""
+    face = Path(output)
+    stem = face.with_suffix("") if face.suffix else face
+    out = {"face": face}
+    for view in ("front", "left", "right"):
+        out[view] = stem.with_name(f"{stem.name}.{view}.png")
+    out["report"] = stem.with_name(f"{stem.name}.report.json")
+    return out
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    """Customize the generic head to three photos; write the face, overlays and report."""
+    import json
+
+    import cv2
+
+    from ._io import atomic_outputs, output_path
+    from .customize import _write_face, customize, overlay
+    from .normalize import load_photo
+
+    t0 = time.perf_counter()
+    targets = fit_outputs(args.output)
+    for key, path in targets.items():
+        output_path(path, "--output" if key == "face" else f"--output ({key})")
+    photos = {
+        "front": load_photo(args.front, "front"),
+        "left": load_photo(args.left, "left"),
+        "right": load_photo(args.right, "right"),
+    }
+    face = customize(
+        photos["front"], photos["left"], photos["right"], keypoints=args.keypoints,
+        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+    )  # fmt: skip
+    if args.fix_orientation and any("swapped" in n for n in face.report["normalization"]):
+        photos["left"], photos["right"] = photos["right"], photos["left"]
+    for view in ("left", "right"):
+        if args.fix_orientation and any(
+            n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
+        ):
+            photos[view] = photos[view][:, ::-1]
+    inputs = {"front": str(args.front), "left": str(args.left), "right": str(args.right)}
+    report = {"inputs": inputs, **face.report}
+    keys = list(targets)
+    with atomic_outputs(*targets.values()) as temps:
+        tmp = dict(zip(keys, temps, strict=True))
+        _write_face(face, tmp["face"])
+        for view in ("front", "left", "right"):
+            img = overlay(face, view, photos[view])
+            ok, data = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+            if not ok:
+                raise InputError(f"cannot encode the {view} overlay")
+            tmp[view].write_bytes(data.tobytes())
+        tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
+    dt = time.perf_counter() - t0
+    res = [
+        r["residual_px"]
+        for per_view in face.report["lines"].values()
+        for r in per_view.values()
+        if r.get("residual_px") is not None
+    ]
+    mean_res = f"{sum(res) / len(res):.2f} px" if res else "n/a"
+    print(f"wrote {targets['face']} ({face.n_vertices} vertices) in {dt:.2f} s")
+    print(f"  snake residual (mean over {len(res)} lines): {mean_res}")
+    rms = ", ".join(f"{v} {e:.1f} px" for v, e in face.report["alignment_rms_px"].items())
+    print(f"  keypoint alignment RMS: {rms}")
+    for note in face.report["normalization"]:
+        print(f"  note: {note}")
+    print(f"  overlays: {', '.join(str(targets[v]) for v in ('front', 'left', 'right'))}")
+    print(f"  report: {targets['report']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``facers``."""
     from .render import VIEWS
@@ -135,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="facers",
         description="Three photos of a person to a textured, animatable 3D head "
-        "(Mei Li 2002). Today: the generic head's muscle-driven expressions, rendering, export.",
+        "(Mei Li 2002). Fit a face to photos, pose it, render it, export it.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -178,6 +253,36 @@ def build_parser() -> argparse.ArgumentParser:
     _add_pose_options(p)
     p.add_argument("-o", "--output", required=True, help="output .obj or .glb")
     p.set_defaults(handler=cmd_export)
+
+    p = sub.add_parser(
+        "fit",
+        help="customize the head to three photos (front, left, right profile)",
+        description="Fit the generic head to a person (SPEC §1): normalize the photos, "
+        "align, fit the feature lines with snakes, deform. Writes the face file and, beside "
+        "it, overlays of the fitted lines on each photo (NAME.front.png, NAME.left.png, "
+        "NAME.right.png) and NAME.report.json.",
+        epilog="examples:\n  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face\n"
+        "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--front", required=True, type=Path, help="the front photo")
+    p.add_argument(
+        "--left", required=True, type=Path,
+        help="the subject's left profile (nose pointing to the image's left)",
+    )  # fmt: skip
+    p.add_argument(
+        "--right", required=True, type=Path,
+        help="the subject's right profile (nose pointing to the image's right)",
+    )  # fmt: skip
+    p.add_argument("--keypoints", type=Path, help="a JSON of keypoints overriding detection")
+    p.add_argument(
+        "--fix-orientation", action="store_true",
+        help="mirror or swap side photos whose nose points the wrong way",
+    )  # fmt: skip
+    p.add_argument("--no-snakes", action="store_true", help="skip the snakes (eq. 1 + keypoints)")
+    p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
+    p.add_argument("-o", "--output", required=True, help="the output .face file")
+    p.set_defaults(handler=cmd_fit)
     return parser
 
 

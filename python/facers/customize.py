@@ -1,0 +1,750 @@
+"""Customize the generic head to a person from three photos (SPEC §1, steps 1–8).
+
+The pipeline, as data flowing through the stages (each a module of its own):
+
+1. :func:`facers.normalize.normalize` — keypoints (automatic, or the user's), normalized photos
+   of one size, the person's measures l_x, l_y, l_z in normalized pixels (§1.1).
+2. Generic measures (:func:`generic_measures`): L_x, the generic head's cheek width measured as
+   :mod:`facers.normalize` measures l_x (at the row of the cheek keypoints, the skin only: ears and
+   eyeballs excluded, the front half of the head); L_y head top to chin; L_z nose tip to back of
+   head along z.
+3. Eq. 1 (:func:`facers.deform.global_transform`). The pixel measures become model units with
+   ``s = l_y / L_y`` pixels per unit, so y keeps its scale and the head keeps the paper's units;
+   the bounding-box centre O stays where it is.
+4. Projection and **global alignment (§1.3.2)** (:class:`Projection`). Orthographic, one scale
+   ``s`` for all views (the photos are normalized to one head height)::
+
+       front:  col = c0 + s·x,   row = r0 − s·y
+       left:   col = cl − s·z,   row = r0 − s·y      (camera at +x, nose to the image's left)
+       right:  col = cr + s·z,   row = r0 − s·y      (camera at −x, nose to the image's right)
+
+   The translations (c0, cl, cr, r0) — the paper's (d1, d), (d2, d), (d3, d) — *are* the global
+   alignment: a least-squares fit of the projected generic landmarks to the normalized keypoints
+   (a translation has a closed-form fit: the mean residual). r0 is shared by the three views (the
+   normalization put the eye corners on one row).
+5. Snakes (:func:`facers.snake.fit_snake`) on each feature line in the views where it is a
+   contour, started at the line's projection: lines seen from the front in the front photo; side
+   lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``,
+   ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both** side photos, its z and
+   y averaged (the two profiles are two measurements of one silhouette). A fitted point that
+   moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a jump
+   to another contour; its vertex then gets no constraint from that view.
+6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
+   photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
+   unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
+   keypoints also constrain their landmarks the same way (``landmarks=True``).
+7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF-plus-affine interpolant per component,
+   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
+8. The result is a :class:`Face`: the generic rig on the new vertices (feature lines, landmarks,
+   muscle ends and jaw move with the mesh), the normalized photos, the projections and a fit
+   report. :meth:`Face.save` / :func:`load` keep it in one file (format below).
+
+File format (``.face``)
+-----------------------
+An uncompressed-member NumPy ``.npz`` archive (a zip), written with ``allow_pickle=False`` and
+read the same way (no pickle anywhere). Members:
+
+``header``            uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-face"``,
+                      ``"version": 1``, ``"rig"`` (feature lines, their views and closure,
+                      landmarks, muscles as in the rig JSON of :mod:`facers.head`, jaw pivot),
+                      ``"projection"`` (s, r0, c0, cl, cr), ``"transforms"`` (per view, original →
+                      normalized: scale, tx, ty) and ``"report"`` (the fit report)
+``vertices``          (N, 3) float32
+``triangles``         (T, 3) int64
+``jaw_weights``       (N,) float32
+``photo_front`` …     uint8, PNG-encoded normalized photos (``photo_left``, ``photo_right``)
+
+:func:`load` checks the format name, the version, every member's presence, dtype and shape, and
+raises :class:`facers.FacersIOError` naming the file otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ._io import atomic_outputs, output_path
+from .deform import Constraints, deform, global_transform
+from .errors import FacersIOError, InputError
+from .head import Head, Jaw, MuscleSpec, load_generic
+from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
+from .snake import ForceField, fit_snake
+
+__all__ = [
+    "FACE_FORMAT",
+    "FACE_VERSION",
+    "MAX_MOVE_RATIO",
+    "Face",
+    "Projection",
+    "customize",
+    "generic_measures",
+    "load",
+]
+
+FACE_FORMAT = "facers-face"
+FACE_VERSION = 1
+
+#: A snake point moving more than this fraction of the head height (pixels) is rejected.
+MAX_MOVE_RATIO = 0.04
+
+#: Margin (fraction of head height, pixels) of a snake's force field around its start: the
+#: farthest an edge may be found.
+FORCE_MARGIN_RATIO = 0.04
+
+# Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
+# is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
+FRONT_LANDMARKS = {
+    "head_top": "head_top",
+    "chin": "chin",
+    "right_eye_outer": "eye_outer_R",
+    "right_eye_inner": "eye_inner_R",
+    "left_eye_inner": "eye_inner_L",
+    "left_eye_outer": "eye_outer_L",
+    "right_mouth": "mouth_corner_R",
+    "left_mouth": "mouth_corner_L",
+    "nose_tip": "subnasale",
+}
+SIDE_LANDMARKS = {
+    "head_top": "head_top",
+    "chin": "chin",
+    "nose_tip": "nose_tip",
+    "back_of_head": "back_of_head",
+}
+# Components of a keypoint that locate its landmark: the skull top and back of the head are the
+# silhouette's extreme row / column only (their other coordinate slides along a flat contour).
+ONLY_ROW = {"head_top"}
+ONLY_COL = {"back_of_head"}
+
+
+# --------------------------------------------------------------------------------------------
+# Measures and projection
+
+
+def _skin(head: Head) -> NDArray[np.bool_]:
+    """Vertices of the mesh component holding the nose tip (the skin; not ears, eyeballs)."""
+    n = head.n_vertices
+    t = head.triangles
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    out: NDArray[np.bool_] = labels == labels[head.landmarks["nose_tip"]]
+    return out
+
+
+def generic_measures(head: Head, cheek_fraction: float) -> tuple[float, float, float]:
+    """(L_x, L_y, L_z) of a head, measured as :func:`facers.normalize.normalize` measures the
+    person's l_x, l_y, l_z.
+
+    Parameters
+    ----------
+    head : Head
+    cheek_fraction : float
+        The cheek keypoints' row as a fraction of the way from head top (0) to chin (1).
+    """
+    v = head.vertices.astype(np.float64)
+    top, chin = v[head.landmarks["head_top"]], v[head.landmarks["chin"]]
+    nose, back = v[head.landmarks["nose_tip"]], v[head.landmarks["back_of_head"]]
+    big_ly = float(top[1] - chin[1])
+    big_lz = float(nose[2] - back[2])
+    y_row = float(top[1] - cheek_fraction * big_ly)
+    band = 0.01 * big_ly
+    skin = _skin(head)
+    front_half = v[:, 2] > 0.5 * (nose[2] + back[2])
+    sel = skin & front_half & (np.abs(v[:, 1] - y_row) < band)
+    if sel.sum() < 2:
+        raise InputError(f"head: no skin vertices at the cheek row y = {y_row:.3f}")
+    big_lx = float(v[sel, 0].max() - v[sel, 0].min())
+    return big_lx, big_ly, big_lz
+
+
+@dataclass(frozen=True)
+class Projection:
+    """The orthographic projections of the three views, model units → pixels.
+
+    ``scale`` is pixels per model unit; ``r0`` the row of y = 0 and ``c0``, ``cl``, ``cr`` the
+    columns of x = 0 (front) and z = 0 (left, right) in the normalized photos — the global
+    alignment of §1.3.2 (module docstring). ``transforms`` maps original to normalized pixels,
+    per view.
+    """
+
+    scale: float
+    r0: float
+    c0: float
+    cl: float
+    cr: float
+    transforms: Mapping[str, Similarity]
+
+    def normalized(self, view: str, points: Any) -> NDArray[np.float64]:
+        """(n, 2) float64 (col, row) in the normalized photo of ``view`` of (n, 3) points."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        s = self.scale
+        row = self.r0 - s * p[:, 1]
+        if view == "front":
+            col = self.c0 + s * p[:, 0]
+        elif view == "left":
+            col = self.cl - s * p[:, 2]
+        elif view == "right":
+            col = self.cr + s * p[:, 2]
+        else:
+            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
+        return np.stack([col, row], axis=1)
+
+    def project(self, view: str, points: Any) -> NDArray[np.float64]:
+        """(n, 2) float64 (col, row) in the **original** photo of ``view``."""
+        return self.transforms[view].inverse().apply(self.normalized(view, points))
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON form stored in a ``.face`` file."""
+        return {
+            "scale": self.scale, "r0": self.r0, "c0": self.c0, "cl": self.cl, "cr": self.cr,
+            "transforms": {
+                v: {"scale": t.scale, "tx": t.tx, "ty": t.ty} for v, t in self.transforms.items()
+            },
+        }  # fmt: skip
+
+
+def _align(
+    v: NDArray[np.float64], head: Head, norm: Normalized, s: float
+) -> tuple[Projection, dict[str, float]]:
+    """Global alignment (§1.3.2): the translations that best fit the projected landmarks to the
+    normalized keypoints, in the least-squares sense (the mean residual of each offset)."""
+    rows: list[float] = []
+    cols: dict[str, list[float]] = {"front": [], "left": [], "right": []}
+    for view in VIEWS:
+        kp = norm.normalized_keypoints[view]
+        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
+        pairs = [(k, lm) for k, lm in table.items() if k in kp.points]
+        if view != "front":
+            pairs.append(("eye_corner", "eye_outer_L" if view == "left" else "eye_outer_R"))
+        for k, lm in pairs:
+            p = v[head.landmarks[lm]]
+            col, row = kp[k]
+            if k not in ONLY_COL:
+                rows.append(row + s * p[1])
+            if k not in ONLY_ROW:
+                if view == "front":
+                    cols[view].append(col - s * p[0])
+                elif view == "left":
+                    cols[view].append(col + s * p[2])
+                else:
+                    cols[view].append(col - s * p[2])
+    proj = Projection(
+        scale=s,
+        r0=float(np.mean(rows)),
+        c0=float(np.mean(cols["front"])),
+        cl=float(np.mean(cols["left"])),
+        cr=float(np.mean(cols["right"])),
+        transforms=dict(norm.transforms),
+    )
+    rms: dict[str, float] = {}
+    for view in VIEWS:
+        kp = norm.normalized_keypoints[view]
+        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
+        names = [k for k in table if k in kp.points and k not in ONLY_ROW | ONLY_COL]
+        pred = proj.normalized(view, v[[head.landmarks[table[k]] for k in names]])
+        rms[view] = float(np.sqrt(np.mean(np.sum((pred - kp.array(tuple(names))) ** 2, 1))))
+    return proj, rms
+
+
+# --------------------------------------------------------------------------------------------
+# Snakes and eq. 2
+
+
+def _line_jobs(head: Head, v: NDArray[np.float64]) -> list[tuple[str, str, NDArray[np.int64]]]:
+    """(line, view, vertex ids) for every snake to run (module docstring, step 5)."""
+    jobs: list[tuple[str, str, NDArray[np.int64]]] = []
+    for name, ids in head.feature_lines.items():
+        views = head.feature_line_views[name]
+        if "front" in views:
+            jobs.append((name, "front", ids))
+        if "side" not in views:
+            continue
+        x = v[ids, 0]
+        if name == "side_contour":
+            jobs.append((name, "left", ids))
+            jobs.append((name, "right", ids))
+        elif name.endswith("_L"):
+            jobs.append((name, "left", ids))
+        elif name.endswith("_R"):
+            jobs.append((name, "right", ids))
+        else:
+            for view, part in (("left", x >= 0), ("right", x < 0)):
+                if part.sum() >= 3:
+                    jobs.append((name, view, ids[part]))
+    return jobs
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Maximal runs [a, b) of True in a 1-D mask."""
+    out = []
+    start = None
+    for i, m in enumerate(mask):
+        if m and start is None:
+            start = i
+        elif not m and start is not None:
+            out.append((start, i))
+            start = None
+    if start is not None:
+        out.append((start, len(mask)))
+    return out
+
+
+def _snake_line(
+    photo: NDArray[np.uint8], init: NDArray[np.float64], closed: bool, margin: float
+) -> tuple[NDArray[np.float64], float, bool, int]:
+    # Consecutive duplicate projections (vertices one behind the other) carry no shape: the
+    # snake works on the distinct points and the duplicates take their fitted position.
+    keep = np.ones(len(init), bool)
+    keep[1:] = np.any(np.abs(np.diff(init, axis=0)) > 1e-6, axis=1)
+    pts = init[keep]
+    if len(pts) < 3:
+        return init.copy(), float("nan"), False, 0
+    force = ForceField.around(photo, pts, margin=margin)
+    fit = fit_snake(force, pts, closed=closed, ends="free")
+    full = np.empty_like(init)
+    full[keep] = fit.points
+    idx = np.maximum.accumulate(np.where(keep, np.arange(len(init)), 0))
+    full = full[idx]
+    return full, fit.residual, fit.converged, fit.iterations
+
+
+def _constraint_rows(
+    view: str,
+    ids: NDArray[np.int64],
+    fitted: NDArray[np.float64],
+    v: NDArray[np.float64],
+    proj: Projection,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Eq. 2 for one view: (ids, (n, 3) displacements, NaN for what the view does not see)."""
+    s = proj.scale
+    u = np.full((len(ids), 3), np.nan)
+    u[:, 1] = (proj.r0 - fitted[:, 1]) / s - v[ids, 1]
+    if view == "front":
+        u[:, 0] = (fitted[:, 0] - proj.c0) / s - v[ids, 0]
+    elif view == "left":
+        u[:, 2] = (proj.cl - fitted[:, 0]) / s - v[ids, 2]
+    else:
+        u[:, 2] = (fitted[:, 0] - proj.cr) / s - v[ids, 2]
+    return ids, u
+
+
+def _keypoint_rows(
+    head: Head, norm: Normalized, v: NDArray[np.float64], proj: Projection
+) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str]]:
+    ids: list[int] = []
+    vals: list[NDArray[np.float64]] = []
+    used: list[str] = []
+    for view in VIEWS:
+        kp = norm.normalized_keypoints[view]
+        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
+        for k, lm in table.items():
+            if k not in kp.points or kp.source.get(k) in ("anthropometric", "estimated"):
+                continue
+            i = head.landmarks[lm]
+            _, u = _constraint_rows(view, np.array([i]), np.array([kp[k]]), v, proj)
+            if k in ONLY_ROW:
+                u[0, [0, 2]] = np.nan
+            if k in ONLY_COL:
+                u[0, 1] = np.nan
+            ids.append(i)
+            vals.append(u[0])
+            used.append(f"{view}:{k}")
+    return np.array(ids, np.int64), np.array(vals).reshape(-1, 3), used
+
+
+# --------------------------------------------------------------------------------------------
+# Face
+
+
+class Face(Head):
+    """A customized head: the generic rig on the person's mesh, with the photos and projections.
+
+    Attributes (besides :class:`facers.Head`'s)
+    -------------------------------------------
+    photos : dict of view -> (H, W, 3) uint8
+        The normalized photos (all the same size).
+    projection : Projection
+        Model → pixels, per view (:meth:`project`).
+    report : dict
+        The fit report: per feature line and view the residual in pixels (mean distance of the
+        fitted snake to the nearest edge), rejected points and convergence; the keypoints used
+        and their sources; the alignment's landmark RMS per view; the normalization's notes;
+        the measures and timings. JSON-serializable.
+    """
+
+    def __init__(
+        self, head: Head, photos: Mapping[str, NDArray[np.uint8]], projection: Projection,
+        report: Mapping[str, Any],
+    ) -> None:  # fmt: skip
+        super().__init__(
+            head.vertices, head.triangles, head.feature_lines, head.feature_line_views,
+            head.feature_line_closed, head.landmarks, head.muscle_specs, head.jaw,
+        )  # fmt: skip
+        self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in VIEWS}
+        self.projection = projection
+        self.report = dict(report)
+
+    def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
+        """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
+        model points (n, 3); default: every vertex."""
+        if view not in VIEWS:
+            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
+        return self.projection.project(view, self.vertices if points is None else points)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the face to one self-contained file (module docstring), atomically."""
+        target = output_path(path)
+        with atomic_outputs(target) as (tmp,):
+            _write_face(self, tmp)
+        return target
+
+    def __repr__(self) -> str:
+        return (
+            f"Face({self.n_vertices} vertices, {len(self.triangles)} triangles, photos "
+            f"{self.photos['front'].shape[1]} x {self.photos['front'].shape[0]})"
+        )
+
+
+def _rig_json(head: Head) -> dict[str, Any]:
+    return {
+        "feature_lines": {
+            k: {
+                "vertices": [int(i) for i in ids],
+                "views": list(head.feature_line_views[k]),
+                "closed": bool(head.feature_line_closed[k]),
+            }
+            for k, ids in head.feature_lines.items()
+        },
+        "landmarks": {k: int(i) for k, i in head.landmarks.items()},
+        "muscles": [m._asdict() for m in head.muscle_specs],
+        "jaw": {"pivot": [float(x) for x in head.jaw.pivot]},
+    }
+
+
+def _png(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise FacersIOError("cannot PNG-encode a photo")
+    return np.asarray(data, np.uint8).reshape(-1)
+
+
+def _write_face(face: Face, path: Path) -> None:
+    header = {
+        "format": FACE_FORMAT,
+        "version": FACE_VERSION,
+        "rig": _rig_json(face),
+        "projection": face.projection.to_json(),
+        "report": face.report,
+    }
+    arrays: dict[str, NDArray[Any]] = {
+        "header": np.frombuffer(json.dumps(header).encode("utf-8"), np.uint8),
+        "vertices": np.asarray(face.vertices, np.float32),
+        "triangles": np.asarray(face.triangles, np.int64),
+        "jaw_weights": np.asarray(face.jaw.weights, np.float32),
+    }
+    for view in VIEWS:
+        arrays[f"photo_{view}"] = _png(face.photos[view])
+    with open(path, "wb") as fh:  # a file object: numpy does not append ".npz"
+        np.savez(fh, allow_pickle=False, **arrays)
+
+
+def load(path: str | os.PathLike[str]) -> Face:
+    """Read a face written by :meth:`Face.save`.
+
+    Raises
+    ------
+    FacersIOError
+        The file is missing or unreadable, not a ``.face`` archive, of another format or
+        version, truncated, or a member is missing or malformed (the message names the file).
+    """
+    p = Path(path)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            members = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise FacersIOError(f"{p}: no such file") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise FacersIOError(f"{p}: not a readable facers face file ({exc})") from None
+    try:
+        return _parse_face(members)
+    except FacersIOError as exc:
+        raise FacersIOError(f"{p}: {exc}") from None
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise FacersIOError(f"{p}: malformed face file ({type(exc).__name__}: {exc})") from None
+
+
+def _member(members: Mapping[str, NDArray[Any]], name: str, dtype: Any, ndim: int) -> Any:
+    if name not in members:
+        raise FacersIOError(f"missing member {name!r}")
+    a = members[name]
+    if a.dtype != np.dtype(dtype) or a.ndim != ndim:
+        raise FacersIOError(
+            f"member {name!r}: expected {ndim}-d {np.dtype(dtype)}, got {a.ndim}-d {a.dtype}"
+        )
+    return a
+
+
+def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
+    raw = _member(members, "header", np.uint8, 1)
+    try:
+        header = json.loads(raw.tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FacersIOError(f"header is not JSON ({exc})") from None
+    if not isinstance(header, dict) or header.get("format") != FACE_FORMAT:
+        got = header.get("format") if isinstance(header, dict) else None
+        raise FacersIOError(f"not a {FACE_FORMAT!r} file (format {got!r})")
+    if header.get("version") != FACE_VERSION:
+        raise FacersIOError(
+            f"unsupported {FACE_FORMAT} version {header.get('version')!r} (this facers reads "
+            f"{FACE_VERSION})"
+        )
+    v = _member(members, "vertices", np.float32, 2)
+    t = _member(members, "triangles", np.int64, 2)
+    w = _member(members, "jaw_weights", np.float32, 1)
+    n = len(v)
+    if v.shape[1] != 3 or t.shape[1] != 3 or len(w) != n:
+        raise FacersIOError(f"inconsistent shapes: vertices {v.shape}, triangles {t.shape}")
+    if t.size and (t.min() < 0 or t.max() >= n):
+        raise FacersIOError("triangles index outside the vertices")
+    rig = header["rig"]
+    lines = {k: np.asarray(e["vertices"], np.int64) for k, e in rig["feature_lines"].items()}
+    for k, ids in lines.items():
+        if ids.size and (ids.min() < 0 or ids.max() >= n):
+            raise FacersIOError(f"feature line {k!r} indexes outside the vertices")
+    muscles = [
+        MuscleSpec(**{**m, "skin": tuple(m["skin"]), "bone": tuple(m["bone"])})
+        for m in rig["muscles"]
+    ]
+    head = Head(
+        v, t, lines,
+        {k: tuple(e["views"]) for k, e in rig["feature_lines"].items()},
+        {k: bool(e["closed"]) for k, e in rig["feature_lines"].items()},
+        {k: int(i) for k, i in rig["landmarks"].items()},
+        muscles,
+        Jaw(pivot=np.asarray(rig["jaw"]["pivot"], np.float64), weights=w),
+    )  # fmt: skip
+    pj = header["projection"]
+    proj = Projection(
+        scale=float(pj["scale"]), r0=float(pj["r0"]), c0=float(pj["c0"]), cl=float(pj["cl"]),
+        cr=float(pj["cr"]),
+        transforms={
+            k: Similarity(float(d["scale"]), float(d["tx"]), float(d["ty"]))
+            for k, d in pj["transforms"].items()
+        },
+    )  # fmt: skip
+    photos: dict[str, NDArray[np.uint8]] = {}
+    for view in VIEWS:
+        data = _member(members, f"photo_{view}", np.uint8, 1)
+        img = cv2.imdecode(data, cv2.IMREAD_COLOR)
+        if img is None:
+            raise FacersIOError(f"photo_{view} is not a PNG image")
+        photos[view] = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
+    report = header.get("report", {})
+    if not isinstance(report, dict):
+        raise FacersIOError("header: 'report' must be an object")
+    return Face(head, photos, proj, report)
+
+
+# --------------------------------------------------------------------------------------------
+# customize
+
+
+def customize(
+    front: Any,
+    left: Any,
+    right: Any,
+    *,
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    head: Head | None = None,
+    sigma: float | None = None,
+    snakes: bool = True,
+    landmarks: bool = True,
+    fix_orientation: bool = False,
+    max_move: float | None = None,
+) -> Face:
+    """Customize a generic head to the person in three photos (SPEC §1; module docstring).
+
+    Parameters
+    ----------
+    front, left, right : path or (H, W, 3) uint8 array
+        The front photo and the profiles of the subject's left (nose pointing to the image's
+        left) and right side (SPEC §0). Grayscale and RGBA are accepted (see
+        :func:`facers.normalize.load_photo`).
+    keypoints : JSON path or dict, optional
+        User keypoints overriding the automatic ones (format in :mod:`facers.normalize`).
+    head : Head, optional
+        The generic head to customize (default :func:`facers.load_generic`).
+    sigma : float, optional
+        σ of eq. 3 in model units (default 0.1 × the head's height).
+    snakes : bool, default True
+        Fit the feature lines with snakes; ``False`` keeps eq. 1 plus the keypoint landmarks.
+    landmarks : bool, default True
+        Let the keypoints constrain their landmarks (eq. 2, per component) too.
+    fix_orientation : bool, default False
+        Mirror or swap side photos whose nose points the wrong way (else only warn).
+    max_move : float, optional
+        Reject snake points that moved farther than this (normalized pixels); default
+        :data:`MAX_MOVE_RATIO` × the head height.
+
+    Returns
+    -------
+    Face
+
+    Raises
+    ------
+    FacersError
+        Unreadable or unusable photos, bad keypoints (see :func:`facers.normalize.normalize`).
+    """
+    t_start = time.perf_counter()
+    base = load_generic() if head is None else head
+    norm = normalize(front, left, right, keypoints=keypoints, fix_orientation=fix_orientation)
+    t_norm = time.perf_counter()
+    nf = norm.normalized_keypoints["front"]
+    top_r, chin_r = nf["head_top"][1], nf["chin"][1]
+    cheek_r = 0.5 * (nf["left_cheek"][1] + nf["right_cheek"][1])
+    frac = (cheek_r - top_r) / max(chin_r - top_r, 1e-9)
+    big = generic_measures(base, frac)
+    s = norm.l_y / big[1]
+    small = (norm.l_x / s, norm.l_y / s, norm.l_z / s)
+    v0 = base.vertices.astype(np.float64)
+    centre = 0.5 * (v0.min(0) + v0.max(0))
+    v1 = centre + global_transform(v0, big, small, origin=centre).astype(np.float64)  # eq. 1
+    proj, align_rms = _align(v1, base, norm, s)
+
+    limit = (MAX_MOVE_RATIO * norm.l_y) if max_move is None else float(max_move)
+    margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
+    id_parts: list[NDArray[np.int64]] = []
+    u_parts: list[NDArray[np.float64]] = []
+    lines_report: dict[str, dict[str, Any]] = {}
+    fitted_px: dict[str, dict[str, list[list[float]]]] = {}
+    if snakes:
+        for name, view, ids in _line_jobs(base, v1):
+            init = proj.normalized(view, v1[ids])
+            closed = base.feature_line_closed[name] and len(ids) == len(base.feature_lines[name])
+            try:
+                pts, residual, converged, iters = _snake_line(
+                    norm.photos[view], init, closed, margin
+                )
+            except InputError as exc:  # no edges near the line: leave it to the interpolant
+                lines_report.setdefault(name, {})[view] = {"error": str(exc)}
+                continue
+            move = np.hypot(*(pts - init).T)
+            ok = move <= limit
+            i_ok, u = _constraint_rows(view, ids[ok], pts[ok], v1, proj)
+            id_parts.append(i_ok)
+            u_parts.append(u)
+            lines_report.setdefault(name, {})[view] = {
+                "residual_px": residual if math.isfinite(residual) else None,
+                "converged": converged,
+                "iterations": iters,
+                "points": len(ids),
+                "rejected": int((~ok).sum()),
+                "mean_move_px": float(move.mean()),
+            }
+            fitted_px.setdefault(name, {})[view] = pts.tolist()
+    used: list[str] = []
+    if landmarks:
+        kid, ku, used = _keypoint_rows(base, norm, v1, proj)
+        id_parts.append(kid)
+        u_parts.append(ku)
+    t_snake = time.perf_counter()
+    if id_parts and sum(len(i) for i in id_parts) >= 4:
+        cons = Constraints(np.concatenate(id_parts), np.concatenate(u_parts))
+        v2 = deform(v1, cons, sigma=sigma)  # eq. 3, per component
+    else:
+        v2 = v1.astype(np.float32)
+    t_deform = time.perf_counter()
+    report = {
+        "lines": lines_report,
+        "keypoints": _keypoint_report(norm.keypoints),
+        "keypoint_constraints": used,
+        "alignment_rms_px": align_rms,
+        "normalization": list(norm.report),
+        "measures": {
+            "l_px": [norm.l_x, norm.l_y, norm.l_z], "L_generic": list(big),
+            "px_per_unit": s, "cheek_row_fraction": frac,
+        },
+        "timings_s": {
+            "normalize": t_norm - t_start, "snakes": t_snake - t_norm,
+            "deform": t_deform - t_snake, "total": t_deform - t_start,
+        },
+    }  # fmt: skip
+    fitted_head = base.with_vertices(v2)
+    return Face(fitted_head, norm.photos, proj, report)
+
+
+def _keypoint_report(kps: Mapping[str, Keypoints]) -> dict[str, dict[str, Any]]:
+    return {
+        view: {
+            k: {"point": [float(p[0]), float(p[1])], "source": kp.source.get(k, "detected")}
+            for k, p in kp.points.items()
+        }
+        for view, kp in kps.items()
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Overlays
+
+
+def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """The fitted feature lines and landmarks of ``face`` drawn on the original ``photo``."""
+    img = cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR)
+    thick = max(1, round(img.shape[0] / 500))
+    v = face.vertices.astype(np.float64)
+    kind = "front" if view == "front" else "side"
+    for name, ids in face.feature_lines.items():
+        if kind not in face.feature_line_views[name]:
+            continue
+        if view == "left":
+            ids = ids[v[ids, 0] >= -1e-3] if not name.endswith("_R") else ids[:0]
+        elif view == "right":
+            ids = ids[v[ids, 0] <= 1e-3] if not name.endswith("_L") else ids[:0]
+        if len(ids) < 2:
+            continue
+        pts = np.round(face.project(view, v[ids])).astype(np.int32)
+        closed = face.feature_line_closed[name] and len(ids) == len(face.feature_lines[name])
+        cv2.polylines(img, [pts.reshape(-1, 1, 2)], closed, (0, 220, 0), thick, cv2.LINE_AA)
+    lm = np.round(face.project(view, v[list(face.landmarks.values())])).astype(np.int32)
+    for c, r in lm:
+        cv2.circle(img, (int(c), int(r)), 2 * thick + 1, (0, 0, 255), -1, cv2.LINE_AA)
+    return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
+
+
+def subject_keypoints(subject: Any) -> dict[str, dict[str, list[float]]]:
+    """The true keypoints of a :class:`facers.SyntheticSubject`, in the user-keypoints format
+    (:mod:`facers.normalize`): what a user who corrected every keypoint would give. For tests
+    and benchmarks that separate the fit from the keypoint detection."""
+    head = subject.head
+    out: dict[str, dict[str, list[float]]] = {}
+    lp = {view: subject.landmark_pixels(view) for view in VIEWS}
+    front = {k: list(lp["front"][lm]) for k, lm in FRONT_LANDMARKS.items()}
+    # Cheeks: the extreme columns of the skin's projection at the row between nose and mouth.
+    row = 0.5 * (lp["front"]["subnasale"][1] + lp["front"]["mouth_corner_L"][1])
+    v = np.asarray(subject.mesh, np.float64)
+    skin = _skin(head)
+    px = subject.project("front", v)
+    nose, back = v[head.landmarks["nose_tip"]], v[head.landmarks["back_of_head"]]
+    sel = skin & (np.abs(px[:, 1] - row) < 1.5) & (v[:, 2] > 0.5 * (nose[2] + back[2]))
+    front["right_cheek"] = [float(px[sel, 0].min()), row]
+    front["left_cheek"] = [float(px[sel, 0].max()), row]
+    out["front"] = front
+    for view, eye in (("left", "eye_outer_L"), ("right", "eye_outer_R")):
+        side = {k: list(lp[view][lm]) for k, lm in SIDE_LANDMARKS.items()}
+        side["eye_corner"] = list(lp[view][eye])
+        out[view] = side
+    return {view: {k: [float(p[0]), float(p[1])] for k, p in d.items()} for view, d in out.items()}
