@@ -7,6 +7,7 @@ Customization and Expression Animation"; the heavy kernels run in Rust (``facers
 from __future__ import annotations
 
 from . import _core
+from .customize import Face, customize, load
 from .errors import (
     DTypeError,
     FacersError,
@@ -34,6 +35,7 @@ __all__ = [
     "VIEWS",
     "Camera",
     "DTypeError",
+    "Face",
     "FacersError",
     "FacersIOError",
     "Head",
@@ -48,7 +50,9 @@ __all__ = [
     "ShapeError",
     "SyntheticSubject",
     "__version__",
+    "customize",
     "jaw_rotate",
+    "load",
     "load_generic",
     "load_head",
     "morph_texture",

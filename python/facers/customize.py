@@ -14,14 +14,14 @@ The pipeline, as data flowing through the stages (each a module of its own):
 4. Projection and **global alignment (§1.3.2)** (:class:`Projection`). Orthographic, one scale
    ``s`` for all views (the photos are normalized to one head height)::
 
-       front:  col = c0 + s·x,   row = r0 − s·y
-       left:   col = cl − s·z,   row = r0 − s·y      (camera at +x, nose to the image's left)
-       right:  col = cr + s·z,   row = r0 − s·y      (camera at −x, nose to the image's right)
+       front:  col = c0 + s·x,   row = r0_front − s·y
+       left:   col = cl − s·z,   row = r0_left  − s·y    (camera at +x, nose to the image's left)
+       right:  col = cr + s·z,   row = r0_right − s·y    (camera at −x, nose to the image's right)
 
-   The translations (c0, cl, cr, r0) — the paper's (d1, d), (d2, d), (d3, d) — *are* the global
-   alignment: a least-squares fit of the projected generic landmarks to the normalized keypoints
-   (a translation has a closed-form fit: the mean residual). r0 is shared by the three views (the
-   normalization put the eye corners on one row).
+   The translations (c0, cl, cr and the rows r0) — the paper's (d1, d), (d2, d), (d3, d) — *are*
+   the global alignment: a least-squares fit of the projected generic landmarks to the
+   normalized keypoints (a translation has a closed-form fit: the mean residual). Unlike the
+   paper, each view has its own row offset r0 (see :func:`_align`).
 5. Snakes (:func:`facers.snake.fit_snake`) on each feature line in the views where it is a
    contour, started at the line's projection: lines seen from the front in the front photo; side
    lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``,
@@ -47,8 +47,8 @@ read the same way (no pickle anywhere). Members:
 ``header``            uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-face"``,
                       ``"version": 1``, ``"rig"`` (feature lines, their views and closure,
                       landmarks, muscles as in the rig JSON of :mod:`facers.head`, jaw pivot),
-                      ``"projection"`` (s, r0, c0, cl, cr), ``"transforms"`` (per view, original →
-                      normalized: scale, tx, ty) and ``"report"`` (the fit report)
+                      ``"projection"`` (scale; cols and rows per view; ``"transforms"``
+                      per view, original → normalized: scale, tx, ty) and ``"report"``
 ``vertices``          (N, 3) float32
 ``triangles``         (T, 3) int64
 ``jaw_weights``       (N,) float32
@@ -87,11 +87,15 @@ __all__ = [
     "FACE_FORMAT",
     "FACE_VERSION",
     "MAX_MOVE_RATIO",
+    "SNAKE_LINES",
     "Face",
     "Projection",
     "customize",
     "generic_measures",
     "load",
+    "overlay",
+    "subject_keypoints",
+    "subject_truth",
 ]
 
 FACE_FORMAT = "facers-face"
@@ -103,6 +107,15 @@ MAX_MOVE_RATIO = 0.04
 #: Margin (fraction of head height, pixels) of a snake's force field around its start: the
 #: farthest an edge may be found.
 FORCE_MARGIN_RATIO = 0.04
+
+#: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
+#: others). Measured on synthetic subjects 0–2 at 512² with their true keypoints (vertex RMS
+#: error against the truth, relative to eq. 1 alone): these three lines with the keypoint
+#: constraints 1.11 (0.79 … 1.53); all ten lines but the neck 1.43; with the front contour 1.43.
+#: The front lines' snakes settle on painted edges 2–5 px from the lines (a brow's two sides,
+#: the lid's lash line), where eq. 1 already puts them within 1–2 px; the neck line runs
+#: across the front of the neck, where neither photo shows a contour.
+SNAKE_LINES: tuple[str, ...] = ("side_contour", "ear_L", "ear_R")
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
@@ -175,32 +188,30 @@ def generic_measures(head: Head, cheek_fraction: float) -> tuple[float, float, f
 class Projection:
     """The orthographic projections of the three views, model units → pixels.
 
-    ``scale`` is pixels per model unit; ``r0`` the row of y = 0 and ``c0``, ``cl``, ``cr`` the
-    columns of x = 0 (front) and z = 0 (left, right) in the normalized photos — the global
+    ``scale`` is pixels per model unit; ``cols[view]`` the column of x = 0 (front) or z = 0
+    (left, right) and ``rows[view]`` the row of y = 0 in the normalized photos: the global
     alignment of §1.3.2 (module docstring). ``transforms`` maps original to normalized pixels,
     per view.
     """
 
     scale: float
-    r0: float
-    c0: float
-    cl: float
-    cr: float
+    cols: Mapping[str, float]
+    rows: Mapping[str, float]
     transforms: Mapping[str, Similarity]
 
     def normalized(self, view: str, points: Any) -> NDArray[np.float64]:
         """(n, 2) float64 (col, row) in the normalized photo of ``view`` of (n, 3) points."""
+        if view not in VIEWS:
+            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         s = self.scale
-        row = self.r0 - s * p[:, 1]
+        row = self.rows[view] - s * p[:, 1]
         if view == "front":
-            col = self.c0 + s * p[:, 0]
+            col = self.cols[view] + s * p[:, 0]
         elif view == "left":
-            col = self.cl - s * p[:, 2]
-        elif view == "right":
-            col = self.cr + s * p[:, 2]
+            col = self.cols[view] - s * p[:, 2]
         else:
-            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
+            col = self.cols[view] + s * p[:, 2]
         return np.stack([col, row], axis=1)
 
     def project(self, view: str, points: Any) -> NDArray[np.float64]:
@@ -210,53 +221,57 @@ class Projection:
     def to_json(self) -> dict[str, Any]:
         """The JSON form stored in a ``.face`` file."""
         return {
-            "scale": self.scale, "r0": self.r0, "c0": self.c0, "cl": self.cl, "cr": self.cr,
+            "scale": self.scale, "cols": dict(self.cols), "rows": dict(self.rows),
             "transforms": {
                 v: {"scale": t.scale, "tx": t.tx, "ty": t.ty} for v, t in self.transforms.items()
             },
         }  # fmt: skip
 
 
+def _pairs(view: str, kp: Keypoints) -> list[tuple[str, str]]:
+    table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
+    pairs = [(k, lm) for k, lm in table.items() if k in kp.points]
+    if view != "front" and "eye_corner" in kp.points:
+        pairs.append(("eye_corner", "eye_outer_L" if view == "left" else "eye_outer_R"))
+    return pairs
+
+
 def _align(
     v: NDArray[np.float64], head: Head, norm: Normalized, s: float
 ) -> tuple[Projection, dict[str, float]]:
     """Global alignment (§1.3.2): the translations that best fit the projected landmarks to the
-    normalized keypoints, in the least-squares sense (the mean residual of each offset)."""
-    rows: list[float] = []
-    cols: dict[str, list[float]] = {"front": [], "left": [], "right": []}
+    normalized keypoints, in the least-squares sense (the mean residual of each offset).
+
+    Each view gets its own row offset (the paper shares d between views): the normalization
+    levels the front's mean eye-corner row with the side's outer corner, a few pixels apart
+    on a real face, and a shared d would put that difference into every side constraint."""
+    cols: dict[str, float] = {}
+    rows: dict[str, float] = {}
+    sign = {"front": 1.0, "left": -1.0, "right": 1.0}
+    axis = {"front": 0, "left": 2, "right": 2}
     for view in VIEWS:
         kp = norm.normalized_keypoints[view]
-        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
-        pairs = [(k, lm) for k, lm in table.items() if k in kp.points]
-        if view != "front":
-            pairs.append(("eye_corner", "eye_outer_L" if view == "left" else "eye_outer_R"))
-        for k, lm in pairs:
+        r: list[float] = []
+        c: list[float] = []
+        for k, lm in _pairs(view, kp):
             p = v[head.landmarks[lm]]
             col, row = kp[k]
             if k not in ONLY_COL:
-                rows.append(row + s * p[1])
+                r.append(row + s * p[1])
             if k not in ONLY_ROW:
-                if view == "front":
-                    cols[view].append(col - s * p[0])
-                elif view == "left":
-                    cols[view].append(col + s * p[2])
-                else:
-                    cols[view].append(col - s * p[2])
-    proj = Projection(
-        scale=s,
-        r0=float(np.mean(rows)),
-        c0=float(np.mean(cols["front"])),
-        cl=float(np.mean(cols["left"])),
-        cr=float(np.mean(cols["right"])),
-        transforms=dict(norm.transforms),
-    )
+                c.append(col - sign[view] * s * p[axis[view]])
+        if not r or not c:
+            raise InputError(f"{view}: no keypoints to align the head with")
+        rows[view] = float(np.mean(r))
+        cols[view] = float(np.mean(c))
+    proj = Projection(scale=s, cols=cols, rows=rows, transforms=dict(norm.transforms))
     rms: dict[str, float] = {}
     for view in VIEWS:
         kp = norm.normalized_keypoints[view]
-        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
-        names = [k for k in table if k in kp.points and k not in ONLY_ROW | ONLY_COL]
-        pred = proj.normalized(view, v[[head.landmarks[table[k]] for k in names]])
-        rms[view] = float(np.sqrt(np.mean(np.sum((pred - kp.array(tuple(names))) ** 2, 1))))
+        pairs = [(k, lm) for k, lm in _pairs(view, kp) if k not in ONLY_ROW | ONLY_COL]
+        pred = proj.normalized(view, v[[head.landmarks[lm] for _, lm in pairs]])
+        got = kp.array(tuple(k for k, _ in pairs))
+        rms[view] = float(np.sqrt(np.mean(np.sum((pred - got) ** 2, 1))))
     return proj, rms
 
 
@@ -331,15 +346,31 @@ def _constraint_rows(
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Eq. 2 for one view: (ids, (n, 3) displacements, NaN for what the view does not see)."""
     s = proj.scale
+    c0, r0 = proj.cols[view], proj.rows[view]
     u = np.full((len(ids), 3), np.nan)
-    u[:, 1] = (proj.r0 - fitted[:, 1]) / s - v[ids, 1]
+    u[:, 1] = (r0 - fitted[:, 1]) / s - v[ids, 1]
     if view == "front":
-        u[:, 0] = (fitted[:, 0] - proj.c0) / s - v[ids, 0]
+        u[:, 0] = (fitted[:, 0] - c0) / s - v[ids, 0]
     elif view == "left":
-        u[:, 2] = (proj.cl - fitted[:, 0]) / s - v[ids, 2]
+        u[:, 2] = (c0 - fitted[:, 0]) / s - v[ids, 2]
     else:
-        u[:, 2] = (fitted[:, 0] - proj.cr) / s - v[ids, 2]
+        u[:, 2] = (fitted[:, 0] - c0) / s - v[ids, 2]
     return ids, u
+
+
+def _drop_underdetermined(
+    v: NDArray[np.float64], ids: NDArray[np.int64], u: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Unobserve a component whose constraints cannot determine eq. 3's affine part (fewer
+    than 4 distinct, non-coplanar vertices): that component then stays as eq. 1 left it."""
+    u = u.copy()
+    for k in range(3):
+        rows = ~np.isnan(u[:, k])
+        uniq = np.unique(ids[rows])
+        pts = np.hstack([v[uniq], np.ones((len(uniq), 1))])
+        if len(uniq) < 4 or np.linalg.matrix_rank(pts, tol=1e-6) < 4:
+            u[:, k] = np.nan
+    return u
 
 
 def _keypoint_rows(
@@ -473,7 +504,7 @@ def load(path: str | os.PathLike[str]) -> Face:
     """
     p = Path(path)
     try:
-        with np.load(p, allow_pickle=False) as z:
+        with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             members = {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise FacersIOError(f"{p}: no such file") from None
@@ -539,8 +570,9 @@ def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
     )  # fmt: skip
     pj = header["projection"]
     proj = Projection(
-        scale=float(pj["scale"]), r0=float(pj["r0"]), c0=float(pj["c0"]), cl=float(pj["cl"]),
-        cr=float(pj["cr"]),
+        scale=float(pj["scale"]),
+        cols={k: float(pj["cols"][k]) for k in VIEWS},
+        rows={k: float(pj["rows"][k]) for k in VIEWS},
         transforms={
             k: Similarity(float(d["scale"]), float(d["tx"]), float(d["ty"]))
             for k, d in pj["transforms"].items()
@@ -575,6 +607,7 @@ def customize(
     landmarks: bool = True,
     fix_orientation: bool = False,
     max_move: float | None = None,
+    snake_lines: tuple[str, ...] | None = None,
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -632,7 +665,10 @@ def customize(
     lines_report: dict[str, dict[str, Any]] = {}
     fitted_px: dict[str, dict[str, list[list[float]]]] = {}
     if snakes:
+        chosen = SNAKE_LINES if snake_lines is None else tuple(snake_lines)
         for name, view, ids in _line_jobs(base, v1):
+            if name not in chosen:
+                continue
             init = proj.normalized(view, v1[ids])
             closed = base.feature_line_closed[name] and len(ids) == len(base.feature_lines[name])
             try:
@@ -662,9 +698,11 @@ def customize(
         id_parts.append(kid)
         u_parts.append(ku)
     t_snake = time.perf_counter()
-    if id_parts and sum(len(i) for i in id_parts) >= 4:
-        cons = Constraints(np.concatenate(id_parts), np.concatenate(u_parts))
-        v2 = deform(v1, cons, sigma=sigma)  # eq. 3, per component
+    ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
+    u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
+    u_all = _drop_underdetermined(v1, ids_all, u_all)
+    if np.isfinite(u_all).any():
+        v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma)  # eq. 3, per component
     else:
         v2 = v1.astype(np.float32)
     t_deform = time.perf_counter()
@@ -748,3 +786,17 @@ def subject_keypoints(subject: Any) -> dict[str, dict[str, list[float]]]:
         side["eye_corner"] = list(lp[view][eye])
         out[view] = side
     return {view: {k: [float(p[0]), float(p[1])] for k, p in d.items()} for view, d in out.items()}
+
+
+def subject_truth(face: Face, subject: Any) -> NDArray[np.float64]:
+    """A synthetic subject's true vertices (N, 3) float64 in ``face``'s model frame: seen through
+    the photos (its cameras) and read back through ``face``'s projections (x, y from the front
+    photo, z from the ``left`` one). The fit is in the generic head's units (s = l_y / L_y px
+    per unit), so this, not ``subject.mesh``, is what the fitted vertices should equal."""
+    p = face.projection
+    front = p.transforms["front"].apply(subject.project("front"))
+    side = p.transforms["left"].apply(subject.project("left"))
+    x = (front[:, 0] - p.cols["front"]) / p.scale
+    y = (p.rows["front"] - front[:, 1]) / p.scale
+    z = (p.cols["left"] - side[:, 0]) / p.scale
+    return np.stack([x, y, z], axis=1)
