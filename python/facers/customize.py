@@ -374,8 +374,11 @@ def _drop_underdetermined(
 
 
 def _keypoint_rows(
-    head: Head, norm: Normalized, v: NDArray[np.float64], proj: Projection
-) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str]]:
+    head: Head, norm: Normalized, v: NDArray[np.float64], proj: Projection, limit: float
+) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str], list[str]]:
+    """Eq. 2 at the landmarks from the keypoints; a keypoint farther than ``limit`` pixels from
+    its aligned landmark is rejected (a detection that went astray would drag the face)."""
+    rejected: list[str] = []
     ids: list[int] = []
     vals: list[NDArray[np.float64]] = []
     used: list[str] = []
@@ -391,10 +394,13 @@ def _keypoint_rows(
                 u[0, [0, 2]] = np.nan
             if k in ONLY_COL:
                 u[0, 1] = np.nan
+            if np.nanmax(np.abs(u[0])) * proj.scale > limit:
+                rejected.append(f"{view}:{k}")
+                continue
             ids.append(i)
             vals.append(u[0])
             used.append(f"{view}:{k}")
-    return np.array(ids, np.int64), np.array(vals).reshape(-1, 3), used
+    return np.array(ids, np.int64), np.array(vals).reshape(-1, 3), used, rejected
 
 
 # --------------------------------------------------------------------------------------------
@@ -693,8 +699,9 @@ def customize(
             }
             fitted_px.setdefault(name, {})[view] = pts.tolist()
     used: list[str] = []
+    rejected: list[str] = []
     if landmarks:
-        kid, ku, used = _keypoint_rows(base, norm, v1, proj)
+        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, limit)
         id_parts.append(kid)
         u_parts.append(ku)
     t_snake = time.perf_counter()
@@ -710,6 +717,7 @@ def customize(
         "lines": lines_report,
         "keypoints": _keypoint_report(norm.keypoints),
         "keypoint_constraints": used,
+        "keypoints_rejected": rejected,
         "alignment_rms_px": align_rms,
         "normalization": list(norm.report),
         "measures": {

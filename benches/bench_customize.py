@@ -1,0 +1,138 @@
+"""Accuracy and speed of :func:`facers.customize` on synthetic subjects (issue 4's targets).
+
+For each seed a synthetic subject is rendered at ``--size`` (default 1024²) and fitted twice:
+with the automatic keypoints, and with its true keypoints given as user keypoints
+(:func:`facers.customize.subject_keypoints`: what a user correcting every keypoint would give),
+which separates the fit from the keypoint detection. Per mode it prints
+
+- the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
+  landmarks=False``), against the subject's true vertices read back through the fit's own
+  projections (:func:`facers.customize.subject_truth`; the fit keeps the generic head's units),
+  their ratio (target ≤ 30 %) and the fit's error as % of the head height (target ≤ 1 %);
+- the mean distance of the fitted feature lines to their true projections (pixels of the original
+  photos; each line in the views where it is a contour: front lines in the front photo, side
+  lines in the side photos, x ≥ 0 vertices in ``left`` and x < 0 in ``right``; target ≤ 2 px).
+
+Finally the wall time of the whole ``facers fit`` process (``python -m facers fit`` on PNG
+files, automatic keypoints; subprocess start and imports included) on the first seed.
+
+Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import facers
+import numpy as np
+from facers.customize import Face, customize, subject_keypoints, subject_truth
+from numpy.typing import NDArray
+
+
+def rms(a: Any, b: Any) -> float:
+    d = np.asarray(a, np.float64) - np.asarray(b, np.float64)
+    return float(np.sqrt(np.mean(np.sum(d * d, axis=1))))
+
+
+def line_distance(face: Face, sub: facers.SyntheticSubject) -> float:
+    """Mean pixel distance of the fitted lines' vertices to their true projections."""
+    errs: list[NDArray[np.float64]] = []
+    v = face.vertices
+    for name, ids in face.feature_lines.items():
+        views = face.feature_line_views[name]
+        parts: list[tuple[str, NDArray[np.int64]]] = []
+        if "front" in views:
+            parts.append(("front", ids))
+        if "side" in views:
+            parts.append(("left", ids[v[ids, 0] >= -1e-3]))
+            parts.append(("right", ids[v[ids, 0] <= 1e-3]))
+        for view, sel in parts:
+            if len(sel):
+                d = face.project(view, v[sel]) - sub.project(view, sub.mesh[sel])
+                errs.append(np.hypot(d[:, 0], d[:, 1]))
+    return float(np.concatenate(errs).mean())
+
+
+def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
+    photos = (sub.front, sub.left, sub.right)
+    t0 = time.perf_counter()
+    fit = customize(*photos, keypoints=keypoints)
+    dt = time.perf_counter() - t0
+    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False)
+    truth = subject_truth(fit, sub)
+    e_fit = rms(fit.vertices, truth)
+    e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))
+    return {
+        "fit": e_fit,
+        "eq1": e_eq1,
+        "ratio": e_fit / e_eq1,
+        "height_pct": 100 * e_fit / float(np.ptp(truth[:, 1])),
+        "lines_px": line_distance(fit, sub),
+        "lines_eq1_px": line_distance(eq1, sub),
+        "seconds": dt,
+    }
+
+
+def cli_seconds(sub: facers.SyntheticSubject) -> float:
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        args = [sys.executable, "-m", "facers", "fit"]
+        for view in ("front", "left", "right"):
+            path = folder / f"{view}.png"
+            cv2.imwrite(str(path), cv2.cvtColor(sub.photo(view), cv2.COLOR_RGB2BGR))
+            args += [f"--{view}", str(path)]
+        args += ["-o", str(folder / "p.face")]
+        t0 = time.perf_counter()
+        subprocess.run(args, check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--size", type=int, default=1024)
+    args = parser.parse_args()
+    rows: dict[str, list[dict[str, float]]] = {"auto": [], "true keypoints": []}
+    first = None
+    for seed in range(args.seeds):
+        sub = facers.synthetic_subject(seed, size=args.size)
+        first = first or sub
+        for mode in rows:
+            try:
+                r = evaluate(sub, None if mode == "auto" else subject_keypoints(sub))
+            except facers.FacersError as exc:
+                print(f"seed {seed} {mode}: FAILED {exc}", flush=True)
+                continue
+            rows[mode].append(r)
+            print(
+                f"seed {seed:2d} {mode:14s}: fit {r['fit']:.4f} eq.1 {r['eq1']:.4f} "
+                f"ratio {100 * r['ratio']:5.1f} % | {r['height_pct']:.2f} % of height | "
+                f"lines {r['lines_px']:.2f} px (eq.1 {r['lines_eq1_px']:.2f}) | "
+                f"{r['seconds']:.2f} s",
+                flush=True,
+            )
+    print(f"\n{args.seeds} seeds at {args.size}²:")
+    for mode, rs in rows.items():
+        if not rs:
+            print(f"  {mode}: no successful fit")
+            continue
+        m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0]}
+        print(
+            f"  {mode:14s} ({len(rs)} fits): fit/eq.1 {100 * m['ratio']:.1f} % [target ≤ 30 %] | "
+            f"{m['height_pct']:.2f} % of head height [≤ 1 %] | lines {m['lines_px']:.2f} px "
+            f"[≤ 2 px] (eq.1 alone {m['lines_eq1_px']:.2f} px) | customize {m['seconds']:.2f} s"
+        )
+    if first is not None:
+        print(f"  facers fit (whole process, {args.size}², automatic keypoints): "
+              f"{cli_seconds(first):.2f} s")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
