@@ -236,11 +236,24 @@ def _pairs(view: str, kp: Keypoints) -> list[tuple[str, str]]:
     return pairs
 
 
+def _robust_offset(values: list[float], limit: float) -> tuple[float, int]:
+    """Least-squares translation (the mean) over the inliers within ``limit`` of the median:
+    a keypoint the detector misplaced (an eye corner found in the ear) must not drag the whole
+    head. Returns the offset and the number of outliers."""
+    a = np.asarray(values, np.float64)
+    med = float(np.median(a))
+    inl = np.abs(a - med) <= limit
+    if not inl.any():  # no two keypoints agree: the median is the best guess
+        return med, len(a)
+    return float(a[inl].mean()), int((~inl).sum())
+
+
 def _align(
-    v: NDArray[np.float64], head: Head, norm: Normalized, s: float
+    v: NDArray[np.float64], head: Head, norm: Normalized, s: float, limit: float
 ) -> tuple[Projection, dict[str, float]]:
     """Global alignment (§1.3.2): the translations that best fit the projected landmarks to the
-    normalized keypoints, in the least-squares sense (the mean residual of each offset).
+    normalized keypoints, in the least-squares sense (the mean residual of each offset, over the
+    keypoints within ``limit`` pixels of the median one).
 
     Each view gets its own row offset (the paper shares d between views): the normalization
     levels the front's mean eye-corner row with the side's outer corner, a few pixels apart
@@ -262,8 +275,8 @@ def _align(
                 c.append(col - sign[view] * s * p[axis[view]])
         if not r or not c:
             raise InputError(f"{view}: no keypoints to align the head with")
-        rows[view] = float(np.mean(r))
-        cols[view] = float(np.mean(c))
+        rows[view], _ = _robust_offset(r, limit)
+        cols[view], _ = _robust_offset(c, limit)
     proj = Projection(scale=s, cols=cols, rows=rows, transforms=dict(norm.transforms))
     rms: dict[str, float] = {}
     for view in VIEWS:
@@ -662,9 +675,8 @@ def customize(
     v0 = base.vertices.astype(np.float64)
     centre = 0.5 * (v0.min(0) + v0.max(0))
     v1 = centre + global_transform(v0, big, small, origin=centre).astype(np.float64)  # eq. 1
-    proj, align_rms = _align(v1, base, norm, s)
-
     limit = (MAX_MOVE_RATIO * norm.l_y) if max_move is None else float(max_move)
+    proj, align_rms = _align(v1, base, norm, s, limit)
     margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
     id_parts: list[NDArray[np.int64]] = []
     u_parts: list[NDArray[np.float64]] = []
@@ -748,7 +760,9 @@ def _keypoint_report(kps: Mapping[str, Keypoints]) -> dict[str, dict[str, Any]]:
 
 
 def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """The fitted feature lines and landmarks of ``face`` drawn on the original ``photo``."""
+    """The fitted feature lines (green) and landmarks (red dots) of ``face`` drawn on the original
+    ``photo``, with the keypoints the fit used (yellow crosses; magenta where they came from
+    facial proportions or were rejected): a keypoint far from its landmark is one to correct."""
     img = cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR)
     thick = max(1, round(img.shape[0] / 500))
     v = face.vertices.astype(np.float64)
@@ -756,10 +770,10 @@ def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8
     for name, ids in face.feature_lines.items():
         if kind not in face.feature_line_views[name]:
             continue
-        if view == "left":
-            ids = ids[v[ids, 0] >= -1e-3] if not name.endswith("_R") else ids[:0]
-        elif view == "right":
-            ids = ids[v[ids, 0] <= 1e-3] if not name.endswith("_L") else ids[:0]
+        if view != "front" and name != "side_contour":  # the profile is seen by both
+            if name.endswith("_R" if view == "left" else "_L"):
+                continue
+            ids = ids[v[ids, 0] >= 0] if view == "left" else ids[v[ids, 0] < 0]
         if len(ids) < 2:
             continue
         pts = np.round(face.project(view, v[ids])).astype(np.int32)
@@ -768,6 +782,12 @@ def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8
     lm = np.round(face.project(view, v[list(face.landmarks.values())])).astype(np.int32)
     for c, r in lm:
         cv2.circle(img, (int(c), int(r)), 2 * thick + 1, (0, 0, 255), -1, cv2.LINE_AA)
+    rejected = set(face.report.get("keypoints_rejected", []))
+    for name, entry in face.report.get("keypoints", {}).get(view, {}).items():
+        c, r = (round(float(x)) for x in entry["point"])
+        doubtful = entry.get("source") in ("anthropometric", "estimated")
+        color = (255, 0, 255) if doubtful or f"{view}:{name}" in rejected else (0, 230, 255)
+        cv2.drawMarker(img, (c, r), color, cv2.MARKER_CROSS, 8 * thick + 4, thick, cv2.LINE_AA)
     return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
 
 
