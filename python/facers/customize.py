@@ -22,13 +22,15 @@ The pipeline, as data flowing through the stages (each a module of its own):
    the global alignment: a least-squares fit of the projected generic landmarks to the
    normalized keypoints (a translation has a closed-form fit: the mean residual). Unlike the
    paper, each view has its own row offset r0 (see :func:`_align`).
-5. Snakes (:func:`facers.snake.fit_snake`) on each feature line in the views where it is a
-   contour, started at the line's projection: lines seen from the front in the front photo; side
+5. Snakes (:func:`facers.snake.fit_snake`) on the feature lines of ``snake_lines`` (default
+   :data:`SNAKE_LINES`: the profile only, chosen by measurement, see there) in the views where
+   each is a contour, started at the line's projection: lines seen from the front in the front photo; side
    lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``,
    ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both** side photos, its z and
    y averaged (the two profiles are two measurements of one silhouette). A fitted point that
    moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a jump
-   to another contour; its vertex then gets no constraint from that view.
+   to another contour; its vertex then gets no constraint from that view. Each kept point
+   constrains only the component across the line (``across_only``).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
@@ -110,12 +112,15 @@ FORCE_MARGIN_RATIO = 0.04
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
 #: others). Measured on synthetic subjects 0–2 at 512² with their true keypoints (vertex RMS
-#: error against the truth, relative to eq. 1 alone): these three lines with the keypoint
-#: constraints 1.11 (0.79 … 1.53); all ten lines but the neck 1.43; with the front contour 1.43.
-#: The front lines' snakes settle on painted edges 2–5 px from the lines (a brow's two sides,
-#: the lid's lash line), where eq. 1 already puts them within 1–2 px; the neck line runs
-#: across the front of the neck, where neither photo shows a contour.
-SNAKE_LINES: tuple[str, ...] = ("side_contour", "ear_L", "ear_R")
+#: error against the truth relative to eq. 1 alone, keypoint constraints on, ``across_only``):
+#: the profile alone 0.94; with the front contour 1.06; adding mouth and nose wings 1.09, eyes
+#: and brows 1.09; the profile and both ears 1.12; all ten lines 1.23 (1.43 without
+#: ``across_only``). The front lines' snakes settle on painted edges 2–5 px from the lines (a
+#: brow's two sides, the lid's lash line) where eq. 1 already puts them within 1–2 px; the ears'
+#: snakes find the helix and the concha alike and bend the cranium; the neck line runs across
+#: the front of the neck, where neither photo shows a contour. Better external forces per line
+#: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
+SNAKE_LINES: tuple[str, ...] = ("side_contour",)
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
@@ -369,6 +374,24 @@ def _constraint_rows(
     else:
         u[:, 2] = (fitted[:, 0] - c0) / s - v[ids, 2]
     return ids, u
+
+
+def _across(
+    u: NDArray[np.float64], init: NDArray[np.float64], closed: bool, view: str
+) -> NDArray[np.float64]:
+    """Keep, per point, only the image component closest to the line's normal: a contour
+    locates a point across itself, not along (the snake's points slide along it under
+    tension), so the along-line component is not an observation (SPEC §1.6's rule, per point)."""
+    if closed:
+        tangent = np.roll(init, -1, axis=0) - np.roll(init, 1, axis=0)
+    else:
+        tangent = np.gradient(init, axis=0) if len(init) > 1 else np.ones_like(init)
+    horizontal_normal = np.abs(tangent[:, 1]) >= np.abs(tangent[:, 0])
+    u = u.copy()
+    col_axis = 0 if view == "front" else 2
+    u[~horizontal_normal, col_axis] = np.nan  # the normal is vertical: only y is seen
+    u[horizontal_normal, 1] = np.nan  # the normal is horizontal: only x (front) or z (side)
+    return u
 
 
 def _drop_underdetermined(
@@ -627,6 +650,7 @@ def customize(
     fix_orientation: bool = False,
     max_move: float | None = None,
     snake_lines: tuple[str, ...] | None = None,
+    across_only: bool = True,
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -643,7 +667,13 @@ def customize(
     sigma : float, optional
         σ of eq. 3 in model units (default 0.1 × the head's height).
     snakes : bool, default True
-        Fit the feature lines with snakes; ``False`` keeps eq. 1 plus the keypoint landmarks.
+        Fit feature lines with snakes; ``False`` keeps eq. 1 plus the keypoint landmarks.
+    snake_lines : tuple of str, optional
+        Which feature lines to fit (default :data:`SNAKE_LINES`, chosen by measurement).
+    across_only : bool, default True
+        From each snake point keep only the component across the line (x or z where the line
+        runs up and down in the photo, y where it runs across): a contour does not locate a
+        point along itself.
     landmarks : bool, default True
         Let the keypoints constrain their landmarks (eq. 2, per component) too.
     fix_orientation : bool, default False
@@ -699,6 +729,8 @@ def customize(
             move = np.hypot(*(pts - init).T)
             ok = move <= limit
             i_ok, u = _constraint_rows(view, ids[ok], pts[ok], v1, proj)
+            if across_only:
+                u = _across(u, init[ok], closed, view)
             id_parts.append(i_ok)
             u_parts.append(u)
             lines_report.setdefault(name, {})[view] = {
