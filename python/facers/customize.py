@@ -25,8 +25,8 @@ The pipeline, as data flowing through the stages (each a module of its own):
 5. Snakes (:func:`facers.snake.fit_snake`) on the feature lines of ``snake_lines`` (default
    :data:`SNAKE_LINES`: the profile only, chosen by measurement, see there) in the views where
    each is a contour, started at the line's projection: lines seen from the front in the front
-   photo; side lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``,
-   ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both** side photos, its z and
+   photo; side lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the
+   neck in ``left``, ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both** side photos, its z and
    y averaged (the two profiles are two measurements of one silhouette). A fitted point that
    moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a jump
    to another contour; its vertex then gets no constraint from that view. Each kept point
