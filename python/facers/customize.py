@@ -26,10 +26,10 @@ The pipeline, as data flowing through the stages (each a module of its own):
    :data:`SNAKE_LINES`: the profile only, chosen by measurement, see there) in the views where
    each is a contour, started at the line's projection: lines seen from the front in the front
    photo; side lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the
-   neck in ``left``, ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both** side photos, its z and
-   y averaged (the two profiles are two measurements of one silhouette). A fitted point that
-   moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a jump
-   to another contour; its vertex then gets no constraint from that view. Each kept point
+   neck in ``left``, ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both**
+   side photos, its z and y averaged (two measurements of one silhouette). A fitted point that
+   moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a
+   jump to another contour; its vertex then gets no constraint from that view. Each kept point
    constrains only the component across the line (``across_only``).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
