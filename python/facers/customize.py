@@ -34,7 +34,10 @@ The pipeline, as data flowing through the stages (each a module of its own):
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
-   keypoints also constrain their landmarks the same way (``landmarks=True``).
+   keypoints also constrain their landmarks the same way (``landmarks``: by default only the
+   user's keypoints), except those
+   farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
+   from facial proportions (``report["keypoints_rejected"]``).
 7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF-plus-affine interpolant per component,
    σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
 8. The result is a :class:`Face`: the generic rig on the new vertices (feature lines, landmarks,
@@ -410,7 +413,12 @@ def _drop_underdetermined(
 
 
 def _keypoint_rows(
-    head: Head, norm: Normalized, v: NDArray[np.float64], proj: Projection, limit: float
+    head: Head,
+    norm: Normalized,
+    v: NDArray[np.float64],
+    proj: Projection,
+    limit: float,
+    user_only: bool,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str], list[str]]:
     """Eq. 2 at the landmarks from the keypoints; a keypoint farther than ``limit`` pixels from
     its aligned landmark is rejected (a detection that went astray would drag the face)."""
@@ -423,6 +431,8 @@ def _keypoint_rows(
         table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
         for k, lm in table.items():
             if k not in kp.points or kp.source.get(k) in ("anthropometric", "estimated"):
+                continue
+            if user_only and kp.source.get(k) != "user":
                 continue
             i = head.landmarks[lm]
             _, u = _constraint_rows(view, np.array([i]), np.array([kp[k]]), v, proj)
@@ -646,7 +656,7 @@ def customize(
     head: Head | None = None,
     sigma: float | None = None,
     snakes: bool = True,
-    landmarks: bool = True,
+    landmarks: bool | str = "user",
     fix_orientation: bool = False,
     max_move: float | None = None,
     snake_lines: tuple[str, ...] | None = None,
@@ -674,23 +684,32 @@ def customize(
         From each snake point keep only the component across the line (x or z where the line
         runs up and down in the photo, y where it runs across): a contour does not locate a
         point along itself.
-    landmarks : bool, default True
-        Let the keypoints constrain their landmarks (eq. 2, per component) too.
+    landmarks : {"user", True, False}, default "user"
+        Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
+        user gave (default), every detected one as well (``True``), or none. Measured over 20
+        synthetic subjects at 1024²: with true keypoints given by the user the fit's error is
+        0.99 of eq. 1's alone; with automatic keypoints ``True`` made it 1.6 (the detector's
+        misplaced points bend the face), so detected keypoints only align (§1.3.2) by default.
     fix_orientation : bool, default False
         Mirror or swap side photos whose nose points the wrong way (else only warn).
     max_move : float, optional
-        Reject snake points that moved farther than this (normalized pixels); default
+        Reject snake points that moved farther than this (normalized pixels), and keypoints this
+        far from their aligned landmark (also the inlier bound of the alignment); default
         :data:`MAX_MOVE_RATIO` × the head height.
 
     Returns
     -------
     Face
+        With ``fix_orientation=True`` a mirrored or swapped side photo is corrected first;
+        :meth:`Face.project` then maps to the corrected photo (as named in the report).
 
     Raises
     ------
     FacersError
         Unreadable or unusable photos, bad keypoints (see :func:`facers.normalize.normalize`).
     """
+    if landmarks not in (True, False, "user"):
+        raise InputError(f"landmarks: expected 'user', True or False, got {landmarks!r}")
     t_start = time.perf_counter()
     base = load_generic() if head is None else head
     norm = normalize(front, left, right, keypoints=keypoints, fix_orientation=fix_orientation)
@@ -745,7 +764,8 @@ def customize(
     used: list[str] = []
     rejected: list[str] = []
     if landmarks:
-        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, limit)
+        user_only = landmarks == "user"
+        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, limit, user_only)
         id_parts.append(kid)
         u_parts.append(ku)
     t_snake = time.perf_counter()
