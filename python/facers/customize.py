@@ -82,7 +82,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._io import atomic_outputs, output_path
-from .deform import Constraints, deform, global_transform
+from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
 from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
@@ -397,19 +397,60 @@ def _across(
     return u
 
 
-def _drop_underdetermined(
+def _split_planar(
     v: NDArray[np.float64], ids: NDArray[np.int64], u: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Unobserve a component whose constraints cannot determine eq. 3's affine part (fewer
-    than 4 distinct, non-coplanar vertices): that component then stays as eq. 1 left it."""
+) -> tuple[NDArray[np.float64], dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]]]:
+    """Take out of ``u`` each component whose constrained vertices lie in one plane (e.g. only
+    the profile at x = 0 observes z): :func:`facers.deform.deform` needs 4 non-coplanar centres
+    for eq. 3's affine part. Returns the rest and, per such component, the unique vertex ids and
+    their averaged values (for :func:`_planar_component`); fewer than 3 vertices, or collinear
+    ones, are dropped (the component stays as eq. 1 left it)."""
     u = u.copy()
+    planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
     for k in range(3):
         rows = ~np.isnan(u[:, k])
-        uniq = np.unique(ids[rows])
+        uniq, inverse = np.unique(ids[rows], return_inverse=True)
         pts = np.hstack([v[uniq], np.ones((len(uniq), 1))])
-        if len(uniq) < 4 or np.linalg.matrix_rank(pts, tol=1e-6) < 4:
-            u[:, k] = np.nan
-    return u
+        if len(uniq) >= 4 and np.linalg.matrix_rank(pts, tol=1e-6) == 4:
+            continue
+        if len(uniq) >= 3 and np.linalg.matrix_rank(pts, tol=1e-6) == 3:
+            sums = np.zeros(len(uniq))
+            counts = np.zeros(len(uniq))
+            np.add.at(sums, inverse, u[rows, k])
+            np.add.at(counts, inverse, 1.0)
+            planar[k] = (uniq.astype(np.int64), sums / counts)
+        u[:, k] = np.nan
+    return u, planar
+
+
+def _planar_component(
+    v: NDArray[np.float64], ids: NDArray[np.int64], values: NDArray[np.float64], sigma: float
+) -> NDArray[np.float64]:
+    """Eq. 3 for centres in one plane: the same kernel, the affine part restricted to the
+    plane's two directions (its slope across the plane is not observed, so it is 0), the side
+    conditions Σ c_i = 0, Σ c_i q_i = 0 with q_i the in-plane coordinates. Returns the
+    interpolated values at every vertex (N,)."""
+    from scipy.spatial.distance import cdist
+
+    from .rbf import rbf_eval
+
+    c = v[ids]
+    mean = c.mean(axis=0)
+    _, _, vt = np.linalg.svd(c - mean, full_matrices=False)
+    basis = vt[:2]
+    q = np.hstack([(c - mean) @ basis.T, np.ones((len(c), 1))])
+    n = len(c)
+    a = np.zeros((n + 3, n + 3))
+    a[:n, :n] = np.exp(-cdist(c, c) / sigma)
+    a[:n, n:] = q
+    a[n:, :n] = q.T
+    rhs = np.concatenate([values, np.zeros(3)])
+    sol = np.linalg.solve(a, rhs)
+    coeffs, (g0, g1, g2) = sol[:n], sol[n:]
+    slope = g0 * basis[0] + g1 * basis[1]
+    affine = np.concatenate([slope, [g2 - float(slope @ mean)]])
+    out: NDArray[np.float64] = np.asarray(rbf_eval(v, c, coeffs, affine, sigma), np.float64)
+    return out
 
 
 def _keypoint_rows(
@@ -771,11 +812,17 @@ def customize(
     t_snake = time.perf_counter()
     ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
     u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
-    u_all = _drop_underdetermined(v1, ids_all, u_all)
+    u_all, planar = _split_planar(v1, ids_all, u_all)
     if np.isfinite(u_all).any():
         v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma)  # eq. 3, per component
     else:
         v2 = v1.astype(np.float32)
+    if planar:
+        sig = default_sigma(v1) if sigma is None else float(sigma)
+        v2 = v2.astype(np.float64)
+        for k, (pid, pu) in planar.items():
+            v2[:, k] += _planar_component(v1, pid, pu, sig)
+        v2 = v2.astype(np.float32)
     t_deform = time.perf_counter()
     report = {
         "lines": lines_report,
