@@ -15,6 +15,7 @@ from facers.cli import fit_outputs, main
 from facers.customize import (
     FACE_FORMAT,
     Face,
+    _planar_component,
     customize,
     load,
     subject_keypoints,
@@ -98,15 +99,33 @@ def test_feature_lines_land_near_their_true_projections(
     assert face.report["lines"]["side_contour"]["left"]["residual_px"] < 2.0
 
 
+def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
+    fit_err = _rms(face.vertices, subject_truth(face, subject))
+    assert fit_err < _rms(eq1.vertices, subject_truth(eq1, subject))
+
+
 @pytest.mark.xfail(
-    reason="snakes on the synthetic photos' painted edges do not yet beat eq. 1 (issue 4 "
-    "target: ≤ 30 %); see SNAKE_LINES and benches/bench_customize.py",
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: the snakes of the front "
+    "lines and ears settle on other painted edges; see SNAKE_LINES, benches/bench_customize.py",
     strict=False,
 )
-def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
-    assert _rms(face.vertices, subject_truth(face, subject)) < _rms(
-        eq1.vertices, subject_truth(eq1, subject)
-    )
+def test_fit_meets_the_issue_target(
+    subject: facers.SyntheticSubject, face: Face, eq1: Face
+) -> None:
+    fit_err = _rms(face.vertices, subject_truth(face, subject))
+    assert fit_err <= 0.3 * _rms(eq1.vertices, subject_truth(eq1, subject))
+
+
+def test_planar_component_interpolates() -> None:
+    rng = np.random.default_rng(0)
+    v = rng.normal(size=(200, 3))
+    ids = np.flatnonzero(np.abs(v[:, 0]) < 0.3)[:30]
+    flat = v.copy()
+    flat[ids, 0] = 0.0  # the centres lie in the plane x = 0
+    values = np.sin(flat[ids, 1]) + 0.1 * flat[ids, 2]
+    out = _planar_component(flat, ids, values, 0.5)
+    assert out.shape == (200,)
+    assert np.allclose(out[ids], values, atol=1e-8)
 
 
 def test_report_is_json(face: Face) -> None:
