@@ -727,10 +727,11 @@ def customize(
         point along itself.
     landmarks : {"user", True, False}, default "user"
         Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
-        user gave (default), every detected one as well (``True``), or none. Measured over 20
-        synthetic subjects at 1024²: with true keypoints given by the user the fit's error is
-        0.99 of eq. 1's alone; with automatic keypoints ``True`` made it 1.6 (the detector's
-        misplaced points bend the face), so detected keypoints only align (§1.3.2) by default.
+        user gave (default), every detected one as well (``True``), or none. Measured at 1024²:
+        with every keypoint given by the user (true keypoints) the fit's vertex error is 0.97
+        of eq. 1's alone over 20 subjects; with automatic keypoints on subjects 0, 1, 4, 6, 10,
+        12 it is 0.92 by default and 1.88 with ``True`` (the detector's misplaced points bend
+        the face), so detected keypoints only align the head (§1.3.2) by default.
     fix_orientation : bool, default False
         Mirror or swap side photos whose nose points the wrong way (else only warn).
     max_move : float, optional
