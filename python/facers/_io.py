@@ -31,6 +31,12 @@ def output_path(path: str | os.PathLike[str], name: str = "path") -> Path:
     return p
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
     """Yield one temporary path per target (same folder, same suffix); rename them all onto the
@@ -42,6 +48,8 @@ def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
                 prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
             )
             os.close(fd)
+            # mkstemp makes the file 0600; give it the permissions a plain open() would.
+            os.chmod(name, 0o666 & ~_umask())
             temps.append(Path(name))
         yield temps
         for tmp, target in zip(temps, targets, strict=True):
