@@ -110,3 +110,11 @@ def test_directory_as_output_is_reported(tmp_path: Path) -> None:
     (tmp_path / "m.obj").mkdir()
     with pytest.raises(facers.FacersIOError, match="is a directory"):
         export_mesh(tmp_path / "m.obj", v, t)
+
+
+def test_outputs_get_the_usual_permissions(tmp_path: Path) -> None:
+    v, t = octahedron()
+    path = export_mesh(tmp_path / "m.obj", v, t)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask

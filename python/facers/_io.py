@@ -31,10 +31,14 @@ def output_path(path: str | os.PathLike[str], name: str = "path") -> Path:
     return p
 
 
-def _umask() -> int:
+def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+# Read once at import: os.umask can only be read by setting it, which is not thread-safe.
+_UMASK = _read_umask()
 
 
 @contextlib.contextmanager
@@ -49,7 +53,7 @@ def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
             )
             os.close(fd)
             # mkstemp makes the file 0600; give it the permissions a plain open() would.
-            os.chmod(name, 0o666 & ~_umask())
+            os.chmod(name, 0o666 & ~_UMASK)
             temps.append(Path(name))
         yield temps
         for tmp, target in zip(temps, targets, strict=True):
