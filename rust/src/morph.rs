@@ -218,7 +218,9 @@ impl Kernel<'_, '_> {
     }
 }
 
-/// The AVX2 + FMA span kernel of eq. 9: eight pixels at a time.
+/// The AVX2 + FMA span kernel of eq. 9: eight pixels at a time, software-pipelined (the next
+/// group's texel offsets are computed before the current group's reads), a tail of at most four
+/// pixels reading only its own texels.
 ///
 /// The arithmetic of the portable path ([`ImageRef::sample_bilinear_n`], then the blend of
 /// [`blend_row`]), lane-parallel: the source points `start + k·step` in `f32`, clamped to the
@@ -283,20 +285,35 @@ mod avx2 {
         _mm256_set_m128i(hi, lo)
     }
 
-    /// Bilinear samples of `$img` (`C` = 3 or 4 channels, [`supported`]) at the eight points
-    /// `($x, $y)`, clamped to the border, times 2¹⁴: one vector per channel (the fourth zero
-    /// for `C` = 3).
-    /// A macro, not a function: `#[target_feature]` functions cannot be forced inline, and a
-    /// call passes the eight vectors through memory.
-    macro_rules! sample {
+    /// Two texel pairs in the low 128 bits, the high ones zero (the first half of [`quad`]).
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn pairs(q0: i64, q1: i64) -> __m256i {
+        _mm256_zextsi128_si256(_mm_insert_epi64::<1>(_mm_cvtsi64_si128(q0), q1))
+    }
+
+    /// Bilinear sampling of `$img` (`C` = 3 or 4 channels, [`supported`]) at the eight points
+    /// `($x, $y)`, clamped to the border, first half: the offsets of the upper-left texels and
+    /// the fractions `(fx, fy)`, for `sample!`. Two halves so that the kernel can compute the
+    /// next group's offsets before this group's reads (software pipelining): the address chain
+    /// (clamps, conversions, multiplies, a store and reloads) then runs under the reads' latency.
+    /// Macros, not functions: `#[target_feature]` functions cannot be forced inline, and a call
+    /// passes the eight vectors through memory.
+    macro_rules! locate {
         ($img:expr, $x:expr, $y:expr) => {{
             let img: &ImageRef<'_> = $img;
             let (x, y): (__m256, __m256) = ($x, $y);
             let (w, h) = (img.width(), img.height());
             let zero = _mm256_setzero_si256();
             // `max` first: a NaN coordinate becomes 0 (vmaxps returns its second operand).
-            let x = _mm256_min_ps(_mm256_max_ps(x, _mm256_setzero_ps()), _mm256_set1_ps((w - 1) as f32));
-            let y = _mm256_min_ps(_mm256_max_ps(y, _mm256_setzero_ps()), _mm256_set1_ps((h - 1) as f32));
+            let x = _mm256_min_ps(
+                _mm256_max_ps(x, _mm256_setzero_ps()),
+                _mm256_set1_ps((w - 1) as f32),
+            );
+            let y = _mm256_min_ps(
+                _mm256_max_ps(y, _mm256_setzero_ps()),
+                _mm256_set1_ps((h - 1) as f32),
+            );
             // Truncation is `floor` for x ≥ 0; the integer clamp keeps the offsets in bounds
             // whatever the float clamp let through.
             let xi = _mm256_min_epi32(
@@ -320,6 +337,19 @@ mod avx2 {
             unsafe {
                 _mm256_storeu_si256(off.as_mut_ptr().cast(), p00)
             };
+            (off, fx, fy)
+        }};
+    }
+
+    /// Bilinear sampling, second half: the samples of `$img` at the points `locate!` located
+    /// (`$at`), times 2¹⁴: one vector per channel (the fourth zero for `C` = 3). With `$half`
+    /// (a literal `true`) only pixels 0..4 are wanted, a span's short tail: the texels of pixels
+    /// 4..8 are not read (their lanes hold zeros, and their results go unused).
+    macro_rules! sample {
+        ($img:expr, $at:expr, $half:expr) => {{
+            let img: &ImageRef<'_> = $img;
+            let (off, fx, fy): ([i32; 8], __m256, __m256) = $at;
+            let row = img.width() * C;
             // Texel pairs, two per pixel: (xi, yi) with its right neighbour, and the same one row
             // down. AVX2 gathers are slow on some CPUs (microcoded on AMD); eight-byte loads and
             // shuffles are not. With 0 ≤ xi ≤ W − 2, 0 ≤ yi ≤ H − 2 and rows of W·C ≥ 2C bytes,
@@ -328,7 +358,7 @@ mod avx2 {
             // pair is read two bytes early (its end would pass the end of the image at the last
             // texel).
             let d = img.data();
-            let (row, early) = (row as usize, if C == 3 { 2 } else { 0 });
+            let early = if C == 3 { 2 } else { 0 };
             #[allow(unsafe_code)]
             // SAFETY: the reads stay inside the image, as just shown.
             let up = |k: usize| unsafe { pair(d, off[k] as usize) };
@@ -337,11 +367,21 @@ mod avx2 {
             let down = |k: usize| unsafe { pair(d, off[k] as usize + row - early) };
             // Pixels [0, 1, 4, 5] in one register and [2, 3, 6, 7] in the other: after `pmaddwd`,
             // the 64-bit unpacks in `row_h` put the channels in pixel order.
-            let (u0, u1) = (quad(up(0), up(1), up(4), up(5)), quad(up(2), up(3), up(6), up(7)));
-            let (l0, l1) = (
-                quad(down(0), down(1), down(4), down(5)),
-                quad(down(2), down(3), down(6), down(7)),
-            );
+            let (u0, u1, l0, l1) = if $half {
+                (
+                    pairs(up(0), up(1)),
+                    pairs(up(2), up(3)),
+                    pairs(down(0), down(1)),
+                    pairs(down(2), down(3)),
+                )
+            } else {
+                (
+                    quad(up(0), up(1), up(4), up(5)),
+                    quad(up(2), up(3), up(6), up(7)),
+                    quad(down(0), down(1), down(4), down(5)),
+                    quad(down(2), down(3), down(6), down(7)),
+                )
+            };
             // Horizontal interpolation in 16-bit fixed point: `pmaddwd` of (left, right) texel
             // pairs with 14-bit weights (1 − fx, fx), at most 255/16384 of a level off; then the
             // vertical one in `f32`. The results carry a factor 2¹⁴, divided out in the blend.
@@ -453,7 +493,8 @@ mod avx2 {
         };
         let squeeze = _mm256_setr_epi32(0, 1, 2, 4, 5, 6, 7, 7);
         let mut buf = [0u8; 32];
-        for (k0, out) in (0..).step_by(LANES).zip(row.chunks_mut(LANES * C)) {
+        // The offsets of both images for the group starting at pixel `k0`.
+        let locate_group = |k0: usize| {
             let k = _mm256_add_ps(iota, _mm256_set1_ps(k0 as f32));
             let at = |p: [f32; 2], d: [f32; 2]| {
                 (
@@ -463,8 +504,23 @@ mod avx2 {
             };
             let (xa, ya) = at(pa, da);
             let (xb, yb) = at(pb, db);
-            let ca = sample!(a, xa, ya);
-            let cb = sample!(b, xb, yb);
+            (locate!(a, xa, ya), locate!(b, xb, yb))
+        };
+        let n = row.len() / C;
+        let mut next = locate_group(0);
+        for (k0, out) in (0..).step_by(LANES).zip(row.chunks_mut(LANES * C)) {
+            // Software pipelining: the next group's offsets are computed before this group's
+            // reads, so its address chain runs under their latency.
+            let (at_a, at_b) = next;
+            if k0 + LANES < n {
+                next = locate_group(k0 + LANES);
+            }
+            // A tail of at most four pixels reads only their texels.
+            let (ca, cb) = if out.len() <= LANES / 2 * C {
+                (sample!(a, at_a, true), sample!(b, at_b, true))
+            } else {
+                (sample!(a, at_a, false), sample!(b, at_b, false))
+            };
             let v: [__m256i; 4] = [0, 1, 2, 3].map(|c| {
                 if c < C {
                     _mm256_cvttps_epi32(_mm256_fmadd_ps(vs, ca[c], _mm256_fmadd_ps(vt, cb[c], half)))
@@ -681,6 +737,29 @@ mod tests {
             total += n * (3 + case % 2);
         }
         assert!(off * 1000 < total, "{off} of {total} values differ by 1");
+    }
+
+    /// Every span length from 1 to 27 pixels (so every tail, of the short-tail path's one to
+    /// four pixels and of full groups, after zero to three groups of the pipelined loop), with 3
+    /// and 4 channels, inside and across the borders: the AVX2 kernel against the portable path.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_tails_match_the_portable_path() {
+        if !avx2::detected() {
+            return;
+        }
+        let maps = [
+            (([3.3, 2.7], [0.9, 0.2]), ([5.1, 1.4], [1.1, -0.15])),
+            (([-2.0, 7.5], [1.3, 0.4]), ([30.2, 20.9], [-0.7, 0.6])),
+            (([12.6, -1.2], [-0.45, 1.05]), ([0.4, 0.6], [0.05, 0.02])),
+        ];
+        for n in 1..=27 {
+            for (k, &(ma, mb)) in maps.iter().enumerate() {
+                let t = [0.0, 0.37, 1.0][k];
+                avx2_span_matches::<3>((34, 23), (29, 31), ma, mb, n, t);
+                avx2_span_matches::<4>((34, 23), (29, 31), ma, mb, n, t);
+            }
+        }
     }
 
     /// Whole morphs with and without the AVX2 kernel: within 1 level and the same coverage;
