@@ -7,7 +7,8 @@
 //! [`crate::image`]. Coverage follows the top-left rule of [`crate::raster`], so a pixel on an
 //! edge shared by two triangles is written exactly once.
 //!
-//! **Parallelism.** The output is cut into bands of [`BAND_ROWS`] rows; each triangle is binned
+//! **Parallelism.** The output is cut into bands of [`BAND_ROWS`] rows (a warp; a morph's are
+//! [`crate::morph::MORPH_BAND_ROWS`]); each triangle is binned
 //! into the bands its rows overlap, and rayon processes the bands independently. A band writes
 //! only its own rows, so there are no write conflicts and the result does not depend on the
 //! number of threads. Where triangles overlap (a folded mesh), the one listed last wins, in every
@@ -19,7 +20,7 @@ use crate::error::{CoreError, Result, check_finite_f32, check_indices};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8};
 use crate::raster::{Clip, Span, Triangle};
 
-/// Rows per parallel band.
+/// Rows per parallel band of a warp.
 pub const BAND_ROWS: usize = 16;
 
 /// An image produced by a warp or morph, with its coverage mask.
@@ -48,11 +49,12 @@ pub(crate) struct Prepared<P> {
 /// `shade(span, payload, row, scratch)` writes the covered pixels of one span: `row` holds
 /// exactly the span's `x_end − x_start` pixels (`channels` bytes each); `scratch` is a per-band
 /// work area the shader may resize. Every pixel left uncovered is then written by
-/// `fill(x, y, pixel)`.
+/// `fill(x, y, pixel)`. `band_rows` (≥ 1) is the height of a parallel band.
 pub(crate) fn raster_bands<P, S, F>(
     width: usize,
     height: usize,
     channels: usize,
+    band_rows: usize,
     tris: &[Prepared<P>],
     shade: S,
     fill: F,
@@ -62,7 +64,7 @@ where
     S: Fn(&Span, &P, &mut [u8], &mut Scratch) + Sync,
     F: Fn(usize, usize, &mut [u8]) + Sync,
 {
-    let n_bands = height.div_ceil(BAND_ROWS);
+    let n_bands = height.div_ceil(band_rows);
     // Bin every triangle into the bands its rows overlap (in triangle order, which fixes the
     // winner where a folded mesh overlaps itself).
     let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
@@ -72,7 +74,7 @@ where
                 continue;
             }
             let last = last.min(height - 1);
-            for bin in &mut bins[first / BAND_ROWS..=last / BAND_ROWS] {
+            for bin in &mut bins[first / band_rows..=last / band_rows] {
                 bin.push(i as u32);
             }
         }
@@ -84,14 +86,14 @@ where
     let mut data: Vec<u8> = Vec::with_capacity(data_len);
     let mut mask: Vec<u8> = Vec::with_capacity(mask_len);
     data.spare_capacity_mut()[..data_len]
-        .par_chunks_mut(BAND_ROWS * row_bytes)
-        .zip(mask.spare_capacity_mut()[..mask_len].par_chunks_mut(BAND_ROWS * width))
+        .par_chunks_mut(band_rows * row_bytes)
+        .zip(mask.spare_capacity_mut()[..mask_len].par_chunks_mut(band_rows * width))
         .zip(bins.par_iter())
         .enumerate()
         .for_each(|(band, ((out, cover), bin))| {
             let (out, cover) = (zeroed(out), zeroed(cover));
-            let y0 = band * BAND_ROWS;
-            let y1 = (y0 + BAND_ROWS).min(height);
+            let y0 = band * band_rows;
+            let y1 = (y0 + band_rows).min(height);
             let clip = Clip::rows(width, y0, y1);
             let mut scratch = Scratch::default();
             for &i in bin {
@@ -477,6 +479,7 @@ pub fn warp_piecewise_affine(
             out_width,
             out_height,
             1,
+            BAND_ROWS,
             &prepared,
             shade_warp::<1>(image),
             fill_px,
@@ -485,6 +488,7 @@ pub fn warp_piecewise_affine(
             out_width,
             out_height,
             2,
+            BAND_ROWS,
             &prepared,
             shade_warp::<2>(image),
             fill_px,
@@ -493,6 +497,7 @@ pub fn warp_piecewise_affine(
             out_width,
             out_height,
             3,
+            BAND_ROWS,
             &prepared,
             shade_warp::<3>(image),
             fill_px,
@@ -501,6 +506,7 @@ pub fn warp_piecewise_affine(
             out_width,
             out_height,
             MAX_CHANNELS,
+            BAND_ROWS,
             &prepared,
             shade_warp::<MAX_CHANNELS>(image),
             fill_px,
