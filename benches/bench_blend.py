@@ -59,14 +59,10 @@ def textured(rng: np.random.Generator, gain: float) -> NDArray[np.uint8]:
     return np.clip(img * gain, 0, 255).astype(np.uint8)
 
 
-def main() -> None:
-    rng = np.random.default_rng(1983)
-    a = textured(rng, 1.0)
-    b = textured(rng, 0.75)
+def case(a: NDArray[np.uint8], b: NDArray[np.uint8], levels: int) -> None:
+    """Time and compare both blenders with ``levels`` halvings (OpenCV ``num_bands=levels``)."""
     mask = np.zeros((SIZE, SIZE), np.float32)
     mask[:, : SIZE // 2] = 1.0
-    levels = default_levels(SIZE, SIZE)
-
     mask_a = (mask * 255).astype(np.uint8)
     mask_b = 255 - mask_a
 
@@ -89,7 +85,7 @@ def main() -> None:
     t_ours = median_seconds(ours)
     t_cv = median_seconds(opencv)
     t_conv = median_seconds(convert)
-    print(f"{SIZE}x{SIZE} RGB, vertical seam, {levels} levels (OpenCV num_bands={levels})")
+    print(f"-- {SIZE}x{SIZE} RGB, vertical seam, {levels} levels (OpenCV num_bands={levels})")
     print(f"OpenCV int16 input conversion: {t_conv * 1e3:.3f} ms")
     report("multiband_blend (uint8 in, float32 out)", t_ours, "MultiBandBlender", t_cv)
     report(
@@ -99,11 +95,18 @@ def main() -> None:
         t_cv + t_conv,
         target=">= 1x",
     )
-
     ref = reference_spline(a, b, mask, levels)
     for name, res in (("facers float32", ours()), ("OpenCV int16", opencv())):
         diff = np.abs(np.asarray(res, np.float64) - ref)
         print(f"{name} vs float64 reference: max {diff.max():.3g}, mean {diff.mean():.3g} grey")
+
+
+def main() -> None:
+    rng = np.random.default_rng(1983)
+    a = textured(rng, 1.0)
+    b = textured(rng, 0.75)
+    case(a, b, default_levels(SIZE, SIZE))
+    case(a, b, 5)  # OpenCV's default num_bands
 
 
 if __name__ == "__main__":

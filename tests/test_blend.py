@@ -306,3 +306,13 @@ def test_bad_mosaic_input() -> None:
 
 def test_not_exported() -> None:
     assert not hasattr(facers, "multiband_blend")
+
+
+def test_mixed_dtypes_and_many_channels() -> None:
+    """uint8 and float inputs mix (the same 0..255 scale); channel counts beyond 4 work."""
+    a, b = texture(30, 41, 1, c=5), texture(30, 41, 2, c=5)
+    m = np.random.default_rng(3).random((30, 41))
+    ref = reference_spline(a, b, m, default_levels(30, 41))
+    for x, y in ((a, b.astype(np.float32)), (a.astype(np.float64), b), (a.astype(np.int32), b)):
+        np.testing.assert_allclose(multiband_blend(x, y, m), ref, atol=5e-4)
+    np.testing.assert_allclose(multiband_blend(a, b, m[:, :, None]), ref, atol=5e-4)

@@ -81,8 +81,10 @@ def to_uint8(image: NDArray[Any]) -> NDArray[np.uint8]:
     return out
 
 
-def _as_blend_image(value: Any, name: str) -> NDArray[np.float32]:
-    """An ``(H, W)`` or ``(H, W, C)`` real image as C-contiguous float32 ``(H, W, C)``."""
+def _as_blend_image(value: Any, name: str) -> NDArray[Any]:
+    """An ``(H, W)`` or ``(H, W, C)`` real image as a C-contiguous ``(H, W, C)`` array: uint8 is
+    kept as it is (OpenCV converts it on the fly in the first subtraction, which is cheaper than
+    a float32 copy), anything else becomes float32."""
     arr = np.asarray(value) if not isinstance(value, np.ndarray) else value
     if arr.dtype.kind not in "biuf":
         raise DTypeError(f"{name}: expected a real-valued image, got dtype {arr.dtype}")
@@ -93,6 +95,8 @@ def _as_blend_image(value: Any, name: str) -> NDArray[np.float32]:
     h, w, c = arr.shape
     if h == 0 or w == 0 or c == 0:
         raise InputError(f"{name}: image is empty (shape {shape_str(arr.shape)})")
+    if arr.dtype == np.uint8:
+        return np.ascontiguousarray(arr)
     # Integers are always finite; only float inputs pay for the check.
     return as_float_array(arr, name, ("H", "W", "C"), finite=arr.dtype.kind == "f")
 
@@ -139,32 +143,33 @@ def _check_out_dtype(out_dtype: DTypeLike) -> np.dtype[Any]:
 
 
 def _spline(
-    base: NDArray[np.float32],
-    others: Sequence[NDArray[np.float32]],
+    base: NDArray[Any],
+    others: Sequence[NDArray[Any]],
     masks: Sequence[NDArray[np.float32]],
     levels: int,
 ) -> NDArray[np.float32]:
     """``base + collapse(Σ_i G_l(masks[i]) · L_l(others[i] − base))`` (see the module notes).
 
-    Arrays are ``(H, W, C)`` float32; masks ``(H, W)`` float32. OpenCV drops a trailing axis of
-    one channel, so single-channel work is done on 2D views and reshaped at the end.
+    Images are ``(H, W, C)`` uint8 or float32, masks ``(H, W)`` float32. OpenCV drops a trailing
+    axis of one channel, so single-channel work is done on 2D views and reshaped at the end. The
+    mask pyramid is built with C channels (one ``cv2.merge`` at full size) so that the per-level
+    products are OpenCV's vectorised same-shape multiplies rather than numpy broadcasts, which
+    are several times slower here.
     """
     h, w, c = base.shape
     if not others:
-        return base.copy()
+        alone: NDArray[np.float32] = np.array(base, np.float32)
+        return alone
     sizes = [(w, h)]
     for _ in range(levels):
         sw, sh = sizes[-1]
         sizes.append(((sw + 1) // 2, (sh + 1) // 2))
 
-    def weigh(band: NDArray[Any], g: NDArray[Any]) -> None:
-        np.multiply(band, g if band.ndim == 2 else g[:, :, None], out=band)
-
     flat = base[:, :, 0] if c == 1 else base
     acc: list[NDArray[Any]] = []
     for k, (img, mask) in enumerate(zip(others, masks, strict=True)):
-        cur: NDArray[Any] = cv2.subtract(img[:, :, 0] if c == 1 else img, flat)
-        g: NDArray[Any] = mask
+        cur: NDArray[Any] = cv2.subtract(img[:, :, 0] if c == 1 else img, flat, dtype=cv2.CV_32F)
+        g: NDArray[Any] = mask if c == 1 else cv2.merge([mask] * c)
         for lv in range(levels + 1):
             if lv < levels:
                 down = cv2.pyrDown(cur, dstsize=sizes[lv + 1])
@@ -172,7 +177,7 @@ def _spline(
                 band = cv2.subtract(cur, cv2.pyrUp(down, dstsize=sizes[lv]), dst=cur)
             else:
                 band = cur  # the coarsest level is the low-pass residual itself
-            weigh(band, g)
+            cv2.multiply(band, g, dst=band)
             if k == 0:
                 acc.append(band)
             else:
@@ -184,7 +189,7 @@ def _spline(
     r: NDArray[Any] = acc[levels]
     for lv in range(levels - 1, -1, -1):
         r = cv2.add(acc[lv], cv2.pyrUp(r, dstsize=sizes[lv]), dst=acc[lv])
-    out = cv2.add(r, flat, dst=r)
+    out = cv2.add(r, flat, dst=r, dtype=cv2.CV_32F)
     result: NDArray[np.float32] = np.ascontiguousarray(out.reshape(h, w, c))
     return result
 
