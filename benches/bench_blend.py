@@ -99,6 +99,9 @@ def case(a: NDArray[np.uint8], b: NDArray[np.uint8], levels: int) -> None:
     for name, res in (("facers float32", ours()), ("OpenCV int16", opencv())):
         diff = np.abs(np.asarray(res, np.float64) - ref)
         print(f"{name} vs float64 reference: max {diff.max():.3g}, mean {diff.mean():.3g} grey")
+        # Beyond the spline's reach (~3·2^levels px; the left eighth) it must return image_a.
+        far = np.abs(np.asarray(res, np.float64)[:, : SIZE // 8] - a[:, : SIZE // 8])
+        print(f"{name} vs image_a far from the seam: max {far.max():.3g}, mean {far.mean():.3g}")
 
 
 def main() -> None:
