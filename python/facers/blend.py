@@ -4,7 +4,7 @@ Each image is split into a Laplacian pyramid (band-pass levels ``L_l``, the coar
 low-pass image), the mask that says where each image belongs into a Gaussian pyramid ``G_l``, and
 the levels are blended one by one and collapsed::
 
-    LS_l = G_l · LA_l + (1 − G_l) · LB_l          (Burt & Adelson 1983, eq. of §3.1)
+    LS_l = G_l · LA_l + (1 − G_l) · LB_l          (Burt & Adelson 1983, the spline's blend)
     result = collapse(LS) = LS_0 + expand(LS_1 + expand(LS_2 + ...))
 
 so low frequencies are mixed over a wide transition and fine detail over a narrow one: a seam
@@ -26,7 +26,8 @@ Implementation notes
   reflect-101).
 * **Levels.** By default the image is halved while its smaller side is at least 16 pixels, so the
   coarsest level's smaller side is 8–15 pixels (a 1024² image gets 7 levels; 37 × 53 gets 2). An
-  image thinner than 16 pixels (down to 1 × n) is halved along its longer side instead. The blend
+  image thinner than 16 pixels (down to 1 × n) counts its levels along the longer side instead
+  (a side of one pixel stays one pixel). The blend
   reaches about ``3 · 2^levels`` pixels either side of a join; beyond that the result equals the
   input that the mask selects.
 * **Precision.** float32 throughout (the pyramids are bandwidth-bound); inputs keep their scale
@@ -53,8 +54,8 @@ _UNITY_TOL = 1e-3
 
 def default_levels(height: int, width: int) -> int:
     """Number of pyramid levels used when ``levels=None``: halve while the smaller side is at
-    least 16 pixels (the coarsest level's smaller side is then 8–15 pixels). Images thinner than
-    16 pixels are halved while their longer side is at least 16."""
+    least 16 pixels (the coarsest level's smaller side is then 8–15 pixels). For images thinner
+    than 16 pixels the longer side decides instead."""
     side = min(height, width) if min(height, width) >= 16 else max(height, width)
     n = 0
     while side >= 16:
