@@ -84,6 +84,8 @@ from scipy.sparse.csgraph import connected_components
 from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
+from .export import export_mesh
+from .expressions import DEFAULT_RULE
 from .head import Head, Jaw, MuscleSpec, load_generic
 from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
 from .snake import ForceField, fit_snake
@@ -508,6 +510,14 @@ class Face(Head):
         fitted snake to the nearest edge), rejected points and convergence; the keypoints used
         and their sources; the alignment's landmark RMS per view; the normalization's notes;
         the measures and timings. JSON-serializable.
+    texture : (H, W, 3) uint8 or None
+        The texture mosaic, once :func:`facers.texture.apply_texture` has run (not stored in
+        the ``.face`` file yet).
+    uv : (M, 2) float32 or None
+        Texture coordinates in [0, 1] (origin top-left, v down); ``uv[:N]`` per vertex, the rest
+        per-corner copies for the back-of-head seam (:mod:`facers.texture`).
+    uv_triangles : (T, 3) int64 or None
+        Per-corner indices into ``uv``.
     """
 
     def __init__(
@@ -521,6 +531,9 @@ class Face(Head):
         self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in VIEWS}
         self.projection = projection
         self.report = dict(report)
+        self.texture: NDArray[np.uint8] | None = None
+        self.uv: NDArray[np.float32] | None = None
+        self.uv_triangles: NDArray[np.int64] | None = None
 
     def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
         """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
@@ -528,6 +541,29 @@ class Face(Head):
         if view not in VIEWS:
             raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
         return self.projection.project(view, self.vertices if points is None else points)
+
+    def export(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        preset: str | None = None,
+        contractions: Mapping[str, float] | None = None,
+        intensity: float = 1.0,
+        jaw_deg: float | None = None,
+        rule: str = DEFAULT_RULE,
+    ) -> Path:
+        """As :meth:`facers.Head.export`; an untextured face, or ``.glb`` with a pose or rig
+        options, is written as a head. A textured face without options writes its texture with
+        the per-vertex uv (``.obj``: MTL + PNG beside it; ``.glb``: embedded; the back-of-head
+        seam's per-corner uv are not exported yet)."""
+        posed = preset is not None or contractions is not None or jaw_deg is not None
+        if self.texture is None or self.uv is None or posed:
+            return super().export(
+                path, preset=preset, contractions=contractions, intensity=intensity,
+                jaw_deg=jaw_deg, rule=rule,
+            )  # fmt: skip
+        uv = self.uv[: self.n_vertices]
+        return export_mesh(path, self.vertices, self.triangles, uv=uv, texture=self.texture)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the face to one self-contained file (module docstring), atomically."""

@@ -1,0 +1,139 @@
+"""texture: the mosaic's layout, uv, a textured front render against the photo, seams, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import facers
+import numpy as np
+import pytest
+from facers.customize import Face, customize, subject_keypoints
+from facers.errors import InputError
+from facers.texture import Mosaic, apply_texture, build_mosaic, texture_face
+
+SIZE = 512
+#: Measured 2026-12-12 on seed 3 at 512²: see test_front_render_reproduces_the_photo.
+PSNR_MIN = 20.0
+
+
+@pytest.fixture(scope="module")
+def face() -> Face:
+    sub = facers.synthetic_subject(3, size=SIZE)
+    return customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+
+
+@pytest.fixture(scope="module")
+def mosaic(face: Face) -> Mosaic:
+    return build_mosaic(face)
+
+
+def front_camera(face: Face) -> facers.Camera:
+    """The orthographic camera of the normalized front photo (customize's projection)."""
+    p = face.projection
+    h, w = face.photos["front"].shape[:2]
+    return facers.Camera(
+        rotation=np.diag([1.0, -1.0, -1.0]), translation=np.array([0.0, 0.0, 10.0]),
+        focal=p.scale, principal=np.array([p.cols["front"], p.rows["front"]]), width=w, height=h,
+    )  # fmt: skip
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    d = a.astype(np.float64) - b.astype(np.float64)
+    return float(10 * np.log10(255.0**2 / np.mean(d * d)))
+
+
+def test_layout(face: Face, mosaic: Mosaic) -> None:
+    h = face.photos["front"].shape[0]
+    assert mosaic.image.shape == (h, mosaic.w2 + mosaic.w1 + mosaic.w3, 3)
+    assert mosaic.image.dtype == np.uint8
+    assert mosaic.w1 == mosaic.f2 - mosaic.f1 > 0 and mosaic.w2 > 0 and mosaic.w3 > 0
+    # the front crop is the front photo between the eye-corner verticals
+    crop = mosaic.plain[:, mosaic.w2 : mosaic.w2 + mosaic.w1]
+    assert np.array_equal(crop, face.photos["front"][:, mosaic.f1 : mosaic.f2])
+    masks = np.stack(mosaic.masks).astype(np.int64)
+    assert np.all(masks.sum(axis=0) == 1)
+
+
+def test_uv_in_range(face: Face) -> None:
+    texture, uv = texture_face(face)
+    assert uv.shape == (face.n_vertices, 2) and uv.dtype == np.float32
+    assert np.all((uv >= 0) & (uv <= 1))
+    assert texture.ndim == 3 and texture.shape[2] == 3
+
+
+def test_front_render_reproduces_the_photo(face: Face) -> None:
+    apply_texture(face)
+    img, depth = facers.render(
+        face, camera=front_camera(face), light=facers.Light.unlit(), cull_backfaces=True,
+        return_depth=True,
+    )  # fmt: skip
+    inside = np.isfinite(depth)
+    # the face region: the front crop's columns, rows between brows and chin
+    p, s = face.projection, face.projection.scale
+    v = face.vertices
+    lm = face.landmarks
+    c0 = p.cols["front"] + s * v[lm["eye_outer_R"], 0]
+    c1 = p.cols["front"] + s * v[lm["eye_outer_L"], 0]
+    r0 = p.rows["front"] - s * v[lm["brow_inner_L"], 1]
+    r1 = p.rows["front"] - s * v[lm["chin"], 1]
+    region = np.zeros_like(inside)
+    region[int(r0) : int(r1), int(c0) + 2 : int(c1) - 2] = True
+    sel = inside & region
+    assert sel.sum() > 1000
+    value = psnr(img[sel], face.photos["front"][sel])
+    print(f"front PSNR in the face region: {value:.2f} dB")
+    assert value >= PSNR_MIN
+
+
+def test_seams_are_blended() -> None:
+    """A different exposure per view: the colour step across each join, blended vs plain.
+
+    Two measures, rows of the face (25 %–85 % of the height): ``step`` — per channel, the mean
+    over rows of (mean of the 3 columns left of the join − mean of the 3 right of it), its
+    absolute value averaged over channels (the exposure step, Fig. 4a); ``adjacent`` — the
+    mean absolute difference between the two columns touching the join, per row and channel.
+    """
+    sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    m = build_mosaic(f)
+    rows = slice(int(0.25 * m.image.shape[0]), int(0.85 * m.image.shape[0]))
+
+    def measures(img: np.ndarray, j: int) -> tuple[float, float]:
+        x = img[rows].astype(np.float64)
+        a, b = x[:, j - 3 : j].mean(axis=1), x[:, j : j + 3].mean(axis=1)
+        step = float(np.abs((a - b).mean(axis=0)).mean())
+        adjacent = float(np.abs(x[:, j - 1] - x[:, j]).mean())
+        return step, adjacent
+
+    for join in (m.w2, m.w2 + m.w1):
+        (sb, ab), (sp, ap) = measures(m.image, join), measures(m.plain, join)
+        print(f"join {join}: step {sb:.2f} vs {sp:.2f} plain; adjacent {ab:.2f} vs {ap:.2f}")
+        assert sb <= sp / 3 and ab <= ap / 3
+    # away from the joins the blend keeps the plain mosaic: the coarsest band reaches ~100 px,
+    # so this first version checks the mean only
+    far = np.ones(m.image.shape[1], bool)
+    for join in (m.w2, m.w2 + m.w1):
+        far[max(0, join - 64) : join + 64] = False
+    diff = np.abs(m.image[:, far].astype(np.int64) - m.plain[:, far].astype(np.int64))
+    print(f"beyond 64 px of the joins: mean |blended - plain| {diff.mean():.2f}")
+    assert diff.mean() < 1.0
+
+
+def test_render_and_export_textured(face: Face, tmp_path: Path) -> None:
+    apply_texture(face)
+    img = facers.render(face, size=128)
+    assert img.shape == (128, 128, 3)
+    out = face.export(tmp_path / "x.obj")
+    assert out.exists() and (tmp_path / "x.mtl").exists()
+    assert list(tmp_path.glob("*.png"))
+    assert face.export(tmp_path / "x.glb").stat().st_size > 0
+
+
+def test_eye_corners_outside_a_photo(face: Face) -> None:
+    p = face.projection
+    cols = dict(p.cols)
+    cols["front"] = cols["front"] + 2 * face.photos["front"].shape[1]
+    bad = Face(face, face.photos, dataclasses.replace(p, cols=cols), face.report)
+    with pytest.raises(InputError, match="eye corner"):
+        texture_face(bad)
