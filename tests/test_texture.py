@@ -13,8 +13,8 @@ from facers.errors import InputError
 from facers.texture import Mosaic, apply_texture, build_mosaic, texture_face
 
 SIZE = 512
-#: Measured 2026-12-12 on seed 3 at 512²: see test_front_render_reproduces_the_photo.
-PSNR_MIN = 20.0
+#: Measured on seed 3 at 512²: 32.6 dB (test_front_render_reproduces_the_photo); a margin.
+PSNR_MIN = 29.0
 
 
 @pytest.fixture(scope="module")
@@ -89,10 +89,11 @@ def test_front_render_reproduces_the_photo(face: Face) -> None:
 def test_seams_are_blended() -> None:
     """A different exposure per view: the colour step across each join, blended vs plain.
 
-    Two measures, rows of the face (25 %–85 % of the height): ``step`` — per channel, the mean
-    over rows of (mean of the 3 columns left of the join − mean of the 3 right of it), its
-    absolute value averaged over channels (the exposure step, Fig. 4a); ``adjacent`` — the
-    mean absolute difference between the two columns touching the join, per row and channel.
+    Rows of the face (25 %–85 % of the height). Asserted to drop to a third of the plain
+    join's: ``adjacent``, the mean absolute colour difference between the two columns touching
+    the join (per row and channel), and ``band``, the same between the means of the 3 columns
+    each side. Reported only: ``step``, the signed mean of the band difference over rows (the
+    exposure step; on this subject the plain step at the right join is small already).
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
@@ -103,20 +104,24 @@ def test_seams_are_blended() -> None:
         x = img[rows].astype(np.float64)
         a, b = x[:, j - 3 : j].mean(axis=1), x[:, j : j + 3].mean(axis=1)
         step = float(np.abs((a - b).mean(axis=0)).mean())
+        band = float(np.abs(a - b).mean())
         adjacent = float(np.abs(x[:, j - 1] - x[:, j]).mean())
-        return step, adjacent
+        return step, band, adjacent
 
     for join in (m.w2, m.w2 + m.w1):
-        (sb, ab), (sp, ap) = measures(m.image, join), measures(m.plain, join)
-        print(f"join {join}: step {sb:.2f} vs {sp:.2f} plain; adjacent {ab:.2f} vs {ap:.2f}")
-        assert sb <= sp / 3 and ab <= ap / 3
+        (sb, bb, ab), (sp, bp, ap) = measures(m.image, join), measures(m.plain, join)
+        print(
+            f"join {join}: adjacent {ab:.2f} vs {ap:.2f} plain; band {bb:.2f} vs {bp:.2f}; "
+            f"step {sb:.2f} vs {sp:.2f}"
+        )
+        assert ab <= ap / 3 and bb <= bp / 3
     # away from the joins the blend keeps the plain mosaic: the coarsest band reaches ~100 px,
     # so this first version checks the mean only
     far = np.ones(m.image.shape[1], bool)
     for join in (m.w2, m.w2 + m.w1):
-        far[max(0, join - 64) : join + 64] = False
+        far[max(0, join - 100) : join + 100] = False
     diff = np.abs(m.image[:, far].astype(np.int64) - m.plain[:, far].astype(np.int64))
-    print(f"beyond 64 px of the joins: mean |blended - plain| {diff.mean():.2f}")
+    print(f"beyond 100 px of the joins: mean |blended - plain| {diff.mean():.2f}")
     assert diff.mean() < 1.0
 
 

@@ -58,18 +58,14 @@ for the remap, ``facers fit`` writing the mosaic.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from scipy.ndimage import minimum_filter1d
 
 from facers.blend import blend_mosaic
+from facers.customize import Face, _skin
 from facers.errors import InputError
-
-if TYPE_CHECKING:
-    from facers.customize import Face
 
 __all__ = ["Mosaic", "apply_texture", "build_mosaic", "texture_face"]
 
@@ -112,15 +108,15 @@ class Mosaic:
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
-    """Fill rows the mesh misses (nearest), take the running min (``lower``) or max over
-    :data:`SMOOTH_ROWS` rows (a row holds few vertices), then box-smooth."""
+    """Fill rows the mesh misses (nearest), for the back boundary (``lower``) take the running
+    min over :data:`SMOOTH_ROWS` rows (a row holds few vertices), then box-smooth."""
     ok = np.isfinite(values)
     if not ok.any():
         raise InputError(f"face: no mesh rows for the {what}")
     idx = np.arange(len(values))
     filled = np.interp(idx, idx[ok], values[ok])
-    run = minimum_filter1d if lower else maximum_filter1d
-    filled = run(filled, SMOOTH_ROWS, mode="nearest")
+    if lower:
+        filled = minimum_filter1d(filled, SMOOTH_ROWS, mode="nearest")
     k = np.ones(SMOOTH_ROWS) / SMOOTH_ROWS
     padded = np.pad(filled, SMOOTH_ROWS // 2, mode="edge")
     out: NDArray[np.float64] = np.convolve(padded, k, mode="valid")
@@ -134,9 +130,11 @@ def _rows_of(face: Face, y: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _eye_curve(face: Face, x_eye: float, height: int) -> NDArray[np.float64]:
-    """Per mosaic row, the largest z where the mesh crosses the plane x = x_eye."""
+    """Per mosaic row, the largest z where the skin (the eyeballs excluded: they would make
+    the curve jump at the eye rows) crosses the plane x = x_eye."""
     v = np.asarray(face.vertices, np.float64)
     t = np.asarray(face.triangles, np.int64)
+    t = t[_skin(face)[t].all(axis=1)]
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     a, b = v[e[:, 0]], v[e[:, 1]]
     da, db = a[:, 0] - x_eye, b[:, 0] - x_eye
