@@ -35,7 +35,7 @@ hard masks (a partition of unity); the spline alone feathers them.
 
 Texture coordinates (eq. 4)
 ---------------------------
-A vertex with ``x`` between the eye corners' and on the front surface (``z ≥ z_c`` of its row)
+A vertex with ``x`` between the eye corners' and facing the front camera (its normal's z > 0)
 takes its front-photo column shifted into the front crop; any other takes the side photo of its
 half (``x < 0``: ``right``) through the same warp: ``t = (z − z_b) / (z_c − z_b)`` clamped to
 [0, 1], so vertices beyond the back-of-head boundary (the back of the head, behind the ears)
@@ -130,11 +130,14 @@ def _rows_of(face: Face, y: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _eye_curve(face: Face, x_eye: float, height: int) -> NDArray[np.float64]:
-    """Per mosaic row, the largest z where the skin (the eyeballs excluded: they would make
-    the curve jump at the eye rows) crosses the plane x = x_eye."""
+    """Per mosaic row, the largest z where the front-facing skin (the eyeballs excluded) crosses
+    the plane x = x_eye. Front-facing only: a row may hold a crossing of the back of the head
+    and none of the front (the mesh is coarser than the rows), which must not count."""
     v = np.asarray(face.vertices, np.float64)
     t = np.asarray(face.triangles, np.int64)
     t = t[_skin(face)[t].all(axis=1)]
+    n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
+    t = t[n_z > 0]
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     a, b = v[e[:, 0]], v[e[:, 1]]
     da, db = a[:, 0] - x_eye, b[:, 0] - x_eye
@@ -255,6 +258,18 @@ def build_mosaic(face: Face) -> Mosaic:
     return m
 
 
+def _normal_z(face: Face) -> NDArray[np.float64]:
+    """(N,) z component of the area-weighted vertex normals (not normalized: only its sign is
+    used)."""
+    v = np.asarray(face.vertices, np.float64)
+    t = np.asarray(face.triangles, np.int64)
+    n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
+    out = np.zeros(len(v))
+    for k in range(3):
+        np.add.at(out, t[:, k], n_z)
+    return out
+
+
 def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.float64]:
     """(N, 2) mosaic pixel (col, row) of every vertex; ``force`` = "right"/"left" puts every
     vertex in that strip."""
@@ -272,7 +287,7 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
     col = np.where(side_r, t * m.w2, m.w2 + m.w1 + (1.0 - t) * m.w3)
     if force is None:
         between = (v[:, 0] >= m.x_eye["right"]) & (v[:, 0] <= m.x_eye["left"])
-        front = between & (v[:, 2] >= zc)
+        front = between & (_normal_z(face) > 0)
         fcol = p.cols["front"] + p.scale * v[:, 0] - m.f1 + m.w2
         col = np.where(front, fcol, col)
     out[:, 0] = np.clip(col, 0, m.image.shape[1] - 1)
