@@ -91,9 +91,9 @@ def test_seams_are_blended() -> None:
 
     Rows of the face (25 %–85 % of the height). ``adjacent``: the mean absolute colour
     difference between the two columns touching the join (per row and channel); asserted to
-    drop to a third of the plain join's (measured 0.22 and 0.10). ``band``: the same between
+    drop to a third of the plain join's (measured 0.22 and 0.13). ``band``: the same between
     the means of the 3 columns each side; it includes the image's own gradient over 6 px and
-    falls to 0.39 and 0.18 of the plain join's, asserted ≤ 1/2 (below the issue's 1/3 at the
+    falls to 0.39 and 0.26 of the plain join's, asserted ≤ 1/2 (below the issue's 1/3 at the
     right join). ``step``: the signed mean of the band difference over rows (the exposure
     step), reported only (the plain step at the right join is small already on this subject).
     """
