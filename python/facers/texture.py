@@ -52,8 +52,18 @@ corner; straddling triangles use the copies of the side of their centroid. ``fac
 uses them; the exports take per-vertex uv only (the OBJ/glb writers have no per-corner uv
 yet), so those few back-of-head triangles show a streak in exported files.
 
+Measured (first version)
+------------------------
+Synthetic subject 3 at 512²: rendering the textured fit through the front photo's own
+orthographic camera, unlit, gives 29.8 dB PSNR against the normalized front photo between the
+eye corners (brows to chin). FRLL 001 (1350²): 15.7 dB inside the whole fitted silhouette —
+the front crop matches, but outside the eye corners the side strips show the side photo's
+brow and eye at the temples and the ears are streaked: there the fitted depth and the side
+photos disagree, which the two-control-column warp cannot absorb. The texture stage takes
+≈ 0.7 s at 1350².
+
 Not yet: a higher-order (spline) warp, more control columns (ear, profile), the Rust kernels
-for the remap, ``facers fit`` writing the mosaic.
+for the remap, ``facers fit`` writing the mosaic, the texture in the ``.face`` file.
 """
 
 from __future__ import annotations
