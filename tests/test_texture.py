@@ -7,6 +7,7 @@ from pathlib import Path
 
 import facers
 import numpy as np
+import pygltflib
 import pytest
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
@@ -134,7 +135,12 @@ def test_render_and_export_textured(face: Face, tmp_path: Path) -> None:
     out = face.export(tmp_path / "x.obj")
     assert out.exists() and (tmp_path / "x.mtl").exists()
     assert list(tmp_path.glob("*.png"))
-    assert face.export(tmp_path / "x.glb").stat().st_size > 0
+    gltf = pygltflib.GLTF2.load(str(face.export(tmp_path / "x.glb")))
+    prim = gltf.meshes[0].primitives[0]
+    assert len(gltf.images) == 1 and prim.attributes.TEXCOORD_0 is not None
+    assert len(prim.targets) == 18 and len(gltf.animations) == 6  # the rig stays
+    posed = face.export(tmp_path / "happy.obj", preset="happy")
+    assert "usemtl" in posed.read_text()
 
 
 def test_eye_corners_outside_a_photo(face: Face) -> None:

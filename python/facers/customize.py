@@ -84,8 +84,6 @@ from scipy.sparse.csgraph import connected_components
 from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
-from .export import export_mesh
-from .expressions import DEFAULT_RULE
 from .head import Head, Jaw, MuscleSpec, load_generic
 from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
 from .snake import ForceField, fit_snake
@@ -531,9 +529,6 @@ class Face(Head):
         self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in VIEWS}
         self.projection = projection
         self.report = dict(report)
-        self.texture: NDArray[np.uint8] | None = None
-        self.uv: NDArray[np.float32] | None = None
-        self.uv_triangles: NDArray[np.int64] | None = None
 
     def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
         """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
@@ -541,29 +536,6 @@ class Face(Head):
         if view not in VIEWS:
             raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
         return self.projection.project(view, self.vertices if points is None else points)
-
-    def export(
-        self,
-        path: str | os.PathLike[str],
-        *,
-        preset: str | None = None,
-        contractions: Mapping[str, float] | None = None,
-        intensity: float = 1.0,
-        jaw_deg: float | None = None,
-        rule: str = DEFAULT_RULE,
-    ) -> Path:
-        """As :meth:`facers.Head.export`; an untextured face, or ``.glb`` with a pose or rig
-        options, is written as a head. A textured face without options writes its texture with
-        the per-vertex uv (``.obj``: MTL + PNG beside it; ``.glb``: embedded; the back-of-head
-        seam's per-corner uv are not exported yet)."""
-        posed = preset is not None or contractions is not None or jaw_deg is not None
-        if self.texture is None or self.uv is None or posed:
-            return super().export(
-                path, preset=preset, contractions=contractions, intensity=intensity,
-                jaw_deg=jaw_deg, rule=rule,
-            )  # fmt: skip
-        uv = self.uv[: self.n_vertices]
-        return export_mesh(path, self.vertices, self.triangles, uv=uv, texture=self.texture)
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the face to one self-contained file (module docstring), atomically."""

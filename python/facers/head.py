@@ -202,6 +202,11 @@ class Head:
         )
         self._players: dict[str, MusclePlayer] = {}
         self._lock = threading.Lock()
+        # A texture (issue 5) and its coordinates: uv[:N] per vertex, more rows for per-corner
+        # copies indexed by uv_triangles (T, 3). None until a texture is applied.
+        self.texture: NDArray[np.uint8] | None = None
+        self.uv: NDArray[np.float32] | None = None
+        self.uv_triangles: NDArray[np.int64] | None = None
 
     @property
     def muscle_rows(self) -> list[MuscleSpec]:
@@ -319,18 +324,26 @@ class Head:
         ``.glb`` carries the neutral mesh, one morph target per muscle, the six presets as
         animations and the jaw as a skinned joint (:func:`facers.export.head_rig`); a pose given
         here is written as the mesh's default morph weights. ``.obj`` writes the posed mesh.
+        A textured head writes its texture too (``.obj``: MTL + PNG beside it; ``.glb``:
+        embedded) with the per-vertex uv; the per-corner copies at a texture seam are not
+        exported yet.
         """
         target = Path(path)
+        textured = self.texture is not None and self.uv is not None
+        uv = self.uv[: self.n_vertices] if textured and self.uv is not None else None
+        texture = self.texture if textured else None
         if target.suffix.lower() == ".glb":
             c, jaw = contraction_vector(
                 self.muscle_names, preset, contractions, intensity=intensity, jaw_deg=jaw_deg
             )
             rig = head_rig(self, rule, contractions=c, jaw_deg=jaw)
-            return export_mesh(target, self.vertices, self.triangles, rig=rig)
+            return export_mesh(
+                target, self.vertices, self.triangles, uv=uv, texture=texture, rig=rig
+            )
         posed = self.pose(
             preset, contractions=contractions, intensity=intensity, jaw_deg=jaw_deg, rule=rule
         )
-        return export_mesh(target, posed, self.triangles)
+        return export_mesh(target, posed, self.triangles, uv=uv, texture=texture)
 
     def __repr__(self) -> str:
         return (
