@@ -20,7 +20,7 @@ from .errors import (
 )
 from .expressions import PRESETS, Preset
 from .head import Head, load_generic, load_head
-from .morph import morph_texture
+from .morph import morph, morph_sequence, morph_texture, write_morph
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
 from .rbf import RBF, rbf_eval, rbf_fit
 from .render import VIEWS, Camera, Light, render
@@ -55,6 +55,8 @@ __all__ = [
     "load",
     "load_generic",
     "load_head",
+    "morph",
+    "morph_sequence",
     "morph_texture",
     "muscle_displace",
     "paper_muscles",
@@ -64,4 +66,5 @@ __all__ = [
     "synthetic_subject",
     "triangulate",
     "warp_piecewise_affine",
+    "write_morph",
 ]

@@ -1,24 +1,63 @@
-"""3D morphs between two customized faces (paper §4): texture metamorphosis (eq. 9).
+"""3D morphs between two customized faces (paper §4): shape, rig and texture (eq. 9).
 
-Both faces share the generic mesh's topology, so a morph interpolates vertex by vertex; the
-texture morph below does the same for texture coordinates and pixels. Texture coordinates are
-``(u, v) ∈ [0, 1]²`` with the origin at the image's top-left and v growing downwards (as glTF);
-``(u, v)`` is pixel ``(u·W − ½, v·H − ½)`` (u = 0 is the image's left edge, not the centre of its
-first column).
+Both faces share the generic mesh's topology, so a morph interpolates vertex by vertex:
+``V(t) = (1 − t)·V_A + t·V_B``. The rig moves with the mesh: muscle ends, the jaw pivot and
+the jaw weights are interpolated the same way (every muscle end is its vertex plus an offset,
+so interpolating the ends keeps them attached), and the feature lines and landmarks are the
+same vertex indices in both faces. The texture morph (:func:`morph_texture`, eq. 9 in Rust)
+does the same for texture coordinates and pixels.
+
+Texture coordinates are ``(u, v) ∈ [0, 1]²`` with the origin at the image's top-left and v
+growing downwards (as glTF); ``(u, v)`` is pixel ``(u·W − ½, v·H − ½)`` (u = 0 is the image's
+left edge, not the centre of its first column).
+
+Three entry points build on the kernel:
+
+- :func:`morph` — one intermediate :class:`facers.Face` (posable, savable, exportable);
+- :func:`morph_sequence` — frames from A to B, lazily: textures, meshes, rendered images or
+  Faces. The image path is the fast one: per frame one texture morph, one vertex lerp and one
+  render, with one fixed camera for the whole sequence;
+- :func:`write_morph` — a rendered sequence as a video or PNG frames, atomically (the
+  ``facers morph`` command and ``facers batch`` call it).
+
+**The shared per-corner uv table.** A textured face has ``uv`` (M, 2) and ``uv_triangles``
+(T, 3) indexing it per corner (:mod:`facers.texture`: M = 3N, per-vertex uv, then every
+vertex's uv forced into the right strip, then into the left strip; the few triangles that
+straddle the back-of-head seam use the strip copies). Both faces' tables mean the same rows,
+but which triangles straddle can differ, so a morph uses one table for both: a triangle takes
+strip copies if it does in either face (face A's copies where both faces use copies and they
+differ). Near the seam the two strips show the same back of the head, so taking copies where
+one face did not changes little; the end points are exact whatever the table (at t = 0 every
+covered pixel samples A at itself).
 """
 
 from __future__ import annotations
 
-from typing import Literal, overload
+import contextlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
-from ._validate import as_float_array, as_image, as_indices, as_unit_interval, shape_str
-from .errors import InputError, ShapeError
+from ._io import output_path
+from ._validate import as_finite, as_float_array, as_image, as_indices, as_unit_interval, shape_str
+from .customize import Face
+from .errors import FacersIOError, InputError, ShapeError
+from .expressions import DEFAULT_RULE, PRESETS
+from .head import Head, Jaw, MuscleSpec
+from .render import Camera, Light, render
 
-__all__ = ["morph_texture"]
+__all__ = ["MORPH_KINDS", "morph", "morph_sequence", "morph_texture", "write_morph"]
+
+#: What :func:`morph_sequence` yields, by ``kind``.
+MORPH_KINDS: tuple[str, ...] = ("image", "texture", "mesh", "face")
 
 
 def _as_uv(value: ArrayLike, name: str) -> NDArray[np.float32]:
@@ -127,3 +166,544 @@ def morph_texture(
         assert mask is not None
         return out, mask
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Morphing two faces
+
+
+def _lerp(a: NDArray[np.float32], b: NDArray[np.float32], t: float) -> NDArray[np.float32]:
+    """``(1 − t)·a + t·b`` in float32, the kernel's arithmetic (``lerp2`` in rust/src/morph.rs),
+    so a morph's uv table is the one its texture was rastered with."""
+    tt = np.float32(t)
+    out: NDArray[np.float32] = (np.float32(1.0) - tt) * a + tt * b
+    return out
+
+
+def _lerp3(p: tuple[float, ...], q: tuple[float, ...], t: float) -> tuple[float, float, float]:
+    x, y, z = ((1.0 - t) * float(a) + t * float(b) for a, b in zip(p, q, strict=True))
+    return (x, y, z)
+
+
+def _as_face(value: Any, name: str) -> Face:
+    if not isinstance(value, Face):
+        raise InputError(
+            f"{name}: expected a facers.Face (from facers.customize or facers.load), got "
+            f"{type(value).__name__}"
+        )
+    return value
+
+
+def _as_frames(value: Any) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"frames: expected an integer ≥ 2, got {value!r}")
+    if value < 2:
+        raise InputError(f"frames: need at least 2 frames (t = 0 and t = 1), got {int(value)}")
+    return int(value)
+
+
+def _corners(face: Face, name: str, triangles: NDArray[np.int64], rows: int) -> NDArray[np.int64]:
+    """A face's per-corner uv indices (its ``uv_triangles``, or the triangles for per-vertex
+    uv), checked against its uv table of ``rows`` rows."""
+    if face.uv_triangles is None:
+        if rows != len(face.vertices):
+            raise ShapeError(
+                f"{name}.uv: has {rows} rows but no uv_triangles; per-vertex uv needs "
+                f"{len(face.vertices)}"
+            )
+        return triangles
+    idx = as_indices(
+        face.uv_triangles, f"{name}.uv_triangles", (len(triangles), 3), rows,
+        what="texture coordinates",
+    )  # fmt: skip
+    return idx.astype(np.int64)
+
+
+class _Pair:
+    """Two faces checked for morphing, with the arrays every frame needs, coerced once.
+
+    Attributes
+    ----------
+    triangles : (T, 3) uint32
+    va, vb : (N, 3) float32
+    textured : bool
+    ta, tb : (H, W, C) uint8 (textured only)
+    ua, ub : (M, 2) float32
+    uv_triangles : (T, 3) int64
+        The shared per-corner table (module docstring); ``corners`` is the same as uint32.
+    """
+
+    def __init__(self, face_a: Any, face_b: Any) -> None:
+        a = _as_face(face_a, "face_a")
+        b = _as_face(face_b, "face_b")
+        if a.n_vertices != b.n_vertices:
+            raise InputError(
+                f"face_b: the faces have different topology: face_a has {a.n_vertices} "
+                f"vertices, face_b has {b.n_vertices}"
+            )
+        if a.triangles.shape != b.triangles.shape:
+            raise InputError(
+                f"face_b: the faces have different topology: face_a has {len(a.triangles)} "
+                f"triangles, face_b has {len(b.triangles)}"
+            )
+        differ = np.flatnonzero((a.triangles != b.triangles).any(axis=1))
+        if differ.size:
+            k = int(differ[0])
+            raise InputError(
+                f"face_b: the faces have different topology: {differ.size} triangles differ "
+                f"(first: triangle {k} is {a.triangles[k].tolist()} in face_a, "
+                f"{b.triangles[k].tolist()} in face_b)"
+            )
+        if a.muscle_names != b.muscle_names:
+            raise InputError(
+                "face_b: the faces have different rigs: their muscles differ "
+                f"({len(a.muscle_names)} and {len(b.muscle_names)} muscles)"
+            )
+        self.a, self.b = a, b
+        tris64 = np.asarray(a.triangles, np.int64)
+        self.triangles = np.ascontiguousarray(tris64, dtype=np.uint32)
+        self.va = np.ascontiguousarray(a.vertices, np.float32)
+        self.vb = np.ascontiguousarray(b.vertices, np.float32)
+        has = [f.texture is not None and f.uv is not None for f in (a, b)]
+        if has[0] != has[1]:
+            which, other = ("face_a", "face_b") if not has[0] else ("face_b", "face_a")
+            raise InputError(
+                f"{which}: has no texture but {other} has one; texture both "
+                "(facers.texture.apply_texture) or neither (a shape-only morph)"
+            )
+        self.textured = has[0]
+        if not self.textured:
+            return
+        assert a.texture is not None and b.texture is not None
+        assert a.uv is not None and b.uv is not None
+        self.ta = as_image(a.texture, "face_a.texture")
+        self.tb = as_image(b.texture, "face_b.texture")
+        if self.ta.shape[2] != self.tb.shape[2]:
+            raise ShapeError(
+                f"face_b.texture: has {self.tb.shape[2]} channels but face_a.texture has "
+                f"{self.ta.shape[2]}"
+            )
+        self.ua = _as_uv(a.uv, "face_a.uv")
+        self.ub = _as_uv(b.uv, "face_b.uv")
+        if self.ua.shape != self.ub.shape:
+            raise ShapeError(
+                f"face_b.uv: has {len(self.ub)} rows but face_a.uv has {len(self.ua)}: the "
+                "faces' texture layouts differ"
+            )
+        ca = _corners(a, "face_a", tris64, len(self.ua))
+        cb = _corners(b, "face_b", tris64, len(self.ub))
+        # The shared table (module docstring): a triangle takes its copies from A where A
+        # uses copies, else from B (where B uses the per-vertex rows too, they are the same).
+        a_copies = (ca != tris64).any(axis=1, keepdims=True)
+        shared = np.where(a_copies, ca, cb)
+        shared.flags.writeable = False
+        self.uv_triangles = shared
+        self.corners = np.ascontiguousarray(shared, dtype=np.uint32)
+
+    def texture(self, t: float) -> NDArray[np.uint8]:
+        """The intermediate texture at ``t`` (eq. 9)."""
+        out, _ = _core.morph_texture(self.ta, self.ua, self.tb, self.ub, self.corners, t, False)
+        return out
+
+    def uv(self, t: float) -> NDArray[np.float32]:
+        """The intermediate texture coordinates (M, 2) float32 at ``t``, those of
+        :meth:`texture` (clipped to [0, 1] against the last float rounding)."""
+        return np.clip(_lerp(self.ua, self.ub, t), 0.0, 1.0)
+
+    def posed(
+        self, preset: str | None, intensity: float, rule: str
+    ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Both faces in the pose (neutral without a preset)."""
+        if preset is None:
+            return self.va, self.vb
+        if preset not in PRESETS:
+            raise InputError(f"preset: unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
+        k = as_finite(intensity, "intensity")
+        return (
+            self.a.pose(preset, intensity=k, rule=rule),
+            self.b.pose(preset, intensity=k, rule=rule),
+        )
+
+    def face(self, t: float) -> Face:
+        """The intermediate Face at ``t`` (:func:`morph`)."""
+        a, b = self.a, self.b
+        specs: list[MuscleSpec] = [
+            ma._replace(
+                skin=_lerp3(ma.skin, mb.skin, t),
+                bone=_lerp3(ma.bone, mb.bone, t),
+                rs=(1.0 - t) * ma.rs + t * mb.rs,
+                rf=(1.0 - t) * ma.rf + t * mb.rf,
+                zone_deg=(1.0 - t) * ma.zone_deg + t * mb.zone_deg,
+                k=(1.0 - t) * ma.k + t * mb.k,
+            )
+            for ma, mb in zip(a.muscle_specs, b.muscle_specs, strict=True)
+        ]
+        wa = np.asarray(a.jaw.weights, np.float32)
+        wb = np.asarray(b.jaw.weights, np.float32)
+        jaw = Jaw(
+            pivot=(1.0 - t) * np.asarray(a.jaw.pivot, np.float64)
+            + t * np.asarray(b.jaw.pivot, np.float64),
+            weights=np.clip(_lerp(wa, wb, t), 0.0, 1.0),
+        )
+        head = Head(
+            _lerp(self.va, self.vb, t), a.triangles, a.feature_lines, a.feature_line_views,
+            a.feature_line_closed, a.landmarks, specs, jaw,
+        )  # fmt: skip
+        near, name = (a, "face_a") if t <= 0.5 else (b, "face_b")
+        report = {"morph": {"t": t, "photos_from": name}}
+        photos = {k: np.array(v, copy=True) for k, v in near.photos.items()}
+        out = Face(head, photos, near.projection, report)
+        if self.textured:
+            out.texture = self.texture(t)
+            out.uv = self.uv(t)
+            out.uv_triangles = np.array(self.uv_triangles, copy=True)
+        return out
+
+
+def morph(face_a: Face, face_b: Face, t: float) -> Face:
+    """The face between ``face_a`` (t = 0) and ``face_b`` (t = 1), paper §4.
+
+    Shape: ``V(t) = (1 − t)·V_A + t·V_B``. The rig interpolates with the mesh: muscle ends
+    (and Table 1's numbers, equal in faces made from one generic head), the jaw pivot and the
+    jaw weights; feature lines and landmarks are shared. So the morph can be posed:
+    ``facers.morph(a, b, 0.5).pose("happy")``.
+
+    Texture (both faces textured): the intermediate texture by eq. 9 (:func:`morph_texture`)
+    at the interpolated size ``round((1 − t)·H_A + t·H_B)`` × ``round((1 − t)·W_A + t·W_B)``,
+    ``uv = (1 − t)·uv_A + t·uv_B`` and the shared per-corner table (module docstring). Faces
+    without a texture morph the shape only (``texture``, ``uv``, ``uv_triangles`` stay None);
+    one textured face and one without is an error.
+
+    Photos and projection are the nearer face's (``face_a``'s for t ≤ ½): the photos cannot be
+    blended meaningfully (each face's photos are normalized to its own head), and they keep
+    :meth:`facers.Face.save` and :meth:`facers.Face.project` working; ``report`` is
+    ``{"morph": {"t": t, "photos_from": "face_a" | "face_b"}}``.
+
+    Parameters
+    ----------
+    face_a, face_b : facers.Face
+        Two faces of the same topology (same vertex count and identical triangles, as every
+        face customized from one generic head).
+    t : float
+        In [0, 1].
+
+    Returns
+    -------
+    facers.Face
+
+    Raises
+    ------
+    InputError
+        ``t`` outside [0, 1] or not finite; faces of different topology or rigs; one face
+        textured and the other not; texture layouts that differ.
+
+    Examples
+    --------
+    >>> half = facers.morph(a, b, 0.5)             # doctest: +SKIP
+    >>> image = facers.render(half.pose("happy"), half.triangles, texture=half.texture,
+    ...                       uv=half.uv, uv_triangles=half.uv_triangles)  # doctest: +SKIP
+    """
+    tt = as_unit_interval(t, "t")
+    return _Pair(face_a, face_b).face(tt)
+
+
+@overload
+def morph_sequence(
+    face_a: Face, face_b: Face, frames: int, *, kind: Literal["image", "texture"] = ...,
+    view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
+    intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
+    light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+) -> Iterator[NDArray[np.uint8]]: ...  # fmt: skip
+@overload
+def morph_sequence(
+    face_a: Face, face_b: Face, frames: int, *, kind: Literal["mesh"],
+    view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
+    intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
+    light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+) -> Iterator[NDArray[np.float32]]: ...  # fmt: skip
+@overload
+def morph_sequence(
+    face_a: Face, face_b: Face, frames: int, *, kind: Literal["face"],
+    view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
+    intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
+    light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+) -> Iterator[Face]: ...  # fmt: skip
+
+
+def morph_sequence(
+    face_a: Face,
+    face_b: Face,
+    frames: int,
+    *,
+    kind: str = "image",
+    view: str = "front",
+    size: int | tuple[int, int] = 512,
+    preset: str | None = None,
+    intensity: float = 1.0,
+    rule: str = DEFAULT_RULE,
+    camera: Camera | None = None,
+    light: Light | None = None,
+    background: Any = (24, 24, 28),
+    prefetch: bool = True,
+) -> Iterator[Any]:
+    """Frames of the morph from ``face_a`` to ``face_b``, lazily: frame i is at
+    ``t = i / (frames − 1)``.
+
+    The arguments are checked when this is called (not at the first frame). Per frame the
+    image path runs one texture morph (eq. 9, Rust), one vertex lerp and one render, with one
+    camera for the whole sequence (framed on both faces, neutral and posed), so the video does
+    not jitter; with ``prefetch`` the next frame's texture is morphed in a worker thread while
+    this frame renders (both kernels release the GIL).
+
+    **Posing.** With a ``preset``, both faces are posed once (their muscle players, eqs. 5–8)
+    and each frame is the lerp of the two posed meshes. That is exactly posing the morph with
+    the lerp of the two faces' muscle displacement fields and the lerped jaw pivot (a frame is
+    linear in the neutral mesh and the fields, and the jaw turns every vertex by the same
+    weight in both faces); it differs from ``morph(a, b, t).pose(preset)``, whose fields are
+    recomputed on the intermediate mesh, by a small fraction of the displacement
+    (tests/test_morph.py measures it).
+
+    Parameters
+    ----------
+    face_a, face_b : facers.Face
+        Same topology (see :func:`morph`).
+    frames : int
+        At least 2 (t = 0 and t = 1 included).
+    kind : {"image", "texture", "mesh", "face"}
+        What to yield: rendered RGB images (H, W, 3) uint8; intermediate textures (H_t, W_t, C)
+        uint8 (needs textured faces); posed vertices (N, 3) float32; or intermediate
+        :class:`facers.Face` objects (neutral: pose them yourself; ``preset`` is refused).
+    view : str
+        A named view (:data:`facers.VIEWS`); ignored with ``camera``.
+    size : int or (height, width)
+        Image size; ignored with ``camera``.
+    preset : str, optional
+        A Table 2 preset (:data:`facers.PRESETS`) held through the sequence.
+    intensity : float
+        Scales the preset.
+    rule : str
+        The muscle rule (:data:`facers.expressions.GAIN`).
+    camera : facers.Camera, optional
+        A camera of your own instead of the framing above.
+    light : facers.Light, optional
+        Default ``facers.Light()``.
+    background : RGB
+        Colour of empty pixels.
+    prefetch : bool
+        Morph the next texture in a worker thread (image kind).
+
+    Yields
+    ------
+    (H, W, 3) uint8, (H_t, W_t, C) uint8, (N, 3) float32 or facers.Face, by ``kind``.
+
+    Raises
+    ------
+    InputError
+        ``frames`` < 2 or not an integer, an unknown ``kind``/``view``/``preset``, and
+        everything :func:`morph` refuses.
+    """
+    n = _as_frames(frames)
+    if kind not in MORPH_KINDS:
+        raise InputError(f"kind: expected one of {', '.join(MORPH_KINDS)}, got {kind!r}")
+    pair = _Pair(face_a, face_b)
+    ts = [i / (n - 1) for i in range(n)]
+    if kind == "face":
+        if preset is not None:
+            raise InputError("preset: kind 'face' yields neutral faces; pose them with .pose")
+        return (pair.face(t) for t in ts)
+    if kind == "texture":
+        if not pair.textured:
+            raise InputError("kind: 'texture' needs textured faces; face_a has no texture")
+        return (pair.texture(t) for t in ts)
+    pa, pb = pair.posed(preset, intensity, rule)
+    if kind == "mesh":
+        return (_lerp(pa, pb, t) for t in ts)
+    if camera is None:
+        both = np.concatenate([pair.va, pair.vb, pa, pb])
+        camera = Camera.for_view(view, both, size=size, margin=0.05)
+    elif not isinstance(camera, Camera):
+        raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
+    lit = Light() if light is None else light
+    if not isinstance(lit, Light):
+        raise InputError(f"light: expected a facers.Light, got {type(lit).__name__}")
+    return _images(pair, pa, pb, ts, camera, lit, background, prefetch)
+
+
+def _images(
+    pair: _Pair, pa: NDArray[np.float32], pb: NDArray[np.float32], ts: list[float],
+    camera: Camera, light: Light, background: Any, prefetch: bool,
+) -> Iterator[NDArray[np.uint8]]:  # fmt: skip
+    """The image frames of :func:`morph_sequence` (a generator: nothing runs until asked)."""
+    if not pair.textured:
+        for t in ts:
+            yield render(_lerp(pa, pb, t), pair.triangles, camera=camera, light=light,
+                         background=background)  # fmt: skip
+        return
+    pool = (
+        ThreadPoolExecutor(max_workers=1, thread_name_prefix="facers-morph") if prefetch else None
+    )
+    try:
+        pending: Future[NDArray[np.uint8]] | None = None
+        for i, t in enumerate(ts):
+            if pending is not None:
+                texture = pending.result()
+            else:
+                texture = pair.texture(t)
+            if pool is not None and i + 1 < len(ts):
+                pending = pool.submit(pair.texture, ts[i + 1])
+            yield render(
+                _lerp(pa, pb, t), pair.triangles, texture=texture, uv=pair.uv(t),
+                uv_triangles=pair.corners, camera=camera, light=light, background=background,
+            )  # fmt: skip
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+# --------------------------------------------------------------------------------------------
+# Writing a sequence
+
+#: Video containers :func:`write_morph` writes (by suffix).
+VIDEO_SUFFIXES = (".mp4", ".avi")
+#: The frame names in a PNG folder.
+FOLDER_PATTERN = "frame_%04d.png"
+
+
+def _png_pattern(name: str) -> bool:
+    """Whether ``name`` holds exactly one printf frame-number placeholder (``%d``, ``%04d``)."""
+    try:
+        return (name % 0) != (name % 1)
+    except (TypeError, ValueError):
+        return False
+
+
+def _morph_target(path: str | os.PathLike[str]) -> tuple[str, Path, str]:
+    """(mode, target, pattern): ``("video", file, "")`` or ``("png", folder, pattern)``."""
+    text = os.fspath(path)
+    p = Path(text)
+    suffix = p.suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        return "video", output_path(p), ""
+    if suffix == ".png":
+        if not _png_pattern(p.name):
+            raise FacersIOError(
+                f"path: a PNG frame pattern needs a frame-number placeholder such as "
+                f"morph_%03d.png, got {p.name!r}"
+            )
+        folder = p.parent if str(p.parent) else Path(".")
+        if not folder.is_dir():
+            raise FacersIOError(f"path: cannot write {p}: folder {folder} does not exist")
+        return "png", folder, p.name
+    if p.is_dir() or text.endswith(("/", os.sep)) or not suffix:
+        if p.exists() and not p.is_dir():
+            raise FacersIOError(f"path: {p} exists and is not a folder")
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise FacersIOError(f"path: cannot create {p}: folder {parent} does not exist")
+        return "png", p, FOLDER_PATTERN
+    raise FacersIOError(
+        f"path: unknown output {p.name!r}: use .mp4 or .avi (video), a folder, or a PNG "
+        "pattern such as frames/morph_%03d.png"
+    )
+
+
+def _write_pngs(
+    frames: Iterator[NDArray[np.uint8]], folder: Path, pattern: str, total: int,
+    progress: Callable[[int, int | None], None] | None,
+) -> Path:  # fmt: skip
+    """Encode the frames into a temporary folder beside ``folder``, then move them in (the
+    temporary folder is renamed onto ``folder`` if it does not exist yet)."""
+    import cv2
+
+    from ._io import _UMASK
+
+    exists = folder.is_dir()
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
+                                    dir=folder if exists else folder.parent))  # fmt: skip
+    except OSError as exc:
+        raise FacersIOError(f"path: cannot write into {folder}: {exc}") from exc
+    try:
+        for i, frame in enumerate(frames):
+            ok, data = cv2.imencode(".png", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+            if not ok:
+                raise FacersIOError(f"path: cannot PNG-encode frame {i}")
+            (tmp / (pattern % i)).write_bytes(data.tobytes())
+            if progress is not None:
+                progress(i + 1, total)
+        if exists:
+            for f in sorted(tmp.iterdir()):
+                os.replace(f, folder / f.name)
+        else:
+            os.chmod(tmp, 0o777 & ~_UMASK)  # mkdtemp makes it 0700
+            os.replace(tmp, folder)
+    except OSError as exc:
+        raise FacersIOError(f"path: cannot write the frames into {folder}: {exc}") from exc
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            shutil.rmtree(tmp)
+    return folder
+
+
+def write_morph(
+    face_a: Face,
+    face_b: Face,
+    path: str | os.PathLike[str],
+    *,
+    frames: int = 60,
+    view: str = "front",
+    size: int = 512,
+    preset: str | None = None,
+    intensity: float = 1.0,
+    fps: float = 30.0,
+    progress: Callable[[int, int | None], None] | None = None,
+) -> Path:
+    """Render the morph from ``face_a`` to ``face_b`` (:func:`morph_sequence`, kind
+    ``"image"``) and write it, atomically: nothing appears at ``path`` unless every frame was
+    written.
+
+    Parameters
+    ----------
+    face_a, face_b : facers.Face
+    path : str or path
+        ``.mp4`` (OpenCV ``mp4v``) or ``.avi`` (``MJPG``): a video, written to a temporary file
+        beside it and renamed. A folder (existing, ending in ``/`` or without a suffix): PNG
+        frames ``frame_0000.png`` … in it. A ``.png`` pattern with a frame-number placeholder
+        (``frames/morph_%03d.png``): PNG frames named by it in its (existing) folder. PNG
+        frames are encoded into a temporary folder and moved in at the end; frames already
+        there with other names are left alone.
+    frames : int
+        At least 2.
+    view, size, preset, intensity
+        As :func:`morph_sequence`.
+    fps : float
+        Video frame rate (> 0; checked for PNG output too).
+    progress : callable(i, total), optional
+        Called after each frame is written.
+
+    Returns
+    -------
+    Path
+        The video file, or the folder holding the PNG frames.
+
+    Raises
+    ------
+    InputError
+        Bad arguments (:func:`morph_sequence`), before any file is touched.
+    FacersIOError
+        An unknown output type, a missing folder, a write that failed.
+    """
+    mode, target, pattern = _morph_target(path)
+    rate = as_finite(fps, "fps")
+    if rate <= 0:
+        raise InputError(f"fps: must be > 0, got {rate}")
+    n = _as_frames(frames)
+    seq = morph_sequence(
+        face_a, face_b, n, kind="image", view=view, size=size, preset=preset,
+        intensity=intensity,
+    )  # fmt: skip
+    if mode == "video":
+        from .playback import write_video
+
+        return write_video(target, seq, fps=rate, total=n, progress=progress)
+    return _write_pngs(seq, target, pattern, n, progress)
