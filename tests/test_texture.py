@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import facers
@@ -150,3 +151,36 @@ def test_eye_corners_outside_a_photo(face: Face) -> None:
     bad = Face(face, face.photos, dataclasses.replace(p, cols=cols), face.report)
     with pytest.raises(InputError, match="eye corner"):
         texture_face(bad)
+
+
+def test_face_file_keeps_the_texture(face: Face, tmp_path: Path) -> None:
+    apply_texture(face)
+    assert face.texture is not None and face.uv is not None and face.uv_triangles is not None
+    back = facers.load(face.save(tmp_path / "t.face"))
+    assert back.texture is not None and back.uv is not None and back.uv_triangles is not None
+    np.testing.assert_array_equal(back.texture, face.texture)  # PNG: lossless
+    np.testing.assert_array_equal(back.uv, face.uv)
+    np.testing.assert_array_equal(back.uv_triangles, face.uv_triangles)
+    # A bad per-corner table is caught on load, naming the member.
+    with np.load(tmp_path / "t.face", allow_pickle=False) as z:
+        members = {k: z[k] for k in z.files}
+    members["uv_triangles"] = members["uv_triangles"] + len(members["uv"])
+    with open(tmp_path / "bad.face", "wb") as fh:
+        np.savez(fh, allow_pickle=False, **members)
+    with pytest.raises(facers.FacersIOError, match=r"bad\.face: uv_triangles index outside uv"):
+        facers.load(tmp_path / "bad.face")
+
+
+def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
+    sub = facers.synthetic_subject(4, size=256)
+    plain = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    back = facers.load(plain.save(tmp_path / "p.face"))
+    assert back.texture is None and back.uv is None and back.uv_triangles is None
+    # Version 1 files (before the texture members) still load.
+    with np.load(tmp_path / "p.face", allow_pickle=False) as z:
+        members = {k: z[k] for k in z.files}
+    header = json.loads(members["header"].tobytes())
+    members["header"] = np.frombuffer(json.dumps({**header, "version": 1}).encode(), np.uint8)
+    with open(tmp_path / "v1.face", "wb") as fh:
+        np.savez(fh, allow_pickle=False, **members)
+    assert facers.load(tmp_path / "v1.face").n_vertices == plain.n_vertices

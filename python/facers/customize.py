@@ -50,7 +50,7 @@ An uncompressed-member NumPy ``.npz`` archive (a zip), written with ``allow_pick
 read the same way (no pickle anywhere). Members:
 
 ``header``            uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-face"``,
-                      ``"version": 1``, ``"rig"`` (feature lines, their views and closure,
+                      ``"version": 2``, ``"rig"`` (feature lines, their views and closure,
                       landmarks, muscles as in the rig JSON of :mod:`facers.head`, jaw pivot),
                       ``"projection"`` (scale; cols and rows per view; ``"transforms"``
                       per view, original → normalized: scale, tx, ty) and ``"report"``
@@ -58,7 +58,11 @@ read the same way (no pickle anywhere). Members:
 ``triangles``         (T, 3) int64
 ``jaw_weights``       (N,) float32
 ``photo_front`` …     uint8, PNG-encoded normalized photos (``photo_left``, ``photo_right``)
+``texture``           uint8, the PNG-encoded texture mosaic (only for a textured face)
+``uv``                (M, 2) float32 texture coordinates, M ≥ N (with ``texture``)
+``uv_triangles``      (T, 3) int64 per-corner indices into ``uv`` (with ``texture``)
 
+Version 2 added the three texture members; version 1 files (no texture) are still read.
 :func:`load` checks the format name, the version, every member's presence, dtype and shape, and
 raises :class:`facers.FacersIOError` naming the file otherwise.
 """
@@ -91,6 +95,7 @@ from .snake import ForceField, fit_snake
 __all__ = [
     "FACE_FORMAT",
     "FACE_VERSION",
+    "FACE_VERSIONS_READ",
     "MAX_MOVE_RATIO",
     "SNAKE_LINES",
     "Face",
@@ -104,7 +109,9 @@ __all__ = [
 ]
 
 FACE_FORMAT = "facers-face"
-FACE_VERSION = 1
+FACE_VERSION = 2
+#: The versions :func:`load` reads.
+FACE_VERSIONS_READ = (1, 2)
 
 #: A snake point moving more than this fraction of the head height (pixels) is rejected.
 MAX_MOVE_RATIO = 0.04
@@ -509,8 +516,8 @@ class Face(Head):
         and their sources; the alignment's landmark RMS per view; the normalization's notes;
         the measures and timings. JSON-serializable.
     texture : (H, W, 3) uint8 or None
-        The texture mosaic, once :func:`facers.texture.apply_texture` has run (not stored in
-        the ``.face`` file yet).
+        The texture mosaic, once :func:`facers.texture.apply_texture` has run (kept in the
+        ``.face`` file).
     uv : (M, 2) float32 or None
         Texture coordinates in [0, 1] (origin top-left, v down); ``uv[:N]`` per vertex, the rest
         per-corner copies for the back-of-head seam (:mod:`facers.texture`).
@@ -567,10 +574,10 @@ def _rig_json(head: Head) -> dict[str, Any]:
     }
 
 
-def _png(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+def _png(image: NDArray[np.uint8], what: str = "a photo") -> NDArray[np.uint8]:
     ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
     if not ok:
-        raise FacersIOError("cannot PNG-encode a photo")
+        raise FacersIOError(f"cannot PNG-encode {what}")
     return np.asarray(data, np.uint8).reshape(-1)
 
 
@@ -590,6 +597,14 @@ def _write_face(face: Face, path: Path) -> None:
     }
     for view in VIEWS:
         arrays[f"photo_{view}"] = _png(face.photos[view])
+    if face.texture is not None and face.uv is not None:
+        n = face.n_vertices
+        corners = face.uv_triangles if face.uv_triangles is not None else face.triangles
+        arrays["texture"] = _png(face.texture, "the texture")
+        arrays["uv"] = np.asarray(face.uv, np.float32)
+        arrays["uv_triangles"] = np.asarray(corners, np.int64)
+        if len(arrays["uv"]) < n:
+            raise InputError(f"face.uv: expected at least {n} rows (one per vertex)")
     with open(path, "wb") as fh:  # a file object: numpy does not append ".npz"
         np.savez(fh, allow_pickle=False, **arrays)
 
@@ -639,10 +654,10 @@ def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
     if not isinstance(header, dict) or header.get("format") != FACE_FORMAT:
         got = header.get("format") if isinstance(header, dict) else None
         raise FacersIOError(f"not a {FACE_FORMAT!r} file (format {got!r})")
-    if header.get("version") != FACE_VERSION:
+    if header.get("version") not in FACE_VERSIONS_READ:
         raise FacersIOError(
             f"unsupported {FACE_FORMAT} version {header.get('version')!r} (this facers reads "
-            f"{FACE_VERSION})"
+            f"{', '.join(map(str, FACE_VERSIONS_READ))})"
         )
     v = _member(members, "vertices", np.float32, 2)
     t = _member(members, "triangles", np.int64, 2)
@@ -689,7 +704,34 @@ def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
     report = header.get("report", {})
     if not isinstance(report, dict):
         raise FacersIOError("header: 'report' must be an object")
-    return Face(head, photos, proj, report)
+    face = Face(head, photos, proj, report)
+    if "texture" in members:
+        _parse_texture(face, members)
+    elif "uv" in members or "uv_triangles" in members:
+        raise FacersIOError("uv without a texture")
+    return face
+
+
+def _parse_texture(face: Face, members: Mapping[str, NDArray[Any]]) -> None:
+    data = _member(members, "texture", np.uint8, 1)
+    img = cv2.imdecode(data, cv2.IMREAD_COLOR)
+    if img is None:
+        raise FacersIOError("texture is not a PNG image")
+    uv = _member(members, "uv", np.float32, 2)
+    corners = _member(members, "uv_triangles", np.int64, 2)
+    if uv.shape[1] != 2 or len(uv) < face.n_vertices:
+        raise FacersIOError(f"uv: expected (M >= {face.n_vertices}, 2), got {uv.shape}")
+    if not np.isfinite(uv).all():
+        raise FacersIOError("uv holds non-finite values")
+    if corners.shape != face.triangles.shape:
+        raise FacersIOError(
+            f"uv_triangles: expected shape {face.triangles.shape}, got {corners.shape}"
+        )
+    if corners.size and (corners.min() < 0 or corners.max() >= len(uv)):
+        raise FacersIOError("uv_triangles index outside uv")
+    face.texture = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
+    face.uv = np.ascontiguousarray(uv)
+    face.uv_triangles = np.ascontiguousarray(corners)
 
 
 # --------------------------------------------------------------------------------------------

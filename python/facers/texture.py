@@ -63,7 +63,7 @@ photos disagree, which the two-control-column warp cannot absorb. The texture st
 ≈ 0.7 s at 1350².
 
 Not yet: a higher-order (spline) warp, more control columns (ear, profile), the Rust kernels
-for the remap, ``facers fit`` writing the mosaic, the texture in the ``.face`` file.
+for the remap, ``facers fit`` writing the mosaic.
 """
 
 from __future__ import annotations
