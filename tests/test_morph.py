@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -282,3 +283,446 @@ def test_concurrent_calls_from_threads_are_correct() -> None:
             )
             for got, want in zip(results, serial, strict=True):
                 np.testing.assert_array_equal(got, want)
+
+
+# ---------------------------------------------------------------------------------------------
+# Morphing two faces (facers.morph, morph_sequence, write_morph, `facers morph`).
+
+FACE_SIZE = 256  # photos; textures are then 256 rows by ~360 columns
+
+
+@pytest.fixture(scope="module")
+def faces() -> tuple[facers.Face, facers.Face]:
+    from facers.customize import customize, subject_keypoints
+    from facers.texture import apply_texture
+
+    out = []
+    for seed in (1, 2):
+        sub = facers.synthetic_subject(seed, size=FACE_SIZE)
+        face = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+        out.append(apply_texture(face))
+    return out[0], out[1]
+
+
+def test_morph_interpolates_shape_and_rig(faces: tuple[facers.Face, facers.Face]) -> None:
+    a, b = faces
+    t = 0.3
+    m = facers.morph(a, b, t)
+    assert isinstance(m, facers.Face)
+    want = (1 - np.float32(t)) * a.vertices + np.float32(t) * b.vertices
+    np.testing.assert_allclose(m.vertices, want, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(m.triangles, a.triangles)
+    np.testing.assert_allclose(m.jaw.pivot, 0.7 * a.jaw.pivot + 0.3 * b.jaw.pivot, atol=1e-12)
+    for mm, ma, mb in zip(m.muscle_specs, a.muscle_specs, b.muscle_specs, strict=True):
+        np.testing.assert_allclose(mm.skin, 0.7 * np.array(ma.skin) + 0.3 * np.array(mb.skin))
+        np.testing.assert_allclose(mm.bone, 0.7 * np.array(ma.bone) + 0.3 * np.array(mb.bone))
+        assert mm.skin_vertex == ma.skin_vertex
+    assert m.landmarks == a.landmarks
+    # The nearer face's photos; the end points are the faces themselves.
+    assert m.report["morph"]["photos_from"] == "face_a"
+    np.testing.assert_array_equal(facers.morph(a, b, 0.0).vertices, a.vertices)
+    np.testing.assert_array_equal(facers.morph(a, b, 1.0).vertices, b.vertices)
+    assert facers.morph(a, b, 0.8).report["morph"]["photos_from"] == "face_b"
+
+
+def test_morph_texture_end_points_reproduce_the_faces(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    for t, face in ((0.0, a), (1.0, b)):
+        m = facers.morph(a, b, t)
+        assert m.texture is not None and face.texture is not None and m.uv is not None
+        assert m.texture.shape == face.texture.shape
+        np.testing.assert_array_equal(m.uv, face.uv)
+        # Each covered pixel samples its own face at itself through the barycentric map, in
+        # float32: a sample point within ~1e-5 px of a texel centre, so the value is the texel's
+        # except where that error tips the rounding of an exact .5 (the AVX2 path's 14-bit
+        # weights): at most 1 level, on a handful of pixels (measured: 0 at t = 0, 1 of 95 000
+        # at t = 1).
+        diff = np.abs(m.texture.astype(int) - face.texture)
+        assert diff.max() <= 1
+        assert (diff > 0).mean() < 1e-4
+
+
+def _face_reference(
+    a: facers.Face, b: facers.Face, corners: NDArray[Any], t: float, n_pixels: int, seed: int
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int8], tuple[int, int]]:
+    """Eq. 9 at ``n_pixels`` random pixels of the intermediate texture, pixel by pixel: the
+    triangle holding the pixel centre (the last one, where a folded uv mesh overlaps itself, as
+    the kernel), its barycentric weights, and the bilinear samples of both textures. Returns
+    the pixels (n, 2) as (x, y), their unrounded colours, a status (1 inside a triangle, 0
+    outside all, -1 within 1e-3 of an edge: not called) and the texture size (h, w)."""
+    assert a.texture is not None and b.texture is not None
+    assert a.uv is not None and b.uv is not None
+    ta, tb = a.texture, b.texture
+    (ha, wa), (hb, wb) = ta.shape[:2], tb.shape[:2]
+    w = int(np.floor((1 - t) * wa + t * wb + 0.5))
+    h = int(np.floor((1 - t) * ha + t * hb + 0.5))
+    ua, ub = a.uv.astype(np.float64), b.uv.astype(np.float64)
+    mid = ((1 - t) * ua + t * ub) * [w, h] - 0.5
+    pa, pb = ua * [wa, ha] - 0.5, ub * [wb, hb] - 0.5
+    tri = mid[corners]  # (T, 3, 2)
+    e0, e1 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    den = e0[:, 0] * e1[:, 1] - e1[:, 0] * e0[:, 1]
+    live = np.abs(den) > 1e-6
+    rng = np.random.default_rng(seed)
+    pix = np.stack([rng.integers(0, w, n_pixels), rng.integers(0, h, n_pixels)], axis=1)
+    colours = np.zeros((n_pixels, ta.shape[2]))
+    status = np.zeros(n_pixels, np.int8)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k, (x, y) in enumerate(pix):
+            d = np.array([x, y], np.float64) - tri[:, 0]
+            v = (d[:, 0] * e1[:, 1] - e1[:, 0] * d[:, 1]) / den
+            ww = (e0[:, 0] * d[:, 1] - d[:, 0] * e0[:, 1]) / den
+            low = np.where(live, np.minimum(np.minimum(1 - v - ww, v), ww), -np.inf)
+            inside = np.flatnonzero(low > 1e-3)
+            close = np.flatnonzero(low > -1e-3)
+            if close.size and (not inside.size or close[-1] != inside[-1]):
+                status[k] = -1  # the winning triangle is not clear-cut at float precision
+                continue
+            if inside.size:
+                i = inside[-1]
+                bary = barycentric([x, y], tri[i])
+                sa, sb = bary @ pa[corners[i]], bary @ pb[corners[i]]
+                colours[k] = (1 - t) * bilinear(ta, *sa) + t * bilinear(tb, *sb)
+                status[k] = 1
+            else:  # outside the charts: cross-dissolve at the same normalized position
+                u_, v_ = (x + 0.5) / w, (y + 0.5) / h
+                colours[k] = (1 - t) * bilinear(ta, u_ * wa - 0.5, v_ * ha - 0.5) + t * bilinear(
+                    tb, u_ * wb - 0.5, v_ * hb - 0.5
+                )
+    return pix, colours, status, (h, w)
+
+
+def test_morph_texture_at_half_matches_the_per_pixel_reference(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    m = facers.morph(a, b, 0.5)
+    assert m.texture is not None and m.uv_triangles is not None
+    corners = np.asarray(m.uv_triangles)
+    pix, ref, status, size = _face_reference(a, b, corners, 0.5, 300, seed=0)
+    assert m.texture.shape[:2] == size
+    got = m.texture[pix[:, 1], pix[:, 0]].astype(np.float64)
+    ok = status >= 0
+    assert ok.mean() > 0.9 and (status == 1).sum() > 150
+    # The kernel samples in float32 (the AVX2 path with 14-bit weights): within 1 level.
+    assert np.abs(got - ref)[ok].max() <= 1.0
+    # The same texture as the kernel on the shared table.
+    assert a.texture is not None and b.texture is not None
+    direct = facers.morph_texture(a.texture, a.uv, b.texture, b.uv, corners, 0.5)
+    np.testing.assert_array_equal(direct, m.texture)
+    # Interpolated size, rounded half up (t = 0.5 between 357 and 371 columns: 364).
+    assert m.texture.shape[1] == round(0.5 * a.texture.shape[1] + 0.5 * b.texture.shape[1])
+
+
+def test_morph_texture_leaves_no_holes_along_shared_edges(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    assert a.texture is not None and b.texture is not None
+    m = facers.morph(a, b, 0.5)
+    corners = np.asarray(m.uv_triangles)
+    for t in (0.5, 0.27):
+        _, mask = facers.morph_texture(
+            a.texture, a.uv, b.texture, b.uv, corners, t, return_mask=True
+        )
+        # A pixel left uncovered with all eight neighbours covered is a crack between two
+        # triangles (the charts have no holes that small).
+        covered = np.pad(mask, 1).astype(int)
+        neighbours = sum(
+            covered[1 + dy : covered.shape[0] - 1 + dy, 1 + dx : covered.shape[1] - 1 + dx]
+            for dy in (-1, 0, 1)
+            for dx in (-1, 0, 1)
+            if dy or dx
+        )
+        assert not (~mask & (neighbours == 8)).any()
+        # Every pixel the reference finds strictly inside a triangle is covered.
+        pix, _, status, _ = _face_reference(a, b, corners, t, 150, seed=1)
+        assert mask[pix[status == 1, 1], pix[status == 1, 0]].all()
+
+
+def test_shared_corner_table_takes_copies_from_either_face(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    assert a.uv_triangles is not None and b.uv_triangles is not None
+    shared = np.asarray(facers.morph(a, b, 0.5).uv_triangles)
+    tris = np.asarray(a.triangles)
+    a_copy = (a.uv_triangles != tris).any(axis=1)
+    b_copy = (b.uv_triangles != tris).any(axis=1)
+    assert (a_copy != b_copy).any()  # the faces straddle the seam differently
+    np.testing.assert_array_equal(shared[a_copy], a.uv_triangles[a_copy])
+    np.testing.assert_array_equal(shared[~a_copy], b.uv_triangles[~a_copy])
+
+
+def test_a_morph_poses_saves_and_loads(
+    faces: tuple[facers.Face, facers.Face], tmp_path: Any
+) -> None:
+    a, b = faces
+    m = facers.morph(a, b, 0.5)
+    happy = m.pose("happy")
+    moved = np.linalg.norm(happy - m.vertices, axis=1)
+    assert happy.shape == m.vertices.shape and moved.max() > 0.03
+    # Close to the lerp of the two posed faces (what morph_sequence renders): the muscle fields
+    # are recomputed on the intermediate mesh, a few percent of the displacement apart
+    # (measured: 3.3 % for happy, 0.8 % for surprise).
+    lerp = 0.5 * a.pose("happy") + 0.5 * b.pose("happy")
+    assert np.linalg.norm(happy - lerp, axis=1).max() < 0.06 * moved.max()
+    path = m.save(tmp_path / "half.face")
+    back = facers.load(path)
+    np.testing.assert_array_equal(back.vertices, m.vertices)
+    np.testing.assert_array_equal(back.pose("surprise"), m.pose("surprise"))
+    if back.texture is not None:  # the face file stores the texture (format version 2)
+        np.testing.assert_array_equal(back.texture, m.texture)
+        np.testing.assert_array_equal(back.uv_triangles, m.uv_triangles)
+
+
+def test_untextured_faces_morph_the_shape_only(faces: tuple[facers.Face, facers.Face]) -> None:
+    a, b = faces
+    a0, b0 = facers.morph(a, b, 0.0), facers.morph(a, b, 1.0)
+    for f in (a0, b0):
+        f.texture = f.uv = f.uv_triangles = None
+    m = facers.morph(a0, b0, 0.5)
+    assert m.texture is None and m.uv is None
+    frames = list(facers.morph_sequence(a0, b0, 2, size=32))
+    assert frames[0].shape == (32, 32, 3)
+    with pytest.raises(facers.InputError, match="face_b: has no texture"):
+        facers.morph(a, b0, 0.5)
+    with pytest.raises(facers.InputError, match="kind"):
+        facers.morph_sequence(a0, b0, 3, kind="texture")
+
+
+def _other_topology(face: facers.Face, *, extra_vertex: bool) -> facers.Face:
+    v = np.asarray(face.vertices)
+    t = np.asarray(face.triangles)
+    if extra_vertex:
+        v = np.vstack([v, v[:1]])
+        w = np.append(face.jaw.weights, 0.0)
+    else:
+        t = t.copy()
+        t[[0, 1]] = t[[1, 0]]
+        w = face.jaw.weights
+    head = facers.Head(
+        v, t, face.feature_lines, face.feature_line_views, face.feature_line_closed,
+        face.landmarks, face.muscle_specs, face.jaw._replace(weights=w),
+    )  # fmt: skip
+    return facers.Face(head, face.photos, face.projection, {})
+
+
+@pytest.mark.parametrize("extra_vertex", [True, False])
+def test_different_topology_is_refused(
+    faces: tuple[facers.Face, facers.Face], extra_vertex: bool
+) -> None:
+    a, _ = faces
+    other = _other_topology(a, extra_vertex=extra_vertex)
+    with pytest.raises(facers.InputError, match="different topology"):
+        facers.morph(a, other, 0.5)
+    with pytest.raises(facers.InputError, match="different topology"):
+        facers.morph_sequence(other, a, 10)
+
+
+@pytest.mark.parametrize("t", [-0.1, 1.0001, float("nan"), float("inf"), "half", None])
+def test_t_outside_the_unit_interval_is_refused(
+    faces: tuple[facers.Face, facers.Face], t: Any
+) -> None:
+    with pytest.raises(facers.InputError, match="^t: "):
+        facers.morph(*faces, t)
+
+
+@pytest.mark.parametrize("frames", [1, 0, -3, 2.5, "10", True, None])
+def test_bad_frame_counts_are_refused_at_the_call(
+    faces: tuple[facers.Face, facers.Face], frames: Any
+) -> None:
+    with pytest.raises(facers.InputError, match="^frames: "):
+        facers.morph_sequence(*faces, frames)  # raises before the first frame is asked for
+
+
+def test_bad_sequence_options_are_refused(faces: tuple[facers.Face, facers.Face]) -> None:
+    a, b = faces
+    with pytest.raises(facers.InputError, match="kind"):
+        facers.morph_sequence(a, b, 3, kind="video")  # type: ignore[call-overload]
+    with pytest.raises(facers.InputError, match="preset"):
+        facers.morph_sequence(a, b, 3, preset="smug")
+    with pytest.raises(facers.InputError, match="view"):
+        facers.morph_sequence(a, b, 3, view="under")
+    with pytest.raises(facers.InputError, match="preset"):
+        facers.morph_sequence(a, b, 3, kind="face", preset="happy")
+    with pytest.raises(facers.InputError, match="face_b"):
+        facers.morph(a, a.vertices, 0.5)  # type: ignore[arg-type]
+
+
+def test_sequence_kinds(faces: tuple[facers.Face, facers.Face]) -> None:
+    a, b = faces
+    assert a.texture is not None and b.texture is not None
+    textures = list(facers.morph_sequence(a, b, 3, kind="texture"))
+    np.testing.assert_array_equal(textures[1], facers.morph(a, b, 0.5).texture)
+    meshes = list(facers.morph_sequence(a, b, 5, kind="mesh", preset="sad"))
+    assert len(meshes) == 5 and meshes[0].dtype == np.float32
+    np.testing.assert_allclose(meshes[0], a.pose("sad"), atol=1e-6)
+    np.testing.assert_allclose(meshes[-1], b.pose("sad"), atol=1e-6)
+    np.testing.assert_allclose(meshes[2], 0.5 * a.pose("sad") + 0.5 * b.pose("sad"), atol=1e-6)
+    got = list(facers.morph_sequence(a, b, 3, kind="face"))
+    assert [f.report["morph"]["t"] for f in got] == [0.0, 0.5, 1.0]
+
+
+def test_image_sequence_uses_one_camera_and_renders_the_morph(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    seq = facers.morph_sequence(a, b, 4, size=96, view="three_quarter", preset="happy")
+    assert not isinstance(seq, list)
+    frames = list(seq)
+    assert len(frames) == 4 and all(f.shape == (96, 96, 3) for f in frames)
+    # The camera frames both faces, neutral and posed, once for the whole sequence.
+    pa, pb = a.pose("happy"), b.pose("happy")
+    both = np.concatenate([a.vertices, b.vertices, pa, pb])
+    cam = facers.Camera.for_view("three_quarter", both, size=96, margin=0.05)
+    for i, frame in ((0, frames[0]), (3, frames[3])):
+        face = (a, b)[i // 3]
+        want = facers.render(
+            (pa, pb)[i // 3], face.triangles, texture=face.texture, uv=face.uv,
+            uv_triangles=facers.morph(a, b, i / 3).uv_triangles, camera=cam,
+        )  # fmt: skip
+        assert np.abs(frame.astype(int) - want).max() <= 1
+    # Prefetching the next texture in a thread changes nothing.
+    same = list(facers.morph_sequence(a, b, 4, size=96, view="three_quarter", preset="happy",
+                                      prefetch=False))  # fmt: skip
+    for x, y in zip(frames, same, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_abandoned_sequence_stops_its_worker(faces: tuple[facers.Face, facers.Face]) -> None:
+    import threading
+
+    seq = facers.morph_sequence(*faces, 30, size=32)
+    next(seq)
+    seq.close()  # type: ignore[attr-defined]
+    assert not any(t.name.startswith("facers-morph") for t in threading.enumerate())
+
+
+# --- writing and the command line ---------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def face_files(faces: tuple[facers.Face, facers.Face], tmp_path_factory: Any) -> tuple[Any, Any]:
+    folder = tmp_path_factory.mktemp("faces")
+    return faces[0].save(folder / "a.face"), faces[1].save(folder / "b.face")
+
+
+def _video_frames(path: Any) -> list[NDArray[np.uint8]]:
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    assert cap.isOpened()
+    out = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        out.append(frame)
+    cap.release()
+    return out
+
+
+def test_cli_morph_writes_a_video(face_files: tuple[Any, Any], tmp_path: Any) -> None:
+    from facers.cli import main
+
+    out = tmp_path / "morph.mp4"
+    code = main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "7",
+                 "--size", "64", "--view", "three_quarter", "--preset", "happy",
+                 "--intensity", "0.5", "--fps", "12", "-o", str(out)])  # fmt: skip
+    assert code == 0
+    frames = _video_frames(out)
+    assert len(frames) == 7 and frames[0].shape == (64, 64, 3)
+    assert frames[3].std() > 10  # a head, not an empty frame
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["morph.mp4"]  # no temporary left
+
+
+def test_cli_morph_writes_png_frames(face_files: tuple[Any, Any], tmp_path: Any) -> None:
+    import cv2
+    from facers.cli import main
+
+    folder = tmp_path / "frames"
+    assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "3",
+                 "--size", "48", "-o", f"{folder}/"]) == 0  # fmt: skip
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
+    assert cv2.imread(str(folder / names[1])).shape == (48, 48, 3)
+    pattern = tmp_path / "m_%02d.png"
+    assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "2",
+                 "--size", "32", "-o", str(pattern)]) == 0  # fmt: skip
+    assert (tmp_path / "m_00.png").is_file() and (tmp_path / "m_01.png").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_write_morph_into_an_existing_folder_and_bad_targets(
+    faces: tuple[facers.Face, facers.Face], tmp_path: Any
+) -> None:
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("x")
+    got = facers.write_morph(*faces, folder, frames=2, size=32)
+    assert got == folder
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "frame_0000.png", "frame_0001.png", "keep.txt"
+    ]  # fmt: skip
+    for bad in ("m.gif", "m.png", str(tmp_path / "missing" / "m.mp4")):
+        with pytest.raises(facers.FacersIOError, match="path"):
+            facers.write_morph(*faces, bad, frames=2, size=32)
+    with pytest.raises(facers.InputError, match="fps"):
+        facers.write_morph(*faces, tmp_path / "m.mp4", frames=2, fps=0)
+
+
+def test_write_morph_failing_midway_leaves_nothing(
+    faces: tuple[facers.Face, facers.Face], tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # ``facers.morph`` is the function; the module is reached through the import system.
+    morph_module = importlib.import_module("facers.morph")
+    calls = {"n": 0}
+    real = morph_module._Pair.texture
+
+    def flaky(self: Any, t: float) -> NDArray[np.uint8]:
+        calls["n"] += 1
+        if calls["n"] > 2:
+            raise facers.InputError("texture: simulated failure")
+        return real(self, t)
+
+    monkeypatch.setattr(morph_module._Pair, "texture", flaky)
+    for target in (tmp_path / "m.mp4", tmp_path / "frames"):
+        calls["n"] = 0
+        with pytest.raises(facers.InputError, match="simulated"):
+            facers.write_morph(*faces, target, frames=5, size=32)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("damage", ["corrupt", "truncated", "missing"])
+def test_cli_morph_refuses_a_bad_face_file(
+    face_files: tuple[Any, Any], tmp_path: Any, damage: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from facers.cli import main
+
+    bad = tmp_path / "bad.face"
+    data = face_files[0].read_bytes()
+    if damage == "corrupt":
+        bad.write_bytes(data[:200] + bytes(4096) + data[4296:])
+    elif damage == "truncated":
+        bad.write_bytes(data[: len(data) // 2])
+    out = tmp_path / "morph.mp4"
+    assert main(["morph", str(bad), str(face_files[1]), "--size", "32", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("facers: error: ") and "bad.face" in err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == (["bad.face"] if damage != "missing" else [])
+
+
+def test_cli_morph_refuses_bad_numbers(
+    face_files: tuple[Any, Any], tmp_path: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from facers.cli import main
+
+    out = tmp_path / "morph.mp4"
+    args = ["morph", str(face_files[0]), str(face_files[1]), "-o", str(out)]
+    assert main([*args, "--frames", "1"]) == 2
+    assert "frames" in capsys.readouterr().err
+    assert not out.exists()

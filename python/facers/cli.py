@@ -13,6 +13,8 @@ from . import __version__
 from .errors import FacersError, InputError
 
 EPILOG = """examples:
+  facers demo -o facers-demo
+  facers morph a.face b.face --frames 60 -o morph.mp4
   facers express --preset happy --view front -o happy.png
   facers express --contact-sheet -o sheet.png
   facers express --animate -o expressions.mp4
@@ -203,6 +205,38 @@ def cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_morph(args: argparse.Namespace) -> int:
+    """Render the 3D morph between two faces (§4) as a video or PNG frames."""
+    from .customize import load
+    from .morph import write_morph
+
+    t0 = time.perf_counter()
+    face_a = load(args.face_a)
+    face_b = load(args.face_b)
+    path = write_morph(
+        face_a, face_b, args.output, frames=args.frames, view=args.view, size=args.size,
+        preset=args.preset, intensity=args.intensity, fps=args.fps,
+        progress=_progress("morphing"),
+    )  # fmt: skip
+    dt = time.perf_counter() - t0
+    print(
+        f"wrote {path if path.suffix else args.output}: {args.frames} frames, {args.view} view, "
+        f"{args.size} x {args.size} "
+        f"in {dt:.2f} s"
+    )
+    if face_a.texture is None:
+        print("  note: the faces have no texture (shape-only morph, rendered untextured)")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Run the end-to-end demo on two synthetic subjects."""
+    from .demo import run_demo
+
+    run_demo(args.output, size=args.size, frames=args.frames, progress=_progress("morphing"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``facers``."""
     from .render import VIEWS
@@ -283,6 +317,45 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)
+
+    from .expressions import PRESETS
+
+    p = sub.add_parser(
+        "morph",
+        help="render the 3D morph between two faces (video or PNG frames)",
+        description="Morph face A into face B (SPEC §4): shape, rig and texture (eq. 9) "
+        "interpolate from t = 0 to 1 over --frames frames, rendered with one fixed camera. "
+        "-o takes a .mp4/.avi video, a folder (frame_0000.png ...) or a PNG pattern with a "
+        "frame number (frames/m_%%03d.png). Nothing is left behind if it fails.",
+        epilog="examples:\n  facers morph a.face b.face --frames 60 -o morph.mp4\n"
+        "  facers morph a.face b.face --view three_quarter --preset happy -o morph.mp4\n"
+        "  facers morph a.face b.face --frames 30 --size 256 -o frames/",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("face_a", type=Path, help="the face at t = 0 (a .face file)")
+    p.add_argument("face_b", type=Path, help="the face at t = 1 (same generic head)")
+    p.add_argument("--frames", type=int, default=60, help="number of frames, ≥ 2 (default 60)")
+    p.add_argument("--view", choices=list(VIEWS), default="front", help="camera (default front)")
+    p.add_argument("--size", type=int, default=512, help="frame side in pixels (default 512)")
+    p.add_argument("--preset", choices=list(PRESETS), help="hold a Table 2 expression throughout")
+    p.add_argument("--intensity", type=float, default=1.0, help="scales the preset (default 1)")
+    p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
+    p.add_argument("-o", "--output", required=True, help=".mp4/.avi, a folder/, or a .png pattern")
+    p.set_defaults(handler=cmd_morph)
+
+    p = sub.add_parser(
+        "demo",
+        help="the whole method on two synthetic people, in under a minute",
+        description="Generate two synthetic subjects, write their photos, fit the head to "
+        "them, texture, save, pose in the six presets (contact sheets), export (OBJ + MTL + "
+        "PNG, .glb) and morph one into the other (morph.mp4). Prints every file written.",
+        epilog="examples:\n  facers demo\n  facers demo -o /tmp/demo --size 384 --frames 30",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("-o", "--output", default="facers-demo", help="folder (default facers-demo)")
+    p.add_argument("--size", type=int, default=512, help="photo side in pixels (default 512)")
+    p.add_argument("--frames", type=int, default=60, help="morph video frames (default 60)")
+    p.set_defaults(handler=cmd_demo)
     return parser
 
 

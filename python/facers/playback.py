@@ -35,6 +35,13 @@ def _label(image: NDArray[np.uint8], text: str) -> NDArray[np.uint8]:
     return out
 
 
+def _texture_args(head: Any) -> dict[str, Any]:
+    """The head's texture, uv and per-corner table for :func:`facers.render`, if it has one."""
+    if getattr(head, "texture", None) is None or getattr(head, "uv", None) is None:
+        return {}
+    return {"texture": head.texture, "uv": head.uv, "uv_triangles": head.uv_triangles}
+
+
 def _cameras(head: Any, views: Sequence[str], size: int) -> list[Camera]:
     # Frame on the neutral head with the jaw open, so no preset leaves the picture.
     opened = head.pose(jaw_deg=12.0)
@@ -56,7 +63,8 @@ def contact_sheet(
     Parameters
     ----------
     head : Head
-        Anything with ``pose``, ``vertices`` and ``triangles`` (and optionally a texture).
+        Anything with ``pose``, ``vertices`` and ``triangles``; a textured head (``texture``,
+        ``uv``, ``uv_triangles``) is drawn textured.
     presets : sequence of str or None
     views : sequence of str
         Named views (:data:`facers.VIEWS`).
@@ -68,12 +76,14 @@ def contact_sheet(
     (len(views)·size, len(presets)·size, 3) uint8
     """
     cams = _cameras(head, views, size)
+    tex = _texture_args(head)
     rows = []
     for cam in cams:
         tiles = []
         for preset in presets:
             posed = head.pose(preset, rule=rule, intensity=intensity)
-            tiles.append(_label(render(posed, head.triangles, camera=cam), preset or "neutral"))
+            image = render(posed, head.triangles, camera=cam, **tex)
+            tiles.append(_label(image, preset or "neutral"))
         rows.append(np.hstack(tiles))
     return np.vstack(rows)
 
@@ -104,12 +114,13 @@ def preset_tour(
     (cam,) = _cameras(head, [view], size)
     n = max(2, round(seconds_per_preset * fps))
     buf = np.empty_like(head.vertices)
+    tex = _texture_args(head)
     for p in presets:
         for i in range(n):
             # Up and back down within each preset's slot: 0 → 1 → 0.
             w = _smooth(1.0 - abs(2.0 * i / (n - 1) - 1.0))
             posed = head.pose(p, intensity=w, rule=rule, out=buf)
-            yield _label(render(posed, head.triangles, camera=cam), p)
+            yield _label(render(posed, head.triangles, camera=cam, **tex), p)
 
 
 def write_video(
