@@ -526,7 +526,7 @@ def test_different_topology_is_refused(
 def test_t_outside_the_unit_interval_is_refused(
     faces: tuple[facers.Face, facers.Face], t: Any
 ) -> None:
-    with pytest.raises(facers.InputError, match="^t: "):
+    with pytest.raises(facers.InputError, match=r"^t: "):
         facers.morph(*faces, t)
 
 
@@ -534,7 +534,7 @@ def test_t_outside_the_unit_interval_is_refused(
 def test_bad_frame_counts_are_refused_at_the_call(
     faces: tuple[facers.Face, facers.Face], frames: Any
 ) -> None:
-    with pytest.raises(facers.InputError, match="^frames: "):
+    with pytest.raises(facers.InputError, match=r"^frames: "):
         facers.morph_sequence(*faces, frames)  # raises before the first frame is asked for
 
 
