@@ -80,6 +80,16 @@ def main() -> None:
     fps = FRAMES / seq_s
     print(f"facers morph_sequence {FRAMES} frames, {TEXTURE}² textures, {RENDER}² renders: "
           f"{fps:.1f} frames/s (median of {runs} runs) [target ≥ 50]")  # fmt: skip
+    # CPU time does not depend on what else the machine runs: its frames/s on two idle cores
+    # would be at most 2 / (CPU seconds per frame), if both kernels kept both cores busy.
+    cpu = []
+    for _ in range(3):
+        c0 = time.process_time()
+        facers_sequence(a, b)
+        cpu.append((time.process_time() - c0) / FRAMES)
+    cpu_frame = statistics.median(cpu)
+    print(f"  CPU time: {cpu_frame * 1e3:.1f} ms per frame (both threads), so at most "
+          f"{2 / cpu_frame:.0f} frames/s on 2 idle cores")  # fmt: skip
     no_pf = median_seconds(lambda: facers_sequence(a, b, prefetch=False), repeat=3, warmup=0)
     print(f"  without the prefetch thread: {FRAMES / no_pf:.1f} frames/s")
 
