@@ -334,11 +334,11 @@ def test_morph_texture_end_points_reproduce_the_faces(
         assert m.texture is not None and face.texture is not None and m.uv is not None
         assert m.texture.shape == face.texture.shape
         np.testing.assert_array_equal(m.uv, face.uv)
-        # Each covered pixel samples its own face at itself through the barycentric map, in
-        # float32: a sample point within ~1e-5 px of a texel centre, so the value is the texel's
-        # except where that error tips the rounding of an exact .5 (the AVX2 path's 14-bit
-        # weights): at most 1 level, on a handful of pixels (measured: 0 at t = 0, 1 of 95 000
-        # at t = 1).
+        # Each covered pixel samples its own face at itself through the barycentric map in
+        # float32: the sample point lands within float32 error of the texel centre (more in
+        # sliver triangles), so the value is the texel's but for a rounding that error tips: at
+        # most 1 level, on a handful of values (measured: none at t = 0, 1 of 285 000 channel
+        # values at t = 1).
         diff = np.abs(m.texture.astype(int) - face.texture)
         assert diff.max() <= 1
         assert (diff > 0).mean() < 1e-4
