@@ -12,7 +12,9 @@ so it still fits). The generic head's topology: 26 331 vertices, 52 666 triangle
   ``bench_morph.opencv_per_triangle``), then the same render. It takes seconds per frame on
   this mesh, so its frames/s is measured on a few frames of the sequence (t = 0, ½, 1).
 
-Video encoding (OpenCV ``mp4v``) is measured separately on the rendered frames.
+Also measured: the sequence with ``method="direct"`` (eq. 9 evaluated at the render's sample
+points: two renders per frame, blended, no intermediate texture). Video encoding (OpenCV
+``mp4v``) is measured separately on the rendered frames.
 
 Run: ``python benches/bench_sequence.py``.
 """
@@ -90,6 +92,13 @@ def main() -> None:
     cpu_frame = statistics.median(cpu)
     print(f"  CPU time: {cpu_frame * 1e3:.1f} ms per frame (both threads), so at most "
           f"{2 / cpu_frame:.0f} frames/s on 2 idle cores")  # fmt: skip
+    direct = median_seconds(lambda: facers_sequence(a, b, method="direct"), repeat=3, warmup=0)
+    print(f"  method='direct' (eq. 9 at the render's samples: two renders, blended): "
+          f"{FRAMES / direct:.1f} frames/s")  # fmt: skip
+    c0 = time.process_time()
+    facers_sequence(a, b, method="direct")
+    cpu_direct = (time.process_time() - c0) / FRAMES
+    print(f"    CPU time: {cpu_direct * 1e3:.1f} ms per frame")
     no_pf = median_seconds(lambda: facers_sequence(a, b, prefetch=False), repeat=3, warmup=0)
     print(f"  without the prefetch thread: {FRAMES / no_pf:.1f} frames/s")
 

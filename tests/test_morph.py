@@ -592,6 +592,25 @@ def test_image_sequence_uses_one_camera_and_renders_the_morph(
         np.testing.assert_array_equal(x, y)
 
 
+def test_direct_method_evaluates_eq9_at_the_render_samples(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    a, b = faces
+    kw: dict[str, Any] = {"size": 128, "view": "three_quarter", "preset": "happy"}
+    tex = list(facers.morph_sequence(a, b, 3, **kw))
+    direct = list(facers.morph_sequence(a, b, 3, method="direct", **kw))
+    # The end points are single renders of one face: the same image as through its texture.
+    for i in (0, 2):
+        assert np.abs(tex[i].astype(int) - direct[i]).max() <= 1
+    # In between they differ by the intermediate texture's resampling, and where the uv mesh
+    # folds (eyeballs under the lids, the inner lips) the texture keeps one triangle's colours:
+    # measured mean 0.4 levels, 99th percentile 4 at 256².
+    diff = np.abs(tex[1].astype(int) - direct[1])
+    assert diff.mean() < 1.5 and np.percentile(diff, 95) <= 6
+    with pytest.raises(facers.InputError, match="method"):
+        facers.morph_sequence(a, b, 3, method="fast")
+
+
 def test_abandoned_sequence_stops_its_worker(faces: tuple[facers.Face, facers.Face]) -> None:
     import threading
 
@@ -653,6 +672,10 @@ def test_cli_morph_writes_png_frames(face_files: tuple[Any, Any], tmp_path: Any)
     assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "2",
                  "--size", "32", "-o", str(pattern)]) == 0  # fmt: skip
     assert (tmp_path / "m_00.png").is_file() and (tmp_path / "m_01.png").is_file()
+    direct = tmp_path / "d"
+    assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "2",
+                 "--size", "32", "--method", "direct", "-o", str(direct)]) == 0  # fmt: skip
+    assert len(list(direct.iterdir())) == 2
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 

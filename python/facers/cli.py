@@ -216,7 +216,7 @@ def cmd_morph(args: argparse.Namespace) -> int:
     path = write_morph(
         face_a, face_b, args.output, frames=args.frames, view=args.view, size=args.size,
         preset=args.preset, intensity=args.intensity, fps=args.fps,
-        progress=_progress("morphing"),
+        progress=_progress("morphing"), method=args.method,
     )  # fmt: skip
     dt = time.perf_counter() - t0
     print(
@@ -329,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
         "frame number (frames/m_%%03d.png). Nothing is left behind if it fails.",
         epilog="examples:\n  facers morph a.face b.face --frames 60 -o morph.mp4\n"
         "  facers morph a.face b.face --view three_quarter --preset happy -o morph.mp4\n"
-        "  facers morph a.face b.face --frames 30 --size 256 -o frames/",
+        "  facers morph a.face b.face --frames 30 --size 256 -o frames/\n"
+        "  facers morph a.face b.face --method direct -o morph.mp4",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("face_a", type=Path, help="the face at t = 0 (a .face file)")
@@ -340,6 +341,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", choices=list(PRESETS), help="hold a Table 2 expression throughout")
     p.add_argument("--intensity", type=float, default=1.0, help="scales the preset (default 1)")
     p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
+    p.add_argument(
+        "--method", choices=["texture", "direct"], default="texture",
+        help="texture: render the eq. 9 texture (default); direct: eq. 9 at the render's "
+        "samples, two renders blended (faster, no artefacts where the uv mesh folds)",
+    )  # fmt: skip
     p.add_argument("-o", "--output", required=True, help=".mp4/.avi, a folder/, or a .png pattern")
     p.set_defaults(handler=cmd_morph)
 

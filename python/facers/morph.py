@@ -427,6 +427,7 @@ def morph_sequence(
     view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
     intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
     light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+    method: str = ...,
 ) -> Iterator[NDArray[np.uint8]]: ...  # fmt: skip
 @overload
 def morph_sequence(
@@ -434,6 +435,7 @@ def morph_sequence(
     view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
     intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
     light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+    method: str = ...,
 ) -> Iterator[NDArray[np.float32]]: ...  # fmt: skip
 @overload
 def morph_sequence(
@@ -441,6 +443,7 @@ def morph_sequence(
     view: str = ..., size: int | tuple[int, int] = ..., preset: str | None = ...,
     intensity: float = ..., rule: str = ..., camera: Camera | None = ...,
     light: Light | None = ..., background: Any = ..., prefetch: bool = ...,
+    method: str = ...,
 ) -> Iterator[Face]: ...  # fmt: skip
 
 
@@ -459,6 +462,7 @@ def morph_sequence(
     light: Light | None = None,
     background: Any = (24, 24, 28),
     prefetch: bool = True,
+    method: str = "texture",
 ) -> Iterator[Any]:
     """Frames of the morph from ``face_a`` to ``face_b``, lazily: frame i is at
     ``t = i / (frames − 1)``.
@@ -468,6 +472,18 @@ def morph_sequence(
     camera for the whole sequence (framed on both faces, neutral and posed), so the video does
     not jitter; with ``prefetch`` the next frame's texture is morphed in a worker thread while
     this frame renders (both kernels release the GIL).
+
+    **Two ways to an image** (``method``). ``"texture"`` (the default) renders the intermediate
+    texture of eq. 9, as :func:`morph` makes it. ``"direct"`` evaluates eq. 9 at the render's
+    own sample points instead: the mesh at t is rendered once with texture A and A's uv and
+    once with texture B and B's uv, and the two images are blended with weights 1 − t and t.
+    A screen pixel interpolates both uv tables with the same barycentric weights, so it samples
+    ``C_A(u·P1A + v·P2A + w·P3A)`` and ``C_B(u·P1B + …)``: eq. 9 at that point, without the
+    intermediate texture's pixel grid (one bilinear resampling fewer; shading is linear in the
+    colour, so blending after it changes only the rounding, at most 1 level). Where the
+    intermediate uv mesh folds over itself, the texture keeps one triangle's colours; "direct"
+    keeps each triangle's own. It costs two renders and no texture morph per frame (about half
+    the CPU time at 1024² textures and 512² renders, ``benches/bench_sequence.py``).
 
     **Posing.** With a ``preset``, both faces are posed once (their muscle players, eqs. 5–8)
     and each frame is the lerp of the two posed meshes. That is exactly posing the morph with
@@ -504,7 +520,9 @@ def morph_sequence(
     background : RGB
         Colour of empty pixels.
     prefetch : bool
-        Morph the next texture in a worker thread (image kind).
+        Image kind, ``"texture"`` method: morph the next texture in a worker thread.
+    method : {"texture", "direct"}
+        Image kind: render the eq. 9 texture, or evaluate eq. 9 at the render's samples (above).
 
     Yields
     ------
@@ -540,7 +558,34 @@ def morph_sequence(
     lit = Light() if light is None else light
     if not isinstance(lit, Light):
         raise InputError(f"light: expected a facers.Light, got {type(lit).__name__}")
+    if method not in ("texture", "direct"):
+        raise InputError(f"method: expected 'texture' or 'direct', got {method!r}")
+    if method == "direct" and pair.textured:
+        return _direct_images(pair, pa, pb, ts, camera, lit, background)
     return _images(pair, pa, pb, ts, camera, lit, background, prefetch)
+
+
+def _direct_images(
+    pair: _Pair, pa: NDArray[np.float32], pb: NDArray[np.float32], ts: list[float],
+    camera: Camera, light: Light, background: Any,
+) -> Iterator[NDArray[np.uint8]]:  # fmt: skip
+    """The ``"direct"`` image frames: eq. 9 at the render's samples (two renders, blended)."""
+    import cv2
+
+    sources = ((pair.ta, pair.ua), (pair.tb, pair.ub))
+    for t in ts:
+        v = _lerp(pa, pb, t)
+        images = []
+        for (tex, uv), weight in zip(sources, (1.0 - t, t), strict=True):
+            if weight > 0.0:
+                images.append(
+                    render(v, pair.triangles, texture=tex, uv=uv, uv_triangles=pair.corners,
+                           camera=camera, light=light, background=background)
+                )  # fmt: skip
+        if len(images) == 1:
+            yield images[0]
+        else:  # rounds to nearest, as the kernels do
+            yield np.asarray(cv2.addWeighted(images[0], 1.0 - t, images[1], t, 0.0), np.uint8)
 
 
 def _images(
@@ -671,6 +716,7 @@ def write_morph(
     intensity: float = 1.0,
     fps: float = 30.0,
     progress: Callable[[int, int | None], None] | None = None,
+    method: str = "texture",
 ) -> Path:
     """Render the morph from ``face_a`` to ``face_b`` (:func:`morph_sequence`, kind
     ``"image"``) and write it, atomically: nothing appears at ``path`` unless every frame was
@@ -694,6 +740,9 @@ def write_morph(
         Video frame rate (> 0; checked for PNG output too).
     progress : callable(i, total), optional
         Called after each frame is written.
+    method : {"texture", "direct"}
+        Render the eq. 9 texture, or evaluate eq. 9 at the render's samples
+        (:func:`morph_sequence`).
 
     Returns
     -------
@@ -714,7 +763,7 @@ def write_morph(
     n = _as_frames(frames)
     seq = morph_sequence(
         face_a, face_b, n, kind="image", view=view, size=size, preset=preset,
-        intensity=intensity,
+        intensity=intensity, method=method,
     )  # fmt: skip
     if mode == "video":
         from .playback import write_video
