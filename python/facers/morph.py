@@ -34,15 +34,16 @@ covered pixel samples A at itself).
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
 
 Measured (``benches/bench_sequence.py``: two fitted synthetic faces, 52 666 triangles, 1024²
-textures, 512² renders, 60 frames; the 2-core machine shared with other jobs, load average
-4–7): 16.7 frames/s for ``morph_sequence(kind="image")`` (target 50), 136× the same sequence
-with OpenCV per-triangle textures (0.12 frames/s); video encoding alone 520 frames/s. CPU time
-is 76 ms per frame, so even two idle cores would give at most 26 frames/s: the eq. 9 kernel
-spends ~46 ms of one core per 1024² texture on this mesh against ~6 ms for the same pixels in
-two large triangles, because the face's uv triangles are small (408 000 row spans of 2.5 pixels
-on average, ~70 ns of overhead each), and the 13 % of pixels outside the charts take the
-per-pixel cross-dissolve path (~50 ns a pixel); the 512² render takes ~15 ms more. Closing the
-gap is kernel work (a span path for the cross-dissolve, cheaper short spans), not this module's.
+textures, 512² renders, 60 frames; three runs on the 2-core machine while other jobs kept its
+load average at 4–5): ``morph_sequence(kind="image")`` 10–17 frames/s (target 50), 66–136×
+the same sequence with OpenCV per-triangle textures (0.10–0.15 frames/s); ``method="direct"``
+16–21 frames/s; video encoding alone 280–520 frames/s. CPU time is 76–101 ms per frame (the
+``"direct"`` method 43–54 ms), so two idle cores would give at most ~25 (~45) frames/s: the
+eq. 9 kernel spends ~45 ms of one core per 1024² texture on this mesh against ~6 ms for the
+same pixels in two large triangles, because the face's uv triangles are small (408 000 row
+spans of 2.5 pixels on average, ~70 ns of overhead each) and the 13 % of pixels outside the
+charts take the per-pixel cross-dissolve path (~50 ns a pixel, 7× the span kernels); the 512²
+render takes ~15 ms more. Closing the gap is kernel work, not this module's.
 """
 
 from __future__ import annotations
