@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import __version__
 from .errors import FacersError, InputError
+
+if TYPE_CHECKING:
+    from .customize import Face
 
 EPILOG = """examples:
   facers express --preset happy --view front -o happy.png
@@ -141,8 +145,23 @@ def fit_outputs(output: str | Path) -> dict[str, Path]:
     return out
 
 
-def cmd_fit(args: argparse.Namespace) -> int:
-    """Customize the generic head to three photos; write the face, overlays and report."""
+def run_fit(
+    front: str | os.PathLike[str],
+    left: str | os.PathLike[str],
+    right: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    fix_orientation: bool = False,
+    snakes: bool = True,
+    sigma: float | None = None,
+) -> tuple[Face, dict[str, Path]]:
+    """What ``facers fit`` does, as a function: customize the generic head to three photos and
+    write the face, the overlays and the report (:func:`fit_outputs`), all or nothing.
+
+    The arguments are those of :func:`facers.customize.customize`; ``output`` is the ``.face``
+    path. Returns the face and the written paths (keys of :func:`fit_outputs`).
+    """
     import json
 
     import cv2
@@ -151,27 +170,26 @@ def cmd_fit(args: argparse.Namespace) -> int:
     from .customize import _write_face, customize, overlay
     from .normalize import load_photo
 
-    t0 = time.perf_counter()
-    targets = fit_outputs(args.output)
+    targets = fit_outputs(Path(output))
     for key, path in targets.items():
         output_path(path, "--output" if key == "face" else f"--output ({key})")
     photos = {
-        "front": load_photo(args.front, "front"),
-        "left": load_photo(args.left, "left"),
-        "right": load_photo(args.right, "right"),
+        "front": load_photo(front, "front"),
+        "left": load_photo(left, "left"),
+        "right": load_photo(right, "right"),
     }
     face = customize(
-        photos["front"], photos["left"], photos["right"], keypoints=args.keypoints,
-        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+        photos["front"], photos["left"], photos["right"], keypoints=keypoints,
+        fix_orientation=fix_orientation, snakes=snakes, sigma=sigma,
     )  # fmt: skip
-    if args.fix_orientation and any("swapped" in n for n in face.report["normalization"]):
+    if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
         photos["left"], photos["right"] = photos["right"], photos["left"]
     for view in ("left", "right"):
-        if args.fix_orientation and any(
+        if fix_orientation and any(
             n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
         ):
             photos[view] = photos[view][:, ::-1]
-    inputs = {"front": str(args.front), "left": str(args.left), "right": str(args.right)}
+    inputs = {"front": str(front), "left": str(left), "right": str(right)}
     report = {"inputs": inputs, **face.report}
     keys = list(targets)
     with atomic_outputs(*targets.values()) as temps:
@@ -184,6 +202,16 @@ def cmd_fit(args: argparse.Namespace) -> int:
                 raise InputError(f"cannot encode the {view} overlay")
             tmp[view].write_bytes(data.tobytes())
         tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
+    return face, targets
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    """Customize the generic head to three photos; write the face, overlays and report."""
+    t0 = time.perf_counter()
+    face, targets = run_fit(
+        args.front, args.left, args.right, args.output, keypoints=args.keypoints,
+        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+    )  # fmt: skip
     dt = time.perf_counter() - t0
     res = [
         r["residual_px"]
