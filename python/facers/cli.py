@@ -22,6 +22,7 @@ EPILOG = """examples:
   facers express --animate -o expressions.mp4
   facers export --preset surprise -o surprise.glb
   facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face
+  facers batch jobs.jsonl -o outdir --jobs 2
 """
 
 
@@ -46,7 +47,7 @@ def _contractions(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def _progress(label: str) -> Any:
+def _progress(label: str, unit: str = "frame") -> Any:
     """A progress callback printing to stderr (tqdm when it is installed)."""
     try:
         from tqdm import tqdm
@@ -56,7 +57,7 @@ def _progress(label: str) -> Any:
 
     def update(i: int, total: int | None) -> None:
         if "bar" not in bar:
-            bar["bar"] = tqdm(total=total, desc=label, unit="frame", leave=False)
+            bar["bar"] = tqdm(total=total, desc=label, unit=unit, leave=False)
         bar["bar"].update(1)
         if total is not None and i >= total:
             bar["bar"].close()
@@ -231,6 +232,28 @@ def cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_batch(args: argparse.Namespace) -> int:
+    """Run a jobs file in parallel; print a summary; non-zero if a job failed or a line was bad."""
+    from .batch import REPORT_NAME, run_batch
+
+    report = run_batch(
+        args.jobs_file, args.output, workers=args.jobs, force=args.force,
+        progress=_progress("jobs", unit="job"),
+    )  # fmt: skip
+    for err in report.bad_lines:
+        print(f"facers: bad line: {err}", file=sys.stderr)
+    for r in report.failed:
+        print(f"facers: job {r.id!r} (line {r.line}) failed: {r.error}", file=sys.stderr)
+    print(
+        f"batch: {len(report.done)} done, {len(report.skipped)} skipped, "
+        f"{len(report.failed)} failed, {len(report.bad_lines)} bad lines in "
+        f"{report.wall_seconds:.1f} s ({report.workers} workers x "
+        f"{report.threads_per_worker} threads)"
+    )
+    print(f"  report: {report.outdir / REPORT_NAME}")
+    return 0 if report.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``facers``."""
     from .render import VIEWS
@@ -311,6 +334,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)
+
+    p = sub.add_parser(
+        "batch",
+        help="run many fit/render jobs from a JSON Lines file, in parallel",
+        description="Run the jobs of JOBS_FILE (one JSON object per line; blank lines and "
+        "# comments are ignored) in parallel worker processes, writing into OUTDIR. Every "
+        "line is checked first; a bad line is reported with its number and the rest run. "
+        "Jobs whose .face input is another job's output run after it. Finished jobs are "
+        "skipped on a rerun (OUTDIR/batch-manifest.json) unless --force; a failed job is "
+        "reported and the others go on. Writes OUTDIR/batch-report.json. Exit status 1 if "
+        "a job failed or a line was bad.",
+        epilog="""jobs (fields: type, default; * required):
+  fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
+          (false), snakes (true), sigma (null), output ("<id>.face"; overlays and
+          <stem>.report.json beside it, as facers fit writes)
+  render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),
+          view ("front"), size (512), output ("<id>.png"; .png or .jpg)
+  every   kind*, id ("<kind>-<line>"; letters, digits, . _ -)
+input paths are relative to the jobs file's folder, except a .face input equal to another
+job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
+
+example jobs.jsonl:
+  {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
+  {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
+
+examples:
+  facers batch jobs.jsonl -o out
+  facers batch jobs.jsonl -o out --jobs 1 --force""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("jobs_file", type=Path, help="the jobs file (.jsonl)")
+    p.add_argument(
+        "-o", "--output", required=True, type=Path, metavar="OUTDIR", help="the output folder"
+    )
+    p.add_argument(
+        "-j", "--jobs", type=int, default=None, metavar="N",
+        help="worker processes (default: one per core); each gets cores/N Rust threads",
+    )  # fmt: skip
+    p.add_argument("--force", action="store_true", help="re-run jobs finished by an earlier run")
+    p.set_defaults(handler=cmd_batch)
     return parser
 
 
