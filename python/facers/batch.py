@@ -1,4 +1,4 @@
-"""Many fit / morph / render jobs at once, in parallel on this machine (``facers batch``).
+"""Many fit, morph and render jobs at once, in parallel on this machine (``facers batch``).
 
 :func:`run_batch` reads a jobs file, checks every line, runs the valid jobs in worker processes
 (dependencies first), skips jobs finished by an earlier run, and writes a report.
@@ -17,6 +17,16 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
                                                     <stem>.front.png, .left.png, .right.png
                                                     and <stem>.report.json
+    morph   a, b                path, required      two ``.face`` files of one topology
+            frames              int ≥ 2, 60         t = i / (frames − 1), both ends included
+            view                str, "front"        one of :data:`facers.VIEWS`
+            size                int, 512            frame side in pixels
+            preset              str, null           a Table 2 preset both faces wear
+            intensity           number, 1.0         scales the preset
+            fps                 number > 0, 30      video frame rate
+            output              path, "<id>.mp4"    ``.mp4``/``.avi``, or a folder name without
+                                                    a suffix for PNG frames (frame_0000.png …);
+                                                    written by :func:`facers.morph.write_morph`
     render  face                path, required      a ``.face`` file
             preset              str, null           a Table 2 preset (happy, angry, ...)
             intensity           number, 1.0         scales muscles and jaw
@@ -27,18 +37,21 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
 
 For example::
 
-    # two people, then a render of one of them
+    # two people, a morph between them, a render of one
     {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
     {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
+    {"id": "ab", "kind": "morph", "a": "alice.face", "b": "bob.face", "frames": 60}
     {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
 
 Rules:
 
 - ``id``: letters, digits, ``.``, ``_`` and ``-``, not starting with ``.``; default
-  ``<kind>-<line number>`` (the render above is ``render-4``); unique in the file.
+  ``<kind>-<line number>`` (the render above is ``render-5``); unique in the file.
 - Input paths are absolute or relative to the jobs file's folder, except that a relative
-  ``.face`` input (``face``) equal to another job's ``output`` names that job's output in the
-  output folder: the job then runs after that one, and fails without running if it failed.
+  ``.face`` input (``a``, ``b``, ``face``) equal to another job's ``output`` names that job's
+  output in the output folder: the job then runs after that one, and fails without running if
+  that one failed. (Only fit jobs write ``.face`` files and they read none, so there are no
+  cycles.)
 - ``output`` is relative to the output folder (sub-folders are made) and must stay inside it;
   no two jobs may write the same file.
 - Unknown fields are errors (a misspelt optional field would otherwise be silently ignored).
@@ -51,11 +64,14 @@ Processes and threads
 ---------------------
 The jobs run in ``workers`` processes (default: one per core) started with the ``spawn`` method:
 forking a process whose Rust (rayon) thread pool is running can deadlock (STYLE.md, habit 10),
-and the caller's pool may well be running. Each worker gets ``cores // workers`` (at least 1)
-Rust threads: its initializer sets ``RAYON_NUM_THREADS``, which rayon reads when it builds its
-global pool, on a worker's first kernel call (importing facers does not build it); it also sets
-OpenCV's thread count. (OpenBLAS, loaded with numpy before the initializer runs, keeps its
-threads; facers only gives it small matrices.)
+and the caller's pool may well be running. Each worker gets ``cores // workers`` threads (at
+least 1) so that the workers do not oversubscribe the cores: it is started with
+``RAYON_NUM_THREADS``, ``OMP_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` set to that number
+(OpenBLAS reads its variable when numpy loads, before any facers code runs in the worker), and
+its initializer sets ``RAYON_NUM_THREADS`` again (rayon reads it when it builds its global pool,
+at the worker's first kernel call; importing facers does not build it) and OpenCV's thread
+count. The report records each worker's thread count: with 2 workers on 2 cores a worker has 2
+threads, its main thread and one rayon thread (tests/test_batch.py checks it).
 
 Resuming
 --------
@@ -232,6 +248,13 @@ def _keypoints(value: Any) -> Any:
     return _path(".json")(value)
 
 
+def _morph_output(value: Any) -> str:
+    s = _string(value)
+    if Path(s).suffix.lower() not in (".mp4", ".avi", ""):
+        raise _Bad(f"expected a .mp4 or .avi video, or a folder name without a suffix, got {s!r}")
+    return s
+
+
 def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
     from .expressions import PRESETS
     from .render import MAX_SIDE, VIEWS
@@ -249,6 +272,17 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "sigma": (_nullable(_positive), None),
             "output": (_path(".face"), "{id}.face"),
         },
+        "morph": {
+            "a": (face, _REQUIRED),
+            "b": (face, _REQUIRED),
+            "frames": (_integer(2), 60),
+            "view": (_choice(VIEWS), "front"),
+            "size": (size, 512),
+            "preset": (_nullable(_choice(PRESETS)), None),
+            "intensity": (_number, 1.0),
+            "fps": (_positive, 30.0),
+            "output": (_morph_output, "{id}.mp4"),
+        },
         "render": {
             "face": (face, _REQUIRED),
             "preset": (_nullable(_choice(PRESETS)), None),
@@ -264,10 +298,11 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
 #: The job kinds and, per kind, the fields that are input files.
 _INPUTS: dict[str, tuple[str, ...]] = {
     "fit": ("front", "left", "right", "keypoints"),
+    "morph": ("a", "b"),
     "render": ("face",),
 }
 #: The input fields that may name another job's output.
-_FACE_INPUTS = frozenset({"face"})
+_FACE_INPUTS = frozenset({"a", "b", "face"})
 #: The job kinds a jobs file may use.
 KINDS: tuple[str, ...] = tuple(_INPUTS)
 
@@ -519,6 +554,15 @@ def _execute(task: _Task) -> None:
             uv=face.uv, uv_triangles=face.uv_triangles,
         )  # fmt: skip
         write_image(task.output, image, "output")
+    elif task.kind == "morph":
+        from .customize import load
+        from .morph import write_morph
+
+        write_morph(
+            load(inputs["a"]), load(inputs["b"]), task.output, frames=f["frames"],
+            view=f["view"], size=f["size"], preset=f["preset"], intensity=f["intensity"],
+            fps=f["fps"],
+        )  # fmt: skip
     else:  # parse_jobs only lets KINDS through
         raise InputError(f"kind: unknown job kind {task.kind!r}")
 

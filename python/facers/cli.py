@@ -337,7 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "batch",
-        help="run many fit/render jobs from a JSON Lines file, in parallel",
+        help="run many fit/morph/render jobs from a JSON Lines file, in parallel",
         description="Run the jobs of JOBS_FILE (one JSON object per line; blank lines and "
         "# comments are ignored) in parallel worker processes, writing into OUTDIR. Every "
         "line is checked first; a bad line is reported with its number and the rest run. "
@@ -349,6 +349,8 @@ def build_parser() -> argparse.ArgumentParser:
   fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
           (false), snakes (true), sigma (null), output ("<id>.face"; overlays and
           <stem>.report.json beside it, as facers fit writes)
+  morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),
+          intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG frames)
   render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),
           view ("front"), size (512), output ("<id>.png"; .png or .jpg)
   every   kind*, id ("<kind>-<line>"; letters, digits, . _ -)
@@ -357,6 +359,8 @@ job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
 
 example jobs.jsonl:
   {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
+  {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
+  {"id": "ab", "kind": "morph", "a": "alice.face", "b": "bob.face", "frames": 60}
   {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
 
 examples:
