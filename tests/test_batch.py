@@ -113,9 +113,11 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
     assert morph.inputs["b"] == tmp_path.resolve() / "b.face" and morph.fields["frames"] == 60
 
 
-def test_parse_missing_jobs_file(tmp_path: Path) -> None:
+def test_parse_missing_jobs_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(FacersIOError, match="no such file"):
         parse_jobs(tmp_path / "nope.jsonl")
+    assert main(["batch", str(tmp_path / "nope.jsonl"), "-o", str(tmp_path / "out")]) == 2
+    assert not (tmp_path / "out").exists() and "nope.jsonl: no such file" in capsys.readouterr().err
     with pytest.raises(InputError, match="workers"):
         run_batch(_write_jobs(tmp_path / "j.jsonl", []), tmp_path / "out", workers=0)
 

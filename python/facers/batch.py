@@ -769,6 +769,11 @@ def run_batch(
         The jobs file cannot be read, or the output folder cannot be made or written.
     InputError
         ``workers`` < 1.
+
+    Notes
+    -----
+    The ``spawn`` workers import the caller's main module: in a script, call this under
+    ``if __name__ == "__main__":`` (otherwise every job fails with "a worker process died").
     """
     t0 = time.perf_counter()
     if workers is not None and (isinstance(workers, bool) or workers < 1):
