@@ -122,6 +122,17 @@ def test_parse_missing_jobs_file(tmp_path: Path, capsys: pytest.CaptureFixture[s
         run_batch(_write_jobs(tmp_path / "j.jsonl", []), tmp_path / "out", workers=0)
 
 
+def _video_frames(path: Path) -> list[Any]:
+    video = cv2.VideoCapture(str(path))
+    try:
+        frames = []
+        while (frame := video.read())[0]:
+            frames.append(frame[1])
+    finally:
+        video.release()
+    return frames
+
+
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("batch_inputs")
@@ -187,14 +198,9 @@ def test_batch_outputs_are_valid(batch: tuple[Path, Path, dict[str, Any]]) -> No
         assert facers.load(outdir / face).n_vertices == generic.n_vertices
     image = cv2.imread(str(outdir / "smile.png"))
     assert image is not None and image.shape == (96, 96, 3) and image.std() > 5
-    video = cv2.VideoCapture(str(outdir / "ab.mp4"))
-    try:
-        frames = []
-        while (frame := video.read())[0]:
-            frames.append(frame[1])
-    finally:
-        video.release()
+    frames = _video_frames(outdir / "ab.mp4")
     assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
+    assert abs(frames[0].astype(float) - frames[2].astype(float)).mean() > 0.5  # alice ≠ bob
     assert report["bad_lines"] == [
         {"line": 7, "message": "not valid JSON (Expecting value at column 28)"}
     ]
@@ -234,15 +240,18 @@ def test_rerun_skips_finished_jobs(batch: tuple[Path, Path, dict[str, Any]]) -> 
     assert before == {p: p.stat().st_mtime_ns for p in outdir.rglob("*.face")}
 
 
-def test_changed_job_runs_again(batch: tuple[Path, Path, dict[str, Any]]) -> None:
+def test_changed_jobs_run_again(batch: tuple[Path, Path, dict[str, Any]]) -> None:
     jobs_file, outdir, _ = batch
     lines = jobs_file.read_text().splitlines()
-    lines[2] = json.dumps({**json.loads(lines[2]), "size": 80})
+    lines[3] = json.dumps({**json.loads(lines[3]), "frames": 2})  # the morph: a field changed
     changed = jobs_file.with_name("changed.jsonl")
-    changed.write_text("\n".join(lines[:3]) + "\n")
+    changed.write_text("\n".join(lines[:4]) + "\n")
+    (outdir / "alice.front.png").unlink()  # alice: an output is missing
     report = run_batch(changed, outdir, workers=1)
-    # Only the render changed; the fits it reads are as recorded.
-    assert report.ok and [r.id for r in report.done] == ["smile"] and report.workers == 1
-    assert [r.id for r in report.skipped] == ["alice", "bob"]
-    assert cv2.imread(str(outdir / "smile.png")).shape == (80, 80, 3)
+    # alice runs again, so the render reading alice.face does too; bob is as recorded.
+    assert report.ok and report.workers == 1
+    assert [r.id for r in report.done] == ["alice", "smile", "ab"]
+    assert [r.id for r in report.skipped] == ["bob"]
+    assert (outdir / "alice.front.png").is_file()
+    assert len(_video_frames(outdir / "ab.mp4")) == 2
     assert not any(name.startswith(".") for name in os.listdir(outdir))  # no temporary files
