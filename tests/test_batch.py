@@ -200,7 +200,7 @@ def test_batch_outputs_are_valid(batch: tuple[Path, Path, dict[str, Any]]) -> No
     assert image is not None and image.shape == (96, 96, 3) and image.std() > 5
     frames = _video_frames(outdir / "ab.mp4")
     assert len(frames) == 3 and frames[0].shape == (64, 64, 3)
-    assert abs(frames[0].astype(float) - frames[2].astype(float)).mean() > 0.5  # alice ≠ bob
+    assert abs(frames[0].astype(float) - frames[2].astype(float)).mean() > 1.0  # alice ≠ bob
     assert report["bad_lines"] == [
         {"line": 7, "message": "not valid JSON (Expecting value at column 28)"}
     ]
