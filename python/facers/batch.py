@@ -100,6 +100,8 @@ import math
 import multiprocessing
 import os
 import re
+import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -499,7 +501,8 @@ _THREAD_VARS = ("RAYON_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 @contextlib.contextmanager
 def _child_environment(threads: int) -> Iterator[None]:
-    """Set the thread-count variables while worker processes are started, then restore them.
+    """Set the thread-count variables (and ignore SIGINT) while worker processes are started,
+    then restore them.
 
     ``ProcessPoolExecutor.submit`` starts spawn workers synchronously, so wrapping each submit
     gives every worker these variables from its first line of Python on. Other threads of the
@@ -507,9 +510,16 @@ def _child_environment(threads: int) -> Iterator[None]:
     """
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
     os.environ.update({k: str(threads) for k in _THREAD_VARS})
+    # An ignored SIGINT survives exec and Python keeps it ignored, so a worker ignores Ctrl-C
+    # from its first instruction, imports included (the parent handles it, see run_batch).
+    # Only the main thread may change a handler; elsewhere the initializer does it, later.
+    main = threading.current_thread() is threading.main_thread()
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         yield
     finally:
+        if handler is not None:
+            signal.signal(signal.SIGINT, handler)
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
@@ -518,7 +528,9 @@ def _child_environment(threads: int) -> Iterator[None]:
 
 
 def _init_worker(threads: int) -> None:
-    """Set the worker's thread counts before any kernel runs (module docstring)."""
+    """Set the worker's thread counts before any kernel runs (module docstring), and leave
+    Ctrl-C to the parent, which lets the running jobs finish (see :func:`run_batch`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ["RAYON_NUM_THREADS"] = str(threads)
     import cv2
 
@@ -774,10 +786,13 @@ def run_batch(
     -----
     The ``spawn`` workers import the caller's main module: in a script, call this under
     ``if __name__ == "__main__":`` (otherwise every job fails with "a worker process died").
+
+    On Ctrl-C (``KeyboardInterrupt``, re-raised) no further job starts; the running ones
+    finish and are recorded in the manifest, so a rerun resumes; no report is written.
     """
     t0 = time.perf_counter()
     if workers is not None and (isinstance(workers, bool) or workers < 1):
-        raise InputError(f"workers: expected an integer >= 1, got {workers!r}")
+        raise InputError(f"workers (--jobs): expected an integer >= 1, got {workers!r}")
     jobs_file = Path(jobs_path)
     jobs, bad_lines = parse_jobs(jobs_file)
     out = Path(outdir)
@@ -911,6 +926,20 @@ def run_batch(
                     )  # fmt: skip
                 pool.shutdown(wait=False, cancel_futures=True)
                 pool = None
+    except KeyboardInterrupt:
+        # The workers ignore SIGINT: the jobs not started are dropped, those running finish
+        # and are recorded, so that a rerun resumes after them. (A second Ctrl-C stops the
+        # waiting here; the running jobs still finish, unrecorded.)
+        for fut in running:
+            fut.cancel()
+        for fut, job_id in running.items():
+            try:
+                if fut.result().error is None:
+                    manifest[job_id] = signatures[job_id]
+            except Exception:  # cancelled, or its worker died: not finished
+                continue
+        _write_json(manifest_path, {"format": _MANIFEST_FORMAT, "jobs": manifest})
+        raise
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)

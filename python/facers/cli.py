@@ -234,12 +234,20 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 def cmd_batch(args: argparse.Namespace) -> int:
     """Run a jobs file in parallel; print a summary; non-zero if a job failed or a line was bad."""
-    from .batch import REPORT_NAME, run_batch
+    from .batch import MANIFEST_NAME, REPORT_NAME, run_batch
 
-    report = run_batch(
-        args.jobs_file, args.output, workers=args.jobs, force=args.force,
-        progress=_progress("jobs", unit="job"),
-    )  # fmt: skip
+    try:
+        report = run_batch(
+            args.jobs_file, args.output, workers=args.jobs, force=args.force,
+            progress=_progress("jobs", unit="job"),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(
+            f"\nfacers: batch interrupted; the finished jobs are recorded in "
+            f"{args.output / MANIFEST_NAME}: run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
     for err in report.bad_lines:
         print(f"facers: bad line: {err}", file=sys.stderr)
     for r in report.failed:
