@@ -635,7 +635,9 @@ class BatchReport:
     ----------
     jobs_file, outdir : Path
     workers : int
-        Worker processes started (0 when every job was skipped or failed before running).
+        The worker pool's size: ``workers`` (default one per core), at most the number of
+        jobs; 0 when no job needed running (then no process was started). The pool starts
+        its processes as jobs are submitted, up to this many.
     threads_per_worker : int
         Rust (rayon) and OpenCV threads per worker.
     wall_seconds : float
