@@ -68,10 +68,12 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
             {"kind": "morph", "a": "alice.face", "b": "bob.face", "output": "ab.gif"},  # 23
             {"kind": "morph", "a": "alice.face", "b": "bob.face", "fps": 0},  # 24
             {"kind": "morph", "a": "alice.face", "b": "b.face", "output": "frames"},  # 25
+            _fit("dan", "d", keypoints={"front": {"nose_tip": [1, 2]}}, sigma=0.5),  # 26
+            _fit("eve", "e", keypoints=7),  # 27
         ],
     )
     jobs, errors = parse_jobs(jobs_file)
-    assert [j.line for j in jobs] == [3, 4, 21, 25]
+    assert [j.line for j in jobs] == [3, 4, 21, 25, 26]
     expected = {
         5: "not valid JSON",
         6: "expected a JSON object, got an array",
@@ -92,6 +94,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         22: "field 'frames': expected an integer >= 2, got 1",
         23: "field 'output': expected a .mp4 or .avi video, or a folder name",
         24: "field 'fps': expected a number > 0, got 0",
+        27: "field 'keypoints': expected a JSON file's path, an object or null, got an integer",
     }
     assert [e.line for e in errors] == list(expected)
     for err in errors:
@@ -99,7 +102,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         assert str(err).startswith(f"jobs.jsonl:{err.line}: ")
         assert expected[err.line] in err.reason, (err.line, err.reason)
 
-    fit, render, other, morph = jobs
+    fit, render, other, morph, inline = jobs
     assert fit.id == "alice" and fit.fields["snakes"] is True and fit.fields["sigma"] is None
     assert fit.inputs["front"] == tmp_path.resolve() / "a_front.png"  # beside the jobs file
     assert "keypoints" not in fit.inputs and fit.output == Path("alice.face")
@@ -111,6 +114,9 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
     assert other.fields["jaw"] == 5.0 and other.output == Path("sub/b.jpg")
     assert morph.id == "morph-25" and morph.depends == {"a": "alice"}
     assert morph.inputs["b"] == tmp_path.resolve() / "b.face" and morph.fields["frames"] == 60
+    # Inline keypoints are a field, not an input file.
+    assert inline.fields["keypoints"] == {"front": {"nose_tip": [1, 2]}}
+    assert "keypoints" not in inline.inputs and inline.fields["sigma"] == 0.5
 
 
 def test_parse_missing_jobs_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

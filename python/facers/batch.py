@@ -245,9 +245,9 @@ def _nullable(check: _Check) -> _Check:
 
 
 def _keypoints(value: Any) -> Any:
-    if value is None or isinstance(value, dict):
+    if value is None or isinstance(value, dict) or (isinstance(value, str) and value):
         return value
-    return _path(".json")(value)
+    raise _Bad(f"expected a JSON file's path, an object or null, got {_type_name(value)} {value!r}")
 
 
 def _morph_output(value: Any) -> str:
