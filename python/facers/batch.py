@@ -89,7 +89,11 @@ Report
 :class:`BatchReport`): ``"format": "facers-batch-report"``, ``"version": 1``, the jobs file,
 output folder, workers, threads per worker, wall time, the counts (done, skipped, failed, bad
 lines), per job its id, line, kind, status (``"done"``, ``"skipped"`` or ``"failed"``), outputs
-(relative to the output folder), seconds and error, and the bad lines with their messages.
+(relative to the output folder), seconds, error and its worker's thread count after it
+(``worker_threads``, Linux), and the bad lines with their messages.
+
+Ctrl-C stops the batch: no further job starts, the running ones finish and are recorded (the
+workers ignore SIGINT; the parent waits for them), and a rerun resumes.
 """
 
 from __future__ import annotations
