@@ -510,7 +510,8 @@ def _child_environment(threads: int) -> Iterator[None]:
 
     ``ProcessPoolExecutor.submit`` starts spawn workers synchronously, so wrapping each submit
     gives every worker these variables from its first line of Python on. Other threads of the
-    caller reading the environment meanwhile would see them too (a brief window).
+    caller reading the environment meanwhile would see them too, and a Ctrl-C meanwhile is
+    lost (a window of one fork and exec).
     """
     saved = {k: os.environ.get(k) for k in _THREAD_VARS}
     os.environ.update({k: str(threads) for k in _THREAD_VARS})
