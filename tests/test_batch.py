@@ -246,6 +246,19 @@ def test_rerun_skips_finished_jobs(batch: tuple[Path, Path, dict[str, Any]]) -> 
     assert before == {p: p.stat().st_mtime_ns for p in outdir.rglob("*.face")}
 
 
+def test_cli_summary(
+    batch: tuple[Path, Path, dict[str, Any]], capsys: pytest.CaptureFixture[str]
+) -> None:
+    jobs_file, outdir, _ = batch
+    assert main(["batch", str(jobs_file), "-o", str(outdir)]) == 1  # all skipped or failing
+    captured = capsys.readouterr()
+    assert "batch: 0 done, 4 skipped, 2 failed, 1 bad lines" in captured.out
+    assert str(outdir / REPORT_NAME) in captured.out
+    assert "bad line: jobs.jsonl:7: not valid JSON" in captured.err
+    assert "job 'ghost' (line 5) failed: front:" in captured.err
+    assert "job 'boo' (line 6) failed: not run" in captured.err
+
+
 def test_changed_jobs_run_again(batch: tuple[Path, Path, dict[str, Any]]) -> None:
     jobs_file, outdir, _ = batch
     lines = jobs_file.read_text().splitlines()
