@@ -9,6 +9,15 @@ batch runs with 1 and with ``--workers`` (default: one per core) worker processe
 fresh folder (``--force`` semantics), start-up and imports of the workers included.
 
 Run: ``python benches/bench_batch.py [--people 6] [--size 512] [--frames 30]``.
+
+Measured 2026-12-17 on this 2-core machine while other sessions were compiling and testing
+(load average ≈ 5, so the figures are noisy), ``--people 8 --size 1024 --frames 60`` (23 jobs):
+loop 13.3–15.1 s; batch with 1 worker × 2 threads 19.6–24.6 s, with 2 workers × 1 thread
+17.0–19.9 s (0.8× the loop); a rerun that skips all 23 jobs 0.02 s. Per worker the fixed cost is
+≈ 1.3 s of imports and ≈ 0.6 s loading the generic head (the first fit of a worker takes 2.2 s,
+the others 0.6–0.8 s); the Rust kernels already use both cores inside one job, so on two cores
+processes win little over a loop. The batch's gains are resumability, isolation of failures
+and bad lines, and more cores.
 """
 
 from __future__ import annotations
