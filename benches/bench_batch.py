@@ -17,7 +17,7 @@ loop 13.3–15.1 s; batch with 1 worker × 2 threads 19.6–24.6 s, with 2 worke
 ≈ 1.3 s of imports and ≈ 0.6 s loading the generic head (the first fit of a worker takes 2.2 s,
 the others 0.6–0.8 s); the Rust kernels already use both cores inside one job, so on two cores
 processes did not beat the loop here. The batch's gains are resumability, isolation of failures
-and bad lines, and more cores.
+and bad lines, and (not measured here) machines with more cores.
 """
 
 from __future__ import annotations
