@@ -139,6 +139,20 @@ def _video_frames(path: Path) -> list[Any]:
     return frames
 
 
+def test_outputs_never_overwrite_inputs(tmp_path: Path) -> None:
+    # The output folder is the jobs file's: bob's overlay would be carol's front photo.
+    (tmp_path / "bob.front.png").write_bytes(b"a photo")
+    jobs_file = _write_jobs(
+        tmp_path / "jobs.jsonl",
+        [_fit("bob", "b"), _fit("carol", "c", front="bob.front.png")],
+    )
+    report = run_batch(jobs_file, tmp_path)
+    bob = report.failed[0]
+    assert bob.id == "bob" and "bob.front.png is an input of job 'carol'" in str(bob.error)
+    assert (tmp_path / "bob.front.png").read_bytes() == b"a photo"
+    assert report.workers == 0  # both failed before anything started (carol: no left photo)
+
+
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("batch_inputs")

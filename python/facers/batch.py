@@ -53,7 +53,8 @@ Rules:
   that one failed. (Only fit jobs write ``.face`` files and they read none, so there are no
   cycles.)
 - ``output`` is relative to the output folder (sub-folders are made) and must stay inside it;
-  no two jobs may write the same file.
+  no two jobs may write the same file, and a job that would write over an input file (a photo
+  beside the jobs file when the output folder is that folder) fails instead.
 - Unknown fields are errors (a misspelt optional field would otherwise be silently ignored).
 
 Every line is checked before anything runs. A bad line (not JSON, not an object, unknown kind,
@@ -823,6 +824,11 @@ def run_batch(
         for dep in waiting[job.id]:
             dependents[dep].append(job.id)
     ready = deque(job.id for job in jobs if not waiting[job.id])
+    # The input files that are not job outputs (photos, keypoints, given faces): no job may
+    # write over one (with the output folder the jobs file's folder, a fit's overlays could).
+    sources = {
+        p.resolve(): job.id for job in jobs for k, p in job.inputs.items() if k not in job.depends
+    }
     signatures: dict[str, dict[str, Any]] = {}
     running: dict[Future[_Outcome], str] = {}
     pool: ProcessPoolExecutor | None = None
@@ -871,6 +877,12 @@ def run_batch(
                     str(out / job.output),
                 )  # fmt: skip
                 try:
+                    for rel in job_outputs(job):
+                        if (out / rel).resolve() in sources:
+                            raise InputError(
+                                f"output: {out / rel} is an input of job "
+                                f"{sources[(out / rel).resolve()]!r}; it would be overwritten"
+                            )
                     signatures[job.id] = _signature(job, task)
                     (out / job.output).parent.mkdir(parents=True, exist_ok=True)
                 except (FacersError, OSError) as exc:
