@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from . import __version__
 from .errors import FacersError, InputError
+
+if TYPE_CHECKING:
+    from .customize import Face
 
 EPILOG = """examples:
   facers demo -o facers-demo
@@ -20,6 +24,7 @@ EPILOG = """examples:
   facers express --animate -o expressions.mp4
   facers export --preset surprise -o surprise.glb
   facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face
+  facers batch jobs.jsonl -o outdir --jobs 2
 """
 
 
@@ -44,7 +49,7 @@ def _contractions(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def _progress(label: str) -> Any:
+def _progress(label: str, unit: str = "frame") -> Any:
     """A progress callback printing to stderr (tqdm when it is installed)."""
     try:
         from tqdm import tqdm
@@ -54,7 +59,7 @@ def _progress(label: str) -> Any:
 
     def update(i: int, total: int | None) -> None:
         if "bar" not in bar:
-            bar["bar"] = tqdm(total=total, desc=label, unit="frame", leave=False)
+            bar["bar"] = tqdm(total=total, desc=label, unit=unit, leave=False)
         bar["bar"].update(1)
         if total is not None and i >= total:
             bar["bar"].close()
@@ -143,8 +148,23 @@ def fit_outputs(output: str | Path) -> dict[str, Path]:
     return out
 
 
-def cmd_fit(args: argparse.Namespace) -> int:
-    """Customize the generic head to three photos; write the face, overlays and report."""
+def run_fit(
+    front: str | os.PathLike[str],
+    left: str | os.PathLike[str],
+    right: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    fix_orientation: bool = False,
+    snakes: bool = True,
+    sigma: float | None = None,
+) -> tuple[Face, dict[str, Path]]:
+    """What ``facers fit`` does, as a function: customize the generic head to three photos and
+    write the face, the overlays and the report (:func:`fit_outputs`), all or nothing.
+
+    The arguments are those of :func:`facers.customize.customize`; ``output`` is the ``.face``
+    path. Returns the face and the written paths (keys of :func:`fit_outputs`).
+    """
     import json
 
     import cv2
@@ -153,27 +173,26 @@ def cmd_fit(args: argparse.Namespace) -> int:
     from .customize import _write_face, customize, overlay
     from .normalize import load_photo
 
-    t0 = time.perf_counter()
-    targets = fit_outputs(args.output)
+    targets = fit_outputs(Path(output))
     for key, path in targets.items():
         output_path(path, "--output" if key == "face" else f"--output ({key})")
     photos = {
-        "front": load_photo(args.front, "front"),
-        "left": load_photo(args.left, "left"),
-        "right": load_photo(args.right, "right"),
+        "front": load_photo(front, "front"),
+        "left": load_photo(left, "left"),
+        "right": load_photo(right, "right"),
     }
     face = customize(
-        photos["front"], photos["left"], photos["right"], keypoints=args.keypoints,
-        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+        photos["front"], photos["left"], photos["right"], keypoints=keypoints,
+        fix_orientation=fix_orientation, snakes=snakes, sigma=sigma,
     )  # fmt: skip
-    if args.fix_orientation and any("swapped" in n for n in face.report["normalization"]):
+    if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
         photos["left"], photos["right"] = photos["right"], photos["left"]
     for view in ("left", "right"):
-        if args.fix_orientation and any(
+        if fix_orientation and any(
             n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
         ):
             photos[view] = photos[view][:, ::-1]
-    inputs = {"front": str(args.front), "left": str(args.left), "right": str(args.right)}
+    inputs = {"front": str(front), "left": str(left), "right": str(right)}
     report = {"inputs": inputs, **face.report}
     keys = list(targets)
     with atomic_outputs(*targets.values()) as temps:
@@ -186,6 +205,16 @@ def cmd_fit(args: argparse.Namespace) -> int:
                 raise InputError(f"cannot encode the {view} overlay")
             tmp[view].write_bytes(data.tobytes())
         tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
+    return face, targets
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    """Customize the generic head to three photos; write the face, overlays and report."""
+    t0 = time.perf_counter()
+    face, targets = run_fit(
+        args.front, args.left, args.right, args.output, keypoints=args.keypoints,
+        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+    )  # fmt: skip
     dt = time.perf_counter() - t0
     res = [
         r["residual_px"]
@@ -235,6 +264,36 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     run_demo(args.output, size=args.size, frames=args.frames, progress=_progress("morphing"))
     return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    """Run a jobs file in parallel; print a summary; non-zero if a job failed or a line was bad."""
+    from .batch import MANIFEST_NAME, REPORT_NAME, run_batch
+
+    try:
+        report = run_batch(
+            args.jobs_file, args.output, workers=args.jobs, force=args.force,
+            progress=_progress("jobs", unit="job"),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(
+            f"\nfacers: batch interrupted; the finished jobs are recorded in "
+            f"{args.output / MANIFEST_NAME}: run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
+    for err in report.bad_lines:
+        print(f"facers: bad line: {err}", file=sys.stderr)
+    for r in report.failed:
+        print(f"facers: job {r.id!r} (line {r.line}) failed: {r.error}", file=sys.stderr)
+    print(
+        f"batch: {len(report.done)} done, {len(report.skipped)} skipped, "
+        f"{len(report.failed)} failed, {len(report.bad_lines)} bad lines in "
+        f"{report.wall_seconds:.1f} s ({report.workers} workers x "
+        f"{report.threads_per_worker} threads)"
+    )
+    print(f"  report: {report.outdir / REPORT_NAME}")
+    return 0 if report.ok else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -362,6 +421,50 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=int, default=512, help="photo side in pixels (default 512)")
     p.add_argument("--frames", type=int, default=60, help="morph video frames (default 60)")
     p.set_defaults(handler=cmd_demo)
+
+    p = sub.add_parser(
+        "batch",
+        help="run many fit/morph/render jobs from a JSON Lines file, in parallel",
+        description="Run the jobs of JOBS_FILE (one JSON object per line; blank lines and "
+        "# comments are ignored) in parallel worker processes, writing into OUTDIR. Every "
+        "line is checked first; a bad line is reported with its number and the rest run. "
+        "Jobs whose .face input is another job's output run after it. Finished jobs are "
+        "skipped on a rerun (OUTDIR/batch-manifest.json) unless --force; a failed job is "
+        "reported and the others go on. Writes OUTDIR/batch-report.json. Exit status 1 if "
+        "a job failed or a line was bad.",
+        epilog="""jobs (fields: type, default; * required):
+  fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
+          (false), snakes (true), sigma (null), output ("<id>.face"; overlays and
+          <stem>.report.json beside it, as facers fit writes)
+  morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),
+          intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG frames)
+  render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),
+          view ("front"), size (512), output ("<id>.png"; .png or .jpg)
+  every   kind*, id ("<kind>-<line>"; letters, digits, . _ -)
+input paths are relative to the jobs file's folder, except a .face input equal to another
+job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
+
+example jobs.jsonl:
+  {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
+  {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
+  {"id": "ab", "kind": "morph", "a": "alice.face", "b": "bob.face", "frames": 60}
+  {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
+
+examples:
+  facers batch jobs.jsonl -o out
+  facers batch jobs.jsonl -o out --jobs 1 --force""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("jobs_file", type=Path, help="the jobs file (.jsonl)")
+    p.add_argument(
+        "-o", "--output", required=True, type=Path, metavar="OUTDIR", help="the output folder"
+    )
+    p.add_argument(
+        "-j", "--jobs", type=int, default=None, metavar="N",
+        help="worker processes (default: one per core); each gets cores/N Rust threads",
+    )  # fmt: skip
+    p.add_argument("--force", action="store_true", help="re-run jobs finished by an earlier run")
+    p.set_defaults(handler=cmd_batch)
     return parser
 
 
