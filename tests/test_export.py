@@ -56,6 +56,59 @@ def test_obj_round_trip_with_texture(tmp_path: Path) -> None:
     np.testing.assert_allclose(first, [uv[0, 0], 1 - uv[0, 1]], atol=1e-6)
 
 
+def seamed_octahedron() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The octahedron unwrapped by azimuth, with a seam along the x < 0 meridian: the two
+    triangles left of it (centroid y > 0) use per-corner copies of vertex 1 at u = 1 instead of 0."""
+    v, t = octahedron()
+    az = np.arctan2(v[:, 1], v[:, 0])  # 0 at +x, ±π at −x
+    uv = np.stack([(az + np.pi) / (2 * np.pi), (1 - v[:, 2]) / 2], axis=1)
+    uv[1, 0] = 0.0  # vertex 1 (−x): u = 0 for triangles below the x axis
+    table = np.concatenate([uv, [[1.0, uv[1, 1]]]])  # row 6: vertex 1 at u = 1
+    upper = (v[t, 1].mean(axis=1) > 0)[:, None]
+    uv_t = np.where(upper & (t == 1), 6, t)
+    return v, t, table.astype(np.float32), uv_t
+
+
+def test_per_corner_uv_obj_and_glb(tmp_path: Path) -> None:
+    v, t, table, uv_t = seamed_octahedron()
+    tex = np.full((8, 8, 3), 90, np.uint8)
+    rig = GlbRig(targets={"up": np.tile([0.0, 0.1, 0.0], (6, 1))}, jaw_pivot=[0, 0, 0],
+                 jaw_weights=np.linspace(0, 1, 6))  # fmt: skip
+    obj = export_mesh(tmp_path / "s.obj", v, t, uv=table, uv_triangles=uv_t, texture=tex)
+    text = obj.read_text().splitlines()
+    assert sum(ln.startswith("vt ") for ln in text) == len(table)
+    assert sum(ln.startswith("v ") for ln in text) == len(v)
+    faces = [ln.split()[1:] for ln in text if ln.startswith("f ")]
+    assert len(faces) == len(t)
+    got_v = np.array([[int(c.split("/")[0]) - 1 for c in f] for f in faces])
+    got_vt = np.array([[int(c.split("/")[1]) - 1 for c in f] for f in faces])
+    np.testing.assert_array_equal(got_v, t)
+    np.testing.assert_array_equal(got_vt, uv_t)
+
+    gltf = pygltflib.GLTF2.load(str(export_mesh(
+        tmp_path / "s.glb", v, t, uv=table, uv_triangles=uv_t, texture=tex, rig=rig
+    )))  # fmt: skip
+    prim = gltf.meshes[0].primitives[0]
+    pos = accessor_array(gltf, prim.attributes.POSITION)
+    uv = accessor_array(gltf, prim.attributes.TEXCOORD_0)
+    idx = accessor_array(gltf, prim.indices).reshape(-1, 3)
+    assert len(pos) == len(v) + 1  # vertex 1 is split in two
+    # every corner keeps its position and its own uv row
+    np.testing.assert_allclose(pos[idx], v[t], atol=1e-6)
+    np.testing.assert_allclose(uv[idx], table[uv_t], atol=1e-6)
+    # without the copy a triangle at the seam would span u = 0 … 0.75; with it a quarter turn,
+    # or half at the poles (u = 0.5 there)
+    span = uv[idx, 0].max(axis=1) - uv[idx, 0].min(axis=1)
+    assert span.max() <= 0.5 + 1e-6
+    # the copies carry the vertex's morph deltas and skin weights
+    delta = accessor_array(gltf, prim.targets[0]["POSITION"])
+    np.testing.assert_allclose(delta, np.tile([0.0, 0.1, 0.0], (len(pos), 1)), atol=1e-6)
+    weights = accessor_array(gltf, prim.attributes.WEIGHTS_0)
+    copies = np.flatnonzero(np.all(np.abs(pos - v[1]) < 1e-6, axis=1))
+    assert len(copies) == 2
+    np.testing.assert_allclose(weights[copies, 1], np.linspace(0, 1, 6)[1], atol=1e-6)
+
+
 def test_glb_carries_targets_presets_and_jaw(tmp_path: Path) -> None:
     v, t = octahedron()
     rng = np.random.default_rng(0)

@@ -6,6 +6,13 @@ target per muscle (exact, since muscles add up on the neutral mesh), the presets
 
 Texture coordinates follow glTF (origin top-left, v down); OBJ's ``vt`` is written as
 ``(u, 1 − v)`` because OBJ puts the origin bottom-left.
+
+Per-corner texture coordinates (a texture seam, e.g. where the mosaic's two ends meet at the back
+of the head, :mod:`facers.texture`): ``uv`` is then a table (M, 2) and ``uv_triangles`` (T, 3)
+indexes it per corner. The OBJ writes the whole table as ``vt`` and ``f v/vt/vn`` per corner;
+glTF has one attribute set per vertex, so the .glb **splits** every vertex whose corners use
+different uv rows: one glTF vertex per distinct (vertex, uv row) pair, each copy with the
+vertex's position, normal, morph-target deltas and skin weights (the copies move together).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from ._validate import as_float_array, as_image, as_indices
 from .errors import FacersIOError, InputError, ShapeError
 from .expressions import DEFAULT_RULE, GAIN, PRESETS, contraction_vector
 
-__all__ = ["GlbRig", "export_mesh", "head_rig", "vertex_normals"]
+__all__ = ["GlbRig", "export_mesh", "head_rig", "split_seams", "vertex_normals"]
 
 #: The colour of untextured exports (a neutral skin tone, linear RGBA).
 SKIN_RGBA = (0.80, 0.62, 0.52, 1.0)
@@ -150,6 +157,7 @@ def export_mesh(
     normals: Any = None,
     uv: Any = None,
     texture: Any = None,
+    uv_triangles: Any = None,
     rig: GlbRig | None = None,
     name: str = "facers_head",
 ) -> Path:
@@ -163,10 +171,13 @@ def export_mesh(
     triangles : (T, 3) int
     normals : (N, 3) float, optional
         Defaults to :func:`vertex_normals`.
-    uv : (N, 2) float in [0, 1], optional
-        Per-vertex texture coordinates, origin top-left, v down.
+    uv : (N, 2) or (M, 2) float in [0, 1], optional
+        Texture coordinates, origin top-left, v down: per vertex, or (with ``uv_triangles``)
+        a table indexed per corner.
     texture : (H, W, 3) uint8, optional
         RGB texture image; needs ``uv``.
+    uv_triangles : (T, 3) int, optional
+        Per-corner indices into ``uv`` (module docstring); default: ``triangles``.
     rig : GlbRig, optional
         Morph targets, presets and jaw (``.glb`` only).
     name : str
@@ -182,19 +193,58 @@ def export_mesh(
     v = as_float_array(vertices, "vertices", ("N", 3))
     t = as_indices(triangles, "triangles", ("T", 3), len(v))
     n = vertex_normals(v, t) if normals is None else as_float_array(normals, "normals", (len(v), 3))
-    uv_arr = None if uv is None else as_float_array(uv, "uv", (len(v), 2))
+    uv_t: NDArray[np.uint32] | None = None
+    if uv_triangles is not None:
+        if uv is None:
+            raise InputError("uv_triangles: per-corner indices need a uv table")
+        uv_arr: NDArray[np.float32] | None = as_float_array(uv, "uv", ("M", 2))
+        uv_t = as_indices(uv_triangles, "uv_triangles", (len(t), 3), len(uv_arr), what="uv rows")
+    else:
+        uv_arr = None if uv is None else as_float_array(uv, "uv", (len(v), 2))
     tex = None if texture is None else as_image(texture, "texture", channels=(3,))
     if tex is not None and uv_arr is None:
         raise InputError("texture: a texture needs per-vertex uv coordinates")
     if suffix == ".obj":
         if rig is not None and (rig.targets or rig.presets):
             raise InputError("rig: morph targets and presets need a .glb path, not .obj")
-        _write_obj(target, v, t, n, uv_arr, tex, name)
+        _write_obj(target, v, t, n, uv_arr, tex, name, uv_t)
     elif suffix == ".glb":
-        _write_glb(target, v, t, n, uv_arr, tex, rig or GlbRig(), name)
+        vertex_of, n_rig = None, len(v)
+        if uv_t is not None and uv_arr is not None:
+            vertex_of, uv_of, t = split_seams(t, uv_t)
+            v, n, uv_arr = v[vertex_of], n[vertex_of], uv_arr[uv_of]
+        _write_glb(target, v, t, n, uv_arr, tex, rig or GlbRig(), name, vertex_of, n_rig)
     else:
         raise FacersIOError(f"path: unknown mesh format {suffix!r} in {target} (use .obj or .glb)")
     return target
+
+
+def split_seams(
+    triangles: Any, uv_triangles: Any
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.uint32]]:
+    """One vertex per distinct (vertex, uv row) pair of the corners (module docstring).
+
+    Parameters
+    ----------
+    triangles, uv_triangles : (T, 3) int
+        Position and uv indices per corner.
+
+    Returns
+    -------
+    vertex_of : (K,) int64
+        The original vertex of each new vertex (every original vertex used by a triangle
+        appears; vertices no triangle uses are dropped).
+    uv_of : (K,) int64
+        The uv row of each new vertex.
+    triangles : (T, 3) uint32
+        The triangles over the new vertices.
+    """
+    t = np.asarray(triangles, np.int64).reshape(-1)
+    u = np.asarray(uv_triangles, np.int64).reshape(-1)
+    pairs = np.stack([t, u], axis=1)
+    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    new_t = inverse.reshape(-1, 3).astype(np.uint32)
+    return unique[:, 0].copy(), unique[:, 1].copy(), new_t
 
 
 def _write_obj(
@@ -205,6 +255,7 @@ def _write_obj(
     uv: NDArray[np.float32] | None,
     tex: NDArray[np.uint8] | None,
     name: str,
+    uv_t: NDArray[np.uint32] | None = None,
 ) -> None:
     lines = [f"# facers export: {len(v)} vertices, {len(t)} triangles"]
     extra: list[Path] = []
@@ -221,7 +272,13 @@ def _write_obj(
         body.append("\n".join(f"vt {a:.6f} {1.0 - b:.6f}" for a, b in uv))
         if tex is not None:
             body.append(f"usemtl {name}")
-        body.append("\n".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in f1))
+        ft = f1 if uv_t is None else uv_t.astype(np.int64) + 1
+        body.append(
+            "\n".join(
+                f"f {a}/{ta}/{a} {b}/{tb}/{b} {c}/{tc}/{c}"
+                for (a, b, c), (ta, tb, tc) in zip(f1.tolist(), ft.tolist(), strict=True)
+            )
+        )
     else:
         body.append("\n".join(f"f {a}//{a} {b}//{b} {c}//{c}" for a, b, c in f1))
     text = "\n".join(lines + body) + "\n"
@@ -285,7 +342,19 @@ def _write_glb(
     tex: NDArray[np.uint8] | None,
     rig: GlbRig,
     name: str,
+    vertex_of: NDArray[np.int64] | None = None,
+    n_rig: int | None = None,
 ) -> None:
+    """Write the .glb; with ``vertex_of`` the mesh was split at uv seams (:func:`split_seams`)
+    and the rig's per-vertex arrays (``n_rig`` rows, the original vertices) are gathered
+    through it."""
+
+    def per_vertex(a: Any, what: str, shape: tuple[int, ...]) -> NDArray[np.float32]:
+        if vertex_of is None or n_rig is None:
+            return as_float_array(a, what, shape)
+        arr: NDArray[np.float32] = as_float_array(a, what, (n_rig, *shape[1:]))[vertex_of]
+        return arr
+
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator="facers", version="2.0"))
     blob = _Blob(gltf)
     attrs = pygltflib.Attributes(
@@ -297,11 +366,11 @@ def _write_glb(
     target_names = list(rig.targets)
     morphs = []
     for key in target_names:
-        d = as_float_array(rig.targets[key], f"rig.targets[{key!r}]", (len(v), 3))
+        d = per_vertex(rig.targets[key], f"rig.targets[{key!r}]", (len(v), 3))
         morphs.append(pygltflib.Attributes(POSITION=blob.accessor(d, pygltflib.VEC3, bounds=True)))
     skinned = rig.jaw_pivot is not None and rig.jaw_weights is not None
     if skinned:
-        w = as_float_array(rig.jaw_weights, "rig.jaw_weights", (len(v),))
+        w = per_vertex(rig.jaw_weights, "rig.jaw_weights", (len(v),))
         if w.min() < 0 or w.max() > 1:
             raise InputError("rig.jaw_weights: weights must lie in [0, 1]")
         joints = np.zeros((len(v), 4), np.uint8)

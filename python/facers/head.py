@@ -325,12 +325,15 @@ class Head:
         animations and the jaw as a skinned joint (:func:`facers.export.head_rig`); a pose given
         here is written as the mesh's default morph weights. ``.obj`` writes the posed mesh.
         A textured head writes its texture too (``.obj``: MTL + PNG beside it; ``.glb``:
-        embedded) with the per-vertex uv; the per-corner copies at a texture seam are not
-        exported yet.
+        embedded) with its uv table and per-corner ``uv_triangles`` (the .glb splits the
+        vertices at the texture seam, :mod:`facers.export`).
         """
         target = Path(path)
         textured = self.texture is not None and self.uv is not None
-        uv = self.uv[: self.n_vertices] if textured and self.uv is not None else None
+        uv = self.uv if textured else None
+        uv_t = self.uv_triangles if textured else None
+        if uv is not None and uv_t is None:
+            uv = uv[: self.n_vertices]
         texture = self.texture if textured else None
         if target.suffix.lower() == ".glb":
             c, jaw = contraction_vector(
@@ -338,12 +341,15 @@ class Head:
             )
             rig = head_rig(self, rule, contractions=c, jaw_deg=jaw)
             return export_mesh(
-                target, self.vertices, self.triangles, uv=uv, texture=texture, rig=rig
-            )
+                target, self.vertices, self.triangles, uv=uv, texture=texture,
+                uv_triangles=uv_t, rig=rig,
+            )  # fmt: skip
         posed = self.pose(
             preset, contractions=contractions, intensity=intensity, jaw_deg=jaw_deg, rule=rule
         )
-        return export_mesh(target, posed, self.triangles, uv=uv, texture=texture)
+        return export_mesh(
+            target, posed, self.triangles, uv=uv, texture=texture, uv_triangles=uv_t
+        )
 
     def __repr__(self) -> str:
         return (
