@@ -129,20 +129,24 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def fit_outputs(output: str | Path) -> dict[str, Path]:
+def fit_outputs(output: str | Path, texture: bool = True) -> dict[str, Path]:
     """The files ``facers fit -o person.face`` writes: the face, one overlay per photo
-    (``person.front.png`` ...) and ``person.report.json``."""
+    (``person.front.png`` ...), ``person.report.json`` and (``texture``) the texture mosaic
+    ``person.texture.png``."""
     face = Path(output)
     stem = face.with_suffix("") if face.suffix else face
     out = {"face": face}
     for view in ("front", "left", "right"):
         out[view] = stem.with_name(f"{stem.name}.{view}.png")
     out["report"] = stem.with_name(f"{stem.name}.report.json")
+    if texture:
+        out["texture"] = stem.with_name(f"{stem.name}.texture.png")
     return out
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
-    """Customize the generic head to three photos; write the face, overlays and report."""
+    """Customize the generic head to three photos; write the face, overlays, report and
+    texture mosaic."""
     import json
 
     import cv2
@@ -150,9 +154,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
     from ._io import atomic_outputs, output_path
     from .customize import _write_face, customize, overlay
     from .normalize import load_photo
+    from .texture import apply_texture
 
     t0 = time.perf_counter()
-    targets = fit_outputs(args.output)
+    targets = fit_outputs(args.output, texture=not args.no_texture)
     for key, path in targets.items():
         output_path(path, "--output" if key == "face" else f"--output ({key})")
     photos = {
@@ -171,6 +176,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
             n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
         ):
             photos[view] = photos[view][:, ::-1]
+    if not args.no_texture:
+        apply_texture(face)  # sets face.report["texture"]
     inputs = {"front": str(args.front), "left": str(args.left), "right": str(args.right)}
     report = {"inputs": inputs, **face.report}
     keys = list(targets)
@@ -183,6 +190,11 @@ def cmd_fit(args: argparse.Namespace) -> int:
             if not ok:
                 raise InputError(f"cannot encode the {view} overlay")
             tmp[view].write_bytes(data.tobytes())
+        if face.texture is not None and "texture" in tmp:
+            ok, data = cv2.imencode(".png", cv2.cvtColor(face.texture, cv2.COLOR_RGB2BGR))
+            if not ok:
+                raise InputError("cannot encode the texture mosaic")
+            tmp["texture"].write_bytes(data.tobytes())
         tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
     dt = time.perf_counter() - t0
     res = [
@@ -198,6 +210,13 @@ def cmd_fit(args: argparse.Namespace) -> int:
     print(f"  keypoint alignment RMS: {rms}")
     for note in face.report["normalization"]:
         print(f"  note: {note}")
+    if "texture" in face.report:
+        tr = face.report["texture"]
+        seams = ", ".join(f"{k} {v:.2f}" for k, v in tr["seam_ratio"].items())
+        print(
+            f"  texture: {targets['texture']} ({tr['width']} x {tr['height']}) in "
+            f"{tr['seconds']:.2f} s; seam ratio (blended / plain) {seams}"
+        )
     print(f"  overlays: {', '.join(str(targets[v]) for v in ('front', 'left', 'right'))}")
     print(f"  report: {targets['report']}")
     return 0
@@ -260,7 +279,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fit the generic head to a person (SPEC §1): normalize the photos, "
         "align, fit the feature lines with snakes, deform. Writes the face file and, beside "
         "it, overlays of the fitted lines on each photo (NAME.front.png, NAME.left.png, "
-        "NAME.right.png) and NAME.report.json.",
+        "NAME.right.png), NAME.report.json and the texture mosaic NAME.texture.png (SPEC §2; "
+        "the face file carries it too).",
         epilog="examples:\n  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face\n"
         "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -281,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--no-snakes", action="store_true", help="skip the snakes (eq. 1 + keypoints)")
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
+    p.add_argument(
+        "--no-texture", action="store_true",
+        help="skip the texture mosaic (SPEC §2; default: texture the face, NAME.texture.png)",
+    )  # fmt: skip
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)
     return parser

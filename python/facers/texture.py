@@ -68,21 +68,47 @@ for the remap, ``facers fit`` writing the mosaic.
 
 from __future__ import annotations
 
+import time
+from typing import Any
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import minimum_filter1d
 
 from facers.blend import blend_mosaic
 from facers.customize import Face, _skin
 from facers.errors import InputError
+from facers.render import Camera, Light, render
+from facers.warp import warp_piecewise_affine
 
-__all__ = ["Mosaic", "apply_texture", "build_mosaic", "texture_face"]
+__all__ = [
+    "Mosaic",
+    "apply_texture",
+    "build_mosaic",
+    "faithfulness",
+    "photo_camera",
+    "seam_ratios",
+    "texture_face",
+]
 
 #: Rows over which the per-row control depths are smoothed (box filter).
 SMOOTH_ROWS = 31
 #: The smallest depth (model units) a side strip spans at any row.
 MIN_SPAN = 0.1
+#: Samples of the strip parameter t ∈ [0, 1] per row in the warp's tables (and grid columns).
+T_SAMPLES = 65
+#: Rows between the warp grid's nodes (the per-row map is smooth over SMOOTH_ROWS rows).
+GRID_ROWS = 4
+#: Columns between the warp grid's nodes outside the strips (linear there).
+GRID_COLS = 32
+#: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
+SEAM_BAND = 3
+#: The smallest gap between two control fractions (keeps the cubic strictly monotone).
+_MIN_GAP = 0.03
+
+_SIDES = (("right", "eye_outer_R", "ear_R"), ("left", "eye_outer_L", "ear_L"))
 
 
 class Mosaic:
@@ -102,8 +128,17 @@ class Mosaic:
         Widths of the right strip, the front crop and the left strip.
     f1, f2 : int
         The front photo's columns of the eye-corner verticals.
+    x_eye : dict side -> float
+        The eye corners' x (model units).
     zc, zb : dict side -> (H,) float64
         Per mosaic row, the eye-corner-curve and back-of-head depths (model units).
+    knots : dict side -> (4,) float64
+        The strip parameters t of the control columns: back of head 0, ear back, ear front,
+        eye-corner join 1.
+    fractions : dict side -> (H, 4) float64
+        Per row, the depth fractions ``(z − zb) / (zc − zb)`` of the control curves.
+    table : dict side -> (H, T_SAMPLES) float64
+        Per row, the depth fraction at ``t = linspace(0, 1, T_SAMPLES)`` (the monotone cubic).
     """
 
     def __init__(self) -> None:
@@ -115,6 +150,9 @@ class Mosaic:
         self.x_eye: dict[str, float] = {}
         self.zc: dict[str, NDArray[np.float64]] = {}
         self.zb: dict[str, NDArray[np.float64]] = {}
+        self.knots: dict[str, NDArray[np.float64]] = {}
+        self.fractions: dict[str, NDArray[np.float64]] = {}
+        self.table: dict[str, NDArray[np.float64]] = {}
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
@@ -173,7 +211,78 @@ def _back_curve(face: Face, height: int) -> NDArray[np.float64]:
     return _fill_smooth(zb, "back-of-head boundary", lower=True)
 
 
-def _side_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float64]:
+def _ear_fractions(
+    face: Face, line: str, zc: NDArray[np.float64], zb: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per row, the depth fractions of the ear's back and front edge (the ear feature line's
+    smallest and largest z on that row, the closed polyline densified), filled beyond the
+    ear's rows with the nearest value and smoothed."""
+    height = len(zc)
+    pts = np.asarray(face.vertices, np.float64)[np.asarray(face.feature_lines[line])]
+    nxt = np.roll(pts, -1, axis=0)
+    lam = np.linspace(0.0, 1.0, 8, endpoint=False)
+    dense = (pts[:, None, :] + lam[None, :, None] * (nxt - pts)[:, None, :]).reshape(-1, 3)
+    rows = np.round(_rows_of(face, dense[:, 1])).astype(np.int64)
+    keep = (rows >= 0) & (rows < height)
+    lo, hi = np.full(height, np.inf), np.full(height, -np.inf)
+    np.minimum.at(lo, rows[keep], dense[keep, 2])
+    np.maximum.at(hi, rows[keep], dense[keep, 2])
+    span = zc - zb
+    out = []
+    for z in (lo, hi):
+        f = np.where(np.isfinite(z), (z - zb) / span, np.nan)
+        out.append(_fill_smooth(f, f"ear line {line}", lower=False))
+    return out[0], out[1]
+
+
+def _controls(
+    face: Face, line: str, zc: NDArray[np.float64], zb: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The control columns of a side strip: knots t (4,) and per-row fractions (H, 4).
+
+    Back of head (t = 0), the ear's back and front edges, the eye-corner join (t = 1). The ear
+    edges land on the strip's columns ``t`` = their median fraction over the rows, so the
+    ear's edges become straight columns of the mosaic (the "deformation feature lines" of
+    §2.1); the map between the controls is a monotone cubic (PCHIP), the smooth variant §2.1
+    allows instead of piecewise-linear pieces."""
+    f_back, f_front = _ear_fractions(face, line, zc, zb)
+    f_back = np.clip(f_back, _MIN_GAP, 1.0 - 2 * _MIN_GAP)
+    f_front = np.clip(f_front, f_back + _MIN_GAP, 1.0 - _MIN_GAP)
+    fr = np.stack([np.zeros_like(zc), f_back, f_front, np.ones_like(zc)], axis=1)
+    t_back = float(np.clip(np.median(f_back), _MIN_GAP, 1.0 - 2 * _MIN_GAP))
+    t_front = float(np.clip(np.median(f_front), t_back + _MIN_GAP, 1.0 - _MIN_GAP))
+    return np.array([0.0, t_back, t_front, 1.0]), fr
+
+
+def _fraction_at(m: Mosaic, side: str, t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(H, len(t)) depth fraction at strip parameters ``t`` per row: the monotone cubic inside
+    [0, 1], continued linearly (slope 1) outside it."""
+    cubic = PchipInterpolator(m.knots[side], m.fractions[side], axis=1)
+    inside = np.clip(t, 0.0, 1.0)
+    out: NDArray[np.float64] = cubic(inside) + (t - inside)[None, :]
+    return out
+
+
+def _t_of_fraction(
+    m: Mosaic, side: str, rows: NDArray[np.int64], frac: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Invert the per-row cubic: the strip parameter t of depth fractions ``frac`` (clamped to
+    [0, 1]) on mosaic rows ``rows`` (one per value), by linear interpolation in the row's
+    table."""
+    table = m.table[side]
+    k = table.shape[1]
+    f = np.clip(frac, 0.0, 1.0)
+    # one sorted key per (row, sample): rows are 4 apart, fractions lie in [0, 1]
+    keys = (4.0 * np.arange(len(table))[:, None] + table).reshape(-1)
+    q = 4.0 * rows + f
+    j = np.clip(np.searchsorted(keys, q, side="right") - 1, rows * k, rows * k + k - 2)
+    f0, f1 = keys[j] - 4.0 * rows, keys[j + 1] - 4.0 * rows
+    lam = np.clip((f - f0) / np.maximum(f1 - f0, 1e-12), 0.0, 1.0)
+    out: NDArray[np.float64] = ((j - rows * k) + lam) / (k - 1)
+    return out
+
+
+def _strip_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float64]:
     """The strip parameter t (0 at the back-of-head edge, 1 at the join) of mosaic columns."""
     if side == "right":
         out: NDArray[np.float64] = cols / m.w2
@@ -182,22 +291,66 @@ def _side_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float
     return out
 
 
-def build_mosaic(face: Face) -> Mosaic:
+def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8]:
+    """The side photo warped into the mosaic frame (full width), row by row, through the Rust
+    piecewise-affine kernel on a grid: nodes every :data:`GRID_ROWS` rows, at the cubic's
+    table columns inside the strip and every :data:`GRID_COLS` columns beyond it."""
+    height = m.image.shape[0] if m.image.size else face.photos["front"].shape[0]
+    p = face.projection
+    s = p.scale
+    w = m.w2 if side == "right" else m.w3
+    lo = 0.0 if side == "right" else float(m.w2 + m.w1)
+    inside = lo + np.linspace(0.0, 1.0, T_SAMPLES) * w
+    extra = np.arange(-0.5, total - 0.5, GRID_COLS, dtype=np.float64)
+    cols = np.unique(np.concatenate([inside, extra, [-0.5, total - 0.5]]))
+    cols = cols[(cols >= -0.5) & (cols <= total - 0.5)]
+    rows = np.unique(np.concatenate([np.arange(0, height, GRID_ROWS), [-0.5, height - 0.5]]))
+    ri = np.clip(np.round(rows), 0, height - 1).astype(np.int64)
+    frac = _fraction_at(m, side, _strip_t(m, side, cols))[ri]  # (R, C)
+    zc, zb = m.zc[side][ri, None], m.zb[side][ri, None]
+    z = zb + frac * (zc - zb)
+    sx = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
+    sy = np.broadcast_to(rows[:, None] + (p.rows[side] - p.rows["front"]), sx.shape)
+    dx, dy = np.meshgrid(cols, rows)
+    src = np.stack([sx.ravel(), sy.ravel()], axis=1)
+    dst = np.stack([dx.ravel(), dy.ravel()], axis=1)
+    nr, nc = len(rows), len(cols)
+    a = (np.arange(nr - 1)[:, None] * nc + np.arange(nc - 1)[None, :]).ravel()
+    tris = np.concatenate(
+        [np.stack([a, a + 1, a + nc + 1], 1), np.stack([a, a + nc + 1, a + nc], 1)]
+    )
+    out: NDArray[np.uint8] = warp_piecewise_affine(
+        face.photos[side], src, dst, tris, out_size=(total, height)
+    )
+    return out
+
+
+def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     """The mosaic of ``face`` (module docstring), blended and plain.
+
+    Parameters
+    ----------
+    face : Face
+    blend : bool, default True
+        Also blend the joins (else ``image`` is the plain mosaic).
 
     Raises
     ------
     InputError
-        An eye corner (or the eye-corner curve as a side photo sees it) falls outside its photo,
-        or the strips would be empty.
+        The normalized photos differ in size, an eye corner (or the eye-corner curve as a side
+        photo sees it) falls outside its photo, or the strips would be empty.
     """
+    sizes = {view: face.photos[view].shape for view in ("front", "left", "right")}
+    if len({sz[:2] for sz in sizes.values()}) != 1:
+        got = ", ".join(f"{k} {sz[1]} x {sz[0]}" for k, sz in sizes.items())
+        raise InputError(f"face.photos: the normalized photos must have one size, got {got}")
     front = face.photos["front"]
     height, width = front.shape[:2]
     p = face.projection
     s = p.scale
     m = Mosaic()
     v = np.asarray(face.vertices, np.float64)
-    for side, name in (("right", "eye_outer_R"), ("left", "eye_outer_L")):
+    for side, name, _ in _SIDES:
         m.x_eye[side] = float(v[face.landmarks[name], 0])
     c_r = p.cols["front"] + s * m.x_eye["right"]
     c_l = p.cols["front"] + s * m.x_eye["left"]
@@ -211,15 +364,15 @@ def build_mosaic(face: Face) -> Mosaic:
     m.w1 = m.f2 - m.f1
     if m.w1 < 2:
         raise InputError(f"face: the eye corners are {m.w1} px apart in the front photo")
-    for side in ("right", "left"):
+    zb = _back_curve(face, height)
+    eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
+    eye_row = min(max(eye_row, 0), height - 1)
+    for side, _, ear in _SIDES:
         m.zc[side] = _eye_curve(face, m.x_eye[side], height)
-        m.zb[side] = _back_curve(face, height)
         # near the top of the head the two curves come close (or cross, after filling): keep
         # the strip at least MIN_SPAN deep there
-        m.zb[side] = np.minimum(m.zb[side], m.zc[side] - MIN_SPAN)
+        m.zb[side] = np.minimum(zb, m.zc[side] - MIN_SPAN)
         # the eye-corner curve must be inside the side photo at the face's rows
-        eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
-        eye_row = min(max(eye_row, 0), height - 1)
         z = m.zc[side][eye_row]
         c = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
         side_w = face.photos[side].shape[1]
@@ -228,43 +381,32 @@ def build_mosaic(face: Face) -> Mosaic:
                 f"face: the eye corner projects to column {c:.1f}, outside the {side} photo "
                 f"(0 … {side_w - 1})"
             )
+        m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
+        m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
+    # strip widths: the widest row's depth span at the photos' scale (about one texel per
+    # photo pixel there)
     m.w2 = max(2, round(s * float(np.max(m.zc["right"] - m.zb["right"]))))
     m.w3 = max(2, round(s * float(np.max(m.zc["left"] - m.zb["left"]))))
     total = m.w2 + m.w1 + m.w3
-    cols = np.arange(total, dtype=np.float64)
-    rows = np.arange(height, dtype=np.float64)
-    grid_c = np.broadcast_to(cols[None, :], (height, total))
-    grid_r = np.broadcast_to(rows[:, None], (height, total))
     images: dict[str, NDArray[np.uint8]] = {}
-    map_x = (grid_c - m.w2 + m.f1).astype(np.float32)
-    images["front"] = np.asarray(
-        cv2.remap(
-            front, map_x, grid_r.astype(np.float32), cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        ),
-        np.uint8,
-    )  # fmt: skip
+    # the front crop is the photo itself; beyond it the edge columns repeat
+    src_cols = np.clip(np.arange(total) - m.w2 + m.f1, 0, width - 1)
+    images["front"] = np.ascontiguousarray(front[:, src_cols])
     for side in ("right", "left"):
-        t = _side_t(m, side, grid_c)
-        zc, zb = m.zc[side][:, None], m.zb[side][:, None]
-        z = zb + t * (zc - zb)
-        sx = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
-        sy = grid_r + (p.rows[side] - p.rows["front"])
-        warped = cv2.remap(
-            face.photos[side], sx.astype(np.float32), sy.astype(np.float32), cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )  # fmt: skip
-        images[side] = np.asarray(warped, np.uint8)
+        images[side] = _warp_side(face, m, side, total)
     strip = np.zeros(total, np.int64)
     strip[m.w2 : m.w2 + m.w1] = 1
     strip[m.w2 + m.w1 :] = 2
     m.images = [images["right"], images["front"], images["left"]]
-    m.masks = [np.broadcast_to(strip[None, :] == k, (height, total)).copy() for k in range(3)]
-    plain = np.zeros((height, total, 3), np.uint8)
-    for img, mask in zip(m.images, m.masks, strict=True):
-        plain[mask] = img[mask]
-    m.plain = plain
-    m.image = np.asarray(blend_mosaic(m.images, m.masks, out_dtype=np.uint8), np.uint8)
+    m.masks = [np.broadcast_to(strip[None, :] == k, (height, total)) for k in range(3)]
+    m.plain = np.ascontiguousarray(
+        np.where(strip[None, :, None] == 0, m.images[0], np.where(strip[None, :, None] == 1,
+                 m.images[1], m.images[2]))
+    )  # fmt: skip
+    if blend:
+        m.image = np.asarray(blend_mosaic(m.images, m.masks, out_dtype=np.uint8), np.uint8)
+    else:
+        m.image = m.plain
     return m
 
 
@@ -291,13 +433,20 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
     out = np.empty((len(v), 2))
     out[:, 1] = rows
     side_r = v[:, 0] < 0 if force is None else np.full(len(v), force == "right")
-    zc = np.where(side_r, m.zc["right"][ri], m.zc["left"][ri])
-    zb = np.where(side_r, m.zb["right"][ri], m.zb["left"][ri])
-    t = np.clip((v[:, 2] - zb) / (zc - zb), 0.0, 1.0)
-    col = np.where(side_r, t * m.w2, m.w2 + m.w1 + (1.0 - t) * m.w3)
+    col = np.empty(len(v))
+    in_front = np.zeros(len(v), bool)
+    for side, sel in (("right", side_r), ("left", ~side_r)):
+        zc, zb = m.zc[side][ri[sel]], m.zb[side][ri[sel]]
+        frac = (v[sel, 2] - zb) / (zc - zb)
+        t = _t_of_fraction(m, side, ri[sel], frac)  # eq. 4 carried through the side warp
+        col[sel] = t * m.w2 if side == "right" else m.w2 + m.w1 + (1.0 - t) * m.w3
+        in_front[sel] = frac > 1.0
     if force is None:
         between = (v[:, 0] >= m.x_eye["right"]) & (v[:, 0] <= m.x_eye["left"])
-        front = between & (_normal_z(face) > 0)
+        # between the eye corners the front photo serves every vertex facing it and every
+        # vertex in front of the eye-corner curve (under the nose and chin): a side strip
+        # would clamp those to its join column, a streak
+        front = between & ((_normal_z(face) > 0) | in_front)
         fcol = p.cols["front"] + p.scale * v[:, 0] - m.f1 + m.w2
         col = np.where(front, fcol, col)
     out[:, 0] = np.clip(col, 0, m.image.shape[1] - 1)
@@ -307,6 +456,37 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
 def _normalize(px: NDArray[np.float64], m: Mosaic) -> NDArray[np.float32]:
     h, w = m.image.shape[:2]
     return np.stack([(px[:, 0] + 0.5) / w, (px[:, 1] + 0.5) / h], axis=1).astype(np.float32)
+
+
+def seam_ratios(m: Mosaic, rows: slice | None = None) -> dict[str, float]:
+    """The seam figure at each join (issue 5, Fig. 4a): the mean absolute colour difference
+    between the means of the :data:`SEAM_BAND` columns either side of the join, in the blended
+    mosaic over the plain one (0: no jump left; 1: the plain join's).
+
+    Parameters
+    ----------
+    m : Mosaic
+    rows : slice, optional
+        Rows to measure (default: all).
+    """
+    sel = slice(None) if rows is None else rows
+    out = {}
+    for side, j in (("right", m.w2), ("left", m.w2 + m.w1)):
+        jumps = []
+        for img in (m.image, m.plain):
+            x = img[sel, j - SEAM_BAND : j + SEAM_BAND].astype(np.float64)
+            a, b = x[:, :SEAM_BAND].mean(axis=1), x[:, SEAM_BAND:].mean(axis=1)
+            jumps.append(float(np.abs(a - b).mean()))
+        out[side] = jumps[0] / max(jumps[1], 1e-9)
+    return out
+
+
+def face_rows(face: Face, height: int) -> slice:
+    """The mosaic rows from the head-top landmark to the chin (where seams are measured)."""
+    v = np.asarray(face.vertices, np.float64)
+    r = _rows_of(face, v[[face.landmarks["head_top"], face.landmarks["chin"]], 1])
+    r0, r1 = (int(np.clip(round(float(x)), 0, height)) for x in r)
+    return slice(r0, max(r1, r0 + 1))
 
 
 def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
@@ -322,7 +502,7 @@ def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     Raises
     ------
     InputError
-        The eye corners fall outside a photo (:func:`build_mosaic`).
+        Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
     """
     m = build_mosaic(face)
     return m.image, _normalize(_uv_pixels(face, m), m)
@@ -331,7 +511,18 @@ def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
 def apply_texture(face: Face) -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N, 2) and per-corner ``uv_triangles`` (module
     docstring; ``face.uv[:N]`` is the per-vertex uv) and return it; ``facers.render(face)``
-    then draws it textured and ``face.export`` writes the texture."""
+    then draws it textured and ``face.export`` writes the texture.
+
+    Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
+    widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin) and
+    the stage's ``seconds``.
+
+    Raises
+    ------
+    InputError
+        Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
+    """
+    t0 = time.perf_counter()
     m = build_mosaic(face)
     n = face.n_vertices
     uv = _normalize(_uv_pixels(face, m), m)
@@ -347,4 +538,101 @@ def apply_texture(face: Face) -> Face:
     face.texture = m.image
     face.uv = np.concatenate([uv, uv_r, uv_l])
     face.uv_triangles = corners
+    seams = seam_ratios(m, face_rows(face, m.image.shape[0]))
+    face.report["texture"] = {
+        "width": int(m.image.shape[1]),
+        "height": int(m.image.shape[0]),
+        "w2": m.w2, "w1": m.w1, "w3": m.w3,
+        "seam_ratio": {k: round(val, 4) for k, val in seams.items()},
+        "seconds": round(time.perf_counter() - t0, 4),
+    }  # fmt: skip
     return face
+
+
+# --------------------------------------------------------------------------------------------
+# Faithfulness: renders through the photos' own cameras
+
+
+_ROTATIONS = {
+    "front": np.diag([1.0, -1.0, -1.0]),
+    "left": np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]),
+    "right": np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]),
+}
+
+
+def photo_camera(face: Face, view: str) -> Camera:
+    """The orthographic camera of ``face``'s normalized photo ``view`` (its projection,
+    :class:`facers.customize.Projection`): rendering through it overlays the photo."""
+    if view not in _ROTATIONS:
+        raise InputError(f"view: expected one of front, left, right, got {view!r}")
+    p = face.projection
+    h, w = face.photos[view].shape[:2]
+    return Camera(
+        rotation=_ROTATIONS[view], translation=np.array([0.0, 0.0, 10.0]), focal=p.scale,
+        principal=np.array([p.cols[view], p.rows[view]]), width=w, height=h,
+    )  # fmt: skip
+
+
+def _face_vertices(face: Face) -> NDArray[np.bool_]:
+    """The face region: skin vertices from the chin up to a little above the brows, in front
+    of the ears (the ear lines' largest z)."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    y0 = v[lm["chin"], 1]
+    y1 = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + 0.1
+    z0 = max(float(v[np.asarray(face.feature_lines[e]), 2].max()) for e in ("ear_L", "ear_R"))
+    out: NDArray[np.bool_] = _skin(face) & (v[:, 1] >= y0) & (v[:, 1] <= y1) & (v[:, 2] > z0)
+    return out
+
+
+def faithfulness(
+    face: Face, region: str = "face", erode: int = 3, images: dict[str, Any] | None = None
+) -> dict[str, float]:
+    """PSNR (dB) of the textured ``face`` rendered unlit through each photo's camera against
+    that normalized photo.
+
+    Parameters
+    ----------
+    face : Face
+        Textured (:func:`apply_texture`).
+    region : {"face", "silhouette"}
+        ``"face"``: the pixels of the face region (chin to above the brows, in front of the
+        ears); ``"silhouette"``: every pixel the fitted mesh covers. Either eroded by
+        ``erode`` pixels (the silhouette's own error is the fit's, not the texture's).
+    images : dict, optional
+        Filled with each view's render (for looking at).
+
+    Returns
+    -------
+    dict view -> float
+        For ``front``, ``left``, ``right``.
+    """
+    if face.texture is None:
+        raise InputError("face: not textured (call facers.texture.apply_texture first)")
+    if region not in ("face", "silhouette"):
+        raise InputError(f"region: expected 'face' or 'silhouette', got {region!r}")
+    out = {}
+    kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
+    sel_v = _face_vertices(face) if region == "face" else None
+    for view in ("front", "left", "right"):
+        cam = photo_camera(face, view)
+        img, depth = render(
+            face, camera=cam, light=Light.unlit(), cull_backfaces=True, return_depth=True
+        )
+        inside = np.isfinite(depth)
+        if sel_v is not None:
+            tex = np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8)
+            uv = np.where(sel_v[:, None], [0.75, 0.5], [0.25, 0.5]).astype(np.float32)
+            mask_img = render(
+                face.vertices, face.triangles, camera=cam, texture=tex, uv=uv,
+                light=Light.unlit(), cull_backfaces=True,
+            )  # fmt: skip
+            inside &= mask_img[:, :, 0] > 127
+        inside = cv2.erode(inside.astype(np.uint8), kernel).astype(bool)
+        if not inside.any():
+            raise InputError(f"face: the {view} render covers no pixel of the region")
+        d = img[inside].astype(np.float64) - face.photos[view][inside].astype(np.float64)
+        out[view] = float(10.0 * np.log10(255.0**2 / max(float(np.mean(d * d)), 1e-12)))
+        if images is not None:
+            images[view] = img
+    return out
