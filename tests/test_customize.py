@@ -222,7 +222,7 @@ def test_cli_fit(
     targets = fit_outputs(out)
     assert sorted(p.name for p in targets.values()) == sorted(
         ["person.face", "person.front.png", "person.left.png", "person.right.png",
-         "person.report.json"]
+         "person.report.json", "person.texture.png"]
     )  # fmt: skip
     for view in ("front", "left", "right"):
         img = cv2.imread(str(targets[view]))

@@ -58,7 +58,7 @@ def test_obj_round_trip_with_texture(tmp_path: Path) -> None:
 
 def seamed_octahedron() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The octahedron unwrapped by azimuth, with a seam along the x < 0 meridian: the two
-    triangles left of it (centroid y > 0) use per-corner copies of vertex 1 at u = 1 instead of 0."""
+    triangles on its y > 0 side use a per-corner copy of vertex 1 at u = 1 instead of 0."""
     v, t = octahedron()
     az = np.arctan2(v[:, 1], v[:, 0])  # 0 at +x, ±π at −x
     uv = np.stack([(az + np.pi) / (2 * np.pi), (1 - v[:, 2]) / 2], axis=1)

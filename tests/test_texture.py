@@ -6,13 +6,24 @@ import dataclasses
 import json
 from pathlib import Path
 
+import cv2
 import facers
 import numpy as np
 import pygltflib
 import pytest
+from facers.cli import fit_outputs, main
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
-from facers.texture import Mosaic, apply_texture, build_mosaic, texture_face
+from facers.texture import (
+    Mosaic,
+    apply_texture,
+    build_mosaic,
+    face_rows,
+    faithfulness,
+    photo_camera,
+    seam_ratios,
+    texture_face,
+)  # fmt: skip
 
 SIZE = 512
 #: Measured on seed 3 at 512²: 29.75 dB (test_front_render_reproduces_the_photo); a margin.
@@ -28,16 +39,6 @@ def face() -> Face:
 @pytest.fixture(scope="module")
 def mosaic(face: Face) -> Mosaic:
     return build_mosaic(face)
-
-
-def front_camera(face: Face) -> facers.Camera:
-    """The orthographic camera of the normalized front photo (customize's projection)."""
-    p = face.projection
-    h, w = face.photos["front"].shape[:2]
-    return facers.Camera(
-        rotation=np.diag([1.0, -1.0, -1.0]), translation=np.array([0.0, 0.0, 10.0]),
-        focal=p.scale, principal=np.array([p.cols["front"], p.rows["front"]]), width=w, height=h,
-    )  # fmt: skip
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -67,7 +68,7 @@ def test_uv_in_range(face: Face) -> None:
 def test_front_render_reproduces_the_photo(face: Face) -> None:
     apply_texture(face)
     img, depth = facers.render(
-        face, camera=front_camera(face), light=facers.Light.unlit(), cull_backfaces=True,
+        face, camera=photo_camera(face, "front"), light=facers.Light.unlit(), cull_backfaces=True,
         return_depth=True,
     )  # fmt: skip
     inside = np.isfinite(depth)
@@ -91,42 +92,52 @@ def test_front_render_reproduces_the_photo(face: Face) -> None:
 def test_seams_are_blended() -> None:
     """A different exposure per view: the colour step across each join, blended vs plain.
 
-    Rows of the face (25 %–85 % of the height). ``adjacent``: the mean absolute colour
-    difference between the two columns touching the join (per row and channel); asserted to
-    drop to a third of the plain join's (measured 0.22 and 0.13). ``band``: the same between
-    the means of the 3 columns each side; it includes the image's own gradient over 6 px and
-    falls to 0.39 and 0.26 of the plain join's, asserted ≤ 1/2 (below the issue's 1/3 at the
-    right join). ``step``: the signed mean of the band difference over rows (the exposure
-    step), reported only (the plain step at the right join is small already on this subject).
+    :func:`seam_ratios` (the band measure: means of 3 columns each side, rows head top to
+    chin) is at most a third of the plain join's at both joins (measured 0.26 and 0.21 on seed
+    5 at 512²); so is the step between the two columns touching the join. Away from the
+    joins the blended mosaic keeps the plain one.
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    apply_texture(f)
     m = build_mosaic(f)
+    ratios = f.report["texture"]["seam_ratio"]
+    print(f"seam ratios (blended / plain): {ratios}")
+    again = seam_ratios(m, face_rows(f, m.image.shape[0]))
+    assert ratios == {k: round(v, 4) for k, v in again.items()}
+    assert max(ratios.values()) <= 1 / 3
     rows = slice(int(0.25 * m.image.shape[0]), int(0.85 * m.image.shape[0]))
-
-    def measures(img: np.ndarray, j: int) -> tuple[float, float]:
-        x = img[rows].astype(np.float64)
-        a, b = x[:, j - 3 : j].mean(axis=1), x[:, j : j + 3].mean(axis=1)
-        step = float(np.abs((a - b).mean(axis=0)).mean())
-        band = float(np.abs(a - b).mean())
-        adjacent = float(np.abs(x[:, j - 1] - x[:, j]).mean())
-        return step, band, adjacent
-
     for join in (m.w2, m.w2 + m.w1):
-        (sb, bb, ab), (sp, bp, ap) = measures(m.image, join), measures(m.plain, join)
-        print(
-            f"join {join}: adjacent {ab:.2f} vs {ap:.2f} plain; band {bb:.2f} vs {bp:.2f}; "
-            f"step {sb:.2f} vs {sp:.2f}"
-        )
-        assert ab <= ap / 3 and bb <= bp / 2
+        steps = [
+            float(np.abs(img[rows, join - 1].astype(np.float64) - img[rows, join]).mean())
+            for img in (m.image, m.plain)
+        ]
+        assert steps[0] <= steps[1] / 3
     # away from the joins the blend keeps the plain mosaic: the coarsest band reaches ~100 px,
-    # so this first version checks the mean only
+    # so this checks the mean only
     far = np.ones(m.image.shape[1], bool)
     for join in (m.w2, m.w2 + m.w1):
         far[max(0, join - 100) : join + 100] = False
     diff = np.abs(m.image[:, far].astype(np.int64) - m.plain[:, far].astype(np.int64))
     print(f"beyond 100 px of the joins: mean |blended - plain| {diff.mean():.2f}")
     assert diff.mean() < 1.0
+
+
+def test_faithful_from_three_views() -> None:
+    """Rendering the textured fit through each photo's camera reproduces the photo in the face
+    region (seed 5 at 256²; measured front 25.9, left 25.1, right 26.4 dB). The same with the
+    ground-truth mesh gives about the same: what is left is the photos' view-dependent
+    shading, which one texture cannot hold for three views."""
+    sub = facers.synthetic_subject(5, size=256, exposure=False)
+    f = apply_texture(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
+    got = faithfulness(f)
+    print(f"PSNR in the face region: {got}")
+    assert set(got) == {"front", "left", "right"}
+    assert min(got.values()) >= 24.5
+    sil = faithfulness(f, "silhouette")
+    assert min(sil.values()) >= 24.5
+    with pytest.raises(InputError, match="region"):
+        faithfulness(f, "everything")
 
 
 def test_render_and_export_textured(face: Face, tmp_path: Path) -> None:
@@ -184,3 +195,90 @@ def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
     with open(tmp_path / "v1.face", "wb") as fh:
         np.savez(fh, allow_pickle=False, **members)
     assert facers.load(tmp_path / "v1.face").n_vertices == plain.n_vertices
+
+
+def test_photos_of_different_sizes(face: Face) -> None:
+    photos = dict(face.photos)
+    photos["left"] = photos["left"][:-8]
+    bad = Face(face, photos, face.projection, face.report)
+    with pytest.raises(InputError, match=r"one size.*left 512 x 504"):
+        build_mosaic(bad)
+
+
+def test_export_textured_counts_and_no_streak(face: Face, tmp_path: Path) -> None:
+    """OBJ: the whole uv table as vt, per-corner f v/vt/vn; glb: vertices split where corners
+    use different uv rows. No triangle spans half the mosaic (the back-of-head seam)."""
+    apply_texture(face)
+    assert face.uv is not None and face.uv_triangles is not None
+    text = face.export(tmp_path / "t.obj").read_text().splitlines()
+    assert sum(ln.startswith("vt ") for ln in text) == len(face.uv)
+    assert sum(ln.startswith("v ") for ln in text) == face.n_vertices
+    faces = [ln.split()[1:] for ln in text if ln.startswith("f ")]
+    vt = np.array([[int(c.split("/")[1]) - 1 for c in f] for f in faces])
+    np.testing.assert_array_equal(vt, face.uv_triangles)
+    u = face.uv[vt, 0]
+    assert (u.max(axis=1) - u.min(axis=1)).max() < 0.5
+    gltf = pygltflib.GLTF2.load(str(face.export(tmp_path / "t.glb")))
+    prim = gltf.meshes[0].primitives[0]
+    used = np.unique(np.stack([face.triangles.ravel(), face.uv_triangles.ravel()], 1), axis=0)
+    assert gltf.accessors[prim.attributes.POSITION].count == len(used)
+    assert gltf.accessors[prim.attributes.TEXCOORD_0].count == len(used)
+    assert all(gltf.accessors[t["POSITION"]].count == len(used) for t in prim.targets)
+
+
+def _write_photos(sub: facers.SyntheticSubject, folder: Path) -> dict[str, Path]:
+    out = {}
+    for view in ("front", "left", "right"):
+        out[view] = folder / f"{view}.png"
+        cv2.imwrite(str(out[view]), cv2.cvtColor(sub.photo(view), cv2.COLOR_RGB2BGR))
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], Path]:
+    sub = facers.synthetic_subject(5, size=224)
+    folder = tmp_path_factory.mktemp("inputs")
+    photos = _write_photos(sub, folder)
+    kp = folder / "kp.json"
+    kp.write_text(json.dumps(subject_keypoints(sub)))
+    argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
+            "--right", str(photos["right"]), "--keypoints", str(kp)]  # fmt: skip
+    return argv, folder
+
+
+def test_cli_fit_writes_the_texture(
+    small_inputs: tuple[list[str], Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv, _ = small_inputs
+    out = tmp_path / "p.face"
+    assert main([*argv, "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "texture:" in printed and "seam ratio" in printed
+    targets = fit_outputs(out)
+    assert targets["texture"] == tmp_path / "p.texture.png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in targets.values())
+    face = facers.load(out)
+    assert face.texture is not None and face.uv_triangles is not None
+    png = cv2.cvtColor(cv2.imread(str(targets["texture"])), cv2.COLOR_BGR2RGB)
+    np.testing.assert_array_equal(png, face.texture)
+    report = json.loads(targets["report"].read_text())
+    assert set(report["texture"]["seam_ratio"]) == {"right", "left"}
+    assert report["texture"]["seconds"] > 0
+
+    plain = tmp_path / "plain" / "q.face"
+    plain.parent.mkdir()
+    assert main([*argv, "--no-texture", "-o", str(plain)]) == 0
+    assert "texture" not in fit_outputs(plain, texture=False)
+    assert not (plain.parent / "q.texture.png").exists()
+    assert facers.load(plain).texture is None
+
+
+def test_cli_fit_unwritable_texture_writes_nothing(
+    small_inputs: tuple[list[str], Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv, _ = small_inputs
+    (tmp_path / "p.texture.png").mkdir()  # a folder where the mosaic should go
+    assert main([*argv, "-o", str(tmp_path / "p.face")]) == 2
+    err = capsys.readouterr().err
+    assert "p.texture.png" in err and "directory" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.texture.png"]

@@ -197,8 +197,9 @@ def export_mesh(
     if uv_triangles is not None:
         if uv is None:
             raise InputError("uv_triangles: per-corner indices need a uv table")
-        uv_arr: NDArray[np.float32] | None = as_float_array(uv, "uv", ("M", 2))
-        uv_t = as_indices(uv_triangles, "uv_triangles", (len(t), 3), len(uv_arr), what="uv rows")
+        table = as_float_array(uv, "uv", ("M", 2))
+        uv_t = as_indices(uv_triangles, "uv_triangles", (len(t), 3), len(table), what="uv rows")
+        uv_arr: NDArray[np.float32] | None = table
     else:
         uv_arr = None if uv is None else as_float_array(uv, "uv", (len(v), 2))
     tex = None if texture is None else as_image(texture, "texture", channels=(3,))

@@ -347,9 +347,7 @@ class Head:
         posed = self.pose(
             preset, contractions=contractions, intensity=intensity, jaw_deg=jaw_deg, rule=rule
         )
-        return export_mesh(
-            target, posed, self.triangles, uv=uv, texture=texture, uv_triangles=uv_t
-        )
+        return export_mesh(target, posed, self.triangles, uv=uv, texture=texture, uv_triangles=uv_t)
 
     def __repr__(self) -> str:
         return (
