@@ -125,17 +125,18 @@ def test_seams_are_blended() -> None:
 
 def test_faithful_from_three_views() -> None:
     """Rendering the textured fit through each photo's camera reproduces the photo in the face
-    region (seed 5 at 256²; measured front 25.9, left 25.1, right 26.4 dB). The same with the
-    ground-truth mesh gives about the same: what is left is the photos' view-dependent
-    shading, which one texture cannot hold for three views."""
+    region (seed 5 at 256²; measured front 27.6, left 26.4, right 26.5 dB; the issue's target
+    is 25). With the ground-truth mesh and cameras the figures are about the same (benches/
+    bench_texture.py): what is left is the photos' view-dependent shading, which one texture
+    cannot hold for three views."""
     sub = facers.synthetic_subject(5, size=256, exposure=False)
     f = apply_texture(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
     got = faithfulness(f)
     print(f"PSNR in the face region: {got}")
     assert set(got) == {"front", "left", "right"}
-    assert min(got.values()) >= 24.5
+    assert min(got.values()) >= 25.0
     sil = faithfulness(f, "silhouette")
-    assert min(sil.values()) >= 24.5
+    assert min(sil.values()) >= 25.0
     with pytest.raises(InputError, match="region"):
         faithfulness(f, "everything")
 

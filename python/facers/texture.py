@@ -77,7 +77,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import minimum_filter1d
 
-from facers.blend import blend_mosaic
+from facers.blend import blend_mosaic, default_levels
 from facers.customize import Face, _skin
 from facers.errors import InputError
 from facers.render import Camera, Light, render
@@ -130,6 +130,9 @@ class Mosaic:
         The strips (a partition of unity).
     weights : list of 3 (H, W) float32
         The blend's weights: the strips ramped across each join (:data:`JOIN_RAMP`).
+    levels : int
+        The spline's pyramid levels (its reach, about ``3 · 2^levels`` px, within the
+        narrowest strip).
     w2, w1, w3 : int
         Widths of the right strip, the front crop and the left strip.
     f1, f2 : int
@@ -153,6 +156,7 @@ class Mosaic:
         self.images: list[NDArray[np.uint8]] = []
         self.masks: list[NDArray[np.bool_]] = []
         self.weights: list[NDArray[np.float32]] = []
+        self.levels = 0
         self.w2 = self.w1 = self.w3 = self.f1 = self.f2 = 0
         self.x_eye: dict[str, float] = {}
         self.zc: dict[str, NDArray[np.float64]] = {}
@@ -406,6 +410,13 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     strip[m.w2 + m.w1 :] = 2
     m.images = [images["right"], images["front"], images["left"]]
     m.masks = [np.broadcast_to(strip[None, :] == k, (height, total)) for k in range(3)]
+    # the spline reaches about 3 · 2^levels px from a join: keep that within the narrowest
+    # strip, so the front crop keeps the front photo's low frequencies (measured on synthetic
+    # seed 5 at 512²: worst view 24.5 dB with OpenCV-style default levels, 25.7 with these)
+    narrowest = min(m.w1, m.w2, m.w3)
+    m.levels = int(
+        np.clip(np.floor(np.log2(max(narrowest, 6) / 3.0)), 1, default_levels(height, total))
+    )
     # the spline's weights: the strips with each join ramped linearly over JOIN_RAMP of the
     # height (the finest band would otherwise switch within one pixel)
     ramp = max(1.0, JOIN_RAMP * height)
@@ -420,7 +431,9 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
                  m.images[1], m.images[2]))
     )  # fmt: skip
     if blend:
-        m.image = np.asarray(blend_mosaic(m.images, m.weights, out_dtype=np.uint8), np.uint8)
+        m.image = np.asarray(
+            blend_mosaic(m.images, m.weights, levels=m.levels, out_dtype=np.uint8), np.uint8
+        )
     else:
         m.image = m.plain
     return m
