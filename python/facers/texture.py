@@ -1,4 +1,4 @@
-"""The texture mosaic of a customized face (SPEC §2, steps 1–4): a first version.
+"""The texture mosaic of a customized face (SPEC §2, steps 1–4).
 
 Layout
 ------
@@ -8,62 +8,97 @@ vertically by their own row offsets, :class:`facers.customize.Projection`). Its 
 
     [ right strip (w2) | front crop f1 .. f2 (w1) | left strip (w3) ]
 
-``f1``/``f2`` are the front photo's columns of the eye corners ``eye_outer_R``/``eye_outer_L``
-(rounded), ``w1 = f2 − f1``. The front crop is the front photo unchanged.
+``f1``/``f2`` are the front photo's columns of the fitted mesh's eye corners
+``eye_outer_R``/``eye_outer_L`` (rounded), ``w1 = f2 − f1``. The front crop is the front photo
+unchanged (a column gather, no resampling). The strip widths are the widest row's depth span at
+the photos' scale (about one texel per photo pixel there).
 
 Side warps (§2.1)
 -----------------
-Each side strip is its side photo warped horizontally, **row by row**, by a piecewise-linear map
-with two control columns per row (one piece; a first version):
+Each side strip is its side photo warped horizontally, **row by row**: strip column ↔ strip
+parameter ``t`` (0 at the outer edge, 1 at the join) ↔ depth ``z`` ↔ side-photo column
+(``cr + s·z`` right, ``cl − s·z`` left). Four **control columns** per row, from the fitted mesh:
 
-* the **eye-corner vertical** as that side photo sees it: the depth ``z_c(r)`` of the face's
-  front surface on the plane ``x = x_eye`` (the eye corner's x) at that row, i.e. the 3D curve
-  that the front photo sees as the vertical through the eye corner. It lands on the join with
-  the front crop, so a vertex on that curve gets the same mosaic column from both views;
-* the **back-of-head boundary**: the smallest depth ``z_b(r)`` of the mesh at that row (the
-  back silhouette in the side photo). It lands on the mosaic's outer edge.
+* ``t = 0``: the **back-of-head boundary** ``z_b(r)``, the mesh's smallest depth on the row (the
+  back silhouette in the side photo);
+* the **ear's back and front edges** (the ear feature line's smallest and largest depth on the
+  row, held beyond the ear's rows); they land on fixed strip columns (their median
+  fractions), so the ear's edges become straight mosaic columns — the "deformation feature lines"
+  mapped onto lines;
+* ``t = 1``: the **eye-corner vertical** as that side photo sees it: the depth ``z_c(r)`` of the
+  front-facing skin on the plane ``x = x_eye``, the 3D curve the front photo sees as the vertical
+  through the eye corner. It lands on the join, so a vertex on it gets the same mosaic column
+  from both views.
 
-Both curves come from the fitted mesh (edge–plane intersections and per-row minima), are filled
-across rows the mesh does not reach (nearest value) and smoothed over a few rows. The map is
-extended linearly beyond the strip so each warped image holds sensible content past its join,
-which the multiresolution spline needs (:func:`facers.blend.blend_mosaic`).
+Between the controls the map t → depth fraction ``(z − z_b)/(z_c − z_b)`` is a **monotone
+cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces; beyond
+[0, 1] it continues linearly, so each warped image holds sensible content past its join, which
+the spline needs. The curves are filled across rows the mesh misses and box-smoothed over
+:data:`SMOOTH_ROWS` rows. The warp runs through the Rust piecewise-affine kernel
+(:func:`facers.warp_piecewise_affine`) on a grid: nodes every :data:`GRID_ROWS` rows, at
+:data:`T_SAMPLES` values of ``t`` inside the strip and every :data:`GRID_COLS` columns outside.
 
 Joins (§2.3)
 ------------
-The three full-width images are joined by :func:`facers.blend.blend_mosaic` with the strips as
-hard masks (a partition of unity); the spline alone feathers them.
+The three full-width images are joined by :func:`facers.blend.blend_mosaic`; its weights are the
+strips with each join ramped linearly over :data:`JOIN_RAMP` of the height, and its levels keep
+its reach (≈ ``3 · 2^levels`` px) within the narrowest strip, so the front crop keeps the front
+photo's low frequencies. ``Mosaic.plain`` is the hard join (Fig. 4a), the seam reference of
+:func:`seam_ratios`.
 
 Texture coordinates (eq. 4)
 ---------------------------
-A vertex with ``x`` between the eye corners' and facing the front camera (its normal's z > 0)
-takes its front-photo column shifted into the front crop; any other takes the side photo of its
-half (``x < 0``: ``right``) through the same warp: ``t = (z − z_b) / (z_c − z_b)`` clamped to
-[0, 1], so vertices beyond the back-of-head boundary (the back of the head, behind the ears)
-are **clamped to the strip's outer edge** and those in front of the eye-corner curve to the
-join, rather than sampling outside the strip. The row is the vertex's mosaic row, clamped to
-the image. Coordinates are normalized to [0, 1], origin top-left, v down (pixel centres:
-``u = (col + 0.5) / W``).
+A vertex between the eye corners' x that faces the front camera (its normal's z > 0) or lies in
+front of the eye-corner curve (under the nose, under the chin: a side strip would clamp it to
+its join column, a streak) takes its front-photo column shifted into the front crop; any other
+takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its depth
+fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES` values),
+clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer edge).
+The row is the vertex's mosaic row, clamped to the image. Coordinates are normalized to [0, 1],
+origin top-left, v down (pixel centres: ``u = (col + 0.5) / W``).
 
-``uv`` is per vertex. The two ends of the mosaic meet at the back of the head (x = 0, z < 0):
-a triangle straddling it would span the whole mosaic. :func:`apply_texture` therefore also
-sets ``face.uv`` to (3N, 2): the per-vertex uv (rows 0 … N−1) followed by every vertex's uv
-forced into the right and the left strip, and ``face.uv_triangles`` (T, 3) indexes it per
-corner; straddling triangles use the copies of the side of their centroid. ``facers.render``
-uses them; the exports take per-vertex uv only (the OBJ/glb writers have no per-corner uv
-yet), so those few back-of-head triangles show a streak in exported files.
+The two ends of the mosaic meet at the back of the head (x = 0, z < 0): a triangle straddling it
+would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N, 2): the
+per-vertex uv (rows 0 … N−1) followed by every vertex's uv forced into the right and the left
+strip, and ``face.uv_triangles`` (T, 3) indexes it per corner; straddling triangles use the
+copies of the side of their centroid. ``facers.render``, the OBJ writer (``vt`` table, ``f
+v/vt/vn``) and the .glb writer (vertices split at the seam) all use them.
 
-Measured (first version)
-------------------------
-Synthetic subject 3 at 512²: rendering the textured fit through the front photo's own
-orthographic camera, unlit, gives 29.8 dB PSNR against the normalized front photo between the
-eye corners (brows to chin). FRLL 001 (1350²): 15.7 dB inside the whole fitted silhouette —
-the front crop matches, but outside the eye corners the side strips show the side photo's
-brow and eye at the temples and the ears are streaked: there the fitted depth and the side
-photos disagree, which the two-control-column warp cannot absorb. The texture stage takes
-≈ 0.7 s at 1350².
+Measured (``benches/bench_texture.py``; 2 shared cores)
+-------------------------------------------------------
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.53 s over
+  the four subjects (0.4–1.3 s per run while other jobs share the machine); target < 1 s.
+* **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512² with
+  per-view exposure 0.17–0.26 of the plain join; FRLL 0.11–0.25; target ≤ 1/3.
+* **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
+  face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
+  25.7 dB in all three views (front 26.6–26.7, left 25.7, right 26.1–26.6); seed 3 (the lightest
+  skin) 21–22.5 dB. Building the same mosaic from the *ground-truth* mesh and cameras gives the
+  same figures within 0.3 dB: what is left is not the fit but the photos' view-dependent shading
+  (the synthetic studio light follows each camera), which one texture cannot hold for three
+  views: the error maps are largest on the cheeks seen from the front (textured from a side
+  photo, which lights them more) and on the nose, lips and chin seen from the sides (textured
+  from the front photo). FRLL (inside the fitted silhouette): medians front 17.2, left 22.8,
+  right 22.1 dB. There the fitted mesh is the limit: it is wider than the person in the front
+  photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie outside the
+  face outline, where the front render shows the side photos or the background), and its cheeks
+  at the eye corners' x are deeper (further forward) than the person's at the mouth and chin
+  rows, so the side strips near the joins show the side photo's lips and chin profile: a "second
+  profile" on the far cheek in three-quarter views.
 
-Not yet: a higher-order (spline) warp, more control columns (ear, profile), the Rust kernels
-for the remap, ``facers fit`` writing the mosaic.
+Tried and dropped
+-----------------
+* Joining at the photos' own eye-corner keypoints (front and side) instead of the mesh's: the
+  front crop narrows and the side strips then show the side photo's eye next to the front
+  photo's (worse to look at on FRLL, front PSNR −1 dB).
+* Clamping the strips to the person's silhouette in the side photos (a background test): it
+  rarely clamps, slows the stage (full-image colour-distance passes) and lowered the side views'
+  PSNR on FRLL by 1–1.5 dB.
+
+Not done: vertices the chosen photo does not see because something else is in front (behind the
+ears, inside the mouth) take whatever that photo shows there (the ear, the lips) rather than an
+inpainted colour; the ears seen from the front are streaked (their rims are edge-on to the side
+cameras); no per-view exposure or shading compensation.
 """
 
 from __future__ import annotations
