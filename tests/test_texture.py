@@ -15,6 +15,7 @@ from facers.cli import fit_outputs, main
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
 from facers.texture import (
+    JOIN_RAMP,
     Mosaic,
     apply_texture,
     build_mosaic,
@@ -95,7 +96,7 @@ def test_seams_are_blended() -> None:
     :func:`seam_ratios` (the band measure: means of 3 columns each side, rows head top to
     chin) is at most a third of the plain join's at both joins (measured 0.26 and 0.21 on seed
     5 at 512²); so is the step between the two columns touching the join. Away from the
-    joins the blended mosaic keeps the plain one.
+    joins the blended mosaic is the plain one.
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
@@ -113,14 +114,14 @@ def test_seams_are_blended() -> None:
             for img in (m.image, m.plain)
         ]
         assert steps[0] <= steps[1] / 3
-    # away from the joins the blend keeps the plain mosaic: the coarsest band reaches ~100 px,
-    # so this checks the mean only
+    # beyond the spline's reach (3 · 2^levels px from a join, plus the weights' ramp) the blended
+    # mosaic is the plain one exactly: the blend adds only weighted differences of the images
+    reach = 3 * 2**m.levels + int(np.ceil(JOIN_RAMP * m.image.shape[0]))
     far = np.ones(m.image.shape[1], bool)
     for join in (m.w2, m.w2 + m.w1):
-        far[max(0, join - 100) : join + 100] = False
-    diff = np.abs(m.image[:, far].astype(np.int64) - m.plain[:, far].astype(np.int64))
-    print(f"beyond 100 px of the joins: mean |blended - plain| {diff.mean():.2f}")
-    assert diff.mean() < 1.0
+        far[max(0, join - reach) : join + reach] = False
+    assert far.sum() > 100
+    np.testing.assert_array_equal(m.image[:, far], m.plain[:, far])
 
 
 def test_faithful_from_three_views() -> None:
