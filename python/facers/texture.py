@@ -75,22 +75,26 @@ Measured (``benches/bench_texture.py``; 2 shared cores)
   25.7 dB in all three views (front 26.6–26.7, left 25.7, right 26.1–26.6); seed 3 (the lightest
   skin) 21–22.5 dB. Building the same mosaic from the *ground-truth* mesh and cameras gives the
   same figures within 0.3 dB: what is left is not the fit but the photos' view-dependent shading
-  (the synthetic studio light follows each camera), which one texture cannot hold for three
-  views: the error maps are largest on the cheeks seen from the front (textured from a side
-  photo, which lights them more) and on the nose, lips and chin seen from the sides (textured
-  from the front photo). FRLL (inside the fitted silhouette): medians front 17.2, left 22.8,
-  right 22.1 dB. There the fitted mesh is the limit: it is wider than the person in the front
-  photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie outside the
-  face outline, where the front render shows the side photos or the background), and its cheeks
-  at the eye corners' x are deeper (further forward) than the person's at the mouth and chin
-  rows, so the side strips near the joins show the side photo's lips and chin profile: a "second
-  profile" on the far cheek in three-quarter views.
+  (the synthetic studio light follows each camera; seed 3's skin is the lightest, 229/187/156
+  against 144/100/69, and the shading's differences grow with it), which one texture cannot hold
+  for three views: the error maps are largest on the cheeks seen from the front (textured from a
+  side photo, which lights them more) and on the nose, lips and chin seen from the sides
+  (textured from the front photo). FRLL (inside the fitted silhouette): medians front 17.2, left
+  22.8, right 22.1 dB. There the fitted mesh is the limit: it is wider than the person in the
+  front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
+  outside the face outline, where the front render shows the side photos or the background), and
+  its cheeks at the eye corners' x are deeper (further forward) than the person's at the mouth
+  and chin rows, so the side strips near the joins show the side photo's lips and chin profile:
+  a "second profile" on the far cheek in three-quarter views.
 
 Tried and dropped
 -----------------
 * Joining at the photos' own eye-corner keypoints (front and side) instead of the mesh's: the
   front crop narrows and the side strips then show the side photo's eye next to the front
   photo's (worse to look at on FRLL, front PSNR −1 dB).
+* Moving only the side photos' sampling depth by the keypoints' disagreement (the front
+  eye-corner keypoint's depth on the mesh against the side keypoint's): visually the same,
+  side views' PSNR down by up to 3 dB (the side renders then no longer overlay their photos).
 * Clamping the strips to the person's silhouette in the side photos (a background test): it
   rarely clamps, slows the stage (full-image colour-distance passes) and lowered the side views'
   PSNR on FRLL by 1–1.5 dB.
