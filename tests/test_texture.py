@@ -27,8 +27,8 @@ from facers.texture import (
 )  # fmt: skip
 
 SIZE = 512
-#: Measured on seed 3 at 512²: 29.75 dB (test_front_render_reproduces_the_photo); a margin.
-PSNR_MIN = 28.0
+#: Measured on seed 3 at 512²: 32.4 dB (test_front_render_reproduces_the_photo); a margin.
+PSNR_MIN = 30.0
 
 
 @pytest.fixture(scope="module")

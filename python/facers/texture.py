@@ -50,7 +50,10 @@ Texture coordinates (eq. 4)
 ---------------------------
 A vertex between the eye corners' x that faces the front camera (its normal's z > 0) or lies in
 front of the eye-corner curve (under the nose, under the chin: a side strip would clamp it to
-its join column, a streak) takes its front-photo column shifted into the front crop; any other
+its join column, a streak) takes its front-photo column shifted into the front crop — unless
+the front photo shows the background there (the fitted mesh wider than the person: the jaw's
+underside, the neck; a colour test against each row's border colour, :data:`BG_DISTANCE`); any
+other
 takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its depth
 fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES` values),
 clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer edge).
@@ -142,6 +145,10 @@ T_SAMPLES = 65
 GRID_ROWS = 4
 #: Columns between the warp grid's nodes outside the strips (linear there).
 GRID_COLS = 32
+#: RGB distance from a row's background colour below which a photo pixel may be background.
+BG_DISTANCE = 24.0
+#: Columns at each border of a photo that give each row's background colour.
+BG_COLUMNS = 16
 #: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
@@ -490,6 +497,31 @@ def _normal_z(face: Face) -> NDArray[np.float64]:
     return out
 
 
+def _on_background(face: Face, view: str, px: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which of the normalized-photo pixels ``px`` (n, 2) (col, row) show the background.
+
+    Background: the pixels within :data:`BG_DISTANCE` of their row's background colour (the
+    median of the photo's :data:`BG_COLUMNS` outermost columns on both sides, smoothed over
+    rows) that connect to the left or right border — so the whites of the eyes or a white
+    collar inside the person do not count. Computed on the photo shrunk to about 360 rows."""
+    photo = face.photos[view]
+    h, w = photo.shape[:2]
+    k = max(1, h // 360)
+    small = cv2.resize(photo, (max(1, w // k), max(1, h // k)), interpolation=cv2.INTER_AREA)
+    sh, sw = small.shape[:2]
+    cols = max(1, BG_COLUMNS // k)
+    border = np.concatenate([small[:, :cols], small[:, sw - cols :]], axis=1)
+    bg = cv2.blur(np.median(border, axis=1).astype(np.float32)[:, None, :], (1, 9))
+    near = (np.linalg.norm(small.astype(np.float32) - bg, axis=2) < BG_DISTANCE).astype(np.uint8)
+    _, labels = cv2.connectedComponents(near, connectivity=4)
+    edge = np.unique(np.concatenate([labels[:, 0], labels[:, -1]]))
+    mask = np.isin(labels, edge[edge > 0])
+    c = np.clip(np.round((px[:, 0] + 0.5) / k - 0.5), 0, sw - 1).astype(np.int64)
+    r = np.clip(np.round((px[:, 1] + 0.5) / k - 0.5), 0, sh - 1).astype(np.int64)
+    out: NDArray[np.bool_] = mask[r, c]
+    return out
+
+
 def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.float64]:
     """(N, 2) mosaic pixel (col, row) of every vertex; ``force`` = "right"/"left" puts every
     vertex in that strip."""
@@ -515,7 +547,11 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
         # vertex in front of the eye-corner curve (under the nose and chin): a side strip
         # would clamp those to its join column, a streak
         front = between & ((_normal_z(face) > 0) | in_front)
-        fcol = p.cols["front"] + p.scale * v[:, 0] - m.f1 + m.w2
+        photo_col = p.cols["front"] + p.scale * v[:, 0]
+        # where the fitted mesh is wider than the person (the jaw's underside, the neck), the
+        # front photo shows the background: those take their side photo instead
+        front &= ~_on_background(face, "front", np.stack([photo_col, rows], axis=1))
+        fcol = photo_col - m.f1 + m.w2
         col = np.where(front, fcol, col)
     out[:, 0] = np.clip(col, 0, m.image.shape[1] - 1)
     return out
