@@ -98,6 +98,9 @@ Tried and dropped
 * Moving only the side photos' sampling depth by the keypoints' disagreement (the front
   eye-corner keypoint's depth on the mesh against the side keypoint's): visually the same,
   side views' PSNR down by up to 3 dB (the side renders then no longer overlay their photos).
+* Moving the vertices the side photo cannot see behind the ear (z-buffer test) to the column
+  just behind the ear's back edge: the ear's back then shows horizontal streaks (one colour per
+  row), worse than the copy of the ear's front it shows otherwise.
 * Clamping the strips to the person's silhouette in the side photos (a background test): it
   rarely clamps, slows the stage (full-image colour-distance passes) and lowered the side views'
   PSNR on FRLL by 1–1.5 dB.
