@@ -228,6 +228,10 @@ def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray
     k = np.ones(SMOOTH_ROWS) / SMOOTH_ROWS
     padded = np.pad(filled, SMOOTH_ROWS // 2, mode="edge")
     out: NDArray[np.float64] = np.convolve(padded, k, mode="valid")
+    if lower:
+        # the smoothing must not lift the boundary above any row's mesh: a vertex behind it
+        # would be clamped onto the strip's edge, a streak across the back of the head
+        out = np.minimum(out, filled)
     return out
 
 
