@@ -30,6 +30,15 @@ parameter ``t`` (0 at the outer edge, 1 at the join) ↔ depth ``z`` ↔ side-ph
   through the eye corner. It lands on the join, so a vertex on it gets the same mosaic column
   from both views.
 
+**Join correction.** Where the fit report has the photos' eye-corner keypoints (front and
+side), the side photo is sampled ``delta`` deeper than the mesh at the join: the depth the
+side keypoint shows minus the mesh's depth under the front keypoint (:func:`_join_delta`),
+fading linearly to 0 at the ear's front edge, so the ear and the back of the head keep their
+registration. Without it, a mesh whose eye region sits in front of the person's shows the side
+photo's eye just outside the join: a second eye at the temple (FRLL 037: delta −0.10, 41 px).
+The uv keep the mesh's depths; the side renders then overlay their photos a little less
+exactly near the join (FRLL median side-view PSNR −0.7 to −1 dB, synthetic unchanged).
+
 Between the controls the map t → depth fraction ``(z − z_b)/(z_c − z_b)`` is a **monotone
 cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces; beyond
 [0, 1] it continues linearly, so each warped image holds sensible content past its join, which
@@ -72,7 +81,7 @@ Measured (``benches/bench_texture.py``; 2 shared cores)
 * **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.53 s over
   the four subjects (0.4–1.3 s per run while other jobs share the machine); target < 1 s.
 * **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512² with
-  per-view exposure 0.17–0.26 of the plain join; FRLL 0.11–0.25; target ≤ 1/3.
+  per-view exposure 0.17–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
 * **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
   face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
   25.7 dB in all three views (front 26.6–26.7, left 25.7, right 26.1–26.6); seed 3 (the lightest
@@ -95,9 +104,8 @@ Tried and dropped
 * Joining at the photos' own eye-corner keypoints (front and side) instead of the mesh's: the
   front crop narrows and the side strips then show the side photo's eye next to the front
   photo's (worse to look at on FRLL, front PSNR −1 dB).
-* Moving only the side photos' sampling depth by the keypoints' disagreement (the front
-  eye-corner keypoint's depth on the mesh against the side keypoint's): visually the same,
-  side views' PSNR down by up to 3 dB (the side renders then no longer overlay their photos).
+* The join correction over the whole strip (not faded towards the ear): side views' PSNR down
+  by up to 3 dB on FRLL.
 * Moving the vertices the side photo cannot see behind the ear (z-buffer test) to the column
   just behind the ear's back edge: the ear's back then shows horizontal streaks (one colour per
   row), worse than the copy of the ear's front it shows otherwise.
@@ -162,6 +170,11 @@ JOIN_RAMP = 0.012
 _MIN_GAP = 0.03
 
 _SIDES = (("right", "eye_outer_R", "ear_R"), ("left", "eye_outer_L", "ear_L"))
+#: The fit report's keypoint names of the outer eye corners, per side photo.
+_FRONT_KEYPOINT = {"right": "right_eye_outer", "left": "left_eye_outer"}
+#: The largest distance (model units) between a photo's eye-corner keypoint and the fitted
+#: mesh's at which the side warp still trusts the keypoints (beyond: a bad detection).
+MAX_KEYPOINT_SHIFT = 0.15
 
 
 class Mosaic:
@@ -197,6 +210,10 @@ class Mosaic:
         Per row, the depth fractions ``(z − zb) / (zc − zb)`` of the control curves.
     table : dict side -> (H, T_SAMPLES) float64
         Per row, the depth fraction at ``t = linspace(0, 1, T_SAMPLES)`` (the monotone cubic).
+    delta : dict side -> float
+        The join's depth correction (model units) in that side photo: the photo is sampled
+        ``delta`` deeper than the mesh at the join, fading to 0 at the ear's front edge
+        (:func:`_join_delta`).
     """
 
     def __init__(self) -> None:
@@ -213,6 +230,7 @@ class Mosaic:
         self.knots: dict[str, NDArray[np.float64]] = {}
         self.fractions: dict[str, NDArray[np.float64]] = {}
         self.table: dict[str, NDArray[np.float64]] = {}
+        self.delta: dict[str, float] = {}
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
@@ -355,6 +373,45 @@ def _strip_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.floa
     return out
 
 
+def _keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
+    """A keypoint of the fit report in normalized pixels (col, row), or None."""
+    try:
+        point = face.report["keypoints"][view][name]["point"]
+        xy = np.asarray(point, np.float64).reshape(1, 2)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not np.isfinite(xy).all():
+        return None
+    out: NDArray[np.float64] = face.projection.transforms[view].apply(xy)[0]
+    return out
+
+
+def _join_delta(face: Face, m: Mosaic, side: str, mesh_name: str) -> float:
+    """How much deeper (negative: further back) the side photo shows the join than the mesh.
+
+    The photos' eye corners (the fit report's front and side keypoints) pin one point of the
+    person: the front keypoint's x on the mesh's eye-corner depth profile at its row should be
+    the depth the side keypoint shows; their difference is how far the mesh's depths are off
+    near the eye. 0 without keypoints or when one is more than :data:`MAX_KEYPOINT_SHIFT`
+    from the mesh's; limited so the warp stays monotone."""
+    p = face.projection
+    s = p.scale
+    height = len(m.zc[side])
+    v = np.asarray(face.vertices, np.float64)[face.landmarks[mesh_name]]
+    kf, ks = _keypoint(face, "front", _FRONT_KEYPOINT[side]), _keypoint(face, side, "eye_corner")
+    if kf is None or ks is None:
+        return 0.0
+    x = (kf[0] - p.cols["front"]) / s
+    row = int(np.clip(round(float(kf[1])), 0, height - 1))
+    z_side = (ks[0] - p.cols[side]) / s if side == "right" else (p.cols[side] - ks[0]) / s
+    if abs(x - v[0]) > MAX_KEYPOINT_SHIFT or abs(z_side - v[2]) > MAX_KEYPOINT_SHIFT:
+        return 0.0
+    z_mesh = float(_eye_curve(face, float(x), height)[row])
+    # the corrected depth must still grow with t between the ear's front edge and the join
+    room = 0.5 * (1.0 - m.fractions[side][row, 2]) * (m.zc[side][row] - m.zb[side][row])
+    return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
+
+
 def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8]:
     """The side photo warped into the mosaic frame (full width), row by row, through the Rust
     piecewise-affine kernel on a grid: nodes every :data:`GRID_ROWS` rows, at the cubic's
@@ -372,7 +429,12 @@ def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8
     ri = np.clip(np.round(rows), 0, height - 1).astype(np.int64)
     frac = _fraction_at(m, side, _strip_t(m, side, cols))[ri]  # (R, C)
     zc, zb = m.zc[side][ri, None], m.zb[side][ri, None]
-    z = zb + frac * (zc - zb)
+    # the join's depth correction, fading from the join (all of it, and beyond) to the ear's
+    # front edge (none, and behind): the ear and the back of the head keep their registration;
+    # the mesh's depths stay for the uv
+    f_ear = m.fractions[side][ri, 2][:, None]
+    fade = np.clip((frac - f_ear) / (1.0 - f_ear), 0.0, 1.0)
+    z = zb + frac * (zc - zb) + m.delta[side] * fade
     sx = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
     sy = np.broadcast_to(rows[:, None] + (p.rows[side] - p.rows["front"]), sx.shape)
     dx, dy = np.meshgrid(cols, rows)
@@ -431,7 +493,7 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     zb = _back_curve(face, height)
     eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
     eye_row = min(max(eye_row, 0), height - 1)
-    for side, _, ear in _SIDES:
+    for side, name, ear in _SIDES:
         m.zc[side] = _eye_curve(face, m.x_eye[side], height)
         # near the top of the head the two curves come close (or cross, after filling): keep
         # the strip at least MIN_SPAN deep there
@@ -446,6 +508,7 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
                 f"(0 … {side_w - 1})"
             )
         m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
+        m.delta[side] = _join_delta(face, m, side, name)
         m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
     # strip widths: the widest row's depth span at the photos' scale (about one texel per
     # photo pixel there)
