@@ -53,7 +53,10 @@ The three full-width images are joined by :func:`facers.blend.blend_mosaic`; its
 strips with each join ramped linearly over :data:`JOIN_RAMP` of the height, and its levels keep
 its reach (≈ ``3 · 2^levels`` px) within the narrowest strip, so the front crop keeps the front
 photo's low frequencies. ``Mosaic.plain`` is the hard join (Fig. 4a), the seam reference of
-:func:`seam_ratios`.
+:func:`seam_ratios`. The mosaic's two ends meet at the back of the head (x = 0); there each
+strip's outer :data:`BACK_FADE` mixes in the other side photo sampled at the same depths, half
+and half at the edge (:func:`_fade_back_seam`), so the back of the head shows no seam (a
+feature only one photo has, a mole on the neck, then shows faintly on both sides).
 
 Texture coordinates (eq. 4)
 ---------------------------
@@ -160,6 +163,8 @@ GRID_COLS = 32
 BG_DISTANCE = 24.0
 #: Columns at each border of a photo that give each row's background colour.
 BG_COLUMNS = 16
+#: The fraction of each strip (from its outer edge) over which the back-of-head seam fades.
+BACK_FADE = 0.08
 #: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
@@ -412,19 +417,27 @@ def _join_delta(face: Face, m: Mosaic, side: str, mesh_name: str) -> float:
     return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
 
 
-def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8]:
+def _warp_side(
+    face: Face, m: Mosaic, side: str, total: int, view: str | None = None,
+    span: tuple[float, float] | None = None,
+) -> NDArray[np.uint8]:  # fmt: skip
     """The side photo warped into the mosaic frame (full width), row by row, through the Rust
     piecewise-affine kernel on a grid: nodes every :data:`GRID_ROWS` rows, at the cubic's
-    table columns inside the strip and every :data:`GRID_COLS` columns beyond it."""
+    table columns inside the strip and every :data:`GRID_COLS` columns beyond it.
+
+    ``view`` samples another photo (its own projection) through ``side``'s strip geometry;
+    ``span`` (first, last mosaic column) limits the grid (the rest of the output is 0)."""
+    view = side if view is None else view
     height = m.image.shape[0] if m.image.size else face.photos["front"].shape[0]
     p = face.projection
     s = p.scale
     w = m.w2 if side == "right" else m.w3
     lo = 0.0 if side == "right" else float(m.w2 + m.w1)
+    c0, c1 = (-0.5, total - 0.5) if span is None else span
     inside = lo + np.linspace(0.0, 1.0, T_SAMPLES) * w
-    extra = np.arange(-0.5, total - 0.5, GRID_COLS, dtype=np.float64)
-    cols = np.unique(np.concatenate([inside, extra, [-0.5, total - 0.5]]))
-    cols = cols[(cols >= -0.5) & (cols <= total - 0.5)]
+    extra = np.arange(c0, c1, GRID_COLS, dtype=np.float64)
+    cols = np.unique(np.concatenate([inside, extra, [c0, c1]]))
+    cols = cols[(cols >= c0) & (cols <= c1)]
     rows = np.unique(np.concatenate([np.arange(0, height, GRID_ROWS), [-0.5, height - 0.5]]))
     ri = np.clip(np.round(rows), 0, height - 1).astype(np.int64)
     frac = _fraction_at(m, side, _strip_t(m, side, cols))[ri]  # (R, C)
@@ -434,9 +447,9 @@ def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8
     # the mesh's depths stay for the uv
     f_ear = m.fractions[side][ri, 2][:, None]
     fade = np.clip((frac - f_ear) / (1.0 - f_ear), 0.0, 1.0)
-    z = zb + frac * (zc - zb) + m.delta[side] * fade
-    sx = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
-    sy = np.broadcast_to(rows[:, None] + (p.rows[side] - p.rows["front"]), sx.shape)
+    z = zb + frac * (zc - zb) + (m.delta[side] * fade if view == side else 0.0)
+    sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
+    sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
     dx, dy = np.meshgrid(cols, rows)
     src = np.stack([sx.ravel(), sy.ravel()], axis=1)
     dst = np.stack([dx.ravel(), dy.ravel()], axis=1)
@@ -446,9 +459,28 @@ def _warp_side(face: Face, m: Mosaic, side: str, total: int) -> NDArray[np.uint8
         [np.stack([a, a + 1, a + nc + 1], 1), np.stack([a, a + nc + 1, a + nc], 1)]
     )
     out: NDArray[np.uint8] = warp_piecewise_affine(
-        face.photos[side], src, dst, tris, out_size=(total, height)
+        face.photos[view], src, dst, tris, out_size=(total, height)
     )
     return out
+
+
+def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]]) -> None:
+    """Cross-fade the two strips' outer ends, where the mosaic's ends meet at the back of the
+    head (x = 0): over the first :data:`BACK_FADE` of each strip (from its outer edge) the
+    other side photo, sampled at the same depths, is mixed in, half-and-half at the edge, so
+    both ends show the same colours there and the back of the head has no seam. In place."""
+    total = m.w2 + m.w1 + m.w3
+    for side, other in (("right", "left"), ("left", "right")):
+        w = m.w2 if side == "right" else m.w3
+        k = max(1, round(BACK_FADE * w))
+        span = (-0.5, k + 0.5) if side == "right" else (total - k - 1.5, total - 0.5)
+        mixed = _warp_side(face, m, side, total, view=other, span=span)
+        cols = np.arange(k) if side == "right" else np.arange(total - k, total)
+        t = _strip_t(m, side, cols.astype(np.float64))
+        own = 0.5 + 0.5 * np.clip(t / BACK_FADE, 0.0, 1.0)
+        img = images[side]
+        blend = own[None, :, None] * img[:, cols] + (1.0 - own[None, :, None]) * mixed[:, cols]
+        img[:, cols] = np.clip(np.round(blend), 0, 255).astype(np.uint8)
 
 
 def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
@@ -521,6 +553,7 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     images["front"] = np.ascontiguousarray(front[:, src_cols])
     for side in ("right", "left"):
         images[side] = _warp_side(face, m, side, total)
+    _fade_back_seam(face, m, images)
     strip = np.zeros(total, np.int64)
     strip[m.w2 : m.w2 + m.w1] = 1
     strip[m.w2 + m.w1 :] = 2
