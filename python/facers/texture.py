@@ -411,7 +411,7 @@ def _join_delta(face: Face, m: Mosaic, side: str, mesh_name: str) -> float:
     z_side = (ks[0] - p.cols[side]) / s if side == "right" else (p.cols[side] - ks[0]) / s
     if abs(x - v[0]) > MAX_KEYPOINT_SHIFT or abs(z_side - v[2]) > MAX_KEYPOINT_SHIFT:
         return 0.0
-    z_mesh = float(_eye_curve(face, float(x), height)[row])
+    z_mesh = float(_eye_curve(face, float(x), height)[row])  # (a full curve: 20 ms, once)
     # the corrected depth must still grow with t between the ear's front edge and the join
     room = 0.5 * (1.0 - m.fractions[side][row, 2]) * (m.zc[side][row] - m.zb[side][row])
     return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
@@ -575,10 +575,10 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     m.weights = [
         np.broadcast_to(w[None, :].astype(np.float32), (height, total)) for w in (1 - a, a - b, b)
     ]
-    m.plain = np.ascontiguousarray(
-        np.where(strip[None, :, None] == 0, m.images[0], np.where(strip[None, :, None] == 1,
-                 m.images[1], m.images[2]))
-    )  # fmt: skip
+    plain = images["front"].copy()
+    plain[:, : m.w2] = images["right"][:, : m.w2]
+    plain[:, m.w2 + m.w1 :] = images["left"][:, m.w2 + m.w1 :]
+    m.plain = plain
     if blend:
         m.image = np.asarray(
             blend_mosaic(m.images, m.weights, levels=m.levels, out_dtype=np.uint8), np.uint8
