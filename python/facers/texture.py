@@ -62,15 +62,14 @@ Texture coordinates (eq. 4)
 ---------------------------
 A vertex between the eye corners' x that faces the front camera (its normal's z > 0) or lies in
 front of the eye-corner curve (under the nose, under the chin: a side strip would clamp it to
-its join column, a streak) takes its front-photo column shifted into the front crop — unless
-the front photo shows the background there (the fitted mesh wider than the person: the jaw's
+its join column, a streak) takes its front-photo column shifted into the front crop — unless the
+front photo shows the background there (the fitted mesh wider than the person: the jaw's
 underside, the neck; a colour test against each row's border colour, :data:`BG_DISTANCE`); any
-other
-takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its depth
-fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES` values),
-clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer edge).
-The row is the vertex's mosaic row, clamped to the image. Coordinates are normalized to [0, 1],
-origin top-left, v down (pixel centres: ``u = (col + 0.5) / W``).
+other takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its
+depth fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES`
+values), clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer
+edge). The row is the vertex's mosaic row, clamped to the image. Coordinates are normalized to
+[0, 1], origin top-left, v down (pixel centres: ``u = (col + 0.5) / W``).
 
 The two ends of the mosaic meet at the back of the head (x = 0, z < 0): a triangle straddling it
 would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N, 2): the
@@ -81,26 +80,28 @@ v/vt/vn``) and the .glb writer (vertices split at the seam) all use them.
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.53 s over
-  the four subjects (0.4–1.3 s per run while other jobs share the machine); target < 1 s.
-* **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512² with
-  per-view exposure 0.17–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.49 s over
+  seven runs on 001 (0.4–1.2 s per run over the four subjects while other jobs kept the two
+  cores' load average at 4.5); target < 1 s. The two full-width side warps (Rust) take about
+  0.1 s each under that load, the spline 0.2 s.
+* **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512², with
+  and without per-view exposure, 0.16–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
 * **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
   face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
-  25.7 dB in all three views (front 26.6–26.7, left 25.7, right 26.1–26.6); seed 3 (the lightest
-  skin) 21–22.5 dB. Building the same mosaic from the *ground-truth* mesh and cameras gives the
-  same figures within 0.3 dB: what is left is not the fit but the photos' view-dependent shading
-  (the synthetic studio light follows each camera; seed 3's skin is the lightest, 229/187/156
-  against 144/100/69, and the shading's differences grow with it), which one texture cannot hold
-  for three views: the error maps are largest on the cheeks seen from the front (textured from a
-  side photo, which lights them more) and on the nose, lips and chin seen from the sides
-  (textured from the front photo). FRLL (inside the fitted silhouette): medians front 17.2, left
-  22.8, right 22.1 dB. There the fitted mesh is the limit: it is wider than the person in the
-  front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
-  outside the face outline, where the front render shows the side photos or the background), and
-  its cheeks at the eye corners' x are deeper (further forward) than the person's at the mouth
-  and chin rows, so the side strips near the joins show the side photo's lips and chin profile:
-  a "second profile" on the far cheek in three-quarter views.
+  25.3 dB in all three views (worst view 25.3–25.7; front 26.8–27.3, left 25.3–25.7, right
+  25.9–27.6); seed 3 20.2–22.6 dB. Building the same mosaic from the *ground-truth* mesh and
+  cameras gives the same figures within 0.6 dB: what is left is not the fit but the photos'
+  view-dependent shading (the synthetic studio light follows each camera; seed 3's skin is the
+  lightest, 229/187/156 against 144/100/69, and the shading's differences grow with it), which
+  one texture cannot hold for three views: the error maps are largest on the cheeks seen from
+  the front (textured from a side photo, which lights them more) and on the nose, lips and chin
+  seen from the sides (textured from the front photo). FRLL (inside the fitted silhouette):
+  medians front 17.3, left 22.0, right 21.2 dB. There the fitted mesh is the limit: it is wider
+  than the person in the front photo (its eye corners project 20–40 px outside the photo's, its
+  ears and jaw lie outside the face outline, where the front render shows the side photos or the
+  background), and its cheeks at the eye corners' x are deeper (further forward) than the
+  person's at the mouth and chin rows, so the side strips near the joins show the side photo's
+  lips and chin profile: a "second profile" on the far cheek in three-quarter views.
 
 Tried and dropped
 -----------------
