@@ -60,12 +60,13 @@ feature only one photo has, a mole on the neck, then shows faintly on both sides
 
 Texture coordinates (eq. 4)
 ---------------------------
-A vertex between the eye corners' x that faces the front camera (its normal's z > 0) or lies in
-front of the eye-corner curve (under the nose, under the chin: a side strip would clamp it to
-its join column, a streak) takes its front-photo column shifted into the front crop — unless the
-front photo shows the background there (the fitted mesh wider than the person: the jaw's
-underside, the neck; a colour test against each row's border colour, :data:`BG_DISTANCE`); any
-other takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its
+A vertex between the eye corners' x that faces the front camera (its unit normal's z above
+:data:`FRONT_MIN_NZ`: not the crown, which the front photo sees edge-on) or, below the brows,
+lies in front of the eye-corner curve (under the nose, under the chin: a side strip would clamp
+it to its join column, a streak) takes its front-photo column shifted into the front crop —
+unless the front photo shows the background there (the fitted mesh wider than the person: the
+jaw's underside, the neck; a colour test against each row's border colour, :data:`BG_DISTANCE`);
+any other takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its
 depth fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES`
 values), clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer
 edge). The row is the vertex's mosaic row, clamped to the image. Coordinates are normalized to
@@ -137,6 +138,7 @@ from scipy.ndimage import minimum_filter1d
 from facers.blend import blend_mosaic, default_levels
 from facers.customize import Face, _skin
 from facers.errors import InputError
+from facers.export import vertex_normals
 from facers.render import Camera, Light, render
 from facers.warp import warp_piecewise_affine
 
@@ -166,6 +168,11 @@ BG_DISTANCE = 24.0
 BG_COLUMNS = 16
 #: The fraction of each strip (from its outer edge) over which the back-of-head seam fades.
 BACK_FADE = 0.08
+#: The smallest z of a vertex's unit normal for the front photo to serve it (between the eye
+#: corners; below the brows also any vertex in front of the eye-corner curve). Above 0 so the
+#: crown, which the front camera sees edge-on, takes the side photos (no vertical streaks over
+#: the top of the head); 0.25 would also move part of the forehead (front PSNR −2 dB).
+FRONT_MIN_NZ = 0.15
 #: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
@@ -589,18 +596,6 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     return m
 
 
-def _normal_z(face: Face) -> NDArray[np.float64]:
-    """(N,) z component of the area-weighted vertex normals (not normalized: only its sign is
-    used)."""
-    v = np.asarray(face.vertices, np.float64)
-    t = np.asarray(face.triangles, np.int64)
-    n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
-    out = np.zeros(len(v))
-    for k in range(3):
-        np.add.at(out, t[:, k], n_z)
-    return out
-
-
 def _on_background(face: Face, view: str, px: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Which of the normalized-photo pixels ``px`` (n, 2) (col, row) show the background.
 
@@ -650,7 +645,13 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
         # between the eye corners the front photo serves every vertex facing it and every
         # vertex in front of the eye-corner curve (under the nose and chin): a side strip
         # would clamp those to its join column, a streak
-        front = between & ((_normal_z(face) > 0) | in_front)
+        n_z = vertex_normals(face.vertices, face.triangles)[:, 2]
+        below_brows = v[:, 1] < max(
+            v[face.landmarks[k], 1] for k in ("brow_inner_L", "brow_inner_R")
+        )
+        # the crown is seen edge-on by the front camera: there the side photos serve (the
+        # front photo would streak its top rows, background included, over the head)
+        front = between & ((n_z > FRONT_MIN_NZ) | (in_front & below_brows))
         photo_col = p.cols["front"] + p.scale * v[:, 0]
         # where the fitted mesh is wider than the person (the jaw's underside, the neck), the
         # front photo shows the background: those take their side photo instead
