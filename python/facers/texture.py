@@ -75,8 +75,10 @@ edge). The row is the vertex's mosaic row, clamped to the image. Coordinates are
 The two ends of the mosaic meet at the back of the head (x = 0, z < 0): a triangle straddling it
 would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N, 2): the
 per-vertex uv (rows 0 … N−1) followed by every vertex's uv forced into the right and the left
-strip, and ``face.uv_triangles`` (T, 3) indexes it per corner; straddling triangles use the
-copies of the side of their centroid. ``facers.render``, the OBJ writer (``vt`` table, ``f
+strip, and ``face.uv_triangles`` (T, 3) indexes it per corner; a triangle whose corners span
+more than :data:`MAX_UV_SPAN` of the mosaic's width (it straddles the back-of-head seam, or
+the crown where the two strips meet above the front crop) uses the copies of its centroid's
+side. ``facers.render``, the OBJ writer (``vt`` table, ``f
 v/vt/vn``) and the .glb writer (vertices split at the seam) all use them.
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
@@ -173,6 +175,11 @@ BACK_FADE = 0.08
 #: crown, which the front camera sees edge-on, takes the side photos (no vertical streaks over
 #: the top of the head); 0.25 would also move part of the forehead (front PSNR −2 dB).
 FRONT_MIN_NZ = 0.15
+#: The largest u span of a triangle's corners (a fraction of the mosaic's width) that keeps its
+#: own uv; wider ones (the back-of-head seam, the crown between the strips) take the copies of
+#: their side. A triangle of the generic mesh spans well under 1 % where its region is
+#: continuous.
+MAX_UV_SPAN = 0.05
 #: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
@@ -739,7 +746,10 @@ def apply_texture(face: Face) -> Face:
     uv_l = _normalize(_uv_pixels(face, m, "left"), m)
     t = np.asarray(face.triangles, np.int64)
     u = uv[t, 0]
-    straddle = (u.max(axis=1) - u.min(axis=1)) > 0.5
+    # a triangle whose corners lie far apart in the mosaic crosses between regions that do not
+    # meet there: the back of the head (the mosaic's two ends), the crown over the front crop;
+    # its corners take the copies in the strip of its centroid's side
+    straddle = (u.max(axis=1) - u.min(axis=1)) > MAX_UV_SPAN
     cx = np.asarray(face.vertices, np.float64)[t, 0].mean(axis=1)
     corners = t.copy()
     corners[straddle & (cx < 0)] += n
