@@ -462,7 +462,10 @@ def _warp_side(
     # the mesh's depths stay for the uv
     f_ear = m.fractions[side][ri, 2][:, None]
     fade = np.clip((frac - f_ear) / (1.0 - f_ear), 0.0, 1.0)
-    z = zb + frac * (zc - zb) + (m.delta[side] * fade if view == side else 0.0)
+    # per row, a correction towards the back may take at most half the depth between the ear
+    # and the join (the map stays monotone where the strip is shallow, near the crown)
+    delta = np.maximum(m.delta[side], -0.5 * (1.0 - f_ear) * (zc - zb)) if view == side else 0.0
+    z = zb + frac * (zc - zb) + delta * fade
     sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
     sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
     dx, dy = np.meshgrid(cols, rows)
