@@ -22,9 +22,10 @@ parameter ``t`` (0 at the outer edge, 1 at the join) ↔ depth ``z`` ↔ side-ph
 * ``t = 0``: the **back-of-head boundary** ``z_b(r)``, the mesh's smallest depth on the row (the
   back silhouette in the side photo);
 * the **ear's back and front edges** (the ear feature line's smallest and largest depth on the
-  row, held beyond the ear's rows); they land on fixed strip columns (their median
-  fractions), so the ear's edges become straight mosaic columns — the "deformation feature lines"
-  mapped onto lines;
+  row); they land on fixed strip columns (their median fractions over the ear's rows), so the
+  ear's edges become straight mosaic columns — the "deformation feature lines" mapped onto
+  lines. Beyond the ear's rows these two controls sit on their own columns (the map is linear
+  there), reached smoothly over :data:`SMOOTH_ROWS` rows;
 * ``t = 1``: the **eye-corner vertical** as that side photo sees it: the depth ``z_c(r)`` of the
   front-facing skin on the plane ``x = x_eye``, the 3D curve the front photo sees as the vertical
   through the eye corner. It lands on the join, so a vertex on it gets the same mosaic column
@@ -317,8 +318,8 @@ def _ear_fractions(
     face: Face, line: str, zc: NDArray[np.float64], zb: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Per row, the depth fractions of the ear's back and front edge (the ear feature line's
-    smallest and largest z on that row, the closed polyline densified), filled beyond the
-    ear's rows with the nearest value and smoothed."""
+    smallest and largest z on that row, the closed polyline densified); NaN on rows the ear
+    does not reach."""
     height = len(zc)
     pts = np.asarray(face.vertices, np.float64)[np.asarray(face.feature_lines[line])]
     nxt = np.roll(pts, -1, axis=0)
@@ -330,10 +331,7 @@ def _ear_fractions(
     np.minimum.at(lo, rows[keep], dense[keep, 2])
     np.maximum.at(hi, rows[keep], dense[keep, 2])
     span = zc - zb
-    out = []
-    for z in (lo, hi):
-        f = np.where(np.isfinite(z), (z - zb) / span, np.nan)
-        out.append(_fill_smooth(f, f"ear line {line}", lower=False))
+    out = [np.where(np.isfinite(z), (z - zb) / span, np.nan) for z in (lo, hi)]
     return out[0], out[1]
 
 
@@ -347,12 +345,20 @@ def _controls(
     ear's edges become straight columns of the mosaic (the "deformation feature lines" of
     §2.1); the map between the controls is a monotone cubic (PCHIP), the smooth variant §2.1
     allows instead of piecewise-linear pieces."""
-    f_back, f_front = _ear_fractions(face, line, zc, zb)
+    raw_back, raw_front = _ear_fractions(face, line, zc, zb)
+    ok = np.isfinite(raw_back) & np.isfinite(raw_front)
+    if not ok.any():
+        raise InputError(f"face: the ear line {line} lies on no row of the photos")
+    t_back = float(np.clip(np.median(raw_back[ok]), _MIN_GAP, 1.0 - 2 * _MIN_GAP))
+    t_front = float(np.clip(np.median(raw_front[ok]), t_back + _MIN_GAP, 1.0 - _MIN_GAP))
+    # beyond the ear's rows the controls sit on their own columns (the map there is linear),
+    # reached smoothly: holding the ear's fractions there would squeeze or stretch the strip
+    # at the crown and the neck, where the ear's depth means nothing
+    f_back = _fill_smooth(np.where(ok, raw_back, t_back), f"ear line {line}", lower=False)
+    f_front = _fill_smooth(np.where(ok, raw_front, t_front), f"ear line {line}", lower=False)
     f_back = np.clip(f_back, _MIN_GAP, 1.0 - 2 * _MIN_GAP)
     f_front = np.clip(f_front, f_back + _MIN_GAP, 1.0 - _MIN_GAP)
     fr = np.stack([np.zeros_like(zc), f_back, f_front, np.ones_like(zc)], axis=1)
-    t_back = float(np.clip(np.median(f_back), _MIN_GAP, 1.0 - 2 * _MIN_GAP))
-    t_front = float(np.clip(np.median(f_front), t_back + _MIN_GAP, 1.0 - _MIN_GAP))
     return np.array([0.0, t_back, t_front, 1.0]), fr
 
 
