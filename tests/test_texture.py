@@ -16,6 +16,7 @@ from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
 from facers.texture import (
     JOIN_RAMP,
+    MAX_UV_SPAN,
     Mosaic,
     apply_texture,
     build_mosaic,
@@ -231,7 +232,13 @@ def test_export_textured_counts_and_no_streak(face: Face, tmp_path: Path) -> Non
     vt = np.array([[int(c.split("/")[1]) - 1 for c in f] for f in faces])
     np.testing.assert_array_equal(vt, face.uv_triangles)
     u = face.uv[vt, 0]
-    assert (u.max(axis=1) - u.min(axis=1)).max() < 0.5
+    span = u.max(axis=1) - u.min(axis=1)
+    assert span.max() < 0.5
+    # beyond the neck's cut (its cap: long triangles) hardly any triangle spans more than
+    # MAX_UV_SPAN of the mosaic (measured 28 of 52 666, at the ears' roots; 148 when the
+    # crown squeezed the strips)
+    above_cut = face.vertices[face.triangles, 1].min(axis=1) > face.vertices[:, 1].min() + 0.1
+    assert np.sum(above_cut & (span > MAX_UV_SPAN)) <= 0.001 * len(span)
     gltf = pygltflib.GLTF2.load(str(face.export(tmp_path / "t.glb")))
     prim = gltf.meshes[0].primitives[0]
     used = np.unique(np.stack([face.triangles.ravel(), face.uv_triangles.ravel()], 1), axis=0)
