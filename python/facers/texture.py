@@ -84,10 +84,10 @@ v/vt/vn``) and the .glb writer (vertices split at the seam) all use them.
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.49 s over
-  seven runs on 001 (0.4–1.2 s per run over the four subjects while other jobs kept the two
-  cores' load average at 4.5); target < 1 s. The two full-width side warps (Rust) take about
-  0.1 s each under that load, the spline 0.2 s.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.73 s in
+  the bench (0.54–0.81 s per subject) and 0.49 s over seven runs on 001 at another moment — the
+  two cores were shared with other jobs (load average ≈ 4); target < 1 s. The two full-width
+  side warps (Rust) take about 0.1 s each under that load, the spline 0.2 s.
 * **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512², with
   and without per-view exposure, 0.16–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
 * **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
@@ -100,7 +100,7 @@ Measured (``benches/bench_texture.py``; 2 shared cores)
   one texture cannot hold for three views: the error maps are largest on the cheeks seen from
   the front (textured from a side photo, which lights them more) and on the nose, lips and chin
   seen from the sides (textured from the front photo). FRLL (inside the fitted silhouette):
-  medians front 17.3, left 22.0, right 21.2 dB. There the fitted mesh is the limit: it is wider
+  medians front 17.2, left 22.3, right 21.5 dB. There the fitted mesh is the limit: it is wider
   than the person in the front photo (its eye corners project 20–40 px outside the photo's, its
   ears and jaw lie outside the face outline, where the front render shows the side photos or the
   background), and its cheeks at the eye corners' x are deeper (further forward) than the
