@@ -72,6 +72,25 @@ def test_back_of_head_seam_is_faded(face: Face, mosaic: Mosaic) -> None:
     assert jump < 2.0  # 11.1 without the fade
 
 
+def test_inside_of_the_mouth_is_dark(face: Face) -> None:
+    """No photo sees inside the mouth: those triangles take one dark patch (painted below the
+    mesh's rows), so an open jaw shows a dark mouth rather than stretched lips."""
+    apply_texture(face)
+    assert face.uv is not None and face.uv_triangles is not None and face.texture is not None
+    n = face.n_vertices
+    assert len(face.uv) == 3 * n + 1
+    to_patch = (face.uv_triangles == 3 * n).all(axis=1)
+    assert to_patch.sum() > 20
+    lm = face.landmarks
+    mouth_y = face.vertices[[lm["upper_lip_mid"], lm["lower_lip_mid"]], 1].mean()
+    assert np.all(np.abs(face.vertices[face.triangles[to_patch], 1] - mouth_y) < 0.1)
+    h, w = face.texture.shape[:2]
+    col, row = face.uv[3 * n] * [w, h] - 0.5
+    patch = face.texture[int(row), int(col)].astype(np.float64)
+    assert patch.mean() < 0.6 * face.photos["front"].mean()
+    assert row > face.uv[:n, 1].max() * h  # below every vertex's row
+
+
 def test_uv_in_range(face: Face) -> None:
     texture, uv = texture_face(face)
     assert uv.shape == (face.n_vertices, 2) and uv.dtype == np.float32

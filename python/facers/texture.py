@@ -74,13 +74,23 @@ edge). The row is the vertex's mosaic row, clamped to the image. Coordinates are
 [0, 1], origin top-left, v down (pixel centres: ``u = (col + 0.5) / W``).
 
 The two ends of the mosaic meet at the back of the head (x = 0, z < 0): a triangle straddling it
-would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N, 2): the
-per-vertex uv (rows 0 … N−1) followed by every vertex's uv forced into the right and the left
-strip, and ``face.uv_triangles`` (T, 3) indexes it per corner; a triangle whose corners span
-more than :data:`MAX_UV_SPAN` of the mosaic's width (it straddles the back-of-head seam, or
-the crown where the two strips meet above the front crop) uses the copies of its centroid's
-side. ``facers.render``, the OBJ writer (``vt`` table, ``f
-v/vt/vn``) and the .glb writer (vertices split at the seam) all use them.
+would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N + 1, 2):
+the per-vertex uv (rows 0 … N−1) followed by every vertex's uv forced into the right and the
+left strip (and the mouth patch's row, below), and ``face.uv_triangles`` (T, 3) indexes it per
+corner; a triangle whose corners span more than :data:`MAX_UV_SPAN` of the mosaic's width (it
+straddles the back-of-head seam, or the crown where the two strips meet above the front crop)
+uses the copies of its centroid's side.
+
+**Inside the mouth** no photo sees the surface (the front photo shows the lips in front of it):
+vertices in the front crop, between the mouth corners near the lips and hidden from the front
+camera (a z-buffer test, :data:`HIDDEN_TOL`) are inside; triangles with all corners inside take
+one extra uv row (``face.uv[3N]``) at a :data:`MOUTH_PATCH`-pixel block painted below the mesh's
+lowest row (texels no vertex uses) in the lips' median colour times :data:`MOUTH_SHADE`, so an
+open jaw shows a dark mouth, not stretched lips. (On FRLL 001 the fitted mouth is wider than the
+person's: thin dark lines then show at the mouth corners even with the jaw closed.)
+
+``facers.render``, the OBJ writer (``vt`` table, ``f v/vt/vn``) and the .glb writer (vertices
+split at the seam) all use the per-corner table.
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
@@ -121,9 +131,9 @@ Tried and dropped
   rarely clamps, slows the stage (full-image colour-distance passes) and lowered the side views'
   PSNR on FRLL by 1–1.5 dB.
 
-Not done: vertices the chosen photo does not see because something else is in front (behind the
-ears, inside the mouth) take whatever that photo shows there (the ear, the lips) rather than an
-inpainted colour; the ears seen from the front are streaked (their rims are edge-on to the side
+Not done: vertices the chosen side photo does not see because something else is in front
+(behind the ears) take whatever that photo shows there (the ear) rather than an inpainted
+colour; the ears seen from the front are streaked (their rims are edge-on to the side
 cameras); no per-view exposure or shading compensation.
 """
 
@@ -181,6 +191,12 @@ FRONT_MIN_NZ = 0.15
 #: their side. A triangle of the generic mesh spans well under 1 % where its region is
 #: continuous.
 MAX_UV_SPAN = 0.05
+#: Depth (model units) behind the nearest surface at which a vertex counts as hidden.
+HIDDEN_TOL = 0.03
+#: Side in pixels of the mouth-inside colour patch painted below the mesh's rows.
+MOUTH_PATCH = 16
+#: The mouth's inside colour as a fraction of the lips' median colour.
+MOUTH_SHADE = 0.35
 #: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
@@ -733,9 +749,75 @@ def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     return m.image, _normalize(_uv_pixels(face, m), m)
 
 
+def _hidden_from(face: Face, view: str) -> NDArray[np.bool_]:
+    """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
+    its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
+    half the photo's size)."""
+    cam = photo_camera(face, view)
+    small = Camera(
+        rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
+        principal=(cam.principal + 0.5) / 2 - 0.5, width=max(1, cam.width // 2),
+        height=max(1, cam.height // 2),
+    )  # fmt: skip
+    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
+    nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))  # min over each pixel's neighbours
+    xy, d = small.project(face.vertices, return_depth=True)
+    c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)
+    r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
+    out: NDArray[np.bool_] = d > nearest[r, c] + HIDDEN_TOL
+    return out
+
+
+def _mouth_inside(face: Face, uv_px: NDArray[np.float64], m: Mosaic) -> NDArray[np.bool_]:
+    """(N,) the vertices inside the mouth: in the front crop, behind the lips (hidden from the
+    front camera), within the mouth corners and a little above and below the lips."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    x0, x1 = v[lm["mouth_corner_R"], 0] - 0.02, v[lm["mouth_corner_L"], 0] + 0.02
+    y0, y1 = v[lm["lower_lip_mid"], 1] - 0.06, v[lm["upper_lip_mid"], 1] + 0.06
+    in_crop = (uv_px[:, 0] >= m.w2) & (uv_px[:, 0] < m.w2 + m.w1)
+    box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1)
+    cand: NDArray[np.bool_] = in_crop & box
+    if not cand.any():
+        return cand
+    out: NDArray[np.bool_] = cand & _hidden_from(face, "front")
+    return out
+
+
+def _paint_mouth_patch(
+    face: Face, m: Mosaic, uv_px: NDArray[np.float64], inside: NDArray[np.bool_]
+) -> tuple[float, float] | None:
+    """Paint the mouth's inside colour (the lips' median colour in the front photo times
+    :data:`MOUTH_SHADE`) as a block into rows of the mosaic below the lowest vertex (which no
+    vertex uses), in the front crop's middle; return its centre pixel, or None without room."""
+    height = m.image.shape[0]
+    lowest = int(np.ceil(uv_px[:, 1].max())) + 2
+    rows = min(MOUTH_PATCH, height - lowest)
+    if rows < 4 or not inside.any():
+        return None
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    lips = ~inside & (
+        np.abs(v[:, 1] - 0.5 * (v[lm["lower_lip_mid"], 1] + v[lm["upper_lip_mid"], 1])) < 0.04
+    )
+    lips &= (v[:, 0] > v[lm["mouth_corner_R"], 0]) & (v[:, 0] < v[lm["mouth_corner_L"], 0])
+    lips &= (uv_px[:, 0] >= m.w2) & (uv_px[:, 0] < m.w2 + m.w1)
+    if not lips.any():
+        return None
+    c = np.clip(np.round(uv_px[lips, 0]), 0, m.image.shape[1] - 1).astype(np.int64)
+    r = np.clip(np.round(uv_px[lips, 1]), 0, height - 1).astype(np.int64)
+    colour = np.median(m.image[r, c].astype(np.float64), axis=0) * MOUTH_SHADE
+    c0 = m.w2 + m.w1 // 2 - MOUTH_PATCH // 2
+    block = np.round(colour).astype(np.uint8)
+    for img in (m.image, m.plain):
+        img[lowest : lowest + rows, max(c0, 0) : c0 + MOUTH_PATCH] = block
+    return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
+
+
 def apply_texture(face: Face) -> Face:
-    """Give ``face`` its ``texture``, ``uv`` (3N, 2) and per-corner ``uv_triangles`` (module
-    docstring; ``face.uv[:N]`` is the per-vertex uv) and return it; ``facers.render(face)``
+    """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
+    per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
+    return it; ``facers.render(face)``
     then draws it textured and ``face.export`` writes the texture.
 
     Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
@@ -763,8 +845,17 @@ def apply_texture(face: Face) -> Face:
     corners = t.copy()
     corners[straddle & (cx < 0)] += n
     corners[straddle & (cx >= 0)] += 2 * n
+    table = [uv, uv_r, uv_l]
+    # inside the mouth no photo sees the surface: a dark patch of the lips' colour, painted
+    # where no vertex samples, serves every triangle touching it (one colour, no streak)
+    px = _uv_pixels(face, m)
+    inside = _mouth_inside(face, px, m)
+    patch = _paint_mouth_patch(face, m, px, inside)
+    if patch is not None:
+        table.append(_normalize(np.array([patch]), m))
+        corners[inside[t].all(axis=1)] = 3 * n
     face.texture = m.image
-    face.uv = np.concatenate([uv, uv_r, uv_l])
+    face.uv = np.concatenate(table)
     face.uv_triangles = corners
     seams = seam_ratios(m, face_rows(face, m.image.shape[0]))
     face.report["texture"] = {
