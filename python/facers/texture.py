@@ -296,17 +296,27 @@ def _rows_of(face: Face, y: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def _eye_curve(face: Face, x_eye: float, height: int) -> NDArray[np.float64]:
-    """Per mosaic row, the largest z where the front-facing skin (the eyeballs excluded) crosses
-    the plane x = x_eye. Front-facing only: a row may hold a crossing of the back of the head
-    and none of the front (the mesh is coarser than the rows), which must not count."""
+def _front_edges(face: Face) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The end points (E, 3) and (E, 3) of the edges of the front-facing skin triangles (the
+    eyeballs excluded), for :func:`_eye_curve`."""
     v = np.asarray(face.vertices, np.float64)
     t = np.asarray(face.triangles, np.int64)
     t = t[_skin(face)[t].all(axis=1)]
     n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
     t = t[n_z > 0]
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    a, b = v[e[:, 0]], v[e[:, 1]]
+    return v[e[:, 0]], v[e[:, 1]]
+
+
+def _eye_curve(
+    face: Face, x_eye: float, height: int,
+    edges: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """Per mosaic row, the largest z where the front-facing skin (the eyeballs excluded) crosses
+    the plane x = x_eye. Front-facing only: a row may hold a crossing of the back of the head
+    and none of the front (the mesh is coarser than the rows), which must not count.
+    ``edges``: :func:`_front_edges` of ``face``, if already computed."""
+    a, b = _front_edges(face) if edges is None else edges
     da, db = a[:, 0] - x_eye, b[:, 0] - x_eye
     cross = (da * db < 0) | (da == 0)
     a, b, da, db = a[cross], b[cross], da[cross], db[cross]
@@ -428,7 +438,10 @@ def _keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
     return out
 
 
-def _join_delta(face: Face, m: Mosaic, side: str, mesh_name: str) -> float:
+def _join_delta(
+    face: Face, m: Mosaic, side: str, mesh_name: str,
+    edges: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> float:  # fmt: skip
     """How much deeper (negative: further back) the side photo shows the join than the mesh.
 
     The photos' eye corners (the fit report's front and side keypoints) pin one point of the
@@ -448,7 +461,7 @@ def _join_delta(face: Face, m: Mosaic, side: str, mesh_name: str) -> float:
     z_side = (ks[0] - p.cols[side]) / s if side == "right" else (p.cols[side] - ks[0]) / s
     if abs(x - v[0]) > MAX_KEYPOINT_SHIFT or abs(z_side - v[2]) > MAX_KEYPOINT_SHIFT:
         return 0.0
-    z_mesh = float(_eye_curve(face, float(x), height)[row])  # (a full curve: 20 ms, once)
+    z_mesh = float(_eye_curve(face, float(x), height, edges)[row])
     # the corrected depth must still grow with t between the ear's front edge and the join
     room = 0.5 * (1.0 - m.fractions[side][row, 2]) * (m.zc[side][row] - m.zb[side][row])
     return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
@@ -565,8 +578,9 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     zb = _back_curve(face, height)
     eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
     eye_row = min(max(eye_row, 0), height - 1)
+    edges = _front_edges(face)
     for side, name, ear in _SIDES:
-        m.zc[side] = _eye_curve(face, m.x_eye[side], height)
+        m.zc[side] = _eye_curve(face, m.x_eye[side], height, edges)
         # near the top of the head the two curves come close (or cross, after filling): keep
         # the strip at least MIN_SPAN deep there
         m.zb[side] = np.minimum(zb, m.zc[side] - MIN_SPAN)
@@ -580,7 +594,7 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
                 f"(0 … {side_w - 1})"
             )
         m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
-        m.delta[side] = _join_delta(face, m, side, name)
+        m.delta[side] = _join_delta(face, m, side, name, edges)
         m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
     # strip widths: the widest row's depth span at the photos' scale (about one texel per
     # photo pixel there)
@@ -832,7 +846,8 @@ def apply_texture(face: Face) -> Face:
     t0 = time.perf_counter()
     m = build_mosaic(face)
     n = face.n_vertices
-    uv = _normalize(_uv_pixels(face, m), m)
+    px = _uv_pixels(face, m)
+    uv = _normalize(px, m)
     uv_r = _normalize(_uv_pixels(face, m, "right"), m)
     uv_l = _normalize(_uv_pixels(face, m, "left"), m)
     t = np.asarray(face.triangles, np.int64)
@@ -848,7 +863,6 @@ def apply_texture(face: Face) -> Face:
     table = [uv, uv_r, uv_l]
     # inside the mouth no photo sees the surface: a dark patch of the lips' colour, painted
     # where no vertex samples, serves every triangle touching it (one colour, no streak)
-    px = _uv_pixels(face, m)
     inside = _mouth_inside(face, px, m)
     patch = _paint_mouth_patch(face, m, px, inside)
     if patch is not None:
