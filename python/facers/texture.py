@@ -476,7 +476,8 @@ def _warp_side(
     table columns inside the strip and every :data:`GRID_COLS` columns beyond it.
 
     ``view`` samples another photo (its own projection) through ``side``'s strip geometry;
-    ``span`` (first, last mosaic column) limits the grid (the rest of the output is 0)."""
+    ``span`` (the grid's first and last column, pixel edges) limits the output to the whole
+    mosaic columns inside it (its column 0 is the mosaic's ``round(span[0] + 0.5)``)."""
     view = side if view is None else view
     height = m.image.shape[0] if m.image.size else face.photos["front"].shape[0]
     p = face.projection
@@ -503,7 +504,10 @@ def _warp_side(
     z = zb + frac * (zc - zb) + delta * fade
     sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
     sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
-    dx, dy = np.meshgrid(cols, rows)
+    # the output starts at the span's first whole column (the full mosaic width without span)
+    first = 0 if span is None else max(0, int(np.floor(c0 + 0.5)))
+    width = total if span is None else min(total, int(np.floor(c1 + 0.5))) - first
+    dx, dy = np.meshgrid(cols - first, rows)
     src = np.stack([sx.ravel(), sy.ravel()], axis=1)
     dst = np.stack([dx.ravel(), dy.ravel()], axis=1)
     nr, nc = len(rows), len(cols)
@@ -512,7 +516,7 @@ def _warp_side(
         [np.stack([a, a + 1, a + nc + 1], 1), np.stack([a, a + nc + 1, a + nc], 1)]
     )
     out: NDArray[np.uint8] = warp_piecewise_affine(
-        face.photos[view], src, dst, tris, out_size=(total, height)
+        face.photos[view], src, dst, tris, out_size=(width, height)
     )
     return out
 
@@ -529,10 +533,12 @@ def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]])
         span = (-0.5, k + 0.5) if side == "right" else (total - k - 1.5, total - 0.5)
         mixed = _warp_side(face, m, side, total, view=other, span=span)
         cols = np.arange(k) if side == "right" else np.arange(total - k, total)
+        first = max(0, int(np.floor(span[0] + 0.5)))
         t = _strip_t(m, side, cols.astype(np.float64))
         own = 0.5 + 0.5 * np.clip(t / BACK_FADE, 0.0, 1.0)
         img = images[side]
-        blend = own[None, :, None] * img[:, cols] + (1.0 - own[None, :, None]) * mixed[:, cols]
+        other_px = mixed[:, cols - first]
+        blend = own[None, :, None] * img[:, cols] + (1.0 - own[None, :, None]) * other_px
         img[:, cols] = np.clip(np.round(blend), 0, 255).astype(np.uint8)
 
 
