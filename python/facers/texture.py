@@ -94,16 +94,16 @@ split at the seam) all use the per-corner table.
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.73 s in
-  the bench (0.54–0.81 s per subject) and 0.49 s over seven runs on 001 at another moment — the
-  two cores were shared with other jobs (load average ≈ 4); target < 1 s. The two full-width
-  side warps (Rust) take about 0.1 s each under that load, the spline 0.2 s.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.48 s over
+  the four subjects (0.36–0.57 s), with the two cores shared by other jobs (load average ≈ 4;
+  at load 6 the same runs took 0.6–0.9 s); target < 1 s. The two full-width side warps (Rust)
+  take about 0.1 s each under that load, the spline 0.2 s.
 * **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512², with
   and without per-view exposure, 0.16–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
 * **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
   face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
-  25.3 dB in all three views (worst view 25.3–25.7; front 26.8–27.3, left 25.3–25.7, right
-  25.9–27.6); seed 3 20.2–22.6 dB. Building the same mosaic from the *ground-truth* mesh and
+  25.2 dB in all three views (worst view 25.2–25.6; front 26.6–27.1, left 25.2–25.6, right
+  25.8–27.4); seed 3 20.1–22.4 dB. Building the same mosaic from the *ground-truth* mesh and
   cameras gives the same figures within 0.6 dB: what is left is not the fit but the photos'
   view-dependent shading (the synthetic studio light follows each camera; seed 3's skin is the
   lightest, 229/187/156 against 144/100/69, and the shading's differences grow with it), which
