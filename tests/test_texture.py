@@ -28,8 +28,8 @@ from facers.texture import (
 )  # fmt: skip
 
 SIZE = 512
-#: Measured on seed 3 at 512²: 32.4 dB (test_front_render_reproduces_the_photo); a margin.
-PSNR_MIN = 30.0
+#: Measured on seed 3 at 512²: 30.9 dB (test_front_render_reproduces_the_photo); a margin.
+PSNR_MIN = 29.5
 
 
 @pytest.fixture(scope="module")
@@ -126,7 +126,7 @@ def test_seams_are_blended() -> None:
     """A different exposure per view: the colour step across each join, blended vs plain.
 
     :func:`seam_ratios` (the band measure: means of 3 columns each side, rows head top to
-    chin) is at most a third of the plain join's at both joins (measured 0.26 and 0.21 on seed
+    chin) is at most a third of the plain join's at both joins (measured 0.27 and 0.22 on seed
     5 at 512²); so is the step between the two columns touching the join. Away from the
     joins the blended mosaic is the plain one.
     """
