@@ -158,7 +158,7 @@ def test_seams_are_blended() -> None:
 
 def test_faithful_from_three_views() -> None:
     """Rendering the textured fit through each photo's camera reproduces the photo in the face
-    region (seed 5 at 256²; measured front 27.6, left 26.4, right 26.5 dB; the issue's target
+    region (seed 5 at 256²; measured front 27.9, left 25.7, right 25.5 dB; the issue's target
     is 25). With the ground-truth mesh and cameras the figures are about the same (benches/
     bench_texture.py): what is left is the photos' view-dependent shading, which one texture
     cannot hold for three views."""
