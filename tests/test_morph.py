@@ -344,6 +344,27 @@ def test_morph_texture_end_points_reproduce_the_faces(
         assert (diff > 0).mean() < 1e-4
 
 
+def _deepest_inside(
+    a: facers.Face, b: facers.Face, corners: NDArray[Any], t: float, shape: tuple[int, ...],
+    x: int, y: int,
+) -> float:  # fmt: skip
+    """The largest smallest-barycentric weight of pixel (x, y)'s centre over all triangles of
+    the intermediate texture: > 0 inside one, ≈ 0 on an edge, < 0 outside all."""
+    assert a.uv is not None and b.uv is not None
+    h, w = shape[:2]
+    mid = ((1 - t) * a.uv.astype(np.float64) + t * b.uv.astype(np.float64)) * [w, h] - 0.5
+    tri = mid[corners]
+    e0, e1 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    den = e0[:, 0] * e1[:, 1] - e1[:, 0] * e0[:, 1]
+    live = np.abs(den) > 1e-9
+    d = np.array([x, y], np.float64) - tri[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = (d[:, 0] * e1[:, 1] - e1[:, 0] * d[:, 1]) / den
+        ww = (e0[:, 0] * d[:, 1] - d[:, 0] * e0[:, 1]) / den
+        low = np.where(live, np.minimum(np.minimum(1 - v - ww, v), ww), -np.inf)
+    return float(low.max())
+
+
 def _face_reference(
     a: facers.Face, b: facers.Face, corners: NDArray[Any], t: float, n_pixels: int, seed: int
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int8], tuple[int, int]]:
@@ -428,7 +449,9 @@ def test_morph_texture_leaves_no_holes_along_shared_edges(
             a.texture, a.uv, b.texture, b.uv, corners, t, return_mask=True
         )
         # A pixel left uncovered with all eight neighbours covered is a crack between two
-        # triangles (the charts have no holes that small).
+        # triangles unless its centre lies clearly outside every triangle: the charts do have
+        # sub-pixel gaps (the lip slit's two rows of vertices, 0.002 units apart, whose pocket
+        # maps elsewhere), and those must stay uncovered.
         covered = np.pad(mask, 1).astype(int)
         neighbours = sum(
             covered[1 + dy : covered.shape[0] - 1 + dy, 1 + dx : covered.shape[1] - 1 + dx]
@@ -436,7 +459,9 @@ def test_morph_texture_leaves_no_holes_along_shared_edges(
             for dx in (-1, 0, 1)
             if dy or dx
         )
-        assert not (~mask & (neighbours == 8)).any()
+        ys, xs = np.nonzero(~mask & (neighbours == 8))
+        for x, y in zip(xs, ys, strict=True):
+            assert _deepest_inside(a, b, corners, t, mask.shape, x, y) < -1e-6, (x, y)
         # Every pixel the reference finds strictly inside a triangle is covered.
         pix, _, status, _ = _face_reference(a, b, corners, t, 150, seed=1)
         assert mask[pix[status == 1, 1], pix[status == 1, 0]].all()

@@ -6,17 +6,30 @@ import dataclasses
 import json
 from pathlib import Path
 
+import cv2
 import facers
 import numpy as np
 import pygltflib
 import pytest
+from facers.cli import fit_outputs, main
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
-from facers.texture import Mosaic, apply_texture, build_mosaic, texture_face
+from facers.texture import (
+    JOIN_RAMP,
+    MAX_UV_SPAN,
+    Mosaic,
+    apply_texture,
+    build_mosaic,
+    face_rows,
+    faithfulness,
+    photo_camera,
+    seam_ratios,
+    texture_face,
+)  # fmt: skip
 
 SIZE = 512
-#: Measured on seed 3 at 512²: 29.75 dB (test_front_render_reproduces_the_photo); a margin.
-PSNR_MIN = 28.0
+#: Measured on seed 3 at 512²: 30.9 dB (test_front_render_reproduces_the_photo); a margin.
+PSNR_MIN = 29.5
 
 
 @pytest.fixture(scope="module")
@@ -28,16 +41,6 @@ def face() -> Face:
 @pytest.fixture(scope="module")
 def mosaic(face: Face) -> Mosaic:
     return build_mosaic(face)
-
-
-def front_camera(face: Face) -> facers.Camera:
-    """The orthographic camera of the normalized front photo (customize's projection)."""
-    p = face.projection
-    h, w = face.photos["front"].shape[:2]
-    return facers.Camera(
-        rotation=np.diag([1.0, -1.0, -1.0]), translation=np.array([0.0, 0.0, 10.0]),
-        focal=p.scale, principal=np.array([p.cols["front"], p.rows["front"]]), width=w, height=h,
-    )  # fmt: skip
 
 
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
@@ -57,6 +60,37 @@ def test_layout(face: Face, mosaic: Mosaic) -> None:
     assert np.all(masks.sum(axis=0) == 1)
 
 
+def test_back_of_head_seam_is_faded(face: Face, mosaic: Mosaic) -> None:
+    """The mosaic's two ends meet at the back of the head: both ends mix the two side photos
+    half and half at the same depths, so they show the same colours. (Columns 1 and −1 have
+    the same strip parameter t = 1/w; column 0 is t = 0, the back silhouette itself.)"""
+    assert mosaic.w2 == mosaic.w3  # the fitted head is symmetric here
+    rows = face_rows(face, mosaic.image.shape[0])
+    ends = mosaic.plain[rows][:, [1, -1]].astype(np.float64)
+    jump = float(np.abs(ends[:, 0] - ends[:, 1]).mean())
+    print(f"back-of-head seam: mean |first - last column| {jump:.2f}")
+    assert jump < 2.0  # 11.1 without the fade
+
+
+def test_inside_of_the_mouth_is_dark(face: Face) -> None:
+    """No photo sees inside the mouth: those triangles take one dark patch (painted below the
+    mesh's rows), so an open jaw shows a dark mouth rather than stretched lips."""
+    apply_texture(face)
+    assert face.uv is not None and face.uv_triangles is not None and face.texture is not None
+    n = face.n_vertices
+    assert len(face.uv) == 3 * n + 1
+    to_patch = (face.uv_triangles == 3 * n).all(axis=1)
+    assert to_patch.sum() > 20
+    lm = face.landmarks
+    mouth_y = face.vertices[[lm["upper_lip_mid"], lm["lower_lip_mid"]], 1].mean()
+    assert np.all(np.abs(face.vertices[face.triangles[to_patch], 1] - mouth_y) < 0.1)
+    h, w = face.texture.shape[:2]
+    col, row = face.uv[3 * n] * [w, h] - 0.5
+    patch = face.texture[int(row), int(col)].astype(np.float64)
+    assert patch.mean() < 0.6 * face.photos["front"].mean()
+    assert row > face.uv[:n, 1].max() * h  # below every vertex's row
+
+
 def test_uv_in_range(face: Face) -> None:
     texture, uv = texture_face(face)
     assert uv.shape == (face.n_vertices, 2) and uv.dtype == np.float32
@@ -67,7 +101,7 @@ def test_uv_in_range(face: Face) -> None:
 def test_front_render_reproduces_the_photo(face: Face) -> None:
     apply_texture(face)
     img, depth = facers.render(
-        face, camera=front_camera(face), light=facers.Light.unlit(), cull_backfaces=True,
+        face, camera=photo_camera(face, "front"), light=facers.Light.unlit(), cull_backfaces=True,
         return_depth=True,
     )  # fmt: skip
     inside = np.isfinite(depth)
@@ -91,42 +125,53 @@ def test_front_render_reproduces_the_photo(face: Face) -> None:
 def test_seams_are_blended() -> None:
     """A different exposure per view: the colour step across each join, blended vs plain.
 
-    Rows of the face (25 %–85 % of the height). ``adjacent``: the mean absolute colour
-    difference between the two columns touching the join (per row and channel); asserted to
-    drop to a third of the plain join's (measured 0.22 and 0.13). ``band``: the same between
-    the means of the 3 columns each side; it includes the image's own gradient over 6 px and
-    falls to 0.39 and 0.26 of the plain join's, asserted ≤ 1/2 (below the issue's 1/3 at the
-    right join). ``step``: the signed mean of the band difference over rows (the exposure
-    step), reported only (the plain step at the right join is small already on this subject).
+    :func:`seam_ratios` (the band measure: means of 3 columns each side, rows head top to
+    chin) is at most a third of the plain join's at both joins (measured 0.27 and 0.22 on seed
+    5 at 512²); so is the step between the two columns touching the join. Away from the
+    joins the blended mosaic is the plain one.
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    apply_texture(f)
     m = build_mosaic(f)
+    ratios = f.report["texture"]["seam_ratio"]
+    print(f"seam ratios (blended / plain): {ratios}")
+    again = seam_ratios(m, face_rows(f, m.image.shape[0]))
+    assert ratios == {k: round(v, 4) for k, v in again.items()}
+    assert max(ratios.values()) <= 1 / 3
     rows = slice(int(0.25 * m.image.shape[0]), int(0.85 * m.image.shape[0]))
-
-    def measures(img: np.ndarray, j: int) -> tuple[float, float]:
-        x = img[rows].astype(np.float64)
-        a, b = x[:, j - 3 : j].mean(axis=1), x[:, j : j + 3].mean(axis=1)
-        step = float(np.abs((a - b).mean(axis=0)).mean())
-        band = float(np.abs(a - b).mean())
-        adjacent = float(np.abs(x[:, j - 1] - x[:, j]).mean())
-        return step, band, adjacent
-
     for join in (m.w2, m.w2 + m.w1):
-        (sb, bb, ab), (sp, bp, ap) = measures(m.image, join), measures(m.plain, join)
-        print(
-            f"join {join}: adjacent {ab:.2f} vs {ap:.2f} plain; band {bb:.2f} vs {bp:.2f}; "
-            f"step {sb:.2f} vs {sp:.2f}"
-        )
-        assert ab <= ap / 3 and bb <= bp / 2
-    # away from the joins the blend keeps the plain mosaic: the coarsest band reaches ~100 px,
-    # so this first version checks the mean only
+        steps = [
+            float(np.abs(img[rows, join - 1].astype(np.float64) - img[rows, join]).mean())
+            for img in (m.image, m.plain)
+        ]
+        assert steps[0] <= steps[1] / 3
+    # beyond the spline's reach (3 · 2^levels px from a join, plus the weights' ramp) the blended
+    # mosaic is the plain one exactly: the blend adds only weighted differences of the images
+    reach = 3 * 2**m.levels + int(np.ceil(JOIN_RAMP * m.image.shape[0]))
     far = np.ones(m.image.shape[1], bool)
     for join in (m.w2, m.w2 + m.w1):
-        far[max(0, join - 100) : join + 100] = False
-    diff = np.abs(m.image[:, far].astype(np.int64) - m.plain[:, far].astype(np.int64))
-    print(f"beyond 100 px of the joins: mean |blended - plain| {diff.mean():.2f}")
-    assert diff.mean() < 1.0
+        far[max(0, join - reach) : join + reach] = False
+    assert far.sum() > 100
+    np.testing.assert_array_equal(m.image[:, far], m.plain[:, far])
+
+
+def test_faithful_from_three_views() -> None:
+    """Rendering the textured fit through each photo's camera reproduces the photo in the face
+    region (seed 5 at 256²; measured front 27.9, left 25.7, right 25.5 dB; the issue's target
+    is 25). With the ground-truth mesh and cameras the figures are about the same (benches/
+    bench_texture.py): what is left is the photos' view-dependent shading, which one texture
+    cannot hold for three views."""
+    sub = facers.synthetic_subject(5, size=256, exposure=False)
+    f = apply_texture(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
+    got = faithfulness(f)
+    print(f"PSNR in the face region: {got}")
+    assert set(got) == {"front", "left", "right"}
+    assert min(got.values()) >= 25.0
+    sil = faithfulness(f, "silhouette")
+    assert min(sil.values()) >= 25.0
+    with pytest.raises(InputError, match="region"):
+        faithfulness(f, "everything")
 
 
 def test_render_and_export_textured(face: Face, tmp_path: Path) -> None:
@@ -184,3 +229,96 @@ def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
     with open(tmp_path / "v1.face", "wb") as fh:
         np.savez(fh, allow_pickle=False, **members)
     assert facers.load(tmp_path / "v1.face").n_vertices == plain.n_vertices
+
+
+def test_photos_of_different_sizes(face: Face) -> None:
+    photos = dict(face.photos)
+    photos["left"] = photos["left"][:-8]
+    bad = Face(face, photos, face.projection, face.report)
+    with pytest.raises(InputError, match=r"one size.*left 512 x 504"):
+        build_mosaic(bad)
+
+
+def test_export_textured_counts_and_no_streak(face: Face, tmp_path: Path) -> None:
+    """OBJ: the whole uv table as vt, per-corner f v/vt/vn; glb: vertices split where corners
+    use different uv rows. No triangle spans half the mosaic (the back-of-head seam)."""
+    apply_texture(face)
+    assert face.uv is not None and face.uv_triangles is not None
+    text = face.export(tmp_path / "t.obj").read_text().splitlines()
+    assert sum(ln.startswith("vt ") for ln in text) == len(face.uv)
+    assert sum(ln.startswith("v ") for ln in text) == face.n_vertices
+    faces = [ln.split()[1:] for ln in text if ln.startswith("f ")]
+    vt = np.array([[int(c.split("/")[1]) - 1 for c in f] for f in faces])
+    np.testing.assert_array_equal(vt, face.uv_triangles)
+    u = face.uv[vt, 0]
+    span = u.max(axis=1) - u.min(axis=1)
+    assert span.max() < 0.5
+    # beyond the neck's cut (its cap: long triangles) hardly any triangle spans more than
+    # MAX_UV_SPAN of the mosaic (measured 28 of 52 666, at the ears' roots; 148 when the
+    # crown squeezed the strips)
+    above_cut = face.vertices[face.triangles, 1].min(axis=1) > face.vertices[:, 1].min() + 0.1
+    assert np.sum(above_cut & (span > MAX_UV_SPAN)) <= 0.001 * len(span)
+    gltf = pygltflib.GLTF2.load(str(face.export(tmp_path / "t.glb")))
+    prim = gltf.meshes[0].primitives[0]
+    used = np.unique(np.stack([face.triangles.ravel(), face.uv_triangles.ravel()], 1), axis=0)
+    assert gltf.accessors[prim.attributes.POSITION].count == len(used)
+    assert gltf.accessors[prim.attributes.TEXCOORD_0].count == len(used)
+    assert all(gltf.accessors[t["POSITION"]].count == len(used) for t in prim.targets)
+
+
+def _write_photos(sub: facers.SyntheticSubject, folder: Path) -> dict[str, Path]:
+    out = {}
+    for view in ("front", "left", "right"):
+        out[view] = folder / f"{view}.png"
+        cv2.imwrite(str(out[view]), cv2.cvtColor(sub.photo(view), cv2.COLOR_RGB2BGR))
+    return out
+
+
+@pytest.fixture(scope="module")
+def small_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], Path]:
+    sub = facers.synthetic_subject(5, size=224)
+    folder = tmp_path_factory.mktemp("inputs")
+    photos = _write_photos(sub, folder)
+    kp = folder / "kp.json"
+    kp.write_text(json.dumps(subject_keypoints(sub)))
+    argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
+            "--right", str(photos["right"]), "--keypoints", str(kp)]  # fmt: skip
+    return argv, folder
+
+
+def test_cli_fit_writes_the_texture(
+    small_inputs: tuple[list[str], Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv, _ = small_inputs
+    out = tmp_path / "p.face"
+    assert main([*argv, "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "texture:" in printed and "seam ratio" in printed
+    targets = fit_outputs(out)
+    assert targets["texture"] == tmp_path / "p.texture.png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in targets.values())
+    face = facers.load(out)
+    assert face.texture is not None and face.uv_triangles is not None
+    png = cv2.cvtColor(cv2.imread(str(targets["texture"])), cv2.COLOR_BGR2RGB)
+    np.testing.assert_array_equal(png, face.texture)
+    report = json.loads(targets["report"].read_text())
+    assert set(report["texture"]["seam_ratio"]) == {"right", "left"}
+    assert report["texture"]["seconds"] > 0
+
+    plain = tmp_path / "plain" / "q.face"
+    plain.parent.mkdir()
+    assert main([*argv, "--no-texture", "-o", str(plain)]) == 0
+    assert "texture" not in fit_outputs(plain, texture=False)
+    assert not (plain.parent / "q.texture.png").exists()
+    assert facers.load(plain).texture is None
+
+
+def test_cli_fit_unwritable_texture_writes_nothing(
+    small_inputs: tuple[list[str], Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv, _ = small_inputs
+    (tmp_path / "p.texture.png").mkdir()  # a folder where the mosaic should go
+    assert main([*argv, "-o", str(tmp_path / "p.face")]) == 2
+    err = capsys.readouterr().err
+    assert "p.texture.png" in err and "directory" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.texture.png"]

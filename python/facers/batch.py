@@ -14,9 +14,11 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
             fix_orientation     bool, false         mirror/swap side photos facing wrongly
             snakes              bool, true          false: eq. 1 + keypoints only
             sigma               number, null        σ of eq. 3 (model units)
+            texture             bool, true          false: no texture mosaic (SPEC §2)
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
-                                                    <stem>.front.png, .left.png, .right.png
-                                                    and <stem>.report.json
+                                                    <stem>.front.png, .left.png, .right.png,
+                                                    <stem>.report.json and (texture)
+                                                    <stem>.texture.png
     morph   a, b                path, required      two ``.face`` files of one topology
             frames              int ≥ 2, 60         t = i / (frames − 1), both ends included
             view                str, "front"        one of :data:`facers.VIEWS`
@@ -277,6 +279,7 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "fix_orientation": (_boolean, False),
             "snakes": (_boolean, True),
             "sigma": (_nullable(_positive), None),
+            "texture": (_boolean, True),
             "output": (_path(".face"), "{id}.face"),
         },
         "morph": {
@@ -349,7 +352,7 @@ def job_outputs(job: Job) -> list[Path]:
     if job.kind == "fit":
         from .cli import fit_outputs
 
-        return list(fit_outputs(job.output).values())
+        return list(fit_outputs(job.output, texture=bool(job.fields["texture"])).values())
     return [job.output]
 
 
@@ -559,6 +562,7 @@ def _execute(task: _Task) -> None:
         run_fit(
             inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
             fix_orientation=f["fix_orientation"], snakes=f["snakes"], sigma=f["sigma"],
+            texture=f["texture"],
         )  # fmt: skip
     elif task.kind == "render":
         from ._io import write_image

@@ -1,4 +1,4 @@
-"""The texture mosaic of a customized face (SPEC §2, steps 1–4): a first version.
+"""The texture mosaic of a customized face (SPEC §2, steps 1–4).
 
 Layout
 ------
@@ -8,81 +8,210 @@ vertically by their own row offsets, :class:`facers.customize.Projection`). Its 
 
     [ right strip (w2) | front crop f1 .. f2 (w1) | left strip (w3) ]
 
-``f1``/``f2`` are the front photo's columns of the eye corners ``eye_outer_R``/``eye_outer_L``
-(rounded), ``w1 = f2 − f1``. The front crop is the front photo unchanged.
+``f1``/``f2`` are the front photo's columns of the fitted mesh's eye corners
+``eye_outer_R``/``eye_outer_L`` (rounded), ``w1 = f2 − f1``. The front crop is the front photo
+unchanged (a column gather, no resampling). The strip widths are the widest row's depth span at
+the photos' scale (about one texel per photo pixel there).
 
 Side warps (§2.1)
 -----------------
-Each side strip is its side photo warped horizontally, **row by row**, by a piecewise-linear map
-with two control columns per row (one piece; a first version):
+Each side strip is its side photo warped horizontally, **row by row**: strip column ↔ strip
+parameter ``t`` (0 at the outer edge, 1 at the join) ↔ depth ``z`` ↔ side-photo column
+(``cr + s·z`` right, ``cl − s·z`` left). Four **control columns** per row, from the fitted mesh:
 
-* the **eye-corner vertical** as that side photo sees it: the depth ``z_c(r)`` of the face's
-  front surface on the plane ``x = x_eye`` (the eye corner's x) at that row, i.e. the 3D curve
-  that the front photo sees as the vertical through the eye corner. It lands on the join with
-  the front crop, so a vertex on that curve gets the same mosaic column from both views;
-* the **back-of-head boundary**: the smallest depth ``z_b(r)`` of the mesh at that row (the
-  back silhouette in the side photo). It lands on the mosaic's outer edge.
+* ``t = 0``: the **back-of-head boundary** ``z_b(r)``, the mesh's smallest depth on the row (the
+  back silhouette in the side photo);
+* the **ear's back and front edges** (the ear feature line's smallest and largest depth on the
+  row); they land on fixed strip columns (their median fractions over the ear's rows), so the
+  ear's edges become straight mosaic columns — the "deformation feature lines" mapped onto
+  lines. Beyond the ear's rows these two controls sit on their own columns (the map is linear
+  there), reached smoothly over :data:`SMOOTH_ROWS` rows;
+* ``t = 1``: the **eye-corner vertical** as that side photo sees it: the depth ``z_c(r)`` of the
+  front-facing skin on the plane ``x = x_eye``, the 3D curve the front photo sees as the vertical
+  through the eye corner. It lands on the join, so a vertex on it gets the same mosaic column
+  from both views.
 
-Both curves come from the fitted mesh (edge–plane intersections and per-row minima), are filled
-across rows the mesh does not reach (nearest value) and smoothed over a few rows. The map is
-extended linearly beyond the strip so each warped image holds sensible content past its join,
-which the multiresolution spline needs (:func:`facers.blend.blend_mosaic`).
+**Join correction.** Where the fit report has the photos' eye-corner keypoints (front and
+side), the side photo is sampled ``delta`` deeper than the mesh at the join: the depth the
+side keypoint shows minus the mesh's depth under the front keypoint (:func:`_join_delta`),
+fading linearly to 0 at the ear's front edge, so the ear and the back of the head keep their
+registration. Without it, a mesh whose eye region sits in front of the person's shows the side
+photo's eye just outside the join: a second eye at the temple (FRLL 037: delta −0.10, 41 px).
+The uv keep the mesh's depths; the side renders then overlay their photos a little less
+exactly near the join (FRLL median side-view PSNR −0.7 to −1 dB, synthetic unchanged).
+
+Between the controls the map t → depth fraction ``(z − z_b)/(z_c − z_b)`` is a **monotone
+cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces; beyond
+[0, 1] it continues linearly, so each warped image holds sensible content past its join, which
+the spline needs. The curves are filled across rows the mesh misses and box-smoothed over
+:data:`SMOOTH_ROWS` rows. The warp runs through the Rust piecewise-affine kernel
+(:func:`facers.warp_piecewise_affine`) on a grid: nodes every :data:`GRID_ROWS` rows, at
+:data:`T_SAMPLES` values of ``t`` inside the strip and every :data:`GRID_COLS` columns outside.
 
 Joins (§2.3)
 ------------
-The three full-width images are joined by :func:`facers.blend.blend_mosaic` with the strips as
-hard masks (a partition of unity); the spline alone feathers them.
+The three full-width images are joined by :func:`facers.blend.blend_mosaic`; its weights are the
+strips with each join ramped linearly over :data:`JOIN_RAMP` of the height, and its levels keep
+its reach (≈ ``3 · 2^levels`` px) within the narrowest strip, so the front crop keeps the front
+photo's low frequencies. ``Mosaic.plain`` is the hard join (Fig. 4a), the seam reference of
+:func:`seam_ratios`. The mosaic's two ends meet at the back of the head (x = 0); there each
+strip's outer :data:`BACK_FADE` mixes in the other side photo sampled at the same depths, half
+and half at the edge (:func:`_fade_back_seam`), so the back of the head shows no seam (a
+feature only one photo has, a mole on the neck, then shows faintly on both sides).
 
 Texture coordinates (eq. 4)
 ---------------------------
-A vertex with ``x`` between the eye corners' and facing the front camera (its normal's z > 0)
-takes its front-photo column shifted into the front crop; any other takes the side photo of its
-half (``x < 0``: ``right``) through the same warp: ``t = (z − z_b) / (z_c − z_b)`` clamped to
-[0, 1], so vertices beyond the back-of-head boundary (the back of the head, behind the ears)
-are **clamped to the strip's outer edge** and those in front of the eye-corner curve to the
-join, rather than sampling outside the strip. The row is the vertex's mosaic row, clamped to
-the image. Coordinates are normalized to [0, 1], origin top-left, v down (pixel centres:
-``u = (col + 0.5) / W``).
+A vertex between the eye corners' x that faces the front camera (its unit normal's z above
+:data:`FRONT_MIN_NZ`: not the crown, which the front photo sees edge-on) or, below the brows,
+lies in front of the eye-corner curve (under the nose, under the chin: a side strip would clamp
+it to its join column, a streak) takes its front-photo column shifted into the front crop —
+unless the front photo shows the background there (the fitted mesh wider than the person: the
+jaw's underside, the neck; a colour test against each row's border colour, :data:`BG_DISTANCE`);
+any other takes the side photo of its half (``x < 0``: ``right``) **through the same warp**: its
+depth fraction at its row, inverted through that row's cubic (a table of :data:`T_SAMPLES`
+values), clamped to [0, 1] (a vertex behind the back-of-head boundary lands on the strip's outer
+edge). The row is the vertex's mosaic row, clamped to the image. Coordinates are normalized to
+[0, 1], origin top-left, v down (pixel centres: ``u = (col + 0.5) / W``).
 
-``uv`` is per vertex. The two ends of the mosaic meet at the back of the head (x = 0, z < 0):
-a triangle straddling it would span the whole mosaic. :func:`apply_texture` therefore also
-sets ``face.uv`` to (3N, 2): the per-vertex uv (rows 0 … N−1) followed by every vertex's uv
-forced into the right and the left strip, and ``face.uv_triangles`` (T, 3) indexes it per
-corner; straddling triangles use the copies of the side of their centroid. ``facers.render``
-uses them; the exports take per-vertex uv only (the OBJ/glb writers have no per-corner uv
-yet), so those few back-of-head triangles show a streak in exported files.
+The two ends of the mosaic meet at the back of the head (x = 0, z < 0): a triangle straddling it
+would span the whole mosaic. :func:`apply_texture` therefore sets ``face.uv`` to (3N + 1, 2):
+the per-vertex uv (rows 0 … N−1) followed by every vertex's uv forced into the right and the
+left strip (and the mouth patch's row, below), and ``face.uv_triangles`` (T, 3) indexes it per
+corner; a triangle whose corners span more than :data:`MAX_UV_SPAN` of the mosaic's width (it
+straddles the back-of-head seam, or the crown where the two strips meet above the front crop)
+uses the copies of its centroid's side.
 
-Measured (first version)
-------------------------
-Synthetic subject 3 at 512²: rendering the textured fit through the front photo's own
-orthographic camera, unlit, gives 29.8 dB PSNR against the normalized front photo between the
-eye corners (brows to chin). FRLL 001 (1350²): 15.7 dB inside the whole fitted silhouette —
-the front crop matches, but outside the eye corners the side strips show the side photo's
-brow and eye at the temples and the ears are streaked: there the fitted depth and the side
-photos disagree, which the two-control-column warp cannot absorb. The texture stage takes
-≈ 0.7 s at 1350².
+**Inside the mouth** no photo sees the surface (the front photo shows the lips in front of it):
+vertices in the front crop, between the mouth corners near the lips and hidden from the front
+camera (a z-buffer test, :data:`HIDDEN_TOL`) are inside; triangles with all corners inside take
+one extra uv row (``face.uv[3N]``) at a :data:`MOUTH_PATCH`-pixel block painted below the mesh's
+lowest row (texels no vertex uses) in the lips' median colour times :data:`MOUTH_SHADE`, so an
+open jaw shows a dark mouth, not stretched lips. (On FRLL 001 the fitted mouth is wider than the
+person's: thin dark lines then show at the mouth corners even with the jaw closed.)
 
-Not yet: a higher-order (spline) warp, more control columns (ear, profile), the Rust kernels
-for the remap, ``facers fit`` writing the mosaic.
+``facers.render``, the OBJ writer (``vt`` table, ``f v/vt/vn``) and the .glb writer (vertices
+split at the seam) all use the per-corner table.
+
+Measured (``benches/bench_texture.py``; 2 shared cores)
+-------------------------------------------------------
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.48 s over
+  the four subjects (0.36–0.57 s), with the two cores shared by other jobs (load average ≈ 4;
+  at load 6 the same runs took 0.6–0.9 s); target < 1 s. The two full-width side warps (Rust)
+  take about 0.1 s each under that load, the spline 0.2 s.
+* **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512², with
+  and without per-view exposure, 0.16–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
+* **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
+  face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
+  25.2 dB in all three views (worst view 25.2–25.6; front 26.6–27.1, left 25.2–25.6, right
+  25.8–27.4); seed 3 20.1–22.4 dB. Building the same mosaic from the *ground-truth* mesh and
+  cameras gives the same figures within 0.6 dB: what is left is not the fit but the photos'
+  view-dependent shading (the synthetic studio light follows each camera; seed 3's skin is the
+  lightest, 229/187/156 against 144/100/69, and the shading's differences grow with it), which
+  one texture cannot hold for three views: the error maps are largest on the cheeks seen from
+  the front (textured from a side photo, which lights them more) and on the nose, lips and chin
+  seen from the sides (textured from the front photo). FRLL (inside the fitted silhouette):
+  medians front 17.2, left 22.3, right 21.5 dB. There the fitted mesh is the limit: it is wider
+  than the person in the front photo (its eye corners project 20–40 px outside the photo's, its
+  ears and jaw lie outside the face outline, where the front render shows the side photos or the
+  background), and its cheeks at the eye corners' x are deeper (further forward) than the
+  person's at the mouth and chin rows, so the side strips near the joins show the side photo's
+  lips and chin profile: a "second profile" on the far cheek in three-quarter views.
+
+Tried and dropped
+-----------------
+* Joining at the photos' own eye-corner keypoints (front and side) instead of the mesh's: the
+  front crop narrows and the side strips then show the side photo's eye next to the front
+  photo's (worse to look at on FRLL, front PSNR −1 dB).
+* The join correction over the whole strip (not faded towards the ear): side views' PSNR down
+  by up to 3 dB on FRLL.
+* Moving the vertices the side photo cannot see behind the ear (z-buffer test) to the column
+  just behind the ear's back edge: the ear's back then shows horizontal streaks (one colour per
+  row), worse than the copy of the ear's front it shows otherwise.
+* Clamping the strips to the person's silhouette in the side photos (a background test): it
+  rarely clamps, slows the stage (full-image colour-distance passes) and lowered the side views'
+  PSNR on FRLL by 1–1.5 dB.
+
+Not done: vertices the chosen side photo does not see because something else is in front
+(behind the ears) take whatever that photo shows there (the ear) rather than an inpainted
+colour; the ears seen from the front are streaked (their rims are edge-on to the side
+cameras); no per-view exposure or shading compensation.
 """
 
 from __future__ import annotations
 
+import time
+from typing import Any
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import minimum_filter1d
 
-from facers.blend import blend_mosaic
+from facers.blend import blend_mosaic, default_levels
 from facers.customize import Face, _skin
 from facers.errors import InputError
+from facers.export import vertex_normals
+from facers.render import Camera, Light, render
+from facers.warp import warp_piecewise_affine
 
-__all__ = ["Mosaic", "apply_texture", "build_mosaic", "texture_face"]
+__all__ = [
+    "Mosaic",
+    "apply_texture",
+    "build_mosaic",
+    "faithfulness",
+    "photo_camera",
+    "seam_ratios",
+    "texture_face",
+]
 
 #: Rows over which the per-row control depths are smoothed (box filter).
 SMOOTH_ROWS = 31
 #: The smallest depth (model units) a side strip spans at any row.
 MIN_SPAN = 0.1
+#: Samples of the strip parameter t ∈ [0, 1] per row in the warp's tables (and grid columns).
+T_SAMPLES = 65
+#: Rows between the warp grid's nodes (the per-row map is smooth over SMOOTH_ROWS rows).
+GRID_ROWS = 4
+#: Columns between the warp grid's nodes outside the strips (linear there).
+GRID_COLS = 32
+#: RGB distance from a row's background colour below which a photo pixel may be background.
+BG_DISTANCE = 24.0
+#: Columns at each border of a photo that give each row's background colour.
+BG_COLUMNS = 16
+#: The fraction of each strip (from its outer edge) over which the back-of-head seam fades.
+BACK_FADE = 0.08
+#: The smallest z of a vertex's unit normal for the front photo to serve it (between the eye
+#: corners; below the brows also any vertex in front of the eye-corner curve). Above 0 so the
+#: crown, which the front camera sees edge-on, takes the side photos (no vertical streaks over
+#: the top of the head); 0.25 would also move part of the forehead (front PSNR −2 dB).
+FRONT_MIN_NZ = 0.15
+#: The largest u span of a triangle's corners (a fraction of the mosaic's width) that keeps its
+#: own uv; wider ones (the back-of-head seam, the crown between the strips) take the copies of
+#: their side. A triangle of the generic mesh spans well under 1 % where its region is
+#: continuous.
+MAX_UV_SPAN = 0.05
+#: Depth (model units) behind the nearest surface at which a vertex counts as hidden.
+HIDDEN_TOL = 0.03
+#: Side in pixels of the mouth-inside colour patch painted below the mesh's rows.
+MOUTH_PATCH = 16
+#: The mouth's inside colour as a fraction of the lips' median colour.
+MOUTH_SHADE = 0.35
+#: Half-width in pixels of the band each side of a join in :func:`seam_ratios`.
+SEAM_BAND = 3
+#: Width of the linear ramp of the spline's weights across each join, as a fraction of the
+#: height (seam measure at 512², synthetic seeds 3/5/7 with exposure: 0.23–0.32 of the plain
+#: join without it, 0.17–0.26 with it).
+JOIN_RAMP = 0.012
+#: The smallest gap between two control fractions (keeps the cubic strictly monotone).
+_MIN_GAP = 0.03
+
+_SIDES = (("right", "eye_outer_R", "ear_R"), ("left", "eye_outer_L", "ear_L"))
+#: The fit report's keypoint names of the outer eye corners, per side photo.
+_FRONT_KEYPOINT = {"right": "right_eye_outer", "left": "left_eye_outer"}
+#: The largest distance (model units) between a photo's eye-corner keypoint and the fitted
+#: mesh's at which the side warp still trusts the keypoints (beyond: a bad detection).
+MAX_KEYPOINT_SHIFT = 0.15
 
 
 class Mosaic:
@@ -98,12 +227,30 @@ class Mosaic:
         The right, front and left images warped into the mosaic frame (full width).
     masks : list of 3 (H, W) bool
         The strips (a partition of unity).
+    weights : list of 3 (H, W) float32
+        The blend's weights: the strips ramped across each join (:data:`JOIN_RAMP`).
+    levels : int
+        The spline's pyramid levels (its reach, about ``3 · 2^levels`` px, within the
+        narrowest strip).
     w2, w1, w3 : int
         Widths of the right strip, the front crop and the left strip.
     f1, f2 : int
         The front photo's columns of the eye-corner verticals.
+    x_eye : dict side -> float
+        The eye corners' x (model units).
     zc, zb : dict side -> (H,) float64
         Per mosaic row, the eye-corner-curve and back-of-head depths (model units).
+    knots : dict side -> (4,) float64
+        The strip parameters t of the control columns: back of head 0, ear back, ear front,
+        eye-corner join 1.
+    fractions : dict side -> (H, 4) float64
+        Per row, the depth fractions ``(z − zb) / (zc − zb)`` of the control curves.
+    table : dict side -> (H, T_SAMPLES) float64
+        Per row, the depth fraction at ``t = linspace(0, 1, T_SAMPLES)`` (the monotone cubic).
+    delta : dict side -> float
+        The join's depth correction (model units) in that side photo: the photo is sampled
+        ``delta`` deeper than the mesh at the join, fading to 0 at the ear's front edge
+        (:func:`_join_delta`).
     """
 
     def __init__(self) -> None:
@@ -111,10 +258,16 @@ class Mosaic:
         self.plain: NDArray[np.uint8] = np.zeros((0, 0, 3), np.uint8)
         self.images: list[NDArray[np.uint8]] = []
         self.masks: list[NDArray[np.bool_]] = []
+        self.weights: list[NDArray[np.float32]] = []
+        self.levels = 0
         self.w2 = self.w1 = self.w3 = self.f1 = self.f2 = 0
         self.x_eye: dict[str, float] = {}
         self.zc: dict[str, NDArray[np.float64]] = {}
         self.zb: dict[str, NDArray[np.float64]] = {}
+        self.knots: dict[str, NDArray[np.float64]] = {}
+        self.fractions: dict[str, NDArray[np.float64]] = {}
+        self.table: dict[str, NDArray[np.float64]] = {}
+        self.delta: dict[str, float] = {}
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
@@ -130,6 +283,10 @@ def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray
     k = np.ones(SMOOTH_ROWS) / SMOOTH_ROWS
     padded = np.pad(filled, SMOOTH_ROWS // 2, mode="edge")
     out: NDArray[np.float64] = np.convolve(padded, k, mode="valid")
+    if lower:
+        # the smoothing must not lift the boundary above any row's mesh: a vertex behind it
+        # would be clamped onto the strip's edge, a streak across the back of the head
+        out = np.minimum(out, filled)
     return out
 
 
@@ -139,17 +296,27 @@ def _rows_of(face: Face, y: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def _eye_curve(face: Face, x_eye: float, height: int) -> NDArray[np.float64]:
-    """Per mosaic row, the largest z where the front-facing skin (the eyeballs excluded) crosses
-    the plane x = x_eye. Front-facing only: a row may hold a crossing of the back of the head
-    and none of the front (the mesh is coarser than the rows), which must not count."""
+def _front_edges(face: Face) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The end points (E, 3) and (E, 3) of the edges of the front-facing skin triangles (the
+    eyeballs excluded), for :func:`_eye_curve`."""
     v = np.asarray(face.vertices, np.float64)
     t = np.asarray(face.triangles, np.int64)
     t = t[_skin(face)[t].all(axis=1)]
     n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
     t = t[n_z > 0]
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    a, b = v[e[:, 0]], v[e[:, 1]]
+    return v[e[:, 0]], v[e[:, 1]]
+
+
+def _eye_curve(
+    face: Face, x_eye: float, height: int,
+    edges: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """Per mosaic row, the largest z where the front-facing skin (the eyeballs excluded) crosses
+    the plane x = x_eye. Front-facing only: a row may hold a crossing of the back of the head
+    and none of the front (the mesh is coarser than the rows), which must not count.
+    ``edges``: :func:`_front_edges` of ``face``, if already computed."""
+    a, b = _front_edges(face) if edges is None else edges
     da, db = a[:, 0] - x_eye, b[:, 0] - x_eye
     cross = (da * db < 0) | (da == 0)
     a, b, da, db = a[cross], b[cross], da[cross], db[cross]
@@ -173,7 +340,83 @@ def _back_curve(face: Face, height: int) -> NDArray[np.float64]:
     return _fill_smooth(zb, "back-of-head boundary", lower=True)
 
 
-def _side_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float64]:
+def _ear_fractions(
+    face: Face, line: str, zc: NDArray[np.float64], zb: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per row, the depth fractions of the ear's back and front edge (the ear feature line's
+    smallest and largest z on that row, the closed polyline densified); NaN on rows the ear
+    does not reach."""
+    height = len(zc)
+    pts = np.asarray(face.vertices, np.float64)[np.asarray(face.feature_lines[line])]
+    nxt = np.roll(pts, -1, axis=0)
+    lam = np.linspace(0.0, 1.0, 8, endpoint=False)
+    dense = (pts[:, None, :] + lam[None, :, None] * (nxt - pts)[:, None, :]).reshape(-1, 3)
+    rows = np.round(_rows_of(face, dense[:, 1])).astype(np.int64)
+    keep = (rows >= 0) & (rows < height)
+    lo, hi = np.full(height, np.inf), np.full(height, -np.inf)
+    np.minimum.at(lo, rows[keep], dense[keep, 2])
+    np.maximum.at(hi, rows[keep], dense[keep, 2])
+    span = zc - zb
+    out = [np.where(np.isfinite(z), (z - zb) / span, np.nan) for z in (lo, hi)]
+    return out[0], out[1]
+
+
+def _controls(
+    face: Face, line: str, zc: NDArray[np.float64], zb: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The control columns of a side strip: knots t (4,) and per-row fractions (H, 4).
+
+    Back of head (t = 0), the ear's back and front edges, the eye-corner join (t = 1). The ear
+    edges land on the strip's columns ``t`` = their median fraction over the rows, so the
+    ear's edges become straight columns of the mosaic (the "deformation feature lines" of
+    §2.1); the map between the controls is a monotone cubic (PCHIP), the smooth variant §2.1
+    allows instead of piecewise-linear pieces."""
+    raw_back, raw_front = _ear_fractions(face, line, zc, zb)
+    ok = np.isfinite(raw_back) & np.isfinite(raw_front)
+    if not ok.any():
+        raise InputError(f"face: the ear line {line} lies on no row of the photos")
+    t_back = float(np.clip(np.median(raw_back[ok]), _MIN_GAP, 1.0 - 2 * _MIN_GAP))
+    t_front = float(np.clip(np.median(raw_front[ok]), t_back + _MIN_GAP, 1.0 - _MIN_GAP))
+    # beyond the ear's rows the controls sit on their own columns (the map there is linear),
+    # reached smoothly: holding the ear's fractions there would squeeze or stretch the strip
+    # at the crown and the neck, where the ear's depth means nothing
+    f_back = _fill_smooth(np.where(ok, raw_back, t_back), f"ear line {line}", lower=False)
+    f_front = _fill_smooth(np.where(ok, raw_front, t_front), f"ear line {line}", lower=False)
+    f_back = np.clip(f_back, _MIN_GAP, 1.0 - 2 * _MIN_GAP)
+    f_front = np.clip(f_front, f_back + _MIN_GAP, 1.0 - _MIN_GAP)
+    fr = np.stack([np.zeros_like(zc), f_back, f_front, np.ones_like(zc)], axis=1)
+    return np.array([0.0, t_back, t_front, 1.0]), fr
+
+
+def _fraction_at(m: Mosaic, side: str, t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(H, len(t)) depth fraction at strip parameters ``t`` per row: the monotone cubic inside
+    [0, 1], continued linearly (slope 1) outside it."""
+    cubic = PchipInterpolator(m.knots[side], m.fractions[side], axis=1)
+    inside = np.clip(t, 0.0, 1.0)
+    out: NDArray[np.float64] = cubic(inside) + (t - inside)[None, :]
+    return out
+
+
+def _t_of_fraction(
+    m: Mosaic, side: str, rows: NDArray[np.int64], frac: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Invert the per-row cubic: the strip parameter t of depth fractions ``frac`` (clamped to
+    [0, 1]) on mosaic rows ``rows`` (one per value), by linear interpolation in the row's
+    table."""
+    table = m.table[side]
+    k = table.shape[1]
+    f = np.clip(frac, 0.0, 1.0)
+    # one sorted key per (row, sample): rows are 4 apart, fractions lie in [0, 1]
+    keys = (4.0 * np.arange(len(table))[:, None] + table).reshape(-1)
+    q = 4.0 * rows + f
+    j = np.clip(np.searchsorted(keys, q, side="right") - 1, rows * k, rows * k + k - 2)
+    f0, f1 = keys[j] - 4.0 * rows, keys[j + 1] - 4.0 * rows
+    lam = np.clip((f - f0) / np.maximum(f1 - f0, 1e-12), 0.0, 1.0)
+    out: NDArray[np.float64] = ((j - rows * k) + lam) / (k - 1)
+    return out
+
+
+def _strip_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float64]:
     """The strip parameter t (0 at the back-of-head edge, 1 at the join) of mosaic columns."""
     if side == "right":
         out: NDArray[np.float64] = cols / m.w2
@@ -182,22 +425,149 @@ def _side_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.float
     return out
 
 
-def build_mosaic(face: Face) -> Mosaic:
+def _keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
+    """A keypoint of the fit report in normalized pixels (col, row), or None."""
+    try:
+        point = face.report["keypoints"][view][name]["point"]
+        xy = np.asarray(point, np.float64).reshape(1, 2)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not np.isfinite(xy).all():
+        return None
+    out: NDArray[np.float64] = face.projection.transforms[view].apply(xy)[0]
+    return out
+
+
+def _join_delta(
+    face: Face, m: Mosaic, side: str, mesh_name: str,
+    edges: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> float:  # fmt: skip
+    """How much deeper (negative: further back) the side photo shows the join than the mesh.
+
+    The photos' eye corners (the fit report's front and side keypoints) pin one point of the
+    person: the front keypoint's x on the mesh's eye-corner depth profile at its row should be
+    the depth the side keypoint shows; their difference is how far the mesh's depths are off
+    near the eye. 0 without keypoints or when one is more than :data:`MAX_KEYPOINT_SHIFT`
+    from the mesh's; limited so the warp stays monotone."""
+    p = face.projection
+    s = p.scale
+    height = len(m.zc[side])
+    v = np.asarray(face.vertices, np.float64)[face.landmarks[mesh_name]]
+    kf, ks = _keypoint(face, "front", _FRONT_KEYPOINT[side]), _keypoint(face, side, "eye_corner")
+    if kf is None or ks is None:
+        return 0.0
+    x = (kf[0] - p.cols["front"]) / s
+    row = int(np.clip(round(float(kf[1])), 0, height - 1))
+    z_side = (ks[0] - p.cols[side]) / s if side == "right" else (p.cols[side] - ks[0]) / s
+    if abs(x - v[0]) > MAX_KEYPOINT_SHIFT or abs(z_side - v[2]) > MAX_KEYPOINT_SHIFT:
+        return 0.0
+    z_mesh = float(_eye_curve(face, float(x), height, edges)[row])
+    # the corrected depth must still grow with t between the ear's front edge and the join
+    room = 0.5 * (1.0 - m.fractions[side][row, 2]) * (m.zc[side][row] - m.zb[side][row])
+    return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
+
+
+def _warp_side(
+    face: Face, m: Mosaic, side: str, total: int, view: str | None = None,
+    span: tuple[float, float] | None = None,
+) -> NDArray[np.uint8]:  # fmt: skip
+    """The side photo warped into the mosaic frame (full width), row by row, through the Rust
+    piecewise-affine kernel on a grid: nodes every :data:`GRID_ROWS` rows, at the cubic's
+    table columns inside the strip and every :data:`GRID_COLS` columns beyond it.
+
+    ``view`` samples another photo (its own projection) through ``side``'s strip geometry;
+    ``span`` (the grid's first and last column, pixel edges) limits the output to the whole
+    mosaic columns inside it (its column 0 is the mosaic's ``round(span[0] + 0.5)``)."""
+    view = side if view is None else view
+    height = m.image.shape[0] if m.image.size else face.photos["front"].shape[0]
+    p = face.projection
+    s = p.scale
+    w = m.w2 if side == "right" else m.w3
+    lo = 0.0 if side == "right" else float(m.w2 + m.w1)
+    c0, c1 = (-0.5, total - 0.5) if span is None else span
+    inside = lo + np.linspace(0.0, 1.0, T_SAMPLES) * w
+    extra = np.arange(c0, c1, GRID_COLS, dtype=np.float64)
+    cols = np.unique(np.concatenate([inside, extra, [c0, c1]]))
+    cols = cols[(cols >= c0) & (cols <= c1)]
+    rows = np.unique(np.concatenate([np.arange(0, height, GRID_ROWS), [-0.5, height - 0.5]]))
+    ri = np.clip(np.round(rows), 0, height - 1).astype(np.int64)
+    frac = _fraction_at(m, side, _strip_t(m, side, cols))[ri]  # (R, C)
+    zc, zb = m.zc[side][ri, None], m.zb[side][ri, None]
+    # the join's depth correction, fading from the join (all of it, and beyond) to the ear's
+    # front edge (none, and behind): the ear and the back of the head keep their registration;
+    # the mesh's depths stay for the uv
+    f_ear = m.fractions[side][ri, 2][:, None]
+    fade = np.clip((frac - f_ear) / (1.0 - f_ear), 0.0, 1.0)
+    # per row, a correction towards the back may take at most half the depth between the ear
+    # and the join (the map stays monotone where the strip is shallow, near the crown)
+    delta = np.maximum(m.delta[side], -0.5 * (1.0 - f_ear) * (zc - zb)) if view == side else 0.0
+    z = zb + frac * (zc - zb) + delta * fade
+    sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
+    sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
+    # the output starts at the span's first whole column (the full mosaic width without span)
+    first = 0 if span is None else max(0, int(np.floor(c0 + 0.5)))
+    width = total if span is None else min(total, int(np.floor(c1 + 0.5))) - first
+    dx, dy = np.meshgrid(cols - first, rows)
+    src = np.stack([sx.ravel(), sy.ravel()], axis=1)
+    dst = np.stack([dx.ravel(), dy.ravel()], axis=1)
+    nr, nc = len(rows), len(cols)
+    a = (np.arange(nr - 1)[:, None] * nc + np.arange(nc - 1)[None, :]).ravel()
+    tris = np.concatenate(
+        [np.stack([a, a + 1, a + nc + 1], 1), np.stack([a, a + nc + 1, a + nc], 1)]
+    )
+    out: NDArray[np.uint8] = warp_piecewise_affine(
+        face.photos[view], src, dst, tris, out_size=(width, height)
+    )
+    return out
+
+
+def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]]) -> None:
+    """Cross-fade the two strips' outer ends, where the mosaic's ends meet at the back of the
+    head (x = 0): over the first :data:`BACK_FADE` of each strip (from its outer edge) the
+    other side photo, sampled at the same depths, is mixed in, half-and-half at the edge, so
+    both ends show the same colours there and the back of the head has no seam. In place."""
+    total = m.w2 + m.w1 + m.w3
+    for side, other in (("right", "left"), ("left", "right")):
+        w = m.w2 if side == "right" else m.w3
+        k = max(1, round(BACK_FADE * w))
+        span = (-0.5, k + 0.5) if side == "right" else (total - k - 1.5, total - 0.5)
+        mixed = _warp_side(face, m, side, total, view=other, span=span)
+        cols = np.arange(k) if side == "right" else np.arange(total - k, total)
+        first = max(0, int(np.floor(span[0] + 0.5)))
+        t = _strip_t(m, side, cols.astype(np.float64))
+        own = 0.5 + 0.5 * np.clip(t / BACK_FADE, 0.0, 1.0)
+        img = images[side]
+        other_px = mixed[:, cols - first]
+        blend = own[None, :, None] * img[:, cols] + (1.0 - own[None, :, None]) * other_px
+        img[:, cols] = np.clip(np.round(blend), 0, 255).astype(np.uint8)
+
+
+def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     """The mosaic of ``face`` (module docstring), blended and plain.
+
+    Parameters
+    ----------
+    face : Face
+    blend : bool, default True
+        Also blend the joins (else ``image`` is the plain mosaic).
 
     Raises
     ------
     InputError
-        An eye corner (or the eye-corner curve as a side photo sees it) falls outside its photo,
-        or the strips would be empty.
+        The normalized photos differ in size, an eye corner (or the eye-corner curve as a side
+        photo sees it) falls outside its photo, or the strips would be empty.
     """
+    sizes = {view: face.photos[view].shape for view in ("front", "left", "right")}
+    if len({sz[:2] for sz in sizes.values()}) != 1:
+        got = ", ".join(f"{k} {sz[1]} x {sz[0]}" for k, sz in sizes.items())
+        raise InputError(f"face.photos: the normalized photos must have one size, got {got}")
     front = face.photos["front"]
     height, width = front.shape[:2]
     p = face.projection
     s = p.scale
     m = Mosaic()
     v = np.asarray(face.vertices, np.float64)
-    for side, name in (("right", "eye_outer_R"), ("left", "eye_outer_L")):
+    for side, name, _ in _SIDES:
         m.x_eye[side] = float(v[face.landmarks[name], 0])
     c_r = p.cols["front"] + s * m.x_eye["right"]
     c_l = p.cols["front"] + s * m.x_eye["left"]
@@ -211,15 +581,16 @@ def build_mosaic(face: Face) -> Mosaic:
     m.w1 = m.f2 - m.f1
     if m.w1 < 2:
         raise InputError(f"face: the eye corners are {m.w1} px apart in the front photo")
-    for side in ("right", "left"):
-        m.zc[side] = _eye_curve(face, m.x_eye[side], height)
-        m.zb[side] = _back_curve(face, height)
+    zb = _back_curve(face, height)
+    eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
+    eye_row = min(max(eye_row, 0), height - 1)
+    edges = _front_edges(face)
+    for side, name, ear in _SIDES:
+        m.zc[side] = _eye_curve(face, m.x_eye[side], height, edges)
         # near the top of the head the two curves come close (or cross, after filling): keep
         # the strip at least MIN_SPAN deep there
-        m.zb[side] = np.minimum(m.zb[side], m.zc[side] - MIN_SPAN)
+        m.zb[side] = np.minimum(zb, m.zc[side] - MIN_SPAN)
         # the eye-corner curve must be inside the side photo at the face's rows
-        eye_row = round(float(_rows_of(face, v[face.landmarks["eye_outer_R"]][None, 1])[0]))
-        eye_row = min(max(eye_row, 0), height - 1)
         z = m.zc[side][eye_row]
         c = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
         side_w = face.photos[side].shape[1]
@@ -228,55 +599,77 @@ def build_mosaic(face: Face) -> Mosaic:
                 f"face: the eye corner projects to column {c:.1f}, outside the {side} photo "
                 f"(0 … {side_w - 1})"
             )
+        m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
+        m.delta[side] = _join_delta(face, m, side, name, edges)
+        m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
+    # strip widths: the widest row's depth span at the photos' scale (about one texel per
+    # photo pixel there)
     m.w2 = max(2, round(s * float(np.max(m.zc["right"] - m.zb["right"]))))
     m.w3 = max(2, round(s * float(np.max(m.zc["left"] - m.zb["left"]))))
     total = m.w2 + m.w1 + m.w3
-    cols = np.arange(total, dtype=np.float64)
-    rows = np.arange(height, dtype=np.float64)
-    grid_c = np.broadcast_to(cols[None, :], (height, total))
-    grid_r = np.broadcast_to(rows[:, None], (height, total))
     images: dict[str, NDArray[np.uint8]] = {}
-    map_x = (grid_c - m.w2 + m.f1).astype(np.float32)
-    images["front"] = np.asarray(
-        cv2.remap(
-            front, map_x, grid_r.astype(np.float32), cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        ),
-        np.uint8,
-    )  # fmt: skip
+    # the front crop is the photo itself; beyond it the edge columns repeat
+    src_cols = np.clip(np.arange(total) - m.w2 + m.f1, 0, width - 1)
+    images["front"] = np.ascontiguousarray(front[:, src_cols])
     for side in ("right", "left"):
-        t = _side_t(m, side, grid_c)
-        zc, zb = m.zc[side][:, None], m.zb[side][:, None]
-        z = zb + t * (zc - zb)
-        sx = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
-        sy = grid_r + (p.rows[side] - p.rows["front"])
-        warped = cv2.remap(
-            face.photos[side], sx.astype(np.float32), sy.astype(np.float32), cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        )  # fmt: skip
-        images[side] = np.asarray(warped, np.uint8)
+        images[side] = _warp_side(face, m, side, total)
+    _fade_back_seam(face, m, images)
     strip = np.zeros(total, np.int64)
     strip[m.w2 : m.w2 + m.w1] = 1
     strip[m.w2 + m.w1 :] = 2
     m.images = [images["right"], images["front"], images["left"]]
-    m.masks = [np.broadcast_to(strip[None, :] == k, (height, total)).copy() for k in range(3)]
-    plain = np.zeros((height, total, 3), np.uint8)
-    for img, mask in zip(m.images, m.masks, strict=True):
-        plain[mask] = img[mask]
+    m.masks = [np.broadcast_to(strip[None, :] == k, (height, total)) for k in range(3)]
+    # the spline reaches about 3 · 2^levels px from a join: keep that within the narrowest
+    # strip, so the front crop keeps the front photo's low frequencies (measured on synthetic
+    # seed 5 at 512²: worst view 24.5 dB with OpenCV-style default levels, 25.7 with these)
+    narrowest = min(m.w1, m.w2, m.w3)
+    m.levels = int(
+        np.clip(np.floor(np.log2(max(narrowest, 6) / 3.0)), 1, default_levels(height, total))
+    )
+    # the spline's weights: the strips with each join ramped linearly over JOIN_RAMP of the
+    # height (the finest band would otherwise switch within one pixel)
+    ramp = max(1.0, JOIN_RAMP * height)
+    mid = np.arange(total) + 0.5
+    a = np.clip((mid - m.w2) / ramp + 0.5, 0.0, 1.0)  # 0: right image, 1: front
+    b = np.clip((mid - (m.w2 + m.w1)) / ramp + 0.5, 0.0, 1.0)  # 1: left image
+    m.weights = [
+        np.broadcast_to(w[None, :].astype(np.float32), (height, total)) for w in (1 - a, a - b, b)
+    ]
+    plain = images["front"].copy()
+    plain[:, : m.w2] = images["right"][:, : m.w2]
+    plain[:, m.w2 + m.w1 :] = images["left"][:, m.w2 + m.w1 :]
     m.plain = plain
-    m.image = np.asarray(blend_mosaic(m.images, m.masks, out_dtype=np.uint8), np.uint8)
+    if blend:
+        m.image = np.asarray(
+            blend_mosaic(m.images, m.weights, levels=m.levels, out_dtype=np.uint8), np.uint8
+        )
+    else:
+        m.image = m.plain
     return m
 
 
-def _normal_z(face: Face) -> NDArray[np.float64]:
-    """(N,) z component of the area-weighted vertex normals (not normalized: only its sign is
-    used)."""
-    v = np.asarray(face.vertices, np.float64)
-    t = np.asarray(face.triangles, np.int64)
-    n_z = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])[:, 2]
-    out = np.zeros(len(v))
-    for k in range(3):
-        np.add.at(out, t[:, k], n_z)
+def _on_background(face: Face, view: str, px: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which of the normalized-photo pixels ``px`` (n, 2) (col, row) show the background.
+
+    Background: the pixels within :data:`BG_DISTANCE` of their row's background colour (the
+    median of the photo's :data:`BG_COLUMNS` outermost columns on both sides, smoothed over
+    rows) that connect to the left or right border — so the whites of the eyes or a white
+    collar inside the person do not count. Computed on the photo shrunk to about 360 rows."""
+    photo = face.photos[view]
+    h, w = photo.shape[:2]
+    k = max(1, h // 360)
+    small = cv2.resize(photo, (max(1, w // k), max(1, h // k)), interpolation=cv2.INTER_AREA)
+    sh, sw = small.shape[:2]
+    cols = max(1, BG_COLUMNS // k)
+    border = np.concatenate([small[:, :cols], small[:, sw - cols :]], axis=1)
+    bg = cv2.blur(np.median(border, axis=1).astype(np.float32)[:, None, :], (1, 9))
+    near = (np.linalg.norm(small.astype(np.float32) - bg, axis=2) < BG_DISTANCE).astype(np.uint8)
+    _, labels = cv2.connectedComponents(near, connectivity=4)
+    edge = np.unique(np.concatenate([labels[:, 0], labels[:, -1]]))
+    mask = np.isin(labels, edge[edge > 0])
+    c = np.clip(np.round((px[:, 0] + 0.5) / k - 0.5), 0, sw - 1).astype(np.int64)
+    r = np.clip(np.round((px[:, 1] + 0.5) / k - 0.5), 0, sh - 1).astype(np.int64)
+    out: NDArray[np.bool_] = mask[r, c]
     return out
 
 
@@ -291,14 +684,31 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
     out = np.empty((len(v), 2))
     out[:, 1] = rows
     side_r = v[:, 0] < 0 if force is None else np.full(len(v), force == "right")
-    zc = np.where(side_r, m.zc["right"][ri], m.zc["left"][ri])
-    zb = np.where(side_r, m.zb["right"][ri], m.zb["left"][ri])
-    t = np.clip((v[:, 2] - zb) / (zc - zb), 0.0, 1.0)
-    col = np.where(side_r, t * m.w2, m.w2 + m.w1 + (1.0 - t) * m.w3)
+    col = np.empty(len(v))
+    in_front = np.zeros(len(v), bool)
+    for side, sel in (("right", side_r), ("left", ~side_r)):
+        zc, zb = m.zc[side][ri[sel]], m.zb[side][ri[sel]]
+        frac = (v[sel, 2] - zb) / (zc - zb)
+        t = _t_of_fraction(m, side, ri[sel], frac)  # eq. 4 carried through the side warp
+        col[sel] = t * m.w2 if side == "right" else m.w2 + m.w1 + (1.0 - t) * m.w3
+        in_front[sel] = frac > 1.0
     if force is None:
         between = (v[:, 0] >= m.x_eye["right"]) & (v[:, 0] <= m.x_eye["left"])
-        front = between & (_normal_z(face) > 0)
-        fcol = p.cols["front"] + p.scale * v[:, 0] - m.f1 + m.w2
+        # between the eye corners the front photo serves every vertex facing it and every
+        # vertex in front of the eye-corner curve (under the nose and chin): a side strip
+        # would clamp those to its join column, a streak
+        n_z = vertex_normals(face.vertices, face.triangles)[:, 2]
+        below_brows = v[:, 1] < max(
+            v[face.landmarks[k], 1] for k in ("brow_inner_L", "brow_inner_R")
+        )
+        # the crown is seen edge-on by the front camera: there the side photos serve (the
+        # front photo would streak its top rows, background included, over the head)
+        front = between & ((n_z > FRONT_MIN_NZ) | (in_front & below_brows))
+        photo_col = p.cols["front"] + p.scale * v[:, 0]
+        # where the fitted mesh is wider than the person (the jaw's underside, the neck), the
+        # front photo shows the background: those take their side photo instead
+        front &= ~_on_background(face, "front", np.stack([photo_col, rows], axis=1))
+        fcol = photo_col - m.f1 + m.w2
         col = np.where(front, fcol, col)
     out[:, 0] = np.clip(col, 0, m.image.shape[1] - 1)
     return out
@@ -307,6 +717,37 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
 def _normalize(px: NDArray[np.float64], m: Mosaic) -> NDArray[np.float32]:
     h, w = m.image.shape[:2]
     return np.stack([(px[:, 0] + 0.5) / w, (px[:, 1] + 0.5) / h], axis=1).astype(np.float32)
+
+
+def seam_ratios(m: Mosaic, rows: slice | None = None) -> dict[str, float]:
+    """The seam figure at each join (issue 5, Fig. 4a): the mean absolute colour difference
+    between the means of the :data:`SEAM_BAND` columns either side of the join, in the blended
+    mosaic over the plain one (0: no jump left; 1: the plain join's).
+
+    Parameters
+    ----------
+    m : Mosaic
+    rows : slice, optional
+        Rows to measure (default: all).
+    """
+    sel = slice(None) if rows is None else rows
+    out = {}
+    for side, j in (("right", m.w2), ("left", m.w2 + m.w1)):
+        jumps = []
+        for img in (m.image, m.plain):
+            x = img[sel, j - SEAM_BAND : j + SEAM_BAND].astype(np.float64)
+            a, b = x[:, :SEAM_BAND].mean(axis=1), x[:, SEAM_BAND:].mean(axis=1)
+            jumps.append(float(np.abs(a - b).mean()))
+        out[side] = jumps[0] / max(jumps[1], 1e-9)
+    return out
+
+
+def face_rows(face: Face, height: int) -> slice:
+    """The mosaic rows from the head-top landmark to the chin (where seams are measured)."""
+    v = np.asarray(face.vertices, np.float64)
+    r = _rows_of(face, v[[face.landmarks["head_top"], face.landmarks["chin"]], 1])
+    r0, r1 = (int(np.clip(round(float(x)), 0, height)) for x in r)
+    return slice(r0, max(r1, r0 + 1))
 
 
 def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
@@ -322,29 +763,215 @@ def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     Raises
     ------
     InputError
-        The eye corners fall outside a photo (:func:`build_mosaic`).
+        Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
     """
     m = build_mosaic(face)
     return m.image, _normalize(_uv_pixels(face, m), m)
 
 
+def _hidden_from(face: Face, view: str) -> NDArray[np.bool_]:
+    """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
+    its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
+    half the photo's size)."""
+    cam = photo_camera(face, view)
+    small = Camera(
+        rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
+        principal=(cam.principal + 0.5) / 2 - 0.5, width=max(1, cam.width // 2),
+        height=max(1, cam.height // 2),
+    )  # fmt: skip
+    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
+    nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))  # min over each pixel's neighbours
+    xy, d = small.project(face.vertices, return_depth=True)
+    c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)
+    r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
+    out: NDArray[np.bool_] = d > nearest[r, c] + HIDDEN_TOL
+    return out
+
+
+def _mouth_inside(face: Face, uv_px: NDArray[np.float64], m: Mosaic) -> NDArray[np.bool_]:
+    """(N,) the vertices inside the mouth: in the front crop, behind the lips (hidden from the
+    front camera), within the mouth corners and a little above and below the lips."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    x0, x1 = v[lm["mouth_corner_R"], 0] - 0.02, v[lm["mouth_corner_L"], 0] + 0.02
+    y0, y1 = v[lm["lower_lip_mid"], 1] - 0.06, v[lm["upper_lip_mid"], 1] + 0.06
+    in_crop = (uv_px[:, 0] >= m.w2) & (uv_px[:, 0] < m.w2 + m.w1)
+    box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1)
+    cand: NDArray[np.bool_] = in_crop & box
+    if not cand.any():
+        return cand
+    out: NDArray[np.bool_] = cand & _hidden_from(face, "front")
+    return out
+
+
+def _paint_mouth_patch(
+    face: Face, m: Mosaic, uv_px: NDArray[np.float64], inside: NDArray[np.bool_]
+) -> tuple[float, float] | None:
+    """Paint the mouth's inside colour (the lips' median colour in the front photo times
+    :data:`MOUTH_SHADE`) as a block into rows of the mosaic below the lowest vertex (which no
+    vertex uses), in the front crop's middle; return its centre pixel, or None without room."""
+    height = m.image.shape[0]
+    lowest = int(np.ceil(uv_px[:, 1].max())) + 2
+    rows = min(MOUTH_PATCH, height - lowest)
+    if rows < 4 or not inside.any():
+        return None
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    lips = ~inside & (
+        np.abs(v[:, 1] - 0.5 * (v[lm["lower_lip_mid"], 1] + v[lm["upper_lip_mid"], 1])) < 0.04
+    )
+    lips &= (v[:, 0] > v[lm["mouth_corner_R"], 0]) & (v[:, 0] < v[lm["mouth_corner_L"], 0])
+    lips &= (uv_px[:, 0] >= m.w2) & (uv_px[:, 0] < m.w2 + m.w1)
+    if not lips.any():
+        return None
+    c = np.clip(np.round(uv_px[lips, 0]), 0, m.image.shape[1] - 1).astype(np.int64)
+    r = np.clip(np.round(uv_px[lips, 1]), 0, height - 1).astype(np.int64)
+    colour = np.median(m.image[r, c].astype(np.float64), axis=0) * MOUTH_SHADE
+    c0 = m.w2 + m.w1 // 2 - MOUTH_PATCH // 2
+    block = np.round(colour).astype(np.uint8)
+    for img in (m.image, m.plain):
+        img[lowest : lowest + rows, max(c0, 0) : c0 + MOUTH_PATCH] = block
+    return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
+
+
 def apply_texture(face: Face) -> Face:
-    """Give ``face`` its ``texture``, ``uv`` (3N, 2) and per-corner ``uv_triangles`` (module
-    docstring; ``face.uv[:N]`` is the per-vertex uv) and return it; ``facers.render(face)``
-    then draws it textured and ``face.export`` writes the texture."""
+    """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
+    per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
+    return it; ``facers.render(face)``
+    then draws it textured and ``face.export`` writes the texture.
+
+    Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
+    widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin) and
+    the stage's ``seconds``.
+
+    Raises
+    ------
+    InputError
+        Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
+    """
+    t0 = time.perf_counter()
     m = build_mosaic(face)
     n = face.n_vertices
-    uv = _normalize(_uv_pixels(face, m), m)
+    px = _uv_pixels(face, m)
+    uv = _normalize(px, m)
     uv_r = _normalize(_uv_pixels(face, m, "right"), m)
     uv_l = _normalize(_uv_pixels(face, m, "left"), m)
     t = np.asarray(face.triangles, np.int64)
     u = uv[t, 0]
-    straddle = (u.max(axis=1) - u.min(axis=1)) > 0.5
+    # a triangle whose corners lie far apart in the mosaic crosses between regions that do not
+    # meet there: the back of the head (the mosaic's two ends), the crown over the front crop;
+    # its corners take the copies in the strip of its centroid's side
+    straddle = (u.max(axis=1) - u.min(axis=1)) > MAX_UV_SPAN
     cx = np.asarray(face.vertices, np.float64)[t, 0].mean(axis=1)
     corners = t.copy()
     corners[straddle & (cx < 0)] += n
     corners[straddle & (cx >= 0)] += 2 * n
+    table = [uv, uv_r, uv_l]
+    # inside the mouth no photo sees the surface: a dark patch of the lips' colour, painted
+    # where no vertex samples, serves every triangle touching it (one colour, no streak)
+    inside = _mouth_inside(face, px, m)
+    patch = _paint_mouth_patch(face, m, px, inside)
+    if patch is not None:
+        table.append(_normalize(np.array([patch]), m))
+        corners[inside[t].all(axis=1)] = 3 * n
     face.texture = m.image
-    face.uv = np.concatenate([uv, uv_r, uv_l])
+    face.uv = np.concatenate(table)
     face.uv_triangles = corners
+    seams = seam_ratios(m, face_rows(face, m.image.shape[0]))
+    face.report["texture"] = {
+        "width": int(m.image.shape[1]),
+        "height": int(m.image.shape[0]),
+        "w2": m.w2, "w1": m.w1, "w3": m.w3,
+        "seam_ratio": {k: round(val, 4) for k, val in seams.items()},
+        "seconds": round(time.perf_counter() - t0, 4),
+    }  # fmt: skip
     return face
+
+
+# --------------------------------------------------------------------------------------------
+# Faithfulness: renders through the photos' own cameras
+
+
+_ROTATIONS = {
+    "front": np.diag([1.0, -1.0, -1.0]),
+    "left": np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]),
+    "right": np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]),
+}
+
+
+def photo_camera(face: Face, view: str) -> Camera:
+    """The orthographic camera of ``face``'s normalized photo ``view`` (its projection,
+    :class:`facers.customize.Projection`): rendering through it overlays the photo."""
+    if view not in _ROTATIONS:
+        raise InputError(f"view: expected one of front, left, right, got {view!r}")
+    p = face.projection
+    h, w = face.photos[view].shape[:2]
+    return Camera(
+        rotation=_ROTATIONS[view], translation=np.array([0.0, 0.0, 10.0]), focal=p.scale,
+        principal=np.array([p.cols[view], p.rows[view]]), width=w, height=h,
+    )  # fmt: skip
+
+
+def _face_vertices(face: Face) -> NDArray[np.bool_]:
+    """The face region: skin vertices from the chin up to a little above the brows, in front
+    of the ears (the ear lines' largest z)."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    y0 = v[lm["chin"], 1]
+    y1 = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + 0.1
+    z0 = max(float(v[np.asarray(face.feature_lines[e]), 2].max()) for e in ("ear_L", "ear_R"))
+    out: NDArray[np.bool_] = _skin(face) & (v[:, 1] >= y0) & (v[:, 1] <= y1) & (v[:, 2] > z0)
+    return out
+
+
+def faithfulness(
+    face: Face, region: str = "face", erode: int = 3, images: dict[str, Any] | None = None
+) -> dict[str, float]:
+    """PSNR (dB) of the textured ``face`` rendered unlit through each photo's camera against
+    that normalized photo.
+
+    Parameters
+    ----------
+    face : Face
+        Textured (:func:`apply_texture`).
+    region : {"face", "silhouette"}
+        ``"face"``: the pixels of the face region (chin to above the brows, in front of the
+        ears); ``"silhouette"``: every pixel the fitted mesh covers. Either eroded by
+        ``erode`` pixels (the silhouette's own error is the fit's, not the texture's).
+    images : dict, optional
+        Filled with each view's render (for looking at).
+
+    Returns
+    -------
+    dict view -> float
+        For ``front``, ``left``, ``right``.
+    """
+    if face.texture is None:
+        raise InputError("face: not textured (call facers.texture.apply_texture first)")
+    if region not in ("face", "silhouette"):
+        raise InputError(f"region: expected 'face' or 'silhouette', got {region!r}")
+    out = {}
+    kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
+    sel_v = _face_vertices(face) if region == "face" else None
+    for view in ("front", "left", "right"):
+        cam = photo_camera(face, view)
+        img, depth = render(
+            face, camera=cam, light=Light.unlit(), cull_backfaces=True, return_depth=True
+        )
+        inside = np.isfinite(depth)
+        if sel_v is not None:
+            tex = np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8)
+            uv = np.where(sel_v[:, None], [0.75, 0.5], [0.25, 0.5]).astype(np.float32)
+            mask_img = render(
+                face.vertices, face.triangles, camera=cam, texture=tex, uv=uv,
+                light=Light.unlit(), cull_backfaces=True,
+            )  # fmt: skip
+            inside &= mask_img[:, :, 0] > 127
+        inside = cv2.erode(inside.astype(np.uint8), kernel).astype(bool)
+        if not inside.any():
+            raise InputError(f"face: the {view} render covers no pixel of the region")
+        d = img[inside].astype(np.float64) - face.photos[view][inside].astype(np.float64)
+        out[view] = float(10.0 * np.log10(255.0**2 / max(float(np.mean(d * d)), 1e-12)))
+        if images is not None:
+            images[view] = img
+    return out
