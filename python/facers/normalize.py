@@ -561,10 +561,12 @@ def _pupil(gray: NDArray[np.float32], cx: float, cy: float, r: float) -> tuple[f
     """The darkest iris-sized blob within ``r`` of (cx, cy)."""
     h, w = gray.shape
     x0, x1 = int(max(0, cx - r)), int(min(w, cx + r))
-    y0, y1 = int(max(0, cy - 0.7 * r)), int(min(h, cy + 0.7 * r))
+    y0, y1 = int(max(0, cy - 0.4 * r)), int(min(h, cy + 0.4 * r))
     roi = gray[y0:y1, x0:x1]
     iris = max(1.5, 0.22 * r)
-    d = cv2.GaussianBlur(roi, (0, 0), iris)
+    # Dark against its surroundings (a difference of Gaussians): the iris sits in the bright
+    # sclera, a brow (often darker than the iris) in skin; plain darkness finds the brow.
+    d = cv2.GaussianBlur(roi, (0, 0), iris) - cv2.GaussianBlur(roi, (0, 0), 3.0 * iris)
     # Prefer the box centre a little: eyebrows and lashes are dark too.
     yy, xx = np.mgrid[y0:y1, x0:x1]
     d = d + 20.0 * (((xx - cx) / r) ** 2 + ((yy - cy) / (0.7 * r)) ** 2)
