@@ -564,14 +564,25 @@ def _pupil(gray: NDArray[np.float32], cx: float, cy: float, r: float) -> tuple[f
     y0, y1 = int(max(0, cy - 0.4 * r)), int(min(h, cy + 0.4 * r))
     roi = gray[y0:y1, x0:x1]
     iris = max(1.5, 0.22 * r)
-    # Dark against its surroundings (a difference of Gaussians): the iris sits in the bright
-    # sclera, a brow (often darker than the iris) in skin; plain darkness finds the brow.
-    d = cv2.GaussianBlur(roi, (0, 0), iris) - cv2.GaussianBlur(roi, (0, 0), 3.0 * iris)
+    # Darker than both its sides: the iris has the bright sclera left and right, while a brow
+    # (often darker than the iris) runs on to either side, so plain darkness finds the brow.
+    g = cv2.GaussianBlur(roi, (0, 0), 0.5 * iris)
+    k = max(1, round(1.8 * iris))
+    sides = np.full_like(g, np.inf)
+    if g.shape[1] > 2 * k:
+        sides[:, k:-k] = np.minimum(g[:, : -2 * k], g[:, 2 * k :])
+    d = g - np.where(np.isfinite(sides), sides, g)
     # Prefer the box centre a little: eyebrows and lashes are dark too.
     yy, xx = np.mgrid[y0:y1, x0:x1]
     d = d + 20.0 * (((xx - cx) / r) ** 2 + ((yy - cy) / (0.7 * r)) ** 2)
     iy, ix = np.unravel_index(int(np.argmin(d)), d.shape)
-    return float(x0 + ix), float(y0 + iy)
+    # The sides test is biased towards the iris's lower half (lashes darken the sides above):
+    # the pupil is the darkest iris-sized spot within an iris radius of it.
+    a0, a1 = max(0, iy - round(0.6 * iris)), min(d.shape[0], iy + round(0.6 * iris) + 1)
+    b0, b1 = max(0, ix - round(0.5 * iris)), min(d.shape[1], ix + round(0.5 * iris) + 1)
+    dark = cv2.GaussianBlur(roi, (0, 0), iris)[a0:a1, b0:b1]
+    jy, jx = np.unravel_index(int(np.argmin(dark)), dark.shape)
+    return float(x0 + b0 + jx), float(y0 + a0 + jy)
 
 
 def _eye_corners(
@@ -749,6 +760,10 @@ def _detect_front(
     # Each pupil sits about midway between its eye's corners, so the inter-ocular (pupil)
     # distance is the mean of the outer-outer and inner-inner distances (also for user corners).
     iod = float(0.5 * ((e[3, 0] - e[0, 0]) + (e[2, 0] - e[1, 0])))
+    if face is not None and not any(n in user for n in eye_names):
+        # The detected pupils measure it directly; the detected corners are less sure (a
+        # painted or made-up lash line moves the outer ones by 0.1 IOD).
+        iod = float(np.hypot(pupils[1][0] - pupils[0][0], pupils[1][1] - pupils[0][1]))
     iod = max(iod, 4.0)
     sm = _f32(cv2.GaussianBlur(gray, (0, 0), max(1.0, 0.02 * iod)))
 
