@@ -65,7 +65,7 @@ def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
     t0 = time.perf_counter()
     fit = customize(*photos, keypoints=keypoints)
     dt = time.perf_counter() - t0
-    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False)
+    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False, silhouettes=False)
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))

@@ -78,6 +78,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -85,7 +86,7 @@ from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
-from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
+from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize, segment_foreground
 from .snake import ForceField, fit_snake
 
 __all__ = [
@@ -112,6 +113,20 @@ MAX_MOVE_RATIO = 0.04
 #: Margin (fraction of head height, pixels) of a snake's force field around its start: the
 #: farthest an edge may be found.
 FORCE_MARGIN_RATIO = 0.04
+
+#: Silhouette constraints stop this many head heights (pixels) below the chin: further down a
+#: real photo shows clothing.
+NECK_RATIO = 0.2
+
+#: One silhouette constraint per cell of this size (fraction of the head height, pixels).
+SILHOUETTE_CELL_RATIO = 0.008
+
+#: A silhouette point is matched along its row (column) only where the outline's normal is this
+#: many times more horizontal (vertical) than vertical (horizontal)...
+SILHOUETTE_DOMINANCE = 1.5
+
+#: ... and where the photo's outline there has a normal within acos(this) of the mesh's.
+SILHOUETTE_COS = 0.9
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
 #: others). Measured on synthetic subjects 0–2 at 512² with their true keypoints (vertex RMS
@@ -453,6 +468,195 @@ def _planar_component(
     return out
 
 
+def _open_boundary(head: Head) -> NDArray[np.bool_]:
+    """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
+    t = head.triangles
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(e, axis=0, return_counts=True)
+    out = np.zeros(head.n_vertices, bool)
+    out[uniq[counts == 1].ravel()] = True
+    return out
+
+
+def _mask_crossing(line: NDArray[np.bool_], start: float, outward: int, reach: int) -> float:
+    """Along a row or column of a mask, the boundary nearest ``start``: walking towards
+    ``outward`` (±1) from inside, or against it from outside, the first change of state, at
+    the pixel edge between the two; NaN if none within ``reach`` pixels."""
+    n = len(line)
+    i = round(start)
+    if not 0 <= i < n:
+        return float("nan")
+    inside = bool(line[i])
+    step = outward if inside else -outward
+    for d in range(1, reach + 1):
+        j = i + step * d
+        if not 0 <= j < n:
+            return float("nan")
+        if bool(line[j]) != inside:
+            return float(j - 0.5 * step)
+    return float("nan")
+
+
+def _silhouette_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    limit: float,
+    keep_rows: tuple[float, float],
+    cell: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette.
+
+    The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
+    is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
+    matched to the photo's foreground mask **across** the outline only: where the outline's
+    normal is more horizontal than vertical, the mask's boundary along the vertex's row gives
+    the column (x in the front photo, z in a side one); otherwise along its column, the row
+    (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
+    chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
+    open edges (the neck cut) do not. Returns (ids, (n, 3) displacements, NaN where unseen)."""
+    p = proj.normalized(view, v)
+    h, w = mask.shape
+    sel = np.ones(len(v), bool)
+    if view == "left":
+        sel = v[:, 0] >= -1e-6
+    elif view == "right":
+        sel = v[:, 0] <= 1e-6
+    tri = head.triangles[sel[head.triangles].all(axis=1)]
+    shift = 2
+    poly = np.round(p[tri] * (1 << shift)).astype(np.int32)
+    mesh = np.zeros((h, w), np.uint8)
+    for t3 in poly:  # one by one: fillPoly's even-odd rule would cut holes where triangles overlap
+        cv2.fillConvexPoly(mesh, t3, 1, lineType=cv2.LINE_8, shift=shift)
+    soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
+    gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
+    edge = mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))
+    edge = cv2.dilate(edge, np.ones((3, 3), np.uint8)) > 0
+    cols = np.clip(np.round(p[:, 0]).astype(np.int64), 0, w - 1)
+    rows = np.clip(np.round(p[:, 1]).astype(np.int64), 0, h - 1)
+    cand = sel & ~_open_boundary(head) & edge[rows, cols]
+    cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
+    ids = np.flatnonzero(cand)
+    if len(ids) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    # One vertex per cell of outline: the one farthest out along the outline's normal.
+    nx, ny = -gx[rows[ids], cols[ids]], -gy[rows[ids], cols[ids]]
+    norm = np.hypot(nx, ny)
+    ok = norm > 1e-6
+    ids, nx, ny, norm = ids[ok], nx[ok], ny[ok], norm[ok]
+    out_dist = (p[ids, 0] * nx + p[ids, 1] * ny) / norm
+    key = np.floor(p[ids, 0] / cell).astype(np.int64) * 1_000_003 + np.floor(
+        p[ids, 1] / cell
+    ).astype(np.int64)
+    order = np.lexsort((-out_dist, key))
+    first = np.ones(len(order), bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    pick = order[first]
+    img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
+    hx = -cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+    hy = -cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    reach = max(1, int(math.ceil(limit)))
+    out_ids: list[int] = []
+    fitted: list[tuple[float, float]] = []
+    across_col: list[bool] = []
+    for j in pick:
+        i = int(ids[j])
+        c, r = float(p[i, 0]), float(p[i, 1])
+        n_mesh = np.array([nx[j], ny[j]]) / norm[j]
+        if abs(n_mesh[0]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[1]):
+            hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, reach)
+            at = (hit, r)
+        elif abs(n_mesh[1]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[0]):
+            hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, reach)
+            at = (c, hit)
+        else:  # a corner of the outline: no direction to match along
+            continue
+        if not math.isfinite(hit):
+            continue
+        # The photo's outline must run like the mesh's there (not a neighbouring bend of it).
+        ci = min(max(round(at[0]), 0), w - 1)
+        ri = min(max(round(at[1]), 0), h - 1)
+        n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
+        if float(n_img @ n_mesh) < SILHOUETTE_COS * float(np.hypot(*n_img)):
+            continue
+        out_ids.append(i)
+        fitted.append(at)
+        across_col.append(at[1] == r)
+    if not out_ids:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    oid = np.array(out_ids, np.int64)
+    _, u = _constraint_rows(view, oid, np.array(fitted), v, proj)
+    col_axis = 0 if view == "front" else 2
+    a = np.array(across_col)
+    u[a, 1] = np.nan
+    u[~a, col_axis] = np.nan
+    return oid, u
+
+
+def _silhouette_constraints(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized,
+    limit: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """:func:`_silhouette_rows` for one view, with the parts of the photo's silhouette that are
+    not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
+    above the eyes where the view's head top was bounded by proportions (hair hides the skull:
+    ``"anthropometric"`` source), and behind the ear above the chin where the back of the head
+    was."""
+    kp = norm.normalized_keypoints[view]
+    photo = norm.photos[view]
+    mask = _refined_mask(photo, segment_foreground(photo))
+    chin = kp["chin"][1]
+    eye = _eye_row_of(kp)
+    top = -math.inf
+    if kp.source.get("head_top") == "anthropometric":
+        top = eye
+    ids, u = _silhouette_rows(
+        view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
+        SILHOUETTE_CELL_RATIO * norm.l_y,
+    )  # fmt: skip
+    if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
+        pts = proj.normalized(view, v[ids])
+        nose_c = kp["nose_tip"][0]
+        behind = np.abs(pts[:, 0] - nose_c) > 0.5 * norm.l_z
+        keep = ~(behind & (pts[:, 1] < chin))
+        ids, u = ids[keep], u[keep]
+    return ids, u
+
+
+def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The foreground mask made exact to a pixel along its outline: :func:`segment_foreground`
+    works at a reduced scale and smooths its mask (3–4 px too wide at 1024²). Within a few pixels
+    of the outline, a pixel is foreground when its colour is farther from the background's (the
+    median just outside) than half the way to the subject's (the median just inside): an
+    anti-aliased edge pixel half covered is where the outline is."""
+    k = max(3, round(0.006 * max(mask.shape)))
+    m8 = mask.astype(np.uint8)
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
+    out1, out2 = cv2.dilate(m8, ker) > 0, cv2.dilate(m8, ker, iterations=2) > 0
+    in1, in2 = cv2.erode(m8, ker) > 0, cv2.erode(m8, ker, iterations=2) > 0
+    ring_out, ring_in = out2 & ~out1, in1 & ~in2
+    if not ring_out.any() or not ring_in.any():
+        return mask
+    f = photo.astype(np.float32)
+    bg = np.median(f[ring_out], axis=0)
+    diff = np.linalg.norm(f - bg, axis=-1)
+    thr = max(18.0, 0.5 * float(np.median(diff[ring_in])))
+    band = out1 & ~in1
+    out = mask.copy()
+    out[band] = diff[band] > thr
+    return np.asarray(ndimage.binary_fill_holes(out), bool)
+
+
+def _eye_row_of(kp: Keypoints) -> float:
+    if kp.view == "front":
+        names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+        return float(np.mean([kp[n][1] for n in names]))
+    return float(kp["eye_corner"][1])
+
+
 def _keypoint_rows(
     head: Head,
     norm: Normalized,
@@ -710,6 +914,8 @@ def customize(
     max_move: float | None = None,
     snake_lines: tuple[str, ...] | None = None,
     across_only: bool = True,
+    silhouettes: bool = True,
+    affine: bool = False,
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -811,6 +1017,13 @@ def customize(
                 "mean_move_px": float(move.mean()),
             }
             fitted_px.setdefault(name, {})[view] = pts.tolist()
+    sil_report: dict[str, int] = {}
+    if silhouettes:
+        for view in VIEWS:
+            sid, su = _silhouette_constraints(view, base, v1, proj, norm, limit)
+            id_parts.append(sid)
+            u_parts.append(su)
+            sil_report[view] = len(sid)
     used: list[str] = []
     rejected: list[str] = []
     if landmarks:
@@ -821,9 +1034,11 @@ def customize(
     t_snake = time.perf_counter()
     ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
     u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
-    u_all, planar = _split_planar(v1, ids_all, u_all)
-    if np.isfinite(u_all).any():
-        v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma)  # eq. 3, per component
+    planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+    if affine:
+        u_all, planar = _split_planar(v1, ids_all, u_all)
+    if np.isfinite(u_all).any():  # eq. 3, per component
+        v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)
     else:
         v2 = v1.astype(np.float32)
     if planar:
@@ -838,6 +1053,7 @@ def customize(
         "keypoints": _keypoint_report(norm.keypoints),
         "keypoint_constraints": used,
         "keypoints_rejected": rejected,
+        "silhouette_constraints": sil_report,
         "alignment_rms_px": align_rms,
         "normalization": list(norm.report),
         "measures": {

@@ -110,11 +110,14 @@ def _per_vertex(idx: NDArray[np.int64], val: NDArray[np.float64]) -> tuple[Any, 
     return uniq, sums / counts
 
 
-def deform(vertices: Any, constraints: Constraints, *, sigma: float | None = None) -> Any:
+def deform(
+    vertices: Any, constraints: Constraints, *, sigma: float | None = None, affine: bool = True
+) -> Any:
     """Move every vertex by the interpolated displacement: ``V ← V + f(V)`` (eq. 3).
 
     Each component of ``f`` is its own interpolant, fitted to the constraints that observe
-    that component (at least 4 non-coplanar vertices); a component nobody observes stays 0.
+    that component (at least 4 non-coplanar vertices; any number without the affine part); a
+    component nobody observes stays 0.
 
     Parameters
     ----------
@@ -122,6 +125,12 @@ def deform(vertices: Any, constraints: Constraints, *, sigma: float | None = Non
     constraints : Constraints
     sigma : float, optional
         Kernel width of exp(−r/σ) in model units; :func:`default_sigma` when omitted.
+    affine : bool, default True
+        Include eq. 3's affine part M p + t (with its side conditions). ``False`` fits the
+        kernel sum alone (Φ c = u; exp(−r/σ) is positive definite, so the system is
+        solvable for any distinct centres): the displacement then fades to 0 a few σ away from
+        the constraints instead of extrapolating linearly, which is what a residual after eq. 1
+        should do where no view observes the head (see :func:`facers.customize.customize`).
 
     Returns
     -------
@@ -137,6 +146,23 @@ def deform(vertices: Any, constraints: Constraints, *, sigma: float | None = Non
         if not rows.any():
             continue
         ids, u = _per_vertex(idx[rows], values[rows, k])
-        fit = rbf_fit(v[ids], u, s)
-        out[:, k] += rbf_eval(v, fit.centers, fit.coeffs, fit.affine, s)
+        if affine:
+            fit = rbf_fit(v[ids], u, s)
+            out[:, k] += rbf_eval(v, fit.centers, fit.coeffs, fit.affine, s)
+        else:
+            # Distinct vertices at one position (a seam) are one centre: average their values.
+            key, first, inv = np.unique(
+                np.round(v[ids] / (1e-9 + 1e-6 * s), 0), axis=0, return_index=True,
+                return_inverse=True,
+            )  # fmt: skip
+            inv = inv.reshape(-1)
+            if len(first) < len(ids):
+                sums = np.zeros(len(first))
+                np.add.at(sums, inv, u)
+                u = sums / np.bincount(inv, minlength=len(first))
+                ids = ids[first]
+            c = v[ids]
+            gram = np.exp(-np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)) / s)
+            coeffs = np.linalg.solve(gram, u)
+            out[:, k] += rbf_eval(v, c, coeffs, np.zeros(4), s)
     return out.astype(np.float32)
