@@ -119,7 +119,7 @@ FORCE_MARGIN_RATIO = 0.04
 NECK_RATIO = 0.2
 
 #: One silhouette constraint per cell of this size (fraction of the head height, pixels).
-SILHOUETTE_CELL_RATIO = 0.008
+SILHOUETTE_CELL_RATIO = 0.012
 
 #: A silhouette point is matched along its row (column) only where the outline's normal is this
 #: many times more horizontal (vertical) than vertical (horizontal)...
@@ -470,11 +470,14 @@ def _planar_component(
 
 def _open_boundary(head: Head) -> NDArray[np.bool_]:
     """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
-    t = head.triangles
+    t = head.triangles.astype(np.int64)
     e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    uniq, counts = np.unique(e, axis=0, return_counts=True)
-    out = np.zeros(head.n_vertices, bool)
-    out[uniq[counts == 1].ravel()] = True
+    n = head.n_vertices
+    uniq, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    single = uniq[counts == 1]
+    out = np.zeros(n, bool)
+    out[single // n] = True
+    out[single % n] = True
     return out
 
 
@@ -525,11 +528,16 @@ def _silhouette_rows(
     elif view == "right":
         sel = v[:, 0] <= 1e-6
     tri = head.triangles[sel[head.triangles].all(axis=1)]
+    # The triangles facing the camera cover the projection once but for folds (ears, nostrils);
+    # fillPoly's even-odd rule cuts holes where they overlap, and hole filling closes them.
+    normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    towards = {"front": (0.0, 0.0, 1.0), "left": (1.0, 0.0, 0.0), "right": (-1.0, 0.0, 0.0)}
+    facing = normal @ np.array(towards[view]) > 0
     shift = 2
-    poly = np.round(p[tri] * (1 << shift)).astype(np.int32)
+    poly = np.round(p[tri[facing]] * (1 << shift)).astype(np.int32)
     mesh = np.zeros((h, w), np.uint8)
-    for t3 in poly:  # one by one: fillPoly's even-odd rule would cut holes where triangles overlap
-        cv2.fillConvexPoly(mesh, t3, 1, lineType=cv2.LINE_8, shift=shift)
+    cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
+    mesh = ndimage.binary_fill_holes(mesh > 0).astype(np.uint8)
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
     gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
@@ -647,7 +655,7 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     band = out1 & ~in1
     out = mask.copy()
     out[band] = diff[band] > thr
-    return np.asarray(ndimage.binary_fill_holes(out), bool)
+    return out
 
 
 def _eye_row_of(kp: Keypoints) -> float:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve
 
 from ._validate import as_float_array, as_indices, as_positive
 from .errors import InputError, ShapeError
@@ -163,6 +164,6 @@ def deform(
                 ids = ids[first]
             c = v[ids]
             gram = np.exp(-np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)) / s)
-            coeffs = np.linalg.solve(gram, u)
+            coeffs = cho_solve(cho_factor(gram), u)
             out[:, k] += rbf_eval(v, c, coeffs, np.zeros(4), s)
     return out.astype(np.float32)
