@@ -50,7 +50,7 @@ def face(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
 def eq1(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
     return customize(
         subject.front, subject.left, subject.right, keypoints=keypoints, snakes=False,
-        landmarks=False,
+        landmarks=False, silhouettes=False,
     )  # fmt: skip
 
 
@@ -96,7 +96,53 @@ def test_feature_lines_land_near_their_true_projections(
             got = face.project(view, face.vertices[ids])
             err = np.hypot(*(got - subject.project(view, subject.mesh[ids])).T).mean()
             assert err < 6.0, (view, name, err)  # measured 1.6–4.4 px at 512²
+
+
+def test_profile_snake_on_request(
+    subject: facers.SyntheticSubject, keypoints: dict[str, Any]
+) -> None:
+    """The snakes still run when asked for (none by default, see SNAKE_LINES)."""
+    face = customize(
+        subject.front, subject.left, subject.right, keypoints=keypoints,
+        snake_lines=("side_contour",),
+    )  # fmt: skip
     assert face.report["lines"]["side_contour"]["left"]["residual_px"] < 2.0
+
+
+def test_silhouette_mask_is_exact_to_a_pixel(subject: facers.SyntheticSubject) -> None:
+    from facers.customize import _refined_mask
+    from facers.normalize import segment_foreground
+
+    for view in ("front", "left"):
+        photo = subject.photo(view)
+        coarse = segment_foreground(photo)
+        mask = _refined_mask(photo, coarse)
+        p = subject.project(view)
+        true = np.zeros(mask.shape, np.uint8)
+        for tri in np.round(p[subject.head.triangles] * 4).astype(np.int32):
+            cv2.fillConvexPoly(true, tri, 1, shift=2)
+        errs: dict[str, list[int]] = {"refined": [], "coarse": []}
+        for r in np.flatnonzero(true.any(axis=1)):
+            want = np.flatnonzero(true[r])
+            for name, m in (("refined", mask), ("coarse", coarse)):
+                got = np.flatnonzero(m[r])
+                if len(got) == 0:  # the last row of the neck cut
+                    continue
+                errs[name] += [abs(got.min() - want.min()), abs(got.max() - want.max())]
+        # measured at 512²: 0.67 px mean (1.8–2.0 px before refinement)
+        assert np.mean(errs["refined"]) < 1.0 < np.mean(errs["coarse"]), view
+
+
+def test_silhouettes_help(
+    subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
+) -> None:
+    """The silhouette constraints are many and bring the fit closer to the truth."""
+    without = customize(
+        subject.front, subject.left, subject.right, keypoints=keypoints, silhouettes=False
+    )
+    assert sum(face.report["silhouette_constraints"].values()) > 100
+    err = _rms(face.vertices, subject_truth(face, subject))
+    assert err < 0.9 * _rms(without.vertices, subject_truth(without, subject))
 
 
 def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
@@ -133,7 +179,7 @@ def test_report_is_json(face: Face) -> None:
     back = json.loads(text)
     assert set(back["keypoints"]) == {"front", "left", "right"}
     assert back["keypoints"]["front"]["chin"]["source"] == "user"
-    assert "side_contour" in back["lines"] and set(back["alignment_rms_px"]) == {
+    assert set(back["silhouette_constraints"]) == set(back["alignment_rms_px"]) == {
         "front", "left", "right",
     }  # fmt: skip
 

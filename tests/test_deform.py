@@ -44,6 +44,32 @@ def test_affine_displacements_move_everything_affinely() -> None:
     np.testing.assert_allclose(out - v, v @ m.T + [0.2, -0.1, 0.05], atol=1e-5)
 
 
+@pytest.mark.parametrize("affine", ["none", "least_squares"])
+def test_kernel_only_modes_interpolate(affine: str) -> None:
+    v = cloud()
+    idx = np.arange(0, 400, 7)
+    u = np.full((len(idx), 3), np.nan)
+    u[:, 0] = np.sin(v[idx, 1])
+    u[:3, 2] = 0.05  # three centres: too few for eq. 3's exact affine part, fine without it
+    d = deform(v, Constraints(idx, u), affine=affine) - v
+    np.testing.assert_allclose(d[idx, 0], u[:, 0], atol=1e-5)
+    np.testing.assert_allclose(d[idx[:3], 2], 0.05, atol=1e-5)
+    np.testing.assert_allclose(d[:, 1], 0, atol=1e-6)
+
+
+def test_without_affine_part_the_displacement_fades_away() -> None:
+    v = cloud()
+    near = np.flatnonzero(np.linalg.norm(v, axis=1) < 0.5)[:20]
+    u = np.zeros((len(near), 3))
+    u[:, 0] = 0.1
+    far = np.linalg.norm(v, axis=1) > 1.5
+    d = deform(v, Constraints(near, u), sigma=0.1, affine="none") - v
+    np.testing.assert_allclose(d[near, 0], 0.1, atol=1e-5)
+    assert np.abs(d[far, 0]).max() < 1e-3
+    with pytest.raises(facers.InputError, match="affine"):
+        deform(v, Constraints(near, u), affine="linear")
+
+
 def test_repeated_vertices_are_averaged() -> None:
     v = cloud(50)
     idx = np.r_[np.arange(10), [3]]

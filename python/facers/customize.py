@@ -138,7 +138,7 @@ SILHOUETTE_COS = 0.9
 #: snakes find the helix and the concha alike and bend the cranium; the neck line runs across
 #: the front of the neck, where neither photo shows a contour. Better external forces per line
 #: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
-SNAKE_LINES: tuple[str, ...] = ("side_contour",)
+SNAKE_LINES: tuple[str, ...] = ()
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
@@ -636,25 +636,30 @@ def _silhouette_constraints(
 
 def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The foreground mask made exact to a pixel along its outline: :func:`segment_foreground`
-    works at a reduced scale and smooths its mask (3–4 px too wide at 1024²). Within a few pixels
-    of the outline, a pixel is foreground when its colour is farther from the background's (the
-    median just outside) than half the way to the subject's (the median just inside): an
-    anti-aliased edge pixel half covered is where the outline is."""
+    works at a reduced scale and smooths its mask (3–4 px too wide at 1024², thin tips cut).
+    Within a few pixels of the outline a pixel is foreground when its colour is nearer the
+    subject's there (the local mean colour just inside) than the background's (just outside):
+    an anti-aliased edge pixel half covered is where the outline is."""
     k = max(3, round(0.006 * max(mask.shape)))
     m8 = mask.astype(np.uint8)
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
-    out1, out2 = cv2.dilate(m8, ker) > 0, cv2.dilate(m8, ker, iterations=2) > 0
-    in1, in2 = cv2.erode(m8, ker) > 0, cv2.erode(m8, ker, iterations=2) > 0
+    out1, out2 = cv2.dilate(m8, ker, iterations=2) > 0, cv2.dilate(m8, ker, iterations=3) > 0
+    in1, in2 = cv2.erode(m8, ker, iterations=2) > 0, cv2.erode(m8, ker, iterations=3) > 0
     ring_out, ring_in = out2 & ~out1, in1 & ~in2
     if not ring_out.any() or not ring_in.any():
         return mask
     f = photo.astype(np.float32)
-    bg = np.median(f[ring_out], axis=0)
-    diff = np.linalg.norm(f - bg, axis=-1)
-    thr = max(18.0, 0.5 * float(np.median(diff[ring_in])))
+
+    def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
+        wgt = cv2.GaussianBlur(ring.astype(np.float32), (0, 0), 3.0 * k)
+        col = cv2.GaussianBlur(f * ring[..., None], (0, 0), 3.0 * k)
+        return np.asarray(col / np.maximum(wgt, 1e-6)[..., None], np.float32)
+
     band = out1 & ~in1
+    fg, bg = local_mean(ring_in)[band], local_mean(ring_out)[band]
+    px = f[band]
     out = mask.copy()
-    out[band] = diff[band] > thr
+    out[band] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
     return out
 
 
@@ -923,7 +928,7 @@ def customize(
     snake_lines: tuple[str, ...] | None = None,
     across_only: bool = True,
     silhouettes: bool = True,
-    affine: bool = False,
+    affine: str = "none",
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -1043,7 +1048,7 @@ def customize(
     ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
     u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
     planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
-    if affine:
+    if affine == "exact":
         u_all, planar = _split_planar(v1, ids_all, u_all)
     if np.isfinite(u_all).any():  # eq. 3, per component
         v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)

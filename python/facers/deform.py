@@ -112,7 +112,8 @@ def _per_vertex(idx: NDArray[np.int64], val: NDArray[np.float64]) -> tuple[Any, 
 
 
 def deform(
-    vertices: Any, constraints: Constraints, *, sigma: float | None = None, affine: bool = True
+    vertices: Any, constraints: Constraints, *, sigma: float | None = None,
+    affine: str = "exact",
 ) -> Any:
     """Move every vertex by the interpolated displacement: ``V ← V + f(V)`` (eq. 3).
 
@@ -126,12 +127,15 @@ def deform(
     constraints : Constraints
     sigma : float, optional
         Kernel width of exp(−r/σ) in model units; :func:`default_sigma` when omitted.
-    affine : bool, default True
-        Include eq. 3's affine part M p + t (with its side conditions). ``False`` fits the
-        kernel sum alone (Φ c = u; exp(−r/σ) is positive definite, so the system is
-        solvable for any distinct centres): the displacement then fades to 0 a few σ away from
-        the constraints instead of extrapolating linearly, which is what a residual after eq. 1
-        should do where no view observes the head (see :func:`facers.customize.customize`).
+    affine : {"exact", "least_squares", "none"}, default "exact"
+        How eq. 3's affine part M p + t is found. ``"exact"``: as the paper, solved with the
+        kernel part under the side conditions Σ c_i = 0, Σ c_i p_iᵀ = 0 (needs 4 non-coplanar
+        centres); with constraints clustered on a few contours it extrapolates their
+        differences linearly over the whole head. ``"least_squares"``: the affine part first,
+        the least-squares fit to all of the component's constraints (when they span 3-D; else
+        none), then the kernel sum alone interpolates what it leaves. ``"none"``: the kernel sum
+        alone, Φ c = u, so the displacement fades to 0 a few σ away from the constraints.
+        exp(−r/σ) is positive definite, so Φ c = u is solvable for any distinct centres.
 
     Returns
     -------
@@ -139,6 +143,10 @@ def deform(
     """
     v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
     s = default_sigma(v) if sigma is None else as_positive(sigma, "sigma")
+    if affine not in ("exact", "least_squares", "none"):
+        raise InputError(
+            f"affine: expected 'exact', 'least_squares' or 'none', got {affine!r}"
+        )
     idx = as_indices(constraints.indices, "constraints.indices", ("n",), len(v)).astype(np.int64)
     values = np.asarray(constraints.values, dtype=np.float64)
     out = v.copy()
@@ -147,10 +155,16 @@ def deform(
         if not rows.any():
             continue
         ids, u = _per_vertex(idx[rows], values[rows, k])
-        if affine:
+        if affine == "exact":
             fit = rbf_fit(v[ids], u, s)
             out[:, k] += rbf_eval(v, fit.centers, fit.coeffs, fit.affine, s)
         else:
+            lin = np.zeros(4)
+            basis = np.hstack([v[ids], np.ones((len(ids), 1))])
+            if affine == "least_squares" and np.linalg.matrix_rank(basis, tol=1e-6) == 4:
+                lin = np.linalg.lstsq(basis, u, rcond=None)[0]
+                u = u - basis @ lin
+                out[:, k] += np.hstack([v, np.ones((len(v), 1))]) @ lin
             # Distinct vertices at one position (a seam) are one centre: average their values.
             key, first, inv = np.unique(
                 np.round(v[ids] / (1e-9 + 1e-6 * s), 0), axis=0, return_index=True,
