@@ -271,6 +271,28 @@ def _robust_offset(values: list[float], limit: float) -> tuple[float, int]:
     return float(a[inl].mean()), int((~inl).sum())
 
 
+def _shared_row_shift(norm: Normalized, view: str) -> float | None:
+    """Row of a side photo minus the front's for the points both photos show (head top, chin,
+    that side's outer eye corner; not one bounded by proportions), or None without any.
+
+    A side photo's y must agree with the front's: the side keypoints' own landmarks include
+    the nose tip, whose height is the person's (a longer nose is lower), so fitting the side's
+    row offset to them moves every side constraint by a share of the nose's difference from
+    the generic one (3.5 px at 1024² on synthetic subject 4). Rows of the same points are the
+    same height in both photos, whatever the face."""
+    front, side = norm.normalized_keypoints["front"], norm.normalized_keypoints[view]
+    eye = "left_eye_outer" if view == "left" else "right_eye_outer"
+    pairs = [("head_top", "head_top"), ("chin", "chin"), (eye, "eye_corner")]
+    diffs = [
+        side[b][1] - front[a][1]
+        for a, b in pairs
+        if a in front.points and b in side.points
+        and "anthropometric" not in (front.source.get(a), side.source.get(b))
+        and "estimated" not in (front.source.get(a), side.source.get(b))
+    ]
+    return float(np.mean(diffs)) if diffs else None
+
+
 def _align(
     v: NDArray[np.float64], head: Head, norm: Normalized, s: float, limit: float
 ) -> tuple[Projection, dict[str, float]]:
@@ -300,6 +322,10 @@ def _align(
             raise InputError(f"{view}: no keypoints to align the head with")
         rows[view], _ = _robust_offset(r, limit)
         cols[view], _ = _robust_offset(c, limit)
+    for view in VIEWS[1:]:
+        shift = _shared_row_shift(norm, view)
+        if shift is not None:
+            rows[view] = rows["front"] + shift
     proj = Projection(scale=s, cols=cols, rows=rows, transforms=dict(norm.transforms))
     rms: dict[str, float] = {}
     for view in VIEWS:
@@ -604,9 +630,15 @@ def _silhouette_rows(
     return oid, u
 
 
+def _silhouette_mask(norm: Normalized, view: str) -> NDArray[np.bool_]:
+    """The refined foreground mask of a normalized photo (:func:`_refined_mask`)."""
+    photo = norm.photos[view]
+    return _refined_mask(photo, segment_foreground(photo))
+
+
 def _silhouette_constraints(
     view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized,
-    limit: float,
+    limit: float, mask: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """:func:`_silhouette_rows` for one view, with the parts of the photo's silhouette that are
     not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
@@ -614,8 +646,8 @@ def _silhouette_constraints(
     ``"anthropometric"`` source), and behind the ear above the chin where the back of the head
     was."""
     kp = norm.normalized_keypoints[view]
-    photo = norm.photos[view]
-    mask = _refined_mask(photo, segment_foreground(photo))
+    if mask is None:
+        mask = _silhouette_mask(norm, view)
     chin = kp["chin"][1]
     eye = _eye_row_of(kp)
     top = -math.inf
@@ -651,8 +683,9 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     f = photo.astype(np.float32)
 
     def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
-        wgt = cv2.GaussianBlur(ring.astype(np.float32), (0, 0), 3.0 * k)
-        col = cv2.GaussianBlur(f * ring[..., None], (0, 0), 3.0 * k)
+        size = (6 * k + 1, 6 * k + 1)  # a box filter: O(1) a pixel whatever its size
+        wgt = cv2.blur(ring.astype(np.float32), size)
+        col = cv2.blur(f * ring[..., None], size)
         return np.asarray(col / np.maximum(wgt, 1e-6)[..., None], np.float32)
 
     band = out1 & ~in1
@@ -928,6 +961,7 @@ def customize(
     snake_lines: tuple[str, ...] | None = None,
     across_only: bool = True,
     silhouettes: bool = True,
+    silhouette_passes: int = 1,
     affine: str = "none",
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
@@ -1030,13 +1064,6 @@ def customize(
                 "mean_move_px": float(move.mean()),
             }
             fitted_px.setdefault(name, {})[view] = pts.tolist()
-    sil_report: dict[str, int] = {}
-    if silhouettes:
-        for view in VIEWS:
-            sid, su = _silhouette_constraints(view, base, v1, proj, norm, limit)
-            id_parts.append(sid)
-            u_parts.append(su)
-            sil_report[view] = len(sid)
     used: list[str] = []
     rejected: list[str] = []
     if landmarks:
@@ -1045,22 +1072,47 @@ def customize(
         id_parts.append(kid)
         u_parts.append(ku)
     t_snake = time.perf_counter()
-    ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
-    u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
-    planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
-    if affine == "exact":
-        u_all, planar = _split_planar(v1, ids_all, u_all)
-    if np.isfinite(u_all).any():  # eq. 3, per component
-        v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)
-    else:
-        v2 = v1.astype(np.float32)
-    if planar:
-        sig = default_sigma(v1) if sigma is None else float(sigma)
-        v2 = v2.astype(np.float64)
-        for k, (pid, pu) in planar.items():
-            v2[:, k] += _planar_component(v1, pid, pu, sig)
-        v2 = v2.astype(np.float32)
-    t_deform = time.perf_counter()
+
+    def interpolate(
+        ids_all: NDArray[np.int64], u_all: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
+        planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        if affine == "exact":
+            u_all, planar = _split_planar(v1, ids_all, u_all)
+        if np.isfinite(u_all).any():  # eq. 3, per component
+            out = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)
+        else:
+            out = v1.astype(np.float32)
+        if planar:
+            sig = default_sigma(v1) if sigma is None else float(sigma)
+            out = out.astype(np.float64)
+            for k, (pid, pu) in planar.items():
+                out[:, k] += _planar_component(v1, pid, pu, sig)
+            out = out.astype(np.float32)
+        return np.asarray(out, np.float32)
+
+    def stack(parts: list[NDArray[Any]], empty: tuple[int, ...]) -> NDArray[Any]:
+        return np.concatenate(parts) if parts else np.zeros(empty)
+
+    sil_report: dict[str, int] = {}
+    v2 = interpolate(stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)))
+    if silhouettes:
+        masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
+        for _ in range(max(1, int(silhouette_passes))):
+            # Each pass matches the outline of the current fit (the rim vertices slide along
+            # the head as it changes), as displacements from eq. 1's mesh.
+            cur = v2.astype(np.float64)
+            sil_ids: list[NDArray[np.int64]] = []
+            sil_u: list[NDArray[np.float64]] = []
+            for view in VIEWS:
+                sid, su = _silhouette_constraints(view, base, cur, proj, norm, limit, masks[view])
+                sil_ids.append(sid)
+                sil_u.append(su + (cur[sid] - v1[sid]))
+                sil_report[view] = len(sid)
+            v2 = interpolate(
+                stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
+            )
+    t_sil = time.perf_counter()
     report = {
         "lines": lines_report,
         "keypoints": _keypoint_report(norm.keypoints),
@@ -1075,7 +1127,7 @@ def customize(
         },
         "timings_s": {
             "normalize": t_norm - t_start, "snakes": t_snake - t_norm,
-            "deform": t_deform - t_snake, "total": t_deform - t_start,
+            "silhouettes_and_deform": t_sil - t_snake, "total": t_sil - t_start,
         },
     }  # fmt: skip
     fitted_head = base.with_vertices(v2)
