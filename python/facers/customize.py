@@ -20,10 +20,12 @@ The pipeline, as data flowing through the stages (each a module of its own):
 
    The translations (c0, cl, cr and the rows r0) — the paper's (d1, d), (d2, d), (d3, d) — *are*
    the global alignment: a least-squares fit of the projected generic landmarks to the
-   normalized keypoints (a translation has a closed-form fit: the mean residual). Unlike the
-   paper, each view has its own row offset r0 (see :func:`_align`).
+   normalized keypoints (a translation has a closed-form fit: the mean residual). A side
+   photo's row offset r0 is the front's plus the mean row difference of the points both photos
+   show (head top, chin, that side's outer eye corner; :func:`_shared_row_shift`), so that y
+   agrees between the views whatever the person's nose; its own fit where they share none.
 5. Snakes (:func:`facers.snake.fit_snake`) on the feature lines of ``snake_lines`` (default
-   :data:`SNAKE_LINES`: the profile only, chosen by measurement, see there) in the views where
+   :data:`SNAKE_LINES`: none, chosen by measurement, see there) in the views where
    each is a contour, started at the line's projection: lines seen from the front in the front
    photo; side lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the
    neck in ``left``, ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both**
@@ -31,6 +33,20 @@ The pipeline, as data flowing through the stages (each a module of its own):
    moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a
    jump to another contour; its vertex then gets no constraint from that view. Each kept point
    constrains only the component across the line (``across_only``).
+5b. **Silhouettes** (``silhouettes``, :func:`_silhouette_rows`): the plain background makes
+   each photo's foreground mask exact (:func:`_refined_mask`: 0.7 px mean error at 512²), and
+   the outline of the projected mesh is a contour of the head in every view — the front's
+   cheeks, jaw, ears and crown, the sides' profile, crown, back of the head and neck. Each rim
+   vertex of the mesh's outline (one per :data:`SILHOUETTE_CELL_RATIO` × head height) is
+   matched to the mask's boundary along its row (giving x in the front photo, z in a side one)
+   where the outline runs up and down, along its column (giving y) where it runs across, never
+   at corners or where the photo's outline runs another way there; matches farther than
+   ``max_move`` and the mesh's open edges (the neck cut) do not count. Parts of the silhouette
+   that are not head are left out (:func:`_silhouette_constraints`): the neck more than
+   :data:`NECK_RATIO` head heights below the chin (clothing), the cranium where the view's head
+   top was bounded by proportions (hair), the back of the head where its depth was. This
+   replaces the profile snake: it measures the same contour against the exact mask, not the
+   image's edges (measured below).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
@@ -38,8 +54,16 @@ The pipeline, as data flowing through the stages (each a module of its own):
    user's keypoints), except those
    farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
    from facial proportions (``report["keypoints_rejected"]``).
-7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF-plus-affine interpolant per component,
-   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
+7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
+   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given. **Decision
+   (``affine``, default ``"none"``): without eq. 3's affine part.** The displacements left
+   after eq. 1 are local (a nose, a chin, the ears), and the constraints cluster on the
+   contours: with the paper's exact affine part (``"exact"``) their differences are extrapolated
+   linearly over the whole head (the true landmark displacements alone give 1.05 × eq. 1's
+   error on subject 0; the measured ones 2.2 ×), while the kernel sum alone fades to zero a few
+   σ away from them. Measured at 1024² with true keypoints on subjects 0–4: 0.80 of eq. 1's
+   error without the affine part, 0.87 with a least-squares affine part, ~1.0 with the exact
+   one (see :data:`SNAKE_LINES` and ``benches/bench_customize.py`` for the full figures).
 8. The result is a :class:`Face`: the generic rig on the new vertices (feature lines, landmarks,
    muscle ends and jaw move with the mesh), the normalized photos, the projections and a fit
    report. :meth:`Face.save` / :func:`load` keep it in one file (format below).
@@ -129,7 +153,14 @@ SILHOUETTE_DOMINANCE = 1.5
 SILHOUETTE_COS = 0.9
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
-#: others). Measured on synthetic subjects 0–2 at 512² with their true keypoints (vertex RMS
+#: others): none. With the silhouette constraints and the kernel-only eq. 3 (defaults), at 1024²
+#: on subjects 0–4 (vertex RMS error relative to eq. 1 alone): with true keypoints 0.798
+#: without snakes, 0.812 with the profile snake; automatic keypoints 0.825 and 0.848; on
+#: subjects 0–2 with true keypoints adding the front contour 0.92, the eyes and brows 0.91,
+#: mouth and nose wings 0.85, the neck 0.93, the ears 0.815 (0.815 without). The profile snake
+#: measured the same contour as the side silhouettes, on the image's edges instead of the exact
+#: mask. Earlier, without silhouettes and with eq. 3's exact affine part, on subjects 0–2 at 512²
+#: with their true keypoints (vertex RMS
 #: error against the truth relative to eq. 1 alone, keypoint constraints on, ``across_only``):
 #: the profile alone 0.94; with the front contour 1.06; adding mouth and nose wings 1.09, eyes
 #: and brows 1.09; the profile and both ears 1.12; all ten lines 1.23 (1.43 without
@@ -977,9 +1008,10 @@ def customize(
     head : Head, optional
         The generic head to customize (default :func:`facers.load_generic`).
     sigma : float, optional
-        σ of eq. 3 in model units (default 0.1 × the head's height).
+        σ of eq. 3 in model units (default 0.1 × the head's height; 0.05 and 0.2 × measured
+        worse: 0.84 both against 0.80 of eq. 1's error, subjects 0–4 at 1024², true keypoints).
     snakes : bool, default True
-        Fit feature lines with snakes; ``False`` keeps eq. 1 plus the keypoint landmarks.
+        Fit the feature lines of ``snake_lines`` with snakes (none by default).
     snake_lines : tuple of str, optional
         Which feature lines to fit (default :data:`SNAKE_LINES`, chosen by measurement).
     across_only : bool, default True
@@ -993,6 +1025,15 @@ def customize(
         of eq. 1's alone over 20 subjects; with automatic keypoints on subjects 0, 1, 4, 6, 10,
         12 it is 0.92 by default and 1.88 with ``True`` (the detector's misplaced points bend
         the face), so detected keypoints only align the head (§1.3.2) by default.
+    silhouettes : bool, default True
+        Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
+        step 5b).
+    silhouette_passes : int, default 1
+        Match the outline this many times, each against the previous pass's fit (the rim
+        slides along the head as it changes); 2 and 3 passes measured 0.790 and 0.838 against
+        0.796 for 1 (subjects 0–4, 1024², true keypoints).
+    affine : {"none", "least_squares", "exact"}, default "none"
+        Eq. 3's affine part (:func:`facers.deform.deform`; module docstring, step 7).
     fix_orientation : bool, default False
         Mirror or swap side photos whose nose points the wrong way (else only warn).
     max_move : float, optional
