@@ -145,7 +145,11 @@ SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
 
 #: Skull top bound: at most this many eye-to-chin distances above the eye row. Adults' vertex–
 #: endocanthion height is about 0.9–1.05 times the endocanthion–menton height (Farkas's norms); the
-#: bound leaves room for short hair and cuts buns and volume off.
+#: bound leaves room for short hair and cuts buns and volume off. Measured with the detected eye
+#: row and chin, the silhouette top sits at 0.98–1.12 eye-to-chin distances on synthetic subjects
+#: 0–19 (no hair volume; the bound cuts 3 and 17), 0.99 on FRLL 037 (short hair), 1.10 on 005
+#: (some hair: taking it as skull makes the fit worse, 9.7 % IOD against 7.8 %), 1.39 and 1.70 on
+#: 025 and 001 (buns): no bound separates them all.
 SKULL_TOP_RATIO = 1.1
 
 #: The skull top used where the silhouette is beyond the bound (hair): this many eye-to-chin
