@@ -51,7 +51,7 @@ def profile_error(face: facers.Face, view: str, photo: np.ndarray) -> float:
             continue
         if abs(c - nose_c) > abs(c - back_c):  # the back half of the profile line
             continue
-        row = mask[int(round(r))]
+        row = mask[min(max(round(r), 0), mask.shape[0] - 1)]
         cols = np.flatnonzero(row)
         if len(cols) == 0:
             continue

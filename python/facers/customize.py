@@ -317,7 +317,8 @@ def _shared_row_shift(norm: Normalized, view: str) -> float | None:
     diffs = [
         side[b][1] - front[a][1]
         for a, b in pairs
-        if a in front.points and b in side.points
+        if a in front.points
+        and b in side.points
         and "anthropometric" not in (front.source.get(a), side.source.get(b))
         and "estimated" not in (front.source.get(a), side.source.get(b))
     ]
@@ -623,7 +624,7 @@ def _silhouette_rows(
     img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
     hx = -cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
     hy = -cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
-    reach = max(1, int(math.ceil(limit)))
+    reach = max(1, math.ceil(limit))
     out_ids: list[int] = []
     fitted: list[tuple[float, float]] = []
     across_col: list[bool] = []
@@ -668,8 +669,13 @@ def _silhouette_mask(norm: Normalized, view: str) -> NDArray[np.bool_]:
 
 
 def _silhouette_constraints(
-    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized,
-    limit: float, mask: NDArray[np.bool_] | None = None,
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    norm: Normalized,
+    limit: float,
+    mask: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """:func:`_silhouette_rows` for one view, with the parts of the photo's silhouette that are
     not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
@@ -722,7 +728,7 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     band = out1 & ~in1
     fg, bg = local_mean(ring_in)[band], local_mean(ring_out)[band]
     px = f[band]
-    out = mask.copy()
+    out: NDArray[np.bool_] = np.array(mask, dtype=bool)
     out[band] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
     return out
 
@@ -1114,9 +1120,7 @@ def customize(
         u_parts.append(ku)
     t_snake = time.perf_counter()
 
-    def interpolate(
-        ids_all: NDArray[np.int64], u_all: NDArray[np.float64]
-    ) -> NDArray[np.float32]:
+    def interpolate(ids_all: NDArray[np.int64], u_all: NDArray[np.float64]) -> NDArray[np.float32]:
         planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         if affine == "exact":
             u_all, planar = _split_planar(v1, ids_all, u_all)

@@ -112,7 +112,10 @@ def _per_vertex(idx: NDArray[np.int64], val: NDArray[np.float64]) -> tuple[Any, 
 
 
 def deform(
-    vertices: Any, constraints: Constraints, *, sigma: float | None = None,
+    vertices: Any,
+    constraints: Constraints,
+    *,
+    sigma: float | None = None,
     affine: str = "exact",
 ) -> Any:
     """Move every vertex by the interpolated displacement: ``V ← V + f(V)`` (eq. 3).
@@ -144,9 +147,7 @@ def deform(
     v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
     s = default_sigma(v) if sigma is None else as_positive(sigma, "sigma")
     if affine not in ("exact", "least_squares", "none"):
-        raise InputError(
-            f"affine: expected 'exact', 'least_squares' or 'none', got {affine!r}"
-        )
+        raise InputError(f"affine: expected 'exact', 'least_squares' or 'none', got {affine!r}")
     idx = as_indices(constraints.indices, "constraints.indices", ("n",), len(v)).astype(np.int64)
     values = np.asarray(constraints.values, dtype=np.float64)
     out = v.copy()
@@ -166,7 +167,7 @@ def deform(
                 u = u - basis @ lin
                 out[:, k] += np.hstack([v, np.ones((len(v), 1))]) @ lin
             # Distinct vertices at one position (a seam) are one centre: average their values.
-            key, first, inv = np.unique(
+            _, first, inv = np.unique(
                 np.round(v[ids] / (1e-9 + 1e-6 * s), 0), axis=0, return_index=True,
                 return_inverse=True,
             )  # fmt: skip
