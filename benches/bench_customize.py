@@ -6,8 +6,8 @@ with the automatic keypoints, and with its true keypoints given as user keypoint
 which separates the fit from the keypoint detection. Per mode it prints
 
 - the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
-  landmarks=False``), against the subject's true vertices read back through the fit's own
-  projections (:func:`facers.customize.subject_truth`; the fit keeps the generic head's units),
+  landmarks=False, silhouettes=False``), against the subject's true vertices read back through
+  the fit's own projections (:func:`facers.customize.subject_truth`; the fit keeps the generic head's units),
   their ratio (target ≤ 30 %) and the fit's error as % of the head height (target ≤ 1 %);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
   photos; each line in the views where it is a contour: front lines in the front photo, side
@@ -17,6 +17,19 @@ Finally the wall time of the whole ``facers fit`` process (``python -m facers fi
 files, automatic keypoints; subprocess start and imports included) on the first seed.
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
+
+Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high):
+
+=================  =========  ==================  ==============================  ===========
+keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
+=================  =========  ==================  ==============================  ===========
+automatic          84.3 %     1.27 %              7.25 (9.68)                     3.0 s
+true               73.8 %     0.59 %              3.15 (5.27)                     2.3 s
+=================  =========  ==================  ==============================  ===========
+
+Before the silhouette constraints, the kernel-only eq. 3, the side photos' shared row offset
+and the pupil detection of this version: automatic 93.5 %, 3.9 %, 17 px; true 96.9 %, 0.77 %,
+4.8 px.
 """
 
 from __future__ import annotations

@@ -1026,11 +1026,14 @@ def customize(
         point along itself.
     landmarks : {"user", True, False}, default "user"
         Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
-        user gave (default), every detected one as well (``True``), or none. Measured at 1024²:
-        with every keypoint given by the user (true keypoints) the fit's vertex error is 0.97
-        of eq. 1's alone over 20 subjects; with automatic keypoints on subjects 0, 1, 4, 6, 10,
-        12 it is 0.92 by default and 1.88 with ``True`` (the detector's misplaced points bend
-        the face), so detected keypoints only align the head (§1.3.2) by default.
+        user gave (default), every detected one as well (``True``), or none. Measured at 1024²
+        over 20 synthetic subjects (``benches/bench_customize.py``): with every keypoint given
+        by the user (true keypoints) the fit's vertex error is 0.74 of eq. 1's alone, with
+        automatic keypoints 0.84. ``True`` measured 0.833 against 0.804 on subjects 0–4 (the
+        detected outer eye corners of the synthetic faces are 0.18 IOD off: the painted lash
+        line), but better on the FRLL photos (``benches/eval_frll_fit.py``: the projected
+        landmarks 9.0 % IOD off against 11.7 %), so detected keypoints only align the head
+        (§1.3.2) by default; pass ``True`` for real photos until that is settled.
     silhouettes : bool, default True
         Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
         step 5b).
