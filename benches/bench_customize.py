@@ -8,7 +8,8 @@ which separates the fit from the keypoint detection. Per mode it prints
 - the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
   landmarks=False, silhouettes=False``), against the subject's true vertices read back through
   the fit's own projections (:func:`facers.customize.subject_truth`; the fit keeps the generic
-  head's units), their ratio (target ≤ 30 %) and the fit's error as % of the head height (target ≤ 1 %);
+  head's units), their ratio (target ≤ 30 %) and the fit's error as % of the head height
+  (target ≤ 1 %);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
   photos; each line in the views where it is a contour: front lines in the front photo, side
   lines in the side photos, x ≥ 0 vertices in ``left`` and x < 0 in ``right``; target ≤ 2 px).
