@@ -102,7 +102,6 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
@@ -595,7 +594,7 @@ def _silhouette_rows(
     poly = np.round(p[tri[facing]] * (1 << shift)).astype(np.int32)
     mesh = np.zeros((h, w), np.uint8)
     cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
-    mesh = ndimage.binary_fill_holes(mesh > 0).astype(np.uint8)
+    mesh = _fill_holes(mesh)
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
     gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
@@ -711,26 +710,43 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     an anti-aliased edge pixel half covered is where the outline is."""
     k = max(3, round(0.006 * max(mask.shape)))
     m8 = mask.astype(np.uint8)
-    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * k + 1, 2 * k + 1))
-    out1, out2 = cv2.dilate(m8, ker, iterations=2) > 0, cv2.dilate(m8, ker, iterations=3) > 0
-    in1, in2 = cv2.erode(m8, ker, iterations=2) > 0, cv2.erode(m8, ker, iterations=3) > 0
-    ring_out, ring_in = out2 & ~out1, in1 & ~in2
+    d_in = cv2.distanceTransform(m8, cv2.DIST_L2, 3)
+    d_out = cv2.distanceTransform(1 - m8, cv2.DIST_L2, 3)
+    band = (d_in <= 2 * k) & (d_out <= 2 * k)
+    ring_in = (d_in > 2 * k) & (d_in <= 3 * k)
+    ring_out = (d_out > 2 * k) & (d_out <= 3 * k)
     if not ring_out.any() or not ring_in.any():
         return mask
     f = photo.astype(np.float32)
+    rr, cc = np.nonzero(band)
+    red = 4  # the local means vary over 6k pixels: computed at a quarter of the size
+    h, w = mask.shape
+    small = (max(1, w // red), max(1, h // red))
+    ri = np.minimum(rr // red, small[1] - 1)
+    ci = np.minimum(cc // red, small[0] - 1)
 
     def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
-        size = (6 * k + 1, 6 * k + 1)  # a box filter: O(1) a pixel whatever its size
-        wgt = cv2.blur(ring.astype(np.float32), size)
-        col = cv2.blur(f * ring[..., None], size)
-        return np.asarray(col / np.maximum(wgt, 1e-6)[..., None], np.float32)
+        size = (max(1, 6 * k // red) | 1,) * 2  # a box filter: O(1) a pixel
+        wgt = cv2.blur(cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size)
+        col = cv2.blur(cv2.resize(f * ring[..., None], small, interpolation=cv2.INTER_AREA), size)
+        out = col[ri, ci] / np.maximum(wgt[ri, ci], 1e-6)[:, None]
+        return np.asarray(out, np.float32)
 
-    band = out1 & ~in1
-    fg, bg = local_mean(ring_in)[band], local_mean(ring_out)[band]
-    px = f[band]
+    fg, bg = local_mean(ring_in), local_mean(ring_out)
+    px = f[rr, cc]
     out: NDArray[np.bool_] = np.array(mask, dtype=bool)
-    out[band] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
+    out[rr, cc] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
     return out
+
+
+def _fill_holes(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Fill the holes of a 0/1 mask: what the background reached from the border is not."""
+    h, w = mask.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = mask
+    flood = np.zeros((h + 4, w + 4), np.uint8)
+    cv2.floodFill(pad, flood, (0, 0), 2)
+    return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
 
 
 def _eye_row_of(kp: Keypoints) -> float:
