@@ -598,8 +598,8 @@ def _silhouette_rows(
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
     gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
-    edge = mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))
-    edge = cv2.dilate(edge, np.ones((3, 3), np.uint8)) > 0
+    rim = mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))
+    edge: NDArray[np.bool_] = cv2.dilate(rim, np.ones((3, 3), np.uint8)) > 0
     cols = np.clip(np.round(p[:, 0]).astype(np.int64), 0, w - 1)
     rows = np.clip(np.round(p[:, 1]).astype(np.int64), 0, h - 1)
     cand = sel & ~_open_boundary(head) & edge[rows, cols]
@@ -727,7 +727,9 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
 
     def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
         size = (max(1, 6 * k // red) | 1,) * 2  # a box filter: O(1) a pixel
-        wgt = cv2.blur(cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size)
+        wgt = cv2.blur(
+            cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size
+        )
         col = cv2.blur(cv2.resize(f * ring[..., None], small, interpolation=cv2.INTER_AREA), size)
         out = col[ri, ci] / np.maximum(wgt[ri, ci], 1e-6)[:, None]
         return np.asarray(out, np.float32)
