@@ -109,7 +109,15 @@ from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
-from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize, segment_foreground
+from .normalize import (
+    VIEWS,
+    Keypoints,
+    Normalized,
+    Similarity,
+    fill_holes,
+    normalize,
+    segment_foreground,
+)
 from .snake import ForceField, fit_snake
 
 __all__ = [
@@ -594,7 +602,7 @@ def _silhouette_rows(
     poly = np.round(p[tri[facing]] * (1 << shift)).astype(np.int32)
     mesh = np.zeros((h, w), np.uint8)
     cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
-    mesh = _fill_holes(mesh)
+    mesh = fill_holes(mesh)
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
     gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
@@ -739,16 +747,6 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     out: NDArray[np.bool_] = np.array(mask, dtype=bool)
     out[rr, cc] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
     return out
-
-
-def _fill_holes(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """Fill the holes of a 0/1 mask: what the background reached from the border is not."""
-    h, w = mask.shape
-    pad = np.zeros((h + 2, w + 2), np.uint8)
-    pad[1:-1, 1:-1] = mask
-    flood = np.zeros((h + 4, w + 4), np.uint8)
-    cv2.floodFill(pad, flood, (0, 0), 2)
-    return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
 
 
 def _eye_row_of(kp: Keypoints) -> float:

@@ -113,6 +113,7 @@ __all__ = [
     "UnreadableImageError",
     "detect_keypoints",
     "facing",
+    "fill_holes",
     "load_keypoints",
     "load_photo",
     "normalize",
@@ -303,6 +304,16 @@ def _work_scale(shape: tuple[int, ...], target: int = 600) -> float:
     return min(1.0, target / max(shape[0], shape[1]))
 
 
+def fill_holes(mask: NDArray[Any]) -> NDArray[np.uint8]:
+    """A 0/1 mask with its holes filled: every pixel the background cannot reach from the
+    border (a flood fill; as ``scipy.ndimage.binary_fill_holes``, several times faster)."""
+    h, w = mask.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = np.asarray(mask) > 0
+    cv2.floodFill(pad, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 2)
+    return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
+
+
 def segment_foreground(
     image: NDArray[np.uint8], *, threshold: float | None = None
 ) -> NDArray[np.bool_]:
@@ -373,7 +384,7 @@ def segment_foreground(
     fg = cv2.morphologyEx(
         fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
     )
-    fg = ndimage.binary_fill_holes(fg > 0)
+    fg = fill_holes(fg) > 0
     lab, n = ndimage.label(fg)
     if n == 0:
         raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
