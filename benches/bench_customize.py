@@ -19,13 +19,14 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high):
+Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high; the
+whole ``facers fit`` process took 3.5 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          84.3 %     1.27 %              7.25 (9.68)                     3.0 s
-true               73.8 %     0.59 %              3.15 (5.27)                     2.3 s
+automatic          84.2 %     1.27 %              7.26 (9.68)                     2.0 s
+true               73.6 %     0.59 %              3.14 (5.27)                     1.3 s
 =================  =========  ==================  ==============================  ===========
 
 Before the silhouette constraints, the kernel-only eq. 3, the side photos' shared row offset
