@@ -11,7 +11,13 @@ horizontal distance to the silhouette's face-side edge on the line's rows, in % 
 height. Issue 4's thresholds: landmarks ≤ 5 % IOD (mean), profile ≤ 2 % of the head height.
 Exit status 1 when a threshold is missed or a fit fails.
 
-Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER]``.
+Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
+
+Measured on the four FRLL subjects (both thresholds missed): landmarks 11.7 % IOD (the outer eye
+and mouth corners worst, 14–34 %: the generic head's eyes and mouth are wider than these
+people's and the detected keypoints only align the head by default), profile 3.25 % of the
+head height; with ``--option landmarks=True`` 9.0 % and 3.49 %. Before this version's
+silhouettes and kernel-only eq. 3: 10.8 % and 3.22 %.
 """
 
 from __future__ import annotations
