@@ -156,8 +156,13 @@ SILHOUETTE_CELL_RATIO = 0.012
 #: many times more horizontal (vertical) than vertical (horizontal)...
 SILHOUETTE_DOMINANCE = 1.5
 
-#: ... and where the photo's outline there has a normal within acos(this) of the mesh's.
-SILHOUETTE_COS = 0.9
+#: ... and where the photo's outline there has a normal within acos(this) (14°) of the mesh's.
+#: Measured (vertex error / eq. 1's, 1024², true keypoints, subjects 0–4 and 5–9; automatic
+#: keypoints, subjects 0–5): 0.97: 0.764, 0.718; 0.802. 0.9: 0.786, 0.763; 0.830. 0.7: 0.899 on
+#: 0–4. A looser test lets a row match a neighbouring bend of the outline (the jaw's corner for
+#: the neck). Dominance 2.5 with it: 0.759, 0.723; 0.811; 1.0 alone 0.802 on 0–4. One match
+#: per cell: 0.006 × head height 0.897, 0.02 × 0.808 (0.786 at 0.012) on 0–4.
+SILHOUETTE_COS = 0.97
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
 #: others): none. With the silhouette constraints and the kernel-only eq. 3 (defaults), at 1024²
