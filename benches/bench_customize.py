@@ -20,13 +20,13 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
 Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high; the
-whole ``facers fit`` process took 3.5 s):
+whole ``facers fit`` process took 4.0 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          84.2 %     1.27 %              7.26 (9.68)                     2.0 s
-true               73.6 %     0.59 %              3.14 (5.27)                     1.3 s
+automatic          81.1 %     1.22 %              7.19 (9.68)                     2.6 s
+true               72.3 %     0.57 %              3.09 (5.27)                     1.8 s
 =================  =========  ==================  ==============================  ===========
 
 Before the silhouette constraints, the kernel-only eq. 3, the side photos' shared row offset

@@ -15,8 +15,8 @@ Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAM
 
 Measured on the four FRLL subjects (both thresholds missed): landmarks 11.7 % IOD (the outer eye
 and mouth corners worst, 14–34 %: the generic head's eyes and mouth are wider than these
-people's and the detected keypoints only align the head by default), profile 3.25 % of the
-head height; with ``--option landmarks=True`` 9.0 % and 3.49 %. Before this version's
+people's and the detected keypoints only align the head by default), profile 3.51 % of the
+head height; with ``--option landmarks=True`` 9.0 % and 3.78 %. Before this version's
 silhouettes and kernel-only eq. 3: 10.8 % and 3.22 %.
 """
 

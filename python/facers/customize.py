@@ -61,8 +61,9 @@ The pipeline, as data flowing through the stages (each a module of its own):
    contours: with the paper's exact affine part (``"exact"``) their differences are extrapolated
    linearly over the whole head (the true landmark displacements alone give 1.05 × eq. 1's
    error on subject 0; the measured ones 2.2 ×), while the kernel sum alone fades to zero a few
-   σ away from them. Measured at 1024² with true keypoints on subjects 0–4: 0.80 of eq. 1's
-   error without the affine part, 0.87 with a least-squares affine part, ~1.0 with the exact
+   σ away from them. Measured at 1024² with true keypoints on subjects 0–4 (with
+   ``SILHOUETTE_COS`` 0.9): 0.80 of eq. 1's error without the affine part, 0.87 with a
+   least-squares affine part (0.77 with it for z alone, 1.01 for y alone), ~1.0 with the exact
    one (see :data:`SNAKE_LINES` and ``benches/bench_customize.py`` for the full figures).
 8. The result is a :class:`Face`: the generic rig on the new vertices (feature lines, landmarks,
    muscle ends and jaw move with the mesh), the normalized photos, the projections and a fit
@@ -1049,8 +1050,8 @@ def customize(
         Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
         user gave (default), every detected one as well (``True``), or none. Measured at 1024²
         over 20 synthetic subjects (``benches/bench_customize.py``): with every keypoint given
-        by the user (true keypoints) the fit's vertex error is 0.74 of eq. 1's alone, with
-        automatic keypoints 0.84. ``True`` measured 0.833 against 0.804 on subjects 0–4 (the
+        by the user (true keypoints) the fit's vertex error is 0.72 of eq. 1's alone, with
+        automatic keypoints 0.81. ``True`` measured 0.833 against 0.804 on subjects 0–4 (the
         detected outer eye corners of the synthetic faces are 0.18 IOD off: the painted lash
         line), but better on the FRLL photos (``benches/eval_frll_fit.py``: the projected
         landmarks 9.0 % IOD off against 11.7 %), so detected keypoints only align the head
