@@ -6,9 +6,10 @@ with the automatic keypoints, and with its true keypoints given as user keypoint
 which separates the fit from the keypoint detection. Per mode it prints
 
 - the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
-  landmarks=False``), against the subject's true vertices read back through the fit's own
-  projections (:func:`facers.customize.subject_truth`; the fit keeps the generic head's units),
-  their ratio (target ≤ 30 %) and the fit's error as % of the head height (target ≤ 1 %);
+  landmarks=False, silhouettes=False``), against the subject's true vertices read back through
+  the fit's own projections (:func:`facers.customize.subject_truth`; the fit keeps the generic
+  head's units), their ratio (target ≤ 30 %) and the fit's error as % of the head height
+  (target ≤ 1 %);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
   photos; each line in the views where it is a contour: front lines in the front photo, side
   lines in the side photos, x ≥ 0 vertices in ``left`` and x < 0 in ``right``; target ≤ 2 px).
@@ -17,6 +18,20 @@ Finally the wall time of the whole ``facers fit`` process (``python -m facers fi
 files, automatic keypoints; subprocess start and imports included) on the first seed.
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
+
+Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high; the
+whole ``facers fit`` process took 4.0 s):
+
+=================  =========  ==================  ==============================  ===========
+keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
+=================  =========  ==================  ==============================  ===========
+automatic          81.1 %     1.22 %              7.19 (9.68)                     2.6 s
+true               72.3 %     0.57 %              3.09 (5.27)                     1.8 s
+=================  =========  ==================  ==============================  ===========
+
+Before the silhouette constraints, the kernel-only eq. 3, the side photos' shared row offset
+and the pupil detection of this version: automatic 93.5 %, 3.9 %, 17 px; true 96.9 %, 0.77 %,
+4.8 px.
 """
 
 from __future__ import annotations
@@ -65,7 +80,7 @@ def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
     t0 = time.perf_counter()
     fit = customize(*photos, keypoints=keypoints)
     dt = time.perf_counter() - t0
-    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False)
+    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False, silhouettes=False)
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))

@@ -20,10 +20,12 @@ The pipeline, as data flowing through the stages (each a module of its own):
 
    The translations (c0, cl, cr and the rows r0) — the paper's (d1, d), (d2, d), (d3, d) — *are*
    the global alignment: a least-squares fit of the projected generic landmarks to the
-   normalized keypoints (a translation has a closed-form fit: the mean residual). Unlike the
-   paper, each view has its own row offset r0 (see :func:`_align`).
+   normalized keypoints (a translation has a closed-form fit: the mean residual). A side
+   photo's row offset r0 is the front's plus the mean row difference of the points both photos
+   show (head top, chin, that side's outer eye corner; :func:`_shared_row_shift`), so that y
+   agrees between the views whatever the person's nose; its own fit where they share none.
 5. Snakes (:func:`facers.snake.fit_snake`) on the feature lines of ``snake_lines`` (default
-   :data:`SNAKE_LINES`: the profile only, chosen by measurement, see there) in the views where
+   :data:`SNAKE_LINES`: none, chosen by measurement, see there) in the views where
    each is a contour, started at the line's projection: lines seen from the front in the front
    photo; side lines in the side photo that sees them (``ear_L`` and the x ≥ 0 part of the
    neck in ``left``, ``ear_R`` and x < 0 in ``right``); the profile line (x ≈ 0) in **both**
@@ -31,6 +33,20 @@ The pipeline, as data flowing through the stages (each a module of its own):
    moved more than ``max_move`` (default 4 % of the head height in pixels) is rejected as a
    jump to another contour; its vertex then gets no constraint from that view. Each kept point
    constrains only the component across the line (``across_only``).
+5b. **Silhouettes** (``silhouettes``, :func:`_silhouette_rows`): the plain background makes
+   each photo's foreground mask exact (:func:`_refined_mask`: 0.7 px mean error at 512²), and
+   the outline of the projected mesh is a contour of the head in every view — the front's
+   cheeks, jaw, ears and crown, the sides' profile, crown, back of the head and neck. Each rim
+   vertex of the mesh's outline (one per :data:`SILHOUETTE_CELL_RATIO` × head height) is
+   matched to the mask's boundary along its row (giving x in the front photo, z in a side one)
+   where the outline runs up and down, along its column (giving y) where it runs across, never
+   at corners or where the photo's outline runs another way there; matches farther than
+   ``max_move`` and the mesh's open edges (the neck cut) do not count. Parts of the silhouette
+   that are not head are left out (:func:`_silhouette_constraints`): the neck more than
+   :data:`NECK_RATIO` head heights below the chin (clothing), the cranium where the view's head
+   top was bounded by proportions (hair), the back of the head where its depth was. This
+   replaces the profile snake: it measures the same contour against the exact mask, not the
+   image's edges (measured below).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
@@ -38,8 +54,17 @@ The pipeline, as data flowing through the stages (each a module of its own):
    user's keypoints), except those
    farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
    from facial proportions (``report["keypoints_rejected"]``).
-7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF-plus-affine interpolant per component,
-   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
+7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
+   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given. **Decision
+   (``affine``, default ``"none"``): without eq. 3's affine part.** The displacements left
+   after eq. 1 are local (a nose, a chin, the ears), and the constraints cluster on the
+   contours: with the paper's exact affine part (``"exact"``) their differences are extrapolated
+   linearly over the whole head (the true landmark displacements alone give 1.05 × eq. 1's
+   error on subject 0; the measured ones 2.2 ×), while the kernel sum alone fades to zero a few
+   σ away from them. Measured at 1024² with true keypoints on subjects 0–4 (with
+   ``SILHOUETTE_COS`` 0.9): 0.80 of eq. 1's error without the affine part, 0.87 with a
+   least-squares affine part (0.77 with it for z alone, 1.01 for y alone), ~1.0 with the exact
+   one (see :data:`SNAKE_LINES` and ``benches/bench_customize.py`` for the full figures).
 8. The result is a :class:`Face`: the generic rig on the new vertices (feature lines, landmarks,
    muscle ends and jaw move with the mesh), the normalized photos, the projections and a fit
    report. :meth:`Face.save` / :func:`load` keep it in one file (format below).
@@ -89,7 +114,15 @@ from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
-from .normalize import VIEWS, Keypoints, Normalized, Similarity, normalize
+from .normalize import (
+    VIEWS,
+    Keypoints,
+    Normalized,
+    Similarity,
+    fill_holes,
+    normalize,
+    segment_foreground,
+)
 from .snake import ForceField, fit_snake
 
 __all__ = [
@@ -120,8 +153,34 @@ MAX_MOVE_RATIO = 0.04
 #: farthest an edge may be found.
 FORCE_MARGIN_RATIO = 0.04
 
+#: Silhouette constraints stop this many head heights (pixels) below the chin: further down a
+#: real photo shows clothing.
+NECK_RATIO = 0.2
+
+#: One silhouette constraint per cell of this size (fraction of the head height, pixels).
+SILHOUETTE_CELL_RATIO = 0.012
+
+#: A silhouette point is matched along its row (column) only where the outline's normal is this
+#: many times more horizontal (vertical) than vertical (horizontal)...
+SILHOUETTE_DOMINANCE = 1.5
+
+#: ... and where the photo's outline there has a normal within acos(this) (14°) of the mesh's.
+#: Measured (vertex error / eq. 1's, 1024², true keypoints, subjects 0–4 and 5–9; automatic
+#: keypoints, subjects 0–5): 0.97: 0.764, 0.718; 0.802. 0.9: 0.786, 0.763; 0.830. 0.7: 0.899 on
+#: 0–4. A looser test lets a row match a neighbouring bend of the outline (the jaw's corner for
+#: the neck). Dominance 2.5 with it: 0.759, 0.723; 0.811; 1.0 alone 0.802 on 0–4. One match
+#: per cell: 0.006 × head height 0.897, 0.02 × 0.808 (0.786 at 0.012) on 0–4.
+SILHOUETTE_COS = 0.97
+
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
-#: others). Measured on synthetic subjects 0–2 at 512² with their true keypoints (vertex RMS
+#: others): none. With the silhouette constraints and the kernel-only eq. 3 (defaults), at 1024²
+#: on subjects 0–4 (vertex RMS error relative to eq. 1 alone): with true keypoints 0.798
+#: without snakes, 0.812 with the profile snake; automatic keypoints 0.825 and 0.848; on
+#: subjects 0–2 with true keypoints adding the front contour 0.92, the eyes and brows 0.91,
+#: mouth and nose wings 0.85, the neck 0.93, the ears 0.815 (0.815 without). The profile snake
+#: measured the same contour as the side silhouettes, on the image's edges instead of the exact
+#: mask. Earlier, without silhouettes and with eq. 3's exact affine part, on subjects 0–2 at 512²
+#: with their true keypoints (vertex RMS
 #: error against the truth relative to eq. 1 alone, keypoint constraints on, ``across_only``):
 #: the profile alone 0.94; with the front contour 1.06; adding mouth and nose wings 1.09, eyes
 #: and brows 1.09; the profile and both ears 1.12; all ten lines 1.23 (1.43 without
@@ -130,7 +189,7 @@ FORCE_MARGIN_RATIO = 0.04
 #: snakes find the helix and the concha alike and bend the cranium; the neck line runs across
 #: the front of the neck, where neither photo shows a contour. Better external forces per line
 #: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
-SNAKE_LINES: tuple[str, ...] = ("side_contour",)
+SNAKE_LINES: tuple[str, ...] = ()
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
@@ -263,6 +322,29 @@ def _robust_offset(values: list[float], limit: float) -> tuple[float, int]:
     return float(a[inl].mean()), int((~inl).sum())
 
 
+def _shared_row_shift(norm: Normalized, view: str) -> float | None:
+    """Row of a side photo minus the front's for the points both photos show (head top, chin,
+    that side's outer eye corner; not one bounded by proportions), or None without any.
+
+    A side photo's y must agree with the front's: the side keypoints' own landmarks include
+    the nose tip, whose height is the person's (a longer nose is lower), so fitting the side's
+    row offset to them moves every side constraint by a share of the nose's difference from
+    the generic one (3.5 px at 1024² on synthetic subject 4). Rows of the same points are the
+    same height in both photos, whatever the face."""
+    front, side = norm.normalized_keypoints["front"], norm.normalized_keypoints[view]
+    eye = "left_eye_outer" if view == "left" else "right_eye_outer"
+    pairs = [("head_top", "head_top"), ("chin", "chin"), (eye, "eye_corner")]
+    diffs = [
+        side[b][1] - front[a][1]
+        for a, b in pairs
+        if a in front.points
+        and b in side.points
+        and "anthropometric" not in (front.source.get(a), side.source.get(b))
+        and "estimated" not in (front.source.get(a), side.source.get(b))
+    ]
+    return float(np.mean(diffs)) if diffs else None
+
+
 def _align(
     v: NDArray[np.float64], head: Head, norm: Normalized, s: float, limit: float
 ) -> tuple[Projection, dict[str, float]]:
@@ -292,6 +374,10 @@ def _align(
             raise InputError(f"{view}: no keypoints to align the head with")
         rows[view], _ = _robust_offset(r, limit)
         cols[view], _ = _robust_offset(c, limit)
+    for view in VIEWS[1:]:
+        shift = _shared_row_shift(norm, view)
+        if shift is not None:
+            rows[view] = rows["front"] + shift
     proj = Projection(scale=s, cols=cols, rows=rows, transforms=dict(norm.transforms))
     rms: dict[str, float] = {}
     for view in VIEWS:
@@ -458,6 +544,229 @@ def _planar_component(
     affine = np.concatenate([slope, [g2 - float(slope @ mean)]])
     out: NDArray[np.float64] = np.asarray(rbf_eval(v, c, coeffs, affine, sigma), np.float64)
     return out
+
+
+def _open_boundary(head: Head) -> NDArray[np.bool_]:
+    """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
+    t = head.triangles.astype(np.int64)
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    n = head.n_vertices
+    uniq, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    single = uniq[counts == 1]
+    out = np.zeros(n, bool)
+    out[single // n] = True
+    out[single % n] = True
+    return out
+
+
+def _mask_crossing(line: NDArray[np.bool_], start: float, outward: int, reach: int) -> float:
+    """Along a row or column of a mask, the boundary nearest ``start``: walking towards
+    ``outward`` (±1) from inside, or against it from outside, the first change of state, at
+    the pixel edge between the two; NaN if none within ``reach`` pixels."""
+    n = len(line)
+    i = round(start)
+    if not 0 <= i < n:
+        return float("nan")
+    inside = bool(line[i])
+    step = outward if inside else -outward
+    for d in range(1, reach + 1):
+        j = i + step * d
+        if not 0 <= j < n:
+            return float("nan")
+        if bool(line[j]) != inside:
+            return float(j - 0.5 * step)
+    return float("nan")
+
+
+def _silhouette_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    limit: float,
+    keep_rows: tuple[float, float],
+    cell: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette.
+
+    The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
+    is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
+    matched to the photo's foreground mask **across** the outline only: where the outline's
+    normal is more horizontal than vertical, the mask's boundary along the vertex's row gives
+    the column (x in the front photo, z in a side one); otherwise along its column, the row
+    (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
+    chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
+    open edges (the neck cut) do not. Returns (ids, (n, 3) displacements, NaN where unseen)."""
+    p = proj.normalized(view, v)
+    h, w = mask.shape
+    sel = np.ones(len(v), bool)
+    if view == "left":
+        sel = v[:, 0] >= -1e-6
+    elif view == "right":
+        sel = v[:, 0] <= 1e-6
+    tri = head.triangles[sel[head.triangles].all(axis=1)]
+    # The triangles facing the camera cover the projection once but for folds (ears, nostrils);
+    # fillPoly's even-odd rule cuts holes where they overlap, and hole filling closes them.
+    normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    towards = {"front": (0.0, 0.0, 1.0), "left": (1.0, 0.0, 0.0), "right": (-1.0, 0.0, 0.0)}
+    facing = normal @ np.array(towards[view]) > 0
+    shift = 2
+    poly = np.round(p[tri[facing]] * (1 << shift)).astype(np.int32)
+    mesh = np.zeros((h, w), np.uint8)
+    cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
+    mesh = fill_holes(mesh)
+    soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
+    gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
+    rim = mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))
+    edge: NDArray[np.bool_] = cv2.dilate(rim, np.ones((3, 3), np.uint8)) > 0
+    cols = np.clip(np.round(p[:, 0]).astype(np.int64), 0, w - 1)
+    rows = np.clip(np.round(p[:, 1]).astype(np.int64), 0, h - 1)
+    cand = sel & ~_open_boundary(head) & edge[rows, cols]
+    cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
+    ids = np.flatnonzero(cand)
+    if len(ids) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    # One vertex per cell of outline: the one farthest out along the outline's normal.
+    nx, ny = -gx[rows[ids], cols[ids]], -gy[rows[ids], cols[ids]]
+    norm = np.hypot(nx, ny)
+    ok = norm > 1e-6
+    ids, nx, ny, norm = ids[ok], nx[ok], ny[ok], norm[ok]
+    out_dist = (p[ids, 0] * nx + p[ids, 1] * ny) / norm
+    key = np.floor(p[ids, 0] / cell).astype(np.int64) * 1_000_003 + np.floor(
+        p[ids, 1] / cell
+    ).astype(np.int64)
+    order = np.lexsort((-out_dist, key))
+    first = np.ones(len(order), bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    pick = order[first]
+    img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
+    hx = -cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
+    hy = -cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    reach = max(1, math.ceil(limit))
+    out_ids: list[int] = []
+    fitted: list[tuple[float, float]] = []
+    across_col: list[bool] = []
+    for j in pick:
+        i = int(ids[j])
+        c, r = float(p[i, 0]), float(p[i, 1])
+        n_mesh = np.array([nx[j], ny[j]]) / norm[j]
+        if abs(n_mesh[0]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[1]):
+            hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, reach)
+            at = (hit, r)
+        elif abs(n_mesh[1]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[0]):
+            hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, reach)
+            at = (c, hit)
+        else:  # a corner of the outline: no direction to match along
+            continue
+        if not math.isfinite(hit):
+            continue
+        # The photo's outline must run like the mesh's there (not a neighbouring bend of it).
+        ci = min(max(round(at[0]), 0), w - 1)
+        ri = min(max(round(at[1]), 0), h - 1)
+        n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
+        if float(n_img @ n_mesh) < SILHOUETTE_COS * float(np.hypot(*n_img)):
+            continue
+        out_ids.append(i)
+        fitted.append(at)
+        across_col.append(at[1] == r)
+    if not out_ids:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    oid = np.array(out_ids, np.int64)
+    _, u = _constraint_rows(view, oid, np.array(fitted), v, proj)
+    col_axis = 0 if view == "front" else 2
+    a = np.array(across_col)
+    u[a, 1] = np.nan
+    u[~a, col_axis] = np.nan
+    return oid, u
+
+
+def _silhouette_mask(norm: Normalized, view: str) -> NDArray[np.bool_]:
+    """The refined foreground mask of a normalized photo (:func:`_refined_mask`)."""
+    photo = norm.photos[view]
+    return _refined_mask(photo, segment_foreground(photo))
+
+
+def _silhouette_constraints(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    norm: Normalized,
+    limit: float,
+    mask: NDArray[np.bool_] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """:func:`_silhouette_rows` for one view, with the parts of the photo's silhouette that are
+    not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
+    above the eyes where the view's head top was bounded by proportions (hair hides the skull:
+    ``"anthropometric"`` source), and behind the ear above the chin where the back of the head
+    was."""
+    kp = norm.normalized_keypoints[view]
+    if mask is None:
+        mask = _silhouette_mask(norm, view)
+    chin = kp["chin"][1]
+    eye = _eye_row_of(kp)
+    top = -math.inf
+    if kp.source.get("head_top") == "anthropometric":
+        top = eye
+    ids, u = _silhouette_rows(
+        view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
+        SILHOUETTE_CELL_RATIO * norm.l_y,
+    )  # fmt: skip
+    if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
+        pts = proj.normalized(view, v[ids])
+        nose_c = kp["nose_tip"][0]
+        behind = np.abs(pts[:, 0] - nose_c) > 0.5 * norm.l_z
+        keep = ~(behind & (pts[:, 1] < chin))
+        ids, u = ids[keep], u[keep]
+    return ids, u
+
+
+def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The foreground mask made exact to a pixel along its outline: :func:`segment_foreground`
+    works at a reduced scale and smooths its mask (3–4 px too wide at 1024², thin tips cut).
+    Within a few pixels of the outline a pixel is foreground when its colour is nearer the
+    subject's there (the local mean colour just inside) than the background's (just outside):
+    an anti-aliased edge pixel half covered is where the outline is."""
+    k = max(3, round(0.006 * max(mask.shape)))
+    m8 = mask.astype(np.uint8)
+    d_in = cv2.distanceTransform(m8, cv2.DIST_L2, 3)
+    d_out = cv2.distanceTransform(1 - m8, cv2.DIST_L2, 3)
+    band = (d_in <= 2 * k) & (d_out <= 2 * k)
+    ring_in = (d_in > 2 * k) & (d_in <= 3 * k)
+    ring_out = (d_out > 2 * k) & (d_out <= 3 * k)
+    if not ring_out.any() or not ring_in.any():
+        return mask
+    f = photo.astype(np.float32)
+    rr, cc = np.nonzero(band)
+    red = 4  # the local means vary over 6k pixels: computed at a quarter of the size
+    h, w = mask.shape
+    small = (max(1, w // red), max(1, h // red))
+    ri = np.minimum(rr // red, small[1] - 1)
+    ci = np.minimum(cc // red, small[0] - 1)
+
+    def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
+        size = (max(1, 6 * k // red) | 1,) * 2  # a box filter: O(1) a pixel
+        wgt = cv2.blur(
+            cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size
+        )
+        col = cv2.blur(cv2.resize(f * ring[..., None], small, interpolation=cv2.INTER_AREA), size)
+        out = col[ri, ci] / np.maximum(wgt[ri, ci], 1e-6)[:, None]
+        return np.asarray(out, np.float32)
+
+    fg, bg = local_mean(ring_in), local_mean(ring_out)
+    px = f[rr, cc]
+    out: NDArray[np.bool_] = np.array(mask, dtype=bool)
+    out[rr, cc] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
+    return out
+
+
+def _eye_row_of(kp: Keypoints) -> float:
+    if kp.view == "front":
+        names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+        return float(np.mean([kp[n][1] for n in names]))
+    return float(kp["eye_corner"][1])
 
 
 def _keypoint_rows(
@@ -752,6 +1061,9 @@ def customize(
     max_move: float | None = None,
     snake_lines: tuple[str, ...] | None = None,
     across_only: bool = True,
+    silhouettes: bool = True,
+    silhouette_passes: int = 1,
+    affine: str = "none",
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -766,9 +1078,10 @@ def customize(
     head : Head, optional
         The generic head to customize (default :func:`facers.load_generic`).
     sigma : float, optional
-        σ of eq. 3 in model units (default 0.1 × the head's height).
+        σ of eq. 3 in model units (default 0.1 × the head's height; 0.05 and 0.2 × measured
+        worse: 0.84 both against 0.80 of eq. 1's error, subjects 0–4 at 1024², true keypoints).
     snakes : bool, default True
-        Fit feature lines with snakes; ``False`` keeps eq. 1 plus the keypoint landmarks.
+        Fit the feature lines of ``snake_lines`` with snakes (none by default).
     snake_lines : tuple of str, optional
         Which feature lines to fit (default :data:`SNAKE_LINES`, chosen by measurement).
     across_only : bool, default True
@@ -777,11 +1090,23 @@ def customize(
         point along itself.
     landmarks : {"user", True, False}, default "user"
         Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
-        user gave (default), every detected one as well (``True``), or none. Measured at 1024²:
-        with every keypoint given by the user (true keypoints) the fit's vertex error is 0.97
-        of eq. 1's alone over 20 subjects; with automatic keypoints on subjects 0, 1, 4, 6, 10,
-        12 it is 0.92 by default and 1.88 with ``True`` (the detector's misplaced points bend
-        the face), so detected keypoints only align the head (§1.3.2) by default.
+        user gave (default), every detected one as well (``True``), or none. Measured at 1024²
+        over 20 synthetic subjects (``benches/bench_customize.py``): with every keypoint given
+        by the user (true keypoints) the fit's vertex error is 0.72 of eq. 1's alone, with
+        automatic keypoints 0.81. ``True`` measured 0.833 against 0.804 on subjects 0–4 (the
+        detected outer eye corners of the synthetic faces are 0.18 IOD off: the painted lash
+        line), but better on the FRLL photos (``benches/eval_frll_fit.py``: the projected
+        landmarks 9.0 % IOD off against 11.7 %), so detected keypoints only align the head
+        (§1.3.2) by default; pass ``True`` for real photos until that is settled.
+    silhouettes : bool, default True
+        Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
+        step 5b).
+    silhouette_passes : int, default 1
+        Match the outline this many times, each against the previous pass's fit (the rim
+        slides along the head as it changes); 2 and 3 passes measured 0.790 and 0.838 against
+        0.796 for 1 (subjects 0–4, 1024², true keypoints).
+    affine : {"none", "least_squares", "exact"}, default "none"
+        Eq. 3's affine part (:func:`facers.deform.deform`; module docstring, step 7).
     fix_orientation : bool, default False
         Mirror or swap side photos whose nose points the wrong way (else only warn).
     max_move : float, optional
@@ -861,25 +1186,51 @@ def customize(
         id_parts.append(kid)
         u_parts.append(ku)
     t_snake = time.perf_counter()
-    ids_all = np.concatenate(id_parts) if id_parts else np.zeros(0, np.int64)
-    u_all = np.concatenate(u_parts) if u_parts else np.zeros((0, 3))
-    u_all, planar = _split_planar(v1, ids_all, u_all)
-    if np.isfinite(u_all).any():
-        v2 = deform(v1, Constraints(ids_all, u_all), sigma=sigma)  # eq. 3, per component
-    else:
-        v2 = v1.astype(np.float32)
-    if planar:
-        sig = default_sigma(v1) if sigma is None else float(sigma)
-        v2 = v2.astype(np.float64)
-        for k, (pid, pu) in planar.items():
-            v2[:, k] += _planar_component(v1, pid, pu, sig)
-        v2 = v2.astype(np.float32)
-    t_deform = time.perf_counter()
+
+    def interpolate(ids_all: NDArray[np.int64], u_all: NDArray[np.float64]) -> NDArray[np.float32]:
+        planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        if affine == "exact":
+            u_all, planar = _split_planar(v1, ids_all, u_all)
+        if np.isfinite(u_all).any():  # eq. 3, per component
+            out = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)
+        else:
+            out = v1.astype(np.float32)
+        if planar:
+            sig = default_sigma(v1) if sigma is None else float(sigma)
+            out = out.astype(np.float64)
+            for k, (pid, pu) in planar.items():
+                out[:, k] += _planar_component(v1, pid, pu, sig)
+            out = out.astype(np.float32)
+        return np.asarray(out, np.float32)
+
+    def stack(parts: list[NDArray[Any]], empty: tuple[int, ...]) -> NDArray[Any]:
+        return np.concatenate(parts) if parts else np.zeros(empty)
+
+    sil_report: dict[str, int] = {}
+    v2 = interpolate(stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)))
+    if silhouettes:
+        masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
+        for _ in range(max(1, int(silhouette_passes))):
+            # Each pass matches the outline of the current fit (the rim vertices slide along
+            # the head as it changes), as displacements from eq. 1's mesh.
+            cur = v2.astype(np.float64)
+            sil_ids: list[NDArray[np.int64]] = []
+            sil_u: list[NDArray[np.float64]] = []
+            for view in VIEWS:
+                sid, su = _silhouette_constraints(view, base, cur, proj, norm, limit, masks[view])
+                sil_ids.append(sid)
+                sil_u.append(su + (cur[sid] - v1[sid]))
+                sil_report[view] = len(sid)
+            v2 = interpolate(
+                stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
+            )
+    t_sil = time.perf_counter()
     report = {
         "lines": lines_report,
         "keypoints": _keypoint_report(norm.keypoints),
         "keypoint_constraints": used,
         "keypoints_rejected": rejected,
+        "silhouette_constraints": sil_report,
         "alignment_rms_px": align_rms,
         "normalization": list(norm.report),
         "measures": {
@@ -888,7 +1239,7 @@ def customize(
         },
         "timings_s": {
             "normalize": t_norm - t_start, "snakes": t_snake - t_norm,
-            "deform": t_deform - t_snake, "total": t_deform - t_start,
+            "silhouettes_and_deform": t_sil - t_snake, "total": t_sil - t_start,
         },
     }  # fmt: skip
     fitted_head = base.with_vertices(v2)

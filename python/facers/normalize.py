@@ -113,6 +113,7 @@ __all__ = [
     "UnreadableImageError",
     "detect_keypoints",
     "facing",
+    "fill_holes",
     "load_keypoints",
     "load_photo",
     "normalize",
@@ -145,7 +146,11 @@ SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
 
 #: Skull top bound: at most this many eye-to-chin distances above the eye row. Adults' vertex–
 #: endocanthion height is about 0.9–1.05 times the endocanthion–menton height (Farkas's norms); the
-#: bound leaves room for short hair and cuts buns and volume off.
+#: bound leaves room for short hair and cuts buns and volume off. Measured with the detected eye
+#: row and chin, the silhouette top sits at 0.98–1.12 eye-to-chin distances on synthetic subjects
+#: 0–19 (no hair volume; the bound cuts 3 and 17), 0.99 on FRLL 037 (short hair), 1.10 on 005
+#: (some hair: taking it as skull makes the fit worse, 9.7 % IOD against 7.8 %), 1.39 and 1.70 on
+#: 025 and 001 (buns): no bound separates them all.
 SKULL_TOP_RATIO = 1.1
 
 #: The skull top used where the silhouette is beyond the bound (hair): this many eye-to-chin
@@ -299,6 +304,16 @@ def _work_scale(shape: tuple[int, ...], target: int = 600) -> float:
     return min(1.0, target / max(shape[0], shape[1]))
 
 
+def fill_holes(mask: NDArray[Any]) -> NDArray[np.uint8]:
+    """A 0/1 mask with its holes filled: every pixel the background cannot reach from the
+    border (a flood fill; as ``scipy.ndimage.binary_fill_holes``, several times faster)."""
+    h, w = mask.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = np.asarray(mask) > 0
+    cv2.floodFill(pad, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 2)
+    return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
+
+
 def segment_foreground(
     image: NDArray[np.uint8], *, threshold: float | None = None
 ) -> NDArray[np.bool_]:
@@ -369,7 +384,7 @@ def segment_foreground(
     fg = cv2.morphologyEx(
         fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
     )
-    fg = ndimage.binary_fill_holes(fg > 0)
+    fg = fill_holes(fg) > 0
     lab, n = ndimage.label(fg)
     if n == 0:
         raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
@@ -561,15 +576,28 @@ def _pupil(gray: NDArray[np.float32], cx: float, cy: float, r: float) -> tuple[f
     """The darkest iris-sized blob within ``r`` of (cx, cy)."""
     h, w = gray.shape
     x0, x1 = int(max(0, cx - r)), int(min(w, cx + r))
-    y0, y1 = int(max(0, cy - 0.7 * r)), int(min(h, cy + 0.7 * r))
+    y0, y1 = int(max(0, cy - 0.4 * r)), int(min(h, cy + 0.4 * r))
     roi = gray[y0:y1, x0:x1]
     iris = max(1.5, 0.22 * r)
-    d = cv2.GaussianBlur(roi, (0, 0), iris)
+    # Darker than both its sides: the iris has the bright sclera left and right, while a brow
+    # (often darker than the iris) runs on to either side, so plain darkness finds the brow.
+    g = cv2.GaussianBlur(roi, (0, 0), 0.5 * iris)
+    k = max(1, round(1.8 * iris))
+    sides = np.full_like(g, np.inf)
+    if g.shape[1] > 2 * k:
+        sides[:, k:-k] = np.minimum(g[:, : -2 * k], g[:, 2 * k :])
+    d = g - np.where(np.isfinite(sides), sides, g)
     # Prefer the box centre a little: eyebrows and lashes are dark too.
     yy, xx = np.mgrid[y0:y1, x0:x1]
     d = d + 20.0 * (((xx - cx) / r) ** 2 + ((yy - cy) / (0.7 * r)) ** 2)
     iy, ix = np.unravel_index(int(np.argmin(d)), d.shape)
-    return float(x0 + ix), float(y0 + iy)
+    # The sides test is biased towards the iris's lower half (lashes darken the sides above):
+    # the pupil is the darkest iris-sized spot within an iris radius of it.
+    a0, a1 = max(0, iy - round(0.6 * iris)), min(d.shape[0], iy + round(0.6 * iris) + 1)
+    b0, b1 = max(0, ix - round(0.5 * iris)), min(d.shape[1], ix + round(0.5 * iris) + 1)
+    dark = cv2.GaussianBlur(roi, (0, 0), iris)[a0:a1, b0:b1]
+    jy, jx = np.unravel_index(int(np.argmin(dark)), dark.shape)
+    return float(x0 + b0 + jx), float(y0 + a0 + jy)
 
 
 def _eye_corners(
@@ -747,6 +775,10 @@ def _detect_front(
     # Each pupil sits about midway between its eye's corners, so the inter-ocular (pupil)
     # distance is the mean of the outer-outer and inner-inner distances (also for user corners).
     iod = float(0.5 * ((e[3, 0] - e[0, 0]) + (e[2, 0] - e[1, 0])))
+    if face is not None and not any(n in user for n in eye_names):
+        # The detected pupils measure it directly; the detected corners are less sure (a
+        # painted or made-up lash line moves the outer ones by 0.1 IOD).
+        iod = float(np.hypot(pupils[1][0] - pupils[0][0], pupils[1][1] - pupils[0][1]))
     iod = max(iod, 4.0)
     sm = _f32(cv2.GaussianBlur(gray, (0, 0), max(1.0, 0.02 * iod)))
 
