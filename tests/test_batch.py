@@ -103,7 +103,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         assert expected[err.line] in err.reason, (err.line, err.reason)
 
     fit, render, other, morph, inline = jobs
-    assert fit.id == "alice" and fit.fields["snakes"] is True and fit.fields["sigma"] is None
+    assert fit.id == "alice" and fit.fields["snake_lines"] is None and fit.fields["sigma"] is None
     assert fit.inputs["front"] == tmp_path.resolve() / "a_front.png"  # beside the jobs file
     assert "keypoints" not in fit.inputs and fit.output == Path("alice.face")
     # The default id comes from the line number; the .face input is alice's output.

@@ -247,6 +247,8 @@ def test_bad_input(subject: facers.SyntheticSubject, tmp_path: Path) -> None:
     kp.write_text(json.dumps({"front": {"nose_tipp": [10, 10]}}))
     with pytest.raises(InputError, match="nose_tipp"):
         customize(subject.front, subject.left, subject.right, keypoints=kp)
+    with pytest.raises(InputError, match=r"snake_lines: unknown feature line\(s\) eyebrow_L"):
+        customize(subject.front, subject.left, subject.right, snake_lines=("eyebrow_L",))
 
 
 def _write_photos(subject: facers.SyntheticSubject, folder: Path) -> dict[str, Path]:

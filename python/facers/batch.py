@@ -12,7 +12,8 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
     fit     front, left, right  path, required      the three photos (SPEC §0)
             keypoints           path, object, null  keypoints JSON (as ``facers fit``)
             fix_orientation     bool, false         mirror/swap side photos facing wrongly
-            snakes              bool, true          false: eq. 1 + keypoints only
+            snake_lines         list of str, null   feature lines fitted by snakes (none)
+            silhouettes         bool, true          false: no silhouette constraints
             sigma               number, null        σ of eq. 3 (model units)
             texture             bool, true          false: no texture mosaic (SPEC §2)
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
@@ -244,6 +245,12 @@ def _choice(options: Iterable[str]) -> _Check:
     return check
 
 
+def _names(value: Any) -> list[str]:
+    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+        raise _Bad(f"expected a list of names, got {_type_name(value)} {value!r}")
+    return list(value)
+
+
 def _nullable(check: _Check) -> _Check:
     def nullable(value: Any) -> Any:
         return None if value is None else check(value)
@@ -277,7 +284,8 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "right": (_string, _REQUIRED),
             "keypoints": (_keypoints, None),
             "fix_orientation": (_boolean, False),
-            "snakes": (_boolean, True),
+            "snake_lines": (_nullable(_names), None),
+            "silhouettes": (_boolean, True),
             "sigma": (_nullable(_positive), None),
             "texture": (_boolean, True),
             "output": (_path(".face"), "{id}.face"),
@@ -561,7 +569,8 @@ def _execute(task: _Task) -> None:
         keypoints = inputs.get("keypoints", f["keypoints"])
         run_fit(
             inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
-            fix_orientation=f["fix_orientation"], snakes=f["snakes"], sigma=f["sigma"],
+            fix_orientation=f["fix_orientation"], sigma=f["sigma"],
+            snake_lines=f["snake_lines"], silhouettes=f["silhouettes"],
             texture=f["texture"],
         )  # fmt: skip
     elif task.kind == "render":

@@ -28,6 +28,13 @@ EPILOG = """examples:
 """
 
 
+def _names(value: str | None) -> list[str] | None:
+    """A comma-separated option as a list of names (None when not given)."""
+    if value is None:
+        return None
+    return [n.strip() for n in value.split(",") if n.strip()]
+
+
 def _load_head(args: argparse.Namespace) -> Any:
     from .head import load_generic, load_head
 
@@ -159,7 +166,8 @@ def run_fit(
     *,
     keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     fix_orientation: bool = False,
-    snakes: bool = True,
+    snake_lines: Sequence[str] | None = None,
+    silhouettes: bool = True,
     sigma: float | None = None,
     texture: bool = True,
 ) -> tuple[Face, dict[str, Path]]:
@@ -190,7 +198,8 @@ def run_fit(
     }
     face = customize(
         photos["front"], photos["left"], photos["right"], keypoints=keypoints,
-        fix_orientation=fix_orientation, snakes=snakes, sigma=sigma,
+        fix_orientation=fix_orientation, sigma=sigma, silhouettes=silhouettes,
+        snake_lines=None if snake_lines is None else tuple(snake_lines),
     )  # fmt: skip
     if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
         photos["left"], photos["right"] = photos["right"], photos["left"]
@@ -228,7 +237,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     face, targets = run_fit(
         args.front, args.left, args.right, args.output, keypoints=args.keypoints,
-        fix_orientation=args.fix_orientation, snakes=not args.no_snakes, sigma=args.sigma,
+        fix_orientation=args.fix_orientation, sigma=args.sigma,
+        snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
         texture=not args.no_texture,
     )  # fmt: skip
     dt = time.perf_counter() - t0
@@ -238,9 +248,12 @@ def cmd_fit(args: argparse.Namespace) -> int:
         for r in per_view.values()
         if r.get("residual_px") is not None
     ]
-    mean_res = f"{sum(res) / len(res):.2f} px" if res else "n/a"
     print(f"wrote {targets['face']} ({face.n_vertices} vertices) in {dt:.2f} s")
-    print(f"  snake residual (mean over {len(res)} lines): {mean_res}")
+    sil = face.report.get("silhouette_constraints", {})
+    if sil:
+        print("  silhouette constraints: " + ", ".join(f"{v} {n}" for v, n in sil.items()))
+    if res:
+        print(f"  snake residual (mean over {len(res)} lines): {sum(res) / len(res):.2f} px")
     rms = ", ".join(f"{v} {e:.1f} px" for v, e in face.report["alignment_rms_px"].items())
     print(f"  keypoint alignment RMS: {rms}")
     for note in face.report["normalization"]:
@@ -373,13 +386,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "fit",
         help="customize the head to three photos (front, left, right profile)",
-        description="Fit the generic head to a person (SPEC §1): normalize the photos, "
-        "align, fit the feature lines with snakes, deform. Writes the face file and, beside "
-        "it, overlays of the fitted lines on each photo (NAME.front.png, NAME.left.png, "
-        "NAME.right.png), NAME.report.json and the texture mosaic NAME.texture.png (SPEC §2; "
-        "the face file carries it too).",
+        description="Fit the generic head to a person (SPEC §1): normalize the photos and find "
+        "the keypoints, scale (eq. 1), align, match the mesh's outline to each photo's "
+        "silhouette (and fit chosen feature lines with snakes), deform (eq. 3). Writes the "
+        "face file and, beside it, overlays of the fit on each photo (NAME.front.png, "
+        "NAME.left.png, NAME.right.png), NAME.report.json and the texture mosaic "
+        "NAME.texture.png (SPEC §2; the face file carries it too).",
         epilog="examples:\n  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face\n"
-        "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face",
+        "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face\n"
+        "  facers fit --front f.jpg --left l.jpg --right r.jpg --snake-lines side_contour "
+        "-o p.face",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--front", required=True, type=Path, help="the front photo")
@@ -396,7 +412,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--fix-orientation", action="store_true",
         help="mirror or swap side photos whose nose points the wrong way",
     )  # fmt: skip
-    p.add_argument("--no-snakes", action="store_true", help="skip the snakes (eq. 1 + keypoints)")
+    p.add_argument(
+        "--snake-lines", metavar="NAMES",
+        help="comma-separated feature lines to fit with snakes (default none: the silhouettes "
+        "and keypoints constrain the fit; e.g. side_contour,front_contour)",
+    )  # fmt: skip
+    p.add_argument(
+        "--no-silhouettes", action="store_true",
+        help="do not constrain the fit by the photos' silhouettes",
+    )  # fmt: skip
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
     p.add_argument(
         "--no-texture", action="store_true",
@@ -462,7 +486,8 @@ def build_parser() -> argparse.ArgumentParser:
         "a job failed or a line was bad.",
         epilog="""jobs (fields: type, default; * required):
   fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
-          (false), snakes (true), sigma (null), texture (true), output ("<id>.face"; overlays,
+          (false), snake_lines (list, null), silhouettes (true), sigma (null), texture (true),
+          output ("<id>.face"; overlays,
           <stem>.report.json and <stem>.texture.png beside it, as facers fit writes)
   morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),
           intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG frames)

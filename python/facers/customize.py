@@ -1148,8 +1148,14 @@ def customize(
     u_parts: list[NDArray[np.float64]] = []
     lines_report: dict[str, dict[str, Any]] = {}
     fitted_px: dict[str, dict[str, list[list[float]]]] = {}
+    chosen = SNAKE_LINES if snake_lines is None else tuple(snake_lines)
+    unknown = sorted(set(chosen) - set(base.feature_lines))
+    if unknown:
+        raise InputError(
+            f"snake_lines: unknown feature line(s) {', '.join(unknown)}; the head has "
+            f"{', '.join(sorted(base.feature_lines))}"
+        )
     if snakes:
-        chosen = SNAKE_LINES if snake_lines is None else tuple(snake_lines)
         for name, view, ids in _line_jobs(base, v1):
             if name not in chosen:
                 continue
