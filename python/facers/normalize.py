@@ -961,8 +961,14 @@ def _boundaries(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[n
     return left, right
 
 
+#: Rows whose silhouette width is within this fraction of the head's width of the neck's
+#: narrowest count as neck; the topmost of them is the neck row.
+NECK_WIDTH_TOLERANCE = 0.02
+
+
 def _head_rows(mask: NDArray[np.bool_]) -> tuple[int, int]:
-    """(top, neck): the silhouette's first row and its narrowest row below the head."""
+    """(top, neck): the silhouette's first row and the top of its narrowest part below the
+    head (:data:`NECK_WIDTH_TOLERANCE`)."""
     left, right = _boundaries(mask)
     rows = np.flatnonzero(np.isfinite(left))
     if len(rows) == 0:
@@ -975,7 +981,10 @@ def _head_rows(mask: NDArray[np.bool_]) -> tuple[int, int]:
     cand = np.arange(lo, bottom + 1 - int(0.03 * span))  # not the cut-off edge at the bottom
     if len(cand) == 0 or head_w < 20:
         raise NoFaceError("no head silhouette found")
-    neck = int(cand[np.argmin(width[cand])])
+    # The neck's first row within NECK_WIDTH_TOLERANCE of its narrowest: a neck of nearly
+    # constant width (a clean cut, a straight throat) has its minimum anywhere along it.
+    narrow = float(np.min(width[cand]))
+    neck = int(cand[np.argmax(width[cand] <= narrow + NECK_WIDTH_TOLERANCE * head_w)])
     return top, neck
 
 
