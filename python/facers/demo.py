@@ -4,11 +4,9 @@ Two synthetic people (:func:`facers.synthetic_subject`, seeds 1 and 2) are photo
 the front and both sides; each is then treated as a user would treat real photos:
 
 1. the photos are written as PNGs;
-2. :func:`facers.customize` fits the generic head to them, with the subject's keypoints given
-   as a user gives a keypoints file (:func:`facers.customize.subject_keypoints`: the known
-   pixels of the landmarks; no other ground truth is used). Automatic detection is tuned to
-   real photos and misses on these renders (subject 2 at 512²: the chin found at row 281, the
-   real one near row 460), which ruins the fit and the texture;
+2. :func:`facers.customize` fits the generic head to them with automatic keypoints, exactly
+   as ``facers fit`` does on photos (no ground truth is used); the fit report's keypoints and
+   alignment are in each ``.face`` file;
 3. :func:`facers.texture.apply_texture` builds the texture mosaic;
 4. the face is saved (``.face``), posed in the six presets of Table 2 (a textured contact
    sheet: neutral and the presets, front and three-quarter views) and exported (OBJ with its
@@ -37,7 +35,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ._io import write_image
-from .customize import Face, customize, subject_keypoints
+from .customize import Face, customize
 from .errors import FacersIOError, InputError
 from .morph import write_morph
 from .playback import contact_sheet
@@ -130,9 +128,7 @@ def run_demo(
             path = folder / f"photo_{view_name}.png"
             files[f"{name}.photo_{view_name}"] = write_image(path, subject.photo(view_name))
         t1 = time.perf_counter()
-        face = customize(
-            subject.front, subject.left, subject.right, keypoints=subject_keypoints(subject)
-        )
+        face = customize(subject.front, subject.left, subject.right)
         apply_texture(face)
         t2 = time.perf_counter()
         files[f"{name}.face"] = face.save(folder / f"{name}.face")
