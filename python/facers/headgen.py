@@ -529,13 +529,30 @@ def _orient_components(v: F, t: Idx) -> Idx:
 SKIN_SMOOTHING = 8
 
 
+def _other_diagonals(info: dict[str, Any]) -> Idx:
+    """Every skin-grid quad's diagonal that its two triangles do not use (the lip slit's row
+    excepted). With them the smoothing stencil is the same at every grid vertex: the quads'
+    diagonals mirror at x = 0, so on the midline both diagonal neighbours of a vertex lie in
+    the row above, and a plain umbrella average would pull the midline up into a ridge."""
+    grid = info["grid"]
+    rows, cols = grid.shape
+    j = np.arange(cols)
+    j1 = (j + 1) % cols
+    keep = np.arange(rows - 1) != info["mouth_row"]
+    top, bot = grid[:-1][keep], grid[1:][keep]
+    pairs = [np.stack([top[:, j].ravel(), bot[:, j1].ravel()], axis=1),
+             np.stack([top[:, j1].ravel(), bot[:, j].ravel()], axis=1)]  # fmt: skip
+    out: Idx = np.concatenate(pairs)
+    return out
+
+
 def _smooth_skin(v: F, t: Idx, skin: Idx, info: dict[str, Any]) -> F:
     """Taubin (λ|μ) smoothing of the skin surface; the lip line and the neck cut stay put."""
     from scipy.sparse import coo_matrix, diags
 
     n = len(v)
     ts = t[np.isin(t, skin).all(axis=1)]
-    e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]]])
+    e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]], _other_diagonals(info)])
     adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
     adj = ((adj + adj.T) > 0).astype(np.float64)
     deg = np.asarray(adj.sum(axis=1)).ravel()
@@ -671,7 +688,7 @@ def _jaw_weights(v: F, t: Idx, info: dict[str, Any], n: int) -> F:
 
     n_skin = int(info["n_skin_all"])
     ts = t[(t < n_skin).all(axis=1)]
-    e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]]])
+    e = np.concatenate([ts[:, [0, 1]], ts[:, [1, 2]], ts[:, [2, 0]], _other_diagonals(info)])
     e = np.unique(np.sort(e, axis=1), axis=0)
     w_adj = coo_matrix(
         (
