@@ -9,6 +9,7 @@ from typing import Any
 import facers
 import numpy as np
 import pytest
+from facers.render import UNLIT, view_rotation
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -570,7 +571,8 @@ def test_image_sequence_uses_one_camera_and_renders_the_morph(
     faces: tuple[facers.Face, facers.Face],
 ) -> None:
     a, b = faces
-    seq = facers.morph_sequence(a, b, 4, size=96, view="three_quarter", preset="happy")
+    seq = facers.morph_sequence(a, b, 4, size=96, view="three_quarter", preset="happy",
+                                method="texture")  # fmt: skip
     assert not isinstance(seq, list)
     frames = list(seq)
     assert len(frames) == 4 and all(f.shape == (96, 96, 3) for f in frames)
@@ -587,7 +589,7 @@ def test_image_sequence_uses_one_camera_and_renders_the_morph(
         assert np.abs(frame.astype(int) - want).max() <= 1
     # Prefetching the next texture in a thread changes nothing.
     same = list(facers.morph_sequence(a, b, 4, size=96, view="three_quarter", preset="happy",
-                                      prefetch=False))  # fmt: skip
+                                      method="texture", prefetch=False))  # fmt: skip
     for x, y in zip(frames, same, strict=True):
         np.testing.assert_array_equal(x, y)
 
@@ -597,8 +599,11 @@ def test_direct_method_evaluates_eq9_at_the_render_samples(
 ) -> None:
     a, b = faces
     kw: dict[str, Any] = {"size": 128, "view": "three_quarter", "preset": "happy"}
-    tex = list(facers.morph_sequence(a, b, 3, **kw))
+    tex = list(facers.morph_sequence(a, b, 3, method="texture", **kw))
     direct = list(facers.morph_sequence(a, b, 3, method="direct", **kw))
+    # The default for images is the direct method.
+    for x, y in zip(direct, facers.morph_sequence(a, b, 3, **kw), strict=True):
+        np.testing.assert_array_equal(x, y)
     # The end points are single renders of one face: the same image as through its texture.
     for i in (0, 2):
         assert np.abs(tex[i].astype(int) - direct[i]).max() <= 1
@@ -611,10 +616,50 @@ def test_direct_method_evaluates_eq9_at_the_render_samples(
         facers.morph_sequence(a, b, 3, method="fast")
 
 
+def test_direct_frames_are_the_blend_of_two_renders(
+    faces: tuple[facers.Face, facers.Face],
+) -> None:
+    # One two-texture render per frame equals the two renders blended, within rounding.
+    a, b = faces
+    both = np.concatenate([a.vertices, b.vertices])
+    cam = facers.Camera.for_view("front", both, size=96, margin=0.05)
+    corners = facers.morph(a, b, 0.0).uv_triangles
+    frames = list(facers.morph_sequence(a, b, 4, camera=cam, method="direct"))
+    for i, frame in enumerate(frames):
+        t = i / 3
+        v = (1 - t) * a.vertices + t * b.vertices
+        ra = facers.render(v, a.triangles, texture=a.texture, uv=a.uv, uv_triangles=corners,
+                           camera=cam).astype(float)  # fmt: skip
+        rb = facers.render(v, a.triangles, texture=b.texture, uv=b.uv, uv_triangles=corners,
+                           camera=cam).astype(float)  # fmt: skip
+        assert np.abs(frame - ((1 - t) * ra + t * rb)).max() <= 1.0, t
+
+
+def test_two_texture_render_is_the_render_of_the_eq9_texture() -> None:
+    # A simple case: a quad, smooth textures, uv meshes of different shapes. Rendering the eq. 9
+    # texture resamples once more; rendering both textures directly does not.
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32)
+    tris = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
+    yy, xx = np.mgrid[0:128, 0:128].astype(float)
+    tex_a = np.stack([xx * 2, yy * 2, 255 - xx], -1).clip(0, 255).astype(np.uint8)
+    tex_b = np.stack([255 - yy * 2, 128 + 0 * xx, xx + yy], -1).clip(0, 255).astype(np.uint8)
+    uv_a = np.array([[0.1, 0.9], [0.9, 0.9], [0.9, 0.1], [0.1, 0.1]], np.float32)
+    uv_b = np.array([[0.2, 0.8], [0.95, 0.95], [0.7, 0.05], [0.0, 0.3]], np.float32)
+    cam = facers.Camera(view_rotation("front"), (0, 0, 3), 30.0, (31.5, 31.5), 64, 64)
+    for t in (0.25, 0.5, 0.8):
+        texture = facers.morph_texture(tex_a, uv_a, tex_b, uv_b, tris, t)
+        uv_t = (1 - t) * uv_a + t * uv_b
+        via = facers.render(v, tris, texture=texture, uv=uv_t, camera=cam, light=UNLIT)
+        direct = facers.render(v, tris, texture=tex_a, uv=uv_a, texture_b=tex_b, uv_b=uv_b, t=t,
+                               camera=cam, light=UNLIT)  # fmt: skip
+        diff = np.abs(via.astype(int) - direct)
+        assert diff.max() <= 3 and diff.mean() < 1.0, (t, diff.max(), diff.mean())
+
+
 def test_abandoned_sequence_stops_its_worker(faces: tuple[facers.Face, facers.Face]) -> None:
     import threading
 
-    seq = facers.morph_sequence(*faces, 30, size=32)
+    seq = facers.morph_sequence(*faces, 30, size=32, method="texture")
     next(seq)
     seq.close()  # type: ignore[attr-defined]
     assert not any(t.name.startswith("facers-morph") for t in threading.enumerate())
@@ -672,10 +717,10 @@ def test_cli_morph_writes_png_frames(face_files: tuple[Any, Any], tmp_path: Any)
     assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "2",
                  "--size", "32", "-o", str(pattern)]) == 0  # fmt: skip
     assert (tmp_path / "m_00.png").is_file() and (tmp_path / "m_01.png").is_file()
-    direct = tmp_path / "d"
+    via_texture = tmp_path / "d"
     assert main(["morph", str(face_files[0]), str(face_files[1]), "--frames", "2",
-                 "--size", "32", "--method", "direct", "-o", str(direct)]) == 0  # fmt: skip
-    assert len(list(direct.iterdir())) == 2
+                 "--size", "32", "--method", "texture", "-o", str(via_texture)]) == 0  # fmt: skip
+    assert len(list(via_texture.iterdir())) == 2
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
@@ -715,7 +760,7 @@ def test_write_morph_failing_midway_leaves_nothing(
     for target in (tmp_path / "m.mp4", tmp_path / "frames"):
         calls["n"] = 0
         with pytest.raises(facers.InputError, match="simulated"):
-            facers.write_morph(*faces, target, frames=5, size=32)
+            facers.write_morph(*faces, target, frames=5, size=32, method="texture")
     assert list(tmp_path.iterdir()) == []
 
 

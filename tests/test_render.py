@@ -480,6 +480,89 @@ def test_per_corner_uv_for_seams() -> None:
     assert (img[upper_left] == tex[15, 15]).all()
 
 
+def _two_texture_scene() -> dict[str, Any]:
+    v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0.3], [-1, 1, 0]], float)
+    t = np.array([[0, 1, 2], [0, 2, 3]])
+    rng = np.random.default_rng(3)
+    return {
+        "vertices": v,
+        "triangles": t,
+        "texture": rng.integers(0, 256, (40, 48, 3), dtype=np.uint8),
+        "uv": np.array([[0, 1], [1, 1], [1, 0], [0, 0]], float),
+        "texture_b": rng.integers(0, 256, (64, 32, 3), dtype=np.uint8),
+        "uv_b": np.array([[0.1, 0.9], [0.8, 1.0], [1.0, 0.2], [0.05, 0.1]], float),
+    }
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_two_texture_render_is_the_blend_of_the_two_renders(projection: str) -> None:
+    s = _two_texture_scene()
+    v, t = s.pop("vertices"), s.pop("triangles")
+    cam = facers.Camera.for_view("three_quarter", v, size=48, projection=projection)
+    ra = facers.render(v, t, texture=s["texture"], uv=s["uv"], camera=cam)
+    rb = facers.render(v, t, texture=s["texture_b"], uv=s["uv_b"], camera=cam)
+    # The end points are exactly the single renders.
+    np.testing.assert_array_equal(facers.render(v, t, camera=cam, t=0.0, **s), ra)
+    np.testing.assert_array_equal(facers.render(v, t, camera=cam, t=1.0, **s), rb)
+    for w in (0.3, 0.5, 0.9):
+        img, depth = facers.render(v, t, camera=cam, t=w, return_depth=True, **s)
+        mix = (1 - w) * ra.astype(float) + w * rb.astype(float)
+        # Blended before shading and rounded once: within a level of the blended renders.
+        assert np.abs(img - mix).max() <= 1.0
+        _, da = facers.render(v, t, camera=cam, return_depth=True)
+        np.testing.assert_array_equal(depth, da)
+    # Per-corner tables work for the second texture too.
+    ut = np.array([[0, 1, 2], [0, 2, 3]])
+    same = facers.render(v, t, camera=cam, t=0.5, uv_triangles_b=ut, **s)
+    np.testing.assert_array_equal(same, facers.render(v, t, camera=cam, t=0.5, **s))
+
+
+@pytest.mark.parametrize(
+    ("change", "exc", "name"),
+    [
+        ({"texture": None, "uv": None}, facers.InputError, "texture_b"),
+        ({"texture_b": None}, facers.InputError, "texture_b"),
+        ({"uv_b": None}, facers.InputError, "uv_b"),
+        ({"t": 1.5}, facers.InputError, "t"),
+        ({"t": float("nan")}, facers.InputError, "t"),
+        ({"texture_b": np.zeros((8, 8, 1), np.uint8)}, facers.ShapeError, "texture_b"),
+        ({"texture_b": np.zeros((8, 8, 3), np.float32)}, facers.FacersError, "texture_b"),
+        ({"uv_b": np.zeros((3, 2))}, facers.ShapeError, "uv_b"),
+        ({"uv_b": np.full((4, 2), np.nan)}, facers.NonFiniteError, "uv_b"),
+        ({"uv_triangles_b": [[0, 1, 9], [0, 2, 3]]}, facers.IndexRangeError, "uv_triangles_b"),
+    ],
+)
+def test_two_texture_render_checks_its_arguments(
+    change: dict[str, Any], exc: type[Exception], name: str
+) -> None:
+    s = _two_texture_scene()
+    v, t = s.pop("vertices"), s.pop("triangles")
+    args: dict[str, Any] = {"t": 0.5, **s, **change}
+    with pytest.raises(exc, match=name):
+        facers.render(v, t, size=16, **args)
+
+
+def test_the_core_rechecks_the_second_texture() -> None:
+    s = _two_texture_scene()
+    v = s["vertices"].astype(np.float32)
+    cam = facers.Camera.for_view("front", v, size=8)
+    args: list[Any] = [
+        v, s["triangles"].astype(np.uint32), None, s["texture"], s["uv"].astype(np.float32),
+        None, cam.rotation.tolist(), tuple(cam.translation), cam.focal, tuple(cam.principal),
+        8, 8, False, 0.1, (0.0, 0.0, -1.0), 0.3, 0.7, (0, 0, 0), (200, 200, 200), False,
+    ]  # fmt: skip
+    uv_b = s["uv_b"].astype(np.float32)
+    facers._core.render_mesh(*args, s["texture_b"], uv_b, None, 0.5)
+    with pytest.raises(facers.InputError, match="t"):
+        facers._core.render_mesh(*args, s["texture_b"], uv_b, None, -0.1)
+    with pytest.raises(facers.InputError, match="texture_b"):
+        facers._core.render_mesh(*args, s["texture_b"][:, :, :1].copy(), uv_b, None, 0.5)
+    with pytest.raises(facers.InputError, match="uv_b"):
+        facers._core.render_mesh(*args, s["texture_b"], None, None, 0.5)
+    with pytest.raises(facers.InputError, match="uv_b"):
+        facers._core.render_mesh(*args, s["texture_b"], uv_b[:3].copy(), None, 0.5)
+
+
 def test_closed_mesh_renders_without_holes() -> None:
     v, t = icosphere(4)
     for view in facers.VIEWS:

@@ -36,12 +36,17 @@ def render_mesh(
     background: tuple[int, int, int],
     base_color: tuple[int, int, int],
     cull_backfaces: bool,
+    texture_b: NDArray[np.uint8] | None = None,
+    uv_b: NDArray[np.float32] | None = None,
+    uv_triangles_b: NDArray[np.uint32] | None = None,
+    t: float = 0.0,
 ) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     """Z-buffered render: vertices (N, 3) float32, triangles (T, 3) uint32, normals (N, 3) or
     None, texture (H, W, C) uint8 with uv (M, 2) float32 (per vertex, or indexed by
     uv_triangles (T, 3) uint32), camera q = R p + t with orthographic or perspective projection
     (focal and principal in pixels), light direction in the camera frame; cull_backfaces skips
-    triangles turning clockwise on screen. Returns the
+    triangles turning clockwise on screen; texture_b with uv_b (and uv_triangles_b) blends a second
+    texture (same channel count) as (1 - t)·texture + t·texture_b before shading. Returns the
     (height, width, 3) uint8 image and (height, width) float32 depth (inf where empty)."""
 
 # --- muscles (rust/src/py/muscle.rs; wrappers in facers.muscles) -------------------------------

@@ -389,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n  facers morph a.face b.face --frames 60 -o morph.mp4\n"
         "  facers morph a.face b.face --view three_quarter --preset happy -o morph.mp4\n"
         "  facers morph a.face b.face --frames 30 --size 256 -o frames/\n"
-        "  facers morph a.face b.face --method direct -o morph.mp4",
+        "  facers morph a.face b.face --method texture -o morph.mp4",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("face_a", type=Path, help="the face at t = 0 (a .face file)")
@@ -401,9 +401,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--intensity", type=float, default=1.0, help="scales the preset (default 1)")
     p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
     p.add_argument(
-        "--method", choices=["texture", "direct"], default="texture",
-        help="texture: render the eq. 9 texture (default); direct: eq. 9 at the render's "
-        "samples, two renders blended (faster, no artefacts where the uv mesh folds)",
+        "--method", choices=["texture", "direct"], default="direct",
+        help="direct (default): eq. 9 at the render's samples, one render blending both "
+        "textures (faster, no artefacts where the uv mesh folds); texture: render the eq. 9 "
+        "intermediate texture",
     )  # fmt: skip
     p.add_argument("-o", "--output", required=True, help=".mp4/.avi, a folder/, or a .png pattern")
     p.set_defaults(handler=cmd_morph)

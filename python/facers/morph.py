@@ -15,8 +15,9 @@ Three entry points build on the kernel:
 
 - :func:`morph` — one intermediate :class:`facers.Face` (posable, savable, exportable);
 - :func:`morph_sequence` — frames from A to B, lazily: textures, meshes, rendered images or
-  Faces. The image path is the fast one: per frame one texture morph, one vertex lerp and one
-  render, with one fixed camera for the whole sequence;
+  Faces. The image path is the fast one: per frame one vertex lerp and one render blending
+  both textures at the render's samples (or, ``method="texture"``, one texture morph and one
+  render), with one fixed camera for the whole sequence;
 - :func:`write_morph` — a rendered sequence as a video or PNG frames, atomically (the
   ``facers morph`` command and ``facers batch`` call it).
 
@@ -463,28 +464,31 @@ def morph_sequence(
     light: Light | None = None,
     background: Any = (24, 24, 28),
     prefetch: bool = True,
-    method: str = "texture",
+    method: str = "direct",
 ) -> Iterator[Any]:
     """Frames of the morph from ``face_a`` to ``face_b``, lazily: frame i is at
     ``t = i / (frames − 1)``.
 
     The arguments are checked when this is called (not at the first frame). Per frame the
-    image path runs one texture morph (eq. 9, Rust), one vertex lerp and one render, with one
-    camera for the whole sequence (framed on both faces, neutral and posed), so the video does
-    not jitter; with ``prefetch`` the next frame's texture is morphed in a worker thread while
-    this frame renders (both kernels release the GIL).
+    image path runs one vertex lerp and one render, with one camera for the whole sequence
+    (framed on both faces, neutral and posed), so the video does not jitter.
 
-    **Two ways to an image** (``method``). ``"texture"`` (the default) renders the intermediate
-    texture of eq. 9, as :func:`morph` makes it. ``"direct"`` evaluates eq. 9 at the render's
-    own sample points instead: the mesh at t is rendered once with texture A and A's uv and
-    once with texture B and B's uv, and the two images are blended with weights 1 − t and t.
-    A screen pixel interpolates both uv tables with the same barycentric weights, so it samples
-    ``C_A(u·P1A + v·P2A + w·P3A)`` and ``C_B(u·P1B + …)``: eq. 9 at that point, without the
-    intermediate texture's pixel grid (one bilinear resampling fewer; shading is linear in the
-    colour, so blending after it changes only the rounding, at most 1 level). Where the
-    intermediate uv mesh folds over itself, the texture keeps one triangle's colours; "direct"
-    keeps each triangle's own. It costs two renders and no texture morph per frame (about half
-    the CPU time at 1024² textures and 512² renders, ``benches/bench_sequence.py``).
+    **Two ways to an image** (``method``). ``"direct"`` (the default) evaluates eq. 9 at the
+    render's own sample points: the mesh at t is rendered once with both textures
+    (:func:`facers.render`'s ``texture_b``): each screen pixel interpolates A's and B's uv
+    with the same (perspective-correct) barycentric weights, so it samples
+    ``C_A(u·P1A + v·P2A + w·P3A)`` and ``C_B(u·P1B + …)`` bilinearly and blends them with
+    weights 1 − t and t before shading: eq. 9 at that point, without the intermediate
+    texture's pixel grid (one bilinear resampling fewer). It equals rendering A and B
+    separately and blending the images to within one level of rounding (shading is linear in
+    the colour). ``"texture"`` renders the true intermediate texture of eq. 9, as
+    :func:`morph` makes it (one texture morph, eq. 9 in Rust, and one render per frame; with
+    ``prefetch`` the next frame's texture is morphed in a worker thread while this frame
+    renders, both kernels releasing the GIL). The two differ by that resampling (a mean of
+    ~0.4 levels) and where the intermediate uv mesh folds over itself: the texture keeps one
+    triangle's colours there, "direct" each triangle's own. "direct" costs no texture morph,
+    so it is several times faster at 1024² textures and 512² renders
+    (``benches/bench_sequence.py``; figures in the module docstring).
 
     **Posing.** With a ``preset``, both faces are posed once (their muscle players, eqs. 5–8)
     and each frame is the lerp of the two posed meshes. That is exactly posing the morph with
@@ -522,8 +526,9 @@ def morph_sequence(
         Colour of empty pixels.
     prefetch : bool
         Image kind, ``"texture"`` method: morph the next texture in a worker thread.
-    method : {"texture", "direct"}
-        Image kind: render the eq. 9 texture, or evaluate eq. 9 at the render's samples (above).
+    method : {"direct", "texture"}
+        Image kind: evaluate eq. 9 at the render's samples (default), or render the eq. 9
+        intermediate texture (above).
 
     Yields
     ------
@@ -570,23 +575,14 @@ def _direct_images(
     pair: _Pair, pa: NDArray[np.float32], pb: NDArray[np.float32], ts: list[float],
     camera: Camera, light: Light, background: Any,
 ) -> Iterator[NDArray[np.uint8]]:  # fmt: skip
-    """The ``"direct"`` image frames: eq. 9 at the render's samples (two renders, blended)."""
-    import cv2
-
-    sources = ((pair.ta, pair.ua), (pair.tb, pair.ub))
+    """The ``"direct"`` image frames: eq. 9 at the render's samples, one two-texture render
+    per frame (both uv tables interpolated per pixel, both textures sampled and blended)."""
     for t in ts:
-        v = _lerp(pa, pb, t)
-        images = []
-        for (tex, uv), weight in zip(sources, (1.0 - t, t), strict=True):
-            if weight > 0.0:
-                images.append(
-                    render(v, pair.triangles, texture=tex, uv=uv, uv_triangles=pair.corners,
-                           camera=camera, light=light, background=background)
-                )  # fmt: skip
-        if len(images) == 1:
-            yield images[0]
-        else:  # rounds to nearest, as the kernels do
-            yield np.asarray(cv2.addWeighted(images[0], 1.0 - t, images[1], t, 0.0), np.uint8)
+        yield render(
+            _lerp(pa, pb, t), pair.triangles, texture=pair.ta, uv=pair.ua,
+            uv_triangles=pair.corners, texture_b=pair.tb, uv_b=pair.ub,
+            uv_triangles_b=pair.corners, t=t, camera=camera, light=light, background=background,
+        )  # fmt: skip
 
 
 def _images(
@@ -717,7 +713,7 @@ def write_morph(
     intensity: float = 1.0,
     fps: float = 30.0,
     progress: Callable[[int, int | None], None] | None = None,
-    method: str = "texture",
+    method: str = "direct",
 ) -> Path:
     """Render the morph from ``face_a`` to ``face_b`` (:func:`morph_sequence`, kind
     ``"image"``) and write it, atomically: nothing appears at ``path`` unless every frame was
@@ -741,9 +737,9 @@ def write_morph(
         Video frame rate (> 0; checked for PNG output too).
     progress : callable(i, total), optional
         Called after each frame is written.
-    method : {"texture", "direct"}
-        Render the eq. 9 texture, or evaluate eq. 9 at the render's samples
-        (:func:`morph_sequence`).
+    method : {"direct", "texture"}
+        Evaluate eq. 9 at the render's samples (default), or render the eq. 9 intermediate
+        texture (:func:`morph_sequence`).
 
     Returns
     -------

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import as_float_array, as_image, as_indices
+from ._validate import as_float_array, as_image, as_indices, as_unit_interval
 from .errors import InputError, ShapeError
 
 __all__ = ["UNLIT", "VIEWS", "Camera", "Light", "render", "view_rotation"]
@@ -339,6 +339,10 @@ def render(
     color: Any = ...,
     light: Light | None = ...,
     cull_backfaces: bool = ...,
+    texture_b: Any = ...,
+    uv_b: Any = ...,
+    uv_triangles_b: Any = ...,
+    t: float = ...,
     return_depth: Literal[False] = ...,
 ) -> NDArray[np.uint8]: ...
 @overload
@@ -359,6 +363,10 @@ def render(
     color: Any = ...,
     light: Light | None = ...,
     cull_backfaces: bool = ...,
+    texture_b: Any = ...,
+    uv_b: Any = ...,
+    uv_triangles_b: Any = ...,
+    t: float = ...,
     return_depth: Literal[True],
 ) -> tuple[NDArray[np.uint8], NDArray[np.float32]]: ...
 
@@ -380,6 +388,10 @@ def render(
     color: Any = (200, 200, 200),
     light: Light | None = None,
     cull_backfaces: bool = False,
+    texture_b: Any = None,
+    uv_b: Any = None,
+    uv_triangles_b: Any = None,
+    t: float = 0.0,
     return_depth: bool = False,
 ) -> NDArray[np.uint8] | tuple[NDArray[np.uint8], NDArray[np.float32]]:
     """Render a triangle mesh to an RGB image with a z-buffer, ambient + Lambert light.
@@ -424,6 +436,19 @@ def render(
         Skip triangles seen from behind (clockwise on screen). For a closed mesh wound
         counter-clockwise (seen from outside) the image is the same and rendering about twice as
         fast; an open mesh (a head without a neck cap) then shows holes where its inside shows.
+    texture_b : (H_b, W_b, C) uint8, optional
+        A second texture, blended with ``texture`` before shading: per pixel both texture
+        coordinates are interpolated with the same (perspective-correct) weights, both textures
+        sampled bilinearly, and the colour is ``(1 − t)·texture + t·texture_b``, rounded once
+        after shading. With the mesh and uv of a morph at ``t`` this is eq. 9 evaluated at the
+        render's samples (:func:`facers.morph_sequence`, ``method="direct"``). Needs
+        ``texture`` and ``uv_b``, and the same channel count as ``texture`` (sizes may differ).
+    uv_b : (N, 2) or (M_b, 2) float, optional
+        Texture coordinates of ``texture_b``, as ``uv``.
+    uv_triangles_b : (T, 3) int, optional
+        Per-corner indices into ``uv_b``; default: ``triangles``.
+    t : float, default 0
+        The weight of ``texture_b``, in [0, 1] (ignored without it).
     return_depth : bool, default False
         Also return the (H, W) float32 camera-frame depth, ``inf`` where no surface is seen.
 
@@ -448,7 +473,7 @@ def render(
         extras["normals"],
     )
     v = as_float_array(vertices, "vertices", ("N", 3))
-    t = as_indices(triangles, "triangles", ("T", 3), len(v))
+    tris = as_indices(triangles, "triangles", ("T", 3), len(v))
     n = None if normals is None else as_float_array(normals, "normals", (len(v), 3))
     tex = uvs = ut = None
     if texture is not None or uv is not None or uv_triangles is not None:
@@ -466,8 +491,35 @@ def render(
                 )
         else:
             ut = as_indices(
-                uv_triangles, "uv_triangles", (len(t), 3), len(uvs), what="texture coordinates"
+                uv_triangles, "uv_triangles", (len(tris), 3), len(uvs), what="texture coordinates"
             )
+    tex_b = uvs_b = ut_b = None
+    weight = 0.0
+    if texture_b is not None or uv_b is not None or uv_triangles_b is not None:
+        if tex is None:
+            raise InputError("texture_b: a second texture needs a first one (texture)")
+        if texture_b is None:
+            raise InputError("texture_b: uv_b was given without texture_b")
+        if uv_b is None:
+            raise InputError("uv_b: texture_b needs texture coordinates")
+        tex_b = as_image(texture_b, "texture_b")
+        if tex_b.shape[2] != tex.shape[2]:
+            raise ShapeError(
+                f"texture_b: has {tex_b.shape[2]} channels but texture has {tex.shape[2]}"
+            )
+        uvs_b = as_float_array(uv_b, "uv_b", ("M", 2))
+        if uv_triangles_b is None:
+            if len(uvs_b) != len(v):
+                raise ShapeError(
+                    f"uv_b: expected one coordinate per vertex, shape ({len(v)}, 2), got "
+                    f"({len(uvs_b)}, 2) (or pass uv_triangles_b)"
+                )
+        else:
+            ut_b = as_indices(
+                uv_triangles_b, "uv_triangles_b", (len(tris), 3), len(uvs_b),
+                what="texture coordinates",
+            )  # fmt: skip
+        weight = as_unit_interval(t, "t")
     if camera is None:
         camera = Camera.for_view(
             view,
@@ -490,7 +542,7 @@ def render(
     rot = camera.rotation
     image, depth = _core.render_mesh(
         v,
-        t,
+        tris,
         n,
         tex,
         uvs,
@@ -513,5 +565,9 @@ def render(
         bg,
         base,
         bool(cull_backfaces),
+        tex_b,
+        uvs_b,
+        ut_b,
+        weight,
     )
     return (image, depth) if return_depth else image

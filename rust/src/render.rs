@@ -323,29 +323,47 @@ fn check_mesh(mesh: &Mesh<'_>) -> Result<usize> {
     Ok(n)
 }
 
-fn check_texture(tex: &Texture<'_>, n_vertices: usize, n_triangles: usize) -> Result<()> {
+/// Checks a texture's coordinates against the mesh; `names` are the arguments' names for the
+/// errors (`uv` and `uv_triangles`, or those of a blended second texture).
+fn check_texture(
+    tex: &Texture<'_>,
+    n_vertices: usize,
+    n_triangles: usize,
+    names: [&'static str; 2],
+) -> Result<()> {
+    let [uv_name, ut_name] = names;
     if !tex.uv.len().is_multiple_of(2) {
-        return Err(CoreError::value("uv", "length is not a multiple of 2"));
+        return Err(CoreError::value(uv_name, "length is not a multiple of 2"));
     }
-    check_finite_f32("uv", tex.uv)?;
+    check_finite_f32(uv_name, tex.uv)?;
     let m = tex.uv.len() / 2;
     match tex.uv_triangles {
         None if m != n_vertices => Err(CoreError::value(
-            "uv",
+            uv_name,
             format!(
                 "expected one texture coordinate per vertex ({n_vertices}), got {m} (or pass uv_triangles)"
             ),
         )),
         None => Ok(()),
         Some(ut) if ut.len() != 3 * n_triangles => Err(CoreError::value(
-            "uv_triangles",
+            ut_name,
             format!(
                 "expected one row per triangle ({n_triangles}), got {}",
                 ut.len() / 3
             ),
         )),
-        Some(ut) => check_indices("uv_triangles", ut, m, "texture coordinates"),
+        Some(ut) => check_indices(ut_name, ut, m, "texture coordinates"),
     }
+}
+
+/// A second texture blended with the first one: the surface colour is `(1 − t)·A + t·B`, both
+/// sampled at the pixel (each with its own texture coordinates) before shading.
+#[derive(Debug, Clone, Copy)]
+pub struct Blend<'a> {
+    /// Texture B and where the mesh's corners sample it (same channel count as A).
+    pub texture: Texture<'a>,
+    /// Its weight `t ∈ [0, 1]`.
+    pub t: f32,
 }
 
 /// Renders `mesh` (optionally textured) as seen by `camera`. See the module docs for the
@@ -356,11 +374,49 @@ pub fn render(
     camera: &Camera,
     style: &Style,
 ) -> Result<Rendered> {
+    render_blend(mesh, texture, None, camera, style)
+}
+
+/// Renders `mesh` with the blend of two textures: per pixel both texture coordinates are
+/// interpolated (perspective-correctly, with the same weights), both textures sampled
+/// bilinearly and blended `(1 − t)·A + t·B`, then shaded and rounded once. For a morph frame
+/// (the mesh at `t`, A's and B's uv) this is eq. 9 evaluated at the render's sample points.
+/// With `blend = None` it is [`render`]. Errors: those of [`render`], plus `texture_b` (no
+/// texture A, or channel counts differ), `uv_b`/`uv_triangles_b` and `t` (not in `[0, 1]`).
+pub fn render_blend(
+    mesh: &Mesh<'_>,
+    texture: Option<&Texture<'_>>,
+    blend: Option<&Blend<'_>>,
+    camera: &Camera,
+    style: &Style,
+) -> Result<Rendered> {
     camera.validate()?;
     let n = check_mesh(mesh)?;
     let n_tris = mesh.triangles.len() / 3;
     if let Some(tex) = texture {
-        check_texture(tex, n, n_tris)?;
+        check_texture(tex, n, n_tris, ["uv", "uv_triangles"])?;
+    }
+    if let Some(b) = blend {
+        let Some(a) = texture else {
+            return Err(CoreError::value(
+                "texture_b",
+                "a second texture needs a first one (texture)",
+            ));
+        };
+        if b.texture.image.channels() != a.image.channels() {
+            return Err(CoreError::value(
+                "texture_b",
+                format!(
+                    "has {} channels but texture has {}",
+                    b.texture.image.channels(),
+                    a.image.channels()
+                ),
+            ));
+        }
+        if !(b.t.is_finite() && (0.0..=1.0).contains(&b.t)) {
+            return Err(CoreError::value("t", format!("must be in [0, 1], got {}", b.t)));
+        }
+        check_texture(&b.texture, n, n_tris, ["uv_b", "uv_triangles_b"])?;
     }
     if !(style.light.ambient.is_finite() && style.light.diffuse.is_finite())
         || style.light.direction.iter().any(|v| !v.is_finite())
@@ -441,6 +497,7 @@ pub fn render(
     let ctx = Shading {
         mesh,
         texture,
+        blend,
         normals: &normals,
         style,
         light,
@@ -639,6 +696,7 @@ fn setup(
 struct Shading<'a> {
     mesh: &'a Mesh<'a>,
     texture: Option<&'a Texture<'a>>,
+    blend: Option<&'a Blend<'a>>,
     normals: &'a [[f32; 3]],
     style: &'a Style,
     light: Light,
@@ -670,28 +728,49 @@ impl Shading<'_> {
         let l = self.light.direction;
         let lambert = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
         let shade = self.light.ambient + self.light.diffuse * lambert;
-        let color = match self.texture {
-            None => self.style.base_color.map(f32::from),
-            Some(tex) => {
-                let ut = tex.uv_triangles.map_or(tri, |ut| &ut[3 * t..3 * t + 3]);
-                let (mut u, mut v) = (0f32, 0f32);
-                for k in 0..3 {
-                    let j = ut[k] as usize * 2;
-                    u += w[k] * tex.uv[j];
-                    v += w[k] * tex.uv[j + 1];
-                }
-                let img = &tex.image;
-                let (x, y) = uv_to_pixel(u, v, img.width(), img.height());
-                let mut out = [0f32; MAX_CHANNELS];
-                img.sample_bilinear(x, y, &mut out);
-                if img.channels() >= 3 {
-                    [out[0], out[1], out[2]]
+        let color = match (self.texture, self.blend) {
+            (None, _) => self.style.base_color.map(f32::from),
+            (Some(tex), None) => sample(tex, tri, t, w),
+            (Some(a), Some(b)) => {
+                // Skipping the zero-weight side keeps t = 0 and t = 1 exactly single renders.
+                if b.t <= 0.0 {
+                    sample(a, tri, t, w)
+                } else if b.t >= 1.0 {
+                    sample(&b.texture, tri, t, w)
                 } else {
-                    [out[0]; 3]
+                    let (ca, cb) = (sample(a, tri, t, w), sample(&b.texture, tri, t, w));
+                    let s = 1.0 - b.t;
+                    [
+                        s * ca[0] + b.t * cb[0],
+                        s * ca[1] + b.t * cb[1],
+                        s * ca[2] + b.t * cb[2],
+                    ]
                 }
             }
         };
         color.map(|c| to_u8(c * shade))
+    }
+}
+
+/// Texture `tex` at attribute weights `w` of triangle `t` (mesh corners `tri`): bilinear, grey
+/// for 1–2 channels, RGB for 3–4.
+#[inline]
+fn sample(tex: &Texture<'_>, tri: &[u32], t: usize, w: [f32; 3]) -> [f32; 3] {
+    let ut = tex.uv_triangles.map_or(tri, |ut| &ut[3 * t..3 * t + 3]);
+    let (mut u, mut v) = (0f32, 0f32);
+    for k in 0..3 {
+        let j = ut[k] as usize * 2;
+        u += w[k] * tex.uv[j];
+        v += w[k] * tex.uv[j + 1];
+    }
+    let img = &tex.image;
+    let (x, y) = uv_to_pixel(u, v, img.width(), img.height());
+    let mut out = [0f32; MAX_CHANNELS];
+    img.sample_bilinear(x, y, &mut out);
+    if img.channels() >= 3 {
+        [out[0], out[1], out[2]]
+    } else {
+        [out[0]; 3]
     }
 }
 
@@ -845,6 +924,80 @@ mod tests {
         assert!(matches!(
             render(&mesh, Some(&tex), &cam, &style()),
             Err(CoreError::Value { arg: "uv", .. })
+        ));
+    }
+
+    #[test]
+    fn blend_is_the_mix_of_the_two_renders() {
+        // A quad filling the frame, two 4x4 textures with different gradients and uv.
+        let v = vec![-2., -2., 0., 2., -2., 0., 2., 2., 0., -2., 2., 0.];
+        let t = vec![0, 1, 2, 0, 2, 3];
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
+        let da: Vec<u8> = (0..48).map(|i| (i * 5) as u8).collect();
+        let db: Vec<u8> = (0..48).map(|i| 255 - (i * 3) as u8).collect();
+        let uva = [0.0f32, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+        let uvb = [0.1f32, 0.9, 0.8, 1.0, 1.0, 0.2, 0.0, 0.1];
+        let a = Texture {
+            image: ImageRef::new("texture", &da, 4, 4, 3).unwrap(),
+            uv: &uva,
+            uv_triangles: None,
+        };
+        let b = Texture {
+            image: ImageRef::new("texture", &db, 4, 4, 3).unwrap(),
+            uv: &uvb,
+            uv_triangles: None,
+        };
+        for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
+            let cam = front_camera(24, projection, 3.0);
+            let ra = render(&mesh, Some(&a), &cam, &style()).unwrap();
+            let rb = render(&mesh, Some(&b), &cam, &style()).unwrap();
+            let at = |t: f32| {
+                let blend = Blend { texture: b, t };
+                render_blend(&mesh, Some(&a), Some(&blend), &cam, &style()).unwrap()
+            };
+            assert_eq!(at(0.0), ra);
+            assert_eq!(at(1.0), rb);
+            let half = at(0.25);
+            assert_eq!(half.depth, ra.depth);
+            for ((&h, &x), &y) in half.image.iter().zip(&ra.image).zip(&rb.image) {
+                let mix = 0.75 * f32::from(x) + 0.25 * f32::from(y);
+                assert!((f32::from(h) - mix).abs() <= 1.0, "{h} vs {mix}");
+            }
+        }
+        // Bad blends are reported.
+        let cam = front_camera(8, Projection::Orthographic, 3.0);
+        let bad_t = Blend { texture: b, t: 1.5 };
+        assert!(matches!(
+            render_blend(&mesh, Some(&a), Some(&bad_t), &cam, &style()),
+            Err(CoreError::Value { arg: "t", .. })
+        ));
+        let grey = [0u8; 16];
+        let g = Texture {
+            image: ImageRef::new("texture_b", &grey, 4, 4, 1).unwrap(),
+            ..b
+        };
+        let bad_c = Blend { texture: g, t: 0.5 };
+        assert!(matches!(
+            render_blend(&mesh, Some(&a), Some(&bad_c), &cam, &style()),
+            Err(CoreError::Value { arg: "texture_b", .. })
+        ));
+        let short = [0.0f32; 4];
+        let bad_uv = Blend {
+            texture: Texture { uv: &short, ..b },
+            t: 0.5,
+        };
+        assert!(matches!(
+            render_blend(&mesh, Some(&a), Some(&bad_uv), &cam, &style()),
+            Err(CoreError::Value { arg: "uv_b", .. })
+        ));
+        let ok = Blend { texture: b, t: 0.5 };
+        assert!(matches!(
+            render_blend(&mesh, None, Some(&ok), &cam, &style()),
+            Err(CoreError::Value { arg: "texture_b", .. })
         ));
     }
 }
