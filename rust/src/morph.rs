@@ -17,7 +17,7 @@
 //! inputs everywhere when the sizes agree.
 
 use crate::error::{CoreError, Result};
-use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
+use crate::image::{ImageRef, MAX_CHANNELS, uv_to_pixel};
 use crate::raster::{Span, Triangle};
 use crate::warp::{
     Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, span_is_interior,
@@ -173,10 +173,12 @@ impl Kernel<'_, '_> {
         let s = 1.0 - t;
         #[cfg(target_arch = "x86_64")]
         let wide = self.simd && C >= 3 && avx2::detected() && avx2::supported(a) && avx2::supported(b);
-        let shade = |span: &Span, p: &MorphTri, row: &mut [u8], scratch: &mut Scratch| {
-            let (a0, da) = span_map(span, &p.a);
-            let (b0, db) = span_map(span, &p.b);
-            let n = span.x_end - span.x_start;
+        // Eq. 9 on a run of pixels whose source points are `a0 + k·da` and `b0 + k·db`.
+        let kernel = |(a0, da): ([f32; 2], [f32; 2]),
+                      (b0, db): ([f32; 2], [f32; 2]),
+                      row: &mut [u8],
+                      scratch: &mut Scratch| {
+            let n = row.len() / C;
             #[cfg(target_arch = "x86_64")]
             if wide {
                 #[allow(unsafe_code)]
@@ -206,18 +208,24 @@ impl Kernel<'_, '_> {
             sample_span::<C>(b, b0, db, &mut scratch.b);
             blend_row::<C>(row, &scratch.a, &scratch.b, s, t);
         };
-        // Outside the charts: cross-dissolve at the same normalized position.
+        let shade = |span: &Span, p: &MorphTri, row: &mut [u8], scratch: &mut Scratch| {
+            kernel(span_map(span, &p.a), span_map(span, &p.b), row, scratch);
+        };
+        // Outside the charts: cross-dissolve at the same normalized position. Output pixel
+        // centre `x` is `u = (x + ½)/W`, i.e. source pixel `u·W_A − ½`: affine in `x`, so a run
+        // of uncovered pixels is one span of the same kernel (a step of `W_A / W` per pixel).
         let (w, h) = (self.width as f32, self.height as f32);
-        let fill = |x: usize, y: usize, px: &mut [u8]| {
-            let u = (x as f32 + 0.5) / w;
-            let v = (y as f32 + 0.5) / h;
-            let (xa, ya) = uv_to_pixel(u, v, a.width(), a.height());
-            let (xb, yb) = uv_to_pixel(u, v, b.width(), b.height());
-            let ca = a.sample_bilinear_n::<C>(xa, ya);
-            let cb = b.sample_bilinear_n::<C>(xb, yb);
-            for ((o, va), vb) in px.iter_mut().zip(ca).zip(cb) {
-                *o = to_u8(s * va + t * vb);
-            }
+        let to_src = |img: &ImageRef<'_>, x: usize, y: usize| {
+            let (sx, sy) = uv_to_pixel(
+                (x as f32 + 0.5) / w,
+                (y as f32 + 0.5) / h,
+                img.width(),
+                img.height(),
+            );
+            ([sx, sy], [img.width() as f32 / w, 0.0])
+        };
+        let fill = |x: usize, y: usize, run: &mut [u8], scratch: &mut Scratch| {
+            kernel(to_src(a, x, y), to_src(b, x, y), run, scratch);
         };
         raster_bands(self.width, self.height, C, MORPH_BAND_ROWS, prepared, shade, fill)
     }
@@ -560,6 +568,7 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::to_u8;
     use proptest::prelude::*;
 
     fn texture(w: usize, h: usize, c: usize, seed: usize) -> Vec<u8> {

@@ -48,8 +48,9 @@ pub(crate) struct Prepared<P> {
 ///
 /// `shade(span, payload, row, scratch)` writes the covered pixels of one span: `row` holds
 /// exactly the span's `x_end − x_start` pixels (`channels` bytes each); `scratch` is a per-band
-/// work area the shader may resize. Every pixel left uncovered is then written by
-/// `fill(x, y, pixel)`. `band_rows` (≥ 1) is the height of a parallel band.
+/// work area the shader may resize. Every run of pixels left uncovered in a row is then
+/// written by `fill(x_start, y, run, scratch)` (`run` holds the run's pixels, from
+/// `x_start`). `band_rows` (≥ 1) is the height of a parallel band.
 pub(crate) fn raster_bands<P, S, F>(
     width: usize,
     height: usize,
@@ -62,7 +63,7 @@ pub(crate) fn raster_bands<P, S, F>(
 where
     P: Sync,
     S: Fn(&Span, &P, &mut [u8], &mut Scratch) + Sync,
-    F: Fn(usize, usize, &mut [u8]) + Sync,
+    F: Fn(usize, usize, &mut [u8], &mut Scratch) + Sync,
 {
     let n_bands = height.div_ceil(band_rows);
     // Bin every triangle into the bands its rows overlap (in triangle order, which fixes the
@@ -111,9 +112,18 @@ where
                 if !cover_row.contains(&0) {
                     continue;
                 }
-                for (x, _) in cover_row.iter().enumerate().filter(|(_, c)| **c == 0) {
-                    let at = r * row_bytes + x * channels;
-                    fill(x, y0 + r, &mut out[at..at + channels]);
+                // The uncovered runs, each filled at once (a span, not pixel by pixel).
+                let mut x = 0;
+                while let Some(off) = cover_row[x..].iter().position(|&c| c == 0) {
+                    let start = x + off;
+                    let end = cover_row[start..]
+                        .iter()
+                        .position(|&c| c != 0)
+                        .map_or(width, |len| start + len);
+                    let at = r * row_bytes;
+                    let run = &mut out[at + start * channels..at + end * channels];
+                    fill(start, y0 + r, run, &mut scratch);
+                    x = end;
                 }
             }
         });
@@ -473,7 +483,11 @@ pub fn warp_piecewise_affine(
             Triangle::new(d).map(|tri| Prepared { tri, payload: s })
         })
         .collect();
-    let fill_px = |_x: usize, _y: usize, px: &mut [u8]| px.copy_from_slice(fill);
+    let fill_px = |_x: usize, _y: usize, run: &mut [u8], _: &mut Scratch| {
+        for px in run.chunks_exact_mut(c) {
+            px.copy_from_slice(fill);
+        }
+    };
     Ok(match c {
         1 => raster_bands(
             out_width,
