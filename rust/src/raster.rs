@@ -110,28 +110,12 @@ pub struct Triangle {
 
 #[inline]
 fn floor_div(a: i64, b: i64) -> i64 {
-    // Below 2^52 both are exact in f64 and the rounded quotient is within one of the exact one, so
-    // one f64 division (~13 cycles, and independent ones overlap) and a correction replace the
-    // i64 division (~45 cycles, serialized): the row setup of every span does up to three.
-    const EXACT: u64 = 1 << 52;
-    if a.unsigned_abs() < EXACT && b > 0 && b.unsigned_abs() < EXACT {
-        // Truncation (one instruction; `floor` is a library call without SSE4.1) is within one
-        // of the floor too. |q·b| ≤ |a| + b < 2^53: no overflow.
-        let mut q = (a as f64 / b as f64) as i64;
-        if q * b > a {
-            q -= 1;
-        } else if (q + 1) * b <= a {
-            q += 1;
-        }
-        q
-    } else {
-        a.div_euclid(b)
-    }
+    a.div_euclid(b)
 }
 
 #[inline]
 fn ceil_div(a: i64, b: i64) -> i64 {
-    -floor_div(-a, b)
+    -(-a).div_euclid(b)
 }
 
 impl Triangle {
@@ -295,41 +279,6 @@ pub fn row_bands(height: usize, rows_per_band: usize) -> Vec<usize> {
     let mut bounds: Vec<usize> = (0..height).step_by(step).collect();
     bounds.push(height);
     bounds
-}
-
-#[cfg(test)]
-mod div_tests {
-    use super::*;
-
-    #[test]
-    fn fast_divisions_are_exact() {
-        let big = 1i64 << 51;
-        let nums = [
-            0,
-            1,
-            -1,
-            255,
-            -255,
-            256,
-            -256,
-            65_535,
-            -65_537,
-            big - 1,
-            -big + 1,
-            big * 3,
-            -big * 3,
-        ];
-        let dens = [1, 2, 3, 7, 255, 256, 257, 65_536, big - 1, big, big * 4];
-        for &a in &nums {
-            for &b in &dens {
-                for da in -2..=2 {
-                    let a = a + da * b.min(1 << 20);
-                    assert_eq!(floor_div(a, b), a.div_euclid(b), "{a} / {b}");
-                    assert_eq!(ceil_div(a, b), -(-a).div_euclid(b), "{a} / {b}");
-                }
-            }
-        }
-    }
 }
 
 #[cfg(test)]
