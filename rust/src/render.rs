@@ -765,12 +765,19 @@ fn sample(tex: &Texture<'_>, tri: &[u32], t: usize, w: [f32; 3]) -> [f32; 3] {
     }
     let img = &tex.image;
     let (x, y) = uv_to_pixel(u, v, img.width(), img.height());
-    let mut out = [0f32; MAX_CHANNELS];
-    img.sample_bilinear(x, y, &mut out);
-    if img.channels() >= 3 {
-        [out[0], out[1], out[2]]
-    } else {
-        [out[0]; 3]
+    // The samplers with the channel count known at compile time: the values of
+    // `ImageRef::sample_bilinear`, without its per-channel loop and `floor` call.
+    match img.channels() {
+        1 => [img.sample_bilinear_n::<1>(x, y)[0]; 3],
+        2 => [img.sample_bilinear_n::<2>(x, y)[0]; 3],
+        3 => {
+            let c = img.sample_bilinear4::<3>(x, y);
+            [c[0], c[1], c[2]]
+        }
+        _ => {
+            let c = img.sample_bilinear4::<MAX_CHANNELS>(x, y);
+            [c[0], c[1], c[2]]
+        }
     }
 }
 
