@@ -5,16 +5,16 @@ Two real textured faces: synthetic subjects 1 and 2 photographed at 1024², fitt
 (:func:`facers.texture.apply_texture`), their mosaics resized to 1024 × 1024 (uv is normalized,
 so it still fits). The generic head's topology: 26 331 vertices, 52 666 triangles.
 
-- facers: ``morph_sequence(a, b, 60, kind="image", size=512)`` — per frame the Rust texture
-  morph (eq. 9), the vertex lerp and a 512² textured render, one fixed camera;
+- facers: ``morph_sequence(a, b, 60, kind="image", size=512)`` — per frame the vertex lerp and
+  one 512² render blending both textures at its samples (eq. 9 there, the default
+  ``method="direct"``), one fixed camera; and ``method="texture"``: per frame the Rust texture
+  morph (eq. 9, the true intermediate texture) and a 512² textured render;
 - peer: the same sequence with each frame's texture made by the common OpenCV per-triangle
   warp (``getAffineTransform`` + ``warpAffine`` of each triangle's bounding box with a mask,
   ``bench_morph.opencv_per_triangle``), then the same render. It takes seconds per frame on
   this mesh, so its frames/s is measured on a few frames of the sequence (t = 0, ½, 1).
 
-Also measured: the sequence with ``method="direct"`` (eq. 9 evaluated at the render's sample
-points: two renders per frame, blended, no intermediate texture). Video encoding (OpenCV
-``mp4v``) is measured separately on the rendered frames.
+Video encoding (OpenCV ``mp4v``) is measured separately on the rendered frames.
 
 Run: ``python benches/bench_sequence.py``.
 """
@@ -78,29 +78,34 @@ def main() -> None:
     print(f"  {a.n_vertices} vertices, {len(a.triangles)} triangles")
 
     runs = 5
+
+    # CPU time does not depend on what else the machine runs: its frames/s on two idle cores
+    # would be at most 2 / (CPU seconds per frame), if the kernels kept both cores busy.
+    def cpu_per_frame(**kw: Any) -> float:
+        cpu = []
+        for _ in range(3):
+            c0 = time.process_time()
+            facers_sequence(a, b, **kw)
+            cpu.append((time.process_time() - c0) / FRAMES)
+        return statistics.median(cpu)
+
     seq_s = median_seconds(lambda: facers_sequence(a, b), repeat=runs, warmup=1)
     fps = FRAMES / seq_s
-    print(f"facers morph_sequence {FRAMES} frames, {TEXTURE}² textures, {RENDER}² renders: "
-          f"{fps:.1f} frames/s (median of {runs} runs) [target ≥ 50]")  # fmt: skip
-    # CPU time does not depend on what else the machine runs: its frames/s on two idle cores
-    # would be at most 2 / (CPU seconds per frame), if both kernels kept both cores busy.
-    cpu = []
-    for _ in range(3):
-        c0 = time.process_time()
-        facers_sequence(a, b)
-        cpu.append((time.process_time() - c0) / FRAMES)
-    cpu_frame = statistics.median(cpu)
+    print(f"facers morph_sequence {FRAMES} frames, {TEXTURE}² textures, {RENDER}² renders "
+          f"(method='direct', the default: one two-texture render a frame): {fps:.1f} frames/s "
+          f"(median of {runs} runs) [target ≥ 50]")  # fmt: skip
+    cpu_frame = cpu_per_frame()
     print(f"  CPU time: {cpu_frame * 1e3:.1f} ms per frame (both threads), so at most "
           f"{2 / cpu_frame:.0f} frames/s on 2 idle cores")  # fmt: skip
-    direct = median_seconds(lambda: facers_sequence(a, b, method="direct"), repeat=3, warmup=0)
-    print(f"  method='direct' (eq. 9 at the render's samples: two renders, blended): "
-          f"{FRAMES / direct:.1f} frames/s")  # fmt: skip
-    c0 = time.process_time()
-    facers_sequence(a, b, method="direct")
-    cpu_direct = (time.process_time() - c0) / FRAMES
-    print(f"    CPU time: {cpu_direct * 1e3:.1f} ms per frame")
-    no_pf = median_seconds(lambda: facers_sequence(a, b, prefetch=False), repeat=3, warmup=0)
-    print(f"  without the prefetch thread: {FRAMES / no_pf:.1f} frames/s")
+    tex_seq = median_seconds(lambda: facers_sequence(a, b, method="texture"), repeat=3, warmup=0)
+    print(f"  method='texture' (render the eq. 9 intermediate texture): "
+          f"{FRAMES / tex_seq:.1f} frames/s")  # fmt: skip
+    cpu_tex = cpu_per_frame(method="texture")
+    print(f"    CPU time: {cpu_tex * 1e3:.1f} ms per frame")
+    no_pf = median_seconds(
+        lambda: facers_sequence(a, b, method="texture", prefetch=False), repeat=3, warmup=0
+    )
+    print(f"    without the prefetch thread: {FRAMES / no_pf:.1f} frames/s")
 
     # Where the time goes: the texture morph and the render alone.
     tex_s = median_seconds(
@@ -112,6 +117,14 @@ def main() -> None:
     cam = facers.Camera.for_view("front", both, size=RENDER, margin=0.05)
     r_s = median_seconds(lambda: facers.render(m, camera=cam), repeat=15, warmup=2)
     print(f"  render alone: {1 / r_s:.1f} frames/s ({r_s * 1e3:.1f} ms)")
+    assert a.texture is not None and b.texture is not None
+    ut = m.uv_triangles
+    two = {"texture": a.texture, "uv": a.uv, "uv_triangles": ut,
+           "texture_b": b.texture, "uv_b": b.uv, "uv_triangles_b": ut, "t": 0.5}  # fmt: skip
+    r2_s = median_seconds(
+        lambda: facers.render(m.vertices, m.triangles, camera=cam, **two), repeat=15, warmup=2
+    )
+    print(f"  two-texture render alone: {1 / r2_s:.1f} frames/s ({r2_s * 1e3:.1f} ms)")
 
     # The peer, on three frames of the same sequence.
     times = []
