@@ -35,16 +35,21 @@ covered pixel samples A at itself).
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
 
 Measured (``benches/bench_sequence.py``: two fitted synthetic faces, 52 666 triangles, 1024²
-textures, 512² renders, 60 frames; three runs on the 2-core machine while other jobs kept its
-load average at 4–5): ``morph_sequence(kind="image")`` 10–17 frames/s (target 50), 66–136×
-the same sequence with OpenCV per-triangle textures (0.10–0.15 frames/s); ``method="direct"``
-16–21 frames/s; video encoding alone 280–520 frames/s. CPU time is 76–101 ms per frame (the
-``"direct"`` method 43–54 ms), so two idle cores would give at most ~25 (~45) frames/s: the
-eq. 9 kernel spends ~45 ms of one core per 1024² texture on this mesh against ~6 ms for the
-same pixels in two large triangles, because the face's uv triangles are small (408 000 row
-spans of 2.5 pixels on average, ~70 ns of overhead each) and the 13 % of pixels outside the
-charts take the per-pixel cross-dissolve path (~50 ns a pixel, 7× the span kernels); the 512²
-render takes ~15 ms more. Closing the gap is kernel work, not this module's.
+textures, 512² renders, 60 frames; two runs on the 2-core machine while other jobs kept its
+load average at 3–3.6): ``morph_sequence(kind="image")`` (``method="direct"``, one two-texture
+render a frame) 39–40 frames/s (target 50), 165–198× the same sequence with OpenCV
+per-triangle textures (0.20–0.24 frames/s); ``method="texture"`` 15–18 frames/s; video
+encoding alone 440–680 frames/s. CPU time is 22–24 ms per frame (``"texture"``: 64–73 ms), so
+two idle cores would give at most ~85 (~30) frames/s; under that load the sequence gets about
+one core's worth. The previous build, measured in the same session (load 3.6–4.4), gave
+12 frames/s for ``"texture"`` (85 ms of CPU a frame) and 19 for ``"direct"`` as two renders
+blended (49 ms). The single-pass render costs ~20 ms of one core against ~2 × 15 ms for two
+renders. The eq. 9 kernel alone spends ~37 ms of one core per 1024² texture on this mesh
+(previously ~47 ms; outside-chart texels now go through the span kernels by runs instead of
+pixel by pixel) against ~6 ms for the same pixels in two large triangles: the face's uv
+triangles are small (408 000 row spans of 2.5 pixels on average), and per-span overhead
+dominates; a scalar path for short spans and f64 row-setup divisions were tried and measured
+slower on this CPU.
 """
 
 from __future__ import annotations

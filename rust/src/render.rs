@@ -28,7 +28,9 @@
 //! right-hand-rule normal `(b−a)×(c−a)`), `n` is flipped, so open meshes read correctly from
 //! inside. Normals are those given (expected to agree with the winding) or area-weighted
 //! averages of the face normals. The colour is the texture sample (bilinear; grey for 1–2
-//! channels, RGB for 3–4, alpha ignored) or the base colour, times `shade`.
+//! channels, RGB for 3–4, alpha ignored) or the base colour, times `shade`. With a second
+//! texture ([`render_blend`]) both are sampled at the pixel, each at its own interpolated
+//! texture coordinates, and blended `(1 − t)·A + t·B` before shading (one rounding at the end).
 //!
 //! **Parallelism.** Vertices, then triangle setup and binning into row bands (by chunks of
 //! triangles), run in parallel; each band then rasterizes its triangles in mesh order: a
