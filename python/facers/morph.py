@@ -35,21 +35,21 @@ covered pixel samples A at itself).
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
 
 Measured (``benches/bench_sequence.py``: two fitted synthetic faces, 52 666 triangles, 1024²
-textures, 512² renders, 60 frames; two runs on the 2-core machine while other jobs kept its
-load average at 3–3.6): ``morph_sequence(kind="image")`` (``method="direct"``, one two-texture
-render a frame) 39–40 frames/s (target 50), 165–198× the same sequence with OpenCV
-per-triangle textures (0.20–0.24 frames/s); ``method="texture"`` 15–18 frames/s; video
-encoding alone 440–680 frames/s. CPU time is 22–24 ms per frame (``"texture"``: 64–73 ms), so
-two idle cores would give at most ~85 (~30) frames/s; under that load the sequence gets about
-one core's worth. The previous build, measured in the same session (load 3.6–4.4), gave
-12 frames/s for ``"texture"`` (85 ms of CPU a frame) and 19 for ``"direct"`` as two renders
-blended (49 ms). The single-pass render costs ~20 ms of one core against ~2 × 15 ms for two
-renders. The eq. 9 kernel alone spends ~37 ms of one core per 1024² texture on this mesh
-(previously ~47 ms; outside-chart texels now go through the span kernels by runs instead of
-pixel by pixel) against ~6 ms for the same pixels in two large triangles: the face's uv
-triangles are small (408 000 row spans of 2.5 pixels on average), and per-span overhead
-dominates; a scalar path for short spans and f64 row-setup divisions were tried and measured
-slower on this CPU.
+textures, 512² renders, 60 frames; three runs on the 2-core machine shared with other jobs):
+``morph_sequence(kind="image")`` (``method="direct"``, one two-texture render a frame)
+58 frames/s at a load average of 1.5–1.9 (target 50) and 39–40 frames/s at 3–3.6, 165–255×
+the same sequence with OpenCV per-triangle textures (0.20–0.24 frames/s);
+``method="texture"`` 24 and 15–18 frames/s; video encoding alone 440–710 frames/s. Under load
+the sequence gets about one core's worth (22–24 ms of CPU a frame, 39 frames/s). The previous
+build in the same session gave, at load 1.8, 24 frames/s for ``"texture"`` and 43 for
+``"direct"`` as two renders blended; at load 3.6–4.4, 12 and 19. The single-pass render costs
+~20 ms of one core against ~2 × 15 ms for two renders. The eq. 9 kernel alone spends ~37 ms of
+one core per 1024² texture on this mesh (previously ~47 ms: outside-chart texels now go through
+the span kernels by runs instead of pixel by pixel; on two lightly loaded cores both builds
+take ~34 ms) against ~6 ms for the same pixels in two large triangles: the face's uv triangles
+are small (408 000 row spans of 2.5 pixels on average) and per-span overhead dominates; a
+scalar path for short spans and f64 row-setup divisions were tried and measured slower on this
+CPU.
 """
 
 from __future__ import annotations
