@@ -82,12 +82,14 @@ straddles the back-of-head seam, or the crown where the two strips meet above th
 uses the copies of its centroid's side.
 
 **Inside the mouth** no photo sees the surface (the front photo shows the lips in front of it):
-vertices in the front crop, between the mouth corners near the lips and hidden from the front
-camera (a z-buffer test, :data:`HIDDEN_TOL`) are inside; triangles with all corners inside take
-one extra uv row (``face.uv[3N]``) at a :data:`MOUTH_PATCH`-pixel block painted below the mesh's
-lowest row (texels no vertex uses) in the lips' median colour times :data:`MOUTH_SHADE`, so an
-open jaw shows a dark mouth, not stretched lips. (On FRLL 001 the fitted mouth is wider than the
-person's: thin dark lines then show at the mouth corners even with the jaw closed.)
+vertices in the front crop, strictly between the mouth corners' x (a margin beyond them painted
+the skin folding in at the corners dark, visible from three-quarter views) near the lips and
+hidden from the front camera (a z-buffer test, :data:`HIDDEN_TOL`) are inside; triangles with
+all corners inside take one extra uv row (``face.uv[3N]``) at a :data:`MOUTH_PATCH`-pixel block
+painted below the mesh's lowest row (texels no vertex uses) in the lips' median colour times
+:data:`MOUTH_SHADE`, so an open jaw shows a dark mouth, not stretched lips. (On FRLL 001 the
+fitted mouth is wider than the person's: thin dark lines then show at the mouth corners even
+with the jaw closed.)
 
 ``facers.render``, the OBJ writer (``vt`` table, ``f v/vt/vn``) and the .glb writer (vertices
 split at the seam) all use the per-corner table.
@@ -793,7 +795,7 @@ def _mouth_inside(face: Face, uv_px: NDArray[np.float64], m: Mosaic) -> NDArray[
     front camera), within the mouth corners and a little above and below the lips."""
     v = np.asarray(face.vertices, np.float64)
     lm = face.landmarks
-    x0, x1 = v[lm["mouth_corner_R"], 0] - 0.02, v[lm["mouth_corner_L"], 0] + 0.02
+    x0, x1 = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
     y0, y1 = v[lm["lower_lip_mid"], 1] - 0.06, v[lm["upper_lip_mid"], 1] + 0.06
     in_crop = (uv_px[:, 0] >= m.w2) & (uv_px[:, 0] < m.w2 + m.w1)
     box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1)
