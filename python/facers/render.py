@@ -293,6 +293,26 @@ class Light:
 UNLIT = Light.unlit()
 
 
+def _texture_coords(
+    uv: Any, uv_triangles: Any, suffix: str, n_vertices: int, n_triangles: int
+) -> tuple[NDArray[Any], NDArray[np.uint32] | None]:
+    """Checked ``uv{suffix}`` (M, 2) and, when given, ``uv_triangles{suffix}`` (T, 3) indices
+    into it; without them ``uv`` must hold one coordinate per vertex."""
+    uvs = as_float_array(uv, f"uv{suffix}", ("M", 2))
+    if uv_triangles is None:
+        if len(uvs) != n_vertices:
+            raise ShapeError(
+                f"uv{suffix}: expected one coordinate per vertex, shape ({n_vertices}, 2), got "
+                f"({len(uvs)}, 2) (or pass uv_triangles{suffix})"
+            )
+        return uvs, None
+    ut = as_indices(
+        uv_triangles, f"uv_triangles{suffix}", (n_triangles, 3), len(uvs),
+        what="texture coordinates",
+    )  # fmt: skip
+    return uvs, ut
+
+
 def _as_color(value: Any, name: str) -> tuple[int, int, int]:
     arr = np.asarray(value)
     if arr.ndim == 0:
@@ -482,17 +502,7 @@ def render(
         if uv is None:
             raise InputError("uv: a texture needs texture coordinates")
         tex = as_image(texture, "texture")
-        uvs = as_float_array(uv, "uv", ("M", 2))
-        if uv_triangles is None:
-            if len(uvs) != len(v):
-                raise ShapeError(
-                    f"uv: expected one coordinate per vertex, shape ({len(v)}, 2), got "
-                    f"({len(uvs)}, 2) (or pass uv_triangles)"
-                )
-        else:
-            ut = as_indices(
-                uv_triangles, "uv_triangles", (len(tris), 3), len(uvs), what="texture coordinates"
-            )
+        uvs, ut = _texture_coords(uv, uv_triangles, "", len(v), len(tris))
     tex_b = uvs_b = ut_b = None
     weight = 0.0
     if texture_b is not None or uv_b is not None or uv_triangles_b is not None:
@@ -507,18 +517,7 @@ def render(
             raise ShapeError(
                 f"texture_b: has {tex_b.shape[2]} channels but texture has {tex.shape[2]}"
             )
-        uvs_b = as_float_array(uv_b, "uv_b", ("M", 2))
-        if uv_triangles_b is None:
-            if len(uvs_b) != len(v):
-                raise ShapeError(
-                    f"uv_b: expected one coordinate per vertex, shape ({len(v)}, 2), got "
-                    f"({len(uvs_b)}, 2) (or pass uv_triangles_b)"
-                )
-        else:
-            ut_b = as_indices(
-                uv_triangles_b, "uv_triangles_b", (len(tris), 3), len(uvs_b),
-                what="texture coordinates",
-            )  # fmt: skip
+        uvs_b, ut_b = _texture_coords(uv_b, uv_triangles_b, "_b", len(v), len(tris))
         weight = as_unit_interval(t, "t")
     if camera is None:
         camera = Camera.for_view(
