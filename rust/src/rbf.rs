@@ -23,6 +23,19 @@
 //! `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon spreads chunks of
 //! points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe instructions per 8
 //! point–centre pairs, plus a square root and a permute.
+//!
+//! On AVX2 (measured on a 2-core AMD EPYC of family 25, Zen 3; no hardware counters available)
+//! one 8-lane step takes ~45 cycles at an assumed ~3 GHz, against ~17 for its ~34
+//! multiply/FMA-pipe instructions and ~20 (published figures) for its two `vsqrtpd ymm`: neither
+//! throughput seems to bind. The likely bound is the step's dependency chain (distance, square root, the
+//! exponential's reduction and polynomial, ~85 cycles) against an out-of-order window that holds
+//! little more than one step's instructions. Hence the polynomial is evaluated by Estrin's
+//! scheme (chain 4 deep instead of 9, two more instructions). For 300 centres × 100k points,
+//! medians over paired runs on a shared, loaded machine: 1 thread 65 → 61 ms (faster in 12 of
+//! 15 pairs), 2 threads 39 → 34 ms (12 of 13); a small gain, of the size of the noise run to
+//! run. Replacing `vsqrtpd` by a `rsqrtps` estimate with two Newton steps in `f64` was measured
+//! too and rejected: its chain is longer and it adds ~30 instructions per step, 1 thread
+//! ~65 → ~95 ms.
 
 use rayon::prelude::*;
 
@@ -112,8 +125,9 @@ impl Simd {
 // - the power of two is applied by subtracting from the exponent field with integer operations
 //   (no multiply: on Zen 4 the multiply/FMA pipes bound this kernel).
 //
-// **Polynomial flavour** (portable, AVX2): m = round(r / ln 2), s ∈ [−ln2/2, ln2/2], degree 9,
-// relative error 1.9e-14.
+// **Polynomial flavour** (portable, AVX2): m = round(r / ln 2), s ∈ [−ln2/2, ln2/2], degree 9
+// evaluated by Estrin's scheme, relative error 1.9e-14 on [0, 50] (4.2e-14 up to 707 with FMA;
+// the same as with Horner's scheme).
 // **Table flavour** (AVX-512): m = round(16·r / ln 2) = 16·q + j, s ∈ [−ln2/32, ln2/32],
 // exp(−r) = 2^−q · 2^(−j/16) · exp(−s) with 2^(−j/16) from a 16-entry table read by one
 // `vpermt2pd` (a register permute, not a gather, which measured slower than the FMAs it
@@ -210,6 +224,7 @@ fn reduce<const FUSED: bool>(r: f64, scale: f64) -> (f64, f64) {
     (t, s)
 }
 
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[inline(always)]
 fn horner<const FUSED: bool, const N: usize>(coeffs: &[f64; N], s: f64) -> f64 {
     let mut p = coeffs[N - 1];
@@ -219,11 +234,28 @@ fn horner<const FUSED: bool, const N: usize>(coeffs: &[f64; N], s: f64) -> f64 {
     p
 }
 
+/// The degree-9 polynomial by Estrin's scheme: a dependency chain four operations deep (s², s⁴
+/// and two multiply-adds; Horner's is nine multiply-adds deep) for two more operations in all.
+/// See the module docs for why the shorter chain pays on AVX2.
+#[inline(always)]
+fn estrin10<const FUSED: bool>(c: &[f64; EXP_DEGREE + 1], s: f64) -> f64 {
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    let p01 = madd::<FUSED>(c[1], s, c[0]);
+    let p23 = madd::<FUSED>(c[3], s, c[2]);
+    let p45 = madd::<FUSED>(c[5], s, c[4]);
+    let p67 = madd::<FUSED>(c[7], s, c[6]);
+    let p89 = madd::<FUSED>(c[9], s, c[8]);
+    let lo = madd::<FUSED>(p23, s2, p01);
+    let hi = madd::<FUSED>(s4, p89, madd::<FUSED>(p67, s2, p45));
+    madd::<FUSED>(s4, hi, lo)
+}
+
 /// Branch-free exp(−r) for one lane, r ≥ 0, polynomial flavour.
 #[inline(always)]
 fn exp_neg_lane<const FUSED: bool>(r: f64) -> f64 {
     let (t, s) = reduce::<FUSED>(r, 1.0);
-    let p = horner::<FUSED, { EXP_DEGREE + 1 }>(&EXP_COEFFS, s);
+    let p = estrin10::<FUSED>(&EXP_COEFFS, s);
     // t's low mantissa bits hold 2^51 + m, so t << 52 is m << 52 (mod 2^64); subtracting it from
     // p's bits divides p ∈ [0.7, 1.5] by 2^m exactly, and stays normal for m ≤ 1020.
     f64::from_bits(p.to_bits().wrapping_sub(t.to_bits() << 52))
