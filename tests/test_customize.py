@@ -22,6 +22,7 @@ from facers.customize import (
     subject_truth,
 )
 from facers.errors import FacersIOError, InputError
+from subject_files import write_photos
 
 SIZE = 512
 
@@ -251,19 +252,11 @@ def test_bad_input(subject: facers.SyntheticSubject, tmp_path: Path) -> None:
         customize(subject.front, subject.left, subject.right, snake_lines=("eyebrow_L",))
 
 
-def _write_photos(subject: facers.SyntheticSubject, folder: Path) -> dict[str, Path]:
-    out = {}
-    for view in ("front", "left", "right"):
-        out[view] = folder / f"{view}.png"
-        cv2.imwrite(str(out[view]), cv2.cvtColor(subject.photo(view), cv2.COLOR_RGB2BGR))
-    return out
-
-
 def test_cli_fit(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
 ) -> None:  # fmt: skip
-    photos = _write_photos(subject, tmp_path)
+    photos = write_photos(subject, tmp_path)
     kp = tmp_path / "kp.json"
     kp.write_text(json.dumps(keypoints))
     out = tmp_path / "person.face"
@@ -289,7 +282,7 @@ def test_cli_fit(
 def test_cli_fit_bad_input_writes_nothing(
     subject: facers.SyntheticSubject, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    photos = _write_photos(subject, tmp_path)
+    photos = write_photos(subject, tmp_path)
     out = tmp_path / "p.face"
     argv = ["fit", "--front", str(tmp_path / "missing.png"), "--left", str(photos["left"]),
             "--right", str(photos["right"]), "-o", str(out)]  # fmt: skip

@@ -26,6 +26,7 @@ from facers.texture import (
     seam_ratios,
     texture_face,
 )  # fmt: skip
+from subject_files import write_photos
 
 SIZE = 512
 #: Measured on seed 3 at 512²: 30.9 dB (test_front_render_reproduces_the_photo); a margin.
@@ -266,19 +267,11 @@ def test_export_textured_counts_and_no_streak(face: Face, tmp_path: Path) -> Non
     assert all(gltf.accessors[t["POSITION"]].count == len(used) for t in prim.targets)
 
 
-def _write_photos(sub: facers.SyntheticSubject, folder: Path) -> dict[str, Path]:
-    out = {}
-    for view in ("front", "left", "right"):
-        out[view] = folder / f"{view}.png"
-        cv2.imwrite(str(out[view]), cv2.cvtColor(sub.photo(view), cv2.COLOR_RGB2BGR))
-    return out
-
-
 @pytest.fixture(scope="module")
 def small_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], Path]:
     sub = facers.synthetic_subject(5, size=224)
     folder = tmp_path_factory.mktemp("inputs")
-    photos = _write_photos(sub, folder)
+    photos = write_photos(sub, folder)
     kp = folder / "kp.json"
     kp.write_text(json.dumps(subject_keypoints(sub)))
     argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
