@@ -289,3 +289,9 @@ def test_cli_fit_bad_input_writes_nothing(
     assert main(argv) == 2
     assert "missing.png" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]
+    argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
+            "--right", str(photos["right"]), "--snake-lines", "side_contour,nose",
+            "-o", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    assert "snake_lines: unknown feature line(s) nose" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]

@@ -437,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Morph face A into face B (SPEC §4): shape, rig and texture (eq. 9) "
         "interpolate from t = 0 to 1 over --frames frames, rendered with one fixed camera. "
         "-o takes a .mp4/.avi video, a folder (frame_0000.png ...) or a PNG pattern with a "
-        "frame number (frames/m_%%03d.png). Nothing is left behind if it fails.",
+        "frame number (frames/m_%03d.png). Nothing is left behind if it fails.",
         epilog="examples:\n  facers morph a.face b.face --frames 60 -o morph.mp4\n"
         "  facers morph a.face b.face --view three_quarter --preset happy -o morph.mp4\n"
         "  facers morph a.face b.face --frames 30 --size 256 -o frames/\n"
@@ -488,8 +488,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="""jobs (fields: type, default; * required):
   fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
           (false), snake_lines (list, null), silhouettes (true), sigma (null), texture (true),
-          output ("<id>.face"; overlays,
-          <stem>.report.json and <stem>.texture.png beside it, as facers fit writes)
+          output ("<id>.face"; the overlays, <stem>.report.json and <stem>.texture.png
+          beside it, as facers fit writes)
   morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),
           intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG frames)
   render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),
