@@ -561,6 +561,14 @@ def test_the_core_rechecks_the_second_texture() -> None:
         facers._core.render_mesh(*args, s["texture_b"], None, None, 0.5)
     with pytest.raises(facers.InputError, match="uv_b"):
         facers._core.render_mesh(*args, s["texture_b"], uv_b[:3].copy(), None, 0.5)
+    with pytest.raises(facers.InputError, match="texture_b: texture coordinates were given"):
+        facers._core.render_mesh(*args, None, uv_b, None, 0.5)
+    corners = s["triangles"].astype(np.uint32)
+    with pytest.raises(facers.InputError, match="texture_b: texture coordinates were given"):
+        facers._core.render_mesh(*args, None, None, corners, 0.5)
+    args[5] = corners  # uv_triangles without a texture (texture and uv dropped below)
+    with pytest.raises(facers.InputError, match="texture: texture coordinates were given"):
+        facers._core.render_mesh(*args[:3], None, None, *args[5:])
 
 
 def test_closed_mesh_renders_without_holes() -> None:

@@ -63,80 +63,16 @@ fn render_mesh<'py>(
         ),
         None => None,
     };
-    let ut = match &uv_triangles {
-        Some(a) => Some(
-            slice("uv_triangles", a, &[None, Some(3)], "(T, 3)")
-                .into_py_result(py)?
-                .0,
-        ),
-        None => None,
-    };
-    let tex = match (&texture, &uv) {
-        (Some(img), Some(uv)) => {
-            let (data, shape) = slice("texture", img, &[None, None, None], "(H, W, C)").into_py_result(py)?;
-            let image = ImageRef::new("texture", data, shape[0], shape[1], shape[2]).into_py_result(py)?;
-            let (uv, _) = slice("uv", uv, &[None, Some(2)], "(M, 2)").into_py_result(py)?;
-            Some(Texture {
-                image,
-                uv,
-                uv_triangles: ut,
-            })
-        }
-        (None, None) => None,
-        (Some(_), None) => {
-            return Err(crate::CoreError::value(
-                "uv",
-                "a texture needs texture coordinates",
-            ))
-            .into_py_result(py);
-        }
-        (None, Some(_)) => {
-            return Err(crate::CoreError::value(
-                "texture",
-                "texture coordinates were given without a texture",
-            ))
-            .into_py_result(py);
-        }
-    };
-    let ut_b = match &uv_triangles_b {
-        Some(a) => Some(
-            slice("uv_triangles_b", a, &[None, Some(3)], "(T, 3)")
-                .into_py_result(py)?
-                .0,
-        ),
-        None => None,
-    };
-    let blend = match (&texture_b, &uv_b) {
-        (Some(img), Some(uv)) => {
-            let (data, shape) =
-                slice("texture_b", img, &[None, None, None], "(H, W, C)").into_py_result(py)?;
-            let image = ImageRef::new("texture_b", data, shape[0], shape[1], shape[2]).into_py_result(py)?;
-            let (uv, _) = slice("uv_b", uv, &[None, Some(2)], "(M, 2)").into_py_result(py)?;
-            Some(Blend {
-                texture: Texture {
-                    image,
-                    uv,
-                    uv_triangles: ut_b,
-                },
-                t,
-            })
-        }
-        (None, None) if ut_b.is_none() => None,
-        (Some(_), None) | (None, None) => {
-            return Err(crate::CoreError::value(
-                "uv_b",
-                "a second texture needs its texture coordinates (texture_b and uv_b)",
-            ))
-            .into_py_result(py);
-        }
-        (None, Some(_)) => {
-            return Err(crate::CoreError::value(
-                "texture_b",
-                "texture coordinates uv_b were given without texture_b",
-            ))
-            .into_py_result(py);
-        }
-    };
+    let tex =
+        texture_arg(["texture", "uv", "uv_triangles"], &texture, &uv, &uv_triangles).into_py_result(py)?;
+    let blend = texture_arg(
+        ["texture_b", "uv_b", "uv_triangles_b"],
+        &texture_b,
+        &uv_b,
+        &uv_triangles_b,
+    )
+    .into_py_result(py)?
+    .map(|texture| Blend { texture, t });
     let camera = Camera {
         rotation,
         translation,
@@ -177,6 +113,45 @@ fn render_mesh<'py>(
 }
 
 /// Adds the renderer's bindings to `facers._core`.
+/// One texture argument set (image, uv and optional per-corner indices, named by `names`),
+/// shape-checked; `None` when none is given. Any of them without the others is an error.
+fn texture_arg<'a>(
+    names: [&'static str; 3],
+    texture: &'a Option<PyReadonlyArray3<'_, u8>>,
+    uv: &'a Option<PyReadonlyArray2<'_, f32>>,
+    uv_triangles: &'a Option<PyReadonlyArray2<'_, u32>>,
+) -> crate::Result<Option<Texture<'a>>> {
+    let [tex_name, uv_name, ut_name] = names;
+    let (img, uv) = match (texture, uv) {
+        (Some(img), Some(uv)) => (img, uv),
+        (None, None) if uv_triangles.is_none() => return Ok(None),
+        (Some(_), None) => {
+            return Err(crate::CoreError::value(
+                uv_name,
+                "a texture needs texture coordinates",
+            ));
+        }
+        (None, _) => {
+            return Err(crate::CoreError::value(
+                tex_name,
+                "texture coordinates were given without a texture",
+            ));
+        }
+    };
+    let (data, shape) = slice(tex_name, img, &[None, None, None], "(H, W, C)")?;
+    let image = ImageRef::new(tex_name, data, shape[0], shape[1], shape[2])?;
+    let (uv, _) = slice(uv_name, uv, &[None, Some(2)], "(M, 2)")?;
+    let uv_triangles = match uv_triangles {
+        Some(a) => Some(slice(ut_name, a, &[None, Some(3)], "(T, 3)")?.0),
+        None => None,
+    };
+    Ok(Some(Texture {
+        image,
+        uv,
+        uv_triangles,
+    }))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render_mesh, m)?)?;
     m.add("RENDER_MAX_SIDE", render::MAX_SIDE)?;
