@@ -6,10 +6,10 @@ with the automatic keypoints, and with its true keypoints given as user keypoint
 which separates the fit from the keypoint detection. Per mode it prints
 
 - the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
-  landmarks=False, silhouettes=False``), against the subject's true vertices read back through
-  the fit's own projections (:func:`facers.customize.subject_truth`; the fit keeps the generic
-  head's units), their ratio (target ≤ 30 %) and the fit's error as % of the head height
-  (target ≤ 1 %);
+  landmarks=False, silhouettes=False, ears=False``), against the subject's true vertices read
+  back through the fit's own projections (:func:`facers.customize.subject_truth`; the fit
+  keeps the generic head's units), their ratio (target ≤ 30 %) and the fit's error as % of
+  the head height (target ≤ 1 %);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
   photos; each line in the views where it is a contour: front lines in the front photo, side
   lines in the side photos, x ≥ 0 vertices in ``left`` and x < 0 in ``right``; target ≤ 2 px).
@@ -80,7 +80,9 @@ def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
     t0 = time.perf_counter()
     fit = customize(*photos, keypoints=keypoints)
     dt = time.perf_counter() - t0
-    eq1 = customize(*photos, keypoints=keypoints, snakes=False, landmarks=False, silhouettes=False)
+    eq1 = customize(
+        *photos, keypoints=keypoints, snakes=False, landmarks=False, silhouettes=False, ears=False
+    )
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))

@@ -51,7 +51,7 @@ def face(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
 def eq1(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
     return customize(
         subject.front, subject.left, subject.right, keypoints=keypoints, snakes=False,
-        landmarks=False, silhouettes=False,
+        landmarks=False, silhouettes=False, ears=False,
     )  # fmt: skip
 
 

@@ -434,8 +434,9 @@ def test_morph_texture_at_half_matches_the_per_pixel_reference(
     assert a.texture is not None and b.texture is not None
     direct = facers.morph_texture(a.texture, a.uv, b.texture, b.uv, corners, 0.5)
     np.testing.assert_array_equal(direct, m.texture)
-    # Interpolated size, rounded half up (t = 0.5 between 357 and 371 columns: 364).
-    assert m.texture.shape[1] == round(0.5 * a.texture.shape[1] + 0.5 * b.texture.shape[1])
+    # Interpolated size, rounded half up (Python's round() rounds half to even).
+    half_up = int(np.floor(0.5 * a.texture.shape[1] + 0.5 * b.texture.shape[1] + 0.5))
+    assert m.texture.shape[1] == half_up
 
 
 def test_morph_texture_leaves_no_holes_along_shared_edges(

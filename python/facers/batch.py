@@ -14,6 +14,7 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
             fix_orientation     bool, false         mirror/swap side photos facing wrongly
             snake_lines         list of str, null   feature lines fitted by snakes (none)
             silhouettes         bool, true          false: no silhouette constraints
+            ears                bool, true          false: no ear registration
             sigma               number, null        σ of eq. 3 (model units)
             texture             bool, true          false: no texture mosaic (SPEC §2)
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
@@ -286,6 +287,7 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "fix_orientation": (_boolean, False),
             "snake_lines": (_nullable(_names), None),
             "silhouettes": (_boolean, True),
+            "ears": (_boolean, True),
             "sigma": (_nullable(_positive), None),
             "texture": (_boolean, True),
             "output": (_path(".face"), "{id}.face"),
@@ -570,7 +572,7 @@ def _execute(task: _Task) -> None:
         run_fit(
             inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
             fix_orientation=f["fix_orientation"], sigma=f["sigma"],
-            snake_lines=f["snake_lines"], silhouettes=f["silhouettes"],
+            snake_lines=f["snake_lines"], silhouettes=f["silhouettes"], ears=f["ears"],
             texture=f["texture"],
         )  # fmt: skip
     elif task.kind == "render":

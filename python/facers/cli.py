@@ -168,6 +168,7 @@ def run_fit(
     fix_orientation: bool = False,
     snake_lines: Sequence[str] | None = None,
     silhouettes: bool = True,
+    ears: bool = True,
     sigma: float | None = None,
     texture: bool = True,
 ) -> tuple[Face, dict[str, Path]]:
@@ -198,7 +199,7 @@ def run_fit(
     }
     face = customize(
         photos["front"], photos["left"], photos["right"], keypoints=keypoints,
-        fix_orientation=fix_orientation, sigma=sigma, silhouettes=silhouettes,
+        fix_orientation=fix_orientation, sigma=sigma, silhouettes=silhouettes, ears=ears,
         snake_lines=None if snake_lines is None else tuple(snake_lines),
     )  # fmt: skip
     if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
@@ -239,7 +240,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         args.front, args.left, args.right, args.output, keypoints=args.keypoints,
         fix_orientation=args.fix_orientation, sigma=args.sigma,
         snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
-        texture=not args.no_texture,
+        ears=not args.no_ears, texture=not args.no_texture,
     )  # fmt: skip
     dt = time.perf_counter() - t0
     res = [
@@ -252,6 +253,15 @@ def cmd_fit(args: argparse.Namespace) -> int:
     sil = face.report.get("silhouette_constraints", {})
     if sil:
         print("  silhouette constraints: " + ", ".join(f"{v} {n}" for v, n in sil.items()))
+    for view, ear in face.report.get("ears", {}).items():
+        if ear.get("used"):
+            dx, dy = ear["shift_px"]
+            print(
+                f"  {view} ear: moved ({dx:+.1f}, {dy:+.1f}) px, scaled {ear['scale']:.2f} "
+                f"(correlation {ear['score']:.2f})"
+            )
+        else:
+            print(f"  {view} ear: not registered ({ear.get('skipped', 'no match')})")
     if res:
         print(f"  snake residual (mean over {len(res)} lines): {sum(res) / len(res):.2f} px")
     rms = ", ".join(f"{v} {e:.1f} px" for v, e in face.report["alignment_rms_px"].items())
@@ -421,6 +431,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-silhouettes", action="store_true",
         help="do not constrain the fit by the photos' silhouettes",
     )  # fmt: skip
+    p.add_argument(
+        "--no-ears", action="store_true",
+        help="do not register the ears in the profile photos (they keep eq. 1's place)",
+    )  # fmt: skip
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
     p.add_argument(
         "--no-texture", action="store_true",
@@ -487,7 +501,8 @@ def build_parser() -> argparse.ArgumentParser:
         "a job failed or a line was bad.",
         epilog="""jobs (fields: type, default; * required):
   fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
-          (false), snake_lines (list, null), silhouettes (true), sigma (null), texture (true),
+          (false), snake_lines (list, null), silhouettes (true), ears (true), sigma (null),
+          texture (true),
           output ("<id>.face"; the overlays, <stem>.report.json and <stem>.texture.png
           beside it, as facers fit writes)
   morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),

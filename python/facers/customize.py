@@ -4,6 +4,13 @@ The pipeline, as data flowing through the stages (each a module of its own):
 
 1. :func:`facers.normalize.normalize` — keypoints (automatic, or the user's), normalized photos
    of one size, the person's measures l_x, l_y, l_z in normalized pixels (§1.1).
+1b. **Pose** (``pose``, :func:`_side_pitch`): people hold their heads pitched differently from
+   the generic head — 4–14° on the FRLL profiles (the rotation that takes the generic's nose
+   tip, chin and outer eye corner onto the photo's, the same in both profiles). The mean of the
+   two profiles' pitch, when at least :data:`PITCH_MIN_DEG`, rotates the generic head (rig and
+   all, :func:`_pitched`) before everything below, so the fitted face keeps the photos' pose
+   and ``render(face, view=...)`` still shows what each camera saw. Measured on FRLL: the
+   profile line's error 3.7 → 2.8 % of the head height.
 2. Generic measures (:func:`generic_measures`): L_x, the generic head's cheek width measured as
    :mod:`facers.normalize` measures l_x (at the row of the cheek keypoints, the skin only: ears and
    eyeballs excluded, the front half of the head); L_y head top to chin; L_z nose tip to back of
@@ -47,6 +54,14 @@ The pipeline, as data flowing through the stages (each a module of its own):
    top was bounded by proportions (hair), the back of the head where its depth was. This
    replaces the profile snake: it measures the same contour against the exact mask, not the
    image's edges (measured below).
+5c. **Ears** (``ears``, :mod:`facers.ears`): no silhouette shows where an ear sits along the
+   head, and on real faces the generic ear lands 7–15 % of the head height in front of the
+   person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
+   registered to the photo (scale and shift, by normalized cross-correlation of orientation
+   fields); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
+   and z to where the match puts it. A weak match (hair over the ear) is skipped and reported
+   (``report["ears"]``). Measured at 1024², 20 synthetic subjects, true keypoints: the fit's
+   vertex error went from 0.72 to 0.43 of eq. 1's alone (the ears were half of what was left).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
@@ -112,6 +127,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
+from .ears import EAR_MIN_SCORE, EarMatch, register_ear
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
 from .normalize import (
@@ -129,7 +145,9 @@ __all__ = [
     "FACE_FORMAT",
     "FACE_VERSION",
     "FACE_VERSIONS_READ",
+    "KEYPOINT_MOVE_RATIO",
     "MAX_MOVE_RATIO",
+    "PITCH_MIN_DEG",
     "SNAKE_LINES",
     "Face",
     "Projection",
@@ -148,6 +166,23 @@ FACE_VERSIONS_READ = (1, 2)
 
 #: A snake point moving more than this fraction of the head height (pixels) is rejected.
 MAX_MOVE_RATIO = 0.04
+
+#: A detected keypoint farther than this fraction of the head height (pixels) from its aligned
+#: landmark is rejected as a detection gone astray (also the inlier bound of the alignment).
+#: 0.04 rejected the FRLL subjects' correct outer eye and mouth corners, which lie up to 0.1
+#: from the generic's: landmarks 7.9 % IOD off against 4.7 % with 0.1.
+KEYPOINT_MOVE_RATIO = 0.1
+
+#: The farthest a silhouette match may be from the mesh's outline (fraction of the head
+#: height). 0.1 measured better on FRLL (profile 2.15 % against 2.9 %) but worse on synthetic
+#: subjects (0.49 of eq. 1's error against 0.42: matches on neighbouring bends).
+SILHOUETTE_REACH_RATIO = 0.04
+
+#: While a profile view has fewer silhouette constraints than this (the generic outline far
+#: from the photo's: 3–16 on the FRLL profiles after one pass, 200–290 on synthetic subjects),
+#: the outline is matched again from the current fit, up to :data:`SILHOUETTE_MAX_PASSES`.
+SILHOUETTE_SPARSE = 60
+SILHOUETTE_MAX_PASSES = 3
 
 #: Margin (fraction of head height, pixels) of a snake's force field around its start: the
 #: farthest an edge may be found.
@@ -171,6 +206,21 @@ SILHOUETTE_DOMINANCE = 1.5
 #: the neck). Dominance 2.5 with it: 0.759, 0.723; 0.811; 1.0 alone 0.802 on 0–4. One match
 #: per cell: 0.006 × head height 0.897, 0.02 × 0.808 (0.786 at 0.012) on 0–4.
 SILHOUETTE_COS = 0.97
+
+#: Ear registration (step 5c, :mod:`facers.ears`): the farthest shift searched, as a fraction of
+#: the head height (pixels); FRLL's ears are up to 0.16 behind the generic one after eq. 1.
+EAR_REACH_RATIO = 0.2
+
+#: Gaussian σ of the ear's orientation fields, fraction of the head height (3.5 px at 1024²).
+EAR_BLUR_RATIO = 0.004
+
+#: Every this-many-th vertex of an ear line takes the ear's registration as its constraint.
+EAR_LINE_STEP = 3
+
+#: The profile photos' pitch against the generic head's pose (:func:`_side_pitch`, the mean of
+#: the two views) is applied when it is at least this many degrees: below it is within what
+#: the faces' shapes alone give (0.2–1.6° on synthetic subjects, whose pose is the generic's).
+PITCH_MIN_DEG = 3.0
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
 #: others): none. With the silhouette constraints and the kernel-only eq. 3 (defaults), at 1024²
@@ -220,16 +270,92 @@ ONLY_COL = {"back_of_head"}
 # Measures and projection
 
 
-def _skin(head: Head) -> NDArray[np.bool_]:
-    """Vertices of the mesh component holding the nose tip (the skin; not ears, eyeballs)."""
+def _component(head: Head, vertex: int) -> NDArray[np.bool_]:
+    """Vertices of the mesh component (connected by triangles) holding ``vertex``."""
     n = head.n_vertices
     t = head.triangles
     rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
     cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
-    out: NDArray[np.bool_] = labels == labels[head.landmarks["nose_tip"]]
+    out: NDArray[np.bool_] = labels == labels[vertex]
     return out
+
+
+def _skin(head: Head) -> NDArray[np.bool_]:
+    """Vertices of the mesh component holding the nose tip (the skin; not ears, eyeballs)."""
+    return _component(head, int(head.landmarks["nose_tip"]))
+
+
+def _ear_constraints(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized
+) -> tuple[NDArray[np.int64], NDArray[np.float64], EarMatch | None, str | None]:
+    """Step 5c for one side view: register the ear that view sees (:mod:`facers.ears`) and
+    turn the match into eq. 2 rows (y and z) for every :data:`EAR_LINE_STEP`-th vertex of its
+    ear line. Returns (ids, displacements, the match or None, why it is not used or None)."""
+    line = head.feature_lines["ear_L" if view == "left" else "ear_R"]
+    ear = np.flatnonzero(_component(head, int(line[0])))
+    pts = proj.normalized(view, v)
+    depth = (-1.0 if view == "left" else 1.0) * proj.scale * v[:, 0]
+    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    try:
+        match = register_ear(
+            norm.photos[view], pts, depth, head.triangles, ear, EAR_REACH_RATIO * norm.l_y,
+            blur=max(1.0, EAR_BLUR_RATIO * norm.l_y),
+        )  # fmt: skip
+    except InputError as exc:
+        return *empty, None, str(exc)
+    if match.score < EAR_MIN_SCORE:
+        return *empty, match, f"correlation {match.score:.2f} below {EAR_MIN_SCORE}"
+    ids = line[::EAR_LINE_STEP].astype(np.int64)
+    i, u = _constraint_rows(view, ids, match.apply(pts[ids]), v, proj)
+    return i, u, match, None
+
+
+def _side_pitch(head: Head, norm: Normalized, view: str) -> float | None:
+    """The head's pitch in one profile photo against the generic head's pose, degrees: the
+    rotation about the x axis (positive turns the nose up) that best takes the generic's nose
+    tip, chin and outer eye corner onto the photo's (2-D Procrustes in the photo's plane), or
+    None without those three keypoints (or with one from proportions)."""
+    kp = norm.normalized_keypoints[view]
+    names = {"nose_tip": "nose_tip", "chin": "chin", "eye_corner": f"eye_outer_{view[0].upper()}"}
+    if any(
+        k not in kp.points or kp.source.get(k) in ("anthropometric", "estimated") for k in names
+    ):
+        return None
+    photo = np.array([kp[k] for k in names], np.float64)
+    model = head.vertices[[head.landmarks[lm] for lm in names.values()]].astype(np.float64)
+    # The model's (y, z) as the view's image axes: left (col, row) ∝ (−z, −y), right (z, −y).
+    flat = np.stack([(-1.0 if view == "left" else 1.0) * model[:, 2], -model[:, 1]], axis=1)
+    a, b = photo - photo.mean(0), flat - flat.mean(0)
+    phi = math.degrees(math.atan2(float(np.sum(b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0])),
+                                  float(np.sum(a * b))))  # fmt: skip
+    # An image rotation by phi is a pitch of −phi in the left photo and +phi in the right one.
+    return -phi if view == "left" else phi
+
+
+def _pitched(head: Head, degrees: float) -> Head:
+    """The head rotated about the x axis through its bounding-box centre (positive: the nose
+    turns up), rig and all."""
+    t = math.radians(degrees)
+    c, s_ = math.cos(t), math.sin(t)
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
+    v = head.vertices.astype(np.float64)
+    centre = 0.5 * (v.min(0) + v.max(0))
+
+    def turn(p: Any) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = (np.asarray(p, np.float64) - centre) @ rot.T + centre
+        return out
+
+    specs = [
+        m._replace(skin=tuple(map(float, turn(m.skin))), bone=tuple(map(float, turn(m.bone))))  # type: ignore[arg-type]
+        for m in head.muscle_specs
+    ]
+    return Head(
+        turn(v).astype(np.float32), head.triangles, head.feature_lines, head.feature_line_views,
+        head.feature_line_closed, head.landmarks, specs,
+        Jaw(pivot=turn(head.jaw.pivot), weights=head.jaw.weights),
+    )  # fmt: skip
 
 
 def generic_measures(head: Head, cheek_fraction: float) -> tuple[float, float, float]:
@@ -1056,13 +1182,15 @@ def customize(
     head: Head | None = None,
     sigma: float | None = None,
     snakes: bool = True,
-    landmarks: bool | str = "user",
+    landmarks: bool | str = True,
     fix_orientation: bool = False,
     max_move: float | None = None,
     snake_lines: tuple[str, ...] | None = None,
     across_only: bool = True,
     silhouettes: bool = True,
     silhouette_passes: int = 1,
+    ears: bool = True,
+    pose: bool = True,
     affine: str = "none",
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
@@ -1088,31 +1216,40 @@ def customize(
         From each snake point keep only the component across the line (x or z where the line
         runs up and down in the photo, y where it runs across): a contour does not locate a
         point along itself.
-    landmarks : {"user", True, False}, default "user"
-        Let the keypoints constrain their landmarks (eq. 2, per component) too: only those the
-        user gave (default), every detected one as well (``True``), or none. Measured at 1024²
-        over 20 synthetic subjects (``benches/bench_customize.py``): with every keypoint given
-        by the user (true keypoints) the fit's vertex error is 0.72 of eq. 1's alone, with
-        automatic keypoints 0.81. ``True`` measured 0.833 against 0.804 on subjects 0–4 (the
-        detected outer eye corners of the synthetic faces are 0.18 IOD off: the painted lash
-        line), but better on the FRLL photos (``benches/eval_frll_fit.py``: the projected
-        landmarks 9.0 % IOD off against 11.7 %), so detected keypoints only align the head
-        (§1.3.2) by default; pass ``True`` for real photos until that is settled.
+    landmarks : {True, "user", False}, default True
+        Let the keypoints constrain their landmarks (eq. 2, per component) too: every one
+        (default; detected ones farther than :data:`KEYPOINT_MOVE_RATIO` × the head height from
+        their aligned landmark, or from proportions, are left out), only those the user gave
+        (``"user"``), or none. On the FRLL photos (``benches/eval_frll_fit.py``) the fitted
+        landmarks are then 4.7 % IOD from the hand-placed ones, against 11.2 % with
+        ``"user"``. On synthetic subjects the detected eye corners are the corners of the lid
+        opening, 0.2 IOD inside the generic head's eye-corner landmarks, so there ``"user"``
+        measured better (0.67 of eq. 1's error against 0.77, subjects 0–4 at 1024²).
     silhouettes : bool, default True
         Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
         step 5b).
     silhouette_passes : int, default 1
-        Match the outline this many times, each against the previous pass's fit (the rim
-        slides along the head as it changes); 2 and 3 passes measured 0.790 and 0.838 against
-        0.796 for 1 (subjects 0–4, 1024², true keypoints).
+        Match the outline at least this many times (more while a profile view is sparse,
+        :data:`SILHOUETTE_SPARSE`), each against the previous pass's fit (the rim
+        slides along the head as it changes); 2 and 3 passes measured 0.48 and 0.51 of eq. 1's
+        error against 0.42 for 1 (subjects 0–4, 1024², true keypoints), 3 passes 2.3 % of the
+        head height on the FRLL profiles against 2.9 % for 1.
+    ears : bool, default True
+        Register each ear in the profile photo that sees it (module docstring, step 5c) and
+        constrain the ear line's y and z by the match.
+    pose : bool, default True
+        Pitch the generic head to the person's pose in the profile photos first (module
+        docstring, step 1b) when that is at least :data:`PITCH_MIN_DEG`.
     affine : {"none", "least_squares", "exact"}, default "none"
         Eq. 3's affine part (:func:`facers.deform.deform`; module docstring, step 7).
     fix_orientation : bool, default False
         Mirror or swap side photos whose nose points the wrong way (else only warn).
     max_move : float, optional
-        Reject snake points that moved farther than this (normalized pixels), and keypoints this
-        far from their aligned landmark (also the inlier bound of the alignment); default
-        :data:`MAX_MOVE_RATIO` × the head height.
+        One bound for all three (normalized pixels): snake points that moved farther are
+        rejected (default :data:`MAX_MOVE_RATIO` × the head height), keypoints this far from
+        their aligned landmark too (also the alignment's inlier bound; default
+        :data:`KEYPOINT_MOVE_RATIO` × the head height), and silhouette matches farther away
+        (default :data:`SILHOUETTE_REACH_RATIO` × the head height).
 
     Returns
     -------
@@ -1131,6 +1268,11 @@ def customize(
     base = load_generic() if head is None else head
     norm = normalize(front, left, right, keypoints=keypoints, fix_orientation=fix_orientation)
     t_norm = time.perf_counter()
+    pitches = [p for p in (_side_pitch(base, norm, view) for view in VIEWS[1:]) if p is not None]
+    pitch = float(np.mean(pitches)) if pitches else 0.0
+    pitch_used = pose and abs(pitch) >= PITCH_MIN_DEG
+    if pitch_used:
+        base = _pitched(base, pitch)
     nf = norm.normalized_keypoints["front"]
     top_r, chin_r = nf["head_top"][1], nf["chin"][1]
     cheek_r = 0.5 * (nf["left_cheek"][1] + nf["right_cheek"][1])
@@ -1142,7 +1284,9 @@ def customize(
     centre = 0.5 * (v0.min(0) + v0.max(0))
     v1 = centre + global_transform(v0, big, small, origin=centre).astype(np.float64)  # eq. 1
     limit = (MAX_MOVE_RATIO * norm.l_y) if max_move is None else float(max_move)
-    proj, align_rms = _align(v1, base, norm, s, limit)
+    kp_limit = (KEYPOINT_MOVE_RATIO * norm.l_y) if max_move is None else float(max_move)
+    sil_limit = (SILHOUETTE_REACH_RATIO * norm.l_y) if max_move is None else float(max_move)
+    proj, align_rms = _align(v1, base, norm, s, kp_limit)
     margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
     id_parts: list[NDArray[np.int64]] = []
     u_parts: list[NDArray[np.float64]] = []
@@ -1188,9 +1332,18 @@ def customize(
     rejected: list[str] = []
     if landmarks:
         user_only = landmarks == "user"
-        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, limit, user_only)
+        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, kp_limit, user_only)
         id_parts.append(kid)
         u_parts.append(ku)
+    ears_report: dict[str, dict[str, Any]] = {}
+    if ears:
+        for view in VIEWS[1:]:
+            eid, eu, match, why = _ear_constraints(view, base, v1, proj, norm)
+            id_parts.append(eid)
+            u_parts.append(eu)
+            ears_report[view] = {**(match.to_json() if match else {"used": False})}
+            if why:
+                ears_report[view]["skipped"] = why
     t_snake = time.perf_counter()
 
     def interpolate(ids_all: NDArray[np.int64], u_all: NDArray[np.float64]) -> NDArray[np.float32]:
@@ -1213,23 +1366,32 @@ def customize(
         return np.concatenate(parts) if parts else np.zeros(empty)
 
     sil_report: dict[str, int] = {}
+    passes = 0
     v2 = interpolate(stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)))
     if silhouettes:
         masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
-        for _ in range(max(1, int(silhouette_passes))):
+        while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
             # the head as it changes), as displacements from eq. 1's mesh.
             cur = v2.astype(np.float64)
             sil_ids: list[NDArray[np.int64]] = []
             sil_u: list[NDArray[np.float64]] = []
             for view in VIEWS:
-                sid, su = _silhouette_constraints(view, base, cur, proj, norm, limit, masks[view])
+                sid, su = _silhouette_constraints(
+                    view, base, cur, proj, norm, sil_limit, masks[view]
+                )
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))
                 sil_report[view] = len(sid)
             v2 = interpolate(
                 stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
             )
+            passes += 1
+            sparse = min(sil_report[view] for view in VIEWS[1:]) < SILHOUETTE_SPARSE
+            if passes >= max(1, int(silhouette_passes)) and not (
+                sparse and passes < SILHOUETTE_MAX_PASSES
+            ):
+                break
     t_sil = time.perf_counter()
     report = {
         "lines": lines_report,
@@ -1237,6 +1399,9 @@ def customize(
         "keypoint_constraints": used,
         "keypoints_rejected": rejected,
         "silhouette_constraints": sil_report,
+        "silhouette_passes": passes,
+        "ears": ears_report,
+        "pitch_deg": {"measured": pitch, "applied": pitch if pitch_used else 0.0},
         "alignment_rms_px": align_rms,
         "normalization": list(norm.report),
         "measures": {

@@ -1,0 +1,182 @@
+"""Ear registration in a profile photo (step 5c of :mod:`facers.customize`).
+
+An ear is not a silhouette in any of the three photos, and its snake finds the helix and the
+concha alike (:data:`facers.customize.SNAKE_LINES`), so the generic ear would stay where eq. 1
+and the alignment put it: on real faces 50–110 px (7–15 % of the head height) in front of the
+person's ear in a profile photo at 1350². Instead the mesh's ear is registered as a picture:
+
+1. The aligned mesh is rendered (grey, Lambert-shaded, :func:`facers.render`) into the photo's
+   frame around the ear, so the template has the ear's folds where the mesh has them.
+2. Both images become an **orientation field**: the smoothed gradient (g_x, g_y) as its
+   doubled-angle vector (g_x² − g_y², 2·g_x·g_y) / |g|. Edges count by their strength and
+   direction, not by their polarity, which depends on the light (a fold lit from the front in
+   one image is dark in the other).
+3. The template, scaled about its centre by each of :data:`EAR_SCALES`, is matched over
+   translations up to ``reach`` pixels by normalized cross-correlation
+   (:func:`cv2.matchTemplate`, both channels); the best peak is refined to sub-pixel by a
+   parabola through its neighbours.
+
+The result (:class:`EarMatch`) is a similarity in the photo's plane (scale about the ear's
+centre and a shift); :func:`facers.customize.customize` turns it into eq. 2 displacements (y
+and z) of the ear line's vertices, which eq. 3 spreads to the ear and the skin around it.
+A match whose correlation is below :data:`EAR_MIN_SCORE` is not used (hair over the ear, a
+blurred photo) and is reported as such.
+
+Measured at 1024² on synthetic subjects 0–3 (true keypoints): the found shift is within 1 px
+and the scale within 0.03 of the truth (correlation 0.5–0.9). On the FRLL profiles the peaks
+are 0.25–0.35 and land on the ears (overlays looked at); scales beyond 0.88–1.16 were tried
+and rejected: at 0.8 the template locks onto the antihelix inside a larger ear.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import InputError
+from .render import Camera, render
+
+__all__ = ["EAR_MIN_SCORE", "EAR_SCALES", "EarMatch", "orientation_field", "register_ear"]
+
+#: Scales of the generic ear (about its centre, in the photo's plane) that are tried. Adult ear
+#: length varies by about ±10 % against head height; eq. 1 already scaled the head.
+EAR_SCALES: tuple[float, ...] = (0.88, 0.92, 0.96, 1.0, 1.04, 1.08, 1.12, 1.16)
+
+#: Matches with a lower normalized cross-correlation are not used.
+EAR_MIN_SCORE = 0.2
+
+#: The template is the ear's bounding box grown by this fraction on every side.
+TEMPLATE_MARGIN = 0.15
+
+
+@dataclass(frozen=True)
+class EarMatch:
+    """The similarity that takes the mesh's ear onto the photo's, in pixels of the photo.
+
+    ``centre`` is the (col, row) the scale is about (the mesh ear's box centre); a point ``q``
+    of the mesh's ear maps to ``centre + scale·(q − centre) + shift``. ``score`` is the peak
+    normalized cross-correlation in [−1, 1]."""
+
+    centre: tuple[float, float]
+    scale: float
+    shift: tuple[float, float]
+    score: float
+
+    def apply(self, points: Any) -> NDArray[np.float64]:
+        """(n, 2) pixel points of the mesh's ear → where the photo shows them."""
+        q = np.asarray(points, np.float64).reshape(-1, 2)
+        c = np.asarray(self.centre)
+        out: NDArray[np.float64] = c + self.scale * (q - c) + np.asarray(self.shift)
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "score": round(float(self.score), 4), "scale": round(float(self.scale), 4),
+            "shift_px": [round(float(self.shift[0]), 2), round(float(self.shift[1]), 2)],
+            "used": self.score >= EAR_MIN_SCORE,
+        }  # fmt: skip
+
+
+def orientation_field(image: NDArray[np.uint8], blur: float) -> NDArray[np.float32]:
+    """(H, W, 2) float32 doubled-angle gradient field of an RGB or grey uint8 image, smoothed
+    by a Gaussian of ``blur`` pixels first (module docstring, step 2)."""
+    grey = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    g = cv2.GaussianBlur(grey.astype(np.float32), (0, 0), blur)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1)
+    norm = np.hypot(gx, gy) + 1e-3
+    return np.dstack([(gx * gx - gy * gy) / norm, 2.0 * gx * gy / norm]).astype(np.float32)
+
+
+def _peak_offset(res: NDArray[np.float32], x: int, y: int) -> tuple[float, float]:
+    """Sub-pixel offset of a correlation peak: a parabola through it and its neighbours."""
+
+    def vertex(a: float, b: float, c: float) -> float:
+        den = a - 2.0 * b + c
+        return 0.0 if den >= 0 else float(np.clip(0.5 * (a - c) / den, -0.5, 0.5))
+
+    h, w = res.shape
+    dx = vertex(res[y, x - 1], res[y, x], res[y, x + 1]) if 0 < x < w - 1 else 0.0
+    dy = vertex(res[y - 1, x], res[y, x], res[y + 1, x]) if 0 < y < h - 1 else 0.0
+    return dx, dy
+
+
+def register_ear(
+    photo: NDArray[np.uint8],
+    points: NDArray[np.float64],
+    depth: NDArray[np.float64],
+    triangles: NDArray[np.int64],
+    ear: NDArray[np.int64],
+    reach: float,
+    *,
+    scales: tuple[float, ...] = EAR_SCALES,
+    blur: float = 2.0,
+) -> EarMatch:
+    """Register a mesh's ear in a photo (module docstring).
+
+    Parameters
+    ----------
+    photo : (H, W, 3) uint8
+        The profile photo (normalized, as the projection maps into it).
+    points : (N, 2) float64
+        Every mesh vertex projected into ``photo`` (col, row).
+    depth : (N,) float64
+        Each vertex's distance from the camera along its axis, in pixels (larger is farther).
+    triangles : (T, 3) int
+        The mesh's triangles.
+    ear : (m,) int
+        The ear's vertices (its mesh component).
+    reach : float
+        Largest shift searched, pixels (per axis).
+    scales : tuple of float
+        Template scales tried.
+    blur : float
+        Gaussian σ (pixels) before the gradients.
+    """
+    if len(ear) < 3:
+        raise InputError("ear: expected at least 3 vertices")
+    h, w = photo.shape[:2]
+    q = points[ear]
+    lo, hi = q.min(0), q.max(0)
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo) * (1.0 + 2.0 * TEMPLATE_MARGIN)
+    r = int(np.ceil(reach))
+    # The window searched: the largest template box plus the reach, clipped to the photo.
+    big = half * max(scales) + r + 2
+    x0, y0 = (int(v) for v in np.floor(np.maximum(centre - big, 0)))
+    x1, y1 = int(np.ceil(min(centre[0] + big[0], w))), int(np.ceil(min(centre[1] + big[1], h)))
+    tw, th = (round(2 * float(v)) for v in half)
+    if x1 - x0 <= tw * max(scales) or y1 - y0 <= th * max(scales) or tw < 8 or th < 8:
+        raise InputError("ear: its projection is too small or too close to the photo's edge")
+    # Render the mesh into the template's box: pixel-frame vertices, identity camera.
+    tx0, ty0 = centre[0] - 0.5 * tw, centre[1] - 0.5 * th
+    verts = np.column_stack([points[:, 0] - tx0, points[:, 1] - ty0, depth - depth.min() + 1.0])
+    cam = Camera(
+        rotation=np.eye(3), translation=np.zeros(3), focal=1.0, principal=np.zeros(2),
+        width=tw, height=th,
+    )  # fmt: skip
+    shaded = render(verts.astype(np.float32), triangles, camera=cam, background=(0, 0, 0))
+    template = orientation_field(shaded, blur)
+    window = orientation_field(photo[y0:y1, x0:x1], blur)
+    best = (-2.0, 1.0, 0.0, 0.0)
+    for sc in scales:
+        sw, sh = round(tw * sc), round(th * sc)
+        tpl = cv2.resize(template, (sw, sh), interpolation=cv2.INTER_LINEAR)
+        res = np.asarray(cv2.matchTemplate(window, tpl, cv2.TM_CCOEFF_NORMED), np.float32)
+        _, peak, _, (px, py) = cv2.minMaxLoc(res)
+        if not np.isfinite(peak) or peak <= best[0]:  # a flat window has no correlation
+            continue
+        dx, dy = _peak_offset(res, px, py)
+        # The scaled template's centre in the photo, against the mesh ear's centre.
+        cx = x0 + px + dx + 0.5 * sw
+        cy = y0 + py + dy + 0.5 * sh
+        best = (float(peak), sw / tw, cx - centre[0], cy - centre[1])
+    score, scale, sx, sy = best
+    # A peak at the edge of the reach is no peak: the ear is farther than searched.
+    if max(abs(sx), abs(sy)) > reach:
+        score = min(score, -1.0)
+    return EarMatch((float(centre[0]), float(centre[1])), float(scale), (sx, sy), score)
