@@ -19,19 +19,22 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024², the machine shared with other jobs, so the times are high; the
-whole ``facers fit`` process took 4.0 s):
+Measured (20 seeds, 1024²; the machine shared with other jobs, so the times are high; the
+whole ``facers fit`` process took 6.0 s under that load):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          81.1 %     1.22 %              7.19 (9.68)                     2.6 s
-true               72.3 %     0.57 %              3.09 (5.27)                     1.8 s
+automatic          83.3 %     1.20 %              6.18 (9.60)                     1.9 s
+true               43.5 %     0.33 %              1.82 (5.36)                     1.6 s
 =================  =========  ==================  ==============================  ===========
 
-Before the silhouette constraints, the kernel-only eq. 3, the side photos' shared row offset
-and the pupil detection of this version: automatic 93.5 %, 3.9 %, 17 px; true 96.9 %, 0.77 %,
-4.8 px.
+The ear registration took the true-keypoint figure from 72 % to 43 % (0.57 % → 0.33 %, 3.1 →
+1.8 px). Automatic keypoints measured 75.7 % with ``landmarks="user"``; the default
+``landmarks=True`` costs the synthetic subjects 8 points (their detected eye corners are the lid
+opening's, 0.2 IOD inside the generic head's landmarks) and gains the FRLL photos 6.5 points of
+IOD (``benches/eval_frll_fit.py``). Earlier versions: 81 % / 72 % (before the ears), 93.5 % /
+97 % (before the silhouette constraints).
 """
 
 from __future__ import annotations

@@ -13,11 +13,12 @@ Exit status 1 when a threshold is missed or a fit fails.
 
 Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
 
-Measured on the four FRLL subjects (both thresholds missed): landmarks 11.7 % IOD (the outer eye
-and mouth corners worst, 14–34 %: the generic head's eyes and mouth are wider than these
-people's and the detected keypoints only align the head by default), profile 3.51 % of the
-head height; with ``--option landmarks=True`` 9.0 % and 3.78 %. Before this version's
-silhouettes and kernel-only eq. 3: 10.8 % and 3.22 %.
+Measured on the four FRLL subjects: landmarks 4.7 % IOD (threshold met; worst the mouth corners
+and chin of 037, 10–17 %), profile 2.40 % of the head height (missed; 037 3.2–3.3 %, the others
+1.7–2.7 %). What did it, from 10.9 % and 3.31 %: the head pitched to the profiles' pose (4–14°
+here), the ears registered, the detected keypoints constraining their landmarks (with a 0.1
+head-height bound: the outer eye and mouth corners lie up to that far from the generic's) and
+the sparse profiles' silhouettes matched with a wider reach.
 """
 
 from __future__ import annotations

@@ -148,17 +148,17 @@ def test_silhouettes_help(
 
 def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
     fit_err = _rms(face.vertices, subject_truth(face, subject))
-    # measured 0.77 of eq. 1's error (subject 3, 512², true keypoints; 0.72 over 20 subjects at
+    # measured 0.60 of eq. 1's error (subject 3, 512², true keypoints; 0.43 over 20 subjects at
     # 1024² in benches/bench_customize.py)
-    assert fit_err < 0.85 * _rms(eq1.vertices, subject_truth(eq1, subject))
+    assert fit_err < 0.7 * _rms(eq1.vertices, subject_truth(eq1, subject))
 
 
 @pytest.mark.xfail(
-    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 72 % with true keypoints, "
-    "81 % automatic (20 subjects, 1024²); about half the error left is the ears (their depth and "
-    "height, seen by no silhouette; ear snakes and outline matching find the concha and the "
-    "hairline), the rest what no view observes (cheek depth, y inside the face: the front lines' "
-    "snakes settle on painted edges); see SNAKE_LINES, benches/bench_customize.py",
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 43 % with true keypoints, "
+    "83 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
+    "the sides and back of the head and the neck, the cheeks' depth) and, automatically, the "
+    "detected eye corners (the lid opening's, 0.2 IOD inside the generic's landmarks); see "
+    "benches/bench_customize.py",
     strict=True,  # when the target is met this fails: then remove the marker
 )
 def test_fit_meets_the_issue_target(

@@ -184,6 +184,12 @@ SILHOUETTE_REACH_RATIO = 0.04
 SILHOUETTE_SPARSE = 60
 SILHOUETTE_MAX_PASSES = 3
 
+#: A sparse profile view is matched with this reach instead (fraction of the head height)...
+SILHOUETTE_WIDE_REACH_RATIO = 0.1
+
+#: ... and this (dominance, cosine) instead of :data:`SILHOUETTE_DOMINANCE`, :data:`SILHOUETTE_COS`.
+SILHOUETTE_RELAXED = (1.0, 0.9)
+
 #: Margin (fraction of head height, pixels) of a snake's force field around its start: the
 #: farthest an edge may be found.
 FORCE_MARGIN_RATIO = 0.04
@@ -713,6 +719,8 @@ def _silhouette_rows(
     limit: float,
     keep_rows: tuple[float, float],
     cell: float,
+    dominance: float = SILHOUETTE_DOMINANCE,
+    min_cos: float = SILHOUETTE_COS,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette.
 
@@ -778,10 +786,10 @@ def _silhouette_rows(
         i = int(ids[j])
         c, r = float(p[i, 0]), float(p[i, 1])
         n_mesh = np.array([nx[j], ny[j]]) / norm[j]
-        if abs(n_mesh[0]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[1]):
+        if abs(n_mesh[0]) >= dominance * abs(n_mesh[1]):
             hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, reach)
             at = (hit, r)
-        elif abs(n_mesh[1]) >= SILHOUETTE_DOMINANCE * abs(n_mesh[0]):
+        elif abs(n_mesh[1]) > dominance * abs(n_mesh[0]):
             hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, reach)
             at = (c, hit)
         else:  # a corner of the outline: no direction to match along
@@ -792,7 +800,7 @@ def _silhouette_rows(
         ci = min(max(round(at[0]), 0), w - 1)
         ri = min(max(round(at[1]), 0), h - 1)
         n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
-        if float(n_img @ n_mesh) < SILHOUETTE_COS * float(np.hypot(*n_img)):
+        if float(n_img @ n_mesh) < min_cos * float(np.hypot(*n_img)):
             continue
         out_ids.append(i)
         fitted.append(at)
@@ -822,8 +830,10 @@ def _silhouette_constraints(
     norm: Normalized,
     limit: float,
     mask: NDArray[np.bool_] | None = None,
+    relaxed: bool = False,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """:func:`_silhouette_rows` for one view, with the parts of the photo's silhouette that are
+    """:func:`_silhouette_rows` for one view (with :data:`SILHOUETTE_RELAXED`'s dominance and
+    normal test when ``relaxed``), with the parts of the photo's silhouette that are
     not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
     above the eyes where the view's head top was bounded by proportions (hair hides the skull:
     ``"anthropometric"`` source), and behind the ear above the chin where the back of the head
@@ -839,6 +849,7 @@ def _silhouette_constraints(
     ids, u = _silhouette_rows(
         view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
         SILHOUETTE_CELL_RATIO * norm.l_y,
+        *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
     )  # fmt: skip
     if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
         pts = proj.normalized(view, v[ids])
@@ -1380,6 +1391,12 @@ def customize(
                 sid, su = _silhouette_constraints(
                     view, base, cur, proj, norm, sil_limit, masks[view]
                 )
+                if view != "front" and len(sid) < SILHOUETTE_SPARSE and max_move is None:
+                    # The generic outline is far from the photo's: look farther.
+                    wide = SILHOUETTE_WIDE_REACH_RATIO * norm.l_y
+                    sid, su = _silhouette_constraints(
+                        view, base, cur, proj, norm, wide, masks[view], relaxed=True
+                    )
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))
                 sil_report[view] = len(sid)
