@@ -26,7 +26,8 @@ A photo goes through four steps here, each usable on its own:
      foreground, so the silhouette's run alone put the FRLL cheeks up to 0.3 IOD out), taken
      from the silhouette's run through the face where that ends there too, else the strongest
      vertical edge 0.7–1.3 IOD from the midline. Measured on FRLL: the front render's PSNR
-     inside the fitted silhouette 12.8 → 17.0 dB (025), 13.9 → 19.3 dB (001). A face rolled by more than :data:`ROLL_LEVEL_DEG` is levelled first.
+     inside the fitted silhouette 12.8 → 17.0 dB (025), 13.9 → 19.3 dB (001). A face rolled
+     by more than :data:`ROLL_LEVEL_DEG` is levelled first.
    - side: the profile silhouette. The side whose contour is bumpier over the middle of the head
      is the face (:func:`facing`). The nose tip is the most protruding face-side point between 30 %
      and 90 % of the way from the silhouette top to the neck (its narrowest row); the chin
@@ -906,14 +907,14 @@ def _detect_front(
     grad = np.abs(np.gradient(_smooth1(band.astype(np.float64), 0.01 * iod)))
     cheeks: list[tuple[int, str]] = []
     for sign, end in zip((-1, 1), ends, strict=True):
-        skin = _skin_end(lab, row, mid, sign, iod, end)
+        skin_c = _skin_end(lab, row, mid, sign, iod, end)
         if 0.62 * iod <= abs(end - mid) <= 1.05 * iod and (
-            skin is None or abs(skin - end) <= SKIN_END_TOLERANCE * iod
+            skin_c is None or abs(skin_c - end) <= SKIN_END_TOLERANCE * iod
         ):
             cheeks.append((end, "silhouette"))
             continue
-        if skin is not None and 0.62 * iod <= abs(skin - mid) <= 1.05 * iod:
-            cheeks.append((skin, "detected"))
+        if skin_c is not None and 0.62 * iod <= abs(skin_c - mid) <= 1.05 * iod:
+            cheeks.append((skin_c, "detected"))
             continue
         near, far = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
         a0, a1 = max(0, min(near, far)), min(w, max(near, far) + 1)
