@@ -721,8 +721,10 @@ def _silhouette_rows(
     cell: float,
     dominance: float = SILHOUETTE_DOMINANCE,
     min_cos: float = SILHOUETTE_COS,
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette.
+    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
+    (``normals``: :func:`_mask_normals` of ``mask``, computed when not given).
 
     The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
     is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
@@ -745,9 +747,14 @@ def _silhouette_rows(
     normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
     towards = {"front": (0.0, 0.0, 1.0), "left": (1.0, 0.0, 0.0), "right": (-1.0, 0.0, 0.0)}
     facing = normal @ np.array(towards[view]) > 0
+    # The mesh's outline is rasterized in its bounding box (plus the blur's reach) only.
+    lo = np.floor(p[sel].min(0)).astype(np.int64) - 8
+    hi = np.ceil(p[sel].max(0)).astype(np.int64) + 9
+    x0, y0 = int(max(lo[0], 0)), int(max(lo[1], 0))
+    x1, y1 = int(min(max(hi[0], x0 + 1), w)), int(min(max(hi[1], y0 + 1), h))
     shift = 2
-    poly = np.round(p[tri[facing]] * (1 << shift)).astype(np.int32)
-    mesh = np.zeros((h, w), np.uint8)
+    poly = np.round((p[tri[facing]] - [x0, y0]) * (1 << shift)).astype(np.int32)
+    mesh = np.zeros((y1 - y0, x1 - x0), np.uint8)
     cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
     mesh = fill_holes(mesh)
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
@@ -757,13 +764,15 @@ def _silhouette_rows(
     edge: NDArray[np.bool_] = cv2.dilate(rim, np.ones((3, 3), np.uint8)) > 0
     cols = np.clip(np.round(p[:, 0]).astype(np.int64), 0, w - 1)
     rows = np.clip(np.round(p[:, 1]).astype(np.int64), 0, h - 1)
-    cand = sel & ~_open_boundary(head) & edge[rows, cols]
+    inside = (cols >= x0) & (cols < x1) & (rows >= y0) & (rows < y1)
+    lc, lr = np.clip(cols - x0, 0, x1 - x0 - 1), np.clip(rows - y0, 0, y1 - y0 - 1)
+    cand = sel & inside & ~_open_boundary(head) & edge[lr, lc]
     cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
     ids = np.flatnonzero(cand)
     if len(ids) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 3))
     # One vertex per cell of outline: the one farthest out along the outline's normal.
-    nx, ny = -gx[rows[ids], cols[ids]], -gy[rows[ids], cols[ids]]
+    nx, ny = -gx[lr[ids], lc[ids]], -gy[lr[ids], lc[ids]]
     norm = np.hypot(nx, ny)
     ok = norm > 1e-6
     ids, nx, ny, norm = ids[ok], nx[ok], ny[ok], norm[ok]
@@ -775,9 +784,7 @@ def _silhouette_rows(
     first = np.ones(len(order), bool)
     first[1:] = key[order][1:] != key[order][:-1]
     pick = order[first]
-    img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
-    hx = -cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3)
-    hy = -cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3)
+    hx, hy = _mask_normals(mask) if normals is None else normals
     reach = max(1, math.ceil(limit))
     out_ids: list[int] = []
     fitted: list[tuple[float, float]] = []
@@ -816,6 +823,15 @@ def _silhouette_rows(
     return oid, u
 
 
+def _mask_normals(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The outward normal field (unnormalized) of a silhouette mask: minus the gradient of the
+    mask blurred by 2 px."""
+    img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
+    hx = np.asarray(-cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3), np.float32)
+    hy = np.asarray(-cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3), np.float32)
+    return hx, hy
+
+
 def _silhouette_mask(norm: Normalized, view: str) -> NDArray[np.bool_]:
     """The refined foreground mask of a normalized photo (:func:`_refined_mask`)."""
     photo = norm.photos[view]
@@ -831,6 +847,7 @@ def _silhouette_constraints(
     limit: float,
     mask: NDArray[np.bool_] | None = None,
     relaxed: bool = False,
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """:func:`_silhouette_rows` for one view (with :data:`SILHOUETTE_RELAXED`'s dominance and
     normal test when ``relaxed``), with the parts of the photo's silhouette that are
@@ -850,6 +867,7 @@ def _silhouette_constraints(
         view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
         SILHOUETTE_CELL_RATIO * norm.l_y,
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
+        normals=normals,
     )  # fmt: skip
     if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
         pts = proj.normalized(view, v[ids])
@@ -1381,6 +1399,7 @@ def customize(
     v2 = interpolate(stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)))
     if silhouettes:
         masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
+        normals = {view: _mask_normals(masks[view]) for view in VIEWS}
         while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
             # the head as it changes), as displacements from eq. 1's mesh.
@@ -1389,14 +1408,15 @@ def customize(
             sil_u: list[NDArray[np.float64]] = []
             for view in VIEWS:
                 sid, su = _silhouette_constraints(
-                    view, base, cur, proj, norm, sil_limit, masks[view]
+                    view, base, cur, proj, norm, sil_limit, masks[view], normals=normals[view]
                 )
                 if view != "front" and len(sid) < SILHOUETTE_SPARSE and max_move is None:
                     # The generic outline is far from the photo's: look farther.
                     wide = SILHOUETTE_WIDE_REACH_RATIO * norm.l_y
                     sid, su = _silhouette_constraints(
-                        view, base, cur, proj, norm, wide, masks[view], relaxed=True
-                    )
+                        view, base, cur, proj, norm, wide, masks[view], relaxed=True,
+                        normals=normals[view],
+                    )  # fmt: skip
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))
                 sil_report[view] = len(sid)
