@@ -59,10 +59,9 @@ The pipeline, as data flowing through the stages (each a module of its own):
    person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
    registered to the photo (scale and shift, by normalized cross-correlation of orientation
    fields); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
-   and z to where the match puts it, and in x scaled about the ear's root by the match's
-   scale. A weak match (hair over the ear) is skipped and reported (``report["ears"]``).
-   Measured at 1024², 20 synthetic subjects, true keypoints: the fit's vertex error went from
-   0.72 to 0.43 of eq. 1's alone (the ears were half of what was left).
+   and z to where the match puts it. A weak match (hair over the ear) is skipped and reported
+   (``report["ears"]``). Measured at 1024², 20 synthetic subjects, true keypoints: the fit's
+   vertex error went from 0.72 to 0.43 of eq. 1's alone (the ears were half of what was left).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
    unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
@@ -298,9 +297,11 @@ def _ear_constraints(
     view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], EarMatch | None, str | None]:
     """Step 5c for one side view: register the ear that view sees (:mod:`facers.ears`) and
-    turn the match into eq. 2 rows for every :data:`EAR_LINE_STEP`-th vertex of its ear line:
-    y and z where the match puts it, x scaled by the match's scale about the ear's root.
-    Returns (ids, displacements, the match or None, why it is not used or None)."""
+    turn the match into eq. 2 rows (y and z: where the match puts them) for every
+    :data:`EAR_LINE_STEP`-th vertex of its ear line; x stays free (scaling it about the ear's
+    root by the match's scale measured 0.449 → 0.440 of eq. 1's error with true keypoints on
+    subjects 0–11, but 0.775 → 0.813 with automatic ones on 0–7). Returns (ids, displacements,
+    the match or None, why it is not used or None)."""
     line = head.feature_lines["ear_L" if view == "left" else "ear_R"]
     ear = np.flatnonzero(_component(head, int(line[0])))
     pts = proj.normalized(view, v)
@@ -317,10 +318,6 @@ def _ear_constraints(
         return *empty, match, f"correlation {match.score:.2f} below {EAR_MIN_SCORE}"
     ids = line[::EAR_LINE_STEP].astype(np.int64)
     i, u = _constraint_rows(view, ids, match.apply(pts[ids]), v, proj)
-    # The ear's size in the photo's plane is its size across too: x scales about the root
-    # (measured over synthetic subjects 0-11: 0.449 → 0.440 of eq. 1's error).
-    root = v[ear, 0][np.argmin(np.abs(v[ear, 0]))]
-    u[:, 0] = (match.scale - 1.0) * (v[ids, 0] - root)
     return i, u, match, None
 
 
