@@ -109,6 +109,13 @@ impl Simd {
     pub fn from_name(name: &str) -> Option<Simd> {
         Simd::ALL.into_iter().find(|s| s.name() == name)
     }
+
+    /// Whether the kernel works in base 2: its coordinates are scaled by log2(e)/σ rather than
+    /// 1/σ, so that its exponential is x ↦ 2^(−x) (the AVX2 kernel) rather than x ↦ exp(−x).
+    /// [`exp_in_place`] evaluates the kernel's own one.
+    pub fn exp_base_two(self) -> bool {
+        self == Simd::Avx2Fma
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -200,6 +207,67 @@ const EXP_TABLE: [f64; 16] = [
     0.522_136_891_213_706_9,
 ];
 
+/// Degree of the polynomial for 2^(−f) on [−1/2, 1/2] (the base-2 flavour, AVX2 kernel).
+pub const EXP2_DEGREE: usize = 9;
+
+/// Coefficients of f^0 … f^9 of the base-2 flavour.
+const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
+    1.000_000_000_000_013_5,
+    -0.693_147_180_559_946_2,
+    0.240_226_506_956_403_4,
+    -0.055_504_108_664_651_67,
+    0.009_618_129_193_934_313,
+    -0.001_333_355_820_079_459_2,
+    0.000_154_034_337_512_510_1,
+    -1.525_267_292_485_073_7e-5,
+    1.325_964_524_488_711e-6,
+    -1.020_590_541_376_559_5e-7,
+];
+
+/// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308, the same floor as
+/// [`R_MAX`] (1020 = ⌊707 · log2 e⌋ + 0.0…).
+const U_MAX: f64 = 1020.0;
+
+/// The base-2 flavour's constants as full-width rows (every lane the same value), read from
+/// memory by the kernel: see the module docs (AVX2) for why they are data, not constants.
+struct Exp2Rows {
+    /// Row k holds the coefficient of f^k.
+    coeffs: [[f64; LANES]; EXP2_DEGREE + 1],
+    max: [f64; LANES],
+    shifter: [f64; LANES],
+}
+
+impl Exp2Rows {
+    fn new() -> Self {
+        Exp2Rows {
+            coeffs: EXP2_COEFFS.map(|c| [c; LANES]),
+            max: [U_MAX; LANES],
+            shifter: [SHIFTER; LANES],
+        }
+    }
+}
+
+/// 2^(−u) on a block of lanes, u ≥ 0: the base-2 flavour (see the notes on the exponential).
+#[inline(always)]
+fn exp2_neg_block<const FUSED: bool>(u: &[f64; LANES], c: &Exp2Rows) -> [f64; LANES] {
+    let mut e = [0.0; LANES];
+    for l in 0..LANES {
+        // A comparison, not f64::min, so that it stays a plain select; inputs are finite.
+        let u = if u[l] > c.max[l] { c.max[l] } else { u[l] };
+        // t = 1.5·2^52 + m with m = round(u); f = u − m is exact (m = 0, or u and m within a
+        // factor of two of each other), in [−1/2, 1/2].
+        let t = u + c.shifter[l];
+        let f = u - (t - c.shifter[l]);
+        let mut p = c.coeffs[EXP2_DEGREE][l];
+        for k in (0..EXP2_DEGREE).rev() {
+            p = madd::<FUSED>(p, f, c.coeffs[k][l]);
+        }
+        // As in `exp_neg_lane`: p ∈ [0.7, 1.5] divided by 2^m exactly, normal for m ≤ 1020.
+        e[l] = f64::from_bits(p.to_bits().wrapping_sub(t.to_bits() << 52));
+    }
+    e
+}
+
 /// `a·b + c`, fused where the instruction exists (`FUSED`), else a separate multiply and add:
 /// without the `fma` target feature `f64::mul_add` is a slow scalar libm call.
 #[inline(always)]
@@ -289,8 +357,10 @@ pub fn exp_neg(r: f64) -> f64 {
     exp_neg_lane::<false>(r)
 }
 
-/// [`exp_neg`] applied in place with the given instruction set's compiled kernel; for testing
-/// each dispatch path. Returns an error if this CPU lacks `simd`.
+/// The exponential of the given instruction set's compiled kernel applied in place, for testing
+/// each dispatch path: x ↦ 2^(−x) if [`Simd::exp_base_two`] (relative error below 1e-13 against
+/// `f64::exp2` for x ∈ [0, 1020], clamped above), else x ↦ exp(−x) as [`exp_neg`]. Returns an
+/// error if this CPU lacks `simd`.
 pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
     if !simd.is_available() {
         return Err(CoreError::value(
@@ -310,9 +380,10 @@ pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `is_available` confirmed AVX2 and FMA at run time.
         Simd::Avx2Fma => {
+            let rows = Exp2Rows::new();
             #[allow(unsafe_code)]
             unsafe {
-                x86::exp_avx2(values)
+                x86::exp_avx2(values, &rows)
             }
         }
         _ => exp_slice::<false, false>(values),
@@ -330,36 +401,62 @@ fn exp_slice<const FUSED: bool, const TABLE: bool>(values: &mut [f64]) {
     }
 }
 
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+#[inline(always)]
+fn exp2_slice<const FUSED: bool>(values: &mut [f64], rows: &Exp2Rows) {
+    for chunk in values.chunks_mut(LANES) {
+        let mut block = [0.0; LANES];
+        block[..chunk.len()].copy_from_slice(chunk);
+        let e = exp2_neg_block::<FUSED>(&block, rows);
+        chunk.copy_from_slice(&e[..chunk.len()]);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The interpolant.
 
-/// Centres and coefficients rearranged for the kernel: scaled by 1/σ, structure of arrays,
-/// coefficient columns packed in groups of at most [`MAX_GROUP`].
+/// Centres and coefficients rearranged for the kernel: scaled, structure of arrays, coefficient
+/// columns packed in groups of at most [`MAX_GROUP`].
 struct Prepared<'a> {
-    /// Centre coordinates times 1/σ.
+    /// Centre coordinates times `scale`; the base-2 kernel's are padded to a multiple of
+    /// [`RING`] with copies of the last centre (whose coefficients are zero).
     cx: Vec<f64>,
     cy: Vec<f64>,
     cz: Vec<f64>,
-    /// For each group: first column, width, and the `(n, width)` coefficients, row-major.
+    /// For each group: first column, width, and the `(n, width)` coefficients, row-major (`n`
+    /// counting the padding).
     groups: Vec<(usize, usize, Vec<f64>)>,
     affine: &'a [f64],
     k: usize,
-    inv_sigma: f64,
+    /// 1/σ, or log2(e)/σ for a base-2 kernel ([`Simd::exp_base_two`]).
+    scale: f64,
+    /// The base-2 flavour's constants (read by the AVX2 kernel only).
+    exp2: Exp2Rows,
 }
 
 impl<'a> Prepared<'a> {
-    fn new(centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64) -> Self {
-        let inv_sigma = 1.0 / sigma;
+    fn new(centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64, base_two: bool) -> Self {
+        let scale = if base_two {
+            std::f64::consts::LOG2_E / sigma
+        } else {
+            1.0 / sigma
+        };
         let n = centers.len() / 3;
-        let coord = |axis: usize| centers.chunks_exact(3).map(|c| c[axis] * inv_sigma).collect();
+        let padded = if base_two { n.next_multiple_of(RING) } else { n };
+        let coord = |axis: usize| {
+            let mut c: Vec<f64> = centers.chunks_exact(3).map(|c| c[axis] * scale).collect();
+            c.resize(padded, c[n - 1]);
+            c
+        };
         let groups = (0..k)
             .step_by(MAX_GROUP)
             .map(|j0| {
                 let width = MAX_GROUP.min(k - j0);
-                let mut packed = Vec::with_capacity(n * width);
+                let mut packed = Vec::with_capacity(padded * width);
                 for row in coeffs.chunks_exact(k) {
                     packed.extend_from_slice(&row[j0..j0 + width]);
                 }
+                packed.resize(padded * width, 0.0);
                 (j0, width, packed)
             })
             .collect();
@@ -370,7 +467,8 @@ impl<'a> Prepared<'a> {
             groups,
             affine,
             k,
-            inv_sigma,
+            scale,
+            exp2: Exp2Rows::new(),
         }
     }
 }
@@ -404,9 +502,66 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
+/// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
+const RING: usize = 2;
+
+/// ‖p' − c'_i‖ for one block of points and centre `i`.
+#[inline(always)]
+fn distances<const FUSED: bool>(
+    prep: &Prepared<'_>,
+    i: usize,
+    px: &[f64; LANES],
+    py: &[f64; LANES],
+    pz: &[f64; LANES],
+) -> [f64; LANES] {
+    let (cx, cy, cz) = (prep.cx[i], prep.cy[i], prep.cz[i]);
+    let mut r = [0.0; LANES];
+    for l in 0..LANES {
+        let dx = cx - px[l];
+        let dy = cy - py[l];
+        let dz = cz - pz[l];
+        r[l] = madd::<FUSED>(dx, dx, madd::<FUSED>(dy, dy, dz * dz)).sqrt();
+    }
+    r
+}
+
+/// [`block_sum`] for the base-2 kernel: Σ_i w_i · 2^(−‖p' − c'_i‖) with coordinates scaled by
+/// log2(e)/σ, the distances (square roots) computed [`RING`] centres ahead of their
+/// exponentials. The number of centres is a multiple of `RING` (padded by [`Prepared`]).
+#[inline(always)]
+fn block_sum_ring<const FUSED: bool, const K: usize>(
+    prep: &Prepared<'_>,
+    weights: &[f64],
+    px: &[f64; LANES],
+    py: &[f64; LANES],
+    pz: &[f64; LANES],
+    acc: &mut [[f64; LANES]; K],
+) {
+    let n = prep.cx.len();
+    let mut ring = [[0.0; LANES]; RING];
+    for (j, r) in ring.iter_mut().enumerate() {
+        *r = distances::<FUSED>(prep, j, px, py, pz);
+    }
+    for base in (0..n).step_by(RING) {
+        // The last round recomputes its own distances rather than branch per centre.
+        let ahead = if base + RING < n { base + RING } else { base };
+        for (j, r) in ring.iter_mut().enumerate() {
+            let u = *r;
+            *r = distances::<FUSED>(prep, ahead + j, px, py, pz);
+            let e = exp2_neg_block::<FUSED>(&u, &prep.exp2);
+            let w = &weights[K * (base + j)..K * (base + j + 1)];
+            for c in 0..K {
+                for l in 0..LANES {
+                    acc[c][l] = madd::<FUSED>(w[c], e[l], acc[c][l]);
+                }
+            }
+        }
+    }
+}
+
 /// One group of `K` components for one block, written into the block's output rows.
 #[inline(always)]
-fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
+fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K: usize>(
     prep: &Prepared<'_>,
     j0: usize,
     weights: &[f64],
@@ -415,7 +570,12 @@ fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
     out: &mut [f64],
 ) {
     let mut acc = [[0.0; LANES]; K];
-    block_sum::<FUSED, TABLE, K>(prep, weights, scaled[0], scaled[1], scaled[2], &mut acc);
+    let [px, py, pz] = scaled;
+    if BASE2 {
+        block_sum_ring::<FUSED, K>(prep, weights, px, py, pz, &mut acc);
+    } else {
+        block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
+    }
     let (k, a) = (prep.k, prep.affine);
     for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
         for (j, acc_j) in acc.iter().enumerate() {
@@ -427,27 +587,33 @@ fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
-/// Evaluates a chunk of points (`points.len() / 3` of them) into `out` (`k` per point).
+/// Evaluates a chunk of points (`points.len() / 3` of them) into `out` (`k` per point), with the
+/// table flavour of the exponential when `TABLE`, the base-2 kernel when `BASE2` (`prep` built
+/// for it), else the polynomial flavour.
 #[inline(always)]
-fn eval_chunk<const FUSED: bool, const TABLE: bool>(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
+fn eval_chunk<const FUSED: bool, const TABLE: bool, const BASE2: bool>(
+    prep: &Prepared<'_>,
+    points: &[f64],
+    out: &mut [f64],
+) {
     let k = prep.k;
     for (raw, o) in points.chunks(3 * LANES).zip(out.chunks_mut(k * LANES)) {
-        // Structure of arrays, scaled by 1/σ; a short last block repeats its last point.
+        // Structure of arrays, scaled; a short last block repeats its last point.
         let (mut px, mut py, mut pz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
         let count = raw.len() / 3;
         for l in 0..LANES {
             let p = &raw[3 * l.min(count - 1)..];
-            px[l] = p[0] * prep.inv_sigma;
-            py[l] = p[1] * prep.inv_sigma;
-            pz[l] = p[2] * prep.inv_sigma;
+            px[l] = p[0] * prep.scale;
+            py[l] = p[1] * prep.scale;
+            pz[l] = p[2] * prep.scale;
         }
         let scaled = [&px, &py, &pz];
         for (j0, width, weights) in &prep.groups {
             match width {
-                1 => block_group::<FUSED, TABLE, 1>(prep, *j0, weights, raw, scaled, o),
-                2 => block_group::<FUSED, TABLE, 2>(prep, *j0, weights, raw, scaled, o),
-                3 => block_group::<FUSED, TABLE, 3>(prep, *j0, weights, raw, scaled, o),
-                _ => block_group::<FUSED, TABLE, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
+                1 => block_group::<FUSED, TABLE, BASE2, 1>(prep, *j0, weights, raw, scaled, o),
+                2 => block_group::<FUSED, TABLE, BASE2, 2>(prep, *j0, weights, raw, scaled, o),
+                3 => block_group::<FUSED, TABLE, BASE2, 3>(prep, *j0, weights, raw, scaled, o),
+                _ => block_group::<FUSED, TABLE, BASE2, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
             }
         }
     }
@@ -468,19 +634,20 @@ mod x86 {
     };
 
     use super::{
-        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, LANES, Prepared, eval_chunk, exp_slice, horner, reduce,
+        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, Exp2Rows, LANES, Prepared, eval_chunk, exp_slice,
+        exp2_slice, horner, reduce,
     };
 
     const AVX512: () = assert!(LANES == 8, "the AVX-512 table lookup permutes 8 lanes");
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     pub(super) fn chunk_avx512(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        eval_chunk::<true, true>(prep, points, out);
+        eval_chunk::<true, true, false>(prep, points, out);
     }
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn chunk_avx2(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        eval_chunk::<true, false>(prep, points, out);
+        eval_chunk::<true, false, true>(prep, points, out);
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
@@ -489,8 +656,8 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn exp_avx2(values: &mut [f64]) {
-        exp_slice::<true, false>(values);
+    pub(super) fn exp_avx2(values: &mut [f64], rows: &Exp2Rows) {
+        exp2_slice::<true>(values, rows);
     }
 
     /// exp(−r) on 8 lanes, table flavour (see the module's notes on the exponential). The
@@ -555,7 +722,7 @@ fn run_chunk(simd: Simd, prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
                 x86::chunk_avx2(prep, points, out)
             }
         }
-        _ => eval_chunk::<false, false>(prep, points, out),
+        _ => eval_chunk::<false, false, false>(prep, points, out),
     }
 }
 
@@ -665,7 +832,7 @@ pub fn eval_with(
         ));
     }
     let (n_points, _) = validate(points, centers, coeffs, affine, k, sigma)?;
-    let prep = Prepared::new(centers, coeffs, affine, k, sigma);
+    let prep = Prepared::new(centers, coeffs, affine, k, sigma, simd.exp_base_two());
     let mut out = vec![0.0; n_points * k];
     out.par_chunks_mut(CHUNK_POINTS * k)
         .zip(points.par_chunks(CHUNK_POINTS * 3))
@@ -714,33 +881,63 @@ mod tests {
             .collect()
     }
 
-    fn max_rel_err(simd: Simd, rs: &[f64]) -> f64 {
-        let mut ys = rs.to_vec();
+    /// The largest relative error of the kernel's exponential (x ↦ 2^(−x) or exp(−x)).
+    fn max_rel_err(simd: Simd, xs: &[f64]) -> f64 {
+        let mut ys = xs.to_vec();
         exp_in_place(simd, &mut ys).unwrap();
-        rs.iter()
+        let want = |x: f64| {
+            if simd.exp_base_two() {
+                (-x).exp2()
+            } else {
+                (-x).exp()
+            }
+        };
+        xs.iter()
             .zip(&ys)
-            .map(|(&r, &y)| ((y - (-r).exp()) / (-r).exp()).abs())
+            .map(|(&x, &y)| ((y - want(x)) / want(x)).abs())
             .fold(0.0, f64::max)
+    }
+
+    /// Arguments over the kernel's whole range: a dense grid up to the clamp (707 for exp(−r),
+    /// 1020 for 2^(−u)), a finer one near 0 and the rounding boundaries where the reductions
+    /// switch m: (m ± 1/2)·ln2/16 for exp(−r) (every 16th is also the polynomial flavour's),
+    /// m ± 1/2 for 2^(−u).
+    fn exp_arguments(base_two: bool) -> Vec<f64> {
+        let top = if base_two { U_MAX } else { R_MAX };
+        let mut xs: Vec<f64> = (0..=400_000).map(|i| top * f64::from(i) / 400_000.0).collect();
+        xs.extend((0..=20_000).map(|i| f64::from(i) / 20_000.0));
+        let (count, step) = if base_two {
+            (1021, 1.0)
+        } else {
+            (16 * 1021, LN2 / 16.0)
+        };
+        for m in 0..count {
+            let b = (f64::from(m) + 0.5) * step;
+            xs.extend([b - 1e-12, b, b + 1e-12]);
+        }
+        xs.retain(|x| (0.0..=top).contains(x));
+        xs
     }
 
     #[test]
     fn exp_matches_std_over_the_whole_range() {
-        // A dense grid over [0, 707], a finer one near 0 and the rounding boundaries
-        // (m ± 1/2)·ln2/16 where the reductions switch m (every 16th is also the polynomial
-        // flavour's).
-        let mut rs: Vec<f64> = (0..=400_000).map(|i| 707.0 * f64::from(i) / 400_000.0).collect();
-        rs.extend((0..=20_000).map(|i| f64::from(i) / 20_000.0));
-        for m in 0..16 * 1021 {
-            let b = (f64::from(m) + 0.5) * LN2 / 16.0;
-            rs.extend([b - 1e-12, b, b + 1e-12]);
-        }
-        rs.retain(|r| (0.0..=R_MAX).contains(r));
         for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
-            let err = max_rel_err(simd, &rs);
+            let xs = exp_arguments(simd.exp_base_two());
+            let err = max_rel_err(simd, &xs);
             println!("{}: max relative error of exp {err:.2e}", simd.name());
             assert!(err < 1e-13, "{}: max relative error {err:e}", simd.name());
-            // The range the interpolant meets in practice (r = distance / σ up to 50).
-            let near: Vec<f64> = rs.iter().copied().filter(|r| (0.0..=50.0).contains(r)).collect();
+            // The range the interpolant meets in practice (r = distance / σ up to 50, which is
+            // u = r·log2(e) up to 72.1 in base 2).
+            let near_top = if simd.exp_base_two() {
+                50.0 * std::f64::consts::LOG2_E
+            } else {
+                50.0
+            };
+            let near: Vec<f64> = xs
+                .iter()
+                .copied()
+                .filter(|x| (0.0..=near_top).contains(x))
+                .collect();
             let err = max_rel_err(simd, &near);
             println!("{}: max relative error of exp on [0, 50] {err:.2e}", simd.name());
             assert!(
@@ -750,12 +947,17 @@ mod tests {
             );
         }
         assert_eq!(exp_neg(0.0), EXP_COEFFS[0]);
+        assert_eq!(
+            exp2_neg_block::<false>(&[0.0; LANES], &Exp2Rows::new())[0],
+            EXP2_COEFFS[0]
+        );
     }
 
     #[test]
     fn exp_clamps_far_arguments() {
         for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
-            let mut ys = vec![708.0, 1e6, 1e300, f64::MAX];
+            let first = if simd.exp_base_two() { 1021.0 } else { 708.0 };
+            let mut ys = vec![first, 1e6, 1e300, f64::MAX];
             exp_in_place(simd, &mut ys).unwrap();
             assert!(ys.iter().all(|&y| (0.0..=1e-307).contains(&y)), "{ys:?}");
         }
