@@ -505,21 +505,19 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
 /// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
 const RING: usize = 2;
 
-/// ‖p' − c'_i‖ for one block of points and centre `i`.
+/// ‖p' − c'‖ for one block of points and one centre `c'`.
 #[inline(always)]
 fn distances<const FUSED: bool>(
-    prep: &Prepared<'_>,
-    i: usize,
+    c: [f64; 3],
     px: &[f64; LANES],
     py: &[f64; LANES],
     pz: &[f64; LANES],
 ) -> [f64; LANES] {
-    let (cx, cy, cz) = (prep.cx[i], prep.cy[i], prep.cz[i]);
     let mut r = [0.0; LANES];
     for l in 0..LANES {
-        let dx = cx - px[l];
-        let dy = cy - py[l];
-        let dz = cz - pz[l];
+        let dx = c[0] - px[l];
+        let dy = c[1] - py[l];
+        let dz = c[2] - pz[l];
         r[l] = madd::<FUSED>(dx, dx, madd::<FUSED>(dy, dy, dz * dz)).sqrt();
     }
     r
@@ -537,22 +535,28 @@ fn block_sum_ring<const FUSED: bool, const K: usize>(
     pz: &[f64; LANES],
     acc: &mut [[f64; LANES]; K],
 ) {
-    let n = prep.cx.len();
+    let (cx, _) = prep.cx.as_chunks::<RING>();
+    let (cy, _) = prep.cy.as_chunks::<RING>();
+    let (cz, _) = prep.cz.as_chunks::<RING>();
+    let rounds = cx.iter().zip(cy).zip(cz);
+    // Each round's successor; the last round's is itself (its distances recomputed, unused,
+    // rather than a branch per centre).
+    let ahead = rounds.clone().skip(1).chain(rounds.clone().last());
     let mut ring = [[0.0; LANES]; RING];
-    for (j, r) in ring.iter_mut().enumerate() {
-        *r = distances::<FUSED>(prep, j, px, py, pz);
+    if let Some(((x, y), z)) = rounds.clone().next() {
+        for (j, r) in ring.iter_mut().enumerate() {
+            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
+        }
     }
-    for base in (0..n).step_by(RING) {
-        // The last round recomputes its own distances rather than branch per centre.
-        let ahead = if base + RING < n { base + RING } else { base };
+    for (((x, y), z), w) in ahead.zip(weights.chunks_exact(K * RING)) {
         for (j, r) in ring.iter_mut().enumerate() {
             let u = *r;
-            *r = distances::<FUSED>(prep, ahead + j, px, py, pz);
+            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
             let e = exp2_neg_block::<FUSED>(&u, &prep.exp2);
-            let w = &weights[K * (base + j)..K * (base + j + 1)];
-            for c in 0..K {
-                for l in 0..LANES {
-                    acc[c][l] = madd::<FUSED>(w[c], e[l], acc[c][l]);
+            let wj: [f64; K] = std::array::from_fn(|c| w[K * j + c]);
+            for (acc, &w) in acc.iter_mut().zip(&wj) {
+                for (a, &e) in acc.iter_mut().zip(&e) {
+                    *a = madd::<FUSED>(w, e, *a);
                 }
             }
         }
@@ -577,9 +581,11 @@ fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K:
         block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
     }
     let (k, a) = (prep.k, prep.affine);
-    for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
-        for (j, acc_j) in acc.iter().enumerate() {
-            let c = j0 + j;
+    // Component-major, in the order `acc` is laid out: written point-major, the transposition
+    // made LLVM rearrange the accumulators of the hot loop into shuffled registers.
+    for (j, acc_j) in acc.iter().enumerate() {
+        let c = j0 + j;
+        for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
             // The affine part in the caller's (unscaled) coordinates: [x, y, z, 1] · A.
             let lin = madd::<FUSED>(p[0], a[c], madd::<FUSED>(p[1], a[k + c], p[2] * a[2 * k + c]));
             o[c] = acc_j[l] + lin + a[3 * k + c];
