@@ -208,20 +208,20 @@ const EXP_TABLE: [f64; 16] = [
 ];
 
 /// Degree of the polynomial for 2^(−f) on [−1/2, 1/2] (the base-2 flavour, AVX2 kernel).
-pub const EXP2_DEGREE: usize = 9;
+pub const EXP2_DEGREE: usize = 8;
 
-/// Coefficients of f^0 … f^9 of the base-2 flavour.
+/// Coefficients of f^0 … f^8 of the base-2 flavour: the minimax fit of the relative error
+/// (Remez exchange in mpmath, 40 digits), 7.7e-13, rounded to doubles.
 const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
-    1.000_000_000_000_013_5,
-    -0.693_147_180_559_946_2,
-    0.240_226_506_956_403_4,
-    -0.055_504_108_664_651_67,
-    0.009_618_129_193_934_313,
-    -0.001_333_355_820_079_459_2,
-    0.000_154_034_337_512_510_1,
-    -1.525_267_292_485_073_7e-5,
-    1.325_964_524_488_711e-6,
-    -1.020_590_541_376_559_5e-7,
+    0.999_999_999_999_762_3,
+    -0.693_147_180_546_514_1,
+    0.240_226_506_988_803_68,
+    -0.055_504_109_393_417_09,
+    0.009_618_128_542_862_732,
+    -0.001_333_345_206_224_541_7,
+    0.000_154_038_517_484_505_07,
+    -1.530_973_742_356_987e-5,
+    1.317_585_817_618_649_8e-6,
 ];
 
 /// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308, the same floor as
@@ -358,7 +358,7 @@ pub fn exp_neg(r: f64) -> f64 {
 }
 
 /// The exponential of the given instruction set's compiled kernel applied in place, for testing
-/// each dispatch path: x ↦ 2^(−x) if [`Simd::exp_base_two`] (relative error below 1e-13 against
+/// each dispatch path: x ↦ 2^(−x) if [`Simd::exp_base_two`] (relative error 7.7e-13 against
 /// `f64::exp2` for x ∈ [0, 1020], clamped above), else x ↦ exp(−x) as [`exp_neg`]. Returns an
 /// error if this CPU lacks `simd`.
 pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
@@ -581,8 +581,8 @@ fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K:
         block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
     }
     let (k, a) = (prep.k, prep.affine);
-    // Component-major, in the order `acc` is laid out: written point-major, the transposition
-    // made LLVM rearrange the accumulators of the hot loop into shuffled registers.
+    // Component-major, in the order `acc` is laid out. Written point-major (the output's order),
+    // the AVX2 kernel measured 1.7× slower: LLVM then rearranges the hot loop's accumulators.
     for (j, acc_j) in acc.iter().enumerate() {
         let c = j0 + j;
         for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
@@ -928,10 +928,17 @@ mod tests {
     #[test]
     fn exp_matches_std_over_the_whole_range() {
         for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
+            // The base-2 flavour trades accuracy for a shorter polynomial (7.7e-13 by design);
+            // the others are within a few ulps.
+            let (bound, near_bound) = if simd.exp_base_two() {
+                (1e-12, 1e-12)
+            } else {
+                (1e-13, 3e-14)
+            };
             let xs = exp_arguments(simd.exp_base_two());
             let err = max_rel_err(simd, &xs);
             println!("{}: max relative error of exp {err:.2e}", simd.name());
-            assert!(err < 1e-13, "{}: max relative error {err:e}", simd.name());
+            assert!(err < bound, "{}: max relative error {err:e}", simd.name());
             // The range the interpolant meets in practice (r = distance / σ up to 50, which is
             // u = r·log2(e) up to 72.1 in base 2).
             let near_top = if simd.exp_base_two() {
@@ -947,7 +954,7 @@ mod tests {
             let err = max_rel_err(simd, &near);
             println!("{}: max relative error of exp on [0, 50] {err:.2e}", simd.name());
             assert!(
-                err < 3e-14,
+                err < near_bound,
                 "{}: max relative error {err:e} on [0, 50]",
                 simd.name()
             );
