@@ -503,7 +503,7 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
 }
 
 /// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
-const RING: usize = 2;
+const RING: usize = 4;
 
 /// ‖p' − c'‖ for one block of points and one centre `c'`.
 #[inline(always)]
