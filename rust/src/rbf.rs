@@ -15,27 +15,75 @@
 //! arithmetic runs on every lane of the block with no reductions and no branches, so LLVM
 //! vectorizes it over points. The exponential is a branch-free range reduction and polynomial
 //! (see [`exp_neg`] and the notes in the source) rather than libm's, which is a scalar call.
-//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖`.
+//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖` (by
+//! `log2(e)/σ` in the AVX2 kernel, whose exponential is 2^(−x); see below).
 //!
-//! The same generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry
-//! table in registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA, and
-//! portably (whatever the build target allows, with separate multiply and add so that no libm
-//! `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon spreads chunks of
-//! points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe instructions per 8
-//! point–centre pairs, plus a square root and a permute.
+//! The generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry table in
+//! registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA (its own schedule,
+//! below), and portably (whatever the build target allows, with separate multiply and add so
+//! that no libm `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon
+//! spreads chunks of points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe
+//! instructions per 8 point–centre pairs, plus a square root and a permute.
 //!
-//! On AVX2 (measured on a 2-core AMD EPYC of family 25, Zen 3; no hardware counters available)
-//! one 8-lane step takes ~45 cycles at an assumed ~3 GHz, against ~17 for its ~34
-//! multiply/FMA-pipe instructions and ~20 (published figures) for its two `vsqrtpd ymm`: neither
-//! throughput seems to bind. The likely bound is the step's dependency chain (distance, square root, the
-//! exponential's reduction and polynomial, ~85 cycles) against an out-of-order window that holds
-//! little more than one step's instructions. Hence the polynomial is evaluated by Estrin's
-//! scheme (chain 4 deep instead of 9, two more instructions). For 300 centres × 100k points,
-//! medians over paired runs on a shared, loaded machine: 1 thread 65 → 61 ms (faster in 12 of
-//! 15 pairs), 2 threads 39 → 34 ms (12 of 13); a small gain, of the size of the noise run to
-//! run. Replacing `vsqrtpd` by a `rsqrtps` estimate with two Newton steps in `f64` was measured
-//! too and rejected: its chain is longer and it adds ~30 instructions per step, 1 thread
-//! ~65 → ~95 ms.
+//! # The AVX2 kernel
+//!
+//! Measured on a 2-core AMD EPYC of family 25 (Zen 3, ~3 GHz by a timed chain of dependent
+//! adds), which has no hardware counters: by ablation of a scratch copy of the kernel (1 thread,
+//! 300 centres × 100k points) and by micro-benchmarks of instruction mixes in inline assembly.
+//!
+//! - The old kernel (Estrin, constants in the instruction stream) took ~59 ms; without the
+//!   square root ~41, with the exponential replaced by the identity ~22, without both ~9.5. It
+//!   ran equally fast with 4, 8 or 16 lanes per block and with Horner's scheme instead of
+//!   Estrin's, so the dependency chain of one block was not what bound it (as had been
+//!   supposed), nor the FMA pipes (~18 cycles of work in a ~45-cycle step).
+//! - `vsqrtpd` issues one per ~8.5 cycles (`ymm` and `xmm` alike) and overlaps independent FMAs,
+//!   but the instructions that wait for a root fill the scheduler: a root followed by a 4-deep
+//!   FMA chain and 10 FMAs on its result took 13.4 cycles a round against max(8.5, 7). And
+//!   256-bit loads or broadcasts issue at only ~1.5–2 per cycle; the old step re-broadcast most
+//!   of its 14 constants for each register (LLVM rematerializes them rather than hold them:
+//!   6 accumulators and 6 coordinate registers leave too few of the 16).
+//!
+//! So the AVX2 kernel (`block_sum_ring`) differs from the others in four ways:
+//! 1. The distances are computed `RING` = 4 centres ahead of their exponentials, in a small
+//!    ring of blocks on the stack: an exponential starts on a root finished long before, and
+//!    the roots of later centres overlap it (centres padded to a multiple of 4 with
+//!    zero-coefficient copies). About −25% alone; 4 measured ~6% faster than 2, 8 no better
+//!    than 2, 1 slower.
+//! 2. Base 2: the coordinates are scaled by log2(e)/σ, so the root is u = r·log2 e directly and
+//!    exp(−r) = 2^(−u) is reduced with three adds (t = u + 1.5·2^52, f = u − (t − 1.5·2^52),
+//!    exact) on the add pipes instead of two FMAs.
+//! 3. The polynomial in f is evaluated by Horner's scheme with its coefficients read as
+//!    full-width rows from memory (`Exp2Rows`, data in `Prepared` rather than constants),
+//!    which LLVM folds into the FMAs as memory operands instead of re-broadcasting them.
+//!    Estrin's scheme measured slower here (more live values; 42 against 35 ms in the scratch
+//!    copy), as did rows of 4 shared by the two halves of a block.
+//! 4. Degree 8, a minimax fit with relative error 7.7e-13 (degree 9 gave 1.8e-14): ~8% faster.
+//!    Still far inside the 1e-9 parity with numpy that the Python tests require, and every term
+//!    stays within 1e-12 of its magnitude.
+//!
+//! Two details of the source matter to LLVM's output (k = 3): a centre's weights are copied into
+//! an array before the lane loops (48 → 45 ms), and the output rows are written component by
+//! component. Written point by point (the output's order), the copy instead made it 78 ms: LLVM
+//! vectorized the accumulation across components, with shuffles in the hot loop.
+//!
+//! Measured and rejected: a square root in `f32` (`vsqrtps`, `vdivps` for the reciprocal, one
+//! Newton step in `f64`), slower for its conversions (75 against 46 ms, in the ring); earlier,
+//! a `rsqrtps` estimate with two Newton steps in `f64` (1 thread ~65 → ~95 ms). Not attempted:
+//! a table for 2^(−j/N) in registers, as AVX-512 has; in the micro-benchmarks `vpermps` took the
+//! issue slots of 1.5–2 FMAs next to FMAs, `vpermilpd` and `vblendvpd` about half of one,
+//! and a 4-entry table (two `vpermilpd`, a blend, two shifts and a multiply) saves only a degree
+//! or two of the polynomial.
+//!
+//! For 300 centres × 100k points, k = 3, on the shared machine (load 3–4 on its 2 cores from
+//! other work): timing `eval_with` from Rust, 5 alternating processes of 25 runs each, the median
+//! of the processes' minima (and the best run): 1 thread 66 → 41 ms (60 → 39), 2 threads
+//! 34 → 27 ms (32 → 23). `benches/bench_rbf.py` at a quieter moment (load ~2) gave 23.2 ms
+//! against scipy's 406 ms, 17.5× (before: 35–46 ms, 11–13×); under load 3–4 its medians are
+//! dominated by the contention (10 alternating pairs: before 39–74 ms, after 31–61 ms, faster
+//! in 8) and its ratio to scipy ranged 17–21×. So ≥ 20× holds only while scipy takes ≥ ~460 ms.
+//! The step now takes ~30 cycles for 8 pairs (1 thread, best run). Estimated, not measured: its
+//! two square roots occupy the divider ~17 cycles, its ~28 multiply/FMA-pipe instructions ~14,
+//! and its ~36 loads (11 coefficient rows per register among them) ~18–24, which likely binds.
 
 use rayon::prelude::*;
 
@@ -122,13 +170,15 @@ impl Simd {
 // The exponential.
 //
 // The kernel needs exp(−r) for r = ‖p − p_i‖/σ ≥ 0, computed as 2^−m · exp(−s) with an
-// integer m and a small remainder s. Two flavours share the steps:
+// integer m and a small remainder s. Two flavours share the steps (the third, base 2, is a
+// variant of the first):
 // - m is rounded by adding 1.5·2^52 (in [2^52, 2^53) a double's ulp is 1, so the addition rounds
 //   to nearest and m sits in the low mantissa bits of the sum t);
 // - s is reduced in one FMA when FUSED (the error m·(ln2 − fl(ln2)) stays below 6e-14 relative
 //   for r ≤ 707), in two Cody–Waite steps otherwise (the high part of ln 2 has 32 significant
 //   bits, so its product with m is exact without FMA);
-// - the polynomials are least-squares Chebyshev fits of exp(−s) (mpmath.chebyfit, 50 digits);
+// - the polynomials of the first two are least-squares Chebyshev fits of exp(−s)
+//   (mpmath.chebyfit, 50 digits);
 // - the power of two is applied by subtracting from the exponent field with integer operations
 //   (no multiply: on Zen 4 the multiply/FMA pipes bound this kernel).
 //
@@ -139,6 +189,10 @@ impl Simd {
 // exp(−r) = 2^−q · 2^(−j/16) · exp(−s) with 2^(−j/16) from a 16-entry table read by one
 // `vpermt2pd` (a register permute, not a gather, which measured slower than the FMAs it
 // saves), degree 5, relative error 4.6e-15. It trades four FMAs for one permute.
+// **Base-2 flavour** (AVX2): the argument is u = r·log2 e (the kernel scales its coordinates
+// so), m = round(u) by the same shifter, f = u − m ∈ [−1/2, 1/2] exactly by subtraction
+// (Sterbenz), 2^(−u) = 2^−m · 2^(−f) with 2^(−f) by a degree-8 minimax polynomial (Remez
+// exchange on the relative error, mpmath), relative error 7.7e-13; clamped at u = 1020.
 //
 // Everything is arithmetic, selects and bit casts on `[f64; LANES]`, so the lane loops vectorize.
 
@@ -224,8 +278,8 @@ const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
     1.317_585_817_618_649_8e-6,
 ];
 
-/// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308, the same floor as
-/// [`R_MAX`] (1020 = ⌊707 · log2 e⌋ + 0.0…).
+/// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308 (the result stays a normal
+/// double), about the floor of [`R_MAX`] (707 · log2 e = 1019.985…).
 const U_MAX: f64 = 1020.0;
 
 /// The base-2 flavour's constants as full-width rows (every lane the same value), read from
@@ -541,7 +595,7 @@ fn block_sum_ring<const FUSED: bool, const K: usize>(
     let rounds = cx.iter().zip(cy).zip(cz);
     // Each round's successor; the last round's is itself (its distances recomputed, unused,
     // rather than a branch per centre).
-    let ahead = rounds.clone().skip(1).chain(rounds.clone().last());
+    let ahead = rounds.clone().skip(1).chain(rounds.clone().next_back());
     let mut ring = [[0.0; LANES]; RING];
     if let Some(((x, y), z)) = rounds.clone().next() {
         for (j, r) in ring.iter_mut().enumerate() {
@@ -582,7 +636,8 @@ fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K:
     }
     let (k, a) = (prep.k, prep.affine);
     // Component-major, in the order `acc` is laid out. Written point-major (the output's order),
-    // the AVX2 kernel measured 1.7× slower: LLVM then rearranges the hot loop's accumulators.
+    // the AVX2 kernel measured 1.7× slower: LLVM then rearranges the hot loop's accumulators
+    // (see the module docs).
     for (j, acc_j) in acc.iter().enumerate() {
         let c = j0 + j;
         for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
