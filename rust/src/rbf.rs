@@ -59,7 +59,8 @@
 //!    copy), as did rows of 4 shared by the two halves of a block.
 //! 4. Degree 8, a minimax fit with relative error 7.7e-13 (degree 9 gave 1.8e-14): ~8% faster.
 //!    Still far inside the 1e-9 parity with numpy that the Python tests require, and every term
-//!    stays within 1e-12 of its magnitude.
+//!    stays within 1e-12 of its magnitude; but the error has a sign pattern that sums over the
+//!    centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to 2.0e-11.
 //!
 //! Two details of the source matter to LLVM's output (k = 3): a centre's weights are copied into
 //! an array before the lane loops (48 → 45 ms), and the output rows are written component by
