@@ -15,27 +15,76 @@
 //! arithmetic runs on every lane of the block with no reductions and no branches, so LLVM
 //! vectorizes it over points. The exponential is a branch-free range reduction and polynomial
 //! (see [`exp_neg`] and the notes in the source) rather than libm's, which is a scalar call.
-//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖`.
+//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖` (by
+//! `log2(e)/σ` in the AVX2 kernel, whose exponential is 2^(−x); see below).
 //!
-//! The same generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry
-//! table in registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA, and
-//! portably (whatever the build target allows, with separate multiply and add so that no libm
-//! `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon spreads chunks of
-//! points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe instructions per 8
-//! point–centre pairs, plus a square root and a permute.
+//! The generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry table in
+//! registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA (its own schedule,
+//! below), and portably (whatever the build target allows, with separate multiply and add so
+//! that no libm `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon
+//! spreads chunks of points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe
+//! instructions per 8 point–centre pairs, plus a square root and a permute.
 //!
-//! On AVX2 (measured on a 2-core AMD EPYC of family 25, Zen 3; no hardware counters available)
-//! one 8-lane step takes ~45 cycles at an assumed ~3 GHz, against ~17 for its ~34
-//! multiply/FMA-pipe instructions and ~20 (published figures) for its two `vsqrtpd ymm`: neither
-//! throughput seems to bind. The likely bound is the step's dependency chain (distance, square root, the
-//! exponential's reduction and polynomial, ~85 cycles) against an out-of-order window that holds
-//! little more than one step's instructions. Hence the polynomial is evaluated by Estrin's
-//! scheme (chain 4 deep instead of 9, two more instructions). For 300 centres × 100k points,
-//! medians over paired runs on a shared, loaded machine: 1 thread 65 → 61 ms (faster in 12 of
-//! 15 pairs), 2 threads 39 → 34 ms (12 of 13); a small gain, of the size of the noise run to
-//! run. Replacing `vsqrtpd` by a `rsqrtps` estimate with two Newton steps in `f64` was measured
-//! too and rejected: its chain is longer and it adds ~30 instructions per step, 1 thread
-//! ~65 → ~95 ms.
+//! # The AVX2 kernel
+//!
+//! Measured on a 2-core AMD EPYC of family 25 (Zen 3, ~3 GHz by a timed chain of dependent
+//! adds), which has no hardware counters: by ablation of a scratch copy of the kernel (1 thread,
+//! 300 centres × 100k points) and by micro-benchmarks of instruction mixes in inline assembly.
+//!
+//! - The old kernel (Estrin, constants in the instruction stream) took ~59 ms; without the
+//!   square root ~41, with the exponential replaced by the identity ~22, without both ~9.5. It
+//!   ran equally fast with 4, 8 or 16 lanes per block and with Horner's scheme instead of
+//!   Estrin's, so the dependency chain of one block was not what bound it (as had been
+//!   supposed), nor the FMA pipes (~18 cycles of work in a ~45-cycle step).
+//! - `vsqrtpd` issues one per ~8.5 cycles (`ymm` and `xmm` alike) and overlaps independent FMAs,
+//!   but the instructions that wait for a root fill the scheduler: a root followed by a 4-deep
+//!   FMA chain and 10 FMAs on its result took 13.4 cycles a round against max(8.5, 7). And
+//!   256-bit loads or broadcasts issue at only ~1.5–2 per cycle; the old step re-broadcast most
+//!   of its 14 constants for each register (LLVM rematerializes them rather than hold them:
+//!   6 accumulators and 6 coordinate registers leave too few of the 16).
+//!
+//! So the AVX2 kernel (`block_sum_ring`) differs from the others in four ways:
+//! 1. The distances are computed `RING` = 4 centres ahead of their exponentials, in a small
+//!    ring of blocks on the stack: an exponential starts on a root finished long before, and
+//!    the roots of later centres overlap it (centres padded to a multiple of 4 with
+//!    zero-coefficient copies). About −25% alone; 4 measured ~6% faster than 2, 8 no better
+//!    than 2, 1 slower.
+//! 2. Base 2: the coordinates are scaled by log2(e)/σ, so the root is u = r·log2 e directly and
+//!    exp(−r) = 2^(−u) is reduced with three adds (t = u + 1.5·2^52, f = u − (t − 1.5·2^52),
+//!    exact) on the add pipes instead of two FMAs.
+//! 3. The polynomial in f is evaluated by Horner's scheme with its coefficients read as
+//!    full-width rows from memory (`Exp2Rows`, data in `Prepared` rather than constants),
+//!    which LLVM folds into the FMAs as memory operands instead of re-broadcasting them.
+//!    Estrin's scheme measured slower here (more live values; 42 against 35 ms in the scratch
+//!    copy), as did rows of 4 shared by the two halves of a block.
+//! 4. Degree 8, a minimax fit with relative error 7.7e-13 (degree 9 gave 1.8e-14): ~8% faster.
+//!    Still far inside the 1e-9 parity with numpy that the Python tests require, and every term
+//!    stays within 1e-12 of its magnitude; but the error has a sign pattern that sums over the
+//!    centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to 2.0e-11.
+//!
+//! Two details of the source matter to LLVM's output (k = 3): a centre's weights are copied into
+//! an array before the lane loops (48 → 45 ms), and the output rows are written component by
+//! component. Written point by point (the output's order), the copy instead made it 78 ms: LLVM
+//! vectorized the accumulation across components, with shuffles in the hot loop.
+//!
+//! Measured and rejected: a square root in `f32` (`vsqrtps`, `vdivps` for the reciprocal, one
+//! Newton step in `f64`), slower for its conversions (75 against 46 ms, in the ring); earlier,
+//! a `rsqrtps` estimate with two Newton steps in `f64` (1 thread ~65 → ~95 ms). Not attempted:
+//! a table for 2^(−j/N) in registers, as AVX-512 has; in the micro-benchmarks `vpermps` took the
+//! issue slots of 1.5–2 FMAs next to FMAs, `vpermilpd` and `vblendvpd` about half of one,
+//! and a 4-entry table (two `vpermilpd`, a blend, two shifts and a multiply) saves only a degree
+//! or two of the polynomial.
+//!
+//! For 300 centres × 100k points, k = 3, on the shared machine (load 3–4 on its 2 cores from
+//! other work): timing `eval_with` from Rust, 5 alternating processes of 25 runs each, the median
+//! of the processes' minima (and the best run): 1 thread 66 → 41 ms (60 → 39), 2 threads
+//! 34 → 27 ms (32 → 23). `benches/bench_rbf.py` at a quieter moment (load ~2) gave 23.2 ms
+//! against scipy's 406 ms, 17.5× (before: 35–46 ms, 11–13×); under load 3–4 its medians are
+//! dominated by the contention (10 alternating pairs: before 39–74 ms, after 31–61 ms, faster
+//! in 8) and its ratio to scipy ranged 17–21×. So ≥ 20× holds only while scipy takes ≥ ~460 ms.
+//! The step now takes ~30 cycles for 8 pairs (1 thread, best run). Estimated, not measured: its
+//! two square roots occupy the divider ~17 cycles, its ~28 multiply/FMA-pipe instructions ~14,
+//! and its ~36 loads (11 coefficient rows per register among them) ~18–24, which likely binds.
 
 use rayon::prelude::*;
 
@@ -109,19 +158,28 @@ impl Simd {
     pub fn from_name(name: &str) -> Option<Simd> {
         Simd::ALL.into_iter().find(|s| s.name() == name)
     }
+
+    /// Whether the kernel works in base 2: its coordinates are scaled by log2(e)/σ rather than
+    /// 1/σ, so that its exponential is x ↦ 2^(−x) (the AVX2 kernel) rather than x ↦ exp(−x).
+    /// [`exp_in_place`] evaluates the kernel's own one.
+    pub fn exp_base_two(self) -> bool {
+        self == Simd::Avx2Fma
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
 // The exponential.
 //
 // The kernel needs exp(−r) for r = ‖p − p_i‖/σ ≥ 0, computed as 2^−m · exp(−s) with an
-// integer m and a small remainder s. Two flavours share the steps:
+// integer m and a small remainder s. Two flavours share the steps (the third, base 2, is a
+// variant of the first):
 // - m is rounded by adding 1.5·2^52 (in [2^52, 2^53) a double's ulp is 1, so the addition rounds
 //   to nearest and m sits in the low mantissa bits of the sum t);
 // - s is reduced in one FMA when FUSED (the error m·(ln2 − fl(ln2)) stays below 6e-14 relative
 //   for r ≤ 707), in two Cody–Waite steps otherwise (the high part of ln 2 has 32 significant
 //   bits, so its product with m is exact without FMA);
-// - the polynomials are least-squares Chebyshev fits of exp(−s) (mpmath.chebyfit, 50 digits);
+// - the polynomials of the first two are least-squares Chebyshev fits of exp(−s)
+//   (mpmath.chebyfit, 50 digits);
 // - the power of two is applied by subtracting from the exponent field with integer operations
 //   (no multiply: on Zen 4 the multiply/FMA pipes bound this kernel).
 //
@@ -132,6 +190,10 @@ impl Simd {
 // exp(−r) = 2^−q · 2^(−j/16) · exp(−s) with 2^(−j/16) from a 16-entry table read by one
 // `vpermt2pd` (a register permute, not a gather, which measured slower than the FMAs it
 // saves), degree 5, relative error 4.6e-15. It trades four FMAs for one permute.
+// **Base-2 flavour** (AVX2): the argument is u = r·log2 e (the kernel scales its coordinates
+// so), m = round(u) by the same shifter, f = u − m ∈ [−1/2, 1/2] exactly by subtraction
+// (Sterbenz), 2^(−u) = 2^−m · 2^(−f) with 2^(−f) by a degree-8 minimax polynomial (Remez
+// exchange on the relative error, mpmath), relative error 7.7e-13; clamped at u = 1020.
 //
 // Everything is arithmetic, selects and bit casts on `[f64; LANES]`, so the lane loops vectorize.
 
@@ -199,6 +261,67 @@ const EXP_TABLE: [f64; 16] = [
     0.545_253_866_332_628_8,
     0.522_136_891_213_706_9,
 ];
+
+/// Degree of the polynomial for 2^(−f) on [−1/2, 1/2] (the base-2 flavour, AVX2 kernel).
+pub const EXP2_DEGREE: usize = 8;
+
+/// Coefficients of f^0 … f^8 of the base-2 flavour: the minimax fit of the relative error
+/// (Remez exchange in mpmath, 40 digits), 7.7e-13, rounded to doubles.
+const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
+    0.999_999_999_999_762_3,
+    -0.693_147_180_546_514_1,
+    0.240_226_506_988_803_68,
+    -0.055_504_109_393_417_09,
+    0.009_618_128_542_862_732,
+    -0.001_333_345_206_224_541_7,
+    0.000_154_038_517_484_505_07,
+    -1.530_973_742_356_987e-5,
+    1.317_585_817_618_649_8e-6,
+];
+
+/// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308 (the result stays a normal
+/// double), about the floor of [`R_MAX`] (707 · log2 e = 1019.985…).
+const U_MAX: f64 = 1020.0;
+
+/// The base-2 flavour's constants as full-width rows (every lane the same value), read from
+/// memory by the kernel: see the module docs (AVX2) for why they are data, not constants.
+struct Exp2Rows {
+    /// Row k holds the coefficient of f^k.
+    coeffs: [[f64; LANES]; EXP2_DEGREE + 1],
+    max: [f64; LANES],
+    shifter: [f64; LANES],
+}
+
+impl Exp2Rows {
+    fn new() -> Self {
+        Exp2Rows {
+            coeffs: EXP2_COEFFS.map(|c| [c; LANES]),
+            max: [U_MAX; LANES],
+            shifter: [SHIFTER; LANES],
+        }
+    }
+}
+
+/// 2^(−u) on a block of lanes, u ≥ 0: the base-2 flavour (see the notes on the exponential).
+#[inline(always)]
+fn exp2_neg_block<const FUSED: bool>(u: &[f64; LANES], c: &Exp2Rows) -> [f64; LANES] {
+    let mut e = [0.0; LANES];
+    for l in 0..LANES {
+        // A comparison, not f64::min, so that it stays a plain select; inputs are finite.
+        let u = if u[l] > c.max[l] { c.max[l] } else { u[l] };
+        // t = 1.5·2^52 + m with m = round(u); f = u − m is exact (m = 0, or u and m within a
+        // factor of two of each other), in [−1/2, 1/2].
+        let t = u + c.shifter[l];
+        let f = u - (t - c.shifter[l]);
+        let mut p = c.coeffs[EXP2_DEGREE][l];
+        for k in (0..EXP2_DEGREE).rev() {
+            p = madd::<FUSED>(p, f, c.coeffs[k][l]);
+        }
+        // As in `exp_neg_lane`: p ∈ [0.7, 1.5] divided by 2^m exactly, normal for m ≤ 1020.
+        e[l] = f64::from_bits(p.to_bits().wrapping_sub(t.to_bits() << 52));
+    }
+    e
+}
 
 /// `a·b + c`, fused where the instruction exists (`FUSED`), else a separate multiply and add:
 /// without the `fma` target feature `f64::mul_add` is a slow scalar libm call.
@@ -289,8 +412,10 @@ pub fn exp_neg(r: f64) -> f64 {
     exp_neg_lane::<false>(r)
 }
 
-/// [`exp_neg`] applied in place with the given instruction set's compiled kernel; for testing
-/// each dispatch path. Returns an error if this CPU lacks `simd`.
+/// The exponential of the given instruction set's compiled kernel applied in place, for testing
+/// each dispatch path: x ↦ 2^(−x) if [`Simd::exp_base_two`] (relative error 7.7e-13 against
+/// `f64::exp2` for x ∈ [0, 1020], clamped above), else x ↦ exp(−x) as [`exp_neg`]. Returns an
+/// error if this CPU lacks `simd`.
 pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
     if !simd.is_available() {
         return Err(CoreError::value(
@@ -310,9 +435,10 @@ pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `is_available` confirmed AVX2 and FMA at run time.
         Simd::Avx2Fma => {
+            let rows = Exp2Rows::new();
             #[allow(unsafe_code)]
             unsafe {
-                x86::exp_avx2(values)
+                x86::exp_avx2(values, &rows)
             }
         }
         _ => exp_slice::<false, false>(values),
@@ -330,36 +456,62 @@ fn exp_slice<const FUSED: bool, const TABLE: bool>(values: &mut [f64]) {
     }
 }
 
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+#[inline(always)]
+fn exp2_slice<const FUSED: bool>(values: &mut [f64], rows: &Exp2Rows) {
+    for chunk in values.chunks_mut(LANES) {
+        let mut block = [0.0; LANES];
+        block[..chunk.len()].copy_from_slice(chunk);
+        let e = exp2_neg_block::<FUSED>(&block, rows);
+        chunk.copy_from_slice(&e[..chunk.len()]);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // The interpolant.
 
-/// Centres and coefficients rearranged for the kernel: scaled by 1/σ, structure of arrays,
-/// coefficient columns packed in groups of at most [`MAX_GROUP`].
+/// Centres and coefficients rearranged for the kernel: scaled, structure of arrays, coefficient
+/// columns packed in groups of at most [`MAX_GROUP`].
 struct Prepared<'a> {
-    /// Centre coordinates times 1/σ.
+    /// Centre coordinates times `scale`; the base-2 kernel's are padded to a multiple of
+    /// [`RING`] with copies of the last centre (whose coefficients are zero).
     cx: Vec<f64>,
     cy: Vec<f64>,
     cz: Vec<f64>,
-    /// For each group: first column, width, and the `(n, width)` coefficients, row-major.
+    /// For each group: first column, width, and the `(n, width)` coefficients, row-major (`n`
+    /// counting the padding).
     groups: Vec<(usize, usize, Vec<f64>)>,
     affine: &'a [f64],
     k: usize,
-    inv_sigma: f64,
+    /// 1/σ, or log2(e)/σ for a base-2 kernel ([`Simd::exp_base_two`]).
+    scale: f64,
+    /// The base-2 flavour's constants (read by the AVX2 kernel only).
+    exp2: Exp2Rows,
 }
 
 impl<'a> Prepared<'a> {
-    fn new(centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64) -> Self {
-        let inv_sigma = 1.0 / sigma;
+    fn new(centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64, base_two: bool) -> Self {
+        let scale = if base_two {
+            std::f64::consts::LOG2_E / sigma
+        } else {
+            1.0 / sigma
+        };
         let n = centers.len() / 3;
-        let coord = |axis: usize| centers.chunks_exact(3).map(|c| c[axis] * inv_sigma).collect();
+        let padded = if base_two { n.next_multiple_of(RING) } else { n };
+        let coord = |axis: usize| {
+            let mut c: Vec<f64> = centers.chunks_exact(3).map(|c| c[axis] * scale).collect();
+            c.resize(padded, c[n - 1]);
+            c
+        };
         let groups = (0..k)
             .step_by(MAX_GROUP)
             .map(|j0| {
                 let width = MAX_GROUP.min(k - j0);
-                let mut packed = Vec::with_capacity(n * width);
+                let mut packed = Vec::with_capacity(padded * width);
                 for row in coeffs.chunks_exact(k) {
                     packed.extend_from_slice(&row[j0..j0 + width]);
                 }
+                packed.resize(padded * width, 0.0);
                 (j0, width, packed)
             })
             .collect();
@@ -370,7 +522,8 @@ impl<'a> Prepared<'a> {
             groups,
             affine,
             k,
-            inv_sigma,
+            scale,
+            exp2: Exp2Rows::new(),
         }
     }
 }
@@ -404,9 +557,70 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
+/// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
+const RING: usize = 4;
+
+/// ‖p' − c'‖ for one block of points and one centre `c'`.
+#[inline(always)]
+fn distances<const FUSED: bool>(
+    c: [f64; 3],
+    px: &[f64; LANES],
+    py: &[f64; LANES],
+    pz: &[f64; LANES],
+) -> [f64; LANES] {
+    let mut r = [0.0; LANES];
+    for l in 0..LANES {
+        let dx = c[0] - px[l];
+        let dy = c[1] - py[l];
+        let dz = c[2] - pz[l];
+        r[l] = madd::<FUSED>(dx, dx, madd::<FUSED>(dy, dy, dz * dz)).sqrt();
+    }
+    r
+}
+
+/// [`block_sum`] for the base-2 kernel: Σ_i w_i · 2^(−‖p' − c'_i‖) with coordinates scaled by
+/// log2(e)/σ, the distances (square roots) computed [`RING`] centres ahead of their
+/// exponentials. The number of centres is a multiple of `RING` (padded by [`Prepared`]).
+#[inline(always)]
+fn block_sum_ring<const FUSED: bool, const K: usize>(
+    prep: &Prepared<'_>,
+    weights: &[f64],
+    px: &[f64; LANES],
+    py: &[f64; LANES],
+    pz: &[f64; LANES],
+    acc: &mut [[f64; LANES]; K],
+) {
+    let (cx, _) = prep.cx.as_chunks::<RING>();
+    let (cy, _) = prep.cy.as_chunks::<RING>();
+    let (cz, _) = prep.cz.as_chunks::<RING>();
+    let rounds = cx.iter().zip(cy).zip(cz);
+    // Each round's successor; the last round's is itself (its distances recomputed, unused,
+    // rather than a branch per centre).
+    let ahead = rounds.clone().skip(1).chain(rounds.clone().next_back());
+    let mut ring = [[0.0; LANES]; RING];
+    if let Some(((x, y), z)) = rounds.clone().next() {
+        for (j, r) in ring.iter_mut().enumerate() {
+            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
+        }
+    }
+    for (((x, y), z), w) in ahead.zip(weights.chunks_exact(K * RING)) {
+        for (j, r) in ring.iter_mut().enumerate() {
+            let u = *r;
+            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
+            let e = exp2_neg_block::<FUSED>(&u, &prep.exp2);
+            let wj: [f64; K] = std::array::from_fn(|c| w[K * j + c]);
+            for (acc, &w) in acc.iter_mut().zip(&wj) {
+                for (a, &e) in acc.iter_mut().zip(&e) {
+                    *a = madd::<FUSED>(w, e, *a);
+                }
+            }
+        }
+    }
+}
+
 /// One group of `K` components for one block, written into the block's output rows.
 #[inline(always)]
-fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
+fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K: usize>(
     prep: &Prepared<'_>,
     j0: usize,
     weights: &[f64],
@@ -415,11 +629,19 @@ fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
     out: &mut [f64],
 ) {
     let mut acc = [[0.0; LANES]; K];
-    block_sum::<FUSED, TABLE, K>(prep, weights, scaled[0], scaled[1], scaled[2], &mut acc);
+    let [px, py, pz] = scaled;
+    if BASE2 {
+        block_sum_ring::<FUSED, K>(prep, weights, px, py, pz, &mut acc);
+    } else {
+        block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
+    }
     let (k, a) = (prep.k, prep.affine);
-    for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
-        for (j, acc_j) in acc.iter().enumerate() {
-            let c = j0 + j;
+    // Component-major, in the order `acc` is laid out. Written point-major (the output's order),
+    // the AVX2 kernel measured 1.7× slower: LLVM then rearranges the hot loop's accumulators
+    // (see the module docs).
+    for (j, acc_j) in acc.iter().enumerate() {
+        let c = j0 + j;
+        for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
             // The affine part in the caller's (unscaled) coordinates: [x, y, z, 1] · A.
             let lin = madd::<FUSED>(p[0], a[c], madd::<FUSED>(p[1], a[k + c], p[2] * a[2 * k + c]));
             o[c] = acc_j[l] + lin + a[3 * k + c];
@@ -427,27 +649,33 @@ fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
-/// Evaluates a chunk of points (`points.len() / 3` of them) into `out` (`k` per point).
+/// Evaluates a chunk of points (`points.len() / 3` of them) into `out` (`k` per point), with the
+/// table flavour of the exponential when `TABLE`, the base-2 kernel when `BASE2` (`prep` built
+/// for it), else the polynomial flavour.
 #[inline(always)]
-fn eval_chunk<const FUSED: bool, const TABLE: bool>(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
+fn eval_chunk<const FUSED: bool, const TABLE: bool, const BASE2: bool>(
+    prep: &Prepared<'_>,
+    points: &[f64],
+    out: &mut [f64],
+) {
     let k = prep.k;
     for (raw, o) in points.chunks(3 * LANES).zip(out.chunks_mut(k * LANES)) {
-        // Structure of arrays, scaled by 1/σ; a short last block repeats its last point.
+        // Structure of arrays, scaled; a short last block repeats its last point.
         let (mut px, mut py, mut pz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
         let count = raw.len() / 3;
         for l in 0..LANES {
             let p = &raw[3 * l.min(count - 1)..];
-            px[l] = p[0] * prep.inv_sigma;
-            py[l] = p[1] * prep.inv_sigma;
-            pz[l] = p[2] * prep.inv_sigma;
+            px[l] = p[0] * prep.scale;
+            py[l] = p[1] * prep.scale;
+            pz[l] = p[2] * prep.scale;
         }
         let scaled = [&px, &py, &pz];
         for (j0, width, weights) in &prep.groups {
             match width {
-                1 => block_group::<FUSED, TABLE, 1>(prep, *j0, weights, raw, scaled, o),
-                2 => block_group::<FUSED, TABLE, 2>(prep, *j0, weights, raw, scaled, o),
-                3 => block_group::<FUSED, TABLE, 3>(prep, *j0, weights, raw, scaled, o),
-                _ => block_group::<FUSED, TABLE, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
+                1 => block_group::<FUSED, TABLE, BASE2, 1>(prep, *j0, weights, raw, scaled, o),
+                2 => block_group::<FUSED, TABLE, BASE2, 2>(prep, *j0, weights, raw, scaled, o),
+                3 => block_group::<FUSED, TABLE, BASE2, 3>(prep, *j0, weights, raw, scaled, o),
+                _ => block_group::<FUSED, TABLE, BASE2, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
             }
         }
     }
@@ -468,19 +696,20 @@ mod x86 {
     };
 
     use super::{
-        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, LANES, Prepared, eval_chunk, exp_slice, horner, reduce,
+        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, Exp2Rows, LANES, Prepared, eval_chunk, exp_slice,
+        exp2_slice, horner, reduce,
     };
 
     const AVX512: () = assert!(LANES == 8, "the AVX-512 table lookup permutes 8 lanes");
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     pub(super) fn chunk_avx512(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        eval_chunk::<true, true>(prep, points, out);
+        eval_chunk::<true, true, false>(prep, points, out);
     }
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn chunk_avx2(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        eval_chunk::<true, false>(prep, points, out);
+        eval_chunk::<true, false, true>(prep, points, out);
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
@@ -489,8 +718,8 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn exp_avx2(values: &mut [f64]) {
-        exp_slice::<true, false>(values);
+    pub(super) fn exp_avx2(values: &mut [f64], rows: &Exp2Rows) {
+        exp2_slice::<true>(values, rows);
     }
 
     /// exp(−r) on 8 lanes, table flavour (see the module's notes on the exponential). The
@@ -555,7 +784,7 @@ fn run_chunk(simd: Simd, prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
                 x86::chunk_avx2(prep, points, out)
             }
         }
-        _ => eval_chunk::<false, false>(prep, points, out),
+        _ => eval_chunk::<false, false, false>(prep, points, out),
     }
 }
 
@@ -665,7 +894,7 @@ pub fn eval_with(
         ));
     }
     let (n_points, _) = validate(points, centers, coeffs, affine, k, sigma)?;
-    let prep = Prepared::new(centers, coeffs, affine, k, sigma);
+    let prep = Prepared::new(centers, coeffs, affine, k, sigma, simd.exp_base_two());
     let mut out = vec![0.0; n_points * k];
     out.par_chunks_mut(CHUNK_POINTS * k)
         .zip(points.par_chunks(CHUNK_POINTS * 3))
@@ -714,48 +943,90 @@ mod tests {
             .collect()
     }
 
-    fn max_rel_err(simd: Simd, rs: &[f64]) -> f64 {
-        let mut ys = rs.to_vec();
+    /// The largest relative error of the kernel's exponential (x ↦ 2^(−x) or exp(−x)).
+    fn max_rel_err(simd: Simd, xs: &[f64]) -> f64 {
+        let mut ys = xs.to_vec();
         exp_in_place(simd, &mut ys).unwrap();
-        rs.iter()
+        let want = |x: f64| {
+            if simd.exp_base_two() {
+                (-x).exp2()
+            } else {
+                (-x).exp()
+            }
+        };
+        xs.iter()
             .zip(&ys)
-            .map(|(&r, &y)| ((y - (-r).exp()) / (-r).exp()).abs())
+            .map(|(&x, &y)| ((y - want(x)) / want(x)).abs())
             .fold(0.0, f64::max)
+    }
+
+    /// Arguments over the kernel's whole range: a dense grid up to the clamp (707 for exp(−r),
+    /// 1020 for 2^(−u)), a finer one near 0 and the rounding boundaries where the reductions
+    /// switch m: (m ± 1/2)·ln2/16 for exp(−r) (every 16th is also the polynomial flavour's),
+    /// m ± 1/2 for 2^(−u).
+    fn exp_arguments(base_two: bool) -> Vec<f64> {
+        let top = if base_two { U_MAX } else { R_MAX };
+        let mut xs: Vec<f64> = (0..=400_000).map(|i| top * f64::from(i) / 400_000.0).collect();
+        xs.extend((0..=20_000).map(|i| f64::from(i) / 20_000.0));
+        let (count, step) = if base_two {
+            (1021, 1.0)
+        } else {
+            (16 * 1021, LN2 / 16.0)
+        };
+        for m in 0..count {
+            let b = (f64::from(m) + 0.5) * step;
+            xs.extend([b - 1e-12, b, b + 1e-12]);
+        }
+        xs.retain(|x| (0.0..=top).contains(x));
+        xs
     }
 
     #[test]
     fn exp_matches_std_over_the_whole_range() {
-        // A dense grid over [0, 707], a finer one near 0 and the rounding boundaries
-        // (m ± 1/2)·ln2/16 where the reductions switch m (every 16th is also the polynomial
-        // flavour's).
-        let mut rs: Vec<f64> = (0..=400_000).map(|i| 707.0 * f64::from(i) / 400_000.0).collect();
-        rs.extend((0..=20_000).map(|i| f64::from(i) / 20_000.0));
-        for m in 0..16 * 1021 {
-            let b = (f64::from(m) + 0.5) * LN2 / 16.0;
-            rs.extend([b - 1e-12, b, b + 1e-12]);
-        }
-        rs.retain(|r| (0.0..=R_MAX).contains(r));
         for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
-            let err = max_rel_err(simd, &rs);
+            // The base-2 flavour trades accuracy for a shorter polynomial (7.7e-13 by design);
+            // the others are within a few ulps.
+            let (bound, near_bound) = if simd.exp_base_two() {
+                (1e-12, 1e-12)
+            } else {
+                (1e-13, 3e-14)
+            };
+            let xs = exp_arguments(simd.exp_base_two());
+            let err = max_rel_err(simd, &xs);
             println!("{}: max relative error of exp {err:.2e}", simd.name());
-            assert!(err < 1e-13, "{}: max relative error {err:e}", simd.name());
-            // The range the interpolant meets in practice (r = distance / σ up to 50).
-            let near: Vec<f64> = rs.iter().copied().filter(|r| (0.0..=50.0).contains(r)).collect();
+            assert!(err < bound, "{}: max relative error {err:e}", simd.name());
+            // The range the interpolant meets in practice (r = distance / σ up to 50, which is
+            // u = r·log2(e) up to 72.1 in base 2).
+            let near_top = if simd.exp_base_two() {
+                50.0 * std::f64::consts::LOG2_E
+            } else {
+                50.0
+            };
+            let near: Vec<f64> = xs
+                .iter()
+                .copied()
+                .filter(|x| (0.0..=near_top).contains(x))
+                .collect();
             let err = max_rel_err(simd, &near);
             println!("{}: max relative error of exp on [0, 50] {err:.2e}", simd.name());
             assert!(
-                err < 3e-14,
+                err < near_bound,
                 "{}: max relative error {err:e} on [0, 50]",
                 simd.name()
             );
         }
         assert_eq!(exp_neg(0.0), EXP_COEFFS[0]);
+        assert_eq!(
+            exp2_neg_block::<false>(&[0.0; LANES], &Exp2Rows::new())[0],
+            EXP2_COEFFS[0]
+        );
     }
 
     #[test]
     fn exp_clamps_far_arguments() {
         for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
-            let mut ys = vec![708.0, 1e6, 1e300, f64::MAX];
+            let first = if simd.exp_base_two() { 1021.0 } else { 708.0 };
+            let mut ys = vec![first, 1e6, 1e300, f64::MAX];
             exp_in_place(simd, &mut ys).unwrap();
             assert!(ys.iter().all(|&y| (0.0..=1e-307).contains(&y)), "{ys:?}");
         }
