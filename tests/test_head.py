@@ -440,3 +440,23 @@ def test_read_obj_forms(tmp_path: Path) -> None:
     v, t = head_mod.read_obj(p)
     assert v.shape == (4, 3) and v.dtype == np.float32
     np.testing.assert_array_equal(t, [[0, 1, 2], [0, 2, 3], [0, 2, 3]])
+
+
+def test_read_obj_fast_path_equals_the_general_reader(tmp_path: Path) -> None:
+    """Simple files (as facers writes them) are parsed by numpy; the result is the record
+    reader's, and anything else (slashes, negative indices, other records) goes to the latter."""
+    obj = Path(head_mod.__file__).parent / "data" / head_mod.GENERIC_OBJ
+    text = obj.read_text("utf-8")
+    fast = head_mod._read_simple_obj(text)
+    assert fast is not None
+    slow = head_mod._read_any_obj(text, obj)
+    np.testing.assert_array_equal(fast[0], slow[0])
+    np.testing.assert_array_equal(fast[1], slow[1])
+    assert head_mod._read_simple_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -1\n") is None
+    assert head_mod._read_simple_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1/1 2/2 3/3\n") is None
+    assert head_mod._read_simple_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1 2 3\n") is None
+    # out of range stays the general reader's error
+    bad = tmp_path / "bad.obj"
+    bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "utf-8")
+    with pytest.raises(facers.FacersIOError, match="out of range"):
+        head_mod.read_obj(bad)

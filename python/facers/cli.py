@@ -182,10 +182,8 @@ def run_fit(
     """
     import json
 
-    import cv2
-
     from ._io import atomic_outputs, output_path
-    from .customize import _write_face, customize, overlay
+    from .customize import _png_many, _write_face, customize, overlay
     from .normalize import load_photo
     from .texture import apply_texture
 
@@ -216,18 +214,17 @@ def run_fit(
     keys = list(targets)
     with atomic_outputs(*targets.values()) as temps:
         tmp = dict(zip(keys, temps, strict=True))
-        _write_face(face, tmp["face"])
+        # Every PNG at once (OpenCV encodes in parallel threads).
+        overlays = {view: overlay(face, view, photos[view]) for view in ("front", "left", "right")}
+        members = {f"photo_{view}": face.photos[view] for view in ("front", "left", "right")}
+        if face.texture is not None:
+            members["texture"] = face.texture
+        encoded = _png_many({**members, **overlays})
+        _write_face(face, tmp["face"], encoded)
         for view in ("front", "left", "right"):
-            img = overlay(face, view, photos[view])
-            ok, data = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-            if not ok:
-                raise InputError(f"cannot encode the {view} overlay")
-            tmp[view].write_bytes(data.tobytes())
+            tmp[view].write_bytes(encoded[view].tobytes())
         if face.texture is not None and "texture" in tmp:
-            ok, data = cv2.imencode(".png", cv2.cvtColor(face.texture, cv2.COLOR_RGB2BGR))
-            if not ok:
-                raise InputError("cannot encode the texture mosaic")
-            tmp["texture"].write_bytes(data.tobytes())
+            tmp["texture"].write_bytes(encoded["texture"].tobytes())
         tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
     return face, targets
 

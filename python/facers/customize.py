@@ -1041,14 +1041,40 @@ def _rig_json(head: Head) -> dict[str, Any]:
     }
 
 
-def _png(image: NDArray[np.uint8], what: str = "a photo") -> NDArray[np.uint8]:
-    ok, data = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+#: zlib level of the PNGs facers fit writes (photos and texture in the .face, overlays): 1 is
+#: 25 % faster than OpenCV's default 3 at 1350² for 7 % larger files.
+PNG_LEVEL = 1
+
+
+def _png(
+    image: NDArray[np.uint8], what: str = "a photo", level: int = PNG_LEVEL
+) -> NDArray[np.uint8]:
+    """An RGB image as PNG bytes (zlib ``level``)."""
+    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, level])
     if not ok:
         raise FacersIOError(f"cannot PNG-encode {what}")
     return np.asarray(data, np.uint8).reshape(-1)
 
 
-def _write_face(face: Face, path: Path) -> None:
+def _png_many(
+    images: Mapping[str, NDArray[np.uint8]], level: int = PNG_LEVEL
+) -> dict[str, NDArray[np.uint8]]:
+    """:func:`_png` of several images at once: OpenCV releases the GIL while it encodes, so a
+    thread per core encodes them in parallel (the face file's photos and texture, overlays)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    workers = max(1, min(len(images), os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {k: pool.submit(_png, img, k, level) for k, img in images.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+def _write_face(
+    face: Face, path: Path, encoded: Mapping[str, NDArray[np.uint8]] | None = None
+) -> None:
+    """Write the ``.face`` file (format in the module docstring). ``encoded`` may hold members
+    already PNG-encoded (``photo_<view>``, ``texture``), so they are not encoded twice."""
     header = {
         "format": FACE_FORMAT,
         "version": FACE_VERSION,
@@ -1062,12 +1088,16 @@ def _write_face(face: Face, path: Path) -> None:
         "triangles": np.asarray(face.triangles, np.int64),
         "jaw_weights": np.asarray(face.jaw.weights, np.float32),
     }
-    for view in VIEWS:
-        arrays[f"photo_{view}"] = _png(face.photos[view])
-    if face.texture is not None and face.uv is not None:
+    images = {f"photo_{view}": face.photos[view] for view in VIEWS}
+    textured = face.texture is not None and face.uv is not None
+    if face.texture is not None and textured:
+        images["texture"] = face.texture
+    done = dict(encoded or {})
+    arrays.update({k: done[k] for k in images if k in done})
+    arrays.update(_png_many({k: img for k, img in images.items() if k not in done}))
+    if textured:
         n = face.n_vertices
         corners = face.uv_triangles if face.uv_triangles is not None else face.triangles
-        arrays["texture"] = _png(face.texture, "the texture")
         arrays["uv"] = np.asarray(face.uv, np.float32)
         arrays["uv_triangles"] = np.asarray(corners, np.int64)
         if len(arrays["uv"]) < n:
@@ -1403,6 +1433,7 @@ def customize(
     if silhouettes:
         masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
         normals = {view: _mask_normals(masks[view]) for view in VIEWS}
+        wide_views: set[str] = set()
         while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
             # the head as it changes), as displacements from eq. 1's mesh.
@@ -1410,15 +1441,16 @@ def customize(
             sil_ids: list[NDArray[np.int64]] = []
             sil_u: list[NDArray[np.float64]] = []
             for view in VIEWS:
-                sid, su = _silhouette_constraints(
-                    view, base, cur, proj, norm, sil_limit, masks[view], normals=normals[view]
-                )
-                if view != "front" and len(sid) < SILHOUETTE_SPARSE and max_move is None:
-                    # The generic outline is far from the photo's: look farther.
-                    wide = SILHOUETTE_WIDE_REACH_RATIO * norm.l_y
+                if view not in wide_views:
                     sid, su = _silhouette_constraints(
-                        view, base, cur, proj, norm, wide, masks[view], relaxed=True,
-                        normals=normals[view],
+                        view, base, cur, proj, norm, sil_limit, masks[view], normals=normals[view]
+                    )
+                    if view != "front" and len(sid) < SILHOUETTE_SPARSE and max_move is None:
+                        wide_views.add(view)  # far from the photo's outline: look farther
+                if view in wide_views:
+                    sid, su = _silhouette_constraints(
+                        view, base, cur, proj, norm, SILHOUETTE_WIDE_REACH_RATIO * norm.l_y,
+                        masks[view], relaxed=True, normals=normals[view],
                     )  # fmt: skip
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))

@@ -13,8 +13,9 @@ person's ear in a profile photo at 1350². Instead the mesh's ear is registered 
    one image is dark in the other).
 3. The template, scaled about its centre by each of :data:`EAR_SCALES`, is matched over
    translations up to ``reach`` pixels by normalized cross-correlation
-   (:func:`cv2.matchTemplate`, both channels); the best peak is refined to sub-pixel by a
-   parabola through its neighbours.
+   (:func:`cv2.matchTemplate`, both channels) at half resolution; the best scale and its
+   neighbours are matched again at full resolution within :data:`FINE_REACH` pixels of that
+   peak, and the best peak is refined to sub-pixel by a parabola through its neighbours.
 
 The result (:class:`EarMatch`) is a similarity in the photo's plane (scale about the ear's
 centre and a shift); :func:`facers.customize.customize` turns it into eq. 2 displacements (y
@@ -48,6 +49,9 @@ EAR_SCALES: tuple[float, ...] = (0.88, 0.92, 0.96, 1.0, 1.04, 1.08, 1.12, 1.16)
 
 #: Matches with a lower normalized cross-correlation are not used.
 EAR_MIN_SCORE = 0.2
+
+#: The fine search's reach (pixels) around the half-resolution peak.
+FINE_REACH = 6
 
 #: The template is the ear's bounding box grown by this fraction on every side.
 TEMPLATE_MARGIN = 0.15
@@ -162,19 +166,39 @@ def register_ear(
     shaded = render(verts.astype(np.float32), triangles, camera=cam, background=(0, 0, 0))
     template = orientation_field(shaded, blur)
     window = orientation_field(photo[y0:y1, x0:x1], blur)
-    best = (-2.0, 1.0, 0.0, 0.0)
+    # Coarse: every scale at half resolution over the whole window.
+    half_win = cv2.resize(window, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+    coarse: tuple[float, float, float, float] | None = None  # peak, scale, centre col, row
     for sc in scales:
-        sw, sh = round(tw * sc), round(th * sc)
-        tpl = cv2.resize(template, (sw, sh), interpolation=cv2.INTER_LINEAR)
-        res = np.asarray(cv2.matchTemplate(window, tpl, cv2.TM_CCOEFF_NORMED), np.float32)
-        _, peak, _, (px, py) = cv2.minMaxLoc(res)
-        if not np.isfinite(peak) or peak <= best[0]:  # a flat window has no correlation
+        sw, sh = max(2, round(0.5 * tw * sc)), max(2, round(0.5 * th * sc))
+        if sw >= half_win.shape[1] or sh >= half_win.shape[0]:
             continue
-        dx, dy = _peak_offset(res, px, py)
-        # The scaled template's centre in the photo, against the mesh ear's centre.
-        cx = x0 + px + dx + 0.5 * sw
-        cy = y0 + py + dy + 0.5 * sh
-        best = (float(peak), sw / tw, cx - centre[0], cy - centre[1])
+        tpl = cv2.resize(template, (sw, sh), interpolation=cv2.INTER_AREA)
+        res = np.asarray(cv2.matchTemplate(half_win, tpl, cv2.TM_CCOEFF_NORMED), np.float32)
+        _, peak, _, (px, py) = cv2.minMaxLoc(res)
+        if np.isfinite(peak) and (coarse is None or peak > coarse[0]):
+            coarse = (float(peak), sc, 2.0 * (px + 0.5 * sw), 2.0 * (py + 0.5 * sh))
+    best = (-2.0, 1.0, 0.0, 0.0)
+    if coarse is not None:
+        # Fine: the neighbouring scales at full resolution, a few pixels around the coarse peak.
+        k = scales.index(coarse[1])
+        for sc in scales[max(0, k - 1) : k + 2]:
+            sw, sh = round(tw * sc), round(th * sc)
+            tpl = cv2.resize(template, (sw, sh), interpolation=cv2.INTER_LINEAR)
+            ax = int(max(0, round(coarse[2] - 0.5 * sw) - FINE_REACH))
+            ay = int(max(0, round(coarse[3] - 0.5 * sh) - FINE_REACH))
+            sub = window[ay : ay + sh + 2 * FINE_REACH, ax : ax + sw + 2 * FINE_REACH]
+            if sub.shape[0] < sh or sub.shape[1] < sw:
+                continue
+            res = np.asarray(cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED), np.float32)
+            _, peak, _, (px, py) = cv2.minMaxLoc(res)
+            if not np.isfinite(peak) or peak <= best[0]:  # a flat window has no correlation
+                continue
+            dx, dy = _peak_offset(res, px, py)
+            # The scaled template's centre in the photo, against the mesh ear's centre.
+            cx = x0 + ax + px + dx + 0.5 * sw
+            cy = y0 + ay + py + dy + 0.5 * sh
+            best = (float(peak), sw / tw, cx - centre[0], cy - centre[1])
     score, scale, sx, sy = best
     # A peak at the edge of the reach is no peak: the ear is farther than searched.
     if max(abs(sx), abs(sy)) > reach:

@@ -40,8 +40,6 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
-from scipy.spatial.distance import cdist
 
 from . import _core
 from ._validate import as_float_array, as_positive, shape_str
@@ -174,6 +172,8 @@ def _check_centers(c: NDArray[np.float64], sigma: float) -> None:
             f"centers: at least 4 centres are needed to determine the affine part, got {n}"
         )
     diameter = float(np.linalg.norm(np.ptp(c, axis=0)))
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.2 s to import
+
     pairs = cKDTree(c).query_pairs(DUPLICATE_TOL * diameter, output_type="ndarray")
     if len(pairs):
         i, j = sorted(int(x) for x in pairs[0])
@@ -235,6 +235,8 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
     mean = c.mean(axis=0)
     scale = float(np.sqrt(((c - mean) ** 2).sum(axis=1).mean()))
     p_mat = np.hstack([(c - mean) / scale, np.ones((n, 1))])
+    from scipy.spatial.distance import cdist
+
     phi = np.exp(-cdist(c, c) / s)  # Φ_ij = exp(−‖p_i − p_j‖/σ), eq. 3
 
     q1, r = scipy.linalg.qr(p_mat, mode="economic")  # (n, 4), (4, 4)
