@@ -21,17 +21,19 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
-import pygltflib
 from numpy.typing import NDArray
 
 from ._io import atomic_outputs, output_path
 from ._validate import as_float_array, as_image, as_indices
 from .errors import FacersIOError, InputError, ShapeError
 from .expressions import DEFAULT_RULE, GAIN, PRESETS, contraction_vector
+
+if TYPE_CHECKING:  # imported where a .glb is written: pygltflib costs 0.12 s to import
+    import pygltflib
 
 __all__ = ["GlbRig", "export_mesh", "head_rig", "split_seams", "vertex_normals"]
 
@@ -300,6 +302,8 @@ class _Blob:
         self.data = bytearray()
 
     def view(self, payload: bytes, target: int | None = None) -> int:
+        import pygltflib
+
         while len(self.data) % 4:
             self.data.append(0)
         self.gltf.bufferViews.append(
@@ -313,6 +317,8 @@ class _Blob:
     def accessor(
         self, array: NDArray[Any], kind: str, *, target: int | None = None, bounds: bool = False
     ) -> int:
+        import pygltflib
+
         components = {
             np.dtype(np.float32): pygltflib.FLOAT,
             np.dtype(np.uint32): pygltflib.UNSIGNED_INT,
@@ -349,6 +355,7 @@ def _write_glb(
     """Write the .glb; with ``vertex_of`` the mesh was split at uv seams (:func:`split_seams`)
     and the rig's per-vertex arrays (``n_rig`` rows, the original vertices) are gathered
     through it."""
+    import pygltflib
 
     def per_vertex(a: Any, what: str, shape: tuple[int, ...]) -> NDArray[np.float32]:
         if vertex_of is None or n_rig is None:
