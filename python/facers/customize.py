@@ -1434,6 +1434,7 @@ def customize(
         masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
         normals = {view: _mask_normals(masks[view]) for view in VIEWS}
         wide_views: set[str] = set()
+        kept: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
             # the head as it changes), as displacements from eq. 1's mesh.
@@ -1441,6 +1442,11 @@ def customize(
             sil_ids: list[NDArray[np.int64]] = []
             sil_u: list[NDArray[np.float64]] = []
             for view in VIEWS:
+                if passes >= max(1, int(silhouette_passes)) and view not in wide_views:
+                    # an extra pass (for a sparse profile): the other views keep their matches
+                    sil_ids.append(kept[view][0])
+                    sil_u.append(kept[view][1])
+                    continue
                 if view not in wide_views:
                     sid, su = _silhouette_constraints(
                         view, base, cur, proj, norm, sil_limit, masks[view], normals=normals[view]
@@ -1454,6 +1460,7 @@ def customize(
                     )  # fmt: skip
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))
+                kept[view] = (sil_ids[-1], sil_u[-1])
                 sil_report[view] = len(sid)
             v2 = interpolate(
                 stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
