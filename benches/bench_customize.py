@@ -19,19 +19,18 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024²; the machine shared with other jobs, so the times are high; the
-whole ``facers fit`` process took 6.0 s under that load):
+Measured (20 seeds, 1024², a quiet machine; the whole ``facers fit`` process took 4.4 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          83.3 %     1.20 %              6.18 (9.60)                     1.9 s
-true               43.5 %     0.33 %              1.82 (5.36)                     1.6 s
+automatic          81.3 %     1.21 %              6.18 (9.77)                     1.2 s
+true               43.5 %     0.33 %              1.82 (5.36)                     0.9 s
 =================  =========  ==================  ==============================  ===========
 
 The ear registration took the true-keypoint figure from 72 % to 43 % (0.57 % → 0.33 %, 3.1 →
 1.8 px). Automatic keypoints measured 75.7 % with ``landmarks="user"``; the default
-``landmarks=True`` costs the synthetic subjects 8 points (their detected eye corners are the lid
+``landmarks=True`` costs the synthetic subjects 6 points (their detected eye corners are the lid
 opening's, 0.2 IOD inside the generic head's landmarks) and gains the FRLL photos 6.5 points of
 IOD (``benches/eval_frll_fit.py``). Earlier versions: 81 % / 72 % (before the ears), 93.5 % /
 97 % (before the silhouette constraints).
