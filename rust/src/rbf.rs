@@ -210,7 +210,8 @@ const SHIFTER: f64 = 6_755_399_441_055_744.0;
 /// absolute error there is below 1e-307.
 const R_MAX: f64 = 707.0;
 
-/// Degree of the polynomial for exp(−s) on [−ln2/2, ln2/2] (portable and AVX2 kernels).
+/// Degree of the polynomial for exp(−s) on [−ln2/2, ln2/2] (the portable kernel; AVX2 uses the
+/// base-2 flavour, [`EXP2_DEGREE`], and AVX-512 the table flavour).
 pub const EXP_DEGREE: usize = 9;
 
 /// Coefficients of s^0 … s^9 of the polynomial flavour.
@@ -358,8 +359,8 @@ fn horner<const FUSED: bool, const N: usize>(coeffs: &[f64; N], s: f64) -> f64 {
 }
 
 /// The degree-9 polynomial by Estrin's scheme: a dependency chain four operations deep (s², s⁴
-/// and two multiply-adds; Horner's is nine multiply-adds deep) for two more operations in all.
-/// See the module docs for why the shorter chain pays on AVX2.
+/// and two multiply-adds; Horner's is nine multiply-adds deep) for two more operations in all
+/// (the portable kernel's; on AVX2 the chain turned out not to bind, see the module docs).
 #[inline(always)]
 fn estrin10<const FUSED: bool>(c: &[f64; EXP_DEGREE + 1], s: f64) -> f64 {
     let s2 = s * s;
