@@ -181,6 +181,7 @@ def run_fit(
     (keys of :func:`fit_outputs`).
     """
     import json
+    from concurrent.futures import ThreadPoolExecutor
 
     from ._io import atomic_outputs, output_path
     from .customize import _png_many, _write_face, customize, overlay
@@ -207,19 +208,26 @@ def run_fit(
             n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
         ):
             photos[view] = photos[view][:, ::-1]
-    if texture:
-        apply_texture(face)  # sets face.report["texture"]
+    # The normalized photos' PNGs (for the .face) are encoded in a thread while the texture is
+    # built: OpenCV releases the GIL, so the two overlap on two cores.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        photo_pngs = pool.submit(
+            _png_many, {f"photo_{v}": face.photos[v] for v in ("front", "left", "right")}
+        )
+        if texture:
+            apply_texture(face)  # sets face.report["texture"]
+        encoded = photo_pngs.result()
     inputs = {"front": str(front), "left": str(left), "right": str(right)}
     report = {"inputs": inputs, **face.report}
     keys = list(targets)
     with atomic_outputs(*targets.values()) as temps:
         tmp = dict(zip(keys, temps, strict=True))
-        # Every PNG at once (OpenCV encodes in parallel threads).
+        # The rest at once (OpenCV encodes in parallel threads).
         overlays = {view: overlay(face, view, photos[view]) for view in ("front", "left", "right")}
-        members = {f"photo_{view}": face.photos[view] for view in ("front", "left", "right")}
+        rest: dict[str, Any] = dict(overlays)
         if face.texture is not None:
-            members["texture"] = face.texture
-        encoded = _png_many({**members, **overlays})
+            rest["texture"] = face.texture
+        encoded.update(_png_many(rest))
         _write_face(face, tmp["face"], encoded)
         for view in ("front", "left", "right"):
             tmp[view].write_bytes(encoded[view].tobytes())
