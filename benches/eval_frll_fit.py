@@ -13,12 +13,13 @@ Exit status 1 when a threshold is missed or a fit fails.
 
 Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
 
-Measured on the four FRLL subjects: landmarks 4.7 % IOD (threshold met; worst the mouth corners
-and chin of 037, 10–17 %), profile 2.40 % of the head height (missed; 037 3.2–3.3 %, the others
-1.7–2.7 %). What did it, from 10.9 % and 3.31 %: the head pitched to the profiles' pose (4–14°
-here), the ears registered, the detected keypoints constraining their landmarks (with a 0.1
-head-height bound: the outer eye and mouth corners lie up to that far from the generic's) and
-the sparse profiles' silhouettes matched with a wider reach.
+Measured on the four FRLL subjects (both thresholds met, the profile narrowly): landmarks
+4.7 % IOD (worst the mouth corners and chin of 037, 10–17 %), profile 1.96 % of the head height
+(025's right profile worst, 3.0 %). What did it, from 10.9 % and 3.31 %: the head pitched to the
+profiles' pose (4–14° here), the ears registered, the detected keypoints constraining their
+landmarks (with a 0.1 head-height bound: the outer eye and mouth corners lie up to that far from
+the generic's) and the profiles whose outline matched poorly (13–37 % of the rim vertices tried)
+matched again with a wider reach and a looser normal test.
 """
 
 from __future__ import annotations

@@ -178,10 +178,12 @@ KEYPOINT_MOVE_RATIO = 0.1
 #: subjects (0.49 of eq. 1's error against 0.42: matches on neighbouring bends).
 SILHOUETTE_REACH_RATIO = 0.04
 
-#: While a profile view has fewer silhouette constraints than this (the generic outline far
-#: from the photo's: 3–16 on the FRLL profiles after one pass, 200–290 on synthetic subjects),
-#: the outline is matched again from the current fit, up to :data:`SILHOUETTE_MAX_PASSES`.
-SILHOUETTE_SPARSE = 60
+#: A profile view where fewer than this fraction of the rim vertices tried find a match is
+#: sparse (the generic outline far from the photo's: 0.13–0.37 on the FRLL profiles, 0.66–0.74
+#: on synthetic subjects): it is matched with :data:`SILHOUETTE_WIDE_REACH_RATIO` and
+#: :data:`SILHOUETTE_RELAXED`, and again from each pass's fit, up to
+#: :data:`SILHOUETTE_MAX_PASSES`.
+SILHOUETTE_SPARSE = 0.5
 SILHOUETTE_MAX_PASSES = 3
 
 #: A sparse profile view is matched with this reach instead (fraction of the head height)...
@@ -725,7 +727,7 @@ def _silhouette_rows(
     dominance: float = SILHOUETTE_DOMINANCE,
     min_cos: float = SILHOUETTE_COS,
     normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
     """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
     (``normals``: :func:`_mask_normals` of ``mask``, computed when not given).
 
@@ -736,7 +738,8 @@ def _silhouette_rows(
     the column (x in the front photo, z in a side one); otherwise along its column, the row
     (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
     chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
-    open edges (the neck cut) do not. Returns (ids, (n, 3) displacements, NaN where unseen)."""
+    open edges (the neck cut) do not. Returns (ids, (n, 3) displacements, NaN where unseen, and
+    the number of rim vertices tried)."""
     p = proj.normalized(view, v)
     h, w = mask.shape
     sel = np.ones(len(v), bool)
@@ -773,7 +776,7 @@ def _silhouette_rows(
     cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
     ids = np.flatnonzero(cand)
     if len(ids) == 0:
-        return np.zeros(0, np.int64), np.zeros((0, 3))
+        return np.zeros(0, np.int64), np.zeros((0, 3)), 0
     # One vertex per cell of outline: the one farthest out along the outline's normal.
     nx, ny = -gx[lr[ids], lc[ids]], -gy[lr[ids], lc[ids]]
     norm = np.hypot(nx, ny)
@@ -816,14 +819,14 @@ def _silhouette_rows(
         fitted.append(at)
         across_col.append(at[1] == r)
     if not out_ids:
-        return np.zeros(0, np.int64), np.zeros((0, 3))
+        return np.zeros(0, np.int64), np.zeros((0, 3)), len(pick)
     oid = np.array(out_ids, np.int64)
     _, u = _constraint_rows(view, oid, np.array(fitted), v, proj)
     col_axis = 0 if view == "front" else 2
     a = np.array(across_col)
     u[a, 1] = np.nan
     u[~a, col_axis] = np.nan
-    return oid, u
+    return oid, u, len(pick)
 
 
 def _mask_normals(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -851,13 +854,13 @@ def _silhouette_constraints(
     mask: NDArray[np.bool_] | None = None,
     relaxed: bool = False,
     normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
-) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+) -> tuple[NDArray[np.int64], NDArray[np.float64], float]:
     """:func:`_silhouette_rows` for one view (with :data:`SILHOUETTE_RELAXED`'s dominance and
     normal test when ``relaxed``), with the parts of the photo's silhouette that are
     not head left out: below the chin by more than :data:`NECK_RATIO` head heights (clothing);
     above the eyes where the view's head top was bounded by proportions (hair hides the skull:
     ``"anthropometric"`` source), and behind the ear above the chin where the back of the head
-    was."""
+    was. The third value is the fraction of the rim vertices tried that matched."""
     kp = norm.normalized_keypoints[view]
     if mask is None:
         mask = _silhouette_mask(norm, view)
@@ -866,7 +869,7 @@ def _silhouette_constraints(
     top = -math.inf
     if kp.source.get("head_top") == "anthropometric":
         top = eye
-    ids, u = _silhouette_rows(
+    ids, u, tried = _silhouette_rows(
         view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
         SILHOUETTE_CELL_RATIO * norm.l_y,
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
@@ -878,7 +881,7 @@ def _silhouette_constraints(
         behind = np.abs(pts[:, 0] - nose_c) > 0.5 * norm.l_z
         keep = ~(behind & (pts[:, 1] < chin))
         ids, u = ids[keep], u[keep]
-    return ids, u
+    return ids, u, len(ids) / max(tried, 1)
 
 
 def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -1291,7 +1294,7 @@ def customize(
         Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
         step 5b).
     silhouette_passes : int, default 1
-        Match the outline at least this many times (more while a profile view is sparse,
+        Match the outline at least this many times (more for a sparse profile view,
         :data:`SILHOUETTE_SPARSE`), each against the previous pass's fit (the rim
         slides along the head as it changes); 2 and 3 passes measured 0.48 and 0.51 of eq. 1's
         error against 0.42 for 1 (subjects 0–4, 1024², true keypoints), 3 passes 2.3 % of the
@@ -1448,13 +1451,13 @@ def customize(
                     sil_u.append(kept[view][1])
                     continue
                 if view not in wide_views:
-                    sid, su = _silhouette_constraints(
+                    sid, su, matched = _silhouette_constraints(
                         view, base, cur, proj, norm, sil_limit, masks[view], normals=normals[view]
                     )
-                    if view != "front" and len(sid) < SILHOUETTE_SPARSE and max_move is None:
+                    if view != "front" and matched < SILHOUETTE_SPARSE and max_move is None:
                         wide_views.add(view)  # far from the photo's outline: look farther
                 if view in wide_views:
-                    sid, su = _silhouette_constraints(
+                    sid, su, _ = _silhouette_constraints(
                         view, base, cur, proj, norm, SILHOUETTE_WIDE_REACH_RATIO * norm.l_y,
                         masks[view], relaxed=True, normals=normals[view],
                     )  # fmt: skip
@@ -1466,9 +1469,8 @@ def customize(
                 stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
             )
             passes += 1
-            sparse = min(sil_report[view] for view in VIEWS[1:]) < SILHOUETTE_SPARSE
             if passes >= max(1, int(silhouette_passes)) and not (
-                sparse and passes < SILHOUETTE_MAX_PASSES
+                wide_views and passes < SILHOUETTE_MAX_PASSES
             ):
                 break
     t_sil = time.perf_counter()
