@@ -295,3 +295,55 @@ def test_cli_fit_bad_input_writes_nothing(
     assert main(argv) == 2
     assert "snake_lines: unknown feature line(s) nose" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]
+
+
+def _side_keypoints(head: facers.Head, view: str, scale: float = 300.0) -> Any:
+    """A profile's keypoints as its photo would show ``head`` (the side projection)."""
+    from facers.normalize import Keypoints
+
+    sign = -1.0 if view == "left" else 1.0
+    names = {"nose_tip": "nose_tip", "chin": "chin", "eye_corner": f"eye_outer_{view[0].upper()}"}
+    pts = {}
+    for k, lm in names.items():
+        _, y, z = head.vertices[head.landmarks[lm]].astype(np.float64)
+        pts[k] = (600.0 + sign * scale * z, 600.0 - scale * y)
+    return Keypoints(view, pts, {k: "detected" for k in pts})
+
+
+@pytest.mark.parametrize("degrees", [-12.0, -4.0, 7.0])
+def test_pitch_is_measured_from_the_profiles_and_turns_the_rig(degrees: float) -> None:
+    """A head pitched by some angle shows that angle in both profiles' keypoints, and the
+    pitched generic head carries its rig along (landmarks, muscle ends, jaw pivot)."""
+    import importlib
+
+    cm = importlib.import_module("facers.customize")
+    generic = facers.load_generic()
+    pitched = cm._pitched(generic, degrees)
+    norm = type("N", (), {})()
+    norm.normalized_keypoints = {v: _side_keypoints(pitched, v) for v in ("left", "right")}
+    for view in ("left", "right"):
+        assert cm._side_pitch(generic, norm, view) == pytest.approx(degrees, abs=1e-4)
+    # the rig turned with the mesh: distances are kept, muscle ends stay by their vertices
+    v0, v1 = generic.vertices.astype(np.float64), pitched.vertices.astype(np.float64)
+    i, j = generic.landmarks["nose_tip"], generic.landmarks["chin"]
+    assert np.linalg.norm(v1[i] - v1[j]) == pytest.approx(np.linalg.norm(v0[i] - v0[j]), 1e-5)
+    assert np.allclose(v1[:, 0], v0[:, 0], atol=1e-6)  # a pitch keeps x
+    for m0, m1 in zip(generic.muscle_specs, pitched.muscle_specs, strict=True):
+        d0 = np.linalg.norm(np.subtract(m0.skin, v0[m0.skin_vertex]))
+        d1 = np.linalg.norm(np.subtract(m1.skin, v1[m1.skin_vertex]))
+        assert d1 == pytest.approx(d0, abs=1e-5)
+    p0 = np.linalg.norm(generic.jaw.pivot - v0[i])
+    assert np.linalg.norm(pitched.jaw.pivot - v1[i]) == pytest.approx(p0, abs=1e-5)
+    # a positive pitch turns the nose down: its tip drops relative to the chin
+    rise0, rise1 = v0[i, 1] - v0[j, 1], v1[i, 1] - v1[j, 1]
+    assert (rise1 - rise0) * degrees < 0
+
+
+def test_an_upright_subject_is_not_pitched(face: Face) -> None:
+    """The synthetic subjects stand in the generic head's pose: the measured pitch stays below
+    the threshold and nothing is rotated (and the report says so)."""
+    import importlib
+
+    pitch = face.report["pitch_deg"]
+    assert abs(pitch["measured"]) < importlib.import_module("facers.customize").PITCH_MIN_DEG
+    assert pitch["applied"] == 0.0

@@ -325,7 +325,7 @@ def _ear_constraints(
 
 def _side_pitch(head: Head, norm: Normalized, view: str) -> float | None:
     """The head's pitch in one profile photo against the generic head's pose, degrees: the
-    rotation about the x axis (positive turns the nose up) that best takes the generic's nose
+    rotation about the x axis (positive turns the nose down) that best takes the generic's nose
     tip, chin and outer eye corner onto the photo's (2-D Procrustes in the photo's plane), or
     None without those three keypoints (or with one from proportions)."""
     kp = norm.normalized_keypoints[view]
@@ -347,7 +347,7 @@ def _side_pitch(head: Head, norm: Normalized, view: str) -> float | None:
 
 def _pitched(head: Head, degrees: float) -> Head:
     """The head rotated about the x axis through its bounding-box centre (positive: the nose
-    turns up), rig and all."""
+    turns down), rig and all."""
     t = math.radians(degrees)
     c, s_ = math.cos(t), math.sin(t)
     rot = np.array([[1.0, 0.0, 0.0], [0.0, c, -s_], [0.0, s_, c]])
