@@ -315,3 +315,25 @@ def test_cli_fit_unwritable_texture_writes_nothing(
     err = capsys.readouterr().err
     assert "p.texture.png" in err and "directory" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.texture.png"]
+
+
+def test_pchip_equals_scipys() -> None:
+    """The mosaic's monotone cubic is scipy's PchipInterpolator (slopes and end conditions),
+    on rows of random and of monotone data, with 2 to 6 uneven knots."""
+    from facers.texture import pchip
+    from scipy.interpolate import PchipInterpolator
+
+    rng = np.random.default_rng(0)
+    q = np.linspace(0.0, 1.0, 57)
+    for trial in range(200):
+        k = int(rng.integers(2, 7))
+        x = np.concatenate([[0.0], np.sort(rng.uniform(0.05, 0.95, k - 2)), [1.0]])
+        if np.min(np.diff(x)) < 1e-3:
+            continue
+        y = rng.normal(size=(5, k))
+        if trial % 2:
+            y = np.cumsum(np.abs(y), axis=1)  # monotone rows stay monotone
+            assert (np.diff(pchip(x, y, q), axis=1) >= -1e-12).all()
+        np.testing.assert_allclose(
+            pchip(x, y, q), PchipInterpolator(x, y, axis=1)(q), rtol=0, atol=1e-12
+        )

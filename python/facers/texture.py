@@ -147,7 +147,6 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import PchipInterpolator
 from scipy.ndimage import minimum_filter1d
 
 from facers.blend import blend_mosaic, default_levels
@@ -390,12 +389,54 @@ def _controls(
     return np.array([0.0, t_back, t_front, 1.0]), fr
 
 
+def pchip(x: Any, y: Any, at: Any) -> NDArray[np.float64]:
+    """Monotone piecewise-cubic Hermite interpolation (Fritsch–Carlson, the slopes and end
+    conditions of ``scipy.interpolate.PchipInterpolator``) of every row of ``y`` (R, K) on
+    increasing knots ``x`` (K,), evaluated at ``at`` (n,) inside [x0, x_{K−1}] → (R, n).
+
+    Here rather than scipy's: ``scipy.interpolate`` takes 0.3 s to import, a share of every
+    ``facers fit``."""
+    xk = np.asarray(x, np.float64)
+    yk = np.atleast_2d(np.asarray(y, np.float64))
+    q = np.asarray(at, np.float64)
+    h = np.diff(xk)  # (K-1,)
+    m = np.diff(yk, axis=1) / h  # (R, K-1) secant slopes
+    d = np.zeros_like(yk)
+    # interior: weighted harmonic mean of the neighbouring secants, 0 at a local extremum
+    w1 = 2.0 * h[1:] + h[:-1]
+    w2 = h[1:] + 2.0 * h[:-1]
+    a, b = m[:, :-1], m[:, 1:]
+    same = (np.sign(a) == np.sign(b)) & (a != 0) & (b != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = (w1 / a + w2 / b) / (w1 + w2)
+        d[:, 1:-1] = np.where(same, 1.0 / np.where(same, inv, 1.0), 0.0)
+
+    def edge(h0: float, h1: float, m0: NDArray[np.float64], m1: NDArray[np.float64]) -> Any:
+        e = ((2.0 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+        e = np.where(np.sign(e) != np.sign(m0), 0.0, e)
+        return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(e) > 3.0 * np.abs(m0)), 3 * m0, e)
+
+    if len(xk) > 2:
+        d[:, 0] = edge(h[0], h[1], m[:, 0], m[:, 1])
+        d[:, -1] = edge(h[-1], h[-2], m[:, -1], m[:, -2])
+    else:  # two knots: the line
+        d[:, 0] = d[:, -1] = m[:, 0]
+    i = np.clip(np.searchsorted(xk, q, side="right") - 1, 0, len(xk) - 2)
+    hh = h[i]
+    s = (q - xk[i]) / hh
+    s2, s3 = s * s, s * s * s
+    out: NDArray[np.float64] = (
+        (2 * s3 - 3 * s2 + 1) * yk[:, i] + (s3 - 2 * s2 + s) * hh * d[:, i]
+        + (-2 * s3 + 3 * s2) * yk[:, i + 1] + (s3 - s2) * hh * d[:, i + 1]
+    )  # fmt: skip
+    return out
+
+
 def _fraction_at(m: Mosaic, side: str, t: NDArray[np.float64]) -> NDArray[np.float64]:
     """(H, len(t)) depth fraction at strip parameters ``t`` per row: the monotone cubic inside
     [0, 1], continued linearly (slope 1) outside it."""
-    cubic = PchipInterpolator(m.knots[side], m.fractions[side], axis=1)
     inside = np.clip(t, 0.0, 1.0)
-    out: NDArray[np.float64] = cubic(inside) + (t - inside)[None, :]
+    out: NDArray[np.float64] = pchip(m.knots[side], m.fractions[side], inside) + (t - inside)
     return out
 
 
