@@ -316,7 +316,7 @@ def _ear_constraints(
         )  # fmt: skip
     except InputError as exc:
         return *empty, None, str(exc)
-    if match.score < EAR_MIN_SCORE:
+    if not match.usable:
         return *empty, match, f"correlation {match.score:.2f} below {EAR_MIN_SCORE}"
     ids = line[::EAR_LINE_STEP].astype(np.int64)
     i, u = _constraint_rows(view, ids, match.apply(pts[ids]), v, proj)

@@ -70,6 +70,11 @@ class EarMatch:
     shift: tuple[float, float]
     score: float
 
+    @property
+    def usable(self) -> bool:
+        """Whether the correlation is high enough to use (:data:`EAR_MIN_SCORE`)."""
+        return self.score >= EAR_MIN_SCORE
+
     def apply(self, points: Any) -> NDArray[np.float64]:
         """(n, 2) pixel points of the mesh's ear → where the photo shows them."""
         q = np.asarray(points, np.float64).reshape(-1, 2)
@@ -81,7 +86,7 @@ class EarMatch:
         return {
             "score": round(float(self.score), 4), "scale": round(float(self.scale), 4),
             "shift_px": [round(float(self.shift[0]), 2), round(float(self.shift[1]), 2)],
-            "used": self.score >= EAR_MIN_SCORE,
+            "used": self.usable,
         }  # fmt: skip
 
 

@@ -430,9 +430,8 @@ def _read_simple_obj(text: str) -> tuple[NDArray[np.float32], NDArray[np.int64]]
     lines = text.splitlines()
     v_rows = [ln[2:] for ln in lines if ln.startswith("v ")]
     f_rows = [ln[2:] for ln in lines if ln.startswith("f ")]
-    others = len(lines) - len(v_rows) - len(f_rows)
-    if others and any(ln.strip() and not ln.lstrip().startswith("#") for ln in lines
-                      if not ln.startswith(("v ", "f "))):  # fmt: skip
+    other = (ln.strip() for ln in lines if not ln.startswith(("v ", "f ")))
+    if any(ln and not ln.startswith("#") for ln in other):
         return None
     if not v_rows or not f_rows or any("/" in r for r in f_rows):
         return None
