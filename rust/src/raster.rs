@@ -118,6 +118,47 @@ fn ceil_div(a: i64, b: i64) -> i64 {
     -(-a).div_euclid(b)
 }
 
+/// `max(0, ceil(a / b))` for `b > 0`, exact, given `recip` ≈ 1/b; any value above `n` is
+/// returned as `n + 1` (the callers need the bound only within a row of `n + 1` pixels).
+#[inline(always)]
+fn ceil_quotient(a: i64, b: i64, recip: f64, n: i64) -> i64 {
+    if a <= 0 {
+        return 0;
+    }
+    // The estimate's relative error is a few ulps, so below n + 2 it is off by at most one.
+    let est = a as f64 * recip;
+    if est > (n + 2) as f64 {
+        return n + 1;
+    }
+    let mut q = est as i64;
+    if q * b < a {
+        q += 1;
+    } else if q > 0 && (q - 1) * b >= a {
+        q -= 1;
+    }
+    q.min(n + 1)
+}
+
+/// `min(n, floor(a / b))` for `b > 0`, exact, given `recip` ≈ 1/b; any negative value is
+/// returned as −1 (the row is then empty).
+#[inline(always)]
+fn floor_quotient(a: i64, b: i64, recip: f64, n: i64) -> i64 {
+    if a < 0 {
+        return -1;
+    }
+    let est = a as f64 * recip;
+    if est > (n + 2) as f64 {
+        return n;
+    }
+    let mut q = est as i64;
+    if q * b > a {
+        q -= 1;
+    } else if (q + 1) * b <= a {
+        q += 1;
+    }
+    q.min(n)
+}
+
 impl Triangle {
     /// Prepares the triangle with pixel-coordinate vertices `pts`. Returns `None` for a triangle
     /// that covers no area after snapping, or that has a non-finite vertex or one beyond
@@ -129,7 +170,10 @@ impl Triangle {
                 if !c.is_finite() || c.abs() > MAX_COORD {
                     return None;
                 }
-                *d = (f64::from(c) * ONE as f64).round() as i64;
+                // Round half away from zero, as `f64::round`, without its libm call on baseline
+                // x86-64: `c·256` and `± 0.5` are exact in f64 for |c| ≤ MAX_COORD.
+                let scaled = f64::from(c) * ONE as f64;
+                *d = (scaled + 0.5f64.copysign(scaled)) as i64;
             }
         }
         let cross = (v[1][0] - v[0][0]) * (v[2][1] - v[0][1]) - (v[1][1] - v[0][1]) * (v[2][0] - v[0][0]);
@@ -175,6 +219,15 @@ impl Triangle {
         Some((self.py_min.max(0) as usize, self.py_max as usize))
     }
 
+    /// The columns `[first, last]` (inclusive) the triangle may cover, clamped below at 0, or
+    /// `None` if it lies left of column 0 entirely.
+    pub fn col_range(&self) -> Option<(usize, usize)> {
+        if self.px_max < 0 || self.px_min > self.px_max {
+            return None;
+        }
+        Some((self.px_min.max(0) as usize, self.px_max as usize))
+    }
+
     /// Per-vertex values in normalized order to the caller's order: `out[perm[k]] = e[k]`
     /// (`perm` is the identity or swaps vertices 1 and 2).
     #[inline(always)]
@@ -214,6 +267,10 @@ impl Triangle {
         for k in 0..3 {
             dbary_dx[self.perm[k]] = (-dy[k] * ONE) as f64 as f32 * inv_area as f32;
         }
+        // Per edge, the reciprocal of |change of E_k per pixel|: each row's bounds are then a
+        // multiply and an exact correction instead of an i64 division (which took most of the
+        // time of small triangles, a few pixels a row).
+        let recip: [f64; 3] = std::array::from_fn(|k| 1.0 / (dy[k] * ONE).abs().max(1) as f64);
         for y in y_lo..=y_hi {
             let mut lo = 0i64;
             let mut hi = n;
@@ -221,9 +278,11 @@ impl Triangle {
                 let s = -dy[k] * ONE; // change of E_k per pixel to the right
                 let e0 = e_row[k];
                 if s > 0 {
-                    lo = lo.max(ceil_div(thresh[k] - e0, s));
+                    // First i with e0 + s·i ≥ thresh.
+                    lo = lo.max(ceil_quotient(thresh[k] - e0, s, recip[k], n));
                 } else if s < 0 {
-                    hi = hi.min(floor_div(e0 - thresh[k], -s));
+                    // Last i with e0 + s·i ≥ thresh.
+                    hi = hi.min(floor_quotient(e0 - thresh[k], -s, recip[k], n));
                 } else if e0 < thresh[k] {
                     hi = -1;
                 }
@@ -244,6 +303,56 @@ impl Triangle {
             }
             for k in 0..3 {
                 e_row[k] += dx[k] * ONE;
+            }
+        }
+    }
+
+    /// The number of columns and rows of the triangle's bounding box of pixel centres.
+    pub fn box_size(&self) -> (i64, i64) {
+        (self.px_max - self.px_min + 1, self.py_max - self.py_min + 1)
+    }
+
+    /// Calls `f(x, y, bary)` for every pixel of `clip` the triangle covers, like
+    /// [`Triangle::for_each_pixel`], by testing every pixel centre of its bounding box: for small
+    /// triangles (a few pixels a row) cheaper than the spans' per-row bounds. The same exact
+    /// edge functions and fill rule; the weights are computed at each pixel rather than stepped
+    /// along a span, so they may differ from the spans' in the last bits.
+    pub fn for_each_pixel_in_box(&self, clip: &Clip, mut f: impl FnMut(usize, usize, [f32; 3])) {
+        let x_lo = self.px_min.max(clip.x0 as i64);
+        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
+        let y_lo = self.py_min.max(clip.y0 as i64);
+        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        if x_lo > x_hi || y_lo > y_hi {
+            return;
+        }
+        let (px, py) = (x_lo * ONE, y_lo * ONE);
+        let mut step_x = [0i64; 3];
+        let mut step_y = [0i64; 3];
+        let mut thresh = [0i64; 3];
+        let mut e_row = [0i64; 3];
+        for k in 0..3 {
+            let a = self.v[(k + 1) % 3];
+            let b = self.v[(k + 2) % 3];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            thresh[k] = i64::from(!(dy < 0 || (dy == 0 && dx > 0)));
+            e_row[k] = dx * (py - a[1]) - dy * (px - a[0]);
+            step_x[k] = -dy * ONE;
+            step_y[k] = dx * ONE;
+        }
+        let inv_area = 1.0 / self.area2 as f64;
+        for y in y_lo..=y_hi {
+            let mut e = e_row;
+            for x in x_lo..=x_hi {
+                if e[0] >= thresh[0] && e[1] >= thresh[1] && e[2] >= thresh[2] {
+                    let b = e.map(|v| (v as f64 * inv_area) as f32);
+                    f(x as usize, y as usize, self.unpermute(b));
+                }
+                for k in 0..3 {
+                    e[k] += step_x[k];
+                }
+            }
+            for k in 0..3 {
+                e_row[k] += step_y[k];
             }
         }
     }
@@ -403,6 +512,32 @@ mod tests {
                         let inside_clip = x >= clip_x0 && y >= clip_y0;
                         let want = inside_clip && tri.covers(x as i64, y as i64);
                         prop_assert_eq!(got[y * 40 + x], want, "pixel ({}, {})", x, y);
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn box_scan_matches_the_spans(
+            coords in proptest::array::uniform6(-4.0f32..24.0),
+            clip_x0 in 0usize..6, clip_y0 in 0usize..6,
+        ) {
+            let pts = [[coords[0], coords[1]], [coords[2], coords[3]], [coords[4], coords[5]]];
+            if let Some(tri) = Triangle::new(pts) {
+                let clip = Clip { x0: clip_x0, y0: clip_y0, x1: 20, y1: 18 };
+                let mut spans = vec![None; 20 * 18];
+                tri.for_each_pixel(&clip, |x, y, b| spans[y * 20 + x] = Some(b));
+                let mut scan = vec![None; 20 * 18];
+                tri.for_each_pixel_in_box(&clip, |x, y, b| {
+                    assert!(scan[y * 20 + x].is_none());
+                    scan[y * 20 + x] = Some(b);
+                });
+                for (i, (a, b)) in spans.iter().zip(&scan).enumerate() {
+                    prop_assert_eq!(a.is_some(), b.is_some(), "pixel {}", i);
+                    if let (Some(a), Some(b)) = (a, b) {
+                        for k in 0..3 {
+                            prop_assert!((a[k] - b[k]).abs() < 1e-4, "pixel {}: {:?} vs {:?}", i, a, b);
+                        }
                     }
                 }
             }

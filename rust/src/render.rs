@@ -33,12 +33,23 @@
 //! texture coordinates, and blended `(1 − t)·A + t·B` before shading (one rounding at the end).
 //!
 //! **Parallelism.** Vertices, then triangle setup and binning into row bands (by chunks of
-//! triangles), run in parallel; each band then rasterizes its triangles in mesh order: a
-//! visibility pass keeps per pixel the depth, the source triangle (tagged with its facing) and
-//! the perspective-correct attribute weights, then a shading pass visits visible pixels only,
-//! without touching the per-triangle setup again. Equal depths keep the earlier triangle, so
-//! results do not depend on the thread count. `Style::cull_backfaces` optionally drops
-//! triangles seen from behind (exact for closed meshes, about twice as fast).
+//! triangles), run in parallel; each band then rasterizes its triangles: a visibility pass keeps
+//! per pixel the depth, the source triangle (tagged with its facing) and the perspective-correct
+//! attribute weights, then a shading pass visits visible pixels only, without touching the
+//! per-triangle setup again. The visibility pass draws the triangles facing the camera first,
+//! then those seen from behind, skipping any that lies behind the farthest depth drawn in every
+//! 8 × 8 tile its bounding box touches (the inside of a closed mesh: in the benchmark's sphere,
+//! four in five back faces). Equal depths keep the triangle earliest in the mesh whatever the
+//! order of drawing, so results depend neither on the thread count nor on that order.
+//! Triangles at most 8 pixels a side are rasterized by testing each pixel of their bounding box
+//! (cheaper than the spans' per-row bounds for the few pixels they cover).
+//! `Style::cull_backfaces` optionally drops triangles seen from behind (exact for closed meshes,
+//! about twice as fast).
+//!
+//! Measured (`benches/bench_render.py`, same process alternating the builds, 2 threads): the
+//! front-first order with the tile test and the box scan together took the 50k-triangle sphere
+//! from 12.6 to 11.0 ms (median of 100; ~8% fewer instructions by callgrind). Larger bands
+//! (32 rows) and larger boxes (12 px) changed the instruction count by under 1%.
 
 use rayon::prelude::*;
 
@@ -514,33 +525,65 @@ pub fn render_blend(
             let rows = dep.len() / w;
             // Visibility pass: per pixel the nearest source triangle (tagged with its facing) and
             // its attribute weights, so that the shading pass never reads the prims again.
+            // Triangles facing the camera go first; then a triangle seen from behind is skipped
+            // when it lies entirely behind everything already drawn in the tiles it overlaps
+            // (the inside of a closed mesh: about half of all triangles). Equal depths keep the
+            // triangle earliest in the mesh, whatever the order of drawing.
             let mut seen = vec![EMPTY; rows * w];
             let mut weights = vec![[0f32; 2]; rows * w];
             let clip = Clip::rows(w, y0, y0 + rows);
+            let draw = |p: &Prim, dep: &mut [f32], seen: &mut [u32], weights: &mut [[f32; 2]]| {
+                let tag = p.src | if p.tri.is_positive() { BACK } else { 0 };
+                let zk = p.zk;
+                let (bw, bh) = p.tri.box_size();
+                if bw <= SMALL_BOX && bh <= SMALL_BOX {
+                    p.tri.for_each_pixel_in_box(&clip, |x, y, b| {
+                        let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                        let z = if perspective { 1.0 / s } else { s };
+                        let i = (y - y0) * w + x;
+                        if z < dep[i] || (z == dep[i] && p.src < seen[i] & !BACK) {
+                            dep[i] = z;
+                            seen[i] = tag;
+                            weights[i] = p.attribute_weights(b, z, perspective);
+                        }
+                    });
+                    return;
+                }
+                p.tri.for_each_span(&clip, |span| {
+                    let row = (span.y - y0) * w;
+                    let (b, d) = (span.bary, span.dbary_dx);
+                    // Σ b_k·zk_k is affine along the row.
+                    let s0 = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                    let ds = d[0] * zk[0] + d[1] * zk[1] + d[2] * zk[2];
+                    for x in span.x_start..span.x_end {
+                        let k = (x - span.x_start) as f32;
+                        let s = s0 + k * ds;
+                        let z = if perspective { 1.0 / s } else { s };
+                        let i = row + x;
+                        if z < dep[i] || (z == dep[i] && p.src < seen[i] & !BACK) {
+                            dep[i] = z;
+                            seen[i] = tag;
+                            let b = [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]];
+                            weights[i] = p.attribute_weights(b, z, perspective);
+                        }
+                    }
+                });
+            };
             for chunk in &chunks {
                 for &pi in &chunk.bins[band] {
                     let p = &chunk.prims[pi as usize];
-                    let tag = p.src | if p.tri.is_positive() { BACK } else { 0 };
-                    let zk = p.zk;
-                    p.tri.for_each_span(&clip, |span| {
-                        let row = (span.y - y0) * w;
-                        let (b, d) = (span.bary, span.dbary_dx);
-                        // Σ b_k·zk_k is affine along the row.
-                        let s0 = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
-                        let ds = d[0] * zk[0] + d[1] * zk[1] + d[2] * zk[2];
-                        for x in span.x_start..span.x_end {
-                            let k = (x - span.x_start) as f32;
-                            let s = s0 + k * ds;
-                            let z = if perspective { 1.0 / s } else { s };
-                            let i = row + x;
-                            if z < dep[i] {
-                                dep[i] = z;
-                                seen[i] = tag;
-                                let b = [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]];
-                                weights[i] = p.attribute_weights(b, z, perspective);
-                            }
-                        }
-                    });
+                    if !p.tri.is_positive() {
+                        draw(p, dep, &mut seen, &mut weights);
+                    }
+                }
+            }
+            let far = tile_far_depths(dep, w);
+            for chunk in &chunks {
+                for &pi in &chunk.bins[band] {
+                    let p = &chunk.prims[pi as usize];
+                    if p.tri.is_positive() && !p.is_hidden(&far, w, y0, rows, perspective) {
+                        draw(p, dep, &mut seen, &mut weights);
+                    }
                 }
             }
             // Shading pass, visible pixels only.
@@ -561,6 +604,27 @@ pub fn render_blend(
     })
 }
 
+/// Triangles whose bounding box is at most this many pixels a side are rasterized by testing
+/// every pixel of the box rather than by spans.
+const SMALL_BOX: i64 = 8;
+
+/// Side of a square tile of the coarse depth test, in pixels (divides [`BAND_ROWS`]).
+const TILE: usize = 8;
+
+/// The farthest depth drawn per `TILE × TILE` tile of a band (`dep`, rows of `w`; `+inf` where
+/// any pixel is still empty), row-major with `w.div_ceil(TILE)` tiles a row.
+fn tile_far_depths(dep: &[f32], w: usize) -> Vec<f32> {
+    let cols = w.div_ceil(TILE);
+    let mut far = vec![f32::NEG_INFINITY; cols * dep.len().div_ceil(w * TILE)];
+    for (r, row) in dep.chunks_exact(w).enumerate() {
+        let tiles = &mut far[(r / TILE) * cols..][..cols];
+        for (f, run) in tiles.iter_mut().zip(row.chunks(TILE)) {
+            *f = run.iter().fold(*f, |m, &z| m.max(z));
+        }
+    }
+    far
+}
+
 /// The visibility buffer's tag for "no triangle".
 const EMPTY: u32 = u32::MAX;
 /// Tag bit of triangles seen from behind.
@@ -569,6 +633,33 @@ const BACK: u32 = 1 << 31;
 pub const MAX_TRIANGLES: usize = (BACK - 1) as usize;
 
 impl Prim {
+    /// Whether the prim lies behind the farthest depth of every tile its bounding box overlaps
+    /// in the band of `rows` rows from `y0` (`far` from [`tile_far_depths`]), with a margin above the rounding of the per-pixel depth,
+    /// so that drawing it could change no pixel.
+    fn is_hidden(&self, far: &[f32], w: usize, y0: usize, rows: usize, perspective: bool) -> bool {
+        let (Some((c0, c1)), Some((r0, r1))) = (self.tri.col_range(), self.tri.row_range()) else {
+            return true;
+        };
+        let cols = w.div_ceil(TILE);
+        let (t0, t1) = (c0 / TILE, (c1 / TILE).min(cols - 1));
+        let r0 = r0.max(y0) - y0;
+        let r1 = (r1.min(y0 + rows - 1)).saturating_sub(y0);
+        if t0 > t1 || r0 > r1 {
+            return true;
+        }
+        let zk = self.zk;
+        let near = if perspective {
+            // Depth is 1 / Σ b_k·zk_k with zk = 1/z > 0: no nearer than 1 / max zk.
+            let s = zk[0].max(zk[1]).max(zk[2]);
+            1.0 / (s * (1.0 + DEPTH_MARGIN))
+        } else {
+            let lo = zk[0].min(zk[1]).min(zk[2]);
+            let hi = zk[0].abs().max(zk[1].abs()).max(zk[2].abs());
+            lo - hi * DEPTH_MARGIN
+        };
+        (r0 / TILE..=r1 / TILE).all(|tr| far[tr * cols + t0..=tr * cols + t1].iter().all(|&f| near > f))
+    }
+
     /// Weights of the source triangle's corners at screen-space weights `b` and depth `z`:
     /// perspective-correct (`b_k / z_k`, normalized, i.e. `b_k·zk_k·z`), then composed with the
     /// corners of a clipped prim.
@@ -593,6 +684,10 @@ impl Prim {
         [w[0], w[1]]
     }
 }
+
+/// Relative bound on the rounding of a pixel's interpolated depth below its triangle's nearest
+/// corner (f32 weights that sum to 1 within a few ulps), with a wide safety factor.
+const DEPTH_MARGIN: f32 = 1e-5;
 
 /// Triangles per unit of parallel setup.
 const SETUP_CHUNK: usize = 4096;
@@ -849,6 +944,137 @@ mod tests {
             assert_eq!(&out.image[0..3], &[0, 0, 0]);
             // Lit from the camera: bright facets.
             assert!(out.image[3 * c] > 100);
+        }
+    }
+
+    /// A closed UV sphere of radius 1, `n` rings of `2n` quads, wound counter-clockwise seen
+    /// from outside.
+    fn uv_sphere(n: usize) -> (Vec<f32>, Vec<u32>) {
+        let mut v = Vec::new();
+        for i in 0..=n {
+            let th = std::f32::consts::PI * i as f32 / n as f32;
+            for j in 0..2 * n {
+                let ph = std::f32::consts::PI * j as f32 / n as f32;
+                v.extend([th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()]);
+            }
+        }
+        let m = 2 * n as u32;
+        let mut t = Vec::new();
+        for i in 0..n as u32 {
+            for j in 0..m {
+                let (a, b) = (i * m + j, i * m + (j + 1) % m);
+                let (c, d) = (a + m, b + m);
+                t.extend([a, b, c, b, d, c]);
+            }
+        }
+        (v, t)
+    }
+
+    #[test]
+    fn skipping_hidden_back_faces_changes_no_pixel() {
+        // A sphere with a cap cut away towards the camera: through the hole, its inside (seen
+        // from behind) is visible. Depth by brute force: every triangle at every pixel it
+        // covers, nearest kept.
+        let (v, t) = uv_sphere(24);
+        let t: Vec<u32> = t
+            .chunks_exact(3)
+            .filter(|c| c.iter().map(|&i| v[3 * i as usize + 2]).sum::<f32>() < 3.0 * 0.6)
+            .flatten()
+            .copied()
+            .collect();
+        // And a wall facing the camera behind a small square seen from behind, just in front
+        // of it: every tile is full after the front-facing pass, yet the square shows.
+        let (mut v2, mut t2) = (v.clone(), t.clone());
+        let base = (v2.len() / 3) as u32;
+        v2.extend([-3f32, -3., -1.2, 3., -3., -1.2, 3., 3., -1.2, -3., 3., -1.2]);
+        v2.extend([
+            -0.5f32, -0.5, -1.15, 0.5, -0.5, -1.15, 0.5, 0.5, -1.15, -0.5, 0.5, -1.15,
+        ]);
+        t2.extend([0u32, 1, 2, 0, 2, 3].map(|i| base + i));
+        t2.extend([0u32, 2, 1, 0, 3, 2].map(|i| base + 4 + i));
+        let wall: Vec<u32> = t2[t.len()..].to_vec();
+        for (v, t) in [(&v, &t), (&v2, &wall)] {
+            let mesh = Mesh {
+                vertices: v,
+                triangles: t,
+                normals: None,
+            };
+            for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
+                let cam = front_camera(96, projection, 4.0);
+                let out = render(&mesh, None, &cam, &style()).unwrap();
+                let mut want = vec![f32::INFINITY; 96 * 96];
+                for tri in t.chunks_exact(3) {
+                    let q = [tri[0], tri[1], tri[2]].map(|i| {
+                        let i = 3 * i as usize;
+                        let p = [f64::from(v[i]), f64::from(v[i + 1]), f64::from(v[i + 2])];
+                        let c = cam.to_camera(p);
+                        let s = cam.to_pixel(c);
+                        ([s[0] as f32, s[1] as f32], c[2] as f32)
+                    });
+                    if let Some(r) = Triangle::new([q[0].0, q[1].0, q[2].0]) {
+                        r.for_each_pixel(&Clip::image(96, 96), |x, y, b| {
+                            let z = match projection {
+                                Projection::Orthographic => b[0] * q[0].1 + b[1] * q[1].1 + b[2] * q[2].1,
+                                Projection::Perspective { .. } => {
+                                    1.0 / (b[0] / q[0].1 + b[1] / q[1].1 + b[2] / q[2].1)
+                                }
+                            };
+                            want[y * 96 + x] = want[y * 96 + x].min(z);
+                        });
+                    }
+                }
+                for (i, (&got, &want)) in out.depth.iter().zip(&want).enumerate() {
+                    assert_eq!(got.is_finite(), want.is_finite(), "{projection:?} pixel {i}");
+                    if want.is_finite() {
+                        assert!(
+                            (got - want).abs() < 1e-4,
+                            "{projection:?} pixel {i}: {got} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn equal_depths_keep_the_earliest_triangle_whatever_its_facing() {
+        // Two coincident quads with their own vertices: one seen from behind (black texel),
+        // one from the front (white texel). Whichever comes first in the mesh is drawn,
+        // although the renderer draws front-facing triangles first.
+        let quad = [-1f32, -1., 0., 1., -1., 0., 1., 1., 0., -1., 1., 0.];
+        let v: Vec<f32> = quad.iter().chain(&quad).copied().collect();
+        let back = [0u32, 2, 1, 0, 3, 2]; // clockwise seen from the camera (model +z)
+        let front = [4u32, 5, 6, 4, 6, 7];
+        let texels = [0u8, 0, 0, 255, 255, 255];
+        let image = ImageRef::new("texture", &texels, 1, 2, 3).unwrap();
+        let uv = [[0.25f32, 0.5]; 4]
+            .iter()
+            .chain(&[[0.75f32, 0.5]; 4])
+            .flatten()
+            .copied()
+            .collect::<Vec<f32>>();
+        let texture = Texture {
+            image,
+            uv: &uv,
+            uv_triangles: None,
+        };
+        let cam = front_camera(16, Projection::Orthographic, 3.0);
+        for (first, second, want) in [(back, front, 0u8), (front, back, 255)] {
+            let t: Vec<u32> = first.iter().chain(&second).copied().collect();
+            let mesh = Mesh {
+                vertices: &v,
+                triangles: &t,
+                normals: None,
+            };
+            let mut st = style();
+            st.light = Light {
+                direction: [0.0, 0.0, -1.0],
+                ambient: 1.0,
+                diffuse: 0.0,
+            };
+            let out = render_blend(&mesh, Some(&texture), None, &cam, &st).unwrap();
+            let c = 3 * (8 * 16 + 8);
+            assert_eq!(out.image[c], want, "first quad {first:?}");
         }
     }
 
