@@ -46,10 +46,12 @@
 //! `Style::cull_backfaces` optionally drops triangles seen from behind (exact for closed meshes,
 //! about twice as fast).
 //!
-//! Measured (`benches/bench_render.py`, same process alternating the builds, 2 threads): the
-//! front-first order with the tile test and the box scan together took the 50k-triangle sphere
-//! from 12.6 to 11.0 ms (median of 100; ~8% fewer instructions by callgrind). Larger bands
-//! (32 rows) and larger boxes (12 px) changed the instruction count by under 1%.
+//! Measured with the benchmark's mesh and cameras, the old and new builds loaded in one process
+//! and called alternately (2 threads, medians of 150): the front-first order with the tile test,
+//! the box scan and a Lambert term without the normalized vector took the 50k-triangle sphere
+//! from 10.2 to 8.7 ms (orthographic, grey) and from 10.8 to 9.6 ms (perspective, textured);
+//! culled renders are unchanged (7.9 / 7.8 ms). By callgrind, about 10% fewer instructions.
+//! Larger bands (32 rows) and larger boxes (12 px) changed the instruction count by under 1%.
 
 use rayon::prelude::*;
 
@@ -814,16 +816,18 @@ impl Shading<'_> {
             n[1] += w[k] * nk[1];
             n[2] += w[k] * nk[2];
         }
-        let mut n = normalize(n);
-        if n == [0.0; 3] {
-            n = [0.0, 0.0, -1.0]; // no usable normal: face the camera
-        } else if tag & BACK != 0 {
-            // Seen from its back (clockwise on screen in y-down pixels = the winding normal
-            // points away from the camera): light the side we see.
-            n = [-n[0], -n[1], -n[2]];
-        }
+        // max(0, n̂·l) with n̂ = ±n/|n| (flipped when seen from behind: clockwise on screen in
+        // y-down pixels = the winding normal points away from the camera, so light the side we
+        // see); with no usable normal, n̂ faces the camera.
         let l = self.light.direction;
-        let lambert = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+        let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+        let cos = if len2 > 0.0 && len2.is_finite() {
+            let d = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len2.sqrt();
+            if tag & BACK != 0 { -d } else { d }
+        } else {
+            -l[2]
+        };
+        let lambert = cos.max(0.0);
         let shade = self.light.ambient + self.light.diffuse * lambert;
         let color = match (self.texture, self.blend) {
             (None, _) => self.style.base_color.map(f32::from),
