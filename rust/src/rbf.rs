@@ -69,7 +69,9 @@
 //!
 //! Measured and rejected: two phases per block, first every centre's kernel values into a
 //! buffer (no accumulators live, so no ring needed), then the weighted sums: 106 against 40 ms
-//! (1 thread); a square root in `f32` (`vsqrtps`, `vdivps` for the reciprocal, one
+//! (1 thread); half of each block's roots from `rsqrtps` and two Newton steps in `f64`, the
+//! other half by `vsqrtpd` (to share the work between the divider and the FMA pipes): 53
+//! against 39 ms; a square root in `f32` (`vsqrtps`, `vdivps` for the reciprocal, one
 //! Newton step in `f64`), slower for its conversions (75 against 46 ms, in the ring); earlier,
 //! a `rsqrtps` estimate with two Newton steps in `f64` (1 thread ~65 → ~95 ms). Not attempted:
 //! a table for 2^(−j/N) in registers, as AVX-512 has; in the micro-benchmarks `vpermps` took the
