@@ -6,11 +6,13 @@
   spline alone against OpenCV's ``MultiBandBlender``: ``benches/bench_blend.py``.)
 * **Seams**: :func:`facers.texture.seam_ratios` at both joins (blended / plain, rows head top
   to chin); target ≤ 1/3.
-* **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of unlit renders through each
-  photo's camera against the photo: synthetic subjects (512², with and without per-view
-  exposure) in the face region, and the same with the ground-truth mesh and cameras (the
-  "oracle": what is left there is not the fit's); FRLL subjects inside the fitted silhouette
-  (and the face region). Target ≥ 25 dB per view for synthetic subjects.
+* **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of renders through each photo's
+  camera with its light (:func:`facers.texture.photo_light`; unlit for a baked texture) against
+  the photo: synthetic subjects (512², with and without per-view exposure) in the face region,
+  with the automatic shading choice (de-lit), the baked mosaic, and the automatic choice with
+  the ground-truth mesh and cameras (the "oracle": what is left there is not the fit's); FRLL
+  subjects inside the fitted silhouette (and the face region). Target ≥ 25 dB per view for
+  synthetic subjects.
 
 Run: ``PYTHONPATH=python python3 benches/bench_texture.py [FRLL_FOLDER]`` (default
 ``../shared/faces/frll``).
@@ -62,13 +64,16 @@ def synthetic() -> None:
                 customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
             )
             fit = faithfulness(face)
+            baked = faithfulness(apply_texture(face, delight=False))
+            apply_texture(face)
             oracle = faithfulness(apply_texture(oracle_face(sub)))
             seams = face.report["texture"]["seam_ratio"]
+            mode = face.report["texture"]["shading"]["mode"]
             mins.append(min(fit.values()))
             print(
-                f"  seed {seed} exposure {'on ' if exposure else 'off'}: fit {_fmt(fit)} | "
-                f"oracle {_fmt(oracle)} | seams right {seams['right']:.2f} left "
-                f"{seams['left']:.2f}",
+                f"  seed {seed} exposure {'on ' if exposure else 'off'}: fit ({mode}) {_fmt(fit)} "
+                f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams right "
+                f"{seams['right']:.2f} left {seams['left']:.2f}",
                 flush=True,
             )
     print(f"  median over subjects of the worst view: {statistics.median(mins):.1f} dB")
@@ -98,10 +103,11 @@ def frll(folder: Path) -> None:
         for v in VIEWS:
             rows[v].append(sil[v])
         seams = face.report["texture"]["seam_ratio"]
+        mode = face.report["texture"]["shading"]["mode"]
         h, w = face.photos["front"].shape[:2]
         print(
-            f"  {d.name} ({w}x{h}): silhouette {_fmt(sil)} | face region {_fmt(reg)} | seams "
-            f"right {seams['right']:.2f} left {seams['left']:.2f} | texture stage "
+            f"  {d.name} ({w}x{h}, {mode}): silhouette {_fmt(sil)} | face region {_fmt(reg)} | "
+            f"seams right {seams['right']:.2f} left {seams['left']:.2f} | texture stage "
             f"{sec * 1e3:.0f} ms",
             flush=True,
         )

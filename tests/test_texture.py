@@ -23,6 +23,7 @@ from facers.texture import (
     face_rows,
     faithfulness,
     photo_camera,
+    photo_light,
     seam_ratios,
     texture_face,
 )  # fmt: skip
@@ -100,10 +101,13 @@ def test_uv_in_range(face: Face) -> None:
 
 
 def test_front_render_reproduces_the_photo(face: Face) -> None:
+    """Rendered through the front photo's camera with its light (the texture is de-lit: the
+    synthetic key light moves with the camera), the face region reproduces the photo."""
     apply_texture(face)
+    assert face.report["texture"]["shading"]["mode"] == "delit"
     img, depth = facers.render(
-        face, camera=photo_camera(face, "front"), light=facers.Light.unlit(), cull_backfaces=True,
-        return_depth=True,
+        face, camera=photo_camera(face, "front"), light=photo_light(face, "front"),
+        cull_backfaces=True, return_depth=True,
     )  # fmt: skip
     inside = np.isfinite(depth)
     # the face region: the front crop's columns, rows between brows and chin
@@ -133,7 +137,8 @@ def test_seams_are_blended() -> None:
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
-    apply_texture(f)
+    apply_texture(f, delight=False)
+    assert f.report["texture"]["shading"]["mode"] == "baked"
     m = build_mosaic(f)
     ratios = f.report["texture"]["seam_ratio"]
     print(f"seam ratios (blended / plain): {ratios}")
@@ -155,6 +160,42 @@ def test_seams_are_blended() -> None:
         far[max(0, join - reach) : join + reach] = False
     assert far.sum() > 100
     np.testing.assert_array_equal(m.image[:, far], m.plain[:, far])
+
+
+def test_delit_mosaic_reproduces_every_view() -> None:
+    """The synthetic key light moves with the camera, so each photo shades the face its own
+    way and no single baked texture matches all three (the true mesh and cameras give
+    21–22 dB on seed 3). De-lit (chosen automatically) and rendered with each photo's
+    estimated light, every view reproduces its photo at the issue's 25 dB (measured 25.6–31.8
+    dB on seed 3 with exposure), and the seams stay within a third of the photos' hard join."""
+    sub = facers.synthetic_subject(3, size=SIZE, exposure=True)
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    baked = faithfulness(apply_texture(f, delight=False))
+    apply_texture(f)
+    shading = f.report["texture"]["shading"]
+    assert shading["mode"] == "delit"
+    assert shading["vertex_error"]["delit"] < 0.5 * shading["vertex_error"]["baked"]
+    delit = faithfulness(f)
+    print(f"baked {baked}\ndelit {delit}")
+    assert min(delit.values()) >= 25.0
+    assert min(delit.values()) > min(baked.values()) + 2.0
+    assert max(f.report["texture"]["seam_ratio"].values()) <= 1 / 3
+    light = photo_light(f, "left")
+    assert light.space == "camera" and light.diffuse > 0 and light.ambient > 0
+
+
+def test_light_fixed_to_the_person_keeps_the_photos_shading() -> None:
+    """Lit by a light fixed in the model frame, the photos agree: the automatic choice keeps
+    them as they are, and the photos' light is then 'unlit' (the texture holds the shading)."""
+    light = facers.Light(direction=(-0.35, 0.45, 1.0), ambient=0.58, diffuse=0.47, space="model")
+    sub = facers.synthetic_subject(5, size=SIZE, light=light)
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    apply_texture(f)
+    assert f.report["texture"]["shading"]["mode"] == "baked"
+    assert photo_light(f, "front") == facers.Light.unlit()
+    assert min(faithfulness(f).values()) >= 25.0
+    with pytest.raises(facers.FacersError, match="view"):
+        photo_light(f, "top")
 
 
 def test_faithful_from_three_views() -> None:

@@ -17,6 +17,8 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
             ears                bool, true          false: no ear registration
             sigma               number, null        σ of eq. 3 (model units)
             texture             bool, true          false: no texture mosaic (SPEC §2)
+            delight             bool, null          de-lit texture: null when the photos'
+                                                    shading disagrees (``--delight``)
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
                                                     <stem>.front.png, .left.png, .right.png,
                                                     <stem>.report.json and (texture)
@@ -290,6 +292,7 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "ears": (_boolean, True),
             "sigma": (_nullable(_positive), None),
             "texture": (_boolean, True),
+            "delight": (_nullable(_boolean), None),
             "output": (_path(".face"), "{id}.face"),
         },
         "morph": {
@@ -573,7 +576,7 @@ def _execute(task: _Task) -> None:
             inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
             fix_orientation=f["fix_orientation"], sigma=f["sigma"],
             snake_lines=f["snake_lines"], silhouettes=f["silhouettes"], ears=f["ears"],
-            texture=f["texture"],
+            texture=f["texture"], delight=f["delight"],
         )  # fmt: skip
     elif task.kind == "render":
         from ._io import write_image

@@ -171,14 +171,16 @@ def run_fit(
     ears: bool = True,
     sigma: float | None = None,
     texture: bool = True,
+    delight: bool | None = None,
 ) -> tuple[Face, dict[str, Path]]:
     """What ``facers fit`` does, as a function: customize the generic head to three photos and
     write the face, the overlays, the report and (``texture``) the texture mosaic
     (:func:`fit_outputs`), all or nothing.
 
     The arguments are those of :func:`facers.customize.customize`; ``output`` is the ``.face``
-    path; ``texture=False`` skips the mosaic (SPEC §2). Returns the face and the written paths
-    (keys of :func:`fit_outputs`).
+    path; ``texture=False`` skips the mosaic (SPEC §2); ``delight`` is
+    :func:`facers.texture.apply_texture`'s (None: when it makes the photos agree). Returns the
+    face and the written paths (keys of :func:`fit_outputs`).
     """
     import json
     from concurrent.futures import ThreadPoolExecutor
@@ -215,7 +217,7 @@ def run_fit(
             _png_many, {f"photo_{v}": face.photos[v] for v in ("front", "left", "right")}
         )
         if texture:
-            apply_texture(face)  # sets face.report["texture"]
+            apply_texture(face, delight=delight)  # sets face.report["texture"]
         encoded = photo_pngs.result()
     inputs = {"front": str(front), "left": str(left), "right": str(right)}
     report = {"inputs": inputs, **face.report}
@@ -246,6 +248,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         fix_orientation=args.fix_orientation, sigma=args.sigma,
         snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
         ears=not args.no_ears, texture=not args.no_texture,
+        delight={"auto": None, "on": True, "off": False}[args.delight],
     )  # fmt: skip
     dt = time.perf_counter() - t0
     res = [
@@ -276,8 +279,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
     if "texture" in face.report:
         tr = face.report["texture"]
         seams = ", ".join(f"{k} {v:.2f}" for k, v in tr["seam_ratio"].items())
+        shading = tr.get("shading", {}).get("mode", "baked")
+        how = "de-lit" if shading == "delit" else "the photos' shading"
         print(
-            f"  texture: {targets['texture']} ({tr['width']} x {tr['height']}) in "
+            f"  texture: {targets['texture']} ({tr['width']} x {tr['height']}, {how}) in "
             f"{tr['seconds']:.2f} s; seam ratio (blended / plain) {seams}"
         )
     print(f"  overlays: {', '.join(str(targets[v]) for v in ('front', 'left', 'right'))}")
@@ -444,6 +449,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--no-texture", action="store_true",
         help="skip the texture mosaic (SPEC §2; default: texture the face, NAME.texture.png)",
+    )  # fmt: skip
+    p.add_argument(
+        "--delight", choices=("auto", "on", "off"), default="auto",
+        help="divide each photo's estimated light out of the texture (render with "
+        "facers.texture.photo_light to see a photo's lighting again): auto (default) when the "
+        "photos' shading disagrees, as with a key light that moves with the camera",
     )  # fmt: skip
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)

@@ -94,30 +94,59 @@ with the jaw closed.)
 ``facers.render``, the OBJ writer (``vt`` table, ``f v/vt/vn``) and the .glb writer (vertices
 split at the seam) all use the per-corner table.
 
+Shading (beyond the paper)
+--------------------------
+A photo shows albedo times shading, and the shading depends on where the light is. When the
+light stays with the person (or is soft and even), every photo shades a surface point alike
+and the mosaic of the photos as they are ("baked") is consistent. When a key light moves with
+the camera (a flash on the camera; the synthetic subjects' studio light,
+:data:`facers.synthetic.STUDIO_LIGHT`), each photo shades the face its own way and no single
+baked texture matches all three: rendered from the front, the cheeks (textured from a side
+photo, which lights them head-on) are too bright; from the side, the nose and chin (from the
+front photo) are too dark.
+
+So :func:`apply_texture` can **de-light**: :func:`estimate_lights` fits each photo's light,
+``grey ≈ ambient + c·n`` by least squares at the face region's vertices the photo sees (their
+camera-frame normals; an albedo constant over the face), as a :class:`PhotoLight`;
+:func:`shading_image` renders that light's shading over the fitted mesh through the photo's
+camera (extended smoothly beyond the mesh); :func:`delit_photos` divides it out and multiplies a
+reference shading in (the front light's median over the face), clamped to
+:data:`SHADING_RANGE`; the mosaic is then built from those. The texture is then close to an
+albedo times one ambient light: ``facers.render`` lights it with its own light without shading
+it twice, and :func:`photo_light` gives the light under which it looks as in a given photo
+(stored in ``face.report["texture"]["shading"]["lights"]``, so it survives ``save``/``load``).
+
+By default (``delight=None``) it de-lights only when that makes the photos agree:
+:func:`shading_errors` compares, at every vertex two photos see, the colour in one photo with
+the colour in the photo that textures it, as is and with the two lights' shading exchanged, and
+de-lighting must cut that error by :data:`DELIGHT_GAIN`. Measured: synthetic subjects 34–77 %
+(chosen); lit by a light fixed in the model frame instead, it rises (kept baked); FRLL −79 to
++9 % (kept baked: their studio light stays with the person, and the Lambert fit on the real
+faces is loose — de-lit anyway, they show pale blotches where the fitted normals are wrong,
+under the eyes, and lose up to 3.5 dB in the side views).
+
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.48 s over
-  the four subjects (0.36–0.57 s), with the two cores shared by other jobs (load average ≈ 4;
-  at load 6 the same runs took 0.6–0.9 s); target < 1 s. The two full-width side warps (Rust)
-  take about 0.1 s each under that load, the spline 0.2 s.
-* **Seams** (:func:`seam_ratios`, rows head top to chin): synthetic seeds 3, 5, 7 at 512², with
-  and without per-view exposure, 0.16–0.27 of the plain join; FRLL 0.11–0.31; target ≤ 1/3.
-* **Faithfulness** (:func:`faithfulness`, unlit renders through each photo's camera, PSNR in the
-  face region: chin to above the brows, in front of the ears): synthetic seeds 5 and 7 at 512² ≥
-  25.2 dB in all three views (worst view 25.2–25.6; front 26.6–27.1, left 25.2–25.6, right
-  25.8–27.4); seed 3 20.1–22.4 dB. Building the same mosaic from the *ground-truth* mesh and
-  cameras gives the same figures within 0.6 dB: what is left is not the fit but the photos'
-  view-dependent shading (the synthetic studio light follows each camera; seed 3's skin is the
-  lightest, 229/187/156 against 144/100/69, and the shading's differences grow with it), which
-  one texture cannot hold for three views: the error maps are largest on the cheeks seen from
-  the front (textured from a side photo, which lights them more) and on the nose, lips and chin
-  seen from the sides (textured from the front photo). FRLL (inside the fitted silhouette):
-  medians front 17.2, left 22.3, right 21.5 dB. There the fitted mesh is the limit: it is wider
-  than the person in the front photo (its eye corners project 20–40 px outside the photo's, its
-  ears and jaw lie outside the face outline, where the front render shows the side photos or the
-  background), and its cheeks at the eye corners' x are deeper (further forward) than the
-  person's at the mouth and chin rows, so the side strips near the joins show the side photo's
-  lips and chin profile: a "second profile" on the far cheek in three-quarter views.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36 s over
+  the four subjects (0.31–0.40 s; ~60 ms of it the light estimate and the choice); target
+  < 1 s. The two full-width side warps (Rust) take about 25 ms each, the spline 90 ms.
+* **Seams** (:func:`seam_ratios`, rows head top to chin, against the photos' own hard join —
+  Fig. 4a — also for a de-lit mosaic): synthetic seeds 3, 5, 7 at 512², with and without
+  per-view exposure, 0.14–0.25; FRLL 0.13–0.25; target ≤ 1/3. (Against the de-lit photos' hard
+  join, ``shading["seam_ratio_vs_delit_plain"]``, up to 0.57: de-lighting already removes most
+  of the step, and what the blend leaves, 5–7 grey levels, is 6–12 % below the baked mosaic's.)
+* **Faithfulness** (:func:`faithfulness`: renders through each photo's camera with
+  :func:`photo_light`, PSNR in the face region: chin to above the brows, in front of the ears):
+  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 25.6–28.2 dB (median 27.8; front
+  27.7–33.3, left 28.7–30.7, right 25.6–29.0); baked they were 20.1–25.6 (seed 3 worst, 20.1).
+  With the *ground-truth* mesh and cameras the de-lit mosaic gives 31.9–34.0 dB (baked 20.3–28.2):
+  the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.6, left
+  21.2, right 20.3 dB. There the fitted mesh is the limit: it is wider than the person in the
+  front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
+  outside the face outline, where the front render shows the side photos or the background),
+  and its cheeks at the eye corners' x are deeper (further forward) than the person's at the
+  mouth and chin rows, so the side strips near the joins show the side photo's lips and chin
+  profile: a "second profile" on the far cheek in three-quarter views.
 
 Tried and dropped
 -----------------
@@ -136,12 +165,17 @@ Tried and dropped
 Not done: vertices the chosen side photo does not see because something else is in front
 (behind the ears) take whatever that photo shows there (the ear) rather than an inpainted
 colour; the ears seen from the front are streaked (their rims are edge-on to the side
-cameras); no per-view exposure or shading compensation.
+cameras); de-lighting assumes one white directional light plus ambient and no shadows (no
+per-channel exposure: the blend hides those); pale wedges at the temples of FRLL 005, where
+the side photo shows the background under the fringe just before the join (a colour test did
+not separate that shadowed background from skin).
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -158,11 +192,17 @@ from facers.warp import warp_piecewise_affine
 
 __all__ = [
     "Mosaic",
+    "PhotoLight",
     "apply_texture",
     "build_mosaic",
+    "delit_photos",
+    "estimate_lights",
     "faithfulness",
     "photo_camera",
+    "photo_light",
     "seam_ratios",
+    "shading_errors",
+    "shading_image",
     "texture_face",
 ]
 
@@ -512,7 +552,7 @@ def _join_delta(
 
 def _warp_side(
     face: Face, m: Mosaic, side: str, total: int, view: str | None = None,
-    span: tuple[float, float] | None = None,
+    span: tuple[float, float] | None = None, photos: dict[str, NDArray[np.uint8]] | None = None,
 ) -> NDArray[np.uint8]:  # fmt: skip
     """The side photo warped into the mosaic frame (full width), row by row, through the Rust
     piecewise-affine kernel on a grid: nodes every :data:`GRID_ROWS` rows, at the cubic's
@@ -520,7 +560,8 @@ def _warp_side(
 
     ``view`` samples another photo (its own projection) through ``side``'s strip geometry;
     ``span`` (the grid's first and last column, pixel edges) limits the output to the whole
-    mosaic columns inside it (its column 0 is the mosaic's ``round(span[0] + 0.5)``)."""
+    mosaic columns inside it (its column 0 is the mosaic's ``round(span[0] + 0.5)``);
+    ``photos`` replaces ``face.photos`` as the images sampled (the de-lit ones)."""
     view = side if view is None else view
     height = m.image.shape[0] if m.image.size else face.photos["front"].shape[0]
     p = face.projection
@@ -559,12 +600,15 @@ def _warp_side(
         [np.stack([a, a + 1, a + nc + 1], 1), np.stack([a, a + nc + 1, a + nc], 1)]
     )
     out: NDArray[np.uint8] = warp_piecewise_affine(
-        face.photos[view], src, dst, tris, out_size=(width, height)
+        (face.photos if photos is None else photos)[view], src, dst, tris, out_size=(width, height)
     )
     return out
 
 
-def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]]) -> None:
+def _fade_back_seam(
+    face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]],
+    photos: dict[str, NDArray[np.uint8]] | None = None,
+) -> None:  # fmt: skip
     """Cross-fade the two strips' outer ends, where the mosaic's ends meet at the back of the
     head (x = 0): over the first :data:`BACK_FADE` of each strip (from its outer edge) the
     other side photo, sampled at the same depths, is mixed in, half-and-half at the edge, so
@@ -574,7 +618,7 @@ def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]])
         w = m.w2 if side == "right" else m.w3
         k = max(1, round(BACK_FADE * w))
         span = (-0.5, k + 0.5) if side == "right" else (total - k - 1.5, total - 0.5)
-        mixed = _warp_side(face, m, side, total, view=other, span=span)
+        mixed = _warp_side(face, m, side, total, view=other, span=span, photos=photos)
         cols = np.arange(k) if side == "right" else np.arange(total - k, total)
         first = max(0, int(np.floor(span[0] + 0.5)))
         t = _strip_t(m, side, cols.astype(np.float64))
@@ -585,7 +629,9 @@ def _fade_back_seam(face: Face, m: Mosaic, images: dict[str, NDArray[np.uint8]])
         img[:, cols] = np.clip(np.round(blend), 0, 255).astype(np.uint8)
 
 
-def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
+def build_mosaic(
+    face: Face, *, blend: bool = True, photos: dict[str, NDArray[np.uint8]] | None = None
+) -> Mosaic:
     """The mosaic of ``face`` (module docstring), blended and plain.
 
     Parameters
@@ -593,6 +639,9 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     face : Face
     blend : bool, default True
         Also blend the joins (else ``image`` is the plain mosaic).
+    photos : dict of view -> (H, W, 3) uint8, optional
+        The images to sample instead of ``face.photos`` (same sizes): the de-lit photos
+        (:func:`delit_photos`). The geometry always comes from ``face``.
 
     Raises
     ------
@@ -604,7 +653,8 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     if len({sz[:2] for sz in sizes.values()}) != 1:
         got = ", ".join(f"{k} {sz[1]} x {sz[0]}" for k, sz in sizes.items())
         raise InputError(f"face.photos: the normalized photos must have one size, got {got}")
-    front = face.photos["front"]
+    src = face.photos if photos is None else photos
+    front = src["front"]
     height, width = front.shape[:2]
     p = face.projection
     s = p.scale
@@ -655,8 +705,8 @@ def build_mosaic(face: Face, *, blend: bool = True) -> Mosaic:
     src_cols = np.clip(np.arange(total) - m.w2 + m.f1, 0, width - 1)
     images["front"] = np.ascontiguousarray(front[:, src_cols])
     for side in ("right", "left"):
-        images[side] = _warp_side(face, m, side, total)
-    _fade_back_seam(face, m, images)
+        images[side] = _warp_side(face, m, side, total, photos=photos)
+    _fade_back_seam(face, m, images, photos)
     strip = np.zeros(total, np.int64)
     strip[m.w2 : m.w2 + m.w1] = 1
     strip[m.w2 + m.w1 :] = 2
@@ -762,7 +812,9 @@ def _normalize(px: NDArray[np.float64], m: Mosaic) -> NDArray[np.float32]:
     return np.stack([(px[:, 0] + 0.5) / w, (px[:, 1] + 0.5) / h], axis=1).astype(np.float32)
 
 
-def seam_ratios(m: Mosaic, rows: slice | None = None) -> dict[str, float]:
+def seam_ratios(
+    m: Mosaic, rows: slice | None = None, plain: NDArray[np.uint8] | None = None
+) -> dict[str, float]:
     """The seam figure at each join (issue 5, Fig. 4a): the mean absolute colour difference
     between the means of the :data:`SEAM_BAND` columns either side of the join, in the blended
     mosaic over the plain one (0: no jump left; 1: the plain join's).
@@ -772,16 +824,39 @@ def seam_ratios(m: Mosaic, rows: slice | None = None) -> dict[str, float]:
     m : Mosaic
     rows : slice, optional
         Rows to measure (default: all).
+    plain : (H, W, 3) uint8, optional
+        The plain join to compare with instead of ``m.plain`` (at least around the joins): for
+        a de-lit mosaic, the photos' own plain join (:func:`_photos_plain_join`).
     """
     sel = slice(None) if rows is None else rows
     out = {}
     for side, j in (("right", m.w2), ("left", m.w2 + m.w1)):
         jumps = []
-        for img in (m.image, m.plain):
+        for img in (m.image, m.plain if plain is None else plain):
             x = img[sel, j - SEAM_BAND : j + SEAM_BAND].astype(np.float64)
             a, b = x[:, :SEAM_BAND].mean(axis=1), x[:, SEAM_BAND:].mean(axis=1)
             jumps.append(float(np.abs(a - b).mean()))
         out[side] = jumps[0] / max(jumps[1], 1e-9)
+    return out
+
+
+def _photos_plain_join(face: Face, m: Mosaic) -> NDArray[np.uint8]:
+    """``m.plain`` with the :data:`SEAM_BAND` columns each side of both joins taken from the
+    photos as given (the front photo, the side photos warped): the hard join of Fig. 4a that
+    :func:`seam_ratios` compares a de-lit mosaic with."""
+    out: NDArray[np.uint8] = np.array(m.plain, dtype=np.uint8)
+    total = m.w2 + m.w1 + m.w3
+    front = face.photos["front"]
+    for side, j in (("right", m.w2), ("left", m.w2 + m.w1)):
+        cols = np.arange(j - SEAM_BAND, j + SEAM_BAND)
+        in_crop = (cols >= m.w2) & (cols < m.w2 + m.w1)
+        fc = cols[in_crop]
+        out[:, fc] = front[:, np.clip(fc - m.w2 + m.f1, 0, front.shape[1] - 1)]
+        sc = cols[~in_crop]
+        span = (float(sc.min()) - 0.5, float(sc.max()) + 0.5)
+        warped = _warp_side(face, m, side, total, span=span)
+        first = max(0, int(np.floor(span[0] + 0.5)))
+        out[:, sc] = warped[:, sc - first]
     return out
 
 
@@ -877,15 +952,24 @@ def _paint_mouth_patch(
     return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
 
 
-def apply_texture(face: Face) -> Face:
+def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
     per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
     return it; ``facers.render(face)``
     then draws it textured and ``face.export`` writes the texture.
 
+    Parameters
+    ----------
+    face : Face
+    delight : bool, optional
+        Build the mosaic from de-lit photos (module docstring, "Shading"): ``True`` always (when
+        the lights can be estimated), ``False`` never, ``None`` (default) when that makes the
+        photos agree better (:func:`shading_errors`, :data:`DELIGHT_GAIN`).
+
     Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
-    widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin) and
-    the stage's ``seconds``.
+    widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin), the
+    ``shading`` (``mode`` "delit" or "baked", the :func:`shading_errors`, and when de-lit each
+    photo's light for :func:`photo_light`) and the stage's ``seconds``.
 
     Raises
     ------
@@ -893,7 +977,27 @@ def apply_texture(face: Face) -> Face:
         Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
     """
     t0 = time.perf_counter()
-    m = build_mosaic(face)
+    shading: dict[str, Any] = {"mode": "baked"}
+    photos = None
+    views = _Views.of(face) if delight is not False else None
+    lights = estimate_lights(face, views) if views is not None else None
+    if views is not None and lights is not None:
+        baked, delit = shading_errors(face, lights, views)
+        shading["vertex_error"] = {"baked": round(baked, 2), "delit": round(delit, 2)}
+        if delight or (delight is None and delit < (1.0 - DELIGHT_GAIN) * baked):
+            seen = _face_vertices(face) & views.seen["front"]
+            reference = float(np.median(lights["front"].shade(views.n_cam["front"][seen])))
+            photos = delit_photos(face, lights, reference)
+            shading["mode"] = "delit"
+            shading["lights"] = {
+                view: {
+                    "direction": [round(c, 6) for c in lt.direction],
+                    "ambient": round(lt.ambient / reference, 6),
+                    "diffuse": round(lt.diffuse / reference, 6),
+                }
+                for view, lt in lights.items()
+            }
+    m = build_mosaic(face, photos=photos)
     n = face.n_vertices
     px = _uv_pixels(face, m)
     uv = _normalize(px, m)
@@ -920,15 +1024,244 @@ def apply_texture(face: Face) -> Face:
     face.texture = m.image
     face.uv = np.concatenate(table)
     face.uv_triangles = corners
-    seams = seam_ratios(m, face_rows(face, m.image.shape[0]))
+    rows = face_rows(face, m.image.shape[0])
+    if photos is None:
+        seams = seam_ratios(m, rows)
+    else:
+        # against the photos' own hard join (Fig. 4a); against the de-lit photos' hard join the
+        # ratio is larger, as de-lighting already removed much of the step
+        seams = seam_ratios(m, rows, _photos_plain_join(face, m))
+        shading["seam_ratio_vs_delit_plain"] = {
+            k: round(val, 4) for k, val in seam_ratios(m, rows).items()
+        }
     face.report["texture"] = {
         "width": int(m.image.shape[1]),
         "height": int(m.image.shape[0]),
         "w2": m.w2, "w1": m.w1, "w3": m.w3,
         "seam_ratio": {k: round(val, 4) for k, val in seams.items()},
+        "shading": shading,
         "seconds": round(time.perf_counter() - t0, 4),
     }  # fmt: skip
     return face
+
+
+# --------------------------------------------------------------------------------------------
+# Shading: de-lit photos when the views' lighting disagrees (beyond the paper)
+
+#: Face-region vertices facing a photo's camera (their unit normal's component towards it above
+#: this) and hidden by no other part give that photo's light estimate.
+LIGHT_MIN_FACING = 0.2
+#: Fewest such vertices for an estimate; with fewer the texture keeps the photos' shading.
+LIGHT_MIN_VERTICES = 50
+#: ``delight=None`` de-lights when that cuts the colour error between views (at the vertices
+#: two photos see) by at least this fraction: synthetic subjects (a key light that moves with
+#: the camera) 34–77 %; the FRLL subjects −79 to +9 % (their light stays with the person).
+DELIGHT_GAIN = 0.2
+#: Gaussian blur of the shading images, in image heights (0: none). The renders that reproduce
+#: the photos shade per pixel without blur, so any blur shows as error: synthetic seed 3,
+#: worst view 25.2 dB with 0.01, 25.7 without.
+SHADING_BLUR = 0.0
+#: The shading images are clamped to this range of the reference shading (where the fitted
+#: normals are wrong, in the eye sockets or at the silhouette, a small shading would inflate
+#: the photo).
+SHADING_RANGE = (0.6, 1.6)
+
+
+@dataclass(frozen=True)
+class PhotoLight:
+    """A photo's light as estimated from the fitted face: at a surface point with unit normal
+    ``n`` (the photo's camera frame, :func:`photo_camera`) the photo shows
+    ``albedo · (ambient + diffuse · max(0, n·direction))``, in grey levels for an albedo of 1.
+
+    Attributes
+    ----------
+    direction : (3,) tuple of float
+        Towards the light, unit, in the photo's camera frame (x right, y down, z forward).
+    ambient, diffuse : float
+        Grey levels.
+    """
+
+    direction: tuple[float, float, float]
+    ambient: float
+    diffuse: float
+
+    def shade(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        """The shading (grey levels) at camera-frame unit normals (n, 3)."""
+        cos = np.asarray(normals, np.float64) @ np.asarray(self.direction, np.float64)
+        out: NDArray[np.float64] = self.ambient + self.diffuse * np.maximum(cos, 0.0)
+        return out
+
+
+def _vertex_colours(face: Face, view: str) -> NDArray[np.float64]:
+    """(N, 3) the photo ``view``'s colour at each vertex's projection (nearest pixel)."""
+    cam = photo_camera(face, view)
+    photo = face.photos[view]
+    xy = cam.project(face.vertices)
+    c = np.clip(np.round(xy[:, 0]), 0, photo.shape[1] - 1).astype(np.int64)
+    r = np.clip(np.round(xy[:, 1]), 0, photo.shape[0] - 1).astype(np.int64)
+    out: NDArray[np.float64] = photo[r, c].astype(np.float64)
+    return out
+
+
+@dataclass
+class _Views:
+    """Per-vertex data of the three photos that the light estimate and :func:`shading_errors`
+    share: model-frame normals, and per view the camera-frame normals, which vertices the
+    photo sees (:func:`_seen_vertices`) and their colours there."""
+
+    normals: NDArray[np.float32]
+    n_cam: dict[str, NDArray[np.float64]]
+    seen: dict[str, NDArray[np.bool_]]
+    colours: dict[str, NDArray[np.float64]]
+
+    @classmethod
+    def of(cls, face: Face) -> _Views:
+        normals = vertex_normals(face.vertices, face.triangles)
+        views = ("front", "left", "right")
+        n_cam = {v: normals @ photo_camera(face, v).rotation.T for v in views}
+        seen = {v: (n_cam[v][:, 2] < -LIGHT_MIN_FACING) & ~_hidden_from(face, v) for v in views}
+        return cls(normals, n_cam, seen, {v: _vertex_colours(face, v) for v in views})
+
+
+def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
+    """Each photo's light (:class:`PhotoLight`), by least squares of its grey levels at the
+    face region's vertices it sees against their camera-frame normals (an albedo constant over
+    the face: brows and lips are a minority), or None when a photo sees fewer than
+    :data:`LIGHT_MIN_VERTICES` of them."""
+    data = _Views.of(face) if views is None else views
+    sel = _face_vertices(face)
+    out = {}
+    for view in ("front", "left", "right"):
+        ok = sel & data.seen[view]
+        if ok.sum() < LIGHT_MIN_VERTICES:
+            return None
+        grey = data.colours[view][ok].mean(axis=1)
+        a = np.column_stack([np.ones(len(grey)), data.n_cam[view][ok]])
+        coef = np.linalg.lstsq(a, grey, rcond=None)[0]
+        diffuse = float(np.linalg.norm(coef[1:]))
+        if diffuse > 1e-9:
+            d = coef[1:] / diffuse
+            direction = (float(d[0]), float(d[1]), float(d[2]))
+        else:
+            direction = (0.0, 0.0, -1.0)
+        out[view] = PhotoLight(direction, float(coef[0]), diffuse)
+    return out
+
+
+def _vertex_sources(face: Face) -> NDArray[np.str_]:
+    """(N,) which photo textures each vertex, roughly as the mosaic does: between the eye
+    corners' x the front photo, else the side photo of its half."""
+    v = np.asarray(face.vertices, np.float64)
+    x_r, x_l = (float(v[face.landmarks[k], 0]) for k in ("eye_outer_R", "eye_outer_L"))
+    src = np.where(v[:, 0] < 0, "right", "left")
+    out: NDArray[np.str_] = np.where((v[:, 0] >= x_r) & (v[:, 0] <= x_l), "front", src)
+    return out
+
+
+def shading_errors(
+    face: Face, lights: dict[str, PhotoLight], views: _Views | None = None
+) -> tuple[float, float]:
+    """How well one texture reproduces the photos at the vertices two of them see: the mean
+    squared colour difference between a photo and the photo that textures the vertex
+    (:func:`_vertex_sources`), as is (``baked``) and with the shading of the two photos'
+    lights exchanged (``delit``). Returns ``(baked, delit)``; ``inf`` for both when no vertex
+    is seen twice."""
+    data = _Views.of(face) if views is None else views
+    names = ("front", "left", "right")
+    shade = {v: lights[v].shade(data.n_cam[v]) for v in names}
+    src = _vertex_sources(face)
+    baked: list[NDArray[np.float64]] = []
+    delit: list[NDArray[np.float64]] = []
+    for s in names:
+        for view in names:
+            if view == s:
+                continue
+            both = (src == s) & data.seen[s] & data.seen[view]
+            if not both.any():
+                continue
+            ratio = (shade[view][both] / np.maximum(shade[s][both], 1e-6))[:, None]
+            diff = data.colours[view][both] - data.colours[s][both]
+            baked.append((diff**2).ravel())
+            delit.append(((data.colours[view][both] - data.colours[s][both] * ratio) ** 2).ravel())
+    if not baked:
+        return math.inf, math.inf
+    return float(np.mean(np.concatenate(baked))), float(np.mean(np.concatenate(delit)))
+
+
+def _fill_from_valid(image: NDArray[np.float32], valid: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """``image`` (H, W) with its invalid pixels replaced by a smooth extension of the valid ones
+    (push-pull: a pyramid of valid-weighted means, each level filling the finer one's gaps)."""
+    if valid.all() or not valid.any():
+        return image
+    w0 = valid.astype(np.float32)
+    levels: list[tuple[NDArray[Any], NDArray[Any]]] = [(image * w0, w0)]
+    while min(levels[-1][1].shape) > 1 and (levels[-1][1] <= 0).any():
+        c, w = levels[-1]
+        size = (max(1, (w.shape[1] + 1) // 2), max(1, (w.shape[0] + 1) // 2))
+        levels.append(
+            (cv2.resize(c, size, interpolation=cv2.INTER_AREA),
+             cv2.resize(w, size, interpolation=cv2.INTER_AREA))
+        )  # fmt: skip
+    c, w = levels[-1]
+    fill = c / np.maximum(w, 1e-12)
+    for c, w in reversed(levels[:-1]):
+        up = cv2.resize(fill, (w.shape[1], w.shape[0]), interpolation=cv2.INTER_LINEAR)
+        a = np.clip(w, 0.0, 1.0)
+        fill = a * (c / np.maximum(w, 1e-12)) + (1.0 - a) * up
+    out: NDArray[np.float32] = np.where(valid, image, fill).astype(np.float32)
+    return out
+
+
+def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32]:
+    """(H, W) the shading (grey levels) ``light`` gives each pixel of the photo ``view``: the
+    fitted mesh rendered through the photo's camera, extended smoothly beyond the mesh
+    (:func:`_fill_from_valid`) and blurred by :data:`SHADING_BLUR`."""
+    cam = photo_camera(face, view)
+    # rendered as a grey of 128 with the light scaled to stay below white: 1/128 steps
+    k = max(light.ambient + light.diffuse, 1e-6) / 1.9
+    img, depth = render(
+        face.vertices, face.triangles, camera=cam, color=(128, 128, 128), background=(0, 0, 0),
+        light=Light(direction=light.direction, ambient=light.ambient / k,
+                    diffuse=light.diffuse / k, space="camera"),
+        return_depth=True,
+    )  # fmt: skip
+    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(k / 128.0)
+    s = _fill_from_valid(s, np.isfinite(depth))
+    if SHADING_BLUR > 0:
+        s = np.asarray(cv2.GaussianBlur(s, (0, 0), SHADING_BLUR * s.shape[0]), np.float32)
+    return s
+
+
+def delit_photos(
+    face: Face, lights: dict[str, PhotoLight], reference: float
+) -> dict[str, NDArray[np.uint8]]:
+    """The normalized photos with their lights' shading divided out and the ``reference``
+    shading multiplied in: what each would show under one ambient light of ``reference`` grey
+    levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
+    lo, hi = SHADING_RANGE
+    out = {}
+    for view in ("front", "left", "right"):
+        s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
+        gain = (reference / s)[:, :, None]
+        out[view] = np.clip(np.round(face.photos[view] * gain), 0, 255).astype(np.uint8)
+    return out
+
+
+def photo_light(face: Face, view: str) -> Light:
+    """The light that, rendered through the photo ``view``'s camera (:func:`photo_camera`),
+    makes ``face``'s texture look as in that photo: the photo's estimated light when the
+    texture is de-lit (``face.report["texture"]["shading"]["mode"] == "delit"``), else
+    :meth:`facers.Light.unlit` (the texture keeps the photos' shading)."""
+    if view not in _ROTATIONS:
+        raise InputError(f"view: expected one of front, left, right, got {view!r}")
+    info = face.report.get("texture", {}).get("shading", {})
+    if info.get("mode") != "delit":
+        return Light.unlit()
+    lt = info["lights"][view]
+    return Light(
+        direction=tuple(lt["direction"]), ambient=lt["ambient"], diffuse=lt["diffuse"],
+        space="camera",
+    )  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -970,8 +1303,9 @@ def _face_vertices(face: Face) -> NDArray[np.bool_]:
 def faithfulness(
     face: Face, region: str = "face", erode: int = 3, images: dict[str, Any] | None = None
 ) -> dict[str, float]:
-    """PSNR (dB) of the textured ``face`` rendered unlit through each photo's camera against
-    that normalized photo.
+    """PSNR (dB) of the textured ``face`` rendered through each photo's camera with that
+    photo's light (:func:`photo_light`: unlit unless the texture is de-lit) against that
+    normalized photo.
 
     Parameters
     ----------
@@ -999,8 +1333,9 @@ def faithfulness(
     for view in ("front", "left", "right"):
         cam = photo_camera(face, view)
         img, depth = render(
-            face, camera=cam, light=Light.unlit(), cull_backfaces=True, return_depth=True
-        )
+            face, camera=cam, light=photo_light(face, view), cull_backfaces=True,
+            return_depth=True,
+        )  # fmt: skip
         inside = np.isfinite(depth)
         if sel_v is not None:
             tex = np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8)
