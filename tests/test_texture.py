@@ -166,7 +166,7 @@ def test_delit_mosaic_reproduces_every_view() -> None:
     """The synthetic key light moves with the camera, so each photo shades the face its own
     way and no single baked texture matches all three (the true mesh and cameras give
     21–22 dB on seed 3). De-lit (chosen automatically) and rendered with each photo's
-    estimated light, every view reproduces its photo at the issue's 25 dB (measured 25.6–31.8
+    estimated light, every view reproduces its photo at the issue's 25 dB (measured 29.6–33.3
     dB on seed 3 with exposure), and the seams stay within a third of the photos' hard join."""
     sub = facers.synthetic_subject(3, size=SIZE, exposure=True)
     f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
@@ -338,6 +338,19 @@ def test_cli_fit_writes_the_texture(
     report = json.loads(targets["report"].read_text())
     assert set(report["texture"]["seam_ratio"]) == {"right", "left"}
     assert report["texture"]["seconds"] > 0
+
+    # at 224² the vertices' colours are too coarse to tell that de-lighting helps (it does):
+    # --delight on forces it, and the loaded face relights as its photos; off keeps the
+    # photos' shading
+    assert report["texture"]["shading"]["mode"] in ("delit", "baked")
+    for flag, mode, said in (("on", "delit", "de-lit"), ("off", "baked", "the photos' shading")):
+        other = tmp_path / flag / "b.face"
+        other.parent.mkdir()
+        assert main([*argv, "--delight", flag, "-o", str(other)]) == 0
+        assert said in capsys.readouterr().out
+        loaded = facers.load(other)
+        assert loaded.report["texture"]["shading"]["mode"] == mode
+        assert (photo_light(loaded, "left") == facers.Light.unlit()) == (mode == "baked")
 
     plain = tmp_path / "plain" / "q.face"
     plain.parent.mkdir()

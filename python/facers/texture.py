@@ -119,27 +119,28 @@ it twice, and :func:`photo_light` gives the light under which it looks as in a g
 By default (``delight=None``) it de-lights only when that makes the photos agree:
 :func:`shading_errors` compares, at every vertex two photos see, the colour in one photo with
 the colour in the photo that textures it, as is and with the two lights' shading exchanged, and
-de-lighting must cut that error by :data:`DELIGHT_GAIN`. Measured: synthetic subjects 34–77 %
-(chosen); lit by a light fixed in the model frame instead, it rises (kept baked); FRLL −79 to
-+9 % (kept baked: their studio light stays with the person, and the Lambert fit on the real
-faces is loose — de-lit anyway, they show pale blotches where the fitted normals are wrong,
-under the eyes, and lose up to 3.5 dB in the side views).
+de-lighting must cut that error by :data:`DELIGHT_GAIN`. Measured: synthetic subjects at 512²
+48–85 % (chosen); lit by a light fixed in the model frame instead, it rises (kept baked); FRLL
+−67 to +4 % (kept baked: their studio light stays with the person, and the Lambert fit on the
+real faces is loose — de-lit anyway, they gain up to 1.3 dB in the front view and lose up to
+3.7 dB in the side ones, with pale blotches where the fitted normals are wrong, under the eyes).
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36 s over
-  the four subjects (0.31–0.40 s; ~60 ms of it the light estimate and the choice); target
-  < 1 s. The two full-width side warps (Rust) take about 25 ms each, the spline 90 ms.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36–0.42 s
+  over the four subjects in two runs (0.31–0.46 s; ~60 ms of it the light estimate and the
+  choice); target < 1 s. The two full-width side warps (Rust) take about 25 ms each, the spline
+  90 ms.
 * **Seams** (:func:`seam_ratios`, rows head top to chin, against the photos' own hard join —
   Fig. 4a — also for a de-lit mosaic): synthetic seeds 3, 5, 7 at 512², with and without
-  per-view exposure, 0.14–0.25; FRLL 0.13–0.25; target ≤ 1/3. (Against the de-lit photos' hard
+  per-view exposure, 0.14–0.26; FRLL 0.13–0.25; target ≤ 1/3. (Against the de-lit photos' hard
   join, ``shading["seam_ratio_vs_delit_plain"]``, up to 0.57: de-lighting already removes most
   of the step, and what the blend leaves, 5–7 grey levels, is 6–12 % below the baked mosaic's.)
 * **Faithfulness** (:func:`faithfulness`: renders through each photo's camera with
   :func:`photo_light`, PSNR in the face region: chin to above the brows, in front of the ears):
-  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 25.6–28.2 dB (median 27.8; front
-  27.7–33.3, left 28.7–30.7, right 25.6–29.0); baked they were 20.1–25.6 (seed 3 worst, 20.1).
-  With the *ground-truth* mesh and cameras the de-lit mosaic gives 31.9–34.0 dB (baked 20.3–28.2):
+  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 28.3–31.0 dB (median 29.2; front
+  28.3–35.0, left 29.6–31.4, right 29.1–32.8); baked they were 20.1–25.6 (seed 3 worst, 20.1).
+  With the *ground-truth* mesh and cameras the de-lit mosaic gives 33.1–37.2 dB (baked 20.3–28.2):
   the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.6, left
   21.2, right 20.3 dB. There the fitted mesh is the limit: it is wider than the person in the
   front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
@@ -1051,11 +1052,18 @@ def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
 #: Face-region vertices facing a photo's camera (their unit normal's component towards it above
 #: this) and hidden by no other part give that photo's light estimate.
 LIGHT_MIN_FACING = 0.2
+#: The light fit is refitted this many times on the :data:`LIGHT_KEEP` fraction of vertices
+#: it fits best (brows, lips, eyes and stray hair have other albedos). Synthetic seeds 3, 5, 7
+#: at 512², worst view de-lit: 25.6–28.3 dB with one plain fit, 28.6–31.0 with these; keeping
+#: half: 28.3–30.8.
+LIGHT_TRIM_ROUNDS = 2
+LIGHT_KEEP = 0.75
 #: Fewest such vertices for an estimate; with fewer the texture keeps the photos' shading.
 LIGHT_MIN_VERTICES = 50
 #: ``delight=None`` de-lights when that cuts the colour error between views (at the vertices
-#: two photos see) by at least this fraction: synthetic subjects (a key light that moves with
-#: the camera) 34–77 %; the FRLL subjects −79 to +9 % (their light stays with the person).
+#: two photos see) by at least this fraction: synthetic subjects at 512² (a key light that
+#: moves with the camera) 48–85 %; the FRLL subjects −67 to +4 % (their light stays with the
+#: person). Below ~400² the vertices' colours are too coarse to tell (synthetic at 224²: 4–36 %).
 DELIGHT_GAIN = 0.2
 #: Gaussian blur of the shading images, in image heights (0: none). The renders that reproduce
 #: the photos shade per pixel without blur, so any blur shows as error: synthetic seed 3,
@@ -1093,7 +1101,8 @@ class PhotoLight:
 
 
 def _vertex_colours(face: Face, view: str) -> NDArray[np.float64]:
-    """(N, 3) the photo ``view``'s colour at each vertex's projection (nearest pixel)."""
+    """(N, 3) the photo ``view``'s colour at each vertex's projection (nearest pixel; blurring
+    the photo first, by 0.5–1 % of its height, made the light fits worse)."""
     cam = photo_camera(face, view)
     photo = face.photos[view]
     xy = cam.project(face.vertices)
@@ -1126,8 +1135,8 @@ class _Views:
 def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
     """Each photo's light (:class:`PhotoLight`), by least squares of its grey levels at the
     face region's vertices it sees against their camera-frame normals (an albedo constant over
-    the face: brows and lips are a minority), or None when a photo sees fewer than
-    :data:`LIGHT_MIN_VERTICES` of them."""
+    the face), trimmed (:data:`LIGHT_TRIM_ROUNDS`, :data:`LIGHT_KEEP`: brows, lips and eyes drop
+    out), or None when a photo sees fewer than :data:`LIGHT_MIN_VERTICES` of them."""
     data = _Views.of(face) if views is None else views
     sel = _face_vertices(face)
     out = {}
@@ -1137,7 +1146,11 @@ def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoL
             return None
         grey = data.colours[view][ok].mean(axis=1)
         a = np.column_stack([np.ones(len(grey)), data.n_cam[view][ok]])
-        coef = np.linalg.lstsq(a, grey, rcond=None)[0]
+        keep = np.ones(len(grey), bool)
+        for _ in range(LIGHT_TRIM_ROUNDS + 1):
+            coef = np.linalg.lstsq(a[keep], grey[keep], rcond=None)[0]
+            res = np.abs(a @ coef - grey)
+            keep = res <= np.quantile(res, LIGHT_KEEP)
         diffuse = float(np.linalg.norm(coef[1:]))
         if diffuse > 1e-9:
             d = coef[1:] / diffuse
