@@ -11,6 +11,7 @@ import facers
 import numpy as np
 import pygltflib
 import pytest
+from facers import texture
 from facers.cli import fit_outputs, main
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError
@@ -391,3 +392,42 @@ def test_pchip_equals_scipys() -> None:
         np.testing.assert_allclose(
             pchip(x, y, q), PchipInterpolator(x, y, axis=1)(q), rtol=0, atol=1e-12
         )
+
+
+FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
+
+
+@pytest.mark.skipif(not (FRLL / "005").is_dir(), reason=f"{FRLL / '005'} not present")
+def test_join_is_registered_row_by_row() -> None:
+    """FRLL 005: the fitted join depth lies in front of the person's cheek at the mouth rows
+    and in front of the forehead under the fringe, where the side photo shows the lips'
+    profile and the background (pale wedges at the temples). Registered row by row, the side
+    strip's colour next to the join agrees with the front crop's (measured 168 → 74 grey
+    levels summed over both joins and both bands; with the keypoints' correction alone)."""
+    from facers.normalize import load_photo
+
+    d = FRLL / "005"
+    f = customize(
+        load_photo(d / "front.jpg", "front"), load_photo(d / "profile_left.jpg", "left"),
+        load_photo(d / "profile_right.jpg", "right"),
+    )  # fmt: skip
+    m = build_mosaic(f)
+    flat = build_mosaic(f)
+    names = {"right": "eye_outer_R", "left": "eye_outer_L"}
+    flat.delta = {s: np.full(len(m.zc[s]), texture._join_delta(f, m, s, names[s])) for s in names}
+    v = np.asarray(f.vertices, np.float64)
+    lm = f.landmarks
+    brow = v[lm["brow_inner_L"], 1]
+    bands = ((v[lm["nose_tip"], 1], v[lm["chin"], 1]), (brow + 0.3, brow))
+    total = m.w2 + m.w1 + m.w3
+    registered = unregistered = 0.0
+    for y0, y1 in bands:
+        rows = np.arange(*(int(r) for r in texture._rows_of(f, np.array([y0, y1]))))
+        for side, j in (("right", m.w2), ("left", m.w2 + m.w1)):
+            js, jf = (j - 2, j + 1) if side == "right" else (j + 1, j - 2)
+            front = m.images[1][rows, jf].astype(np.float64)
+            registered += np.abs(m.images[0 if side == "right" else 2][rows, js] - front).mean()
+            before = texture._warp_side(f, flat, side, total)
+            unregistered += np.abs(before[rows, js] - front).mean()
+    print(f"join colour difference: {unregistered:.0f} -> {registered:.0f}")
+    assert registered <= 0.7 * unregistered

@@ -39,6 +39,12 @@ registration. Without it, a mesh whose eye region sits in front of the person's 
 photo's eye just outside the join: a second eye at the temple (FRLL 037: delta −0.10, 41 px).
 The uv keep the mesh's depths; the side renders then overlay their photos a little less
 exactly near the join (FRLL median side-view PSNR −0.7 to −1 dB, synthetic unchanged).
+**Per-row registration** (:func:`_join_profile`) then refines that correction row by row from
+the temples to the chin: the depth at which the side photo shows the colour the front photo
+shows at the join (a Viterbi path with a prior towards the keypoints' correction). Where the
+fitted cheeks lie in front of the person's, the side strip otherwise showed the lips' and
+chin's profile next to the join, a "second profile" on the far cheek in three-quarter views
+(FRLL 025), and under a fringe the background (pale wedges at FRLL 005's temples).
 
 Between the controls the map t → depth fraction ``(z − z_b)/(z_c − z_b)`` is a **monotone
 cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces; beyond
@@ -127,27 +133,28 @@ real faces is loose — de-lit anyway, they gain up to 1.3 dB in the front view 
 
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
-* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36–0.42 s
-  over the four subjects in two runs (0.31–0.46 s; ~60 ms of it the light estimate and the
-  choice); target < 1 s. The two full-width side warps (Rust) take about 25 ms each, the spline
-  90 ms.
+* **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36–0.54 s
+  over the four subjects in three runs (0.31–0.56 s, the machine's speed varying; ~60 ms of it
+  the light estimate and the choice, ~35 ms the join registration); target < 1 s. The two
+  full-width side warps (Rust) take about 25 ms each, the spline 90 ms.
 * **Seams** (:func:`seam_ratios`, rows head top to chin, against the photos' own hard join —
   Fig. 4a — also for a de-lit mosaic): synthetic seeds 3, 5, 7 at 512², with and without
-  per-view exposure, 0.14–0.26; FRLL 0.13–0.25; target ≤ 1/3. (Against the de-lit photos' hard
+  per-view exposure, 0.12–0.22; FRLL 0.12–0.25; target ≤ 1/3. (Against the de-lit photos' hard
   join, ``shading["seam_ratio_vs_delit_plain"]``, up to 0.57: de-lighting already removes most
   of the step, and what the blend leaves, 5–7 grey levels, is 6–12 % below the baked mosaic's.)
 * **Faithfulness** (:func:`faithfulness`: renders through each photo's camera with
   :func:`photo_light`, PSNR in the face region: chin to above the brows, in front of the ears):
-  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 28.3–31.0 dB (median 29.2; front
-  28.3–35.0, left 29.6–31.4, right 29.1–32.8); baked they were 20.1–25.6 (seed 3 worst, 20.1).
-  With the *ground-truth* mesh and cameras the de-lit mosaic gives 33.1–37.2 dB (baked 20.3–28.2):
-  the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.6, left
+  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 28.3–31.2 dB (median 29.7; front
+  28.3–35.1, left 30.5–31.9, right 29.6–32.9); baked they were 20.1–25.6 (seed 3 worst, 20.1).
+  With the *ground-truth* mesh and cameras the de-lit mosaic gives 32.8–36.4 dB (baked 20.3–28.2):
+  the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.8, left
   21.2, right 20.3 dB. There the fitted mesh is the limit: it is wider than the person in the
   front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
-  outside the face outline, where the front render shows the side photos or the background),
-  and its cheeks at the eye corners' x are deeper (further forward) than the person's at the
-  mouth and chin rows, so the side strips near the joins show the side photo's lips and chin
-  profile: a "second profile" on the far cheek in three-quarter views.
+  outside the face outline, where the front render shows the side photos or the background).
+  The per-row join registration took the synthetic median worst view from 29.2 to 29.7 dB and
+  FRLL's silhouette medians from 18.6 / 21.2 / 20.3 to 18.8 / 21.2 / 20.3 (front / left /
+  right) — and the second profile and the temple wedges out of the FRLL renders, which is
+  what it is for.
 
 Tried and dropped
 -----------------
@@ -167,9 +174,7 @@ Not done: vertices the chosen side photo does not see because something else is 
 (behind the ears) take whatever that photo shows there (the ear) rather than an inpainted
 colour; the ears seen from the front are streaked (their rims are edge-on to the side
 cameras); de-lighting assumes one white directional light plus ambient and no shadows (no
-per-channel exposure: the blend hides those); pale wedges at the temples of FRLL 005, where
-the side photo shows the background under the fringe just before the join (a colour test did
-not separate that shadowed background from skin).
+per-channel exposure: the blend hides those).
 """
 
 from __future__ import annotations
@@ -243,8 +248,9 @@ MOUTH_SHADE = 0.35
 SEAM_BAND = 3
 #: Width of the linear ramp of the spline's weights across each join, as a fraction of the
 #: height (seam measure at 512², synthetic seeds 3/5/7 with exposure: 0.23–0.32 of the plain
-#: join without it, 0.17–0.26 with it).
-JOIN_RAMP = 0.012
+#: join without it, 0.17–0.26 with 0.012; with the per-row join registration, which makes the
+#: plain join's step smaller, 0.22–0.34 with 0.012 and 0.12–0.22 with this; PSNR unchanged).
+JOIN_RAMP = 0.024
 #: The smallest gap between two control fractions (keeps the cubic strictly monotone).
 _MIN_GAP = 0.03
 
@@ -289,10 +295,10 @@ class Mosaic:
         Per row, the depth fractions ``(z − zb) / (zc − zb)`` of the control curves.
     table : dict side -> (H, T_SAMPLES) float64
         Per row, the depth fraction at ``t = linspace(0, 1, T_SAMPLES)`` (the monotone cubic).
-    delta : dict side -> float
-        The join's depth correction (model units) in that side photo: the photo is sampled
-        ``delta`` deeper than the mesh at the join, fading to 0 at the ear's front edge
-        (:func:`_join_delta`).
+    delta : dict side -> (H,) float64
+        Per row, the join's depth correction (model units) in that side photo: the photo is
+        sampled ``delta`` deeper than the mesh at the join, fading to 0 at the ear's front edge
+        (:func:`_join_delta`, then :func:`_join_profile`).
     """
 
     def __init__(self) -> None:
@@ -309,7 +315,7 @@ class Mosaic:
         self.knots: dict[str, NDArray[np.float64]] = {}
         self.fractions: dict[str, NDArray[np.float64]] = {}
         self.table: dict[str, NDArray[np.float64]] = {}
-        self.delta: dict[str, float] = {}
+        self.delta: dict[str, NDArray[np.float64]] = {}
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
@@ -551,6 +557,94 @@ def _join_delta(
     return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
 
 
+#: The per-row join registration (:func:`_join_profile`) searches the side photo from this far
+#: behind the mesh's join depth to :data:`JOIN_AHEAD` in front of it (model units), ...
+JOIN_BEHIND = 0.15
+JOIN_AHEAD = 0.02
+#: ... in this many steps, ...
+JOIN_STEPS = 45
+#: ... on the rows from this far above the inner brows (model units: the temples, under the
+#: fringe) down to the chin; ...
+JOIN_ABOVE_BROWS = 0.35
+#: ... paying this much per 0.01 model units away from the keypoints' correction (the prior)
+#: and this much per step between neighbouring rows (in units of the colour cost: summed
+#: |log ratio| over the channels) ...
+JOIN_PRIOR = 0.02
+JOIN_SMOOTH = 0.05
+#: ... and smoothing the result over this many rows (a box filter).
+JOIN_SMOOTH_ROWS = 31
+
+
+def _join_profile(
+    face: Face, m: Mosaic, side: str, d0: float, photos: dict[str, NDArray[np.uint8]]
+) -> NDArray[np.float64]:
+    """Per row, the depth correction at the join (:attr:`Mosaic.delta`): where the side photo,
+    sampled at that depth, shows the colour the front photo shows at the join.
+
+    Both views see the same skin at the join, the vertical through the eye corner; where the
+    fitted mesh puts it too far forward (the generic's cheeks are flat: at the mouth and chin
+    rows of FRLL 025 its join depth lies in front of the person's cheek), the side photo there
+    shows the lips' and chin's profile, which three-quarter renders then show a second time on
+    the far cheek; under a fringe it shows the background (pale wedges at FRLL 005's temples).
+    For each row from :data:`JOIN_ABOVE_BROWS` above the brows to the chin, the candidates from
+    :data:`JOIN_BEHIND` behind to :data:`JOIN_AHEAD` in front of the mesh's join depth are
+    compared by colour (5 × 5 box means; per channel |log ratio| less its median over the rows
+    at the keypoints' correction ``d0``: the exposures differ), with a prior towards ``d0``
+    and a smoothness cost between rows (:data:`JOIN_PRIOR`, :data:`JOIN_SMOOTH`; a Viterbi
+    path), then box-smoothed (:data:`JOIN_SMOOTH_ROWS`). Other rows keep ``d0``. Measured:
+    the second profile and the wedges gone from the FRLL three-quarter renders; PSNR through
+    the photos' cameras within ±0.7 dB (FRLL) and ±0.7 dB (synthetic) of ``d0`` alone."""
+    height = len(m.zc[side])
+    out = np.full(height, d0, np.float64)
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    top = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + JOIN_ABOVE_BROWS
+    r0, r1 = (round(float(r)) for r in _rows_of(face, np.array([top, v[lm["chin"], 1]])))
+    rows = np.arange(max(r0, 0), min(r1, height - 1))
+    if len(rows) < 2:
+        return out
+    p, s = face.projection, face.projection.scale
+    front, photo = photos["front"], photos[side]
+    jc = int(np.clip(m.f1 if side == "right" else m.f2, 0, front.shape[1] - 1))
+    ref = cv2.blur(front[:, max(jc - 2, 0) : jc + 3].astype(np.float32), (5, 5))
+    f = ref[rows, min(2, jc)]  # (R, 3)
+    deltas = np.linspace(-JOIN_BEHIND, JOIN_AHEAD, JOIN_STEPS)
+    z = m.zc[side][rows, None] + deltas[None, :]
+    cols = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
+    c_lo = int(np.clip(np.floor(cols.min()) - 3, 0, photo.shape[1] - 1))
+    c_hi = int(np.clip(np.ceil(cols.max()) + 4, c_lo + 1, photo.shape[1]))
+    srow = np.clip(np.round(rows + (p.rows[side] - p.rows["front"])), 0, photo.shape[0] - 1)
+    r_lo, r_hi = int(srow.min()), int(srow.max())
+    band = photo[max(r_lo - 3, 0) : r_hi + 4, c_lo:c_hi].astype(np.float32)
+    box = cv2.blur(band, (5, 5))
+    ri = (srow - max(r_lo - 3, 0)).astype(np.int64)
+    ci = np.clip(np.round(cols) - c_lo, 0, box.shape[1] - 1).astype(np.int64)
+    sample = box[ri[:, None], ci]  # (R, K, 3)
+    log_ratio = np.log(sample + 8.0) - np.log(f[:, None, :] + 8.0)
+    k0 = int(np.argmin(np.abs(deltas - d0)))
+    gain = np.median(log_ratio[:, k0, :], axis=0)
+    cost = np.abs(log_ratio - gain).sum(axis=2)
+    cost += JOIN_PRIOR * np.abs(deltas - d0)[None, :] / 0.01
+    k = len(deltas)
+    jump = JOIN_SMOOTH * np.abs(np.arange(k)[:, None] - np.arange(k)[None, :])
+    acc = cost[0].copy()
+    back = np.zeros((len(rows), k), np.int64)
+    for i in range(1, len(rows)):
+        total = acc[:, None] + jump
+        back[i] = np.argmin(total, axis=0)
+        acc = total[back[i], np.arange(k)] + cost[i]
+    path = np.empty(len(rows), np.int64)
+    path[-1] = int(np.argmin(acc))
+    for i in range(len(rows) - 1, 0, -1):
+        path[i - 1] = back[i, path[i]]
+    out[rows] = deltas[path]
+    half = JOIN_SMOOTH_ROWS // 2
+    smoothed: NDArray[np.float64] = np.convolve(
+        np.pad(out, half, mode="edge"), np.ones(JOIN_SMOOTH_ROWS) / JOIN_SMOOTH_ROWS, "valid"
+    )
+    return smoothed
+
+
 def _warp_side(
     face: Face, m: Mosaic, side: str, total: int, view: str | None = None,
     span: tuple[float, float] | None = None, photos: dict[str, NDArray[np.uint8]] | None = None,
@@ -585,7 +679,9 @@ def _warp_side(
     fade = np.clip((frac - f_ear) / (1.0 - f_ear), 0.0, 1.0)
     # per row, a correction towards the back may take at most half the depth between the ear
     # and the join (the map stays monotone where the strip is shallow, near the crown)
-    delta = np.maximum(m.delta[side], -0.5 * (1.0 - f_ear) * (zc - zb)) if view == side else 0.0
+    d = np.asarray(m.delta[side], np.float64)
+    d = d[ri, None] if d.ndim else d
+    delta = np.maximum(d, -0.5 * (1.0 - f_ear) * (zc - zb)) if view == side else 0.0
     z = zb + frac * (zc - zb) + delta * fade
     sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
     sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
@@ -694,7 +790,7 @@ def build_mosaic(
                 f"(0 … {side_w - 1})"
             )
         m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
-        m.delta[side] = _join_delta(face, m, side, name, edges)
+        m.delta[side] = _join_profile(face, m, side, _join_delta(face, m, side, name, edges), src)
         m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
     # strip widths: the widest row's depth span at the photos' scale (about one texel per
     # photo pixel there)
