@@ -431,3 +431,37 @@ def test_join_is_registered_row_by_row() -> None:
             unregistered += np.abs(before[rows, js] - front).mean()
     print(f"join colour difference: {unregistered:.0f} -> {registered:.0f}")
     assert registered <= 0.7 * unregistered
+
+
+def test_piecewise_linear_side_warp(face: Face) -> None:
+    """``warp="linear"`` is the paper's piecewise-linear stretch: through the control columns'
+    depth fractions, straight between them; the default cubic passes through the same."""
+    for warp in ("linear", "cubic"):
+        m = build_mosaic(face, warp=warp, blend=False)
+        for side in ("right", "left"):
+            k, fr = m.knots[side], m.fractions[side]
+            np.testing.assert_allclose(texture._fraction_at(m, side, k), fr, atol=1e-12)
+            if warp == "linear":
+                mid = 0.5 * (k[1:] + k[:-1])
+                want = 0.5 * (fr[:, 1:] + fr[:, :-1])
+                np.testing.assert_allclose(texture._fraction_at(m, side, mid), want, atol=1e-12)
+    apply_texture(face, warp="linear")
+    assert face.report["texture"]["warp"] == "linear"
+    assert min(faithfulness(face).values()) >= 25.0
+    with pytest.raises(facers.FacersError, match="warp"):
+        apply_texture(face, warp="spline")
+    apply_texture(face)
+
+
+def test_back_of_head_edge_shows_the_hair(face: Face) -> None:
+    """The strips' outer edges, where the mosaic's two ends meet at the back of the head,
+    sample the side photos inside the person's back silhouette: on the hair's rows they are as
+    dark as the hair next to them (sampled at the mesh's back boundary they showed the pale
+    background: 150 against 30 grey levels on seed 5)."""
+    m = build_mosaic(face)
+    h = m.image.shape[0]
+    rows = slice(int(0.25 * h), int(0.5 * h))
+    img = m.image.astype(np.float64)
+    for edge, inner in ((img[rows, :3], img[rows, 10:20]), (img[rows, -3:], img[rows, -20:-10])):
+        print(f"edge {edge.mean():.1f}, next to it {inner.mean():.1f}")
+        assert abs(edge.mean() - inner.mean()) < 10.0

@@ -172,14 +172,16 @@ def run_fit(
     sigma: float | None = None,
     texture: bool = True,
     delight: bool | None = None,
+    warp: str = "cubic",
 ) -> tuple[Face, dict[str, Path]]:
     """What ``facers fit`` does, as a function: customize the generic head to three photos and
     write the face, the overlays, the report and (``texture``) the texture mosaic
     (:func:`fit_outputs`), all or nothing.
 
     The arguments are those of :func:`facers.customize.customize`; ``output`` is the ``.face``
-    path; ``texture=False`` skips the mosaic (SPEC §2); ``delight`` is
-    :func:`facers.texture.apply_texture`'s (None: when it makes the photos agree). Returns the
+    path; ``texture=False`` skips the mosaic (SPEC §2); ``delight`` and ``warp`` are
+    :func:`facers.texture.apply_texture`'s (None: when it makes the photos agree; the side
+    warps' "cubic" or "linear" map). Returns the
     face and the written paths (keys of :func:`fit_outputs`).
     """
     import json
@@ -217,7 +219,7 @@ def run_fit(
             _png_many, {f"photo_{v}": face.photos[v] for v in ("front", "left", "right")}
         )
         if texture:
-            apply_texture(face, delight=delight)  # sets face.report["texture"]
+            apply_texture(face, delight=delight, warp=warp)  # sets face.report["texture"]
         encoded = photo_pngs.result()
     inputs = {"front": str(front), "left": str(left), "right": str(right)}
     report = {"inputs": inputs, **face.report}
@@ -248,7 +250,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         fix_orientation=args.fix_orientation, sigma=args.sigma,
         snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
         ears=not args.no_ears, texture=not args.no_texture,
-        delight={"auto": None, "on": True, "off": False}[args.delight],
+        delight={"auto": None, "on": True, "off": False}[args.delight], warp=args.side_warp,
     )  # fmt: skip
     dt = time.perf_counter() - t0
     res = [
@@ -455,6 +457,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="divide each photo's estimated light out of the texture (render with "
         "facers.texture.photo_light to see a photo's lighting again): auto (default) when the "
         "photos' shading disagrees, as with a key light that moves with the camera",
+    )  # fmt: skip
+    p.add_argument(
+        "--side-warp", choices=("cubic", "linear"), default="cubic",
+        help="the side photos' row warps between their control columns: a monotone cubic "
+        "(default) or the paper's piecewise-linear stretch (SPEC §2.1)",
     )  # fmt: skip
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)

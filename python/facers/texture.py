@@ -47,7 +47,9 @@ chin's profile next to the join, a "second profile" on the far cheek in three-qu
 (FRLL 025), and under a fringe the background (pale wedges at FRLL 005's temples).
 
 Between the controls the map t → depth fraction ``(z − z_b)/(z_c − z_b)`` is a **monotone
-cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces; beyond
+cubic** (PCHIP) — the smooth variant §2.1 allows instead of piecewise-linear pieces, which
+``warp="linear"`` gives (:data:`SIDE_WARPS`; synthetic seeds 3, 5, 7 at 512², worst view
+within 0.05 dB of the cubic's; the cubic has no kinks at the ear's edges); beyond
 [0, 1] it continues linearly, so each warped image holds sensible content past its join, which
 the spline needs. The curves are filled across rows the mesh misses and box-smoothed over
 :data:`SMOOTH_ROWS` rows. The warp runs through the Rust piecewise-affine kernel
@@ -148,13 +150,16 @@ Measured (``benches/bench_texture.py``; 2 shared cores)
   28.3–35.1, left 30.5–31.9, right 29.6–32.9); baked they were 20.1–25.6 (seed 3 worst, 20.1).
   With the *ground-truth* mesh and cameras the de-lit mosaic gives 32.8–36.4 dB (baked 20.3–28.2):
   the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.8, left
-  21.2, right 20.3 dB. There the fitted mesh is the limit: it is wider than the person in the
-  front photo (its eye corners project 20–40 px outside the photo's, its ears and jaw lie
-  outside the face outline, where the front render shows the side photos or the background).
-  The per-row join registration took the synthetic median worst view from 29.2 to 29.7 dB and
-  FRLL's silhouette medians from 18.6 / 21.2 / 20.3 to 18.8 / 21.2 / 20.3 (front / left /
-  right) — and the second profile and the temple wedges out of the FRLL renders, which is
-  what it is for.
+  21.1, right 19.7 dB (21.2 and 20.3 with the strips' outer edge at the mesh's back boundary,
+  which reproduced the photos' background where the fitted head reaches behind the person's,
+  and showed it as a pale stripe down the back of the head: :func:`_back_inset`). There the
+  fitted mesh is the limit: it is wider than the person in the front photo (its eye corners
+  project 20–40 px outside the photo's, its ears and jaw lie outside the face outline, where
+  the front render shows the side photos or the background). The per-row join registration
+  took the synthetic median worst view from 29.2 to 29.7 dB and FRLL's silhouette medians
+  from 18.6 / 21.2 / 20.3 to 18.8 / 21.2 / 20.3 (front / left / right, before the back inset)
+  — and the second profile and the temple wedges out of the FRLL renders, which is what it
+  is for.
 
 Tried and dropped
 -----------------
@@ -291,6 +296,11 @@ class Mosaic:
     knots : dict side -> (4,) float64
         The strip parameters t of the control columns: back of head 0, ear back, ear front,
         eye-corner join 1.
+    warp : {"cubic", "linear"}
+        How the depth fraction runs between the control columns (:data:`SIDE_WARPS`).
+    back_inset : dict side -> (H,) float64
+        Per row, how far in front of the back boundary the strip's outer edge samples the side
+        photo (:func:`_back_inset`).
     fractions : dict side -> (H, 4) float64
         Per row, the depth fractions ``(z − zb) / (zc − zb)`` of the control curves.
     table : dict side -> (H, T_SAMPLES) float64
@@ -316,6 +326,8 @@ class Mosaic:
         self.fractions: dict[str, NDArray[np.float64]] = {}
         self.table: dict[str, NDArray[np.float64]] = {}
         self.delta: dict[str, NDArray[np.float64]] = {}
+        self.warp: str = "cubic"
+        self.back_inset: dict[str, NDArray[np.float64]] = {}
 
 
 def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray[np.float64]:
@@ -479,11 +491,30 @@ def pchip(x: Any, y: Any, at: Any) -> NDArray[np.float64]:
     return out
 
 
+#: The side warps' maps between the control columns: ``"cubic"`` (the default), the monotone
+#: cubic (the smoother variant §2.1 allows), or ``"linear"``, the paper's piecewise-linear
+#: horizontal stretch.
+SIDE_WARPS = ("cubic", "linear")
+
+
+def _piecewise_linear(x: Any, y: Any, at: Any) -> NDArray[np.float64]:
+    """(H, n) the piecewise-linear interpolant through knots ``x`` (K,) increasing and values
+    ``y`` (H, K), one per row, at ``at`` (n,) within [x[0], x[-1]]."""
+    xs = np.asarray(x, np.float64)
+    ys = np.asarray(y, np.float64)
+    a = np.asarray(at, np.float64)
+    j = np.clip(np.searchsorted(xs, a, side="right") - 1, 0, len(xs) - 2)
+    lam = (a - xs[j]) / (xs[j + 1] - xs[j])
+    out: NDArray[np.float64] = ys[:, j] * (1.0 - lam) + ys[:, j + 1] * lam
+    return out
+
+
 def _fraction_at(m: Mosaic, side: str, t: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(H, len(t)) depth fraction at strip parameters ``t`` per row: the monotone cubic inside
-    [0, 1], continued linearly (slope 1) outside it."""
+    """(H, len(t)) depth fraction at strip parameters ``t`` per row: the map of ``m.warp``
+    (:data:`SIDE_WARPS`) inside [0, 1], continued linearly (slope 1) outside it."""
     inside = np.clip(t, 0.0, 1.0)
-    out: NDArray[np.float64] = pchip(m.knots[side], m.fractions[side], inside) + (t - inside)
+    interp = _piecewise_linear if m.warp == "linear" else pchip
+    out: NDArray[np.float64] = interp(m.knots[side], m.fractions[side], inside) + (t - inside)
     return out
 
 
@@ -555,6 +586,43 @@ def _join_delta(
     # the corrected depth must still grow with t between the ear's front edge and the join
     room = 0.5 * (1.0 - m.fractions[side][row, 2]) * (m.zc[side][row] - m.zb[side][row])
     return float(np.clip(z_side - z_mesh, -room, MAX_KEYPOINT_SHIFT))
+
+
+#: The side warps' outer edge samples the person's back silhouette in the side photo
+#: (:func:`_back_inset`) this far inside it, as a fraction of the photo's height, ...
+BACK_MARGIN = 0.008
+#: ... searching up to this far (model units, and at most half the strip's depth) in front of
+#: the mesh's back boundary.
+BACK_SEARCH = 0.25
+
+
+def _back_inset(face: Face, m: Mosaic, side: str) -> NDArray[np.float64]:
+    """Per mosaic row, how far (model units) in front of the mesh's back boundary the side
+    photo ``side`` shows the person (:func:`_on_background`), plus :data:`BACK_MARGIN`; 0 on
+    rows where it shows none within :data:`BACK_SEARCH`. Where the fitted head reaches behind
+    the person's (hair volume, a flat-backed generic) or at the anti-aliased silhouette, the
+    strip's outer edge otherwise shows the background: a pale stripe down the back of the head
+    where the two ends meet (FRLL at 1350²: the outer 8 columns 20–40 grey levels paler than
+    the hair; synthetic at 512²: 150 against 30)."""
+    p, s = face.projection, face.projection.scale
+    height = len(m.zb[side])
+    steps = np.linspace(0.0, 1.0, 41)
+    span = np.minimum(BACK_SEARCH, 0.5 * (m.zc[side] - m.zb[side]))
+    z = m.zb[side][:, None] + steps[None, :] * span[:, None]
+    cols = p.cols[side] + s * z if side == "right" else p.cols[side] - s * z
+    srow = np.arange(height) + (p.rows[side] - p.rows["front"])
+    pts = np.stack([cols.ravel(), np.repeat(srow, len(steps))], axis=1)
+    bg = _on_background(face, side, pts).reshape(height, len(steps))
+    person = ~bg
+    first = np.argmax(person, axis=1)
+    inset = np.where(
+        person.any(axis=1), steps[first] * span + BACK_MARGIN * face.photos[side].shape[0] / s, 0.0
+    )
+    half = SMOOTH_ROWS // 2
+    out: NDArray[np.float64] = np.convolve(
+        np.pad(inset, half, mode="edge"), np.ones(SMOOTH_ROWS) / SMOOTH_ROWS, "valid"
+    )
+    return out
 
 
 #: The per-row join registration (:func:`_join_profile`) searches the side photo from this far
@@ -682,7 +750,11 @@ def _warp_side(
     d = np.asarray(m.delta[side], np.float64)
     d = d[ri, None] if d.ndim else d
     delta = np.maximum(d, -0.5 * (1.0 - f_ear) * (zc - zb)) if view == side else 0.0
-    z = zb + frac * (zc - zb) + delta * fade
+    # the outer edge samples the side photo inside the person's back silhouette (_back_inset),
+    # fading to none at the ear's back edge (the uv keep the mesh's depths)
+    f_back = np.maximum(m.fractions[side][ri, 1][:, None], 1e-6)
+    inset = m.back_inset[side][ri, None] * np.clip(1.0 - frac / f_back, 0.0, 1.0)
+    z = zb + frac * (zc - zb) + delta * fade + inset
     sx = p.cols[view] + s * z if view == "right" else p.cols[view] - s * z
     sy = np.broadcast_to(rows[:, None] + (p.rows[view] - p.rows["front"]), sx.shape)
     # the output starts at the span's first whole column (the full mosaic width without span)
@@ -727,8 +799,9 @@ def _fade_back_seam(
 
 
 def build_mosaic(
-    face: Face, *, blend: bool = True, photos: dict[str, NDArray[np.uint8]] | None = None
-) -> Mosaic:
+    face: Face, *, blend: bool = True, photos: dict[str, NDArray[np.uint8]] | None = None,
+    warp: str = "cubic",
+) -> Mosaic:  # fmt: skip
     """The mosaic of ``face`` (module docstring), blended and plain.
 
     Parameters
@@ -739,6 +812,8 @@ def build_mosaic(
     photos : dict of view -> (H, W, 3) uint8, optional
         The images to sample instead of ``face.photos`` (same sizes): the de-lit photos
         (:func:`delit_photos`). The geometry always comes from ``face``.
+    warp : {"cubic", "linear"}
+        The side warps' map between the control columns (:data:`SIDE_WARPS`).
 
     Raises
     ------
@@ -746,6 +821,8 @@ def build_mosaic(
         The normalized photos differ in size, an eye corner (or the eye-corner curve as a side
         photo sees it) falls outside its photo, or the strips would be empty.
     """
+    if warp not in SIDE_WARPS:
+        raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
     sizes = {view: face.photos[view].shape for view in ("front", "left", "right")}
     if len({sz[:2] for sz in sizes.values()}) != 1:
         got = ", ".join(f"{k} {sz[1]} x {sz[0]}" for k, sz in sizes.items())
@@ -756,6 +833,7 @@ def build_mosaic(
     p = face.projection
     s = p.scale
     m = Mosaic()
+    m.warp = warp
     v = np.asarray(face.vertices, np.float64)
     for side, name, _ in _SIDES:
         m.x_eye[side] = float(v[face.landmarks[name], 0])
@@ -791,6 +869,7 @@ def build_mosaic(
             )
         m.knots[side], m.fractions[side] = _controls(face, ear, m.zc[side], m.zb[side])
         m.delta[side] = _join_profile(face, m, side, _join_delta(face, m, side, name, edges), src)
+        m.back_inset[side] = _back_inset(face, m, side)
         m.table[side] = _fraction_at(m, side, np.linspace(0.0, 1.0, T_SAMPLES))
     # strip widths: the widest row's depth span at the photos' scale (about one texel per
     # photo pixel there)
@@ -1049,7 +1128,7 @@ def _paint_mouth_patch(
     return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
 
 
-def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
+def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic") -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
     per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
     return it; ``facers.render(face)``
@@ -1062,6 +1141,9 @@ def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
         Build the mosaic from de-lit photos (module docstring, "Shading"): ``True`` always (when
         the lights can be estimated), ``False`` never, ``None`` (default) when that makes the
         photos agree better (:func:`shading_errors`, :data:`DELIGHT_GAIN`).
+    warp : {"cubic", "linear"}
+        The side warps' map between their control columns: the monotone cubic (default) or
+        the paper's piecewise-linear stretch (:data:`SIDE_WARPS`).
 
     Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
     widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin), the
@@ -1074,6 +1156,8 @@ def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
         Photos of different sizes, eye corners outside a photo (:func:`build_mosaic`).
     """
     t0 = time.perf_counter()
+    if warp not in SIDE_WARPS:
+        raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
     shading: dict[str, Any] = {"mode": "baked"}
     photos = None
     views = _Views.of(face) if delight is not False else None
@@ -1094,7 +1178,7 @@ def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
                 }
                 for view, lt in lights.items()
             }
-    m = build_mosaic(face, photos=photos)
+    m = build_mosaic(face, photos=photos, warp=warp)
     n = face.n_vertices
     px = _uv_pixels(face, m)
     uv = _normalize(px, m)
@@ -1137,6 +1221,7 @@ def apply_texture(face: Face, *, delight: bool | None = None) -> Face:
         "w2": m.w2, "w1": m.w1, "w3": m.w3,
         "seam_ratio": {k: round(val, 4) for k, val in seams.items()},
         "shading": shading,
+        "warp": warp,
         "seconds": round(time.perf_counter() - t0, 4),
     }  # fmt: skip
     return face
