@@ -58,9 +58,12 @@ def vertex_normals(vertices: Any, triangles: Any) -> NDArray[np.float32]:
     v = as_float_array(vertices, "vertices", ("N", 3), np.float64)
     t = as_indices(triangles, "triangles", ("T", 3), len(v)).astype(np.intp)
     face = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])  # length = 2 · area
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, t[:, k], face)
+    # per component, one bincount over the three corners (np.add.at is ~10x slower)
+    corners = t.T.ravel()
+    n = np.stack(
+        [np.bincount(corners, np.tile(face[:, c], 3), minlength=len(v)) for c in range(3)],
+        axis=1,
+    )
     length = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.where(length > 0, n / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
     return n.astype(np.float32)
