@@ -1297,7 +1297,8 @@ def _vertex_colours(face: Face, view: str) -> NDArray[np.float64]:
 class _Views:
     """Per-vertex data of the three photos that the light estimate and :func:`shading_errors`
     share: model-frame normals, and per view the camera-frame normals, which vertices the
-    photo sees (:func:`_seen_vertices`) and their colours there."""
+    photo sees (facing it by :data:`LIGHT_MIN_FACING` and not hidden, :func:`_hidden_from`)
+    and their colours there (:func:`_vertex_colours`)."""
 
     normals: NDArray[np.float32]
     n_cam: dict[str, NDArray[np.float64]]
