@@ -1164,10 +1164,13 @@ def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic
     lights = estimate_lights(face, views) if views is not None else None
     if views is not None and lights is not None:
         baked, delit = shading_errors(face, lights, views)
-        shading["vertex_error"] = {"baked": round(baked, 2), "delit": round(delit, 2)}
-        if delight or (delight is None and delit < (1.0 - DELIGHT_GAIN) * baked):
-            seen = _face_vertices(face) & views.seen["front"]
-            reference = float(np.median(lights["front"].shade(views.n_cam["front"][seen])))
+        if math.isfinite(baked) and math.isfinite(delit):
+            shading["vertex_error"] = {"baked": round(baked, 2), "delit": round(delit, 2)}
+        seen = _face_vertices(face) & views.seen["front"]
+        reference = float(np.median(lights["front"].shade(views.n_cam["front"][seen])))
+        wanted = delight or (delight is None and delit < (1.0 - DELIGHT_GAIN) * baked)
+        # a front light that leaves the face dark (a failed fit) gives no reference to relight
+        if wanted and reference >= 1.0:
             photos = delit_photos(face, lights, reference)
             shading["mode"] = "delit"
             shading["lights"] = {
