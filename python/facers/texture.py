@@ -942,9 +942,11 @@ def _on_background(face: Face, view: str, px: NDArray[np.float64]) -> NDArray[np
     return out
 
 
-def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.float64]:
+def _uv_pixels(
+    face: Face, m: Mosaic, force: str | None = None, normals: NDArray[np.float32] | None = None
+) -> NDArray[np.float64]:
     """(N, 2) mosaic pixel (col, row) of every vertex; ``force`` = "right"/"left" puts every
-    vertex in that strip."""
+    vertex in that strip. ``normals``: the model-frame vertex normals, if already known."""
     v = np.asarray(face.vertices, np.float64)
     p = face.projection
     height = m.image.shape[0]
@@ -966,7 +968,9 @@ def _uv_pixels(face: Face, m: Mosaic, force: str | None = None) -> NDArray[np.fl
         # between the eye corners the front photo serves every vertex facing it and every
         # vertex in front of the eye-corner curve (under the nose and chin): a side strip
         # would clamp those to its join column, a streak
-        n_z = vertex_normals(face.vertices, face.triangles)[:, 2]
+        if normals is None:
+            normals = vertex_normals(face.vertices, face.triangles)
+        n_z = normals[:, 2]
         below_brows = v[:, 1] < max(
             v[face.landmarks[k], 1] for k in ("brow_inner_L", "brow_inner_R")
         )
@@ -1082,9 +1086,12 @@ def _hidden_from(face: Face, view: str) -> NDArray[np.bool_]:
     return out
 
 
-def _mouth_inside(face: Face, uv_px: NDArray[np.float64], m: Mosaic) -> NDArray[np.bool_]:
+def _mouth_inside(
+    face: Face, uv_px: NDArray[np.float64], m: Mosaic, hidden: NDArray[np.bool_] | None = None
+) -> NDArray[np.bool_]:
     """(N,) the vertices inside the mouth: in the front crop, behind the lips (hidden from the
-    front camera), within the mouth corners and a little above and below the lips."""
+    front camera: ``hidden``, :func:`_hidden_from`, if already known), within the mouth
+    corners and a little above and below the lips."""
     v = np.asarray(face.vertices, np.float64)
     lm = face.landmarks
     x0, x1 = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
@@ -1094,7 +1101,7 @@ def _mouth_inside(face: Face, uv_px: NDArray[np.float64], m: Mosaic) -> NDArray[
     cand: NDArray[np.bool_] = in_crop & box
     if not cand.any():
         return cand
-    out: NDArray[np.bool_] = cand & _hidden_from(face, "front")
+    out: NDArray[np.bool_] = cand & (_hidden_from(face, "front") if hidden is None else hidden)
     return out
 
 
@@ -1183,7 +1190,7 @@ def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic
             }
     m = build_mosaic(face, photos=photos, warp=warp)
     n = face.n_vertices
-    px = _uv_pixels(face, m)
+    px = _uv_pixels(face, m, normals=None if views is None else views.normals)
     uv = _normalize(px, m)
     uv_r = _normalize(_uv_pixels(face, m, "right"), m)
     uv_l = _normalize(_uv_pixels(face, m, "left"), m)
@@ -1200,7 +1207,7 @@ def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic
     table = [uv, uv_r, uv_l]
     # inside the mouth no photo sees the surface: a dark patch of the lips' colour, painted
     # where no vertex samples, serves every triangle touching it (one colour, no streak)
-    inside = _mouth_inside(face, px, m)
+    inside = _mouth_inside(face, px, m, None if views is None else views.hidden["front"])
     patch = _paint_mouth_patch(face, m, px, inside)
     if patch is not None:
         table.append(_normalize(np.array([patch]), m))
@@ -1305,6 +1312,7 @@ class _Views:
 
     normals: NDArray[np.float32]
     n_cam: dict[str, NDArray[np.float64]]
+    hidden: dict[str, NDArray[np.bool_]]
     seen: dict[str, NDArray[np.bool_]]
     colours: dict[str, NDArray[np.float64]]
 
@@ -1313,8 +1321,10 @@ class _Views:
         normals = vertex_normals(face.vertices, face.triangles)
         views = ("front", "left", "right")
         n_cam = {v: normals @ photo_camera(face, v).rotation.T for v in views}
-        seen = {v: (n_cam[v][:, 2] < -LIGHT_MIN_FACING) & ~_hidden_from(face, v) for v in views}
-        return cls(normals, n_cam, seen, {v: _vertex_colours(face, v) for v in views})
+        hidden = {v: _hidden_from(face, v) for v in views}
+        seen = {v: (n_cam[v][:, 2] < -LIGHT_MIN_FACING) & ~hidden[v] for v in views}
+        colours = {v: _vertex_colours(face, v) for v in views}
+        return cls(normals, n_cam, hidden, seen, colours)
 
 
 def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
