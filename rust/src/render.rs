@@ -543,9 +543,7 @@ pub fn render_blend(
                         let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
                         let z = if perspective { 1.0 / s } else { s };
                         let i = (y - y0) * w + x;
-                        if z < dep[i] || (z == dep[i] && p.src < seen[i] & !BACK) {
-                            dep[i] = z;
-                            seen[i] = tag;
+                        if keep_nearer(i, z, tag, dep, seen) {
                             weights[i] = p.attribute_weights(b, z, perspective);
                         }
                     });
@@ -562,9 +560,7 @@ pub fn render_blend(
                         let s = s0 + k * ds;
                         let z = if perspective { 1.0 / s } else { s };
                         let i = row + x;
-                        if z < dep[i] || (z == dep[i] && p.src < seen[i] & !BACK) {
-                            dep[i] = z;
-                            seen[i] = tag;
+                        if keep_nearer(i, z, tag, dep, seen) {
                             let b = [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]];
                             weights[i] = p.attribute_weights(b, z, perspective);
                         }
@@ -625,6 +621,19 @@ fn tile_far_depths(dep: &[f32], w: usize) -> Vec<f32> {
         }
     }
     far
+}
+
+/// The depth test of the visibility pass: whether the fragment at depth `z` of the triangle
+/// tagged `tag` is kept at pixel `i`, and if so records it. Nearer wins; on equal depths the
+/// triangle earlier in the mesh (the smaller source index) wins, whatever the drawing order.
+#[inline(always)]
+fn keep_nearer(i: usize, z: f32, tag: u32, dep: &mut [f32], seen: &mut [u32]) -> bool {
+    let keep = z < dep[i] || (z == dep[i] && tag & !BACK < seen[i] & !BACK);
+    if keep {
+        dep[i] = z;
+        seen[i] = tag;
+    }
+    keep
 }
 
 /// The visibility buffer's tag for "no triangle".
