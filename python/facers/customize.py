@@ -109,6 +109,7 @@ raises :class:`facers.FacersIOError` naming the file otherwise.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -684,10 +685,24 @@ def _planar_component(
 
 
 def _open_boundary(head: Head) -> NDArray[np.bool_]:
-    """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
-    t = head.triangles.astype(np.int64)
+    """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim); the
+    last few results are kept, by the triangles' digest (a fit asks once per view and pass)."""
+    t = np.ascontiguousarray(head.triangles, dtype=np.int64)
+    key = (hashlib.blake2b(t.data, digest_size=16).digest(), head.n_vertices)
+    if key not in _OPEN_BOUNDARY:
+        if len(_OPEN_BOUNDARY) >= 4:
+            _OPEN_BOUNDARY.pop(next(iter(_OPEN_BOUNDARY)))
+        out = _open_boundary_of(t, head.n_vertices)
+        out.setflags(write=False)
+        _OPEN_BOUNDARY[key] = out
+    return _OPEN_BOUNDARY[key]
+
+
+_OPEN_BOUNDARY: dict[tuple[bytes, int], NDArray[np.bool_]] = {}
+
+
+def _open_boundary_of(t: NDArray[np.int64], n: int) -> NDArray[np.bool_]:
     e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    n = head.n_vertices
     uniq, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
     single = uniq[counts == 1]
     out = np.zeros(n, bool)
@@ -750,6 +765,9 @@ def _silhouette_rows(
     tri = head.triangles[sel[head.triangles].all(axis=1)]
     # The triangles facing the camera cover the projection once but for folds (ears, nostrils);
     # fillPoly's even-odd rule cuts holes where they overlap, and hole filling closes them.
+    # (fillPoly, not the Rust rasterizer: it also sets the pixels its edges cross, so the
+    # slivers at a profile's outline, seen edge-on, keep the outline where the vertices are;
+    # pixel centres alone moved it inwards and cost seed 4's fit 40 % more error.)
     normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
     towards = {"front": (0.0, 0.0, 1.0), "left": (1.0, 0.0, 0.0), "right": (-1.0, 0.0, 0.0)}
     facing = normal @ np.array(towards[view]) > 0
@@ -899,7 +917,6 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
     ring_out = (d_out > 2 * k) & (d_out <= 3 * k)
     if not ring_out.any() or not ring_in.any():
         return mask
-    f = photo.astype(np.float32)
     rr, cc = np.nonzero(band)
     red = 4  # the local means vary over 6k pixels: computed at a quarter of the size
     h, w = mask.shape
@@ -912,12 +929,13 @@ def _refined_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[
         wgt = cv2.blur(
             cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size
         )
-        col = cv2.blur(cv2.resize(f * ring[..., None], small, interpolation=cv2.INTER_AREA), size)
+        masked = cv2.bitwise_and(photo, photo, mask=ring.astype(np.uint8)).astype(np.float32)
+        col = cv2.blur(cv2.resize(masked, small, interpolation=cv2.INTER_AREA), size)
         out = col[ri, ci] / np.maximum(wgt[ri, ci], 1e-6)[:, None]
         return np.asarray(out, np.float32)
 
     fg, bg = local_mean(ring_in), local_mean(ring_out)
-    px = f[rr, cc]
+    px = photo[rr, cc].astype(np.float32)
     out: NDArray[np.bool_] = np.array(mask, dtype=bool)
     out[rr, cc] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
     return out

@@ -383,23 +383,26 @@ def segment_foreground(
             f"levels along the border (at most ±{MAX_BACKGROUND_NOISE:g}); facers needs photos "
             "against a plain backdrop"
         )
-    yy, xx = np.mgrid[0:sh, 0:sw]
-    U, V = xx / sw - 0.5, yy / sh - 0.5
-    full = np.stack([np.ones_like(U), U, V, U * U, U * V, V * V], axis=-1) @ coef
-    diff = np.linalg.norm(f - full, axis=-1)
+    # The surface, channel by channel: a column part, a row part and the u·v term (float32).
+    uu = (np.arange(sw) / sw - 0.5).astype(np.float32)
+    vv = (np.arange(sh) / sh - 0.5).astype(np.float32)
+    sq = np.zeros((sh, sw), np.float32)
+    for ch in range(3):
+        c = coef[:, ch].astype(np.float32)
+        surface = (c[0] + c[2] * vv + c[5] * vv * vv)[:, None] + (c[1] * uu + c[3] * uu * uu)
+        surface += (c[4] * vv)[:, None] * uu
+        sq += (f[..., ch] - surface) ** 2
     thr = threshold if threshold is not None else max(6.0 * noise, 18.0)
-    fg = diff > thr
     k = max(3, round(0.008 * max(sh, sw))) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    fg = cv2.morphologyEx((sq > thr * thr).astype(np.uint8), cv2.MORPH_OPEN, kernel)
     fg = cv2.morphologyEx(
         fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
     )
-    fg = fill_holes(fg) > 0
-    lab, n = ndimage.label(fg)
-    if n == 0:
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(fill_holes(fg), connectivity=4)
+    if n <= 1:
         raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
-    sizes = ndimage.sum_labels(fg, lab, index=np.arange(1, n + 1))
+    sizes = stats[1:, cv2.CC_STAT_AREA]
     big = int(np.argmax(sizes)) + 1
     if sizes[big - 1] < 0.02 * sh * sw:
         raise NoFaceError("image: no subject found: nothing large stands out from the background")
