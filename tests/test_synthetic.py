@@ -257,14 +257,16 @@ def test_eyes_brows_and_lips_are_painted_where_they_belong(
             brow = sub.project("front", sub.mesh[line[len(line) // 2]][None])[0]
             above = brow - [0, 0.06 * sub.cameras["front"].focal]
             assert _luma(img, [brow])[0] < _luma(img, [above])[0] - 10, side
-        # eye corners: on the dark lid margin (lash line, the corner of the opening)
+        # eye corners: where the opening ends, the outer one on the dark lash line's end, the
+        # inner one at the tip of the white and caruncle (far from the cheek's colour)
         gray = img.astype(np.float64) @ np.array([0.299, 0.587, 0.114])
         for side in ("L", "R"):
             c, r = np.round(lm[f"eye_outer_{side}"]).astype(int)
-            skin = gray[r + round(0.12 * sub.cameras["front"].focal), c]  # the cheek below
-            for name in (f"eye_inner_{side}", f"eye_outer_{side}"):
-                c, r = np.round(lm[name]).astype(int)
-                assert gray[r - 2 : r + 3, c - 2 : c + 3].min() < 0.8 * skin, name
+            below = (r + round(0.12 * sub.cameras["front"].focal), c)  # the cheek
+            assert gray[r - 2 : r + 3, c - 2 : c + 3].min() < 0.8 * gray[below], side
+            c, r = np.round(lm[f"eye_inner_{side}"]).astype(int)
+            window = img[r - 2 : r + 3, c - 2 : c + 3].reshape(-1, 3).astype(np.float64)
+            assert np.linalg.norm(window - img[below], axis=1).max() > 100, side
         # lips: redder than the cheeks
         lip_c, lip_r = np.round(lm["lower_lip_mid"]).astype(int)
         lip = img[lip_r + 3, lip_c].astype(float)

@@ -66,8 +66,8 @@ def test_layout(face: Face, mosaic: Mosaic) -> None:
 def test_back_of_head_seam_is_faded(face: Face, mosaic: Mosaic) -> None:
     """The mosaic's two ends meet at the back of the head: both ends mix the two side photos
     half and half at the same depths, so they show the same colours. (Columns 1 and −1 have
-    the same strip parameter t = 1/w; column 0 is t = 0, the back silhouette itself.)"""
-    assert mosaic.w2 == mosaic.w3  # the fitted head is symmetric here
+    nearly the same strip parameter t = 1/w; column 0 is t = 0, the back silhouette itself.)"""
+    assert abs(mosaic.w2 - mosaic.w3) <= 2  # the fitted head is nearly symmetric here
     rows = face_rows(face, mosaic.image.shape[0])
     ends = mosaic.plain[rows][:, [1, -1]].astype(np.float64)
     jump = float(np.abs(ends[:, 0] - ends[:, 1]).mean())

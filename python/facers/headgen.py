@@ -71,6 +71,10 @@ EYE_RADIUS = 0.083
 #: The lids' shell around the eyeball: wider than the eye, so the fissure can be as wide as the
 #: gap between the eyes (Farkas: ex–en ≈ en–en).
 LID_RADII = (0.118, 0.091, 0.091)
+#: The lid opening's midline lies this far below the eyeball's centre, as on people: the upper
+#: lid covers the top of the iris, the lower one meets its bottom, and the eye corners lie a
+#: little below the pupil (0.01–0.03 below it here; FRLL's hand-placed corners: 0.035–0.06 IOD).
+FISSURE_DROP = 0.016
 #: The jaw pivot: between the jaw joints (condyles), just in front of the ear canals.
 JAW_PIVOT = (0.0, 0.08, 0.06)
 
@@ -118,7 +122,7 @@ def _almond(x: F, y: F) -> F:
     """Signed 2D distance (roughly) to the eye opening of the subject's left eye, folded to both."""
     cx, cy, _ = EYE_CENTRE
     u = (np.abs(x) - cx) / 0.112  # half width of the opening: corners at x = 0.108 and 0.332
-    v = y - cy - 0.006 - 0.01 * u  # the outer corner sits a little higher (canthal tilt)
+    v = y - cy - 0.006 + FISSURE_DROP - 0.01 * u  # the outer corner a little higher (canthal tilt)
     half_h = 0.036 * np.clip(1.0 - u * u, 0.0, None) ** 0.7 * (1.0 + 0.12 * u)
     upper = v - half_h
     lower = -v - 0.85 * half_h
@@ -823,7 +827,7 @@ def generate() -> GeneratedHead:
     for k in np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False):
         uu = np.cos(k) * 0.96
         half_h = 0.036 * (1.0 - uu * uu) ** 0.7 * (1.0 + 0.12 * uu)
-        vv = 0.006 + 0.01 * uu + (half_h if np.sin(k) >= 0 else -0.85 * half_h)
+        vv = 0.006 - FISSURE_DROP + 0.01 * uu + (half_h if np.sin(k) >= 0 else -0.85 * half_h)
         px, py = cx + 0.112 * uu, cy + vv
         rx, ry, rz = LID_RADII
         pz = cz + rz * np.sqrt(max(1.0 - ((px - cx) / rx) ** 2 - ((py - cy) / ry) ** 2, 0.0))
@@ -903,9 +907,14 @@ def generate() -> GeneratedHead:
         "mouth_corner_R": corner_r,
     }
     for side in ("L", "R"):
+        # the eye corners: the line's vertices nearest the opening's corners (the line's extreme
+        # columns are zigzag steps of the grid, up to a grid step beyond and above them)
         eye = np.array(lines[f"eye_{side}"])
-        lm[f"eye_inner_{side}"] = int(eye[int(np.argmin(np.abs(v[eye, 0])))])
-        lm[f"eye_outer_{side}"] = int(eye[int(np.argmax(np.abs(v[eye, 0])))])
+        sx = 1.0 if side == "L" else -1.0
+        for name, u in (("inner", -1.0), ("outer", 1.0)):
+            corner = (sx * (cx + 0.112 * u), cy + 0.006 - FISSURE_DROP + 0.01 * u)
+            d = (v[eye, 0] - corner[0]) ** 2 + (v[eye, 1] - corner[1]) ** 2
+            lm[f"eye_{name}_{side}"] = int(eye[int(np.argmin(d))])
         lm[f"brow_inner_{side}"] = lines[f"brow_{side}"][0]
         lm[f"brow_outer_{side}"] = lines[f"brow_{side}"][-1]
         ear = np.array(lines[f"ear_{side}"])

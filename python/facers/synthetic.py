@@ -90,6 +90,7 @@ from numpy.typing import NDArray
 
 from .errors import InputError
 from .head import Head, Jaw, load_generic
+from .headgen import _almond
 from .render import Camera, Light, render, view_rotation
 
 __all__ = ["PARAM_RANGES", "PHOTO_VIEWS", "SyntheticSubject", "deform", "synthetic_subject"]
@@ -314,6 +315,10 @@ CYL_Y_TOP, CYL_Y_BOTTOM = 1.13, -1.0
 #: Islands: (col0, row0, side) in texels.
 EYE_ISLANDS = {"L": (0, CYL_H, 256), "R": (256, CYL_H, 256)}
 EAR_ISLAND = (512, CYL_H, 256)
+#: The eye sockets (the skin inside the lid opening, behind the lids), both folded onto x ≥ 0 and
+#: projected along z: the cylindrical map folds them onto the lids in front of them.
+SOCKET_ISLAND = (768, CYL_H, 256)
+SOCKET_X, SOCKET_Y, SOCKET_SPAN = 0.08, 0.42, 0.28
 #: Iris and pupil radii, as sines of the angle from the eyeball's front pole.
 IRIS_R, PUPIL_R = 0.5, 0.2
 
@@ -383,6 +388,12 @@ def _layout() -> _Layout:
             c0, r0, side = EYE_ISLANDS["L" if c[0] > 0 else "R"]
             uv[idx, 0] = (c0 + side * (0.5 + 0.48 * d[:, 0])) / TEX_W
             uv[idx, 1] = (r0 + side * (0.5 - 0.48 * d[:, 1])) / TEX_H
+    # the sockets: skin inside the lid opening
+    cyl_uv = uv.copy()
+    socket = (label == skin_label) & (_almond(v[:, 0], v[:, 1]) < 0.0) & (v[:, 2] > 0.0)
+    c0, r0, side = SOCKET_ISLAND
+    uv[socket, 0] = (c0 + side * (np.abs(v[socket, 0]) - SOCKET_X) / SOCKET_SPAN) / TEX_W
+    uv[socket, 1] = (r0 + side * (SOCKET_Y - v[socket, 1]) / SOCKET_SPAN) / TEX_H
     # Per-corner coordinates where the skin's azimuth is discontinuous: the seam at the back
     # (θ = ±π) and the centres of the fans at the crown and the neck cap (the grid's poles, each
     # joined to a whole ring of 144 vertices), whose azimuth is arbitrary: there a corner takes
@@ -405,6 +416,11 @@ def _layout() -> _Layout:
     rows, cols = np.nonzero(changed)
     extra = np.stack([_theta_to_u(ct[rows, cols]), uv[t[rows, cols], 1]], axis=1)
     uv_tri[rows, cols] = n + np.arange(len(rows))
+    # triangles across the opening's edge keep the cylindrical map at their socket corners
+    mixed = socket[t].any(axis=1) & ~socket[t].all(axis=1)
+    rows, cols = np.nonzero(mixed[:, None] & socket[t] & (uv_tri < n))
+    extra = np.concatenate([extra, cyl_uv[t[rows, cols]]])
+    uv_tri[rows, cols] = n + len(extra) - len(rows) + np.arange(len(rows))
     uv_all = np.concatenate([uv, extra]).astype(np.float32)
     uv_all.setflags(write=False)
     uv_tri.setflags(write=False)
@@ -472,6 +488,23 @@ def _smooth_curve(points: F64, xs: F64, deg: int, even: bool = False) -> F64:
     out[:, 0] = xs
     out[:, 1:] = (xs[:, None] ** powers) @ coef
     return out
+
+
+def _paint_sockets(tex: NDArray[np.float32], skin: NDArray[np.float32]) -> None:
+    """The socket island (:data:`SOCKET_ISLAND`): the eye's white, a pink caruncle at the inner
+    corner (x ≤ 0.14) and the shadowed lid margin (half-way from skin to lash colour) at the
+    very edge of the opening."""
+    c0, r0, side = SOCKET_ISLAND
+    xx = SOCKET_X + (np.arange(side, dtype=np.float32) + 0.5) / side * SOCKET_SPAN
+    yy = SOCKET_Y - (np.arange(side, dtype=np.float32) + 0.5) / side * SOCKET_SPAN
+    x, y = np.meshgrid(xx, yy)
+    patch = np.empty((side, side, 3), np.float32)
+    patch[:] = (232.0, 224.0, 218.0)
+    caruncle = (0.7 * np.clip((0.145 - x) / 0.025, 0, 1)).astype(np.float32)
+    _blend(patch, caruncle, (205.0, 140.0, 135.0))
+    edge = np.clip((_almond(x, y) + 0.006) / 0.006, 0, 1).astype(np.float32)
+    _blend(patch, edge, 0.5 * (skin + np.array([30.0, 24.0, 22.0], np.float32)))
+    tex[r0 : r0 + side, c0 : c0 + side] = patch
 
 
 def _make_periodic(tex: NDArray[np.float32]) -> None:
@@ -558,7 +591,11 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
     stomion = _texel(_smooth_curve(np.concatenate([corners, v[[lm["upper_lip_mid"]]]]), xs, 2))
     radii = 0.5 + 0.6 * np.cos(xs / xc * np.pi / 2)
     _blend(tex, _stroke_mask(stomion, radii, 0.8) * 0.7, np.asarray(appearance["lip_rgb"]) * 0.45)
-    # eyes: lash lines along the upper lid margin (darker, thicker outwards), a faint lower one
+    # eyes: the socket behind the lids, which shows in the opening's corners beyond the eyeball,
+    # painted as the eye's white (a pinker caruncle inwards), so that the visible fissure runs
+    # from corner to corner of the opening, as on a person, and not just across the eyeball
+    _paint_sockets(tex, skin)
+    # lash lines along the upper lid margin (darker, thicker outwards), a faint lower one
     for side in ("L", "R"):
         sx = 1.0 if side == "L" else -1.0
         p = v[fl[f"eye_{side}"]] * [sx, 1.0, 1.0]
@@ -567,11 +604,14 @@ def _paint_texture(appearance: Mapping[str, Any]) -> NDArray[np.uint8]:
         ends = np.stack([a, b])
         xs = np.linspace(a[0], b[0], 30)
         for is_upper, radius, weight, color in (
-            (True, 1.0 + 1.8 * np.linspace(0, 1, 30) ** 1.5, 0.9, np.array([30.0, 24.0, 22.0])),
+            (True, 1.4 + 1.4 * np.linspace(0, 1, 30) ** 1.5, 0.9, np.array([30.0, 24.0, 22.0])),
             (False, np.full(30, 0.8), 0.35, np.asarray(skin * 0.55, dtype=np.float64)),
         ):
             sel = p[(p[:, 1] >= mid_y) if is_upper else (p[:, 1] < mid_y)]
             curve = _smooth_curve(np.concatenate([sel, ends, ends]), xs, 3)
+            # through the corners exactly: the fit's misses there taken out by a linear ramp
+            ramp = np.linspace(0.0, 1.0, len(xs))[:, None]
+            curve -= (1.0 - ramp) * (curve[0] - a) + ramp * (curve[-1] - b)
             # the rig's margin runs a grid step outside the opening: move onto the lid's edge
             curve[:, 1] += (-0.007 if is_upper else 0.004) * np.sin(np.linspace(0, np.pi, 30))
             curve[:, 0] *= sx
