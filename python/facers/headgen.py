@@ -19,7 +19,9 @@ How the head is built
    open without tearing anything.
 3. **Eyes.** The lids are a shell slightly outside the eyeball, cut away inside an almond-shaped
    opening where the socket is recessed behind the eyeball; the eyeballs (spheres with a corneal
-   bulge) are separate components, so the eye shows through the opening.
+   bulge) are separate components, so the eye shows through the opening. As on people the
+   opening's midline lies below the pupil (:data:`FISSURE_DROP`): the upper lid covers the top of
+   the iris and the corners sit a little below the pupil's row.
 4. **Ears.** One ear is an SDF (rounded plate, helix rim, scapha, concha, lobule) meshed with
    marching cubes, placed against the head at the subject's right and mirrored to the left.
 5. **Smoothing and fit to Table 1.** A few Taubin passes round off the steps where neighbouring
@@ -43,8 +45,9 @@ Measured on the result (tests/test_head.py checks these): 26 331 vertices, 52 66
 closed, consistently wound components (skin with its mouth pocket, two eyeballs, two ears).
 Proportions follow published anthropometry (Farkas, *Anthropometry of the Head and Face*): brow
 y ≈ 0.41, subnasale −0.04, menton −0.52 (middle : lower third = 0.93), head top 1.11 (vertex to
-menton 1.63 face-widths); eye fissure 0.227 against an inter-eye gap of 0.228; mouth width 0.405
-against an inter-pupil distance of 0.455; ears from y = 0.41 down to −0.065; nose tip 0.22 in
+menton 1.63 face-widths); eye opening 0.224 from corner to corner against an inter-eye gap of
+0.216 (between the corner landmarks, on the lid margin a grid step outside the opening: 0.206
+and 0.248); mouth width 0.405 against an inter-pupil distance of 0.455; ears from y = 0.41 down to −0.065; nose tip 0.22 in
 front of the subnasale. The forehead is as flat and far forward as Table 1 puts it (z ≈ 0.68 up
 to y = 0.75), which gives the head a high, upright forehead.
 """

@@ -53,7 +53,9 @@ A procedural texture atlas (1280 × 2048 RGB): rows 0–1023 are a cylindrical p
 skin around the y axis (column ∝ azimuth atan2(x, z) over −π − δ … π + δ, row ∝ y from the crown
 to the neck cut), so per-corner coordinates can unwrap the seam at the back of the head and the
 poles; the band below holds islands for the two eyeballs (sclera, iris, pupil; orthographic
-projection along +z about the eye centre) and the ears (projection along x). Brows, lips, lash
+projection along +z about the eye centre), the ears (projection along x) and the eye sockets
+(the skin inside the lid opening, which shows in its corners beyond the eyeball: painted as the
+eye's white with a pink caruncle inwards, so the visible fissure runs from corner to corner). Brows, lips, lash
 lines, cheeks and the hairline are painted from the generic head's feature lines and landmarks
 projected into the atlas, so they sit on the right geometry, and move with it. Per seed: skin
 tone (light to dark), hair, brow, iris and lip colours, hairline height, low-frequency blotches
