@@ -19,21 +19,24 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024², a quiet machine; the whole ``facers fit`` process took 4.4 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 3.5 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          81.3 %     1.21 %              6.18 (9.77)                     1.2 s
-true               43.5 %     0.33 %              1.82 (5.36)                     0.9 s
+automatic          67.1 %     0.96 %              5.21 (9.53)                     0.9 s
+true               43.5 %     0.33 %              1.83 (5.35)                     0.7 s
 =================  =========  ==================  ==============================  ===========
 
-The ear registration took the true-keypoint figure from 72 % to 43 % (0.57 % → 0.33 %, 3.1 →
-1.8 px). Automatic keypoints measured 75.7 % with ``landmarks="user"``; the default
-``landmarks=True`` costs the synthetic subjects 6 points (their detected eye corners are the lid
-opening's, 0.2 IOD inside the generic head's landmarks) and gains the FRLL photos 6.5 points of
-IOD (``benches/eval_frll_fit.py``). Earlier versions: 81 % / 72 % (before the ears), 93.5 % /
-97 % (before the silhouette constraints).
+Automatic keypoints went from 81.3 % (1.21 %, 6.18 px) to 67.1 % when the generic head's eyes
+took a person's proportions (the lid opening below the pupil, corner landmarks at the opening's
+corners) and the synthetic subjects' sockets were painted: the detected front eye corners moved
+from 28 px (outer) and 13 px (inner) off their true positions to 7–10 px on most subjects. The
+worst automatic fits (seeds 3, 8, 11, 12: 96–132 %) have a head top bounded as if it were hair
+(3, 11), outer eye corners found 25 px inside on pale skin (3, 8, 11), or a profile eye corner
+found on the brow (11, 12). The ear registration took the true-keypoint figure from 72 % to 43 %
+(0.57 % → 0.33 %, 3.1 → 1.8 px). Earlier versions: 81 % / 72 % (before the ears), 93.5 % / 97 %
+(before the silhouette constraints).
 """
 
 from __future__ import annotations

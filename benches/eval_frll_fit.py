@@ -13,13 +13,14 @@ Exit status 1 when a threshold is missed or a fit fails.
 
 Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
 
-Measured on the four FRLL subjects (both thresholds met, the profile narrowly): landmarks
-4.7 % IOD (worst the mouth corners and chin of 037, 10–17 %), profile 1.96 % of the head height
-(025's right profile worst, 3.0 %). What did it, from 10.9 % and 3.31 %: the head pitched to the
-profiles' pose (4–14° here), the ears registered, the detected keypoints constraining their
-landmarks (with a 0.1 head-height bound: the outer eye and mouth corners lie up to that far from
-the generic's) and the profiles whose outline matched poorly (13–37 % of the rim vertices tried)
-matched again with a wider reach and a looser normal test.
+Measured on the four FRLL subjects (both thresholds met): landmarks 4.7 % IOD (worst the mouth
+corners and chin of 037, 10–17 %), profile 1.82 % of the head height (025's right profile worst,
+2.8 %; 1.96 % before the generic head's eye opening was lowered below the pupil). What did it,
+from 10.9 % and 3.31 %: the head pitched to the profiles' pose (4–14° here), the ears
+registered, the detected keypoints constraining their landmarks (with a 0.1 head-height bound:
+the outer eye and mouth corners lie up to that far from the generic's) and the profiles whose
+outline matched poorly (13–37 % of the rim vertices tried) matched again with a wider reach and
+a looser normal test.
 """
 
 from __future__ import annotations
