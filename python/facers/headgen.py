@@ -47,9 +47,9 @@ Proportions follow published anthropometry (Farkas, *Anthropometry of the Head a
 y ≈ 0.41, subnasale −0.04, menton −0.52 (middle : lower third = 0.93), head top 1.11 (vertex to
 menton 1.63 face-widths); eye opening 0.224 from corner to corner against an inter-eye gap of
 0.216 (between the corner landmarks, on the lid margin a grid step outside the opening: 0.206
-and 0.248); mouth width 0.405 against an inter-pupil distance of 0.455; ears from y = 0.41 down to −0.065; nose tip 0.22 in
-front of the subnasale. The forehead is as flat and far forward as Table 1 puts it (z ≈ 0.68 up
-to y = 0.75), which gives the head a high, upright forehead.
+and 0.248); mouth width 0.405 against an inter-pupil distance of 0.455; ears from y = 0.41
+down to −0.065; nose tip 0.22 in front of the subnasale. The forehead is as flat and far forward
+as Table 1 puts it (z ≈ 0.68 up to y = 0.75), which gives the head a high, upright forehead.
 """
 
 from __future__ import annotations

@@ -55,14 +55,14 @@ to the neck cut), so per-corner coordinates can unwrap the seam at the back of t
 poles; the band below holds islands for the two eyeballs (sclera, iris, pupil; orthographic
 projection along +z about the eye centre), the ears (projection along x) and the eye sockets
 (the skin inside the lid opening, which shows in its corners beyond the eyeball: painted as the
-eye's white with a pink caruncle inwards, so the visible fissure runs from corner to corner). Brows, lips, lash
-lines, cheeks and the hairline are painted from the generic head's feature lines and landmarks
-projected into the atlas, so they sit on the right geometry, and move with it. Per seed: skin
-tone (light to dark), hair, brow, iris and lip colours, hairline height, low-frequency blotches
-and fine noise. Each view gets its own exposure (0.92 … 1.08) and white balance (0.975 … 1.025
-per channel), the product clipped to per-channel gains in 0.9 … 1.1 and applied to the whole
-photo (background included), to exercise seam blending. Lighting is a studio set-up
-(mostly ambient, a soft key light from the camera's upper left).
+eye's white with a pink caruncle inwards, so the visible fissure runs from corner to corner).
+Brows, lips, lash lines, cheeks and the hairline are painted from the generic head's feature
+lines and landmarks projected into the atlas, so they sit on the right geometry, and move with
+it. Per seed: skin tone (light to dark), hair, brow, iris and lip colours, hairline height,
+low-frequency blotches and fine noise. Each view gets its own exposure (0.92 … 1.08) and white
+balance (0.975 … 1.025 per channel), the product clipped to per-channel gains in 0.9 … 1.1 and
+applied to the whole photo (background included), to exercise seam blending. Lighting is a
+studio set-up (mostly ambient, a soft key light from the camera's upper left).
 
 Notes for fitting. Hair is only painted on the scalp (a short cut), never modelled: silhouettes
 are the skull's. The rig's feature lines are shortest paths on the mesh grid and zigzag by about
