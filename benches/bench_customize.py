@@ -24,16 +24,18 @@ Measured (20 seeds, 1024²; the whole ``facers fit`` process took 3.5 s):
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          67.1 %     0.96 %              5.21 (9.53)                     0.9 s
+automatic          66.6 %     0.92 %              5.07 (9.41)                     0.9 s
 true               43.5 %     0.33 %              1.83 (5.35)                     0.7 s
 =================  =========  ==================  ==============================  ===========
 
 Automatic keypoints went from 81.3 % (1.21 %, 6.18 px) to 67.1 % when the generic head's eyes
 took a person's proportions (the lid opening below the pupil, corner landmarks at the opening's
 corners) and the synthetic subjects' sockets were painted: the detected front eye corners moved
-from 28 px (outer) and 13 px (inner) off their true positions to 7–10 px on most subjects. The
-worst automatic fits (seeds 3, 8, 11, 12: 96–132 %) have a head top bounded as if it were hair
-(3, 11), outer eye corners found 25 px inside on pale skin (3, 8, 11), or a profile eye corner
+from 28 px (outer) and 13 px (inner) off their true positions to 7–10 px on most subjects; then
+to 66.6 % when a front head top bounded as hair is taken from agreeing profiles (seed 3: 98.9
+→ 89.0 %). The worst automatic fits (seeds 3, 8, 11, 12, 13: 89–132 %) have a head top bounded
+as if it were hair (11, whose profiles disagree), outer eye corners found 25 px inside on pale
+skin, where a blue iris takes the eye box's colour threshold (3, 8, 11), or a profile eye corner
 found on the brow (11, 12). The ear registration took the true-keypoint figure from 72 % to 43 %
 (0.57 % → 0.33 %, 3.1 → 1.8 px). Earlier versions: 81 % / 72 % (before the ears), 93.5 % / 97 %
 (before the silhouette constraints).

@@ -383,3 +383,35 @@ def test_frll_tilted_head_is_levelled() -> None:
     err = errors(detect_keypoints(rot, "front"), tem_rot)
     assert float(np.mean([err[k] for k in EYE_CORNERS])) <= 0.07, err
     assert err["chin"] <= 0.1 and err["nose_tip"] <= 0.1, err
+
+
+def test_bounded_front_head_top_is_taken_from_agreeing_profiles() -> None:
+    """A front head top bounded as hair is replaced by the profiles' when both of those are
+    silhouette points and agree: their top-to-eye height over eye-to-chin, on the front's rows."""
+    from facers.normalize import Keypoints, _front_top_from_profiles
+
+    eyes = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+    pts = {n: (100.0 + 10 * i, 300.0) for i, n in enumerate(eyes)}
+    front = Keypoints(
+        "front",
+        {**pts, "head_top": (130.0, 90.0), "chin": (130.0, 600.0)},
+        {**dict.fromkeys(eyes, "detected"), "head_top": "anthropometric", "chin": "detected"},
+    )
+
+    def side(view: str, top: float, src: str = "silhouette") -> Keypoints:
+        # eye row 310, chin 560: eye-to-chin 250; top-to-eye 310 - top
+        p = {"eye_corner": (50.0, 310.0), "chin": (60.0, 560.0), "head_top": (80.0, top)}
+        return Keypoints(view, p, {"eye_corner": "detected", "chin": "silhouette", "head_top": src})
+
+    kps = {"front": front, "left": side("left", 40.0), "right": side("right", 45.0)}
+    out = _front_top_from_profiles(kps)
+    ratio = np.mean([(310 - 40) / 250, (310 - 45) / 250])
+    assert out.source["head_top"] == "profiles"
+    assert out["head_top"] == pytest.approx((130.0, 300.0 - ratio * 300.0))
+    assert out["chin"] == front["chin"]
+    # disagreeing profiles (one eye corner found on the brow, say), or a bounded profile top:
+    # the front's own bounded top stays
+    kps_far = {**kps, "right": side("right", 140.0)}
+    assert _front_top_from_profiles(kps_far) is front
+    kps_hair = {**kps, "right": side("right", 45.0, "anthropometric")}
+    assert _front_top_from_profiles(kps_hair) is front

@@ -44,7 +44,10 @@ A photo goes through four steps here, each usable on its own:
    (:data:`SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`) and the keypoint's source says
    ``"anthropometric"`` (and :attr:`Normalized.report` says so); otherwise the source is
    ``"silhouette"``. Hair within the bounds (short hair, some volume) is taken as head; correct
-   it with a user keypoint if needed.
+   it with a user keypoint if needed. When only the front's head top was bounded and both
+   profiles' tops are silhouette points that agree, the front's top is taken from the profiles
+   instead (source ``"profiles"``): their top-to-eye height, scaled by the ratio of the views'
+   eye-to-chin heights (:data:`PROFILE_TOP_AGREEMENT`).
 4. :func:`normalize` scales the three photos so the head (top to chin) has the same height in
    each and translates them so the eye corners share one row, returning the normalized photos,
    the per-view similarity transforms and the measures l_x, l_y, l_z.
@@ -155,6 +158,10 @@ SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
 #: (some hair: taking it as skull makes the fit worse, 9.7 % IOD against 7.8 %), 1.39 and 1.70 on
 #: 025 and 001 (buns): no bound separates them all.
 SKULL_TOP_RATIO = 1.1
+
+#: The profiles' head tops stand in for a bounded front one only if their top-to-eye heights, in
+#: units of their eye-to-chin heights, differ by at most this fraction.
+PROFILE_TOP_AGREEMENT = 0.05
 
 #: The skull top used where the silhouette is beyond the bound (hair): this many eye-to-chin
 #: distances above the eye row (0.9–1.0 on the FRLL subjects with short hair or none).
@@ -425,8 +432,9 @@ class Keypoints:
     points : dict of str to (float, float)
         ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
     source : dict of str to str
-        ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated"``: how each
-        point was obtained (``"estimated"`` = from facial proportions after detection failed).
+        ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
+        "profiles"``: how each point was obtained (``"estimated"`` = from facial proportions
+        after detection failed; ``"profiles"``: the front's head top from the side photos').
     """
 
     view: str
@@ -1249,6 +1257,32 @@ def _nose_direction(kp: Keypoints) -> str:
     return "left" if kp["nose_tip"][0] < kp["back_of_head"][0] else "right"
 
 
+def _front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
+    """The front keypoints with a bounded (``"anthropometric"``) head top replaced by the
+    profiles' when both of those are silhouette points and agree (module docstring)."""
+    front = kps["front"]
+    sides = [kps["left"], kps["right"]]
+    if front.source.get("head_top") != "anthropometric" or any(
+        k.source.get("head_top") != "silhouette" for k in sides
+    ):
+        return front
+    # top-to-eye height of each profile in units of its eye-to-chin height
+    ratios = []
+    for k in sides:
+        eye = k["eye_corner"][1]
+        below = k["chin"][1] - eye
+        if below <= 0:
+            return front
+        ratios.append((eye - k["head_top"][1]) / below)
+    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(np.mean(ratios), 1e-6):
+        return front
+    eye = _eye_row(front)
+    row = eye - float(np.mean(ratios)) * (front["chin"][1] - eye)
+    points = dict(front.points)
+    points["head_top"] = (front["head_top"][0], row)
+    return Keypoints("front", points, {**front.source, "head_top": "profiles"})
+
+
 def normalize(
     front: str | os.PathLike[str] | NDArray[Any],
     left: str | os.PathLike[str] | NDArray[Any],
@@ -1325,12 +1359,18 @@ def normalize(
                 msg += "; mirrored it"
             report.append(msg)
             warnings.warn(msg, OrientationWarning, stacklevel=2)
+    kps["front"] = _front_top_from_profiles(kps)
     for v in VIEWS:
         for name, src in kps[v].source.items():
             if src in ("anthropometric", "estimated"):
                 report.append(
                     f"{v}: {name} from facial proportions ({src}): the silhouette there looked "
                     "like hair or the detection failed; give it in the keypoints JSON to correct it"
+                )
+            elif src == "profiles":
+                report.append(
+                    f"{v}: {name} from the profiles: the front silhouette's top looked like hair, "
+                    "the profiles' did not; give it in the keypoints JSON to correct it"
                 )
     heights = {v: kps[v]["chin"][1] - kps[v]["head_top"][1] for v in VIEWS}
     for v, hv in heights.items():
