@@ -1274,7 +1274,7 @@ def _front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
         if below <= 0:
             return front
         ratios.append((eye - k["head_top"][1]) / below)
-    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(np.mean(ratios), 1e-6):
+    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(float(np.mean(ratios)), 1e-6):
         return front
     eye = _eye_row(front)
     row = eye - float(np.mean(ratios)) * (front["chin"][1] - eye)
