@@ -415,3 +415,19 @@ def test_bounded_front_head_top_is_taken_from_agreeing_profiles() -> None:
     assert _front_top_from_profiles(kps_far) is front
     kps_hair = {**kps, "right": side("right", 45.0, "anthropometric")}
     assert _front_top_from_profiles(kps_hair) is front
+
+
+def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:
+    """On pale skin a blue iris takes the eye box's colour threshold for itself; the outer
+    corners still come from the white (a second threshold below the first), not the iris's edge
+    (0.09-0.11 of the corner-to-corner width off before)."""
+    import facers
+    from facers.customize import subject_keypoints
+
+    sub = facers.synthetic_subject(8, size=768)  # pale skin, blue eyes
+    truth = subject_keypoints(sub)["front"]
+    kp = detect_keypoints(sub.front, "front")
+    width = truth["left_eye_outer"][0] - truth["right_eye_outer"][0]
+    for name in ("right_eye_outer", "left_eye_outer"):
+        err = float(np.hypot(*np.subtract(kp[name], truth[name])))
+        assert err < 0.06 * width, (name, err / width)

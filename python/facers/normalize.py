@@ -629,10 +629,12 @@ def _eye_corners(
 
     The opening (sclera, iris, lid margins) differs in colour from the skin: the skin reference
     is the median CIELAB colour of the cheek just below the eye, and a pixel belongs to the opening
-    when its colour distance exceeds a threshold (Otsu's, over the eye's box). Adult eye corners
-    lie 0.18–0.27 IOD to either side of the pupil and up to 0.09 IOD below it; within that band
-    of rows (leaving out the lashes and crease above), walking out from the pupil, a corner is
-    the last column that still holds opening pixels, at the mean row of those pixels.
+    when its colour distance exceeds a threshold (Otsu's, over the eye's box; on the outer side,
+    when nothing beyond the iris passes it, a second Otsu threshold among the pixels below it).
+    Adult eye corners lie 0.18–0.27 IOD to either side of the pupil and up to 0.09 IOD below it;
+    within that band of rows (leaving out the lashes and crease above), walking out from the
+    pupil, a corner is the last column that still holds opening pixels, at the mean row of those
+    pixels.
     """
     px, py = pupil
     h, w = lab.shape[:2]
@@ -649,25 +651,34 @@ def _eye_corners(
     dist = np.linalg.norm((roi - ref) * np.array([0.6, 1.0, 1.0], np.float32), axis=-1)
     d8 = np.clip(dist * (255.0 / max(1e-3, float(dist.max()))), 0, 255).astype(np.uint8)
     t, _ = cv2.threshold(d8, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    opening = d8 > t
-    has = opening.any(axis=0)
     c_p = round(px) - x0
+    # A strongly coloured iris (blue on pale skin) can take Otsu's split for itself: then no
+    # opening shows beyond the iris on the outer side, and a second split among the pixels below
+    # the first separates the white from the skin there. (Not on the inner side: there the
+    # opening of a narrow eye may end early, and a lower threshold walks on into the skin.)
+    below = d8[d8 <= t]
+    low = cv2.threshold(below, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)[0] if len(below) else t
     out: list[tuple[float, float]] = []
     for sign in (-1, 1):
-        i = c_p + sign * int(0.15 * iod)
-        best = i
-        gap = 0
-        while 0 <= i < len(has) and abs(i - c_p) < 0.32 * iod:
-            if has[i]:
-                best, gap = i, 0
-            else:
-                gap += 1
-                if gap > max(2, int(0.02 * iod)):
-                    break
-            i += sign
+        outer = (sign < 0) == image_left
+        for thr in (t, low) if outer else (t,):
+            opening = d8 > thr
+            has = opening.any(axis=0)
+            i = start = c_p + sign * int(0.15 * iod)
+            best = i
+            gap = 0
+            while 0 <= i < len(has) and abs(i - c_p) < 0.32 * iod:
+                if has[i]:
+                    best, gap = i, 0
+                else:
+                    gap += 1
+                    if gap > max(2, int(0.02 * iod)):
+                        break
+                i += sign
+            if not (0 <= start < len(has)) or has[start] or best != start:
+                break
         # The opening's last column is a few pixels tall and lashes bias it upwards: average its
         # row with the usual corner height (canthal tilt: inner corners lower than outer ones).
-        outer = (sign < 0) == image_left
         usual = py + (0.035 if outer else 0.06) * iod
         best = min(max(best, 0), len(has) - 1)
         rows = np.flatnonzero(opening[:, best])
