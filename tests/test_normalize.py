@@ -431,3 +431,19 @@ def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:
     for name in ("right_eye_outer", "left_eye_outer"):
         err = float(np.hypot(*np.subtract(kp[name], truth[name])))
         assert err < 0.06 * width, (name, err / width)
+
+
+def test_a_profile_eye_found_on_the_brow_is_looked_for_again() -> None:
+    """Synthetic subject 6 at 512²: the right profile's strongest dark feature where the eye
+    should be is the brow (0.76 nose-to-chin heights above the nose tip, the left eye 0.53, the
+    truth 0.51); normalize looks again about the other profile's height."""
+    import facers
+    from facers.normalize import _eye_height
+
+    sub = facers.synthetic_subject(6, size=512)
+    alone = detect_keypoints(sub.right, "right")
+    n = normalize(sub.front, sub.left, sub.right)
+    left, right = (_eye_height(n.keypoints[v]) for v in ("left", "right"))
+    assert _eye_height(alone) - left > 0.12  # what the detection alone gives
+    assert abs(right - left) <= 0.06
+    assert n.keypoints["right"]["nose_tip"] == alone["nose_tip"]  # the rest as detected

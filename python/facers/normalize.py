@@ -33,8 +33,10 @@ A photo goes through four steps here, each usable on its own:
      and 90 % of the way from the silhouette top to the neck (its narrowest row); the chin
      (menton) is found walking up the contour from the neck: past the flat underside of the jaw,
      where the contour turns steep; the eye corner is the posterior end of the strongest small
-     dark feature (black-hat: lashes and iris) in the region where proportions put the eye; the
-     back of head is the most posterior silhouette point between the skull top and the nose.
+     dark feature (black-hat: lashes and iris) in the region where proportions put the eye (when
+     the two profiles' eyes disagree, :func:`normalize` looks for the higher one again about the
+     other's height: a brow can be that feature, :data:`EYE_SIDE_DISAGREEMENT`); the back of head
+     is the most posterior silhouette point between the skull top and the nose.
 
    **Hair is not skull.** The silhouette includes hair, so a bun, curls or volume would make the
    head too tall or too long. Anthropometric ratios bound the skull: the vertex lies at most
@@ -1088,8 +1090,21 @@ def _protrusions(mask: NDArray[np.bool_]) -> tuple[float, float]:
     return out[0], out[1]
 
 
+#: Where the profiles' eye corners disagree (their heights above the nose tip, in units of
+#: nose tip to chin, differ by more than the first number), the higher one is looked for again
+#: below itself: a brow can be the strongest dark feature where the eye should be. The new one
+#: is kept if it agrees with the other profile's within the second number.
+EYE_SIDE_DISAGREEMENT = (0.12, 0.06)
+
+#: The profile eye's search band: this far above the nose tip, in units of nose tip to chin.
+EYE_SIDE_BAND = (0.3, 0.75)
+
+
 def _detect_side(
-    image: NDArray[np.uint8], view: str, user: Mapping[str, tuple[float, float]]
+    image: NDArray[np.uint8],
+    view: str,
+    user: Mapping[str, tuple[float, float]],
+    eye_band: tuple[float, float] = EYE_SIDE_BAND,
 ) -> Keypoints:
     mask = segment_foreground(image)
     gray = _gray(image)
@@ -1132,7 +1147,7 @@ def _detect_side(
     # Eye corner: the eye sits 0.3-0.75 d above the nose tip and 0.35-0.9 d behind it
     # (d = nose tip to menton, rows). Its lashes and iris are the strongest small dark feature
     # there (a morphological black-hat); the corner is the posterior end of that feature.
-    r0, r1 = int(max(0, nose_row - 0.75 * d)), int(max(1, nose_row - 0.3 * d))
+    r0, r1 = int(max(0, nose_row - eye_band[1] * d)), int(max(1, nose_row - eye_band[0] * d))
     ca, cb = nose_c - sign * 0.35 * d, nose_c - sign * 0.9 * d
     c0, c1 = int(max(0, min(ca, cb))), int(min(w, max(ca, cb)))
     est = (nose_c - sign * 0.6 * d, nose_row - 0.5 * d)
@@ -1268,6 +1283,47 @@ def _nose_direction(kp: Keypoints) -> str:
     return "left" if kp["nose_tip"][0] < kp["back_of_head"][0] else "right"
 
 
+def _eye_height(kp: Keypoints) -> float:
+    """A profile's eye corner above its nose tip, in units of nose tip to chin (rows)."""
+    nose, chin = kp["nose_tip"][1], kp["chin"][1]
+    return (nose - kp["eye_corner"][1]) / max(chin - nose, 1.0)
+
+
+def _disagreeing_eye(kps: Mapping[str, Keypoints]) -> list[str]:
+    """The profile whose detected eye corner sits higher than the other's by more than
+    :data:`EYE_SIDE_DISAGREEMENT`'s first number (none if they agree or one was given)."""
+    sides = ("left", "right")
+    if any(kps[v].source.get("eye_corner") != "detected" for v in sides):
+        return []
+    h = {v: _eye_height(kps[v]) for v in sides}
+    if abs(h["left"] - h["right"]) <= EYE_SIDE_DISAGREEMENT[0]:
+        return []
+    return [max(sides, key=lambda v: h[v])]
+
+
+def _redetect_eye(
+    image: NDArray[np.uint8],
+    kps: Mapping[str, Keypoints],
+    view: str,
+    user: Mapping[str, Any] | None,
+) -> Keypoints:
+    """The profile ``view`` with its eye corner looked for again in a band about the other
+    profile's height (from 0.12 below it to half the tolerance above: the black-hat of a brow
+    above the band reaches into its top rows); kept if it then agrees with the other profile's
+    (:data:`EYE_SIDE_DISAGREEMENT`)."""
+    other = kps["right" if view == "left" else "left"]
+    h = _eye_height(other)
+    band = (max(EYE_SIDE_BAND[0], h - 0.12), h + 0.5 * EYE_SIDE_DISAGREEMENT[1])
+    if band[1] <= band[0] + 0.02:
+        return kps[view]
+    checked = {k: _check_point(p, f"keypoints: {view}: {k}", image.shape[:2])
+               for k, p in (user or {}).items()}  # fmt: skip
+    again = _detect_side(image, view, checked, eye_band=band)
+    if abs(_eye_height(again) - _eye_height(other)) <= EYE_SIDE_DISAGREEMENT[1]:
+        return again
+    return kps[view]
+
+
 def _front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
     """The front keypoints with a bounded (``"anthropometric"``) head top replaced by the
     profiles' when both of those are silhouette points and agree (module docstring)."""
@@ -1370,6 +1426,8 @@ def normalize(
                 msg += "; mirrored it"
             report.append(msg)
             warnings.warn(msg, OrientationWarning, stacklevel=2)
+    for v in _disagreeing_eye(kps):
+        kps[v] = _redetect_eye(imgs[v], kps, v, user.get(v))
     kps["front"] = _front_top_from_profiles(kps)
     for v in VIEWS:
         for name, src in kps[v].source.items():
