@@ -24,7 +24,7 @@ Measured (20 seeds, 1024²; the whole ``facers fit`` process took 3.5 s):
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          63.4 %     0.85 %              4.80 (9.30)                     0.8 s
+automatic          61.1 %     0.82 %              4.60 (9.15)                     0.9 s
 true               43.5 %     0.33 %              1.83 (5.35)                     0.7 s
 =================  =========  ==================  ==============================  ===========
 
@@ -35,9 +35,10 @@ from 28 px (outer) and 13 px (inner) off their true positions to 7–10 px on mo
 to 66.6 % when a front head top bounded as hair is taken from agreeing profiles (seed 3: 98.9
 → 89.0 %); then to 63.4 % when the outer eye corners of pale subjects, whose blue iris took the
 eye box's colour threshold, came from a second threshold (seed 8: 96.4 → 75.0 %; front eye
-corners 6.5 → 5.4 % of the IOD over the 20 subjects, FRLL unchanged). The worst automatic fits
-(seeds 11, 12: 100–108 %) have a head top bounded as if it were hair (11, whose profiles
-disagree) or a profile eye corner found on the brow (11, 12). The ear registration took the
+corners 6.5 → 5.4 % of the IOD over the 20 subjects, FRLL unchanged); then to 61.1 % when a
+profile eye corner found on the brow, where the two profiles disagree, is looked for again
+(seed 11: 108 → 63 %). The worst automatic fit (seed 12, 100 %) has both profiles' eye corners
+on the brow. The ear registration took the
 true-keypoint figure from 72 % to 43 % (0.57 % → 0.33 %, 3.1 → 1.8 px). Earlier versions: 81 % /
 72 % (before the ears), 93.5 % / 97 % (before the silhouette constraints).
 """

@@ -155,10 +155,10 @@ def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) 
 
 @pytest.mark.xfail(
     reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 43 % with true keypoints, "
-    "63 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
+    "61 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
     "the sides and back of the head and the neck, the cheeks' depth) and, automatically, "
-    "keypoint misses on a few subjects (a head top bounded as if hair, a profile eye corner "
-    "found on the brow); see benches/bench_customize.py",
+    "keypoint misses on a few subjects (both profile eye corners found on the brow, eye "
+    "corners 5 % of the IOD off); see benches/bench_customize.py",
     strict=True,  # when the target is met this fails: then remove the marker
 )
 def test_fit_meets_the_issue_target(
