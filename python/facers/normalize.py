@@ -436,7 +436,7 @@ class Keypoints:
     source : dict of str to str
         ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
         "profiles"``: how each point was obtained (``"estimated"`` = from facial proportions
-        after detection failed; ``"profiles"``: the front's head top from the side photos').
+        after detection failed; ``"profiles"``: the front's head top from the side photos).
     """
 
     view: str
