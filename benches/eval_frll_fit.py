@@ -15,7 +15,9 @@ Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAM
 
 Measured on the four FRLL subjects (both thresholds met): landmarks 4.7 % IOD (worst the mouth
 corners and chin of 037, 10–17 %), profile 1.82 % of the head height (025's right profile worst,
-2.8 %; 1.96 % before the generic head's eye opening was lowered below the pupil). What did it,
+2.8 %; 1.96 % before the generic head's eye opening was lowered below the pupil); to the nearest
+point of the silhouette's outline 1.41 % (the row-wise measure counts the profile's run under the
+nose, 30–55 px behind the nose tip's edge on those rows). What did it,
 from 10.9 % and 3.31 %: the head pitched to the profiles' pose (4–14° here), the ears
 registered, the detected keypoints constraining their landmarks (with a 0.1 head-height bound:
 the outer eye and mouth corners lie up to that far from the generic's) and the profiles whose
@@ -30,20 +32,31 @@ import ast
 import sys
 from pathlib import Path
 
+import cv2
 import facers
 import numpy as np
 from eval_keypoints import PUPILS, TEM_INDEX, read_tem
 from facers.customize import FRONT_LANDMARKS, customize
-from facers.normalize import load_photo, segment_foreground
+from facers.normalize import VIEWS, load_photo, segment_foreground
 
 LANDMARK_LIMIT = 0.05  # of the IOD
 PROFILE_LIMIT = 0.02  # of the head height
 
 
-def profile_error(face: facers.Face, view: str, photo: np.ndarray) -> float:
+def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool = False) -> float:
     """Mean |column of the projected profile − silhouette's face-side edge| over the profile's
-    rows from the brows to the chin, over the head height (top to chin, original pixels)."""
+    rows from the brows to the chin, over the head height (top to chin, original pixels).
+
+    With ``nearest``, the distance of each profile point to the nearest point of the
+    silhouette's outline instead (curve to curve): the row-wise distance is large where the
+    profile runs nearly along a row, under the nose (columella to subnasale) and under the
+    chin, where the silhouette's edge on that row is the nose tip's or the chin's. The
+    threshold applies to the row-wise measure."""
     mask = segment_foreground(photo)
+    if nearest:
+        m8 = mask.astype(np.uint8)
+        outline = m8 - cv2.erode(m8, np.ones((3, 3), np.uint8))
+        to_outline = cv2.distanceTransform(1 - outline, cv2.DIST_L2, 5)
     v = face.vertices.astype(np.float64)
     ids = face.feature_lines["side_contour"]
     lm = face.landmarks
@@ -60,8 +73,11 @@ def profile_error(face: facers.Face, view: str, photo: np.ndarray) -> float:
             continue
         if abs(c - nose_c) > abs(c - back_c):  # the back half of the profile line
             continue
-        row = mask[min(max(round(r), 0), mask.shape[0] - 1)]
-        cols = np.flatnonzero(row)
+        ri = min(max(round(r), 0), mask.shape[0] - 1)
+        if nearest:
+            errs.append(float(to_outline[ri, min(max(round(c), 0), mask.shape[1] - 1)]))
+            continue
+        cols = np.flatnonzero(mask[ri])
         if len(cols) == 0:
             continue
         edge = cols.min() if face_side < 0 else cols.max()
@@ -88,9 +104,11 @@ def main() -> int:
         return 2
     names = list(TEM_INDEX)
     print("subject " + " ".join(f"{n[:11]:>11}" for n in names) + "  mean %IOD  mean px"
-          "  profile L/R %head")  # fmt: skip
+          "  profile L/R %head  (nearest)")  # fmt: skip
     ok = True
-    lm_means, prof_means = [], []
+    lm_means: list[float] = []
+    prof_means: list[float] = []
+    near_means: list[float] = []
     for subj in subjects:
         photos = [subj / f for f in files[:3]]
         tem = read_tem(subj / "front.tem")
@@ -104,22 +122,25 @@ def main() -> int:
         v = face.vertices.astype(np.float64)
         got = face.project("front", v[[face.landmarks[FRONT_LANDMARKS[n]] for n in names]])
         px = np.linalg.norm(got - tem[[TEM_INDEX[n] for n in names]], axis=1)
-        prof = [
-            profile_error(face, view, load_photo(path, view))
-            for view, path in (("left", photos[1]), ("right", photos[2]))
-        ]
+        pairs = zip(VIEWS[1:], photos[1:], strict=True)
+        sides = [(view, load_photo(path, view)) for view, path in pairs]
+        prof = [profile_error(face, view, photo) for view, photo in sides]
+        near = [profile_error(face, view, photo, nearest=True) for view, photo in sides]
         lm_means.append(float(px.mean()) / iod)
         prof_means.append(float(np.nanmean(prof)))
+        near_means.append(float(np.nanmean(near)))
         print(
             f"{subj.name:>7} " + " ".join(f"{100 * e / iod:10.1f}%" for e in px)
             + f"  {100 * px.mean() / iod:8.1f}  {px.mean():7.1f}"
             + f"  {100 * prof[0]:5.2f} {100 * prof[1]:5.2f}"
+            + f"  ({100 * near[0]:.2f} {100 * near[1]:.2f})"
         )  # fmt: skip
     if lm_means:
         lm, pr = float(np.mean(lm_means)), float(np.mean(prof_means))
         print(
             f"mean: landmarks {100 * lm:.1f} % IOD (limit {100 * LANDMARK_LIMIT:.0f} %), profile "
-            f"{100 * pr:.2f} % of head height (limit {100 * PROFILE_LIMIT:.0f} %)"
+            f"{100 * pr:.2f} % of head height (limit {100 * PROFILE_LIMIT:.0f} %; to the nearest "
+            f"outline point {100 * float(np.mean(near_means)):.2f} %)"
         )
         ok = ok and lm <= LANDMARK_LIMIT and pr <= PROFILE_LIMIT
     return 0 if ok else 1
