@@ -347,3 +347,48 @@ def test_an_upright_subject_is_not_pitched(face: Face) -> None:
     pitch = face.report["pitch_deg"]
     assert abs(pitch["measured"]) < importlib.import_module("facers.customize").PITCH_MIN_DEG
     assert pitch["applied"] == 0.0
+
+
+def test_a_turned_profile_survives_save_and_load(face: Face, tmp_path: Path) -> None:
+    """Transforms with an angle (a profile turned to the mean pitch) are stored (version 3)."""
+    import dataclasses
+
+    from facers.normalize import Similarity
+
+    turned = dict(face.projection.transforms)
+    turned["left"] = turned["left"].then(Similarity(1.0, 3.0, -2.0, 2.5))
+    projection = dataclasses.replace(face.projection, transforms=turned)
+    f = Face(face, face.photos, projection, face.report)
+    back = load(f.save(tmp_path / "t.face"))
+    assert back.projection.transforms["left"].angle == pytest.approx(2.5)
+    assert np.allclose(back.project("left"), f.project("left"))
+    assert not np.allclose(back.project("left"), face.project("left"))
+
+
+FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
+
+
+@pytest.mark.skipif(not (FRLL / "001").is_dir(), reason=f"{FRLL} not present")
+def test_profiles_of_different_pitch_are_turned_to_their_mean() -> None:
+    """FRLL 001's profiles are pitched 3.7° apart: each is turned about its eye corner to the
+    mean, its keypoints with it, and the original photo's keypoints still map onto the turned
+    photo's through the view's transform."""
+    from facers.customize import _level_profiles, _side_pitch
+    from facers.normalize import normalize
+
+    d = FRLL / "001"
+    norm = normalize(d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg")
+    head = facers.load_generic()
+    before = {v: _side_pitch(head, norm, v) for v in ("left", "right")}
+    assert before["left"] is not None and before["right"] is not None
+    assert abs(before["left"] - before["right"]) > 3.0
+    levelled, angles = _level_profiles(head, norm)
+    mean = 0.5 * (before["left"] + before["right"])
+    for view in ("left", "right"):
+        assert _side_pitch(head, levelled, view) == pytest.approx(mean, abs=0.05)
+        kp, nkp = levelled.keypoints[view], levelled.normalized_keypoints[view]
+        assert np.allclose(levelled.transforms[view].apply(kp.array()), nkp.array(), atol=1e-6)
+        eye = norm.normalized_keypoints[view]["eye_corner"]
+        assert nkp["eye_corner"] == pytest.approx(eye)  # turned about it
+        assert abs(angles[view]) > 1.0
+    assert levelled.photos["front"] is norm.photos["front"]

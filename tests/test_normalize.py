@@ -447,3 +447,15 @@ def test_a_profile_eye_found_on_the_brow_is_looked_for_again() -> None:
     assert _eye_height(alone) - left > 0.12  # what the detection alone gives
     assert abs(right - left) <= 0.06
     assert n.keypoints["right"]["nose_tip"] == alone["nose_tip"]  # the rest as detected
+
+
+def test_similarity_with_an_angle_matches_opencv() -> None:
+    """A turned similarity: cv2's matrix convention, exact inverse and composition."""
+    a = Similarity(1.3, 5.0, -7.0, 12.0)
+    b = Similarity(0.8, -2.0, 3.0, -5.0)
+    p = np.random.default_rng(0).normal(size=(6, 2)) * 100
+    m = cv2.getRotationMatrix2D((0.0, 0.0), 12.0, 1.3)
+    assert np.allclose(a.matrix[:, :2], m[:, :2]) and np.allclose(a.matrix[:, 2], [5.0, -7.0])
+    assert np.allclose(a.inverse().apply(a.apply(p)), p)
+    assert np.allclose(a.then(b).apply(p), b.apply(a.apply(p)))
+    assert np.allclose(Similarity(2.0, 1.0, 2.0).apply([[3.0, 4.0]]), [[7.0, 10.0]])

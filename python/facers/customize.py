@@ -10,7 +10,9 @@ The pipeline, as data flowing through the stages (each a module of its own):
    two profiles' pitch, when at least :data:`PITCH_MIN_DEG`, rotates the generic head (rig and
    all, :func:`_pitched`) before everything below, so the fitted face keeps the photos' pose
    and ``render(face, view=...)`` still shows what each camera saw. Measured on FRLL: the
-   profile line's error 3.7 → 2.8 % of the head height.
+   profile line's error 3.7 → 2.8 % of the head height. Profiles pitched differently from each
+   other (by :data:`PROFILE_LEVEL_MIN_DEG` or more) are first turned in their planes to the mean
+   pitch (:func:`_level_profiles`; the photo's transform then has an angle).
 2. Generic measures (:func:`generic_measures`): L_x, the generic head's cheek width measured as
    :mod:`facers.normalize` measures l_x (at the row of the cheek keypoints, the skin only: ears and
    eyeballs excluded, the front half of the head); L_y head top to chin; L_z nose tip to back of
@@ -102,13 +104,16 @@ read the same way (no pickle anywhere). Members:
 ``uv``                (M, 2) float32 texture coordinates, M ≥ N (with ``texture``)
 ``uv_triangles``      (T, 3) int64 per-corner indices into ``uv`` (with ``texture``)
 
-Version 2 added the three texture members; version 1 files (no texture) are still read.
+Version 2 added the three texture members; version 3 the photo transforms' ``angle`` (a
+profile turned to the profiles' mean pitch). Versions 1 and 2 (no texture, no angle) are still
+read.
 :func:`load` checks the format name, the version, every member's presence, dtype and shape, and
 raises :class:`facers.FacersIOError` naming the file otherwise.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -161,9 +166,9 @@ __all__ = [
 ]
 
 FACE_FORMAT = "facers-face"
-FACE_VERSION = 2
+FACE_VERSION = 3
 #: The versions :func:`load` reads.
-FACE_VERSIONS_READ = (1, 2)
+FACE_VERSIONS_READ = (1, 2, 3)
 
 #: A snake point moving more than this fraction of the head height (pixels) is rejected.
 MAX_MOVE_RATIO = 0.04
@@ -230,6 +235,15 @@ EAR_LINE_STEP = 3
 #: the two views) is applied when it is at least this many degrees: below it is within what
 #: the faces' shapes alone give (0.2–1.6° on synthetic subjects, whose pose is the generic's).
 PITCH_MIN_DEG = 3.0
+
+#: When the two profiles' pitches differ by at least this many degrees, each profile photo is
+#: turned in its plane, about its eye corner, to their mean (:func:`_level_profiles`): one head
+#: pitch cannot match both, and the two halves of the face would follow photos that disagree
+#: (a kink down the chin's midline). The three-point estimate differs by up to 0.8° between
+#: the synthetic subjects' profiles, which share one pose; the FRLL profiles are 1.3–3.7° apart.
+#: Turning them took the FRLL profile line from 1.82 to 1.71 % of the head height; 025's pair,
+#: 1.3° apart, fitted worse turned (2.8 → 3.5 % on its right profile) and stays below the bound.
+PROFILE_LEVEL_MIN_DEG = 1.5
 
 #: The feature lines fitted by snakes by default (pass ``snake_lines`` to :func:`customize` for
 #: others): none. With the silhouette constraints and the kernel-only eq. 3 (defaults), at 1024²
@@ -346,6 +360,47 @@ def _side_pitch(head: Head, norm: Normalized, view: str) -> float | None:
     return -phi if view == "left" else phi
 
 
+def _level_profiles(head: Head, norm: Normalized) -> tuple[Normalized, dict[str, float]]:
+    """``norm`` with each profile photo turned in its plane about its outer eye corner so that
+    both have the mean of their pitches (:func:`_side_pitch`), when those differ by at least
+    :data:`PROFILE_LEVEL_MIN_DEG`; and the angles turned (``cv2`` convention, degrees)."""
+    pitch = {v: _side_pitch(head, norm, v) for v in VIEWS[1:]}
+    p_left, p_right = pitch["left"], pitch["right"]
+    if p_left is None or p_right is None or abs(p_left - p_right) < PROFILE_LEVEL_MIN_DEG:
+        return norm, {}
+    mean = 0.5 * (p_left + p_right)
+    # An image rotation by +a (counter-clockwise on the screen) raises the left photo's pitch by
+    # a and lowers the right one's by a (see _side_pitch).
+    angles = {"left": mean - p_left, "right": p_right - mean}
+    photos, transforms = dict(norm.photos), dict(norm.transforms)
+    nkps = dict(norm.normalized_keypoints)
+    for view, angle in angles.items():
+        kp = nkps[view]
+        cx, cy = kp["eye_corner"]
+        turn = Similarity(1.0, 0.0, 0.0, angle)
+        tx, ty = np.array([cx, cy]) - turn.apply([[cx, cy]])[0]
+        turn = Similarity(1.0, float(tx), float(ty), angle)
+        h, w = photos[view].shape[:2]
+        photos[view] = np.ascontiguousarray(
+            cv2.warpAffine(
+                photos[view], turn.matrix, (w, h), flags=cv2.INTER_CUBIC,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
+        )  # fmt: skip
+        transforms[view] = transforms[view].then(turn)
+        moved = turn.apply(kp.array())
+        nkps[view] = Keypoints(
+            view, {k: (float(q[0]), float(q[1])) for k, q in zip(kp.points, moved, strict=True)},
+            dict(kp.source),
+        )  # fmt: skip
+    l_z_views = {v: abs(nkps[v]["nose_tip"][0] - nkps[v]["back_of_head"][0]) for v in VIEWS[1:]}
+    levelled = dataclasses.replace(
+        norm, photos=photos, transforms=transforms, normalized_keypoints=nkps,
+        l_z=float(np.mean(list(l_z_views.values()))), l_z_views=l_z_views,
+    )  # fmt: skip
+    return levelled, angles
+
+
 def _pitched(head: Head, degrees: float) -> Head:
     """The head rotated about the x axis through its bounding-box centre (positive: the nose
     turns down), rig and all."""
@@ -435,7 +490,8 @@ class Projection:
         return {
             "scale": self.scale, "cols": dict(self.cols), "rows": dict(self.rows),
             "transforms": {
-                v: {"scale": t.scale, "tx": t.tx, "ty": t.ty} for v, t in self.transforms.items()
+                v: {"scale": t.scale, "tx": t.tx, "ty": t.ty, "angle": t.angle}
+                for v, t in self.transforms.items()
             },
         }  # fmt: skip
 
@@ -1208,7 +1264,9 @@ def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
         cols={k: float(pj["cols"][k]) for k in VIEWS},
         rows={k: float(pj["rows"][k]) for k in VIEWS},
         transforms={
-            k: Similarity(float(d["scale"]), float(d["tx"]), float(d["ty"]))
+            k: Similarity(
+                float(d["scale"]), float(d["tx"]), float(d["ty"]), float(d.get("angle", 0.0))
+            )
             for k, d in pj["transforms"].items()
         },
     )  # fmt: skip
@@ -1350,6 +1408,9 @@ def customize(
     t_start = time.perf_counter()
     base = load_generic() if head is None else head
     norm = normalize(front, left, right, keypoints=keypoints, fix_orientation=fix_orientation)
+    levelled: dict[str, float] = {}
+    if pose:
+        norm, levelled = _level_profiles(base, norm)
     t_norm = time.perf_counter()
     pitches = [p for p in (_side_pitch(base, norm, view) for view in VIEWS[1:]) if p is not None]
     pitch = float(np.mean(pitches)) if pitches else 0.0
@@ -1500,7 +1561,10 @@ def customize(
         "silhouette_constraints": sil_report,
         "silhouette_passes": passes,
         "ears": ears_report,
-        "pitch_deg": {"measured": pitch, "applied": pitch if pitch_used else 0.0},
+        "pitch_deg": {
+            "measured": pitch, "applied": pitch if pitch_used else 0.0,
+            "profiles_turned": {v: round(a, 3) for v, a in levelled.items()},
+        },
         "alignment_rms_px": align_rms,
         "normalization": list(norm.report),
         "measures": {
