@@ -121,15 +121,28 @@ def _sym(p: F) -> F:
     return q  # type: ignore[no-any-return]
 
 
+#: Half the eye opening's width: its corners at x = 0.108 and 0.332.
+ALMOND_HALF_WIDTH = 0.112
+
+
+def _almond_midline(u: Any) -> tuple[Any, Any]:
+    """(x, y) of the left eye opening's midline at u ∈ [−1, 1] (inner to outer corner): the
+    outer corner a little higher (canthal tilt), the whole :data:`FISSURE_DROP` below the
+    eyeball's centre. The opening's outline, its feature line and its corner landmarks all
+    come from here."""
+    cx, cy, _ = EYE_CENTRE
+    return cx + ALMOND_HALF_WIDTH * u, cy + 0.006 - FISSURE_DROP + 0.01 * u
+
+
 def _almond(x: F, y: F) -> F:
     """Signed 2D distance (roughly) to the eye opening of the subject's left eye, folded to both."""
-    cx, cy, _ = EYE_CENTRE
-    u = (np.abs(x) - cx) / 0.112  # half width of the opening: corners at x = 0.108 and 0.332
-    v = y - cy - 0.006 + FISSURE_DROP - 0.01 * u  # the outer corner a little higher (canthal tilt)
+    u = (np.abs(x) - EYE_CENTRE[0]) / ALMOND_HALF_WIDTH
+    v = y - _almond_midline(u)[1]
     half_h = 0.036 * np.clip(1.0 - u * u, 0.0, None) ** 0.7 * (1.0 + 0.12 * u)
     upper = v - half_h
     lower = -v - 0.85 * half_h
-    return np.maximum(np.maximum(upper, lower), (np.abs(u) - 1.0) * 0.112)
+    out: F = np.maximum(np.maximum(upper, lower), (np.abs(u) - 1.0) * ALMOND_HALF_WIDTH)
+    return out
 
 
 def _super_ellipsoid(
@@ -830,8 +843,8 @@ def generate() -> GeneratedHead:
     for k in np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False):
         uu = np.cos(k) * 0.96
         half_h = 0.036 * (1.0 - uu * uu) ** 0.7 * (1.0 + 0.12 * uu)
-        vv = 0.006 - FISSURE_DROP + 0.01 * uu + (half_h if np.sin(k) >= 0 else -0.85 * half_h)
-        px, py = cx + 0.112 * uu, cy + vv
+        px, py = _almond_midline(uu)
+        py += half_h if np.sin(k) >= 0 else -0.85 * half_h
         rx, ry, rz = LID_RADII
         pz = cz + rz * np.sqrt(max(1.0 - ((px - cx) / rx) ** 2 - ((py - cy) / ry) ** 2, 0.0))
         stops.append(_nearest(v, lid, (px, py, pz)))
@@ -915,8 +928,8 @@ def generate() -> GeneratedHead:
         eye = np.array(lines[f"eye_{side}"])
         sx = 1.0 if side == "L" else -1.0
         for name, u in (("inner", -1.0), ("outer", 1.0)):
-            corner = (sx * (cx + 0.112 * u), cy + 0.006 - FISSURE_DROP + 0.01 * u)
-            d = (v[eye, 0] - corner[0]) ** 2 + (v[eye, 1] - corner[1]) ** 2
+            cx_u, cy_u = _almond_midline(u)
+            d = (v[eye, 0] - sx * cx_u) ** 2 + (v[eye, 1] - cy_u) ** 2
             lm[f"eye_{name}_{side}"] = int(eye[int(np.argmin(d))])
         lm[f"brow_inner_{side}"] = lines[f"brow_{side}"][0]
         lm[f"brow_outer_{side}"] = lines[f"brow_{side}"][-1]

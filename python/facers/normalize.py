@@ -1093,8 +1093,9 @@ def _protrusions(mask: NDArray[np.bool_]) -> tuple[float, float]:
 
 #: Where the profiles' eye corners disagree (their heights above the nose tip, in units of
 #: nose tip to chin, differ by more than the first number), the higher one is looked for again
-#: below itself: a brow can be the strongest dark feature where the eye should be. The new one
-#: is kept if it agrees with the other profile's within the second number.
+#: about the other's height (:func:`_redetect_eye`): a brow can be the strongest dark feature
+#: where the eye should be. The new one is kept if it agrees with the other profile's within the
+#: second number.
 EYE_SIDE_DISAGREEMENT = (0.12, 0.06)
 
 #: The profile eye's search band: this far above the nose tip, in units of nose tip to chin.
@@ -1317,12 +1318,7 @@ def _disagreeing_eye(kps: Mapping[str, Keypoints]) -> list[str]:
     return [max(sides, key=lambda v: h[v])]
 
 
-def _redetect_eye(
-    image: NDArray[np.uint8],
-    kps: Mapping[str, Keypoints],
-    view: str,
-    user: Mapping[str, Any] | None,
-) -> Keypoints:
+def _redetect_eye(image: NDArray[np.uint8], kps: Mapping[str, Keypoints], view: str) -> Keypoints:
     """The profile ``view`` with its eye corner looked for again in a band about the other
     profile's height (from 0.12 below it to half the tolerance above: the black-hat of a brow
     above the band reaches into its top rows); kept if it then agrees with the other profile's
@@ -1332,9 +1328,9 @@ def _redetect_eye(
     band = (max(EYE_SIDE_BAND[0], h - 0.12), h + 0.5 * EYE_SIDE_DISAGREEMENT[1])
     if band[1] <= band[0] + 0.02:
         return kps[view]
-    checked = {k: _check_point(p, f"keypoints: {view}: {k}", image.shape[:2])
-               for k, p in (user or {}).items()}  # fmt: skip
-    again = _detect_side(image, view, checked, eye_band=band)
+    kp = kps[view]
+    given = {k: p for k, p in kp.points.items() if kp.source.get(k) == "user"}  # checked already
+    again = _detect_side(image, view, given, eye_band=band)
     if abs(_eye_height(again) - _eye_height(other)) <= EYE_SIDE_DISAGREEMENT[1]:
         return again
     return kps[view]
@@ -1443,7 +1439,7 @@ def normalize(
             report.append(msg)
             warnings.warn(msg, OrientationWarning, stacklevel=2)
     for v in _disagreeing_eye(kps):
-        kps[v] = _redetect_eye(imgs[v], kps, v, user.get(v))
+        kps[v] = _redetect_eye(imgs[v], kps, v)
     kps["front"] = _front_top_from_profiles(kps)
     for v in VIEWS:
         for name, src in kps[v].source.items():
