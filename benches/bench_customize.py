@@ -19,28 +19,37 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 3.5 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.6 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          61.1 %     0.82 %              4.60 (9.15)                     0.9 s
-true               43.5 %     0.33 %              1.83 (5.35)                     0.7 s
+automatic          59.3 %     0.66 %              3.57 (7.12)                     0.8 s
+true               40.3 %     0.31 %              1.82 (5.35)                     0.5 s
 =================  =========  ==================  ==============================  ===========
 
-Automatic keypoints went from 81.3 % (1.21 %, 6.18 px) to 67.1 % when the generic head's eyes
-took a person's proportions (the lid opening below the pupil, corner landmarks at the opening's
-corners) and the synthetic subjects' sockets were painted: the detected front eye corners moved
-from 28 px (outer) and 13 px (inner) off their true positions to 7–10 px on most subjects; then
-to 66.6 % when a front head top bounded as hair is taken from agreeing profiles (seed 3: 98.9
-→ 89.0 %); then to 63.4 % when the outer eye corners of pale subjects, whose blue iris took the
-eye box's colour threshold, came from a second threshold (seed 8: 96.4 → 75.0 %; front eye
-corners 6.5 → 5.4 % of the IOD over the 20 subjects, FRLL unchanged); then to 61.1 % when a
-profile eye corner found on the brow, where the two profiles disagree, is looked for again
-(seed 11: 108 → 63 %). The worst automatic fit (seed 12, 100 %) has both profiles' eye corners
-on the brow. The ear registration took the
-true-keypoint figure from 72 % to 43 % (0.57 % → 0.33 %, 3.1 → 1.8 px). Earlier versions: 81 % /
-72 % (before the ears), 93.5 % / 97 % (before the silhouette constraints).
+The ratio compares the fit with eq. 1 *on the same keypoints*, so a better keypoint can raise it:
+it improves eq. 1 as well. Read it together with the absolute error. History, automatic /
+true keypoints:
+
+- 93.5 % / 97 % before the silhouette constraints; 81 % / 72 % before the ears; the ear
+  registration took the true-keypoint figure from 72 % to 43 % (0.57 → 0.33 %, 3.1 → 1.8 px).
+- 81.3 % (1.21 %, 6.18 px) → 61.1 % (0.82 %, 4.60 px) automatic: the generic head's eyes took
+  a person's proportions and the synthetic sockets were painted (front eye corners from 28 and
+  13 px off to 7–10 px), a front head top bounded as hair comes from agreeing profiles (seed 3:
+  98.9 → 89.0 %), pale subjects' outer eye corners from a second colour threshold (seed 8: 96.4
+  → 75.0 %), a profile eye corner found on the brow where the profiles disagree is looked for
+  again (seed 11: 108 → 63 %).
+- Eq. 3 with smoothing (λ per source, :data:`facers.customize.SMOOTHING`): 61.1 → 57.9 %
+  (0.82 → 0.79 %, 4.60 → 4.35 px) automatic, 43.5 → 40.3 % (0.33 → 0.31 %) true. With the true
+  displacement at every constrained vertex (an oracle for the measurements) it would be 38 % on
+  subjects 0–5 with true keypoints: what is left is what no constraint reaches.
+- The profile eye corner at the end of the eye's white, not the iris's edge (18 px in front of
+  it on every subject), and the eye chosen as the dark feature the white follows (seed 12's
+  brow): 0.79 → 0.73 % of the head height, 4.35 → 3.99 px (ratio 57.9 → 60.9 %: eq. 1 gained
+  more, 9.15 → 7.55 px). With the correct eye corners seed 12 measured a pitch of 3.7°, over
+  the 3° then needed to pitch the head, though its pose is upright; the threshold went to 4°
+  (FRLL measures 4.4–12.6°): 60.9 → 59.3 %, 0.66 %, 3.57 px.
 """
 
 from __future__ import annotations

@@ -148,17 +148,34 @@ def test_silhouettes_help(
 
 def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
     fit_err = _rms(face.vertices, subject_truth(face, subject))
-    # measured 0.60 of eq. 1's error (subject 3, 512², true keypoints; 0.43 over 20 subjects at
+    # measured 0.40 of eq. 1's error (subject 3, 512², true keypoints; 0.41 over 20 subjects at
     # 1024² in benches/bench_customize.py)
-    assert fit_err < 0.7 * _rms(eq1.vertices, subject_truth(eq1, subject))
+    assert fit_err < 0.5 * _rms(eq1.vertices, subject_truth(eq1, subject))
+
+
+def test_smoothing_beats_exact_interpolation(
+    subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
+) -> None:
+    """Eq. 3 through every measured displacement follows their noise: measured 0.59 of eq. 1's
+    error with ``smoothing=0`` against 0.40 with the default (subject 3, 512²)."""
+    exact = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
+                      smoothing=0)  # fmt: skip
+    truth = subject_truth(face, subject)
+    assert _rms(face.vertices, truth) < 0.8 * _rms(exact.vertices, truth)
+    # The user's keypoints are followed closely (λ = SMOOTHING["user_keypoints"]).
+    pairs = (("front", "left_mouth", "mouth_corner_L"), ("left", "nose_tip", "nose_tip"))
+    for view, name, lm in pairs:
+        px = face.project(view, face.vertices[[face.landmarks[lm]]])[0]
+        assert np.hypot(*(px - keypoints[view][name])) < 3.0, (view, name)
 
 
 @pytest.mark.xfail(
-    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 43 % with true keypoints, "
-    "61 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
-    "the sides and back of the head and the neck, the cheeks' depth) and, automatically, "
-    "keypoint misses on a few subjects (both profile eye corners found on the brow, eye "
-    "corners 5 % of the IOD off); see benches/bench_customize.py",
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 40 % with true keypoints, "
+    "59 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
+    "the sides and back of the head and the neck, the cheeks' depth: with the true "
+    "displacement at every constrained vertex the fit still has 38 %) and, automatically, "
+    "keypoint misses (eye corners 5 % of the IOD off, the chin a few pixels); see "
+    "benches/bench_customize.py",
     strict=True,  # when the target is met this fails: then remove the marker
 )
 def test_fit_meets_the_issue_target(
@@ -250,6 +267,10 @@ def test_bad_input(subject: facers.SyntheticSubject, tmp_path: Path) -> None:
         customize(subject.front, subject.left, subject.right, keypoints=kp)
     with pytest.raises(InputError, match=r"snake_lines: unknown feature line\(s\) eyebrow_L"):
         customize(subject.front, subject.left, subject.right, snake_lines=("eyebrow_L",))
+    with pytest.raises(InputError, match=r"^smoothing: unknown source\(s\) ear; expected"):
+        customize(subject.front, subject.left, subject.right, smoothing={"ear": 1.0})
+    with pytest.raises(InputError, match=r"^smoothing: silhouettes must be a number >= 0"):
+        customize(subject.front, subject.left, subject.right, smoothing={"silhouettes": -1})
 
 
 def test_cli_fit(

@@ -79,6 +79,42 @@ def test_repeated_vertices_are_averaged() -> None:
     assert d[3, 0] == pytest.approx(0.2, abs=1e-5)
 
 
+def test_smoothing_per_constraint_and_for_the_rest() -> None:
+    v = cloud()
+    idx = np.arange(0, 400, 9)
+    u = np.full((len(idx), 3), np.nan)
+    u[:, 0] = 0.05 * np.sign(v[idx, 1])  # a step: no smooth field passes through it
+    exact = deform(v, Constraints(idx, u), affine="none") - v
+    smooth = deform(v, Constraints(idx, u), affine="none", smoothing=1.0) - v
+    np.testing.assert_allclose(exact[idx, 0], u[:, 0], atol=1e-5)
+    assert np.abs(smooth[idx, 0] - u[:, 0]).mean() > 0.1 * 0.05
+    # Per-constraint λ: exact where λ = 0, whatever deform's own smoothing says.
+    lam = np.where(np.arange(len(idx)) < 5, 0.0, 1.0)
+    mixed = deform(v, Constraints(idx, u, noise=lam), affine="none", smoothing=5.0) - v
+    np.testing.assert_allclose(mixed[idx[:5], 0], u[:5, 0], atol=1e-5)
+    same = deform(v, Constraints(idx, u, noise=np.ones(len(idx))), affine="none") - v
+    np.testing.assert_allclose(same, smooth, atol=1e-7)
+    # Eq. 3's exact affine part takes the smoothing too.
+    ex = deform(v, Constraints(idx, u), smoothing=1.0) - v
+    assert np.abs(ex[idx, 0] - u[:, 0]).mean() > 0.1 * 0.05
+    with pytest.raises(facers.InputError, match=r"^constraints.noise: .*>= 0"):
+        Constraints(idx, u, noise=-lam)
+    with pytest.raises(facers.ShapeError, match=r"^constraints.noise: "):
+        Constraints(idx, u, noise=lam[:3])
+    with pytest.raises(facers.InputError, match=r"^smoothing: "):
+        deform(v, Constraints(idx, u), smoothing=-1.0)
+
+
+def test_repeated_measurements_count_as_one_less_noisy_one() -> None:
+    """Two equal measurements with λ weigh as one with λ/2 (the mean of independent errors)."""
+    v = cloud(60)
+    twice = Constraints(np.r_[np.arange(8), np.arange(8)], np.tile(v[:8] * 0.1, (2, 1)),
+                        noise=np.full(16, 1.0))  # fmt: skip
+    once = Constraints(np.arange(8), v[:8] * 0.1, noise=np.full(8, 0.5))
+    np.testing.assert_allclose(deform(v, twice, affine="none"), deform(v, once, affine="none"),
+                               atol=1e-7)  # fmt: skip
+
+
 def test_sigma_default_and_bad_input() -> None:
     v = cloud()
     assert default_sigma(v) == pytest.approx(0.1 * np.ptp(v[:, 1]))

@@ -433,13 +433,18 @@ def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:
         assert err < 0.06 * width, (name, err / width)
 
 
-def test_a_profile_eye_found_on_the_brow_is_looked_for_again() -> None:
-    """Synthetic subject 6 at 512²: the right profile's strongest dark feature where the eye
-    should be is the brow (0.76 nose-to-chin heights above the nose tip, the left eye 0.53, the
-    truth 0.51); normalize looks again about the other profile's height."""
+def test_a_profile_eye_found_on_the_brow_is_looked_for_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Synthetic subject 6 at 512², its eyes' white unseen (as where a lid hides it): the right
+    profile's strongest dark feature where the eye should be is the brow (0.76 nose-to-chin
+    heights above the nose tip, the left eye 0.53, the truth 0.51); normalize looks again
+    about the other profile's height."""
     import facers
+    from facers import normalize as normalize_module
     from facers.normalize import _eye_height
 
+    monkeypatch.setattr(normalize_module, "_sclera_end", lambda image, corner, sign, d: corner)
     sub = facers.synthetic_subject(6, size=512)
     alone = detect_keypoints(sub.right, "right")
     n = normalize(sub.front, sub.left, sub.right)
@@ -447,6 +452,42 @@ def test_a_profile_eye_found_on_the_brow_is_looked_for_again() -> None:
     assert _eye_height(alone) - left > 0.12  # what the detection alone gives
     assert abs(right - left) <= 0.06
     assert n.keypoints["right"]["nose_tip"] == alone["nose_tip"]  # the rest as detected
+
+
+@pytest.mark.parametrize("seed", [6, 12])
+def test_the_profile_eye_is_the_dark_feature_with_white_behind_it(seed: int) -> None:
+    """Synthetic subjects 6 (right profile) and 12 (both): the brow is the strongest dark
+    feature in the eye's band (the corner was found 0.25 nose-to-chin heights too high on
+    subject 12); the eye is the one the white follows, and its corner is where the white ends
+    (the iris's edge was 0.07 nose-to-chin heights in front of it before, on every subject)."""
+    import facers
+    from facers.customize import subject_keypoints
+
+    sub = facers.synthetic_subject(seed, size=512)
+    truth = subject_keypoints(sub)
+    for view in ("left", "right"):
+        kp = detect_keypoints(getattr(sub, view), view)
+        d = kp["chin"][1] - kp["nose_tip"][1]
+        err = np.subtract(kp["eye_corner"], truth[view]["eye_corner"])
+        assert np.hypot(*err) < 0.03 * d, (view, err / d)
+
+
+def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
+    """A dark iris, then a white wedge narrowing away from the nose and sloping down: the walk
+    ends at the wedge's tip; in a photo without the white it stays put."""
+    from facers.normalize import _sclera_end
+
+    img = np.empty((200, 300, 3), np.uint8)
+    img[:] = (200, 150, 120)  # skin
+    cv2.circle(img, (100, 100), 12, (40, 30, 30), -1)  # iris (the nose is to the left)
+    wedge = np.array([[112, 90], [112, 110], [170, 112]], np.int32)  # tip at (170, 112)
+    cv2.fillPoly(img, [wedge], (235, 235, 232))
+    end = _sclera_end(img, (111.0, 100.0), -1.0, 200.0)
+    assert abs(end[0] - 170) <= 2 and abs(end[1] - 111) <= 2.5, end
+    bare = np.empty_like(img)
+    bare[:] = (200, 150, 120)
+    cv2.circle(bare, (100, 100), 12, (40, 30, 30), -1)
+    assert _sclera_end(bare, (111.0, 100.0), -1.0, 200.0) == (111.0, 100.0)
 
 
 def test_similarity_with_an_angle_matches_opencv() -> None:

@@ -214,6 +214,34 @@ def test_an_affine_field_is_reproduced_exactly(seed: int, n: int, sigma: float) 
     np.testing.assert_allclose(fit(elsewhere), elsewhere @ linear + shift, atol=1e-8)
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(5, 50), sigma=st.floats(0.05, 3.0))
+def test_smoothing_solves_the_regularized_system(seed: int, n: int, sigma: float) -> None:
+    """(Φ + Λ) c + P a = u with the side conditions: each value is missed by exactly λ_i c_i."""
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-1, 1, (n, 3))
+    values = rng.normal(size=(n, 2))
+    lam = rng.uniform(0.0, 2.0, n)
+    fit = facers.rbf_fit(centers, values, sigma, smoothing=lam)
+    np.testing.assert_allclose(
+        fit(centers) + lam[:, None] * fit.coeffs, values, atol=1e-8 * np.abs(values).max()
+    )
+    assert np.abs(fit.coeffs.sum(axis=0)).max() <= 1e-9 * np.abs(fit.coeffs).sum()
+    exact = facers.rbf_fit(centers, values, sigma, smoothing=0.0)
+    np.testing.assert_array_equal(exact.coeffs, facers.rbf_fit(centers, values, sigma).coeffs)
+
+
+def test_more_smoothing_follows_noisy_values_less_closely() -> None:
+    rng = np.random.default_rng(4)
+    centers = rng.uniform(-1, 1, (60, 3))
+    values = np.sin(2 * centers[:, 0]) + 0.1 * rng.normal(size=60)
+    misses = [
+        np.abs(facers.rbf_fit(centers, values, 0.4, smoothing=lam)(centers) - values).mean()
+        for lam in (0.0, 0.1, 1.0, 10.0)
+    ]
+    assert misses[0] < 1e-9 and np.all(np.diff(misses) > 0)
+
+
 def test_one_dimensional_values_fit_one_dimensional_coefficients() -> None:
     rng = np.random.default_rng(2)
     centers = rng.uniform(-1, 1, (12, 3))
@@ -348,6 +376,10 @@ FIT_BAD: list[tuple[str, Any, type[facers.FacersError], str]] = [
     ("sigma", -2.0, facers.InputError, "> 0"),
     ("sigma", float("inf"), facers.InputError, "> 0"),
     ("sigma", 1e12, facers.InputError, "singular"),
+    ("smoothing", -0.1, facers.InputError, ">= 0"),
+    ("smoothing", float("nan"), facers.InputError, ">= 0"),
+    ("smoothing", "much", facers.InputError, "a number"),
+    ("smoothing", np.ones(9), facers.ShapeError, r"shape \(10,\)"),
 ]
 
 

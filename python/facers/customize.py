@@ -72,7 +72,22 @@ The pipeline, as data flowing through the stages (each a module of its own):
    farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
    from facial proportions (``report["keypoints_rejected"]``).
 7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
-   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given. **Decision
+   σ = :data:`SIGMA_RATIO` × the head's height unless given. **Decision (``smoothing``): the
+   interpolant follows the constraints in the mean, not through each one.** Every measured
+   displacement carries error (a silhouette pixel, a detected corner, an ear match: 0.003
+   model units RMS at the constraints on synthetic subjects even with true keypoints), and
+   exact interpolation turns the differences between neighbouring constraints into bumps. So
+   Φ gets a diagonal λ per source (:data:`SMOOTHING`; Gaussian-process regression with the
+   exponential kernel and measurement noise λ): 1 for detected keypoints, silhouettes, ears and
+   snakes, 0.1 for the user's keypoints (which are then followed within a pixel or two).
+   Measured against exact interpolation (λ = 0): 20 synthetic subjects at 1024², 0.435 →
+   0.403 of eq. 1's error with true keypoints, 0.611 → 0.579 automatic (0.82 → 0.79 % of the
+   head height); FRLL landmarks 4.7 → 4.5 % of the IOD, profile line 1.71 → 1.74 % of the head
+   height. Larger σ (0.15–0.2) helped the synthetic subjects further (0.39 / 0.51 on subjects
+   0–9) but not the real faces (landmarks 4.8–5.3 %, profile 1.9–2.2 %): their shapes have more
+   detail than the synthetic identities' smooth bumps, so σ stays 0.1. A single λ for every
+   source measured within ±0.01 of these for λ = 0.3–3; the user's keypoints at λ = 1 (as
+   detected ones) cost 0.02 with true keypoints, detected ones at 0.1 cost 0.015. **Decision
    (``affine``, default ``"none"``): without eq. 3's affine part.** The displacements left
    after eq. 1 are local (a nose, a chin, the ears), and the constraints cluster on the
    contours: with the paper's exact affine part (``"exact"``) their differences are extrapolated
@@ -123,6 +138,7 @@ import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import cv2
@@ -132,7 +148,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._io import atomic_outputs, output_path
-from .deform import Constraints, default_sigma, deform, global_transform
+from .deform import Constraints, deform, global_transform
 from .ears import EAR_MIN_SCORE, EarMatch, register_ear
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
@@ -154,6 +170,8 @@ __all__ = [
     "KEYPOINT_MOVE_RATIO",
     "MAX_MOVE_RATIO",
     "PITCH_MIN_DEG",
+    "SIGMA_RATIO",
+    "SMOOTHING",
     "SNAKE_LINES",
     "Face",
     "Projection",
@@ -233,8 +251,10 @@ EAR_LINE_STEP = 3
 
 #: The profile photos' pitch against the generic head's pose (:func:`_side_pitch`, the mean of
 #: the two views) is applied when it is at least this many degrees: below it is within what
-#: the faces' shapes alone give (0.2–1.6° on synthetic subjects, whose pose is the generic's).
-PITCH_MIN_DEG = 3.0
+#: the faces' shapes alone give. On the synthetic subjects, whose pose is the generic's, that is
+#: up to 2.2° with true keypoints and 3.7° with detected ones (subject 12: a long chin, and a
+#: detected chin and eye corner a few pixels off); the FRLL profiles measure 4.4–12.6°.
+PITCH_MIN_DEG = 4.0
 
 #: When the two profiles' pitches differ by at least this many degrees, each profile photo is
 #: turned in its plane, about its eye corner, to their mean (:func:`_level_profiles`): one head
@@ -266,6 +286,13 @@ SNAKE_LINES: tuple[str, ...] = ()
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
+#: σ of eq. 3 as a fraction of eq. 1's mesh height (``sigma``; module docstring, step 7).
+SIGMA_RATIO = 0.1
+#: λ of eq. 3's smoothing per constraint source (``smoothing``; module docstring, step 7).
+SMOOTHING: Mapping[str, float] = MappingProxyType(
+    {"user_keypoints": 0.1, "keypoints": 1.0, "silhouettes": 1.0, "ears": 1.0, "snakes": 1.0}
+)
+
 FRONT_LANDMARKS = {
     "head_top": "head_top",
     "chin": "chin",
@@ -291,6 +318,30 @@ ONLY_COL = {"back_of_head"}
 
 # --------------------------------------------------------------------------------------------
 # Measures and projection
+
+
+def _smoothing(smoothing: float | Mapping[str, float] | None) -> dict[str, float]:
+    """λ per constraint source from ``customize``'s ``smoothing`` (see there)."""
+    if smoothing is None:
+        return dict(SMOOTHING)
+    if isinstance(smoothing, Mapping):
+        unknown = sorted(set(smoothing) - set(SMOOTHING))
+        if unknown:
+            raise InputError(
+                f"smoothing: unknown source(s) {', '.join(unknown)}; expected some of "
+                f"{', '.join(SMOOTHING)}"
+            )
+        out = {**SMOOTHING, **smoothing}
+    else:
+        out = dict.fromkeys(SMOOTHING, smoothing)
+    for name, value in out.items():
+        try:
+            ok = math.isfinite(float(value)) and float(value) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise InputError(f"smoothing: {name} must be a number >= 0, got {value!r}")
+    return {k: float(v) for k, v in out.items()}
 
 
 def _component(head: Head, vertex: int) -> NDArray[np.bool_]:
@@ -1011,10 +1062,13 @@ def _keypoint_rows(
     proj: Projection,
     limit: float,
     user_only: bool,
-) -> tuple[NDArray[np.int64], NDArray[np.float64], list[str], list[str]]:
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.bool_], list[str], list[str]]:
     """Eq. 2 at the landmarks from the keypoints; a keypoint farther than ``limit`` pixels from
-    its aligned landmark is rejected (a detection that went astray would drag the face)."""
+    its aligned landmark is rejected (a detection that went astray would drag the face).
+    Returns the vertex ids, displacements, which rows the user gave, and the keypoints used
+    and rejected."""
     rejected: list[str] = []
+    user: list[bool] = []
     ids: list[int] = []
     vals: list[NDArray[np.float64]] = []
     used: list[str] = []
@@ -1037,8 +1091,10 @@ def _keypoint_rows(
                 continue
             ids.append(i)
             vals.append(u[0])
+            user.append(kp.source.get(k) == "user")
             used.append(f"{view}:{k}")
-    return np.array(ids, np.int64), np.array(vals).reshape(-1, 3), used, rejected
+    vals_arr = np.array(vals).reshape(-1, 3)
+    return np.array(ids, np.int64), vals_arr, np.array(user, bool), used, rejected
 
 
 # --------------------------------------------------------------------------------------------
@@ -1333,6 +1389,7 @@ def customize(
     ears: bool = True,
     pose: bool = True,
     affine: str = "none",
+    smoothing: float | Mapping[str, float] | None = None,
 ) -> Face:
     """Customize a generic head to the person in three photos (SPEC §1; module docstring).
 
@@ -1347,8 +1404,13 @@ def customize(
     head : Head, optional
         The generic head to customize (default :func:`facers.load_generic`).
     sigma : float, optional
-        σ of eq. 3 in model units (default 0.1 × the head's height; 0.05 and 0.2 × measured
-        worse: 0.84 both against 0.80 of eq. 1's error, subjects 0–4 at 1024², true keypoints).
+        σ of eq. 3 in model units (default :data:`SIGMA_RATIO` × the height of eq. 1's mesh).
+    smoothing : float or mapping, optional
+        λ of the smoothing interpolant (:func:`facers.deform.deform`): how much each source of
+        constraints is taken as noisy, in units of the kernel's variance. A number for every
+        source (0: eq. 3's exact interpolation, as the paper), or a mapping overriding some of
+        :data:`SMOOTHING` (the default): ``"user_keypoints"``, ``"keypoints"`` (detected),
+        ``"silhouettes"``, ``"ears"``, ``"snakes"``. Module docstring, step 7.
     snakes : bool, default True
         Fit the feature lines of ``snake_lines`` with snakes (none by default).
     snake_lines : tuple of str, optional
@@ -1362,7 +1424,7 @@ def customize(
         (default; detected ones farther than :data:`KEYPOINT_MOVE_RATIO` × the head height from
         their aligned landmark, or from proportions, are left out), only those the user gave
         (``"user"``), or none. On the FRLL photos (``benches/eval_frll_fit.py``) the fitted
-        landmarks are then 4.7 % IOD from the hand-placed ones, against 11.2 % with
+        landmarks are then 4.6 % IOD from the hand-placed ones, against 11.2 % with
         ``"user"``. On synthetic subjects the detected eye corners are the corners of the lid
         opening, 0.2 IOD inside the generic head's eye-corner landmarks, so there ``"user"``
         measured better (0.67 of eq. 1's error against 0.77, subjects 0–4 at 1024²).
@@ -1432,8 +1494,10 @@ def customize(
     sil_limit = (SILHOUETTE_REACH_RATIO * norm.l_y) if max_move is None else float(max_move)
     proj, align_rms = _align(v1, base, norm, s, kp_limit)
     margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
+    lam = _smoothing(smoothing)
     id_parts: list[NDArray[np.int64]] = []
     u_parts: list[NDArray[np.float64]] = []
+    n_parts: list[NDArray[np.float64]] = []
     lines_report: dict[str, dict[str, Any]] = {}
     fitted_px: dict[str, dict[str, list[list[float]]]] = {}
     chosen = SNAKE_LINES if snake_lines is None else tuple(snake_lines)
@@ -1463,6 +1527,7 @@ def customize(
                 u = _across(u, init[ok], closed, view)
             id_parts.append(i_ok)
             u_parts.append(u)
+            n_parts.append(np.full(len(i_ok), lam["snakes"]))
             lines_report.setdefault(name, {})[view] = {
                 "residual_px": residual if math.isfinite(residual) else None,
                 "converged": converged,
@@ -1476,30 +1541,35 @@ def customize(
     rejected: list[str] = []
     if landmarks:
         user_only = landmarks == "user"
-        kid, ku, used, rejected = _keypoint_rows(base, norm, v1, proj, kp_limit, user_only)
+        kid, ku, by_user, used, rejected = _keypoint_rows(base, norm, v1, proj, kp_limit, user_only)
         id_parts.append(kid)
         u_parts.append(ku)
+        n_parts.append(np.where(by_user, lam["user_keypoints"], lam["keypoints"]))
     ears_report: dict[str, dict[str, Any]] = {}
     if ears:
         for view in VIEWS[1:]:
             eid, eu, match, why = _ear_constraints(view, base, v1, proj, norm)
             id_parts.append(eid)
             u_parts.append(eu)
+            n_parts.append(np.full(len(eid), lam["ears"]))
             ears_report[view] = {**(match.to_json() if match else {"used": False})}
             if why:
                 ears_report[view]["skipped"] = why
     t_snake = time.perf_counter()
 
-    def interpolate(ids_all: NDArray[np.int64], u_all: NDArray[np.float64]) -> NDArray[np.float32]:
+    sig = (SIGMA_RATIO * float(np.ptp(v1[:, 1]))) if sigma is None else float(sigma)
+
+    def interpolate(
+        ids_all: NDArray[np.int64], u_all: NDArray[np.float64], n_all: NDArray[np.float64]
+    ) -> NDArray[np.float32]:
         planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         if affine == "exact":
             u_all, planar = _split_planar(v1, ids_all, u_all)
         if np.isfinite(u_all).any():  # eq. 3, per component
-            out = deform(v1, Constraints(ids_all, u_all), sigma=sigma, affine=affine)
+            out = deform(v1, Constraints(ids_all, u_all, n_all), sigma=sig, affine=affine)
         else:
             out = v1.astype(np.float32)
         if planar:
-            sig = default_sigma(v1) if sigma is None else float(sigma)
             out = out.astype(np.float64)
             for k, (pid, pu) in planar.items():
                 out[:, k] += _planar_component(v1, pid, pu, sig)
@@ -1511,7 +1581,9 @@ def customize(
 
     sil_report: dict[str, int] = {}
     passes = 0
-    v2 = interpolate(stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)))
+    v2 = interpolate(
+        stack(id_parts, (0,)).astype(np.int64), stack(u_parts, (0, 3)), stack(n_parts, (0,))
+    )
     if silhouettes:
         masks = {view: _silhouette_mask(norm, view) for view in VIEWS}
         normals = {view: _mask_normals(masks[view]) for view in VIEWS}
@@ -1523,11 +1595,13 @@ def customize(
             cur = v2.astype(np.float64)
             sil_ids: list[NDArray[np.int64]] = []
             sil_u: list[NDArray[np.float64]] = []
+            sil_n: list[NDArray[np.float64]] = []
             for view in VIEWS:
                 if passes >= max(1, int(silhouette_passes)) and view not in wide_views:
                     # an extra pass (for a sparse profile): the other views keep their matches
                     sil_ids.append(kept[view][0])
                     sil_u.append(kept[view][1])
+                    sil_n.append(np.full(len(kept[view][0]), lam["silhouettes"]))
                     continue
                 if view not in wide_views:
                     sid, su, matched = _silhouette_constraints(
@@ -1542,10 +1616,13 @@ def customize(
                     )  # fmt: skip
                 sil_ids.append(sid)
                 sil_u.append(su + (cur[sid] - v1[sid]))
+                sil_n.append(np.full(len(sid), lam["silhouettes"]))
                 kept[view] = (sil_ids[-1], sil_u[-1])
                 sil_report[view] = len(sid)
             v2 = interpolate(
-                stack(id_parts + sil_ids, (0,)).astype(np.int64), stack(u_parts + sil_u, (0, 3))
+                stack(id_parts + sil_ids, (0,)).astype(np.int64),
+                stack(u_parts + sil_u, (0, 3)),
+                stack(n_parts + sil_n, (0,)),
             )
             passes += 1
             if passes >= max(1, int(silhouette_passes)) and not (

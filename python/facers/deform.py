@@ -18,7 +18,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from ._validate import as_float_array, as_indices, as_positive
 from .errors import InputError, ShapeError
-from .rbf import rbf_eval, rbf_fit
+from .rbf import rbf_eval, rbf_fit, smoothing_diagonal
 
 __all__ = ["DEFAULT_SIGMA_RATIO", "Constraints", "default_sigma", "deform", "global_transform"]
 
@@ -79,10 +79,15 @@ class Constraints:
         Vertex ids (a vertex may appear several times; its values are averaged).
     values : (n, 3) float64
         Displacements u (eq. 2); NaN where the component is not observed.
+    noise : (n,) float64, optional
+        Each constraint's smoothing λ ≥ 0 (its measurement-noise variance in units of the
+        kernel's, :func:`facers.rbf_fit`); ``None`` gives every constraint :func:`deform`'s
+        ``smoothing``.
     """
 
     indices: NDArray[np.int64]
     values: NDArray[np.float64]
+    noise: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         idx = np.asarray(self.indices)
@@ -94,6 +99,8 @@ class Constraints:
             )
         if np.isinf(val).any():
             raise InputError("constraints: values must be finite or NaN (unobserved)")
+        if self.noise is not None:
+            smoothing_diagonal(self.noise, len(idx), "constraints.noise")
 
     @property
     def observed(self) -> NDArray[np.bool_]:
@@ -101,14 +108,17 @@ class Constraints:
         return ~np.isnan(np.asarray(self.values))
 
 
-def _per_vertex(idx: NDArray[np.int64], val: NDArray[np.float64]) -> tuple[Any, Any]:
-    """Average repeated vertices (NaNs ignored); returns unique ids and (m,) values."""
-    uniq, inverse = np.unique(idx, return_inverse=True)
-    sums = np.zeros(len(uniq))
-    counts = np.zeros(len(uniq))
-    np.add.at(sums, inverse, val)
-    np.add.at(counts, inverse, 1.0)
-    return uniq, sums / counts
+def _merge(
+    keys: NDArray[Any], val: NDArray[np.float64], lam: NDArray[np.float64]
+) -> tuple[Any, Any, Any, Any]:
+    """Average the values of repeated keys; their λ is the mean's (the mean λ over the count).
+    Returns the unique keys, the index of each one's first row, and the (m,) values and λ."""
+    uniq, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    counts = np.bincount(inverse, minlength=len(uniq)).astype(np.float64)
+    sums = np.bincount(inverse, weights=val, minlength=len(uniq))
+    lams = np.bincount(inverse, weights=lam, minlength=len(uniq))
+    return uniq, first, sums / counts, lams / counts**2
 
 
 def deform(
@@ -117,6 +127,7 @@ def deform(
     *,
     sigma: float | None = None,
     affine: str = "exact",
+    smoothing: float = 0.0,
 ) -> Any:
     """Move every vertex by the interpolated displacement: ``V ← V + f(V)`` (eq. 3).
 
@@ -139,6 +150,10 @@ def deform(
         none), then the kernel sum alone interpolates what it leaves. ``"none"``: the kernel sum
         alone, Φ c = u, so the displacement fades to 0 a few σ away from the constraints.
         exp(−r/σ) is positive definite, so Φ c = u is solvable for any distinct centres.
+    smoothing : float, default 0
+        λ ≥ 0 of the constraints that carry no ``noise`` of their own: (Φ + Λ) c = u, so the
+        interpolant follows noisy constraints in the mean instead of through each one
+        (:func:`facers.rbf_fit`); 0 interpolates exactly, as eq. 3.
 
     Returns
     -------
@@ -150,14 +165,18 @@ def deform(
         raise InputError(f"affine: expected 'exact', 'least_squares' or 'none', got {affine!r}")
     idx = as_indices(constraints.indices, "constraints.indices", ("n",), len(v)).astype(np.int64)
     values = np.asarray(constraints.values, dtype=np.float64)
+    if constraints.noise is None:
+        noise = smoothing_diagonal(smoothing, len(idx))
+    else:
+        noise = smoothing_diagonal(constraints.noise, len(idx), "constraints.noise")
     out = v.copy()
     for k in range(3):
         rows = ~np.isnan(values[:, k])
         if not rows.any():
             continue
-        ids, u = _per_vertex(idx[rows], values[rows, k])
+        ids, _, u, lam = _merge(idx[rows], values[rows, k], noise[rows])
         if affine == "exact":
-            fit = rbf_fit(v[ids], u, s)
+            fit = rbf_fit(v[ids], u, s, smoothing=lam)
             out[:, k] += rbf_eval(v, fit.centers, fit.coeffs, fit.affine, s)
         else:
             lin = np.zeros(4)
@@ -167,18 +186,10 @@ def deform(
                 u = u - basis @ lin
                 out[:, k] += np.hstack([v, np.ones((len(v), 1))]) @ lin
             # Distinct vertices at one position (a seam) are one centre: average their values.
-            _, first, inv = np.unique(
-                np.round(v[ids] / (1e-9 + 1e-6 * s), 0), axis=0, return_index=True,
-                return_inverse=True,
-            )  # fmt: skip
-            inv = inv.reshape(-1)
-            if len(first) < len(ids):
-                sums = np.zeros(len(first))
-                np.add.at(sums, inv, u)
-                u = sums / np.bincount(inv, minlength=len(first))
-                ids = ids[first]
-            c = v[ids]
+            _, first, u, lam = _merge(np.round(v[ids] / (1e-9 + 1e-6 * s), 0), u, lam)
+            c = v[ids[first]]
             gram = np.exp(-np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)) / s)
+            gram[np.diag_indices(len(c))] += lam
             coeffs = cho_solve(cho_factor(gram), u)
             out[:, k] += rbf_eval(v, c, coeffs, np.zeros(4), s)
     return out.astype(np.float32)

@@ -1101,6 +1101,66 @@ EYE_SIDE_DISAGREEMENT = (0.12, 0.06)
 #: The profile eye's search band: this far above the nose tip, in units of nose tip to chin.
 EYE_SIDE_BAND = (0.3, 0.75)
 
+#: A profile pixel is sclera-like when its red-minus-blue is below this fraction of the skin's
+#: around the eye, and its brightness at least the second number times the skin's.
+SCLERA = (0.5, 0.9)
+#: How far (in units of nose tip to chin) the profile eye corner may move back through sclera.
+SCLERA_REACH = 0.3
+#: A white run at least this long (units of nose tip to chin) behind a dark feature makes it
+#: the eye; up to EYE_SIDE_CANDIDATES dark features (at least half the strongest's black-hat,
+#: in different rows) are tried, strongest first, and the strongest is kept if none has one.
+SCLERA_MIN_RUN = 0.04
+EYE_SIDE_CANDIDATES = 3
+
+
+def _sclera_end(
+    image: NDArray[np.uint8], corner: tuple[float, float], sign: float, d: float
+) -> tuple[float, float]:
+    """Follow the eye's white from the end of its dark feature back to the outer corner.
+
+    In profile the iris is the darkest part of the eye; where lashes do not run to the corner
+    (a lower-lid-less view, light lashes, or a rendered head), the white behind the iris is
+    still eye. From ``corner`` walk away from the nose (``-sign`` along columns) through pixels
+    that are sclera-like (:data:`SCLERA`, against the median skin just behind the eye), letting
+    the row follow the white's middle (the wedge narrows to the corner), up to
+    :data:`SCLERA_REACH` × ``d``; short gaps (a lash, noise) are crossed. Returns the last white
+    pixel, or ``corner`` itself when no white follows it.
+    """
+    h, w = image.shape[:2]
+    c, r = corner
+    half = max(2, round(0.01 * d))
+    gap = max(2, round(0.01 * d))
+    r0, r1 = max(0, int(r - 0.15 * d)), min(h, int(r + 0.15 * d) + 1)
+    ca, cb = int(c - sign * 0.05 * d), int(c - sign * 0.35 * d)
+    c0, c1 = max(0, min(ca, cb)), min(w, max(ca, cb) + 1)
+    if r1 - r0 < 3 or c1 - c0 < 3:
+        return corner
+    f = image.astype(np.float32)
+    gray = f.mean(axis=2)
+    chroma = f[:, :, 0] - f[:, :, 2]
+    skin_gray = float(np.median(gray[r0:r1, c0:c1]))
+    skin_chroma = float(np.median(chroma[r0:r1, c0:c1]))
+    if skin_chroma <= 0:  # a grey or blue-cast photo: no colour contrast to go on
+        return corner
+    white = (chroma < SCLERA[0] * skin_chroma) & (gray > SCLERA[1] * skin_gray)
+    step = -int(sign)
+    x, y = round(c), float(r)
+    last, miss = corner, 0
+    for _ in range(int(SCLERA_REACH * d)):
+        x += step
+        if not 0 <= x < w:
+            break
+        lo = max(0, round(y) - half)
+        hits = np.flatnonzero(white[lo : lo + 2 * half + 1, x])
+        if len(hits):
+            y += float(np.clip(lo + hits.mean() - y, -1.0, 1.0))
+            last, miss = (float(x), y), 0
+        else:
+            miss += 1
+            if miss > gap:
+                break
+    return last
+
 
 def _detect_side(
     image: NDArray[np.uint8],
@@ -1148,7 +1208,8 @@ def _detect_side(
     d = max(10.0, chin_row - nose_row)  # pronasale to menton, about 0.55 of eye-to-chin
     # Eye corner: the eye sits 0.3-0.75 d above the nose tip and 0.35-0.9 d behind it
     # (d = nose tip to menton, rows). Its lashes and iris are the strongest small dark feature
-    # there (a morphological black-hat); the corner is the posterior end of that feature.
+    # there (a morphological black-hat); the corner is the posterior end of that feature, or of
+    # the white behind it (_sclera_end).
     r0, r1 = int(max(0, nose_row - eye_band[1] * d)), int(max(1, nose_row - eye_band[0] * d))
     ca, cb = nose_c - sign * 0.35 * d, nose_c - sign * 0.9 * d
     c0, c1 = int(max(0, min(ca, cb))), int(min(w, max(ca, cb)))
@@ -1167,13 +1228,27 @@ def _detect_side(
         oy, ox = r0 - max(0, r0 - pad), c0 - max(0, c0 - pad)
         inside = er[oy : oy + (r1 - r0), ox : ox + (c1 - c0)] > 0
         bh = np.where(inside, bh, 0.0)
-        iy, ix = np.unravel_index(int(np.argmax(bh)), bh.shape)
-        strong = bh[iy] >= 0.5 * float(bh[iy, ix])
-        c = int(ix)
-        step = -int(sign)
-        while 0 <= c + step < len(strong) and strong[c + step]:
-            c += step
-        P.set("eye_corner", (float(c0 + c), float(r0 + iy)), "detected")
+        first: tuple[float, float] | None = None
+        chosen: tuple[float, float] | None = None
+        strongest = float(bh.max())
+        for _ in range(EYE_SIDE_CANDIDATES):
+            iy, ix = np.unravel_index(int(np.argmax(bh)), bh.shape)
+            peak = float(bh[iy, ix])
+            if first is not None and peak < 0.5 * strongest:
+                break
+            strong = bh[iy] >= 0.5 * peak
+            c = int(ix)
+            step = -int(sign)
+            while 0 <= c + step < len(strong) and strong[c + step]:
+                c += step
+            dark_end = (float(c0 + c), float(r0 + iy))
+            corner = _sclera_end(image, dark_end, sign, d)
+            first = corner if first is None else first
+            if abs(corner[0] - dark_end[0]) >= SCLERA_MIN_RUN * d:
+                chosen = corner  # the eye's white follows this dark feature: it is the eye
+                break
+            bh[max(0, iy - k) : iy + k + 1, :] = 0.0  # the next candidate: other rows
+        P.set("eye_corner", chosen or first or est, "detected")
     else:
         P.set("eye_corner", est, "estimated")
     eye_row = P.points["eye_corner"][1]

@@ -45,7 +45,7 @@ from . import _core
 from ._validate import as_float_array, as_positive, shape_str
 from .errors import InputError, ShapeError
 
-__all__ = ["RBF", "rbf_eval", "rbf_fit"]
+__all__ = ["RBF", "rbf_eval", "rbf_fit", "smoothing_diagonal"]
 
 #: Centres closer than this fraction of their bounding-box diagonal count as duplicates.
 DUPLICATE_TOL = 1e-9
@@ -196,7 +196,23 @@ def _check_centers(c: NDArray[np.float64], sigma: float) -> None:
         )
 
 
-def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
+def smoothing_diagonal(smoothing: Any, n: int, name: str = "smoothing") -> NDArray[np.float64]:
+    """λ for each of ``n`` centres from a scalar or an (n,) array, checked finite and ≥ 0."""
+    lam = np.asarray(smoothing, dtype=np.float64) if np.ndim(smoothing) else None
+    if lam is None:
+        try:
+            value = float(smoothing)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}: expected a number >= 0, got {smoothing!r}") from None
+        lam = np.full(n, value)
+    elif lam.shape != (n,):
+        raise ShapeError(f"{name}: expected a number or shape ({n},), got {shape_str(lam.shape)}")
+    if not np.isfinite(lam).all() or (lam < 0).any():
+        raise InputError(f"{name}: every value must be finite and >= 0")
+    return lam
+
+
+def rbf_fit(centers: Any, values: Any, sigma: float, *, smoothing: Any = 0.0) -> RBF:
     """Fit the interpolant of eq. 3 to ``f(centers[i]) = values[i]`` with the side conditions.
 
     Solves ``[[Φ, P], [Pᵀ, 0]] [c; a] = [u; 0]`` with ``Φ_ij = exp(−‖p_i − p_j‖/σ)`` and
@@ -212,6 +228,11 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
         The prescribed values ``u_i`` (e.g. displacements, eq. 2).
     sigma : float
         The kernel width σ > 0, in the units of ``centers``.
+    smoothing : float or (n,) float, default 0
+        λ ≥ 0 added to Φ's diagonal (one for all centres, or one per centre): the fit then
+        trades passing through ``values`` for a smaller kernel part, as Gaussian-process
+        regression with measurement-noise variance λ (in units of the kernel's, which is 1 at
+        r = 0). 0 is eq. 3's exact interpolation.
 
     Returns
     -------
@@ -230,6 +251,7 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
     u = _as_values(values, "values", c.shape[0])
     n = c.shape[0]
     u2 = u.reshape(n, -1)
+    lam = smoothing_diagonal(smoothing, n)
 
     # P in centred, scaled coordinates q = (p − mean) / scale: R stays well-conditioned.
     mean = c.mean(axis=0)
@@ -238,6 +260,7 @@ def rbf_fit(centers: Any, values: Any, sigma: float) -> RBF:
     from scipy.spatial.distance import cdist
 
     phi = np.exp(-cdist(c, c) / s)  # Φ_ij = exp(−‖p_i − p_j‖/σ), eq. 3
+    phi[np.diag_indices(n)] += lam  # Φ + Λ (smoothing; Λ = 0 interpolates)
 
     q1, r = scipy.linalg.qr(p_mat, mode="economic")  # (n, 4), (4, 4)
     # B = Π Φ Π + α Q₁Q₁ᵀ = Φ − Q₁Vᵀ − VQ₁ᵀ with W = ΦQ₁, G = Q₁ᵀW, V = W − Q₁(G + αI)/2
