@@ -19,13 +19,13 @@ files, automatic keypoints; subprocess start and imports included) on the first 
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.6 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.4 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          59.3 %     0.66 %              3.57 (7.12)                     0.8 s
-true               40.3 %     0.31 %              1.82 (5.35)                     0.5 s
+automatic          54.4 %     0.56 %              3.25 (6.93)                     0.7 s
+true               40.3 %     0.31 %              1.83 (5.35)                     0.5 s
 =================  =========  ==================  ==============================  ===========
 
 The ratio compares the fit with eq. 1 *on the same keypoints*, so a better keypoint can raise it:
@@ -50,6 +50,10 @@ true keypoints:
   more, 9.15 → 7.55 px). With the correct eye corners seed 12 measured a pitch of 3.7°, over
   the 3° then needed to pitch the head, though its pose is upright; the threshold went to 4°
   (FRLL measures 4.4–12.6°): 60.9 → 59.3 %, 0.66 %, 3.57 px.
+- The generic head's eye corners where people's are (``facers.headgen.CORNER_DROP``: 0.035 and
+  0.06 inter-pupil distances below the pupil, as FRLL's hand-placed ones; they were 0 and 0.045
+  below): the detected front corners' row bias went from 4 to 1 px, 59.3 → 54.4 %, 0.66 →
+  0.56 %, 3.57 → 3.25 px (FRLL landmarks 4.6 → 4.4 % of the IOD).
 """
 
 from __future__ import annotations

@@ -1424,7 +1424,7 @@ def customize(
         (default; detected ones farther than :data:`KEYPOINT_MOVE_RATIO` × the head height from
         their aligned landmark, or from proportions, are left out), only those the user gave
         (``"user"``), or none. On the FRLL photos (``benches/eval_frll_fit.py``) the fitted
-        landmarks are then 4.6 % IOD from the hand-placed ones, against 11.2 % with
+        landmarks are then 4.4 % IOD from the hand-placed ones, against 11.2 % with
         ``"user"``. On synthetic subjects the detected eye corners are the corners of the lid
         opening, 0.2 IOD inside the generic head's eye-corner landmarks, so there ``"user"``
         measured better (0.67 of eq. 1's error against 0.77, subjects 0–4 at 1024²).

@@ -21,7 +21,8 @@ How the head is built
    opening where the socket is recessed behind the eyeball; the eyeballs (spheres with a corneal
    bulge) are separate components, so the eye shows through the opening. As on people the
    opening's midline lies below the pupil (:data:`FISSURE_DROP`): the upper lid covers the top of
-   the iris and the corners sit a little below the pupil's row.
+   the iris; the midline bends down to corners below the pupil's row, the inner one lower
+   (:data:`CORNER_DROP`, FRLL's proportions).
 4. **Ears.** One ear is an SDF (rounded plate, helix rim, scapha, concha, lobule) meshed with
    marching cubes, placed against the head at the subject's right and mirrored to the left.
 5. **Smoothing and fit to Table 1.** A few Taubin passes round off the steps where neighbouring
@@ -75,9 +76,13 @@ EYE_RADIUS = 0.083
 #: gap between the eyes (Farkas: ex–en ≈ en–en).
 LID_RADII = (0.118, 0.091, 0.091)
 #: The lid opening's midline lies this far below the eyeball's centre, as on people: the upper
-#: lid covers the top of the iris, the lower one meets its bottom, and the eye corners lie a
-#: little below the pupil (0.01–0.03 below it here; FRLL's hand-placed corners: 0.035–0.06 IOD).
+#: lid covers the top of the iris, the lower one meets its bottom.
 FISSURE_DROP = 0.016
+#: The eye corners lie below the pupil, the inner one lower than the outer (canthal tilt): FRLL's
+#: hand-placed corners sit 0.035 (outer) and 0.06 (inner) inter-pupil distances below it, i.e.
+#: 0.0154 and 0.0264 here (IPD 0.44). The midline bends down towards them (quadratically in u),
+#: so the opening's middle, and the lids over the iris, stay where FISSURE_DROP puts them.
+CORNER_DROP = (0.0264, 0.0154)
 #: The jaw pivot: between the jaw joints (condyles), just in front of the ear canals.
 JAW_PIVOT = (0.0, 0.08, 0.06)
 
@@ -126,12 +131,15 @@ ALMOND_HALF_WIDTH = 0.112
 
 
 def _almond_midline(u: Any) -> tuple[Any, Any]:
-    """(x, y) of the left eye opening's midline at u ∈ [−1, 1] (inner to outer corner): the
-    outer corner a little higher (canthal tilt), the whole :data:`FISSURE_DROP` below the
-    eyeball's centre. The opening's outline, its feature line and its corner landmarks all
-    come from here."""
+    """(x, y) of the left eye opening's midline at u ∈ [−1, 1] (inner to outer corner): its
+    middle :data:`FISSURE_DROP` below the eyeball's centre (y = cy + 0.006 − FISSURE_DROP at
+    u = 0), its corners :data:`CORNER_DROP` below it, the outer one higher (canthal tilt). The
+    opening's outline, its feature line and its corner landmarks all come from here."""
     cx, cy, _ = EYE_CENTRE
-    return cx + ALMOND_HALF_WIDTH * u, cy + 0.006 - FISSURE_DROP + 0.01 * u
+    mid = 0.006 - FISSURE_DROP
+    inner, outer = -CORNER_DROP[0] - mid, -CORNER_DROP[1] - mid  # the corners' rise over u = 0
+    a, b = 0.5 * (outer + inner), 0.5 * (outer - inner)  # y = mid + b·u + a·u²
+    return cx + ALMOND_HALF_WIDTH * u, cy + mid + b * u + a * u * u
 
 
 def _almond(x: F, y: F) -> F:
