@@ -146,13 +146,15 @@ Measured (``benches/bench_texture.py``; 2 shared cores)
   of the step, and what the blend leaves, 5–7 grey levels, is 6–12 % below the baked mosaic's.)
 * **Faithfulness** (:func:`faithfulness`: renders through each photo's camera with
   :func:`photo_light`, PSNR in the face region: chin to above the brows, in front of the ears):
-  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 28.3–31.2 dB (median 29.7; front
-  28.3–35.1, left 30.5–31.9, right 29.6–32.9); baked they were 20.1–25.6 (seed 3 worst, 20.1).
+  synthetic seeds 3, 5, 7 at 512², de-lit, worst view 31.1–33.1 dB (median 32.8; 28.3–31.2
+  before the fit's smoothing and eye-corner changes of 2026-12-17); baked 20.2–25.8 (seed 3
+  worst).
   With the *ground-truth* mesh and cameras the de-lit mosaic gives 32.8–36.4 dB (baked 20.3–28.2):
-  the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.8, left
-  21.1, right 19.7 dB (21.2 and 20.3 with the strips' outer edge at the mesh's back boundary,
-  which reproduced the photos' background where the fitted head reaches behind the person's,
-  and showed it as a pale stripe down the back of the head: :func:`_back_inset`). There the
+  the rest is the fit's. FRLL (baked, inside the fitted silhouette): medians front 18.6, left
+  21.5, right 20.1 dB (18.8 / 21.1 / 19.7 before those changes; 21.2 and 20.3 with the
+  strips' outer edge at the mesh's back boundary, which reproduced the photos' background
+  where the fitted head reaches behind the person's, and showed it as a pale stripe down the
+  back of the head: :func:`_back_inset`). There the
   fitted mesh is the limit: it is wider than the person in the front photo (its eye corners
   project 20–40 px outside the photo's, its ears and jaw lie outside the face outline, where
   the front render shows the side photos or the background). The per-row join registration
