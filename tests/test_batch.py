@@ -70,10 +70,12 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
             {"kind": "morph", "a": "alice.face", "b": "b.face", "output": "frames"},  # 25
             _fit("dan", "d", keypoints={"front": {"nose_tip": [1, 2]}}, sigma=0.5),  # 26
             _fit("eve", "e", keypoints=7),  # 27
+            _fit("fay", "f", smoothing=-1),  # 28
+            _fit("gus", "g", smoothing=0),  # 29
         ],
     )
     jobs, errors = parse_jobs(jobs_file)
-    assert [j.line for j in jobs] == [3, 4, 21, 25, 26]
+    assert [j.line for j in jobs] == [3, 4, 21, 25, 26, 29]
     expected = {
         5: "not valid JSON",
         6: "expected a JSON object, got an array",
@@ -95,6 +97,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         23: "field 'output': expected a .mp4 or .avi video, or a folder name",
         24: "field 'fps': expected a number > 0, got 0",
         27: "field 'keypoints': expected a JSON file's path, an object or null, got an integer",
+        28: "field 'smoothing': expected a number >= 0, got -1",
     }
     assert [e.line for e in errors] == list(expected)
     for err in errors:
@@ -102,8 +105,9 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         assert str(err).startswith(f"jobs.jsonl:{err.line}: ")
         assert expected[err.line] in err.reason, (err.line, err.reason)
 
-    fit, render, other, morph, inline = jobs
+    fit, render, other, morph, inline, exact = jobs
     assert fit.id == "alice" and fit.fields["snake_lines"] is None and fit.fields["sigma"] is None
+    assert fit.fields["smoothing"] is None and exact.fields["smoothing"] == 0.0
     assert fit.inputs["front"] == tmp_path.resolve() / "a_front.png"  # beside the jobs file
     assert "keypoints" not in fit.inputs and fit.output == Path("alice.face")
     # The default id comes from the line number; the .face input is alice's output.

@@ -205,6 +205,13 @@ def test_report_is_json(face: Face) -> None:
     assert set(back["silhouette_constraints"]) == set(back["alignment_rms_px"]) == {
         "front", "left", "right",
     }  # fmt: skip
+    from facers.customize import SIGMA_RATIO, SMOOTHING
+
+    interp = back["interpolation"]
+    assert interp["smoothing"] == dict(SMOOTHING) and interp["affine"] == "none"
+    assert interp["sigma"] == pytest.approx(
+        SIGMA_RATIO * np.ptp(facers.load_generic().vertices[:, 1]), rel=0.02
+    )
 
 
 def test_save_load_round_trip(face: Face, tmp_path: Path) -> None:
@@ -315,6 +322,11 @@ def test_cli_fit_bad_input_writes_nothing(
             "-o", str(out)]  # fmt: skip
     assert main(argv) == 2
     assert "snake_lines: unknown feature line(s) nose" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]
+    argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
+            "--right", str(photos["right"]), "--smoothing", "-1", "-o", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    assert "smoothing: user_keypoints must be a number >= 0, got -1" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]
 
 

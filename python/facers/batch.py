@@ -16,6 +16,7 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
             silhouettes         bool, true          false: no silhouette constraints
             ears                bool, true          false: no ear registration
             sigma               number, null        σ of eq. 3 (model units)
+            smoothing           number, null        eq. 3's smoothing λ ≥ 0 (``--smoothing``)
             texture             bool, true          false: no texture mosaic (SPEC §2)
             delight             bool, null          de-lit texture: null when the photos'
                                                     shading disagrees (``--delight``)
@@ -225,6 +226,13 @@ def _positive(value: Any) -> float:
     return x
 
 
+def _non_negative(value: Any) -> float:
+    x = _number(value)
+    if x < 0:
+        raise _Bad(f"expected a number >= 0, got {value!r}")
+    return x
+
+
 def _integer(low: int, high: int | None = None) -> _Check:
     def check(value: Any) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -291,6 +299,7 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
             "silhouettes": (_boolean, True),
             "ears": (_boolean, True),
             "sigma": (_nullable(_positive), None),
+            "smoothing": (_nullable(_non_negative), None),
             "texture": (_boolean, True),
             "delight": (_nullable(_boolean), None),
             "output": (_path(".face"), "{id}.face"),
@@ -574,7 +583,7 @@ def _execute(task: _Task) -> None:
         keypoints = inputs.get("keypoints", f["keypoints"])
         run_fit(
             inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
-            fix_orientation=f["fix_orientation"], sigma=f["sigma"],
+            fix_orientation=f["fix_orientation"], sigma=f["sigma"], smoothing=f["smoothing"],
             snake_lines=f["snake_lines"], silhouettes=f["silhouettes"], ears=f["ears"],
             texture=f["texture"], delight=f["delight"],
         )  # fmt: skip

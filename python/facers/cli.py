@@ -170,6 +170,7 @@ def run_fit(
     silhouettes: bool = True,
     ears: bool = True,
     sigma: float | None = None,
+    smoothing: float | None = None,
     texture: bool = True,
     delight: bool | None = None,
     warp: str = "cubic",
@@ -202,7 +203,8 @@ def run_fit(
     }
     face = customize(
         photos["front"], photos["left"], photos["right"], keypoints=keypoints,
-        fix_orientation=fix_orientation, sigma=sigma, silhouettes=silhouettes, ears=ears,
+        fix_orientation=fix_orientation, sigma=sigma, smoothing=smoothing,
+        silhouettes=silhouettes, ears=ears,
         snake_lines=None if snake_lines is None else tuple(snake_lines),
     )  # fmt: skip
     if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
@@ -247,7 +249,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     face, targets = run_fit(
         args.front, args.left, args.right, args.output, keypoints=args.keypoints,
-        fix_orientation=args.fix_orientation, sigma=args.sigma,
+        fix_orientation=args.fix_orientation, sigma=args.sigma, smoothing=args.smoothing,
         snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
         ears=not args.no_ears, texture=not args.no_texture,
         delight={"auto": None, "on": True, "off": False}[args.delight], warp=args.side_warp,
@@ -449,6 +451,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
     p.add_argument(
+        "--smoothing", type=float, default=None, metavar="LAMBDA",
+        help="eq. 3's smoothing λ for every constraint (0: exact interpolation, as the paper; "
+        "default: facers.customize.SMOOTHING, 1 for detected measurements, 0.1 for --keypoints)",
+    )  # fmt: skip
+    p.add_argument(
         "--no-texture", action="store_true",
         help="skip the texture mosaic (SPEC §2; default: texture the face, NAME.texture.png)",
     )  # fmt: skip
@@ -525,7 +532,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="""jobs (fields: type, default; * required):
   fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
           (false), snake_lines (list, null), silhouettes (true), ears (true), sigma (null),
-          texture (true),
+          smoothing (null), texture (true),
           output ("<id>.face"; the overlays, <stem>.report.json and <stem>.texture.png
           beside it, as facers fit writes)
   morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),

@@ -1643,6 +1643,7 @@ def customize(
             "profiles_turned": {v: round(a, 3) for v, a in levelled.items()},
         },
         "alignment_rms_px": align_rms,
+        "interpolation": {"sigma": sig, "smoothing": lam, "affine": affine},
         "normalization": list(norm.report),
         "measures": {
             "l_px": [norm.l_x, norm.l_y, norm.l_z], "L_generic": list(big),
