@@ -17,7 +17,9 @@ which separates the fit from the keypoint detection. Per mode it prints
 Finally the wall time of the whole ``facers fit`` process (``python -m facers fit`` on PNG
 files, automatic keypoints; subprocess start and imports included) on the first seed.
 
-Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024]``.
+Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--oracle]``
+(``--oracle``: true keypoints only, the fit next to eq. 3 fed the true displacements at the
+same constrained vertices and components).
 
 Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.4 s):
 
@@ -42,8 +44,9 @@ true keypoints:
   again (seed 11: 108 → 63 %).
 - Eq. 3 with smoothing (λ per source, :data:`facers.customize.SMOOTHING`): 61.1 → 57.9 %
   (0.82 → 0.79 %, 4.60 → 4.35 px) automatic, 43.5 → 40.3 % (0.33 → 0.31 %) true. With the true
-  displacement at every constrained vertex (an oracle for the measurements) it would be 38 % on
-  subjects 0–5 with true keypoints: what is left is what no constraint reaches.
+  displacement at every constrained vertex (an oracle for the measurements, interpolated
+  exactly; ``--oracle``) it would be 35.3 % over the 20 subjects with true keypoints (the fit:
+  40.3 %): what is left is what no constraint reaches.
 - The profile eye corner at the end of the eye's white, not the iris's edge (18 px in front of
   it on every subject), and the eye chosen as the dark feature the white follows (seed 12's
   brow): 0.79 → 0.73 % of the head height, 4.35 → 3.99 px (ratio 57.9 → 60.9 %: eq. 1 gained
@@ -119,6 +122,39 @@ def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
     }
 
 
+def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
+    """(fit, oracle) / eq. 1 with true keypoints; the oracle swaps every measured displacement
+    for the subject's true one (same vertices, same observed components) and interpolates them
+    exactly: what eq. 3 could reach if every measurement were perfect."""
+    import importlib
+
+    from facers.deform import Constraints
+
+    module = importlib.import_module("facers.customize")
+    photos = (sub.front, sub.left, sub.right)
+    kp = subject_keypoints(sub)
+    fit = customize(*photos, keypoints=kp)
+    eq1 = customize(
+        *photos, keypoints=kp, snakes=False, landmarks=False, silhouettes=False, ears=False
+    )
+    truth = subject_truth(fit, sub)
+    measured = module.deform
+
+    def perfect(v1: NDArray[np.float64], cons: Constraints, **kw: Any) -> Any:
+        u = np.asarray(cons.values, np.float64)
+        true_u = truth[cons.indices] - v1[cons.indices]
+        kw.pop("smoothing", None)
+        return measured(v1, Constraints(cons.indices, np.where(np.isnan(u), np.nan, true_u)), **kw)
+
+    module.deform = perfect
+    try:
+        oracle = customize(*photos, keypoints=kp)
+    finally:
+        module.deform = measured
+    e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))
+    return rms(fit.vertices, truth) / e_eq1, rms(oracle.vertices, truth) / e_eq1
+
+
 def cli_seconds(sub: facers.SyntheticSubject) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -137,7 +173,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--size", type=int, default=1024)
+    parser.add_argument(
+        "--oracle", action="store_true",
+        help="instead: true keypoints, the fit against eq. 3 on perfect measurements",
+    )  # fmt: skip
     args = parser.parse_args()
+    if args.oracle:
+        pairs = []
+        for seed in range(args.seeds):
+            pairs.append(oracle_ratio(facers.synthetic_subject(seed, size=args.size)))
+            print(f"seed {seed:2d}: fit/eq.1 {100 * pairs[-1][0]:5.1f} % | perfect "
+                  f"measurements {100 * pairs[-1][1]:5.1f} %", flush=True)  # fmt: skip
+        fit_m, oracle_m = np.mean(pairs, axis=0)
+        print(f"\n{args.seeds} seeds at {args.size}², true keypoints: fit/eq.1 {100 * fit_m:.1f} %,"
+              f" with perfect measurements {100 * oracle_m:.1f} % [target ≤ 30 %]")  # fmt: skip
+        return
     rows: dict[str, list[dict[str, float]]] = {"auto": [], "true keypoints": []}
     first = None
     for seed in range(args.seeds):
