@@ -21,12 +21,12 @@ Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--oracle]``
 (``--oracle``: true keypoints only, the fit next to eq. 3 fed the true displacements at the
 same constrained vertices and components).
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.4 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.5 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          54.4 %     0.56 %              3.25 (6.93)                     0.7 s
+automatic          56.3 %     0.55 %              3.19 (6.69)                     0.7 s
 true               40.3 %     0.31 %              1.83 (5.35)                     0.5 s
 =================  =========  ==================  ==============================  ===========
 
@@ -57,6 +57,10 @@ true keypoints:
   0.06 inter-pupil distances below the pupil, as FRLL's hand-placed ones; they were 0 and 0.045
   below): the detected front corners' row bias went from 4 to 1 px, 59.3 → 54.4 %, 0.66 →
   0.56 %, 3.57 → 3.25 px (FRLL landmarks 4.6 → 4.4 % of the IOD).
+- A subject's left cheek in shadow (the light falls off where it turns away) is still cheek
+  (:func:`facers.normalize._shaded_skin`; the skin's colour had ended it 20–24 px inside the
+  silhouette on seeds 1, 6, 12, 14 and 19): their fits 10–15 % closer to the truth, eq. 1's
+  15–39 %; over the 20, 0.56 → 0.55 % and 3.25 → 3.19 px, the ratio 54.4 → 56.3 %.
 """
 
 from __future__ import annotations

@@ -472,6 +472,37 @@ def test_the_profile_eye_is_the_dark_feature_with_white_behind_it(seed: int) -> 
         assert np.hypot(*err) < 0.03 * d, (view, err / d)
 
 
+@pytest.mark.parametrize("seed", [1, 6, 14])
+def test_a_shaded_cheek_is_still_cheek(seed: int) -> None:
+    """Synthetic subjects 1, 6 and 14 at 512²: the light falls off where the subject's left
+    cheek turns away, and the skin's colour distance ended the cheek 9-10 px (5 % of the face's
+    width) inside the silhouette; the run is the skin's colour in shadow, so the silhouette's
+    end is the cheek."""
+    import facers
+    from facers.customize import subject_keypoints
+
+    sub = facers.synthetic_subject(seed, size=512)
+    truth = subject_keypoints(sub)["front"]
+    kp = detect_keypoints(sub.front, "front")
+    for name in ("right_cheek", "left_cheek"):
+        assert kp.source[name] == "silhouette"
+        assert abs(kp[name][0] - truth[name][0]) < 3.0, name
+
+
+def test_shaded_skin_tells_shadow_from_hair() -> None:
+    from facers.normalize import _shaded_skin
+
+    skin = np.array([70.0, 14.0, 22.0], np.float32)  # CIELAB
+    lab = np.empty((40, 200, 3), np.float32)
+    lab[:] = skin
+    lab[:, 150:170] = skin * np.array([0.6, 0.6, 0.6], np.float32)  # the same skin, in shadow
+    assert _shaded_skin(lab, 20, 100.0, 1, 100.0, 150, 169)
+    lab[:, 150:170] = (25.0, 2.0, 8.0)  # dark hair: darker, but another chromaticity
+    assert not _shaded_skin(lab, 20, 100.0, 1, 100.0, 150, 169)
+    lab[:, 150:170] = skin * np.array([1.2, 1.2, 1.2], np.float32)  # lighter: not a shadow
+    assert not _shaded_skin(lab, 20, 100.0, 1, 100.0, 150, 169)
+
+
 def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
     """A dark iris, then a white wedge narrowing away from the nose and sloping down: the walk
     ends at the wedge's tip; in a photo without the white it stays put."""

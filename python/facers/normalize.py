@@ -24,7 +24,8 @@ A photo goes through four steps here, each usable on its own:
      towards :data:`CHIN_BELOW_MOUTH` IOD below the mouth; the cheeks are where the skin ends
      at the row between nose and mouth (:func:`_skin_end`: long hair falling beside the face is
      foreground, so the silhouette's run alone put the FRLL cheeks up to 0.3 IOD out), taken
-     from the silhouette's run through the face where that ends there too, else the strongest
+     from the silhouette's run through the face where that ends there too (or the run between
+     is the skin in shadow, :func:`_shaded_skin`), else the strongest
      vertical edge 0.7–1.3 IOD from the midline. Measured on FRLL: the front render's PSNR
      inside the fitted silhouette 12.8 → 17.0 dB (025), 13.9 → 19.3 dB (001). A face rolled
      by more than :data:`ROLL_LEVEL_DEG` is levelled first.
@@ -191,6 +192,11 @@ SKIN_DISTANCE = 12.0
 SKIN_LIGHTNESS_WEIGHT = 0.3
 SKIN_RUN = 0.03
 SKIN_END_TOLERANCE = 0.05
+#: A run beyond the skin's end that is the skin's colour in shadow (darker, its CIELAB a*/L* and
+#: b*/L* within this fraction of the cheek's) is still cheek: the light falling off where the
+#: cheek turns away (measured: 6-13 % off on synthetic subjects' shaded cheeks; 25-47 % for the
+#: ears and hair beside FRLL's faces).
+SHADED_SKIN_CHROMA = 0.18
 
 #: Menton below the mouth line, in IOD (0.66–0.72 on FRLL; adult norms sto–gn ≈ 0.7 IOD).
 CHIN_BELOW_MOUTH = 0.7
@@ -750,6 +756,30 @@ class _Points:
         return Keypoints(self.view, dict(self.points), dict(self.source))
 
 
+def _shaded_skin(
+    lab: NDArray[np.float32], row: int, mid: float, sign: int, iod: float, a: int, b: int
+) -> bool:
+    """Whether columns ``a``..``b`` of ``row`` are the cheek's skin in shadow: darker than the
+    cheek 0.35-0.55 IOD from the midline, with its chromaticity (a*/L*, b*/L*) within
+    :data:`SHADED_SKIN_CHROMA` of the cheek's."""
+    h, w = lab.shape[:2]
+    half = max(1, int(0.03 * iod))
+    cols = lab[max(0, row - half) : min(h, row + half + 1)].mean(axis=0)
+    near = [round(mid + sign * f * iod) for f in (0.35, 0.55)]
+    c0, c1 = max(0, min(near)), min(w, max(near) + 1)
+    lo, hi = max(0, min(a, b)), min(w, max(a, b) + 1)
+    if c1 - c0 < 3 or hi - lo < 1:
+        return False
+    ref = np.median(cols[c0:c1], axis=0)
+    run = cols[lo:hi]
+    if ref[0] <= 1.0 or float(run[:, 0].mean()) >= ref[0]:
+        return False
+    ref_chroma = ref[1:] / ref[0]
+    run_chroma = (run[:, 1:] / np.maximum(run[:, :1], 1.0)).mean(axis=0)
+    off = float(np.linalg.norm(run_chroma - ref_chroma))
+    return off <= SHADED_SKIN_CHROMA * float(np.linalg.norm(ref_chroma))
+
+
 def _skin_end(
     lab: NDArray[np.float32], row: int, mid: float, sign: int, iod: float, limit: int
 ) -> int | None:
@@ -934,7 +964,9 @@ def _detect_front(
     for sign, end in zip((-1, 1), ends, strict=True):
         skin_c = _skin_end(lab, row, mid, sign, iod, end)
         if 0.62 * iod <= abs(end - mid) <= 1.05 * iod and (
-            skin_c is None or abs(skin_c - end) <= SKIN_END_TOLERANCE * iod
+            skin_c is None
+            or abs(skin_c - end) <= SKIN_END_TOLERANCE * iod
+            or _shaded_skin(lab, row, mid, sign, iod, skin_c, end)
         ):
             cheeks.append((end, "silhouette"))
             continue
