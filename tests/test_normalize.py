@@ -501,6 +501,10 @@ def test_shaded_skin_tells_shadow_from_hair() -> None:
     assert not _shaded_skin(lab, 20, 100.0, 1, 100.0, 150, 169)
     lab[:, 150:170] = skin * np.array([1.2, 1.2, 1.2], np.float32)  # lighter: not a shadow
     assert not _shaded_skin(lab, 20, 100.0, 1, 100.0, 150, 169)
+    grey = np.empty_like(lab)
+    grey[:] = (70.0, 0.0, 0.0)
+    grey[:, 150:170] = (25.0, 0.0, 0.0)  # a grey photo: darker is all one can tell
+    assert not _shaded_skin(grey, 20, 100.0, 1, 100.0, 150, 169)
 
 
 def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
@@ -519,6 +523,8 @@ def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
     bare[:] = (200, 150, 120)
     cv2.circle(bare, (100, 100), 12, (40, 30, 30), -1)
     assert _sclera_end(bare, (111.0, 100.0), -1.0, 200.0) == (111.0, 100.0)
+    grey = cv2.cvtColor(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
+    assert _sclera_end(grey, (111.0, 100.0), -1.0, 200.0) == (111.0, 100.0)  # no colour: stay
 
 
 def test_similarity_with_an_angle_matches_opencv() -> None:

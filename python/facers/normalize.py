@@ -775,6 +775,8 @@ def _shaded_skin(
     if ref[0] <= 1.0 or float(run[:, 0].mean()) >= ref[0]:
         return False
     ref_chroma = ref[1:] / ref[0]
+    if float(np.linalg.norm(ref_chroma)) < 0.05:  # a grey photo: no colour to tell skin by
+        return False
     run_chroma = (run[:, 1:] / np.maximum(run[:, :1], 1.0)).mean(axis=0)
     off = float(np.linalg.norm(run_chroma - ref_chroma))
     return off <= SHADED_SKIN_CHROMA * float(np.linalg.norm(ref_chroma))
@@ -1172,7 +1174,7 @@ def _sclera_end(
     chroma = f[:, :, 0] - f[:, :, 2]
     skin_gray = float(np.median(gray[r0:r1, c0:c1]))
     skin_chroma = float(np.median(chroma[r0:r1, c0:c1]))
-    if skin_chroma <= 0:  # a grey or blue-cast photo: no colour contrast to go on
+    if skin_chroma < 10.0:  # a grey or blue-cast photo: no colour contrast to go on
         return corner
     white = (chroma < SCLERA[0] * skin_chroma) & (gray > SCLERA[1] * skin_gray)
     step = -int(sign)
