@@ -174,7 +174,7 @@ def test_smoothing_beats_exact_interpolation(
     "56 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
     "the sides and back of the head and the neck, the cheeks' depth: with the true "
     "displacement at every constrained vertex the fit still has 35 %) and, automatically, "
-    "keypoint misses (eye corners 5 % of the IOD off, the chin a few pixels); see "
+    "keypoint misses (eye corners 3.8 % of the IOD off, the chin a few pixels); see "
     "benches/bench_customize.py",
     strict=True,  # when the target is met this fails: then remove the marker
 )
