@@ -21,12 +21,12 @@ Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--oracle]``
 (``--oracle``: true keypoints only, the fit next to eq. 3 fed the true displacements at the
 same constrained vertices and components).
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.5 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.6 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          56.3 %     0.55 %              3.19 (6.69)                     0.7 s
+automatic          54.2 %     0.51 %              2.92 (6.42)                     0.6 s
 true               40.3 %     0.31 %              1.83 (5.35)                     0.5 s
 =================  =========  ==================  ==============================  ===========
 
@@ -61,6 +61,12 @@ true keypoints:
   (:func:`facers.normalize._shaded_skin`; the skin's colour had ended it 20–24 px inside the
   silhouette on seeds 1, 6, 12, 14 and 19): their fits 10–15 % closer to the truth, eq. 1's
   15–39 %; over the 20, 0.56 → 0.55 % and 3.25 → 3.19 px, the ratio 54.4 → 56.3 %.
+- The profile eye's white taken whole (its connected pixels behind the dark feature; the walk
+  along a row band lost it where its back edge runs down to a low tip): side eye corners within
+  3 px on 18 of the 20 subjects (4–6 px on 0 and 4; 3–13 px before). The lower corners then
+  put subjects 3 and 17's tall skulls (1.10–1.11 eye-to-chin distances above the outer corner)
+  beyond the front's skull bound, so the profile got its own (``SKULL_TOP_RATIO_SIDE`` 1.135:
+  synthetic 0.96–1.11, FRLL's hair 1.16–1.90): 0.55 → 0.51 %, 3.19 → 2.92 px, 56.3 → 54.2 %.
 """
 
 from __future__ import annotations

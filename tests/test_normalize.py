@@ -507,9 +507,26 @@ def test_shaded_skin_tells_shadow_from_hair() -> None:
     assert not _shaded_skin(grey, 20, 100.0, 1, 100.0, 150, 169)
 
 
-def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
-    """A dark iris, then a white wedge narrowing away from the nose and sloping down: the walk
-    ends at the wedge's tip; in a photo without the white it stays put."""
+@pytest.mark.parametrize("seed", [3, 17])
+def test_a_tall_skull_in_profile_is_skull(seed: int) -> None:
+    """Synthetic subjects 3 and 17 (no hair volume): seen from the side, measured from the outer
+    eye corner, their skull tops sit 1.10-1.11 eye-to-chin distances above it: within the
+    profile's bound, so the silhouette top is the head top (with the front's 1.1 both became
+    "anthropometric", 28-45 px off)."""
+    import facers
+    from facers.customize import subject_keypoints
+
+    sub = facers.synthetic_subject(seed, size=512)
+    truth = subject_keypoints(sub)
+    for view in ("left", "right"):
+        kp = detect_keypoints(getattr(sub, view), view)
+        assert kp.source["head_top"] == "silhouette"
+        assert abs(kp["head_top"][1] - truth[view]["head_top"][1]) < 3.0
+
+
+def test_sclera_end_is_the_tip_of_the_white() -> None:
+    """A dark iris, then a white wedge narrowing away from the nose and sloping down: the corner
+    is the wedge's tip; in a photo without the white, or without colour, it stays put."""
     from facers.normalize import _sclera_end
 
     img = np.empty((200, 300, 3), np.uint8)
@@ -523,6 +540,13 @@ def test_sclera_end_follows_a_narrowing_white_to_its_tip() -> None:
     bare[:] = (200, 150, 120)
     cv2.circle(bare, (100, 100), 12, (40, 30, 30), -1)
     assert _sclera_end(bare, (111.0, 100.0), -1.0, 200.0) == (111.0, 100.0)
+    # a white whose back edge runs nearly vertical, its tip low (as the synthetic eye in
+    # profile): the tip is found, not the end of the iris's row
+    blunt = bare.copy()
+    cv2.fillPoly(blunt, [np.array([[112, 88], [112, 112], [150, 118], [154, 110], [149, 88]])],
+                 (235, 235, 232))  # fmt: skip
+    end = _sclera_end(blunt, (111.0, 100.0), -1.0, 200.0)
+    assert abs(end[0] - 154) <= 1 and abs(end[1] - 110) <= 2, end
     grey = cv2.cvtColor(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
     assert _sclera_end(grey, (111.0, 100.0), -1.0, 200.0) == (111.0, 100.0)  # no colour: stay
 

@@ -34,14 +34,17 @@ A photo goes through four steps here, each usable on its own:
      and 90 % of the way from the silhouette top to the neck (its narrowest row); the chin
      (menton) is found walking up the contour from the neck: past the flat underside of the jaw,
      where the contour turns steep; the eye corner is the posterior end of the strongest small
-     dark feature (black-hat: lashes and iris) in the region where proportions put the eye (when
+     dark feature (black-hat: lashes and iris) in the region where proportions put the eye, or
+     of the eye's white behind it (:func:`_sclera_end`; the eye is the dark feature the white
+     follows, if one does) (when
      the two profiles' eyes disagree, :func:`normalize` looks for the higher one again about the
      other's height: a brow can be that feature, :data:`EYE_SIDE_DISAGREEMENT`); the back of head
      is the most posterior silhouette point between the skull top and the nose.
 
    **Hair is not skull.** The silhouette includes hair, so a bun, curls or volume would make the
    head too tall or too long. Anthropometric ratios bound the skull: the vertex lies at most
-   :data:`SKULL_TOP_RATIO` × (eye-to-chin distance) above the eye row, and the back of the head
+   :data:`SKULL_TOP_RATIO` × (eye-to-chin distance) above the eye row (a profile's
+   :data:`SKULL_TOP_RATIO_SIDE` above its outer eye corner), and the back of the head
    at most :data:`SKULL_DEPTH_RATIO` × (head height) behind the nose tip. Where the silhouette
    goes beyond a bound it is hair, which hides the skull: the typical proportion is used instead
    (:data:`SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`) and the keypoint's source says
@@ -111,6 +114,7 @@ __all__ = [
     "SKULL_DEPTH_RATIO",
     "SKULL_DEPTH_TYPICAL",
     "SKULL_TOP_RATIO",
+    "SKULL_TOP_RATIO_SIDE",
     "SKULL_TOP_TYPICAL",
     "VIEWS",
     "ImageTooSmallError",
@@ -162,6 +166,12 @@ SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
 #: (some hair: taking it as skull makes the fit worse, 9.7 % IOD against 7.8 %), 1.39 and 1.70 on
 #: 025 and 001 (buns): no bound separates them all.
 SKULL_TOP_RATIO = 1.1
+
+#: The same bound in a profile, from its outer eye corner (lower than the front's mean corner
+#: row, so the ratio is larger): the silhouette top sits at 0.96–1.11 eye-to-chin distances on
+#: synthetic subjects 0–19, 0.91–0.98 on FRLL 037 and 1.16–1.90 where FRLL's hair rises above
+#: the skull (005, 025, 001); the bound lies between.
+SKULL_TOP_RATIO_SIDE = 1.135
 
 #: The profiles' head tops stand in for a bounded front one only if their top-to-eye heights, in
 #: units of their eye-to-chin heights, differ by at most this fraction.
@@ -1154,46 +1164,60 @@ def _sclera_end(
 
     In profile the iris is the darkest part of the eye; where lashes do not run to the corner
     (a lower-lid-less view, light lashes, or a rendered head), the white behind the iris is
-    still eye. From ``corner`` walk away from the nose (``-sign`` along columns) through pixels
-    that are sclera-like (:data:`SCLERA`, against the median skin just behind the eye), letting
-    the row follow the white's middle (the wedge narrows to the corner), up to
-    :data:`SCLERA_REACH` × ``d``; short gaps (a lash, noise) are crossed. Returns the last white
-    pixel, or ``corner`` itself when no white follows it.
+    still eye. The sclera-like pixels (:data:`SCLERA`, against the median skin just behind the
+    eye) connected to the dark feature's end, within :data:`SCLERA_REACH` × ``d`` behind it
+    (away from the nose, ``-sign`` along columns), are the white; its most posterior column
+    is the corner, at the middle of the white's rows there. Returns ``corner`` itself when no
+    white touches it.
     """
     h, w = image.shape[:2]
     c, r = corner
     half = max(2, round(0.01 * d))
     gap = max(2, round(0.01 * d))
-    r0, r1 = max(0, int(r - 0.15 * d)), min(h, int(r + 0.15 * d) + 1)
-    ca, cb = int(c - sign * 0.05 * d), int(c - sign * 0.35 * d)
-    c0, c1 = max(0, min(ca, cb)), min(w, max(ca, cb) + 1)
-    if r1 - r0 < 3 or c1 - c0 < 3:
+    steps = int(SCLERA_REACH * d)
+    # Everything below happens behind the corner (away from the nose), within the walk's reach:
+    # work on that crop (the colour arithmetic on a whole photo cost 40 ms at 1350²).
+    reach = steps + 1
+    rows = slice(max(0, int(r) - reach - half), min(h, int(r) + reach + half + 2))
+    cols = sorted((round(c), round(c - sign * max(0.35 * d, reach))))
+    col0, col1 = max(0, cols[0] - 1), min(w, cols[1] + 2)
+    f = image[rows, col0:col1].astype(np.float32)
+    if f.size == 0:
         return corner
-    f = image.astype(np.float32)
     gray = f.mean(axis=2)
     chroma = f[:, :, 0] - f[:, :, 2]
-    skin_gray = float(np.median(gray[r0:r1, c0:c1]))
-    skin_chroma = float(np.median(chroma[r0:r1, c0:c1]))
-    if skin_chroma < 10.0:  # a grey or blue-cast photo: no colour contrast to go on
+    row0 = rows.start
+    # the skin behind the eye: 0.05-0.35 d behind the corner, 0.15 d either side of its row
+    r0, r1 = max(0, int(r - 0.15 * d) - row0), max(0, int(r + 0.15 * d) + 1 - row0)
+    ca, cb = int(c - sign * 0.05 * d) - col0, int(c - sign * 0.35 * d) - col0
+    c0, c1 = max(0, min(ca, cb)), max(ca, cb) + 1
+    skin_gray, skin_chroma = gray[r0:r1, c0:c1], chroma[r0:r1, c0:c1]
+    if skin_gray.shape[0] < 3 or skin_gray.shape[1] < 3:
         return corner
-    white = (chroma < SCLERA[0] * skin_chroma) & (gray > SCLERA[1] * skin_gray)
-    step = -int(sign)
-    x, y = round(c), float(r)
-    last, miss = corner, 0
-    for _ in range(int(SCLERA_REACH * d)):
-        x += step
-        if not 0 <= x < w:
-            break
-        lo = max(0, round(y) - half)
-        hits = np.flatnonzero(white[lo : lo + 2 * half + 1, x])
-        if len(hits):
-            y += float(np.clip(lo + hits.mean() - y, -1.0, 1.0))
-            last, miss = (float(x), y), 0
-        else:
-            miss += 1
-            if miss > gap:
-                break
-    return last
+    skin_g = float(np.median(skin_gray))
+    skin_c = float(np.median(skin_chroma))
+    if skin_c < 10.0:  # a grey or blue-cast photo: no colour contrast to go on
+        return corner
+    white = (chroma < SCLERA[0] * skin_c) & (gray > SCLERA[1] * skin_g)
+    # The white connected to the dark feature's end (within a few pixels of it): its most
+    # posterior column is the corner, at the middle of that column's white rows.
+    n, labels = cv2.connectedComponents(white.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return corner
+    cx, cy = round(c) - col0, round(r) - row0
+    near = labels[max(0, cy - gap - half) : cy + gap + half + 1, max(0, cx - gap) : cx + gap + 1]
+    ids = np.unique(near[near > 0])
+    if len(ids) == 0:
+        return corner
+    ys, xs = np.nonzero(np.isin(labels, ids))
+    depth = -sign * (xs - cx)  # how far behind the corner, away from the nose
+    keep = (depth >= 0) & (depth <= steps)
+    if not keep.any():
+        return corner
+    ys, xs, depth = ys[keep], xs[keep], depth[keep]
+    end = depth.max()
+    rows_at_end = ys[depth >= end - 1]
+    return (float(xs[depth == end][0] + col0), float(np.median(rows_at_end) + row0))
 
 
 def _detect_side(
@@ -1288,7 +1312,7 @@ def _detect_side(
     eye_row = P.points["eye_corner"][1]
     # Head top: the silhouette top, unless it is beyond the skull's bound (hair is not skull).
     cols = np.flatnonzero(mask[top])
-    bound = eye_row - SKULL_TOP_RATIO * (chin_row - eye_row)
+    bound = eye_row - SKULL_TOP_RATIO_SIDE * (chin_row - eye_row)
     if top < bound:
         # The vertex sits roughly above the ear, about half a head height behind the nose tip.
         typical = max(0.0, eye_row - SKULL_TOP_TYPICAL * (chin_row - eye_row))
