@@ -205,12 +205,13 @@ def test_report_is_json(face: Face) -> None:
     assert set(back["silhouette_constraints"]) == set(back["alignment_rms_px"]) == {
         "front", "left", "right",
     }  # fmt: skip
-    from facers.customize import SIGMA_RATIO, SMOOTHING
+    from facers.customize import SMOOTHING
+    from facers.deform import DEFAULT_SIGMA_RATIO
 
     interp = back["interpolation"]
     assert interp["smoothing"] == dict(SMOOTHING) and interp["affine"] == "none"
     assert interp["sigma"] == pytest.approx(
-        SIGMA_RATIO * np.ptp(facers.load_generic().vertices[:, 1]), rel=0.02
+        DEFAULT_SIGMA_RATIO * np.ptp(facers.load_generic().vertices[:, 1]), rel=0.02
     )
 
 

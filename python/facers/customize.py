@@ -72,8 +72,9 @@ The pipeline, as data flowing through the stages (each a module of its own):
    farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
    from facial proportions (``report["keypoints_rejected"]``).
 7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
-   σ = :data:`SIGMA_RATIO` × the head's height unless given. **Decision (``smoothing``): the
-   interpolant follows the constraints in the mean, not through each one.** Every measured
+   σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
+   **Decision (``smoothing``): the interpolant follows the constraints in the mean, not through
+   each one.** Every measured
    displacement carries error (a silhouette pixel, a detected corner, an ear match: 0.003
    model units RMS at the constraints on synthetic subjects even with true keypoints), and
    exact interpolation turns the differences between neighbouring constraints into bumps. So
@@ -148,7 +149,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ._io import atomic_outputs, output_path
-from .deform import Constraints, deform, global_transform
+from .deform import Constraints, default_sigma, deform, global_transform
 from .ears import EAR_MIN_SCORE, EarMatch, register_ear
 from .errors import FacersIOError, InputError
 from .head import Head, Jaw, MuscleSpec, load_generic
@@ -170,7 +171,6 @@ __all__ = [
     "KEYPOINT_MOVE_RATIO",
     "MAX_MOVE_RATIO",
     "PITCH_MIN_DEG",
-    "SIGMA_RATIO",
     "SMOOTHING",
     "SNAKE_LINES",
     "Face",
@@ -286,8 +286,6 @@ SNAKE_LINES: tuple[str, ...] = ()
 
 # Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
-#: σ of eq. 3 as a fraction of eq. 1's mesh height (``sigma``; module docstring, step 7).
-SIGMA_RATIO = 0.1
 #: λ of eq. 3's smoothing per constraint source (``smoothing``; module docstring, step 7).
 SMOOTHING: Mapping[str, float] = MappingProxyType(
     {"user_keypoints": 0.1, "keypoints": 1.0, "silhouettes": 1.0, "ears": 1.0, "snakes": 1.0}
@@ -1404,7 +1402,8 @@ def customize(
     head : Head, optional
         The generic head to customize (default :func:`facers.load_generic`).
     sigma : float, optional
-        σ of eq. 3 in model units (default :data:`SIGMA_RATIO` × the height of eq. 1's mesh).
+        σ of eq. 3 in model units (default :func:`facers.deform.default_sigma` of eq. 1's
+        mesh: 0.1 × its height).
     smoothing : float or mapping, optional
         λ of the smoothing interpolant (:func:`facers.deform.deform`): how much each source of
         constraints is taken as noisy, in units of the kernel's variance. A number for every
@@ -1557,7 +1556,7 @@ def customize(
                 ears_report[view]["skipped"] = why
     t_snake = time.perf_counter()
 
-    sig = (SIGMA_RATIO * float(np.ptp(v1[:, 1]))) if sigma is None else float(sigma)
+    sig = default_sigma(v1) if sigma is None else float(sigma)
 
     def interpolate(
         ids_all: NDArray[np.int64], u_all: NDArray[np.float64], n_all: NDArray[np.float64]

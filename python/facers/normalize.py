@@ -195,7 +195,7 @@ SKULL_DEPTH_TYPICAL = 1.0
 #: subjects, 0.03–0.06 IOD each way), so it is a systematic, not a per-face, correction.
 CANTHUS_SHIFT = 0.04
 
-#: Cheeks (:func:`_skin_end`): a colour distance (CIELAB, lightness weighted 0.6) beyond which a
+#: Cheeks (:func:`_skin_end`): a colour distance (CIELAB, lightness weighted 0.3) beyond which a
 #: column is not the cheek's skin, the run of such columns that ends the cheek (IOD), and how
 #: far (IOD) the silhouette's end may lie beyond the skin's and still be taken as the cheek.
 SKIN_DISTANCE = 12.0
@@ -766,21 +766,33 @@ class _Points:
         return Keypoints(self.view, dict(self.points), dict(self.source))
 
 
+def _cheek_colours(
+    lab: NDArray[np.float32], row: int, mid: float, sign: int, iod: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32], int, int] | None:
+    """The mean CIELAB colour of each column over a band of rows about ``row``, the cheek's
+    reference colour (their median 0.35-0.55 IOD from the midline towards ``sign``) and that
+    range's columns; None when the range is too narrow."""
+    h, w = lab.shape[:2]
+    half = max(1, int(0.03 * iod))
+    cols = lab[max(0, row - half) : min(h, row + half + 1)].mean(axis=0)
+    near = [round(mid + sign * f * iod) for f in (0.35, 0.55)]
+    a0, a1 = max(0, min(near)), min(w, max(near) + 1)
+    if a1 - a0 < 3:
+        return None
+    return cols, np.median(cols[a0:a1], axis=0), a0, a1
+
+
 def _shaded_skin(
     lab: NDArray[np.float32], row: int, mid: float, sign: int, iod: float, a: int, b: int
 ) -> bool:
     """Whether columns ``a``..``b`` of ``row`` are the cheek's skin in shadow: darker than the
     cheek 0.35-0.55 IOD from the midline, with its chromaticity (a*/L*, b*/L*) within
     :data:`SHADED_SKIN_CHROMA` of the cheek's."""
-    h, w = lab.shape[:2]
-    half = max(1, int(0.03 * iod))
-    cols = lab[max(0, row - half) : min(h, row + half + 1)].mean(axis=0)
-    near = [round(mid + sign * f * iod) for f in (0.35, 0.55)]
-    c0, c1 = max(0, min(near)), min(w, max(near) + 1)
-    lo, hi = max(0, min(a, b)), min(w, max(a, b) + 1)
-    if c1 - c0 < 3 or hi - lo < 1:
+    cheek = _cheek_colours(lab, row, mid, sign, iod)
+    lo, hi = max(0, min(a, b)), min(lab.shape[1], max(a, b) + 1)
+    if cheek is None or hi - lo < 1:
         return False
-    ref = np.median(cols[c0:c1], axis=0)
+    cols, ref, _, _ = cheek
     run = cols[lo:hi]
     if ref[0] <= 1.0 or float(run[:, 0].mean()) >= ref[0]:
         return False
@@ -799,19 +811,16 @@ def _skin_end(
 
     The skin reference is the median CIELAB colour of the cheek 0.35-0.55 IOD from the midline
     on a band of rows; a column is skin while its colour distance to it (lightness weighted
-    0.6, as for the eyes) stays within :data:`SKIN_DISTANCE` or 3 times the reference's own
+    :data:`SKIN_LIGHTNESS_WEIGHT`) stays within :data:`SKIN_DISTANCE` or 3 times the reference's own
     spread. The cheek ends at the first run of :data:`SKIN_RUN` IOD of non-skin columns (hair
     falling beside the face, an ear's shadow, the background), at most at ``limit`` (the
     silhouette's end)."""
-    h, w = lab.shape[:2]
-    half = max(1, int(0.03 * iod))
-    cols = lab[max(0, row - half) : min(h, row + half + 1)].mean(axis=0)
-    near = [round(mid + sign * f * iod) for f in (0.35, 0.55)]
-    a0, a1 = max(0, min(near)), min(w, max(near) + 1)
-    if a1 - a0 < 3:
+    w = lab.shape[1]
+    cheek = _cheek_colours(lab, row, mid, sign, iod)
+    if cheek is None:
         return None
+    cols, ref, a0, a1 = cheek
     weight = np.array([SKIN_LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
-    ref = np.median(cols[a0:a1], axis=0)
     dist = np.linalg.norm((cols - ref) * weight, axis=1)
     spread = float(np.median(dist[a0:a1]))
     thr = max(SKIN_DISTANCE, 3.0 * spread)
