@@ -379,6 +379,7 @@ FIT_BAD: list[tuple[str, Any, type[facers.FacersError], str]] = [
     ("smoothing", -0.1, facers.InputError, ">= 0"),
     ("smoothing", float("nan"), facers.InputError, ">= 0"),
     ("smoothing", "much", facers.InputError, "a number"),
+    ("smoothing", ["a"] * 10, facers.InputError, "a number"),
     ("smoothing", np.ones(9), facers.ShapeError, r"shape \(10,\)"),
 ]
 

@@ -74,10 +74,10 @@ The pipeline, as data flowing through the stages (each a module of its own):
 7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
    σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
    **Decision (``smoothing``): the interpolant follows the constraints in the mean, not through
-   each one.** Every measured
-   displacement carries error (a silhouette pixel, a detected corner, an ear match: 0.003
-   model units RMS at the constraints on synthetic subjects even with true keypoints), and
-   exact interpolation turns the differences between neighbouring constraints into bumps. So
+   each one.** Every measured displacement carries error (a silhouette pixel, a detected
+   corner, an ear match: 0.003 model units RMS at the constraints on synthetic subjects even
+   with true keypoints), and exact interpolation turns the differences between neighbouring
+   constraints into bumps. So
    Φ gets a diagonal λ per source (:data:`SMOOTHING`; Gaussian-process regression with the
    exponential kernel and measurement noise λ): 1 for detected keypoints, silhouettes, ears and
    snakes, 0.1 for the user's keypoints (which are then followed within a pixel or two).
@@ -284,13 +284,13 @@ PROFILE_LEVEL_MIN_DEG = 1.5
 #: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
 SNAKE_LINES: tuple[str, ...] = ()
 
-# Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
-# is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
 #: λ of eq. 3's smoothing per constraint source (``smoothing``; module docstring, step 7).
 SMOOTHING: Mapping[str, float] = MappingProxyType(
     {"user_keypoints": 0.1, "keypoints": 1.0, "silhouettes": 1.0, "ears": 1.0, "snakes": 1.0}
 )
 
+# Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
+# is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
 FRONT_LANDMARKS = {
     "head_top": "head_top",
     "chin": "chin",

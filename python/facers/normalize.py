@@ -1184,7 +1184,7 @@ def _sclera_end(
     half = max(2, round(0.01 * d))
     gap = max(2, round(0.01 * d))
     steps = int(SCLERA_REACH * d)
-    # Everything below happens behind the corner (away from the nose), within the walk's reach:
+    # Everything below happens behind the corner (away from the nose), within SCLERA_REACH:
     # work on that crop (the colour arithmetic on a whole photo cost 40 ms at 1350²).
     reach = steps + 1
     rows = slice(max(0, int(r) - reach - half), min(h, int(r) + reach + half + 2))

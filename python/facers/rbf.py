@@ -198,13 +198,12 @@ def _check_centers(c: NDArray[np.float64], sigma: float) -> None:
 
 def smoothing_diagonal(smoothing: Any, n: int, name: str = "smoothing") -> NDArray[np.float64]:
     """λ for each of ``n`` centres from a scalar or an (n,) array, checked finite and ≥ 0."""
-    lam = np.asarray(smoothing, dtype=np.float64) if np.ndim(smoothing) else None
-    if lam is None:
-        try:
-            value = float(smoothing)
-        except (TypeError, ValueError):
-            raise InputError(f"{name}: expected a number >= 0, got {smoothing!r}") from None
-        lam = np.full(n, value)
+    try:
+        lam = np.asarray(smoothing, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number >= 0 or an array of them") from None
+    if lam.ndim == 0:
+        lam = np.full(n, float(lam))
     elif lam.shape != (n,):
         raise ShapeError(f"{name}: expected a number or shape ({n},), got {shape_str(lam.shape)}")
     if not np.isfinite(lam).all() or (lam < 0).any():
