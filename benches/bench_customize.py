@@ -21,13 +21,13 @@ Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--oracle]``
 (``--oracle``: true keypoints only, the fit next to eq. 3 fed the true displacements at the
 same constrained vertices and components).
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.6 s):
+Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.2 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
 =================  =========  ==================  ==============================  ===========
-automatic          54.2 %     0.51 %              2.92 (6.42)                     0.6 s
-true               40.3 %     0.31 %              1.83 (5.35)                     0.5 s
+automatic          53.7 %     0.51 %              2.90 (6.42)                     0.6 s
+true               39.5 %     0.30 %              1.83 (5.35)                     0.5 s
 =================  =========  ==================  ==============================  ===========
 
 The ratio compares the fit with eq. 1 *on the same keypoints*, so a better keypoint can raise it:
@@ -67,6 +67,9 @@ true keypoints:
   put subjects 3 and 17's tall skulls (1.10–1.11 eye-to-chin distances above the outer corner)
   beyond the front's skull bound, so the profile got its own (``SKULL_TOP_RATIO_SIDE`` 1.135:
   synthetic 0.96–1.11, FRLL's hair 1.16–1.90): 0.55 → 0.51 %, 3.19 → 2.92 px, 56.3 → 54.2 %.
+- The profile's eye corner constrains its landmark (the outer eye corner's depth and height;
+  it only aligned the profile before): 54.2 → 53.7 % (0.51 %, 2.92 → 2.90 px) automatic,
+  40.3 → 39.5 % (0.31 → 0.30 %) true.
 """
 
 from __future__ import annotations

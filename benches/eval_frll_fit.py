@@ -14,11 +14,12 @@ Exit status 1 when a threshold is missed or a fit fails.
 Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
 
 Measured on the four FRLL subjects (both thresholds met): landmarks 4.4 % IOD (worst the mouth
-corners and chin of 037, 9–17 %), profile 1.78 % of the head height (025's right profile worst,
-3.0 %; 1.71 % with eq. 3's exact interpolation and the profile eye corner at the iris's edge,
-1.96 % before the generic head's eye opening was lowered below the pupil, 1.82 % before
-profiles pitched differently were turned to their mean); to the nearest point of the
-silhouette's outline 1.41 % (the row-wise measure counts the profile's run under the nose,
+corners and chin of 037, 9–17 %), profile 1.75 % of the head height (025's right profile worst,
+2.7 %; 1.78 % before the profile's eye corner constrained its landmark, 1.71 % with eq. 3's
+exact interpolation and the profile eye corner at the iris's edge, 1.96 % before the generic
+head's eye opening was lowered below the pupil, 1.82 % before profiles pitched differently
+were turned to their mean); to the nearest point of the
+silhouette's outline 1.35 % (the row-wise measure counts the profile's run under the nose,
 30–55 px behind the nose tip's edge on those rows). What did it,
 from 10.9 % and 3.31 %: the head pitched to the profiles' pose (4–14° here), the ears
 registered, the detected keypoints constraining their landmarks (with a 0.1 head-height bound:

@@ -99,6 +99,23 @@ def test_feature_lines_land_near_their_true_projections(
             assert err < 6.0, (view, name, err)  # measured 1.6–4.4 px at 512²
 
 
+def test_a_profile_eye_corner_places_its_landmark(
+    subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
+) -> None:
+    """The profile's eye corner constrains the outer eye corner's depth (and height): moved by
+    the user, the fitted corner follows it in that photo."""
+    moved = {view: dict(points) for view, points in keypoints.items()}
+    col, row = moved["left"]["eye_corner"]
+    moved["left"]["eye_corner"] = [col + 8.0, row]  # further back (the nose points left)
+    fit = customize(subject.front, subject.left, subject.right, keypoints=moved)
+    corner = face.landmarks["eye_outer_L"]
+    before = face.project("left", face.vertices[[corner]])[0]
+    after = fit.project("left", fit.vertices[[corner]])[0]
+    target = np.array([col + 8.0, row])
+    assert np.hypot(*(after - target)) < 0.5 * np.hypot(*(before - target))
+    assert after[0] - before[0] > 5.0
+
+
 def test_profile_snake_on_request(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any]
 ) -> None:
@@ -170,8 +187,8 @@ def test_smoothing_beats_exact_interpolation(
 
 
 @pytest.mark.xfail(
-    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 40 % with true keypoints, "
-    "54 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 39.5 % with true keypoints, "
+    "53.7 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
     "the sides and back of the head and the neck, the cheeks' depth: with the true "
     "displacement at every constrained vertex the fit still has 35 %) and, automatically, "
     "keypoint misses (eye corners 3.8 % of the IOD off, the chin a few pixels); see "

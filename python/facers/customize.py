@@ -66,11 +66,11 @@ The pipeline, as data flowing through the stages (each a module of its own):
    vertex error went from 0.72 to 0.43 of eq. 1's alone (the ears were half of what was left).
 6. Eq. 2 with the per-component rule of SPEC §1.6: the front photo gives u_x and u_y, a side
    photo u_z and u_y; u_y is averaged where both see a vertex; an unobserved component stays
-   unconstrained (NaN in :class:`facers.deform.Constraints`). The user's or the detector's
-   keypoints also constrain their landmarks the same way (``landmarks``: by default only the
-   user's keypoints), except those
-   farther than ``max_move`` from their aligned landmark (a detection gone astray) or derived
-   from facial proportions (``report["keypoints_rejected"]``).
+   unconstrained (NaN in :class:`facers.deform.Constraints`). The keypoints also constrain
+   their landmarks the same way (:func:`landmark_table`; ``landmarks``: by default the user's
+   and the detected ones; a profile's eye corner gives its outer eye corner's depth and
+   height), except those farther than ``max_move`` from their aligned landmark (a detection
+   gone astray) or derived from facial proportions (``report["keypoints_rejected"]``).
 7. Eq. 3 (:func:`facers.deform.deform`): one exponential-RBF interpolant per component,
    σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
    **Decision (``smoothing``): the interpolant follows the constraints in the mean, not through
@@ -177,6 +177,7 @@ __all__ = [
     "Projection",
     "customize",
     "generic_measures",
+    "landmark_table",
     "load",
     "overlay",
     "subject_keypoints",
@@ -308,6 +309,8 @@ SIDE_LANDMARKS = {
     "nose_tip": "nose_tip",
     "back_of_head": "back_of_head",
 }
+# A profile's ``eye_corner`` is the outer corner of the eye it shows: the subject's own side.
+SIDE_EYE = {"left": "eye_outer_L", "right": "eye_outer_R"}
 # Components of a keypoint that locate its landmark: the skull top and back of the head are the
 # silhouette's extreme row / column only (their other coordinate slides along a flat contour).
 ONLY_ROW = {"head_top"}
@@ -545,12 +548,15 @@ class Projection:
         }  # fmt: skip
 
 
+def landmark_table(view: str) -> dict[str, str]:
+    """Keypoint name → the generic head's landmark it locates, in ``view``."""
+    if view == "front":
+        return dict(FRONT_LANDMARKS)
+    return {**SIDE_LANDMARKS, "eye_corner": SIDE_EYE[view]}
+
+
 def _pairs(view: str, kp: Keypoints) -> list[tuple[str, str]]:
-    table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
-    pairs = [(k, lm) for k, lm in table.items() if k in kp.points]
-    if view != "front" and "eye_corner" in kp.points:
-        pairs.append(("eye_corner", "eye_outer_L" if view == "left" else "eye_outer_R"))
-    return pairs
+    return [(k, lm) for k, lm in landmark_table(view).items() if k in kp.points]
 
 
 def _robust_offset(values: list[float], limit: float) -> tuple[float, int]:
@@ -1072,8 +1078,7 @@ def _keypoint_rows(
     used: list[str] = []
     for view in VIEWS:
         kp = norm.normalized_keypoints[view]
-        table = FRONT_LANDMARKS if view == "front" else SIDE_LANDMARKS
-        for k, lm in table.items():
+        for k, lm in landmark_table(view).items():
             if k not in kp.points or kp.source.get(k) in ("anthropometric", "estimated"):
                 continue
             if user_only and kp.source.get(k) != "user":
@@ -1424,9 +1429,8 @@ def customize(
         their aligned landmark, or from proportions, are left out), only those the user gave
         (``"user"``), or none. On the FRLL photos (``benches/eval_frll_fit.py``) the fitted
         landmarks are then 4.4 % IOD from the hand-placed ones, against 11.2 % with
-        ``"user"``. On synthetic subjects the detected eye corners are the corners of the lid
-        opening, 0.2 IOD inside the generic head's eye-corner landmarks, so there ``"user"``
-        measured better (0.67 of eq. 1's error against 0.77, subjects 0–4 at 1024²).
+        ``"user"``; on the 20 synthetic subjects of ``benches/bench_customize.py`` (1024²,
+        automatic keypoints) 0.537 of eq. 1's error against 0.550.
     silhouettes : bool, default True
         Constrain the mesh's outline in each view by the photo's silhouette (module docstring,
         step 5b).
@@ -1721,10 +1725,8 @@ def subject_keypoints(subject: Any) -> dict[str, dict[str, list[float]]]:
     front["right_cheek"] = [float(px[sel, 0].min()), row]
     front["left_cheek"] = [float(px[sel, 0].max()), row]
     out["front"] = front
-    for view, eye in (("left", "eye_outer_L"), ("right", "eye_outer_R")):
-        side = {k: list(lp[view][lm]) for k, lm in SIDE_LANDMARKS.items()}
-        side["eye_corner"] = list(lp[view][eye])
-        out[view] = side
+    for view in ("left", "right"):
+        out[view] = {k: list(lp[view][lm]) for k, lm in landmark_table(view).items()}
     return {view: {k: [float(p[0]), float(p[1])] for k, p in d.items()} for view, d in out.items()}
 
 
