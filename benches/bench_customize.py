@@ -69,7 +69,7 @@ true keypoints:
   synthetic 0.96–1.11, FRLL's hair 1.16–1.90): 0.55 → 0.51 %, 3.19 → 2.92 px, 56.3 → 54.2 %.
 - The profile's eye corner constrains its landmark (the outer eye corner's depth and height;
   it only aligned the profile before): 54.2 → 53.7 % (0.51 %, 2.92 → 2.90 px) automatic,
-  40.3 → 39.5 % (0.31 → 0.30 %) true.
+  40.3 → 39.5 % (0.31 → 0.30 %) true; the oracle (``--oracle``) 35.3 → 34.4 %.
 """
 
 from __future__ import annotations

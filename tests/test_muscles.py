@@ -53,11 +53,19 @@ def reference_displace(
     muscles: list[facers.Muscle],
     contractions: NDArray[np.float64],
     rule: str,
+    midline: float = 0.0,
 ) -> NDArray[np.float64]:
-    """Each muscle acts on the neutral mesh; the displacements add up."""
+    """Each muscle acts on the neutral mesh; the displacements add up. With ``midline`` δ > 0 a
+    muscle off the midline is weighted by a smoothstep from 0 at x = −s·δ to 1 at s·δ."""
     v0 = vertices.astype(np.float64)
     out = v0.copy()
     for m, c in zip(muscles, contractions, strict=True):
+        side = np.sign(m.skin[0] + m.bone[0])
+        if midline > 0 and side != 0:
+            q = np.clip((side * v0[:, 0] + midline) / (2 * midline), 0.0, 1.0)
+            weight = q * q * (3 - 2 * q)
+        else:
+            weight = np.ones(len(v0))
         bone = np.array(m.bone)
         axis = np.array(m.skin) - bone
         d = v0 - bone
@@ -76,7 +84,7 @@ def reference_displace(
             v = c / 0.02
             r = np.where(dist < m.rs, 1.0, outer)
             step = d * (v * (1 - cos_mu / math.cos(omega)) * r)[:, None]
-        out += np.where(affected[:, None], step, 0.0)
+        out += np.where(affected[:, None], step * weight[:, None], 0.0)
     return out
 
 
@@ -149,6 +157,46 @@ def test_presets_match_the_reference(rule: str, name: str) -> None:
     want = reference_displace(MESH, MUSCLES, c, rule)
     np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
     assert not np.array_equal(got, MESH), "the preset should move something"
+
+
+@pytest.mark.parametrize("rule", RULES)
+@pytest.mark.parametrize("name", ["sad", "disgust"])
+def test_split_at_the_midline_matches_the_reference(rule: str, name: str) -> None:
+    c = preset(name)
+    got = facers.muscle_displace(MESH, MUSCLES, c, rule=rule, midline=0.03)
+    np.testing.assert_allclose(got, reference_displace(MESH, MUSCLES, c, rule, 0.03), atol=TOL)
+    player = facers.MusclePlayer(MESH, MUSCLES, rule=rule, midline=0.03)
+    assert player.midline == 0.03
+    np.testing.assert_allclose(player.frame(c), got, rtol=0, atol=TOL)
+    plain = facers.muscle_displace(MESH, MUSCLES, c, rule=rule)
+    far = np.abs(MESH[:, 0]) > 0.2  # beyond every zone's reach across the midline
+    np.testing.assert_array_equal(got[far], plain[far])
+    assert not np.allclose(got, plain), "the midline should change something"
+
+
+def _turned_over(head: facers.Head, v: NDArray[np.floating]) -> int:
+    t = head.triangles
+
+    def normals(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
+
+    before = normals(head.vertices.astype(np.float64))
+    return int(((normals(np.asarray(v, np.float64)) * before).sum(1) < 0).sum())
+
+
+@pytest.mark.parametrize("name", tables.PRESET_NAMES)
+def test_the_rigs_presets_turn_no_triangle_over(name: str) -> None:
+    """Split at the midline (the rig's default), no preset folds the skin over itself; without
+    it sad, angry and disgust did between the brows."""
+    head = facers.load_generic()
+    assert _turned_over(head, head.pose(name)) == 0
+    if name in ("sad", "angry", "disgust"):
+        gain = facers.expressions.GAIN[facers.expressions.DEFAULT_RULE]
+        c, _ = facers.expressions.contraction_vector(head.muscle_names, name, None)
+        plain = facers.muscle_displace(
+            head.vertices, head.muscles, c * gain, rule=facers.expressions.DEFAULT_RULE
+        )
+        assert _turned_over(head, plain) > 10
 
 
 @pytest.mark.parametrize("rule", RULES)
@@ -390,6 +438,9 @@ PLAYER = facers.MusclePlayer(MESH, MUSCLES)
         (lambda: disp(MESH, MUSCLES, [np.nan] * 18), Err.NonFiniteError, "contractions"),
         (lambda: disp(MESH, MUSCLES, ["a"] * 18), Err.DTypeError, "contractions"),
         (lambda: disp(MESH, MUSCLES, C18, rule="waters"), Err.InputError, "rule"),
+        (lambda: disp(MESH, MUSCLES, C18, midline=-0.1), Err.InputError, "midline"),
+        (lambda: disp(MESH, MUSCLES, C18, midline=np.nan), Err.InputError, "midline"),
+        (lambda: facers.MusclePlayer(MESH, MUSCLES, midline="x"), Err.InputError, "midline"),
         (lambda: disp(MESH, MUSCLES[0], C18[:1]), Err.InputError, "muscles"),
         (lambda: disp(MESH, [1, 2], C18[:2]), Err.InputError, "muscles"),
         (lambda: facers.MusclePlayer(MESH, MUSCLES, rule="Paper"), Err.InputError, "rule"),
@@ -441,6 +492,10 @@ def test_core_rechecks_its_inputs() -> None:
         core.muscle_displace(MESH, bad, C18, "paper")
     with pytest.raises(facers.InputError, match=r"^rule:"):
         core.MusclePlayer(MESH, table, "nope")
+    with pytest.raises(facers.InputError, match=r"^midline:"):
+        core.MusclePlayer(MESH, table, "paper", -1.0)
+    with pytest.raises(facers.InputError, match=r"^midline:"):
+        core.muscle_displace(MESH, table, C18, "paper", math.inf)
     with pytest.raises(facers.ShapeError, match=r"^contractions:"):
         core.muscle_displace(MESH, table, C18[:2].copy(), "paper")
     read_only = np.empty_like(MESH)

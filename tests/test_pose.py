@@ -10,6 +10,7 @@ import numpy as np
 import pygltflib
 import pytest
 from facers.expressions import DEFAULT_RULE, GAIN, PRESETS
+from facers.muscles import RIG_MIDLINE
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +55,9 @@ def test_surprise_raises_the_brows_and_opens_the_mouth(head: facers.Head) -> Non
     posed = head.pose("surprise")
     rises = [moved(head, posed, f"brow_{end}_{s}")[1] for end in ("inner", "outer") for s in "LR"]
     assert min(rises) > 0
-    assert np.mean(rises) >= 0.02 * height(head)
+    # 1.9 % (2.2 % before the muscles were split at the midline: the right Frontalis_Inner no
+    # longer lifts the left brow across it, and the other way round)
+    assert np.mean(rises) >= 0.018 * height(head)
     v = head.vertices
     gap0 = v[head.landmarks["upper_lip_mid"], 1] - v[head.landmarks["lower_lip_mid"], 1]
     gap = posed[head.landmarks["upper_lip_mid"], 1] - posed[head.landmarks["lower_lip_mid"], 1]
@@ -80,10 +83,18 @@ def test_disgust_raises_the_upper_lip(head: facers.Head) -> None:
     assert moved(head, head.pose("disgust"), "upper_lip_mid")[1] > 0.005 * height(head)
 
 
-def test_angry_pulls_the_inner_brows_together(head: facers.Head) -> None:
+def test_angry_frowns(head: facers.Head) -> None:
+    """Lateral_Corigator pulls the forehead's midline down towards the brows (measured 2.8 % of
+    the head height at y = 0.5). Table 2's angry has no muscle that pulls the inner brows
+    together: they moved 0.0006 towards each other only while the right muscles acted on the
+    left brow across the midline; split there, they move 0.0027 apart."""
     posed = head.pose("angry")
+    v = head.vertices
+    midline = np.flatnonzero((np.abs(v[:, 0]) < 1e-6) & (v[:, 2] > 0.5))
+    i = midline[np.argmin(np.abs(v[midline, 1] - 0.5))]
+    assert posed[i, 1] - v[i, 1] < -0.02 * height(head)
     left, right = moved(head, posed, "brow_inner_L"), moved(head, posed, "brow_inner_R")
-    assert left[0] < 0 < right[0]
+    assert abs(left[0]) < 0.003 * height(head) and left[0] == pytest.approx(-right[0], abs=1e-6)
 
 
 def test_poses_are_symmetric(head: facers.Head) -> None:
@@ -166,7 +177,9 @@ def test_paper_rule_is_available_with_its_gain(head: facers.Head) -> None:
     names = head.muscle_names
     c = np.array([PRESETS["sad"].contractions[n.rsplit("_", 1)[0]] for n in names])
     muscles = head.muscles
-    direct = facers.muscle_displace(head.vertices, muscles, c * GAIN["paper"], rule="paper")
+    direct = facers.muscle_displace(
+        head.vertices, muscles, c * GAIN["paper"], rule="paper", midline=RIG_MIDLINE
+    )
     np.testing.assert_allclose(posed, direct, atol=1e-6)
 
 

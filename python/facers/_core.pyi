@@ -58,9 +58,11 @@ def muscle_displace(
     muscles: NDArray[np.float64],
     contractions: NDArray[np.float64],
     rule: str,
+    midline: float = 0.0,
 ) -> NDArray[np.float32]:
     """Direct path: vertices (N, 3) float32, muscles (M, 10) float64 rows of skin, bone, rs, rf,
-    zone_deg, k; contractions (M,) float64; rule "paper" or "simpleface". Returns (N, 3)."""
+    zone_deg, k; contractions (M,) float64; rule "paper" or "simpleface"; midline δ ≥ 0 (muscles
+    off the midline hand over to their mirror across |x| < δ; 0: not split). Returns (N, 3)."""
 
 def jaw_rotate(
     vertices: NDArray[np.float32],
@@ -75,7 +77,11 @@ class MusclePlayer:
     """Precomputed unit-contraction fields; frames are sparse sums. Immutable, thread-safe."""
 
     def __new__(
-        cls, vertices: NDArray[np.float32], muscles: NDArray[np.float64], rule: str
+        cls,
+        vertices: NDArray[np.float32],
+        muscles: NDArray[np.float64],
+        rule: str,
+        midline: float = 0.0,
     ) -> MusclePlayer: ...
     def frame(self, contractions: NDArray[np.float64]) -> NDArray[np.float32]:
         """A new (N, 3) float32 frame."""

@@ -53,7 +53,7 @@ from ._validate import as_float_array
 from .errors import FacersIOError, InputError, RigError
 from .export import export_mesh, head_rig
 from .expressions import DEFAULT_RULE, GAIN, contraction_vector
-from .muscles import Muscle, MusclePlayer, jaw_rotate
+from .muscles import RIG_MIDLINE, Muscle, MusclePlayer, jaw_rotate
 from .tables import muscle_rows
 
 __all__ = [
@@ -258,10 +258,13 @@ class Head:
         )
 
     def player(self, rule: str = DEFAULT_RULE) -> MusclePlayer:
-        """The muscles' precomputed unit displacement fields for ``rule`` (built once)."""
+        """The muscles' precomputed unit displacement fields for ``rule`` (built once), split at
+        the midline (:data:`facers.muscles.RIG_MIDLINE`)."""
         with self._lock:
             if rule not in self._players:
-                self._players[rule] = MusclePlayer(self.vertices, self.muscles, rule=rule)
+                self._players[rule] = MusclePlayer(
+                    self.vertices, self.muscles, rule=rule, midline=RIG_MIDLINE
+                )
             return self._players[rule]
 
     def pose(

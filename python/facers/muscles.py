@@ -24,6 +24,17 @@ Two rules give ``B_m`` (``rule=``):
 D = ‖P − B‖, μ the angle between S − B and P − B, Ω the zone angle; a vertex is affected only if
 μ ≤ Ω and D ≤ Rf. Vertices are float32 (computed in float64 inside, rounded once).
 
+**Midline** (``midline=δ``, the rig's default :data:`RIG_MIDLINE`). A muscle's zone can reach
+across the face's midline x = 0 into its mirror's: a vertex there is then pulled by both, and
+their pulls add up to more than either (Table 2's sad Frontalis_Inner and the angry and disgust
+Lateral_Corigator folded the skin between the brows over itself: 18, 32 and 102 triangles of the
+generic head turned over). With δ > 0 a muscle off the midline (its two ends' mean x is not 0;
+Lateral_Corigator pulls from x = 0 to ±0.0024) acts on its own half, handing over to its mirror
+across |x| < δ with the weight w = q²(3 − 2q), q = clamp((s·x + δ)/(2δ), 0, 1), s the sign of
+that mean: a mirrored pair's weights sum to 1, so at the midline the pair moves skin as far as
+one muscle. It multiplies ``B_m``, so muscles stay linear. δ = 0 (the functions' default) is
+the rule as above.
+
 Table 1's numbers are used as printed; :mod:`facers.tables` records the decisions on which end
 is which, muscle 2's K (0.002) and muscle 8's direction. Zone angles are limited to
 (0°, 90°) (:data:`MAX_ZONE_DEG`).
@@ -46,6 +57,7 @@ from .tables import MuscleRow, muscle_rows
 
 __all__ = [
     "MAX_ZONE_DEG",
+    "RIG_MIDLINE",
     "RULES",
     "Muscle",
     "MusclePlayer",
@@ -61,6 +73,12 @@ RULES: tuple[str, ...] = ("paper", "simpleface")
 #: vanishes at 90°, and a zone wider than a half-space has no anatomical reading. Table 1's widest
 #: zone is 65°.
 MAX_ZONE_DEG: float = 90.0
+
+#: The midline hand-over δ a head's rig uses (:meth:`facers.Head.pose`, its player and exports),
+#: in model units (the generic head is 2.09 tall: δ is 1.4 % of that). Measured on the generic
+#: head and a fitted one: every δ from 0.01 to 0.06 leaves none of the six presets' triangles
+#: turned over (δ = 0: 0, 32, 0, 18, 0 and 102 for happy, angry, surprise, sad, fear, disgust).
+RIG_MIDLINE: float = 0.03
 
 
 def _point(value: Any, name: str) -> tuple[float, float, float]:
@@ -175,8 +193,20 @@ def _vertices(value: Any, *, finite: bool = True) -> NDArray[np.float32]:
     return as_float_array(value, "vertices", ("N", 3), np.float32, finite=finite)
 
 
+def _midline(value: Any) -> float:
+    d = as_finite(value, "midline")
+    if d < 0.0:
+        raise InputError(f"midline: must be ≥ 0 (0: muscles are not split), got {d}")
+    return d
+
+
 def muscle_displace(
-    vertices: Any, muscles: Sequence[Muscle], contractions: Any, *, rule: str = "paper"
+    vertices: Any,
+    muscles: Sequence[Muscle],
+    contractions: Any,
+    *,
+    rule: str = "paper",
+    midline: float = 0.0,
 ) -> NDArray[np.float32]:
     """Displace the neutral mesh by the muscles' contractions (direct path).
 
@@ -190,6 +220,9 @@ def muscle_displace(
         One finite contraction per muscle; 0 leaves a muscle out.
     rule : {"paper", "simpleface"}
         See :mod:`facers.muscles`.
+    midline : float, default 0
+        δ ≥ 0, model units: muscles off the midline hand over to their mirror across |x| < δ
+        (see :mod:`facers.muscles`); 0 does not split them.
 
     Returns
     -------
@@ -197,12 +230,13 @@ def muscle_displace(
         ``V0 + Σ c_m·B_m(V0)``; a new array.
     """
     rule = _rule(rule)
+    delta = _midline(midline)
     # The core checks the vertices are finite in one vectorized pass, with the same message
     # (``vertices: element i is not finite (nan)``), so that pass is not made twice here.
     v = _vertices(vertices, finite=False)
     table, _ = _muscle_table(muscles)
     c = _contractions(contractions, table.shape[0])
-    return _core.muscle_displace(v, table, c, rule)
+    return _core.muscle_displace(v, table, c, rule, delta)
 
 
 class MusclePlayer:
@@ -217,6 +251,8 @@ class MusclePlayer:
         M muscles.
     rule : {"paper", "simpleface"}
         See :mod:`facers.muscles`.
+    midline : float, default 0
+        δ ≥ 0, as :func:`muscle_displace`'s.
 
     Notes
     -----
@@ -224,17 +260,30 @@ class MusclePlayer:
     released), each with its own ``out`` buffer.
     """
 
-    def __init__(self, vertices: Any, muscles: Sequence[Muscle], *, rule: str = "paper") -> None:
+    def __init__(
+        self,
+        vertices: Any,
+        muscles: Sequence[Muscle],
+        *,
+        rule: str = "paper",
+        midline: float = 0.0,
+    ) -> None:
         self._rule = _rule(rule)
+        self._midline = _midline(midline)
         v = _vertices(vertices)
         table, names = _muscle_table(muscles)
         self._names = names
-        self._core = _core.MusclePlayer(v, table, self._rule)
+        self._core = _core.MusclePlayer(v, table, self._rule, self._midline)
 
     @property
     def rule(self) -> str:
         """The rule the fields were computed with."""
         return self._rule
+
+    @property
+    def midline(self) -> float:
+        """The midline hand-over δ the fields were computed with."""
+        return self._midline
 
     @property
     def muscle_names(self) -> tuple[str, ...]:

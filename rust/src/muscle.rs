@@ -11,6 +11,16 @@
 //! direct path [`displace`]. SimpleFace instead applies its muscles in sequence, each to the mesh
 //! the previous ones left, which is neither linear nor order-independent.
 //!
+//! **Midline.** A muscle's zone may reach across the face's midline (`x = 0`) into the zone of
+//! its mirror: then a vertex there is pulled by both, and near the midline their pulls add up to
+//! more than either (Table 2's sad Frontalis_Inner and angry/disgust Lateral_Corigator fold the
+//! skin between the brows over itself). With `midline = δ > 0` a muscle off the midline (its two
+//! ends' mean `x` is not 0) acts on its own half only, handing over to its mirror across `|x| < δ`
+//! with the weight `w = q²(3 − 2q)`, `q = clamp((s·x + δ)/(2δ), 0, 1)`, `s` the sign of that mean:
+//! the two weights sum to 1, so at the midline the pair moves skin as far as one muscle does.
+//! `δ = 0` (the default of the kernels) is the rule as SPEC §3 reads it. The weight multiplies
+//! the unit field, so muscles stay linear in their contractions.
+//!
 //! Geometry is evaluated in `f64` (vertices arrive as `f32`); the result is rounded to `f32` once.
 //!
 //! **Speed.** The direct path splits the vertices into rayon tasks of `CHUNK`, copied to
@@ -214,10 +224,14 @@ struct Prepared {
     rf2: f64,
     k: f64,
     rule: Rule,
+    /// The midline weight's `q = clamp(mid_a·x + mid_b, 0, 1)`: `s/(2δ)` and ½, or 0 and 1
+    /// (weight 1 everywhere) when the muscle is not split at the midline.
+    mid_a: f64,
+    mid_b: f64,
 }
 
 impl Prepared {
-    fn new(m: &MuscleParams, rule: Rule) -> Self {
+    fn new(m: &MuscleParams, rule: Rule, midline: f64) -> Self {
         let a = sub(m.skin, m.bone);
         let len = norm(a);
         let zone = m.zone_deg.to_radians();
@@ -229,10 +243,27 @@ impl Prepared {
             let angle = along.clamp(-1.0, 1.0).acos();
             if angle <= zone { 1.0 } else { (angle - zone).cos() }
         };
-        let zone_box = Aabb {
+        let mut zone_box = Aabb {
             lo: std::array::from_fn(|k| m.bone[k] - m.rf * cap_max(-axis[k]).max(0.0)),
             hi: std::array::from_fn(|k| m.bone[k] + m.rf * cap_max(axis[k]).max(0.0)),
         };
+        // Split at the midline: the weight is 0 beyond x = −s·δ, so the box stops there too.
+        let mean_x = m.skin[0] + m.bone[0];
+        let side = if midline > 0.0 && mean_x != 0.0 {
+            mean_x.signum()
+        } else {
+            0.0
+        };
+        let (mid_a, mid_b) = if side == 0.0 {
+            (0.0, 1.0)
+        } else {
+            (side / (2.0 * midline), 0.5)
+        };
+        if side > 0.0 {
+            zone_box.lo[0] = zone_box.lo[0].max(-midline);
+        } else if side < 0.0 {
+            zone_box.hi[0] = zone_box.hi[0].min(midline);
+        }
         Prepared {
             zone_box,
             bone: m.bone,
@@ -248,7 +279,16 @@ impl Prepared {
             rf2: m.rf * m.rf,
             k: m.k,
             rule,
+            mid_a,
+            mid_b,
         }
+    }
+
+    /// The midline weight at `x` (see the module docs): 1 for a muscle not split there.
+    #[inline(always)]
+    fn midline_weight(&self, x: f64) -> f64 {
+        let q = self.mid_a.mul_add(x, self.mid_b).clamp(0.0, 1.0);
+        q * q * 2.0f64.mul_add(-q, 3.0)
     }
 
     /// Whether `tile` may hold vertices of the zone: its box must meet the zone's box and the
@@ -301,10 +341,11 @@ impl Prepared {
         let d = sub(p, self.bone);
         let d2 = dot(d, d);
         let along = dot(d, self.axis);
-        if !self.in_zone(d2, along) {
+        let w = self.midline_weight(p[0]);
+        if !self.in_zone(d2, along) || w == 0.0 {
             return None;
         }
-        let s = self.scale(d2, along);
+        let s = self.scale(d2, along) * w;
         Some([d[0] * s, d[1] * s, d[2] * s])
     }
 
@@ -451,6 +492,18 @@ fn check_contractions(contractions: &[f64], n_muscles: usize) -> Result<()> {
     check_finite_f64("contractions", contractions)
 }
 
+/// The midline hand-over's half-width δ: finite and ≥ 0 (0: muscles are not split).
+fn check_midline(midline: f64) -> Result<()> {
+    if midline.is_finite() && midline >= 0.0 {
+        Ok(())
+    } else {
+        Err(CoreError::value(
+            "midline",
+            format!("must be a finite number ≥ 0, got {midline}"),
+        ))
+    }
+}
+
 fn validate_all(muscles: &[MuscleParams]) -> Result<()> {
     muscles.iter().enumerate().try_for_each(|(i, m)| m.validate(i))
 }
@@ -469,15 +522,17 @@ pub fn displace(
     muscles: &[MuscleParams],
     contractions: &[f64],
     rule: Rule,
+    midline: f64,
 ) -> Result<Vec<f32>> {
     check_vertices(vertices)?;
     validate_all(muscles)?;
     check_contractions(contractions, muscles.len())?;
+    check_midline(midline)?;
     let active: Vec<(Prepared, f64)> = muscles
         .iter()
         .zip(contractions)
         .filter(|&(_, &c)| c != 0.0)
-        .map(|(m, &c)| (Prepared::new(m, rule), c))
+        .map(|(m, &c)| (Prepared::new(m, rule, midline), c))
         .collect();
     if active.is_empty() {
         return Ok(vertices.to_vec());
@@ -775,6 +830,9 @@ fn tile_body(p: &[Lanes; 3], acc: &mut [Lanes; 3], touched: &mut [bool; LANES], 
         }
     }
     for j in 0..LANES {
+        s[j] *= m.midline_weight(p[0][j]);
+    }
+    for j in 0..LANES {
         // A select, not a branch; lanes outside the zone may hold any value in `s`.
         let cs = if hit[j] { c * s[j] } else { 0.0 };
         for k in 0..3 {
@@ -963,10 +1021,11 @@ pub struct Player {
 
 impl Player {
     /// Precomputes the unit fields of `muscles` on the neutral `vertices` (flat `(N, 3)`).
-    pub fn new(vertices: &[f32], muscles: &[MuscleParams], rule: Rule) -> Result<Player> {
+    pub fn new(vertices: &[f32], muscles: &[MuscleParams], rule: Rule, midline: f64) -> Result<Player> {
         check_vertices(vertices)?;
         validate_all(muscles)?;
-        let prepared: Vec<Prepared> = muscles.iter().map(|m| Prepared::new(m, rule)).collect();
+        check_midline(midline)?;
+        let prepared: Vec<Prepared> = muscles.iter().map(|m| Prepared::new(m, rule, midline)).collect();
         let n_muscles = muscles.len();
         // Per block: the entry count of each muscle, then the entries in muscle order.
         type BlockEntries = (Vec<usize>, Vec<u16>, Vec<[f32; 3]>);
@@ -1161,6 +1220,87 @@ mod tests {
         }
     }
 
+    /// Table 1's Frontalis_Inner (right side): its zone reaches across the midline.
+    fn frontalis_inner() -> MuscleParams {
+        MuscleParams {
+            skin: [-0.0727, 0.38283, 0.60029],
+            bone: [-0.06316, 0.65168, 0.6783],
+            rs: 0.01,
+            rf: 0.36,
+            zone_deg: 35.0,
+            k: 0.08,
+        }
+    }
+
+    fn mirrored(m: MuscleParams) -> MuscleParams {
+        let mut other = m;
+        other.skin[0] = -other.skin[0];
+        other.bone[0] = -other.bone[0];
+        other
+    }
+
+    #[test]
+    fn a_pair_split_at_the_midline_hands_over_with_weights_summing_to_one() {
+        let delta = 0.04;
+        let right = Prepared::new(&frontalis_inner(), Rule::SimpleFace, delta);
+        let left = Prepared::new(&mirrored(frontalis_inner()), Rule::SimpleFace, delta);
+        for i in 0..=200 {
+            let x = -0.1 + 0.2 * f64::from(i) / 200.0;
+            let (wr, wl) = (right.midline_weight(x), left.midline_weight(x));
+            assert!((wr + wl - 1.0).abs() < 1e-12, "x = {x}: {wr} + {wl}");
+            if x >= delta {
+                assert_eq!((wl, wr), (1.0, 0.0));
+            }
+            if x <= -delta {
+                assert_eq!((wl, wr), (0.0, 1.0));
+            }
+        }
+        assert_eq!(left.midline_weight(0.0), 0.5);
+        // Not split: δ = 0, or a muscle on the midline (its ends' mean x is 0). One end on it
+        // is not enough (the rig's Lateral_Corigator pulls from x = 0 towards ±0.0024).
+        let whole = Prepared::new(&frontalis_inner(), Rule::SimpleFace, 0.0);
+        let mut centre = frontalis_inner();
+        centre.skin[0] = 0.0;
+        assert_eq!(
+            Prepared::new(&centre, Rule::SimpleFace, delta).midline_weight(-0.2),
+            1.0
+        );
+        assert_eq!(
+            Prepared::new(&centre, Rule::SimpleFace, delta).midline_weight(0.2),
+            0.0
+        );
+        centre.bone[0] = 0.0;
+        let centred = Prepared::new(&centre, Rule::SimpleFace, delta);
+        for x in [-0.3, -0.01, 0.0, 0.02, 0.3] {
+            assert_eq!(whole.midline_weight(x), 1.0);
+            assert_eq!(centred.midline_weight(x), 1.0);
+        }
+        // Beyond the hand-over the muscle moves nothing; on its own side, as before.
+        let v = grid(41);
+        let split = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, delta).unwrap();
+        let plain = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, 0.0).unwrap();
+        let (mut same, mut reached) = (0, 0);
+        for ((a, s), p) in v
+            .chunks_exact(3)
+            .zip(split.chunks_exact(3))
+            .zip(plain.chunks_exact(3))
+        {
+            if f64::from(a[0]) >= delta {
+                assert_eq!(a, s);
+                reached += usize::from(a != p);
+            } else if f64::from(a[0]) <= -delta {
+                assert_eq!(s, p);
+                same += usize::from(a != p);
+            }
+        }
+        assert!(
+            same > 20 && reached > 5,
+            "{same} {reached}: the grid should reach both sides"
+        );
+        assert!(displace(&v, &[frontalis_inner()], &[0.05], Rule::Paper, -0.1).is_err());
+        assert!(Player::new(&v, &[frontalis_inner()], Rule::Paper, f64::NAN).is_err());
+    }
+
     fn grid(n: usize) -> Vec<f32> {
         let mut v = Vec::new();
         for i in 0..n {
@@ -1177,9 +1317,9 @@ mod tests {
     fn zero_contraction_is_the_identity() {
         let v = grid(40);
         for rule in [Rule::Paper, Rule::SimpleFace] {
-            let out = displace(&v, &[zygomatic(), zygomatic()], &[0.0, 0.0], rule).unwrap();
+            let out = displace(&v, &[zygomatic(), zygomatic()], &[0.0, 0.0], rule, 0.0).unwrap();
             assert_eq!(out, v);
-            let player = Player::new(&v, &[zygomatic()], rule).unwrap();
+            let player = Player::new(&v, &[zygomatic()], rule, 0.0).unwrap();
             assert_eq!(player.frame(&[0.0]).unwrap(), v);
         }
     }
@@ -1187,9 +1327,9 @@ mod tests {
     #[test]
     fn vertices_outside_the_zone_do_not_move() {
         let m = zygomatic();
-        let p = Prepared::new(&m, Rule::Paper);
+        let p = Prepared::new(&m, Rule::Paper, 0.0);
         let v = grid(60);
-        let out = displace(&v, &[m], &[0.05], Rule::SimpleFace).unwrap();
+        let out = displace(&v, &[m], &[0.05], Rule::SimpleFace, 0.0).unwrap();
         let mut moved = 0;
         for (a, b) in v.chunks_exact(3).zip(out.chunks_exact(3)) {
             let d = sub(load(a), m.bone);
@@ -1207,7 +1347,7 @@ mod tests {
     #[test]
     fn paper_rule_pulls_towards_the_bone() {
         let m = zygomatic();
-        let p = Prepared::new(&m, Rule::Paper);
+        let p = Prepared::new(&m, Rule::Paper, 0.0);
         // A point on the axis between Rs and Rf.
         let t = 0.2;
         let q = [
@@ -1229,10 +1369,16 @@ mod tests {
         other.bone[0] = -other.bone[0];
         // 1681 vertices: a full chunk, then 657 = 10 groups of 64, 2 tiles of 8 and 1 vertex.
         let v = grid(41);
-        for rule in [Rule::Paper, Rule::SimpleFace] {
+        for (rule, midline) in [
+            (Rule::Paper, 0.0),
+            (Rule::SimpleFace, 0.0),
+            (Rule::SimpleFace, 0.05),
+        ] {
             let active = [
-                (Prepared::new(&zygomatic(), rule), 0.03),
-                (Prepared::new(&other, rule), -0.02),
+                (Prepared::new(&zygomatic(), rule, midline), 0.03),
+                (Prepared::new(&other, rule, midline), -0.02),
+                (Prepared::new(&frontalis_inner(), rule, midline), 0.02),
+                (Prepared::new(&mirrored(frontalis_inner()), rule, midline), 0.03),
             ];
             let kernels = chunk_kernels();
             assert!(!kernels.is_empty());
@@ -1356,16 +1502,16 @@ mod tests {
         m.k = f64::NAN;
         assert!(m.validate(0).is_err());
         assert!(Rule::parse("waters").is_err());
-        assert!(displace(&[0.0, 0.0], &[zygomatic()], &[1.0], Rule::Paper).is_err());
-        assert!(displace(&[0.0, 0.0, f32::NAN], &[zygomatic()], &[1.0], Rule::Paper).is_err());
-        assert!(displace(&[0.0, 0.0, 0.0], &[zygomatic()], &[1.0, 2.0], Rule::Paper).is_err());
+        assert!(displace(&[0.0, 0.0], &[zygomatic()], &[1.0], Rule::Paper, 0.0).is_err());
+        assert!(displace(&[0.0, 0.0, f32::NAN], &[zygomatic()], &[1.0], Rule::Paper, 0.0).is_err());
+        assert!(displace(&[0.0, 0.0, 0.0], &[zygomatic()], &[1.0, 2.0], Rule::Paper, 0.0).is_err());
         assert!(jaw_rotate(&[0.0, 0.0, 0.0], &[1.5], [0.0; 3], 10.0).is_err());
     }
 
     #[test]
     fn unit_field_matches_a_frame_at_unit_contraction() {
         let v = grid(50);
-        let player = Player::new(&v, &[zygomatic()], Rule::Paper).unwrap();
+        let player = Player::new(&v, &[zygomatic()], Rule::Paper, 0.0).unwrap();
         let field = player.unit_field(0).unwrap();
         let frame = player.frame(&[1.0]).unwrap();
         for ((f, b), u) in frame.iter().zip(&v).zip(&field) {
@@ -1377,16 +1523,15 @@ mod tests {
 
     proptest! {
         #[test]
-        fn playback_equals_the_direct_path(c0 in -2.0f64..2.0, c1 in -2.0f64..2.0, simple in any::<bool>()) {
+        fn playback_equals_the_direct_path(c0 in -2.0f64..2.0, c1 in -2.0f64..2.0, simple in any::<bool>(),
+                                           midline in prop_oneof![Just(0.0), 0.001f64..0.1]) {
             let rule = if simple { Rule::SimpleFace } else { Rule::Paper };
-            let mut other = zygomatic();
-            other.skin[0] = -other.skin[0];
-            other.bone[0] = -other.bone[0];
-            let muscles = [zygomatic(), other];
+            let muscles = [zygomatic(), mirrored(zygomatic()), frontalis_inner(), mirrored(frontalis_inner())];
+            let c = [c0 * 0.02, c1 * 0.02, c1 * 0.01, c0 * 0.03];
             let v = grid(30);
-            let direct = displace(&v, &muscles, &[c0 * 0.02, c1 * 0.02], rule).unwrap();
-            let player = Player::new(&v, &muscles, rule).unwrap();
-            let played = player.frame(&[c0 * 0.02, c1 * 0.02]).unwrap();
+            let direct = displace(&v, &muscles, &c, rule, midline).unwrap();
+            let player = Player::new(&v, &muscles, rule, midline).unwrap();
+            let played = player.frame(&c).unwrap();
             for (a, b) in direct.iter().zip(&played) {
                 prop_assert!((a - b).abs() < 1e-6);
             }

@@ -30,21 +30,23 @@ fn to_array(py: Python<'_>, flat: Vec<f32>) -> PyResult<Bound<'_, PyArray2<f32>>
     Ok(array.into_pyarray(py))
 }
 
-/// `muscle_displace(vertices, muscles, contractions, rule)`: the direct path.
+/// `muscle_displace(vertices, muscles, contractions, rule, midline=0.0)`: the direct path.
 #[pyfunction]
+#[pyo3(signature = (vertices, muscles, contractions, rule, midline = 0.0))]
 fn muscle_displace<'py>(
     py: Python<'py>,
     vertices: PyReadonlyArray2<'py, f32>,
     muscles: PyReadonlyArray2<'py, f64>,
     contractions: PyReadonlyArray1<'py, f64>,
     rule: &str,
+    midline: f64,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let rule = Rule::parse(rule).into_py_result(py)?;
     let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
     let m = muscles_vec(&muscles).into_py_result(py)?;
     let (c, _) = slice("contractions", &contractions, &[None], "(M,)").into_py_result(py)?;
     let out = py
-        .detach(|| muscle::displace(v, &m, c, rule))
+        .detach(|| muscle::displace(v, &m, c, rule, midline))
         .into_py_result(py)?;
     to_array(py, out)
 }
@@ -77,16 +79,20 @@ struct PyMusclePlayer {
 #[pymethods]
 impl PyMusclePlayer {
     #[new]
+    #[pyo3(signature = (vertices, muscles, rule, midline = 0.0))]
     fn new(
         py: Python<'_>,
         vertices: PyReadonlyArray2<'_, f32>,
         muscles: PyReadonlyArray2<'_, f64>,
         rule: &str,
+        midline: f64,
     ) -> PyResult<Self> {
         let rule = Rule::parse(rule).into_py_result(py)?;
         let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
         let m = muscles_vec(&muscles).into_py_result(py)?;
-        let inner = py.detach(|| Player::new(v, &m, rule)).into_py_result(py)?;
+        let inner = py
+            .detach(|| Player::new(v, &m, rule, midline))
+            .into_py_result(py)?;
         Ok(PyMusclePlayer { inner })
     }
 
