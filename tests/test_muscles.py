@@ -174,6 +174,28 @@ def test_split_at_the_midline_matches_the_reference(rule: str, name: str) -> Non
     assert not np.allclose(got, plain), "the midline should change something"
 
 
+def test_a_muscles_side_is_its_names() -> None:
+    """On a fitted face both ends of Lateral_Corigator_L can land at x < 0: its name still puts
+    it on the left, so the pair does not pile onto one half."""
+    head = facers.load_generic()
+    v = head.vertices
+    right, left = (m for m in head.muscles if m.name.startswith("Lateral_Corigator"))
+    shift = lambda p: (p[0] - 0.004, p[1], p[2])  # noqa: E731
+    left = dataclasses.replace(left, skin=shift(left.skin), bone=shift(left.bone))
+    assert left.name == "Lateral_Corigator_L" and left.skin[0] + left.bone[0] < 0
+    pair, c = [right, left], np.array([1.0, 1.0])
+    by_name = facers.muscle_displace(v, pair, c, rule="simpleface", midline=0.03)
+    given = facers.muscle_displace(v, pair, c, rule="simpleface", midline=0.03, sides=[-1, 1])
+    np.testing.assert_array_equal(by_name, given)
+    one_side = facers.muscle_displace(v, pair, c, rule="simpleface", midline=0.03, sides=[-1, -1])
+    moved = np.abs(by_name - v).max(axis=1) > 1e-6
+    assert (v[moved, 0] > 0.03).any() and (v[moved, 0] < -0.03).any()  # both halves
+    piled = np.abs(one_side - v).max(axis=1) > 1e-6
+    assert not (v[piled, 0] > 0.03).any()  # what the geometry alone would have done
+    player = facers.MusclePlayer(v, pair, rule="simpleface", midline=0.03)
+    np.testing.assert_allclose(player.frame(c), by_name, rtol=0, atol=1e-6)
+
+
 def _turned_over(head: facers.Head, v: NDArray[np.floating]) -> int:
     t = head.triangles
 
@@ -441,6 +463,8 @@ PLAYER = facers.MusclePlayer(MESH, MUSCLES)
         (lambda: disp(MESH, MUSCLES, C18, midline=-0.1), Err.InputError, "midline"),
         (lambda: disp(MESH, MUSCLES, C18, midline=np.nan), Err.InputError, "midline"),
         (lambda: facers.MusclePlayer(MESH, MUSCLES, midline="x"), Err.InputError, "midline"),
+        (lambda: disp(MESH, MUSCLES, C18, midline=0.1, sides=[0.5] * 18), Err.InputError, "sides"),
+        (lambda: disp(MESH, MUSCLES, C18, midline=0.1, sides=[1] * 17), Err.ShapeError, "sides"),
         (lambda: disp(MESH, MUSCLES[0], C18[:1]), Err.InputError, "muscles"),
         (lambda: disp(MESH, [1, 2], C18[:2]), Err.InputError, "muscles"),
         (lambda: facers.MusclePlayer(MESH, MUSCLES, rule="Paper"), Err.InputError, "rule"),
@@ -496,6 +520,10 @@ def test_core_rechecks_its_inputs() -> None:
         core.MusclePlayer(MESH, table, "paper", -1.0)
     with pytest.raises(facers.InputError, match=r"^midline:"):
         core.muscle_displace(MESH, table, C18, "paper", math.inf)
+    with pytest.raises(facers.InputError, match=r"^sides:"):
+        core.muscle_displace(MESH, table, C18, "paper", 0.1, np.full(18, 2.0))
+    with pytest.raises(facers.InputError, match=r"^sides:"):
+        core.MusclePlayer(MESH, table, "paper", 0.1, np.ones(3))
     with pytest.raises(facers.ShapeError, match=r"^contractions:"):
         core.muscle_displace(MESH, table, C18[:2].copy(), "paper")
     read_only = np.empty_like(MESH)

@@ -59,10 +59,12 @@ def muscle_displace(
     contractions: NDArray[np.float64],
     rule: str,
     midline: float = 0.0,
+    sides: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float32]:
     """Direct path: vertices (N, 3) float32, muscles (M, 10) float64 rows of skin, bone, rs, rf,
     zone_deg, k; contractions (M,) float64; rule "paper" or "simpleface"; midline δ ≥ 0 (muscles
-    off the midline hand over to their mirror across |x| < δ; 0: not split). Returns (N, 3)."""
+    hand over to their mirror across |x| < δ; 0: not split); sides (M,) of -1, 0, 1 (None: the
+    sign of each muscle's ends' mean x). Returns (N, 3)."""
 
 def jaw_rotate(
     vertices: NDArray[np.float32],
@@ -82,6 +84,7 @@ class MusclePlayer:
         muscles: NDArray[np.float64],
         rule: str,
         midline: float = 0.0,
+        sides: NDArray[np.float64] | None = None,
     ) -> MusclePlayer: ...
     def frame(self, contractions: NDArray[np.float64]) -> NDArray[np.float32]:
         """A new (N, 3) float32 frame."""

@@ -28,12 +28,14 @@ D = ‖P − B‖, μ the angle between S − B and P − B, Ω the zone angle; 
 across the face's midline x = 0 into its mirror's: a vertex there is then pulled by both, and
 their pulls add up to more than either (Table 2's sad Frontalis_Inner and the angry and disgust
 Lateral_Corigator folded the skin between the brows over itself: 18, 32 and 102 triangles of the
-generic head turned over). With δ > 0 a muscle off the midline (its two ends' mean x is not 0;
-Lateral_Corigator pulls from x = 0 to ±0.0024) acts on its own half, handing over to its mirror
-across |x| < δ with the weight w = q²(3 − 2q), q = clamp((s·x + δ)/(2δ), 0, 1), s the sign of
-that mean: a mirrored pair's weights sum to 1, so at the midline the pair moves skin as far as
-one muscle. It multiplies ``B_m``, so muscles stay linear. δ = 0 (the functions' default) is
-the rule as above.
+generic head turned over). With δ > 0 a muscle of side s = ±1 acts on its own half, handing
+over to its mirror across |x| < δ with the weight w = q²(3 − 2q), q = clamp((s·x + δ)/(2δ), 0,
+1): a mirrored pair's weights sum to 1, so at the midline the pair moves skin as far as one
+muscle. A muscle's side is its name's (``_L``: +1, ``_R``: −1), else the sign of its two ends'
+mean x (0: on the midline, not split), unless ``sides=`` gives it: by name, because on a fitted
+face Lateral_Corigator's ends (x = 0 and ±0.0024 on the generic head) can both land on one side
+of x = 0. It multiplies ``B_m``, so muscles stay linear. δ = 0 (the functions' default) is the
+rule as above.
 
 Table 1's numbers are used as printed; :mod:`facers.tables` records the decisions on which end
 is which, muscle 2's K (0.002) and muscle 8's direction. Zone angles are limited to
@@ -75,9 +77,11 @@ RULES: tuple[str, ...] = ("paper", "simpleface")
 MAX_ZONE_DEG: float = 90.0
 
 #: The midline hand-over δ a head's rig uses (:meth:`facers.Head.pose`, its player and exports),
-#: in model units (the generic head is 2.09 tall: δ is 1.4 % of that). Measured on the generic
-#: head and a fitted one: every δ from 0.01 to 0.06 leaves none of the six presets' triangles
-#: turned over (δ = 0: 0, 32, 0, 18, 0 and 102 for happy, angry, surprise, sad, fear, disgust).
+#: in model units (the generic head is 2.09 tall: δ is 1.4 % of that). Measured: every δ from
+#: 0.02 to 0.06 leaves none of the six presets' triangles turned over on the generic head and on
+#: the demo's first subject (δ = 0: 0, 32, 0, 18, 0 and 102 for happy, angry, surprise, sad,
+#: fear, disgust on the generic head; 0.01 left 2 in disgust on the subject), and 0.03 none on
+#: the four FRLL fits (δ = 0: 28–37 in angry, 10–19 in sad, 93–111 in disgust).
 RIG_MIDLINE: float = 0.03
 
 
@@ -200,6 +204,19 @@ def _midline(value: Any) -> float:
     return d
 
 
+def _sides(value: Any, table: NDArray[np.float64], names: tuple[str, ...]) -> NDArray[np.float64]:
+    """(M,) float64 of −1, 0, 1: given, else by name (``_L`` +1, ``_R`` −1), else by the sign
+    of the muscle's ends' mean x."""
+    if value is not None:
+        out = as_float_array(value, "sides", (len(names),), np.float64)
+        if not np.isin(out, (-1.0, 0.0, 1.0)).all():
+            raise InputError(f"sides: every side must be -1, 0 or 1, got {out.tolist()}")
+        return out
+    by_geometry = np.sign(table[:, 0] + table[:, 3])
+    by_name = [1.0 if n.endswith("_L") else -1.0 if n.endswith("_R") else None for n in names]
+    return np.array([g if s is None else s for s, g in zip(by_name, by_geometry, strict=True)])
+
+
 def muscle_displace(
     vertices: Any,
     muscles: Sequence[Muscle],
@@ -207,6 +224,7 @@ def muscle_displace(
     *,
     rule: str = "paper",
     midline: float = 0.0,
+    sides: Any = None,
 ) -> NDArray[np.float32]:
     """Displace the neutral mesh by the muscles' contractions (direct path).
 
@@ -223,6 +241,9 @@ def muscle_displace(
     midline : float, default 0
         δ ≥ 0, model units: muscles off the midline hand over to their mirror across |x| < δ
         (see :mod:`facers.muscles`); 0 does not split them.
+    sides : (M,) of −1, 0, 1, optional
+        Each muscle's side for ``midline`` (+1 acts on x > 0); default: by name (``_L`` +1,
+        ``_R`` −1), else the sign of the muscle's ends' mean x.
 
     Returns
     -------
@@ -234,9 +255,9 @@ def muscle_displace(
     # The core checks the vertices are finite in one vectorized pass, with the same message
     # (``vertices: element i is not finite (nan)``), so that pass is not made twice here.
     v = _vertices(vertices, finite=False)
-    table, _ = _muscle_table(muscles)
+    table, names = _muscle_table(muscles)
     c = _contractions(contractions, table.shape[0])
-    return _core.muscle_displace(v, table, c, rule, delta)
+    return _core.muscle_displace(v, table, c, rule, delta, _sides(sides, table, names))
 
 
 class MusclePlayer:
@@ -253,6 +274,8 @@ class MusclePlayer:
         See :mod:`facers.muscles`.
     midline : float, default 0
         δ ≥ 0, as :func:`muscle_displace`'s.
+    sides : (M,) of −1, 0, 1, optional
+        As :func:`muscle_displace`'s.
 
     Notes
     -----
@@ -267,13 +290,15 @@ class MusclePlayer:
         *,
         rule: str = "paper",
         midline: float = 0.0,
+        sides: Any = None,
     ) -> None:
         self._rule = _rule(rule)
         self._midline = _midline(midline)
         v = _vertices(vertices)
         table, names = _muscle_table(muscles)
         self._names = names
-        self._core = _core.MusclePlayer(v, table, self._rule, self._midline)
+        side = _sides(sides, table, names)
+        self._core = _core.MusclePlayer(v, table, self._rule, self._midline, side)
 
     @property
     def rule(self) -> str:

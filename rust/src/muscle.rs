@@ -14,9 +14,10 @@
 //! **Midline.** A muscle's zone may reach across the face's midline (`x = 0`) into the zone of
 //! its mirror: then a vertex there is pulled by both, and near the midline their pulls add up to
 //! more than either (Table 2's sad Frontalis_Inner and angry/disgust Lateral_Corigator fold the
-//! skin between the brows over itself). With `midline = δ > 0` a muscle off the midline (its two
-//! ends' mean `x` is not 0) acts on its own half only, handing over to its mirror across `|x| < δ`
-//! with the weight `w = q²(3 − 2q)`, `q = clamp((s·x + δ)/(2δ), 0, 1)`, `s` the sign of that mean:
+//! skin between the brows over itself). With `midline = δ > 0` a muscle of side `s` = ±1 (given
+//! per muscle, or else the sign of its two ends' mean `x`; 0: on the midline, not split) acts on
+//! its own half only, handing over to its mirror across `|x| < δ` with the weight
+//! `w = q²(3 − 2q)`, `q = clamp((s·x + δ)/(2δ), 0, 1)`:
 //! the two weights sum to 1, so at the midline the pair moves skin as far as one muscle does.
 //! `δ = 0` (the default of the kernels) is the rule as SPEC §3 reads it. The weight multiplies
 //! the unit field, so muscles stay linear in their contractions.
@@ -231,7 +232,7 @@ struct Prepared {
 }
 
 impl Prepared {
-    fn new(m: &MuscleParams, rule: Rule, midline: f64) -> Self {
+    fn new(m: &MuscleParams, rule: Rule, midline: f64, side: Option<f64>) -> Self {
         let a = sub(m.skin, m.bone);
         let len = norm(a);
         let zone = m.zone_deg.to_radians();
@@ -249,10 +250,11 @@ impl Prepared {
         };
         // Split at the midline: the weight is 0 beyond x = −s·δ, so the box stops there too.
         let mean_x = m.skin[0] + m.bone[0];
-        let side = if midline > 0.0 && mean_x != 0.0 {
-            mean_x.signum()
-        } else {
-            0.0
+        let side = match side {
+            _ if midline <= 0.0 => 0.0,
+            Some(s) => s,
+            None if mean_x != 0.0 => mean_x.signum(),
+            None => 0.0,
         };
         let (mid_a, mid_b) = if side == 0.0 {
             (0.0, 1.0)
@@ -492,16 +494,28 @@ fn check_contractions(contractions: &[f64], n_muscles: usize) -> Result<()> {
     check_finite_f64("contractions", contractions)
 }
 
-/// The midline hand-over's half-width δ: finite and ≥ 0 (0: muscles are not split).
-fn check_midline(midline: f64) -> Result<()> {
-    if midline.is_finite() && midline >= 0.0 {
-        Ok(())
-    } else {
-        Err(CoreError::value(
+/// The midline hand-over's half-width δ: finite and ≥ 0 (0: muscles are not split); `sides`:
+/// empty (each muscle's side from its geometry) or one of −1, 0, 1 per muscle.
+fn check_midline(midline: f64, sides: &[f64], n_muscles: usize) -> Result<()> {
+    if !(midline.is_finite() && midline >= 0.0) {
+        return Err(CoreError::value(
             "midline",
             format!("must be a finite number ≥ 0, got {midline}"),
-        ))
+        ));
     }
+    if !sides.is_empty() && sides.len() != n_muscles {
+        return Err(CoreError::value(
+            "sides",
+            format!("expected one side per muscle ({n_muscles}), got {}", sides.len()),
+        ));
+    }
+    if let Some(i) = sides.iter().position(|&s| !(s == -1.0 || s == 0.0 || s == 1.0)) {
+        return Err(CoreError::value(
+            "sides",
+            format!("element {i} must be -1, 0 or 1, got {}", sides[i]),
+        ));
+    }
+    Ok(())
 }
 
 fn validate_all(muscles: &[MuscleParams]) -> Result<()> {
@@ -523,16 +537,18 @@ pub fn displace(
     contractions: &[f64],
     rule: Rule,
     midline: f64,
+    sides: &[f64],
 ) -> Result<Vec<f32>> {
     check_vertices(vertices)?;
     validate_all(muscles)?;
     check_contractions(contractions, muscles.len())?;
-    check_midline(midline)?;
+    check_midline(midline, sides, muscles.len())?;
     let active: Vec<(Prepared, f64)> = muscles
         .iter()
+        .enumerate()
         .zip(contractions)
         .filter(|&(_, &c)| c != 0.0)
-        .map(|(m, &c)| (Prepared::new(m, rule, midline), c))
+        .map(|((i, m), &c)| (Prepared::new(m, rule, midline, sides.get(i).copied()), c))
         .collect();
     if active.is_empty() {
         return Ok(vertices.to_vec());
@@ -1021,11 +1037,21 @@ pub struct Player {
 
 impl Player {
     /// Precomputes the unit fields of `muscles` on the neutral `vertices` (flat `(N, 3)`).
-    pub fn new(vertices: &[f32], muscles: &[MuscleParams], rule: Rule, midline: f64) -> Result<Player> {
+    pub fn new(
+        vertices: &[f32],
+        muscles: &[MuscleParams],
+        rule: Rule,
+        midline: f64,
+        sides: &[f64],
+    ) -> Result<Player> {
         check_vertices(vertices)?;
         validate_all(muscles)?;
-        check_midline(midline)?;
-        let prepared: Vec<Prepared> = muscles.iter().map(|m| Prepared::new(m, rule, midline)).collect();
+        check_midline(midline, sides, muscles.len())?;
+        let prepared: Vec<Prepared> = muscles
+            .iter()
+            .enumerate()
+            .map(|(i, m)| Prepared::new(m, rule, midline, sides.get(i).copied()))
+            .collect();
         let n_muscles = muscles.len();
         // Per block: the entry count of each muscle, then the entries in muscle order.
         type BlockEntries = (Vec<usize>, Vec<u16>, Vec<[f32; 3]>);
@@ -1242,8 +1268,8 @@ mod tests {
     #[test]
     fn a_pair_split_at_the_midline_hands_over_with_weights_summing_to_one() {
         let delta = 0.04;
-        let right = Prepared::new(&frontalis_inner(), Rule::SimpleFace, delta);
-        let left = Prepared::new(&mirrored(frontalis_inner()), Rule::SimpleFace, delta);
+        let right = Prepared::new(&frontalis_inner(), Rule::SimpleFace, delta, None);
+        let left = Prepared::new(&mirrored(frontalis_inner()), Rule::SimpleFace, delta, None);
         for i in 0..=200 {
             let x = -0.1 + 0.2 * f64::from(i) / 200.0;
             let (wr, wl) = (right.midline_weight(x), left.midline_weight(x));
@@ -1258,27 +1284,27 @@ mod tests {
         assert_eq!(left.midline_weight(0.0), 0.5);
         // Not split: δ = 0, or a muscle on the midline (its ends' mean x is 0). One end on it
         // is not enough (the rig's Lateral_Corigator pulls from x = 0 towards ±0.0024).
-        let whole = Prepared::new(&frontalis_inner(), Rule::SimpleFace, 0.0);
+        let whole = Prepared::new(&frontalis_inner(), Rule::SimpleFace, 0.0, None);
         let mut centre = frontalis_inner();
         centre.skin[0] = 0.0;
         assert_eq!(
-            Prepared::new(&centre, Rule::SimpleFace, delta).midline_weight(-0.2),
+            Prepared::new(&centre, Rule::SimpleFace, delta, None).midline_weight(-0.2),
             1.0
         );
         assert_eq!(
-            Prepared::new(&centre, Rule::SimpleFace, delta).midline_weight(0.2),
+            Prepared::new(&centre, Rule::SimpleFace, delta, None).midline_weight(0.2),
             0.0
         );
         centre.bone[0] = 0.0;
-        let centred = Prepared::new(&centre, Rule::SimpleFace, delta);
+        let centred = Prepared::new(&centre, Rule::SimpleFace, delta, None);
         for x in [-0.3, -0.01, 0.0, 0.02, 0.3] {
             assert_eq!(whole.midline_weight(x), 1.0);
             assert_eq!(centred.midline_weight(x), 1.0);
         }
         // Beyond the hand-over the muscle moves nothing; on its own side, as before.
         let v = grid(41);
-        let split = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, delta).unwrap();
-        let plain = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, 0.0).unwrap();
+        let split = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, delta, &[]).unwrap();
+        let plain = displace(&v, &[frontalis_inner()], &[0.05], Rule::SimpleFace, 0.0, &[]).unwrap();
         let (mut same, mut reached) = (0, 0);
         for ((a, s), p) in v
             .chunks_exact(3)
@@ -1297,8 +1323,19 @@ mod tests {
             same > 20 && reached > 5,
             "{same} {reached}: the grid should reach both sides"
         );
-        assert!(displace(&v, &[frontalis_inner()], &[0.05], Rule::Paper, -0.1).is_err());
-        assert!(Player::new(&v, &[frontalis_inner()], Rule::Paper, f64::NAN).is_err());
+        // A side given overrides the geometry's (a fitted face's near-midline muscle may have
+        // its ends' mean x on the wrong side of 0).
+        let forced = Prepared::new(&frontalis_inner(), Rule::SimpleFace, delta, Some(1.0));
+        assert_eq!(
+            (forced.midline_weight(-0.2), forced.midline_weight(0.2)),
+            (0.0, 1.0)
+        );
+        let one = [frontalis_inner()];
+        assert!(displace(&v, &one, &[0.05], Rule::Paper, delta, &[1.0, -1.0]).is_err());
+        assert!(displace(&v, &one, &[0.05], Rule::Paper, delta, &[0.5]).is_err());
+        assert!(Player::new(&v, &one, Rule::Paper, delta, &[f64::NAN]).is_err());
+        assert!(displace(&v, &[frontalis_inner()], &[0.05], Rule::Paper, -0.1, &[]).is_err());
+        assert!(Player::new(&v, &[frontalis_inner()], Rule::Paper, f64::NAN, &[]).is_err());
     }
 
     fn grid(n: usize) -> Vec<f32> {
@@ -1317,9 +1354,9 @@ mod tests {
     fn zero_contraction_is_the_identity() {
         let v = grid(40);
         for rule in [Rule::Paper, Rule::SimpleFace] {
-            let out = displace(&v, &[zygomatic(), zygomatic()], &[0.0, 0.0], rule, 0.0).unwrap();
+            let out = displace(&v, &[zygomatic(), zygomatic()], &[0.0, 0.0], rule, 0.0, &[]).unwrap();
             assert_eq!(out, v);
-            let player = Player::new(&v, &[zygomatic()], rule, 0.0).unwrap();
+            let player = Player::new(&v, &[zygomatic()], rule, 0.0, &[]).unwrap();
             assert_eq!(player.frame(&[0.0]).unwrap(), v);
         }
     }
@@ -1327,9 +1364,9 @@ mod tests {
     #[test]
     fn vertices_outside_the_zone_do_not_move() {
         let m = zygomatic();
-        let p = Prepared::new(&m, Rule::Paper, 0.0);
+        let p = Prepared::new(&m, Rule::Paper, 0.0, None);
         let v = grid(60);
-        let out = displace(&v, &[m], &[0.05], Rule::SimpleFace, 0.0).unwrap();
+        let out = displace(&v, &[m], &[0.05], Rule::SimpleFace, 0.0, &[]).unwrap();
         let mut moved = 0;
         for (a, b) in v.chunks_exact(3).zip(out.chunks_exact(3)) {
             let d = sub(load(a), m.bone);
@@ -1347,7 +1384,7 @@ mod tests {
     #[test]
     fn paper_rule_pulls_towards_the_bone() {
         let m = zygomatic();
-        let p = Prepared::new(&m, Rule::Paper, 0.0);
+        let p = Prepared::new(&m, Rule::Paper, 0.0, None);
         // A point on the axis between Rs and Rf.
         let t = 0.2;
         let q = [
@@ -1375,10 +1412,13 @@ mod tests {
             (Rule::SimpleFace, 0.05),
         ] {
             let active = [
-                (Prepared::new(&zygomatic(), rule, midline), 0.03),
-                (Prepared::new(&other, rule, midline), -0.02),
-                (Prepared::new(&frontalis_inner(), rule, midline), 0.02),
-                (Prepared::new(&mirrored(frontalis_inner()), rule, midline), 0.03),
+                (Prepared::new(&zygomatic(), rule, midline, None), 0.03),
+                (Prepared::new(&other, rule, midline, None), -0.02),
+                (Prepared::new(&frontalis_inner(), rule, midline, None), 0.02),
+                (
+                    Prepared::new(&mirrored(frontalis_inner()), rule, midline, None),
+                    0.03,
+                ),
             ];
             let kernels = chunk_kernels();
             assert!(!kernels.is_empty());
@@ -1502,16 +1542,36 @@ mod tests {
         m.k = f64::NAN;
         assert!(m.validate(0).is_err());
         assert!(Rule::parse("waters").is_err());
-        assert!(displace(&[0.0, 0.0], &[zygomatic()], &[1.0], Rule::Paper, 0.0).is_err());
-        assert!(displace(&[0.0, 0.0, f32::NAN], &[zygomatic()], &[1.0], Rule::Paper, 0.0).is_err());
-        assert!(displace(&[0.0, 0.0, 0.0], &[zygomatic()], &[1.0, 2.0], Rule::Paper, 0.0).is_err());
+        assert!(displace(&[0.0, 0.0], &[zygomatic()], &[1.0], Rule::Paper, 0.0, &[]).is_err());
+        assert!(
+            displace(
+                &[0.0, 0.0, f32::NAN],
+                &[zygomatic()],
+                &[1.0],
+                Rule::Paper,
+                0.0,
+                &[]
+            )
+            .is_err()
+        );
+        assert!(
+            displace(
+                &[0.0, 0.0, 0.0],
+                &[zygomatic()],
+                &[1.0, 2.0],
+                Rule::Paper,
+                0.0,
+                &[]
+            )
+            .is_err()
+        );
         assert!(jaw_rotate(&[0.0, 0.0, 0.0], &[1.5], [0.0; 3], 10.0).is_err());
     }
 
     #[test]
     fn unit_field_matches_a_frame_at_unit_contraction() {
         let v = grid(50);
-        let player = Player::new(&v, &[zygomatic()], Rule::Paper, 0.0).unwrap();
+        let player = Player::new(&v, &[zygomatic()], Rule::Paper, 0.0, &[]).unwrap();
         let field = player.unit_field(0).unwrap();
         let frame = player.frame(&[1.0]).unwrap();
         for ((f, b), u) in frame.iter().zip(&v).zip(&field) {
@@ -1529,8 +1589,8 @@ mod tests {
             let muscles = [zygomatic(), mirrored(zygomatic()), frontalis_inner(), mirrored(frontalis_inner())];
             let c = [c0 * 0.02, c1 * 0.02, c1 * 0.01, c0 * 0.03];
             let v = grid(30);
-            let direct = displace(&v, &muscles, &c, rule, midline).unwrap();
-            let player = Player::new(&v, &muscles, rule, midline).unwrap();
+            let direct = displace(&v, &muscles, &c, rule, midline, &[]).unwrap();
+            let player = Player::new(&v, &muscles, rule, midline, &[]).unwrap();
             let played = player.frame(&c).unwrap();
             for (a, b) in direct.iter().zip(&played) {
                 prop_assert!((a - b).abs() < 1e-6);

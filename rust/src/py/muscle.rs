@@ -30,9 +30,18 @@ fn to_array(py: Python<'_>, flat: Vec<f32>) -> PyResult<Bound<'_, PyArray2<f32>>
     Ok(array.into_pyarray(py))
 }
 
-/// `muscle_displace(vertices, muscles, contractions, rule, midline=0.0)`: the direct path.
+/// The muscles' sides for the midline split: `None` (from their geometry) or `(M,)` of −1, 0, 1.
+fn sides_vec(sides: Option<&PyReadonlyArray1<'_, f64>>) -> Result<Vec<f64>, CoreError> {
+    match sides {
+        None => Ok(Vec::new()),
+        Some(s) => Ok(slice("sides", s, &[None], "(M,)")?.0.to_vec()),
+    }
+}
+
+/// `muscle_displace(vertices, muscles, contractions, rule, midline=0.0, sides=None)`: the direct
+/// path.
 #[pyfunction]
-#[pyo3(signature = (vertices, muscles, contractions, rule, midline = 0.0))]
+#[pyo3(signature = (vertices, muscles, contractions, rule, midline = 0.0, sides = None))]
 fn muscle_displace<'py>(
     py: Python<'py>,
     vertices: PyReadonlyArray2<'py, f32>,
@@ -40,13 +49,15 @@ fn muscle_displace<'py>(
     contractions: PyReadonlyArray1<'py, f64>,
     rule: &str,
     midline: f64,
+    sides: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let sides = sides_vec(sides.as_ref()).into_py_result(py)?;
     let rule = Rule::parse(rule).into_py_result(py)?;
     let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
     let m = muscles_vec(&muscles).into_py_result(py)?;
     let (c, _) = slice("contractions", &contractions, &[None], "(M,)").into_py_result(py)?;
     let out = py
-        .detach(|| muscle::displace(v, &m, c, rule, midline))
+        .detach(|| muscle::displace(v, &m, c, rule, midline, &sides))
         .into_py_result(py)?;
     to_array(py, out)
 }
@@ -79,19 +90,21 @@ struct PyMusclePlayer {
 #[pymethods]
 impl PyMusclePlayer {
     #[new]
-    #[pyo3(signature = (vertices, muscles, rule, midline = 0.0))]
+    #[pyo3(signature = (vertices, muscles, rule, midline = 0.0, sides = None))]
     fn new(
         py: Python<'_>,
         vertices: PyReadonlyArray2<'_, f32>,
         muscles: PyReadonlyArray2<'_, f64>,
         rule: &str,
         midline: f64,
+        sides: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<Self> {
+        let sides = sides_vec(sides.as_ref()).into_py_result(py)?;
         let rule = Rule::parse(rule).into_py_result(py)?;
         let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
         let m = muscles_vec(&muscles).into_py_result(py)?;
         let inner = py
-            .detach(|| Player::new(v, &m, rule, midline))
+            .detach(|| Player::new(v, &m, rule, midline, &sides))
             .into_py_result(py)?;
         Ok(PyMusclePlayer { inner })
     }
