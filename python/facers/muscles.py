@@ -77,12 +77,15 @@ RULES: tuple[str, ...] = ("paper", "simpleface")
 MAX_ZONE_DEG: float = 90.0
 
 #: The midline hand-over δ a head's rig uses (:meth:`facers.Head.pose`, its player and exports),
-#: in model units (the generic head is 2.09 tall: δ is 1.4 % of that). Measured: every δ from
-#: 0.02 to 0.06 leaves none of the six presets' triangles turned over on the generic head and on
-#: the demo's first subject (δ = 0: 0, 32, 0, 18, 0 and 102 for happy, angry, surprise, sad,
-#: fear, disgust on the generic head; 0.01 left 2 in disgust on the subject), and 0.03 none on
-#: the four FRLL fits (δ = 0: 28–37 in angry, 10–19 in sad, 93–111 in disgust).
-RIG_MIDLINE: float = 0.03
+#: in model units (the generic head is 2.09 tall: δ is 2.9 % of that). Measured, turned-over
+#: triangles of the six presets: none for each δ tried from 0.02 to 0.1 (0.02, 0.03, 0.045,
+#: 0.06, 0.08, 0.1) on the generic head and the demo's first subject (0.01 left 2 in disgust on
+#: the subject), none for 0.03, 0.06 and 0.1 on the four FRLL fits; without the split (δ = 0)
+#: 32, 18 and 102 in angry, sad and disgust on the generic head, 28–37, 10–19 and 93–111 on the
+#: FRLL fits. Of those, 0.06: the ridge a pair leaves between the brows in sad is softer than
+#: at 0.03 and the brows move as at 0.03 (surprise's inner brows rise 0.049 either way; 0.047
+#: at 0.1).
+RIG_MIDLINE: float = 0.06
 
 
 def _point(value: Any, name: str) -> tuple[float, float, float]:
