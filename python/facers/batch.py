@@ -569,10 +569,17 @@ def _init_worker(threads: int) -> None:
 
 
 def _thread_count() -> int | None:
-    try:
-        return len(os.listdir("/proc/self/task"))
-    except OSError:  # not Linux
-        return None
+    """Threads of this process: the fewest of a few samples 5 ms apart, because a thread pool
+    joined just before (the PNG writers of ``Face.save``, a morph's prefetch) may still be
+    leaving the process when its ``join`` returns."""
+    counts: list[int] = []
+    for _ in range(5):
+        try:
+            counts.append(len(os.listdir("/proc/self/task")))
+        except OSError:  # not Linux
+            return None
+        time.sleep(0.005)
+    return min(counts)
 
 
 def _execute(task: _Task) -> None:
@@ -647,7 +654,8 @@ class JobResult:
     error : str or None
         Why it failed.
     worker_threads : int or None
-        Threads of its worker process after the job (Linux; None elsewhere or not run).
+        Threads of its worker process after the job (Linux; None elsewhere or not run), the
+        fewest of a few samples 5 ms apart.
     """
 
     id: str
