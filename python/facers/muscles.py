@@ -105,7 +105,8 @@ class Muscle:
     Parameters
     ----------
     name : str
-        E.g. ``"Zygomatic_Major_L"`` (sides are the subject's own).
+        E.g. ``"Zygomatic_Major_L"`` (sides are the subject's own). The suffix ``_L`` or ``_R``
+        is the muscle's side for the midline split (``midline=``).
     skin : (3,) float
         Skin insertion S (Table 1's V1).
     bone : (3,) float
