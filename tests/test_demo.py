@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import cv2
@@ -39,6 +40,20 @@ def test_demo_writes_every_file_it_lists(
     assert ok and frame.shape == (512, 512, 3) and frame.std() > 10
     # No temporary files anywhere.
     assert not [p for p in out.rglob(".*")]
+
+
+@pytest.mark.slow
+def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's first Python example, as written, beside the folder `facers demo` writes."""
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    example = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), re.S)[0]
+    assert "facers-demo/subject1/subject1.face" in example
+    main(["demo", "-o", str(tmp_path / "facers-demo"), "--size", "200", "--frames", "2"])
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {}
+    exec(compile(example, str(readme), "exec"), namespace)
+    assert (tmp_path / "head.glb").stat().st_size > 0
+    assert namespace["frame"].shape == (facers.load_generic().n_vertices, 3)  # type: ignore[attr-defined]
 
 
 def test_demo_refuses_bad_arguments(tmp_path: Path) -> None:
