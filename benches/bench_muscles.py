@@ -8,7 +8,8 @@ Cases (each on the same data in the same run):
   frames/s) and against numpy's dense morph-target sum ``V0 + tensordot(c, B)``;
 - ``facers.jaw_rotate`` against numpy.
 
-Run: ``python benches/bench_muscles.py [--rule simpleface] [--n 100000]``.
+Run: ``python benches/bench_muscles.py [--rule simpleface] [--midline 0.06] [--n 100000]``
+(``--rule simpleface --midline 0.06`` is what a head's rig runs).
 """
 
 from __future__ import annotations
@@ -46,13 +47,16 @@ def numpy_displace(
     muscles: list[facers.Muscle],
     contractions: NDArray[np.float64],
     rule: str,
+    midline: float = 0.0,
 ) -> NDArray[np.float32]:
     """The same rule in vectorized numpy: one wide pass per muscle for the distance test, then
-    the in-zone vertices gathered and computed in float64."""
+    the in-zone vertices gathered and computed in float64; with ``midline`` δ > 0 each muscle
+    weighted by its half's smoothstep (sides by name, as facers)."""
     out = v0.astype(np.float64)
     for m, c in zip(muscles, contractions, strict=True):
         if c == 0.0:
             continue
+        side = 1.0 if m.name.endswith("_L") else -1.0
         bone = np.asarray(m.bone, dtype=np.float32)
         d = v0 - bone
         d2 = np.einsum("ij,ij->i", d, d)
@@ -73,6 +77,9 @@ def numpy_displace(
         else:
             r = np.where(dist < m.rs, 1.0, outer)
             s = (c / 0.02) * (1 - cos_mu / math.cos(omega)) * r
+        if midline > 0:
+            q = np.clip((side * v0[idx, 0].astype(np.float64) + midline) / (2 * midline), 0, 1)
+            s = s * q * q * (3 - 2 * q)
         out[idx] += dd * s[:, None]
     return out.astype(np.float32)
 
@@ -93,27 +100,33 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=100_000, help="vertices (default 100000)")
     parser.add_argument("--rule", choices=("paper", "simpleface"), default="paper")
+    parser.add_argument(
+        "--midline", type=float, default=0.0,
+        help="the midline split δ (default 0; a head's rig uses facers.muscles.RIG_MIDLINE)",
+    )  # fmt: skip
     args = parser.parse_args()
+    split = {"rule": args.rule, "midline": args.midline}
 
     v0 = face_mesh(args.n)
     muscles = facers.paper_muscles()
     # All nine Table 2 columns active on both sides (the sum of the six presets): the densest
     # realistic frame, so nothing is skipped for free.
     c = np.repeat(np.sum([tables.TABLE2[p] for p in tables.PRESET_NAMES], axis=0), 2)
-    print(f"mesh: {len(v0)} vertices, {len(muscles)} muscles, rule {args.rule!r}")
+    print(
+        f"mesh: {len(v0)} vertices, {len(muscles)} muscles, rule {args.rule!r}, "
+        f"midline {args.midline}"
+    )
 
-    ours = facers.muscle_displace(v0, muscles, c, rule=args.rule)
-    theirs = numpy_displace(v0, muscles, c, args.rule)
+    ours = facers.muscle_displace(v0, muscles, c, **split)
+    theirs = numpy_displace(v0, muscles, c, args.rule, args.midline)
     err = float(np.abs(ours - theirs).max())
     print(f"max |facers - numpy| = {err:.2e}")
-    t_f = median_seconds(lambda: facers.muscle_displace(v0, muscles, c, rule=args.rule))
-    t_n = median_seconds(lambda: numpy_displace(v0, muscles, c, args.rule), repeat=7)
+    t_f = median_seconds(lambda: facers.muscle_displace(v0, muscles, c, **split))
+    t_n = median_seconds(lambda: numpy_displace(v0, muscles, c, args.rule, args.midline), repeat=7)
     report("direct frame, 18 muscles", t_f, "numpy (gather)", t_n, "≥ 30x")
 
-    t_build = median_seconds(
-        lambda: facers.MusclePlayer(v0, muscles, rule=args.rule), repeat=5, warmup=1
-    )
-    player = facers.MusclePlayer(v0, muscles, rule=args.rule)
+    t_build = median_seconds(lambda: facers.MusclePlayer(v0, muscles, **split), repeat=5, warmup=1)
+    player = facers.MusclePlayer(v0, muscles, **split)
     per_vertex = player.nnz / len(v0)
     print(f"player: build {t_build * 1e3:.1f} ms, nnz {player.nnz} ({per_vertex:.2f}/vertex)")
     buf = np.empty_like(v0)

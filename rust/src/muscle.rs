@@ -845,8 +845,11 @@ fn tile_body(p: &[Lanes; 3], acc: &mut [Lanes; 3], touched: &mut [bool; LANES], 
             }
         }
     }
-    for j in 0..LANES {
-        s[j] *= m.midline_weight(p[0][j]);
+    // The weight is 1 for a muscle not split at the midline: skip it (one test per tile).
+    if m.mid_a != 0.0 {
+        for j in 0..LANES {
+            s[j] *= m.midline_weight(p[0][j]);
+        }
     }
     for j in 0..LANES {
         // A select, not a branch; lanes outside the zone may hold any value in `s`.
