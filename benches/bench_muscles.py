@@ -121,7 +121,7 @@ def main() -> None:
     theirs = numpy_displace(v0, muscles, c, args.rule, args.midline)
     err = float(np.abs(ours - theirs).max())
     print(f"max |facers - numpy| = {err:.2e}")
-    t_f = median_seconds(lambda: facers.muscle_displace(v0, muscles, c, **split))
+    t_f = median_seconds(lambda: facers.muscle_displace(v0, muscles, c, **split), repeat=101)
     t_n = median_seconds(lambda: numpy_displace(v0, muscles, c, args.rule, args.midline), repeat=7)
     report("direct frame, 18 muscles", t_f, "numpy (gather)", t_n, "≥ 30x")
 
