@@ -573,12 +573,13 @@ def _thread_count() -> int | None:
     joined just before (the PNG writers of ``Face.save``, a morph's prefetch) may still be
     leaving the process when its ``join`` returns."""
     counts: list[int] = []
-    for _ in range(5):
+    for i in range(5):
+        if i:
+            time.sleep(0.005)
         try:
             counts.append(len(os.listdir("/proc/self/task")))
         except OSError:  # not Linux
             return None
-        time.sleep(0.005)
     return min(counts)
 
 
