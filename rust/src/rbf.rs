@@ -43,15 +43,17 @@
 //!   of its 14 constants for each register (LLVM rematerializes them rather than hold them:
 //!   6 accumulators and 6 coordinate registers leave too few of the 16).
 //!
-//! So the AVX2 kernel (`block_sum_ring`) differs from the others in four ways:
+//! So the AVX2 kernel (`block_sum_ring`) differs from the others in five ways:
 //! 1. The distances are computed `RING` = 4 centres ahead of their exponentials, in a small
 //!    ring of blocks on the stack: an exponential starts on a root finished long before, and
 //!    the roots of later centres overlap it (centres padded to a multiple of 4 with
 //!    zero-coefficient copies). About −25% alone; 4 measured ~6% faster than 2, 8 no better
 //!    than 2, 1 slower.
 //! 2. Base 2: the coordinates are scaled by log2(e)/σ, so the root is u = r·log2 e directly and
-//!    exp(−r) = 2^(−u) is reduced with three adds (t = u + 1.5·2^52, f = u − (t − 1.5·2^52),
-//!    exact) on the add pipes instead of two FMAs.
+//!    exp(−r) = 2^(−u) is reduced on the add pipes instead of by two FMAs: m = round(u)
+//!    (`vroundpd`), f = u − m (exact), and t = m + 1.5·2^52 for the exponent's bits. This
+//!    gives the same m and f as the shifter alone (t = u + 1.5·2^52, f = u − (t − 1.5·2^52)),
+//!    but the polynomial waits for two operations instead of three: ~3% faster.
 //! 3. The polynomial in f is evaluated by Horner's scheme with its coefficients read as
 //!    full-width rows from memory (`Exp2Rows`, data in `Prepared` rather than constants),
 //!    which LLVM folds into the FMAs as memory operands instead of re-broadcasting them.
@@ -61,6 +63,12 @@
 //!    Still far inside the 1e-9 parity with numpy that the Python tests require, and every term
 //!    stays within 1e-12 of its magnitude; but the error has a sign pattern that sums over the
 //!    centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to 2.0e-11.
+//! 5. Its stack frame is aligned to 64 bytes (an aligned local, the ring, and an `anchor` in
+//!    [`x86`]'s entry point). LLVM keeps the coefficient rows and other invariants in spill
+//!    slots and folds them into the FMAs as memory operands. In a frame aligned only to 16
+//!    bytes, a quarter of those 32-byte loads straddle two cache lines, and straddling loads
+//!    issue at about half the rate here: 8 FMAs and 8 adds with memory operands took 8 cycles
+//!    with aligned operands, 13 with straddling ones. With the aligned frame: ~4% faster.
 //!
 //! Two details of the source matter to LLVM's output (k = 3): a centre's weights are copied into
 //! an array before the lane loops (48 → 45 ms), and the output rows are written component by
@@ -86,9 +94,22 @@
 //! against scipy's 406 ms, 17.5× (before: 35–46 ms, 11–13×); under load 3–4 its medians are
 //! dominated by the contention (10 alternating pairs: before 39–74 ms, after 31–61 ms, faster
 //! in 8) and its ratio to scipy ranged 17–21×. So ≥ 20× holds only while scipy takes ≥ ~460 ms.
-//! The step now takes ~30 cycles for 8 pairs (1 thread, best run). Estimated, not measured: its
-//! two square roots occupy the divider ~17 cycles, its ~28 multiply/FMA-pipe instructions ~14,
-//! and its ~36 loads (11 coefficient rows per register among them) ~18–24, which likely binds.
+//!
+//! **Where the time goes now** (December 2026; 1 thread, the minimum of 15 calls, processes
+//! alternating between builds): ~34 ms for 300 centres × 100k points, ~28 cycles per step of
+//! 8 pairs at 3.2 GHz (by a chain of dependent adds), against ~36 ms before items 2 and 5.
+//! Without the square roots the step is only ~6% faster, and with the exponential replaced by
+//! the identity ~23 ms: the divider (~17 cycles for the two roots) no longer binds, the
+//! exponential's share does. It is not the Horner chain's length either: a degree-4 polynomial
+//! (16 cycles shorter) saved 9%, an Estrin-like split of the degree-8 one nothing. Each
+//! resource alone would allow ~17–18 cycles (loads: ~32 a step at 2 per cycle; FMA pipes: 28
+//! operations; the divider: 17), and an inline-assembly model of the step reproduced the
+//! ~26–30 cycles without showing which limit binds; `llvm-mca`'s Zen 3 model mispredicts it
+//! (it assumes one 256-bit FMA per cycle, this CPU does two). Also measured and rejected in
+//! this round: the accumulators kept out of memory (no bounds checks in the loop), no change;
+//! the clamp skipped when the bounding boxes prove it idle, ~1%; two phases per block again
+//! (now 35 against 34 ms); 16 lanes per block, 7% slower; `RING` = 2 or 8, 11% and 3% slower;
+//! building for `znver3`, no faster.
 
 use rayon::prelude::*;
 
@@ -316,8 +337,9 @@ fn exp2_neg_block<const FUSED: bool>(u: &[f64; LANES], c: &Exp2Rows) -> [f64; LA
         let u = if u[l] > c.max[l] { c.max[l] } else { u[l] };
         // t = 1.5·2^52 + m with m = round(u); f = u − m is exact (m = 0, or u and m within a
         // factor of two of each other), in [−1/2, 1/2].
-        let t = u + c.shifter[l];
-        let f = u - (t - c.shifter[l]);
+        let m = u.round_ties_even();
+        let t = m + c.shifter[l];
+        let f = u - m;
         let mut p = c.coeffs[EXP2_DEGREE][l];
         for k in (0..EXP2_DEGREE).rev() {
             p = madd::<FUSED>(p, f, c.coeffs[k][l]);
@@ -562,6 +584,11 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
+/// A value aligned to a cache line.
+#[derive(Clone, Copy)]
+#[repr(C, align(64))]
+struct Aligned<T>(T);
+
 /// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
 const RING: usize = 4;
 
@@ -602,7 +629,9 @@ fn block_sum_ring<const FUSED: bool, const K: usize>(
     // Each round's successor; the last round's is itself (its distances recomputed, unused,
     // rather than a branch per centre).
     let ahead = rounds.clone().skip(1).chain(rounds.clone().next_back());
-    let mut ring = [[0.0; LANES]; RING];
+    // Aligned: its blocks are read as whole 32-byte halves (see the module docs, item 5).
+    let mut ring = Aligned([[0.0; LANES]; RING]);
+    let ring = &mut ring.0;
     if let Some(((x, y), z)) = rounds.clone().next() {
         for (j, r) in ring.iter_mut().enumerate() {
             *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
@@ -714,6 +743,11 @@ mod x86 {
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn chunk_avx2(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
+        // A cache-line-aligned local that must live in memory makes LLVM align this frame, so
+        // that the 32-byte spill slots the kernel reads every step never straddle two cache
+        // lines (item 5 of the module docs).
+        let anchor = super::Aligned([0.0f64; super::LANES]);
+        std::hint::black_box(&anchor);
         eval_chunk::<true, false, true>(prep, points, out);
     }
 
