@@ -102,10 +102,12 @@
 //! the identity ~23 ms: the divider (~17 cycles for the two roots) no longer binds, the
 //! exponential's share does. It is not the Horner chain's length either: a degree-4 polynomial
 //! (16 cycles shorter) saved 9%, an Estrin-like split of the degree-8 one nothing. Each
-//! resource alone would allow ~17–18 cycles (loads: ~32 a step at 2 per cycle; FMA pipes: 28
-//! operations; the divider: 17), and an inline-assembly model of the step reproduced the
-//! ~26–30 cycles without showing which limit binds; `llvm-mca`'s Zen 3 model mispredicts it
-//! (it assumes one 256-bit FMA per cycle, this CPU does two). Also measured and rejected in
+//! resource alone would allow 14–17 cycles (loads: ~32 a step at 2 per cycle, 16; FMA pipes:
+//! 28 operations, 14; the divider: 17), and an inline-assembly model of the step reproduced
+//! the ~26–30 cycles without showing which limit binds; `llvm-mca`'s Zen 3 model mispredicts it
+//! (it assumes one 256-bit FMA per cycle, this CPU does two). The machine is a KVM guest whose
+//! cores' other hardware threads may run other work on the same FP units: the same binary's
+//! times vary up to 2× over minutes, and part of that gap may not be this kernel's. Also measured and rejected in
 //! this round: the accumulators kept out of memory (no bounds checks in the loop), no change;
 //! the clamp skipped when the bounding boxes prove it idle, ~1%; two phases per block again
 //! (now 35 against 34 ms); 16 lanes per block, 7% slower; `RING` = 2 or 8, 11% and 3% slower;
