@@ -111,7 +111,10 @@
 //! this round: the accumulators kept out of memory (no bounds checks in the loop), no change;
 //! the clamp skipped when the bounding boxes prove it idle, ~1%; two phases per block again
 //! (now 35 against 34 ms); 16 lanes per block, 7% slower; `RING` = 2 or 8, 11% and 3% slower;
-//! building for `znver3`, no faster.
+//! building for `znver3`, no faster. Not built, for the measured cost of a gather: a 64-entry
+//! table of 2^(−j/64) in memory would shorten the polynomial from degree 8 to 4 (3.9e-14), but
+//! a `vgatherqpd` of 4 doubles takes ~5.4 cycles here, two a step 11, and FMAs overlap them
+//! poorly (2 gathers and 8 FMAs: 15 cycles).
 
 use rayon::prelude::*;
 
