@@ -107,8 +107,10 @@
 //! the ~26–30 cycles without showing which limit binds; `llvm-mca`'s Zen 3 model mispredicts it
 //! (it assumes one 256-bit FMA per cycle, this CPU does two). The machine is a KVM guest whose
 //! cores' other hardware threads may run other work on the same FP units: the same binary's
-//! times vary up to 2× over minutes, and part of that gap may not be this kernel's. Also measured and rejected in
-//! this round: the accumulators kept out of memory (no bounds checks in the loop), no change;
+//! times vary up to 2× over minutes, and part of that gap may not be this kernel's.
+//!
+//! Also measured and rejected in this round: the accumulators kept out of memory (no bounds
+//! checks in the loop), no change;
 //! the clamp skipped when the bounding boxes prove it idle, ~1%; two phases per block again
 //! (now 35 against 34 ms); 16 lanes per block, 7% slower; `RING` = 2 or 8, 11% and 3% slower;
 //! building for `znver3`, no faster. Not built, for the measured cost of a gather: a 64-entry
