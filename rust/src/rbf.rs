@@ -592,7 +592,6 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
 }
 
 /// A value aligned to a cache line.
-#[derive(Clone, Copy)]
 #[repr(C, align(64))]
 struct Aligned<T>(T);
 
