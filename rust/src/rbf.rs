@@ -223,9 +223,10 @@ impl Simd {
 // `vpermt2pd` (a register permute, not a gather, which measured slower than the FMAs it
 // saves), degree 5, relative error 4.6e-15. It trades four FMAs for one permute.
 // **Base-2 flavour** (AVX2): the argument is u = r·log2 e (the kernel scales its coordinates
-// so), m = round(u) by the same shifter, f = u − m ∈ [−1/2, 1/2] exactly by subtraction
-// (Sterbenz), 2^(−u) = 2^−m · 2^(−f) with 2^(−f) by a degree-8 minimax polynomial (Remez
-// exchange on the relative error, mpmath), relative error 7.7e-13; clamped at u = 1020.
+// so), m = round(u) (`vroundpd`; the shifter then gives its bits), f = u − m ∈ [−1/2, 1/2]
+// exactly by subtraction (Sterbenz), 2^(−u) = 2^−m · 2^(−f) with 2^(−f) by a degree-8
+// minimax polynomial (Remez exchange on the relative error, mpmath), relative error 7.7e-13;
+// clamped at u = 1020.
 //
 // Everything is arithmetic, selects and bit casts on `[f64; LANES]`, so the lane loops vectorize.
 
