@@ -90,6 +90,62 @@ impl Span {
     }
 }
 
+/// Width of the window of a [`BoxScan`], in pixels.
+pub const BOX_LANES: usize = 8;
+
+/// A small triangle's box scan ([`Triangle::box_scan`]): rows `y .. y + rows`, each a window of
+/// [`BOX_LANES`] pixels from column `x0`, of which lanes `lanes[0] ..= lanes[1]` lie in the
+/// triangle's box and `clip`.
+///
+/// The same exact edge functions and fill rule as [`Triangle::for_each_pixel_in_box`], in `i32`
+/// lanes (exact: the vertices lie within a pixel of a box of at most eight pixels a side, so
+/// over the window every `|E_k|` stays below 2^24): lane `l` of row `r` covers its pixel when
+/// `E_k = edge[k][l] + r·step[k] ≥ thresh[k]` for every `k`. There the barycentric weight of
+/// the caller's vertex `k` is `E_k as f32 · inv_area` (one rounding of an exact product).
+/// [`BoxScan::for_each_row`] walks it lane by lane; vector code may use the fields directly.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoxScan {
+    /// First row.
+    pub y: usize,
+    /// Number of rows.
+    pub rows: usize,
+    /// Column of lane 0.
+    pub x0: usize,
+    /// First and last lane inside the box and the clip.
+    pub lanes: [u32; 2],
+    /// `edge[k][l]`: the edge function opposite the caller's vertex `k` at lane `l` of the
+    /// first row, in fixed-point units squared.
+    pub edge: [[i32; BOX_LANES]; 3],
+    /// The change of `edge[k]` per row.
+    pub step: [i32; 3],
+    /// 1 where the fill rule excludes a pixel centre on edge `k`, else 0.
+    pub thresh: [i32; 3],
+    /// `1 / (twice the area)`, rounded to `f32`.
+    pub inv_area: f32,
+}
+
+impl BoxScan {
+    /// Calls `f(y, covered, bary)` for each row: which lanes the triangle covers and the
+    /// weights `bary[k][l]` of the caller's vertex `k` at lane `l` (meaningful where covered).
+    #[inline(always)]
+    pub fn for_each_row(&self, mut f: impl FnMut(usize, &[bool; BOX_LANES], &[[f32; BOX_LANES]; 3])) {
+        let mut edge = self.edge;
+        for r in 0..self.rows {
+            let covered: [bool; BOX_LANES] = std::array::from_fn(|l| {
+                let inside = self.lanes[0] as usize <= l && l <= self.lanes[1] as usize;
+                inside && (0..3).all(|k| edge[k][l] >= self.thresh[k])
+            });
+            let bary = edge.map(|e| e.map(|v| v as f32 * self.inv_area));
+            f(self.y + r, &covered, &bary);
+            for (e, &s) in edge.iter_mut().zip(&self.step) {
+                for v in e {
+                    *v += s;
+                }
+            }
+        }
+    }
+}
+
 /// A triangle prepared for rasterization.
 #[derive(Debug, Clone)]
 pub struct Triangle {
@@ -357,6 +413,53 @@ impl Triangle {
         }
     }
 
+    /// The box scan of a small triangle by rows of [`BOX_LANES`] pixels, or `None` when the
+    /// triangle's bounding box is more than [`BOX_LANES`] pixels a side, `clip` is narrower than
+    /// [`BOX_LANES`] columns, or the box misses `clip`.
+    pub fn box_scan(&self, clip: &Clip) -> Option<BoxScan> {
+        let lanes = BOX_LANES as i64;
+        let (bw, bh) = self.box_size();
+        if bw > lanes || bh > lanes || clip.x1 < clip.x0 + BOX_LANES {
+            return None;
+        }
+        let x_lo = self.px_min.max(clip.x0 as i64);
+        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
+        let y_lo = self.py_min.max(clip.y0 as i64);
+        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        if x_lo > x_hi || y_lo > y_hi {
+            return None;
+        }
+        // The window starts at the box's first column, moved left where it would leave `clip`.
+        let x0 = x_lo.min(clip.x1 as i64 - lanes);
+        let (px, py) = (x0 * ONE, y_lo * ONE);
+        let mut edge = [[0i32; BOX_LANES]; 3];
+        let mut step = [0i32; 3];
+        let mut thresh = [0i32; 3];
+        for k in 0..3 {
+            let a = self.v[(k + 1) % 3];
+            let b = self.v[(k + 2) % 3];
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            // Stored in the caller's vertex order, so that E_k / area is weight k.
+            let c = self.perm[k];
+            thresh[c] = i32::from(!(dy < 0 || (dy == 0 && dx > 0)));
+            let e0 = dx * (py - a[1]) - dy * (px - a[0]);
+            for (l, e) in edge[c].iter_mut().enumerate() {
+                *e = (e0 - dy * ONE * l as i64) as i32;
+            }
+            step[c] = (dx * ONE) as i32;
+        }
+        Some(BoxScan {
+            y: y_lo as usize,
+            rows: (y_hi - y_lo + 1) as usize,
+            x0: x0 as usize,
+            lanes: [(x_lo - x0) as u32, (x_hi - x0) as u32],
+            edge,
+            step,
+            thresh,
+            inv_area: (1.0 / self.area2 as f64) as f32,
+        })
+    }
+
     /// Calls `f(x, y, bary)` for every pixel of `clip` the triangle covers.
     pub fn for_each_pixel(&self, clip: &Clip, mut f: impl FnMut(usize, usize, [f32; 3])) {
         self.for_each_span(clip, |span| {
@@ -537,6 +640,43 @@ mod tests {
                     if let (Some(a), Some(b)) = (a, b) {
                         for k in 0..3 {
                             prop_assert!((a[k] - b[k]).abs() < 1e-4, "pixel {}: {:?} vs {:?}", i, a, b);
+                        }
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn lane_box_scan_matches_the_box_scan(
+            coords in proptest::array::uniform6(-4.0f32..24.0),
+            clip_x0 in 0usize..6, clip_y0 in 0usize..6, clip_x1 in 14usize..21,
+        ) {
+            let pts = [[coords[0], coords[1]], [coords[2], coords[3]], [coords[4], coords[5]]];
+            if let Some(tri) = Triangle::new(pts) {
+                let clip = Clip { x0: clip_x0, y0: clip_y0, x1: clip_x1, y1: 18 };
+                let mut box_scan = vec![None; 20 * 18];
+                tri.for_each_pixel_in_box(&clip, |x, y, b| box_scan[y * 20 + x] = Some(b));
+                let Some(scan) = tri.box_scan(&clip) else {
+                    let (bw, bh) = tri.box_size();
+                    prop_assert!(bw > 8 || bh > 8 || box_scan.iter().all(Option::is_none));
+                    return Ok(());
+                };
+                prop_assert!(scan.x0 >= clip.x0 && scan.x0 + BOX_LANES <= clip.x1);
+                let mut lanes = vec![None; 20 * 18];
+                scan.for_each_row(|y, covered, bary| {
+                    for l in 0..BOX_LANES {
+                        if covered[l] {
+                            let i = y * 20 + scan.x0 + l;
+                            assert!(lanes[i].is_none());
+                            lanes[i] = Some([bary[0][l], bary[1][l], bary[2][l]]);
+                        }
+                    }
+                });
+                for (i, (a, b)) in box_scan.iter().zip(&lanes).enumerate() {
+                    prop_assert_eq!(a.is_some(), b.is_some(), "pixel {}", i);
+                    if let (Some(a), Some(b)) = (a, b) {
+                        for k in 0..3 {
+                            prop_assert!((a[k] - b[k]).abs() < 1e-5, "pixel {}: {:?} vs {:?}", i, a, b);
                         }
                     }
                 }

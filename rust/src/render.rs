@@ -42,7 +42,10 @@
 //! four in five back faces). Equal depths keep the triangle earliest in the mesh whatever the
 //! order of drawing, so results depend neither on the thread count nor on that order.
 //! Triangles at most 8 pixels a side are rasterized by testing each pixel of their bounding box
-//! (cheaper than the spans' per-row bounds for the few pixels they cover).
+//! (cheaper than the spans' per-row bounds for the few pixels they cover), a row of eight
+//! lanes at a time ([`crate::raster::BoxScan`]): with AVX2, where the CPU has it, in 256-bit
+//! registers (the `x86` module), else lane by lane; the same IEEE operations in the same
+//! order, so the same image.
 //! `Style::cull_backfaces` optionally drops triangles seen from behind (exact for closed meshes,
 //! about twice as fast).
 //!
@@ -52,12 +55,18 @@
 //! from 10.2 to 8.7 ms (orthographic, grey) and from 10.8 to 9.6 ms (perspective, textured);
 //! culled renders are unchanged (7.9 / 7.8 ms). By callgrind, about 10% fewer instructions.
 //! Larger bands (32 rows) and larger boxes (12 px) changed the instruction count by under 1%.
+//! The AVX2 box scan then took the visibility pass from 5.8 to 3.8 ms of CPU time (2 threads,
+//! the same sphere; whole renders 5.7 → 5.25 ms orthographic, 7.5 → 7.0 ms perspective
+//! textured, alternating builds). Left to LLVM, the lane loops stayed scalar; and where a
+//! blend stored back what it had loaded, LLVM emitted masked stores (`vmaskmovps`), which are
+//! microcoded on AMD Zen and made the pass slower than the scalar one, hence the
+//! `black_box`es there.
 
 use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_indices};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
-use crate::raster::{Clip, Triangle};
+use crate::raster::{BOX_LANES, BoxScan, Clip, Triangle};
 
 /// Largest image side the renderer accepts, in pixels.
 pub const MAX_SIDE: usize = 1 << 14;
@@ -405,6 +414,18 @@ pub fn render_blend(
     camera: &Camera,
     style: &Style,
 ) -> Result<Rendered> {
+    render_with(mesh, texture, blend, camera, style, Lanes::detect())
+}
+
+/// [`render_blend`] with the visibility pass compiled for `lanes`.
+fn render_with(
+    mesh: &Mesh<'_>,
+    texture: Option<&Texture<'_>>,
+    blend: Option<&Blend<'_>>,
+    camera: &Camera,
+    style: &Style,
+    lanes: Lanes,
+) -> Result<Rendered> {
     camera.validate()?;
     let n = check_mesh(mesh)?;
     let n_tris = mesh.triangles.len() / 3;
@@ -517,79 +538,26 @@ pub fn render_blend(
         style,
         light,
     };
-    let perspective = matches!(camera.projection, Projection::Perspective { .. });
+    let pass = Visibility {
+        chunks: &chunks,
+        width: w,
+        perspective: matches!(camera.projection, Projection::Perspective { .. }),
+        lanes,
+    };
     image
         .par_chunks_mut(BAND_ROWS * w * 3)
         .zip(depth.par_chunks_mut(BAND_ROWS * w))
         .enumerate()
         .for_each(|(band, (img, dep))| {
-            let y0 = band * BAND_ROWS;
-            let rows = dep.len() / w;
-            // Visibility pass: per pixel the nearest source triangle (tagged with its facing) and
-            // its attribute weights, so that the shading pass never reads the prims again.
-            // Triangles facing the camera go first; then a triangle seen from behind is skipped
-            // when it lies entirely behind everything already drawn in the tiles it overlaps
-            // (the inside of a closed mesh: about half of all triangles). Equal depths keep the
-            // triangle earliest in the mesh, whatever the order of drawing.
-            let mut seen = vec![EMPTY; rows * w];
-            let mut weights = vec![[0f32; 2]; rows * w];
-            let clip = Clip::rows(w, y0, y0 + rows);
-            let draw = |p: &Prim, dep: &mut [f32], seen: &mut [u32], weights: &mut [[f32; 2]]| {
-                let tag = p.src | if p.tri.is_positive() { BACK } else { 0 };
-                let zk = p.zk;
-                let (bw, bh) = p.tri.box_size();
-                if bw <= SMALL_BOX && bh <= SMALL_BOX {
-                    p.tri.for_each_pixel_in_box(&clip, |x, y, b| {
-                        let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
-                        let z = if perspective { 1.0 / s } else { s };
-                        let i = (y - y0) * w + x;
-                        if keep_nearer(i, z, tag, dep, seen) {
-                            weights[i] = p.attribute_weights(b, z, perspective);
-                        }
-                    });
-                    return;
-                }
-                p.tri.for_each_span(&clip, |span| {
-                    let row = (span.y - y0) * w;
-                    let (b, d) = (span.bary, span.dbary_dx);
-                    // Σ b_k·zk_k is affine along the row.
-                    let s0 = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
-                    let ds = d[0] * zk[0] + d[1] * zk[1] + d[2] * zk[2];
-                    for x in span.x_start..span.x_end {
-                        let k = (x - span.x_start) as f32;
-                        let s = s0 + k * ds;
-                        let z = if perspective { 1.0 / s } else { s };
-                        let i = row + x;
-                        if keep_nearer(i, z, tag, dep, seen) {
-                            let b = [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]];
-                            weights[i] = p.attribute_weights(b, z, perspective);
-                        }
-                    }
-                });
-            };
-            for chunk in &chunks {
-                for &pi in &chunk.bins[band] {
-                    let p = &chunk.prims[pi as usize];
-                    if !p.tri.is_positive() {
-                        draw(p, dep, &mut seen, &mut weights);
-                    }
-                }
-            }
-            let far = tile_far_depths(dep, w);
-            for chunk in &chunks {
-                for &pi in &chunk.bins[band] {
-                    let p = &chunk.prims[pi as usize];
-                    if p.tri.is_positive() && !p.is_hidden(&far, w, y0, rows, perspective) {
-                        draw(p, dep, &mut seen, &mut weights);
-                    }
-                }
-            }
+            let mut vis = Visible::new(dep.len());
+            pass.run(band, dep, &mut vis);
             // Shading pass, visible pixels only.
-            for ((px, &tag), w) in img.chunks_exact_mut(3).zip(&seen).zip(&weights) {
+            for (i, px) in img.chunks_exact_mut(3).enumerate() {
+                let tag = vis.tag[i];
                 let rgb = if tag == EMPTY {
                     style.background
                 } else {
-                    ctx.shade(tag, *w)
+                    ctx.shade(tag, [vis.w0[i], vis.w1[i]])
                 };
                 px.copy_from_slice(&rgb);
             }
@@ -600,6 +568,264 @@ pub fn render_blend(
         width: w,
         height: h,
     })
+}
+
+/// The visibility buffer of one band: per pixel the tag of the nearest triangle ([`EMPTY`] for
+/// none; the source index, with [`BACK`] when seen from behind) and its first two attribute
+/// weights (the third is `1 − w0 − w1`), in planes so that rows of lanes load and store whole.
+struct Visible {
+    tag: Vec<u32>,
+    w0: Vec<f32>,
+    w1: Vec<f32>,
+}
+
+impl Visible {
+    fn new(pixels: usize) -> Self {
+        Visible {
+            tag: vec![EMPTY; pixels],
+            w0: vec![0.0; pixels],
+            w1: vec![0.0; pixels],
+        }
+    }
+}
+
+/// The instructions the visibility pass is compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Lanes {
+    /// The build's baseline.
+    Portable,
+    /// x86-64 with AVX2 (the lane loops of the box scan in 256-bit registers).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Lanes {
+    fn detect() -> Lanes {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Lanes::Avx2;
+        }
+        Lanes::Portable
+    }
+}
+
+/// The visibility pass over the bands (see the module docs): the same IEEE operations in the
+/// same order whatever [`Lanes`], so every instruction set gives the same image.
+struct Visibility<'a> {
+    chunks: &'a [Chunk],
+    width: usize,
+    perspective: bool,
+    lanes: Lanes,
+}
+
+impl Visibility<'_> {
+    /// Fills `vis` for `band`, whose depth rows are `dep` (`+inf` on entry).
+    fn run(&self, band: usize, dep: &mut [f32], vis: &mut Visible) {
+        match (self.lanes, self.perspective) {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Lanes::Avx2` is only chosen after runtime detection of AVX2.
+            (Lanes::Avx2, p) => {
+                #[allow(unsafe_code)]
+                unsafe {
+                    x86::visibility_avx2(self, band, dep, vis, p);
+                }
+            }
+            (_, true) => self.band::<true, false>(band, dep, vis),
+            (_, false) => self.band::<false, false>(band, dep, vis),
+        }
+    }
+
+    /// Triangles facing the camera first; then those seen from behind, each skipped when it
+    /// lies entirely behind everything already drawn in the tiles it overlaps (the inside of a
+    /// closed mesh). Equal depths keep the triangle earliest in the mesh, whatever the order.
+    #[inline(always)]
+    fn band<const PERSPECTIVE: bool, const AVX2: bool>(
+        &self,
+        band: usize,
+        dep: &mut [f32],
+        vis: &mut Visible,
+    ) {
+        let w = self.width;
+        let y0 = band * BAND_ROWS;
+        let rows = dep.len() / w;
+        let clip = Clip::rows(w, y0, y0 + rows);
+        for chunk in self.chunks {
+            for &pi in &chunk.bins[band] {
+                let p = &chunk.prims[pi as usize];
+                if !p.tri.is_positive() {
+                    p.draw::<PERSPECTIVE, AVX2>(&clip, dep, vis);
+                }
+            }
+        }
+        let far = tile_far_depths(dep, w);
+        for chunk in self.chunks {
+            for &pi in &chunk.bins[band] {
+                let p = &chunk.prims[pi as usize];
+                if p.tri.is_positive() && !p.is_hidden(&far, w, y0, rows, PERSPECTIVE) {
+                    p.draw::<PERSPECTIVE, AVX2>(&clip, dep, vis);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The visibility pass compiled with AVX2, and its box scan in 256-bit registers. Calling
+    //! these is `unsafe` because the CPU must support AVX2; the caller checks at run time.
+
+    use std::arch::x86_64::{
+        __m256, __m256i, _CMP_EQ_OQ, _CMP_LT_OQ, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
+        _mm256_and_si256, _mm256_andnot_si256, _mm256_blendv_ps, _mm256_castps_si256, _mm256_castsi256_ps,
+        _mm256_cmp_ps, _mm256_cmpgt_epi32, _mm256_cvtepi32_ps, _mm256_div_ps, _mm256_loadu_ps,
+        _mm256_loadu_si256, _mm256_movemask_ps, _mm256_mul_ps, _mm256_or_ps, _mm256_or_si256,
+        _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_storeu_ps, _mm256_storeu_si256,
+        _mm256_sub_epi32,
+    };
+
+    use super::{BACK, BOX_LANES, BoxScan, Visibility, Visible};
+
+    #[target_feature(enable = "avx2")]
+    pub(super) fn visibility_avx2(
+        pass: &Visibility<'_>,
+        band: usize,
+        dep: &mut [f32],
+        vis: &mut Visible,
+        perspective: bool,
+    ) {
+        if perspective {
+            pass.band::<true, true>(band, dep, vis);
+        } else {
+            pass.band::<false, true>(band, dep, vis);
+        }
+    }
+
+    /// The portable box scan's per-lane depth test and writes (`Prim::draw`), eight lanes at
+    /// a time: the same IEEE operations in the same order, so the same results. `at` is the
+    /// index of the scan's first row's lane 0 in the band's buffers (rows of `w`).
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) fn box_scan_avx2<const PERSPECTIVE: bool>(
+        scan: &BoxScan,
+        zk: [f32; 3],
+        tag: u32,
+        at: usize,
+        w: usize,
+        dep: &mut [f32],
+        vis: &mut Visible,
+    ) {
+        let lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        let (lo, hi) = (scan.lanes[0] as i32, scan.lanes[1] as i32);
+        // Lanes lo..=hi: l > lo − 1 and hi + 1 > l.
+        let inside = _mm256_and_si256(
+            _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lo - 1)),
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(hi + 1), lane),
+        );
+        let load = |e: &[i32; BOX_LANES]| -> __m256i {
+            // SAFETY: `e` holds BOX_LANES = 8 i32, one unaligned 256-bit load.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_loadu_si256(e.as_ptr().cast())
+            }
+        };
+        let mut e = [load(&scan.edge[0]), load(&scan.edge[1]), load(&scan.edge[2])];
+        let [s0, s1, s2] = scan.step;
+        let step = [
+            _mm256_set1_epi32(s0),
+            _mm256_set1_epi32(s1),
+            _mm256_set1_epi32(s2),
+        ];
+        let [t0, t1, t2] = scan.thresh;
+        let thresh = [
+            _mm256_set1_epi32(t0),
+            _mm256_set1_epi32(t1),
+            _mm256_set1_epi32(t2),
+        ];
+        let inv = _mm256_set1_ps(scan.inv_area);
+        let z3 = [
+            _mm256_set1_ps(zk[0]),
+            _mm256_set1_ps(zk[1]),
+            _mm256_set1_ps(zk[2]),
+        ];
+        let one = _mm256_set1_ps(1.0);
+        let tag_v = _mm256_set1_epi32(tag as i32);
+        let key = _mm256_set1_epi32((tag & !BACK) as i32);
+        let low = _mm256_set1_epi32(!BACK as i32);
+        for r in 0..scan.rows {
+            let i = at + r * w;
+            // E_k − thresh_k ≥ 0 for all k ⇔ the sign bit of their OR is clear.
+            let m = _mm256_or_si256(
+                _mm256_or_si256(
+                    _mm256_sub_epi32(e[0], thresh[0]),
+                    _mm256_sub_epi32(e[1], thresh[1]),
+                ),
+                _mm256_sub_epi32(e[2], thresh[2]),
+            );
+            let covered = _mm256_castsi256_ps(_mm256_andnot_si256(
+                _mm256_cmpgt_epi32(_mm256_set1_epi32(0), m),
+                inside,
+            ));
+            if _mm256_movemask_ps(covered) != 0 {
+                let (Some(d), Some(t), Some(w0), Some(w1)) = (
+                    dep[i..].first_chunk_mut::<BOX_LANES>(),
+                    vis.tag[i..].first_chunk_mut::<BOX_LANES>(),
+                    vis.w0[i..].first_chunk_mut::<BOX_LANES>(),
+                    vis.w1[i..].first_chunk_mut::<BOX_LANES>(),
+                ) else {
+                    return;
+                };
+                let b = [
+                    _mm256_mul_ps(_mm256_cvtepi32_ps(e[0]), inv),
+                    _mm256_mul_ps(_mm256_cvtepi32_ps(e[1]), inv),
+                    _mm256_mul_ps(_mm256_cvtepi32_ps(e[2]), inv),
+                ];
+                let s = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(b[0], z3[0]), _mm256_mul_ps(b[1], z3[1])),
+                    _mm256_mul_ps(b[2], z3[2]),
+                );
+                let z = if PERSPECTIVE { _mm256_div_ps(one, s) } else { s };
+                // SAFETY: `d`, `t`, `w0`, `w1` are arrays of 8 lanes of 32 bits: unaligned
+                // 256-bit loads and stores within them.
+                #[allow(unsafe_code)]
+                unsafe {
+                    // `black_box` hides that the blends below store back what was loaded, so
+                    // LLVM keeps load + blend + store: it would otherwise emit masked stores
+                    // (`vmaskmovps`), microcoded and several times slower on AMD Zen.
+                    let dv = std::hint::black_box(_mm256_loadu_ps(d.as_ptr()));
+                    let tv = std::hint::black_box(_mm256_loadu_si256(t.as_ptr().cast()));
+                    // keep_nearer: nearer, or as near and earlier in the mesh (tags below 2^31
+                    // once the facing bit is cleared, so the signed compare is exact).
+                    let earlier = _mm256_cmpgt_epi32(_mm256_and_si256(tv, low), key);
+                    let keep: __m256 = _mm256_and_ps(
+                        covered,
+                        _mm256_or_ps(
+                            _mm256_cmp_ps::<_CMP_LT_OQ>(z, dv),
+                            _mm256_and_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(z, dv), _mm256_castsi256_ps(earlier)),
+                        ),
+                    );
+                    let (a0, a1) = if PERSPECTIVE {
+                        (
+                            _mm256_mul_ps(_mm256_mul_ps(b[0], z3[0]), z),
+                            _mm256_mul_ps(_mm256_mul_ps(b[1], z3[1]), z),
+                        )
+                    } else {
+                        (b[0], b[1])
+                    };
+                    _mm256_storeu_ps(d.as_mut_ptr(), _mm256_blendv_ps(dv, z, keep));
+                    let tv = _mm256_castsi256_ps(tv);
+                    let tn = _mm256_blendv_ps(tv, _mm256_castsi256_ps(tag_v), keep);
+                    _mm256_storeu_si256(t.as_mut_ptr().cast(), _mm256_castps_si256(tn));
+                    let w0v = std::hint::black_box(_mm256_loadu_ps(w0.as_ptr()));
+                    _mm256_storeu_ps(w0.as_mut_ptr(), _mm256_blendv_ps(w0v, a0, keep));
+                    let w1v = std::hint::black_box(_mm256_loadu_ps(w1.as_ptr()));
+                    _mm256_storeu_ps(w1.as_mut_ptr(), _mm256_blendv_ps(w1v, a1, keep));
+                }
+            }
+            for k in 0..3 {
+                e[k] = _mm256_add_epi32(e[k], step[k]);
+            }
+        }
+    }
 }
 
 /// Triangles whose bounding box is at most this many pixels a side are rasterized by testing
@@ -644,6 +870,80 @@ const BACK: u32 = 1 << 31;
 pub const MAX_TRIANGLES: usize = (BACK - 1) as usize;
 
 impl Prim {
+    /// Draws the prim into the band's visibility buffer (`clip` is the band; `dep` and `vis`
+    /// hold its rows): per pixel, keeps the fragment if [nearer](keep_nearer).
+    #[inline(always)]
+    fn draw<const PERSPECTIVE: bool, const AVX2: bool>(
+        &self,
+        clip: &Clip,
+        dep: &mut [f32],
+        vis: &mut Visible,
+    ) {
+        let tag = self.src | if self.tri.is_positive() { BACK } else { 0 };
+        let zk = self.zk;
+        let (w, y0) = (clip.x1, clip.y0);
+        if self.corners.is_none()
+            && let Some(scan) = self.tri.box_scan(clip)
+        {
+            let at = (scan.y - y0) * w + scan.x0;
+            #[cfg(target_arch = "x86_64")]
+            if AVX2 {
+                // SAFETY: AVX2 is `true` only in the instantiation reached from
+                // `x86::visibility_avx2`, called after runtime detection of AVX2.
+                #[allow(unsafe_code)]
+                unsafe {
+                    x86::box_scan_avx2::<PERSPECTIVE>(&scan, zk, tag, at, w, dep, vis);
+                }
+                return;
+            }
+            scan.for_each_row(|y, covered, bary| {
+                let i = at + (y - scan.y) * w;
+                for l in 0..BOX_LANES {
+                    if covered[l] {
+                        let b = [bary[0][l], bary[1][l], bary[2][l]];
+                        let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                        let z = if PERSPECTIVE { 1.0 / s } else { s };
+                        if keep_nearer(i + l, z, tag, dep, &mut vis.tag) {
+                            let a = self.attribute_weights(b, z, PERSPECTIVE);
+                            vis.w0[i + l] = a[0];
+                            vis.w1[i + l] = a[1];
+                        }
+                    }
+                }
+            });
+            return;
+        }
+        let mut put = |i: usize, z: f32, b: [f32; 3]| {
+            if keep_nearer(i, z, tag, dep, &mut vis.tag) {
+                let a = self.attribute_weights(b, z, PERSPECTIVE);
+                vis.w0[i] = a[0];
+                vis.w1[i] = a[1];
+            }
+        };
+        let (bw, bh) = self.tri.box_size();
+        if bw <= SMALL_BOX && bh <= SMALL_BOX {
+            self.tri.for_each_pixel_in_box(clip, |x, y, b| {
+                let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                let z = if PERSPECTIVE { 1.0 / s } else { s };
+                put((y - y0) * w + x, z, b);
+            });
+            return;
+        }
+        self.tri.for_each_span(clip, |span| {
+            let row = (span.y - y0) * w;
+            let (b, d) = (span.bary, span.dbary_dx);
+            // Σ b_k·zk_k is affine along the row.
+            let s0 = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+            let ds = d[0] * zk[0] + d[1] * zk[1] + d[2] * zk[2];
+            for x in span.x_start..span.x_end {
+                let k = (x - span.x_start) as f32;
+                let s = s0 + k * ds;
+                let z = if PERSPECTIVE { 1.0 / s } else { s };
+                put(row + x, z, [b[0] + k * d[0], b[1] + k * d[1], b[2] + k * d[2]]);
+            }
+        });
+    }
+
     /// Whether the prim lies behind the farthest depth of every tile its bounding box overlaps
     /// in the band of `rows` rows from `y0` (`far` from [`tile_far_depths`]), with a margin above the rounding of the per-pixel depth,
     /// so that drawing it could change no pixel.
@@ -924,6 +1224,18 @@ mod tests {
         }
     }
 
+    /// [`style`] with the texture's colours unshaded.
+    fn unlit() -> Style {
+        Style {
+            light: Light {
+                direction: [0.0, 0.0, -1.0],
+                ambient: 1.0,
+                diffuse: 0.0,
+            },
+            ..style()
+        }
+    }
+
     /// A closed octahedron of radius 1, wound counter-clockwise seen from outside.
     fn octahedron() -> (Vec<f32>, Vec<u32>) {
         let v = vec![
@@ -1045,6 +1357,69 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_image() {
+        // A bumpy sphere small enough that most triangles take the box scan, some the spans,
+        // with the camera inside it (clipped prims) and at the image's border (shifted
+        // windows); images narrower than the lanes take the scalar box scan.
+        // Every triangle comes twice, the copy sampling another texel: exact ties in depth,
+        // which the earlier triangle must win.
+        let (mut v, mut t) = uv_sphere(40);
+        for p in v.chunks_exact_mut(3) {
+            let r = 1.0 + 0.05 * (7.0 * p[0]).sin() * (5.0 * p[1]).cos();
+            p.iter_mut().for_each(|c| *c *= r);
+        }
+        let n_tris = t.len() / 3;
+        t.extend_from_within(..);
+        let uv = [0.25f32, 0.5, 0.75, 0.5];
+        let uv_triangles: Vec<u32> = (0..2 * n_tris)
+            .flat_map(|i| [u32::from(i >= n_tris); 3])
+            .collect();
+        let texels = [40u8, 90, 140, 250, 200, 150];
+        let texture = Texture {
+            image: ImageRef::new("texture", &texels, 1, 2, 3).unwrap(),
+            uv: &uv,
+            uv_triangles: Some(&uv_triangles),
+        };
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
+        let mut lanes = vec![Lanes::Portable];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            lanes.push(Lanes::Avx2);
+        }
+        for (size, projection, distance) in [
+            (97, Projection::Orthographic, 3.0),
+            (64, Projection::Perspective { near: 0.1 }, 2.2),
+            (80, Projection::Perspective { near: 0.05 }, 0.5),
+            (7, Projection::Orthographic, 3.0),
+        ] {
+            let mut cam = front_camera(size, projection, distance);
+            cam.principal[0] += size as f64 * 0.3;
+            let renders: Vec<Rendered> = lanes
+                .iter()
+                .map(|&l| render_with(&mesh, Some(&texture), None, &cam, &style(), l).unwrap())
+                .collect();
+            assert!(renders[0].depth.iter().any(|d| d.is_finite()));
+            let unlit = render_with(&mesh, Some(&texture), None, &cam, &unlit(), Lanes::Portable).unwrap();
+            assert!(
+                unlit
+                    .image
+                    .chunks_exact(3)
+                    .all(|p| p == [0, 0, 0] || p == [40, 90, 140]),
+                "{size} {projection:?}: a later copy won a tie"
+            );
+            for r in &renders[1..] {
+                assert_eq!(r.image, renders[0].image, "{size} {projection:?}");
+                let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<u32>>();
+                assert_eq!(bits(&r.depth), bits(&renders[0].depth), "{size} {projection:?}");
             }
         }
     }
