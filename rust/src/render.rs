@@ -551,16 +551,7 @@ fn render_with(
         .for_each(|(band, (img, dep))| {
             let mut vis = Visible::new(dep.len());
             pass.run(band, dep, &mut vis);
-            // Shading pass, visible pixels only.
-            for (i, px) in img.chunks_exact_mut(3).enumerate() {
-                let tag = vis.tag[i];
-                let rgb = if tag == EMPTY {
-                    style.background
-                } else {
-                    ctx.shade(tag, [vis.w0[i], vis.w1[i]])
-                };
-                px.copy_from_slice(&rgb);
-            }
+            ctx.shade_band(lanes, &vis, img);
         });
     Ok(Rendered {
         image,
@@ -682,8 +673,15 @@ mod x86 {
         _mm256_set1_epi32, _mm256_set1_ps, _mm256_setr_epi32, _mm256_storeu_ps, _mm256_storeu_si256,
         _mm256_sub_epi32,
     };
+    use std::arch::x86_64::{
+        _mm_storeu_si128, _mm256_blendv_epi8, _mm256_castsi256_si128, _mm256_cmpeq_epi32,
+        _mm256_cvttps_epi32, _mm256_extracti128_si256, _mm256_i32gather_epi32, _mm256_i32gather_ps,
+        _mm256_max_ps, _mm256_min_ps, _mm256_mullo_epi32, _mm256_setr_epi8, _mm256_setzero_ps,
+        _mm256_setzero_si256, _mm256_shuffle_epi8, _mm256_slli_epi32, _mm256_sllv_epi32, _mm256_sqrt_ps,
+        _mm256_srli_epi32, _mm256_srlv_epi32, _mm256_sub_ps, _mm256_xor_ps,
+    };
 
-    use super::{BACK, BOX_LANES, BoxScan, Visibility, Visible};
+    use super::{BACK, BOX_LANES, BoxScan, EMPTY, Shading, Texture, Visibility, Visible};
 
     #[target_feature(enable = "avx2")]
     pub(super) fn visibility_avx2(
@@ -698,6 +696,292 @@ mod x86 {
         } else {
             pass.band::<false, true>(band, dep, vis);
         }
+    }
+
+    /// The weights of the three corners of eight pixels and their corners' indices.
+    struct Corners {
+        w: [__m256; 3],
+        /// The source triangle's vertex indices, per corner.
+        v: [__m256i; 3],
+        /// The source triangle's index (0 where empty).
+        t: __m256i,
+    }
+
+    /// `Σ_k w_k · a[stride·idx_k + off]`, summed from 0 in corner order as the scalar code.
+    ///
+    /// Safety: every `stride·idx_k + off` must index `a`'s array.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(unsafe_code)]
+    unsafe fn interpolate(c: &Corners, idx: &[__m256i; 3], a: *const f32, stride: i32, off: i32) -> __m256 {
+        let s = _mm256_set1_epi32(stride);
+        let o = _mm256_set1_epi32(off);
+        let mut acc = _mm256_setzero_ps();
+        for (&i, &w) in idx.iter().zip(&c.w) {
+            let at = _mm256_add_epi32(_mm256_mullo_epi32(i, s), o);
+            // SAFETY: in bounds by the function's contract.
+            let x = unsafe { _mm256_i32gather_ps::<4>(a, at) };
+            acc = _mm256_add_ps(acc, _mm256_mul_ps(w, x));
+        }
+        acc
+    }
+
+    /// One texel per lane at byte offsets `p` of an image of `ch` (3 or 4) channels: its
+    /// first three bytes as `f32`. One 32-bit gather: at the texel's own byte for 4 channels;
+    /// for 3, from the byte before it (or the image's first byte), shifted, so that no read
+    /// leaves the image.
+    ///
+    /// Safety: every `p` must be a texel's offset in `data`, of at least 4 bytes.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(unsafe_code)]
+    unsafe fn texel(data: *const i32, ch: i32, p: __m256i) -> [__m256; 3] {
+        let word = if ch == 3 {
+            // From byte q = max(p − 1, 0), shifted right by 8·(p − q) bits.
+            let back = _mm256_and_si256(
+                _mm256_cmpgt_epi32(p, _mm256_setzero_si256()),
+                _mm256_set1_epi32(1),
+            );
+            // SAFETY: q + 4 ≤ len, as p + 3 ≤ len for a texel and len ≥ 4.
+            let w = unsafe { _mm256_i32gather_epi32::<1>(data, _mm256_sub_epi32(p, back)) };
+            _mm256_srlv_epi32(w, _mm256_slli_epi32::<3>(back))
+        } else {
+            // SAFETY: p + 4 ≤ len for a texel of 4 channels.
+            unsafe { _mm256_i32gather_epi32::<1>(data, p) }
+        };
+        let byte = _mm256_set1_epi32(0xff);
+        [
+            _mm256_cvtepi32_ps(_mm256_and_si256(word, byte)),
+            _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32::<8>(word), byte)),
+            _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32::<16>(word), byte)),
+        ]
+    }
+
+    /// `ImageRef::sample_bilinear4` of `tex` at the pixels' texture coordinates (3 or 4
+    /// channels): the same operations per lane.
+    ///
+    /// Safety: `c` must hold source triangles and their vertices (empty lanes: triangle 0),
+    /// with `tex` checked against the mesh and by `Shading::fits_lanes`.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(unsafe_code)]
+    unsafe fn sample(tex: &Texture<'_>, c: &Corners) -> [__m256; 3] {
+        let ut = match tex.uv_triangles {
+            None => c.v,
+            Some(ut) => {
+                let at = _mm256_mullo_epi32(c.t, _mm256_set1_epi32(3));
+                let p = ut.as_ptr().cast::<i32>();
+                // SAFETY: 3·t + k < ut.len() for a source triangle t (checked with the mesh).
+                unsafe {
+                    [
+                        _mm256_i32gather_epi32::<4>(p, at),
+                        _mm256_i32gather_epi32::<4>(p, _mm256_add_epi32(at, _mm256_set1_epi32(1))),
+                        _mm256_i32gather_epi32::<4>(p, _mm256_add_epi32(at, _mm256_set1_epi32(2))),
+                    ]
+                }
+            }
+        };
+        // SAFETY: texture coordinate indices were checked against `uv` with the mesh.
+        let (u, v) = unsafe {
+            (
+                interpolate(c, &ut, tex.uv.as_ptr(), 2, 0),
+                interpolate(c, &ut, tex.uv.as_ptr(), 2, 1),
+            )
+        };
+        let img = &tex.image;
+        let (wd, ht, ch) = (img.width() as i32, img.height() as i32, img.channels() as i32);
+        let half = _mm256_set1_ps(0.5);
+        let x = _mm256_sub_ps(_mm256_mul_ps(u, _mm256_set1_ps(img.width() as f32)), half);
+        let y = _mm256_sub_ps(_mm256_mul_ps(v, _mm256_set1_ps(img.height() as f32)), half);
+        let zero = _mm256_setzero_ps();
+        let (mx, my) = (
+            _mm256_set1_ps((img.width() - 1) as f32),
+            _mm256_set1_ps((img.height() - 1) as f32),
+        );
+        // f32::clamp(0, max), NaN kept (the sample is then NaN, as in the scalar code); the
+        // indices come from a clamp that maps NaN into the image.
+        let lo = |x: __m256| _mm256_blendv_ps(x, zero, _mm256_cmp_ps::<_CMP_LT_OQ>(x, zero));
+        let hi = |x: __m256, m: __m256| _mm256_blendv_ps(x, m, _mm256_cmp_ps::<_CMP_LT_OQ>(m, x));
+        let (x, y) = (hi(lo(x), mx), hi(lo(y), my));
+        let x0 = _mm256_cvttps_epi32(_mm256_max_ps(_mm256_min_ps(x, mx), zero));
+        let y0 = _mm256_cvttps_epi32(_mm256_max_ps(_mm256_min_ps(y, my), zero));
+        let fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0));
+        let fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
+        let chv = _mm256_set1_epi32(ch);
+        // dx = C where x0 + 1 < W, else 0; dy likewise, a row of W·C bytes.
+        let dx = _mm256_and_si256(_mm256_cmpgt_epi32(_mm256_set1_epi32(wd - 1), x0), chv);
+        let dy = _mm256_and_si256(
+            _mm256_cmpgt_epi32(_mm256_set1_epi32(ht - 1), y0),
+            _mm256_set1_epi32(wd * ch),
+        );
+        let p00 = _mm256_mullo_epi32(
+            _mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(wd)), x0),
+            chv,
+        );
+        let data = img.data().as_ptr().cast::<i32>();
+        // SAFETY: x0, y0 (and x0 + dx, y0 + dy) are in the image, which `fits_lanes` checked.
+        let (t00, t01, t10, t11) = unsafe {
+            (
+                texel(data, ch, p00),
+                texel(data, ch, _mm256_add_epi32(p00, dx)),
+                texel(data, ch, _mm256_add_epi32(p00, dy)),
+                texel(data, ch, _mm256_add_epi32(_mm256_add_epi32(p00, dy), dx)),
+            )
+        };
+        let onef = _mm256_set1_ps(1.0);
+        let (gx, gy) = (_mm256_sub_ps(onef, fx), _mm256_sub_ps(onef, fy));
+        let (w00, w01) = (_mm256_mul_ps(gx, gy), _mm256_mul_ps(fx, gy));
+        let (w10, w11) = (_mm256_mul_ps(gx, fy), _mm256_mul_ps(fx, fy));
+        let mut out = [zero; 3];
+        for k in 0..3 {
+            out[k] = _mm256_add_ps(
+                _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(w00, t00[k]), _mm256_mul_ps(w01, t01[k])),
+                    _mm256_mul_ps(w10, t10[k]),
+                ),
+                _mm256_mul_ps(w11, t11[k]),
+            );
+        }
+        out
+    }
+
+    /// `Shading::shade_band` eight pixels at a time: `Shading::shade`'s operations per lane
+    /// in its order, so the same bytes; the band's last pixels (fewer than eight) go to the
+    /// scalar code. The caller checked `Shading::fits_lanes`.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn shade_avx2(ctx: &Shading<'_>, vis: &Visible, img: &mut [u8]) {
+        let n = vis.tag.len().min(img.len() / 3);
+        let groups = n / 8;
+        let l = ctx.light.direction;
+        let ambient = _mm256_set1_ps(ctx.light.ambient);
+        let diffuse = _mm256_set1_ps(ctx.light.diffuse);
+        let zero = _mm256_setzero_ps();
+        let onef = _mm256_set1_ps(1.0);
+        let sign = _mm256_set1_ps(-0.0);
+        let bg = ctx.style.background.map(i32::from);
+        let bg = _mm256_set1_epi32(bg[0] | bg[1] << 8 | bg[2] << 16);
+        // Keeps bytes 0–2 of each 32-bit lane, packed into the low 12 bytes of each half.
+        let pack = _mm256_setr_epi8(
+            0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, 0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14,
+            -1, -1, -1, -1,
+        );
+        let tris = ctx.mesh.triangles.as_ptr().cast::<i32>();
+        let normals = ctx.normals.as_ptr().cast::<f32>();
+        for g in 0..groups {
+            let i = 8 * g;
+            let (Some(tag), Some(w0), Some(w1), Some(px)) = (
+                vis.tag[i..].first_chunk::<8>(),
+                vis.w0[i..].first_chunk::<8>(),
+                vis.w1[i..].first_chunk::<8>(),
+                img[3 * i..].first_chunk_mut::<24>(),
+            ) else {
+                return;
+            };
+            // SAFETY: arrays of 8 lanes of 32 bits: unaligned 256-bit loads.
+            #[allow(unsafe_code)]
+            let (tag, w0, w1) = unsafe {
+                (
+                    _mm256_loadu_si256(tag.as_ptr().cast()),
+                    _mm256_loadu_ps(w0.as_ptr()),
+                    _mm256_loadu_ps(w1.as_ptr()),
+                )
+            };
+            let empty = _mm256_cmpeq_epi32(tag, _mm256_set1_epi32(EMPTY as i32));
+            let rgb = if _mm256_movemask_ps(_mm256_castsi256_ps(empty)) == 0xff {
+                bg
+            } else {
+                let t = _mm256_andnot_si256(empty, _mm256_and_si256(tag, _mm256_set1_epi32(!BACK as i32)));
+                // The facing bit is the sign bit.
+                let back = _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_setzero_si256(), tag));
+                let at = _mm256_mullo_epi32(t, _mm256_set1_epi32(3));
+                // SAFETY: 3·t + k < triangles.len() for a source triangle t (empty lanes: 0).
+                #[allow(unsafe_code)]
+                let v = unsafe {
+                    [
+                        _mm256_i32gather_epi32::<4>(tris, at),
+                        _mm256_i32gather_epi32::<4>(tris, _mm256_add_epi32(at, _mm256_set1_epi32(1))),
+                        _mm256_i32gather_epi32::<4>(tris, _mm256_add_epi32(at, _mm256_set1_epi32(2))),
+                    ]
+                };
+                let c = Corners {
+                    w: [w0, w1, _mm256_sub_ps(_mm256_sub_ps(onef, w0), w1)],
+                    v,
+                    t,
+                };
+                // SAFETY: vertex indices were checked against the vertices, one normal each.
+                #[allow(unsafe_code)]
+                let (nx, ny, nz) = unsafe {
+                    (
+                        interpolate(&c, &c.v, normals, 3, 0),
+                        interpolate(&c, &c.v, normals, 3, 1),
+                        interpolate(&c, &c.v, normals, 3, 2),
+                    )
+                };
+                let len2 = _mm256_add_ps(
+                    _mm256_add_ps(_mm256_mul_ps(nx, nx), _mm256_mul_ps(ny, ny)),
+                    _mm256_mul_ps(nz, nz),
+                );
+                let usable = _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(zero, len2),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(len2, _mm256_set1_ps(f32::INFINITY)),
+                );
+                let dot = _mm256_add_ps(
+                    _mm256_add_ps(
+                        _mm256_mul_ps(nx, _mm256_set1_ps(l[0])),
+                        _mm256_mul_ps(ny, _mm256_set1_ps(l[1])),
+                    ),
+                    _mm256_mul_ps(nz, _mm256_set1_ps(l[2])),
+                );
+                let d = _mm256_div_ps(dot, _mm256_sqrt_ps(len2));
+                let d = _mm256_xor_ps(d, _mm256_and_ps(back, sign));
+                let cos = _mm256_blendv_ps(_mm256_set1_ps(-l[2]), d, usable);
+                let lambert = _mm256_max_ps(cos, zero);
+                let shade = _mm256_add_ps(ambient, _mm256_mul_ps(diffuse, lambert));
+                // SAFETY: `c` holds source triangles and their vertices; the textures were
+                // checked against the mesh and by `fits_lanes`.
+                #[allow(unsafe_code)]
+                let color = unsafe {
+                    match (ctx.texture, ctx.blend) {
+                        (None, _) => ctx.style.base_color.map(|b| _mm256_set1_ps(f32::from(b))),
+                        (Some(tex), None) => sample(tex, &c),
+                        (Some(a), Some(b)) if b.t <= 0.0 => sample(a, &c),
+                        (Some(_), Some(b)) if b.t >= 1.0 => sample(&b.texture, &c),
+                        (Some(a), Some(b)) => {
+                            let (ca, cb) = (sample(a, &c), sample(&b.texture, &c));
+                            let (s, t) = (_mm256_set1_ps(1.0 - b.t), _mm256_set1_ps(b.t));
+                            let mut out = [zero; 3];
+                            for k in 0..3 {
+                                out[k] = _mm256_add_ps(_mm256_mul_ps(s, ca[k]), _mm256_mul_ps(t, cb[k]));
+                            }
+                            out
+                        }
+                    }
+                };
+                // to_u8(c·shade): v + ½ clamped to [0, 255] (NaN to 0), truncated.
+                let max = _mm256_set1_ps(255.0);
+                let mut rgb = _mm256_setzero_si256();
+                for (k, ck) in color.into_iter().enumerate() {
+                    let v = _mm256_add_ps(_mm256_mul_ps(ck, shade), _mm256_set1_ps(0.5));
+                    let v = _mm256_min_ps(_mm256_max_ps(v, zero), max);
+                    let byte = _mm256_cvttps_epi32(v);
+                    rgb = _mm256_or_si256(rgb, _mm256_sllv_epi32(byte, _mm256_set1_epi32(8 * k as i32)));
+                }
+                _mm256_blendv_epi8(rgb, bg, empty)
+            };
+            let packed = _mm256_shuffle_epi8(rgb, pack);
+            let mut out = [0u8; 28];
+            // SAFETY: 16-byte stores at offsets 0 and 12 of a 28-byte array.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm_storeu_si128(out.as_mut_ptr().cast(), _mm256_castsi256_si128(packed));
+                _mm_storeu_si128(
+                    out[12..].as_mut_ptr().cast(),
+                    _mm256_extracti128_si256::<1>(packed),
+                );
+            }
+            px.copy_from_slice(&out[..24]);
+        }
+        ctx.shade_pixels(vis, img, 8 * groups);
     }
 
     /// The portable box scan's per-lane depth test and writes (`Prim::draw`), eight lanes at
@@ -1111,6 +1395,55 @@ struct Shading<'a> {
 }
 
 impl Shading<'_> {
+    /// The shading pass of a band: `img` gets the colour of each pixel of `vis` (the
+    /// background where it is empty).
+    fn shade_band(&self, lanes: Lanes, vis: &Visible, img: &mut [u8]) {
+        #[cfg(target_arch = "x86_64")]
+        if lanes == Lanes::Avx2 && self.fits_lanes() {
+            // SAFETY: `Lanes::Avx2` is only chosen after runtime detection of AVX2, and
+            // `fits_lanes` checked what `shade_avx2` requires of the arrays.
+            #[allow(unsafe_code)]
+            unsafe {
+                x86::shade_avx2(self, vis, img);
+            }
+            return;
+        }
+        let _ = lanes;
+        self.shade_pixels(vis, img, 0);
+    }
+
+    /// The scalar shading of pixels `first..` of a band (see [`Shading::shade_band`]).
+    fn shade_pixels(&self, vis: &Visible, img: &mut [u8], first: usize) {
+        for (i, px) in img.chunks_exact_mut(3).enumerate().skip(first) {
+            let tag = vis.tag[i];
+            let rgb = if tag == EMPTY {
+                self.style.background
+            } else {
+                self.shade(tag, [vis.w0[i], vis.w1[i]])
+            };
+            px.copy_from_slice(&rgb);
+        }
+    }
+
+    /// Whether the vector shading pass takes this render: textures of 3 or 4 channels (a
+    /// 3-channel one of at least two pixels, so that a texel's 4-byte read around it stays in
+    /// the image), and every array small enough for 32-bit gather offsets.
+    #[cfg(target_arch = "x86_64")]
+    fn fits_lanes(&self) -> bool {
+        const LIMIT: usize = i32::MAX as usize;
+        let texture_fits = |t: &Texture<'_>| {
+            let img = &t.image;
+            matches!(img.channels(), 3 | 4)
+                && img.data().len() >= 4
+                && img.data().len() <= LIMIT
+                && t.uv.len() <= LIMIT
+        };
+        self.mesh.triangles.len() <= LIMIT
+            && 3 * self.normals.len() <= LIMIT
+            && self.texture.is_none_or(texture_fits)
+            && self.blend.is_none_or(|b| texture_fits(&b.texture))
+    }
+
     /// The colour of a visible pixel of the tagged source triangle, at attribute weights
     /// `(w0, w1, 1 − w0 − w1)` of its corners.
     #[inline]
@@ -1364,8 +1697,9 @@ mod tests {
     #[test]
     fn every_instruction_set_gives_the_same_image() {
         // A bumpy sphere small enough that most triangles take the box scan, some the spans,
-        // with the camera inside it (clipped prims) and at the image's border (shifted
-        // windows); images narrower than the lanes take the scalar box scan.
+        // with the camera inside it (clipped prims, back faces) and at the image's border
+        // (shifted windows); images narrower than the lanes take the scalar box scan, and
+        // widths not a multiple of 8 end their bands' shading in scalar code.
         // Every triangle comes twice, the copy sampling another texel: exact ties in depth,
         // which the earlier triangle must win.
         let (mut v, mut t) = uv_sphere(40);
@@ -1373,6 +1707,7 @@ mod tests {
             let r = 1.0 + 0.05 * (7.0 * p[0]).sin() * (5.0 * p[1]).cos();
             p.iter_mut().for_each(|c| *c *= r);
         }
+        let n_vertices = v.len() / 3;
         let n_tris = t.len() / 3;
         t.extend_from_within(..);
         let uv = [0.25f32, 0.5, 0.75, 0.5];
@@ -1380,16 +1715,39 @@ mod tests {
             .flat_map(|i| [u32::from(i >= n_tris); 3])
             .collect();
         let texels = [40u8, 90, 140, 250, 200, 150];
-        let texture = Texture {
+        let ties = Texture {
             image: ImageRef::new("texture", &texels, 1, 2, 3).unwrap(),
             uv: &uv,
             uv_triangles: Some(&uv_triangles),
         };
-        let mesh = Mesh {
-            vertices: &v,
-            triangles: &t,
-            normals: None,
+        // Per-vertex uv reaching past [0, 1] (clamped sampling) on small noisy textures of 3
+        // and 4 channels; normals given, zero on the top cap (the camera-facing fallback).
+        let uv_vertex: Vec<f32> = v
+            .chunks_exact(3)
+            .flat_map(|p| [0.8 * p[0] + 0.5, 0.7 * p[1] + 0.5])
+            .collect();
+        let noise = |n: usize, seed: u32| -> Vec<u8> {
+            (0..n as u32)
+                .map(|i| (i.wrapping_mul(2_654_435_761) ^ seed).rotate_left(7) as u8)
+                .collect()
         };
+        let (rgb, rgba) = (noise(7 * 5 * 3, 1), noise(6 * 9 * 4, 2));
+        let tex3 = Texture {
+            image: ImageRef::new("texture", &rgb, 7, 5, 3).unwrap(),
+            uv: &uv_vertex,
+            uv_triangles: None,
+        };
+        let tex4 = Texture {
+            image: ImageRef::new("texture", &rgba, 6, 9, 4).unwrap(),
+            uv: &uv_vertex,
+            uv_triangles: None,
+        };
+        let normals: Vec<f32> = (0..n_vertices)
+            .flat_map(|i| {
+                let p = &v[3 * i..3 * i + 3];
+                if p[1] > 0.6 { [0.0; 3] } else { [p[0], p[1], p[2]] }
+            })
+            .collect();
         let mut lanes = vec![Lanes::Portable];
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -1403,12 +1761,20 @@ mod tests {
         ] {
             let mut cam = front_camera(size, projection, distance);
             cam.principal[0] += size as f64 * 0.3;
-            let renders: Vec<Rendered> = lanes
-                .iter()
-                .map(|&l| render_with(&mesh, Some(&texture), None, &cam, &style(), l).unwrap())
-                .collect();
-            assert!(renders[0].depth.iter().any(|d| d.is_finite()));
-            let unlit = render_with(&mesh, Some(&texture), None, &cam, &unlit(), Lanes::Portable).unwrap();
+            let unlit = render_with(
+                &Mesh {
+                    vertices: &v,
+                    triangles: &t,
+                    normals: None,
+                },
+                Some(&ties),
+                None,
+                &cam,
+                &unlit(),
+                Lanes::Portable,
+            )
+            .unwrap();
+            assert!(unlit.depth.iter().any(|d| d.is_finite()));
             assert!(
                 unlit
                     .image
@@ -1416,10 +1782,53 @@ mod tests {
                     .all(|p| p == [0, 0, 0] || p == [40, 90, 140]),
                 "{size} {projection:?}: a later copy won a tie"
             );
-            for r in &renders[1..] {
-                assert_eq!(r.image, renders[0].image, "{size} {projection:?}");
-                let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<u32>>();
-                assert_eq!(bits(&r.depth), bits(&renders[0].depth), "{size} {projection:?}");
+            type Case<'a> = (Option<&'a [f32]>, Option<&'a Texture<'a>>, Option<Blend<'a>>);
+            let cases: [Case<'_>; 7] = [
+                (None, None, None),
+                (None, Some(&ties), None),
+                (None, Some(&tex3), None),
+                (Some(&normals), Some(&tex4), None),
+                (
+                    None,
+                    Some(&tex3),
+                    Some(Blend {
+                        texture: ties,
+                        t: 0.3,
+                    }),
+                ),
+                (
+                    Some(&normals),
+                    Some(&tex3),
+                    Some(Blend {
+                        texture: tex3,
+                        t: 1.0,
+                    }),
+                ),
+                (
+                    None,
+                    Some(&tex4),
+                    Some(Blend {
+                        texture: tex4,
+                        t: 0.0,
+                    }),
+                ),
+            ];
+            for (case, (normals, texture, blend)) in cases.iter().enumerate() {
+                let mesh = Mesh {
+                    vertices: &v,
+                    triangles: &t,
+                    normals: *normals,
+                };
+                let renders: Vec<Rendered> = lanes
+                    .iter()
+                    .map(|&l| render_with(&mesh, *texture, blend.as_ref(), &cam, &style(), l).unwrap())
+                    .collect();
+                for r in &renders[1..] {
+                    let at = format!("{size} {projection:?}, case {case}");
+                    assert_eq!(r.image, renders[0].image, "{at}");
+                    let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<u32>>();
+                    assert_eq!(bits(&r.depth), bits(&renders[0].depth), "{at}");
+                }
             }
         }
     }
