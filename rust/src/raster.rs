@@ -100,7 +100,7 @@ pub const BOX_LANES: usize = 8;
 /// The same exact edge functions and fill rule as [`Triangle::for_each_pixel_in_box`], in `i32`
 /// lanes (exact: the vertices lie within a pixel of a box of at most eight pixels a side, so
 /// over the window every `|E_k|` stays below 2^24): lane `l` of row `r` covers its pixel when
-/// `E_k = edge[k][l] + r·step[k] ≥ thresh[k]` for every `k`. There the barycentric weight of
+/// `E_k = edge[k] + l·step_x[k] + r·step_y[k] ≥ thresh[k]` for every `k`. There the barycentric weight of
 /// the caller's vertex `k` is `E_k as f32 · inv_area` (one rounding of an exact product).
 /// [`BoxScan::for_each_row`] walks it lane by lane; vector code may use the fields directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -113,11 +113,13 @@ pub struct BoxScan {
     pub x0: usize,
     /// First and last lane inside the box and the clip.
     pub lanes: [u32; 2],
-    /// `edge[k][l]`: the edge function opposite the caller's vertex `k` at lane `l` of the
-    /// first row, in fixed-point units squared.
-    pub edge: [[i32; BOX_LANES]; 3],
-    /// The change of `edge[k]` per row.
-    pub step: [i32; 3],
+    /// `edge[k]`: the edge function opposite the caller's vertex `k` at lane 0 of the first
+    /// row, in fixed-point units squared.
+    pub edge: [i32; 3],
+    /// Its change per lane (one pixel to the right).
+    pub step_x: [i32; 3],
+    /// Its change per row.
+    pub step_y: [i32; 3],
     /// 1 where the fill rule excludes a pixel centre on edge `k`, else 0.
     pub thresh: [i32; 3],
     /// `1 / (twice the area)`, rounded to `f32`.
@@ -129,7 +131,8 @@ impl BoxScan {
     /// weights `bary[k][l]` of the caller's vertex `k` at lane `l` (meaningful where covered).
     #[inline(always)]
     pub fn for_each_row(&self, mut f: impl FnMut(usize, &[bool; BOX_LANES], &[[f32; BOX_LANES]; 3])) {
-        let mut edge = self.edge;
+        let mut edge: [[i32; BOX_LANES]; 3] =
+            std::array::from_fn(|k| std::array::from_fn(|l| self.edge[k] + l as i32 * self.step_x[k]));
         for r in 0..self.rows {
             let covered: [bool; BOX_LANES] = std::array::from_fn(|l| {
                 let inside = self.lanes[0] as usize <= l && l <= self.lanes[1] as usize;
@@ -137,7 +140,7 @@ impl BoxScan {
             });
             let bary = edge.map(|e| e.map(|v| v as f32 * self.inv_area));
             f(self.y + r, &covered, &bary);
-            for (e, &s) in edge.iter_mut().zip(&self.step) {
+            for (e, &s) in edge.iter_mut().zip(&self.step_y) {
                 for v in e {
                     *v += s;
                 }
@@ -149,19 +152,18 @@ impl BoxScan {
 /// A triangle prepared for rasterization.
 #[derive(Debug, Clone)]
 pub struct Triangle {
-    /// Snapped vertices, reordered so that the orientation is positive.
-    v: [[i64; 2]; 3],
-    /// `perm[k]` is the caller's index of normalized vertex `k`.
-    perm: [usize; 3],
+    /// Snapped vertices (|coordinate| ≤ 2^28 units), reordered so that the orientation is
+    /// positive: the caller's order, or with vertices 1 and 2 swapped.
+    v: [[i32; 2]; 3],
     /// Twice the area, in fixed-point units squared (> 0).
     area2: i64,
     /// Whether the caller's order had positive orientation (x right, y down: clockwise on screen).
     positive: bool,
     /// Inclusive bounding box of the pixel centres the triangle may cover.
-    px_min: i64,
-    px_max: i64,
-    py_min: i64,
-    py_max: i64,
+    px_min: i32,
+    px_max: i32,
+    py_min: i32,
+    py_max: i32,
 }
 
 #[inline]
@@ -237,21 +239,20 @@ impl Triangle {
             return None;
         }
         let positive = cross > 0;
-        let perm = if positive { [0, 1, 2] } else { [0, 2, 1] };
-        let v = [v[perm[0]], v[perm[1]], v[perm[2]]];
+        // Normalized order: the caller's, or with vertices 1 and 2 swapped (`caller_index`).
+        let v = if positive { v } else { [v[0], v[2], v[1]] };
         let min_x = v.iter().map(|p| p[0]).min().unwrap_or(0);
         let max_x = v.iter().map(|p| p[0]).max().unwrap_or(0);
         let min_y = v.iter().map(|p| p[1]).min().unwrap_or(0);
         let max_y = v.iter().map(|p| p[1]).max().unwrap_or(0);
         Some(Triangle {
-            v,
-            perm,
+            v: v.map(|p| p.map(|c| c as i32)),
             area2: cross.abs(),
             positive,
-            px_min: ceil_div(min_x, ONE),
-            px_max: floor_div(max_x, ONE),
-            py_min: ceil_div(min_y, ONE),
-            py_max: floor_div(max_y, ONE),
+            px_min: ceil_div(min_x, ONE) as i32,
+            px_max: floor_div(max_x, ONE) as i32,
+            py_min: ceil_div(min_y, ONE) as i32,
+            py_max: floor_div(max_y, ONE) as i32,
         })
     }
 
@@ -269,35 +270,52 @@ impl Triangle {
     /// The rows `[first, last]` (inclusive) the triangle may cover, or `None` if it lies above
     /// row 0 entirely.
     pub fn row_range(&self) -> Option<(usize, usize)> {
-        if self.py_max < 0 || self.py_min > self.py_max {
+        if i64::from(self.py_max) < 0 || i64::from(self.py_min) > i64::from(self.py_max) {
             return None;
         }
-        Some((self.py_min.max(0) as usize, self.py_max as usize))
+        Some((
+            i64::from(self.py_min).max(0) as usize,
+            i64::from(self.py_max) as usize,
+        ))
     }
 
     /// The columns `[first, last]` (inclusive) the triangle may cover, clamped below at 0, or
     /// `None` if it lies left of column 0 entirely.
     pub fn col_range(&self) -> Option<(usize, usize)> {
-        if self.px_max < 0 || self.px_min > self.px_max {
+        if i64::from(self.px_max) < 0 || i64::from(self.px_min) > i64::from(self.px_max) {
             return None;
         }
-        Some((self.px_min.max(0) as usize, self.px_max as usize))
+        Some((
+            i64::from(self.px_min).max(0) as usize,
+            i64::from(self.px_max) as usize,
+        ))
     }
 
-    /// Per-vertex values in normalized order to the caller's order: `out[perm[k]] = e[k]`
-    /// (`perm` is the identity or swaps vertices 1 and 2).
+    /// Normalized vertex `k`, in fixed-point units.
+    #[inline(always)]
+    fn vertex(&self, k: usize) -> [i64; 2] {
+        self.v[k].map(i64::from)
+    }
+
+    /// The caller's index of normalized vertex `k`.
+    #[inline(always)]
+    fn caller_index(&self, k: usize) -> usize {
+        if self.positive || k == 0 { k } else { 3 - k }
+    }
+
+    /// Per-vertex values in normalized order to the caller's order: `out[caller_index(k)] =
+    /// e[k]`.
     #[inline(always)]
     fn unpermute(&self, e: [f32; 3]) -> [f32; 3] {
-        debug_assert!(self.perm == if self.positive { [0, 1, 2] } else { [0, 2, 1] });
         if self.positive { e } else { [e[0], e[2], e[1]] }
     }
 
     /// Calls `f` once for each row of `clip` that the triangle covers, top to bottom.
     pub fn for_each_span(&self, clip: &Clip, mut f: impl FnMut(Span)) {
-        let x_lo = self.px_min.max(clip.x0 as i64);
-        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
-        let y_lo = self.py_min.max(clip.y0 as i64);
-        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        let x_lo = i64::from(self.px_min).max(clip.x0 as i64);
+        let x_hi = i64::from(self.px_max).min(clip.x1 as i64 - 1);
+        let y_lo = i64::from(self.py_min).max(clip.y0 as i64);
+        let y_hi = i64::from(self.py_max).min(clip.y1 as i64 - 1);
         if x_lo > x_hi || y_lo > y_hi {
             return;
         }
@@ -310,8 +328,8 @@ impl Triangle {
         let px = x_lo * ONE;
         let py = y_lo * ONE;
         for k in 0..3 {
-            let a = self.v[(k + 1) % 3];
-            let b = self.v[(k + 2) % 3];
+            let a = self.vertex((k + 1) % 3);
+            let b = self.vertex((k + 2) % 3);
             dx[k] = b[0] - a[0];
             dy[k] = b[1] - a[1];
             let owned = dy[k] < 0 || (dy[k] == 0 && dx[k] > 0);
@@ -321,7 +339,7 @@ impl Triangle {
         let inv_area = 1.0 / self.area2 as f64;
         let mut dbary_dx = [0f32; 3];
         for k in 0..3 {
-            dbary_dx[self.perm[k]] = (-dy[k] * ONE) as f64 as f32 * inv_area as f32;
+            dbary_dx[self.caller_index(k)] = (-dy[k] * ONE) as f64 as f32 * inv_area as f32;
         }
         // Per edge, the reciprocal of |change of E_k per pixel|: each row's bounds are then a
         // multiply and an exact correction instead of an i64 division (which took most of the
@@ -346,7 +364,7 @@ impl Triangle {
             if lo <= hi {
                 let e: [f32; 3] =
                     std::array::from_fn(|k| ((e_row[k] - dy[k] * ONE * lo) as f64 * inv_area) as f32);
-                // `bary[perm[k]] = e[k]`, written as a select: stores of single lanes followed by
+                // `bary[caller_index(k)] = e[k]`, written as a select: stores of single lanes followed by
                 // the span's wider reads stalled store forwarding on every span.
                 let bary = self.unpermute(e);
                 f(Span {
@@ -365,7 +383,10 @@ impl Triangle {
 
     /// The number of columns and rows of the triangle's bounding box of pixel centres.
     pub fn box_size(&self) -> (i64, i64) {
-        (self.px_max - self.px_min + 1, self.py_max - self.py_min + 1)
+        (
+            i64::from(self.px_max) - i64::from(self.px_min) + 1,
+            i64::from(self.py_max) - i64::from(self.py_min) + 1,
+        )
     }
 
     /// Calls `f(x, y, bary)` for every pixel of `clip` the triangle covers, like
@@ -374,10 +395,10 @@ impl Triangle {
     /// edge functions and fill rule; the weights are computed at each pixel rather than stepped
     /// along a span, so they may differ from the spans' in the last bits.
     pub fn for_each_pixel_in_box(&self, clip: &Clip, mut f: impl FnMut(usize, usize, [f32; 3])) {
-        let x_lo = self.px_min.max(clip.x0 as i64);
-        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
-        let y_lo = self.py_min.max(clip.y0 as i64);
-        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        let x_lo = i64::from(self.px_min).max(clip.x0 as i64);
+        let x_hi = i64::from(self.px_max).min(clip.x1 as i64 - 1);
+        let y_lo = i64::from(self.py_min).max(clip.y0 as i64);
+        let y_hi = i64::from(self.py_max).min(clip.y1 as i64 - 1);
         if x_lo > x_hi || y_lo > y_hi {
             return;
         }
@@ -387,8 +408,8 @@ impl Triangle {
         let mut thresh = [0i64; 3];
         let mut e_row = [0i64; 3];
         for k in 0..3 {
-            let a = self.v[(k + 1) % 3];
-            let b = self.v[(k + 2) % 3];
+            let a = self.vertex((k + 1) % 3);
+            let b = self.vertex((k + 2) % 3);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             thresh[k] = i64::from(!(dy < 0 || (dy == 0 && dx > 0)));
             e_row[k] = dx * (py - a[1]) - dy * (px - a[0]);
@@ -422,31 +443,30 @@ impl Triangle {
         if bw > lanes || bh > lanes || clip.x1 < clip.x0 + BOX_LANES {
             return None;
         }
-        let x_lo = self.px_min.max(clip.x0 as i64);
-        let x_hi = self.px_max.min(clip.x1 as i64 - 1);
-        let y_lo = self.py_min.max(clip.y0 as i64);
-        let y_hi = self.py_max.min(clip.y1 as i64 - 1);
+        let x_lo = i64::from(self.px_min).max(clip.x0 as i64);
+        let x_hi = i64::from(self.px_max).min(clip.x1 as i64 - 1);
+        let y_lo = i64::from(self.py_min).max(clip.y0 as i64);
+        let y_hi = i64::from(self.py_max).min(clip.y1 as i64 - 1);
         if x_lo > x_hi || y_lo > y_hi {
             return None;
         }
         // The window starts at the box's first column, moved left where it would leave `clip`.
         let x0 = x_lo.min(clip.x1 as i64 - lanes);
         let (px, py) = (x0 * ONE, y_lo * ONE);
-        let mut edge = [[0i32; BOX_LANES]; 3];
-        let mut step = [0i32; 3];
+        let mut edge = [0i32; 3];
+        let mut step_x = [0i32; 3];
+        let mut step_y = [0i32; 3];
         let mut thresh = [0i32; 3];
         for k in 0..3 {
-            let a = self.v[(k + 1) % 3];
-            let b = self.v[(k + 2) % 3];
+            let a = self.vertex((k + 1) % 3);
+            let b = self.vertex((k + 2) % 3);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             // Stored in the caller's vertex order, so that E_k / area is weight k.
-            let c = self.perm[k];
+            let c = self.caller_index(k);
             thresh[c] = i32::from(!(dy < 0 || (dy == 0 && dx > 0)));
-            let e0 = dx * (py - a[1]) - dy * (px - a[0]);
-            for (l, e) in edge[c].iter_mut().enumerate() {
-                *e = (e0 - dy * ONE * l as i64) as i32;
-            }
-            step[c] = (dx * ONE) as i32;
+            edge[c] = (dx * (py - a[1]) - dy * (px - a[0])) as i32;
+            step_x[c] = (-dy * ONE) as i32;
+            step_y[c] = (dx * ONE) as i32;
         }
         Some(BoxScan {
             y: y_lo as usize,
@@ -454,7 +474,8 @@ impl Triangle {
             x0: x0 as usize,
             lanes: [(x_lo - x0) as u32, (x_hi - x0) as u32],
             edge,
-            step,
+            step_x,
+            step_y,
             thresh,
             inv_area: (1.0 / self.area2 as f64) as f32,
         })
@@ -474,8 +495,8 @@ impl Triangle {
     pub fn covers(&self, x: i64, y: i64) -> bool {
         let p = [x * ONE, y * ONE];
         (0..3).all(|k| {
-            let a = self.v[(k + 1) % 3];
-            let b = self.v[(k + 2) % 3];
+            let a = self.vertex((k + 1) % 3);
+            let b = self.vertex((k + 2) % 3);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let e = dx * (p[1] - a[1]) - dy * (p[0] - a[0]);
             let owned = dy < 0 || (dy == 0 && dx > 0);

@@ -256,6 +256,10 @@ pub struct Rendered {
 
 /// Area-weighted vertex normals: each vertex gets the sum of `(b−a)×(c−a)` over its triangles,
 /// normalized (zero where that sum vanishes). Indices must be in range.
+///
+/// In parallel over ranges of vertices: each range scans all triangles and adds those with a
+/// corner in it, in mesh order, so every vertex's sum is the serial one whatever the number of
+/// threads.
 pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Vec<[f32; 3]> {
     let n = vertices.len() / 3;
     let mut acc = vec![[0f32; 3]; n];
@@ -263,17 +267,29 @@ pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Vec<[f32; 3]> {
         let i = i as usize * 3;
         [vertices[i], vertices[i + 1], vertices[i + 2]]
     };
-    for t in triangles.chunks_exact(3) {
-        let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
-        let fc = cross(sub(b, a), sub(c, a));
-        for &i in t {
-            let s = &mut acc[i as usize];
-            s[0] += fc[0];
-            s[1] += fc[1];
-            s[2] += fc[2];
+    let range = n.div_ceil(rayon::current_num_threads()).max(4096);
+    acc.par_chunks_mut(range).enumerate().for_each(|(r, part)| {
+        let lo = (r * range) as u32;
+        let hi = lo + part.len() as u32;
+        for t in triangles.chunks_exact(3) {
+            if !t.iter().any(|i| (lo..hi).contains(i)) {
+                continue;
+            }
+            let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
+            let fc = cross(sub(b, a), sub(c, a));
+            for &i in t {
+                if (lo..hi).contains(&i) {
+                    let s = &mut part[(i - lo) as usize];
+                    s[0] += fc[0];
+                    s[1] += fc[1];
+                    s[2] += fc[2];
+                }
+            }
         }
-    }
-    acc.par_iter_mut().for_each(|s| *s = normalize(*s));
+        for s in part.iter_mut() {
+            *s = normalize(*s);
+        }
+    });
     acc
 }
 
@@ -1005,15 +1021,14 @@ mod x86 {
             _mm256_cmpgt_epi32(lane, _mm256_set1_epi32(lo - 1)),
             _mm256_cmpgt_epi32(_mm256_set1_epi32(hi + 1), lane),
         );
-        let load = |e: &[i32; BOX_LANES]| -> __m256i {
-            // SAFETY: `e` holds BOX_LANES = 8 i32, one unaligned 256-bit load.
-            #[allow(unsafe_code)]
-            unsafe {
-                _mm256_loadu_si256(e.as_ptr().cast())
-            }
+        let lane_edge = |k: usize| {
+            _mm256_add_epi32(
+                _mm256_set1_epi32(scan.edge[k]),
+                _mm256_mullo_epi32(lane, _mm256_set1_epi32(scan.step_x[k])),
+            )
         };
-        let mut e = [load(&scan.edge[0]), load(&scan.edge[1]), load(&scan.edge[2])];
-        let [s0, s1, s2] = scan.step;
+        let mut e = [lane_edge(0), lane_edge(1), lane_edge(2)];
+        let [s0, s1, s2] = scan.step_y;
         let step = [
             _mm256_set1_epi32(s0),
             _mm256_set1_epi32(s1),
@@ -1691,6 +1706,29 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn vertex_normals_are_the_serial_sums_whatever_the_threads() {
+        let (v, t) = uv_sphere(60); // 7320 vertices: two ranges or more
+        let mut want = vec![[0f32; 3]; v.len() / 3];
+        for c in t.chunks_exact(3) {
+            let p = |i: u32| [v[3 * i as usize], v[3 * i as usize + 1], v[3 * i as usize + 2]];
+            let fc = cross(sub(p(c[1]), p(c[0])), sub(p(c[2]), p(c[0])));
+            for &i in c {
+                for k in 0..3 {
+                    want[i as usize][k] += fc[k];
+                }
+            }
+        }
+        let want: Vec<[f32; 3]> = want.into_iter().map(normalize).collect();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert_eq!(pool.install(|| vertex_normals(&v, &t)), want, "{threads} threads");
         }
     }
 
