@@ -149,6 +149,30 @@ impl BoxScan {
     }
 }
 
+/// A point snapped to the fixed-point grid of [`SUBPIXEL_BITS`], as [`Triangle::new`] snaps
+/// its vertices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Snapped([i32; 2]);
+
+impl Snapped {
+    /// Snaps pixel coordinates `p`; `None` if one is non-finite or beyond [`MAX_COORD`].
+    #[inline]
+    pub fn new(p: [f32; 2]) -> Option<Snapped> {
+        let mut v = [0i32; 2];
+        for (d, &c) in v.iter_mut().zip(&p) {
+            if !c.is_finite() || c.abs() > MAX_COORD {
+                return None;
+            }
+            // Round half away from zero, as `f64::round`, without its libm call on baseline
+            // x86-64: `c·256` and `± 0.5` are exact in f64 for |c| ≤ MAX_COORD, and the result
+            // fits in i32 (|c·256| ≤ 2^28).
+            let scaled = f64::from(c) * ONE as f64;
+            *d = (scaled + 0.5f64.copysign(scaled)) as i32;
+        }
+        Some(Snapped(v))
+    }
+}
+
 /// A triangle prepared for rasterization.
 #[derive(Debug, Clone)]
 pub struct Triangle {
@@ -222,18 +246,17 @@ impl Triangle {
     /// that covers no area after snapping, or that has a non-finite vertex or one beyond
     /// [`MAX_COORD`].
     pub fn new(pts: [[f32; 2]; 3]) -> Option<Self> {
-        let mut v = [[0i64; 2]; 3];
-        for (dst, p) in v.iter_mut().zip(pts.iter()) {
-            for (d, &c) in dst.iter_mut().zip(p.iter()) {
-                if !c.is_finite() || c.abs() > MAX_COORD {
-                    return None;
-                }
-                // Round half away from zero, as `f64::round`, without its libm call on baseline
-                // x86-64: `c·256` and `± 0.5` are exact in f64 for |c| ≤ MAX_COORD.
-                let scaled = f64::from(c) * ONE as f64;
-                *d = (scaled + 0.5f64.copysign(scaled)) as i64;
-            }
-        }
+        Self::from_snapped([
+            Snapped::new(pts[0])?,
+            Snapped::new(pts[1])?,
+            Snapped::new(pts[2])?,
+        ])
+    }
+
+    /// [`Triangle::new`] from vertices already snapped (the same triangle): for meshes, whose
+    /// vertices are shared by several triangles.
+    pub fn from_snapped(pts: [Snapped; 3]) -> Option<Self> {
+        let v = pts.map(|p| p.0.map(i64::from));
         let cross = (v[1][0] - v[0][0]) * (v[2][1] - v[0][1]) - (v[1][1] - v[0][1]) * (v[2][0] - v[0][0]);
         if cross == 0 {
             return None;

@@ -66,7 +66,7 @@ use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_indices};
 use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
-use crate::raster::{BOX_LANES, BoxScan, Clip, Triangle};
+use crate::raster::{BOX_LANES, BoxScan, Clip, Snapped, Triangle};
 
 /// Largest image side the renderer accepts, in pixels.
 pub const MAX_SIDE: usize = 1 << 14;
@@ -480,7 +480,8 @@ fn render_with(
     }
 
     // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
-    let (cam, screen): (Vec<[f32; 3]>, Vec<[f32; 2]>) = mesh
+    // Pixels are snapped to the rasterizer's grid here, once per vertex.
+    let (cam, screen): (Vec<[f32; 3]>, Vec<Option<Snapped>>) = mesh
         .vertices
         .par_chunks_exact(3)
         .map(|p| {
@@ -488,7 +489,7 @@ fn render_with(
             let s = camera.to_pixel(q);
             (
                 [q[0] as f32, q[1] as f32, q[2] as f32],
-                [s[0] as f32, s[1] as f32],
+                Snapped::new([s[0] as f32, s[1] as f32]),
             )
         })
         .unzip();
@@ -1314,7 +1315,7 @@ fn setup(
     t: usize,
     triangles: &[u32],
     cam: &[[f32; 3]],
-    screen: &[[f32; 2]],
+    screen: &[Option<Snapped>],
     camera: &Camera,
     cull: bool,
     out: &mut Vec<Prim>,
@@ -1327,8 +1328,8 @@ fn setup(
     let q = [cam[idx[0]], cam[idx[1]], cam[idx[2]]];
     let near = match camera.projection {
         Projection::Orthographic => {
-            let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
-            if let Some(tri) = Triangle::new(pts)
+            if let (Some(a), Some(b), Some(c)) = (screen[idx[0]], screen[idx[1]], screen[idx[2]])
+                && let Some(tri) = Triangle::from_snapped([a, b, c])
                 && !(cull && tri.is_positive())
             {
                 out.push(Prim {
@@ -1344,8 +1345,8 @@ fn setup(
     };
     let inside = [q[0][2] >= near, q[1][2] >= near, q[2][2] >= near];
     if inside.iter().all(|&b| b) {
-        let pts = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
-        if let Some(tri) = Triangle::new(pts)
+        if let (Some(a), Some(b), Some(c)) = (screen[idx[0]], screen[idx[1]], screen[idx[2]])
+            && let Some(tri) = Triangle::from_snapped([a, b, c])
             && !(cull && tri.is_positive())
         {
             let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
