@@ -804,6 +804,30 @@ def test_the_core_rechecks_its_inputs() -> None:
         facers._core.render_mesh(*bad)
 
 
+def test_indices_checked_once_still_fail_clearly() -> None:
+    # uint32 triangles' range is left to the core; a frozen (read-only, owning) index array's
+    # checked copy is kept: both must still reject bad indices with the usual message.
+    v, t = _mesh()
+    want = facers.render(v, t, size=16)
+    bad = t.astype(np.uint32)
+    bad[2, 1] = 42
+    with pytest.raises(facers.IndexRangeError, match=r"triangles: index 42 at position 7 .* 42"):
+        facers.render(v, bad, size=16)
+    frozen = np.array(t, np.int64)
+    frozen.flags.writeable = False
+    for _ in range(2):
+        assert (facers.render(v, frozen, size=16) == want).all()
+    with pytest.raises(facers.IndexRangeError, match="triangles"):
+        facers.render(v[: int(t.max())], frozen, size=16)  # fewer vertices than it indexes
+    frozen_bad = np.array(bad, np.int64)
+    frozen_bad.flags.writeable = False
+    for _ in range(2):
+        with pytest.raises(facers.IndexRangeError, match="index 42 at position 7"):
+            facers.render(v, frozen_bad, size=16)
+    head = facers.load_generic()
+    assert (facers.render(head, size=32) == facers.render(head, size=32)).all()
+
+
 def test_non_contiguous_read_only_and_other_dtypes_work() -> None:
     v, t, uv = uv_sphere(10, 20)
     tex = checker(32, 4)

@@ -9,6 +9,7 @@ are converted; inputs that do not (complex, object, float indices) raise.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
@@ -58,10 +59,13 @@ def as_float_array(
     *,
     allow_empty: bool = False,
     finite: bool = True,
+    core_checks: bool = False,
 ) -> NDArray[Any]:
     """Coerce to a C-contiguous float array of ``dtype`` with the given shape.
 
-    ``shape`` holds ints for fixed extents and letters (``"N"``) for free ones.
+    ``shape`` holds ints for fixed extents and letters (``"N"``) for free ones. With
+    ``core_checks``, the Rust kernel the array goes to checks that it is finite, with the same
+    error and message, so the scan is not done twice.
     """
     arr = _asarray(value, name)
     if arr.dtype.kind not in "biuf":
@@ -70,10 +74,20 @@ def as_float_array(
     if not allow_empty and arr.size == 0:
         raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
     out = np.ascontiguousarray(arr, dtype=dtype)
-    if finite and out.size and not np.isfinite(out).all():
+    if finite and not core_checks and out.size and not np.isfinite(out).all():
         bad = int(np.flatnonzero(~np.isfinite(out))[0])
         raise NonFiniteError(f"{name}: element {bad} is not finite ({out.flat[bad]})")
     return out
+
+
+# Read-only index arrays that own their data (a Head's and a Face's triangles) cannot change:
+# their checked uint32 copies are kept while they live, so that a head rendered every frame is
+# not converted and scanned every frame. id → (the array, the least valid bound, the copy).
+_FROZEN_INDICES: dict[int, tuple[weakref.ref[NDArray[Any]], int, NDArray[np.uint32]]] = {}
+
+
+def _is_frozen(arr: NDArray[Any]) -> bool:
+    return not arr.flags.writeable and arr.base is None
 
 
 def as_indices(
@@ -84,16 +98,25 @@ def as_indices(
     *,
     what: str = "vertices",
     allow_empty: bool = False,
+    core_checks: bool = False,
 ) -> NDArray[np.uint32]:
     """Coerce an integer index array (e.g. triangles) to C-contiguous uint32, checking
-    ``0 <= index < bound``."""
+    ``0 <= index < bound``. With ``core_checks``, a uint32 array's range is left to the Rust
+    kernel it goes to, which raises the same error (other dtypes are checked here: their
+    values could wrap in the conversion)."""
     arr = _asarray(value, name)
     if arr.dtype.kind not in "biu":
         raise DTypeError(f"{name}: expected an integer array, got dtype {arr.dtype}")
     _check_shape(arr, name, shape)
     if not allow_empty and arr.size == 0:
         raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
-    if arr.size:
+    frozen = _is_frozen(arr)
+    if frozen:
+        kept = _FROZEN_INDICES.get(id(arr))
+        if kept is not None and kept[0]() is arr and kept[1] <= bound:
+            return kept[2]
+    hi = -1
+    if arr.size and not (core_checks and arr.dtype == np.uint32 and not frozen):
         lo, hi = int(arr.min()), int(arr.max())
         if lo < 0 or hi >= bound:
             bad_value = lo if lo < 0 else hi
@@ -101,7 +124,18 @@ def as_indices(
             raise IndexRangeError(
                 f"{name}: index {bad_value} at position {pos} is out of range for {bound} {what}"
             )
-    return np.ascontiguousarray(arr, dtype=np.uint32)
+    out = np.ascontiguousarray(arr, dtype=np.uint32)
+    if frozen:
+        if out is arr:
+            out = out.copy()
+        out.flags.writeable = False
+        key = id(arr)
+
+        def forget(_: weakref.ref[NDArray[Any]]) -> None:
+            _FROZEN_INDICES.pop(key, None)
+
+        _FROZEN_INDICES[key] = (weakref.ref(arr, forget), hi + 1, out)
+    return out
 
 
 def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -> NDArray[np.uint8]:

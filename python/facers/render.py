@@ -298,7 +298,7 @@ def _texture_coords(
 ) -> tuple[NDArray[Any], NDArray[np.uint32] | None]:
     """Checked ``uv{suffix}`` (M, 2) and, when given, ``uv_triangles{suffix}`` (T, 3) indices
     into it; without them ``uv`` must hold one coordinate per vertex."""
-    uvs = as_float_array(uv, f"uv{suffix}", ("M", 2))
+    uvs = as_float_array(uv, f"uv{suffix}", ("M", 2), core_checks=True)
     if uv_triangles is None:
         if len(uvs) != n_vertices:
             raise ShapeError(
@@ -308,7 +308,7 @@ def _texture_coords(
         return uvs, None
     ut = as_indices(
         uv_triangles, f"uv_triangles{suffix}", (n_triangles, 3), len(uvs),
-        what="texture coordinates",
+        what="texture coordinates", core_checks=True,
     )  # fmt: skip
     return uvs, ut
 
@@ -492,9 +492,14 @@ def render(
         extras["uv_triangles"],
         extras["normals"],
     )
-    v = as_float_array(vertices, "vertices", ("N", 3))
-    tris = as_indices(triangles, "triangles", ("T", 3), len(v))
-    n = None if normals is None else as_float_array(normals, "normals", (len(v), 3))
+    # The core checks finiteness and index ranges again (same errors): not scanned twice.
+    v = as_float_array(vertices, "vertices", ("N", 3), core_checks=True)
+    tris = as_indices(triangles, "triangles", ("T", 3), len(v), core_checks=True)
+    n = (
+        None
+        if normals is None
+        else as_float_array(normals, "normals", (len(v), 3), core_checks=True)
+    )
     tex = uvs = ut = None
     if texture is not None or uv is not None or uv_triangles is not None:
         if texture is None:
