@@ -106,7 +106,8 @@ def rbf_eval(
             f"affine: expected shape {want} ({why}), got {shape_str(np.shape(affine))}"
         )
     a = as_float_array(affine, "affine", (4,) if w.ndim == 1 else (4, w.shape[1]), np.float64)
-    p = as_float_array(points, "points", ("N", 3), np.float64)
+    # The core checks the points are finite (same error): not scanned twice.
+    p = as_float_array(points, "points", ("N", 3), np.float64, core_checks=True)
     if w.ndim == 1:
         return _core.rbf_eval(p, c, w[:, None], a[:, None], s)[:, 0]
     return _core.rbf_eval(p, c, w, a, s)
