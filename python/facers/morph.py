@@ -35,14 +35,14 @@ covered pixel samples A at itself).
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
 
 Measured (``benches/bench_sequence.py``: two fitted synthetic faces, 52 666 triangles, 1024²
-textures, 512² renders, 60 frames; three runs on the 2-core machine shared with other jobs):
+textures, 512² renders, 60 frames; the 2-core machine shared with other jobs):
 ``morph_sequence(kind="image")`` (``method="direct"``, one two-texture render a frame)
-58 frames/s at a load average of 1.5–1.9 (target 50) and 39–40 frames/s at 3–3.6, 165–255×
-the same sequence with OpenCV per-triangle textures (0.20–0.24 frames/s);
-``method="texture"`` 24 and 15–18 frames/s; video encoding alone 440–710 frames/s. Under load
-the sequence gets about one core's worth (22–24 ms of CPU a frame, 39 frames/s). The previous
-build in the same session gave, at load 1.8, 24 frames/s for ``"texture"`` and 43 for
-``"direct"`` as two renders blended; at load 3.6–4.4, 12 and 19. The single-pass render costs
+108–139 frames/s at a load average of 0.5–1.8 (target 50), 280–430× the same sequence with
+OpenCV per-triangle textures (0.29–0.33 frames/s); ``method="texture"`` 33–36 frames/s; video
+encoding alone 840–850 frames/s (2026-12-18, after the renderer's AVX2 passes; before them,
+58 frames/s at load 1.5–1.9 and 39–40 at 3–3.6, ``"texture"`` 24 and 15–18). An earlier build
+gave, at load 1.8, 24 frames/s for ``"texture"`` and 43 for ``"direct"`` as two renders
+blended; at load 3.6–4.4, 12 and 19. The single-pass render then cost
 ~20 ms of one core against ~2 × 15 ms for two renders. The eq. 9 kernel alone spends ~37 ms of
 one core per 1024² texture on this mesh (previously ~47 ms: outside-chart texels now go through
 the span kernels by runs instead of pixel by pixel; on two lightly loaded cores both builds

@@ -43,24 +43,38 @@
 //! order of drawing, so results depend neither on the thread count nor on that order.
 //! Triangles at most 8 pixels a side are rasterized by testing each pixel of their bounding box
 //! (cheaper than the spans' per-row bounds for the few pixels they cover), a row of eight
-//! lanes at a time ([`crate::raster::BoxScan`]): with AVX2, where the CPU has it, in 256-bit
-//! registers (the `x86` module), else lane by lane; the same IEEE operations in the same
-//! order, so the same image.
-//! `Style::cull_backfaces` optionally drops triangles seen from behind (exact for closed meshes,
-//! about twice as fast).
+//! lanes at a time ([`crate::raster::BoxScan`]). Vertices are snapped to the rasterizer's grid
+//! once each, not once per triangle corner. `Style::cull_backfaces` optionally drops triangles
+//! seen from behind (exact for closed meshes, about twice as fast).
 //!
-//! Measured with the benchmark's mesh and cameras, the old and new builds loaded in one process
-//! and called alternately (2 threads, medians of 150): the front-first order with the tile test,
-//! the box scan and a Lambert term without the normalized vector took the 50k-triangle sphere
-//! from 10.2 to 8.7 ms (orthographic, grey) and from 10.8 to 9.6 ms (perspective, textured);
-//! culled renders are unchanged (7.9 / 7.8 ms). By callgrind, about 10% fewer instructions.
-//! Larger bands (32 rows) and larger boxes (12 px) changed the instruction count by under 1%.
-//! The AVX2 box scan then took the visibility pass from 5.8 to 3.8 ms of CPU time (2 threads,
-//! the same sphere; whole renders 5.7 → 5.25 ms orthographic, 7.5 → 7.0 ms perspective
-//! textured, alternating builds). Left to LLVM, the lane loops stayed scalar; and where a
-//! blend stored back what it had loaded, LLVM emitted masked stores (`vmaskmovps`), which are
-//! microcoded on AMD Zen and made the pass slower than the scalar one, hence the
-//! `black_box`es there.
+//! **Vector paths.** Where the CPU has AVX2 (checked at run time), the box scan's depth test
+//! and the shading pass run eight pixels at a time in 256-bit registers (the `x86` module: the
+//! shading gathers each pixel's corners, normals, texture coordinates and texels, for the base
+//! colour and for textures of 3 or 4 channels, one or two blended); elsewhere, and for 1- and
+//! 2-channel textures, the same code runs lane by lane. Both do the same IEEE operations in the
+//! same order, so every path gives the same image, bit for bit (tested with exact depth ties,
+//! clamped texture coordinates, zero normals and blends). Left to LLVM, the lane loops stayed
+//! scalar; and where a blend stored back what it had loaded, LLVM emitted masked stores
+//! (`vmaskmovps`), which are microcoded on AMD Zen and made the pass slower than the scalar
+//! one, hence the `black_box`es there.
+//!
+//! **Measured** with the benchmark's 50k-triangle sphere at 512² (2 threads, a Rust harness
+//! calling [`render`], builds alternating):
+//! - earlier: the front-first order with the tile test, the scalar box scan and a Lambert term
+//!   without the normalized vector took it from 10.2 to 8.7 ms (orthographic, grey) and from
+//!   10.8 to 9.6 ms (perspective, textured); by callgrind, about 10% fewer instructions; larger
+//!   bands (32 rows) and larger boxes (12 px) changed the instruction count by under 1%;
+//! - the AVX2 box scan: the visibility pass from 5.8 to 3.8 ms of CPU time (renders 5.7 → 5.25
+//!   ms orthographic, 7.5 → 7.0 ms perspective textured);
+//! - the AVX2 shading pass: shading from 3.5 to 1.6 ms of CPU time orthographic grey, 6.5 to
+//!   3.2 ms perspective textured (renders 5.9 → 4.3 and 7.5 → 5.2 ms);
+//! - a 56-byte `Triangle` (was 120), vertex normals in parallel and snapping per vertex:
+//!   renders about 20% faster again (minima 4.4 → 3.4, 5.3 → 4.2, 3.6 → 2.9 ms culled);
+//! - the three steps together, 12 runs alternating with the scalar build before them: minima
+//!   5.5 → 3.4 ms orthographic grey, 7.3 → 4.1 ms perspective textured, 4.8 → 2.7 ms culled
+//!   (medians, in a busy phase of this shared VM: 8.8 → 5.3, 9.9 → 5.8, 5.9 → 4.0 ms);
+//! - tried and dropped: binning the two facings apart (no measurable change, in two tries) and
+//!   binning while setting up (no change).
 
 use rayon::prelude::*;
 
