@@ -1,4 +1,5 @@
-//! Kernels of facers, in plain Rust: no Python types appear outside [`py`].
+//! Kernels of facers, in plain Rust: no Python types appear outside `py` (the bindings, behind
+//! the `python` feature).
 //!
 //! The pipeline's heavy numerical work lives here, one module per kernel:
 //!

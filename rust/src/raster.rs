@@ -15,6 +15,8 @@
 //!
 //! Work is handed out row by row as [`Span`]s, so callers interpolate attributes linearly along a
 //! row and can split the image into row bands for parallel work: a band touches only its rows.
+//! Small triangles (at most [`BOX_LANES`] pixels a side) can instead be scanned over their
+//! bounding box, a row of eight pixels at a time ([`BoxScan`]), for callers with vector code.
 
 /// Sub-pixel precision of the snapped vertex coordinates, in bits.
 pub const SUBPIXEL_BITS: u32 = 8;

@@ -64,7 +64,7 @@
 //!    stays within 1e-12 of its magnitude; but the error has a sign pattern that sums over the
 //!    centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to 2.0e-11.
 //! 5. Its stack frame is aligned to 64 bytes (an aligned local, the ring, and an `anchor` in
-//!    [`x86`]'s entry point). LLVM keeps the coefficient rows and other invariants in spill
+//!    `x86`'s entry point). LLVM keeps the coefficient rows and other invariants in spill
 //!    slots and folds them into the FMAs as memory operands. In a frame aligned only to 16
 //!    bytes, a quarter of those 32-byte loads straddle two cache lines, and straddling loads
 //!    issue at about half the rate here: 8 FMAs and 8 adds with memory operands took 8 cycles
