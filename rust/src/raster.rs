@@ -104,7 +104,7 @@ pub const BOX_LANES: usize = 8;
 /// over the window every `|E_k|` stays below 2^24): lane `l` of row `r` covers its pixel when
 /// `E_k = edge[k] + l·step_x[k] + r·step_y[k] ≥ thresh[k]` for every `k`. There the barycentric weight of
 /// the caller's vertex `k` is `E_k as f32 · inv_area` (one rounding of an exact product).
-/// [`BoxScan::for_each_row`] walks it lane by lane; vector code may use the fields directly.
+/// [`BoxScan::for_each_covered`] walks it lane by lane; vector code may use the fields directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoxScan {
     /// First row.
@@ -129,23 +129,25 @@ pub struct BoxScan {
 }
 
 impl BoxScan {
-    /// Calls `f(y, covered, bary)` for each row: which lanes the triangle covers and the
-    /// weights `bary[k][l]` of the caller's vertex `k` at lane `l` (meaningful where covered).
+    /// Calls `f(r, l, bary)` for each pixel the triangle covers, row `r` (from `y`) and lane
+    /// `l` (from `x0`), with the weights of the caller's vertices there: the scan lane by lane,
+    /// computing the weights only where covered (what vector code computes for all lanes).
     #[inline(always)]
-    pub fn for_each_row(&self, mut f: impl FnMut(usize, &[bool; BOX_LANES], &[[f32; BOX_LANES]; 3])) {
-        let mut edge: [[i32; BOX_LANES]; 3] =
-            std::array::from_fn(|k| std::array::from_fn(|l| self.edge[k] + l as i32 * self.step_x[k]));
+    pub fn for_each_covered(&self, mut f: impl FnMut(usize, usize, [f32; 3])) {
+        let [lo, hi] = self.lanes.map(|l| l as usize);
+        let mut row: [i32; 3] = std::array::from_fn(|k| self.edge[k] + lo as i32 * self.step_x[k]);
         for r in 0..self.rows {
-            let covered: [bool; BOX_LANES] = std::array::from_fn(|l| {
-                let inside = self.lanes[0] as usize <= l && l <= self.lanes[1] as usize;
-                inside && (0..3).all(|k| edge[k][l] >= self.thresh[k])
-            });
-            let bary = edge.map(|e| e.map(|v| v as f32 * self.inv_area));
-            f(self.y + r, &covered, &bary);
-            for (e, &s) in edge.iter_mut().zip(&self.step_y) {
-                for v in e {
+            let mut e = row;
+            for l in lo..=hi {
+                if e[0] >= self.thresh[0] && e[1] >= self.thresh[1] && e[2] >= self.thresh[2] {
+                    f(r, l, e.map(|v| v as f32 * self.inv_area));
+                }
+                for (v, s) in e.iter_mut().zip(self.step_x) {
                     *v += s;
                 }
+            }
+            for (v, s) in row.iter_mut().zip(self.step_y) {
+                *v += s;
             }
         }
     }
@@ -709,14 +711,10 @@ mod tests {
                 };
                 prop_assert!(scan.x0 >= clip.x0 && scan.x0 + BOX_LANES <= clip.x1);
                 let mut lanes = vec![None; 20 * 18];
-                scan.for_each_row(|y, covered, bary| {
-                    for l in 0..BOX_LANES {
-                        if covered[l] {
-                            let i = y * 20 + scan.x0 + l;
-                            assert!(lanes[i].is_none());
-                            lanes[i] = Some([bary[0][l], bary[1][l], bary[2][l]]);
-                        }
-                    }
+                scan.for_each_covered(|r, l, b| {
+                    let i = (scan.y + r) * 20 + scan.x0 + l;
+                    assert!(lanes[i].is_none());
+                    lanes[i] = Some(b);
                 });
                 for (i, (a, b)) in box_scan.iter().zip(&lanes).enumerate() {
                     prop_assert_eq!(a.is_some(), b.is_some(), "pixel {}", i);

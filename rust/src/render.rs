@@ -1210,19 +1210,14 @@ impl Prim {
                 }
                 return;
             }
-            scan.for_each_row(|y, covered, bary| {
-                let i = at + (y - scan.y) * w;
-                for l in 0..BOX_LANES {
-                    if covered[l] {
-                        let b = [bary[0][l], bary[1][l], bary[2][l]];
-                        let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
-                        let z = if PERSPECTIVE { 1.0 / s } else { s };
-                        if keep_nearer(i + l, z, tag, dep, &mut vis.tag) {
-                            let a = self.attribute_weights(b, z, PERSPECTIVE);
-                            vis.w0[i + l] = a[0];
-                            vis.w1[i + l] = a[1];
-                        }
-                    }
+            scan.for_each_covered(|r, l, b| {
+                let i = at + r * w + l;
+                let s = b[0] * zk[0] + b[1] * zk[1] + b[2] * zk[2];
+                let z = if PERSPECTIVE { 1.0 / s } else { s };
+                if keep_nearer(i, z, tag, dep, &mut vis.tag) {
+                    let a = self.attribute_weights(b, z, PERSPECTIVE);
+                    vis.w0[i] = a[0];
+                    vis.w1[i] = a[1];
                 }
             });
             return;
