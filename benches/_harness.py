@@ -28,9 +28,10 @@ def report(case: str, facers_s: float, peer: str, peer_s: float, target: str = "
     """Print one comparison line and return the speed-up (peer time / facers time)."""
     ratio = peer_s / facers_s
     extra = f"  [target: {target}]" if target else ""
+    verdict = f"{ratio:.1f}x faster" if ratio >= 1 else f"{1 / ratio:.1f}x slower"
     print(
         f"{case}: facers {facers_s * 1e3:.3f} ms | {peer} {peer_s * 1e3:.3f} ms | "
-        f"facers is {ratio:.1f}x faster{extra}",
+        f"facers is {verdict}{extra}",
         flush=True,
     )
     return ratio
