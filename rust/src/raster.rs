@@ -102,9 +102,10 @@ pub const BOX_LANES: usize = 8;
 /// The same exact edge functions and fill rule as [`Triangle::for_each_pixel_in_box`], in `i32`
 /// lanes (exact: the vertices lie within a pixel of a box of at most eight pixels a side, so
 /// over the window every `|E_k|` stays below 2^24): lane `l` of row `r` covers its pixel when
-/// `E_k = edge[k] + l·step_x[k] + r·step_y[k] ≥ thresh[k]` for every `k`. There the barycentric weight of
-/// the caller's vertex `k` is `E_k as f32 · inv_area` (one rounding of an exact product).
-/// [`BoxScan::for_each_covered`] walks it lane by lane; vector code may use the fields directly.
+/// `E_k = edge[k] + l·step_x[k] + r·step_y[k] ≥ thresh[k]` for every `k`. There the
+/// barycentric weight of the caller's vertex `k` is `E_k as f32 · inv_area` (one rounding of an
+/// exact product). [`BoxScan::for_each_covered`] walks it lane by lane; vector code may use the
+/// fields directly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoxScan {
     /// First row.
@@ -297,25 +298,19 @@ impl Triangle {
     /// The rows `[first, last]` (inclusive) the triangle may cover, or `None` if it lies above
     /// row 0 entirely.
     pub fn row_range(&self) -> Option<(usize, usize)> {
-        if i64::from(self.py_max) < 0 || i64::from(self.py_min) > i64::from(self.py_max) {
+        if self.py_max < 0 || self.py_min > self.py_max {
             return None;
         }
-        Some((
-            i64::from(self.py_min).max(0) as usize,
-            i64::from(self.py_max) as usize,
-        ))
+        Some((self.py_min.max(0) as usize, self.py_max as usize))
     }
 
     /// The columns `[first, last]` (inclusive) the triangle may cover, clamped below at 0, or
     /// `None` if it lies left of column 0 entirely.
     pub fn col_range(&self) -> Option<(usize, usize)> {
-        if i64::from(self.px_max) < 0 || i64::from(self.px_min) > i64::from(self.px_max) {
+        if self.px_max < 0 || self.px_min > self.px_max {
             return None;
         }
-        Some((
-            i64::from(self.px_min).max(0) as usize,
-            i64::from(self.px_max) as usize,
-        ))
+        Some((self.px_min.max(0) as usize, self.px_max as usize))
     }
 
     /// Normalized vertex `k`, in fixed-point units.
@@ -391,8 +386,8 @@ impl Triangle {
             if lo <= hi {
                 let e: [f32; 3] =
                     std::array::from_fn(|k| ((e_row[k] - dy[k] * ONE * lo) as f64 * inv_area) as f32);
-                // `bary[caller_index(k)] = e[k]`, written as a select: stores of single lanes followed by
-                // the span's wider reads stalled store forwarding on every span.
+                // `bary[caller_index(k)] = e[k]`, written as a select: stores of single lanes
+                // followed by the span's wider reads stalled store forwarding on every span.
                 let bary = self.unpermute(e);
                 f(Span {
                     y: y as usize,

@@ -70,7 +70,7 @@
 //!   3.2 ms perspective textured (renders 5.9 → 4.3 and 7.5 → 5.2 ms);
 //! - a 56-byte `Triangle` (was 120), vertex normals in parallel and snapping per vertex:
 //!   renders about 20% faster again (minima 4.4 → 3.4, 5.3 → 4.2, 3.6 → 2.9 ms culled);
-//! - the three steps together, 12 runs alternating with the scalar build before them: minima
+//! - all of these together, 12 runs alternating with the scalar build before them: minima
 //!   5.5 → 3.4 ms orthographic grey, 7.3 → 4.1 ms perspective textured, 4.8 → 2.7 ms culled
 //!   (medians, in a busy phase of this shared VM: 8.8 → 5.3, 9.9 → 5.8, 5.9 → 4.0 ms);
 //! - tried and dropped: binning the two facings apart (no measurable change, in two tries) and
@@ -447,7 +447,7 @@ pub fn render_blend(
     render_with(mesh, texture, blend, camera, style, Lanes::detect())
 }
 
-/// [`render_blend`] with the visibility pass compiled for `lanes`.
+/// [`render_blend`] with the visibility and shading passes compiled for `lanes`.
 fn render_with(
     mesh: &Mesh<'_>,
     texture: Option<&Texture<'_>>,
@@ -611,12 +611,12 @@ impl Visible {
     }
 }
 
-/// The instructions the visibility pass is compiled for.
+/// The instructions the visibility and shading passes are compiled for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Lanes {
     /// The build's baseline.
     Portable,
-    /// x86-64 with AVX2 (the lane loops of the box scan in 256-bit registers).
+    /// x86-64 with AVX2: the box scan's depth test and the shading in 256-bit registers.
     #[cfg(target_arch = "x86_64")]
     Avx2,
 }
@@ -693,8 +693,10 @@ impl Visibility<'_> {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    //! The visibility pass compiled with AVX2, and its box scan in 256-bit registers. Calling
-    //! these is `unsafe` because the CPU must support AVX2; the caller checks at run time.
+    //! The visibility pass compiled with AVX2, its box scan's depth test and the shading pass
+    //! in 256-bit registers. Calling these is `unsafe` because the CPU must support AVX2 (the
+    //! callers check at run time) and, for the gathers, the indices must be in range (see each
+    //! function's safety note).
 
     use std::arch::x86_64::{
         __m256, __m256i, _CMP_EQ_OQ, _CMP_LT_OQ, _mm256_add_epi32, _mm256_add_ps, _mm256_and_ps,
@@ -1254,8 +1256,8 @@ impl Prim {
     }
 
     /// Whether the prim lies behind the farthest depth of every tile its bounding box overlaps
-    /// in the band of `rows` rows from `y0` (`far` from [`tile_far_depths`]), with a margin above the rounding of the per-pixel depth,
-    /// so that drawing it could change no pixel.
+    /// in the band of `rows` rows from `y0` (`far` from [`tile_far_depths`]), with a margin
+    /// above the rounding of the per-pixel depth, so that drawing it could change no pixel.
     fn is_hidden(&self, far: &[f32], w: usize, y0: usize, rows: usize, perspective: bool) -> bool {
         let (Some((c0, c1)), Some((r0, r1))) = (self.tri.col_range(), self.tri.row_range()) else {
             return true;
