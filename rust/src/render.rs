@@ -73,8 +73,9 @@
 //! - all of these together, 12 runs alternating with the scalar build before them: minima
 //!   5.5 → 3.4 ms orthographic grey, 7.3 → 4.1 ms perspective textured, 4.8 → 2.7 ms culled
 //!   (medians, in a busy phase of this shared VM: 8.8 → 5.3, 9.9 → 5.8, 5.9 → 4.0 ms);
-//! - tried and dropped: binning the two facings apart (no measurable change, in two tries) and
-//!   binning while setting up (no change).
+//! - tried and dropped: binning the two facings apart (no measurable change, in two tries),
+//!   binning while setting up (no change), and AVX2 spans for the larger triangles (a
+//!   full-screen quad 25–35% faster, but a face at 2048², spans of 10–30 pixels, no faster).
 
 use rayon::prelude::*;
 
