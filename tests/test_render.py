@@ -863,10 +863,15 @@ def test_concurrent_calls_from_threads_are_correct() -> None:
     want = {view: facers.render(v, t, size=96, view=view, texture=tex, uv=uv) for view in views}
     errors: list[str] = []
 
+    # Half the threads pass frozen triangles, whose checked copy is kept and shared.
+    frozen = np.array(t, np.int64)
+    frozen.flags.writeable = False
+
     def work(k: int) -> None:
         for i in range(6):
             view = views[(k + i) % len(views)]
-            got = facers.render(v, t, size=96, view=view, texture=tex, uv=uv)
+            tris = frozen if k % 2 else t
+            got = facers.render(v, tris, size=96, view=view, texture=tex, uv=uv)
             if not (got == want[view]).all():
                 errors.append(view)
 
