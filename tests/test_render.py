@@ -826,6 +826,17 @@ def test_indices_checked_once_still_fail_clearly() -> None:
             facers.render(v, frozen_bad, size=16)
     head = facers.load_generic()
     assert (facers.render(head, size=32) == facers.render(head, size=32)).all()
+    # A frozen uint32 array is its own checked copy, and is not kept alive by the cache.
+    from facers import _validate
+
+    frozen32 = np.array(t, np.uint32)
+    frozen32.flags.writeable = False
+    for _ in range(2):
+        assert (facers.render(v, frozen32, size=16) == want).all()
+    key = id(frozen32)
+    assert key in _validate._FROZEN_INDICES
+    del frozen32
+    assert key not in _validate._FROZEN_INDICES
 
 
 def test_non_contiguous_read_only_and_other_dtypes_work() -> None:

@@ -82,8 +82,9 @@ def as_float_array(
 
 # Read-only index arrays that own their data (a Head's and a Face's triangles) cannot change:
 # their checked uint32 copies are kept while they live, so that a head rendered every frame is
-# not converted and scanned every frame. id → (the array, the least valid bound, the copy).
-_FROZEN_INDICES: dict[int, tuple[weakref.ref[NDArray[Any]], int, NDArray[np.uint32]]] = {}
+# not converted and scanned every frame. id → (the array, the least valid bound, the copy, or
+# None when the array is uint32 already: holding it here would keep it alive).
+_FROZEN_INDICES: dict[int, tuple[weakref.ref[NDArray[Any]], int, NDArray[np.uint32] | None]] = {}
 
 
 def _is_frozen(arr: NDArray[Any]) -> bool:
@@ -114,7 +115,7 @@ def as_indices(
     if frozen:
         kept = _FROZEN_INDICES.get(id(arr))
         if kept is not None and kept[0]() is arr and kept[1] <= bound:
-            return kept[2]
+            return arr if kept[2] is None else kept[2]
     hi = -1
     if arr.size and not (core_checks and arr.dtype == np.uint32 and not frozen):
         lo, hi = int(arr.min()), int(arr.max())
@@ -126,15 +127,14 @@ def as_indices(
             )
     out = np.ascontiguousarray(arr, dtype=np.uint32)
     if frozen:
-        if out is arr:
-            out = out.copy()
-        out.flags.writeable = False
+        if out is not arr:
+            out.flags.writeable = False
         key = id(arr)
 
         def forget(_: weakref.ref[NDArray[Any]]) -> None:
             _FROZEN_INDICES.pop(key, None)
 
-        _FROZEN_INDICES[key] = (weakref.ref(arr, forget), hi + 1, out)
+        _FROZEN_INDICES[key] = (weakref.ref(arr, forget), hi + 1, None if out is arr else out)
     return out
 
 

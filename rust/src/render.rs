@@ -1147,7 +1147,7 @@ mod x86 {
 
 /// Triangles whose bounding box is at most this many pixels a side are rasterized by testing
 /// every pixel of the box rather than by spans.
-const SMALL_BOX: i64 = 8;
+const SMALL_BOX: i64 = BOX_LANES as i64;
 
 /// Side of a square tile of the coarse depth test, in pixels (divides [`BAND_ROWS`]).
 const TILE: usize = 8;
