@@ -117,6 +117,24 @@
 //! table of 2^(−j/64) in memory would shorten the polynomial from degree 8 to 4 (3.9e-14), but
 //! a `vgatherqpd` of 4 doubles takes ~5.4 cycles here, two a step 11, and FMAs overlap them
 //! poorly (2 gathers and 8 FMAs: 15 cycles).
+//!
+//! **A last round** (1 thread, ~33.5 ms before). I ran the compiled step (69 instructions, k = 3)
+//! in an inline-assembly loop: 25.6 cycles. Taking out one kind of instruction at a time saved
+//! 0.1–0.4 cycles per instruction removed: the 6 accumulator stores LLVM leaves in the loop
+//! 0.4 in all, the broadcasts 1.8, the square roots 2.5. Nothing alone binds. Tried in the
+//! source and rejected:
+//! - the Horner chain split across two centres (half of it one centre later): 37 ms;
+//! - the kernel values kept one round in a second ring, so that no accumulator waits for an
+//!   exponential: 39 ms. In the model it saved 2%, but LLVM spilled;
+//! - coherent blocks: points sorted along a Morton curve (90% of blocks then lie within 1/2 of
+//!   their first point in scaled units), 2^(−u) = 2^(−u₀)·2^(−(u − u₀)) with u₀ the first
+//!   lane's distance. That drops the range reduction and the scaling (12 instructions a step),
+//!   but u₀'s exponential for every centre and block costs an eighth of a full evaluation, so
+//!   ~8% at best; the prototype measured 48 ms.
+//!
+//! Micro-benchmarks on this CPU: 2 FMAs, 1 store (`ymm` or `xmm`) and ~3.4 vector instructions
+//! per cycle; `vsqrtpd` one per 8.5 cycles, overlapping independent FMAs (1 root and 28 FMAs:
+//! 15.2 cycles); `vpsllq`/`vpsubq` compete with the FMAs (8 FMAs and 4 of each: 5.4 cycles).
 
 use rayon::prelude::*;
 
