@@ -10,133 +10,66 @@
 //!
 //! # How it is fast
 //!
-//! The cost is `N · n` kernel values, each a square root and an exponential. Points are taken in
-//! blocks of [`LANES`] as structure-of-arrays `[f64; LANES]`, and for each centre the same
-//! arithmetic runs on every lane of the block with no reductions and no branches, so LLVM
-//! vectorizes it over points. The exponential is a branch-free range reduction and polynomial
-//! (see [`exp_neg`] and the notes in the source) rather than libm's, which is a scalar call.
-//! Coordinates are pre-scaled by `1/σ` so that the exponent is just `−‖p' − p'_i‖` (by
-//! `log2(e)/σ` in the AVX2 kernel, whose exponential is 2^(−x); see below).
+//! The cost is `N · n` kernel values, each a square root and an exponential. The exponential is
+//! a branch-free range reduction and polynomial (see [`exp_neg`] and the notes in the source)
+//! rather than libm's, which is a scalar call. Coordinates are pre-scaled by `1/σ` so that the
+//! exponent is just `−‖p' − p'_i‖` (by `log2(e)/σ` in the AVX2 kernel, whose exponential is
+//! 2^(−x)). [`Simd::detect`] picks the best of three kernels at run time; rayon spreads chunks
+//! of points over the threads.
 //!
-//! The generic kernel is compiled three times: for AVX-512 (F, DQ, VL; with a 16-entry table in
-//! registers that shortens the polynomial from degree 9 to 5), for AVX2 + FMA (its own schedule,
-//! below), and portably (whatever the build target allows, with separate multiply and add so
-//! that no libm `fma` call appears). [`Simd::detect`] picks the best one at run time; rayon
-//! spreads chunks of points over the threads. On Zen 4 the AVX-512 inner step is 14 FMA-pipe
-//! instructions per 8 point–centre pairs, plus a square root and a permute.
+//! - **AVX2 + FMA** (`avx2`, the kernel of most x86-64 machines): an inline-assembly loop
+//!   vectorized over centres, 4 per register, a point at a time, with the square roots
+//!   computed 4 blocks ahead of their exponentials. Its module docs give the design and the
+//!   measurements that led to it.
+//! - **AVX-512** (F, DQ, VL) and **portable**: generic Rust vectorized by LLVM over blocks of
+//!   [`LANES`] points, structure of arrays `[f64; LANES]`, the same arithmetic on every lane
+//!   for each centre with no reductions and no branches. For AVX-512 it is compiled with a
+//!   16-entry table in registers that shortens the polynomial from degree 9 to 5; portably
+//!   with separate multiply and add, so that no libm `fma` call appears. On Zen 4 the AVX-512
+//!   inner step is 14 FMA-pipe instructions per 8 point–centre pairs, plus a square root and a
+//!   permute.
 //!
-//! # The AVX2 kernel
+//! # History of the AVX2 kernel
 //!
-//! Measured on a 2-core AMD EPYC of family 25 (Zen 3, ~3 GHz by a timed chain of dependent
-//! adds), which has no hardware counters: by ablation of a scratch copy of the kernel (1 thread,
-//! 300 centres × 100k points) and by micro-benchmarks of instruction mixes in inline assembly.
+//! Measured on a 2-core AMD EPYC of family 25 (Zen 3, ~3.2 GHz by a timed chain of dependent
+//! adds), which has no hardware counters: by ablation of scratch copies (1 thread, 300 centres ×
+//! 100k points, k = 3) and by micro-benchmarks of instruction mixes in inline assembly. Until
+//! December 2026 the AVX2 kernel was the generic one over blocks of 8 points, tuned in steps
+//! (59 → 33 ms):
+//! 1. the square roots computed 4 centres ahead of their exponentials, in a ring of blocks on
+//!    the stack: about −25% (a ring of 4 measured ~6% faster than 2; 8 no better than 2);
+//! 2. base 2: coordinates scaled by log2(e)/σ, so that the root is u = r·log2 e and exp(−r) =
+//!    2^(−u) is reduced on the add pipes: m = round(u) (`vroundpd`), f = u − m exactly,
+//!    t = m + 1.5·2^52 for the exponent's bits; ~3%;
+//! 3. the polynomial's coefficients as rows in memory, folded into the FMAs as memory operands
+//!    rather than re-broadcast from constants;
+//! 4. degree 8 (a minimax fit, relative error 7.7e-13; degree 9 gave 1.8e-14): ~8%. Far
+//!    inside the 1e-9 parity the Python tests require, but the error's sign pattern sums over
+//!    the centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to
+//!    2.0e-11;
+//! 5. a 64-byte aligned stack frame, so that the 32-byte spill slots read every step did not
+//!    straddle cache lines (straddling loads issue at about half the rate here): ~4%.
 //!
-//! - The old kernel (Estrin, constants in the instruction stream) took ~59 ms; without the
-//!   square root ~41, with the exponential replaced by the identity ~22, without both ~9.5. It
-//!   ran equally fast with 4, 8 or 16 lanes per block and with Horner's scheme instead of
-//!   Estrin's, so the dependency chain of one block was not what bound it (as had been
-//!   supposed), nor the FMA pipes (~18 cycles of work in a ~45-cycle step).
-//! - `vsqrtpd` issues one per ~8.5 cycles (`ymm` and `xmm` alike) and overlaps independent FMAs,
-//!   but the instructions that wait for a root fill the scheduler: a root followed by a 4-deep
-//!   FMA chain and 10 FMAs on its result took 13.4 cycles a round against max(8.5, 7). And
-//!   256-bit loads or broadcasts issue at only ~1.5–2 per cycle; the old step re-broadcast most
-//!   of its 14 constants for each register (LLVM rematerializes them rather than hold them:
-//!   6 accumulators and 6 coordinate registers leave too few of the 16).
+//! Measured and rejected then: two phases per block (kernel values into a buffer, then the
+//! sums); half or all of the roots from `rsqrtps` with Newton steps in `f64`, or from
+//! `vsqrtps`; 16 lanes per block; skipping the clamp when the bounding boxes prove it idle
+//! (~1%); building for `znver3`; a 64-entry table of 2^(−j/64) read by gathers (a
+//! `vgatherqpd` of 4 doubles takes ~5.4 cycles here); the Horner chain split across two
+//! centres; the kernel values kept one round in a second ring; coherent blocks (points sorted
+//! along a Morton curve, 2^(−u) = 2^(−u₀)·2^(−(u − u₀)) with u₀ the first lane's distance: the
+//! exponential of u₀ for every centre and block costs an eighth of a full evaluation, so ~8% at
+//! best, and the prototype measured 48 ms).
 //!
-//! So the AVX2 kernel (`block_sum_ring`) differs from the others in five ways:
-//! 1. The distances are computed `RING` = 4 centres ahead of their exponentials, in a small
-//!    ring of blocks on the stack: an exponential starts on a root finished long before, and
-//!    the roots of later centres overlap it (centres padded to a multiple of 4 with
-//!    zero-coefficient copies). About −25% alone; 4 measured ~6% faster than 2, 8 no better
-//!    than 2, 1 slower.
-//! 2. Base 2: the coordinates are scaled by log2(e)/σ, so the root is u = r·log2 e directly and
-//!    exp(−r) = 2^(−u) is reduced on the add pipes instead of by two FMAs: m = round(u)
-//!    (`vroundpd`), f = u − m (exact), and t = m + 1.5·2^52 for the exponent's bits. This
-//!    gives the same m and f as the shifter alone (t = u + 1.5·2^52, f = u − (t − 1.5·2^52)),
-//!    but the polynomial waits for two operations instead of three: ~3% faster.
-//! 3. The polynomial in f is evaluated by Horner's scheme with its coefficients read as
-//!    full-width rows from memory (`Exp2Rows`, data in `Prepared` rather than constants),
-//!    which LLVM folds into the FMAs as memory operands instead of re-broadcasting them.
-//!    Estrin's scheme measured slower here (more live values; 42 against 35 ms in the scratch
-//!    copy), as did rows of 4 shared by the two halves of a block.
-//! 4. Degree 8, a minimax fit with relative error 7.7e-13 (degree 9 gave 1.8e-14): ~8% faster.
-//!    Still far inside the 1e-9 parity with numpy that the Python tests require, and every term
-//!    stays within 1e-12 of its magnitude; but the error has a sign pattern that sums over the
-//!    centres: the benchmark's parity line (max |diff| / max |f|) went from 3.8e-13 to 2.0e-11.
-//! 5. Its stack frame is aligned to 64 bytes (an aligned local, the ring, and an `anchor` in
-//!    `x86`'s entry point). LLVM keeps the coefficient rows and other invariants in spill
-//!    slots and folds them into the FMAs as memory operands. In a frame aligned only to 16
-//!    bytes, a quarter of those 32-byte loads straddle two cache lines, and straddling loads
-//!    issue at about half the rate here: 8 FMAs and 8 adds with memory operands took 8 cycles
-//!    with aligned operands, 13 with straddling ones. With the aligned frame: ~4% faster.
-//!
-//! Two details of the source matter to LLVM's output (k = 3): a centre's weights are copied into
-//! an array before the lane loops (48 → 45 ms), and the output rows are written component by
-//! component. Written point by point (the output's order), the copy instead made it 78 ms: LLVM
-//! vectorized the accumulation across components, with shuffles in the hot loop.
-//!
-//! Measured and rejected: two phases per block, first every centre's kernel values into a
-//! buffer (no accumulators live, so no ring needed), then the weighted sums: 106 against 40 ms
-//! (1 thread); half of each block's roots from `rsqrtps` and two Newton steps in `f64`, the
-//! other half by `vsqrtpd` (to share the work between the divider and the FMA pipes): 53
-//! against 39 ms; a square root in `f32` (`vsqrtps`, `vdivps` for the reciprocal, one
-//! Newton step in `f64`), slower for its conversions (75 against 46 ms, in the ring); earlier,
-//! a `rsqrtps` estimate with two Newton steps in `f64` (1 thread ~65 → ~95 ms). Not attempted:
-//! a table for 2^(−j/N) in registers, as AVX-512 has; in the micro-benchmarks `vpermps` took the
-//! issue slots of 1.5–2 FMAs next to FMAs, `vpermilpd` and `vblendvpd` about half of one,
-//! and a 4-entry table (two `vpermilpd`, a blend, two shifts and a multiply) saves only a degree
-//! or two of the polynomial.
-//!
-//! For 300 centres × 100k points, k = 3, on the shared machine (load 3–4 on its 2 cores from
-//! other work): timing `eval_with` from Rust, 5 alternating processes of 25 runs each, the median
-//! of the processes' minima (and the best run): 1 thread 66 → 41 ms (60 → 39), 2 threads
-//! 34 → 27 ms (32 → 23). `benches/bench_rbf.py` at a quieter moment (load ~2) gave 23.2 ms
-//! against scipy's 406 ms, 17.5× (before: 35–46 ms, 11–13×); under load 3–4 its medians are
-//! dominated by the contention (10 alternating pairs: before 39–74 ms, after 31–61 ms, faster
-//! in 8) and its ratio to scipy ranged 17–21×. So ≥ 20× holds only while scipy takes ≥ ~460 ms.
-//!
-//! **Where the time goes now** (December 2026; 1 thread, the minimum of 15 calls, processes
-//! alternating between builds): ~34 ms for 300 centres × 100k points, ~28 cycles per step of
-//! 8 pairs at 3.2 GHz (by a chain of dependent adds), against ~36 ms before items 2 and 5.
-//! Without the square roots the step is only ~6% faster, and with the exponential replaced by
-//! the identity ~23 ms: the divider (~17 cycles for the two roots) no longer binds, the
-//! exponential's share does. It is not the Horner chain's length either: a degree-4 polynomial
-//! (16 cycles shorter) saved 9%, an Estrin-like split of the degree-8 one nothing. Each
-//! resource alone would allow 14–17 cycles (loads: ~32 a step at 2 per cycle, 16; FMA pipes:
-//! 28 operations, 14; the divider: 17), and an inline-assembly model of the step reproduced
-//! the ~26–30 cycles without showing which limit binds; `llvm-mca`'s Zen 3 model mispredicts it
-//! (it assumes one 256-bit FMA per cycle, this CPU does two). The machine is a KVM guest whose
-//! cores' other hardware threads may run other work on the same FP units: the same binary's
-//! times vary up to 2× over minutes, and part of that gap may not be this kernel's.
-//!
-//! Also measured and rejected in this round: the accumulators kept out of memory (no bounds
-//! checks in the loop), no change;
-//! the clamp skipped when the bounding boxes prove it idle, ~1%; two phases per block again
-//! (now 35 against 34 ms); 16 lanes per block, 7% slower; `RING` = 2 or 8, 11% and 3% slower;
-//! building for `znver3`, no faster. Not built, for the measured cost of a gather: a 64-entry
-//! table of 2^(−j/64) in memory would shorten the polynomial from degree 8 to 4 (3.9e-14), but
-//! a `vgatherqpd` of 4 doubles takes ~5.4 cycles here, two a step 11, and FMAs overlap them
-//! poorly (2 gathers and 8 FMAs: 15 cycles).
-//!
-//! **A last round** (1 thread, ~33.5 ms before). I ran the compiled step (69 instructions, k = 3)
-//! in an inline-assembly loop: 25.6 cycles. Taking out one kind of instruction at a time saved
-//! 0.1–0.4 cycles per instruction removed: the 6 accumulator stores LLVM leaves in the loop
-//! 0.4 in all, the broadcasts 1.8, the square roots 2.5. Nothing alone binds. Tried in the
-//! source and rejected:
-//! - the Horner chain split across two centres (half of it one centre later): 37 ms;
-//! - the kernel values kept one round in a second ring, so that no accumulator waits for an
-//!   exponential: 39 ms. In the model it saved 2%, but LLVM spilled;
-//! - coherent blocks: points sorted along a Morton curve (90% of blocks then lie within 1/2 of
-//!   their first point in scaled units), 2^(−u) = 2^(−u₀)·2^(−(u − u₀)) with u₀ the first
-//!   lane's distance. That drops the range reduction and the scaling (12 instructions a step),
-//!   but u₀'s exponential for every centre and block costs an eighth of a full evaluation, so
-//!   ~8% at best; the prototype measured 48 ms.
-//!
-//! Micro-benchmarks on this CPU: 2 FMAs, 1 store (`ymm` or `xmm`) and ~3.4 vector instructions
-//! per cycle; `vsqrtpd` one per 8.5 cycles, overlapping independent FMAs (1 root and 28 FMAs:
-//! 15.2 cycles); `vpsllq`/`vpsubq` compete with the FMAs (8 FMAs and 4 of each: 5.4 cycles).
+//! That kernel's step for 8 pairs compiled to 69 instructions, 25.6 cycles when run alone in an
+//! assembly loop, against 14–17 for each resource alone (loads, FMA pipes, divider); taking out
+//! one kind of instruction at a time saved 0.1–0.4 cycles per instruction, and nothing alone
+//! bound it. The centre-major loop needs 52 instructions per 8 pairs; see `avx2`.
 
 use rayon::prelude::*;
+
+#[cfg(target_arch = "x86_64")]
+#[clippy::msrv = "1.89"]
+mod avx2;
 
 use crate::error::{CoreError, Result, check_finite_f64};
 
@@ -243,10 +176,11 @@ impl Simd {
 // **Base-2 flavour** (AVX2): the argument is u = r·log2 e (the kernel scales its coordinates
 // so), m = round(u) (`vroundpd`; the shifter then gives its bits), f = u − m ∈ [−1/2, 1/2]
 // exactly by subtraction (Sterbenz), 2^(−u) = 2^−m · 2^(−f) with 2^(−f) by a degree-8
-// minimax polynomial (Remez exchange on the relative error, mpmath), relative error 7.7e-13;
-// clamped at u = 1020.
+// minimax polynomial (Remez exchange on the relative error, mpmath), relative error 7.7e-13,
+// evaluated by Estrin's scheme in the assembly of `avx2`; clamped at u = 1020.
 //
-// Everything is arithmetic, selects and bit casts on `[f64; LANES]`, so the lane loops vectorize.
+// The first two are arithmetic, selects and bit casts on `[f64; LANES]`, so the lane loops
+// vectorize.
 
 /// ln 2 as the nearest double.
 const LN2: f64 = std::f64::consts::LN_2;
@@ -319,6 +253,7 @@ pub const EXP2_DEGREE: usize = 8;
 
 /// Coefficients of f^0 … f^8 of the base-2 flavour: the minimax fit of the relative error
 /// (Remez exchange in mpmath, 40 digits), 7.7e-13, rounded to doubles.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
     0.999_999_999_999_762_3,
     -0.693_147_180_546_514_1,
@@ -333,48 +268,8 @@ const EXP2_COEFFS: [f64; EXP2_DEGREE + 1] = [
 
 /// Base-2 arguments above this are clamped to it: 2^−1020 ≈ 9e-308 (the result stays a normal
 /// double), about the floor of [`R_MAX`] (707 · log2 e = 1019.985…).
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 const U_MAX: f64 = 1020.0;
-
-/// The base-2 flavour's constants as full-width rows (every lane the same value), read from
-/// memory by the kernel: see the module docs (AVX2) for why they are data, not constants.
-struct Exp2Rows {
-    /// Row k holds the coefficient of f^k.
-    coeffs: [[f64; LANES]; EXP2_DEGREE + 1],
-    max: [f64; LANES],
-    shifter: [f64; LANES],
-}
-
-impl Exp2Rows {
-    fn new() -> Self {
-        Exp2Rows {
-            coeffs: EXP2_COEFFS.map(|c| [c; LANES]),
-            max: [U_MAX; LANES],
-            shifter: [SHIFTER; LANES],
-        }
-    }
-}
-
-/// 2^(−u) on a block of lanes, u ≥ 0: the base-2 flavour (see the notes on the exponential).
-#[inline(always)]
-fn exp2_neg_block<const FUSED: bool>(u: &[f64; LANES], c: &Exp2Rows) -> [f64; LANES] {
-    let mut e = [0.0; LANES];
-    for l in 0..LANES {
-        // A comparison, not f64::min, so that it stays a plain select; inputs are finite.
-        let u = if u[l] > c.max[l] { c.max[l] } else { u[l] };
-        // t = 1.5·2^52 + m with m = round(u); f = u − m is exact (m = 0, or u and m within a
-        // factor of two of each other), in [−1/2, 1/2].
-        let m = u.round_ties_even();
-        let t = m + c.shifter[l];
-        let f = u - m;
-        let mut p = c.coeffs[EXP2_DEGREE][l];
-        for k in (0..EXP2_DEGREE).rev() {
-            p = madd::<FUSED>(p, f, c.coeffs[k][l]);
-        }
-        // As in `exp_neg_lane`: p ∈ [0.7, 1.5] divided by 2^m exactly, normal for m ≤ 1020.
-        e[l] = f64::from_bits(p.to_bits().wrapping_sub(t.to_bits() << 52));
-    }
-    e
-}
 
 /// `a·b + c`, fused where the instruction exists (`FUSED`), else a separate multiply and add:
 /// without the `fma` target feature `f64::mul_add` is a slow scalar libm call.
@@ -488,10 +383,9 @@ pub fn exp_in_place(simd: Simd, values: &mut [f64]) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `is_available` confirmed AVX2 and FMA at run time.
         Simd::Avx2Fma => {
-            let rows = Exp2Rows::new();
             #[allow(unsafe_code)]
             unsafe {
-                x86::exp_avx2(values, &rows)
+                avx2::exp_in_place(values)
             }
         }
         _ => exp_slice::<false, false>(values),
@@ -509,75 +403,69 @@ fn exp_slice<const FUSED: bool, const TABLE: bool>(values: &mut [f64]) {
     }
 }
 
-#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-#[inline(always)]
-fn exp2_slice<const FUSED: bool>(values: &mut [f64], rows: &Exp2Rows) {
-    for chunk in values.chunks_mut(LANES) {
-        let mut block = [0.0; LANES];
-        block[..chunk.len()].copy_from_slice(chunk);
-        let e = exp2_neg_block::<FUSED>(&block, rows);
-        chunk.copy_from_slice(&e[..chunk.len()]);
-    }
-}
-
 // ---------------------------------------------------------------------------------------------
 // The interpolant.
 
-/// Centres and coefficients rearranged for the kernel: scaled, structure of arrays, coefficient
-/// columns packed in groups of at most [`MAX_GROUP`].
+/// Centres and coefficients rearranged for the kernel: scaled, and for the generic kernels as
+/// structure of arrays with coefficient columns packed in groups of at most [`MAX_GROUP`], for
+/// the AVX2 kernel as its [`avx2::Records`].
 struct Prepared<'a> {
-    /// Centre coordinates times `scale`; the base-2 kernel's are padded to a multiple of
-    /// [`RING`] with copies of the last centre (whose coefficients are zero).
+    /// Centre coordinates times `scale` (generic kernels).
     cx: Vec<f64>,
     cy: Vec<f64>,
     cz: Vec<f64>,
-    /// For each group: first column, width, and the `(n, width)` coefficients, row-major (`n`
-    /// counting the padding).
+    /// For each group: first column, width, and the `(n, width)` coefficients, row-major
+    /// (generic kernels).
     groups: Vec<(usize, usize, Vec<f64>)>,
+    /// The AVX2 kernel's centres and coefficients.
+    #[cfg(target_arch = "x86_64")]
+    records: Vec<avx2::Records>,
     affine: &'a [f64],
     k: usize,
     /// 1/σ, or log2(e)/σ for a base-2 kernel ([`Simd::exp_base_two`]).
     scale: f64,
-    /// The base-2 flavour's constants (read by the AVX2 kernel only).
-    exp2: Exp2Rows,
 }
 
 impl<'a> Prepared<'a> {
-    fn new(centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64, base_two: bool) -> Self {
-        let scale = if base_two {
+    fn new(simd: Simd, centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64) -> Self {
+        let scale = if simd.exp_base_two() {
             std::f64::consts::LOG2_E / sigma
         } else {
             1.0 / sigma
         };
-        let n = centers.len() / 3;
-        let padded = if base_two { n.next_multiple_of(RING) } else { n };
-        let coord = |axis: usize| {
-            let mut c: Vec<f64> = centers.chunks_exact(3).map(|c| c[axis] * scale).collect();
-            c.resize(padded, c[n - 1]);
-            c
-        };
-        let groups = (0..k)
-            .step_by(MAX_GROUP)
-            .map(|j0| {
-                let width = MAX_GROUP.min(k - j0);
-                let mut packed = Vec::with_capacity(padded * width);
-                for row in coeffs.chunks_exact(k) {
-                    packed.extend_from_slice(&row[j0..j0 + width]);
-                }
-                packed.resize(padded * width, 0.0);
-                (j0, width, packed)
-            })
-            .collect();
-        Prepared {
-            cx: coord(0),
-            cy: coord(1),
-            cz: coord(2),
-            groups,
+        let mut prep = Prepared {
+            cx: Vec::new(),
+            cy: Vec::new(),
+            cz: Vec::new(),
+            groups: Vec::new(),
+            #[cfg(target_arch = "x86_64")]
+            records: Vec::new(),
             affine,
             k,
             scale,
-            exp2: Exp2Rows::new(),
+        };
+        #[cfg(target_arch = "x86_64")]
+        if simd == Simd::Avx2Fma {
+            prep.records = avx2::Records::groups(centers, coeffs, k, scale);
+            return prep;
         }
+        let coord = |axis: usize| -> Vec<f64> { centers.chunks_exact(3).map(|c| c[axis] * scale).collect() };
+        prep.cx = coord(0);
+        prep.cy = coord(1);
+        prep.cz = coord(2);
+        prep.groups = (0..k)
+            .step_by(MAX_GROUP)
+            .map(|j0| {
+                let width = MAX_GROUP.min(k - j0);
+                let packed = coeffs
+                    .chunks_exact(k)
+                    .flat_map(|row| &row[j0..j0 + width])
+                    .copied()
+                    .collect();
+                (j0, width, packed)
+            })
+            .collect();
+        prep
     }
 }
 
@@ -610,76 +498,9 @@ fn block_sum<const FUSED: bool, const TABLE: bool, const K: usize>(
     }
 }
 
-/// A value aligned to a cache line.
-#[repr(C, align(64))]
-struct Aligned<T>(T);
-
-/// How many centres ahead the base-2 kernel computes its square roots (see the module docs).
-const RING: usize = 4;
-
-/// ‖p' − c'‖ for one block of points and one centre `c'`.
-#[inline(always)]
-fn distances<const FUSED: bool>(
-    c: [f64; 3],
-    px: &[f64; LANES],
-    py: &[f64; LANES],
-    pz: &[f64; LANES],
-) -> [f64; LANES] {
-    let mut r = [0.0; LANES];
-    for l in 0..LANES {
-        let dx = c[0] - px[l];
-        let dy = c[1] - py[l];
-        let dz = c[2] - pz[l];
-        r[l] = madd::<FUSED>(dx, dx, madd::<FUSED>(dy, dy, dz * dz)).sqrt();
-    }
-    r
-}
-
-/// [`block_sum`] for the base-2 kernel: Σ_i w_i · 2^(−‖p' − c'_i‖) with coordinates scaled by
-/// log2(e)/σ, the distances (square roots) computed [`RING`] centres ahead of their
-/// exponentials. The number of centres is a multiple of `RING` (padded by [`Prepared`]).
-#[inline(always)]
-fn block_sum_ring<const FUSED: bool, const K: usize>(
-    prep: &Prepared<'_>,
-    weights: &[f64],
-    px: &[f64; LANES],
-    py: &[f64; LANES],
-    pz: &[f64; LANES],
-    acc: &mut [[f64; LANES]; K],
-) {
-    let (cx, _) = prep.cx.as_chunks::<RING>();
-    let (cy, _) = prep.cy.as_chunks::<RING>();
-    let (cz, _) = prep.cz.as_chunks::<RING>();
-    let rounds = cx.iter().zip(cy).zip(cz);
-    // Each round's successor; the last round's is itself (its distances recomputed, unused,
-    // rather than a branch per centre).
-    let ahead = rounds.clone().skip(1).chain(rounds.clone().next_back());
-    // Aligned: its blocks are read as whole 32-byte halves (see the module docs, item 5).
-    let mut ring = Aligned([[0.0; LANES]; RING]);
-    let ring = &mut ring.0;
-    if let Some(((x, y), z)) = rounds.clone().next() {
-        for (j, r) in ring.iter_mut().enumerate() {
-            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
-        }
-    }
-    for (((x, y), z), w) in ahead.zip(weights.chunks_exact(K * RING)) {
-        for (j, r) in ring.iter_mut().enumerate() {
-            let u = *r;
-            *r = distances::<FUSED>([x[j], y[j], z[j]], px, py, pz);
-            let e = exp2_neg_block::<FUSED>(&u, &prep.exp2);
-            let wj: [f64; K] = std::array::from_fn(|c| w[K * j + c]);
-            for (acc, &w) in acc.iter_mut().zip(&wj) {
-                for (a, &e) in acc.iter_mut().zip(&e) {
-                    *a = madd::<FUSED>(w, e, *a);
-                }
-            }
-        }
-    }
-}
-
 /// One group of `K` components for one block, written into the block's output rows.
 #[inline(always)]
-fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K: usize>(
+fn block_group<const FUSED: bool, const TABLE: bool, const K: usize>(
     prep: &Prepared<'_>,
     j0: usize,
     weights: &[f64],
@@ -689,15 +510,11 @@ fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K:
 ) {
     let mut acc = [[0.0; LANES]; K];
     let [px, py, pz] = scaled;
-    if BASE2 {
-        block_sum_ring::<FUSED, K>(prep, weights, px, py, pz, &mut acc);
-    } else {
-        block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
-    }
+    block_sum::<FUSED, TABLE, K>(prep, weights, px, py, pz, &mut acc);
     let (k, a) = (prep.k, prep.affine);
     // Component-major, in the order `acc` is laid out. Written point-major (the output's order),
-    // the AVX2 kernel measured 1.7× slower: LLVM then rearranges the hot loop's accumulators
-    // (see the module docs).
+    // LLVM vectorized an earlier kernel's accumulation across components, with shuffles in the
+    // hot loop (see the module docs).
     for (j, acc_j) in acc.iter().enumerate() {
         let c = j0 + j;
         for (l, (p, o)) in raw.chunks_exact(3).zip(out.chunks_exact_mut(k)).enumerate() {
@@ -709,14 +526,9 @@ fn block_group<const FUSED: bool, const TABLE: bool, const BASE2: bool, const K:
 }
 
 /// Evaluates a chunk of points (`points.len() / 3` of them) into `out` (`k` per point), with the
-/// table flavour of the exponential when `TABLE`, the base-2 kernel when `BASE2` (`prep` built
-/// for it), else the polynomial flavour.
+/// table flavour of the exponential when `TABLE`, else the polynomial flavour.
 #[inline(always)]
-fn eval_chunk<const FUSED: bool, const TABLE: bool, const BASE2: bool>(
-    prep: &Prepared<'_>,
-    points: &[f64],
-    out: &mut [f64],
-) {
+fn eval_chunk<const FUSED: bool, const TABLE: bool>(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
     let k = prep.k;
     for (raw, o) in points.chunks(3 * LANES).zip(out.chunks_mut(k * LANES)) {
         // Structure of arrays, scaled; a short last block repeats its last point.
@@ -731,10 +543,10 @@ fn eval_chunk<const FUSED: bool, const TABLE: bool, const BASE2: bool>(
         let scaled = [&px, &py, &pz];
         for (j0, width, weights) in &prep.groups {
             match width {
-                1 => block_group::<FUSED, TABLE, BASE2, 1>(prep, *j0, weights, raw, scaled, o),
-                2 => block_group::<FUSED, TABLE, BASE2, 2>(prep, *j0, weights, raw, scaled, o),
-                3 => block_group::<FUSED, TABLE, BASE2, 3>(prep, *j0, weights, raw, scaled, o),
-                _ => block_group::<FUSED, TABLE, BASE2, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
+                1 => block_group::<FUSED, TABLE, 1>(prep, *j0, weights, raw, scaled, o),
+                2 => block_group::<FUSED, TABLE, 2>(prep, *j0, weights, raw, scaled, o),
+                3 => block_group::<FUSED, TABLE, 3>(prep, *j0, weights, raw, scaled, o),
+                _ => block_group::<FUSED, TABLE, MAX_GROUP>(prep, *j0, weights, raw, scaled, o),
             }
         }
     }
@@ -755,35 +567,19 @@ mod x86 {
     };
 
     use super::{
-        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, Exp2Rows, LANES, Prepared, eval_chunk, exp_slice,
-        exp2_slice, horner, reduce,
+        EXP_TABLE, EXP_TABLE_COEFFS, EXP_TABLE_DEGREE, LANES, Prepared, eval_chunk, exp_slice, horner, reduce,
     };
 
     const AVX512: () = assert!(LANES == 8, "the AVX-512 table lookup permutes 8 lanes");
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     pub(super) fn chunk_avx512(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        eval_chunk::<true, true, false>(prep, points, out);
-    }
-
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn chunk_avx2(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
-        // A cache-line-aligned local that must live in memory makes LLVM align this frame, so
-        // that the 32-byte spill slots the kernel reads every step never straddle two cache
-        // lines (item 5 of the module docs).
-        let anchor = super::Aligned([0.0f64; super::LANES]);
-        std::hint::black_box(&anchor);
-        eval_chunk::<true, false, true>(prep, points, out);
+        eval_chunk::<true, true>(prep, points, out);
     }
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     pub(super) fn exp_avx512(values: &mut [f64]) {
         exp_slice::<true, true>(values);
-    }
-
-    #[target_feature(enable = "avx2,fma")]
-    pub(super) fn exp_avx2(values: &mut [f64], rows: &Exp2Rows) {
-        exp2_slice::<true>(values, rows);
     }
 
     /// exp(−r) on 8 lanes, table flavour (see the module's notes on the exponential). The
@@ -845,10 +641,10 @@ fn run_chunk(simd: Simd, prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
         Simd::Avx2Fma => {
             #[allow(unsafe_code)]
             unsafe {
-                x86::chunk_avx2(prep, points, out)
+                avx2::eval_chunk(prep, points, out)
             }
         }
-        _ => eval_chunk::<false, false, false>(prep, points, out),
+        _ => eval_chunk::<false, false>(prep, points, out),
     }
 }
 
@@ -958,7 +754,7 @@ pub fn eval_with(
         ));
     }
     let (n_points, _) = validate(points, centers, coeffs, affine, k, sigma)?;
-    let prep = Prepared::new(centers, coeffs, affine, k, sigma, simd.exp_base_two());
+    let prep = Prepared::new(simd, centers, coeffs, affine, k, sigma);
     let mut out = vec![0.0; n_points * k];
     out.par_chunks_mut(CHUNK_POINTS * k)
         .zip(points.par_chunks(CHUNK_POINTS * 3))
@@ -1080,10 +876,11 @@ mod tests {
             );
         }
         assert_eq!(exp_neg(0.0), EXP_COEFFS[0]);
-        assert_eq!(
-            exp2_neg_block::<false>(&[0.0; LANES], &Exp2Rows::new())[0],
-            EXP2_COEFFS[0]
-        );
+        if Simd::Avx2Fma.is_available() {
+            let mut one = [0.0];
+            exp_in_place(Simd::Avx2Fma, &mut one).unwrap();
+            assert_eq!(one[0], EXP2_COEFFS[0]);
+        }
     }
 
     #[test]
