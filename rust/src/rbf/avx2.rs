@@ -11,7 +11,9 @@
 //!    from the exponent field;
 //! 4. the weighted sums: one FMA per component, the block's weights read as memory operands.
 //!
-//! The 4 lanes of each sum are added once per point. The centres and weights are laid out as
+//! The loop runs over a chunk of points: each point's last round computes the next point's
+//! first distances, so the ring never drains. The 4 lanes of each sum are added once per
+//! point, after the loop. The centres and weights are laid out as
 //! [`Records`]: per block the x, y, z and weight rows, 32-byte aligned, so that every operand of
 //! the loop is a plain 32-byte load folded into its instruction: no broadcasts, no shuffles.
 //! Registers: ymm13–15 hold the point, ymm6/ymm7 the coefficients of f⁸ and f⁷, ymm8 the
@@ -21,7 +23,9 @@
 //!
 //! Measured on the 2-core AMD EPYC (Zen 3) this was developed on, 1 thread, 300 centres ×
 //! 100k points, k = 3 (`eval_with` timed from Rust, minima of 15 calls, processes alternating):
-//! 33.0 ms for the previous kernel, 29.4 ms for this one; with 2 threads 16.6 → 14.8 ms.
+//! 33.0 ms for the previous kernel, 29.0 ms for this one; with 2 threads 16.6 → 14.6 ms. (A
+//! first version, one assembly call per point with its ring filled each time, took 29.4 and
+//! 14.8 ms.)
 //!
 //! The previous kernel was generic Rust vectorized by LLVM over blocks of 8 points, with the
 //! square roots computed 4 centres ahead in a ring. Its step for 8 pairs compiled to 69
@@ -36,8 +40,8 @@
 //! them. Hence the assembly.
 //!
 //! What bounds it: per 8 pairs, 2 `vsqrtpd` at ~8.5 cycles each on the divider (17 cycles)
-//! and 32 operations on the 2 FMA pipes (16 cycles), against the measured ~22. Tried and
-//! rejected here:
+//! and 32 operations on the 2 FMA pipes (16 cycles), against ~22 measured for the step alone
+//! and ~24 in the kernel (29.0 ms at 3.2 GHz). Tried and rejected here:
 //! - two points per step sharing the centre loads: 26.3 cycles per 8 pairs in the model (more
 //!   instructions, as the point's coordinates no longer fit in registers);
 //! - no clamp (legitimate when the bounding boxes rule out u > 1020): 0.5%;
@@ -51,9 +55,8 @@
 //! with Newton steps) are summarized in the parent module's docs.
 
 use std::arch::x86_64::{
-    __m256d, _mm_add_pd, _mm_add_sd, _mm_cvtsd_f64, _mm_unpackhi_pd, _mm256_castpd256_pd128,
-    _mm256_extractf128_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd,
-    _mm256_setzero_pd, _mm256_sqrt_pd, _mm256_sub_pd,
+    __m256d, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_set1_pd, _mm256_setzero_pd,
+    _mm256_sqrt_pd, _mm256_sub_pd,
 };
 
 use super::{EXP2_COEFFS, EXP2_DEGREE, MAX_GROUP, Prepared, SHIFTER, U_MAX};
@@ -222,13 +225,33 @@ macro_rules! step {
     };
 }
 
-/// A step of the last round: nothing ahead.
+/// A step of a point's last round: the distances written into ring slot `$j` are those of the
+/// next point (at `{pts} + 24`) to block `$j` (at byte offset `$rec` of the first record).
 macro_rules! last_step {
-    ($j:literal, $acc:expr) => {
+    ($j:literal, $rec:literal, $acc:expr) => {
         concat!(
             "vminpd ymm0, ymm8, ymmword ptr [{ring} + ",
             $j,
             "*32]\n",
+            "vbroadcastsd ymm4, qword ptr [{pts} + 24]\n",
+            "vsubpd ymm4, ymm4, ymmword ptr [{base} + ",
+            $rec,
+            "]\n",
+            "vmulpd ymm5, ymm4, ymm4\n",
+            "vbroadcastsd ymm4, qword ptr [{pts} + 32]\n",
+            "vsubpd ymm4, ymm4, ymmword ptr [{base} + ",
+            $rec,
+            " + 32]\n",
+            "vfmadd231pd ymm5, ymm4, ymm4\n",
+            "vbroadcastsd ymm4, qword ptr [{pts} + 40]\n",
+            "vsubpd ymm4, ymm4, ymmword ptr [{base} + ",
+            $rec,
+            " + 64]\n",
+            "vfmadd231pd ymm5, ymm4, ymm4\n",
+            "vsqrtpd ymm5, ymm5\n",
+            "vmovapd ymmword ptr [{ring} + ",
+            $j,
+            "*32], ymm5\n",
             exp2!(),
             $acc,
             "add {cur}, {stride}\n",
@@ -236,36 +259,51 @@ macro_rules! last_step {
     };
 }
 
-/// Defines `$name(records, point) -> [__m256d; $k]`: the sums Σ_i w_ij · 2^(−‖p' − c'_i‖) of
-/// `$k` components, each as 4 partial sums (one per lane). `$acc` are the accumulating FMAs,
-/// naming the sums `$a`.
+/// Defines `$name(records, points, ring, partial)`: for each scaled point of `points` (3 values
+/// each, one more point after the last, read ahead), the sums Σ_i w_ij · 2^(−‖p' − c'_i‖) of the
+/// `$k` components as 4 partial sums each (one per lane), into `partial` (`4·$k` per point).
+/// `ring` holds the first point's distances to the first `RING` blocks; the last round of each
+/// point computes the next one's. `$acc` are the accumulating FMAs, `$zero` and `$store` clear
+/// and store the sums, all naming them `$a`; `$r1`–`$r3` are the byte offsets of records 1–3.
 macro_rules! sums {
-    ($name:ident, $k:literal, [$($a:ident),*], $acc:expr) => {
+    ($name:ident, $k:literal, [$($a:ident),*], $acc:expr, $zero:expr, $store:expr,
+     $r1:literal, $r2:literal, $r3:literal) => {
         #[target_feature(enable = "avx2,fma")]
-        fn $name(rec: &Records, p: [__m256d; 3]) -> [__m256d; $k] {
+        fn $name(rec: &Records, points: &[f64], ring: &mut Aligned<[__m256d; RING]>, partial: &mut [f64]) {
             let data = rec.records();
             let stride = rec.stride();
-            let mut acc = [_mm256_setzero_pd(); $k];
-            let full = rec.width == $k && rec.blocks >= RING && rec.blocks % RING == 0;
-            if !full || data.len() < rec.blocks * stride {
-                // Not reached: `Records::new` guarantees all of this.
-                return acc;
+            let n_points = points.len() / 3 - 1;
+            let valid = rec.width == $k
+                && rec.blocks >= RING
+                && rec.blocks.is_multiple_of(RING)
+                && data.len() >= rec.blocks * stride
+                && stride * 8 == (3 + $k) * 32
+                && n_points >= 1
+                && partial.len() >= n_points * 4 * $k;
+            if !valid {
+                // Not reached: `Records::new` and `eval_chunk` guarantee all of this.
+                return;
             }
-            let mut ring = Aligned([_mm256_setzero_pd(); RING]);
-            for (r, rec) in ring.0.iter_mut().zip(data.chunks_exact(stride)) {
-                *r = distances(rec, p);
-            }
-            let [$($a),*] = &mut acc;
-            // SAFETY: the loop reads the `rec.blocks` records of `stride` values at `data`
-            // (checked above: `rounds` rounds of `RING` records, each reading its own record
-            // and, but in the last round, the one `RING` ahead) and the rows of `ROWS`, and
-            // reads and writes the `RING` slots of `ring`. The operands of `vmovapd` are
-            // 32-byte aligned (`Aligned`, `Rows`); the others need no alignment. It writes no
-            // other memory and no registers but those declared, and does not touch the stack.
+            // SAFETY: for each of the `n_points` points the loop reads its 3 coordinates and
+            // the next point's (`points` has `n_points + 1`), the `rec.blocks` records of
+            // `stride` values at `data` (`rounds` + 1 rounds of `RING` records: each step reads
+            // its own record and, but in the last round, the one `RING` ahead; the last round
+            // reads the first `RING` records), and the rows of `ROWS`; it reads and writes the
+            // `RING` slots of `ring` and writes `4·$k` values of `partial` (checked above). The
+            // operands of `vmovapd` are 32-byte aligned (`Aligned`, `Rows`); the others need no
+            // alignment. It writes no other memory and no registers but those declared, and
+            // does not touch the stack.
             #[allow(unsafe_code)]
             unsafe {
                 std::arch::asm!(
                     load_constants!(),
+                    "4:",
+                    "vbroadcastsd ymm13, qword ptr [{pts}]",
+                    "vbroadcastsd ymm14, qword ptr [{pts} + 8]",
+                    "vbroadcastsd ymm15, qword ptr [{pts} + 16]",
+                    $zero,
+                    "mov {cur}, {base}",
+                    "mov {rounds}, {full_rounds}",
                     "test {rounds}, {rounds}",
                     "jz 3f",
                     "2:",
@@ -276,26 +314,33 @@ macro_rules! sums {
                     "dec {rounds}",
                     "jnz 2b",
                     "3:",
-                    last_step!(0, $acc),
-                    last_step!(1, $acc),
-                    last_step!(2, $acc),
-                    last_step!(3, $acc),
+                    last_step!(0, "0", $acc),
+                    last_step!(1, $r1, $acc),
+                    last_step!(2, $r2, $acc),
+                    last_step!(3, $r3, $acc),
+                    $store,
+                    "add {pts}, 24",
+                    concat!("add {out}, ", $k, "*32"),
+                    "dec {n}",
+                    "jnz 4b",
                     rows = in(reg) &ROWS,
                     ring = in(reg) ring.0.as_mut_ptr(),
-                    cur = inout(reg) data.as_ptr() => _,
+                    base = in(reg) data.as_ptr(),
+                    cur = out(reg) _,
                     ahead = const RING * (3 + $k) * 32,
                     stride = in(reg) stride * 8,
-                    rounds = inout(reg) rec.blocks / RING - 1 => _,
-                    in("ymm13") p[0],
-                    in("ymm14") p[1],
-                    in("ymm15") p[2],
-                    $($a = inout(ymm_reg) *$a,)*
+                    full_rounds = in(reg) rec.blocks / RING - 1,
+                    rounds = out(reg) _,
+                    pts = inout(reg) points.as_ptr() => _,
+                    out = inout(reg) partial.as_mut_ptr() => _,
+                    n = inout(reg) n_points => _,
+                    $($a = out(ymm_reg) _,)*
                     out("ymm0") _, out("ymm1") _, out("ymm2") _, out("ymm3") _, out("ymm4") _,
                     out("ymm5") _, out("ymm6") _, out("ymm7") _, out("ymm8") _,
+                    out("ymm13") _, out("ymm14") _, out("ymm15") _,
                     options(nostack),
                 );
             }
-            acc
         }
     };
 }
@@ -304,7 +349,12 @@ sums!(
     sums_1,
     1,
     [a0],
-    "vfmadd231pd {a0}, ymm3, ymmword ptr [{cur} + 96]\n"
+    "vfmadd231pd {a0}, ymm3, ymmword ptr [{cur} + 96]\n",
+    "vxorpd {a0}, {a0}, {a0}\n",
+    "vmovupd ymmword ptr [{out}], {a0}\n",
+    "128",
+    "256",
+    "384"
 );
 sums!(
     sums_2,
@@ -313,7 +363,12 @@ sums!(
     concat!(
         "vfmadd231pd {a0}, ymm3, ymmword ptr [{cur} + 96]\n",
         "vfmadd231pd {a1}, ymm3, ymmword ptr [{cur} + 128]\n",
-    )
+    ),
+    "vxorpd {a0}, {a0}, {a0}\nvxorpd {a1}, {a1}, {a1}\n",
+    "vmovupd ymmword ptr [{out}], {a0}\nvmovupd ymmword ptr [{out} + 32], {a1}\n",
+    "160",
+    "320",
+    "480"
 );
 sums!(
     sums_3,
@@ -323,7 +378,16 @@ sums!(
         "vfmadd231pd {a0}, ymm3, ymmword ptr [{cur} + 96]\n",
         "vfmadd231pd {a1}, ymm3, ymmword ptr [{cur} + 128]\n",
         "vfmadd231pd {a2}, ymm3, ymmword ptr [{cur} + 160]\n",
-    )
+    ),
+    "vxorpd {a0}, {a0}, {a0}\nvxorpd {a1}, {a1}, {a1}\nvxorpd {a2}, {a2}, {a2}\n",
+    concat!(
+        "vmovupd ymmword ptr [{out}], {a0}\n",
+        "vmovupd ymmword ptr [{out} + 32], {a1}\n",
+        "vmovupd ymmword ptr [{out} + 64], {a2}\n",
+    ),
+    "192",
+    "384",
+    "576"
 );
 sums!(
     sums_4,
@@ -334,7 +398,17 @@ sums!(
         "vfmadd231pd {a1}, ymm3, ymmword ptr [{cur} + 128]\n",
         "vfmadd231pd {a2}, ymm3, ymmword ptr [{cur} + 160]\n",
         "vfmadd231pd {a3}, ymm3, ymmword ptr [{cur} + 192]\n",
-    )
+    ),
+    "vxorpd {a0}, {a0}, {a0}\nvxorpd {a1}, {a1}, {a1}\nvxorpd {a2}, {a2}, {a2}\nvxorpd {a3}, {a3}, {a3}\n",
+    concat!(
+        "vmovupd ymmword ptr [{out}], {a0}\n",
+        "vmovupd ymmword ptr [{out} + 32], {a1}\n",
+        "vmovupd ymmword ptr [{out} + 64], {a2}\n",
+        "vmovupd ymmword ptr [{out} + 96], {a3}\n",
+    ),
+    "224",
+    "448",
+    "672"
 );
 
 /// u = ‖p' − c'‖ for the 4 centres of one record (the ring's first round).
@@ -357,36 +431,46 @@ fn distances(rec: &[f64], p: [__m256d; 3]) -> __m256d {
     ))
 }
 
-/// The sum of a register's lanes, (l0 + l2) + (l1 + l3).
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-fn lane_sum(v: __m256d) -> f64 {
-    let h = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd::<1>(v));
-    _mm_cvtsd_f64(_mm_add_sd(h, _mm_unpackhi_pd(h, h)))
-}
-
 /// Evaluates a chunk of points (`points.len() / 3`) into `out` (`k` per point); `prep` was
 /// built for [`super::Simd::Avx2Fma`].
 #[target_feature(enable = "avx2,fma")]
 pub(super) fn eval_chunk(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
     let (k, a, s) = (prep.k, prep.affine, prep.scale);
-    for (p, o) in points.chunks_exact(3).zip(out.chunks_exact_mut(k)) {
-        let ps = [
-            _mm256_set1_pd(p[0] * s),
-            _mm256_set1_pd(p[1] * s),
-            _mm256_set1_pd(p[2] * s),
-        ];
-        for rec in &prep.records {
-            let mut sums = [0.0; MAX_GROUP];
-            let width = rec.width;
-            match width {
-                1 => sums[..1].copy_from_slice(&sums_1(rec, ps).map(|v| lane_sum(v))),
-                2 => sums[..2].copy_from_slice(&sums_2(rec, ps).map(|v| lane_sum(v))),
-                3 => sums[..3].copy_from_slice(&sums_3(rec, ps).map(|v| lane_sum(v))),
-                _ => sums.copy_from_slice(&sums_4(rec, ps).map(|v| lane_sum(v))),
-            }
-            for (j, sum) in sums[..width].iter().enumerate() {
-                // The affine part in the caller's (unscaled) coordinates: [x, y, z, 1] · A.
+    let n_points = points.len() / 3;
+    if n_points == 0 {
+        return;
+    }
+    // Scaled, with the last point repeated once: the assembly reads one point ahead.
+    let mut scaled: Vec<f64> = points.iter().map(|&v| v * s).collect();
+    scaled.extend_from_within(3 * (n_points - 1)..);
+    let first = [
+        _mm256_set1_pd(scaled[0]),
+        _mm256_set1_pd(scaled[1]),
+        _mm256_set1_pd(scaled[2]),
+    ];
+    let mut partial = vec![0.0; n_points * 4 * MAX_GROUP];
+    for rec in &prep.records {
+        let mut ring = Aligned([_mm256_setzero_pd(); RING]);
+        let stride = rec.stride();
+        for (r, block) in ring.0.iter_mut().zip(rec.records().chunks_exact(stride)) {
+            *r = distances(block, first);
+        }
+        let width = rec.width;
+        match width {
+            1 => sums_1(rec, &scaled, &mut ring, &mut partial),
+            2 => sums_2(rec, &scaled, &mut ring, &mut partial),
+            3 => sums_3(rec, &scaled, &mut ring, &mut partial),
+            _ => sums_4(rec, &scaled, &mut ring, &mut partial),
+        }
+        for ((p, o), lanes) in points
+            .chunks_exact(3)
+            .zip(out.chunks_exact_mut(k))
+            .zip(partial.chunks_exact(4 * width))
+        {
+            for (j, l) in lanes.chunks_exact(4).enumerate() {
+                // (l0 + l2) + (l1 + l3), as the lanes' halves add; then the affine part in the
+                // caller's (unscaled) coordinates: [x, y, z, 1] · A.
+                let sum = (l[0] + l[2]) + (l[1] + l[3]);
                 let c = rec.j0 + j;
                 let lin = p[0].mul_add(a[c], p[1].mul_add(a[k + c], p[2] * a[2 * k + c]));
                 o[c] = sum + lin + a[3 * k + c];
