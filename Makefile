@@ -34,8 +34,10 @@ fmt:  ## format Rust and Python sources
 	$(PY) -m ruff format python tests benches
 	$(PY) -m ruff check --fix python tests benches
 
-bench:  ## run every benchmark in benches/ (prints facers vs its peer)
-	@for f in benches/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+bench:  ## run every benchmark in benches/ (prints facers vs its peer), on the in-place build if any
+	@if [ -f $(SO) ]; then echo "facers: the in-place build (python/)"; export PYTHONPATH=python; \
+	else echo "facers: the installed package"; fi; \
+	for f in benches/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 
 clean:  ## remove build products
 	cargo clean

@@ -1,6 +1,7 @@
 """RBF interpolant (eq. 3): facers against scipy and a numpy reference, 300 centres × 100k points.
 
-Run as ``python benches/bench_rbf.py`` (from the source tree after ``make dev``, or installed).
+Run as ``python benches/bench_rbf.py`` (installed) or
+``PYTHONPATH=python python benches/bench_rbf.py`` (the in-place build of ``make dev``).
 Prints one line per case: facers' median time, the peer's on the same data in the same run, and
 the ratio. Target (issue 2): evaluation ≥ 20× faster than ``scipy.interpolate.RBFInterpolator``.
 
