@@ -337,6 +337,20 @@ def test_core_rechecks_shapes_and_layout() -> None:
     assert _core.rbf_simd() in SIMD
 
 
+@pytest.mark.parametrize("simd", SIMD)
+def test_a_sigma_too_small_for_the_coordinates_is_refused(simd: str) -> None:
+    # Scaled by 1/σ, coordinates of 1e9 overflow: the kernels would subtract infinities (NaN).
+    points = np.array([[1e9, 0.0, 0.0], [0.1, 0.2, 0.3]])
+    centers = np.array([[1e9, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [2.0, 0.0, 1.0]])
+    coeffs, affine = np.ones((4, 1)), np.zeros((4, 1))
+    if not available(simd):
+        pytest.skip(f"this CPU has no {simd}")
+    with pytest.raises(facers.InputError, match=r"^sigma: 1e-300 is too small"):
+        _core.rbf_eval(points, centers, coeffs, affine, 1e-300, simd)
+    with pytest.raises(facers.InputError, match=r"^sigma: "):
+        facers.rbf_eval(points, centers, coeffs, affine, 1e-300)
+
+
 def good_fit_args() -> dict[str, Any]:
     rng = np.random.default_rng(0)
     return {

@@ -714,6 +714,15 @@ fn validate(
     check_finite_f64("centers", centers)?;
     check_finite_f64("coeffs", coeffs)?;
     check_finite_f64("affine", affine)?;
+    // The kernels scale the coordinates by at most log2(e)/σ. A coordinate that overflows would
+    // make a difference of two infinities, and the sum NaN.
+    let largest = points.iter().chain(centers).fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(largest * (std::f64::consts::LOG2_E / sigma)).is_finite() {
+        return Err(CoreError::value(
+            "sigma",
+            format!("{sigma:e} is too small for coordinates as large as {largest:e}: |x|/σ overflows"),
+        ));
+    }
     Ok((n_points, n))
 }
 
@@ -974,6 +983,23 @@ mod tests {
             assert_eq!(Simd::from_name(simd.name()), Some(simd));
         }
         assert_eq!(Simd::from_name("sse9"), None);
+    }
+
+    #[test]
+    fn a_sigma_too_small_for_the_coordinates_is_an_error() {
+        let centers = [1e9, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let points = [1e9, 0.0, 0.0];
+        let (coeffs, affine) = ([1.0, 1.0], [0.0; 4]);
+        for simd in Simd::ALL.into_iter().filter(|s| s.is_available()) {
+            let err = eval_with(simd, &points, &centers, &coeffs, &affine, 1, 1e-300).unwrap_err();
+            assert!(err.to_string().contains("sigma"), "{err}");
+            let err = eval_with(simd, &points, &[0.0; 6], &coeffs, &affine, 1, 5e-324).unwrap_err();
+            assert!(err.to_string().contains("sigma"), "{err}");
+            // Small but representable: the kernel values underflow to the clamp, no NaN.
+            let near = [1.0, 0.0, 0.0, 0.0, 2.0, 0.0];
+            let got = eval_with(simd, &[1.0, 0.0, 0.5], &near, &coeffs, &affine, 1, 1e-300).unwrap();
+            assert!(got.iter().all(|v| v.is_finite()), "{got:?}");
+        }
     }
 
     #[test]
