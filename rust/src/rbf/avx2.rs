@@ -84,14 +84,7 @@ pub(super) struct Records {
 impl Records {
     /// The records for components `j0 .. j0 + width` of the `(n, k)` coefficients, centres
     /// scaled by `scale`.
-    pub(super) fn new(
-        centers: &[f64],
-        coeffs: &[f64],
-        k: usize,
-        j0: usize,
-        width: usize,
-        scale: f64,
-    ) -> Self {
+    fn new(centers: &[f64], coeffs: &[f64], k: usize, j0: usize, width: usize, scale: f64) -> Self {
         let n = centers.len() / 3;
         let blocks = n.div_ceil(4).next_multiple_of(RING);
         let stride = 4 * (3 + width);
@@ -280,10 +273,8 @@ macro_rules! sums {
                 && stride * 8 == (3 + $k) * 32
                 && n_points >= 1
                 && partial.len() >= n_points * 4 * $k;
-            if !valid {
-                // Not reached: `Records::new` and `eval_chunk` guarantee all of this.
-                return;
-            }
+            // `Records::new` and `eval_chunk` guarantee all of this; the assembly relies on it.
+            assert!(valid, "malformed RBF records or points");
             // SAFETY: for each of the `n_points` points the loop reads its 3 coordinates and
             // the next point's (`points` has `n_points + 1`), the `rec.blocks` records of
             // `stride` values at `data` (`rounds` + 1 rounds of `RING` records: each step reads
@@ -468,8 +459,8 @@ pub(super) fn eval_chunk(prep: &Prepared<'_>, points: &[f64], out: &mut [f64]) {
             .zip(partial.chunks_exact(4 * width))
         {
             for (j, l) in lanes.chunks_exact(4).enumerate() {
-                // (l0 + l2) + (l1 + l3), as the lanes' halves add; then the affine part in the
-                // caller's (unscaled) coordinates: [x, y, z, 1] · A.
+                // The lanes' partial sums, then the affine part in the caller's (unscaled)
+                // coordinates: [x, y, z, 1] · A.
                 let sum = (l[0] + l[2]) + (l[1] + l[3]);
                 let c = rec.j0 + j;
                 let lin = p[0].mul_add(a[c], p[1].mul_add(a[k + c], p[2] * a[2 * k + c]));
