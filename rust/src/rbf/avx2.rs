@@ -207,13 +207,7 @@ macro_rules! step {
             "vfmadd231pd ymm5, ymm4, ymm4\n",
             "vsubpd ymm4, ymm15, ymmword ptr [{cur} + {ahead} + 64]\n",
             "vfmadd231pd ymm5, ymm4, ymm4\n",
-            "vsqrtpd ymm5, ymm5\n",
-            "vmovapd ymmword ptr [{ring} + ",
-            $j,
-            "*32], ymm5\n",
-            exp2!(),
-            $acc,
-            "add {cur}, {stride}\n",
+            root_exp_sum!($j, $acc),
         )
     };
 }
@@ -241,6 +235,16 @@ macro_rules! last_step {
             $rec,
             " + 64]\n",
             "vfmadd231pd ymm5, ymm4, ymm4\n",
+            root_exp_sum!($j, $acc),
+        )
+    };
+}
+
+/// The end of a step: the square root of the squared distances in ymm5 into ring slot `$j`,
+/// the exponential of u (ymm0), the accumulation `$acc`, and on to the next record.
+macro_rules! root_exp_sum {
+    ($j:literal, $acc:expr) => {
+        concat!(
             "vsqrtpd ymm5, ymm5\n",
             "vmovapd ymmword ptr [{ring} + ",
             $j,
