@@ -805,38 +805,74 @@ def test_the_core_rechecks_its_inputs() -> None:
 
 
 def test_indices_checked_once_still_fail_clearly() -> None:
-    # uint32 triangles' range is left to the core; a frozen (read-only, owning) index array's
-    # checked copy is kept: both must still reject bad indices with the usual message.
+    # uint32 triangles' range is left to the core; a frozen (immutable, `_validate.frozen`)
+    # index array's checked copy is kept: both must still reject bad indices with the usual
+    # message.
+    from facers import _validate
+
     v, t = _mesh()
     want = facers.render(v, t, size=16)
     bad = t.astype(np.uint32)
     bad[2, 1] = 42
     with pytest.raises(facers.IndexRangeError, match=r"triangles: index 42 at position 7 .* 42"):
         facers.render(v, bad, size=16)
-    frozen = np.array(t, np.int64)
-    frozen.flags.writeable = False
+    frozen = _validate.frozen(np.array(t, np.int64))
     for _ in range(2):
         assert (facers.render(v, frozen, size=16) == want).all()
+    assert id(frozen) in _validate._FROZEN_INDICES
     with pytest.raises(facers.IndexRangeError, match="triangles"):
         facers.render(v[: int(t.max())], frozen, size=16)  # fewer vertices than it indexes
-    frozen_bad = np.array(bad, np.int64)
-    frozen_bad.flags.writeable = False
+    frozen_bad = _validate.frozen(np.array(bad, np.int64))
     for _ in range(2):
         with pytest.raises(facers.IndexRangeError, match="index 42 at position 7"):
             facers.render(v, frozen_bad, size=16)
     head = facers.load_generic()
     assert (facers.render(head, size=32) == facers.render(head, size=32)).all()
     # A frozen uint32 array is its own checked copy, and is not kept alive by the cache.
-    from facers import _validate
-
-    frozen32 = np.array(t, np.uint32)
-    frozen32.flags.writeable = False
+    frozen32 = _validate.frozen(np.array(t, np.uint32))
     for _ in range(2):
         assert (facers.render(v, frozen32, size=16) == want).all()
     key = id(frozen32)
     assert key in _validate._FROZEN_INDICES
     del frozen32
     assert key not in _validate._FROZEN_INDICES
+
+
+@pytest.mark.parametrize("dtype", [np.int64, np.int32, np.uint32])
+def test_a_read_only_array_made_writeable_and_changed_is_not_stale(dtype: type) -> None:
+    # Issue 23: a read-only triangle array made writeable, changed and frozen again rendered
+    # the stale checked copy kept for it. Only arrays that can never be writeable are trusted.
+    v, t = _mesh()
+    tris = np.array(t, dtype)
+    tris.flags.writeable = False
+    first = facers.render(v, tris, size=16, background=0)
+    tris.flags.writeable = True
+    tris[:] = tris[::-1, ::-1]  # other triangles, other corners: another image
+    tris[0] = tris[1]
+    tris.flags.writeable = False
+    want = facers.render(v, np.array(tris), size=16, background=0)
+    assert not (want == first).all()
+    assert (facers.render(v, tris, size=16, background=0) == want).all()
+    # Out-of-range indices written in are found, whatever was checked before.
+    tris.flags.writeable = True
+    tris[1, 2] = 99
+    tris.flags.writeable = False
+    with pytest.raises(facers.IndexRangeError, match="triangles: index 99"):
+        facers.render(v, tris, size=16)
+
+
+def test_frozen_arrays_cannot_become_writeable() -> None:
+    from facers import _validate
+
+    head = facers.load_generic()
+    for arr in (head.triangles, _validate.frozen(np.arange(6).reshape(2, 3)), head.vertices):
+        with pytest.raises(ValueError, match="WRITEABLE"):
+            arr.flags.writeable = True
+        with pytest.raises(ValueError, match="WRITEABLE"):
+            arr[:1].flags.writeable = True
+    # A Head's triangles are checked once: their kept copy is what renders.
+    facers.render(head, size=8)
+    assert id(head.triangles) in _validate._FROZEN_INDICES
 
 
 def test_non_contiguous_read_only_and_other_dtypes_work() -> None:
@@ -860,8 +896,12 @@ def test_non_contiguous_read_only_and_other_dtypes_work() -> None:
 def test_degenerate_triangles_and_offscreen_meshes_are_harmless() -> None:
     v = np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2], [0, 1, 0]], float)
     t = np.array([[0, 1, 2], [0, 0, 0]])
-    img = facers.render(v, t, size=16, background=0)
-    assert (img == 0).all()
+    # Framed by the automatic camera, nothing has an area: said, not a blank image.
+    with pytest.raises(facers.InputError, match=r"vertices: nothing to draw.*flat"):
+        facers.render(v, t, size=16, background=0)
+    # Through a given camera a blank image is an answer (the mesh may be elsewhere).
+    cam = facers.Camera.for_view("front", v, size=16)
+    assert (facers.render(v, t, camera=cam, background=0) == 0).all()
     cam = facers.Camera(view_rotation("front"), (1e9, 0, 5), 10.0, (8, 8), 16, 16)
     v, t = _mesh()
     assert (facers.render(v, t, camera=cam, background=0) == 0).all()
@@ -875,8 +915,9 @@ def test_concurrent_calls_from_threads_are_correct() -> None:
     errors: list[str] = []
 
     # Half the threads pass frozen triangles, whose checked copy is kept and shared.
-    frozen = np.array(t, np.int64)
-    frozen.flags.writeable = False
+    from facers import _validate
+
+    frozen = _validate.frozen(np.array(t, np.int64))
 
     def work(k: int) -> None:
         for i in range(6):

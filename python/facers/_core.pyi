@@ -40,14 +40,16 @@ def render_mesh(
     uv_b: NDArray[np.float32] | None = None,
     uv_triangles_b: NDArray[np.uint32] | None = None,
     t: float = 0.0,
-) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+) -> tuple[NDArray[np.uint8], NDArray[np.float32], int]:
     """Z-buffered render: vertices (N, 3) float32, triangles (T, 3) uint32, normals (N, 3) or
     None, texture (H, W, C) uint8 with uv (M, 2) float32 (per vertex, or indexed by
     uv_triangles (T, 3) uint32), camera q = R p + t with orthographic or perspective projection
     (focal and principal in pixels), light direction in the camera frame; cull_backfaces skips
     triangles turning clockwise on screen; texture_b with uv_b (and uv_triangles_b) blends a second
     texture (same channel count) as (1 - t)·texture + t·texture_b before shading. Returns the
-    (height, width, 3) uint8 image and (height, width) float32 depth (inf where empty)."""
+    (height, width, 3) uint8 image, the (height, width) float32 depth (inf where empty) and the
+    number of triangles with an area on screen (0: nothing could be drawn). Sides at most
+    RENDER_MAX_SIDE (else SizeError); vertices far outside the image are clipped, not dropped."""
 
 # --- muscles (rust/src/py/muscle.rs; wrappers in facers.muscles) -------------------------------
 
@@ -103,7 +105,8 @@ class MusclePlayer:
     @property
     def nnz(self) -> int: ...
 
-# wt/raster: texture morph (eq. 9), piecewise-affine warp, triangulation (rust/src/py/raster.rs).
+# --- texture morph (eq. 9), piecewise-affine warp, triangulation (rust/src/py/raster.rs) ---
+
 def morph_texture(
     tex_a: NDArray[np.uint8],
     uv_a: NDArray[np.float32],
@@ -112,7 +115,11 @@ def morph_texture(
     triangles: NDArray[np.uint32],
     t: float,
     with_mask: bool = False,
-) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]: ...
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]:
+    """Eq. 9: textures (H, W, C) uint8 with uv (V, 2) float32 in [0, 1], triangles (T, 3)
+    uint32, t in [0, 1]. Returns the texture of the interpolated size (at most RENDER_MAX_SIDE a
+    side, else SizeError naming the larger texture) and, if with_mask, its coverage mask."""
+
 def warp_piecewise_affine(
     image: NDArray[np.uint8],
     src_points: NDArray[np.float32],
@@ -122,10 +129,13 @@ def warp_piecewise_affine(
     height: int,
     fill: list[int],
     with_mask: bool = False,
-) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]: ...
-def triangulate(
-    points: NDArray[np.float64], constraints: NDArray[np.uint32]
-) -> NDArray[np.int32]: ...
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]:
+    """Piecewise-affine warp of image (H, W, C) uint8: src_points, dst_points (P, 2) float32
+    pixels, triangles (T, 3) uint32, a width x height output (each at most RENDER_MAX_SIDE, else
+    SizeError naming out_size), fill C bytes. Returns the image and, if with_mask, its mask."""
+
+def triangulate(points: NDArray[np.float64], constraints: NDArray[np.uint32]) -> NDArray[np.int32]:
+    """Constrained Delaunay: points (P, 2) float64, constraints (E, 2) uint32; (T, 3) int32."""
 
 # --- RBF interpolant (eq. 3; rust/src/py/rbf.rs) ---
 

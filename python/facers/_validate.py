@@ -9,24 +9,96 @@ are converted; inputs that do not (complex, object, float indices) raise.
 
 from __future__ import annotations
 
+import math
 import weakref
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import DTypeError, IndexRangeError, InputError, NonFiniteError, ShapeError
+from .errors import (
+    DTypeError,
+    IndexRangeError,
+    InputError,
+    NonFiniteError,
+    ShapeError,
+    SizeError,
+)
 
 __all__ = [
+    "allocating",
     "as_finite",
     "as_float_array",
     "as_image",
     "as_indices",
     "as_positive",
     "as_unit_interval",
+    "frozen",
+    "human_bytes",
     "shape_str",
+    "size_error",
 ]
+
+
+def human_bytes(n: int) -> str:
+    """``1.5 GiB``, ``512.0 KiB``, ``17 bytes``: the Rust core's wording (``error::Bytes``)."""
+    if n < 1024:
+        return f"{n} bytes"
+    value, unit = n / 1024.0, 0
+    units = ("KiB", "MiB", "GiB", "TiB", "PiB", "EiB")
+    while value >= 1024.0 and unit + 1 < len(units):
+        value /= 1024.0
+        unit += 1
+    return f"{value:.1f} {units[unit]}"
+
+
+def size_error(
+    name: str, what: str, elements: int, nbytes: int, reason: str = "out of memory"
+) -> SizeError:
+    """The :class:`~facers.SizeError` of an allocation, worded as the Rust core's:
+    ``{name}: {what} needs {nbytes} bytes ({human}, {elements} elements): {reason}``."""
+    return SizeError(
+        f"{name}: {what} needs {nbytes} bytes ({human_bytes(nbytes)}, {elements} elements): "
+        f"{reason}",
+        argument=name,
+        elements=elements,
+        nbytes=nbytes,
+    )
+
+
+def _from_memory_error(exc: MemoryError, name: str, what: str) -> SizeError:
+    """A numpy ``MemoryError`` (which carries the shape and dtype it was asked for) as a
+    :class:`~facers.SizeError` naming ``name``."""
+    shape = getattr(exc, "shape", None)
+    dtype = getattr(exc, "dtype", None)
+    if shape is not None and dtype is not None:
+        elements = math.prod(int(d) for d in shape)
+        nbytes = elements * np.dtype(dtype).itemsize
+        return size_error(name, f"{what} ({shape_str(shape)} {np.dtype(dtype)})", elements, nbytes)
+    return SizeError(f"{name}: {what}: out of memory ({exc})", argument=name)
+
+
+@contextmanager
+def allocating(name: str, what: str) -> Iterator[None]:
+    """Turns a ``MemoryError`` raised inside (by numpy, or by OpenCV as ``cv2.error``
+    "Insufficient memory") into a :class:`~facers.SizeError` naming the argument ``name``
+    whose size asked for it; ``what`` says what was being made ("the float32 copy")."""
+    try:
+        yield
+    except SizeError:
+        raise
+    except MemoryError as exc:
+        raise _from_memory_error(exc, name, what) from None
+    except Exception as exc:
+        # cv2.error of StsNoMem (-4), without importing cv2 here.
+        if type(exc).__name__ == "error" and getattr(exc, "code", None) == -4:
+            raise SizeError(
+                f"{name}: {what}: out of memory ({str(exc).strip().splitlines()[-1]})",
+                argument=name,
+            ) from None
+        raise
 
 
 def shape_str(shape: Sequence[int | None]) -> str:
@@ -37,8 +109,11 @@ def shape_str(shape: Sequence[int | None]) -> str:
 
 def _asarray(value: Any, name: str) -> NDArray[Any]:
     try:
-        return np.asarray(value)
+        with allocating(name, "the array"):
+            return np.asarray(value)
     except (TypeError, ValueError) as exc:
+        if isinstance(exc, SizeError):
+            raise
         raise InputError(f"{name}: cannot be read as an array ({exc})") from None
 
 
@@ -73,22 +148,46 @@ def as_float_array(
     _check_shape(arr, name, shape)
     if not allow_empty and arr.size == 0:
         raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
-    out = np.ascontiguousarray(arr, dtype=dtype)
-    if finite and not core_checks and out.size and not np.isfinite(out).all():
-        bad = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise NonFiniteError(f"{name}: element {bad} is not finite ({out.flat[bad]})")
+    with allocating(name, f"the C-contiguous {np.dtype(dtype)} copy"):
+        out = np.ascontiguousarray(arr, dtype=dtype)
+        if finite and not core_checks and out.size and not np.isfinite(out).all():
+            bad = int(np.flatnonzero(~np.isfinite(out))[0])
+            raise NonFiniteError(f"{name}: element {bad} is not finite ({out.flat[bad]})")
     return out
 
 
-# Read-only index arrays that own their data (a Head's and a Face's triangles) cannot change:
-# their checked uint32 copies are kept while they live, so that a head rendered every frame is
-# not converted and scanned every frame. id → (the array, the least valid bound, the copy, or
-# None when the array is uint32 already: holding it here would keep it alive).
+# Frozen index arrays (a Head's and a Face's triangles, made by `frozen`) cannot change: their
+# checked uint32 copies are kept while they live, so that a head rendered every frame is not
+# converted and scanned every frame (about 0.4 ms a render of the generic head). id → (the
+# array, the least valid bound, the copy, or None when the array is uint32 already: holding it
+# here would keep it alive).
+#
+# "Read-only" is not enough: an array that owns its memory can be made writeable again
+# (`a.flags.writeable = True`), changed and frozen again, and numpy cannot tell that it ever
+# was. So only arrays whose memory belongs to an immutable `bytes` object are trusted: numpy
+# refuses to make those writeable, ever. A content key (a digest per call) would cost about
+# what the cache saves.
 _FROZEN_INDICES: dict[int, tuple[weakref.ref[NDArray[Any]], int, NDArray[np.uint32] | None]] = {}
 
 
+def frozen(value: Any) -> NDArray[Any]:
+    """A C-contiguous, truly immutable copy of an array: its memory is a ``bytes`` object, so
+    ``flags.writeable`` can never be set again (numpy refuses). Index arrays made so are
+    checked once and their checked copies kept (:func:`as_indices`); use it for arrays that
+    are shared and must not change (a Head's). A read-only view of it is as immutable."""
+    arr = np.ascontiguousarray(value)
+    out: NDArray[Any] = np.frombuffer(arr.tobytes(), dtype=arr.dtype).reshape(arr.shape)
+    return out
+
+
 def _is_frozen(arr: NDArray[Any]) -> bool:
-    return not arr.flags.writeable and arr.base is None
+    """Whether ``arr`` can never change: read-only, its memory owned by ``bytes``."""
+    if arr.flags.writeable:
+        return False
+    owner = arr.base
+    while isinstance(owner, np.ndarray):
+        owner = owner.base
+    return isinstance(owner, bytes)
 
 
 def as_indices(
@@ -111,13 +210,13 @@ def as_indices(
     _check_shape(arr, name, shape)
     if not allow_empty and arr.size == 0:
         raise InputError(f"{name}: array is empty (shape {shape_str(arr.shape)})")
-    frozen = _is_frozen(arr)
-    if frozen:
+    is_frozen = _is_frozen(arr)
+    if is_frozen:
         kept = _FROZEN_INDICES.get(id(arr))
         if kept is not None and kept[0]() is arr and kept[1] <= bound:
             return arr if kept[2] is None else kept[2]
     hi = -1
-    if arr.size and not (core_checks and arr.dtype == np.uint32 and not frozen):
+    if arr.size and not (core_checks and arr.dtype == np.uint32 and not is_frozen):
         lo, hi = int(arr.min()), int(arr.max())
         if lo < 0 or hi >= bound:
             bad_value = lo if lo < 0 else hi
@@ -125,8 +224,9 @@ def as_indices(
             raise IndexRangeError(
                 f"{name}: index {bad_value} at position {pos} is out of range for {bound} {what}"
             )
-    out = np.ascontiguousarray(arr, dtype=np.uint32)
-    if frozen:
+    with allocating(name, "the uint32 copy"):
+        out = np.ascontiguousarray(arr, dtype=np.uint32)
+    if is_frozen:
         if out is not arr:
             out.flags.writeable = False
         key = id(arr)
@@ -146,7 +246,8 @@ def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -
     """
     arr = _asarray(value, name)
     if arr.dtype == np.bool_:
-        arr = arr.astype(np.uint8) * 255
+        with allocating(name, "the uint8 copy"):
+            arr = arr.astype(np.uint8) * 255
     if arr.dtype != np.uint8:
         raise DTypeError(
             f"{name}: expected a uint8 image, got dtype {arr.dtype} "
@@ -162,7 +263,8 @@ def as_image(value: Any, name: str, *, channels: Sequence[int] = (1, 2, 3, 4)) -
     if c not in channels:
         allowed = ", ".join(str(k) for k in channels)
         raise ShapeError(f"{name}: expected {allowed} channels, got {c}")
-    return np.ascontiguousarray(arr)
+    with allocating(name, "the C-contiguous copy"):
+        return np.ascontiguousarray(arr)
 
 
 def as_finite(value: Any, name: str) -> float:

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import as_float_array, as_image, as_indices, as_unit_interval
+from ._validate import allocating, as_float_array, as_image, as_indices, as_unit_interval
 from .errors import InputError, ShapeError
 
 __all__ = ["UNLIT", "VIEWS", "Camera", "Light", "render", "view_rotation"]
@@ -524,14 +524,16 @@ def render(
             )
         uvs_b, ut_b = _texture_coords(uv_b, uv_triangles_b, "_b", len(v), len(tris))
         weight = as_unit_interval(t, "t")
+    automatic = camera is None
     if camera is None:
-        camera = Camera.for_view(
-            view,
-            v,
-            size=_DEFAULT_SIZE if size is None else size,
-            projection=projection,
-            margin=margin,
-        )
+        with allocating("vertices", "the automatic camera's framing"):
+            camera = Camera.for_view(
+                view,
+                v,
+                size=_DEFAULT_SIZE if size is None else size,
+                projection=projection,
+                margin=margin,
+            )
     elif not isinstance(camera, Camera):
         raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
     elif size is not None and _as_size(size) != camera.size:
@@ -544,7 +546,7 @@ def render(
     bg = _as_color(background, "background")
     base = _as_color(color, "color")
     rot = camera.rotation
-    image, depth = _core.render_mesh(
+    image, depth, drawable = _core.render_mesh(
         v,
         tris,
         n,
@@ -574,4 +576,28 @@ def render(
         ut_b,
         weight,
     )
+    if automatic and drawable == 0:
+        raise _nothing_to_draw(v, view)
     return (image, depth) if return_depth else image
+
+
+def _nothing_to_draw(vertices: NDArray[np.float32], view: str) -> InputError:
+    """The error of a render through the automatic camera in which no triangle keeps an area
+    on the rasterizer's 1/256-pixel grid: the image would be the background only."""
+    with allocating("vertices", "the check of an empty render"):
+        pts = vertices.astype(np.float64)
+        centre = np.median(pts, axis=0)
+        dist = np.linalg.norm(pts - centre, axis=1)
+    far = int(np.argmax(dist))
+    typical = float(np.median(dist))
+    why = (
+        f"; vertex {far} at {tuple(float(c) for c in vertices[far])} lies "
+        f"{float(dist[far]):.3g} model units from the mesh's median point, where most vertices "
+        f"are within {typical:.3g}: the framing that includes it shrinks the rest below a pixel"
+        if dist[far] > 1e3 * max(typical, 1e-30)
+        else " (the mesh is flat, or all its vertices coincide, seen this way)"
+    )
+    return InputError(
+        f"vertices: nothing to draw: framed by the automatic camera for view {view!r}, no "
+        f"triangle has an area on the rasterizer's grid of 1/{2**_core.SUBPIXEL_BITS} pixel{why}"
+    )

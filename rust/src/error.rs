@@ -48,6 +48,68 @@ pub enum CoreError {
         /// The offending value.
         value: Finite,
     },
+    /// An input asks for more memory than a documented limit allows, or than the allocator
+    /// could give: refused before allocating or allocated fallibly, never an abort.
+    #[error("{arg}: {what} needs {bytes} bytes ({}, {elements} elements): {reason}", Bytes(*.bytes))]
+    Size {
+        /// The argument whose size asked for it.
+        arg: &'static str,
+        /// What was to be allocated ("the output image", "the depth map").
+        what: String,
+        /// How many elements (values, pixels' bytes, entries) were asked for.
+        elements: u128,
+        /// How many bytes that is.
+        bytes: u128,
+        /// Refused by a limit, or the allocation failed.
+        reason: SizeReason,
+    },
+    /// A bug: a kernel panicked (the bindings catch it so that it never unwinds into Python).
+    #[error("internal error in {context} (a bug in facers, please report it): {message}")]
+    Internal {
+        /// The kernel or binding.
+        context: &'static str,
+        /// The panic's message.
+        message: String,
+    },
+}
+
+/// Why a [`CoreError::Size`] was raised.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SizeReason {
+    /// The allocation failed: the machine, or the process's address-space limit
+    /// (`ulimit -v`), has not that much memory left.
+    OutOfMemory,
+    /// Beyond a documented limit, stated in the text (e.g. "more than 16384 pixels a side").
+    Limit(String),
+}
+
+impl fmt::Display for SizeReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SizeReason::OutOfMemory => write!(f, "out of memory"),
+            SizeReason::Limit(limit) => write!(f, "{limit}"),
+        }
+    }
+}
+
+/// A byte count for people: `1.5 GiB`, `512 KiB`, `17 bytes`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bytes(pub u128);
+
+impl fmt::Display for Bytes {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        const UNITS: [&str; 6] = ["KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+        if self.0 < 1024 {
+            return write!(f, "{} bytes", self.0);
+        }
+        let mut value = self.0 as f64 / 1024.0;
+        let mut unit = 0;
+        while value >= 1024.0 && unit + 1 < UNITS.len() {
+            value /= 1024.0;
+            unit += 1;
+        }
+        write!(f, "{value:.1} {}", UNITS[unit])
+    }
 }
 
 /// A non-finite value, printed as numpy prints it.
@@ -73,6 +135,23 @@ impl CoreError {
     /// A [`CoreError::Value`].
     pub fn value(arg: &'static str, msg: impl Into<String>) -> Self {
         CoreError::Value { arg, msg: msg.into() }
+    }
+
+    /// A [`CoreError::Size`]: `elements` values of `item` bytes each.
+    pub fn size(
+        arg: &'static str,
+        what: impl Into<String>,
+        elements: u128,
+        item: usize,
+        reason: SizeReason,
+    ) -> Self {
+        CoreError::Size {
+            arg,
+            what: what.into(),
+            elements,
+            bytes: elements.saturating_mul(item as u128),
+            reason,
+        }
     }
 
     /// A [`CoreError::Shape`].

@@ -6,10 +6,42 @@
 //! Texture coordinates `(u, v) ∈ [0, 1]²` (origin top-left, v down, as glTF) map to pixel
 //! coordinates by [`uv_to_pixel`].
 
-use crate::error::{CoreError, Result};
+use crate::error::{CoreError, Result, SizeReason};
 
 /// The most channels an image may have.
 pub const MAX_CHANNELS: usize = 4;
+
+/// Largest side, in pixels, of an image the kernels make (a render, a warp's output, a morphed
+/// texture): 16384, so an output is at most 2^28 pixels (768 MiB of RGB, 1 GiB of RGBA).
+/// Larger requests are refused with a [`CoreError::Size`] before anything is allocated.
+pub const MAX_OUTPUT_SIDE: usize = 1 << 14;
+
+/// Largest side, in pixels, of an image the kernels read: 2^24, the largest side whose every
+/// pixel coordinate float32 holds exactly (the samplers clamp coordinates in float32; beyond it
+/// a clamped coordinate could round past the last pixel).
+pub const MAX_INPUT_SIDE: usize = 1 << 24;
+
+/// Checks the size of an output image of `bytes_per_pixel` bytes a pixel (over all its buffers)
+/// against [`MAX_OUTPUT_SIDE`]; `what` names it in the error ("the rendered image").
+pub fn check_output_size(
+    arg: &'static str,
+    what: &str,
+    width: usize,
+    height: usize,
+    bytes_per_pixel: usize,
+) -> Result<()> {
+    if width > MAX_OUTPUT_SIDE || height > MAX_OUTPUT_SIDE {
+        let pixels = (width as u128).saturating_mul(height as u128);
+        return Err(CoreError::size(
+            arg,
+            format!("{what} of {width} x {height} pixels"),
+            pixels.saturating_mul(bytes_per_pixel as u128),
+            1,
+            SizeReason::Limit(format!("more than the limit of {MAX_OUTPUT_SIDE} pixels a side")),
+        ));
+    }
+    Ok(())
+}
 
 /// A borrowed `(height, width, channels)` image of `u8`.
 #[derive(Debug, Clone, Copy)]
@@ -33,6 +65,14 @@ impl<'a> ImageRef<'a> {
             return Err(CoreError::value(
                 arg,
                 format!("image is empty ({height} x {width} pixels)"),
+            ));
+        }
+        if height > MAX_INPUT_SIDE || width > MAX_INPUT_SIDE {
+            return Err(CoreError::value(
+                arg,
+                format!(
+                    "image of {height} x {width} pixels: images may be at most {MAX_INPUT_SIDE} pixels a side"
+                ),
             ));
         }
         if channels == 0 || channels > MAX_CHANNELS {
@@ -232,6 +272,27 @@ mod tests {
         assert!(ImageRef::new("img", &data, 0, 2, 3).is_err());
         assert!(ImageRef::new("img", &data, 2, 2, 0).is_err());
         assert!(ImageRef::new("img", &data, 1, 1, 12).is_err());
+        // The widest image: clamping to its last pixel in float32 stays on it.
+        let wide = vec![7u8; MAX_INPUT_SIDE];
+        let img = ImageRef::new("img", &wide, 1, MAX_INPUT_SIDE, 1).unwrap();
+        let mut out = [0.0; MAX_CHANNELS];
+        img.sample_bilinear(f32::MAX, 0.0, &mut out);
+        assert_eq!(out[0], 7.0);
+        assert_eq!(img.sample_bilinear_n::<1>(1e30, 0.0)[0], 7.0);
+        let wider = vec![7u8; MAX_INPUT_SIDE + 4];
+        let err = ImageRef::new("texture", &wider, 1, MAX_INPUT_SIDE + 4, 1).unwrap_err();
+        assert!(
+            err.to_string()
+                .starts_with("texture: image of 1 x 16777220 pixels"),
+            "{err}"
+        );
+        assert!(check_output_size("size", "the image", MAX_OUTPUT_SIDE, 1, 7).is_ok());
+        let err = check_output_size("out_size", "the output", 40000, 40000, 4).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "out_size: the output of 40000 x 40000 pixels needs 6400000000 bytes (6.0 GiB, \
+             6400000000 elements): more than the limit of 16384 pixels a side"
+        );
     }
 
     #[test]

@@ -13,10 +13,13 @@
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
 //! Every input that Python can reach is validated and reported as [`error::CoreError`];
-//! nothing here panics on bad input.
+//! nothing here panics on bad input. Buffers whose size an input decides are allocated through
+//! [`mem`], fallibly: a request the machine cannot meet is a [`error::CoreError::Size`], not an
+//! abort; output images are limited to [`image::MAX_OUTPUT_SIDE`] pixels a side.
 
 pub mod error;
 pub mod image;
+pub mod mem;
 pub mod morph;
 pub mod muscle;
 pub mod raster;

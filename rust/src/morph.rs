@@ -17,7 +17,8 @@
 //! inputs everywhere when the sizes agree.
 
 use crate::error::{CoreError, Result};
-use crate::image::{ImageRef, MAX_CHANNELS, uv_to_pixel};
+use crate::image::{ImageRef, MAX_CHANNELS, check_output_size, uv_to_pixel};
+use crate::mem;
 use crate::raster::{Span, Triangle};
 use crate::warp::{
     Prepared, Rendered, Scratch, check_points, check_triangles, raster_bands, sample_span, span_is_interior,
@@ -84,7 +85,29 @@ pub fn morph_texture(
     check_uv("uv_a", uv_a)?;
     check_uv("uv_b", uv_b)?;
     check_triangles("triangles", tris, uv_a.len())?;
-    Ok(morph_checked(a, uv_a, b, uv_b, tris, t, true))
+    // The output has the interpolated size: refused before allocating when that is beyond the
+    // limit on output images (naming the larger texture).
+    let (width, height) = (
+        morph_size(a.width(), b.width(), t),
+        morph_size(a.height(), b.height(), t),
+    );
+    check_output_size(
+        larger(a, b),
+        "the morphed texture",
+        width,
+        height,
+        a.channels() + 1,
+    )?;
+    morph_checked(a, uv_a, b, uv_b, tris, t, true)
+}
+
+/// The argument the output's size follows most: the texture with the longer side.
+fn larger(a: &ImageRef<'_>, b: &ImageRef<'_>) -> &'static str {
+    if a.width().max(a.height()) >= b.width().max(b.height()) {
+        "tex_a"
+    } else {
+        "tex_b"
+    }
 }
 
 /// [`morph_texture`] after its checks; `simd` allows the AVX2 span kernel where the CPU has it
@@ -97,16 +120,20 @@ fn morph_checked(
     tris: &[[u32; 3]],
     t: f32,
     simd: bool,
-) -> Rendered {
+) -> Result<Rendered> {
     let width = morph_size(a.width(), b.width(), t);
     let height = morph_size(a.height(), b.height(), t);
     let to_px = |uv: [f32; 2], w: usize, h: usize| {
         let (x, y) = uv_to_pixel(uv[0], uv[1], w, h);
         [x, y]
     };
-    let prepared: Vec<Prepared<MorphTri>> = tris
-        .iter()
-        .filter_map(|tri| {
+    // Texture coordinates in [0, 1] of an image within the output limit: every vertex lies in
+    // the rasterizer's range, so no triangle needs clipping.
+    let prepared: Vec<Prepared<MorphTri>> = mem::collect(
+        "triangles",
+        "the triangle setup",
+        tris.len(),
+        tris.iter().filter_map(|tri| {
             let idx = tri.map(|i| i as usize);
             let mid = idx.map(|i| to_px(lerp2(uv_a[i], uv_b[i], t), width, height));
             let pa = idx.map(|i| to_px(uv_a[i], a.width(), a.height()));
@@ -115,8 +142,8 @@ fn morph_checked(
                 tri,
                 payload: MorphTri { a: pa, b: pb },
             })
-        })
-        .collect();
+        }),
+    )?;
     let k = Kernel {
         a,
         b,
@@ -168,7 +195,7 @@ struct Kernel<'a, 'b> {
 }
 
 impl Kernel<'_, '_> {
-    fn run<const C: usize>(&self, prepared: &[Prepared<MorphTri>]) -> Rendered {
+    fn run<const C: usize>(&self, prepared: &[Prepared<MorphTri>]) -> Result<Rendered> {
         let (a, b, t) = (self.a, self.b, self.t);
         let s = 1.0 - t;
         #[cfg(target_arch = "x86_64")]
@@ -227,7 +254,16 @@ impl Kernel<'_, '_> {
         let fill = |x: usize, y: usize, run: &mut [u8], scratch: &mut Scratch| {
             kernel(to_src(a, x, y), to_src(b, x, y), run, scratch);
         };
-        raster_bands(self.width, self.height, C, MORPH_BAND_ROWS, prepared, shade, fill)
+        raster_bands(
+            larger(a, b),
+            self.width,
+            self.height,
+            C,
+            MORPH_BAND_ROWS,
+            prepared,
+            shade,
+            fill,
+        )
     }
 }
 
@@ -791,8 +827,8 @@ mod tests {
             .map(|p| [0.1 + 0.8 * p[0], 0.05 + 0.9 * p[1]])
             .collect();
         for t in [0.0, 0.25, 0.5, 0.8, 1.0] {
-            let fast = morph_checked(&a, &uv_a, &b, &uv_b, &tris, t, true);
-            let slow = morph_checked(&a, &uv_a, &b, &uv_b, &tris, t, false);
+            let fast = morph_checked(&a, &uv_a, &b, &uv_b, &tris, t, true).unwrap();
+            let slow = morph_checked(&a, &uv_a, &b, &uv_b, &tris, t, false).unwrap();
             assert_eq!(fast.mask, slow.mask);
             assert!(fast.data.iter().zip(&slow.data).all(|(f, s)| f.abs_diff(*s) <= 1));
         }
@@ -811,8 +847,18 @@ mod tests {
         let (sa, sb) = (smooth(61, 47, 0.0), smooth(38, 52, 5.0));
         let a = ImageRef::new("tex_a", &sa, 47, 61, 3).unwrap();
         let b = ImageRef::new("tex_b", &sb, 52, 38, 3).unwrap();
-        assert_eq!(morph_checked(&a, &uv_a, &b, &uv_b, &tris, 0.0, true).data, sa);
-        assert_eq!(morph_checked(&a, &uv_a, &b, &uv_b, &tris, 1.0, true).data, sb);
+        assert_eq!(
+            morph_checked(&a, &uv_a, &b, &uv_b, &tris, 0.0, true)
+                .unwrap()
+                .data,
+            sa
+        );
+        assert_eq!(
+            morph_checked(&a, &uv_a, &b, &uv_b, &tris, 1.0, true)
+                .unwrap()
+                .data,
+            sb
+        );
     }
 
     proptest! {

@@ -38,6 +38,7 @@ use std::f64::consts::FRAC_PI_2;
 use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_finite_f64};
+use crate::mem;
 
 /// Values per muscle in the flat parameter layout: skin (3), bone (3), Rs, Rf, Ω in degrees, K.
 pub const MUSCLE_FIELDS: usize = 10;
@@ -140,10 +141,13 @@ pub fn muscles_from_flat(flat: &[f64]) -> Result<Vec<MuscleParams>> {
             ),
         ));
     }
-    let muscles: Vec<MuscleParams> = flat
-        .chunks_exact(MUSCLE_FIELDS)
-        .filter_map(MuscleParams::from_flat)
-        .collect();
+    let muscles: Vec<MuscleParams> = mem::collect(
+        "muscles",
+        "the muscle table",
+        flat.len() / MUSCLE_FIELDS,
+        flat.chunks_exact(MUSCLE_FIELDS)
+            .filter_map(MuscleParams::from_flat),
+    )?;
     for (i, m) in muscles.iter().enumerate() {
         m.validate(i)?;
     }
@@ -543,19 +547,23 @@ pub fn displace(
     validate_all(muscles)?;
     check_contractions(contractions, muscles.len())?;
     check_midline(midline, sides, muscles.len())?;
-    let active: Vec<(Prepared, f64)> = muscles
-        .iter()
-        .enumerate()
-        .zip(contractions)
-        .filter(|&(_, &c)| c != 0.0)
-        .map(|((i, m), &c)| (Prepared::new(m, rule, midline, sides.get(i).copied()), c))
-        .collect();
-    if active.is_empty() {
-        return Ok(vertices.to_vec());
-    }
+    let active: Vec<(Prepared, f64)> = mem::collect(
+        "muscles",
+        "the prepared muscles",
+        muscles.len(),
+        muscles
+            .iter()
+            .enumerate()
+            .zip(contractions)
+            .filter(|&(_, &c)| c != 0.0)
+            .map(|((i, m), &c)| (Prepared::new(m, rule, midline, sides.get(i).copied()), c)),
+    )?;
     // A copy, not a zeroed buffer filled in parallel: the allocator hands back the pages of the
     // previous call's result, where a zeroed one costs a page fault per 4 KiB.
-    let mut out = vertices.to_vec();
+    let mut out = mem::copied("vertices", "the displaced vertices", vertices)?;
+    if active.is_empty() {
+        return Ok(out);
+    }
     let kernel = chunk_kernel();
     out.par_chunks_mut(3 * CHUNK)
         .for_each(|chunk| kernel(chunk, &active));
@@ -1050,18 +1058,24 @@ impl Player {
         check_vertices(vertices)?;
         validate_all(muscles)?;
         check_midline(midline, sides, muscles.len())?;
-        let prepared: Vec<Prepared> = muscles
-            .iter()
-            .enumerate()
-            .map(|(i, m)| Prepared::new(m, rule, midline, sides.get(i).copied()))
-            .collect();
+        let prepared: Vec<Prepared> = mem::collect(
+            "muscles",
+            "the prepared muscles",
+            muscles.len(),
+            muscles
+                .iter()
+                .enumerate()
+                .map(|(i, m)| Prepared::new(m, rule, midline, sides.get(i).copied())),
+        )?;
         let n_muscles = muscles.len();
+        // The unit fields: up to N·M entries, grown fallibly.
+        let what = "the unit-contraction fields";
         // Per block: the entry count of each muscle, then the entries in muscle order.
         type BlockEntries = (Vec<usize>, Vec<u16>, Vec<[f32; 3]>);
         let blocks: Vec<BlockEntries> = vertices
             .par_chunks(3 * BLOCK)
             .map(|chunk| {
-                let mut counts = Vec::with_capacity(n_muscles);
+                let mut counts = mem::with_capacity("muscles", what, n_muscles)?;
                 let mut local = Vec::new();
                 let mut disp = Vec::new();
                 for m in &prepared {
@@ -1069,20 +1083,26 @@ impl Player {
                     for (j, v) in chunk.chunks_exact(3).enumerate() {
                         if let Some(u) = m.unit_displacement(load(v)) {
                             // j < BLOCK ≤ u16::MAX + 1, so the index fits.
-                            local.push(j as u16);
-                            disp.push([u[0] as f32, u[1] as f32, u[2] as f32]);
+                            mem::push(&mut local, "vertices", what, j as u16)?;
+                            mem::push(
+                                &mut disp,
+                                "vertices",
+                                what,
+                                [u[0] as f32, u[1] as f32, u[2] as f32],
+                            )?;
                         }
                     }
                     counts.push(local.len() - before);
                 }
-                (counts, local, disp)
+                Ok((counts, local, disp))
             })
-            .collect();
-        let mut offsets = Vec::with_capacity(blocks.len() * n_muscles + 1);
+            .collect::<Result<_>>()?;
+        let n_offsets = mem::elements("vertices", what, &[blocks.len(), n_muscles], 8)?;
+        let mut offsets = mem::with_capacity("vertices", what, n_offsets + 1)?;
         offsets.push(0);
         let total: usize = blocks.iter().map(|b| b.1.len()).sum();
-        let mut local = Vec::with_capacity(total);
-        let mut disp = Vec::with_capacity(total);
+        let mut local = mem::with_capacity("vertices", what, total)?;
+        let mut disp = mem::with_capacity("vertices", what, total)?;
         for (counts, l, d) in blocks {
             for c in counts {
                 offsets.push(offsets.last().copied().unwrap_or(0) + c);
@@ -1092,7 +1112,7 @@ impl Player {
         }
         Ok(Player {
             n_muscles,
-            base: vertices.to_vec(),
+            base: mem::copied("vertices", "the neutral vertices", vertices)?,
             offsets,
             local,
             disp,
@@ -1156,7 +1176,7 @@ impl Player {
 
     /// The frame `V0 + Σ c_m·B_m` as a new flat `(N, 3)` array.
     pub fn frame(&self, contractions: &[f64]) -> Result<Vec<f32>> {
-        let mut out = vec![0.0; self.base.len()];
+        let mut out = mem::zeroed("out", "a new frame (pass out= to reuse one)", self.base.len())?;
         self.frame_into(contractions, &mut out)?;
         Ok(out)
     }
@@ -1173,7 +1193,7 @@ impl Player {
                 what: "muscles",
             });
         }
-        let mut out = vec![0.0f32; self.base.len()];
+        let mut out: Vec<f32> = mem::zeroed("index", "the unit field", self.base.len())?;
         let n_blocks = self.offsets.len().saturating_sub(1) / self.n_muscles.max(1);
         for b in 0..n_blocks {
             let range =
@@ -1222,10 +1242,10 @@ pub fn jaw_rotate(vertices: &[f32], weights: &[f32], pivot: [f64; 3], angle_deg:
     check_finite_f64("pivot", &pivot)?;
     check_finite_f64("angle_deg", &[angle_deg])?;
     let angle = angle_deg.to_radians();
+    let mut out = mem::copied("vertices", "the turned vertices", vertices)?;
     if angle == 0.0 {
-        return Ok(vertices.to_vec());
+        return Ok(out);
     }
-    let mut out = vertices.to_vec();
     let kernel = jaw_kernel();
     out.par_chunks_mut(3 * CHUNK)
         .zip(weights.par_chunks(CHUNK))

@@ -22,8 +22,10 @@
 pub const SUBPIXEL_BITS: u32 = 8;
 const ONE: i64 = 1 << SUBPIXEL_BITS;
 
-/// Triangles with a vertex farther than this from the origin (in pixels) are skipped: beyond it
-/// the exact `i64` edge functions could overflow.
+/// The rasterizer's range: vertices are snapped only within this distance of the origin along
+/// each axis (in pixels); beyond it the exact `i64` edge functions could overflow. A triangle
+/// with a vertex outside (but finite) is first clipped to the range by [`clip_to_range`], so it
+/// is drawn where it crosses the image rather than dropped.
 pub const MAX_COORD: f32 = (1u32 << 20) as f32;
 
 /// A half-open rectangle of pixels `[x0, x1) × [y0, y1)`.
@@ -163,19 +165,133 @@ impl Snapped {
     /// Snaps pixel coordinates `p`; `None` if one is non-finite or beyond [`MAX_COORD`].
     #[inline]
     pub fn new(p: [f32; 2]) -> Option<Snapped> {
+        Self::new_f64([f64::from(p[0]), f64::from(p[1])])
+    }
+
+    /// [`Snapped::new`] of float64 coordinates (the same rounding).
+    #[inline]
+    pub fn new_f64(p: [f64; 2]) -> Option<Snapped> {
         let mut v = [0i32; 2];
         for (d, &c) in v.iter_mut().zip(&p) {
-            if !c.is_finite() || c.abs() > MAX_COORD {
+            if !c.is_finite() || c.abs() > f64::from(MAX_COORD) {
                 return None;
             }
             // Round half away from zero, as `f64::round`, without its libm call on baseline
-            // x86-64: `c·256` and `± 0.5` are exact in f64 for |c| ≤ MAX_COORD, and the result
-            // fits in i32 (|c·256| ≤ 2^28).
-            let scaled = f64::from(c) * ONE as f64;
+            // x86-64: for an f32 `c`, `c·256` and `± 0.5` are exact in f64 for |c| ≤ MAX_COORD;
+            // the result fits in i32 (|c·256| ≤ 2^28).
+            let scaled = c * ONE as f64;
             *d = (scaled + 0.5f64.copysign(scaled)) as i32;
         }
         Some(Snapped(v))
     }
+}
+
+/// A vertex of a triangle clipped by [`clip_to_range`]: its pixel coordinates, its barycentric
+/// weights in the triangle (in the caller's vertex order), and which of the triangle's own
+/// vertices it is, if it is one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClipVertex {
+    /// Pixel coordinates, within [`MAX_COORD`] on both axes.
+    pub p: [f64; 2],
+    /// Barycentric weights of the triangle's vertices (they sum to 1).
+    pub bary: [f64; 3],
+    /// `Some(k)` for the triangle's vertex `k` itself, `None` for a point on an edge.
+    pub corner: Option<usize>,
+}
+
+/// The convex polygon (at most 7 vertices, in the triangle's order) of a triangle clipped to
+/// the rasterizer's range, `|x|, |y| ≤ MAX_COORD`.
+#[derive(Debug, Clone, Copy)]
+pub struct Clipped {
+    verts: [ClipVertex; 9],
+    len: usize,
+}
+
+impl Clipped {
+    /// The polygon's vertices.
+    pub fn vertices(&self) -> &[ClipVertex] {
+        &self.verts[..self.len]
+    }
+
+    /// The polygon as a fan of triangles from its first vertex.
+    pub fn fan(&self) -> impl Iterator<Item = [ClipVertex; 3]> + '_ {
+        let v = self.vertices();
+        (1..v.len().saturating_sub(1)).map(move |i| [v[0], v[i], v[i + 1]])
+    }
+}
+
+/// Clips the triangle with pixel-coordinate vertices `pts` (finite, any magnitude) to the
+/// rasterizer's range (Sutherland–Hodgman against the four lines `x, y = ±MAX_COORD`), for
+/// triangles with a vertex [`Snapped::new`] refuses. The range lies far outside every image
+/// ([`crate::image::MAX_OUTPUT_SIDE`]), so the clipped polygon covers the same pixels.
+///
+/// Watertight: a point where an edge crosses a line is computed from the edge's inside end
+/// towards its outside end, so the two triangles sharing an edge compute it bit for bit alike;
+/// vertices inside the range are kept as they are (`corner`), so callers can reuse their
+/// snapped positions; edges between them are never cut.
+pub fn clip_to_range(pts: [[f64; 2]; 3]) -> Clipped {
+    const E: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let limit = f64::from(MAX_COORD);
+    let empty = ClipVertex {
+        p: [0.0; 2],
+        bary: [0.0; 3],
+        corner: None,
+    };
+    let mut poly = Clipped {
+        verts: [empty; 9],
+        len: 3,
+    };
+    for k in 0..3 {
+        poly.verts[k] = ClipVertex {
+            p: pts[k],
+            bary: E[k],
+            corner: Some(k),
+        };
+    }
+    // The four half-planes `sign·p[axis] ≤ limit`.
+    for (axis, sign) in [(0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)] {
+        let inside = |v: &ClipVertex| sign * v.p[axis] <= limit;
+        let mut out = Clipped {
+            verts: [empty; 9],
+            len: 0,
+        };
+        let n = poly.len;
+        for i in 0..n {
+            let (a, b) = (poly.verts[i], poly.verts[(i + 1) % n]);
+            if inside(&a) {
+                out.verts[out.len] = a;
+                out.len += 1;
+            }
+            if inside(&a) != inside(&b) {
+                let (from, to) = if inside(&a) { (a, b) } else { (b, a) };
+                let s = (sign * limit - from.p[axis]) / (to.p[axis] - from.p[axis]);
+                let mut p = [0.0; 2];
+                for (d, c) in p.iter_mut().enumerate() {
+                    *c = from.p[d] + s * (to.p[d] - from.p[d]);
+                }
+                p[axis] = sign * limit;
+                let bary = std::array::from_fn(|k| from.bary[k] + s * (to.bary[k] - from.bary[k]));
+                out.verts[out.len] = ClipVertex {
+                    p,
+                    bary,
+                    corner: None,
+                };
+                out.len += 1;
+            }
+        }
+        poly = out;
+        if poly.len < 3 {
+            poly.len = 0;
+            return poly;
+        }
+    }
+    // An intersection's other coordinate can round past the range by an ulp.
+    for v in &mut poly.verts[..poly.len] {
+        if v.corner.is_none() {
+            v.p = v.p.map(|c| c.clamp(-limit, limit));
+        }
+    }
+    poly
 }
 
 /// A triangle prepared for rasterization.
@@ -622,6 +738,126 @@ mod tests {
         assert!(Triangle::new([[0.0, 0.0], [1e-4, 0.0], [0.0, 1e-4]]).is_none());
         assert!(Triangle::new([[0.0, 0.0], [f32::NAN, 0.0], [0.0, 1.0]]).is_none());
         assert!(Triangle::new([[0.0, 0.0], [2e6, 0.0], [0.0, 1.0]]).is_none());
+    }
+
+    /// Coverage of triangles given in float64 pixels (any magnitude): snapped as they are
+    /// when in range, else through [`clip_to_range`] with the in-range vertices snapped alike.
+    fn clipped_coverage(pts: &[[f64; 2]], tris: &[[usize; 3]], w: usize, h: usize) -> Vec<u32> {
+        let mut count = vec![0u32; w * h];
+        let clip = Clip::image(w, h);
+        for t in tris {
+            let p = t.map(|i| pts[i]);
+            let snapped = p.map(Snapped::new_f64);
+            let mut draw = |s: [Option<Snapped>; 3]| {
+                if let [Some(a), Some(b), Some(c)] = s
+                    && let Some(tri) = Triangle::from_snapped([a, b, c])
+                {
+                    tri.for_each_pixel(&clip, |x, y, _| count[y * w + x] += 1);
+                }
+            };
+            if snapped.iter().all(Option::is_some) {
+                draw(snapped);
+                continue;
+            }
+            for piece in clip_to_range(p).fan() {
+                draw(piece.map(|v| match v.corner {
+                    Some(k) => snapped[k],
+                    None => Snapped::new_f64(v.p),
+                }));
+            }
+        }
+        count
+    }
+
+    /// Whether the pixel centre `(x, y)` lies inside the triangle `p` by more than `margin`
+    /// pixels from every edge (exactly, in f64), or outside by more than it; `None` near an edge.
+    fn inside_far_from_edges(p: [[f64; 2]; 3], x: f64, y: f64, margin: f64) -> Option<bool> {
+        // With unit directions, so that coordinates near f64's range do not overflow.
+        let unit = |a: [f64; 2], b: [f64; 2]| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = dx.hypot(dy);
+            [dx / len, dy / len]
+        };
+        let (u, v) = (unit(p[0], p[1]), unit(p[0], p[2]));
+        let orient = u[0] * v[1] - u[1] * v[0];
+        let mut inside = true;
+        for k in 0..3 {
+            // Measured from the edge's nearer end (from the far one, the difference of two huge
+            // products would cancel).
+            let (mut a, mut b, mut side) = (p[k], p[(k + 1) % 3], orient.signum());
+            if b[0].hypot(b[1]) < a[0].hypot(a[1]) {
+                (a, b, side) = (b, a, -side);
+            }
+            let d = unit(a, b);
+            let dist = (d[0] * (y - a[1]) - d[1] * (x - a[0])) * side;
+            if dist.abs() <= margin {
+                return None;
+            }
+            inside &= dist > 0.0;
+        }
+        Some(inside)
+    }
+
+    #[test]
+    fn far_vertices_are_clipped_not_dropped() {
+        // Triangles reaching far beyond the rasterizer's range cover what the exact triangle
+        // covers (pixels more than 0.01 px from an edge), and a fan of them around a shared far
+        // vertex covers every pixel once.
+        let (w, h) = (48, 40);
+        for far in [2e6, 1e9, 1e15, 1e30, 1e300] {
+            // A fan around an image point whose other vertices all lie far away, in directions
+            // less than 180° apart: the four triangles cover the plane around it.
+            let mut pts = vec![[20.3, 17.7]];
+            for deg in [0.0f64, 100.0, 200.0, 290.0] {
+                let a = deg.to_radians();
+                pts.push([20.3 + far * a.cos(), 17.7 + far * a.sin()]);
+            }
+            let tris = [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]];
+            let count = clipped_coverage(&pts, &tris, w, h);
+            assert!(count.iter().all(|&c| c == 1), "far {far}: {count:?}");
+            // And each covers what the exact triangle does (pixels 0.01 px from an edge aside),
+            // also with a second image vertex.
+            pts.push([40.2, 36.9]);
+            for (t, tri) in tris.iter().chain(&[[0, 5, 1], [5, 2, 0]]).enumerate() {
+                let p = tri.map(|i| pts[i]);
+                let alone = clipped_coverage(&pts, &[*tri], w, h);
+                for y in 0..h {
+                    for x in 0..w {
+                        if let Some(want) = inside_far_from_edges(p, x as f64, y as f64, 0.01) {
+                            assert_eq!(
+                                alone[y * w + x] == 1,
+                                want,
+                                "far {far}, triangle {t}, pixel ({x}, {y})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn clipping_keeps_in_range_vertices_and_weights() {
+        let poly = clip_to_range([[1.0, 2.0], [3.0, 4.0], [1e12, 5.0]]);
+        let v = poly.vertices();
+        assert_eq!(v.len(), 4);
+        assert_eq!((v[0].corner, v[1].corner), (Some(0), Some(1)));
+        for vert in v {
+            assert!(vert.p.iter().all(|c| c.abs() <= f64::from(MAX_COORD)));
+            assert!((vert.bary.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            // The weights reproduce the point on the original triangle.
+            let x = vert.bary[0] * 1.0 + vert.bary[1] * 3.0 + vert.bary[2] * 1e12;
+            assert!(
+                (x - vert.p[0]).abs() < 1e-6 * vert.p[0].abs().max(1.0),
+                "{vert:?}"
+            );
+        }
+        // Entirely beyond the range: nothing.
+        assert!(
+            clip_to_range([[2e6, 0.0], [3e6, 0.0], [2e6, 1.0]])
+                .vertices()
+                .is_empty()
+        );
     }
 
     #[test]

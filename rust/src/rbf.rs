@@ -72,6 +72,7 @@ use rayon::prelude::*;
 mod avx2;
 
 use crate::error::{CoreError, Result, check_finite_f64};
+use crate::mem;
 
 /// Points per SIMD block: one AVX-512 register of `f64`, two AVX2 registers.
 pub const LANES: usize = 8;
@@ -427,7 +428,16 @@ struct Prepared<'a> {
 }
 
 impl<'a> Prepared<'a> {
-    fn new(simd: Simd, centers: &[f64], coeffs: &[f64], affine: &'a [f64], k: usize, sigma: f64) -> Self {
+    /// Copies of the centres and coefficients are about their size again: allocated fallibly,
+    /// naming `coeffs` (the larger of the two).
+    fn new(
+        simd: Simd,
+        centers: &[f64],
+        coeffs: &[f64],
+        affine: &'a [f64],
+        k: usize,
+        sigma: f64,
+    ) -> Result<Self> {
         let scale = if simd.exp_base_two() {
             std::f64::consts::LOG2_E / sigma
         } else {
@@ -446,26 +456,37 @@ impl<'a> Prepared<'a> {
         };
         #[cfg(target_arch = "x86_64")]
         if simd == Simd::Avx2Fma {
-            prep.records = avx2::Records::groups(centers, coeffs, k, scale);
-            return prep;
+            prep.records = avx2::Records::groups(centers, coeffs, k, scale)?;
+            return Ok(prep);
         }
-        let coord = |axis: usize| -> Vec<f64> { centers.chunks_exact(3).map(|c| c[axis] * scale).collect() };
-        prep.cx = coord(0);
-        prep.cy = coord(1);
-        prep.cz = coord(2);
-        prep.groups = (0..k)
-            .step_by(MAX_GROUP)
-            .map(|j0| {
-                let width = MAX_GROUP.min(k - j0);
-                let packed = coeffs
+        let what = "the kernel's copy of the centres";
+        let n = centers.len() / 3;
+        let coord = |axis: usize| {
+            mem::collect(
+                "centers",
+                what,
+                n,
+                centers.chunks_exact(3).map(|c| c[axis] * scale),
+            )
+        };
+        prep.cx = coord(0)?;
+        prep.cy = coord(1)?;
+        prep.cz = coord(2)?;
+        prep.groups = mem::with_capacity("coeffs", "the coefficient groups", k.div_ceil(MAX_GROUP))?;
+        for j0 in (0..k).step_by(MAX_GROUP) {
+            let width = MAX_GROUP.min(k - j0);
+            let packed = mem::collect(
+                "coeffs",
+                "the kernel's copy of the coefficients",
+                n * width,
+                coeffs
                     .chunks_exact(k)
                     .flat_map(|row| &row[j0..j0 + width])
-                    .copied()
-                    .collect();
-                (j0, width, packed)
-            })
-            .collect();
-        prep
+                    .copied(),
+            )?;
+            prep.groups.push((j0, width, packed));
+        }
+        Ok(prep)
     }
 }
 
@@ -763,8 +784,9 @@ pub fn eval_with(
         ));
     }
     let (n_points, _) = validate(points, centers, coeffs, affine, k, sigma)?;
-    let prep = Prepared::new(simd, centers, coeffs, affine, k, sigma);
-    let mut out = vec![0.0; n_points * k];
+    let prep = Prepared::new(simd, centers, coeffs, affine, k, sigma)?;
+    let len = mem::elements("points", "the (N, k) values", &[n_points, k], 8)?;
+    let mut out = mem::zeroed("points", "the (N, k) values", len)?;
     out.par_chunks_mut(CHUNK_POINTS * k)
         .zip(points.par_chunks(CHUNK_POINTS * 3))
         .for_each(|(o, p)| run_chunk(simd, &prep, p, o));

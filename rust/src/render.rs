@@ -80,11 +80,12 @@
 use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_indices};
-use crate::image::{ImageRef, MAX_CHANNELS, to_u8, uv_to_pixel};
-use crate::raster::{BOX_LANES, BoxScan, Clip, Snapped, Triangle};
+use crate::image::{ImageRef, MAX_CHANNELS, MAX_OUTPUT_SIDE, check_output_size, to_u8, uv_to_pixel};
+use crate::mem;
+use crate::raster::{BOX_LANES, BoxScan, Clip, Snapped, Triangle, clip_to_range};
 
-/// Largest image side the renderer accepts, in pixels.
-pub const MAX_SIDE: usize = 1 << 14;
+/// Largest image side the renderer accepts, in pixels ([`MAX_OUTPUT_SIDE`]).
+pub const MAX_SIDE: usize = MAX_OUTPUT_SIDE;
 
 /// Rows per band of parallel work.
 const BAND_ROWS: usize = 16;
@@ -124,7 +125,7 @@ pub struct Camera {
 impl Camera {
     /// Checks the camera's numbers: finite, `focal > 0`, `near > 0`, sizes in `1..=MAX_SIDE`.
     pub fn validate(&self) -> Result<()> {
-        if self.width == 0 || self.height == 0 || self.width > MAX_SIDE || self.height > MAX_SIDE {
+        if self.width == 0 || self.height == 0 {
             return Err(CoreError::value(
                 "size",
                 format!(
@@ -133,6 +134,8 @@ impl Camera {
                 ),
             ));
         }
+        // The image (3 bytes a pixel) and the depth map (4).
+        check_output_size("size", "a render", self.width, self.height, 7)?;
         let numbers = self
             .rotation
             .iter()
@@ -267,6 +270,10 @@ pub struct Rendered {
     pub width: usize,
     /// Image height.
     pub height: usize,
+    /// How many triangles have an area on screen after snapping to the rasterizer's grid (seen
+    /// or not, culled or not): 0 when every triangle is degenerate at this camera (a mesh
+    /// smaller than the grid, or flat and seen edge-on), so nothing could be drawn.
+    pub drawable: usize,
 }
 
 /// Area-weighted vertex normals: each vertex gets the sum of `(b−a)×(c−a)` over its triangles,
@@ -275,9 +282,9 @@ pub struct Rendered {
 /// In parallel over ranges of vertices: each range scans all triangles and adds those with a
 /// corner in it, in mesh order, so every vertex's sum is the serial one whatever the number of
 /// threads.
-pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Vec<[f32; 3]> {
+pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Result<Vec<[f32; 3]>> {
     let n = vertices.len() / 3;
-    let mut acc = vec![[0f32; 3]; n];
+    let mut acc: Vec<[f32; 3]> = mem::zeroed("vertices", "the vertex normals", n)?;
     let v = |i: u32| {
         let i = i as usize * 3;
         [vertices[i], vertices[i + 1], vertices[i + 2]]
@@ -305,7 +312,7 @@ pub fn vertex_normals(vertices: &[f32], triangles: &[u32]) -> Vec<[f32; 3]> {
             *s = normalize(*s);
         }
     });
-    acc
+    Ok(acc)
 }
 
 #[inline]
@@ -496,8 +503,9 @@ fn render_with(
 
     // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
     // Pixels are snapped to the rasterizer's grid here, once per vertex.
-    let (cam, screen): (Vec<[f32; 3]>, Vec<Option<Snapped>>) = mesh
-        .vertices
+    let mut cam: Vec<[f32; 3]> = mem::with_capacity("vertices", "the camera-frame vertices", n)?;
+    let mut screen: Vec<Option<Snapped>> = mem::with_capacity("vertices", "the projected vertices", n)?;
+    mesh.vertices
         .par_chunks_exact(3)
         .map(|p| {
             let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
@@ -507,17 +515,24 @@ fn render_with(
                 Snapped::new([s[0] as f32, s[1] as f32]),
             )
         })
-        .unzip();
-    let normals: Vec<[f32; 3]> = match mesh.normals {
-        Some(given) => given
-            .par_chunks_exact(3)
-            .map(|n| normalize(camera.rotate([n[0], n[1], n[2]])))
-            .collect(),
-        None => vertex_normals(mesh.vertices, mesh.triangles)
-            .into_par_iter()
-            .map(|n| camera.rotate(n))
-            .collect(),
+        .unzip_into_vecs(&mut cam, &mut screen);
+    // One vectorized pass; the error path finds the vertex.
+    if !cam.iter().flatten().fold(true, |ok, v| ok & v.is_finite()) {
+        return Err(camera_overflow(mesh.vertices, &cam, camera));
+    }
+    let mut normals: Vec<[f32; 3]> = match mesh.normals {
+        Some(given) => mem::par_collect(
+            "normals",
+            "the camera-frame normals",
+            given
+                .par_chunks_exact(3)
+                .map(|n| normalize(camera.rotate([n[0], n[1], n[2]]))),
+        )?,
+        None => vertex_normals(mesh.vertices, mesh.triangles)?,
     };
+    if mesh.normals.is_none() {
+        normals.par_iter_mut().for_each(|n| *n = camera.rotate(*n));
+    }
 
     // Triangle setup and binning into row bands, by chunks of triangles in parallel; each
     // chunk keeps its own bins so that the bands can visit triangles in mesh order.
@@ -529,9 +544,10 @@ fn render_with(
         .enumerate()
         .map(|(c, tris)| {
             let first = c * SETUP_CHUNK;
-            let mut prims = Vec::with_capacity(tris.len() / 3);
+            let mut prims = mem::with_capacity("triangles", "the triangle setup", tris.len() / 3)?;
+            let mut drawable = 0;
             for t in 0..tris.len() / 3 {
-                setup(
+                let area = setup(
                     first + t,
                     mesh.triangles,
                     &cam,
@@ -539,25 +555,32 @@ fn render_with(
                     camera,
                     style.cull_backfaces,
                     &mut prims,
-                );
+                )?;
+                drawable += usize::from(area);
             }
-            let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
+            let mut bins: Vec<Vec<u32>> = mem::filled("triangles", "the triangle bins", n_bands, Vec::new())?;
             for (i, p) in prims.iter().enumerate() {
                 if let Some((y0, y1)) = p.tri.row_range()
                     && y0 < h
                 {
                     let last = (y1 / BAND_ROWS).min(n_bands - 1);
                     for bin in &mut bins[y0 / BAND_ROWS..=last] {
-                        bin.push(i as u32);
+                        mem::push(bin, "triangles", "the triangle bins", i as u32)?;
                     }
                 }
             }
-            Chunk { prims, bins }
+            Ok(Chunk {
+                prims,
+                bins,
+                drawable,
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
+    let drawable = chunks.iter().map(|c| c.drawable).sum();
 
-    let mut image = vec![0u8; w * h * 3];
-    let mut depth = vec![f32::INFINITY; w * h];
+    // At most MAX_SIDE² pixels (`Camera::validate`): no overflow.
+    let mut image = mem::zeroed::<u8>("size", "the rendered image", w * h * 3)?;
+    let mut depth = mem::filled("size", "the depth map", w * h, f32::INFINITY)?;
     let light = Light {
         direction: normalize(style.light.direction),
         ..style.light
@@ -580,17 +603,38 @@ fn render_with(
         .par_chunks_mut(BAND_ROWS * w * 3)
         .zip(depth.par_chunks_mut(BAND_ROWS * w))
         .enumerate()
-        .for_each(|(band, (img, dep))| {
-            let mut vis = Visible::new(dep.len());
+        .try_for_each(|(band, (img, dep))| {
+            let mut vis = Visible::new(dep.len())?;
             pass.run(band, dep, &mut vis);
             ctx.shade_band(lanes, &vis, img);
-        });
+            Ok(())
+        })?;
     Ok(Rendered {
         image,
         depth,
         width: w,
         height: h,
+        drawable,
     })
+}
+
+/// The error for a vertex whose camera-frame coordinates overflow float32 (the renderer's
+/// per-pixel arithmetic), naming the first such vertex.
+#[cold]
+fn camera_overflow(vertices: &[f32], cam: &[[f32; 3]], camera: &Camera) -> CoreError {
+    let i = cam
+        .iter()
+        .position(|q| q.iter().any(|v| !v.is_finite()))
+        .unwrap_or(0);
+    let p = &vertices[3 * i..3 * i + 3];
+    let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
+    CoreError::value(
+        "vertices",
+        format!(
+            "vertex {i} at ({}, {}, {}) lies at ({:e}, {:e}, {:e}) in the camera frame, beyond float32's range",
+            p[0], p[1], p[2], q[0], q[1], q[2]
+        ),
+    )
 }
 
 /// The visibility buffer of one band: per pixel the tag of the nearest triangle ([`EMPTY`] for
@@ -603,12 +647,13 @@ struct Visible {
 }
 
 impl Visible {
-    fn new(pixels: usize) -> Self {
-        Visible {
-            tag: vec![EMPTY; pixels],
-            w0: vec![0.0; pixels],
-            w1: vec![0.0; pixels],
-        }
+    fn new(pixels: usize) -> Result<Self> {
+        let what = "a band's visibility buffer";
+        Ok(Visible {
+            tag: mem::filled("size", what, pixels, EMPTY)?,
+            w0: mem::filled("size", what, pixels, 0.0)?,
+            w1: mem::filled("size", what, pixels, 0.0)?,
+        })
     }
 }
 
@@ -1319,10 +1364,14 @@ const SETUP_CHUNK: usize = 4096;
 struct Chunk {
     prims: Vec<Prim>,
     bins: Vec<Vec<u32>>,
+    /// How many of its triangles have an area on screen.
+    drawable: usize,
 }
 
-/// Prepares triangle `t`: pushes zero, one or two prims (two when the near plane cuts off a
-/// corner). With `cull`, triangles seen from behind are dropped.
+/// Prepares triangle `t`: pushes its prims (one; two when the near plane cuts off a corner;
+/// up to five a piece when a vertex lies beyond the rasterizer's range and the triangle is
+/// clipped to it). With `cull`, triangles seen from behind are dropped. Returns whether the
+/// triangle has an area on screen (culled or not), for [`Rendered::drawable`].
 fn setup(
     t: usize,
     triangles: &[u32],
@@ -1331,86 +1380,196 @@ fn setup(
     camera: &Camera,
     cull: bool,
     out: &mut Vec<Prim>,
-) {
+) -> Result<bool> {
     let idx = [
         triangles[3 * t] as usize,
         triangles[3 * t + 1] as usize,
         triangles[3 * t + 2] as usize,
     ];
     let q = [cam[idx[0]], cam[idx[1]], cam[idx[2]]];
+    let snapped = [screen[idx[0]], screen[idx[1]], screen[idx[2]]];
     let near = match camera.projection {
-        Projection::Orthographic => {
-            if let (Some(a), Some(b), Some(c)) = (screen[idx[0]], screen[idx[1]], screen[idx[2]])
-                && let Some(tri) = Triangle::from_snapped([a, b, c])
-                && !(cull && tri.is_positive())
-            {
-                out.push(Prim {
-                    tri,
-                    src: t as u32,
-                    zk: [q[0][2], q[1][2], q[2][2]],
-                    corners: None,
-                });
-            }
-            return;
-        }
-        Projection::Perspective { near } => near as f32,
+        Projection::Orthographic => None,
+        Projection::Perspective { near } => Some(near as f32),
     };
-    let inside = [q[0][2] >= near, q[1][2] >= near, q[2][2] >= near];
+    let inside = near.map_or([true; 3], |near| q.map(|p| p[2] >= near));
     if inside.iter().all(|&b| b) {
-        if let (Some(a), Some(b), Some(c)) = (screen[idx[0]], screen[idx[1]], screen[idx[2]])
-            && let Some(tri) = Triangle::from_snapped([a, b, c])
-            && !(cull && tri.is_positive())
-        {
-            let zk = [1.0 / q[0][2], 1.0 / q[1][2], 1.0 / q[2][2]];
-            out.push(Prim {
-                tri,
-                src: t as u32,
-                zk,
-                corners: None,
-            });
+        if let [Some(a), Some(b), Some(c)] = snapped {
+            // The common case: the whole triangle, its vertices snapped once for the mesh.
+            let Some(tri) = Triangle::from_snapped([a, b, c]) else {
+                return Ok(false);
+            };
+            if !(cull && tri.is_positive()) {
+                let zk = if near.is_some() {
+                    q.map(|p| 1.0 / p[2])
+                } else {
+                    q.map(|p| p[2])
+                };
+                push_prim(
+                    out,
+                    Prim {
+                        tri,
+                        src: t as u32,
+                        zk,
+                        corners: None,
+                    },
+                )?;
+            }
+            return Ok(true);
         }
-        return;
+        let corners = std::array::from_fn(|k| Corner {
+            q: q[k],
+            bary: E[k],
+            snapped: snapped[k],
+        });
+        return emit(t, corners, camera, cull, out);
     }
+    let Some(near) = near else {
+        return Ok(false);
+    };
     if !inside.iter().any(|&b| b) {
-        return;
+        return Ok(false);
     }
-    // Sutherland–Hodgman against z = near, carrying barycentric coordinates in the source.
-    const E: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-    let mut poly: Vec<([f32; 3], [f32; 3])> = Vec::with_capacity(4);
+    // Sutherland–Hodgman against z = near, carrying barycentric coordinates in the source. An
+    // edge's crossing is computed from its inside end, so the two triangles sharing the edge
+    // find the same point.
+    let mut poly = [Corner {
+        q: [0.0; 3],
+        bary: [0.0; 3],
+        snapped: None,
+    }; 4];
+    let mut len = 0;
     for k in 0..3 {
         let j = (k + 1) % 3;
         if inside[k] {
-            poly.push((q[k], E[k]));
+            poly[len] = Corner {
+                q: q[k],
+                bary: E[k],
+                snapped: snapped[k],
+            };
+            len += 1;
         }
         if inside[k] != inside[j] {
-            let s = (near - q[k][2]) / (q[j][2] - q[k][2]);
-            let lerp = |a: [f32; 3], b: [f32; 3]| {
-                [
-                    a[0] + s * (b[0] - a[0]),
-                    a[1] + s * (b[1] - a[1]),
-                    a[2] + s * (b[2] - a[2]),
-                ]
-            };
-            let mut p = lerp(q[k], q[j]);
+            let (a, b) = if inside[k] { (k, j) } else { (j, k) };
+            let s = (near - q[a][2]) / (q[b][2] - q[a][2]);
+            let lerp = |u: [f32; 3], v: [f32; 3]| std::array::from_fn(|d| u[d] + s * (v[d] - u[d]));
+            let mut p: [f32; 3] = lerp(q[a], q[b]);
             p[2] = near;
-            poly.push((p, lerp(E[k], E[j])));
+            poly[len] = Corner {
+                q: p,
+                bary: lerp(E[a], E[b]),
+                snapped: None,
+            };
+            len += 1;
         }
     }
-    for fan in 1..poly.len() - 1 {
-        let c = [poly[0], poly[fan], poly[fan + 1]];
-        let pts = c.map(|(p, _)| {
-            let s = camera.to_pixel([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
-            [s[0] as f32, s[1] as f32]
-        });
-        if let Some(tri) = Triangle::new(pts).filter(|tri| !(cull && tri.is_positive())) {
-            out.push(Prim {
-                tri,
-                src: t as u32,
-                zk: c.map(|(p, _)| 1.0 / p[2]),
-                corners: Some(Box::new(c.map(|(_, b)| b))),
+    let mut area = false;
+    for fan in 1..len - 1 {
+        area |= emit(t, [poly[0], poly[fan], poly[fan + 1]], camera, cull, out)?;
+    }
+    Ok(area)
+}
+
+/// The rows of the identity: a triangle's own vertices as barycentric weights.
+const E: [[f32; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A corner of a piece of a triangle: its camera-frame point, its weights of the source
+/// triangle's vertices, and its snapped pixel when it is a mesh vertex within the raster range.
+#[derive(Debug, Clone, Copy)]
+struct Corner {
+    q: [f32; 3],
+    bary: [f32; 3],
+    snapped: Option<Snapped>,
+}
+
+/// Pushes the prim(s) of a piece of triangle `t` (all in front of the near plane), clipping it
+/// to the rasterizer's range where a corner lies beyond it ([`clip_to_range`], in pixels; the
+/// new corners' depths and weights are the perspective-correct ones of the piece). Returns
+/// whether it has an area on screen.
+fn emit(t: usize, c: [Corner; 3], camera: &Camera, cull: bool, out: &mut Vec<Prim>) -> Result<bool> {
+    let perspective = matches!(camera.projection, Projection::Perspective { .. });
+    let pixel = |q: [f32; 3]| camera.to_pixel(q.map(f64::from));
+    let snapped = c.map(|k| k.snapped.or_else(|| Snapped::new_f64(pixel(k.q))));
+    if let [Some(a), Some(b), Some(d)] = snapped {
+        let Some(tri) = Triangle::from_snapped([a, b, d]) else {
+            return Ok(false);
+        };
+        if !(cull && tri.is_positive()) {
+            let zk = c.map(|k| if perspective { 1.0 / k.q[2] } else { k.q[2] });
+            push_prim(
+                out,
+                Prim {
+                    tri,
+                    src: t as u32,
+                    zk,
+                    corners: Some(Box::new(c.map(|k| k.bary))),
+                },
+            )?;
+        }
+        return Ok(true);
+    }
+    let pts = c.map(|k| pixel(k.q));
+    if pts.iter().flatten().any(|v| !v.is_finite()) {
+        // Only an absurd camera (a focal length near f64's range) gets here: nothing to clip.
+        return Ok(false);
+    }
+    // Depth data of the corners: perspective 1/z (interpolates linearly on screen), else z.
+    let zk = c.map(|k| {
+        if perspective {
+            1.0 / f64::from(k.q[2])
+        } else {
+            f64::from(k.q[2])
+        }
+    });
+    let clipped = clip_to_range(pts);
+    let mut area = false;
+    for piece in clipped.fan() {
+        let mut tri_pts = [None; 3];
+        let mut piece_zk = [0f32; 3];
+        let mut piece_bary = [[0f32; 3]; 3];
+        for (v, vert) in piece.iter().enumerate() {
+            tri_pts[v] = match vert.corner {
+                Some(k) => snapped[k],
+                None => Snapped::new_f64(vert.p),
+            };
+            // Screen weights β to the piece's corners' weights λ: perspective-correct.
+            let key: f64 = (0..3).map(|k| vert.bary[k] * zk[k]).sum();
+            let lambda: [f64; 3] = if perspective {
+                std::array::from_fn(|k| vert.bary[k] * zk[k] / key)
+            } else {
+                vert.bary
+            };
+            piece_zk[v] = key as f32;
+            piece_bary[v] = std::array::from_fn(|j| {
+                (0..3).map(|k| lambda[k] * f64::from(c[k].bary[j])).sum::<f64>() as f32
             });
         }
+        let [Some(a), Some(b), Some(d)] = tri_pts else {
+            continue;
+        };
+        let Some(tri) = Triangle::from_snapped([a, b, d]) else {
+            continue;
+        };
+        area = true;
+        if !(cull && tri.is_positive()) {
+            push_prim(
+                out,
+                Prim {
+                    tri,
+                    src: t as u32,
+                    zk: piece_zk,
+                    corners: Some(Box::new(piece_bary)),
+                },
+            )?;
+        }
     }
+    Ok(area)
+}
+
+/// Pushes a prim, growing the chunk's list fallibly.
+#[inline]
+fn push_prim(out: &mut Vec<Prim>, prim: Prim) -> Result<()> {
+    mem::push(out, "triangles", "the triangle setup", prim)
 }
 
 struct Shading<'a> {
@@ -1741,7 +1900,11 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            assert_eq!(pool.install(|| vertex_normals(&v, &t)), want, "{threads} threads");
+            assert_eq!(
+                pool.install(|| vertex_normals(&v, &t).unwrap()),
+                want,
+                "{threads} threads"
+            );
         }
     }
 
@@ -1962,6 +2125,80 @@ mod tests {
         let cam = front_camera(40, Projection::Orthographic, 3.0);
         let out = render(&mesh, None, &cam, &style()).unwrap();
         assert!(out.depth.iter().all(|&d| (d - 3.0).abs() < 1e-5));
+    }
+
+    #[test]
+    fn far_vertices_are_clipped_to_the_same_image() {
+        // A tilted, textured plane, once as a quad within the rasterizer's range and once as a
+        // fan around an image point whose other vertices lie 10^9 model units away (10^10
+        // pixels): clipped, not dropped, with the same depths, texture and shading. Over the
+        // image the far vertices weigh ~1e-9, so the fan samples the centre's texel: the quad
+        // does so everywhere.
+        let plane = |x: f32, y: f32| [x, y, 0.1 * x + 0.05 * y];
+        let near: Vec<[f32; 3]> = [[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]]
+            .map(|[x, y]| plane(x, y))
+            .to_vec();
+        let mut far = vec![plane(0.1, -0.2)];
+        for deg in [0.0f32, 100.0, 200.0, 290.0] {
+            let a = deg.to_radians();
+            far.push(plane(1e9 * a.cos(), 1e9 * a.sin()));
+        }
+        let centre = [0.3, 0.6];
+        let near_uv = [centre; 4];
+        let far_uv = [centre, [0.9, 0.1], [0.1, 0.9], [0.95, 0.95], [0.05, 0.05]];
+        let texels: Vec<u8> = (0..32 * 32 * 3).map(|i| ((i * 37) % 251) as u8).collect();
+        let image = ImageRef::new("texture", &texels, 32, 32, 3).unwrap();
+        let render_plane = |v: &[[f32; 3]], uv: &[[f32; 2]], t: &[u32], cam: &Camera| {
+            let flat: Vec<f32> = v.iter().flatten().copied().collect();
+            let uv: Vec<f32> = uv.iter().flatten().copied().collect();
+            let tex = Texture {
+                image,
+                uv: &uv,
+                uv_triangles: None,
+            };
+            let mesh = Mesh {
+                vertices: &flat,
+                triangles: t,
+                normals: None,
+            };
+            render(&mesh, Some(&tex), cam, &style()).unwrap()
+        };
+        for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
+            let cam = front_camera(40, projection, 6.0);
+            let want = render_plane(&near, &near_uv, &[0, 1, 2, 0, 2, 3], &cam);
+            let got = render_plane(&far, &far_uv, &[0, 1, 2, 0, 2, 3, 0, 3, 4, 0, 4, 1], &cam);
+            assert_eq!((want.drawable, got.drawable), (2, 4));
+            for (i, (g, w)) in got.depth.iter().zip(&want.depth).enumerate() {
+                assert!(
+                    w.is_finite() && (g - w).abs() <= 1e-4 * w,
+                    "{projection:?} pixel {i}: {g} vs {w}"
+                );
+            }
+            let off = got
+                .image
+                .iter()
+                .zip(&want.image)
+                .filter(|(g, w)| g.abs_diff(**w) > 1)
+                .count();
+            assert_eq!(off, 0, "{projection:?}");
+        }
+    }
+
+    #[test]
+    fn camera_frame_overflow_is_an_error_naming_vertices() {
+        let v = vec![-2., -2., 0., 2., -2., 0., 3e38, 2., -3e38];
+        let t = vec![0, 1, 2];
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
+        let mut cam = front_camera(16, Projection::Orthographic, 3.0);
+        let (c, s) = (0.6f64, 0.8f64); // about y: x' = c·x − s·z overflows for vertex 2
+        cam.rotation = [[c, 0.0, -s], [0.0, -1.0, 0.0], [-s, 0.0, -c]];
+        let err = render(&mesh, None, &cam, &style()).unwrap_err().to_string();
+        assert!(err.starts_with("vertices: vertex 2 at (300000000000000000000000000000000000000, 2, -300000000000000000000000000000000000000)"), "{err}");
+        assert!(err.contains("beyond float32's range"), "{err}");
     }
 
     #[test]

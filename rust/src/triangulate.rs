@@ -14,6 +14,13 @@ use spade::handles::FixedVertexHandle;
 use spade::{ConstrainedDelaunayTriangulation, HasPosition, InsertionError, Point2, Triangulation};
 
 use crate::error::{CoreError, Result, check_finite_f64, check_indices};
+use crate::mem;
+
+/// Bytes spade's triangulation takes per point at its peak, with a margin: its vertex, edge and
+/// face lists (about 170 bytes a point once built; growing lists double their capacity), the
+/// bulk load's working copies, and the returned triangles (24 bytes a point). Measured peak:
+/// see `probe_covers_spade` in the tests.
+const SPADE_BYTES_PER_POINT: usize = 512;
 
 /// A point with its index in the caller's list.
 #[derive(Debug, Clone, Copy)]
@@ -50,7 +57,7 @@ fn insertion_error(err: InsertionError) -> CoreError {
 fn check_duplicates(points: &[[f64; 2]]) -> Result<()> {
     // `+ 0.0` turns −0 into +0 so that the two compare equal and sort together.
     let key = |i: usize| [points[i][0] + 0.0, points[i][1] + 0.0];
-    let mut order: Vec<usize> = (0..points.len()).collect();
+    let mut order: Vec<usize> = mem::collect("points", "the duplicate check", points.len(), 0..points.len())?;
     order.sort_by(|&i, &j| {
         let (a, b) = (key(i), key(j));
         a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])).then(i.cmp(&j))
@@ -111,6 +118,8 @@ pub fn triangulate(points: &[[f64; 2]], constraints: &[[u32; 2]]) -> Result<Vec<
         return Err(CoreError::value("points", "too many points"));
     }
     check_finite_f64("points", points.as_flattened())?;
+    // spade allocates as it goes and aborts when it cannot: check first that its peak is there.
+    mem::probe("points", "the triangulation", points.len(), SPADE_BYTES_PER_POINT)?;
     check_duplicates(points)?;
     check_indices("constraints", constraints.as_flattened(), points.len(), "points")?;
     if let Some((k, c)) = constraints.iter().enumerate().find(|(_, c)| c[0] == c[1]) {
@@ -120,14 +129,15 @@ pub fn triangulate(points: &[[f64; 2]], constraints: &[[u32; 2]]) -> Result<Vec<
         ));
     }
 
-    let vertices: Vec<Vertex> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| Vertex {
+    let vertices: Vec<Vertex> = mem::collect(
+        "points",
+        "the triangulation",
+        points.len(),
+        points.iter().enumerate().map(|(i, p)| Vertex {
             pos: Point2::new(p[0], p[1]),
             index: i as u32,
-        })
-        .collect();
+        }),
+    )?;
     let mut cdt: ConstrainedDelaunayTriangulation<Vertex> =
         ConstrainedDelaunayTriangulation::bulk_load(vertices).map_err(insertion_error)?;
     if cdt.num_vertices() != points.len() {
@@ -140,17 +150,29 @@ pub fn triangulate(points: &[[f64; 2]], constraints: &[[u32; 2]]) -> Result<Vec<
             "all points lie on one line; there is no triangle",
         ));
     }
-    let mut handle = vec![None::<FixedVertexHandle>; points.len()];
+    let mut handle = mem::filled(
+        "points",
+        "the triangulation",
+        points.len(),
+        None::<FixedVertexHandle>,
+    )?;
     for v in cdt.vertices() {
         handle[v.data().index as usize] = Some(v.fix());
     }
-    let handle: Vec<FixedVertexHandle> = handle
-        .into_iter()
-        .collect::<Option<Vec<_>>>()
-        .ok_or_else(|| CoreError::value("points", "a point was lost by the triangulation"))?;
+    if handle.iter().any(Option::is_none) {
+        return Err(CoreError::value(
+            "points",
+            "a point was lost by the triangulation",
+        ));
+    }
 
     for (k, c) in constraints.iter().enumerate() {
-        let (from, to) = (handle[c[0] as usize], handle[c[1] as usize]);
+        let (Some(from), Some(to)) = (handle[c[0] as usize], handle[c[1] as usize]) else {
+            return Err(CoreError::value(
+                "points",
+                "a point was lost by the triangulation",
+            ));
+        };
         if !cdt.can_add_constraint(from, to) {
             let (p, q) = (points[c[0] as usize], points[c[1] as usize]);
             let other = constraints[..k]
@@ -169,9 +191,11 @@ pub fn triangulate(points: &[[f64; 2]], constraints: &[[u32; 2]]) -> Result<Vec<
         cdt.try_add_constraint(from, to);
     }
 
-    let tris = cdt
-        .inner_faces()
-        .map(|f| {
+    let tris = mem::collect(
+        "points",
+        "the triangles",
+        cdt.num_inner_faces(),
+        cdt.inner_faces().map(|f| {
             let v = f.vertices().map(|v| v.data().index);
             let p = v.map(|i| points[i as usize]);
             // spade's faces are counter-clockwise; keep that promise even for slivers whose
@@ -181,8 +205,8 @@ pub fn triangulate(points: &[[f64; 2]], constraints: &[[u32; 2]]) -> Result<Vec<
             } else {
                 v
             }
-        })
-        .collect();
+        }),
+    )?;
     Ok(tris)
 }
 

@@ -17,8 +17,9 @@
 use rayon::prelude::*;
 
 use crate::error::{CoreError, Result, check_finite_f32, check_indices};
-use crate::image::{ImageRef, MAX_CHANNELS, to_u8};
-use crate::raster::{Clip, Span, Triangle};
+use crate::image::{ImageRef, MAX_CHANNELS, check_output_size, to_u8};
+use crate::mem;
+use crate::raster::{Clip, Snapped, Span, Triangle, clip_to_range};
 
 /// Rows per parallel band of a warp.
 pub const BAND_ROWS: usize = 16;
@@ -51,7 +52,12 @@ pub(crate) struct Prepared<P> {
 /// work area the shader may resize. Every run of pixels left uncovered in a row is then
 /// written by `fill(x_start, y, run, scratch)` (`run` holds the run's pixels, from
 /// `x_start`). `band_rows` (≥ 1) is the height of a parallel band.
+///
+/// The output is at most [`crate::image::MAX_OUTPUT_SIDE`] pixels a side (callers check, naming their
+/// argument); its buffers and the bins are allocated fallibly, a failure naming `arg`.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn raster_bands<P, S, F>(
+    arg: &'static str,
     width: usize,
     height: usize,
     channels: usize,
@@ -59,7 +65,7 @@ pub(crate) fn raster_bands<P, S, F>(
     tris: &[Prepared<P>],
     shade: S,
     fill: F,
-) -> Rendered
+) -> Result<Rendered>
 where
     P: Sync,
     S: Fn(&Span, &P, &mut [u8], &mut Scratch) + Sync,
@@ -68,7 +74,7 @@ where
     let n_bands = height.div_ceil(band_rows);
     // Bin every triangle into the bands its rows overlap (in triangle order, which fixes the
     // winner where a folded mesh overlaps itself).
-    let mut bins: Vec<Vec<u32>> = vec![Vec::new(); n_bands];
+    let mut bins: Vec<Vec<u32>> = mem::filled(arg, "the triangle bins", n_bands, Vec::new())?;
     for (i, p) in tris.iter().enumerate() {
         if let Some((first, last)) = p.tri.row_range() {
             if first >= height {
@@ -76,16 +82,17 @@ where
             }
             let last = last.min(height - 1);
             for bin in &mut bins[first / band_rows..=last / band_rows] {
-                bin.push(i as u32);
+                mem::push(bin, arg, "the triangle bins", i as u32)?;
             }
         }
     }
     let row_bytes = width * channels;
     // The buffers are zeroed band by band inside the parallel loop (cache-hot, just before
     // the band is shaded) rather than by one serial memset of channels + 1 bytes a pixel.
+    // At most MAX_OUTPUT_SIDE² pixels of 4 channels: no overflow.
     let (data_len, mask_len) = (height * row_bytes, height * width);
-    let mut data: Vec<u8> = Vec::with_capacity(data_len);
-    let mut mask: Vec<u8> = Vec::with_capacity(mask_len);
+    let mut data: Vec<u8> = mem::with_capacity(arg, "the output image", data_len)?;
+    let mut mask: Vec<u8> = mem::with_capacity(arg, "the output's coverage mask", mask_len)?;
     data.spare_capacity_mut()[..data_len]
         .par_chunks_mut(band_rows * row_bytes)
         .zip(mask.spare_capacity_mut()[..mask_len].par_chunks_mut(band_rows * width))
@@ -135,13 +142,13 @@ where
         data.set_len(data_len);
         mask.set_len(mask_len);
     }
-    Rendered {
+    Ok(Rendered {
         data,
         mask,
         width,
         height,
         channels,
-    }
+    })
 }
 
 /// Writes zeros over `buf` and returns it as initialized bytes.
@@ -452,22 +459,20 @@ pub fn warp_piecewise_affine(
     check_points("src_points", src)?;
     check_points("dst_points", dst)?;
     check_triangles("triangles", tris, src.len())?;
-    // A guard against sizes that could only exhaust memory (and abort the process).
-    let bytes = out_width
-        .checked_mul(out_height)
-        .and_then(|n| n.checked_mul(image.channels() + 1));
-    if bytes.is_none_or(|b| b > (1usize << 34)) {
-        return Err(CoreError::value(
-            "out_size",
-            format!("({out_width}, {out_height}) is too large (at most 16 GiB of output)"),
-        ));
-    }
     if out_width == 0 || out_height == 0 {
         return Err(CoreError::value(
             "out_size",
             format!("must be positive, got ({out_width}, {out_height})"),
         ));
     }
+    // Refused before anything is allocated: the image and its mask, channels + 1 bytes a pixel.
+    check_output_size(
+        "out_size",
+        "the warped image",
+        out_width,
+        out_height,
+        image.channels() + 1,
+    )?;
     let c = image.channels();
     if fill.len() != c {
         return Err(CoreError::value(
@@ -475,21 +480,30 @@ pub fn warp_piecewise_affine(
             format!("expected {c} values (one per channel), got {}", fill.len()),
         ));
     }
-    let prepared: Vec<Prepared<[[f32; 2]; 3]>> = tris
-        .iter()
-        .filter_map(|t| {
-            let d = [dst[t[0] as usize], dst[t[1] as usize], dst[t[2] as usize]];
-            let s = [src[t[0] as usize], src[t[1] as usize], src[t[2] as usize]];
-            Triangle::new(d).map(|tri| Prepared { tri, payload: s })
-        })
-        .collect();
+    let mut prepared: Vec<Prepared<[[f32; 2]; 3]>> =
+        mem::with_capacity("triangles", "the triangle setup", tris.len())?;
+    for t in tris {
+        let d = [dst[t[0] as usize], dst[t[1] as usize], dst[t[2] as usize]];
+        let s = [src[t[0] as usize], src[t[1] as usize], src[t[2] as usize]];
+        if let Some(tri) = Triangle::new(d) {
+            mem::push(
+                &mut prepared,
+                "triangles",
+                "the triangle setup",
+                Prepared { tri, payload: s },
+            )?;
+        } else if d.iter().any(|p| Snapped::new(*p).is_none()) {
+            push_clipped(&mut prepared, d, s)?;
+        }
+    }
     let fill_px = |_x: usize, _y: usize, run: &mut [u8], _: &mut Scratch| {
         for px in run.chunks_exact_mut(c) {
             px.copy_from_slice(fill);
         }
     };
-    Ok(match c {
+    match c {
         1 => raster_bands(
+            "out_size",
             out_width,
             out_height,
             1,
@@ -499,6 +513,7 @@ pub fn warp_piecewise_affine(
             fill_px,
         ),
         2 => raster_bands(
+            "out_size",
             out_width,
             out_height,
             2,
@@ -508,6 +523,7 @@ pub fn warp_piecewise_affine(
             fill_px,
         ),
         3 => raster_bands(
+            "out_size",
             out_width,
             out_height,
             3,
@@ -517,6 +533,7 @@ pub fn warp_piecewise_affine(
             fill_px,
         ),
         _ => raster_bands(
+            "out_size",
             out_width,
             out_height,
             MAX_CHANNELS,
@@ -525,7 +542,41 @@ pub fn warp_piecewise_affine(
             shade_warp::<MAX_CHANNELS>(image),
             fill_px,
         ),
-    })
+    }
+}
+
+/// Pushes the pieces of a destination triangle `d` with a vertex beyond the rasterizer's range
+/// (a point far outside the output), clipped to that range ([`clip_to_range`]); each piece
+/// keeps the affine map, its source corners being the same barycentric mix of `s`. The
+/// vertices within the range snap where they do for the neighbouring triangles.
+fn push_clipped(
+    prepared: &mut Vec<Prepared<[[f32; 2]; 3]>>,
+    d: [[f32; 2]; 3],
+    s: [[f32; 2]; 3],
+) -> Result<()> {
+    let pts = d.map(|p| p.map(f64::from));
+    for piece in clip_to_range(pts).fan() {
+        let corners = piece.map(|v| match v.corner {
+            Some(k) => Snapped::new(d[k]),
+            None => Snapped::new_f64(v.p),
+        });
+        let [Some(a), Some(b), Some(c)] = corners else {
+            continue;
+        };
+        let Some(tri) = Triangle::from_snapped([a, b, c]) else {
+            continue;
+        };
+        let payload = piece.map(|v| {
+            std::array::from_fn(|axis| (0..3).map(|k| v.bary[k] * f64::from(s[k][axis])).sum::<f64>() as f32)
+        });
+        mem::push(
+            prepared,
+            "triangles",
+            "the triangle setup",
+            Prepared { tri, payload },
+        )?;
+    }
+    Ok(())
 }
 
 /// The warp's span shader for `C` channels.
@@ -578,6 +629,49 @@ mod tests {
         let out = warp_piecewise_affine(&img, &pts, &pts, &tris, w, h, &[0, 0, 0]).unwrap();
         assert_eq!(out.data, data);
         assert!(out.mask.iter().all(|&m| m == 1));
+    }
+
+    #[test]
+    fn far_destination_points_are_clipped_not_dropped() {
+        // The identity as a fan around an image point whose other points lie far outside
+        // (beyond the rasterizer's range): every pixel covered once, the image reproduced.
+        let (w, h) = (13, 9);
+        let data = image(w, h, 3);
+        let img = ImageRef::new("image", &data, h, w, 3).unwrap();
+        for far in [3e6f32, 1e12, 1e30] {
+            let mut pts = vec![[5.3, 4.1]];
+            for deg in [0.0f32, 100.0, 200.0, 290.0] {
+                let a = deg.to_radians();
+                pts.push([5.3 + far * a.cos(), 4.1 + far * a.sin()]);
+            }
+            let tris = [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]];
+            let out = warp_piecewise_affine(&img, &pts, &pts, &tris, w, h, &[0, 0, 0]).unwrap();
+            assert!(out.mask.iter().all(|&m| m == 1), "far {far}");
+            let off = out
+                .data
+                .iter()
+                .zip(&data)
+                .filter(|(a, b)| a.abs_diff(**b) > 1)
+                .count();
+            assert_eq!(off, 0, "far {far}");
+        }
+    }
+
+    #[test]
+    fn oversized_outputs_are_refused_before_allocating() {
+        let data = image(4, 4, 3);
+        let img = ImageRef::new("image", &data, 4, 4, 3).unwrap();
+        let p = [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]];
+        for (w, h) in [(40_000, 40_000), (16_385, 1), (1, usize::MAX)] {
+            let err = warp_piecewise_affine(&img, &p, &p, &[[0, 1, 2]], w, h, &[0, 0, 0]).unwrap_err();
+            assert!(matches!(err, CoreError::Size { arg: "out_size", .. }), "{err}");
+        }
+        let err = warp_piecewise_affine(&img, &p, &p, &[[0, 1, 2]], 40_000, 40_000, &[0; 3]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "out_size: the warped image of 40000 x 40000 pixels needs 6400000000 bytes (6.0 GiB, \
+             6400000000 elements): more than the limit of 16384 pixels a side"
+        );
     }
 
     #[test]

@@ -45,3 +45,14 @@ pub fn check_writable<T: Element, D: numpy::ndarray::Dimension>(
     }
     Ok(())
 }
+
+/// Borrows a C-contiguous `(len, N)` array as rows of `N` (no copy), checking its shape.
+pub fn rows<'a, T: Element, const N: usize>(
+    arg: &'static str,
+    array: &'a PyReadonlyArray<'_, T, numpy::Ix2>,
+    expected: &str,
+) -> Result<&'a [[T; N]], CoreError> {
+    let (data, _) = slice(arg, array, &[None, Some(N)], expected)?;
+    // The shape check makes the length a multiple of N: no remainder.
+    Ok(data.as_chunks::<N>().0)
+}

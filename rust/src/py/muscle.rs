@@ -10,8 +10,9 @@ use numpy::{
 use pyo3::prelude::*;
 
 use super::arrays::{check_writable, slice};
-use super::errors::IntoPyResult;
+use super::errors::{IntoPyResult, internal, to_pyerr};
 use crate::error::CoreError;
+use crate::mem::guarded;
 use crate::muscle::{self, MUSCLE_FIELDS, MuscleParams, Player, Rule};
 
 fn vertices_slice<'a>(arg: &'static str, v: &'a PyReadonlyArray2<'_, f32>) -> Result<&'a [f32], CoreError> {
@@ -25,16 +26,16 @@ fn muscles_vec(m: &PyReadonlyArray2<'_, f64>) -> Result<Vec<MuscleParams>, CoreE
 
 fn to_array(py: Python<'_>, flat: Vec<f32>) -> PyResult<Bound<'_, PyArray2<f32>>> {
     let n = flat.len() / 3;
-    let array = Array2::from_shape_vec((n, 3), flat)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let array =
+        Array2::from_shape_vec((n, 3), flat).map_err(|e| to_pyerr(py, internal("the vertices' shape", e)))?;
     Ok(array.into_pyarray(py))
 }
 
 /// The muscles' sides for the midline split: `None` (from their geometry) or `(M,)` of −1, 0, 1.
-fn sides_vec(sides: Option<&PyReadonlyArray1<'_, f64>>) -> Result<Vec<f64>, CoreError> {
+fn sides_slice<'a>(sides: Option<&'a PyReadonlyArray1<'_, f64>>) -> Result<&'a [f64], CoreError> {
     match sides {
-        None => Ok(Vec::new()),
-        Some(s) => Ok(slice("sides", s, &[None], "(M,)")?.0.to_vec()),
+        None => Ok(&[]),
+        Some(s) => Ok(slice("sides", s, &[None], "(M,)")?.0),
     }
 }
 
@@ -51,13 +52,17 @@ fn muscle_displace<'py>(
     midline: f64,
     sides: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let sides = sides_vec(sides.as_ref()).into_py_result(py)?;
+    let sides = sides_slice(sides.as_ref()).into_py_result(py)?;
     let rule = Rule::parse(rule).into_py_result(py)?;
     let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
     let m = muscles_vec(&muscles).into_py_result(py)?;
     let (c, _) = slice("contractions", &contractions, &[None], "(M,)").into_py_result(py)?;
     let out = py
-        .detach(|| muscle::displace(v, &m, c, rule, midline, &sides))
+        .detach(|| {
+            guarded("muscle_displace", || {
+                muscle::displace(v, &m, c, rule, midline, sides)
+            })
+        })
         .into_py_result(py)?;
     to_array(py, out)
 }
@@ -74,7 +79,7 @@ fn jaw_rotate<'py>(
     let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
     let (w, _) = slice("weights", &weights, &[None], "(N,)").into_py_result(py)?;
     let out = py
-        .detach(|| muscle::jaw_rotate(v, w, pivot, angle_deg))
+        .detach(|| guarded("jaw_rotate", || muscle::jaw_rotate(v, w, pivot, angle_deg)))
         .into_py_result(py)?;
     to_array(py, out)
 }
@@ -99,12 +104,12 @@ impl PyMusclePlayer {
         midline: f64,
         sides: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<Self> {
-        let sides = sides_vec(sides.as_ref()).into_py_result(py)?;
+        let sides = sides_slice(sides.as_ref()).into_py_result(py)?;
         let rule = Rule::parse(rule).into_py_result(py)?;
         let v = vertices_slice("vertices", &vertices).into_py_result(py)?;
         let m = muscles_vec(&muscles).into_py_result(py)?;
         let inner = py
-            .detach(|| Player::new(v, &m, rule, midline, &sides))
+            .detach(|| guarded("MusclePlayer", || Player::new(v, &m, rule, midline, sides)))
             .into_py_result(py)?;
         Ok(PyMusclePlayer { inner })
     }
@@ -116,7 +121,9 @@ impl PyMusclePlayer {
         contractions: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let (c, _) = slice("contractions", &contractions, &[None], "(M,)").into_py_result(py)?;
-        let out = py.detach(|| self.inner.frame(c)).into_py_result(py)?;
+        let out = py
+            .detach(|| guarded("MusclePlayer.frame", || self.inner.frame(c)))
+            .into_py_result(py)?;
         to_array(py, out)
     }
 
@@ -134,19 +141,22 @@ impl PyMusclePlayer {
             let expected = format!("({}, 3)", self.inner.n_vertices());
             return Err(CoreError::shape("out", expected, &shape)).into_py_result(py);
         }
-        let mut guard = out.try_readwrite().map_err(|e| {
-            super::errors::to_pyerr(py, CoreError::value("out", format!("cannot be written ({e})")))
-        })?;
+        let mut guard = out
+            .try_readwrite()
+            .map_err(|e| to_pyerr(py, CoreError::value("out", format!("cannot be written ({e})"))))?;
         let dst = guard
             .as_slice_mut()
             .map_err(|_| CoreError::value("out", "output array must be C-contiguous"))
             .into_py_result(py)?;
-        py.detach(|| self.inner.frame_into(c, dst)).into_py_result(py)
+        py.detach(|| guarded("MusclePlayer.frame_into", || self.inner.frame_into(c, dst)))
+            .into_py_result(py)
     }
 
     /// The dense `(N, 3)` float32 displacement of muscle `index` at contraction 1.
     fn unit_field<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let out = py.detach(|| self.inner.unit_field(index)).into_py_result(py)?;
+        let out = py
+            .detach(|| guarded("MusclePlayer.unit_field", || self.inner.unit_field(index)))
+            .into_py_result(py)?;
         to_array(py, out)
     }
 
@@ -157,7 +167,9 @@ impl PyMusclePlayer {
 
     /// The neutral vertices, `(N, 3)` float32 (a copy).
     fn base<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        to_array(py, self.inner.base().to_vec())
+        let copy = crate::mem::copied("vertices", "a copy of the neutral vertices", self.inner.base())
+            .into_py_result(py)?;
+        to_array(py, copy)
     }
 
     #[getter]

@@ -6,10 +6,11 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
-use super::arrays::slice;
-use super::errors::IntoPyResult;
+use super::arrays::{rows, slice};
+use super::errors::{IntoPyResult, internal, to_pyerr};
 use crate::error::CoreError;
 use crate::image::ImageRef;
+use crate::mem::guarded;
 use crate::warp::Rendered;
 
 type ImageAndMask<'py> = (Bound<'py, PyArray3<u8>>, Option<Bound<'py, PyArray2<bool>>>);
@@ -19,25 +20,15 @@ fn image<'a>(arg: &'static str, array: &'a PyReadonlyArray3<'_, u8>) -> Result<I
     ImageRef::new(arg, data, shape[0], shape[1], shape[2])
 }
 
-fn pairs<T: numpy::Element + Copy, const N: usize>(
-    arg: &'static str,
-    array: &PyReadonlyArray2<'_, T>,
-    expected: &str,
-) -> Result<Vec<[T; N]>, CoreError> {
-    let (data, _) = slice(arg, array, &[None, Some(N)], expected)?;
-    Ok(data
-        .chunks_exact(N)
-        .map(|c| std::array::from_fn(|k| c[k]))
-        .collect())
-}
-
 fn into_arrays(py: Python<'_>, r: Rendered, with_mask: bool) -> PyResult<ImageAndMask<'_>> {
     let img = Array3::from_shape_vec((r.height, r.width, r.channels), r.data)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        .map_err(|e| to_pyerr(py, internal("the image's shape", e)))?;
     let mask = if with_mask {
-        let m = Array2::from_shape_vec((r.height, r.width), r.mask.into_iter().map(|v| v != 0).collect())
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-        Some(m.into_pyarray(py))
+        let m = Array2::from_shape_vec((r.height, r.width), r.mask)
+            .map_err(|e| to_pyerr(py, internal("the mask's shape", e)))?;
+        // The mask holds 0 and 1: viewed as bool in place, not converted into a second buffer.
+        let view = m.into_pyarray(py).call_method1("view", ("bool",))?;
+        Some(view.cast_into::<PyArray2<bool>>()?)
     } else {
         None
     };
@@ -62,11 +53,15 @@ fn morph_texture<'py>(
 ) -> PyResult<ImageAndMask<'py>> {
     let a = image("tex_a", &tex_a).into_py_result(py)?;
     let b = image("tex_b", &tex_b).into_py_result(py)?;
-    let uv_a = pairs::<f32, 2>("uv_a", &uv_a, "(V, 2)").into_py_result(py)?;
-    let uv_b = pairs::<f32, 2>("uv_b", &uv_b, "(V, 2)").into_py_result(py)?;
-    let tris = pairs::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
+    let uv_a = rows::<f32, 2>("uv_a", &uv_a, "(V, 2)").into_py_result(py)?;
+    let uv_b = rows::<f32, 2>("uv_b", &uv_b, "(V, 2)").into_py_result(py)?;
+    let tris = rows::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
     let out = py
-        .detach(|| crate::morph::morph_texture(&a, &uv_a, &b, &uv_b, &tris, t))
+        .detach(|| {
+            guarded("morph_texture", || {
+                crate::morph::morph_texture(&a, uv_a, &b, uv_b, tris, t)
+            })
+        })
         .into_py_result(py)?;
     into_arrays(py, out, with_mask)
 }
@@ -89,11 +84,15 @@ fn warp_piecewise_affine<'py>(
     with_mask: bool,
 ) -> PyResult<ImageAndMask<'py>> {
     let img = self::image("image", &image).into_py_result(py)?;
-    let src = pairs::<f32, 2>("src_points", &src_points, "(P, 2)").into_py_result(py)?;
-    let dst = pairs::<f32, 2>("dst_points", &dst_points, "(P, 2)").into_py_result(py)?;
-    let tris = pairs::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
+    let src = rows::<f32, 2>("src_points", &src_points, "(P, 2)").into_py_result(py)?;
+    let dst = rows::<f32, 2>("dst_points", &dst_points, "(P, 2)").into_py_result(py)?;
+    let tris = rows::<u32, 3>("triangles", &triangles, "(T, 3)").into_py_result(py)?;
     let out = py
-        .detach(|| crate::warp::warp_piecewise_affine(&img, &src, &dst, &tris, width, height, &fill))
+        .detach(|| {
+            guarded("warp_piecewise_affine", || {
+                crate::warp::warp_piecewise_affine(&img, src, dst, tris, width, height, &fill)
+            })
+        })
         .into_py_result(py)?;
     into_arrays(py, out, with_mask)
 }
@@ -106,21 +105,23 @@ fn triangulate<'py>(
     points: PyReadonlyArray2<'py, f64>,
     constraints: PyReadonlyArray2<'py, u32>,
 ) -> PyResult<Bound<'py, PyArray2<i32>>> {
-    let pts = pairs::<f64, 2>("points", &points, "(P, 2)").into_py_result(py)?;
-    let cons = pairs::<u32, 2>("constraints", &constraints, "(E, 2)").into_py_result(py)?;
+    let pts = rows::<f64, 2>("points", &points, "(P, 2)").into_py_result(py)?;
+    let cons = rows::<u32, 2>("constraints", &constraints, "(E, 2)").into_py_result(py)?;
     if pts.len() > i32::MAX as usize {
-        return Err(super::errors::to_pyerr(
+        return Err(to_pyerr(
             py,
             CoreError::value("points", "too many points for int32 indices"),
         ));
     }
     let tris = py
-        .detach(|| crate::triangulate::triangulate(&pts, &cons))
+        .detach(|| guarded("triangulate", || crate::triangulate::triangulate(pts, cons)))
         .into_py_result(py)?;
-    let flat: Vec<i32> = tris.iter().flatten().map(|&i| i as i32).collect();
-    let arr = Array2::from_shape_vec((tris.len(), 3), flat)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    Ok(arr.into_pyarray(py))
+    // Indices below P ≤ i32::MAX: the u32 values are the int32 ones, viewed in place.
+    let n = tris.len();
+    let arr = Array2::from_shape_vec((n, 3), tris.into_flattened())
+        .map_err(|e| to_pyerr(py, internal("the triangles' shape", e)))?;
+    let view = arr.into_pyarray(py).call_method1("view", ("int32",))?;
+    Ok(view.cast_into::<PyArray2<i32>>()?)
 }
 
 /// Adds this domain's functions to `facers._core`.

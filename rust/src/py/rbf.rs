@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 use super::arrays;
 use super::errors::IntoPyResult;
 use crate::error::CoreError;
+use crate::mem::guarded;
 use crate::rbf::{self, Simd};
 
 /// [`arrays::slice`] for a 2-D array that must be C-contiguous: `as_slice` also accepts
@@ -56,7 +57,7 @@ fn rbf_eval<'py>(
     let (a, _) = c_slice("affine", &affine, &[Some(4), Some(k)], &format!("(4, {k})")).into_py_result(py)?;
     // The kernel reads the borrowed buffers with the GIL released; it allocates its output.
     let values = py
-        .detach(|| rbf::eval_with(simd, p, c, w, a, k, sigma))
+        .detach(|| guarded("rbf_eval", || rbf::eval_with(simd, p, c, w, a, k, sigma)))
         .into_py_result(py)?;
     values.into_pyarray(py).reshape([p_shape[0], k])
 }

@@ -9,12 +9,13 @@ use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3}
 use pyo3::prelude::*;
 
 use super::arrays::slice;
-use super::errors::IntoPyResult;
+use super::errors::{IntoPyResult, internal, to_pyerr};
 use crate::image::ImageRef;
+use crate::mem::guarded;
 use crate::render::{self, Blend, Camera, Light, Mesh, Projection, Style, Texture};
 
-/// The image and depth map of a render.
-type Rendered<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>);
+/// The image and depth map of a render, and how many triangles had an area on screen.
+type Rendered<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>, usize);
 
 /// `render_mesh(...)`: see `facers._core.render_mesh` in `_core.pyi`.
 // The camera, light and colours are flat numbers on purpose: the Python wrapper owns the types.
@@ -103,13 +104,17 @@ fn render_mesh<'py>(
         normals: n,
     };
     let out = py
-        .detach(|| render::render_blend(&mesh, tex.as_ref(), blend.as_ref(), &camera, &style))
+        .detach(|| {
+            guarded("render_mesh", || {
+                render::render_blend(&mesh, tex.as_ref(), blend.as_ref(), &camera, &style)
+            })
+        })
         .into_py_result(py)?;
     let image = Array3::from_shape_vec((out.height, out.width, 3), out.image)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+        .map_err(|e| to_pyerr(py, internal("the image's shape", e)))?;
     let depth = Array2::from_shape_vec((out.height, out.width), out.depth)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    Ok((image.into_pyarray(py), depth.into_pyarray(py)))
+        .map_err(|e| to_pyerr(py, internal("the depth map's shape", e)))?;
+    Ok((image.into_pyarray(py), depth.into_pyarray(py), out.drawable))
 }
 
 /// Adds the renderer's bindings to `facers._core`.

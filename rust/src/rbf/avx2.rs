@@ -60,6 +60,7 @@ use std::arch::x86_64::{
 };
 
 use super::{EXP2_COEFFS, EXP2_DEGREE, MAX_GROUP, Prepared, SHIFTER, U_MAX};
+use crate::error::Result;
 
 /// Blocks of 4 centres between a block's square roots and its exponentials (the ring's size,
 /// and the loop's unrolling).
@@ -84,11 +85,13 @@ pub(super) struct Records {
 impl Records {
     /// The records for components `j0 .. j0 + width` of the `(n, k)` coefficients, centres
     /// scaled by `scale`.
-    fn new(centers: &[f64], coeffs: &[f64], k: usize, j0: usize, width: usize, scale: f64) -> Self {
+    fn new(centers: &[f64], coeffs: &[f64], k: usize, j0: usize, width: usize, scale: f64) -> Result<Self> {
         let n = centers.len() / 3;
         let blocks = n.div_ceil(4).next_multiple_of(RING);
         let stride = 4 * (3 + width);
-        let mut data = vec![0.0; blocks * stride + 3];
+        let what = "the kernel's records of the centres and coefficients";
+        let len = crate::mem::elements("coeffs", what, &[blocks, stride], 8)?;
+        let mut data = crate::mem::zeroed("coeffs", what, len + 3)?;
         // A Vec<f64> is 8-byte aligned: skip up to 3 values to reach a 32-byte boundary.
         let start = (data.as_ptr() as usize).wrapping_neg() % 32 / 8;
         for (b, rec) in data[start..].chunks_exact_mut(stride).take(blocks).enumerate() {
@@ -103,21 +106,30 @@ impl Records {
                 }
             }
         }
-        Records {
+        Ok(Records {
             j0,
             width,
             blocks,
             data,
             start,
-        }
+        })
     }
 
     /// The groups of at most [`MAX_GROUP`] components covering all `k`.
-    pub(super) fn groups(centers: &[f64], coeffs: &[f64], k: usize, scale: f64) -> Vec<Records> {
-        (0..k)
-            .step_by(MAX_GROUP)
-            .map(|j0| Records::new(centers, coeffs, k, j0, MAX_GROUP.min(k - j0), scale))
-            .collect()
+    pub(super) fn groups(centers: &[f64], coeffs: &[f64], k: usize, scale: f64) -> Result<Vec<Records>> {
+        let mut groups =
+            crate::mem::with_capacity("coeffs", "the coefficient groups", k.div_ceil(MAX_GROUP))?;
+        for j0 in (0..k).step_by(MAX_GROUP) {
+            groups.push(Records::new(
+                centers,
+                coeffs,
+                k,
+                j0,
+                MAX_GROUP.min(k - j0),
+                scale,
+            )?);
+        }
+        Ok(groups)
     }
 
     /// Values per record.
