@@ -49,7 +49,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import as_float_array
+from ._validate import as_float_array, frozen
 from .errors import FacersIOError, InputError, RigError
 from .export import export_mesh, head_rig
 from .expressions import DEFAULT_RULE, GAIN, contraction_vector
@@ -360,10 +360,10 @@ class Head:
 
 
 def _frozen(a: NDArray[Any]) -> NDArray[Any]:
-    """A read-only copy: a Head's arrays are shared (the generic head is cached)."""
-    a = np.array(a, copy=True)
-    a.flags.writeable = False
-    return a
+    """An immutable copy (``_validate.frozen``: it can never be made writeable again): a Head's
+    arrays are shared (the generic head is cached), and the renderer checks such triangles once
+    per array rather than once per frame."""
+    return frozen(a)
 
 
 # --- OBJ ------------------------------------------------------------------------------------
