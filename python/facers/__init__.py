@@ -14,9 +14,11 @@ from .errors import (
     FacersIOError,
     IndexRangeError,
     InputError,
+    InternalError,
     NonFiniteError,
     RigError,
     ShapeError,
+    SizeError,
 )
 from .expressions import PRESETS, Preset
 from .head import Head, load_generic, load_head
@@ -41,6 +43,7 @@ __all__ = [
     "Head",
     "IndexRangeError",
     "InputError",
+    "InternalError",
     "Light",
     "Muscle",
     "MusclePlayer",
@@ -48,6 +51,7 @@ __all__ = [
     "Preset",
     "RigError",
     "ShapeError",
+    "SizeError",
     "SyntheticSubject",
     "__version__",
     "customize",
