@@ -8,6 +8,10 @@ from numpy.typing import NDArray
 
 __version__: str
 SUBPIXEL_BITS: int
+#: Largest side of an image a kernel makes (render, warp output, morphed texture).
+MAX_OUTPUT_SIDE: int
+#: Largest side of an image a kernel reads.
+MAX_INPUT_SIDE: int
 
 # --- preview renderer (rust/src/py/render.rs; wrapper in facers.render) ------------------------
 
@@ -49,7 +53,7 @@ def render_mesh(
     texture (same channel count) as (1 - t)·texture + t·texture_b before shading. Returns the
     (height, width, 3) uint8 image, the (height, width) float32 depth (inf where empty) and the
     number of triangles with an area on screen (0: nothing could be drawn). Sides at most
-    RENDER_MAX_SIDE (else SizeError); vertices far outside the image are clipped, not dropped."""
+    MAX_OUTPUT_SIDE (else SizeError); vertices far outside the image are clipped, not dropped."""
 
 # --- muscles (rust/src/py/muscle.rs; wrappers in facers.muscles) -------------------------------
 
@@ -117,7 +121,7 @@ def morph_texture(
     with_mask: bool = False,
 ) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]:
     """Eq. 9: textures (H, W, C) uint8 with uv (V, 2) float32 in [0, 1], triangles (T, 3)
-    uint32, t in [0, 1]. Returns the texture of the interpolated size (at most RENDER_MAX_SIDE a
+    uint32, t in [0, 1]. Returns the texture of the interpolated size (at most MAX_OUTPUT_SIDE a
     side, else SizeError naming the larger texture) and, if with_mask, its coverage mask."""
 
 def warp_piecewise_affine(
@@ -131,7 +135,7 @@ def warp_piecewise_affine(
     with_mask: bool = False,
 ) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None]:
     """Piecewise-affine warp of image (H, W, C) uint8: src_points, dst_points (P, 2) float32
-    pixels, triangles (T, 3) uint32, a width x height output (each at most RENDER_MAX_SIDE, else
+    pixels, triangles (T, 3) uint32, a width x height output (each at most MAX_OUTPUT_SIDE, else
     SizeError naming out_size), fill C bytes. Returns the image and, if with_mask, its mask."""
 
 def triangulate(points: NDArray[np.float64], constraints: NDArray[np.uint32]) -> NDArray[np.int32]:

@@ -10,6 +10,7 @@ are converted; inputs that do not (complex, object, float indices) raise.
 from __future__ import annotations
 
 import math
+import re
 import weakref
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -18,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _core
 from .errors import (
     DTypeError,
     IndexRangeError,
@@ -28,13 +30,17 @@ from .errors import (
 )
 
 __all__ = [
+    "MAX_INPUT_SIDE",
+    "MAX_OUTPUT_SIDE",
     "allocating",
     "as_finite",
     "as_float_array",
     "as_image",
     "as_indices",
     "as_positive",
+    "as_real_array",
     "as_unit_interval",
+    "check_output_size",
     "frozen",
     "human_bytes",
     "shape_str",
@@ -58,14 +64,38 @@ def size_error(
     name: str, what: str, elements: int, nbytes: int, reason: str = "out of memory"
 ) -> SizeError:
     """The :class:`~facers.SizeError` of an allocation, worded as the Rust core's:
-    ``{name}: {what} needs {nbytes} bytes ({human}, {elements} elements): {reason}``."""
+    ``{name}: {what} would need {nbytes} bytes ({human}, {elements} elements): {reason}``."""
     return SizeError(
-        f"{name}: {what} needs {nbytes} bytes ({human_bytes(nbytes)}, {elements} elements): "
+        f"{name}: {what} would need {nbytes} bytes ({human_bytes(nbytes)}, {elements} elements): "
         f"{reason}",
         argument=name,
         elements=elements,
         nbytes=nbytes,
     )
+
+
+#: Largest side, in pixels, of an image the kernels make (a render, a warp's output, a morphed
+#: texture): 16384, i.e. at most 2^28 pixels (768 MiB of RGB). Larger requests are refused with
+#: a :class:`~facers.SizeError` before anything is allocated.
+MAX_OUTPUT_SIDE: int = _core.MAX_OUTPUT_SIDE
+
+#: Largest side, in pixels, of an image the kernels read (2^24: every pixel coordinate is exact
+#: in float32, which the samplers use).
+MAX_INPUT_SIDE: int = _core.MAX_INPUT_SIDE
+
+
+def check_output_size(name: str, what: str, width: int, height: int, bytes_per_pixel: int) -> None:
+    """Refuses an output image beyond :data:`MAX_OUTPUT_SIDE` pixels a side with the Rust
+    core's :class:`~facers.SizeError` (before numbers too large for it reach the core)."""
+    if width > MAX_OUTPUT_SIDE or height > MAX_OUTPUT_SIDE:
+        nbytes = width * height * bytes_per_pixel
+        raise size_error(
+            name,
+            f"{what} of {width} x {height} pixels",
+            nbytes,
+            nbytes,
+            f"more than the limit of {MAX_OUTPUT_SIDE} pixels a side",
+        )
 
 
 def _from_memory_error(exc: MemoryError, name: str, what: str) -> SizeError:
@@ -92,12 +122,18 @@ def allocating(name: str, what: str) -> Iterator[None]:
     except MemoryError as exc:
         raise _from_memory_error(exc, name, what) from None
     except Exception as exc:
-        # cv2.error of StsNoMem (-4), without importing cv2 here.
+        # cv2.error of StsNoMem (-4: "Failed to allocate N bytes"), without importing cv2 here.
         if type(exc).__name__ == "error" and getattr(exc, "code", None) == -4:
-            raise SizeError(
-                f"{name}: {what}: out of memory ({str(exc).strip().splitlines()[-1]})",
-                argument=name,
-            ) from None
+            asked = re.search(r"allocate (\d+) bytes", str(exc))
+            if asked is not None:
+                nbytes = int(asked.group(1))
+                raise SizeError(
+                    f"{name}: {what}: a further {nbytes} bytes ({human_bytes(nbytes)}) could not "
+                    "be allocated: out of memory",
+                    argument=name,
+                    nbytes=nbytes,
+                ) from None
+            raise SizeError(f"{name}: {what}: out of memory", argument=name) from None
         raise
 
 
@@ -124,6 +160,15 @@ def _check_shape(arr: NDArray[Any], name: str, shape: Sequence[int | str]) -> No
     if not ok:
         want = "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         raise ShapeError(f"{name}: expected shape {want}, got {shape_str(arr.shape)}")
+
+
+def as_real_array(value: Any, name: str) -> NDArray[Any]:
+    """``value`` as a real-valued numeric array, as it is (no copy, no shape check): for
+    arguments whose shape decides how they are read (1-D or 2-D coefficients)."""
+    arr = _asarray(value, name)
+    if arr.dtype.kind not in "biuf":
+        raise DTypeError(f"{name}: expected a real-valued numeric array, got dtype {arr.dtype}")
+    return arr
 
 
 def as_float_array(
@@ -215,6 +260,12 @@ def as_indices(
         kept = _FROZEN_INDICES.get(id(arr))
         if kept is not None and kept[0]() is arr and kept[1] <= bound:
             return arr if kept[2] is None else kept[2]
+    # The copy is allocated first: an array too large for memory (a broadcast view, say) fails
+    # at once rather than after a scan of all its values.
+    out = arr
+    if arr.dtype != np.uint32 or not arr.flags.c_contiguous:
+        with allocating(name, "the uint32 copy"):
+            out = np.empty(arr.shape, np.uint32)
     hi = -1
     if arr.size and not (core_checks and arr.dtype == np.uint32 and not is_frozen):
         lo, hi = int(arr.min()), int(arr.max())
@@ -224,8 +275,8 @@ def as_indices(
             raise IndexRangeError(
                 f"{name}: index {bad_value} at position {pos} is out of range for {bound} {what}"
             )
-    with allocating(name, "the uint32 copy"):
-        out = np.ascontiguousarray(arr, dtype=np.uint32)
+    if out is not arr:
+        np.copyto(out, arr, casting="unsafe")  # in range: no value wraps
     if is_frozen:
         if out is not arr:
             out.flags.writeable = False
@@ -281,7 +332,9 @@ def as_finite(value: Any, name: str) -> float:
 
 
 def as_unit_interval(value: Any, name: str) -> float:
-    """A finite float in [0, 1]."""
+    """A finite float in [0, 1] (bools are refused)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name}: expected a number in [0, 1], got {value!r}")
     try:
         t = float(value)
     except (TypeError, ValueError):
@@ -292,7 +345,9 @@ def as_unit_interval(value: Any, name: str) -> float:
 
 
 def as_positive(value: Any, name: str) -> float:
-    """A finite float > 0."""
+    """A finite float > 0 (bools are refused)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name}: expected a positive number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):

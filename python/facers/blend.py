@@ -43,7 +43,7 @@ import cv2
 import numpy as np
 from numpy.typing import DTypeLike, NDArray
 
-from ._validate import as_float_array, shape_str
+from ._validate import allocating, as_float_array, shape_str
 from .errors import DTypeError, InputError, ShapeError
 
 __all__ = ["blend_mosaic", "default_levels", "max_levels", "multiband_blend", "to_uint8"]
@@ -137,7 +137,10 @@ def _check_levels(levels: Any, hw: tuple[int, int]) -> int:
 
 
 def _check_out_dtype(out_dtype: DTypeLike) -> np.dtype[Any]:
-    dt = np.dtype(out_dtype)
+    try:
+        dt = np.dtype(out_dtype)
+    except TypeError:
+        raise DTypeError(f"out_dtype: expected float32 or uint8, got {out_dtype!r}") from None
     if dt not in (np.dtype(np.float32), np.dtype(np.uint8)):
         raise DTypeError(f"out_dtype: expected float32 or uint8, got {dt}")
     return dt
@@ -226,6 +229,14 @@ def multiband_blend(
     Returns
     -------
     (H, W, C) float32 or uint8
+
+    Raises
+    ------
+    SizeError
+        The pyramids (about five float32 copies of the image) cannot be allocated; the message
+        names ``image_a``. Images of any size are accepted otherwise.
+    InputError, ShapeError, DTypeError, NonFiniteError
+        Bad images, mask, ``levels`` or ``out_dtype``; the message names the argument.
     """
     a = _as_blend_image(image_a, "image_a")
     b = _as_blend_image(image_b, "image_b")
@@ -240,7 +251,15 @@ def multiband_blend(
     m = _as_mask(mask, "mask", hw)
     n = _check_levels(levels, hw)
     dt = _check_out_dtype(out_dtype)
-    return _finish(_spline(b, [a], [m], n), dt)
+    with allocating("image_a", _working_set(a.shape)):
+        return _finish(_spline(b, [a], [m], n), dt)
+
+
+def _working_set(shape: tuple[int, ...]) -> str:
+    """What the spline allocates, for a :class:`~facers.SizeError`: float32 pyramids of the
+    difference, the masks and the sums, about five times the image in float32."""
+    h, w, c = shape
+    return f"the float32 pyramids of the {h} x {w} x {c} spline (about {20 * h * w * c} bytes)"
 
 
 def blend_mosaic(
@@ -287,7 +306,8 @@ def blend_mosaic(
             )
         arrays.append(arr)
     weights = [_as_mask(mk, f"masks[{i}]", hw) for i, mk in enumerate(mks)]
-    total = np.zeros(hw, np.float32)
+    with allocating("masks", "their sum"):
+        total = np.zeros(hw, np.float32)
     for wt in weights:
         total += wt
     off = np.abs(total - 1.0)
@@ -301,4 +321,5 @@ def blend_mosaic(
     n = _check_levels(levels, hw)
     dt = _check_out_dtype(out_dtype)
     # Image 0's weight is implicitly 1 − Σ_{i≥1} masks[i] (see the module notes).
-    return _finish(_spline(arrays[0], arrays[1:], weights[1:], n), dt)
+    with allocating("images", _working_set(first.shape)):
+        return _finish(_spline(arrays[0], arrays[1:], weights[1:], n), dt)

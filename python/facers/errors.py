@@ -53,7 +53,7 @@ class SizeError(InputError, MemoryError):
     allocation that failed (out of memory, or the process's ``ulimit -v``).
 
     The message names the argument, what was to be allocated and its bytes and elements, e.g.
-    ``out_size: the warped image of 40000 x 40000 pixels needs 6400000000 bytes (6.0 GiB, ...):
+    ``out_size: the warped image of 40000 x 40000 pixels would need 6400000000 bytes (6.0 GiB, ...):
     more than the limit of 16384 pixels a side``. Also available as attributes:
 
     Attributes

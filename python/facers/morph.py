@@ -55,6 +55,7 @@ CPU.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
@@ -68,7 +69,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _core
 from ._io import output_path
-from ._validate import as_finite, as_float_array, as_image, as_indices, as_unit_interval, shape_str
+from ._validate import (
+    allocating,
+    as_finite,
+    as_float_array,
+    as_image,
+    as_indices,
+    as_unit_interval,
+    check_output_size,
+    shape_str,
+)
 from .customize import Face
 from .errors import FacersIOError, InputError, ShapeError
 from .expressions import DEFAULT_RULE, PRESETS
@@ -83,7 +93,8 @@ MORPH_KINDS: tuple[str, ...] = ("image", "texture", "mesh", "face")
 
 def _as_uv(value: ArrayLike, name: str) -> NDArray[np.float32]:
     uv = as_float_array(value, name, ("V", 2))
-    bad = np.flatnonzero((uv < 0.0) | (uv > 1.0))
+    with allocating(name, "the range check"):
+        bad = np.flatnonzero((uv < 0.0) | (uv > 1.0))
     if bad.size:
         raise InputError(
             f"{name}: texture coordinates must lie in [0, 1]; element {int(bad[0])} is "
@@ -164,8 +175,18 @@ def morph_texture(
     Returns
     -------
     texture : (H, W, C) uint8, or (H, W) if both textures were 2D
+        At most 16384 pixels a side (:data:`facers.warp.MAX_SIDE`): textures whose
+        interpolated size is larger raise :class:`~facers.SizeError` naming the larger one.
     mask : (H, W) bool
         Only if ``return_mask``.
+
+    Raises
+    ------
+    SizeError
+        The output beyond the limit above, or out of memory (the message names the argument
+        and the bytes).
+    InputError, ShapeError, DTypeError, NonFiniteError, IndexRangeError
+        Bad textures, texture coordinates (outside [0, 1]), triangles or ``t``.
     """
     was_2d = np.ndim(tex_a) == 2 and np.ndim(tex_b) == 2
     a = as_image(tex_a, "tex_a")
@@ -180,6 +201,9 @@ def morph_texture(
         )
     tris = as_indices(triangles, "triangles", ("T", 3), ua.shape[0])
     tt = as_unit_interval(t, "t")
+    larger = "tex_a" if max(a.shape[:2]) >= max(b.shape[:2]) else "tex_b"
+    size = [morph_size(a.shape[k], b.shape[k], tt) for k in (1, 0)]
+    check_output_size(larger, "the morphed texture", size[0], size[1], a.shape[2] + 1)
     out, mask = _core.morph_texture(a, ua, b, ub, tris, tt, return_mask)
     if was_2d:
         out = out[:, :, 0]
@@ -187,6 +211,14 @@ def morph_texture(
         assert mask is not None
         return out, mask
     return out
+
+
+def morph_size(a: int, b: int, t: float) -> int:
+    """The morphed texture's side between sides ``a`` and ``b`` at ``t``: ``round((1 − t)·a +
+    t·b)``, halves away from zero, at least 1 (``morph_size`` in rust/src/morph.rs; ``t`` as the
+    core's float32)."""
+    tt = float(np.float32(t))
+    return max(1, math.floor((1.0 - tt) * a + tt * b + 0.5))
 
 
 # --------------------------------------------------------------------------------------------

@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import as_finite, as_float_array
+from ._validate import allocating, as_finite, as_float_array
 from .errors import DTypeError, InputError, ShapeError
 from .tables import MuscleRow, muscle_rows
 
@@ -253,6 +253,13 @@ def muscle_displace(
     -------
     (N, 3) float32
         ``V0 + Σ c_m·B_m(V0)``; a new array.
+
+    Raises
+    ------
+    SizeError
+        The result (12·N bytes) or a conversion cannot be allocated; names ``vertices``.
+    InputError, ShapeError, DTypeError, NonFiniteError
+        Bad arguments, named in the message.
     """
     rule = _rule(rule)
     delta = _midline(midline)
@@ -284,7 +291,9 @@ class MusclePlayer:
     Notes
     -----
     A player is immutable; :meth:`frame` may be called from several threads at once (the GIL is
-    released), each with its own ``out`` buffer.
+    released), each with its own ``out`` buffer. It stores 14 bytes per (vertex, muscle) pair a
+    muscle moves, besides the neutral mesh; when that cannot be allocated the constructor
+    raises :class:`~facers.SizeError`, as :meth:`frame` does for a new frame (pass ``out=``).
     """
 
     def __init__(
@@ -359,7 +368,8 @@ class MusclePlayer:
     def unit_fields(self) -> NDArray[np.float32]:
         """``(M, N, 3)`` float32: every muscle's :meth:`unit_field`, in :attr:`muscle_names`
         order (glTF morph targets)."""
-        fields = np.zeros((self.n_muscles, self.n_vertices, 3), dtype=np.float32)
+        with allocating("muscles", "the unit fields"):
+            fields = np.zeros((self.n_muscles, self.n_vertices, 3), dtype=np.float32)
         for i in range(self.n_muscles):
             fields[i] = self._core.unit_field(i)
         return fields
@@ -428,6 +438,13 @@ def jaw_rotate(vertices: Any, weights: Any, pivot: Any, angle_deg: float) -> NDA
     Returns
     -------
     (N, 3) float32
+
+    Raises
+    ------
+    SizeError
+        The result (12·N bytes) cannot be allocated; names ``vertices``.
+    InputError, ShapeError, NonFiniteError
+        Bad arguments (weights outside [0, 1], a non-finite pivot or angle), named.
     """
     # The finiteness and range ([0, 1]) checks are the core's, in the same words (as in
     # muscle_displace); they are one vectorized pass there.

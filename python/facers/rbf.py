@@ -42,7 +42,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import as_float_array, as_positive, shape_str
+from ._validate import allocating, as_float_array, as_positive, as_real_array, shape_str
 from .errors import InputError, ShapeError
 
 __all__ = ["RBF", "rbf_eval", "rbf_fit", "smoothing_diagonal"]
@@ -60,12 +60,11 @@ COPLANAR_TOL = 1e-9
 
 def _as_values(value: Any, name: str, n: int) -> NDArray[np.float64]:
     """Coerce coefficients or values: ``(n,)`` or ``(n, k)`` float64."""
-    ndim = np.ndim(value)
-    if ndim not in (1, 2):
-        shape = np.shape(value)
+    arr = as_real_array(value, name)
+    if arr.ndim not in (1, 2):
         want = f"({n},) or ({n}, k)"
-        raise ShapeError(f"{name}: expected shape {want}, got {shape_str(shape)}")
-    return as_float_array(value, name, (n,) if ndim == 1 else (n, "k"), np.float64)
+        raise ShapeError(f"{name}: expected shape {want}, got {shape_str(arr.shape)}")
+    return as_float_array(arr, name, (n,) if arr.ndim == 1 else (n, "k"), np.float64)
 
 
 def rbf_eval(
@@ -95,16 +94,18 @@ def rbf_eval(
     DTypeError, ShapeError, NonFiniteError, InputError
         For non-numeric, mis-shaped, NaN/inf or empty arrays and σ ≤ 0; the message names the
         argument.
+    SizeError
+        The (N, k) result (8·N·k bytes) or a conversion cannot be allocated: the message names
+        ``points`` (or the argument converted) and the bytes.
     """
     s = as_positive(sigma, "sigma")
     c = as_float_array(centers, "centers", ("n", 3), np.float64)
     w = _as_values(coeffs, "coeffs", c.shape[0])
-    if np.ndim(affine) != w.ndim:
+    affine = as_real_array(affine, "affine")
+    if affine.ndim != w.ndim:
         want = "(4,)" if w.ndim == 1 else f"(4, {w.shape[1]})"
         why = "1-D like coeffs" if w.ndim == 1 else "2-D like coeffs"
-        raise ShapeError(
-            f"affine: expected shape {want} ({why}), got {shape_str(np.shape(affine))}"
-        )
+        raise ShapeError(f"affine: expected shape {want} ({why}), got {shape_str(affine.shape)}")
     a = as_float_array(affine, "affine", (4,) if w.ndim == 1 else (4, w.shape[1]), np.float64)
     # The core checks the points are finite (same error): not scanned twice.
     p = as_float_array(points, "points", ("N", 3), np.float64, core_checks=True)
@@ -244,9 +245,19 @@ def rbf_fit(centers: Any, values: Any, sigma: float, *, smoothing: Any = 0.0) ->
     DTypeError, ShapeError, NonFiniteError, InputError
         Bad arrays or σ; fewer than 4, duplicate or coplanar centres; and a system that is
         numerically singular (σ more than ``MAX_SIGMA_RATIO`` times the centres' extent).
+    SizeError
+        The dense n × n matrices (8·n² bytes each, a few of them: 8 MB at n = 1000, 800 MB at
+        n = 10⁴) cannot be allocated; the message names ``centers``.
     """
     s = as_positive(sigma, "sigma")
     c = as_float_array(centers, "centers", ("n", 3), np.float64)
+    n = c.shape[0]
+    with allocating("centers", f"the ({n + 4}, {n + 4}) float64 interpolation system"):
+        return _fit(c, values, s, smoothing)
+
+
+def _fit(c: NDArray[np.float64], values: Any, s: float, smoothing: Any) -> RBF:
+    """:func:`rbf_fit` after its first checks (its n × n matrices are allocated here)."""
     _check_centers(c, s)
     u = _as_values(values, "values", c.shape[0])
     n = c.shape[0]

@@ -39,7 +39,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _core
-from ._validate import allocating, as_float_array, as_image, as_indices, as_unit_interval
+from ._validate import (
+    MAX_OUTPUT_SIDE,
+    allocating,
+    as_finite,
+    as_float_array,
+    as_image,
+    as_indices,
+    as_positive,
+    as_unit_interval,
+    check_output_size,
+)
 from .errors import InputError, ShapeError
 
 __all__ = ["UNLIT", "VIEWS", "Camera", "Light", "render", "view_rotation"]
@@ -61,7 +71,10 @@ _VIEW_AZIMUTH: dict[str, float | None] = {
 VIEWS: tuple[str, ...] = tuple(_VIEW_AZIMUTH)
 
 _DEFAULT_SIZE = 512
-MAX_SIDE: int = _core.RENDER_MAX_SIDE
+#: Largest image side :func:`render` makes, in pixels (16384; larger sizes raise
+#: :class:`~facers.SizeError`): the image and its depth map take 7 bytes a pixel, 1.75 GiB at
+#: 16384².
+MAX_SIDE: int = MAX_OUTPUT_SIDE
 
 
 def view_rotation(view: str) -> NDArray[np.float64]:
@@ -89,8 +102,10 @@ def _as_size(size: Any) -> tuple[int, int]:
             h, w = (int(s) for s in size)
     except (TypeError, ValueError):
         raise InputError(f"size: expected an int or (height, width), got {size!r}") from None
-    if not (0 < h <= MAX_SIDE and 0 < w <= MAX_SIDE):
+    if not (0 < h and 0 < w):
         raise InputError(f"size: each side must be 1..{MAX_SIDE} pixels, got {h} x {w}")
+    # The image (3 bytes a pixel) and the depth map (4), as the core words it.
+    check_output_size("size", "a render", w, h, 7)
     return h, w
 
 
@@ -152,14 +167,8 @@ class Camera:
         object.__setattr__(self, "width", width)
         object.__setattr__(self, "height", height)
         object.__setattr__(self, "projection", _as_projection(self.projection))
-        focal = float(self.focal)
-        if not (math.isfinite(focal) and focal > 0):
-            raise InputError(f"focal: must be a finite number > 0, got {self.focal!r}")
-        object.__setattr__(self, "focal", focal)
-        near = float(self.near)
-        if not (math.isfinite(near) and near > 0):
-            raise InputError(f"near: must be a finite number > 0, got {self.near!r}")
-        object.__setattr__(self, "near", near)
+        object.__setattr__(self, "focal", as_positive(self.focal, "focal"))
+        object.__setattr__(self, "near", as_positive(self.near, "near"))
 
     @property
     def size(self) -> tuple[int, int]:
@@ -190,8 +199,10 @@ class Camera:
         h, w = _as_size(size)
         proj = _as_projection(projection)
         pts = as_float_array(vertices, "vertices", ("N", 3), np.float64)
+        margin = as_finite(margin, "margin")
         if not 0.0 <= margin < 0.5:
             raise InputError(f"margin: must lie in [0, 0.5), got {margin}")
+        fov_deg = as_finite(fov_deg, "fov_deg")
         if not 0.0 < fov_deg < 180.0:
             raise InputError(f"fov_deg: must lie in (0, 180), got {fov_deg}")
         q = pts @ rot.T
@@ -274,6 +285,14 @@ class Light:
     diffuse: float = 0.75
     space: Literal["camera", "model"] = "camera"
 
+    def __post_init__(self) -> None:
+        d = as_float_array(self.direction, "direction", (3,), np.float64)
+        object.__setattr__(self, "direction", (float(d[0]), float(d[1]), float(d[2])))
+        object.__setattr__(self, "ambient", as_finite(self.ambient, "ambient"))
+        object.__setattr__(self, "diffuse", as_finite(self.diffuse, "diffuse"))
+        if self.space not in ("camera", "model"):
+            raise InputError(f"space: expected 'camera' or 'model', got {self.space!r}")
+
     @classmethod
     def unlit(cls) -> Light:
         """No shading: every pixel shows the texture (or the base colour) as is."""
@@ -281,11 +300,9 @@ class Light:
 
     def camera_direction(self, camera: Camera) -> tuple[float, float, float]:
         """The direction towards the light in ``camera``'s frame."""
-        d = as_float_array(self.direction, "light", (3,), np.float64)
+        d = np.array(self.direction, np.float64)
         if self.space == "model":
             d = camera.rotation @ d
-        elif self.space != "camera":
-            raise InputError(f"light: space must be 'camera' or 'model', got {self.space!r}")
         return float(d[0]), float(d[1]), float(d[2])
 
 
@@ -426,7 +443,8 @@ def render(
         winding only decides which side the normals belong to (counter-clockwise seen from
         outside, right-hand rule).
     size : int or (height, width), default 512
-        Image size; ignored when ``camera`` is given (the camera has its size).
+        Image size, at most :data:`MAX_SIDE` (16384) pixels a side; ignored when ``camera`` is
+        given (the camera has its size).
     view : str, default "front"
         One of :data:`VIEWS` (sides are the subject's own: ``"left"`` shows the left cheek, the
         nose pointing to the image's left, as the ``left`` photo does). Ignored with ``camera``.
@@ -477,7 +495,23 @@ def render(
     image : (H, W, 3) uint8
     depth : (H, W) float32, only with ``return_depth=True``
 
-    The GIL is released while rendering; calls from several threads run in parallel.
+    Raises
+    ------
+    SizeError
+        ``size`` beyond :data:`MAX_SIDE` a side (refused before allocating: the image and its
+        depth map take 7 bytes a pixel), or a buffer that cannot be allocated (out of memory);
+        the message names the argument and the bytes.
+    InputError
+        Besides bad arguments (named): ``vertices`` whose camera-frame coordinates overflow
+        float32, and, with the automatic camera only, a mesh of which no triangle keeps an area
+        at the framing (all degenerate, or one vertex so far from the rest that they shrink
+        below the rasterizer's 1/256 pixel): the image would be the background alone. Through
+        a given ``camera`` a blank image is returned (the mesh may simply be out of view).
+
+    Vertices may lie anywhere in front of the camera: a triangle reaching far outside the image
+    (beyond the rasterizer's fixed-point range, about a million pixels) is clipped to that range
+    and drawn where it crosses the image, not dropped. The GIL is released while rendering;
+    calls from several threads run in parallel.
     """
     extras: dict[str, Any] = {
         "texture": texture,

@@ -20,10 +20,22 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
-from ._validate import as_float_array, as_image, as_indices, shape_str
+from ._validate import (
+    MAX_OUTPUT_SIDE,
+    as_float_array,
+    as_image,
+    as_indices,
+    check_output_size,
+    shape_str,
+)
 from .errors import DTypeError, InputError, ShapeError
 
-__all__ = ["triangulate", "warp_piecewise_affine"]
+__all__ = ["MAX_SIDE", "triangulate", "warp_piecewise_affine"]
+
+#: Largest side of a warp's output, in pixels (16384; larger ``out_size`` raises
+#: :class:`~facers.SizeError` before anything is allocated). The source image may be larger,
+#: up to 2^24 pixels a side.
+MAX_SIDE: int = MAX_OUTPUT_SIDE
 
 
 def triangulate(points: ArrayLike, constraints: ArrayLike | None = None) -> NDArray[np.int32]:
@@ -53,6 +65,9 @@ def triangulate(points: ArrayLike, constraints: ArrayLike | None = None) -> NDAr
         collinear, a constraint joining a point to itself, constraints that cross (both named).
     NonFiniteError, ShapeError, DTypeError, IndexRangeError
         For NaN/inf, wrong shapes or dtypes, constraint indices out of range.
+    SizeError
+        More points than memory allows (the triangulation takes about 500 bytes a point at its
+        peak, checked before it starts).
     """
     pts = as_float_array(points, "points", ("P", 2), np.float64)
     if pts.shape[0] < 3:
@@ -85,15 +100,31 @@ def _out_size(out_size: Any, default: tuple[int, int]) -> tuple[int, int]:
     if out_size is None:
         return default
     try:
-        width, height = (int(v) for v in out_size)
-        ok = all(float(v) == int(v) for v in out_size)
-    except (TypeError, ValueError):
+        width, height = (_integral(v) for v in out_size)
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"out_size: expected (width, height), got {out_size!r}") from None
-    if not ok or width <= 0 or height <= 0:
+    if width <= 0 or height <= 0:
         raise InputError(
             f"out_size: expected two positive integers (width, height), got {out_size!r}"
         )
     return width, height
+
+
+def _integral(value: Any) -> int:
+    """An int from an int or an integral float (``ValueError`` for anything else)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    as_float = float(value)
+    if not as_float.is_integer():
+        raise ValueError(value)
+    return int(as_float)
+
+
+def _check_out_size(width: int, height: int, channels: int) -> None:
+    # The image and its mask, channels + 1 bytes a pixel (as the core words it).
+    check_output_size("out_size", "the warped image", width, height, channels + 1)
 
 
 @overload
@@ -145,7 +176,8 @@ def warp_piecewise_affine(
         Triangles over the point indices; default ``triangulate(dst_points)``. Destination
         triangles of zero area are skipped; where destination triangles overlap, the later wins.
     out_size : (width, height), optional
-        Size of the output; default the input's size.
+        Size of the output; default the input's size. At most :data:`MAX_SIDE` (16384) pixels a
+        side.
     fill : number or C numbers, default 0
         Value of output pixels covered by no destination triangle (outside the mesh).
     return_mask : bool, default False
@@ -159,12 +191,24 @@ def warp_piecewise_affine(
     outermost pixel centres. Where scikit-image counts such boundary pixels as inside, facers
     may fill them.
 
+    Destination points may lie anywhere (finite): triangles reaching far outside the output
+    are clipped to the rasterizer's range (about a million pixels around the origin) and drawn
+    where they cross the output, not dropped.
+
     Returns
     -------
     warped : (H_out, W_out, C) or (H_out, W_out) uint8
         Bilinear samples (clamped to the source's border), rounded to nearest.
     mask : (H_out, W_out) bool
         Only if ``return_mask``.
+
+    Raises
+    ------
+    SizeError
+        ``out_size`` beyond :data:`MAX_SIDE` a side (refused before allocating), or the output
+        cannot be allocated (out of memory); the message names the argument and the bytes.
+    InputError, ShapeError, DTypeError, NonFiniteError, IndexRangeError
+        Bad images, points, triangles, ``fill`` or ``out_size``; the message names the argument.
     """
     was_2d = np.ndim(image) == 2
     img = as_image(image, "image")
@@ -180,6 +224,7 @@ def warp_piecewise_affine(
     else:
         tris = as_indices(triangles, "triangles", ("T", 3), src.shape[0], what="points")
     width, height = _out_size(out_size, (img.shape[1], img.shape[0]))
+    _check_out_size(width, height, img.shape[2])
     fill_values = _fill_values(fill, img.shape[2])
     out, mask = _core.warp_piecewise_affine(
         img, src, dst, tris, width, height, fill_values, return_mask

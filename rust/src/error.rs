@@ -50,7 +50,7 @@ pub enum CoreError {
     },
     /// An input asks for more memory than a documented limit allows, or than the allocator
     /// could give: refused before allocating or allocated fallibly, never an abort.
-    #[error("{arg}: {what} needs {bytes} bytes ({}, {elements} elements): {reason}", Bytes(*.bytes))]
+    #[error("{arg}: {what} would need {bytes} bytes ({}, {elements} elements): {reason}", Bytes(*.bytes))]
     Size {
         /// The argument whose size asked for it.
         arg: &'static str,

@@ -290,7 +290,7 @@ mod tests {
         let err = check_output_size("out_size", "the output", 40000, 40000, 4).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "out_size: the output of 40000 x 40000 pixels needs 6400000000 bytes (6.0 GiB, \
+            "out_size: the output of 40000 x 40000 pixels would need 6400000000 bytes (6.0 GiB, \
              6400000000 elements): more than the limit of 16384 pixels a side"
         );
     }

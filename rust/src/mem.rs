@@ -216,7 +216,7 @@ mod tests {
     fn impossible_sizes_are_errors_not_aborts() {
         let err = zeroed::<f64>("points", "the output", usize::MAX / 4).unwrap_err();
         let text = err.to_string();
-        assert!(text.starts_with("points: the output needs"), "{text}");
+        assert!(text.starts_with("points: the output would need"), "{text}");
         assert!(matches!(err, CoreError::Size { .. }));
         // Larger than the address space: refused before asking.
         let err = elements("size", "the image", &[1 << 40, 1 << 40, 3], 1).unwrap_err();

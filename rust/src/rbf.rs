@@ -785,8 +785,9 @@ pub fn eval_with(
     }
     let (n_points, _) = validate(points, centers, coeffs, affine, k, sigma)?;
     let prep = Prepared::new(simd, centers, coeffs, affine, k, sigma)?;
-    let len = mem::elements("points", "the (N, k) values", &[n_points, k], 8)?;
-    let mut out = mem::zeroed("points", "the (N, k) values", len)?;
+    let what = format!("the ({n_points}, {k}) float64 values");
+    let len = mem::elements("points", &what, &[n_points, k], 8)?;
+    let mut out = mem::zeroed("points", &what, len)?;
     out.par_chunks_mut(CHUNK_POINTS * k)
         .zip(points.par_chunks(CHUNK_POINTS * 3))
         .for_each(|(o, p)| run_chunk(simd, &prep, p, o));

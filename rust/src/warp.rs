@@ -669,7 +669,7 @@ mod tests {
         let err = warp_piecewise_affine(&img, &p, &p, &[[0, 1, 2]], 40_000, 40_000, &[0; 3]).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "out_size: the warped image of 40000 x 40000 pixels needs 6400000000 bytes (6.0 GiB, \
+            "out_size: the warped image of 40000 x 40000 pixels would need 6400000000 bytes (6.0 GiB, \
              6400000000 elements): more than the limit of 16384 pixels a side"
         );
     }

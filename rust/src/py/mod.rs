@@ -21,6 +21,8 @@ use pyo3::prelude::*;
 fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("SUBPIXEL_BITS", crate::raster::SUBPIXEL_BITS)?;
+    m.add("MAX_OUTPUT_SIDE", crate::image::MAX_OUTPUT_SIDE)?;
+    m.add("MAX_INPUT_SIDE", crate::image::MAX_INPUT_SIDE)?;
     render::register(m)?;
     muscle::register(m)?;
     raster::register(m)?;
