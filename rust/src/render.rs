@@ -79,7 +79,7 @@
 
 use rayon::prelude::*;
 
-use crate::error::{CoreError, Result, check_finite_f32, check_indices};
+use crate::error::{CoreError, Result, SizeReason, check_finite_f32, check_indices};
 use crate::image::{ImageRef, MAX_CHANNELS, MAX_OUTPUT_SIDE, check_output_size, to_u8, uv_to_pixel};
 use crate::mem;
 use crate::raster::{BOX_LANES, BoxScan, Clip, Snapped, Triangle, clip_to_range};
@@ -575,7 +575,8 @@ fn render_with(
                 drawable,
             })
         })
-        .collect::<Result<_>>()?;
+        .collect::<Result<_>>()
+        .map_err(|e| setup_out_of_memory(e, n_tris))?;
     let drawable = chunks.iter().map(|c| c.drawable).sum();
 
     // At most MAX_SIDE² pixels (`Camera::validate`): no overflow.
@@ -618,6 +619,25 @@ fn render_with(
     })
 }
 
+/// A chunk's failed allocation as the whole setup's: what all `n_tris` triangles need (at
+/// least one prim each), which is what the caller can act on.
+#[cold]
+fn setup_out_of_memory(err: CoreError, n_tris: usize) -> CoreError {
+    match err {
+        CoreError::Size {
+            reason: SizeReason::OutOfMemory,
+            ..
+        } => CoreError::size(
+            "triangles",
+            format!("the setup of {n_tris} triangles"),
+            n_tris as u128,
+            std::mem::size_of::<Prim>(),
+            SizeReason::OutOfMemory,
+        ),
+        other => other,
+    }
+}
+
 /// The error for a vertex whose camera-frame coordinates overflow float32 (the renderer's
 /// per-pixel arithmetic), naming the first such vertex.
 #[cold]
@@ -651,8 +671,8 @@ impl Visible {
         let what = "a band's visibility buffer";
         Ok(Visible {
             tag: mem::filled("size", what, pixels, EMPTY)?,
-            w0: mem::filled("size", what, pixels, 0.0)?,
-            w1: mem::filled("size", what, pixels, 0.0)?,
+            w0: mem::zeroed("size", what, pixels)?,
+            w1: mem::zeroed("size", what, pixels)?,
         })
     }
 }
