@@ -158,7 +158,7 @@ def morph_texture(
     Parameters
     ----------
     tex_a : (H_a, W_a, C) or (H_a, W_a) uint8
-        Texture of face A (C = 1..4).
+        Texture of face A (C = 1..4), at most 2^24 pixels a side.
     uv_a : (V, 2) float
         Texture coordinates of A's vertices in [0, 1] (float32 inside).
     tex_b : (H_b, W_b, C) or (H_b, W_b) uint8

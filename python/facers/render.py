@@ -449,7 +449,8 @@ def render(
         One of :data:`VIEWS` (sides are the subject's own: ``"left"`` shows the left cheek, the
         nose pointing to the image's left, as the ``left`` photo does). Ignored with ``camera``.
     texture : (H, W, C) uint8, optional
-        C = 1 or 2 (grey) or 3 or 4 (RGB; alpha is ignored). Needs ``uv``.
+        C = 1 or 2 (grey) or 3 or 4 (RGB; alpha is ignored), at most 2^24 pixels a side (any
+        size memory allows below that). Needs ``uv``.
     uv : (N, 2) or (M, 2) float, optional
         Texture coordinates in [0, 1], origin at the texture's top-left, v down (glTF); per
         vertex, or a table indexed by ``uv_triangles``. Interpolated perspective-correctly and

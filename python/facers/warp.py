@@ -168,7 +168,7 @@ def warp_piecewise_affine(
     Parameters
     ----------
     image : (H, W, C) or (H, W) uint8
-        The source image (C = 1..4). A 2D image gives a 2D result.
+        The source image (C = 1..4), at most 2^24 pixels a side. A 2D image gives a 2D result.
     src_points, dst_points : (P, 2) float
         Corresponding points, pixel coordinates ``(col, row)``, pixel centres at integers.
         Converted to float32.

@@ -122,21 +122,19 @@ fn grow<T>(v: &mut Vec<T>, arg: &'static str, what: &str) -> Result<()> {
 #[allow(unsafe_code)]
 pub unsafe trait Zeroable: Copy {}
 
-// SAFETY (all): zero bytes are the integer or float 0, `false`, or arrays of those.
-#[allow(unsafe_code)]
-unsafe impl Zeroable for u8 {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for u16 {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for u32 {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for usize {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for f32 {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for f64 {}
-#[allow(unsafe_code)]
-unsafe impl Zeroable for bool {}
+macro_rules! zeroable {
+    ($($t:ty),*) => {
+        $(
+            // SAFETY: zero bytes are the integer or float 0, or `false`.
+            #[allow(unsafe_code)]
+            unsafe impl Zeroable for $t {}
+        )*
+    };
+}
+
+zeroable!(u8, u16, u32, usize, f32, f64, bool);
+
+// SAFETY: an array of zero values is all zero bytes.
 #[allow(unsafe_code)]
 unsafe impl<T: Zeroable, const N: usize> Zeroable for [T; N] {}
 

@@ -531,6 +531,28 @@ fn load(v: &[f32]) -> [f64; 3] {
     [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])]
 }
 
+/// The muscles prepared for `rule` and the midline split, each with its contraction: with
+/// `contractions`, only those whose contraction is not zero; without, all, at 1.
+fn prepare(
+    muscles: &[MuscleParams],
+    rule: Rule,
+    midline: f64,
+    sides: &[f64],
+    contractions: Option<&[f64]>,
+) -> Result<Vec<(Prepared, f64)>> {
+    let c = |i: usize| contractions.map_or(1.0, |c| c[i]);
+    mem::collect(
+        "muscles",
+        "the prepared muscles",
+        muscles.len(),
+        muscles
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| c(i) != 0.0)
+            .map(|(i, m)| (Prepared::new(m, rule, midline, sides.get(i).copied()), c(i))),
+    )
+}
+
 /// The displaced vertices `V0 + Σ c_m·B_m(V0)` (flat `(N, 3)` `f32`), computed directly.
 ///
 /// Muscles with zero contraction are skipped. Errors name `vertices`, `muscles`,
@@ -547,17 +569,7 @@ pub fn displace(
     validate_all(muscles)?;
     check_contractions(contractions, muscles.len())?;
     check_midline(midline, sides, muscles.len())?;
-    let active: Vec<(Prepared, f64)> = mem::collect(
-        "muscles",
-        "the prepared muscles",
-        muscles.len(),
-        muscles
-            .iter()
-            .enumerate()
-            .zip(contractions)
-            .filter(|&(_, &c)| c != 0.0)
-            .map(|((i, m), &c)| (Prepared::new(m, rule, midline, sides.get(i).copied()), c)),
-    )?;
+    let active = prepare(muscles, rule, midline, sides, Some(contractions))?;
     // A copy, not a zeroed buffer filled in parallel: the allocator hands back the pages of the
     // previous call's result, where a zeroed one costs a page fault per 4 KiB.
     let mut out = mem::copied("vertices", "the displaced vertices", vertices)?;
@@ -1058,15 +1070,7 @@ impl Player {
         check_vertices(vertices)?;
         validate_all(muscles)?;
         check_midline(midline, sides, muscles.len())?;
-        let prepared: Vec<Prepared> = mem::collect(
-            "muscles",
-            "the prepared muscles",
-            muscles.len(),
-            muscles
-                .iter()
-                .enumerate()
-                .map(|(i, m)| Prepared::new(m, rule, midline, sides.get(i).copied())),
-        )?;
+        let prepared = prepare(muscles, rule, midline, sides, None)?;
         let n_muscles = muscles.len();
         // The unit fields: up to N·M entries, grown fallibly.
         let what = "the unit-contraction fields";
@@ -1078,7 +1082,7 @@ impl Player {
                 let mut counts = mem::with_capacity("muscles", what, n_muscles)?;
                 let mut local = Vec::new();
                 let mut disp = Vec::new();
-                for m in &prepared {
+                for (m, _) in &prepared {
                     let before = local.len();
                     for (j, v) in chunk.chunks_exact(3).enumerate() {
                         if let Some(u) = m.unit_displacement(load(v)) {

@@ -1419,22 +1419,12 @@ fn setup(
             let Some(tri) = Triangle::from_snapped([a, b, c]) else {
                 return Ok(false);
             };
-            if !(cull && tri.is_positive()) {
-                let zk = if near.is_some() {
-                    q.map(|p| 1.0 / p[2])
-                } else {
-                    q.map(|p| p[2])
-                };
-                push_prim(
-                    out,
-                    Prim {
-                        tri,
-                        src: t as u32,
-                        zk,
-                        corners: None,
-                    },
-                )?;
-            }
+            let zk = if near.is_some() {
+                q.map(|p| 1.0 / p[2])
+            } else {
+                q.map(|p| p[2])
+            };
+            push_prim(out, cull, tri, t, zk, None)?;
             return Ok(true);
         }
         let corners = std::array::from_fn(|k| Corner {
@@ -1514,18 +1504,8 @@ fn emit(t: usize, c: [Corner; 3], camera: &Camera, cull: bool, out: &mut Vec<Pri
         let Some(tri) = Triangle::from_snapped([a, b, d]) else {
             return Ok(false);
         };
-        if !(cull && tri.is_positive()) {
-            let zk = c.map(|k| if perspective { 1.0 / k.q[2] } else { k.q[2] });
-            push_prim(
-                out,
-                Prim {
-                    tri,
-                    src: t as u32,
-                    zk,
-                    corners: Some(Box::new(c.map(|k| k.bary))),
-                },
-            )?;
-        }
+        let zk = c.map(|k| if perspective { 1.0 / k.q[2] } else { k.q[2] });
+        push_prim(out, cull, tri, t, zk, Some(c.map(|k| k.bary)))?;
         return Ok(true);
     }
     let pts = c.map(|k| pixel(k.q));
@@ -1571,24 +1551,32 @@ fn emit(t: usize, c: [Corner; 3], camera: &Camera, cull: bool, out: &mut Vec<Pri
             continue;
         };
         area = true;
-        if !(cull && tri.is_positive()) {
-            push_prim(
-                out,
-                Prim {
-                    tri,
-                    src: t as u32,
-                    zk: piece_zk,
-                    corners: Some(Box::new(piece_bary)),
-                },
-            )?;
-        }
+        push_prim(out, cull, tri, t, piece_zk, Some(piece_bary))?;
     }
     Ok(area)
 }
 
-/// Pushes a prim, growing the chunk's list fallibly.
+/// Pushes the prim of (a piece of) source triangle `t` unless `cull` drops it (seen from
+/// behind), growing the chunk's list fallibly. `corners`: the piece's corners' weights of the
+/// source triangle's vertices, `None` for the whole triangle.
 #[inline]
-fn push_prim(out: &mut Vec<Prim>, prim: Prim) -> Result<()> {
+fn push_prim(
+    out: &mut Vec<Prim>,
+    cull: bool,
+    tri: Triangle,
+    t: usize,
+    zk: [f32; 3],
+    corners: Option<[[f32; 3]; 3]>,
+) -> Result<()> {
+    if cull && tri.is_positive() {
+        return Ok(());
+    }
+    let prim = Prim {
+        tri,
+        src: t as u32,
+        zk,
+        corners: corners.map(Box::new),
+    };
     mem::push(out, "triangles", "the triangle setup", prim)
 }
 
