@@ -876,9 +876,14 @@ mod tests {
             let a = ImageRef::new("tex_a", &ta, 17, 23, 2).unwrap();
             let b = ImageRef::new("tex_b", &tb, 11, 29, 2).unwrap();
             let m = morph_texture(&a, &uv_a, &b, &uv_b, &tris, t).unwrap();
-            let want = to_u8((1.0 - t) * 40.0 + t * 240.0);
+            let exact = (1.0 - t) * 40.0 + t * 240.0;
             prop_assert!(m.mask.iter().all(|&c| c == 1));
-            prop_assert!(m.data.iter().all(|&v| v == want));
+            // The blend rounds once, to nearest; where the exact value is a hair from a tie
+            // (t = 0.6325: 166.5), the AVX2 path's fused multiply-add may round the other way
+            // (its documented one level: see `avx2`), so a tie allows either neighbour.
+            let tie = (exact.fract() - 0.5).abs() < 1e-3;
+            let ok = |v: u8| v == to_u8(exact) || (tie && (f32::from(v) - exact).abs() <= 0.5 + 1e-3);
+            prop_assert!(m.data.iter().all(|&v| ok(v)), "{:?} vs {}", &m.data[..4], exact);
             let mut count = vec![0u32; m.width * m.height];
             for tri in &tris {
                 let pts = tri.map(|i| {

@@ -1,9 +1,14 @@
 //! The Python bindings: the only code that touches pyo3 or numpy.
 //!
 //! Each binding borrows its numpy inputs (Python has already coerced them to C-contiguous
-//! arrays of the right dtype), re-checks shapes cheaply, copies what the kernel needs into plain
-//! Rust values, releases the GIL for the kernel (`py.detach`) and moves the result into a new
-//! numpy array. One file per domain.
+//! arrays of the right dtype), re-checks shapes cheaply, borrows them as plain Rust slices (rows
+//! of `[T; N]` in place), releases the GIL for the kernel (`py.detach`) and moves the result into
+//! a new numpy array. One file per domain.
+//!
+//! Every kernel runs inside [`crate::mem::guarded`]: a panic (a bug) comes back as
+//! `facers.InternalError` rather than pyo3's `PanicException` (a `BaseException` that escapes
+//! `except Exception`). Allocation failures are `CoreError::Size`, hence `facers.SizeError`;
+//! nothing here aborts the process.
 
 mod arrays;
 mod errors;
