@@ -12,7 +12,8 @@ makes the call with one argument replaced::
 
     CASES = [*float_array_cases("warp", "src_points", lambda v: warp(src_points=v), ("P", 2))]
 
-and run by one parametrized test per suite file with :func:`check`. A suite for the CLI, the
+(or ``warp = with_defaults(facers.warp_piecewise_affine, image=IMG, ...)``) and run by one
+parametrized test per suite file with :func:`check`. A suite for the CLI, the
 fit or the ``.face`` loader adds its own file and table; a case's ``call`` receives a fresh
 folder (``workdir``) for its inputs and outputs: anything it leaves in ``workdir / "out"`` fails
 the case (a failed command leaves no partial output).
@@ -39,6 +40,7 @@ __all__ = [
     "index_array_cases",
     "number_cases",
     "one",
+    "with_defaults",
 ]
 
 #: Rows of a zero-cost broadcast view whose C-contiguous copy no machine can allocate (24 TB of
@@ -92,6 +94,17 @@ def check(case: Case, workdir: Path) -> None:
     out = workdir / "out"
     left = sorted(p.name for p in out.iterdir()) if out.exists() else []
     assert left == [], f"{case.id}: left {left} in the output folder"
+
+
+def with_defaults(fn: Callable[..., object], **defaults: Any) -> Callable[..., Any]:
+    """``fn`` called with ``defaults`` (good arguments), any of which a case overrides:
+    ``warp = with_defaults(facers.warp_piecewise_affine, image=IMG, ...)``, then
+    ``warp(out_size=(0, 5))``."""
+
+    def call(**over: Any) -> Any:
+        return fn(**{**defaults, **over})
+
+    return call
 
 
 def _case(

@@ -23,6 +23,7 @@ from bad_input import (
     index_array_cases,
     number_cases,
     one,
+    with_defaults,
 )
 from facers import _core
 from facers.blend import blend_mosaic, multiband_blend
@@ -71,127 +72,37 @@ COEFFS = np.zeros((5, 3))
 AFFINE = np.zeros((4, 3))
 
 
-def render(**over: Any) -> object:
-    kw: dict[str, Any] = {"mesh": V, "triangles": T, "size": 16}
-    kw.update(over)
-    mesh = kw.pop("mesh")
-    return facers.render(mesh, **kw)
-
-
-def textured(**over: Any) -> object:
-    return render(**{"texture": TEX, "uv": UV, **over})
-
-
-def blended(**over: Any) -> object:
-    return textured(**{"texture_b": TEX, "uv_b": UV, "t": 0.5, **over})
-
-
-def camera(**over: Any) -> object:
-    kw: dict[str, Any] = {
-        "rotation": np.eye(3),
-        "translation": (0, 0, 5),
-        "focal": 10.0,
-        "principal": (8, 8),
-        "width": 16,
-        "height": 16,
-    }
-    kw.update(over)
-    return facers.Camera(**kw)
-
-
-def rbf_eval(**over: Any) -> object:
-    kw: dict[str, Any] = {
-        "points": CENTERS,
-        "centers": CENTERS,
-        "coeffs": COEFFS,
-        "affine": AFFINE,
-        "sigma": 1.0,
-    }
-    kw.update(over)
-    return facers.rbf_eval(**kw)
-
-
-def rbf_fit(**over: Any) -> object:
-    kw: dict[str, Any] = {"centers": CENTERS, "values": COEFFS, "sigma": 1.0}
-    kw.update(over)
-    return facers.rbf_fit(**kw)
-
-
-def displace(**over: Any) -> object:
-    kw: dict[str, Any] = {"vertices": V, "muscles": MUSCLES, "contractions": C18}
-    kw.update(over)
-    return facers.muscle_displace(**kw)
-
-
-def player(**over: Any) -> facers.MusclePlayer:
-    kw: dict[str, Any] = {"vertices": V, "muscles": MUSCLES}
-    kw.update(over)
-    return facers.MusclePlayer(**kw)
-
-
+# Each API with good arguments; a case overrides one: ``warp(out_size=(0, 5))``.
+render = with_defaults(facers.render, mesh=V, triangles=T, size=16)
+textured = with_defaults(render, texture=TEX, uv=UV)
+blended = with_defaults(textured, texture_b=TEX, uv_b=UV, t=0.5)
+camera = with_defaults(
+    facers.Camera,
+    rotation=np.eye(3), translation=(0, 0, 5), focal=10.0, principal=(8, 8), width=16, height=16,
+)  # fmt: skip
+rbf_eval = with_defaults(
+    facers.rbf_eval, points=CENTERS, centers=CENTERS, coeffs=COEFFS, affine=AFFINE, sigma=1.0
+)
+rbf_fit = with_defaults(facers.rbf_fit, centers=CENTERS, values=COEFFS, sigma=1.0)
+displace = with_defaults(facers.muscle_displace, vertices=V, muscles=MUSCLES, contractions=C18)
+player = with_defaults(facers.MusclePlayer, vertices=V, muscles=MUSCLES)
 PLAYER = player()
-
-
-def muscle(**over: Any) -> object:
-    kw: dict[str, Any] = {
-        "name": "m",
-        "skin": (0, 0, 1),
-        "bone": (0, 0, 0),
-        "rs": 0.5,
-        "rf": 1.0,
-        "zone_deg": 30.0,
-        "k": 0.5,
-    }
-    kw.update(over)
-    return facers.Muscle(**kw)
-
-
-def jaw(**over: Any) -> object:
-    kw: dict[str, Any] = {
-        "vertices": V,
-        "weights": np.full(8, 0.5, np.float32),
-        "pivot": (0, 0, 0),
-        "angle_deg": 10.0,
-    }
-    kw.update(over)
-    return facers.jaw_rotate(**kw)
-
-
-def warp(**over: Any) -> object:
-    kw: dict[str, Any] = {"image": IMG, "src_points": PTS, "dst_points": PTS, "triangles": WT}
-    kw.update(over)
-    return facers.warp_piecewise_affine(**kw)
-
-
-def triangulate(**over: Any) -> object:
-    kw: dict[str, Any] = {"points": PTS, "constraints": [[0, 2]]}
-    kw.update(over)
-    return facers.triangulate(**kw)
-
-
-def morph(**over: Any) -> object:
-    kw: dict[str, Any] = {
-        "tex_a": TEX,
-        "uv_a": UV,
-        "tex_b": TEX,
-        "uv_b": UV,
-        "triangles": T,
-        "t": 0.5,
-    }
-    kw.update(over)
-    return facers.morph_texture(**kw)
-
-
-def blend(**over: Any) -> object:
-    kw: dict[str, Any] = {"image_a": TEX, "image_b": TEX, "mask": np.ones((8, 8))}
-    kw.update(over)
-    return multiband_blend(**kw)
-
-
-def mosaic(**over: Any) -> object:
-    kw: dict[str, Any] = {"images": [TEX, TEX], "masks": [np.ones((8, 8)), np.zeros((8, 8))]}
-    kw.update(over)
-    return blend_mosaic(**kw)
+muscle = with_defaults(
+    facers.Muscle, name="m", skin=(0, 0, 1), bone=(0, 0, 0), rs=0.5, rf=1.0, zone_deg=30.0, k=0.5
+)
+jaw = with_defaults(
+    facers.jaw_rotate, vertices=V, weights=np.full(8, 0.5, np.float32), pivot=(0, 0, 0),
+    angle_deg=10.0,
+)  # fmt: skip
+warp = with_defaults(
+    facers.warp_piecewise_affine, image=IMG, src_points=PTS, dst_points=PTS, triangles=WT
+)
+triangulate = with_defaults(facers.triangulate, points=PTS, constraints=[[0, 2]])
+morph = with_defaults(
+    facers.morph_texture, tex_a=TEX, uv_a=UV, tex_b=TEX, uv_b=UV, triangles=T, t=0.5
+)
+blend = with_defaults(multiband_blend, image_a=TEX, image_b=TEX, mask=np.ones((8, 8)))
+mosaic = with_defaults(blend_mosaic, images=[TEX, TEX], masks=[np.ones((8, 8)), np.zeros((8, 8))])
 
 
 def _far_vertex(value: float) -> np.ndarray:
@@ -205,6 +116,12 @@ def _overflowing() -> np.ndarray:
     v = V.copy()
     v[3] = (3e38, 0.0, -3e38)
     return v
+
+
+def _core_warp(width: int, height: int) -> object:
+    """The Rust core's warp, reached directly (its own checks)."""
+    p = PTS.astype(np.float32)
+    return _core.warp_piecewise_affine(IMG, p, p, WT.astype(np.uint32), width, height, [0, 0, 0])
 
 
 def _frame_out(value: Any) -> object:
@@ -809,15 +726,7 @@ CORE: list[Case] = [
         "_core.warp_piecewise_affine",
         "out_size",
         "40000 x 40000",
-        lambda: _core.warp_piecewise_affine(
-            IMG,
-            PTS.astype(np.float32),
-            PTS.astype(np.float32),
-            WT.astype(np.uint32),
-            40000,
-            40000,
-            [0, 0, 0],
-        ),
+        lambda: _core_warp(40000, 40000),
         SizeError,
         "6400000000 bytes",
     ),
@@ -893,15 +802,7 @@ def test_size_errors_carry_their_numbers_and_survive_pickling() -> None:
     again = pickle.loads(pickle.dumps(err))
     assert (type(again), str(again), again.nbytes) == (SizeError, str(err), err.nbytes)
     with pytest.raises(SizeError) as info:
-        _core.warp_piecewise_affine(
-            IMG,
-            PTS.astype(np.float32),
-            PTS.astype(np.float32),
-            WT.astype(np.uint32),
-            40000,
-            40000,
-            [0, 0, 0],
-        )
+        _core_warp(40000, 40000)
     assert (info.value.argument, info.value.nbytes) == ("out_size", 6_400_000_000)
 
 
