@@ -7,7 +7,9 @@ Customization and Expression Animation"; the heavy kernels run in Rust (``facers
 from __future__ import annotations
 
 from . import _core
-from .customize import Face, customize, load
+from .customize import customize
+from .face import Face
+from .facefile import load
 from .errors import (
     DTypeError,
     FacersError,

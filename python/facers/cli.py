@@ -189,7 +189,10 @@ def run_fit(
     from concurrent.futures import ThreadPoolExecutor
 
     from ._io import atomic_outputs, output_path
-    from .customize import _png_many, _write_face, customize, overlay
+    from .customize import customize
+    from .facefile import png_many as _png_many
+    from .facefile import write_face as _write_face
+    from .overlay import overlay
     from .normalize import load_photo
     from .texture import apply_texture
 

@@ -131,14 +131,10 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import math
 import os
 import time
-import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
@@ -148,26 +144,26 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ._io import atomic_outputs, output_path
 from .deform import Constraints, default_sigma, deform, global_transform
 from .ears import EAR_MIN_SCORE, EarMatch, register_ear
-from .errors import FacersIOError, InputError
-from .head import Head, Jaw, MuscleSpec, load_generic
+from .errors import InputError
+from .face import Face
+from .facefile import FACE_FORMAT, load
+from .head import Head, Jaw, load_generic
 from .normalize import (
     VIEWS,
     Keypoints,
     Normalized,
-    Similarity,
     fill_holes,
     normalize,
     segment_foreground,
 )
+from .overlay import overlay
+from .projection import Projection, Similarity
 from .snake import ForceField, fit_snake
 
 __all__ = [
     "FACE_FORMAT",
-    "FACE_VERSION",
-    "FACE_VERSIONS_READ",
     "KEYPOINT_MOVE_RATIO",
     "MAX_MOVE_RATIO",
     "PITCH_MIN_DEG",
@@ -184,10 +180,6 @@ __all__ = [
     "subject_truth",
 ]
 
-FACE_FORMAT = "facers-face"
-FACE_VERSION = 3
-#: The versions :func:`load` reads.
-FACE_VERSIONS_READ = (1, 2, 3)
 
 #: A snake point moving more than this fraction of the head height (pixels) is rejected.
 MAX_MOVE_RATIO = 0.04
@@ -503,49 +495,6 @@ def generic_measures(head: Head, cheek_fraction: float) -> tuple[float, float, f
     return big_lx, big_ly, big_lz
 
 
-@dataclass(frozen=True)
-class Projection:
-    """The orthographic projections of the three views, model units → pixels.
-
-    ``scale`` is pixels per model unit; ``cols[view]`` the column of x = 0 (front) or z = 0
-    (left, right) and ``rows[view]`` the row of y = 0 in the normalized photos: the global
-    alignment of §1.3.2 (module docstring). ``transforms`` maps original to normalized pixels,
-    per view.
-    """
-
-    scale: float
-    cols: Mapping[str, float]
-    rows: Mapping[str, float]
-    transforms: Mapping[str, Similarity]
-
-    def normalized(self, view: str, points: Any) -> NDArray[np.float64]:
-        """(n, 2) float64 (col, row) in the normalized photo of ``view`` of (n, 3) points."""
-        if view not in VIEWS:
-            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        s = self.scale
-        row = self.rows[view] - s * p[:, 1]
-        if view == "front":
-            col = self.cols[view] + s * p[:, 0]
-        elif view == "left":
-            col = self.cols[view] - s * p[:, 2]
-        else:
-            col = self.cols[view] + s * p[:, 2]
-        return np.stack([col, row], axis=1)
-
-    def project(self, view: str, points: Any) -> NDArray[np.float64]:
-        """(n, 2) float64 (col, row) in the **original** photo of ``view``."""
-        return self.transforms[view].inverse().apply(self.normalized(view, points))
-
-    def to_json(self) -> dict[str, Any]:
-        """The JSON form stored in a ``.face`` file."""
-        return {
-            "scale": self.scale, "cols": dict(self.cols), "rows": dict(self.rows),
-            "transforms": {
-                v: {"scale": t.scale, "tx": t.tx, "ty": t.ty, "angle": t.angle}
-                for v, t in self.transforms.items()
-            },
-        }  # fmt: skip
 
 
 def landmark_table(view: str) -> dict[str, str]:
@@ -1104,269 +1053,24 @@ def _keypoint_rows(
 # Face
 
 
-class Face(Head):
-    """A customized head: the generic rig on the person's mesh, with the photos and projections.
-
-    Attributes (besides :class:`facers.Head`'s)
-    -------------------------------------------
-    photos : dict of view -> (H, W, 3) uint8
-        The normalized photos (all the same size).
-    projection : Projection
-        Model → pixels, per view (:meth:`project`).
-    report : dict
-        The fit report: per feature line and view the residual in pixels (mean distance of the
-        fitted snake to the nearest edge), rejected points and convergence; the keypoints used
-        and their sources; the alignment's landmark RMS per view; the normalization's notes;
-        the measures and timings. JSON-serializable.
-    texture : (H, W, 3) uint8 or None
-        The texture mosaic, once :func:`facers.texture.apply_texture` has run (kept in the
-        ``.face`` file).
-    uv : (M, 2) float32 or None
-        Texture coordinates in [0, 1] (origin top-left, v down); ``uv[:N]`` per vertex, the rest
-        per-corner copies for the back-of-head seam (:mod:`facers.texture`).
-    uv_triangles : (T, 3) int64 or None
-        Per-corner indices into ``uv``.
-    """
-
-    def __init__(
-        self, head: Head, photos: Mapping[str, NDArray[np.uint8]], projection: Projection,
-        report: Mapping[str, Any],
-    ) -> None:  # fmt: skip
-        super().__init__(
-            head.vertices, head.triangles, head.feature_lines, head.feature_line_views,
-            head.feature_line_closed, head.landmarks, head.muscle_specs, head.jaw,
-        )  # fmt: skip
-        self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in VIEWS}
-        self.projection = projection
-        self.report = dict(report)
-
-    def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
-        """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
-        model points (n, 3); default: every vertex."""
-        if view not in VIEWS:
-            raise InputError(f"view: expected one of {', '.join(VIEWS)}, got {view!r}")
-        return self.projection.project(view, self.vertices if points is None else points)
-
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the face to one self-contained file (module docstring), atomically."""
-        target = output_path(path)
-        with atomic_outputs(target) as (tmp,):
-            _write_face(self, tmp)
-        return target
-
-    def __repr__(self) -> str:
-        return (
-            f"Face({self.n_vertices} vertices, {len(self.triangles)} triangles, photos "
-            f"{self.photos['front'].shape[1]} x {self.photos['front'].shape[0]})"
-        )
 
 
-def _rig_json(head: Head) -> dict[str, Any]:
-    return {
-        "feature_lines": {
-            k: {
-                "vertices": [int(i) for i in ids],
-                "views": list(head.feature_line_views[k]),
-                "closed": bool(head.feature_line_closed[k]),
-            }
-            for k, ids in head.feature_lines.items()
-        },
-        "landmarks": {k: int(i) for k, i in head.landmarks.items()},
-        "muscles": [m._asdict() for m in head.muscle_specs],
-        "jaw": {"pivot": [float(x) for x in head.jaw.pivot]},
-    }
 
 
-#: zlib level of the PNGs facers fit writes (photos and texture in the .face, overlays): 1 is
-#: 25 % faster than OpenCV's default 3 at 1350² for 7 % larger files.
-PNG_LEVEL = 1
 
 
-def _png(
-    image: NDArray[np.uint8], what: str = "a photo", level: int = PNG_LEVEL
-) -> NDArray[np.uint8]:
-    """An RGB image as PNG bytes (zlib ``level``)."""
-    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    ok, data = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, level])
-    if not ok:
-        raise FacersIOError(f"cannot PNG-encode {what}")
-    return np.asarray(data, np.uint8).reshape(-1)
 
 
-def _png_many(
-    images: Mapping[str, NDArray[np.uint8]], level: int = PNG_LEVEL
-) -> dict[str, NDArray[np.uint8]]:
-    """:func:`_png` of several images at once: OpenCV releases the GIL while it encodes, so a
-    thread per core encodes them in parallel (the face file's photos and texture, overlays)."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    workers = max(1, min(len(images), os.cpu_count() or 1))
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {k: pool.submit(_png, img, k, level) for k, img in images.items()}
-        return {k: f.result() for k, f in futures.items()}
 
 
-def _write_face(
-    face: Face, path: Path, encoded: Mapping[str, NDArray[np.uint8]] | None = None
-) -> None:
-    """Write the ``.face`` file (format in the module docstring). ``encoded`` may hold members
-    already PNG-encoded (``photo_<view>``, ``texture``), so they are not encoded twice."""
-    header = {
-        "format": FACE_FORMAT,
-        "version": FACE_VERSION,
-        "rig": _rig_json(face),
-        "projection": face.projection.to_json(),
-        "report": face.report,
-    }
-    arrays: dict[str, NDArray[Any]] = {
-        "header": np.frombuffer(json.dumps(header).encode("utf-8"), np.uint8),
-        "vertices": np.asarray(face.vertices, np.float32),
-        "triangles": np.asarray(face.triangles, np.int64),
-        "jaw_weights": np.asarray(face.jaw.weights, np.float32),
-    }
-    images = {f"photo_{view}": face.photos[view] for view in VIEWS}
-    textured = face.texture is not None and face.uv is not None
-    if face.texture is not None and textured:
-        images["texture"] = face.texture
-    done = dict(encoded or {})
-    arrays.update({k: done[k] for k in images if k in done})
-    arrays.update(_png_many({k: img for k, img in images.items() if k not in done}))
-    if textured:
-        n = face.n_vertices
-        corners = face.uv_triangles if face.uv_triangles is not None else face.triangles
-        arrays["uv"] = np.asarray(face.uv, np.float32)
-        arrays["uv_triangles"] = np.asarray(corners, np.int64)
-        if len(arrays["uv"]) < n:
-            raise InputError(f"face.uv: expected at least {n} rows (one per vertex)")
-    with open(path, "wb") as fh:  # a file object: numpy does not append ".npz"
-        np.savez(fh, allow_pickle=False, **arrays)
 
 
-def load(path: str | os.PathLike[str]) -> Face:
-    """Read a face written by :meth:`Face.save`.
-
-    Raises
-    ------
-    FacersIOError
-        The file is missing or unreadable, not a ``.face`` archive, of another format or
-        version, truncated, or a member is missing or malformed (the message names the file).
-    """
-    p = Path(path)
-    try:
-        with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
-            members = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise FacersIOError(f"{p}: no such file") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise FacersIOError(f"{p}: not a readable facers face file ({exc})") from None
-    try:
-        return _parse_face(members)
-    except FacersIOError as exc:
-        raise FacersIOError(f"{p}: {exc}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise FacersIOError(f"{p}: malformed face file ({type(exc).__name__}: {exc})") from None
 
 
-def _member(members: Mapping[str, NDArray[Any]], name: str, dtype: Any, ndim: int) -> Any:
-    if name not in members:
-        raise FacersIOError(f"missing member {name!r}")
-    a = members[name]
-    if a.dtype != np.dtype(dtype) or a.ndim != ndim:
-        raise FacersIOError(
-            f"member {name!r}: expected {ndim}-d {np.dtype(dtype)}, got {a.ndim}-d {a.dtype}"
-        )
-    return a
 
 
-def _parse_face(members: Mapping[str, NDArray[Any]]) -> Face:
-    raw = _member(members, "header", np.uint8, 1)
-    try:
-        header = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise FacersIOError(f"header is not JSON ({exc})") from None
-    if not isinstance(header, dict) or header.get("format") != FACE_FORMAT:
-        got = header.get("format") if isinstance(header, dict) else None
-        raise FacersIOError(f"not a {FACE_FORMAT!r} file (format {got!r})")
-    if header.get("version") not in FACE_VERSIONS_READ:
-        raise FacersIOError(
-            f"unsupported {FACE_FORMAT} version {header.get('version')!r} (this facers reads "
-            f"{', '.join(map(str, FACE_VERSIONS_READ))})"
-        )
-    v = _member(members, "vertices", np.float32, 2)
-    t = _member(members, "triangles", np.int64, 2)
-    w = _member(members, "jaw_weights", np.float32, 1)
-    n = len(v)
-    if v.shape[1] != 3 or t.shape[1] != 3 or len(w) != n:
-        raise FacersIOError(f"inconsistent shapes: vertices {v.shape}, triangles {t.shape}")
-    if t.size and (t.min() < 0 or t.max() >= n):
-        raise FacersIOError("triangles index outside the vertices")
-    rig = header["rig"]
-    lines = {k: np.asarray(e["vertices"], np.int64) for k, e in rig["feature_lines"].items()}
-    for k, ids in lines.items():
-        if ids.size and (ids.min() < 0 or ids.max() >= n):
-            raise FacersIOError(f"feature line {k!r} indexes outside the vertices")
-    muscles = [
-        MuscleSpec(**{**m, "skin": tuple(m["skin"]), "bone": tuple(m["bone"])})
-        for m in rig["muscles"]
-    ]
-    head = Head(
-        v, t, lines,
-        {k: tuple(e["views"]) for k, e in rig["feature_lines"].items()},
-        {k: bool(e["closed"]) for k, e in rig["feature_lines"].items()},
-        {k: int(i) for k, i in rig["landmarks"].items()},
-        muscles,
-        Jaw(pivot=np.asarray(rig["jaw"]["pivot"], np.float64), weights=w),
-    )  # fmt: skip
-    pj = header["projection"]
-    proj = Projection(
-        scale=float(pj["scale"]),
-        cols={k: float(pj["cols"][k]) for k in VIEWS},
-        rows={k: float(pj["rows"][k]) for k in VIEWS},
-        transforms={
-            k: Similarity(
-                float(d["scale"]), float(d["tx"]), float(d["ty"]), float(d.get("angle", 0.0))
-            )
-            for k, d in pj["transforms"].items()
-        },
-    )  # fmt: skip
-    photos: dict[str, NDArray[np.uint8]] = {}
-    for view in VIEWS:
-        data = _member(members, f"photo_{view}", np.uint8, 1)
-        img = cv2.imdecode(data, cv2.IMREAD_COLOR)
-        if img is None:
-            raise FacersIOError(f"photo_{view} is not a PNG image")
-        photos[view] = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
-    report = header.get("report", {})
-    if not isinstance(report, dict):
-        raise FacersIOError("header: 'report' must be an object")
-    face = Face(head, photos, proj, report)
-    if "texture" in members:
-        _parse_texture(face, members)
-    elif "uv" in members or "uv_triangles" in members:
-        raise FacersIOError("uv without a texture")
-    return face
 
 
-def _parse_texture(face: Face, members: Mapping[str, NDArray[Any]]) -> None:
-    data = _member(members, "texture", np.uint8, 1)
-    img = cv2.imdecode(data, cv2.IMREAD_COLOR)
-    if img is None:
-        raise FacersIOError("texture is not a PNG image")
-    uv = _member(members, "uv", np.float32, 2)
-    corners = _member(members, "uv_triangles", np.int64, 2)
-    if uv.shape[1] != 2 or len(uv) < face.n_vertices:
-        raise FacersIOError(f"uv: expected (M >= {face.n_vertices}, 2), got {uv.shape}")
-    if not np.isfinite(uv).all():
-        raise FacersIOError("uv holds non-finite values")
-    if corners.shape != face.triangles.shape:
-        raise FacersIOError(
-            f"uv_triangles: expected shape {face.triangles.shape}, got {corners.shape}"
-        )
-    if corners.size and (corners.min() < 0 or corners.max() >= len(uv)):
-        raise FacersIOError("uv_triangles index outside uv")
-    face.texture = np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
-    face.uv = np.ascontiguousarray(uv)
-    face.uv_triangles = np.ascontiguousarray(corners)
 
 
 # --------------------------------------------------------------------------------------------
@@ -1675,36 +1379,6 @@ def _keypoint_report(kps: Mapping[str, Keypoints]) -> dict[str, dict[str, Any]]:
 # Overlays
 
 
-def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """The fitted feature lines (green) and landmarks (red dots) of ``face`` drawn on the original
-    ``photo``, with the keypoints the fit used (yellow crosses; magenta where they came from
-    facial proportions or were rejected): a keypoint far from its landmark is one to correct."""
-    img = cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR)
-    thick = max(1, round(img.shape[0] / 500))
-    v = face.vertices.astype(np.float64)
-    kind = "front" if view == "front" else "side"
-    for name, ids in face.feature_lines.items():
-        if kind not in face.feature_line_views[name]:
-            continue
-        if view != "front" and name != "side_contour":  # the profile is seen by both
-            if name.endswith("_R" if view == "left" else "_L"):
-                continue
-            ids = ids[v[ids, 0] >= 0] if view == "left" else ids[v[ids, 0] < 0]
-        if len(ids) < 2:
-            continue
-        pts = np.round(face.project(view, v[ids])).astype(np.int32)
-        closed = face.feature_line_closed[name] and len(ids) == len(face.feature_lines[name])
-        cv2.polylines(img, [pts.reshape(-1, 1, 2)], closed, (0, 220, 0), thick, cv2.LINE_AA)
-    lm = np.round(face.project(view, v[list(face.landmarks.values())])).astype(np.int32)
-    for c, r in lm:
-        cv2.circle(img, (int(c), int(r)), 2 * thick + 1, (0, 0, 255), -1, cv2.LINE_AA)
-    rejected = set(face.report.get("keypoints_rejected", []))
-    for name, entry in face.report.get("keypoints", {}).get(view, {}).items():
-        c, r = (round(float(x)) for x in entry["point"])
-        doubtful = entry.get("source") in ("anthropometric", "estimated")
-        color = (255, 0, 255) if doubtful or f"{view}:{name}" in rejected else (0, 230, 255)
-        cv2.drawMarker(img, (c, r), color, cv2.MARKER_CROSS, 8 * thick + 4, thick, cv2.LINE_AA)
-    return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
 
 
 def subject_keypoints(subject: Any) -> dict[str, dict[str, list[float]]]:

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_float_array, frozen
 from .errors import FacersIOError, InputError, RigError
@@ -67,6 +67,7 @@ __all__ = [
     "load_generic",
     "load_head",
     "read_obj",
+    "rig_document",
 ]
 
 RIG_FORMAT = "facers-rig"
@@ -519,6 +520,42 @@ def _check_connected(
                 f"feature line {name!r} is not connected: vertices {i} and {j} (positions {k} "
                 f"and {k + 1}) share no mesh edge and are {dist:.4g} apart (allowed {gap:.4g})"
             )
+
+
+def rig_document(
+    head: Head, *, weights: bool | ArrayLike = True, generator: str | None = None
+) -> dict[str, Any]:
+    """The rig of ``head`` as the JSON document :func:`load_head` reads (:data:`RIG_FORMAT`,
+    version :data:`RIG_VERSION`): the one rig writer (the packaged asset, ``.face`` headers).
+
+    Parameters
+    ----------
+    head : Head
+    weights : bool or (N,) array, default True
+        The jaw weights to store: the head's (True), these (rounded to 6 digits either way), or
+        none (False: the ``.face`` file keeps them as an array member).
+    generator : str, optional
+        Recorded as ``"generator"`` (the asset's is ``"facers.headgen"``).
+    """
+    doc: dict[str, Any] = {"format": RIG_FORMAT, "version": RIG_VERSION}
+    if generator is not None:
+        doc["generator"] = generator
+    doc["vertex_count"] = head.n_vertices
+    doc["feature_lines"] = {
+        name: {
+            "vertices": [int(i) for i in ids],
+            "views": list(head.feature_line_views[name]),
+            "closed": bool(head.feature_line_closed[name]),
+        }
+        for name, ids in head.feature_lines.items()
+    }
+    doc["landmarks"] = {k: int(i) for k, i in head.landmarks.items()}
+    doc["muscles"] = [m._asdict() for m in head.muscle_specs]
+    doc["jaw"] = {"pivot": [float(c) for c in head.jaw.pivot]}
+    if weights is not False:
+        w = head.jaw.weights if weights is True else np.asarray(weights, np.float64)
+        doc["jaw"]["weights"] = [round(float(x), 6) for x in w]
+    return doc
 
 
 def parse_rig(

@@ -965,29 +965,20 @@ def generate() -> GeneratedHead:
 
 
 def rig_document(head: GeneratedHead) -> dict[str, Any]:
-    """The rig as the JSON document :func:`facers.head.load_head` reads (format version 1)."""
-    from .head import RIG_FORMAT, RIG_VERSION
+    """The rig as the JSON document :func:`facers.head.load_head` reads (format version 1),
+    written by :func:`facers.head.rig_document` (the jaw weights as generated, float64)."""
+    from .head import Head, Jaw, MuscleSpec
+    from .head import rig_document as document
 
-    return {
-        "format": RIG_FORMAT,
-        "version": RIG_VERSION,
-        "generator": "facers.headgen",
-        "vertex_count": len(head.vertices),
-        "feature_lines": {
-            name: {
-                "vertices": [int(i) for i in line],
-                "views": list(FEATURE_LINES[name][0]),
-                "closed": FEATURE_LINES[name][1],
-            }
-            for name, line in head.feature_lines.items()
-        },
-        "landmarks": {k: int(v) for k, v in head.landmarks.items()},
-        "muscles": head.muscles,
-        "jaw": {
-            "pivot": [float(c) for c in head.jaw_pivot],
-            "weights": [round(float(w), 6) for w in head.jaw_weights],
-        },
-    }
+    rigged = Head(
+        head.vertices.astype(np.float32), head.triangles,
+        {name: np.asarray(line, np.int64) for name, line in head.feature_lines.items()},
+        {name: FEATURE_LINES[name][0] for name in head.feature_lines},
+        {name: FEATURE_LINES[name][1] for name in head.feature_lines},
+        head.landmarks, [MuscleSpec(**m) for m in head.muscles],
+        Jaw(pivot=head.jaw_pivot, weights=head.jaw_weights.astype(np.float32)),
+    )  # fmt: skip
+    return document(rigged, weights=head.jaw_weights, generator="facers.headgen")
 
 
 def write_asset(head: GeneratedHead, directory: Any) -> None:

@@ -84,7 +84,6 @@ points are all given, no detection runs on it.
 from __future__ import annotations
 
 import json
-import math
 import os
 import warnings
 from collections.abc import Mapping
@@ -99,6 +98,7 @@ from scipy import ndimage
 
 from ._validate import as_image
 from .errors import FacersIOError, InputError
+from .projection import Similarity
 
 __all__ = [
     "CANTHUS_SHIFT",
@@ -1354,46 +1354,6 @@ def _detect_side(
 # Normalization
 
 
-@dataclass(frozen=True)
-class Similarity:
-    """A similarity transform of pixel coordinates: ``(col, row) -> s · R(angle) · (col, row) +
-    (tx, ty)``.
-
-    :func:`normalize` makes no rotation (the photos are taken upright); :func:`facers.customize`
-    may turn a profile photo a few degrees in its plane to the two profiles' mean pitch.
-    ``angle`` is in degrees, counter-clockwise on the screen (rows grow downwards), as
-    ``cv2.getRotationMatrix2D``'s; ``matrix`` is the 2 x 3 affine form that ``cv2.warpAffine``
-    takes.
-    """
-
-    scale: float
-    tx: float
-    ty: float
-    angle: float = 0.0
-
-    @property
-    def matrix(self) -> NDArray[np.float64]:
-        """The ``(2, 3)`` float64 affine matrix."""
-        a = math.radians(self.angle)
-        c, s = self.scale * math.cos(a), self.scale * math.sin(a)
-        return np.array([[c, s, self.tx], [-s, c, self.ty]])
-
-    def apply(self, points: Any) -> NDArray[np.float64]:
-        """Map ``(n, 2)`` (col, row) points from original to normalized pixels."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        m = self.matrix
-        return np.asarray(p @ m[:, :2].T + m[:, 2], dtype=np.float64)
-
-    def inverse(self) -> Similarity:
-        """The transform from normalized back to original pixels."""
-        back = Similarity(1.0 / self.scale, 0.0, 0.0, -self.angle)
-        tx, ty = -back.apply([[self.tx, self.ty]])[0]
-        return Similarity(1.0 / self.scale, float(tx), float(ty), -self.angle)
-
-    def then(self, other: Similarity) -> Similarity:
-        """This transform followed by ``other``."""
-        tx, ty = other.apply([[self.tx, self.ty]])[0]
-        return Similarity(self.scale * other.scale, float(tx), float(ty), self.angle + other.angle)
 
 
 @dataclass

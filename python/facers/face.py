@@ -1,0 +1,79 @@
+"""A fitted face: the generic head's rig on a person's mesh, with the photos it was fitted to.
+
+:class:`Face` is what :func:`facers.customize` (and :class:`facers.Fit`) return and what
+:func:`facers.load` reads (:mod:`facers.facefile` holds the ``.face`` format): a
+:class:`facers.Head` (mesh, feature lines, landmarks, muscles, jaw), so it poses, renders and
+exports like the generic head, plus the normalized photos, the projections into them
+(:class:`facers.projection.Projection`), the fit report and, once textured, the texture mosaic.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .head import Head
+from .projection import PHOTO_VIEWS, Projection, check_view
+
+__all__ = ["Face"]
+
+
+class Face(Head):
+    """A customized head: the generic rig on the person's mesh, with the photos and projections.
+
+    Attributes (besides :class:`facers.Head`'s)
+    -------------------------------------------
+    photos : dict of view -> (H, W, 3) uint8
+        The normalized photos (all the same size).
+    projection : Projection
+        Model → pixels, per view (:meth:`project`).
+    report : dict
+        The fit report: per feature line and view the residual in pixels (mean distance of the
+        fitted snake to the nearest edge), rejected points and convergence; the keypoints used
+        and their sources; the alignment's landmark RMS per view; the normalization's notes;
+        the measures and timings. JSON-serializable.
+    texture : (H, W, 3) uint8 or None
+        The texture mosaic, once :func:`facers.texture.apply_texture` has run (kept in the
+        ``.face`` file).
+    uv : (M, 2) float32 or None
+        Texture coordinates in [0, 1] (origin top-left, v down); ``uv[:N]`` per vertex, the rest
+        per-corner copies for the back-of-head seam (:mod:`facers.texture`).
+    uv_triangles : (T, 3) int64 or None
+        Per-corner indices into ``uv``.
+    """
+
+    def __init__(
+        self, head: Head, photos: Mapping[str, NDArray[np.uint8]], projection: Projection,
+        report: Mapping[str, Any],
+    ) -> None:  # fmt: skip
+        super().__init__(
+            head.vertices, head.triangles, head.feature_lines, head.feature_line_views,
+            head.feature_line_closed, head.landmarks, head.muscle_specs, head.jaw,
+        )  # fmt: skip
+        self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in PHOTO_VIEWS}
+        self.projection = projection
+        self.report = dict(report)
+
+    def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
+        """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
+        model points (n, 3); default: every vertex."""
+        check_view(view)
+        return self.projection.project(view, self.vertices if points is None else points)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the face to one self-contained ``.face`` file (:mod:`facers.facefile`),
+        atomically; returns the path."""
+        from .facefile import save
+
+        return save(self, path)
+
+    def __repr__(self) -> str:
+        return (
+            f"Face({self.n_vertices} vertices, {len(self.triangles)} triangles, photos "
+            f"{self.photos['front'].shape[1]} x {self.photos['front'].shape[0]})"
+        )
