@@ -33,8 +33,8 @@ import facers
 from _harness import report
 from facers._io import write_image
 from facers.batch import run_batch
-from facers.cli import run_fit
-from facers.customize import subject_keypoints
+from facers.fit.files import run_fit
+from facers.fit.truth import subject_keypoints
 from facers.morph import write_morph
 
 

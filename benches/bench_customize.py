@@ -2,12 +2,12 @@
 
 For each seed a synthetic subject is rendered at ``--size`` (default 1024²) and fitted twice:
 with the automatic keypoints, and with its true keypoints given as user keypoints
-(:func:`facers.customize.subject_keypoints`: what a user correcting every keypoint would give),
+(:func:`facers.fit.truth.subject_keypoints`: what a user correcting every keypoint would give),
 which separates the fit from the keypoint detection. Per mode it prints
 
-- the vertex RMS error of the fit and of eq. 1 alone (the same pipeline with ``snakes=False,
+  ``landmarks=False, silhouettes=False, ears=False``), against the subject's true vertices read
   landmarks=False, silhouettes=False, ears=False``), against the subject's true vertices read
-  back through the fit's own projections (:func:`facers.customize.subject_truth`; the fit
+  back through the fit's own projections (:func:`facers.fit.truth.subject_truth`; the fit
   keeps the generic head's units), their ratio (target ≤ 30 %) and the fit's error as % of
   the head height (target ≤ 1 %);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
@@ -42,7 +42,7 @@ true keypoints:
   98.9 → 89.0 %), pale subjects' outer eye corners from a second colour threshold (seed 8: 96.4
   → 75.0 %), a profile eye corner found on the brow where the profiles disagree is looked for
   again (seed 11: 108 → 63 %).
-- Eq. 3 with smoothing (λ per source, :data:`facers.customize.SMOOTHING`): 61.1 → 57.9 %
+- Eq. 3 with smoothing (λ per source, :data:`facers.fit.constraints.SMOOTHING`): 61.1 → 57.9 %
   (0.82 → 0.79 %, 4.60 → 4.35 px) automatic, 43.5 → 40.3 % (0.33 → 0.31 %) true. With the true
   displacement at every constrained vertex (an oracle for the measurements, interpolated
   exactly; ``--oracle``) it would be 35.3 % over the 20 subjects with true keypoints (the fit:
@@ -58,9 +58,9 @@ true keypoints:
   below): the detected front corners' row bias went from 4 to 1 px, 59.3 → 54.4 %, 0.66 →
   0.56 %, 3.57 → 3.25 px (FRLL landmarks 4.6 → 4.4 % of the IOD).
 - A subject's left cheek in shadow (the light falls off where it turns away) is still cheek
-  (:func:`facers.normalize._shaded_skin`; the skin's colour had ended it 20–24 px inside the
-  silhouette on seeds 1, 6, 12, 14 and 19): their fits 10–15 % closer to the truth, eq. 1's
-  15–39 %; over the 20, 0.56 → 0.55 % and 3.25 → 3.19 px, the ratio 54.4 → 56.3 %.
+  (:func:`facers.fit.front_keypoints._shaded_skin`; the skin's colour had ended it 20–24 px
+  inside the silhouette on seeds 1, 6, 12, 14 and 19): their fits 10–15 % closer to the
+  truth, eq. 1's 15–39 %; over the 20, 0.56 → 0.55 % and 3.25 → 3.19 px, the ratio 54.4 → 56.3 %.
 - The profile eye's white taken whole (its connected pixels behind the dark feature; the walk
   along a row band lost it where its back edge runs down to a low tip): side eye corners within
   3 px on 18 of the 20 subjects (4–6 px on 0 and 4; 3–13 px before). The lower corners then
@@ -85,7 +85,9 @@ from typing import Any
 import cv2
 import facers
 import numpy as np
-from facers.customize import Face, customize, subject_keypoints, subject_truth
+from facers.face import Face
+from facers.fit import customize
+from facers.fit.truth import subject_keypoints, subject_truth
 from numpy.typing import NDArray
 
 
@@ -116,10 +118,10 @@ def line_distance(face: Face, sub: facers.SyntheticSubject) -> float:
 def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
     photos = (sub.front, sub.left, sub.right)
     t0 = time.perf_counter()
-    fit = customize(*photos, keypoints=keypoints)
+    fit = customize(*photos, keypoints=keypoints, texture=False)
     dt = time.perf_counter() - t0
     eq1 = customize(
-        *photos, keypoints=keypoints, snakes=False, landmarks=False, silhouettes=False, ears=False
+        *photos, keypoints=keypoints, landmarks=False, silhouettes=False, ears=False, texture=False
     )
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
@@ -143,12 +145,12 @@ def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
 
     from facers.deform import Constraints
 
-    module = importlib.import_module("facers.customize")
+    module = importlib.import_module("facers.fit.deformation")
     photos = (sub.front, sub.left, sub.right)
     kp = subject_keypoints(sub)
-    fit = customize(*photos, keypoints=kp)
+    fit = customize(*photos, keypoints=kp, texture=False)
     eq1 = customize(
-        *photos, keypoints=kp, snakes=False, landmarks=False, silhouettes=False, ears=False
+        *photos, keypoints=kp, landmarks=False, silhouettes=False, ears=False, texture=False
     )
     truth = subject_truth(fit, sub)
     measured = module.deform
@@ -161,7 +163,7 @@ def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
 
     module.deform = perfect
     try:
-        oracle = customize(*photos, keypoints=kp)
+        oracle = customize(*photos, keypoints=kp, texture=False)
     finally:
         module.deform = measured
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))

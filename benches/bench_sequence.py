@@ -33,9 +33,9 @@ import facers
 import numpy as np
 from _harness import median_seconds, report
 from bench_morph import opencv_per_triangle
-from facers.customize import customize, subject_keypoints
+from facers.fit import customize
+from facers.fit.truth import subject_keypoints
 from facers.playback import write_video
-from facers.texture import apply_texture
 
 FRAMES = 60
 TEXTURE = 1024
@@ -44,9 +44,7 @@ RENDER = 512
 
 def textured_face(seed: int) -> facers.Face:
     sub = facers.synthetic_subject(seed, size=TEXTURE)
-    face = apply_texture(
-        customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
-    )
+    face = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
     assert face.texture is not None
     face.texture = cv2.resize(face.texture, (TEXTURE, TEXTURE), interpolation=cv2.INTER_AREA)
     return face

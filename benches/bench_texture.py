@@ -28,8 +28,11 @@ from typing import Any
 import facers
 import numpy as np
 from _harness import median_seconds
-from facers.customize import Face, Projection, customize, subject_keypoints
-from facers.normalize import Similarity, load_photo
+from facers.face import Face
+from facers.fit import customize
+from facers.fit.photos import load_photo
+from facers.fit.truth import subject_keypoints
+from facers.projection import Projection, Similarity
 from facers.texture import apply_texture, faithfulness
 
 SEEDS = (3, 5, 7)
@@ -61,7 +64,9 @@ def synthetic() -> None:
         for seed in SEEDS:
             sub = facers.synthetic_subject(seed, size=SYNTH_SIZE, exposure=exposure)
             face = apply_texture(
-                customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+                customize(
+                    sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False
+                )
             )
             fit = faithfulness(face)
             baked = faithfulness(apply_texture(face, delight=False))
@@ -90,7 +95,7 @@ def frll(folder: Path) -> None:
             "left": load_photo(d / "profile_left.jpg", "left"),
             "right": load_photo(d / "profile_right.jpg", "right"),
         }
-        face = customize(photos["front"], photos["left"], photos["right"])
+        face = customize(photos["front"], photos["left"], photos["right"], texture=False)
         holder: dict[str, Any] = {}
 
         def stage(face: Face = face, holder: dict[str, Any] = holder) -> None:

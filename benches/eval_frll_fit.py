@@ -39,8 +39,10 @@ import cv2
 import facers
 import numpy as np
 from eval_keypoints import PUPILS, TEM_INDEX, read_tem
-from facers.customize import FRONT_LANDMARKS, customize
-from facers.normalize import VIEWS, load_photo, segment_foreground
+from facers.fit import customize
+from facers.fit.keypoints import FRONT_LANDMARKS
+from facers.fit.photos import load_photo, segment_foreground
+from facers.projection import PHOTO_VIEWS as VIEWS
 
 LANDMARK_LIMIT = 0.05  # of the IOD
 PROFILE_LIMIT = 0.02  # of the head height
@@ -117,7 +119,7 @@ def main() -> int:
         tem = read_tem(subj / "front.tem")
         iod = float(np.linalg.norm(tem[PUPILS[0]] - tem[PUPILS[1]]))
         try:
-            face = customize(*photos, **options)
+            face = customize(*photos, **{"texture": False, **options})
         except facers.FacersError as exc:
             print(f"{subj.name:>7} FAILED: {exc}")
             ok = False

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from facers.normalize import Keypoints, detect_keypoints, load_photo, normalize
+from facers.fit import Fit
+from facers.fit.keypoints import Keypoints, detect_keypoints
+from facers.fit.photos import load_photo
 from numpy.typing import NDArray
 
 # FRL template indices, found by drawing the 189 points with their numbers on the photos.
@@ -133,7 +135,7 @@ def main() -> int:
         views = [subj / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
         if not all(v.is_file() for v in views):
             continue
-        res = normalize(*views)
+        res = Fit(*views).result("normalize")
         nk = res.normalized_keypoints
         height = res.l_y
         chin = [

@@ -17,9 +17,10 @@ from facers.batch import (
     parse_jobs,
     run_batch,
 )
-from facers.cli import fit_outputs, main
-from facers.customize import subject_keypoints
+from facers.cli import main
 from facers.errors import FacersIOError, InputError
+from facers.fit.files import fit_outputs
+from facers.fit.truth import subject_keypoints
 
 SIZE = 224  # the smallest photo side facers accepts is 200
 
@@ -97,7 +98,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         23: "field 'output': expected a .mp4 or .avi video, or a folder name",
         24: "field 'fps': expected a number > 0, got 0",
         27: "field 'keypoints': expected a JSON file's path, an object or null, got an integer",
-        28: "field 'smoothing': expected a number >= 0, got -1",
+        28: "field 'smoothing': expected a number >= 0 (one λ for every source)",
     }
     assert [e.line for e in errors] == list(expected)
     for err in errors:
@@ -106,7 +107,7 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         assert expected[err.line] in err.reason, (err.line, err.reason)
 
     fit, render, other, morph, inline, exact = jobs
-    assert fit.id == "alice" and fit.fields["snake_lines"] is None and fit.fields["sigma"] is None
+    assert fit.id == "alice" and fit.fields["snake_lines"] == [] and fit.fields["sigma"] is None
     assert fit.fields["smoothing"] is None and exact.fields["smoothing"] == 0.0
     assert fit.inputs["front"] == tmp_path.resolve() / "a_front.png"  # beside the jobs file
     assert "keypoints" not in fit.inputs and fit.output == Path("alice.face")

@@ -1,4 +1,5 @@
-"""customize: a synthetic subject fitted end to end, the .face file, bad input and the CLI."""
+"""customize (the fit's stages end to end): a synthetic subject fitted, the .face file, bad
+input and the CLI."""
 
 from __future__ import annotations
 
@@ -11,17 +12,14 @@ import cv2
 import facers
 import numpy as np
 import pytest
-from facers.cli import fit_outputs, main
-from facers.customize import (
-    FACE_FORMAT,
-    Face,
-    _planar_component,
-    customize,
-    load,
-    subject_keypoints,
-    subject_truth,
-)
+from facers.cli import main
 from facers.errors import FacersIOError, InputError
+from facers.face import Face
+from facers.facefile import FACE_FORMAT, load
+from facers.fit import customize
+from facers.fit.deformation import _planar_component
+from facers.fit.files import fit_outputs
+from facers.fit.truth import subject_keypoints, subject_truth
 from subject_files import write_photos
 
 SIZE = 512
@@ -50,8 +48,8 @@ def face(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
 @pytest.fixture(scope="module")
 def eq1(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
     return customize(
-        subject.front, subject.left, subject.right, keypoints=keypoints, snakes=False,
-        landmarks=False, silhouettes=False, ears=False,
+        subject.front, subject.left, subject.right, keypoints=keypoints, landmarks=False,
+        silhouettes=False, ears=False, texture=False,
     )  # fmt: skip
 
 
@@ -107,7 +105,7 @@ def test_a_profile_eye_corner_places_its_landmark(
     moved = {view: dict(points) for view, points in keypoints.items()}
     col, row = moved["left"]["eye_corner"]
     moved["left"]["eye_corner"] = [col + 8.0, row]  # further back (the nose points left)
-    fit = customize(subject.front, subject.left, subject.right, keypoints=moved)
+    fit = customize(subject.front, subject.left, subject.right, keypoints=moved, texture=False)
     corner = face.landmarks["eye_outer_L"]
     before = face.project("left", face.vertices[[corner]])[0]
     after = fit.project("left", fit.vertices[[corner]])[0]
@@ -122,14 +120,14 @@ def test_profile_snake_on_request(
     """The snakes still run when asked for (none by default, see SNAKE_LINES)."""
     face = customize(
         subject.front, subject.left, subject.right, keypoints=keypoints,
-        snake_lines=("side_contour",),
+        snake_lines=("side_contour",), texture=False,
     )  # fmt: skip
     assert face.report["lines"]["side_contour"]["left"]["residual_px"] < 2.0
 
 
 def test_silhouette_mask_is_exact_to_a_pixel(subject: facers.SyntheticSubject) -> None:
-    from facers.customize import _refined_mask
-    from facers.normalize import segment_foreground
+    from facers.fit.photos import refine_mask as _refined_mask
+    from facers.fit.photos import segment_foreground
 
     for view in ("front", "left"):
         photo = subject.photo(view)
@@ -156,7 +154,12 @@ def test_silhouettes_help(
 ) -> None:
     """The silhouette constraints are many and bring the fit closer to the truth."""
     without = customize(
-        subject.front, subject.left, subject.right, keypoints=keypoints, silhouettes=False
+        subject.front,
+        subject.left,
+        subject.right,
+        keypoints=keypoints,
+        silhouettes=False,
+        texture=False,
     )
     assert sum(face.report["silhouette_constraints"].values()) > 100
     err = _rms(face.vertices, subject_truth(face, subject))
@@ -176,7 +179,7 @@ def test_smoothing_beats_exact_interpolation(
     """Eq. 3 through every measured displacement follows their noise: measured 0.59 of eq. 1's
     error with ``smoothing=0`` against 0.40 with the default (subject 3, 512²)."""
     exact = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
-                      smoothing=0)  # fmt: skip
+                      smoothing=0, texture=False)  # fmt: skip
     truth = subject_truth(face, subject)
     assert _rms(face.vertices, truth) < 0.8 * _rms(exact.vertices, truth)
     # The user's keypoints are followed closely (λ = SMOOTHING["user_keypoints"]).
@@ -222,8 +225,8 @@ def test_report_is_json(face: Face) -> None:
     assert set(back["silhouette_constraints"]) == set(back["alignment_rms_px"]) == {
         "front", "left", "right",
     }  # fmt: skip
-    from facers.customize import SMOOTHING
     from facers.deform import DEFAULT_SIGMA_RATIO
+    from facers.fit.constraints import SMOOTHING
 
     interp = back["interpolation"]
     assert interp["smoothing"] == dict(SMOOTHING) and interp["affine"] == "none"
@@ -344,13 +347,13 @@ def test_cli_fit_bad_input_writes_nothing(
     argv = ["fit", "--front", str(photos["front"]), "--left", str(photos["left"]),
             "--right", str(photos["right"]), "--smoothing", "-1", "-o", str(out)]  # fmt: skip
     assert main(argv) == 2
-    assert "smoothing: user_keypoints must be a number >= 0, got -1" in capsys.readouterr().err
+    assert "smoothing: expected a number >= 0 (one λ for every source)" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["front.png", "left.png", "right.png"]
 
 
 def _side_keypoints(head: facers.Head, view: str, scale: float = 300.0) -> Any:
     """A profile's keypoints as its photo would show ``head`` (the side projection)."""
-    from facers.normalize import Keypoints
+    from facers.fit.keypoints import Keypoints
 
     sign = -1.0 if view == "left" else 1.0
     names = {"nose_tip": "nose_tip", "chin": "chin", "eye_corner": f"eye_outer_{view[0].upper()}"}
@@ -365,15 +368,14 @@ def _side_keypoints(head: facers.Head, view: str, scale: float = 300.0) -> Any:
 def test_pitch_is_measured_from_the_profiles_and_turns_the_rig(degrees: float) -> None:
     """A head pitched by some angle shows that angle in both profiles' keypoints, and the
     pitched generic head carries its rig along (landmarks, muscle ends, jaw pivot)."""
-    import importlib
+    from facers.fit import pose as cm
 
-    cm = importlib.import_module("facers.customize")
     generic = facers.load_generic()
-    pitched = cm._pitched(generic, degrees)
+    pitched = cm.pitched(generic, degrees)
     norm = type("N", (), {})()
     norm.normalized_keypoints = {v: _side_keypoints(pitched, v) for v in ("left", "right")}
     for view in ("left", "right"):
-        assert cm._side_pitch(generic, norm, view) == pytest.approx(degrees, abs=1e-4)
+        assert cm.side_pitch(generic, norm, view) == pytest.approx(degrees, abs=1e-4)
     # the rig turned with the mesh: distances are kept, muscle ends stay by their vertices
     v0, v1 = generic.vertices.astype(np.float64), pitched.vertices.astype(np.float64)
     i, j = generic.landmarks["nose_tip"], generic.landmarks["chin"]
@@ -393,10 +395,10 @@ def test_pitch_is_measured_from_the_profiles_and_turns_the_rig(degrees: float) -
 def test_an_upright_subject_is_not_pitched(face: Face) -> None:
     """The synthetic subjects stand in the generic head's pose: the measured pitch stays below
     the threshold and nothing is rotated (and the report says so)."""
-    import importlib
+    from facers.fit.pose import PITCH_MIN_DEG
 
     pitch = face.report["pitch_deg"]
-    assert abs(pitch["measured"]) < importlib.import_module("facers.customize").PITCH_MIN_DEG
+    assert abs(pitch["measured"]) < PITCH_MIN_DEG
     assert pitch["applied"] == 0.0
 
 
@@ -404,7 +406,7 @@ def test_a_turned_profile_survives_save_and_load(face: Face, tmp_path: Path) -> 
     """Transforms with an angle (a profile turned to the mean pitch) are stored (version 3)."""
     import dataclasses
 
-    from facers.normalize import Similarity
+    from facers.projection import Similarity
 
     turned = dict(face.projection.transforms)
     turned["left"] = turned["left"].then(Similarity(1.0, 3.0, -2.0, 2.5))
@@ -424,11 +426,13 @@ def test_profiles_of_different_pitch_are_turned_to_their_mean() -> None:
     """FRLL 001's profiles are pitched 3.7° apart: each is turned about its eye corner to the
     mean, its keypoints with it, and the original photo's keypoints still map onto the turned
     photo's through the view's transform."""
-    from facers.customize import _level_profiles, _side_pitch
-    from facers.normalize import normalize
+    from facers.fit import Fit
+    from facers.fit.pose import level_profiles as _level_profiles
+    from facers.fit.pose import side_pitch as _side_pitch
 
     d = FRLL / "001"
-    norm = normalize(d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg")
+    fit = Fit(d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg")
+    norm = fit.result("normalize")
     head = facers.load_generic()
     before = {v: _side_pitch(head, norm, v) for v in ("left", "right")}
     assert before["left"] is not None and before["right"] is not None

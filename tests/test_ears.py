@@ -2,18 +2,19 @@
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 import facers
 import numpy as np
 import pytest
-from facers.customize import Face, customize, subject_keypoints, subject_truth
 from facers.ears import EAR_MIN_SCORE, EarMatch, orientation_field, register_ear
 from facers.errors import InputError
+from facers.face import Face
+from facers.fit import customize
+from facers.fit.mesh import component
+from facers.fit.truth import subject_keypoints, subject_truth
 
 SIZE = 512
-customize_module = importlib.import_module("facers.customize")
 
 
 @pytest.fixture(scope="module")
@@ -27,13 +28,13 @@ def aligned(subject: facers.SyntheticSubject) -> Face:
     """Eq. 1 and the alignment only: the mesh the ears are registered on."""
     return customize(
         subject.front, subject.left, subject.right, keypoints=subject_keypoints(subject),
-        snakes=False, landmarks=False, silhouettes=False, ears=False,
+        landmarks=False, silhouettes=False, ears=False, texture=False,
     )  # fmt: skip
 
 
 def _ear(face: Face, view: str) -> Any:
     line = face.feature_lines["ear_L" if view == "left" else "ear_R"]
-    return np.flatnonzero(customize_module._component(face, int(line[0])))
+    return np.flatnonzero(component(face, int(line[0])))
 
 
 def _register(face: Face, view: str, photo: Any = None) -> EarMatch:

@@ -294,14 +294,13 @@ FACE_SIZE = 256  # photos; textures are then 256 rows by ~360 columns
 
 @pytest.fixture(scope="module")
 def faces() -> tuple[facers.Face, facers.Face]:
-    from facers.customize import customize, subject_keypoints
-    from facers.texture import apply_texture
+    from facers.fit import customize
+    from facers.fit.truth import subject_keypoints
 
     out = []
     for seed in (1, 2):
         sub = facers.synthetic_subject(seed, size=FACE_SIZE)
-        face = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
-        out.append(apply_texture(face))
+        out.append(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
     return out[0], out[1]
 
 

@@ -1,4 +1,5 @@
-"""Photo loading, segmentation, keypoints and normalization (facers.normalize, SPEC §1.1).
+"""Photo loading, segmentation, keypoints and normalization (the fit's first stages,
+facers.fit.photos, .keypoints, .front_keypoints, .side_keypoints, .normalize; SPEC §1.1).
 
 Real photos come from ../shared/faces/frll (skipped when absent); synthetic heads are drawn here.
 """
@@ -14,22 +15,25 @@ import cv2
 import numpy as np
 import pytest
 from facers import FacersError, FacersIOError, InputError
-from facers.normalize import (
+from facers.fit import Fit
+from facers.fit.keypoints import (
     FRONT_POINTS,
+    KeypointsError,
+    OrientationWarning,
+    detect_keypoints,
+    load_keypoints,
+)
+from facers.fit.normalize import Normalized
+from facers.fit.photos import (
     MIN_SIDE,
     ImageTooSmallError,
-    KeypointsError,
     NoFaceError,
-    OrientationWarning,
-    Similarity,
     UnreadableImageError,
-    detect_keypoints,
-    facing,
-    load_keypoints,
     load_photo,
-    normalize,
     segment_foreground,
 )
+from facers.fit.side_keypoints import facing
+from facers.projection import Similarity
 from numpy.typing import NDArray
 
 FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
@@ -37,6 +41,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
 from eval_keypoints import EYE_CORNERS, TEM_INDEX, errors, read_tem  # noqa: E402
 
 BG = (200, 200, 200)
+
+
+def normalize(front: Any, left: Any, right: Any, **options: Any) -> Normalized:
+    """The fit's stages up to the normalization (photos, keypoints, normalize)."""
+    keypoints = options.pop("keypoints", None)
+    return Fit(front, left, right, keypoints=keypoints, **options).result(  # type: ignore[no-any-return]
+        "normalize"
+    )
+
+
 SKIN = (190, 140, 120)
 
 
@@ -130,8 +144,9 @@ def _views() -> tuple[
 def test_normalize_equal_heights_and_eye_rows() -> None:
     front, fpts, left, right = _views()
     small = cv2.resize(right, (450, 450))  # views of different sizes
-    res = normalize(front, left, small, keypoints={"front": fpts})
-    assert res.report == [] or all("mirror" not in r for r in res.report)
+    fit = Fit(front, left, small, keypoints={"front": fpts})
+    res = fit.result("normalize")
+    assert fit.result("keypoints").orientation.ok
     heights = {v: k["chin"][1] - k["head_top"][1] for v, k in res.normalized_keypoints.items()}
     eyes = {
         "front": np.mean([res.normalized_keypoints["front"][n][1] for n in EYE_CORNERS]),
@@ -163,10 +178,15 @@ def test_very_different_head_sizes() -> None:
 def test_mirrored_side_is_reported_and_fixed() -> None:
     front, fpts, left, _ = _views()
     with pytest.warns(OrientationWarning, match="right photo looks mirrored"):
-        res = normalize(front, left, left, keypoints={"front": fpts})
-    assert any("mirrored" in r for r in res.report)
+        fit = Fit(front, left, left, keypoints={"front": fpts})
+        fit.result("normalize")
+    orientation = fit.result("keypoints").orientation
+    assert orientation.looks_mirrored == ("right",) and orientation.mirrored == ()
+    assert not orientation.swapped
     with pytest.warns(OrientationWarning, match="mirrored it"):
-        res = normalize(front, left, left, keypoints={"front": fpts}, fix_orientation=True)
+        fit = Fit(front, left, left, keypoints={"front": fpts}, fix_orientation=True)
+        res = fit.result("normalize")
+    assert fit.result("keypoints").orientation.mirrored == ("right",)
     kp = res.keypoints["right"]
     assert kp["nose_tip"][0] > kp["back_of_head"][0]
 
@@ -174,7 +194,10 @@ def test_mirrored_side_is_reported_and_fixed() -> None:
 def test_swapped_sides_are_reported_and_fixed() -> None:
     front, fpts, left, right = _views()
     with pytest.warns(OrientationWarning, match="swapped"):
-        res = normalize(front, right, left, keypoints={"front": fpts}, fix_orientation=True)
+        fit = Fit(front, right, left, keypoints={"front": fpts}, fix_orientation=True)
+        res = fit.result("normalize")
+    orientation = fit.result("keypoints").orientation
+    assert orientation.swapped and orientation.looks_swapped and orientation.mirrored == ()
     assert res.keypoints["left"]["nose_tip"][0] < res.keypoints["left"]["back_of_head"][0]
     assert res.keypoints["right"]["nose_tip"][0] > res.keypoints["right"]["back_of_head"][0]
 
@@ -388,7 +411,8 @@ def test_frll_tilted_head_is_levelled() -> None:
 def test_bounded_front_head_top_is_taken_from_agreeing_profiles() -> None:
     """A front head top bounded as hair is replaced by the profiles' when both of those are
     silhouette points and agree: their top-to-eye height over eye-to-chin, on the front's rows."""
-    from facers.normalize import Keypoints, _front_top_from_profiles
+    from facers.fit.keypoints import Keypoints
+    from facers.fit.keypoints import front_top_from_profiles as _front_top_from_profiles
 
     eyes = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
     pts = {n: (100.0 + 10 * i, 300.0) for i, n in enumerate(eyes)}
@@ -422,7 +446,7 @@ def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:
     corners still come from the white (a second threshold below the first), not the iris's edge
     (0.09-0.11 of the corner-to-corner width off before)."""
     import facers
-    from facers.customize import subject_keypoints
+    from facers.fit.truth import subject_keypoints
 
     sub = facers.synthetic_subject(8, size=768)  # pale skin, blue eyes
     truth = subject_keypoints(sub)["front"]
@@ -441,10 +465,10 @@ def test_a_profile_eye_found_on_the_brow_is_looked_for_again(
     heights above the nose tip, the left eye 0.53, the truth 0.51); normalize looks again
     about the other profile's height."""
     import facers
-    from facers import normalize as normalize_module
-    from facers.normalize import _eye_height
+    from facers.fit import side_keypoints
+    from facers.fit.side_keypoints import _eye_height
 
-    monkeypatch.setattr(normalize_module, "_sclera_end", lambda image, corner, sign, d: corner)
+    monkeypatch.setattr(side_keypoints, "_sclera_end", lambda image, corner, sign, d: corner)
     sub = facers.synthetic_subject(6, size=512)
     alone = detect_keypoints(sub.right, "right")
     n = normalize(sub.front, sub.left, sub.right)
@@ -461,7 +485,7 @@ def test_the_profile_eye_is_the_dark_feature_with_white_behind_it(seed: int) -> 
     subject 12); the eye is the one the white follows, and its corner is where the white ends
     (the iris's edge was 0.07 nose-to-chin heights in front of it before, on every subject)."""
     import facers
-    from facers.customize import subject_keypoints
+    from facers.fit.truth import subject_keypoints
 
     sub = facers.synthetic_subject(seed, size=512)
     truth = subject_keypoints(sub)
@@ -479,7 +503,7 @@ def test_a_shaded_cheek_is_still_cheek(seed: int) -> None:
     width) inside the silhouette; the run is the skin's colour in shadow, so the silhouette's
     end is the cheek."""
     import facers
-    from facers.customize import subject_keypoints
+    from facers.fit.truth import subject_keypoints
 
     sub = facers.synthetic_subject(seed, size=512)
     truth = subject_keypoints(sub)["front"]
@@ -490,7 +514,7 @@ def test_a_shaded_cheek_is_still_cheek(seed: int) -> None:
 
 
 def test_shaded_skin_tells_shadow_from_hair() -> None:
-    from facers.normalize import _shaded_skin
+    from facers.fit.front_keypoints import _shaded_skin
 
     skin = np.array([70.0, 14.0, 22.0], np.float32)  # CIELAB
     lab = np.empty((40, 200, 3), np.float32)
@@ -514,7 +538,7 @@ def test_a_tall_skull_in_profile_is_skull(seed: int) -> None:
     profile's bound, so the silhouette top is the head top (with the front's 1.1 both became
     "anthropometric", 28-45 px off)."""
     import facers
-    from facers.customize import subject_keypoints
+    from facers.fit.truth import subject_keypoints
 
     sub = facers.synthetic_subject(seed, size=512)
     truth = subject_keypoints(sub)
@@ -527,7 +551,7 @@ def test_a_tall_skull_in_profile_is_skull(seed: int) -> None:
 def test_sclera_end_is_the_tip_of_the_white() -> None:
     """A dark iris, then a white wedge narrowing away from the nose and sloping down: the corner
     is the wedge's tip; in a photo without the white, or without colour, it stays put."""
-    from facers.normalize import _sclera_end
+    from facers.fit.side_keypoints import _sclera_end
 
     img = np.empty((200, 300, 3), np.uint8)
     img[:] = (200, 150, 120)  # skin

@@ -12,9 +12,12 @@ import numpy as np
 import pygltflib
 import pytest
 from facers import texture
-from facers.cli import fit_outputs, main
-from facers.customize import Face, customize, subject_keypoints
+from facers.cli import main
 from facers.errors import InputError
+from facers.face import Face
+from facers.fit import customize
+from facers.fit.files import fit_outputs
+from facers.fit.truth import subject_keypoints
 from facers.texture import (
     JOIN_RAMP,
     MAX_UV_SPAN,
@@ -38,7 +41,9 @@ PSNR_MIN = 29.5
 @pytest.fixture(scope="module")
 def face() -> Face:
     sub = facers.synthetic_subject(3, size=SIZE)
-    return customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    return customize(
+        sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False
+    )
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +142,7 @@ def test_seams_are_blended() -> None:
     joins the blended mosaic is the plain one.
     """
     sub = facers.synthetic_subject(5, size=SIZE, exposure=True)
-    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False)
     apply_texture(f, delight=False)
     assert f.report["texture"]["shading"]["mode"] == "baked"
     m = build_mosaic(f)
@@ -170,7 +175,7 @@ def test_delit_mosaic_reproduces_every_view() -> None:
     estimated light, every view reproduces its photo at the issue's 25 dB (measured 29.6–33.3
     dB on seed 3 with exposure), and the seams stay within a third of the photos' hard join."""
     sub = facers.synthetic_subject(3, size=SIZE, exposure=True)
-    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False)
     baked = faithfulness(apply_texture(f, delight=False))
     apply_texture(f)
     shading = f.report["texture"]["shading"]
@@ -190,7 +195,7 @@ def test_light_fixed_to_the_person_keeps_the_photos_shading() -> None:
     them as they are, and the photos' light is then 'unlit' (the texture holds the shading)."""
     light = facers.Light(direction=(-0.35, 0.45, 1.0), ambient=0.58, diffuse=0.47, space="model")
     sub = facers.synthetic_subject(5, size=SIZE, light=light)
-    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    f = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False)
     apply_texture(f)
     assert f.report["texture"]["shading"]["mode"] == "baked"
     assert photo_light(f, "front") == facers.Light.unlit()
@@ -206,7 +211,9 @@ def test_faithful_from_three_views() -> None:
     bench_texture.py): what is left is the photos' view-dependent shading, which one texture
     cannot hold for three views."""
     sub = facers.synthetic_subject(5, size=256, exposure=False)
-    f = apply_texture(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
+    f = apply_texture(
+        customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False)
+    )
     got = faithfulness(f)
     print(f"PSNR in the face region: {got}")
     assert set(got) == {"front", "left", "right"}
@@ -261,7 +268,9 @@ def test_face_file_keeps_the_texture(face: Face, tmp_path: Path) -> None:
 
 def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
     sub = facers.synthetic_subject(4, size=256)
-    plain = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+    plain = customize(
+        sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False
+    )
     back = facers.load(plain.save(tmp_path / "p.face"))
     assert back.texture is None and back.uv is None and back.uv_triangles is None
     # Version 1 files (before the texture members) still load.
@@ -404,12 +413,12 @@ def test_join_is_registered_row_by_row() -> None:
     profile and the background (pale wedges at the temples). Registered row by row, the side
     strip's colour next to the join agrees with the front crop's (measured 168 → 74 grey
     levels summed over both joins and both bands; with the keypoints' correction alone)."""
-    from facers.normalize import load_photo
+    from facers.fit.photos import load_photo
 
     d = FRLL / "005"
     f = customize(
         load_photo(d / "front.jpg", "front"), load_photo(d / "profile_left.jpg", "left"),
-        load_photo(d / "profile_right.jpg", "right"),
+        load_photo(d / "profile_right.jpg", "right"), texture=False,
     )  # fmt: skip
     m = build_mosaic(f)
     flat = build_mosaic(f)

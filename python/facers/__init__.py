@@ -7,9 +7,6 @@ Customization and Expression Animation"; the heavy kernels run in Rust (``facers
 from __future__ import annotations
 
 from . import _core
-from .customize import customize
-from .face import Face
-from .facefile import load
 from .errors import (
     DTypeError,
     FacersError,
@@ -23,6 +20,9 @@ from .errors import (
     SizeError,
 )
 from .expressions import PRESETS, Preset
+from .face import Face
+from .facefile import load
+from .fit import Fit, FitOptions, customize
 from .head import Head, load_generic, load_head
 from .morph import morph, morph_sequence, morph_texture, write_morph
 from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
@@ -42,6 +42,8 @@ __all__ = [
     "Face",
     "FacersError",
     "FacersIOError",
+    "Fit",
+    "FitOptions",
     "Head",
     "IndexRangeError",
     "InputError",

@@ -11,19 +11,17 @@ first non-blank character is ``#`` are ignored. Every object has a ``kind`` and 
 
     fit     front, left, right  path, required      the three photos (SPEC §0)
             keypoints           path, object, null  keypoints JSON (as ``facers fit``)
-            fix_orientation     bool, false         mirror/swap side photos facing wrongly
-            snake_lines         list of str, null   feature lines fitted by snakes (none)
-            silhouettes         bool, true          false: no silhouette constraints
-            ears                bool, true          false: no ear registration
-            sigma               number, null        σ of eq. 3 (model units)
-            smoothing           number, null        eq. 3's smoothing λ ≥ 0 (``--smoothing``)
-            texture             bool, true          false: no texture mosaic (SPEC §2)
-            delight             bool, null          de-lit texture: null when the photos'
-                                                    shading disagrees (``--delight``)
             output              path, "<id>.face"   a ``.face``; beside it, like ``facers fit``,
                                                     <stem>.front.png, .left.png, .right.png,
                                                     <stem>.report.json and (texture)
                                                     <stem>.texture.png
+            every fit option    as ``facers fit``   generated from :class:`facers.FitOptions`
+                                                    (:mod:`facers.fit.options`): ``sigma``,
+                                                    ``smoothing`` (a number, or an object of
+                                                    λ per source), ``snake_lines`` (a list),
+                                                    ``warp``, ``delight`` (true, false, null),
+                                                    ``landmarks`` (true, "user", false) …;
+                                                    ``facers batch --help`` lists them all
     morph   a, b                path, required      two ``.face`` files of one topology
             frames              int ≥ 2, 60         t = i / (frames − 1), both ends included
             view                str, "front"        one of :data:`facers.VIEWS`
@@ -207,12 +205,6 @@ def _path(*suffixes: str) -> _Check:
     return check
 
 
-def _boolean(value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise _Bad(f"expected true or false, got {_type_name(value)} {value!r}")
-    return value
-
-
 def _number(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise _Bad(f"expected a finite number, got {_type_name(value)} {value!r}")
@@ -223,13 +215,6 @@ def _positive(value: Any) -> float:
     x = _number(value)
     if x <= 0:
         raise _Bad(f"expected a number > 0, got {value!r}")
-    return x
-
-
-def _non_negative(value: Any) -> float:
-    x = _number(value)
-    if x < 0:
-        raise _Bad(f"expected a number >= 0, got {value!r}")
     return x
 
 
@@ -256,12 +241,6 @@ def _choice(options: Iterable[str]) -> _Check:
     return check
 
 
-def _names(value: Any) -> list[str]:
-    if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
-        raise _Bad(f"expected a list of names, got {_type_name(value)} {value!r}")
-    return list(value)
-
-
 def _nullable(check: _Check) -> _Check:
     def nullable(value: Any) -> Any:
         return None if value is None else check(value)
@@ -282,6 +261,59 @@ def _morph_output(value: Any) -> str:
     return s
 
 
+def _fit_option(name: str) -> _Check:
+    """The check of one fit option (:func:`facers.fit.options.json_value`)."""
+    from .fit.options import json_value
+
+    def check(value: Any) -> Any:
+        try:
+            json_value(name, value)
+        except InputError as exc:
+            reason = str(exc).removeprefix(f"{name}: ")
+            raise _Bad(reason) from None
+        return value  # the JSON value, as given: the manifest compares jobs by their fields
+
+    return check
+
+
+def _fit_schema() -> dict[str, tuple[_Check, Any]]:
+    """A fit job's fields: the photos, keypoints and output, and every option ``facers fit``
+    takes, generated from :class:`facers.FitOptions`."""
+    from .fit.options import json_defaults
+
+    fields: dict[str, tuple[_Check, Any]] = {
+        "front": (_string, _REQUIRED),
+        "left": (_string, _REQUIRED),
+        "right": (_string, _REQUIRED),
+        "keypoints": (_keypoints, None),
+    }
+    for name, default in json_defaults().items():
+        fields[name] = (_fit_option(name), default)
+    fields["output"] = (_path(".face"), "{id}.face")
+    return fields
+
+
+def schema_lines() -> list[str]:
+    """The jobs' fields as text (``facers batch --help``): kind, field, type and default."""
+    from .fit.options import describe
+
+    lines = [
+        "  fit     front*, left*, right* (photo paths), keypoints (path or object, null),",
+        '          output ("<id>.face"; the overlays, <stem>.report.json and <stem>.texture.png',
+        "          beside it, as facers fit writes), and the options of facers fit:",
+    ]
+    lines += [f"            {name} ({kind})" for name, kind, _ in describe()]
+    lines += [
+        '  morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),',
+        '          intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG',
+        "          frames)",
+        "  render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),",
+        '          view ("front"), size (512), output ("<id>.png"; .png or .jpg)',
+        '  every   kind*, id ("<kind>-<line>"; letters, digits, . _ -)',
+    ]
+    return lines
+
+
 def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
     from .expressions import PRESETS
     from .render import MAX_SIDE, VIEWS
@@ -289,21 +321,7 @@ def _schema() -> dict[str, dict[str, tuple[_Check, Any]]]:
     size = _integer(16, MAX_SIDE)
     face = _path(".face")
     return {
-        "fit": {
-            "front": (_string, _REQUIRED),
-            "left": (_string, _REQUIRED),
-            "right": (_string, _REQUIRED),
-            "keypoints": (_keypoints, None),
-            "fix_orientation": (_boolean, False),
-            "snake_lines": (_nullable(_names), None),
-            "silhouettes": (_boolean, True),
-            "ears": (_boolean, True),
-            "sigma": (_nullable(_positive), None),
-            "smoothing": (_nullable(_non_negative), None),
-            "texture": (_boolean, True),
-            "delight": (_nullable(_boolean), None),
-            "output": (_path(".face"), "{id}.face"),
-        },
+        "fit": _fit_schema(),
         "morph": {
             "a": (face, _REQUIRED),
             "b": (face, _REQUIRED),
@@ -372,7 +390,7 @@ class Job:
 def job_outputs(job: Job) -> list[Path]:
     """Every file ``job`` writes, relative to the output folder (a fit writes five)."""
     if job.kind == "fit":
-        from .cli import fit_outputs
+        from .fit.files import fit_outputs
 
         return list(fit_outputs(job.output, texture=bool(job.fields["texture"])).values())
     return [job.output]
@@ -586,18 +604,22 @@ def _thread_count() -> int | None:
 def _execute(task: _Task) -> None:
     f, inputs = task.fields, task.inputs
     if task.kind == "fit":
-        from .cli import run_fit
+        from .fit.files import run_fit
+        from .fit.options import json_defaults, json_value
 
         keypoints = inputs.get("keypoints", f["keypoints"])
+        options = {name: json_value(name, f[name]) for name in json_defaults()}
         run_fit(
-            inputs["front"], inputs["left"], inputs["right"], task.output, keypoints=keypoints,
-            fix_orientation=f["fix_orientation"], sigma=f["sigma"], smoothing=f["smoothing"],
-            snake_lines=f["snake_lines"], silhouettes=f["silhouettes"], ears=f["ears"],
-            texture=f["texture"], delight=f["delight"],
-        )  # fmt: skip
+            inputs["front"],
+            inputs["left"],
+            inputs["right"],
+            task.output,
+            keypoints=keypoints,
+            **options,
+        )
     elif task.kind == "render":
         from ._io import write_image
-        from .customize import load
+        from .facefile import load
         from .render import render
 
         face = load(inputs["face"])
@@ -608,7 +630,7 @@ def _execute(task: _Task) -> None:
         )  # fmt: skip
         write_image(task.output, image, "output")
     elif task.kind == "morph":
-        from .customize import load
+        from .facefile import load
         from .morph import write_morph
 
         write_morph(

@@ -1,45 +1,67 @@
-"""The ``facers`` command line: small functions over the public API, one per subcommand."""
+"""The ``facers`` command line: small functions over the public API, one per subcommand.
+
+The top of the import graph: it imports the library, the library never imports it. The flags
+of ``facers fit`` are generated from the fit's options (:func:`facers.fit.options.
+cli_arguments`), as the fields of a batch fit job are (:mod:`facers.batch`).
+"""
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
-from collections.abc import Mapping, Sequence
+import warnings
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from . import __version__
 from .errors import FacersError, InputError
 
-if TYPE_CHECKING:
-    from .customize import Face
-
 EPILOG = """examples:
   facers demo -o facers-demo
-  facers morph a.face b.face --frames 60 -o morph.mp4
-  facers express --preset happy --view front -o happy.png
-  facers express --contact-sheet -o sheet.png
-  facers express --animate -o expressions.mp4
-  facers export --preset surprise -o surprise.glb
   facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face
+  facers express person.face --preset happy --view three_quarter -o happy.png
+  facers export person.face --preset surprise -o surprise.glb
+  facers morph a.face b.face --frames 60 -o morph.mp4
+  facers express --contact-sheet -o sheet.png          # the generic head
+  facers express --animate -o expressions.mp4
   facers batch jobs.jsonl -o outdir --jobs 2
 """
 
-
-def _names(value: str | None) -> list[str] | None:
-    """A comma-separated option as a list of names (None when not given)."""
-    if value is None:
-        return None
-    return [n.strip() for n in value.split(",") if n.strip()]
+#: The keypoints JSON, as ``facers fit --help`` shows it (the README has the same, and
+#: ``examples/keypoints.json`` is one such file).
+KEYPOINTS_HELP = """keypoints JSON (--keypoints): points that replace the automatic ones, in the
+original photos' pixels [col, row] (col from the left, row from the top); any subset
+of views and names:
+  {
+    "front": {"chin": [672, 995], "left_eye_outer": [823, 631]},
+    "left":  {"nose_tip": [402, 610]},
+    "right": {}
+  }
+  front: head_top, chin, right_eye_outer, right_eye_inner, left_eye_inner,
+         left_eye_outer, right_cheek, left_cheek, right_mouth, left_mouth, nose_tip
+         (nose_tip: the bottom of the nose at the nostrils; sides are the subject's own:
+         left_* appear on the image's right)
+  left, right: head_top, chin, nose_tip, back_of_head, eye_corner (the outer corner)
+The points the fit took from facial proportions are magenta in the overlays: those are
+the ones to check. A corrected point moves the points derived from it too.
+"""
 
 
 def _load_head(args: argparse.Namespace) -> Any:
+    """The head to pose: the fitted face given (a .face file), a head of one's own (--head and
+    --rig), or the generic head."""
+    from .facefile import load
     from .head import load_generic, load_head
 
     if (args.head is None) != (args.rig is None):
         raise InputError("--head and --rig: give both (an OBJ and its JSON rig) or neither")
+    if args.face is not None:
+        if args.head is not None:
+            raise InputError("FACE and --head: give a fitted face or a head of your own, not both")
+        return load(args.face)
     return load_generic() if args.head is None else load_head(args.head, args.rig)
 
 
@@ -77,6 +99,10 @@ def _progress(label: str, unit: str = "frame") -> Any:
 def _add_pose_options(p: argparse.ArgumentParser) -> None:
     from .expressions import DEFAULT_RULE, GAIN, PRESETS
 
+    p.add_argument(
+        "face", nargs="?", type=Path, metavar="FACE",
+        help="a fitted face (.face, from facers fit); default the generic head",
+    )  # fmt: skip
     p.add_argument("--preset", choices=list(PRESETS), help="a Table 2 expression preset")
     p.add_argument(
         "--set",
@@ -96,7 +122,8 @@ def _add_pose_options(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_express(args: argparse.Namespace) -> int:
-    """Render expressions of the head: one image, a contact sheet, or an animated tour."""
+    """Render expressions of a face or the generic head: one image, a contact sheet, or an
+    animated tour."""
     from ._io import write_image
     from .playback import contact_sheet, preset_tour, write_video
     from .render import render
@@ -126,14 +153,20 @@ def cmd_express(args: argparse.Namespace) -> int:
             args.preset, contractions=_contractions(args.set) or None,
             intensity=args.intensity, jaw_deg=args.jaw, rule=args.rule,
         )  # fmt: skip
-        image = render(posed, head.triangles, view=args.view, size=args.size)
+        textured = getattr(head, "texture", None) is not None and head.uv is not None
+        tex = (
+            {"texture": head.texture, "uv": head.uv, "uv_triangles": head.uv_triangles}
+            if textured else {}
+        )  # fmt: skip
+        image = render(posed, head.triangles, view=args.view, size=args.size, **tex)
     write_image(out, image, "--output")
     print(f"wrote {out} ({image.shape[1]} x {image.shape[0]})")
     return 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """Export the head as OBJ (posed) or glTF binary (morph targets, presets, jaw)."""
+    """Export a face or the generic head as OBJ (posed) or glTF binary (morph targets,
+    presets, jaw; a fitted face with its texture)."""
     head = _load_head(args)
     path = head.export(
         args.output, preset=args.preset, contractions=_contractions(args.set) or None,
@@ -143,132 +176,28 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def fit_outputs(output: str | Path, texture: bool = True) -> dict[str, Path]:
-    """The files ``facers fit -o person.face`` writes: the face, one overlay per photo
-    (``person.front.png`` ...), ``person.report.json`` and (``texture``) the texture mosaic
-    ``person.texture.png``."""
-    face = Path(output)
-    stem = face.with_suffix("") if face.suffix else face
-    out = {"face": face}
-    for view in ("front", "left", "right"):
-        out[view] = stem.with_name(f"{stem.name}.{view}.png")
-    out["report"] = stem.with_name(f"{stem.name}.report.json")
-    if texture:
-        out["texture"] = stem.with_name(f"{stem.name}.texture.png")
-    return out
-
-
-def run_fit(
-    front: str | os.PathLike[str],
-    left: str | os.PathLike[str],
-    right: str | os.PathLike[str],
-    output: str | os.PathLike[str],
-    *,
-    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
-    fix_orientation: bool = False,
-    snake_lines: Sequence[str] | None = None,
-    silhouettes: bool = True,
-    ears: bool = True,
-    sigma: float | None = None,
-    smoothing: float | None = None,
-    texture: bool = True,
-    delight: bool | None = None,
-    warp: str = "cubic",
-) -> tuple[Face, dict[str, Path]]:
-    """What ``facers fit`` does, as a function: customize the generic head to three photos and
-    write the face, the overlays, the report and (``texture``) the texture mosaic
-    (:func:`fit_outputs`), all or nothing.
-
-    The arguments are those of :func:`facers.customize.customize`; ``output`` is the ``.face``
-    path; ``texture=False`` skips the mosaic (SPEC §2); ``delight`` and ``warp`` are
-    :func:`facers.texture.apply_texture`'s (None: when it makes the photos agree; the side
-    warps' "cubic" or "linear" map). Returns the
-    face and the written paths (keys of :func:`fit_outputs`).
-    """
-    import json
-    from concurrent.futures import ThreadPoolExecutor
-
-    from ._io import atomic_outputs, output_path
-    from .customize import customize
-    from .facefile import png_many as _png_many
-    from .facefile import write_face as _write_face
-    from .overlay import overlay
-    from .normalize import load_photo
-    from .texture import apply_texture
-
-    targets = fit_outputs(Path(output), texture=texture)
-    for key, path in targets.items():
-        output_path(path, "--output" if key == "face" else f"--output ({key})")
-    photos = {
-        "front": load_photo(front, "front"),
-        "left": load_photo(left, "left"),
-        "right": load_photo(right, "right"),
-    }
-    face = customize(
-        photos["front"], photos["left"], photos["right"], keypoints=keypoints,
-        fix_orientation=fix_orientation, sigma=sigma, smoothing=smoothing,
-        silhouettes=silhouettes, ears=ears,
-        snake_lines=None if snake_lines is None else tuple(snake_lines),
-    )  # fmt: skip
-    if fix_orientation and any("swapped" in n for n in face.report["normalization"]):
-        photos["left"], photos["right"] = photos["right"], photos["left"]
-    for view in ("left", "right"):
-        if fix_orientation and any(
-            n.startswith(f"{view} photo looks mirrored") for n in face.report["normalization"]
-        ):
-            photos[view] = photos[view][:, ::-1]
-    # The normalized photos' PNGs (for the .face) are encoded in a thread while the texture is
-    # built: OpenCV releases the GIL, so the two overlap on two cores.
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        photo_pngs = pool.submit(
-            _png_many, {f"photo_{v}": face.photos[v] for v in ("front", "left", "right")}
-        )
-        if texture:
-            apply_texture(face, delight=delight, warp=warp)  # sets face.report["texture"]
-        encoded = photo_pngs.result()
-    inputs = {"front": str(front), "left": str(left), "right": str(right)}
-    report = {"inputs": inputs, **face.report}
-    keys = list(targets)
-    with atomic_outputs(*targets.values()) as temps:
-        tmp = dict(zip(keys, temps, strict=True))
-        # The rest at once (OpenCV encodes in parallel threads).
-        overlays = {view: overlay(face, view, photos[view]) for view in ("front", "left", "right")}
-        rest: dict[str, Any] = dict(overlays)
-        if face.texture is not None:
-            rest["texture"] = face.texture
-        encoded.update(_png_many(rest))
-        _write_face(face, tmp["face"], encoded)
-        for view in ("front", "left", "right"):
-            tmp[view].write_bytes(encoded[view].tobytes())
-        if face.texture is not None and "texture" in tmp:
-            tmp["texture"].write_bytes(encoded["texture"].tobytes())
-        tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
-    return face, targets
-
-
 def cmd_fit(args: argparse.Namespace) -> int:
     """Customize the generic head to three photos; write the face, overlays, report and
     texture mosaic."""
+    from .fit.files import run_fit
+    from .fit.options import cli_arguments
+
+    flat = {}
+    for arg in cli_arguments():
+        value = arg.value(getattr(args, arg.name))
+        if value is not None:
+            flat[arg.name] = value
     t0 = time.perf_counter()
     face, targets = run_fit(
-        args.front, args.left, args.right, args.output, keypoints=args.keypoints,
-        fix_orientation=args.fix_orientation, sigma=args.sigma, smoothing=args.smoothing,
-        snake_lines=_names(args.snake_lines), silhouettes=not args.no_silhouettes,
-        ears=not args.no_ears, texture=not args.no_texture,
-        delight={"auto": None, "on": True, "off": False}[args.delight], warp=args.side_warp,
-    )  # fmt: skip
+        args.front, args.left, args.right, args.output, keypoints=args.keypoints, **flat
+    )
     dt = time.perf_counter() - t0
-    res = [
-        r["residual_px"]
-        for per_view in face.report["lines"].values()
-        for r in per_view.values()
-        if r.get("residual_px") is not None
-    ]
+    report = face.report
     print(f"wrote {targets['face']} ({face.n_vertices} vertices) in {dt:.2f} s")
-    sil = face.report.get("silhouette_constraints", {})
+    sil = report.get("silhouette_constraints", {})
     if sil:
         print("  silhouette constraints: " + ", ".join(f"{v} {n}" for v, n in sil.items()))
-    for view, ear in face.report.get("ears", {}).items():
+    for view, ear in report.get("ears", {}).items():
         if ear.get("used"):
             dx, dy = ear["shift_px"]
             print(
@@ -277,14 +206,24 @@ def cmd_fit(args: argparse.Namespace) -> int:
             )
         else:
             print(f"  {view} ear: not registered ({ear.get('skipped', 'no match')})")
+    res = [
+        r["residual_px"]
+        for per_view in report["lines"].values()
+        for r in per_view.values()
+        if r.get("residual_px") is not None
+    ]
     if res:
         print(f"  snake residual (mean over {len(res)} lines): {sum(res) / len(res):.2f} px")
-    rms = ", ".join(f"{v} {e:.1f} px" for v, e in face.report["alignment_rms_px"].items())
+    rms = ", ".join(f"{v} {e:.1f} px" for v, e in report["alignment_rms_px"].items())
     print(f"  keypoint alignment RMS: {rms}")
-    for note in face.report["normalization"]:
-        print(f"  note: {note}")
-    if "texture" in face.report:
-        tr = face.report["texture"]
+    estimated = [p for view, per in report["keypoints"].items() for k, e in per.items()
+                 if e["source"] in ("anthropometric", "estimated", "profiles")
+                 for p in [f"{view} {k}"]]  # fmt: skip
+    if estimated:
+        print(f"  from facial proportions (hair over the skull): {', '.join(estimated)} "
+              "(magenta in the overlays; correct with --keypoints)")  # fmt: skip
+    if "texture" in report:
+        tr = report["texture"]
         seams = ", ".join(f"{k} {v:.2f}" for k, v in tr["seam_ratio"].items())
         shading = tr.get("shading", {}).get("mode", "baked")
         how = "de-lit" if shading == "delit" else "the photos' shading"
@@ -299,7 +238,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 def cmd_morph(args: argparse.Namespace) -> int:
     """Render the 3D morph between two faces (§4) as a video or PNG frames."""
-    from .customize import load
+    from .facefile import load
     from .morph import write_morph
 
     t0 = time.perf_counter()
@@ -359,6 +298,29 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _batch_epilog() -> str:
+    """``facers batch --help``'s fields, from the jobs' schema (:mod:`facers.batch`)."""
+    from .batch import schema_lines
+
+    return (
+        "jobs (fields: type, default; * required):\n"
+        + "\n".join(schema_lines())
+        + """
+input paths are relative to the jobs file's folder, except a .face input equal to another
+job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
+
+example jobs.jsonl:
+  {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
+  {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
+  {"id": "ab", "kind": "morph", "a": "alice.face", "b": "bob.face", "frames": 60}
+  {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
+
+examples:
+  facers batch jobs.jsonl -o out
+  facers batch jobs.jsonl -o out --jobs 1 --force"""
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``facers``."""
     from .render import VIEWS
@@ -376,10 +338,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "express",
         help="render expressions (image, contact sheet, video)",
-        description="Pose the head with muscles and jaw and render it. Default: one image of "
-        "the pose; --contact-sheet: neutral and the six presets from the front and "
-        "three-quarter; --animate: a smooth tour through the presets, as video.",
-        epilog="examples:\n  facers express --preset happy --view front -o happy.png\n"
+        description="Pose a fitted face (FACE, a .face file; textured if it has a texture) or "
+        "the generic head with muscles and jaw and render it. Default: one image of the pose; "
+        "--contact-sheet: neutral and the six presets from the front and three-quarter; "
+        "--animate: a smooth tour through the presets, as video.",
+        epilog="examples:\n  facers express person.face --preset happy -o happy.png\n"
+        "  facers express --preset happy --view front -o happy.png\n"
         "  facers express --set Zygomatic_Major_L=0.03 -o wink.png\n"
         "  facers express --contact-sheet -o sheet.png\n"
         "  facers express --animate --fps 30 -o tour.mp4",
@@ -399,10 +363,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "export",
         help="write the head as .obj or .glb",
-        description="Write the head: .glb carries 18 muscle morph targets, the six presets as "
-        "animations and the jaw as a skinned joint (a pose given here becomes the default "
-        "weights); .obj writes the posed mesh with normals.",
-        epilog="examples:\n  facers export -o head.glb\n"
+        description="Write a fitted face (FACE, a .face file) or the generic head: .glb carries "
+        "18 muscle morph targets, the six presets as animations and the jaw as a skinned joint "
+        "(a pose given here becomes the default weights); .obj writes the posed mesh with "
+        "normals (a textured face: with its MTL and texture PNG beside it).",
+        epilog="examples:\n  facers export person.face -o person.glb\n"
+        "  facers export -o head.glb\n"
         "  facers export --preset happy -o happy.obj",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -422,7 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="examples:\n  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face\n"
         "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face\n"
         "  facers fit --front f.jpg --left l.jpg --right r.jpg --snake-lines side_contour "
-        "-o p.face",
+        "-o p.face\n\n" + KEYPOINTS_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--front", required=True, type=Path, help="the front photo")
@@ -434,45 +400,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--right", required=True, type=Path,
         help="the subject's right profile (nose pointing to the image's right)",
     )  # fmt: skip
-    p.add_argument("--keypoints", type=Path, help="a JSON of keypoints overriding detection")
     p.add_argument(
-        "--fix-orientation", action="store_true",
-        help="mirror or swap side photos whose nose points the wrong way",
+        "--keypoints", type=Path, metavar="JSON",
+        help="keypoints replacing the detected ones (format below; the overlays show which "
+        "to check)",
     )  # fmt: skip
-    p.add_argument(
-        "--snake-lines", metavar="NAMES",
-        help="comma-separated feature lines to fit with snakes (default none: the silhouettes "
-        "and keypoints constrain the fit; e.g. side_contour,front_contour)",
-    )  # fmt: skip
-    p.add_argument(
-        "--no-silhouettes", action="store_true",
-        help="do not constrain the fit by the photos' silhouettes",
-    )  # fmt: skip
-    p.add_argument(
-        "--no-ears", action="store_true",
-        help="do not register the ears in the profile photos (they keep eq. 1's place)",
-    )  # fmt: skip
-    p.add_argument("--sigma", type=float, default=None, help="σ of eq. 3 (model units)")
-    p.add_argument(
-        "--smoothing", type=float, default=None, metavar="LAMBDA",
-        help="eq. 3's smoothing λ for every constraint (0: exact interpolation, as the paper; "
-        "default: facers.customize.SMOOTHING, 1 for detected measurements, 0.1 for --keypoints)",
-    )  # fmt: skip
-    p.add_argument(
-        "--no-texture", action="store_true",
-        help="skip the texture mosaic (SPEC §2; default: texture the face, NAME.texture.png)",
-    )  # fmt: skip
-    p.add_argument(
-        "--delight", choices=("auto", "on", "off"), default="auto",
-        help="divide each photo's estimated light out of the texture (render with "
-        "facers.texture.photo_light to see a photo's lighting again): auto (default) when the "
-        "photos' shading disagrees, as with a key light that moves with the camera",
-    )  # fmt: skip
-    p.add_argument(
-        "--side-warp", choices=("cubic", "linear"), default="cubic",
-        help="the side photos' row warps between their control columns: a monotone cubic "
-        "(default) or the paper's piecewise-linear stretch (SPEC §2.1)",
-    )  # fmt: skip
+    from .fit.options import cli_arguments
+
+    for arg in cli_arguments():
+        p.add_argument(arg.flag, dest=arg.name, **arg.kwargs)
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)
 
@@ -532,29 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
         "skipped on a rerun (OUTDIR/batch-manifest.json) unless --force; a failed job is "
         "reported and the others go on. Writes OUTDIR/batch-report.json. Exit status 1 if "
         "a job failed or a line was bad.",
-        epilog="""jobs (fields: type, default; * required):
-  fit     front*, left*, right* (photo paths), keypoints (path or object), fix_orientation
-          (false), snake_lines (list, null), silhouettes (true), ears (true), sigma (null),
-          smoothing (null), texture (true),
-          output ("<id>.face"; the overlays, <stem>.report.json and <stem>.texture.png
-          beside it, as facers fit writes)
-  morph   a*, b* (.face paths), frames (60), view ("front"), size (512), preset (null),
-          intensity (1), fps (30), output ("<id>.mp4"; .mp4, .avi or a folder for PNG frames)
-  render  face* (.face path), preset (null), intensity (1), jaw (degrees, null),
-          view ("front"), size (512), output ("<id>.png"; .png or .jpg)
-  every   kind*, id ("<kind>-<line>"; letters, digits, . _ -)
-input paths are relative to the jobs file's folder, except a .face input equal to another
-job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
-
-example jobs.jsonl:
-  {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
-  {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
-  {"id": "ab", "kind": "morph", "a": "alice.face", "b": "bob.face", "frames": 60}
-  {"kind": "render", "face": "alice.face", "preset": "happy", "view": "three_quarter"}
-
-examples:
-  facers batch jobs.jsonl -o out
-  facers batch jobs.jsonl -o out --jobs 1 --force""",
+        epilog=_batch_epilog(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("jobs_file", type=Path, help="the jobs file (.jsonl)")
@@ -570,6 +484,22 @@ examples:
     return parser
 
 
+@contextmanager
+def _plain_warnings() -> Iterator[None]:
+    """Warnings printed as one line each (``facers: warning: ...``), not as Python's
+    ``file:line: Category: message`` with the source line."""
+    saved = warnings.showwarning
+
+    def show(message: Warning | str, *args: Any, **kwargs: Any) -> None:
+        print(f"facers: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = saved
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
@@ -579,7 +509,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(handler(args) or 0)
+        with _plain_warnings():
+            return int(handler(args) or 0)
     except FacersError as exc:
         print(f"facers: error: {exc}", file=sys.stderr)
         return 2

@@ -5,10 +5,9 @@ the front and both sides; each is then treated as a user would treat real photos
 
 1. the photos are written as PNGs;
 2. :func:`facers.customize` fits the generic head to them with automatic keypoints, exactly
-   as ``facers fit`` does on photos (no ground truth is used); the fit report's keypoints and
-   alignment are in each ``.face`` file;
-3. :func:`facers.texture.apply_texture` builds the texture mosaic;
-4. the face is saved (``.face``), posed in the six presets of Table 2 (a textured contact
+   as ``facers fit`` does on photos (no ground truth is used), and builds the texture mosaic;
+   the fit report's keypoints and alignment are in each ``.face`` file;
+3. the face is saved (``.face``), posed in the six presets of Table 2 (a textured contact
    sheet: neutral and the presets, front and three-quarter views) and exported (OBJ with its
    MTL and texture PNG, and a ``.glb`` with the muscle morph targets and preset animations);
 
@@ -35,12 +34,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ._io import write_image
-from .customize import Face, customize
 from .errors import FacersIOError, InputError
+from .face import Face
+from .fit import customize
 from .morph import write_morph
 from .playback import contact_sheet
 from .synthetic import synthetic_subject
-from .texture import apply_texture
 
 __all__ = ["DEMO_SEEDS", "run_demo"]
 
@@ -128,8 +127,7 @@ def run_demo(
             path = folder / f"photo_{view_name}.png"
             files[f"{name}.photo_{view_name}"] = write_image(path, subject.photo(view_name))
         t1 = time.perf_counter()
-        face = customize(subject.front, subject.left, subject.right)
-        apply_texture(face)
+        face = customize(subject.front, subject.left, subject.right)  # textured
         t2 = time.perf_counter()
         files[f"{name}.face"] = face.save(folder / f"{name}.face")
         sheet = contact_sheet(face, size=sheet_size)

@@ -1,7 +1,7 @@
-"""Ear registration in a profile photo (step 5c of :mod:`facers.customize`).
+"""Ear registration in a profile photo (the ear constraints of :mod:`facers.fit.constraints`).
 
 An ear is not a silhouette in any of the three photos, and its snake finds the helix and the
-concha alike (:data:`facers.customize.SNAKE_LINES`), so the generic ear would stay where eq. 1
+concha alike (:data:`facers.fit.constraints.SNAKE_LINES`), so the generic ear would stay where eq. 1
 and the alignment put it: on real faces 50–110 px (7–15 % of the head height) in front of the
 person's ear in a profile photo at 1350². Instead the mesh's ear is registered as a picture:
 
@@ -18,7 +18,7 @@ person's ear in a profile photo at 1350². Instead the mesh's ear is registered 
    peak, and the best peak is refined to sub-pixel by a parabola through its neighbours.
 
 The result (:class:`EarMatch`) is a similarity in the photo's plane (scale about the ear's
-centre and a shift); :func:`facers.customize.customize` turns it into eq. 2 displacements (y
+centre and a shift); the fit's constraint stage turns it into eq. 2 targets (y
 and z) of the ear line's vertices, which eq. 3 spreads to the ear and the skin around it.
 A match whose correlation is below :data:`EAR_MIN_SCORE` is not used (hair over the ear, a
 blurred photo) and is reported as such.

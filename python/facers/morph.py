@@ -79,9 +79,9 @@ from ._validate import (
     check_output_size,
     shape_str,
 )
-from .customize import Face
 from .errors import FacersIOError, InputError, ShapeError
 from .expressions import DEFAULT_RULE, PRESETS
+from .face import Face
 from .head import Head, Jaw, MuscleSpec
 from .render import Camera, Light, render
 

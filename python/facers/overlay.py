@@ -40,7 +40,9 @@ LEGEND: tuple[tuple[str, tuple[int, int, int], str], ...] = (
 def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
     """``photo`` (the **original** photo of ``view``, as the fit saw it) with the fit drawn on
     it (module docstring) and a legend; (H, W, 3) uint8 RGB."""
-    img = cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR)
+    img = np.asarray(
+        cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR), np.uint8
+    )
     thick = max(1, round(img.shape[0] / 500))
     v = face.vertices.astype(np.float64)
     kind = "front" if view == "front" else "side"

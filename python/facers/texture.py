@@ -4,7 +4,7 @@ Layout
 ------
 The mosaic has the normalized front photo's height ``H`` and rows: mosaic row ``r`` shows the
 model height ``y = (rows["front"] − r) / s`` in every strip (the side photos are shifted
-vertically by their own row offsets, :class:`facers.customize.Projection`). Its columns are::
+vertically by their own row offsets, :class:`facers.projection.Projection`). Its columns are::
 
     [ right strip (w2) | front crop f1 .. f2 (w1) | left strip (w3) ]
 
@@ -197,9 +197,10 @@ from numpy.typing import NDArray
 from scipy.ndimage import minimum_filter1d
 
 from facers.blend import blend_mosaic, default_levels
-from facers.customize import Face, _skin
 from facers.errors import InputError
 from facers.export import vertex_normals
+from facers.face import Face
+from facers.fit.mesh import skin as _skin
 from facers.render import Camera, Light, render
 from facers.warp import warp_piecewise_affine
 
@@ -1487,7 +1488,7 @@ _ROTATIONS = {
 
 def photo_camera(face: Face, view: str) -> Camera:
     """The orthographic camera of ``face``'s normalized photo ``view`` (its projection,
-    :class:`facers.customize.Projection`): rendering through it overlays the photo."""
+    :class:`facers.projection.Projection`): rendering through it overlays the photo."""
     if view not in _ROTATIONS:
         raise InputError(f"view: expected one of front, left, right, got {view!r}")
     p = face.projection

@@ -1,0 +1,55 @@
+"""The fit: three photos to a customized head (SPEC §1), as a pipeline of explicit stages.
+
+Each stage is a module and a pure function from the previous stage's typed, frozen result to
+its own (ARCHITECTURE.md follows one photo through them)::
+
+    photos       load_photos      → Photos       the photos, read, checked, segmented (cached)
+    keypoints    find_keypoints   → Detected     keypoints per view (a pluggable detector),
+                                                 orientation (mirrored / swapped), reconciled
+    normalize    normalize        → Normalized   §1.1: one head height, one eye row
+    pose         pose             → Posed        the head pitched to the profiles' pose
+    align        align            → Aligned      eq. 1 and the global alignment (§1.3.2)
+    constraints  constrain        → Constrained  keypoint, ear and snake rows (ConstraintSet)
+    deformation  deform_mesh      → Deformed     eq. 2–3, with silhouettes matched pass by pass
+    texture      texture_face     → Textured     the texture mosaic (SPEC §2)
+
+:func:`customize` runs them all; :class:`Fit` keeps each stage's result and, after an edit (a
+keypoint, an option), re-runs only what the edit invalidates. :class:`FitOptions` holds every
+option, one frozen dataclass per stage (:mod:`facers.fit.options`).
+"""
+
+from __future__ import annotations
+
+from .constraints import ConstraintSet
+from .graph import STAGES, Fit, customize
+from .keypoints import KeypointDetector, Keypoints, Orientation, OrientationWarning
+from .options import (
+    ConstraintOptions,
+    DeformOptions,
+    FitOptions,
+    KeypointOptions,
+    NormalizeOptions,
+    PoseOptions,
+    TextureOptions,
+)
+from .photos import Photo, Photos
+
+__all__ = [
+    "STAGES",
+    "ConstraintOptions",
+    "ConstraintSet",
+    "DeformOptions",
+    "Fit",
+    "FitOptions",
+    "KeypointDetector",
+    "KeypointOptions",
+    "Keypoints",
+    "NormalizeOptions",
+    "Orientation",
+    "OrientationWarning",
+    "Photo",
+    "Photos",
+    "PoseOptions",
+    "TextureOptions",
+    "customize",
+]

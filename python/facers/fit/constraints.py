@@ -1,0 +1,522 @@
+"""Stage 6 of the fit: constraints — where the photos put vertices of the aligned head (eq. 2).
+
+Every measurement becomes rows of a :class:`ConstraintSet`: a vertex id, its **target** per
+component in model units (NaN where the view does not observe it: the front photo sees x and y,
+a profile z and y; SPEC §1.6), the row's noise λ (eq. 3's smoothing) and its source. The
+deformation (:mod:`facers.fit.deformation`) turns targets into displacements from the mesh it
+deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
+
+- **keypoints** (``landmarks``): each keypoint constrains its landmark (:data:`facers.fit.
+  keypoints.FRONT_LANDMARKS`; a profile's eye corner gives its outer eye corner's depth and
+  height): by default the user's and the detected ones, except those farther than the keypoint
+  bound from their aligned landmark (a detection gone astray) or derived from facial
+  proportions. λ: ``user_keypoints`` for the user's, ``keypoints`` for the others.
+- **ears** (``ears``, :mod:`facers.ears`): no silhouette shows where an ear sits along the
+  head, and on real faces the generic ear lands 7–15 % of the head height in front of the
+  person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
+  registered to the photo (scale and shift, by normalized cross-correlation of orientation
+  fields); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
+  and z to where the match puts it. A weak match (hair over the ear) is skipped. Measured at
+  1024², 20 synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43
+  of eq. 1's alone (the ears were half of what was left).
+- **snakes** (``snake_lines``; none by default, :data:`SNAKE_LINES`): :func:`facers.snake.
+  fit_snake` on the chosen feature lines in the views where each is a contour, started at the
+  line's projection: lines seen from the front in the front photo; side lines in the side photo
+  that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``, ``ear_R`` and x < 0 in
+  ``right``); the profile line (x ≈ 0) in **both** side photos (two measurements of one
+  silhouette). A fitted point that moved more than ``max_move`` (default
+  :data:`MAX_MOVE_RATIO` × the head height) is rejected as a jump to another contour. With
+  ``across_only`` each kept point constrains only the component across the line.
+- **silhouettes** are matched against the deforming mesh, pass by pass, in the deformation
+  stage (:mod:`facers.fit.silhouettes`).
+
+:func:`constrain` is the stage. A statistical shape prior fits between it and eq. 3: it takes
+the :class:`ConstraintSet` (every source, typed) and gives the mesh eq. 3 then deforms.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..deform import Constraints
+from ..ears import EAR_MIN_SCORE, EarMatch, register_ear
+from ..errors import InputError
+from ..head import Head
+from ..projection import PHOTO_VIEWS, SIDE_VIEWS, Projection
+from ..snake import ForceField, fit_snake
+from .align import Aligned, keypoint_limit
+from .keypoints import ONLY_COL, ONLY_ROW, landmark_table
+from .mesh import component
+from .normalize import Normalized
+
+if TYPE_CHECKING:
+    from .options import ConstraintOptions
+
+__all__ = [
+    "EAR_LINE_STEP",
+    "MAX_MOVE_RATIO",
+    "SMOOTHING",
+    "SNAKE_LINES",
+    "SOURCES",
+    "Constrained",
+    "ConstraintSet",
+    "EarResult",
+    "SnakeResult",
+    "constrain",
+    "targets",
+]
+
+#: The sources of constraints, the keys of ``smoothing`` (λ per source).
+SOURCES = ("user_keypoints", "keypoints", "silhouettes", "ears", "snakes")
+
+
+#: A snake point moving more than this fraction of the head height (pixels) is rejected.
+MAX_MOVE_RATIO = 0.04
+
+
+#: Margin (fraction of head height, pixels) of a snake's force field around its start: the
+#: farthest an edge may be found.
+FORCE_MARGIN_RATIO = 0.04
+
+
+#: Ear registration (step 5c, :mod:`facers.ears`): the farthest shift searched, as a fraction of
+#: the head height (pixels); FRLL's ears are up to 0.16 behind the generic one after eq. 1.
+EAR_REACH_RATIO = 0.2
+
+
+#: Gaussian σ of the ear's orientation fields, fraction of the head height (3.5 px at 1024²).
+EAR_BLUR_RATIO = 0.004
+
+
+#: Every this-many-th vertex of an ear line takes the ear's registration as its constraint.
+EAR_LINE_STEP = 3
+
+
+#: The feature lines fitted by snakes by default (the ``snake_lines`` option, which names any of
+#: the head's feature lines): none. With the silhouette constraints and the kernel-only eq. 3
+#: (defaults), at 1024² on subjects 0–4 (vertex RMS error relative to eq. 1 alone): with true
+#: keypoints 0.798 without snakes, 0.812 with the profile snake; automatic keypoints 0.825 and
+#: 0.848; on subjects 0–2 with true keypoints adding the front contour 0.92, the eyes and brows
+#: 0.91, mouth and nose wings 0.85, the neck 0.93, the ears 0.815 (0.815 without). The profile snake
+#: measured the same contour as the side silhouettes, on the image's edges instead of the exact
+#: mask. Earlier, without silhouettes and with eq. 3's exact affine part, on subjects 0–2 at 512²
+#: with their true keypoints (vertex RMS
+#: error against the truth relative to eq. 1 alone, keypoint constraints on, ``across_only``):
+#: the profile alone 0.94; with the front contour 1.06; adding mouth and nose wings 1.09, eyes
+#: and brows 1.09; the profile and both ears 1.12; all ten lines 1.23 (1.43 without
+#: ``across_only``). The front lines' snakes settle on painted edges 2–5 px from the lines (a
+#: brow's two sides, the lid's lash line) where eq. 1 already puts them within 1–2 px; the ears'
+#: snakes find the helix and the concha alike and bend the cranium; the neck line runs across
+#: the front of the neck, where neither photo shows a contour. Better external forces per line
+#: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
+SNAKE_LINES: tuple[str, ...] = ()
+
+
+#: λ of eq. 3's smoothing per constraint source (the ``smoothing`` option; see
+#: :mod:`facers.fit.deformation` for the measurements behind them).
+SMOOTHING: Mapping[str, float] = MappingProxyType(
+    {"user_keypoints": 0.1, "keypoints": 1.0, "silhouettes": 1.0, "ears": 1.0, "snakes": 1.0}
+)
+
+
+def _line_jobs(head: Head, v: NDArray[np.float64]) -> list[tuple[str, str, NDArray[np.int64]]]:
+    """(line, view, vertex ids) for every snake to run (module docstring, step 5)."""
+    jobs: list[tuple[str, str, NDArray[np.int64]]] = []
+    for name, ids in head.feature_lines.items():
+        views = head.feature_line_views[name]
+        if "front" in views:
+            jobs.append((name, "front", ids))
+        if "side" not in views:
+            continue
+        x = v[ids, 0]
+        if name == "side_contour":
+            jobs.append((name, "left", ids))
+            jobs.append((name, "right", ids))
+        elif name.endswith("_L"):
+            jobs.append((name, "left", ids))
+        elif name.endswith("_R"):
+            jobs.append((name, "right", ids))
+        else:
+            for view, part in (("left", x >= 0), ("right", x < 0)):
+                if part.sum() >= 3:
+                    jobs.append((name, view, ids[part]))
+    return jobs
+
+
+def _snake_line(
+    photo: NDArray[np.uint8], init: NDArray[np.float64], closed: bool, margin: float
+) -> tuple[NDArray[np.float64], float, bool, int]:
+    # Consecutive duplicate projections (vertices one behind the other) carry no shape: the
+    # snake works on the distinct points and the duplicates take their fitted position.
+    keep = np.ones(len(init), bool)
+    keep[1:] = np.any(np.abs(np.diff(init, axis=0)) > 1e-6, axis=1)
+    pts = init[keep]
+    if len(pts) < 3:
+        return init.copy(), float("nan"), False, 0
+    force = ForceField.around(photo, pts, margin=margin)
+    fit = fit_snake(force, pts, closed=closed, ends="free")
+    full = np.empty_like(init)
+    full[keep] = fit.points
+    idx = np.maximum.accumulate(np.where(keep, np.arange(len(init)), 0))
+    full = full[idx]
+    return full, fit.residual, fit.converged, fit.iterations
+
+
+def _across(
+    u: NDArray[np.float64], init: NDArray[np.float64], closed: bool, view: str
+) -> NDArray[np.float64]:
+    """Keep, per point, only the image component closest to the line's normal: a contour
+    locates a point across itself, not along (the snake's points slide along it under
+    tension), so the along-line component is not an observation (SPEC §1.6's rule, per point)."""
+    if closed:
+        tangent = np.roll(init, -1, axis=0) - np.roll(init, 1, axis=0)
+    else:
+        tangent = np.gradient(init, axis=0) if len(init) > 1 else np.ones_like(init)
+    horizontal_normal = np.abs(tangent[:, 1]) >= np.abs(tangent[:, 0])
+    u = u.copy()
+    col_axis = 0 if view == "front" else 2
+    u[~horizontal_normal, col_axis] = np.nan  # the normal is vertical: only y is seen
+    u[horizontal_normal, 1] = np.nan  # the normal is horizontal: only x (front) or z (side)
+    return u
+
+
+# --------------------------------------------------------------------------------------------
+# The constraints' type
+
+
+def _readonly(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class ConstraintSet:
+    """Rows of constraints on mesh vertices, the currency between the fit's stages.
+
+    Attributes
+    ----------
+    ids : (n,) int64
+        Vertex ids (a vertex may appear several times: eq. 3 averages its rows).
+    targets : (n, 3) float64
+        Where each row puts its vertex, per component, in model units (the aligned head's
+        frame, :class:`facers.projection.Projection`); NaN where the row does not observe the
+        component.
+    noise : (n,) float64
+        Each row's λ ≥ 0: its measurement noise in units of eq. 3's kernel variance
+        (:func:`facers.rbf_fit`'s smoothing).
+    source : (n,) str
+        Each row's source (:data:`SOURCES`).
+    view : (n,) str
+        The photo that measured it (``front``, ``left``, ``right``).
+
+    All arrays are read-only.
+    """
+
+    ids: NDArray[np.int64]
+    targets: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    source: NDArray[np.str_]
+    view: NDArray[np.str_]
+
+    def __post_init__(self) -> None:
+        n = len(self.ids)
+        shapes = (self.targets.shape, self.noise.shape, self.source.shape, self.view.shape)
+        if np.asarray(self.ids).ndim != 1 or shapes != ((n, 3), (n,), (n,), (n,)):
+            raise InputError(f"ConstraintSet: inconsistent shapes: ids ({n},), others {shapes}")
+        object.__setattr__(self, "ids", _readonly(np.asarray(self.ids, np.int64)))
+        object.__setattr__(self, "targets", _readonly(np.asarray(self.targets, np.float64)))
+        object.__setattr__(self, "noise", _readonly(np.asarray(self.noise, np.float64)))
+        object.__setattr__(self, "source", _readonly(np.asarray(self.source, np.str_)))
+        object.__setattr__(self, "view", _readonly(np.asarray(self.view, np.str_)))
+
+    @classmethod
+    def rows(
+        cls, ids: NDArray[np.int64], targets: NDArray[np.float64], noise: float, source: str,
+        view: str,
+    ) -> ConstraintSet:  # fmt: skip
+        """Rows of one source and view, all with the same λ."""
+        n = len(ids)
+        return cls(ids, targets.reshape(n, 3), np.full(n, noise), np.full(n, source),
+                   np.full(n, view))  # fmt: skip
+
+    @classmethod
+    def empty(cls) -> ConstraintSet:
+        return cls(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.str_),
+                   np.zeros(0, np.str_))  # fmt: skip
+
+    @classmethod
+    def concat(cls, parts: list[ConstraintSet]) -> ConstraintSet:
+        """The rows of ``parts``, in order."""
+        if not parts:
+            return cls.empty()
+        return cls(
+            np.concatenate([p.ids for p in parts]).astype(np.int64),
+            np.concatenate([p.targets for p in parts]),
+            np.concatenate([p.noise for p in parts]),
+            np.concatenate([p.source for p in parts]),
+            np.concatenate([p.view for p in parts]),
+        )
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def __add__(self, other: ConstraintSet) -> ConstraintSet:
+        return ConstraintSet.concat([self, other])
+
+    def select(self, rows: NDArray[np.bool_]) -> ConstraintSet:
+        """The rows where ``rows`` is True."""
+        return ConstraintSet(self.ids[rows], self.targets[rows], self.noise[rows],
+                             self.source[rows], self.view[rows])  # fmt: skip
+
+    def of(self, source: str) -> ConstraintSet:
+        """The rows of one source."""
+        return self.select(self.source == source)
+
+    def counts(self) -> dict[str, int]:
+        """Rows per source."""
+        names, n = np.unique(self.source, return_counts=True)
+        return {str(k): int(c) for k, c in zip(names, n, strict=True)}
+
+    def displacements(self, base: NDArray[np.float64]) -> Constraints:
+        """Eq. 2 against the mesh ``base`` (N, 3): ``targets − base[ids]`` (NaN stays NaN), with
+        each row's λ, as :func:`facers.deform.deform` takes them."""
+        return Constraints(self.ids, self.targets - base[self.ids], self.noise)
+
+
+def targets(view: str, fitted: NDArray[np.float64], proj: Projection) -> NDArray[np.float64]:
+    """Eq. 2's measurement for one view: (n, 3) model coordinates of the pixels ``fitted``
+    (n, 2) in the normalized photo of ``view``, NaN for the component the view does not see."""
+    s = proj.scale
+    c0, r0 = proj.cols[view], proj.rows[view]
+    t = np.full((len(fitted), 3), np.nan)
+    t[:, 1] = (r0 - fitted[:, 1]) / s
+    if view == "front":
+        t[:, 0] = (fitted[:, 0] - c0) / s
+    elif view == "left":
+        t[:, 2] = (c0 - fitted[:, 0]) / s
+    else:
+        t[:, 2] = (fitted[:, 0] - c0) / s
+    return t
+
+
+# --------------------------------------------------------------------------------------------
+# The stage
+
+
+@dataclass(frozen=True)
+class EarResult:
+    """One profile's ear registration: the match (None when it failed) and why it is not used
+    (None when it is)."""
+
+    match: EarMatch | None
+    skipped: str | None
+
+    def to_json(self) -> dict[str, Any]:
+        out = {**(self.match.to_json() if self.match else {"used": False})}
+        if self.skipped:
+            out["skipped"] = self.skipped
+        return out
+
+
+@dataclass(frozen=True)
+class SnakeResult:
+    """One feature line's snake in one view (``error`` set when no snake could run)."""
+
+    residual_px: float | None = None
+    converged: bool = False
+    iterations: int = 0
+    points: int = 0
+    rejected: int = 0
+    mean_move_px: float = 0.0
+    error: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        if self.error is not None:
+            return {"error": self.error}
+        return {
+            "residual_px": self.residual_px, "converged": self.converged,
+            "iterations": self.iterations, "points": self.points, "rejected": self.rejected,
+            "mean_move_px": self.mean_move_px,
+        }  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Constrained:
+    """Stage 6's result.
+
+    Attributes
+    ----------
+    aligned : Aligned
+        The head the constraints were measured against.
+    constraints : ConstraintSet
+        The keypoint, snake and ear rows (silhouettes follow in the deformation stage).
+    keypoints_used, keypoints_rejected : tuple of str
+        ``"view:name"`` of the keypoints that constrain their landmark, and of those too far
+        from it.
+    ears : mapping of view -> EarResult
+    snakes : mapping of line -> (mapping of view -> SnakeResult)
+    smoothing : mapping of source -> float
+        λ per source (``smoothing``), the silhouettes' included.
+    """
+
+    aligned: Aligned
+    constraints: ConstraintSet
+    keypoints_used: tuple[str, ...]
+    keypoints_rejected: tuple[str, ...]
+    ears: Mapping[str, EarResult]
+    snakes: Mapping[str, Mapping[str, SnakeResult]]
+    smoothing: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "ears", MappingProxyType(dict(self.ears)))
+        snakes = {k: MappingProxyType(dict(v)) for k, v in self.snakes.items()}
+        object.__setattr__(self, "snakes", MappingProxyType(snakes))
+        object.__setattr__(self, "smoothing", MappingProxyType(dict(self.smoothing)))
+
+
+def constrain(aligned: Aligned, options: ConstraintOptions) -> Constrained:
+    """Stage 6 (module docstring): snake, keypoint and ear rows against eq. 1's aligned mesh."""
+    norm, base, v1, proj = aligned.normalized, aligned.head, aligned.vertices, aligned.projection
+    lam = options.lambdas()
+    chosen = tuple(options.snake_lines)
+    unknown = sorted(set(chosen) - set(base.feature_lines))
+    if unknown:
+        raise InputError(
+            f"snake_lines: unknown feature line(s) {', '.join(unknown)}; the head has "
+            f"{', '.join(sorted(base.feature_lines))}"
+        )
+    parts: list[ConstraintSet] = []
+    snakes: dict[str, dict[str, SnakeResult]] = {}
+    if chosen:
+        limit = (MAX_MOVE_RATIO * norm.l_y) if options.max_move is None else options.max_move
+        margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
+        for name, view, ids in _line_jobs(base, v1):
+            if name not in chosen:
+                continue
+            rows, snake = _snake_rows(name, view, ids, aligned, margin, limit, options)
+            snakes.setdefault(name, {})[view] = snake
+            if rows is not None:
+                parts.append(ConstraintSet.rows(rows[0], rows[1], lam["snakes"], "snakes", view))
+    used: tuple[str, ...] = ()
+    rejected: tuple[str, ...] = ()
+    if options.landmarks:
+        kp_rows, used, rejected = _keypoint_rows(
+            base, norm, v1, proj, keypoint_limit(norm, options.max_move), lam,
+            options.landmarks == "user",
+        )  # fmt: skip
+        parts.append(kp_rows)
+    ears: dict[str, EarResult] = {}
+    if options.ears:
+        for view in SIDE_VIEWS:
+            eid, et, ear = _ear_rows(view, base, v1, proj, norm)
+            parts.append(ConstraintSet.rows(eid, et, lam["ears"], "ears", view))
+            ears[view] = ear
+    return Constrained(aligned, ConstraintSet.concat(parts), used, rejected, ears, snakes, lam)
+
+
+def _snake_rows(
+    name: str, view: str, ids: NDArray[np.int64], aligned: Aligned, margin: float,
+    limit: float, options: ConstraintOptions,
+) -> tuple[tuple[NDArray[np.int64], NDArray[np.float64]] | None, SnakeResult]:  # fmt: skip
+    """One line's snake in one view: its kept rows (ids, targets) and what it did."""
+    base, v1, proj = aligned.head, aligned.vertices, aligned.projection
+    init = proj.normalized(view, v1[ids])
+    closed = base.feature_line_closed[name] and len(ids) == len(base.feature_lines[name])
+    try:
+        pts, residual, converged, iters = _snake_line(
+            aligned.normalized.photos[view].image, init, closed, margin
+        )
+    except InputError as exc:  # no edges near the line: leave it to the interpolant
+        return None, SnakeResult(error=str(exc))
+    move = np.hypot(*(pts - init).T)
+    ok = move <= limit
+    t = targets(view, pts[ok], proj)
+    if options.across_only:
+        t = _across(t, init[ok], closed, view)
+    result = SnakeResult(
+        residual if math.isfinite(residual) else None, converged, iters, len(ids),
+        int((~ok).sum()), float(move.mean()),
+    )  # fmt: skip
+    return (ids[ok], t), result
+
+
+def _keypoint_rows(
+    head: Head,
+    norm: Normalized,
+    v: NDArray[np.float64],
+    proj: Projection,
+    limit: float,
+    lam: Mapping[str, float],
+    user_only: bool,
+) -> tuple[ConstraintSet, tuple[str, ...], tuple[str, ...]]:
+    """Eq. 2 at the landmarks from the keypoints; a keypoint farther than ``limit`` pixels from
+    its aligned landmark is rejected (a detection that went astray would drag the face).
+    Returns the rows and the keypoints used and rejected."""
+    rejected: list[str] = []
+    user: list[bool] = []
+    ids: list[int] = []
+    vals: list[NDArray[np.float64]] = []
+    used: list[str] = []
+    views: list[str] = []
+    for view in PHOTO_VIEWS:
+        kp = norm.normalized_keypoints[view]
+        for k, lm in landmark_table(view).items():
+            if k not in kp.points or kp.from_proportions(k):
+                continue
+            if user_only and kp.source.get(k) != "user":
+                continue
+            i = head.landmarks[lm]
+            t = targets(view, np.array([kp[k]]), proj)
+            if k in ONLY_ROW:
+                t[0, [0, 2]] = np.nan
+            if k in ONLY_COL:
+                t[0, 1] = np.nan
+            if np.nanmax(np.abs(t[0] - v[i])) * proj.scale > limit:
+                rejected.append(f"{view}:{k}")
+                continue
+            ids.append(i)
+            vals.append(t[0])
+            user.append(kp.source.get(k) == "user")
+            used.append(f"{view}:{k}")
+            views.append(view)
+    by_user = np.array(user, bool)
+    rows = ConstraintSet(
+        np.array(ids, np.int64), np.array(vals).reshape(-1, 3),
+        np.where(by_user, lam["user_keypoints"], lam["keypoints"]),
+        np.where(by_user, "user_keypoints", "keypoints"), np.array(views, np.str_),
+    )  # fmt: skip
+    return rows, tuple(used), tuple(rejected)
+
+
+def _ear_rows(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized
+) -> tuple[NDArray[np.int64], NDArray[np.float64], EarResult]:
+    """The ear rows of one side view: register the ear that view sees (:mod:`facers.ears`) and
+    turn the match into targets (y and z: where the match puts them) for every
+    :data:`EAR_LINE_STEP`-th vertex of its ear line; x stays free (scaling it about the ear's
+    root by the match's scale measured 0.449 → 0.440 of eq. 1's error with true keypoints on
+    subjects 0–11, but 0.775 → 0.813 with automatic ones on 0–7)."""
+    line = head.feature_lines["ear_L" if view == "left" else "ear_R"]
+    ear = np.flatnonzero(component(head, int(line[0])))
+    pts = proj.normalized(view, v)
+    depth = (-1.0 if view == "left" else 1.0) * proj.scale * v[:, 0]
+    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    try:
+        match = register_ear(
+            norm.photos[view].image, pts, depth, head.triangles, ear, EAR_REACH_RATIO * norm.l_y,
+            blur=max(1.0, EAR_BLUR_RATIO * norm.l_y),
+        )  # fmt: skip
+    except InputError as exc:
+        return *empty, EarResult(None, str(exc))
+    if not match.usable:
+        return *empty, EarResult(match, f"correlation {match.score:.2f} below {EAR_MIN_SCORE}")
+    ids = line[::EAR_LINE_STEP].astype(np.int64)
+    return ids, targets(view, match.apply(pts[ids]), proj), EarResult(match, None)

@@ -1,0 +1,240 @@
+"""Stage 7 of the fit: the deformation — eq. 2 and eq. 3, with the silhouettes matched pass by
+pass.
+
+Eq. 2 turns every constraint's target into a displacement from the mesh being deformed (eq. 1's
+aligned mesh; :meth:`facers.fit.constraints.ConstraintSet.displacements`), per component
+(SPEC §1.6: the front photo gives u_x and u_y, a side photo u_z and u_y; u_y is averaged where
+both see a vertex; an unobserved component stays unconstrained). Eq. 3
+(:func:`facers.deform.deform`) interpolates them: one exponential-RBF interpolant per
+component, σ = :data:`facers.deform.DEFAULT_SIGMA_RATIO` × the head's height unless given.
+
+The silhouettes (:mod:`facers.fit.silhouettes`) are matched against the current fit: first the
+keypoint, ear and snake constraints are interpolated, then each pass matches the mesh's
+outline in every view (the rim vertices slide along the head as it changes) and interpolates
+everything again, ``silhouette_passes`` times (default 1); a profile view where fewer than
+:data:`facers.fit.silhouettes.SILHOUETTE_SPARSE` of the rim vertices match is matched again
+with a wider reach and a looser normal test, and again from each pass's fit, up to
+:data:`facers.fit.silhouettes.SILHOUETTE_MAX_PASSES` passes (the other views keep their
+matches).
+
+**Decision (``smoothing``): the interpolant follows the constraints in the mean, not through
+each one.** Every measured displacement carries error (a silhouette pixel, a detected corner,
+an ear match: 0.003 model units RMS at the constraints on synthetic subjects even with true
+keypoints), and exact interpolation turns the differences between neighbouring constraints
+into bumps. So Φ gets a diagonal λ per source (:data:`facers.fit.constraints.SMOOTHING`;
+Gaussian-process regression with the exponential kernel and measurement noise λ): 1 for
+detected keypoints, silhouettes, ears and snakes, 0.1 for the user's keypoints (which are then
+followed within a pixel or two). Measured against exact interpolation (λ = 0): 20 synthetic
+subjects at 1024², 0.435 → 0.403 of eq. 1's error with true keypoints, 0.611 → 0.579
+automatic (0.82 → 0.79 % of the head height); FRLL landmarks 4.7 → 4.5 % of the IOD, profile
+line 1.71 → 1.74 % of the head height. Larger σ (0.15–0.2) helped the synthetic subjects
+further (0.39 / 0.51 on subjects 0–9) but not the real faces (landmarks 4.8–5.3 %, profile
+1.9–2.2 %): their shapes have more detail than the synthetic identities' smooth bumps, so σ
+stays 0.1. A single λ for every source measured within ±0.01 of these for λ = 0.3–3; the
+user's keypoints at λ = 1 (as detected ones) cost 0.02 with true keypoints, detected ones at
+0.1 cost 0.015.
+
+**Decision (``affine``, default ``"none"``): without eq. 3's affine part.** The displacements
+left after eq. 1 are local (a nose, a chin, the ears), and the constraints cluster on the
+contours: with the paper's exact affine part (``"exact"``) their differences are extrapolated
+linearly over the whole head (the true landmark displacements alone give 1.05 × eq. 1's error
+on subject 0; the measured ones 2.2 ×), while the kernel sum alone fades to zero a few σ away
+from them. Measured at 1024² with true keypoints on subjects 0–4 (with ``SILHOUETTE_COS``
+0.9): 0.80 of eq. 1's error without the affine part, 0.87 with a least-squares affine part
+(0.77 with it for z alone, 1.01 for y alone), ~1.0 with the exact one (see
+:data:`facers.fit.constraints.SNAKE_LINES` and ``benches/bench_customize.py`` for the full
+figures).
+
+:func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh); a shape
+prior fitted to the constraints would pass its own mesh there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..deform import default_sigma, deform
+from ..projection import PHOTO_VIEWS
+from .constraints import Constrained, ConstraintSet
+from .silhouettes import (
+    SILHOUETTE_MAX_PASSES,
+    SILHOUETTE_REACH_RATIO,
+    SILHOUETTE_SPARSE,
+    SILHOUETTE_WIDE_REACH_RATIO,
+    match_view,
+)
+
+if TYPE_CHECKING:
+    from .options import ConstraintOptions, DeformOptions
+
+__all__ = ["Deformed", "deform_mesh", "interpolate"]
+
+
+@dataclass(frozen=True)
+class Deformed:
+    """Stage 7's result.
+
+    Attributes
+    ----------
+    vertices : (N, 3) float32
+        The fitted mesh (read-only).
+    silhouettes : ConstraintSet
+        The silhouette rows of the last pass of each view.
+    silhouette_counts : mapping of view -> int
+        Their number per view (empty without silhouettes).
+    passes : int
+        Silhouette passes run.
+    sigma : float
+        Eq. 3's σ (model units).
+    affine : str
+        Eq. 3's affine part.
+    """
+
+    vertices: NDArray[np.float32]
+    silhouettes: ConstraintSet
+    silhouette_counts: Mapping[str, int]
+    passes: int
+    sigma: float
+    affine: str
+
+    def __post_init__(self) -> None:
+        self.vertices.setflags(write=False)
+        counts = MappingProxyType(dict(self.silhouette_counts))
+        object.__setattr__(self, "silhouette_counts", counts)
+
+
+def interpolate(
+    base: NDArray[np.float64], constraints: ConstraintSet, sigma: float, affine: str
+) -> NDArray[np.float32]:
+    """Eq. 2 and eq. 3: ``base`` (N, 3) moved by the interpolated displacements of
+    ``constraints`` (each row with its λ); (N, 3) float32. With ``affine="exact"`` a component
+    whose constrained vertices lie in one plane gets the plane's eq. 3
+    (:func:`_planar_component`)."""
+    cons = constraints.displacements(base)
+    ids_all, u_all, n_all = cons.indices, np.asarray(cons.values), cons.noise
+    planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+    if affine == "exact":
+        u_all, planar = _split_planar(base, ids_all, u_all)
+    if np.isfinite(u_all).any():  # eq. 3, per component
+        out = deform(base, type(cons)(ids_all, u_all, n_all), sigma=sigma, affine=affine)
+    else:
+        out = base.astype(np.float32)
+    if planar:
+        out = out.astype(np.float64)
+        for k, (pid, pu) in planar.items():
+            out[:, k] += _planar_component(base, pid, pu, sigma)
+        out = out.astype(np.float32)
+    return np.asarray(out, np.float32)
+
+
+def deform_mesh(
+    constrained: Constrained,
+    options: ConstraintOptions,
+    deformation: DeformOptions,
+    base: NDArray[np.float64] | None = None,
+) -> Deformed:
+    """Stage 7 (module docstring): ``base`` (default eq. 1's aligned mesh) deformed to the
+    constraints and, with ``options.silhouettes``, to the silhouettes."""
+    aligned = constrained.aligned
+    norm, head, proj = aligned.normalized, aligned.head, aligned.projection
+    v1 = aligned.vertices if base is None else np.asarray(base, np.float64)
+    sig = default_sigma(v1) if deformation.sigma is None else float(deformation.sigma)
+    affine = deformation.affine
+    fixed = constrained.constraints
+    lam = constrained.smoothing["silhouettes"]
+    v2 = interpolate(v1, fixed, sig, affine)
+    counts: dict[str, int] = {}
+    passes = 0
+    kept: dict[str, ConstraintSet] = {}
+    if options.silhouettes:
+        max_move = options.max_move
+        reach = SILHOUETTE_REACH_RATIO * norm.l_y if max_move is None else float(max_move)
+        wide_views: set[str] = set()
+        want = max(1, options.silhouette_passes)
+        while True:
+            # Each pass matches the outline of the current fit (the rim vertices slide along
+            # the head as it changes).
+            cur = v2.astype(np.float64)
+            for view in PHOTO_VIEWS:
+                if passes >= want and view not in wide_views:
+                    continue  # an extra pass (for a sparse profile): this view keeps its matches
+                if view not in wide_views:
+                    sid, st, matched = match_view(view, head, cur, proj, norm, reach)
+                    if view != "front" and matched < SILHOUETTE_SPARSE and max_move is None:
+                        wide_views.add(view)  # far from the photo's outline: look farther
+                if view in wide_views:
+                    sid, st, _ = match_view(
+                        view, head, cur, proj, norm, SILHOUETTE_WIDE_REACH_RATIO * norm.l_y,
+                        relaxed=True,
+                    )  # fmt: skip
+                kept[view] = ConstraintSet.rows(sid, st, lam, "silhouettes", view)
+                counts[view] = len(sid)
+            v2 = interpolate(v1, fixed + ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS]),
+                             sig, affine)  # fmt: skip
+            passes += 1
+            if passes >= want and not (wide_views and passes < SILHOUETTE_MAX_PASSES):
+                break
+    silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
+    return Deformed(v2, silhouettes, counts, passes, sig, affine)
+
+
+def _split_planar(
+    v: NDArray[np.float64], ids: NDArray[np.int64], u: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]]]:
+    """Take out of ``u`` each component whose constrained vertices lie in one plane (e.g. only
+    the profile at x = 0 observes z): :func:`facers.deform.deform` needs 4 non-coplanar centres
+    for eq. 3's affine part. Returns the rest and, per such component, the unique vertex ids and
+    their averaged values (for :func:`_planar_component`); fewer than 3 vertices, or collinear
+    ones, are dropped (the component stays as eq. 1 left it)."""
+    u = u.copy()
+    planar: dict[int, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+    for k in range(3):
+        rows = ~np.isnan(u[:, k])
+        uniq, inverse = np.unique(ids[rows], return_inverse=True)
+        pts = np.hstack([v[uniq], np.ones((len(uniq), 1))])
+        if len(uniq) >= 4 and np.linalg.matrix_rank(pts, tol=1e-6) == 4:
+            continue
+        if len(uniq) >= 3 and np.linalg.matrix_rank(pts, tol=1e-6) == 3:
+            sums = np.zeros(len(uniq))
+            counts = np.zeros(len(uniq))
+            np.add.at(sums, inverse, u[rows, k])
+            np.add.at(counts, inverse, 1.0)
+            planar[k] = (uniq.astype(np.int64), sums / counts)
+        u[:, k] = np.nan
+    return u, planar
+
+
+def _planar_component(
+    v: NDArray[np.float64], ids: NDArray[np.int64], values: NDArray[np.float64], sigma: float
+) -> NDArray[np.float64]:
+    """Eq. 3 for centres in one plane: the same kernel, the affine part restricted to the
+    plane's two directions (its slope across the plane is not observed, so it is 0), the side
+    conditions Σ c_i = 0, Σ c_i q_i = 0 with q_i the in-plane coordinates. Returns the
+    interpolated values at every vertex (N,)."""
+    from scipy.spatial.distance import cdist
+
+    from ..rbf import rbf_eval
+
+    c = v[ids]
+    mean = c.mean(axis=0)
+    _, _, vt = np.linalg.svd(c - mean, full_matrices=False)
+    basis = vt[:2]
+    q = np.hstack([(c - mean) @ basis.T, np.ones((len(c), 1))])
+    n = len(c)
+    a = np.zeros((n + 3, n + 3))
+    a[:n, :n] = np.exp(-cdist(c, c) / sigma)
+    a[:n, n:] = q
+    a[n:, :n] = q.T
+    rhs = np.concatenate([values, np.zeros(3)])
+    sol = np.linalg.solve(a, rhs)
+    coeffs, (g0, g1, g2) = sol[:n], sol[n:]
+    slope = g0 * basis[0] + g1 * basis[1]
+    affine = np.concatenate([slope, [g2 - float(slope @ mean)]])
+    out: NDArray[np.float64] = np.asarray(rbf_eval(v, c, coeffs, affine, sigma), np.float64)
+    return out

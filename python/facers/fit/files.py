@@ -1,0 +1,97 @@
+"""A fit written to files: what ``facers fit`` and a ``facers batch`` fit job write.
+
+``person.face`` (the face, :mod:`facers.facefile`) and beside it the fit drawn on each photo
+(``person.front.png``, ``person.left.png``, ``person.right.png``: :mod:`facers.overlay`), the
+report ``person.report.json`` and (textured) the texture mosaic ``person.texture.png``. All of
+them are written to temporary files first and renamed into place at the end
+(:func:`facers._io.atomic_outputs`): a failed fit leaves none of them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from .._io import atomic_outputs, output_path
+from ..face import Face
+from ..facefile import png_many, write_face
+from ..overlay import overlay
+from ..projection import PHOTO_VIEWS
+from .graph import Fit
+from .options import FitOptions
+from .photos import PhotoInput
+
+__all__ = ["fit_outputs", "run_fit", "write_fit"]
+
+
+def fit_outputs(output: str | os.PathLike[str], texture: bool = True) -> dict[str, Path]:
+    """The files ``facers fit -o person.face`` writes, by key: ``"face"``, ``"front"``,
+    ``"left"``, ``"right"`` (the overlays), ``"report"`` and (``texture``) ``"texture"``."""
+    face = Path(output)
+    stem = face.with_suffix("") if face.suffix else face
+    out = {"face": face}
+    for view in PHOTO_VIEWS:
+        out[view] = stem.with_name(f"{stem.name}.{view}.png")
+    out["report"] = stem.with_name(f"{stem.name}.report.json")
+    if texture:
+        out["texture"] = stem.with_name(f"{stem.name}.texture.png")
+    return out
+
+
+def run_fit(
+    front: PhotoInput,
+    left: PhotoInput,
+    right: PhotoInput,
+    output: str | os.PathLike[str],
+    *,
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    options: FitOptions | None = None,
+    **flat: Any,
+) -> tuple[Face, dict[str, Path]]:
+    """Fit the generic head to three photos (:class:`facers.Fit`, the same arguments) and write
+    the face, the overlays, the report and the texture (:func:`fit_outputs` of ``output``, the
+    ``.face`` path), all or nothing. Returns the face and the paths written."""
+    opts = FitOptions.of(options, **flat)
+    targets = fit_outputs(Path(output), texture=opts.texture.texture)
+    for key, path in targets.items():
+        output_path(path, "--output" if key == "face" else f"--output ({key})")
+    fit = Fit(front, left, right, keypoints=keypoints, options=opts)
+    inputs = {v: str(p) for v, p in (("front", front), ("left", left), ("right", right))
+              if isinstance(p, (str, os.PathLike))}  # fmt: skip
+    return write_fit(fit, targets, inputs), targets
+
+
+def write_fit(
+    fit: Fit, targets: Mapping[str, Path], inputs: Mapping[str, str] | None = None
+) -> Face:
+    """Run ``fit`` and write its files to ``targets`` (:func:`fit_outputs`' keys); ``inputs``
+    (the photos' paths) go into the report. Returns the face."""
+    untextured = fit.result("face")
+    # The normalized photos' PNGs (for the .face) are encoded in a thread while the texture is
+    # built: OpenCV releases the GIL, so the two overlap on two cores.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        photo_pngs = pool.submit(
+            png_many, {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS}
+        )
+        face = fit.run()
+        encoded = photo_pngs.result()
+    report = {"inputs": dict(inputs or {}), **face.report}
+    photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
+    keys = list(targets)
+    with atomic_outputs(*targets.values()) as temps:
+        tmp = dict(zip(keys, temps, strict=True))
+        rest: dict[str, Any] = {v: overlay(face, v, photos[v].image) for v in PHOTO_VIEWS}
+        if face.texture is not None:
+            rest["texture"] = face.texture
+        encoded.update(png_many(rest))  # OpenCV encodes in parallel threads
+        write_face(face, tmp["face"], encoded)
+        for view in PHOTO_VIEWS:
+            tmp[view].write_bytes(encoded[view].tobytes())
+        if face.texture is not None and "texture" in tmp:
+            tmp["texture"].write_bytes(encoded["texture"].tobytes())
+        tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
+    return face

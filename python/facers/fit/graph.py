@@ -1,0 +1,412 @@
+"""The fit as a graph of stages: :class:`Fit` keeps every stage's result, keyed by what it was
+computed from, and re-runs only what an edit invalidates (after Dask's task graph).
+
+Each stage is a pure function of typed results (:data:`STAGES`, in order)::
+
+    photos ─► detect (per view) ─► keypoints ─► normalize ─► pose ─► align ─► constraints
+           ─► deformation ─► face ─► texture ─► result
+
+A stage's **key** is its name with the keys of its inputs and the options it reads (the photos
+by their content digest, the user's keypoints of the views it uses, the head and the detector
+by identity). :meth:`Fit.run` walks the stages in order and recomputes a stage only when its
+key differs from the one its cached result was computed with; so after
+:meth:`Fit.set_keypoint` on the front photo, the profiles' detections are reused, and what is
+derived from the pixels alone (segmentation, face boxes, the normalized front photo's
+silhouette) comes from the photos' content cache (:meth:`facers.fit.photos.Photo.derived`).
+A re-run gives exactly what a fresh fit with the same inputs gives.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from ..face import Face
+from ..head import Head, load_generic
+from ..projection import PHOTO_VIEWS, check_view
+from .align import Aligned, align
+from .constraints import Constrained, constrain
+from .deformation import Deformed, deform_mesh
+from .keypoints import (
+    Detected,
+    KeypointsError,
+    OrientationWarning,
+    Point,
+    detect_view,
+    find_keypoints,
+    load_keypoints,
+    point_names,
+)
+from .normalize import normalize
+from .options import FitOptions
+from .photos import PhotoInput, Photos, load_photos
+from .pose import pose
+from .report import fit_report
+from .texture import Textured, texture_face
+
+__all__ = ["STAGES", "Fit", "customize"]
+
+#: The stages of a fit, in order (:meth:`Fit.result` takes these names).
+STAGES = (
+    "photos", "detect_front", "detect_left", "detect_right", "keypoints", "normalize", "pose",
+    "align", "constraints", "deformation", "face", "texture", "result",
+)  # fmt: skip
+
+
+class _Same:
+    """A key part compared by identity (a head, a detector): equal only to itself."""
+
+    __slots__ = ("obj",)
+
+    def __init__(self, obj: Any) -> None:
+        self.obj = obj
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Same) and other.obj is self.obj
+
+    def __hash__(self) -> int:
+        return id(self.obj)
+
+
+def _check_head(head: Any) -> Head:
+    if head is None:
+        return load_generic()
+    if not isinstance(head, Head):
+        raise InputError(
+            f"head: expected a facers.Head (facers.load_generic() or facers.load_head), got "
+            f"{type(head).__name__} {head!r:.60}"
+        )
+    return head
+
+
+def _check_point(view: str, name: str, point: Any) -> Point:
+    if name not in point_names(view):
+        raise KeypointsError(
+            f"keypoints: {view}: unknown keypoint {name!r}; expected one of "
+            f"{', '.join(point_names(view))}"
+        )
+    try:
+        col, row = float(point[0]), float(point[1])
+        ok = len(point) == 2 and math.isfinite(col) and math.isfinite(row)
+    except (TypeError, ValueError, IndexError):
+        ok = False
+    if not ok:
+        raise KeypointsError(
+            f"keypoints: {view}: {name}: expected [col, row], two finite numbers, got {point!r}"
+        )
+    return col, row
+
+
+class Fit:
+    """A fit of the generic head to three photos, stage by stage, that re-runs only what an
+    edit changes (module docstring).
+
+    Parameters
+    ----------
+    front, left, right : path, (H, W, 3) uint8 array or facers.fit.photos.Photo
+        The front photo and the profiles of the subject's left (nose pointing to the image's
+        left) and right side (SPEC §0). Read (and checked) here.
+    keypoints : JSON path or dict, optional
+        User keypoints overriding the automatic ones (format in :mod:`facers.fit.keypoints`).
+    head : Head, optional
+        The generic head to customize (default :func:`facers.load_generic`).
+    options : FitOptions, optional
+        Every option (default: the defaults); ``**flat`` changes single options by name
+        (:mod:`facers.fit.options`: ``sigma=0.08``, ``texture=False`` …).
+
+    Examples
+    --------
+    >>> fit = facers.Fit("f.jpg", "l.jpg", "r.jpg")             # doctest: +SKIP
+    >>> face = fit.face                                          # the whole fit, ~3 s
+    >>> fit.set_keypoint("front", "chin", (652.0, 970.0))        # a corrected chin
+    >>> face = fit.run()                                         # re-runs from the keypoints
+    >>> fit.result("keypoints").keypoints["front"]["chin"]       # each stage's typed result
+    (652.0, 970.0)
+
+    Notes
+    -----
+    A Fit may be used from several threads (its methods hold a lock) and kept for as long as
+    a process lives (a studio). The Faces it returns are shared with its cache: copy one
+    before changing it in place.
+    """
+
+    def __init__(
+        self,
+        front: PhotoInput,
+        left: PhotoInput,
+        right: PhotoInput,
+        *,
+        keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+        head: Head | None = None,
+        options: FitOptions | None = None,
+        **flat: Any,
+    ) -> None:
+        self._lock = threading.RLock()
+        self._options = FitOptions.of(options, **flat)
+        self._head = _check_head(head)
+        user = load_keypoints(keypoints)
+        self._user: dict[str, dict[str, Point]] = {
+            v: {k: _check_point(v, k, p) for k, p in user.get(v, {}).items()} for v in PHOTO_VIEWS
+        }
+        t0 = time.perf_counter()
+        self._photos = load_photos(front, left, right)
+        self._memo: dict[str, tuple[Any, Any]] = {}
+        self._timings: dict[str, float] = {"photos": time.perf_counter() - t0}
+        self._photos_seconds = self._timings["photos"]
+
+    # ----------------------------------------------------------------------------------------
+    # Inputs
+
+    @property
+    def photos(self) -> Photos:
+        """The photos as given (stage 1's result)."""
+        return self._photos
+
+    @property
+    def head(self) -> Head:
+        """The generic head being customized."""
+        return self._head
+
+    @property
+    def options(self) -> FitOptions:
+        """The current options."""
+        return self._options
+
+    @property
+    def keypoints(self) -> dict[str, dict[str, Point]]:
+        """The user's keypoints (original photo pixels, as passed), by view (a copy)."""
+        with self._lock:
+            return {v: dict(p) for v, p in self._user.items()}
+
+    def set_keypoint(self, view: str, name: str, point: tuple[float, float] | None) -> None:
+        """Give (or, with None, take back) the user's keypoint ``name`` of ``view`` at
+        ``(col, row)`` in the photo's pixels; the next :meth:`run` re-runs from that view's
+        detection on. (Checked against the photo then: a point outside it raises there.)"""
+        check_view(view)
+        with self._lock:
+            points = dict(self._user[view])
+            if point is None:
+                points.pop(name, None)
+                if name not in point_names(view):
+                    _check_point(view, name, (0.0, 0.0))
+            else:
+                points[name] = _check_point(view, name, point)
+            self._user = {**self._user, view: points}
+
+    def set_keypoints(self, keypoints: str | os.PathLike[str] | Mapping[str, Any] | None) -> None:
+        """Replace all the user's keypoints (a JSON path or dict as ``keypoints`` of the
+        constructor; None: none)."""
+        user = load_keypoints(keypoints)
+        checked = {
+            v: {k: _check_point(v, k, p) for k, p in user.get(v, {}).items()} for v in PHOTO_VIEWS
+        }
+        with self._lock:
+            self._user = checked
+
+    def set_options(self, options: FitOptions | None = None, **flat: Any) -> None:
+        """Replace the options (``options``, default the current ones) and change single ones
+        by name (``fit.set_options(sigma=0.08)``)."""
+        with self._lock:
+            self._options = FitOptions.of(options if options is not None else self._options,
+                                          **flat)  # fmt: skip
+
+    # ----------------------------------------------------------------------------------------
+    # Results
+
+    def run(self) -> Face:
+        """Run the stages whose inputs changed; return the fitted face (textured unless the
+        ``texture`` option is False). The same Face object while nothing changes."""
+        return self.result("result")  # type: ignore[no-any-return]
+
+    @property
+    def face(self) -> Face:
+        """:meth:`run`."""
+        return self.run()
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """Seconds each stage took when it last ran (a stage reused from the cache does not
+        count again)."""
+        with self._lock:
+            return dict(self._timings)
+
+    def stale(self) -> list[str]:
+        """The stages the next :meth:`run` would compute (without running any)."""
+        with self._lock:
+            keys = self._keys()
+            return [s for s in STAGES[1:] if self._memo.get(s, (None,))[0] != keys[s]]
+
+    def result(self, stage: str) -> Any:
+        """The typed result of ``stage`` (:data:`STAGES`), running what it needs:
+        ``"photos"`` :class:`Photos`, ``"detect_front"`` … :class:`Keypoints`, ``"keypoints"``
+        :class:`Detected`, ``"normalize"`` :class:`Normalized`, ``"pose"`` :class:`Posed`,
+        ``"align"`` :class:`Aligned`, ``"constraints"`` :class:`Constrained`,
+        ``"deformation"`` :class:`Deformed`, ``"face"`` the untextured Face, ``"texture"``
+        :class:`Textured` (None without a texture), ``"result"`` the Face."""
+        if stage not in STAGES:
+            raise InputError(f"stage: expected one of {', '.join(STAGES)}, got {stage!r}")
+        if stage == "photos":
+            return self._photos
+        with self._lock:
+            keys = self._keys()
+            for name in STAGES[1 : STAGES.index(stage) + 1]:
+                self._compute(name, keys[name])
+            return self._memo[stage][1]
+
+    # ----------------------------------------------------------------------------------------
+    # The graph
+
+    def _keys(self) -> dict[str, Any]:
+        o, photos, user = self._options, self._photos, self._user
+        detector = _Same(o.keypoints.detector)
+
+        def points(view: str) -> tuple[tuple[str, Point], ...]:
+            return tuple(sorted(user[view].items()))
+
+        k: dict[str, Any] = {}
+        for v in PHOTO_VIEWS:
+            k[f"detect_{v}"] = ("detect", v, photos[v].digest, points(v), detector)
+        k["keypoints"] = (
+            "keypoints", tuple(k[f"detect_{v}"] for v in PHOTO_VIEWS),
+            tuple(points(v) for v in PHOTO_VIEWS), o.keypoints,
+        )  # fmt: skip
+        k["normalize"] = ("normalize", k["keypoints"], o.normalize)
+        k["pose"] = ("pose", k["normalize"], _Same(self._head), o.pose)
+        k["align"] = ("align", k["pose"], o.constraints.max_move)
+        k["constraints"] = ("constraints", k["align"], o.constraints)
+        k["deformation"] = ("deformation", k["constraints"], o.constraints, o.deformation)
+        k["face"] = ("face", k["deformation"])
+        k["texture"] = ("texture", k["face"], o.texture)
+        k["result"] = ("result", k["texture"])
+        return k
+
+    def _get(self, stage: str) -> Any:
+        return self._memo[stage][1]
+
+    def _compute(self, stage: str, key: Any) -> None:
+        cached = self._memo.get(stage)
+        if cached is not None and cached[0] == key:
+            return
+        t0 = time.perf_counter()
+        value = self._run_stage(stage)
+        self._timings[stage] = time.perf_counter() - t0
+        self._memo[stage] = (key, value)
+
+    def _run_stage(self, stage: str) -> Any:
+        o = self._options
+        if stage.startswith("detect_"):
+            view = stage.removeprefix("detect_")
+            return detect_view(o.keypoints.detector, self._photos[view], view, self._user[view])
+        if stage == "keypoints":
+            detected = {v: self._get(f"detect_{v}") for v in PHOTO_VIEWS}
+            result = find_keypoints(self._photos, self._user, o.keypoints, detected)
+            message = result.orientation.message()
+            if message is not None:
+                _warn(message, OrientationWarning)
+            return result
+        if stage == "normalize":
+            return normalize(self._get("keypoints"), o.normalize)
+        if stage == "pose":
+            return pose(self._get("normalize"), self._head, o.pose)
+        if stage == "align":
+            return align(self._get("pose"), o.constraints.max_move)
+        if stage == "constraints":
+            return constrain(self._get("align"), o.constraints)
+        if stage == "deformation":
+            return deform_mesh(self._get("constraints"), o.constraints, o.deformation)
+        if stage == "face":
+            return self._assemble()
+        if stage == "texture":
+            return texture_face(self._get("face"), o.texture)
+        # "result": the face with its texture (a new Face: the untextured one stays cached)
+        face: Face = self._get("face")
+        textured: Textured | None = self._get("texture")
+        if textured is None:
+            return face
+        out = Face(face, face.photos, face.projection, face.report)
+        out.report["timings_s"] = {**face.report["timings_s"],
+                                   "texture": round(self._timings["texture"], 4)}  # fmt: skip
+        return textured.apply(out)
+
+    def _assemble(self) -> Face:
+        detected: Detected = self._get("keypoints")
+        constrained: Constrained = self._get("constraints")
+        deformed: Deformed = self._get("deformation")
+        aligned: Aligned = constrained.aligned
+        timings = {"photos": self._photos_seconds}
+        timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1:10]})
+        report = fit_report(detected, constrained, deformed, timings)
+        fitted = aligned.head.with_vertices(deformed.vertices)
+        return Face(fitted, aligned.normalized.photos.images(), aligned.projection, report)
+
+
+def _warn(message: str, category: type[Warning]) -> None:
+    """Warn at the first caller outside facers (the user's line, not a stage's)."""
+    import sys
+
+    package = str(Path(__file__).resolve().parents[1])
+    level, frame = 1, sys._getframe(1)
+    while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(package):
+        level += 1
+        frame = frame.f_back  # type: ignore[assignment]
+    warnings.warn(message, category, stacklevel=level)
+
+
+def customize(
+    front: PhotoInput,
+    left: PhotoInput,
+    right: PhotoInput,
+    *,
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
+    head: Head | None = None,
+    options: FitOptions | None = None,
+    **flat: Any,
+) -> Face:
+    """Customize the generic head to the person in three photos (SPEC §1): every stage of the
+    fit (:class:`Fit`; ARCHITECTURE.md follows them), texture included.
+
+    Parameters
+    ----------
+    front, left, right : path or (H, W, 3) uint8 array
+        The front photo and the profiles of the subject's left (nose pointing to the image's
+        left) and right side (SPEC §0). Grayscale and RGBA are accepted
+        (:func:`facers.fit.photos.load_photo`).
+    keypoints : JSON path or dict, optional
+        User keypoints overriding the automatic ones (format in :mod:`facers.fit.keypoints`,
+        an example in the README).
+    head : Head, optional
+        The generic head to customize (default :func:`facers.load_generic`).
+    options : FitOptions, optional
+        All options at once (:mod:`facers.fit.options`).
+    **flat
+        Single options by name, e.g. ``texture=False`` (no texture mosaic), ``sigma=0.08``,
+        ``fix_orientation=True``, ``snake_lines=("side_contour",)``, ``detector=...``; the
+        table in :mod:`facers.fit.options` lists them all.
+
+    Returns
+    -------
+    Face
+        Textured (``face.texture``, ``face.uv``, ``face.uv_triangles``) unless
+        ``texture=False``. With ``fix_orientation=True`` a mirrored or swapped side photo is
+        corrected first; :meth:`Face.project` then maps to the corrected photo
+        (``face.report["orientation"]``).
+
+    Raises
+    ------
+    FacersError
+        Unreadable or unusable photos, bad keypoints, a bad option (an InputError naming it).
+
+    Warns
+    -----
+    OrientationWarning
+        A side photo looks mirrored, or left and right look swapped.
+    """
+    return Fit(front, left, right, keypoints=keypoints, head=head, options=options,
+               **flat).run()  # fmt: skip

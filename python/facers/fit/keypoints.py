@@ -1,0 +1,593 @@
+"""Stage 2 of the fit: keypoints (SPEC §1.1), found in each photo and checked across them.
+
+The keypoints of a view are named points in its **original** photo's pixels, ``(col, row)``
+(:data:`FRONT_POINTS`, :data:`SIDE_POINTS`), each with its source (:class:`Keypoints`). They
+come from a **detector** (:class:`KeypointDetector`: any object with
+``detect(photo, view, user) -> Keypoints``; by default :class:`facers.fit.heuristic.
+HeuristicDetector`, the image-processing detector of :mod:`facers.fit.front_keypoints` and
+:mod:`facers.fit.side_keypoints`), with the user's points given in place of detected ones.
+
+:func:`find_keypoints` is the stage: each view is detected (:func:`detect_view`), then the
+views are checked against each other:
+
+- **Orientation** (:class:`Orientation`): a side photo whose nose points the wrong way looks
+  mirrored; both wrong, the two look swapped. With ``fix_orientation`` the photo is mirrored
+  (or the two exchanged) and detected again; either way the stage's result says so in typed
+  fields (``swapped``, ``mirrored``) and the fit warns (:class:`OrientationWarning`).
+- the detector's own cross-view checks (``detector.reconcile``, if it has one: the heuristic
+  looks for a profile's eye corner again when the two profiles disagree);
+- a front head top bounded by proportions (hair) is taken from the profiles when both of
+  theirs are silhouette points that agree (:func:`front_top_from_profiles`).
+
+User keypoints
+--------------
+Any keypoint can be given by the user, as a dict or a JSON file of this form (original photo
+pixels, ``[col, row]``; any subset of views and names)::
+
+    {
+      "front": {"chin": [672, 995], "left_eye_outer": [823, 631]},
+      "left":  {"nose_tip": [402, 610]},
+      "right": {}
+    }
+
+A user keypoint replaces the automatic one before the dependent ones are derived from it (e.g.
+a corrected chin moves the anthropometric skull top). Unknown views or names, values that are
+not two finite numbers and points outside the image raise :class:`KeypointsError`. If a view's
+points are all given, no detection runs on it. Points of a side photo that is mirrored
+(``fix_orientation``) are given for the photo as passed; they are mirrored with it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from ..errors import InputError
+from ..projection import PHOTO_VIEWS, SIDE_VIEWS, check_view
+from .photos import NoFaceError, Photo, Photos, UnreadableImageError, as_photo
+
+if TYPE_CHECKING:
+    from .options import KeypointOptions
+
+__all__ = [
+    "FRONT_LANDMARKS",
+    "FRONT_POINTS",
+    "SIDE_POINTS",
+    "SOURCES",
+    "Detected",
+    "KeypointDetector",
+    "Keypoints",
+    "KeypointsError",
+    "Orientation",
+    "OrientationWarning",
+    "Point",
+    "detect_keypoints",
+    "detect_view",
+    "find_keypoints",
+    "landmark_table",
+    "load_keypoints",
+    "point_names",
+]
+
+#: A point in pixels: (col, row).
+Point = tuple[float, float]
+
+#: Front keypoint names (subject's own sides: ``left_*`` appear on the image's right).
+FRONT_POINTS = (
+    "head_top",
+    "chin",
+    "right_eye_outer",
+    "right_eye_inner",
+    "left_eye_inner",
+    "left_eye_outer",
+    "right_cheek",
+    "left_cheek",
+    "right_mouth",
+    "left_mouth",
+    "nose_tip",
+)
+
+
+#: Side keypoint names; ``eye_corner`` is the outer corner visible in profile.
+SIDE_POINTS = ("head_top", "chin", "nose_tip", "back_of_head", "eye_corner")
+
+
+class KeypointsError(InputError):
+    """User keypoints are malformed: an unknown view or name, or a point outside the image."""
+
+
+class OrientationWarning(UserWarning):
+    """A side photo looks mirrored, or left and right look swapped."""
+
+
+#: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
+#: ``"silhouette"`` (a point of the photo's outline), ``"anthropometric"`` (facial proportions
+#: where the silhouette is hair), ``"estimated"`` (proportions after a failed detection),
+#: ``"profiles"`` (the front's head top from the side photos).
+SOURCES = ("user", "detected", "silhouette", "anthropometric", "estimated", "profiles")
+#: The sources that are facial proportions, not a measurement of this photo.
+FROM_PROPORTIONS = frozenset({"anthropometric", "estimated"})
+
+
+def point_names(view: str) -> tuple[str, ...]:
+    """The keypoint names of ``view`` (:data:`FRONT_POINTS` or :data:`SIDE_POINTS`)."""
+    return FRONT_POINTS if check_view(view) == "front" else SIDE_POINTS
+
+
+@dataclass(frozen=True)
+class Keypoints:
+    """The keypoints of one view in the original photo's pixels.
+
+    Attributes
+    ----------
+    view : str
+        ``"front"``, ``"left"`` or ``"right"``.
+    points : mapping of str to (float, float)
+        ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
+    source : mapping of str to str
+        ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
+        "profiles"`` (:data:`SOURCES`): how each point was obtained; a point without one is
+        ``"detected"``.
+    confidence : mapping of str to float
+        A detector's confidence in [0, 1] per point, where it gives one (the heuristic
+        detector gives none).
+    """
+
+    view: str
+    points: Mapping[str, Point]
+    source: Mapping[str, str] = field(default_factory=dict)
+    confidence: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pts = {k: (float(p[0]), float(p[1])) for k, p in self.points.items()}
+        object.__setattr__(self, "points", MappingProxyType(pts))
+        object.__setattr__(self, "source", MappingProxyType(dict(self.source)))
+        object.__setattr__(self, "confidence", MappingProxyType(dict(self.confidence)))
+
+    def __getitem__(self, name: str) -> Point:
+        return self.points[name]
+
+    def array(self, names: tuple[str, ...] | None = None) -> NDArray[np.float64]:
+        """The points as an ``(n, 2)`` float64 array of (col, row), in ``names`` order."""
+        keys = names if names is not None else tuple(self.points)
+        return np.array([self.points[k] for k in keys], dtype=np.float64).reshape(-1, 2)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        """``{name: [col, row]}``, the JSON override format of one view."""
+        return {k: [float(v[0]), float(v[1])] for k, v in self.points.items()}
+
+    def from_proportions(self, name: str) -> bool:
+        """Whether ``name`` comes from facial proportions (:data:`FROM_PROPORTIONS`)."""
+        return self.source.get(name) in FROM_PROPORTIONS
+
+    @property
+    def token(self) -> tuple[Any, ...]:
+        """What these keypoints are, for cache keys."""
+        return (self.view, tuple(self.points.items()), tuple(self.source.items()),
+                tuple(self.confidence.items()))  # fmt: skip
+
+
+def check_point(value: Any, where: str, shape: tuple[int, int]) -> tuple[float, float]:
+    try:
+        col, row = (float(value[0]), float(value[1]))
+        ok = len(value) == 2
+    except (TypeError, ValueError, IndexError, KeyError):
+        ok = False
+    if not ok or not (np.isfinite(col) and np.isfinite(row)):
+        raise KeypointsError(f"{where}: expected [col, row], two finite numbers, got {value!r}")
+    h, w = shape
+    if not (0.0 <= col <= w - 1 and 0.0 <= row <= h - 1):
+        raise KeypointsError(
+            f"{where}: point ({col:g}, {row:g}) lies outside the {w} x {h} image "
+            f"(col in [0, {w - 1}], row in [0, {h - 1}])"
+        )
+    return col, row
+
+
+def load_keypoints(
+    keypoints: str | os.PathLike[str] | Mapping[str, Any] | None, name: str = "keypoints"
+) -> dict[str, dict[str, Any]]:
+    """Read user keypoints (a JSON file or a dict, format in the module docstring) and check the
+    views and names; coordinates are checked against each image in :func:`detect_view`.
+
+    Raises
+    ------
+    UnreadableImageError
+        The file is missing or unreadable.
+    KeypointsError
+        Not valid JSON, not an object of objects, an unknown view or point name.
+    """
+    if keypoints is None:
+        return {}
+    label = name
+    if isinstance(keypoints, (str, os.PathLike)):
+        path = Path(keypoints)
+        label = f"{name} ({path})"
+        if not path.is_file():
+            raise UnreadableImageError(f"{label}: no such file")
+        try:
+            data: Any = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise UnreadableImageError(f"{label}: cannot be read ({exc})") from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise KeypointsError(f"{label}: not valid JSON ({exc})") from None
+    else:
+        data = keypoints
+    if not isinstance(data, Mapping):
+        raise KeypointsError(f"{label}: expected an object {{view: {{name: [col, row]}}}}")
+    out: dict[str, dict[str, Any]] = {}
+    for view, pts in data.items():
+        if view not in PHOTO_VIEWS:
+            raise KeypointsError(
+                f"{label}: unknown view {view!r}; expected one of {', '.join(PHOTO_VIEWS)}"
+            )
+        if not isinstance(pts, Mapping):
+            raise KeypointsError(f"{label}: {view}: expected an object {{name: [col, row]}}")
+        for key in pts:
+            if key not in point_names(view):
+                raise KeypointsError(
+                    f"{label}: {view}: unknown keypoint {key!r}; expected one of "
+                    f"{', '.join(point_names(view))}"
+                )
+        out[view] = dict(pts)
+    return out
+
+
+def smooth1(x: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
+    """A 1-D profile smoothed by a Gaussian of ``sigma`` samples (at least 0.5)."""
+    return np.asarray(ndimage.gaussian_filter1d(x, max(0.5, sigma), mode="nearest"))
+
+
+class PointCollector:
+    """Collects a detector's points, letting the user's replace the automatic ones as they are
+    made (so the points derived from them follow the user's)."""
+
+    def __init__(self, view: str, user: Mapping[str, Point]) -> None:
+        self.view = view
+        self.user = dict(user)
+        self.points: dict[str, Point] = {}
+        self.source: dict[str, str] = {}
+
+    def set(self, name: str, value: Point, source: str = "detected") -> Point:
+        """Record ``name`` (the user's point instead, if given); returns the point kept."""
+        if name in self.user:
+            value, source = self.user[name], "user"
+        self.points[name] = (float(value[0]), float(value[1]))
+        self.source[name] = source
+        return self.points[name]
+
+    def keypoints(self) -> Keypoints:
+        return Keypoints(self.view, dict(self.points), dict(self.source))
+
+
+# --------------------------------------------------------------------------------------------
+# Keypoints and the head's landmarks
+
+
+# Keypoint name (normalize) → landmark name (head), per view kind. The front ``nose_tip`` keypoint
+# is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
+FRONT_LANDMARKS = {
+    "head_top": "head_top",
+    "chin": "chin",
+    "right_eye_outer": "eye_outer_R",
+    "right_eye_inner": "eye_inner_R",
+    "left_eye_inner": "eye_inner_L",
+    "left_eye_outer": "eye_outer_L",
+    "right_mouth": "mouth_corner_R",
+    "left_mouth": "mouth_corner_L",
+    "nose_tip": "subnasale",
+}
+
+
+SIDE_LANDMARKS = {
+    "head_top": "head_top",
+    "chin": "chin",
+    "nose_tip": "nose_tip",
+    "back_of_head": "back_of_head",
+}
+
+
+# A profile's ``eye_corner`` is the outer corner of the eye it shows: the subject's own side.
+SIDE_EYE = {"left": "eye_outer_L", "right": "eye_outer_R"}
+
+
+# Components of a keypoint that locate its landmark: the skull top and back of the head are the
+# silhouette's extreme row / column only (their other coordinate slides along a flat contour).
+ONLY_ROW = {"head_top"}
+
+
+ONLY_COL = {"back_of_head"}
+
+
+def landmark_table(view: str) -> dict[str, str]:
+    """Keypoint name → the generic head's landmark it locates, in ``view``."""
+    if view == "front":
+        return dict(FRONT_LANDMARKS)
+    return {**SIDE_LANDMARKS, "eye_corner": SIDE_EYE[view]}
+
+
+# --------------------------------------------------------------------------------------------
+# Detectors
+
+
+@runtime_checkable
+class KeypointDetector(Protocol):
+    """What finds the keypoints of one photo: the seam for other detectors (a learned landmark
+    model, say).
+
+    ``detect(photo, view, user)`` returns the :class:`Keypoints` of ``view`` in ``photo``
+    (``photo.image`` is the (H, W, 3) uint8 RGB image; :meth:`facers.fit.photos.Photo.derived`
+    caches what the detector derives from it across re-fits), with every name of
+    :func:`point_names` (``view``); ``user`` holds the user's points (checked, inside the
+    image) for the detector to keep (source ``"user"``) and, if it can, to derive the others
+    from. A detector may give ``confidence`` per point and may define
+    ``reconcile(photos, keypoints) -> dict`` to check the views against each other (the
+    heuristic's profile eye corners). To replace the front view's detector only, subclass
+    :class:`facers.fit.heuristic.HeuristicDetector` and override ``detect`` for
+    ``view == "front"``.
+
+    A detector is an option of the keypoint stage (``FitOptions(keypoints=KeypointOptions(
+    detector=...))`` or ``facers.customize(..., detector=...)``); the fit caches its results by
+    the photo's content, the user's points and the detector object itself.
+    """
+
+    def detect(self, photo: Photo, view: str, user: Mapping[str, Point]) -> Keypoints:
+        """The keypoints of ``view`` in ``photo`` (see the class docstring)."""
+        ...
+
+
+def _check_user(
+    view: str, user: Mapping[str, Any] | None, shape: tuple[int, int]
+) -> dict[str, Point]:
+    names = point_names(view)
+    checked: dict[str, Point] = {}
+    for key, value in (user or {}).items():
+        if key not in names:
+            raise KeypointsError(
+                f"keypoints: {view}: unknown keypoint {key!r}; expected one of {', '.join(names)}"
+            )
+        checked[key] = check_point(value, f"keypoints: {view}: {key}", shape)
+    return checked
+
+
+def detect_view(
+    detector: KeypointDetector, photo: Photo, view: str, user: Mapping[str, Any] | None = None
+) -> Keypoints:
+    """The keypoints of one view: the user's points checked, the rest from ``detector`` (none
+    runs when the user gave every point), every name present, the user's points kept.
+
+    Raises
+    ------
+    NoFaceError
+        The detector found no face or head, and the user did not give every point.
+    KeypointsError
+        A user point has an unknown name or lies outside the image; the detector left a point
+        out.
+    """
+    names = point_names(view)
+    checked = _check_user(view, user, photo.shape)
+    if all(n in checked for n in names):
+        return Keypoints(view, {n: checked[n] for n in names}, dict.fromkeys(names, "user"))
+    try:
+        kp = detector.detect(photo, view, checked)
+    except NoFaceError as exc:
+        missing = [n for n in names if n not in checked]
+        raise NoFaceError(
+            f"{view}: {exc}; points not given by the user: {', '.join(missing)}"
+        ) from None
+    absent = [n for n in names if n not in kp.points]
+    if absent:
+        raise KeypointsError(
+            f"{view}: the keypoint detector {type(detector).__name__} gave no {', '.join(absent)}"
+        )
+    if any(kp.points[k] != p or kp.source.get(k) != "user" for k, p in checked.items()):
+        # the user's points win whatever the detector made of them
+        points = {**kp.points, **checked}
+        kp = Keypoints(view, points, {**kp.source, **dict.fromkeys(checked, "user")},
+                       kp.confidence)  # fmt: skip
+    return kp
+
+
+def detect_keypoints(
+    image: NDArray[np.uint8] | str | os.PathLike[str] | Photo,
+    view: str,
+    user: Mapping[str, Any] | None = None,
+    detector: KeypointDetector | None = None,
+) -> Keypoints:
+    """Keypoints of one photo, ``(col, row)`` in its pixels (:func:`detect_view` with the
+    default :class:`facers.fit.heuristic.HeuristicDetector` unless ``detector`` is given).
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB array, path or Photo
+    view : {"front", "left", "right"}
+    user : dict of name -> [col, row], optional
+        Points that replace the automatic ones (checked: known names, inside the image).
+    detector : KeypointDetector, optional
+
+    Raises
+    ------
+    NoFaceError
+        No face (front) or head silhouette (side) was found and the user did not give every point.
+    KeypointsError
+        A user point has an unknown name or lies outside the image.
+    """
+    check_view(view)
+    if detector is None:
+        from .heuristic import HeuristicDetector
+
+        detector = HeuristicDetector()
+    return detect_view(detector, as_photo(image, view), view, user)
+
+
+# --------------------------------------------------------------------------------------------
+# The stage: the views checked against each other
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """Which way the side photos faced, and what the fit did about it.
+
+    Attributes
+    ----------
+    nose : mapping of view -> {"left", "right"}
+        Where the nose points in each side photo as passed (it should point to the image's
+        left in the ``left`` photo and to the right in the ``right`` one, SPEC §0).
+    swapped : bool
+        Both looked wrong and the two side photos were exchanged (``fix_orientation``).
+    mirrored : tuple of str
+        The side photos that were mirrored (``fix_orientation``; one looked wrong).
+    """
+
+    nose: Mapping[str, str]
+    swapped: bool = False
+    mirrored: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "nose", MappingProxyType(dict(self.nose)))
+
+    @property
+    def looks_swapped(self) -> bool:
+        """Both side photos face the wrong way (left and right given the other way round)."""
+        return all(self.nose[v] != v for v in SIDE_VIEWS)
+
+    @property
+    def looks_mirrored(self) -> tuple[str, ...]:
+        """The one side photo facing the wrong way, if only one does."""
+        wrong = tuple(v for v in SIDE_VIEWS if self.nose[v] != v)
+        return wrong if len(wrong) == 1 else ()
+
+    @property
+    def ok(self) -> bool:
+        """Both side photos face the right way."""
+        return all(self.nose[v] == v for v in SIDE_VIEWS)
+
+    def message(self) -> str | None:
+        """One sentence for the user when a photo faced the wrong way, else None."""
+        if self.looks_swapped:
+            return (
+                "left and right photos look swapped: the nose points to the image's "
+                f"{self.nose['left']} in the left photo and to the {self.nose['right']} in "
+                "the right one (the left photo must show the subject's left cheek, nose "
+                "pointing left)" + ("; swapped them" if self.swapped else "")
+            )
+        for v in self.looks_mirrored:
+            return (
+                f"{v} photo looks mirrored: the nose points to the image's {self.nose[v]}, "
+                f"expected {v}" + ("; mirrored it" if v in self.mirrored else "")
+            )
+        return None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"nose": dict(self.nose), "swapped": self.swapped, "mirrored": list(self.mirrored)}
+
+
+@dataclass(frozen=True)
+class Detected:
+    """Stage 2's result.
+
+    Attributes
+    ----------
+    photos : Photos
+        The photos as the fit uses them: as passed, or mirrored / swapped (``orientation``).
+    keypoints : mapping of view -> Keypoints
+        In the pixels of ``photos``.
+    orientation : Orientation
+    """
+
+    photos: Photos
+    keypoints: Mapping[str, Keypoints]
+    orientation: Orientation
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "keypoints", MappingProxyType(dict(self.keypoints)))
+
+
+def find_keypoints(
+    photos: Photos,
+    user: Mapping[str, Mapping[str, Any]],
+    options: KeypointOptions,
+    detected: Mapping[str, Keypoints] | None = None,
+) -> Detected:
+    """Stage 2 (module docstring): every view's keypoints (``detected``, when the caller has
+    them already: :func:`detect_view` of each photo with its user points), the side photos'
+    orientation checked (and fixed with ``options.fix_orientation``), the views reconciled.
+    """
+    detector = options.detector
+    kps = dict(detected) if detected is not None else {
+        v: detect_view(detector, photos[v], v, user.get(v)) for v in PHOTO_VIEWS
+    }  # fmt: skip
+    nose = {v: _nose_direction(kps[v]) for v in SIDE_VIEWS}
+    orientation = Orientation(nose)
+    if options.fix_orientation and all(nose[v] != v for v in SIDE_VIEWS):
+        photos = photos.replace(left=photos.right, right=photos.left)
+        kps["left"] = detect_view(detector, photos.left, "left", user.get("right"))
+        kps["right"] = detect_view(detector, photos.right, "right", user.get("left"))
+        orientation = Orientation(nose, swapped=True)
+    elif options.fix_orientation:
+        wrong = tuple(v for v in SIDE_VIEWS if nose[v] != v)
+        for v in wrong:
+            w = photos[v].shape[1]
+            photos = photos.replace(**{v: Photo.of(np.ascontiguousarray(photos[v].image[:, ::-1]))})
+            flipped = {
+                k: [w - 1 - float(p[0]), float(p[1])] for k, p in (user.get(v) or {}).items()
+            }
+            kps[v] = detect_view(detector, photos[v], v, flipped)
+        orientation = Orientation(nose, mirrored=wrong)
+    reconcile = getattr(detector, "reconcile", None)
+    if callable(reconcile):
+        kps.update(reconcile(photos, kps))
+    kps["front"] = front_top_from_profiles(kps)
+    return Detected(photos, kps, orientation)
+
+
+def _nose_direction(kp: Keypoints) -> str:
+    return "left" if kp["nose_tip"][0] < kp["back_of_head"][0] else "right"
+
+
+def eye_row(kp: Keypoints) -> float:
+    """The eye corners' row: the mean of the front's four, a profile's one."""
+    if kp.view == "front":
+        names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+        return float(np.mean([kp[n][1] for n in names]))
+    return kp["eye_corner"][1]
+
+
+#: The profiles' head tops stand in for a bounded front one only if their top-to-eye heights, in
+#: units of their eye-to-chin heights, differ by at most this fraction.
+PROFILE_TOP_AGREEMENT = 0.05
+
+
+def front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
+    """The front keypoints with a bounded (``"anthropometric"``) head top replaced by the
+    profiles' when both of those are silhouette points and agree (module docstring)."""
+    front = kps["front"]
+    sides = [kps["left"], kps["right"]]
+    if front.source.get("head_top") != "anthropometric" or any(
+        k.source.get("head_top") != "silhouette" for k in sides
+    ):
+        return front
+    # top-to-eye height of each profile in units of its eye-to-chin height
+    ratios = []
+    for k in sides:
+        eye = k["eye_corner"][1]
+        below = k["chin"][1] - eye
+        if below <= 0:
+            return front
+        ratios.append((eye - k["head_top"][1]) / below)
+    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(float(np.mean(ratios)), 1e-6):
+        return front
+    eye = eye_row(front)
+    row = eye - float(np.mean(ratios)) * (front["chin"][1] - eye)
+    points = dict(front.points)
+    points["head_top"] = (front["head_top"][0], row)
+    return Keypoints("front", points, {**front.source, "head_top": "profiles"})

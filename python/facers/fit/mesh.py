@@ -1,0 +1,76 @@
+"""Facts about the generic mesh's topology that the fit asks for again and again: its connected
+components (the skin, each ear, the eyeballs) and its open boundary (the neck cut, the eye
+sockets' rims). They depend on the triangles alone and are kept for the last few meshes, by
+the triangles' digest (a fit asks once per view and pass; a re-fit asks again).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ..head import Head
+
+__all__ = ["component", "open_boundary", "skin"]
+
+_CACHE: dict[tuple[str, bytes, int], NDArray[np.generic]] = {}
+_LOCK = threading.Lock()
+
+
+def _cached(
+    what: str, head: Head, compute: Callable[[NDArray[np.int64], int], NDArray[np.generic]]
+) -> NDArray[np.generic]:
+    t = np.ascontiguousarray(head.triangles, dtype=np.int64)
+    key = (what, hashlib.blake2b(t.data, digest_size=16).digest(), head.n_vertices)
+    with _LOCK:
+        hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    out = compute(t, head.n_vertices)
+    out.setflags(write=False)
+    with _LOCK:
+        if len(_CACHE) >= 8:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = out
+    return out
+
+
+def _labels(t: NDArray[np.int64], n: int) -> NDArray[np.generic]:
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return np.asarray(labels)
+
+
+def component(head: Head, vertex: int) -> NDArray[np.bool_]:
+    """Vertices of the mesh component (connected by triangles) holding ``vertex``."""
+    labels = _cached("labels", head, _labels)
+    out: NDArray[np.bool_] = labels == labels[vertex]
+    return out
+
+
+def skin(head: Head) -> NDArray[np.bool_]:
+    """Vertices of the mesh component holding the nose tip (the skin; not ears, eyeballs)."""
+    return component(head, int(head.landmarks["nose_tip"]))
+
+
+def _open_boundary_of(t: NDArray[np.int64], n: int) -> NDArray[np.generic]:
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    single = uniq[counts == 1]
+    out = np.zeros(n, bool)
+    out[single // n] = True
+    out[single % n] = True
+    return out
+
+
+def open_boundary(head: Head) -> NDArray[np.bool_]:
+    """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
+    return _cached("open_boundary", head, _open_boundary_of)  # type: ignore[return-value]

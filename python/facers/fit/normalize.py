@@ -1,0 +1,138 @@
+"""Stage 3 of the fit: normalization (SPEC §1.1).
+
+The three photos are scaled so the head (top to chin) has the same height in each and shifted
+so the eye corners lie on one row; the side photos are centred horizontally. All three come out
+at the front photo's normalized size, which is the front photo itself unless a head height is
+asked for (``NormalizeOptions.head_height``). From the normalized photos: l_x = cheek-to-cheek
+width (front), l_y = top of head to chin (front), l_z = nose tip to back of head (the mean of
+the side photos').
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from ..errors import InputError
+from ..projection import PHOTO_VIEWS, SIDE_VIEWS, Similarity
+from .keypoints import Detected, Keypoints, eye_row
+from .photos import NoFaceError, Photo, Photos
+
+if TYPE_CHECKING:
+    from .options import NormalizeOptions
+
+__all__ = ["MAX_HEIGHT_RATIO", "Normalized", "normalize"]
+
+#: Largest accepted ratio between the head's heights (top to chin, pixels) in the three photos;
+#: beyond it the photos hardly come from one session, or a keypoint is wrong.
+MAX_HEIGHT_RATIO = 3.0
+
+
+@dataclass(frozen=True)
+class Normalized:
+    """Stage 3's result (and, the profiles turned to their mean pitch, the pose stage's).
+
+    Attributes
+    ----------
+    photos : Photos
+        The normalized photos, all of the same size.
+    transforms : mapping of view -> Similarity
+        Original (as the fit uses them: :attr:`Detected.photos`) to normalized pixels.
+    keypoints : mapping of view -> Keypoints
+        In the original photos' pixels (map them with ``transforms``).
+    normalized_keypoints : mapping of view -> Keypoints
+        The same in normalized pixels.
+    l_x, l_y : float
+        Cheek-to-cheek width and top-of-head-to-chin height in the normalized front photo.
+    l_z : float
+        Nose tip to back of head in the normalized side photos (the mean of both).
+    l_z_views : mapping of view -> float
+        l_z of each side photo.
+    """
+
+    photos: Photos
+    transforms: Mapping[str, Similarity]
+    keypoints: Mapping[str, Keypoints]
+    normalized_keypoints: Mapping[str, Keypoints]
+    l_x: float
+    l_y: float
+    l_z: float
+    l_z_views: Mapping[str, float]
+
+    def __post_init__(self) -> None:
+        for name in ("transforms", "keypoints", "normalized_keypoints", "l_z_views"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+
+
+def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
+    """Stage 3 (module docstring).
+
+    Raises
+    ------
+    NoFaceError
+        A head less than a tenth of its photo tall (a keypoint gone astray).
+    InputError
+        Heads whose heights differ more than :data:`MAX_HEIGHT_RATIO`-fold between the photos.
+    """
+    kps = detected.keypoints
+    imgs = detected.photos
+    heights = {v: kps[v]["chin"][1] - kps[v]["head_top"][1] for v in PHOTO_VIEWS}
+    for v, hv in heights.items():
+        if hv < 0.1 * imgs[v].shape[0]:
+            raise NoFaceError(
+                f"{v}: the head is {hv:.0f} pixels tall (top row {kps[v]['head_top'][1]:.0f}, chin "
+                f"row {kps[v]['chin'][1]:.0f}); expected at least a tenth of the photo: check the "
+                "keypoints"
+            )
+    ratio = max(heights.values()) / min(heights.values())
+    if ratio > MAX_HEIGHT_RATIO:
+        sizes = ", ".join(f"{v} {hv:.0f} px" for v, hv in heights.items())
+        raise InputError(
+            f"the head's height differs {ratio:.1f}-fold between the photos ({sizes}; at most "
+            f"{MAX_HEIGHT_RATIO:g}-fold): are they photos of one session? Check the keypoints"
+        )
+    head_height = options.head_height
+    target = float(head_height) if head_height is not None else heights["front"]
+    s_f = target / heights["front"]
+    fh, fw = imgs["front"].shape
+    out_h, out_w = max(1, round(fh * s_f)), max(1, round(fw * s_f))
+    eye_target = s_f * eye_row(kps["front"])
+    transforms: dict[str, Similarity] = {"front": Similarity(s_f, 0.0, 0.0)}
+    for v in SIDE_VIEWS:
+        s = target / heights[v]
+        ty = eye_target - s * eye_row(kps[v])
+        tx = 0.5 * (out_w - s * imgs[v].shape[1])
+        transforms[v] = Similarity(s, tx, ty)
+    photos: dict[str, Photo] = {}
+    nkps: dict[str, Keypoints] = {}
+    for v in PHOTO_VIEWS:
+        t = transforms[v]
+        if v == "front" and s_f == 1.0:
+            photos[v] = imgs[v]  # unchanged: the same photo (and its cached masks)
+        else:
+            warped = cv2.warpAffine(
+                imgs[v].image,
+                t.matrix,
+                (out_w, out_h),
+                flags=cv2.INTER_AREA if t.scale < 1 else cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
+            photos[v] = Photo.of(np.asarray(warped, np.uint8), copy=False)
+        pts = {
+            k: (float(q[0]), float(q[1]))
+            for k, q in zip(kps[v].points, t.apply(kps[v].array()), strict=True)
+        }
+        nkps[v] = Keypoints(v, pts, dict(kps[v].source), kps[v].confidence)
+    nf = nkps["front"]
+    l_x = abs(nf["left_cheek"][0] - nf["right_cheek"][0])
+    l_y = nf["chin"][1] - nf["head_top"][1]
+    l_z_views = {v: abs(nkps[v]["nose_tip"][0] - nkps[v]["back_of_head"][0]) for v in SIDE_VIEWS}
+    l_z = float(np.mean(list(l_z_views.values())))
+    return Normalized(
+        Photos(**photos), transforms, kps, nkps, float(l_x), float(l_y), l_z, l_z_views
+    )

@@ -1,0 +1,494 @@
+"""Stage 1 of the fit: the photos (SPEC §1.1's input), loaded, checked and segmented.
+
+A photo enters the fit here and stays the same object for as long as it is unchanged:
+
+1. :func:`load_photo` reads a path or takes an array and returns an ``(H, W, 3)`` uint8 RGB
+   image (grayscale is replicated, RGBA is composited over a plain grey, 16-bit is scaled down).
+2. :class:`Photo` wraps it read-only with a content digest; what is derived from the pixels
+   alone (the foreground mask, the silhouette, grey levels, CIELAB, the detectors' face boxes)
+   is computed once per content and cached (:meth:`Photo.derived`), so a re-fit after a
+   dragged keypoint does not segment or detect again.
+3. :func:`segment_foreground` separates the subject from a plain background: the background
+   colour is a smooth (quadratic) surface fitted robustly to the image border, so vignetting and
+   gradients in studio backdrops are tolerated; pixels far from it are foreground; a morphological
+   opening and closing, hole filling and the largest connected component give the silhouette.
+4. :func:`refine_mask` makes that mask exact to a pixel along its outline (the silhouette the
+   fit's outline is matched to, :attr:`Photo.silhouette`).
+
+:func:`load_photos` is the stage: three photos in, :class:`Photos` out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import as_image
+from ..errors import FacersIOError, InputError
+from ..projection import PHOTO_VIEWS, check_view
+
+__all__ = [
+    "MAX_BACKGROUND_NOISE",
+    "MIN_PLAIN_BORDER",
+    "MIN_SIDE",
+    "ImageTooSmallError",
+    "NoFaceError",
+    "Photo",
+    "Photos",
+    "UnreadableImageError",
+    "fill_holes",
+    "load_photo",
+    "load_photos",
+    "refine_mask",
+    "segment_foreground",
+]
+
+T = TypeVar("T")
+
+#: The smallest accepted photo side in pixels: below it the eyes are a few pixels wide and the
+#: cascades and the corner refinement cannot work.
+MIN_SIDE = 200
+
+
+#: Smallest fraction of the image border that must fit one smooth background colour (the
+#: subject and clothing may cover the rest).
+MIN_PLAIN_BORDER = 0.4
+
+
+#: Largest robust spread (grey levels) of the border's colour around the fitted background
+#: (1.3–7 on the FRLL photos, where clothing at the bottom bends the fit).
+MAX_BACKGROUND_NOISE = 15.0
+
+
+class UnreadableImageError(FacersIOError):
+    """A photo file is missing, unreadable or not an image."""
+
+
+class ImageTooSmallError(InputError):
+    """A photo is smaller than :data:`MIN_SIDE` pixels on a side."""
+
+
+class NoFaceError(InputError):
+    """No head or face was found in a photo (blank image, no face, unplain background)."""
+
+
+def load_photo(
+    photo: str | os.PathLike[str] | NDArray[Any], name: str = "photo"
+) -> NDArray[np.uint8]:
+    """Read a photo as an ``(H, W, 3)`` uint8 RGB, C-contiguous image.
+
+    Parameters
+    ----------
+    photo : path or array
+        A file OpenCV can decode (JPEG, PNG, TIFF, ...) or an array ``(H, W)``, ``(H, W, 1)``,
+        ``(H, W, 3)`` (RGB) or ``(H, W, 4)`` (RGBA) of uint8.
+    name : str
+        What to call the photo in error messages (e.g. ``"front"``).
+
+    Grayscale is replicated to three channels; an alpha channel is composited over a plain light
+    grey (a transparent background becomes a plain one); 16-bit files are scaled to 8 bits.
+
+    Raises
+    ------
+    UnreadableImageError
+        The file is missing, a folder, unreadable or not an image.
+    ImageTooSmallError
+        A side is shorter than :data:`MIN_SIDE` pixels.
+    """
+    if isinstance(photo, (str, os.PathLike)):
+        path = Path(photo)
+        if not path.exists():
+            raise UnreadableImageError(f"{name}: {path}: no such file")
+        if path.is_dir():
+            raise UnreadableImageError(f"{name}: {path}: is a directory, expected an image file")
+        try:
+            data = np.fromfile(path, dtype=np.uint8)
+        except OSError as exc:
+            raise UnreadableImageError(f"{name}: {path}: cannot be read ({exc})") from None
+        # JPEGs (no alpha) are decoded so that their EXIF orientation is applied, as a photo
+        # viewer shows them; other formats unchanged, to keep an alpha channel.
+        jpeg = data.size > 2 and data[0] == 0xFF and data[1] == 0xD8
+        flags = cv2.IMREAD_ANYCOLOR | cv2.IMREAD_ANYDEPTH if jpeg else cv2.IMREAD_UNCHANGED
+        arr = cv2.imdecode(data, flags) if data.size else None
+        if arr is None:
+            raise UnreadableImageError(
+                f"{name}: {path}: not an image OpenCV can decode (JPEG, PNG, TIFF, BMP, ...)"
+            )
+        if arr.dtype == np.uint16:
+            arr = (arr.astype(np.float32) / 257.0).round().astype(np.uint8)
+        elif arr.dtype != np.uint8:
+            raise UnreadableImageError(f"{name}: {path}: unsupported pixel type {arr.dtype}")
+        if arr.ndim == 3 and arr.shape[2] == 3:
+            arr = arr[:, :, ::-1]
+        elif arr.ndim == 3 and arr.shape[2] == 4:
+            arr = arr[:, :, [2, 1, 0, 3]]
+        label = f"{name} ({path})"
+    else:
+        arr = photo
+        label = name
+    img = as_image(arr, label)
+    h, w, c = img.shape
+    if min(h, w) < MIN_SIDE:
+        raise ImageTooSmallError(
+            f"{label}: image is {w} x {h} pixels; facers needs at least {MIN_SIDE} pixels on "
+            "each side (the eyes must be several pixels wide)"
+        )
+    if c == 1:
+        img = np.repeat(img, 3, axis=2)
+    elif c == 2:  # grey + alpha
+        img = _composite(np.repeat(img[:, :, :1], 3, axis=2), img[:, :, 1])
+    elif c == 4:
+        img = _composite(img[:, :, :3], img[:, :, 3])
+    return np.asarray(np.ascontiguousarray(img), dtype=np.uint8)
+
+
+def _composite(rgb: NDArray[np.uint8], alpha: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    if alpha.min() == 255:
+        return np.ascontiguousarray(rgb)
+    a = alpha.astype(np.float32)[:, :, None] / 255.0
+    out = rgb.astype(np.float32) * a + 205.0 * (1.0 - a)
+    return np.asarray(out.round(), dtype=np.uint8)
+
+
+def work_scale(shape: tuple[int, ...], target: int = 600) -> float:
+    return min(1.0, target / max(shape[0], shape[1]))
+
+
+def fill_holes(mask: NDArray[Any]) -> NDArray[np.uint8]:
+    """A 0/1 mask with its holes filled: every pixel the background cannot reach from the
+    border (a flood fill; as ``scipy.ndimage.binary_fill_holes``, several times faster)."""
+    h, w = mask.shape
+    pad = np.zeros((h + 2, w + 2), np.uint8)
+    pad[1:-1, 1:-1] = np.asarray(mask) > 0
+    cv2.floodFill(pad, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 2)
+    return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
+
+
+def segment_foreground(
+    image: NDArray[np.uint8], *, threshold: float | None = None
+) -> NDArray[np.bool_]:
+    """The subject's silhouette on a plain background: ``(H, W)`` bool, True = foreground.
+
+    The background is modelled per channel as a quadratic surface in (col, row), fitted by
+    iteratively trimmed least squares to a strip along the image border (samples that the
+    subject or clothing cover are trimmed as outliers). A pixel is foreground when its colour
+    differs from the surface by more than ``threshold`` (default: 6 robust standard deviations of
+    the border residual, at least 18 grey levels). An opening removes stray hair strands and
+    noise, a closing and hole filling make the head solid, and the largest component is kept.
+
+    Raises
+    ------
+    NoFaceError
+        Nothing stands out from the background, or the background is not plain (the border's
+        colour varies by more than :data:`MAX_BACKGROUND_NOISE` around a smooth surface).
+    """
+    img = as_image(image, "image", channels=(3,))
+    h, w = img.shape[:2]
+    s = work_scale(img.shape)
+    small = cv2.resize(
+        img, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA
+    )
+    sh, sw = small.shape[:2]
+    f = cv2.GaussianBlur(small.astype(np.float32), (0, 0), 1.5)
+    b = max(3, round(0.02 * max(sh, sw)))
+    border = np.zeros((sh, sw), bool)
+    border[:b] = border[-b:] = True
+    border[:, :b] = border[:, -b:] = True
+    rr, cc = np.nonzero(border)
+    step = max(1, len(rr) // 4000)  # a few thousand samples fit six coefficients well
+    rr, cc = rr[::step], cc[::step]
+    u, v = cc / sw - 0.5, rr / sh - 0.5
+    basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
+    samples = f[rr, cc]
+    keep = np.ones(len(rr), bool)
+    coef = np.zeros((6, 3))
+    for _ in range(4):
+        coef, *_ = np.linalg.lstsq(basis[keep], samples[keep], rcond=None)
+        res = np.linalg.norm(samples - basis @ coef, axis=1)
+        cut = max(3.0 * np.median(res[keep]) * 1.4826, 4.0)
+        keep = res < cut
+    if keep.mean() < MIN_PLAIN_BORDER:
+        raise NoFaceError(
+            f"image: the background does not look plain: only {100 * keep.mean():.0f} % of the "
+            f"border fits one smooth colour (at least {100 * MIN_PLAIN_BORDER:.0f} % needed); "
+            "facers needs photos against a plain backdrop"
+        )
+    # The noise level from the upper part only: clothing at the bottom bends the fit there.
+    upper = keep & (rr < 0.6 * sh)
+    noise = float(np.median(res[upper]) * 1.4826) if upper.any() else float(np.median(res[keep]))
+    if noise > MAX_BACKGROUND_NOISE:
+        raise NoFaceError(
+            f"image: the background does not look plain: its colour varies by ±{noise:.0f} grey "
+            f"levels along the border (at most ±{MAX_BACKGROUND_NOISE:g}); facers needs photos "
+            "against a plain backdrop"
+        )
+    # The surface, channel by channel: a column part, a row part and the u·v term (float32).
+    uu = (np.arange(sw) / sw - 0.5).astype(np.float32)
+    vv = (np.arange(sh) / sh - 0.5).astype(np.float32)
+    sq = np.zeros((sh, sw), np.float32)
+    for ch in range(3):
+        c = coef[:, ch].astype(np.float32)
+        surface = (c[0] + c[2] * vv + c[5] * vv * vv)[:, None] + (c[1] * uu + c[3] * uu * uu)
+        surface += (c[4] * vv)[:, None] * uu
+        sq += (f[..., ch] - surface) ** 2
+    thr = threshold if threshold is not None else max(6.0 * noise, 18.0)
+    k = max(3, round(0.008 * max(sh, sw))) | 1
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    fg = cv2.morphologyEx((sq > thr * thr).astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    fg = cv2.morphologyEx(
+        fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
+    )
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(fill_holes(fg), connectivity=4)
+    if n <= 1:
+        raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
+    sizes = stats[1:, cv2.CC_STAT_AREA]
+    big = int(np.argmax(sizes)) + 1
+    if sizes[big - 1] < 0.02 * sh * sw:
+        raise NoFaceError("image: no subject found: nothing large stands out from the background")
+    mask = cv2.resize((lab == big).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    return np.asarray(mask > 0.5)
+
+
+def refine_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The foreground mask made exact to a pixel along its outline: :func:`segment_foreground`
+    works at a reduced scale and smooths its mask (3–4 px too wide at 1024², thin tips cut).
+    Within a few pixels of the outline a pixel is foreground when its colour is nearer the
+    subject's there (the local mean colour just inside) than the background's (just outside):
+    an anti-aliased edge pixel half covered is where the outline is."""
+    k = max(3, round(0.006 * max(mask.shape)))
+    m8 = mask.astype(np.uint8)
+    d_in = cv2.distanceTransform(m8, cv2.DIST_L2, 3)
+    d_out = cv2.distanceTransform(1 - m8, cv2.DIST_L2, 3)
+    band = (d_in <= 2 * k) & (d_out <= 2 * k)
+    ring_in = (d_in > 2 * k) & (d_in <= 3 * k)
+    ring_out = (d_out > 2 * k) & (d_out <= 3 * k)
+    if not ring_out.any() or not ring_in.any():
+        return mask
+    rr, cc = np.nonzero(band)
+    red = 4  # the local means vary over 6k pixels: computed at a quarter of the size
+    h, w = mask.shape
+    small = (max(1, w // red), max(1, h // red))
+    ri = np.minimum(rr // red, small[1] - 1)
+    ci = np.minimum(cc // red, small[0] - 1)
+
+    def local_mean(ring: NDArray[np.bool_]) -> NDArray[np.float32]:
+        size = (max(1, 6 * k // red) | 1,) * 2  # a box filter: O(1) a pixel
+        wgt = cv2.blur(
+            cv2.resize(ring.astype(np.float32), small, interpolation=cv2.INTER_AREA), size
+        )
+        masked = cv2.bitwise_and(photo, photo, mask=ring.astype(np.uint8)).astype(np.float32)
+        col = cv2.blur(cv2.resize(masked, small, interpolation=cv2.INTER_AREA), size)
+        out = col[ri, ci] / np.maximum(wgt[ri, ci], 1e-6)[:, None]
+        return np.asarray(out, np.float32)
+
+    fg, bg = local_mean(ring_in), local_mean(ring_out)
+    px = photo[rr, cc].astype(np.float32)
+    out: NDArray[np.bool_] = np.array(mask, dtype=bool)
+    out[rr, cc] = np.linalg.norm(px - bg, axis=1) > np.linalg.norm(px - fg, axis=1)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Photos with their derived data
+
+
+#: The bytes of derived data (masks, colour conversions, detections) kept for recently seen
+#: photo contents: a few fits' worth at 1350² (CIELAB of one such photo is 22 MB).
+CACHE_BYTES = 256 * 2**20
+
+
+class _ContentCache:
+    """Values derived from a photo's pixels, keyed by (content digest, what): least recently
+    used first out, bounded by :data:`CACHE_BYTES`. Thread-safe; a value is computed outside
+    the lock (two threads may compute one value at once; both get equal results)."""
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max_bytes
+        self._items: OrderedDict[tuple[str, str], tuple[Any, int]] = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple[str, str], compute: Callable[[], T]) -> T:
+        with self._lock:
+            hit = self._items.get(key)
+            if hit is not None:
+                self._items.move_to_end(key)
+                return hit[0]  # type: ignore[no-any-return]
+        value = compute()
+        _freeze(value)
+        size = _nbytes(value)
+        with self._lock:
+            if key not in self._items and size <= self.max_bytes:
+                self._items[key] = (value, size)
+                self._bytes += size
+                while self._bytes > self.max_bytes:
+                    _, (_, dropped) = self._items.popitem(last=False)
+                    self._bytes -= dropped
+        return value
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+            self._bytes = 0
+
+
+def _freeze(value: Any) -> None:
+    """Make cached arrays read-only: they are shared by every caller."""
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif isinstance(value, (tuple, list)):
+        for v in value:
+            _freeze(v)
+
+
+def _nbytes(value: Any) -> int:
+    if isinstance(value, Photo):
+        return int(value.image.nbytes)
+    if isinstance(value, np.ndarray):
+        return int(value.nbytes)
+    if isinstance(value, (tuple, list)):
+        return 64 + sum(_nbytes(v) for v in value)
+    return 256
+
+
+_CACHE = _ContentCache(CACHE_BYTES)
+
+
+def _owned(image: NDArray[Any]) -> bool:
+    return (
+        isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.flags.c_contiguous
+        and image.base is None and image.flags.writeable
+    )  # fmt: skip
+
+
+def _frozen_copy(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    out = np.array(image, dtype=np.uint8, order="C", copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Photo:
+    """One photo of the fit: ``image`` (H, W, 3) uint8 RGB, read-only, and its content
+    ``digest``. Make one with :meth:`of` (which copies the pixels), not directly.
+
+    Derived data (:attr:`mask`, :attr:`silhouette`, :attr:`gray`, :attr:`lab`, whatever a
+    detector asks :meth:`derived` for) are computed from the pixels once and cached by the
+    digest: an equal photo made again finds them.
+    """
+
+    image: NDArray[np.uint8]
+    digest: str
+
+    @classmethod
+    def of(cls, image: NDArray[np.uint8], *, copy: bool = True) -> Photo:
+        """A :class:`Photo` of ``image`` ((H, W, 3) uint8 RGB; see :func:`load_photo`): of a
+        copy, or (``copy=False``, for an array nobody else holds) of the array itself, made
+        read-only."""
+        img = _frozen_copy(image) if copy or not _owned(image) else image
+        img.setflags(write=False)
+        if img.ndim != 3 or img.shape[2] != 3:
+            raise InputError(f"photo: expected an (H, W, 3) uint8 image, got shape {img.shape}")
+        h = hashlib.blake2b(img.data, digest_size=16)
+        h.update(repr(img.shape).encode())
+        return cls(img, h.hexdigest())
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W)."""
+        return (int(self.image.shape[0]), int(self.image.shape[1]))
+
+    def derived(self, what: str, compute: Callable[[NDArray[np.uint8]], T]) -> T:
+        """``compute(image)``, cached under ``what`` for this content (``compute`` must be a
+        pure function of the pixels; returned arrays are shared: do not modify them)."""
+        return _CACHE.get((self.digest, what), lambda: compute(self.image))
+
+    @property
+    def mask(self) -> NDArray[np.bool_]:
+        """:func:`segment_foreground` of the photo (H, W) bool (cached)."""
+        return self.derived("mask", segment_foreground)
+
+    @property
+    def silhouette(self) -> NDArray[np.bool_]:
+        """:func:`refine_mask` of :attr:`mask`: the subject's outline exact to a pixel (cached)."""
+        return self.derived("silhouette", lambda img: refine_mask(img, self.mask))
+
+    @property
+    def gray(self) -> NDArray[np.float32]:
+        """Grey levels (H, W) float32 (cached)."""
+        return self.derived("gray", _gray)
+
+    @property
+    def lab(self) -> NDArray[np.float32]:
+        """CIELAB (H, W, 3) float32 of the image in [0, 1] (cached)."""
+        return self.derived("lab", _lab)
+
+    def __repr__(self) -> str:
+        return f"Photo({self.shape[1]} x {self.shape[0]}, {self.digest[:8]})"
+
+
+def _gray(image: NDArray[np.uint8]) -> NDArray[np.float32]:
+    return np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2GRAY), dtype=np.float32)
+
+
+def _lab(image: NDArray[np.uint8]) -> NDArray[np.float32]:
+    return np.asarray(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab), np.float32)
+
+
+@dataclass(frozen=True, eq=False)
+class Photos:
+    """The three photos of a fit (stage 1's result; also the normalized ones, stage 3's):
+    ``photos["front"]`` … (:data:`facers.projection.PHOTO_VIEWS`)."""
+
+    front: Photo
+    left: Photo
+    right: Photo
+
+    def __getitem__(self, view: str) -> Photo:
+        return getattr(self, check_view(view))  # type: ignore[no-any-return]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(PHOTO_VIEWS)
+
+    def items(self) -> list[tuple[str, Photo]]:
+        return [(v, self[v]) for v in PHOTO_VIEWS]
+
+    def images(self) -> dict[str, NDArray[np.uint8]]:
+        """The images by view (read-only arrays)."""
+        return {v: self[v].image for v in PHOTO_VIEWS}
+
+    def replace(self, **views: Photo) -> Photos:
+        """These photos with some views replaced."""
+        return Photos(**{**{v: self[v] for v in PHOTO_VIEWS}, **views})
+
+    @property
+    def token(self) -> tuple[str, str, str]:
+        """The three digests: what the photos are, for the fit's cache keys."""
+        return (self.front.digest, self.left.digest, self.right.digest)
+
+
+PhotoInput = str | os.PathLike[str] | NDArray[Any] | Photo
+
+
+def load_photos(front: PhotoInput, left: PhotoInput, right: PhotoInput) -> Photos:
+    """Stage 1: the three photos (paths, arrays or :class:`Photo`\\ s), loaded and checked
+    (:func:`load_photo`)."""
+    given = {"front": front, "left": left, "right": right}
+    return Photos(**{v: as_photo(p, v) for v, p in given.items()})
+
+
+def as_photo(photo: PhotoInput, name: str = "photo") -> Photo:
+    """A :class:`Photo` from a path, an array (:func:`load_photo`) or a :class:`Photo`."""
+    if isinstance(photo, Photo):
+        return photo
+    return Photo.of(load_photo(photo, name))

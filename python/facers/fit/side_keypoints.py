@@ -1,0 +1,380 @@
+"""A profile photo's keypoints, found by image processing (the default detector's side views,
+:class:`facers.fit.heuristic.HeuristicDetector`).
+
+Everything starts from the profile silhouette (:attr:`facers.fit.photos.Photo.mask`). The side
+whose contour is bumpier over the middle of the head is the face (:func:`facing`). The nose tip
+is the most protruding face-side point between 30 % and 90 % of the way from the silhouette top
+to the neck (its narrowest row); the chin (menton) is found walking up the contour from the
+neck: past the flat underside of the jaw, where the contour turns steep; the eye corner is the
+posterior end of the strongest small dark feature (black-hat: lashes and iris) in the region
+where proportions put the eye, or of the eye's white behind it (:func:`_sclera_end`; the eye is
+the dark feature the white follows, if one does) (when the two profiles' eyes disagree,
+:func:`redetect_eye` looks for the higher one again about the other's height: a brow can be
+that feature, :data:`EYE_SIDE_DISAGREEMENT`); the back of head is the most posterior silhouette
+point between the skull top and the nose.
+
+**Hair is not skull.** The skull top lies at most :data:`SKULL_TOP_RATIO_SIDE` × (eye-to-chin
+distance) above the outer eye corner, and the back of the head at most
+:data:`SKULL_DEPTH_RATIO` × (head height) behind the nose tip; beyond a bound the silhouette is
+hair, and the typical proportion is used instead (:data:`facers.fit.front_keypoints.
+SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`; source ``"anthropometric"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .front_keypoints import SKULL_TOP_TYPICAL
+from .keypoints import Keypoints, Point, PointCollector, smooth1
+from .photos import NoFaceError, Photo
+
+__all__ = [
+    "EYE_SIDE_BAND",
+    "EYE_SIDE_DISAGREEMENT",
+    "SKULL_DEPTH_RATIO",
+    "SKULL_DEPTH_TYPICAL",
+    "SKULL_TOP_RATIO_SIDE",
+    "detect_side",
+    "disagreeing_eye",
+    "facing",
+    "redetect_eye",
+]
+
+
+#: The same bound in a profile, from its outer eye corner (lower than the front's mean corner
+#: row, so the ratio is larger): the silhouette top sits at 0.96–1.11 eye-to-chin distances on
+#: synthetic subjects 0–19, 0.91–0.98 on FRLL 037 and 1.16–1.90 where FRLL's hair rises above
+#: the skull (005, 025, 001); the bound lies between.
+SKULL_TOP_RATIO_SIDE = 1.135
+
+
+#: Skull depth bound: nose tip to back of head at most this many head heights (vertex–menton).
+#: Adult head length (g–op) is about 0.8–0.95 head heights and the nose adds about 0.1; hair
+#: beyond this (a bun, a ponytail, curls) is cut off at the bound.
+SKULL_DEPTH_RATIO = 1.08
+
+
+#: The nose-tip-to-back-of-head depth used where the silhouette is beyond the bound (hair), in
+#: head heights (1.01–1.02 on the FRLL subjects with short hair or none).
+SKULL_DEPTH_TYPICAL = 1.0
+
+
+def _boundaries(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per row, the leftmost and rightmost foreground column (NaN where the row is empty)."""
+    w = mask.shape[1]
+    any_ = mask.any(axis=1)
+    left = np.where(any_, mask.argmax(axis=1), np.nan).astype(np.float64)
+    right = np.where(any_, w - 1 - mask[:, ::-1].argmax(axis=1), np.nan).astype(np.float64)
+    return left, right
+
+
+#: Rows whose silhouette width is within this fraction of the head's width of the neck's
+#: narrowest count as neck; the topmost of them is the neck row.
+NECK_WIDTH_TOLERANCE = 0.02
+
+
+def _head_rows(mask: NDArray[np.bool_]) -> tuple[int, int]:
+    """(top, neck): the silhouette's first row and the top of its narrowest part below the
+    head (:data:`NECK_WIDTH_TOLERANCE`)."""
+    left, right = _boundaries(mask)
+    rows = np.flatnonzero(np.isfinite(left))
+    if len(rows) == 0:
+        raise NoFaceError("no head silhouette found")
+    top, bottom = int(rows[0]), int(rows[-1])
+    width = smooth1(np.nan_to_num(right - left + 1.0, nan=0.0), 3.0)
+    span = bottom - top
+    head_w = float(np.max(width[top : top + max(1, int(0.5 * span))]))
+    lo = top + int(0.35 * span)
+    cand = np.arange(lo, bottom + 1 - int(0.03 * span))  # not the cut-off edge at the bottom
+    if len(cand) == 0 or head_w < 20:
+        raise NoFaceError("no head silhouette found")
+    # The neck's first row within NECK_WIDTH_TOLERANCE of its narrowest: a neck of nearly
+    # constant width (a clean cut, a straight throat) has its minimum anywhere along it.
+    narrow = float(np.min(width[cand]))
+    neck = int(cand[np.argmax(width[cand] <= narrow + NECK_WIDTH_TOLERANCE * head_w)])
+    return top, neck
+
+
+def facing(mask: NDArray[np.bool_]) -> str:
+    """Which way the nose points in a profile silhouette: ``"left"`` or ``"right"`` (image sides).
+
+    The face side of a profile is bumpy (nose, lips, chin) and the back of the head smooth: over
+    the middle of the head, the side whose contour has the sharper protrusion is the face.
+    """
+    score = _protrusions(mask)
+    return "left" if score[0] >= score[1] else "right"
+
+
+def _protrusions(mask: NDArray[np.bool_]) -> tuple[float, float]:
+    top, neck = _head_rows(mask)
+    left, right = _boundaries(mask)
+    r0, r1 = top + int(0.3 * (neck - top)), top + int(0.9 * (neck - top))
+    k = max(2, int(0.06 * (neck - top)))
+    out = []
+    for e in (-left, right):
+        e = np.nan_to_num(e, nan=-1e9)
+        rows = np.arange(max(r0, k), min(r1, len(e) - k))
+        if len(rows) == 0:
+            out.append(0.0)
+            continue
+        prot = e[rows] - 0.5 * (e[rows - k] + e[rows + k])
+        out.append(float(np.max(prot)) / max(1.0, neck - top))
+    return out[0], out[1]
+
+
+#: Where the profiles' eye corners disagree (their heights above the nose tip, in units of
+#: nose tip to chin, differ by more than the first number), the higher one is looked for again
+#: about the other's height (:func:`_redetect_eye`): a brow can be the strongest dark feature
+#: where the eye should be. The new one is kept if it agrees with the other profile's within the
+#: second number.
+EYE_SIDE_DISAGREEMENT = (0.12, 0.06)
+
+
+#: The profile eye's search band: this far above the nose tip, in units of nose tip to chin.
+EYE_SIDE_BAND = (0.3, 0.75)
+
+
+#: A profile pixel is sclera-like when its red-minus-blue is below this fraction of the skin's
+#: around the eye, and its brightness at least the second number times the skin's.
+SCLERA = (0.5, 0.9)
+
+
+#: How far (in units of nose tip to chin) the profile eye corner may move back through sclera.
+SCLERA_REACH = 0.3
+
+
+#: A white run at least this long (units of nose tip to chin) behind a dark feature makes it
+#: the eye; up to EYE_SIDE_CANDIDATES dark features (at least half the strongest's black-hat,
+#: in different rows) are tried, strongest first, and the strongest is kept if none has one.
+SCLERA_MIN_RUN = 0.04
+
+
+EYE_SIDE_CANDIDATES = 3
+
+
+def _sclera_end(
+    image: NDArray[np.uint8], corner: tuple[float, float], sign: float, d: float
+) -> tuple[float, float]:
+    """Follow the eye's white from the end of its dark feature back to the outer corner.
+
+    In profile the iris is the darkest part of the eye; where lashes do not run to the corner
+    (a lower-lid-less view, light lashes, or a rendered head), the white behind the iris is
+    still eye. The sclera-like pixels (:data:`SCLERA`, against the median skin just behind the
+    eye) connected to the dark feature's end, within :data:`SCLERA_REACH` × ``d`` behind it
+    (away from the nose, ``-sign`` along columns), are the white; its most posterior column
+    is the corner, at the middle of the white's rows there. Returns ``corner`` itself when no
+    white touches it.
+    """
+    h, w = image.shape[:2]
+    c, r = corner
+    half = max(2, round(0.01 * d))
+    gap = max(2, round(0.01 * d))
+    steps = int(SCLERA_REACH * d)
+    # Everything below happens behind the corner (away from the nose), within SCLERA_REACH:
+    # work on that crop (the colour arithmetic on a whole photo cost 40 ms at 1350²).
+    reach = steps + 1
+    rows = slice(max(0, int(r) - reach - half), min(h, int(r) + reach + half + 2))
+    cols = sorted((round(c), round(c - sign * max(0.35 * d, reach))))
+    col0, col1 = max(0, cols[0] - 1), min(w, cols[1] + 2)
+    f = image[rows, col0:col1].astype(np.float32)
+    if f.size == 0:
+        return corner
+    gray = f.mean(axis=2)
+    chroma = f[:, :, 0] - f[:, :, 2]
+    row0 = rows.start
+    # the skin behind the eye: 0.05-0.35 d behind the corner, 0.15 d either side of its row
+    r0, r1 = max(0, int(r - 0.15 * d) - row0), max(0, int(r + 0.15 * d) + 1 - row0)
+    ca, cb = int(c - sign * 0.05 * d) - col0, int(c - sign * 0.35 * d) - col0
+    c0, c1 = max(0, min(ca, cb)), max(ca, cb) + 1
+    skin_gray, skin_chroma = gray[r0:r1, c0:c1], chroma[r0:r1, c0:c1]
+    if skin_gray.shape[0] < 3 or skin_gray.shape[1] < 3:
+        return corner
+    skin_g = float(np.median(skin_gray))
+    skin_c = float(np.median(skin_chroma))
+    if skin_c < 10.0:  # a grey or blue-cast photo: no colour contrast to go on
+        return corner
+    white = (chroma < SCLERA[0] * skin_c) & (gray > SCLERA[1] * skin_g)
+    # The white connected to the dark feature's end (within a few pixels of it): its most
+    # posterior column is the corner, at the middle of that column's white rows.
+    n, labels = cv2.connectedComponents(white.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return corner
+    cx, cy = round(c) - col0, round(r) - row0
+    near = labels[max(0, cy - gap - half) : cy + gap + half + 1, max(0, cx - gap) : cx + gap + 1]
+    ids = np.unique(near[near > 0])
+    if len(ids) == 0:
+        return corner
+    ys, xs = np.nonzero(np.isin(labels, ids))
+    depth = -sign * (xs - cx)  # how far behind the corner, away from the nose
+    keep = (depth >= 0) & (depth <= steps)
+    if not keep.any():
+        return corner
+    ys, xs, depth = ys[keep], xs[keep], depth[keep]
+    end = depth.max()
+    rows_at_end = ys[depth >= end - 1]
+    return (float(xs[depth == end][0] + col0), float(np.median(rows_at_end) + row0))
+
+
+def detect_side(
+    photo: Photo,
+    view: str,
+    user: Mapping[str, Point],
+    eye_band: tuple[float, float] = EYE_SIDE_BAND,
+) -> Keypoints:
+    """The keypoints of a profile photo (module docstring), the user's points kept and the
+    others derived from them; ``eye_band``: where to look for the eye, above the nose tip in
+    units of nose tip to chin."""
+    image = photo.image
+    mask = photo.mask
+    gray = photo.gray
+    h, w = mask.shape
+    P = PointCollector(view, user)
+    top, neck = _head_rows(mask)
+    nose_dir = facing(mask)
+    left, right = _boundaries(mask)
+    sign = -1.0 if nose_dir == "left" else 1.0  # the nose's direction along columns
+    front_e = np.nan_to_num(sign * (left if nose_dir == "left" else right), nan=-1e9)
+    back_e = np.nan_to_num(-sign * (right if nose_dir == "left" else left), nan=-1e9)
+    span = neck - top
+    # Nose tip: the most protruding face-side point in the middle of the head.
+    rows = np.arange(top + int(0.3 * span), top + int(0.9 * span))
+    nr = int(rows[np.argmax(front_e[rows])])
+    P.set("nose_tip", (sign * front_e[nr], float(nr)), "silhouette")
+    nose_c, nose_row = P.points["nose_tip"]
+    nr = round(nose_row)
+    # Chin (menton): walking up the face-side contour from the neck, the throat is steep, the
+    # underside of the jaw flat (the contour recedes more than a pixel per row), and the menton is
+    # where it turns steep again onto the front of the chin.
+    fe = smooth1(front_e, max(1.0, 0.01 * span))
+    chin_row, src = float(nr + 0.7 * (neck - nr)), "estimated"
+    flat, receded = False, 0.0
+    for r in range(min(neck, h - 2), nr + int(0.3 * (neck - nr)), -1):
+        slope = fe[r] - fe[r + 1]
+        if slope > 1.0:
+            flat = True
+            receded += slope
+        elif flat and slope < 0.7:
+            # a real jaw underside recedes by a few percent of the head; less is a ripple
+            if receded >= 0.03 * span:
+                chin_row, src = float(r), "silhouette"
+                break
+            flat, receded = False, 0.0
+    cr = round(chin_row)
+    P.set("chin", (sign * front_e[cr] if front_e[cr] > -1e8 else nose_c, chin_row), src)
+    chin_row = P.points["chin"][1]
+    d = max(10.0, chin_row - nose_row)  # pronasale to menton, about 0.55 of eye-to-chin
+    # Eye corner: the eye sits 0.3-0.75 d above the nose tip and 0.35-0.9 d behind it
+    # (d = nose tip to menton, rows). Its lashes and iris are the strongest small dark feature
+    # there (a morphological black-hat); the corner is the posterior end of that feature, or of
+    # the white behind it (_sclera_end).
+    r0, r1 = int(max(0, nose_row - eye_band[1] * d)), int(max(1, nose_row - eye_band[0] * d))
+    ca, cb = nose_c - sign * 0.35 * d, nose_c - sign * 0.9 * d
+    c0, c1 = int(max(0, min(ca, cb))), int(min(w, max(ca, cb)))
+    est = (nose_c - sign * 0.6 * d, nose_row - 0.5 * d)
+    if r1 > r0 + 2 and c1 > c0 + 2:
+        k = max(3, int(0.2 * d)) | 1
+        ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+        roi = gray[r0:r1, c0:c1]
+        bh = cv2.GaussianBlur(
+            cv2.morphologyEx(roi, cv2.MORPH_BLACKHAT, ker), (0, 0), max(1.0, 0.02 * d)
+        )
+        # Only inside the head: the background in the silhouette's hollows is "dark" to a black-hat.
+        pad = k
+        sub = mask[max(0, r0 - pad) : r1 + pad, max(0, c0 - pad) : c1 + pad].astype(np.uint8)
+        er = cv2.erode(sub, ker)
+        oy, ox = r0 - max(0, r0 - pad), c0 - max(0, c0 - pad)
+        inside = er[oy : oy + (r1 - r0), ox : ox + (c1 - c0)] > 0
+        bh = np.where(inside, bh, 0.0)
+        first: tuple[float, float] | None = None
+        chosen: tuple[float, float] | None = None
+        strongest = float(bh.max())
+        for _ in range(EYE_SIDE_CANDIDATES):
+            iy, ix = np.unravel_index(int(np.argmax(bh)), bh.shape)
+            peak = float(bh[iy, ix])
+            if first is not None and peak < 0.5 * strongest:
+                break
+            strong = bh[iy] >= 0.5 * peak
+            c = int(ix)
+            step = -int(sign)
+            while 0 <= c + step < len(strong) and strong[c + step]:
+                c += step
+            dark_end = (float(c0 + c), float(r0 + iy))
+            corner = _sclera_end(image, dark_end, sign, d)
+            first = corner if first is None else first
+            if abs(corner[0] - dark_end[0]) >= SCLERA_MIN_RUN * d:
+                chosen = corner  # the eye's white follows this dark feature: it is the eye
+                break
+            bh[max(0, iy - k) : iy + k + 1, :] = 0.0  # the next candidate: other rows
+        P.set("eye_corner", chosen or first or est, "detected")
+    else:
+        P.set("eye_corner", est, "estimated")
+    eye_row = P.points["eye_corner"][1]
+    # Head top: the silhouette top, unless it is beyond the skull's bound (hair is not skull).
+    cols = np.flatnonzero(mask[top])
+    bound = eye_row - SKULL_TOP_RATIO_SIDE * (chin_row - eye_row)
+    if top < bound:
+        # The vertex sits roughly above the ear, about half a head height behind the nose tip.
+        typical = max(0.0, eye_row - SKULL_TOP_TYPICAL * (chin_row - eye_row))
+        top_pt, tsrc = (nose_c - sign * 0.5 * (chin_row - typical), typical), "anthropometric"
+    else:
+        top_pt, tsrc = (float(cols.mean()), float(top)), "silhouette"
+    P.set("head_top", top_pt, tsrc)
+    top_row = P.points["head_top"][1]
+    # Back of head: the most posterior silhouette point between the skull top and the nose row,
+    # at most SKULL_DEPTH_RATIO head heights behind the nose tip.
+    rows = np.arange(int(top_row), nr)
+    max_depth = SKULL_DEPTH_RATIO * (chin_row - top_row)
+    if len(rows):
+        br = int(rows[np.argmax(back_e[rows])])
+        depth = abs(nose_c - (-sign * back_e[br]))
+        if depth <= max_depth:
+            P.set("back_of_head", (-sign * back_e[br], float(br)), "silhouette")
+        else:
+            row = top_row + 0.4 * (chin_row - top_row)
+            depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
+            P.set("back_of_head", (nose_c - sign * depth, row), "anthropometric")
+    else:
+        depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
+        P.set("back_of_head", (nose_c - sign * depth, nose_row), "estimated")
+    kp = P.keypoints()
+    return kp
+
+
+def _eye_height(kp: Keypoints) -> float:
+    """A profile's eye corner above its nose tip, in units of nose tip to chin (rows)."""
+    nose, chin = kp["nose_tip"][1], kp["chin"][1]
+    return (nose - kp["eye_corner"][1]) / max(chin - nose, 1.0)
+
+
+def disagreeing_eye(kps: Mapping[str, Keypoints]) -> list[str]:
+    """The profile whose detected eye corner sits higher than the other's by more than
+    :data:`EYE_SIDE_DISAGREEMENT`'s first number (none if they agree or one was given)."""
+    sides = ("left", "right")
+    if any(kps[v].source.get("eye_corner") != "detected" for v in sides):
+        return []
+    h = {v: _eye_height(kps[v]) for v in sides}
+    if abs(h["left"] - h["right"]) <= EYE_SIDE_DISAGREEMENT[0]:
+        return []
+    return [max(sides, key=lambda v: h[v])]
+
+
+def redetect_eye(photo: Photo, kps: Mapping[str, Keypoints], view: str) -> Keypoints:
+    """The profile ``view`` with its eye corner looked for again in a band about the other
+    profile's height (from 0.12 below it to half the tolerance above: the black-hat of a brow
+    above the band reaches into its top rows); kept if it then agrees with the other profile's
+    (:data:`EYE_SIDE_DISAGREEMENT`)."""
+    other = kps["right" if view == "left" else "left"]
+    h = _eye_height(other)
+    band = (max(EYE_SIDE_BAND[0], h - 0.12), h + 0.5 * EYE_SIDE_DISAGREEMENT[1])
+    if band[1] <= band[0] + 0.02:
+        return kps[view]
+    kp = kps[view]
+    given = {k: p for k, p in kp.points.items() if kp.source.get(k) == "user"}  # checked already
+    again = detect_side(photo, view, given, eye_band=band)
+    if abs(_eye_height(again) - _eye_height(other)) <= EYE_SIDE_DISAGREEMENT[1]:
+        return again
+    return kps[view]

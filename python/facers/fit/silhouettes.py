@@ -1,0 +1,282 @@
+"""The silhouette constraints (beyond the paper's snakes), matched pass by pass in the
+deformation stage (:mod:`facers.fit.deformation`).
+
+The plain background makes each photo's foreground mask exact (:func:`facers.fit.photos.
+refine_mask`: 0.7 px mean error at 512²), and the outline of the projected mesh is a contour of
+the head in every view — the front's cheeks, jaw, ears and crown, the sides' profile, crown,
+back of the head and neck. Each rim vertex of the mesh's outline (one per
+:data:`SILHOUETTE_CELL_RATIO` × head height) is matched to the mask's boundary along its row
+(giving x in the front photo, z in a side one) where the outline runs up and down, along its
+column (giving y) where it runs across, never at corners or where the photo's outline runs
+another way there; matches farther than the silhouette reach and the mesh's open edges (the
+neck cut) do not count. Parts of the silhouette that are not head are left out
+(:func:`match_view`): the neck more than :data:`NECK_RATIO` head heights below the chin
+(clothing), the cranium where the view's head top was bounded by proportions (hair), the back
+of the head where its depth was. This replaces the profile snake: it measures the same contour
+against the exact mask, not the image's edges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ..head import Head
+from ..projection import Projection
+from .constraints import targets
+from .keypoints import eye_row
+from .mesh import open_boundary
+from .normalize import Normalized
+from .photos import fill_holes
+
+__all__ = [
+    "NECK_RATIO",
+    "SILHOUETTE_CELL_RATIO",
+    "SILHOUETTE_COS",
+    "SILHOUETTE_DOMINANCE",
+    "SILHOUETTE_MAX_PASSES",
+    "SILHOUETTE_REACH_RATIO",
+    "SILHOUETTE_RELAXED",
+    "SILHOUETTE_SPARSE",
+    "SILHOUETTE_WIDE_REACH_RATIO",
+    "mask_normals",
+    "match_view",
+    "silhouette_rows",
+]
+
+
+#: The farthest a silhouette match may be from the mesh's outline (fraction of the head
+#: height). 0.1 measured better on FRLL (profile 2.15 % against 2.9 %) but worse on synthetic
+#: subjects (0.49 of eq. 1's error against 0.42: matches on neighbouring bends).
+SILHOUETTE_REACH_RATIO = 0.04
+
+
+#: A profile view where fewer than this fraction of the rim vertices tried find a match is
+#: sparse (the generic outline far from the photo's: 0.13–0.37 on the FRLL profiles, 0.66–0.74
+#: on synthetic subjects): it is matched with :data:`SILHOUETTE_WIDE_REACH_RATIO` and
+#: :data:`SILHOUETTE_RELAXED`, and again from each pass's fit, up to
+#: :data:`SILHOUETTE_MAX_PASSES`.
+SILHOUETTE_SPARSE = 0.5
+
+
+SILHOUETTE_MAX_PASSES = 3
+
+
+#: A sparse profile view is matched with this reach instead (fraction of the head height)...
+SILHOUETTE_WIDE_REACH_RATIO = 0.1
+
+
+#: ... and this (dominance, cosine) instead of :data:`SILHOUETTE_DOMINANCE`, :data:`SILHOUETTE_COS`.
+SILHOUETTE_RELAXED = (1.0, 0.9)
+
+
+#: Silhouette constraints stop this many head heights (pixels) below the chin: further down a
+#: real photo shows clothing.
+NECK_RATIO = 0.2
+
+
+#: One silhouette constraint per cell of this size (fraction of the head height, pixels).
+SILHOUETTE_CELL_RATIO = 0.012
+
+
+#: A silhouette point is matched along its row (column) only where the outline's normal is this
+#: many times more horizontal (vertical) than vertical (horizontal)...
+SILHOUETTE_DOMINANCE = 1.5
+
+
+#: ... and where the photo's outline there has a normal within acos(this) (14°) of the mesh's.
+#: Measured (vertex error / eq. 1's, 1024², true keypoints, subjects 0–4 and 5–9; automatic
+#: keypoints, subjects 0–5): 0.97: 0.764, 0.718; 0.802. 0.9: 0.786, 0.763; 0.830. 0.7: 0.899 on
+#: 0–4. A looser test lets a row match a neighbouring bend of the outline (the jaw's corner for
+#: the neck). Dominance 2.5 with it: 0.759, 0.723; 0.811; 1.0 alone 0.802 on 0–4. One match
+#: per cell: 0.006 × head height 0.897, 0.02 × 0.808 (0.786 at 0.012) on 0–4.
+SILHOUETTE_COS = 0.97
+
+
+def _mask_crossing(line: NDArray[np.bool_], start: float, outward: int, reach: int) -> float:
+    """Along a row or column of a mask, the boundary nearest ``start``: walking towards
+    ``outward`` (±1) from inside, or against it from outside, the first change of state, at
+    the pixel edge between the two; NaN if none within ``reach`` pixels."""
+    n = len(line)
+    i = round(start)
+    if not 0 <= i < n:
+        return float("nan")
+    inside = bool(line[i])
+    step = outward if inside else -outward
+    for d in range(1, reach + 1):
+        j = i + step * d
+        if not 0 <= j < n:
+            return float("nan")
+        if bool(line[j]) != inside:
+            return float(j - 0.5 * step)
+    return float("nan")
+
+
+def silhouette_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    limit: float,
+    keep_rows: tuple[float, float],
+    cell: float,
+    dominance: float = SILHOUETTE_DOMINANCE,
+    min_cos: float = SILHOUETTE_COS,
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
+    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
+    (``normals``: :func:`mask_normals` of ``mask``, computed when not given).
+
+    The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
+    is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
+    matched to the photo's foreground mask **across** the outline only: where the outline's
+    normal is more horizontal than vertical, the mask's boundary along the vertex's row gives
+    the column (x in the front photo, z in a side one); otherwise along its column, the row
+    (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
+    chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
+    open edges (the neck cut) do not. Returns (ids, (n, 3) targets, NaN where unseen, and the
+    number of rim vertices tried)."""
+    p = proj.normalized(view, v)
+    h, w = mask.shape
+    sel = np.ones(len(v), bool)
+    if view == "left":
+        sel = v[:, 0] >= -1e-6
+    elif view == "right":
+        sel = v[:, 0] <= 1e-6
+    tri = head.triangles[sel[head.triangles].all(axis=1)]
+    # The triangles facing the camera cover the projection once but for folds (ears, nostrils);
+    # fillPoly's even-odd rule cuts holes where they overlap, and hole filling closes them.
+    # (fillPoly, not the Rust rasterizer: it also sets the pixels its edges cross, so the
+    # slivers at a profile's outline, seen edge-on, keep the outline where the vertices are;
+    # pixel centres alone moved it inwards and cost seed 4's fit 40 % more error.)
+    normal = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    towards = {"front": (0.0, 0.0, 1.0), "left": (1.0, 0.0, 0.0), "right": (-1.0, 0.0, 0.0)}
+    facing = normal @ np.array(towards[view]) > 0
+    # The mesh's outline is rasterized in its bounding box (plus the blur's reach) only.
+    lo = np.floor(p[sel].min(0)).astype(np.int64) - 8
+    hi = np.ceil(p[sel].max(0)).astype(np.int64) + 9
+    x0, y0 = int(max(lo[0], 0)), int(max(lo[1], 0))
+    x1, y1 = int(min(max(hi[0], x0 + 1), w)), int(min(max(hi[1], y0 + 1), h))
+    shift = 2
+    poly = np.round((p[tri[facing]] - [x0, y0]) * (1 << shift)).astype(np.int32)
+    mesh = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
+    mesh = fill_holes(mesh)
+    soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
+    gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
+    rim = mesh - cv2.erode(mesh, np.ones((3, 3), np.uint8))
+    edge: NDArray[np.bool_] = cv2.dilate(rim, np.ones((3, 3), np.uint8)) > 0
+    cols = np.clip(np.round(p[:, 0]).astype(np.int64), 0, w - 1)
+    rows = np.clip(np.round(p[:, 1]).astype(np.int64), 0, h - 1)
+    inside = (cols >= x0) & (cols < x1) & (rows >= y0) & (rows < y1)
+    lc, lr = np.clip(cols - x0, 0, x1 - x0 - 1), np.clip(rows - y0, 0, y1 - y0 - 1)
+    cand = sel & inside & ~open_boundary(head) & edge[lr, lc]
+    cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
+    ids = np.flatnonzero(cand)
+    if len(ids) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), 0
+    # One vertex per cell of outline: the one farthest out along the outline's normal.
+    nx, ny = -gx[lr[ids], lc[ids]], -gy[lr[ids], lc[ids]]
+    norm = np.hypot(nx, ny)
+    ok = norm > 1e-6
+    ids, nx, ny, norm = ids[ok], nx[ok], ny[ok], norm[ok]
+    out_dist = (p[ids, 0] * nx + p[ids, 1] * ny) / norm
+    key = np.floor(p[ids, 0] / cell).astype(np.int64) * 1_000_003 + np.floor(
+        p[ids, 1] / cell
+    ).astype(np.int64)
+    order = np.lexsort((-out_dist, key))
+    first = np.ones(len(order), bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    pick = order[first]
+    hx, hy = mask_normals(mask) if normals is None else normals
+    reach = max(1, math.ceil(limit))
+    out_ids: list[int] = []
+    fitted: list[tuple[float, float]] = []
+    across_col: list[bool] = []
+    for j in pick:
+        i = int(ids[j])
+        c, r = float(p[i, 0]), float(p[i, 1])
+        n_mesh = np.array([nx[j], ny[j]]) / norm[j]
+        if abs(n_mesh[0]) >= dominance * abs(n_mesh[1]):
+            hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, reach)
+            at = (hit, r)
+        elif abs(n_mesh[1]) > dominance * abs(n_mesh[0]):
+            hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, reach)
+            at = (c, hit)
+        else:  # a corner of the outline: no direction to match along
+            continue
+        if not math.isfinite(hit):
+            continue
+        # The photo's outline must run like the mesh's there (not a neighbouring bend of it).
+        ci = min(max(round(at[0]), 0), w - 1)
+        ri = min(max(round(at[1]), 0), h - 1)
+        n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
+        if float(n_img @ n_mesh) < min_cos * float(np.hypot(*n_img)):
+            continue
+        out_ids.append(i)
+        fitted.append(at)
+        across_col.append(at[1] == r)
+    if not out_ids:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), len(pick)
+    oid = np.array(out_ids, np.int64)
+    t = targets(view, np.array(fitted), proj)
+    col_axis = 0 if view == "front" else 2
+    a = np.array(across_col)
+    t[a, 1] = np.nan
+    t[~a, col_axis] = np.nan
+    return oid, t, len(pick)
+
+
+def mask_normals(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The outward normal field (unnormalized) of a silhouette mask: minus the gradient of the
+    mask blurred by 2 px."""
+    img = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
+    hx = np.asarray(-cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3), np.float32)
+    hy = np.asarray(-cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3), np.float32)
+    return hx, hy
+
+
+def match_view(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    norm: Normalized,
+    limit: float,
+    relaxed: bool = False,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], float]:
+    """:func:`silhouette_rows` for one view against its photo's silhouette (:attr:`facers.fit.
+    photos.Photo.silhouette`, cached with the photo; with :data:`SILHOUETTE_RELAXED`'s
+    dominance and normal test when ``relaxed``), with the parts of the photo's silhouette that
+    are not head left out: below the chin by more than :data:`NECK_RATIO` head heights
+    (clothing); above the eyes where the view's head top was bounded by proportions (hair hides
+    the skull: ``"anthropometric"`` source), and behind the ear above the chin where the back
+    of the head was. Returns (ids, targets, the fraction of the rim vertices tried that
+    matched)."""
+    kp = norm.normalized_keypoints[view]
+    photo = norm.photos[view]
+    mask = photo.silhouette
+    normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
+    chin = kp["chin"][1]
+    eye = eye_row(kp)
+    top = -math.inf
+    if kp.source.get("head_top") == "anthropometric":
+        top = eye
+    ids, t, tried = silhouette_rows(
+        view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
+        SILHOUETTE_CELL_RATIO * norm.l_y,
+        *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
+        normals=normals,
+    )  # fmt: skip
+    if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
+        pts = proj.normalized(view, v[ids])
+        nose_c = kp["nose_tip"][0]
+        behind = np.abs(pts[:, 0] - nose_c) > 0.5 * norm.l_z
+        keep = ~(behind & (pts[:, 1] < chin))
+        ids, t = ids[keep], t[keep]
+    return ids, t, len(ids) / max(tried, 1)

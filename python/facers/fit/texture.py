@@ -1,0 +1,59 @@
+"""Stage 8 of the fit: the texture mosaic (SPEC §2), built by :func:`facers.texture.apply_texture`
+on the fitted face (the side warps, the joins, the Burt–Adelson spline and the per-corner uv of
+eq. 4; de-lighting when the photos' shading disagrees).
+
+:func:`texture_face` is the stage; ``TextureOptions.texture=False`` skips it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..face import Face
+
+if TYPE_CHECKING:
+    from .options import TextureOptions
+
+__all__ = ["Textured", "texture_face"]
+
+
+@dataclass(frozen=True)
+class Textured:
+    """Stage 8's result: ``texture`` (H, W, 3) uint8, ``uv`` (M, 2) float32, ``uv_triangles``
+    (T, 3) int64 per-corner indices into ``uv`` (all read-only), and the stage's ``report``
+    (:func:`facers.texture.apply_texture`'s ``face.report["texture"]``)."""
+
+    texture: NDArray[np.uint8]
+    uv: NDArray[np.float32]
+    uv_triangles: NDArray[np.int64]
+    report: Mapping[str, Any]
+
+    def __post_init__(self) -> None:
+        for a in (self.texture, self.uv, self.uv_triangles):
+            a.setflags(write=False)
+        object.__setattr__(self, "report", MappingProxyType(dict(self.report)))
+
+    def apply(self, face: Face) -> Face:
+        """``face`` with this texture (in place; returns it)."""
+        face.texture, face.uv, face.uv_triangles = self.texture, self.uv, self.uv_triangles
+        face.report["texture"] = dict(self.report)
+        return face
+
+
+def texture_face(face: Face, options: TextureOptions) -> Textured | None:
+    """Stage 8: the texture of ``face`` (not modified), or None when ``options.texture`` is
+    False."""
+    if not options.texture:
+        return None
+    from ..texture import apply_texture
+
+    work = Face(face, face.photos, face.projection, face.report)
+    apply_texture(work, delight=options.delight, warp=options.warp)
+    assert work.texture is not None and work.uv is not None and work.uv_triangles is not None
+    return Textured(work.texture, work.uv, work.uv_triangles, work.report["texture"])
