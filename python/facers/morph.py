@@ -21,15 +21,20 @@ Three entry points build on the kernel:
 - :func:`write_morph` — a rendered sequence as a video or PNG frames, atomically (the
   ``facers morph`` command and ``facers batch`` call it).
 
-**The shared per-corner uv table.** A textured face has ``uv`` (M, 2) and ``uv_triangles``
-(T, 3) indexing it per corner (:mod:`facers.texture`: M = 3N, per-vertex uv, then every
-vertex's uv forced into the right strip, then into the left strip; the few triangles that
-straddle the back-of-head seam use the strip copies). Both faces' tables mean the same rows,
-but which triangles straddle can differ, so a morph uses one table for both: a triangle takes
-strip copies if it does in either face (face A's copies where both faces use copies and they
-differ). Near the seam the two strips show the same back of the head, so taking copies where
-one face did not changes little; the end points are exact whatever the table (at t = 0 every
-covered pixel samples A at itself).
+**The faces' texture layouts are paired per corner.** Eq. 9 pairs triangles: triangle k of
+A's uv mesh with triangle k of B's, corner by corner. A textured face has ``uv`` (M, 2) and
+``uv_triangles`` (T, 3) indexing it per corner (:mod:`facers.texture`: the per-vertex uv, then
+every vertex's uv forced into the right strip, then into the left strip, and a row for the
+inside of the mouth when the fit painted one; the few triangles that straddle the
+back-of-head seam use the strip copies). Two fits' tables need not have the same rows (a fit
+without a mouth patch has one fewer; an older file may have per-vertex uv only), so a morph
+pairs the corners themselves: the table it interpolates has one row per distinct (row of A,
+row of B) pair its corners use. Where both tables have facers' layout, which triangles
+straddle can still differ: a triangle takes strip copies in both faces if it does in either
+(face A's copies where both faces use copies and they differ), so that no triangle crosses
+the whole mosaic between t = 0 and 1. Near the seam the two strips show the same back of the
+head, so taking copies where one face did not changes little; the end points are exact
+whatever the table (at t = 0 every covered pixel samples A at itself).
 
 ``facers.morph`` is the function :func:`morph`; this module's other functions are
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
@@ -272,6 +277,22 @@ def _corners(face: Face, name: str, triangles: NDArray[np.int64], rows: int) -> 
     return idx.astype(np.int64)
 
 
+def _paired_corners(
+    triangles: NDArray[np.int64], ca: NDArray[np.int64], cb: NDArray[np.int64], rows_a: int,
+    rows_b: int, n: int,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:  # fmt: skip
+    """The uv rows each face's triangle corners use in the morph (module docstring): their own,
+    except that where both tables have facers' layout (the per-vertex rows and both strips'
+    copies, 3N rows or more) a triangle that takes strip copies in one face takes them in both
+    (A's where both do and they differ), when the other table has that row."""
+    if min(rows_a, rows_b) < 3 * n:
+        return ca, cb
+    a_copies = (ca != triangles).any(axis=1, keepdims=True)
+    shared = np.where(a_copies, ca, cb)
+    usable = (shared < min(rows_a, rows_b)).all(axis=1, keepdims=True)
+    return np.where(usable, shared, ca), np.where(usable, shared, cb)
+
+
 class _Pair:
     """Two faces checked for morphing, with the arrays every frame needs, coerced once.
 
@@ -336,19 +357,19 @@ class _Pair:
                 f"face_b.texture: has {self.tb.shape[2]} channels but face_a.texture has "
                 f"{self.ta.shape[2]}"
             )
-        self.ua = _as_uv(a.uv, "face_a.uv")
-        self.ub = _as_uv(b.uv, "face_b.uv")
-        if self.ua.shape != self.ub.shape:
-            raise ShapeError(
-                f"face_b.uv: has {len(self.ub)} rows but face_a.uv has {len(self.ua)}: the "
-                "faces' texture layouts differ"
-            )
-        ca = _corners(a, "face_a", tris64, len(self.ua))
-        cb = _corners(b, "face_b", tris64, len(self.ub))
-        # The shared table (module docstring): a triangle takes its copies from A where A
-        # uses copies, else from B (where B uses the per-vertex rows too, they are the same).
-        a_copies = (ca != tris64).any(axis=1, keepdims=True)
-        shared = np.where(a_copies, ca, cb)
+        ua = _as_uv(a.uv, "face_a.uv")
+        ub = _as_uv(b.uv, "face_b.uv")
+        ca = _corners(a, "face_a", tris64, len(ua))
+        cb = _corners(b, "face_b", tris64, len(ub))
+        pa, pb = _paired_corners(tris64, ca, cb, len(ua), len(ub), a.n_vertices)
+        # eq. 9 pairs triangles: triangle k's corners in A with its corners in B. One table of
+        # the distinct (row of A, row of B) pairs serves both faces (module docstring).
+        pairs, inverse = np.unique(
+            np.stack([pa.reshape(-1), pb.reshape(-1)], axis=1), axis=0, return_inverse=True
+        )
+        self.ua = np.ascontiguousarray(ua[pairs[:, 0]])
+        self.ub = np.ascontiguousarray(ub[pairs[:, 1]])
+        shared = inverse.reshape(tris64.shape).astype(np.int64)
         shared.flags.writeable = False
         self.uv_triangles = shared
         self.corners = np.ascontiguousarray(shared, dtype=np.uint32)
