@@ -43,17 +43,22 @@ def test_demo_writes_every_file_it_lists(
 
 
 @pytest.mark.slow
-def test_the_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The README's first Python example, as written, beside the folder `facers demo` writes."""
+def test_the_readme_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's Python examples, as written, in order, beside the folder `facers demo`
+    writes (its photos and faces)."""
     readme = Path(__file__).resolve().parents[1] / "README.md"
-    example = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), re.S)[0]
-    assert "facers-demo/subject1/subject1.face" in example
+    examples = re.findall(r"```python\n(.*?)```", readme.read_text(encoding="utf-8"), re.S)
+    assert len(examples) == 3 and "facers-demo/subject1/subject1.face" in examples[0]
     main(["demo", "-o", str(tmp_path / "facers-demo"), "--size", "200", "--frames", "2"])
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {}
-    exec(compile(example, str(readme), "exec"), namespace)
+    for example in examples:
+        exec(compile(example, str(readme), "exec"), namespace)
     assert (tmp_path / "head.glb").stat().st_size > 0
     assert namespace["frame"].shape == (facers.load_generic().n_vertices, 3)  # type: ignore[attr-defined]
+    fit = namespace["fit"]
+    assert isinstance(fit, facers.Fit) and fit.stale() == []
+    assert namespace["as_in_photo"].shape == (200, 200, 3)  # type: ignore[attr-defined]
 
 
 def test_demo_refuses_bad_arguments(tmp_path: Path) -> None:

@@ -1,7 +1,9 @@
 """Writing files safely: a failed command leaves no partial output.
 
 Every writer in facers goes through :func:`atomic_outputs`: it hands out temporary paths beside
-the targets and renames them into place only when the whole write succeeded.
+the targets and renames them into place only when the whole write succeeded. A temporary
+file's name carries its writer's process id (``.person.face.<pid>-<random>.tmp.face``): one
+left behind by a process that was killed is removed by the next write of the same target.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 
 from .errors import FacersIOError
 
-__all__ = ["atomic_outputs", "output_path", "write_image"]
+__all__ = ["atomic_outputs", "output_path", "remove_stale_temps", "write_image", "write_json"]
 
 
 def output_path(path: str | os.PathLike[str], name: str = "path") -> Path:
@@ -41,15 +43,45 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process, or not allowed to ask: assume it runs
+        return True
+    return True
+
+
+def remove_stale_temps(target: Path) -> None:
+    """Remove the temporary files of ``target`` (:func:`atomic_outputs`) whose writer is no
+    longer running (a killed write); those of running writers are left alone."""
+    prefix = f".{target.name}."
+    suffix = f".tmp{target.suffix}"
+    try:
+        names = [n for n in os.listdir(target.parent or ".") if n.startswith(prefix)]
+    except OSError:
+        return
+    for name in names:
+        pid, dash, _ = name[len(prefix) :].partition("-")
+        if name.endswith(suffix) and dash and pid.isdigit() and not _alive(int(pid)):
+            with contextlib.suppress(OSError):
+                (target.parent / name).unlink()
+
+
 @contextlib.contextmanager
 def atomic_outputs(*targets: Path) -> Iterator[list[Path]]:
     """Yield one temporary path per target (same folder, same suffix); rename them all onto the
-    targets if the block succeeds, delete them if it raises."""
+    targets if the block succeeds, delete them if it raises. Stale temporary files of the
+    targets (their writer killed) are removed first."""
     temps: list[Path] = []
     try:
         for target in targets:
+            remove_stale_temps(target)
             fd, name = tempfile.mkstemp(
-                prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
+                prefix=f".{target.name}.{os.getpid()}-",
+                suffix=f".tmp{target.suffix}",
+                dir=target.parent,
             )
             os.close(fd)
             # mkstemp makes the file 0600; give it the permissions a plain open() would.
@@ -84,4 +116,14 @@ def write_image(path: str | os.PathLike[str], image: Any, name: str = "path") ->
         raise FacersIOError(f"{name}: cannot encode {target}")
     with atomic_outputs(target) as (tmp,):
         tmp.write_bytes(data.tobytes())
+    return target
+
+
+def write_json(path: str | os.PathLike[str], obj: Any, name: str = "path") -> Path:
+    """Write ``obj`` as indented JSON (UTF-8, a final newline), atomically."""
+    import json
+
+    target = Path(path)
+    with atomic_outputs(target) as (tmp,):
+        tmp.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
     return target

@@ -121,7 +121,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from ._io import atomic_outputs
+from ._io import write_json
 from .errors import FacersError, FacersIOError, InputError
 
 __all__ = [
@@ -762,11 +762,6 @@ class BatchReport:
         }
 
 
-def _write_json(path: Path, obj: Any) -> None:
-    with atomic_outputs(path) as (tmp,):
-        tmp.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
-
-
 def _read_manifest(path: Path) -> dict[str, Any]:
     # A missing or unreadable manifest only means nothing is known to be finished.
     try:
@@ -905,7 +900,7 @@ def run_batch(
                 manifest[job_id] = signatures[job_id]
             else:
                 manifest.pop(job_id, None)
-            _write_json(manifest_path, {"format": _MANIFEST_FORMAT, "jobs": manifest})
+            write_json(manifest_path, {"format": _MANIFEST_FORMAT, "jobs": manifest})
         for child_id in dependents[job_id]:
             child = by_id[child_id]
             if result.status == "failed":
@@ -1015,7 +1010,7 @@ def run_batch(
                     manifest[job_id] = signatures[job_id]
             except Exception:  # cancelled, or its worker died: not finished
                 continue
-        _write_json(manifest_path, {"format": _MANIFEST_FORMAT, "jobs": manifest})
+        write_json(manifest_path, {"format": _MANIFEST_FORMAT, "jobs": manifest})
         raise
     finally:
         if pool is not None:
@@ -1030,5 +1025,5 @@ def run_batch(
         results=[results[job.id] for job in jobs],
         bad_lines=bad_lines,
     )
-    _write_json(out / REPORT_NAME, report.to_json())
+    write_json(out / REPORT_NAME, report.to_json())
     return report

@@ -34,10 +34,10 @@ EPILOG = """examples:
 #: ``examples/keypoints.json`` is one such file).
 KEYPOINTS_HELP = """keypoints JSON (--keypoints): points that replace the automatic ones, in the
 original photos' pixels [col, row] (col from the left, row from the top); any subset
-of views and names:
+of views and names (examples/keypoints.json in the repository, for FRLL subject 005):
   {
-    "front": {"chin": [672, 995], "left_eye_outer": [823, 631]},
-    "left":  {"nose_tip": [402, 610]},
+    "front": {"head_top": [690, 232], "chin": [652, 966]},
+    "left": {"head_top": [700, 276], "back_of_head": [1030, 545]},
     "right": {}
   }
   front: head_top, chin, right_eye_outer, right_eye_inner, left_eye_inner,

@@ -138,19 +138,59 @@ def load(path: str | os.PathLike[str]) -> Face:
         version, truncated, or a member is missing or malformed (the message names the file).
     """
     p = Path(path)
-    try:
-        with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
-            members = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise FacersIOError(f"{p}: no such file") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise FacersIOError(f"{p}: not a readable facers face file ({exc})") from None
+    members = _read_members(p)
+    if "header" not in members:
+        raise FacersIOError(
+            f"{p}: not a facers face file (a zip archive without a face header); a .face file "
+            "is the archive that facers fit and Face.save write"
+        )
     try:
         return _parse_face(members)
     except FacersIOError as exc:
         raise FacersIOError(f"{p}: {exc}") from None
     except (KeyError, TypeError, ValueError, IndexError) as exc:
         raise FacersIOError(f"{p}: malformed face file ({type(exc).__name__}: {exc})") from None
+
+
+#: What a file that is not a .face file most likely is, by its first bytes.
+_SIGNATURES = (
+    (b"\x89PNG", "a PNG image"), (b"\xff\xd8", "a JPEG image"),
+    (b"\x93NUMPY", "a NumPy .npy array"), (b"\x80", "a Python pickle"),
+    (b"glTF", "a glTF binary (.glb)"), (b"{", "a JSON file"),
+)  # fmt: skip
+
+
+def _read_members(p: Path) -> dict[str, NDArray[Any]]:
+    """Every member of the archive ``p``, or a :class:`FacersIOError` saying what the file is
+    instead (never numpy's advice to unpickle: a ``.face`` file holds no Python objects)."""
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(8)
+    except FileNotFoundError:
+        raise FacersIOError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise FacersIOError(f"{p}: is a directory, expected a .face file") from None
+    except OSError as exc:
+        raise FacersIOError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+    if not head.startswith((b"PK\x03\x04", b"PK\x05\x06")):
+        what = next((kind for sig, kind in _SIGNATURES if head.startswith(sig)), None)
+        what = what or ("empty" if not head else "not a zip archive")
+        raise FacersIOError(
+            f"{p}: not a facers face file ({what}); a .face file is the archive that "
+            "facers fit and Face.save write"
+        )
+    try:
+        with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except ValueError as exc:
+        if "pickle" in str(exc) or "Object arrays" in str(exc):
+            raise FacersIOError(
+                f"{p}: not a facers face file: a member holds Python objects, which a .face "
+                "file never does (facers does not load them)"
+            ) from None
+        raise FacersIOError(f"{p}: not a readable facers face file ({exc})") from None
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise FacersIOError(f"{p}: not a readable facers face file ({exc})") from None
 
 
 def _member(members: Mapping[str, NDArray[Any]], name: str, dtype: Any, ndim: int) -> Any:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -415,8 +416,10 @@ def constrain(aligned: Aligned, options: ConstraintOptions) -> Constrained:
         parts.append(kp_rows)
     ears: dict[str, EarResult] = {}
     if options.ears:
-        for view in SIDE_VIEWS:
-            eid, et, ear = _ear_rows(view, base, v1, proj, norm)
+        # the two ears in threads (rendering and matching release the GIL)
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            found = list(pool.map(lambda view: _ear_rows(view, base, v1, proj, norm), SIDE_VIEWS))
+        for view, (eid, et, ear) in zip(SIDE_VIEWS, found, strict=True):
             parts.append(ConstraintSet.rows(eid, et, lam["ears"], "ears", view))
             ears[view] = ear
     return Constrained(aligned, ConstraintSet.concat(parts), used, rejected, ears, snakes, lam)

@@ -51,10 +51,11 @@ prior fitted to the constraints would pass its own mesh there.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,6 +75,8 @@ if TYPE_CHECKING:
     from .options import ConstraintOptions, DeformOptions
 
 __all__ = ["Deformed", "deform_mesh", "interpolate"]
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -107,6 +110,16 @@ class Deformed:
         self.vertices.setflags(write=False)
         counts = MappingProxyType(dict(self.silhouette_counts))
         object.__setattr__(self, "silhouette_counts", counts)
+
+
+def _parallel(
+    fn: Callable[[str, NDArray[np.float64]], T], views: list[str], cur: NDArray[np.float64]
+) -> list[T]:
+    """``[fn(view, cur) for view in views]``, the views in threads."""
+    if len(views) < 2:
+        return [fn(v, cur) for v in views]
+    with ThreadPoolExecutor(max_workers=len(views)) as pool:
+        return list(pool.map(fn, views, [cur] * len(views)))
 
 
 def interpolate(
@@ -157,22 +170,28 @@ def deform_mesh(
         reach = SILHOUETTE_REACH_RATIO * norm.l_y if max_move is None else float(max_move)
         wide_views: set[str] = set()
         want = max(1, options.silhouette_passes)
+        wide_reach = SILHOUETTE_WIDE_REACH_RATIO * norm.l_y
+
+        def match(view: str, cur: NDArray[np.float64]) -> tuple[Any, Any, bool]:
+            """One view's silhouette rows and whether the view is (now) matched wide."""
+            if view not in wide_views:
+                sid, st, matched = match_view(view, head, cur, proj, norm, reach)
+                if not (view != "front" and matched < SILHOUETTE_SPARSE and max_move is None):
+                    return sid, st, False
+            # far from the photo's outline: look farther
+            sid, st, _ = match_view(view, head, cur, proj, norm, wide_reach, relaxed=True)
+            return sid, st, True
+
         while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
-            # the head as it changes).
+            # the head as it changes); the views are independent and run in threads (OpenCV's
+            # rasterizing releases the GIL). An extra pass (for a sparse profile) matches only
+            # the views matched wide; the others keep their matches.
             cur = v2.astype(np.float64)
-            for view in PHOTO_VIEWS:
-                if passes >= want and view not in wide_views:
-                    continue  # an extra pass (for a sparse profile): this view keeps its matches
-                if view not in wide_views:
-                    sid, st, matched = match_view(view, head, cur, proj, norm, reach)
-                    if view != "front" and matched < SILHOUETTE_SPARSE and max_move is None:
-                        wide_views.add(view)  # far from the photo's outline: look farther
-                if view in wide_views:
-                    sid, st, _ = match_view(
-                        view, head, cur, proj, norm, SILHOUETTE_WIDE_REACH_RATIO * norm.l_y,
-                        relaxed=True,
-                    )  # fmt: skip
+            views = [v for v in PHOTO_VIEWS if passes < want or v in wide_views]
+            for view, (sid, st, wide) in zip(views, _parallel(match, views, cur), strict=True):
+                if wide:
+                    wide_views.add(view)
                 kept[view] = ConstraintSet.rows(sid, st, lam, "silhouettes", view)
                 counts[view] = len(sid)
             v2 = interpolate(v1, fixed + ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS]),

@@ -25,8 +25,8 @@ Any keypoint can be given by the user, as a dict or a JSON file of this form (or
 pixels, ``[col, row]``; any subset of views and names)::
 
     {
-      "front": {"chin": [672, 995], "left_eye_outer": [823, 631]},
-      "left":  {"nose_tip": [402, 610]},
+      "front": {"head_top": [690, 232], "chin": [652, 966]},
+      "left": {"head_top": [700, 276], "back_of_head": [1030, 545]},
       "right": {}
     }
 
@@ -478,12 +478,22 @@ class Orientation:
                 "left and right photos look swapped: the nose points to the image's "
                 f"{self.nose['left']} in the left photo and to the {self.nose['right']} in "
                 "the right one (the left photo must show the subject's left cheek, nose "
-                "pointing left)" + ("; swapped them" if self.swapped else "")
+                "pointing left)"
+                + (
+                    "; swapped them"
+                    if self.swapped
+                    else "; fix_orientation (facers fit --fix-orientation) swaps them"
+                )
             )
         for v in self.looks_mirrored:
             return (
                 f"{v} photo looks mirrored: the nose points to the image's {self.nose[v]}, "
-                f"expected {v}" + ("; mirrored it" if v in self.mirrored else "")
+                f"expected {v}"
+                + (
+                    "; mirrored it"
+                    if v in self.mirrored
+                    else "; fix_orientation (facers fit --fix-orientation) mirrors it"
+                )
             )
         return None
 

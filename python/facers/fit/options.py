@@ -83,6 +83,8 @@ class Spec:
     metavar : str, optional
     cli : bool
         Whether ``facers fit`` and ``facers batch`` take it.
+    off : str, optional
+        The help of the ``--no-name`` flag of an option on by default.
     """
 
     help: str
@@ -96,6 +98,7 @@ class Spec:
     flag: str | None = None
     metavar: str | None = None
     cli: bool = True
+    off: str | None = None
 
     def check(self, name: str, value: Any) -> Any:
         """``value`` checked and normalized (tuples for names, floats for numbers); an
@@ -244,6 +247,7 @@ class PoseOptions(_Options):
     pose: bool = option(
         True, "pitch the generic head to the profiles' pose (and turn profiles pitched "
         "differently to their mean) before fitting", "bool",
+        off="keep the generic head's pose (no pitch to the profiles' pose)",
     )  # fmt: skip
 
 
@@ -270,12 +274,15 @@ class ConstraintOptions(_Options):
     )  # fmt: skip
     across_only: bool = option(
         True, "a snake point constrains only the component across its line", "bool",
+        off="a snake point constrains both components its view sees",
     )  # fmt: skip
     ears: bool = option(
         True, "register the ears in the profile photos (else they keep eq. 1's place)", "bool",
+        off="do not register the ears in the profile photos (they keep eq. 1's place)",
     )  # fmt: skip
     silhouettes: bool = option(
         True, "constrain the mesh's outline in each view by the photo's silhouette", "bool",
+        off="do not constrain the fit by the photos' silhouettes",
     )  # fmt: skip
     silhouette_passes: int = option(
         1, "match the outline at least this many times, each against the previous pass's "
@@ -325,7 +332,10 @@ class DeformOptions(_Options):
 class TextureOptions(_Options):
     """Options of the texture stage (:mod:`facers.fit.texture`)."""
 
-    texture: bool = option(True, "build the texture mosaic (SPEC §2)", "bool")
+    texture: bool = option(
+        True, "build the texture mosaic (SPEC §2)", "bool",
+        off="skip the texture mosaic (SPEC §2; default: build it, NAME.texture.png)",
+    )  # fmt: skip
     delight: bool | None = option(
         None, "divide each photo's estimated light out of the texture: when the photos' "
         "shading disagrees (auto, default), always (on) or never (off)", "choice",
@@ -479,7 +489,8 @@ def cli_arguments() -> list[CliArgument]:
         help_text = spec.help + _default_text(default, spec)
         if spec.kind == "bool":
             flag = spec.flag or (f"--no-{dashed}" if default else f"--{dashed}")
-            kwargs: dict[str, Any] = {"action": "store_true", "help": help_text}
+            shown = (spec.off or f"not: {spec.help}") if default else help_text
+            kwargs: dict[str, Any] = {"action": "store_true", "help": shown}
             out.append(CliArgument(name, flag, kwargs, _flag_value(not default)))
             continue
         flag = spec.flag or f"--{dashed}"

@@ -46,6 +46,7 @@ __all__ = [
     "Photo",
     "Photos",
     "UnreadableImageError",
+    "clear_cache",
     "fill_holes",
     "load_photo",
     "load_photos",
@@ -362,6 +363,11 @@ def _nbytes(value: Any) -> int:
 
 
 _CACHE = _ContentCache(CACHE_BYTES)
+
+
+def clear_cache() -> None:
+    """Forget every photo's derived data (the next fit of the same photos computes it again)."""
+    _CACHE.clear()
 
 
 def _owned(image: NDArray[Any]) -> bool:
