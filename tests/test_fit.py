@@ -204,7 +204,7 @@ def test_every_option_is_a_fit_flag_and_a_batch_field() -> None:
     assert {a.name for a in cli_arguments()} == set(names)
     assert set(json_defaults()) == set(names)
     assert "--side-warp" in {a.flag for a in cli_arguments()}
-    from facers.batch import _schema
+    from facers.jobs import _schema
 
     fit_fields = set(_schema()["fit"])
     assert fit_fields == set(names) | {"front", "left", "right", "keypoints", "output"}

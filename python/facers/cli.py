@@ -300,7 +300,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 def _batch_epilog() -> str:
     """``facers batch --help``'s fields, from the jobs' schema (:mod:`facers.batch`)."""
-    from .batch import schema_lines
+    from .jobs import schema_lines
 
     return (
         "jobs (fields: type, default; * required):\n"
@@ -321,19 +321,9 @@ examples:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``facers``."""
+def _add_express(sub: Any) -> None:
+    """``facers express``: render expressions."""
     from .render import VIEWS
-
-    parser = argparse.ArgumentParser(
-        prog="facers",
-        description="Three photos of a person to a textured, animatable 3D head "
-        "(Mei Li 2002). Fit a face to photos, pose it, render it, export it.",
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--version", action="version", version=f"facers {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser(
         "express",
@@ -360,6 +350,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help=".png/.jpg, or .mp4/.avi with --animate")
     p.set_defaults(handler=cmd_express)
 
+
+def _add_export(sub: Any) -> None:
+    """``facers export``: export a face or the head."""
     p = sub.add_parser(
         "export",
         help="write the head as .obj or .glb",
@@ -376,6 +369,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="output .obj or .glb")
     p.set_defaults(handler=cmd_export)
 
+
+def _add_fit(sub: Any) -> None:
+    """``facers fit``: fit the head to three photos."""
     p = sub.add_parser(
         "fit",
         help="customize the head to three photos (front, left, right profile)",
@@ -412,7 +408,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="the output .face file")
     p.set_defaults(handler=cmd_fit)
 
+
+def _add_morph(sub: Any) -> None:
+    """``facers morph``: morph two faces."""
     from .expressions import PRESETS
+    from .render import VIEWS
 
     p = sub.add_parser(
         "morph",
@@ -444,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help=".mp4/.avi, a folder/, or a .png pattern")
     p.set_defaults(handler=cmd_morph)
 
+
+def _add_demo(sub: Any) -> None:
+    """``facers demo``: the demo."""
     p = sub.add_parser(
         "demo",
         help="the whole method on two synthetic people, in under a minute",
@@ -458,6 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=int, default=60, help="morph video frames (default 60)")
     p.set_defaults(handler=cmd_demo)
 
+
+def _add_batch(sub: Any) -> None:
+    """``facers batch``: run a jobs file."""
     p = sub.add_parser(
         "batch",
         help="run many fit/morph/render jobs from a JSON Lines file, in parallel",
@@ -481,6 +487,21 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--force", action="store_true", help="re-run jobs finished by an earlier run")
     p.set_defaults(handler=cmd_batch)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``facers``."""
+    parser = argparse.ArgumentParser(
+        prog="facers",
+        description="Three photos of a person to a textured, animatable 3D head "
+        "(Mei Li 2002). Fit a face to photos, pose it, render it, export it.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"facers {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in (_add_express, _add_export, _add_fit, _add_morph, _add_demo, _add_batch):
+        add(sub)
     return parser
 
 

@@ -392,6 +392,70 @@ def _skull_top(
     return (mid, float(rows[0])), "silhouette"
 
 
+def _chin_row(sm: NDArray[np.float32], mid: float, mouth_row: float, iod: float) -> float:
+    """The menton's row below the mouth line (module docstring)."""
+    # Chin: the strongest light-to-dark step (lit chin above, shadowed neck below) on the midline,
+    # weighted by a Gaussian prior around mouth + CHIN_BELOW_MOUTH IOD so that the edges inside a
+    # beard or a double chin do not win over the jaw line.
+    prior = mouth_row + CHIN_BELOW_MOUTH * iod
+    prof, r0 = _band_profile(
+        sm, mid - 0.12 * iod, mid + 0.12 * iod, prior - 0.3 * iod, prior + 0.35 * iod, 1
+    )
+    if len(prof) > 4:
+        k = max(1, int(0.03 * iod))
+        p = smooth1(prof, 0.01 * iod)
+        step = np.zeros(len(p))
+        step[k:-k] = np.maximum(p[: -2 * k] - p[2 * k :], 0.0)
+        rows = r0 + np.arange(len(p))
+        weight = np.exp(-0.5 * ((rows - prior) / (0.12 * iod)) ** 2)
+        chin_row = float(rows[int(np.argmax(step * weight))]) if step.max() > 0 else prior
+    else:
+        chin_row = prior
+    return chin_row
+
+
+def _cheeks(
+    lab: NDArray[np.float32], sm: NDArray[np.float32], mask: NDArray[np.bool_], row: int,
+    mid: float, iod: float,
+) -> list[tuple[int, str]]:  # fmt: skip
+    """The cheeks' columns on ``row`` (the image's left one first) and their sources."""
+    w = mask.shape[1]
+    # Cheeks: at the row between nose and mouth (below the ears' top half), the end of the
+    # silhouette's run through the midline if it lies 0.62-1.05 IOD from it; otherwise (hair or
+    # ears widen the run) the strongest vertical edge 0.7-1.3 IOD from the midline on the grey
+    # profile of a few rows (the cheek against hair, ear shadow or background).
+    run = mask[row]
+    c = min(max(round(mid), 0), w - 1)
+    ends = []
+    for sign in (-1, 1):
+        i = c
+        while 0 <= i + sign < w and run[i + sign]:
+            i += sign
+        ends.append(i)
+    band = sm[max(0, row - int(0.05 * iod)) : row + int(0.05 * iod) + 1].mean(axis=0)
+    grad = np.abs(np.gradient(smooth1(band.astype(np.float64), 0.01 * iod)))
+    cheeks: list[tuple[int, str]] = []
+    for sign, end in zip((-1, 1), ends, strict=True):
+        skin_c = _skin_end(lab, row, mid, sign, iod, end)
+        if 0.62 * iod <= abs(end - mid) <= 1.05 * iod and (
+            skin_c is None
+            or abs(skin_c - end) <= SKIN_END_TOLERANCE * iod
+            or _shaded_skin(lab, row, mid, sign, iod, skin_c, end)
+        ):
+            cheeks.append((end, "silhouette"))
+            continue
+        if skin_c is not None and 0.62 * iod <= abs(skin_c - mid) <= 1.05 * iod:
+            cheeks.append((skin_c, "detected"))
+            continue
+        near, far = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
+        a0, a1 = max(0, min(near, far)), min(w, max(near, far) + 1)
+        if a1 - a0 > 2:
+            cheeks.append((a0 + int(np.argmax(grad[a0:a1])), "detected"))
+        else:
+            cheeks.append((round(mid + sign * 0.9 * iod), "estimated"))
+    return cheeks
+
+
 def _find_eyes(photo: Photo) -> tuple[_Box | None, tuple[_Box | None, _Box | None], list[Point]]:
     """The face box, the eye boxes and the pupils (:func:`_pupil`) of a front photo: what the
     front detector finds before any user point counts (cached per photo: a re-fit after a
@@ -497,65 +561,15 @@ def detect_front(photo: Photo, user: Mapping[str, Point], *, level: bool = True)
         P.set(name, (float(x0 + i), float(b0 + margs[i])))
     mouth_row = float(np.mean([P.points["right_mouth"][1], P.points["left_mouth"][1]]))
 
-    # Chin: the strongest light-to-dark step (lit chin above, shadowed neck below) on the midline,
-    # weighted by a Gaussian prior around mouth + CHIN_BELOW_MOUTH IOD so that the edges inside a
-    # beard or a double chin do not win over the jaw line.
-    prior = mouth_row + CHIN_BELOW_MOUTH * iod
-    prof, r0 = _band_profile(
-        sm, mid - 0.12 * iod, mid + 0.12 * iod, prior - 0.3 * iod, prior + 0.35 * iod, 1
-    )
-    if len(prof) > 4:
-        k = max(1, int(0.03 * iod))
-        p = smooth1(prof, 0.01 * iod)
-        step = np.zeros(len(p))
-        step[k:-k] = np.maximum(p[: -2 * k] - p[2 * k :], 0.0)
-        rows = r0 + np.arange(len(p))
-        weight = np.exp(-0.5 * ((rows - prior) / (0.12 * iod)) ** 2)
-        chin_row = float(rows[int(np.argmax(step * weight))]) if step.max() > 0 else prior
-    else:
-        chin_row = prior
-    P.set("chin", (mid, chin_row))
+    P.set("chin", (mid, _chin_row(sm, mid, mouth_row, iod)))
     chin_row = P.points["chin"][1]
 
     mask = photo.mask
     top, src = _skull_top(mask, mid, 0.3 * iod, eye_row, chin_row)
     P.set("head_top", top, src)
 
-    # Cheeks: at the row between nose and mouth (below the ears' top half), the end of the
-    # silhouette's run through the midline if it lies 0.62-1.05 IOD from it; otherwise (hair or
-    # ears widen the run) the strongest vertical edge 0.7-1.3 IOD from the midline on the grey
-    # profile of a few rows (the cheek against hair, ear shadow or background).
-    row = round(0.5 * (nose_row + mouth_row))
-    row = min(max(row, 0), h - 1)
-    run = mask[row]
-    c = min(max(round(mid), 0), w - 1)
-    ends = []
-    for sign in (-1, 1):
-        i = c
-        while 0 <= i + sign < w and run[i + sign]:
-            i += sign
-        ends.append(i)
-    band = sm[max(0, row - int(0.05 * iod)) : row + int(0.05 * iod) + 1].mean(axis=0)
-    grad = np.abs(np.gradient(smooth1(band.astype(np.float64), 0.01 * iod)))
-    cheeks: list[tuple[int, str]] = []
-    for sign, end in zip((-1, 1), ends, strict=True):
-        skin_c = _skin_end(lab, row, mid, sign, iod, end)
-        if 0.62 * iod <= abs(end - mid) <= 1.05 * iod and (
-            skin_c is None
-            or abs(skin_c - end) <= SKIN_END_TOLERANCE * iod
-            or _shaded_skin(lab, row, mid, sign, iod, skin_c, end)
-        ):
-            cheeks.append((end, "silhouette"))
-            continue
-        if skin_c is not None and 0.62 * iod <= abs(skin_c - mid) <= 1.05 * iod:
-            cheeks.append((skin_c, "detected"))
-            continue
-        near, far = round(mid + sign * 0.7 * iod), round(mid + sign * 1.3 * iod)
-        a0, a1 = max(0, min(near, far)), min(w, max(near, far) + 1)
-        if a1 - a0 > 2:
-            cheeks.append((a0 + int(np.argmax(grad[a0:a1])), "detected"))
-        else:
-            cheeks.append((round(mid + sign * 0.9 * iod), "estimated"))
+    row = min(max(round(0.5 * (nose_row + mouth_row)), 0), h - 1)
+    cheeks = _cheeks(lab, sm, mask, row, mid, iod)
     (lft, src_l), (rgt, src_r) = cheeks
     P.set("right_cheek", (float(lft), float(row)), src_l)
     P.set("left_cheek", (float(rgt), float(row)), src_r)

@@ -219,6 +219,49 @@ def _sclera_end(
     return (float(xs[depth == end][0] + col0), float(np.median(rows_at_end) + row0))
 
 
+def _eye_corner(
+    image: NDArray[np.uint8], gray: NDArray[np.float32], mask: NDArray[np.bool_],
+    box: tuple[int, int, int, int], sign: float, d: float,
+) -> Point | None:  # fmt: skip
+    """A profile's eye corner in ``box`` (r0, r1, c0, c1): the posterior end of the strongest
+    small dark feature (black-hat) whose white follows it, else of the strongest one."""
+    r0, r1, c0, c1 = box
+    k = max(3, int(0.2 * d)) | 1
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    roi = gray[r0:r1, c0:c1]
+    bh = cv2.GaussianBlur(
+        cv2.morphologyEx(roi, cv2.MORPH_BLACKHAT, ker), (0, 0), max(1.0, 0.02 * d)
+    )
+    # Only inside the head: the background in the silhouette's hollows is "dark" to a black-hat.
+    pad = k
+    sub = mask[max(0, r0 - pad) : r1 + pad, max(0, c0 - pad) : c1 + pad].astype(np.uint8)
+    er = cv2.erode(sub, ker)
+    oy, ox = r0 - max(0, r0 - pad), c0 - max(0, c0 - pad)
+    inside = er[oy : oy + (r1 - r0), ox : ox + (c1 - c0)] > 0
+    bh = np.where(inside, bh, 0.0)
+    first: tuple[float, float] | None = None
+    chosen: tuple[float, float] | None = None
+    strongest = float(bh.max())
+    for _ in range(EYE_SIDE_CANDIDATES):
+        iy, ix = np.unravel_index(int(np.argmax(bh)), bh.shape)
+        peak = float(bh[iy, ix])
+        if first is not None and peak < 0.5 * strongest:
+            break
+        strong = bh[iy] >= 0.5 * peak
+        c = int(ix)
+        step = -int(sign)
+        while 0 <= c + step < len(strong) and strong[c + step]:
+            c += step
+        dark_end = (float(c0 + c), float(r0 + iy))
+        corner = _sclera_end(image, dark_end, sign, d)
+        first = corner if first is None else first
+        if abs(corner[0] - dark_end[0]) >= SCLERA_MIN_RUN * d:
+            chosen = corner  # the eye's white follows this dark feature: it is the eye
+            break
+        bh[max(0, iy - k) : iy + k + 1, :] = 0.0  # the next candidate: other rows
+    return chosen or first
+
+
 def detect_side(
     photo: Photo,
     view: str,
@@ -276,40 +319,8 @@ def detect_side(
     c0, c1 = int(max(0, min(ca, cb))), int(min(w, max(ca, cb)))
     est = (nose_c - sign * 0.6 * d, nose_row - 0.5 * d)
     if r1 > r0 + 2 and c1 > c0 + 2:
-        k = max(3, int(0.2 * d)) | 1
-        ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-        roi = gray[r0:r1, c0:c1]
-        bh = cv2.GaussianBlur(
-            cv2.morphologyEx(roi, cv2.MORPH_BLACKHAT, ker), (0, 0), max(1.0, 0.02 * d)
-        )
-        # Only inside the head: the background in the silhouette's hollows is "dark" to a black-hat.
-        pad = k
-        sub = mask[max(0, r0 - pad) : r1 + pad, max(0, c0 - pad) : c1 + pad].astype(np.uint8)
-        er = cv2.erode(sub, ker)
-        oy, ox = r0 - max(0, r0 - pad), c0 - max(0, c0 - pad)
-        inside = er[oy : oy + (r1 - r0), ox : ox + (c1 - c0)] > 0
-        bh = np.where(inside, bh, 0.0)
-        first: tuple[float, float] | None = None
-        chosen: tuple[float, float] | None = None
-        strongest = float(bh.max())
-        for _ in range(EYE_SIDE_CANDIDATES):
-            iy, ix = np.unravel_index(int(np.argmax(bh)), bh.shape)
-            peak = float(bh[iy, ix])
-            if first is not None and peak < 0.5 * strongest:
-                break
-            strong = bh[iy] >= 0.5 * peak
-            c = int(ix)
-            step = -int(sign)
-            while 0 <= c + step < len(strong) and strong[c + step]:
-                c += step
-            dark_end = (float(c0 + c), float(r0 + iy))
-            corner = _sclera_end(image, dark_end, sign, d)
-            first = corner if first is None else first
-            if abs(corner[0] - dark_end[0]) >= SCLERA_MIN_RUN * d:
-                chosen = corner  # the eye's white follows this dark feature: it is the eye
-                break
-            bh[max(0, iy - k) : iy + k + 1, :] = 0.0  # the next candidate: other rows
-        P.set("eye_corner", chosen or first or est, "detected")
+        corner = _eye_corner(image, gray, mask, (r0, r1, c0, c1), sign, d)
+        P.set("eye_corner", corner or est, "detected")
     else:
         P.set("eye_corner", est, "estimated")
     eye_row = P.points["eye_corner"][1]
