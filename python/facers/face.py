@@ -33,13 +33,13 @@ class Face(Head):
     projection : Projection
         Model → pixels, per view (:meth:`project`).
     report : dict
-        The fit report: per feature line and view the residual in pixels (mean distance of the
-        fitted snake to the nearest edge), rejected points and convergence; the keypoints used
-        and their sources; the alignment's landmark RMS per view; the normalization's notes;
-        the measures and timings. JSON-serializable.
+        The fit report (:mod:`facers.fit.report`): the keypoints and their sources, the
+        orientation, pitch and alignment, the constraints per source and view (silhouettes,
+        ears, snakes), eq. 3's parameters, the notes for the user, the measures, each stage's
+        seconds and the texture's figures. JSON-serializable.
     texture : (H, W, 3) uint8 or None
-        The texture mosaic, once :func:`facers.texture.apply_texture` has run (kept in the
-        ``.face`` file).
+        The texture mosaic (:func:`facers.customize` builds it unless ``texture=False``; kept
+        in the ``.face`` file).
     uv : (M, 2) float32 or None
         Texture coordinates in [0, 1] (origin top-left, v down); ``uv[:N]`` per vertex, the rest
         per-corner copies for the back-of-head seam (:mod:`facers.texture`).

@@ -69,6 +69,7 @@ from .silhouettes import (
     SILHOUETTE_SPARSE,
     SILHOUETTE_WIDE_REACH_RATIO,
     match_view,
+    view_outline,
 )
 
 if TYPE_CHECKING:
@@ -174,12 +175,15 @@ def deform_mesh(
 
         def match(view: str, cur: NDArray[np.float64]) -> tuple[Any, Any, bool]:
             """One view's silhouette rows and whether the view is (now) matched wide."""
+            outline = view_outline(view, head, cur, proj, norm)
             if view not in wide_views:
-                sid, st, matched = match_view(view, head, cur, proj, norm, reach)
+                sid, st, matched = match_view(view, head, cur, proj, norm, reach, outline=outline)
                 if not (view != "front" and matched < SILHOUETTE_SPARSE and max_move is None):
                     return sid, st, False
             # far from the photo's outline: look farther
-            sid, st, _ = match_view(view, head, cur, proj, norm, wide_reach, relaxed=True)
+            sid, st, _ = match_view(
+                view, head, cur, proj, norm, wide_reach, relaxed=True, outline=outline
+            )
             return sid, st, True
 
         while True:

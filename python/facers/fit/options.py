@@ -268,9 +268,9 @@ class ConstraintOptions(_Options):
         "the head height)", "float", low=0.0, low_open=True, nullable=True, metavar="PX",
     )  # fmt: skip
     snake_lines: tuple[str, ...] = option(
-        SNAKE_LINES, "feature lines fitted with snakes (default none: measured, see "
-        "facers.fit.constraints.SNAKE_LINES; e.g. side_contour,front_contour; None: the "
-        "default)", "names", nullable=True, metavar="NAMES",
+        SNAKE_LINES, "feature lines fitted with snakes (default none, chosen by measurement: "
+        "facers.fit.constraints.SNAKE_LINES; e.g. side_contour,front_contour)", "names",
+        nullable=True, metavar="NAMES",
     )  # fmt: skip
     across_only: bool = option(
         True, "a snake point constrains only the component across its line", "bool",

@@ -19,6 +19,8 @@ against the exact mask, not the image's edges.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,9 +44,12 @@ __all__ = [
     "SILHOUETTE_RELAXED",
     "SILHOUETTE_SPARSE",
     "SILHOUETTE_WIDE_REACH_RATIO",
+    "Outline",
     "mask_normals",
     "match_view",
+    "mesh_outline",
     "silhouette_rows",
+    "view_outline",
 ]
 
 
@@ -115,33 +120,36 @@ def _mask_crossing(line: NDArray[np.bool_], start: float, outward: int, reach: i
     return float("nan")
 
 
-def silhouette_rows(
+@dataclass(frozen=True)
+class Outline:
+    """The mesh's outline in one view (:func:`mesh_outline`): the projected vertices ``p``
+    (N, 2), their rounded ``rows`` and ``cols``, the rim vertices ``ids`` with the outline's
+    outward normal (``nx``, ``ny``, its length ``norm``) there, and ``pick``, the rim vertices
+    kept (one per cell), as indices into ``ids``."""
+
+    p: NDArray[np.float64]
+    rows: NDArray[np.int64]
+    cols: NDArray[np.int64]
+    ids: NDArray[np.int64]
+    nx: NDArray[Any]
+    ny: NDArray[Any]
+    norm: NDArray[Any]
+    pick: NDArray[np.int64]
+
+
+def mesh_outline(
     view: str,
     head: Head,
     v: NDArray[np.float64],
     proj: Projection,
-    mask: NDArray[np.bool_],
-    limit: float,
+    shape: tuple[int, int],
     keep_rows: tuple[float, float],
     cell: float,
-    dominance: float = SILHOUETTE_DOMINANCE,
-    min_cos: float = SILHOUETTE_COS,
-    normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
-) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
-    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
-    (``normals``: :func:`mask_normals` of ``mask``, computed when not given).
-
-    The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
-    is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
-    matched to the photo's foreground mask **across** the outline only: where the outline's
-    normal is more horizontal than vertical, the mask's boundary along the vertex's row gives
-    the column (x in the front photo, z in a side one); otherwise along its column, the row
-    (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
-    chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
-    open edges (the neck cut) do not. Returns (ids, (n, 3) targets, NaN where unseen, and the
-    number of rim vertices tried)."""
+) -> Outline | None:
+    """The rim vertices of the mesh ``v`` seen from ``view`` (:func:`silhouette_rows`), in a
+    photo of ``shape`` (H, W); None when there are none."""
     p = proj.normalized(view, v)
-    h, w = mask.shape
+    h, w = shape
     sel = np.ones(len(v), bool)
     if view == "left":
         sel = v[:, 0] >= -1e-6
@@ -179,7 +187,7 @@ def silhouette_rows(
     cand &= (p[:, 1] >= keep_rows[0]) & (p[:, 1] <= keep_rows[1])
     ids = np.flatnonzero(cand)
     if len(ids) == 0:
-        return np.zeros(0, np.int64), np.zeros((0, 3)), 0
+        return None
     # One vertex per cell of outline: the one farthest out along the outline's normal.
     nx, ny = -gx[lr[ids], lc[ids]], -gy[lr[ids], lc[ids]]
     norm = np.hypot(nx, ny)
@@ -192,7 +200,43 @@ def silhouette_rows(
     order = np.lexsort((-out_dist, key))
     first = np.ones(len(order), bool)
     first[1:] = key[order][1:] != key[order][:-1]
-    pick = order[first]
+    return Outline(p, rows, cols, ids, nx, ny, norm, order[first])
+
+
+def silhouette_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    limit: float,
+    keep_rows: tuple[float, float],
+    cell: float,
+    dominance: float = SILHOUETTE_DOMINANCE,
+    min_cos: float = SILHOUETTE_COS,
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
+    outline: Outline | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
+    """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
+    (``normals``: :func:`mask_normals` of ``mask``, computed when not given; ``outline``:
+    :func:`mesh_outline`, computed when not given).
+
+    The mesh's projection (the half a side photo sees, x ≥ 0 in ``left``, x ≤ 0 in ``right``)
+    is filled; its outline's vertices (rim vertices, one per ``cell`` pixels of outline) are
+    matched to the photo's foreground mask **across** the outline only: where the outline's
+    normal is more horizontal than vertical, the mask's boundary along the vertex's row gives
+    the column (x in the front photo, z in a side one); otherwise along its column, the row
+    (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
+    chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
+    open edges (the neck cut) do not. Returns (ids, (n, 3) targets, NaN where unseen, and the
+    number of rim vertices tried)."""
+    h, w = mask.shape
+    if outline is None:
+        outline = mesh_outline(view, head, v, proj, (h, w), keep_rows, cell)
+    if outline is None:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), 0
+    p, rows, cols, ids = outline.p, outline.rows, outline.cols, outline.ids
+    nx, ny, norm, pick = outline.nx, outline.ny, outline.norm, outline.pick
     hx, hy = mask_normals(mask) if normals is None else normals
     reach = max(1, math.ceil(limit))
     out_ids: list[int] = []
@@ -241,6 +285,22 @@ def mask_normals(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float32], NDArray[
     return hx, hy
 
 
+def view_outline(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized
+) -> Outline | None:
+    """:func:`mesh_outline` of one view as :func:`match_view` matches it (the rows it keeps,
+    its cell size): computed once when a view is matched twice (plain, then relaxed)."""
+    return mesh_outline(view, head, v, proj, norm.photos[view].shape, _keep_rows(view, norm),
+                        SILHOUETTE_CELL_RATIO * norm.l_y)  # fmt: skip
+
+
+def _keep_rows(view: str, norm: Normalized) -> tuple[float, float]:
+    kp = norm.normalized_keypoints[view]
+    chin = kp["chin"][1]
+    top = eye_row(kp) if kp.source.get("head_top") == "anthropometric" else -math.inf
+    return (top, chin + NECK_RATIO * norm.l_y)
+
+
 def match_view(
     view: str,
     head: Head,
@@ -249,6 +309,7 @@ def match_view(
     norm: Normalized,
     limit: float,
     relaxed: bool = False,
+    outline: Outline | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], float]:
     """:func:`silhouette_rows` for one view against its photo's silhouette (:attr:`facers.fit.
     photos.Photo.silhouette`, cached with the photo; with :data:`SILHOUETTE_RELAXED`'s
@@ -263,15 +324,11 @@ def match_view(
     mask = photo.silhouette
     normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
     chin = kp["chin"][1]
-    eye = eye_row(kp)
-    top = -math.inf
-    if kp.source.get("head_top") == "anthropometric":
-        top = eye
     ids, t, tried = silhouette_rows(
-        view, head, v, proj, mask, limit, (top, chin + NECK_RATIO * norm.l_y),
+        view, head, v, proj, mask, limit, _keep_rows(view, norm),
         SILHOUETTE_CELL_RATIO * norm.l_y,
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
-        normals=normals,
+        normals=normals, outline=outline,
     )  # fmt: skip
     if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
         pts = proj.normalized(view, v[ids])
