@@ -34,6 +34,7 @@ points on every call.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -117,6 +118,14 @@ MOUTH_REDNESS = 2.0
 
 
 _CASCADES: dict[str, Any] = {}
+#: One classifier object is not safe to run from two threads at once (fits in threads).
+_CASCADE_LOCK = threading.Lock()
+
+
+def _detect_with(name: str, image: NDArray[Any], *args: Any, **kwargs: Any) -> Any:
+    """``detectMultiScale`` of OpenCV's cascade ``name``, one call at a time."""
+    with _CASCADE_LOCK:
+        return _cascade(name).detectMultiScale(image, *args, **kwargs)
 
 
 def _cascade(name: str) -> Any:
@@ -145,7 +154,7 @@ def _detect_face(gray: NDArray[np.float32]) -> tuple[float, float, float, float]
     )
     best = None
     for name in ("haarcascade_frontalface_default.xml", "haarcascade_frontalface_alt2.xml"):
-        faces = _cascade(name).detectMultiScale(g, 1.08, 5, minSize=(max(24, g.shape[1] // 8),) * 2)
+        faces = _detect_with(name, g, 1.08, 5, minSize=(max(24, g.shape[1] // 8),) * 2)
         if len(faces):
             best = max(faces, key=lambda f: f[2] * f[3])
             break
@@ -165,9 +174,10 @@ def _detect_eyes(
     roi = gray[y0:y1, x0:x1]
     s = min(1.0, 320.0 / max(1, roi.shape[1]))
     g = cv2.resize(roi, None, fx=s, fy=s, interpolation=cv2.INTER_AREA).astype(np.uint8)
-    eyes = _cascade("haarcascade_eye.xml").detectMultiScale(
-        g, 1.05, 4, minSize=(max(8, g.shape[1] // 10),) * 2, maxSize=(g.shape[1] // 3,) * 2
-    )
+    eyes = _detect_with(
+        "haarcascade_eye.xml", g, 1.05, 4, minSize=(max(8, g.shape[1] // 10),) * 2,
+        maxSize=(g.shape[1] // 3,) * 2,
+    )  # fmt: skip
     halves: list[tuple[float, float, float, float] | None] = [None, None]
     mid = fx + fw / 2
     for side in (0, 1):
