@@ -21,20 +21,21 @@ Three entry points build on the kernel:
 - :func:`write_morph` — a rendered sequence as a video or PNG frames, atomically (the
   ``facers morph`` command and ``facers batch`` call it).
 
-**The faces' texture layouts are paired per corner.** Eq. 9 pairs triangles: triangle k of
-A's uv mesh with triangle k of B's, corner by corner. A textured face has ``uv`` (M, 2) and
+**The faces' texture layouts, paired per corner.** Eq. 9 pairs triangles: triangle k of A's uv
+mesh with triangle k of B's, corner by corner. A textured face has ``uv`` (M, 2) and
 ``uv_triangles`` (T, 3) indexing it per corner (:mod:`facers.texture`: the per-vertex uv, then
 every vertex's uv forced into the right strip, then into the left strip, and a row for the
 inside of the mouth when the fit painted one; the few triangles that straddle the
-back-of-head seam use the strip copies). Two fits' tables need not have the same rows (a fit
-without a mouth patch has one fewer; an older file may have per-vertex uv only), so a morph
-pairs the corners themselves: the table it interpolates has one row per distinct (row of A,
-row of B) pair its corners use. Where both tables have facers' layout, which triangles
-straddle can still differ: a triangle takes strip copies in both faces if it does in either
-(face A's copies where both faces use copies and they differ), so that no triangle crosses
-the whole mosaic between t = 0 and 1. Near the seam the two strips show the same back of the
-head, so taking copies where one face did not changes little; the end points are exact
-whatever the table (at t = 0 every covered pixel samples A at itself).
+back-of-head seam use the strip copies). Which triangles straddle can differ between two
+faces, so a morph uses one table for both: a triangle takes strip copies if it does in either
+face (face A's copies where both faces use copies and they differ), so that no triangle
+crosses the whole mosaic between t = 0 and 1. Near the seam the two strips show the same back
+of the head, so taking copies where one face did not changes little; the end points are exact
+whatever the table (at t = 0 every covered pixel samples A at itself). Two fits' tables need
+not even have the same rows (a fit without a mouth patch has one fewer; an older file may
+have per-vertex uv only): then the morph's table has one row per distinct (row of A, row of
+B) pair the corners use, with the strip copies shared in the same way where both tables have
+them.
 
 ``facers.morph`` is the function :func:`morph`; this module's other functions are
 ``facers.morph_sequence`` and ``facers.write_morph``, or ``from facers.morph import ...``.
@@ -361,15 +362,22 @@ class _Pair:
         ub = _as_uv(b.uv, "face_b.uv")
         ca = _corners(a, "face_a", tris64, len(ua))
         cb = _corners(b, "face_b", tris64, len(ub))
-        pa, pb = _paired_corners(tris64, ca, cb, len(ua), len(ub), a.n_vertices)
-        # eq. 9 pairs triangles: triangle k's corners in A with its corners in B. One table of
-        # the distinct (row of A, row of B) pairs serves both faces (module docstring).
-        pairs, inverse = np.unique(
-            np.stack([pa.reshape(-1), pb.reshape(-1)], axis=1), axis=0, return_inverse=True
-        )
-        self.ua = np.ascontiguousarray(ua[pairs[:, 0]])
-        self.ub = np.ascontiguousarray(ub[pairs[:, 1]])
-        shared = inverse.reshape(tris64.shape).astype(np.int64)
+        if ua.shape == ub.shape:
+            # One layout (the same rows mean the same in both tables): one shared per-corner
+            # table, A's strip copies where A uses copies, else B's (module docstring).
+            a_copies = (ca != tris64).any(axis=1, keepdims=True)
+            shared = np.where(a_copies, ca, cb)
+            self.ua, self.ub = ua, ub
+        else:
+            # Layouts that differ: eq. 9 pairs triangles, so a table of the distinct (row of A,
+            # row of B) pairs that their corners use serves both faces.
+            pa, pb = _paired_corners(tris64, ca, cb, len(ua), len(ub), a.n_vertices)
+            pairs, inverse = np.unique(
+                np.stack([pa.reshape(-1), pb.reshape(-1)], axis=1), axis=0, return_inverse=True
+            )
+            self.ua = np.ascontiguousarray(ua[pairs[:, 0]])
+            self.ub = np.ascontiguousarray(ub[pairs[:, 1]])
+            shared = inverse.reshape(tris64.shape).astype(np.int64)
         shared.flags.writeable = False
         self.uv_triangles = shared
         self.corners = np.ascontiguousarray(shared, dtype=np.uint32)
