@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from .constraints import ConstraintSet
 from .graph import STAGES, Fit, customize
+from .heuristic import HeuristicDetector
 from .keypoints import KeypointDetector, Keypoints, Orientation, OrientationWarning
 from .options import (
     ConstraintOptions,
@@ -41,6 +42,7 @@ __all__ = [
     "DeformOptions",
     "Fit",
     "FitOptions",
+    "HeuristicDetector",
     "KeypointDetector",
     "KeypointOptions",
     "Keypoints",

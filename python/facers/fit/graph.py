@@ -14,6 +14,11 @@ key differs from the one its cached result was computed with; so after
 derived from the pixels alone (segmentation, face boxes, the normalized front photo's
 silhouette) comes from the photos' content cache (:meth:`facers.fit.photos.Photo.derived`).
 A re-run gives exactly what a fresh fit with the same inputs gives.
+
+A new stage (a statistical shape prior between ``constraints`` and ``deformation``, say) is a
+name in :data:`STAGES`, a key in :meth:`Fit._keys` made of its inputs' keys and the options it
+reads, and a branch of :meth:`Fit._run_stage` calling its pure function (the deformation takes
+the prior's mesh as ``base``).
 """
 
 from __future__ import annotations
