@@ -263,3 +263,16 @@ def test_true_keypoints_given_detect_nothing(subject: facers.SyntheticSubject) -
               detector=detector, texture=False)  # fmt: skip
     fit.result("keypoints")
     assert detector.calls == []  # every point given: no detector runs
+
+
+def test_an_orientation_warning_points_at_the_callers_line(
+    subject: facers.SyntheticSubject,
+) -> None:
+    """Warned once per computation, at the user's line (not a stage's), with the fix named."""
+    from facers.fit.keypoints import OrientationWarning
+
+    with pytest.warns(OrientationWarning, match="look swapped.*--fix-orientation") as record:
+        fit = Fit(subject.front, subject.right, subject.left, texture=False)
+        fit.result("keypoints")
+    assert len(record) == 1 and record[0].filename == __file__
+    assert fit.result("keypoints").orientation.looks_swapped

@@ -186,6 +186,9 @@ def deform_mesh(
             )
             return sid, st, True
 
+        # The photos' silhouettes first, in the views' order (a photo that cannot be segmented
+        # is the error to report), in threads.
+        _parallel(lambda view, _: norm.photos[view].silhouette, list(PHOTO_VIEWS), v1)
         while True:
             # Each pass matches the outline of the current fit (the rim vertices slide along
             # the head as it changes); the views are independent and run in threads (OpenCV's

@@ -386,7 +386,7 @@ def _warn(message: str, category: type[Warning]) -> None:
     import sys
 
     package = str(Path(__file__).resolve().parents[1])
-    level, frame = 1, sys._getframe(1)
+    level, frame = 2, sys._getframe(1)
     while frame is not None and str(Path(frame.f_code.co_filename).resolve()).startswith(package):
         level += 1
         frame = frame.f_back  # type: ignore[assignment]

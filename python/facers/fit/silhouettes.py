@@ -169,6 +169,8 @@ def mesh_outline(
     hi = np.ceil(p[sel].max(0)).astype(np.int64) + 9
     x0, y0 = int(max(lo[0], 0)), int(max(lo[1], 0))
     x1, y1 = int(min(max(hi[0], x0 + 1), w)), int(min(max(hi[1], y0 + 1), h))
+    if x1 <= x0 or y1 <= y0:  # the mesh projects outside the photo: no outline to match
+        return None
     shift = 2
     poly = np.round((p[tri[facing]] - [x0, y0]) * (1 << shift)).astype(np.int32)
     mesh = np.zeros((y1 - y0, x1 - x0), np.uint8)
