@@ -1,0 +1,504 @@
+"""Novel views (issues 17 and 19): the fitted, textured head at ±45° against the studio's own
+three-quarter photos, which the fit never sees.
+
+For every sub-folder of FOLDER holding ``front.jpg``, ``profile_left.jpg``,
+``profile_right.jpg``, ``three_quarter_left.jpg`` and ``three_quarter_right.jpg`` (the layout of
+``../shared/faces/frll50``), the face is fitted from the front and the two profiles only
+(:func:`facers.customize`) and textured (:func:`facers.texture.apply_texture`, unless the fit
+already is); then, per three-quarter view, :func:`facers.evaluate.evaluate_three_quarter`
+renders it through the profiles' camera turned by ±45°, aligns it to the photo by a translation
+(the face-side outline, then the features) and measures (definitions in :mod:`facers.evaluate`):
+
+* ``IoU``: the silhouettes' intersection over union on the head's rows (top to chin);
+* ``outline``: the far-side outline (the side the nose points to), eye to chin, the mean
+  horizontal distance in % of the head height (``signed``: + the render reaches beyond);
+* ``NCC``: the appearance, grey levels inside both silhouettes, eye to chin;
+
+and, per subject, the photos' own PSNR through the three input cameras
+(:func:`facers.texture.faithfulness`: front / left / right, dB). The summary gives means,
+medians and the worst five of each figure; a fit or a view that fails is reported with its
+message and counted, never dropped silently (the means are over what was measured).
+
+Targets measured with it: issue 17 mean IoU ≥ 0.90 and outline ≤ 3 %; issue 18 ≥ 0.93 and
+≤ 2 %; issue 19 mean NCC ≥ 0.6, PSNR no worse than before.
+
+Run (from the repository, on the in-place build)::
+
+    PYTHONPATH=python python3 benches/eval_novel_view.py ../shared/faces/frll50 --out /tmp/nv
+    ... --subjects 001,005 --fits /tmp/nv-fits      # fit once, measure again from the cache
+    ... --option prior=\\"ict\\" --option silhouette_passes=2    # customize() options
+    ... --texture-option delight=False               # apply_texture() options
+
+``--out DIR`` writes ``DIR/novel_view.json`` (every figure, the summary, the settings) and the
+contact sheets: ``DIR/sheets/<subject>.png`` (per view: photo with the render's outline in
+magenta | render with the photo's outline in green | both overlaid | the render from 20° below
+| from the front, or from the front and below), ``DIR/all.png`` (all subjects, small),
+``DIR/worst_outline.png`` and ``DIR/worst_ncc.png`` (the ten worst views). ``--fits DIR`` keeps
+each fit as ``DIR/<subject>.face`` with the options it was made with and reuses it when they
+match. ``--jobs N`` fits N subjects at once in spawn-started processes (default 1: each fit
+already uses every core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import datetime
+import json
+import math
+import multiprocessing
+import os
+import statistics
+import sys
+import time
+import traceback
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import facers
+import numpy as np
+from facers.evaluate import (
+    THREE_QUARTER_VIEWS,
+    THREE_QUARTER_YAW,
+    evaluate_three_quarter,
+    photo_scale,
+    render_novel,
+)
+from facers.normalize import load_photo
+from facers.texture import faithfulness, photo_light
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _novel_view_sheets as sheets
+
+INPUTS = ("front.jpg", "profile_left.jpg", "profile_right.jpg")
+TRUTHS = tuple(f"{v}.jpg" for v in THREE_QUARTER_VIEWS)
+SHORT = {"three_quarter_left": "L", "three_quarter_right": "R"}
+#: Pitch of the "from slightly below" renders, degrees.
+BELOW = -20.0
+TILE = 256
+SMALL = 84
+#: The figures the summary ranks: name → (JSON key, True when larger is better, scale, unit).
+METRICS = {
+    "IoU": ("iou", True, 1.0, ""),
+    "IoU from crown": ("iou_from_crown", True, 1.0, ""),
+    "outline": ("outline", False, 100.0, " %"),
+    "NCC": ("ncc", True, 1.0, ""),
+}
+PSNR_VIEWS = ("front", "left", "right")
+
+
+@dataclass
+class Settings:
+    """What every worker needs (picklable)."""
+
+    yaw: float
+    fit_options: dict[str, Any]
+    texture_options: dict[str, Any]
+    fits: str | None
+    features: bool
+    tiles: bool
+
+
+@dataclass
+class Result:
+    """One subject's figures (and its tiles, when sheets are drawn)."""
+
+    subject: str
+    error: str | None = None
+    fit_seconds: float | None = None
+    cached: bool = False
+    psnr: dict[str, float] = field(default_factory=dict)
+    views: dict[str, dict[str, Any]] = field(default_factory=dict)
+    tiles: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"subject": self.subject}
+        if self.error is not None:
+            out["error"] = self.error
+        out.update(
+            fit_seconds=self.fit_seconds, cached_fit=self.cached,
+            psnr_db={k: round(v, 3) for k, v in self.psnr.items()}, views=self.views,
+        )  # fmt: skip
+        return out
+
+
+def _literal(text: str) -> Any:
+    """A Python literal, or the text itself (``prior=ict`` as well as ``prior='ict'``)."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def _options(pairs: list[str], flag: str) -> dict[str, Any]:
+    out = {}
+    for p in pairs:
+        if "=" not in p:
+            raise SystemExit(f"{flag}: expected NAME=VALUE, got {p!r}")
+        k, v = p.split("=", 1)
+        out[k.strip()] = _literal(v.strip())
+    return out
+
+
+def _textured(face: facers.Face, options: dict[str, Any]) -> facers.Face:
+    """``face`` with a texture: as fitted when ``customize`` textures by itself and no texture
+    options are given, else through :func:`facers.texture.apply_texture`."""
+    if getattr(face, "texture", None) is not None and not options:
+        return face
+    from facers.texture import apply_texture
+
+    return apply_texture(face, **options)
+
+
+def _fit(folder: Path, s: Settings) -> tuple[facers.Face, float, bool]:
+    """The subject's textured face, from the cache when it holds one made with these options."""
+    key = {"fit": s.fit_options, "texture": s.texture_options, "facers": facers.__version__}
+    cache = Path(s.fits) / f"{folder.name}.face" if s.fits else None
+    if cache is not None and cache.is_file():
+        meta = cache.with_suffix(".json")
+        try:
+            same = json.loads(meta.read_text()) == json.loads(json.dumps(key, default=repr))
+        except (OSError, ValueError):
+            same = False
+        if same:
+            return facers.load(cache), 0.0, True
+    t0 = time.perf_counter()
+    face = facers.customize(*(folder / f for f in INPUTS), **s.fit_options)
+    face = _textured(face, s.texture_options)
+    seconds = time.perf_counter() - t0
+    if cache is not None:
+        face.save(cache)
+        cache.with_suffix(".json").write_text(json.dumps(key, default=repr, indent=1))
+    return face, seconds, False
+
+
+def _error(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {exc}"
+
+
+def evaluate_subject(folder: Path, s: Settings) -> Result:
+    """Fit one subject and measure both three-quarter views (errors are caught and kept)."""
+    res = Result(folder.name)
+    try:
+        face, res.fit_seconds, res.cached = _fit(folder, s)
+    except Exception as exc:  # a failed fit is a figure: reported, never dropped
+        res.error = _error(exc)
+        if not isinstance(exc, facers.FacersError):
+            res.error += " | " + traceback.format_exc(limit=-2).strip().replace("\n", " | ")
+        return res
+    try:
+        res.psnr = faithfulness(face)
+    except Exception as exc:
+        res.views["psnr_error"] = {"error": _error(exc)}
+    scale = photo_scale(face)
+    for view, (sign, side) in THREE_QUARTER_VIEWS.items():
+        try:
+            photo = load_photo(folder / f"{view}.jpg", view)
+            cmp = evaluate_three_quarter(face, photo, view, yaw=s.yaw, features=s.features)
+        except Exception as exc:
+            res.views[view] = {"error": _error(exc)}
+            if s.tiles:
+                res.tiles[view] = [sheets.failure_tile(f"{view}: {_error(exc)}", TILE, 3)]
+            continue
+        res.views[view] = cmp.to_json()
+        if not s.tiles:
+            continue
+        light = photo_light(face, side)
+        below = render_novel(face, sign * s.yaw, BELOW, scale=scale, light=light)
+        front_pitch = 0.0 if sign > 0 else BELOW
+        front = render_novel(face, 0.0, front_pitch, scale=scale, light=light)
+        res.tiles[view] = [
+            *sheets.view_tiles(photo, cmp, TILE),
+            sheets.render_tile(below.image, below.mask, TILE),
+            sheets.render_tile(front.image, front.mask, TILE),
+        ]
+    return res
+
+
+def _init_worker(threads: int) -> None:
+    os.environ["RAYON_NUM_THREADS"] = str(threads)
+
+
+def run(subjects: list[Path], s: Settings, jobs: int) -> Iterator[Result]:
+    """Each subject's result, as they finish (in order with one job)."""
+    if jobs <= 1:
+        for folder in subjects:
+            yield evaluate_subject(folder, s)
+        return
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    saved = {k: os.environ.get(k) for k in ("RAYON_NUM_THREADS", "OMP_NUM_THREADS")}
+    # spawn, never fork: the parent's Rust thread pool may be running (ARCHITECTURE.md)
+    os.environ.update(RAYON_NUM_THREADS=str(threads), OMP_NUM_THREADS=str(threads))
+    try:
+        with ProcessPoolExecutor(
+            jobs, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker,
+            initargs=(threads,),
+        ) as pool:  # fmt: skip
+            futures = [pool.submit(evaluate_subject, f, s) for f in subjects]
+            for fut in as_completed(futures):
+                yield fut.result()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _fmt(metric: str, value: float | None) -> str:
+    if value is None or not math.isfinite(value):
+        return "   n/a"
+    metric = "IoU" if metric.startswith("IoU") else metric
+    _, _, scale, unit = METRICS[metric]
+    return f"{scale * value:6.1f}{unit.strip()}" if unit else f"{value:6.3f}"
+
+
+def _line(res: Result) -> str:
+    if res.error is not None:
+        return f"{res.subject:>8}  FIT FAILED: {res.error}"
+    parts = []
+    for view in THREE_QUARTER_VIEWS:
+        v = res.views.get(view, {})
+        if "error" in v:
+            parts.append(f"{SHORT[view]}: FAILED ({v['error']})")
+            continue
+        parts.append(
+            f"{SHORT[view]}: IoU {_fmt('IoU', v['iou'])} outline {_fmt('outline', v['outline'])}"
+            f" ({100 * (v['outline_signed'] or math.nan):+5.1f}) NCC {_fmt('NCC', v['ncc'])}"
+        )
+    psnr = "/".join(f"{res.psnr[k]:.1f}" for k in PSNR_VIEWS) if res.psnr else "n/a"
+    fit = "cached" if res.cached else f"fit {res.fit_seconds:.1f} s"
+    return f"{res.subject:>8}  " + "  |  ".join(parts) + f"  |  PSNR f/l/r {psnr} dB  ({fit})"
+
+
+def summarize(results: list[Result]) -> dict[str, Any]:
+    """Means, medians and the worst five of every figure, and the failures."""
+    out: dict[str, Any] = {
+        "subjects": len(results),
+        "fit_failures": {r.subject: r.error for r in results if r.error is not None},
+        "view_failures": {
+            f"{r.subject}:{SHORT.get(k, k)}": v["error"]
+            for r in results for k, v in r.views.items() if "error" in v
+        },
+    }  # fmt: skip
+    for name, (key, larger_better, _, _) in METRICS.items():
+        vals = [
+            (f"{r.subject}:{SHORT[k]}", float(v[key]))
+            for r in results for k, v in r.views.items()
+            if k in SHORT and v.get(key) is not None
+        ]  # fmt: skip
+        vals = [(n, x) for n, x in vals if math.isfinite(x)]
+        entry: dict[str, Any] = {"views": len(vals)}
+        if vals:
+            xs = [x for _, x in vals]
+            worst = sorted(vals, key=lambda t: t[1], reverse=not larger_better)[:5]
+            entry.update(
+                mean=statistics.fmean(xs), median=statistics.median(xs),
+                worst=[{"view": n, "value": x} for n, x in worst],
+            )  # fmt: skip
+            if key == "outline":
+                entry["above_10_percent"] = sum(x > 0.10 for x in xs)
+        out[name] = entry
+
+    def key(t: tuple[str, float]) -> float:
+        return t[1]
+
+    for view in PSNR_VIEWS:
+        vals = [(r.subject, r.psnr[view]) for r in results if view in r.psnr]
+        if vals:
+            xs = [x for _, x in vals]
+            out[f"PSNR {view}"] = {
+                "subjects": len(xs), "mean": statistics.fmean(xs),
+                "median": statistics.median(xs),
+                "worst": [{"subject": n, "value": x} for n, x in sorted(vals, key=key)[:5]],
+            }  # fmt: skip
+    return out
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    fitted = summary["subjects"] - len(summary["fit_failures"])
+    print(f"\n{fitted} of {summary['subjects']} subjects fitted", end="")
+    nviews = len(summary["view_failures"])
+    print(f"; {nviews} view(s) failed" if nviews else "")
+    for name in METRICS:
+        e = summary.get(name, {})
+        if not e.get("views"):
+            print(f"{name:>8}: no view measured")
+            continue
+        worst = ", ".join(f"{w['view']} {_fmt(name, w['value']).strip()}" for w in e["worst"])
+        extra = (
+            f"; above 10 %: {e['above_10_percent']} of {e['views']}" if name == "outline" else ""
+        )
+        print(
+            f"{name:>8}: mean {_fmt(name, e['mean']).strip()}  median "
+            f"{_fmt(name, e['median']).strip()}  over {e['views']} views{extra}; worst: {worst}"
+        )
+    for view in PSNR_VIEWS:
+        e = summary.get(f"PSNR {view}")
+        if e:
+            worst = ", ".join(f"{w['subject']} {w['value']:.1f}" for w in e["worst"])
+            print(
+                f"PSNR {view:>5}: mean {e['mean']:.2f} dB  median {e['median']:.2f} dB over "
+                f"{e['subjects']} subjects; worst: {worst}"
+            )
+    for subject, err in summary["fit_failures"].items():
+        print(f"  fit failed {subject}: {err}")
+    for view, err in summary["view_failures"].items():
+        print(f"  view failed {view}: {err}")
+
+
+def _label(res: Result, view: str) -> str:
+    v = res.views.get(view, {})
+    if "error" in v or res.error:
+        return f"{res.subject} {SHORT[view]}: failed"
+    return (
+        f"{res.subject} {SHORT[view]}  IoU {v['iou']:.3f}  outline {100 * v['outline']:.1f}%"
+        f"  NCC {(v['ncc'] if v['ncc'] is not None else math.nan):.2f}"
+    )
+
+
+def _rows(
+    res: Result, size: int, views: tuple[str, ...] = tuple(THREE_QUARTER_VIEWS)
+) -> list[np.ndarray]:
+    """One labelled row of tiles per view, ``size`` pixels high."""
+    band = max(14, size // 12)
+    out = []
+    for view in views:
+        if res.error is not None:
+            tiles = [sheets.failure_tile(f"{res.subject}: fit failed: {res.error}", size, 5)]
+        else:
+            tiles = [sheets.to_height(t, size) for t in res.tiles.get(view, [])]
+        out.append(sheets.labelled(tiles, _label(res, view), band))
+    return out
+
+
+def write_sheets(results: list[Result], out: Path) -> list[Path]:
+    """Every subject's sheet, the sheet of all, and the ten worst views by outline and NCC."""
+    written = []
+    for res in results:
+        path = out / "sheets" / f"{res.subject}.png"
+        sheets.write_png(path, sheets.stack(_rows(res, TILE)))
+        written.append(path)
+    small = []
+    for res in results:
+        cells = []
+        for view in THREE_QUARTER_VIEWS:
+            tiles = res.tiles.get(view, [])[:3]
+            if res.error is not None or len(tiles) < 3:
+                cells.append(sheets.failure_tile(f"{res.subject} {SHORT[view]} failed", SMALL, 3))
+            else:
+                cells.append(np.hstack([sheets.to_height(t, SMALL) for t in tiles]))
+        label = f"{res.subject}  " + "   ".join(
+            _label(res, v).split("  ", 1)[-1] for v in THREE_QUARTER_VIEWS
+        )
+        small.append(
+            sheets.labelled(
+                [np.hstack(cells)], label if res.error is None else f"{res.subject} failed", 13
+            )
+        )
+    sheets.write_png(out / "all.png", sheets.stack(small, columns=3))
+    written.append(out / "all.png")
+    ok = [(r, v) for r in results if r.error is None for v in THREE_QUARTER_VIEWS
+          if "error" not in r.views.get(v, {"error": ""})]  # fmt: skip
+    for name, key, reverse in (("outline", "outline", True), ("ncc", "ncc", False)):
+        ranked = sorted(
+            (rv for rv in ok if rv[0].views[rv[1]].get(key) is not None),
+            key=lambda rv: rv[0].views[rv[1]][key], reverse=reverse,
+        )[:10]  # fmt: skip
+        rows = [_rows(r, 200, (v,))[0] for r, v in ranked]
+        sheets.write_png(out / f"worst_{name}.png", sheets.stack(rows))
+        written.append(out / f"worst_{name}.png")
+    return written
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0].replace("\n", " "),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("folder", help="subjects' folders, each with the five photos (frll50's layout)")
+    ap.add_argument("--subjects", help="comma-separated folder names (default: all)")
+    ap.add_argument(
+        "--jobs", type=int, default=1, help="fits at once, in spawn workers (default 1)"
+    )
+    ap.add_argument("--out", help="folder for novel_view.json and the contact sheets")
+    ap.add_argument("--fits", help="folder caching the fits (.face), reused when options match")
+    ap.add_argument(
+        "--option", action="append", default=[], metavar="NAME=VALUE",
+        help="a customize() option (a Python literal, or text), repeatable",
+    )  # fmt: skip
+    ap.add_argument(
+        "--texture-option", action="append", default=[], metavar="NAME=VALUE",
+        help="an apply_texture() option, repeatable",
+    )  # fmt: skip
+    ap.add_argument("--yaw", type=float, default=THREE_QUARTER_YAW, help="degrees (default 45)")
+    ap.add_argument(
+        "--no-features", action="store_true",
+        help="align by the silhouette only (no feature refinement)",
+    )  # fmt: skip
+    args = ap.parse_args()
+    root = Path(args.folder)
+    if not root.is_dir():
+        print(f"{root}: not a folder", file=sys.stderr)
+        return 2
+    need = INPUTS + TRUTHS
+    subjects = sorted(p for p in root.iterdir() if all((p / f).is_file() for f in need))
+    if args.subjects:
+        wanted = [s.strip() for s in args.subjects.split(",") if s.strip()]
+        missing = [w for w in wanted if w not in {p.name for p in subjects}]
+        if missing:
+            print(f"--subjects: no complete subject folder {', '.join(missing)} in {root}",
+                  file=sys.stderr)  # fmt: skip
+            return 2
+        subjects = [p for p in subjects if p.name in wanted]
+    if not subjects:
+        print(f"no subject folders with {', '.join(need)} under {root}", file=sys.stderr)
+        return 2
+    if args.jobs < 1:
+        print("--jobs: must be at least 1", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else None
+    if args.fits:
+        Path(args.fits).mkdir(parents=True, exist_ok=True)
+    s = Settings(
+        yaw=abs(args.yaw), fit_options=_options(args.option, "--option"),
+        texture_options=_options(args.texture_option, "--texture-option"), fits=args.fits,
+        features=not args.no_features, tiles=out is not None,
+    )  # fmt: skip
+    fit_opts = s.fit_options or "default"
+    tex_opts = s.texture_options or "default"
+    print(f"{len(subjects)} subjects from {root}; yaw ±{s.yaw:g}°; fit options {fit_opts}; "
+          f"texture options {tex_opts}")  # fmt: skip
+    t0 = time.perf_counter()
+    results = []
+    for res in run(subjects, s, args.jobs):
+        print(_line(res), flush=True)
+        results.append(res)
+    results.sort(key=lambda r: r.subject)
+    summary = summarize(results)
+    _print_summary(summary)
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        report = {
+            "date": datetime.date.today().isoformat(),
+            "command": " ".join(sys.argv),
+            "facers": facers.__version__,
+            "settings": {
+                "yaw": s.yaw, "fit_options": s.fit_options, "texture_options": s.texture_options,
+                "features": s.features,
+            },
+            "summary": summary,
+            "subjects": [r.to_json() for r in results],
+        }  # fmt: skip
+        (out / "novel_view.json").write_text(json.dumps(report, indent=1, default=repr))
+        for path in [out / "novel_view.json", *write_sheets(results, out)]:
+            print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

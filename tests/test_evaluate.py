@@ -1,0 +1,302 @@
+"""evaluate: novel-view metrics on constructed masks and images with known answers, the outline
+and feature alignment, and a synthetic subject seen at ±45° through the camera (its ground truth
+against itself, a wrong yaw, the fitted face)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import types
+
+import cv2
+import facers
+import numpy as np
+import pytest
+from facers import evaluate as ev
+from facers.customize import Face, customize, subject_keypoints
+from facers.errors import InputError, ShapeError
+from facers.render import Camera, render, view_rotation
+from facers.synthetic import BACKGROUND, STUDIO_LIGHT
+from facers.texture import apply_texture
+
+SIZE = 384
+#: A subject whose texture the fit de-lights (as tests/test_texture.py's): its renders can
+#: match a photo's shading; a baked one keeps the side photos' head-on light on the cheeks.
+SEED = 3
+
+
+# --- constructed masks and images -------------------------------------------------------------
+
+
+def ellipse(shape: tuple[int, int], centre: tuple[int, int], axes: tuple[int, int]) -> np.ndarray:
+    m = np.zeros(shape, np.uint8)
+    cv2.ellipse(m, centre, axes, 0, 0, 360, 1, -1)
+    return m.astype(bool)
+
+
+def head_mask(shape: tuple[int, int], at: tuple[int, int]) -> np.ndarray:
+    """A head-like silhouette looking left: a skull, a nose and a chin on its left side."""
+    x, y = at
+    m = ellipse(shape, (x, y), (60, 80))
+    m |= ellipse(shape, (x - 58, y + 5), (14, 9))  # nose
+    m |= ellipse(shape, (x - 40, y + 62), (16, 14))  # chin
+    m[y + 60 : y + 140, x - 30 : x + 35] = True  # neck
+    return m
+
+
+def test_orbit_rotation_matches_the_named_views() -> None:
+    for view, yaw in (("front", 0), ("left", 90), ("right", -90), ("back", 180),
+                      ("three_quarter", 40), ("three_quarter_right", -40)):  # fmt: skip
+        np.testing.assert_allclose(ev.orbit_rotation(yaw), view_rotation(view), atol=1e-12)
+    rot = ev.orbit_rotation(45, -20)
+    np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(rot) == pytest.approx(1.0)
+    assert rot[2, 1] > 0.3  # from below: the camera looks up (+y)
+    assert rot[1, 1] < 0  # image down is still mostly model −y
+    with pytest.raises(InputError, match="pitch"):
+        ev.orbit_rotation(0, 90)
+
+
+def test_orbit_camera_frames_the_vertices_at_the_scale() -> None:
+    v = np.random.default_rng(0).normal(size=(200, 3))
+    cam = ev.orbit_camera(v, 30, -10, scale=57.0)
+    px, depth = cam.project(v, return_depth=True)
+    assert cam.focal == 57.0 and (depth >= 1 - 1e-9).all()
+    assert px.min() == pytest.approx(4.0) and (px[:, 0] <= cam.width - 4).all()
+    assert (px[:, 1] <= cam.height - 4).all()
+
+
+def test_silhouette_iou_known_answers() -> None:
+    a = np.zeros((100, 100), bool)
+    b = np.zeros((100, 100), bool)
+    a[10:50, 10:50] = True  # 1600
+    b[30:70, 10:50] = True  # 1600, overlapping 20 rows: 800
+    assert ev.silhouette_iou(a, b, (0, 99)) == pytest.approx(800 / 2400)
+    assert ev.silhouette_iou(a, b, (30, 49)) == pytest.approx(1.0)  # only the common rows
+    assert ev.silhouette_iou(a, b, (80, 99)) == 0.0
+    assert ev.silhouette_iou(a, a, (0, 99)) == 1.0
+    with pytest.raises(ShapeError, match="photo_mask"):
+        ev.silhouette_iou(a, b[:50], (0, 99))
+
+
+def test_far_side_outline_measures_a_shifted_edge() -> None:
+    a = head_mask((300, 300), (150, 110))
+    b = a.copy()
+    # the photo's face side 7 px further left on rows 100..179, nothing else changed
+    b[100:180] |= np.roll(a[100:180], -7, axis=1)
+    dist, signed = ev.far_side_outline(a, b, (100, 179), -1)
+    assert dist == pytest.approx(7.0) and signed == pytest.approx(-7.0)  # render inside
+    dist, signed = ev.far_side_outline(b, a, (100, 179), -1)
+    assert signed == pytest.approx(7.0)  # render beyond the photo, towards the nose
+    assert ev.far_side_outline(a, a, (0, 299), -1) == (0.0, 0.0)
+    # the other side (the back of the head) did not move
+    assert ev.far_side_outline(a, b, (100, 179), 1)[0] == 0.0
+    cols = ev.outline_columns(a, (0, 5), -1)
+    assert np.isnan(cols).all()
+    assert np.isnan(ev.far_side_outline(a, b, (0, 5), -1)[0])
+
+
+def test_appearance_ncc_known_answers() -> None:
+    rng = np.random.default_rng(1)
+    g = rng.integers(20, 200, (64, 64)).astype(np.uint8)
+    a = np.dstack([g] * 3)
+    inside = np.ones((64, 64), bool)
+    b = np.dstack([np.clip(g.astype(int) // 2 + 30, 0, 255).astype(np.uint8)] * 3)
+    assert ev.appearance_ncc(a, b, inside, (0, 63)) == pytest.approx(1.0, abs=0.01)
+    assert ev.appearance_ncc(a, 255 - a, inside, (0, 63)) == pytest.approx(-1.0)
+    noise = rng.integers(0, 255, (64, 64, 3)).astype(np.uint8)
+    assert abs(ev.appearance_ncc(a, noise, inside, (0, 63))) < 0.1
+    assert math.isnan(ev.appearance_ncc(a, np.full_like(a, 9), inside, (0, 63)))
+    # only the rows asked for, inside the eroded region
+    c = a.copy()
+    c[:32] = 255 - c[:32]
+    assert ev.appearance_ncc(a, c, inside, (40, 63)) == pytest.approx(1.0)
+    assert ev.appearance_ncc(a, c, inside, (0, 63), erode=0) < 0.1
+    assert math.isnan(ev.appearance_ncc(a, a, inside, (0, 63), erode=40))
+    with pytest.raises(InputError, match="erode"):
+        ev.appearance_ncc(a, a, inside, (0, 63), erode=-1)
+
+
+def test_align_outline_recovers_a_shift_despite_hair() -> None:
+    render_mask = head_mask((300, 260), (140, 110))
+    photo = np.zeros((500, 600), bool)
+    photo[37:337, 111:371] = render_mask  # the true shift: (111, 37)
+    rows = (60.0, 180.0)
+    shift, cost = ev.align_outline(render_mask, photo, rows, truncation=10.0, side=-1)
+    assert shift == (111, 37) and cost == pytest.approx(0.0, abs=0.5)
+    # hair: a mass over the crown and behind the head, larger than the skull
+    hair = photo.copy()
+    hair |= ellipse(hair.shape, (111 + 175, 37 + 80), (95, 110))
+    hair &= ~(np.arange(600)[None, :] < 111 + 85)  # hair stays behind the face
+    hair |= photo
+    assert ev.align_outline(render_mask, hair, rows, truncation=10.0, side=-1)[0] == (111, 37)
+    # the IoU does not know where the head is inside the hair: a shift into it is as good
+    inside = np.zeros_like(hair)
+    inside[37:337, 141:401] = render_mask
+    rows_all = (0, 37 + 180)
+    assert (
+        ev.silhouette_iou(inside & hair, hair, rows_all)
+        >= ev.silhouette_iou(photo, hair, rows_all) - 0.02
+    )
+    with pytest.raises(InputError, match="no outline"):
+        ev.align_outline(render_mask, photo, (0, 5), truncation=10.0)
+
+
+def test_refine_by_features_recovers_a_small_shift_within_its_radius() -> None:
+    rng = np.random.default_rng(2)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (400, 400)).astype(np.float32), (0, 0), 3)
+    photo = np.dstack([np.clip(texture, 0, 255).astype(np.uint8)] * 3)
+    render_image = photo[150:250, 120:240].copy()  # at (120, 150) in the photo
+    region = np.ones(render_image.shape[:2], bool)
+    got, score = ev.refine_by_features(render_image, region, photo, (124, 147), 6, 300.0)
+    assert got == (120, 150) and score > 0.9
+    got, _ = ev.refine_by_features(render_image, region, photo, (130, 150), 4, 300.0)
+    assert got[0] >= 126  # the radius bounds the search
+    assert ev.refine_by_features(render_image, ~region, photo, (5, 6), 4, 300.0)[0] == (5, 6)
+
+
+def test_draw_outline_draws_the_boundary_only() -> None:
+    img = np.zeros((50, 50, 3), np.uint8)
+    m = np.zeros((50, 50), bool)
+    m[10:40, 10:40] = True
+    out = ev.draw_outline(img, m, (255, 0, 255), 2)
+    drawn = (out == (255, 0, 255)).all(axis=2)
+    assert drawn[10, 20] and drawn[11, 20] and not drawn[12, 20] and not drawn[25, 25]
+    assert not drawn[9, 20] and not img.any()
+
+
+# --- a synthetic subject at ±45° --------------------------------------------------------------
+
+
+def three_quarter_photo(sub: facers.SyntheticSubject, view: str, offset=(0.0, 0.0)) -> np.ndarray:
+    """The subject's three-quarter photo, made without facers.evaluate's camera: the head turned
+    about +y (by −45° for the left view: its left cheek towards the camera) and photographed by
+    the front camera at the profiles' scale, with their light and backdrop."""
+    sign = ev.THREE_QUARTER_VIEWS[view][0]
+    a = math.radians(-sign * 45.0)
+    turn = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    v = sub.mesh.astype(np.float64) @ turn.T
+    rot = view_rotation("front")
+    q = v @ rot.T
+    centre = (q.min(0) + q.max(0)) / 2
+    n = sub.front.shape[0]
+    cam = Camera(
+        rot, np.array([-centre[0], -centre[1], 5.0]), sub.cameras["left"].focal,
+        np.array([(n - 1) / 2 + 3.3 + offset[0], (n - 1) / 2 - 2.6 + offset[1]]), n, n,
+    )  # fmt: skip
+    return render(
+        v.astype(np.float32), sub.triangles, camera=cam, texture=sub.texture, uv=sub.uv,
+        uv_triangles=sub.uv_triangles, light=STUDIO_LIGHT, background=BACKGROUND,
+        cull_backfaces=True,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def subject() -> facers.SyntheticSubject:
+    return facers.synthetic_subject(SEED, size=SIZE)
+
+
+@pytest.fixture(scope="module")
+def truth(subject: facers.SyntheticSubject) -> types.SimpleNamespace:
+    """The ground truth as a textured head render() and the metrics accept."""
+    return types.SimpleNamespace(
+        vertices=subject.mesh, triangles=subject.triangles, landmarks=subject.head.landmarks,
+        texture=subject.texture, uv=subject.uv, uv_triangles=subject.uv_triangles,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def photos(subject: facers.SyntheticSubject) -> dict[str, np.ndarray]:
+    return {view: three_quarter_photo(subject, view) for view in ev.THREE_QUARTER_VIEWS}
+
+
+@pytest.fixture(scope="module")
+def fitted(subject: facers.SyntheticSubject) -> Face:
+    face = customize(subject.front, subject.left, subject.right,
+                     keypoints=subject_keypoints(subject))  # fmt: skip
+    return apply_texture(face)
+
+
+def test_photo_silhouette_is_exact_on_a_synthetic_photo(
+    subject: facers.SyntheticSubject, photos: dict[str, np.ndarray]
+) -> None:
+    photo = photos["three_quarter_left"]
+    truth_mask = np.abs(photo.astype(int) - BACKGROUND).sum(axis=2) > 0
+    got = ev.photo_silhouette(photo)
+    assert ev.silhouette_iou(got, truth_mask, (0, SIZE - 1)) > 0.99
+
+
+@pytest.mark.parametrize("view", list(ev.THREE_QUARTER_VIEWS))
+def test_the_truth_against_itself(
+    truth: types.SimpleNamespace, subject: facers.SyntheticSubject,
+    photos: dict[str, np.ndarray], view: str,
+) -> None:  # fmt: skip
+    sign = ev.THREE_QUARTER_VIEWS[view][0]
+    f = subject.cameras["left"].focal
+    right = ev.evaluate_view(truth, photos[view], sign * 45, scale=f, light=STUDIO_LIGHT)
+    assert right.iou > 0.99 and right.iou_from_crown > 0.99
+    assert right.outline < 0.004 and right.ncc > 0.95  # a sub-pixel offset: not 1
+    # a wrong yaw sign (the other three-quarter view) and a wrong yaw are measurably worse
+    wrong = ev.evaluate_view(truth, photos[view], -sign * 45, scale=f, light=STUDIO_LIGHT)
+    assert wrong.iou < right.iou - 0.15
+    assert wrong.outline > right.outline + 0.01 and wrong.ncc < right.ncc - 0.4
+    less = ev.evaluate_view(truth, photos[view], sign * 30, scale=f, light=STUDIO_LIGHT)
+    assert less.iou < right.iou - 0.1 and less.outline > right.outline + 0.02
+    assert less.ncc < right.ncc - 0.1
+    # moving the photo's content moves the alignment, not the figures
+    moved = three_quarter_photo(subject, view, offset=(17.0, -9.0))
+    again = ev.evaluate_view(truth, moved, sign * 45, scale=f, light=STUDIO_LIGHT)
+    assert np.subtract(again.shift, right.shift).tolist() == [17, -9]
+    assert again.iou == pytest.approx(right.iou, abs=2e-3)
+    assert again.ncc == pytest.approx(right.ncc, abs=5e-3)
+    # the moved camera redraws the render where the comparison put it
+    img = render(truth, camera=right.camera, light=STUDIO_LIGHT)
+    assert (np.abs(img.astype(int) - right.image).max(axis=2) > 40)[right.render_mask].mean() < 0.01
+
+
+@pytest.mark.parametrize("view", list(ev.THREE_QUARTER_VIEWS))
+def test_the_fitted_face(fitted: Face, photos: dict[str, np.ndarray], view: str) -> None:
+    cmp = ev.evaluate_three_quarter(fitted, photos[view], view)
+    assert fitted.report["texture"]["shading"]["mode"] == "delit"
+    assert cmp.iou > 0.97 and cmp.outline < 0.01 and cmp.ncc > 0.8
+    assert cmp.rows["top"] < cmp.rows["eye"] < cmp.rows["chin"]
+    assert cmp.image.shape == photos[view].shape and cmp.render_mask.shape == (SIZE, SIZE)
+    sign, side = ev.THREE_QUARTER_VIEWS[view]
+    wrong = ev.evaluate_view(fitted, photos[view], -sign * 45, scale=ev.photo_scale(fitted),
+                             light=facers.texture.photo_light(fitted, side))  # fmt: skip
+    assert wrong.iou < cmp.iou - 0.15 and wrong.ncc < cmp.ncc - 0.5
+    assert wrong.outline > cmp.outline + 0.01
+    js = cmp.to_json()
+    assert set(js) >= {"iou", "iou_from_crown", "outline", "ncc", "shift", "rows"}
+
+
+def test_photo_scale_is_the_profiles(fitted: Face, subject: facers.SyntheticSubject) -> None:
+    p = fitted.projection
+    assert ev.photo_scale(fitted, ("left",)) == pytest.approx(p.scale / p.transforms["left"].scale)
+    # the fit's units are the generic head's: its scale is the photos' up to the fit's size error
+    assert ev.photo_scale(fitted) == pytest.approx(subject.cameras["left"].focal, rel=0.05)
+    with pytest.raises(InputError, match="views"):
+        ev.photo_scale(fitted, ("three_quarter",))
+    with pytest.raises(InputError, match="fitted"):
+        ev.photo_scale(object())
+
+
+def test_bad_input(
+    fitted: Face, photos: dict[str, np.ndarray], truth: types.SimpleNamespace
+) -> None:
+    photo = photos["three_quarter_left"]
+    with pytest.raises(InputError, match="view"):
+        ev.evaluate_three_quarter(fitted, photo, "left")
+    with pytest.raises(InputError, match="far side"):
+        ev.evaluate_view(fitted, photo, 0.0, scale=100.0)
+    with pytest.raises(InputError, match="landmarks"):
+        ev.evaluate_view(types.SimpleNamespace(vertices=truth.vertices, triangles=truth.triangles),
+                         photo, 45.0, scale=100.0)  # fmt: skip
+    with pytest.raises(ShapeError, match="photo_mask"):
+        ev.evaluate_view(truth, photo, 45.0, scale=100.0, photo_mask=np.ones((5, 5), bool))
+    with pytest.raises(InputError, match="scale"):
+        ev.evaluate_view(truth, photo, 45.0, scale=-1.0)
+    untextured = copy.copy(fitted)
+    untextured.texture = None
+    with pytest.raises(InputError, match="not textured"):
+        ev.evaluate_three_quarter(untextured, photo, "three_quarter_left")
