@@ -43,13 +43,14 @@ def _fit(tile: Image, size: int) -> Image:
 
 def view_tiles(photo: Image, cmp: ViewComparison, size: int) -> list[Image]:
     """Photo (with the render's outline), render (with the photo's outline) and overlay (half
-    and half, both outlines), cropped alike around the head (1.6 head heights square)."""
+    and half, both outlines), cropped alike: a square of at least 1.6 head heights holding
+    both silhouettes from the higher top down to a third of a head below the chin."""
     hh = cmp.head_height
-    side = max(8, round(1.6 * hh))
     chin = cmp.rows["chin"]
-    r0 = round(chin - 1.25 * hh)
-    rows_m = cmp.render_mask[max(0, round(chin - hh)) : max(1, chin + 1)]
-    cols = np.flatnonzero(rows_m.any(axis=0))
+    r0 = min(round(chin - 1.25 * hh), cmp.rows["top"] - round(0.05 * hh))
+    side = max(8, round(1.6 * hh), chin + round(0.35 * hh) - r0)
+    both = (cmp.render_mask | cmp.photo_mask)[max(0, r0) : max(1, chin + 1)]
+    cols = np.flatnonzero(both.any(axis=0))
     centre = (cols[0] + cols[-1]) / 2 if len(cols) else photo.shape[1] / 2
     c0 = round(centre - side / 2)
     thick = max(1, round(hh / 220))

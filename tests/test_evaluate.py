@@ -15,7 +15,7 @@ import pytest
 from facers import evaluate as ev
 from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError, ShapeError
-from facers.render import Camera, render, view_rotation
+from facers.render import render, view_rotation
 from facers.synthetic import BACKGROUND, STUDIO_LIGHT
 from facers.texture import apply_texture
 
@@ -168,27 +168,10 @@ def test_draw_outline_draws_the_boundary_only() -> None:
 # --- a synthetic subject at ±45° --------------------------------------------------------------
 
 
-def three_quarter_photo(sub: facers.SyntheticSubject, view: str, offset=(0.0, 0.0)) -> np.ndarray:
-    """The subject's three-quarter photo, made without facers.evaluate's camera: the head turned
-    about +y (by −45° for the left view: its left cheek towards the camera) and photographed by
-    the front camera at the profiles' scale, with their light and backdrop."""
-    sign = ev.THREE_QUARTER_VIEWS[view][0]
-    a = math.radians(-sign * 45.0)
-    turn = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
-    v = sub.mesh.astype(np.float64) @ turn.T
-    rot = view_rotation("front")
-    q = v @ rot.T
-    centre = (q.min(0) + q.max(0)) / 2
-    n = sub.front.shape[0]
-    cam = Camera(
-        rot, np.array([-centre[0], -centre[1], 5.0]), sub.cameras["left"].focal,
-        np.array([(n - 1) / 2 + 3.3 + offset[0], (n - 1) / 2 - 2.6 + offset[1]]), n, n,
-    )  # fmt: skip
-    return render(
-        v.astype(np.float32), sub.triangles, camera=cam, texture=sub.texture, uv=sub.uv,
-        uv_triangles=sub.uv_triangles, light=STUDIO_LIGHT, background=BACKGROUND,
-        cull_backfaces=True,
-    )  # fmt: skip
+def three_quarter_photo(sub: facers.SyntheticSubject, view: str, offset=(3.3, -2.6)) -> np.ndarray:
+    """The subject's three-quarter photo (ev.synthetic_photo: the head turned in front of the
+    front camera), off the pixel grid by a fraction of a pixel."""
+    return ev.synthetic_photo(sub, 45.0 * ev.THREE_QUARTER_VIEWS[view][0], offset=offset)
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +227,7 @@ def test_the_truth_against_itself(
     assert less.iou < right.iou - 0.1 and less.outline > right.outline + 0.02
     assert less.ncc < right.ncc - 0.1
     # moving the photo's content moves the alignment, not the figures
-    moved = three_quarter_photo(subject, view, offset=(17.0, -9.0))
+    moved = three_quarter_photo(subject, view, offset=(3.3 + 17.0, -2.6 - 9.0))
     again = ev.evaluate_view(truth, moved, sign * 45, scale=f, light=STUDIO_LIGHT)
     assert np.subtract(again.shift, right.shift).tolist() == [17, -9]
     assert again.iou == pytest.approx(right.iou, abs=2e-3)

@@ -120,6 +120,7 @@ __all__ = [
     "refine_by_features",
     "render_novel",
     "silhouette_iou",
+    "synthetic_photo",
 ]
 
 #: The three-quarter photos' yaw, degrees (FRLL: "about 45°").
@@ -437,21 +438,23 @@ def appearance_ncc(
     over the pixels of ``inside`` (H, W), eroded by ``erode`` pixels, on ``rows``
     (inclusive). In [−1, 1]: 1 for grey levels related by a positive gain and an offset; NaN
     when fewer than 2 pixels remain or one image is flat there."""
-    a, b = grey(render_image), grey(photo_image)
-    if a.shape != b.shape:
+    a = as_image(render_image, "render_image", channels=(1, 3))
+    b = as_image(photo_image, "photo_image", channels=(1, 3))
+    if a.shape[:2] != b.shape[:2]:
         raise ShapeError(f"photo_image: shape {b.shape} differs from render_image's {a.shape}")
     m = _mask(inside, "inside")
-    if m.shape != a.shape:
-        raise ShapeError(f"inside: shape {m.shape} differs from the images' {a.shape}")
+    if m.shape != a.shape[:2]:
+        raise ShapeError(f"inside: shape {m.shape} differs from the images' {a.shape[:2]}")
     if isinstance(erode, bool) or not isinstance(erode, (int, np.integer)) or erode < 0:
         raise InputError(f"erode: expected an integer ≥ 0, got {erode!r}")
-    m = _erode(m, int(erode))
     lo, hi = _row_range(rows, a.shape[0])
-    sel = np.zeros_like(m)
-    sel[lo:hi] = m[lo:hi]
-    if np.count_nonzero(sel) < 2:
+    # erode the band (with a margin: as the whole mask's erosion there)
+    e = int(erode)
+    ma = max(lo - e, 0)
+    m = _erode(m[ma : hi + e], e)[lo - ma : lo - ma + (hi - lo)]
+    if np.count_nonzero(m) < 2:
         return math.nan
-    x, y = a[sel], b[sel]
+    x, y = grey(a[lo:hi][m][:, None]).ravel(), grey(b[lo:hi][m][:, None]).ravel()
     x = x - x.mean()
     y = y - y.mean()
     den = math.sqrt(float(np.dot(x, x)) * float(np.dot(y, y)))
@@ -516,21 +519,32 @@ def _outline_bins(mask: BoolImage, edges: BoolImage) -> NDArray[np.int64]:
     return out
 
 
-def _photo_distances(photo_mask: BoolImage, tau: float) -> list[NDArray[np.float32]]:
-    """Per direction bin: the distance (pixels, truncated at ``tau``) to the nearest photo
-    outline pixel whose direction lies within :data:`_BIN_REACH` bins."""
+def _photo_edges(photo_mask: BoolImage) -> list[BoolImage]:
+    """Per direction bin: the photo's outline pixels whose direction lies within
+    :data:`_BIN_REACH` bins of it (those a render outline pixel of that bin may match)."""
     edges = mask_outline(photo_mask)
     bins = _outline_bins(photo_mask, edges)
-    out = []
-    for b in range(_BINS):
-        near = [(b + k) % _BINS for k in range(-_BIN_REACH, _BIN_REACH + 1)]
-        sel = np.isin(bins, near)
-        if sel.any():
-            d = cv2.distanceTransform((~sel).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-            out.append(np.minimum(d, np.float32(tau)))
-        else:
-            out.append(np.full(photo_mask.shape, np.float32(tau)))
-    return out
+    return [
+        np.isin(bins, [(b + k) % _BINS for k in range(-_BIN_REACH, _BIN_REACH + 1)])
+        for b in range(_BINS)
+    ]
+
+
+def _distances(edges: BoolImage, tau: float, step: int = 1) -> NDArray[np.float32]:
+    """Distance (pixels, truncated at ``tau``) to the nearest pixel of ``edges``; with
+    ``step`` > 1 on a grid of that step (an edge anywhere in a cell marks the cell), in full
+    pixels, within a cell's size of the exact distance."""
+    if step > 1:
+        h, w = (edges.shape[0] // step) * step, (edges.shape[1] // step) * step
+        cells = np.zeros((h // step, w // step), bool)
+        for i in range(step):
+            for j in range(step):
+                cells |= edges[i:h:step, j:w:step]
+        edges = cells
+    if not edges.any():
+        return np.full(edges.shape, np.float32(tau))
+    d = cv2.distanceTransform((~edges).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    return np.minimum(np.asarray(d, np.float32) * step, np.float32(tau))
 
 
 def align_outline(
@@ -551,8 +565,8 @@ def align_outline(
     faces the same way (outward normals within ±67.5°: a face's profile never matches the
     hair's back edge, which curves alike but faces the other way), truncated at
     ``truncation`` pixels, averaged. Every shift at which the two overlap is tried on a
-    2-pixel grid (one correlation per direction, by DFT: :func:`cv2.matchTemplate`), then
-    every shift within 3 pixels of the best exactly.
+    2-pixel grid (distances from a 2-pixel grid, one correlation per direction, by DFT:
+    :func:`cv2.matchTemplate`), then every shift within 4 pixels of the best exactly.
     """
     a = _mask(render_mask, "render_mask")
     b = _mask(photo_mask, "photo_mask")
@@ -567,19 +581,20 @@ def align_outline(
         edges &= np.cos(bins * (2 * np.pi / _BINS)) * s >= 0.3
     if not edges.any() or not b.any():
         raise InputError("render_mask, photo_mask: no outline to align on those rows")
-    dists = _photo_distances(b, tau)
+    photo_edges = _photo_edges(b)
     rr, cc = np.nonzero(edges)
     eb = bins[rr, cc]
+    used = [int(bi) for bi in np.unique(eb)]
     top, left = int(rr.min()), int(cc.min())
     k = _COARSE
     th = (int(rr.max()) - top) // k + 1
     tw = (int(cc.max()) - left) // k + 1
     total: NDArray[np.float32] | None = None
-    for bi in np.unique(eb):
+    for bi in used:
         sel = eb == bi
         tpl = np.zeros((th, tw), np.float32)
         np.add.at(tpl, ((rr[sel] - top) // k, (cc[sel] - left) // k), 1.0)
-        coarse = dists[bi][::k, ::k]
+        coarse = _distances(photo_edges[bi], tau, k)
         padded = np.full((coarse.shape[0] + 2 * th, coarse.shape[1] + 2 * tw), np.float32(tau))
         padded[th : th + coarse.shape[0], tw : tw + coarse.shape[1]] = coarse
         part = np.asarray(cv2.matchTemplate(padded, tpl, cv2.TM_CCORR), np.float32)
@@ -589,16 +604,25 @@ def align_outline(
     i, j = np.unravel_index(int(np.argmin(total)), total.shape)
     dy0 = (int(i) - th) * k - top
     dx0 = (int(j) - tw) * k - left
+    # exactly, near it: full-resolution distances in the part of the photo those shifts reach
+    # (with every edge pixel within the truncation of it)
+    reach = 2 * k
     h, w = b.shape
+    pad = reach + math.ceil(tau) + 1
+    y0, y1 = max(0, int(rr.min()) + dy0 - pad), min(h, int(rr.max()) + dy0 + pad + 1)
+    x0, x1 = max(0, int(cc.min()) + dx0 - pad), min(w, int(cc.max()) + dx0 + pad + 1)
+    if y0 >= y1 or x0 >= x1:  # the best placement lies outside the photo: nothing near it
+        return (dx0, dy0), tau
+    near = {bi: _distances(photo_edges[bi][y0:y1, x0:x1], tau) for bi in used}
     best = (math.inf, dx0, dy0)
-    for dy in range(dy0 - 3, dy0 + 4):
-        for dx in range(dx0 - 3, dx0 + 4):
-            r, c = rr + dy, cc + dx
-            inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    for dy in range(dy0 - reach, dy0 + reach + 1):
+        for dx in range(dx0 - reach, dx0 + reach + 1):
+            r, c = rr + dy - y0, cc + dx - x0
+            inside = (r >= 0) & (r < y1 - y0) & (c >= 0) & (c < x1 - x0)
             vals = np.full(len(rr), tau)
-            for bi in np.unique(eb):
+            for bi in used:
                 sel = inside & (eb == bi)
-                vals[sel] = dists[bi][r[sel], c[sel]]
+                vals[sel] = near[bi][r[sel], c[sel]]
             val = float(vals.mean())
             if val < best[0]:
                 best = (val, dx, dy)
@@ -629,18 +653,21 @@ def refine_by_features(
     r0, r1, c0, c1 = int(rr.min()), int(rr.max()) + 1, int(cc.min()), int(cc.max()) + 1
     tpl = bandpass(img, head_height, mask=reg)[r0:r1, c0:c1]
     tmask = reg[r0:r1, c0:c1].astype(np.float32)
-    bp = bandpass(ph, head_height)
     rad = max(0, int(radius))
     # the photo's window: every placement of the template's top-left within the radius
     x0, y0 = int(start[0]) + c0 - rad, int(start[1]) + r0 - rad
     th, tw = tpl.shape
     win = np.zeros((th + 2 * rad, tw + 2 * rad), np.float32)
-    h, w = bp.shape
+    h, w = ph.shape[:2]
     ys, xs = max(y0, 0), max(x0, 0)
     ye, xe = min(y0 + win.shape[0], h), min(x0 + win.shape[1], w)
     if ys >= ye or xs >= xe:
         return (int(start[0]), int(start[1])), math.nan
-    win[ys - y0 : ye - y0, xs - x0 : xe - x0] = bp[ys:ye, xs:xe]
+    # band-passed where it is needed (with room for the blurs: as the whole photo's there)
+    m = math.ceil(4 * BANDPASS_SIGMAS[1] * as_positive(head_height, "head_height"))
+    ya, xa = max(ys - m, 0), max(xs - m, 0)
+    bp = bandpass(ph[ya : min(ye + m, h), xa : min(xe + m, w)], head_height)
+    win[ys - y0 : ye - y0, xs - x0 : xe - x0] = bp[ys - ya : ye - ya, xs - xa : xe - xa]
     score = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED, mask=tmask)
     score[~np.isfinite(score)] = -np.inf
     if not np.isfinite(score).any():
@@ -907,6 +934,39 @@ def evaluate_three_quarter(
         face, photo, sign * abs(as_finite(yaw, "yaw")), scale=photo_scale(face),
         photo_mask=photo_mask, light=photo_light(face, side), features=features, erode=erode,
     )  # fmt: skip
+
+
+def synthetic_photo(
+    subject: Any, yaw: float, *, offset: tuple[float, float] = (0.0, 0.0)
+) -> NDArray[np.uint8]:
+    """A synthetic subject's photo from ``yaw`` degrees (:func:`orbit_rotation`'s sense: +45 is
+    ``three_quarter_left``), taken as a studio takes its three-quarter photos: the head turned
+    by −``yaw`` about +y in front of the front camera, at the profiles' scale, with the
+    photos' light and backdrop, the head's box centred in the photo and moved by ``offset``
+    pixels (col, row). Ground truth for :func:`evaluate_view` on
+    :func:`facers.synthetic_subject`: made without this module's cameras, so that it checks
+    their signs (a turn of the head by −yaw and a camera orbiting by +yaw see the same)."""
+    from .render import view_rotation
+    from .synthetic import BACKGROUND, STUDIO_LIGHT
+
+    a = math.radians(-as_finite(yaw, "yaw"))
+    turn = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    v = np.asarray(subject.mesh, np.float64) @ turn.T
+    rot = view_rotation("front")
+    q = v @ rot.T
+    centre = (q.min(axis=0) + q.max(axis=0)) / 2
+    h, w = subject.front.shape[:2]
+    ox, oy = (as_finite(o, "offset") for o in offset)
+    cam = Camera(
+        rot, np.array([-centre[0], -centre[1], 1.0 - (q[:, 2] - centre[2]).min()]),
+        subject.cameras["left"].focal, np.array([(w - 1) / 2 + ox, (h - 1) / 2 + oy]), w, h,
+    )  # fmt: skip
+    img: NDArray[np.uint8] = render(
+        v.astype(np.float32), subject.triangles, camera=cam, texture=subject.texture,
+        uv=subject.uv, uv_triangles=subject.uv_triangles, light=STUDIO_LIGHT,
+        background=BACKGROUND, cull_backfaces=True,
+    )  # fmt: skip
+    return img
 
 
 # --------------------------------------------------------------------------------------------
