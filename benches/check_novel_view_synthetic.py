@@ -98,7 +98,10 @@ def main() -> int:
                 vals = np.array([cmp.iou, 100 * cmp.outline, cmp.ncc])
                 sums[case].append(vals)
                 row.append(f"{vals[0]:8.3f} {vals[1]:6.2f}% {vals[2]:6.3f}")
-            print(f"{seed:>4} {view[-5:]:>5} " + " ".join(f"{r:>24}" for r in row), flush=True)
+            print(
+                f"{seed:>4} {view.rsplit('_', 1)[-1]:>5} " + " ".join(f"{r:>24}" for r in row),
+                flush=True,
+            )
     means = {c: np.mean(v, axis=0) for c, v in sums.items()}
     print(" mean       " + " ".join(
         f"{m[0]:8.3f} {m[1]:6.2f}% {m[2]:6.3f}".rjust(24) for m in means.values()

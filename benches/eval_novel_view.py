@@ -52,6 +52,7 @@ import statistics
 import sys
 import time
 import traceback
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -64,6 +65,7 @@ from facers.evaluate import (
     THREE_QUARTER_VIEWS,
     THREE_QUARTER_YAW,
     evaluate_three_quarter,
+    evaluate_view,
     photo_scale,
     render_novel,
 )
@@ -88,6 +90,9 @@ METRICS = {
     "NCC": ("ncc", True, 1.0, ""),
 }
 PSNR_VIEWS = ("front", "left", "right")
+#: The alignment check (``--check-alignment``) counts a profile only where the fit reproduces
+#: it (its faithfulness there at least this, dB): elsewhere the fit's own placement is no answer.
+ALIGNMENT_CHECK_PSNR = 15.0
 
 
 @dataclass
@@ -95,6 +100,7 @@ class Settings:
     """What every worker needs (picklable)."""
 
     yaw: float
+    check_alignment: bool
     fit_options: dict[str, Any]
     texture_options: dict[str, Any]
     fits: str | None
@@ -111,6 +117,8 @@ class Result:
     fit_seconds: float | None = None
     cached: bool = False
     psnr: dict[str, float] = field(default_factory=dict)
+    alignment: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
     views: dict[str, dict[str, Any]] = field(default_factory=dict)
     tiles: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
@@ -119,9 +127,11 @@ class Result:
         if self.error is not None:
             out["error"] = self.error
         out.update(
-            fit_seconds=self.fit_seconds, cached_fit=self.cached,
+            fit_seconds=self.fit_seconds, cached_fit=self.cached, fit_warnings=self.warnings,
             psnr_db={k: round(v, 3) for k, v in self.psnr.items()}, views=self.views,
         )  # fmt: skip
+        if self.alignment:
+            out["profile_alignment_error"] = {k: round(v, 5) for k, v in self.alignment.items()}
         return out
 
 
@@ -153,37 +163,69 @@ def _textured(face: facers.Face, options: dict[str, Any]) -> facers.Face:
     return apply_texture(face, **options)
 
 
-def _fit(folder: Path, s: Settings) -> tuple[facers.Face, float, bool]:
-    """The subject's textured face, from the cache when it holds one made with these options."""
-    key = {"fit": s.fit_options, "texture": s.texture_options, "facers": facers.__version__}
+def _fit(folder: Path, s: Settings) -> tuple[facers.Face, float, bool, list[str]]:
+    """The subject's textured face, the seconds it took, whether it came from the cache (made
+    with these options), and the warnings the fit gave (kept with the cached fit)."""
+    key = json.loads(json.dumps(
+        {"fit": s.fit_options, "texture": s.texture_options, "facers": facers.__version__},
+        default=repr,
+    ))  # fmt: skip
     cache = Path(s.fits) / f"{folder.name}.face" if s.fits else None
     if cache is not None and cache.is_file():
-        meta = cache.with_suffix(".json")
         try:
-            same = json.loads(meta.read_text()) == json.loads(json.dumps(key, default=repr))
+            meta = json.loads(cache.with_suffix(".json").read_text())
         except (OSError, ValueError):
-            same = False
-        if same:
-            return facers.load(cache), 0.0, True
+            meta = {}
+        if meta.get("options") == key:
+            return facers.load(cache), 0.0, True, list(meta.get("warnings", []))
     t0 = time.perf_counter()
-    face = facers.customize(*(folder / f for f in INPUTS), **s.fit_options)
-    face = _textured(face, s.texture_options)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        face = facers.customize(*(folder / f for f in INPUTS), **s.fit_options)
+        face = _textured(face, s.texture_options)
     seconds = time.perf_counter() - t0
+    said = [f"{w.category.__name__}: {w.message}" for w in caught]
     if cache is not None:
         face.save(cache)
-        cache.with_suffix(".json").write_text(json.dumps(key, default=repr, indent=1))
-    return face, seconds, False
+        meta = {"options": key, "warnings": said}
+        cache.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return face, seconds, False, said
 
 
 def _error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+#: The profile's eye corner (the one its camera sees).
+_SIDE_EYE = {"left": "eye_outer_L", "right": "eye_outer_R"}
+
+
+def profile_alignment(face: facers.Face, folder: Path, features: bool) -> dict[str, float]:
+    """The alignment tried where its answer is known: the face rendered as each profile's
+    camera sees it (yaw ±90°, that profile's scale) and aligned to that profile photo as a
+    three-quarter view is; the error is the distance (a fraction of the head height) between
+    where the aligned render puts the head top, chin, nose tip, subnasale and eye corner and
+    where the fit's own projection into that photo puts them (for a profile the fit turned to
+    its mean pitch, up to that turn of 1–2°)."""
+    out = {}
+    for view, yaw in (("left", 90.0), ("right", -90.0)):
+        photo = load_photo(folder / f"profile_{view}.jpg", view)
+        cmp = evaluate_view(
+            face, photo, yaw, scale=photo_scale(face, (view,)), light=photo_light(face, view),
+            features=features,
+        )  # fmt: skip
+        names = ("head_top", "chin", "nose_tip", "subnasale", _SIDE_EYE[view])
+        pts = np.asarray(face.vertices, np.float64)[[face.landmarks[k] for k in names]]
+        err = (face.project(view, pts) - cmp.camera.project(pts)).mean(axis=0)
+        out[view] = float(np.hypot(err[0], err[1])) / cmp.head_height
+    return out
+
+
 def evaluate_subject(folder: Path, s: Settings) -> Result:
     """Fit one subject and measure both three-quarter views (errors are caught and kept)."""
     res = Result(folder.name)
     try:
-        face, res.fit_seconds, res.cached = _fit(folder, s)
+        face, res.fit_seconds, res.cached, res.warnings = _fit(folder, s)
     except Exception as exc:  # a failed fit is a figure: reported, never dropped
         res.error = _error(exc)
         if not isinstance(exc, facers.FacersError):
@@ -193,6 +235,11 @@ def evaluate_subject(folder: Path, s: Settings) -> Result:
         res.psnr = faithfulness(face)
     except Exception as exc:
         res.views["psnr_error"] = {"error": _error(exc)}
+    if s.check_alignment:
+        try:
+            res.alignment = profile_alignment(face, folder, s.features)
+        except Exception as exc:
+            res.views["alignment_error"] = {"error": _error(exc)}
     scale = photo_scale(face)
     for view, (sign, side) in THREE_QUARTER_VIEWS.items():
         try:
@@ -270,8 +317,13 @@ def _line(res: Result) -> str:
             f" ({100 * (v['outline_signed'] or math.nan):+5.1f}) NCC {_fmt('NCC', v['ncc'])}"
         )
     psnr = "/".join(f"{res.psnr[k]:.1f}" for k in PSNR_VIEWS) if res.psnr else "n/a"
+    parts.append(f"PSNR f/l/r {psnr} dB")
+    if res.alignment:
+        err = "/".join(f"{100 * res.alignment[k]:.1f}" for k in ("left", "right"))
+        parts.append(f"profile alignment error l/r {err} %")
     fit = "cached" if res.cached else f"fit {res.fit_seconds:.1f} s"
-    return f"{res.subject:>8}  " + "  |  ".join(parts) + f"  |  PSNR f/l/r {psnr} dB  ({fit})"
+    warned = "".join(f"\n{'':>10}warning: {w}" for w in res.warnings)
+    return f"{res.subject:>8}  " + "  |  ".join(parts) + f"  ({fit}){warned}"
 
 
 def summarize(results: list[Result]) -> dict[str, Any]:
@@ -302,6 +354,28 @@ def summarize(results: list[Result]) -> dict[str, Any]:
             if key == "outline":
                 entry["above_10_percent"] = sum(x > 0.10 for x in xs)
         out[name] = entry
+
+    # where the fit does not reproduce its own profile (a broken fit) there is no answer to
+    # check the alignment against: those profiles are listed, not averaged
+    errs = [
+        (f"{r.subject}:{k}", x, r.psnr.get(k, math.nan))
+        for r in results for k, x in r.alignment.items()
+    ]  # fmt: skip
+    if errs:
+        xs = [x for _, x, p in errs if p >= ALIGNMENT_CHECK_PSNR]
+        entry: dict[str, Any] = {
+            "profiles": len(xs),
+            "left_out": {n: {"error": x, "psnr_db": p} for n, x, p in errs
+                         if not p >= ALIGNMENT_CHECK_PSNR},
+        }  # fmt: skip
+        if xs:
+            kept = [(n, x) for n, x, p in errs if p >= ALIGNMENT_CHECK_PSNR]
+            entry.update(
+                mean=statistics.fmean(xs), median=statistics.median(xs),
+                above_3_percent=sum(x > 0.03 for x in xs),
+                worst=[{"view": n, "value": x} for n, x in sorted(kept, key=lambda t: -t[1])[:5]],
+            )  # fmt: skip
+        out["profile alignment error"] = entry
 
     def key(t: tuple[str, float]) -> float:
         return t[1]
@@ -344,6 +418,15 @@ def _print_summary(summary: dict[str, Any]) -> None:
                 f"PSNR {view:>5}: mean {e['mean']:.2f} dB  median {e['median']:.2f} dB over "
                 f"{e['subjects']} subjects; worst: {worst}"
             )
+    e = summary.get("profile alignment error")
+    if e and e.get("profiles"):
+        worst = ", ".join(f"{w['view']} {100 * w['value']:.1f} %" for w in e["worst"])
+        print(
+            f"profile alignment error: mean {100 * e['mean']:.2f} %  median "
+            f"{100 * e['median']:.2f} % of the head height over {e['profiles']} profiles; above "
+            f"3 %: {e['above_3_percent']}; worst: {worst}; left out ({len(e['left_out'])}, the "
+            f"fit's own PSNR there below {ALIGNMENT_CHECK_PSNR:g} dB): " + ", ".join(e["left_out"])
+        )
     for subject, err in summary["fit_failures"].items():
         print(f"  fit failed {subject}: {err}")
     for view, err in summary["view_failures"].items():
@@ -439,6 +522,10 @@ def main() -> int:
         "--no-features", action="store_true",
         help="align by the silhouette only (no feature refinement)",
     )  # fmt: skip
+    ap.add_argument(
+        "--check-alignment", action="store_true",
+        help="also align each face to its own profile photos, where the answer is known",
+    )  # fmt: skip
     args = ap.parse_args()
     root = Path(args.folder)
     if not root.is_dir():
@@ -464,7 +551,8 @@ def main() -> int:
     if args.fits:
         Path(args.fits).mkdir(parents=True, exist_ok=True)
     s = Settings(
-        yaw=abs(args.yaw), fit_options=_options(args.option, "--option"),
+        yaw=abs(args.yaw), check_alignment=args.check_alignment,
+        fit_options=_options(args.option, "--option"),
         texture_options=_options(args.texture_option, "--texture-option"), fits=args.fits,
         features=not args.no_features, tiles=out is not None,
     )  # fmt: skip

@@ -72,9 +72,10 @@ Example
 >>> import facers                                                      # doctest: +SKIP
 >>> from facers.evaluate import evaluate_three_quarter                 # doctest: +SKIP
 >>> face = facers.load("person.face")                                  # doctest: +SKIP
->>> cmp = evaluate_three_quarter(face, "three_quarter_left.jpg", "three_quarter_left")
->>> cmp.iou, 100 * cmp.outline, cmp.ncc                                # doctest: +SKIP
-(0.87, 5.1, 0.31)
+>>> photo = "frll50/005/three_quarter_left.jpg"                        # doctest: +SKIP
+>>> cmp = evaluate_three_quarter(face, photo, "three_quarter_left")    # doctest: +SKIP
+>>> round(cmp.iou, 3), round(100 * cmp.outline, 1), round(cmp.ncc, 3)  # doctest: +SKIP
+(0.793, 0.9, 0.344)
 """
 
 from __future__ import annotations
