@@ -545,7 +545,8 @@ def _distances(edges: BoolImage, tau: float, step: int = 1) -> NDArray[np.float3
     if not edges.any():
         return np.full(edges.shape, np.float32(tau))
     d = cv2.distanceTransform((~edges).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
-    return np.minimum(np.asarray(d, np.float32) * step, np.float32(tau))
+    out: NDArray[np.float32] = np.minimum(np.asarray(d, np.float32) * step, np.float32(tau))
+    return out
 
 
 def align_outline(
