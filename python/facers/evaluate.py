@@ -20,21 +20,28 @@ the comparison adds no pitch. Nothing of the camera comes from the ground-truth 
 **Alignment**: a translation by whole pixels, in two stages, nothing else fitted (the scale, yaw
 and pitch stay as above, so a head of the wrong size or depth shows in every figure):
 
-1. *Silhouette* (:func:`align_outline`): the render's face-side outline — the outline pixels,
-   from the brows to a tenth of the head height below the chin, whose outward normal points to
-   the side the nose points to (forehead, nose, lips, chin, the jaw's underside) — moved to
-   where it lies closest to the photo's outline by an oriented, truncated chamfer distance,
-   over every shift. Only the face side: hair makes the photo's silhouette larger than a head
-   that follows the skull, every shift that hides the render inside the hair then has the same
-   IoU, and the whole outline's chamfer matches the crown to the hair's edge (on the FRLL
-   profiles, where the fit's own placement is known, both put the head up to 46 % of its height
-   away; the face side within 2.2 %).
+1. *Silhouette* (:func:`outline_candidates`): the render's face-side outline — the outline
+   pixels, from the brows to a tenth of the head height below the chin, whose outward normal
+   points to the side the nose points to (forehead, nose, lips, chin, the jaw's underside) —
+   moved to where it lies closest to the photo's outline by an oriented, truncated chamfer
+   distance, over every shift; the best :data:`OUTLINE_CANDIDATES` places at least
+   :data:`CANDIDATE_SEPARATION` head heights apart are kept (those within
+   :data:`CANDIDATE_COST` of the best). Only the face side: hair makes the photo's silhouette
+   larger than a head that follows the skull, so every shift that hides the render inside the
+   hair has the same IoU, and the whole outline's chamfer matches the crown to the hair's
+   edge (on FRLL 005 and 022, both put the head 8–46 % of its height from where the fit
+   itself puts it in its profile photos; the face side within 2.2 %).
 2. *Features* (:func:`refine_by_features`): within :data:`FEATURE_RADIUS` of the head height
-   around that shift, the shift at which the render's face (brows to chin) best correlates
-   with the photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils, lips; not the
-   light's gradients). The silhouette alone slides along a smooth outline and leaves the eyes
-   apart; the window keeps the features from locking onto a wrong part of the photo (found up
-   to 22 % of the head height away without it, on FRLL 005). ``features=False`` skips it.
+   around each candidate, the shift at which the render's face (brows to chin) best
+   correlates with the photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils,
+   lips; not the light's gradients); the best correlation decides. The silhouette alone
+   slides along a smooth outline and leaves the eyes apart, or matches a badly fitted face
+   side to the neck; the window keeps the features from locking onto another part of the
+   photo (found up to 22 % of the head height away without it, on FRLL 005).
+   ``features=False`` skips the stage (the silhouette's best).
+
+Tried on each FRLL face against its own profile photos, where the fit's own placement is the
+answer (``benches/eval_novel_view.py --check-alignment``): see that script for the figures.
 
 **Rows.** The head's rows run from the top of the image (in effect the higher of the two
 silhouettes' tops, hair included) down to the *render's* chin (its ``chin`` landmark's row,
@@ -90,15 +97,19 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import minimum_filter
 
 from ._validate import as_finite, as_image, as_positive
 from .errors import InputError, ShapeError
 from .render import Camera, Light, render
 
 __all__ = [
+    "CANDIDATE_COST",
+    "CANDIDATE_SEPARATION",
     "CHAMFER_TRUNCATION",
     "FEATURE_RADIUS",
     "NCC_ERODE",
+    "OUTLINE_CANDIDATES",
     "SILHOUETTE_OPENING",
     "THREE_QUARTER_VIEWS",
     "THREE_QUARTER_YAW",
@@ -115,6 +126,7 @@ __all__ = [
     "mask_outline",
     "orbit_camera",
     "orbit_rotation",
+    "outline_candidates",
     "outline_columns",
     "photo_scale",
     "photo_silhouette",
@@ -142,6 +154,16 @@ NCC_ERODE = 3
 #: The silhouette stage's truncation of outline distances (:func:`align_outline`), a fraction
 #: of the head height.
 CHAMFER_TRUNCATION = 0.05
+
+#: The silhouette stage's candidates the feature stage chooses among: how many, how far apart
+#: at least (a fraction of the head height), and how much worse than the best their outline
+#: distance may be (a fraction of the truncation). Measured: the best outline put FRLL 105's
+#: and 045's right views on the neck or above the head, 0.04 worse the head's place (where the
+#: features correlate 0.22 and 0.15 against 0.07 and 0.10); a synthetic fit seen at the wrong
+#: yaw sign had a candidate 0.29 worse whose features happened to correlate best.
+OUTLINE_CANDIDATES = 3
+CANDIDATE_SEPARATION = 0.2
+CANDIDATE_COST = 0.2
 
 #: How far the feature stage may move the render from the silhouette stage's shift
 #: (:func:`refine_by_features`), a fraction of the head height.
@@ -549,17 +571,20 @@ def _distances(edges: BoolImage, tau: float, step: int = 1) -> NDArray[np.float3
     return out
 
 
-def align_outline(
+def outline_candidates(
     render_mask: Any,
     photo_mask: Any,
     rows: tuple[float, float],
     *,
     truncation: float,
     side: int | None = None,
-) -> tuple[tuple[int, int], float]:
-    """The silhouette stage of the alignment: the integer shift ``(dx, dy)`` that puts
-    ``render_mask`` (h, w; its pixel (0, 0) at the photo's (dx, dy)) where its outline lies
-    closest to ``photo_mask``'s (H, W), and that closeness in pixels.
+    count: int = 1,
+    separation: float = 0.0,
+) -> list[tuple[tuple[int, int], float]]:
+    """The silhouette stage of the alignment: the ``count`` best integer shifts ``(dx, dy)``
+    — each the best within ``separation`` pixels of itself — that put ``render_mask`` (h, w;
+    its pixel (0, 0) at the photo's (dx, dy)) where its outline lies closest to
+    ``photo_mask``'s (H, W), with that closeness in pixels, best first.
 
     An oriented, truncated chamfer distance: each of the render's outline pixels on its rows
     ``rows = (first, last)`` — with ``side``, only those whose outward normal points that way
@@ -568,11 +593,13 @@ def align_outline(
     hair's back edge, which curves alike but faces the other way), truncated at
     ``truncation`` pixels, averaged. Every shift at which the two overlap is tried on a
     2-pixel grid (distances from a 2-pixel grid, one correlation per direction, by DFT:
-    :func:`cv2.matchTemplate`), then every shift within 4 pixels of the best exactly.
+    :func:`cv2.matchTemplate`), then every shift within 4 pixels of each candidate exactly.
     """
     a = _mask(render_mask, "render_mask")
     b = _mask(photo_mask, "photo_mask")
     tau = as_positive(truncation, "truncation")
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise InputError(f"count: expected an integer ≥ 1, got {count!r}")
     lo, hi = _row_range(rows, a.shape[0])
     edges = mask_outline(a, image_border=True)
     edges[:lo] = False
@@ -602,18 +629,32 @@ def align_outline(
         part = np.asarray(cv2.matchTemplate(padded, tpl, cv2.TM_CCORR), np.float32)
         total = part if total is None else np.asarray(total + part, np.float32)
     assert total is not None  # edges is not empty
-    # placement (i, j): the template's (0, 0) on the coarse photo pixel (j - tw, i - th)
-    i, j = np.unravel_index(int(np.argmin(total)), total.shape)
-    dy0 = (int(i) - th) * k - top
-    dx0 = (int(j) - tw) * k - left
-    # exactly, near it: full-resolution distances in the part of the photo those shifts reach
-    # (with every edge pixel within the truncation of it)
-    reach = 2 * k
-    h, w = b.shape
+    # placement (i, j): the template's (0, 0) on the coarse photo pixel (j - tw, i - th);
+    # candidates: the lowest costs that are the lowest within the separation around them
+    size = max(1, 2 * round(float(separation) / (2 * k)) + 1)
+    lowest = minimum_filter(total, size=size, mode="nearest")
+    ii, jj = np.nonzero(total <= lowest)
+    order = np.argsort(total[ii, jj], kind="stable")[:count]
+    out = [
+        _exact_shift(rr, cc, eb, used, photo_edges, tau,
+                     (int(jj[o]) - tw) * k - left, (int(ii[o]) - th) * k - top)
+        for o in order
+    ]  # fmt: skip
+    return sorted(out, key=lambda t: t[1])
+
+
+def _exact_shift(
+    rr: NDArray[np.intp], cc: NDArray[np.intp], eb: NDArray[np.int64], used: list[int],
+    photo_edges: list[BoolImage], tau: float, dx0: int, dy0: int,
+) -> tuple[tuple[int, int], float]:  # fmt: skip
+    """The best shift within 4 pixels of (dx0, dy0), by full-resolution distances in the part
+    of the photo those shifts reach (with every edge pixel within ``tau`` of it)."""
+    reach = 2 * _COARSE
+    h, w = photo_edges[0].shape
     pad = reach + math.ceil(tau) + 1
     y0, y1 = max(0, int(rr.min()) + dy0 - pad), min(h, int(rr.max()) + dy0 + pad + 1)
     x0, x1 = max(0, int(cc.min()) + dx0 - pad), min(w, int(cc.max()) + dx0 + pad + 1)
-    if y0 >= y1 or x0 >= x1:  # the best placement lies outside the photo: nothing near it
+    if y0 >= y1 or x0 >= x1:  # the placement lies outside the photo: nothing near it
         return (dx0, dy0), tau
     near = {bi: _distances(photo_edges[bi][y0:y1, x0:x1], tau) for bi in used}
     best = (math.inf, dx0, dy0)
@@ -629,6 +670,18 @@ def align_outline(
             if val < best[0]:
                 best = (val, dx, dy)
     return (best[1], best[2]), best[0]
+
+
+def align_outline(
+    render_mask: Any,
+    photo_mask: Any,
+    rows: tuple[float, float],
+    *,
+    truncation: float,
+    side: int | None = None,
+) -> tuple[tuple[int, int], float]:
+    """The best shift of :func:`outline_candidates` and its closeness in pixels."""
+    return outline_candidates(render_mask, photo_mask, rows, truncation=truncation, side=side)[0]
 
 
 def refine_by_features(
@@ -873,20 +926,31 @@ def evaluate_view(
     if not hh > 0:
         raise InputError("mesh: its chin is not below its head top in this view")
     rows = nr.rows
-    start, _ = align_outline(
+    # the silhouette's best few, each refined by the features; the features choose among them
+    # (a fitted face side far from the person's can match the neck's outline best: FRLL 069
+    # and 105, right views)
+    cands = outline_candidates(
         nr.mask, pm, (rows["brow"], rows["chin"] + 0.1 * hh),
         truncation=CHAMFER_TRUNCATION * hh, side=nr.nose_side,
+        count=OUTLINE_CANDIDATES if features else 1, separation=CANDIDATE_SEPARATION * hh,
     )  # fmt: skip
-    shift, score = start, math.nan
+    start, shift, best = cands[0][0], cands[0][0], -math.inf
     if features:
         region = nr.mask.copy()
         lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), region.shape[0])
         region[:lo] = False
         region[hi:] = False
         region = _erode(region, max(1, round(0.01 * hh)))
-        shift, score = refine_by_features(
-            nr.image, region, img, start, round(FEATURE_RADIUS * hh), hh
-        )
+        worst = cands[0][1] + CANDIDATE_COST * CHAMFER_TRUNCATION * hh
+        for cand, cost in cands:
+            if cost > worst:
+                continue
+            got, sc = refine_by_features(
+                nr.image, region, img, cand, round(FEATURE_RADIUS * hh), hh
+            )
+            if math.isfinite(sc) and sc > best:
+                start, shift, best = cand, got, sc
+    score = best if math.isfinite(best) else math.nan
     dx, dy = shift
     shape = img.shape[:2]
     rm = _place(nr.mask, shape, dx, dy, False)
