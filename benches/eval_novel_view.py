@@ -22,11 +22,27 @@ message and counted, never dropped silently (the means are over what was measure
 Targets measured with it: issue 17 mean IoU ≥ 0.90 and outline ≤ 3 %; issue 18 ≥ 0.93 and
 ≤ 2 %; issue 19 mean NCC ≥ 0.6, PSNR no worse than before.
 
+Measured on 2026-12-23 (``... eval_novel_view.py ../shared/faces/frll50 --out DIR --fits DIR2
+--check-alignment``, the default fit of that day's ``main``): 41 of 50 subjects fit (nine are
+refused by normalization: six "background does not look plain", three "head's height differs
+3.7–4.0-fold"; six more fit with an orientation warning and come out broken: 003, 009, 013,
+016, 026, 104). Over the 82 views: IoU mean 0.758 (median 0.789; from the crown 0.791), far-side
+outline 4.6 % (median 3.9 %; 6 views above 10 %), NCC 0.203 (median 0.193); PSNR through the
+input cameras (face region) front / left / right means 18.1 / 19.9 / 19.2 dB (medians 17.8 /
+21.1 / 20.2). The alignment, tried on the 71 profiles that their fit reproduces: 1.3 % of the
+head height from the fit's own placement (median 1.1 %, 5 above 3 %). With the same fits, a
+render placed where the IoU is largest (hidden in the hair) gives IoU 0.84, outline 6.9 % (18
+views above 10 %) and NCC 0.03: the issues' "about 0.86 and 5 %" are close to that placement.
+Synthetic subjects (``check_novel_view_synthetic.py --write DIR`` then this script on DIR,
+seeds 0–4 at 1024²): IoU 0.986, outline 0.4 %, NCC 0.81; their ground truth against itself
+0.999, 0.03 %, 0.99. A metrics-only run over the 41 cached fits took about 9 minutes on the
+shared 2-core machine (busy: a rough figure), a run with the fits about 23.
+
 Run (from the repository, on the in-place build)::
 
-    PYTHONPATH=python python3 benches/eval_novel_view.py ../shared/faces/frll50 --out /tmp/nv
-    ... --subjects 001,005 --fits /tmp/nv-fits      # fit once, measure again from the cache
-    ... --option prior=\\"ict\\" --option silhouette_passes=2    # customize() options
+    PYTHONPATH=python python3 benches/eval_novel_view.py ../shared/faces/frll50 --out /tmp/novel
+    ... --subjects 001,005 --fits /tmp/novel-fits      # fit once, measure again from the cache
+    ... --option prior=ict --option silhouette_passes=2    # customize() options
     ... --texture-option delight=False               # apply_texture() options
 
 ``--out DIR`` writes ``DIR/novel_view.json`` (every figure, the summary, the settings) and the
@@ -498,8 +514,11 @@ def write_sheets(results: list[Result], out: Path) -> list[Path]:
 
 
 def main() -> int:
+    doc = __doc__ or ""
+    run_at = doc.find("Run (from the repository")
     ap = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0].replace("\n", " "),
+        description=doc.split("\n\n")[0].replace("\n", " "),
+        epilog=doc[run_at : doc.find("``--out DIR``", run_at)].strip() if run_at >= 0 else None,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ap.add_argument("folder", help="subjects' folders, each with the five photos (frll50's layout)")

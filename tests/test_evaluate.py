@@ -138,8 +138,17 @@ def test_align_outline_recovers_a_shift_despite_hair() -> None:
         ev.silhouette_iou(inside & hair, hair, rows_all)
         >= ev.silhouette_iou(photo, hair, rows_all) - 0.02
     )
+    # candidates: the best first, the others at least the separation away from it
+    cands = ev.outline_candidates(
+        render_mask, hair, rows, truncation=10.0, side=-1, count=3, separation=40.0
+    )
+    assert cands[0][0] == (111, 37) and len(cands) == 3
+    assert [c for _, c in cands] == sorted(c for _, c in cands)
+    assert all(max(abs(s[0] - 111), abs(s[1] - 37)) >= 20 for s, _ in cands[1:])
     with pytest.raises(InputError, match="no outline"):
         ev.align_outline(render_mask, photo, (0, 5), truncation=10.0)
+    with pytest.raises(InputError, match="count"):
+        ev.outline_candidates(render_mask, photo, rows, truncation=10.0, count=0)
 
 
 def test_refine_by_features_recovers_a_small_shift_within_its_radius() -> None:

@@ -28,9 +28,10 @@ and pitch stay as above, so a head of the wrong size or depth shows in every fig
    :data:`CANDIDATE_SEPARATION` head heights apart are kept (those within
    :data:`CANDIDATE_COST` of the best). Only the face side: hair makes the photo's silhouette
    larger than a head that follows the skull, so every shift that hides the render inside the
-   hair has the same IoU, and the whole outline's chamfer matches the crown to the hair's
-   edge (on FRLL 005 and 022, both put the head 8–46 % of its height from where the fit
-   itself puts it in its profile photos; the face side within 2.2 %).
+   hair has the same IoU (its best shift put FRLL 001's face on her bun), and the whole
+   outline's chamfer matches the crown to the hair's edge (on the profiles of FRLL 005, 022
+   and 025, 8–46 % of the head height from where the fit itself puts the head; the face side
+   within 2.2 %).
 2. *Features* (:func:`refine_by_features`): within :data:`FEATURE_RADIUS` of the head height
    around each candidate, the shift at which the render's face (brows to chin) best
    correlates with the photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils,
