@@ -38,7 +38,7 @@ from facers.evaluate import (
     synthetic_photo,
 )
 from facers.synthetic import STUDIO_LIGHT
-from facers.texture import apply_texture, photo_light
+from facers.texture import photo_light
 
 CASES = ("truth", "wrong sign", "yaw 30", "fit", "fit, wrong sign")
 
@@ -80,7 +80,7 @@ def main() -> int:
             _write(Path(args.write) / f"synth{seed:03d}", {
                 "front": sub.front, "profile_left": sub.left, "profile_right": sub.right, **photos,
             })  # fmt: skip
-        face = apply_texture(facers.customize(sub.front, sub.left, sub.right))
+        face = facers.customize(sub.front, sub.left, sub.right)  # textured
         f = sub.cameras["left"].focal
         for view, (sign, side) in THREE_QUARTER_VIEWS.items():
             ph = photos[view]

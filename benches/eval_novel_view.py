@@ -85,7 +85,7 @@ from facers.evaluate import (
     photo_scale,
     render_novel,
 )
-from facers.normalize import load_photo
+from facers.fit.photos import load_photo
 from facers.texture import faithfulness, photo_light
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

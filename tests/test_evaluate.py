@@ -13,11 +13,12 @@ import facers
 import numpy as np
 import pytest
 from facers import evaluate as ev
-from facers.customize import Face, customize, subject_keypoints
 from facers.errors import InputError, ShapeError
+from facers.face import Face
+from facers.fit import customize
+from facers.fit.truth import subject_keypoints
 from facers.render import render, view_rotation
 from facers.synthetic import BACKGROUND, STUDIO_LIGHT
-from facers.texture import apply_texture
 
 SIZE = 384
 #: A subject whose texture the fit de-lights (as tests/test_texture.py's): its renders can
@@ -204,9 +205,9 @@ def photos(subject: facers.SyntheticSubject) -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def fitted(subject: facers.SyntheticSubject) -> Face:
-    face = customize(subject.front, subject.left, subject.right,
+    # customize textures the face, as apply_texture would
+    return customize(subject.front, subject.left, subject.right,
                      keypoints=subject_keypoints(subject))  # fmt: skip
-    return apply_texture(face)
 
 
 def test_photo_silhouette_is_exact_on_a_synthetic_photo(

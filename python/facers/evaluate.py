@@ -52,7 +52,7 @@ mean row of its four eye corners) to its chin. The head height that scales the o
 render's ``head_top`` to ``chin`` rows, as ``benches/eval_frll_fit.py`` scales the profile line.
 
 **Metrics** (:class:`ViewComparison`); the photo's silhouette from
-:func:`facers.normalize.segment_foreground`, refined to the pixel as the fit refines it
+:func:`facers.fit.photos.segment_foreground`, refined to the pixel as the fit refines it
 (:func:`photo_silhouette`), the render's from its depth map:
 
 * ``iou`` (:func:`silhouette_iou`): |render ∩ photo| / |render ∪ photo| on the head's rows;
@@ -88,7 +88,6 @@ Example
 
 from __future__ import annotations
 
-import importlib
 import math
 import os
 from collections.abc import Mapping
@@ -102,6 +101,7 @@ from scipy.ndimage import minimum_filter
 
 from ._validate import as_finite, as_image, as_positive
 from .errors import InputError, ShapeError
+from .fit.photos import load_photo, refine_mask, segment_foreground
 from .render import Camera, Light, render
 
 __all__ = [
@@ -832,7 +832,7 @@ class ViewComparison:
 def photo_silhouette(photo: Any) -> BoolImage:
     """A photo's silhouette (H, W) bool on its plain backdrop, as the evaluation compares it.
 
-    :func:`facers.normalize.segment_foreground`, whose mask is a few pixels too wide (it works
+    :func:`facers.fit.photos.segment_foreground`, whose mask is a few pixels too wide (it works
     at a reduced scale and smooths), is made exact to a pixel along its outline by the fit's
     own refinement (each edge pixel to the nearer of the local subject and backdrop colours),
     then opened by a disk of :data:`SILHOUETTE_OPENING` of the image's side and reduced to its
@@ -842,15 +842,7 @@ def photo_silhouette(photo: Any) -> BoolImage:
     with this one.
     """
     img = _load_photo(photo)
-    # The fit's photo stage (facers.fit.photos) once the fit is a package; until then
-    # facers.normalize and customize's refinement. Resolved by name: either layout works.
-    try:
-        photos = importlib.import_module("facers.fit.photos")
-        segment, refine = photos.segment_foreground, photos.refine_mask
-    except (ImportError, AttributeError):
-        from .customize import _refined_mask as refine
-        from .normalize import segment_foreground as segment
-    m = np.asarray(refine(img, segment(img)), np.uint8)
+    m = np.asarray(refine_mask(img, segment_foreground(img)), np.uint8)
     r = max(1, round(SILHOUETTE_OPENING * max(m.shape)))
     disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
     m = np.asarray(cv2.morphologyEx(m, cv2.MORPH_OPEN, disk), np.uint8)
@@ -864,8 +856,6 @@ def photo_silhouette(photo: Any) -> BoolImage:
 
 def _load_photo(photo: Any) -> NDArray[np.uint8]:
     if isinstance(photo, (str, os.PathLike)):
-        from .normalize import load_photo
-
         return load_photo(photo)
     return as_image(photo, "photo", channels=(3,))
 
@@ -911,7 +901,7 @@ def evaluate_view(
     ------
     InputError
         A yaw with no far side, a mesh without the landmarks, a photo with no silhouette
-        (:class:`facers.normalize.NoFaceError`).
+        (:class:`facers.fit.photos.NoFaceError`).
     """
     img = _load_photo(photo)
     if abs(math.sin(math.radians(as_finite(yaw, "yaw")))) < 1e-9:
