@@ -92,7 +92,7 @@ from numpy.typing import NDArray
 
 from .errors import InputError
 from .head import Head, Jaw, load_generic
-from .headgen import _almond
+from .headgen.anatomy import _almond
 from .render import Camera, Light, render, view_rotation
 
 __all__ = ["PARAM_RANGES", "PHOTO_VIEWS", "SyntheticSubject", "deform", "synthetic_subject"]
