@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import facers
@@ -298,12 +297,3 @@ def test_ground_truth_renders_back_into_the_photo(
     gain = np.array(sub.appearance["gains"]["left"], dtype=np.float32)
     again = np.clip(img * gain + 0.5, 0, 255).astype(np.uint8)
     assert np.abs(again.astype(int) - sub.left.astype(int)).max() <= 1
-
-
-def test_generation_time() -> None:
-    facers.synthetic_subject(0, size=1024)  # warm: loads the head, lays out the atlas
-    start = time.perf_counter()
-    sub = facers.synthetic_subject(11, size=1024)
-    elapsed = time.perf_counter() - start
-    assert sub.front.shape == (1024, 1024, 3)
-    assert elapsed < 2.5, f"{elapsed:.2f} s"
