@@ -1,0 +1,267 @@
+"""The novel view's alignment by translation (:mod:`facers.evaluate`'s docstring,
+"Alignment"): the silhouette stage (an oriented, truncated chamfer distance over every shift,
+:func:`outline_candidates`) and the feature stage (:func:`refine_by_features`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import minimum_filter
+
+from .._validate import as_image, as_positive
+from ..errors import InputError, ShapeError
+from .metrics import BANDPASS_SIGMAS, BoolImage, _mask, _row_range, _side, bandpass
+
+#: The silhouette stage's truncation of outline distances (:func:`align_outline`), a fraction
+#: of the head height.
+CHAMFER_TRUNCATION = 0.05
+
+#: The silhouette stage's candidates the feature stage chooses among: how many, how far apart
+#: at least (a fraction of the head height), and how much worse than the best their outline
+#: distance may be (a fraction of the truncation). Measured: the best outline put FRLL 105's
+#: and 045's right views on the neck or above the head, 0.04 worse the head's place (where the
+#: features correlate 0.22 and 0.15 against 0.07 and 0.10); a synthetic fit seen at the wrong
+#: yaw sign had a candidate 0.29 worse whose features happened to correlate best.
+OUTLINE_CANDIDATES = 3
+CANDIDATE_SEPARATION = 0.2
+CANDIDATE_COST = 0.2
+
+#: How far the feature stage may move the render from the silhouette stage's shift
+#: (:func:`refine_by_features`), a fraction of the head height.
+FEATURE_RADIUS = 0.1
+
+#: Outline directions (bins of the outward normal's angle) the silhouette stage tells apart;
+#: a photo outline pixel serves render pixels :data:`_BIN_REACH` bins either side of its own
+#: (normals within ±67.5°); the coarse search's grid step in pixels.
+_BINS = 8
+_BIN_REACH = 1
+_COARSE = 2
+
+
+def mask_outline(mask: Any, *, image_border: bool = False) -> BoolImage:
+    """The boundary pixels of ``mask`` (H, W): foreground pixels with a background
+    4-neighbour. Pixels on the image's border count only with ``image_border`` (a photo's
+    silhouette leaves the image at the shoulders: that is no outline)."""
+    m = _mask(mask, "mask").astype(np.uint8)
+    k = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+    inner = cv2.erode(m, k, borderValue=0 if image_border else 1)
+    out: BoolImage = (m > 0) & (inner == 0)
+    return out
+
+
+def _outline_bins(mask: BoolImage, edges: BoolImage) -> NDArray[np.int64]:
+    """The direction bin (0 … 7: the outward normal's angle in steps of 45°, 0 = image right,
+    2 = image down) of every pixel of ``edges`` (−1 elsewhere), from the smoothed mask."""
+    m = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 2.0)
+    gx = cv2.Sobel(m, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(m, cv2.CV_32F, 0, 1, ksize=3)
+    angle = np.arctan2(-gy, -gx)  # outward: down the mask's gradient
+    bins = np.round(angle / (2 * np.pi / _BINS)).astype(np.int64) % _BINS
+    out = np.full(mask.shape, -1, np.int64)
+    out[edges] = bins[edges]
+    return out
+
+
+def _photo_edges(photo_mask: BoolImage) -> list[BoolImage]:
+    """Per direction bin: the photo's outline pixels whose direction lies within
+    :data:`_BIN_REACH` bins of it (those a render outline pixel of that bin may match)."""
+    edges = mask_outline(photo_mask)
+    bins = _outline_bins(photo_mask, edges)
+    return [
+        np.isin(bins, [(b + k) % _BINS for k in range(-_BIN_REACH, _BIN_REACH + 1)])
+        for b in range(_BINS)
+    ]
+
+
+def _distances(edges: BoolImage, tau: float, step: int = 1) -> NDArray[np.float32]:
+    """Distance (pixels, truncated at ``tau``) to the nearest pixel of ``edges``; with
+    ``step`` > 1 on a grid of that step (an edge anywhere in a cell marks the cell), in full
+    pixels, within a cell's size of the exact distance."""
+    if step > 1:
+        h, w = (edges.shape[0] // step) * step, (edges.shape[1] // step) * step
+        cells = np.zeros((h // step, w // step), bool)
+        for i in range(step):
+            for j in range(step):
+                cells |= edges[i:h:step, j:w:step]
+        edges = cells
+    if not edges.any():
+        return np.full(edges.shape, np.float32(tau))
+    d = cv2.distanceTransform((~edges).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
+    out: NDArray[np.float32] = np.minimum(np.asarray(d, np.float32) * step, np.float32(tau))
+    return out
+
+
+def outline_candidates(
+    render_mask: Any,
+    photo_mask: Any,
+    rows: tuple[float, float],
+    *,
+    truncation: float,
+    side: int | None = None,
+    count: int = 1,
+    separation: float = 0.0,
+) -> list[tuple[tuple[int, int], float]]:
+    """The silhouette stage of the alignment: the ``count`` best integer shifts ``(dx, dy)``
+    — each the best within ``separation`` pixels of itself — that put ``render_mask`` (h, w;
+    its pixel (0, 0) at the photo's (dx, dy)) where its outline lies closest to
+    ``photo_mask``'s (H, W), with that closeness in pixels, best first.
+
+    An oriented, truncated chamfer distance: each of the render's outline pixels on its rows
+    ``rows = (first, last)`` — with ``side``, only those whose outward normal points that way
+    (x component ≥ 0.3 towards it) — at its distance to the nearest photo outline pixel that
+    faces the same way (outward normals within ±67.5°: a face's profile never matches the
+    hair's back edge, which curves alike but faces the other way), truncated at
+    ``truncation`` pixels, averaged. Every shift at which the two overlap is tried on a
+    2-pixel grid (distances from a 2-pixel grid, one correlation per direction, by DFT:
+    :func:`cv2.matchTemplate`), then every shift within 4 pixels of each candidate exactly.
+    """
+    a = _mask(render_mask, "render_mask")
+    b = _mask(photo_mask, "photo_mask")
+    tau = as_positive(truncation, "truncation")
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise InputError(f"count: expected an integer ≥ 1, got {count!r}")
+    lo, hi = _row_range(rows, a.shape[0])
+    edges = mask_outline(a, image_border=True)
+    edges[:lo] = False
+    edges[hi:] = False
+    bins = _outline_bins(a, edges)
+    if side is not None:
+        s = _side(side)
+        edges &= np.cos(bins * (2 * np.pi / _BINS)) * s >= 0.3
+    if not edges.any() or not b.any():
+        raise InputError("render_mask, photo_mask: no outline to align on those rows")
+    photo_edges = _photo_edges(b)
+    rr, cc = np.nonzero(edges)
+    eb = bins[rr, cc]
+    used = [int(bi) for bi in np.unique(eb)]
+    top, left = int(rr.min()), int(cc.min())
+    k = _COARSE
+    th = (int(rr.max()) - top) // k + 1
+    tw = (int(cc.max()) - left) // k + 1
+    total: NDArray[np.float32] | None = None
+    for bi in used:
+        sel = eb == bi
+        tpl = np.zeros((th, tw), np.float32)
+        np.add.at(tpl, ((rr[sel] - top) // k, (cc[sel] - left) // k), 1.0)
+        coarse = _distances(photo_edges[bi], tau, k)
+        padded = np.full((coarse.shape[0] + 2 * th, coarse.shape[1] + 2 * tw), np.float32(tau))
+        padded[th : th + coarse.shape[0], tw : tw + coarse.shape[1]] = coarse
+        part = np.asarray(cv2.matchTemplate(padded, tpl, cv2.TM_CCORR), np.float32)
+        total = part if total is None else np.asarray(total + part, np.float32)
+    assert total is not None  # edges is not empty
+    # placement (i, j): the template's (0, 0) on the coarse photo pixel (j - tw, i - th);
+    # candidates: the lowest costs that are the lowest within the separation around them
+    size = max(1, 2 * round(float(separation) / (2 * k)) + 1)
+    lowest = minimum_filter(total, size=size, mode="nearest")
+    ii, jj = np.nonzero(total <= lowest)
+    order = np.argsort(total[ii, jj], kind="stable")[:count]
+    out = [
+        _exact_shift(rr, cc, eb, used, photo_edges, tau,
+                     (int(jj[o]) - tw) * k - left, (int(ii[o]) - th) * k - top)
+        for o in order
+    ]  # fmt: skip
+    return sorted(out, key=lambda t: t[1])
+
+
+def _exact_shift(
+    rr: NDArray[np.intp], cc: NDArray[np.intp], eb: NDArray[np.int64], used: list[int],
+    photo_edges: list[BoolImage], tau: float, dx0: int, dy0: int,
+) -> tuple[tuple[int, int], float]:  # fmt: skip
+    """The best shift within 4 pixels of (dx0, dy0), by full-resolution distances in the part
+    of the photo those shifts reach (with every edge pixel within ``tau`` of it)."""
+    reach = 2 * _COARSE
+    h, w = photo_edges[0].shape
+    pad = reach + math.ceil(tau) + 1
+    y0, y1 = max(0, int(rr.min()) + dy0 - pad), min(h, int(rr.max()) + dy0 + pad + 1)
+    x0, x1 = max(0, int(cc.min()) + dx0 - pad), min(w, int(cc.max()) + dx0 + pad + 1)
+    if y0 >= y1 or x0 >= x1:  # the placement lies outside the photo: nothing near it
+        return (dx0, dy0), tau
+    near = {bi: _distances(photo_edges[bi][y0:y1, x0:x1], tau) for bi in used}
+    best = (math.inf, dx0, dy0)
+    for dy in range(dy0 - reach, dy0 + reach + 1):
+        for dx in range(dx0 - reach, dx0 + reach + 1):
+            r, c = rr + dy - y0, cc + dx - x0
+            inside = (r >= 0) & (r < y1 - y0) & (c >= 0) & (c < x1 - x0)
+            vals = np.full(len(rr), tau)
+            for bi in used:
+                sel = inside & (eb == bi)
+                vals[sel] = near[bi][r[sel], c[sel]]
+            val = float(vals.mean())
+            if val < best[0]:
+                best = (val, dx, dy)
+    return (best[1], best[2]), best[0]
+
+
+def align_outline(
+    render_mask: Any,
+    photo_mask: Any,
+    rows: tuple[float, float],
+    *,
+    truncation: float,
+    side: int | None = None,
+) -> tuple[tuple[int, int], float]:
+    """The best shift of :func:`outline_candidates` and its closeness in pixels."""
+    return outline_candidates(render_mask, photo_mask, rows, truncation=truncation, side=side)[0]
+
+
+def refine_by_features(
+    render_image: Any,
+    region: Any,
+    photo: Any,
+    start: tuple[int, int],
+    radius: int,
+    head_height: float,
+) -> tuple[tuple[int, int], float]:
+    """The feature stage of the alignment: the shift within ``radius`` pixels (each way) of
+    ``start`` at which the render's band-passed grey levels (:func:`bandpass`) inside
+    ``region`` (h, w) correlate best with the photo's, and that correlation (zero-mean,
+    normalized over ``region``; :func:`cv2.matchTemplate`'s ``TM_CCOEFF_NORMED``). ``start``
+    itself where nothing can be compared (a region outside the photo, or flat)."""
+    reg = _mask(region, "region")
+    img = as_image(render_image, "render_image", channels=(3,))
+    ph = as_image(photo, "photo", channels=(3,))
+    if reg.shape != img.shape[:2]:
+        raise ShapeError(f"region: shape {reg.shape} differs from render_image's")
+    if not reg.any():
+        return (int(start[0]), int(start[1])), math.nan
+    rr, cc = np.nonzero(reg)
+    r0, r1, c0, c1 = int(rr.min()), int(rr.max()) + 1, int(cc.min()), int(cc.max()) + 1
+    tpl = bandpass(img, head_height, mask=reg)[r0:r1, c0:c1]
+    tmask = reg[r0:r1, c0:c1].astype(np.float32)
+    rad = max(0, int(radius))
+    # the photo's window: every placement of the template's top-left within the radius
+    x0, y0 = int(start[0]) + c0 - rad, int(start[1]) + r0 - rad
+    th, tw = tpl.shape
+    win = np.zeros((th + 2 * rad, tw + 2 * rad), np.float32)
+    h, w = ph.shape[:2]
+    ys, xs = max(y0, 0), max(x0, 0)
+    ye, xe = min(y0 + win.shape[0], h), min(x0 + win.shape[1], w)
+    if ys >= ye or xs >= xe:
+        return (int(start[0]), int(start[1])), math.nan
+    # band-passed where it is needed (with room for the blurs: as the whole photo's there)
+    m = math.ceil(4 * BANDPASS_SIGMAS[1] * as_positive(head_height, "head_height"))
+    ya, xa = max(ys - m, 0), max(xs - m, 0)
+    bp = bandpass(ph[ya : min(ye + m, h), xa : min(xe + m, w)], head_height)
+    win[ys - y0 : ye - y0, xs - x0 : xe - x0] = bp[ys - ya : ye - ya, xs - xa : xe - xa]
+    score = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED, mask=tmask)
+    score[~np.isfinite(score)] = -np.inf
+    if not np.isfinite(score).any():
+        return (int(start[0]), int(start[1])), math.nan
+    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
+    return (int(start[0]) + int(j) - rad, int(start[1]) + int(i) - rad), float(score[i, j])
+
+
+def _place(src: NDArray[Any], shape: tuple[int, ...], dx: int, dy: int, fill: Any) -> Any:
+    """``src`` pasted with its (0, 0) at (dx, dy) into a new array of ``shape`` (clipped)."""
+    out = np.empty(shape, src.dtype)
+    out[...] = fill
+    h, w = shape[:2]
+    r0, r1 = max(dy, 0), min(dy + src.shape[0], h)
+    c0, c1 = max(dx, 0), min(dx + src.shape[1], w)
+    if r0 < r1 and c0 < c1:
+        out[r0:r1, c0:c1] = src[r0 - dy : r1 - dy, c0 - dx : c1 - dx]
+    return out

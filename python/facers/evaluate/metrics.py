@@ -1,0 +1,186 @@
+"""The novel view's measures on masks and images (:mod:`facers.evaluate`'s docstring,
+"Metrics"): silhouette IoU, the far-side outline, appearance NCC, and the band-pass the
+alignment's feature stage correlates."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import as_image, as_positive
+from ..errors import InputError, ShapeError
+
+#: Pixels the common silhouette is eroded by for the appearance NCC (as
+#: :func:`facers.texture.faithfulness` erodes its region).
+NCC_ERODE = 3
+
+#: The band-pass of the feature stage (:func:`bandpass`): Gaussian σ of its fine and its coarse
+#: scale, fractions of the head height (about 2 and 13 pixels on FRLL's 650-pixel heads).
+BANDPASS_SIGMAS = (0.003, 0.02)
+
+BoolImage = NDArray[np.bool_]
+
+
+def _mask(value: Any, name: str) -> BoolImage:
+    arr = np.asarray(value)
+    if arr.ndim != 2 or arr.size == 0:
+        raise ShapeError(f"{name}: expected a non-empty (H, W) mask, got shape {arr.shape}")
+    if arr.dtype != np.bool_:
+        if arr.dtype.kind not in "biu":
+            raise InputError(f"{name}: expected a boolean mask, got dtype {arr.dtype}")
+        arr = arr != 0
+    return arr
+
+
+def _pair(a: Any, b: Any, names: tuple[str, str]) -> tuple[BoolImage, BoolImage]:
+    ma, mb = _mask(a, names[0]), _mask(b, names[1])
+    if ma.shape != mb.shape:
+        raise ShapeError(f"{names[1]}: shape {mb.shape} differs from {names[0]}'s {ma.shape}")
+    return ma, mb
+
+
+def _row_range(rows: tuple[float, float], height: int) -> tuple[int, int]:
+    """Image rows ``(first, last)`` (inclusive, rounded) as a clipped half-open range."""
+    try:
+        r0, r1 = (float(r) for r in rows)
+    except (TypeError, ValueError):
+        raise InputError(f"rows: expected (first, last), got {rows!r}") from None
+    if not (math.isfinite(r0) and math.isfinite(r1)) or r1 < r0:
+        raise InputError(f"rows: expected finite rows with first ≤ last, got {rows!r}")
+    return min(max(round(r0), 0), height), min(max(round(r1) + 1, 0), height)
+
+
+def _side(side: Any) -> int:
+    if side not in (-1, 1) or isinstance(side, bool):
+        raise InputError(f"side: expected -1 (image left) or +1 (image right), got {side!r}")
+    return int(side)
+
+
+def silhouette_iou(render_mask: Any, photo_mask: Any, rows: tuple[float, float]) -> float:
+    """|A ∩ B| / |A ∪ B| of two (H, W) masks on the image rows ``rows = (first, last)``
+    (inclusive, rounded). 0 when both are empty there."""
+    a, b = _pair(render_mask, photo_mask, ("render_mask", "photo_mask"))
+    lo, hi = _row_range(rows, a.shape[0])
+    a, b = a[lo:hi], b[lo:hi]
+    union = int(np.count_nonzero(a | b))
+    return int(np.count_nonzero(a & b)) / union if union else 0.0
+
+
+def outline_columns(mask: Any, rows: tuple[float, float], side: int) -> NDArray[np.float64]:
+    """Per row of ``rows = (first, last)`` (inclusive): the outermost foreground column of
+    ``mask`` towards ``side`` (−1: the leftmost, +1: the rightmost); NaN on empty rows."""
+    m = _mask(mask, "mask")
+    s = _side(side)
+    lo, hi = _row_range(rows, m.shape[0])
+    band = m[lo:hi]
+    if s < 0:
+        col = np.argmax(band, axis=1).astype(np.float64)
+    else:
+        col = (band.shape[1] - 1 - np.argmax(band[:, ::-1], axis=1)).astype(np.float64)
+    col[~band.any(axis=1)] = np.nan
+    out: NDArray[np.float64] = col
+    return out
+
+
+def far_side_outline(
+    render_mask: Any, photo_mask: Any, rows: tuple[float, float], side: int
+) -> tuple[float, float]:
+    """The two silhouettes' edges towards ``side`` (the nose's: −1 image left) compared row by
+    row over ``rows``: (mean |render − photo|, mean signed difference) in pixels over the rows
+    where both masks have foreground; (nan, nan) where there are none.
+
+    A positive signed value means the render reaches beyond the photo, towards ``side``."""
+    a, b = _pair(render_mask, photo_mask, ("render_mask", "photo_mask"))
+    s = _side(side)
+    ca, cb = outline_columns(a, rows, s), outline_columns(b, rows, s)
+    ok = np.isfinite(ca) & np.isfinite(cb)
+    if not ok.any():
+        return math.nan, math.nan
+    d = (ca[ok] - cb[ok]) * s
+    return float(np.mean(np.abs(d))), float(np.mean(d))
+
+
+def grey(image: Any) -> NDArray[np.float64]:
+    """(H, W) float64 luma (ITU-R 601: 0.299 R + 0.587 G + 0.114 B) of an (H, W, 3) uint8
+    image; a one-channel image as it is."""
+    img = as_image(image, "image", channels=(1, 3))
+    if img.shape[2] == 1:
+        return img[:, :, 0].astype(np.float64)
+    return np.asarray(img.astype(np.float64) @ np.array([0.299, 0.587, 0.114]), np.float64)
+
+
+def _erode(mask: BoolImage, pixels: int) -> BoolImage:
+    if pixels <= 0:
+        return mask
+    k = np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)
+    out: BoolImage = cv2.erode(mask.astype(np.uint8), k, borderValue=0).astype(bool)
+    return out
+
+
+def appearance_ncc(
+    render_image: Any,
+    photo_image: Any,
+    inside: Any,
+    rows: tuple[float, float],
+    *,
+    erode: int = NCC_ERODE,
+) -> float:
+    """Zero-mean normalized cross-correlation of the two images' grey levels (:func:`grey`)
+    over the pixels of ``inside`` (H, W), eroded by ``erode`` pixels, on ``rows``
+    (inclusive). In [−1, 1]: 1 for grey levels related by a positive gain and an offset; NaN
+    when fewer than 2 pixels remain or one image is flat there."""
+    a = as_image(render_image, "render_image", channels=(1, 3))
+    b = as_image(photo_image, "photo_image", channels=(1, 3))
+    if a.shape[:2] != b.shape[:2]:
+        raise ShapeError(f"photo_image: shape {b.shape} differs from render_image's {a.shape}")
+    m = _mask(inside, "inside")
+    if m.shape != a.shape[:2]:
+        raise ShapeError(f"inside: shape {m.shape} differs from the images' {a.shape[:2]}")
+    if isinstance(erode, bool) or not isinstance(erode, (int, np.integer)) or erode < 0:
+        raise InputError(f"erode: expected an integer ≥ 0, got {erode!r}")
+    lo, hi = _row_range(rows, a.shape[0])
+    # erode the band (with a margin: as the whole mask's erosion there)
+    e = int(erode)
+    ma = max(lo - e, 0)
+    m = _erode(m[ma : hi + e], e)[lo - ma : lo - ma + (hi - lo)]
+    if np.count_nonzero(m) < 2:
+        return math.nan
+    x, y = grey(a[lo:hi][m][:, None]).ravel(), grey(b[lo:hi][m][:, None]).ravel()
+    x = x - x.mean()
+    y = y - y.mean()
+    den = math.sqrt(float(np.dot(x, x)) * float(np.dot(y, y)))
+    return float(np.dot(x, y)) / den if den > 0 else math.nan
+
+
+def bandpass(
+    image: Any,
+    head_height: float,
+    *,
+    mask: Any = None,
+    sigmas: tuple[float, float] = BANDPASS_SIGMAS,
+) -> NDArray[np.float32]:
+    """(H, W) float32 band-pass of an image's grey levels: the difference of two Gaussian
+    blurs, σ = ``sigmas`` × ``head_height`` pixels. With ``mask``, both blurs are normalized
+    convolutions over the mask's pixels (the background outside it plays no part)."""
+    g = grey(image).astype(np.float32)
+    h = as_positive(head_height, "head_height")
+    fine, coarse = (max(0.5, s * h) for s in sigmas)
+    if mask is None:
+        return np.asarray(
+            cv2.GaussianBlur(g, (0, 0), fine) - cv2.GaussianBlur(g, (0, 0), coarse), np.float32
+        )
+    m = _mask(mask, "mask").astype(np.float32)
+    if m.shape != g.shape:
+        raise ShapeError(f"mask: shape {m.shape} differs from the image's {g.shape}")
+    gm = g * m
+
+    def blur(s: float) -> NDArray[np.float32]:
+        num = cv2.GaussianBlur(gm, (0, 0), s)
+        den = cv2.GaussianBlur(m, (0, 0), s)
+        return np.asarray(num / np.maximum(den, 1e-3), np.float32)
+
+    return np.asarray((blur(fine) - blur(coarse)) * m, np.float32)

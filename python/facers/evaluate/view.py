@@ -1,0 +1,341 @@
+"""One view compared (:mod:`facers.evaluate`'s docstring): a render aligned onto a photo of
+its view and measured (:func:`evaluate_view`, :func:`evaluate_three_quarter`,
+:class:`ViewComparison`); the photo's silhouette as the evaluation takes it; a synthetic
+subject's photo from any yaw (ground truth); outlines drawn for contact sheets."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import as_finite, as_image
+from ..errors import InputError, ShapeError
+from ..fit.photos import load_photo, refine_mask, segment_foreground
+from ..render import Camera, Light, render
+from .align import (
+    CANDIDATE_COST,
+    CANDIDATE_SEPARATION,
+    CHAMFER_TRUNCATION,
+    FEATURE_RADIUS,
+    OUTLINE_CANDIDATES,
+    _place,
+    outline_candidates,
+    refine_by_features,
+)
+from .camera import _BACKGROUND, THREE_QUARTER_VIEWS, THREE_QUARTER_YAW, photo_scale, render_novel
+from .metrics import (
+    NCC_ERODE,
+    BoolImage,
+    _erode,
+    _mask,
+    _row_range,
+    appearance_ncc,
+    far_side_outline,
+    silhouette_iou,
+)
+
+#: The radius of the disk that opens :func:`photo_silhouette`'s mask, a fraction of the
+#: image's longer side (3 pixels at 1350²): wider than a hair strand, far narrower than an ear.
+SILHOUETTE_OPENING = 0.0025
+
+
+@dataclass(frozen=True, eq=False)
+class ViewComparison:
+    """A render compared with a photo of its view (module docstring: the definitions).
+
+    Attributes
+    ----------
+    iou : float
+        Silhouette IoU on the head's rows.
+    iou_from_crown : float
+        The same on the rows from the render's ``head_top`` (the fitted crown) to its chin: hair
+        above the crown (a bun) plays no part.
+    outline : float
+        Mean far-side outline distance on the face's rows, a fraction of ``head_height``.
+    outline_signed : float
+        Its signed mean (positive: the render reaches beyond the photo, towards the nose).
+    ncc : float
+        Appearance NCC inside both silhouettes on the face's rows.
+    shift : (int, int)
+        The alignment's (dx, dy): where the render's image (:func:`render_novel`) has its
+        pixel (0, 0) on the photo.
+    outline_shift : (int, int)
+        The silhouette stage's shift (equal to ``shift`` without the feature stage).
+    feature_score : float
+        The feature stage's correlation at ``shift`` (NaN without it).
+    rows : dict str → int
+        Photo rows: ``top`` (the higher silhouette's top), ``eye``, ``chin``.
+    head_height : float
+        Pixels from the render's ``head_top`` to its ``chin`` landmark.
+    image : (H, W, 3) uint8
+        The render moved onto the photo's frame (the photo's size).
+    render_mask, photo_mask : (H, W) bool
+        The silhouettes in the photo's frame.
+    camera : Camera
+        The render's camera moved by ``shift``, in the photo's frame and size: it draws
+        ``image`` again (to float rounding); use it to render more of the head as the photo
+        shows it.
+    """
+
+    iou: float
+    iou_from_crown: float
+    outline: float
+    outline_signed: float
+    ncc: float
+    shift: tuple[int, int]
+    outline_shift: tuple[int, int]
+    feature_score: float
+    rows: Mapping[str, int]
+    head_height: float
+    image: NDArray[np.uint8]
+    render_mask: BoolImage
+    photo_mask: BoolImage
+    camera: Camera
+
+    @property
+    def feature_offset(self) -> float:
+        """How far the feature stage moved the render, a fraction of the head height: large
+        where the features sit elsewhere than the silhouette puts them."""
+        d = np.subtract(self.shift, self.outline_shift)
+        return float(np.hypot(d[0], d[1])) / self.head_height
+
+    def to_json(self) -> dict[str, Any]:
+        """The figures (no arrays), JSON-serializable; NaN becomes None."""
+
+        def num(x: float) -> float | None:
+            return round(x, 6) if math.isfinite(x) else None
+
+        return {
+            "iou": num(self.iou),
+            "iou_from_crown": num(self.iou_from_crown),
+            "outline": num(self.outline),
+            "outline_signed": num(self.outline_signed),
+            "ncc": num(self.ncc),
+            "shift": list(self.shift),
+            "outline_shift": list(self.outline_shift),
+            "feature_score": num(self.feature_score),
+            "feature_offset": num(self.feature_offset),
+            "rows": dict(self.rows),
+            "head_height_px": round(self.head_height, 2),
+        }
+
+
+def photo_silhouette(photo: Any) -> BoolImage:
+    """A photo's silhouette (H, W) bool on its plain backdrop, as the evaluation compares it.
+
+    :func:`facers.fit.photos.segment_foreground`, whose mask is a few pixels too wide (it works
+    at a reduced scale and smooths), is made exact to a pixel along its outline by the fit's
+    own refinement (each edge pixel to the nearer of the local subject and backdrop colours),
+    then opened by a disk of :data:`SILHOUETTE_OPENING` of the image's side and reduced to its
+    largest part: the refinement brings back single hair strands, whose edges (every way at
+    once) would pull the outline alignment into the hair. Measured on a synthetic subject's
+    three-quarter views against its own ground truth: IoU 0.977 with the plain mask, 0.999
+    with this one.
+    """
+    img = _load_photo(photo)
+    m = np.asarray(refine_mask(img, segment_foreground(img)), np.uint8)
+    r = max(1, round(SILHOUETTE_OPENING * max(m.shape)))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    m = np.asarray(cv2.morphologyEx(m, cv2.MORPH_OPEN, disk), np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=4)
+    if n <= 1:
+        return np.zeros(m.shape, bool)
+    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    out: BoolImage = lab == big
+    return out
+
+
+def _load_photo(photo: Any) -> NDArray[np.uint8]:
+    if isinstance(photo, (str, os.PathLike)):
+        return load_photo(photo)
+    return as_image(photo, "photo", channels=(3,))
+
+
+def evaluate_view(
+    mesh: Any,
+    photo: Any,
+    yaw: float,
+    *,
+    scale: float,
+    pitch: float = 0.0,
+    photo_mask: Any = None,
+    light: Light | None = None,
+    features: bool = True,
+    erode: int = NCC_ERODE,
+) -> ViewComparison:
+    """Render ``mesh`` at ``yaw``, ``pitch`` and ``scale`` (:func:`render_novel`), align it to
+    ``photo`` by a translation (:func:`align_outline`, then :func:`refine_by_features`) and
+    measure it (module docstring).
+
+    Parameters
+    ----------
+    mesh : Face or Head
+        With ``.landmarks`` (``head_top``, ``chin``, the eye corners, the brows) and, for a
+        meaningful NCC, a texture.
+    photo : path or (H, W, 3) uint8
+        The photo of that view (original pixels).
+    yaw, pitch : float
+        Degrees (:func:`orbit_rotation`); ``yaw`` must not be 0 or 180 (the far side is the
+        one the nose points to).
+    scale : float
+        The photo's pixels per model unit (:func:`photo_scale`).
+    photo_mask : (H, W) bool, optional
+        The photo's silhouette; default :func:`photo_silhouette`.
+    light : Light, optional
+        The render's light (default unlit).
+    features : bool, default True
+        Refine the silhouette's shift by the features (:func:`refine_by_features`).
+    erode : int
+        Erosion of the common silhouette for the NCC, pixels.
+
+    Raises
+    ------
+    InputError
+        A yaw with no far side, a mesh without the landmarks, a photo with no silhouette
+        (:class:`facers.fit.photos.NoFaceError`).
+    """
+    img = _load_photo(photo)
+    if abs(math.sin(math.radians(as_finite(yaw, "yaw")))) < 1e-9:
+        raise InputError(f"yaw: {yaw} has no far side (the nose points at the camera or away)")
+    if photo_mask is None:
+        pm = photo_silhouette(img)
+    else:
+        pm = _mask(photo_mask, "photo_mask")
+        if pm.shape != img.shape[:2]:
+            raise ShapeError(f"photo_mask: shape {pm.shape} differs from the photo's")
+    nr = render_novel(mesh, yaw, pitch, scale=scale, light=light)
+    hh = nr.head_height
+    if not hh > 0:
+        raise InputError("mesh: its chin is not below its head top in this view")
+    rows = nr.rows
+    # the silhouette's best few, each refined by the features; the features choose among them
+    # (a fitted face side far from the person's can match the neck's outline best: FRLL 069
+    # and 105, right views)
+    cands = outline_candidates(
+        nr.mask, pm, (rows["brow"], rows["chin"] + 0.1 * hh),
+        truncation=CHAMFER_TRUNCATION * hh, side=nr.nose_side,
+        count=OUTLINE_CANDIDATES if features else 1, separation=CANDIDATE_SEPARATION * hh,
+    )  # fmt: skip
+    start, shift, best = cands[0][0], cands[0][0], -math.inf
+    if features:
+        region = nr.mask.copy()
+        lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), region.shape[0])
+        region[:lo] = False
+        region[hi:] = False
+        region = _erode(region, max(1, round(0.01 * hh)))
+        worst = cands[0][1] + CANDIDATE_COST * CHAMFER_TRUNCATION * hh
+        for cand, cost in cands:
+            if cost > worst:
+                continue
+            got, sc = refine_by_features(
+                nr.image, region, img, cand, round(FEATURE_RADIUS * hh), hh
+            )
+            if math.isfinite(sc) and sc > best:
+                start, shift, best = cand, got, sc
+    score = best if math.isfinite(best) else math.nan
+    dx, dy = shift
+    shape = img.shape[:2]
+    rm = _place(nr.mask, shape, dx, dy, False)
+    image = _place(nr.image, (*shape, 3), dx, dy, np.array(_BACKGROUND, np.uint8))
+    chin, eye = rows["chin"] + dy, rows["eye"] + dy
+    union_rows = np.nonzero((rm | pm).any(axis=1))[0]
+    top = int(union_rows[0]) if len(union_rows) else 0
+    iou = silhouette_iou(rm, pm, (0, chin))
+    iou_crown = silhouette_iou(rm, pm, (rows["head_top"] + dy, chin))
+    dist, signed = far_side_outline(rm, pm, (eye, chin), nr.nose_side)
+    ncc = appearance_ncc(image, img, rm & pm, (eye, chin), erode=erode)
+    cam = nr.camera
+    moved = Camera(
+        cam.rotation, cam.translation, cam.focal, cam.principal + np.array([dx, dy]),
+        shape[1], shape[0], cam.projection,
+    )  # fmt: skip
+    return ViewComparison(
+        iou=iou, iou_from_crown=iou_crown, outline=dist / hh, outline_signed=signed / hh,
+        ncc=ncc, shift=(dx, dy), outline_shift=start, feature_score=score,
+        rows={"top": top, "eye": round(eye), "chin": round(chin)}, head_height=float(hh),
+        image=image, render_mask=rm, photo_mask=pm, camera=moved,
+    )  # fmt: skip
+
+
+def evaluate_three_quarter(
+    face: Any,
+    photo: Any,
+    view: str,
+    *,
+    yaw: float = THREE_QUARTER_YAW,
+    photo_mask: Any = None,
+    features: bool = True,
+    erode: int = NCC_ERODE,
+) -> ViewComparison:
+    """:func:`evaluate_view` for a fitted, textured :class:`facers.Face` and its
+    three-quarter photo ``view`` (a key of :data:`THREE_QUARTER_VIEWS`): the yaw's sign from
+    the view (``yaw`` gives its size, degrees), the profiles' scale (:func:`photo_scale`),
+    the light of the profile on that side (:func:`facers.texture.photo_light`)."""
+    if view not in THREE_QUARTER_VIEWS:
+        raise InputError(f"view: expected one of {', '.join(THREE_QUARTER_VIEWS)}, got {view!r}")
+    if getattr(face, "texture", None) is None:
+        raise InputError("face: not textured (facers.texture.apply_texture gives it a texture)")
+    from ..texture import photo_light
+
+    sign, side = THREE_QUARTER_VIEWS[view]
+    return evaluate_view(
+        face, photo, sign * abs(as_finite(yaw, "yaw")), scale=photo_scale(face),
+        photo_mask=photo_mask, light=photo_light(face, side), features=features, erode=erode,
+    )  # fmt: skip
+
+
+def synthetic_photo(
+    subject: Any, yaw: float, *, offset: tuple[float, float] = (0.0, 0.0)
+) -> NDArray[np.uint8]:
+    """A synthetic subject's photo from ``yaw`` degrees (:func:`orbit_rotation`'s sense: +45 is
+    ``three_quarter_left``), taken as a studio takes its three-quarter photos: the head turned
+    by −``yaw`` about +y in front of the front camera, at the profiles' scale, with the
+    photos' light and backdrop, the head's box centred in the photo and moved by ``offset``
+    pixels (col, row). Ground truth for :func:`evaluate_view` on
+    :func:`facers.synthetic_subject`: made without this module's cameras, so that it checks
+    their signs (a turn of the head by −yaw and a camera orbiting by +yaw see the same)."""
+    from ..render import view_rotation
+    from ..synthetic import BACKGROUND, STUDIO_LIGHT
+
+    a = math.radians(-as_finite(yaw, "yaw"))
+    turn = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    v = np.asarray(subject.mesh, np.float64) @ turn.T
+    rot = view_rotation("front")
+    q = v @ rot.T
+    centre = (q.min(axis=0) + q.max(axis=0)) / 2
+    h, w = subject.front.shape[:2]
+    ox, oy = (as_finite(o, "offset") for o in offset)
+    cam = Camera(
+        rot, np.array([-centre[0], -centre[1], 1.0 - (q[:, 2] - centre[2]).min()]),
+        subject.cameras["left"].focal, np.array([(w - 1) / 2 + ox, (h - 1) / 2 + oy]), w, h,
+    )  # fmt: skip
+    img: NDArray[np.uint8] = render(
+        v.astype(np.float32), subject.triangles, camera=cam, texture=subject.texture,
+        uv=subject.uv, uv_triangles=subject.uv_triangles, light=STUDIO_LIGHT,
+        background=BACKGROUND, cull_backfaces=True,
+    )  # fmt: skip
+    return img
+
+
+# --------------------------------------------------------------------------------------------
+# Drawing
+
+
+def draw_outline(
+    image: Any, mask: Any, color: tuple[int, int, int], thickness: int = 2
+) -> NDArray[np.uint8]:
+    """A copy of ``image`` (H, W, 3) uint8 with the boundary of ``mask`` (H, W) drawn in
+    ``color`` (RGB), ``thickness`` pixels wide, just inside the mask's edge."""
+    img: NDArray[np.uint8] = as_image(image, "image", channels=(3,)).copy()
+    m = _mask(mask, "mask")
+    if m.shape != img.shape[:2]:
+        raise ShapeError(f"mask: shape {m.shape} differs from the image's {img.shape[:2]}")
+    img[m & ~_erode(m, max(1, int(thickness)))] = color
+    return img
