@@ -521,65 +521,118 @@ def render(
         "normals": normals,
     }
     vertices, triangles = _unpack_mesh(mesh, triangles, extras)
-    texture, uv, uv_triangles, normals = (
-        extras["texture"],
-        extras["uv"],
-        extras["uv_triangles"],
-        extras["normals"],
-    )
     # The core checks finiteness and index ranges again (same errors): not scanned twice.
     v = as_float_array(vertices, "vertices", ("N", 3), core_checks=True)
     tris = as_indices(triangles, "triangles", ("T", 3), len(v), core_checks=True)
     n = (
         None
-        if normals is None
-        else as_float_array(normals, "normals", (len(v), 3), core_checks=True)
+        if extras["normals"] is None
+        else as_float_array(extras["normals"], "normals", (len(v), 3), core_checks=True)
     )
-    tex = uvs = ut = None
-    if texture is not None or uv is not None or uv_triangles is not None:
-        if texture is None:
-            raise InputError("texture: uv was given without a texture")
-        if uv is None:
-            raise InputError("uv: a texture needs texture coordinates")
-        tex = as_image(texture, "texture")
-        uvs, ut = _texture_coords(uv, uv_triangles, "", len(v), len(tris))
-    tex_b = uvs_b = ut_b = None
-    weight = 0.0
-    if texture_b is not None or uv_b is not None or uv_triangles_b is not None:
-        if tex is None:
-            raise InputError("texture_b: a second texture needs a first one (texture)")
-        if texture_b is None:
-            raise InputError("texture_b: uv_b was given without texture_b")
-        if uv_b is None:
-            raise InputError("uv_b: texture_b needs texture coordinates")
-        tex_b = as_image(texture_b, "texture_b")
-        if tex_b.shape[2] != tex.shape[2]:
-            raise ShapeError(
-                f"texture_b: has {tex_b.shape[2]} channels but texture has {tex.shape[2]}"
-            )
-        uvs_b, ut_b = _texture_coords(uv_b, uv_triangles_b, "_b", len(v), len(tris))
-        weight = as_unit_interval(t, "t")
+    first = _first_texture(extras["texture"], extras["uv"], extras["uv_triangles"], v, tris)
+    second = _second_texture(first[0], texture_b, uv_b, uv_triangles_b, t, v, tris)
     automatic = camera is None
+    camera = _checked_camera(camera, view, v, size, projection, margin)
+    light = Light() if light is None else light
+    if not isinstance(light, Light):
+        raise InputError(f"light: expected a facers.Light, got {type(light).__name__}")
+    bg = _as_color(background, "background")
+    base = _as_color(color, "color")
+    image, depth, drawable = _draw(
+        v, tris, n, first, camera, light, bg, base, bool(cull_backfaces), second
+    )
+    if automatic and drawable == 0:
+        raise _nothing_to_draw(v, view)
+    return (image, depth) if return_depth else image
+
+
+#: A checked texture: (image, uv table, per-corner indices or None); all None without one.
+_Texture = tuple[NDArray[np.uint8] | None, NDArray[Any] | None, NDArray[np.uint32] | None]
+
+
+def _first_texture(
+    texture: Any, uv: Any, uv_triangles: Any, v: NDArray[Any], tris: NDArray[Any]
+) -> _Texture:
+    """:func:`render`'s ``texture``, ``uv`` and ``uv_triangles``, checked (all or none)."""
+    if texture is None and uv is None and uv_triangles is None:
+        return None, None, None
+    if texture is None:
+        raise InputError("texture: uv was given without a texture")
+    if uv is None:
+        raise InputError("uv: a texture needs texture coordinates")
+    tex = as_image(texture, "texture")
+    uvs, ut = _texture_coords(uv, uv_triangles, "", len(v), len(tris))
+    return tex, uvs, ut
+
+
+def _second_texture(
+    tex: NDArray[np.uint8] | None,
+    texture_b: Any,
+    uv_b: Any,
+    uv_triangles_b: Any,
+    t: float,
+    v: NDArray[Any],
+    tris: NDArray[Any],
+) -> tuple[_Texture, float]:
+    """:func:`render`'s ``texture_b``, ``uv_b``, ``uv_triangles_b`` checked against the first
+    texture ``tex``, and the weight ``t`` (0 without a second texture)."""
+    if texture_b is None and uv_b is None and uv_triangles_b is None:
+        return (None, None, None), 0.0
+    if tex is None:
+        raise InputError("texture_b: a second texture needs a first one (texture)")
+    if texture_b is None:
+        raise InputError("texture_b: uv_b was given without texture_b")
+    if uv_b is None:
+        raise InputError("uv_b: texture_b needs texture coordinates")
+    tex_b = as_image(texture_b, "texture_b")
+    if tex_b.shape[2] != tex.shape[2]:
+        raise ShapeError(f"texture_b: has {tex_b.shape[2]} channels but texture has {tex.shape[2]}")
+    uvs_b, ut_b = _texture_coords(uv_b, uv_triangles_b, "_b", len(v), len(tris))
+    return (tex_b, uvs_b, ut_b), as_unit_interval(t, "t")
+
+
+def _checked_camera(
+    camera: Any,
+    view: str,
+    v: NDArray[np.float32],
+    size: int | tuple[int, int] | None,
+    projection: Projection,
+    margin: float,
+) -> Camera:
+    """``camera`` checked against ``size``, or the automatic camera framing ``v`` for ``view``."""
     if camera is None:
         with allocating("vertices", "the automatic camera's framing"):
-            camera = Camera.for_view(
+            return Camera.for_view(
                 view,
                 v,
                 size=_DEFAULT_SIZE if size is None else size,
                 projection=projection,
                 margin=margin,
             )
-    elif not isinstance(camera, Camera):
+    if not isinstance(camera, Camera):
         raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
-    elif size is not None and _as_size(size) != camera.size:
+    if size is not None and _as_size(size) != camera.size:
         raise InputError(
             f"size: {size!r} disagrees with the camera's (height, width) {camera.size}"
         )
-    light = Light() if light is None else light
-    if not isinstance(light, Light):
-        raise InputError(f"light: expected a facers.Light, got {type(light).__name__}")
-    bg = _as_color(background, "background")
-    base = _as_color(color, "color")
+    return camera
+
+
+def _draw(
+    v: NDArray[np.float32],
+    tris: NDArray[Any],
+    n: NDArray[np.float32] | None,
+    first: _Texture,
+    camera: Camera,
+    light: Light,
+    bg: tuple[int, int, int],
+    base: tuple[int, int, int],
+    cull_backfaces: bool,
+    second: tuple[_Texture, float],
+) -> tuple[NDArray[np.uint8], NDArray[np.float32], int]:
+    """The core's z-buffered render of checked inputs: (image, depth, triangles drawable)."""
+    tex, uvs, ut = first
+    (tex_b, uvs_b, ut_b), weight = second
     rot = camera.rotation
     image, depth, drawable = _core.render_mesh(
         v,
@@ -605,15 +658,13 @@ def render(
         float(light.diffuse),
         bg,
         base,
-        bool(cull_backfaces),
+        cull_backfaces,
         tex_b,
         uvs_b,
         ut_b,
         weight,
     )
-    if automatic and drawable == 0:
-        raise _nothing_to_draw(v, view)
-    return (image, depth) if return_depth else image
+    return image, depth, drawable
 
 
 def _nothing_to_draw(vertices: NDArray[np.float32], view: str) -> InputError:
