@@ -357,31 +357,83 @@ def _write_glb(
 ) -> None:
     """Write the .glb; with ``vertex_of`` the mesh was split at uv seams (:func:`split_seams`)
     and the rig's per-vertex arrays (``n_rig`` rows, the original vertices) are gathered
-    through it."""
-    import pygltflib
+    through it.
 
-    def per_vertex(a: Any, what: str, shape: tuple[int, ...]) -> NDArray[np.float32]:
-        if vertex_of is None or n_rig is None:
-            return as_float_array(a, what, shape)
-        arr: NDArray[np.float32] = as_float_array(a, what, (n_rig, *shape[1:]))[vertex_of]
-        return arr
+    The buffer's layout follows the order of the steps: vertex attributes and morph targets,
+    indices, the texture, the jaw's inverse bind matrices, the presets' keyframes."""
+    import pygltflib
 
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator="facers", version="2.0"))
     blob = _Blob(gltf)
+    gather = _Gather(len(v), vertex_of, n_rig)
+    attrs, morphs = _attributes(blob, v, n, uv, rig, gather)
+    indices = blob.accessor(t.reshape(-1), pygltflib.SCALAR, target=pygltflib.ELEMENT_ARRAY_BUFFER)
+    gltf.materials.append(_material(blob, tex, name))
+    primitive = pygltflib.Primitive(attributes=attrs, indices=indices, material=0, targets=morphs)
+    gltf.meshes.append(_mesh(primitive, rig, name))
+    gltf.nodes.append(pygltflib.Node(name=name, mesh=0))
+    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
+    gltf.scene = 0
+    jaw_node = _jaw_skin(blob, rig) if _skinned(rig) else None
+    for preset, (preset_weights, jaw_deg) in rig.presets.items():
+        _preset_animation(blob, preset, preset_weights, jaw_deg, len(rig.targets), jaw_node)
+    gltf.extras = {
+        "facers": {
+            **rig.extras,
+            "presets": {k: {"weights": list(map(float, w)), "jaw_deg": float(j)}
+                        for k, (w, j) in rig.presets.items()},
+        }
+    }  # fmt: skip
+    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob.data)))
+    gltf.set_binary_blob(bytes(blob.data))
+    with atomic_outputs(target) as temps:
+        gltf.save_binary(str(temps[0]))
+
+
+@dataclass(frozen=True)
+class _Gather:
+    """The rig's per-vertex arrays checked and, for a mesh split at uv seams, gathered onto its
+    ``n`` vertices through ``vertex_of`` (from ``n_rig`` rows)."""
+
+    n: int
+    vertex_of: NDArray[np.int64] | None
+    n_rig: int | None
+
+    def __call__(self, a: Any, what: str, shape: tuple[int, ...]) -> NDArray[np.float32]:
+        if self.vertex_of is None or self.n_rig is None:
+            return as_float_array(a, what, shape)
+        arr: NDArray[np.float32] = as_float_array(a, what, (self.n_rig, *shape[1:]))
+        return arr[self.vertex_of]
+
+
+def _skinned(rig: GlbRig) -> bool:
+    return rig.jaw_pivot is not None and rig.jaw_weights is not None
+
+
+def _attributes(
+    blob: _Blob,
+    v: NDArray[np.float32],
+    n: NDArray[np.float32],
+    uv: NDArray[np.float32] | None,
+    rig: GlbRig,
+    gather: _Gather,
+) -> tuple[pygltflib.Attributes, list[pygltflib.Attributes]]:
+    """The primitive's vertex attributes (position, normal, uv, the jaw's joints and weights)
+    and one morph target per ``rig.targets`` entry."""
+    import pygltflib
+
     attrs = pygltflib.Attributes(
         POSITION=blob.accessor(v, pygltflib.VEC3, target=pygltflib.ARRAY_BUFFER, bounds=True),
         NORMAL=blob.accessor(n, pygltflib.VEC3, target=pygltflib.ARRAY_BUFFER),
     )
     if uv is not None:
         attrs.TEXCOORD_0 = blob.accessor(uv, pygltflib.VEC2, target=pygltflib.ARRAY_BUFFER)
-    target_names = list(rig.targets)
     morphs = []
-    for key in target_names:
-        d = per_vertex(rig.targets[key], f"rig.targets[{key!r}]", (len(v), 3))
+    for key in rig.targets:
+        d = gather(rig.targets[key], f"rig.targets[{key!r}]", (len(v), 3))
         morphs.append(pygltflib.Attributes(POSITION=blob.accessor(d, pygltflib.VEC3, bounds=True)))
-    skinned = rig.jaw_pivot is not None and rig.jaw_weights is not None
-    if skinned:
-        w = per_vertex(rig.jaw_weights, "rig.jaw_weights", (len(v),))
+    if _skinned(rig):
+        w = gather(rig.jaw_weights, "rig.jaw_weights", (len(v),))
         if w.min() < 0 or w.max() > 1:
             raise InputError("rig.jaw_weights: weights must lie in [0, 1]")
         joints = np.zeros((len(v), 4), np.uint8)
@@ -391,8 +443,14 @@ def _write_glb(
         weights[:, 1] = w
         attrs.JOINTS_0 = blob.accessor(joints, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
         attrs.WEIGHTS_0 = blob.accessor(weights, pygltflib.VEC4, target=pygltflib.ARRAY_BUFFER)
-    indices = blob.accessor(t.reshape(-1), pygltflib.SCALAR, target=pygltflib.ELEMENT_ARRAY_BUFFER)
+    return attrs, morphs
 
+
+def _material(blob: _Blob, tex: NDArray[np.uint8] | None, name: str) -> pygltflib.Material:
+    """The one material: the texture as an embedded PNG, or the skin colour without one."""
+    import pygltflib
+
+    gltf = blob.gltf
     material = pygltflib.Material(name=name, doubleSided=False)
     pbr = pygltflib.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
     if tex is not None:
@@ -410,9 +468,14 @@ def _write_glb(
     else:
         pbr.baseColorFactor = list(SKIN_RGBA)
     material.pbrMetallicRoughness = pbr
-    gltf.materials.append(material)
+    return material
 
-    primitive = pygltflib.Primitive(attributes=attrs, indices=indices, material=0, targets=morphs)
+
+def _mesh(primitive: pygltflib.Primitive, rig: GlbRig, name: str) -> pygltflib.Mesh:
+    """The mesh with its default morph weights and the targets' names."""
+    import pygltflib
+
+    target_names = list(rig.targets)
     mesh = pygltflib.Mesh(name=name, primitives=[primitive])
     if target_names:
         if rig.weights is None:
@@ -424,74 +487,73 @@ def _write_glb(
                 )
             mesh.weights = [float(w) for w in rig.weights]
         mesh.extras = {"targetNames": target_names}
-    gltf.meshes.append(mesh)
-    gltf.nodes.append(pygltflib.Node(name=name, mesh=0))
-    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
-    gltf.scene = 0
+    return mesh
 
-    jaw_node = None
-    if skinned:
-        pivot = as_float_array(rig.jaw_pivot, "rig.jaw_pivot", (3,))
-        gltf.nodes.append(pygltflib.Node(name="head", children=[2]))
-        half = np.radians(rig.jaw_deg) / 2.0
-        gltf.nodes.append(
-            pygltflib.Node(
-                name="jaw",
-                translation=pivot.tolist(),
-                rotation=[float(np.sin(half)), 0.0, 0.0, float(np.cos(half))],
-            )
+
+def _jaw_skin(blob: _Blob, rig: GlbRig) -> int:
+    """The jaw as a skinned joint: nodes ``head`` (1) and ``jaw`` (2) at the pivot, opened by
+    ``rig.jaw_deg``, and the skin of node 0; returns the jaw's node."""
+    import pygltflib
+
+    gltf = blob.gltf
+    pivot = as_float_array(rig.jaw_pivot, "rig.jaw_pivot", (3,))
+    gltf.nodes.append(pygltflib.Node(name="head", children=[2]))
+    half = np.radians(rig.jaw_deg) / 2.0
+    gltf.nodes.append(
+        pygltflib.Node(
+            name="jaw",
+            translation=pivot.tolist(),
+            rotation=[float(np.sin(half)), 0.0, 0.0, float(np.cos(half))],
         )
-        jaw_node = 2
-        ibm = np.stack([np.eye(4, dtype=np.float32)] * 2)
-        ibm[1, :3, 3] = -pivot  # inverse bind matrix of the jaw: translate by −pivot
-        ibm_t = np.ascontiguousarray(ibm.transpose(0, 2, 1))  # glTF matrices are column-major
-        gltf.skins.append(
-            pygltflib.Skin(
-                name="jaw", joints=[1, 2], skeleton=1,
-                inverseBindMatrices=blob.accessor(ibm_t.reshape(2, 16), pygltflib.MAT4),
-            )
-        )  # fmt: skip
-        gltf.nodes[0].skin = 0
-        gltf.scenes[0].nodes.append(1)
+    )
+    ibm = np.stack([np.eye(4, dtype=np.float32)] * 2)
+    ibm[1, :3, 3] = -pivot  # inverse bind matrix of the jaw: translate by −pivot
+    ibm_t = np.ascontiguousarray(ibm.transpose(0, 2, 1))  # glTF matrices are column-major
+    gltf.skins.append(
+        pygltflib.Skin(
+            name="jaw", joints=[1, 2], skeleton=1,
+            inverseBindMatrices=blob.accessor(ibm_t.reshape(2, 16), pygltflib.MAT4),
+        )
+    )  # fmt: skip
+    gltf.nodes[0].skin = 0
+    gltf.scenes[0].nodes.append(1)
+    return 2
 
-    for preset, (preset_weights, jaw_deg) in rig.presets.items():
-        wts = np.asarray(preset_weights, np.float32)
-        if wts.shape != (len(target_names),):
-            raise ShapeError(
-                f"rig.presets[{preset!r}]: expected {len(target_names)} weights, got {wts.shape}"
-            )
-        times = blob.accessor(np.array([0.0, 1.0], np.float32), pygltflib.SCALAR, bounds=True)
-        keyed = np.concatenate([np.zeros_like(wts), wts]).astype(np.float32)
-        samplers = [pygltflib.AnimationSampler(input=times, output=blob.accessor(keyed, "SCALAR"))]
-        channels = [
+
+def _preset_animation(
+    blob: _Blob,
+    preset: str,
+    preset_weights: Any,
+    jaw_deg: float,
+    n_targets: int,
+    jaw_node: int | None,
+) -> None:
+    """One preset as an animation from neutral to its morph weights (and jaw opening)."""
+    import pygltflib
+
+    wts = np.asarray(preset_weights, np.float32)
+    if wts.shape != (n_targets,):
+        raise ShapeError(f"rig.presets[{preset!r}]: expected {n_targets} weights, got {wts.shape}")
+    times = blob.accessor(np.array([0.0, 1.0], np.float32), pygltflib.SCALAR, bounds=True)
+    keyed = np.concatenate([np.zeros_like(wts), wts]).astype(np.float32)
+    samplers = [pygltflib.AnimationSampler(input=times, output=blob.accessor(keyed, "SCALAR"))]
+    channels = [
+        pygltflib.AnimationChannel(
+            sampler=0, target=pygltflib.AnimationChannelTarget(node=0, path="weights")
+        )
+    ]
+    if jaw_node is not None and jaw_deg:
+        half = np.radians(jaw_deg) / 2.0
+        quats = np.array([[0, 0, 0, 1], [np.sin(half), 0, 0, np.cos(half)]], np.float32)
+        samplers.append(
+            pygltflib.AnimationSampler(input=times, output=blob.accessor(quats, pygltflib.VEC4))
+        )
+        channels.append(
             pygltflib.AnimationChannel(
-                sampler=0, target=pygltflib.AnimationChannelTarget(node=0, path="weights")
+                sampler=1,
+                target=pygltflib.AnimationChannelTarget(node=jaw_node, path="rotation"),
             )
-        ]
-        if jaw_node is not None and jaw_deg:
-            half = np.radians(jaw_deg) / 2.0
-            quats = np.array([[0, 0, 0, 1], [np.sin(half), 0, 0, np.cos(half)]], np.float32)
-            samplers.append(
-                pygltflib.AnimationSampler(input=times, output=blob.accessor(quats, pygltflib.VEC4))
-            )
-            channels.append(
-                pygltflib.AnimationChannel(
-                    sampler=1,
-                    target=pygltflib.AnimationChannelTarget(node=jaw_node, path="rotation"),
-                )
-            )
-        gltf.animations.append(
-            pygltflib.Animation(name=preset, samplers=samplers, channels=channels)
         )
-
-    gltf.extras = {
-        "facers": {
-            **rig.extras,
-            "presets": {k: {"weights": list(map(float, w)), "jaw_deg": float(j)}
-                        for k, (w, j) in rig.presets.items()},
-        }
-    }  # fmt: skip
-    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob.data)))
-    gltf.set_binary_blob(bytes(blob.data))
-    with atomic_outputs(target) as temps:
-        gltf.save_binary(str(temps[0]))
+    blob.gltf.animations.append(
+        pygltflib.Animation(name=preset, samplers=samplers, channels=channels)
+    )
