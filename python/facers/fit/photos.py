@@ -33,12 +33,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import as_image
+from .._validate import as_image, size_error
 from ..errors import FacersIOError, InputError
 from ..projection import PHOTO_VIEWS, check_view
 
 __all__ = [
     "MAX_BACKGROUND_NOISE",
+    "MAX_PIXELS",
+    "MAX_SIDE",
     "MIN_PLAIN_BORDER",
     "MIN_SIDE",
     "ImageTooSmallError",
@@ -59,6 +61,17 @@ T = TypeVar("T")
 #: The smallest accepted photo side in pixels: below it the eyes are a few pixels wide and the
 #: cascades and the corner refinement cannot work.
 MIN_SIDE = 200
+
+#: The largest accepted photo, in pixels: 2^26 (8192 x 8192, 67 megapixels; a 61-megapixel
+#: camera's 9504 x 6336 passes). The fit keeps the photos' resolution: three 8000 x 8000
+#: photos took 4 minutes and 8.3 GB of memory on a 2-core machine (2026-12-23, ``facers fit``
+#: on FRLL 005 scaled up), against 2-3 s at 1350 x 1350. A file's size is read from its header
+#: before it is decoded, so a larger image (or a small file claiming huge dimensions, a
+#: decompression bomb) is refused before any memory is spent on it.
+MAX_PIXELS = 2**26
+
+#: The largest accepted photo side in pixels (OpenCV's decoders accept at most 2^20).
+MAX_SIDE = 32768
 
 
 #: Smallest fraction of the image border that must fit one smooth background colour (the
@@ -105,6 +118,9 @@ def load_photo(
         The file is missing, a folder, unreadable or not an image.
     ImageTooSmallError
         A side is shorter than :data:`MIN_SIDE` pixels.
+    SizeError
+        More than :data:`MAX_PIXELS` pixels or :data:`MAX_SIDE` a side; a file's size is read
+        from its header, before it is decoded.
     """
     if isinstance(photo, (str, os.PathLike)):
         path = Path(photo)
@@ -116,11 +132,23 @@ def load_photo(
             data = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
             raise UnreadableImageError(f"{name}: {path}: cannot be read ({exc})") from None
+        _check_pixels(_header_size(data), f"{name} ({path})")
         # JPEGs (no alpha) are decoded so that their EXIF orientation is applied, as a photo
         # viewer shows them; other formats unchanged, to keep an alpha channel.
         jpeg = data.size > 2 and data[0] == 0xFF and data[1] == 0xD8
         flags = cv2.IMREAD_ANYCOLOR | cv2.IMREAD_ANYDEPTH if jpeg else cv2.IMREAD_UNCHANGED
-        arr = cv2.imdecode(data, flags) if data.size else None
+        try:
+            arr = cv2.imdecode(data, flags) if data.size else None
+        except cv2.error as exc:
+            # OpenCV's own limits (2^30 pixels, 2^20 a side) in a format whose header Pillow
+            # does not read; or a decoder's failure on a damaged file.
+            if "CV_IO_MAX_IMAGE" in str(exc):
+                raise size_error(
+                    name, f"decoding {path}", MAX_PIXELS, MAX_PIXELS * 3,
+                    f"the image is larger than OpenCV's limit (and than facers' limit of "
+                    f"{MAX_PIXELS} pixels)",
+                ) from None  # fmt: skip
+            arr = None
         if arr is None:
             raise UnreadableImageError(
                 f"{name}: {path}: not an image OpenCV can decode (JPEG, PNG, TIFF, BMP, ...)"
@@ -139,6 +167,7 @@ def load_photo(
         label = name
     img = as_image(arr, label)
     h, w, c = img.shape
+    _check_pixels((w, h), label)
     if min(h, w) < MIN_SIDE:
         raise ImageTooSmallError(
             f"{label}: image is {w} x {h} pixels; facers needs at least {MIN_SIDE} pixels on "
@@ -151,6 +180,45 @@ def load_photo(
     elif c == 4:
         img = _composite(img[:, :, :3], img[:, :, 3])
     return np.asarray(np.ascontiguousarray(img), dtype=np.uint8)
+
+
+def _header_size(data: NDArray[np.uint8]) -> tuple[int, int] | None:
+    """(width, height) from an image file's header, read without decoding it (Pillow reads the
+    header of JPEG, PNG, TIFF, WebP, BMP, GIF, PNM, ...); None if Pillow does not know the
+    format (OpenCV's decoder then has its own limit, and the decoded size is checked)."""
+    import io
+    import re
+    import warnings
+
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data.tobytes()), formats=None) as im:
+                width, height = im.size
+                return int(width), int(height)
+    except Image.DecompressionBombError as exc:  # beyond Pillow's own limit (2 x 89 M pixels)
+        claimed = re.search(r"\((\d+) pixels\)", str(exc))
+        n = int(claimed.group(1)) if claimed else 2 * (Image.MAX_IMAGE_PIXELS or MAX_PIXELS)
+        return n, 1
+    except Exception:  # an unknown or damaged header: left to OpenCV's decoder
+        return None
+
+
+def _check_pixels(size: tuple[int, int] | None, label: str) -> None:
+    """A :class:`facers.SizeError` for a photo of more than :data:`MAX_PIXELS` pixels or
+    :data:`MAX_SIDE` a side (``size`` is (width, height); (pixels, 1) when only the count is
+    known)."""
+    if size is None:
+        return
+    w, h = size
+    if w * h > MAX_PIXELS or max(w, h) > MAX_SIDE:
+        what = f"a photo of {w} x {h} pixels" if h > 1 else f"a photo of {w} pixels"
+        raise size_error(
+            label, what, w * h, 3 * w * h,
+            f"more than the limit of {MAX_PIXELS} pixels (8192 x 8192) or {MAX_SIDE} a side",
+        )  # fmt: skip
 
 
 def _composite(rgb: NDArray[np.uint8], alpha: NDArray[np.uint8]) -> NDArray[np.uint8]:
