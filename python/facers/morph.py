@@ -60,11 +60,8 @@ CPU.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
@@ -74,7 +71,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _core
-from ._io import output_path
+from ._io import atomic_outputs, output_path, stale_frames
 from ._validate import (
     allocating,
     as_finite,
@@ -733,37 +730,39 @@ def _write_pngs(
     frames: Iterator[NDArray[np.uint8]], folder: Path, pattern: str, total: int,
     progress: Callable[[int, int | None], None] | None,
 ) -> Path:  # fmt: skip
-    """Encode the frames into a temporary folder beside ``folder``, then move them in (the
-    temporary folder is renamed onto ``folder`` if it does not exist yet)."""
+    """Encode the frames as one output set (:func:`facers._io.atomic_outputs`): a new folder is
+    written under a temporary name and renamed into place; in an existing folder the frames
+    replace those of the same names, and frames an older, longer sequence left beyond them are
+    removed."""
     import cv2
 
-    from ._io import _UMASK
-
-    exists = folder.is_dir()
+    if folder.is_dir():
+        names = [folder / (pattern % i) for i in range(total)]
+        outputs = atomic_outputs(*names, remove=stale_frames(folder, pattern, total))
+    else:
+        outputs = atomic_outputs(folder, folder=True)
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".tmp",
-                                    dir=folder if exists else folder.parent))  # fmt: skip
-    except OSError as exc:
-        raise FacersIOError(f"path: cannot write into {folder}: {exc}") from exc
-    try:
-        for i, frame in enumerate(frames):
-            ok, data = cv2.imencode(".png", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-            if not ok:
-                raise FacersIOError(f"path: cannot PNG-encode frame {i}")
-            (tmp / (pattern % i)).write_bytes(data.tobytes())
-            if progress is not None:
-                progress(i + 1, total)
-        if exists:
-            for f in sorted(tmp.iterdir()):
-                os.replace(f, folder / f.name)
-        else:
-            os.chmod(tmp, 0o777 & ~_UMASK)  # mkdtemp makes it 0700
-            os.replace(tmp, folder)
+        with outputs as paths:
+            if len(paths) == 1 and not folder.is_dir():
+                paths[0].mkdir()
+                paths = [paths[0] / (pattern % i) for i in range(total)]
+            count = 0
+            for i, frame in enumerate(frames):
+                ok, data = cv2.imencode(".png", cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+                if not ok:
+                    raise FacersIOError(f"path: cannot PNG-encode frame {i}")
+                paths[i].write_bytes(data.tobytes())
+                count += 1
+                if progress is not None:
+                    progress(i + 1, total)
+            if count != total:
+                raise FacersIOError(f"path: {count} frames rendered, {total} expected")
+    except FacersIOError as exc:
+        if str(exc).startswith("path:"):
+            raise
+        raise FacersIOError(f"path: cannot write the frames into {folder}: {exc}") from exc
     except OSError as exc:
         raise FacersIOError(f"path: cannot write the frames into {folder}: {exc}") from exc
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            shutil.rmtree(tmp)
     return folder
 
 

@@ -2,9 +2,11 @@
 
 ``person.face`` (the face, :mod:`facers.facefile`) and beside it the fit drawn on each photo
 (``person.front.png``, ``person.left.png``, ``person.right.png``: :mod:`facers.overlay`), the
-report ``person.report.json`` and (textured) the texture mosaic ``person.texture.png``. All of
-them are written to temporary files first and renamed into place at the end
-(:func:`facers._io.atomic_outputs`): a failed fit leaves none of them.
+report ``person.report.json`` and (textured) the texture mosaic ``person.texture.png``. They
+are one output set (:func:`facers._io.atomic_outputs`): written into a hidden folder beside
+them, then renamed into place with the ``.face`` file last, so a failed or killed fit leaves
+the old set (or none) and a new ``.face`` file means a whole new set; an older fit's texture is
+removed when the new fit has none.
 """
 
 from __future__ import annotations
@@ -82,7 +84,10 @@ def write_fit(
     report = {"inputs": dict(inputs or {}), **face.report}
     photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
     keys = list(targets)
-    with atomic_outputs(*targets.values()) as temps:
+    # The members an older set of the same name may have and this one lacks (its texture).
+    older = fit_outputs(targets["face"], texture=True)
+    stale = [p for k, p in older.items() if k not in targets and p.exists()]
+    with atomic_outputs(*targets.values(), remove=stale) as temps:
         tmp = dict(zip(keys, temps, strict=True))
         rest: dict[str, Any] = {v: overlay(face, v, photos[v].image) for v in PHOTO_VIEWS}
         if face.texture is not None:
@@ -93,5 +98,5 @@ def write_fit(
             tmp[view].write_bytes(encoded[view].tobytes())
         if face.texture is not None and "texture" in tmp:
             tmp["texture"].write_bytes(encoded["texture"].tobytes())
-        tmp["report"].write_text(json.dumps(report, indent=2), encoding="utf-8")
+        tmp["report"].write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     return face
