@@ -281,7 +281,7 @@ def test_load_rejects_bad_files(face: Face, tmp_path: Path) -> None:
     with pytest.raises(FacersIOError, match="version 99"):
         load(tmp_path / "ver.face")
     _rewrite(good, tmp_path / "drop.face", None, drop="vertices")
-    with pytest.raises(FacersIOError, match="missing member 'vertices'"):
+    with pytest.raises(FacersIOError, match="member 'vertices': missing"):
         load(tmp_path / "drop.face")
     assert zipfile.is_zipfile(good)
 

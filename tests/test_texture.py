@@ -262,7 +262,7 @@ def test_face_file_keeps_the_texture(face: Face, tmp_path: Path) -> None:
     members["uv_triangles"] = members["uv_triangles"] + len(members["uv"])
     with open(tmp_path / "bad.face", "wb") as fh:
         np.savez(fh, allow_pickle=False, **members)
-    with pytest.raises(facers.FacersIOError, match=r"bad\.face: uv_triangles index outside uv"):
+    with pytest.raises(facers.FacersIOError, match=r"bad\.face: member 'uv_triangles': "):
         facers.load(tmp_path / "bad.face")
 
 
@@ -278,6 +278,8 @@ def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
         members = {k: z[k] for k in z.files}
     header = json.loads(members["header"].tobytes())
     members["header"] = np.frombuffer(json.dumps({**header, "version": 1}).encode(), np.uint8)
+    del members["digest"]  # version 4 on: a digest and 32-bit triangles
+    members["triangles"] = members["triangles"].astype(np.int64)
     with open(tmp_path / "v1.face", "wb") as fh:
         np.savez(fh, allow_pickle=False, **members)
     assert facers.load(tmp_path / "v1.face").n_vertices == plain.n_vertices

@@ -559,9 +559,19 @@ def rig_document(
 
 
 def parse_rig(
-    rig: Any, vertices: NDArray[np.float32], triangles: NDArray[np.int64], source: str = "rig"
+    rig: Any,
+    vertices: NDArray[np.float32],
+    triangles: NDArray[np.int64],
+    source: str = "rig",
+    *,
+    jaw_weights: NDArray[np.float32] | None = None,
+    check_lines: bool = True,
 ) -> Head:
-    """Validate a rig (the parsed JSON) against its mesh and build the :class:`Head`."""
+    """Validate a rig (the parsed JSON) against its mesh and build the :class:`Head`.
+
+    ``jaw_weights`` (N,) replaces the rig's ``jaw.weights`` (a ``.face`` file keeps them as an
+    array); ``check_lines=False`` skips the check that consecutive feature-line vertices share
+    an edge (a rig authoring check; a fitted face's lines are its generic head's)."""
     n = len(vertices)
     top = _as_mapping(rig, source)
     fmt = _get(top, "format", source)
@@ -577,7 +587,7 @@ def parse_rig(
         raise RigError(f"{source}: 'vertex_count' is {count!r} but the mesh has {n} vertices")
 
     height = float(vertices[:, 1].max() - vertices[:, 1].min())
-    edges = _edge_set(triangles, n)
+    edges = _edge_set(triangles, n) if check_lines else set()
     fl = _as_mapping(_get(top, "feature_lines", source), f"{source}: feature_lines")
     missing = [k for k in FEATURE_LINE_NAMES if k not in fl]
     if missing:
@@ -606,7 +616,8 @@ def parse_rig(
         cl = _get(entry, "closed", where)
         if not isinstance(cl, bool):
             raise RigError(f"{where}.closed: expected true or false, got {cl!r}")
-        _check_connected(name, arr, cl, vertices, edges, LINE_GAP * height)
+        if check_lines:
+            _check_connected(name, arr, cl, vertices, edges, LINE_GAP * height)
         lines[name] = arr.astype(np.int64)
         views[name] = tuple(vw)
         closed[name] = cl
@@ -657,8 +668,12 @@ def parse_rig(
 
     jaw_in = _as_mapping(_get(top, "jaw", source), f"{source}: jaw")
     pivot = np.asarray(_as_point(_get(jaw_in, "pivot", f"{source}: jaw"), f"{source}: jaw.pivot"))
-    w = _get(jaw_in, "weights", f"{source}: jaw")
-    if not isinstance(w, list):
+    w = _get(jaw_in, "weights", f"{source}: jaw") if jaw_weights is None else jaw_weights
+    if jaw_weights is not None:
+        w = np.asarray(jaw_weights)
+        if w.shape != (n,):
+            raise RigError(f"{source}: jaw weights: expected shape ({n},), got {w.shape}")
+    elif not isinstance(w, list):
         raise RigError(f"{source}: jaw.weights: expected a list of {n} numbers")
     if len(w) != n:
         raise RigError(f"{source}: jaw.weights: has {len(w)} entries but the mesh has {n} vertices")
