@@ -149,8 +149,9 @@ def _remove(path: Path) -> None:
 
 
 def _install(commit: Path) -> None:
-    """Move a committed set's members into place (in its manifest's order), remove what the old
-    set had and the new one lacks, delete the committed folder. Idempotent: a recovery after a
+    """Move a committed set's members into place (in its manifest's order, the anchor last),
+    remove what the old set had and the new one lacks (just before the anchor), delete the
+    committed folder. Idempotent: a recovery after a
     kill part-way picks up where the install stopped."""
     parent = commit.parent
     try:
@@ -161,9 +162,12 @@ def _install(commit: Path) -> None:
         # No manifest: the install had finished and was deleting the folder.
         shutil.rmtree(commit, ignore_errors=True)
         return
-    for name in remove:
-        _remove(parent / name)
     for k, name in enumerate(install):
+        if k == len(install) - 1:
+            # Before the anchor: so that a new anchor means a whole new set, the old set's
+            # members that the new one lacks are gone.
+            for gone in remove:
+                _remove(parent / gone)
         new = commit / name
         if not os.path.lexists(new):
             continue  # installed before a kill
@@ -261,13 +265,19 @@ def atomic_outputs(
             tempfile.mkdtemp(prefix=f".{anchor.name}.{os.getpid()}-", suffix=STAGING, dir=parent)
         )
     except OSError as exc:
-        raise FacersIOError(f"cannot write {anchor}: {exc}") from exc
+        raise FacersIOError(f"{anchor}: cannot be written ({exc})") from exc
     try:
         yield [staging / t.name for t in targets]
         order = [t.name for t in reversed(targets)]  # the anchor last
         missing = [n for n in order if not os.path.lexists(staging / n)]
         if missing:
-            raise FacersIOError(f"cannot write {anchor}: {', '.join(missing)} not written")
+            raise FacersIOError(f"{anchor}: cannot be written ({', '.join(missing)} not written)")
+        for t in targets:
+            # A file member never replaces a folder (nor a folder member a file): refused
+            # before the commit, so nothing changes.
+            if os.path.lexists(t) and t.is_dir() != (staging / t.name).is_dir():
+                kind = "a folder" if t.is_dir() else "a file"
+                raise FacersIOError(f"{t}: cannot be written: {kind} of that name is in the way")
         manifest = {"install": order, "remove": [p.name for p in gone]}
         (staging / MANIFEST).write_text(json.dumps(manifest), encoding="utf-8")
         commit = staging.with_name(staging.name[: -len(STAGING)] + COMMITTED)
@@ -278,7 +288,7 @@ def atomic_outputs(
     except FacersIOError:
         raise
     except OSError as exc:
-        raise FacersIOError(f"cannot write {', '.join(map(str, targets))}: {exc}") from exc
+        raise FacersIOError(f"{anchor}: cannot be written ({exc})") from exc
     finally:
         if staging.name.endswith(STAGING):
             shutil.rmtree(staging, ignore_errors=True)
@@ -302,7 +312,7 @@ def _temp_file(target: Path) -> Iterator[Path]:
     except FacersIOError:
         raise
     except OSError as exc:
-        raise FacersIOError(f"cannot write {target}: {exc}") from exc
+        raise FacersIOError(f"{target}: cannot be written ({exc})") from exc
     finally:
         if tmp is not None:
             with contextlib.suppress(FileNotFoundError):
