@@ -50,6 +50,18 @@ the ones to check. A corrected point moves the points derived from it too.
 """
 
 
+def _finite(text: str) -> float:
+    """An argparse type: a finite number (NaN and infinities refused at the flag, so that no
+    command computes with them; ranges are checked by the API the command calls)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def _load_head(args: argparse.Namespace) -> Any:
     """The head to pose: the fitted face given (a .face file), a head of one's own (--head and
     --rig), or the generic head."""
@@ -113,9 +125,11 @@ def _add_pose_options(p: argparse.ArgumentParser) -> None:
         "(Zygomatic_Major=0.02 for both sides, Zygomatic_Major_L=0.02 for one); repeatable",
     )
     p.add_argument(
-        "--intensity", type=float, default=1.0, help="scales muscles and jaw (default 1)"
+        "--intensity", type=_finite, default=1.0, help="scales muscles and jaw (default 1)"
     )
-    p.add_argument("--jaw", type=float, default=None, metavar="DEG", help="jaw opening in degrees")
+    p.add_argument(
+        "--jaw", type=_finite, default=None, metavar="DEG", help="jaw opening in degrees"
+    )
     p.add_argument("--rule", choices=list(GAIN), default=DEFAULT_RULE, help="muscle rule")
     p.add_argument("--head", type=Path, help="a generic head OBJ of your own (with --rig)")
     p.add_argument("--rig", type=Path, help="the JSON rig of --head")
@@ -345,8 +359,8 @@ def _add_express(sub: Any) -> None:
     mode.add_argument("--animate", action="store_true", help="a video tour through the presets")
     p.add_argument("--view", choices=list(VIEWS), default="front", help="camera (default front)")
     p.add_argument("--size", type=int, default=512, help="image side in pixels (default 512)")
-    p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
-    p.add_argument("--seconds", type=float, default=1.5, help="video seconds per preset")
+    p.add_argument("--fps", type=_finite, default=30.0, help="video frame rate (default 30)")
+    p.add_argument("--seconds", type=_finite, default=1.5, help="video seconds per preset")
     p.add_argument("-o", "--output", required=True, help=".png/.jpg, or .mp4/.avi with --animate")
     p.set_defaults(handler=cmd_express)
 
@@ -433,8 +447,8 @@ def _add_morph(sub: Any) -> None:
     p.add_argument("--view", choices=list(VIEWS), default="front", help="camera (default front)")
     p.add_argument("--size", type=int, default=512, help="frame side in pixels (default 512)")
     p.add_argument("--preset", choices=list(PRESETS), help="hold a Table 2 expression throughout")
-    p.add_argument("--intensity", type=float, default=1.0, help="scales the preset (default 1)")
-    p.add_argument("--fps", type=float, default=30.0, help="video frame rate (default 30)")
+    p.add_argument("--intensity", type=_finite, default=1.0, help="scales the preset (default 1)")
+    p.add_argument("--fps", type=_finite, default=30.0, help="video frame rate (default 30)")
     p.add_argument(
         "--method", choices=["texture", "direct"], default="direct",
         help="direct (default): eq. 9 at the render's samples, one render blending both "
