@@ -108,9 +108,10 @@ def test_fit_killed_at_random_moments_leaves_old_or_new(tmp_path: Path) -> None:
     seen = {"old": 0, "new": 0}
     for k in range(KILLS):
         name = "B" if state == "A" else "A"
-        # Half the moments anywhere in a run, half in its last third (where it writes).
-        low = 0.05 if k % 2 == 0 else 0.66
-        delay = span * rng.uniform(low, 1.0)
+        # Half the moments anywhere in a run, half in its last third (where it writes) or
+        # just after it (a run on a loaded machine takes longer than the measured one).
+        low, high = (0.05, 1.0) if k % 2 == 0 else (0.66, 1.1)
+        delay = span * rng.uniform(low, high)
         proc = subprocess.Popen(
             _command(subjects[name], target),
             env=_env(),
