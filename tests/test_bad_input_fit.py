@@ -28,6 +28,7 @@ from typing import Any
 
 import cv2
 import facers
+import facers.playback
 import numpy as np
 import pytest
 from bad_input import Case, check, number_cases, one
@@ -288,7 +289,34 @@ def _run_rig(case: Case, workdir: Path) -> None:
     check(Case(case.id, case.call, case.error, str(workdir / "rig.json"), case.match), workdir)
 
 
-CASES = [*FIT_CASES, *PHOTO_CASES]
+# --- playback (express --animate's API) -------------------------------------------------------
+
+
+def _tour(**over: Any) -> object:
+    return facers.playback.preset_tour(facers.load_generic(), size=32, **over)
+
+
+def _video(fps: Any) -> Any:
+    def call(workdir: Path) -> object:
+        (workdir / "out").mkdir()
+        frames = iter([np.zeros((32, 32, 3), np.uint8)] * 3)
+        return facers.playback.write_video(workdir / "out" / "x.mp4", frames, fps=fps)
+
+    return call
+
+
+PLAYBACK_CASES = [
+    *number_cases("preset_tour", "fps", lambda v: _tour(fps=v), [0, -30]),
+    *number_cases(
+        "preset_tour", "seconds_per_preset", lambda v: _tour(seconds_per_preset=v), [0, 1e9]
+    ),
+    *(
+        Case(f"write_video-fps-{v!r}", _video(v), errors.InputError, "fps")
+        for v in (float("nan"), 0, -1.0, "x")
+    ),
+]
+
+CASES = [*FIT_CASES, *PHOTO_CASES, *PLAYBACK_CASES]
 
 
 def test_the_issue_lists_are_covered() -> None:

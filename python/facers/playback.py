@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._io import atomic_outputs, output_path
+from ._validate import as_positive
 from .errors import FacersIOError, InputError
 from .expressions import DEFAULT_RULE, PRESETS
 from .render import Camera, render
@@ -105,14 +106,31 @@ def preset_tour(
     """Rendered frames of a smooth tour: neutral → each preset → neutral, eased (smoothstep).
 
     Yields (size, size, 3) uint8 frames lazily; posing uses the precomputed playback path.
+    Its arguments are checked when it is called (an :class:`facers.InputError` naming the
+    argument), before a frame is rendered.
     """
-    if fps <= 0 or seconds_per_preset <= 0:
-        raise InputError("fps and seconds_per_preset: must be > 0")
+    fps = as_positive(fps, "fps")
+    seconds_per_preset = as_positive(seconds_per_preset, "seconds_per_preset")
+    if seconds_per_preset * fps > MAX_TOUR_FRAMES:
+        raise InputError(
+            f"seconds_per_preset: {seconds_per_preset:g} s at {fps:g} fps would be more than "
+            f"{MAX_TOUR_FRAMES} frames per preset"
+        )
     for p in presets:
         if p not in PRESETS:
             raise InputError(f"presets: unknown preset {p!r}; valid: {', '.join(PRESETS)}")
     (cam,) = _cameras(head, [view], size)
     n = max(2, round(seconds_per_preset * fps))
+    return _tour(head, presets, n, cam, rule)
+
+
+#: The most frames :func:`preset_tour` renders per preset (an hour at 30 fps).
+MAX_TOUR_FRAMES = 108_000
+
+
+def _tour(
+    head: Any, presets: Sequence[str], n: int, cam: Camera, rule: str
+) -> Iterator[NDArray[np.uint8]]:
     buf = np.empty_like(head.vertices)
     tex = _texture_args(head)
     for p in presets:
@@ -137,6 +155,7 @@ def write_video(
     each frame.
     """
     target = output_path(path)
+    fps = as_positive(fps, "fps")
     codecs = {".mp4": "mp4v", ".avi": "MJPG"}
     fourcc = codecs.get(target.suffix.lower())
     if fourcc is None:
