@@ -169,43 +169,40 @@ def _options(pairs: list[str], flag: str) -> dict[str, Any]:
     return out
 
 
-def _textured(face: facers.Face, options: dict[str, Any]) -> facers.Face:
-    """``face`` with a texture: as fitted when ``customize`` textures by itself and no texture
-    options are given, else through :func:`facers.texture.apply_texture`."""
-    if getattr(face, "texture", None) is not None and not options:
-        return face
-    from facers.texture import apply_texture
-
-    return apply_texture(face, **options)
-
-
 def _fit(folder: Path, s: Settings) -> tuple[facers.Face, float, bool, list[str]]:
-    """The subject's textured face, the seconds it took, whether it came from the cache (made
-    with these options), and the warnings the fit gave (kept with the cached fit)."""
+    """The subject's textured face, the seconds the fit took (0 from the cache), whether it
+    came from the cache, and the warnings the fit gave (kept with the cached fit).
+
+    The fit is cached **untextured** (keyed by the fit options and facers' version) and the
+    texture is built on it every run (:func:`facers.texture.apply_texture` with the texture
+    options; ``face.report["texture"]["seconds"]`` is its time): a change to the texture stage
+    is measured on the same geometry without fitting again."""
     key = json.loads(json.dumps(
-        {"fit": s.fit_options, "texture": s.texture_options, "facers": facers.__version__},
+        {"fit": s.fit_options, "facers": facers.__version__, "cache": "untextured"},
         default=repr,
     ))  # fmt: skip
     cache = Path(s.fits) / f"{folder.name}.face" if s.fits else None
+    from facers.texture import apply_texture
+
     if cache is not None and cache.is_file():
         try:
             meta = json.loads(cache.with_suffix(".json").read_text())
         except (OSError, ValueError):
             meta = {}
         if meta.get("options") == key:
-            return facers.load(cache), 0.0, True, list(meta.get("warnings", []))
+            face = apply_texture(facers.load(cache), **s.texture_options)
+            return face, 0.0, True, list(meta.get("warnings", []))
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        face = facers.customize(*(folder / f for f in INPUTS), **s.fit_options)
-        face = _textured(face, s.texture_options)
+        face = facers.customize(*(folder / f for f in INPUTS), **{**s.fit_options, "texture": False})
     seconds = time.perf_counter() - t0
     said = [f"{w.category.__name__}: {w.message}" for w in caught]
     if cache is not None:
         face.save(cache)
         meta = {"options": key, "warnings": said}
         cache.with_suffix(".json").write_text(json.dumps(meta, indent=1))
-    return face, seconds, False, said
+    return apply_texture(face, **s.texture_options), seconds, False, said
 
 
 def _error(exc: BaseException) -> str:

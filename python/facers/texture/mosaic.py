@@ -102,37 +102,6 @@ with the jaw closed.)
 ``facers.render``, the OBJ writer (``vt`` table, ``f v/vt/vn``) and the .glb writer (vertices
 split at the seam) all use the per-corner table.
 
-Shading (beyond the paper)
---------------------------
-A photo shows albedo times shading, and the shading depends on where the light is. When the
-light stays with the person (or is soft and even), every photo shades a surface point alike
-and the mosaic of the photos as they are ("baked") is consistent. When a key light moves with
-the camera (a flash on the camera; the synthetic subjects' studio light,
-:data:`facers.synthetic.STUDIO_LIGHT`), each photo shades the face its own way and no single
-baked texture matches all three: rendered from the front, the cheeks (textured from a side
-photo, which lights them head-on) are too bright; from the side, the nose and chin (from the
-front photo) are too dark.
-
-So :func:`apply_texture` can **de-light**: :func:`estimate_lights` fits each photo's light,
-``grey ≈ ambient + c·n`` by least squares at the face region's vertices the photo sees (their
-camera-frame normals; an albedo constant over the face), as a :class:`PhotoLight`;
-:func:`shading_image` renders that light's shading over the fitted mesh through the photo's
-camera (extended smoothly beyond the mesh); :func:`delit_photos` divides it out and multiplies a
-reference shading in (the front light's median over the face), clamped to
-:data:`SHADING_RANGE`; the mosaic is then built from those. The texture is then close to an
-albedo times one ambient light: ``facers.render`` lights it with its own light without shading
-it twice, and :func:`photo_light` gives the light under which it looks as in a given photo
-(stored in ``face.report["texture"]["shading"]["lights"]``, so it survives ``save``/``load``).
-
-By default (``delight=None``) it de-lights only when that makes the photos agree:
-:func:`shading_errors` compares, at every vertex two photos see, the colour in one photo with
-the colour in the photo that textures it, as is and with the two lights' shading exchanged, and
-de-lighting must cut that error by :data:`DELIGHT_GAIN`. Measured: synthetic subjects at 512²
-48–85 % (chosen); lit by a light fixed in the model frame instead, it rises (kept baked); FRLL
-−67 to +4 % (kept baked: their studio light stays with the person, and the Lambert fit on the
-real faces is loose — de-lit anyway, they gain up to 1.3 dB in the front view and lose up to
-3.7 dB in the side ones, with pale blotches where the fitted normals are wrong, under the eyes).
-
 Measured (``benches/bench_texture.py``; 2 shared cores)
 -------------------------------------------------------
 * **Time**: the whole stage (:func:`apply_texture`) on FRLL faces at 1350²: median 0.36–0.54 s
@@ -183,12 +152,9 @@ colour; the ears seen from the front are streaked (their rims are edge-on to the
 cameras); de-lighting assumes one white directional light plus ambient and no shadows (no
 per-channel exposure: the blend hides those).
 """
-
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -196,27 +162,25 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import minimum_filter1d
 
-from facers.blend import blend_mosaic, default_levels
-from facers.errors import InputError
-from facers.export import vertex_normals
-from facers.face import Face
-from facers.fit.mesh import skin as _skin
-from facers.render import Camera, Light, render
-from facers.warp import warp_piecewise_affine
+from ..blend import blend_mosaic, default_levels
+from ..errors import InputError
+from ..export import vertex_normals
+from ..face import Face
+from ..fit.mesh import skin as _skin
+from ..warp import warp_piecewise_affine
+from .delight import (
+    hidden_from_photo,
+    shading_choice,
+)
 
 __all__ = [
+    "SIDE_WARPS",
     "Mosaic",
-    "PhotoLight",
-    "apply_texture",
+    "apply_mosaic",
     "build_mosaic",
-    "delit_photos",
-    "estimate_lights",
-    "faithfulness",
-    "photo_camera",
-    "photo_light",
+    "face_rows",
+    "pchip",
     "seam_ratios",
-    "shading_errors",
-    "shading_image",
     "texture_face",
 ]
 
@@ -246,8 +210,6 @@ FRONT_MIN_NZ = 0.15
 #: their side. A triangle of the generic mesh spans well under 1 % where its region is
 #: continuous.
 MAX_UV_SPAN = 0.05
-#: Depth (model units) behind the nearest surface at which a vertex counts as hidden.
-HIDDEN_TOL = 0.03
 #: Side in pixels of the mouth-inside colour patch painted below the mesh's rows.
 MOUTH_PATCH = 16
 #: The mouth's inside colour as a fraction of the lips' median colour.
@@ -1070,25 +1032,6 @@ def texture_face(face: Face) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
     return m.image, _normalize(_uv_pixels(face, m), m)
 
 
-def _hidden_from(face: Face, view: str) -> NDArray[np.bool_]:
-    """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
-    its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
-    half the photo's size)."""
-    cam = photo_camera(face, view)
-    small = Camera(
-        rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
-        principal=(cam.principal + 0.5) / 2 - 0.5, width=max(1, cam.width // 2),
-        height=max(1, cam.height // 2),
-    )  # fmt: skip
-    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
-    nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))  # min over each pixel's neighbours
-    xy, d = small.project(face.vertices, return_depth=True)
-    c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)
-    r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
-    out: NDArray[np.bool_] = d > nearest[r, c] + HIDDEN_TOL
-    return out
-
-
 def _mouth_inside(
     face: Face, uv_px: NDArray[np.float64], m: Mosaic, hidden: NDArray[np.bool_] | None = None
 ) -> NDArray[np.bool_]:
@@ -1104,7 +1047,7 @@ def _mouth_inside(
     cand: NDArray[np.bool_] = in_crop & box
     if not cand.any():
         return cand
-    out: NDArray[np.bool_] = cand & (_hidden_from(face, "front") if hidden is None else hidden)
+    out: NDArray[np.bool_] = cand & (hidden_from_photo(face, "front") if hidden is None else hidden)
     return out
 
 
@@ -1138,7 +1081,7 @@ def _paint_mouth_patch(
     return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
 
 
-def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic") -> Face:
+def apply_mosaic(face: Face, *, delight: bool | None = None, warp: str = "cubic") -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
     per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
     return it; ``facers.render(face)``
@@ -1168,29 +1111,7 @@ def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic
     t0 = time.perf_counter()
     if warp not in SIDE_WARPS:
         raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
-    shading: dict[str, Any] = {"mode": "baked"}
-    photos = None
-    views = _Views.of(face) if delight is not False else None
-    lights = estimate_lights(face, views) if views is not None else None
-    if views is not None and lights is not None:
-        baked, delit = shading_errors(face, lights, views)
-        if math.isfinite(baked) and math.isfinite(delit):
-            shading["vertex_error"] = {"baked": round(baked, 2), "delit": round(delit, 2)}
-        seen = _face_vertices(face) & views.seen["front"]
-        reference = float(np.median(lights["front"].shade(views.n_cam["front"][seen])))
-        wanted = delight or (delight is None and delit < (1.0 - DELIGHT_GAIN) * baked)
-        # a front light that leaves the face dark (a failed fit) gives no reference to relight
-        if wanted and reference >= 1.0:
-            photos = delit_photos(face, lights, reference)
-            shading["mode"] = "delit"
-            shading["lights"] = {
-                view: {
-                    "direction": [round(c, 6) for c in lt.direction],
-                    "ambient": round(lt.ambient / reference, 6),
-                    "diffuse": round(lt.diffuse / reference, 6),
-                }
-                for view, lt in lights.items()
-            }
+    photos, shading, views = shading_choice(face, delight)
     m = build_mosaic(face, photos=photos, warp=warp)
     n = face.n_vertices
     px = _uv_pixels(face, m, normals=None if views is None else views.normals)
@@ -1239,328 +1160,3 @@ def apply_texture(face: Face, *, delight: bool | None = None, warp: str = "cubic
     }  # fmt: skip
     return face
 
-
-# --------------------------------------------------------------------------------------------
-# Shading: de-lit photos when the views' lighting disagrees (beyond the paper)
-
-#: Face-region vertices facing a photo's camera (their unit normal's component towards it above
-#: this) and hidden by no other part give that photo's light estimate.
-LIGHT_MIN_FACING = 0.2
-#: The light fit is refitted this many times on the :data:`LIGHT_KEEP` fraction of vertices
-#: it fits best (brows, lips, eyes and stray hair have other albedos). Synthetic seeds 3, 5, 7
-#: at 512², worst view de-lit: 25.6–28.3 dB with one plain fit, 28.6–31.0 with these; keeping
-#: half: 28.3–30.8.
-LIGHT_TRIM_ROUNDS = 2
-LIGHT_KEEP = 0.75
-#: Fewest such vertices for an estimate; with fewer the texture keeps the photos' shading.
-LIGHT_MIN_VERTICES = 50
-#: ``delight=None`` de-lights when that cuts the colour error between views (at the vertices
-#: two photos see) by at least this fraction: synthetic subjects at 512² (a key light that
-#: moves with the camera) 48–85 %; the FRLL subjects −67 to +4 % (their light stays with the
-#: person). Below ~400² the vertices' colours are too coarse to tell (synthetic at 224²: 4–36 %).
-DELIGHT_GAIN = 0.2
-#: Gaussian blur of the shading images, in image heights (0: none). The renders that reproduce
-#: the photos shade per pixel without blur, so any blur shows as error: synthetic seed 3,
-#: worst view 25.2 dB with 0.01, 25.7 without.
-SHADING_BLUR = 0.0
-#: The shading images are clamped to this range of the reference shading (where the fitted
-#: normals are wrong, in the eye sockets or at the silhouette, a small shading would inflate
-#: the photo).
-SHADING_RANGE = (0.6, 1.6)
-
-
-@dataclass(frozen=True)
-class PhotoLight:
-    """A photo's light as estimated from the fitted face: at a surface point with unit normal
-    ``n`` (the photo's camera frame, :func:`photo_camera`) the photo shows
-    ``albedo · (ambient + diffuse · max(0, n·direction))``, in grey levels for an albedo of 1.
-
-    Attributes
-    ----------
-    direction : (3,) tuple of float
-        Towards the light, unit, in the photo's camera frame (x right, y down, z forward).
-    ambient, diffuse : float
-        Grey levels.
-    """
-
-    direction: tuple[float, float, float]
-    ambient: float
-    diffuse: float
-
-    def shade(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
-        """The shading (grey levels) at camera-frame unit normals (n, 3)."""
-        cos = np.asarray(normals, np.float64) @ np.asarray(self.direction, np.float64)
-        out: NDArray[np.float64] = self.ambient + self.diffuse * np.maximum(cos, 0.0)
-        return out
-
-
-def _vertex_colours(face: Face, view: str) -> NDArray[np.float64]:
-    """(N, 3) the photo ``view``'s colour at each vertex's projection (nearest pixel; blurring
-    the photo first, by 0.5–1 % of its height, made the light fits worse)."""
-    cam = photo_camera(face, view)
-    photo = face.photos[view]
-    xy = cam.project(face.vertices)
-    c = np.clip(np.round(xy[:, 0]), 0, photo.shape[1] - 1).astype(np.int64)
-    r = np.clip(np.round(xy[:, 1]), 0, photo.shape[0] - 1).astype(np.int64)
-    out: NDArray[np.float64] = photo[r, c].astype(np.float64)
-    return out
-
-
-@dataclass
-class _Views:
-    """Per-vertex data of the three photos that the light estimate and :func:`shading_errors`
-    share: model-frame normals, and per view the camera-frame normals, which vertices the
-    photo sees (facing it by :data:`LIGHT_MIN_FACING` and not hidden, :func:`_hidden_from`)
-    and their colours there (:func:`_vertex_colours`)."""
-
-    normals: NDArray[np.float32]
-    n_cam: dict[str, NDArray[np.float64]]
-    hidden: dict[str, NDArray[np.bool_]]
-    seen: dict[str, NDArray[np.bool_]]
-    colours: dict[str, NDArray[np.float64]]
-
-    @classmethod
-    def of(cls, face: Face) -> _Views:
-        normals = vertex_normals(face.vertices, face.triangles)
-        views = ("front", "left", "right")
-        n_cam = {v: normals @ photo_camera(face, v).rotation.T for v in views}
-        hidden = {v: _hidden_from(face, v) for v in views}
-        seen = {v: (n_cam[v][:, 2] < -LIGHT_MIN_FACING) & ~hidden[v] for v in views}
-        colours = {v: _vertex_colours(face, v) for v in views}
-        return cls(normals, n_cam, hidden, seen, colours)
-
-
-def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
-    """Each photo's light (:class:`PhotoLight`), by least squares of its grey levels at the
-    face region's vertices it sees against their camera-frame normals (an albedo constant over
-    the face), trimmed (:data:`LIGHT_TRIM_ROUNDS`, :data:`LIGHT_KEEP`: brows, lips and eyes drop
-    out), or None when a photo sees fewer than :data:`LIGHT_MIN_VERTICES` of them."""
-    data = _Views.of(face) if views is None else views
-    sel = _face_vertices(face)
-    out = {}
-    for view in ("front", "left", "right"):
-        ok = sel & data.seen[view]
-        if ok.sum() < LIGHT_MIN_VERTICES:
-            return None
-        grey = data.colours[view][ok].mean(axis=1)
-        a = np.column_stack([np.ones(len(grey)), data.n_cam[view][ok]])
-        keep = np.ones(len(grey), bool)
-        for _ in range(LIGHT_TRIM_ROUNDS + 1):
-            coef = np.linalg.lstsq(a[keep], grey[keep], rcond=None)[0]
-            res = np.abs(a @ coef - grey)
-            keep = res <= np.quantile(res, LIGHT_KEEP)
-        diffuse = float(np.linalg.norm(coef[1:]))
-        if diffuse > 1e-9:
-            d = coef[1:] / diffuse
-            direction = (float(d[0]), float(d[1]), float(d[2]))
-        else:
-            direction = (0.0, 0.0, -1.0)
-        out[view] = PhotoLight(direction, float(coef[0]), diffuse)
-    return out
-
-
-def _vertex_sources(face: Face) -> NDArray[np.str_]:
-    """(N,) which photo textures each vertex, roughly as the mosaic does: between the eye
-    corners' x the front photo, else the side photo of its half."""
-    v = np.asarray(face.vertices, np.float64)
-    x_r, x_l = (float(v[face.landmarks[k], 0]) for k in ("eye_outer_R", "eye_outer_L"))
-    src = np.where(v[:, 0] < 0, "right", "left")
-    out: NDArray[np.str_] = np.where((v[:, 0] >= x_r) & (v[:, 0] <= x_l), "front", src)
-    return out
-
-
-def shading_errors(
-    face: Face, lights: dict[str, PhotoLight], views: _Views | None = None
-) -> tuple[float, float]:
-    """How well one texture reproduces the photos at the vertices two of them see: the mean
-    squared colour difference between a photo and the photo that textures the vertex
-    (:func:`_vertex_sources`), as is (``baked``) and with the shading of the two photos'
-    lights exchanged (``delit``). Returns ``(baked, delit)``; ``inf`` for both when no vertex
-    is seen twice."""
-    data = _Views.of(face) if views is None else views
-    names = ("front", "left", "right")
-    shade = {v: lights[v].shade(data.n_cam[v]) for v in names}
-    src = _vertex_sources(face)
-    baked: list[NDArray[np.float64]] = []
-    delit: list[NDArray[np.float64]] = []
-    for s in names:
-        for view in names:
-            if view == s:
-                continue
-            both = (src == s) & data.seen[s] & data.seen[view]
-            if not both.any():
-                continue
-            ratio = (shade[view][both] / np.maximum(shade[s][both], 1e-6))[:, None]
-            diff = data.colours[view][both] - data.colours[s][both]
-            baked.append((diff**2).ravel())
-            delit.append(((data.colours[view][both] - data.colours[s][both] * ratio) ** 2).ravel())
-    if not baked:
-        return math.inf, math.inf
-    return float(np.mean(np.concatenate(baked))), float(np.mean(np.concatenate(delit)))
-
-
-def _fill_from_valid(image: NDArray[np.float32], valid: NDArray[np.bool_]) -> NDArray[np.float32]:
-    """``image`` (H, W) with its invalid pixels replaced by a smooth extension of the valid ones
-    (push-pull: a pyramid of valid-weighted means, each level filling the finer one's gaps)."""
-    if valid.all() or not valid.any():
-        return image
-    w0 = valid.astype(np.float32)
-    levels: list[tuple[NDArray[Any], NDArray[Any]]] = [(image * w0, w0)]
-    while min(levels[-1][1].shape) > 1 and (levels[-1][1] <= 0).any():
-        c, w = levels[-1]
-        size = (max(1, (w.shape[1] + 1) // 2), max(1, (w.shape[0] + 1) // 2))
-        levels.append(
-            (cv2.resize(c, size, interpolation=cv2.INTER_AREA),
-             cv2.resize(w, size, interpolation=cv2.INTER_AREA))
-        )  # fmt: skip
-    c, w = levels[-1]
-    fill = c / np.maximum(w, 1e-12)
-    for c, w in reversed(levels[:-1]):
-        up = cv2.resize(fill, (w.shape[1], w.shape[0]), interpolation=cv2.INTER_LINEAR)
-        a = np.clip(w, 0.0, 1.0)
-        fill = a * (c / np.maximum(w, 1e-12)) + (1.0 - a) * up
-    out: NDArray[np.float32] = np.where(valid, image, fill).astype(np.float32)
-    return out
-
-
-def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32]:
-    """(H, W) the shading (grey levels) ``light`` gives each pixel of the photo ``view``: the
-    fitted mesh rendered through the photo's camera, extended smoothly beyond the mesh
-    (:func:`_fill_from_valid`) and blurred by :data:`SHADING_BLUR`."""
-    cam = photo_camera(face, view)
-    # rendered as a grey of 128 with the light scaled to stay below white: 1/128 steps
-    k = max(light.ambient + light.diffuse, 1e-6) / 1.9
-    img, depth = render(
-        face.vertices, face.triangles, camera=cam, color=(128, 128, 128), background=(0, 0, 0),
-        light=Light(direction=light.direction, ambient=light.ambient / k,
-                    diffuse=light.diffuse / k, space="camera"),
-        return_depth=True,
-    )  # fmt: skip
-    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(k / 128.0)
-    s = _fill_from_valid(s, np.isfinite(depth))
-    if SHADING_BLUR > 0:
-        s = np.asarray(cv2.GaussianBlur(s, (0, 0), SHADING_BLUR * s.shape[0]), np.float32)
-    return s
-
-
-def delit_photos(
-    face: Face, lights: dict[str, PhotoLight], reference: float
-) -> dict[str, NDArray[np.uint8]]:
-    """The normalized photos with their lights' shading divided out and the ``reference``
-    shading multiplied in: what each would show under one ambient light of ``reference`` grey
-    levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
-    lo, hi = SHADING_RANGE
-    out = {}
-    for view in ("front", "left", "right"):
-        s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
-        gain = (reference / s)[:, :, None]
-        out[view] = np.clip(np.round(face.photos[view] * gain), 0, 255).astype(np.uint8)
-    return out
-
-
-def photo_light(face: Face, view: str) -> Light:
-    """The light that, rendered through the photo ``view``'s camera (:func:`photo_camera`),
-    makes ``face``'s texture look as in that photo: the photo's estimated light when the
-    texture is de-lit (``face.report["texture"]["shading"]["mode"] == "delit"``), else
-    :meth:`facers.Light.unlit` (the texture keeps the photos' shading)."""
-    if view not in _ROTATIONS:
-        raise InputError(f"view: expected one of front, left, right, got {view!r}")
-    info = face.report.get("texture", {}).get("shading", {})
-    if info.get("mode") != "delit":
-        return Light.unlit()
-    lt = info["lights"][view]
-    return Light(
-        direction=tuple(lt["direction"]), ambient=lt["ambient"], diffuse=lt["diffuse"],
-        space="camera",
-    )  # fmt: skip
-
-
-# --------------------------------------------------------------------------------------------
-# Faithfulness: renders through the photos' own cameras
-
-
-_ROTATIONS = {
-    "front": np.diag([1.0, -1.0, -1.0]),
-    "left": np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]),
-    "right": np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]),
-}
-
-
-def photo_camera(face: Face, view: str) -> Camera:
-    """The orthographic camera of ``face``'s normalized photo ``view`` (its projection,
-    :class:`facers.projection.Projection`): rendering through it overlays the photo."""
-    if view not in _ROTATIONS:
-        raise InputError(f"view: expected one of front, left, right, got {view!r}")
-    p = face.projection
-    h, w = face.photos[view].shape[:2]
-    return Camera(
-        rotation=_ROTATIONS[view], translation=np.array([0.0, 0.0, 10.0]), focal=p.scale,
-        principal=np.array([p.cols[view], p.rows[view]]), width=w, height=h,
-    )  # fmt: skip
-
-
-def _face_vertices(face: Face) -> NDArray[np.bool_]:
-    """The face region: skin vertices from the chin up to a little above the brows, in front
-    of the ears (the ear lines' largest z)."""
-    v = np.asarray(face.vertices, np.float64)
-    lm = face.landmarks
-    y0 = v[lm["chin"], 1]
-    y1 = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + 0.1
-    z0 = max(float(v[np.asarray(face.feature_lines[e]), 2].max()) for e in ("ear_L", "ear_R"))
-    out: NDArray[np.bool_] = _skin(face) & (v[:, 1] >= y0) & (v[:, 1] <= y1) & (v[:, 2] > z0)
-    return out
-
-
-def faithfulness(
-    face: Face, region: str = "face", erode: int = 3, images: dict[str, Any] | None = None
-) -> dict[str, float]:
-    """PSNR (dB) of the textured ``face`` rendered through each photo's camera with that
-    photo's light (:func:`photo_light`: unlit unless the texture is de-lit) against that
-    normalized photo.
-
-    Parameters
-    ----------
-    face : Face
-        Textured (:func:`apply_texture`).
-    region : {"face", "silhouette"}
-        ``"face"``: the pixels of the face region (chin to above the brows, in front of the
-        ears); ``"silhouette"``: every pixel the fitted mesh covers. Either eroded by
-        ``erode`` pixels (the silhouette's own error is the fit's, not the texture's).
-    images : dict, optional
-        Filled with each view's render (for looking at).
-
-    Returns
-    -------
-    dict view -> float
-        For ``front``, ``left``, ``right``.
-    """
-    if face.texture is None:
-        raise InputError("face: not textured (call facers.texture.apply_texture first)")
-    if region not in ("face", "silhouette"):
-        raise InputError(f"region: expected 'face' or 'silhouette', got {region!r}")
-    out = {}
-    kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
-    sel_v = _face_vertices(face) if region == "face" else None
-    for view in ("front", "left", "right"):
-        cam = photo_camera(face, view)
-        img, depth = render(
-            face, camera=cam, light=photo_light(face, view), cull_backfaces=True,
-            return_depth=True,
-        )  # fmt: skip
-        inside = np.isfinite(depth)
-        if sel_v is not None:
-            tex = np.array([[[0, 0, 0], [255, 255, 255]]], np.uint8)
-            uv = np.where(sel_v[:, None], [0.75, 0.5], [0.25, 0.5]).astype(np.float32)
-            mask_img = render(
-                face.vertices, face.triangles, camera=cam, texture=tex, uv=uv,
-                light=Light.unlit(), cull_backfaces=True,
-            )  # fmt: skip
-            inside &= mask_img[:, :, 0] > 127
-        inside = cv2.erode(inside.astype(np.uint8), kernel).astype(bool)
-        if not inside.any():
-            raise InputError(f"face: the {view} render covers no pixel of the region")
-        d = img[inside].astype(np.float64) - face.photos[view][inside].astype(np.float64)
-        out[view] = float(10.0 * np.log10(255.0**2 / max(float(np.mean(d * d)), 1e-12)))
-        if images is not None:
-            images[view] = img
-    return out

@@ -1,0 +1,83 @@
+"""The texture stage: :func:`apply_texture` gives a fitted face its texture and texture
+coordinates, by the fixed atlas (``method="atlas"``, the default: :mod:`.compose`) or the
+paper's eye-corner mosaic (``method="mosaic"``: :mod:`.mosaic`)."""
+
+from __future__ import annotations
+
+import time
+
+from ..errors import InputError
+from ..face import Face
+from .compose import compose
+from .delight import shading_choice
+from .measure import atlas_seam_ratios
+from .mosaic import SIDE_WARPS, apply_mosaic
+
+__all__ = ["METHODS", "apply_texture"]
+
+#: The texture methods: ``"atlas"`` (each texel from the photo that sees it best, in a layout
+#: fixed for the topology) and ``"mosaic"`` (the paper's eye-corner mosaic, SPEC §2).
+METHODS = ("atlas", "mosaic")
+
+
+def apply_texture(
+    face: Face, *, method: str = "atlas", delight: bool | None = None, warp: str = "cubic"
+) -> Face:
+    """Give ``face`` its ``texture``, ``uv`` and per-corner ``uv_triangles`` and return it;
+    ``facers.render(face)`` then draws it textured and ``face.export`` writes the texture.
+
+    Parameters
+    ----------
+    face : Face
+        A fitted face with its normalized photos.
+    method : {"atlas", "mosaic"}
+        ``"atlas"`` (default): the layout of the face's topology (:mod:`facers.texture.atlas`:
+        the same for every face fitted on the generic head), each texel from the photo that
+        sees it best, the joins where the photos agree, blended by the Burt–Adelson spline on
+        the surface, what no photo sees filled (:mod:`facers.texture.compose`). ``"mosaic"``:
+        the paper's eye-corner mosaic (:func:`facers.texture.mosaic.apply_mosaic`).
+    delight : bool, optional
+        Texture from de-lit photos: ``True`` always (when the lights can be estimated),
+        ``False`` never, ``None`` (default) when that makes the photos agree better
+        (:func:`facers.texture.delight.shading_choice`).
+    warp : {"cubic", "linear"}
+        The mosaic's side warps (``method="mosaic"`` only).
+
+    Also sets ``face.report["texture"]``: the ``method``, the texture's ``width`` and
+    ``height``, the ``seam_ratio`` per join (:func:`facers.texture.measure.atlas_seam_ratios`
+    for the atlas, :func:`facers.texture.mosaic.seam_ratios` for the mosaic), the ``shading``
+    and the stage's ``seconds``.
+
+    Raises
+    ------
+    InputError
+        An unknown method or warp; for the mosaic, photos of different sizes or eye corners
+        outside a photo.
+    """
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if warp not in SIDE_WARPS:
+        raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
+    if method == "mosaic":
+        apply_mosaic(face, delight=delight, warp=warp)
+        face.report["texture"]["method"] = "mosaic"
+        return face
+    t0 = time.perf_counter()
+    photos, shading, _ = shading_choice(face, delight)
+    done = compose(face, photos, plain=True)
+    face.texture = done.image
+    face.uv = done.atlas.uv.copy()
+    face.uv_triangles = done.atlas.uv_triangles.copy()
+    seams = atlas_seam_ratios(face, done)
+    h, w = done.image.shape[:2]
+    face.report["texture"] = {
+        "method": "atlas",
+        "width": int(w),
+        "height": int(h),
+        "islands": done.atlas.islands,
+        "seam_ratio": {k: round(v, 4) for k, v in seams.items()},
+        "shading": shading,
+        "steps_seconds": done.seconds,
+        "seconds": round(time.perf_counter() - t0, 4),
+    }
+    return face

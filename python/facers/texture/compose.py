@@ -1,0 +1,226 @@
+"""The texture in the fixed atlas: each texel from the photo that sees it best.
+
+:func:`compose` follows these steps, one module each:
+
+1. :mod:`.atlas`, :mod:`.raster` — the layout of the face's topology (the same for every face
+   fitted on the generic head) at the density of the photos, and its texels as mesh points;
+2. :mod:`.views` — per vertex and photo: seen (z-buffer), at what angle, inside the person's
+   silhouette in that photo; ears never from the front photo;
+3. :mod:`.skin` — on the neck, photos that show clothing there give nothing (the skin above
+   continues below); inside the mouth a dark colour;
+4. :mod:`.selection` — per vertex the photo that textures it, the joins by a seam search;
+5. :mod:`.blend` — the Burt–Adelson spline on the surface: detail per texel, the coarse bands
+   per vertex, each band's photo masks blurred on the mesh to its reach;
+6. :mod:`.fill` — what no photo sees well (under the chin, behind the ears, the crown, the
+   neck's cap) continued smoothly from its surroundings (a screened Poisson problem on the
+   mesh), and the texels between islands from the islands' borders (push–pull).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..face import Face
+from ..warp import warp_piecewise_affine
+from .atlas import Atlas, atlas_for, texture_size
+from .blend import PhotoBands, band_weights, photo_bands, sample
+from .fill import fill_image, screened_fill, smoother, vertex_graph
+from .raster import TexelRaster, texel_raster
+from .selection import NONE, select_views
+from .skin import mouth_inside, skin_allowed
+from .views import VIEWS, ViewSamples, view_samples
+
+__all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "compose"]
+
+#: Texels per photo pixel (at the photos' scale, along the surface).
+TEXELS_PER_PIXEL = 1.0
+#: A vertex is textured with full confidence where a photo's weight reaches this; below, the
+#: filled colour (:func:`facers.texture.fill.screened_fill`) mixes in.
+FULL_CONFIDENCE = 0.3
+#: The fill's smoothness (:func:`facers.texture.fill.screened_fill`): small, so the vertices
+#: photos see keep their colours.
+FILL_SMOOTHNESS = 0.05
+#: The inside of the mouth as a fraction of the lips' colour.
+MOUTH_SHADE = 0.35
+
+
+@dataclass(eq=False)
+class Composed:
+    """A composed texture and what it was made of (for measuring and looking at).
+
+    Attributes
+    ----------
+    image : (H, W, 3) uint8
+    atlas : Atlas
+    raster : TexelRaster
+    samples : ViewSamples
+    label : (N,) int64
+        The photo (index into :data:`facers.texture.views.VIEWS`) texturing each vertex, or
+        :data:`facers.texture.selection.NONE`.
+    allowed : (3, N) float64
+        What each photo may give each vertex (after the skin test).
+    vertex_colour : (N, 3) float64
+        The coarse bands' blended colour, filled.
+    confidence : (N,) float64
+    plain : (H, W, 3) uint8
+        The same labels without the spline: each texel wholly from its triangle's photo (the
+        hard join of Fig. 4a, the seam reference), filled alike.
+    seconds : dict
+        Each step's time.
+    """
+
+    image: NDArray[np.uint8]
+    atlas: Atlas
+    raster: TexelRaster
+    samples: ViewSamples
+    label: NDArray[np.int64]
+    allowed: NDArray[np.float64]
+    vertex_colour: NDArray[np.float64]
+    confidence: NDArray[np.float64]
+    plain: NDArray[np.uint8] | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def _edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
+    e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
+                axis=1)  # fmt: skip
+    out: NDArray[np.int64] = np.unique(e, axis=0)
+    return out
+
+
+def _detail(
+    atlas: Atlas, raster: TexelRaster, bands: PhotoBands, pixels: NDArray[np.float64]
+) -> NDArray[np.float32]:
+    """(K, 3) the photo's detail band at the covered texels (a piecewise-affine warp of the
+    band from the photo into the atlas: exact for an orthographic camera)."""
+    w, h = raster.size
+    src = pixels[atlas.vertex]
+    dst = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
+    warped = warp_piecewise_affine(bands.detail, src, dst, atlas.uv_triangles, (w, h), fill=128)
+    out: NDArray[np.float32] = warped.reshape(-1, 3)[raster.flat].astype(np.float32) - 128.0
+    return out
+
+
+def compose(
+    face: Face, photos: dict[str, NDArray[np.uint8]] | None = None, *, plain: bool = False,
+    clock: Any = None,
+) -> Composed:  # fmt: skip
+    """The atlas texture of ``face`` (module docstring) from ``photos`` (default
+    ``face.photos``; de-lit ones have the same geometry). ``plain`` also makes the unblended
+    reference (:attr:`Composed.plain`). ``clock``: a callable returning seconds (for the
+    steps' times; default none)."""
+    import time
+
+    now = time.perf_counter if clock is None else clock
+    seconds: dict[str, float] = {}
+    t0 = now()
+
+    def lap(name: str) -> None:
+        nonlocal t0
+        t = now()
+        seconds[name] = round(t - t0, 4)
+        t0 = t
+
+    src = face.photos if photos is None else photos
+    atlas = atlas_for(face)
+    size = texture_size(atlas, face.projection.scale * TEXELS_PER_PIXEL)
+    raster = texel_raster(atlas, size)
+    lap("atlas")
+    vs = view_samples(face)
+    lap("views")
+    bands = [photo_bands(src[v]) for v in VIEWS]
+    # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
+    blurs = np.stack([
+        np.stack([sample(b, vs.pixels[k]) for b in bands[k].blurs]) for k in range(len(VIEWS))
+    ])  # (3 photos, 4 blurs, N, 3)
+    lap("bands")
+    allowed = skin_allowed(face, vs, blurs[:, 1])
+    inside = mouth_inside(face, vs)
+    allowed[:, inside] = 0.0
+    t = np.asarray(face.triangles, np.int64)
+    edges = _edges(t)
+    picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
+    label = select_views(picked, blurs[:, 1], edges)
+    lap("selection")
+    n = face.n_vertices
+    adjacency = vertex_graph(t, n)
+    step = smoother(adjacency)
+    weights = band_weights(label, allowed, step)
+    coarse = np.zeros((n, 3))
+    levels = blurs.shape[1]
+    for lv in range(levels):
+        band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
+        coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
+    confidence = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
+    confidence[label == NONE] = 0.0
+    if inside.any():
+        lips = (label == 0) & _near_lips(face)
+        shade = np.median(blurs[0, 1][lips], axis=0) if lips.any() else np.full(3, 60.0)
+        coarse[inside] = MOUTH_SHADE * shade
+        confidence[inside] = 1.0
+    lap("blend")
+    colour = screened_fill(adjacency, coarse, confidence, FILL_SMOOTHNESS)
+    lap("fill")
+    fields = np.column_stack([colour, (weights[0] * confidence).T])[atlas.vertex]
+    texel = raster.interpolate(fields)
+    image = texel[:, :3].copy()
+    detail_of = {}
+    for k in range(len(VIEWS)):
+        wk = texel[:, 3 + k]
+        if not (wk > 1e-3).any():
+            continue
+        detail_of[k] = _detail(atlas, raster, bands[k], vs.pixels[k])
+        image += wk[:, None] * detail_of[k]
+    lap("texels")
+    out = _finish(raster, image)
+    ref = None
+    if plain:
+        ref = _plain(face, atlas, raster, label, blurs, confidence, colour, detail_of, bands, vs)
+    lap("gutters")
+    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, seconds)
+
+
+def _finish(raster: TexelRaster, texel: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """The texture image: the covered texels, the rest filled from them (push–pull)."""
+    img = raster.image(texel)
+    img = fill_image(img, raster.covered)
+    out: NDArray[np.uint8] = np.clip(np.round(img), 0, 255).astype(np.uint8)
+    return out
+
+
+def _near_lips(face: Face) -> NDArray[np.bool_]:
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    mid = 0.5 * (v[lm["lower_lip_mid"], 1] + v[lm["upper_lip_mid"], 1])
+    x0, x1 = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
+    out: NDArray[np.bool_] = (np.abs(v[:, 1] - mid) < 0.04) & (v[:, 0] > x0) & (v[:, 0] < x1)
+    return out
+
+
+def _plain(
+    face: Face, atlas: Atlas, raster: TexelRaster, label: NDArray[np.int64],
+    blurs: NDArray[np.float64], confidence: NDArray[np.float64], colour: NDArray[np.float64],
+    detail_of: dict[int, NDArray[np.float32]], bands: list[PhotoBands], vs: ViewSamples,
+) -> NDArray[np.uint8]:  # fmt: skip
+    """The hard join: each texel's whole colour from the photo of its triangle's first corner's
+    label (no spline), where no photo is labelled the filled colour."""
+    n = face.n_vertices
+    tri_label = label[np.asarray(face.triangles)[raster.triangle, 0]]
+    texel = raster.interpolate(colour[atlas.vertex])
+    for k in range(len(VIEWS)):
+        sel = tri_label == k
+        if not sel.any():
+            continue
+        onehot = np.zeros(n)
+        onehot[label == k] = 1.0
+        own = raster.interpolate(blurs[k, 0][atlas.vertex])
+        det = detail_of.get(k)
+        if det is None:
+            det = _detail(atlas, raster, bands[k], vs.pixels[k])
+        texel[sel] = own[sel] + det[sel]
+    del confidence
+    return _finish(raster, texel)

@@ -1,0 +1,119 @@
+"""Texels of an atlas as points of the mesh: for each texel, the triangle it lies in and its
+barycentric weights there (:func:`texel_raster`), and per-corner values interpolated to the
+texels (:meth:`TexelRaster.interpolate`).
+
+The triangle under each texel comes from the Rust renderer (a z-buffer whose depth is the
+triangle's index: the rasterizer's top-left rule, as the warps that fill the texture use), the
+weights from the texel centre's position in the triangle's uv corners. The raster depends on
+the layout and the texture size only, so it is cached.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..render import Camera, render
+from .atlas import Atlas
+
+__all__ = ["TexelRaster", "texel_raster"]
+
+
+@dataclass(frozen=True, eq=False)
+class TexelRaster:
+    """The covered texels of an atlas at one size.
+
+    Attributes
+    ----------
+    size : (width, height)
+    flat : (K,) int64
+        The covered texels' flat indices (row-major).
+    triangle : (K,) int32
+        The triangle under each.
+    rows : (K, 3) int32
+        Its three corners' rows of the atlas's ``uv`` table.
+    bary : (K, 3) float32
+        The texel centre's barycentric weights in it.
+    """
+
+    size: tuple[int, int]
+    flat: NDArray[np.int64]
+    triangle: NDArray[np.int32]
+    rows: NDArray[np.int32]
+    bary: NDArray[np.float32]
+
+    @property
+    def covered(self) -> NDArray[np.bool_]:
+        """(H, W) bool: the texels some triangle covers."""
+        w, h = self.size
+        out = np.zeros(h * w, bool)
+        out[self.flat] = True
+        return out.reshape(h, w)
+
+    def interpolate(self, values: Any) -> NDArray[np.float32]:
+        """(K, C) float32: per-row values (M, C) of the atlas's ``uv`` table (or (M,)),
+        interpolated linearly at the covered texels."""
+        v = np.asarray(values, np.float32)
+        flat = v.ndim == 1
+        v2 = v[:, None] if flat else v
+        out = v2[self.rows[:, 0]] * self.bary[:, 0:1]
+        out += v2[self.rows[:, 1]] * self.bary[:, 1:2]
+        out += v2[self.rows[:, 2]] * self.bary[:, 2:3]
+        return out
+
+    def image(self, values: NDArray[Any], fill: float = 0.0) -> NDArray[np.float32]:
+        """(H, W, C) float32 image of per-texel values (K, C), ``fill`` where uncovered."""
+        w, h = self.size
+        c = values.shape[1] if values.ndim == 2 else 1
+        out = np.full((h * w, c), fill, np.float32)
+        out[self.flat] = values.reshape(len(self.flat), c)
+        return out.reshape(h, w, c)
+
+
+_CACHE: dict[tuple[int, tuple[int, int]], TexelRaster] = {}
+_LOCK = threading.Lock()
+
+
+def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
+    """The texels of ``atlas`` at ``size`` = (width, height) (module docstring); cached."""
+    key = (id(atlas), (int(size[0]), int(size[1])))
+    with _LOCK:
+        hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    w, h = key[1]
+    uvt = np.asarray(atlas.uv_triangles, np.int64)
+    px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5  # pixel centres at integers
+    t = len(uvt)
+    corners = px[uvt].reshape(-1, 2)
+    # one vertex per corner, its depth the triangle's index (+1: every depth ≥ 1)
+    depth_of = np.repeat(np.arange(t, dtype=np.float64) + 1.0, 3)
+    pts = np.column_stack([corners, depth_of]).astype(np.float32)
+    cam = Camera(np.eye(3), np.zeros(3), 1.0, np.zeros(2), w, h, "orthographic")
+    _, depth = render(pts, np.arange(3 * t).reshape(t, 3), camera=cam, return_depth=True)
+    d = depth.ravel()
+    flat = np.flatnonzero(np.isfinite(d))
+    tri = (np.round(d[flat]) - 1.0).astype(np.int64)
+    ok = (tri >= 0) & (tri < t)
+    flat, tri = flat[ok], tri[ok]
+    p = np.stack([flat % w, flat // w], axis=1).astype(np.float64)
+    a, b, c = px[uvt[tri, 0]], px[uvt[tri, 1]], px[uvt[tri, 2]]
+    v0, v1, v2 = b - a, c - a, p - a
+    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+    den = np.where(np.abs(den) < 1e-12, 1e-12, den)
+    l1 = (v2[:, 0] * v1[:, 1] - v1[:, 0] * v2[:, 1]) / den
+    l2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
+    bary = np.clip(np.stack([1.0 - l1 - l2, l1, l2], axis=1), 0.0, 1.0)
+    bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-12)
+    out = TexelRaster(
+        (w, h), flat, tri.astype(np.int32), uvt[tri].astype(np.int32), bary.astype(np.float32)
+    )
+    with _LOCK:
+        if len(_CACHE) >= 4:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = out
+    return out

@@ -1,0 +1,140 @@
+"""Which photo textures each part of the face: per vertex a label (front, left, right, or none),
+with the joins between labels placed where the neighbouring photos agree.
+
+Each photo's weight at a vertex (:class:`facers.texture.views.ViewSamples`: visible, facing the
+camera, inside the person's silhouette) says which photos *may* texture it. Where two may, the
+join between them is a **seam search** (:func:`select_views`): a binary graph cut per pair of
+neighbouring photos (front | left, front | right, left | right) over the vertices both may
+texture, minimizing
+
+    Σ_i D(label_i) + Σ_edges [label_i ≠ label_j] · (SEAM_BASE + SEAM_COLOUR · disagreement_ij)
+
+where ``D`` prefers the photo that faces the surface more squarely (:data:`SEAM_ANGLE` per unit
+of weight difference) and ``disagreement`` is how differently the two photos colour the edge's
+vertices (mean absolute difference of their low-passed colours, each photo's overall exposure
+matched first, in grey levels / 10). The cut runs where both photos show the same skin: not
+across a feature that the fitted geometry places differently in the two (a second nose on the
+cheek, a doubled jaw line). The max-flow is scipy's (:func:`scipy.sparse.csgraph.maximum_flow`,
+integer capacities).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import maximum_flow
+
+from .views import VIEWS, ViewSamples
+
+__all__ = [
+    "NONE",
+    "SEAM_ANGLE",
+    "SEAM_BASE",
+    "SEAM_COLOUR",
+    "select_views",
+]
+
+#: The label of a vertex no photo textures (filled from its surroundings).
+NONE = -1
+#: Weight below which a photo does not compete for a vertex.
+MIN_WEIGHT = 0.05
+#: The seam search's costs: per unit of weight difference against the better-facing photo, ...
+SEAM_ANGLE = 4.0
+#: ... per cut edge, and per cut edge and 10 grey levels of disagreement between the photos.
+SEAM_BASE = 0.2
+SEAM_COLOUR = 1.0
+#: Capacities are these costs times this, rounded (maximum_flow takes integers).
+_SCALE = 1000.0
+
+
+def _mincut(
+    cost0: NDArray[np.float64], cost1: NDArray[np.float64], edges: NDArray[np.int64],
+    weights: NDArray[np.float64],
+) -> NDArray[np.bool_]:  # fmt: skip
+    """Binary labels (True = 1) minimizing Σ cost_label + Σ_cut-edges weights, by s-t min cut:
+    source side = label 0."""
+    n = len(cost0)
+    s, t = n, n + 1
+    # t-links: source → i with capacity cost1 (cut when i takes label 1), i → sink cost0
+    rows = np.concatenate([np.full(n, s), np.arange(n), edges[:, 0], edges[:, 1]])
+    cols = np.concatenate([np.arange(n), np.full(n, t), edges[:, 1], edges[:, 0]])
+    cap = np.concatenate([cost1, cost0, weights, weights])
+    cap = np.maximum(np.round(cap * _SCALE), 0).astype(np.int32)
+    graph = coo_matrix((cap, (rows, cols)), shape=(n + 2, n + 2)).tocsr()
+    graph.sum_duplicates()
+    flow = maximum_flow(graph, s, t, method="dinic")
+    residual = graph - flow.flow
+    # the source side: vertices reachable from s in the residual graph
+    residual.data[residual.data < 0] = 0
+    residual.eliminate_zeros()
+    seen = np.zeros(n + 2, bool)
+    seen[s] = True
+    frontier = np.array([s])
+    indptr, indices = residual.indptr, residual.indices
+    while len(frontier):
+        nxt = np.concatenate([indices[indptr[f] : indptr[f + 1]] for f in frontier])
+        nxt = np.unique(nxt[~seen[nxt]])
+        seen[nxt] = True
+        frontier = nxt
+    out: NDArray[np.bool_] = ~seen[:n]
+    return out
+
+
+def select_views(
+    vs: ViewSamples, colours: NDArray[np.float64], edges: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """(N,) the photo index (into :data:`VIEWS`) that textures each vertex, or :data:`NONE`.
+
+    Parameters
+    ----------
+    vs : ViewSamples
+    colours : (3, N, 3) float
+        Each photo's low-passed colour at each vertex.
+    edges : (E, 2) int
+        The mesh's vertex edges (each once).
+    """
+    w = vs.weight
+    label = np.where(w.max(axis=0) >= MIN_WEIGHT, np.argmax(w, axis=0), NONE)
+    # exposure: each photo's colours scaled to the front's where both see the skin well
+    gain = np.ones((3, 3))
+    for k in (1, 2):
+        both = (w[0] > 0.3) & (w[k] > 0.3)
+        if both.sum() > 20:
+            gain[k] = np.median(colours[0, both], axis=0) / np.maximum(
+                np.median(colours[k, both], axis=0), 1.0
+            )
+    matched = colours * gain[:, None, :]
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        cand = (w[a] >= MIN_WEIGHT) & (w[b] >= MIN_WEIGHT) & np.isin(label, (a, b))
+        if cand.sum() < 3:
+            continue
+        idx = np.flatnonzero(cand)
+        local = np.full(len(label), -1)
+        local[idx] = np.arange(len(idx))
+        e = edges[cand[edges[:, 0]] & cand[edges[:, 1]]]
+        le = local[e]
+        diff = np.abs(matched[a] - matched[b]).mean(axis=1)  # (N,)
+        ew = SEAM_BASE + SEAM_COLOUR * 0.5 * (diff[e[:, 0]] + diff[e[:, 1]]) / 10.0
+        d = w[a, idx] - w[b, idx]
+        cost_a = SEAM_ANGLE * np.maximum(-d, 0.0)  # label a where b faces more squarely
+        cost_b = SEAM_ANGLE * np.maximum(d, 0.0)
+        # vertices at the candidates' border keep their label: a large cost for the other
+        border = np.zeros(len(idx), bool)
+        outer = cand[edges[:, 0]] ^ cand[edges[:, 1]]
+        for col in (0, 1):
+            v = edges[outer, col]
+            border[local[v[cand[v]]]] = True
+        big = 1e3
+        cost_a[border & (label[idx] == b)] = big
+        cost_b[border & (label[idx] == a)] = big
+        take_b = _mincut(cost_a, cost_b, le, ew)
+        label[idx] = np.where(take_b, b, a)
+    return label
+
+
+def label_names(label: NDArray[np.int64]) -> NDArray[np.str_]:
+    """The labels as view names ("" for :data:`NONE`)."""
+    names = np.array([*VIEWS, ""])
+    out: NDArray[np.str_] = names[np.where(label < 0, len(VIEWS), label)]
+    return out

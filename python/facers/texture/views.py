@@ -1,0 +1,175 @@
+"""What each photo sees of a fitted face: per vertex, whether the photo's camera sees it, at
+what angle, and how far inside the person's silhouette in that photo it lands.
+
+A photo may texture a surface point only where (:func:`view_samples`):
+
+* **it sees it** — the point is not hidden by another part of the mesh (a z-buffer through the
+  photo's camera, :data:`HIDDEN_TOL`);
+* **it faces it** — the cosine between the surface normal and the direction to the camera is
+  at least :data:`MIN_COS` (a grazing view smears one photo pixel over many texels); the weight
+  grows with the cosine (:func:`angle_weight`);
+* **the photo shows the person there** — the point projects inside the person's silhouette in
+  that photo, by :data:`SILHOUETTE_MARGIN` (the photo's own outline, not the fitted mesh's). A
+  fitted surface that lies outside the person as the photo shows them (a cheek fitted in front
+  of the person's, a head wider than the person's) would otherwise take the background, or the
+  profile's nose and lips seen edge-on — the "second profile" on the far cheek. Near the
+  outline the weight fades (:data:`SILHOUETTE_FADE`).
+
+Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from ..export import vertex_normals
+from ..face import Face
+from ..fit.mesh import component
+from ..render import Camera, render
+from .delight import photo_camera
+
+__all__ = [
+    "HIDDEN_TOL",
+    "MIN_COS",
+    "SILHOUETTE_FADE",
+    "SILHOUETTE_MARGIN",
+    "VIEWS",
+    "ViewSamples",
+    "angle_weight",
+    "photo_silhouettes",
+    "view_samples",
+]
+
+#: The three photos, in the order of every per-view array here.
+VIEWS = ("front", "left", "right")
+#: Depth (model units) behind the nearest surface at which a vertex counts as hidden.
+HIDDEN_TOL = 0.02
+#: The smallest cosine between a surface normal and the direction to a photo's camera at which
+#: that photo textures the surface.
+MIN_COS = 0.12
+#: The cosine above which the angle weight is 1 (:func:`angle_weight`).
+FULL_COS = 0.75
+#: A vertex must project this far inside the person's silhouette in a photo (a fraction of the
+#: photo's height) for the photo to texture it, ...
+SILHOUETTE_MARGIN = 0.003
+#: ... with the weight growing to 1 over this much further in.
+SILHOUETTE_FADE = 0.012
+
+
+@dataclass(frozen=True, eq=False)
+class ViewSamples:
+    """Per-vertex facts of the three photos (:data:`VIEWS` order on axis 0).
+
+    Attributes
+    ----------
+    normals : (N, 3) float32
+        Model-frame unit vertex normals.
+    cos : (3, N) float64
+        Cosine between each normal and the direction to each photo's camera.
+    hidden : (3, N) bool
+        Hidden from that camera by another part of the mesh.
+    inside : (3, N) float64
+        0 outside the person's silhouette in that photo (or within the margin), rising to 1
+        inside it (:data:`SILHOUETTE_MARGIN`, :data:`SILHOUETTE_FADE`); 1 where the photo's
+        silhouette is unknown.
+    pixels : (3, N, 2) float64
+        Each vertex's (col, row) in each normalized photo.
+    weight : (3, N) float64
+        What each photo may give each vertex: angle weight × visible × inside, 0 for the ears
+        in the front photo.
+    """
+
+    normals: NDArray[np.float32]
+    cos: NDArray[np.float64]
+    hidden: NDArray[np.bool_]
+    inside: NDArray[np.float64]
+    pixels: NDArray[np.float64]
+    weight: NDArray[np.float64]
+
+
+def angle_weight(cos: NDArray[np.float64]) -> NDArray[np.float64]:
+    """0 below :data:`MIN_COS`, 1 above :data:`FULL_COS`, smooth (a smoothstep) between."""
+    x = np.clip((cos - MIN_COS) / (FULL_COS - MIN_COS), 0.0, 1.0)
+    out: NDArray[np.float64] = x * x * (3.0 - 2.0 * x)
+    return out
+
+
+def hidden_from(face: Face, camera: Camera, tol: float = HIDDEN_TOL) -> NDArray[np.bool_]:
+    """(N,) whether each vertex is hidden from ``camera`` by another part of the mesh: its depth
+    is ``tol`` behind the nearest surface around its pixel (a z-buffer at half the camera's
+    size, the minimum over each pixel's 3 × 3 neighbours)."""
+    small = Camera(
+        rotation=camera.rotation, translation=camera.translation, focal=camera.focal / 2,
+        principal=(camera.principal + 0.5) / 2 - 0.5, width=max(1, camera.width // 2),
+        height=max(1, camera.height // 2),
+    )  # fmt: skip
+    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
+    nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))
+    xy, d = small.project(face.vertices, return_depth=True)
+    c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)
+    r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
+    out: NDArray[np.bool_] = d > nearest[r, c] + tol
+    return out
+
+
+def photo_silhouettes(face: Face) -> dict[str, NDArray[np.float32] | None]:
+    """Per photo, the distance (pixels) of each pixel inside the person's silhouette to its
+    outline (0 outside), or None where the photo cannot be segmented
+    (:func:`facers.fit.photos.segment_foreground`)."""
+    from ..fit.photos import NoFaceError, segment_foreground
+
+    out: dict[str, NDArray[np.float32] | None] = {}
+    for view in VIEWS:
+        try:
+            mask = segment_foreground(face.photos[view])
+        except NoFaceError:
+            out[view] = None
+            continue
+        out[view] = np.asarray(
+            cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3), np.float32
+        )
+    return out
+
+
+def _ears(face: Face) -> NDArray[np.bool_]:
+    """(N,) the ears' vertices (the mesh components holding the ear feature lines)."""
+    out = np.zeros(face.n_vertices, bool)
+    for line in ("ear_L", "ear_R"):
+        ids = face.feature_lines.get(line)
+        if ids is not None and len(ids):
+            out |= component(face, int(np.asarray(ids)[0]))
+    return out
+
+
+def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
+    """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
+    :func:`photo_silhouettes` of ``face``, if already computed."""
+    normals = vertex_normals(face.vertices, face.triangles)
+    sil = photo_silhouettes(face) if silhouettes is None else silhouettes
+    ears = _ears(face)
+    n = face.n_vertices
+    cos = np.empty((3, n))
+    hidden = np.empty((3, n), bool)
+    inside = np.ones((3, n))
+    pixels = np.empty((3, n, 2))
+    for k, view in enumerate(VIEWS):
+        cam = photo_camera(face, view)
+        # the camera looks along its +z: a normal facing it has a negative camera-frame z
+        cos[k] = -(normals @ cam.rotation.T)[:, 2]
+        hidden[k] = hidden_from(face, cam)
+        pixels[k] = cam.project(face.vertices)
+        dist = sil.get(view)
+        if dist is not None:
+            h, w = dist.shape
+            c = np.clip(np.round(pixels[k, :, 0]), 0, w - 1).astype(np.int64)
+            r = np.clip(np.round(pixels[k, :, 1]), 0, h - 1).astype(np.int64)
+            margin, fade = SILHOUETTE_MARGIN * h, SILHOUETTE_FADE * h
+            inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
+    weight = angle_weight(cos) * ~hidden * inside
+    weight[0, ears] = 0.0
+    return ViewSamples(normals, cos, hidden, inside, pixels, weight)
