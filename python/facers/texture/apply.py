@@ -64,7 +64,7 @@ def apply_texture(
         return face
     t0 = time.perf_counter()
     photos, shading, _ = shading_choice(face, delight)
-    done = compose(face, photos, plain=True)
+    done = compose(face, photos)
     face.texture = done.image
     face.uv = done.atlas.uv.copy()
     face.uv_triangles = done.atlas.uv_triangles.copy()

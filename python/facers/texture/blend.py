@@ -4,7 +4,8 @@ bands blended with its label mask blurred to the band's scale, then summed.
 A photo's image splits into bands (:func:`photo_bands`): a **detail** band, the photo less
 its Gaussian blur at :data:`DETAIL_SIGMA` of its height (eyelashes, pores, hair strands:
 sampled at every texel), and **coarse** bands, differences of further Gaussian blurs each
-twice as wide (:data:`BAND_SIGMAS`), and their low-pass rest (sampled at the mesh's vertices:
+twice as wide (:data:`COARSE_BANDS` levels of the photo's Gaussian pyramid), and their
+low-pass rest (sampled at the mesh's vertices:
 they vary slowly across a triangle). Each photo's label mask (:mod:`.selection`) is blurred on
 the mesh as far as its band reaches (:func:`band_weights`: a heat diffusion over the vertex
 graph, :data:`BAND_STEPS` steps per band), limited to where the photo may texture the surface,
@@ -31,21 +32,25 @@ from .fill import diffuse
 from .selection import NONE
 
 __all__ = [
-    "BAND_SIGMAS",
     "BAND_STEPS",
+    "COARSE_BANDS",
     "DETAIL_SIGMA",
     "PhotoBands",
     "band_weights",
+    "detail_level",
     "photo_bands",
     "sample",
 ]
 
-#: The detail band's Gaussian, a fraction of the photo's height (≈ 4 px at 1350²: the mesh's
-#: edges are about twice that there, so the coarse bands are smooth across a triangle).
+#: The detail band's scale, a fraction of the photo's height (≈ 4 px at 1350²: the mesh's
+#: edges are about twice that there, so the coarse bands are smooth across a triangle). The
+#: bands are levels of the photo's Gaussian pyramid: the detail band is the photo less its
+#: level ``L`` expanded back (level l blurs by about 0.58 · 2^l px), with ``L`` the level whose
+#: blur is nearest this.
 DETAIL_SIGMA = 0.003
-#: The coarse bands' Gaussians, fractions of the photo's height (each twice the last); the
-#: last blur is the low-pass rest.
-BAND_SIGMAS = (0.006, 0.012, 0.024)
+#: How many coarse bands (differences of consecutive pyramid levels from ``L`` on), the last
+#: level being the low-pass rest.
+COARSE_BANDS = 3
 #: Diffusion steps of the label masks per band: detail, then each coarse band and the rest
 #: (about ring radius² per band: the reach doubles from band to band).
 BAND_STEPS = (1, 4, 16, 64, 160)
@@ -59,30 +64,46 @@ class PhotoBands:
     ----------
     detail : (H, W, 3) uint8
         The detail band plus 128, clipped to [0, 255] (a warp samples uint8 images).
-    blurs : list of (H, W, 3) float32
-        The photo blurred at :data:`DETAIL_SIGMA`, then at each of :data:`BAND_SIGMAS`.
+    levels : list of (h, w, 3) float32
+        The Gaussian pyramid's levels ``L`` … ``L + COARSE_BANDS`` (each half the last).
+    first : int
+        ``L``: the pyramid level of ``levels[0]``.
     """
 
     detail: NDArray[np.uint8]
-    blurs: list[NDArray[np.float32]]
+    levels: list[NDArray[np.float32]]
+    first: int
+
+    def at(self, pixels: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(levels, n, 3): every level sampled at the photo pixels (n, 2) (col, row)."""
+        return np.stack([
+            sample(img, pixels / 2.0 ** (self.first + k)) for k, img in enumerate(self.levels)
+        ])  # fmt: skip
+
+
+def detail_level(height: int) -> int:
+    """The pyramid level of the detail band for photos ``height`` pixels high."""
+    sigma = DETAIL_SIGMA * height
+    return int(np.clip(round(np.log2(max(sigma, 0.58) / 0.58)), 1, 6))
 
 
 def photo_bands(photo: NDArray[np.uint8]) -> PhotoBands:
     """The bands of ``photo`` (module docstring)."""
-    h = photo.shape[0]
-    f = photo.astype(np.float32)
-    blurs = []
-    prev = f
-    done = 0.0
-    for s in (DETAIL_SIGMA, *BAND_SIGMAS):
-        sigma = s * h
-        # blur the previous level by what is missing: Gaussians add in quadrature
-        step = float(np.sqrt(max(sigma**2 - done**2, 0.25)))
-        prev = cv2.GaussianBlur(prev, (0, 0), step)
-        blurs.append(prev)
-        done = sigma
-    detail = np.clip(np.round(f - blurs[0] + 128.0), 0, 255).astype(np.uint8)
-    return PhotoBands(detail, blurs)
+    first = detail_level(photo.shape[0])
+    cur = photo.astype(np.float32)
+    sizes = [(cur.shape[1], cur.shape[0])]
+    levels = []
+    for lv in range(1, first + COARSE_BANDS + 1):
+        w, h = sizes[-1]
+        cur = cv2.pyrDown(cur, dstsize=((w + 1) // 2, (h + 1) // 2))
+        sizes.append((cur.shape[1], cur.shape[0]))
+        if lv >= first:
+            levels.append(cur)
+    up = levels[0]
+    for lv in range(first - 1, -1, -1):
+        up = cv2.pyrUp(up, dstsize=sizes[lv])
+    detail = np.clip(np.round(photo.astype(np.float32) - up + 128.0), 0, 255).astype(np.uint8)
+    return PhotoBands(detail, levels, first)
 
 
 def sample(image: NDArray[np.float32], pixels: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -21,14 +21,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from ..face import Face
 from ..warp import warp_piecewise_affine
-from .atlas import Atlas, atlas_for, texture_size
-from .blend import PhotoBands, band_weights, photo_bands, sample
-from .fill import fill_image, screened_fill, smoother, vertex_graph
+from .atlas import DENSITY, Atlas, atlas_for, texture_size
+from .blend import PhotoBands, band_weights, photo_bands
+from .fill import pad_islands, screened_fill, smoother, vertex_graph
+from .measure import SEAM_SIGMA
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
 from .skin import mouth_inside, skin_allowed
@@ -36,8 +38,9 @@ from .views import VIEWS, ViewSamples, view_samples
 
 __all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "compose"]
 
-#: Texels per photo pixel (at the photos' scale, along the surface).
-TEXELS_PER_PIXEL = 1.0
+#: Texels per photo pixel (at the photos' scale, along the surface): the photos' detail at
+#: 0.75 of their resolution, about 2 million texels for 1350² FRLL photos.
+TEXELS_PER_PIXEL = 0.75
 #: A vertex is textured with full confidence where a photo's weight reaches this; below, the
 #: filled colour (:func:`facers.texture.fill.screened_fill`) mixes in.
 FULL_CONFIDENCE = 0.3
@@ -66,9 +69,11 @@ class Composed:
     vertex_colour : (N, 3) float64
         The coarse bands' blended colour, filled.
     confidence : (N,) float64
-    plain : (H, W, 3) uint8
-        The same labels without the spline: each texel wholly from its triangle's photo (the
-        hard join of Fig. 4a, the seam reference), filled alike.
+    photos : list of 3 (H, W, 3) float32
+        The photos textured from, low-passed by :data:`facers.texture.measure.SEAM_SIGMA`
+        (the seam measure's plain join samples them).
+    texels_per_pixel : float
+        The texture's density against the photos'.
     seconds : dict
         Each step's time.
     """
@@ -81,7 +86,8 @@ class Composed:
     allowed: NDArray[np.float64]
     vertex_colour: NDArray[np.float64]
     confidence: NDArray[np.float64]
-    plain: NDArray[np.uint8] | None = None
+    photos: list[NDArray[np.float32]] = field(default_factory=list)
+    texels_per_pixel: float = 1.0
     seconds: dict[str, float] = field(default_factory=dict)
 
 
@@ -106,13 +112,11 @@ def _detail(
 
 
 def compose(
-    face: Face, photos: dict[str, NDArray[np.uint8]] | None = None, *, plain: bool = False,
-    clock: Any = None,
+    face: Face, photos: dict[str, NDArray[np.uint8]] | None = None, *, clock: Any = None
 ) -> Composed:  # fmt: skip
     """The atlas texture of ``face`` (module docstring) from ``photos`` (default
-    ``face.photos``; de-lit ones have the same geometry). ``plain`` also makes the unblended
-    reference (:attr:`Composed.plain`). ``clock``: a callable returning seconds (for the
-    steps' times; default none)."""
+    ``face.photos``; de-lit ones have the same geometry). ``clock``: a callable returning
+    seconds, for the steps' times (default :func:`time.perf_counter`)."""
     import time
 
     now = time.perf_counter if clock is None else clock
@@ -127,16 +131,14 @@ def compose(
 
     src = face.photos if photos is None else photos
     atlas = atlas_for(face)
-    size = texture_size(atlas, face.projection.scale * TEXELS_PER_PIXEL)
+    size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
     raster = texel_raster(atlas, size)
     lap("atlas")
     vs = view_samples(face)
     lap("views")
     bands = [photo_bands(src[v]) for v in VIEWS]
     # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
-    blurs = np.stack([
-        np.stack([sample(b, vs.pixels[k]) for b in bands[k].blurs]) for k in range(len(VIEWS))
-    ])  # (3 photos, 4 blurs, N, 3)
+    blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
     lap("bands")
     allowed = skin_allowed(face, vs, blurs[:, 1])
     inside = mouth_inside(face, vs)
@@ -168,26 +170,28 @@ def compose(
     fields = np.column_stack([colour, (weights[0] * confidence).T])[atlas.vertex]
     texel = raster.interpolate(fields)
     image = texel[:, :3].copy()
-    detail_of = {}
     for k in range(len(VIEWS)):
         wk = texel[:, 3 + k]
-        if not (wk > 1e-3).any():
-            continue
-        detail_of[k] = _detail(atlas, raster, bands[k], vs.pixels[k])
-        image += wk[:, None] * detail_of[k]
+        if (wk > 1e-3).any():
+            image += wk[:, None] * _detail(atlas, raster, bands[k], vs.pixels[k])
     lap("texels")
     out = _finish(raster, image)
-    ref = None
-    if plain:
-        ref = _plain(face, atlas, raster, label, blurs, confidence, colour, detail_of, bands, vs)
     lap("gutters")
-    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, seconds)
+    ref = [cv2.GaussianBlur(src[v].astype(np.float32), (0, 0), SEAM_SIGMA) for v in VIEWS]
+    k = size[0] / (atlas.width * face.projection.scale / DENSITY)
+    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, k, seconds)
+
+
+def _quantized(density: float) -> float:
+    """``density`` rounded to 1/32 of an octave: faces of photos of about one size share the
+    texture size, and so the cached texel raster."""
+    return float(2.0 ** (round(32.0 * np.log2(max(density, 1e-6))) / 32.0))
 
 
 def _finish(raster: TexelRaster, texel: NDArray[np.float32]) -> NDArray[np.uint8]:
-    """The texture image: the covered texels, the rest filled from them (push–pull)."""
-    img = raster.image(texel)
-    img = fill_image(img, raster.covered)
+    """The texture image: the covered texels, the gutters between islands filled from them
+    (:func:`facers.texture.fill.pad_islands`)."""
+    img = pad_islands(raster.image(texel), raster.covered)
     out: NDArray[np.uint8] = np.clip(np.round(img), 0, 255).astype(np.uint8)
     return out
 
@@ -199,28 +203,3 @@ def _near_lips(face: Face) -> NDArray[np.bool_]:
     x0, x1 = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
     out: NDArray[np.bool_] = (np.abs(v[:, 1] - mid) < 0.04) & (v[:, 0] > x0) & (v[:, 0] < x1)
     return out
-
-
-def _plain(
-    face: Face, atlas: Atlas, raster: TexelRaster, label: NDArray[np.int64],
-    blurs: NDArray[np.float64], confidence: NDArray[np.float64], colour: NDArray[np.float64],
-    detail_of: dict[int, NDArray[np.float32]], bands: list[PhotoBands], vs: ViewSamples,
-) -> NDArray[np.uint8]:  # fmt: skip
-    """The hard join: each texel's whole colour from the photo of its triangle's first corner's
-    label (no spline), where no photo is labelled the filled colour."""
-    n = face.n_vertices
-    tri_label = label[np.asarray(face.triangles)[raster.triangle, 0]]
-    texel = raster.interpolate(colour[atlas.vertex])
-    for k in range(len(VIEWS)):
-        sel = tri_label == k
-        if not sel.any():
-            continue
-        onehot = np.zeros(n)
-        onehot[label == k] = 1.0
-        own = raster.interpolate(blurs[k, 0][atlas.vertex])
-        det = detail_of.get(k)
-        if det is None:
-            det = _detail(atlas, raster, bands[k], vs.pixels[k])
-        texel[sel] = own[sel] + det[sel]
-    del confidence
-    return _finish(raster, texel)

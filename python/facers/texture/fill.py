@@ -14,6 +14,7 @@ __all__ = [
     "diffuse",
     "fill_from_valid",
     "fill_image",
+    "pad_islands",
     "screened_fill",
     "smoother",
     "vertex_graph",
@@ -104,3 +105,35 @@ def screened_fill(
     solve = splu(system).solve
     out = np.column_stack([solve(rhs[:, k]) for k in range(y.shape[1])])
     return out.reshape(n, -1)
+
+
+#: Texels the islands' colours are spread into the gutters by :func:`pad_islands`.
+PAD_TEXELS = 4
+
+
+def pad_islands(image: NDArray[np.float32], covered: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """``image`` (H, W, C) with the texels no island covers filled: :data:`PAD_TEXELS` rings
+    around the islands from their neighbours' mean (so bilinear samples at an island's border,
+    and mip-maps a little, see the island's own colours), the rest from a coarse push–pull
+    (:func:`fill_image` at an eighth of the size)."""
+    if covered.all():
+        return image
+    img = np.where(covered[:, :, None], image, 0.0).astype(np.float32)
+    w = covered.astype(np.float32)
+    for _ in range(PAD_TEXELS):
+        num = cv2.blur(img * w[:, :, None], (3, 3))
+        den = cv2.blur(w, (3, 3))
+        grow = (w == 0) & (den > 0)
+        img[grow] = num[grow] / den[grow][:, None]
+        w = np.where(grow, 1.0, w).astype(np.float32)
+    rest = w == 0
+    if rest.any():
+        h, wd = covered.shape
+        small = (max(1, wd // 8), max(1, h // 8))
+        sw = cv2.resize(w, small, interpolation=cv2.INTER_AREA)
+        simg = cv2.resize(img * w[:, :, None], small, interpolation=cv2.INTER_AREA)
+        simg = simg / np.maximum(sw, 1e-6)[:, :, None]
+        coarse = fill_image(simg.astype(np.float32), sw > 0.5)
+        up = cv2.resize(coarse, (wd, h), interpolation=cv2.INTER_LINEAR)
+        img[rest] = up[rest]
+    return img

@@ -12,7 +12,7 @@ from ..face import Face
 from ..render import Light, render
 from .delight import face_vertices, photo_camera, photo_light
 
-__all__ = ["JOINS", "atlas_seam_ratios", "faithfulness"]
+__all__ = ["JOINS", "SEAM_SIGMA", "SEAM_STEP", "atlas_seam_ratios", "faithfulness"]
 
 
 def faithfulness(
@@ -70,47 +70,75 @@ def faithfulness(
     return out
 
 
+#: The Gaussian (photo pixels) that both sides of :func:`atlas_seam_ratios` are low-passed by
+#: (the texture by as many texels): the mean colour either side of a join, as the mosaic's
+#: measure takes the means of 3-column bands.
+SEAM_SIGMA = 1.5
+#: How far either side of a join :func:`atlas_seam_ratios` compares the colours (photo pixels).
+SEAM_STEP = 1.5
 #: The joins :func:`atlas_seam_ratios` measures, by the photos on either side.
 JOINS = {"front|left": (0, 1), "front|right": (0, 2), "left|right": (1, 2)}
 
 
 def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
     """The seam figure at each join of an atlas texture (as :func:`facers.texture.seam_ratios`
-    for the mosaic): over the mesh edges whose two vertices the seam search gave to different
-    photos (a join), the mean absolute colour difference between the two vertices in the
-    blended texture over that in the plain one (each vertex wholly from its own photo, Fig.
-    4a). 0: no jump left; 1: the plain join's. Joins with fewer than 10 edges are left out.
+    for the mosaic): across every mesh edge whose two vertices the seam search gave to
+    different photos (a join), the mean absolute colour difference between the points
+    :data:`SEAM_STEP` photo pixels either side of the edge's midpoint, in the blended texture
+    over that in the plain join (each side wholly from its own photo: Fig. 4a). Both are
+    low-passed by :data:`SEAM_SIGMA` (the means either side of a join). 0: no jump left; 1:
+    the plain join's. Joins of fewer than 10 edges are left out.
 
-    ``composed``: the :class:`facers.texture.compose.Composed` the texture was made from
-    (with its ``plain`` reference)."""
-    if composed.plain is None:
-        raise InputError("composed: made without its plain reference (compose(plain=True))")
+    ``composed``: the :class:`facers.texture.compose.Composed` the texture was made from."""
     t = np.asarray(face.triangles, np.int64)
-    e = np.unique(np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1),
-                  axis=0)  # fmt: skip
     label = composed.label
     atlas = composed.atlas
-    own = np.full(face.n_vertices, -1)
-    own[atlas.vertex[::-1]] = np.arange(len(atlas.vertex))[::-1]  # each vertex's first row
+    photos = composed.photos
     h, w = composed.image.shape[:2]
-    px = np.asarray(atlas.uv, np.float64)[own] * [w, h] - 0.5
+    uv_px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
+    blurred = cv2.GaussianBlur(composed.image.astype(np.float32), (0, 0),
+                               SEAM_SIGMA * composed.texels_per_pixel)  # fmt: skip
+    pix = composed.samples.pixels  # (3, N, 2)
     out = {}
     for name, (a, b) in JOINS.items():
-        sel = ((label[e[:, 0]] == a) & (label[e[:, 1]] == b)) | (
-            (label[e[:, 0]] == b) & (label[e[:, 1]] == a)
-        )
-        if sel.sum() < 10:
+        sides: list[list[Any]] = [[], []]  # per side: (triangle, corner i, corner j, t)
+        for c in range(3):
+            i, j = t[:, c], t[:, (c + 1) % 3]
+            sel = ((label[i] == a) & (label[j] == b)) | ((label[i] == b) & (label[j] == a))
+            if not sel.any():
+                continue
+            tri = np.flatnonzero(sel)
+            ii, jj = i[sel], j[sel]
+            # orient every edge from photo a's vertex to photo b's
+            flip = label[ii] == b
+            ii, jj = np.where(flip, jj, ii), np.where(flip, ii, jj)
+            ci = np.where(flip, (c + 1) % 3, c)
+            cj = np.where(flip, c, (c + 1) % 3)
+            length = np.linalg.norm(pix[a, jj] - pix[a, ii], axis=1)
+            d = np.clip(SEAM_STEP / np.maximum(length, 1e-6), 0.0, 0.5)
+            for k, frac in enumerate((0.5 - d, 0.5 + d)):
+                sides[k].append((tri, ii, jj, ci, cj, frac))
+        if not sides[0] or sum(len(x[0]) for x in sides[0]) < 10:
             continue
         jumps = []
-        for img in (composed.image, composed.plain):
-            c = _sample(img, px)
-            jumps.append(float(np.abs(c[e[sel, 0]] - c[e[sel, 1]]).mean()))
+        values: list[list[Any]] = [[], []]  # blended, plain; per side
+        for k, own in ((0, a), (1, b)):
+            tri, ii, jj, ci, cj, frac = (np.concatenate(x) for x in zip(*sides[k], strict=True))
+            f = frac[:, None]
+            ruv = atlas.uv_triangles[tri]
+            at = np.arange(len(tri))
+            q = (1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]]
+            p = (1 - f) * pix[own, ii] + f * pix[own, jj]
+            values[0].append(_sample(blurred, q))
+            values[1].append(_sample(photos[own], p))
+        for blended_or_plain in values:
+            jumps.append(float(np.abs(blended_or_plain[0] - blended_or_plain[1]).mean()))
         out[name] = jumps[0] / max(jumps[1], 1e-9)
     return out
 
 
 def _sample(image: Any, px: Any) -> Any:
     xy = np.asarray(px, np.float32).reshape(-1, 1, 2)
-    got = cv2.remap(image.astype(np.float32), xy[:, :, 0].copy(), xy[:, :, 1].copy(),
+    got = cv2.remap(np.asarray(image, np.float32), xy[:, :, 0].copy(), xy[:, :, 1].copy(),
                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
     return np.asarray(got, np.float64).reshape(len(xy), -1)

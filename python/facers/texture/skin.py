@@ -29,6 +29,8 @@ __all__ = ["CLOTHING_CHROMA", "CLOTHING_LUMA", "clothing", "mouth_inside", "skin
 CLOTHING_CHROMA = 4.0
 #: ... and its luma at least this fraction of the skin's median for it to be clothing.
 CLOTHING_LUMA = 0.8
+#: How far behind the mouth corners the mouth's inside reaches (model units).
+MOUTH_DEPTH = 0.25
 #: The rule applies below the chin landmark, less this (model units).
 CHIN_MARGIN = 0.02
 
@@ -74,11 +76,13 @@ def skin_allowed(
 
 def mouth_inside(face: Face, vs: ViewSamples) -> NDArray[np.bool_]:
     """(N,) skin vertices inside the mouth: between the mouth corners, within 0.06 model units
-    above the upper and below the lower lip, hidden from the front camera."""
+    above the upper and below the lower lip, at most :data:`MOUTH_DEPTH` behind the mouth
+    corners (not the back of the head), hidden from the front camera."""
     v = np.asarray(face.vertices, np.float64)
     lm = face.landmarks
     x0, x1 = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
     y0, y1 = v[lm["lower_lip_mid"], 1] - 0.06, v[lm["upper_lip_mid"], 1] + 0.06
-    box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1)
+    z0 = min(v[lm["mouth_corner_R"], 2], v[lm["mouth_corner_L"], 2]) - MOUTH_DEPTH
+    box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1) & (v[:, 2] > z0)
     out: NDArray[np.bool_] = box & vs.hidden[0] & skin_vertices(face)
     return out
