@@ -195,7 +195,8 @@ def _fit(folder: Path, s: Settings) -> tuple[facers.Face, float, bool, list[str]
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        face = facers.customize(*(folder / f for f in INPUTS), **{**s.fit_options, "texture": False})
+        options = {**s.fit_options, "texture": False}
+        face = facers.customize(*(folder / f for f in INPUTS), **options)
     seconds = time.perf_counter() - t0
     said = [f"{w.category.__name__}: {w.message}" for w in caught]
     if cache is not None:

@@ -1,4 +1,6 @@
-"""texture: the mosaic's layout, uv, a textured front render against the photo, seams, bad input."""
+"""texture, the paper's eye-corner mosaic (``method="mosaic"``): its layout, uv, a textured front
+render against the photo, seams, bad input; the face file, the CLI. (The default atlas method:
+``test_texture_atlas.py``.)"""
 
 from __future__ import annotations
 
@@ -11,7 +13,6 @@ import facers
 import numpy as np
 import pygltflib
 import pytest
-from facers import texture
 from facers.cli import main
 from facers.errors import InputError
 from facers.face import Face
@@ -22,7 +23,6 @@ from facers.texture import (
     JOIN_RAMP,
     MAX_UV_SPAN,
     Mosaic,
-    apply_texture,
     build_mosaic,
     face_rows,
     faithfulness,
@@ -31,9 +31,17 @@ from facers.texture import (
     seam_ratios,
     texture_face,
 )  # fmt: skip
+from facers.texture import mosaic as texture
 from subject_files import write_photos
 
 SIZE = 512
+
+
+def apply_texture(face: Face, **options: object) -> Face:
+    """The mosaic method of :func:`facers.texture.apply_texture` (what these tests check)."""
+    return facers.texture.apply_texture(face, method="mosaic", **options)  # type: ignore[arg-type]
+
+
 #: Measured on seed 3 at 512²: 30.9 dB (test_front_render_reproduces_the_photo); a margin.
 PSNR_MIN = 29.5
 
@@ -348,7 +356,9 @@ def test_cli_fit_writes_the_texture(
     png = cv2.cvtColor(cv2.imread(str(targets["texture"])), cv2.COLOR_BGR2RGB)
     np.testing.assert_array_equal(png, face.texture)
     report = json.loads(targets["report"].read_text())
-    assert set(report["texture"]["seam_ratio"]) == {"right", "left"}
+    # the default method is the atlas: its joins are named by the photos either side
+    assert report["texture"]["method"] == "atlas"
+    assert set(report["texture"]["seam_ratio"]) <= {"front|left", "front|right", "left|right"}
     assert report["texture"]["seconds"] > 0
 
     # at 224² the vertices' colours are too coarse to tell that de-lighting helps (it does):
@@ -386,7 +396,7 @@ def test_cli_fit_unwritable_texture_writes_nothing(
 def test_pchip_equals_scipys() -> None:
     """The mosaic's monotone cubic is scipy's PchipInterpolator (slopes and end conditions),
     on rows of random and of monotone data, with 2 to 6 uneven knots."""
-    from facers.texture import pchip
+    from facers.texture.mosaic import pchip
     from scipy.interpolate import PchipInterpolator
 
     rng = np.random.default_rng(0)

@@ -24,8 +24,9 @@ constraints   ``landmarks``,          which keypoints constrain their landmarks;
               ``silhouette_passes``,
               ``smoothing``
 deformation   ``sigma``, ``affine``   eq. 3's kernel width and affine part
-texture       ``texture``,            the texture mosaic (SPEC §2): whether to build it,
-              ``delight``, ``warp``   de-lighting, the side photos' row warps
+texture       ``texture``,            the texture (SPEC §2): whether to build it, how (the
+              ``method``,             atlas or the paper's mosaic), de-lighting, the mosaic's
+              ``delight``, ``warp``   side-photo row warps
 ============  ======================  ==========================================================
 """
 
@@ -333,8 +334,13 @@ class TextureOptions(_Options):
     """Options of the texture stage (:mod:`facers.fit.texture`)."""
 
     texture: bool = option(
-        True, "build the texture mosaic (SPEC §2)", "bool",
-        off="skip the texture mosaic (SPEC §2; default: build it, NAME.texture.png)",
+        True, "build the texture (SPEC §2)", "bool",
+        off="skip the texture (SPEC §2; default: build it, NAME.texture.png)",
+    )  # fmt: skip
+    method: str = option(
+        "atlas", "how the texture is made: each texel from the photo that sees it best, in a "
+        "layout fixed for the head (atlas), or the paper's eye-corner mosaic (mosaic)",
+        "choice", choices=("atlas", "mosaic"), flag="--texture-method",
     )  # fmt: skip
     delight: bool | None = option(
         None, "divide each photo's estimated light out of the texture: when the photos' "
@@ -343,8 +349,8 @@ class TextureOptions(_Options):
         words={"auto": None, "on": True, "off": False},
     )  # fmt: skip
     warp: str = option(
-        "cubic", "the side photos' row warps between their control columns: a monotone cubic "
-        "or the paper's piecewise-linear stretch (SPEC §2.1)", "choice",
+        "cubic", "the mosaic's side-photo row warps between their control columns: a "
+        "monotone cubic or the paper's piecewise-linear stretch (SPEC §2.1)", "choice",
         choices=("cubic", "linear"), flag="--side-warp",
     )  # fmt: skip
 

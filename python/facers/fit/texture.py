@@ -1,6 +1,8 @@
-"""Stage 8 of the fit: the texture mosaic (SPEC §2), built by :func:`facers.texture.apply_texture`
-on the fitted face (the side warps, the joins, the Burt–Adelson spline and the per-corner uv of
-eq. 4; de-lighting when the photos' shading disagrees).
+"""Stage 8 of the fit: the texture (SPEC §2), built by :func:`facers.texture.apply_texture` on
+the fitted face: by default in the layout fixed for the head's topology, each texel from the
+photo that sees it best (``TextureOptions.method="atlas"``), or the paper's eye-corner mosaic
+(``"mosaic"``: side warps, joins, uv of eq. 4); both hidden by the Burt–Adelson spline, both
+de-lit when the photos' shading disagrees.
 
 :func:`texture_face` is the stage; ``TextureOptions.texture=False`` skips it.
 """
@@ -54,6 +56,6 @@ def texture_face(face: Face, options: TextureOptions) -> Textured | None:
     from ..texture import apply_texture
 
     work = Face(face, face.photos, face.projection, face.report)
-    apply_texture(work, delight=options.delight, warp=options.warp)
+    apply_texture(work, method=options.method, delight=options.delight, warp=options.warp)
     assert work.texture is not None and work.uv is not None and work.uv_triangles is not None
     return Textured(work.texture, work.uv, work.uv_triangles, work.report["texture"])

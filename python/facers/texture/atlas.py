@@ -224,7 +224,8 @@ def _labels(
         votes[facing < MIN_FACING] = -1.0
         votes[np.arange(len(t)), label] = np.maximum(votes[np.arange(len(t)), label], 0.0)
         label = np.argmax(votes, axis=1)
-    return label
+    out: NDArray[np.int64] = np.asarray(label, np.int64)
+    return out
 
 
 def make_atlas(vertices: Any, triangles: Any) -> Atlas:

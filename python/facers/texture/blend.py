@@ -22,13 +22,14 @@ texture get the same colours on both sides of their border.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from .fill import diffuse
+from .fill import diffuse, fill_image
 from .selection import NONE
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "detail_level",
     "photo_bands",
     "sample",
+    "without_background",
 ]
 
 #: The detail band's scale, a fraction of the photo's height (≈ 4 px at 1350²: the mesh's
@@ -87,23 +89,50 @@ def detail_level(height: int) -> int:
     return int(np.clip(round(np.log2(max(sigma, 0.58) / 0.58)), 1, 6))
 
 
-def photo_bands(photo: NDArray[np.uint8]) -> PhotoBands:
-    """The bands of ``photo`` (module docstring)."""
+def photo_bands(photo: NDArray[np.uint8], person: NDArray[np.bool_] | None = None) -> PhotoBands:
+    """The bands of ``photo`` (module docstring). ``person``: (H, W) the person's silhouette in
+    it; the background is then replaced by a smooth extension of the person's colours
+    (:func:`without_background`) first, so that no band mixes the backdrop into the hair, the
+    crown or the ears near the outline."""
     first = detail_level(photo.shape[0])
-    cur = photo.astype(np.float32)
+    photo_f = photo.astype(np.float32) if person is None else without_background(photo, person)
+    cur: NDArray[Any] = photo_f
     sizes = [(cur.shape[1], cur.shape[0])]
-    levels = []
+    levels: list[NDArray[np.float32]] = []
     for lv in range(1, first + COARSE_BANDS + 1):
         w, h = sizes[-1]
         cur = cv2.pyrDown(cur, dstsize=((w + 1) // 2, (h + 1) // 2))
         sizes.append((cur.shape[1], cur.shape[0]))
         if lv >= first:
-            levels.append(cur)
-    up = levels[0]
+            levels.append(np.asarray(cur, np.float32))
+    up: NDArray[Any] = levels[0]
     for lv in range(first - 1, -1, -1):
         up = cv2.pyrUp(up, dstsize=sizes[lv])
-    detail = np.clip(np.round(photo.astype(np.float32) - up + 128.0), 0, 255).astype(np.uint8)
+    detail = np.clip(np.round(photo_f - up + 128.0), 0, 255).astype(np.uint8)
     return PhotoBands(detail, levels, first)
+
+
+#: :func:`without_background` extends the person's colours at this fraction of the photo's size.
+_FILL_SCALE = 0.125
+
+
+def without_background(photo: NDArray[np.uint8], person: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """(H, W, 3) float32 ``photo`` with the pixels outside ``person`` replaced by a smooth
+    extension of the pixels inside (push–pull, :func:`facers.texture.fill.fill_image`, at
+    :data:`_FILL_SCALE` of the size: the extension is smooth anyway)."""
+    img = photo.astype(np.float32)
+    if person.all() or not person.any():
+        return img
+    h, w = person.shape
+    small = (max(1, round(w * _FILL_SCALE)), max(1, round(h * _FILL_SCALE)))
+    m = person.astype(np.float32)
+    sm = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
+    si = cv2.resize(img * m[:, :, None], small, interpolation=cv2.INTER_AREA)
+    si = si / np.maximum(sm, 1e-6)[:, :, None]
+    filled = fill_image(si.astype(np.float32), sm > 0.5)
+    up = cv2.resize(filled, (w, h), interpolation=cv2.INTER_LINEAR)
+    out: NDArray[np.float32] = np.where(person[:, :, None], img, up).astype(np.float32)
+    return out
 
 
 def sample(image: NDArray[np.float32], pixels: NDArray[np.float64]) -> NDArray[np.float64]:

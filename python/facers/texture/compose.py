@@ -18,12 +18,15 @@
 
 from __future__ import annotations
 
+import hashlib
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
 
 from ..face import Face
 from ..warp import warp_piecewise_affine
@@ -34,7 +37,7 @@ from .measure import SEAM_SIGMA
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
 from .skin import mouth_inside, skin_allowed
-from .views import VIEWS, ViewSamples, view_samples
+from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
 
 __all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "compose"]
 
@@ -91,10 +94,35 @@ class Composed:
     seconds: dict[str, float] = field(default_factory=dict)
 
 
-def _edges(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
+@dataclass(frozen=True, eq=False)
+class _Topology:
+    """What the steps need of the mesh's triangles alone (cached per topology)."""
+
+    edges: NDArray[np.int64]
+    adjacency: csr_matrix
+    step: csr_matrix
+
+
+_TOPOLOGY: dict[bytes, _Topology] = {}
+_TOPOLOGY_LOCK = threading.Lock()
+
+
+def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
+    key = hashlib.blake2b(np.ascontiguousarray(triangles).data, digest_size=16).digest()
+    key += n.to_bytes(8, "little")
+    with _TOPOLOGY_LOCK:
+        hit = _TOPOLOGY.get(key)
+    if hit is not None:
+        return hit
     e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
                 axis=1)  # fmt: skip
-    out: NDArray[np.int64] = np.unique(e, axis=0)
+    code = np.unique(e[:, 0] * n + e[:, 1])
+    adjacency = vertex_graph(triangles, n)
+    out = _Topology(np.stack([code // n, code % n], axis=1), adjacency, smoother(adjacency))
+    with _TOPOLOGY_LOCK:
+        if len(_TOPOLOGY) >= 4:
+            _TOPOLOGY.pop(next(iter(_TOPOLOGY)))
+        _TOPOLOGY[key] = out
     return out
 
 
@@ -134,9 +162,10 @@ def compose(
     size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
     raster = texel_raster(atlas, size)
     lap("atlas")
-    vs = view_samples(face)
+    sil = photo_silhouettes(face)
+    vs = view_samples(face, sil)
     lap("views")
-    bands = [photo_bands(src[v]) for v in VIEWS]
+    bands = [photo_bands(src[v], _person(sil[v])) for v in VIEWS]
     # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
     blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
     lap("bands")
@@ -144,20 +173,26 @@ def compose(
     inside = mouth_inside(face, vs)
     allowed[:, inside] = 0.0
     t = np.asarray(face.triangles, np.int64)
-    edges = _edges(t)
+    topo = _topology(t, face.n_vertices)
+    edges = topo.edges
     picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
     label = select_views(picked, blurs[:, 1], edges)
     lap("selection")
     n = face.n_vertices
-    adjacency = vertex_graph(t, n)
-    step = smoother(adjacency)
+    adjacency, step = topo.adjacency, topo.step
     weights = band_weights(label, allowed, step)
     coarse = np.zeros((n, 3))
     levels = blurs.shape[1]
     for lv in range(levels):
         band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
         coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
-    confidence = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
+    # squared: a vertex a photo sees only at a grazing angle or at the person's outline holds
+    # the fill but little
+    confidence = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0) ** 2
+    # ... and one near the person's outline in the photo texturing it (hair strands over the
+    # backdrop: greyish) hardly
+    own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
+    confidence *= own**2
     confidence[label == NONE] = 0.0
     if inside.any():
         lips = (label == 0) & _near_lips(face)
@@ -177,9 +212,17 @@ def compose(
     lap("texels")
     out = _finish(raster, image)
     lap("gutters")
-    ref = [cv2.GaussianBlur(src[v].astype(np.float32), (0, 0), SEAM_SIGMA) for v in VIEWS]
-    k = size[0] / (atlas.width * face.projection.scale / DENSITY)
-    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, k, seconds)
+    ref = [
+        np.asarray(cv2.GaussianBlur(src[v].astype(np.float32), (0, 0), SEAM_SIGMA), np.float32)
+        for v in VIEWS
+    ]
+    ratio = size[0] / (atlas.width * face.projection.scale / DENSITY)
+    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
+
+
+def _person(distance: NDArray[np.float32] | None) -> NDArray[np.bool_] | None:
+    """The silhouette of :func:`facers.texture.views.photo_silhouettes`' distances."""
+    return None if distance is None else np.asarray(distance > 0, bool)
 
 
 def _quantized(density: float) -> float:

@@ -307,7 +307,6 @@ def face_vertices(face: Face) -> NDArray[np.bool_]:
     return out
 
 
-
 def hidden_from_photo(face: Face, view: str) -> NDArray[np.bool_]:
     """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
     its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
@@ -325,7 +324,6 @@ def hidden_from_photo(face: Face, view: str) -> NDArray[np.bool_]:
     r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
     out: NDArray[np.bool_] = d > nearest[r, c] + HIDDEN_TOL
     return out
-
 
 
 def shading_choice(

@@ -45,7 +45,6 @@ def fill_from_valid(image: NDArray[np.float32], valid: NDArray[np.bool_]) -> NDA
     return out
 
 
-
 def fill_image(image: NDArray[np.float32], valid: NDArray[np.bool_]) -> NDArray[np.float32]:
     """:func:`fill_from_valid` of every channel of ``image`` (H, W, C)."""
     if valid.all() or not valid.any():
@@ -87,53 +86,43 @@ def diffuse(values: NDArray[Any], step: csr_matrix, iterations: int) -> NDArray[
 def screened_fill(
     adjacency: csr_matrix, values: NDArray[Any], confidence: NDArray[Any], smoothness: float
 ) -> NDArray[np.float64]:
-    """Per-vertex values (n, C) that follow ``values`` where ``confidence`` (n,) is high and
-    continue smoothly where it is 0: the minimizer of
-    ``Σ_i c_i |x_i − y_i|² + smoothness · Σ_edges |x_i − x_j|²`` (a screened Poisson problem
-    on the mesh graph; one sparse factorization, every channel solved with it). Vertices of a
-    component with no confidence anywhere take the mean of the confident values."""
-    y = np.asarray(values, np.float64)
-    c = np.clip(np.asarray(confidence, np.float64), 0.0, None)
-    n = len(c)
-    deg = np.asarray(adjacency.sum(axis=1)).ravel()
-    lap = diags(deg) - adjacency
-    # a tiny screen everywhere keeps the system regular where a component has no confidence
+    """Per-vertex values (n, C) that keep ``values`` where ``confidence`` (n,) is 1 and
+    continue smoothly where it is lower: the minimizer of
+    ``Σ_i c_i |x_i − y_i|² + smoothness · Σ_edges |x_i − x_j|²`` over the vertices with
+    ``c < 1``, those with ``c = 1`` held at their values (a screened Poisson problem on the
+    mesh graph; one sparse factorization, every channel solved with it). A component with no
+    confidence anywhere takes the mean of the confident values."""
+    y = np.asarray(values, np.float64).reshape(len(confidence), -1)
+    c = np.clip(np.asarray(confidence, np.float64), 0.0, 1.0)
+    free = np.flatnonzero(c < 1.0)
+    out: NDArray[np.float64] = y.copy()
+    if not len(free):
+        return out
+    fixed = c >= 1.0
     mean = (c[:, None] * y).sum(axis=0) / max(float(c.sum()), 1e-12)
+    a_ff = adjacency[free][:, free]
+    a_fk = adjacency[free][:, np.flatnonzero(fixed)]
+    deg = np.asarray(adjacency[free].sum(axis=1)).ravel()
+    # a tiny screen everywhere keeps the system regular where a component has no confidence
     eps = 1e-6
-    system = (diags(c + eps) + smoothness * lap).tocsc()
-    rhs = c[:, None] * y + eps * mean[None, :]
+    system = (diags(c[free] + eps + smoothness * deg) - smoothness * a_ff).tocsc()
+    rhs = c[free, None] * y[free] + eps * mean[None, :] + smoothness * (a_fk @ y[fixed])
     solve = splu(system).solve
-    out = np.column_stack([solve(rhs[:, k]) for k in range(y.shape[1])])
-    return out.reshape(n, -1)
-
-
-#: Texels the islands' colours are spread into the gutters by :func:`pad_islands`.
-PAD_TEXELS = 4
+    out[free] = np.column_stack([solve(rhs[:, k]) for k in range(y.shape[1])])
+    return out
 
 
 def pad_islands(image: NDArray[np.float32], covered: NDArray[np.bool_]) -> NDArray[np.float32]:
-    """``image`` (H, W, C) with the texels no island covers filled: :data:`PAD_TEXELS` rings
-    around the islands from their neighbours' mean (so bilinear samples at an island's border,
-    and mip-maps a little, see the island's own colours), the rest from a coarse push–pull
-    (:func:`fill_image` at an eighth of the size)."""
-    if covered.all():
+    """``image`` (H, W, C) with the texels no island covers given the colour of the nearest
+    covered texel (a labelled distance transform: one pass), so bilinear samples at an
+    island's border, and mip-maps, see the island's own colours."""
+    if covered.all() or not covered.any():
         return image
-    img = np.where(covered[:, :, None], image, 0.0).astype(np.float32)
-    w = covered.astype(np.float32)
-    for _ in range(PAD_TEXELS):
-        num = cv2.blur(img * w[:, :, None], (3, 3))
-        den = cv2.blur(w, (3, 3))
-        grow = (w == 0) & (den > 0)
-        img[grow] = num[grow] / den[grow][:, None]
-        w = np.where(grow, 1.0, w).astype(np.float32)
-    rest = w == 0
-    if rest.any():
-        h, wd = covered.shape
-        small = (max(1, wd // 8), max(1, h // 8))
-        sw = cv2.resize(w, small, interpolation=cv2.INTER_AREA)
-        simg = cv2.resize(img * w[:, :, None], small, interpolation=cv2.INTER_AREA)
-        simg = simg / np.maximum(sw, 1e-6)[:, :, None]
-        coarse = fill_image(simg.astype(np.float32), sw > 0.5)
-        up = cv2.resize(coarse, (wd, h), interpolation=cv2.INTER_LINEAR)
-        img[rest] = up[rest]
-    return img
+    _, labels = cv2.distanceTransformWithLabels(
+        (~covered).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
+    )
+    # the labels number the covered texels in row-major order, from 1
+    flat = np.flatnonzero(covered.ravel())
+    src = flat[np.asarray(labels, np.int64).ravel() - 1]
+    out: NDArray[np.float32] = image.reshape(-1, image.shape[2])[src].reshape(image.shape)
+    return out

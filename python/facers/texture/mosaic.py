@@ -152,6 +152,7 @@ colour; the ears seen from the front are streaked (their rims are edge-on to the
 cameras); de-lighting assumes one white directional light plus ambient and no shadows (no
 per-channel exposure: the blend hides those).
 """
+
 from __future__ import annotations
 
 import time
@@ -1159,4 +1160,3 @@ def apply_mosaic(face: Face, *, delight: bool | None = None, warp: str = "cubic"
         "seconds": round(time.perf_counter() - t0, 4),
     }  # fmt: skip
     return face
-

@@ -10,7 +10,8 @@ texture, minimizing
     Σ_i D(label_i) + Σ_edges [label_i ≠ label_j] · (SEAM_BASE + SEAM_COLOUR · disagreement_ij)
 
 where ``D`` prefers the photo that faces the surface more squarely (:data:`SEAM_ANGLE` per unit
-of weight difference) and ``disagreement`` is how differently the two photos colour the edge's
+of weight difference, the front photo's weight counting more: :data:`PREFERENCE`) and
+``disagreement`` is how differently the two photos colour the edge's
 vertices (mean absolute difference of their low-passed colours, each photo's overall exposure
 matched first, in grey levels / 10). The cut runs where both photos show the same skin: not
 across a feature that the fitted geometry places differently in the two (a second nose on the
@@ -29,6 +30,7 @@ from .views import VIEWS, ViewSamples
 
 __all__ = [
     "NONE",
+    "PREFERENCE",
     "SEAM_ANGLE",
     "SEAM_BASE",
     "SEAM_COLOUR",
@@ -44,6 +46,13 @@ SEAM_ANGLE = 4.0
 #: ... per cut edge, and per cut edge and 10 grey levels of disagreement between the photos.
 SEAM_BASE = 0.2
 SEAM_COLOUR = 1.0
+#: Each photo's weight is multiplied by this before the photos compete (the data term and the
+#: first labels): the front photo's, registered by the face's keypoints and outline, is the
+#: one to trust on the face; a profile takes over only where it faces the surface clearly
+#: more squarely (beyond about 50° from the front) — not the sides of the nose, the eye
+#: sockets or the mouth corners, where a profile seen through a slightly wrong depth puts
+#: its nostril or lip as a dark smear.
+PREFERENCE = (1.0, 0.8, 0.8)
 #: Capacities are these costs times this, rounded (maximum_flow takes integers).
 _SCALE = 1000.0
 
@@ -95,7 +104,8 @@ def select_views(
         The mesh's vertex edges (each once).
     """
     w = vs.weight
-    label = np.where(w.max(axis=0) >= MIN_WEIGHT, np.argmax(w, axis=0), NONE)
+    score = w * np.array(PREFERENCE, np.float64)[:, None]
+    label = np.where(w.max(axis=0) >= MIN_WEIGHT, np.argmax(score, axis=0), NONE)
     # exposure: each photo's colours scaled to the front's where both see the skin well
     gain = np.ones((3, 3))
     for k in (1, 2):
@@ -116,7 +126,7 @@ def select_views(
         le = local[e]
         diff = np.abs(matched[a] - matched[b]).mean(axis=1)  # (N,)
         ew = SEAM_BASE + SEAM_COLOUR * 0.5 * (diff[e[:, 0]] + diff[e[:, 1]]) / 10.0
-        d = w[a, idx] - w[b, idx]
+        d = score[a, idx] - score[b, idx]
         cost_a = SEAM_ANGLE * np.maximum(-d, 0.0)  # label a where b faces more squarely
         cost_b = SEAM_ANGLE * np.maximum(d, 0.0)
         # vertices at the candidates' border keep their label: a large cost for the other

@@ -15,7 +15,8 @@ A photo may texture a surface point only where (:func:`view_samples`):
   profile's nose and lips seen edge-on — the "second profile" on the far cheek. Near the
   outline the weight fades (:data:`SILHOUETTE_FADE`).
 
-Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs).
+Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
+middle of the face none from the profiles (:func:`front_core`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ..render import Camera, render
 from .delight import photo_camera
 
 __all__ = [
+    "BACKDROP_DISTANCE",
     "HIDDEN_TOL",
     "MIN_COS",
     "SILHOUETTE_FADE",
@@ -41,6 +43,8 @@ __all__ = [
     "VIEWS",
     "ViewSamples",
     "angle_weight",
+    "front_core",
+    "person_mask",
     "photo_silhouettes",
     "view_samples",
 ]
@@ -101,26 +105,29 @@ def angle_weight(cos: NDArray[np.float64]) -> NDArray[np.float64]:
 
 def hidden_from(face: Face, camera: Camera, tol: float = HIDDEN_TOL) -> NDArray[np.bool_]:
     """(N,) whether each vertex is hidden from ``camera`` by another part of the mesh: its depth
-    is ``tol`` behind the nearest surface around its pixel (a z-buffer at half the camera's
-    size, the minimum over each pixel's 3 × 3 neighbours)."""
-    small = Camera(
-        rotation=camera.rotation, translation=camera.translation, focal=camera.focal / 2,
-        principal=(camera.principal + 0.5) / 2 - 0.5, width=max(1, camera.width // 2),
-        height=max(1, camera.height // 2),
-    )  # fmt: skip
-    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
-    nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))
-    xy, d = small.project(face.vertices, return_depth=True)
-    c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)
-    r = np.clip(np.round(xy[:, 1]), 0, small.height - 1).astype(np.int64)
-    out: NDArray[np.bool_] = d > nearest[r, c] + tol
+    is ``tol`` behind the surface the camera sees at its pixel (a z-buffer at the camera's
+    size, read bilinearly between the nearest finite depths). A vertex on a steep slope (the
+    sides of the nose, seen from the front) is not hidden: its own triangles are the surface
+    there."""
+    _, depth = render(face.vertices, face.triangles, camera=camera, return_depth=True)
+    xy, d = camera.project(face.vertices, return_depth=True)
+    h, w = depth.shape
+    c0 = np.clip(np.floor(xy[:, 0]), 0, w - 2).astype(np.int64)
+    r0 = np.clip(np.floor(xy[:, 1]), 0, h - 2).astype(np.int64)
+    # the farthest of the four pixels around the vertex (a vertex on the outline sees the
+    # background in some: infinite, ignored)
+    quad = np.stack([depth[r0, c0], depth[r0, c0 + 1], depth[r0 + 1, c0], depth[r0 + 1, c0 + 1]])
+    quad = np.where(np.isfinite(quad), quad, -np.inf)
+    surface = quad.max(axis=0)
+    out: NDArray[np.bool_] = np.isfinite(surface) & (d > surface + tol)
     return out
 
 
 def photo_silhouettes(face: Face) -> dict[str, NDArray[np.float32] | None]:
     """Per photo, the distance (pixels) of each pixel inside the person's silhouette to its
     outline (0 outside), or None where the photo cannot be segmented
-    (:func:`facers.fit.photos.segment_foreground`)."""
+    (:func:`facers.fit.photos.segment_foreground`). The backdrop seen between hair strands
+    and a backdrop-coloured shirt are not the person (:func:`person_mask`)."""
     from ..fit.photos import NoFaceError, segment_foreground
 
     out: dict[str, NDArray[np.float32] | None] = {}
@@ -130,9 +137,28 @@ def photo_silhouettes(face: Face) -> dict[str, NDArray[np.float32] | None]:
         except NoFaceError:
             out[view] = None
             continue
+        person = person_mask(face.photos[view], mask)
         out[view] = np.asarray(
-            cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3), np.float32
+            cv2.distanceTransform(person.astype(np.uint8), cv2.DIST_L2, 3), np.float32
         )
+    return out
+
+
+#: A pixel of the foreground whose colour lies within this (RGB, 0..255) of the backdrop's is
+#: the backdrop seen through the hair, or clothing of its colour: not the person.
+BACKDROP_DISTANCE = 28.0
+
+
+def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``foreground`` without the pixels coloured like the backdrop (its median colour,
+    :data:`BACKDROP_DISTANCE`), opened by a 3 × 3 square (no speckle)."""
+    if foreground.all() or not (~foreground).any():
+        return foreground
+    img = photo.astype(np.float32)
+    backdrop = np.median(img[~foreground][:: max(1, int((~foreground).sum()) // 20000)], axis=0)
+    near = np.linalg.norm(img - backdrop, axis=2) < BACKDROP_DISTANCE
+    keep = (foreground & ~near).astype(np.uint8)
+    out: NDArray[np.bool_] = cv2.morphologyEx(keep, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     return out
 
 
@@ -143,6 +169,26 @@ def _ears(face: Face) -> NDArray[np.bool_]:
         ids = face.feature_lines.get(line)
         if ids is not None and len(ids):
             out |= component(face, int(np.asarray(ids)[0]))
+    return out
+
+
+def front_core(face: Face) -> NDArray[np.bool_]:
+    """(N,) the middle of the face, which only the front photo textures: between the inner eye
+    corners and the mouth corners (a tenth wider), from the chin to a little above the brows,
+    in front of the eyes' depth. There the front photo sees every point (the sides of the nose
+    steeply) and registers it by the keypoints; a profile, seen through a depth a little wrong,
+    puts its nostril or lip there as a dark smear."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    xs = [v[lm[k], 0] for k in ("eye_inner_R", "eye_inner_L", "mouth_corner_R", "mouth_corner_L")]
+    pad = 0.1 * (max(xs) - min(xs))
+    x0, x1 = min(xs) - pad, max(xs) + pad
+    y0 = v[lm["chin"], 1]
+    y1 = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + 0.1
+    z0 = min(v[lm["eye_outer_R"], 2], v[lm["eye_outer_L"], 2])
+    out: NDArray[np.bool_] = (
+        (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1) & (v[:, 2] > z0)
+    )
     return out
 
 
@@ -161,6 +207,8 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
         cam = photo_camera(face, view)
         # the camera looks along its +z: a normal facing it has a negative camera-frame z
         cos[k] = -(normals @ cam.rotation.T)[:, 2]
+        # an ear is a thin two-sided sheet: either side of it faces the camera
+        cos[k, ears] = np.abs(cos[k, ears])
         hidden[k] = hidden_from(face, cam)
         pixels[k] = cam.project(face.vertices)
         dist = sil.get(view)
@@ -172,4 +220,6 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
     weight = angle_weight(cos) * ~hidden * inside
     weight[0, ears] = 0.0
+    core = front_core(face) & (weight[0] > 0)
+    weight[1:, core] = 0.0
     return ViewSamples(normals, cos, hidden, inside, pixels, weight)
