@@ -1,11 +1,12 @@
 """The texture stage (SPEC §2): its time at 1350², seams and faithfulness.
 
-* **Time**: :func:`facers.texture.apply_texture` on a fitted FRLL face (photos 1350 × 1350):
-  mosaic (two side warps through the Rust kernel, the front crop), the multiresolution spline,
-  texture coordinates and the seam copies. Median of several runs; target under 1 s. (The
-  spline alone against OpenCV's ``MultiBandBlender``: ``benches/bench_blend.py``.)
-* **Seams**: :func:`facers.texture.seam_ratios` at both joins (blended / plain, rows head top
-  to chin); target ≤ 1/3.
+* **Time**: :func:`facers.texture.apply_texture` on a fitted FRLL face (photos 1350 × 1350),
+  the default atlas method (each texel from the photo that sees it best) against the paper's
+  eye-corner mosaic (``method="mosaic"``: two side warps through the Rust kernel, the front
+  crop, the multiresolution spline) on the same face in the same run, and their ratio.
+  Median of several runs; target under 1 s. (The spline alone against OpenCV's
+  ``MultiBandBlender``: ``benches/bench_blend.py``.)
+* **Seams**: the report's ``seam_ratio`` at every join (blended / plain); target ≤ 1/3.
 * **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of renders through each photo's
   camera with its light (:func:`facers.texture.photo_light`; unlit for a baked texture) against
   the photo: synthetic subjects (512², with and without per-view exposure) in the face region,
@@ -23,7 +24,6 @@ from __future__ import annotations
 import statistics
 import sys
 from pathlib import Path
-from typing import Any
 
 import facers
 import numpy as np
@@ -41,7 +41,7 @@ VIEWS = ("front", "left", "right")
 
 
 def _fmt(d: dict[str, float]) -> str:
-    return " ".join(f"{k} {v:5.1f}" for k, v in d.items())
+    return " ".join(f"{k} {v:5.2f}" for k, v in d.items())
 
 
 def oracle_face(sub: facers.SyntheticSubject) -> Face:
@@ -72,13 +72,12 @@ def synthetic() -> None:
             baked = faithfulness(apply_texture(face, delight=False))
             apply_texture(face)
             oracle = faithfulness(apply_texture(oracle_face(sub)))
-            seams = face.report["texture"]["seam_ratio"]
+            seams = _fmt(face.report["texture"]["seam_ratio"])
             mode = face.report["texture"]["shading"]["mode"]
             mins.append(min(fit.values()))
             print(
                 f"  seed {seed} exposure {'on ' if exposure else 'off'}: fit ({mode}) {_fmt(fit)} "
-                f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams right "
-                f"{seams['right']:.2f} left {seams['left']:.2f}",
+                f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams {seams}",
                 flush=True,
             )
     print(f"  median over subjects of the worst view: {statistics.median(mins):.1f} dB")
@@ -88,6 +87,7 @@ def frll(folder: Path) -> None:
     subjects = sorted(p for p in folder.iterdir() if (p / "front.jpg").exists())
     print(f"FRLL ({len(subjects)} subjects, {folder}) — PSNR (dB); seam ratios; stage time")
     times: list[float] = []
+    ratios: list[float] = []
     rows: dict[str, list[float]] = {v: [] for v in VIEWS}
     for d in subjects:
         photos = {
@@ -96,31 +96,34 @@ def frll(folder: Path) -> None:
             "right": load_photo(d / "profile_right.jpg", "right"),
         }
         face = customize(photos["front"], photos["left"], photos["right"], texture=False)
-        holder: dict[str, Any] = {}
+        sec = {}
+        for method in ("mosaic", "atlas"):
 
-        def stage(face: Face = face, holder: dict[str, Any] = holder) -> None:
-            holder["face"] = apply_texture(face)
+            def stage(face: Face = face, method: str = method) -> None:
+                apply_texture(face, method=method)
 
-        sec = median_seconds(stage, repeat=5, warmup=1)
-        times.append(sec)
+            sec[method] = median_seconds(stage, repeat=5, warmup=1)
+        times.append(sec["atlas"])
+        ratios.append(sec["atlas"] / sec["mosaic"])
         sil = faithfulness(face, "silhouette")
         reg = faithfulness(face, "face")
         for v in VIEWS:
             rows[v].append(sil[v])
-        seams = face.report["texture"]["seam_ratio"]
+        seams = _fmt(face.report["texture"]["seam_ratio"])
         mode = face.report["texture"]["shading"]["mode"]
         h, w = face.photos["front"].shape[:2]
         print(
             f"  {d.name} ({w}x{h}, {mode}): silhouette {_fmt(sil)} | face region {_fmt(reg)} | "
-            f"seams right {seams['right']:.2f} left {seams['left']:.2f} | texture stage "
-            f"{sec * 1e3:.0f} ms",
+            f"seams {seams} | atlas {sec['atlas'] * 1e3:.0f} ms, mosaic "
+            f"{sec['mosaic'] * 1e3:.0f} ms",
             flush=True,
         )
     med = {v: statistics.median(x) for v, x in rows.items()}
     print(f"  medians: silhouette {_fmt(med)}")
     print(
-        f"texture stage (apply_texture) at 1350²: median {statistics.median(times) * 1e3:.0f} ms "
-        "[target: < 1000 ms]"
+        f"texture stage (apply_texture, atlas) at 1350²: median "
+        f"{statistics.median(times) * 1e3:.0f} ms [target: < 1000 ms]; atlas / mosaic time: "
+        f"{statistics.median(ratios):.2f}"
     )
 
 

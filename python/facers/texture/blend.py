@@ -125,14 +125,15 @@ def without_background(photo: NDArray[np.uint8], person: NDArray[np.bool_]) -> N
         return img
     h, w = person.shape
     small = (max(1, round(w * _FILL_SCALE)), max(1, round(h * _FILL_SCALE)))
-    m = person.astype(np.float32)
-    sm = cv2.resize(m, small, interpolation=cv2.INTER_AREA)
-    si = cv2.resize(img * m[:, :, None], small, interpolation=cv2.INTER_AREA)
-    si = si / np.maximum(sm, 1e-6)[:, :, None]
-    filled = fill_image(si.astype(np.float32), sm > 0.5)
+    m8 = person.astype(np.uint8)
+    sm = cv2.resize(m8.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    masked = cv2.bitwise_and(photo, photo, mask=m8)
+    si = cv2.resize(masked, small, interpolation=cv2.INTER_AREA).astype(np.float32)
+    mean = (si / np.maximum(sm, 1e-6)[:, :, None]).astype(np.float32)
+    filled = fill_image(mean, sm > 0.5)
     up = cv2.resize(filled, (w, h), interpolation=cv2.INTER_LINEAR)
-    out: NDArray[np.float32] = np.where(person[:, :, None], img, up).astype(np.float32)
-    return out
+    np.copyto(img, up, where=~person[:, :, None])
+    return img
 
 
 def sample(image: NDArray[np.float32], pixels: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -126,17 +126,25 @@ def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
     return out
 
 
-def _detail(
-    atlas: Atlas, raster: TexelRaster, bands: PhotoBands, pixels: NDArray[np.float64]
-) -> NDArray[np.float32]:
-    """(K, 3) the photo's detail band at the covered texels (a piecewise-affine warp of the
-    band from the photo into the atlas: exact for an orthographic camera)."""
+def _add_detail(
+    image: NDArray[np.float32], weight: NDArray[np.float32], atlas: Atlas, raster: TexelRaster,
+    bands: PhotoBands, pixels: NDArray[np.float64],
+) -> None:  # fmt: skip
+    """Add the photo's detail band times ``weight`` (K,) to the covered texels' ``image``
+    (K, 3): a piecewise-affine warp of the band from the photo into the atlas (exact for an
+    orthographic camera), of the triangles where the weight is not 0 only."""
+    on = np.flatnonzero(weight > 1e-3)
+    if not len(on):
+        return
+    tris = np.unique(raster.triangle[on])
     w, h = raster.size
     src = pixels[atlas.vertex]
     dst = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
-    warped = warp_piecewise_affine(bands.detail, src, dst, atlas.uv_triangles, (w, h), fill=128)
-    out: NDArray[np.float32] = warped.reshape(-1, 3)[raster.flat].astype(np.float32) - 128.0
-    return out
+    warped = warp_piecewise_affine(
+        bands.detail, src, dst, atlas.uv_triangles[tris], (w, h), fill=128
+    ).reshape(-1, 3)
+    d = warped[raster.flat[on]].astype(np.float32) - 128.0
+    image[on] += weight[on, None] * d
 
 
 def compose(
@@ -165,7 +173,7 @@ def compose(
     sil = photo_silhouettes(face)
     vs = view_samples(face, sil)
     lap("views")
-    bands = [photo_bands(src[v], _person(sil[v])) for v in VIEWS]
+    bands = [_bands(src[v], face.photos[v], sil[v]) for v in VIEWS]
     # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
     blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
     lap("bands")
@@ -206,9 +214,7 @@ def compose(
     texel = raster.interpolate(fields)
     image = texel[:, :3].copy()
     for k in range(len(VIEWS)):
-        wk = texel[:, 3 + k]
-        if (wk > 1e-3).any():
-            image += wk[:, None] * _detail(atlas, raster, bands[k], vs.pixels[k])
+        _add_detail(image, texel[:, 3 + k], atlas, raster, bands[k], vs.pixels[k])
     lap("texels")
     out = _finish(raster, image)
     lap("gutters")
@@ -220,9 +226,23 @@ def compose(
     return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
 
 
-def _person(distance: NDArray[np.float32] | None) -> NDArray[np.bool_] | None:
-    """The silhouette of :func:`facers.texture.views.photo_silhouettes`' distances."""
-    return None if distance is None else np.asarray(distance > 0, bool)
+def _bands(
+    photo: NDArray[np.uint8], original: NDArray[np.uint8], distance: NDArray[np.float32] | None
+) -> PhotoBands:  # fmt: skip
+    """:func:`facers.texture.blend.photo_bands` of ``photo`` (maybe de-lit) with the person's
+    silhouette of ``original`` (its distances, :func:`photo_silhouettes`), cached by both
+    contents (:meth:`facers.fit.photos.Photo.derived`)."""
+    from ..fit.photos import Photo
+
+    person = None if distance is None else np.asarray(distance > 0, bool)
+
+    def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
+        b = photo_bands(img, person)
+        return (b.detail, list(b.levels), b.first)
+
+    key = "texture.bands." + Photo.of(original).digest
+    detail, levels, first = Photo.of(photo).derived(key, make)
+    return PhotoBands(detail, levels, first)
 
 
 def _quantized(density: float) -> float:

@@ -44,6 +44,7 @@ __all__ = [
     "ViewSamples",
     "angle_weight",
     "front_core",
+    "person_distance",
     "person_mask",
     "photo_silhouettes",
     "view_samples",
@@ -127,26 +128,32 @@ def photo_silhouettes(face: Face) -> dict[str, NDArray[np.float32] | None]:
     """Per photo, the distance (pixels) of each pixel inside the person's silhouette to its
     outline (0 outside), or None where the photo cannot be segmented
     (:func:`facers.fit.photos.segment_foreground`). The backdrop seen between hair strands
-    and a backdrop-coloured shirt are not the person (:func:`person_mask`)."""
+    and a backdrop-coloured shirt are not the person (:func:`person_mask`). Cached by the
+    photos' content (:meth:`facers.fit.photos.Photo.derived`): a re-texture after an edit
+    finds them."""
+    from ..fit.photos import Photo
+
+    return {view: Photo.of(face.photos[view]).derived(_DISTANCE, person_distance) for view in VIEWS}
+
+
+_DISTANCE = "texture.person_distance"
+
+
+def person_distance(photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
+    """:func:`photo_silhouettes` of one photo."""
     from ..fit.photos import NoFaceError, segment_foreground
 
-    out: dict[str, NDArray[np.float32] | None] = {}
-    for view in VIEWS:
-        try:
-            mask = segment_foreground(face.photos[view])
-        except NoFaceError:
-            out[view] = None
-            continue
-        person = person_mask(face.photos[view], mask)
-        out[view] = np.asarray(
-            cv2.distanceTransform(person.astype(np.uint8), cv2.DIST_L2, 3), np.float32
-        )
-    return out
+    try:
+        mask = segment_foreground(photo)
+    except NoFaceError:
+        return None
+    person = person_mask(photo, mask)
+    return np.asarray(cv2.distanceTransform(person.astype(np.uint8), cv2.DIST_L2, 3), np.float32)
 
 
-#: A pixel of the foreground whose colour lies within this (RGB, 0..255) of the backdrop's is
-#: the backdrop seen through the hair, or clothing of its colour: not the person.
-BACKDROP_DISTANCE = 28.0
+#: A pixel of the foreground whose colour lies within this (each of R, G, B, 0..255) of the
+#: backdrop's is the backdrop seen through the hair, or clothing of its colour: not the person.
+BACKDROP_DISTANCE = 20
 
 
 def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -154,10 +161,15 @@ def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDAr
     :data:`BACKDROP_DISTANCE`), opened by a 3 × 3 square (no speckle)."""
     if foreground.all() or not (~foreground).any():
         return foreground
-    img = photo.astype(np.float32)
-    backdrop = np.median(img[~foreground][:: max(1, int((~foreground).sum()) // 20000)], axis=0)
-    near = np.linalg.norm(img - backdrop, axis=2) < BACKDROP_DISTANCE
-    keep = (foreground & ~near).astype(np.uint8)
+    step = max(1, int(np.sqrt(foreground.size / 40000)))
+    sample = photo[::step, ::step][~foreground[::step, ::step]]
+    if not len(sample):
+        return foreground
+    backdrop = np.median(sample, axis=0)
+    lo = np.clip(backdrop - BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
+    hi = np.clip(backdrop + BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
+    near = cv2.inRange(np.ascontiguousarray(photo), lo, hi)
+    keep = cv2.bitwise_and(foreground.astype(np.uint8), cv2.bitwise_not(near) // 255)
     out: NDArray[np.bool_] = cv2.morphologyEx(keep, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     return out
 
