@@ -44,12 +44,14 @@ __all__ = [
     "without_background",
 ]
 
-#: The detail band's scale, a fraction of the photo's height (≈ 4 px at 1350²: the mesh's
-#: edges are about twice that there, so the coarse bands are smooth across a triangle). The
+#: The detail band's scale, a fraction of the photo's height (≈ 9 px at 1350², about the
+#: mesh's edges there: the coarse bands, sampled at the vertices, are smooth across a triangle
+#: and what varies faster is in the detail band; at 0.003 the frequencies between 4 px and
+#: the vertex spacing were lost: 3/4-view NCC 0.254 against 0.240 on 3 FRLL subjects). The
 #: bands are levels of the photo's Gaussian pyramid: the detail band is the photo less its
 #: level ``L`` expanded back (level l blurs by about 0.58 · 2^l px), with ``L`` the level whose
 #: blur is nearest this.
-DETAIL_SIGMA = 0.003
+DETAIL_SIGMA = 0.007
 #: How many coarse bands (differences of consecutive pyramid levels from ``L`` on), the last
 #: level being the low-pass rest.
 COARSE_BANDS = 3

@@ -194,9 +194,11 @@ def compose(
     for lv in range(levels):
         band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
         coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
-    # squared: a vertex a photo sees only at a grazing angle or at the person's outline holds
-    # the fill but little
-    confidence = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0) ** 2
+    # the detail band wherever a photo sees the vertex; the fill (below) held, squared, by a
+    # vertex a photo sees only at a grazing angle or at the person's outline but little
+    seen = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
+    seen[label == NONE] = 0.0
+    confidence = seen**2
     # ... and one near the person's outline in the photo texturing it (hair strands over the
     # backdrop: greyish) hardly
     own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
@@ -210,7 +212,7 @@ def compose(
     lap("blend")
     colour = screened_fill(adjacency, coarse, confidence, FILL_SMOOTHNESS)
     lap("fill")
-    fields = np.column_stack([colour, (weights[0] * confidence).T])[atlas.vertex]
+    fields = np.column_stack([colour, (weights[0] * seen).T])[atlas.vertex]
     texel = raster.interpolate(fields)
     image = texel[:, :3].copy()
     for k in range(len(VIEWS)):
@@ -240,7 +242,9 @@ def _bands(
         b = photo_bands(img, person)
         return (b.detail, list(b.levels), b.first)
 
-    key = "texture.bands." + Photo.of(original).digest
+    from . import blend
+
+    key = f"texture.bands.{blend.DETAIL_SIGMA}.{blend.COARSE_BANDS}.{Photo.of(original).digest}"
     detail, levels, first = Photo.of(photo).derived(key, make)
     return PhotoBands(detail, levels, first)
 
