@@ -18,6 +18,7 @@ import pygltflib
 import pytest
 from facers.cli import main
 from facers.fit.files import fit_outputs
+from facers.texture import apply_texture
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "faces"
 SUBJECTS = [SHARED / "frll" / s for s in ("001", "005", "025", "037")]
@@ -49,7 +50,11 @@ def fitted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def test_every_two_fitted_faces_morph(fitted: dict[str, Path]) -> None:
     faces = {k: facers.load(p) for k, p in fitted.items()}
     rows = {k: len(f.uv) for k, f in faces.items() if f.uv is not None}
-    assert len(rows) == 6 and len(set(rows.values())) > 1  # the layouts differ (025)
+    # the default atlas: one layout for every face fitted on the generic head ...
+    assert len(rows) == 6 and len(set(rows.values())) == 1
+    # ... and the paper's mosaic another: morphs pair any two layouts
+    apply_texture(faces["025"], method="mosaic")
+    assert faces["025"].uv is not None and len(faces["025"].uv) != rows["025"]
     for a, b in itertools.combinations(sorted(faces), 2):
         half = facers.morph(faces[a], faces[b], 0.5)
         assert half.texture is not None and half.uv is not None, (a, b)

@@ -296,11 +296,17 @@ FACE_SIZE = 256  # photos; textures are then 256 rows by ~360 columns
 def faces() -> tuple[facers.Face, facers.Face]:
     from facers.fit import customize
     from facers.fit.truth import subject_keypoints
+    from facers.texture import apply_texture
 
     out = []
     for seed in (1, 2):
         sub = facers.synthetic_subject(seed, size=FACE_SIZE)
-        out.append(customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub)))
+        face = customize(
+            sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False
+        )
+        # the paper's mosaic: each face its own per-corner layout (the seam copies), the case
+        # eq. 9's shared corner table is for (atlas faces share one layout: test_texture_atlas)
+        out.append(apply_texture(face, method="mosaic"))
     return out[0], out[1]
 
 

@@ -177,7 +177,7 @@ def compose(
     # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
     blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
     lap("bands")
-    allowed = skin_allowed(face, vs, blurs[:, 1])
+    allowed = skin_allowed(face, vs, blurs[:, 0])
     inside = mouth_inside(face, vs)
     allowed[:, inside] = 0.0
     t = np.asarray(face.triangles, np.int64)
