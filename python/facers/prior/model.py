@@ -1,0 +1,509 @@
+"""The statistical shape prior on the generic head: ``generic + Σ wᵢ·Bᵢ``, wᵢ ~ N(0, 1), and its
+MAP fit to the customization's constraints (issue 18).
+
+The basis ``B`` (K, N, 3) is ICT Face Model Light's identity modes moved onto the generic head's
+vertices (:mod:`facers.prior.build`); mode i is one standard deviation of ICT's PCA mode i, so
+the weights are ICT's own identity coefficients and a person drawn with w ~ N(0, I) is as
+plausible on facers' mesh as on ICT's.
+
+The MAP fit (:meth:`ShapePrior.fit`)
+------------------------------------
+Eq. 1 maps the (possibly pitched) generic head ``h`` to ``h₁ = o + diag(k₀)(h − o)``, and the
+customization measures displacements ``u`` of some vertices' components from ``h₁``
+(:class:`facers.deform.Constraints`; NaN where unobserved): targets ``y = h₁[i] + u``. The fit
+explains them by a person of the prior, scaled and posed::
+
+    f(θ)ᵢ = o + t + R · diag(k) · (hᵢ − o + Σₘ wₘ·Q·Bₘ,ᵢ)
+
+with ``Q`` the rotation that takes the generic head onto ``h`` (its pitch; the offsets turn with
+it). Unknowns θ: the translation t (3), a rotation R (3 angles), eq. 1's per-axis scales k (3)
+and the weights w (K). The MAP estimate minimizes::
+
+    Σ_rows ρ((f(θ)ᵢ,c − y)/σ_row) + |w|² + |log(k/k₀)/σ_k|² + |angles/σ_R|² + |t/σ_t|²
+
+— the prior's N(0, 1) on the weights, weak Gaussian priors on the pose and scales about eq. 1's
+(whose measurement already put the head where the photos are) — by Gauss–Newton (the model is
+linear in w and t, mildly nonlinear in R and k; :data:`ITERATIONS` steps, each a (K + 9)-square
+solve) with iteratively re-weighted rows: ρ is Huber's loss at :data:`HUBER` standard deviations,
+so a silhouette row matched on hair or a keypoint detected astray counts as a far-off observation,
+not as truth.
+
+Noise model: a row's standard deviation combines what it measures and what the prior cannot
+represent::
+
+    σ_row² = noise² · max(λ, λ_min) + model_noise²
+
+``λ`` is the row's smoothing of eq. 3 (:data:`facers.customize.SMOOTHING`: 1 for detected
+keypoints, silhouettes and ears, 0.1 for the user's keypoints), read as a variance relative to a
+detected keypoint's; ``noise`` is a λ = 1 row's standard deviation in model units (pixels over
+the projection's pixels per unit, :data:`NOISE_PX`), and ``model_noise`` (:data:`MODEL_NOISE`)
+the part of a real face the 100 modes leave out, so that many rows in one place (a dense
+silhouette) do not count as many independent measurements of what the prior cannot bend to.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import as_float_array, as_indices
+from ..deform import Constraints, default_sigma
+from ..errors import FacersIOError, InputError, ShapeError
+from ..head import Head, load_generic
+from . import asset as asset_mod
+
+__all__ = [
+    "HUBER",
+    "ITERATIONS",
+    "MODEL_NOISE",
+    "NOISE_PX",
+    "PriorFit",
+    "ShapePrior",
+]
+
+#: A λ = 1 row's standard deviation in pixels of the normalized photos (a detected keypoint or a
+#: silhouette match).
+NOISE_PX = 6.0
+
+#: What the prior cannot represent, as a standard deviation per component (model units; the
+#: head is about 2.1 high).
+MODEL_NOISE = 0.006
+
+#: The smallest λ a row's variance is taken from (user keypoints at λ = 0.1 are about 3× more
+#: precise than detected ones; λ = 0, eq. 3's exact interpolation, is not noise-free).
+LAMBDA_MIN = 0.05
+
+#: Huber's loss switches from quadratic to linear at this many standard deviations.
+HUBER = 2.5
+
+#: Gauss–Newton steps (each re-weights the rows).
+ITERATIONS = 8
+
+#: Prior standard deviations of the pose and scales about eq. 1's: log-scale, rotation
+#: (radians), translation (model units).
+SCALE_SIGMA = 0.02
+ROTATION_SIGMA = math.radians(1.0)
+TRANSLATION_SIGMA = 0.05
+
+
+@dataclass(frozen=True)
+class PriorFit:
+    """The MAP fit of the prior to a set of constraints (:meth:`ShapePrior.fit`).
+
+    Attributes
+    ----------
+    vertices : (N, 3) float32
+        The fitted head ``f(θ)`` (module docstring).
+    weights : (K,) float64
+        The identity weights w (ICT's coefficients; N(0, 1) a priori).
+    scales : (3,) float64
+        Eq. 1's per-axis factors k, about ``origin``, relative to the head passed in.
+    rotation : (3, 3) float64
+        R, applied after the scales about ``origin + translation``.
+    translation : (3,) float64
+    origin : (3,) float64
+        o, eq. 1's origin.
+    rows : int
+        Observed components used.
+    residual_rms : float
+        RMS of the rows' residuals (model units) at the solution.
+    outliers : int
+        Rows Huber's loss down-weighted (beyond :data:`HUBER` σ).
+    iterations : int
+    """
+
+    vertices: NDArray[np.float32]
+    weights: NDArray[np.float64]
+    scales: NDArray[np.float64]
+    rotation: NDArray[np.float64]
+    translation: NDArray[np.float64]
+    origin: NDArray[np.float64]
+    rows: int
+    residual_rms: float
+    outliers: int
+    iterations: int
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-serializable summary (weights, scales, pose, residuals)."""
+        return {
+            "weights": [round(float(w), 6) for w in self.weights],
+            "scales": [float(s) for s in self.scales],
+            "rotation": [[float(x) for x in r] for r in self.rotation],
+            "translation": [float(x) for x in self.translation],
+            "rows": self.rows, "residual_rms": self.residual_rms, "outliers": self.outliers,
+            "iterations": self.iterations,
+        }  # fmt: skip
+
+
+def _skew(g: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n, 3, 3) cross-product matrices [g]× of (n, 3) vectors."""
+    z = np.zeros(len(g))
+    return np.stack(
+        [np.stack([z, -g[:, 2], g[:, 1]], -1), np.stack([g[:, 2], z, -g[:, 0]], -1),
+         np.stack([-g[:, 1], g[:, 0], z], -1)], axis=1,
+    )  # fmt: skip
+
+
+def _rotvec_to_matrix(r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rodrigues' formula: the rotation by |r| radians about r."""
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = r / angle
+    kx = _skew(k[None])[0]
+    out: NDArray[np.float64] = np.eye(3) + math.sin(angle) * kx + (1 - math.cos(angle)) * kx @ kx
+    return out
+
+
+def _matrix_to_rotvec(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(m)) - 1) / 2)))
+    if angle < 1e-12:
+        return np.zeros(3)
+    axis = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    return axis / (2 * math.sin(angle)) * angle  # type: ignore[no-any-return]
+
+
+def _kabsch(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotation R that best takes the points a onto b (both (n, 3), about their means)."""
+    u, _, vt = np.linalg.svd((b - b.mean(0)).T @ (a - a.mean(0)))
+    d = np.sign(np.linalg.det(u @ vt))
+    out: NDArray[np.float64] = u @ np.diag([1.0, 1.0, d]) @ vt
+    return out
+
+
+_DEFAULT: dict[int | None, ShapePrior] = {}
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True, eq=False)
+class ShapePrior:
+    """A linear shape model on the generic head: ``mean + Σ wᵢ·basis[i]`` with wᵢ ~ N(0, 1).
+
+    Use :meth:`load` for the packaged ICT prior.
+
+    Attributes
+    ----------
+    mean : (N, 3) float32
+        The head the basis is defined on (the generic head's vertices).
+    triangles : (T, 3) int64
+        Its triangles (a head the prior fits has the same).
+    modes : (N, 3, K) float32
+        The modes in model units, a vertex's side by side (read-only; :attr:`basis` is the
+        same array as (K, N, 3)).
+    attribution : str
+        Whose data the basis derives from, and its licence.
+    source : str
+        The file it was read from.
+
+    Examples
+    --------
+    >>> from facers.prior import ShapePrior
+    >>> prior = ShapePrior.load()
+    >>> person = prior.shape(np.random.default_rng(0).standard_normal(prior.n_modes))
+    """
+
+    mean: NDArray[np.float32]
+    triangles: NDArray[np.int64]
+    modes: NDArray[np.float32]
+    attribution: str = ""
+    source: str = ""
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, dtype in (("mean", np.float32), ("triangles", np.int64),
+                            ("modes", np.float32)):  # fmt: skip
+            a = np.array(getattr(self, name), dtype=dtype, copy=True)
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+        if self.modes.ndim != 3 or self.modes.shape[:2] != self.mean.shape:
+            raise ShapeError(
+                f"modes: expected shape ({len(self.mean)}, 3, K), got {self.modes.shape}"
+            )
+
+    @property
+    def basis(self) -> NDArray[np.float32]:
+        """(K, N, 3) float32: mode i is ``basis[i]`` (a read-only view of :attr:`modes`)."""
+        out: NDArray[np.float32] = self.modes.transpose(2, 0, 1)
+        return out
+
+    @property
+    def n_modes(self) -> int:
+        """K, the number of modes."""
+        return int(self.modes.shape[2])
+
+    @property
+    def n_vertices(self) -> int:
+        """N, the number of vertices."""
+        return int(self.modes.shape[0])
+
+    @classmethod
+    def load(
+        cls, path: str | Path | None = None, *, head: Head | None = None,
+        n_modes: int | None = None,
+    ) -> ShapePrior:  # fmt: skip
+        """Read a prior file (default: the packaged ICT prior, read once per process).
+
+        Parameters
+        ----------
+        path : path, optional
+            A file written by ``python -m facers.prior build`` (default
+            ``facers/data/ict_prior.npz``).
+        head : Head, optional
+            The head the file was made for (default :func:`facers.load_generic`): its vertex
+            count and triangles must be the file's.
+        n_modes : int, optional
+            Keep the first this many modes (1 … the file's).
+
+        Raises
+        ------
+        FacersIOError
+            A missing, truncated or corrupt file, another format or version, a member of the
+            wrong shape or dtype, or a file made for another head (the message names the file).
+        """
+        if path is None and head is None:
+            with _LOCK:
+                if n_modes not in _DEFAULT:
+                    ref = resources.files("facers") / "data" / asset_mod.ASSET_FILE
+                    with resources.as_file(ref) as p:
+                        _DEFAULT[n_modes] = cls._read(Path(p), load_generic(), n_modes)
+                return _DEFAULT[n_modes]
+        if path is None:
+            ref = resources.files("facers") / "data" / asset_mod.ASSET_FILE
+            with resources.as_file(ref) as p:
+                return cls._read(Path(p), head or load_generic(), n_modes)
+        return cls._read(Path(path), head or load_generic(), n_modes)
+
+    @classmethod
+    def _read(cls, path: Path, head: Head, n_modes: int | None) -> ShapePrior:
+        header, members = asset_mod.read(path)
+        if int(header["n_vertices"]) != head.n_vertices:
+            raise FacersIOError(
+                f"{path}: made for a head of {header['n_vertices']} vertices, this one has "
+                f"{head.n_vertices}"
+            )
+        tri_digest, _ = asset_mod.head_digests(head.vertices, head.triangles)
+        if header.get("triangles_digest") != tri_digest:
+            raise FacersIOError(f"{path}: made for a head with other triangles than this one's")
+        k = int(header["n_modes"])
+        if n_modes is not None and not (isinstance(n_modes, int) and 1 <= n_modes <= k):
+            raise InputError(f"n_modes: expected an int in 1 … {k}, got {n_modes!r}")
+        basis = asset_mod.decode(header, members, head.vertices, n_modes)
+        if not np.isfinite(basis).all():
+            raise FacersIOError(f"{path}: the decoded basis holds non-finite values")
+        return cls(head.vertices, head.triangles, basis, str(header.get("attribution", "")),
+                   str(path), header)  # fmt: skip
+
+    def license_text(self) -> str:
+        """The licence of the data the packaged basis derives from (ICT-FaceKit's MIT text)."""
+        ref = resources.files("facers") / "data" / asset_mod.LICENSE_FILE
+        return ref.read_text(encoding="utf-8")
+
+    def _weights(self, weights: Any) -> NDArray[np.float64]:
+        w = as_float_array(weights, "weights", ("K",), np.float64)
+        if len(w) > self.n_modes:
+            raise ShapeError(f"weights: expected at most {self.n_modes} values, got {len(w)}")
+        return w
+
+    def offsets(self, weights: Any) -> NDArray[np.float32]:
+        """``Σ wᵢ·basis[i]`` (N, 3) float32 for weights (k,) float, k ≤ K (the first k modes)."""
+        w = self._weights(weights)
+        out: NDArray[np.float32] = self.modes[:, :, : len(w)] @ w.astype(np.float32)
+        return out
+
+    def shape(self, weights: Any, base: Any = None) -> NDArray[np.float32]:
+        """The person ``base + Σ wᵢ·basis[i]`` (N, 3) float32; ``base`` (N, 3) defaults to
+        :attr:`mean` (the generic head)."""
+        b = self.mean if base is None else as_float_array(base, "base", (self.n_vertices, 3))
+        return np.asarray(b.astype(np.float64) + self.offsets(weights), np.float32)
+
+    def fit(
+        self,
+        head: Head | Any,
+        constraints: Constraints,
+        *,
+        reference: Any = None,
+        origin: Any = None,
+        noise: float = 0.01,
+        sigma: float | None = None,
+        correlated: bool = True,
+        model_noise: float = 0.0,
+        n_modes: int | None = None,
+        iterations: int = ITERATIONS,
+        robust: bool = True,
+        rotate: bool = True,
+    ) -> PriorFit:
+        """The MAP estimate of pose, eq. 1's scales and the identity weights (module docstring).
+
+        Parameters
+        ----------
+        head : Head or (N, 3) float
+            The head before eq. 1: the generic head, possibly pitched (rig and all).
+        constraints : facers.deform.Constraints
+            Displacements from ``reference`` of some vertices' components (NaN: unobserved),
+            each row with its λ (``noise``; None: λ = 1).
+        reference : (N, 3) float, optional
+            The vertices the displacements are measured from: eq. 1's mesh (default: the head's
+            own vertices). Its per-axis scales about ``origin`` relative to ``head`` (and any
+            shift) start the fit and centre the scales' and translation's priors.
+        origin : (3,) float, optional
+            Eq. 1's origin O (default: the centre of the head's bounding box, as
+            :func:`facers.customize` uses).
+        noise : float, default 0.01
+            The standard deviation (model units) of what a λ = 1 row measures beyond the prior:
+            the kernel's amplitude (> 0).
+        sigma : float, optional
+            The kernel width of eq. 3 (model units; default
+            :func:`facers.deform.default_sigma` of ``reference``).
+        correlated : bool, default True
+            Residuals correlated as eq. 3's kernel (module docstring); else independent rows
+            of variance ``noise²·λ``.
+        model_noise : float, default 0
+            An extra independent standard deviation per row (model units, ≥ 0).
+        n_modes : int, optional
+            Fit the first this many modes (default all).
+        iterations : int, default :data:`ITERATIONS`
+            Gauss–Newton steps.
+        robust : bool, default True
+            Huber's loss (:data:`HUBER`) instead of least squares: rows farther than
+            ``HUBER`` standard deviations count less (their variance is inflated).
+        rotate : bool, default True
+            Fit the rotation (else R = I).
+
+        Returns
+        -------
+        PriorFit
+
+        Raises
+        ------
+        InputError
+            Constraints outside the head, a head of another size, bad noise values.
+        """
+        from scipy.linalg import cho_factor, cho_solve, solve_triangular
+
+        h = _vertices_of(head, self.n_vertices, "head")
+        ref = h if reference is None else as_float_array(
+            reference, "reference", (self.n_vertices, 3), np.float64)  # fmt: skip
+        o = (0.5 * (h.min(0) + h.max(0)) if origin is None
+             else as_float_array(origin, "origin", (3,), np.float64))  # fmt: skip
+        noise_f = _positive(noise, "noise")
+        model_f = _positive(model_noise, "model_noise", zero=True)
+        kern = default_sigma(ref) if sigma is None else _positive(sigma, "sigma")
+        k = self.n_modes if n_modes is None else n_modes
+        if not (isinstance(k, (int, np.integer)) and 0 <= k <= self.n_modes):
+            raise InputError(f"n_modes: expected an int in 0 … {self.n_modes}, got {n_modes!r}")
+        k = int(k)
+        idx = as_indices(constraints.indices, "constraints.indices", ("n",), self.n_vertices,
+                         allow_empty=True).astype(np.int64)  # fmt: skip
+        values = np.asarray(constraints.values, np.float64)
+        lam = (np.ones(len(idx)) if constraints.noise is None
+               else np.asarray(constraints.noise, np.float64))  # fmt: skip
+        # Start: eq. 1's scales and shift, read off the reference.
+        a = h - o
+        k0 = (ref - o).T.__matmul__(a).diagonal() / np.maximum((a * a).sum(axis=0), 1e-18)
+        k0 = np.where(k0 > 1e-9, k0, 1.0)
+        t0 = (ref - (o + a * k0)).mean(axis=0)
+        q = _kabsch(self.mean.astype(np.float64), h)
+        rows_v, rows_c = np.nonzero(~np.isnan(values))
+        m = len(rows_v)
+        vid = idx[rows_v]
+        target = ref[vid, rows_c] + values[rows_v, rows_c]
+        lam_r = np.maximum(lam[rows_v], LAMBDA_MIN)
+        # The rows' covariance, one block per component (rows of different components are
+        # independent, as eq. 3 fits each component on its own).
+        blocks = [np.flatnonzero(rows_c == c) for c in range(3)]
+        base_cov = []
+        for sel in blocks:
+            cov = np.diag(noise_f**2 * lam_r[sel] + model_f**2)
+            if correlated and len(sel):
+                p = ref[vid[sel]]
+                dist = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+                cov += noise_f**2 * np.exp(-dist / kern)
+            base_cov.append(cov)
+        marginal = np.empty(m)
+        for sel, cov in zip(blocks, base_cov, strict=True):
+            marginal[sel] = np.sqrt(np.diag(cov))
+        # The basis at the constrained vertices, turned into the head's frame: (m_v, 3, K).
+        uniq, inv = np.unique(vid, return_inverse=True)
+        bq = np.einsum("de,nek->ndk", q, self.modes[uniq, :, :k].astype(np.float64))
+        w = np.zeros(k)
+        log_k0 = np.log(k0)
+        log_k = log_k0.copy()
+        rot = np.eye(3)
+        t = t0.copy()
+        prior_prec = np.concatenate([
+            np.full(3, 1.0 / TRANSLATION_SIGMA**2),
+            np.full(3, 1.0 / ROTATION_SIGMA**2),
+            np.full(3, 1.0 / SCALE_SIGMA**2), np.ones(k),
+        ])  # fmt: skip
+        free = np.ones(9 + k, bool)
+        free[3:6] = rotate
+        inflate = np.zeros(m)
+        done = 0
+        for step_no in range(iterations if m else 0):
+            done += 1
+            kk = np.exp(log_k)
+            p = a[uniq] + bq @ w  # (m_v, 3): h − o + Q·B·w
+            g = (p * kk) @ rot.T  # R·D·p
+            res = (o + t + g)[inv, rows_c] - target
+            if robust and step_no:
+                # Huber by re-weighting: a row r standard deviations off weighs HUBER/r, i.e.
+                # its variance grows by the factor r/HUBER.
+                z = np.abs(res) / marginal
+                inflate = np.where(z > HUBER, marginal**2 * (z / HUBER - 1.0), 0.0)
+            jac = np.zeros((m, 9 + k))
+            jac[np.arange(m), rows_c] = 1.0  # translation
+            jac[:, 3:6] = -_skew(g)[inv, rows_c]  # a rotation left-multiplied, about o + t
+            jac[:, 6:9] = (rot[None, :, :] * (p * kk)[:, None, :])[inv, rows_c]  # log-scales
+            jac[:, 9:] = np.einsum("de,nek->ndk", rot * kk, bq)[inv, rows_c]  # weights
+            lhs = np.diag(prior_prec)
+            rhs = -prior_prec * np.concatenate([t - t0, _matrix_to_rotvec(rot), log_k - log_k0, w])
+            for sel, cov in zip(blocks, base_cov, strict=True):
+                if not len(sel):
+                    continue
+                chol = np.linalg.cholesky(cov + np.diag(inflate[sel]))
+                wj = solve_triangular(chol, jac[sel], lower=True)
+                wr = solve_triangular(chol, res[sel], lower=True)
+                lhs += wj.T @ wj
+                rhs -= wj.T @ wr
+            step = np.zeros(9 + k)
+            sub = np.ix_(free, free)
+            step[free] = cho_solve(cho_factor(lhs[sub]), rhs[free])
+            t = t + step[:3]
+            rot = _rotvec_to_matrix(step[3:6]) @ rot
+            log_k = log_k + step[6:9]
+            w = w + step[9:]
+            if np.abs(step).max() < 1e-6:
+                break
+        kk = np.exp(log_k)
+        full = a + (self.modes[:, :, :k] @ w.astype(np.float32)).astype(np.float64) @ q.T
+        verts = o + t + (full * kk) @ rot.T
+        resid = verts[vid, rows_c] - target
+        rms = float(np.sqrt(np.mean(resid**2))) if m else 0.0
+        return PriorFit(
+            vertices=verts.astype(np.float32), weights=w, scales=kk, rotation=rot,
+            translation=t, origin=o, rows=m, residual_rms=rms,
+            outliers=int((np.abs(resid) > HUBER * marginal).sum()) if m else 0,
+            iterations=done,
+        )  # fmt: skip
+
+
+def _positive(value: Any, name: str, zero: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not (math.isfinite(x) and (x >= 0 if zero else x > 0)):
+        raise InputError(f"{name}: expected a finite number {'≥' if zero else '>'} 0, got {x}")
+    return x
+
+
+def _vertices_of(head: Any, n: int, name: str) -> NDArray[np.float64]:
+    v = head.vertices if isinstance(head, Head) else head
+    return as_float_array(v, name, (n, 3), np.float64)
