@@ -757,9 +757,30 @@ def transfer(
     perm_ict = sparse.coo_matrix((np.ones(nv), (imir, np.arange(nv))), shape=(nv, nv)).tocsr()
     own = (0.5 * (own + own[fmir] @ perm_ict)).tocsr()
     reliability = np.minimum(reliability, reliability[fmir])
-    # The lips stay closed where they meet: each slit vertex takes the mean of its and its
-    # other lip's copy, and is known (the extension into the mouth pocket starts there); near
-    # the slit the rows blend into that mean (fully at the slit, not at all LIP_SEAL away).
+    # An isolated known vertex among unknown ones is noise the extension would turn into a
+    # spike: islands of fewer than KNOWN_ISLAND known vertices become unknown.
+    lap = uniform_laplacian(t[parts.skin[t].all(axis=1)], n)
+    adj = (lap != 0).astype(np.int64)
+    known = parts.skin & (reliability >= 1.0)
+    sub = adj[known][:, known]
+    _, label = connected_components(sub, directed=False)
+    sizes = np.bincount(label)
+    kid = np.flatnonzero(known)
+    known[kid[sizes[label] < KNOWN_ISLAND]] = False
+    reliability = known.astype(np.float64)
+    # Closest points on a surface registered to another one jump a little from vertex to
+    # vertex where the two differ most (the nose's sides): each known row is averaged with its
+    # known neighbours' (SMOOTH_RINGS times), which blurs the offsets by about an edge.
+    kd = sparse.diags(reliability)
+    hop = kd @ (adj + sparse.identity(n, format="csr")) @ kd
+    deg = np.asarray(hop.sum(axis=1)).ravel()
+    hop = sparse.diags(np.divide(1.0, deg, out=np.zeros(n), where=deg > 0)) @ hop
+    for _ in range(SMOOTH_RINGS):
+        own = (hop @ own + sparse.diags(1.0 - reliability) @ own).tocsr()
+    # The lips stay closed where they meet (after the averaging, which would open them): each
+    # slit vertex takes the mean of its and its other lip's copy, and is known (the extension
+    # into the mouth pocket starts there); near the slit the rows blend into that mean (fully
+    # at the slit, not at all LIP_SEAL away).
     jaw = head.jaw.weights
     upper_s = parts.slit[jaw[parts.slit] < 0.5]
     lower_s = parts.slit[jaw[parts.slit] >= 0.5]
@@ -775,27 +796,8 @@ def transfer(
     mix = sparse.csr_matrix((beta, (ids_near, np.arange(len(ids_near)))),
                             shape=(n, len(ids_near)))  # fmt: skip
     own = (sparse.diags(keep) @ own + mix @ seal).tocsr()
-    # An isolated known vertex among unknown ones is noise the extension would turn into a
-    # spike: islands of fewer than KNOWN_ISLAND known vertices become unknown.
-    lap = uniform_laplacian(t[parts.skin[t].all(axis=1)], n)
-    adj = (lap != 0).astype(np.int64)
-    known = parts.skin & (reliability >= 1.0)
-    sub = adj[known][:, known]
-    _, label = connected_components(sub, directed=False)
-    sizes = np.bincount(label)
-    kid = np.flatnonzero(known)
-    known[kid[sizes[label] < KNOWN_ISLAND]] = False
-    known[parts.slit] = True
-    reliability = known.astype(np.float64)
-    # Closest points on a surface registered to another one jump a little from vertex to
-    # vertex where the two differ most (the nose's sides): each known row is averaged with its
-    # known neighbours' (SMOOTH_RINGS times), which blurs the offsets by about an edge.
+    reliability[parts.slit] = 1.0
     kd = sparse.diags(reliability)
-    hop = kd @ (adj + sparse.identity(n, format="csr")) @ kd
-    deg = np.asarray(hop.sum(axis=1)).ravel()
-    hop = sparse.diags(np.divide(1.0, deg, out=np.zeros(n), where=deg > 0)) @ hop
-    for _ in range(SMOOTH_RINGS):
-        own = (hop @ own + sparse.diags(1.0 - reliability) @ own).tocsr()
     rows = (kd @ own).tocsr()
     rows.eliminate_zeros()
     # The harmonic extension of the known (reliability 1) vertices' offsets into the rest.
