@@ -115,10 +115,10 @@ def line_distance(face: Face, sub: facers.SyntheticSubject) -> float:
     return float(np.concatenate(errs).mean())
 
 
-def evaluate(sub: facers.SyntheticSubject, keypoints: Any) -> dict[str, float]:
+def evaluate(sub: facers.SyntheticSubject, keypoints: Any, prior: str = "ict") -> dict[str, float]:
     photos = (sub.front, sub.left, sub.right)
     t0 = time.perf_counter()
-    fit = customize(*photos, keypoints=keypoints, texture=False)
+    fit = customize(*photos, keypoints=keypoints, texture=False, prior=prior)
     dt = time.perf_counter() - t0
     eq1 = customize(
         *photos, keypoints=keypoints, landmarks=False, silhouettes=False, ears=False, texture=False
@@ -189,6 +189,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--size", type=int, default=1024)
     parser.add_argument(
+        "--prior", choices=("ict", "none"), default="ict",
+        help="customize()'s shape prior (default %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
         "--oracle", action="store_true",
         help="instead: true keypoints, the fit against eq. 3 on perfect measurements",
     )  # fmt: skip
@@ -210,7 +214,7 @@ def main() -> None:
         first = first or sub
         for mode in rows:
             try:
-                r = evaluate(sub, None if mode == "auto" else subject_keypoints(sub))
+                r = evaluate(sub, None if mode == "auto" else subject_keypoints(sub), args.prior)
             except facers.FacersError as exc:
                 print(f"seed {seed} {mode}: FAILED {exc}", flush=True)
                 continue
@@ -222,7 +226,7 @@ def main() -> None:
                 f"{r['seconds']:.2f} s",
                 flush=True,
             )
-    print(f"\n{args.seeds} seeds at {args.size}²:")
+    print(f"\n{args.seeds} seeds at {args.size}², prior={args.prior!r}:")
     for mode, rs in rows.items():
         if not rs:
             print(f"  {mode}: no successful fit")

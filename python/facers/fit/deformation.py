@@ -45,8 +45,16 @@ from them. Measured at 1024² with true keypoints on subjects 0–4 (with ``SILH
 :data:`facers.fit.constraints.SNAKE_LINES` and ``benches/bench_customize.py`` for the full
 figures).
 
-:func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh); a shape
-prior fitted to the constraints would pass its own mesh there.
+**Shape prior** (``prior="ict"``; :mod:`facers.prior`): once the silhouette passes are done
+(they match the outline of eq. 3's fits, as without the prior), the MAP fit of ICT Face Model
+Light's identity modes on the generic head, with pose and eq. 1's scales, to every row
+(:meth:`facers.prior.ShapePrior.fit`: a λ = 1 row's standard deviation
+:data:`facers.prior.NOISE_PX` pixels, the residuals correlated as eq. 3's kernel); eq. 3 then
+interpolates what the prior leaves, from the prior's head instead of eq. 1's. Matched on a
+prior's fit of the keypoints and ears alone, the silhouettes' rim slid over a reshaped cranium
+and their rows were biased (synthetic seeds 0–5 at 1024²: 59.6 → 50.3 % of eq. 1's error).
+
+:func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
 from __future__ import annotations
@@ -61,6 +69,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..deform import default_sigma, deform
+from ..errors import InputError
+from ..head import Head
 from ..projection import PHOTO_VIEWS
 from .constraints import Constrained, ConstraintSet
 from .silhouettes import (
@@ -73,6 +83,7 @@ from .silhouettes import (
 )
 
 if TYPE_CHECKING:
+    from ..prior import PriorFit
     from .options import ConstraintOptions, DeformOptions
 
 __all__ = ["Deformed", "deform_mesh", "interpolate"]
@@ -98,6 +109,8 @@ class Deformed:
         Eq. 3's σ (model units).
     affine : str
         Eq. 3's affine part.
+    prior : facers.prior.PriorFit or None
+        The shape prior's fit (weights, scales, pose), None without it.
     """
 
     vertices: NDArray[np.float32]
@@ -106,6 +119,7 @@ class Deformed:
     passes: int
     sigma: float
     affine: str
+    prior: PriorFit | None = None
 
     def __post_init__(self) -> None:
         self.vertices.setflags(write=False)
@@ -207,7 +221,32 @@ def deform_mesh(
             if passes >= want and not (wide_views and passes < SILHOUETTE_MAX_PASSES):
                 break
     silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
-    return Deformed(v2, silhouettes, counts, passes, sig, affine)
+    fit = None
+    if deformation.prior == "ict":
+        rows = fixed + silhouettes
+        cons = rows.displacements(v1)
+        if np.isfinite(np.asarray(cons.values)).any():
+            fit = _prior_fit(head, cons, v1, proj.scale, sig)
+            v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
+    return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+def _prior_fit(
+    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float
+) -> PriorFit:
+    """The shape prior's MAP fit (module docstring) of the rows ``cons`` (displacements from
+    eq. 1's mesh ``v1``) for the (pitched) generic ``head``."""
+    from ..head import load_generic
+    from ..prior import NOISE_PX, ShapePrior
+
+    generic = load_generic()
+    if head.n_vertices != generic.n_vertices or not np.array_equal(
+        head.triangles, generic.triangles
+    ):
+        raise InputError("prior: 'ict' needs a head with the generic head's triangles (the "
+                         "basis is on its vertices); pass prior='none'")  # fmt: skip
+    return ShapePrior.load().fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit,
+                                 sigma=sigma)  # fmt: skip
 
 
 def _split_planar(

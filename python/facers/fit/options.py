@@ -326,6 +326,11 @@ class DeformOptions(_Options):
         "none", "eq. 3's affine part: none (the kernel sum alone), least_squares, or exact (as "
         "the paper)", "choice", choices=("none", "least_squares", "exact"),
     )  # fmt: skip
+    prior: str = option(
+        "ict", "the statistical shape prior fitted to the constraints before eq. 3 "
+        "(facers.prior): ict (ICT Face Model Light's identity modes) or none (eq. 3 on eq. 1's "
+        "mesh, as the paper)", "choice", choices=("ict", "none"),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -86,6 +86,8 @@ def fit_report(
             "sigma": deformed.sigma, "smoothing": dict(constrained.smoothing),
             "affine": deformed.affine,
         },
+        "prior": ({"model": "ict", **deformed.prior.to_json()} if deformed.prior is not None
+                  else {"model": "none"}),
         "orientation": detected.orientation.to_json(),
         "notes": notes(detected),
         "measures": {
