@@ -13,6 +13,6 @@ facers.prior build`` regenerates it from the source data (:mod:`facers.prior.bui
 
 from __future__ import annotations
 
-from .model import HUBER, ITERATIONS, MODEL_NOISE, NOISE_PX, PriorFit, ShapePrior
+from .model import HUBER, ITERATIONS, NOISE_PX, PriorFit, ShapePrior
 
-__all__ = ["HUBER", "ITERATIONS", "MODEL_NOISE", "NOISE_PX", "PriorFit", "ShapePrior"]
+__all__ = ["HUBER", "ITERATIONS", "NOISE_PX", "PriorFit", "ShapePrior"]

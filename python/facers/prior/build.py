@@ -35,18 +35,33 @@ How it is made
    Where ICT lies beyond the generic head (its neck continues into the shoulders below the
    generic neck cut, ``facers.headgen.NECK_CUT_Y``) it just follows the stiffness.
 3. **Transfer** (:func:`transfer`): each skin vertex of the generic head takes the mode
-   offsets of its closest point on the registered ICT, interpolated barycentrically on ICT's
+   offsets of its closest point on the registered ICT's outer skin (not its ears, not the
+   insides of its nostrils and lips: :func:`ict_outer`), interpolated barycentrically on ICT's
    quads split into triangles, scaled and rotated by step 1's similarity. Near the lips, a
    vertex of the lower lip (jaw weight ≥ ½) looks only at ICT's lower lip and chin (those that
-   ICT's ``jawOpen`` moves by more than 2 cm) and an upper-lip vertex only at the rest, so the
-   two lips, 0.004 apart, never trade places. Where ICT does not reach — the mouth pocket behind
-   the lips, the eye sockets behind the eyeballs, the neck's cap; found as vertices farther than
-   :data:`REACH` from ICT, whose closest point lies on one of ICT's openings, or whose normals
-   disagree — the offsets fade out smoothly (over :data:`REACH`) into the harmonic extension
-   of the covered neighbours' offsets. The eyeballs move with their lid margins (the mean
-   offset of the ``eye_L`` / ``eye_R`` vertices: a translation, so they stay spheres) and each
-   ear by the affine map that best fits the offsets of ICT's ear (so it keeps its shape and its
-   place against the head).
+   ICT's ``jawOpen`` moves by more than 2 cm) and an upper-lip vertex only at the rest. A
+   vertex is *known* where that closest point is within :data:`REACH` (three times closer if it
+   lies on one of ICT's openings) and faces the same way, the vertex is seen from outside, not
+   on the neck's cap and more than :data:`EAR_ROOT` from an ear, in a known region of at least
+   :data:`KNOWN_ISLAND` vertices; a known vertex's row is averaged with its known neighbours'
+   (closest points jump a little where the surfaces differ most). The rest — the mouth pocket,
+   the sockets behind the eyeballs, the skin under and around the ears, the spots where the
+   registration is farther off (the sides of the nose, the forehead) — takes the **harmonic
+   extension** of the known offsets (smooth inside, continuous at its edge: a blend of doubtful
+   closest points folded the skin). At the lip slit the two lips' copies share their mean
+   offset, blending out over :data:`LIP_SEAL`, so no identity opens or crosses the lips. The
+   eyeballs move with their lid margins (the mean offset of the ``eye_L`` / ``eye_R`` vertices:
+   a translation, so they stay spheres), the neck's cap by the affine map that best fits its
+   rim's offsets, and each ear by the affine map that best fits the offsets of ICT's ear (so
+   it keeps its shape and its place against the head). Finally the offsets fade out
+   (:data:`FADE_FROM_Y`) towards the neck's cut, where ICT's neck becomes its shoulders.
+
+Measured (the asset's header, ``"registration"`` and ``"transfer"``; model units, the head is
+2.09 high): after the similarity alone the 15 landmarks are 0.057 apart (mean; 2.7 % of the
+head height); registered, 0.0049 (0.24 %; at most 0.012, the brows' ends). The head's skin lies
+0.0041 from the registered ICT on average (0.20 %; median 0.0012, 95 % within 0.0086) and ICT's
+visible skin 0.0093 from the head (median 0.0019; ICT reaches where the head does not). 16 755
+of the skin's 19 627 vertices are known, 2 872 extended.
 
 Everything here is deterministic (fixed iteration counts, no randomness): ``tests/test_prior.py``
 checks that the packaged asset is what this module makes from the shared data.
@@ -835,7 +850,6 @@ def transfer(
     report = {
         "skin_vertices": len(skin),
         "own": int((reliability[skin] >= 1.0).sum()),
-        "blended": int(((reliability[skin] > 0) & (reliability[skin] < 1)).sum()),
         "extended": int((reliability[skin] <= 0).sum()),
         "distance": _stats(dist),
         "distance_own": _stats(dist[reliability[skin] >= 1.0]),

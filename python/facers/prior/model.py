@@ -19,26 +19,34 @@ with ``Q`` the rotation that takes the generic head onto ``h`` (its pitch; the o
 it). Unknowns θ: the translation t (3), a rotation R (3 angles), eq. 1's per-axis scales k (3)
 and the weights w (K). The MAP estimate minimizes::
 
-    Σ_rows ρ((f(θ)ᵢ,c − y)/σ_row) + |w|² + |log(k/k₀)/σ_k|² + |angles/σ_R|² + |t/σ_t|²
+    rᵀ Σ⁻¹ r + |w|² + |log(k/k₀)|²/σ_k² + |angles|²/σ_R² + |t − t₀|²/σ_t²,   r = f(θ) − y
 
-— the prior's N(0, 1) on the weights, weak Gaussian priors on the pose and scales about eq. 1's
-(whose measurement already put the head where the photos are) — by Gauss–Newton (the model is
-linear in w and t, mildly nonlinear in R and k; :data:`ITERATIONS` steps, each a (K + 9)-square
-solve) with iteratively re-weighted rows: ρ is Huber's loss at :data:`HUBER` standard deviations,
-so a silhouette row matched on hair or a keypoint detected astray counts as a far-off observation,
-not as truth.
+— the prior's N(0, 1) on the weights, and Gaussian priors on the pose and scales about eq. 1's:
+its measures come from keypoints a few pixels off on extents of several hundred
+(:data:`SCALE_SIGMA` 2 %), its pose from the profiles' keypoints (:data:`ROTATION_SIGMA` 1°),
+its place from the alignment's (§1.3.2; :data:`TRANSLATION_SIGMA` 0.01, 4–5 px at 1024²).
+Looser ones let the face's rows tilt or stretch the whole head, unobserved cranium and all
+(synthetic subjects: the top and back of the head moved by 0.02). The model is linear in w and
+t and mildly nonlinear in R and k: :data:`ITERATIONS` Gauss–Newton steps, each a (K + 9)-square
+solve with Σ⁻¹ (factored once per round).
 
-Noise model: a row's standard deviation combines what it measures and what the prior cannot
-represent::
+Noise model. The rows' residuals are what the prior cannot represent plus what the rows
+measure wrongly, and both are spatially correlated (a silhouette's rows along a bend share its
+error; a face differs from the prior's people in regions, not vertex by vertex). ``Σ`` is
+eq. 3's own model of them (:func:`facers.rbf_fit`: the kernel's variance plus each constraint's
+λ), one block per component (eq. 3 fits the components apart)::
 
-    σ_row² = noise² · max(λ, λ_min) + model_noise²
+    Σ_c = noise² · (exp(−|pᵢ − pⱼ| / σ) + diag(max(λᵢ, λ_min))) + model_noise² · I
 
-``λ`` is the row's smoothing of eq. 3 (:data:`facers.customize.SMOOTHING`: 1 for detected
-keypoints, silhouettes and ears, 0.1 for the user's keypoints), read as a variance relative to a
-detected keypoint's; ``noise`` is a λ = 1 row's standard deviation in model units (pixels over
-the projection's pixels per unit, :data:`NOISE_PX`), and ``model_noise`` (:data:`MODEL_NOISE`)
-the part of a real face the 100 modes leave out, so that many rows in one place (a dense
-silhouette) do not count as many independent measurements of what the prior cannot bend to.
+with σ eq. 3's kernel width and ``noise`` a λ = 1 row's standard deviation in model units (the
+customization passes :data:`NOISE_PX` pixels over its pixels per unit). So a cluster of a
+hundred silhouette rows weighs about as a few measurements of that stretch of outline, not as a
+hundred independent ones, and what the prior leaves is what eq. 3 interpolates next, under the
+same model: their sum is the posterior mean of "prior person + eq. 3's Gaussian process".
+``correlated=False`` keeps only the diagonal. Rows farther than :data:`HUBER` marginal standard
+deviations from the fit are down-weighted as Huber's loss would (their variance grows by the
+factor |r|/(HUBER·σ), re-evaluated each step): a keypoint detected astray counts as a far-off
+observation, not as truth.
 """
 
 from __future__ import annotations
@@ -62,19 +70,19 @@ from . import asset as asset_mod
 __all__ = [
     "HUBER",
     "ITERATIONS",
-    "MODEL_NOISE",
     "NOISE_PX",
     "PriorFit",
     "ShapePrior",
 ]
 
-#: A λ = 1 row's standard deviation in pixels of the normalized photos (a detected keypoint or a
-#: silhouette match).
+#: A λ = 1 row's standard deviation in pixels of the normalized photos (a detected keypoint, a
+#: silhouette match, an ear): the kernel's amplitude in :func:`ShapePrior.fit`'s noise model.
+#: Measured against the truth on synthetic subjects 0–9 at 1024² (automatic keypoints): the
+#: rows are 2–3 px RMS off for silhouettes (biased outwards by up to 3 px over the crown, where
+#: the rim slides), 4–8 px for detected keypoints, 1–6 px for the ears; and the prior's
+#: people leave about 1.5 px of a synthetic subject unexplained. The fit's error varied within
+#: ±1 % of eq. 1's over 4.5–9 px (benches/bench_prior.py).
 NOISE_PX = 6.0
-
-#: What the prior cannot represent, as a standard deviation per component (model units; the
-#: head is about 2.1 high).
-MODEL_NOISE = 0.006
 
 #: The smallest λ a row's variance is taken from (user keypoints at λ = 0.1 are about 3× more
 #: precise than detected ones; λ = 0, eq. 3's exact interpolation, is not noise-free).
@@ -83,14 +91,18 @@ LAMBDA_MIN = 0.05
 #: Huber's loss switches from quadratic to linear at this many standard deviations.
 HUBER = 2.5
 
-#: Gauss–Newton steps (each re-weights the rows).
-ITERATIONS = 8
+#: Gauss–Newton steps at most, per round (a least-squares round, then one with Huber's weights).
+ITERATIONS = 6
 
-#: Prior standard deviations of the pose and scales about eq. 1's: log-scale, rotation
-#: (radians), translation (model units).
+#: The steps stop when no unknown moves by more than this (weights in standard deviations,
+#: the rest in model units and radians).
+STEP_TOL = 1e-4
+
+#: Prior standard deviations of the pose and scales about eq. 1's (module docstring):
+#: log-scale, rotation (radians), translation (model units).
 SCALE_SIGMA = 0.02
 ROTATION_SIGMA = math.radians(1.0)
-TRANSLATION_SIGMA = 0.05
+TRANSLATION_SIGMA = 0.01
 
 
 @dataclass(frozen=True)
@@ -385,7 +397,7 @@ class ShapePrior:
         InputError
             Constraints outside the head, a head of another size, bad noise values.
         """
-        from scipy.linalg import cho_factor, cho_solve, solve_triangular
+        from scipy.linalg import cho_factor, cho_solve
 
         h = _vertices_of(head, self.n_vertices, "head")
         ref = h if reference is None else as_float_array(
@@ -406,7 +418,7 @@ class ShapePrior:
                else np.asarray(constraints.noise, np.float64))  # fmt: skip
         # Start: eq. 1's scales and shift, read off the reference.
         a = h - o
-        k0 = (ref - o).T.__matmul__(a).diagonal() / np.maximum((a * a).sum(axis=0), 1e-18)
+        k0 = ((ref - o) * a).sum(axis=0) / np.maximum((a * a).sum(axis=0), 1e-18)
         k0 = np.where(k0 > 1e-9, k0, 1.0)
         t0 = (ref - (o + a * k0)).mean(axis=0)
         q = _kabsch(self.mean.astype(np.float64), h)
@@ -444,43 +456,57 @@ class ShapePrior:
         ])  # fmt: skip
         free = np.ones(9 + k, bool)
         free[3:6] = rotate
+        res = np.zeros(m)
         inflate = np.zeros(m)
+        precs: list[NDArray[np.float64]] = []
         done = 0
-        for step_no in range(iterations if m else 0):
-            done += 1
-            kk = np.exp(log_k)
-            p = a[uniq] + bq @ w  # (m_v, 3): h − o + Q·B·w
-            g = (p * kk) @ rot.T  # R·D·p
-            res = (o + t + g)[inv, rows_c] - target
-            if robust and step_no:
-                # Huber by re-weighting: a row r standard deviations off weighs HUBER/r, i.e.
-                # its variance grows by the factor r/HUBER.
+        for robust_round in range(2 if robust else 1):
+            if robust_round:
+                # Huber by re-weighting, once the least-squares fit has converged: a row r
+                # standard deviations off weighs HUBER/r, i.e. its variance grows by r/HUBER.
                 z = np.abs(res) / marginal
                 inflate = np.where(z > HUBER, marginal**2 * (z / HUBER - 1.0), 0.0)
-            jac = np.zeros((m, 9 + k))
-            jac[np.arange(m), rows_c] = 1.0  # translation
-            jac[:, 3:6] = -_skew(g)[inv, rows_c]  # a rotation left-multiplied, about o + t
-            jac[:, 6:9] = (rot[None, :, :] * (p * kk)[:, None, :])[inv, rows_c]  # log-scales
-            jac[:, 9:] = np.einsum("de,nek->ndk", rot * kk, bq)[inv, rows_c]  # weights
-            lhs = np.diag(prior_prec)
-            rhs = -prior_prec * np.concatenate([t - t0, _matrix_to_rotvec(rot), log_k - log_k0, w])
-            for sel, cov in zip(blocks, base_cov, strict=True):
-                if not len(sel):
-                    continue
-                chol = np.linalg.cholesky(cov + np.diag(inflate[sel]))
-                wj = solve_triangular(chol, jac[sel], lower=True)
-                wr = solve_triangular(chol, res[sel], lower=True)
-                lhs += wj.T @ wj
-                rhs -= wj.T @ wr
-            step = np.zeros(9 + k)
-            sub = np.ix_(free, free)
-            step[free] = cho_solve(cho_factor(lhs[sub]), rhs[free])
-            t = t + step[:3]
-            rot = _rotvec_to_matrix(step[3:6]) @ rot
-            log_k = log_k + step[6:9]
-            w = w + step[9:]
-            if np.abs(step).max() < 1e-6:
-                break
+                if not inflate.any():
+                    break
+            # Σ⁻¹ once per round (the rows' covariance does not depend on θ): each step is then
+            # two matrix products per component.
+            precs = [
+                cho_solve(cho_factor(cov + np.diag(inflate[sel])), np.eye(len(sel)))
+                if len(sel) else cov
+                for sel, cov in zip(blocks, base_cov, strict=True)
+            ]  # fmt: skip
+            for _ in range(iterations if m else 0):
+                done += 1
+                kk = np.exp(log_k)
+                p = a[uniq] + bq @ w  # (m_v, 3): h − o + Q·B·w
+                g = (p * kk) @ rot.T  # R·D·p
+                res = (o + t + g)[inv, rows_c] - target
+                jac = np.zeros((m, 9 + k))
+                jac[np.arange(m), rows_c] = 1.0  # translation
+                jac[:, 3:6] = -_skew(g)[inv, rows_c]  # a rotation left-multiplied, about o + t
+                jac[:, 6:9] = (rot[None, :, :] * (p * kk)[:, None, :])[inv, rows_c]  # log-scales
+                jac[:, 9:] = np.einsum("de,nek->ndk", rot * kk, bq)[inv, rows_c]  # weights
+                lhs = np.diag(prior_prec)
+                rhs = -prior_prec * np.concatenate(
+                    [t - t0, _matrix_to_rotvec(rot), log_k - log_k0, w]
+                )
+                for sel, prec in zip(blocks, precs, strict=True):
+                    if not len(sel):
+                        continue
+                    pj = prec @ jac[sel]
+                    lhs += jac[sel].T @ pj
+                    rhs -= pj.T @ res[sel]
+                step = np.zeros(9 + k)
+                sub = np.ix_(free, free)
+                step[free] = cho_solve(cho_factor(lhs[sub]), rhs[free])
+                t = t + step[:3]
+                rot = _rotvec_to_matrix(step[3:6]) @ rot
+                log_k = log_k + step[6:9]
+                w = w + step[9:]
+                if np.abs(step).max() < STEP_TOL:
+                    break
+            kk = np.exp(log_k)
+            res = (o + t + ((a[uniq] + bq @ w) * kk) @ rot.T)[inv, rows_c] - target
         kk = np.exp(log_k)
         full = a + (self.modes[:, :, :k] @ w.astype(np.float32)).astype(np.float64) @ q.T
         verts = o + t + (full * kk) @ rot.T
