@@ -34,8 +34,9 @@ from typing import Any
 
 import facers
 import numpy as np
-from facers.customize import customize, subject_truth
 from facers.deform import Constraints, deform
+from facers.fit import customize
+from facers.fit.truth import subject_truth
 from facers.prior import NOISE_PX, ShapePrior
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
@@ -104,10 +105,10 @@ def record(seed: int) -> dict[str, Any]:
 
     ShapePrior.fit = spy  # type: ignore[method-assign]
     try:
-        face = customize(*photos, prior="ict")
+        face = customize(*photos, prior="ict", texture=False)
     finally:
         ShapePrior.fit = original  # type: ignore[method-assign]
-    eq1 = customize(*photos, snakes=False, landmarks=False, silhouettes=False, ears=False)
+    eq1 = customize(*photos, landmarks=False, silhouettes=False, ears=False, texture=False)
     return {**kept[-1], "truth": subject_truth(face, sub),
             "eq1": rms(eq1.vertices, subject_truth(eq1, sub))}  # fmt: skip
 

@@ -366,7 +366,7 @@ class ShapePrior:
             shift) start the fit and centre the scales' and translation's priors.
         origin : (3,) float, optional
             Eq. 1's origin O (default: the centre of the head's bounding box, as
-            :func:`facers.customize` uses).
+            :func:`facers.customize`'s eq. 1 uses).
         noise : float, default 0.01
             The standard deviation (model units) of what a λ = 1 row measures beyond the prior:
             the kernel's amplitude (> 0).
