@@ -390,18 +390,29 @@ def test_mismatched_head_raises(tmp_path: Path, head: facers.Head) -> None:
 @pytest.mark.slow
 def test_customize_with_the_prior(tmp_path: Path) -> None:
     sub = facers.synthetic_subject(2, size=512)
-    face = facers.customize(sub.front, sub.left, sub.right, prior="ict")
+    face = facers.customize(sub.front, sub.left, sub.right, prior="ict", texture=False)
     report = face.report["prior"]
     assert report["model"] == "ict" and len(report["weights"]) == 100
     assert report["rows"] > 100 and report["residual_rms"] < 0.02
-    loaded = facers.load(face.save(tmp_path / "p.face"))
+    # the weights go into the .face file (the report's "prior" entry, in its header)
+    path = face.save(tmp_path / "p.face")
+    loaded = facers.load(path)
     assert loaded.report["prior"]["weights"] == report["weights"]
+    assert loaded.prior_weights is not None and face.prior_weights is not None
+    assert np.array_equal(loaded.prior_weights, face.prior_weights)
     t = face.triangles
     v = face.vertices.astype(np.float64)
     assert ((_normals(v, t) * _normals(facers.load_generic().vertices.astype(np.float64), t))
             .sum(1) <= 0).sum() == 0  # fmt: skip
     assert np.isfinite(face.pose("happy")).all()
-    none = facers.customize(sub.front, sub.left, sub.right, prior="none")
-    assert none.report["prior"] == {"model": "none"}
+    none = facers.customize(sub.front, sub.left, sub.right, prior="none", texture=False)
+    assert none.report["prior"] == {"model": "none"} and none.prior_weights is None
+    # it morphs with a face fitted without the prior, and exports rigged
+    half = facers.morph(loaded, none, 0.5)
+    assert np.isfinite(half.pose("surprise")).all()
+    from facers.cli import main
+
+    assert main(["export", str(path), "--preset", "happy", "-o", str(tmp_path / "p.glb")]) == 0
+    assert (tmp_path / "p.glb").stat().st_size > 100_000
     with pytest.raises(facers.InputError, match="prior"):
-        facers.customize(sub.front, sub.left, sub.right, prior="pca")
+        facers.customize(sub.front, sub.left, sub.right, prior="pca", texture=False)

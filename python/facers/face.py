@@ -59,6 +59,16 @@ class Face(Head):
         self.projection = projection
         self.report = dict(report)
 
+    @property
+    def prior_weights(self) -> NDArray[np.float64] | None:
+        """The shape prior's identity weights (K,) float64 (:mod:`facers.prior`; ICT's
+        coefficients, N(0, 1) a priori) the fit found, or None for a face fitted without a
+        prior (``prior="none"``, or a file written before version 4)."""
+        prior = self.report.get("prior")
+        if not isinstance(prior, Mapping) or "weights" not in prior:
+            return None
+        return np.asarray(prior["weights"], np.float64)
+
     def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
         """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of
         model points (n, 3); default: every vertex."""
