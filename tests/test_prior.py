@@ -16,6 +16,7 @@ from facers.head import parse_rig
 from facers.prior import PriorFit, ShapePrior
 from facers.prior import asset as asset_mod
 from facers.prior import build as build_mod
+from facers.prior import register as register_mod
 from numpy.typing import NDArray
 
 F = NDArray[np.float64]
@@ -107,7 +108,7 @@ def test_people_keep_the_topology_and_rig_valid(
     gap0 = v0[head.landmarks["upper_lip_mid"], 1] - v0[head.landmarks["lower_lip_mid"], 1]
     gap = lm["upper_lip_mid"][1] - lm["lower_lip_mid"][1]
     assert abs(gap - gap0) < 1e-4
-    parts = build_mod.head_parts(head)
+    parts = register_mod.head_parts(head)
     for side in "LR":
         ball = parts.eyeballs[side]
         offset = v[ball] - v0[ball]

@@ -397,8 +397,6 @@ class ShapePrior:
         InputError
             Constraints outside the head, a head of another size, bad noise values.
         """
-        from scipy.linalg import cho_factor, cho_solve
-
         h = _vertices_of(head, self.n_vertices, "head")
         ref = h if reference is None else as_float_array(
             reference, "reference", (self.n_vertices, 3), np.float64)  # fmt: skip
@@ -427,28 +425,13 @@ class ShapePrior:
         vid = idx[rows_v]
         target = ref[vid, rows_c] + values[rows_v, rows_c]
         lam_r = np.maximum(lam[rows_v], LAMBDA_MIN)
-        # The rows' covariance, one block per component (rows of different components are
-        # independent, as eq. 3 fits each component on its own).
-        blocks = [np.flatnonzero(rows_c == c) for c in range(3)]
-        base_cov = []
-        for sel in blocks:
-            cov = np.diag(noise_f**2 * lam_r[sel] + model_f**2)
-            if correlated and len(sel):
-                p = ref[vid[sel]]
-                dist = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
-                cov += noise_f**2 * np.exp(-dist / kern)
-            base_cov.append(cov)
-        marginal = np.empty(m)
-        for sel, cov in zip(blocks, base_cov, strict=True):
-            marginal[sel] = np.sqrt(np.diag(cov))
+        blocks, base_cov, marginal = _row_covariances(
+            ref[vid], rows_c, noise_f**2 * lam_r + model_f**2, noise_f**2 if correlated else 0.0,
+            kern,
+        )  # fmt: skip
         # The basis at the constrained vertices, turned into the head's frame: (m_v, 3, K).
         uniq, inv = np.unique(vid, return_inverse=True)
         bq = np.einsum("de,nek->ndk", q, self.modes[uniq, :, :k].astype(np.float64))
-        w = np.zeros(k)
-        log_k0 = np.log(k0)
-        log_k = log_k0.copy()
-        rot = np.eye(3)
-        t = t0.copy()
         prior_prec = np.concatenate([
             np.full(3, 1.0 / TRANSLATION_SIGMA**2),
             np.full(3, 1.0 / ROTATION_SIGMA**2),
@@ -456,57 +439,10 @@ class ShapePrior:
         ])  # fmt: skip
         free = np.ones(9 + k, bool)
         free[3:6] = rotate
-        res = np.zeros(m)
-        inflate = np.zeros(m)
-        precs: list[NDArray[np.float64]] = []
-        done = 0
-        for robust_round in range(2 if robust else 1):
-            if robust_round:
-                # Huber by re-weighting, once the least-squares fit has converged: a row r
-                # standard deviations off weighs HUBER/r, i.e. its variance grows by r/HUBER.
-                z = np.abs(res) / marginal
-                inflate = np.where(z > HUBER, marginal**2 * (z / HUBER - 1.0), 0.0)
-                if not inflate.any():
-                    break
-            # Σ⁻¹ once per round (the rows' covariance does not depend on θ): each step is then
-            # two matrix products per component.
-            precs = [
-                cho_solve(cho_factor(cov + np.diag(inflate[sel])), np.eye(len(sel)))
-                if len(sel) else cov
-                for sel, cov in zip(blocks, base_cov, strict=True)
-            ]  # fmt: skip
-            for _ in range(iterations if m else 0):
-                done += 1
-                kk = np.exp(log_k)
-                p = a[uniq] + bq @ w  # (m_v, 3): h − o + Q·B·w
-                g = (p * kk) @ rot.T  # R·D·p
-                res = (o + t + g)[inv, rows_c] - target
-                jac = np.zeros((m, 9 + k))
-                jac[np.arange(m), rows_c] = 1.0  # translation
-                jac[:, 3:6] = -_skew(g)[inv, rows_c]  # a rotation left-multiplied, about o + t
-                jac[:, 6:9] = (rot[None, :, :] * (p * kk)[:, None, :])[inv, rows_c]  # log-scales
-                jac[:, 9:] = np.einsum("de,nek->ndk", rot * kk, bq)[inv, rows_c]  # weights
-                lhs = np.diag(prior_prec)
-                rhs = -prior_prec * np.concatenate(
-                    [t - t0, _matrix_to_rotvec(rot), log_k - log_k0, w]
-                )
-                for sel, prec in zip(blocks, precs, strict=True):
-                    if not len(sel):
-                        continue
-                    pj = prec @ jac[sel]
-                    lhs += jac[sel].T @ pj
-                    rhs -= pj.T @ res[sel]
-                step = np.zeros(9 + k)
-                sub = np.ix_(free, free)
-                step[free] = cho_solve(cho_factor(lhs[sub]), rhs[free])
-                t = t + step[:3]
-                rot = _rotvec_to_matrix(step[3:6]) @ rot
-                log_k = log_k + step[6:9]
-                w = w + step[9:]
-                if np.abs(step).max() < STEP_TOL:
-                    break
-            kk = np.exp(log_k)
-            res = (o + t + ((a[uniq] + bq @ w) * kk) @ rot.T)[inv, rows_c] - target
+        t, rot, log_k, w, done = _map_solve(
+            _Rows(a[uniq], bq, o, inv, rows_c, target, blocks, base_cov, marginal),
+            t0, np.log(k0), prior_prec, free, iterations, robust,
+        )  # fmt: skip
         kk = np.exp(log_k)
         full = a + (self.modes[:, :, :k] @ w.astype(np.float32)).astype(np.float64) @ q.T
         verts = o + t + (full * kk) @ rot.T
@@ -518,6 +454,131 @@ class ShapePrior:
             outliers=int((np.abs(resid) > HUBER * marginal).sum()) if m else 0,
             iterations=done,
         )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """The rows :func:`_map_solve` fits: the constrained vertices' h − o ``a`` (m_v, 3) and
+    turned modes ``bq`` (m_v, 3, K), eq. 1's origin, each row's vertex (into ``a``) and
+    component, the targets, and the covariance blocks of :func:`_row_covariances`."""
+
+    a: NDArray[np.float64]
+    bq: NDArray[np.float64]
+    origin: NDArray[np.float64]
+    inv: NDArray[np.int64]
+    comps: NDArray[np.int64]
+    target: NDArray[np.float64]
+    blocks: list[NDArray[np.int64]]
+    covs: list[NDArray[np.float64]]
+    marginal: NDArray[np.float64]
+
+
+def _map_solve(
+    rows: _Rows, t0: NDArray[np.float64], log_k0: NDArray[np.float64],
+    prior_prec: NDArray[np.float64], free: NDArray[np.bool_], iterations: int, robust: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+           int]:  # fmt: skip
+    """Gauss–Newton on the MAP objective (module docstring) from eq. 1's pose and scales and
+    w = 0, a least-squares round then (``robust``) one with Huber's weights; the priors'
+    precisions ``prior_prec`` (9 + K,), ``free`` the unknowns that move. Returns t, R,
+    log k, w and the steps taken."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    k = rows.bq.shape[2]
+    m = len(rows.comps)
+    w = np.zeros(k)
+    log_k = log_k0.copy()
+    rot = np.eye(3)
+    t = t0.copy()
+    res = np.zeros(m)
+    inflate = np.zeros(m)
+    done = 0
+    for robust_round in range(2 if robust else 1):
+        if robust_round:
+            # Huber by re-weighting, once the least-squares fit has converged: a row r
+            # standard deviations off weighs HUBER/r, i.e. its variance grows by r/HUBER.
+            z = np.abs(res) / rows.marginal
+            inflate = np.where(z > HUBER, rows.marginal**2 * (z / HUBER - 1.0), 0.0)
+            if not inflate.any():
+                break
+        # Σ⁻¹ once per round (the rows' covariance does not depend on θ): each step is then
+        # two matrix products per component.
+        precs = [
+            cho_solve(cho_factor(cov + np.diag(inflate[sel])), np.eye(len(sel)))
+            if len(sel) else cov
+            for sel, cov in zip(rows.blocks, rows.covs, strict=True)
+        ]  # fmt: skip
+        for _ in range(iterations if m else 0):
+            done += 1
+            res, jac = _residuals_and_jacobian(
+                rows.a, rows.bq, w, np.exp(log_k), rot, rows.origin + t, rows.inv, rows.comps,
+                rows.target,
+            )  # fmt: skip
+            lhs = np.diag(prior_prec)
+            rhs = -prior_prec * np.concatenate([t - t0, _matrix_to_rotvec(rot), log_k - log_k0, w])
+            for sel, prec in zip(rows.blocks, precs, strict=True):
+                if not len(sel):
+                    continue
+                pj = prec @ jac[sel]
+                lhs += jac[sel].T @ pj
+                rhs -= pj.T @ res[sel]
+            step = np.zeros(9 + k)
+            sub = np.ix_(free, free)
+            step[free] = cho_solve(cho_factor(lhs[sub]), rhs[free])
+            t = t + step[:3]
+            rot = _rotvec_to_matrix(step[3:6]) @ rot
+            log_k = log_k + step[6:9]
+            w = w + step[9:]
+            if np.abs(step).max() < STEP_TOL:
+                break
+        kk = np.exp(log_k)
+        g = ((rows.a + rows.bq @ w) * kk) @ rot.T
+        res = (rows.origin + t + g)[rows.inv, rows.comps] - rows.target
+    return t, rot, log_k, w, done
+
+
+def _row_covariances(
+    points: NDArray[np.float64], comps: NDArray[np.int64], variance: NDArray[np.float64],
+    amplitude: float, width: float,
+) -> tuple[list[NDArray[np.int64]], list[NDArray[np.float64]], NDArray[np.float64]]:  # fmt: skip
+    """The rows' covariance (module docstring), one block per component (rows of different
+    components are independent, as eq. 3 fits each component on its own): each block's row
+    ids, its matrix ``diag(variance) + amplitude · exp(−|pᵢ − pⱼ| / width)`` and every row's
+    marginal standard deviation. ``points`` (m, 3) are the rows' vertices, ``comps`` (m,)
+    their components."""
+    blocks = [np.flatnonzero(comps == c) for c in range(3)]
+    covs = []
+    marginal = np.empty(len(comps))
+    for sel in blocks:
+        cov = np.diag(variance[sel])
+        if amplitude > 0 and len(sel):
+            p = points[sel]
+            dist = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+            cov += amplitude * np.exp(-dist / width)
+        covs.append(cov)
+        marginal[sel] = np.sqrt(np.diag(cov))
+    return blocks, covs, marginal
+
+
+def _residuals_and_jacobian(
+    a: NDArray[np.float64], bq: NDArray[np.float64], w: NDArray[np.float64],
+    kk: NDArray[np.float64], rot: NDArray[np.float64], shift: NDArray[np.float64],
+    inv: NDArray[np.int64], comps: NDArray[np.int64], target: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """The rows' residuals ``f(θ) − y`` (m,) and their Jacobian (m, 9 + K) in the order
+    translation, rotation (left-multiplied, about ``shift`` = o + t), log-scales, weights; ``a``
+    (m_v, 3) are the constrained vertices' h − o, ``bq`` (m_v, 3, K) their turned modes,
+    ``inv`` and ``comps`` each row's vertex (into ``a``) and component."""
+    m = len(comps)
+    p = a + bq @ w  # (m_v, 3): h − o + Q·B·w
+    g = (p * kk) @ rot.T  # R·D·p
+    res = (shift + g)[inv, comps] - target
+    jac = np.zeros((m, 9 + bq.shape[2]))
+    jac[np.arange(m), comps] = 1.0
+    jac[:, 3:6] = -_skew(g)[inv, comps]
+    jac[:, 6:9] = (rot[None, :, :] * (p * kk)[:, None, :])[inv, comps]
+    jac[:, 9:] = np.einsum("de,nek->ndk", rot * kk, bq)[inv, comps]
+    return res, jac
 
 
 def _positive(value: Any, name: str, zero: bool = False) -> float:
