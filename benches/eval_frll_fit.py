@@ -11,7 +11,10 @@ horizontal distance to the silhouette's face-side edge on the line's rows, in % 
 height. Issue 4's thresholds: landmarks ≤ 5 % IOD (mean), profile ≤ 2 % of the head height.
 Exit status 1 when a threshold is missed or a fit fails.
 
-Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``.
+Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``
+(``--faces DIR``: measure the faces ``DIR/<subject>.face`` instead of fitting again, e.g. the
+fits ``benches/eval_novel_view.py --fits DIR`` cached; their options are theirs, not
+``--option``'s; a subject without one is reported as skipped).
 
 Measured on the four FRLL subjects (both thresholds met): landmarks 4.4 % IOD (worst the mouth
 corners and chin of 037, 9–17 %), profile 1.75 % of the head height (025's right profile worst,
@@ -99,6 +102,10 @@ def main() -> int:
         "--option", action="append", default=[], metavar="NAME=VALUE",
         help="a customize() option, e.g. silhouettes=False (a Python literal)",
     )  # fmt: skip
+    ap.add_argument(
+        "--faces", metavar="DIR",
+        help="measure DIR/<subject>.face instead of fitting again (skip subjects without one)",
+    )  # fmt: skip
     args = ap.parse_args()
     options = {k: ast.literal_eval(v) for k, v in (o.split("=", 1) for o in args.option)}
     root = Path(args.folder)
@@ -118,8 +125,15 @@ def main() -> int:
         photos = [subj / f for f in files[:3]]
         tem = read_tem(subj / "front.tem")
         iod = float(np.linalg.norm(tem[PUPILS[0]] - tem[PUPILS[1]]))
+        cached = Path(args.faces) / f"{subj.name}.face" if args.faces else None
+        if cached is not None and not cached.is_file():
+            print(f"{subj.name:>7} skipped: no {cached}")
+            continue
         try:
-            face = customize(*photos, **{"texture": False, **options})
+            if cached is not None:
+                face = facers.load(cached)
+            else:
+                face = customize(*photos, **{"texture": False, **options})
         except facers.FacersError as exc:
             print(f"{subj.name:>7} FAILED: {exc}")
             ok = False
