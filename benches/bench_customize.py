@@ -17,11 +17,21 @@ which separates the fit from the keypoint detection. Per mode it prints
 Finally the wall time of the whole ``facers fit`` process (``python -m facers fit`` on PNG
 files, automatic keypoints; subprocess start and imports included) on the first seed.
 
-Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--oracle]``
-(``--oracle``: true keypoints only, the fit next to eq. 3 fed the true displacements at the
-same constrained vertices and components).
+Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--prior ict|none]
+[--oracle]`` (``--prior``: the shape prior, :mod:`facers.prior`; ``--oracle``: true keypoints
+only, the fit next to eq. 3 fed the true displacements at the same constrained vertices and
+components).
 
-Measured (20 seeds, 1024²; the whole ``facers fit`` process took 2.2 s):
+With the shape prior (``--prior ict``, 2026-12-23, the same 20 seeds at 1024²): automatic
+56.9 % of eq. 1's error (0.53 % of the head height, lines 3.24 px), true keypoints 48.1 %
+(0.37 %, 2.21 px); ``--prior none`` in the same session reproduced the table below exactly.
+Seed by seed (automatic) the prior is better on 8 of the 20 (seeds 1–5, 9, 10, 14: by 2–13
+points) and worse on 12 (seeds 11, 12, 13, 15, 19 by 9–30 points): these identities are
+smooth deformations of the generic head, not people, so where no row reaches, the generic's
+shape is their truth and the prior's person is not (issue 18's real-photo figures are in
+:mod:`facers.fit.deformation`).
+
+Measured without the prior (20 seeds, 1024²; the whole ``facers fit`` process took 2.2 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
