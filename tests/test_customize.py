@@ -152,18 +152,21 @@ def test_silhouette_mask_is_exact_to_a_pixel(subject: facers.SyntheticSubject) -
 def test_silhouettes_help(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
 ) -> None:
-    """The silhouette constraints are many and bring the fit closer to the truth."""
-    without = customize(
-        subject.front,
-        subject.left,
-        subject.right,
-        keypoints=keypoints,
-        silhouettes=False,
-        texture=False,
-    )
+    """The silhouette constraints are many and bring the fit closer to the truth: by 10 % or
+    more in eq. 3 from eq. 1's mesh (the paper's path), and still with the shape prior (the
+    default; fitted to fewer rows, the prior alone already gets closer to the truth)."""
     assert sum(face.report["silhouette_constraints"].values()) > 100
-    err = _rms(face.vertices, subject_truth(face, subject))
-    assert err < 0.9 * _rms(without.vertices, subject_truth(without, subject))
+    photos = (subject.front, subject.left, subject.right)
+    fits = {
+        (prior, sil): customize(
+            *photos, keypoints=keypoints, silhouettes=sil, prior=prior, texture=False
+        )
+        for prior, sil in (("none", True), ("none", False), ("ict", False))
+    }
+    fits[("ict", True)] = face
+    err = {k: _rms(f.vertices, subject_truth(f, subject)) for k, f in fits.items()}
+    assert err[("none", True)] < 0.9 * err[("none", False)]
+    assert err[("ict", True)] < err[("ict", False)]
 
 
 def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
