@@ -54,6 +54,22 @@ interpolates what the prior leaves, from the prior's head instead of eq. 1's. Ma
 prior's fit of the keypoints and ears alone, the silhouettes' rim slid over a reshaped cranium
 and their rows were biased (synthetic seeds 0–5 at 1024²: 59.6 → 50.3 % of eq. 1's error).
 
+Measured on 2026-12-23 with and without it (``prior="none"`` is the paper's path, unchanged):
+
+- FRLL, three-quarter views (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
+  --option prior=ict``, then ``prior=none``; 41 of 50 fit, nine refused by normalization either
+  way): silhouette IoU 0.758 → 0.769 (median 0.789 → 0.806; higher in 56 of the 82 views),
+  far-side outline 4.6 → 4.5 % of the head height (median 3.9 → 3.6 %), NCC 0.203 → 0.251. On
+  the 35 fitted without an orientation warning IoU 0.782 → 0.802, outline 4.1 → 3.8 %; on the
+  six with swapped or mirrored profiles (broken fits either way) IoU 0.621 → 0.572.
+- FRLL landmarks (``benches/eval_frll_fit.py --faces``, on those fits): the four of
+  ``../shared/faces/frll`` 4.4 → 5.0 % of the IOD (001, 025, 037 worse, 005 better), the
+  profile line 1.75 → 1.54 % of the head height; the 41 of frll50 6.2 → 6.1 % IOD (better on
+  22), profile median 1.90 → 1.81 %.
+- Synthetic (``benches/bench_customize.py``): automatic keypoints 53.7 → 56.9 % of eq. 1's
+  error, true keypoints 39.5 → 48.1 %: those identities are deformations of the generic head,
+  whose shape is their truth wherever no row reaches, and the prior's person is not.
+
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
