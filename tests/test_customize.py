@@ -169,11 +169,18 @@ def test_silhouettes_help(
     assert err[("ict", True)] < err[("ict", False)]
 
 
-def test_fit_beats_eq1(subject: facers.SyntheticSubject, face: Face, eq1: Face) -> None:
-    fit_err = _rms(face.vertices, subject_truth(face, subject))
-    # measured 0.40 of eq. 1's error (subject 3, 512², true keypoints; 0.41 over 20 subjects at
-    # 1024² in benches/bench_customize.py)
-    assert fit_err < 0.5 * _rms(eq1.vertices, subject_truth(eq1, subject))
+def test_fit_beats_eq1(
+    subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face, eq1: Face
+) -> None:
+    eq1_err = _rms(eq1.vertices, subject_truth(eq1, subject))
+    # the paper's path (prior="none"): measured 0.40 of eq. 1's error (subject 3, 512², true
+    # keypoints; 0.395 over 20 subjects at 1024² in benches/bench_customize.py)
+    paper = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
+                      prior="none", texture=False)  # fmt: skip
+    assert _rms(paper.vertices, subject_truth(paper, subject)) < 0.5 * eq1_err
+    # with the shape prior (the default) 0.55 here (0.48 over the 20 at 1024²: these synthetic
+    # identities are deformations of the generic head, not people; facers.fit.deformation)
+    assert _rms(face.vertices, subject_truth(face, subject)) < 0.6 * eq1_err
 
 
 def test_smoothing_beats_exact_interpolation(
