@@ -63,7 +63,7 @@ class Face(Head):
     def prior_weights(self) -> NDArray[np.float64] | None:
         """The shape prior's identity weights (K,) float64 (:mod:`facers.prior`; ICT's
         coefficients, N(0, 1) a priori) the fit found, or None for a face fitted without a
-        prior (``prior="none"``, or a file written before version 4)."""
+        prior (``prior="none"``, or a face fitted before facers had one)."""
         prior = self.report.get("prior")
         if not isinstance(prior, Mapping) or "weights" not in prior:
             return None
