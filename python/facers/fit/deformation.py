@@ -45,8 +45,32 @@ from them. Measured at 1024² with true keypoints on subjects 0–4 (with ``SILH
 :data:`facers.fit.constraints.SNAKE_LINES` and ``benches/bench_customize.py`` for the full
 figures).
 
-:func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh); a shape
-prior fitted to the constraints would pass its own mesh there.
+**Shape prior** (``prior="ict"``; :mod:`facers.prior`): once the silhouette passes are done
+(they match the outline of eq. 3's fits, as without the prior), the MAP fit of ICT Face Model
+Light's identity modes on the generic head, with pose and eq. 1's scales, to every row
+(:meth:`facers.prior.ShapePrior.fit`: a λ = 1 row's standard deviation
+:data:`facers.prior.NOISE_PX` pixels, the residuals correlated as eq. 3's kernel); eq. 3 then
+interpolates what the prior leaves, from the prior's head instead of eq. 1's. Matched on a
+prior's fit of the keypoints and ears alone, the silhouettes' rim slid over a reshaped cranium
+and their rows were biased (synthetic seeds 0–5 at 1024²: 59.6 → 50.3 % of eq. 1's error).
+
+Measured on 2026-12-23 with and without it (``prior="none"`` is the paper's path, unchanged):
+
+- FRLL, three-quarter views (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
+  --option prior=ict``, then ``prior=none``; 41 of 50 fit, nine refused by normalization either
+  way): silhouette IoU 0.758 → 0.769 (median 0.789 → 0.806; higher in 56 of the 82 views),
+  far-side outline 4.6 → 4.5 % of the head height (median 3.9 → 3.6 %), NCC 0.203 → 0.251. On
+  the 35 fitted without an orientation warning IoU 0.782 → 0.802, outline 4.1 → 3.8 %; on the
+  six with swapped or mirrored profiles (broken fits either way) IoU 0.621 → 0.572.
+- FRLL landmarks (``benches/eval_frll_fit.py --faces``, on those fits): the four of
+  ``../shared/faces/frll`` 4.4 → 5.0 % of the IOD (001, 025, 037 worse, 005 better), the
+  profile line 1.75 → 1.54 % of the head height; the 41 of frll50 6.2 → 6.1 % IOD (better on
+  22), profile median 1.90 → 1.81 %.
+- Synthetic (``benches/bench_customize.py``): automatic keypoints 53.7 → 56.9 % of eq. 1's
+  error, true keypoints 39.5 → 48.1 %: those identities are deformations of the generic head,
+  whose shape is their truth wherever no row reaches, and the prior's person is not.
+
+:func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
 from __future__ import annotations
@@ -61,6 +85,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..deform import default_sigma, deform
+from ..errors import InputError
+from ..head import Head
 from ..projection import PHOTO_VIEWS
 from .constraints import Constrained, ConstraintSet
 from .silhouettes import (
@@ -73,6 +99,7 @@ from .silhouettes import (
 )
 
 if TYPE_CHECKING:
+    from ..prior import PriorFit
     from .options import ConstraintOptions, DeformOptions
 
 __all__ = ["Deformed", "deform_mesh", "interpolate"]
@@ -98,6 +125,8 @@ class Deformed:
         Eq. 3's σ (model units).
     affine : str
         Eq. 3's affine part.
+    prior : facers.prior.PriorFit or None
+        The shape prior's fit (weights, scales, pose), None without it.
     """
 
     vertices: NDArray[np.float32]
@@ -106,6 +135,7 @@ class Deformed:
     passes: int
     sigma: float
     affine: str
+    prior: PriorFit | None = None
 
     def __post_init__(self) -> None:
         self.vertices.setflags(write=False)
@@ -207,7 +237,32 @@ def deform_mesh(
             if passes >= want and not (wide_views and passes < SILHOUETTE_MAX_PASSES):
                 break
     silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
-    return Deformed(v2, silhouettes, counts, passes, sig, affine)
+    fit = None
+    if deformation.prior == "ict":
+        rows = fixed + silhouettes
+        cons = rows.displacements(v1)
+        if np.isfinite(np.asarray(cons.values)).any():
+            fit = _prior_fit(head, cons, v1, proj.scale, sig)
+            v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
+    return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+def _prior_fit(
+    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float
+) -> PriorFit:
+    """The shape prior's MAP fit (module docstring) of the rows ``cons`` (displacements from
+    eq. 1's mesh ``v1``) for the (pitched) generic ``head``."""
+    from ..head import load_generic
+    from ..prior import NOISE_PX, ShapePrior
+
+    generic = load_generic()
+    if head.n_vertices != generic.n_vertices or not np.array_equal(
+        head.triangles, generic.triangles
+    ):
+        raise InputError("prior: 'ict' needs a head with the generic head's triangles (the "
+                         "basis is on its vertices); pass prior='none'")  # fmt: skip
+    return ShapePrior.load().fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit,
+                                 sigma=sigma)  # fmt: skip
 
 
 def _split_planar(
