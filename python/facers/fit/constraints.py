@@ -10,7 +10,9 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   keypoints.FRONT_LANDMARKS`; a profile's eye corner gives its outer eye corner's depth and
   height): by default the user's and the detected ones, except those farther than the keypoint
   bound from their aligned landmark (a detection gone astray) or derived from facial
-  proportions. λ: ``user_keypoints`` for the user's, ``keypoints`` for the others.
+  proportions. λ: ``user_keypoints`` for the user's, ``learned_keypoints`` for a learned
+  detector's (source ``"learned"``, :class:`facers.landmarks.LearnedDetector`), ``keypoints``
+  for the others.
 - **ears** (``ears``, :mod:`facers.ears`): no silhouette shows where an ear sits along the
   head, and on real faces the generic ear lands 7–15 % of the head height in front of the
   person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
@@ -75,7 +77,7 @@ __all__ = [
 ]
 
 #: The sources of constraints, the keys of ``smoothing`` (λ per source).
-SOURCES = ("user_keypoints", "keypoints", "silhouettes", "ears", "snakes")
+SOURCES = ("user_keypoints", "learned_keypoints", "keypoints", "silhouettes", "ears", "snakes")
 
 
 #: A snake point moving more than this fraction of the head height (pixels) is rejected.
@@ -121,10 +123,15 @@ SNAKE_LINES: tuple[str, ...] = ()
 
 
 #: λ of eq. 3's smoothing per constraint source (the ``smoothing`` option; see
-#: :mod:`facers.fit.deformation` for the measurements behind them).
+#: :mod:`facers.fit.deformation` for the measurements behind them). ``learned_keypoints``: the
+#: learned front detector's points, which are about as close to the hand-placed ones as a
+#: user's (``benches/eval_landmarks_fit.py``, cross-validated over FRLL-50's people: the fitted
+#: landmarks' error at λ 1, 0.3, 0.1, 0.03 and 0 was 5.2, 3.5, 3.0, 2.9 and 2.8 % of the
+#: inter-pupil distance on the 41 people that fitted).
 SMOOTHING: Mapping[str, float] = MappingProxyType(
-    {"user_keypoints": 0.1, "keypoints": 1.0, "silhouettes": 1.0, "ears": 1.0, "snakes": 1.0}
-)
+    {"user_keypoints": 0.1, "learned_keypoints": 0.03, "keypoints": 1.0, "silhouettes": 1.0,
+     "ears": 1.0, "snakes": 1.0}
+)  # fmt: skip
 
 
 def _line_jobs(head: Head, v: NDArray[np.float64]) -> list[tuple[str, str, NDArray[np.int64]]]:
@@ -464,7 +471,7 @@ def _keypoint_rows(
     its aligned landmark is rejected (a detection that went astray would drag the face).
     Returns the rows and the keypoints used and rejected."""
     rejected: list[str] = []
-    user: list[bool] = []
+    sources: list[str] = []
     ids: list[int] = []
     vals: list[NDArray[np.float64]] = []
     used: list[str] = []
@@ -487,14 +494,16 @@ def _keypoint_rows(
                 continue
             ids.append(i)
             vals.append(t[0])
-            user.append(kp.source.get(k) == "user")
+            sources.append(kp.source.get(k, "detected"))
             used.append(f"{view}:{k}")
             views.append(view)
-    by_user = np.array(user, bool)
+    kinds = np.array(
+        [{"user": "user_keypoints", "learned": "learned_keypoints"}.get(s, "keypoints")
+         for s in sources], np.str_,
+    ).reshape(-1)  # fmt: skip
     rows = ConstraintSet(
         np.array(ids, np.int64), np.array(vals).reshape(-1, 3),
-        np.where(by_user, lam["user_keypoints"], lam["keypoints"]),
-        np.where(by_user, "user_keypoints", "keypoints"), np.array(views, np.str_),
+        np.array([lam[k] for k in kinds], np.float64).reshape(-1), kinds, np.array(views, np.str_),
     )  # fmt: skip
     return rows, tuple(used), tuple(rejected)
 

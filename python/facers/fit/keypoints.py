@@ -110,10 +110,13 @@ class OrientationWarning(UserWarning):
 
 
 #: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
+#: ``"learned"`` (a learned detector's, :class:`facers.landmarks.LearnedDetector`),
 #: ``"silhouette"`` (a point of the photo's outline), ``"anthropometric"`` (facial proportions
 #: where the silhouette is hair), ``"estimated"`` (proportions after a failed detection),
 #: ``"profiles"`` (the front's head top from the side photos).
-SOURCES = ("user", "detected", "silhouette", "anthropometric", "estimated", "profiles")
+SOURCES = (
+    "user", "detected", "learned", "silhouette", "anthropometric", "estimated", "profiles",
+)  # fmt: skip
 #: The sources that are facial proportions, not a measurement of this photo.
 FROM_PROPORTIONS = frozenset({"anthropometric", "estimated"})
 
@@ -134,7 +137,7 @@ class Keypoints:
     points : mapping of str to (float, float)
         ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
     source : mapping of str to str
-        ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
+        ``name -> "user" | "detected" | "learned" | "silhouette" | "anthropometric" | "estimated" |
         "profiles"`` (:data:`SOURCES`): how each point was obtained; a point without one is
         ``"detected"``.
     confidence : mapping of str to float
