@@ -193,7 +193,7 @@ def test_set_keypoint_checks_names_and_values(fitted: Fit) -> None:
 def test_every_option_is_a_fit_flag_and_a_batch_field() -> None:
     """One declaration per option: the CLI's flags and the batch's fields are generated."""
     names = option_names(cli_only=True)
-    assert set(names) == set(option_names()) - {"detector"}
+    assert set(names) == set(option_names())  # the detector by its words (heuristic, learned)
     fit_parser = next(
         a
         for a in build_parser()._subparsers._group_actions[0].choices.items()  # type: ignore[union-attr]

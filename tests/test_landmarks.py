@@ -22,6 +22,14 @@ from facers import FacersError, FacersIOError, InputError, ShapeError
 from facers.fit import HeuristicDetector, customize
 from facers.fit.constraints import SMOOTHING
 from facers.fit.keypoints import FRONT_LANDMARKS, FRONT_POINTS, detect_keypoints
+from facers.fit.options import (
+    DEFAULT_DETECTOR,
+    LEARNED_DETECTOR,
+    FitOptions,
+    cli_arguments,
+    json_defaults,
+    json_value,
+)
 from facers.fit.photos import NoFaceError, Photo, load_photo
 from facers.landmarks import (
     CONTOURS,
@@ -381,6 +389,20 @@ def test_learned_detector_pickles_without_its_arrays(tmp_path: Path) -> None:
         _ = LearnedDetector(tmp_path / "absent.npz").model
 
 
+def test_detector_option_words() -> None:
+    """``--detector learned`` (CLI and batch) is the learned detector; the default stays the
+    heuristic one."""
+    assert json_value("detector", "learned") is LEARNED_DETECTOR
+    assert json_value("detector", "heuristic") is DEFAULT_DETECTOR
+    assert json_defaults()["detector"] == "heuristic"
+    assert FitOptions.of(detector=LEARNED_DETECTOR).to_json()["detector"] == "learned"
+    (arg,) = [a for a in cli_arguments() if a.name == "detector"]
+    assert arg.flag == "--detector" and arg.kwargs["choices"] == ["heuristic", "learned"]
+    assert arg.value("learned") is LEARNED_DETECTOR and arg.value(None) is None
+    with pytest.raises(InputError, match="detector"):
+        FitOptions.of(detector="learned")  # the API takes the object, not its word
+
+
 @needs_frll
 def test_customize_fits_the_learned_keypoints() -> None:
     """A fit with the learned detector: its keypoints are the learned ones, smoothed with
@@ -389,7 +411,7 @@ def test_customize_fits_the_learned_keypoints() -> None:
     d = FRLL / "037"
     face = customize(
         d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg",
-        detector=LearnedDetector(), texture=False,
+        detector=LEARNED_DETECTOR, texture=False,
     )  # fmt: skip
     front = face.report["keypoints"]["front"]
     assert all(front[n]["source"] == "learned" for n in FIT_POINTS)

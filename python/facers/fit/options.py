@@ -40,6 +40,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..head import FEATURE_LINE_NAMES
+from ..landmarks_fit import LearnedDetector
 from .constraints import SMOOTHING, SNAKE_LINES
 from .heuristic import HeuristicDetector
 from .keypoints import KeypointDetector
@@ -207,6 +208,9 @@ class _Options:
 #: The default keypoint detector (stateless: one object serves every fit).
 DEFAULT_DETECTOR = HeuristicDetector()
 
+#: The learned front detector (``--detector learned``; its model is read on first use).
+LEARNED_DETECTOR = LearnedDetector()
+
 
 @dataclass(frozen=True)
 class KeypointOptions(_Options):
@@ -217,8 +221,10 @@ class KeypointOptions(_Options):
         "bool",
     )  # fmt: skip
     detector: KeypointDetector = option(  # noqa: RUF009 (a stateless default, shared)
-        DEFAULT_DETECTOR, "the keypoint detector: an object with detect(photo, view, user) "
-        "(facers.fit.keypoints.KeypointDetector); default the heuristic one", "object", cli=False,
+        DEFAULT_DETECTOR, "the keypoint detector: heuristic (image processing) or learned (the "
+        "shipped landmark model for the front photo, facers.landmarks); in the API any object "
+        "with detect(photo, view, user) (facers.fit.keypoints.KeypointDetector)", "object",
+        words=MappingProxyType({"heuristic": DEFAULT_DETECTOR, "learned": LEARNED_DETECTOR}),
     )  # fmt: skip
 
     def _check(self) -> None:
@@ -415,7 +421,8 @@ class FitOptions:
             elif isinstance(value, tuple):
                 value = list(value)
             elif name == "detector":
-                value = type(value).__name__
+                spec = _spec_of(name)
+                value = _word(value, spec) or type(value).__name__
             out[name] = value
         return out
 
@@ -433,6 +440,10 @@ def _specs() -> Iterator[tuple[str, Any, Spec]]:
     for cls in GROUPS.values():
         for f in dataclasses.fields(cls):
             yield f.name, f.default, f.metadata["spec"]
+
+
+def _spec_of(name: str) -> Spec:
+    return next(spec for n, _, spec in _specs() if n == name)
 
 
 # --------------------------------------------------------------------------------------------
@@ -497,7 +508,7 @@ def cli_arguments() -> list[CliArgument]:
         kwargs = {"default": None, "help": help_text}
         if spec.metavar:
             kwargs["metavar"] = spec.metavar
-        if spec.kind == "choice":
+        if spec.kind == "choice" or spec.words:
             words = spec.words or {str(c): c for c in spec.choices}
             kwargs["choices"] = list(words)
             out.append(CliArgument(name, flag, kwargs, _word_value(words)))
@@ -523,7 +534,7 @@ def json_value(name: str, value: Any) -> Any:
     spec = specs[name]
     if spec.kind == "names" and isinstance(value, list):
         value = tuple(value)
-    if spec.kind == "choice" and spec.words and isinstance(value, str) and value in spec.words:
+    if spec.words and isinstance(value, str) and value in spec.words:
         value = spec.words[value]
     if spec.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
@@ -535,8 +546,16 @@ def json_defaults() -> dict[str, Any]:
     out: dict[str, Any] = {}
     for name, default, spec in _specs():
         if spec.cli:
-            out[name] = list(default) if isinstance(default, tuple) else default
+            out[name] = _word(default, spec) or (list(default) if isinstance(default, tuple)
+                                                 else default)  # fmt: skip
     return out
+
+
+def _word(value: Any, spec: Spec) -> str | None:
+    """The CLI word of an object option's value (None: not one of its words)."""
+    if spec.kind != "object" or not spec.words:
+        return None
+    return next((w for w, v in spec.words.items() if v is value), None)
 
 
 def describe() -> list[tuple[str, str, str]]:
@@ -546,6 +565,10 @@ def describe() -> list[tuple[str, str, str]]:
     rows = []
     for name, default, spec in _specs():
         if not spec.cli:
+            continue
+        if spec.kind == "object" and spec.words:
+            words = " | ".join(f'"{w}"' for w in spec.words)
+            rows.append((name, f'{words}, "{_word(default, spec)}"', spec.help))
             continue
         if spec.kind == "choice":
             kind = " | ".join(
