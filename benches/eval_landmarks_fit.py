@@ -16,6 +16,20 @@ default detector: the baseline), ``--detector oracle`` with the hand-placed poin
 the learned points (what the fit makes of perfect front keypoints: the fit's own limit) and
 ``--detector shipped`` with the shipped model (trained on every person of FRLL-50: not an
 accuracy figure on those people). People whose fit fails are listed and left out of the means.
+
+Measured on 2026-12-23 (5 folds; ``--fold 0`` … ``--fold 4`` run separately, the rows pooled),
+on the 41 of FRLL-50's people that the fit accepts today (019, 021, 036, 064, 067, 082, 087, 101
+and 135 are refused by the normalization or the side keypoints with either detector): fitted
+landmarks a mean **2.47 %** of the inter-pupil distance (median 2.25 %, worst 099 4.9, 003 3.8,
+092 3.7, 005 3.6, 026 3.5; none above 8 %), against 6.25 % with the heuristic keypoints on the
+same people (``benches/eval_frll_fit.py``; worst 070 12.5, 103 12.3, 096 11.0, 105 10.5, 092
+9.7; eight above 8 %). Per point, learned / heuristic: outer eye corners 3.1 / 7.7 (right), 3.2
+/ 8.0 (left), inner 2.1 / 3.7, 1.8 / 4.3, mouth corners 2.1 / 6.5, 2.3 / 6.8, subnasale 1.3 /
+5.6, chin 3.9 / 7.4 (the worst: 099's and 003's chins, 15 and 13 %, where the detector puts the
+menton high on a low-contrast jaw). The profile line is unchanged (median 1.89 against 1.82 %
+of the head height; the means, 13 %, are those of the profiles the fit gets wrong either way).
+On fold 0: ``smoothing["learned_keypoints"]`` 0.03 gave 2.29 %, 0.1 2.49 %; ``--cheeks`` 2.28 %
+(not worth taking the face's width from the predicted outline).
 """
 
 from __future__ import annotations

@@ -127,7 +127,8 @@ SNAKE_LINES: tuple[str, ...] = ()
 #: learned front detector's points, which are about as close to the hand-placed ones as a
 #: user's (``benches/eval_landmarks_fit.py``, cross-validated over FRLL-50's people: the fitted
 #: landmarks' error at λ 1, 0.3, 0.1, 0.03 and 0 was 5.2, 3.5, 3.0, 2.9 and 2.8 % of the
-#: inter-pupil distance on the 41 people that fitted).
+#: inter-pupil distance on the 41 people that fitted; on the staged fit, fold 0's ten people:
+#: 2.29 % at 0.03, 2.49 % at 0.1).
 SMOOTHING: Mapping[str, float] = MappingProxyType(
     {"user_keypoints": 0.1, "learned_keypoints": 0.03, "keypoints": 1.0, "silhouettes": 1.0,
      "ears": 1.0, "snakes": 1.0}
