@@ -16,15 +16,17 @@ takes the current shape onto the mean shape (inter-pupil distance 1, eyes level)
 orientations (8 signed bins) are pooled into a 3 × 3 grid of cells round every point, and a ridge
 regression on them predicts the step, restricted to the principal directions of the training
 steps. Trained on FRLL's 50 people, mirrored, with 32 perturbed starts and photometric changes
-per photo (about 28 CPU-minutes; 2.3 MB of int8 weights). Its error by cross-validation, on
-people it was not trained on, is measured in ``benches/eval_landmarks.py`` (the points alone)
-and ``benches/eval_landmarks_fit.py`` (the fitted face's landmarks, with
-:class:`LearnedDetector`); the figures are in ``benches/eval_landmarks_fit.py``' docstring. A
+per photo (1–2 CPU-minutes; 2.3 MB of int8 weights). Its error by cross-validation, on
+people it was not trained on, is measured in ``benches/eval_landmarks.py`` (the points alone:
+the eight points of issue 17 a mean 2.26 % of the inter-pupil distance over FRLL-50's 50 people,
+worst 099 4.1, 092 3.8, 005 3.8; the chin 3.6, the outline 6.8, the brows 4.3–4.8; the heuristic
+detector 4.77 %) and ``benches/eval_landmarks_fit.py`` (the fitted face's landmarks with
+:class:`LearnedDetector`, figures in its docstring). A
 regression cascade has no confidence of its own; :meth:`LandmarkDetector.detect_spread` runs it
 from several starts and gives each point's spread, which ranks people by their error (Spearman
-ρ 0.65 between a person's spread and error over the eight points, 5-fold cross-validation, with
-16 starts per photo) but single points only weakly (ρ 0.04–0.54 per point, the chin's the
-highest); the median of the starts was no more accurate than the first start. A face the
+ρ 0.55 between a person's spread and error over the eight points, 5-fold cross-validation) but
+single points barely (ρ −0.03–0.46 per point, the mouth corners' and the chin's the highest);
+the median of the starts was no more accurate than the first start. A face the
 cascade misses (rolled by 20° or more) is looked for in the photo turned by :data:`ROLL_TRIES`,
 and a face found rolled is detected again from a start turned like it.
 
