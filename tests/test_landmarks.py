@@ -24,6 +24,7 @@ from facers.fit.constraints import SMOOTHING
 from facers.fit.keypoints import FRONT_LANDMARKS, FRONT_POINTS, detect_keypoints
 from facers.fit.options import (
     DEFAULT_DETECTOR,
+    HEURISTIC_DETECTOR,
     LEARNED_DETECTOR,
     FitOptions,
     cli_arguments,
@@ -390,14 +391,15 @@ def test_learned_detector_pickles_without_its_arrays(tmp_path: Path) -> None:
 
 
 def test_detector_option_words() -> None:
-    """``--detector learned`` (CLI and batch) is the learned detector; the default stays the
-    heuristic one."""
-    assert json_value("detector", "learned") is LEARNED_DETECTOR
-    assert json_value("detector", "heuristic") is DEFAULT_DETECTOR
-    assert json_defaults()["detector"] == "heuristic"
-    assert FitOptions.of(detector=LEARNED_DETECTOR).to_json()["detector"] == "learned"
+    """``--detector learned|heuristic`` (CLI and batch); the default is the learned one."""
+    assert json_value("detector", "learned") is LEARNED_DETECTOR is DEFAULT_DETECTOR
+    assert json_value("detector", "heuristic") is HEURISTIC_DETECTOR
+    assert isinstance(HEURISTIC_DETECTOR, HeuristicDetector)
+    assert json_defaults()["detector"] == "learned"
+    assert FitOptions().keypoints.detector is LEARNED_DETECTOR
+    assert FitOptions.of(detector=HEURISTIC_DETECTOR).to_json()["detector"] == "heuristic"
     (arg,) = [a for a in cli_arguments() if a.name == "detector"]
-    assert arg.flag == "--detector" and arg.kwargs["choices"] == ["heuristic", "learned"]
+    assert arg.flag == "--detector" and arg.kwargs["choices"] == ["learned", "heuristic"]
     assert arg.value("learned") is LEARNED_DETECTOR and arg.value(None) is None
     with pytest.raises(InputError, match="detector"):
         FitOptions.of(detector="learned")  # the API takes the object, not its word

@@ -3,9 +3,11 @@
 The keypoints of a view are named points in its **original** photo's pixels, ``(col, row)``
 (:data:`FRONT_POINTS`, :data:`SIDE_POINTS`), each with its source (:class:`Keypoints`). They
 come from a **detector** (:class:`KeypointDetector`: any object with
-``detect(photo, view, user) -> Keypoints``; by default :class:`facers.fit.heuristic.
-HeuristicDetector`, the image-processing detector of :mod:`facers.fit.front_keypoints` and
-:mod:`facers.fit.side_keypoints`), with the user's points given in place of detected ones.
+``detect(photo, view, user) -> Keypoints``; in the fit by default
+:class:`facers.landmarks_fit.LearnedDetector`, the shipped landmark model for the front photo,
+else :class:`facers.fit.heuristic.HeuristicDetector`, the image-processing detector of
+:mod:`facers.fit.front_keypoints` and :mod:`facers.fit.side_keypoints`, which the learned one
+uses for the profiles), with the user's points given in place of detected ones.
 
 :func:`find_keypoints` is the stage: each view is detected (:func:`detect_view`), then the
 views are checked against each other:

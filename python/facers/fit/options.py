@@ -12,7 +12,7 @@ option's own name, e.g. ``customize(..., sigma=0.08)``), the flags of ``facers f
 stage         options                 what they change
 ============  ======================  ==========================================================
 keypoints     ``fix_orientation``,    mirror or swap side photos facing the wrong way; the
-              ``detector``            keypoint detector (an object: API only)
+              ``detector``            keypoint detector (learned, heuristic; API: any object)
 normalize     ``head_height``         the normalized head height in pixels
 pose          ``pose``                pitch the generic head to the profiles' pose
 constraints   ``landmarks``,          which keypoints constrain their landmarks; one bound for
@@ -205,11 +205,18 @@ class _Options:
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
 
-#: The default keypoint detector (stateless: one object serves every fit).
-DEFAULT_DETECTOR = HeuristicDetector()
+#: The image-processing detector (``--detector heuristic``; stateless: one object serves every
+#: fit).
+HEURISTIC_DETECTOR = HeuristicDetector()
 
-#: The learned front detector (``--detector learned``; its model is read on first use).
+#: The learned front detector (``--detector learned``; its model is read on first use, then
+#: shared).
 LEARNED_DETECTOR = LearnedDetector()
+
+#: The default keypoint detector: the learned front view (the fitted landmarks of FRLL-50's
+#: people 2.47 % of the inter-pupil distance off against 6.25 % with the heuristic front view,
+#: cross-validated, ``benches/eval_landmarks_fit.py``), the heuristic profiles.
+DEFAULT_DETECTOR = LEARNED_DETECTOR
 
 
 @dataclass(frozen=True)
@@ -221,10 +228,11 @@ class KeypointOptions(_Options):
         "bool",
     )  # fmt: skip
     detector: KeypointDetector = option(  # noqa: RUF009 (a stateless default, shared)
-        DEFAULT_DETECTOR, "the keypoint detector: heuristic (image processing) or learned (the "
-        "shipped landmark model for the front photo, facers.landmarks); in the API any object "
-        "with detect(photo, view, user) (facers.fit.keypoints.KeypointDetector)", "object",
-        words=MappingProxyType({"heuristic": DEFAULT_DETECTOR, "learned": LEARNED_DETECTOR}),
+        DEFAULT_DETECTOR, "the keypoint detector: learned (the shipped landmark model for the "
+        "front photo, facers.landmarks; image processing for the profiles) or heuristic (image "
+        "processing for all three); in the API any object with detect(photo, view, user) "
+        "(facers.fit.keypoints.KeypointDetector)", "object",
+        words=MappingProxyType({"learned": LEARNED_DETECTOR, "heuristic": HEURISTIC_DETECTOR}),
     )  # fmt: skip
 
     def _check(self) -> None:
