@@ -245,7 +245,8 @@ def test_the_keypoint_detector_is_pluggable(subject: facers.SyntheticSubject, fi
     fit = Fit(subject.front, subject.left, subject.right, detector=detector, texture=False)
     face = fit.run()
     assert sorted(detector.calls) == ["front", "left", "right"]
-    base = fitted.result("keypoints").keypoints["front"]["chin"]
+    heuristic = Fit(subject.front, subject.left, subject.right, detector=HeuristicDetector())
+    base = heuristic.result("keypoints").keypoints["front"]["chin"]
     got = fit.result("keypoints").keypoints["front"]
     assert got["chin"] == (base[0], base[1] + 3.0) and got.confidence == {"chin": 0.5}
     assert face.report["keypoints"]["front"]["chin"]["point"] == [base[0], base[1] + 3.0]
