@@ -193,7 +193,7 @@ def test_set_keypoint_checks_names_and_values(fitted: Fit) -> None:
 def test_every_option_is_a_fit_flag_and_a_batch_field() -> None:
     """One declaration per option: the CLI's flags and the batch's fields are generated."""
     names = option_names(cli_only=True)
-    assert set(names) == set(option_names()) - {"detector"}
+    assert set(names) == set(option_names())  # the detector by its words (heuristic, learned)
     fit_parser = next(
         a
         for a in build_parser()._subparsers._group_actions[0].choices.items()  # type: ignore[union-attr]
@@ -245,7 +245,8 @@ def test_the_keypoint_detector_is_pluggable(subject: facers.SyntheticSubject, fi
     fit = Fit(subject.front, subject.left, subject.right, detector=detector, texture=False)
     face = fit.run()
     assert sorted(detector.calls) == ["front", "left", "right"]
-    base = fitted.result("keypoints").keypoints["front"]["chin"]
+    heuristic = Fit(subject.front, subject.left, subject.right, detector=HeuristicDetector())
+    base = heuristic.result("keypoints").keypoints["front"]["chin"]
     got = fit.result("keypoints").keypoints["front"]
     assert got["chin"] == (base[0], base[1] + 3.0) and got.confidence == {"chin": 0.5}
     assert face.report["keypoints"]["front"]["chin"]["point"] == [base[0], base[1] + 3.0]

@@ -3,9 +3,11 @@
 The keypoints of a view are named points in its **original** photo's pixels, ``(col, row)``
 (:data:`FRONT_POINTS`, :data:`SIDE_POINTS`), each with its source (:class:`Keypoints`). They
 come from a **detector** (:class:`KeypointDetector`: any object with
-``detect(photo, view, user) -> Keypoints``; by default :class:`facers.fit.heuristic.
-HeuristicDetector`, the image-processing detector of :mod:`facers.fit.front_keypoints` and
-:mod:`facers.fit.side_keypoints`), with the user's points given in place of detected ones.
+``detect(photo, view, user) -> Keypoints``; in the fit by default
+:class:`facers.landmarks_fit.LearnedDetector`, the shipped landmark model for the front photo,
+else :class:`facers.fit.heuristic.HeuristicDetector`, the image-processing detector of
+:mod:`facers.fit.front_keypoints` and :mod:`facers.fit.side_keypoints`, which the learned one
+uses for the profiles), with the user's points given in place of detected ones.
 
 :func:`find_keypoints` is the stage: each view is detected (:func:`detect_view`), then the
 views are checked against each other:
@@ -110,10 +112,13 @@ class OrientationWarning(UserWarning):
 
 
 #: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
+#: ``"learned"`` (a learned detector's, :class:`facers.landmarks.LearnedDetector`),
 #: ``"silhouette"`` (a point of the photo's outline), ``"anthropometric"`` (facial proportions
 #: where the silhouette is hair), ``"estimated"`` (proportions after a failed detection),
 #: ``"profiles"`` (the front's head top from the side photos).
-SOURCES = ("user", "detected", "silhouette", "anthropometric", "estimated", "profiles")
+SOURCES = (
+    "user", "detected", "learned", "silhouette", "anthropometric", "estimated", "profiles",
+)  # fmt: skip
 #: The sources that are facial proportions, not a measurement of this photo.
 FROM_PROPORTIONS = frozenset({"anthropometric", "estimated"})
 
@@ -134,7 +139,7 @@ class Keypoints:
     points : mapping of str to (float, float)
         ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
     source : mapping of str to str
-        ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
+        ``name -> "user" | "detected" | "learned" | "silhouette" | "anthropometric" | "estimated" |
         "profiles"`` (:data:`SOURCES`): how each point was obtained; a point without one is
         ``"detected"``.
     confidence : mapping of str to float
