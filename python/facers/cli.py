@@ -283,13 +283,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_batch(args: argparse.Namespace) -> int:
-    """Run a jobs file in parallel; print a summary; non-zero if a job failed or a line was bad."""
+    """Run a jobs file on a Dask cluster; print a summary; non-zero if a job failed or a line
+    was bad."""
     from .batch import MANIFEST_NAME, REPORT_NAME, run_batch
 
     try:
         report = run_batch(
-            args.jobs_file, args.output, workers=args.jobs, force=args.force,
-            progress=_progress("jobs", unit="job"),
+            args.jobs_file, args.output, workers=args.jobs, scheduler=args.scheduler,
+            force=args.force, progress=_progress("jobs", unit="job"),
+            notify=lambda message: print(f"facers: {message}", file=sys.stderr),
         )  # fmt: skip
     except KeyboardInterrupt:
         print(
@@ -302,11 +304,12 @@ def cmd_batch(args: argparse.Namespace) -> int:
         print(f"facers: bad line: {err}", file=sys.stderr)
     for r in report.failed:
         print(f"facers: job {r.id!r} (line {r.line}) failed: {r.error}", file=sys.stderr)
+    where = "" if report.scheduler == "local" else f" on {report.scheduler}"
     print(
         f"batch: {len(report.done)} done, {len(report.skipped)} skipped, "
         f"{len(report.failed)} failed, {len(report.bad_lines)} bad lines in "
         f"{report.wall_seconds:.1f} s ({report.workers} workers x "
-        f"{report.threads_per_worker} threads)"
+        f"{report.threads_per_worker} threads{where})"
     )
     print(f"  report: {report.outdir / REPORT_NAME}")
     return 0 if report.ok else 1
@@ -323,6 +326,14 @@ def _batch_epilog() -> str:
 input paths are relative to the jobs file's folder, except a .face input equal to another
 job's output, which is that output (in OUTDIR); outputs are relative to OUTDIR.
 
+where the jobs run: by default on a local Dask cluster of --jobs worker processes (one job at
+a time each, cores/N Rust, OpenCV and BLAS threads), started for the batch and closed after
+it. With --scheduler (or DASK_SCHEDULER_ADDRESS) on a running Dask cluster's workers: then
+the jobs file, its inputs and OUTDIR must be on a filesystem every worker sees at the same
+path (every worker writes a test file into OUTDIR before any job runs). A job whose worker
+dies (killed, out of memory) runs again on another; one that kills its workers repeatedly
+(Dask's distributed.scheduler.allowed-failures, 3) is reported failed.
+
 example jobs.jsonl:
   {"id": "alice", "kind": "fit", "front": "a_f.png", "left": "a_l.png", "right": "a_r.png"}
   {"id": "bob", "kind": "fit", "front": "b_f.png", "left": "b_l.png", "right": "b_r.png"}
@@ -331,7 +342,8 @@ example jobs.jsonl:
 
 examples:
   facers batch jobs.jsonl -o out
-  facers batch jobs.jsonl -o out --jobs 1 --force"""
+  facers batch jobs.jsonl -o out --jobs 1 --force
+  facers batch jobs.jsonl -o /shared/out --scheduler tcp://10.0.0.5:8786"""
     )
 
 
@@ -480,14 +492,15 @@ def _add_batch(sub: Any) -> None:
     """``facers batch``: run a jobs file."""
     p = sub.add_parser(
         "batch",
-        help="run many fit/morph/render jobs from a JSON Lines file, in parallel",
+        help="run many fit/morph/render jobs from a JSON Lines file, on a Dask cluster",
         description="Run the jobs of JOBS_FILE (one JSON object per line; blank lines and "
-        "# comments are ignored) in parallel worker processes, writing into OUTDIR. Every "
-        "line is checked first; a bad line is reported with its number and the rest run. "
-        "Jobs whose .face input is another job's output run after it. Finished jobs are "
-        "skipped on a rerun (OUTDIR/batch-manifest.json) unless --force; a failed job is "
-        "reported and the others go on. Writes OUTDIR/batch-report.json. Exit status 1 if "
-        "a job failed or a line was bad.",
+        "# comments are ignored) as Dask tasks, on a local cluster of worker processes or "
+        "on a running one (--scheduler), writing into OUTDIR. Every line is checked first; "
+        "a bad line is reported with its number and the rest run. Jobs whose .face input is "
+        "another job's output run after it. Finished jobs are skipped on a rerun "
+        "(OUTDIR/batch-manifest.json) unless --force; a failed job is reported and the others "
+        "go on. Writes OUTDIR/batch-report.json. Exit status 1 if a job failed or a line was "
+        "bad.",
         epilog=_batch_epilog(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -497,7 +510,13 @@ def _add_batch(sub: Any) -> None:
     )
     p.add_argument(
         "-j", "--jobs", type=int, default=None, metavar="N",
-        help="worker processes (default: one per core); each gets cores/N Rust threads",
+        help="worker processes of the local cluster (default: one per core); each gets "
+        "cores/N Rust threads",
+    )  # fmt: skip
+    p.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: "
+        "DASK_SCHEDULER_ADDRESS, else a local cluster); paths must be shared with its workers",
     )  # fmt: skip
     p.add_argument("--force", action="store_true", help="re-run jobs finished by an earlier run")
     p.set_defaults(handler=cmd_batch)
