@@ -5,8 +5,10 @@ killing its workers; a worker that cannot see the output folder; resuming."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -26,6 +28,7 @@ from batch_support import (
     job_digests,
     manifest_agrees,
     people_jobs,
+    read_manifest,
     read_report,
     subprocess_env,
     temp_files,
@@ -298,6 +301,9 @@ def test_batch_help_says_paths_are_shared(capsys: pytest.CaptureFixture[str]) ->
     shown = " ".join(capsys.readouterr().out.split())
     assert "--scheduler ADDRESS" in shown and "DASK_SCHEDULER_ADDRESS" in shown
     assert "on a filesystem every worker sees at the same path" in shown
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text().split())
+    assert "on a filesystem every worker sees at the same path" in readme
+    assert "docs/scaling.md" in readme
 
 
 def test_changed_jobs_run_again(batch: tuple[Path, Path, dict[str, Any], Any]) -> None:
@@ -307,7 +313,12 @@ def test_changed_jobs_run_again(batch: tuple[Path, Path, dict[str, Any], Any]) -
     changed = jobs_file.with_name("changed.jsonl")
     changed.write_text("\n".join(lines[:4]) + "\n")
     (outdir / "alice.front.png").unlink()  # alice: an output is missing
-    report = run_batch(changed, outdir, workers=1)
+    recorded: list[set[str]] = []
+    report = run_batch(
+        changed, outdir, workers=1, notify=lambda _: recorded.append(set(read_manifest(outdir)))
+    )
+    # The jobs to run lost their records before any ran (the cluster up, no job started).
+    assert recorded == [{"bob"}]
     # alice runs again, so the render reading alice.face does too; bob is as recorded.
     assert report.ok and report.workers == 1
     assert [r.id for r in report.done] == ["alice", "smile", "ab"]
@@ -367,6 +378,13 @@ def test_cluster_runs_the_jobs_as_the_local_cluster_does(
     manifest_agrees(outdir, _DONE)
     assert not temp_files(outdir)
     assert "cluster " + cluster.address in done.stderr  # the cluster line, before the bar
+    assert re.search(r"jobs: +\d+%.*\| [0-6]/6 ", done.stderr)  # the bar over the jobs
+    # The dashboard's address where the scheduler serves one (with bokeh), else a hint.
+    if importlib.util.find_spec("bokeh") is None:
+        assert report["dashboard"] is None and "no dashboard" in done.stderr
+    else:
+        assert report["dashboard"].startswith("http://127.0.0.1:")
+        assert "dashboard " + report["dashboard"] in done.stderr
 
 
 def test_worker_killed_mid_job(inputs: Path, cluster: Cluster) -> None:

@@ -61,10 +61,11 @@ When a job succeeds, ``<outdir>/batch-manifest.json`` records its signature: the
 version, its kind and fields, and the size and modification time of each input file, as the
 worker saw them just before it ran. On a later run a job is skipped when its signature is
 unchanged and its outputs exist; changing a field or an input (including re-fitting a face that
-a render reads) runs it again. ``force=True`` (``--force``) runs everything. The manifest is
-rewritten (atomically) at most once a second while jobs finish, and at the end; a job finished
-but not yet recorded when the batch is killed runs again next time. One batch at a time per
-output folder.
+a render reads) runs it again. ``force=True`` (``--force``) runs everything. The jobs about
+to run lose their records before any starts; the manifest is rewritten (atomically) at most
+once a second while jobs finish, and at the end: a job finished but not yet recorded when the
+batch is killed runs again next time, and the manifest never records a job whose outputs a
+later run of it replaced. One batch at a time per output folder.
 
 Report
 ------
@@ -74,7 +75,7 @@ output folder, scheduler (``"local"`` or its address), dashboard link (or null),
 threads per worker, wall time, the counts (done, skipped, failed, bad lines), per job its id,
 line, kind, status (``"done"``, ``"skipped"`` or ``"failed"``), outputs (relative to the output
 folder), seconds, error, its worker's address, thread setting and peak memory
-(``worker_rss_mb``, Linux), and the bad lines with their messages.
+while it ran the job (``worker_rss_mb``, Linux), and the bad lines with their messages.
 
 Ctrl-C stops the batch: no further job starts, the running ones finish and are recorded (the
 local workers ignore SIGINT; this process waits for them), and a rerun resumes.
@@ -317,7 +318,8 @@ class _Cluster:
 
 def _dashboard(client: Client) -> str | None:
     """The dashboard's address, if the scheduler serves one. Dask's scheduler always serves
-    HTTP (health, metrics), the dashboard's pages only where bokeh is installed: ask it."""
+    HTTP (health, metrics), the dashboard's pages only where bokeh is installed (elsewhere a
+    page that asks for it): ask it."""
     import urllib.error
     import urllib.request
 
@@ -329,9 +331,11 @@ def _dashboard(client: Client) -> str | None:
         return None
     try:
         with urllib.request.urlopen(str(link), timeout=2.0) as answer:
-            return str(link) if answer.status == 200 else None
-    except (OSError, urllib.error.URLError, ValueError):  # 404 without bokeh, or unreachable
+            page = answer.read(4096) if answer.status == 200 else b""
+    except (OSError, urllib.error.URLError, ValueError):  # unreachable
         return None
+    # Without bokeh the scheduler answers the dashboard's address with a page saying so.
+    return str(link) if page and b"for the dashboard" not in page else None
 
 
 @contextlib.contextmanager
@@ -526,7 +530,11 @@ def run_batch(
             _prepare_workers(cluster, out, local=scheduler is None)
             if notify is not None:
                 where = "local cluster" if scheduler is None else f"cluster {scheduler}"
-                dash = f"; dashboard {cluster.dashboard}" if cluster.dashboard else ""
+                dash = (
+                    f"; dashboard {cluster.dashboard}"
+                    if cluster.dashboard
+                    else "; no dashboard (the scheduler needs bokeh: facers[dashboard])"
+                )
                 notify(f"{where}: {cluster.workers} workers x {cluster.threads} threads{dash}")
             batch.run(cluster.client)
     batch.write_manifest()
@@ -658,6 +666,12 @@ class _Batch:
             self.tasks[job.id] = task
             self.to_run.append(job)
         _remove_stale_temps(skipped)
+        # A job about to run loses its record, on disk before any job starts: a batch killed
+        # after the job rewrote its outputs, before it was recorded again, must not leave the
+        # record of other fields beside the new outputs (a rerun of those would skip it).
+        dropped = [job.id for job in self.to_run if self.manifest.pop(job.id, None) is not None]
+        if dropped:
+            self.write_manifest()
 
     # ---- on the cluster
 

@@ -79,7 +79,8 @@ class Outcome:
     threads : int or None
         The worker's thread setting (rayon, OpenCV, BLAS).
     rss_mb : float or None
-        The worker process's peak resident memory so far, in MiB (Linux).
+        The worker process's peak resident memory while it ran the job, in MiB (Linux): the
+        memory a worker needs for this job, its imports and loaded generic head included.
     """
 
     error: str | None
@@ -147,13 +148,31 @@ def _execute(task: Task) -> None:
         raise InputError(f"kind: unknown job kind {task.kind!r}")
 
 
-def _peak_rss_mb() -> float | None:
+def _status_kib(field: str) -> float | None:
+    """A ``VmRSS``/``VmHWM`` line of ``/proc/self/status`` in KiB (None off Linux)."""
     try:
-        import resource
-    except ImportError:  # not POSIX
-        return None
-    # Linux reports KiB (macOS bytes; then this overstates 1024 times: documented as Linux).
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return float(line.split()[1])
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _reset_peak_rss() -> None:
+    """Reset this process's peak resident memory (``VmHWM``) to its current one, so that the
+    peak read after a job is that job's (Linux >= 4.0; elsewhere the peak since start)."""
+    with contextlib.suppress(OSError):
+        with open("/proc/self/clear_refs", "w", encoding="ascii") as fh:
+            fh.write("5")
+
+
+def _peak_rss_mb() -> float | None:
+    # Not getrusage's ru_maxrss: a spawned worker inherits its parent's peak through fork,
+    # exec keeps it, so a worker started by a big process would report that process's size.
+    kib = _status_kib("VmHWM")
+    return None if kib is None else kib / 1024.0
 
 
 def _address() -> str | None:
@@ -172,6 +191,7 @@ def run_job(task: Task, after: Mapping[str, Outcome]) -> Outcome:
     sig: dict[str, Any] | None = None
     error: str | None = None
     if blocked is None:
+        _reset_peak_rss()
         try:
             sig = signature(task)
             _execute(task)
@@ -242,24 +262,43 @@ class WorkerSetup(WorkerPlugin):
         _threads = threads
 
 
+#: The start-up check's file in the output folder: ``.facers-batch-probe.<host>.<pid>.tmp``.
+PROBE_PREFIX = ".facers-batch-probe."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process
+        return True
+    return True
+
+
 def probe(outdir: str) -> dict[str, Any]:
-    """Run in each worker at start: write and remove a file in ``outdir`` (atomically, as the
-    jobs write), and say which facers this worker runs. Returns ``{"error": str or None,
-    "version", "host", "threads"}``."""
-    from pathlib import Path
-
+    """Run in each worker at start: create, write and remove a file in ``outdir`` (and remove
+    those that workers of this host killed mid-check left), and say which facers this worker
+    runs. Returns ``{"error": str or None, "version", "host", "threads"}``."""
     from . import __version__
-    from ._io import atomic_outputs
 
+    host = socket.gethostname()
     error = None
     try:
-        target = Path(outdir) / f".facers-batch-probe-{socket.gethostname()}-{os.getpid()}"
-        with atomic_outputs(target) as (tmp,):
-            tmp.write_bytes(b"facers batch: can this worker write here?\n")
-        with contextlib.suppress(FileNotFoundError):
-            target.unlink()
-    except (FacersError, OSError) as exc:
+        mine = f"{PROBE_PREFIX}{host}."
+        for name in os.listdir(outdir):
+            pid = name[len(mine) :].removesuffix(".tmp")
+            if name.startswith(mine) and pid.isdigit() and not _alive(int(pid)):
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(os.path.join(outdir, name))
+        path = os.path.join(outdir, f"{mine}{os.getpid()}.tmp")
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            os.write(fd, b"facers batch: can this worker write here?\n")
+        finally:
+            os.close(fd)
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+    except OSError as exc:
         error = str(exc)
-    return {
-        "error": error, "version": __version__, "host": socket.gethostname(), "threads": _threads,
-    }  # fmt: skip
+    return {"error": error, "version": __version__, "host": host, "threads": _threads}
