@@ -234,6 +234,7 @@ def test_batch_outputs_are_valid(batch: tuple[Path, Path, dict[str, Any], Any]) 
     assert {j["worker_threads"] for j in ran} == {report["threads_per_worker"]}
     assert {j["worker"].rpartition(":")[0] for j in ran} == {"tcp://127.0.0.1"}
     assert all(j["worker_rss_mb"] > 50 for j in ran)  # a worker with facers loaded
+    assert all(0 < j["cpu_seconds"] for j in ran)
     manifest_agrees(outdir, _DONE)
 
 

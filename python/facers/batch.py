@@ -74,7 +74,7 @@ Report
 output folder, scheduler (``"local"`` or its address), dashboard link (or null), workers,
 threads per worker, wall time, the counts (done, skipped, failed, bad lines), per job its id,
 line, kind, status (``"done"``, ``"skipped"`` or ``"failed"``), outputs (relative to the output
-folder), seconds, error, its worker's address, thread setting and peak memory
+folder), seconds, CPU seconds, error, its worker's address, thread setting and peak memory
 while it ran the job (``worker_rss_mb``, Linux), and the bad lines with their messages.
 
 Ctrl-C stops the batch: no further job starts, the running ones finish and are recorded (the
@@ -142,6 +142,9 @@ class JobResult:
         The files it writes, relative to the output folder.
     seconds : float
         Run time in its worker (0 when skipped or not run).
+    cpu_seconds : float
+        Its worker process's CPU time during it (all the worker's threads): what it needs of
+        an idle core (of ``worker_threads`` cores), whatever the machine's load.
     error : str or None
         Why it failed.
     worker_threads : int or None
@@ -159,6 +162,7 @@ class JobResult:
     status: Status
     outputs: list[str]
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     error: str | None = None
     worker_threads: int | None = None
     worker: str | None = None
@@ -239,7 +243,14 @@ class BatchReport:
                 "failed": len(self.failed),
                 "bad_lines": len(self.bad_lines),
             },
-            "jobs": [{**asdict(r), "seconds": round(r.seconds, 3)} for r in self.results],
+            "jobs": [
+                {
+                    **asdict(r),
+                    "seconds": round(r.seconds, 3),
+                    "cpu_seconds": round(r.cpu_seconds, 3),
+                }
+                for r in self.results
+            ],
             "bad_lines": [{"line": e.line, "message": e.reason} for e in self.bad_lines],
         }
 
@@ -710,7 +721,8 @@ class _Batch:
                 return
             status: Status = "failed" if outcome.error else "done"
             self.resolve(job, self._result(
-                job, status, seconds=outcome.seconds, error=outcome.error,
+                job, status, seconds=outcome.seconds, cpu_seconds=outcome.cpu_seconds,
+                error=outcome.error,
                 worker_threads=outcome.threads, worker=outcome.worker,
                 worker_rss_mb=None if outcome.rss_mb is None else round(outcome.rss_mb, 1),
             ), outcome.signature)  # fmt: skip

@@ -70,6 +70,9 @@ class Outcome:
         Why the job failed (None: it succeeded, or it was not run, see ``blocked_by``).
     seconds : float
         Its run time in the worker.
+    cpu_seconds : float
+        The worker process's CPU time during the job (all its threads): about the job's run
+        time on as many idle cores as the worker has threads, whatever the machine's load.
     signature : dict or None
         The job's signature (:func:`signature`) taken just before it ran; the manifest's entry.
     blocked_by : str or None
@@ -85,6 +88,7 @@ class Outcome:
 
     error: str | None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     signature: dict[str, Any] | None = None
     blocked_by: str | None = None
     worker: str | None = None
@@ -186,7 +190,7 @@ def run_job(task: Task, after: Mapping[str, Outcome]) -> Outcome:
     """The Dask task of one job: run it unless a job it depends on failed (``after``: the
     outcomes of the jobs whose outputs it reads, by id), catching its error (the batch goes
     on). Never raises for the job's own failure: an exception here means the worker broke."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     blocked = next((job_id for job_id, o in after.items() if o.error or o.blocked_by), None)
     sig: dict[str, Any] | None = None
     error: str | None = None
@@ -200,7 +204,8 @@ def run_job(task: Task, after: Mapping[str, Outcome]) -> Outcome:
         except Exception as exc:  # a bug, but one job's bug must not stop the others
             error = f"internal error: {type(exc).__name__}: {exc}"
     return Outcome(
-        error=error, seconds=time.perf_counter() - t0, signature=sig, blocked_by=blocked,
+        error=error, seconds=time.perf_counter() - t0, cpu_seconds=time.process_time() - c0,
+        signature=sig, blocked_by=blocked,
         worker=_address(), threads=_threads, rss_mb=_peak_rss_mb(),
     )  # fmt: skip
 
@@ -266,21 +271,12 @@ class WorkerSetup(WorkerPlugin):
 PROBE_PREFIX = ".facers-batch-probe."
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # another user's process
-        return True
-    return True
-
-
 def probe(outdir: str) -> dict[str, Any]:
     """Run in each worker at start: create, write and remove a file in ``outdir`` (and remove
     those that workers of this host killed mid-check left), and say which facers this worker
     runs. Returns ``{"error": str or None, "version", "host", "threads"}``."""
     from . import __version__
+    from ._io import _alive
 
     host = socket.gethostname()
     error = None
