@@ -95,11 +95,14 @@ def _without_timings(obj: Any) -> Any:
 
 def digest(path: Path) -> str:
     """A file's content, less what differs between two runs of the same job: a fit's run
-    times (in its report and in the face's header) and the zip members' dates of a .face."""
+    times (in its report and in the face's header, hence its digest member) and the zip
+    members' dates of a .face."""
     h = hashlib.sha256()
     if path.suffix == ".face":
         with zipfile.ZipFile(path) as z:
             for name in sorted(z.namelist()):
+                if name == "digest.npy":  # the other members' SHA-256: timings included
+                    continue
                 data = z.read(name)
                 if name == "header.npy":
                     _, _, body = data.partition(b"\n")  # npy header line, then JSON bytes
