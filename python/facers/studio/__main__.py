@@ -1,0 +1,5 @@
+"""``python -m facers.studio``: the studio's command line."""
+
+from . import main
+
+raise SystemExit(main())
