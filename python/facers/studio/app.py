@@ -161,6 +161,7 @@ def _build(session: Any) -> Any:
         ui.add_css(
             ".facers-message{min-height:1.5em} body{background:#f5f5f7}"
             " .q-tab-panel{padding:8px 12px}"
+            " .facers-upload{width:12rem} .facers-upload .q-uploader__list{display:none}"
         )
         with ui.row().classes("full-width items-center q-px-md q-py-sm").style(
             "background:#1d1d22;color:#eee"

@@ -45,7 +45,7 @@ class MorphPanel:
             label="Add a face (.face)", auto_upload=True, max_file_size=LIMITS["face"],
             on_upload=self.add_face,
             on_rejected=lambda: state.message("That file is too large for a face.", "negative"),
-        ).props('accept=".face" flat bordered data-upload=morph-face').classes("q-mt-md").style("width: 16rem")  # fmt: skip
+        ).props('accept=".face" flat bordered data-upload=morph-face').classes("facers-upload q-mt-md")  # fmt: skip
         ui.label(
             "Shape and rig are interpolated vertex by vertex (§4), the texture by eq. 9: at each "
             "pixel (1 − t)·A + t·B, each face's texture at its own coordinates. The expression "

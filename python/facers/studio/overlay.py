@@ -175,9 +175,11 @@ def residuals(entry: Entry, outlines: dict[str, list[list[list[float]]]] | None 
         h, w = dist.shape
         c = np.clip(np.round(pts[:, 0]).astype(int), 0, w - 1)
         r = np.clip(np.round(pts[:, 1]).astype(int), 0, h - 1)
+        # The median: where hair or clothing make the photo's silhouette, the outline is far
+        # from it by design (the fit leaves those parts out).
         rows.append(
-            {"what": "outline", "name": "outline ↔ silhouette", "view": view,
-             "px": float(dist[r, c].mean())}
+            {"what": "outline", "name": "outline ↔ silhouette (median)", "view": view,
+             "px": float(np.median(dist[r, c]))}
         )  # fmt: skip
     rows.sort(key=lambda row: -row["px"])
     return rows

@@ -73,26 +73,6 @@ class PhotosPanel:
         self.state = state
         self.pending: dict[str, NDArray[np.uint8]] = {}
         self._photo_urls: dict[int, tuple[Any, str]] = {}
-        with ui.row().classes("items-start q-gutter-md full-width"):
-            with ui.column().classes("q-gutter-xs"):
-                ui.label("Open a face").classes("text-subtitle2")
-                ui.upload(
-                    label=".face file", auto_upload=True, max_file_size=LIMITS["face"],
-                    on_upload=self.open_face, on_rejected=lambda: self.too_large("face"),
-                ).props('accept=".face" flat bordered data-upload=face').style("width: 14rem")  # fmt: skip
-            with ui.column().classes("q-gutter-xs"):
-                ui.label("Fit three photos").classes("text-subtitle2")
-                with ui.row().classes("q-gutter-xs"):
-                    for view in VIEWS:
-                        ui.upload(
-                            label=view, auto_upload=True, max_file_size=LIMITS["photo"],
-                            on_upload=lambda e, v=view: self.photo(v, e),
-                            on_rejected=lambda: self.too_large("photo"),
-                        ).props(f'accept="image/*" flat bordered data-upload={view}').style("width: 10rem")  # fmt: skip
-                self.fit_button = ui.button("Fit", icon="face", on_click=self.fit_new).props(
-                    "no-caps data-action=fit"
-                )
-                self.fit_button.disable()
         with ui.row().classes("items-center q-gutter-xs q-mt-sm"):
             self.undo_button = ui.button("Undo", icon="undo", on_click=self.undo).props(
                 "dense no-caps flat data-action=undo"
@@ -106,7 +86,7 @@ class PhotosPanel:
             ui.upload(
                 label="Load keypoints JSON", auto_upload=True, max_file_size=LIMITS["keypoints"],
                 on_upload=self.load_keypoints, on_rejected=lambda: self.too_large("keypoints"),
-            ).props('accept=".json" flat dense bordered data-upload=keypoints').style("width: 14rem")  # fmt: skip
+            ).props('accept=".json" flat dense bordered data-upload=keypoints').classes("facers-upload")  # fmt: skip
             self.busy = ui.spinner(size="md")
             self.busy.set_visibility(False)
             self.status = ui.label().classes("text-caption").props("data-role=fit-status")
@@ -124,7 +104,8 @@ class PhotosPanel:
             for _key, (text, colour) in LAYERS.items():
                 with ui.row().classes("items-center q-gutter-xs"):
                     ui.element("span").style(
-                        f"display:inline-block;width:14px;height:4px;background:{colour}"
+                        f"display:inline-block;width:16px;height:6px;background:{colour};"
+                        "outline:1px solid #555"
                     )
                     ui.label(text).classes("text-caption")
         self.empty = ui.label(
@@ -140,6 +121,28 @@ class PhotosPanel:
             ],
             rows=[], row_key="key", pagination=8,
         ).props("dense flat data-role=residuals").classes("full-width")  # fmt: skip
+        self.opener = ui.expansion("Open a face or fit three photos", icon="folder_open")
+        self.opener.classes("full-width q-mt-sm").props("dense data-role=open")
+        with self.opener, ui.row().classes("items-start q-gutter-md"):
+            with ui.column().classes("q-gutter-xs"):
+                ui.label("Open a face").classes("text-subtitle2")
+                ui.upload(
+                    label=".face file", auto_upload=True, max_file_size=LIMITS["face"],
+                    on_upload=self.open_face, on_rejected=lambda: self.too_large("face"),
+                ).props('accept=".face" flat bordered data-upload=face').classes("facers-upload")  # fmt: skip
+            with ui.column().classes("q-gutter-xs"):
+                ui.label("Fit three photos").classes("text-subtitle2")
+                with ui.row().classes("q-gutter-xs"):
+                    for view in VIEWS:
+                        ui.upload(
+                            label=view, auto_upload=True, max_file_size=LIMITS["photo"],
+                            on_upload=lambda e, v=view: self.photo(v, e),
+                            on_rejected=lambda: self.too_large("photo"),
+                        ).props(f'accept="image/*" flat bordered data-upload={view}').classes("facers-upload")  # fmt: skip
+                self.fit_button = ui.button("Fit", icon="face", on_click=self.fit_new).props(
+                    "no-caps data-action=fit"
+                )
+                self.fit_button.disable()
         state.on_loaded(self.refresh)
 
     # --- showing ------------------------------------------------------------------------
@@ -162,6 +165,8 @@ class PhotosPanel:
         entry = s.entry
         editable = entry.editable and entry.photos is not None
         self.empty.set_visibility(not editable)
+        if not editable:
+            self.opener.open()
         for canvas in self.canvases.values():
             canvas.set_visibility(editable)
         self.undo_button.set_enabled(bool(entry.history))
