@@ -44,7 +44,10 @@ class MorphPanel:
         ui.upload(
             label="Add a face (.face)", auto_upload=True, max_file_size=LIMITS["face"],
             on_upload=self.add_face,
-            on_rejected=lambda: state.message("That file is too large for a face.", "negative"),
+            on_rejected=lambda: state.message(
+                f"That file was refused: the studio takes .face files of at most "
+                f"{LIMITS['face'] / 2**20:.0f} MB here.", "negative",
+            ),
         ).props('accept=".face" flat bordered data-upload=morph-face').classes("facers-upload q-mt-md")  # fmt: skip
         ui.label(
             "Shape and rig are interpolated vertex by vertex (§4), the texture by eq. 9: at each "

@@ -277,10 +277,11 @@ class PhotosPanel:
 
     # --- new faces ----------------------------------------------------------------------
     def too_large(self, kind: str) -> None:
-        """Quasar refused a file before sending it (larger than the limit)."""
+        """Quasar refused a file before sending it (too large, or not of the accepted type)."""
         limit = LIMITS[kind] / 2**20
-        self.state.message(f"That file is too large: the studio takes {kind} files of at most "
-                           f"{limit:.0f} MB.", "negative")  # fmt: skip
+        what = {"face": ".face files", "photo": "images", "keypoints": ".json files"}[kind]
+        self.state.message(f"That file was refused: the studio takes {what} of at most "
+                           f"{limit:.0f} MB here.", "negative")  # fmt: skip
 
     async def open_face(self, e: events.UploadEventArguments) -> None:
         """An uploaded .face becomes the current face."""

@@ -1,0 +1,465 @@
+"""The studio in a real browser: Debian's Chromium through Playwright, WebGL2 on SwiftShader.
+
+One studio server (``python -m facers.studio a.face b.face`` on 127.0.0.1, a free port) and one
+browser for the module; every request the page makes beyond loopback is aborted and recorded.
+Screenshots of every panel go to ``$FACERS_STUDIO_SHOTS`` when it is set (the README's).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlparse
+
+import cv2
+import numpy as np
+import pytest
+
+import facers
+
+pytest.importorskip("nicegui")
+sync_api = pytest.importorskip("playwright.sync_api")
+
+CHROMIUM = "/usr/lib/chromium/chromium"  # the real binary; /usr/bin/chromium is a wrapper
+FACE_SIZE = 256
+BACKGROUND = np.array([24, 24, 28])
+START_TIMEOUT_S = 90
+PYTHON_DIR = Path(facers.__file__).resolve().parent.parent
+
+pytestmark = pytest.mark.skipif(
+    not Path(CHROMIUM).exists(), reason=f"Chromium is not installed ({CHROMIUM})"
+)
+
+
+# --- fixtures ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def faces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    from facers.customize import customize, subject_keypoints
+    from facers.texture import apply_texture
+
+    folder = tmp_path_factory.mktemp("studio-faces")
+    out: dict[str, Any] = {"folder": folder}
+    for key, seed in (("a", 1), ("b", 2)):
+        sub = facers.synthetic_subject(seed, size=FACE_SIZE)
+        face = apply_texture(
+            customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+        )
+        out[key] = face.save(folder / f"{key}.face")
+    return out
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def server(faces: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    port = _free_port()
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_CURRENT_TEST"}
+    env["PYTHONPATH"] = os.pathsep.join([str(PYTHON_DIR), env.get("PYTHONPATH", "")])
+    log = tmp_path_factory.mktemp("studio-server") / "server.log"
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "facers.studio", str(faces["a"]), str(faces["b"]),
+             "--port", str(port)],
+            stdout=out, stderr=subprocess.STDOUT, env=env,
+        )  # fmt: skip
+    url = f"http://127.0.0.1:{port}/"
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            if proc.poll() is not None:
+                pytest.fail(f"the studio exited ({proc.returncode}):\n{log.read_text()}")
+            try:
+                with urllib.request.urlopen(url, timeout=5) as r:
+                    if r.status == 200:
+                        break
+            except OSError:
+                pass
+            if time.monotonic() > deadline:
+                pytest.fail(f"the studio did not answer in {START_TIMEOUT_S} s:\n{log.read_text()}")
+            time.sleep(0.3)
+        assert f"facers studio: {url}" in log.read_text()
+        yield url
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=15)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+class Studio:
+    """A page of the studio, with every non-loopback request aborted and recorded."""
+
+    def __init__(self, browser: Any, url: str) -> None:
+        self.blocked: list[str] = []
+        self.requests: list[str] = []
+        self.errors: list[str] = []
+        self.context = browser.new_context(
+            viewport={"width": 1600, "height": 1000}, device_scale_factor=1, accept_downloads=True
+        )
+        self.page = self.context.new_page()
+        self.page.route("**/*", self._route)
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+        self.page.set_default_timeout(60_000)
+        t0 = time.perf_counter()
+        self.page.goto(url)
+        self.page.wait_for_function("document.body.dataset.studioReady === '1'")
+        self.load_seconds = time.perf_counter() - t0
+
+    def _route(self, route: Any) -> None:
+        url = route.request.url
+        self.requests.append(url)
+        if urlparse(url).hostname in ("127.0.0.1", "localhost"):
+            route.continue_()
+        else:
+            self.blocked.append(url)
+            route.abort()
+
+    def state(self) -> dict[str, Any]:
+        return dict(self.page.evaluate("window.facersStudio.views.head.state()"))
+
+    def wait_drawn(self) -> None:
+        """Until the view drew the last pose it was sent and no animation runs."""
+        self.page.wait_for_function(
+            "(() => { const s = window.facersStudio.views.head.state();"
+            " return !s.animating && s.drawn_seq === s.pose_seq; })()"
+        )
+        self.page.wait_for_timeout(100)
+
+    def tab(self, name: str) -> None:
+        self.page.click(f"[data-tab={name}]")
+        self.page.wait_for_timeout(300)
+
+    def canvas(self) -> np.ndarray:
+        png = self.page.locator(".facers-view canvas").screenshot()
+        img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+        return np.ascontiguousarray(img[:, :, ::-1])
+
+    def camera(self) -> facers.Camera:
+        from facers.studio.assets import camera_from_spec
+
+        return camera_from_spec(self.page.evaluate("window.facersStudio.views.head.get_camera()"))
+
+    def message(self) -> str:
+        return str(self.page.locator("[data-role=message]").inner_text())
+
+    def shot(self, name: str) -> None:
+        folder = os.environ.get("FACERS_STUDIO_SHOTS")
+        if folder:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            self.page.screenshot(path=str(Path(folder) / f"studio-{name}.png"))
+
+    def close(self) -> None:
+        self.context.close()
+
+
+@pytest.fixture(scope="module")
+def studio(browser: Any, server: str) -> Iterator[Studio]:
+    s = Studio(browser, server)
+    yield s
+    s.close()
+
+
+def _mask(image: np.ndarray) -> np.ndarray:
+    return np.abs(image.astype(np.int32) - BACKGROUND).sum(axis=2) > 12
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max(1, (a | b).sum()))
+
+
+def _head_of(studio: Studio, preset: str = "neutral") -> None:
+    studio.tab("expressions")
+    studio.page.click(f"[data-preset={preset}]")
+    studio.wait_drawn()
+
+
+# --- tests ------------------------------------------------------------------------------------
+
+
+def test_page_loads_with_only_loopback(browser: Any, server: str) -> None:
+    s = Studio(browser, server)
+    try:
+        assert s.blocked == [], f"the page asked beyond loopback: {s.blocked}"
+        assert any("/studio/files/" in u and ".glb" in u for u in s.requests)
+        state = s.state()
+        assert state["frames"] >= 1 and len(state["influences"]) == 18
+        assert s.errors == []
+        s.page.wait_for_timeout(1500)
+        assert s.blocked == []
+        idle = s.state()["frames"]
+        s.page.wait_for_timeout(1000)
+        assert s.state()["frames"] == idle, "the view draws while nothing changes"
+    finally:
+        s.close()
+
+
+def test_slider_changes_weight_and_image(studio: Studio, faces: dict[str, Any]) -> None:
+    _head_of(studio)
+    before = studio.canvas()
+    slider = studio.page.locator("[data-muscle=Zygomatic_Major_L]")
+    slider.focus()
+    for _ in range(3):
+        slider.press("PageUp")
+    studio.page.wait_for_function(
+        "window.facersStudio.views.head.state().influences.Zygomatic_Major_L > 0.25"
+    )
+    studio.wait_drawn()
+    value = float(slider.get_attribute("aria-valuenow") or "nan")
+    scale = facers.export.head_rig(facers.load(faces["a"])).extras["target_contraction"][1]
+    state = studio.state()
+    assert state["influences"]["Zygomatic_Major_L"] == pytest.approx(value / scale, rel=1e-6)
+    assert state["influences"]["Zygomatic_Major_R"] == 0
+    after = studio.canvas()
+    changed = np.abs(after.astype(int) - before.astype(int)).max(axis=2) > 8
+    assert changed.sum() > 200, "the smile did not change the picture"
+    # the left mouth corner is on the image's right in a front view
+    cols = np.nonzero(changed)[1]
+    assert np.median(cols) > after.shape[1] / 2
+    studio.shot("expressions")
+
+
+def test_preset_sets_table2_weights(studio: Studio, faces: dict[str, Any]) -> None:
+    from facers.export import head_rig
+
+    rig = head_rig(facers.load(faces["a"]))
+    for preset in ("surprise", "happy"):
+        _head_of(studio, preset)
+        state = studio.state()
+        weights, jaw = rig.presets[preset]
+        for name, w in zip(rig.extras["muscles"], weights, strict=True):
+            assert state["influences"][name] == pytest.approx(w, abs=1e-6), name
+        assert state["jaw_deg"] == pytest.approx(jaw)
+        shown = studio.page.locator("[data-muscle=Zygomatic_Major_R]").get_attribute(
+            "aria-valuenow"
+        )  # the slider shows the preset's contraction
+        assert float(shown or "nan") == pytest.approx(
+            facers.PRESETS[preset].contractions["Zygomatic_Major"]
+        )
+
+
+@pytest.mark.parametrize(
+    ("view", "projection"), [("front", "Orthographic"), ("three_quarter", "Perspective")]
+)
+def test_neutral_silhouette_matches_render(
+    studio: Studio, faces: dict[str, Any], view: str, projection: str
+) -> None:
+    _head_of(studio)
+    studio.tab("head")
+    studio.page.get_by_text(projection, exact=True).click()
+    studio.page.click(f"[data-view={view}]")
+    studio.page.wait_for_timeout(300)
+    studio.wait_drawn()
+    camera = studio.camera()
+    assert camera.projection == projection.lower()
+    image = studio.canvas()
+    face = facers.load(faces["a"])
+    want = facers.render(face, camera=camera)
+    iou = _iou(_mask(image), _mask(want))
+    assert iou >= 0.95, iou
+    both = _mask(image) & _mask(want)
+    # the same shading too: ambient + Lambert on the texture's values
+    assert np.abs(image.astype(int) - want.astype(int))[both].mean() < 6
+    if view == "front":
+        studio.shot("head")
+    studio.page.get_by_text("Orthographic", exact=True).click()
+
+
+def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, Any]) -> None:
+    _head_of(studio)
+    studio.tab("head")
+    studio.page.click("[data-view=three_quarter]")
+    studio.tab("morph")
+    studio.page.click("[data-action=show-morph]")
+    studio.page.wait_for_function("window.facersStudio.views.head.state().url.includes('pair')")
+    slider = studio.page.locator("[data-role=morph-t]")
+    a, b = facers.load(faces["a"]), facers.load(faces["b"])
+    shots = {}
+    for key, t in (("End", 1.0), ("Home", 0.0)):
+        slider.focus()
+        slider.press(key)
+        studio.page.wait_for_function(f"window.facersStudio.views.head.state().t === {t}")
+        studio.wait_drawn()
+        shots[t] = (studio.canvas(), studio.camera())
+    for t, (image, camera) in shots.items():
+        want, other = (a, b) if t == 0 else (b, a)
+        ref, wrong = facers.render(want, camera=camera), facers.render(other, camera=camera)
+        both = _mask(image) & _mask(ref)
+        diff = np.abs(image.astype(int) - ref.astype(int))[both].mean()
+        diff_other = np.abs(image.astype(int) - wrong.astype(int))[both & _mask(wrong)].mean()
+        assert _iou(_mask(image), _mask(ref)) >= 0.95
+        assert diff < 6 and diff < 0.5 * diff_other, (t, diff, diff_other)
+    slider.press("PageUp")  # t = 0.1 … then halfway, for the screenshot
+    for _ in range(4):
+        slider.press("PageUp")
+    studio.wait_drawn()
+    studio.shot("morph")
+    studio.page.click("[data-action=one-face]")
+    studio.page.wait_for_function("!window.facersStudio.views.head.state().url.includes('pair')")
+
+
+def _download(studio: Studio, selector: str, folder: Path) -> Path:
+    with studio.page.expect_download() as info:
+        studio.page.click(selector)
+    d = info.value
+    path = folder / d.suggested_filename
+    d.save_as(path)
+    return path
+
+
+def test_downloads_are_valid_files(studio: Studio, tmp_path: Path) -> None:
+    import pygltflib
+    import trimesh
+
+    _head_of(studio, "happy")
+    studio.tab("export")
+    glb = _download(studio, "[data-export=glb]", tmp_path)
+    gltf = pygltflib.GLTF2().load(str(glb))
+    mesh = gltf.meshes[0]
+    assert len(mesh.primitives[0].targets) == 18 and len(gltf.animations) == 6
+    happy = gltf.extras["facers"]["presets"]["happy"]["weights"]
+    np.testing.assert_allclose(mesh.weights, happy, atol=1e-6)  # the shown pose is the default
+    scene = trimesh.load(glb, force="scene")
+    assert sum(len(g.vertices) for g in scene.geometry.values()) > 1000
+    zipped = _download(studio, "[data-export=obj]", tmp_path)
+    with zipfile.ZipFile(zipped) as z:
+        names = z.namelist()
+        assert sorted(Path(n).suffix for n in names) == [".mtl", ".obj", ".png"]
+        z.extractall(tmp_path / "obj")
+    obj = next((tmp_path / "obj").glob("*.obj"))
+    loaded = trimesh.load(obj, force="mesh", process=False)
+    assert len(loaded.faces) == 52666
+    face = facers.load(_download(studio, "[data-export=face]", tmp_path))
+    assert face.texture is not None and face.n_vertices == 26331
+    studio.shot("export")
+    studio.tab("photos")
+    kp = _download(studio, "[data-action=save-keypoints]", tmp_path)
+    from facers.normalize import load_keypoints
+
+    assert set(load_keypoints(kp)) == {"front", "left", "right"}
+    studio.tab("expressions")
+    studio.page.fill("[data-action=record] >> xpath=preceding::input[1]", "0.5")
+    video = _download(studio, "[data-action=record]", tmp_path)
+    cap = cv2.VideoCapture(str(video))
+    frames = 0
+    while cap.read()[0]:
+        frames += 1
+    cap.release()
+    assert frames == 15 and video.suffix == ".mp4"
+
+
+def _upload(studio: Studio, which: str, name: str, data: bytes) -> None:
+    types = {".jpg": "image/jpeg", ".json": "application/json", ".txt": "text/plain"}
+    studio.page.locator(f"[data-upload={which}] input[type=file]").set_input_files(
+        files=[{"name": name, "mimeType": types.get(Path(name).suffix, ""), "buffer": data}]
+    )
+
+
+def test_bad_uploads_get_a_message(studio: Studio) -> None:
+    studio.tab("photos")
+    opener = studio.page.locator("[data-role=open]")
+    opener.locator(".q-expansion-item__container > .q-item").first.click()
+    cases = [
+        ("face", "broken.face", b"PK\x03\x04 not a face", "broken.face: not a readable facers face file"),
+        ("front", "front.jpg", b"GIF89a nonsense", "front.jpg: not an image"),
+        ("front", "notes.txt", b"some text", "refused: the studio takes images"),
+        ("keypoints", "kp.json", b"{not json", "kp.json: not valid JSON"),
+        ("keypoints", "kp.json", b'{"front": {"nose": [1, 2]}}', "unknown keypoint 'nose'"),
+        ("keypoints", "big.json", b" " * (2**20 + 10), "at most 1 MB"),
+    ]
+    for which, name, data, expected in cases:
+        _upload(studio, which, name, data)
+        studio.page.wait_for_function(
+            "(t) => document.querySelector('[data-role=message]').innerText.includes(t)",
+            arg=expected,
+        )
+    assert studio.state()["url"] is not None  # the face shown before is still shown
+    studio.shot("photos-message")
+
+
+def _glb_vertices(studio: Studio, url: str) -> np.ndarray:
+    import pygltflib
+
+    body = studio.page.request.get(urlparse(studio.page.url)._replace(path=url.split("?")[0]).geturl()).body()
+    gltf = pygltflib.GLTF2.load_from_bytes(body)
+    acc = gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION]
+    view = gltf.bufferViews[acc.bufferView]
+    return np.frombuffer(gltf.binary_blob(), np.float32, acc.count * 3, view.byteOffset).reshape(-1, 3)
+
+
+def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
+    _head_of(studio)
+    studio.tab("head")
+    studio.page.click("[data-view=front]")
+    studio.wait_drawn()
+    studio.tab("photos")
+    before_url = studio.state()["url"]
+    before = _glb_vertices(studio, before_url)
+    image_before = studio.canvas()
+    chin = studio.page.locator(".facers-keypoint[data-view=front][data-name=chin]")
+    box = chin.bounding_box()
+    assert box is not None
+    x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    studio.page.mouse.move(x, y)
+    studio.page.mouse.down()
+    for k in range(1, 6):
+        studio.page.mouse.move(x, y + 3 * k)
+    studio.page.mouse.up()
+    studio.page.wait_for_function(
+        "(u) => window.facersStudio.views.head.state().url !== u", arg=before_url, timeout=180_000
+    )
+    studio.wait_drawn()
+    after = _glb_vertices(studio, studio.state()["url"])
+    # (the .glb's vertex count follows the texture's seam, which may change with the fit)
+    kept = {tuple(v) for v in np.round(before, 4).tolist()}
+    new = sum(tuple(v) not in kept for v in np.round(after, 4).tolist())
+    assert new > 0.5 * len(after), f"the fitted mesh did not change ({new} vertices moved)"
+    assert (np.abs(studio.canvas().astype(int) - image_before.astype(int)).max(axis=2) > 8).sum() > 100
+    assert "front chin moved: fitted" in studio.page.locator("[data-role=fit-status]").inner_text()
+    studio.shot("photos")
+    # Undo: the face as it was loaded, again.
+    url = studio.state()["url"]
+    studio.page.click("[data-action=undo]")
+    studio.page.wait_for_function(
+        "(u) => window.facersStudio.views.head.state().url !== u", arg=url, timeout=180_000
+    )
+    np.testing.assert_array_equal(_glb_vertices(studio, studio.state()["url"]), before)
+
+
+def test_shots_of_the_remaining_panels(studio: Studio) -> None:
+    if not os.environ.get("FACERS_STUDIO_SHOTS"):
+        pytest.skip("FACERS_STUDIO_SHOTS is not set")
+    studio.tab("head")
+    studio.page.click("[data-view=three_quarter]")
+    studio.page.get_by_text("Feature lines", exact=True).click()
+    studio.page.get_by_text("Wireframe", exact=True).click()
+    studio.wait_drawn()
+    studio.shot("head-overlays")
+    studio.page.get_by_text("Feature lines", exact=True).click()
+    studio.page.get_by_text("Wireframe", exact=True).click()
