@@ -28,6 +28,7 @@ EPILOG = """examples:
   facers express --contact-sheet -o sheet.png          # the generic head
   facers express --animate -o expressions.mp4
   facers batch jobs.jsonl -o outdir --jobs 2
+  facers studio person.face
 """
 
 #: The keypoints JSON, as ``facers fit --help`` shows it (the README has the same, and
@@ -503,6 +504,14 @@ def _add_batch(sub: Any) -> None:
     p.set_defaults(handler=cmd_batch)
 
 
+def _add_studio(sub: Any) -> None:
+    # Listed here for --help; main() hands `facers studio ...` to facers.studio.main whole.
+    sub.add_parser(
+        "studio", add_help=False,
+        help="the editor in a browser: fit, correct, animate, morph, export (facers studio -h)",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``facers``."""
     parser = argparse.ArgumentParser(
@@ -514,7 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"facers {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for add in (_add_express, _add_export, _add_fit, _add_morph, _add_demo, _add_batch):
+    adders = (_add_express, _add_export, _add_fit, _add_morph, _add_demo, _add_batch, _add_studio)
+    for add in adders:
         add(sub)
     return parser
 
@@ -537,6 +547,11 @@ def _plain_warnings() -> Iterator[None]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    if args_list[:1] == ["studio"]:
+        from .studio import main as studio
+
+        return studio(args_list[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "handler", None)
