@@ -21,10 +21,9 @@ from typing import Any
 from urllib.parse import urlparse
 
 import cv2
+import facers
 import numpy as np
 import pytest
-
-import facers
 
 pytest.importorskip("nicegui")
 sync_api = pytest.importorskip("playwright.sync_api")
@@ -73,10 +72,19 @@ def server(faces: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> I
     log = tmp_path_factory.mktemp("studio-server") / "server.log"
     with open(log, "wb") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "facers.studio", str(faces["a"]), str(faces["b"]),
-             "--port", str(port)],
-            stdout=out, stderr=subprocess.STDOUT, env=env,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "facers.studio",
+                str(faces["a"]),
+                str(faces["b"]),
+                "--port",
+                str(port),
+            ],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
     url = f"http://127.0.0.1:{port}/"
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -386,7 +394,12 @@ def test_bad_uploads_get_a_message(studio: Studio) -> None:
     opener = studio.page.locator("[data-role=open]")
     opener.locator(".q-expansion-item__container > .q-item").first.click()
     cases = [
-        ("face", "broken.face", b"PK\x03\x04 not a face", "broken.face: not a readable facers face file"),
+        (
+            "face",
+            "broken.face",
+            b"PK\x03\x04 not a face",
+            "broken.face: not a readable facers face file",
+        ),
         ("front", "front.jpg", b"GIF89a nonsense", "front.jpg: not an image"),
         ("front", "notes.txt", b"some text", "refused: the studio takes images"),
         ("keypoints", "kp.json", b"{not json", "kp.json: not valid JSON"),
@@ -406,11 +419,15 @@ def test_bad_uploads_get_a_message(studio: Studio) -> None:
 def _glb_vertices(studio: Studio, url: str) -> np.ndarray:
     import pygltflib
 
-    body = studio.page.request.get(urlparse(studio.page.url)._replace(path=url.split("?")[0]).geturl()).body()
+    body = studio.page.request.get(
+        urlparse(studio.page.url)._replace(path=url.split("?")[0]).geturl()
+    ).body()
     gltf = pygltflib.GLTF2.load_from_bytes(body)
     acc = gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION]
     view = gltf.bufferViews[acc.bufferView]
-    return np.frombuffer(gltf.binary_blob(), np.float32, acc.count * 3, view.byteOffset).reshape(-1, 3)
+    return np.frombuffer(gltf.binary_blob(), np.float32, acc.count * 3, view.byteOffset).reshape(
+        -1, 3
+    )
 
 
 def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
@@ -440,7 +457,9 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
     kept = {tuple(v) for v in np.round(before, 4).tolist()}
     new = sum(tuple(v) not in kept for v in np.round(after, 4).tolist())
     assert new > 0.5 * len(after), f"the fitted mesh did not change ({new} vertices moved)"
-    assert (np.abs(studio.canvas().astype(int) - image_before.astype(int)).max(axis=2) > 8).sum() > 100
+    assert (
+        np.abs(studio.canvas().astype(int) - image_before.astype(int)).max(axis=2) > 8
+    ).sum() > 100
     assert "front chin moved: fitted" in studio.page.locator("[data-role=fit-status]").inner_text()
     studio.shot("photos")
     # Undo: the face as it was loaded, again.

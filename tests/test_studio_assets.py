@@ -8,16 +8,15 @@ import socket
 from pathlib import Path
 from typing import Any
 
+import facers
 import numpy as np
 import pytest
 
-import facers
-
 pytest.importorskip("nicegui")
 
-from facers.export import head_rig, split_seams  # noqa: E402
-from facers.studio import assets, session  # noqa: E402
-from facers.studio.app import main  # noqa: E402
+from facers.export import head_rig, split_seams
+from facers.studio import assets, session
+from facers.studio.app import main
 
 FACE_SIZE = 256
 
@@ -59,7 +58,9 @@ def _accessor(gltf: Any, index: int) -> np.ndarray:
     return data.reshape(acc.count, width)
 
 
-def test_face_spec_weights_reproduce_pose(faces: tuple[facers.Face, facers.Face], files: Any) -> None:
+def test_face_spec_weights_reproduce_pose(
+    faces: tuple[facers.Face, facers.Face], files: Any
+) -> None:
     face = faces[0]
     spec = assets.face_spec(face, files, "a", version=3)
     assert spec["url"].endswith("?v=3") and spec["pair"] is None
@@ -95,8 +96,10 @@ def test_pair_spec_is_both_faces_at_the_ends(
     gltf = _glb(files, spec["url"])
     prim = gltf.meshes[0].primitives[0]
     names = gltf.meshes[0].extras["targetNames"]
-    targets = {n: _accessor(gltf, t["POSITION"]).astype(np.float64) for n, t in zip(
-        names, prim.targets, strict=True)}  # fmt: skip
+    targets = {
+        n: _accessor(gltf, t["POSITION"]).astype(np.float64)
+        for n, t in zip(names, prim.targets, strict=True)
+    }
     base = _accessor(gltf, prim.attributes.POSITION).astype(np.float64)
     shared = facers.morph(a, b, 0.0).uv_triangles
     vertex_of, uv_of, _ = split_seams(a.triangles, shared)
@@ -108,7 +111,13 @@ def test_pair_spec_is_both_faces_at_the_ends(
     uv_b = np.fromfile(served.path, np.float32).reshape(-1, 2)
     np.testing.assert_array_equal(uv_b, b.uv[uv_of])
 
-    c = dict(zip(a.muscle_names, np.asarray(head_rig(a).presets["happy"][0]) * spec["scales"], strict=True))
+    c = dict(
+        zip(
+            a.muscle_names,
+            np.asarray(head_rig(a).presets["happy"][0]) * spec["scales"],
+            strict=True,
+        )
+    )
 
     def page(t: float) -> np.ndarray:  # what view.js computes (jaw closed)
         v = base + t * targets[assets.SHAPE_TARGET]
@@ -166,7 +175,7 @@ def test_uploads_are_checked(faces: tuple[facers.Face, facers.Face], tmp_path: P
     entry = session.Entry.from_face("a", faces[0])
     with pytest.raises(session.UploadError, match="at most 1 MB"):
         session.read_keypoints_upload(big, "k.json", entry)
-    with pytest.raises(facers.FacersError, match="photo.png"):
+    with pytest.raises(facers.FacersError, match=r"photo\.png"):
         session.read_photo_upload(b"\x89PNG garbage", "photo.png", "front", tmp_path)
     with pytest.raises(session.UploadError, match="not valid JSON"):
         session.read_keypoints_upload(b"{", "k.json", entry)
@@ -200,8 +209,10 @@ def test_refit_history_and_initial_face(faces: tuple[facers.Face, facers.Face]) 
         assert s.refit(entry, user) is faces[1]
         assert entry.version == 1 and entry.user == user and seen == ["a"]
         assert entry.keypoints()["front"]["chin"] == {
-            "point": [100.0, 200.0], "source": "user", "rejected": False,
-        }  # fmt: skip
+            "point": [100.0, 200.0],
+            "source": "user",
+            "rejected": False,
+        }
         s.refit(entry, user)  # the same keypoints again: kept, not fitted again
         assert len(calls) == 1
         s.refit(entry, {})  # every edit undone: the face as loaded, not a re-fit

@@ -15,7 +15,7 @@ import socket
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from ..errors import FacersError, InputError
 
@@ -50,10 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--right", type=Path, help="the subject's right profile")
     p.add_argument("--port", type=int, default=8080, help="port to listen on (default 8080)")
     p.add_argument(
-        "--host", default="127.0.0.1",
+        "--host",
+        default="127.0.0.1",
         help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 opens the "
         "studio to the network)",
-    )  # fmt: skip
+    )
     p.add_argument("--open", action="store_true", help="open the studio in a browser tab")
     return p
 
@@ -76,7 +77,9 @@ def _check_port(host: str, port: int) -> None:
         try:
             s.bind((host, port))
         except OSError as exc:
-            raise InputError(f"--host/--port: cannot listen on {host}:{port} ({exc.strerror})") from None
+            raise InputError(
+                f"--host/--port: cannot listen on {host}:{port} ({exc.strerror})"
+            ) from None
 
 
 def _session(args: argparse.Namespace) -> Any:
@@ -92,7 +95,9 @@ def _session(args: argparse.Namespace) -> Any:
     faces = [(path.stem, load(path)) for path in args.faces]  # fail before serving anything
     loaded = None
     if all(p is not None for p in photos):
-        loaded = {v: load_photo(p, v) for v, p in zip(("front", "left", "right"), photos, strict=True)}
+        loaded = {
+            v: load_photo(p, v) for v, p in zip(("front", "left", "right"), photos, strict=True)
+        }
     session = Session()
     for name, face in faces:
         session.add(Entry.from_face(name, face), current=False)
@@ -116,11 +121,20 @@ class _UploadLimit:
         self.limit = limit
 
     async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
-        if scope["type"] == "http" and scope.get("method") == "POST" and "/upload/" in scope["path"]:
+        if (
+            scope["type"] == "http"
+            and scope.get("method") == "POST"
+            and "/upload/" in scope["path"]
+        ):
             length = dict(scope.get("headers") or []).get(b"content-length")
             if length is None or not length.isdigit() or int(length) > self.limit:
-                await send({"type": "http.response.start", "status": 413,
-                            "headers": [(b"content-type", b"text/plain")]})  # fmt: skip
+                await send(
+                    {
+                        "type": "http.response.start",
+                        "status": 413,
+                        "headers": [(b"content-type", b"text/plain")],
+                    }
+                )
                 await send({"type": "http.response.body", "body": b"upload too large"})
                 return
         await self.app(scope, receive, send)
@@ -132,8 +146,8 @@ def _build(session: Any) -> Any:
     from fastapi.responses import FileResponse
     from nicegui import app, ui
 
-    from .expressions import ExpressionsPanel
     from .export import ExportPanel
+    from .expressions import ExpressionsPanel
     from .head import HeadPanel
     from .morph import MorphPanel
     from .photos import PhotosPanel
@@ -147,11 +161,12 @@ def _build(session: Any) -> Any:
         if served is None:
             raise HTTPException(status_code=404, detail="no such file in this session")
         return FileResponse(
-            served.path, media_type=served.media_type,
+            served.path,
+            media_type=served.media_type,
             filename=served.name if served.download else None,
             content_disposition_type="attachment" if served.download else "inline",
             headers={"Cache-Control": "private, max-age=3600"},
-        )  # fmt: skip
+        )
 
     app.add_middleware(_UploadLimit, limit=max(LIMITS.values()) + 2**20)
     app.on_shutdown(session.close)
@@ -163,8 +178,10 @@ def _build(session: Any) -> Any:
             " .q-tab-panel{padding:8px 12px}"
             " .facers-upload{width:12rem} .facers-upload .q-uploader__list{display:none}"
         )
-        with ui.row().classes("full-width items-center q-px-md q-py-sm").style(
-            "background:#1d1d22;color:#eee"
+        with (
+            ui.row()
+            .classes("full-width items-center q-px-md q-py-sm")
+            .style("background:#1d1d22;color:#eee")
         ):
             ui.label("facers studio").classes("text-h6")
             ui.label("A Practical Editorial System — Mei Li 2002").classes("text-caption")
@@ -178,7 +195,12 @@ def _build(session: Any) -> Any:
                 colour = {"negative": "#c10015", "warning": "#b36b00", "positive": "#21ba45"}
                 message.set_text(text)
                 message.style(f"color:{colour.get(kind, '#eee')}")
-                ui.notify(text, type=kind if kind in colour else "info", position="top")
+                kinds: dict[str, Literal["negative", "warning", "positive", "info"]] = {
+                    "negative": "negative",
+                    "warning": "warning",
+                    "positive": "positive",
+                }
+                ui.notify(text, type=kinds.get(kind, "info"), position="top")
 
             state.set_messenger(show_message)
             with ui.column().classes("col").style("min-width:0"):
@@ -229,8 +251,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         url = f"http://127.0.0.1:{args.port}/" if args.host in ("0.0.0.0", "::") else url
     print(f"facers studio: {url} (Ctrl+C to stop)", flush=True)
     ui.run(
-        page, host=args.host, port=args.port, title="facers studio", reload=False,
-        show=bool(args.open), show_welcome_message=False, binding_refresh_interval=None,
-        tailwind=False, uvicorn_logging_level="warning", favicon="🙂",
-    )  # fmt: skip
+        page,
+        host=args.host,
+        port=args.port,
+        title="facers studio",
+        reload=False,
+        show=bool(args.open),
+        show_welcome_message=False,
+        binding_refresh_interval=None,
+        tailwind=False,
+        uvicorn_logging_level="warning",
+        favicon="🙂",
+    )
     return 0

@@ -133,11 +133,15 @@ def camera_from_spec(spec: Mapping[str, Any]) -> Camera:
         u, _, vt = np.linalg.svd(rotation)
         rotation = u @ vt
         return Camera(
-            rotation=rotation, translation=np.asarray(spec["translation"], np.float64),
-            focal=float(spec["focal"]), principal=np.asarray(spec["principal"], np.float64),
-            width=int(spec["width"]), height=int(spec["height"]),
-            projection=spec.get("projection", "orthographic"), near=float(spec.get("near", 1e-3)),
-        )  # fmt: skip
+            rotation=rotation,
+            translation=np.asarray(spec["translation"], np.float64),
+            focal=float(spec["focal"]),
+            principal=np.asarray(spec["principal"], np.float64),
+            width=int(spec["width"]),
+            height=int(spec["height"]),
+            projection=spec.get("projection", "orthographic"),
+            near=float(spec.get("near", 1e-3)),
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"camera: not a camera spec ({exc})") from None
 
@@ -189,16 +193,23 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
     targets.update({f"{n}{SUFFIX_B}": d for n, d in rig_b.targets.items()})
     targets[SHAPE_TARGET] = np.asarray(b.vertices, np.float32) - np.asarray(a.vertices, np.float32)
     rig = GlbRig(
-        targets=targets, jaw_pivot=a.jaw.pivot, jaw_weights=a.jaw.weights,
+        targets=targets,
+        jaw_pivot=a.jaw.pivot,
+        jaw_weights=a.jaw.weights,
         extras={**rig_a.extras, "pair": {"suffix": SUFFIX_B, "shape_target": SHAPE_TARGET}},
-    )  # fmt: skip
+    )
     path = files.path(f"{stem}.glb")
     textured = _textured(a)
     export_mesh(
-        path, a.vertices, a.triangles, uv=a.uv if textured else None,
+        path,
+        a.vertices,
+        a.triangles,
+        uv=a.uv if textured else None,
         texture=a.texture if textured else None,
-        uv_triangles=shared.uv_triangles if textured else None, rig=rig, name="facers_pair",
-    )  # fmt: skip
+        uv_triangles=shared.uv_triangles if textured else None,
+        rig=rig,
+        name="facers_pair",
+    )
     url = files.add(path, f"{stem}.glb", media_type="model/gltf-binary")
     pair: dict[str, Any] = {
         "suffix": SUFFIX_B,
@@ -213,7 +224,9 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
         vertex_of, uv_of, _ = split_seams(a.triangles, shared.uv_triangles)
         uv_b = np.ascontiguousarray(np.asarray(b.uv, np.float32)[uv_of])
         pair["uv"] = files.write(uv_b.tobytes(), f"{stem}.uv_b.bin")
-        pair["texture"] = files.write(_png(b.texture), f"{stem}.texture_b.png", media_type="image/png")
+        pair["texture"] = files.write(
+            _png(b.texture), f"{stem}.texture_b.png", media_type="image/png"
+        )
     return {
         "url": f"{url}?v={version}",
         "muscles": list(a.muscle_names),

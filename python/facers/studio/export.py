@@ -68,22 +68,27 @@ class ExportPanel:
         with ui.column().classes("q-gutter-sm"):
             ui.button(
                 ".glb — 18 muscle targets, presets, jaw; the shown pose as default",
-                icon="view_in_ar", on_click=lambda: self.download("glb"),
-            ).props("no-caps align=left data-export=glb")  # fmt: skip
+                icon="view_in_ar",
+                on_click=lambda: self.download("glb"),
+            ).props("no-caps align=left data-export=glb")
             ui.button(
                 ".obj + .mtl + .png (zip) — the posed mesh, textured",
-                icon="category", on_click=lambda: self.download("obj"),
-            ).props("no-caps align=left data-export=obj")  # fmt: skip
+                icon="category",
+                on_click=lambda: self.download("obj"),
+            ).props("no-caps align=left data-export=obj")
             self.face_button = ui.button(
                 ".face — the fitted face (neutral), for facers.load",
-                icon="face", on_click=lambda: self.download("face"),
-            ).props("no-caps align=left data-export=face")  # fmt: skip
+                icon="face",
+                on_click=lambda: self.download("face"),
+            ).props("no-caps align=left data-export=face")
         self.status = ui.label().classes("text-caption q-mt-sm").props("data-role=export-status")
         state.on_loaded(self.refresh)
 
     def refresh(self) -> None:
         """A .face needs a fitted face."""
-        self.face_button.set_enabled(isinstance(self.state.entry.face, Face) or self.state.pair is not None)
+        self.face_button.set_enabled(
+            isinstance(self.state.entry.face, Face) or self.state.pair is not None
+        )
 
     async def download(self, kind: str) -> None:
         """Write and offer one file."""

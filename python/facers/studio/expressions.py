@@ -76,7 +76,11 @@ class ExpressionsPanel:
                 "dense no-caps outline data-preset=neutral"
             )
         self.symmetric = ui.switch("Both sides together", value=False)
-        with ui.grid(columns="minmax(9em, auto) 1fr 1fr").classes("full-width items-center").style("column-gap: 1rem"):
+        with (
+            ui.grid(columns="minmax(9em, auto) 1fr 1fr")
+            .classes("full-width items-center")
+            .style("column-gap: 1rem")
+        ):
             ui.label("Muscle (Table 1)").classes("text-caption text-grey-7")
             ui.label("Right (the subject's)").classes("text-caption text-grey-7")
             ui.label("Left").classes("text-caption text-grey-7")
@@ -86,25 +90,33 @@ class ExpressionsPanel:
                     name = base + side
                     self.sliders[name] = (
                         ui.slider(
-                            min=0.0, max=0.05, step=0.0005, value=0.0,
+                            min=0.0,
+                            max=0.05,
+                            step=0.0005,
+                            value=0.0,
                             on_change=lambda e, n=name: self.changed(n, e.value),
-                        )  # fmt: skip
+                        )
                         .props(f"label dense data-muscle={name}")
                         .classes("full-width")
                     )
             ui.label("Jaw (degrees, eq. 8)").classes("text-body2")
             self.jaw = (
                 ui.slider(
-                    min=0.0, max=JAW_MAX_DEG, step=0.5, value=0.0,
+                    min=0.0,
+                    max=JAW_MAX_DEG,
+                    step=0.5,
+                    value=0.0,
                     on_change=lambda e: self.jaw_changed(e.value),
-                )  # fmt: skip
+                )
                 .props("label dense data-muscle=jaw")
                 .classes("full-width")
             )
         with ui.row().classes("items-center q-gutter-sm q-mt-md"):
-            self.seconds = ui.number("seconds", value=1.5, min=0.2, max=10.0, step=0.1).props(
-                "dense outlined"
-            ).style("width: 6rem")
+            self.seconds = (
+                ui.number("seconds", value=1.5, min=0.2, max=10.0, step=0.1)
+                .props("dense outlined")
+                .style("width: 6rem")
+            )
             self.record_button = ui.button("Record .mp4", icon="videocam", on_click=self.record)
             self.record_button.props("no-caps data-action=record")
             self.record_status = ui.label().classes("text-caption")

@@ -28,8 +28,16 @@ class MorphPanel:
     def __init__(self, state: PageState) -> None:
         self.state = state
         with ui.row().classes("items-end q-gutter-sm"):
-            self.a = ui.select([], label="Face A (t = 0)").props("dense outlined data-role=face-a").style("width: 12rem")
-            self.b = ui.select([], label="Face B (t = 1)").props("dense outlined data-role=face-b").style("width: 12rem")
+            self.a = (
+                ui.select([], label="Face A (t = 0)")
+                .props("dense outlined data-role=face-a")
+                .style("width: 12rem")
+            )
+            self.b = (
+                ui.select([], label="Face B (t = 1)")
+                .props("dense outlined data-role=face-b")
+                .style("width: 12rem")
+            )
             ui.button("Show morph", icon="compare_arrows", on_click=self.show).props(
                 "no-caps data-action=show-morph"
             )
@@ -42,13 +50,18 @@ class MorphPanel:
         )
         self.t.disable()
         ui.upload(
-            label="Add a face (.face)", auto_upload=True, max_file_size=LIMITS["face"],
+            label="Add a face (.face)",
+            auto_upload=True,
+            max_file_size=LIMITS["face"],
             on_upload=self.add_face,
             on_rejected=lambda: state.message(
                 f"That file was refused: the studio takes .face files of at most "
-                f"{LIMITS['face'] / 2**20:.0f} MB here.", "negative",
+                f"{LIMITS['face'] / 2**20:.0f} MB here.",
+                "negative",
             ),
-        ).props('accept=".face" flat bordered data-upload=morph-face').classes("facers-upload q-mt-md")  # fmt: skip
+        ).props('accept=".face" flat bordered data-upload=morph-face').classes(
+            "facers-upload q-mt-md"
+        )
         ui.label(
             "Shape and rig are interpolated vertex by vertex (§4), the texture by eq. 9: at each "
             "pixel (1 − t)·A + t·B, each face's texture at its own coordinates. The expression "
@@ -105,6 +118,8 @@ class MorphPanel:
         except FacersError as exc:
             s.message(str(exc), "negative")
             return
-        entry = s.session.add(Entry.from_face(Path(e.file.name).stem or "face", face), current=False)
+        entry = s.session.add(
+            Entry.from_face(Path(e.file.name).stem or "face", face), current=False
+        )
         s.message(f"Added {entry.name} to the faces", "positive")
         self.refresh()

@@ -111,10 +111,15 @@ def shapes(entry: Entry, view: str) -> dict[str, Any]:
         lines.append({"name": name, "points": pts})
     landmarks = shown(v[list(face.landmarks.values())])
     keypoints = [
-        {"name": n, "x": k["point"][0], "y": k["point"][1], "source": k["source"],
-         "rejected": k["rejected"]}
+        {
+            "name": n,
+            "x": k["point"][0],
+            "y": k["point"][1],
+            "source": k["source"],
+            "rejected": k["rejected"],
+        }
         for n, k in entry.keypoints().get(view, {}).items()
-    ]  # fmt: skip
+    ]
     return {
         "lines": lines,
         "landmarks": landmarks,
@@ -130,10 +135,13 @@ def _boundary_distance(photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
     except FacersError:
         return None
     edge = mask - cv2.erode(mask, np.ones((3, 3), np.uint8))
-    return cv2.distanceTransform((edge == 0).astype(np.uint8), cv2.DIST_L2, 3)
+    dist: NDArray[np.float32] = cv2.distanceTransform((edge == 0).astype(np.uint8), cv2.DIST_L2, 3)
+    return dist
 
 
-def residuals(entry: Entry, outlines: dict[str, list[list[list[float]]]] | None = None) -> list[dict[str, Any]]:
+def residuals(
+    entry: Entry, outlines: dict[str, list[list[list[float]]]] | None = None
+) -> list[dict[str, Any]]:
     """The fit's residuals in shown-photo pixels, worst first (module docstring).
 
     Each row: ``what`` (``keypoint``, ``line`` or ``outline``), ``name``, ``view``, ``px``.
@@ -178,8 +186,12 @@ def residuals(entry: Entry, outlines: dict[str, list[list[list[float]]]] | None 
         # The median: where hair or clothing make the photo's silhouette, the outline is far
         # from it by design (the fit leaves those parts out).
         rows.append(
-            {"what": "outline", "name": "outline ↔ silhouette (median)", "view": view,
-             "px": float(np.median(dist[r, c]))}
-        )  # fmt: skip
+            {
+                "what": "outline",
+                "name": "outline ↔ silhouette (median)",
+                "view": view,
+                "px": float(np.median(dist[r, c])),
+            }
+        )
     rows.sort(key=lambda row: -row["px"])
     return rows

@@ -50,9 +50,15 @@ class PhotoCanvas(ui.element, component="photos.js"):
     def __init__(self, view: str, on_moved: Callable[[events.GenericEventArguments], Any]) -> None:
         super().__init__()
         self._props.update(
-            view=view, title=_TITLES[view], src="", width=1, height=1, shapes={}, editable=False,
+            view=view,
+            title=_TITLES[view],
+            src="",
+            width=1,
+            height=1,
+            shapes={},
+            editable=False,
             layers={k: True for k in ("lines", "landmarks", "keypoints", "outline", "silhouette")},
-        )  # fmt: skip
+        )
         self.on("moved", on_moved)
 
     def show(self, src: str, size: tuple[int, int], shapes: dict[str, Any], editable: bool) -> None:
@@ -84,9 +90,14 @@ class PhotosPanel:
                 "dense no-caps flat data-action=save-keypoints"
             )
             ui.upload(
-                label="Load keypoints JSON", auto_upload=True, max_file_size=LIMITS["keypoints"],
-                on_upload=self.load_keypoints, on_rejected=lambda: self.too_large("keypoints"),
-            ).props('accept=".json" flat dense bordered data-upload=keypoints').classes("facers-upload")  # fmt: skip
+                label="Load keypoints JSON",
+                auto_upload=True,
+                max_file_size=LIMITS["keypoints"],
+                on_upload=self.load_keypoints,
+                on_rejected=lambda: self.too_large("keypoints"),
+            ).props('accept=".json" flat dense bordered data-upload=keypoints').classes(
+                "facers-upload"
+            )
             self.busy = ui.spinner(size="md")
             self.busy.set_visibility(False)
             self.status = ui.label().classes("text-caption").props("data-role=fit-status")
@@ -97,9 +108,7 @@ class PhotosPanel:
                     LAYERS[key][0], value=True, on_change=self.layers
                 ).props("dense")
         with ui.row().classes("full-width no-wrap q-gutter-sm"):
-            self.canvases = {
-                view: PhotoCanvas(view, self.moved).classes("col") for view in VIEWS
-            }
+            self.canvases = {view: PhotoCanvas(view, self.moved).classes("col") for view in VIEWS}
         with ui.row().classes("items-center q-gutter-md"):
             for _key, (text, colour) in LAYERS.items():
                 with ui.row().classes("items-center q-gutter-xs"):
@@ -112,33 +121,46 @@ class PhotosPanel:
             "No photos: open a .face file, or upload three photos and fit them."
         ).classes("text-body2 text-grey-7")
         ui.label("Residuals, worst first (shown photo pixels)").classes("text-subtitle2 q-mt-sm")
-        self.table = ui.table(
-            columns=[
-                {"name": "name", "label": "what", "field": "name", "align": "left"},
-                {"name": "what", "label": "kind", "field": "what", "align": "left"},
-                {"name": "view", "label": "view", "field": "view", "align": "left"},
-                {"name": "px", "label": "px", "field": "px", "align": "right"},
-            ],
-            rows=[], row_key="key", pagination=8,
-        ).props("dense flat data-role=residuals").classes("full-width")  # fmt: skip
+        self.table = (
+            ui.table(
+                columns=[
+                    {"name": "name", "label": "what", "field": "name", "align": "left"},
+                    {"name": "what", "label": "kind", "field": "what", "align": "left"},
+                    {"name": "view", "label": "view", "field": "view", "align": "left"},
+                    {"name": "px", "label": "px", "field": "px", "align": "right"},
+                ],
+                rows=[],
+                row_key="key",
+                pagination=8,
+            )
+            .props("dense flat data-role=residuals")
+            .classes("full-width")
+        )
         self.opener = ui.expansion("Open a face or fit three photos", icon="folder_open")
         self.opener.classes("full-width q-mt-sm").props("dense data-role=open")
         with self.opener, ui.row().classes("items-start q-gutter-md"):
             with ui.column().classes("q-gutter-xs"):
                 ui.label("Open a face").classes("text-subtitle2")
                 ui.upload(
-                    label=".face file", auto_upload=True, max_file_size=LIMITS["face"],
-                    on_upload=self.open_face, on_rejected=lambda: self.too_large("face"),
-                ).props('accept=".face" flat bordered data-upload=face').classes("facers-upload")  # fmt: skip
+                    label=".face file",
+                    auto_upload=True,
+                    max_file_size=LIMITS["face"],
+                    on_upload=self.open_face,
+                    on_rejected=lambda: self.too_large("face"),
+                ).props('accept=".face" flat bordered data-upload=face').classes("facers-upload")
             with ui.column().classes("q-gutter-xs"):
                 ui.label("Fit three photos").classes("text-subtitle2")
                 with ui.row().classes("q-gutter-xs"):
                     for view in VIEWS:
                         ui.upload(
-                            label=view, auto_upload=True, max_file_size=LIMITS["photo"],
+                            label=view,
+                            auto_upload=True,
+                            max_file_size=LIMITS["photo"],
                             on_upload=lambda e, v=view: self.photo(v, e),
                             on_rejected=lambda: self.too_large("photo"),
-                        ).props(f'accept="image/*" flat bordered data-upload={view}').classes("facers-upload")  # fmt: skip
+                        ).props(f'accept="image/*" flat bordered data-upload={view}').classes(
+                            "facers-upload"
+                        )
                 self.fit_button = ui.button("Fit", icon="face", on_click=self.fit_new).props(
                     "no-caps data-action=fit"
                 )
@@ -150,7 +172,9 @@ class PhotosPanel:
         hit = self._photo_urls.get(id(photo))
         if hit is not None and hit[0] is photo:
             return hit[1]
-        ok, data = cv2.imencode(".jpg", cv2.cvtColor(photo, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90])
+        ok, data = cv2.imencode(
+            ".jpg", cv2.cvtColor(photo, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, 90]
+        )
         if not ok:
             raise FacersError(f"{view}: cannot encode the photo")
         url = self.state.session.files.write(data.tobytes(), f"{view}.jpg", media_type="image/jpeg")
@@ -181,7 +205,9 @@ class PhotosPanel:
         )
         for view in VIEWS:
             photo = entry.photos[view]
-            self.canvases[view].show(self._photo_url(photo, view), photo.shape[:2], drawn[view], True)
+            self.canvases[view].show(
+                self._photo_url(photo, view), photo.shape[:2], drawn[view], True
+            )
         self.table.rows = [
             {**r, "key": f"{r['what']}:{r['view']}:{r['name']}", "px": f"{r['px']:.1f}"}
             for r in rows
@@ -260,7 +286,9 @@ class PhotosPanel:
             return
         name = f"{entry.name}.keypoints.json"
         data = json.dumps(entry.keypoints_json(), indent=2).encode("utf-8")
-        url = self.state.session.files.write(data, name, media_type="application/json", download=True)
+        url = self.state.session.files.write(
+            data, name, media_type="application/json", download=True
+        )
         ui.download(url, Path(url).name)
 
     async def load_keypoints(self, e: events.UploadEventArguments) -> None:
@@ -280,8 +308,10 @@ class PhotosPanel:
         """Quasar refused a file before sending it (too large, or not of the accepted type)."""
         limit = LIMITS[kind] / 2**20
         what = {"face": ".face files", "photo": "images", "keypoints": ".json files"}[kind]
-        self.state.message(f"That file was refused: the studio takes {what} of at most "
-                           f"{limit:.0f} MB here.", "negative")  # fmt: skip
+        self.state.message(
+            f"That file was refused: the studio takes {what} of at most {limit:.0f} MB here.",
+            "negative",
+        )
 
     async def open_face(self, e: events.UploadEventArguments) -> None:
         """An uploaded .face becomes the current face."""

@@ -192,6 +192,7 @@ class Entry:
     future: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
     version: int = 0
     fits: OrderedDict[str, tuple[Face, dict[str, Similarity]]] = field(default_factory=OrderedDict)
+    initial: tuple[Head, dict[str, Similarity]] = field(init=False)
 
     def __post_init__(self) -> None:
         # The face as it came (no user keypoints) is kept apart: undoing every edit shows it
@@ -205,10 +206,12 @@ class Entry:
             return cls(name, face)
         transforms = dict(face.projection.transforms)
         return cls(
-            name, face, photos=dict(face.photos),
+            name,
+            face,
+            photos=dict(face.photos),
             display={v: transforms[v] for v in VIEWS},
             original={v: transforms[v].inverse() for v in VIEWS},
-        )  # fmt: skip
+        )
 
     @classmethod
     def from_photos(cls, name: str, face: Face, photos: Mapping[str, NDArray[np.uint8]]) -> Entry:
@@ -242,9 +245,10 @@ class Entry:
                     col, r = self.user[view][name]
                     source = "user"
                 row[name] = {
-                    "point": [float(col), float(r)], "source": source,
+                    "point": [float(col), float(r)],
+                    "source": source,
                     "rejected": f"{view}:{name}" in rejected,
-                }  # fmt: skip
+                }
             out[view] = row
         return out
 
@@ -254,8 +258,10 @@ class Entry:
         for view, points in self.keypoints().items():
             names = list(points)
             pts = _map(self.original.get(view, _IDENTITY), [points[n]["point"] for n in names])
-            out[view] = {n: [round(float(c), 2), round(float(r), 2)] for n, (c, r) in zip(
-                names, pts, strict=True)}  # fmt: skip
+            out[view] = {
+                n: [round(float(c), 2), round(float(r), 2)]
+                for n, (c, r) in zip(names, pts, strict=True)
+            }
         return out
 
     def user_from_json(self, data: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
@@ -356,9 +362,11 @@ class Session:
         kps = {v: {n: [float(c), float(r)] for n, (c, r) in pts.items()} for v, pts in user.items()}
         kps = {v: pts for v, pts in kps.items() if pts}
         key = _key(kps)
+        face: Face
         with self.fit_lock:
-            if not kps and isinstance(entry.initial[0], Face):
-                face, display = entry.initial  # type: ignore[assignment]
+            initial, shown = entry.initial
+            if not kps and isinstance(initial, Face):
+                face, display = initial, shown
             elif key in entry.fits:
                 face, display = entry.fits[key]
             else:
@@ -440,7 +448,9 @@ def read_face_upload(data: bytes, filename: str, session_root: Path) -> Face:
         scratch.unlink(missing_ok=True)
 
 
-def read_photo_upload(data: bytes, filename: str, view: str, session_root: Path) -> NDArray[np.uint8]:
+def read_photo_upload(
+    data: bytes, filename: str, view: str, session_root: Path
+) -> NDArray[np.uint8]:
     """An uploaded photo, read by :func:`facers.normalize.load_photo`."""
     shown = safe_name(filename, f"{view}.jpg")
     _check_size(data, "photo", shown)

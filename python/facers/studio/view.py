@@ -56,9 +56,13 @@ class FaceView(ui.element, component="view.js"):
     ) -> AwaitableResponse:
         """Ease (smoothstep) from the shown pose to this one over ``seconds``; awaitable."""
         return self.run_method(
-            "animate_to", [float(w) for w in weights], float(jaw_deg), float(seconds), seq,
+            "animate_to",
+            [float(w) for w in weights],
+            float(jaw_deg),
+            float(seconds),
+            seq,
             timeout=seconds + 10,
-        )  # fmt: skip
+        )
 
     def set_t(self, t: float, seq: int | None = None) -> None:
         """The morph's t in [0, 1] (a pair only): shape target, muscle blend, texture blend."""
