@@ -21,6 +21,8 @@ from ..errors import FacersError, InputError
 
 __all__ = ["build_parser", "main"]
 
+OCTETS = "application/octet-stream"
+
 #: The 3D view's canvas (CSS pixels; one device pixel each).
 VIEW_SIZE = (560, 560)
 
@@ -250,6 +252,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         url = f"http://127.0.0.1:{args.port}/" if args.host in ("0.0.0.0", "::") else url
     print(f"facers studio: {url} (Ctrl+C to stop)", flush=True)
+    from starlette.middleware.gzip import DEFAULT_EXCLUDED_CONTENT_TYPES, GZipMiddleware
+
+    def gzip(asgi: Any) -> GZipMiddleware:
+        # NiceGUI's scripts and styles are worth compressing; the session's meshes, images and
+        # videos are binary (and on loopback): compressing a 1350² face's 8 MB .glb at level 9
+        # costs the server a second.
+        binary = ("model/gltf-binary", "image/png", "image/jpeg", "video/mp4")
+        return GZipMiddleware(
+            asgi, exclude_content_types=(*DEFAULT_EXCLUDED_CONTENT_TYPES, *binary, OCTETS)
+        )
+
     ui.run(
         page,
         host=args.host,
@@ -262,5 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         tailwind=False,
         uvicorn_logging_level="warning",
         favicon="🙂",
+        gzip_middleware_factory=gzip,
+        # a busy machine may take seconds to connect a page's socket: wait for it
+        reconnect_timeout=20.0,
     )
     return 0

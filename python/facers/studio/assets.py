@@ -223,7 +223,9 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
     if textured and b.texture is not None and b.uv is not None:
         vertex_of, uv_of, _ = split_seams(a.triangles, shared.uv_triangles)
         uv_b = np.ascontiguousarray(np.asarray(b.uv, np.float32)[uv_of])
-        pair["uv"] = files.write(uv_b.tobytes(), f"{stem}.uv_b.bin")
+        pair["uv"] = files.write(
+            uv_b.tobytes(), f"{stem}.uv_b.bin", media_type="application/octet-stream"
+        )
         pair["texture"] = files.write(
             _png(b.texture), f"{stem}.texture_b.png", media_type="image/png"
         )

@@ -44,6 +44,7 @@ export default {
     this.status = this.$el.querySelector(".facers-view-status");
     this.frames = 0;
     this.lastFrameMs = null;
+    this.shownMs = null;
     this.poseSeq = 0;
     this.drawnSeq = 0;
     this.weights = [];
@@ -54,9 +55,12 @@ export default {
     this.overlays = { wireframe: false, lines: false };
     this.linesDirty = true;
     try {
+      // ?antialias=0 in the page's URL turns multisampling off (4 samples cost software GL,
+      // SwiftShader, about as much as the rest of a frame; benches/bench_studio.py measures both).
+      const antialias = new URLSearchParams(window.location.search).get("antialias") !== "0";
       this.renderer = new THREE.WebGLRenderer({
         canvas: this.canvas,
-        antialias: true,
+        antialias,
         preserveDrawingBuffer: true,
       });
     } catch (error) {
@@ -124,6 +128,11 @@ export default {
       this.frames += 1;
       this.lastFrameMs = performance.now();
       this.drawnSeq = this.poseSeq;
+      // The next animation frame comes once the browser has shown this one.
+      const frame = this.frames;
+      requestAnimationFrame(() => {
+        if (this.frames === frame) this.shownMs = performance.now();
+      });
     },
 
     // --- loading -------------------------------------------------------------------------
@@ -463,6 +472,7 @@ export default {
         t: this.t,
         frames: this.frames,
         last_frame_ms: this.lastFrameMs,
+        shown_ms: this.shownMs ?? null,
         pose_seq: this.poseSeq,
         drawn_seq: this.drawnSeq,
         overlays: this.overlays,
