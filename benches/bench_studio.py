@@ -49,7 +49,7 @@ TICK = os.sysconf("SC_CLK_TCK")
 
 def fitted_faces(folder: Path) -> tuple[list[Path], str]:
     """Two fitted, textured faces: FRLL 001 and 005 at 1350², else synthetic subjects."""
-    from facers.studio.session import fit_photos
+    from facers.studio._fit import fit_photos
 
     out = []
     if (FRLL / "001" / "front.jpg").exists():
@@ -278,7 +278,8 @@ def run(
         t_frame = page.evaluate(f"{STATE}.shown_ms")
         drags.append((t_frame - t_up) / 1e3)
         page.wait_for_timeout(3000)  # the photos' overlays are redrawn after the head
-    from facers.studio.session import Entry, fit_photos
+    from facers.studio._fit import fit_photos
+    from facers.studio.session import Entry
 
     ph = face.photos
     chin = Entry.from_face("a", face).keypoints()["front"]["chin"]["point"]

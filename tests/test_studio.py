@@ -29,7 +29,8 @@ pytest.importorskip("nicegui")
 sync_api = pytest.importorskip("playwright.sync_api")
 
 CHROMIUM = "/usr/lib/chromium/chromium"  # the real binary; /usr/bin/chromium is a wrapper
-FACE_SIZE = 256
+# photos of the test faces; larger when the README's screenshots are made
+FACE_SIZE = 512 if os.environ.get("FACERS_STUDIO_SHOTS") else 256
 BACKGROUND = np.array([24, 24, 28])
 START_TIMEOUT_S = 90
 PYTHON_DIR = Path(facers.__file__).resolve().parent.parent

@@ -196,11 +196,14 @@ def test_uploads_are_checked(faces: tuple[facers.Face, facers.Face], tmp_path: P
 def test_refit_history_and_initial_face(faces: tuple[facers.Face, facers.Face]) -> None:
     calls: list[Any] = []
 
-    def fake_fit(front: Any, left: Any, right: Any, keypoints: Any) -> facers.Face:
-        calls.append(keypoints)
-        return faces[1]
+    def fake_fitter(photos: Any) -> Any:
+        def fit(keypoints: Any) -> facers.Face:
+            calls.append(keypoints)
+            return faces[1]
 
-    s = session.Session(fit=fake_fit)
+        return fit
+
+    s = session.Session(fitter=fake_fitter)
     try:
         entry = s.add(session.Entry.from_face("a", faces[0]))
         seen: list[str] = []

@@ -86,9 +86,8 @@ def _check_port(host: str, port: int) -> None:
 
 def _session(args: argparse.Namespace) -> Any:
     """The session of the command line's faces and photos (fitted before the server starts)."""
-    from ..customize import load
     from ..head import load_generic
-    from ..normalize import load_photo
+    from ._fit import load, load_photo
     from .session import Entry, Session
 
     photos = [args.front, args.left, args.right]

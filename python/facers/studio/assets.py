@@ -183,7 +183,7 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
     InputError
         Faces of different topology or rigs, one textured and one not (as :func:`facers.morph`).
     """
-    from ..customize import Face
+    from ._fit import Face
 
     if not isinstance(a, Face) or not isinstance(b, Face):
         raise InputError("morph: pick two fitted faces (the generic head has no photos or texture)")

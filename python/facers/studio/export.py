@@ -15,8 +15,8 @@ from pathlib import Path
 
 from nicegui import ui
 
-from ..customize import Face
 from ..errors import FacersError, InputError
+from ._fit import Face
 from .session import safe_name
 from .state import PageState
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from nicegui import ui
 
-from ..customize import Face
 from ..render import VIEWS
+from ._fit import Face
 from .state import PageState
 
 __all__ = ["HeadPanel"]

@@ -14,8 +14,8 @@ from typing import Any
 
 from nicegui import events, ui
 
-from ..customize import Face
 from ..errors import FacersError
+from ._fit import Face
 from .session import LIMITS, Entry, read_face_upload
 from .state import PageState
 

@@ -18,11 +18,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ..customize import Face, landmark_table
 from ..errors import FacersError
-from ..normalize import VIEWS, segment_foreground
 from ..render import render
-from ..texture import photo_camera
+from ._fit import VIEWS, Face, landmark_table, photo_camera, segment_foreground
 from .session import Entry
 
 __all__ = ["residuals", "shapes"]

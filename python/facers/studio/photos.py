@@ -23,8 +23,8 @@ from nicegui import events, ui
 from numpy.typing import NDArray
 
 from ..errors import FacersError
-from ..normalize import VIEWS
 from . import overlay
+from ._fit import VIEWS
 from .session import LIMITS, Entry, read_face_upload, read_keypoints_upload, read_photo_upload
 from .state import PageState
 

@@ -8,9 +8,9 @@ Nothing here imports NiceGUI: the panels (one module each) and the app sit on to
 - :class:`Entry` — one face of the library with what editing it needs: the photos its
   keypoints refer to, the map from the face's photo pixels to those photos, the user's
   keypoints and their undo/redo history.
-- :class:`Session` — the library, the current face, the session folder and the fit (phase 1:
-  a re-fit runs the whole :func:`facers.customize` with the user's keypoints, then
-  :func:`facers.texture.apply_texture`).
+- :class:`Session` — the library, the current face, the session folder and the fits: each
+  entry with photos has a fitter (:class:`facers.studio._fit.WholeFit`: phase 1 re-runs the
+  whole :func:`facers.customize` with the user's keypoints, then the texture).
 - ``read_*_upload`` — uploads are size-limited and go through the same loaders as every other
   input (:func:`facers.load`, :func:`facers.normalize.load_photo`,
   :func:`facers.normalize.load_keypoints`); what they raise is a :class:`facers.FacersError`
@@ -35,10 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..customize import Face, customize, load
 from ..errors import FacersError, FacersIOError, InputError
 from ..head import Head
-from ..normalize import VIEWS, Similarity, load_keypoints, load_photo
+from ._fit import VIEWS, Face, Similarity, WholeFit, load, load_keypoints, load_photo
 
 __all__ = [
     "LIMITS",
@@ -151,6 +150,9 @@ class Files:
 
 _IDENTITY = Similarity(1.0, 0.0, 0.0, 0.0)
 
+#: A fitter of one set of photos: user keypoints (view -> name -> [col, row]) -> Face.
+Fitter = Callable[[Mapping[str, Mapping[str, Any]] | None], Face]
+
 
 def _map(sim: Similarity, points: Any) -> NDArray[np.float64]:
     return sim.apply(np.asarray(points, np.float64).reshape(-1, 2))
@@ -193,6 +195,7 @@ class Entry:
     version: int = 0
     fits: OrderedDict[str, tuple[Face, dict[str, Similarity]]] = field(default_factory=OrderedDict)
     initial: tuple[Head, dict[str, Similarity]] = field(init=False)
+    fitter: Fitter | None = None
 
     def __post_init__(self) -> None:
         # The face as it came (no user keypoints) is kept apart: undoing every edit shows it
@@ -286,9 +289,9 @@ class Session:
     ----------
     root : Path, optional
         The session folder (default: a new temporary folder, removed by :meth:`close`).
-    fit : callable, optional
-        ``fit(front, left, right, keypoints) -> Face`` for photos and re-fits (default
-        :func:`fit_photos`).
+    fitter : callable, optional
+        ``fitter(photos)`` makes the fitter of one set of photos, ``fitter(photos)(user) ->
+        Face`` (default :class:`facers.studio._fit.WholeFit`).
     """
 
     #: Re-fits kept per face (undo and redo then need no fit).
@@ -297,7 +300,7 @@ class Session:
     def __init__(
         self,
         root: Path | None = None,
-        fit: Callable[..., Face] | None = None,
+        fitter: Callable[[Mapping[str, NDArray[np.uint8]]], Fitter] | None = None,
     ) -> None:
         self._own_root = root is None
         self.root = Path(tempfile.mkdtemp(prefix="facers-studio-")) if root is None else root
@@ -305,7 +308,7 @@ class Session:
         self.entries: dict[str, Entry] = {}
         self.current: str | None = None
         self.fit_lock = threading.Lock()
-        self._fit = fit or fit_photos
+        self._fitter = fitter or WholeFit
         self._listeners: list[Callable[[str], None]] = []
 
     # --- the library --------------------------------------------------------------------
@@ -349,9 +352,12 @@ class Session:
     # --- fitting ------------------------------------------------------------------------
     def fit_new(self, name: str, photos: Mapping[str, NDArray[np.uint8]]) -> Entry:
         """Fit three photos (front, left, right) and add the face (blocking: run in a thread)."""
+        fitter = self._fitter(photos)
         with self.fit_lock:
-            face = self._fit(photos["front"], photos["left"], photos["right"], None)
-        return self.add(Entry.from_photos(name, face, photos))
+            face = fitter(None)
+        entry = Entry.from_photos(name, face, photos)
+        entry.fitter = fitter
+        return self.add(entry)
 
     def refit(self, entry: Entry, user: Mapping[str, Mapping[str, Any]]) -> Face:
         """Fit ``entry``'s photos with the user's keypoints ``user`` (shown-photo pixels) and
@@ -370,8 +376,9 @@ class Session:
             elif key in entry.fits:
                 face, display = entry.fits[key]
             else:
-                p = entry.photos
-                face = self._fit(p["front"], p["left"], p["right"], kps or None)
+                if entry.fitter is None:
+                    entry.fitter = self._fitter(entry.photos)
+                face = entry.fitter(kps or None)
                 # a re-fit's "original photos" are the shown ones
                 display = {v: _IDENTITY for v in VIEWS}
             if kps:
@@ -396,14 +403,6 @@ class Session:
         """Remove the session folder if the session made it."""
         if self._own_root:
             shutil.rmtree(self.root, ignore_errors=True)
-
-
-def fit_photos(front: Any, left: Any, right: Any, keypoints: Any = None) -> Face:
-    """The studio's fit (phase 1): :func:`facers.customize`, then the texture mosaic."""
-    from ..texture import apply_texture
-
-    face = customize(front, left, right, keypoints=keypoints)
-    return apply_texture(face)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..customize import Face
 from ..errors import FacersError
 from ..expressions import contraction_vector
 from ..head import Head
 from ..morph import morph
+from ._fit import Face
 from .assets import camera_spec, face_spec, pair_spec, view_camera
 from .session import Entry, Session
 from .view import FaceView

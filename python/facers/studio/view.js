@@ -93,7 +93,7 @@ export default {
       color: 0x101010,
       wireframe: true,
       transparent: true,
-      opacity: 0.35,
+      opacity: 0.12,
     });
     window.facersStudio.views[this.name] = this;
   },
