@@ -441,6 +441,7 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
     before = _glb_vertices(studio, before_url)
     image_before = studio.canvas()
     chin = studio.page.locator(".facers-keypoint[data-view=front][data-name=chin]")
+    chin.wait_for()
     box = chin.bounding_box()
     assert box is not None
     x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2

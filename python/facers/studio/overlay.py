@@ -61,21 +61,42 @@ def _line_views(face: Face, view: str) -> list[tuple[str, NDArray[np.int64], boo
 
 
 class _Cache:
-    """Silhouettes of photos by identity (a photo does not change; a fit does)."""
+    """Per photo (by identity: a photo does not change, a fit does): its silhouette's outline
+    and the distance to the silhouette's boundary."""
 
     def __init__(self) -> None:
-        self.silhouettes: dict[int, tuple[Any, list[NDArray[np.float64]]]] = {}
+        self._items: dict[
+            int, tuple[Any, list[NDArray[np.float64]], NDArray[np.float32] | None]
+        ] = {}
+
+    def _get(
+        self, photo: NDArray[np.uint8]
+    ) -> tuple[list[NDArray[np.float64]], NDArray[np.float32] | None]:
+        hit = self._items.get(id(photo))
+        if hit is not None and hit[0] is photo:
+            return hit[1], hit[2]
+        try:
+            mask = segment_foreground(photo)
+        except FacersError:  # no plain background: nothing to draw or measure
+            lines: list[NDArray[np.float64]] = []
+            dist = None
+        else:
+            lines = _polylines(mask)
+            m = mask.astype(np.uint8)
+            edge = m - cv2.erode(m, np.ones((3, 3), np.uint8))
+            dist = cv2.distanceTransform((edge == 0).astype(np.uint8), cv2.DIST_L2, 3)
+        if len(self._items) > 32:
+            self._items.clear()
+        self._items[id(photo)] = (photo, lines, dist)
+        return lines, dist
 
     def silhouette(self, photo: NDArray[np.uint8]) -> list[NDArray[np.float64]]:
-        hit = self.silhouettes.get(id(photo))
-        if hit is not None and hit[0] is photo:
-            return hit[1]
-        try:
-            lines = _polylines(segment_foreground(photo))
-        except FacersError:  # no plain background: nothing to draw
-            lines = []
-        self.silhouettes[id(photo)] = (photo, lines)
-        return lines
+        """The outline of the photo's silhouette (its largest parts)."""
+        return self._get(photo)[0]
+
+    def boundary_distance(self, photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
+        """Each pixel's distance to the silhouette's boundary (None: no silhouette)."""
+        return self._get(photo)[1]
 
 
 _CACHE = _Cache()
@@ -127,16 +148,6 @@ def shapes(entry: Entry, view: str) -> dict[str, Any]:
     }
 
 
-def _boundary_distance(photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
-    try:
-        mask = segment_foreground(photo).astype(np.uint8)
-    except FacersError:
-        return None
-    edge = mask - cv2.erode(mask, np.ones((3, 3), np.uint8))
-    dist: NDArray[np.float32] = cv2.distanceTransform((edge == 0).astype(np.uint8), cv2.DIST_L2, 3)
-    return dist
-
-
 def residuals(
     entry: Entry, outlines: dict[str, list[list[list[float]]]] | None = None
 ) -> list[dict[str, Any]]:
@@ -167,7 +178,7 @@ def residuals(
                 px = float(r["residual_px"]) * (scale.scale if scale is not None else 1.0)
                 rows.append({"what": "line", "name": line, "view": view, "px": px})
     for view in VIEWS:
-        dist = _boundary_distance(entry.photos[view])
+        dist = _CACHE.boundary_distance(entry.photos[view])
         if dist is None:
             continue
         polys = (outlines or {}).get(view)

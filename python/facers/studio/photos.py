@@ -19,7 +19,7 @@ from typing import Any
 
 import cv2
 import numpy as np
-from nicegui import events, ui
+from nicegui import background_tasks, events, ui
 from numpy.typing import NDArray
 
 from ..errors import FacersError
@@ -165,7 +165,8 @@ class PhotosPanel:
                     "no-caps data-action=fit"
                 )
                 self.fit_button.disable()
-        state.on_loaded(self.refresh)
+        # drawn in the background: the 3D view does not wait for the photos' overlays
+        state.on_loaded(lambda: background_tasks.create(self.refresh(), name="photos"))
 
     # --- showing ------------------------------------------------------------------------
     def _photo_url(self, photo: NDArray[np.uint8], view: str) -> str:

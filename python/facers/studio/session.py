@@ -310,6 +310,8 @@ class Session:
         self.fit_lock = threading.Lock()
         self._fitter = fitter or WholeFit
         self._listeners: list[Callable[[str], None]] = []
+        self._specs: dict[tuple[str, int], dict[str, Any]] = {}
+        self._spec_lock = threading.Lock()
 
     # --- the library --------------------------------------------------------------------
     def unique_name(self, name: str) -> str:
@@ -392,6 +394,21 @@ class Session:
         entry.version += 1
         self._changed(entry.name)
         return face
+
+    def spec(self, entry: Entry) -> dict[str, Any]:
+        """The view's spec of an entry's face (its .glb written once per version; every page
+        loads the same file)."""
+        from .assets import face_spec
+
+        with self._spec_lock:
+            key = (entry.name, entry.version)
+            spec = self._specs.get(key)
+            if spec is None:
+                spec = face_spec(
+                    entry.face, self.files, f"{entry.name}-v{entry.version}", entry.version
+                )
+                self._specs[key] = spec
+            return dict(spec)
 
     def set_face(self, entry: Entry, face: Head) -> None:
         """Replace an entry's face (e.g. a morph made current)."""

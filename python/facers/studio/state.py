@@ -21,7 +21,7 @@ from ..expressions import contraction_vector
 from ..head import Head
 from ..morph import morph
 from ._fit import Face
-from .assets import camera_spec, face_spec, pair_spec, view_camera
+from .assets import camera_spec, pair_spec, view_camera
 from .session import Entry, Session
 from .view import FaceView
 
@@ -122,10 +122,7 @@ class PageState:
         entry = self.session.entry(name)
         if name is not None:
             self.session.current = entry.name
-        stem = f"{entry.name}-v{entry.version}"
-        spec = await asyncio.to_thread(
-            face_spec, entry.face, self.session.files, stem, entry.version
-        )
+        spec = await asyncio.to_thread(self.session.spec, entry)
         self.pair = None
         self.shown = (entry.name, entry.version)
         self._adopt(spec)
