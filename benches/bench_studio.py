@@ -176,18 +176,24 @@ def run(
     )
 
     ctx, page, _ = new_page(browser, url)
-    # --- one draw in the page
-    per_draw = page.evaluate(
-        """(n) => { const v = window.facersStudio.views.head; const gl = v.renderer.getContext();
+    # --- one draw in the page, with and without multisampling (?antialias=0)
+    draw_js = """(n) => { const v = window.facersStudio.views.head;
+        const gl = v.renderer.getContext();
         const px = new Uint8Array(4);
         const sync = () => gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
         v.renderNow(); sync();
         const t0 = performance.now();
         for (let i = 0; i < n; i++) { v.renderNow(); sync(); }
-        return (performance.now() - t0) / n; }""",
-        5 if quick else 15,
+        return (performance.now() - t0) / n; }"""
+    n_draws = 5 if quick else 15
+    per_draw = page.evaluate(draw_js, n_draws)
+    ctx2, page2, _ = new_page(browser, url + "?antialias=0")
+    per_draw_1x = page2.evaluate(draw_js, n_draws)
+    ctx2.close()
+    print(
+        f"one draw in the page (560², SwiftShader, forced to finish): {per_draw:.1f} ms with 4x "
+        f"multisampling, {per_draw_1x:.1f} ms without (?antialias=0)"
     )
-    print(f"one draw in the page (560², SwiftShader): {per_draw:.1f} ms")
 
     # --- slider → frame
     page.click("[data-tab=expressions]")
