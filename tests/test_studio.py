@@ -33,6 +33,7 @@ CHROMIUM = "/usr/lib/chromium/chromium"  # the real binary; /usr/bin/chromium is
 FACE_SIZE = 512 if os.environ.get("FACERS_STUDIO_SHOTS") else 256
 BACKGROUND = np.array([24, 24, 28])
 START_TIMEOUT_S = 90
+SHOT_SIZE = (1040, 650)
 PYTHON_DIR = Path(facers.__file__).resolve().parent.parent
 
 pytestmark = pytest.mark.skipif(
@@ -179,10 +180,15 @@ class Studio:
         return str(self.page.locator("[data-role=message]").inner_text())
 
     def shot(self, name: str) -> None:
+        """The page as ``$FACERS_STUDIO_SHOTS/studio-<name>.png``, at 1040 × 650 (README size)."""
         folder = os.environ.get("FACERS_STUDIO_SHOTS")
         if folder:
             Path(folder).mkdir(parents=True, exist_ok=True)
-            self.page.screenshot(path=str(Path(folder) / f"studio-{name}.png"))
+            png = self.page.screenshot()
+            img = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+            img = cv2.resize(img, SHOT_SIZE, interpolation=cv2.INTER_AREA)
+            path = Path(folder) / f"studio-{name}.png"
+            cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
     def close(self) -> None:
         self.context.close()

@@ -193,7 +193,7 @@ def _build(session: Any) -> Any:
             state = PageState(session, view)
 
             def show_message(text: str, kind: str) -> None:
-                colour = {"negative": "#c10015", "warning": "#b36b00", "positive": "#21ba45"}
+                colour = {"negative": "#ff8a80", "warning": "#ffd180", "positive": "#b9f6ca"}
                 message.set_text(text)
                 message.style(f"color:{colour.get(kind, '#eee')}")
                 kinds: dict[str, Literal["negative", "warning", "positive", "info"]] = {
