@@ -10,6 +10,7 @@ every script, style and font it serves is its own, so the page needs nothing bey
 from __future__ import annotations
 
 import argparse
+import asyncio
 import ipaddress
 import socket
 import sys
@@ -216,9 +217,18 @@ def _build(session: Any) -> Any:
                     with ui.tab_panel(tab["Expressions"]):
                         ExpressionsPanel(state)
                     with ui.tab_panel(tab["Morph"]):
-                        MorphPanel(state)
+                        morph = MorphPanel(state)
                     with ui.tab_panel(tab["Export"]):
                         ExportPanel(state)
+        # Another page may add faces to the session: offer them for the morph here too. (The
+        # session calls back from fitting threads; the page is updated on the event loop.)
+        loop = asyncio.get_running_loop()
+
+        def library_changed(name: str) -> None:
+            loop.call_soon_threadsafe(morph.refresh)
+
+        session.on_change(library_changed)
+        ui.context.client.on_delete(lambda: session.remove_listener(library_changed))
         await ui.context.client.connected()
         try:
             await state.show_entry()
