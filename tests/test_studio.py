@@ -479,14 +479,25 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
     np.testing.assert_array_equal(_glb_vertices(studio, studio.state()["url"]), before)
 
 
-def test_shots_of_the_remaining_panels(studio: Studio) -> None:
-    if not os.environ.get("FACERS_STUDIO_SHOTS"):
-        pytest.skip("FACERS_STUDIO_SHOTS is not set")
+def test_overlays_draw_wireframe_and_feature_lines(studio: Studio) -> None:
+    _head_of(studio)
     studio.tab("head")
     studio.page.click("[data-view=three_quarter]")
+    studio.wait_drawn()
+    before = studio.canvas()
     studio.page.get_by_text("Feature lines", exact=True).click()
     studio.page.get_by_text("Wireframe", exact=True).click()
-    studio.wait_drawn()
+    studio.page.wait_for_function(
+        "(() => { const o = window.facersStudio.views.head.state().overlays;"
+        " return o.lines && o.wireframe; })()"
+    )
+    studio.page.wait_for_timeout(300)
+    after = studio.canvas().astype(int)
+
+    def green(img: np.ndarray) -> int:  # the feature lines are drawn in (0, 220, 0)
+        return int((img[:, :, 1] - np.maximum(img[:, :, 0], img[:, :, 2]) > 60).sum())
+
+    assert green(after) > green(before.astype(int)) + 100
     studio.shot("head-overlays")
     studio.page.get_by_text("Feature lines", exact=True).click()
     studio.page.get_by_text("Wireframe", exact=True).click()
