@@ -19,8 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .face import Face
+from .fit.keypoints import FROM_PROPORTIONS
+from .head import Head
+from .projection import check_view
 
-__all__ = ["LEGEND", "overlay"]
+__all__ = ["LEGEND", "contour_lines", "is_doubtful", "overlay"]
 
 # BGR, as OpenCV draws.
 _GREEN = (0, 220, 0)
@@ -37,15 +40,17 @@ LEGEND: tuple[tuple[str, tuple[int, int, int], str], ...] = (
 )
 
 
-def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """``photo`` (the **original** photo of ``view``, as the fit saw it) with the fit drawn on
-    it (module docstring) and a legend; (H, W, 3) uint8 RGB."""
-    img = np.asarray(
-        cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR), np.uint8
-    )
-    thick = max(1, round(img.shape[0] / 500))
-    v = face.vertices.astype(np.float64)
+def contour_lines(face: Head, view: str) -> list[tuple[str, NDArray[np.int64], bool]]:
+    """The feature lines drawn in ``view``: ``(name, vertex ids, closed)`` of each line that is a
+    contour there (its ``feature_line_views``: the front photo shows the front lines; a profile
+    shows the side lines of its own side, ``side_contour`` in both, and the part of a line
+    crossing the face's middle, the neck, on its own side of x = 0). A part of a closed line is
+    open. What :func:`overlay` draws, the studio draws and :func:`facers.fit.report.residuals`
+    measures."""
+    check_view(view)
+    v = np.asarray(face.vertices)
     kind = "front" if view == "front" else "side"
+    out = []
     for name, ids in face.feature_lines.items():
         if kind not in face.feature_line_views[name]:
             continue
@@ -55,8 +60,27 @@ def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8
             ids = ids[v[ids, 0] >= 0] if view == "left" else ids[v[ids, 0] < 0]
         if len(ids) < 2:
             continue
-        pts = np.round(face.project(view, v[ids])).astype(np.int32)
         closed = face.feature_line_closed[name] and len(ids) == len(face.feature_lines[name])
+        out.append((name, np.asarray(ids, np.int64), bool(closed)))
+    return out
+
+
+def is_doubtful(source: str, rejected: bool) -> bool:
+    """Whether a keypoint is drawn as one to check (magenta): taken from facial proportions
+    (:data:`facers.fit.keypoints.FROM_PROPORTIONS`) or rejected as too far from its landmark."""
+    return rejected or source in FROM_PROPORTIONS
+
+
+def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """``photo`` (the **original** photo of ``view``, as the fit saw it) with the fit drawn on
+    it (module docstring) and a legend; (H, W, 3) uint8 RGB."""
+    img = np.asarray(
+        cv2.cvtColor(np.ascontiguousarray(photo[:, :, :3]), cv2.COLOR_RGB2BGR), np.uint8
+    )
+    thick = max(1, round(img.shape[0] / 500))
+    v = face.vertices.astype(np.float64)
+    for _name, ids, closed in contour_lines(face, view):
+        pts = np.round(face.project(view, v[ids])).astype(np.int32)
         cv2.polylines(img, [pts.reshape(-1, 1, 2)], closed, _GREEN, thick, cv2.LINE_AA)
     lm = np.round(face.project(view, v[list(face.landmarks.values())])).astype(np.int32)
     for c, r in lm:
@@ -64,8 +88,8 @@ def overlay(face: Face, view: str, photo: NDArray[np.uint8]) -> NDArray[np.uint8
     rejected = set(face.report.get("keypoints_rejected", []))
     for name, entry in face.report.get("keypoints", {}).get(view, {}).items():
         c, r = (round(float(x)) for x in entry["point"])
-        doubtful = entry.get("source") in ("anthropometric", "estimated")
-        color = _MAGENTA if doubtful or f"{view}:{name}" in rejected else _YELLOW
+        doubtful = is_doubtful(entry.get("source", "detected"), f"{view}:{name}" in rejected)
+        color = _MAGENTA if doubtful else _YELLOW
         cv2.drawMarker(img, (c, r), color, cv2.MARKER_CROSS, 8 * thick + 4, thick, cv2.LINE_AA)
     _legend(img, thick)
     return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), np.uint8)
