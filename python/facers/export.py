@@ -247,10 +247,15 @@ def split_seams(
     """
     t = np.asarray(triangles, np.int64).reshape(-1)
     u = np.asarray(uv_triangles, np.int64).reshape(-1)
-    pairs = np.stack([t, u], axis=1)
-    unique, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    if t.shape != u.shape:
+        raise ShapeError(f"uv_triangles: expected the shape of triangles {t.shape}, got {u.shape}")
+    # One int64 key per (vertex, uv row) pair (indices are checked non-negative by the callers),
+    # ordered as the pairs are lexicographically:
+    # np.unique of 1-D keys is ~50 times faster than of rows (axis=0 sorts a void view).
+    m = int(u.max()) + 1 if len(u) else 1
+    unique, inverse = np.unique(t * m + u, return_inverse=True)
     new_t = inverse.reshape(-1, 3).astype(np.uint32)
-    return unique[:, 0].copy(), unique[:, 1].copy(), new_t
+    return unique // m, unique % m, new_t
 
 
 def _write_obj(
