@@ -14,7 +14,9 @@ its own (ARCHITECTURE.md follows one photo through them)::
     texture      texture_face     → Textured     the texture mosaic (SPEC §2)
 
 :func:`customize` runs them all; :class:`Fit` keeps each stage's result and, after an edit (a
-keypoint, an option), re-runs only what the edit invalidates. :class:`FitOptions` holds every
+keypoint, an option), re-runs only what the edit invalidates; :func:`fit_of_face` makes one of a
+fitted (loaded) face's own photos, and :func:`residuals` measures a fitted face against its
+photos, line by line. :class:`FitOptions` holds every
 option, one frozen dataclass per stage (:mod:`facers.fit.options`).
 """
 
@@ -34,6 +36,8 @@ from .options import (
     TextureOptions,
 )
 from .photos import Photo, Photos
+from .recorded import RecordedDetector, fit_of_face
+from .report import Residual, residuals
 
 __all__ = [
     "STAGES",
@@ -52,6 +56,10 @@ __all__ = [
     "Photo",
     "Photos",
     "PoseOptions",
+    "RecordedDetector",
+    "Residual",
     "TextureOptions",
     "customize",
+    "fit_of_face",
+    "residuals",
 ]

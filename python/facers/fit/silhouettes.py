@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from ..head import Head
 from ..projection import Projection
 from .constraints import targets
-from .keypoints import eye_row
+from .keypoints import Keypoints, eye_row
 from .mesh import open_boundary
 from .normalize import Normalized
 from .photos import fill_holes
@@ -45,6 +45,8 @@ __all__ = [
     "SILHOUETTE_SPARSE",
     "SILHOUETTE_WIDE_REACH_RATIO",
     "Outline",
+    "behind_ear",
+    "keep_rows",
     "mask_normals",
     "match_view",
     "mesh_outline",
@@ -297,10 +299,26 @@ def view_outline(
 
 
 def _keep_rows(view: str, norm: Normalized) -> tuple[float, float]:
-    kp = norm.normalized_keypoints[view]
+    return keep_rows(norm.normalized_keypoints[view], norm.l_y)
+
+
+def keep_rows(kp: Keypoints, l_y: float) -> tuple[float, float]:
+    """The rows (normalized pixels) of a view's outline that are head (:func:`match_view`):
+    from the eyes down where the head top was bounded by proportions (hair), else from the
+    top; down to :data:`NECK_RATIO` head heights (``l_y``) below the chin."""
     chin = kp["chin"][1]
     top = eye_row(kp) if kp.source.get("head_top") == "anthropometric" else -math.inf
-    return (top, chin + NECK_RATIO * norm.l_y)
+    return (top, chin + NECK_RATIO * l_y)
+
+
+def behind_ear(view: str, pts: NDArray[np.float64], kp: Keypoints, l_z: float) -> NDArray[np.bool_]:
+    """Which outline points ``pts`` (n, 2, normalized pixels) of a profile are the back of the
+    head above the chin, left out of :func:`match_view` where the back of the head was bounded
+    by proportions (none otherwise, and none in the front view)."""
+    if view == "front" or kp.source.get("back_of_head") != "anthropometric" or not len(pts):
+        return np.zeros(len(pts), bool)
+    behind = np.abs(pts[:, 0] - kp["nose_tip"][0]) > 0.5 * l_z
+    return np.asarray(behind & (pts[:, 1] < kp["chin"][1]), bool)
 
 
 def match_view(
@@ -325,17 +343,13 @@ def match_view(
     photo = norm.photos[view]
     mask = photo.silhouette
     normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
-    chin = kp["chin"][1]
     ids, t, tried = silhouette_rows(
         view, head, v, proj, mask, limit, _keep_rows(view, norm),
         SILHOUETTE_CELL_RATIO * norm.l_y,
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
         normals=normals, outline=outline,
     )  # fmt: skip
-    if view != "front" and kp.source.get("back_of_head") == "anthropometric" and len(ids):
-        pts = proj.normalized(view, v[ids])
-        nose_c = kp["nose_tip"][0]
-        behind = np.abs(pts[:, 0] - nose_c) > 0.5 * norm.l_z
-        keep = ~(behind & (pts[:, 1] < chin))
+    if len(ids):
+        keep = ~behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
         ids, t = ids[keep], t[keep]
     return ids, t, len(ids) / max(tried, 1)
