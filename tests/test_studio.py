@@ -7,6 +7,7 @@ Screenshots of every panel go to ``$FACERS_STUDIO_SHOTS`` when it is set (the RE
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import socket
@@ -46,16 +47,13 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def faces(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    from facers.customize import customize, subject_keypoints
-    from facers.texture import apply_texture
+    from facers.fit.truth import subject_keypoints
 
     folder = tmp_path_factory.mktemp("studio-faces")
     out: dict[str, Any] = {"folder": folder}
     for key, seed in (("a", 1), ("b", 2)):
         sub = facers.synthetic_subject(seed, size=FACE_SIZE)
-        face = apply_texture(
-            customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
-        )
+        face = facers.customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
         out[key] = face.save(folder / f"{key}.face")
     return out
 
@@ -375,7 +373,7 @@ def test_downloads_are_valid_files(studio: Studio, tmp_path: Path) -> None:
     studio.shot("export")
     studio.tab("photos")
     kp = _download(studio, "[data-action=save-keypoints]", tmp_path)
-    from facers.normalize import load_keypoints
+    from facers.fit.keypoints import load_keypoints
 
     assert set(load_keypoints(kp)) == {"front", "left", "right"}
     studio.tab("expressions")
@@ -437,7 +435,12 @@ def _glb_vertices(studio: Studio, url: str) -> np.ndarray:
     )
 
 
-def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
+def test_keypoint_drag_refits_mesh_and_view(
+    studio: Studio, faces: dict[str, Any], tmp_path: Path
+) -> None:
+    from facers.fit import RecordedDetector
+    from facers.fit.report import normalized_keypoints
+
     _head_of(studio)
     studio.tab("head")
     studio.page.click("[data-view=front]")
@@ -445,6 +448,7 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
     studio.tab("photos")
     before_url = studio.state()["url"]
     before = _glb_vertices(studio, before_url)
+    previews = studio.state()["positions_loaded"]
     image_before = studio.canvas()
     chin = studio.page.locator(".facers-keypoint[data-view=front][data-name=chin]")
     chin.wait_for()
@@ -460,7 +464,11 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
         "(u) => window.facersStudio.views.head.state().url !== u", arg=before_url, timeout=180_000
     )
     studio.wait_drawn()
-    after = _glb_vertices(studio, studio.state()["url"])
+    state = studio.state()
+    # The re-fitted mesh was shown first (its vertices sent into the loaded face), then the
+    # textured face.
+    assert state["positions_loaded"] == previews + 1
+    after = _glb_vertices(studio, state["url"])
     # (the .glb's vertex count follows the texture's seam, which may change with the fit)
     kept = {tuple(v) for v in np.round(before, 4).tolist()}
     new = sum(tuple(v) not in kept for v in np.round(after, 4).tolist())
@@ -469,6 +477,23 @@ def test_keypoint_drag_refits_mesh_and_view(studio: Studio) -> None:
         np.abs(studio.canvas().astype(int) - image_before.astype(int)).max(axis=2) > 8
     ).sum() > 100
     assert "front chin moved: fitted" in studio.page.locator("[data-role=fit-status]").inner_text()
+    # What is shown is a fresh fit of the face's photos with the user's keypoints (the face
+    # was fitted with all of them given, so no detector runs).
+    user = json.loads(
+        studio.page.locator("[data-role=user-keypoints]").get_attribute("data-points") or "{}"
+    )
+    loaded = facers.load(faces["a"])
+    assert user["front"]["chin"][1] > normalized_keypoints(loaded)["front"]["chin"][1] + 5
+    p = loaded.photos
+    fresh = facers.customize(
+        p["front"], p["left"], p["right"], keypoints=user,
+        detector=RecordedDetector(normalized_keypoints(loaded)),
+    )  # fmt: skip
+    studio.tab("export")
+    shown = facers.load(_download(studio, "[data-export=face]", tmp_path))
+    np.testing.assert_array_equal(shown.vertices, fresh.vertices)
+    studio.tab("photos")
+    studio.page.wait_for_selector("[data-role=residuals] tbody tr")
     studio.shot("photos")
     # Undo: the face as it was loaded, again.
     url = studio.state()["url"]

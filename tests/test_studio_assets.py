@@ -23,14 +23,14 @@ FACE_SIZE = 256
 
 @pytest.fixture(scope="module")
 def faces() -> tuple[facers.Face, facers.Face]:
-    from facers.customize import customize, subject_keypoints
-    from facers.texture import apply_texture
+    from facers.fit.truth import subject_keypoints
 
     out = []
     for seed in (1, 2):
         sub = facers.synthetic_subject(seed, size=FACE_SIZE)
-        face = customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
-        out.append(apply_texture(face))
+        out.append(
+            facers.customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
+        )
     return out[0], out[1]
 
 
@@ -166,7 +166,7 @@ def test_files_serve_tokens_never_paths(tmp_path: Path) -> None:
 
 
 def test_uploads_are_checked(faces: tuple[facers.Face, facers.Face], tmp_path: Path) -> None:
-    with pytest.raises(facers.FacersIOError, match=r"^bad\.face: not a readable") as err:
+    with pytest.raises(facers.FacersIOError, match=r"^bad\.face: not a facers face file") as err:
         session.read_face_upload(b"not a face", "bad.face", tmp_path)
     assert str(tmp_path) not in str(err.value)
     with pytest.raises(session.UploadError, match="empty"):
@@ -193,37 +193,72 @@ def test_uploads_are_checked(faces: tuple[facers.Face, facers.Face], tmp_path: P
     assert list(tmp_path.iterdir()) == []  # no scratch files left
 
 
-def test_refit_history_and_initial_face(faces: tuple[facers.Face, facers.Face]) -> None:
-    calls: list[Any] = []
-
-    def fake_fitter(photos: Any) -> Any:
-        def fit(keypoints: Any) -> facers.Face:
-            calls.append(keypoints)
-            return faces[1]
-
-        return fit
-
-    s = session.Session(fitter=fake_fitter)
+def test_refit_runs_the_staged_fit_from_the_moved_keypoint(
+    faces: tuple[facers.Face, facers.Face], tmp_path: Path
+) -> None:
+    loaded = facers.load(faces[0].save(tmp_path / "a.face"))
+    s = session.Session()
     try:
-        entry = s.add(session.Entry.from_face("a", faces[0]))
+        entry = s.add(session.Entry.from_face("a", loaded))
+        assert entry.fitter is not None and not entry.fitter.made  # made on the first edit
+        # the face was fitted with every keypoint given: those are the user's to start with
+        assert entry.user["front"]["chin"] == entry.keypoints()["front"]["chin"]["point"]
         seen: list[str] = []
         s.on_change(seen.append)
-        user = {"front": {"chin": [100.0, 200.0]}}
-        assert s.refit(entry, user) is faces[1]
-        assert entry.version == 1 and entry.user == user and seen == ["a"]
+        chin = entry.keypoints()["front"]["chin"]["point"]
+        user = json.loads(json.dumps(entry.user))
+        user["front"]["chin"] = [chin[0], chin[1] + 5.0]
+        edit = entry.edit(user, [entry.user], [])
+        meshes: list[facers.Face] = []
+        face = s.refit(entry, edit, meshes.append)
+        assert face is not None and entry.face is face and entry.version == 1 and seen == ["a"]
+        # The mesh came first, untextured; then the textured face, on the same mesh.
+        assert len(meshes) == 1 and meshes[0].texture is None and face.texture is not None
+        np.testing.assert_array_equal(meshes[0].vertices, face.vertices)
+        assert not np.array_equal(face.vertices, loaded.vertices)
+        # Only what the chin affects ran again: the profiles' detections were kept.
+        fit = entry.fitter.fit
+        assert "detect_left" not in fit.timings or fit.stale() == []
+        # The same face as a fresh fit of those photos with those keypoints.
+        p = loaded.photos
+        fresh = facers.customize(
+            p["front"], p["left"], p["right"], keypoints=fit.keypoints,
+            detector=fit.options.keypoints.detector,
+        )  # fmt: skip
+        np.testing.assert_array_equal(face.vertices, fresh.vertices)
+        np.testing.assert_array_equal(face.texture, fresh.texture)
         assert entry.keypoints()["front"]["chin"] == {
-            "point": [100.0, 200.0],
+            "point": [chin[0], chin[1] + 5.0],
             "source": "user",
             "rejected": False,
         }
-        s.refit(entry, user)  # the same keypoints again: kept, not fitted again
-        assert len(calls) == 1
-        s.refit(entry, {})  # every edit undone: the face as loaded, not a re-fit
-        assert entry.face is faces[0] and len(calls) == 1
-        assert entry.display == entry.initial[1]
+        # The same keypoints again: kept, not fitted again.
+        again = s.refit(entry, entry.edit(user, [], []), meshes.append)
+        assert again is face and len(meshes) == 1
+        # Every edit undone: the face as loaded, not a re-fit.
+        back = s.refit(entry, entry.edit(entry.initial_user, [], [user]))
+        assert back is loaded and entry.display == entry.initial[1]
+        # An edit asked for while another was being fitted supersedes it.
+        user["front"]["chin"] = [chin[0], chin[1] + 9.0]
+        old = entry.edit(user, [], [])
+        user["front"]["chin"] = [chin[0], chin[1] + 8.0]
+        new = entry.edit(user, [], [])
+        assert s.refit(entry, old, meshes.append) is None and len(meshes) == 1
+        assert s.refit(entry, new) is not None
     finally:
         s.close()
     assert not s.root.exists()
+
+
+def test_generic_head_has_nothing_to_fit() -> None:
+    s = session.Session()
+    try:
+        entry = s.add(session.Entry.from_face("generic", facers.load_generic()))
+        assert not entry.editable and entry.keypoints() == {}
+        with pytest.raises(facers.InputError, match="no photos to fit"):
+            s.refit(entry, entry.edit({}, [], []))
+    finally:
+        s.close()
 
 
 def _free_port() -> int:

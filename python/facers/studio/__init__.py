@@ -4,7 +4,8 @@
 a 3D view of the face and five panels:
 
 - **Photos** (:mod:`.photos`): the three photos with the fit drawn over them; drag a keypoint
-  and the face is fitted again; undo/redo; the keypoints JSON; the residuals, worst first.
+  and the face's :class:`facers.Fit` re-runs from the stage it affects (mesh first, then the
+  texture); undo/redo; the keypoints JSON; the residuals, worst first.
 - **Head** (:mod:`.head`): facers' named views, orthographic or perspective, wireframe and
   feature lines.
 - **Expressions** (:mod:`.expressions`): 18 muscle sliders and the jaw, Table 2's presets eased
@@ -12,10 +13,11 @@ a 3D view of the face and five panels:
 - **Morph** (:mod:`.morph`): two faces and t, shape and texture (eq. 9) in the browser.
 - **Export** (:mod:`.export`): ``.glb``, ``.obj`` (+ MTL + PNG), ``.face`` of what is shown.
 
-The studio sits on the API (``load``, ``customize``, ``pose``, ``morph``, ``export``,
-``render``): :mod:`.session` holds the faces and the files, :mod:`.assets` makes what the view
-loads, :mod:`.state` is one page's state, :mod:`.view` the 3D view (three.js from NiceGUI's
-bundle), :mod:`.app` the command line and the page. NiceGUI is imported only here, never by
+The studio sits on the API (``load``, ``Fit``, ``fit_of_face``, ``residuals``, ``pose``,
+``morph``, ``export``, ``render``; :mod:`._fit` is where it takes the fit's): :mod:`.session`
+holds the faces and the files, :mod:`.assets` makes what the view loads, :mod:`.state` is one
+page's state, :mod:`.view` the 3D view (three.js from NiceGUI's bundle), :mod:`.app` the command
+line and the page. NiceGUI is imported only here, never by
 ``import facers``.
 """
 

@@ -22,7 +22,6 @@ from ..errors import FacersError, InputError
 
 __all__ = ["build_parser", "main"]
 
-OCTETS = "application/octet-stream"
 
 #: The 3D view's canvas (CSS pixels; one device pixel each).
 VIEW_SIZE = (560, 560)
@@ -263,6 +262,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"facers studio: {url} (Ctrl+C to stop)", flush=True)
     from starlette.middleware.gzip import DEFAULT_EXCLUDED_CONTENT_TYPES, GZipMiddleware
 
+    from .assets import OCTETS
+
     def gzip(asgi: Any) -> GZipMiddleware:
         # NiceGUI's scripts and styles are worth compressing; the session's meshes, images and
         # videos are binary (and on loopback): compressing a 1350² face's 8 MB .glb at level 9
@@ -272,20 +273,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             asgi, exclude_content_types=(*DEFAULT_EXCLUDED_CONTENT_TYPES, *binary, OCTETS)
         )
 
-    ui.run(
-        page,
-        host=args.host,
-        port=args.port,
-        title="facers studio",
-        reload=False,
-        show=bool(args.open),
-        show_welcome_message=False,
-        binding_refresh_interval=None,
-        tailwind=False,
-        uvicorn_logging_level="warning",
-        favicon="🙂",
-        gzip_middleware_factory=gzip,
-        # a busy machine may take seconds to connect a page's socket: wait for it
-        reconnect_timeout=20.0,
-    )
+    try:
+        ui.run(
+            page,
+            host=args.host,
+            port=args.port,
+            title="facers studio",
+            reload=False,
+            show=bool(args.open),
+            show_welcome_message=False,
+            binding_refresh_interval=None,
+            tailwind=False,
+            uvicorn_logging_level="warning",
+            favicon="🙂",
+            gzip_middleware_factory=gzip,
+            # a busy machine may take seconds to connect a page's socket: wait for it
+            reconnect_timeout=20.0,
+        )
+    except KeyboardInterrupt:  # Ctrl+C: the server has shut down
+        pass
+    print("facers studio: stopped", flush=True)
     return 0

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FacersIOError, InputError
-from ..export import GlbRig, export_mesh, head_rig, split_seams
+from ..export import GlbRig, export_mesh, head_rig, split_seams, vertex_normals
 from ..head import Head
 from ..morph import morph
 from ..render import Camera
@@ -46,12 +46,16 @@ __all__ = [
     "glb_vertex_of",
     "muscle_scales",
     "pair_spec",
+    "positions_file",
     "view_camera",
 ]
 
 #: The pair .glb's names: B's muscle targets end in SUFFIX_B, B − A is SHAPE_TARGET.
 SUFFIX_B = "@b"
 SHAPE_TARGET = "shape_b"
+
+#: The media type of the raw arrays the view fetches.
+OCTETS = "application/octet-stream"
 
 #: The jaw angle the default cameras leave room for (degrees), as facers' contact sheets do.
 FRAME_JAW_DEG = 12.0
@@ -168,6 +172,22 @@ def face_spec(head: Head, files: Files, stem: str, version: int = 0) -> dict[str
     }
 
 
+def positions_file(shown: Head, vertices: Any, files: Files, stem: str) -> str:
+    """New vertex positions for the .glb of ``shown`` (the face the view shows): a re-fitted
+    mesh shown before its texture is made. Writes float32 positions then normals, both
+    (K, 3) in the .glb's vertex order (:func:`glb_vertex_of`), and returns the file's URL
+    (:meth:`facers.studio.view.FaceView.set_positions`)."""
+    v = np.asarray(vertices, np.float32)
+    if v.shape != (shown.n_vertices, 3):
+        raise InputError(f"vertices: expected ({shown.n_vertices}, 3), got {v.shape}")
+    normals = vertex_normals(v, shown.triangles)
+    vertex_of = glb_vertex_of(shown)
+    if vertex_of is not None:
+        v, normals = v[vertex_of], normals[vertex_of]
+    data = np.concatenate([v.reshape(-1), np.asarray(normals, np.float32).reshape(-1)])
+    return files.write(data.tobytes(), f"{stem}.positions.bin", media_type=OCTETS)
+
+
 def _png(image: NDArray[np.uint8]) -> bytes:
     ok, data = cv2.imencode(".png", cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR))
     if not ok:
@@ -223,9 +243,7 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
     if textured and b.texture is not None and b.uv is not None:
         vertex_of, uv_of, _ = split_seams(a.triangles, shared.uv_triangles)
         uv_b = np.ascontiguousarray(np.asarray(b.uv, np.float32)[uv_of])
-        pair["uv"] = files.write(
-            uv_b.tobytes(), f"{stem}.uv_b.bin", media_type="application/octet-stream"
-        )
+        pair["uv"] = files.write(uv_b.tobytes(), f"{stem}.uv_b.bin", media_type=OCTETS)
         pair["texture"] = files.write(
             _png(b.texture), f"{stem}.texture_b.png", media_type="image/png"
         )

@@ -1,17 +1,18 @@
 """The fit drawn over the photos, as shapes in the shown photos' pixels, and its residuals.
 
-What :func:`facers.customize.overlay` rasterizes, as vectors the page can draw and edit: the
-fitted feature lines (each in the views where it is a contour, a profile's lines on the side it
-sees), the landmarks, the keypoints (with their source: detected, user, or from facial
-proportions), and two outlines: the photo's silhouette (:func:`facers.normalize
-.segment_foreground`, what the fit matched) and the fitted mesh's (:func:`facers.render` through
-the photo's camera, :func:`facers.texture.photo_camera`). Residuals, worst first: each keypoint
-against its fitted landmark, each snake-fitted line from the fit report, each view's outline
-against the photo's silhouette.
+What :func:`facers.overlay.overlay` rasterizes, as vectors the page can draw and edit, by the
+same rules (:func:`facers.overlay.contour_lines`: which feature lines a view shows;
+:func:`facers.overlay.is_doubtful`: which keypoints are magenta): the fitted feature lines, the
+landmarks, the keypoints (with their source: detected, user, or from facial proportions), and
+two outlines: the photo's silhouette (:attr:`facers.fit.photos.Photo.silhouette`, what the fit
+matched) and the fitted mesh's (:func:`facers.render` through the photo's camera,
+:func:`facers.texture.photo_camera`). The residuals are :func:`facers.fit.residuals`, in the
+shown photos' pixels and as a fraction of the head's height.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import cv2
@@ -19,14 +20,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import FacersError
+from ..projection import Similarity
 from ..render import render
-from ._fit import VIEWS, Face, landmark_table, photo_camera, segment_foreground
-from .session import Entry
+from ._fit import Face, Photo, contour_lines, is_doubtful, photo_camera, residuals
 
-__all__ = ["residuals", "shapes"]
+__all__ = ["residual_rows", "shapes"]
 
 #: Points kept per drawn outline (the page draws them as SVG polylines).
 MAX_POINTS = 600
+
+_IDENTITY = Similarity(1.0, 0.0, 0.0, 0.0)
 
 
 def _polylines(mask: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
@@ -42,165 +45,93 @@ def _polylines(mask: NDArray[np.bool_]) -> list[NDArray[np.float64]]:
     return out
 
 
-def _line_views(face: Face, view: str) -> list[tuple[str, NDArray[np.int64], bool]]:
-    """The feature lines seen as contours in ``view`` (the rule of facers.customize.overlay)."""
-    v = np.asarray(face.vertices)
-    kind = "front" if view == "front" else "side"
-    out = []
-    for name, ids in face.feature_lines.items():
-        if kind not in face.feature_line_views[name]:
-            continue
-        if view != "front" and name != "side_contour":  # the profile is seen by both sides
-            if name.endswith("_R" if view == "left" else "_L"):
-                continue
-            ids = ids[v[ids, 0] >= 0] if view == "left" else ids[v[ids, 0] < 0]
-        if len(ids) >= 2:
-            closed = face.feature_line_closed[name] and len(ids) == len(face.feature_lines[name])
-            out.append((name, np.asarray(ids, np.int64), closed))
-    return out
+def _silhouette(photo: NDArray[np.uint8]) -> list[NDArray[np.float64]]:
+    """The outline of the photo's silhouette (cached with the photo's content)."""
+    p = Photo.of(photo)
+    try:
+        mask = p.silhouette
+    except FacersError:  # no plain background: nothing to draw
+        return []
+    return p.derived("studio_silhouette_lines", lambda _: _polylines(mask))
 
 
-class _Cache:
-    """Per photo (by identity: a photo does not change, a fit does): its silhouette's outline
-    and the distance to the silhouette's boundary."""
-
-    def __init__(self) -> None:
-        self._items: dict[
-            int, tuple[Any, list[NDArray[np.float64]], NDArray[np.float32] | None]
-        ] = {}
-
-    def _get(
-        self, photo: NDArray[np.uint8]
-    ) -> tuple[list[NDArray[np.float64]], NDArray[np.float32] | None]:
-        hit = self._items.get(id(photo))
-        if hit is not None and hit[0] is photo:
-            return hit[1], hit[2]
-        try:
-            mask = segment_foreground(photo)
-        except FacersError:  # no plain background: nothing to draw or measure
-            lines: list[NDArray[np.float64]] = []
-            dist = None
-        else:
-            lines = _polylines(mask)
-            m = mask.astype(np.uint8)
-            edge = m - cv2.erode(m, np.ones((3, 3), np.uint8))
-            dist = cv2.distanceTransform((edge == 0).astype(np.uint8), cv2.DIST_L2, 3)
-        if len(self._items) > 32:
-            self._items.clear()
-        self._items[id(photo)] = (photo, lines, dist)
-        return lines, dist
-
-    def silhouette(self, photo: NDArray[np.uint8]) -> list[NDArray[np.float64]]:
-        """The outline of the photo's silhouette (its largest parts)."""
-        return self._get(photo)[0]
-
-    def boundary_distance(self, photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
-        """Each pixel's distance to the silhouette's boundary (None: no silhouette)."""
-        return self._get(photo)[1]
-
-
-_CACHE = _Cache()
-
-
-def _outline(entry: Entry, view: str) -> list[NDArray[np.float64]]:
+def _outline(face: Face, view: str, display: Similarity) -> list[NDArray[np.float64]]:
     """The fitted mesh's outline through the photo's camera, in shown-photo pixels."""
-    face = entry.face
-    assert isinstance(face, Face)
     camera = photo_camera(face, view)  # the normalized photo's camera
     _, depth = render(face.vertices, face.triangles, camera=camera, return_depth=True)
     back = face.projection.transforms[view].inverse()  # normalized → the face's photo pixels
-    return [entry.to_display(view, back.apply(p)) for p in _polylines(np.isfinite(depth))]
+    return [display.apply(back.apply(p)) for p in _polylines(np.isfinite(depth))]
 
 
-def shapes(entry: Entry, view: str) -> dict[str, Any]:
-    """The fit over the shown photo ``view`` (module docstring), JSON for the page."""
-    face = entry.face
-    if not isinstance(face, Face) or entry.photos is None:
-        return {}
+def shapes(
+    face: Face,
+    keypoints: Mapping[str, Mapping[str, Any]],
+    display: Mapping[str, Similarity],
+    photo: NDArray[np.uint8],
+    view: str,
+) -> dict[str, Any]:
+    """The fit over the shown photo ``view`` (module docstring), JSON for the page.
+
+    ``keypoints`` are :meth:`facers.studio.session.Entry.keypoints` (shown-photo pixels of the
+    view), ``display`` maps the face's photo pixels to the shown ones.
+    """
     v = np.asarray(face.vertices, np.float64)
+    sim = display.get(view, _IDENTITY)
 
     def shown(points: NDArray[np.float64]) -> list[list[float]]:
-        return np.round(entry.to_display(view, face.project(view, points)), 1).tolist()  # type: ignore[no-any-return]
+        return np.round(sim.apply(face.project(view, points)), 1).tolist()  # type: ignore[no-any-return]
 
     lines = []
-    for name, ids, closed in _line_views(face, view):
+    for name, ids, closed in contour_lines(face, view):
         pts = shown(v[ids])
         if closed:
             pts.append(pts[0])
         lines.append({"name": name, "points": pts})
-    landmarks = shown(v[list(face.landmarks.values())])
-    keypoints = [
-        {
-            "name": n,
-            "x": k["point"][0],
-            "y": k["point"][1],
-            "source": k["source"],
-            "rejected": k["rejected"],
-        }
-        for n, k in entry.keypoints().get(view, {}).items()
-    ]
     return {
         "lines": lines,
-        "landmarks": landmarks,
-        "keypoints": keypoints,
-        "silhouette": [np.round(p, 1).tolist() for p in _CACHE.silhouette(entry.photos[view])],
-        "outline": [np.round(p, 1).tolist() for p in _outline(entry, view)],
+        "landmarks": shown(v[list(face.landmarks.values())]),
+        "keypoints": [
+            {
+                "name": n,
+                "x": k["point"][0],
+                "y": k["point"][1],
+                "source": k["source"],
+                "doubtful": is_doubtful(k["source"], k["rejected"]),
+            }
+            for n, k in keypoints.get(view, {}).items()
+        ],
+        "silhouette": [np.round(p, 1).tolist() for p in _silhouette(photo)],
+        "outline": [np.round(p, 1).tolist() for p in _outline(face, view, sim)],
     }
 
 
-def residuals(
-    entry: Entry, outlines: dict[str, list[list[list[float]]]] | None = None
-) -> list[dict[str, Any]]:
-    """The fit's residuals in shown-photo pixels, worst first (module docstring).
+_KINDS = {"line": "feature line", "keypoint": "keypoint ↔ landmark", "silhouette": "outline"}
 
-    Each row: ``what`` (``keypoint``, ``line`` or ``outline``), ``name``, ``view``, ``px``.
-    ``outlines`` may pass the outlines :func:`shapes` drew (view → polylines), so they are not
-    rendered twice.
-    """
-    face = entry.face
-    if not isinstance(face, Face) or entry.photos is None:
-        return []
-    rows: list[dict[str, Any]] = []
-    v = np.asarray(face.vertices, np.float64)
-    kps = entry.keypoints()
-    for view in VIEWS:
-        table = landmark_table(view)
-        for name, k in kps.get(view, {}).items():
-            if name not in table:
-                continue
-            at = entry.to_display(view, face.project(view, v[[face.landmarks[table[name]]]]))[0]
-            px = float(np.hypot(*(np.asarray(k["point"]) - at)))
-            rows.append({"what": "keypoint", "name": name, "view": view, "px": px})
-    for line, per_view in face.report.get("lines", {}).items():
-        for view, r in per_view.items():
-            if r.get("residual_px") is not None:
-                scale = entry.display.get(view)
-                px = float(r["residual_px"]) * (scale.scale if scale is not None else 1.0)
-                rows.append({"what": "line", "name": line, "view": view, "px": px})
-    for view in VIEWS:
-        dist = _CACHE.boundary_distance(entry.photos[view])
-        if dist is None:
-            continue
-        polys = (outlines or {}).get(view)
-        pts = (
-            np.concatenate([np.asarray(p, np.float64) for p in polys])
-            if polys
-            else np.concatenate(_outline(entry, view) or [np.zeros((0, 2))])
-        )
-        if not len(pts):
-            continue
-        h, w = dist.shape
-        c = np.clip(np.round(pts[:, 0]).astype(int), 0, w - 1)
-        r = np.clip(np.round(pts[:, 1]).astype(int), 0, h - 1)
-        # The median: where hair or clothing make the photo's silhouette, the outline is far
-        # from it by design (the fit leaves those parts out).
+
+def residual_rows(face: Face, display: Mapping[str, Similarity]) -> list[dict[str, Any]]:
+    """:func:`facers.fit.residuals` of ``face``, worst first, as the page's table rows: what,
+    kind, view, the distance in the shown photo's pixels and in % of the head's height."""
+    l_y = float(face.report.get("measures", {}).get("l_px", [0.0, 1.0])[1]) or 1.0
+    rows = []
+    for r in residuals(face):
+        # normalized photo → the face's photo pixels → the shown photo's
+        scale = display.get(r.view, _IDENTITY).scale / face.projection.transforms[r.view].scale
+        note = ""
+        if r.kind == "keypoint":
+            note = str(r.detail.get("source", ""))
+            if r.detail.get("rejected"):
+                note += ", rejected"
+        elif r.kind == "silhouette":
+            note = f"{100 * float(r.detail.get('near_fraction', 1.0)):.0f} % near the silhouette"
         rows.append(
             {
-                "what": "outline",
-                "name": "outline ↔ silhouette (median)",
-                "view": view,
-                "px": float(np.median(dist[r, c])),
+                "key": f"{r.kind}:{r.view}:{r.name}",
+                "name": r.name,
+                "kind": _KINDS.get(r.kind, r.kind),
+                "view": r.view,
+                "px": round(r.px * scale, 1),
+                "head": round(100 * r.px / l_y, 2),
+                "note": note,
             }
         )
-    rows.sort(key=lambda row: -row["px"])
     return rows

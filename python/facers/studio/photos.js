@@ -1,6 +1,7 @@
 // One photo of the Photos panel with the fit drawn over it (SVG, in the photo's pixels) and
 // draggable keypoints. A drag is drawn here, in the browser; only the dropped point travels
-// ("moved": view, name, col, row).
+// ("moved": view, name, col, row). The wheel zooms about the pointer, a drag on the photo
+// pans it, a double click shows all of it again.
 const COLORS = {
   lines: "#00dc00",
   landmarks: "#ff3030",
@@ -18,8 +19,10 @@ function pointsAttr(points) {
 export default {
   template: `
     <div class="facers-photo" :data-view="view" style="position:relative;width:100%">
-      <svg ref="svg" :viewBox="'0 0 ' + width + ' ' + height" style="width:100%;display:block;touch-action:none;user-select:none"
-           @pointermove="move" @pointerup="drop" @pointercancel="drop">
+      <svg ref="svg" :viewBox="box.x + ' ' + box.y + ' ' + box.w + ' ' + box.h" style="width:100%;display:block;touch-action:none;user-select:none"
+           :style="{aspectRatio: width + ' / ' + height, cursor: panning ? 'grabbing' : 'default'}"
+           @pointerdown="pan" @pointermove="move" @pointerup="drop" @pointercancel="drop"
+           @wheel.prevent="zoom" @dblclick="reset">
         <image :href="src" x="0" y="0" :width="width" :height="height" />
         <g v-if="layers.silhouette" fill="none" :stroke="colors.silhouette" stroke-dasharray="6 4" vector-effect="non-scaling-stroke">
           <polyline v-for="(p, i) in shapes.silhouette || []" :key="'s' + i" :points="pts(p)" stroke-width="1.5" vector-effect="non-scaling-stroke" />
@@ -36,7 +39,7 @@ export default {
         <g v-if="layers.keypoints">
           <g v-for="k in keypoints" :key="k.name" :transform="'translate(' + k.x + ',' + k.y + ')'"
              class="facers-keypoint" :data-name="k.name" :data-view="view"
-             :style="{cursor: editable ? 'grab' : 'default'}" @pointerdown="grab($event, k)">
+             :style="{cursor: editable ? 'grab' : 'default'}" @pointerdown.stop="grab($event, k)">
             <circle :r="9 * unit" fill="rgba(0,0,0,0.01)" />
             <path :d="cross" fill="none" :stroke="kcolor(k)" :stroke-width="2 * unit" />
             <circle :r="6 * unit" fill="none" :stroke="kcolor(k)" :stroke-width="1.2 * unit" />
@@ -58,7 +61,15 @@ export default {
     editable: Boolean,
   },
   data() {
-    return { dragging: null, unit: 1, colors: COLORS };
+    return { dragging: null, panning: null, unit: 1, colors: COLORS, box: { x: 0, y: 0, w: 1, h: 1 } };
+  },
+  watch: {
+    width() {
+      this.reset();
+    },
+    height() {
+      this.reset();
+    },
   },
   computed: {
     keypoints() {
@@ -82,7 +93,7 @@ export default {
     // Marks are drawn a fixed number of screen pixels large whatever the photo's size.
     this.observer = new ResizeObserver(() => this.measure());
     this.observer.observe(this.$el);
-    this.measure();
+    this.reset();
   },
   beforeUnmount() {
     this.observer?.disconnect();
@@ -91,19 +102,48 @@ export default {
     pts: pointsAttr,
     measure() {
       const w = this.$el.clientWidth || this.width;
-      this.unit = this.width / w;
+      this.unit = this.box.w / w;
+    },
+    reset() {
+      this.box = { x: 0, y: 0, w: this.width, h: this.height };
+      this.measure();
+    },
+    zoom(event) {
+      // About the pointer: the photo pixel under it stays under it.
+      const [px, py] = this.toImage(event, false);
+      const f = Math.pow(1.2, event.deltaY / 100);
+      const w = Math.min(this.width, Math.max(this.width / 16, this.box.w * f));
+      const h = (w * this.height) / this.width;
+      const x = px - ((px - this.box.x) * w) / this.box.w;
+      const y = py - ((py - this.box.y) * h) / this.box.h;
+      this.box = this.clamp({ x, y, w, h });
+      this.measure();
+    },
+    clamp(b) {
+      return {
+        x: Math.min(this.width - b.w, Math.max(0, b.x)),
+        y: Math.min(this.height - b.h, Math.max(0, b.y)),
+        w: b.w,
+        h: b.h,
+      };
+    },
+    pan(event) {
+      if (this.box.w >= this.width) return;
+      this.$refs.svg.setPointerCapture(event.pointerId);
+      this.panning = { x: event.clientX, y: event.clientY, box: { ...this.box } };
     },
     kcolor(k) {
       if (k.source === "user") return COLORS.user;
-      if (k.rejected || k.source === "anthropometric" || k.source === "estimated") return COLORS.doubtful;
+      if (k.doubtful) return COLORS.doubtful;
       return COLORS.keypoint;
     },
-    toImage(event) {
+    toImage(event, clamp = true) {
       const svg = this.$refs.svg;
       const p = svg.createSVGPoint();
       p.x = event.clientX;
       p.y = event.clientY;
       const q = p.matrixTransform(svg.getScreenCTM().inverse());
+      if (!clamp) return [q.x, q.y];
       return [Math.min(this.width - 1, Math.max(0, q.x)), Math.min(this.height - 1, Math.max(0, q.y))];
     },
     grab(event, k) {
@@ -113,11 +153,23 @@ export default {
       this.dragging = { name: k.name, x: k.x, y: k.y, moved: false };
     },
     move(event) {
+      if (this.panning) {
+        const s = this.box.w / (this.$el.clientWidth || this.width);
+        const b = this.panning.box;
+        this.box = this.clamp({
+          x: b.x - (event.clientX - this.panning.x) * s,
+          y: b.y - (event.clientY - this.panning.y) * s,
+          w: b.w,
+          h: b.h,
+        });
+        return;
+      }
       if (!this.dragging) return;
       const [x, y] = this.toImage(event);
       this.dragging = { ...this.dragging, x, y, moved: true };
     },
     drop(event) {
+      this.panning = null;
       if (!this.dragging) return;
       const d = this.dragging;
       this.dragging = null;

@@ -1,18 +1,22 @@
 """The Photos panel: the three photos with the fit drawn over them, draggable keypoints,
-undo/redo, the keypoints JSON, the residuals, and opening faces and photos.
+undo/redo, the keypoints JSON, the residuals beside the photos, and opening faces and photos.
 
-A dropped keypoint becomes a user keypoint (in the shown photo's pixels) and the face is fitted
-again: phase 1 re-runs the whole :func:`facers.customize` with the user's keypoints and the
-texture (:meth:`facers.studio.session.Session.refit`, in a thread); the 3D view then loads the
-new face, keeping its camera and pose. Undo and redo step through the user's keypoints (each
-state's fit is kept, so they need no fit). The keypoints JSON is the ``facers fit --keypoints``
-format in the original photos' pixels.
+A dropped keypoint becomes a user keypoint (in the shown photo's pixels) and the face's
+:class:`facers.Fit` re-runs from the stages that keypoint affects (:meth:`facers.studio.session
+.Session.refit`, in a thread): the re-fitted mesh is shown first (its vertices sent to the view,
+which keeps the texture it has), then the textured face, keeping the camera and the pose. An
+edit made while another is fitted supersedes it. Undo and redo step through the user's
+keypoints (each state's fit is kept, so they need no fit). The keypoints JSON is the
+``facers fit --keypoints`` format in the original photos' pixels. The residuals
+(:func:`facers.fit.residuals`) are listed worst first.
 """
 
 from __future__ import annotations
 
 import asyncio
 import json
+import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -24,11 +28,22 @@ from numpy.typing import NDArray
 
 from ..errors import FacersError
 from . import overlay
-from ._fit import VIEWS
-from .session import LIMITS, Entry, read_face_upload, read_keypoints_upload, read_photo_upload
+from ._fit import VIEWS, Face
+from .assets import positions_file
+from .session import (
+    LIMITS,
+    Entry,
+    UserPoints,
+    read_face_upload,
+    read_keypoints_upload,
+    read_photo_upload,
+    shown_keypoints,
+)
 from .state import PageState
 
 __all__ = ["LAYERS", "PhotoCanvas", "PhotosPanel"]
+
+log = logging.getLogger("facers.studio")
 
 #: The drawn layers: key → (legend, colour), as photos.js draws them.
 LAYERS: dict[str, tuple[str, str]] = {
@@ -72,6 +87,16 @@ class PhotoCanvas(ui.element, component="photos.js"):
         self.update()
 
 
+_RESIDUAL_COLUMNS: list[dict[str, Any]] = [
+    {"name": "name", "label": "what", "field": "name", "align": "left"},
+    {"name": "view", "label": "view", "field": "view", "align": "left"},
+    {"name": "px", "label": "px", "field": "px", "align": "right", "sortable": True},
+    {"name": "head", "label": "% head", "field": "head", "align": "right", "sortable": True},
+    {"name": "kind", "label": "kind", "field": "kind", "align": "left"},
+    {"name": "note", "label": "", "field": "note", "align": "left"},
+]
+
+
 class PhotosPanel:
     """The photos, the keypoints and the fit (module docstring)."""
 
@@ -90,7 +115,7 @@ class PhotosPanel:
                 "dense no-caps flat data-action=save-keypoints"
             )
             ui.upload(
-                label="Load keypoints JSON",
+                label="Load keypoints",
                 auto_upload=True,
                 max_file_size=LIMITS["keypoints"],
                 on_upload=self.load_keypoints,
@@ -107,35 +132,42 @@ class PhotosPanel:
                 self.switches[key] = ui.checkbox(
                     LAYERS[key][0], value=True, on_change=self.layers
                 ).props("dense")
-        with ui.row().classes("full-width no-wrap q-gutter-sm"):
-            self.canvases = {view: PhotoCanvas(view, self.moved).classes("col") for view in VIEWS}
-        with ui.row().classes("items-center q-gutter-md"):
-            for _key, (text, colour) in LAYERS.items():
-                with ui.row().classes("items-center q-gutter-xs"):
-                    ui.element("span").style(
-                        f"display:inline-block;width:16px;height:6px;background:{colour};"
-                        "outline:1px solid #555"
-                    )
-                    ui.label(text).classes("text-caption")
-        self.empty = ui.label(
-            "No photos: open a .face file, or upload three photos and fit them."
-        ).classes("text-body2 text-grey-7")
-        ui.label("Residuals, worst first (shown photo pixels)").classes("text-subtitle2 q-mt-sm")
-        self.table = (
-            ui.table(
-                columns=[
-                    {"name": "name", "label": "what", "field": "name", "align": "left"},
-                    {"name": "what", "label": "kind", "field": "what", "align": "left"},
-                    {"name": "view", "label": "view", "field": "view", "align": "left"},
-                    {"name": "px", "label": "px", "field": "px", "align": "right"},
-                ],
-                rows=[],
-                row_key="key",
-                pagination=8,
-            )
-            .props("dense flat data-role=residuals")
-            .classes("full-width")
-        )
+        with ui.row().classes("full-width no-wrap items-start q-gutter-sm"):
+            with ui.column().classes("col").style("min-width:0"):
+                with ui.row().classes("full-width no-wrap q-gutter-xs"):
+                    self.canvases = {
+                        view: PhotoCanvas(view, self.moved).classes("col") for view in VIEWS
+                    }
+                with ui.row().classes("items-center q-gutter-sm"):
+                    for _key, (text, colour) in LAYERS.items():
+                        with ui.row().classes("items-center q-gutter-xs no-wrap"):
+                            ui.element("span").style(
+                                f"display:inline-block;width:14px;height:5px;"
+                                f"background:{colour};outline:1px solid #555"
+                            )
+                            ui.label(text).classes("text-caption")
+                ui.label(
+                    "Drag a keypoint to correct it; scroll over a photo to zoom, double-click "
+                    "to see all of it."
+                ).classes("text-caption text-grey-7")
+                self.user_label = (
+                    ui.label().classes("text-caption").props("data-role=user-keypoints")
+                )
+                self.empty = ui.label(
+                    "No photos: open a .face file, or upload three photos and fit them."
+                ).classes("text-body2 text-grey-7")
+            with ui.column().classes("q-gutter-xs").style("width:22rem;flex:none"):
+                ui.label("Residuals, worst first").classes("text-subtitle2")
+                self.table = (
+                    ui.table(columns=_RESIDUAL_COLUMNS, rows=[], row_key="key", pagination=12)
+                    .props("dense flat data-role=residuals")
+                    .classes("full-width")
+                )
+                ui.label(
+                    "px: in the shown photo; % head: of the head's height. Lines: to the "
+                    "nearest edge of the photo; keypoints: to the fitted landmark; outline: "
+                    "the mesh's to the photo's silhouette."
+                ).classes("text-caption text-grey-7")
         self.opener = ui.expansion("Open a face or fit three photos", icon="folder_open")
         self.opener.classes("full-width q-mt-sm").props("dense data-role=open")
         with self.opener, ui.row().classes("items-start q-gutter-md"):
@@ -182,6 +214,40 @@ class PhotosPanel:
         self._photo_urls[id(photo)] = (photo, url)
         return url
 
+    def _show_user(self, entry: Entry) -> None:
+        """The user's keypoints, listed (and, exactly, in ``data-points``)."""
+        parts = [
+            f"{view} {name} ({p[0]:.0f}, {p[1]:.0f})"
+            for view, points in entry.user.items()
+            for name, p in points.items()
+        ]
+        self.user_label.set_text("Your keypoints: " + ", ".join(parts) if parts else "")
+        self.user_label.props(f"data-points='{json.dumps(entry.user)}'")
+
+    async def _draw(
+        self,
+        entry: Entry,
+        face: Face,
+        display: dict[str, Any],
+        still: Callable[[], bool] = lambda: True,
+    ) -> None:
+        """Draw ``face`` (shown through ``display``) over the entry's photos, if ``still()``
+        once the shapes are made."""
+        photos = entry.photos
+        if photos is None:
+            return
+        kps = shown_keypoints(face, display)
+        drawn = await asyncio.to_thread(
+            lambda: {v: overlay.shapes(face, kps, display, photos[v], v) for v in VIEWS}
+        )
+        if not still():
+            return
+        for view in VIEWS:
+            photo = photos[view]
+            self.canvases[view].show(
+                self._photo_url(photo, view), photo.shape[:2], drawn[view], True
+            )
+
     async def refresh(self) -> None:
         """Draw the current entry's photos, fit and residuals."""
         s = self.state
@@ -196,24 +262,18 @@ class PhotosPanel:
             canvas.set_visibility(editable)
         self.undo_button.set_enabled(bool(entry.history))
         self.redo_button.set_enabled(bool(entry.future))
-        if not editable or entry.photos is None:
+        self._show_user(entry)
+        face = entry.face
+        if not editable or not isinstance(face, Face):
             self.table.rows = []
             self.table.update()
             return
-        drawn = await asyncio.to_thread(lambda: {v: overlay.shapes(entry, v) for v in VIEWS})
-        rows = await asyncio.to_thread(
-            overlay.residuals, entry, {v: d.get("outline", []) for v, d in drawn.items()}
-        )
-        for view in VIEWS:
-            photo = entry.photos[view]
-            self.canvases[view].show(
-                self._photo_url(photo, view), photo.shape[:2], drawn[view], True
-            )
-        self.table.rows = [
-            {**r, "key": f"{r['what']}:{r['view']}:{r['name']}", "px": f"{r['px']:.1f}"}
-            for r in rows
-        ]
-        self.table.update()
+        display = dict(entry.display)
+        await self._draw(entry, face, display, lambda: entry.face is face and s.entry is entry)
+        rows = await asyncio.to_thread(overlay.residual_rows, face, display)
+        if entry.face is face:  # not re-fitted meanwhile
+            self.table.rows = rows
+            self.table.update()
 
     def layers(self) -> None:
         """The layer switches changed."""
@@ -235,33 +295,89 @@ class PhotosPanel:
             return
         user = json.loads(json.dumps(entry.user))
         user.setdefault(view, {})[name] = [col, row]
-        await self.refit(entry, user, f"{view} {name} moved", [*entry.history, entry.user], [])
+        await self.refit(
+            entry, user, f"{view} {name} moved", [*entry.history, entry.user], [], drop=True
+        )
 
     async def refit(
         self,
         entry: Entry,
-        user: dict[str, Any],
+        user: UserPoints,
         what: str,
-        history: list[dict[str, Any]],
-        future: list[dict[str, Any]],
+        history: list[UserPoints],
+        future: list[UserPoints],
+        *,
+        drop: bool = False,
     ) -> None:
-        """Fit the entry with ``user`` keypoints and show the result; on success the undo and
-        redo stacks become ``history`` and ``future``."""
+        """Fit the entry with ``user`` keypoints (undo and redo stacks ``history`` and
+        ``future``) and show the mesh, then the textured face; a failed fit puts the
+        keypoints back."""
+        before = (entry.user, entry.history, entry.future)
+        edit = entry.edit(user, history, future)
+        self.undo_button.set_enabled(bool(entry.history))
+        self.redo_button.set_enabled(bool(entry.future))
+        self._show_user(entry)
         self.busy.set_visibility(True)
         self.status.set_text(f"{what}: fitting…")
+        loop = asyncio.get_running_loop()
+        t0 = time.perf_counter()
+        mesh_s: list[float] = []
+        previews: list[asyncio.Task[None]] = []
+
+        def on_mesh(mesh: Face) -> None:  # from the fitting thread
+            mesh_s.append(time.perf_counter() - t0)
+            loop.call_soon_threadsafe(
+                lambda: previews.append(
+                    background_tasks.create(self.show_mesh(entry, edit, mesh, what))
+                )
+            )
+
         try:
-            await asyncio.to_thread(self.state.session.refit, entry, user)
+            face = await asyncio.to_thread(self.state.session.refit, entry, edit, on_mesh)
         except FacersError as exc:
-            self.status.set_text("")
-            self.state.message(f"The fit failed: {exc}", "negative")
-            await self.refresh()  # the dragged point goes back
+            if entry.edits == edit:
+                entry.user, entry.history, entry.future = before
+                self.busy.set_visibility(False)
+                self.status.set_text("")
+                self.state.message(f"The fit failed: {exc}", "negative")
+                await self.refresh()  # the dragged point goes back
             return
-        finally:
-            self.busy.set_visibility(False)
-        entry.history, entry.future = history, future
-        self.status.set_text(f"{what}: fitted (version {entry.version})")
+        # (the preview was started before the fit returned: the view shows it first)
+        for task in previews:
+            try:
+                await task
+            except Exception:  # a preview that failed is replaced by the face next
+                log.exception("the re-fitted mesh could not be shown")
+        if face is None or entry.edits != edit:  # a newer edit is being fitted
+            return
+        self.busy.set_visibility(False)
+        took = time.perf_counter() - t0
+        mesh_part = f"mesh {mesh_s[0]:.1f} s, " if mesh_s else ""
+        self.status.set_text(f"{what}: fitted ({mesh_part}textured {took:.1f} s)")
         if self.state.pair is None and self.state.entry is entry:
             await self.state.show_entry(keep_camera=True)
+
+    async def show_mesh(self, entry: Entry, edit: int, mesh: Face, what: str) -> None:
+        """The re-fitted mesh, before its texture: its vertices into the 3D view (which keeps
+        the shown face's texture), its lines and keypoints over the photos."""
+        s = self.state
+        if entry.edits != edit or s.pair is not None or s.entry is not entry:
+            return
+        self.status.set_text(f"{what}: mesh fitted, texturing…")
+        if s.shown == (entry.name, entry.version):
+            shown = entry.face
+            url = await asyncio.to_thread(
+                positions_file, shown, mesh.vertices, s.session.files, f"{entry.name}-e{edit}"
+            )
+            if entry.edits == edit and s.shown == (entry.name, entry.version):
+                await s.view.set_positions(url)
+        version = entry.version
+
+        def still() -> bool:  # neither a newer edit nor the textured face yet
+            return entry.edits == edit and entry.version == version and s.entry is entry
+
+        if still():
+            background_tasks.create(self._draw(entry, mesh, {}, still), name="photos-mesh")
 
     async def undo(self) -> None:
         """Back to the keypoints before the last edit."""

@@ -7,13 +7,15 @@ Nothing here imports NiceGUI: the panels (one module each) and the app sit on to
   names a token, never a path, so no URL reaches a file outside the session's folder.
 - :class:`Entry` — one face of the library with what editing it needs: the photos its
   keypoints refer to, the map from the face's photo pixels to those photos, the user's
-  keypoints and their undo/redo history.
-- :class:`Session` — the library, the current face, the session folder and the fits: each
-  entry with photos has a fitter (:class:`facers.studio._fit.WholeFit`: phase 1 re-runs the
-  whole :func:`facers.customize` with the user's keypoints, then the texture).
+  keypoints and their undo/redo history, and its :class:`facers.studio._fit.Fitter` (the
+  :class:`facers.Fit` of those photos, made on the first edit).
+- :class:`Session` — the library, the current face, the session folder and the fits:
+  :meth:`Session.refit` re-fits an entry after an edit, the mesh first, then its texture; one
+  fit runs at a time (:attr:`Session.fit_lock`); an edit made while an earlier one is fitted
+  supersedes it (the earlier fit stops before its texture).
 - ``read_*_upload`` — uploads are size-limited and go through the same loaders as every other
-  input (:func:`facers.load`, :func:`facers.normalize.load_photo`,
-  :func:`facers.normalize.load_keypoints`); what they raise is a :class:`facers.FacersError`
+  input (:func:`facers.load`, :func:`facers.fit.photos.load_photo`,
+  :func:`facers.fit.keypoints.load_keypoints`); what they raise is a :class:`facers.FacersError`
   whose message names the uploaded file, never a temporary path.
 """
 
@@ -37,7 +39,16 @@ from numpy.typing import NDArray
 
 from ..errors import FacersError, FacersIOError, InputError
 from ..head import Head
-from ._fit import VIEWS, Face, Similarity, WholeFit, load, load_keypoints, load_photo
+from ._fit import (
+    VIEWS,
+    Face,
+    Fitter,
+    Similarity,
+    keypoints_of,
+    load,
+    load_keypoints,
+    load_photo,
+)
 
 __all__ = [
     "LIMITS",
@@ -150,8 +161,8 @@ class Files:
 
 _IDENTITY = Similarity(1.0, 0.0, 0.0, 0.0)
 
-#: A fitter of one set of photos: user keypoints (view -> name -> [col, row]) -> Face.
-Fitter = Callable[[Mapping[str, Mapping[str, Any]] | None], Face]
+#: User keypoints: view -> name -> [col, row] in the shown photos' pixels.
+UserPoints = dict[str, dict[str, list[float]]]
 
 
 def _map(sim: Similarity, points: Any) -> NDArray[np.float64]:
@@ -177,11 +188,16 @@ class Entry:
         :attr:`photos` pixels → the first fit's original photo pixels, for the keypoints JSON:
         a saved JSON works with ``facers fit --keypoints`` on the original photos.
     user : dict of view -> dict of name -> [col, row]
-        The user's keypoints in :attr:`photos` pixels.
+        The user's keypoints in :attr:`photos` pixels, as last asked for (:meth:`edit`); at
+        first those the face was fitted with (a loaded face's ``"user"`` keypoints).
     history, future : list of such dicts
         Undo and redo stacks of :attr:`user`.
     version : int
         Grows whenever :attr:`face` changes (the .glb URL carries it).
+    fitter : Fitter or None
+        The Fit of :attr:`photos` (made on the first edit).
+    edits : int
+        Counts the edits asked for; a fit of an older one is superseded.
     """
 
     name: str
@@ -189,22 +205,32 @@ class Entry:
     photos: dict[str, NDArray[np.uint8]] | None = None
     display: dict[str, Similarity] = field(default_factory=dict)
     original: dict[str, Similarity] = field(default_factory=dict)
-    user: dict[str, dict[str, list[float]]] = field(default_factory=dict)
-    history: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
-    future: list[dict[str, dict[str, list[float]]]] = field(default_factory=list)
+    user: UserPoints = field(default_factory=dict)
+    history: list[UserPoints] = field(default_factory=list)
+    future: list[UserPoints] = field(default_factory=list)
     version: int = 0
+    fitter: Fitter | None = None
+    edits: int = 0
     fits: OrderedDict[str, tuple[Face, dict[str, Similarity]]] = field(default_factory=OrderedDict)
     initial: tuple[Head, dict[str, Similarity]] = field(init=False)
-    fitter: Fitter | None = None
+    initial_user: UserPoints = field(init=False)
 
     def __post_init__(self) -> None:
-        # The face as it came (no user keypoints) is kept apart: undoing every edit shows it
-        # again, not a re-fit of the shown photos.
+        # The face as it came is kept apart, with the user keypoints it was fitted with:
+        # undoing every edit shows it again, not a re-fit of the shown photos.
         self.initial = (self.face, dict(self.display))
+        self.user = clean_points(
+            {
+                view: {n: k["point"] for n, k in points.items() if k["source"] == "user"}
+                for view, points in self.keypoints().items()
+            }
+        )
+        self.initial_user = json.loads(json.dumps(self.user))
 
     @classmethod
     def from_face(cls, name: str, face: Head) -> Entry:
-        """A loaded face: its normalized photos are the ones shown and re-fitted."""
+        """A loaded face: its normalized photos are the ones shown and re-fitted (a Fit of
+        them, :func:`facers.fit.fit_of_face`, is made on the first edit)."""
         if not isinstance(face, Face):
             return cls(name, face)
         transforms = dict(face.projection.transforms)
@@ -214,46 +240,35 @@ class Entry:
             photos=dict(face.photos),
             display={v: transforms[v] for v in VIEWS},
             original={v: transforms[v].inverse() for v in VIEWS},
+            fitter=Fitter.of_face(face),
         )
 
     @classmethod
-    def from_photos(cls, name: str, face: Face, photos: Mapping[str, NDArray[np.uint8]]) -> Entry:
-        """A face the studio fitted to ``photos`` (the originals)."""
+    def from_photos(
+        cls, name: str, face: Face, photos: Mapping[str, NDArray[np.uint8]], fitter: Fitter
+    ) -> Entry:
+        """A face the studio fitted to ``photos`` (the originals) with ``fitter``."""
         ident = {v: _IDENTITY for v in VIEWS}
-        return cls(name, face, photos=dict(photos), display=dict(ident), original=dict(ident))
+        return cls(
+            name, face, photos=dict(photos), display=dict(ident), original=dict(ident),
+            fitter=fitter,
+        )  # fmt: skip
 
     @property
     def editable(self) -> bool:
         """Whether the entry has photos and keypoints to edit."""
-        return isinstance(self.face, Face) and self.photos is not None
+        return isinstance(self.face, Face) and self.photos is not None and self.fitter is not None
 
     def to_display(self, view: str, points: Any) -> NDArray[np.float64]:
         """Face photo pixels (``face.project``) → shown photo pixels, (n, 2)."""
         return _map(self.display.get(view, _IDENTITY), points)
 
     def keypoints(self) -> dict[str, dict[str, dict[str, Any]]]:
-        """Every keypoint of the current fit in shown-photo pixels: view → name →
-        ``{"point": [col, row], "source": ..., "rejected": bool}``; the user's override."""
-        out: dict[str, dict[str, dict[str, Any]]] = {}
-        if not isinstance(self.face, Face):
-            return out
-        report = self.face.report
-        rejected = set(report.get("keypoints_rejected", []))
-        for view, points in report.get("keypoints", {}).items():
-            row: dict[str, dict[str, Any]] = {}
-            for name, entry in points.items():
-                col, r = self.to_display(view, [entry["point"]])[0]
-                source = entry.get("source", "detected")
-                if name in self.user.get(view, {}):
-                    col, r = self.user[view][name]
-                    source = "user"
-                row[name] = {
-                    "point": [float(col), float(r)],
-                    "source": source,
-                    "rejected": f"{view}:{name}" in rejected,
-                }
-            out[view] = row
-        return out
+        """Every keypoint of the shown fit in shown-photo pixels: view → name →
+        ``{"point": [col, row], "source": ..., "rejected": bool}``, from the face's report
+        (:func:`facers.fit.report.keypoints_of`; the user's points are the fit's ``"user"``
+        ones)."""
+        return shown_keypoints(self.face, self.display)
 
     def keypoints_json(self) -> dict[str, dict[str, list[float]]]:
         """All keypoints in the original photos' pixels: the ``--keypoints`` format."""
@@ -267,15 +282,50 @@ class Entry:
             }
         return out
 
-    def user_from_json(self, data: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
+    def user_from_json(self, data: Mapping[str, Mapping[str, Any]]) -> UserPoints:
         """Keypoints in original photo pixels (a loaded JSON) → shown-photo pixels."""
-        out: dict[str, dict[str, list[float]]] = {}
+        out: UserPoints = {}
         for view, points in data.items():
             names = list(points)
             back = self.original.get(view, _IDENTITY).inverse()
             pts = _map(back, [points[n] for n in names])
             out[view] = {n: [float(c), float(r)] for n, (c, r) in zip(names, pts, strict=True)}
         return out
+
+    def edit(self, user: Mapping[str, Mapping[str, Any]], history: list[UserPoints],
+             future: list[UserPoints]) -> int:  # fmt: skip
+        """Ask for the user's keypoints ``user`` with these undo and redo stacks (on the
+        event loop, before the fit); returns the edit's number for :meth:`Session.refit`."""
+        self.user = clean_points(user)
+        self.history, self.future = history, future
+        self.edits += 1
+        return self.edits
+
+
+def shown_keypoints(face: Head, display: Mapping[str, Similarity]) -> dict[str, Any]:
+    """A fitted face's keypoints (:meth:`Entry.keypoints`) mapped by ``display``."""
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    if not isinstance(face, Face):
+        return out
+    rejected = set(face.report.get("keypoints_rejected", []))
+    for view, kp in keypoints_of(face).items():
+        names = list(kp.points)
+        pts = _map(display.get(view, _IDENTITY), kp.array(tuple(names)))
+        out[view] = {
+            n: {
+                "point": [float(c), float(r)],
+                "source": kp.source.get(n, "detected"),
+                "rejected": f"{view}:{n}" in rejected,
+            }
+            for n, (c, r) in zip(names, pts, strict=True)
+        }
+    return out
+
+
+def clean_points(user: Mapping[str, Mapping[str, Any]]) -> UserPoints:
+    """User keypoints as plain floats, views without points left out."""
+    out = {v: {n: [float(p[0]), float(p[1])] for n, p in pts.items()} for v, pts in user.items()}
+    return {v: pts for v, pts in out.items() if pts}
 
 
 def _key(user: Mapping[str, Mapping[str, Any]]) -> str:
@@ -289,26 +339,19 @@ class Session:
     ----------
     root : Path, optional
         The session folder (default: a new temporary folder, removed by :meth:`close`).
-    fitter : callable, optional
-        ``fitter(photos)`` makes the fitter of one set of photos, ``fitter(photos)(user) ->
-        Face`` (default :class:`facers.studio._fit.WholeFit`).
     """
 
     #: Re-fits kept per face (undo and redo then need no fit).
     KEEP_FITS = 8
 
-    def __init__(
-        self,
-        root: Path | None = None,
-        fitter: Callable[[Mapping[str, NDArray[np.uint8]]], Fitter] | None = None,
-    ) -> None:
+    def __init__(self, root: Path | None = None) -> None:
         self._own_root = root is None
         self.root = Path(tempfile.mkdtemp(prefix="facers-studio-")) if root is None else root
         self.files = Files(self.root)
         self.entries: dict[str, Entry] = {}
         self.current: str | None = None
+        #: One fit at a time (the machine's cores are the fit's; a page stays responsive).
         self.fit_lock = threading.Lock()
-        self._fitter = fitter or WholeFit
         self._listeners: list[Callable[[str], None]] = []
         self._specs: dict[tuple[str, int], dict[str, Any]] = {}
         self._spec_lock = threading.Lock()
@@ -354,42 +397,57 @@ class Session:
     # --- fitting ------------------------------------------------------------------------
     def fit_new(self, name: str, photos: Mapping[str, NDArray[np.uint8]]) -> Entry:
         """Fit three photos (front, left, right) and add the face (blocking: run in a thread)."""
-        fitter = self._fitter(photos)
+        fitter = Fitter.of_photos(photos)
         with self.fit_lock:
-            face = fitter(None)
-        entry = Entry.from_photos(name, face, photos)
-        entry.fitter = fitter
-        return self.add(entry)
+            face = fitter.face({})
+        return self.add(Entry.from_photos(name, face, photos, fitter))
 
-    def refit(self, entry: Entry, user: Mapping[str, Mapping[str, Any]]) -> Face:
-        """Fit ``entry``'s photos with the user's keypoints ``user`` (shown-photo pixels) and
-        make it the entry's face; blocking, run in a thread. Phase 1: the whole fit re-runs;
-        with the staged fit only the stages downstream of the moved keypoints will."""
-        if not entry.editable or entry.photos is None:
+    def refit(
+        self,
+        entry: Entry,
+        edit: int,
+        on_mesh: Callable[[Face], None] | None = None,
+    ) -> Face | None:
+        """Fit ``entry`` with its user keypoints of edit number ``edit`` (:meth:`Entry.edit`)
+        and make the result the entry's face; blocking, run in a thread.
+
+        The Fit re-runs the stages downstream of the keypoints that changed: the mesh first
+        (``on_mesh(face)`` gets it, untextured, from this thread), then, unless a newer edit
+        was asked for meanwhile, the texture. A state kept from before (undo, redo) or the
+        state the face came in (its own user keypoints) needs no fit. Returns the new face, or
+        None when a newer edit superseded this one.
+        """
+        if not entry.editable or entry.fitter is None:
             raise InputError(f"face {entry.name!r}: has no photos to fit")
-        kps = {v: {n: [float(c), float(r)] for n, (c, r) in pts.items()} for v, pts in user.items()}
-        kps = {v: pts for v, pts in kps.items() if pts}
+        kps = clean_points(entry.user)
         key = _key(kps)
-        face: Face
-        with self.fit_lock:
-            initial, shown = entry.initial
-            if not kps and isinstance(initial, Face):
-                face, display = initial, shown
-            elif key in entry.fits:
-                face, display = entry.fits[key]
-            else:
-                if entry.fitter is None:
-                    entry.fitter = self._fitter(entry.photos)
-                face = entry.fitter(kps or None)
+        initial, shown = entry.initial
+        kept: tuple[Face, dict[str, Similarity]] | None = None
+        if key == _key(entry.initial_user) and isinstance(initial, Face):
+            kept = (initial, shown)
+        elif key in entry.fits:
+            kept = entry.fits[key]
+        if kept is None:
+            with self.fit_lock:
+                if edit != entry.edits:
+                    return None
+                mesh = entry.fitter.mesh(kps)
+            if on_mesh is not None:
+                on_mesh(mesh)
+            with self.fit_lock:
+                if edit != entry.edits:
+                    return None
                 # a re-fit's "original photos" are the shown ones
-                display = {v: _IDENTITY for v in VIEWS}
-            if kps:
-                entry.fits[key] = (face, display)
-                entry.fits.move_to_end(key)
-                while len(entry.fits) > self.KEEP_FITS:
-                    entry.fits.popitem(last=False)
+                kept = (entry.fitter.face(kps), {v: _IDENTITY for v in VIEWS})
+        face, display = kept
+        if kept[0] is not initial:
+            entry.fits[key] = (face, display)
+            entry.fits.move_to_end(key)
+            while len(entry.fits) > self.KEEP_FITS:
+                entry.fits.popitem(last=False)
+        if edit != entry.edits:
+            return None
         entry.face = face
-        entry.user = kps
         entry.display = dict(display)
         entry.version += 1
         self._changed(entry.name)
@@ -467,7 +525,7 @@ def read_face_upload(data: bytes, filename: str, session_root: Path) -> Face:
 def read_photo_upload(
     data: bytes, filename: str, view: str, session_root: Path
 ) -> NDArray[np.uint8]:
-    """An uploaded photo, read by :func:`facers.normalize.load_photo`."""
+    """An uploaded photo, read by :func:`facers.fit.photos.load_photo`."""
     shown = safe_name(filename, f"{view}.jpg")
     _check_size(data, "photo", shown)
     scratch = _scratch(session_root, data, Path(shown).suffix or ".img")
@@ -490,7 +548,7 @@ def read_keypoints_upload(
     data: bytes, filename: str, entry: Entry
 ) -> dict[str, dict[str, list[float]]]:
     """An uploaded keypoints JSON (the ``--keypoints`` format, original photo pixels), checked
-    by :func:`facers.normalize.load_keypoints` and against the shown photos; returns the
+    by :func:`facers.fit.keypoints.load_keypoints` and against the shown photos; returns the
     points in shown-photo pixels."""
     shown = safe_name(filename, "keypoints.json")
     _check_size(data, "keypoints", shown)

@@ -167,6 +167,7 @@ export default {
       }
       this.root = gltf.scene;
       this.mesh = mesh;
+      this.positionsUrl = null;
       this.spec = spec;
       this.targetIndex = spec.muscles.map((n) => mesh.morphTargetDictionary[n]);
       this.targetIndexB = spec.pair
@@ -193,6 +194,38 @@ export default {
       if (spec.camera) this.setCamera(spec.camera);
       this.status.textContent = "";
       this.renderNow();
+      return true;
+    },
+
+    async set_positions(url) {
+      // A re-fitted mesh before its texture: new base positions and normals (float32, the
+      // .glb's vertex order) for the loaded face; its texture, morph targets and pose stay.
+      const mesh = this.mesh;
+      if (!mesh) return false;
+      const response = await fetch(url);
+      if (!response.ok) throw new Error("re-fitted mesh: HTTP " + response.status);
+      const data = new Float32Array(await response.arrayBuffer());
+      if (this.mesh !== mesh) return false; // another face was loaded meanwhile
+      const geometry = mesh.geometry;
+      const count = geometry.attributes.position.count;
+      if (data.length !== 6 * count) {
+        throw new Error(`re-fitted mesh: ${data.length / 6} vertices for ${count}`);
+      }
+      geometry.attributes.position.array.set(data.subarray(0, 3 * count));
+      geometry.attributes.position.needsUpdate = true;
+      if (geometry.attributes.normal) {
+        geometry.attributes.normal.array.set(data.subarray(3 * count));
+        geometry.attributes.normal.needsUpdate = true;
+      }
+      geometry.computeBoundingSphere();
+      this.positionsUrl = url;
+      this.positionsLoaded = (this.positionsLoaded || 0) + 1;
+      this.linesDirty = true;
+      this.renderNow();
+      const loaded = this.positionsLoaded;
+      requestAnimationFrame(() => {
+        if (this.positionsLoaded === loaded) this.positionsShownMs = performance.now();
+      });
       return true;
     },
 
@@ -467,6 +500,9 @@ export default {
       }
       return {
         url: this.spec?.url ?? null,
+        positions_url: this.positionsUrl ?? null,
+        positions_loaded: this.positionsLoaded || 0,
+        positions_shown_ms: this.positionsShownMs ?? null,
         influences,
         jaw_deg: this.jawDeg,
         t: this.t,

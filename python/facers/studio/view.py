@@ -2,7 +2,8 @@
 
 The face travels as a ``.glb`` by URL (:mod:`facers.studio.assets`); per change only small state
 crosses the socket: the muscle weights and the jaw angle (:meth:`FaceView.set_pose`), the morph's
-t (:meth:`FaceView.set_t`), a camera (:meth:`FaceView.set_camera`). The view draws on demand,
+t (:meth:`FaceView.set_t`), a camera (:meth:`FaceView.set_camera`); a re-fitted mesh's vertices
+come by URL too (:meth:`FaceView.set_positions`). The view draws on demand,
 never on a timer.
 """
 
@@ -67,6 +68,12 @@ class FaceView(ui.element, component="view.js"):
     def set_t(self, t: float, seq: int | None = None) -> None:
         """The morph's t in [0, 1] (a pair only): shape target, muscle blend, texture blend."""
         self.run_method("set_t", float(t), seq)
+
+    def set_positions(self, url: str) -> AwaitableResponse:
+        """Move the shown mesh's vertices to the positions and normals in the file at ``url``
+        (:func:`facers.studio.assets.positions_file`); texture, targets and pose stay.
+        Awaitable."""
+        return self.run_method("set_positions", url, timeout=60)
 
     def set_camera(self, camera: Mapping[str, Any]) -> None:
         """A camera spec (:func:`facers.studio.assets.camera_spec`)."""
