@@ -15,9 +15,11 @@ Playwright, as ``tests/test_studio.py`` does. Reported, not asserted. Cases:
 - one draw in the page (render + ``readPixels`` of one pixel, forcing the GPU to finish);
 - idle: CPU of the server and of the browser's processes over 10 s with the page open and
   untouched, and the frames drawn meanwhile;
-- keypoint drag → head: from the drop (``pointerup``) to the re-fitted head drawn. Phase 1
-  re-runs the whole fit (:func:`facers.customize` and the texture); the staged ``Fit`` will
-  re-run only what the keypoint changes.
+- keypoint drag → head: from the drop (``pointerup``) to the re-fitted mesh drawn (its
+  vertices sent into the shown face) and to the re-fitted, textured head drawn. The studio's
+  :class:`facers.Fit` of the face re-runs the stages downstream of the moved keypoint; the peer
+  is the whole fit of the same photos with the same keypoints (:func:`facers.customize`, what
+  the studio's phase 1 ran per drag). In-process, the Fit's mesh and texture stages alone.
 
 Run: ``python benches/bench_studio.py`` (``--quick`` for fewer repeats).
 """
@@ -49,20 +51,20 @@ TICK = os.sysconf("SC_CLK_TCK")
 
 def fitted_faces(folder: Path) -> tuple[list[Path], str]:
     """Two fitted, textured faces: FRLL 001 and 005 at 1350², else synthetic subjects."""
-    from facers.studio._fit import fit_photos
-
     out = []
     if (FRLL / "001" / "front.jpg").exists():
         for sub in ("001", "005"):
             d = FRLL / sub
-            face = fit_photos(d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg")
+            face = facers.customize(
+                d / "front.jpg", d / "profile_left.jpg", d / "profile_right.jpg"
+            )
             out.append(face.save(folder / f"{sub}.face"))
         return out, "FRLL 001 and 005, 1350²"
-    from facers.customize import subject_keypoints
+    from facers.fit.truth import subject_keypoints
 
     for seed in (1, 2):
         sub = facers.synthetic_subject(seed, size=1024)
-        face = fit_photos(sub.front, sub.left, sub.right, subject_keypoints(sub))
+        face = facers.customize(sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub))
         out.append(face.save(folder / f"s{seed}.face"))
     return out, "synthetic subjects 1 and 2, 1024²"
 
@@ -269,9 +271,10 @@ def run(
         "window.__ups = []; document.addEventListener('pointerup', "
         "() => window.__ups.push(performance.now()), true)"
     )
-    drags = []
+    drags, meshes = [], []
     for k in range(1 if quick else 3):
         before = page.evaluate(f"{STATE}.url")
+        previews = page.evaluate(f"{STATE}.positions_loaded")
         box = page.locator(".facers-keypoint[data-view=front][data-name=chin]").bounding_box()
         x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
         page.mouse.move(x, y)
@@ -283,21 +286,49 @@ def run(
         t_up = page.evaluate("window.__ups[window.__ups.length - 1]")
         t_frame = page.evaluate(f"{STATE}.shown_ms")
         drags.append((t_frame - t_up) / 1e3)
+        if page.evaluate(f"{STATE}.positions_loaded") > previews:
+            meshes.append((page.evaluate(f"{STATE}.positions_shown_ms") - t_up) / 1e3)
         page.wait_for_timeout(3000)  # the photos' overlays are redrawn after the head
-    from facers.studio._fit import fit_photos
+    from facers.fit import fit_of_face
     from facers.studio.session import Entry
 
+    entry = Entry.from_face("a", face)
+    chin = entry.keypoints()["front"]["chin"]["point"]
     ph = face.photos
-    chin = Entry.from_face("a", face).keypoints()["front"]["chin"]["point"]
-    refit_s = median_seconds(
-        lambda: fit_photos(ph["front"], ph["left"], ph["right"], {"front": {"chin": chin}}),
+    user = {v: dict(p) for v, p in entry.user.items()}
+    user.setdefault("front", {})["chin"] = [chin[0], chin[1] + 4.0]
+    whole_s = median_seconds(
+        lambda: facers.customize(ph["front"], ph["left"], ph["right"], keypoints=user),
         repeat=1 if quick else 3,
         warmup=0,
     )
+    fit = fit_of_face(face)
+    fit.run()
+    mesh_t, texture_t = [], []
+    for k in range(1 if quick else 3):
+        fit.set_keypoint("front", "chin", (chin[0], chin[1] + (4.0 if k % 2 == 0 else -4.0)))
+        t0 = time.perf_counter()
+        fit.result("face")
+        t1 = time.perf_counter()
+        fit.run()
+        mesh_t.append(t1 - t0)
+        texture_t.append(time.perf_counter() - t1)
+    mesh_part = (
+        f"mesh shown after {statistics.median(meshes):.2f} s, " if meshes else "no mesh preview, "
+    )
     print(
-        f"keypoint drag → re-fitted head drawn (phase 1, the whole fit): median "
-        f"{statistics.median(drags):.2f} s over {len(drags)}; "
-        f"of which the fit (customize + texture) alone: {refit_s:.2f} s"
+        f"keypoint drag → re-fitted head (staged Fit): {mesh_part}textured head drawn after "
+        f"median {statistics.median(drags):.2f} s over {len(drags)}"
+    )
+    report(
+        "  the Fit in-process: mesh stages + texture after a moved chin",
+        statistics.median(mesh_t) + statistics.median(texture_t),
+        "the whole fit with that keypoint (facers.customize)",
+        whole_s,
+    )
+    print(
+        f"  of which the mesh stages (to 'face'): {statistics.median(mesh_t):.2f} s, the "
+        f"texture: {statistics.median(texture_t):.2f} s"
     )
     ctx.close()
 

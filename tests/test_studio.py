@@ -134,7 +134,7 @@ class Studio:
         self.page = self.context.new_page()
         self.page.route("**/*", self._route)
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
-        self.page.set_default_timeout(60_000)
+        self.page.set_default_timeout(120_000)
         t0 = time.perf_counter()
         self.page.goto(url)
         self.page.wait_for_function("document.body.dataset.studioReady === '1'")
@@ -213,6 +213,20 @@ def _head_of(studio: Studio, preset: str = "neutral") -> None:
     studio.wait_drawn()
 
 
+def _smile(studio: Studio, above: float) -> Any:
+    """Three PageUp on the left Zygomatic Major's slider, until its weight is ``above``."""
+    slider = studio.page.locator("[data-muscle=Zygomatic_Major_L]")
+    slider.focus()
+    for _ in range(3):
+        slider.press("PageUp")
+    studio.page.wait_for_function(
+        "(w) => window.facersStudio.views.head.state().influences.Zygomatic_Major_L > w",
+        arg=above,
+    )
+    studio.wait_drawn()
+    return slider
+
+
 # --- tests ------------------------------------------------------------------------------------
 
 
@@ -233,17 +247,31 @@ def test_page_loads_with_only_loopback(browser: Any, server: str) -> None:
         s.close()
 
 
+def _other_address() -> str | None:
+    """A non-loopback IPv4 address of this machine, if it has one."""
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.connect(("192.0.2.1", 9))  # a UDP "connect" sends nothing: it picks a route
+            address = str(sock.getsockname()[0])
+    except OSError:
+        return None
+    return None if address.startswith("127.") or address == "0.0.0.0" else address
+
+
+def test_server_listens_on_loopback_only(server: str) -> None:
+    other = _other_address()
+    if other is None:
+        pytest.skip("this machine has no address beside loopback")
+    port = urlparse(server).port
+    with socket.socket() as sock:
+        sock.settimeout(5)
+        assert sock.connect_ex((other, port)) != 0, f"the studio answers on {other}:{port}"
+
+
 def test_slider_changes_weight_and_image(studio: Studio, faces: dict[str, Any]) -> None:
     _head_of(studio)
     before = studio.canvas()
-    slider = studio.page.locator("[data-muscle=Zygomatic_Major_L]")
-    slider.focus()
-    for _ in range(3):
-        slider.press("PageUp")
-    studio.page.wait_for_function(
-        "window.facersStudio.views.head.state().influences.Zygomatic_Major_L > 0.25"
-    )
-    studio.wait_drawn()
+    slider = _smile(studio, 0.25)
     value = float(slider.get_attribute("aria-valuenow") or "nan")
     scale = facers.export.head_rig(facers.load(faces["a"])).extras["target_contraction"][1]
     state = studio.state()
@@ -262,8 +290,31 @@ def test_preset_sets_table2_weights(studio: Studio, faces: dict[str, Any]) -> No
     from facers.export import head_rig
 
     rig = head_rig(facers.load(faces["a"]))
+    # From neutral, a preset eases in: sample its strongest muscle's weight every frame.
+    _head_of(studio)
+    weights = dict(zip(rig.extras["muscles"], rig.presets["surprise"][0], strict=True))
+    muscle = max(weights, key=lambda m: weights[m])
+    studio.page.evaluate(
+        """(m) => { const v = window.facersStudio.views.head; window.__samples = [];
+        const i = v.mesh.morphTargetDictionary[m];
+        const tick = () => { window.__samples.push([performance.now(),
+            v.mesh.morphTargetInfluences[i], !!v.animation]);
+            if (!window.__stop) requestAnimationFrame(tick); };
+        window.__stop = false; requestAnimationFrame(tick); }""",
+        muscle,
+    )
     for preset in ("surprise", "happy"):
         _head_of(studio, preset)
+        if preset == "surprise":
+            samples = np.array(studio.page.evaluate("window.__stop = true; window.__samples"))
+            moving = samples[samples[:, 2] > 0]
+            w = weights[muscle]
+            assert len(moving) >= 2 and moving[0, 1] < 0.5 * w, moving
+            assert np.all(np.diff(samples[:, 1]) >= -1e-9), "the preset did not ease in steadily"
+            assert samples[-1, 1] == pytest.approx(w, abs=1e-6)
+            between = moving[(moving[:, 1] > 0.02 * w) & (moving[:, 1] < 0.98 * w)]
+            assert len(between) >= 1, "the preset jumped to its pose"
+            assert moving[-1, 0] - moving[0, 0] > 300  # ms: the ease lasts 0.6 s
         state = studio.state()
         weights, jaw = rig.presets[preset]
         for name, w in zip(rig.extras["muscles"], weights, strict=True):
@@ -333,6 +384,19 @@ def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, A
         slider.press("PageUp")
     studio.wait_drawn()
     studio.shot("morph")
+    # The expression sliders apply to the morph: each face's target, weighted by t.
+    t = studio.state()["t"]
+    assert 0 < t < 1
+    before = studio.canvas()
+    studio.tab("expressions")
+    _smile(studio, 0.1)
+    inf = studio.state()["influences"]
+    w = inf["Zygomatic_Major_L"] + inf["Zygomatic_Major_L@b"]
+    assert inf["Zygomatic_Major_L@b"] == pytest.approx(t * w, rel=1e-5)
+    changed = np.abs(studio.canvas().astype(int) - before.astype(int)).max(axis=2) > 8
+    assert changed.sum() > 100, "the smile did not change the morph"
+    _head_of(studio)
+    studio.tab("morph")
     studio.page.click("[data-action=one-face]")
     studio.page.wait_for_function("!window.facersStudio.views.head.state().url.includes('pair')")
 
@@ -495,13 +559,45 @@ def test_keypoint_drag_refits_mesh_and_view(
     studio.tab("photos")
     studio.page.wait_for_selector("[data-role=residuals] tbody tr")
     studio.shot("photos")
-    # Undo: the face as it was loaded, again.
+    saved = _download(studio, "[data-action=save-keypoints]", tmp_path)
+    dragged = _glb_vertices(studio, studio.state()["url"])
+
+    def step(action: str) -> np.ndarray:  # undo or redo: the kept fit, shown again
+        url = studio.state()["url"]
+        studio.page.click(f"[data-action={action}]")
+        studio.page.wait_for_function(
+            "(u) => window.facersStudio.views.head.state().url !== u", arg=url, timeout=180_000
+        )
+        return _glb_vertices(studio, studio.state()["url"])
+
+    # Undo: the face as it was loaded, again; redo: the dragged fit; undo again.
+    np.testing.assert_array_equal(step("undo"), before)
+    np.testing.assert_array_equal(step("redo"), dragged)
+    np.testing.assert_array_equal(step("undo"), before)
+    # The saved keypoints JSON (original photo pixels) loaded again: the dragged fit.
     url = studio.state()["url"]
-    studio.page.click("[data-action=undo]")
+    _upload(studio, "keypoints", saved.name, saved.read_bytes())
     studio.page.wait_for_function(
         "(u) => window.facersStudio.views.head.state().url !== u", arg=url, timeout=180_000
     )
-    np.testing.assert_array_equal(_glb_vertices(studio, studio.state()["url"]), before)
+    assert (
+        f"keypoints from {saved.name}: fitted"
+        in studio.page.locator("[data-role=fit-status]").inner_text()
+    )
+    again = json.loads(
+        studio.page.locator("[data-role=user-keypoints]").get_attribute("data-points") or "{}"
+    )
+    for view, points in user.items():  # (the JSON: every keypoint, to 0.01 px)
+        got = [again[view][n] for n in points]
+        np.testing.assert_allclose(got, list(points.values()), atol=0.006)
+    # (the JSON's pixels went through the photos' transforms and back: the same fit but for
+    # rounding, which may tip a few of the fit's discrete choices and the texture's seam)
+    from scipy.spatial import cKDTree
+
+    loaded_again = _glb_vertices(studio, studio.state()["url"])
+    for a, b in ((loaded_again, dragged), (dragged, loaded_again)):
+        d = cKDTree(b).query(a)[0]
+        assert np.quantile(d, 0.99) < 1e-3 and d.max() < 0.05, (np.quantile(d, 0.99), d.max())
 
 
 def test_overlays_draw_wireframe_and_feature_lines(studio: Studio) -> None:

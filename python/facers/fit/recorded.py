@@ -19,7 +19,7 @@ It does not reconstruct the original fit exactly; what the file lacks:
   stand (so the points derived from the moved one, such as a skull top from facial
   proportions, follow it only in the view it was moved in).
 
-``tests/test_fit_recorded.py`` measures the difference of the unedited re-fit from the loaded
+``tests/test_fit_residuals.py`` measures the difference of the unedited re-fit from the loaded
 face (a few thousandths of the head's height).
 """
 

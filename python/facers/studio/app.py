@@ -178,6 +178,7 @@ def _build(session: Any) -> Any:
             ".facers-message{min-height:1.5em} body{background:#f5f5f7}"
             " .q-tab-panel{padding:8px 12px}"
             " .facers-upload{width:12rem} .facers-upload .q-uploader__list{display:none}"
+            " .facers-upload .q-uploader__subtitle{display:none}"
         )
         with (
             ui.row()
@@ -193,6 +194,9 @@ def _build(session: Any) -> Any:
             state = PageState(session, view)
 
             def show_message(text: str, kind: str) -> None:
+                if not text:  # clear the last message
+                    message.set_text("")
+                    return
                 colour = {"negative": "#ff8a80", "warning": "#ffd180", "positive": "#b9f6ca"}
                 message.set_text(text)
                 message.style(f"color:{colour.get(kind, '#eee')}")

@@ -105,7 +105,7 @@ def shapes(
     }
 
 
-_KINDS = {"line": "feature line", "keypoint": "keypoint ↔ landmark", "silhouette": "outline"}
+_KINDS = {"line": "line", "keypoint": "keypoint", "silhouette": "outline"}
 
 
 def residual_rows(face: Face, display: Mapping[str, Similarity]) -> list[dict[str, Any]]:
@@ -116,22 +116,20 @@ def residual_rows(face: Face, display: Mapping[str, Similarity]) -> list[dict[st
     for r in residuals(face):
         # normalized photo → the face's photo pixels → the shown photo's
         scale = display.get(r.view, _IDENTITY).scale / face.projection.transforms[r.view].scale
-        note = ""
+        kind = _KINDS.get(r.kind, r.kind)
         if r.kind == "keypoint":
-            note = str(r.detail.get("source", ""))
-            if r.detail.get("rejected"):
-                note += ", rejected"
+            kind += f" ({r.detail.get('source', 'detected')}"
+            kind += ", rejected)" if r.detail.get("rejected") else ")"
         elif r.kind == "silhouette":
-            note = f"{100 * float(r.detail.get('near_fraction', 1.0)):.0f} % near the silhouette"
+            kind += f" ({100 * float(r.detail.get('near_fraction', 1.0)):.0f} % near)"
         rows.append(
             {
                 "key": f"{r.kind}:{r.view}:{r.name}",
                 "name": r.name,
-                "kind": _KINDS.get(r.kind, r.kind),
+                "kind": kind,
                 "view": r.view,
                 "px": round(r.px * scale, 1),
                 "head": round(100 * r.px / l_y, 2),
-                "note": note,
             }
         )
     return rows

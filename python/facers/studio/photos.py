@@ -93,7 +93,6 @@ _RESIDUAL_COLUMNS: list[dict[str, Any]] = [
     {"name": "px", "label": "px", "field": "px", "align": "right", "sortable": True},
     {"name": "head", "label": "% head", "field": "head", "align": "right", "sortable": True},
     {"name": "kind", "label": "kind", "field": "kind", "align": "left"},
-    {"name": "note", "label": "", "field": "note", "align": "left"},
 ]
 
 
@@ -160,13 +159,14 @@ class PhotosPanel:
                 ui.label("Residuals, worst first").classes("text-subtitle2")
                 self.table = (
                     ui.table(columns=_RESIDUAL_COLUMNS, rows=[], row_key="key", pagination=12)
-                    .props("dense flat data-role=residuals")
+                    .props("dense flat wrap-cells data-role=residuals")
                     .classes("full-width")
                 )
                 ui.label(
                     "px: in the shown photo; % head: of the head's height. Lines: to the "
-                    "nearest edge of the photo; keypoints: to the fitted landmark; outline: "
-                    "the mesh's to the photo's silhouette."
+                    "nearest edge of the photo; keypoints: to the fitted landmark (where the "
+                    "keypoint came from); outline: the mesh's to the photo's silhouette (the "
+                    "share of it near)."
                 ).classes("text-caption text-grey-7")
         self.opener = ui.expansion("Open a face or fit three photos", icon="folder_open")
         self.opener.classes("full-width q-mt-sm").props("dense data-role=open")
@@ -215,13 +215,25 @@ class PhotosPanel:
         return url
 
     def _show_user(self, entry: Entry) -> None:
-        """The user's keypoints, listed (and, exactly, in ``data-points``)."""
-        parts = [
+        """The keypoints moved here, listed (and every user keypoint, exactly, in
+        ``data-points``)."""
+        first = entry.initial_user
+        moved = [
             f"{view} {name} ({p[0]:.0f}, {p[1]:.0f})"
             for view, points in entry.user.items()
             for name, p in points.items()
+            if first.get(view, {}).get(name) != p
         ]
-        self.user_label.set_text("Your keypoints: " + ", ".join(parts) if parts else "")
+        back = [
+            f"{view} {name}"
+            for view, points in first.items()
+            for name in points
+            if name not in entry.user.get(view, {})
+        ]
+        text = ("Moved here: " + ", ".join(moved)) if moved else ""
+        if back:
+            text += ("; " if text else "") + "no longer given: " + ", ".join(back)
+        self.user_label.set_text(text)
         self.user_label.props(f"data-points='{json.dumps(entry.user)}'")
 
     async def _draw(
@@ -317,6 +329,7 @@ class PhotosPanel:
         self.undo_button.set_enabled(bool(entry.history))
         self.redo_button.set_enabled(bool(entry.future))
         self._show_user(entry)
+        self.state.message("")  # an earlier message is about something else
         self.busy.set_visibility(True)
         self.status.set_text(f"{what}: fitting…")
         loop = asyncio.get_running_loop()
@@ -411,8 +424,10 @@ class PhotosPanel:
     async def load_keypoints(self, e: events.UploadEventArguments) -> None:
         """Fit with keypoints from an uploaded JSON."""
         entry = self.state.entry
+        data = await e.file.read()
+        e.sender.run_method("reset")  # (a button again, not the last file's progress)
         try:
-            user = read_keypoints_upload(await e.file.read(), e.file.name, entry)
+            user = read_keypoints_upload(data, e.file.name, entry)
         except FacersError as exc:
             self.state.message(str(exc), "negative")
             return
@@ -435,6 +450,7 @@ class PhotosPanel:
         s = self.state
         try:
             data = await e.file.read()
+            e.sender.run_method("reset")
             face = await asyncio.to_thread(read_face_upload, data, e.file.name, s.session.root)
         except FacersError as exc:
             s.message(str(exc), "negative")

@@ -79,7 +79,7 @@ class PageState:
         self._message = messenger
 
     def message(self, text: str, kind: str = "info") -> None:
-        """Show ``text`` in the page."""
+        """Show ``text`` in the page (an empty text clears the last message)."""
         self._message(text, kind)
 
     async def _notify(self, callbacks: list[Callable[[], Any]]) -> None:
