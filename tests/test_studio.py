@@ -482,7 +482,6 @@ def test_bad_uploads_get_a_message(studio: Studio) -> None:
             arg=expected,
         )
     assert studio.state()["url"] is not None  # the face shown before is still shown
-    studio.shot("photos-message")
 
 
 def _glb_vertices(studio: Studio, url: str) -> np.ndarray:
