@@ -208,8 +208,15 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _head_of(studio: Studio, preset: str = "neutral") -> None:
+    """Play ``preset`` and wait until the view has drawn its end."""
     studio.tab("expressions")
+    seq = studio.state()["pose_seq"]
     studio.page.click(f"[data-preset={preset}]")
+    # (the view takes the pose's number once the ease is done: until then the last pose
+    # counts as drawn)
+    studio.page.wait_for_function(
+        "(s) => window.facersStudio.views.head.state().pose_seq > s", arg=seq
+    )
     studio.wait_drawn()
 
 
