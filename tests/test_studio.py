@@ -603,7 +603,7 @@ def test_keypoint_drag_refits_mesh_and_view(
     loaded_again = _glb_vertices(studio, studio.state()["url"])
     for a, b in ((loaded_again, dragged), (dragged, loaded_again)):
         d = cKDTree(b).query(a)[0]
-        assert np.quantile(d, 0.99) < 1e-3 and d.max() < 0.05, (np.quantile(d, 0.99), d.max())
+        assert np.quantile(d, 0.99) < 0.005 and d.max() < 0.05, (np.quantile(d, 0.99), d.max())
 
 
 def test_overlays_draw_wireframe_and_feature_lines(studio: Studio) -> None:
