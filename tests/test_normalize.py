@@ -29,6 +29,7 @@ from facers.fit.photos import (
     ImageTooSmallError,
     NoFaceError,
     UnreadableImageError,
+    judge_backdrop,
     load_photo,
     segment_foreground,
 )
@@ -320,8 +321,54 @@ def test_blank_and_faceless_images() -> None:
 def test_background_not_plain() -> None:
     rng = np.random.default_rng(0)
     busy = rng.integers(0, 256, (400, 400, 3), dtype=np.uint8)
-    with pytest.raises(NoFaceError, match="background does not look plain"):
+    with pytest.raises(NoFaceError, match="background does not look plain: its colour varies"):
         detect_keypoints(busy, "left")
+    # a room behind the head: shelves of coloured books along most of the border
+    img, _ = profile_head()
+    room = img.copy()
+    for y in range(0, 600, 75):
+        cv2.rectangle(room, (0, y), (599, y + 8), (120, 80, 50), -1)  # a shelf
+        for x in range(0, 600, 16):
+            colour = tuple(int(c) for c in rng.integers(30, 230, 3))
+            cv2.rectangle(room, (x, y + 9), (x + 13, y + 74), colour, -1)
+    head = np.any(img != BG, axis=2)
+    room[head] = img[head]
+    assert not judge_backdrop(room).plain
+    with pytest.raises(NoFaceError, match="background does not look plain"):
+        detect_keypoints(room, "left")
+
+
+def vignetted(img: NDArray[np.uint8], depth: float = 0.25) -> NDArray[np.uint8]:
+    """The photo with a studio backdrop's fall-off: darker towards the corners, and lit from above
+    left."""
+    h, w = img.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    r2 = ((xx - 0.45 * w) / w) ** 2 + ((yy - 0.4 * h) / h) ** 2
+    gain = (1.0 - depth * r2 / 0.5) * (1.0 + 0.05 * (0.5 - xx / w))
+    return np.asarray(np.clip(img * gain[..., None], 0, 255).round(), np.uint8)
+
+
+def test_subject_touching_the_border_is_not_backdrop() -> None:
+    """A white T-shirt over the whole bottom edge and up both sides, and a ponytail over the
+    right edge, on a vignetted backdrop: the backdrop is judged from what is backdrop."""
+    img, _ = profile_head()
+    cv2.rectangle(img, (0, 470), (599, 599), (245, 245, 245), -1)  # T-shirt
+    cv2.ellipse(img, (300, 470), (320, 60), 0, 180, 360, (245, 245, 245), -1)  # shoulders
+    cv2.ellipse(img, (520, 330), (110, 55), 30, 0, 360, (40, 28, 20), -1)  # ponytail
+    photo = vignetted(img)
+    backdrop = judge_backdrop(photo)
+    assert backdrop.plain, backdrop.describe()
+    assert backdrop.noise < 2.0
+    assert 0.45 < backdrop.plain_fraction < 0.75
+    # the fitted surface is the backdrop's, not bent towards the T-shirt (the segmentation
+    # threshold is 18 grey levels; beneath the T-shirt the surface is an extrapolation)
+    clean = cv2.GaussianBlur(vignetted(np.full_like(img, BG)).astype(np.float32), (0, 0), 1.5)
+    err = np.abs(backdrop.surface(600, 600) - clean).max(axis=2)
+    assert float(np.percentile(err[:300], 95)) < 2.0
+    assert float(np.percentile(err, 95)) < 5.0
+    mask = segment_foreground(photo)
+    assert mask[300, 200] and mask[100, 330]  # the face and the skull
+    assert not mask[150, 50] and not mask[60, 560]  # the backdrop in the corners
 
 
 def test_similarity() -> None:

@@ -9,9 +9,12 @@ A photo enters the fit here and stays the same object for as long as it is uncha
    is computed once per content and cached (:meth:`Photo.derived`), so a re-fit after a
    dragged keypoint does not segment or detect again.
 3. :func:`segment_foreground` separates the subject from a plain background: the background
-   colour is a smooth (quadratic) surface fitted robustly to the image border, so vignetting and
-   gradients in studio backdrops are tolerated; pixels far from it are foreground; a morphological
-   opening and closing, hole filling and the largest connected component give the silhouette.
+   colour is a smooth (cubic) surface that :func:`judge_backdrop` fits by least trimmed squares
+   to the part of the image border that is backdrop, so vignetting and gradients in studio
+   backdrops are tolerated and hair, shoulders or clothing touching the border are left out;
+   pixels far from it are foreground; a morphological opening and closing, hole filling and the
+   largest connected component give the silhouette. A border that is not mostly one smooth
+   colour is refused (:class:`NoFaceError`).
 4. :func:`refine_mask` makes that mask exact to a pixel along its outline (the silhouette the
    fit's outline is matched to, :attr:`Photo.silhouette`).
 
@@ -38,11 +41,15 @@ from ..errors import FacersIOError, InputError
 from ..projection import PHOTO_VIEWS, check_view
 
 __all__ = [
+    "BACKDROP_CUT",
+    "BACKDROP_MIN_CUT",
+    "BACKDROP_TRIM",
     "MAX_BACKGROUND_NOISE",
     "MAX_PIXELS",
     "MAX_SIDE",
     "MIN_PLAIN_BORDER",
     "MIN_SIDE",
+    "Backdrop",
     "ImageTooSmallError",
     "NoFaceError",
     "Photo",
@@ -50,6 +57,7 @@ __all__ = [
     "UnreadableImageError",
     "clear_cache",
     "fill_holes",
+    "judge_backdrop",
     "load_photo",
     "load_photos",
     "refine_mask",
@@ -75,12 +83,13 @@ MAX_SIDE = 32768
 
 
 #: Smallest fraction of the image border that must fit one smooth background colour (the
-#: subject and clothing may cover the rest).
+#: subject and clothing may cover the rest): 66-93 % does on the 200 frll50 photos (front,
+#: profiles, three-quarter views), where hair, shoulders and a white T-shirt touch the border.
 MIN_PLAIN_BORDER = 0.4
 
-
-#: Largest robust spread (grey levels) of the border's colour around the fitted background
-#: (1.3–7 on the FRLL photos, where clothing at the bottom bends the fit).
+#: Largest robust spread (grey levels) of the backdrop's border colour around the fitted surface:
+#: 0.5-1.5 on the 200 frll50 photos (a fit to the whole border, bent by a white T-shirt, made it
+#: up to 12); ±34 for a border of random colours.
 MAX_BACKGROUND_NOISE = 15.0
 
 
@@ -243,73 +252,200 @@ def fill_holes(mask: NDArray[Any]) -> NDArray[np.uint8]:
     return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
 
 
-def segment_foreground(
-    image: NDArray[np.uint8], *, threshold: float | None = None
-) -> NDArray[np.bool_]:
-    """The subject's silhouette on a plain background: ``(H, W)`` bool, True = foreground.
+#: Border samples the backdrop's surface is fitted to by least trimmed squares: the best-fitting
+#: fraction, :data:`MIN_PLAIN_BORDER` (what a plain backdrop must cover of the border anyway).
+BACKDROP_TRIM = MIN_PLAIN_BORDER
 
-    The background is modelled per channel as a quadratic surface in (col, row), fitted by
-    iteratively trimmed least squares to a strip along the image border (samples that the
-    subject or clothing cover are trimmed as outliers). A pixel is foreground when its colour
-    differs from the surface by more than ``threshold`` (default: 6 robust standard deviations of
-    the border residual, at least 18 grey levels). An opening removes stray hair strands and
-    noise, a closing and hole filling make the head solid, and the largest component is kept.
+#: A border sample is backdrop when its colour lies within this many robust spreads of the fitted
+#: surface (at least :data:`BACKDROP_MIN_CUT` grey levels).
+BACKDROP_CUT = 3.0
+BACKDROP_MIN_CUT = 4.0
 
-    Raises
-    ------
-    NoFaceError
-        Nothing stands out from the background, or the background is not plain (the border's
-        colour varies by more than :data:`MAX_BACKGROUND_NOISE` around a smooth surface).
+
+@dataclass(frozen=True)
+class Backdrop:
+    """The backdrop judged from a photo's border (:func:`judge_backdrop`).
+
+    Attributes
+    ----------
+    coefficients : (10, 3) float64
+        The backdrop's colour per channel as a cubic surface in (u, v) = (col / W − ½,
+        row / H − ½): the coefficients of 1, u, v, u², u·v, v², u³, u²·v, u·v², v³.
+    noise : float
+        Robust spread (grey levels) of the backdrop's border samples about the surface.
+    plain_fraction : float
+        Fraction of the border that is backdrop (within :data:`BACKDROP_CUT` spreads of it).
     """
-    img = as_image(image, "image", channels=(3,))
-    h, w = img.shape[:2]
-    s = work_scale(img.shape)
+
+    coefficients: NDArray[np.float64]
+    noise: float
+    plain_fraction: float
+
+    @property
+    def plain(self) -> bool:
+        """Whether this is a plain backdrop facers can segment against: at least
+        :data:`MIN_PLAIN_BORDER` of the border fits the surface, within
+        :data:`MAX_BACKGROUND_NOISE` grey levels."""
+        return self.plain_fraction >= MIN_PLAIN_BORDER and self.noise <= MAX_BACKGROUND_NOISE
+
+    def describe(self) -> str:
+        """What was measured, as a phrase for a message (what fails first, if anything)."""
+        if self.noise > MAX_BACKGROUND_NOISE:
+            return (
+                f"its colour varies by ±{self.noise:.0f} grey levels about the smooth surface "
+                f"that fits it best (at most ±{MAX_BACKGROUND_NOISE:g})"
+            )
+        return (
+            f"{100 * self.plain_fraction:.0f} % of the border fits one smooth colour (at least "
+            f"{100 * MIN_PLAIN_BORDER:.0f} % needed), within ±{self.noise:.1f} grey levels"
+        )
+
+    def surface(self, height: int, width: int) -> NDArray[np.float32]:
+        """The fitted colour at every pixel of a ``height`` x ``width`` image: (H, W, 3) float32."""
+        u = (np.arange(width) / width - 0.5).astype(np.float32)[None, :]
+        v = (np.arange(height) / height - 0.5).astype(np.float32)[:, None]
+        out = np.zeros((height, width, 3), np.float32)
+        for term, c in zip(_surface_terms(u, v), self.coefficients.astype(np.float32), strict=True):
+            out += term[..., None] * c
+        return out
+
+
+def _surface_terms(u: NDArray[Any], v: NDArray[Any]) -> list[NDArray[Any]]:
+    """The backdrop surface's monomials of (u, v), in :attr:`Backdrop.coefficients`' order
+    (broadcast against each other)."""
+    one = np.ones(np.broadcast_shapes(u.shape, v.shape), u.dtype)
+    return [one, u + 0 * v, v + 0 * u, u * u + 0 * v, u * v, v * v + 0 * u,
+            u**3 + 0 * v, u * u * v, u * v * v, v**3 + 0 * u]  # fmt: skip
+
+
+def _working_image(image: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """The photo at :func:`_work_scale`, blurred by 1.5 px, float32: what segmentation sees."""
+    h, w = image.shape[:2]
+    s = work_scale(image.shape)
     small = cv2.resize(
-        img, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA
+        image, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA
     )
-    sh, sw = small.shape[:2]
-    f = cv2.GaussianBlur(small.astype(np.float32), (0, 0), 1.5)
+    return np.asarray(cv2.GaussianBlur(small.astype(np.float32), (0, 0), 1.5), np.float32)
+
+
+def _border_samples(
+    shape: tuple[int, int],
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], list[NDArray[np.bool_]]]:
+    """Rows, columns and surface basis (:func:`_surface_terms`) of a few thousand samples of a
+    strip along the border (2 % of the longer side), and which of them lie on the top, left
+    and right edges."""
+    sh, sw = shape
     b = max(3, round(0.02 * max(sh, sw)))
     border = np.zeros((sh, sw), bool)
     border[:b] = border[-b:] = True
     border[:, :b] = border[:, -b:] = True
     rr, cc = np.nonzero(border)
-    step = max(1, len(rr) // 4000)  # a few thousand samples fit six coefficients well
+    step = max(1, len(rr) // 3000)  # a few thousand samples fit ten coefficients well
     rr, cc = rr[::step], cc[::step]
-    u, v = cc / sw - 0.5, rr / sh - 0.5
-    basis = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=1)
-    samples = f[rr, cc]
-    keep = np.ones(len(rr), bool)
-    coef = np.zeros((6, 3))
-    for _ in range(4):
-        coef, *_ = np.linalg.lstsq(basis[keep], samples[keep], rcond=None)
-        res = np.linalg.norm(samples - basis @ coef, axis=1)
-        cut = max(3.0 * np.median(res[keep]) * 1.4826, 4.0)
-        keep = res < cut
-    if keep.mean() < MIN_PLAIN_BORDER:
+    basis = np.stack(_surface_terms(cc / sw - 0.5, rr / sh - 0.5), axis=1)
+    edges = [rr < b, cc < b, cc >= sw - b]
+    return rr, cc, basis, edges
+
+
+def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Least squares by the normal equations: the basis is ten bounded monomials, well
+    conditioned in float64, and LAPACK's SVD solver took 40 ms a call on a busy machine."""
+    return np.asarray(np.linalg.solve(basis.T @ basis, basis.T @ samples), np.float64)
+
+
+def _judge_backdrop(f: NDArray[np.float32]) -> Backdrop:
+    """:func:`judge_backdrop` on the working image ``f`` (:func:`_working_image`)."""
+    rr, cc, basis, (top, left, right) = _border_samples(f.shape[:2])
+    samples = f[rr, cc].astype(np.float64)
+    n = len(rr)
+    h = max(basis.shape[1] + 2, int(BACKDROP_TRIM * n))
+    # Least trimmed squares (concentration steps from several starts): a fit to all samples is
+    # pulled by clothing and hair touching the border (a white T-shirt over the bottom edge
+    # bent the old fit to a spread of ±12 where the backdrop's is ±1-3); each start is a fit to
+    # one part of the border, and the best-fitting samples are refitted until they stay.
+    best: tuple[float, NDArray[np.float64]] | None = None
+    for start in (top, left, right, top | left, top | right, left | right, np.ones(n, bool)):
+        if start.sum() < 2 * basis.shape[1]:
+            continue
+        coef = _lstsq(basis[start], samples[start])
+        keep = np.zeros(0, np.intp)
+        for _ in range(10):
+            res = np.linalg.norm(samples - basis @ coef, axis=1)
+            new = np.sort(np.argpartition(res, h - 1)[:h])
+            if np.array_equal(new, keep):
+                break
+            keep = new
+            coef = _lstsq(basis[keep], samples[keep])
+        score = float(np.partition(np.linalg.norm(samples - basis @ coef, axis=1), h - 1)[h - 1])
+        if best is None or score < best[0]:
+            best = (score, coef)
+    assert best is not None  # the whole border is always a start
+    # The backdrop: the samples within BACKDROP_CUT robust spreads of the best trimmed fit
+    # (the spread from the trimmed half, as if its median were the whole backdrop's), refitted.
+    coef = best[1]
+    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    cut = BACKDROP_CUT * 1.4826 * float(np.median(np.partition(res, h - 1)[:h]))
+    inliers = res < max(cut, BACKDROP_MIN_CUT)
+    coef = _lstsq(basis[inliers], samples[inliers])
+    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    noise = 1.4826 * float(np.median(res[inliers]))
+    inliers = res < max(BACKDROP_CUT * noise, BACKDROP_MIN_CUT)
+    return Backdrop(coef, noise, float(inliers.mean()))
+
+
+def judge_backdrop(image: NDArray[np.uint8]) -> Backdrop:
+    """Judge the backdrop of a photo from what of its border is backdrop.
+
+    The backdrop's colour is a smooth (quadratic, per channel) surface, so vignetting and
+    gradients are tolerated; it is fitted by least trimmed squares to a strip along the border,
+    so the subject's hair, shoulders and clothing touching the border (a ponytail, a white
+    T-shirt) are left out however much of it they cover, up to half. What remains within
+    :data:`BACKDROP_CUT` robust spreads of the surface is backdrop.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB
+
+    Returns
+    -------
+    Backdrop
+        The surface, the spread and the plain fraction; :attr:`Backdrop.plain` says whether
+        facers can segment against it.
+    """
+    img = as_image(image, "image", channels=(3,))
+    return _judge_backdrop(_working_image(img))
+
+
+def segment_foreground(
+    image: NDArray[np.uint8], *, threshold: float | None = None
+) -> NDArray[np.bool_]:
+    """The subject's silhouette on a plain background: ``(H, W)`` bool, True = foreground.
+
+    The background is the smooth surface :func:`judge_backdrop` fits to the backdrop's part of
+    the border. A pixel is foreground when its colour differs from the surface by more than
+    ``threshold`` (default: 6 robust standard deviations of the backdrop's border residual, at
+    least 18 grey levels). An opening removes stray hair strands and noise, a closing and hole
+    filling make the head solid, and the largest component is kept.
+
+    Raises
+    ------
+    NoFaceError
+        Nothing stands out from the background, or the background is not plain
+        (:attr:`Backdrop.plain`: too little of the border fits one smooth colour, or it varies
+        by more than :data:`MAX_BACKGROUND_NOISE` about it).
+    """
+    img = as_image(image, "image", channels=(3,))
+    h, w = img.shape[:2]
+    f = _working_image(img)
+    sh, sw = f.shape[:2]
+    backdrop = _judge_backdrop(f)
+    if not backdrop.plain:
         raise NoFaceError(
-            f"image: the background does not look plain: only {100 * keep.mean():.0f} % of the "
-            f"border fits one smooth colour (at least {100 * MIN_PLAIN_BORDER:.0f} % needed); "
-            "facers needs photos against a plain backdrop"
+            f"image: the background does not look plain: {backdrop.describe()}; facers needs "
+            "photos against a plain backdrop"
         )
-    # The noise level from the upper part only: clothing at the bottom bends the fit there.
-    upper = keep & (rr < 0.6 * sh)
-    noise = float(np.median(res[upper]) * 1.4826) if upper.any() else float(np.median(res[keep]))
-    if noise > MAX_BACKGROUND_NOISE:
-        raise NoFaceError(
-            f"image: the background does not look plain: its colour varies by ±{noise:.0f} grey "
-            f"levels along the border (at most ±{MAX_BACKGROUND_NOISE:g}); facers needs photos "
-            "against a plain backdrop"
-        )
-    # The surface, channel by channel: a column part, a row part and the u·v term (float32).
-    uu = (np.arange(sw) / sw - 0.5).astype(np.float32)
-    vv = (np.arange(sh) / sh - 0.5).astype(np.float32)
-    sq = np.zeros((sh, sw), np.float32)
-    for ch in range(3):
-        c = coef[:, ch].astype(np.float32)
-        surface = (c[0] + c[2] * vv + c[5] * vv * vv)[:, None] + (c[1] * uu + c[3] * uu * uu)
-        surface += (c[4] * vv)[:, None] * uu
-        sq += (f[..., ch] - surface) ** 2
+    noise = backdrop.noise
+    sq = np.sum((f - backdrop.surface(sh, sw)) ** 2, axis=2)
     thr = threshold if threshold is not None else max(6.0 * noise, 18.0)
     k = max(3, round(0.008 * max(sh, sw))) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
