@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from ..errors import FacersIOError
 from .keypoints import Keypoints, Point, PointCollector, smooth1
-from .photos import NoFaceError, Photo, work_scale
+from .photos import NoFaceError, Photo, silhouette_top, work_scale
 
 __all__ = [
     "CANTHUS_SHIFT",
@@ -583,7 +583,7 @@ def detect_front(photo: Photo, user: Mapping[str, Point], *, level: bool = True)
     (lft, src_l), (rgt, src_r) = cheeks
     P.set("right_cheek", (float(lft), float(row)), src_l)
     P.set("left_cheek", (float(rgt), float(row)), src_r)
-    return P.keypoints()
+    return P.keypoints(silhouette_top(mask))
 
 
 def _detect_front_levelled(
@@ -615,4 +615,5 @@ def _detect_front_levelled(
     points = {
         k: (min(max(c, 0.0), w - 1.0), min(max(r, 0.0), h - 1.0)) for k, (c, r) in points.items()
     }
-    return Keypoints("front", points, dict(kp.source))
+    top = None if kp.silhouette_top is None else move(back, kp.silhouette_top)
+    return Keypoints("front", points, dict(kp.source), {}, top)

@@ -140,12 +140,17 @@ class Keypoints:
     confidence : mapping of str to float
         A detector's confidence in [0, 1] per point, where it gives one (the heuristic
         detector gives none).
+    silhouette_top : (float, float) or None
+        The silhouette's highest point (hair included; None when the detector gives none):
+        the same point of the head seen from any side, so :func:`facers.fit.normalize.
+        normalize` compares the views' heights by it.
     """
 
     view: str
     points: Mapping[str, Point]
     source: Mapping[str, str] = field(default_factory=dict)
     confidence: Mapping[str, float] = field(default_factory=dict)
+    silhouette_top: Point | None = None
 
     def __post_init__(self) -> None:
         pts = {k: (float(p[0]), float(p[1])) for k, p in self.points.items()}
@@ -173,7 +178,7 @@ class Keypoints:
     def token(self) -> tuple[Any, ...]:
         """What these keypoints are, for cache keys."""
         return (self.view, tuple(self.points.items()), tuple(self.source.items()),
-                tuple(self.confidence.items()))  # fmt: skip
+                tuple(self.confidence.items()), self.silhouette_top)  # fmt: skip
 
 
 def check_point(value: Any, where: str, shape: tuple[int, int]) -> tuple[float, float]:
@@ -265,8 +270,8 @@ class PointCollector:
         self.source[name] = source
         return self.points[name]
 
-    def keypoints(self) -> Keypoints:
-        return Keypoints(self.view, dict(self.points), dict(self.source))
+    def keypoints(self, silhouette_top: Point | None = None) -> Keypoints:
+        return Keypoints(self.view, dict(self.points), dict(self.source), {}, silhouette_top)
 
 
 # --------------------------------------------------------------------------------------------

@@ -62,6 +62,7 @@ __all__ = [
     "load_photos",
     "refine_mask",
     "segment_foreground",
+    "silhouette_top",
 ]
 
 T = TypeVar("T")
@@ -462,6 +463,15 @@ def segment_foreground(
         raise NoFaceError("image: no subject found: nothing large stands out from the background")
     mask = cv2.resize((lab == big).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
     return np.asarray(mask > 0.5)
+
+
+def silhouette_top(mask: NDArray[np.bool_]) -> tuple[float, float]:
+    """The silhouette's highest point (col, row): the middle of the first row that holds at
+    least 2 % of its widest row's pixels (not a stray strand). The same point of the head from
+    any side: the fit compares the views' heights by it."""
+    counts = mask.sum(axis=1)
+    row = int(np.argmax(counts >= max(1.0, 0.02 * float(counts.max()))))
+    return float(np.flatnonzero(mask[row]).mean()), float(row)
 
 
 def refine_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.bool_]:

@@ -1,47 +1,65 @@
 """A profile photo's keypoints, found by image processing (the default detector's side views,
 :class:`facers.fit.heuristic.HeuristicDetector`).
 
-Everything starts from the profile silhouette (:attr:`facers.fit.photos.Photo.mask`). The side
-whose contour is bumpier over the middle of the head is the face (:func:`facing`). The nose tip
-is the most protruding face-side point between 30 % and 90 % of the way from the silhouette top
-to the neck (its narrowest row); the chin (menton) is found walking up the contour from the
-neck: past the flat underside of the jaw, where the contour turns steep; the eye corner is the
-posterior end of the strongest small dark feature (black-hat: lashes and iris) in the region
-where proportions put the eye, or of the eye's white behind it (:func:`_sclera_end`; the eye is
-the dark feature the white follows, if one does) (when the two profiles' eyes disagree,
-:func:`redetect_eye` looks for the higher one again about the other's height: a brow can be
-that feature, :data:`EYE_SIDE_DISAGREEMENT`); the back of head is the most posterior silhouette
-point between the skull top and the nose.
+Everything starts from the profile silhouette (:attr:`facers.fit.photos.Photo.mask`) and the
+skin along it. The face is the edge whose band is skin (:func:`profile_facing`: hair, a
+ponytail or a bun make the other; the silhouette's shape, :func:`facing`, decides where it is
+unambiguous or the photo shows no colour). The nose tip is the face side's most protruding skin
+row (a fringe or a quiff may stick out further); the neck the face side's deepest skin row below
+it (not a T-shirt's collar; :func:`_face_side_rows`: nothing behind the head plays a part, so a
+ponytail hanging to the shoulders does not move it); the chin (menton) is found walking up the
+contour from the neck: past the flat underside of the jaw, where the contour turns steep; the
+eye corner is the posterior end of the strongest small dark feature (black-hat: lashes and
+iris) in the region where proportions put the eye, or of the eye's white behind it
+(:func:`_sclera_end`; the eye is the dark feature the white follows, if one does) (when the two
+profiles' eyes disagree, :func:`redetect_eye` looks for the higher one again about the other's
+height: a brow can be that feature, :data:`EYE_SIDE_DISAGREEMENT`); the back of head is the
+most posterior silhouette point between the skull top and the nose (:func:`side_skull`).
 
 **Hair is not skull.** The skull top lies at most :data:`SKULL_TOP_RATIO_SIDE` × (eye-to-chin
 distance) above the outer eye corner, and the back of the head at most
 :data:`SKULL_DEPTH_RATIO` × (head height) behind the nose tip; beyond a bound the silhouette is
 hair, and the typical proportion is used instead (:data:`facers.fit.front_keypoints.
-SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`; source ``"anthropometric"``).
+SKULL_TOP_TYPICAL`, :data:`SKULL_DEPTH_TYPICAL`; source ``"anthropometric"``). In a fit the
+profiles' head tops then come from the front's (:func:`facers.fit.keypoints.
+side_tops_from_front`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validate import as_image
 from .front_keypoints import SKULL_TOP_TYPICAL
 from .keypoints import Keypoints, Point, PointCollector, smooth1
-from .photos import NoFaceError, Photo
+from .photos import NoFaceError, Photo, segment_foreground, silhouette_top, work_scale
 
 __all__ = [
+    "EDGE_BAND",
     "EYE_SIDE_BAND",
     "EYE_SIDE_DISAGREEMENT",
+    "FACING_MIN_REDNESS",
+    "FACING_SHAPE_DECISIVE",
+    "FACING_SKIN_MARGIN",
+    "NOSE_SKIN_FRACTION",
+    "SKIN_HUE_LIMIT",
+    "SKIN_REDNESS_CAP",
     "SKULL_DEPTH_RATIO",
     "SKULL_DEPTH_TYPICAL",
     "SKULL_TOP_RATIO_SIDE",
+    "ProfileFacing",
     "detect_side",
     "disagreeing_eye",
     "facing",
+    "photo_facing",
+    "profile_facing",
     "redetect_eye",
+    "side_skull",
 ]
 
 
@@ -100,13 +118,199 @@ def _head_rows(mask: NDArray[np.bool_]) -> tuple[int, int]:
 
 
 def facing(mask: NDArray[np.bool_]) -> str:
-    """Which way the nose points in a profile silhouette: ``"left"`` or ``"right"`` (image sides).
+    """Which way the nose points in a profile silhouette, from its shape alone: ``"left"`` or
+    ``"right"`` (image sides).
 
     The face side of a profile is bumpy (nose, lips, chin) and the back of the head smooth: over
-    the middle of the head, the side whose contour has the sharper protrusion is the face.
+    the middle of the head, the side whose contour has the sharper protrusion is the face. Hair
+    fools it (a ponytail or a bun protrudes more than a nose: 14 of the 100 frll50 profiles);
+    :func:`profile_facing` looks at the skin first and falls back on this only where the photo
+    shows no colour to tell skin from hair by.
     """
     score = _protrusions(mask)
     return "left" if score[0] >= score[1] else "right"
+
+
+#: Skin along a profile's edge (:func:`profile_facing`): the band of the silhouette this far
+#: inside its left and right edges, in units of the head's width, is looked at row by row.
+EDGE_BAND = (0.02, 0.08)
+
+#: A row of the band is skin-coloured when its CIELAB a* exceeds the backdrop's (a neutral
+#: reference, whatever the white balance) and its b* excess is at most this many times the a*
+#: one (hue angle at most 68°): the faces of the frll50 profiles lie at 0.6-1.6, blond hair above
+#: 3, the ginger ponytail of 019 at 2-2.5 (where the bound halves its weight). Its redness counts
+#: up to :data:`SKIN_REDNESS_CAP`; black and brown hair have next to none.
+SKIN_HUE_LIMIT = 2.5
+SKIN_REDNESS_CAP = 15.0
+
+#: The skin evidence decides which way a profile faces when one edge's mean redness exceeds the
+#: other's by at least this fraction of the larger (the face side's exceeds the back's by
+#: 24-87 % on the 100 frll50 profiles) and by :data:`FACING_MIN_REDNESS` a* units; otherwise
+#: (a grey photo, a bald head lit evenly) the silhouette's shape decides (:func:`facing`).
+FACING_SKIN_MARGIN = 0.12
+FACING_MIN_REDNESS = 1.0
+
+#: The silhouette's shape decides first when one side's sharpest protrusion is at least this
+#: many times the other's: no hair bumps the back of the head, and the nose dwarfs all there is
+#: (2.6 at most the wrong way round on the 100 frll50 profiles, a ponytail against a small
+#: nose; up to 16 the right way; 7-8 on synthetic and rendered heads, whose uniformly coloured
+#: or yellow-skinned heads lit from one side can make the back the redder edge).
+FACING_SHAPE_DECISIVE = 4.0
+
+
+@dataclass(frozen=True)
+class ProfileFacing:
+    """Which way the nose points in a profile photo, and what that was judged from
+    (:func:`profile_facing`).
+
+    Attributes
+    ----------
+    nose : {"left", "right"}
+        The image side the nose points to.
+    skin : (float, float)
+        Mean redness (CIELAB a* above the backdrop's, hue-limited, :data:`SKIN_HUE_LIMIT`) of
+        the band inside the silhouette's left and right edges over the head's rows: the face
+        is skin, the back of the head hair (or a paler, shaded scalp).
+    protrusion : (float, float)
+        The sharpest protrusion of the silhouette's left and right contour, in head heights
+        (:func:`facing`'s evidence).
+    by : {"skin", "shape"}
+        Which evidence decided: the skin when it is clear (:data:`FACING_SKIN_MARGIN`), else the
+        shape.
+    """
+
+    nose: str
+    skin: tuple[float, float]
+    protrusion: tuple[float, float]
+    by: str
+
+    def describe(self) -> str:
+        """What was seen, as a phrase: e.g. "the nose points to the image's left (skin along
+        the silhouette's left edge, hair along its right)"."""
+        other = "right" if self.nose == "left" else "left"
+        if self.by == "skin":
+            why = f"skin along the silhouette's {self.nose} edge, hair along its {other}"
+        else:
+            why = f"the silhouette's sharpest protrusion is on its {self.nose}"
+        return f"the nose points to the image's {self.nose} ({why})"
+
+
+def _head_band(mask: NDArray[np.bool_]) -> tuple[int, int, float]:
+    """(top, bottom, width): the silhouette's first row, the last row of the head's band
+    (top + width, within the image) and the head's width: the widest row in the upper half of
+    the silhouette (a ponytail or a bun widens it, which only deepens the band)."""
+    left, right = _boundaries(mask)
+    rows = np.flatnonzero(np.isfinite(left))
+    if len(rows) == 0:
+        raise NoFaceError("no head silhouette found")
+    top, last = int(rows[0]), int(rows[-1])
+    widths = np.nan_to_num(right - left + 1.0, nan=0.0)
+    width = float(np.max(widths[top : top + max(1, (last - top) // 2)]))
+    return top, min(last, top + int(width)), width
+
+
+def _edge_redness(
+    lab: NDArray[np.float32],
+    neutral: NDArray[np.float32],
+    mask: NDArray[np.bool_],
+    rows: NDArray[np.intp],
+    width: float,
+) -> NDArray[np.float64]:
+    """Per row of ``rows`` and per side (left, right), the skin redness of the band
+    :data:`EDGE_BAND` inside the silhouette's edge: the median a* and b* of the band's
+    foreground pixels less the ``neutral`` (backdrop) colour's, the a* excess clipped to
+    [0, :data:`SKIN_REDNESS_CAP`] and weighted down where b*'s is more than
+    :data:`SKIN_HUE_LIMIT` times it (yellow: blond or ginger hair). ``(len(rows), 2)``; NaN
+    where the band holds under three foreground pixels."""
+    left, right = _boundaries(mask)
+    w = mask.shape[1]
+    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    out = np.full((len(rows), 2), np.nan)
+    for k, (edge, inward) in enumerate(((left, 1), (right, -1))):
+        e = edge[rows]
+        ok = np.isfinite(e)
+        cols = np.clip(
+            np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, w - 1
+        )
+        rr = rows[:, None]
+        inside = mask[rr, cols] & ok[:, None]
+        ab = np.where(inside[..., None], lab[rr, cols, 1:] - neutral[1:], np.nan)
+        enough = inside.sum(axis=1) >= 3
+        med = np.full((len(rows), 2), np.nan)
+        if enough.any():
+            med[enough] = np.nanmedian(ab[enough], axis=1)
+        a = np.clip(med[:, 0], 0.0, SKIN_REDNESS_CAP)
+        yellow = med[:, 1] / np.maximum(med[:, 0], 1e-6)
+        weight = np.clip(2.0 - yellow / SKIN_HUE_LIMIT, 0.0, 1.0)  # 1 up to the limit, 0 at twice
+        out[:, k] = np.where(enough, a * weight, np.nan)
+    return out
+
+
+def _profile_lab(
+    image: NDArray[np.uint8], mask: NDArray[np.bool_]
+) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_]]:
+    """The photo in CIELAB and its mask at :func:`facers.fit.photos.work_scale`, and the
+    backdrop's colour there (the median of the pixels outside the silhouette: a neutral
+    reference)."""
+    h, w = mask.shape
+    s = work_scale(mask.shape)
+    size = (max(1, round(w * s)), max(1, round(h * s)))
+    small = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    lab = _f32(cv2.cvtColor(small.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab))
+    m = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+    outside = lab[~m]
+    neutral = _f32(np.median(outside, axis=0)) if len(outside) else _f32([50.0, 0.0, 0.0])
+    return lab, neutral, m
+
+
+def profile_facing(
+    image: NDArray[np.uint8], mask: NDArray[np.bool_] | None = None
+) -> ProfileFacing:
+    """Which way the nose points in a profile photo, from the face: the skin.
+
+    In profile the face (forehead, nose, lips, chin) makes one edge of the head's silhouette,
+    and it is skin; the other edge is the back of the head: hair, or a paler, shaded scalp, and
+    a ponytail, a bun or curls add hair there, never skin. So the edge whose band is redder
+    (CIELAB a* above the backdrop's, not yellow: :func:`_edge_redness`), over the head's rows,
+    is the face. The silhouette's shape (:func:`facing`) decides instead where it is
+    unambiguous (:data:`FACING_SHAPE_DECISIVE`: nothing at the back of the head protrudes a
+    quarter as sharply as the nose) or where neither edge is clearly redder
+    (:data:`FACING_SKIN_MARGIN`: a grey photo, a bald head evenly lit).
+
+    On the 100 profiles of frll50 (and their mirror images) the skin decides all, each
+    correctly; the shape alone was wrong for 14 (ponytails, buns).
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8 RGB
+    mask : (H, W) bool, optional
+        The silhouette (default :func:`segment_foreground`).
+
+    Raises
+    ------
+    NoFaceError
+        No silhouette was found (see :func:`segment_foreground`).
+    """
+    img = as_image(image, "image", channels=(3,))
+    full = segment_foreground(img) if mask is None else np.asarray(mask, bool)
+    lab, neutral, m = _profile_lab(img, full)
+    top, bottom, width = _head_band(m)
+    red = _edge_redness(lab, neutral, m, np.arange(top, bottom + 1), width)
+    skin = (float(np.nanmean(red[:, 0])), float(np.nanmean(red[:, 1])))
+    skin = (np.nan_to_num(skin[0]), np.nan_to_num(skin[1]))
+    try:
+        prot = _protrusions(full)
+    except NoFaceError:
+        prot = (0.0, 0.0)
+    lo, hi = sorted(skin)
+    shape = "left" if prot[0] >= prot[1] else "right"
+    if max(prot) >= FACING_SHAPE_DECISIVE * max(min(prot), 1e-9):
+        nose, by = shape, "shape"
+    elif hi - lo >= max(FACING_SKIN_MARGIN * hi, FACING_MIN_REDNESS):
+        nose, by = ("left" if skin[0] > skin[1] else "right"), "skin"
+    else:
+        nose, by = shape, "shape"
+    return ProfileFacing(nose, (float(skin[0]), float(skin[1])), prot, by)
 
 
 def _protrusions(mask: NDArray[np.bool_]) -> tuple[float, float]:
@@ -262,6 +466,65 @@ def _eye_corner(
     return chosen or first
 
 
+#: The profile's nose tip is looked for among the face side's rows whose edge band is at
+#: least this fraction as red as the face side's skin (its 80th percentile over the head's
+#: rows: forehead to chin is skin on 40-60 % of them): not the hair of a fringe or a quiff
+#: (which protrudes beyond the nose on frll50's 026, 045, 092), not the T-shirt below the chin.
+NOSE_SKIN_FRACTION = 0.5
+
+
+def photo_facing(photo: Photo) -> ProfileFacing:
+    """:func:`profile_facing` of a photo with its mask (cached with the photo)."""
+    return photo.derived("profile_facing", lambda img: profile_facing(img, photo.mask))
+
+
+def _f32(a: object) -> NDArray[np.float32]:
+    return np.asarray(a, dtype=np.float32)
+
+
+def _face_side_rows(
+    image: NDArray[np.uint8], mask: NDArray[np.bool_], front_e: NDArray[np.float64], nose: str
+) -> tuple[int, int, int]:
+    """(top, nose, neck) rows of a profile from its face-side contour ``front_e`` (columns
+    towards the nose; hair behind the head plays no part): the silhouette's top; the nose tip,
+    the most protruding point of the face side among its skin rows (:data:`NOSE_SKIN_FRACTION`)
+    in the head's band; the neck, the face side's deepest point below the chin (the throat:
+    the first row within :data:`NECK_WIDTH_TOLERANCE` head widths of it), between 0.25 and 1.2
+    times the top-to-nose height below the nose."""
+    lab, neutral, m = _profile_lab(image, mask)
+    s = m.shape[0] / mask.shape[0]
+    top_s, bottom_s, width_s = _head_band(m)
+    rows_s = np.arange(top_s, min(m.shape[0], bottom_s + round(0.5 * width_s)))
+    red = _edge_redness(lab, neutral, m, rows_s, width_s)[:, 0 if nose == "left" else 1]
+    head = rows_s <= bottom_s
+    skin_ref = float(np.nanpercentile(red[head], 80)) if np.isfinite(red[head]).any() else 0.0
+    skin = np.zeros(mask.shape[0], bool)
+    for r in rows_s[np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref]:
+        skin[round(r / s) : round((r + 1) / s)] = True  # a working row is 1/s photo rows
+    if skin_ref <= 0:
+        skin[:] = True
+    top = int(np.flatnonzero(mask.any(axis=1))[0])
+    bottom = min(mask.shape[0] - 1, round(bottom_s / s))
+    rows = np.arange(top, bottom + 1)
+    if skin[rows].any():
+        rows = rows[skin[rows]]
+    tip = int(rows[np.argmax(front_e[rows])])
+    up = max(10, tip - top)
+    last = int(np.flatnonzero(mask.any(axis=1))[-1])
+    lo, hi = tip + int(0.25 * up), min(last - int(0.03 * up), tip + int(1.2 * up))
+    if hi <= lo:
+        return top, tip, min(last, tip + up)
+    # the throat among the skin rows: not the collar of a T-shirt, which recedes further
+    rows = np.arange(lo, hi + 1)
+    if skin[rows].any():
+        rows = rows[skin[rows]]
+    band = front_e[lo : hi + 1]
+    fe = smooth1(np.where(band > -1e8, band, np.max(band)), 2.0)[rows - lo]
+    deepest = float(np.min(fe))
+    neck = int(rows[np.argmax(fe <= deepest + NECK_WIDTH_TOLERANCE * width_s / s)])
+    return top, tip, neck
+
+
 def detect_side(
     photo: Photo,
     view: str,
@@ -276,16 +539,14 @@ def detect_side(
     gray = photo.gray
     h, w = mask.shape
     P = PointCollector(view, user)
-    top, neck = _head_rows(mask)
-    nose_dir = facing(mask)
+    nose_dir = photo_facing(photo).nose
     left, right = _boundaries(mask)
     sign = -1.0 if nose_dir == "left" else 1.0  # the nose's direction along columns
     front_e = np.nan_to_num(sign * (left if nose_dir == "left" else right), nan=-1e9)
-    back_e = np.nan_to_num(-sign * (right if nose_dir == "left" else left), nan=-1e9)
+    top, nr, neck = photo.derived(
+        f"face_side_rows_{nose_dir}", lambda img: _face_side_rows(img, mask, front_e, nose_dir)
+    )
     span = neck - top
-    # Nose tip: the most protruding face-side point in the middle of the head.
-    rows = np.arange(top + int(0.3 * span), top + int(0.9 * span))
-    nr = int(rows[np.argmax(front_e[rows])])
     P.set("nose_tip", (sign * front_e[nr], float(nr)), "silhouette")
     nose_c, nose_row = P.points["nose_tip"]
     nr = round(nose_row)
@@ -325,34 +586,48 @@ def detect_side(
         P.set("eye_corner", est, "estimated")
     eye_row = P.points["eye_corner"][1]
     # Head top: the silhouette top, unless it is beyond the skull's bound (hair is not skull).
-    cols = np.flatnonzero(mask[top])
     bound = eye_row - SKULL_TOP_RATIO_SIDE * (chin_row - eye_row)
     if top < bound:
-        # The vertex sits roughly above the ear, about half a head height behind the nose tip.
         typical = max(0.0, eye_row - SKULL_TOP_TYPICAL * (chin_row - eye_row))
-        top_pt, tsrc = (nose_c - sign * 0.5 * (chin_row - typical), typical), "anthropometric"
+        side_skull(P, mask, sign, typical, "anthropometric")
     else:
-        top_pt, tsrc = (float(cols.mean()), float(top)), "silhouette"
-    P.set("head_top", top_pt, tsrc)
+        side_skull(P, mask, sign, float(top), "silhouette")
+    return P.keypoints(silhouette_top(mask))
+
+
+def side_skull(
+    P: PointCollector, mask: NDArray[np.bool_], sign: float, top_row: float, src: str
+) -> None:
+    """A profile's head top at ``top_row`` (its source ``src``: ``"silhouette"``, the
+    silhouette's own top, where its columns' middle is the point; otherwise above the ear, half
+    a head height behind the nose tip, as the vertex sits) and the back of the head: the most
+    posterior silhouette point between the head top and the nose row, unless it lies more than
+    :data:`SKULL_DEPTH_RATIO` head heights behind the nose tip (hair: then
+    :data:`SKULL_DEPTH_TYPICAL` behind it, 0.4 head heights below the top). ``P`` holds the
+    nose tip and chin already."""
+    nose_c, nose_row = P.points["nose_tip"]
+    chin_row = P.points["chin"][1]
+    left, right = _boundaries(mask)
+    back_e = np.nan_to_num(-sign * (right if sign < 0 else left), nan=-1e9)
+    if src == "silhouette":
+        row = min(max(round(top_row), 0), mask.shape[0] - 1)
+        cols = np.flatnonzero(mask[row])
+        col = float(cols.mean()) if len(cols) else nose_c - sign * 0.5 * (chin_row - top_row)
+        P.set("head_top", (col, top_row), src)
+    else:
+        P.set("head_top", (nose_c - sign * 0.5 * (chin_row - top_row), top_row), src)
     top_row = P.points["head_top"][1]
-    # Back of head: the most posterior silhouette point between the skull top and the nose row,
-    # at most SKULL_DEPTH_RATIO head heights behind the nose tip.
-    rows = np.arange(int(top_row), nr)
-    max_depth = SKULL_DEPTH_RATIO * (chin_row - top_row)
-    if len(rows):
+    height = chin_row - top_row
+    rows = np.arange(max(0, int(top_row)), round(nose_row))
+    if len(rows) and np.max(back_e[rows]) > -1e8:
         br = int(rows[np.argmax(back_e[rows])])
-        depth = abs(nose_c - (-sign * back_e[br]))
-        if depth <= max_depth:
+        if abs(nose_c - (-sign * back_e[br])) <= SKULL_DEPTH_RATIO * height:
             P.set("back_of_head", (-sign * back_e[br], float(br)), "silhouette")
         else:
-            row = top_row + 0.4 * (chin_row - top_row)
-            depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
-            P.set("back_of_head", (nose_c - sign * depth, row), "anthropometric")
+            depth = SKULL_DEPTH_TYPICAL * height
+            P.set("back_of_head", (nose_c - sign * depth, top_row + 0.4 * height), "anthropometric")
     else:
-        depth = SKULL_DEPTH_TYPICAL * (chin_row - top_row)
-        P.set("back_of_head", (nose_c - sign * depth, nose_row), "estimated")
-    kp = P.keypoints()
-    return kp
+        P.set("back_of_head", (nose_c - sign * SKULL_DEPTH_TYPICAL * height, nose_row), "estimated")
 
 
 def _eye_height(kp: Keypoints) -> float:
