@@ -16,8 +16,9 @@ from facers.errors import InputError
 from facers.fit import STAGES, ConstraintSet, Fit, FitOptions
 from facers.fit.constraints import SOURCES
 from facers.fit.heuristic import HeuristicDetector
-from facers.fit.keypoints import Keypoints, Orientation, Point
+from facers.fit.keypoints import Keypoints, Point
 from facers.fit.options import cli_arguments, json_defaults, json_value, option_names
+from facers.fit.orientation import Orientation
 from facers.fit.photos import Photo
 from facers.fit.truth import subject_keypoints
 
@@ -265,14 +266,39 @@ def test_true_keypoints_given_detect_nothing(subject: facers.SyntheticSubject) -
     assert detector.calls == []  # every point given: no detector runs
 
 
-def test_an_orientation_warning_points_at_the_callers_line(
+def test_swapped_sides_are_refused_and_fixed_with_a_warning_at_the_callers_line(
     subject: facers.SyntheticSubject,
 ) -> None:
-    """Warned once per computation, at the user's line (not a stage's), with the fix named."""
-    from facers.fit.keypoints import OrientationWarning
+    """A swapped pair is refused with the option that fixes it named; with it, the fit warns
+    once per computation, at the user's line (not a stage's)."""
+    from facers.fit import OrientationError, OrientationWarning
 
-    with pytest.warns(OrientationWarning, match="look swapped.*--fix-orientation") as record:
-        fit = Fit(subject.front, subject.right, subject.left, texture=False)
+    fit = Fit(subject.front, subject.right, subject.left, texture=False)
+    with pytest.raises(OrientationError, match=r"look swapped.*--fix-orientation") as info:
+        fit.result("keypoints")
+    assert info.value.orientation.swapped and not info.value.orientation.ok
+    with pytest.warns(OrientationWarning, match="look swapped.*fixed") as record:
+        fit = Fit(subject.front, subject.right, subject.left, texture=False, fix_orientation=True)
         fit.result("keypoints")
     assert len(record) == 1 and record[0].filename == __file__
-    assert fit.result("keypoints").orientation.looks_swapped
+    assert fit.result("keypoints").orientation.swapped
+
+
+def test_a_profile_given_as_the_front_is_refused_and_rearranged(
+    subject: facers.SyntheticSubject,
+) -> None:
+    """The front given as the left and the left as the front: refused, saying what each shows;
+    fixed, the keypoints of the photos in order."""
+    from facers.fit import OrientationError, OrientationWarning
+
+    front, left, right = subject.front, subject.left, subject.right
+    with pytest.raises(OrientationError, match="the front photo shows a profile") as info:
+        Fit(left, front, right).result("keypoints")
+    assert info.value.orientation.misplaced == ("front", "left")
+    with pytest.warns(OrientationWarning, match="the left photo as the front view"):
+        fixed = Fit(left, front, right, fix_orientation=True).result("keypoints")
+    plain = Fit(front, left, right).result("keypoints")
+    for v in ("front", "left", "right"):
+        assert fixed.keypoints[v].points == plain.keypoints[v].points
+    with pytest.raises(OrientationError, match="one frontal photo and two profiles"):
+        Fit(front, front, right, fix_orientation=True).result("keypoints")

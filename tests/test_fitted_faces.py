@@ -127,9 +127,39 @@ def test_a_fit_of_real_photos_prints_no_alarm(
     lines = [line for line in captured.out.splitlines() if "proportions" in line]
     assert len(lines) == 1 and "head_top" in lines[0] and "--keypoints" in lines[0]
     report = facers.load(out).report
-    assert report["orientation"] == {"nose": {"left": "left", "right": "right"},
-                                     "swapped": False, "mirrored": []}  # fmt: skip
+    orientation = report["orientation"]
+    assert not orientation["fixed"] and not orientation["swapped"]
+    assert orientation["mirrored"] == [] and orientation["misplaced"] == []
+    assert {v: p["kind"] for v, p in orientation["seen"].items()} == {
+        "front": "front", "left": "profile", "right": "profile"}  # fmt: skip
+    assert orientation["seen"]["left"]["nose"] == "left"
     assert len(report["notes"]) == 1 and "head_top" in report["notes"][0]
     assert sorted(p.name for p in fit_outputs(out, texture=False).values()) == sorted(
         p.name for p in tmp_path.iterdir()
     )
+
+
+@pytest.mark.parametrize(
+    ("order", "message"),
+    [
+        ((0, 2, 1), "left and right photos look swapped"),
+        ((1, 0, 2), "the front photo shows a profile"),
+    ],
+)
+def test_photos_given_as_the_wrong_views_exit_2_and_write_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], order: tuple[int, int, int], message: str
+) -> None:
+    """FRLL50 104 (a ponytail behind the head, which the silhouette's shape reads as the face
+    side): its profiles in order are accepted, swapped or with a profile as the front refused
+    with exit status 2, the message naming the option; nothing written."""
+    from facers.fit.orientation import check_orientation
+
+    d = SHARED / "frll50" / "104"
+    assert check_orientation(*(d / p for p in PHOTOS)).ok
+    out = tmp_path / "p.face"
+    front, left, right = (str(d / PHOTOS[i]) for i in order)
+    argv = ["fit", "--front", front, "--left", left, "--right", right, "-o", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "--fix-orientation" in err
+    assert list(tmp_path.iterdir()) == []

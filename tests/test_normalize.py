@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 from facers import FacersError, FacersIOError, InputError
-from facers.fit import Fit
+from facers.fit import Fit, OrientationError
 from facers.fit.keypoints import (
     FRONT_POINTS,
     KeypointsError,
@@ -176,29 +176,32 @@ def test_very_different_head_sizes() -> None:
         normalize(front, left, tiny, keypoints={"front": fpts})
 
 
-def test_mirrored_side_is_reported_and_fixed() -> None:
+def test_mirrored_side_is_refused_and_fixed() -> None:
     front, fpts, left, _ = _views()
-    with pytest.warns(OrientationWarning, match="right photo looks mirrored"):
-        fit = Fit(front, left, left, keypoints={"front": fpts})
+    fit = Fit(front, left, left, keypoints={"front": fpts})
+    with pytest.raises(OrientationError, match=r"right photo looks mirrored.*--fix-orientation"):
         fit.result("normalize")
-    orientation = fit.result("keypoints").orientation
-    assert orientation.looks_mirrored == ("right",) and orientation.mirrored == ()
-    assert not orientation.swapped
-    with pytest.warns(OrientationWarning, match="mirrored it"):
+    with pytest.warns(OrientationWarning, match="mirrored.*fixed.*right photo mirrored"):
         fit = Fit(front, left, left, keypoints={"front": fpts}, fix_orientation=True)
         res = fit.result("normalize")
-    assert fit.result("keypoints").orientation.mirrored == ("right",)
+    orientation = fit.result("keypoints").orientation
+    assert orientation.mirrored == ("right",) and not orientation.swapped and orientation.fixed
+    assert orientation.assignment == {"front": ("front", False), "left": ("left", False),
+                                      "right": ("right", True)}  # fmt: skip
     kp = res.keypoints["right"]
     assert kp["nose_tip"][0] > kp["back_of_head"][0]
 
 
-def test_swapped_sides_are_reported_and_fixed() -> None:
+def test_swapped_sides_are_refused_and_fixed() -> None:
     front, fpts, left, right = _views()
+    with pytest.raises(OrientationError, match=r"swapped.*--fix-orientation") as info:
+        Fit(front, right, left, keypoints={"front": fpts}).result("keypoints")
+    assert info.value.orientation.swapped
     with pytest.warns(OrientationWarning, match="swapped"):
         fit = Fit(front, right, left, keypoints={"front": fpts}, fix_orientation=True)
         res = fit.result("normalize")
     orientation = fit.result("keypoints").orientation
-    assert orientation.swapped and orientation.looks_swapped and orientation.mirrored == ()
+    assert orientation.swapped and orientation.fixed and orientation.mirrored == ()
     assert res.keypoints["left"]["nose_tip"][0] < res.keypoints["left"]["back_of_head"][0]
     assert res.keypoints["right"]["nose_tip"][0] > res.keypoints["right"]["back_of_head"][0]
 

@@ -4,8 +4,10 @@ Each stage is a module and a pure function from the previous stage's typed, froz
 its own (ARCHITECTURE.md follows one photo through them)::
 
     photos       load_photos      → Photos       the photos, read, checked, segmented (cached)
+    orientation  orient           → Oriented     what each photo shows against its view:
+                                                 refused (OrientationError) or rearranged
     keypoints    find_keypoints   → Detected     keypoints per view (a pluggable detector),
-                                                 orientation (mirrored / swapped), reconciled
+                                                 reconciled, the profiles' tops as the front's
     normalize    normalize        → Normalized   §1.1: one head height, one eye row
     pose         pose             → Posed        the head pitched to the profiles' pose
     align        align            → Aligned      eq. 1 and the global alignment (§1.3.2)
@@ -23,7 +25,7 @@ from __future__ import annotations
 from .constraints import ConstraintSet
 from .graph import STAGES, Fit, customize
 from .heuristic import HeuristicDetector
-from .keypoints import KeypointDetector, Keypoints, Orientation, OrientationWarning
+from .keypoints import KeypointDetector, Keypoints, OrientationWarning
 from .options import (
     ConstraintOptions,
     DeformOptions,
@@ -33,6 +35,7 @@ from .options import (
     PoseOptions,
     TextureOptions,
 )
+from .orientation import Orientation, OrientationError, PhotoView, examine_photo
 from .photos import Photo, Photos
 
 __all__ = [
@@ -48,10 +51,13 @@ __all__ = [
     "Keypoints",
     "NormalizeOptions",
     "Orientation",
+    "OrientationError",
     "OrientationWarning",
     "Photo",
+    "PhotoView",
     "Photos",
     "PoseOptions",
     "TextureOptions",
     "customize",
+    "examine_photo",
 ]

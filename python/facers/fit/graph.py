@@ -3,8 +3,8 @@ computed from, and re-runs only what an edit invalidates (after Dask's task grap
 
 Each stage is a pure function of typed results (:data:`STAGES`, in order)::
 
-    photos ─► detect (per view) ─► keypoints ─► normalize ─► pose ─► align ─► constraints
-           ─► deformation ─► face ─► texture ─► result
+    photos ─► orientation ─► detect (per view) ─► keypoints ─► normalize ─► pose ─► align
+           ─► constraints ─► deformation ─► face ─► texture ─► result
 
 A stage's **key** is its name with the keys of its inputs and the options it reads (the photos
 by their content digest, the user's keypoints of the views it uses, the head and the detector
@@ -53,6 +53,7 @@ from .keypoints import (
 )
 from .normalize import normalize
 from .options import FitOptions
+from .orientation import Oriented, deciding_points, orient
 from .photos import PhotoInput, Photos, load_photos
 from .pose import pose
 from .report import fit_report
@@ -62,8 +63,8 @@ __all__ = ["STAGES", "Fit", "customize"]
 
 #: The stages of a fit, in order (:meth:`Fit.result` takes these names).
 STAGES = (
-    "photos", "detect_front", "detect_left", "detect_right", "keypoints", "normalize", "pose",
-    "align", "constraints", "deformation", "face", "texture", "result",
+    "photos", "orientation", "detect_front", "detect_left", "detect_right", "keypoints",
+    "normalize", "pose", "align", "constraints", "deformation", "face", "texture", "result",
 )  # fmt: skip
 
 
@@ -252,7 +253,9 @@ class Fit:
 
     def result(self, stage: str) -> Any:
         """The typed result of ``stage`` (:data:`STAGES`), running what it needs:
-        ``"photos"`` :class:`Photos`, ``"detect_front"`` … :class:`Keypoints`, ``"keypoints"``
+        ``"photos"`` :class:`Photos`, ``"orientation"``
+        :class:`facers.fit.orientation.Oriented`, ``"detect_front"`` … :class:`Keypoints`,
+        ``"keypoints"``
         :class:`Detected`, ``"normalize"`` :class:`Normalized`, ``"pose"`` :class:`Posed`,
         ``"align"`` :class:`Aligned`, ``"constraints"`` :class:`Constrained`,
         ``"deformation"`` :class:`Deformed`, ``"face"`` the untextured Face, ``"texture"``
@@ -264,6 +267,10 @@ class Fit:
         with self._lock, _one_blas_thread():
             keys = self._keys()
             wanted = STAGES[1 : STAGES.index(stage) + 1]
+            if "orientation" in wanted and self._stale("orientation", keys["orientation"]):
+                # the photos each view's detection runs on come from it: the keys after it
+                self._compute("orientation", keys["orientation"])
+                keys = self._keys()
             detect = [s for s in wanted if s.startswith("detect_") and self._stale(s, keys[s])]
             if len(detect) > 1:  # the views' detections are independent: in threads
                 with ThreadPoolExecutor(max_workers=len(detect)) as pool:
@@ -283,10 +290,22 @@ class Fit:
             return tuple(sorted(user[view].items()))
 
         k: dict[str, Any] = {}
+        # only the user's points that say which view a photo shows: a dragged chin re-runs no
+        # examination
+        deciding = tuple(deciding_points(v, user[v]) for v in PHOTO_VIEWS)
+        k["orientation"] = ("orientation", photos.token, deciding, o.keypoints.fix_orientation)
+        # each view's detection runs on the photo the orientation stage gave it (as passed
+        # unless it rearranged them), with that photo's user points
+        memo = self._memo.get("orientation")
+        oriented: Oriented | None = memo[1] if memo and memo[0] == k["orientation"] else None
         for v in PHOTO_VIEWS:
-            k[f"detect_{v}"] = ("detect", v, photos[v].digest, points(v), detector)
+            if oriented is None:
+                k[f"detect_{v}"] = ("detect", v, photos[v].digest, points(v), detector)
+                continue
+            used = tuple(sorted(oriented.points(user)[v].items()))
+            k[f"detect_{v}"] = ("detect", v, oriented.photos[v].digest, used, detector)
         k["keypoints"] = (
-            "keypoints", tuple(k[f"detect_{v}"] for v in PHOTO_VIEWS),
+            "keypoints", k["orientation"], tuple(k[f"detect_{v}"] for v in PHOTO_VIEWS),
             tuple(points(v) for v in PHOTO_VIEWS), o.keypoints,
         )  # fmt: skip
         k["normalize"] = ("normalize", k["keypoints"], o.normalize)
@@ -316,16 +335,22 @@ class Fit:
 
     def _run_stage(self, stage: str) -> Any:
         o = self._options
+        if stage == "orientation":
+            oriented = orient(self._photos, self._user, o.keypoints.fix_orientation)
+            message = oriented.orientation.message()
+            if message is not None:
+                _warn("; ".join((message, *oriented.notes)), OrientationWarning)
+            return oriented
         if stage.startswith("detect_"):
             view = stage.removeprefix("detect_")
-            return detect_view(o.keypoints.detector, self._photos[view], view, self._user[view])
+            oriented = self._get("orientation")
+            points = oriented.points(self._user)[view]
+            return detect_view(o.keypoints.detector, oriented.photos[view], view, points)
         if stage == "keypoints":
             detected = {v: self._get(f"detect_{v}") for v in PHOTO_VIEWS}
-            result = find_keypoints(self._photos, self._user, o.keypoints, detected)
-            message = result.orientation.message()
-            if message is not None:
-                _warn(message, OrientationWarning)
-            return result
+            oriented = self._get("orientation")
+            user = oriented.points(self._user)
+            return find_keypoints(oriented.photos, user, o.keypoints, detected, oriented)
         if stage == "normalize":
             return normalize(self._get("keypoints"), o.normalize)
         if stage == "pose":
@@ -356,7 +381,7 @@ class Fit:
         deformed: Deformed = self._get("deformation")
         aligned: Aligned = constrained.aligned
         timings = {"photos": self._photos_seconds}
-        timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1:10]})
+        timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1:11]})
         report = fit_report(detected, constrained, deformed, timings)
         fitted = aligned.head.with_vertices(deformed.vertices)
         return Face(fitted, aligned.normalized.photos.images(), aligned.projection, report)
@@ -428,19 +453,23 @@ def customize(
     -------
     Face
         Textured (``face.texture``, ``face.uv``, ``face.uv_triangles``) unless
-        ``texture=False``. With ``fix_orientation=True`` a mirrored or swapped side photo is
-        corrected first; :meth:`Face.project` then maps to the corrected photo
-        (``face.report["orientation"]``).
+        ``texture=False``. With ``fix_orientation=True`` photos that are not the views they
+        are given as are rearranged first; :meth:`Face.project` then maps to each view's photo
+        as used (``face.report["orientation"]``).
 
     Raises
     ------
+    OrientationError
+        The photos are not the views they are given as (left and right swapped, a side
+        mirrored, a profile as the front or the reverse) and ``fix_orientation`` is false; the
+        message says what each wrong photo shows (:mod:`facers.fit.orientation`).
     FacersError
         Unreadable or unusable photos, bad keypoints, a bad option (an InputError naming it).
 
     Warns
     -----
     OrientationWarning
-        A side photo looks mirrored, or left and right look swapped.
+        ``fix_orientation`` rearranged the photos.
     """
     return Fit(front, left, right, keypoints=keypoints, head=head, options=options,
                **flat).run()  # fmt: skip

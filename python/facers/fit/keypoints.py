@@ -7,13 +7,12 @@ come from a **detector** (:class:`KeypointDetector`: any object with
 HeuristicDetector`, the image-processing detector of :mod:`facers.fit.front_keypoints` and
 :mod:`facers.fit.side_keypoints`), with the user's points given in place of detected ones.
 
-:func:`find_keypoints` is the stage: each view is detected (:func:`detect_view`), then the
-views are checked against each other:
+:func:`find_keypoints` is the stage: the photos' orientation checked first
+(:func:`facers.fit.orientation.orient`: a profile given as the front, left and right swapped, a
+side mirrored are refused with an :class:`facers.fit.orientation.OrientationError`, or, with
+``fix_orientation``, each photo used for the view it shows), each view detected
+(:func:`detect_view`), then the views are checked against each other:
 
-- **Orientation** (:class:`Orientation`): a side photo whose nose points the wrong way looks
-  mirrored; both wrong, the two look swapped. With ``fix_orientation`` the photo is mirrored
-  (or the two exchanged) and detected again; either way the stage's result says so in typed
-  fields (``swapped``, ``mirrored``) and the fit warns (:class:`OrientationWarning`).
 - the detector's own cross-view checks (``detector.reconcile``, if it has one: the heuristic
   looks for a profile's eye corner again when the two profiles disagree);
 - a front head top bounded by proportions (hair) is taken from the profiles when both of
@@ -33,8 +32,8 @@ pixels, ``[col, row]``; any subset of views and names)::
 A user keypoint replaces the automatic one before the dependent ones are derived from it (e.g.
 a corrected chin moves the anthropometric skull top). Unknown views or names, values that are
 not two finite numbers and points outside the image raise :class:`KeypointsError`. If a view's
-points are all given, no detection runs on it. Points of a side photo that is mirrored
-(``fix_orientation``) are given for the photo as passed; they are mirrored with it.
+points are all given, no detection runs on it. Points of a photo that is rearranged
+(``fix_orientation``) are given for the photo as passed; they move (and are mirrored) with it.
 """
 
 from __future__ import annotations
@@ -52,11 +51,12 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from ..errors import InputError
-from ..projection import PHOTO_VIEWS, SIDE_VIEWS, check_view
+from ..projection import PHOTO_VIEWS, check_view
 from .photos import NoFaceError, Photo, Photos, UnreadableImageError, as_photo
 
 if TYPE_CHECKING:
     from .options import KeypointOptions
+    from .orientation import Orientation, Oriented
 
 __all__ = [
     "FRONT_LANDMARKS",
@@ -67,7 +67,6 @@ __all__ = [
     "KeypointDetector",
     "Keypoints",
     "KeypointsError",
-    "Orientation",
     "OrientationWarning",
     "Point",
     "detect_keypoints",
@@ -106,7 +105,9 @@ class KeypointsError(InputError):
 
 
 class OrientationWarning(UserWarning):
-    """A side photo looks mirrored, or left and right look swapped."""
+    """``fix_orientation=True`` rearranged the photos: a side photo was mirrored, left and right
+    were swapped, or a photo was used for the view it shows rather than its name
+    (:mod:`facers.fit.orientation`)."""
 
 
 #: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
@@ -439,84 +440,18 @@ def detect_keypoints(
 
 
 @dataclass(frozen=True)
-class Orientation:
-    """Which way the side photos faced, and what the fit did about it.
-
-    Attributes
-    ----------
-    nose : mapping of view -> {"left", "right"}
-        Where the nose points in each side photo as passed (it should point to the image's
-        left in the ``left`` photo and to the right in the ``right`` one, SPEC §0).
-    swapped : bool
-        Both looked wrong and the two side photos were exchanged (``fix_orientation``).
-    mirrored : tuple of str
-        The side photos that were mirrored (``fix_orientation``; one looked wrong).
-    """
-
-    nose: Mapping[str, str]
-    swapped: bool = False
-    mirrored: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "nose", MappingProxyType(dict(self.nose)))
-
-    @property
-    def looks_swapped(self) -> bool:
-        """Both side photos face the wrong way (left and right given the other way round)."""
-        return all(self.nose[v] != v for v in SIDE_VIEWS)
-
-    @property
-    def looks_mirrored(self) -> tuple[str, ...]:
-        """The one side photo facing the wrong way, if only one does."""
-        wrong = tuple(v for v in SIDE_VIEWS if self.nose[v] != v)
-        return wrong if len(wrong) == 1 else ()
-
-    @property
-    def ok(self) -> bool:
-        """Both side photos face the right way."""
-        return all(self.nose[v] == v for v in SIDE_VIEWS)
-
-    def message(self) -> str | None:
-        """One sentence for the user when a photo faced the wrong way, else None."""
-        if self.looks_swapped:
-            return (
-                "left and right photos look swapped: the nose points to the image's "
-                f"{self.nose['left']} in the left photo and to the {self.nose['right']} in "
-                "the right one (the left photo must show the subject's left cheek, nose "
-                "pointing left)"
-                + (
-                    "; swapped them"
-                    if self.swapped
-                    else "; fix_orientation (facers fit --fix-orientation) swaps them"
-                )
-            )
-        for v in self.looks_mirrored:
-            return (
-                f"{v} photo looks mirrored: the nose points to the image's {self.nose[v]}, "
-                f"expected {v}"
-                + (
-                    "; mirrored it"
-                    if v in self.mirrored
-                    else "; fix_orientation (facers fit --fix-orientation) mirrors it"
-                )
-            )
-        return None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"nose": dict(self.nose), "swapped": self.swapped, "mirrored": list(self.mirrored)}
-
-
-@dataclass(frozen=True)
 class Detected:
     """Stage 2's result.
 
     Attributes
     ----------
     photos : Photos
-        The photos as the fit uses them: as passed, or mirrored / swapped (``orientation``).
+        The photos as the fit uses them: as passed, or rearranged (``orientation``,
+        :mod:`facers.fit.orientation`).
     keypoints : mapping of view -> Keypoints
         In the pixels of ``photos``.
-    orientation : Orientation
+    orientation : facers.fit.orientation.Orientation
+        What each photo given was seen to show and which view it was used as.
     """
 
     photos: Photos
@@ -532,41 +467,33 @@ def find_keypoints(
     user: Mapping[str, Mapping[str, Any]],
     options: KeypointOptions,
     detected: Mapping[str, Keypoints] | None = None,
+    oriented: Oriented | None = None,
 ) -> Detected:
-    """Stage 2 (module docstring): every view's keypoints (``detected``, when the caller has
-    them already: :func:`detect_view` of each photo with its user points), the side photos'
-    orientation checked (and fixed with ``options.fix_orientation``), the views reconciled.
+    """Stage 2 (module docstring): the photos' orientation checked (``oriented``, when the
+    caller has it: :func:`facers.fit.orientation.orient`, which refuses photos that are not the
+    views they are given as unless ``options.fix_orientation``), every view's keypoints
+    (``detected``, when the caller has them: :func:`detect_view` of each photo as oriented with
+    its user points), the views reconciled, a bounded front head top taken from the profiles
+    (:func:`front_top_from_profiles`). ``user``: the user's points by the argument they were
+    given for; with ``oriented``, by the view of each photo as used
+    (:meth:`~facers.fit.orientation.Oriented.points`).
     """
+    if oriented is None:
+        from .orientation import orient
+
+        checked = {v: _check_user(v, user.get(v), photos[v].shape) for v in PHOTO_VIEWS}
+        oriented = orient(photos, checked, options.fix_orientation)
+        user = oriented.points(checked)
+    photos = oriented.photos
     detector = options.detector
     kps = dict(detected) if detected is not None else {
         v: detect_view(detector, photos[v], v, user.get(v)) for v in PHOTO_VIEWS
     }  # fmt: skip
-    nose = {v: _nose_direction(kps[v]) for v in SIDE_VIEWS}
-    orientation = Orientation(nose)
-    if options.fix_orientation and all(nose[v] != v for v in SIDE_VIEWS):
-        photos = photos.replace(left=photos.right, right=photos.left)
-        kps["left"] = detect_view(detector, photos.left, "left", user.get("right"))
-        kps["right"] = detect_view(detector, photos.right, "right", user.get("left"))
-        orientation = Orientation(nose, swapped=True)
-    elif options.fix_orientation:
-        wrong = tuple(v for v in SIDE_VIEWS if nose[v] != v)
-        for v in wrong:
-            w = photos[v].shape[1]
-            photos = photos.replace(**{v: Photo.of(np.ascontiguousarray(photos[v].image[:, ::-1]))})
-            flipped = {
-                k: [w - 1 - float(p[0]), float(p[1])] for k, p in (user.get(v) or {}).items()
-            }
-            kps[v] = detect_view(detector, photos[v], v, flipped)
-        orientation = Orientation(nose, mirrored=wrong)
     reconcile = getattr(detector, "reconcile", None)
     if callable(reconcile):
         kps.update(reconcile(photos, kps))
     kps["front"] = front_top_from_profiles(kps)
-    return Detected(photos, kps, orientation)
-
-
-def _nose_direction(kp: Keypoints) -> str:
-    return "left" if kp["nose_tip"][0] < kp["back_of_head"][0] else "right"
+    return Detected(photos, kps, oriented.orientation)
 
 
 def eye_row(kp: Keypoints) -> float:

@@ -11,7 +11,7 @@ option's own name, e.g. ``customize(..., sigma=0.08)``), the flags of ``facers f
 ============  ======================  ==========================================================
 stage         options                 what they change
 ============  ======================  ==========================================================
-keypoints     ``fix_orientation``,    mirror or swap side photos facing the wrong way; the
+keypoints     ``fix_orientation``,    use each photo as the view it shows (else refused); the
               ``detector``            keypoint detector (an object: API only)
 normalize     ``head_height``         the normalized head height in pixels
 pose          ``pose``                pitch the generic head to the profiles' pose
@@ -213,8 +213,8 @@ class KeypointOptions(_Options):
     """Options of the keypoint stage (:mod:`facers.fit.keypoints`)."""
 
     fix_orientation: bool = option(
-        False, "mirror or swap side photos whose nose points the wrong way (else only warn)",
-        "bool",
+        False, "use each photo as the view it shows when they are not what their names say "
+        "(left and right swapped, a side mirrored, a profile as the front; else refused)", "bool",
     )  # fmt: skip
     detector: KeypointDetector = option(  # noqa: RUF009 (a stateless default, shared)
         DEFAULT_DETECTOR, "the keypoint detector: an object with detect(photo, view, user) "
