@@ -423,7 +423,7 @@ FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
 
 @pytest.mark.skipif(not (FRLL / "001").is_dir(), reason=f"{FRLL} not present")
 def test_profiles_of_different_pitch_are_turned_to_their_mean() -> None:
-    """FRLL 001's profiles are pitched 3.7° apart: each is turned about its eye corner to the
+    """FRLL 001's profiles are pitched about 3° apart: each is turned about its eye corner to the
     mean, its keypoints with it, and the original photo's keypoints still map onto the turned
     photo's through the view's transform."""
     from facers.fit import Fit
@@ -436,7 +436,7 @@ def test_profiles_of_different_pitch_are_turned_to_their_mean() -> None:
     head = facers.load_generic()
     before = {v: _side_pitch(head, norm, v) for v in ("left", "right")}
     assert before["left"] is not None and before["right"] is not None
-    assert abs(before["left"] - before["right"]) > 3.0
+    assert abs(before["left"] - before["right"]) > 2.5
     levelled, angles = _level_profiles(head, norm)
     mean = 0.5 * (before["left"] + before["right"])
     for view in ("left", "right"):

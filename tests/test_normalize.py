@@ -18,6 +18,7 @@ from facers import FacersError, FacersIOError, InputError
 from facers.fit import Fit, OrientationError
 from facers.fit.keypoints import (
     FRONT_POINTS,
+    Keypoints,
     KeypointsError,
     OrientationWarning,
     detect_keypoints,
@@ -458,37 +459,26 @@ def test_frll_tilted_head_is_levelled() -> None:
     assert err["chin"] <= 0.1 and err["nose_tip"] <= 0.1, err
 
 
-def test_bounded_front_head_top_is_taken_from_agreeing_profiles() -> None:
-    """A front head top bounded as hair is replaced by the profiles' when both of those are
-    silhouette points and agree: their top-to-eye height over eye-to-chin, on the front's rows."""
-    from facers.fit.keypoints import Keypoints
-    from facers.fit.keypoints import front_top_from_profiles as _front_top_from_profiles
+def test_profile_tops_are_placed_as_the_fronts() -> None:
+    """Each profile's head top sits at the front's fraction of the silhouette's top-to-chin
+    height (the same two points of the head from every side), whatever the front's top is:
+    moved down by the user (hair), the profiles' follow, marked as taken from the front."""
+    front, fpts, left, right = _views()
 
-    eyes = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
-    pts = {n: (100.0 + 10 * i, 300.0) for i, n in enumerate(eyes)}
-    front = Keypoints(
-        "front",
-        {**pts, "head_top": (130.0, 90.0), "chin": (130.0, 600.0)},
-        {**dict.fromkeys(eyes, "detected"), "head_top": "anthropometric", "chin": "detected"},
-    )
+    def fraction(kp: Keypoints) -> float:
+        assert kp.silhouette_top is not None
+        return (kp["chin"][1] - kp["head_top"][1]) / (kp["chin"][1] - kp.silhouette_top[1])
 
-    def side(view: str, top: float, src: str = "silhouette") -> Keypoints:
-        # eye row 310, chin 560: eye-to-chin 250; top-to-eye 310 - top
-        p = {"eye_corner": (50.0, 310.0), "chin": (60.0, 560.0), "head_top": (80.0, top)}
-        return Keypoints(view, p, {"eye_corner": "detected", "chin": "silhouette", "head_top": src})
-
-    kps = {"front": front, "left": side("left", 40.0), "right": side("right", 45.0)}
-    out = _front_top_from_profiles(kps)
-    ratio = np.mean([(310 - 40) / 250, (310 - 45) / 250])
-    assert out.source["head_top"] == "profiles"
-    assert out["head_top"] == pytest.approx((130.0, 300.0 - ratio * 300.0))
-    assert out["chin"] == front["chin"]
-    # disagreeing profiles (one eye corner found on the brow, say), or a bounded profile top:
-    # the front's own bounded top stays
-    kps_far = {**kps, "right": side("right", 140.0)}
-    assert _front_top_from_profiles(kps_far) is front
-    kps_hair = {**kps, "right": side("right", 45.0, "anthropometric")}
-    assert _front_top_from_profiles(kps_hair) is front
+    for shift in (0.0, 30.0):
+        # all but a cheek given: the front is detected, so its silhouette's top is known
+        given = {k: p for k, p in fpts.items() if k != "left_cheek"}
+        pts = {**given, "head_top": [fpts["head_top"][0], fpts["head_top"][1] + shift]}
+        kps = Fit(front, left, right, keypoints={"front": pts}).result("keypoints").keypoints
+        for v in ("left", "right"):
+            assert fraction(kps[v]) == pytest.approx(fraction(kps["front"]), abs=1e-6)
+            assert kps[v].source["head_top"] == "front"
+            assert kps[v]["head_top"][1] < kps[v]["back_of_head"][1] < kps[v]["chin"][1]
+    assert fraction(kps["front"]) < 0.95
 
 
 def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:

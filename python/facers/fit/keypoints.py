@@ -15,8 +15,8 @@ side mirrored are refused with an :class:`facers.fit.orientation.OrientationErro
 
 - the detector's own cross-view checks (``detector.reconcile``, if it has one: the heuristic
   looks for a profile's eye corner again when the two profiles disagree);
-- a front head top bounded by proportions (hair) is taken from the profiles when both of
-  theirs are silhouette points that agree (:func:`front_top_from_profiles`).
+- the profiles' head tops are placed as the front's (:func:`side_tops_from_front`): the
+  silhouette's highest point and the chin are the same points of the head from every side.
 
 User keypoints
 --------------
@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from ..errors import InputError
-from ..projection import PHOTO_VIEWS, check_view
+from ..projection import PHOTO_VIEWS, SIDE_VIEWS, check_view
 from .photos import NoFaceError, Photo, Photos, UnreadableImageError, as_photo
 
 if TYPE_CHECKING:
@@ -75,6 +75,7 @@ __all__ = [
     "landmark_table",
     "load_keypoints",
     "point_names",
+    "side_tops_from_front",
 ]
 
 #: A point in pixels: (col, row).
@@ -113,8 +114,8 @@ class OrientationWarning(UserWarning):
 #: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
 #: ``"silhouette"`` (a point of the photo's outline), ``"anthropometric"`` (facial proportions
 #: where the silhouette is hair), ``"estimated"`` (proportions after a failed detection),
-#: ``"profiles"`` (the front's head top from the side photos).
-SOURCES = ("user", "detected", "silhouette", "anthropometric", "estimated", "profiles")
+#: ``"front"`` (a profile's head top from the front's, which the user gave).
+SOURCES = ("user", "detected", "silhouette", "anthropometric", "estimated", "front")
 #: The sources that are facial proportions, not a measurement of this photo.
 FROM_PROPORTIONS = frozenset({"anthropometric", "estimated"})
 
@@ -136,7 +137,7 @@ class Keypoints:
         ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
     source : mapping of str to str
         ``name -> "user" | "detected" | "silhouette" | "anthropometric" | "estimated" |
-        "profiles"`` (:data:`SOURCES`): how each point was obtained; a point without one is
+        "front"`` (:data:`SOURCES`): how each point was obtained; a point without one is
         ``"detected"``.
     confidence : mapping of str to float
         A detector's confidence in [0, 1] per point, where it gives one (the heuristic
@@ -473,8 +474,8 @@ def find_keypoints(
     caller has it: :func:`facers.fit.orientation.orient`, which refuses photos that are not the
     views they are given as unless ``options.fix_orientation``), every view's keypoints
     (``detected``, when the caller has them: :func:`detect_view` of each photo as oriented with
-    its user points), the views reconciled, a bounded front head top taken from the profiles
-    (:func:`front_top_from_profiles`). ``user``: the user's points by the argument they were
+    its user points), the views reconciled, the profiles' head tops placed as the front's
+    (:func:`side_tops_from_front`). ``user``: the user's points by the argument they were
     given for; with ``oriented``, by the view of each photo as used
     (:meth:`~facers.fit.orientation.Oriented.points`).
     """
@@ -492,7 +493,7 @@ def find_keypoints(
     reconcile = getattr(detector, "reconcile", None)
     if callable(reconcile):
         kps.update(reconcile(photos, kps))
-    kps["front"] = front_top_from_profiles(kps)
+    kps = side_tops_from_front(photos, kps)
     return Detected(photos, kps, oriented.orientation)
 
 
@@ -504,32 +505,38 @@ def eye_row(kp: Keypoints) -> float:
     return kp["eye_corner"][1]
 
 
-#: The profiles' head tops stand in for a bounded front one only if their top-to-eye heights, in
-#: units of their eye-to-chin heights, differ by at most this fraction.
-PROFILE_TOP_AGREEMENT = 0.05
+def side_tops_from_front(photos: Photos, kps: Mapping[str, Keypoints]) -> dict[str, Keypoints]:
+    """The profiles with their head top (and back of head, which is bounded by the head's
+    height) taken from the front's: at the same fraction of the silhouette's height above the
+    chin. The silhouette's highest point is the same point of the head from any side, the chin's
+    lowest too, so the skull top found in the front (where the face says whether the silhouette
+    above it is skull or hair) lies there in every view; a profile's own estimate, from its
+    outer eye corner, differed from it by 5 % of the head's height (median over frll50) and
+    its eye corner found on a brow moved it by 15 % (019, 103). Profiles whose head top the user
+    gave keep it."""
+    from .side_keypoints import side_skull
 
-
-def front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
-    """The front keypoints with a bounded (``"anthropometric"``) head top replaced by the
-    profiles' when both of those are silhouette points and agree (module docstring)."""
     front = kps["front"]
-    sides = [kps["left"], kps["right"]]
-    if front.source.get("head_top") != "anthropometric" or any(
-        k.source.get("head_top") != "silhouette" for k in sides
-    ):
-        return front
-    # top-to-eye height of each profile in units of its eye-to-chin height
-    ratios = []
-    for k in sides:
-        eye = k["eye_corner"][1]
-        below = k["chin"][1] - eye
-        if below <= 0:
-            return front
-        ratios.append((eye - k["head_top"][1]) / below)
-    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(float(np.mean(ratios)), 1e-6):
-        return front
-    eye = eye_row(front)
-    row = eye - float(np.mean(ratios)) * (front["chin"][1] - eye)
-    points = dict(front.points)
-    points["head_top"] = (front["head_top"][0], row)
-    return Keypoints("front", points, {**front.source, "head_top": "profiles"})
+    out = dict(kps)
+    if front.silhouette_top is None:
+        return out
+    chin_f = front["chin"][1]
+    frac = (chin_f - front["head_top"][1]) / max(chin_f - front.silhouette_top[1], 1.0)
+    src = front.source.get("head_top", "detected")
+    for v in SIDE_VIEWS:
+        kp = kps.get(v)
+        if kp is None or kp.silhouette_top is None or kp.source.get("head_top") == "user":
+            continue
+        chin = kp["chin"][1]
+        row = chin - frac * (chin - kp.silhouette_top[1])
+        user = {k: p for k, p in kp.points.items() if kp.source.get(k) == "user"}
+        P = PointCollector(v, user)
+        for k in ("nose_tip", "chin", "eye_corner"):
+            P.set(k, kp[k], kp.source[k])
+        sign = -1.0 if kp["nose_tip"][0] < kp["eye_corner"][0] else 1.0
+        side_src = {"silhouette": "silhouette", "anthropometric": "anthropometric"}.get(
+            src, "front"
+        )
+        side_skull(P, photos[v].mask, sign, row, side_src)
+        out[v] = P.keypoints(kp.silhouette_top)
+    return out

@@ -1,7 +1,14 @@
 """Stage 3 of the fit: normalization (SPEC §1.1).
 
-The three photos are scaled so the head (top to chin) has the same height in each and shifted
-so the eye corners lie on one row; the side photos are centred horizontally. All three come out
+The three photos are scaled so the head has the same height in each and shifted so the eye
+corners lie on one row; the side photos are centred horizontally. The front's height is its
+skull top to chin; each profile is scaled so the silhouette's top to the chin is as tall as the
+front's: the same two points of the head from any side (the profiles' skull tops are placed as
+the front's, :func:`facers.fit.keypoints.side_tops_from_front`), where a profile's own skull
+estimate from its outer eye corner is not. On frll50 (one camera at one distance: the true
+scales are equal) the profiles' scales come out within 3.3 % of the front's on average, 16 %
+at worst (020, whose head is pitched differently between the photos); 5.4 % and 22 % when each
+view's own skull estimate set them. All three come out
 at the front photo's normalized size, which is the front photo itself unless a head height is
 asked for (``NormalizeOptions.head_height``). From the normalized photos: l_x = cheek-to-cheek
 width (front), l_y = top of head to chin (front), l_z = nose tip to back of head (the mean of
@@ -81,14 +88,22 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
     """
     kps = detected.keypoints
     imgs = detected.photos
-    heights = {v: kps[v]["chin"][1] - kps[v]["head_top"][1] for v in PHOTO_VIEWS}
-    for v, hv in heights.items():
+    skull = {v: kps[v]["chin"][1] - kps[v]["head_top"][1] for v in PHOTO_VIEWS}
+    for v, hv in skull.items():
         if hv < 0.1 * imgs[v].shape[0]:
             raise NoFaceError(
                 f"{v}: the head is {hv:.0f} pixels tall (top row {kps[v]['head_top'][1]:.0f}, chin "
                 f"row {kps[v]['chin'][1]:.0f}); expected at least a tenth of the photo: check the "
                 "keypoints"
             )
+    # The views' scales from the silhouette's top to the chin, the same points from every side
+    # (the skull's top where a view has no silhouette top: all its points given).
+    tops = [kps[v].silhouette_top for v in PHOTO_VIEWS]
+    heights = {
+        v: kps[v]["chin"][1] - t[1] for v, t in zip(PHOTO_VIEWS, tops, strict=True) if t is not None
+    }
+    if len(heights) < len(PHOTO_VIEWS) or min(heights.values()) <= 0:
+        heights = skull
     ratio = max(heights.values()) / min(heights.values())
     if ratio > MAX_HEIGHT_RATIO:
         sizes = ", ".join(f"{v} {hv:.0f} px" for v, hv in heights.items())
@@ -97,14 +112,14 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
             f"{MAX_HEIGHT_RATIO:g}-fold): are they photos of one session? Check the keypoints"
         )
     head_height = options.head_height
-    target = float(head_height) if head_height is not None else heights["front"]
-    s_f = target / heights["front"]
+    target = float(head_height) if head_height is not None else skull["front"]
+    s_f = target / skull["front"]
     fh, fw = imgs["front"].shape
     out_h, out_w = max(1, round(fh * s_f)), max(1, round(fw * s_f))
     eye_target = s_f * eye_row(kps["front"])
     transforms: dict[str, Similarity] = {"front": Similarity(s_f, 0.0, 0.0)}
     for v in SIDE_VIEWS:
-        s = target / heights[v]
+        s = s_f * heights["front"] / heights[v]
         ty = eye_target - s * eye_row(kps[v])
         tx = 0.5 * (out_w - s * imgs[v].shape[1])
         transforms[v] = Similarity(s, tx, ty)
@@ -127,7 +142,9 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
             k: (float(q[0]), float(q[1]))
             for k, q in zip(kps[v].points, t.apply(kps[v].array()), strict=True)
         }
-        nkps[v] = Keypoints(v, pts, dict(kps[v].source), kps[v].confidence)
+        top = kps[v].silhouette_top
+        ntop = None if top is None else tuple(float(x) for x in t.apply([top])[0])
+        nkps[v] = Keypoints(v, pts, dict(kps[v].source), kps[v].confidence, ntop)  # type: ignore[arg-type]
     nf = nkps["front"]
     l_x = abs(nf["left_cheek"][0] - nf["right_cheek"][0])
     l_y = nf["chin"][1] - nf["head_top"][1]

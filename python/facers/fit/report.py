@@ -33,12 +33,11 @@ def keypoint_report(kps: Mapping[str, Keypoints]) -> dict[str, dict[str, Any]]:
 
 
 def proportion_points(detected: Detected) -> list[str]:
-    """``"view name"`` of the keypoints taken from facial proportions or from the profiles."""
+    """``"view name"`` of the keypoints taken from facial proportions."""
     out = []
     for view in PHOTO_VIEWS:
         kp = detected.keypoints[view]
         out += [f"{view} {k}" for k in kp.points if kp.from_proportions(k)]
-        out += [f"{view} {k}" for k, s in kp.source.items() if s == "profiles"]
     return out
 
 
