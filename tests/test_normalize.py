@@ -15,9 +15,10 @@ import cv2
 import numpy as np
 import pytest
 from facers import FacersError, FacersIOError, InputError
-from facers.fit import Fit
+from facers.fit import Fit, OrientationError
 from facers.fit.keypoints import (
     FRONT_POINTS,
+    Keypoints,
     KeypointsError,
     OrientationWarning,
     detect_keypoints,
@@ -29,6 +30,7 @@ from facers.fit.photos import (
     ImageTooSmallError,
     NoFaceError,
     UnreadableImageError,
+    judge_backdrop,
     load_photo,
     segment_foreground,
 )
@@ -175,29 +177,32 @@ def test_very_different_head_sizes() -> None:
         normalize(front, left, tiny, keypoints={"front": fpts})
 
 
-def test_mirrored_side_is_reported_and_fixed() -> None:
+def test_mirrored_side_is_refused_and_fixed() -> None:
     front, fpts, left, _ = _views()
-    with pytest.warns(OrientationWarning, match="right photo looks mirrored"):
-        fit = Fit(front, left, left, keypoints={"front": fpts})
+    fit = Fit(front, left, left, keypoints={"front": fpts})
+    with pytest.raises(OrientationError, match=r"right photo looks mirrored.*--fix-orientation"):
         fit.result("normalize")
-    orientation = fit.result("keypoints").orientation
-    assert orientation.looks_mirrored == ("right",) and orientation.mirrored == ()
-    assert not orientation.swapped
-    with pytest.warns(OrientationWarning, match="mirrored it"):
+    with pytest.warns(OrientationWarning, match="mirrored.*fixed.*right photo mirrored"):
         fit = Fit(front, left, left, keypoints={"front": fpts}, fix_orientation=True)
         res = fit.result("normalize")
-    assert fit.result("keypoints").orientation.mirrored == ("right",)
+    orientation = fit.result("keypoints").orientation
+    assert orientation.mirrored == ("right",) and not orientation.swapped and orientation.fixed
+    assert orientation.assignment == {"front": ("front", False), "left": ("left", False),
+                                      "right": ("right", True)}  # fmt: skip
     kp = res.keypoints["right"]
     assert kp["nose_tip"][0] > kp["back_of_head"][0]
 
 
-def test_swapped_sides_are_reported_and_fixed() -> None:
+def test_swapped_sides_are_refused_and_fixed() -> None:
     front, fpts, left, right = _views()
+    with pytest.raises(OrientationError, match=r"swapped.*--fix-orientation") as info:
+        Fit(front, right, left, keypoints={"front": fpts}).result("keypoints")
+    assert info.value.orientation.swapped
     with pytest.warns(OrientationWarning, match="swapped"):
         fit = Fit(front, right, left, keypoints={"front": fpts}, fix_orientation=True)
         res = fit.result("normalize")
     orientation = fit.result("keypoints").orientation
-    assert orientation.swapped and orientation.looks_swapped and orientation.mirrored == ()
+    assert orientation.swapped and orientation.fixed and orientation.mirrored == ()
     assert res.keypoints["left"]["nose_tip"][0] < res.keypoints["left"]["back_of_head"][0]
     assert res.keypoints["right"]["nose_tip"][0] > res.keypoints["right"]["back_of_head"][0]
 
@@ -320,8 +325,54 @@ def test_blank_and_faceless_images() -> None:
 def test_background_not_plain() -> None:
     rng = np.random.default_rng(0)
     busy = rng.integers(0, 256, (400, 400, 3), dtype=np.uint8)
-    with pytest.raises(NoFaceError, match="background does not look plain"):
+    with pytest.raises(NoFaceError, match="background does not look plain: its colour varies"):
         detect_keypoints(busy, "left")
+    # a room behind the head: shelves of coloured books along most of the border
+    img, _ = profile_head()
+    room = img.copy()
+    for y in range(0, 600, 75):
+        cv2.rectangle(room, (0, y), (599, y + 8), (120, 80, 50), -1)  # a shelf
+        for x in range(0, 600, 16):
+            colour = tuple(int(c) for c in rng.integers(30, 230, 3))
+            cv2.rectangle(room, (x, y + 9), (x + 13, y + 74), colour, -1)
+    head = np.any(img != BG, axis=2)
+    room[head] = img[head]
+    assert not judge_backdrop(room).plain
+    with pytest.raises(NoFaceError, match="background does not look plain"):
+        detect_keypoints(room, "left")
+
+
+def vignetted(img: NDArray[np.uint8], depth: float = 0.25) -> NDArray[np.uint8]:
+    """The photo with a studio backdrop's fall-off: darker towards the corners, and lit from above
+    left."""
+    h, w = img.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    r2 = ((xx - 0.45 * w) / w) ** 2 + ((yy - 0.4 * h) / h) ** 2
+    gain = (1.0 - depth * r2 / 0.5) * (1.0 + 0.05 * (0.5 - xx / w))
+    return np.asarray(np.clip(img * gain[..., None], 0, 255).round(), np.uint8)
+
+
+def test_subject_touching_the_border_is_not_backdrop() -> None:
+    """A white T-shirt over the whole bottom edge and up both sides, and a ponytail over the
+    right edge, on a vignetted backdrop: the backdrop is judged from what is backdrop."""
+    img, _ = profile_head()
+    cv2.rectangle(img, (0, 470), (599, 599), (245, 245, 245), -1)  # T-shirt
+    cv2.ellipse(img, (300, 470), (320, 60), 0, 180, 360, (245, 245, 245), -1)  # shoulders
+    cv2.ellipse(img, (520, 330), (110, 55), 30, 0, 360, (40, 28, 20), -1)  # ponytail
+    photo = vignetted(img)
+    backdrop = judge_backdrop(photo)
+    assert backdrop.plain, backdrop.describe()
+    assert backdrop.noise < 2.0
+    assert 0.45 < backdrop.plain_fraction < 0.75
+    # the fitted surface is the backdrop's, not bent towards the T-shirt (the segmentation
+    # threshold is 18 grey levels; beneath the T-shirt the surface is an extrapolation)
+    clean = cv2.GaussianBlur(vignetted(np.full_like(img, BG)).astype(np.float32), (0, 0), 1.5)
+    err = np.abs(backdrop.surface(600, 600) - clean).max(axis=2)
+    assert float(np.percentile(err[:300], 95)) < 2.0
+    assert float(np.percentile(err, 95)) < 5.0
+    mask = segment_foreground(photo)
+    assert mask[300, 200] and mask[100, 330]  # the face and the skull
+    assert not mask[150, 50] and not mask[60, 560]  # the backdrop in the corners
 
 
 def test_similarity() -> None:
@@ -408,37 +459,26 @@ def test_frll_tilted_head_is_levelled() -> None:
     assert err["chin"] <= 0.1 and err["nose_tip"] <= 0.1, err
 
 
-def test_bounded_front_head_top_is_taken_from_agreeing_profiles() -> None:
-    """A front head top bounded as hair is replaced by the profiles' when both of those are
-    silhouette points and agree: their top-to-eye height over eye-to-chin, on the front's rows."""
-    from facers.fit.keypoints import Keypoints
-    from facers.fit.keypoints import front_top_from_profiles as _front_top_from_profiles
+def test_profile_tops_are_placed_as_the_fronts() -> None:
+    """Each profile's head top sits at the front's fraction of the silhouette's top-to-chin
+    height (the same two points of the head from every side), whatever the front's top is:
+    moved down by the user (hair), the profiles' follow, marked as taken from the front."""
+    front, fpts, left, right = _views()
 
-    eyes = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
-    pts = {n: (100.0 + 10 * i, 300.0) for i, n in enumerate(eyes)}
-    front = Keypoints(
-        "front",
-        {**pts, "head_top": (130.0, 90.0), "chin": (130.0, 600.0)},
-        {**dict.fromkeys(eyes, "detected"), "head_top": "anthropometric", "chin": "detected"},
-    )
+    def fraction(kp: Keypoints) -> float:
+        assert kp.silhouette_top is not None
+        return (kp["chin"][1] - kp["head_top"][1]) / (kp["chin"][1] - kp.silhouette_top[1])
 
-    def side(view: str, top: float, src: str = "silhouette") -> Keypoints:
-        # eye row 310, chin 560: eye-to-chin 250; top-to-eye 310 - top
-        p = {"eye_corner": (50.0, 310.0), "chin": (60.0, 560.0), "head_top": (80.0, top)}
-        return Keypoints(view, p, {"eye_corner": "detected", "chin": "silhouette", "head_top": src})
-
-    kps = {"front": front, "left": side("left", 40.0), "right": side("right", 45.0)}
-    out = _front_top_from_profiles(kps)
-    ratio = np.mean([(310 - 40) / 250, (310 - 45) / 250])
-    assert out.source["head_top"] == "profiles"
-    assert out["head_top"] == pytest.approx((130.0, 300.0 - ratio * 300.0))
-    assert out["chin"] == front["chin"]
-    # disagreeing profiles (one eye corner found on the brow, say), or a bounded profile top:
-    # the front's own bounded top stays
-    kps_far = {**kps, "right": side("right", 140.0)}
-    assert _front_top_from_profiles(kps_far) is front
-    kps_hair = {**kps, "right": side("right", 45.0, "anthropometric")}
-    assert _front_top_from_profiles(kps_hair) is front
+    for shift in (0.0, 30.0):
+        # all but a cheek given: the front is detected, so its silhouette's top is known
+        given = {k: p for k, p in fpts.items() if k != "left_cheek"}
+        pts = {**given, "head_top": [fpts["head_top"][0], fpts["head_top"][1] + shift]}
+        kps = Fit(front, left, right, keypoints={"front": pts}).result("keypoints").keypoints
+        for v in ("left", "right"):
+            assert fraction(kps[v]) == pytest.approx(fraction(kps["front"]), abs=1e-6)
+            assert kps[v].source["head_top"] == "front"
+            assert kps[v]["head_top"][1] < kps[v]["back_of_head"][1] < kps[v]["chin"][1]
+    assert fraction(kps["front"]) < 0.95
 
 
 def test_outer_eye_corners_of_a_pale_subject_with_blue_eyes() -> None:

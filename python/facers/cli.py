@@ -232,7 +232,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     rms = ", ".join(f"{v} {e:.1f} px" for v, e in report["alignment_rms_px"].items())
     print(f"  keypoint alignment RMS: {rms}")
     estimated = [p for view, per in report["keypoints"].items() for k, e in per.items()
-                 if e["source"] in ("anthropometric", "estimated", "profiles")
+                 if e["source"] in ("anthropometric", "estimated")
                  for p in [f"{view} {k}"]]  # fmt: skip
     if estimated:
         print(f"  from facial proportions (hair over the skull): {', '.join(estimated)} "

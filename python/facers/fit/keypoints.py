@@ -9,17 +9,16 @@ else :class:`facers.fit.heuristic.HeuristicDetector`, the image-processing detec
 :mod:`facers.fit.front_keypoints` and :mod:`facers.fit.side_keypoints`, which the learned one
 uses for the profiles), with the user's points given in place of detected ones.
 
-:func:`find_keypoints` is the stage: each view is detected (:func:`detect_view`), then the
-views are checked against each other:
+:func:`find_keypoints` is the stage: the photos' orientation checked first
+(:func:`facers.fit.orientation.orient`: a profile given as the front, left and right swapped, a
+side mirrored are refused with an :class:`facers.fit.orientation.OrientationError`, or, with
+``fix_orientation``, each photo used for the view it shows), each view detected
+(:func:`detect_view`), then the views are checked against each other:
 
-- **Orientation** (:class:`Orientation`): a side photo whose nose points the wrong way looks
-  mirrored; both wrong, the two look swapped. With ``fix_orientation`` the photo is mirrored
-  (or the two exchanged) and detected again; either way the stage's result says so in typed
-  fields (``swapped``, ``mirrored``) and the fit warns (:class:`OrientationWarning`).
 - the detector's own cross-view checks (``detector.reconcile``, if it has one: the heuristic
   looks for a profile's eye corner again when the two profiles disagree);
-- a front head top bounded by proportions (hair) is taken from the profiles when both of
-  theirs are silhouette points that agree (:func:`front_top_from_profiles`).
+- the profiles' head tops are placed as the front's (:func:`side_tops_from_front`): the
+  silhouette's highest point and the chin are the same points of the head from every side.
 
 User keypoints
 --------------
@@ -35,8 +34,8 @@ pixels, ``[col, row]``; any subset of views and names)::
 A user keypoint replaces the automatic one before the dependent ones are derived from it (e.g.
 a corrected chin moves the anthropometric skull top). Unknown views or names, values that are
 not two finite numbers and points outside the image raise :class:`KeypointsError`. If a view's
-points are all given, no detection runs on it. Points of a side photo that is mirrored
-(``fix_orientation``) are given for the photo as passed; they are mirrored with it.
+points are all given, no detection runs on it. Points of a photo that is rearranged
+(``fix_orientation``) are given for the photo as passed; they move (and are mirrored) with it.
 """
 
 from __future__ import annotations
@@ -59,6 +58,7 @@ from .photos import NoFaceError, Photo, Photos, UnreadableImageError, as_photo
 
 if TYPE_CHECKING:
     from .options import KeypointOptions
+    from .orientation import Orientation, Oriented
 
 __all__ = [
     "FRONT_LANDMARKS",
@@ -69,7 +69,6 @@ __all__ = [
     "KeypointDetector",
     "Keypoints",
     "KeypointsError",
-    "Orientation",
     "OrientationWarning",
     "Point",
     "detect_keypoints",
@@ -78,6 +77,7 @@ __all__ = [
     "landmark_table",
     "load_keypoints",
     "point_names",
+    "side_tops_from_front",
 ]
 
 #: A point in pixels: (col, row).
@@ -108,17 +108,17 @@ class KeypointsError(InputError):
 
 
 class OrientationWarning(UserWarning):
-    """A side photo looks mirrored, or left and right look swapped."""
+    """``fix_orientation=True`` rearranged the photos: a side photo was mirrored, left and right
+    were swapped, or a photo was used for the view it shows rather than its name
+    (:mod:`facers.fit.orientation`)."""
 
 
 #: How a keypoint was obtained (:attr:`Keypoints.source`): ``"user"`` (given), ``"detected"``,
 #: ``"learned"`` (a learned detector's, :class:`facers.landmarks.LearnedDetector`),
 #: ``"silhouette"`` (a point of the photo's outline), ``"anthropometric"`` (facial proportions
 #: where the silhouette is hair), ``"estimated"`` (proportions after a failed detection),
-#: ``"profiles"`` (the front's head top from the side photos).
-SOURCES = (
-    "user", "detected", "learned", "silhouette", "anthropometric", "estimated", "profiles",
-)  # fmt: skip
+#: ``"front"`` (a profile's head top from the front's, which the user gave).
+SOURCES = ("user", "detected", "learned", "silhouette", "anthropometric", "estimated", "front")
 #: The sources that are facial proportions, not a measurement of this photo.
 FROM_PROPORTIONS = frozenset({"anthropometric", "estimated"})
 
@@ -139,18 +139,23 @@ class Keypoints:
     points : mapping of str to (float, float)
         ``name -> (col, row)``; names from :data:`FRONT_POINTS` or :data:`SIDE_POINTS`.
     source : mapping of str to str
-        ``name -> "user" | "detected" | "learned" | "silhouette" | "anthropometric" | "estimated" |
-        "profiles"`` (:data:`SOURCES`): how each point was obtained; a point without one is
-        ``"detected"``.
+        ``name -> "user" | "detected" | "learned" | "silhouette" | "anthropometric" |
+        "estimated" | "front"`` (:data:`SOURCES`): how each point was obtained; a point
+        without one is ``"detected"``.
     confidence : mapping of str to float
         A detector's confidence in [0, 1] per point, where it gives one (the heuristic
         detector gives none).
+    silhouette_top : (float, float) or None
+        The silhouette's highest point (hair included; None when the detector gives none):
+        the same point of the head seen from any side, so :func:`facers.fit.normalize.
+        normalize` compares the views' heights by it.
     """
 
     view: str
     points: Mapping[str, Point]
     source: Mapping[str, str] = field(default_factory=dict)
     confidence: Mapping[str, float] = field(default_factory=dict)
+    silhouette_top: Point | None = None
 
     def __post_init__(self) -> None:
         pts = {k: (float(p[0]), float(p[1])) for k, p in self.points.items()}
@@ -178,7 +183,7 @@ class Keypoints:
     def token(self) -> tuple[Any, ...]:
         """What these keypoints are, for cache keys."""
         return (self.view, tuple(self.points.items()), tuple(self.source.items()),
-                tuple(self.confidence.items()))  # fmt: skip
+                tuple(self.confidence.items()), self.silhouette_top)  # fmt: skip
 
 
 def check_point(value: Any, where: str, shape: tuple[int, int]) -> tuple[float, float]:
@@ -270,8 +275,8 @@ class PointCollector:
         self.source[name] = source
         return self.points[name]
 
-    def keypoints(self) -> Keypoints:
-        return Keypoints(self.view, dict(self.points), dict(self.source))
+    def keypoints(self, silhouette_top: Point | None = None) -> Keypoints:
+        return Keypoints(self.view, dict(self.points), dict(self.source), {}, silhouette_top)
 
 
 # --------------------------------------------------------------------------------------------
@@ -439,84 +444,18 @@ def detect_keypoints(
 
 
 @dataclass(frozen=True)
-class Orientation:
-    """Which way the side photos faced, and what the fit did about it.
-
-    Attributes
-    ----------
-    nose : mapping of view -> {"left", "right"}
-        Where the nose points in each side photo as passed (it should point to the image's
-        left in the ``left`` photo and to the right in the ``right`` one, SPEC §0).
-    swapped : bool
-        Both looked wrong and the two side photos were exchanged (``fix_orientation``).
-    mirrored : tuple of str
-        The side photos that were mirrored (``fix_orientation``; one looked wrong).
-    """
-
-    nose: Mapping[str, str]
-    swapped: bool = False
-    mirrored: tuple[str, ...] = ()
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "nose", MappingProxyType(dict(self.nose)))
-
-    @property
-    def looks_swapped(self) -> bool:
-        """Both side photos face the wrong way (left and right given the other way round)."""
-        return all(self.nose[v] != v for v in SIDE_VIEWS)
-
-    @property
-    def looks_mirrored(self) -> tuple[str, ...]:
-        """The one side photo facing the wrong way, if only one does."""
-        wrong = tuple(v for v in SIDE_VIEWS if self.nose[v] != v)
-        return wrong if len(wrong) == 1 else ()
-
-    @property
-    def ok(self) -> bool:
-        """Both side photos face the right way."""
-        return all(self.nose[v] == v for v in SIDE_VIEWS)
-
-    def message(self) -> str | None:
-        """One sentence for the user when a photo faced the wrong way, else None."""
-        if self.looks_swapped:
-            return (
-                "left and right photos look swapped: the nose points to the image's "
-                f"{self.nose['left']} in the left photo and to the {self.nose['right']} in "
-                "the right one (the left photo must show the subject's left cheek, nose "
-                "pointing left)"
-                + (
-                    "; swapped them"
-                    if self.swapped
-                    else "; fix_orientation (facers fit --fix-orientation) swaps them"
-                )
-            )
-        for v in self.looks_mirrored:
-            return (
-                f"{v} photo looks mirrored: the nose points to the image's {self.nose[v]}, "
-                f"expected {v}"
-                + (
-                    "; mirrored it"
-                    if v in self.mirrored
-                    else "; fix_orientation (facers fit --fix-orientation) mirrors it"
-                )
-            )
-        return None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"nose": dict(self.nose), "swapped": self.swapped, "mirrored": list(self.mirrored)}
-
-
-@dataclass(frozen=True)
 class Detected:
     """Stage 2's result.
 
     Attributes
     ----------
     photos : Photos
-        The photos as the fit uses them: as passed, or mirrored / swapped (``orientation``).
+        The photos as the fit uses them: as passed, or rearranged (``orientation``,
+        :mod:`facers.fit.orientation`).
     keypoints : mapping of view -> Keypoints
         In the pixels of ``photos``.
-    orientation : Orientation
+    orientation : facers.fit.orientation.Orientation
+        What each photo given was seen to show and which view it was used as.
     """
 
     photos: Photos
@@ -532,41 +471,33 @@ def find_keypoints(
     user: Mapping[str, Mapping[str, Any]],
     options: KeypointOptions,
     detected: Mapping[str, Keypoints] | None = None,
+    oriented: Oriented | None = None,
 ) -> Detected:
-    """Stage 2 (module docstring): every view's keypoints (``detected``, when the caller has
-    them already: :func:`detect_view` of each photo with its user points), the side photos'
-    orientation checked (and fixed with ``options.fix_orientation``), the views reconciled.
+    """Stage 2 (module docstring): the photos' orientation checked (``oriented``, when the
+    caller has it: :func:`facers.fit.orientation.orient`, which refuses photos that are not the
+    views they are given as unless ``options.fix_orientation``), every view's keypoints
+    (``detected``, when the caller has them: :func:`detect_view` of each photo as oriented with
+    its user points), the views reconciled, the profiles' head tops placed as the front's
+    (:func:`side_tops_from_front`). ``user``: the user's points by the argument they were
+    given for; with ``oriented``, by the view of each photo as used
+    (:meth:`~facers.fit.orientation.Oriented.points`).
     """
+    if oriented is None:
+        from .orientation import orient
+
+        checked = {v: _check_user(v, user.get(v), photos[v].shape) for v in PHOTO_VIEWS}
+        oriented = orient(photos, checked, options.fix_orientation)
+        user = oriented.points(checked)
+    photos = oriented.photos
     detector = options.detector
     kps = dict(detected) if detected is not None else {
         v: detect_view(detector, photos[v], v, user.get(v)) for v in PHOTO_VIEWS
     }  # fmt: skip
-    nose = {v: _nose_direction(kps[v]) for v in SIDE_VIEWS}
-    orientation = Orientation(nose)
-    if options.fix_orientation and all(nose[v] != v for v in SIDE_VIEWS):
-        photos = photos.replace(left=photos.right, right=photos.left)
-        kps["left"] = detect_view(detector, photos.left, "left", user.get("right"))
-        kps["right"] = detect_view(detector, photos.right, "right", user.get("left"))
-        orientation = Orientation(nose, swapped=True)
-    elif options.fix_orientation:
-        wrong = tuple(v for v in SIDE_VIEWS if nose[v] != v)
-        for v in wrong:
-            w = photos[v].shape[1]
-            photos = photos.replace(**{v: Photo.of(np.ascontiguousarray(photos[v].image[:, ::-1]))})
-            flipped = {
-                k: [w - 1 - float(p[0]), float(p[1])] for k, p in (user.get(v) or {}).items()
-            }
-            kps[v] = detect_view(detector, photos[v], v, flipped)
-        orientation = Orientation(nose, mirrored=wrong)
     reconcile = getattr(detector, "reconcile", None)
     if callable(reconcile):
         kps.update(reconcile(photos, kps))
-    kps["front"] = front_top_from_profiles(kps)
-    return Detected(photos, kps, orientation)
-
-
-def _nose_direction(kp: Keypoints) -> str:
-    return "left" if kp["nose_tip"][0] < kp["back_of_head"][0] else "right"
+    kps = side_tops_from_front(photos, kps)
+    return Detected(photos, kps, oriented.orientation)
 
 
 def eye_row(kp: Keypoints) -> float:
@@ -577,32 +508,38 @@ def eye_row(kp: Keypoints) -> float:
     return kp["eye_corner"][1]
 
 
-#: The profiles' head tops stand in for a bounded front one only if their top-to-eye heights, in
-#: units of their eye-to-chin heights, differ by at most this fraction.
-PROFILE_TOP_AGREEMENT = 0.05
+def side_tops_from_front(photos: Photos, kps: Mapping[str, Keypoints]) -> dict[str, Keypoints]:
+    """The profiles with their head top (and back of head, which is bounded by the head's
+    height) taken from the front's: at the same fraction of the silhouette's height above the
+    chin. The silhouette's highest point is the same point of the head from any side, the chin's
+    lowest too, so the skull top found in the front (where the face says whether the silhouette
+    above it is skull or hair) lies there in every view; a profile's own estimate, from its
+    outer eye corner, differed from it by 5 % of the head's height (median over frll50) and
+    its eye corner found on a brow moved it by 15 % (019, 103). Profiles whose head top the user
+    gave keep it."""
+    from .side_keypoints import side_skull
 
-
-def front_top_from_profiles(kps: Mapping[str, Keypoints]) -> Keypoints:
-    """The front keypoints with a bounded (``"anthropometric"``) head top replaced by the
-    profiles' when both of those are silhouette points and agree (module docstring)."""
     front = kps["front"]
-    sides = [kps["left"], kps["right"]]
-    if front.source.get("head_top") != "anthropometric" or any(
-        k.source.get("head_top") != "silhouette" for k in sides
-    ):
-        return front
-    # top-to-eye height of each profile in units of its eye-to-chin height
-    ratios = []
-    for k in sides:
-        eye = k["eye_corner"][1]
-        below = k["chin"][1] - eye
-        if below <= 0:
-            return front
-        ratios.append((eye - k["head_top"][1]) / below)
-    if abs(ratios[0] - ratios[1]) > PROFILE_TOP_AGREEMENT * max(float(np.mean(ratios)), 1e-6):
-        return front
-    eye = eye_row(front)
-    row = eye - float(np.mean(ratios)) * (front["chin"][1] - eye)
-    points = dict(front.points)
-    points["head_top"] = (front["head_top"][0], row)
-    return Keypoints("front", points, {**front.source, "head_top": "profiles"})
+    out = dict(kps)
+    if front.silhouette_top is None:
+        return out
+    chin_f = front["chin"][1]
+    frac = (chin_f - front["head_top"][1]) / max(chin_f - front.silhouette_top[1], 1.0)
+    src = front.source.get("head_top", "detected")
+    for v in SIDE_VIEWS:
+        kp = kps.get(v)
+        if kp is None or kp.silhouette_top is None or kp.source.get("head_top") == "user":
+            continue
+        chin = kp["chin"][1]
+        row = chin - frac * (chin - kp.silhouette_top[1])
+        user = {k: p for k, p in kp.points.items() if kp.source.get(k) == "user"}
+        P = PointCollector(v, user)
+        for k in ("nose_tip", "chin", "eye_corner"):
+            P.set(k, kp[k], kp.source[k])
+        sign = -1.0 if kp["nose_tip"][0] < kp["eye_corner"][0] else 1.0
+        side_src = {"silhouette": "silhouette", "anthropometric": "anthropometric"}.get(
+            src, "front"
+        )
+        side_skull(P, photos[v].mask, sign, row, side_src)
+        out[v] = P.keypoints(kp.silhouette_top)
+    return out
