@@ -81,8 +81,8 @@ def video_frames(path: Path) -> list[Any]:
     return frames
 
 
-#: The keys of a fit's report that hold run times.
-_TIMINGS = frozenset({"timings_s", "seconds"})
+#: The keys of a fit's report that hold run times (the texture's steps too).
+_TIMINGS = frozenset({"timings_s", "seconds", "steps_seconds"})
 
 
 def _without_timings(obj: Any) -> Any:

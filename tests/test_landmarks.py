@@ -401,8 +401,13 @@ def test_detector_option_words() -> None:
     (arg,) = [a for a in cli_arguments() if a.name == "detector"]
     assert arg.flag == "--detector" and arg.kwargs["choices"] == ["learned", "heuristic"]
     assert arg.value("learned") is LEARNED_DETECTOR and arg.value(None) is None
-    with pytest.raises(InputError, match="detector"):
-        FitOptions.of(detector="learned")  # the API takes the object, not its word
+    # the API takes the words too (customize(..., detector="heuristic"))
+    assert FitOptions.of(detector="heuristic").keypoints.detector is HEURISTIC_DETECTOR
+    assert FitOptions.of(detector="learned").keypoints.detector is LEARNED_DETECTOR
+    with pytest.raises(InputError, match="^detector: expected 'learned', 'heuristic'"):
+        FitOptions.of(detector="dlib")
+    with pytest.raises(InputError, match="^detector: expected an object"):
+        FitOptions.of(detector=3)
 
 
 @needs_frll

@@ -232,11 +232,19 @@ class KeypointOptions(_Options):
         DEFAULT_DETECTOR, "the keypoint detector: learned (the shipped landmark model for the "
         "front photo, facers.landmarks; image processing for the profiles) or heuristic (image "
         "processing for all three); in the API any object with detect(photo, view, user) "
-        "(facers.fit.keypoints.KeypointDetector)", "object",
+        "(facers.fit.keypoints.KeypointDetector) or its word", "object",
         words=MappingProxyType({"learned": LEARNED_DETECTOR, "heuristic": HEURISTIC_DETECTOR}),
     )  # fmt: skip
 
     def _check(self) -> None:
+        if isinstance(self.detector, str):  # the CLI's words work in the API too
+            words = {"learned": LEARNED_DETECTOR, "heuristic": HEURISTIC_DETECTOR}
+            if self.detector not in words:
+                raise InputError(
+                    f"detector: expected 'learned', 'heuristic' or a detector object, got "
+                    f"{self.detector!r}"
+                )
+            object.__setattr__(self, "detector", words[self.detector])
         if not callable(getattr(self.detector, "detect", None)):
             raise InputError(
                 "detector: expected an object with a detect(photo, view, user) method "
