@@ -404,9 +404,9 @@ def test_detector_option_words() -> None:
     # the API takes the words too (customize(..., detector="heuristic"))
     assert FitOptions.of(detector="heuristic").keypoints.detector is HEURISTIC_DETECTOR
     assert FitOptions.of(detector="learned").keypoints.detector is LEARNED_DETECTOR
-    with pytest.raises(InputError, match="^detector: expected 'learned', 'heuristic'"):
+    with pytest.raises(InputError, match=r"^detector: expected 'learned', 'heuristic'"):
         FitOptions.of(detector="dlib")
-    with pytest.raises(InputError, match="^detector: expected an object"):
+    with pytest.raises(InputError, match=r"^detector: expected an object"):
         FitOptions.of(detector=3)
 
 
