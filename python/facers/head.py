@@ -558,34 +558,15 @@ def rig_document(
     return doc
 
 
-def parse_rig(
-    rig: Any,
+def _parse_feature_lines(
+    top: Mapping[str, Any],
     vertices: NDArray[np.float32],
     triangles: NDArray[np.int64],
-    source: str = "rig",
-    *,
-    jaw_weights: NDArray[np.float32] | None = None,
-    check_lines: bool = True,
-) -> Head:
-    """Validate a rig (the parsed JSON) against its mesh and build the :class:`Head`.
-
-    ``jaw_weights`` (N,) replaces the rig's ``jaw.weights`` (a ``.face`` file keeps them as an
-    array); ``check_lines=False`` skips the check that consecutive feature-line vertices share
-    an edge (a rig authoring check; a fitted face's lines are its generic head's)."""
+    source: str,
+    check_lines: bool,
+) -> tuple[dict[str, NDArray[np.int64]], dict[str, tuple[str, ...]], dict[str, bool]]:
+    """A rig's ``feature_lines``: each line's vertices, views and closedness (:func:`parse_rig`)."""
     n = len(vertices)
-    top = _as_mapping(rig, source)
-    fmt = _get(top, "format", source)
-    if fmt != RIG_FORMAT:
-        raise RigError(f"{source}: 'format' must be {RIG_FORMAT!r}, got {fmt!r}")
-    version = _get(top, "version", source)
-    if version != RIG_VERSION:
-        raise RigError(
-            f"{source}: unsupported rig version {version!r} (this facers reads {RIG_VERSION})"
-        )
-    count = _get(top, "vertex_count", source)
-    if count != n:
-        raise RigError(f"{source}: 'vertex_count' is {count!r} but the mesh has {n} vertices")
-
     height = float(vertices[:, 1].max() - vertices[:, 1].min())
     edges = _edge_set(triangles, n) if check_lines else set()
     fl = _as_mapping(_get(top, "feature_lines", source), f"{source}: feature_lines")
@@ -621,13 +602,11 @@ def parse_rig(
         lines[name] = arr.astype(np.int64)
         views[name] = tuple(vw)
         closed[name] = cl
+    return lines, views, closed
 
-    lm_in = _as_mapping(_get(top, "landmarks", source), f"{source}: landmarks")
-    missing = [k for k in LANDMARK_NAMES if k not in lm_in]
-    if missing:
-        raise RigError(f"{source}: landmarks: missing {', '.join(missing)}")
-    landmarks = {k: _as_index(v, f"{source}: landmarks.{k}", n) for k, v in lm_in.items()}
 
+def _parse_muscles(top: Mapping[str, Any], source: str, n: int) -> list[MuscleSpec]:
+    """A rig's ``muscles``: every known muscle once, each valid (:func:`parse_rig`)."""
     ms = _get(top, "muscles", source)
     if not isinstance(ms, list):
         raise RigError(f"{source}: muscles: expected a list")
@@ -665,7 +644,14 @@ def parse_rig(
             Muscle(m.name, m.skin, m.bone, m.rs, m.rf, m.zone_deg, m.k)
         except InputError as exc:
             raise RigError(f"{source}: muscle {m.name}: {exc}") from None
+    return muscles
 
+
+def _parse_jaw(
+    top: Mapping[str, Any], source: str, n: int, jaw_weights: NDArray[np.float32] | None
+) -> Jaw:
+    """A rig's ``jaw``: its pivot and the (n,) weights in [0, 1], or ``jaw_weights`` in their
+    place (:func:`parse_rig`)."""
     jaw_in = _as_mapping(_get(top, "jaw", source), f"{source}: jaw")
     pivot = np.asarray(_as_point(_get(jaw_in, "pivot", f"{source}: jaw"), f"{source}: jaw.pivot"))
     w = _get(jaw_in, "weights", f"{source}: jaw") if jaw_weights is None else jaw_weights
@@ -689,6 +675,47 @@ def parse_rig(
             f"{source}: jaw.weights[{int(bad[0])}] = {weights[bad[0]]} is outside [0, 1] "
             f"({bad.size} such entries)"
         )
+    return Jaw(pivot=pivot.astype(np.float64), weights=weights.astype(np.float32))
+
+
+def parse_rig(
+    rig: Any,
+    vertices: NDArray[np.float32],
+    triangles: NDArray[np.int64],
+    source: str = "rig",
+    *,
+    jaw_weights: NDArray[np.float32] | None = None,
+    check_lines: bool = True,
+) -> Head:
+    """Validate a rig (the parsed JSON) against its mesh and build the :class:`Head`.
+
+    ``jaw_weights`` (N,) replaces the rig's ``jaw.weights`` (a ``.face`` file keeps them as an
+    array); ``check_lines=False`` skips the check that consecutive feature-line vertices share
+    an edge (a rig authoring check; a fitted face's lines are its generic head's)."""
+    n = len(vertices)
+    top = _as_mapping(rig, source)
+    fmt = _get(top, "format", source)
+    if fmt != RIG_FORMAT:
+        raise RigError(f"{source}: 'format' must be {RIG_FORMAT!r}, got {fmt!r}")
+    version = _get(top, "version", source)
+    if version != RIG_VERSION:
+        raise RigError(
+            f"{source}: unsupported rig version {version!r} (this facers reads {RIG_VERSION})"
+        )
+    count = _get(top, "vertex_count", source)
+    if count != n:
+        raise RigError(f"{source}: 'vertex_count' is {count!r} but the mesh has {n} vertices")
+
+    lines, views, closed = _parse_feature_lines(top, vertices, triangles, source, check_lines)
+
+    lm_in = _as_mapping(_get(top, "landmarks", source), f"{source}: landmarks")
+    missing = [k for k in LANDMARK_NAMES if k not in lm_in]
+    if missing:
+        raise RigError(f"{source}: landmarks: missing {', '.join(missing)}")
+    landmarks = {k: _as_index(v, f"{source}: landmarks.{k}", n) for k, v in lm_in.items()}
+
+    muscles = _parse_muscles(top, source, n)
+    jaw = _parse_jaw(top, source, n, jaw_weights)
     return Head(
         vertices=vertices,
         triangles=triangles,
@@ -697,7 +724,7 @@ def parse_rig(
         feature_line_closed=closed,
         landmarks=landmarks,
         muscles=muscles,
-        jaw=Jaw(pivot=pivot.astype(np.float64), weights=weights.astype(np.float32)),
+        jaw=jaw,
     )
 
 
