@@ -53,19 +53,12 @@ from facers.landmarks import (
     read_tem,
     train,
 )
+from facers.landmarks_fit import FIT_POINTS
 from numpy.typing import NDArray
 from scipy.stats import spearmanr
 
-KEY = (
-    "right_eye_outer",
-    "right_eye_inner",
-    "left_eye_inner",
-    "left_eye_outer",
-    "right_mouth",
-    "left_mouth",
-    "nose_tip",
-    "chin",
-)
+#: The points the fit takes from the model (and the issue measures).
+KEY = FIT_POINTS
 PUPILS = (0, 1)
 REFERENCE = "dlib 68-point 2.89 % / 2.70 % (upsample 0 / 1), MediaPipe Face Mesh 2.39 % (refined)"
 DEFAULT_FOLDER = Path(__file__).resolve().parents[2] / "shared/faces/frll50"
