@@ -32,12 +32,17 @@ from facers._io import leftovers
 from facers.fit.files import fit_outputs
 from subject_files import write_photos
 
-ROOT = Path(__file__).resolve().parents[1]
 KILLS = 20
 
 
 def _env() -> dict[str, str]:
-    return {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+    """This environment, with the facers the tests import first on the path (the in-place
+    build, or the installed package of a fresh clone's ``pip install .``)."""
+    package = str(Path(facers.__file__).resolve().parents[1])
+    return {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([package, os.environ.get("PYTHONPATH", "")]),
+    }
 
 
 def _command(photos: dict[str, Path], out: Path) -> list[str]:
