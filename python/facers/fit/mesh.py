@@ -16,6 +16,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..head import Head
+from ..prior._geometry import boundary_vertices
 
 __all__ = ["component", "open_boundary", "skin"]
 
@@ -61,16 +62,6 @@ def skin(head: Head) -> NDArray[np.bool_]:
     return component(head, int(head.landmarks["nose_tip"]))
 
 
-def _open_boundary_of(t: NDArray[np.int64], n: int) -> NDArray[np.generic]:
-    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    uniq, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
-    single = uniq[counts == 1]
-    out = np.zeros(n, bool)
-    out[single // n] = True
-    out[single % n] = True
-    return out
-
-
 def open_boundary(head: Head) -> NDArray[np.bool_]:
     """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
-    return _cached("open_boundary", head, _open_boundary_of)  # type: ignore[return-value]
+    return _cached("open_boundary", head, boundary_vertices)  # type: ignore[return-value]
