@@ -56,7 +56,12 @@ def small_face() -> Face:
         rows={v: 100.0 for v in PHOTO_VIEWS},
         transforms={v: ident for v in PHOTO_VIEWS},
     )
-    face = Face(head, photos, projection, {"notes": ["a fuzz fixture"], "sigma": 0.08})
+    # prior weights with 6 decimals, as a version-4 file's report keeps them: older versions
+    # (weights in the report only) load the same face
+    weights = np.round(np.random.default_rng(8).normal(size=100), 6)
+    report = {"notes": ["a fuzz fixture"], "sigma": 0.08,
+              "prior": {"model": "ict", "weights": weights.tolist()}}  # fmt: skip
+    face = Face(head, photos, projection, report, prior_weights=weights)
     v = head.vertices
     lo, hi = v.min(axis=0), v.max(axis=0)
     face.uv = np.ascontiguousarray(((v[:, :2] - lo[:2]) / (hi[:2] - lo[:2])).astype(np.float32))
@@ -67,7 +72,7 @@ def small_face() -> Face:
 
 def same_face(a: Face, b: Face) -> bool:
     """Whether two faces hold the same data (every array, the rig, projection and report)."""
-    arrays = ("vertices", "triangles", "texture", "uv", "uv_triangles")
+    arrays = ("vertices", "triangles", "texture", "uv", "uv_triangles", "prior_weights")
     for name in arrays:
         x, y = getattr(a, name), getattr(b, name)
         if (x is None) != (y is None) or (x is not None and not np.array_equal(x, y)):
@@ -323,13 +328,18 @@ def _invalid(data: bytes, rng: random.Random) -> tuple[bytes, str]:
             members, "jaw_weights.npy", lambda a: at(a, rng.choice((np.inf, -0.5, 2.0, np.nan)))
         ),
         "uv": lambda: _set(members, "uv.npy", lambda a: at(a, rng.choice((1.5, -0.1, np.nan)))),
+        "prior weight": lambda: _set(
+            members, "prior_weights.npy", lambda a: at(a, rng.choice((np.nan, np.inf, 1e9)))
+        ),
+        "prior weights 2-d": lambda: _set(members, "prior_weights.npy", lambda a: a[:, None]),
+        "prior weights empty": lambda: _set(members, "prior_weights.npy", lambda a: a[:0]),
         "vertices fewer": lambda: _set(members, "vertices.npy", lambda a: a[:-1]),
         "uv fewer": lambda: _set(members, "uv.npy", lambda a: a[: n - 1]),
         "triangles 2 columns": lambda: _set(members, "triangles.npy", lambda a: a[:, :2]),
         "landmark": lambda: header(landmark),
         "feature line": lambda: header(line),
         "projection scale": lambda: header(scale),
-        "version": lambda: header(lambda d: d.update(version=rng.choice((0, 5, 99, "4", None)))),
+        "version": lambda: header(lambda d: d.update(version=rng.choice((0, 6, 99, "5", None)))),
         "format": lambda: header(lambda d: d.update(format="facers-rig")),
         "photo not png": lambda: _set(members, "photo_left.npy", lambda a: a[::-1].copy()),
         "photo size": lambda: _set(

@@ -389,8 +389,22 @@ def test_a_good_file_loads_equal_and_older_versions_still_load(
     path = tmp_path / "good.face"
     path.write_bytes(saved)
     assert same_face(facers.load(path), face)
-    # Version 3: no digest, 64-bit triangle indices.
+    # Version 4: the prior's weights in the report only.
     members = _members(saved)
+    assert "prior_weights" in members
+    del members["prior_weights"]
+    doc = json.loads(_array(members["header"]).tobytes())
+    v4 = {**members, "header": _npy(np.frombuffer(json.dumps({**doc, "version": 4}).encode(),
+                                                  np.uint8))}  # fmt: skip
+    with pytest.raises(FacersIOError, match="does not match the file's digest"):
+        facers.load(_write(tmp_path / "v4-edited.face", v4))
+    old4 = facers.load(_write(tmp_path / "v4.face", v4, redigest=True))
+    assert same_face(old4, face) and old4.prior_weights is not None
+    # A version-4 file with a prior_weights member is refused: version 5 added it.
+    v4["prior_weights"] = _members(saved)["prior_weights"]
+    with pytest.raises(FacersIOError, match="member 'prior_weights': a version-4 face file"):
+        facers.load(_write(tmp_path / "v4-extra.face", v4, redigest=True))
+    # Version 3: no digest, 64-bit triangle indices.
     del members["digest"]
     doc = json.loads(_array(members["header"]).tobytes())
     members["header"] = _npy(np.frombuffer(json.dumps({**doc, "version": 3}).encode(), np.uint8))

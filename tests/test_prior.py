@@ -395,11 +395,17 @@ def test_customize_with_the_prior(tmp_path: Path) -> None:
     report = face.report["prior"]
     assert report["model"] == "ict" and len(report["weights"]) == 100
     assert report["rows"] > 100 and report["residual_rms"] < 0.02
-    # the weights go into the .face file (the report's "prior" entry, in its header)
+    # the weights go into the .face file: a typed member at full precision (version 5), the
+    # report keeps them rounded for people
+    assert face.prior_weights is not None and face.prior_weights.dtype == np.float64
+    assert np.allclose(face.prior_weights, report["weights"], atol=1e-6)
+    assert not np.array_equal(face.prior_weights, np.round(face.prior_weights, 6))
     path = face.save(tmp_path / "p.face")
+    with np.load(path, allow_pickle=False) as z:
+        assert np.array_equal(z["prior_weights"], face.prior_weights)
     loaded = facers.load(path)
     assert loaded.report["prior"]["weights"] == report["weights"]
-    assert loaded.prior_weights is not None and face.prior_weights is not None
+    assert loaded.prior_weights is not None
     assert np.array_equal(loaded.prior_weights, face.prior_weights)
     t = face.triangles
     v = face.vertices.astype(np.float64)

@@ -45,11 +45,17 @@ class Face(Head):
         per-corner copies for the back-of-head seam (:mod:`facers.texture`).
     uv_triangles : (T, 3) int64 or None
         Per-corner indices into ``uv``.
+    prior_weights : (K,) float64 or None
+        The shape prior's identity weights the fit found (:mod:`facers.prior`; ICT's
+        coefficients, N(0, 1) a priori; the model is named in ``report["prior"]["model"]``),
+        or None for a face fitted without a prior (``prior="none"``), a morph, or a face
+        fitted before facers had one. Kept in the ``.face`` file (member ``prior_weights``,
+        version 5; read from the report of version-4 files).
     """
 
     def __init__(
         self, head: Head, photos: Mapping[str, NDArray[np.uint8]], projection: Projection,
-        report: Mapping[str, Any],
+        report: Mapping[str, Any], *, prior_weights: Any = None,
     ) -> None:  # fmt: skip
         super().__init__(
             head.vertices, head.triangles, head.feature_lines, head.feature_line_views,
@@ -58,16 +64,9 @@ class Face(Head):
         self.photos = {k: np.ascontiguousarray(photos[k], dtype=np.uint8) for k in PHOTO_VIEWS}
         self.projection = projection
         self.report = dict(report)
-
-    @property
-    def prior_weights(self) -> NDArray[np.float64] | None:
-        """The shape prior's identity weights (K,) float64 (:mod:`facers.prior`; ICT's
-        coefficients, N(0, 1) a priori) the fit found, or None for a face fitted without a
-        prior (``prior="none"``, or a face fitted before facers had one)."""
-        prior = self.report.get("prior")
-        if not isinstance(prior, Mapping) or "weights" not in prior:
-            return None
-        return np.asarray(prior["weights"], np.float64)
+        self.prior_weights: NDArray[np.float64] | None = (
+            None if prior_weights is None else np.array(prior_weights, np.float64).reshape(-1)
+        )
 
     def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
         """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of

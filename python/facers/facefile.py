@@ -5,10 +5,10 @@ Format
 ------
 A zip archive of NumPy ``.npy`` members (an ``.npz``: ``numpy.load(path, allow_pickle=False)``
 reads it), uncompressed, never holding Python objects. Its members are declared in one table,
-:data:`MEMBERS` (name, dtype, shape rule, checks, the versions that have it); version 4:
+:data:`MEMBERS` (name, dtype, shape rule, checks, the versions that have it); version 5:
 
 ``header``            uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-face"``,
-                      ``"version": 4``, ``"rig"`` (feature lines, their views and closure,
+                      ``"version": 5``, ``"rig"`` (feature lines, their views and closure,
                       landmarks, muscles as in the rig JSON of :mod:`facers.head`, jaw pivot),
                       ``"projection"`` (scale; cols and rows per view; ``"transforms"``
                       per view, original → normalized: scale, tx, ty, angle) and ``"report"``
@@ -20,14 +20,18 @@ reads it), uncompressed, never holding Python objects. Its members are declared 
                       next two)
 ``uv``                (M, 2) float32 in [0, 1], M ≥ N
 ``uv_triangles``      (T, 3) int32 per-corner indices into ``uv``
+``prior_weights``     (K,) float64, finite, within ±1000: the shape prior's identity weights
+                      (a face fitted with a prior only; the model's name is the report's
+                      ``"prior"`` entry)
 ``digest``            uint8, the UTF-8 bytes of a JSON object ``{"algorithm": "sha256",
                       "members": {name: hex digest}}``: the SHA-256 of every other member's
                       stored ``.npy`` bytes
 
 History: version 2 added the three texture members; version 3 the photo transforms' ``angle``
 (a profile turned to the profiles' mean pitch); version 4 the digest, and 32-bit triangle
-indices (files 2.5 MB rather than 3.7 MB). Versions 1–3 are still read, with every check
-below but the digest.
+indices (files 2.5 MB rather than 3.7 MB); version 5 the prior's weights as a typed member
+(version 4 kept them, rounded to 6 digits, in the report only; they are read from there).
+Versions 1–3 are still read, with every check below but the digest.
 
 Loading trusts nothing
 ----------------------
@@ -89,15 +93,17 @@ __all__ = [
 ]
 
 FACE_FORMAT = "facers-face"
-FACE_VERSION = 4
+FACE_VERSION = 5
 #: The versions :func:`load` reads.
-FACE_VERSIONS_READ = (1, 2, 3, 4)
+FACE_VERSIONS_READ = (1, 2, 3, 4, 5)
 
 #: The largest sizes :func:`load` accepts, checked from the headers before anything is read:
-#: vertices (N), triangles (T), uv rows (M), a PNG member's bytes and pixels (a side at most
-#: :data:`facers.render.MAX_SIDE`, 16384), the JSON members' bytes, all members' bytes together.
+#: vertices (N), prior weights (K), triangles (T), uv rows (M), a PNG member's bytes and pixels
+#: (a side at most :data:`facers.render.MAX_SIDE`, 16384), the JSON members' bytes, all members'
+#: bytes together.
 LIMITS: dict[str, int] = {
     "N": 2**24,
+    "K": 4096,
     "T": 2**25,
     "M": 2**26,
     "png_bytes": 2**30,
@@ -108,6 +114,8 @@ LIMITS: dict[str, int] = {
 
 #: Largest |coordinate| of a vertex, in model units (the generic head is about 2 tall).
 MAX_COORDINATE = 1e6
+#: Largest |prior weight| (the weights are N(0, 1) a priori: a fit stays within a few).
+MAX_PRIOR_WEIGHT = 1e3
 
 
 # --- the members ------------------------------------------------------------------------------
@@ -119,6 +127,14 @@ def _finite(a: NDArray[Any], sizes: Mapping[str, int]) -> str | None:
         i = int(np.flatnonzero(bad.reshape(-1))[0])
         value = a.reshape(-1)[i]
         return f"value {value} at flat index {i} is not finite or beyond ±{MAX_COORDINATE:g}"
+    return None
+
+
+def _prior(a: NDArray[Any], sizes: Mapping[str, int]) -> str | None:
+    bad = ~(np.abs(a) <= MAX_PRIOR_WEIGHT)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        return f"weight {a[i]} at index {i} is not finite or beyond ±{MAX_PRIOR_WEIGHT:g}"
     return None
 
 
@@ -141,7 +157,7 @@ def _indices(bound: str) -> Callable[[NDArray[Any], Mapping[str, int]], str | No
     return check
 
 
-_SYMBOLS = {"N": "vertices", "T": "triangles", "M": "uv rows"}
+_SYMBOLS = {"N": "vertices", "K": "prior weights", "T": "triangles", "M": "uv rows"}
 
 
 @dataclass(frozen=True)
@@ -156,7 +172,8 @@ class Member:
         The stored dtype (either byte order is read).
     shape : tuple of int or str
         Fixed extents (ints) and sizes shared across members (``"N"`` vertices, ``"T"``
-        triangles, ``"M"`` uv rows); ``"*"`` a free length (the bytes of a PNG or JSON member).
+        triangles, ``"M"`` uv rows, ``"K"`` prior weights); ``"*"`` a free length (the bytes
+        of a PNG or JSON member).
     kind : {"array", "png", "json"}
         How the bytes are read: as they are, a PNG image, a UTF-8 JSON document.
     required : bool
@@ -184,14 +201,16 @@ class Member:
     attr: str = ""
 
 
-_TEXTURED = (2, 3, 4)
+_TEXTURED = (2, 3, 4, 5)
+#: The versions with the digest and 32-bit indices.
+_DIGESTED = (4, 5)
 
 #: Every member of every version, in the order they are written (the digest last).
 MEMBERS: tuple[Member, ...] = (
     Member("header", "u1", ("*",), kind="json"),
     Member("vertices", "<f4", ("N", 3), check=_finite),
     Member("triangles", "<i8", ("T", 3), versions=(1, 2, 3), check=_indices("N")),
-    Member("triangles", "<i4", ("T", 3), versions=(4,), check=_indices("N")),
+    Member("triangles", "<i4", ("T", 3), versions=_DIGESTED, check=_indices("N")),
     Member("jaw_weights", "<f4", ("N",), check=_unit),
     Member("photo_front", "u1", ("*",), kind="png"),
     Member("photo_left", "u1", ("*",), kind="png"),
@@ -202,9 +221,11 @@ MEMBERS: tuple[Member, ...] = (
            group="texture", attr="uv"),
     Member("uv_triangles", "<i8", ("T", 3), required=False, versions=(2, 3),
            check=_indices("M"), group="texture", attr="uv_triangles"),
-    Member("uv_triangles", "<i4", ("T", 3), required=False, versions=(4,),
+    Member("uv_triangles", "<i4", ("T", 3), required=False, versions=_DIGESTED,
            check=_indices("M"), group="texture", attr="uv_triangles"),
-    Member("digest", "u1", ("*",), kind="json", versions=(4,)),
+    Member("prior_weights", "<f8", ("K",), required=False, versions=(5,), check=_prior,
+           attr="prior_weights"),
+    Member("digest", "u1", ("*",), kind="json", versions=_DIGESTED),
 )  # fmt: skip
 
 
@@ -574,6 +595,8 @@ class _Reader:
             raise self.fail("vertices", "no vertices")
         if "T" in sizes and sizes["T"] == 0:
             raise self.fail("triangles", "no triangles")
+        if "K" in sizes and sizes["K"] == 0:
+            raise self.fail("prior_weights", "no weights (a face without a prior has no member)")
         if "M" in sizes and sizes["M"] < sizes.get("N", 0):
             raise self.fail("uv", f"{sizes['M']} rows, fewer than the {sizes['N']} vertices")
         return out, sizes
@@ -694,7 +717,7 @@ class _Reader:
         shapes = {img.shape for img in photos.values()}
         if len(shapes) != 1:
             raise self.fail("photo_left", f"the photos differ in size ({sorted(shapes)})")
-        face = Face(head, photos, projection, report)
+        face = Face(head, photos, projection, report, prior_weights=_reported_weights(report))
         for m in table.values():
             value = images.get(m.name, values.get(m.name)) if m.attr else None
             if value is not None:
@@ -775,6 +798,19 @@ class _Reader:
             raise self.fail(name, "not a PNG image")
         w, h = struct.unpack(">II", raw[16:24])
         return int(w), int(h)
+
+
+def _reported_weights(report: Mapping[str, Any]) -> NDArray[np.float64] | None:
+    """The prior's weights as a version-4 file kept them, in the report (rounded), if they are
+    a list of finite numbers; a version-5 file's typed member replaces them."""
+    prior = report.get("prior")
+    weights = prior.get("weights") if isinstance(prior, Mapping) else None
+    if not isinstance(weights, list) or not 0 < len(weights) <= LIMITS["K"]:
+        return None
+    if not all(isinstance(w, (int, float)) and not isinstance(w, bool) for w in weights):
+        return None
+    out = np.asarray(weights, np.float64)
+    return out if bool(np.all(np.abs(out) <= MAX_PRIOR_WEIGHT)) else None
 
 
 def shape_text(shape: tuple[int | str, ...]) -> str:

@@ -370,7 +370,8 @@ class Fit:
         textured: Textured | None = self._get("texture")
         if textured is None:
             return face
-        out = Face(face, face.photos, face.projection, face.report)
+        out = Face(face, face.photos, face.projection, face.report,
+                   prior_weights=face.prior_weights)  # fmt: skip
         out.report["timings_s"] = {**face.report["timings_s"],
                                    "texture": round(self._timings["texture"], 4)}  # fmt: skip
         return textured.apply(out)
@@ -384,7 +385,9 @@ class Fit:
         timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1:11]})
         report = fit_report(detected, constrained, deformed, timings)
         fitted = aligned.head.with_vertices(deformed.vertices)
-        return Face(fitted, aligned.normalized.photos.images(), aligned.projection, report)
+        weights = None if deformed.prior is None else deformed.prior.weights
+        photos = aligned.normalized.photos.images()
+        return Face(fitted, photos, aligned.projection, report, prior_weights=weights)
 
 
 _BLAS: list[Any] = []

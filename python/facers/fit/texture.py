@@ -55,7 +55,7 @@ def texture_face(face: Face, options: TextureOptions) -> Textured | None:
         return None
     from ..texture import apply_texture
 
-    work = Face(face, face.photos, face.projection, face.report)
+    work = Face(face, face.photos, face.projection, face.report, prior_weights=face.prior_weights)
     apply_texture(work, method=options.method, delight=options.delight, warp=options.warp)
     assert work.texture is not None and work.uv is not None and work.uv_triangles is not None
     return Textured(work.texture, work.uv, work.uv_triangles, work.report["texture"])
