@@ -250,43 +250,61 @@ def make_atlas(vertices: Any, triangles: Any) -> Atlas:
     n = len(v)
     if t.min() < 0 or t.max() >= n:
         raise InputError("triangles: index outside the vertices")
+    return _pack(v, t, *_islands(v, t))
+
+
+def _islands(
+    v: NDArray[np.float64], t: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Each triangle's island and its chart direction (an index into :data:`DIRECTIONS`): the
+    module docstring's steps 1 and 2."""
+    n = len(v)
     cross = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
     length = np.linalg.norm(cross, axis=1)
     normals = cross / np.maximum(length, 1e-20)[:, None]
     pairs = _edge_pairs(t, n)
     label = _labels(t, normals, pairs)
-    names = list(DIRECTIONS)
     comp = _components(pairs, label[pairs[:, 0]] == label[pairs[:, 1]], len(t))
     order = np.argsort(comp, kind="stable")
     bounds = np.flatnonzero(np.diff(comp[order])) + 1
-    pieces: list[tuple[int, NDArray[np.int64], NDArray[np.float64]]] = []
+    island = np.empty(len(t), np.int64)
+    count = 0
     for group in np.split(order, bounds):
-        d = int(label[group[0]])
-        a, b = (np.asarray(x) for x in _AXES[names[d]])
-        xy = np.stack([v @ a, v @ b], axis=1)
+        xy = _projection(v, int(label[group[0]]))
         for piece in _split(np.sort(group), t, xy, n, 0):
-            pieces.append((d, piece, xy))
-    return _pack(v, t, pieces)
+            island[piece] = count
+            count += 1
+    return island, label
+
+
+def _projection(v: NDArray[np.float64], direction: int) -> NDArray[np.float64]:
+    """(N, 2) every vertex as the chart of ``direction`` lays it out (model units)."""
+    a, b = (np.asarray(x) for x in _AXES[list(DIRECTIONS)[direction]])
+    out: NDArray[np.float64] = np.stack([v @ a, v @ b], axis=1)
+    return out
 
 
 def _pack(
-    v: NDArray[np.float64], t: NDArray[np.int64],
-    pieces: list[tuple[int, NDArray[np.int64], NDArray[np.float64]]],
+    v: NDArray[np.float64], t: NDArray[np.int64], island: NDArray[np.int64],
+    chart: NDArray[np.int64],
 ) -> Atlas:  # fmt: skip
-    """Islands on shelves, tallest first (module docstring, step 3)."""
-    boxes = []
-    for _, tris, xy in pieces:
-        p = xy[np.unique(t[tris])] * DENSITY
-        lo, hi = p.min(axis=0), p.max(axis=0)
-        boxes.append((lo, hi - lo))
-    sizes = np.array([np.ceil(s) + 1 + PADDING for _, s in boxes])
+    """Islands (numbered from 0, each triangle's ``island`` and ``chart``) on shelves, tallest
+    first (module docstring, step 3)."""
+    count = int(island.max()) + 1
+    proj = np.stack([_projection(v, d) for d in range(len(DIRECTIONS))])
+    corner = proj[chart[:, None], t] * DENSITY  # (T, 3, 2) texels, before placing
+    order = np.argsort(island, kind="stable")
+    starts = np.flatnonzero(np.diff(island[order], prepend=-1))
+    by_island = corner[order]
+    lo = np.minimum.reduceat(by_island.min(axis=1), starts)
+    hi = np.maximum.reduceat(by_island.max(axis=1), starts)
+    sizes = np.ceil(hi - lo) + 1 + PADDING
     width = int(max(np.ceil(np.sqrt(1.1 * float(np.prod(sizes, axis=1).sum()))), sizes[:, 0].max()))
     # tallest first; ties (mirror-image islands) keep their order, so the packing is
     # deterministic and the two sides land alike
-    order = sorted(range(len(pieces)), key=lambda i: (-sizes[i, 1], i))
-    place = np.zeros((len(pieces), 2))
+    place = np.zeros((count, 2))
     x = y = shelf = 0.0
-    for i in order:
+    for i in sorted(range(count), key=lambda i: (-sizes[i, 1], i)):
         w, h = sizes[i]
         if x + w > width and x > 0:
             x, y, shelf = 0.0, y + shelf, 0.0
@@ -296,17 +314,11 @@ def _pack(
     height = int(np.ceil(y + shelf + PADDING))
     width += PADDING
     n = len(v)
-    island = np.empty(len(t), np.int32)
-    chart = np.empty(len(t), np.int8)
-    corner_uv = np.empty((len(t), 3, 2))
-    for i, (d, tris, xy) in enumerate(pieces):
-        island[tris] = i
-        chart[tris] = d
-        corner_uv[tris] = xy[t[tris]] * DENSITY - boxes[i][0] + place[i]
+    corner_uv = corner - lo[island][:, None] + place[island][:, None]
     # one uv row per (vertex, island): the vertex's own row for its first island, copies after
-    key = t.astype(np.int64) * (len(pieces) + 1) + island[:, None]
+    key = t * (count + 1) + island[:, None]
     uniq, first_corner, inverse = np.unique(key.ravel(), return_index=True, return_inverse=True)
-    vert = uniq // (len(pieces) + 1)
+    vert = uniq // (count + 1)
     own = np.zeros(len(uniq), bool)
     _, first_of_vertex = np.unique(vert, return_index=True)
     own[first_of_vertex] = True
@@ -320,11 +332,17 @@ def _pack(
     uv_triangles = rows[inverse].reshape(-1, 3)
     vertex = np.zeros(len(uv), np.int64)
     vertex[uv_triangles] = t
-    return Atlas(uv.astype(np.float32), uv_triangles, island, chart, vertex, width, height)
+    return Atlas(uv.astype(np.float32), uv_triangles, island.astype(np.int32),
+                 chart.astype(np.int8), vertex, width, height)  # fmt: skip
 
 
 _CACHE: dict[bytes, Atlas] = {}
 _LOCK = threading.Lock()
+
+#: The generic head's layout as shipped (:func:`write_generic_layout`): each triangle's island
+#: and chart, from which :func:`_pack` places the islands (the slow part of
+#: :func:`make_atlas`, cutting the islands until none overlaps itself, is done once, here).
+GENERIC_LAYOUT = "generic_atlas.npz"
 
 
 def _digest(triangles: NDArray[np.int64], n: int) -> bytes:
@@ -333,10 +351,57 @@ def _digest(triangles: NDArray[np.int64], n: int) -> bytes:
     return h.digest()
 
 
+def _layout_digest(v: NDArray[np.float64], t: NDArray[np.int64]) -> str:
+    """What a shipped layout was made from: the mesh and the constants of steps 1 and 2."""
+    h = hashlib.blake2b(np.ascontiguousarray(v, np.float64).data, digest_size=16)
+    h.update(np.ascontiguousarray(t, np.int64).data)
+    h.update(repr((DIRECTIONS, _AXES, SMOOTHING_PASSES, MIN_FACING, _MAX_SPLITS)).encode())
+    return h.hexdigest()
+
+
+def _layout_path() -> Any:
+    from importlib.resources import files
+
+    return files("facers") / "data" / GENERIC_LAYOUT
+
+
+def write_generic_layout(path: Any = None) -> Any:
+    """Write the generic head's layout (:data:`GENERIC_LAYOUT`, in the package's data unless
+    ``path``): run ``python -m facers.texture`` after changing the generic head or the
+    layout's constants (a test checks that the shipped one is :func:`make_atlas`'s)."""
+    from ..head import load_generic
+
+    g = load_generic()
+    v, t = np.asarray(g.vertices, np.float64), np.asarray(g.triangles, np.int64)
+    island, chart = _islands(v, t)
+    out = _layout_path() if path is None else path
+    with open(out, "wb") as f:
+        np.savez_compressed(f, island=island.astype(np.uint16), chart=chart.astype(np.int8),
+                            digest=np.array(_layout_digest(v, t)))  # fmt: skip
+    return out
+
+
+def _shipped(
+    v: NDArray[np.float64], t: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+    """:func:`_islands` as shipped, if the shipped layout was made from this mesh (else None)."""
+    try:
+        with _layout_path().open("rb") as f, np.load(f) as z:
+            if str(z["digest"]) != _layout_digest(v, t):
+                return None
+            island, chart = z["island"].astype(np.int64), z["chart"].astype(np.int64)
+    except (OSError, KeyError, ValueError):
+        return None
+    if island.shape != (len(t),) or chart.shape != (len(t),):
+        return None
+    return island, chart
+
+
 def atlas_for(mesh: Any) -> Atlas:
     """The atlas of ``mesh``'s topology (a Face, a Head): for the generic head's triangles the
-    layout made from the generic head (the same for every face fitted on it), for any other
-    topology the one made from ``mesh`` itself. Cached in the process by the triangles."""
+    layout made from the generic head (the same for every face fitted on it; shipped with the
+    package, :data:`GENERIC_LAYOUT`), for any other topology the one made from ``mesh`` itself.
+    Cached in the process by the triangles."""
     t = np.asarray(mesh.triangles, np.int64)
     n = len(mesh.vertices)
     key = _digest(t, n)
@@ -349,7 +414,9 @@ def atlas_for(mesh: Any) -> Atlas:
     generic = load_generic()
     gt = np.asarray(generic.triangles, np.int64)
     if generic.n_vertices == n and gt.shape == t.shape and np.array_equal(gt, t):
-        out = make_atlas(generic.vertices, gt)
+        gv = np.asarray(generic.vertices, np.float64)
+        shipped = _shipped(gv, gt)
+        out = _pack(gv, gt, *(_islands(gv, gt) if shipped is None else shipped))
     else:
         out = make_atlas(mesh.vertices, t)
     with _LOCK:
