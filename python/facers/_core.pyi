@@ -109,7 +109,8 @@ class MusclePlayer:
     @property
     def nnz(self) -> int: ...
 
-# --- texture morph (eq. 9), piecewise-affine warp, triangulation (rust/src/py/raster.rs) ---
+# --- texture morph (eq. 9), piecewise-affine warp, triangulation, an atlas's texels
+# (rust/src/py/raster.rs) ---
 
 def morph_texture(
     tex_a: NDArray[np.uint8],
@@ -140,6 +141,14 @@ def warp_piecewise_affine(
 
 def triangulate(points: NDArray[np.float64], constraints: NDArray[np.uint32]) -> NDArray[np.int32]:
     """Constrained Delaunay: points (P, 2) float64, constraints (E, 2) uint32; (T, 3) int32."""
+
+def texel_raster(
+    uv: NDArray[np.float32], uv_triangles: NDArray[np.uint32], width: int, height: int
+) -> tuple[NDArray[np.int64], NDArray[np.int32], NDArray[np.int32], NDArray[np.float32]]:
+    """The texels of an atlas, uv (M, 2) float32, uv_triangles (T, 3) uint32 rows of uv, in a
+    width x height texture (each 1..MAX_OUTPUT_SIDE): the covered texels' flat indices (K,)
+    int64 (ascending), their uv triangles (K,) int32, its rows (K, 3) int32 and the texel
+    centres' barycentric weights (K, 3) float32 (the renderer's coverage)."""
 
 # --- RBF interpolant (eq. 3; rust/src/py/rbf.rs) ---
 

@@ -9,7 +9,8 @@
 //!   image kernels below share.
 //! - [`morph`]: triangle-based barycentric texture metamorphosis (eq. 9).
 //! - [`warp`]: piecewise-affine image warps; [`triangulate`]: constrained Delaunay triangulation.
-//! - [`render`]: the z-buffered preview renderer.
+//! - [`render`]: the z-buffered preview renderer; [`texel`]: an atlas's texels as points of
+//!   its mesh (the renderer's coverage).
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
 //! Every input that Python can reach is validated and reported as [`error::CoreError`];
@@ -25,6 +26,7 @@ pub mod muscle;
 pub mod raster;
 pub mod rbf;
 pub mod render;
+pub mod texel;
 pub mod triangulate;
 pub mod warp;
 

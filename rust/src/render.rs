@@ -501,25 +501,7 @@ fn render_with(
         ));
     }
 
-    // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
-    // Pixels are snapped to the rasterizer's grid here, once per vertex.
-    let mut cam: Vec<[f32; 3]> = mem::with_capacity("vertices", "the camera-frame vertices", n)?;
-    let mut screen: Vec<Option<Snapped>> = mem::with_capacity("vertices", "the projected vertices", n)?;
-    mesh.vertices
-        .par_chunks_exact(3)
-        .map(|p| {
-            let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
-            let s = camera.to_pixel(q);
-            (
-                [q[0] as f32, q[1] as f32, q[2] as f32],
-                Snapped::new([s[0] as f32, s[1] as f32]),
-            )
-        })
-        .unzip_into_vecs(&mut cam, &mut screen);
-    // One vectorized pass; the error path finds the vertex.
-    if !cam.iter().flatten().fold(true, |ok, v| ok & v.is_finite()) {
-        return Err(camera_overflow(mesh.vertices, &cam, camera));
-    }
+    let Prepared { chunks, drawable } = prepare(mesh, camera, style.cull_backfaces)?;
     let mut normals: Vec<[f32; 3]> = match mesh.normals {
         Some(given) => mem::par_collect(
             "normals",
@@ -534,50 +516,7 @@ fn render_with(
         normals.par_iter_mut().for_each(|n| *n = camera.rotate(*n));
     }
 
-    // Triangle setup and binning into row bands, by chunks of triangles in parallel; each
-    // chunk keeps its own bins so that the bands can visit triangles in mesh order.
     let (w, h) = (camera.width, camera.height);
-    let n_bands = h.div_ceil(BAND_ROWS);
-    let chunks: Vec<Chunk> = mesh
-        .triangles
-        .par_chunks(3 * SETUP_CHUNK)
-        .enumerate()
-        .map(|(c, tris)| {
-            let first = c * SETUP_CHUNK;
-            let mut prims = mem::with_capacity("triangles", "the triangle setup", tris.len() / 3)?;
-            let mut drawable = 0;
-            for t in 0..tris.len() / 3 {
-                let area = setup(
-                    first + t,
-                    mesh.triangles,
-                    &cam,
-                    &screen,
-                    camera,
-                    style.cull_backfaces,
-                    &mut prims,
-                )?;
-                drawable += usize::from(area);
-            }
-            let mut bins: Vec<Vec<u32>> = mem::filled("triangles", "the triangle bins", n_bands, Vec::new())?;
-            for (i, p) in prims.iter().enumerate() {
-                if let Some((y0, y1)) = p.tri.row_range()
-                    && y0 < h
-                {
-                    let last = (y1 / BAND_ROWS).min(n_bands - 1);
-                    for bin in &mut bins[y0 / BAND_ROWS..=last] {
-                        mem::push(bin, "triangles", "the triangle bins", i as u32)?;
-                    }
-                }
-            }
-            Ok(Chunk {
-                prims,
-                bins,
-                drawable,
-            })
-        })
-        .collect::<Result<_>>()
-        .map_err(|e| setup_out_of_memory(e, n_tris))?;
-    let drawable = chunks.iter().map(|c| c.drawable).sum();
 
     // At most MAX_SIDE² pixels (`Camera::validate`): no overflow.
     let mut image = mem::zeroed::<u8>("size", "the rendered image", w * h * 3)?;
@@ -617,6 +556,118 @@ fn render_with(
         height: h,
         drawable,
     })
+}
+
+/// What the visibility pass needs of a checked mesh seen by a validated camera: the triangles
+/// set up and binned into row bands, and how many have an area on screen.
+struct Prepared {
+    chunks: Vec<Chunk>,
+    drawable: usize,
+}
+
+/// The vertices to the camera frame and to pixels, then the triangles' setup and binning (the
+/// first two steps of [`render_blend`]; module docs, *Parallelism*).
+fn prepare(mesh: &Mesh<'_>, camera: &Camera, cull_backfaces: bool) -> Result<Prepared> {
+    let n = mesh.vertices.len() / 3;
+    let n_tris = mesh.triangles.len() / 3;
+    // Vertices to the camera frame and to pixels (float64 arithmetic, as facers.Camera.project).
+    // Pixels are snapped to the rasterizer's grid here, once per vertex.
+    let mut cam: Vec<[f32; 3]> = mem::with_capacity("vertices", "the camera-frame vertices", n)?;
+    let mut screen: Vec<Option<Snapped>> = mem::with_capacity("vertices", "the projected vertices", n)?;
+    mesh.vertices
+        .par_chunks_exact(3)
+        .map(|p| {
+            let q = camera.to_camera([f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]);
+            let s = camera.to_pixel(q);
+            (
+                [q[0] as f32, q[1] as f32, q[2] as f32],
+                Snapped::new([s[0] as f32, s[1] as f32]),
+            )
+        })
+        .unzip_into_vecs(&mut cam, &mut screen);
+    // One vectorized pass; the error path finds the vertex.
+    if !cam.iter().flatten().fold(true, |ok, v| ok & v.is_finite()) {
+        return Err(camera_overflow(mesh.vertices, &cam, camera));
+    }
+    // Triangle setup and binning into row bands, by chunks of triangles in parallel; each
+    // chunk keeps its own bins so that the bands can visit triangles in mesh order.
+    let h = camera.height;
+    let n_bands = h.div_ceil(BAND_ROWS);
+    let chunks: Vec<Chunk> = mesh
+        .triangles
+        .par_chunks(3 * SETUP_CHUNK)
+        .enumerate()
+        .map(|(c, tris)| {
+            let first = c * SETUP_CHUNK;
+            let mut prims = mem::with_capacity("triangles", "the triangle setup", tris.len() / 3)?;
+            let mut drawable = 0;
+            for t in 0..tris.len() / 3 {
+                let area = setup(
+                    first + t,
+                    mesh.triangles,
+                    &cam,
+                    &screen,
+                    camera,
+                    cull_backfaces,
+                    &mut prims,
+                )?;
+                drawable += usize::from(area);
+            }
+            let mut bins: Vec<Vec<u32>> = mem::filled("triangles", "the triangle bins", n_bands, Vec::new())?;
+            for (i, p) in prims.iter().enumerate() {
+                if let Some((y0, y1)) = p.tri.row_range()
+                    && y0 < h
+                {
+                    let last = (y1 / BAND_ROWS).min(n_bands - 1);
+                    for bin in &mut bins[y0 / BAND_ROWS..=last] {
+                        mem::push(bin, "triangles", "the triangle bins", i as u32)?;
+                    }
+                }
+            }
+            Ok(Chunk {
+                prims,
+                bins,
+                drawable,
+            })
+        })
+        .collect::<Result<_>>()
+        .map_err(|e| setup_out_of_memory(e, n_tris))?;
+    let drawable = chunks.iter().map(|c| c.drawable).sum();
+    Ok(Prepared { chunks, drawable })
+}
+
+/// [`triangle_ids`]' value of a pixel no triangle covers.
+pub const NO_TRIANGLE: u32 = EMPTY;
+
+/// Which triangle [`render`] draws at each pixel of `camera`'s image (row-major, `width ·
+/// height` values): the index of the nearest one covering the pixel's centre (equal depths:
+/// the earliest in the mesh), or [`NO_TRIANGLE`]. The same visibility pass as a render's, so
+/// exactly the pixels a render's depth map has finite (nothing is culled), without the
+/// shading. Errors: those of [`render`] for the mesh and camera.
+pub fn triangle_ids(mesh: &Mesh<'_>, camera: &Camera) -> Result<Vec<u32>> {
+    camera.validate()?;
+    check_mesh(mesh)?;
+    let prepared = prepare(mesh, camera, false)?;
+    let w = camera.width;
+    let mut ids = mem::filled("size", "the triangle map", w * camera.height, EMPTY)?;
+    let pass = Visibility {
+        chunks: &prepared.chunks,
+        width: w,
+        perspective: matches!(camera.projection, Projection::Perspective { .. }),
+        lanes: Lanes::detect(),
+    };
+    ids.par_chunks_mut(BAND_ROWS * w)
+        .enumerate()
+        .try_for_each(|(band, out)| {
+            let mut dep = mem::filled("size", "a band's depth rows", out.len(), f32::INFINITY)?;
+            let mut vis = Visible::new(out.len())?;
+            pass.run(band, &mut dep, &mut vis);
+            for (o, &tag) in out.iter_mut().zip(&vis.tag) {
+                *o = if tag == EMPTY { EMPTY } else { tag & !BACK };
+            }
+            Ok(())
+        })?;
+    Ok(ids)
 }
 
 /// A chunk's failed allocation as the whole setup's: what all `n_tris` triangles need (at

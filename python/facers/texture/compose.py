@@ -32,7 +32,7 @@ from ..face import Face
 from ..warp import warp_piecewise_affine
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weights, photo_bands
-from .fill import pad_islands, screened_fill, smoother, vertex_graph
+from .fill import screened_fill, smoother, vertex_graph
 from .measure import SEAM_SIGMA
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
@@ -170,10 +170,12 @@ def compose(
     size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
     raster = texel_raster(atlas, size)
     lap("atlas")
-    sil = photo_silhouettes(face)
+    # per photo, in threads (OpenCV and numpy release the GIL): the person's silhouette and
+    # the photo's bands
+    sil, bands = _per_photo(face, src)
+    lap("photos")
     vs = view_samples(face, sil)
     lap("views")
-    bands = [_bands(src[v], face.photos[v], sil[v]) for v in VIEWS]
     # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
     blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
     lap("bands")
@@ -228,25 +230,35 @@ def compose(
     return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
 
 
-def _bands(
-    photo: NDArray[np.uint8], original: NDArray[np.uint8], distance: NDArray[np.float32] | None
-) -> PhotoBands:  # fmt: skip
-    """:func:`facers.texture.blend.photo_bands` of ``photo`` (maybe de-lit) with the person's
-    silhouette of ``original`` (its distances, :func:`photo_silhouettes`), cached by both
-    contents (:meth:`facers.fit.photos.Photo.derived`)."""
+def _per_photo(
+    face: Face, photos: dict[str, NDArray[np.uint8]]
+) -> tuple[dict[str, NDArray[np.float32] | None], list[PhotoBands]]:
+    """Per view, the person's silhouette in ``face``'s photo (:func:`photo_silhouettes`) and
+    :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit) with that
+    silhouette, the views in threads; both cached by the photos' contents
+    (:meth:`facers.fit.photos.Photo.derived`: a re-texture after an edit finds them)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from ..fit.photos import Photo
-
-    person = None if distance is None else np.asarray(distance > 0, bool)
-
-    def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
-        b = photo_bands(img, person)
-        return (b.detail, list(b.levels), b.first)
-
     from . import blend
 
-    key = f"texture.bands.{blend.DETAIL_SIGMA}.{blend.COARSE_BANDS}.{Photo.of(original).digest}"
-    detail, levels, first = Photo.of(photo).derived(key, make)
-    return PhotoBands(detail, levels, first)
+    def one(view: str) -> tuple[NDArray[np.float32] | None, PhotoBands]:
+        original = Photo.of(face.photos[view])
+        distance = photo_silhouettes(face, {view: original})[view]
+        photo = original if photos[view] is face.photos[view] else Photo.of(photos[view])
+        person = None if distance is None else np.asarray(distance > 0, bool)
+
+        def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
+            b = photo_bands(img, person)
+            return (b.detail, list(b.levels), b.first)
+
+        key = f"texture.bands.{blend.DETAIL_SIGMA}.{blend.COARSE_BANDS}.{original.digest}"
+        detail, levels, first = photo.derived(key, make)
+        return distance, PhotoBands(detail, levels, first)
+
+    with ThreadPoolExecutor(max_workers=len(VIEWS)) as pool:
+        done = list(pool.map(one, VIEWS))
+    return {v: d for v, (d, _) in zip(VIEWS, done, strict=True)}, [b for _, b in done]
 
 
 def _quantized(density: float) -> float:
@@ -257,10 +269,10 @@ def _quantized(density: float) -> float:
 
 def _finish(raster: TexelRaster, texel: NDArray[np.float32]) -> NDArray[np.uint8]:
     """The texture image: the covered texels, the gutters between islands filled from them
-    (:func:`facers.texture.fill.pad_islands`)."""
-    img = pad_islands(raster.image(texel), raster.covered)
-    out: NDArray[np.uint8] = np.clip(np.round(img), 0, 255).astype(np.uint8)
-    return out
+    (:meth:`facers.texture.raster.TexelRaster.padded`; rounded first: the same image, half
+    the work)."""
+    colour: NDArray[np.uint8] = np.clip(np.round(texel), 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(raster.padded(colour))
 
 
 def _near_lips(face: Face) -> NDArray[np.bool_]:

@@ -14,6 +14,7 @@ __all__ = [
     "diffuse",
     "fill_from_valid",
     "fill_image",
+    "island_padding",
     "pad_islands",
     "screened_fill",
     "smoother",
@@ -114,15 +115,25 @@ def screened_fill(
 
 def pad_islands(image: NDArray[np.float32], covered: NDArray[np.bool_]) -> NDArray[np.float32]:
     """``image`` (H, W, C) with the texels no island covers given the colour of the nearest
-    covered texel (a labelled distance transform: one pass), so bilinear samples at an
-    island's border, and mip-maps, see the island's own colours."""
-    if covered.all() or not covered.any():
+    covered texel (:func:`island_padding`), so bilinear samples at an island's border, and
+    mip-maps, see the island's own colours."""
+    src = island_padding(covered)
+    if src is None:
         return image
+    out: NDArray[np.float32] = image.reshape(-1, image.shape[2])[src].reshape(image.shape)
+    return out
+
+
+def island_padding(covered: NDArray[np.bool_]) -> NDArray[np.int64] | None:
+    """(H·W,) for every texel of the mask ``covered`` (H, W) the flat index of the nearest
+    covered texel (itself where covered; a labelled distance transform: one pass), or None
+    when all or none are covered."""
+    if covered.all() or not covered.any():
+        return None
     _, labels = cv2.distanceTransformWithLabels(
         (~covered).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
     )
     # the labels number the covered texels in row-major order, from 1
     flat = np.flatnonzero(covered.ravel())
-    src = flat[np.asarray(labels, np.int64).ravel() - 1]
-    out: NDArray[np.float32] = image.reshape(-1, image.shape[2])[src].reshape(image.shape)
+    out: NDArray[np.int64] = flat[np.asarray(labels, np.int64).ravel() - 1]
     return out

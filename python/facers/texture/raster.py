@@ -2,25 +2,32 @@
 barycentric weights there (:func:`texel_raster`), and per-corner values interpolated to the
 texels (:meth:`TexelRaster.interpolate`).
 
-The triangle under each texel comes from the Rust renderer (a z-buffer whose depth is the
-triangle's index: the rasterizer's top-left rule, as the warps that fill the texture use), the
-weights from the texel centre's position in the triangle's uv corners. The raster depends on
-the layout and the texture size only, so it is cached.
+The triangle under each texel is the one the Rust renderer draws there (the uv triangles as a
+mesh at depths by their index: the rasterizer's top-left rule, as the warps that fill the
+texture use), the weights come from the texel centre's position in the triangle's uv corners:
+one Rust kernel (``facers._core.texel_raster``, ``rust/src/texel.rs``), bit for bit the numpy
+formulation :func:`reference_texel_raster` (a render's depth map, then the weights in numpy;
+``benches/bench_texture.py`` compares the two). The raster depends on the layout and the
+texture size only, so it is also cached.
 """
 
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _core
+from .._validate import as_float_array, as_indices
 from ..render import Camera, render
 from .atlas import Atlas
+from .fill import island_padding
 
-__all__ = ["TexelRaster", "texel_raster"]
+__all__ = ["TexelRaster", "reference_texel_raster", "texel_raster"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,6 +72,34 @@ class TexelRaster:
         out += v2[self.rows[:, 2]] * self.bary[:, 2:3]
         return out
 
+    @cached_property
+    def padding(self) -> NDArray[np.int64] | None:
+        """(H·W,) for every texel the covered texel (an index into ``flat``) whose value it
+        takes in :meth:`padded`: itself where covered, the nearest covered one in the gutters
+        between islands (:func:`facers.texture.fill.island_padding`); None when every texel
+        is covered or none is. Computed once per raster."""
+        src = island_padding(self.covered)
+        if src is None:
+            return None
+        w, h = self.size
+        rank = np.zeros(h * w, np.int64)
+        rank[self.flat] = np.arange(len(self.flat))
+        out: NDArray[np.int64] = rank[src]
+        out.setflags(write=False)
+        return out
+
+    def padded(self, values: NDArray[Any]) -> NDArray[Any]:
+        """(H, W, C) image of per-texel values (K, C), the gutters between islands given the
+        nearest covered texel's value (:attr:`padding`): so bilinear samples at an island's
+        border, and mip-maps, see the island's own colours. Keeps the dtype."""
+        pad = self.padding
+        w, h = self.size
+        if pad is None:
+            if len(self.flat) == h * w:
+                return values.reshape(h, w, -1)
+            return self.image(values)
+        return values.reshape(len(self.flat), -1)[pad].reshape(h, w, -1)
+
     def image(self, values: NDArray[Any], fill: float = 0.0) -> NDArray[np.float32]:
         """(H, W, C) float32 image of per-texel values (K, C), ``fill`` where uncovered."""
         w, h = self.size
@@ -86,6 +121,22 @@ def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
     if hit is not None:
         return hit
     w, h = key[1]
+    uv = as_float_array(atlas.uv, "uv", ("M", 2), core_checks=True)
+    uvt = as_indices(atlas.uv_triangles, "uv_triangles", ("T", 3), len(uv), what="texture coordinates")
+    flat, tri, rows, bary = _core.texel_raster(uv, uvt, w, h)
+    out = TexelRaster((w, h), flat, tri, rows, bary)
+    with _LOCK:
+        if len(_CACHE) >= 4:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = out
+    return out
+
+
+def reference_texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
+    """:func:`texel_raster` in numpy (not cached): a render of the uv triangles whose depth is
+    each triangle's index, then the weights. The kernel's peer and the reference its test
+    compares it with, bit for bit."""
+    w, h = int(size[0]), int(size[1])
     uvt = np.asarray(atlas.uv_triangles, np.int64)
     px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5  # pixel centres at integers
     t = len(uvt)
@@ -109,11 +160,6 @@ def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
     l2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
     bary = np.clip(np.stack([1.0 - l1 - l2, l1, l2], axis=1), 0.0, 1.0)
     bary /= np.maximum(bary.sum(axis=1, keepdims=True), 1e-12)
-    out = TexelRaster(
+    return TexelRaster(
         (w, h), flat, tri.astype(np.int32), uvt[tri].astype(np.int32), bary.astype(np.float32)
     )
-    with _LOCK:
-        if len(_CACHE) >= 4:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = out
-    return out

@@ -21,8 +21,9 @@ middle of the face none from the profiles (:func:`front_core`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
@@ -33,6 +34,9 @@ from ..face import Face
 from ..fit.mesh import component
 from ..render import Camera, render
 from .delight import photo_camera
+
+if TYPE_CHECKING:
+    from ..fit.photos import Photo
 
 __all__ = [
     "BACKDROP_DISTANCE",
@@ -124,19 +128,38 @@ def hidden_from(face: Face, camera: Camera, tol: float = HIDDEN_TOL) -> NDArray[
     return out
 
 
-def photo_silhouettes(face: Face) -> dict[str, NDArray[np.float32] | None]:
+def photo_silhouettes(
+    face: Face, photos: Mapping[str, Photo] | None = None
+) -> dict[str, NDArray[np.float32] | None]:
     """Per photo, the distance (pixels) of each pixel inside the person's silhouette to its
     outline (0 outside), or None where the photo cannot be segmented
     (:func:`facers.fit.photos.segment_foreground`). The backdrop seen between hair strands
     and a backdrop-coloured shirt are not the person (:func:`person_mask`). Cached by the
-    photos' content (:meth:`facers.fit.photos.Photo.derived`): a re-texture after an edit
-    finds them."""
+    photos' content (:meth:`facers.fit.photos.Photo.derived`; the segmentation is the photo's
+    :attr:`~facers.fit.photos.Photo.mask`, which the fit's silhouette stage made already): a
+    re-texture after an edit finds them. ``photos``: :class:`~facers.fit.photos.Photo` of
+    some of ``face``'s photos, by view (the views given; default all three, made here)."""
     from ..fit.photos import Photo
 
-    return {view: Photo.of(face.photos[view]).derived(_DISTANCE, person_distance) for view in VIEWS}
+    views = {v: Photo.of(face.photos[v]) for v in VIEWS} if photos is None else photos
+    return {view: _distance(p) for view, p in views.items()}
 
 
 _DISTANCE = "texture.person_distance"
+
+
+def _distance(photo: Photo) -> NDArray[np.float32] | None:
+    """:func:`person_distance` of ``photo``, from its cached mask, cached."""
+    from ..fit.photos import NoFaceError
+
+    def make(image: NDArray[np.uint8]) -> NDArray[np.float32] | None:
+        try:
+            mask = photo.mask
+        except NoFaceError:
+            return None
+        return _person_distance(image, mask)
+
+    return photo.derived(_DISTANCE, make)
 
 
 def person_distance(photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
@@ -147,6 +170,10 @@ def person_distance(photo: NDArray[np.uint8]) -> NDArray[np.float32] | None:
         mask = segment_foreground(photo)
     except NoFaceError:
         return None
+    return _person_distance(photo, mask)
+
+
+def _person_distance(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np.float32]:
     person = person_mask(photo, mask)
     return np.asarray(cv2.distanceTransform(person.astype(np.uint8), cv2.DIST_L2, 3), np.float32)
 

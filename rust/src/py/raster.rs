@@ -1,9 +1,9 @@
-//! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp, and
-//! constrained Delaunay triangulation. Each borrows its inputs, runs the kernel with the GIL
+//! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp,
+//! constrained Delaunay triangulation, and an atlas's texels. Each borrows its inputs, runs the kernel with the GIL
 //! released and moves the result into a new numpy array.
 
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
 use super::arrays::{rows, slice};
@@ -124,10 +124,53 @@ fn triangulate<'py>(
     Ok(view.cast_into::<PyArray2<i32>>()?)
 }
 
+/// The covered texels: flat indices, triangles, their uv rows and the barycentric weights.
+type TexelArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i32>>,
+    Bound<'py, PyArray2<i32>>,
+    Bound<'py, PyArray2<f32>>,
+);
+
+/// The texels of an atlas ([`crate::texel::texel_raster`]). `uv`: (M, 2) float32; `uv_triangles`:
+/// (T, 3) uint32 rows of `uv`; the texture's `width` and `height`. Returns the covered texels'
+/// flat indices (K,) int64, their triangles (K,) int32, those triangles' rows (K, 3) int32 and
+/// the weights (K, 3) float32.
+#[pyfunction]
+fn texel_raster<'py>(
+    py: Python<'py>,
+    uv: PyReadonlyArray2<'py, f32>,
+    uv_triangles: PyReadonlyArray2<'py, u32>,
+    width: usize,
+    height: usize,
+) -> PyResult<TexelArrays<'py>> {
+    let (uv, _) = slice("uv", &uv, &[None, Some(2)], "(M, 2)").into_py_result(py)?;
+    let (tris, _) = slice("uv_triangles", &uv_triangles, &[None, Some(3)], "(T, 3)").into_py_result(py)?;
+    let out = py
+        .detach(|| {
+            guarded("texel_raster", || {
+                crate::texel::texel_raster(uv, tris, width, height)
+            })
+        })
+        .into_py_result(py)?;
+    let k = out.flat.len();
+    let rows = Array2::from_shape_vec((k, 3), out.rows.into_flattened())
+        .map_err(|e| to_pyerr(py, internal("the rows' shape", e)))?;
+    let bary = Array2::from_shape_vec((k, 3), out.bary.into_flattened())
+        .map_err(|e| to_pyerr(py, internal("the weights' shape", e)))?;
+    Ok((
+        out.flat.into_pyarray(py),
+        out.triangle.into_pyarray(py),
+        rows.into_pyarray(py),
+        bary.into_pyarray(py),
+    ))
+}
+
 /// Adds this domain's functions to `facers._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(morph_texture, m)?)?;
     m.add_function(wrap_pyfunction!(warp_piecewise_affine, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate, m)?)?;
+    m.add_function(wrap_pyfunction!(texel_raster, m)?)?;
     Ok(())
 }
