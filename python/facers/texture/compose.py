@@ -23,7 +23,6 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
@@ -33,7 +32,6 @@ from ..warp import warp_piecewise_affine
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weights, photo_bands
 from .fill import screened_fill, smoother, vertex_graph
-from .measure import SEAM_SIGMA
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
 from .skin import mouth_inside, skin_allowed
@@ -72,9 +70,9 @@ class Composed:
     vertex_colour : (N, 3) float64
         The coarse bands' blended colour, filled.
     confidence : (N,) float64
-    photos : list of 3 (H, W, 3) float32
-        The photos textured from, low-passed by :data:`facers.texture.measure.SEAM_SIGMA`
-        (the seam measure's plain join samples them).
+    photos : list of 3 (H, W, 3) uint8
+        The photos textured from (the seam measure's plain join samples them, low-passed by
+        :data:`facers.texture.measure.SEAM_SIGMA`).
     texels_per_pixel : float
         The texture's density against the photos'.
     seconds : dict
@@ -89,7 +87,7 @@ class Composed:
     allowed: NDArray[np.float64]
     vertex_colour: NDArray[np.float64]
     confidence: NDArray[np.float64]
-    photos: list[NDArray[np.float32]] = field(default_factory=list)
+    photos: list[NDArray[np.uint8]] = field(default_factory=list)
     texels_per_pixel: float = 1.0
     seconds: dict[str, float] = field(default_factory=dict)
 
@@ -136,7 +134,9 @@ def _add_detail(
     on = np.flatnonzero(weight > 1e-3)
     if not len(on):
         return
-    tris = np.unique(raster.triangle[on])
+    used = np.zeros(len(atlas.uv_triangles), bool)
+    used[raster.triangle[on]] = True
+    tris = np.flatnonzero(used)  # np.unique's, without the sort
     w, h = raster.size
     src = pixels[atlas.vertex]
     dst = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
@@ -222,10 +222,7 @@ def compose(
     lap("texels")
     out = _finish(raster, image)
     lap("gutters")
-    ref = [
-        np.asarray(cv2.GaussianBlur(src[v].astype(np.float32), (0, 0), SEAM_SIGMA), np.float32)
-        for v in VIEWS
-    ]
+    ref = [src[v] for v in VIEWS]
     ratio = size[0] / (atlas.width * face.projection.scale / DENSITY)
     return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
 

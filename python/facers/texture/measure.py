@@ -6,6 +6,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..face import Face
@@ -96,8 +97,7 @@ def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
     photos = composed.photos
     h, w = composed.image.shape[:2]
     uv_px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
-    blurred = cv2.GaussianBlur(composed.image.astype(np.float32), (0, 0),
-                               SEAM_SIGMA * composed.texels_per_pixel)  # fmt: skip
+    tex_sigma = SEAM_SIGMA * composed.texels_per_pixel
     pix = composed.samples.pixels  # (3, N, 2)
     out = {}
     for name, (a, b) in JOINS.items():
@@ -129,12 +129,36 @@ def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
             at = np.arange(len(tri))
             q = (1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]]
             p = (1 - f) * pix[own, ii] + f * pix[own, jj]
-            values[0].append(_sample(blurred, q))
-            values[1].append(_sample(photos[own], p))
+            values[0].append(_blurred_samples(composed.image, q, tex_sigma))
+            values[1].append(_blurred_samples(photos[own], p, SEAM_SIGMA))
         for blended_or_plain in values:
             jumps.append(float(np.abs(blended_or_plain[0] - blended_or_plain[1]).mean()))
         out[name] = jumps[0] / max(jumps[1], 1e-9)
     return out
+
+
+def _blurred_samples(image: NDArray[np.uint8], px: Any, sigma: float) -> NDArray[np.float64]:
+    """(n, C) bilinear samples (clamped to the border) at ``px`` (n, 2) (col, row) of ``image``
+    (H, W, C) as float32 blurred by a Gaussian of ``sigma`` pixels: the blur of just the
+    points' bounding box and the kernel's reach around it (the blur of a pixel depends on its
+    neighbours within the kernel only, so these are the whole image's blur's values)."""
+    xy = np.asarray(px, np.float32).reshape(-1, 2)
+    h, w = image.shape[:2]
+    if not len(xy):
+        return np.zeros((0, image.shape[2] if image.ndim == 3 else 1))
+    # OpenCV's kernel for float images reaches 4 sigma (rounded up), the bilinear taps 1 more;
+    # the box of the points clamped to the image (where the samples clamp)
+    reach = int(np.ceil(4.0 * sigma)) + 3
+    inside = np.clip(np.nan_to_num(xy), [0, 0], [w - 1, h - 1])
+    lo = np.floor(inside.min(axis=0)).astype(np.int64) - reach
+    hi = np.ceil(inside.max(axis=0)).astype(np.int64) + reach + 1
+    c0, r0 = max(0, int(lo[0])), max(0, int(lo[1]))
+    c1, r1 = min(w, int(hi[0])), min(h, int(hi[1]))
+    crop = np.ascontiguousarray(image[r0:r1, c0:c1], np.float32)
+    blurred = cv2.GaussianBlur(crop, (0, 0), sigma)
+    # the crop's offset subtracted in float32: exact, so the samples' weights are the same
+    local = xy - np.array([c0, r0], np.float32)
+    return _sample(blurred, local)
 
 
 def _sample(image: Any, px: Any) -> Any:

@@ -67,9 +67,15 @@ class TexelRaster:
         v = np.asarray(values, np.float32)
         flat = v.ndim == 1
         v2 = v[:, None] if flat else v
-        out = v2[self.rows[:, 0]] * self.bary[:, 0:1]
-        out += v2[self.rows[:, 1]] * self.bary[:, 1:2]
-        out += v2[self.rows[:, 2]] * self.bary[:, 2:3]
+        # corner by corner, in place: the same float32 operations as v[r0]·b0 + v[r1]·b1 + ...
+        out = np.take(v2, self.rows[:, 0], axis=0)
+        out *= self.bary[:, 0:1]
+        tmp = np.take(v2, self.rows[:, 1], axis=0)
+        tmp *= self.bary[:, 1:2]
+        out += tmp
+        np.take(v2, self.rows[:, 2], axis=0, out=tmp)
+        tmp *= self.bary[:, 2:3]
+        out += tmp
         return out
 
     @cached_property
