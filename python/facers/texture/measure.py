@@ -137,6 +137,10 @@ def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
     return out
 
 
+#: :func:`_blurred_samples`' boxes start at a multiple of this many columns.
+_LANE_ALIGN = 64
+
+
 def _blurred_samples(image: NDArray[np.uint8], px: Any, sigma: float) -> NDArray[np.float64]:
     """(n, C) bilinear samples (clamped to the border) at ``px`` (n, 2) (col, row) of ``image``
     (H, W, C) as float32 blurred by a Gaussian of ``sigma`` pixels: the blur of just the
@@ -147,13 +151,18 @@ def _blurred_samples(image: NDArray[np.uint8], px: Any, sigma: float) -> NDArray
     if not len(xy):
         return np.zeros((0, image.shape[2] if image.ndim == 3 else 1))
     # OpenCV's kernel for float images reaches 4 sigma (rounded up), the bilinear taps 1 more;
-    # the box of the points clamped to the image (where the samples clamp)
+    # the box of the points clamped to the image (where the samples clamp). Its filters run
+    # along the rows in vector lanes and finish a row's last columns one by one, which may
+    # round differently: so the box starts at a multiple of _LANE_ALIGN columns (the lanes
+    # fall where they fall in the whole image) and ends at the image's last column or
+    # _LANE_ALIGN columns beyond what is sampled (its own last columns are not sampled).
     reach = int(np.ceil(4.0 * sigma)) + 3
     inside = np.clip(np.nan_to_num(xy), [0, 0], [w - 1, h - 1])
     lo = np.floor(inside.min(axis=0)).astype(np.int64) - reach
     hi = np.ceil(inside.max(axis=0)).astype(np.int64) + reach + 1
-    c0, r0 = max(0, int(lo[0])), max(0, int(lo[1]))
-    c1, r1 = min(w, int(hi[0])), min(h, int(hi[1]))
+    c0, r0 = max(0, int(lo[0])) // _LANE_ALIGN * _LANE_ALIGN, max(0, int(lo[1]))
+    c1, r1 = int(hi[0]) + _LANE_ALIGN, min(h, int(hi[1]))
+    c1 = w if c1 + _LANE_ALIGN >= w else c1
     crop = np.ascontiguousarray(image[r0:r1, c0:c1], np.float32)
     blurred = cv2.GaussianBlur(crop, (0, 0), sigma)
     # the crop's offset subtracted in float32: exact, so the samples' weights are the same
