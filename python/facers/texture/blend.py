@@ -21,6 +21,7 @@ texture get the same colours on both sides of their border.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -37,6 +38,7 @@ __all__ = [
     "COARSE_BANDS",
     "DETAIL_SIGMA",
     "PhotoBands",
+    "band_weight_levels",
     "band_weights",
     "detail_level",
     "photo_bands",
@@ -139,8 +141,8 @@ def without_background(photo: NDArray[np.uint8], person: NDArray[np.bool_]) -> N
     filled = fill_image(mean, sm > 0.5)
     up = cv2.resize(filled, (w, h), interpolation=cv2.INTER_LINEAR)
     # np.copyto(where=) at a fifth of the time
-    out: NDArray[np.float32] = cv2.copyTo(up, (~person).view(np.uint8), img)
-    return out
+    out = cv2.copyTo(up, (~person).view(np.uint8), img)
+    return np.asarray(out, np.float32)
 
 
 def sample(image: NDArray[np.float32], pixels: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -158,10 +160,16 @@ def band_weights(
     """Per band (:data:`BAND_STEPS`), the (3, N) weights of the photos: each photo's label mask
     diffused over the mesh that far, times where the photo may texture (``allowed``, (3, N),
     0 where it may not), normalized over the photos (all 0 where none may)."""
+    return list(band_weight_levels(label, allowed, step))
+
+
+def band_weight_levels(
+    label: NDArray[np.int64], allowed: NDArray[np.float64], step: csr_matrix
+) -> Iterator[NDArray[np.float64]]:
+    """:func:`band_weights` one band at a time (the detail band's first)."""
     views = allowed.shape[0]
     masks = np.stack([(label == k).astype(np.float64) for k in range(views)], axis=1)
     masks[label == NONE] = 0.0
-    out = []
     done = 0
     cur = masks
     for steps in BAND_STEPS:
@@ -169,5 +177,4 @@ def band_weights(
         done = steps
         w = cur.T * (allowed > 0)
         total = w.sum(axis=0)
-        out.append(np.where(total > 1e-9, w / np.maximum(total, 1e-12), 0.0))
-    return out
+        yield np.where(total > 1e-9, w / np.maximum(total, 1e-12), 0.0)

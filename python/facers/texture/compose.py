@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,7 +31,7 @@ from scipy.sparse import csr_matrix
 from ..face import Face
 from ..warp import warp_piecewise_affine
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
-from .blend import PhotoBands, band_weights, photo_bands
+from .blend import PhotoBands, band_weight_levels, photo_bands
 from .fill import screened_fill, smoother, vertex_graph
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
@@ -124,16 +125,17 @@ def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
     return out
 
 
-def _add_detail(
-    image: NDArray[np.float32], weight: NDArray[np.float32], atlas: Atlas, raster: TexelRaster,
-    bands: PhotoBands, pixels: NDArray[np.float64],
-) -> None:  # fmt: skip
-    """Add the photo's detail band times ``weight`` (K,) to the covered texels' ``image``
-    (K, 3): a piecewise-affine warp of the band from the photo into the atlas (exact for an
-    orthographic camera), of the triangles where the weight is not 0 only."""
+def _detail_terms(
+    weight: NDArray[np.float32], atlas: Atlas, raster: TexelRaster, bands: PhotoBands,
+    pixels: NDArray[np.float64],
+) -> tuple[NDArray[np.intp], NDArray[np.float32]] | None:  # fmt: skip
+    """The photo's detail band times ``weight`` (K,) at the covered texels where the weight is
+    not 0: (those texels, their (n, 3) terms), or None. A piecewise-affine warp of the band
+    from the photo into the atlas (exact for an orthographic camera), of those texels'
+    triangles only."""
     on = np.flatnonzero(weight > 1e-3)
     if not len(on):
-        return
+        return None
     used = np.zeros(len(atlas.uv_triangles), bool)
     used[raster.triangle[on]] = True
     tris = np.flatnonzero(used)  # np.unique's, without the sort
@@ -144,7 +146,19 @@ def _add_detail(
         bands.detail, src, dst, atlas.uv_triangles[tris], (w, h), fill=128
     ).reshape(-1, 3)
     d = warped[raster.flat[on]].astype(np.float32) - 128.0
-    image[on] += weight[on, None] * d
+    return on, weight[on, None] * d
+
+
+def _details(
+    weights: NDArray[np.float64], atlas: Atlas, raster: TexelRaster, bands: list[PhotoBands],
+    samples: ViewSamples,
+) -> list[tuple[NDArray[np.intp], NDArray[np.float32]] | None]:  # fmt: skip
+    """Per photo, :func:`_detail_terms` with the photos' detail weights per vertex (3, N)."""
+    texel = raster.interpolate(weights.T[atlas.vertex])
+    return [
+        _detail_terms(np.ascontiguousarray(texel[:, k]), atlas, raster, bands[k], samples.pixels[k])
+        for k in range(len(VIEWS))
+    ]
 
 
 def compose(
@@ -190,35 +204,40 @@ def compose(
     lap("selection")
     n = face.n_vertices
     adjacency, step = topo.adjacency, topo.step
-    weights = band_weights(label, allowed, step)
-    coarse = np.zeros((n, 3))
-    levels = blurs.shape[1]
-    for lv in range(levels):
-        band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
-        coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
     # the detail band wherever a photo sees the vertex; the fill (below) held, squared, by a
     # vertex a photo sees only at a grazing angle or at the person's outline but little
     seen = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
     seen[label == NONE] = 0.0
-    confidence = seen**2
-    # ... and one near the person's outline in the photo texturing it (hair strands over the
-    # backdrop: greyish) hardly
-    own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
-    confidence *= own**2
-    confidence[label == NONE] = 0.0
-    if inside.any():
-        lips = (label == 0) & _near_lips(face)
-        shade = np.median(blurs[0, 1][lips], axis=0) if lips.any() else np.full(3, 60.0)
-        coarse[inside] = MOUTH_SHADE * shade
-        confidence[inside] = 1.0
-    lap("blend")
-    colour = screened_fill(adjacency, coarse, confidence, FILL_SMOOTHNESS)
-    lap("fill")
-    fields = np.column_stack([colour, (weights[0] * seen).T])[atlas.vertex]
-    texel = raster.interpolate(fields)
-    image = texel[:, :3].copy()
-    for k in range(len(VIEWS)):
-        _add_detail(image, texel[:, 3 + k], atlas, raster, bands[k], vs.pixels[k])
+    levels_of = band_weight_levels(label, allowed, step)
+    weights = [next(levels_of)]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # the detail band (its masks diffused least) in a thread, beside the coarse bands and
+        # the fill (the warps and scipy's sparse products release the GIL)
+        details = pool.submit(_details, weights[0] * seen, atlas, raster, bands, vs)
+        weights += list(levels_of)
+        coarse = np.zeros((n, 3))
+        levels = blurs.shape[1]
+        for lv in range(levels):
+            band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
+            coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
+        confidence = seen**2
+        # ... and one near the person's outline in the photo texturing it (hair strands over
+        # the backdrop: greyish) hardly
+        own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
+        confidence *= own**2
+        confidence[label == NONE] = 0.0
+        if inside.any():
+            lips = (label == 0) & _near_lips(face)
+            shade = np.median(blurs[0, 1][lips], axis=0) if lips.any() else np.full(3, 60.0)
+            coarse[inside] = MOUTH_SHADE * shade
+            confidence[inside] = 1.0
+        lap("blend")
+        colour = screened_fill(adjacency, coarse, confidence, FILL_SMOOTHNESS)
+        lap("fill")
+        image = raster.interpolate(colour[atlas.vertex])
+        for term in details.result():
+            if term is not None:
+                image[term[0]] += term[1]
     lap("texels")
     out = _finish(raster, image)
     lap("gutters")
@@ -234,8 +253,6 @@ def _per_photo(
     :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit) with that
     silhouette, the views in threads; both cached by the photos' contents
     (:meth:`facers.fit.photos.Photo.derived`: a re-texture after an edit finds them)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     from ..fit.photos import Photo
     from . import blend
 

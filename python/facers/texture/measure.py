@@ -167,7 +167,8 @@ def _blurred_samples(image: NDArray[np.uint8], px: Any, sigma: float) -> NDArray
     blurred = cv2.GaussianBlur(crop, (0, 0), sigma)
     # the crop's offset subtracted in float32: exact, so the samples' weights are the same
     local = xy - np.array([c0, r0], np.float32)
-    return _sample(blurred, local)
+    out: NDArray[np.float64] = _sample(blurred, local)
+    return out
 
 
 def _sample(image: Any, px: Any) -> Any:

@@ -128,7 +128,9 @@ def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
         return hit
     w, h = key[1]
     uv = as_float_array(atlas.uv, "uv", ("M", 2), core_checks=True)
-    uvt = as_indices(atlas.uv_triangles, "uv_triangles", ("T", 3), len(uv), what="texture coordinates")
+    uvt = as_indices(
+        atlas.uv_triangles, "uv_triangles", ("T", 3), len(uv), what="texture coordinates"
+    )
     flat, tri, rows, bary = _core.texel_raster(uv, uvt, w, h)
     out = TexelRaster((w, h), flat, tri, rows, bary)
     with _LOCK:
