@@ -180,70 +180,84 @@ def compose(
         t0 = t
 
     src = face.photos if photos is None else photos
-    atlas = atlas_for(face)
-    size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
-    raster = texel_raster(atlas, size)
-    lap("atlas")
-    # per photo, in threads (OpenCV and numpy release the GIL): the person's silhouette and
-    # the photo's bands
-    sil, bands = _per_photo(face, src)
-    lap("photos")
-    vs = view_samples(face, sil)
-    lap("views")
-    # per photo and vertex: the blurs (detail σ first), for the coarse bands and the selection
-    blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
-    lap("bands")
-    allowed = skin_allowed(face, vs, blurs[:, 0])
-    inside = mouth_inside(face, vs)
-    allowed[:, inside] = 0.0
-    t = np.asarray(face.triangles, np.int64)
-    topo = _topology(t, face.n_vertices)
-    edges = topo.edges
-    picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
-    label = select_views(picked, blurs[:, 1], edges)
-    lap("selection")
     n = face.n_vertices
-    adjacency, step = topo.adjacency, topo.step
-    # the detail band wherever a photo sees the vertex; the fill (below) held, squared, by a
-    # vertex a photo sees only at a grazing angle or at the person's outline but little
-    seen = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
-    seen[label == NONE] = 0.0
-    levels_of = band_weight_levels(label, allowed, step)
-    weights = [next(levels_of)]
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        # the detail band (its masks diffused least) in a thread, beside the coarse bands and
-        # the fill (the warps and scipy's sparse products release the GIL)
+    # on a second core, beside the steps that hold the GIL: what depends on the topology or
+    # the texture size alone (cached: a new process's first texture only), and the detail band
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        topology = pool.submit(_topology, np.asarray(face.triangles, np.int64), n)
+        atlas = atlas_for(face)
+        size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
+        raster = texel_raster(atlas, size)
+        padding = pool.submit(lambda: raster.padding)
+        lap("atlas")
+        # per photo, in threads (OpenCV and numpy release the GIL): the person's silhouette
+        # and the photo's bands
+        sil, bands = _per_photo(face, src)
+        lap("photos")
+        vs = view_samples(face, sil)
+        lap("views")
+        # per photo and vertex: the blurs (detail σ first), for the coarse bands and the
+        # selection
+        blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
+        lap("bands")
+        allowed = skin_allowed(face, vs, blurs[:, 0])
+        inside = mouth_inside(face, vs)
+        allowed[:, inside] = 0.0
+        topo = topology.result()
+        picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
+        label = select_views(picked, blurs[:, 1], topo.edges)
+        lap("selection")
+        # the detail band wherever a photo sees the vertex; the fill (below) held, squared, by
+        # a vertex a photo sees only at a grazing angle or at the person's outline but little
+        seen = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
+        seen[label == NONE] = 0.0
+        levels_of = band_weight_levels(label, allowed, topo.step)
+        weights = [next(levels_of)]
+        # the detail band (its masks diffused least) beside the coarse bands and the fill (the
+        # warps and scipy's sparse products release the GIL)
         details = pool.submit(_details, weights[0] * seen, atlas, raster, bands, vs)
         weights += list(levels_of)
-        coarse = np.zeros((n, 3))
-        levels = blurs.shape[1]
-        for lv in range(levels):
-            band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
-            coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
-        confidence = seen**2
-        # ... and one near the person's outline in the photo texturing it (hair strands over
-        # the backdrop: greyish) hardly
-        own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
-        confidence *= own**2
-        confidence[label == NONE] = 0.0
-        if inside.any():
-            lips = (label == 0) & _near_lips(face)
-            shade = np.median(blurs[0, 1][lips], axis=0) if lips.any() else np.full(3, 60.0)
-            coarse[inside] = MOUTH_SHADE * shade
-            confidence[inside] = 1.0
+        coarse, confidence = _coarse(face, blurs, weights, label, seen, vs, inside)
         lap("blend")
-        colour = screened_fill(adjacency, coarse, confidence, FILL_SMOOTHNESS)
+        colour = screened_fill(topo.adjacency, coarse, confidence, FILL_SMOOTHNESS)
         lap("fill")
         image = raster.interpolate(colour[atlas.vertex])
         for term in details.result():
             if term is not None:
                 image[term[0]] += term[1]
-    lap("texels")
-    out = _finish(raster, image)
-    lap("gutters")
+        lap("texels")
+        padding.result()
+        out = _finish(raster, image)
+        lap("gutters")
     ref = [src[v] for v in VIEWS]
     ratio = size[0] / (atlas.width * face.projection.scale / DENSITY)
     return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
+
+
+def _coarse(
+    face: Face, blurs: NDArray[np.float64], weights: list[NDArray[np.float64]],
+    label: NDArray[np.int64], seen: NDArray[np.float64], vs: ViewSamples,
+    inside: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """The coarse bands' blend per vertex (N, 3) (the mouth's inside a shade of the lips) and
+    the fill's confidence in it (N,)."""
+    coarse = np.zeros((face.n_vertices, 3))
+    levels = blurs.shape[1]
+    for lv in range(levels):
+        band = blurs[:, lv] - blurs[:, lv + 1] if lv + 1 < levels else blurs[:, lv]
+        coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
+    confidence = seen**2
+    # ... and one near the person's outline in the photo texturing it (hair strands over the
+    # backdrop: greyish) hardly
+    own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
+    confidence *= own**2
+    confidence[label == NONE] = 0.0
+    if inside.any():
+        lips = (label == 0) & _near_lips(face)
+        shade = np.median(blurs[0, 1][lips], axis=0) if lips.any() else np.full(3, 60.0)
+        coarse[inside] = MOUTH_SHADE * shade
+        confidence[inside] = 1.0
+    return coarse, confidence
 
 
 def _per_photo(
