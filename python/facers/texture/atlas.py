@@ -26,6 +26,12 @@ How the layout is made (:func:`make_atlas`, deterministic)
 The texel density is uniform: a texel covers about the same area of skin everywhere (the
 photos sample the head about uniformly too). A face's texture is the layout at the density of
 its photos (:func:`texture_size`).
+
+The generic head's islands (steps 1 and 2, the slow part: about 0.4 s) ship with the package
+(:data:`GENERIC_LAYOUT`, 10 kB, written by ``python -m facers.texture``), with a digest of the
+mesh and the constants they were made from: :func:`atlas_for` packs them (step 3) in a few
+milliseconds, and makes them anew if the generic head or the constants changed (a test checks
+that the shipped layout is :func:`make_atlas`'s).
 """
 
 from __future__ import annotations
@@ -45,11 +51,13 @@ from ..errors import InputError
 __all__ = [
     "DENSITY",
     "DIRECTIONS",
+    "GENERIC_LAYOUT",
     "PADDING",
     "Atlas",
     "atlas_for",
     "make_atlas",
     "texture_size",
+    "write_generic_layout",
 ]
 
 #: The chart directions: front, left (+x, the subject's left), right, back, top, bottom.

@@ -13,7 +13,14 @@
    per vertex, each band's photo masks blurred on the mesh to its reach;
 6. :mod:`.fill` — what no photo sees well (under the chin, behind the ears, the crown, the
    neck's cap) continued smoothly from its surroundings (a screened Poisson problem on the
-   mesh), and the texels between islands from the islands' borders (push–pull).
+   mesh), and the texels between islands from the nearest island texel.
+
+Speed (the stage of a 1350² fit): the layout ships with the package, the texel raster is one
+Rust kernel, and what depends on the topology, the texture size or a photo's pixels alone is
+cached (a re-texture after an edit of the keypoints finds the photos' silhouettes and bands);
+the three photos run in threads, and the detail band, the topology and the gutters' padding on
+a second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall
+times of the steps as they run.
 """
 
 from __future__ import annotations
