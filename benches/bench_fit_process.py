@@ -1,0 +1,205 @@
+"""The whole ``facers fit`` process, cold: what a user waits for from the command to the files.
+
+Each run is a fresh ``python3 -m facers fit --front … --left … --right … -o …`` subprocess (the
+imports, the photos, every stage, the texture and the output files), on subjects of a folder
+laid out like ``../shared/faces/frll50`` (``<id>/front.jpg``, ``profile_left.jpg``,
+``profile_right.jpg``). Per subject it prints the wall and CPU seconds of the process (CPU: user
++ system of the child, all threads) and the stage timings of the fit's report
+(``timings_s``); then the medians and the maximum. The target (issues 17/18) is under 5 s wall
+for every subject at 1350².
+
+With ``--baseline PATH`` (a checkout of another revision, e.g. a git worktree of ``main``, with
+its extension built in place) every subject is also fitted by that checkout in the same run,
+the two runs of a subject back to back (in alternating order), and the ratio baseline / this
+checkout is printed; ``--check`` then also compares the two fits' outputs (the ``.face`` file's
+members and the texture and overlay PNGs, decoded): equal, or the largest difference.
+
+On a shared machine the wall times depend on the other processes: read the CPU seconds and the
+per-stage seconds beside them, and the medians.
+
+Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
+[--baseline ../main] [--check]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parents[1]
+FRLL50 = HERE.parent / "shared" / "faces" / "frll50"
+#: The default subjects: the first four are named by issues 17/18 (hair, ears, a levelled
+#: front); the rest spread over the folder.
+DEFAULT_SUBJECTS = ("001", "013", "067", "104", "005", "026", "092", "126")
+#: Stages shown per subject (the report's ``timings_s`` keys), in this order.
+SHOWN = ("photos", "orientation", "detect_front", "detect_left", "detect_right", "pose",
+         "constraints", "deformation", "texture")  # fmt: skip
+
+
+def run_once(checkout: Path, subject: Path, out: Path) -> dict[str, Any]:
+    """One cold ``facers fit`` of ``subject`` by ``checkout``: wall and CPU seconds, the
+    report's stage timings, the output folder."""
+    import json
+    import time
+
+    out.mkdir(parents=True, exist_ok=True)
+    face = out / "fit.face"
+    cmd = [
+        sys.executable, "-m", "facers", "fit",
+        "--front", str(subject / "front.jpg"),
+        "--left", str(subject / "profile_left.jpg"),
+        "--right", str(subject / "profile_right.jpg"),
+        "-o", str(face),
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(checkout / "python")}
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, cwd=checkout, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)  # fmt: skip
+    assert proc.stderr is not None
+    err = proc.stderr.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise SystemExit(f"{checkout}: fit of {subject.name} failed ({proc.returncode}):\n"
+                         f"{err.decode(errors='replace')[-2000:]}")  # fmt: skip
+    report = json.loads(face.with_suffix(".report.json").read_text())
+    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
+            "stages": report.get("timings_s", {}), "out": out}  # fmt: skip
+
+
+def _without_timings(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _without_timings(v) for k, v in obj.items()
+                if k not in ("timings_s", "inputs", "seconds", "steps_seconds")}  # fmt: skip
+    if isinstance(obj, list):
+        return [_without_timings(v) for v in obj]
+    return obj
+
+
+def compare(a: Path, b: Path) -> str:
+    """How two fits' output folders differ: ``"identical"`` (the faces' arrays, photos and
+    texture, the reports without their timings, the overlay and texture PNGs decoded), or what
+    differs and by how much."""
+    import json
+
+    import cv2
+    import numpy as np
+
+    sys.path.insert(0, str(HERE / "python"))
+    import facers
+
+    notes = []
+    fa, fb = facers.load(a / "fit.face"), facers.load(b / "fit.face")
+    arrays = {"vertices": (fa.vertices, fb.vertices), "triangles": (fa.triangles, fb.triangles),
+              "texture": (fa.texture, fb.texture), "uv": (fa.uv, fb.uv),
+              "uv_triangles": (fa.uv_triangles, fb.uv_triangles)}  # fmt: skip
+    arrays.update({f"photo_{v}": (fa.photos[v], fb.photos[v]) for v in fa.photos})
+    for name, (xa, xb) in arrays.items():
+        if xa is None or xb is None:
+            if (xa is None) != (xb is None):
+                notes.append(f"{name}: only one has it")
+            continue
+        xa, xb = np.asarray(xa), np.asarray(xb)
+        if xa.shape != xb.shape:
+            notes.append(f"{name}: shapes {xa.shape} / {xb.shape}")
+        elif not np.array_equal(xa, xb):
+            d = float(np.abs(xa.astype(np.float64) - xb.astype(np.float64)).max())
+            notes.append(f"{name}: up to {d:.3g} apart")
+    if _without_timings(fa.report) != _without_timings(fb.report):
+        notes.append("the .face reports differ")
+    ra = json.loads((a / "fit.report.json").read_text())
+    rb = json.loads((b / "fit.report.json").read_text())
+    if _without_timings(ra) != _without_timings(rb):
+        notes.append("report.json differs")
+    for png in sorted(p.name for p in a.glob("*.png")):
+        ia = cv2.imread(str(a / png), cv2.IMREAD_UNCHANGED)
+        ib = cv2.imread(str(b / png), cv2.IMREAD_UNCHANGED)
+        if ib is None or ia.shape != ib.shape or not np.array_equal(ia, ib):
+            notes.append(f"{png} differs")
+    return "identical" if not notes else "; ".join(notes)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", nargs="?", type=Path, default=FRLL50,
+                        help="a folder laid out like ../shared/faces/frll50")  # fmt: skip
+    parser.add_argument("--subjects", help="comma-separated ids (default: -n of "
+                        f"{','.join(DEFAULT_SUBJECTS)}, then the folder's others)")  # fmt: skip
+    parser.add_argument("-n", type=int, default=8, help="subjects (default 8)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per subject (default 1)")
+    parser.add_argument("--baseline", type=Path, help="another checkout to run paired")
+    parser.add_argument("--check", action="store_true",
+                        help="compare the outputs with the baseline's")  # fmt: skip
+    parser.add_argument("--keep", type=Path, help="keep the outputs under this folder")
+    args = parser.parse_args()
+    if not args.folder.is_dir():
+        print(f"{args.folder} not found", file=sys.stderr)
+        return 2
+    if args.subjects:
+        ids = args.subjects.split(",")
+    else:
+        others = sorted(p.name for p in args.folder.iterdir() if (p / "front.jpg").is_file())
+        ids = [s for s in DEFAULT_SUBJECTS if s in others]
+        ids += [s for s in others if s not in ids]
+        ids = ids[: args.n]
+    checkouts = {"facers": HERE}
+    if args.baseline is not None:
+        checkouts["baseline"] = args.baseline.resolve()
+    work = Path(args.keep or tempfile.mkdtemp(prefix="bench_fit_process_"))
+    rows: dict[str, list[dict[str, Any]]] = {k: [] for k in checkouts}
+    stage_w = " ".join(f"{s[:11]:>11s}" for s in SHOWN)
+    print(f"{'subject':8s} {'run':9s} {'wall s':>7s} {'cpu s':>7s}  {stage_w}", flush=True)
+    try:
+        for i, sid in enumerate(ids):
+            for r in range(args.repeat):
+                order = list(checkouts.items())
+                if (i + r) % 2:
+                    order.reverse()  # alternate who runs first (a warm disk cache, a lull)
+                got = {}
+                for name, path in order:
+                    got[name] = run_once(path, args.folder / sid, work / name / sid / str(r))
+                for name in checkouts:
+                    res = got[name]
+                    rows[name].append(res)
+                    st = " ".join(f"{res['stages'].get(s, float('nan')):11.2f}" for s in SHOWN)
+                    print(f"{sid:8s} {name:9s} {res['wall']:7.2f} {res['cpu']:7.2f}  {st}",
+                          flush=True)  # fmt: skip
+                if "baseline" in got:
+                    ratio = got["baseline"]["wall"] / got["facers"]["wall"]
+                    line = f"{sid:8s} ratio     baseline / facers wall {ratio:.2f}x"
+                    if args.check:
+                        line += "; outputs: " + compare(got["facers"]["out"],
+                                                        got["baseline"]["out"])  # fmt: skip
+                    print(line, flush=True)
+        print()
+        for name, res in rows.items():
+            walls = [r["wall"] for r in res]
+            cpus = [r["cpu"] for r in res]
+            worst = max(range(len(res)), key=lambda k: walls[k])
+            stages = {s: statistics.median(r["stages"].get(s, 0.0) for r in res) for s in SHOWN}
+            print(f"{name}: median wall {statistics.median(walls):.2f} s (max {walls[worst]:.2f}"
+                  f" s, {res[worst]['out'].parent.name}), median CPU "
+                  f"{statistics.median(cpus):.2f} s [target: under 5 s wall for every subject]")
+            print("  median stages: " + ", ".join(f"{s} {v:.2f}" for s, v in stages.items()))
+        if "baseline" in rows:
+            wb = statistics.median(r["wall"] for r in rows["baseline"])
+            wf = statistics.median(r["wall"] for r in rows["facers"])
+            cb = statistics.median(r["cpu"] for r in rows["baseline"])
+            cf = statistics.median(r["cpu"] for r in rows["facers"])
+            print(f"median baseline / facers: wall {wb / wf:.2f}x, CPU {cb / cf:.2f}x")
+    finally:
+        if args.keep is None:
+            shutil.rmtree(work, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
