@@ -185,9 +185,11 @@ def main() -> int:
             cpus = [r["cpu"] for r in res]
             worst = max(range(len(res)), key=lambda k: walls[k])
             stages = {s: statistics.median(r["stages"].get(s, 0.0) for r in res) for s in SHOWN}
-            print(f"{name}: median wall {statistics.median(walls):.2f} s (max {walls[worst]:.2f}"
-                  f" s, {res[worst]['out'].parent.name}), median CPU "
-                  f"{statistics.median(cpus):.2f} s [target: under 5 s wall for every subject]")
+            print(
+                f"{name}: median wall {statistics.median(walls):.2f} s (max {walls[worst]:.2f}"
+                f" s, {res[worst]['out'].parent.name}), median CPU "
+                f"{statistics.median(cpus):.2f} s [target: under 5 s wall for every subject]"
+            )
             print("  median stages: " + ", ".join(f"{s} {v:.2f}" for s, v in stages.items()))
         if "baseline" in rows:
             wb = statistics.median(r["wall"] for r in rows["baseline"])
