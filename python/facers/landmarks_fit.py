@@ -18,6 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .fit.front_keypoints import face_box
 from .fit.heuristic import HeuristicDetector
 from .fit.keypoints import Keypoints, Point
 from .fit.photos import NoFaceError, Photo
@@ -116,8 +117,13 @@ class LearnedDetector(HeuristicDetector):
         model = self.model
         if self._digest is None:
             self._digest = model.digest
+
+        def points(_: Any) -> Mapping[str, Point]:
+            # model.detect(photo.image), from the grey levels and face box the fit has cached
+            return model._named(model._detect_found(photo.gray, face_box(photo)))
+
         try:
-            return photo.derived(f"landmarks:{self._digest}", model.detect)
+            return photo.derived(f"landmarks:{self._digest}", points)
         except NoFaceError:
             return None
 

@@ -55,6 +55,7 @@ __all__ = [
     "SKULL_TOP_RATIO",
     "SKULL_TOP_TYPICAL",
     "detect_front",
+    "face_box",
 ]
 
 #: A box (x, y, w, h) in pixels.
@@ -117,29 +118,39 @@ ROLL_LEVEL_DEG = 2.0
 MOUTH_REDNESS = 2.0
 
 
-_CASCADES: dict[str, Any] = {}
-#: One classifier object is not safe to run from two threads at once (fits in threads).
+#: Idle classifiers by cascade name. One classifier object is not safe to run from two threads
+#: at once, so a thread takes an idle one (or loads another) and gives it back: the fit's views
+#: run their cascades in threads at once.
+_CASCADES: dict[str, list[Any]] = {}
 _CASCADE_LOCK = threading.Lock()
 
 
 def _detect_with(name: str, image: NDArray[Any], *args: Any, **kwargs: Any) -> Any:
-    """``detectMultiScale`` of OpenCV's cascade ``name``, one call at a time."""
+    """``detectMultiScale`` of OpenCV's cascade ``name`` (a classifier used by one thread at a
+    time)."""
     with _CASCADE_LOCK:
-        return _cascade(name).detectMultiScale(image, *args, **kwargs)
+        idle = _CASCADES.setdefault(name, [])
+        clf = idle.pop() if idle else None
+    if clf is None:
+        clf = _cascade(name)
+    try:
+        return clf.detectMultiScale(image, *args, **kwargs)
+    finally:
+        with _CASCADE_LOCK:
+            _CASCADES[name].append(clf)
 
 
 def _cascade(name: str) -> Any:
-    if name not in _CASCADES:
-        data = getattr(cv2, "data", None)
-        path = Path(data.haarcascades if data is not None else "") / name
-        clf = cv2.CascadeClassifier(str(path))
-        if clf.empty():
-            raise FacersIOError(
-                f"OpenCV's Haar cascade {name} is missing ({path}); install "
-                "opencv-contrib-python-headless >= 5.1 (5.0.0.93 ships no cascades)"
-            )
-        _CASCADES[name] = clf
-    return _CASCADES[name]
+    """A new classifier of OpenCV's Haar cascade ``name``."""
+    data = getattr(cv2, "data", None)
+    path = Path(data.haarcascades if data is not None else "") / name
+    clf = cv2.CascadeClassifier(str(path))
+    if clf.empty():
+        raise FacersIOError(
+            f"OpenCV's Haar cascade {name} is missing ({path}); install "
+            "opencv-contrib-python-headless >= 5.1 (5.0.0.93 ships no cascades)"
+        )
+    return clf
 
 
 def _f32(a: Any) -> NDArray[np.float32]:
@@ -162,6 +173,12 @@ def _detect_face(gray: NDArray[np.float32]) -> tuple[float, float, float, float]
         return None
     x, y, w, h = (float(v) / s for v in best)
     return x, y, w, h
+
+
+def face_box(photo: Photo) -> tuple[float, float, float, float] | None:
+    """:func:`_detect_face` of the photo's grey levels (cached with the photo: the orientation
+    test, the front detector and the learned landmarks' start share it)."""
+    return photo.derived("face_box", lambda _: _detect_face(photo.gray))
 
 
 def _detect_eyes(
@@ -471,7 +488,7 @@ def _find_eyes(photo: Photo) -> tuple[_Box | None, tuple[_Box | None, _Box | Non
     front detector finds before any user point counts (cached per photo: a re-fit after a
     dragged keypoint runs no cascade)."""
     gray = photo.gray
-    face = _detect_face(gray)
+    face = face_box(photo)
     if face is None:
         return None, (None, None), []
     fx, fy, fw, fh = face

@@ -26,6 +26,7 @@ were read as swapped or mirrored: 003, 009, 013, 016, 026, 104.)
 from __future__ import annotations
 
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
@@ -336,16 +337,31 @@ class Oriented:
 
 
 def _seen(photos: Photos, user: Mapping[str, Mapping[str, Point]]) -> dict[str, PhotoView]:
+    """What each photo shows: the user's points' say, else :func:`examine_photo`; the photos
+    examined in threads (OpenCV's cascades and segmentation release the GIL). The first
+    photo in the views' order that cannot be examined is the error raised."""
+    given = {v: _user_view(user.get(v) or {}, v) for v in PHOTO_VIEWS}
+    todo = [v for v in PHOTO_VIEWS if given[v] is None]
+
+    def examine(v: str) -> PhotoView | Exception:
+        try:
+            return examine_photo(photos[v])
+        except Exception as exc:  # raised below, in the views' order
+            return exc
+
+    if len(todo) > 1:
+        with ThreadPoolExecutor(max_workers=len(todo)) as pool:
+            found = dict(zip(todo, pool.map(examine, todo), strict=True))
+    else:
+        found = {v: examine(v) for v in todo}
     seen: dict[str, PhotoView] = {}
     for v in PHOTO_VIEWS:
-        given = _user_view(user.get(v) or {}, v)
-        if given is not None:
-            seen[v] = given
-            continue
-        try:
-            seen[v] = examine_photo(photos[v])
-        except NoFaceError as exc:
-            raise NoFaceError(f"{v}: {exc}") from None
+        got = given[v] or found[v]
+        if isinstance(got, NoFaceError):
+            raise NoFaceError(f"{v}: {got}") from None
+        if isinstance(got, Exception):
+            raise got
+        seen[v] = got
     return seen
 
 

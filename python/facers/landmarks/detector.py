@@ -264,7 +264,15 @@ class LandmarkDetector:
         gray = _gray(img)
         if face_box is not None:
             return self.refine(_Pyramid(gray), self.start(_check_box(face_box, img.shape[:2])))
-        start = self._find_start(gray)
+        return self._detect_found(gray, _detect_face(gray))
+
+    def _detect_found(
+        self, gray: NDArray[np.float32], found: Sequence[float] | None
+    ) -> NDArray[np.float64]:
+        """:meth:`detect_array` of the grey levels ``gray`` (:func:`facers.fit.photos._gray`)
+        whose face cascade box :func:`facers.fit.front_keypoints._detect_face` is ``found``
+        (None: none found; the photo turned is tried)."""
+        start = self.start(found) if found is not None else self._find_start(gray)
         if start is None:
             raise NoFaceError(
                 "image: no face found (OpenCV's frontal-face cascade, also with the photo turned "
@@ -281,12 +289,9 @@ class LandmarkDetector:
         return pts
 
     def _find_start(self, gray: NDArray[np.float32]) -> NDArray[np.float64] | None:
-        """The start shape in the face cascade's box; if it finds no face (it misses faces
-        rolled by 20° or more), in the largest box it finds in the photo turned by each of
+        """The start shape where the face cascade finds no face in ``gray`` (it misses faces
+        rolled by 20° or more): in the largest box it finds in the photo turned by each of
         :data:`ROLL_TRIES` (a false face in a wrong turn is smaller), turned back."""
-        box = _detect_face(gray)
-        if box is not None:
-            return self.start(box)
         h, w = gray.shape
         best: tuple[float, NDArray[np.float64]] | None = None
         for angle in ROLL_TRIES:
@@ -353,7 +358,10 @@ class LandmarkDetector:
         UnreadableImageError, ImageTooSmallError, InputError
             ``image`` is not a usable photo; ``face_box`` is malformed.
         """
-        pts = self.detect_array(image, face_box)
+        return self._named(self.detect_array(image, face_box))
+
+    def _named(self, pts: NDArray[np.float64]) -> dict[str, tuple[float, float]]:
+        """:meth:`detect`'s dict of :meth:`detect_array`'s points."""
         out = {n: (float(c), float(r)) for n, (c, r) in zip(self.names, pts, strict=True)}
         out.update(cheeks(out))
         return out
