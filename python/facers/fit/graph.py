@@ -269,7 +269,7 @@ class Fit:
             wanted = STAGES[1 : STAGES.index(stage) + 1]
             if "orientation" in wanted and self._stale("orientation", keys["orientation"]):
                 # the photos each view's detection runs on come from it: the keys after it
-                self._compute("orientation", keys["orientation"])
+                self._orient(keys, [s for s in wanted if s.startswith("detect_")])
                 keys = self._keys()
             detect = [s for s in wanted if s.startswith("detect_") and self._stale(s, keys[s])]
             if len(detect) > 1:  # the views' detections are independent: in threads
@@ -332,6 +332,42 @@ class Fit:
         value = self._run_stage(stage)
         self._timings[stage] = time.perf_counter() - t0
         self._memo[stage] = (key, value)
+
+    def _orient(self, keys: dict[str, Any], detect: list[str]) -> None:
+        """The orientation stage and, at the same time in threads, the ``detect`` stages that
+        are stale on the photos as passed: what they compute when the orientation finds every
+        photo the view it is given as (the usual case; their keys are then the same). When
+        the orientation rearranges the photos or refuses them, those detections are dropped
+        (a detector's error among them too: only the orientation's counts)."""
+        todo = [s for s in detect if self._stale(s, keys[s])]
+        if not todo:
+            self._compute("orientation", keys["orientation"])
+            return
+
+        def guess(stage: str) -> tuple[Any, float] | None:
+            t0 = time.perf_counter()
+            view = stage.removeprefix("detect_")
+            try:
+                kp = detect_view(self._options.keypoints.detector, self._photos[view], view,
+                                 self._user[view])  # fmt: skip
+            except Exception:  # the orientation stage's error counts; else it is raised again
+                return None
+            return kp, time.perf_counter() - t0
+
+        pool = ThreadPoolExecutor(max_workers=len(todo))
+        try:
+            guesses = {s: pool.submit(guess, s) for s in todo}
+            self._compute("orientation", keys["orientation"])
+            oriented: Oriented = self._get("orientation")
+            if oriented.orientation.fixed:
+                return
+            for s, future in guesses.items():
+                got = future.result()
+                if got is not None:
+                    self._memo[s] = (keys[s], got[0])
+                    self._timings[s] = got[1]
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
 
     def _run_stage(self, stage: str) -> Any:
         o = self._options
