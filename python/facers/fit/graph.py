@@ -23,6 +23,7 @@ the prior's mesh as ``base``).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import threading
@@ -54,7 +55,7 @@ from .keypoints import (
 from .normalize import normalize
 from .options import FitOptions
 from .orientation import Oriented, deciding_points, orient
-from .photos import PhotoInput, Photos, load_photos
+from .photos import Photo, PhotoInput, Photos, load_photos
 from .pose import pose
 from .report import fit_report
 from .texture import Textured, texture_face
@@ -332,6 +333,8 @@ class Fit:
         value = self._run_stage(stage)
         self._timings[stage] = time.perf_counter() - t0
         self._memo[stage] = (key, value)
+        if stage == "pose" and self._options.constraints.silhouettes:
+            _prefetch_silhouettes(value.normalized.photos)
 
     def _orient(self, keys: dict[str, Any], detect: list[str]) -> None:
         """The orientation stage and, at the same time in threads, the ``detect`` stages that
@@ -424,6 +427,24 @@ class Fit:
         weights = None if deformed.prior is None else deformed.prior.weights
         photos = aligned.normalized.photos.images()
         return Face(fitted, photos, aligned.projection, report, prior_weights=weights)
+
+
+#: Threads that compute what a later stage will ask a photo's content cache for.
+_PREFETCH = ThreadPoolExecutor(max_workers=len(PHOTO_VIEWS), thread_name_prefix="facers-prefetch")
+
+
+def _prefetch_silhouettes(photos: Photos) -> None:
+    """Start the normalized photos' silhouettes (:attr:`facers.fit.photos.Photo.silhouette`,
+    what the deformation stage matches the outline to) while the stages before it run: the
+    deformation then finds them cached, or waits for them. An error is left for the
+    deformation stage to raise (it computes the silhouette again)."""
+
+    def silhouette(photo: Photo) -> None:
+        with contextlib.suppress(Exception):
+            photo.silhouette  # noqa: B018
+
+    for view in PHOTO_VIEWS:
+        _PREFETCH.submit(silhouette, photos[view])
 
 
 _BLAS: list[Any] = []
