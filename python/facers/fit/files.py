@@ -73,26 +73,28 @@ def write_fit(
     """Run ``fit`` and write its files to ``targets`` (:func:`fit_outputs`' keys); ``inputs``
     (the photos' paths) go into the report. Returns the face."""
     untextured = fit.result("face")
-    # The normalized photos' PNGs (for the .face) are encoded in a thread while the texture is
-    # built: OpenCV releases the GIL, so the two overlap on two cores.
+    photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
+    # While the texture is built, a thread draws the overlays (the fitted mesh is the textured
+    # face's) and PNG-encodes them and the normalized photos (for the .face): OpenCV releases
+    # the GIL, so they overlap on two cores.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        photo_pngs = pool.submit(
-            png_many, {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS}
+        pngs = pool.submit(
+            lambda: png_many(
+                {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS}
+                | {v: overlay(untextured, v, photos[v].image) for v in PHOTO_VIEWS}
+            )
         )
         face = fit.run()
-        encoded = photo_pngs.result()
+        encoded = pngs.result()
     report = {"inputs": dict(inputs or {}), **face.report}
-    photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
     keys = list(targets)
     # The members an older set of the same name may have and this one lacks (its texture).
     older = fit_outputs(targets["face"], texture=True)
     stale = [p for k, p in older.items() if k not in targets and p.exists()]
     with atomic_outputs(*targets.values(), remove=stale) as temps:
         tmp = dict(zip(keys, temps, strict=True))
-        rest: dict[str, Any] = {v: overlay(face, v, photos[v].image) for v in PHOTO_VIEWS}
         if face.texture is not None:
-            rest["texture"] = face.texture
-        encoded.update(png_many(rest))  # OpenCV encodes in parallel threads
+            encoded.update(png_many({"texture": face.texture}))
         write_face(face, tmp["face"], encoded)
         for view in PHOTO_VIEWS:
             tmp[view].write_bytes(encoded[view].tobytes())
