@@ -24,23 +24,73 @@ option, one frozen dataclass per stage (:mod:`facers.fit.options`).
 
 from __future__ import annotations
 
-from .constraints import ConstraintSet
-from .graph import STAGES, Fit, customize
-from .heuristic import HeuristicDetector
-from .keypoints import KeypointDetector, Keypoints, OrientationWarning
-from .options import (
-    ConstraintOptions,
-    DeformOptions,
-    FitOptions,
-    KeypointOptions,
-    NormalizeOptions,
-    PoseOptions,
-    TextureOptions,
-)
-from .orientation import Orientation, OrientationError, PhotoView, examine_photo
-from .photos import Photo, Photos
-from .recorded import RecordedDetector, fit_of_face
-from .report import Residual, residuals
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .constraints import ConstraintSet
+    from .graph import STAGES, Fit, customize
+    from .heuristic import HeuristicDetector
+    from .keypoints import KeypointDetector, Keypoints, OrientationWarning
+    from .options import (
+        ConstraintOptions,
+        DeformOptions,
+        FitOptions,
+        KeypointOptions,
+        NormalizeOptions,
+        PoseOptions,
+        TextureOptions,
+    )
+    from .orientation import Orientation, OrientationError, PhotoView, examine_photo
+    from .photos import Photo, Photos
+    from .recorded import RecordedDetector, fit_of_face
+    from .report import Residual, residuals
+
+#: Each public name's module, imported on first use (as :mod:`facers`' names).
+_LAZY: dict[str, str] = {
+    "ConstraintSet": "constraints",
+    **dict.fromkeys(("STAGES", "Fit", "customize"), "graph"),
+    "HeuristicDetector": "heuristic",
+    **dict.fromkeys(("KeypointDetector", "Keypoints", "OrientationWarning"), "keypoints"),
+    **dict.fromkeys(
+        (
+            "ConstraintOptions",
+            "DeformOptions",
+            "FitOptions",
+            "KeypointOptions",
+            "NormalizeOptions",
+            "PoseOptions",
+            "TextureOptions",
+        ),
+        "options",
+    ),
+    **dict.fromkeys(
+        ("Orientation", "OrientationError", "PhotoView", "examine_photo"), "orientation"
+    ),
+    **dict.fromkeys(("Photo", "Photos"), "photos"),
+    **dict.fromkeys(("RecordedDetector", "fit_of_face"), "recorded"),
+    **dict.fromkeys(("Residual", "residuals"), "report"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        # a submodule not imported yet (``facers.fit.photos`` after ``import facers.fit``)
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "STAGES",

@@ -53,10 +53,9 @@ eye is on the image's left).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from ..landmarks_fit import DEFAULT_MODEL, FIT_POINTS, LearnedDetector
-from .cli import (
-    main,
-)
 from .detector import (
     LandmarkDetector,
     LandmarkModelError,
@@ -98,18 +97,36 @@ from .template import (
 from .template import MODEL_VERSION as MODEL_VERSION
 from .template import _mirror_name as _mirror_name
 from .template import _point_names as _point_names
-from .training import _box_offsets as _box_offsets
-from .training import _canonical as _canonical
-from .training import _cropped as _cropped
-from .training import _iod_error as _iod_error
-from .training import _mean_shape as _mean_shape
-from .training import _options_json as _options_json
-from .training import _ridge as _ridge
-from .training import (
-    load_frl_folder,
-    read_tem,
-    train,
-)
+
+if TYPE_CHECKING:
+    from .cli import main
+    from .training import _box_offsets as _box_offsets
+    from .training import _canonical as _canonical
+    from .training import _cropped as _cropped
+    from .training import _iod_error as _iod_error
+    from .training import _mean_shape as _mean_shape
+    from .training import _options_json as _options_json
+    from .training import _ridge as _ridge
+    from .training import load_frl_folder, read_tem, train
+
+#: Names of the training and the command line, imported on first use (a fit needs neither).
+_TRAINING = (
+    "_box_offsets", "_canonical", "_cropped", "_iod_error", "_mean_shape", "_options_json",
+    "_ridge", "load_frl_folder", "read_tem", "train",
+)  # fmt: skip
+_LAZY = {"main": "cli", **dict.fromkeys(_TRAINING, "training")}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "CONTOURS",
@@ -132,3 +149,7 @@ __all__ = [
     "read_tem",
     "train",
 ]
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
