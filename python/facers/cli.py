@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Iterator, Sequence
@@ -191,6 +192,70 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+class _ReadAhead:
+    """``facers fit``'s photos read, and examined as the orientation stage examines them (face
+    cascades, segmentation: cached with the photos' content), in a thread started before the
+    parser and the fit import the rest of the package (about a second of importing on one
+    core, while OpenCV's work runs on the other). Whatever fails here is left for the fit to
+    find and report."""
+
+    def __init__(self, paths: dict[str, str]) -> None:
+        # what the thread runs is imported here first: never an import in two threads at once
+        import PIL.Image
+        import scipy.ndimage  # noqa: F401  (the profiles' examination smooths with it)
+
+        from .fit.orientation import examine_photo
+        from .fit.photos import Photo, as_photo
+
+        PIL.Image.preinit()
+        self.paths = paths
+        self.photos: dict[str, Photo] | None = None
+        self._read = threading.Event()
+
+        def run() -> None:
+            try:
+                try:
+                    photos = {v: as_photo(p, v) for v, p in paths.items()}
+                    self.photos = photos
+                finally:
+                    self._read.set()
+                for photo in photos.values():
+                    examine_photo(photo)
+            except Exception:  # the fit finds it again and reports it
+                return
+
+        threading.Thread(target=run, name="facers-read-ahead").start()
+
+    @classmethod
+    def start(cls, argv: Sequence[str]) -> _ReadAhead | None:
+        """Start on ``facers fit``'s arguments (None when they name no three photos)."""
+        pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+        for view in ("front", "left", "right"):
+            pre.add_argument(f"--{view}")
+        try:
+            known, _ = pre.parse_known_args(list(argv))
+        except (argparse.ArgumentError, SystemExit):
+            return None
+        paths = {v: getattr(known, v) for v in ("front", "left", "right")}
+        if not all(isinstance(p, str) for p in paths.values()):
+            return None
+        return cls(paths)
+
+    def photos_of(self, front: Path, left: Path, right: Path) -> Any:
+        """The photos read (a :class:`facers.fit.photos.Photos`) if they are these paths' and
+        were read; else None."""
+        from .fit.photos import Photos
+
+        self._read.wait()
+        given = {"front": front, "left": left, "right": right}
+        if self.photos is None or any(Path(self.paths[v]) != given[v] for v in given):
+            return None
+        return Photos(**self.photos)
+
+
+_READ_AHEAD: list[_ReadAhead] = []
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     """Customize the generic head to three photos; write the face, overlays, report and
     texture mosaic."""
@@ -202,10 +267,12 @@ def cmd_fit(args: argparse.Namespace) -> int:
         value = arg.value(getattr(args, arg.name))
         if value is not None:
             flat[arg.name] = value
+    read = _READ_AHEAD.pop().photos_of(args.front, args.left, args.right) if _READ_AHEAD else None
     t0 = time.perf_counter()
     face, targets = run_fit(
-        args.front, args.left, args.right, args.output, keypoints=args.keypoints, **flat
-    )
+        args.front, args.left, args.right, args.output, keypoints=args.keypoints, read=read,
+        **flat,
+    )  # fmt: skip
     dt = time.perf_counter() - t0
     report = face.report
     print(f"wrote {targets['face']} ({face.n_vertices} vertices) in {dt:.2f} s")
@@ -571,6 +638,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .studio import main as studio
 
         return studio(args_list[1:])
+    if args_list[:1] == ["fit"]:
+        ahead = _ReadAhead.start(args_list[1:])
+        if ahead is not None:
+            _READ_AHEAD[:] = [ahead]
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "handler", None)

@@ -25,7 +25,7 @@ from ..overlay import overlay
 from ..projection import PHOTO_VIEWS
 from .graph import Fit
 from .options import FitOptions
-from .photos import PhotoInput
+from .photos import PhotoInput, Photos
 
 __all__ = ["fit_outputs", "run_fit", "write_fit"]
 
@@ -52,16 +52,20 @@ def run_fit(
     *,
     keypoints: str | os.PathLike[str] | Mapping[str, Any] | None = None,
     options: FitOptions | None = None,
+    read: Photos | None = None,
     **flat: Any,
 ) -> tuple[Face, dict[str, Path]]:
     """Fit the generic head to three photos (:class:`facers.Fit`, the same arguments) and write
     the face, the overlays, the report and the texture (:func:`fit_outputs` of ``output``, the
-    ``.face`` path), all or nothing. Returns the face and the paths written."""
+    ``.face`` path), all or nothing. Returns the face and the paths written. ``read``: the
+    photos already read from the paths ``front``, ``left``, ``right`` (:func:`facers.fit.
+    photos.load_photos` of them; the command line reads them while it imports the fit)."""
     opts = FitOptions.of(options, **flat)
     targets = fit_outputs(Path(output), texture=opts.texture.texture)
     for key, path in targets.items():
         output_path(path, "--output" if key == "face" else f"--output ({key})")
-    fit = Fit(front, left, right, keypoints=keypoints, options=opts)
+    given = (front, left, right) if read is None else (read.front, read.left, read.right)
+    fit = Fit(*given, keypoints=keypoints, options=opts)
     inputs = {v: str(p) for v, p in (("front", front), ("left", left), ("right", right))
               if isinstance(p, (str, os.PathLike))}  # fmt: skip
     return write_fit(fit, targets, inputs), targets

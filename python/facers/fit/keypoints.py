@@ -50,7 +50,6 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from ..errors import InputError
 from ..projection import PHOTO_VIEWS, SIDE_VIEWS, check_view
@@ -254,7 +253,9 @@ def load_keypoints(
 
 def smooth1(x: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
     """A 1-D profile smoothed by a Gaussian of ``sigma`` samples (at least 0.5)."""
-    return np.asarray(ndimage.gaussian_filter1d(x, max(0.5, sigma), mode="nearest"))
+    from scipy.ndimage import gaussian_filter1d  # here: scipy.ndimage costs 0.2 s to import
+
+    return np.asarray(gaussian_filter1d(x, max(0.5, sigma), mode="nearest"))
 
 
 class PointCollector:
