@@ -200,17 +200,18 @@ class _ReadAhead:
     find and report."""
 
     def __init__(self, paths: dict[str, str]) -> None:
-        # what the thread runs is imported here first: never an import in two threads at once
+        # What the thread runs is imported before it runs it (never an import in two threads
+        # at once): the reading first, the examination while the photos are read.
         import PIL.Image
-        import scipy.ndimage  # noqa: F401  (the profiles' examination smooths with it)
 
-        from .fit.orientation import examine_photo
         from .fit.photos import Photo, as_photo
 
         PIL.Image.preinit()
         self.paths = paths
         self.photos: dict[str, Photo] | None = None
         self._read = threading.Event()
+        ready = threading.Event()
+        examine: list[Any] = []
 
         def run() -> None:
             try:
@@ -219,12 +220,21 @@ class _ReadAhead:
                     self.photos = photos
                 finally:
                     self._read.set()
+                ready.wait()
                 for photo in photos.values():
-                    examine_photo(photo)
+                    examine[0](photo)
             except Exception:  # the fit finds it again and reports it
                 return
 
         threading.Thread(target=run, name="facers-read-ahead").start()
+        try:
+            import scipy.ndimage  # noqa: F401  (the profiles' examination smooths with it)
+
+            from .fit.orientation import examine_photo
+
+            examine.append(examine_photo)
+        finally:
+            ready.set()
 
     @classmethod
     def start(cls, argv: Sequence[str]) -> _ReadAhead | None:
