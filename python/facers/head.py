@@ -51,7 +51,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validate import as_float_array, frozen
 from .errors import FacersIOError, InputError, RigError
-from .export import export_mesh, head_rig
 from .expressions import DEFAULT_RULE, GAIN, contraction_vector
 from .muscles import RIG_MIDLINE, Muscle, MusclePlayer, jaw_rotate
 from .tables import muscle_rows
@@ -332,6 +331,8 @@ class Head:
         embedded) with its uv table and per-corner ``uv_triangles`` (the .glb splits the
         vertices at the texture seam, :mod:`facers.export`).
         """
+        from .export import export_mesh, head_rig  # here: a fit never exports
+
         target = Path(path)
         textured = self.texture is not None and self.uv is not None
         uv = self.uv if textured else None

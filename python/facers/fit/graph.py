@@ -15,6 +15,12 @@ derived from the pixels alone (segmentation, face boxes, the normalized front ph
 silhouette) comes from the photos' content cache (:meth:`facers.fit.photos.Photo.derived`).
 A re-run gives exactly what a fresh fit with the same inputs gives.
 
+Independent work runs in threads (OpenCV, numpy and the Rust kernels release the GIL): the
+three views' detections, on the photos as passed, run while the orientation stage examines
+them (kept when it finds each photo the view it is given as, the usual case; dropped when it
+rearranges or refuses them), the examinations and the silhouette passes per view, and the
+normalized photos' silhouettes from the pose stage on.
+
 A new stage (a statistical shape prior between ``constraints`` and ``deformation``, say) is a
 name in :data:`STAGES`, a key in :meth:`Fit._keys` made of its inputs' keys and the options it
 reads, and a branch of :meth:`Fit._run_stage` calling its pure function (the deformation takes
@@ -242,7 +248,9 @@ class Fit:
     @property
     def timings(self) -> dict[str, float]:
         """Seconds each stage took when it last ran (a stage reused from the cache does not
-        count again)."""
+        count again). Stages run at once overlap: the views' detections run while the
+        orientation stage runs (:meth:`result`), and the deformation's silhouettes are computed
+        from the pose stage on, so the figures do not add up to the fit's time."""
         with self._lock:
             return dict(self._timings)
 
