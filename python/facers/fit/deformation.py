@@ -75,6 +75,7 @@ Measured on 2026-12-23 with and without it (``prior="none"`` is the paper's path
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -185,6 +186,8 @@ def deform_mesh(
 ) -> Deformed:
     """Stage 7 (module docstring): ``base`` (default eq. 1's aligned mesh) deformed to the
     constraints and, with ``options.silhouettes``, to the silhouettes."""
+    if deformation.prior == "ict":
+        _READ_PRIOR.submit(_read_prior)  # read while the silhouette passes run
     aligned = constrained.aligned
     norm, head, proj = aligned.normalized, aligned.head, aligned.projection
     v1 = aligned.vertices if base is None else np.asarray(base, np.float64)
@@ -245,6 +248,20 @@ def deform_mesh(
             fit = _prior_fit(head, cons, v1, proj.scale, sig)
             v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+#: A thread that reads the packaged shape prior (once per process) while the deformation's
+#: silhouette passes run; :func:`_prior_fit` then finds it read, or waits for it.
+_READ_PRIOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="facers-prior")
+
+
+def _read_prior() -> None:
+    """:meth:`facers.prior.ShapePrior.load` of the packaged prior; an error is left for
+    :func:`_prior_fit` to raise (it reads the file again)."""
+    from ..prior import ShapePrior
+
+    with contextlib.suppress(Exception):
+        ShapePrior.load()
 
 
 def _prior_fit(
