@@ -8,6 +8,7 @@ cli_arguments`), as the fields of a batch fit job are (:mod:`facers.batch`).
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import threading
 import time
@@ -266,6 +267,22 @@ class _ReadAhead:
 _READ_AHEAD: list[_ReadAhead] = []
 
 
+def _import_ahead(flat: dict[str, Any]) -> None:
+    """Import what the fit imports when it gets there (the learned landmarks, the texture)
+    while the read-ahead thread still examines the photos, rather than between stages."""
+    from .fit.options import FitOptions
+    from .landmarks_fit import LearnedDetector
+
+    try:
+        opts = FitOptions.of(**flat)
+    except FacersError:
+        return  # the fit says what is wrong
+    if isinstance(opts.keypoints.detector, LearnedDetector):
+        importlib.import_module("facers.landmarks.detector")
+    if opts.texture.texture:
+        importlib.import_module("facers.texture")
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     """Customize the generic head to three photos; write the face, overlays, report and
     texture mosaic."""
@@ -277,7 +294,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
         value = arg.value(getattr(args, arg.name))
         if value is not None:
             flat[arg.name] = value
-    read = _READ_AHEAD.pop().photos_of(args.front, args.left, args.right) if _READ_AHEAD else None
+    read = None
+    if _READ_AHEAD:
+        _import_ahead(flat)
+        read = _READ_AHEAD.pop().photos_of(args.front, args.left, args.right)
     t0 = time.perf_counter()
     face, targets = run_fit(
         args.front, args.left, args.right, args.output, keypoints=args.keypoints, read=read,
