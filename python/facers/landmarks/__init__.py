@@ -53,8 +53,9 @@ eye is on the image's left).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from .._lazy import lazy_names
 from ..landmarks_fit import DEFAULT_MODEL, FIT_POINTS, LearnedDetector
 from .detector import (
     LandmarkDetector,
@@ -117,15 +118,7 @@ _TRAINING = (
 _LAZY = {"main": "cli", **dict.fromkeys(_TRAINING, "training")}
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_names(__name__, _LAZY)
 
 
 __all__ = [
@@ -149,7 +142,3 @@ __all__ = [
     "read_tem",
     "train",
 ]
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
