@@ -17,6 +17,12 @@ members and the texture and overlay PNGs, decoded): equal, or the largest differ
 On a shared machine the wall times depend on the other processes: read the CPU seconds and the
 per-stage seconds beside them, and the medians.
 
+Measured 2026-12-23 on the 8 default subjects against the session's starting ``main``, paired,
+at load average 12-16 on the 2 cores (so rough: every wall time there is about 2.5x the CPU
+time): outputs identical for all 8; median CPU 7.59 s against 7.90 s, median wall 19.1 s
+against 19.7 s. On a loaded machine the threads gain nothing (the cores are taken); re-measure
+the wall times on a quiet one.
+
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``
 """
