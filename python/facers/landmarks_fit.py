@@ -109,7 +109,7 @@ class LearnedDetector(HeuristicDetector):
         }
         kp = super().detect(photo, view, {**learned, **user})
         source = {n: ("learned" if n in learned else s) for n, s in kp.source.items()}
-        return Keypoints(view, kp.points, source, kp.confidence)
+        return Keypoints(view, kp.points, source, kp.confidence, kp.silhouette_top)
 
     def front_points(self, photo: Photo) -> Mapping[str, Point] | None:
         """The model's points in the front ``photo`` (cached with the photo), None where it

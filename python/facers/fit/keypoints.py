@@ -404,7 +404,7 @@ def detect_view(
         # the user's points win whatever the detector made of them
         points = {**kp.points, **checked}
         kp = Keypoints(view, points, {**kp.source, **dict.fromkeys(checked, "user")},
-                       kp.confidence)  # fmt: skip
+                       kp.confidence, kp.silhouette_top)  # fmt: skip
     return kp
 
 
