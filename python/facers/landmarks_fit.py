@@ -109,7 +109,8 @@ class LearnedDetector(HeuristicDetector):
         }
         kp = super().detect(photo, view, {**learned, **user})
         source = {n: ("learned" if n in learned else s) for n, s in kp.source.items()}
-        return Keypoints(view, kp.points, source, kp.confidence, kp.silhouette_top)
+        return Keypoints(view, kp.points, source, kp.confidence, kp.silhouette_top,
+                         _outline(found, w, h))  # fmt: skip
 
     def front_points(self, photo: Photo) -> Mapping[str, Point] | None:
         """The model's points in the front ``photo`` (cached with the photo), None where it
@@ -139,3 +140,19 @@ class LearnedDetector(HeuristicDetector):
         if self._path is not None:
             return f"LearnedDetector({str(self._path)!r})"
         return f"LearnedDetector(<model {self.model.digest[:12]}>)"
+
+
+def _outline(found: Mapping[str, Point], w: int, h: int) -> dict[str, tuple[Point, ...]]:
+    """The face's outline per side (:attr:`facers.fit.keypoints.Keypoints.outline`) from the
+    model's points, clipped to the image; a side the points lack is left out."""
+    from .landmarks import CONTOURS
+
+    out = {}
+    for side in ("right", "left"):
+        names = CONTOURS[f"{side}_outline"]
+        if all(n in found for n in names):
+            out[side] = tuple(
+                (min(max(found[n][0], 0.0), w - 1.0), min(max(found[n][1], 0.0), h - 1.0))
+                for n in names
+            )
+    return out

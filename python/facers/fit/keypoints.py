@@ -148,6 +148,13 @@ class Keypoints:
         The silhouette's highest point (hair included; None when the detector gives none):
         the same point of the head seen from any side, so :func:`facers.fit.normalize.
         normalize` compares the views' heights by it.
+    outline : mapping of str to tuple of (float, float)
+        The face's outline (the skin's edge, not the silhouette's: hair beside the cheeks
+        is outside it) per side of the subject, ``"right"`` and ``"left"``, each from the
+        temple beside the eye down to the chin, as a detector that predicts it gives it (the
+        learned front detector; empty otherwise). The silhouette matching
+        (:func:`facers.fit.silhouettes.match_view`) takes the jaw's width from it where the
+        silhouette beside the jaw is hair.
     """
 
     view: str
@@ -155,10 +162,13 @@ class Keypoints:
     source: Mapping[str, str] = field(default_factory=dict)
     confidence: Mapping[str, float] = field(default_factory=dict)
     silhouette_top: Point | None = None
+    outline: Mapping[str, tuple[Point, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         pts = {k: (float(p[0]), float(p[1])) for k, p in self.points.items()}
         object.__setattr__(self, "points", MappingProxyType(pts))
+        line = {k: tuple((float(p[0]), float(p[1])) for p in v) for k, v in self.outline.items()}
+        object.__setattr__(self, "outline", MappingProxyType(line))
         object.__setattr__(self, "source", MappingProxyType(dict(self.source)))
         object.__setattr__(self, "confidence", MappingProxyType(dict(self.confidence)))
 
@@ -182,7 +192,8 @@ class Keypoints:
     def token(self) -> tuple[Any, ...]:
         """What these keypoints are, for cache keys."""
         return (self.view, tuple(self.points.items()), tuple(self.source.items()),
-                tuple(self.confidence.items()), self.silhouette_top)  # fmt: skip
+                tuple(self.confidence.items()), self.silhouette_top,
+                tuple(self.outline.items()))  # fmt: skip
 
 
 def check_point(value: Any, where: str, shape: tuple[int, int]) -> tuple[float, float]:
@@ -404,7 +415,7 @@ def detect_view(
         # the user's points win whatever the detector made of them
         points = {**kp.points, **checked}
         kp = Keypoints(view, points, {**kp.source, **dict.fromkeys(checked, "user")},
-                       kp.confidence, kp.silhouette_top)  # fmt: skip
+                       kp.confidence, kp.silhouette_top, kp.outline)  # fmt: skip
     return kp
 
 

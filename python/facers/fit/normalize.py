@@ -144,7 +144,8 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
         }
         top = kps[v].silhouette_top
         ntop = None if top is None else tuple(float(x) for x in t.apply([top])[0])
-        nkps[v] = Keypoints(v, pts, dict(kps[v].source), kps[v].confidence, ntop)  # type: ignore[arg-type]
+        line = {k: tuple(map(tuple, t.apply(np.array(o)))) for k, o in kps[v].outline.items()}
+        nkps[v] = Keypoints(v, pts, dict(kps[v].source), kps[v].confidence, ntop, line)  # type: ignore[arg-type]
     nf = nkps["front"]
     l_x = abs(nf["left_cheek"][0] - nf["right_cheek"][0])
     l_y = nf["chin"][1] - nf["head_top"][1]
