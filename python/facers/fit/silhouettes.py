@@ -14,11 +14,21 @@ neck cut) do not count. Parts of the silhouette that are not head are left out
 (clothing), the cranium where the view's head top was bounded by proportions (hair), the back
 of the head where its depth was. This replaces the profile snake: it measures the same contour
 against the exact mask, not the image's edges.
+
+Hair hanging beside the cheeks widens the front silhouette at the jaw, and the jaw followed it
+(FRLL 087: 10–15 % of the face's width on each side; at ±45° the far cheek and jaw bulged
+beyond the three-quarter photo's). Where the keypoints carry the face's outline (the learned
+front detector predicts it: :attr:`facers.fit.keypoints.Keypoints.outline`), the jaw's rows
+take their width from it wherever the silhouette lies beyond it (:func:`face_outline_rows`).
+Measured on ten FRLL-50 subjects with 5-fold cross-validated landmark models (no subject's own
+photos in its model): far-side outline at ±45° 9.0 → 3.0 % of the head height (4.2 → 3.0 %
+without 021, whose right view the cross-validated model breaks either way), 087 L 4.4 → 1.2 %.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +45,8 @@ from .normalize import Normalized
 from .photos import fill_holes
 
 __all__ = [
+    "FACE_OUTLINE_SPAN",
+    "FACE_OUTLINE_TOLERANCE",
     "NECK_RATIO",
     "SILHOUETTE_CELL_RATIO",
     "SILHOUETTE_COS",
@@ -46,6 +58,7 @@ __all__ = [
     "SILHOUETTE_WIDE_REACH_RATIO",
     "Outline",
     "behind_ear",
+    "face_outline_rows",
     "keep_rows",
     "mask_normals",
     "match_view",
@@ -83,6 +96,19 @@ SILHOUETTE_RELAXED = (1.0, 0.9)
 #: Silhouette constraints stop this many head heights (pixels) below the chin: further down a
 #: real photo shows clothing.
 NECK_RATIO = 0.2
+
+
+#: The stretch of the face's outline (:attr:`facers.fit.keypoints.Keypoints.outline`, indices
+#: into a side's points, temple = 0, chin = 8) where it is the front silhouette's edge when no
+#: hair hangs beside the face: below the ear lobe to the jaw's angle. Above it the ears stand
+#: out beyond the face's outline (15–50 % of the inter-pupil distance on FRLL), below it the
+#: jaw runs in front of the neck.
+FACE_OUTLINE_SPAN = (5, 6)
+
+
+#: The front silhouette may lie this far (fraction of the head height) beyond the face's
+#: outline before it counts as hair (:func:`face_silhouette`): about the outline's own error.
+FACE_OUTLINE_TOLERANCE = 0.01
 
 
 #: One silhouette constraint per cell of this size (fraction of the head height, pixels).
@@ -352,4 +378,72 @@ def match_view(
     if len(ids):
         keep = ~behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
         ids, t = ids[keep], t[keep]
+    if view == "front" and kp.outline:
+        if outline is None:
+            outline = view_outline(view, head, v, proj, norm)
+        if outline is not None:
+            ids, t = face_outline_rows(ids, t, outline, kp.outline, proj, norm.l_y)
     return ids, t, len(ids) / max(tried, 1)
+
+
+def face_outline_rows(
+    ids: NDArray[np.int64],
+    t: NDArray[np.float64],
+    outline: Outline,
+    face: Mapping[str, tuple[tuple[float, float], ...]],
+    proj: Projection,
+    l_y: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The front view's silhouette rows ``ids``, ``t`` with the jaw's width taken from the
+    face's outline (:attr:`facers.fit.keypoints.Keypoints.outline`, normalized pixels) where
+    the silhouette beside the jaw is hair.
+
+    On the rows of each side's :data:`FACE_OUTLINE_SPAN`, a rim vertex of the mesh's front
+    ``outline`` whose normal runs across the rows (:data:`SILHOUETTE_DOMINANCE`) and outwards
+    on that side is put at the face's outline (its x; within
+    :data:`SILHOUETTE_WIDE_REACH_RATIO` × ``l_y`` of it) when the silhouette gave it no row or
+    one more than :data:`FACE_OUTLINE_TOLERANCE` × ``l_y`` beyond the outline. Where the
+    silhouette's edge is the face's (no hair), its rows stay as they were."""
+    if len(face) < 2:
+        return ids, t
+    mids = {k: float(np.mean([p[0] for p in v])) for k, v in face.items()}
+    centre = float(np.mean(list(mids.values())))
+    tol, reach = FACE_OUTLINE_TOLERANCE * l_y, SILHOUETTE_WIDE_REACH_RATIO * l_y
+    a, b = FACE_OUTLINE_SPAN
+    have = {int(i): k for k, i in enumerate(ids) if np.isfinite(t[k, 0])}
+    drop: list[int] = []
+    add_ids: list[int] = []
+    add_px: list[tuple[float, float]] = []
+    p = outline.p
+    s_, c0 = proj.scale, proj.cols["front"]
+    for side, pts in face.items():
+        sign = 1.0 if mids[side] > centre else -1.0  # outwards, in columns
+        line = np.array(pts[a : b + 1], np.float64)
+        if len(line) < 2 or not np.all(np.diff(line[:, 1]) > 0):
+            continue
+        for j in outline.pick:
+            i = int(outline.ids[j])
+            c, r = float(p[i, 0]), float(p[i, 1])
+            nx, ny = float(outline.nx[j]), float(outline.ny[j])
+            if not (line[0, 1] <= r <= line[-1, 1]) or (c - centre) * sign <= 0:
+                continue
+            if abs(nx) < SILHOUETTE_DOMINANCE * abs(ny) or nx * sign <= 0:
+                continue
+            col = float(np.interp(r, line[:, 1], line[:, 0]))
+            k = have.get(i)
+            if k is not None and (c0 + s_ * t[k, 0] - col) * sign <= tol:
+                continue  # the silhouette's edge is the face's
+            if abs(col - c) > reach:
+                continue
+            if k is not None:
+                drop.append(k)
+            add_ids.append(i)
+            add_px.append((col, r))
+    if not add_ids:
+        return ids, t
+    keep = np.ones(len(ids), bool)
+    keep[drop] = False
+    extra = targets("front", np.array(add_px), proj)
+    extra[:, 1] = np.nan
+    return (np.concatenate([ids[keep], np.array(add_ids, np.int64)]),
+            np.vstack([t[keep], extra]))  # fmt: skip
