@@ -20,9 +20,13 @@ Hair hanging beside the cheeks widens the front silhouette at the jaw, and the j
 beyond the three-quarter photo's). Where the keypoints carry the face's outline (the learned
 front detector predicts it: :attr:`facers.fit.keypoints.Keypoints.outline`), the jaw's rows
 take their width from it wherever the silhouette lies beyond it (:func:`face_outline_rows`).
-Measured on ten FRLL-50 subjects with 5-fold cross-validated landmark models (no subject's own
-photos in its model): far-side outline at ±45° 9.0 → 3.0 % of the head height (4.2 → 3.0 %
-without 021, whose right view the cross-validated model breaks either way), 087 L 4.4 → 1.2 %.
+Measured with 5-fold cross-validated landmark models (no subject's own photos in its model;
+``benches/eval_novel_view.py``'s measures), 2026-12-23: on ten FRLL-50 subjects (001 005 011
+021 025 041 045 068 087 104) the far-side outline at ±45° went 2.45 → 2.29 % of the head height
+without 021 (whose right view the evaluation places off the head either way; 087 L 4.4 → 1.2 %,
+025 R 1.6 → 0.8 %). Over all 50, with the front's silhouette top kept for the normalization
+(the same day's fix), on the 94 views the evaluation places on the head in both runs: outline
+3.23 → 2.85 % (median 2.70 → 2.41 %), IoU 0.792 → 0.815.
 """
 
 from __future__ import annotations
