@@ -1,22 +1,33 @@
-"""Real photos (issue 4): the fitted face's landmarks against hand-placed ones, per subject.
+"""Real photos (issues 4 and 17): the fitted face's landmarks and profile line against the
+photos, per subject, with the worst subjects listed.
 
-For every sub-folder of FOLDER (default ``../shared/faces/frll``) holding ``front.jpg``,
-``profile_left.jpg``, ``profile_right.jpg`` and ``front.tem`` (FRL template, see
-``benches/eval_keypoints.py`` for the indices), :func:`facers.customize` runs with automatic
-keypoints; the fitted face's eye corners, mouth corners, subnasale ("nose_tip" of the template)
-and chin are projected into the front photo and compared with the template points, in pixels
-and in % of the inter-ocular (pupil) distance. The profile line (``side_contour``) projected into
-each side photo is compared with the photo's silhouette from the forehead to the chin: the mean
-horizontal distance to the silhouette's face-side edge on the line's rows, in % of the head
-height. Issue 4's thresholds: landmarks ≤ 5 % IOD (mean), profile ≤ 2 % of the head height.
-Exit status 1 when a threshold is missed or a fit fails.
+For every sub-folder of FOLDER (default ``../shared/faces/frll50``, 50 people; the four of
+``../shared/faces/frll`` are a subset) holding ``front.jpg``, ``profile_left.jpg``,
+``profile_right.jpg`` and ``front.tem`` (FRL template, see ``benches/eval_keypoints.py`` for the
+indices), :func:`facers.customize` runs with automatic keypoints; the fitted face's eye corners,
+mouth corners, subnasale ("nose_tip" of the template) and chin are projected into the front
+photo and compared with the template points, in pixels and in % of the inter-ocular (pupil)
+distance. The profile line (``side_contour``) projected into each side photo is compared with
+the photo's silhouette from the forehead to the chin: the mean horizontal distance to the
+silhouette's face-side edge on the line's rows, in % of the head height. The summary gives the
+means, medians and the worst five of each figure and the subjects over issue 17's bounds.
+Issue 17's thresholds: landmarks ≤ 4 % IOD (mean) and none above 8 %, profile ≤ 1.5 % of the
+head height (mean) and no profile above 3 %. Exit status 1 when a threshold is missed or a fit
+fails.
 
-Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]``
-(``--faces DIR``: measure the faces ``DIR/<subject>.face`` instead of fitting again, e.g. the
-fits ``benches/eval_novel_view.py --fits DIR`` cached; their options are theirs, not
-``--option``'s; a subject without one is reported as skipped).
+The default front detector (:class:`facers.landmarks.LearnedDetector`) was trained on every
+person of FRLL-50: its landmark figure there is in-sample. ``--models DIR`` detects each person
+with the fold model of ``benches/eval_landmarks.py`` trained without them (cross-validated,
+``DIR/fold<f>of<K>.npz``, trained and kept there when missing): the figure for people it has not
+seen.
 
-Measured on the four FRLL subjects (both thresholds met): landmarks 4.4 % IOD (worst the mouth
+Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAME=VALUE]
+[--models DIR] [--subjects 001,005]`` (``--faces DIR``: measure the faces ``DIR/<subject>.face``
+instead of fitting again, e.g. the fits ``benches/eval_novel_view.py --fits DIR`` cached; their
+options are theirs, not ``--option``'s; a subject without one is reported as skipped).
+
+Measured on the four FRLL subjects before the learned detector, the prior and issue 17's
+normalization (both issue 4 thresholds met): landmarks 4.4 % IOD (worst the mouth
 corners and chin of 037, 9–17 %), profile 1.75 % of the head height (025's right profile worst,
 2.7 %; 1.78 % before the profile's eye corner constrained its landmark, 1.71 % with eq. 3's
 exact interpolation and the profile eye corner at the iris's edge, 1.96 % before the generic
@@ -37,6 +48,7 @@ import argparse
 import ast
 import sys
 from pathlib import Path
+from typing import Any
 
 import cv2
 import facers
@@ -47,8 +59,11 @@ from facers.fit.keypoints import FRONT_LANDMARKS
 from facers.fit.photos import load_photo, segment_foreground
 from facers.projection import PHOTO_VIEWS as VIEWS
 
-LANDMARK_LIMIT = 0.05  # of the IOD
-PROFILE_LIMIT = 0.02  # of the head height
+LANDMARK_LIMIT = 0.04  # of the IOD, the mean
+LANDMARK_MAX = 0.08  # of the IOD, every subject
+PROFILE_LIMIT = 0.015  # of the head height, the mean
+PROFILE_MAX = 0.03  # of the head height, every profile
+WORST = 5
 
 
 def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool = False) -> float:
@@ -93,11 +108,26 @@ def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool
     return float(np.mean(errs)) / max(chin_r - top_r, 1.0) if errs else float("nan")
 
 
+def fold_detectors(root: Path, models: str, k: int) -> dict[str, Any]:
+    """Person → the learned detector of the fold model of ``benches/eval_landmarks.py``
+    trained without them (read from, or trained and kept in, ``models``)."""
+    from eval_landmarks import fold_model, folds
+    from facers.landmarks import LearnedDetector, load_frl_folder
+
+    names, images, points = load_frl_folder(root)
+    out: dict[str, Any] = {}
+    for f, test in enumerate(folds(len(names), k)):
+        det = LearnedDetector(fold_model(names, images, points, k, f, Path(models)))
+        out.update({names[i]: det for i in test})
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument(
-        "folder", nargs="?", default=str(Path(__file__).resolve().parents[2] / "shared/faces/frll")
-    )
+        "folder", nargs="?",
+        default=str(Path(__file__).resolve().parents[2] / "shared/faces/frll50"),
+    )  # fmt: skip
     ap.add_argument(
         "--option", action="append", default=[], metavar="NAME=VALUE",
         help="a customize() option, e.g. silhouettes=False (a Python literal)",
@@ -106,21 +136,30 @@ def main() -> int:
         "--faces", metavar="DIR",
         help="measure DIR/<subject>.face instead of fitting again (skip subjects without one)",
     )  # fmt: skip
+    ap.add_argument("--models", help="cross-validated front keypoints: fold models kept here")
+    ap.add_argument("--folds", type=int, default=5, help="folds of --models (default 5)")
+    ap.add_argument("--subjects", help="comma-separated folder names (default: all)")
     args = ap.parse_args()
     options = {k: ast.literal_eval(v) for k, v in (o.split("=", 1) for o in args.option)}
     root = Path(args.folder)
     files = ("front.jpg", "profile_left.jpg", "profile_right.jpg", "front.tem")
     subjects = sorted(p for p in root.iterdir() if all((p / f).is_file() for f in files))
+    if args.subjects:
+        wanted = set(args.subjects.split(","))
+        subjects = [p for p in subjects if p.name in wanted]
     if not subjects:
         print(f"no subjects with {', '.join(files)} under {root}", file=sys.stderr)
         return 2
+    detectors = fold_detectors(root, args.models, args.folds) if args.models else {}
     names = list(TEM_INDEX)
     print("subject " + " ".join(f"{n[:11]:>11}" for n in names) + "  mean %IOD  mean px"
           "  profile L/R %head  (nearest)")  # fmt: skip
     ok = True
-    lm_means: list[float] = []
-    prof_means: list[float] = []
+    lm_means: dict[str, float] = {}
+    prof_means: dict[str, float] = {}
+    prof_worst: dict[str, float] = {}
     near_means: list[float] = []
+    failed: list[str] = []
     for subj in subjects:
         photos = [subj / f for f in files[:3]]
         tem = read_tem(subj / "front.tem")
@@ -133,9 +172,11 @@ def main() -> int:
             if cached is not None:
                 face = facers.load(cached)
             else:
-                face = customize(*photos, **{"texture": False, **options})
+                chosen = {"detector": detectors[subj.name]} if subj.name in detectors else {}
+                face = customize(*photos, **{"texture": False, **chosen, **options})
         except facers.FacersError as exc:
             print(f"{subj.name:>7} FAILED: {exc}")
+            failed.append(subj.name)
             ok = False
             continue
         v = face.vertices.astype(np.float64)
@@ -145,23 +186,39 @@ def main() -> int:
         sides = [(view, load_photo(path, view)) for view, path in pairs]
         prof = [profile_error(face, view, photo) for view, photo in sides]
         near = [profile_error(face, view, photo, nearest=True) for view, photo in sides]
-        lm_means.append(float(px.mean()) / iod)
-        prof_means.append(float(np.nanmean(prof)))
+        lm_means[subj.name] = float(px.mean()) / iod
+        prof_means[subj.name] = float(np.nanmean(prof))
+        prof_worst[subj.name] = float(np.nanmax(prof))
         near_means.append(float(np.nanmean(near)))
         print(
             f"{subj.name:>7} " + " ".join(f"{100 * e / iod:10.1f}%" for e in px)
             + f"  {100 * px.mean() / iod:8.1f}  {px.mean():7.1f}"
             + f"  {100 * prof[0]:5.2f} {100 * prof[1]:5.2f}"
-            + f"  ({100 * near[0]:.2f} {100 * near[1]:.2f})"
+            + f"  ({100 * near[0]:.2f} {100 * near[1]:.2f})",
+            flush=True,
         )  # fmt: skip
     if lm_means:
-        lm, pr = float(np.mean(lm_means)), float(np.mean(prof_means))
+        lm, pr = float(np.mean(list(lm_means.values()))), float(np.mean(list(prof_means.values())))
         print(
-            f"mean: landmarks {100 * lm:.1f} % IOD (limit {100 * LANDMARK_LIMIT:.0f} %), profile "
-            f"{100 * pr:.2f} % of head height (limit {100 * PROFILE_LIMIT:.0f} %; to the nearest "
-            f"outline point {100 * float(np.mean(near_means)):.2f} %)"
+            f"mean: landmarks {100 * lm:.2f} % IOD (median "
+            f"{100 * float(np.median(list(lm_means.values()))):.2f}; limit "
+            f"{100 * LANDMARK_LIMIT:.0f} %), profile {100 * pr:.2f} % of head height (median "
+            f"{100 * float(np.median(list(prof_means.values()))):.2f}; limit "
+            f"{100 * PROFILE_LIMIT:.1f} %; to the nearest outline point "
+            f"{100 * float(np.mean(near_means)):.2f} %)"
         )
-        ok = ok and lm <= LANDMARK_LIMIT and pr <= PROFILE_LIMIT
+        for label, values in (("landmarks % IOD", lm_means), ("profile % head (worse side)",
+                                                              prof_worst)):  # fmt: skip
+            ranked = sorted(values.items(), key=lambda kv: -kv[1])[:WORST]
+            print(f"worst {WORST} {label}: " + ", ".join(f"{s} {100 * e:.2f}" for s, e in ranked))
+        over_lm = sorted(s for s, e in lm_means.items() if e > LANDMARK_MAX)
+        over_pr = sorted(s for s, e in prof_worst.items() if e > PROFILE_MAX)
+        print(f"landmarks above {100 * LANDMARK_MAX:.0f} %: {len(over_lm)} "
+              f"({', '.join(over_lm) or 'none'}); a profile above {100 * PROFILE_MAX:.0f} %: "
+              f"{len(over_pr)} ({', '.join(over_pr) or 'none'})")  # fmt: skip
+        ok = ok and lm <= LANDMARK_LIMIT and pr <= PROFILE_LIMIT and not over_lm and not over_pr
+    print(f"fitted {len(lm_means)} of {len(lm_means) + len(failed)}; failed: "
+          f"{', '.join(failed) or 'none'}")  # fmt: skip
     return 0 if ok else 1
 
 

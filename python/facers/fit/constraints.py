@@ -21,12 +21,17 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   and z to where the match puts it. A weak match (hair over the ear) is skipped. Measured at
   1024², 20 synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43
   of eq. 1's alone (the ears were half of what was left).
-- **snakes** (``snake_lines``; none by default, :data:`SNAKE_LINES`): :func:`facers.snake.
-  fit_snake` on the chosen feature lines in the views where each is a contour, started at the
-  line's projection: lines seen from the front in the front photo; side lines in the side photo
-  that sees them (``ear_L`` and the x ≥ 0 part of the neck in ``left``, ``ear_R`` and x < 0 in
+- **snakes** (``snake_lines``; by default the eyes, :data:`SNAKE_LINES` says why):
+  :func:`facers.snake.fit_snake` on the chosen feature lines in the views where each is a
+  contour: lines seen from the front in the front photo; side lines in the side photo that sees
+  them (``ear_L`` and the x ≥ 0 part of the neck in ``left``, ``ear_R`` and x < 0 in
   ``right``); the profile line (x ≈ 0) in **both** side photos (two measurements of one
-  silhouette). A fitted point that moved more than ``max_move`` (default
+  silhouette), on its face part only (in front of :data:`PROFILE_FROM`). A front line's snake
+  starts where the keypoints put it (``snake_anchors``, :data:`SNAKE_ANCHORS`: the line's
+  projection moved by the similarity that takes its anchors' landmarks to their keypoints);
+  a closed line with two anchors on it (an eye, the mouth) is fitted as the two open arcs
+  between them with their ends fixed, and the anchors' own vertices take no snake row (their
+  keypoints locate them). A fitted point that moved more than ``max_move`` (default
   :data:`MAX_MOVE_RATIO` × the head height) is rejected as a jump to another contour. With
   ``across_only`` each kept point constrains only the component across the line.
 - **silhouettes** are matched against the deforming mesh, pass by pass, in the deformation
@@ -53,7 +58,7 @@ from ..ears import EAR_MIN_SCORE, EarMatch, register_ear
 from ..errors import InputError
 from ..head import Head
 from ..projection import PHOTO_VIEWS, SIDE_VIEWS, Projection
-from ..snake import ForceField, fit_snake
+from ..snake import Ends, ForceField, fit_snake
 from .align import Aligned, keypoint_limit
 from .keypoints import ONLY_COL, ONLY_ROW, landmark_table
 from .mesh import component
@@ -66,6 +71,7 @@ __all__ = [
     "EAR_LINE_STEP",
     "MAX_MOVE_RATIO",
     "SMOOTHING",
+    "SNAKE_ANCHORS",
     "SNAKE_LINES",
     "SOURCES",
     "Constrained",
@@ -122,6 +128,22 @@ EAR_LINE_STEP = 3
 SNAKE_LINES: tuple[str, ...] = ()
 
 
+#: The profile line's snake runs on its part in front of this landmark (the face, forehead to
+#: chin): behind it the profile photo's outline is the hair's as often as the skull's (a bun,
+#: a ponytail), and the snake settles on the hair's inner edges.
+PROFILE_FROM = "eye_outer_L"
+
+
+#: The landmarks whose keypoints place a front line's snake before it runs (``snake_anchors``,
+#: :func:`_anchored`): eq. 1 leaves the eyes and mouth a few pixels off, and a snake started
+#: there settles on whichever edge is nearest (the iris, a lid crease, the lip's inner line).
+SNAKE_ANCHORS: Mapping[str, tuple[str, ...]] = MappingProxyType({
+    "eye_L": ("eye_inner_L", "eye_outer_L"), "eye_R": ("eye_inner_R", "eye_outer_R"),
+    "brow_L": ("eye_inner_L", "eye_outer_L"), "brow_R": ("eye_inner_R", "eye_outer_R"),
+    "mouth": ("mouth_corner_L", "mouth_corner_R"), "nose_wing": ("subnasale",),
+})  # fmt: skip
+
+
 #: λ of eq. 3's smoothing per constraint source (the ``smoothing`` option; see
 #: :mod:`facers.fit.deformation` for the measurements behind them). ``learned_keypoints``: the
 #: learned front detector's points, which are about as close to the hand-placed ones as a
@@ -146,8 +168,10 @@ def _line_jobs(head: Head, v: NDArray[np.float64]) -> list[tuple[str, str, NDArr
             continue
         x = v[ids, 0]
         if name == "side_contour":
-            jobs.append((name, "left", ids))
-            jobs.append((name, "right", ids))
+            # the face's profile only: behind the eyes the silhouette is hair as often as skull
+            front = ids[v[ids, 2] >= v[head.landmarks[PROFILE_FROM], 2]]
+            jobs.append((name, "left", front))
+            jobs.append((name, "right", front))
         elif name.endswith("_L"):
             jobs.append((name, "left", ids))
         elif name.endswith("_R"):
@@ -160,17 +184,46 @@ def _line_jobs(head: Head, v: NDArray[np.float64]) -> list[tuple[str, str, NDArr
 
 
 def _snake_line(
-    photo: NDArray[np.uint8], init: NDArray[np.float64], closed: bool, margin: float
-) -> tuple[NDArray[np.float64], float, bool, int]:
+    photo: NDArray[np.uint8], init: NDArray[np.float64], closed: bool, margin: float,
+    pins: NDArray[np.int64] | None = None,
+) -> tuple[NDArray[np.float64], float, bool, int]:  # fmt: skip
+    """The snake of one line from ``init`` (n, 2): fitted points, residual, converged,
+    iterations. A closed line with two or more ``pins`` (indices into ``init``) is fitted as
+    the open arcs between them, their ends fixed: a closed snake under tension rounds the
+    sharp corners of an eye or a mouth off, pulling the points near them inwards."""
+    if closed and pins is not None and len(pins) >= 2:
+        cuts = np.sort(np.unique(pins))
+        full = init.copy()
+        residuals, sizes, converged, iters = [], [], True, 0
+        n = len(init)
+        for a, b in zip(cuts, np.roll(cuts, -1), strict=True):
+            arc = np.arange(a, b + 1 if b > a else b + n + 1) % n
+            pts, res, conv, it = _snake_run(photo, init[arc], False, margin, "fixed")
+            full[arc[1:-1]] = pts[1:-1]
+            if math.isfinite(res):
+                residuals.append(res)
+                sizes.append(len(arc))
+            converged, iters = converged and conv, max(iters, it)
+        residual = float(np.average(residuals, weights=sizes)) if residuals else float("nan")
+        return full, residual, converged, iters
+    return _snake_run(photo, init, closed, margin, "free")
+
+
+def _snake_run(
+    photo: NDArray[np.uint8], init: NDArray[np.float64], closed: bool, margin: float,
+    ends: Ends,
+) -> tuple[NDArray[np.float64], float, bool, int]:  # fmt: skip
     # Consecutive duplicate projections (vertices one behind the other) carry no shape: the
     # snake works on the distinct points and the duplicates take their fitted position.
     keep = np.ones(len(init), bool)
     keep[1:] = np.any(np.abs(np.diff(init, axis=0)) > 1e-6, axis=1)
+    if ends == "fixed":
+        keep[-1] = True  # the fixed end stays, even on a duplicate
     pts = init[keep]
     if len(pts) < 3:
         return init.copy(), float("nan"), False, 0
     force = ForceField.around(photo, pts, margin=margin)
-    fit = fit_snake(force, pts, closed=closed, ends="free")
+    fit = fit_snake(force, pts, closed=closed, ends=ends)
     full = np.empty_like(init)
     full[keep] = fit.points
     idx = np.maximum.accumulate(np.where(keep, np.arange(len(init)), 0))
@@ -402,53 +455,92 @@ def constrain(aligned: Aligned, options: ConstraintOptions) -> Constrained:
             f"snake_lines: unknown feature line(s) {', '.join(unknown)}; the head has "
             f"{', '.join(sorted(base.feature_lines))}"
         )
-    parts: list[ConstraintSet] = []
-    snakes: dict[str, dict[str, SnakeResult]] = {}
-    if chosen:
-        limit = (MAX_MOVE_RATIO * norm.l_y) if options.max_move is None else options.max_move
-        margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
-        for name, view, ids in _line_jobs(base, v1):
-            if name not in chosen:
-                continue
-            rows, snake = _snake_rows(name, view, ids, aligned, margin, limit, options)
-            snakes.setdefault(name, {})[view] = snake
-            if rows is not None:
-                parts.append(ConstraintSet.rows(rows[0], rows[1], lam["snakes"], "snakes", view))
-    used: tuple[str, ...] = ()
-    rejected: tuple[str, ...] = ()
-    if options.landmarks:
-        kp_rows, used, rejected = _keypoint_rows(
-            base, norm, v1, proj, keypoint_limit(norm, options.max_move), lam,
-            options.landmarks == "user",
-        )  # fmt: skip
+    # the two ears in threads (rendering and matching release the GIL) while the snakes run
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        pending = [
+            pool.submit(_ear_rows, view, base, v1, proj, norm)
+            for view in (SIDE_VIEWS if options.ears else ())
+        ]  # fmt: skip
+        parts: list[ConstraintSet] = []
+        used: tuple[str, ...] = ()
+        rejected: tuple[str, ...] = ()
+        kp_rows = ConstraintSet.empty()
+        if options.landmarks:
+            kp_rows, used, rejected = _keypoint_rows(
+                base, norm, v1, proj, keypoint_limit(norm, options.max_move), lam,
+                options.landmarks == "user",
+            )  # fmt: skip
+        snakes: dict[str, dict[str, SnakeResult]] = {}
+        if chosen:
+            limit = (MAX_MOVE_RATIO * norm.l_y) if options.max_move is None else options.max_move
+            margin = max(FORCE_MARGIN_RATIO * norm.l_y, 4.0)
+            for name, view, ids in _line_jobs(base, v1):
+                if name not in chosen:
+                    continue
+                rows, snake = _snake_rows(name, view, ids, aligned, margin, limit, options, kp_rows)
+                snakes.setdefault(name, {})[view] = snake
+                if rows is not None:
+                    ids_, t = rows
+                    parts.append(ConstraintSet.rows(ids_, t, lam["snakes"], "snakes", view))
         parts.append(kp_rows)
+        found = [job.result() for job in pending]
     ears: dict[str, EarResult] = {}
-    if options.ears:
-        # the two ears in threads (rendering and matching release the GIL)
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            found = list(pool.map(lambda view: _ear_rows(view, base, v1, proj, norm), SIDE_VIEWS))
-        for view, (eid, et, ear) in zip(SIDE_VIEWS, found, strict=True):
-            parts.append(ConstraintSet.rows(eid, et, lam["ears"], "ears", view))
-            ears[view] = ear
+    for view, (eid, et, ear) in zip(SIDE_VIEWS, found, strict=False):
+        parts.append(ConstraintSet.rows(eid, et, lam["ears"], "ears", view))
+        ears[view] = ear
     return Constrained(aligned, ConstraintSet.concat(parts), used, rejected, ears, snakes, lam)
+
+
+def _anchored(
+    name: str, view: str, init: NDArray[np.float64], ids: NDArray[np.int64],
+    aligned: Aligned, keypoints: ConstraintSet,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:  # fmt: skip
+    """The snake's start moved to the keypoints (:data:`SNAKE_ANCHORS`: the similarity that
+    takes two anchors' aligned projections to their keypoints, or the shift for one) and the
+    line's points that the keypoints constrain (a keypoint locates its landmark along the line
+    as well as across it, a snake only across: those points take no snake row)."""
+    base, v1, proj = aligned.head, aligned.vertices, aligned.projection
+    owned = np.zeros(len(ids), bool)
+    src, dst = [], []
+    for lm in SNAKE_ANCHORS.get(name, ()) if view == "front" else ():
+        i = base.landmarks[lm]
+        rows = np.flatnonzero((keypoints.ids == i) & (keypoints.view == view))
+        if len(rows) == 0 or not np.all(np.isfinite(keypoints.targets[rows[0], :2])):
+            continue
+        t = keypoints.targets[rows[0]]
+        src.append(proj.normalized(view, v1[i])[0])
+        dst.append((proj.cols[view] + proj.scale * t[0], proj.rows[view] - proj.scale * t[1]))
+        owned |= ids == i
+    if not src:
+        return init, owned
+    a, b = np.array(src), np.array(dst, np.float64)
+    za = complex(*(a[-1] - a[0]))
+    if len(a) == 1 or abs(za) < 1e-6:
+        return init + (b.mean(axis=0) - a.mean(axis=0)), owned
+    k = complex(*(b[-1] - b[0])) / za
+    z = ((init[:, 0] - a[0, 0]) + 1j * (init[:, 1] - a[0, 1])) * k
+    return np.stack([z.real + b[0, 0], z.imag + b[0, 1]], axis=1), owned
 
 
 def _snake_rows(
     name: str, view: str, ids: NDArray[np.int64], aligned: Aligned, margin: float,
-    limit: float, options: ConstraintOptions,
+    limit: float, options: ConstraintOptions, keypoints: ConstraintSet,
 ) -> tuple[tuple[NDArray[np.int64], NDArray[np.float64]] | None, SnakeResult]:  # fmt: skip
     """One line's snake in one view: its kept rows (ids, targets) and what it did."""
     base, v1, proj = aligned.head, aligned.vertices, aligned.projection
-    init = proj.normalized(view, v1[ids])
+    start = proj.normalized(view, v1[ids])
+    init, owned = (start, np.zeros(len(ids), bool))
+    if options.snake_anchors:
+        init, owned = _anchored(name, view, start, ids, aligned, keypoints)
     closed = base.feature_line_closed[name] and len(ids) == len(base.feature_lines[name])
     try:
         pts, residual, converged, iters = _snake_line(
-            aligned.normalized.photos[view].image, init, closed, margin
+            aligned.normalized.photos[view].image, init, closed, margin, np.flatnonzero(owned)
         )
     except InputError as exc:  # no edges near the line: leave it to the interpolant
         return None, SnakeResult(error=str(exc))
     move = np.hypot(*(pts - init).T)
-    ok = move <= limit
+    ok = (move <= limit) & ~owned
     t = targets(view, pts[ok], proj)
     if options.across_only:
         t = _across(t, init[ok], closed, view)

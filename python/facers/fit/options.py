@@ -17,9 +17,10 @@ normalize     ``head_height``         the normalized head height in pixels
 pose          ``pose``                pitch the generic head to the profiles' pose
 constraints   ``landmarks``,          which keypoints constrain their landmarks; one bound for
               ``max_move``,           alignment, keypoints, snakes and silhouettes; the lines
-              ``snake_lines``,        fitted by snakes and whether they constrain across the
-              ``across_only``,        line only; ear registration; silhouette matching and its
-              ``ears``,               passes; eq. 3's λ per source
+              ``snake_lines``,        fitted by snakes, whether they constrain across the
+              ``across_only``,        line only and start at the keypoints; ear registration;
+              ``snake_anchors``,      silhouette matching and its passes; eq. 3's λ per source
+              ``ears``,
               ``silhouettes``,
               ``silhouette_passes``,
               ``smoothing``
@@ -291,13 +292,19 @@ class ConstraintOptions(_Options):
         "the head height)", "float", low=0.0, low_open=True, nullable=True, metavar="PX",
     )  # fmt: skip
     snake_lines: tuple[str, ...] = option(
-        SNAKE_LINES, "feature lines fitted with snakes (default none, chosen by measurement: "
-        "facers.fit.constraints.SNAKE_LINES; e.g. side_contour,front_contour)", "names",
+        SNAKE_LINES, "feature lines fitted with snakes (SPEC §1.3.1), comma-separated, "
+        "'none' for none; the default is the lines that measured better than none on FRLL-50 "
+        "(facers.fit.constraints.SNAKE_LINES; e.g. eye_L,eye_R,side_contour)", "names",
         nullable=True, metavar="NAMES",
     )  # fmt: skip
     across_only: bool = option(
         True, "a snake point constrains only the component across its line", "bool",
         off="a snake point constrains both components its view sees",
+    )  # fmt: skip
+    snake_anchors: bool = option(
+        True, "start a front line's snake where the keypoints put the line (eye, mouth "
+        "corners, subnasale), not at eq. 1's projection; those points take the keypoints' rows",
+        "bool", off="start the snakes at eq. 1's projection of their lines",
     )  # fmt: skip
     ears: bool = option(
         True, "register the ears in the profile photos (else they keep eq. 1's place)", "bool",
@@ -495,7 +502,7 @@ def _default_text(default: Any, spec: Spec) -> str:
     if default is None or spec.kind == "bool":
         return ""
     if isinstance(default, tuple):
-        return f" (default {','.join(default) or 'none'})" if default else ""
+        return f" (default {','.join(default) or 'none'})"
     return f" (default {default})"
 
 
@@ -514,7 +521,10 @@ def _word_value(words: Mapping[str, Any]) -> Callable[[Any], Any]:
 
 
 def _names_value(text: Any) -> Any:
-    return None if text is None else tuple(n.strip() for n in text.split(",") if n.strip())
+    if text is None:
+        return None
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    return () if names == ("none",) else names
 
 
 def cli_arguments() -> list[CliArgument]:
