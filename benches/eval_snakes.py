@@ -33,10 +33,26 @@ from it without fitting). The table gives the means over every subject, over the
 positions in sorted order (choose on one half, confirm on the other) and the worst five per
 figure; a failed fit is counted and named.
 
+Measured 2026-12-23 (the commands below; ``facers.fit.constraints.SNAKE_LINES`` has every
+figure): each line alone on the odd positions chose the eyes (lids 2.61 → 1.92 % IOD on 12
+people, nothing worse), the other lines each made a figure worse (the mouth and the nose wings
+the lips, the profile the profile line and the IoU); over all 50, none → eyes: lids 2.86 →
+2.13 % IOD (44 of 50 better; odd half 23 of 25, even half 21 of 25), landmarks 2.35 → 2.31,
+lips 2.93 → 2.86, profile 1.82 → 1.81 %, IoU 0.778 → 0.778, outline 5.21 → 5.14 % at the
+fixed registration; re-aligned, 0.778 → 0.774 and 5.21 → 5.41 %, all of it one view whose
+alignment flipped (067 right: registered 73 px lower with a mesh whose figures at the fixed
+registration are the same or better). Worst five (eyes): landmarks 099 4.3, 092 3.6, 005 3.6,
+003 3.6, 017 3.4 % IOD; profile 096 3.0, 044 2.7, 069 2.6, 061 2.6, 092 2.5 %; IoU 021 0.38,
+013 0.45, 096 0.48, 087 0.59, 104 0.59; outline (re-aligned) 021 68, 096 26, 067 15, 045 7.6,
+082 6.5 % (021 right: the evaluation's alignment puts the render beside the head, whose
+photo silhouette runs into a white T-shirt; the same with and without snakes). A subject
+took about 25 s of CPU for two configurations (busy machine, rough).
+
 Run (from the repository, on the in-place build)::
 
     PYTHONPATH=python python3 benches/eval_snakes.py ../shared/faces/frll50 --out /tmp/snakes.jsonl
-    ... --subjects 001,003 --config none= --config eyes=eye_L+eye_R
+    ... --half odd --models /tmp/folds        # each line alone, cross-validated keypoints
+    ... --config none= --config eyes=eye_L+eye_R --config eyes@eq1=eye_L+eye_R
     ... --summary --out /tmp/snakes.jsonl
 """
 

@@ -39,6 +39,7 @@ from batch_support import (
 from facers.batch import MANIFEST_NAME, REPORT_NAME, JobLineError, parse_jobs, run_batch
 from facers.cli import main
 from facers.errors import FacersIOError, InputError
+from facers.fit.constraints import SNAKE_LINES
 from facers.fit.files import fit_outputs
 
 _write_jobs = write_jobs
@@ -112,7 +113,8 @@ def test_parse_reports_every_bad_line_with_its_number(tmp_path: Path) -> None:
         assert expected[err.line] in err.reason, (err.line, err.reason)
 
     fit, render, other, morph, inline, exact = jobs
-    assert fit.id == "alice" and fit.fields["snake_lines"] == [] and fit.fields["sigma"] is None
+    assert fit.id == "alice" and fit.fields["sigma"] is None
+    assert fit.fields["snake_lines"] == list(SNAKE_LINES)
     assert fit.fields["smoothing"] is None and exact.fields["smoothing"] == 0.0
     assert fit.inputs["front"] == tmp_path.resolve() / "a_front.png"  # beside the jobs file
     assert "keypoints" not in fit.inputs and fit.output == Path("alice.face")

@@ -117,7 +117,7 @@ def test_a_profile_eye_corner_places_its_landmark(
 def test_profile_snake_on_request(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any]
 ) -> None:
-    """The snakes still run when asked for (none by default, see SNAKE_LINES)."""
+    """The profile's snake runs when asked for (not by default, see SNAKE_LINES)."""
     face = customize(
         subject.front, subject.left, subject.right, keypoints=keypoints,
         snake_lines=("side_contour",), texture=False,

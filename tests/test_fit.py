@@ -14,7 +14,7 @@ import pytest
 from facers.cli import build_parser
 from facers.errors import InputError
 from facers.fit import STAGES, ConstraintSet, Fit, FitOptions
-from facers.fit.constraints import SOURCES
+from facers.fit.constraints import SNAKE_LINES, SOURCES
 from facers.fit.heuristic import HeuristicDetector
 from facers.fit.keypoints import Keypoints, Point
 from facers.fit.options import cli_arguments, json_defaults, json_value, option_names
@@ -128,9 +128,12 @@ def test_stage_results_are_typed_and_frozen(fitted: Fit) -> None:
 
 
 def test_snakes_run_only_on_the_lines_asked_for(subject: facers.SyntheticSubject) -> None:
-    """The snake option is the set of lines: none by default (measured), some when asked."""
+    """The snake option is the set of lines: SNAKE_LINES by default (measured), the lines asked
+    for otherwise, none with ()."""
     plain = Fit(subject.front, subject.left, subject.right, texture=False)
-    assert plain.options.constraints.snake_lines == ()
+    assert plain.options.constraints.snake_lines == SNAKE_LINES
+    assert set(plain.run().report["lines"]) == set(SNAKE_LINES)
+    plain.set_options(snake_lines=())
     assert plain.run().report["lines"] == {}
     assert "snakes" not in set(plain.result("constraints").constraints.source)
     plain.set_options(snake_lines=("side_contour",))

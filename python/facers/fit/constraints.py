@@ -109,23 +109,42 @@ EAR_LINE_STEP = 3
 
 
 #: The feature lines fitted by snakes by default (the ``snake_lines`` option, which names any of
-#: the head's feature lines): none. With the silhouette constraints and the kernel-only eq. 3
-#: (defaults), at 1024² on subjects 0–4 (vertex RMS error relative to eq. 1 alone): with true
-#: keypoints 0.798 without snakes, 0.812 with the profile snake; automatic keypoints 0.825 and
-#: 0.848; on subjects 0–2 with true keypoints adding the front contour 0.92, the eyes and brows
-#: 0.91, mouth and nose wings 0.85, the neck 0.93, the ears 0.815 (0.815 without). The profile snake
-#: measured the same contour as the side silhouettes, on the image's edges instead of the exact
-#: mask. Earlier, without silhouettes and with eq. 3's exact affine part, on subjects 0–2 at 512²
-#: with their true keypoints (vertex RMS
-#: error against the truth relative to eq. 1 alone, keypoint constraints on, ``across_only``):
-#: the profile alone 0.94; with the front contour 1.06; adding mouth and nose wings 1.09, eyes
-#: and brows 1.09; the profile and both ears 1.12; all ten lines 1.23 (1.43 without
-#: ``across_only``). The front lines' snakes settle on painted edges 2–5 px from the lines (a
-#: brow's two sides, the lid's lash line) where eq. 1 already puts them within 1–2 px; the ears'
-#: snakes find the helix and the concha alike and bend the cranium; the neck line runs across
-#: the front of the neck, where neither photo shows a contour. Better external forces per line
-#: (a dark-ridge force for brows, the silhouette mask for contours) are the way to add them.
-SNAKE_LINES: tuple[str, ...] = ()
+#: the head's feature lines): the eyes. Measured on FRLL-50 (``benches/eval_snakes.py``,
+#: automatic keypoints from the learned front detector, cross-validated: each person's from the
+#: fold model trained without them), each line alone against none, chosen on the 25 people at
+#: odd positions and confirmed on the 25 at even ones; figures: the lids' template points to
+#: the fitted eye lines (``c_eyes``) and the outer lip points to the mouth line (``c_mouth``),
+#: % of the inter-pupil distance; the landmarks of ``eval_frll_fit.py``; the profile line, % of
+#: the head height; the novel views' IoU and far-side outline at ±45° (the registration of the
+#: fit without snakes). Measured 2026-12-23.
+#:
+#: - The eyes (``eye_L``, ``eye_R``), over all 50, none → eyes: lids 2.86 → 2.13 % IOD (better
+#:   for 44 of 50; the odd half 3.00 → 2.14, 23 of 25; the even half 2.73 → 2.13, 21 of 25);
+#:   landmarks 2.35 → 2.31 % IOD (eye corners 2.36 → 2.27), lips 2.93 → 2.86, profile 1.82 →
+#:   1.81 % of the head height, novel views IoU 0.778 → 0.778 and outline 5.21 → 5.14 %. Started
+#:   at eq. 1's projection instead (``snake_anchors=False``, the code before) they were worse
+#:   than none (12 odd subjects: landmarks 2.26 → 3.46, eye corners 2.40 → 4.78, lids 2.61 →
+#:   3.02): the generic's eye opening is a few pixels off and taller than most people's, and
+#:   the snake settled on the iris or a lid crease, dragging the corners.
+#: - The mouth: lips 2.62 → 3.20 % IOD (worse for 9 of 12; pinned at the corners, 11 subjects,
+#:   2.54 → 3.10), although the profile line improves (1.76 → 1.68 %): the mouth line's
+#:   projection is a staircase (its vertices zig-zag between the lip's rows) that a smooth
+#:   snake cannot follow: its targets pull the steps towards the middle (on 005 the fitted
+#:   upper lip came out lower than without). Off.
+#: - The nose wings: lips 2.62 → 3.87 % (worse for 11 of 12), the rest unchanged. Off.
+#: - The brows: every figure within ±0.1 (lids 2.61 → 2.53; the template has no brow contour to
+#:   measure them by); not worth their time. Off.
+#: - The profile (``side_contour``, both sides): profile line 1.76 → 1.84 %, IoU 0.780 → 0.764;
+#:   on its face part only (as it runs now, 5 subjects) 1.59 → 1.79 %: the snake settles on
+#:   the edge of the smoothed photo, the silhouette constraints (:mod:`.silhouettes`) on the
+#:   exact mask of the same outline. Off.
+#:
+#: The earlier measurements (synthetic subjects 0–4, 1024², vertex RMS error relative to eq. 1
+#: alone, with the silhouettes): true keypoints 0.798 without snakes, 0.812 with the profile
+#: snake; automatic keypoints 0.825 and 0.848; the front contour 0.92, the neck 0.93, the ears
+#: 0.815 (0.815 without): the ears' snakes find the helix and the concha alike, the neck line
+#: runs across the front of the neck, where neither photo shows a contour.
+SNAKE_LINES: tuple[str, ...] = ("eye_L", "eye_R")
 
 
 #: The profile line's snake runs on its part in front of this landmark (the face, forehead to
