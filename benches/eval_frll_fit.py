@@ -26,6 +26,13 @@ Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAM
 instead of fitting again, e.g. the fits ``benches/eval_novel_view.py --fits DIR`` cached; their
 options are theirs, not ``--option``'s; a subject without one is reported as skipped).
 
+Measured 2026-12-23 on all 50 of FRLL-50 with the day's defaults (eye snakes, shape prior,
+learned front keypoints cross-validated: ``--models``): 50 of 50 fit; landmarks a mean 2.31 %
+IOD (median 2.13; worst 099 4.3, 092 3.6, 005 3.6, 003 3.6, 017 3.4; none above 8 %: issue
+17's landmark bounds met); profile line 1.81 % of the head height (median 1.77; to the nearest
+outline point 1.31 %; worst profile 096 4.6, 061 3.4, 013 2.8, 069 2.8, 067 2.8; two above
+3 %): issue 17's profile bounds (1.5 %, 3 %) are not met. Exit status 1 for that.
+
 Measured on the four FRLL subjects before the learned detector, the prior and issue 17's
 normalization (both issue 4 thresholds met): landmarks 4.4 % IOD (worst the mouth
 corners and chin of 037, 9–17 %), profile 1.75 % of the head height (025's right profile worst,
