@@ -501,14 +501,14 @@ def _add_fit(sub: Any) -> None:
         help="customize the head to three photos (front, left, right profile)",
         description="Fit the generic head to a person (SPEC §1): normalize the photos and find "
         "the keypoints, scale (eq. 1), align, match the mesh's outline to each photo's "
-        "silhouette (and fit chosen feature lines with snakes), deform (eq. 3). Writes the "
+        "silhouette, fit the eyes' lines with snakes (--snake-lines), deform (eq. 3). Writes the "
         "face file and, beside it, overlays of the fit on each photo (NAME.front.png, "
-        "NAME.left.png, NAME.right.png), NAME.report.json and the texture mosaic "
+        "NAME.left.png, NAME.right.png), NAME.report.json and the texture "
         "NAME.texture.png (SPEC §2; the face file carries it too).",
         epilog="examples:\n  facers fit --front f.jpg --left l.jpg --right r.jpg -o person.face\n"
         "  facers fit --front f.jpg --left l.jpg --right r.jpg --keypoints kp.json -o p.face\n"
-        "  facers fit --front f.jpg --left l.jpg --right r.jpg --snake-lines side_contour "
-        "-o p.face\n\n" + KEYPOINTS_HELP,
+        "  facers fit --front f.jpg --left l.jpg --right r.jpg --snake-lines none "
+        "-o p.face   # no snakes\n\n" + KEYPOINTS_HELP,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--front", required=True, type=Path, help="the front photo")
