@@ -389,6 +389,8 @@ def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, A
     slider.press("PageUp")  # t = 0.1 … then halfway, for the screenshot
     for _ in range(4):
         slider.press("PageUp")
+    # every press applied (on a busy machine the view's state lags the key presses)
+    studio.page.wait_for_function("Math.abs(window.facersStudio.views.head.state().t - 0.5) < 1e-6")
     studio.wait_drawn()
     studio.shot("morph")
     # The expression sliders apply to the morph: each face's target, weighted by t.
