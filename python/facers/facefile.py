@@ -720,7 +720,9 @@ class _Reader:
         shapes = {img.shape for img in photos.values()}
         if len(shapes) != 1:
             raise self.fail("photo_left", f"the photos differ in size ({sorted(shapes)})")
-        face = Face(head, photos, projection, report, prior_weights=_reported_weights(report))
+        # version 5 keeps the weights in their member (read below); version 4 in the report
+        weights = _reported_weights(report) if version <= 4 else None
+        face = Face(head, photos, projection, report, prior_weights=weights)
         for m in table.values():
             value = images.get(m.name, values.get(m.name)) if m.attr else None
             if value is not None:
