@@ -22,21 +22,11 @@ message and counted, never dropped silently (the means are over what was measure
 Targets measured with it: issue 17 mean IoU ≥ 0.90 and outline ≤ 3 %; issue 18 ≥ 0.93 and
 ≤ 2 %; issue 19 mean NCC ≥ 0.6, PSNR no worse than before.
 
-Measured on 2026-12-23 (``... eval_novel_view.py ../shared/faces/frll50 --out DIR --fits DIR2
---check-alignment``, the default fit of that day's ``main``): 41 of 50 subjects fit (nine are
-refused by normalization: six "background does not look plain", three "head's height differs
-3.7–4.0-fold"; six more fit with an orientation warning and come out broken: 003, 009, 013,
-016, 026, 104). Over the 82 views: IoU mean 0.758 (median 0.789; from the crown 0.791), far-side
-outline 4.6 % (median 3.9 %; 6 views above 10 %), NCC 0.203 (median 0.193); PSNR through the
-input cameras (face region) front / left / right means 18.1 / 19.9 / 19.2 dB (medians 17.8 /
-21.1 / 20.2). The alignment, tried on the 71 profiles that their fit reproduces: 1.3 % of the
-head height from the fit's own placement (median 1.1 %, 5 above 3 %). With the same fits, a
-render placed where the IoU is largest (hidden in the hair) gives IoU 0.84, outline 6.9 % (18
-views above 10 %) and NCC 0.03: the issues' "about 0.86 and 5 %" are close to that placement.
-Synthetic subjects (``check_novel_view_synthetic.py --write DIR`` then this script on DIR,
-seeds 0–4 at 1024²): IoU 0.986, outline 0.4 %, NCC 0.81; their ground truth against itself
-0.999, 0.03 %, 0.99. A metrics-only run over the 41 cached fits took about 9 minutes on the
-shared 2-core machine (busy: a rough figure), a run with the fits about 23.
+Measured figures, with their dates and commands, are in ``docs/measurements.md``: on
+2026-12-23 (``... eval_novel_view.py ../shared/faces/frll50 --out DIR --fits DIR2``, that day's
+``main``, 50 of 50 fitted) IoU 0.808 (median 0.821), far-side outline 3.4 % (median 2.9 %),
+NCC 0.352, PSNR front / left / right 20.1 / 22.2 / 21.7 dB. A metrics-only run over cached fits
+takes about 7 minutes on the 2-core machine, a run with the fits about 12.
 
 Run (from the repository, on the in-place build)::
 
@@ -121,6 +111,7 @@ class Settings:
     texture_options: dict[str, Any]
     fits: str | None
     features: bool
+    placement: bool
     tiles: bool
 
 
@@ -258,7 +249,9 @@ def evaluate_subject(folder: Path, s: Settings) -> Result:
     for view, (sign, side) in THREE_QUARTER_VIEWS.items():
         try:
             photo = load_photo(folder / f"{view}.jpg", view)
-            cmp = evaluate_three_quarter(face, photo, view, yaw=s.yaw, features=s.features)
+            cmp = evaluate_three_quarter(
+                face, photo, view, yaw=s.yaw, features=s.features, placement=s.placement
+            )
         except Exception as exc:
             res.views[view] = {"error": _error(exc)}
             if s.tiles:
@@ -540,6 +533,11 @@ def main() -> int:
         help="align by the silhouette only (no feature refinement)",
     )  # fmt: skip
     ap.add_argument(
+        "--no-placement", action="store_true",
+        help="search every shift (default: the head near where the profile photo shows it, "
+        "facers.evaluate.PLACEMENT_WINDOW)",
+    )  # fmt: skip
+    ap.add_argument(
         "--check-alignment", action="store_true",
         help="also align each face to its own profile photos, where the answer is known",
     )  # fmt: skip
@@ -571,7 +569,7 @@ def main() -> int:
         yaw=abs(args.yaw), check_alignment=args.check_alignment,
         fit_options=_options(args.option, "--option"),
         texture_options=_options(args.texture_option, "--texture-option"), fits=args.fits,
-        features=not args.no_features, tiles=out is not None,
+        features=not args.no_features, placement=not args.no_placement, tiles=out is not None,
     )  # fmt: skip
     fit_opts = s.fit_options or "default"
     tex_opts = s.texture_options or "default"
@@ -594,7 +592,7 @@ def main() -> int:
             "facers": facers.__version__,
             "settings": {
                 "yaw": s.yaw, "fit_options": s.fit_options, "texture_options": s.texture_options,
-                "features": s.features,
+                "features": s.features, "placement": s.placement,
             },
             "summary": summary,
             "subjects": [r.to_json() for r in results],

@@ -152,6 +152,30 @@ def test_align_outline_recovers_a_shift_despite_hair() -> None:
         ev.outline_candidates(render_mask, photo, rows, truncation=10.0, count=0)
 
 
+def test_outline_candidates_within_bounds() -> None:
+    """Two copies of the head in the photo, the second one's outline a little worse (a notch in
+    its face side): without bounds the first wins, with bounds around the second it does;
+    bounds that reach no placement are refused."""
+    render_mask = head_mask((300, 260), (140, 110))
+    photo = np.zeros((500, 900), bool)
+    photo[37:337, 111:371] = render_mask
+    photo[150:450, 560:820] = render_mask
+    photo[150 + 100 : 150 + 130, 560 : 560 + 100] = False  # the nose
+    rows = (60.0, 280.0)
+    best = ev.outline_candidates(render_mask, photo, rows, truncation=10.0, side=-1)[0]
+    assert best[0] == (111, 37)
+    near = ev.outline_candidates(
+        render_mask, photo, rows, truncation=10.0, side=-1, bounds=((500, 600), (120, 180))
+    )[0]
+    assert near[0] == (560, 150) and near[1] > best[1]
+    with pytest.raises(InputError, match="bounds"):
+        ev.outline_candidates(render_mask, photo, rows, truncation=10.0,
+                              bounds=((5000, 6000), (0, 10)))  # fmt: skip
+    with pytest.raises(InputError, match="bounds"):
+        ev.outline_candidates(render_mask, photo, rows, truncation=10.0,
+                              bounds=((10, 0), (0, 10)))  # fmt: skip
+
+
 def test_refine_by_features_recovers_a_small_shift_within_its_radius() -> None:
     rng = np.random.default_rng(2)
     texture = cv2.GaussianBlur(rng.uniform(0, 255, (400, 400)).astype(np.float32), (0, 0), 3)
@@ -242,6 +266,20 @@ def test_the_truth_against_itself(
     assert np.subtract(again.shift, right.shift).tolist() == [17, -9]
     assert again.iou == pytest.approx(right.iou, abs=2e-3)
     assert again.ncc == pytest.approx(right.ncc, abs=5e-3)
+    # an anchor: the head's centre expected where it is (a window of 0.05 head heights) finds
+    # the same shift; expected 0.4 head heights lower, the window keeps the search there
+    centre = (truth.vertices.min(axis=0) + truth.vertices.max(axis=0)) / 2
+    at = right.camera.project(centre[None])[0]
+    same = ev.evaluate_view(truth, photos[view], sign * 45, scale=f, light=STUDIO_LIGHT,
+                            anchor=(centre, at), window=(0.05, 0.05))  # fmt: skip
+    assert same.shift == right.shift
+    low = ev.evaluate_view(truth, photos[view], sign * 45, scale=f, light=STUDIO_LIGHT,
+                           anchor=(centre, at + np.array([0, 0.4 * right.head_height])),
+                           window=(0.05, 0.05), features=False)  # fmt: skip
+    assert low.shift[1] - right.shift[1] >= 0.34 * right.head_height
+    with pytest.raises(InputError, match="window"):
+        ev.evaluate_view(truth, photos[view], sign * 45, scale=f, anchor=(centre, at),
+                         window=(-1.0, 0.1))  # fmt: skip
     # the moved camera redraws the render where the comparison put it
     img = render(truth, camera=right.camera, light=STUDIO_LIGHT)
     assert (np.abs(img.astype(int) - right.image).max(axis=2) > 40)[right.render_mask].mean() < 0.01

@@ -41,6 +41,12 @@ and pitch stay as above, so a head of the wrong size or depth shows in every fig
    photo (found up to 22 % of the head height away without it, on FRLL 005).
    ``features=False`` skips the stage (the silhouette's best).
 
+For a fitted face's three-quarter photo (:func:`evaluate_three_quarter`) the silhouette stage
+looks only near where the profile photo of the same camera shows the head (the fitted head's
+box centre within :data:`PLACEMENT_WINDOW` of its pixel there): the studio's three-quarter
+photos share the profiles' camera height and distance, and elsewhere a face side can match
+a shoulder's outline best (FRLL 021's right view, 0.75 head heights below the head).
+
 Tried on each FRLL face against its own profile photos, where the fit's own placement is the
 answer (``benches/eval_novel_view.py --check-alignment``): see that script for the figures.
 
@@ -98,6 +104,7 @@ from .align import (
     CHAMFER_TRUNCATION,
     FEATURE_RADIUS,
     OUTLINE_CANDIDATES,
+    PLACEMENT_WINDOW,
     align_outline,
     mask_outline,
     outline_candidates,
@@ -142,6 +149,7 @@ __all__ = [
     "FEATURE_RADIUS",
     "NCC_ERODE",
     "OUTLINE_CANDIDATES",
+    "PLACEMENT_WINDOW",
     "SILHOUETTE_OPENING",
     "THREE_QUARTER_VIEWS",
     "THREE_QUARTER_YAW",

@@ -34,6 +34,16 @@ CANDIDATE_COST = 0.2
 #: (:func:`refine_by_features`), a fraction of the head height.
 FEATURE_RADIUS = 0.1
 
+#: The studio's window for the silhouette stage (:func:`facers.evaluate.evaluate_three_quarter`):
+#: how far (columns, rows; fractions of the head height) the head's box centre may land from
+#: where the profile photo of the same camera shows it. The three-quarter photos share the
+#: profiles' camera height and distance (the scale already assumes it). Measured on the 96 of
+#: 100 FRLL-50 views whose placement was right without a window (2026-12-23): the row's offset
+#: has a standard deviation of 0.03 head heights (at most 0.10), the column's 0.06 about a
+#: side's median of +0.06 (left) and −0.03 (right). Without it the best outline put FRLL 021's
+#: right view on the shoulder, 0.75 head heights below the head.
+PLACEMENT_WINDOW = (0.3, 0.15)
+
 #: Outline directions (bins of the outward normal's angle) the silhouette stage tells apart;
 #: a photo outline pixel serves render pixels :data:`_BIN_REACH` bins either side of its own
 #: (normals within ±67.5°); the coarse search's grid step in pixels.
@@ -104,6 +114,7 @@ def outline_candidates(
     side: int | None = None,
     count: int = 1,
     separation: float = 0.0,
+    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None,
 ) -> list[tuple[tuple[int, int], float]]:
     """The silhouette stage of the alignment: the ``count`` best integer shifts ``(dx, dy)``
     — each the best within ``separation`` pixels of itself — that put ``render_mask`` (h, w;
@@ -118,6 +129,8 @@ def outline_candidates(
     ``truncation`` pixels, averaged. Every shift at which the two overlap is tried on a
     2-pixel grid (distances from a 2-pixel grid, one correlation per direction, by DFT:
     :func:`cv2.matchTemplate`), then every shift within 4 pixels of each candidate exactly.
+    With ``bounds = ((dx_min, dx_max), (dy_min, dy_max))`` only the shifts inside them are
+    tried (:class:`InputError` if none is).
     """
     a = _mask(render_mask, "render_mask")
     b = _mask(photo_mask, "photo_mask")
@@ -153,11 +166,13 @@ def outline_candidates(
         part = np.asarray(cv2.matchTemplate(padded, tpl, cv2.TM_CCORR), np.float32)
         total = part if total is None else np.asarray(total + part, np.float32)
     assert total is not None  # edges is not empty
+    if bounds is not None:
+        total = _bounded(total, bounds, (tw, th), (left, top), k)
     # placement (i, j): the template's (0, 0) on the coarse photo pixel (j - tw, i - th);
     # candidates: the lowest costs that are the lowest within the separation around them
     size = max(1, 2 * round(float(separation) / (2 * k)) + 1)
     lowest = minimum_filter(total, size=size, mode="nearest")
-    ii, jj = np.nonzero(total <= lowest)
+    ii, jj = np.nonzero((total <= lowest) & np.isfinite(total))
     order = np.argsort(total[ii, jj], kind="stable")[:count]
     out = [
         _exact_shift(rr, cc, eb, used, photo_edges, tau,
@@ -165,6 +180,30 @@ def outline_candidates(
         for o in order
     ]  # fmt: skip
     return sorted(out, key=lambda t: t[1])
+
+
+def _bounded(
+    total: NDArray[np.float32], bounds: tuple[tuple[float, float], tuple[float, float]],
+    size: tuple[int, int], corner: tuple[int, int], k: int,
+) -> NDArray[np.float32]:  # fmt: skip
+    """``total`` (the coarse costs by placement) with every placement whose shift lies outside
+    ``bounds`` set to infinity (:func:`outline_candidates`)."""
+    try:
+        (x0, x1), (y0, y1) = ((float(a), float(b)) for a, b in bounds)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"bounds: expected ((dx_min, dx_max), (dy_min, dy_max)), got {bounds!r}"
+        ) from None
+    if not all(map(math.isfinite, (x0, x1, y0, y1))) or x0 > x1 or y0 > y1:
+        raise InputError(f"bounds: expected finite, ordered ranges, got {bounds!r}")
+    (tw, th), (left, top) = size, corner
+    dx = (np.arange(total.shape[1]) - tw) * k - left
+    dy = (np.arange(total.shape[0]) - th) * k - top
+    inside = ((dy >= y0) & (dy <= y1))[:, None] & ((dx >= x0) & (dx <= x1))[None, :]
+    if not inside.any():
+        raise InputError(f"bounds: no shift {bounds!r} puts the render over the photo")
+    out: NDArray[np.float32] = np.where(inside, total, np.float32(np.inf)).astype(np.float32)
+    return out
 
 
 def _exact_shift(

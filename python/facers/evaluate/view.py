@@ -25,6 +25,7 @@ from .align import (
     CHAMFER_TRUNCATION,
     FEATURE_RADIUS,
     OUTLINE_CANDIDATES,
+    PLACEMENT_WINDOW,
     _place,
     outline_candidates,
     refine_by_features,
@@ -169,6 +170,8 @@ def evaluate_view(
     light: Light | None = None,
     features: bool = True,
     erode: int = NCC_ERODE,
+    anchor: tuple[Any, Any] | None = None,
+    window: tuple[float, float] = PLACEMENT_WINDOW,
 ) -> ViewComparison:
     """Render ``mesh`` at ``yaw``, ``pitch`` and ``scale`` (:func:`render_novel`), align it to
     ``photo`` by a translation (:func:`align_outline`, then :func:`refine_by_features`) and
@@ -194,6 +197,13 @@ def evaluate_view(
         Refine the silhouette's shift by the features (:func:`refine_by_features`).
     erode : int
         Erosion of the common silhouette for the NCC, pixels.
+    anchor : (point, pixel), optional
+        Where the photo is expected to show a model point: ``point`` (3,) and its expected
+        photo ``pixel`` (col, row). The silhouette stage then tries only the shifts that put
+        it within ``window`` (columns, rows; fractions of the head height) of that pixel.
+        Default: every shift.
+    window : (float, float)
+        See ``anchor`` (:data:`PLACEMENT_WINDOW`).
 
     Raises
     ------
@@ -215,6 +225,7 @@ def evaluate_view(
     if not hh > 0:
         raise InputError("mesh: its chin is not below its head top in this view")
     rows = nr.rows
+    bounds = None if anchor is None else _placement_bounds(nr.camera, anchor, window, hh)
     # the silhouette's best few, each refined by the features; the features choose among them
     # (a fitted face side far from the person's can match the neck's outline best: FRLL 069
     # and 105, right views)
@@ -222,6 +233,7 @@ def evaluate_view(
         nr.mask, pm, (rows["brow"], rows["chin"] + 0.1 * hh),
         truncation=CHAMFER_TRUNCATION * hh, side=nr.nose_side,
         count=OUTLINE_CANDIDATES if features else 1, separation=CANDIDATE_SEPARATION * hh,
+        bounds=bounds,
     )  # fmt: skip
     start, shift, best = cands[0][0], cands[0][0], -math.inf
     if features:
@@ -264,6 +276,31 @@ def evaluate_view(
     )  # fmt: skip
 
 
+def _placement_bounds(
+    camera: Camera, anchor: tuple[Any, Any], window: tuple[float, float], head_height: float
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The shifts (:func:`outline_candidates`' ``bounds``) that put ``anchor``'s point within
+    ``window`` head heights of its expected pixel."""
+    try:
+        point = np.asarray(anchor[0], np.float64).reshape(3)
+        pixel = np.asarray(anchor[1], np.float64).reshape(2)
+        wx, wy = (float(w) for w in window)
+    except (TypeError, ValueError, IndexError):
+        raise InputError(
+            f"anchor, window: expected ((x, y, z), (col, row)) and (columns, rows), got "
+            f"{anchor!r}, {window!r}"
+        ) from None
+    if not (np.isfinite(point).all() and np.isfinite(pixel).all()):
+        raise InputError(f"anchor: expected finite numbers, got {anchor!r}")
+    if not (wx >= 0 and wy >= 0 and math.isfinite(wx) and math.isfinite(wy)):
+        raise InputError(f"window: expected two finite fractions ≥ 0, got {window!r}")
+    dx, dy = pixel - camera.project(point[None])[0]
+    return (
+        (dx - wx * head_height, dx + wx * head_height),
+        (dy - wy * head_height, dy + wy * head_height),
+    )
+
+
 def evaluate_three_quarter(
     face: Any,
     photo: Any,
@@ -273,11 +310,17 @@ def evaluate_three_quarter(
     photo_mask: Any = None,
     features: bool = True,
     erode: int = NCC_ERODE,
+    placement: bool = True,
 ) -> ViewComparison:
     """:func:`evaluate_view` for a fitted, textured :class:`facers.Face` and its
     three-quarter photo ``view`` (a key of :data:`THREE_QUARTER_VIEWS`): the yaw's sign from
     the view (``yaw`` gives its size, degrees), the profiles' scale (:func:`photo_scale`),
-    the light of the profile on that side (:func:`facers.texture.photo_light`)."""
+    the light of the profile on that side (:func:`facers.texture.photo_light`).
+
+    With ``placement`` (the default) the alignment looks for the head near where the profile
+    photo of the same camera shows it: the fitted head's box centre within
+    :data:`PLACEMENT_WINDOW` of its pixel in that profile (``anchor`` of :func:`evaluate_view`);
+    ``placement=False`` searches every shift."""
     if view not in THREE_QUARTER_VIEWS:
         raise InputError(f"view: expected one of {', '.join(THREE_QUARTER_VIEWS)}, got {view!r}")
     if getattr(face, "texture", None) is None:
@@ -285,9 +328,15 @@ def evaluate_three_quarter(
     from ..texture import photo_light
 
     sign, side = THREE_QUARTER_VIEWS[view]
+    anchor = None
+    if placement:
+        v = np.asarray(face.vertices, np.float64)
+        centre = (v.min(axis=0) + v.max(axis=0)) / 2
+        anchor = (centre, face.project(side, centre[None])[0])
     return evaluate_view(
         face, photo, sign * abs(as_finite(yaw, "yaw")), scale=photo_scale(face),
         photo_mask=photo_mask, light=photo_light(face, side), features=features, erode=erode,
+        anchor=anchor,
     )  # fmt: skip
 
 
