@@ -125,14 +125,14 @@ def line_distance(face: Face, sub: facers.SyntheticSubject) -> float:
     return float(np.concatenate(errs).mean())
 
 
-def evaluate(sub: facers.SyntheticSubject, keypoints: Any, prior: str = "ict") -> dict[str, float]:
+def evaluate(
+    sub: facers.SyntheticSubject, keypoints: Any, prior: str = "ict", detector: str = "learned"
+) -> dict[str, float]:
     photos = (sub.front, sub.left, sub.right)
     t0 = time.perf_counter()
-    fit = customize(*photos, keypoints=keypoints, texture=False, prior=prior)
+    fit = customize(*photos, keypoints=keypoints, texture=False, prior=prior, detector=detector)
     dt = time.perf_counter() - t0
-    eq1 = customize(
-        *photos, keypoints=keypoints, landmarks=False, silhouettes=False, ears=False, texture=False
-    )
+    eq1 = customize(*photos, keypoints=keypoints, detector=detector, **EQ1_ONLY)
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))
@@ -147,6 +147,14 @@ def evaluate(sub: facers.SyntheticSubject, keypoints: Any, prior: str = "ict") -
     }
 
 
+#: eq. 1 alone, the baseline of every ratio: the generic head scaled (eq. 1) and aligned, with
+#: no constraint to interpolate (no landmarks, silhouettes, ears or snakes) and no shape prior.
+EQ1_ONLY: dict[str, Any] = {
+    "landmarks": False, "silhouettes": False, "ears": False, "snake_lines": (), "prior": "none",
+    "texture": False,
+}  # fmt: skip
+
+
 def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
     """(fit, oracle) / eq. 1 with true keypoints; the oracle swaps every measured displacement
     for the subject's true one (same vertices, same observed components) and interpolates them
@@ -159,9 +167,7 @@ def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
     photos = (sub.front, sub.left, sub.right)
     kp = subject_keypoints(sub)
     fit = customize(*photos, keypoints=kp, texture=False)
-    eq1 = customize(
-        *photos, keypoints=kp, landmarks=False, silhouettes=False, ears=False, texture=False
-    )
+    eq1 = customize(*photos, keypoints=kp, **EQ1_ONLY)
     truth = subject_truth(fit, sub)
     measured = module.deform
 
@@ -203,6 +209,10 @@ def main() -> None:
         help="customize()'s shape prior (default %(default)s)",
     )  # fmt: skip
     parser.add_argument(
+        "--detector", choices=("learned", "heuristic"), default="learned",
+        help="the keypoint detector of the automatic fits (default %(default)s)",
+    )  # fmt: skip
+    parser.add_argument(
         "--oracle", action="store_true",
         help="instead: true keypoints, the fit against eq. 3 on perfect measurements",
     )  # fmt: skip
@@ -224,7 +234,8 @@ def main() -> None:
         first = first or sub
         for mode in rows:
             try:
-                r = evaluate(sub, None if mode == "auto" else subject_keypoints(sub), args.prior)
+                kp = None if mode == "auto" else subject_keypoints(sub)
+                r = evaluate(sub, kp, args.prior, args.detector)
             except facers.FacersError as exc:
                 print(f"seed {seed} {mode}: FAILED {exc}", flush=True)
                 continue
@@ -236,7 +247,8 @@ def main() -> None:
                 f"{r['seconds']:.2f} s",
                 flush=True,
             )
-    print(f"\n{args.seeds} seeds at {args.size}², prior={args.prior!r}:")
+    print(f"\n{args.seeds} seeds at {args.size}², prior={args.prior!r}, "
+          f"detector={args.detector!r}:")  # fmt: skip
     for mode, rs in rows.items():
         if not rs:
             print(f"  {mode}: no successful fit")
