@@ -18,20 +18,25 @@ Finally the wall time of the whole ``facers fit`` process (``python -m facers fi
 files, automatic keypoints; subprocess start and imports included) on the first seed.
 
 Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--prior ict|none]
-[--oracle]`` (``--prior``: the shape prior, :mod:`facers.prior`; ``--oracle``: true keypoints
+[--detector learned|heuristic] [--oracle]`` (``--prior``: the shape prior, :mod:`facers.prior`;
+``--detector``: the automatic fits' keypoint detector; ``--oracle``: true keypoints
 only, the fit next to eq. 3 fed the true displacements at the same constrained vertices and
 components).
 
-With the shape prior (``--prior ict``, 2026-12-23, the same 20 seeds at 1024²): automatic
-56.9 % of eq. 1's error (0.53 % of the head height, lines 3.24 px), true keypoints 48.1 %
-(0.37 %, 2.21 px); ``--prior none`` in the same session reproduced the table below exactly.
-Seed by seed (automatic) the prior is better on 8 of the 20 (seeds 1–5, 9, 10, 14: by 2–13
-points) and worse on 12 (seeds 11, 12, 13, 15, 19 by 9–30 points): these identities are
-smooth deformations of the generic head, not people, so where no row reaches, the generic's
-shape is their truth and the prior's person is not (issue 18's real-photo figures are in
-:mod:`facers.fit.deformation`).
+Measured 2026-12-24 (20 seeds at 1024², this session's defaults: the eye snakes on;
+``docs/measurements.md`` has the table): automatic keypoints 82.6 % of eq. 1's error with the
+defaults (``--prior ict --detector learned``), 55.8 % on the paper's path (``--prior none
+--detector heuristic``); true keypoints 50.7 % with the prior, 41.8 % without. The learned
+front detector is trained on real photos and finds a synthetic render's keypoints worse than the
+heuristic one; the synthetic identities are smooth deformations of the generic head, not people,
+so the prior's person is not their truth.
 
-Measured without the prior (20 seeds, 1024²; the whole ``facers fit`` process took 2.2 s):
+Earlier, 2026-12-23 (before the eye snakes; with the prior: automatic 56.9 %, 0.53 % of the head
+height, lines 3.24 px; true keypoints 48.1 %, 0.37 %, 2.21 px; seed by seed the prior better on
+8 of the 20 and worse on 12).
+
+Measured without the prior, 2026-12-23 before the eye snakes and the learned detector (20 seeds,
+1024²; the whole ``facers fit`` process took 2.2 s):
 
 =================  =========  ==================  ==============================  ===========
 keypoints          fit/eq.1   % of head height    lines px (eq. 1 alone)          customize
