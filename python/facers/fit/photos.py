@@ -330,15 +330,17 @@ def _working_image(image: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 def _border_samples(
-    shape: tuple[int, int],
+    shape: tuple[int, int], *, bottom: bool = True
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], list[NDArray[np.bool_]]]:
     """Rows, columns and surface basis (:func:`_surface_terms`) of a few thousand samples of a
-    strip along the border (2 % of the longer side), and which of them lie on the top, left
-    and right edges."""
+    strip along the border (2 % of the longer side; without the bottom edge between the side
+    strips unless ``bottom``), and which of them lie on the top, left and right edges."""
     sh, sw = shape
     b = max(3, round(0.02 * max(sh, sw)))
     border = np.zeros((sh, sw), bool)
-    border[:b] = border[-b:] = True
+    border[:b] = True
+    if bottom:
+        border[-b:] = True
     border[:, :b] = border[:, -b:] = True
     rr, cc = np.nonzero(border)
     step = max(1, len(rr) // 3000)  # a few thousand samples fit ten coefficients well
@@ -354,9 +356,10 @@ def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[
     return np.asarray(np.linalg.solve(basis.T @ basis, basis.T @ samples), np.float64)
 
 
-def _judge_backdrop(f: NDArray[np.float32]) -> Backdrop:
-    """:func:`judge_backdrop` on the working image ``f`` (:func:`_working_image`)."""
-    rr, cc, basis, (top, left, right) = _border_samples(f.shape[:2])
+def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
+    """:func:`judge_backdrop` on the working image ``f`` (:func:`_working_image`); without the
+    bottom edge's samples unless ``bottom``."""
+    rr, cc, basis, (top, left, right) = _border_samples(f.shape[:2], bottom=bottom)
     samples = f[rr, cc].astype(np.float64)
     n = len(rr)
     h = max(basis.shape[1] + 2, int(BACKDROP_TRIM * n))
@@ -417,16 +420,106 @@ def judge_backdrop(image: NDArray[np.uint8]) -> Backdrop:
     return _judge_backdrop(_working_image(img))
 
 
+#: Segmentation's backdrop, refined (:func:`segment_foreground`): the local estimate is the mean
+#: residual of the backdrop's pixels within a Gaussian of this fraction of the image's longer
+#: side, falling back to one of :data:`BACKDROP_WIDE` where the backdrop is far (beneath the
+#: shoulders); :data:`BACKDROP_PASSES` passes let it follow a halo of light on the backdrop
+#: around the subject (8-25 grey levels above the border's surface beside the necks of FRLL-50
+#: 021 and 022, which the old threshold took for subject).
+BACKDROP_LOCAL = 0.03
+BACKDROP_WIDE = 0.15
+BACKDROP_PASSES = 3
+
+#: Grey levels per working-image pixel (600 px side, 1.5 px blur): a first-pass foreground pixel
+#: whose gradient is steeper stays foreground whatever the local backdrop says. A halo rises by
+#: well under one level a pixel; the subject's outline (a white T-shirt against the grey
+#: backdrop, 30-40 levels over 2-3 pixels) by ten or more.
+STEEP_EDGE = 2.0
+
+
+def _reachable_backdrop(fg: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The pixels not in ``fg`` that connect (4-connected) to the top, left or right edge: the
+    backdrop around the subject, not the backdrop-coloured folds of a T-shirt reaching only the
+    bottom edge."""
+    sh, sw = fg.shape
+    pad = np.zeros((sh + 1, sw + 2), np.uint8)
+    pad[1:, 1:-1] = ~fg
+    pad[0, :] = 1
+    pad[:, 0] = pad[:, -1] = 1
+    _, lab = cv2.connectedComponents(pad, connectivity=4)
+    return np.asarray(lab[1:, 1:-1] == lab[0, 0])
+
+
+def _refit_surface(
+    f: NDArray[np.float32], backdrop: NDArray[np.bool_], coef: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The backdrop's surface refitted to a grid of samples (about 150 a side) of every pixel
+    ``backdrop`` calls backdrop (eroded by a few pixels), not only the border's: beside the neck
+    and shoulders, where a fit to the border is an extrapolation. A few steps of trimming at 3
+    robust spreads from ``coef``."""
+    sh, sw = backdrop.shape
+    st = max(1, round(max(sh, sw) / 150))
+    k = max(3, round(0.008 * max(sh, sw))) | 1
+    sure = cv2.erode(backdrop.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    rr, cc = np.nonzero(sure[::st, ::st])
+    if len(rr) < 100:
+        return coef
+    rr, cc = rr * st, cc * st
+    basis = np.stack(_surface_terms(cc / sw - 0.5, rr / sh - 0.5), axis=1)
+    samples = f[rr, cc].astype(np.float64)
+    for _ in range(3):
+        res = np.linalg.norm(samples - basis @ coef, axis=1)
+        keep = res < max(BACKDROP_CUT * 1.4826 * float(np.median(res)), BACKDROP_MIN_CUT)
+        if keep.sum() < 2 * basis.shape[1]:
+            break
+        coef = _lstsq(basis[keep], samples[keep])
+    return coef
+
+
+def _local_residual(r: NDArray[np.float32], backdrop: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """The backdrop's residual ``r`` (colour − surface) near every pixel: the mean over the
+    ``backdrop`` pixels within :data:`BACKDROP_LOCAL` (a normalized Gaussian blur at a quarter
+    of the size), blended towards the mean within :data:`BACKDROP_WIDE` where few are near."""
+    red = 4
+    sh, sw = backdrop.shape
+    small = (max(1, sw // red), max(1, sh // red))
+    w = cv2.resize(backdrop.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    rw = cv2.resize(r * backdrop[..., None], small, interpolation=cv2.INTER_AREA)
+
+    def blur(a: NDArray[np.float32], frac: float) -> NDArray[np.float32]:
+        return np.asarray(cv2.GaussianBlur(a, (0, 0), frac * max(sh, sw) / red), np.float32)
+
+    eps = np.float32(0.05)  # a weight: where fewer of the pixels near are backdrop, the wider mean
+    far = blur(rw, BACKDROP_WIDE) / (blur(w, BACKDROP_WIDE) + eps)[..., None]
+    est = (blur(rw, BACKDROP_LOCAL) + eps * far) / (blur(w, BACKDROP_LOCAL) + eps)[..., None]
+    return np.asarray(cv2.resize(est, (sw, sh), interpolation=cv2.INTER_LINEAR), np.float32)
+
+
+def _steep(f: NDArray[np.float32]) -> NDArray[np.bool_]:
+    """Where the working image's grey level changes by more than :data:`STEEP_EDGE` a pixel."""
+    g = f.mean(axis=2)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    return np.asarray(gx * gx + gy * gy > (8.0 * STEEP_EDGE) ** 2)
+
+
 def segment_foreground(
     image: NDArray[np.uint8], *, threshold: float | None = None
 ) -> NDArray[np.bool_]:
     """The subject's silhouette on a plain background: ``(H, W)`` bool, True = foreground.
 
-    The background is the smooth surface :func:`judge_backdrop` fits to the backdrop's part of
-    the border. A pixel is foreground when its colour differs from the surface by more than
-    ``threshold`` (default: 6 robust standard deviations of the backdrop's border residual, at
-    least 18 grey levels). An opening removes stray hair strands and noise, a closing and hole
-    filling make the head solid, and the largest component is kept.
+    The background is first the smooth surface :func:`judge_backdrop` fits to the backdrop's
+    part of the border (here without the bottom edge, which a T-shirt covers: a cubic bent to
+    it took the T-shirt for backdrop), then that surface refitted to every pixel it calls
+    backdrop, then a local estimate of the backdrop around each pixel (:func:`_local_residual`,
+    :data:`BACKDROP_PASSES` passes): a studio backdrop is lighter near the subject than at the
+    border. Only backdrop that reaches the top, left or right edge counts. A pixel is foreground
+    when its colour differs from the background by more than ``threshold`` (default: 6 robust
+    standard deviations of the backdrop's border residual, at least 18 grey levels), or when it
+    was in the first pass and lies on a steep edge (:data:`STEEP_EDGE`: the subject's outline,
+    not a halo's soft one). An opening removes stray hair strands and noise, a closing and hole
+    filling (holes may reach the bottom edge: folds of a white T-shirt) make the head solid,
+    and the largest component is kept.
 
     Raises
     ------
@@ -445,16 +538,26 @@ def segment_foreground(
             f"image: the background does not look plain: {backdrop.describe()}; facers needs "
             "photos against a plain backdrop"
         )
-    noise = backdrop.noise
-    sq = np.sum((f - backdrop.surface(sh, sw)) ** 2, axis=2)
-    thr = threshold if threshold is not None else max(6.0 * noise, 18.0)
+    thr = threshold if threshold is not None else max(6.0 * backdrop.noise, 18.0)
+    surface = Backdrop(_judge_backdrop(f, bottom=False).coefficients, backdrop.noise, 1.0)
+    r = f - surface.surface(sh, sw)
+    fg = np.sum(r * r, axis=2) > thr * thr
+    coef = _refit_surface(f, _reachable_backdrop(fg), surface.coefficients)
+    r = f - Backdrop(coef, backdrop.noise, 1.0).surface(sh, sw)
+    first = np.sum(r * r, axis=2) > thr * thr
+    edge = first & _steep(f)
+    fg = first
+    for _ in range(BACKDROP_PASSES):
+        d = r - _local_residual(r, _reachable_backdrop(fg))
+        fg = (np.sum(d * d, axis=2) > thr * thr) | edge
     k = max(3, round(0.008 * max(sh, sw))) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    fg = cv2.morphologyEx((sq > thr * thr).astype(np.uint8), cv2.MORPH_OPEN, kernel)
-    fg = cv2.morphologyEx(
-        fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
+    fgm = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    fgm = cv2.morphologyEx(
+        fgm, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
     )
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(fill_holes(fg), connectivity=4)
+    solid = fill_holes(np.pad(fgm, ((0, 1), (0, 0)), constant_values=1))[:-1]
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(solid, connectivity=4)
     if n <= 1:
         raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
     sizes = stats[1:, cv2.CC_STAT_AREA]
