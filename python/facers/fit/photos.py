@@ -303,12 +303,24 @@ class Backdrop:
 
     def surface(self, height: int, width: int) -> NDArray[np.float32]:
         """The fitted colour at every pixel of a ``height`` x ``width`` image: (H, W, 3) float32."""
-        u = (np.arange(width) / width - 0.5).astype(np.float32)[None, :]
-        v = (np.arange(height) / height - 0.5).astype(np.float32)[:, None]
-        out = np.zeros((height, width, 3), np.float32)
-        for term, c in zip(_surface_terms(u, v), self.coefficients.astype(np.float32), strict=True):
-            out += term[..., None] * c
+        # separably: the cubic is V (H, 4) C (4, 4) U (4, W) per channel, with V and U the
+        # powers 0-3 of v and u (ten times faster than summing the ten (H, W) terms)
+        u = np.arange(width) / width - 0.5
+        v = np.arange(height) / height - 0.5
+        upow = np.stack([u**0, u, u * u, u**3])  # (4, W)
+        vpow = np.stack([v**0, v, v * v, v**3], axis=1)  # (H, 4)
+        out = np.empty((height, width, 3), np.float32)
+        for ch in range(3):
+            grid = np.zeros((4, 4))  # grid[j, i]: the coefficient of u^i v^j
+            for (i, j), c in zip(_SURFACE_POWERS, self.coefficients[:, ch], strict=True):
+                grid[j, i] = c
+            # einsum, not @: BLAS's threads made this product 20 times slower on a busy machine
+            out[:, :, ch] = np.einsum("hi,iw->hw", np.einsum("hj,ji->hi", vpow, grid), upow)
         return out
+
+
+#: The powers (of u, of v) of :func:`_surface_terms`, in order.
+_SURFACE_POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
 
 
 def _surface_terms(u: NDArray[Any], v: NDArray[Any]) -> list[NDArray[Any]]:
@@ -353,7 +365,16 @@ def _border_samples(
 def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[np.float64]:
     """Least squares by the normal equations: the basis is ten bounded monomials, well
     conditioned in float64, and LAPACK's SVD solver took 40 ms a call on a busy machine."""
-    return np.asarray(np.linalg.solve(basis.T @ basis, basis.T @ samples), np.float64)
+    gram = np.einsum("ni,nj->ij", basis, basis)  # einsum, not @: see Backdrop.surface
+    return np.asarray(np.linalg.solve(gram, np.einsum("ni,nc->ic", basis, samples)), np.float64)
+
+
+def _residuals(
+    basis: NDArray[np.float64], samples: NDArray[np.float64], coef: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Each sample's distance (grey levels) from the surface ``coef``."""
+    diff = samples - np.einsum("ni,ic->nc", basis, coef)
+    return np.asarray(np.sqrt(np.einsum("nc,nc->n", diff, diff)), np.float64)
 
 
 def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
@@ -374,24 +395,24 @@ def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
         coef = _lstsq(basis[start], samples[start])
         keep = np.zeros(0, np.intp)
         for _ in range(10):
-            res = np.linalg.norm(samples - basis @ coef, axis=1)
+            res = _residuals(basis, samples, coef)
             new = np.sort(np.argpartition(res, h - 1)[:h])
             if np.array_equal(new, keep):
                 break
             keep = new
             coef = _lstsq(basis[keep], samples[keep])
-        score = float(np.partition(np.linalg.norm(samples - basis @ coef, axis=1), h - 1)[h - 1])
+        score = float(np.partition(_residuals(basis, samples, coef), h - 1)[h - 1])
         if best is None or score < best[0]:
             best = (score, coef)
     assert best is not None  # the whole border is always a start
     # The backdrop: the samples within BACKDROP_CUT robust spreads of the best trimmed fit
     # (the spread from the trimmed half, as if its median were the whole backdrop's), refitted.
     coef = best[1]
-    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    res = _residuals(basis, samples, coef)
     cut = BACKDROP_CUT * 1.4826 * float(np.median(np.partition(res, h - 1)[:h]))
     inliers = res < max(cut, BACKDROP_MIN_CUT)
     coef = _lstsq(basis[inliers], samples[inliers])
-    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    res = _residuals(basis, samples, coef)
     noise = 1.4826 * float(np.median(res[inliers]))
     inliers = res < max(BACKDROP_CUT * noise, BACKDROP_MIN_CUT)
     return Backdrop(coef, noise, float(inliers.mean()))
@@ -460,7 +481,8 @@ def _refit_surface(
     sh, sw = backdrop.shape
     st = max(1, round(max(sh, sw) / 150))
     k = max(3, round(0.008 * max(sh, sw))) | 1
-    sure = cv2.erode(backdrop.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    sure = cv2.erode(backdrop.astype(np.uint8), disk)
     rr, cc = np.nonzero(sure[::st, ::st])
     if len(rr) < 100:
         return coef
@@ -468,7 +490,7 @@ def _refit_surface(
     basis = np.stack(_surface_terms(cc / sw - 0.5, rr / sh - 0.5), axis=1)
     samples = f[rr, cc].astype(np.float64)
     for _ in range(3):
-        res = np.linalg.norm(samples - basis @ coef, axis=1)
+        res = _residuals(basis, samples, coef)
         keep = res < max(BACKDROP_CUT * 1.4826 * float(np.median(res)), BACKDROP_MIN_CUT)
         if keep.sum() < 2 * basis.shape[1]:
             break
@@ -483,8 +505,12 @@ def _local_residual(r: NDArray[np.float32], backdrop: NDArray[np.bool_]) -> NDAr
     red = 4
     sh, sw = backdrop.shape
     small = (max(1, sw // red), max(1, sh // red))
-    w = cv2.resize(backdrop.astype(np.float32), small, interpolation=cv2.INTER_AREA)
-    rw = cv2.resize(r * backdrop[..., None], small, interpolation=cv2.INTER_AREA)
+    w = np.asarray(
+        cv2.resize(backdrop.astype(np.float32), small, interpolation=cv2.INTER_AREA), np.float32
+    )
+    rw = np.asarray(
+        cv2.resize(r * backdrop[..., None], small, interpolation=cv2.INTER_AREA), np.float32
+    )
 
     def blur(a: NDArray[np.float32], frac: float) -> NDArray[np.float32]:
         return np.asarray(cv2.GaussianBlur(a, (0, 0), frac * max(sh, sw) / red), np.float32)
@@ -493,6 +519,11 @@ def _local_residual(r: NDArray[np.float32], backdrop: NDArray[np.bool_]) -> NDAr
     far = blur(rw, BACKDROP_WIDE) / (blur(w, BACKDROP_WIDE) + eps)[..., None]
     est = (blur(rw, BACKDROP_LOCAL) + eps * far) / (blur(w, BACKDROP_LOCAL) + eps)[..., None]
     return np.asarray(cv2.resize(est, (sw, sh), interpolation=cv2.INTER_LINEAR), np.float32)
+
+
+def _sq(r: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The squared length of each pixel's colour vector (H, W, 3) -> (H, W)."""
+    return np.asarray(np.einsum("ijk,ijk->ij", r, r), np.float32)
 
 
 def _steep(f: NDArray[np.float32]) -> NDArray[np.bool_]:
@@ -541,15 +572,15 @@ def segment_foreground(
     thr = threshold if threshold is not None else max(6.0 * backdrop.noise, 18.0)
     surface = Backdrop(_judge_backdrop(f, bottom=False).coefficients, backdrop.noise, 1.0)
     r = f - surface.surface(sh, sw)
-    fg = np.sum(r * r, axis=2) > thr * thr
+    fg = _sq(r) > thr * thr
     coef = _refit_surface(f, _reachable_backdrop(fg), surface.coefficients)
     r = f - Backdrop(coef, backdrop.noise, 1.0).surface(sh, sw)
-    first = np.sum(r * r, axis=2) > thr * thr
+    first = _sq(r) > thr * thr
     edge = first & _steep(f)
     fg = first
     for _ in range(BACKDROP_PASSES):
         d = r - _local_residual(r, _reachable_backdrop(fg))
-        fg = (np.sum(d * d, axis=2) > thr * thr) | edge
+        fg = (_sq(d) > thr * thr) | edge
     k = max(3, round(0.008 * max(sh, sw))) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
     fgm = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel)
