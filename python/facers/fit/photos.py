@@ -421,7 +421,7 @@ def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
 def judge_backdrop(image: NDArray[np.uint8]) -> Backdrop:
     """Judge the backdrop of a photo from what of its border is backdrop.
 
-    The backdrop's colour is a smooth (quadratic, per channel) surface, so vignetting and
+    The backdrop's colour is a smooth (cubic, per channel) surface, so vignetting and
     gradients are tolerated; it is fitted by least trimmed squares to a strip along the border,
     so the subject's hair, shoulders and clothing touching the border (a ponytail, a white
     T-shirt) are left out however much of it they cover, up to half. What remains within
