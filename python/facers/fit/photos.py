@@ -365,16 +365,14 @@ def _border_samples(
 def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[np.float64]:
     """Least squares by the normal equations: the basis is ten bounded monomials, well
     conditioned in float64, and LAPACK's SVD solver took 40 ms a call on a busy machine."""
-    gram = np.einsum("ni,nj->ij", basis, basis)  # einsum, not @: see Backdrop.surface
-    return np.asarray(np.linalg.solve(gram, np.einsum("ni,nc->ic", basis, samples)), np.float64)
+    return np.asarray(np.linalg.solve(basis.T @ basis, basis.T @ samples), np.float64)
 
 
 def _residuals(
     basis: NDArray[np.float64], samples: NDArray[np.float64], coef: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Each sample's distance (grey levels) from the surface ``coef``."""
-    diff = samples - np.einsum("ni,ic->nc", basis, coef)
-    return np.asarray(np.sqrt(np.einsum("nc,nc->n", diff, diff)), np.float64)
+    return np.asarray(np.linalg.norm(samples - basis @ coef, axis=1), np.float64)
 
 
 def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
