@@ -303,12 +303,24 @@ class Backdrop:
 
     def surface(self, height: int, width: int) -> NDArray[np.float32]:
         """The fitted colour at every pixel of a ``height`` x ``width`` image: (H, W, 3) float32."""
-        u = (np.arange(width) / width - 0.5).astype(np.float32)[None, :]
-        v = (np.arange(height) / height - 0.5).astype(np.float32)[:, None]
-        out = np.zeros((height, width, 3), np.float32)
-        for term, c in zip(_surface_terms(u, v), self.coefficients.astype(np.float32), strict=True):
-            out += term[..., None] * c
+        # separably: the cubic is V (H, 4) C (4, 4) U (4, W) per channel, with V and U the
+        # powers 0-3 of v and u (ten times faster than summing the ten (H, W) terms)
+        u = np.arange(width) / width - 0.5
+        v = np.arange(height) / height - 0.5
+        upow = np.stack([u**0, u, u * u, u**3])  # (4, W)
+        vpow = np.stack([v**0, v, v * v, v**3], axis=1)  # (H, 4)
+        out = np.empty((height, width, 3), np.float32)
+        for ch in range(3):
+            grid = np.zeros((4, 4))  # grid[j, i]: the coefficient of u^i v^j
+            for (i, j), c in zip(_SURFACE_POWERS, self.coefficients[:, ch], strict=True):
+                grid[j, i] = c
+            # einsum, not @: BLAS's threads made this product 20 times slower on a busy machine
+            out[:, :, ch] = np.einsum("hi,iw->hw", np.einsum("hj,ji->hi", vpow, grid), upow)
         return out
+
+
+#: The powers (of u, of v) of :func:`_surface_terms`, in order.
+_SURFACE_POWERS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2), (3, 0), (2, 1), (1, 2), (0, 3))
 
 
 def _surface_terms(u: NDArray[Any], v: NDArray[Any]) -> list[NDArray[Any]]:
@@ -330,15 +342,17 @@ def _working_image(image: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 def _border_samples(
-    shape: tuple[int, int],
+    shape: tuple[int, int], *, bottom: bool = True
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], list[NDArray[np.bool_]]]:
     """Rows, columns and surface basis (:func:`_surface_terms`) of a few thousand samples of a
-    strip along the border (2 % of the longer side), and which of them lie on the top, left
-    and right edges."""
+    strip along the border (2 % of the longer side; without the bottom edge between the side
+    strips unless ``bottom``), and which of them lie on the top, left and right edges."""
     sh, sw = shape
     b = max(3, round(0.02 * max(sh, sw)))
     border = np.zeros((sh, sw), bool)
-    border[:b] = border[-b:] = True
+    border[:b] = True
+    if bottom:
+        border[-b:] = True
     border[:, :b] = border[:, -b:] = True
     rr, cc = np.nonzero(border)
     step = max(1, len(rr) // 3000)  # a few thousand samples fit ten coefficients well
@@ -354,9 +368,17 @@ def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[
     return np.asarray(np.linalg.solve(basis.T @ basis, basis.T @ samples), np.float64)
 
 
-def _judge_backdrop(f: NDArray[np.float32]) -> Backdrop:
-    """:func:`judge_backdrop` on the working image ``f`` (:func:`_working_image`)."""
-    rr, cc, basis, (top, left, right) = _border_samples(f.shape[:2])
+def _residuals(
+    basis: NDArray[np.float64], samples: NDArray[np.float64], coef: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Each sample's distance (grey levels) from the surface ``coef``."""
+    return np.asarray(np.linalg.norm(samples - basis @ coef, axis=1), np.float64)
+
+
+def _judge_backdrop(f: NDArray[np.float32], *, bottom: bool = True) -> Backdrop:
+    """:func:`judge_backdrop` on the working image ``f`` (:func:`_working_image`); without the
+    bottom edge's samples unless ``bottom``."""
+    rr, cc, basis, (top, left, right) = _border_samples(f.shape[:2], bottom=bottom)
     samples = f[rr, cc].astype(np.float64)
     n = len(rr)
     h = max(basis.shape[1] + 2, int(BACKDROP_TRIM * n))
@@ -371,24 +393,24 @@ def _judge_backdrop(f: NDArray[np.float32]) -> Backdrop:
         coef = _lstsq(basis[start], samples[start])
         keep = np.zeros(0, np.intp)
         for _ in range(10):
-            res = np.linalg.norm(samples - basis @ coef, axis=1)
+            res = _residuals(basis, samples, coef)
             new = np.sort(np.argpartition(res, h - 1)[:h])
             if np.array_equal(new, keep):
                 break
             keep = new
             coef = _lstsq(basis[keep], samples[keep])
-        score = float(np.partition(np.linalg.norm(samples - basis @ coef, axis=1), h - 1)[h - 1])
+        score = float(np.partition(_residuals(basis, samples, coef), h - 1)[h - 1])
         if best is None or score < best[0]:
             best = (score, coef)
     assert best is not None  # the whole border is always a start
     # The backdrop: the samples within BACKDROP_CUT robust spreads of the best trimmed fit
     # (the spread from the trimmed half, as if its median were the whole backdrop's), refitted.
     coef = best[1]
-    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    res = _residuals(basis, samples, coef)
     cut = BACKDROP_CUT * 1.4826 * float(np.median(np.partition(res, h - 1)[:h]))
     inliers = res < max(cut, BACKDROP_MIN_CUT)
     coef = _lstsq(basis[inliers], samples[inliers])
-    res = np.linalg.norm(samples - basis @ coef, axis=1)
+    res = _residuals(basis, samples, coef)
     noise = 1.4826 * float(np.median(res[inliers]))
     inliers = res < max(BACKDROP_CUT * noise, BACKDROP_MIN_CUT)
     return Backdrop(coef, noise, float(inliers.mean()))
@@ -397,7 +419,7 @@ def _judge_backdrop(f: NDArray[np.float32]) -> Backdrop:
 def judge_backdrop(image: NDArray[np.uint8]) -> Backdrop:
     """Judge the backdrop of a photo from what of its border is backdrop.
 
-    The backdrop's colour is a smooth (quadratic, per channel) surface, so vignetting and
+    The backdrop's colour is a smooth (cubic, per channel) surface, so vignetting and
     gradients are tolerated; it is fitted by least trimmed squares to a strip along the border,
     so the subject's hair, shoulders and clothing touching the border (a ponytail, a white
     T-shirt) are left out however much of it they cover, up to half. What remains within
@@ -417,16 +439,116 @@ def judge_backdrop(image: NDArray[np.uint8]) -> Backdrop:
     return _judge_backdrop(_working_image(img))
 
 
+#: Segmentation's backdrop, refined (:func:`segment_foreground`): the local estimate is the mean
+#: residual of the backdrop's pixels within a Gaussian of this fraction of the image's longer
+#: side, falling back to one of :data:`BACKDROP_WIDE` where the backdrop is far (beneath the
+#: shoulders); :data:`BACKDROP_PASSES` passes let it follow a halo of light on the backdrop
+#: around the subject (8-25 grey levels above the border's surface beside the necks of FRLL-50
+#: 021 and 022, which the old threshold took for subject).
+BACKDROP_LOCAL = 0.03
+BACKDROP_WIDE = 0.15
+BACKDROP_PASSES = 3
+
+#: Grey levels per working-image pixel (600 px side, 1.5 px blur): a first-pass foreground pixel
+#: whose gradient is steeper stays foreground whatever the local backdrop says. A halo rises by
+#: well under one level a pixel; the subject's outline (a white T-shirt against the grey
+#: backdrop, 30-40 levels over 2-3 pixels) by ten or more.
+STEEP_EDGE = 2.0
+
+
+def _reachable_backdrop(fg: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """The pixels not in ``fg`` that connect (4-connected) to the top, left or right edge: the
+    backdrop around the subject, not the backdrop-coloured folds of a T-shirt reaching only the
+    bottom edge."""
+    sh, sw = fg.shape
+    pad = np.zeros((sh + 1, sw + 2), np.uint8)
+    pad[1:, 1:-1] = ~fg
+    pad[0, :] = 1
+    pad[:, 0] = pad[:, -1] = 1
+    _, lab = cv2.connectedComponents(pad, connectivity=4)
+    return np.asarray(lab[1:, 1:-1] == lab[0, 0])
+
+
+def _refit_surface(
+    f: NDArray[np.float32], backdrop: NDArray[np.bool_], coef: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The backdrop's surface refitted to a grid of samples (about 150 a side) of every pixel
+    ``backdrop`` calls backdrop (eroded by a few pixels), not only the border's: beside the neck
+    and shoulders, where a fit to the border is an extrapolation. A few steps of trimming at 3
+    robust spreads from ``coef``."""
+    sh, sw = backdrop.shape
+    st = max(1, round(max(sh, sw) / 150))
+    k = max(3, round(0.008 * max(sh, sw))) | 1
+    disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    sure = cv2.erode(backdrop.astype(np.uint8), disk)
+    rr, cc = np.nonzero(sure[::st, ::st])
+    if len(rr) < 100:
+        return coef
+    rr, cc = rr * st, cc * st
+    basis = np.stack(_surface_terms(cc / sw - 0.5, rr / sh - 0.5), axis=1)
+    samples = f[rr, cc].astype(np.float64)
+    for _ in range(3):
+        res = _residuals(basis, samples, coef)
+        keep = res < max(BACKDROP_CUT * 1.4826 * float(np.median(res)), BACKDROP_MIN_CUT)
+        if keep.sum() < 2 * basis.shape[1]:
+            break
+        coef = _lstsq(basis[keep], samples[keep])
+    return coef
+
+
+def _local_residual(r: NDArray[np.float32], backdrop: NDArray[np.bool_]) -> NDArray[np.float32]:
+    """The backdrop's residual ``r`` (colour − surface) near every pixel: the mean over the
+    ``backdrop`` pixels within :data:`BACKDROP_LOCAL` (a normalized Gaussian blur at a quarter
+    of the size), blended towards the mean within :data:`BACKDROP_WIDE` where few are near."""
+    red = 4
+    sh, sw = backdrop.shape
+    small = (max(1, sw // red), max(1, sh // red))
+    w = np.asarray(
+        cv2.resize(backdrop.astype(np.float32), small, interpolation=cv2.INTER_AREA), np.float32
+    )
+    rw = np.asarray(
+        cv2.resize(r * backdrop[..., None], small, interpolation=cv2.INTER_AREA), np.float32
+    )
+
+    def blur(a: NDArray[np.float32], frac: float) -> NDArray[np.float32]:
+        return np.asarray(cv2.GaussianBlur(a, (0, 0), frac * max(sh, sw) / red), np.float32)
+
+    eps = np.float32(0.05)  # a weight: where fewer of the pixels near are backdrop, the wider mean
+    far = blur(rw, BACKDROP_WIDE) / (blur(w, BACKDROP_WIDE) + eps)[..., None]
+    est = (blur(rw, BACKDROP_LOCAL) + eps * far) / (blur(w, BACKDROP_LOCAL) + eps)[..., None]
+    return np.asarray(cv2.resize(est, (sw, sh), interpolation=cv2.INTER_LINEAR), np.float32)
+
+
+def _sq(r: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The squared length of each pixel's colour vector (H, W, 3) -> (H, W)."""
+    return np.asarray(np.einsum("ijk,ijk->ij", r, r), np.float32)
+
+
+def _steep(f: NDArray[np.float32]) -> NDArray[np.bool_]:
+    """Where the working image's grey level changes by more than :data:`STEEP_EDGE` a pixel."""
+    g = f.mean(axis=2)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3)
+    return np.asarray(gx * gx + gy * gy > (8.0 * STEEP_EDGE) ** 2)
+
+
 def segment_foreground(
     image: NDArray[np.uint8], *, threshold: float | None = None
 ) -> NDArray[np.bool_]:
     """The subject's silhouette on a plain background: ``(H, W)`` bool, True = foreground.
 
-    The background is the smooth surface :func:`judge_backdrop` fits to the backdrop's part of
-    the border. A pixel is foreground when its colour differs from the surface by more than
-    ``threshold`` (default: 6 robust standard deviations of the backdrop's border residual, at
-    least 18 grey levels). An opening removes stray hair strands and noise, a closing and hole
-    filling make the head solid, and the largest component is kept.
+    The background is first the smooth surface :func:`judge_backdrop` fits to the backdrop's
+    part of the border (here without the bottom edge, which a T-shirt covers: a cubic bent to
+    it took the T-shirt for backdrop), then that surface refitted to every pixel it calls
+    backdrop, then a local estimate of the backdrop around each pixel (:func:`_local_residual`,
+    :data:`BACKDROP_PASSES` passes): a studio backdrop is lighter near the subject than at the
+    border. Only backdrop that reaches the top, left or right edge counts. A pixel is foreground
+    when its colour differs from the background by more than ``threshold`` (default: 6 robust
+    standard deviations of the backdrop's border residual, at least 18 grey levels), or when it
+    was in the first pass and lies on a steep edge (:data:`STEEP_EDGE`: the subject's outline,
+    not a halo's soft one). An opening removes stray hair strands and noise, a closing and hole
+    filling (holes may reach the bottom edge: folds of a white T-shirt) make the head solid,
+    and the largest component is kept.
 
     Raises
     ------
@@ -445,16 +567,26 @@ def segment_foreground(
             f"image: the background does not look plain: {backdrop.describe()}; facers needs "
             "photos against a plain backdrop"
         )
-    noise = backdrop.noise
-    sq = np.sum((f - backdrop.surface(sh, sw)) ** 2, axis=2)
-    thr = threshold if threshold is not None else max(6.0 * noise, 18.0)
+    thr = threshold if threshold is not None else max(6.0 * backdrop.noise, 18.0)
+    surface = Backdrop(_judge_backdrop(f, bottom=False).coefficients, backdrop.noise, 1.0)
+    r = f - surface.surface(sh, sw)
+    fg = _sq(r) > thr * thr
+    coef = _refit_surface(f, _reachable_backdrop(fg), surface.coefficients)
+    r = f - Backdrop(coef, backdrop.noise, 1.0).surface(sh, sw)
+    first = _sq(r) > thr * thr
+    edge = first & _steep(f)
+    fg = first
+    for _ in range(BACKDROP_PASSES):
+        d = r - _local_residual(r, _reachable_backdrop(fg))
+        fg = (_sq(d) > thr * thr) | edge
     k = max(3, round(0.008 * max(sh, sw))) | 1
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    fg = cv2.morphologyEx((sq > thr * thr).astype(np.uint8), cv2.MORPH_OPEN, kernel)
-    fg = cv2.morphologyEx(
-        fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
+    fgm = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    fgm = cv2.morphologyEx(
+        fgm, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (3 * k, 3 * k))
     )
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(fill_holes(fg), connectivity=4)
+    solid = fill_holes(np.pad(fgm, ((0, 1), (0, 0)), constant_values=1))[:-1]
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(solid, connectivity=4)
     if n <= 1:
         raise NoFaceError("image: no foreground found: the image looks blank (a plain background)")
     sizes = stats[1:, cv2.CC_STAT_AREA]
