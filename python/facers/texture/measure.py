@@ -10,10 +10,43 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..face import Face
+from ..fit.mesh import skin
 from ..render import Light, render
-from .delight import face_vertices, photo_camera, photo_light
+from .delight import photo_camera, photo_light
 
-__all__ = ["JOINS", "SEAM_SIGMA", "SEAM_STEP", "atlas_seam_ratios", "faithfulness"]
+__all__ = [
+    "JOINS",
+    "PSNR_REGION_DEPTH",
+    "SEAM_SIGMA",
+    "SEAM_STEP",
+    "atlas_seam_ratios",
+    "faithfulness",
+    "psnr_region",
+]
+
+
+#: The face region's back (:func:`psnr_region`): this many outer-eye-corner distances behind
+#: the outer eye corners, where the ears' fronts were on FRLL-50's fits (median 0.76, half
+#: of them within 0.65–0.83).
+PSNR_REGION_DEPTH = 0.76
+
+
+def psnr_region(face: Face) -> NDArray[np.bool_]:
+    """(N,) the vertices :func:`faithfulness` measures (``region="face"``): skin from the chin
+    to a little above the brows, in front of :data:`PSNR_REGION_DEPTH` outer-eye-corner
+    distances behind the eye corners. Its back was the ears' front
+    (:func:`facers.texture.delight.face_vertices`), so an ear registered farther back made
+    the region larger (more of the cheek at a grazing angle) and its PSNR lower: FRLL 067's
+    front 30.9 dB, ears 0.17 of the head height too far forward, fell to 20.6 dB with them
+    in place; now the region follows the eyes only."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    eyes = v[[lm["eye_outer_L"], lm["eye_outer_R"]]]
+    z0 = float(eyes[:, 2].min()) - PSNR_REGION_DEPTH * abs(float(eyes[0, 0] - eyes[1, 0]))
+    y0 = v[lm["chin"], 1]
+    y1 = max(v[lm["brow_inner_L"], 1], v[lm["brow_inner_R"], 1]) + 0.1
+    out: NDArray[np.bool_] = skin(face) & (v[:, 1] >= y0) & (v[:, 1] <= y1) & (v[:, 2] > z0)
+    return out
 
 
 def faithfulness(
@@ -28,9 +61,10 @@ def faithfulness(
     face : Face
         Textured (:func:`apply_texture`).
     region : {"face", "silhouette"}
-        ``"face"``: the pixels of the face region (chin to above the brows, in front of the
-        ears); ``"silhouette"``: every pixel the fitted mesh covers. Either eroded by
-        ``erode`` pixels (the silhouette's own error is the fit's, not the texture's).
+        ``"face"``: the pixels of the face region (:func:`psnr_region`: chin to above the
+        brows, in front of the cheeks' back); ``"silhouette"``: every pixel the fitted mesh
+        covers. Either eroded by ``erode`` pixels (the silhouette's own error is the fit's,
+        not the texture's).
     images : dict, optional
         Filled with each view's render (for looking at).
 
@@ -45,7 +79,7 @@ def faithfulness(
         raise InputError(f"region: expected 'face' or 'silhouette', got {region!r}")
     out = {}
     kernel = np.ones((2 * erode + 1, 2 * erode + 1), np.uint8)
-    sel_v = face_vertices(face) if region == "face" else None
+    sel_v = psnr_region(face) if region == "face" else None
     for view in ("front", "left", "right"):
         cam = photo_camera(face, view)
         img, depth = render(
