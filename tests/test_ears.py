@@ -111,3 +111,38 @@ def test_customize_reports_and_uses_the_ears(subject: facers.SyntheticSubject) -
 
     # measured 0.63 at 512² (subject 0, true keypoints)
     assert err(with_ears) < 0.8 * err(without)
+
+
+def test_the_search_box_excludes_shifts_outside_it(aligned: Face) -> None:
+    """A box of shifts that leaves out the true ear's finds no usable match; one holding it
+    finds the same ear as the symmetric reach (an ear ahead of the face is not searched)."""
+    v = aligned.vertices.astype(np.float64)
+    proj = aligned.projection
+    depth = -proj.scale * v[:, 0]
+    pts = proj.normalized("left", v)
+    reach = 0.2 * (proj.scale * float(np.ptp(v[:, 1])))
+    args = (aligned.photos["left"], pts, depth, aligned.triangles, _ear(aligned, "left"))
+    free = register_ear(*args, reach)
+    sx, sy = free.shift
+    assert free.usable
+    held = register_ear(*args, (sx - 5.0, sx + 5.0, sy - 5.0, sy + 5.0))
+    assert held.usable and np.hypot(*np.subtract(held.shift, free.shift)) < 1.0
+    # the true shift lies 10+ px outside this box: its peak is beyond it
+    box = (sx + 10.0, sx + 10.0 + reach, sy - reach, sy + reach)
+    away = register_ear(*args, box)
+    # whatever it finds lies in the box (never the true ear, outside it)
+    assert box[0] - 1 <= away.shift[0] <= box[1] + 1 or away.score <= -1.0
+    assert away.score < free.score
+    with pytest.raises(InputError, match="reach"):
+        register_ear(*args, (5.0, -5.0, 0.0, 1.0))
+
+
+def test_ear_reach_searches_behind_the_face() -> None:
+    """Behind the face is +x in the left profile (the nose at the image's left), −x in the
+    right; the search reaches farther behind than ahead."""
+    from facers.fit.constraints import ear_reach
+
+    lo, hi, up, down = ear_reach("left", 100.0)
+    assert hi > 5 * -lo > 0 and up == -down
+    lo_r, hi_r, _, _ = ear_reach("right", 100.0)
+    assert (lo_r, hi_r) == (-hi, -lo)

@@ -213,3 +213,16 @@ def test_morphs_between_textured_faces(face: Face, other: Face) -> None:
         assert half.texture is not None and half.uv is not None
         img = facers.render(half, size=128)
         assert img.shape == (128, 128, 3) and img.std() > 5
+
+
+def test_person_mask_keeps_pale_skin_as_bright_as_the_backdrop() -> None:
+    """Skin as bright as a light grey backdrop but redder (FRLL 013's cheek, (223, 202, 194) on
+    (207, 211, 211)) is the person; the backdrop's own colour inside the foreground is not."""
+    img = np.full((60, 60, 3), (207, 211, 211), np.uint8)
+    img[10:50, 10:50] = (223, 202, 194)  # pale skin
+    img[20:24, 20:40] = (205, 210, 212)  # the backdrop seen through a gap
+    fg = np.zeros((60, 60), bool)
+    fg[10:50, 10:50] = True
+    got = person_mask(img, fg)
+    assert got[30:45, 15:45].all()
+    assert not got[20:24, 20:40].any()

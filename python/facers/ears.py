@@ -114,13 +114,23 @@ def _peak_offset(res: NDArray[np.float32], x: int, y: int) -> tuple[float, float
     return dx, dy
 
 
+def _reach_box(reach: float | tuple[float, float, float, float]) -> tuple[float, ...]:
+    """``register_ear``'s ``reach`` as a box of shifts (dx_min, dx_max, dy_min, dy_max)."""
+    if isinstance(reach, tuple):
+        if len(reach) != 4 or not reach[0] <= reach[1] or not reach[2] <= reach[3]:
+            raise InputError(f"reach: expected (dx_min, dx_max, dy_min, dy_max), got {reach!r}")
+        return tuple(float(v) for v in reach)
+    r = float(reach)
+    return (-r, r, -r, r)
+
+
 def register_ear(
     photo: NDArray[np.uint8],
     points: NDArray[np.float64],
     depth: NDArray[np.float64],
     triangles: NDArray[np.int64],
     ear: NDArray[np.int64],
-    reach: float,
+    reach: float | tuple[float, float, float, float],
     *,
     scales: tuple[float, ...] = EAR_SCALES,
     blur: float = 2.0,
@@ -139,8 +149,10 @@ def register_ear(
         The mesh's triangles.
     ear : (m,) int
         The ear's vertices (its mesh component).
-    reach : float
-        Largest shift searched, pixels (per axis).
+    reach : float or (float, float, float, float)
+        Largest shift searched, pixels (per axis); or the box of shifts searched,
+        ``(dx_min, dx_max, dy_min, dy_max)`` (the fit searches farther behind the face than
+        in front of it: :data:`facers.fit.constraints.EAR_REACH`).
     scales : tuple of float
         Template scales tried.
     blur : float
@@ -153,11 +165,13 @@ def register_ear(
     lo, hi = q.min(0), q.max(0)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo) * (1.0 + 2.0 * TEMPLATE_MARGIN)
-    r = int(np.ceil(reach))
-    # The window searched: the largest template box plus the reach, clipped to the photo.
-    big = half * max(scales) + r + 2
-    x0, y0 = (int(v) for v in np.floor(np.maximum(centre - big, 0)))
-    x1, y1 = int(np.ceil(min(centre[0] + big[0], w))), int(np.ceil(min(centre[1] + big[1], h)))
+    box = _reach_box(reach)
+    # The window searched: the largest template box plus the shifts, clipped to the photo.
+    big = half * max(scales) + 2
+    x0 = int(np.floor(max(centre[0] + box[0] - big[0], 0)))
+    y0 = int(np.floor(max(centre[1] + box[2] - big[1], 0)))
+    x1 = int(np.ceil(min(centre[0] + box[1] + big[0], w)))
+    y1 = int(np.ceil(min(centre[1] + box[3] + big[1], h)))
     tw, th = (round(2 * float(v)) for v in half)
     if x1 - x0 <= tw * max(scales) or y1 - y0 <= th * max(scales) or tw < 8 or th < 8:
         raise InputError("ear: its projection is too small or too close to the photo's edge")
@@ -180,8 +194,15 @@ def register_ear(
             continue
         tpl = cv2.resize(template, (sw, sh), interpolation=cv2.INTER_AREA)
         res = np.asarray(cv2.matchTemplate(half_win, tpl, cv2.TM_CCOEFF_NORMED), np.float32)
+        # only the shifts of the box compete (a template centre at 2·p + s of the window)
+        sx = x0 + 2.0 * np.arange(res.shape[1]) + sw - centre[0]
+        sy = y0 + 2.0 * np.arange(res.shape[0]) + sh - centre[1]
+        outside = ((sy < box[2] - 2) | (sy > box[3] + 2))[:, None] | (
+            (sx < box[0] - 2) | (sx > box[1] + 2)
+        )[None, :]
+        res[outside | ~np.isfinite(res)] = -2.0
         _, peak, _, (px, py) = cv2.minMaxLoc(res)
-        if np.isfinite(peak) and (coarse is None or peak > coarse[0]):
+        if peak > -2.0 and (coarse is None or peak > coarse[0]):
             coarse = (float(peak), sc, 2.0 * (px + 0.5 * sw), 2.0 * (py + 0.5 * sh))
     best = (-2.0, 1.0, 0.0, 0.0)
     if coarse is not None:
@@ -205,7 +226,7 @@ def register_ear(
             cy = y0 + ay + py + dy + 0.5 * sh
             best = (float(peak), sw / tw, cx - centre[0], cy - centre[1])
     score, scale, sx, sy = best
-    # A peak at the edge of the reach is no peak: the ear is farther than searched.
-    if max(abs(sx), abs(sy)) > reach:
+    # A peak beyond the box is no peak: the ear is farther than searched.
+    if not (box[0] - 1 <= sx <= box[1] + 1 and box[2] - 1 <= sy <= box[3] + 1):
         score = min(score, -1.0)
     return EarMatch((float(centre[0]), float(centre[1])), float(scale), (sx, sy), score)

@@ -95,9 +95,27 @@ MAX_MOVE_RATIO = 0.04
 FORCE_MARGIN_RATIO = 0.04
 
 
-#: Ear registration (step 5c, :mod:`facers.ears`): the farthest shift searched, as a fraction of
-#: the head height (pixels); FRLL's ears are up to 0.16 behind the generic one after eq. 1.
-EAR_REACH_RATIO = 0.2
+#: Ear registration (step 5c, :mod:`facers.ears`): the shifts searched, as fractions of the head
+#: height (pixels): behind the face, in front of it, and up or down. The person's ear lies
+#: behind eq. 1's generic one (FRLL-50: up to 0.22 of the head height behind, 013 L, 020, 021
+#: L); a symmetric search of ±0.2 missed those and, in front, locked onto the cheek, the temple
+#: or the hairline on one profile in six (score up to 0.33: 016 R, 018, 019 R, 067 R, 092, 101,
+#: all 0.17–0.22 ahead), pulling the ear and the cheek around it forwards.
+EAR_REACH_BEHIND = 0.3
+EAR_REACH_AHEAD = 0.04
+EAR_REACH_VERTICAL = 0.15
+
+
+def ear_reach(view: str, head_height: float) -> tuple[float, float, float, float]:
+    """The box of shifts (dx_min, dx_max, dy_min, dy_max), pixels, in which ``view``'s ear is
+    searched (:data:`EAR_REACH_BEHIND`, :data:`EAR_REACH_AHEAD`, :data:`EAR_REACH_VERTICAL`):
+    behind the face is +x in the left profile (the nose points to the image's left), −x in
+    the right."""
+    behind, ahead = EAR_REACH_BEHIND * head_height, EAR_REACH_AHEAD * head_height
+    up = EAR_REACH_VERTICAL * head_height
+    if view == "left":
+        return (-ahead, behind, -up, up)
+    return (-behind, ahead, -up, up)
 
 
 #: Gaussian σ of the ear's orientation fields, fraction of the head height (3.5 px at 1024²).
@@ -635,7 +653,7 @@ def _ear_rows(
     empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
     try:
         match = register_ear(
-            norm.photos[view].image, pts, depth, head.triangles, ear, EAR_REACH_RATIO * norm.l_y,
+            norm.photos[view].image, pts, depth, head.triangles, ear, ear_reach(view, norm.l_y),
             blur=max(1.0, EAR_BLUR_RATIO * norm.l_y),
         )  # fmt: skip
     except InputError as exc:

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from ..fit.photos import Photo
 
 __all__ = [
+    "BACKDROP_CHROMA",
     "BACKDROP_DISTANCE",
     "HIDDEN_TOL",
     "MIN_COS",
@@ -179,13 +180,21 @@ def _person_distance(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArr
 
 
 #: A pixel of the foreground whose colour lies within this (each of R, G, B, 0..255) of the
-#: backdrop's is the backdrop seen through the hair, or clothing of its colour: not the person.
+#: backdrop's, ...
 BACKDROP_DISTANCE = 20
+#: ... and whose chroma (R − G and B − G) lies within this of the backdrop's, is the backdrop
+#: seen through the hair, or clothing of its colour: not the person. Pale skin in the light is
+#: as bright as a light grey backdrop, but redder (FRLL 013: skin (223, 202, 194) against a
+#: backdrop of (207, 211, 211), R − G 21 against −4): by brightness alone a tenth of her
+#: profile, the cheek in front of the ear and the ear's lobe, was dropped, and the ear was
+#: filled pale.
+BACKDROP_CHROMA = 10
 
 
 def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """``foreground`` without the pixels coloured like the backdrop (its median colour,
-    :data:`BACKDROP_DISTANCE`), opened by a 3 × 3 square (no speckle)."""
+    :data:`BACKDROP_DISTANCE`, :data:`BACKDROP_CHROMA`), opened by a 3 × 3 square (no
+    speckle)."""
     if foreground.all() or not (~foreground).any():
         return foreground
     step = max(1, int(np.sqrt(foreground.size / 40000)))
@@ -196,6 +205,11 @@ def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDAr
     lo = np.clip(backdrop - BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     hi = np.clip(backdrop + BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     near = cv2.inRange(np.ascontiguousarray(photo), lo, hi)
+    img = np.asarray(photo, np.int16)
+    for c in (0, 2):
+        tone = float(backdrop[c] - backdrop[1])
+        chroma = np.abs(img[:, :, c] - img[:, :, 1] - np.int16(round(tone)))
+        near = cv2.bitwise_and(near, (chroma <= BACKDROP_CHROMA).astype(np.uint8) * 255)
     keep = cv2.bitwise_and(foreground.astype(np.uint8), cv2.bitwise_not(near) // 255)
     out: NDArray[np.bool_] = cv2.morphologyEx(keep, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     return out
