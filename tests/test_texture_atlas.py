@@ -226,3 +226,38 @@ def test_person_mask_keeps_pale_skin_as_bright_as_the_backdrop() -> None:
     got = person_mask(img, fg)
     assert got[30:45, 15:45].all()
     assert not got[20:24, 20:40].any()
+
+
+def test_each_ear_only_from_its_own_profile(face: Face) -> None:
+    """An ear's vertices take weight from the profile on its side only: none from the front
+    photo (edge-on) nor from the other profile (hidden, or seen through the head)."""
+    from facers.texture.views import MIN_COS
+
+    vs = view_samples(face)
+    for line, own in (("ear_L", 1), ("ear_R", 2)):
+        ear = component(face, int(np.asarray(face.feature_lines[line])[0]))
+        others = [k for k in range(3) if k != own]
+        assert vs.weight[own, ear].max() > 0.5
+        assert vs.weight[others][:, ear].max() == 0.0
+    # a surface a camera sees at a grazing angle takes no weight from it
+    grazing = (np.abs(vs.cos) < MIN_COS) & (vs.weight >= 0)
+    assert grazing[1:].any() and vs.weight[grazing].max() == 0.0
+
+
+def test_a_profile_gives_nothing_next_to_its_profile_line() -> None:
+    """Within PROFILE_MARGIN of the person's face-side outline a profile's weight is 0, and
+    it grows to 1 further in; the back of the head (the other edge) is not faded."""
+    from facers.texture.views import PROFILE_FADE, PROFILE_MARGIN, profile_weight
+
+    h, w = 200, 200
+    dist = np.zeros((h, w), np.float32)
+    dist[20:180, 50:150] = 1.0  # the person: columns 50-149
+    px = np.array([[50.0 + PROFILE_MARGIN * h * 0.5, 100.0],
+                   [50.0 + (PROFILE_MARGIN + PROFILE_FADE) * h + 1, 100.0],
+                   [149.0, 100.0], [100.0, 5.0]])  # fmt: skip
+    left = profile_weight(dist, "left", px)
+    assert left[0] == 0.0 and left[1] == 1.0 and left[2] == 1.0 and left[3] == 1.0
+    mirrored = px.copy()
+    mirrored[:, 0] = w - 1 - px[:, 0]
+    right = profile_weight(dist[:, ::-1].copy(), "right", mirrored)
+    np.testing.assert_allclose(right, left)

@@ -13,7 +13,12 @@ A photo may texture a surface point only where (:func:`view_samples`):
   fitted surface that lies outside the person as the photo shows them (a cheek fitted in front
   of the person's, a head wider than the person's) would otherwise take the background, or the
   profile's nose and lips seen edge-on — the "second profile" on the far cheek. Near the
-  outline the weight fades (:data:`SILHOUETTE_FADE`).
+  outline the weight fades (:data:`SILHOUETTE_FADE`);
+* **a profile is not next to its profile line** — a profile photo gives nothing within
+  :data:`PROFILE_MARGIN` of the person's outline on the face's side, fading in over
+  :data:`PROFILE_FADE` (:func:`profile_weight`): its nose, lips and chin lie there, and a
+  cheek or jaw fitted a little too wide or too deep lands on them (FRLL 067 R, 101, 025 L:
+  a second nose and mouth on the cheek); the front photo textures what lies there.
 
 Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
 middle of the face none from the profiles (:func:`front_core`).
@@ -43,6 +48,8 @@ __all__ = [
     "BACKDROP_DISTANCE",
     "HIDDEN_TOL",
     "MIN_COS",
+    "PROFILE_FADE",
+    "PROFILE_MARGIN",
     "SILHOUETTE_FADE",
     "SILHOUETTE_MARGIN",
     "VIEWS",
@@ -69,6 +76,14 @@ FULL_COS = 0.75
 SILHOUETTE_MARGIN = 0.003
 #: ... with the weight growing to 1 over this much further in.
 SILHOUETTE_FADE = 0.012
+#: A profile photo textures nothing within this (a fraction of the photo's height) of the
+#: person's outline on the face's side (the profile line: forehead, nose, lips, chin), ...
+PROFILE_MARGIN = 0.02
+#: ... with the weight growing to 1 over this much further in. The profile's nose, lips and
+#: chin lie there; a fitted cheek or jaw a little too wide or too deep lands on them in that
+#: photo and took them as a second nose and mouth on the cheek (FRLL 067 R, 101, 025 L). The
+#: front photo textures what lies there (the middle of the face, the front of the chin).
+PROFILE_FADE = 0.03
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,6 +260,28 @@ def front_core(face: Face) -> NDArray[np.bool_]:
     return out
 
 
+def profile_weight(
+    distance: NDArray[np.float32], view: str, pixels: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(N,) a profile photo's weight at ``pixels`` (N, 2): 0 within :data:`PROFILE_MARGIN` of
+    the person's outline on the face's side of each row (the first person pixel from the
+    left in the left profile, where the nose points; from the right in the right), rising to
+    1 over :data:`PROFILE_FADE`; 1 on rows without the person. ``distance``: the photo's
+    :func:`photo_silhouettes` (positive inside the person)."""
+    h, w = distance.shape
+    person = distance > 0
+    any_row = person.any(axis=1)
+    if view == "left":
+        edge = np.where(any_row, np.argmax(person, axis=1), w).astype(np.float64)
+    else:
+        edge = np.where(any_row, w - 1 - np.argmax(person[:, ::-1], axis=1), -1).astype(np.float64)
+    r = np.clip(np.round(pixels[:, 1]), 0, h - 1).astype(np.int64)
+    depth = pixels[:, 0] - edge[r] if view == "left" else edge[r] - pixels[:, 0]
+    out: NDArray[np.float64] = np.clip((depth - PROFILE_MARGIN * h) / (PROFILE_FADE * h), 0.0, 1.0)
+    out[~any_row[r]] = 1.0
+    return out
+
+
 def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
     """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
     :func:`photo_silhouettes` of ``face``, if already computed."""
@@ -271,6 +308,8 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             r = np.clip(np.round(pixels[k, :, 1]), 0, h - 1).astype(np.int64)
             margin, fade = SILHOUETTE_MARGIN * h, SILHOUETTE_FADE * h
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
+            if view != "front":
+                inside[k] *= profile_weight(dist, view, pixels[k])
     weight = angle_weight(cos) * ~hidden * inside
     weight[0, ears] = 0.0
     core = front_core(face) & (weight[0] > 0)
