@@ -270,7 +270,7 @@ def profile_weight(
     :func:`photo_silhouettes` (positive inside the person)."""
     h, w = distance.shape
     person = distance > 0
-    any_row = person.any(axis=1)
+    any_row: NDArray[np.bool_] = np.asarray(person.any(axis=1), bool)
     if view == "left":
         edge = np.where(any_row, np.argmax(person, axis=1), w).astype(np.float64)
     else:
