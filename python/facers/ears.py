@@ -12,8 +12,9 @@ person's ear in a profile photo at 1350². Instead the mesh's ear is registered 
    direction, not by their polarity, which depends on the light (a fold lit from the front in
    one image is dark in the other).
 3. The template, scaled about its centre by each of :data:`EAR_SCALES`, is matched over
-   translations up to ``reach`` pixels by normalized cross-correlation
-   (:func:`cv2.matchTemplate`, both channels) at half resolution; the best scale and its
+   translations up to ``reach`` pixels, or over a box of them (the fit searches far behind
+   the face and little ahead: :func:`facers.fit.constraints.ear_reach`), by normalized
+   cross-correlation (:func:`cv2.matchTemplate`, both channels) at half resolution; the best scale and its
    neighbours are matched again at full resolution within :data:`FINE_REACH` pixels of that
    peak, and the best peak is refined to sub-pixel by a parabola through its neighbours.
 

@@ -14,10 +14,10 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   detector's (source ``"learned"``, :class:`facers.landmarks.LearnedDetector`), ``keypoints``
   for the others.
 - **ears** (``ears``, :mod:`facers.ears`): no silhouette shows where an ear sits along the
-  head, and on real faces the generic ear lands 7–15 % of the head height in front of the
+  head, and on real faces the generic ear lands 7–22 % of the head height in front of the
   person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
   registered to the photo (scale and shift, by normalized cross-correlation of orientation
-  fields); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
+  fields, searched far behind the face and little ahead: :func:`ear_reach`); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
   and z to where the match puts it. A weak match (hair over the ear) is skipped. Measured at
   1024², 20 synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43
   of eq. 1's alone (the ears were half of what was left).
