@@ -78,12 +78,18 @@ SILHOUETTE_MARGIN = 0.003
 SILHOUETTE_FADE = 0.012
 #: A profile photo textures nothing within this (a fraction of the photo's height) of the
 #: person's outline on the face's side (the profile line: forehead, nose, lips, chin), ...
-PROFILE_MARGIN = 0.02
+PROFILE_MARGIN = 0.01
 #: ... with the weight growing to 1 over this much further in. The profile's nose, lips and
 #: chin lie there; a fitted cheek or jaw a little too wide or too deep lands on them in that
-#: photo and took them as a second nose and mouth on the cheek (FRLL 067 R, 101, 025 L). The
-#: front photo textures what lies there (the middle of the face, the front of the chin).
-PROFILE_FADE = 0.03
+#: photo and takes them as a second nose and mouth on the cheek. The front photo textures
+#: what lies there (the middle of the face, the front of the chin). Measured on 10 FRLL-50
+#: subjects (013, 067, 101, 025, 021, 096, 082, 001, 044, 105; their ears registered): the
+#: doubled features of 067 R, 101 and 025 L came mostly from ears registered ahead of the
+#: face, which pulled the cheek forward (:func:`facers.fit.constraints.ear_reach`); with
+#: those in place, 0.02 / 0.03 gave 3/4-view NCC 0.248 against 0.247 without the fade, at
+#: −0.1 dB through each profile's camera (the profile's own features near its outline then
+#: come from the front photo); 0.01 / 0.02 costs 0.02 dB and keeps the guard.
+PROFILE_FADE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
