@@ -17,10 +17,11 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   head, and on real faces the generic ear lands 7–22 % of the head height in front of the
   person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
   registered to the photo (scale and shift, by normalized cross-correlation of orientation
-  fields, searched far behind the face and little ahead: :func:`ear_reach`); every :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y
-  and z to where the match puts it. A weak match (hair over the ear) is skipped. Measured at
-  1024², 20 synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43
-  of eq. 1's alone (the ears were half of what was left).
+  fields, searched far behind the face and little ahead: :func:`ear_reach`); every
+  :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y and z to where
+  the match puts it. A weak match (hair over the ear) is skipped. Measured at 1024², 20
+  synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43 of
+  eq. 1's alone (the ears were half of what was left).
 - **snakes** (``snake_lines``; by default the eyes, :data:`SNAKE_LINES` says why):
   :func:`facers.snake.fit_snake` on the chosen feature lines in the views where each is a
   contour: lines seen from the front in the front photo; side lines in the side photo that sees
