@@ -14,9 +14,10 @@ person's ear in a profile photo at 1350². Instead the mesh's ear is registered 
 3. The template, scaled about its centre by each of :data:`EAR_SCALES`, is matched over
    translations up to ``reach`` pixels, or over a box of them (the fit searches far behind
    the face and little ahead: :func:`facers.fit.constraints.ear_reach`), by normalized
-   cross-correlation (:func:`cv2.matchTemplate`, both channels) at half resolution; the best scale and its
-   neighbours are matched again at full resolution within :data:`FINE_REACH` pixels of that
-   peak, and the best peak is refined to sub-pixel by a parabola through its neighbours.
+   cross-correlation (:func:`cv2.matchTemplate`, both channels) at half resolution; the best
+   scale and its neighbours are matched again at full resolution within :data:`FINE_REACH`
+   pixels of that peak, and the best peak is refined to sub-pixel by a parabola through its
+   neighbours.
 
 The result (:class:`EarMatch`) is a similarity in the photo's plane (scale about the ear's
 centre and a shift); the fit's constraint stage turns it into eq. 2 targets (y
