@@ -226,12 +226,16 @@ def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDAr
     lo = np.clip(backdrop - BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     hi = np.clip(backdrop + BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     near = cv2.inRange(np.ascontiguousarray(photo), lo, hi)
-    img = np.asarray(photo, np.int16)
-    for c in (0, 2):
-        tone = float(backdrop[c] - backdrop[1])
-        chroma = np.abs(img[:, :, c] - img[:, :, 1] - np.int16(round(tone)))
-        near = cv2.bitwise_and(near, (chroma <= BACKDROP_CHROMA).astype(np.uint8) * 255)
-    keep = cv2.bitwise_and(foreground.astype(np.uint8), cv2.bitwise_not(near) // 255)
+    fg8 = foreground.astype(np.uint8)
+    # the chroma test at the foreground's backdrop-bright pixels only (a few per cent of it)
+    flat = cv2.bitwise_and(near, near, mask=fg8).reshape(-1)
+    idx = np.flatnonzero(flat)
+    px = np.asarray(photo, np.int16).reshape(-1, 3)[idx] if len(idx) else np.zeros((0, 3), np.int16)
+    tone = np.round(backdrop - backdrop[1]).astype(np.int16)
+    redder = np.abs(px[:, 0] - px[:, 1] - tone[0]) > BACKDROP_CHROMA
+    bluer = np.abs(px[:, 2] - px[:, 1] - tone[2]) > BACKDROP_CHROMA
+    flat[idx[redder | bluer]] = 0
+    keep = cv2.bitwise_and(fg8, cv2.bitwise_not(flat.reshape(near.shape)) // 255)
     out: NDArray[np.bool_] = cv2.morphologyEx(keep, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     return out
 
