@@ -13,7 +13,12 @@ A photo may texture a surface point only where (:func:`view_samples`):
   fitted surface that lies outside the person as the photo shows them (a cheek fitted in front
   of the person's, a head wider than the person's) would otherwise take the background, or the
   profile's nose and lips seen edge-on — the "second profile" on the far cheek. Near the
-  outline the weight fades (:data:`SILHOUETTE_FADE`).
+  outline the weight fades (:data:`SILHOUETTE_FADE`);
+* **a profile is not next to its profile line** — a profile photo gives nothing within
+  :data:`PROFILE_MARGIN` of the person's outline on the face's side, fading in over
+  :data:`PROFILE_FADE` (:func:`profile_weight`): its nose, lips and chin lie there, and a
+  cheek or jaw fitted a little too wide or too deep lands on them (FRLL 067 R, 101, 025 L:
+  a second nose and mouth on the cheek); the front photo textures what lies there.
 
 Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
 middle of the face none from the profiles (:func:`front_core`).
@@ -39,9 +44,12 @@ if TYPE_CHECKING:
     from ..fit.photos import Photo
 
 __all__ = [
+    "BACKDROP_CHROMA",
     "BACKDROP_DISTANCE",
     "HIDDEN_TOL",
     "MIN_COS",
+    "PROFILE_FADE",
+    "PROFILE_MARGIN",
     "SILHOUETTE_FADE",
     "SILHOUETTE_MARGIN",
     "VIEWS",
@@ -68,6 +76,20 @@ FULL_COS = 0.75
 SILHOUETTE_MARGIN = 0.003
 #: ... with the weight growing to 1 over this much further in.
 SILHOUETTE_FADE = 0.012
+#: A profile photo textures nothing within this (a fraction of the photo's height) of the
+#: person's outline on the face's side (the profile line: forehead, nose, lips, chin), ...
+PROFILE_MARGIN = 0.01
+#: ... with the weight growing to 1 over this much further in. The profile's nose, lips and
+#: chin lie there; a fitted cheek or jaw a little too wide or too deep lands on them in that
+#: photo and takes them as a second nose and mouth on the cheek. The front photo textures
+#: what lies there (the middle of the face, the front of the chin). Measured on 10 FRLL-50
+#: subjects (013, 067, 101, 025, 021, 096, 082, 001, 044, 105; their ears registered): the
+#: doubled features of 067 R, 101 and 025 L came mostly from ears registered ahead of the
+#: face, which pulled the cheek forward (:func:`facers.fit.constraints.ear_reach`); with
+#: those in place, 0.02 / 0.03 gave 3/4-view NCC 0.248 against 0.247 without the fade, at
+#: −0.1 dB through each profile's camera (the profile's own features near its outline then
+#: come from the front photo); 0.01 / 0.02 costs 0.02 dB and keeps the guard.
+PROFILE_FADE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,13 +201,21 @@ def _person_distance(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArr
 
 
 #: A pixel of the foreground whose colour lies within this (each of R, G, B, 0..255) of the
-#: backdrop's is the backdrop seen through the hair, or clothing of its colour: not the person.
+#: backdrop's, ...
 BACKDROP_DISTANCE = 20
+#: ... and whose chroma (R − G and B − G) lies within this of the backdrop's, is the backdrop
+#: seen through the hair, or clothing of its colour: not the person. Pale skin in the light is
+#: as bright as a light grey backdrop, but redder (FRLL 013: skin (223, 202, 194) against a
+#: backdrop of (207, 211, 211), R − G 21 against −4): by brightness alone a tenth of her
+#: profile, the cheek in front of the ear and the ear's lobe, was dropped, and the ear was
+#: filled pale.
+BACKDROP_CHROMA = 10
 
 
 def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """``foreground`` without the pixels coloured like the backdrop (its median colour,
-    :data:`BACKDROP_DISTANCE`), opened by a 3 × 3 square (no speckle)."""
+    :data:`BACKDROP_DISTANCE`, :data:`BACKDROP_CHROMA`), opened by a 3 × 3 square (no
+    speckle)."""
     if foreground.all() or not (~foreground).any():
         return foreground
     step = max(1, int(np.sqrt(foreground.size / 40000)))
@@ -196,7 +226,16 @@ def person_mask(photo: NDArray[np.uint8], foreground: NDArray[np.bool_]) -> NDAr
     lo = np.clip(backdrop - BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     hi = np.clip(backdrop + BACKDROP_DISTANCE, 0, 255).astype(np.uint8)
     near = cv2.inRange(np.ascontiguousarray(photo), lo, hi)
-    keep = cv2.bitwise_and(foreground.astype(np.uint8), cv2.bitwise_not(near) // 255)
+    fg8 = foreground.astype(np.uint8)
+    # the chroma test at the foreground's backdrop-bright pixels only (a few per cent of it)
+    flat = cv2.bitwise_and(near, near, mask=fg8).reshape(-1)
+    idx = np.flatnonzero(flat)
+    px = np.asarray(photo, np.int16).reshape(-1, 3)[idx] if len(idx) else np.zeros((0, 3), np.int16)
+    tone = np.round(backdrop - backdrop[1]).astype(np.int16)
+    redder = np.abs(px[:, 0] - px[:, 1] - tone[0]) > BACKDROP_CHROMA
+    bluer = np.abs(px[:, 2] - px[:, 1] - tone[2]) > BACKDROP_CHROMA
+    flat[idx[redder | bluer]] = 0
+    keep = cv2.bitwise_and(fg8, cv2.bitwise_not(flat.reshape(near.shape)) // 255)
     out: NDArray[np.bool_] = cv2.morphologyEx(keep, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     return out
 
@@ -231,6 +270,28 @@ def front_core(face: Face) -> NDArray[np.bool_]:
     return out
 
 
+def profile_weight(
+    distance: NDArray[np.float32], view: str, pixels: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(N,) a profile photo's weight at ``pixels`` (N, 2): 0 within :data:`PROFILE_MARGIN` of
+    the person's outline on the face's side of each row (the first person pixel from the
+    left in the left profile, where the nose points; from the right in the right), rising to
+    1 over :data:`PROFILE_FADE`; 1 on rows without the person. ``distance``: the photo's
+    :func:`photo_silhouettes` (positive inside the person)."""
+    h, w = distance.shape
+    person = distance > 0
+    any_row: NDArray[np.bool_] = np.asarray(person.any(axis=1), bool)
+    if view == "left":
+        edge = np.where(any_row, np.argmax(person, axis=1), w).astype(np.float64)
+    else:
+        edge = np.where(any_row, w - 1 - np.argmax(person[:, ::-1], axis=1), -1).astype(np.float64)
+    r = np.clip(np.round(pixels[:, 1]), 0, h - 1).astype(np.int64)
+    depth = pixels[:, 0] - edge[r] if view == "left" else edge[r] - pixels[:, 0]
+    out: NDArray[np.float64] = np.clip((depth - PROFILE_MARGIN * h) / (PROFILE_FADE * h), 0.0, 1.0)
+    out[~any_row[r]] = 1.0
+    return out
+
+
 def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
     """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
     :func:`photo_silhouettes` of ``face``, if already computed."""
@@ -257,6 +318,8 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             r = np.clip(np.round(pixels[k, :, 1]), 0, h - 1).astype(np.int64)
             margin, fade = SILHOUETTE_MARGIN * h, SILHOUETTE_FADE * h
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
+            if view != "front":
+                inside[k] *= profile_weight(dist, view, pixels[k])
     weight = angle_weight(cos) * ~hidden * inside
     weight[0, ears] = 0.0
     core = front_core(face) & (weight[0] > 0)
