@@ -27,13 +27,40 @@ without 021 (whose right view the evaluation places off the head either way; 087
 025 R 1.6 → 0.8 %). Over all 50, with the front's silhouette top kept for the normalization
 (the same day's fix), on the 94 views the evaluation places on the head in both runs: outline
 3.23 → 2.85 % (median 2.70 → 2.41 %), IoU 0.792 → 0.815.
+
+**The profile line** (issue 17: ``benches/eval_frll_fit.py``'s measure, the projected
+``side_contour`` against the side photo's silhouette edge on its rows, brows to chin). The fitted
+profile lay behind the photo's nearly everywhere (FRLL-50, 2026-12-24, by stretch: forehead
+and nasion −2.1 % of the head height, lips −3.7 %, under the nose −3.4 %), for two reasons:
+
+- where a view's head top was bounded by proportions (the hair's outline is above the skull;
+  52 of the 100 profiles, their head tops taken from the front's), nothing above the eyes was
+  matched, the forehead and brows included: it stayed a mean 3.1 % behind (1.1 % where the
+  top is the silhouette's). :func:`keep_rows` now keeps a profile's rows from
+  :data:`PROFILE_FOREHEAD_RATIO` head heights above the eye corner, and
+  :func:`behind_forehead` drops the part of them that is not in front of the eye (the
+  cranium: hair as often as skull);
+- the rim's matches (one per cell, the photo's normal within 14° of the mesh's) missed the
+  lips' and the nasion's bends, where the mesh's outline runs another way than the photo's
+  until it is already there. :func:`profile_rows` matches the profile line's own vertices (the
+  midline: the profile's outline from the forehead to the chin) to the silhouette's edge on
+  their rows instead, wherever both run up and down, within
+  :data:`PROFILE_LINE_REACH_RATIO` (0.04 measured worse: the lips lie up to 5 % behind).
+
+Both chosen on the first 25 of the sorted FRLL-50 subjects and confirmed on the other 25
+(:data:`PROFILE_FOREHEAD_RATIO` 0.1 / 0.15 / 0.2: profile 1.24 / 1.22 / 1.22 %; reach 0.04:
+worse). What is left is mostly under the nose and at the lips: the fitted subnasale lies 5–7 %
+of the head height above and 4–5 % behind the profile's (the front keypoint ``nose_tip``
+(FRL's bottom of the nose) holds its row; a subnasale depth taken from the profile's concavity
+measured worse, 1.22 → 1.28 %), and the row-wise measure counts the columella's run along the
+rows under the nose.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import cv2
@@ -52,6 +79,9 @@ __all__ = [
     "FACE_OUTLINE_SPAN",
     "FACE_OUTLINE_TOLERANCE",
     "NECK_RATIO",
+    "PROFILE_FOREHEAD_RATIO",
+    "PROFILE_LINE_COS",
+    "PROFILE_LINE_REACH_RATIO",
     "SILHOUETTE_CELL_RATIO",
     "SILHOUETTE_COS",
     "SILHOUETTE_DOMINANCE",
@@ -62,11 +92,13 @@ __all__ = [
     "SILHOUETTE_WIDE_REACH_RATIO",
     "Outline",
     "behind_ear",
+    "behind_forehead",
     "face_outline_rows",
     "keep_rows",
     "mask_normals",
     "match_view",
     "mesh_outline",
+    "profile_rows",
     "silhouette_rows",
     "view_outline",
 ]
@@ -113,6 +145,30 @@ FACE_OUTLINE_SPAN = (5, 6)
 #: The front silhouette may lie this far (fraction of the head height) beyond the face's
 #: outline before it counts as hair (:func:`face_silhouette`): about the outline's own error.
 FACE_OUTLINE_TOLERANCE = 0.01
+
+
+#: Where a profile's head top was bounded by proportions (hair above the skull), its outline
+#: above the eyes is still matched in front of the outer eye corner (the forehead, brows and
+#: nasion: skin, or a fringe lying on it), up to this many head heights above the eye corner's
+#: row (:func:`keep_rows`, :func:`behind_forehead`). Without it the fitted forehead and nasion
+#: lay a mean 3.1 % of the head height behind the photo's (FRLL-50, the 52 such profiles).
+PROFILE_FOREHEAD_RATIO = 0.15
+
+
+#: In a profile, the profile line's vertices (``side_contour``, the midline, which is the
+#: profile's outline from the forehead to the chin) in front of the outer eye corner are matched
+#: to the silhouette's edge on their row (:func:`profile_rows`) within this reach (fraction of the
+#: head height), in place of the rim's matches of them: the rim's cells and normal test missed
+#: the lips and the nasion's bends. None: not matched (the rim's matches only).
+PROFILE_LINE_REACH_RATIO: float | None = 0.1
+
+
+#: ... where the photo's outline there faces the same way as the line (its normal within
+#: acos(this) of the line's). 0: the same half-plane; measured on ten of FRLL-50's first 25
+#: subjects (001 005 010 013 017 021 025 031 044 045; profile line, % of the head height):
+#: 1.40 at 0, 1.74 at 0.9 (26°: the lips' bends stayed unmatched, 3.9 % behind), 1.73 with the
+#: rim's matches only.
+PROFILE_LINE_COS = 0.0
 
 
 #: One silhouette constraint per cell of this size (fraction of the head height, pixels).
@@ -324,8 +380,15 @@ def view_outline(
 ) -> Outline | None:
     """:func:`mesh_outline` of one view as :func:`match_view` matches it (the rows it keeps,
     its cell size): computed once when a view is matched twice (plain, then relaxed)."""
-    return mesh_outline(view, head, v, proj, norm.photos[view].shape, _keep_rows(view, norm),
-                        SILHOUETTE_CELL_RATIO * norm.l_y)  # fmt: skip
+    kp = norm.normalized_keypoints[view]
+    outline = mesh_outline(view, head, v, proj, norm.photos[view].shape, _keep_rows(view, norm),
+                           SILHOUETTE_CELL_RATIO * norm.l_y)  # fmt: skip
+    if outline is None:
+        return None
+    hair = behind_forehead(view, outline.p[outline.ids[outline.pick]], kp)
+    if not hair.any():
+        return outline
+    return replace(outline, pick=outline.pick[~hair])
 
 
 def _keep_rows(view: str, norm: Normalized) -> tuple[float, float]:
@@ -334,11 +397,27 @@ def _keep_rows(view: str, norm: Normalized) -> tuple[float, float]:
 
 def keep_rows(kp: Keypoints, l_y: float) -> tuple[float, float]:
     """The rows (normalized pixels) of a view's outline that are head (:func:`match_view`):
-    from the eyes down where the head top was bounded by proportions (hair), else from the
-    top; down to :data:`NECK_RATIO` head heights (``l_y``) below the chin."""
+    where the head top was bounded by proportions (hair), from the eyes down in the front, from
+    :data:`PROFILE_FOREHEAD_RATIO` head heights (``l_y``) above the eye corner in a profile
+    (whose outline there is the forehead's only in front of the eye: :func:`behind_forehead`);
+    else from the top; down to :data:`NECK_RATIO` head heights below the chin."""
     chin = kp["chin"][1]
-    top = eye_row(kp) if kp.source.get("head_top") == "anthropometric" else -math.inf
+    top = -math.inf
+    if kp.source.get("head_top") == "anthropometric":
+        top = eye_row(kp) - (0.0 if kp.view == "front" else PROFILE_FOREHEAD_RATIO * l_y)
     return (top, chin + NECK_RATIO * l_y)
+
+
+def behind_forehead(view: str, pts: NDArray[np.float64], kp: Keypoints) -> NDArray[np.bool_]:
+    """Which outline points ``pts`` (n, 2, normalized pixels) of a profile whose head top was
+    bounded by proportions lie above its eye corner and not in front of it (towards the nose):
+    the cranium, hair as often as skull, left out of the match (:func:`keep_rows` keeps the
+    forehead's rows). None in the front view or where the head top is the silhouette's."""
+    if view == "front" or kp.source.get("head_top") != "anthropometric" or not len(pts):
+        return np.zeros(len(pts), bool)
+    ec, er = kp["eye_corner"]
+    sign = 1.0 if kp["nose_tip"][0] > ec else -1.0  # towards the nose, in columns
+    return np.asarray((pts[:, 1] < er) & ((pts[:, 0] - ec) * sign <= 0), bool)
 
 
 def behind_ear(view: str, pts: NDArray[np.float64], kp: Keypoints, l_z: float) -> NDArray[np.bool_]:
@@ -366,13 +445,19 @@ def match_view(
     dominance and normal test when ``relaxed``), with the parts of the photo's silhouette that
     are not head left out: below the chin by more than :data:`NECK_RATIO` head heights
     (clothing); above the eyes where the view's head top was bounded by proportions (hair hides
-    the skull: ``"anthropometric"`` source), and behind the ear above the chin where the back
-    of the head was. Returns (ids, targets, the fraction of the rim vertices tried that
-    matched)."""
+    the skull: ``"anthropometric"`` source; in a profile the forehead in front of the eye
+    stays, :func:`keep_rows`, :func:`behind_forehead`), and behind the ear above the chin where
+    the back of the head was. In a profile the profile line's vertices are matched on their
+    rows instead (:func:`profile_rows`). Returns (ids, targets, the fraction of the rim
+    vertices tried that matched: the profile line's rows not counted)."""
     kp = norm.normalized_keypoints[view]
     photo = norm.photos[view]
     mask = photo.silhouette
     normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
+    if outline is None:
+        outline = view_outline(view, head, v, proj, norm)
+        if outline is None:
+            return np.zeros(0, np.int64), np.zeros((0, 3)), 0.0
     ids, t, tried = silhouette_rows(
         view, head, v, proj, mask, limit, _keep_rows(view, norm),
         SILHOUETTE_CELL_RATIO * norm.l_y,
@@ -383,11 +468,15 @@ def match_view(
         keep = ~behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
         ids, t = ids[keep], t[keep]
     if view == "front" and kp.outline:
-        if outline is None:
-            outline = view_outline(view, head, v, proj, norm)
-        if outline is not None:
-            ids, t = face_outline_rows(ids, t, outline, kp.outline, proj, norm.l_y)
-    return ids, t, len(ids) / max(tried, 1)
+        ids, t = face_outline_rows(ids, t, outline, kp.outline, proj, norm.l_y)
+    matched = len(ids) / max(tried, 1)
+    if view != "front" and PROFILE_LINE_REACH_RATIO is not None:
+        pid, pt = profile_rows(view, head, v, proj, mask, normals, kp, _keep_rows(view, norm)[0],
+                               PROFILE_LINE_REACH_RATIO * norm.l_y, relaxed)  # fmt: skip
+        if len(pid):
+            keep = ~np.isin(ids, pid)
+            ids, t = np.concatenate([ids[keep], pid]), np.vstack([t[keep], pt])
+    return ids, t, matched
 
 
 def face_outline_rows(
@@ -451,3 +540,63 @@ def face_outline_rows(
     extra[:, 1] = np.nan
     return (np.concatenate([ids[keep], np.array(add_ids, np.int64)]),
             np.vstack([t[keep], extra]))  # fmt: skip
+
+
+def profile_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]],
+    kp: Keypoints,
+    top: float,
+    limit: float,
+    relaxed: bool = False,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """A profile's profile line (``side_contour``) against the silhouette's edge on its rows.
+
+    The line's vertices in front of the outer eye corner (towards the nose), from row ``top``
+    (normalized pixels) to the chin, where the projected line runs up and down
+    (:data:`SILHOUETTE_DOMINANCE`), are put at the mask's boundary on their row nearest them
+    within ``limit`` pixels, where the photo's outline there runs up and down too and like the
+    line (its normal within acos(:data:`PROFILE_LINE_COS`) of the line's; the relaxed test's
+    when ``relaxed`` and looser). Returns (ids, (n, 3) targets: z only)."""
+    line = np.asarray(head.feature_lines["side_contour"], np.int64)
+    if len(line) < 3:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    dominance = SILHOUETTE_RELAXED[0] if relaxed else SILHOUETTE_DOMINANCE
+    min_cos = min(PROFILE_LINE_COS, SILHOUETTE_RELAXED[1]) if relaxed else PROFILE_LINE_COS
+    p = proj.normalized(view, v[line])
+    d = np.gradient(p, axis=0)
+    ec = kp["eye_corner"][0]
+    sign = 1 if kp["nose_tip"][0] > ec else -1  # towards the nose, in columns
+    h, w = mask.shape
+    hx, hy = normals
+    sel = (p[:, 1] >= top) & (p[:, 1] <= kp["chin"][1]) & ((p[:, 0] - ec) * sign > 0)
+    sel &= np.abs(d[:, 1]) >= SILHOUETTE_DOMINANCE * np.abs(d[:, 0])
+    reach = max(1, math.ceil(limit))
+    out_ids: list[int] = []
+    fitted: list[tuple[float, float]] = []
+    for k in np.flatnonzero(sel):
+        c, r = float(p[k, 0]), float(p[k, 1])
+        ri = min(max(round(r), 0), h - 1)
+        hit = _mask_crossing(mask[ri], c, sign, reach)
+        if not math.isfinite(hit):
+            continue
+        ci = min(max(round(hit), 0), w - 1)
+        n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
+        if abs(n_img[0]) < dominance * abs(n_img[1]) or n_img[0] * sign <= 0:
+            continue  # the photo's outline runs across the row there (under the nose, the chin)
+        tangent = d[k] / max(float(np.hypot(*d[k])), 1e-12)
+        n_line = np.array([abs(tangent[1]) * sign, -tangent[0] * np.sign(tangent[1]) * sign])
+        if float(n_img @ n_line) < min_cos * float(np.hypot(*n_img)):
+            continue
+        out_ids.append(int(line[k]))
+        fitted.append((hit, r))
+    if not out_ids:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    t = targets(view, np.array(fitted), proj)
+    t[:, 1] = np.nan
+    ids, first = np.unique(np.array(out_ids, np.int64), return_index=True)
+    return ids, t[first]

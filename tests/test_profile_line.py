@@ -1,0 +1,99 @@
+"""The profile line in the side views' silhouette matching (facers.fit.silhouettes): the
+forehead kept where the head top is the proportions' (keep_rows, behind_forehead) and the
+profile line matched row by row to the silhouette's edge (profile_rows)."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from facers.fit.keypoints import Keypoints
+from facers.fit.silhouettes import (
+    PROFILE_FOREHEAD_RATIO,
+    behind_forehead,
+    keep_rows,
+    mask_normals,
+    profile_rows,
+)
+from facers.projection import PHOTO_VIEWS, Projection, Similarity
+
+L_Y = 600.0
+EYE = (450.0, 400.0)  # a left profile's outer eye corner: the nose points to the image's left
+
+
+def _side(head_top: str, view: str = "left") -> Keypoints:
+    pts = {"head_top": (500.0, 100.0), "chin": (430.0, 700.0), "nose_tip": (350.0, 520.0),
+           "back_of_head": (900.0, 300.0), "eye_corner": EYE}  # fmt: skip
+    return Keypoints(view, pts, {"head_top": head_top, "chin": "silhouette"})
+
+
+def _front(head_top: str) -> Keypoints:
+    names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+    pts = {n: (400.0 + 60 * k, 400.0) for k, n in enumerate(names)}
+    pts.update({"head_top": (500.0, 100.0), "chin": (500.0, 700.0)})
+    return Keypoints("front", pts, {"head_top": head_top})
+
+
+def test_the_forehead_stays_where_the_head_top_is_the_proportions() -> None:
+    top, bottom = keep_rows(_side("anthropometric"), L_Y)
+    assert abs(top - (EYE[1] - PROFILE_FOREHEAD_RATIO * L_Y)) < 1e-9
+    assert bottom > 700.0
+    # the front keeps the eye row, a silhouette's head top keeps everything
+    assert keep_rows(_front("anthropometric"), L_Y)[0] == 400.0
+    assert keep_rows(_side("silhouette"), L_Y)[0] == -np.inf
+    # above the eye: in front of the eye corner is forehead, behind it cranium (hair)
+    pts = np.array([[420.0, 350.0], [470.0, 350.0], [470.0, 450.0], [300.0, 390.0]])
+    assert behind_forehead("left", pts, _side("anthropometric")).tolist() == [
+        False, True, False, False,
+    ]  # fmt: skip
+    assert not behind_forehead("left", pts, _side("silhouette")).any()
+    assert not behind_forehead("front", pts, _front("anthropometric")).any()
+
+
+def _projection() -> Projection:
+    ident = Similarity(1.0, 0.0, 0.0, 0.0)
+    return Projection(
+        scale=400.0,
+        cols={v: 500.0 for v in PHOTO_VIEWS},
+        rows={v: 500.0 for v in PHOTO_VIEWS},
+        transforms={v: ident for v in PHOTO_VIEWS},
+    )
+
+
+def _line(proj: Projection, px: np.ndarray) -> tuple[Any, np.ndarray]:
+    """A head whose profile line projects to ``px`` (n, 2) in the left view."""
+    v = np.zeros((len(px), 3))
+    v[:, 1] = (proj.rows["left"] - px[:, 1]) / proj.scale
+    v[:, 2] = (proj.cols["left"] - px[:, 0]) / proj.scale
+    head = SimpleNamespace(feature_lines={"side_contour": np.arange(len(px))})
+    return head, v
+
+
+def test_the_profile_line_goes_to_the_silhouettes_edge_on_its_rows() -> None:
+    proj = _projection()
+    mask = np.zeros((900, 1000), bool)
+    mask[:, 380:] = True  # the face's edge at column 380 (between pixels 379 and 380)
+    mask[560:, 380:400] = False  # from row 560 down the edge is at column 400
+    mask[600:610, 330:] = True  # a ledge running across the rows (an underside): no match
+    rows = np.arange(250.0, 760.0, 10.0)
+    cols = np.full(len(rows), 420.0)  # 40 px behind the edge, running up and down
+    cols[rows < 330] = 470.0  # behind the eye corner: not the face
+    cols[(rows >= 450) & (rows < 480)] = 300.0  # 80 px in front of it: beyond the reach
+    head, v = _line(proj, np.column_stack([cols, rows]))
+    kp = _side("anthropometric")
+    top = keep_rows(kp, L_Y)[0]
+    ids, t = profile_rows("left", head, v, proj, mask, mask_normals(mask), kp, top, 60.0)
+    got = dict(zip(ids.tolist(), proj.cols["left"] - proj.scale * t[:, 2], strict=True))
+    assert np.isnan(t[:, :2]).all()
+    r = {int(i): rows[i] for i in ids}
+    assert min(r.values()) >= top and max(r.values()) <= 700.0  # the forehead to the chin
+    assert not any(cols[i] != 420.0 for i in ids)  # neither behind the eye nor out of reach
+    for i, c in got.items():
+        if 600 <= rows[i] < 610 + 3:
+            raise AssertionError(f"matched the ledge at row {rows[i]}")
+        # the boundary on the vertex's row: 379.5, or 399.5 below row 560 (a few rows blurred)
+        want = 379.5 if rows[i] < 560 else 399.5
+        assert abs(c - want) < 1e-9, (rows[i], c)
+    assert {int(rows[i]) for i in ids} >= {340, 400, 500, 550, 570, 650, 700}
+
