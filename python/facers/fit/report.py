@@ -56,6 +56,7 @@ from .silhouettes import (
     SILHOUETTE_CELL_RATIO,
     SILHOUETTE_WIDE_REACH_RATIO,
     behind_ear,
+    behind_forehead,
     keep_rows,
     mesh_outline,
 )
@@ -269,7 +270,7 @@ def _silhouette_residual(
         return None
     ids = outline.ids[outline.pick]
     pts = outline.p[ids]
-    pts = pts[~behind_ear(view, pts, kp, l_z)]
+    pts = pts[~(behind_ear(view, pts, kp, l_z) | behind_forehead(view, pts, kp))]
     if not len(pts):
         return None
     dist = photo.derived("silhouette_boundary_distance", lambda _: _boundary_distance(mask))
