@@ -4,11 +4,15 @@ profile line matched row by row to the silhouette's edge (profile_rows)."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+import pytest
+from facers.fit import customize
 from facers.fit.keypoints import Keypoints
+from facers.fit.photos import load_photo, segment_foreground
 from facers.fit.silhouettes import (
     PROFILE_FOREHEAD_RATIO,
     behind_forehead,
@@ -97,3 +101,46 @@ def test_the_profile_line_goes_to_the_silhouettes_edge_on_its_rows() -> None:
         assert abs(c - want) < 1e-9, (rows[i], c)
     assert {int(rows[i]) for i in ids} >= {340, 400, 500, 550, 570, 650, 700}
 
+
+FRLL_025 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll" / "025"
+
+
+def _profile_error(face: Any, view: str, mask: np.ndarray) -> tuple[float, float]:
+    """``benches/eval_frll_fit.py``'s profile measure: the projected profile line's mean
+    distance to the silhouette's face-side edge on its rows (brows to chin, the line's front
+    half), over the head height; and the same, signed, over the forehead (brows to eye)."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    eye_name = f"eye_outer_{view[0].upper()}"
+    names = ("head_top", "chin", "nose_tip", "back_of_head", eye_name)
+    at = {n: face.project(view, v[[lm[n]]])[0] for n in names}
+    top, chin = at["head_top"][1], at["chin"][1]
+    nose, back = at["nose_tip"][0], at["back_of_head"][0]
+    eye = at[eye_name][1]
+    side = -1 if nose < back else 1
+    errs, forehead = [], []
+    for c, r in face.project(view, v[face.feature_lines["side_contour"]]):
+        if not top + 0.35 * (chin - top) <= r <= chin or abs(c - nose) > abs(c - back):
+            continue
+        cols = np.flatnonzero(mask[round(r)])
+        e = (c - (cols.min() if side < 0 else cols.max())) * side / (chin - top)
+        errs.append(abs(e))
+        if r < eye:
+            forehead.append(e)
+    return float(np.mean(errs)), float(np.mean(forehead))
+
+
+@pytest.mark.skipif(not (FRLL_025 / "front.jpg").is_file(), reason="FRLL photos not present")
+def test_a_real_profile_line_follows_the_photo() -> None:
+    """FRLL 025 (hair above the skull: the profiles' head tops are the proportions'): the
+    fitted profile line lies within 1.7 % of the head height of each side photo's silhouette
+    (2.37 % on the right before the forehead and the profile line's rows were matched), the
+    forehead within 3.5 % (5.7 % behind it then)."""
+    photos = [FRLL_025 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+    face = customize(*photos, texture=False)
+    for view, path in zip(("left", "right"), photos[1:], strict=True):
+        assert face.report["keypoints"][view]["head_top"]["source"] == "anthropometric"
+        mask = segment_foreground(load_photo(path, view))
+        mean, forehead = _profile_error(face, view, mask)
+        assert mean < 0.017, (view, mean)
+        assert forehead > -0.035, (view, forehead)
