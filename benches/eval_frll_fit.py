@@ -26,12 +26,19 @@ Run: ``PYTHONPATH=python python3 benches/eval_frll_fit.py [FOLDER] [--option NAM
 instead of fitting again, e.g. the fits ``benches/eval_novel_view.py --fits DIR`` cached; their
 options are theirs, not ``--option``'s; a subject without one is reported as skipped).
 
-Measured 2026-12-23 on all 50 of FRLL-50 with the day's defaults (eye snakes, shape prior,
-learned front keypoints cross-validated: ``--models``): 50 of 50 fit; landmarks a mean 2.31 %
-IOD (median 2.13; worst 099 4.3, 092 3.6, 005 3.6, 003 3.6, 017 3.4; none above 8 %: issue
-17's landmark bounds met); profile line 1.81 % of the head height (median 1.77; to the nearest
-outline point 1.31 %; worst profile 096 4.6, 061 3.4, 013 2.8, 069 2.8, 067 2.8; two above
-3 %): issue 17's profile bounds (1.5 %, 3 %) are not met. Exit status 1 for that.
+Measured 2026-12-24 on all 50 of FRLL-50 with the day's defaults (eye snakes, shape prior,
+learned front keypoints cross-validated: ``--models``): 50 of 50 fit; landmarks a mean 2.40 %
+IOD (median 2.24; worst 099 4.4, 005 3.8, 003 3.5, 092 3.4, 126 3.4; none above 8 %); profile
+line **1.30 %** of the head height (median 1.24; to the nearest outline point 0.91 %; worst
+profile 061 2.7, 021 2.5, 096 2.4, 045 2.2, 066 2.0; none above 3 %): issue 17's bounds met.
+Before the profile's forehead and profile line were matched (:mod:`facers.fit.silhouettes`,
+"The profile line"), the same day: landmarks 2.40 % (median 2.18), profile 1.95 % (median
+1.85; nine profiles above 3 %, worst 092 3.8, 061 3.4, 069 3.4, 045 3.4, 115 3.3); by stretch
+(mean signed, % of the head height; + in front of the photo's) forehead −2.45 → −0.88, nose
+−0.81 → −0.66, under the nose −5.29 → −3.30, lips −2.59 → −1.68, chin −0.57 → −0.67. (The
+day before: profile 1.81 % before the front's skull top was made to reach the profiles, 1.94 %
+after.) The summary's "by stretch" line gives each stretch's share of the mean and its mean
+signed distance (:func:`profile_points`).
 
 Measured on the four FRLL subjects before the learned detector, the prior and issue 17's
 normalization (both issue 4 thresholds met): landmarks 4.4 % IOD (worst the mouth
@@ -73,15 +80,24 @@ PROFILE_MAX = 0.03  # of the head height, every profile
 WORST = 5
 
 
-def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool = False) -> float:
-    """Mean |column of the projected profile − silhouette's face-side edge| over the profile's
-    rows from the brows to the chin, over the head height (top to chin, original pixels).
+#: The profile line's stretches (:func:`profile_points`), by the fitted face's landmarks: from
+#: the brows' row to the outer eye corner, to the nose tip, to the subnasale, to the lower lip,
+#: to the chin.
+REGIONS = ("forehead", "nose", "under the nose", "lips", "chin")
+
+
+def profile_points(
+    face: facers.Face, view: str, photo: np.ndarray, nearest: bool = False
+) -> list[tuple[str, float]]:
+    """Each measured point of the projected profile line (``side_contour``) on the rows from
+    the brows to the chin, in the line's front half: its stretch (:data:`REGIONS`) and its
+    distance to the silhouette's face-side edge on its row over the head height (top to chin,
+    original pixels), signed: positive in front of the photo's profile, negative behind it.
 
     With ``nearest``, the distance of each profile point to the nearest point of the
-    silhouette's outline instead (curve to curve): the row-wise distance is large where the
-    profile runs nearly along a row, under the nose (columella to subnasale) and under the
-    chin, where the silhouette's edge on that row is the nose tip's or the chin's. The
-    threshold applies to the row-wise measure."""
+    silhouette's outline instead (curve to curve; unsigned): the row-wise distance is large
+    where the profile runs nearly along a row, under the nose (columella to subnasale) and
+    under the chin, where the silhouette's edge on that row is the nose tip's or the chin's."""
     mask = segment_foreground(photo)
     if nearest:
         m8 = mask.astype(np.uint8)
@@ -91,28 +107,44 @@ def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool
     ids = face.feature_lines["side_contour"]
     lm = face.landmarks
     pts = face.project(view, v[ids])
-    top_r = face.project(view, v[[lm["head_top"]]])[0, 1]
-    chin_r = face.project(view, v[[lm["chin"]]])[0, 1]
-    nose_c = face.project(view, v[[lm["nose_tip"]]])[0, 0]
-    back_c = face.project(view, v[[lm["back_of_head"]]])[0, 0]
+
+    def at(name: str) -> np.ndarray:
+        return face.project(view, v[[lm[name]]])[0]
+
+    top_r, chin_r = at("head_top")[1], at("chin")[1]
+    nose_c, back_c = at("nose_tip")[0], at("back_of_head")[0]
+    eye = "eye_outer_L" if view == "left" else "eye_outer_R"
+    bounds = [at(n)[1] for n in (eye, "nose_tip", "subnasale", "lower_lip_mid")]
     brow_r = top_r + 0.35 * (chin_r - top_r)
+    height = max(chin_r - top_r, 1.0)
     face_side = -1 if nose_c < back_c else 1  # the nose's direction along columns
-    errs = []
+    out: list[tuple[str, float]] = []
     for c, r in pts:
         if not brow_r <= r <= chin_r:
             continue
         if abs(c - nose_c) > abs(c - back_c):  # the back half of the profile line
             continue
+        region = REGIONS[int(np.searchsorted(bounds, r))]
         ri = min(max(round(r), 0), mask.shape[0] - 1)
         if nearest:
-            errs.append(float(to_outline[ri, min(max(round(c), 0), mask.shape[1] - 1)]))
+            d = float(to_outline[ri, min(max(round(c), 0), mask.shape[1] - 1)])
+            out.append((region, d / height))
             continue
         cols = np.flatnonzero(mask[ri])
         if len(cols) == 0:
             continue
         edge = cols.min() if face_side < 0 else cols.max()
-        errs.append(abs(c - edge))
-    return float(np.mean(errs)) / max(chin_r - top_r, 1.0) if errs else float("nan")
+        out.append((region, float(c - edge) * face_side / height))
+    return out
+
+
+def profile_error(face: facers.Face, view: str, photo: np.ndarray, nearest: bool = False) -> float:
+    """Mean |column of the projected profile − silhouette's face-side edge| over the profile's
+    rows from the brows to the chin, over the head height (:func:`profile_points`; with
+    ``nearest``, to the nearest point of the outline). The threshold applies to the row-wise
+    measure."""
+    pts = profile_points(face, view, photo, nearest)
+    return float(np.mean([abs(e) for _, e in pts])) if pts else float("nan")
 
 
 def fold_detectors(root: Path, models: str, k: int) -> dict[str, Any]:
@@ -167,6 +199,7 @@ def main() -> int:
     prof_worst: dict[str, float] = {}
     near_means: list[float] = []
     failed: list[str] = []
+    region_sum: dict[str, list[tuple[float, float]]] = {name: [] for name in REGIONS}
     for subj in subjects:
         photos = [subj / f for f in files[:3]]
         tem = read_tem(subj / "front.tem")
@@ -191,7 +224,13 @@ def main() -> int:
         px = np.linalg.norm(got - tem[[TEM_INDEX[n] for n in names]], axis=1)
         pairs = zip(VIEWS[1:], photos[1:], strict=True)
         sides = [(view, load_photo(path, view)) for view, path in pairs]
-        prof = [profile_error(face, view, photo) for view, photo in sides]
+        points = [profile_points(face, view, photo) for view, photo in sides]
+        prof = [float(np.mean([abs(e) for _, e in p])) if p else float("nan") for p in points]
+        for p in points:
+            for name in REGIONS:
+                e = [x for g, x in p if g == name]
+                region_sum[name].append((sum(abs(x) for x in e) / max(len(p), 1),
+                                         float(np.mean(e)) if e else float("nan")))  # fmt: skip
         near = [profile_error(face, view, photo, nearest=True) for view, photo in sides]
         lm_means[subj.name] = float(px.mean()) / iod
         prof_means[subj.name] = float(np.nanmean(prof))
@@ -214,6 +253,10 @@ def main() -> int:
             f"{100 * PROFILE_LIMIT:.1f} %; to the nearest outline point "
             f"{100 * float(np.mean(near_means)):.2f} %)"
         )
+        print("profile line by stretch (share of the mean; mean signed, + in front of the photo): "
+              + "; ".join(f"{name} {100 * np.mean([a for a, _ in region_sum[name]]):.2f} "
+                          f"({100 * np.nanmean([b for _, b in region_sum[name]]):+.2f})"
+                          for name in REGIONS))  # fmt: skip
         for label, values in (("landmarks % IOD", lm_means), ("profile % head (worse side)",
                                                               prof_worst)):  # fmt: skip
             ranked = sorted(values.items(), key=lambda kv: -kv[1])[:WORST]

@@ -45,15 +45,19 @@ and nasion −2.1 % of the head height, lips −3.7 %, under the nose −3.4 %),
   until it is already there. :func:`profile_rows` matches the profile line's own vertices (the
   midline: the profile's outline from the forehead to the chin) to the silhouette's edge on
   their rows instead, wherever both run up and down, within
-  :data:`PROFILE_LINE_REACH_RATIO` (0.04 measured worse: the lips lie up to 5 % behind).
+  :data:`PROFILE_LINE_REACH_RATIO`.
 
-Both chosen on the first 25 of the sorted FRLL-50 subjects and confirmed on the other 25
-(:data:`PROFILE_FOREHEAD_RATIO` 0.1 / 0.15 / 0.2: profile 1.24 / 1.22 / 1.22 %; reach 0.04:
-worse). What is left is mostly under the nose and at the lips: the fitted subnasale lies 5–7 %
-of the head height above and 4–5 % behind the profile's (the front keypoint ``nose_tip``
-(FRL's bottom of the nose) holds its row; a subnasale depth taken from the profile's concavity
-measured worse, 1.22 → 1.28 %), and the row-wise measure counts the columella's run along the
-rows under the nose.
+Chosen on the first 25 of the sorted FRLL-50 subjects (001–037; ``benches/eval_frll_fit.py
+--models``, cross-validated front keypoints): profile line 1.78 → 1.55 % of the head height
+with the forehead alone, → 1.22 % with the profile line's rows too (:data:`PROFILE_FOREHEAD_RATIO`
+0.1 / 0.15 / 0.2: 1.24 / 1.22 / 1.22 %; :data:`PROFILE_LINE_REACH_RATIO` 0.04 instead of
+0.1: 1.47 %); confirmed on the other 25 (039–135): 2.12 → 1.37 %, worst profile 3.79 → 2.73 %,
+eight profiles above 3 % → none; landmarks 2.52 → 2.50 % IOD. All 50: 1.95 → 1.30 % (median
+1.85 → 1.24 %). What is left is mostly under the nose and at the lips: the fitted subnasale
+lies a mean 6.5 % of the head height above and 4.9 % behind the profile's (ten subjects; the
+front keypoint ``nose_tip``, FRL's bottom of the nose, holds its row; its depth taken from the
+profile's concavity under the nose measured worse, 1.22 → 1.28 % on the first 25), and the
+row-wise measure counts the columella's run along the rows under the nose.
 """
 
 from __future__ import annotations
