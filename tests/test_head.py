@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -460,3 +461,61 @@ def test_read_obj_fast_path_equals_the_general_reader(tmp_path: Path) -> None:
     bad.write_text("v 0 0 0\nv 1 0 0\nf 1 2 3\n", "utf-8")
     with pytest.raises(facers.FacersIOError, match="out of range"):
         head_mod.read_obj(bad)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "# c\n#d\nv 0 0 0\nv 1 -2.5e-3 0\nv 0 1 0\nf 1 2 3\n",  # facers' layout: the blocks
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3",  # no final newline
+        "v 0 0 0\nv 1 0 0\n# mid\nv 0 1 0\nf 1 2 3\n",  # a comment between: line by line
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\n",  # a blank line
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 0 0 1\nf 1 2 4\n",  # records interleaved
+        "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nf 1 2 3\r\n",  # CRLF
+        "v 1..2 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",  # not a number: the general reader's error
+        "v 1_0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+        "v 0 0 0 v\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n",  # out of range
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 1\n",
+        "v 0 0 inf\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+    ],
+)
+def test_read_obj_blocks_as_the_record_reader(tmp_path: Path, text: str) -> None:
+    """Every layout reads as the general record reader reads it (or fails as it does): the
+    block reader takes facers' own layout, the line readers the rest."""
+    p = tmp_path / "m.obj"
+    p.write_bytes(text.encode())
+    try:
+        want = head_mod._read_any_obj(p.read_text("utf-8"), p)
+    except facers.FacersIOError as exc:
+        with pytest.raises(facers.FacersIOError, match=re.escape(str(exc))):
+            head_mod.read_obj(p)
+        return
+    got = head_mod.read_obj(p)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[0].dtype == np.float32 and got[1].dtype == np.int64
+    blocks = head_mod._read_obj_blocks(text)
+    assert (blocks is not None) == (text.startswith("# c") or text.endswith("3"))
+
+
+def test_generic_obj_read_by_blocks() -> None:
+    obj = Path(head_mod.__file__).parent / "data" / head_mod.GENERIC_OBJ
+    text = obj.read_text("utf-8")
+    blocks = head_mod._read_obj_blocks(text)
+    assert blocks is not None
+    slow = head_mod._read_any_obj(text, obj)
+    np.testing.assert_array_equal(blocks[0], slow[0])
+    np.testing.assert_array_equal(blocks[1], slow[1])
+
+
+def test_check_connected_reports_the_first_bad_step() -> None:
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 0]], np.float32)
+    t = np.array([[0, 1, 2], [1, 1, 3]], np.int64)  # a degenerate triangle: an edge (1, 1)
+    edges = head_mod._edge_set(t, 4)
+    head_mod._check_connected("l", np.array([0, 1, 2]), True, v, edges, 0.5)
+    with pytest.raises(facers.RigError, match="vertex 1 repeats at positions 1, 2"):
+        head_mod._check_connected("l", np.array([0, 1, 1, 3]), False, v, edges, 0.5)
+    with pytest.raises(facers.RigError, match=r"vertices 2 and 3 \(positions 2 and 3\)"):
+        head_mod._check_connected("l", np.array([0, 1, 2, 3, 3]), False, v, edges, 0.5)
+    head_mod._check_connected("l", np.array([0, 2, 3]), False, v, edges, 8.0)  # within the gap

@@ -23,6 +23,7 @@ from facers.fit.keypoints import (
     OrientationWarning,
     detect_keypoints,
     load_keypoints,
+    smooth1,
 )
 from facers.fit.normalize import Normalized
 from facers.fit.photos import (
@@ -625,3 +626,25 @@ def test_similarity_with_an_angle_matches_opencv() -> None:
     assert np.allclose(a.inverse().apply(a.apply(p)), p)
     assert np.allclose(a.then(b).apply(p), b.apply(a.apply(p)))
     assert np.allclose(Similarity(2.0, 1.0, 2.0).apply([[3.0, 4.0]]), [[7.0, 10.0]])
+
+
+def test_smooth1_is_scipys_gaussian_filter1d() -> None:
+    """The profiles' smoothing is scipy's ``gaussian_filter1d(mode="nearest")`` bit for bit (it
+    is written out so that the photos' examination does not wait for scipy.ndimage's import):
+    float64, float32 and integer profiles, numpy and Python sigmas, short and long."""
+    from scipy.ndimage import gaussian_filter1d
+
+    rng = np.random.default_rng(7)
+    for t in range(300):
+        n = int(rng.integers(1, 300))
+        sigma: Any = float(rng.choice([rng.uniform(0.05, 30.0), 0.3, 1.0, 2.0]))
+        sigma = (sigma, np.float32(sigma), np.float64(sigma))[t % 3]
+        x = rng.normal(size=n) * 10 ** rng.uniform(-3, 3)
+        if t % 4 == 1:
+            x = x.astype(np.float32)
+        elif t % 4 == 2:
+            x = (x * 50).astype(np.int64)
+        want = gaussian_filter1d(x, max(0.5, sigma), mode="nearest")
+        got = smooth1(x, sigma)
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)

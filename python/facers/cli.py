@@ -229,8 +229,6 @@ class _ReadAhead:
 
         threading.Thread(target=run, name="facers-read-ahead").start()
         try:
-            import scipy.ndimage  # noqa: F401  (the profiles' examination smooths with it)
-
             from .fit.orientation import examine_photo
 
             examine.append(examine_photo)

@@ -39,6 +39,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import threading
 from collections.abc import Mapping
 from functools import lru_cache
@@ -431,7 +432,12 @@ def _read_simple_obj(text: str) -> tuple[NDArray[np.float32], NDArray[np.int64]]
     """The OBJ's vertices and triangles parsed by numpy, for the simple files facers writes
     (``v x y z`` and ``f a b c`` records with positive indices, comments, blank lines): 10×
     faster than the general reader, which takes over (with its precise error messages) for
-    anything else."""
+    anything else. Files laid out as facers writes them (comment lines, then every ``v``
+    record, then every ``f`` record) are parsed as two blocks of numbers
+    (:func:`_read_obj_blocks`), 3× faster again."""
+    blocks = _read_obj_blocks(text)
+    if blocks is not None:
+        return blocks
     lines = text.splitlines()
     v_rows = [ln[2:] for ln in lines if ln.startswith("v ")]
     f_rows = [ln[2:] for ln in lines if ln.startswith("f ")]
@@ -445,12 +451,57 @@ def _read_simple_obj(text: str) -> tuple[NDArray[np.float32], NDArray[np.int64]]
         f = np.array(" ".join(f_rows).split(), dtype=np.int64)
     except ValueError:
         return None
-    if v.size != 3 * len(v_rows) or f.size != 3 * len(f_rows):
+    return _simple_arrays(v, f, len(v_rows), len(f_rows))
+
+
+def _simple_arrays(
+    v: NDArray[np.float64], f: NDArray[np.int64], n_v: int, n_f: int
+) -> tuple[NDArray[np.float32], NDArray[np.int64]] | None:
+    """:func:`_read_simple_obj`'s arrays from the numbers of its ``n_v`` vertex and ``n_f``
+    face records (None unless each record had 3, finite, the faces' indices in range)."""
+    if v.size != 3 * n_v or f.size != 3 * n_f:
         return None
-    n = len(v_rows)
-    if not np.isfinite(v).all() or f.min() < 1 or f.max() > n:
+    if not np.isfinite(v).all() or f.min() < 1 or f.max() > n_v:
         return None
     return v.reshape(-1, 3).astype(np.float32), (f.reshape(-1, 3) - 1).astype(np.int64)
+
+
+#: What the numbers of a vertex block and a face block may be made of (with the records' tags).
+_V_BLOCK = re.compile(r"[0-9.eE+\- \nv]*")
+_F_BLOCK = re.compile(r"[0-9 \nf]*")
+
+
+def _read_obj_blocks(text: str) -> tuple[NDArray[np.float32], NDArray[np.int64]] | None:
+    """:func:`_read_simple_obj` of a file laid out as :func:`write_obj` writes it: comment
+    lines, then only ``v x y z`` records, then only ``f a b c`` records, one per line; the
+    numbers of each block are read in one pass (``numpy.fromstring``). None for any other
+    layout (the line-by-line readers take it)."""
+    start = 0
+    while text.startswith("#", start):
+        start = text.find("\n", start) + 1
+        if start == 0:
+            return None
+    split = text.find("\nf ", start) + 1
+    if split == 0 or not text.startswith("v ", start) or "\r" in text:
+        return None
+    vb, fb = text[start:split], text[split:]
+    if not fb.endswith("\n"):
+        fb += "\n"
+    n_v, n_f = vb.count("\n"), fb.count("\n")
+    # every line of each block is one record of its kind (a tag only at a line's start), and
+    # its characters are those of numbers: numpy then reads every token (no partial reads)
+    if vb.count("v") != n_v or vb.count("\nv ") != n_v - 1 or not _V_BLOCK.fullmatch(vb):
+        return None
+    if fb.count("f") != n_f or fb.count("\nf ") != n_f - 1 or not _F_BLOCK.fullmatch(fb):
+        return None
+    if "\n\n" in vb or "\n\n" in fb:
+        return None
+    try:  # a token that is not a number ends the reading early: too few numbers below
+        v = np.fromstring(vb.replace("v", " "), dtype=np.float64, sep=" ")
+        f = np.fromstring(fb.replace("f", " "), dtype=np.int64, sep=" ")
+    except (ValueError, DeprecationWarning):  # (what numpy warns then, as an error)
+        return None
+    return _simple_arrays(v, f, n_v, n_f)
 
 
 def write_obj(path: str | Path, vertices: NDArray[Any], triangles: NDArray[Any]) -> None:
@@ -497,24 +548,27 @@ def _as_point(value: Any, where: str) -> tuple[float, float, float]:
     return (x, y, z)
 
 
-def _edge_set(triangles: NDArray[np.int64], n: int) -> set[int]:
-    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    e = np.sort(e, axis=1)
-    return set((e[:, 0] * n + e[:, 1]).tolist())
+def _edge_set(triangles: NDArray[np.int64], n: int) -> NDArray[np.int64]:
+    """The mesh's edges as sorted keys ``min(i, j) * n + max(i, j)`` (once per triangle side)."""
+    a, b = triangles, np.roll(triangles, -1, axis=1)
+    return np.sort((np.minimum(a, b) * n + np.maximum(a, b)).ravel())
 
 
 def _check_connected(
     name: str, line: NDArray[np.int64], closed: bool, vertices: NDArray[np.float32],
-    edges: set[int], gap: float,
+    edges: NDArray[np.int64], gap: float,
 ) -> None:  # fmt: skip
-    a = line if not closed else np.concatenate([line, line[:1]])
+    a = np.asarray(line if not closed else np.concatenate([line, line[:1]]), np.int64)
     n = len(vertices)
-    for k, (i, j) in enumerate(zip(a[:-1].tolist(), a[1:].tolist(), strict=True)):
+    first, second = a[:-1], a[1:]
+    keys = np.minimum(first, second) * n + np.maximum(first, second)
+    at = np.minimum(np.searchsorted(edges, keys), max(len(edges) - 1, 0))
+    on_edge = edges[at] == keys if len(edges) else np.zeros(len(keys), bool)
+    # the repeated vertices and the steps that share no mesh edge, in the line's order
+    for k in np.flatnonzero(~on_edge | (first == second)).tolist():
+        i, j = int(first[k]), int(second[k])
         if i == j:
             raise RigError(f"feature line {name!r}: vertex {i} repeats at positions {k}, {k + 1}")
-        key = min(i, j) * n + max(i, j)
-        if key in edges:
-            continue
         dist = float(np.linalg.norm(vertices[i] - vertices[j]))
         if dist > gap:
             raise RigError(
@@ -569,7 +623,7 @@ def _parse_feature_lines(
     """A rig's ``feature_lines``: each line's vertices, views and closedness (:func:`parse_rig`)."""
     n = len(vertices)
     height = float(vertices[:, 1].max() - vertices[:, 1].min())
-    edges = _edge_set(triangles, n) if check_lines else set()
+    edges = _edge_set(triangles, n) if check_lines else np.zeros(0, np.int64)
     fl = _as_mapping(_get(top, "feature_lines", source), f"{source}: feature_lines")
     missing = [k for k in FEATURE_LINE_NAMES if k not in fl]
     if missing:

@@ -263,10 +263,28 @@ def load_keypoints(
 
 
 def smooth1(x: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
-    """A 1-D profile smoothed by a Gaussian of ``sigma`` samples (at least 0.5)."""
-    from scipy.ndimage import gaussian_filter1d  # here: scipy.ndimage costs 0.2 s to import
+    """A 1-D profile smoothed by a Gaussian of ``sigma`` samples (at least 0.5): exactly
+    ``scipy.ndimage.gaussian_filter1d(x, sigma, mode="nearest")`` (the same kernel, radius
+    4σ, the edge samples repeated, the same sums in the same order and the input's dtype),
+    without importing ``scipy.ndimage`` (0.1–0.2 s, before the photos' examination can
+    start)."""
+    a = np.asarray(x)
+    sigma = max(0.5, sigma)  # a numpy scalar stays one: scipy's kernel is computed in its type
+    if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "fiu":
+        from scipy.ndimage import gaussian_filter1d
 
-    return np.asarray(gaussian_filter1d(x, max(0.5, sigma), mode="nearest"))
+        return np.asarray(gaussian_filter1d(a, sigma, mode="nearest"))
+    r = int(4.0 * float(sigma) + 0.5)
+    k = np.arange(-r, r + 1)
+    w = np.exp(-0.5 / (sigma * sigma) * k**2)
+    w = np.asarray(w / w.sum(), np.float64)
+    n = len(a)
+    p = np.pad(a.astype(np.float64), r, mode="edge")
+    # scipy's correlate1d of a symmetric kernel: the centre, then the pairs from the outside in
+    out = p[r : r + n] * w[r]
+    for j in range(r, 0, -1):
+        out += (p[r - j : r - j + n] + p[r + j : r + j + n]) * w[r - j]
+    return np.asarray(out.astype(a.dtype, copy=False))
 
 
 class PointCollector:

@@ -3,10 +3,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
-from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 F = NDArray[np.float64]
 Idx = NDArray[np.int64]
@@ -75,6 +79,8 @@ def uniform_laplacian(triangles: Idx, n: int) -> sparse.csr_matrix:
 def mirror_map(vertices: F, tolerance: float) -> Idx:
     """For each vertex the id of the vertex nearest its mirror image (x → −x); −1 where that is
     farther than ``tolerance``."""
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.1 s to import
+
     v = np.asarray(vertices, np.float64)
     dist, idx = cKDTree(v).query(v * [-1.0, 1.0, 1.0])
     out = np.asarray(idx, np.int64)
@@ -146,6 +152,8 @@ def closest_on_triangles(
     v = np.asarray(vertices, np.float64)
     t = np.asarray(triangles, np.int64)
     if tree is None:
+        from scipy.spatial import cKDTree  # here: scipy.spatial costs 0.1 s to import
+
         tree = cKDTree(v[t].mean(axis=1))
     k = min(k, len(t))
     tri_out = np.empty(len(p), np.int64)
