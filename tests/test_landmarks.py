@@ -436,3 +436,32 @@ def test_digest_names_the_arrays(shipped: LandmarkDetector, tmp_path: Path) -> N
     assert again.digest == shipped.digest and len(shipped.digest) == 64
     again.regressors[0].offset[0] += 1e-3
     assert again.digest != shipped.digest
+
+
+@needs_frll
+def test_front_points_read_ahead_are_the_fits() -> None:
+    """``facers fit`` finds the model's front points while the photos are examined (a thread
+    per model read at once: the others wait for it); the fit then takes them from the photo's
+    cache, the very points it would find. The user's keypoints or another detector skip it."""
+    import threading
+
+    from facers.cli import _ReadAhead
+    from facers.fit.photos import clear_cache
+
+    d = FRLL / "005"
+    views = {v: str(d / f"{f}.jpg") for v, f in (("front", "front"), ("left", "profile_left"),
+                                                 ("right", "profile_right"))}  # fmt: skip
+    argv = [a for v, p in views.items() for a in (f"--{v}", p)]
+    assert _ReadAhead.start([*argv, "--keypoints", "k.json"]).landmarks is False  # type: ignore[union-attr]
+    assert _ReadAhead.start([*argv, "--detector", "heuristic"]).landmarks is False  # type: ignore[union-attr]
+    clear_cache()
+    ahead = _ReadAhead.start([*argv, "--detector", "learned"])
+    assert ahead is not None and ahead.landmarks
+    photos = ahead.photos_of(Path(views["front"]), Path(views["left"]), Path(views["right"]))
+    for t in threading.enumerate():
+        if t.name in ("facers-read-ahead", "facers-landmarks"):
+            t.join(timeout=120)
+    key = f"landmarks:{LEARNED_DETECTOR.model.digest}"
+    cached = photos.front.derived(key, lambda _: pytest.fail("not read ahead"))
+    fresh = LEARNED_DETECTOR.model.detect(photos.front.image)
+    assert dict(cached) == {n: fresh[n] for n in cached}

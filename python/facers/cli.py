@@ -197,10 +197,13 @@ class _ReadAhead:
     """``facers fit``'s photos read, and examined as the orientation stage examines them (face
     cascades, segmentation: cached with the photos' content), in a thread started before the
     parser and the fit import the rest of the package (about a second of importing on one
-    core, while OpenCV's work runs on the other). Whatever fails here is left for the fit to
-    find and report."""
+    core, while OpenCV's work runs on the other). With the default (learned) detector and no
+    user keypoints, the landmark model's points in the front photo (what the front detection
+    spends most of its time on, cached with the photo's content and the model) are found in a
+    second thread once the front is examined, while the profiles are. Whatever fails here is
+    left for the fit to find and report."""
 
-    def __init__(self, paths: dict[str, str]) -> None:
+    def __init__(self, paths: dict[str, str], landmarks: bool = False) -> None:
         # What the thread runs is imported before it runs it (never an import in two threads
         # at once): the reading first, the examination while the photos are read.
         import PIL.Image
@@ -209,6 +212,7 @@ class _ReadAhead:
 
         PIL.Image.preinit()
         self.paths = paths
+        self.landmarks = landmarks
         self.photos: dict[str, Photo] | None = None
         self._read = threading.Event()
         ready = threading.Event()
@@ -222,8 +226,11 @@ class _ReadAhead:
                 finally:
                     self._read.set()
                 ready.wait()
-                for photo in photos.values():
+                for view, photo in photos.items():
                     examine[0](photo)
+                    if view == "front" and len(examine) > 1:
+                        threading.Thread(target=examine[1], args=(photo,), daemon=True,
+                                         name="facers-landmarks").start()  # fmt: skip
             except Exception:  # the fit finds it again and reports it
                 return
 
@@ -232,6 +239,11 @@ class _ReadAhead:
             from .fit.orientation import examine_photo
 
             examine.append(examine_photo)
+            if landmarks:
+                from .landmarks.detector import LandmarkDetector  # noqa: F401  (the model's)
+                from .landmarks_fit import LearnedDetector
+
+                examine.append(LearnedDetector().preload)
         finally:
             ready.set()
 
@@ -239,8 +251,8 @@ class _ReadAhead:
     def start(cls, argv: Sequence[str]) -> _ReadAhead | None:
         """Start on ``facers fit``'s arguments (None when they name no three photos)."""
         pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
-        for view in ("front", "left", "right"):
-            pre.add_argument(f"--{view}")
+        for name in ("front", "left", "right", "keypoints", "detector"):
+            pre.add_argument(f"--{name}")
         try:
             known, _ = pre.parse_known_args(list(argv))
         except (argparse.ArgumentError, SystemExit):
@@ -248,7 +260,9 @@ class _ReadAhead:
         paths = {v: getattr(known, v) for v in ("front", "left", "right")}
         if not all(isinstance(p, str) for p in paths.values()):
             return None
-        return cls(paths)
+        # the learned model's points are the fit's unless the user's keypoints replace them
+        landmarks = known.keypoints is None and known.detector in (None, "learned")
+        return cls(paths, landmarks)
 
     def photos_of(self, front: Path, left: Path, right: Path) -> Any:
         """The photos read (a :class:`facers.fit.photos.Photos`) if they are these paths' and

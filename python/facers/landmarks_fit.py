@@ -13,7 +13,9 @@ FRLL-50's people (each person fitted with a model trained without them): see
 
 from __future__ import annotations
 
+import contextlib
 import os
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -48,7 +50,9 @@ FIT_POINTS = (
 #: The cheeks read off the predicted outline (``cheeks=True``).
 CHEEKS = ("right_cheek", "left_cheek")
 
-_LOADED: dict[Path, LandmarkDetector] = {}
+#: The models read from files, by path, with their digests (read once per process).
+_LOADED: dict[Path, tuple[LandmarkDetector, str]] = {}
+_LOAD_LOCK = threading.Lock()
 
 
 class LearnedDetector(HeuristicDetector):
@@ -89,10 +93,21 @@ class LearnedDetector(HeuristicDetector):
 
             assert self._path is not None
             key = self._path.resolve()
-            if key not in _LOADED:
-                _LOADED[key] = LandmarkDetector.load(key)
-            self._model = _LOADED[key]
+            with _LOAD_LOCK:  # (a thread reading it ahead: the others wait for it)
+                if key not in _LOADED:
+                    model = LandmarkDetector.load(key)
+                    _LOADED[key] = (model, model.digest)
+                self._model, self._digest = _LOADED[key]
         return self._model
+
+    def preload(self, photo: Photo | None = None) -> None:
+        """Read the model now (and, given a front ``photo``, find its points: cached with the
+        photo, :meth:`front_points`), e.g. in a thread while the photos are examined; what
+        fails is left for the fit to raise."""
+        with contextlib.suppress(Exception):
+            self.model  # noqa: B018
+            if photo is not None:
+                self.front_points(photo)
 
     def detect(self, photo: Photo, view: str, user: Mapping[str, Point]) -> Keypoints:
         """The keypoints of ``view`` in ``photo`` (class docstring)."""
