@@ -76,20 +76,25 @@ def write_fit(
 ) -> Face:
     """Run ``fit`` and write its files to ``targets`` (:func:`fit_outputs`' keys); ``inputs``
     (the photos' paths) go into the report. Returns the face."""
-    untextured = fit.result("face")
-    photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
-    # While the texture is built, a thread draws the overlays (the fitted mesh is the textured
-    # face's) and PNG-encodes them and the normalized photos (for the .face): OpenCV releases
-    # the GIL, so they overlap on two cores.
+    # The normalized photos (the .face's) are final from the pose stage on: a thread
+    # PNG-encodes them while the constraints and the deformation run; while the texture is
+    # built, it draws the overlays (the fitted mesh is the textured face's) and encodes them.
+    # OpenCV releases the GIL, so they overlap on two cores.
+    normalized = fit.result("pose").normalized.photos.images()
     with ThreadPoolExecutor(max_workers=1) as pool:
+        early = pool.submit(png_many, {f"photo_{v}": normalized[v] for v in PHOTO_VIEWS})
+        untextured = fit.result("face")
+        photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
+        # (the face's photos are those arrays: none is encoded again)
+        late = {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS
+                if untextured.photos[v] is not normalized[v]}  # fmt: skip
         pngs = pool.submit(
             lambda: png_many(
-                {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS}
-                | {v: overlay(untextured, v, photos[v].image) for v in PHOTO_VIEWS}
+                late | {v: overlay(untextured, v, photos[v].image) for v in PHOTO_VIEWS}
             )
         )
         face = fit.run()
-        encoded = pngs.result()
+        encoded = {**early.result(), **pngs.result()}
     report = {"inputs": dict(inputs or {}), **face.report}
     keys = list(targets)
     # The members an older set of the same name may have and this one lacks (its texture).
