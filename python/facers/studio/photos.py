@@ -347,7 +347,9 @@ class PhotosPanel:
 
         try:
             face = await asyncio.to_thread(self.state.session.refit, entry, edit, on_mesh)
-        except FacersError as exc:
+        except Exception as exc:  # a FacersError says what is wrong; anything else is a bug
+            if not isinstance(exc, FacersError):
+                log.exception("the re-fit failed")
             if entry.edits == edit:
                 entry.user, entry.history, entry.future = before
                 self.busy.set_visibility(False)
@@ -368,7 +370,11 @@ class PhotosPanel:
         mesh_part = f"mesh {mesh_s[0]:.1f} s, " if mesh_s else ""
         self.status.set_text(f"{what}: fitted ({mesh_part}textured {took:.1f} s)")
         if self.state.pair is None and self.state.entry is entry:
-            await self.state.show_entry(keep_camera=True)
+            try:
+                await self.state.show_entry(keep_camera=True)
+            except Exception as exc:  # (the browser did not answer: say so, not "fitted")
+                log.exception("the re-fitted face could not be shown")
+                self.status.set_text(f"{what}: fitted, not shown ({exc!r})")
 
     async def show_mesh(self, entry: Entry, edit: int, mesh: Face, what: str) -> None:
         """The re-fitted mesh, before its texture: its vertices into the 3D view (which keeps

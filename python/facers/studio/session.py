@@ -352,6 +352,10 @@ class Session:
         self.current: str | None = None
         #: One fit at a time (the machine's cores are the fit's; a page stays responsive).
         self.fit_lock = threading.Lock()
+        # An entry's kept fits, and the check that an edit is still the newest with the
+        # publishing of its face, from the fitting threads (an edit served from the kept fits
+        # runs beside an older one being fitted)
+        self._publish_lock = threading.Lock()
         self._listeners: list[Callable[[str], None]] = []
         self._specs: dict[tuple[str, int], dict[str, Any]] = {}
         self._spec_lock = threading.Lock()
@@ -425,8 +429,9 @@ class Session:
         kept: tuple[Face, dict[str, Similarity]] | None = None
         if key == _key(entry.initial_user) and isinstance(initial, Face):
             kept = (initial, shown)
-        elif key in entry.fits:
-            kept = entry.fits[key]
+        else:
+            with self._publish_lock:
+                kept = entry.fits.get(key)
         if kept is None:
             with self.fit_lock:
                 if edit != entry.edits:
@@ -440,16 +445,18 @@ class Session:
                 # a re-fit's "original photos" are the shown ones
                 kept = (entry.fitter.face(kps), {v: _IDENTITY for v in VIEWS})
         face, display = kept
-        if kept[0] is not initial:
-            entry.fits[key] = (face, display)
-            entry.fits.move_to_end(key)
-            while len(entry.fits) > self.KEEP_FITS:
-                entry.fits.popitem(last=False)
-        if edit != entry.edits:
-            return None
-        entry.face = face
-        entry.display = dict(display)
-        entry.version += 1
+        with self._publish_lock:
+            if kept[0] is not initial:
+                entry.fits[key] = (face, display)
+                entry.fits.move_to_end(key)
+                while len(entry.fits) > self.KEEP_FITS:
+                    entry.fits.popitem(last=False)
+            # (checked and published at once: a newer edit published meanwhile stays shown)
+            if edit != entry.edits:
+                return None
+            entry.face = face
+            entry.display = dict(display)
+            entry.version += 1
         self._changed(entry.name)
         return face
 
