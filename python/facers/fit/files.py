@@ -23,7 +23,7 @@ from ..face import Face
 from ..facefile import png_many, write_face
 from ..overlay import overlay
 from ..projection import PHOTO_VIEWS
-from .graph import Fit
+from .graph import Fit, _one_blas_thread
 from .options import FitOptions
 from .photos import PhotoInput, Photos
 
@@ -80,8 +80,9 @@ def write_fit(
     # PNG-encodes them while the constraints and the deformation run; while the texture is
     # built, it draws the overlays (the fitted mesh is the textured face's) and encodes them.
     # OpenCV releases the GIL, so they overlap on two cores.
-    normalized = fit.result("pose").normalized.photos.images()
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    # (BLAS on one thread throughout, as in each of the fit's calls: none between them)
+    with _one_blas_thread(), ThreadPoolExecutor(max_workers=1) as pool:
+        normalized = fit.result("pose").normalized.photos.images()
         early = pool.submit(png_many, {f"photo_{v}": normalized[v] for v in PHOTO_VIEWS})
         untextured = fit.result("face")
         photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
