@@ -250,6 +250,48 @@ def test_refit_runs_the_staged_fit_from_the_moved_keypoint(
     assert not s.root.exists()
 
 
+def test_an_edit_kept_beside_an_older_fit_stays_shown(
+    faces: tuple[facers.Face, facers.Face], tmp_path: Path
+) -> None:
+    """An undo served from the kept fits (no fit) while an older edit is being textured: the
+    older fit, once done, is kept for later but not shown, and no listener hears of it."""
+    import threading
+
+    loaded = facers.load(faces[0].save(tmp_path / "a.face"))
+    s = session.Session()
+    try:
+        entry = s.add(session.Entry.from_face("a", loaded))
+        assert entry.fitter is not None
+        textured, go = threading.Event(), threading.Event()
+        fitter_face = entry.fitter.face
+
+        def slow_face(user: Any) -> facers.Face:
+            out = fitter_face(user)
+            textured.set()
+            assert go.wait(120)
+            return out
+
+        entry.fitter.face = slow_face  # type: ignore[method-assign]
+        chin = entry.keypoints()["front"]["chin"]["point"]
+        user = json.loads(json.dumps(entry.user))
+        user["front"]["chin"] = [chin[0], chin[1] + 5.0]
+        older = entry.edit(user, [entry.user], [])
+        got: list[Any] = []
+        worker = threading.Thread(target=lambda: got.append(s.refit(entry, older)))
+        worker.start()
+        assert textured.wait(300)
+        seen: list[str] = []
+        s.on_change(seen.append)
+        undo = entry.edit(entry.initial_user, [], [user])
+        assert s.refit(entry, undo) is loaded and entry.face is loaded and entry.version == 1
+        go.set()
+        worker.join(120)
+        assert got == [None] and entry.face is loaded and entry.version == 1 and seen == ["a"]
+        assert session._key(session.clean_points(user)) in entry.fits  # kept for a redo
+    finally:
+        s.close()
+
+
 def test_generic_head_has_nothing_to_fit() -> None:
     s = session.Session()
     try:
