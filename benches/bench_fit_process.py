@@ -17,6 +17,15 @@ members and the texture and overlay PNGs, decoded): equal, or the largest differ
 On a shared machine the wall times depend on the other processes: read the CPU seconds and the
 per-stage seconds beside them, and the medians.
 
+A fit is not bit-for-bit reproducible from run to run on its own: OpenCV's ``warpAffine``
+(its IPP path) gives results that depend on how OpenCV splits the image between its threads,
+and that depends on whether another of the fit's threads is using OpenCV's thread pool at that
+moment (the learned landmarks' frames: e.g. subject 064's front keypoints come out in one of
+two ways, 1e-7 px apart, and its texture then differs by one grey level here and there). For
+``--check``, run both checkouts with one OpenCV thread (``OPENCV_FOR_THREADS_NUM=1 python3
+benches/bench_fit_process.py … --baseline … --check``): then the outputs are reproducible, and
+equal when the two revisions compute the same (the timings of such a run are not the fit's).
+
 Measured 2026-12-23 on the 8 default subjects against the session's starting ``main``, paired,
 at load average 12-16 on the 2 cores (so rough: every wall time there is about 2.5x the CPU
 time): outputs identical for all 8; median CPU 7.59 s against 7.90 s, median wall 19.1 s

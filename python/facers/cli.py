@@ -227,8 +227,8 @@ class _ReadAhead:
                     self._read.set()
                 ready.wait()
                 for view, photo in photos.items():
-                    examine[0](photo)
-                    if view == "front" and len(examine) > 1:
+                    seen = examine[0](photo)
+                    if view == "front" and len(examine) > 1 and seen.kind == "front":
                         threading.Thread(target=examine[1], args=(photo,), daemon=True,
                                          name="facers-landmarks").start()  # fmt: skip
             except Exception:  # the fit finds it again and reports it
