@@ -11,8 +11,11 @@ removed when the new fit has none.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sys
+import threading
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -28,6 +31,9 @@ from .options import FitOptions
 from .photos import PhotoInput, Photos
 
 __all__ = ["fit_outputs", "run_fit", "write_fit"]
+
+#: How much lower (``nice``) the thread that encodes the output files runs than the fit's.
+BACKGROUND_NICE = 10
 
 
 def fit_outputs(output: str | os.PathLike[str], texture: bool = True) -> dict[str, Path]:
@@ -71,6 +77,18 @@ def run_fit(
     return write_fit(fit, targets, inputs), targets
 
 
+def _background() -> None:
+    """Lower the calling thread's priority by :data:`BACKGROUND_NICE` (Linux: ``nice`` is per
+    thread, and the threads it starts inherit it; it runs after the stages have started
+    OpenCV's, BLAS's and rayon's worker threads, which keep the fit's priority); elsewhere
+    nothing."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError):
+            me = threading.get_native_id()
+            nice = os.getpriority(os.PRIO_PROCESS, me)
+            os.setpriority(os.PRIO_PROCESS, me, min(19, nice + BACKGROUND_NICE))
+
+
 def write_fit(
     fit: Fit, targets: Mapping[str, Path], inputs: Mapping[str, str] | None = None
 ) -> Face:
@@ -80,8 +98,10 @@ def write_fit(
     # PNG-encodes them while the constraints and the deformation run; while the texture is
     # built, it draws the overlays (the fitted mesh is the textured face's) and encodes them.
     # OpenCV releases the GIL, so they overlap on two cores.
-    # (BLAS on one thread throughout, as in each of the fit's calls: none between them)
-    with _one_blas_thread(), ThreadPoolExecutor(max_workers=1) as pool:
+    # (BLAS on one thread throughout, as in each of the fit's calls: none between them; the
+    # thread at a lower priority: its work is needed only once the texture is done, so it
+    # takes what the stages leave of the cores rather than a share of theirs)
+    with _one_blas_thread(), ThreadPoolExecutor(max_workers=1, initializer=_background) as pool:
         normalized = fit.result("pose").normalized.photos.images()
         early = pool.submit(png_many, {f"photo_{v}": normalized[v] for v in PHOTO_VIEWS})
         untextured = fit.result("face")
