@@ -30,7 +30,12 @@ Measured 2026-12-23 on the 8 default subjects against the session's starting ``m
 at load average 12-16 on the 2 cores (so rough: every wall time there is about 2.5x the CPU
 time): outputs identical for all 8; median CPU 7.59 s against 7.90 s, median wall 19.1 s
 against 19.7 s. On a loaded machine the threads gain nothing (the cores are taken); re-measure
-the wall times on a quiet one.
+the wall times on a quiet one. Again 2026-12-24 (the generic head read by blocks, no
+scipy.spatial/ndimage before the examination, the landmarks read ahead, the photos' PNGs from
+the pose stage on) on 018, 032, 063, 064, 001, 013, 067, 104 against that day's ``main``, at
+load average 20-29 (every wall time 3-4x the CPU time, so only the CPU and the stages say
+anything): median CPU 6.20 s against 6.55 s; the orientation and detection stages 0.5-1.6 s
+shorter, the constraints 0.3-0.5 s longer (the photos' PNGs beside them).
 
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``
