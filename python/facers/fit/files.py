@@ -11,8 +11,11 @@ removed when the new fit has none.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import sys
+import threading
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -23,11 +26,14 @@ from ..face import Face
 from ..facefile import png_many, write_face
 from ..overlay import overlay
 from ..projection import PHOTO_VIEWS
-from .graph import Fit
+from .graph import Fit, _one_blas_thread
 from .options import FitOptions
 from .photos import PhotoInput, Photos
 
 __all__ = ["fit_outputs", "run_fit", "write_fit"]
+
+#: How much lower (``nice``) the thread that encodes the output files runs than the fit's.
+BACKGROUND_NICE = 10
 
 
 def fit_outputs(output: str | os.PathLike[str], texture: bool = True) -> dict[str, Path]:
@@ -71,25 +77,45 @@ def run_fit(
     return write_fit(fit, targets, inputs), targets
 
 
+def _background() -> None:
+    """Lower the calling thread's priority by :data:`BACKGROUND_NICE` (Linux: ``nice`` is per
+    thread, and the threads it starts inherit it; it runs after the stages have started
+    OpenCV's, BLAS's and rayon's worker threads, which keep the fit's priority); elsewhere
+    nothing."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError):
+            me = threading.get_native_id()
+            nice = os.getpriority(os.PRIO_PROCESS, me)
+            os.setpriority(os.PRIO_PROCESS, me, min(19, nice + BACKGROUND_NICE))
+
+
 def write_fit(
     fit: Fit, targets: Mapping[str, Path], inputs: Mapping[str, str] | None = None
 ) -> Face:
     """Run ``fit`` and write its files to ``targets`` (:func:`fit_outputs`' keys); ``inputs``
     (the photos' paths) go into the report. Returns the face."""
-    untextured = fit.result("face")
-    photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
-    # While the texture is built, a thread draws the overlays (the fitted mesh is the textured
-    # face's) and PNG-encodes them and the normalized photos (for the .face): OpenCV releases
-    # the GIL, so they overlap on two cores.
-    with ThreadPoolExecutor(max_workers=1) as pool:
+    # The normalized photos (the .face's) are final from the pose stage on: a thread
+    # PNG-encodes them while the constraints and the deformation run; while the texture is
+    # built, it draws the overlays (the fitted mesh is the textured face's) and encodes them.
+    # OpenCV releases the GIL, so they overlap on two cores.
+    # (BLAS on one thread throughout, as in each of the fit's calls: none between them; the
+    # thread at a lower priority: its work is needed only once the texture is done, so it
+    # takes what the stages leave of the cores rather than a share of theirs)
+    with _one_blas_thread(), ThreadPoolExecutor(max_workers=1, initializer=_background) as pool:
+        normalized = fit.result("pose").normalized.photos.images()
+        early = pool.submit(png_many, {f"photo_{v}": normalized[v] for v in PHOTO_VIEWS})
+        untextured = fit.result("face")
+        photos = fit.result("keypoints").photos  # as the fit used them (mirrored or swapped)
+        # (the face's photos are those arrays: none is encoded again)
+        late = {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS
+                if untextured.photos[v] is not normalized[v]}  # fmt: skip
         pngs = pool.submit(
             lambda: png_many(
-                {f"photo_{v}": untextured.photos[v] for v in PHOTO_VIEWS}
-                | {v: overlay(untextured, v, photos[v].image) for v in PHOTO_VIEWS}
+                late | {v: overlay(untextured, v, photos[v].image) for v in PHOTO_VIEWS}
             )
         )
         face = fit.run()
-        encoded = pngs.result()
+        encoded = {**early.result(), **pngs.result()}
     report = {"inputs": dict(inputs or {}), **face.report}
     keys = list(targets)
     # The members an older set of the same name may have and this one lacks (its texture).
