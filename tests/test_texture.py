@@ -425,7 +425,8 @@ def test_join_is_registered_row_by_row() -> None:
     and in front of the forehead under the fringe, where the side photo shows the lips'
     profile and the background (pale wedges at the temples). Registered row by row, the side
     strip's colour next to the join agrees with the front crop's (measured 168 → 74 grey
-    levels summed over both joins and both bands; with the keypoints' correction alone)."""
+    levels summed over both joins and both bands; with the keypoints' correction alone; 135 → 89
+    since the profile line is matched on its rows, 2026-12-24, which leaves less to register)."""
     from facers.fit.photos import load_photo
 
     d = FRLL / "005"
