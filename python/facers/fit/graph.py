@@ -4,7 +4,7 @@ computed from, and re-runs only what an edit invalidates (after Dask's task grap
 Each stage is a pure function of typed results (:data:`STAGES`, in order)::
 
     photos ─► orientation ─► detect (per view) ─► keypoints ─► normalize ─► pose ─► align
-           ─► constraints ─► deformation ─► face ─► texture ─► result
+           ─► constraints ─► deformation ─► hair ─► face ─► texture ─► result
 
 A stage's **key** is its name with the keys of its inputs and the options it reads (the photos
 by their content digest, the user's keypoints of the views it uses, the head and the detector
@@ -48,6 +48,7 @@ from ..projection import PHOTO_VIEWS, check_view
 from .align import Aligned, align
 from .constraints import Constrained, constrain
 from .deformation import Deformed, deform_mesh
+from .hair import Haired, grow_hair
 from .keypoints import (
     Detected,
     KeypointsError,
@@ -71,7 +72,8 @@ __all__ = ["STAGES", "Fit", "customize"]
 #: The stages of a fit, in order (:meth:`Fit.result` takes these names).
 STAGES = (
     "photos", "orientation", "detect_front", "detect_left", "detect_right", "keypoints",
-    "normalize", "pose", "align", "constraints", "deformation", "face", "texture", "result",
+    "normalize", "pose", "align", "constraints", "deformation", "hair", "face", "texture",
+    "result",
 )  # fmt: skip
 
 
@@ -322,7 +324,8 @@ class Fit:
         k["align"] = ("align", k["pose"], o.constraints.max_move)
         k["constraints"] = ("constraints", k["align"], o.constraints)
         k["deformation"] = ("deformation", k["constraints"], o.constraints, o.deformation)
-        k["face"] = ("face", k["deformation"])
+        k["hair"] = ("hair", k["deformation"], o.hair)
+        k["face"] = ("face", k["hair"])
         k["texture"] = ("texture", k["face"], o.texture)
         k["result"] = ("result", k["texture"])
         return k
@@ -408,6 +411,13 @@ class Fit:
             return constrain(self._get("align"), o.constraints)
         if stage == "deformation":
             return deform_mesh(self._get("constraints"), o.constraints, o.deformation)
+        if stage == "hair":
+            deformed: Deformed = self._get("deformation")
+            aligned: Aligned = self._get("align")
+            photos = aligned.normalized.photos
+            silhouettes = {v: photos[v].silhouette for v in PHOTO_VIEWS}
+            return grow_hair(deformed.vertices, aligned.head, aligned.projection, silhouettes,
+                             o.hair.hair, o.hair.hair_max)  # fmt: skip
         if stage == "face":
             return self._assemble()
         if stage == "texture":
@@ -418,7 +428,7 @@ class Fit:
         if textured is None:
             return face
         out = Face(face, face.photos, face.projection, face.report,
-                   prior_weights=face.prior_weights)  # fmt: skip
+                   prior_weights=face.prior_weights, hair=face.hair)  # fmt: skip
         out.report["timings_s"] = {**face.report["timings_s"],
                                    "texture": round(self._timings["texture"], 4)}  # fmt: skip
         return textured.apply(out)
@@ -427,14 +437,18 @@ class Fit:
         detected: Detected = self._get("keypoints")
         constrained: Constrained = self._get("constraints")
         deformed: Deformed = self._get("deformation")
+        haired: Haired = self._get("hair")
         aligned: Aligned = constrained.aligned
         timings = {"photos": self._photos_seconds}
-        timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1:11]})
+        timings.update({s: self._timings.get(s, 0.0) for s in STAGES[1 : STAGES.index("face")]})
         report = fit_report(detected, constrained, deformed, timings)
-        fitted = aligned.head.with_vertices(deformed.vertices)
+        report["hair"] = dict(haired.figures)
+        fitted = aligned.head.with_vertices(haired.vertices)
         weights = None if deformed.prior is None else deformed.prior.weights
         photos = aligned.normalized.photos.images()
-        return Face(fitted, photos, aligned.projection, report, prior_weights=weights)
+        hair = haired.displacement if haired.mode != "none" else None
+        return Face(fitted, photos, aligned.projection, report, prior_weights=weights,
+                    hair=hair)  # fmt: skip
 
 
 #: Threads that compute what a later stage will ask a photo's content cache for.

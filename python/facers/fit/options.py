@@ -24,7 +24,10 @@ constraints   ``landmarks``,          which keypoints constrain their landmarks;
               ``silhouettes``,
               ``silhouette_passes``,
               ``smoothing``
-deformation   ``sigma``, ``affine``   eq. 3's kernel width and affine part
+deformation   ``sigma``, ``affine``,  eq. 3's kernel width and affine part; the shape prior
+              ``prior``
+hair          ``hair``, ``hair_max``  the hair layer over the skull (:mod:`facers.fit.hair`)
+                                      and its bound
 texture       ``texture``,            the texture (SPEC §2): whether to build it, how (the
               ``method``,             atlas or the paper's mosaic), de-lighting, the mosaic's
               ``delight``, ``warp``   side-photo row warps
@@ -44,6 +47,7 @@ from ..errors import InputError
 from ..head import FEATURE_LINE_NAMES
 from ..landmarks_fit import LearnedDetector
 from .constraints import SMOOTHING, SNAKE_LINES
+from .hair import HAIR_MODES
 from .heuristic import HeuristicDetector
 from .keypoints import KeypointDetector
 
@@ -51,6 +55,7 @@ __all__ = [
     "ConstraintOptions",
     "DeformOptions",
     "FitOptions",
+    "HairOptions",
     "KeypointOptions",
     "NormalizeOptions",
     "PoseOptions",
@@ -364,6 +369,21 @@ class DeformOptions(_Options):
 
 
 @dataclass(frozen=True)
+class HairOptions(_Options):
+    """Options of the hair layer (:mod:`facers.fit.hair`)."""
+
+    hair: str = option(
+        "hull", "the hair layer over the fitted skull: hull (the hair's volume from the "
+        "photos' silhouettes, facers.fit.hair) or none (the skull as fitted)", "choice",
+        choices=HAIR_MODES,
+    )  # fmt: skip
+    hair_max: float = option(
+        0.3, "the largest hair thickness, a fraction of the head height (head top to chin)",
+        "float", low=0.0, high=1.0, metavar="FRACTION",
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
 class TextureOptions(_Options):
     """Options of the texture stage (:mod:`facers.fit.texture`)."""
 
@@ -392,7 +412,8 @@ class TextureOptions(_Options):
 #: The stages' option groups, in the fit's order: FitOptions field → class.
 GROUPS: Mapping[str, Any] = MappingProxyType({
     "keypoints": KeypointOptions, "normalize": NormalizeOptions, "pose": PoseOptions,
-    "constraints": ConstraintOptions, "deformation": DeformOptions, "texture": TextureOptions,
+    "constraints": ConstraintOptions, "deformation": DeformOptions, "hair": HairOptions,
+    "texture": TextureOptions,
 })  # fmt: skip
 
 
@@ -406,6 +427,7 @@ class FitOptions:
     pose: PoseOptions = field(default_factory=PoseOptions)
     constraints: ConstraintOptions = field(default_factory=ConstraintOptions)
     deformation: DeformOptions = field(default_factory=DeformOptions)
+    hair: HairOptions = field(default_factory=HairOptions)
     texture: TextureOptions = field(default_factory=TextureOptions)
 
     def __post_init__(self) -> None:

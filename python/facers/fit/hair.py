@@ -1,0 +1,313 @@
+"""Stage 8 of the fit: the hair layer — the hair's volume over the fitted skull, from what the
+three photos' silhouettes show.
+
+The fit leaves hair out of the skull on purpose (issue 17, item 2: the skull's top and back come
+from the face and what the silhouettes show of the skull, never from the hair's outline), so a
+fitted head is skull-sized under curls, buns and voluminous hair, and seen from a view between
+the photos its outline misses the hair the photo shows. This stage keeps the skull as it is
+fitted and adds the hair on top of it: every scalp vertex moves outward along the skull's normal
+by the hair's thickness there (:func:`grow_hair`).
+
+**Where.** :func:`scalp_weights`: a smooth weight per vertex of the (generic) head, 1 on the
+scalp and falling to 0 at the hairline: above the forehead, down to the temples at the sides,
+to the nape at the back, 0 on the face, the ears (and around them) and the neck. It is a
+function of the head's landmarks (brows, ears, head top), so it is the same on every fit of the
+generic head.
+
+**How much.** Per view (front and both profiles, orthographic through the fit's cameras), a
+scalp vertex's projection is marched outward along the projected normal until it leaves the
+photo's silhouette (foreground mask, hair included: ``D_photo`` pixels) and until it leaves
+the skull's own silhouette in that view (``D_skull``). ``D_photo − D_skull`` (≥ 0) is the hair
+beyond the skull's outline in that direction, the hair's thickness where that view sees the
+head's rim; the vertex's thickness is the mean of the three views' weighted by how much of the
+normal lies in each view's image plane (a normal towards the camera is not seen on a rim).
+Three silhouettes alone carve a box-like visual hull that reaches far beyond the hair on the
+diagonals no view sees in its plane (a round head under uniform hair: hull √2 (R + h) − R
+at 45° against h); the views' weighted mean measures the rim's hair and carries it round, and
+the visual hull along the normal (the largest offset at which the vertex still projects inside
+all three silhouettes, ``D_photo / speed`` per view) bounds it. The thicknesses are then
+smoothed over the mesh (:data:`SMOOTHING_STEPS` Laplacian steps on the scalp), bounded by
+``hair_max`` × the head height and multiplied by the scalp weight. A silhouette equal to the
+skull's own projection gives zero everywhere (D_photo = D_skull); bald or short hair gives
+(near) zero.
+
+**Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
+``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
+exporting, morphing, the studio and the texture (which projects the photos onto the hair
+surface) see the hair without a change, and ``face.skull`` (= vertices − hair) is the fitted
+skull.
+
+Measured (``benches/eval_novel_view.py``, three-quarter views of FRLL-50): see
+:data:`HAIR_MODES` and ARCHITECTURE.md.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+import cv2
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from ..export import vertex_normals
+from ..head import Head
+from ..projection import PHOTO_VIEWS, Projection
+
+__all__ = [
+    "HAIR_MODES",
+    "SMOOTHING_STEPS",
+    "Haired",
+    "grow_hair",
+    "hair_offsets",
+    "scalp_weights",
+]
+
+#: The hair layer's modes: ``"hull"`` (this module) or ``"none"`` (the skull as fitted).
+HAIR_MODES = ("hull", "none")
+#: Laplacian smoothing steps of the thickness over the mesh (each: a vertex moves half way to
+#: its neighbours' mean).
+SMOOTHING_STEPS = 12
+#: The power of the views' weighted mean of the thickness (1: arithmetic; below 0 the
+#: thinnest view counts more, as on the diagonals no view sees in its plane).
+BLEND_POWER = 1.0
+#: Around each ear the weight is 0 within this fraction of the head height of its feature
+#: line's box, rising to 1 over :data:`EAR_RAMP` further.
+EAR_GAP = 0.06
+EAR_RAMP = 0.12
+#: The thickness on a horizontal diagonal (normal at 45° between the front and a profile's
+#: image planes) is scaled by 1 − this.
+DIAG_SHRINK = 0.0
+#: Normals pointing further down than this y component get no hair (-1: no limit).
+DOWN_NORMAL = -1.0
+#: The image step of the march along a projected normal, in normalized pixels.
+STEP_PX = 1.0
+
+
+@dataclass(frozen=True)
+class Haired:
+    """The hair stage's result.
+
+    Attributes
+    ----------
+    vertices : (N, 3) float32
+        The skull with the hair on it (read-only): the Face's vertices.
+    displacement : (N, 3) float32
+        The hair per vertex (vertices − skull; zeros off the scalp and for ``hair="none"``).
+    mode : str
+        The mode that made it (:data:`HAIR_MODES`).
+    figures : mapping
+        The fit report's ``"hair"`` entry: mode, vertices moved, mean and largest offset in %
+        of the head height, the bound, seconds.
+    """
+
+    vertices: NDArray[np.float32]
+    displacement: NDArray[np.float32]
+    mode: str
+    figures: Mapping[str, Any]
+
+    def __post_init__(self) -> None:
+        self.vertices.setflags(write=False)
+        self.displacement.setflags(write=False)
+        object.__setattr__(self, "figures", MappingProxyType(dict(self.figures)))
+
+
+def _smoothstep(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    t = np.clip(x, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def scalp_weights(head: Head) -> NDArray[np.float32]:
+    """The scalp's weight per vertex of ``head`` (generic topology, y up, z towards the nose):
+    1 where hair grows, 0 on the face, the ears and the neck, smooth in between.
+
+    The hairline's height is a function of the azimuth round the head (0 in front): from
+    ``brows + 0.5 × (head top − brows)`` above the forehead down to the ears' tops at the sides
+    and to midway between the ears' bottoms and the chin at the back, as ``a + b cos φ +
+    c cos 2φ`` through those three; the weight rises over 0.12 of the head height above it.
+    Around each ear (its feature line's box, grown by 0.06 of the head height) the weight is 0,
+    rising to 1 0.12 further away.
+    """
+    v = head.vertices.astype(np.float64)
+    lm = head.landmarks
+    y = v[:, 1]
+    top = float(v[lm["head_top"], 1])
+    chin = float(v[lm["chin"], 1])
+    height = top - chin
+    brow = float(np.mean([v[lm[k], 1] for k in ("brow_inner_L", "brow_inner_R",
+                                                 "brow_outer_L", "brow_outer_R")]))  # fmt: skip
+    ear_top = float(np.mean([v[lm[k], 1] for k in ("ear_top_L", "ear_top_R")]))
+    ear_bottom = float(np.mean([v[lm[k], 1] for k in ("ear_bottom_L", "ear_bottom_R")]))
+    front = brow + 0.5 * (top - brow)
+    side = ear_top
+    back = 0.5 * (ear_bottom + chin)
+    b = (front - back) / 2.0
+    a = ((front + back) / 2.0 + side) / 2.0
+    c = (front + back) / 2.0 - a
+    centre = v[[lm["ear_top_L"], lm["ear_top_R"], lm["back_of_head"]]].mean(axis=0)
+    phi = np.arctan2(v[:, 0] - centre[0], v[:, 2] - centre[2])
+    line = a + b * np.cos(phi) + c * np.cos(2.0 * phi)
+    w = _smoothstep((y - line) / (0.12 * height))
+    for name in ("ear_L", "ear_R"):
+        ids = np.asarray(head.feature_lines[name])
+        lo, hi = v[ids].min(axis=0), v[ids].max(axis=0)
+        gap = np.linalg.norm(np.maximum(np.maximum(lo - v, v - hi), 0.0), axis=1)
+        w *= _smoothstep((gap - EAR_GAP * height) / (EAR_RAMP * height))
+    return w.astype(np.float32)
+
+
+def _adjacency(triangles: NDArray[Any], n: int) -> sp.csr_matrix:
+    t = np.asarray(triangles, np.int64)
+    rows = np.concatenate([t[:, 0], t[:, 1], t[:, 2], t[:, 1], t[:, 2], t[:, 0]])
+    cols = np.concatenate([t[:, 1], t[:, 2], t[:, 0], t[:, 0], t[:, 1], t[:, 2]])
+    a = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    a.data[:] = 1.0
+    return a
+
+
+def _skull_mask(
+    vertices: NDArray[np.float64], triangles: NDArray[Any], projection: Projection, view: str,
+    shape: tuple[int, int],
+) -> NDArray[np.bool_]:  # fmt: skip
+    """The skull's silhouette in the normalized photo of ``view`` (every triangle filled)."""
+    px = projection.normalized(view, vertices)
+    tri = np.round(px[np.asarray(triangles, np.int64)] * 4.0).astype(np.int32)  # 2 bits sub-px
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillPoly(mask, list(tri), 1, lineType=cv2.LINE_8, shift=2)
+    return mask.astype(bool)
+
+
+def _clearance(
+    mask: NDArray[np.bool_], start: NDArray[np.float64], direction: NDArray[np.float64],
+    steps: int,
+) -> NDArray[np.float64]:  # fmt: skip
+    """Pixels from each ``start`` along its unit ``direction`` to the first sample outside
+    ``mask`` (0 when the start is outside; ``steps × STEP_PX`` when it never leaves)."""
+    h, w = mask.shape
+    k = np.arange(steps + 1, dtype=np.float64) * STEP_PX
+    cols = np.rint(start[:, None, 0] + direction[:, None, 0] * k).astype(np.int64)
+    rows = np.rint(start[:, None, 1] + direction[:, None, 1] * k).astype(np.int64)
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    hit = np.zeros(cols.shape, bool)
+    hit[inside] = mask[rows[inside], cols[inside]]
+    out = ~hit
+    first = np.where(out.any(axis=1), out.argmax(axis=1), steps + 1)
+    d = np.where(first > steps, steps * STEP_PX, (first - 0.5) * STEP_PX)
+    return np.where(first == 0, 0.0, d)
+
+
+def hair_offsets(
+    skull: NDArray[Any], triangles: NDArray[Any], weights: NDArray[Any],
+    projection: Projection, silhouettes: Mapping[str, NDArray[np.bool_]], *,
+    max_offset: float, normals: NDArray[Any] | None = None,
+    smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
+    vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
+    weight is applied, bounded by ``max_offset``; 0 elsewhere.
+
+    ``silhouettes[view]`` is the photo's foreground mask in the normalized photo of ``view``
+    (what ``projection.normalized`` maps to); with ``chin`` (a vertex), only its rows above
+    that vertex's row count (below it a profile's silhouette holds the neck and shoulders,
+    which a ray from the nape would reach).
+    """
+    v = np.asarray(skull, np.float64)
+    n_all = vertex_normals(v, triangles) if normals is None else np.asarray(normals, np.float64)
+    n_all = np.asarray(n_all, np.float64)
+    w = np.asarray(weights, np.float64)
+    ids = np.flatnonzero(w > 0)
+    out = np.zeros(len(v), np.float64)
+    if not len(ids) or max_offset <= 0:
+        return out
+    s = projection.scale
+    steps = max(1, int(np.ceil(max_offset * s / STEP_PX)))
+    p, nrm = v[ids], n_all[ids]
+    num = np.zeros(len(ids))
+    den = np.zeros(len(ids))
+    power = BLEND_POWER
+    some = np.zeros(len(ids), bool)
+    floor = 0.01 * max_offset
+    hull = np.full(len(ids), np.inf)
+    for view in PHOTO_VIEWS:
+        mask = np.asarray(silhouettes[view], bool)
+        if chin is not None:
+            below = int(np.ceil(projection.normalized(view, v[chin])[0, 1]))
+            mask = mask.copy()
+            mask[max(below, 0) :] = False
+        start = projection.normalized(view, p)
+        # the projected normal's image direction, pixels per model unit of offset
+        if view == "front":
+            d = np.stack([nrm[:, 0], -nrm[:, 1]], axis=1) * s
+        elif view == "left":
+            d = np.stack([-nrm[:, 2], -nrm[:, 1]], axis=1) * s
+        else:
+            d = np.stack([nrm[:, 2], -nrm[:, 1]], axis=1) * s
+        speed = np.linalg.norm(d, axis=1)
+        seen = speed > 0.05 * s
+        unit = d / np.where(seen, speed, 1.0)[:, None]
+        skull_mask = _skull_mask(v, triangles, projection, view, mask.shape)
+        d_photo = _clearance(mask, start, unit, steps)
+        d_skull = _clearance(skull_mask, start, unit, steps)
+        thick = np.maximum(d_photo - d_skull, 0.0) / s
+        share = (speed / s) ** 2 * seen
+        num += share * (thick + floor) ** power
+        some |= (share > 0) & (thick > 0)
+        den += share
+        hull = np.where(seen, np.minimum(hull, d_photo / np.where(seen, speed, 1.0)), hull)
+    t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0) ** (1.0 / power) - floor
+    t = np.where(some, np.maximum(t, 0.0), 0.0)
+    if DIAG_SHRINK > 0:  # the horizontal diagonals no view sees in its plane
+        horiz = nrm[:, 0] ** 2 + nrm[:, 2] ** 2
+        diag = 2 * np.abs(nrm[:, 0] * nrm[:, 2]) / np.maximum(horiz, 1e-12) * horiz
+        t = t * (1.0 - DIAG_SHRINK * diag)
+    t = np.minimum(t, np.minimum(hull, max_offset))
+    out[ids] = t
+    if smoothing_steps > 0:
+        adj = _adjacency(triangles, len(v))
+        on = np.zeros(len(v))
+        on[ids] = 1.0
+        adj = adj.multiply(on[None, :]).tocsr()  # average over scalp neighbours only
+        deg = np.asarray(adj.sum(axis=1)).ravel()
+        for _ in range(smoothing_steps):
+            mean = adj @ out / np.where(deg > 0, deg, 1.0)
+            out = np.where((on > 0) & (deg > 0), 0.5 * out + 0.5 * mean, out)
+        out[ids] = np.minimum(out[ids], hull)
+    return np.clip(out, 0.0, max_offset)
+
+
+def grow_hair(
+    skull: NDArray[Any], head: Head, projection: Projection,
+    silhouettes: Mapping[str, NDArray[np.bool_]], mode: str = "hull", max_fraction: float = 0.3,
+) -> Haired:  # fmt: skip
+    """The hair layer over ``skull`` (the fitted mesh, ``head``'s topology and landmarks) from
+    the photos' ``silhouettes`` through ``projection`` (module docstring); ``mode="none"``:
+    no hair (zero displacement). ``max_fraction`` bounds the offset, a fraction of the skull's
+    head height (head top to chin)."""
+    t0 = time.perf_counter()
+    v = np.asarray(skull, np.float64)
+    lm = head.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    zero = np.zeros((len(v), 3), np.float32)
+    figures: dict[str, Any] = {"mode": mode, "max_fraction": max_fraction}
+    if mode == "none":
+        figures.update(moved=0, mean_pct=0.0, max_pct=0.0, seconds=0.0)
+        return Haired(v.astype(np.float32), zero, mode, figures)
+    weights = scalp_weights(head)
+    normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
+    t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
+                     max_offset=max_fraction * height, normals=normals,
+                     chin=int(lm["chin"]))  # fmt: skip
+    t *= weights * _smoothstep((normals[:, 1] - DOWN_NORMAL) / 0.3) if DOWN_NORMAL > -1 else weights
+    disp = (normals * t[:, None]).astype(np.float32)
+    moved = t > 1e-3 * height
+    figures.update(
+        moved=int(moved.sum()),
+        mean_pct=round(float(100 * t[moved].mean() / height) if moved.any() else 0.0, 3),
+        max_pct=round(float(100 * t.max() / height), 3),
+        seconds=round(time.perf_counter() - t0, 4),
+    )
+    return Haired((v + disp).astype(np.float32), disp, mode, figures)

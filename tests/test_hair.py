@@ -1,0 +1,241 @@
+"""The hair layer (:mod:`facers.fit.hair`): offsets from the silhouettes, where it grows, the
+``.face`` member (version 6), the option, a face with hair posing and morphing."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import cv2
+import facers
+import numpy as np
+import pytest
+from face_mutations import same_face, small_face
+from facers import FacersIOError
+from facers.face import Face
+from facers.fit import hair as H
+from facers.fit.options import FitOptions
+from facers.projection import PHOTO_VIEWS, Projection, Similarity
+
+SIZE = 320
+
+
+@functools.cache
+def _scene() -> tuple[facers.Head, Projection, dict[str, Any]]:
+    """The generic head, orthographic cameras (120 px per model unit) and its own
+    silhouettes."""
+    head = facers.load_generic()
+    ident = Similarity(1.0, 0.0, 0.0, 0.0)
+    proj = Projection(scale=120.0, cols={v: SIZE / 2 for v in PHOTO_VIEWS},
+                      rows={v: 190.0 for v in PHOTO_VIEWS},
+                      transforms={v: ident for v in PHOTO_VIEWS})  # fmt: skip
+    own = {
+        v: H._skull_mask(head.vertices.astype(np.float64), head.triangles, proj, v, (SIZE, SIZE))
+        for v in PHOTO_VIEWS
+    }
+    return head, proj, own
+
+
+def _grown(mask: Any, px: int) -> Any:
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1))
+    return cv2.dilate(mask.astype(np.uint8), k).astype(bool)
+
+
+def test_the_skull_own_silhouettes_give_no_hair() -> None:
+    head, proj, own = _scene()
+    haired = H.grow_hair(head.vertices, head, proj, own)
+    assert np.abs(haired.displacement).max() == 0.0
+    assert np.array_equal(haired.vertices, head.vertices)
+    w = H.scalp_weights(head)
+    t = H.hair_offsets(head.vertices, head.triangles, w, proj, own, max_offset=0.5)
+    assert t.max() == 0.0
+
+
+def test_a_silhouette_grown_by_a_band_grows_hair_of_that_thickness_on_the_scalp() -> None:
+    head, proj, own = _scene()
+    px = 12  # 0.1 model units
+    grown = {v: _grown(m, px) for v, m in own.items()}
+    haired = H.grow_hair(head.vertices, head, proj, grown, max_fraction=0.3)
+    off = np.linalg.norm(haired.displacement, axis=1)
+    lm = head.landmarks
+    # the crown and the back of the head: about the band (the march's half-pixel steps)
+    for name in ("head_top", "back_of_head"):
+        assert 0.7 * px / proj.scale < off[lm[name]] < 1.3 * px / proj.scale, name
+    # outward along the skull's normal
+    top = lm["head_top"]
+    assert haired.displacement[top, 1] > 0.9 * off[top]
+    # the face, the ears and the neck stay where they are
+    names = ("nose_tip", "chin", "subnasale", "eye_inner_L", "eye_outer_R", "mouth_corner_L",
+             "brow_inner_R", "ear_top_L", "ear_bottom_R")  # fmt: skip
+    face = [lm[k] for k in names]
+    assert off[face].max() == 0.0
+    for line in ("ear_L", "ear_R", "neck", "eye_L", "mouth", "nose_wing", "brow_L"):
+        assert off[np.asarray(head.feature_lines[line])].max() == 0.0, line
+    assert haired.figures["moved"] > 1000
+    assert 0 < haired.figures["mean_pct"] < 30 * 0.3 * 100
+
+
+def test_a_bump_of_the_silhouette_grows_hair_into_it_only() -> None:
+    head, proj, own = _scene()
+    bumped = {v: m.copy() for v, m in own.items()}
+    top = proj.normalized("front", head.vertices[[head.landmarks["head_top"]]])[0]
+    for v in PHOTO_VIEWS:  # a bun: a disc on the crown in every view
+        col = int(proj.normalized(v, head.vertices[[head.landmarks["head_top"]]])[0, 0])
+        cv2.circle(bumped[v].view(np.uint8), (col, int(top[1]) - 10), 18, 1, -1)
+    haired = H.grow_hair(head.vertices, head, proj, bumped)
+    off = np.linalg.norm(haired.displacement, axis=1)
+    assert off[head.landmarks["head_top"]] > 10 / proj.scale
+    assert off[head.landmarks["back_of_head"]] < 2 / proj.scale
+    assert off.max() <= 0.3 * (head.vertices[:, 1].max() - head.vertices[:, 1].min())
+
+
+def test_hair_is_bounded_and_none_gives_none() -> None:
+    head, proj, own = _scene()
+    everything = {v: np.ones_like(m) for v, m in own.items()}
+    lm = head.landmarks
+    height = float(head.vertices[lm["head_top"], 1] - head.vertices[lm["chin"], 1])
+    haired = H.grow_hair(head.vertices, head, proj, everything, max_fraction=0.1)
+    assert np.linalg.norm(haired.displacement, axis=1).max() <= 0.1 * height + 1e-6
+    none = H.grow_hair(head.vertices, head, proj, everything, mode="none")
+    assert not none.displacement.any() and none.figures["moved"] == 0
+
+
+def test_scalp_weights_are_smooth_and_in_range() -> None:
+    head = facers.load_generic()
+    w = H.scalp_weights(head)
+    assert w.shape == (head.n_vertices,) and w.min() >= 0.0 and w.max() <= 1.0
+    assert w[head.landmarks["head_top"]] == 1.0 and w[head.landmarks["back_of_head"]] == 1.0
+    # no step: along every edge the weight changes at most ~1.5 / its ramp (0.12 of the head
+    # height) per model unit
+    t, v = head.triangles, head.vertices
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        slope = np.abs(w[t[:, a]] - w[t[:, b]]) / np.linalg.norm(v[t[:, a]] - v[t[:, b]], axis=1)
+        assert slope.max() < 15.0
+
+
+def test_the_option_is_checked_and_reaches_the_cli() -> None:
+    assert FitOptions.of(hair="none").hair.hair == "none"
+    with pytest.raises(facers.InputError, match="hair"):
+        FitOptions.of(hair="wig")
+    with pytest.raises(facers.InputError, match="hair_max"):
+        FitOptions.of(hair_max=2.0)
+    from facers.fit.options import cli_arguments
+
+    flags = {a.flag for a in cli_arguments()}
+    assert {"--hair", "--hair-max"} <= flags
+
+
+# --- the Face and its file --------------------------------------------------------------------
+
+
+@functools.cache
+def _hairy() -> Face:
+    face = small_face()
+    _, proj, own = _scene()
+    grown = {v: _grown(m, 12) for v, m in own.items()}
+    haired = H.grow_hair(face.vertices, face, proj, grown)
+    out = Face(face.with_vertices(haired.vertices), face.photos, face.projection, face.report,
+               prior_weights=face.prior_weights, hair=haired.displacement)  # fmt: skip
+    out.texture, out.uv, out.uv_triangles = face.texture, face.uv, face.uv_triangles
+    return out
+
+
+def _members(data: bytes) -> dict[str, bytes]:
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        return {i.filename[:-4]: z.read(i) for i in z.infolist()}
+
+
+def _npy(array: Any) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
+    return buf.getvalue()
+
+
+def _write(path: Path, members: dict[str, bytes]) -> Path:
+    sums = {n: hashlib.sha256(p).hexdigest() for n, p in members.items() if n != "digest"}
+    doc = json.dumps({"algorithm": "sha256", "members": sums}).encode()
+    members = {**members, "digest": _npy(np.frombuffer(doc, np.uint8))}
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
+        for name, payload in members.items():
+            z.writestr(f"{name}.npy", payload)
+    return path
+
+
+def _header(members: dict[str, bytes], **changes: Any) -> bytes:
+    doc = json.loads(np.lib.format.read_array(io.BytesIO(members["header"])).tobytes())
+    return _npy(np.frombuffer(json.dumps({**doc, **changes}).encode(), np.uint8))
+
+
+def test_the_face_keeps_the_skull_and_the_file_round_trips(tmp_path: Path) -> None:
+    face = _hairy()
+    assert face.hair is not None and np.abs(face.hair).max() > 0
+    bald = small_face()
+    assert np.allclose(face.skull, bald.vertices, atol=1e-6)
+    assert np.array_equal(bald.skull, bald.vertices) and bald.hair is None
+    path = face.save(tmp_path / "hairy.face")
+    back = facers.load(path)
+    assert same_face(back, face) and back.hair is not None
+    assert np.array_equal(back.hair, face.hair)
+    assert np.allclose(back.skull, bald.vertices, atol=1e-6)
+    # a face without hair has no member
+    assert "hair" not in _members(bald.save(tmp_path / "bald.face").read_bytes())
+    with pytest.raises(facers.InputError, match="hair"):
+        Face(bald, bald.photos, bald.projection, bald.report, hair=np.zeros((3, 3)))
+
+
+def test_an_old_file_loads_without_hair_and_a_bad_member_is_refused(tmp_path: Path) -> None:
+    face = _hairy()
+    members = _members(face.save(tmp_path / "hairy.face").read_bytes())
+    # version 5 (no hair member) loads, with no hair
+    v5 = {k: p for k, p in members.items() if k != "hair"}
+    v5["header"] = _header(members, version=5)
+    old = facers.load(_write(tmp_path / "v5.face", v5))
+    assert old.hair is None and np.array_equal(old.vertices, face.vertices)
+    # a version-5 file with a hair member is refused: version 6 added it
+    v5["hair"] = members["hair"]
+    with pytest.raises(FacersIOError, match="member 'hair'"):
+        facers.load(_write(tmp_path / "v5-hair.face", v5))
+    bad = dict(members)
+    hair = np.lib.format.read_array(io.BytesIO(members["hair"])).copy()
+    hair[5, 1] = np.nan
+    bad["hair"] = _npy(hair)
+    with pytest.raises(FacersIOError, match=r"member 'hair'.*not finite"):
+        facers.load(_write(tmp_path / "nan.face", bad))
+    hair[5, 1] = 50.0
+    bad["hair"] = _npy(hair)
+    with pytest.raises(FacersIOError, match=r"member 'hair'.*beyond"):
+        facers.load(_write(tmp_path / "far.face", bad))
+    bad["hair"] = _npy(hair[:-1])
+    with pytest.raises(FacersIOError, match="member 'hair'"):
+        facers.load(_write(tmp_path / "short.face", bad))
+    bad["hair"] = _npy(hair.astype(np.float64))
+    with pytest.raises(FacersIOError, match="member 'hair'"):
+        facers.load(_write(tmp_path / "f8.face", bad))
+
+
+def test_a_face_with_hair_poses_and_morphs_with_one_without() -> None:
+    face = _hairy()
+    bald = small_face()
+    lm = face.landmarks
+    jaw = face.pose(jaw_deg=12.0)
+    moved = np.linalg.norm(jaw - face.vertices, axis=1)
+    assert moved[lm["chin"]] > 0.01 and moved[lm["head_top"]] == 0.0
+    smile = face.pose("happy")
+    assert np.isfinite(smile).all()
+    # the muscles move the face as on the skull alone (the layer leaves the face alone)
+    corner = lm["mouth_corner_L"]
+    bald_smile = bald.pose("happy")
+    assert np.allclose(smile[corner] - face.vertices[corner],
+                       bald_smile[corner] - bald.vertices[corner], atol=1e-5)  # fmt: skip
+    for a, b in ((face, bald), (bald, face)):
+        mid = facers.morph(a, b, 0.5)
+        v = np.asarray(mid.vertices)
+        assert np.isfinite(v).all()
+        top = lm["head_top"]
+        assert bald.vertices[top, 1] < v[top, 1] < face.vertices[top, 1]
+        assert np.isfinite(mid.pose("happy")).all()
