@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .errors import InputError
 from .head import Head
 from .projection import PHOTO_VIEWS, Projection, check_view
 
@@ -51,11 +52,16 @@ class Face(Head):
         or None for a face fitted without a prior (``prior="none"``), a morph, or a face
         fitted before facers had one. Kept in the ``.face`` file (member ``prior_weights``,
         version 5; read from the report of version-4 files).
+    hair : (N, 3) float32 or None
+        The hair layer's displacement per vertex (:mod:`facers.fit.hair`): ``vertices`` are
+        the fitted skull plus it (:attr:`skull`); None for a face fitted with ``hair="none"``
+        or before facers had the layer, and for a morph. Kept in the ``.face`` file (member
+        ``hair``, version 6).
     """
 
     def __init__(
         self, head: Head, photos: Mapping[str, NDArray[np.uint8]], projection: Projection,
-        report: Mapping[str, Any], *, prior_weights: Any = None,
+        report: Mapping[str, Any], *, prior_weights: Any = None, hair: Any = None,
     ) -> None:  # fmt: skip
         super().__init__(
             head.vertices, head.triangles, head.feature_lines, head.feature_line_views,
@@ -67,6 +73,22 @@ class Face(Head):
         self.prior_weights: NDArray[np.float64] | None = (
             None if prior_weights is None else np.array(prior_weights, np.float64).reshape(-1)
         )
+        self.hair: NDArray[np.float32] | None = None
+        if hair is not None:
+            disp = np.array(hair, np.float32)
+            if disp.shape != (self.n_vertices, 3) or not np.isfinite(disp).all():
+                raise InputError(
+                    f"hair: expected ({self.n_vertices}, 3) finite displacements, got shape "
+                    f"{disp.shape}"
+                )
+            self.hair = disp
+
+    @property
+    def skull(self) -> NDArray[np.float32]:
+        """The fitted skull (N, 3) float32: :attr:`vertices` without the hair layer."""
+        if self.hair is None:
+            return self.vertices
+        return np.asarray(self.vertices - self.hair, np.float32)
 
     def project(self, view: str, points: Any = None) -> NDArray[np.float64]:
         """Pixels (n, 2) float64 (col, row) in the **original** photo passed as ``view`` of

@@ -5,10 +5,10 @@ Format
 ------
 A zip archive of NumPy ``.npy`` members (an ``.npz``: ``numpy.load(path, allow_pickle=False)``
 reads it), uncompressed, never holding Python objects. Its members are declared in one table,
-:data:`MEMBERS` (name, dtype, shape rule, checks, the versions that have it); version 5:
+:data:`MEMBERS` (name, dtype, shape rule, checks, the versions that have it); version 6:
 
 ``header``            uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-face"``,
-                      ``"version": 5``, ``"rig"`` (feature lines, their views and closure,
+                      ``"version": 6``, ``"rig"`` (feature lines, their views and closure,
                       landmarks, muscles as in the rig JSON of :mod:`facers.head`, jaw pivot),
                       ``"projection"`` (scale; cols and rows per view; ``"transforms"``
                       per view, original → normalized: scale, tx, ty, angle) and ``"report"``
@@ -23,6 +23,9 @@ reads it), uncompressed, never holding Python objects. Its members are declared 
 ``prior_weights``     (K,) float64, finite, within ±1000: the shape prior's identity weights
                       (a face fitted with a prior only; the model's name is the report's
                       ``"prior"`` entry)
+``hair``              (N, 3) float32, finite, within ±2 model units: the hair layer's
+                      displacement per vertex (:mod:`facers.fit.hair`; ``vertices`` hold the
+                      skull plus it; a face with a hair layer only)
 ``digest``            uint8, the UTF-8 bytes of a JSON object ``{"algorithm": "sha256",
                       "members": {name: hex digest}}``: the SHA-256 of every other member's
                       stored ``.npy`` bytes
@@ -30,7 +33,8 @@ reads it), uncompressed, never holding Python objects. Its members are declared 
 History: version 2 added the three texture members; version 3 the photo transforms' ``angle``
 (a profile turned to the profiles' mean pitch); version 4 the digest, and 32-bit triangle
 indices (files 2.5 MB rather than 3.7 MB); version 5 the prior's weights as a typed member
-(version 4 kept them, rounded to 6 digits, in the report only; they are read from there).
+(version 4 kept them, rounded to 6 digits, in the report only; they are read from there);
+version 6 the hair layer's displacement (older files load with ``hair`` None).
 Versions 1–3 are still read, with every check below but the digest.
 
 Loading trusts nothing
@@ -93,9 +97,9 @@ __all__ = [
 ]
 
 FACE_FORMAT = "facers-face"
-FACE_VERSION = 5
+FACE_VERSION = 6
 #: The versions :func:`load` reads.
-FACE_VERSIONS_READ = (1, 2, 3, 4, 5)
+FACE_VERSIONS_READ = (1, 2, 3, 4, 5, 6)
 
 #: The largest sizes :func:`load` accepts, checked from the headers before anything is read:
 #: vertices (N), prior weights (K), triangles (T), uv rows (M), a PNG member's bytes and pixels
@@ -116,6 +120,9 @@ LIMITS: dict[str, int] = {
 MAX_COORDINATE = 1e6
 #: Largest |prior weight| (the weights are N(0, 1) a priori: a fit stays within a few).
 MAX_PRIOR_WEIGHT = 1e3
+#: Largest |component| of a vertex's hair displacement, in model units (the layer is bounded by
+#: a fraction of the head height, about 1.6).
+MAX_HAIR = 2.0
 
 
 # --- the members ------------------------------------------------------------------------------
@@ -135,6 +142,17 @@ def _prior(a: NDArray[Any], sizes: Mapping[str, int]) -> str | None:
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         return f"weight {a[i]} at index {i} is not finite or beyond ±{MAX_PRIOR_WEIGHT:g}"
+    return None
+
+
+def _hair(a: NDArray[Any], sizes: Mapping[str, int]) -> str | None:
+    bad = ~(np.abs(a) <= MAX_HAIR)
+    if bad.any():
+        i = int(np.flatnonzero(bad.reshape(-1))[0])
+        return (
+            f"displacement {a.reshape(-1)[i]} at flat index {i} is not finite or beyond "
+            f"±{MAX_HAIR:g} model units"
+        )
     return None
 
 
@@ -201,9 +219,9 @@ class Member:
     attr: str = ""
 
 
-_TEXTURED = (2, 3, 4, 5)
+_TEXTURED = (2, 3, 4, 5, 6)
 #: The versions with the digest and 32-bit indices.
-_DIGESTED = (4, 5)
+_DIGESTED = (4, 5, 6)
 
 #: Every member of every version, in the order they are written (the digest last).
 MEMBERS: tuple[Member, ...] = (
@@ -223,8 +241,9 @@ MEMBERS: tuple[Member, ...] = (
            check=_indices("M"), group="texture", attr="uv_triangles"),
     Member("uv_triangles", "<i4", ("T", 3), required=False, versions=_DIGESTED,
            check=_indices("M"), group="texture", attr="uv_triangles"),
-    Member("prior_weights", "<f8", ("K",), required=False, versions=(5,), check=_prior,
+    Member("prior_weights", "<f8", ("K",), required=False, versions=(5, 6), check=_prior,
            attr="prior_weights"),
+    Member("hair", "<f4", ("N", 3), required=False, versions=(6,), check=_hair, attr="hair"),
     Member("digest", "u1", ("*",), kind="json", versions=_DIGESTED),
 )  # fmt: skip
 
