@@ -75,11 +75,15 @@ def test_an_option_reruns_from_its_stage(subject: facers.SyntheticSubject) -> No
     fit = Fit(subject.front, subject.left, subject.right, texture=False)
     fit.run()
     fit.set_options(sigma=0.08)
-    assert fit.stale() == ["deformation", "face", "texture", "result"]
+    assert fit.stale() == ["deformation", "hair", "face", "texture", "result"]
     face = fit.run()
     fresh = facers.customize(subject.front, subject.left, subject.right, sigma=0.08, texture=False)
     assert np.array_equal(face.vertices, fresh.vertices)
     assert face.texture is None and fit.result("texture") is None
+    fit.set_options(hair="none")
+    assert fit.stale() == ["hair", "face", "texture", "result"]
+    bald = fit.run()
+    assert bald.hair is None and np.array_equal(bald.vertices, face.skull)
     fit.set_options(texture=True)
     assert fit.stale() == ["texture", "result"]
     assert fit.run().texture is not None

@@ -334,6 +334,10 @@ def cmd_fit(args: argparse.Namespace) -> int:
     if estimated:
         print(f"  from facial proportions (hair over the skull): {', '.join(estimated)} "
               "(magenta in the overlays; correct with --keypoints)")  # fmt: skip
+    hair = report.get("hair")
+    if hair and hair.get("mode") != "none":
+        print(f"  hair layer: {hair['moved']} scalp vertices raised, mean {hair['mean_pct']:.1f} %"
+              f" of the head height (largest {hair['max_pct']:.1f} %)")  # fmt: skip
     if "texture" in report:
         tr = report["texture"]
         seams = ", ".join(f"{k} {v:.2f}" for k, v in tr["seam_ratio"].items())

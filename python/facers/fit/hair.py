@@ -57,6 +57,7 @@ from numpy.typing import NDArray
 from ..export import vertex_normals
 from ..head import Head
 from ..projection import PHOTO_VIEWS, Projection
+from .photos import fill_holes
 
 __all__ = [
     "HAIR_MODES",
@@ -72,18 +73,12 @@ HAIR_MODES = ("hull", "none")
 #: Laplacian smoothing steps of the thickness over the mesh (each: a vertex moves half way to
 #: its neighbours' mean).
 SMOOTHING_STEPS = 12
-#: The power of the views' weighted mean of the thickness (1: arithmetic; below 0 the
-#: thinnest view counts more, as on the diagonals no view sees in its plane).
-BLEND_POWER = 1.0
 #: Around each ear the weight is 0 within this fraction of the head height of its feature
 #: line's box, rising to 1 over :data:`EAR_RAMP` further.
 EAR_GAP = 0.06
 EAR_RAMP = 0.12
-#: The thickness on a horizontal diagonal (normal at 45° between the front and a profile's
-#: image planes) is scaled by 1 − this.
-DIAG_SHRINK = 0.0
-#: Normals pointing further down than this y component get no hair (-1: no limit).
-DOWN_NORMAL = -1.0
+#: The working height of the silhouettes (:func:`work_factor`), pixels.
+WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
 STEP_PX = 1.0
 
@@ -171,14 +166,31 @@ def _adjacency(triangles: NDArray[Any], n: int) -> sp.csr_matrix:
 
 def _skull_mask(
     vertices: NDArray[np.float64], triangles: NDArray[Any], projection: Projection, view: str,
-    shape: tuple[int, int],
+    shape: tuple[int, int], factor: int = 1,
 ) -> NDArray[np.bool_]:  # fmt: skip
-    """The skull's silhouette in the normalized photo of ``view`` (every triangle filled)."""
-    px = projection.normalized(view, vertices)
-    tri = np.round(px[np.asarray(triangles, np.int64)] * 4.0).astype(np.int32)  # 2 bits sub-px
+    """The skull's silhouette in the normalized photo of ``view`` (pixels divided by
+    ``factor``, an image of ``shape``): the union of its projected triangles, holes (the eyes'
+    and mouth's openings) filled. (One ``cv2.fillPoly`` call fills by the even-odd rule, so
+    overlapping triangles cancel: the triangles facing the camera and those facing away are
+    drawn apart, each set then closed over the pixels of shared edges.)"""
+    px = projection.normalized(view, vertices) / factor
+    tri = px[np.asarray(triangles, np.int64)]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    facing = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0
+    fixed = np.round(tri * 4.0).astype(np.int32)  # 2 bits of sub-pixel precision
     mask = np.zeros(shape, np.uint8)
-    cv2.fillPoly(mask, list(tri), 1, lineType=cv2.LINE_8, shift=2)
-    return mask.astype(bool)
+    kernel = np.ones((3, 3), np.uint8)
+    for side in (facing, ~facing):
+        part = np.zeros(shape, np.uint8)
+        cv2.fillPoly(part, list(fixed[side]), 1, lineType=cv2.LINE_8, shift=2)
+        mask |= np.asarray(cv2.morphologyEx(part, cv2.MORPH_CLOSE, kernel), np.uint8)
+    return fill_holes(mask).astype(bool)
+
+
+def work_factor(shape: tuple[int, ...]) -> int:
+    """The silhouettes are sampled every this many pixels (rows and columns): about
+    :data:`WORK_SIDE` pixels high."""
+    return max(1, round(shape[0] / WORK_SIDE))
 
 
 def _clearance(
@@ -224,21 +236,19 @@ def hair_offsets(
     if not len(ids) or max_offset <= 0:
         return out
     s = projection.scale
-    steps = max(1, int(np.ceil(max_offset * s / STEP_PX)))
+    factor = work_factor(silhouettes["front"].shape)
+    steps = max(1, int(np.ceil(max_offset * s / factor / STEP_PX)))
     p, nrm = v[ids], n_all[ids]
     num = np.zeros(len(ids))
     den = np.zeros(len(ids))
-    power = BLEND_POWER
-    some = np.zeros(len(ids), bool)
-    floor = 0.01 * max_offset
+
     hull = np.full(len(ids), np.inf)
     for view in PHOTO_VIEWS:
-        mask = np.asarray(silhouettes[view], bool)
+        mask = np.array(np.asarray(silhouettes[view], bool)[::factor, ::factor])
         if chin is not None:
-            below = int(np.ceil(projection.normalized(view, v[chin])[0, 1]))
-            mask = mask.copy()
+            below = int(np.ceil(projection.normalized(view, v[chin])[0, 1] / factor))
             mask[max(below, 0) :] = False
-        start = projection.normalized(view, p)
+        start = projection.normalized(view, p) / factor
         # the projected normal's image direction, pixels per model unit of offset
         if view == "front":
             d = np.stack([nrm[:, 0], -nrm[:, 1]], axis=1) * s
@@ -249,21 +259,15 @@ def hair_offsets(
         speed = np.linalg.norm(d, axis=1)
         seen = speed > 0.05 * s
         unit = d / np.where(seen, speed, 1.0)[:, None]
-        skull_mask = _skull_mask(v, triangles, projection, view, mask.shape)
-        d_photo = _clearance(mask, start, unit, steps)
-        d_skull = _clearance(skull_mask, start, unit, steps)
+        skull_mask = _skull_mask(v, triangles, projection, view, mask.shape, factor)
+        d_photo = _clearance(mask, start, unit, steps) * factor
+        d_skull = _clearance(skull_mask, start, unit, steps) * factor
         thick = np.maximum(d_photo - d_skull, 0.0) / s
         share = (speed / s) ** 2 * seen
-        num += share * (thick + floor) ** power
-        some |= (share > 0) & (thick > 0)
+        num += share * thick
         den += share
         hull = np.where(seen, np.minimum(hull, d_photo / np.where(seen, speed, 1.0)), hull)
-    t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0) ** (1.0 / power) - floor
-    t = np.where(some, np.maximum(t, 0.0), 0.0)
-    if DIAG_SHRINK > 0:  # the horizontal diagonals no view sees in its plane
-        horiz = nrm[:, 0] ** 2 + nrm[:, 2] ** 2
-        diag = 2 * np.abs(nrm[:, 0] * nrm[:, 2]) / np.maximum(horiz, 1e-12) * horiz
-        t = t * (1.0 - DIAG_SHRINK * diag)
+    t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     t = np.minimum(t, np.minimum(hull, max_offset))
     out[ids] = t
     if smoothing_steps > 0:
@@ -281,7 +285,7 @@ def hair_offsets(
 
 def grow_hair(
     skull: NDArray[Any], head: Head, projection: Projection,
-    silhouettes: Mapping[str, NDArray[np.bool_]], mode: str = "hull", max_fraction: float = 0.3,
+    silhouettes: Mapping[str, NDArray[np.bool_]], mode: str = "hull", max_fraction: float = 0.5,
 ) -> Haired:  # fmt: skip
     """The hair layer over ``skull`` (the fitted mesh, ``head``'s topology and landmarks) from
     the photos' ``silhouettes`` through ``projection`` (module docstring); ``mode="none"``:
@@ -301,7 +305,7 @@ def grow_hair(
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
                      chin=int(lm["chin"]))  # fmt: skip
-    t *= weights * _smoothstep((normals[:, 1] - DOWN_NORMAL) / 0.3) if DOWN_NORMAL > -1 else weights
+    t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height
     figures.update(

@@ -378,7 +378,8 @@ class HairOptions(_Options):
         choices=HAIR_MODES,
     )  # fmt: skip
     hair_max: float = option(
-        0.3, "the largest hair thickness, a fraction of the head height (head top to chin)",
+        0.5, "the largest hair thickness, a fraction of the skull's head height (head top to "
+        "chin)",
         "float", low=0.0, high=1.0, metavar="FRACTION",
     )  # fmt: skip
 
