@@ -96,8 +96,10 @@ class Haired:
     mode : str
         The mode that made it (:data:`HAIR_MODES`).
     figures : mapping
-        The fit report's ``"hair"`` entry: mode, vertices moved, mean and largest offset in %
-        of the head height, the bound, seconds.
+        The fit report's ``"hair"`` entry: ``mode``, ``max_fraction`` (the bound), ``moved``
+        (vertices raised by more than 0.1 % of the head height), ``mean_pct`` (their mean
+        offset) and ``max_pct`` (the largest), in % of the skull's head height, ``seconds``
+        and ``cpu_seconds`` (the process's CPU time while the stage ran).
     """
 
     vertices: NDArray[np.float32]
@@ -291,14 +293,14 @@ def grow_hair(
     the photos' ``silhouettes`` through ``projection`` (module docstring); ``mode="none"``:
     no hair (zero displacement). ``max_fraction`` bounds the offset, a fraction of the skull's
     head height (head top to chin)."""
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     v = np.asarray(skull, np.float64)
     lm = head.landmarks
     height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
     zero = np.zeros((len(v), 3), np.float32)
     figures: dict[str, Any] = {"mode": mode, "max_fraction": max_fraction}
     if mode == "none":
-        figures.update(moved=0, mean_pct=0.0, max_pct=0.0, seconds=0.0)
+        figures.update(moved=0, mean_pct=0.0, max_pct=0.0, seconds=0.0, cpu_seconds=0.0)
         return Haired(v.astype(np.float32), zero, mode, figures)
     weights = scalp_weights(head)
     normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
@@ -313,5 +315,6 @@ def grow_hair(
         mean_pct=round(float(100 * t[moved].mean() / height) if moved.any() else 0.0, 3),
         max_pct=round(float(100 * t.max() / height), 3),
         seconds=round(time.perf_counter() - t0, 4),
+        cpu_seconds=round(time.process_time() - c0, 4),
     )
     return Haired((v + disp).astype(np.float32), disp, mode, figures)
