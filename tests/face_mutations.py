@@ -339,7 +339,7 @@ def _invalid(data: bytes, rng: random.Random) -> tuple[bytes, str]:
         "landmark": lambda: header(landmark),
         "feature line": lambda: header(line),
         "projection scale": lambda: header(scale),
-        "version": lambda: header(lambda d: d.update(version=rng.choice((0, 6, 99, "5", None)))),
+        "version": lambda: header(lambda d: d.update(version=rng.choice((0, 7, 99, "6", None)))),
         "format": lambda: header(lambda d: d.update(format="facers-rig")),
         "photo not png": lambda: _set(members, "photo_left.npy", lambda a: a[::-1].copy()),
         "photo size": lambda: _set(
