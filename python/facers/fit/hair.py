@@ -37,8 +37,28 @@ exporting, morphing, the studio and the texture (which projects the photos onto 
 surface) see the hair without a change, and ``face.skull`` (= vertices − hair) is the fitted
 skull.
 
-Measured (``benches/eval_novel_view.py``, three-quarter views of FRLL-50): see
-:data:`HAIR_MODES` and ARCHITECTURE.md.
+**Decisions, measured** (three-quarter views of FRLL-50, ``benches/eval_novel_view.py``; a
+first sweep on 11 subjects, the hairiest and a few short-haired): the views' thicknesses
+averaged (a harmonic mean, which favours the thinnest view on the diagonals, lost 0.05–0.16 of
+IoU on 014, 020, 025, 087 and 064 and gained 0.02 on 105); scaling the diagonals' thickness down
+(by up to 0.8) lost up to 0.1 on the voluminous heads (013, 020) for what it gained on short
+hair; the bound 0.5 of the head height rather than 0.4 (013: 0.666/0.652 → 0.774/0.705, the
+rest unchanged); the profiles' silhouettes only above the chin's row (below, the neck and
+shoulders). The skull's silhouette must be drawn triangle set by triangle set: drawn in one
+even-odd fill, the cancelled overlaps gave 8 % of the head height of "hair" to a short-haired
+subject's back of the head (017).
+
+All 50 (``... eval_novel_view.py ../shared/faces/frll50 --jobs 1``, ``hair="hull"`` against
+the same day's fits without the layer, the evaluation before its placement window): IoU mean
+0.801 → 0.871 (median 0.821 → 0.887; 36 of 100 views at 0.90 or more, from 18), IoU from the
+crown 0.833 → 0.879, NCC 0.350 → 0.469, PSNR through the input cameras unchanged (front / left /
+right 20.05 / 22.16 / 21.72 → 20.06 / 22.14 / 21.72 dB); the far-side outline over the skull's
+head height 3.45 → 3.57 % without 021 R (the translation that aligns the render with the photo
+follows the hair's outline too, and a ponytail the layer widens pulls it: 087 L 1.1 → 7.8 %).
+Short hair stays as it was within ±0.02 (017, 018); the largest losses are 063 L 0.929 → 0.887,
+027 L 0.878 → 0.842. The landmarks do not move (the layer is zero on the face); the profile
+line's rows from the brows to the chin neither. The stage takes about 0.26 CPU seconds at 1350² (a busy
+shared machine: rough), most of it drawing the skull's three silhouettes.
 """
 
 from __future__ import annotations
