@@ -57,8 +57,8 @@ head height 3.45 → 3.57 % without 021 R (the translation that aligns the rende
 follows the hair's outline too, and a ponytail the layer widens pulls it: 087 L 1.1 → 7.8 %).
 Short hair stays as it was within ±0.02 (017, 018); the largest losses are 063 L 0.929 → 0.887,
 027 L 0.878 → 0.842. The landmarks do not move (the layer is zero on the face); the profile
-line's rows from the brows to the chin neither. The stage takes about 0.26 CPU seconds at 1350² (a busy
-shared machine: rough), most of it drawing the skull's three silhouettes.
+line's rows from the brows to the chin neither. The stage takes about 0.26 CPU seconds at
+1350² (a busy shared machine: rough), most of it drawing the skull's three silhouettes.
 """
 
 from __future__ import annotations
