@@ -82,7 +82,7 @@ def video_frames(path: Path) -> list[Any]:
 
 
 #: The keys of a fit's report that hold run times (the texture's steps too).
-_TIMINGS = frozenset({"timings_s", "seconds", "steps_seconds"})
+_TIMINGS = frozenset({"timings_s", "seconds", "cpu_seconds", "steps_seconds"})
 
 
 def _without_timings(obj: Any) -> Any:
