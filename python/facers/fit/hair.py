@@ -49,12 +49,13 @@ even-odd fill, the cancelled overlaps gave 8 % of the head height of "hair" to a
 subject's back of the head (017).
 
 All 50 (``... eval_novel_view.py ../shared/faces/frll50 --jobs 1``, ``hair="hull"`` against
-the same day's fits without the layer, the evaluation before its placement window): IoU mean
-0.801 → 0.871 (median 0.821 → 0.887; 36 of 100 views at 0.90 or more, from 18), IoU from the
-crown 0.833 → 0.879, NCC 0.350 → 0.469, PSNR through the input cameras unchanged (front / left /
-right 20.05 / 22.16 / 21.72 → 20.06 / 22.14 / 21.72 dB); the far-side outline over the skull's
-head height 3.45 → 3.57 % without 021 R (the translation that aligns the render with the photo
-follows the hair's outline too, and a ponytail the layer widens pulls it: 087 L 1.1 → 7.8 %).
+the same day's fits without the layer, both measured with the evaluation's placement window):
+IoU mean 0.808 → 0.872 (median 0.821 → 0.887; 36 of 100 views at 0.90 or more, from 18), IoU
+from the crown 0.838 → 0.878, NCC 0.352 → 0.470, PSNR through the input cameras unchanged
+(front / left / right 20.05 / 22.16 / 21.72 → 20.06 / 22.14 / 21.72 dB); the far-side outline
+3.43 → 3.57 % of the skull's head height (3.39 % of the head height with the hair, which the
+evaluation divides by): the translation that aligns the render with the photo follows the
+hair's outline too, and a ponytail the layer widens pulls it (087 L 1.1 → 7.8 %).
 Short hair stays as it was within ±0.02 (017, 018); the largest losses are 063 L 0.929 → 0.887,
 027 L 0.878 → 0.842. The landmarks do not move (the layer is zero on the face); the profile
 line's rows from the brows to the chin neither. The stage takes about 0.26 CPU seconds at
