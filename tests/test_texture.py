@@ -288,6 +288,7 @@ def test_untextured_face_file_has_no_texture(tmp_path: Path) -> None:
     members["header"] = np.frombuffer(json.dumps({**header, "version": 1}).encode(), np.uint8)
     del members["digest"]  # version 4 on: a digest and 32-bit triangles
     members.pop("prior_weights", None)  # version 5 on
+    members.pop("hair", None)  # version 6 on
     members["triangles"] = members["triangles"].astype(np.int64)
     with open(tmp_path / "v1.face", "wb") as fh:
         np.savez(fh, allow_pickle=False, **members)
