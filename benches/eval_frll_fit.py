@@ -103,7 +103,8 @@ def profile_points(
         m8 = mask.astype(np.uint8)
         outline = m8 - cv2.erode(m8, np.ones((3, 3), np.uint8))
         to_outline = cv2.distanceTransform(1 - outline, cv2.DIST_L2, 5)
-    v = face.vertices.astype(np.float64)
+    # the skull's: a hair layer raises the head top, not the profile's height
+    v = np.asarray(getattr(face, "skull", face.vertices), np.float64)
     ids = face.feature_lines["side_contour"]
     lm = face.landmarks
     pts = face.project(view, v[ids])

@@ -35,7 +35,7 @@ CANDIDATE_COST = 0.2
 FEATURE_RADIUS = 0.1
 
 #: The studio's window for the silhouette stage (:func:`facers.evaluate.evaluate_three_quarter`):
-#: how far (columns, rows; fractions of the head height) the head's box centre may land from
+#: how far (columns, rows; fractions of the head height) the skull's box centre may land from
 #: where the profile photo of the same camera shows it. The three-quarter photos share the
 #: profiles' camera height and distance (the scale already assumes it). Measured on the 96 of
 #: 100 FRLL-50 views whose placement was right without a window (2026-12-23): the row's offset

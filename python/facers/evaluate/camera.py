@@ -165,7 +165,9 @@ def render_novel(
 
     ``light`` defaults to :meth:`facers.Light.unlit` (the texture as it is). Both sides of every
     triangle are drawn, so the silhouette has no holes where an open mesh (the neck's cut)
-    shows its inside.
+    shows its inside. The landmark rows (:attr:`NovelRender.rows`) are the skull's
+    (``mesh.skull`` where it has one, :attr:`facers.Face.skull`): a hair layer raises the head's
+    top, not its ``head_top`` row, so the head height the figures divide by stays the skull's.
     """
     ids = _landmark_ids(mesh)
     v = np.asarray(mesh.vertices, np.float64)
@@ -175,7 +177,9 @@ def render_novel(
         mesh, camera=cam, light=Light.unlit() if light is None else light,
         background=_BACKGROUND, return_depth=True,
     )  # fmt: skip
-    px = cam.project(v[list(ids.values())])
+    # the rows from the skull (a Face's hair layer raises its head top, not the head's height)
+    skull = np.asarray(getattr(mesh, "skull", v), np.float64)
+    px = cam.project(skull[list(ids.values())])
     row = dict(zip(ids, px[:, 1], strict=True))
     rows = {
         "head_top": float(row["head_top"]),

@@ -318,7 +318,7 @@ def evaluate_three_quarter(
     the light of the profile on that side (:func:`facers.texture.photo_light`).
 
     With ``placement`` (the default) the alignment looks for the head near where the profile
-    photo of the same camera shows it: the fitted head's box centre within
+    photo of the same camera shows it: the fitted skull's box centre within
     :data:`PLACEMENT_WINDOW` of its pixel in that profile (``anchor`` of :func:`evaluate_view`);
     ``placement=False`` searches every shift."""
     if view not in THREE_QUARTER_VIEWS:
@@ -330,7 +330,7 @@ def evaluate_three_quarter(
     sign, side = THREE_QUARTER_VIEWS[view]
     anchor = None
     if placement:
-        v = np.asarray(face.vertices, np.float64)
+        v = np.asarray(getattr(face, "skull", face.vertices), np.float64)
         centre = (v.min(axis=0) + v.max(axis=0)) / 2
         anchor = (centre, face.project(side, centre[None])[0])
     return evaluate_view(
