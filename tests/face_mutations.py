@@ -30,6 +30,7 @@ import re
 import warnings
 import zipfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -123,6 +124,30 @@ def _npy(array: np.ndarray[Any, Any]) -> bytes:
     buf = io.BytesIO()
     np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
     return buf.getvalue()
+
+
+def file_members(data: bytes) -> dict[str, bytes]:
+    """The members of a ``.face`` file's bytes ``data``: name (without ``.npy``) -> bytes."""
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        return {i.filename[:-4]: z.read(i) for i in z.infolist()}
+
+
+def npy(array: Any) -> bytes:
+    """``array`` as a ``.npy`` member's bytes."""
+    return _npy(np.asarray(array))
+
+
+def write_members(path: Path, members: dict[str, bytes], *, redigest: bool = False) -> Path:
+    """A ``.face`` file at ``path`` holding ``members`` (valid CRCs); ``redigest``: its digest
+    member rewritten to match the others."""
+    if redigest and "digest" in members:
+        sums = {n: hashlib.sha256(p).hexdigest() for n, p in members.items() if n != "digest"}
+        doc = json.dumps({"algorithm": "sha256", "members": sums}).encode()
+        members = {**members, "digest": npy(np.frombuffer(doc, np.uint8))}
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
+        for name, payload in members.items():
+            z.writestr(f"{name}.npy", payload)
+    return path
 
 
 def _array(payload: bytes) -> np.ndarray[Any, Any]:

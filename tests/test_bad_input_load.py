@@ -16,13 +16,11 @@ Two suites:
 from __future__ import annotations
 
 import functools
-import hashlib
 import io
 import json
 import random
 import tempfile
 import tracemalloc
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -31,7 +29,10 @@ import facers
 import numpy as np
 import pytest
 from bad_input import Case, check
+from face_mutations import file_members as _members
 from face_mutations import mutate, same_face, small_face
+from face_mutations import npy as _npy
+from face_mutations import write_members as _write
 from facers import FacersIOError
 from facers.face import Face
 
@@ -61,31 +62,8 @@ def saved() -> bytes:
 # --- the archive, edited ----------------------------------------------------------------------
 
 
-def _members(data: bytes) -> dict[str, bytes]:
-    with zipfile.ZipFile(io.BytesIO(data)) as z:
-        return {i.filename[:-4]: z.read(i) for i in z.infolist()}
-
-
-def _npy(array: Any) -> bytes:
-    buf = io.BytesIO()
-    np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
-    return buf.getvalue()
-
-
 def _array(payload: bytes) -> Any:
     return np.lib.format.read_array(io.BytesIO(payload), allow_pickle=False)
-
-
-def _write(path: Path, members: dict[str, bytes], *, redigest: bool = False) -> Path:
-    """A zip of ``members`` (valid CRCs); ``redigest``: the digest rewritten to match."""
-    if redigest and "digest" in members:
-        sums = {n: hashlib.sha256(p).hexdigest() for n, p in members.items() if n != "digest"}
-        doc = json.dumps({"algorithm": "sha256", "members": sums}).encode()
-        members = {**members, "digest": _npy(np.frombuffer(doc, np.uint8))}
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
-        for name, payload in members.items():
-            z.writestr(f"{name}.npy", payload)
-    return path
 
 
 def _edit(

@@ -4,10 +4,8 @@
 from __future__ import annotations
 
 import functools
-import hashlib
 import io
 import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +13,9 @@ import cv2
 import facers
 import numpy as np
 import pytest
-from face_mutations import same_face, small_face
+from face_mutations import file_members as _members
+from face_mutations import npy as _npy
+from face_mutations import same_face, small_face, write_members
 from facers import FacersIOError
 from facers.face import Face
 from facers.fit import hair as H
@@ -145,27 +145,6 @@ def _hairy() -> Face:
     return out
 
 
-def _members(data: bytes) -> dict[str, bytes]:
-    with zipfile.ZipFile(io.BytesIO(data)) as z:
-        return {i.filename[:-4]: z.read(i) for i in z.infolist()}
-
-
-def _npy(array: Any) -> bytes:
-    buf = io.BytesIO()
-    np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
-    return buf.getvalue()
-
-
-def _write(path: Path, members: dict[str, bytes]) -> Path:
-    sums = {n: hashlib.sha256(p).hexdigest() for n, p in members.items() if n != "digest"}
-    doc = json.dumps({"algorithm": "sha256", "members": sums}).encode()
-    members = {**members, "digest": _npy(np.frombuffer(doc, np.uint8))}
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED) as z:
-        for name, payload in members.items():
-            z.writestr(f"{name}.npy", payload)
-    return path
-
-
 def _header(members: dict[str, bytes], **changes: Any) -> bytes:
     doc = json.loads(np.lib.format.read_array(io.BytesIO(members["header"])).tobytes())
     return _npy(np.frombuffer(json.dumps({**doc, **changes}).encode(), np.uint8))
@@ -194,28 +173,28 @@ def test_an_old_file_loads_without_hair_and_a_bad_member_is_refused(tmp_path: Pa
     # version 5 (no hair member) loads, with no hair
     v5 = {k: p for k, p in members.items() if k != "hair"}
     v5["header"] = _header(members, version=5)
-    old = facers.load(_write(tmp_path / "v5.face", v5))
+    old = facers.load(write_members(tmp_path / "v5.face", v5, redigest=True))
     assert old.hair is None and np.array_equal(old.vertices, face.vertices)
     # a version-5 file with a hair member is refused: version 6 added it
     v5["hair"] = members["hair"]
     with pytest.raises(FacersIOError, match="member 'hair'"):
-        facers.load(_write(tmp_path / "v5-hair.face", v5))
+        facers.load(write_members(tmp_path / "v5-hair.face", v5, redigest=True))
     bad = dict(members)
     hair = np.lib.format.read_array(io.BytesIO(members["hair"])).copy()
     hair[5, 1] = np.nan
     bad["hair"] = _npy(hair)
     with pytest.raises(FacersIOError, match=r"member 'hair'.*not finite"):
-        facers.load(_write(tmp_path / "nan.face", bad))
+        facers.load(write_members(tmp_path / "nan.face", bad, redigest=True))
     hair[5, 1] = 50.0
     bad["hair"] = _npy(hair)
     with pytest.raises(FacersIOError, match=r"member 'hair'.*beyond"):
-        facers.load(_write(tmp_path / "far.face", bad))
+        facers.load(write_members(tmp_path / "far.face", bad, redigest=True))
     bad["hair"] = _npy(hair[:-1])
     with pytest.raises(FacersIOError, match="member 'hair'"):
-        facers.load(_write(tmp_path / "short.face", bad))
+        facers.load(write_members(tmp_path / "short.face", bad, redigest=True))
     bad["hair"] = _npy(hair.astype(np.float64))
     with pytest.raises(FacersIOError, match="member 'hair'"):
-        facers.load(_write(tmp_path / "f8.face", bad))
+        facers.load(write_members(tmp_path / "f8.face", bad, redigest=True))
 
 
 def test_a_face_with_hair_poses_and_morphs_with_one_without() -> None:
