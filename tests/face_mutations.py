@@ -44,19 +44,25 @@ __all__ = ["KINDS", "mutate", "same_face", "small_face"]
 KINDS = ("raw", "member", "redigested")
 
 
+def plain_projection(scale: float, col: float, row: float) -> Projection:
+    """Orthographic cameras of ``scale`` pixels per model unit, the model origin at pixel
+    (``col``, ``row``) in every view, no further transform: a test's known projection."""
+    ident = Similarity(1.0, 0.0, 0.0, 0.0)
+    return Projection(
+        scale=scale,
+        cols={v: col for v in PHOTO_VIEWS},
+        rows={v: row for v in PHOTO_VIEWS},
+        transforms={v: ident for v in PHOTO_VIEWS},
+    )
+
+
 def small_face() -> Face:
     """A textured face built without a fit: the generic head, 200 x 200 photos (a gradient and
     noise, so the PNGs are not trivial), a 64 x 64 texture with per-vertex uv."""
     head = facers.load_generic()
     rng = np.random.default_rng(7)
     photos = {v: rng.integers(0, 256, (200, 200, 3), dtype=np.uint8) for v in PHOTO_VIEWS}
-    ident = Similarity(1.0, 0.0, 0.0, 0.0)
-    projection = Projection(
-        scale=80.0,
-        cols={v: 100.0 for v in PHOTO_VIEWS},
-        rows={v: 100.0 for v in PHOTO_VIEWS},
-        transforms={v: ident for v in PHOTO_VIEWS},
-    )
+    projection = plain_projection(80.0, 100.0, 100.0)
     # prior weights with 6 decimals, as a version-4 file's report keeps them: older versions
     # (weights in the report only) load the same face
     weights = np.round(np.random.default_rng(8).normal(size=100), 6)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from face_mutations import plain_projection
 from facers.fit.keypoints import Keypoints
 from facers.fit.silhouettes import (
     FACE_OUTLINE_SPAN,
@@ -14,19 +15,13 @@ from facers.fit.silhouettes import (
     Outline,
     face_outline_rows,
 )
-from facers.projection import PHOTO_VIEWS, Projection, Similarity
+from facers.projection import Projection
 
 L_Y = 600.0
 
 
 def _projection() -> Projection:
-    ident = Similarity(1.0, 0.0, 0.0, 0.0)
-    return Projection(
-        scale=400.0,
-        cols={v: 500.0 for v in PHOTO_VIEWS},
-        rows={v: 500.0 for v in PHOTO_VIEWS},
-        transforms={v: ident for v in PHOTO_VIEWS},
-    )
+    return plain_projection(400.0, 500.0, 500.0)
 
 
 def _face() -> dict[str, tuple[tuple[float, float], ...]]:

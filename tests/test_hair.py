@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 from face_mutations import file_members as _members
 from face_mutations import npy as _npy
-from face_mutations import same_face, small_face, write_members
+from face_mutations import plain_projection, same_face, small_face, write_members
 from facers import FacersIOError
 from facers.face import Face
 from facers.fit import hair as H
 from facers.fit.options import FitOptions
-from facers.projection import PHOTO_VIEWS, Projection, Similarity
+from facers.projection import PHOTO_VIEWS, Projection
 
 SIZE = 320
 
@@ -30,10 +30,7 @@ def _scene() -> tuple[facers.Head, Projection, dict[str, Any]]:
     """The generic head, orthographic cameras (120 px per model unit) and its own
     silhouettes."""
     head = facers.load_generic()
-    ident = Similarity(1.0, 0.0, 0.0, 0.0)
-    proj = Projection(scale=120.0, cols={v: SIZE / 2 for v in PHOTO_VIEWS},
-                      rows={v: 190.0 for v in PHOTO_VIEWS},
-                      transforms={v: ident for v in PHOTO_VIEWS})  # fmt: skip
+    proj = plain_projection(120.0, SIZE / 2, 190.0)
     own = {
         v: H._skull_mask(head.vertices.astype(np.float64), head.triangles, proj, v, (SIZE, SIZE))
         for v in PHOTO_VIEWS

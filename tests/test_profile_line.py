@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from face_mutations import plain_projection
 from facers.fit import customize
 from facers.fit.keypoints import Keypoints
 from facers.fit.photos import load_photo, segment_foreground
@@ -20,7 +21,7 @@ from facers.fit.silhouettes import (
     mask_normals,
     profile_rows,
 )
-from facers.projection import PHOTO_VIEWS, Projection, Similarity
+from facers.projection import Projection
 
 L_Y = 600.0
 EYE = (450.0, 400.0)  # a left profile's outer eye corner: the nose points to the image's left
@@ -56,13 +57,7 @@ def test_the_forehead_stays_where_the_head_top_is_the_proportions() -> None:
 
 
 def _projection() -> Projection:
-    ident = Similarity(1.0, 0.0, 0.0, 0.0)
-    return Projection(
-        scale=400.0,
-        cols={v: 500.0 for v in PHOTO_VIEWS},
-        rows={v: 500.0 for v in PHOTO_VIEWS},
-        transforms={v: ident for v in PHOTO_VIEWS},
-    )
+    return plain_projection(400.0, 500.0, 500.0)
 
 
 def _line(proj: Projection, px: np.ndarray) -> tuple[Any, np.ndarray]:
