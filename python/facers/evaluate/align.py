@@ -129,8 +129,9 @@ def outline_candidates(
     ``truncation`` pixels, averaged. Every shift at which the two overlap is tried on a
     2-pixel grid (distances from a 2-pixel grid, one correlation per direction, by DFT:
     :func:`cv2.matchTemplate`), then every shift within 4 pixels of each candidate exactly.
-    With ``bounds = ((dx_min, dx_max), (dy_min, dy_max))`` only the shifts inside them are
-    tried (:class:`InputError` if none is).
+    With ``bounds = ((dx_min, dx_max), (dy_min, dy_max))`` only placements inside them compete
+    on the coarse grid (:class:`InputError` if none is); the exact step may then move a
+    candidate up to 4 pixels past them.
     """
     a = _mask(render_mask, "render_mask")
     b = _mask(photo_mask, "photo_mask")

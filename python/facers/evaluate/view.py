@@ -199,8 +199,9 @@ def evaluate_view(
         Erosion of the common silhouette for the NCC, pixels.
     anchor : (point, pixel), optional
         Where the photo is expected to show a model point: ``point`` (3,) and its expected
-        photo ``pixel`` (col, row). The silhouette stage then tries only the shifts that put
-        it within ``window`` (columns, rows; fractions of the head height) of that pixel.
+        photo ``pixel`` (col, row). The silhouette stage then places its candidates only
+        where they put it within ``window`` (columns, rows; fractions of the head height) of
+        that pixel; the feature stage may still move them by :data:`FEATURE_RADIUS`.
         Default: every shift.
     window : (float, float)
         See ``anchor`` (:data:`PLACEMENT_WINDOW`).
