@@ -36,6 +36,8 @@ BACKGROUND = np.array([24, 24, 28])
 START_TIMEOUT_S = 90
 SHOT_SIZE = (1040, 650)
 PYTHON_DIR = Path(facers.__file__).resolve().parent.parent
+#: Each running studio server's process, by URL (a test pauses it to play a busy server).
+SERVERS: dict[str, subprocess.Popen[bytes]] = {}
 
 pytestmark = pytest.mark.skipif(
     not Path(CHROMIUM).exists(), reason=f"Chromium is not installed ({CHROMIUM})"
@@ -101,8 +103,10 @@ def server(faces: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> I
                 pytest.fail(f"the studio did not answer in {START_TIMEOUT_S} s:\n{log.read_text()}")
             time.sleep(0.3)
         assert f"facers studio: {url}" in log.read_text()
+        SERVERS[url] = proc
         yield url
     finally:
+        SERVERS.pop(url, None)
         proc.send_signal(signal.SIGINT)
         try:
             proc.wait(timeout=15)
@@ -125,6 +129,7 @@ class Studio:
     """A page of the studio, with every non-loopback request aborted and recorded."""
 
     def __init__(self, browser: Any, url: str) -> None:
+        self.url = url
         self.blocked: list[str] = []
         self.requests: list[str] = []
         self.errors: list[str] = []
@@ -218,6 +223,16 @@ def _head_of(studio: Studio, preset: str = "neutral") -> None:
         "(s) => window.facersStudio.views.head.state().pose_seq > s", arg=seq
     )
     studio.wait_drawn()
+
+
+def _one_face(studio: Studio) -> None:
+    """Back to the current face alone, if a morph is shown (a test that failed midway may
+    have left one)."""
+    if "pair" not in studio.state()["url"]:
+        return
+    studio.tab("morph")
+    studio.page.click("[data-action=one-face]")
+    studio.page.wait_for_function("!window.facersStudio.views.head.state().url.includes('pair')")
 
 
 def _smile(studio: Studio, above: float) -> Any:
@@ -386,10 +401,17 @@ def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, A
         diff_other = np.abs(image.astype(int) - wrong.astype(int))[both & _mask(wrong)].mean()
         assert _iou(_mask(image), _mask(ref)) >= 0.95
         assert diff < 6 and diff < 0.5 * diff_other, (t, diff, diff_other)
-    slider.press("PageUp")  # t = 0.1 … then halfway, for the screenshot
-    for _ in range(4):
-        slider.press("PageUp")
-    # every press applied (on a busy machine the view's state lags the key presses)
+    # Halfway, for the screenshot: five PageUp (0.1 each) pressed while the server cannot
+    # answer (paused), as on a busy machine: every press counts (the slider moves in the
+    # browser, the server follows with its last value).
+    server = SERVERS[studio.url]
+    server.send_signal(signal.SIGSTOP)
+    try:
+        for _ in range(5):
+            slider.press("PageUp")
+            studio.page.wait_for_timeout(120)  # (longer than the slider's 50 ms throttle)
+    finally:
+        server.send_signal(signal.SIGCONT)
     studio.page.wait_for_function("Math.abs(window.facersStudio.views.head.state().t - 0.5) < 1e-6")
     studio.wait_drawn()
     studio.shot("morph")
@@ -513,6 +535,7 @@ def test_keypoint_drag_refits_mesh_and_view(
     from facers.fit import RecordedDetector
     from facers.fit.report import normalized_keypoints
 
+    _one_face(studio)
     _head_of(studio)
     studio.tab("head")
     studio.page.click("[data-view=front]")
@@ -609,6 +632,7 @@ def test_keypoint_drag_refits_mesh_and_view(
 
 
 def test_overlays_draw_wireframe_and_feature_lines(studio: Studio) -> None:
+    _one_face(studio)
     _head_of(studio)
     studio.tab("head")
     studio.page.click("[data-view=three_quarter]")

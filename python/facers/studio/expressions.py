@@ -27,6 +27,7 @@ from ..render import Camera, render
 from ..tables import MUSCLE_NAMES
 from .assets import camera_from_spec
 from .state import PageState
+from .view import Slider
 
 __all__ = ["ExpressionsPanel", "record_frames"]
 
@@ -64,7 +65,7 @@ class ExpressionsPanel:
 
     def __init__(self, state: PageState) -> None:
         self.state = state
-        self.sliders: dict[str, ui.slider] = {}
+        self.sliders: dict[str, Slider] = {}
         self._quiet = False
         with ui.row().classes("items-center q-gutter-xs"):
             ui.label("Presets (Table 2)").classes("text-subtitle2")
@@ -89,7 +90,7 @@ class ExpressionsPanel:
                 for side in ("_R", "_L"):
                     name = base + side
                     self.sliders[name] = (
-                        ui.slider(
+                        Slider(
                             min=0.0,
                             max=0.05,
                             step=0.0005,
@@ -101,7 +102,7 @@ class ExpressionsPanel:
                     )
             ui.label("Jaw (degrees, eq. 8)").classes("text-body2")
             self.jaw = (
-                ui.slider(
+                Slider(
                     min=0.0,
                     max=JAW_MAX_DEG,
                     step=0.5,

@@ -18,6 +18,7 @@ from ..errors import FacersError
 from ._fit import Face
 from .session import LIMITS, Entry, read_face_upload
 from .state import PageState
+from .view import Slider
 
 __all__ = ["MorphPanel"]
 
@@ -44,7 +45,7 @@ class MorphPanel:
             ui.button("One face", on_click=self.single).props("no-caps flat data-action=one-face")
         ui.label("t").classes("text-subtitle2 q-mt-md")
         self.t = (
-            ui.slider(min=0.0, max=1.0, step=0.01, value=0.0, on_change=self.t_changed)
+            Slider(min=0.0, max=1.0, step=0.01, value=0.0, on_change=self.t_changed)
             .props("label data-role=morph-t")
             .classes("full-width")
         )

@@ -4,7 +4,8 @@ The face travels as a ``.glb`` by URL (:mod:`facers.studio.assets`); per change 
 crosses the socket: the muscle weights and the jaw angle (:meth:`FaceView.set_pose`), the morph's
 t (:meth:`FaceView.set_t`), a camera (:meth:`FaceView.set_camera`); a re-fitted mesh's vertices
 come by URL too (:meth:`FaceView.set_positions`). The view draws on demand,
-never on a timer.
+never on a timer. The sliders that drive it are :class:`Slider`: each moves at once in the
+browser, so key presses and drags faster than the server's answer are not lost.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 from nicegui import ui
 from nicegui.awaitable_response import AwaitableResponse
 
-__all__ = ["FaceView"]
+__all__ = ["FaceView", "Slider"]
 
 
 class FaceView(ui.element, component="view.js"):
@@ -86,3 +87,15 @@ class FaceView(ui.element, component="view.js"):
     def set_overlays(self, **overlays: bool) -> None:
         """``wireframe=`` and ``lines=`` (the feature lines)."""
         self.run_method("set_overlays", {k: bool(v) for k, v in overlays.items()})
+
+
+class Slider(ui.slider):
+    """A slider whose value is set in the browser, not after the server's echo.
+
+    NiceGUI's slider takes its value from the server's echo of each change (``LOOPBACK``): on
+    a busy machine the echo of an earlier key press can arrive after a later press and move
+    the slider back, so five presses of PageUp could leave t at 0.3. Here the browser keeps
+    its own value and the server follows (throttled, the last value always sent).
+    """
+
+    LOOPBACK = False
