@@ -20,7 +20,10 @@ from facers.prior import register as register_mod
 from numpy.typing import NDArray
 
 F = NDArray[np.float64]
-SHARED = build_mod.DEFAULT_SOURCE / build_mod.ICT_FILE
+#: The source beside this checkout (not the package's DEFAULT_SOURCE: CI tests an installed
+#: copy, whose folder is not the repository's).
+SOURCE = Path(__file__).resolve().parents[2] / "shared" / "priors" / "ict-face-model-light"
+SHARED = SOURCE / build_mod.ICT_FILE
 needs_shared = pytest.mark.skipif(not SHARED.is_file(), reason="the ICT source data is absent")
 PACKAGED = Path(asset_mod.__file__).resolve().parents[1] / "data" / asset_mod.ASSET_FILE
 #: A mode's mirror image is a combination of the 100 modes to within this fraction.
@@ -142,7 +145,7 @@ def test_the_transfer_is_mirror_symmetric(prior: ShapePrior, head: facers.Head) 
 @needs_shared
 def test_sides_and_handedness_match_ict(prior: ShapePrior, head: facers.Head) -> None:
     """An asymmetric mode moves the same side on both meshes (SPEC §0: _L at +x on both)."""
-    ict = build_mod.load_ict()
+    ict = build_mod.load_ict(SOURCE)
     sim = prior.info["similarity"]
     s, rot = float(sim["scale_per_cm"]), np.asarray(sim["rotation"])
     names = list(build_mod.LANDMARK_PAIRS.values())
@@ -171,7 +174,7 @@ def test_sides_and_handedness_match_ict(prior: ShapePrior, head: facers.Head) ->
 @needs_shared
 @pytest.mark.slow
 def test_asset_equals_generator() -> None:
-    built = build_mod.build()
+    built = build_mod.build(SOURCE)
     header, members = asset_mod.read(PACKAGED)
     for key in ("format", "version", "n_vertices", "n_modes", "encoding", "parts", "blocks",
                 "triangles_digest", "vertices_digest", "attribution"):  # fmt: skip
