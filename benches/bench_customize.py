@@ -5,11 +5,16 @@ with the automatic keypoints, and with its true keypoints given as user keypoint
 (:func:`facers.fit.truth.subject_keypoints`: what a user correcting every keypoint would give),
 which separates the fit from the keypoint detection. Per mode it prints
 
-  ``landmarks=False, silhouettes=False, ears=False``), against the subject's true vertices read
-  landmarks=False, silhouettes=False, ears=False``), against the subject's true vertices read
-  back through the fit's own projections (:func:`facers.fit.truth.subject_truth`; the fit
+- the RMS vertex error of the fit and of eq. 1 alone (:data:`EQ1_ONLY`: the generic head scaled
+  and aligned, nothing interpolated, no snakes, no prior), against the subject's true vertices
+  read back through the fit's own projections (:func:`facers.fit.truth.subject_truth`; the fit
   keeps the generic head's units), their ratio (target ≤ 30 %) and the fit's error as % of
-  the head height (target ≤ 1 %);
+  the head height (target ≤ 0.3 %); with the prior also the prior's head alone (its MAP fit,
+  before eq. 3) and how many subjects' rows chose none of its modes
+  (:mod:`facers.prior.model`, "How many modes");
+- both errors by region of the head (:func:`regions`: face, cheeks, sides, back, crown, neck,
+  and the inner parts: eyes, teeth, the mouth's inside), each region's squared error as a
+  share of eq. 1's mean squared error (they add up to (fit/eq. 1)²);
 - the mean distance of the fitted feature lines to their true projections (pixels of the original
   photos; each line in the views where it is a contour: front lines in the front photo, side
   lines in the side photos, x ≥ 0 vertices in ``left`` and x < 0 in ``right``; target ≤ 2 px).
@@ -21,15 +26,31 @@ Run: ``python benches/bench_customize.py [--seeds 20] [--size 1024] [--prior ict
 [--detector learned|heuristic] [--oracle]`` (``--prior``: the shape prior, :mod:`facers.prior`;
 ``--detector``: the automatic fits' keypoint detector; ``--oracle``: true keypoints
 only, the fit next to eq. 3 fed the true displacements at the same constrained vertices and
-components).
+components, from the ``--prior``'s head).
 
-Measured 2026-12-24 (20 seeds at 1024², this session's defaults: the eye snakes on;
-``docs/measurements.md`` has the table): automatic keypoints 82.6 % of eq. 1's error with the
-defaults (``--prior ict --detector learned``), 55.8 % on the paper's path (``--prior none
---detector heuristic``); true keypoints 50.7 % with the prior, 41.8 % without. The learned
-front detector is trained on real photos and finds a synthetic render's keypoints worse than the
-heuristic one; the synthetic identities are smooth deformations of the generic head, not people,
-so the prior's person is not their truth.
+Measured 2026-12-24 03:30 (20 seeds at 1024², loaded machine: times rough), fit/eq. 1 with
+automatic | true keypoints; the prior's rows choosing its modes (``select_modes``) against
+fitting all 100 (before):
+
+=====================  ==============================  ==============================
+``--prior``            ``--detector learned`` (default)  ``--detector heuristic``
+=====================  ==============================  ==============================
+``ict`` (default)      78.7 % | 44.5 % (86.8 | 55.2)     57.8 % | 44.5 % (64.4 | 55.2)
+``none`` (the paper)   77.6 % | 43.6 %                   56.5 % | 43.6 %
+=====================  ==============================  ==============================
+
+With true keypoints the rows chose no mode on most subjects (their fits are the paper's); by
+region, the fit's squared error as a share of eq. 1's (``ict``, true keypoints): face 3.4,
+cheeks 4.5, sides 2.3, back 2.6, crown 2.6, neck 3.4, inner 1.7 (eq. 1: 9.3, 14.6, 10.7, 3.0,
+7.2, 5.6, 49.6); before, with every mode, the crown's share was 8.4 and the sides' and back's
+3.9 each (8 subjects). What is left with true keypoints is what no view observes (eq. 3 fed the
+true displacement at every constrained vertex reached 34 % on 2026-12-23) and the rows' own
+error. Automatically the learned front detector costs most: trained on real photos (FRLL-50,
+where it is 2.3 % of the inter-pupil distance against the heuristic's 6.3 %), on a synthetic
+render it stays near its mean face (5 subjects: mouth corners 22–28 px low, chin and cheeks 19
+px low, eye corners 5–14 px high; the heuristic detector's front points are 3–10 px off), and
+the face and neck carry 18.7 and 18.0 of the squared error's 62 % of eq. 1's (78.7 %²;
+heuristic: 5.9 and 6.7 of 33 %).
 
 Earlier, 2026-12-23 (before the eye snakes; with the prior: automatic 56.9 %, 0.53 % of the head
 height, lines 3.24 px; true keypoints 48.1 %, 0.37 %, 2.21 px; seed by seed the prior better on
@@ -101,9 +122,13 @@ import cv2
 import facers
 import numpy as np
 from facers.face import Face
-from facers.fit import customize
+from facers.fit import Fit, customize
+from facers.fit.mesh import skin
 from facers.fit.truth import subject_keypoints, subject_truth
 from numpy.typing import NDArray
+
+#: The head's regions the error is broken down into, in the order printed.
+REGIONS = ("face", "cheeks", "sides", "back", "crown", "neck", "inner")
 
 
 def rms(a: Any, b: Any) -> float:
@@ -130,25 +155,60 @@ def line_distance(face: Face, sub: facers.SyntheticSubject) -> float:
     return float(np.concatenate(errs).mean())
 
 
+def regions(head: facers.Head) -> NDArray[np.str_]:
+    """Each vertex's region of the head (:data:`REGIONS`), by its place on the generic head
+    (model frame, SPEC §0; the head spans y −0.98 … 1.11, z −0.76 … 0.81): ``neck`` below
+    y = −0.55, ``crown`` above y = 0.6, else ``face`` in front (z > 0.25, |x| < 0.3), ``cheeks``
+    beside it (z > 0), ``back`` (z < −0.35) and ``sides`` (the ears' band) behind; ``inner``
+    is every vertex off the skin (eyes, teeth, the mouth's inside), whatever its place."""
+    x, y, z = np.asarray(facers.load_generic().vertices, np.float64).T
+    out = np.full(len(x), "sides", dtype="<U6")
+    out[z < -0.35] = "back"
+    out[z > 0.0] = "cheeks"
+    out[(z > 0.25) & (np.abs(x) < 0.3)] = "face"
+    out[y > 0.6] = "crown"
+    out[y < -0.55] = "neck"
+    out[~skin(head)] = "inner"
+    return out
+
+
+def region_shares(
+    v: Any, truth: NDArray[np.float64], labels: NDArray[np.str_], e_eq1: float
+) -> dict[str, float]:
+    """Each region's part of the squared vertex error, as a fraction of eq. 1's mean squared
+    error (so they sum to (fit/eq. 1)²)."""
+    d2 = np.sum((np.asarray(v, np.float64) - truth) ** 2, axis=1)
+    return {r: float(d2[labels == r].sum() / len(d2) / e_eq1**2) for r in REGIONS}
+
+
 def evaluate(
     sub: facers.SyntheticSubject, keypoints: Any, prior: str = "ict", detector: str = "learned"
-) -> dict[str, float]:
+) -> dict[str, Any]:
+    """One subject's fit against eq. 1 on the same keypoints (module docstring); with the
+    prior also the prior's head alone (its MAP fit, before eq. 3 interpolates what it leaves)."""
     photos = (sub.front, sub.left, sub.right)
     t0 = time.perf_counter()
-    fit = customize(*photos, keypoints=keypoints, texture=False, prior=prior, detector=detector)
+    staged = Fit(*photos, keypoints=keypoints, texture=False, prior=prior, detector=detector)
+    fit = staged.run()
     dt = time.perf_counter() - t0
     eq1 = customize(*photos, keypoints=keypoints, detector=detector, **EQ1_ONLY)
     truth = subject_truth(fit, sub)
     e_fit = rms(fit.vertices, truth)
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))
+    labels = regions(staged.head)
+    prior_fit = staged.result("deformation").prior
     return {
         "fit": e_fit,
         "eq1": e_eq1,
         "ratio": e_fit / e_eq1,
+        "prior_ratio": (np.nan if prior_fit is None else rms(prior_fit.vertices, truth) / e_eq1),
+        "prior_modes": np.nan if prior_fit is None else float(prior_fit.modes),
         "height_pct": 100 * e_fit / float(np.ptp(truth[:, 1])),
         "lines_px": line_distance(fit, sub),
         "lines_eq1_px": line_distance(eq1, sub),
         "seconds": dt,
+        "regions": region_shares(fit.vertices, truth, labels, e_eq1),
+        "regions_eq1": region_shares(eq1.vertices, subject_truth(eq1, sub), labels, e_eq1),
     }
 
 
@@ -160,10 +220,11 @@ EQ1_ONLY: dict[str, Any] = {
 }  # fmt: skip
 
 
-def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
+def oracle_ratio(sub: facers.SyntheticSubject, prior: str = "none") -> tuple[float, float]:
     """(fit, oracle) / eq. 1 with true keypoints; the oracle swaps every measured displacement
     for the subject's true one (same vertices, same observed components) and interpolates them
-    exactly: what eq. 3 could reach if every measurement were perfect."""
+    exactly: what eq. 3 could reach if every measurement were perfect (with ``prior="ict"``:
+    from the prior's head, fitted to the measured rows)."""
     import importlib
 
     from facers.deform import Constraints
@@ -171,7 +232,7 @@ def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
     module = importlib.import_module("facers.fit.deformation")
     photos = (sub.front, sub.left, sub.right)
     kp = subject_keypoints(sub)
-    fit = customize(*photos, keypoints=kp, texture=False)
+    fit = customize(*photos, keypoints=kp, texture=False, prior=prior)
     eq1 = customize(*photos, keypoints=kp, **EQ1_ONLY)
     truth = subject_truth(fit, sub)
     measured = module.deform
@@ -184,7 +245,7 @@ def oracle_ratio(sub: facers.SyntheticSubject) -> tuple[float, float]:
 
     module.deform = perfect
     try:
-        oracle = customize(*photos, keypoints=kp, texture=False)
+        oracle = customize(*photos, keypoints=kp, texture=False, prior=prior)
     finally:
         module.deform = measured
     e_eq1 = rms(eq1.vertices, subject_truth(eq1, sub))
@@ -225,14 +286,15 @@ def main() -> None:
     if args.oracle:
         pairs = []
         for seed in range(args.seeds):
-            pairs.append(oracle_ratio(facers.synthetic_subject(seed, size=args.size)))
+            pairs.append(oracle_ratio(facers.synthetic_subject(seed, size=args.size), args.prior))
             print(f"seed {seed:2d}: fit/eq.1 {100 * pairs[-1][0]:5.1f} % | perfect "
                   f"measurements {100 * pairs[-1][1]:5.1f} %", flush=True)  # fmt: skip
         fit_m, oracle_m = np.mean(pairs, axis=0)
-        print(f"\n{args.seeds} seeds at {args.size}², true keypoints: fit/eq.1 {100 * fit_m:.1f} %,"
+        print(f"\n{args.seeds} seeds at {args.size}², prior={args.prior!r}, true keypoints: "
+              f"fit/eq.1 {100 * fit_m:.1f} %,"
               f" with perfect measurements {100 * oracle_m:.1f} % [target ≤ 30 %]")  # fmt: skip
         return
-    rows: dict[str, list[dict[str, float]]] = {"auto": [], "true keypoints": []}
+    rows: dict[str, list[dict[str, Any]]] = {"auto": [], "true keypoints": []}
     first = None
     for seed in range(args.seeds):
         sub = facers.synthetic_subject(seed, size=args.size)
@@ -248,7 +310,8 @@ def main() -> None:
             print(
                 f"seed {seed:2d} {mode:14s}: fit {r['fit']:.4f} eq.1 {r['eq1']:.4f} "
                 f"ratio {100 * r['ratio']:5.1f} % | {r['height_pct']:.2f} % of height | "
-                f"lines {r['lines_px']:.2f} px (eq.1 {r['lines_eq1_px']:.2f}) | "
+                + ("" if np.isnan(r["prior_modes"]) else f"modes {r['prior_modes']:.0f} | ")
+                + f"lines {r['lines_px']:.2f} px (eq.1 {r['lines_eq1_px']:.2f}) | "
                 f"{r['seconds']:.2f} s",
                 flush=True,
             )
@@ -258,12 +321,21 @@ def main() -> None:
         if not rs:
             print(f"  {mode}: no successful fit")
             continue
-        m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0]}
+        m = {k: float(np.mean([r[k] for r in rs])) for k in rs[0] if not k.startswith("regions")}
+        none = sum(r["prior_modes"] == 0 for r in rs)
+        prior_alone = "" if np.isnan(m["prior_ratio"]) else (
+            f" (the prior's head alone {100 * m['prior_ratio']:.1f} %; {none} of {len(rs)} "
+            f"chose no mode)")  # fmt: skip
         print(
-            f"  {mode:14s} ({len(rs)} fits): fit/eq.1 {100 * m['ratio']:.1f} % [target ≤ 30 %] | "
-            f"{m['height_pct']:.2f} % of head height [≤ 1 %] | lines {m['lines_px']:.2f} px "
-            f"[≤ 2 px] (eq.1 alone {m['lines_eq1_px']:.2f} px) | customize {m['seconds']:.2f} s"
+            f"  {mode:14s} ({len(rs)} fits): fit/eq.1 {100 * m['ratio']:.1f} % [target ≤ 30 %]"
+            f"{prior_alone} | {m['height_pct']:.2f} % of head height [≤ 0.3 %] | lines "
+            f"{m['lines_px']:.2f} px [≤ 2 px] (eq.1 alone {m['lines_eq1_px']:.2f} px) | "
+            f"customize {m['seconds']:.2f} s"
         )
+        for key, label in (("regions", "fit"), ("regions_eq1", "eq.1")):
+            shares = {g: 100 * float(np.mean([r[key][g] for r in rs])) for g in REGIONS}
+            print(f"    {label:5s} squared error by region, % of eq. 1's: "
+                  + ", ".join(f"{g} {v:.1f}" for g, v in shares.items()))  # fmt: skip
     if first is not None:
         print(f"  facers fit (whole process, {args.size}², automatic keypoints): "
               f"{cli_seconds(first):.2f} s")  # fmt: skip

@@ -47,9 +47,12 @@ def face(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
 
 @pytest.fixture(scope="module")
 def eq1(subject: facers.SyntheticSubject, keypoints: dict[str, Any]) -> Face:
+    """Eq. 1 alone (benches/bench_customize.py's baseline ``EQ1_ONLY``): nothing interpolated,
+    no snakes, no shape prior (with the default prior and snakes the "eq. 1" fit took in the
+    prior's MAP fit to the snake rows: 0.0136 against 0.0092 here)."""
     return customize(
         subject.front, subject.left, subject.right, keypoints=keypoints, landmarks=False,
-        silhouettes=False, ears=False, texture=False,
+        silhouettes=False, ears=False, snake_lines=(), prior="none", texture=False,
     )  # fmt: skip
 
 
@@ -173,21 +176,24 @@ def test_fit_beats_eq1(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face, eq1: Face
 ) -> None:
     eq1_err = _rms(eq1.vertices, subject_truth(eq1, subject))
-    # the paper's path (prior="none"): measured 0.40 of eq. 1's error (subject 3, 512², true
-    # keypoints; 0.395 over 20 subjects at 1024² in benches/bench_customize.py)
+    # the paper's path (prior="none"): measured 0.55 of eq. 1's error (subject 3, 512², true
+    # keypoints; 0.436 over 20 subjects at 1024² in benches/bench_customize.py)
     paper = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
                       prior="none", texture=False)  # fmt: skip
-    assert _rms(paper.vertices, subject_truth(paper, subject)) < 0.5 * eq1_err
-    # with the shape prior (the default) 0.55 here (0.48 over the 20 at 1024²: these synthetic
-    # identities are deformations of the generic head, not people; facers.fit.deformation)
-    assert _rms(face.vertices, subject_truth(face, subject)) < 0.6 * eq1_err
+    assert _rms(paper.vertices, subject_truth(paper, subject)) < 0.65 * eq1_err
+    # With the shape prior (the default) the rows choose none of its modes: this synthetic
+    # identity is the generic head with local bumps, not one of the prior's people (fitted with
+    # all of them it measured 0.74; 0.445 against the paper's 0.436 over the 20 at 1024²;
+    # facers.fit.deformation). The fit is then the paper's.
+    assert face.report["prior"]["modes"] == 0
+    np.testing.assert_array_equal(face.vertices, paper.vertices)
 
 
 def test_smoothing_beats_exact_interpolation(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
 ) -> None:
-    """Eq. 3 through every measured displacement follows their noise: measured 0.59 of eq. 1's
-    error with ``smoothing=0`` against 0.40 with the default (subject 3, 512²)."""
+    """Eq. 3 through every measured displacement follows their noise: measured 0.0076 with
+    ``smoothing=0`` against 0.0050 with the default (subject 3, 512²)."""
     exact = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
                       smoothing=0, texture=False)  # fmt: skip
     truth = subject_truth(face, subject)
@@ -200,12 +206,14 @@ def test_smoothing_beats_exact_interpolation(
 
 
 @pytest.mark.xfail(
-    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 39.5 % with true keypoints, "
-    "53.7 % automatic (20 subjects, 1024²); what is left is mostly what no view observes (y on "
-    "the sides and back of the head and the neck, the cheeks' depth: with the true "
-    "displacement at every constrained vertex the fit still has 34 %) and, automatically, "
-    "keypoint misses (eye corners 3.8 % of the IOD off, the chin a few pixels); see "
-    "benches/bench_customize.py",
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 44.5 % with true keypoints, "
+    "78.7 % automatic with the default learned front detector, 57.8 % with the heuristic one "
+    "(20 subjects, 1024², the default prior; the paper's path 43.6 / 77.6 / 56.5 %); with true "
+    "keypoints what is left is what no view observes (eq. 3 fed the true displacement at every "
+    "constrained vertex: 34 %) and the rows' own error; automatically, keypoint misses (the "
+    "learned detector, trained on real photos, stays near its mean face on a synthetic render: "
+    "mouth and chin ~20 px low); subject 3 here: 0.55 (its rows choose none of the prior's "
+    "modes); see benches/bench_customize.py",
     strict=True,  # when the target is met this fails: then remove the marker
 )
 def test_fit_meets_the_issue_target(

@@ -246,6 +246,28 @@ def test_map_fit_recovers_known_weights_scales_and_pose(
     json.dumps(fit.to_json())
 
 
+def test_the_rows_choose_the_modes(prior: ShapePrior, head: facers.Head) -> None:
+    """``select_modes``: a person of the prior seen through the rows is fitted with its modes;
+    a head the prior's people do not explain (the generic head with a smooth local bump, as
+    the synthetic subjects are) keeps eq. 1's head, nothing fitted."""
+    rng = np.random.default_rng(7)
+    known, cons, v1, _ = _scene(prior, head, rng, noise=0.002)
+    fit = prior.fit(head, cons, reference=v1, noise=0.002, select_modes=True)
+    assert fit.modes >= 30 and fit.to_json()["modes"] == fit.modes
+    np.testing.assert_allclose(fit.weights[:10], known["weights"][:10], atol=0.3)
+    v = head.vertices.astype(np.float64)
+    bump = np.exp(-(((v - v[head.landmarks["nose_tip"]]) / 0.15) ** 2).sum(1))[:, None]
+    other = v1 + 0.03 * bump * np.array([0.0, -0.5, 1.0])  # a longer, more prominent nose
+    ids = np.asarray(cons.indices)
+    u = np.where(np.isnan(np.asarray(cons.values)), np.nan,
+                 other[ids] - v1[ids] + rng.normal(scale=0.002, size=(len(ids), 3)))  # fmt: skip
+    kept = prior.fit(head, Constraints(ids, u, cons.noise), reference=v1, noise=0.002,
+                     select_modes=True)  # fmt: skip
+    assert kept.modes == 0 and kept.iterations == 0 and not kept.weights.any()
+    np.testing.assert_array_equal(kept.vertices, v1.astype(np.float32))
+    assert prior.fit(head, cons, reference=v1, noise=0.002).modes == prior.n_modes
+
+
 def test_map_fit_is_robust_to_outliers(prior: ShapePrior, head: facers.Head) -> None:
     rng = np.random.default_rng(5)
     _, cons, v1, truth = _scene(prior, head, rng, noise=0.002)
@@ -392,11 +414,20 @@ def test_mismatched_head_raises(tmp_path: Path, head: facers.Head) -> None:
 
 
 @pytest.mark.slow
-def test_customize_with_the_prior(tmp_path: Path) -> None:
+def test_customize_with_the_prior(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     sub = facers.synthetic_subject(2, size=512)
+    chosen = facers.customize(sub.front, sub.left, sub.right, prior="ict", texture=False)
+    # a synthetic subject is not one of the prior's people: its rows choose eq. 1's head (the
+    # paper's fit, weights 0; tests/test_customize.py has the error)
+    assert chosen.report["prior"]["modes"] == 0 and not chosen.prior_weights.any()
+    # every mode fitted, as on real photos (the rows there choose them all)
+    from facers.prior import model as prior_model
+
+    monkeypatch.setattr(prior_model, "_select_modes", lambda rows, *_: rows.bq.shape[2])
     face = facers.customize(sub.front, sub.left, sub.right, prior="ict", texture=False)
     report = face.report["prior"]
     assert report["model"] == "ict" and len(report["weights"]) == 100
+    assert report["modes"] == 100
     assert report["rows"] > 100 and report["residual_rms"] < 0.02
     # the weights go into the .face file: a typed member at full precision (version 5), the
     # report keeps them rounded for people

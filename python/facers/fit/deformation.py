@@ -49,7 +49,8 @@ figures).
 (they match the outline of eq. 3's fits, as without the prior), the MAP fit of ICT Face Model
 Light's identity modes on the generic head, with pose and eq. 1's scales, to every row
 (:meth:`facers.prior.ShapePrior.fit`: a λ = 1 row's standard deviation
-:data:`facers.prior.NOISE_PX` pixels, the residuals correlated as eq. 3's kernel); eq. 3 then
+:data:`facers.prior.NOISE_PX` pixels, the residuals correlated as eq. 3's kernel, as many modes
+as the rows support); eq. 3 then
 interpolates what the prior leaves, from the prior's head instead of eq. 1's. Matched on a
 prior's fit of the keypoints and ears alone, the silhouettes' rim slid over a reshaped cranium
 and their rows were biased (synthetic seeds 0–5 at 1024²: 59.6 → 50.3 % of eq. 1's error).
@@ -69,6 +70,26 @@ Measured on 2026-12-23 with and without it (``prior="none"`` is the paper's path
 - Synthetic (``benches/bench_customize.py``): automatic keypoints 53.7 → 56.9 % of eq. 1's
   error, true keypoints 39.5 → 48.1 %: those identities are deformations of the generic head,
   whose shape is their truth wherever no row reaches, and the prior's person is not.
+
+**Only where the rows support it** (2026-12-24): the prior is fitted with ``select_modes``
+(:mod:`facers.prior.model`, "How many modes"): the rows choose, by the marginal likelihood,
+between eq. 1's head as it is and the prior's first K modes (K = 5, 10, 20, 40 or all); where
+they choose none, the fit is the paper's (eq. 3 from eq. 1's mesh, bit for bit). Without it the
+prior fitted every head with all its modes, and on the synthetic subjects (the generic head with
+local bumps, which no row distinguishes from the prior's mean where no view observes the head)
+those modes carried the face's rows into the top of the forehead, the crown, the back and the
+neck, where a profile's rows give height, not depth (the midline from 0.6 to 0.95 of the
+head's height a median 0.26 units from the nearest depth row): subject 3 with true keypoints,
+the forehead's top 0.013 too far forward from the prior, 0.022 after eq. 3; the crown's share
+of eq. 1's squared error 24 % against 4 % without the prior. Fitting fewer modes, trusting
+the rows less (:data:`facers.prior.NOISE_PX` 3 → 12 px: 68 → 49 % of eq. 1's error), tighter
+or looser pose and scale priors, or eq. 1's scales projected out of the basis each moved the
+error towards the paper's path's or away from it, never past it. The rows of the FRLL-50
+subjects choose every mode (by 400–1200 nats: their fits are unchanged); those of the
+synthetic subjects with true keypoints choose none (by 6–17 nats). 20 synthetic subjects at
+1024² (``benches/bench_customize.py``), fit/eq. 1 with true keypoints 55.2 → 44.5 % (the
+paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and 64.4 → 57.8 %
+(heuristic; the paper's path 77.6 % and 56.5 %).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
@@ -246,7 +267,8 @@ def deform_mesh(
         cons = rows.displacements(v1)
         if np.isfinite(np.asarray(cons.values)).any():
             fit = _prior_fit(head, cons, v1, proj.scale, sig)
-            v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
+            if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
+                v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
 
 
@@ -279,7 +301,7 @@ def _prior_fit(
         raise InputError("prior: 'ict' needs a head with the generic head's triangles (the "
                          "basis is on its vertices); pass prior='none'")  # fmt: skip
     return ShapePrior.load().fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit,
-                                 sigma=sigma)  # fmt: skip
+                                 sigma=sigma, select_modes=True)  # fmt: skip
 
 
 def _split_planar(

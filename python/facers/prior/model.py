@@ -47,13 +47,29 @@ same model: their sum is the posterior mean of "prior person + eq. 3's Gaussian 
 deviations from the fit are down-weighted as Huber's loss would (their variance grows by the
 factor |r|/(HUBER·σ), re-evaluated each step): a keypoint detected astray counts as a far-off
 observation, not as truth.
+
+How many modes (``select_modes=True``, the customization's choice)
+-------------------------------------------------------------------
+A head the prior's people do not resemble is still fitted by them: a hundred modes can follow
+the rows a fit observes, and then carry their learned correlations into what no row observes
+(the top of the forehead, the crown, the back of the head, the neck), where such a head is not
+like them. So the fit first asks the rows which model they support: eq. 1's head as it is
+(nothing fitted), or the prior's first K modes with the pose and scales, K in
+:data:`MODE_COUNTS` or all. Each is a linear-Gaussian model at the start (w = 0, eq. 1's pose;
+the Jacobian J there, C the unknowns' prior variances), under which the rows' residuals ``r``
+are ``N(0, J·C·Jᵀ + Σ)``; the one of the highest marginal likelihood (the evidence: the fit of
+the rows against the Occam factor ``|J·C·Jᵀ + Σ|``) is fitted (:attr:`PriorFit.modes`; 0:
+none, the head stays eq. 1's). Measured 2026-12-24: the FRLL-50 subjects choose every mode
+(the fits are as before); the synthetic subjects (:func:`facers.synthetic_subject`, the
+generic head with local bumps, not drawn from the prior) choose none with their true
+keypoints, and mostly none with detected ones (``benches/bench_customize.py``).
 """
 
 from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -70,6 +86,7 @@ from . import asset as asset_mod
 __all__ = [
     "HUBER",
     "ITERATIONS",
+    "MODE_COUNTS",
     "NOISE_PX",
     "PriorFit",
     "ShapePrior",
@@ -104,6 +121,11 @@ SCALE_SIGMA = 0.02
 ROTATION_SIGMA = math.radians(1.0)
 TRANSLATION_SIGMA = 0.01
 
+#: The nested models :meth:`ShapePrior.fit` chooses from with ``select_modes=True``: the first
+#: this many modes (with the pose and scales), besides every mode and none at all (eq. 1's head
+#: as it is: no mode, pose or scale fitted). Module docstring, "How many modes".
+MODE_COUNTS = (5, 10, 20, 40)
+
 
 @dataclass(frozen=True)
 class PriorFit:
@@ -129,6 +151,9 @@ class PriorFit:
     outliers : int
         Rows Huber's loss down-weighted (beyond :data:`HUBER` σ).
     iterations : int
+    modes : int
+        The modes fitted (``select_modes``: the model the rows chose; 0: none, ``vertices``
+        are eq. 1's head as it was passed in).
     """
 
     vertices: NDArray[np.float32]
@@ -141,6 +166,11 @@ class PriorFit:
     residual_rms: float
     outliers: int
     iterations: int
+    modes: int = -1
+
+    def __post_init__(self) -> None:
+        if self.modes < 0:
+            object.__setattr__(self, "modes", len(self.weights))
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-serializable summary (weights, scales, pose, residuals)."""
@@ -150,7 +180,7 @@ class PriorFit:
             "rotation": [[float(x) for x in r] for r in self.rotation],
             "translation": [float(x) for x in self.translation],
             "rows": self.rows, "residual_rms": self.residual_rms, "outliers": self.outliers,
-            "iterations": self.iterations,
+            "iterations": self.iterations, "modes": self.modes,
         }  # fmt: skip
 
 
@@ -350,6 +380,7 @@ class ShapePrior:
         iterations: int = ITERATIONS,
         robust: bool = True,
         rotate: bool = True,
+        select_modes: bool = False,
     ) -> PriorFit:
         """The MAP estimate of pose, eq. 1's scales and the identity weights (module docstring).
 
@@ -387,6 +418,9 @@ class ShapePrior:
             ``HUBER`` standard deviations count less (their variance is inflated).
         rotate : bool, default True
             Fit the rotation (else R = I).
+        select_modes : bool, default False
+            Fit the model the rows support best (module docstring, "How many modes"): none,
+            or the first K modes, K in :data:`MODE_COUNTS` (below ``n_modes``) or ``n_modes``.
 
         Returns
         -------
@@ -439,10 +473,25 @@ class ShapePrior:
         ])  # fmt: skip
         free = np.ones(9 + k, bool)
         free[3:6] = rotate
-        t, rot, log_k, w, done = _map_solve(
-            _Rows(a[uniq], bq, o, inv, rows_c, target, blocks, base_cov, marginal),
-            t0, np.log(k0), prior_prec, free, iterations, robust,
-        )  # fmt: skip
+        rows = _Rows(a[uniq], bq, o, inv, rows_c, target, blocks, base_cov, marginal)
+        used = k
+        if select_modes and m:
+            used = _select_modes(rows, t0, k0, prior_prec, free)
+            if used == 0:  # the rows chose eq. 1's head as it is
+                resid0 = ref[vid, rows_c] - target
+                return PriorFit(
+                    vertices=ref.astype(np.float32), weights=np.zeros(k), scales=k0,
+                    rotation=np.eye(3), translation=t0, origin=o, rows=m,
+                    residual_rms=float(np.sqrt(np.mean(resid0**2))),
+                    outliers=int((np.abs(resid0) > HUBER * marginal).sum()), iterations=0,
+                    modes=0,
+                )  # fmt: skip
+            rows = replace(rows, bq=bq[:, :, :used])
+            prior_prec, free = prior_prec[: 9 + used], free[: 9 + used]
+        t, rot, log_k, w_used, done = _map_solve(
+            rows, t0, np.log(k0), prior_prec, free, iterations, robust)  # fmt: skip
+        w = np.zeros(k)
+        w[:used] = w_used
         kk = np.exp(log_k)
         full = a + (self.modes[:, :, :k] @ w.astype(np.float32)).astype(np.float64) @ q.T
         verts = o + t + (full * kk) @ rot.T
@@ -452,7 +501,7 @@ class ShapePrior:
             vertices=verts.astype(np.float32), weights=w, scales=kk, rotation=rot,
             translation=t, origin=o, rows=m, residual_rms=rms,
             outliers=int((np.abs(resid) > HUBER * marginal).sum()) if m else 0,
-            iterations=done,
+            iterations=done, modes=used,
         )  # fmt: skip
 
 
@@ -535,6 +584,52 @@ def _map_solve(
         g = ((rows.a + rows.bq @ w) * kk) @ rot.T
         res = (rows.origin + t + g)[rows.inv, rows.comps] - rows.target
     return t, rot, log_k, w, done
+
+
+def _select_modes(
+    rows: _Rows, t0: NDArray[np.float64], k0: NDArray[np.float64],
+    prior_prec: NDArray[np.float64], free: NDArray[np.bool_],
+) -> int:  # fmt: skip
+    """The number of modes whose model gives the rows the highest marginal likelihood (module
+    docstring, "How many modes"): 0 (eq. 1's head, nothing fitted), :data:`MODE_COUNTS` below
+    the modes at hand, or all of them. Linearized at the start (w = 0, eq. 1's pose)."""
+    from scipy.linalg import cho_factor, cho_solve
+
+    k = rows.bq.shape[2]
+    res0, jac0 = _residuals_and_jacobian(
+        rows.a, rows.bq, np.zeros(k), k0, np.eye(3), rows.origin + t0, rows.inv, rows.comps,
+        rows.target,
+    )  # fmt: skip
+    # Σ is block-diagonal (one block per component): Σ⁻¹·J and Σ⁻¹·r per block, then each
+    # model's evidence through the matrix determinant lemma and Woodbury's identity, with
+    # P = C⁻¹ (the unknowns' prior precisions):
+    #   |Σ + J·C·Jᵀ| = |Σ|·|M|/|P|,   rᵀ(Σ + J·C·Jᵀ)⁻¹r = rᵀΣ⁻¹r − bᵀM⁻¹b,
+    #   M = P + JᵀΣ⁻¹J,   b = JᵀΣ⁻¹r   (|Σ| is the same for every model).
+    jac0 = jac0[:, : len(free)]
+    gram = np.zeros((jac0.shape[1], jac0.shape[1]))
+    b = np.zeros(jac0.shape[1])
+    fit0 = 0.0
+    for sel, cov in zip(rows.blocks, rows.covs, strict=True):
+        if not len(sel):
+            continue
+        chol = cho_factor(cov)
+        sj = cho_solve(chol, np.column_stack([jac0[sel], res0[sel]]))
+        gram += jac0[sel].T @ sj[:, :-1]
+        b += jac0[sel].T @ sj[:, -1]
+        fit0 += float(res0[sel] @ sj[:, -1])
+    best, best_ll = 0, -0.5 * fit0  # count 0: nothing fitted, the covariance is Σ
+    for count in (*(c for c in MODE_COUNTS if c < k), k):
+        use = free.copy()
+        use[9 + count :] = False
+        prec = prior_prec[use]
+        mm = gram[np.ix_(use, use)] + np.diag(prec)
+        chol = cho_factor(mm)
+        bu = b[use]
+        ll = -0.5 * (fit0 - float(bu @ cho_solve(chol, bu)))
+        ll -= float(np.log(np.diag(chol[0])).sum()) - 0.5 * float(np.log(prec).sum())
+        if ll > best_ll:
+            best, best_ll = count, ll
+    return int(best)
 
 
 def _row_covariances(
