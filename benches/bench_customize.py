@@ -39,7 +39,7 @@ fitting all 100 (before):
 ``none`` (the paper)   77.6 % | 43.6 %                   56.5 % | 43.6 %
 =====================  ==============================  ==============================
 
-With true keypoints the rows chose no mode on most subjects (their fits are the paper's); by
+With true keypoints the rows chose no mode on 17 of the 20 (their fits are the paper's); by
 region, the fit's squared error as a share of eq. 1's (``ict``, true keypoints): face 3.4,
 cheeks 4.5, sides 2.3, back 2.6, crown 2.6, neck 3.4, inner 1.7 (eq. 1: 9.3, 14.6, 10.7, 3.0,
 7.2, 5.6, 49.6); before, with every mode, the crown's share was 8.4 and the sides' and back's

@@ -84,12 +84,12 @@ the forehead's top 0.013 too far forward from the prior, 0.022 after eq. 3; the 
 of eq. 1's squared error 24 % against 4 % without the prior. Fitting fewer modes, trusting
 the rows less (:data:`facers.prior.NOISE_PX` 3 → 12 px: 68 → 49 % of eq. 1's error), tighter
 or looser pose and scale priors, or eq. 1's scales projected out of the basis each moved the
-error towards the paper's path's or away from it, never past it. The rows of the FRLL-50
-subjects choose every mode (by 400–1200 nats: their fits are unchanged); those of the
-synthetic subjects with true keypoints choose none (by 6–17 nats). 20 synthetic subjects at
-1024² (``benches/bench_customize.py``), fit/eq. 1 with true keypoints 55.2 → 44.5 % (the
-paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and 64.4 → 57.8 %
-(heuristic; the paper's path 77.6 % and 56.5 %).
+error towards the paper's path's or away from it, never past it. The rows of all 50 FRLL-50
+subjects choose every mode (001 by 507 nats, 021 by 1200: their fits are unchanged); 17 of
+the 20 synthetic subjects with true keypoints choose none (by 6–17 nats), 3 some. 20
+synthetic subjects at 1024² (``benches/bench_customize.py``), fit/eq. 1 with true keypoints
+55.2 → 44.5 % (the paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and
+64.4 → 57.8 % (heuristic; the paper's path 77.6 % and 56.5 %).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """

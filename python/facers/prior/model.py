@@ -59,10 +59,11 @@ like them. So the fit first asks the rows which model they support: eq. 1's head
 the Jacobian J there, C the unknowns' prior variances), under which the rows' residuals ``r``
 are ``N(0, J·C·Jᵀ + Σ)``; the one of the highest marginal likelihood (the evidence: the fit of
 the rows against the Occam factor ``|J·C·Jᵀ + Σ|``) is fitted (:attr:`PriorFit.modes`; 0:
-none, the head stays eq. 1's). Measured 2026-12-24: the FRLL-50 subjects choose every mode
-(the fits are as before); the synthetic subjects (:func:`facers.synthetic_subject`, the
-generic head with local bumps, not drawn from the prior) choose none with their true
-keypoints, and mostly none with detected ones (``benches/bench_customize.py``).
+none, the head stays eq. 1's). Measured 2026-12-24: all 50 FRLL-50 subjects choose every mode
+(001 by 507 nats over none, 021 by 1200; the fits are as before); 17 of 20 synthetic subjects
+(:func:`facers.synthetic_subject`, the generic head with local bumps, not drawn from the
+prior) choose none with their true keypoints, most of them with detected ones
+(``benches/bench_customize.py``).
 """
 
 from __future__ import annotations
