@@ -313,30 +313,35 @@ def test_preset_sets_table2_weights(studio: Studio, faces: dict[str, Any]) -> No
 
     rig = head_rig(facers.load(faces["a"]))
     # From neutral, a preset eases in: sample its strongest muscle's weight every frame.
-    _head_of(studio)
     weights = dict(zip(rig.extras["muscles"], rig.presets["surprise"][0], strict=True))
     muscle = max(weights, key=lambda m: weights[m])
-    studio.page.evaluate(
-        """(m) => { const v = window.facersStudio.views.head; window.__samples = [];
-        const i = v.mesh.morphTargetDictionary[m];
-        const tick = () => { window.__samples.push([performance.now(),
-            v.mesh.morphTargetInfluences[i], !!v.animation]);
-            if (!window.__stop) requestAnimationFrame(tick); };
-        window.__stop = false; requestAnimationFrame(tick); }""",
-        muscle,
-    )
+    w = weights[muscle]
+    for _ in range(3):  # (a starved browser draws an ease in one or two frames: again)
+        _head_of(studio)
+        studio.page.evaluate(
+            """(m) => { const v = window.facersStudio.views.head; window.__samples = [];
+            const i = v.mesh.morphTargetDictionary[m];
+            const tick = () => { window.__samples.push([performance.now(),
+                v.mesh.morphTargetInfluences[i], !!v.animation]);
+                if (!window.__stop) requestAnimationFrame(tick); };
+            window.__stop = false; requestAnimationFrame(tick); }""",
+            muscle,
+        )
+        _head_of(studio, "surprise")
+        samples = np.array(studio.page.evaluate("window.__stop = true; window.__samples"))
+        moving = samples[samples[:, 2] > 0]
+        if len(moving) >= 4:
+            break
+    assert len(moving) >= 4, f"the browser drew the ease in {len(moving)} frames, three times"
+    assert moving[0, 1] < 0.5 * w, moving
+    assert np.all(np.diff(samples[:, 1]) >= -1e-9), "the preset did not ease in steadily"
+    assert samples[-1, 1] == pytest.approx(w, abs=1e-6)
+    between = moving[(moving[:, 1] > 0.02 * w) & (moving[:, 1] < 0.98 * w)]
+    assert len(between) >= 1, "the preset jumped to its pose"
+    assert moving[-1, 0] - moving[0, 0] > 300  # ms: the ease lasts 0.6 s
     for preset in ("surprise", "happy"):
-        _head_of(studio, preset)
-        if preset == "surprise":
-            samples = np.array(studio.page.evaluate("window.__stop = true; window.__samples"))
-            moving = samples[samples[:, 2] > 0]
-            w = weights[muscle]
-            assert len(moving) >= 2 and moving[0, 1] < 0.5 * w, moving
-            assert np.all(np.diff(samples[:, 1]) >= -1e-9), "the preset did not ease in steadily"
-            assert samples[-1, 1] == pytest.approx(w, abs=1e-6)
-            between = moving[(moving[:, 1] > 0.02 * w) & (moving[:, 1] < 0.98 * w)]
-            assert len(between) >= 1, "the preset jumped to its pose"
-            assert moving[-1, 0] - moving[0, 0] > 300  # ms: the ease lasts 0.6 s
+        if preset != "surprise":
+            _head_of(studio, preset)
         state = studio.state()
         weights, jaw = rig.presets[preset]
         for name, w in zip(rig.extras["muscles"], weights, strict=True):
