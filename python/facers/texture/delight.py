@@ -11,26 +11,37 @@ baked texture matches all three: rendered from the front, the cheeks (textured f
 photo, which lights them head-on) are too bright; from the side, the nose and chin (from the
 front photo) are too dark.
 
-So :func:`apply_texture` can **de-light**: :func:`estimate_lights` fits each photo's light,
-``grey ≈ ambient + c·n`` by least squares at the face region's vertices the photo sees (their
-camera-frame normals; an albedo constant over the face), as a :class:`PhotoLight`;
-:func:`shading_image` renders that light's shading over the fitted mesh through the photo's
-camera (extended smoothly beyond the mesh); :func:`delit_photos` divides it out and multiplies a
-reference shading in (the front light's median over the face), clamped to
-:data:`SHADING_RANGE`; the mosaic is then built from those. The texture is then close to an
-albedo times one ambient light: ``facers.render`` lights it with its own light without shading
-it twice, and :func:`photo_light` gives the light under which it looks as in a given photo
-(stored in ``face.report["texture"]["shading"]["lights"]``, so it survives ``save``/``load``).
+So :func:`apply_texture` can **de-light**. :func:`estimate_lights` fits **one light in the
+camera frame for the three photos** (a person photographed turning in front of one studio
+camera and its lights, as FRLL's are: the backdrop is the same in every photo, and each photo
+lights the part of the face that faces its camera), each photo with its own exposure gain:
+the light's direction and shape from the front photo, ``grey ≈ ambient + c·n`` by least
+squares at the face region's vertices it sees (their camera-frame normals; an albedo constant
+over the face), each profile's gain from the vertices both it and the front see (the albedo
+cancels), as a :class:`PhotoLight` per photo. :func:`shading_image` renders a light's shading
+over the fitted mesh through the photo's camera (extended smoothly beyond the mesh);
+:func:`delit_photos` divides it out and multiplies a reference shading in (the front light's
+median over the face), clamped to :data:`SHADING_RANGE`; the texture is then built from
+those. It is then close to an albedo times one ambient light: ``facers.render`` lights it with
+its own light without shading it twice, and :func:`photo_light` gives the light under which
+it looks as in a given photo (stored in ``face.report["texture"]["shading"]["lights"]``, so it
+survives ``save``/``load``); a view no photo shows (a three-quarter view, with the studio's
+camera turned) is lit as the nearer profile is.
 
-By default (``delight=None``) it de-lights only when that makes the photos agree:
-:func:`shading_errors` compares, at every vertex two photos see, the colour in one photo with
-the colour in the photo that textures it, as is and with the two lights' shading exchanged, and
-de-lighting must cut that error by :data:`DELIGHT_GAIN`. Measured: synthetic subjects at 512²
-48–85 % (chosen); lit by a light fixed in the model frame instead, it rises (kept baked); FRLL
-−67 to +4 % (kept baked: their studio light stays with the person, and the Lambert fit on the
-real faces is loose — de-lit anyway, they gain up to 1.3 dB in the front view and lose up to
-3.7 dB in the side ones, with pale blotches where the fitted normals are wrong, under the eyes).
+By default (``delight=None``) it de-lights when that makes the photos agree:
+:func:`shading_errors` compares, at the face region's vertices two photos see, the colour in
+one photo with the colour in the photo that textures it, as is and with the two lights'
+shading exchanged (medians), and de-lighting must cut that error by :data:`DELIGHT_GAIN`.
 
+Measured (2026-12-24, 12 FRLL-50 subjects, the worst 3/4-view NCC and the profiles' worst
+PSNR de-lit): each photo fitted its own light until then, and a profile, which sees its cheek
+almost head-on, could not tell ambient from diffuse (003: its light from behind the head, the
+front of the face relit through its camera 47 grey levels too bright): de-lit that way the
+3/4-view NCC rose 0.29 → 0.39 and the left camera's PSNR fell 1.1 dB. With one light, NCC
+0.45 and PSNR through every camera at least the baked texture's (with the profiles'
+selection preference, :data:`facers.texture.selection.PREFERENCE`). The error the choice
+compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90 % on synthetic subjects at 512²,
+and rises by 61–316 % where the synthetic light is fixed to the person (kept baked).
 """
 
 from __future__ import annotations
@@ -78,11 +89,11 @@ LIGHT_TRIM_ROUNDS = 2
 LIGHT_KEEP = 0.75
 #: Fewest such vertices for an estimate; with fewer the texture keeps the photos' shading.
 LIGHT_MIN_VERTICES = 50
-#: ``delight=None`` de-lights when that cuts the colour error between views (at the vertices
-#: two photos see) by at least this fraction: synthetic subjects at 512² (a key light that
-#: moves with the camera) 48–85 %; the FRLL subjects −67 to +4 % (their light stays with the
-#: person). Below ~400² the vertices' colours are too coarse to tell (synthetic at 224²: 4–36 %).
-DELIGHT_GAIN = 0.2
+#: ``delight=None`` de-lights when that cuts the colour error between views
+#: (:func:`shading_errors`) by at least this fraction: FRLL-50 17–43 % (26 subjects measured),
+#: synthetic subjects at 512² with the studio's light 81–90 %, with a light fixed to the
+#: person −61 to −316 %. Below ~400² the vertices' colours are too coarse to tell.
+DELIGHT_GAIN = 0.1
 #: Gaussian blur of the shading images, in image heights (0: none). The renders that reproduce
 #: the photos shade per pixel without blur, so any blur shows as error: synthetic seed 3,
 #: worst view 25.2 dB with 0.01, 25.7 without.
@@ -91,6 +102,9 @@ SHADING_BLUR = 0.0
 #: normals are wrong, in the eye sockets or at the silhouette, a small shading would inflate
 #: the photo).
 SHADING_RANGE = (0.6, 1.6)
+#: The shading images are rendered at this fraction of the photos' size and resized (they are
+#: smooth: the mesh's interpolated normals; 16 times fewer pixels to render and fill).
+SHADING_SCALE = 0.25
 
 
 @dataclass(frozen=True)
@@ -155,31 +169,55 @@ class _Views:
 
 
 def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
-    """Each photo's light (:class:`PhotoLight`), by least squares of its grey levels at the
-    face region's vertices it sees against their camera-frame normals (an albedo constant over
-    the face), trimmed (:data:`LIGHT_TRIM_ROUNDS`, :data:`LIGHT_KEEP`: brows, lips and eyes drop
-    out), or None when a photo sees fewer than :data:`LIGHT_MIN_VERTICES` of them."""
+    """Each photo's light (:class:`PhotoLight`): **one light in the camera frame, shared by the
+    three photos**, each with its own exposure gain (module docstring), or None when a photo
+    sees fewer than :data:`LIGHT_MIN_VERTICES` of the face region's vertices.
+
+    The light's direction and shape (ambient against diffuse) come from the front photo, whose
+    face region spans the normals widely: a least-squares fit of its grey levels at the face
+    region's vertices it sees against their camera-frame normals (an albedo constant over the
+    face), trimmed (:data:`LIGHT_TRIM_ROUNDS`, :data:`LIGHT_KEEP`: brows, lips and eyes drop
+    out). A profile sees its cheek almost head-on, where ambient and diffuse cannot be told
+    apart: fitted on its own, its light came out pointing from behind the head (FRLL 003:
+    a left light from +0.14 behind, and the front of the face relit from that camera 47 grey
+    levels too bright). Each profile's gain is the median, over the vertices both it and the
+    front photo see, of the ratio of their colours with the light's shading divided out in
+    each (the albedo cancels)."""
     data = _Views.of(face) if views is None else views
     sel = face_vertices(face)
-    out = {}
-    for view in ("front", "left", "right"):
-        ok = sel & data.seen[view]
-        if ok.sum() < LIGHT_MIN_VERTICES:
+    ok = sel & data.seen["front"]
+    if ok.sum() < LIGHT_MIN_VERTICES:
+        return None
+    grey = data.colours["front"][ok].mean(axis=1)
+    a = np.column_stack([np.ones(len(grey)), data.n_cam["front"][ok]])
+    keep = np.ones(len(grey), bool)
+    for _ in range(LIGHT_TRIM_ROUNDS + 1):
+        coef = np.linalg.lstsq(a[keep], grey[keep], rcond=None)[0]
+        res = np.abs(a @ coef - grey)
+        keep = res <= np.quantile(res, LIGHT_KEEP)
+    diffuse = float(np.linalg.norm(coef[1:]))
+    if diffuse > 1e-9:
+        d = coef[1:] / diffuse
+        direction = (float(d[0]), float(d[1]), float(d[2]))
+    else:
+        direction = (0.0, 0.0, -1.0)
+    front = PhotoLight(direction, float(coef[0]), diffuse)
+    out = {"front": front}
+    # the front photo's colours with its shading divided out: an albedo (times its exposure)
+    albedo = data.colours["front"].mean(axis=1) / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
+    for view in ("left", "right"):
+        mine = sel & data.seen[view]
+        if mine.sum() < LIGHT_MIN_VERTICES:
             return None
-        grey = data.colours[view][ok].mean(axis=1)
-        a = np.column_stack([np.ones(len(grey)), data.n_cam[view][ok]])
-        keep = np.ones(len(grey), bool)
-        for _ in range(LIGHT_TRIM_ROUNDS + 1):
-            coef = np.linalg.lstsq(a[keep], grey[keep], rcond=None)[0]
-            res = np.abs(a @ coef - grey)
-            keep = res <= np.quantile(res, LIGHT_KEEP)
-        diffuse = float(np.linalg.norm(coef[1:]))
-        if diffuse > 1e-9:
-            d = coef[1:] / diffuse
-            direction = (float(d[0]), float(d[1]), float(d[2]))
-        else:
-            direction = (0.0, 0.0, -1.0)
-        out[view] = PhotoLight(direction, float(coef[0]), diffuse)
+        own = data.colours[view].mean(axis=1) / np.maximum(front.shade(data.n_cam[view]), 1e-6)
+        both = mine & data.seen["front"] & (albedo > 0.05)
+        if both.sum() >= LIGHT_MIN_VERTICES:
+            gain = float(np.median(own[both] / albedo[both]))
+        else:  # too little overlap: the face region's median albedo in each
+            gain = float(np.median(own[mine]) / max(float(np.median(albedo[ok])), 1e-6))
+        if not (math.isfinite(gain) and gain > 0):
+            return None
+        out[view] = PhotoLight(direction, front.ambient * gain, front.diffuse * gain)
     return out
 
 
@@ -196,51 +234,69 @@ def _vertex_sources(face: Face) -> NDArray[np.str_]:
 def shading_errors(
     face: Face, lights: dict[str, PhotoLight], views: _Views | None = None
 ) -> tuple[float, float]:
-    """How well one texture reproduces the photos at the vertices two of them see: the mean
-    squared colour difference between a photo and the photo that textures the vertex
-    (:func:`_vertex_sources`), as is (``baked``) and with the shading of the two photos'
-    lights exchanged (``delit``). Returns ``(baked, delit)``; ``inf`` for both when no vertex
-    is seen twice."""
+    """How well one texture reproduces the photos at the face region's vertices two of them
+    see: the median absolute colour difference (grey levels, the mean of R, G, B) between a
+    photo and the photo that textures the vertex (:func:`_vertex_sources`), as is
+    (``baked``) and with the shading of the two photos' lights exchanged (``delit``).
+    Returns ``(baked, delit)``; ``inf`` for both when no vertex is seen twice.
+
+    A median, not a mean square: at a vertex whose fitted position is a little off, one
+    photo shows the backdrop, the hair or the brow where the other shows skin, and on real
+    photos those few squared differences decided the mean (FRLL 082: de-lit 13 % worse by
+    the mean square, 28 % better by the median, and its PSNR through the front camera
+    +2 dB de-lit)."""
     data = _Views.of(face) if views is None else views
     names = ("front", "left", "right")
     shade = {v: lights[v].shade(data.n_cam[v]) for v in names}
     src = _vertex_sources(face)
+    region = face_vertices(face)
     baked: list[NDArray[np.float64]] = []
     delit: list[NDArray[np.float64]] = []
     for s in names:
         for view in names:
             if view == s:
                 continue
-            both = (src == s) & data.seen[s] & data.seen[view]
+            both = region & (src == s) & data.seen[s] & data.seen[view]
             if not both.any():
                 continue
             ratio = (shade[view][both] / np.maximum(shade[s][both], 1e-6))[:, None]
-            diff = data.colours[view][both] - data.colours[s][both]
-            baked.append((diff**2).ravel())
-            delit.append(((data.colours[view][both] - data.colours[s][both] * ratio) ** 2).ravel())
+            seen, source = data.colours[view][both], data.colours[s][both]
+            baked.append(np.abs(seen - source).mean(axis=1))
+            delit.append(np.abs(seen - source * ratio).mean(axis=1))
     if not baked:
         return math.inf, math.inf
-    return float(np.mean(np.concatenate(baked))), float(np.mean(np.concatenate(delit)))
+    return float(np.median(np.concatenate(baked))), float(np.median(np.concatenate(delit)))
 
 
 def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32]:
     """(H, W) the shading (grey levels) ``light`` gives each pixel of the photo ``view``: the
-    fitted mesh rendered through the photo's camera, extended smoothly beyond the mesh
-    (:func:`_fill_from_valid`) and blurred by :data:`SHADING_BLUR`."""
+    fitted mesh rendered through the photo's camera at :data:`SHADING_SCALE` of its size,
+    extended smoothly beyond the mesh (:func:`_fill_from_valid`), blurred by
+    :data:`SHADING_BLUR` and resized to the photo's size (bilinear)."""
     cam = photo_camera(face, view)
+    k = SHADING_SCALE
+    small = Camera(
+        rotation=cam.rotation, translation=cam.translation, focal=cam.focal * k,
+        principal=(cam.principal + 0.5) * k - 0.5, width=max(1, round(cam.width * k)),
+        height=max(1, round(cam.height * k)),
+    )  # fmt: skip
     # rendered as a grey of 128 with the light scaled to stay below white: 1/128 steps
-    k = max(light.ambient + light.diffuse, 1e-6) / 1.9
+    top = max(light.ambient + light.diffuse, 1e-6) / 1.9
     img, depth = render(
-        face.vertices, face.triangles, camera=cam, color=(128, 128, 128), background=(0, 0, 0),
-        light=Light(direction=light.direction, ambient=light.ambient / k,
-                    diffuse=light.diffuse / k, space="camera"),
+        face.vertices, face.triangles, camera=small, color=(128, 128, 128),
+        background=(0, 0, 0),
+        light=Light(direction=light.direction, ambient=light.ambient / top,
+                    diffuse=light.diffuse / top, space="camera"),
         return_depth=True,
     )  # fmt: skip
-    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(k / 128.0)
+    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(top / 128.0)
     s = fill_from_valid(s, np.isfinite(depth))
     if SHADING_BLUR > 0:
         s = np.asarray(cv2.GaussianBlur(s, (0, 0), SHADING_BLUR * s.shape[0]), np.float32)
-    return s
+    out: NDArray[np.float32] = np.asarray(
+        cv2.resize(s, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR), np.float32
+    )
+    return out
 
 
 def delit_photos(
@@ -248,14 +304,23 @@ def delit_photos(
 ) -> dict[str, NDArray[np.uint8]]:
     """The normalized photos with their lights' shading divided out and the ``reference``
     shading multiplied in: what each would show under one ambient light of ``reference`` grey
-    levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
+    levels (the shading clamped to :data:`SHADING_RANGE` of it). The views in threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
     lo, hi = SHADING_RANGE
-    out = {}
-    for view in ("front", "left", "right"):
+
+    def one(view: str) -> NDArray[np.uint8]:
         s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
-        gain = (reference / s)[:, :, None]
-        out[view] = np.clip(np.round(face.photos[view] * gain), 0, 255).astype(np.uint8)
-    return out
+        gain = np.float32(reference) / s
+        photo = face.photos[view].astype(np.float32)
+        scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
+        # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
+        return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
+
+    views = ("front", "left", "right")
+    with ThreadPoolExecutor(max_workers=len(views)) as pool:
+        done = list(pool.map(one, views))
+    return dict(zip(views, done, strict=True))
 
 
 def photo_light(face: Face, view: str) -> Light:

@@ -47,12 +47,19 @@ SEAM_ANGLE = 4.0
 SEAM_BASE = 0.2
 SEAM_COLOUR = 1.0
 #: Each photo's weight is multiplied by this before the photos compete (the data term and the
-#: first labels): the front photo's, registered by the face's keypoints and outline, is the
-#: one to trust on the face; a profile takes over only where it faces the surface clearly
-#: more squarely (beyond about 50° from the front) — not the sides of the nose, the eye
-#: sockets or the mouth corners, where a profile seen through a slightly wrong depth puts
-#: its nostril or lip as a dark smear.
-PREFERENCE = (1.0, 0.8, 0.8)
+#: first labels). With the photos' light divided out (:mod:`.delight`), a profile textures
+#: a surface as well as the front photo where it faces it as squarely, and better beyond:
+#: the front photo sees the cheek at a grazing angle and relit through a profile's camera it
+#: is what the shading model extrapolates worst. The middle of the face stays the front's
+#: (:func:`facers.texture.views.front_core`), and a profile gives nothing next to its
+#: profile line (:func:`facers.texture.views.profile_weight`). Measured on 12 FRLL-50
+#: subjects (the worst 3/4-view NCC and the profiles' worst PSNR de-lit: 082, 021, 096,
+#: 068, 044, 061, 063, 003, 033, 001, 101, 069), de-lit, NCC at ±45° and PSNR front / left /
+#: right: profiles at 0.8 (the baked texture's choice, where the front photo was the one to
+#: trust) 0.463, 21.98 / 21.32 / 22.29 dB; 0.9: 0.459, 21.50 / 21.42 / 22.68; 1.0: 0.460,
+#: 21.23 / 21.68 / 22.88; 1.15: 0.453, 21.04 / 21.82 / 22.99 (baked, 0.8: 0.292, 19.47 /
+#: 21.66 / 22.20): each camera's PSNR at least the baked texture's.
+PREFERENCE = (1.0, 1.15, 1.15)
 #: Capacities are these costs times this, rounded (maximum_flow takes integers).
 _SCALE = 1000.0
 
