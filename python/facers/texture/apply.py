@@ -4,12 +4,13 @@ paper's eye-corner mosaic (``method="mosaic"``: :mod:`.mosaic`)."""
 
 from __future__ import annotations
 
+import functools
 import time
 
 from ..errors import InputError
 from ..face import Face
-from .compose import compose
-from .delight import shading_choice
+from .compose import PhotoSource, compose
+from .delight import delit_photo, shading_plan
 from .measure import atlas_seam_ratios
 from .mosaic import SIDE_WARPS, apply_mosaic
 
@@ -63,7 +64,15 @@ def apply_texture(
         face.report["texture"]["method"] = "mosaic"
         return face
     t0 = time.perf_counter()
-    photos, shading, _ = shading_choice(face, delight)
+    plan, shading, _ = shading_plan(face, delight)
+    photos: dict[str, PhotoSource] | None = None
+    if plan is not None:
+        # each de-lit photo made in its photo's thread of compose, beside the views' sampling
+        lights, reference = plan
+        photos = {
+            view: functools.partial(delit_photo, face, lights, reference, view)
+            for view in ("front", "left", "right")
+        }
     done = compose(face, photos)
     face.texture = done.image
     face.uv = done.atlas.uv.copy()

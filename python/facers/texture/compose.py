@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import hashlib
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -45,7 +46,10 @@ from .selection import NONE, select_views
 from .skin import mouth_inside, skin_allowed
 from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
 
-__all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "compose"]
+__all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "PhotoSource", "compose"]
+
+#: A photo to texture from: the image, or a callable that makes it (a de-lit photo).
+PhotoSource = NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
 
 #: Texels per photo pixel (at the photos' scale, along the surface): the photos' detail at
 #: 0.75 of their resolution, about 2 million texels for 1350² FRLL photos.
@@ -169,10 +173,12 @@ def _details(
 
 
 def compose(
-    face: Face, photos: dict[str, NDArray[np.uint8]] | None = None, *, clock: Any = None
+    face: Face, photos: Mapping[str, PhotoSource] | None = None, *, clock: Any = None
 ) -> Composed:  # fmt: skip
     """The atlas texture of ``face`` (module docstring) from ``photos`` (default
-    ``face.photos``; de-lit ones have the same geometry). ``clock``: a callable returning
+    ``face.photos``; de-lit ones have the same geometry), by view: an image, or a callable
+    making it (called in the photo's thread, beside the steps that need only the photos'
+    silhouettes: :func:`facers.texture.delight.delit_photo`). ``clock``: a callable returning
     seconds, for the steps' times (default :func:`time.perf_counter`)."""
     import time
 
@@ -197,12 +203,18 @@ def compose(
         raster = texel_raster(atlas, size)
         padding = pool.submit(lambda: raster.padding)
         lap("atlas")
-        # per photo, in threads (OpenCV and numpy release the GIL): the person's silhouette
-        # and the photo's bands
-        sil, bands = _per_photo(face, src)
-        lap("photos")
-        vs = view_samples(face, sil)
-        lap("views")
+        # per photo, in threads (OpenCV, numpy and the renderer release the GIL): the
+        # person's silhouette, then the photo's bands (of the de-lit photo, made there too)
+        # while the views are sampled
+        with ThreadPoolExecutor(max_workers=len(VIEWS)) as photo_pool:
+            sil, pending = _per_photo(face, src, photo_pool)
+            lap("photos")
+            vs = view_samples(face, sil)
+            lap("views")
+            done = [p.result() for p in pending]
+        bands = [b for b, _ in done]
+        used = {v: img for v, (_, img) in zip(VIEWS, done, strict=True)}
+        lap("photo_bands")
         # per photo and vertex: the blurs (detail σ first), for the coarse bands and the
         # selection
         blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
@@ -236,7 +248,7 @@ def compose(
         padding.result()
         out = _finish(raster, image)
         lap("gutters")
-    ref = [src[v] for v in VIEWS]
+    ref = [used[v] for v in VIEWS]
     ratio = size[0] / (atlas.width * face.projection.scale / DENSITY)
     return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
 
@@ -268,19 +280,27 @@ def _coarse(
 
 
 def _per_photo(
-    face: Face, photos: dict[str, NDArray[np.uint8]]
-) -> tuple[dict[str, NDArray[np.float32] | None], list[PhotoBands]]:
-    """Per view, the person's silhouette in ``face``'s photo (:func:`photo_silhouettes`) and
-    :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit) with that
-    silhouette, the views in threads; both cached by the photos' contents
+    face: Face, photos: Mapping[str, PhotoSource], pool: ThreadPoolExecutor
+) -> tuple[dict[str, NDArray[np.float32] | None], list[Future[tuple[PhotoBands, Any]]]]:
+    """Per view, the person's silhouette in ``face``'s photo (:func:`photo_silhouettes`), and
+    the pending :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit, maybe
+    made in the task) with that silhouette, each with the image it was made from; the views
+    in ``pool``'s threads, both cached by the photos' contents
     (:meth:`facers.fit.photos.Photo.derived`: a re-texture after an edit finds them)."""
     from ..fit.photos import Photo
     from . import blend
 
-    def one(view: str) -> tuple[NDArray[np.float32] | None, PhotoBands]:
-        original = Photo.of(face.photos[view])
-        distance = photo_silhouettes(face, {view: original})[view]
-        photo = original if photos[view] is face.photos[view] else Photo.of(photos[view])
+    originals = {v: Photo.of(face.photos[v]) for v in VIEWS}
+    distances = {
+        v: pool.submit(lambda v: photo_silhouettes(face, {v: originals[v]})[v], v) for v in VIEWS
+    }
+
+    def bands(view: str) -> tuple[PhotoBands, Any]:
+        given = photos[view]
+        image = given() if callable(given) else given
+        original = originals[view]
+        photo = original if image is face.photos[view] else Photo.of(image)
+        distance = distances[view].result()
         person = None if distance is None else np.asarray(distance > 0, bool)
 
         def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
@@ -289,11 +309,10 @@ def _per_photo(
 
         key = f"texture.bands.{blend.DETAIL_SIGMA}.{blend.COARSE_BANDS}.{original.digest}"
         detail, levels, first = photo.derived(key, make)
-        return distance, PhotoBands(detail, levels, first)
+        return PhotoBands(detail, levels, first), image
 
-    with ThreadPoolExecutor(max_workers=len(VIEWS)) as pool:
-        done = list(pool.map(one, VIEWS))
-    return {v: d for v, (d, _) in zip(VIEWS, done, strict=True)}, [b for _, b in done]
+    sil = {v: distances[v].result() for v in VIEWS}
+    return sil, [pool.submit(bands, v) for v in VIEWS]
 
 
 def _quantized(density: float) -> float:

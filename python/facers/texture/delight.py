@@ -64,6 +64,7 @@ from .fill import fill_from_valid
 __all__ = [
     "DELIGHT_GAIN",
     "PhotoLight",
+    "delit_photo",
     "delit_photos",
     "estimate_lights",
     "face_vertices",
@@ -72,6 +73,7 @@ __all__ = [
     "shading_choice",
     "shading_errors",
     "shading_image",
+    "shading_plan",
 ]
 
 #: Depth (model units) behind the nearest surface at which a vertex counts as hidden (the light
@@ -299,27 +301,30 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
     return out
 
 
+def delit_photo(
+    face: Face, lights: dict[str, PhotoLight], reference: float, view: str
+) -> NDArray[np.uint8]:
+    """The normalized photo ``view`` with its light's shading divided out and the
+    ``reference`` shading multiplied in: what it would show under one ambient light of
+    ``reference`` grey levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
+    lo, hi = SHADING_RANGE
+    s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
+    gain = np.float32(reference) / s
+    photo = face.photos[view].astype(np.float32)
+    scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
+    # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
+    return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
+
+
 def delit_photos(
     face: Face, lights: dict[str, PhotoLight], reference: float
 ) -> dict[str, NDArray[np.uint8]]:
-    """The normalized photos with their lights' shading divided out and the ``reference``
-    shading multiplied in: what each would show under one ambient light of ``reference`` grey
-    levels (the shading clamped to :data:`SHADING_RANGE` of it). The views in threads."""
+    """:func:`delit_photo` of the three photos (in threads)."""
     from concurrent.futures import ThreadPoolExecutor
-
-    lo, hi = SHADING_RANGE
-
-    def one(view: str) -> NDArray[np.uint8]:
-        s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
-        gain = np.float32(reference) / s
-        photo = face.photos[view].astype(np.float32)
-        scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
-        # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
-        return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
 
     views = ("front", "left", "right")
     with ThreadPoolExecutor(max_workers=len(views)) as pool:
-        done = list(pool.map(one, views))
+        done = list(pool.map(lambda v: delit_photo(face, lights, reference, v), views))
     return dict(zip(views, done, strict=True))
 
 
@@ -398,8 +403,19 @@ def shading_choice(
     (:func:`delit_photos`) when ``delight`` is True, or None (default) and de-lighting makes
     the photos agree (:data:`DELIGHT_GAIN`), else None (the photos as they are); also the
     per-vertex view data, when computed."""
+    plan, shading, views = shading_plan(face, delight)
+    photos = None if plan is None else delit_photos(face, *plan)
+    return photos, shading, views
+
+
+def shading_plan(
+    face: Face, delight: bool | None
+) -> tuple[tuple[dict[str, PhotoLight], float] | None, dict[str, Any], _Views | None]:
+    """:func:`shading_choice` without making the de-lit photos: ``(lights, reference)`` for
+    :func:`delit_photo` when the texture is to be de-lit (else None), the report's
+    ``shading`` entry and the per-vertex view data, when computed."""
     shading: dict[str, Any] = {"mode": "baked"}
-    photos = None
+    plan = None
     views = _Views.of(face) if delight is not False else None
     lights = estimate_lights(face, views) if views is not None else None
     if views is not None and lights is not None:
@@ -411,7 +427,7 @@ def shading_choice(
         wanted = delight or (delight is None and delit < (1.0 - DELIGHT_GAIN) * baked)
         # a front light that leaves the face dark (a failed fit) gives no reference to relight
         if wanted and reference >= 1.0:
-            photos = delit_photos(face, lights, reference)
+            plan = (lights, reference)
             shading["mode"] = "delit"
             shading["lights"] = {
                 view: {
@@ -421,4 +437,4 @@ def shading_choice(
                 }
                 for view, lt in lights.items()
             }
-    return photos, shading, views
+    return plan, shading, views
