@@ -176,6 +176,36 @@ def test_neck_is_skin_not_clothing() -> None:
     assert np.linalg.norm(med - skin_colour) < np.linalg.norm(med - white)
 
 
+def test_collar_mixed_with_the_shirt_is_clothing(face: Face) -> None:
+    """At the collar the photos' low-pass mixes the white shirt into the neck's skin: the
+    mixture keeps about the skin's tint, so the chroma test alone passes it (FRLL 044, 096:
+    white necks); brighter than the face's skin by CLOTHING_BRIGHT deviations, it is
+    clothing. Skin in the shadow under the chin, and skin as bright as the face's, stay."""
+    from facers.texture.delight import face_vertices
+    from facers.texture.skin import CHIN_MARGIN, clothing
+
+    vs = view_samples(face)
+    v = np.asarray(face.vertices)
+    below = v[:, 1] < v[face.landmarks["chin"], 1] - CHIN_MARGIN
+    region = face_vertices(face)
+    rng = np.random.default_rng(1)
+    skin = np.array([150.0, 105.0, 85.0])
+    colours = np.tile(skin, (3, face.n_vertices, 1)) * rng.uniform(
+        0.8, 1.2, (3, face.n_vertices, 1)
+    )
+    neck = np.flatnonzero(below & ~region)
+    third = len(neck) // 3
+    mixed, shadow, lit = neck[:third], neck[third : 2 * third], neck[2 * third :]
+    colours[:, mixed] = 0.5 * skin + 0.5 * np.array([245.0, 245.0, 242.0])
+    colours[:, shadow] = 0.6 * skin
+    colours[:, lit] = skin
+    got = clothing(face, vs, colours)
+    seen = vs.weight[0] > 0
+    assert got[0, mixed[seen[mixed]]].all()
+    assert not got[:, shadow].any() and not got[:, lit].any()
+    assert not got[:, ~below].any()
+
+
 def test_person_mask_drops_the_backdrop() -> None:
     """Backdrop pixels inside the foreground (between hair strands) are not the person."""
     img = np.full((60, 60, 3), 200, np.uint8)

@@ -5,7 +5,8 @@ T-shirts); the fitted neck reaches further down than the skin does. Below the ch
 gives no colour where it shows something bright that is not skin (:func:`skin_allowed`): a
 pixel whose chroma (Cr, Cb of YCrCb) lies more than :data:`CLOTHING_CHROMA` robust deviations
 from the face's skin in that photo and whose luma is at least :data:`CLOTHING_LUMA` of the
-skin's (dark non-skin is hair or shadow and stays). Those vertices are then filled from the
+skin's (dark non-skin is hair or shadow and stays), or whose luma lies more than
+:data:`CLOTHING_BRIGHT` robust deviations above the skin's, whatever its chroma. Those vertices are then filled from the
 skin above them (:func:`facers.texture.fill.screened_fill`): the neck continues as skin.
 
 **The mouth.** No photo sees inside the mouth (the front photo shows the lips in front of it):
@@ -23,12 +24,25 @@ from ..fit.mesh import skin as skin_vertices
 from .delight import face_vertices
 from .views import ViewSamples
 
-__all__ = ["CLOTHING_CHROMA", "CLOTHING_LUMA", "clothing", "mouth_inside", "skin_allowed"]
+__all__ = [
+    "CLOTHING_BRIGHT",
+    "CLOTHING_CHROMA",
+    "CLOTHING_LUMA",
+    "clothing",
+    "mouth_inside",
+    "skin_allowed",
+]
 
 #: Robust deviations (MAD × 1.4826) of the face's skin chroma beyond which a pixel is not skin.
 CLOTHING_CHROMA = 4.0
 #: ... and its luma at least this fraction of the skin's median for it to be clothing.
 CLOTHING_LUMA = 0.8
+#: A pixel this many robust deviations of luma brighter than the face's skin is clothing
+#: whatever its chroma: at the collar the photos' low-pass mixes the white shirt into the
+#: neck's skin, and the mixture keeps the skin's tint (FRLL 044's front: luma 155 against
+#: the skin's 99 ± 24, chroma 1.5 deviations from it; 096: 89 against 50 ± 15): the neck
+#: took the shirt's white. Below the chin the skin is in shadow, darker than the face.
+CLOTHING_BRIGHT = 2.0
 #: How far behind the mouth corners the mouth's inside reaches (model units).
 MOUTH_DEPTH = 0.25
 #: The rule applies below the chin landmark, less this (model units).
@@ -60,7 +74,8 @@ def clothing(
         med = np.median(skin, axis=0)
         mad = 1.4826 * np.median(np.abs(skin - med), axis=0) + 1.0
         z = np.hypot((ycc[:, 1] - med[1]) / mad[1], (ycc[:, 2] - med[2]) / mad[2])
-        out[k] = below & (z > CLOTHING_CHROMA) & (ycc[:, 0] >= CLOTHING_LUMA * med[0])
+        tinted = (z > CLOTHING_CHROMA) & (ycc[:, 0] >= CLOTHING_LUMA * med[0])
+        out[k] = below & (tinted | (ycc[:, 0] > med[0] + CLOTHING_BRIGHT * mad[0]))
     return out
 
 
