@@ -6,8 +6,9 @@ gives no colour where it shows something bright that is not skin (:func:`skin_al
 pixel whose chroma (Cr, Cb of YCrCb) lies more than :data:`CLOTHING_CHROMA` robust deviations
 from the face's skin in that photo and whose luma is at least :data:`CLOTHING_LUMA` of the
 skin's (dark non-skin is hair or shadow and stays), or whose luma lies more than
-:data:`CLOTHING_BRIGHT` robust deviations above the skin's, whatever its chroma. Those vertices are then filled from the
-skin above them (:func:`facers.texture.fill.screened_fill`): the neck continues as skin.
+:data:`CLOTHING_BRIGHT` robust deviations above the skin's, whatever its chroma. Those
+vertices are then filled from the skin above them
+(:func:`facers.texture.fill.screened_fill`): the neck continues as skin.
 
 **The mouth.** No photo sees inside the mouth (the front photo shows the lips in front of it):
 skin vertices between the mouth corners, near the lips and hidden from the front camera
