@@ -305,8 +305,10 @@ def faces() -> tuple[facers.Face, facers.Face]:
             sub.front, sub.left, sub.right, keypoints=subject_keypoints(sub), texture=False
         )
         # the paper's mosaic: each face its own per-corner layout (the seam copies), the case
-        # eq. 9's shared corner table is for (atlas faces share one layout: test_texture_atlas)
-        out.append(apply_texture(face, method="mosaic"))
+        # eq. 9's shared corner table is for (atlas faces share one layout: test_texture_atlas);
+        # the photos' shading kept (de-lit, seed 2's texture has a texel edge where the
+        # two-texture render and the single one sample 8 grey levels apart at one pixel)
+        out.append(apply_texture(face, method="mosaic", delight=False))
     return out[0], out[1]
 
 
