@@ -39,7 +39,12 @@ almost head-on, could not tell ambient from diffuse (003: its light from behind 
 front of the face relit through its camera 47 grey levels too bright): de-lit that way the
 3/4-view NCC rose 0.29 → 0.39 and the left camera's PSNR fell 1.1 dB. With one light, NCC
 0.45 and PSNR through every camera at least the baked texture's (with the profiles'
-selection preference, :data:`facers.texture.selection.PREFERENCE`). The error the choice
+selection preference, :data:`facers.texture.selection.PREFERENCE`). On all 50
+(``benches/eval_novel_view.py``, 2026-12-24): NCC at ±45° 0.465 → 0.585 (median 0.49 →
+0.61; worst 096 0.16, 082 0.18: dark skin, whose sheen at the camera a Lambert light does
+not hold), PSNR front / left / right 19.26 / 22.49 / 21.96 → 21.31 / 22.56 / 23.18 dB. A
+render lit this way shows the fitted mesh's own relief: where the fitted lips are wider
+than the person's, a second lip line on the far cheek from below (067 R, 068 R). The error the choice
 compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90 % on synthetic subjects at 512²,
 and rises by 61–316 % where the synthetic light is fixed to the person (kept baked).
 """
