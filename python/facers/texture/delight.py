@@ -44,9 +44,10 @@ selection preference, :data:`facers.texture.selection.PREFERENCE`). On all 50
 0.61; worst 096 0.16, 082 0.18: dark skin, whose sheen at the camera a Lambert light does
 not hold), PSNR front / left / right 19.26 / 22.49 / 21.96 → 21.31 / 22.56 / 23.18 dB. A
 render lit this way shows the fitted mesh's own relief: where the fitted lips are wider
-than the person's, a second lip line on the far cheek from below (067 R, 068 R). The error the choice
-compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90 % on synthetic subjects at 512²,
-and rises by 61–316 % where the synthetic light is fixed to the person (kept baked).
+than the person's, a second lip line on the far cheek from below (067 R, 068 R). The
+error the choice compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90 % on
+synthetic subjects at 512², and rises by 61–316 % where the synthetic light is fixed to
+the person (kept baked).
 """
 
 from __future__ import annotations
