@@ -13,6 +13,10 @@ renders it through the profiles' camera turned by ±45°, aligns it to the photo
 * ``outline``: the far-side outline (the side the nose points to), eye to chin, the mean
   horizontal distance in % of the head height (``signed``: + the render reaches beyond);
 * ``NCC``: the appearance, grey levels inside both silhouettes, eye to chin;
+* ``losses``: where the IoU is lost (:func:`facers.evaluate.silhouette_losses`: above the
+  crown / crown to brows / brows to chin, × towards the nose / the ear / behind it, × the
+  render's pixels outside the photo's silhouette or the photo's outside the render; the
+  summary's ``IoU lost`` averages them);
 
 and, per subject, the photos' own PSNR through the three input cameras
 (:func:`facers.texture.faithfulness`: front / left / right, dB). The summary gives means,
@@ -362,6 +366,14 @@ def summarize(results: list[Result]) -> dict[str, Any]:
                 entry["above_10_percent"] = sum(x > 0.10 for x in xs)
         out[name] = entry
 
+    # where the IoU is lost (facers.evaluate.silhouette_losses), mean over the views
+    losses = [v["losses"] for r in results for k, v in r.views.items()
+              if k in SHORT and v.get("losses")]  # fmt: skip
+    if losses:
+        means = {k: statistics.fmean(x[k] for x in losses) for k in losses[0]}
+        ranked = dict(sorted(means.items(), key=lambda kv: -kv[1]))
+        out["IoU lost"] = {"views": len(losses), "mean": ranked}
+
     # where the fit does not reproduce its own profile (a broken fit) there is no answer to
     # check the alignment against: those profiles are listed, not averaged
     errs = [
@@ -417,6 +429,11 @@ def _print_summary(summary: dict[str, Any]) -> None:
             f"{name:>8}: mean {_fmt(name, e['mean']).strip()}  median "
             f"{_fmt(name, e['median']).strip()}  over {e['views']} views{extra}; worst: {worst}"
         )
+    e = summary.get("IoU lost")
+    if e:
+        parts = [f"{k} {v:.3f}" for k, v in list(e["mean"].items())[:8]]
+        print(f"IoU lost (mean over {e['views']} views, of 1 − IoU; region/column/whose "
+              f"pixels): " + ", ".join(parts))  # fmt: skip
     for view in PSNR_VIEWS:
         e = summary.get(f"PSNR {view}")
         if e:

@@ -97,6 +97,29 @@ def test_far_side_outline_measures_a_shifted_edge() -> None:
     assert np.isnan(ev.far_side_outline(a, b, (0, 5), -1)[0])
 
 
+def test_silhouette_losses_add_up_to_the_lost_iou_by_region() -> None:
+    a = head_mask((300, 300), (150, 110))  # the render, looking left (the nose on side −1)
+    b = a.copy()
+    b[40:60, 200:230] = True  # the photo's hair behind the skull, crown to brows (rows 30..80)
+    a[150:170, 60:90] = True  # the render's cheek beyond the photo's, on the face's rows
+    rows = {"head_top": 30.0, "brow": 80.0, "chin": 190.0}
+    got = ev.silhouette_losses(a, b, rows, (150.0, 20.0), -1)
+    assert set(got) == {f"{r}/{c}/{w}" for r in ev.LOSS_ROWS for c in ev.LOSS_COLUMNS
+                        for w in ("render", "photo")}  # fmt: skip
+    assert sum(got.values()) == pytest.approx(1 - ev.silhouette_iou(a, b, (0, 190)))
+    union = np.count_nonzero((a | b)[:191])
+    only_b, only_a = np.count_nonzero(b & ~a), np.count_nonzero(a & ~b)
+    assert got["top/back/photo"] == pytest.approx(only_b / union)
+    assert got["face/front/render"] == pytest.approx(only_a / union)
+    assert sum(v for k, v in got.items() if k not in ("top/back/photo", "face/front/render")) == 0
+    # the other way round: the nose to the right, so the cheek is behind and the hair in front
+    flip = ev.silhouette_losses(a[:, ::-1], b[:, ::-1], rows, (149.0, 20.0), 1)
+    assert flip["top/back/photo"] == pytest.approx(got["top/back/photo"])
+    assert ev.silhouette_losses(a, a, rows, (150.0, 20.0), -1)["face/ear/render"] == 0.0
+    with pytest.raises(InputError, match="rows"):
+        ev.silhouette_losses(a, b, {"chin": 190.0}, (150.0, 20.0), -1)
+
+
 def test_appearance_ncc_known_answers() -> None:
     rng = np.random.default_rng(1)
     g = rng.integers(20, 200, (64, 64)).astype(np.uint8)
@@ -298,7 +321,8 @@ def test_the_fitted_face(fitted: Face, photos: dict[str, np.ndarray], view: str)
     assert wrong.iou < cmp.iou - 0.15 and wrong.ncc < cmp.ncc - 0.5
     assert wrong.outline > cmp.outline + 0.01
     js = cmp.to_json()
-    assert set(js) >= {"iou", "iou_from_crown", "outline", "ncc", "shift", "rows"}
+    assert set(js) >= {"iou", "iou_from_crown", "outline", "ncc", "shift", "rows", "losses"}
+    assert sum(cmp.losses.values()) == pytest.approx(1 - cmp.iou)
 
 
 def test_photo_scale_is_the_profiles(fitted: Face, subject: facers.SyntheticSubject) -> None:

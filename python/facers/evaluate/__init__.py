@@ -63,7 +63,11 @@ render's ``head_top`` to ``chin`` rows, as ``benches/eval_frll_fit.py`` scales t
 
 * ``iou`` (:func:`silhouette_iou`): |render ∩ photo| / |render ∪ photo| on the head's rows;
   ``iou_from_crown`` the same from the render's crown (its ``head_top`` row) down, which leaves
-  out hair piled above the skull (a bun) but not hair beside or behind it.
+  out hair piled above the skull (a bun) but not hair beside or behind it. ``losses``
+  (:func:`silhouette_losses`, a diagnostic that changes no figure): where ``iou`` is lost, per
+  band of rows (above the crown, crown to brows, brows to chin) and of columns (towards the
+  nose beyond the ear the view shows, the ear's, behind it), the render outside the photo's
+  silhouette and the photo's outside the render, fractions of the union.
 * ``outline`` (:func:`far_side_outline`): on each of the face's rows, the outermost foreground
   column of each silhouette on the side the nose points to (the far cheek, the nose, the lips,
   the chin: the edge that depth errors move), their mean absolute difference over the rows
@@ -122,6 +126,8 @@ from .camera import (
 from .metrics import (
     BANDPASS_SIGMAS as BANDPASS_SIGMAS,
 )
+from .metrics import LOSS_COLUMNS as LOSS_COLUMNS
+from .metrics import LOSS_ROWS as LOSS_ROWS
 from .metrics import (
     NCC_ERODE,
     appearance_ncc,
@@ -130,6 +136,7 @@ from .metrics import (
     grey,
     outline_columns,
     silhouette_iou,
+    silhouette_losses,
 )
 from .metrics import BoolImage as BoolImage
 from .view import (
@@ -173,5 +180,6 @@ __all__ = [
     "refine_by_features",
     "render_novel",
     "silhouette_iou",
+    "silhouette_losses",
     "synthetic_photo",
 ]

@@ -5,6 +5,7 @@ alignment's feature stage correlates."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import cv2
@@ -68,6 +69,54 @@ def silhouette_iou(render_mask: Any, photo_mask: Any, rows: tuple[float, float])
     a, b = a[lo:hi], b[lo:hi]
     union = int(np.count_nonzero(a | b))
     return int(np.count_nonzero(a & b)) / union if union else 0.0
+
+
+#: :func:`silhouette_losses`' bands of rows and of columns.
+LOSS_ROWS = ("crown", "top", "face")
+LOSS_COLUMNS = ("front", "ear", "back")
+
+
+def silhouette_losses(
+    render_mask: Any, photo_mask: Any, rows: Mapping[str, float], ear: tuple[float, float],
+    side: int,
+) -> dict[str, float]:  # fmt: skip
+    """Where the IoU of :func:`silhouette_iou` on rows ``(0, rows["chin"])`` is lost: the
+    pixels of one silhouette but not the other, per region, as fractions of that union (they
+    add up to 1 − IoU).
+
+    Regions: the rows above ``rows["head_top"]`` (``crown``: hair piled on the skull), from it
+    to ``rows["brow"]`` (``top``) and from there to the chin (``face``), each cut into the
+    columns beyond ``ear = (column, half width)`` towards ``side`` (``front``: the nose's side,
+    −1 image left), within it (``ear``) and behind it (``back``). Keys ``"<row>/<column>/
+    render"`` (the render outside the photo's silhouette) and ``"<row>/<column>/photo"`` (the
+    photo's silhouette outside the render)."""
+    a, b = _pair(render_mask, photo_mask, ("render_mask", "photo_mask"))
+    s = _side(side)
+    try:
+        top, brow, chin = (float(rows[k]) for k in ("head_top", "brow", "chin"))
+        col, half = (float(e) for e in ear)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(
+            f"rows, ear: expected head_top, brow and chin rows and (column, half width), got "
+            f"{rows!r}, {ear!r}"
+        ) from None
+    lo, hi = _row_range((0.0, chin), a.shape[0])
+    a, b = a[lo:hi], b[lo:hi]
+    union = int(np.count_nonzero(a | b))
+    whose = ("render", "photo")
+    out = {f"{r}/{c}/{w}": 0.0 for r in LOSS_ROWS for c in LOSS_COLUMNS for w in whose}
+    if not union:
+        return out
+    r_idx = np.arange(lo, hi)[:, None]
+    rel = (np.arange(a.shape[1])[None, :] - col) * s
+    bands = {"crown": r_idx < top, "top": (r_idx >= top) & (r_idx < brow), "face": r_idx >= brow}
+    cols = {"front": rel > half, "ear": np.abs(rel) <= half, "back": rel < -half}
+    only = {"render": a & ~b, "photo": b & ~a}
+    for rn, rm in bands.items():
+        for cn, cm in cols.items():
+            for wn, wm in only.items():
+                out[f"{rn}/{cn}/{wn}"] = int(np.count_nonzero(wm & rm & cm)) / union
+    return out
 
 
 def outline_columns(mask: Any, rows: tuple[float, float], side: int) -> NDArray[np.float64]:

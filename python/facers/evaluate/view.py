@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
@@ -40,6 +40,7 @@ from .metrics import (
     appearance_ncc,
     far_side_outline,
     silhouette_iou,
+    silhouette_losses,
 )
 
 #: The radius of the disk that opens :func:`photo_silhouette`'s mask, a fraction of the
@@ -83,6 +84,11 @@ class ViewComparison:
         The render's camera moved by ``shift``, in the photo's frame and size: it draws
         ``image`` again (to float rounding); use it to render more of the head as the photo
         shows it.
+    losses : dict str → float
+        Where ``iou`` is lost (:func:`facers.evaluate.silhouette_losses`: per region of rows
+        and columns, the render outside the photo and the photo outside the render, fractions
+        of the union; they add up to 1 − ``iou``), the columns cut at the ear the view shows;
+        empty for a mesh without the ears' landmarks.
     """
 
     iou: float
@@ -99,6 +105,7 @@ class ViewComparison:
     render_mask: BoolImage
     photo_mask: BoolImage
     camera: Camera
+    losses: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def feature_offset(self) -> float:
@@ -125,6 +132,7 @@ class ViewComparison:
             "feature_offset": num(self.feature_offset),
             "rows": dict(self.rows),
             "head_height_px": round(self.head_height, 2),
+            "losses": {k: round(v, 6) for k, v in self.losses.items()},
         }
 
 
@@ -269,12 +277,36 @@ def evaluate_view(
         cam.rotation, cam.translation, cam.focal, cam.principal + np.array([dx, dy]),
         shape[1], shape[0], cam.projection,
     )  # fmt: skip
+    losses = {}
+    ear = _shown_ear(mesh, moved)
+    if ear is not None:
+        at = {k: rows[k] + dy for k in ("head_top", "brow", "chin")}
+        losses = silhouette_losses(rm, pm, at, ear, nr.nose_side)
     return ViewComparison(
         iou=iou, iou_from_crown=iou_crown, outline=dist / hh, outline_signed=signed / hh,
         ncc=ncc, shift=(dx, dy), outline_shift=start, feature_score=score,
         rows={"top": top, "eye": round(eye), "chin": round(chin)}, head_height=float(hh),
-        image=image, render_mask=rm, photo_mask=pm, camera=moved,
+        image=image, render_mask=rm, photo_mask=pm, camera=moved, losses=losses,
     )  # fmt: skip
+
+
+_EARS = {"L": ("ear_top_L", "ear_bottom_L"), "R": ("ear_top_R", "ear_bottom_R")}
+
+
+def _shown_ear(mesh: Any, camera: Camera) -> tuple[float, float] | None:
+    """The column of the ear a view shows (of the two, the one farther from the nose tip's
+    column: the other is behind the face) and half its height, pixels; None for a mesh
+    without the ears' and the nose tip's landmarks."""
+    lm = getattr(mesh, "landmarks", {})
+    names = ("nose_tip", *_EARS["L"], *_EARS["R"])
+    if not all(k in lm for k in names):
+        return None
+    v = np.asarray(getattr(mesh, "skull", mesh.vertices), np.float64)
+    px = dict(zip(names, camera.project(v[[lm[k] for k in names]]), strict=True))
+    nose = px["nose_tip"][0]
+    best = max(_EARS.values(), key=lambda e: abs((px[e[0]][0] + px[e[1]][0]) / 2 - nose))
+    top, bottom = px[best[0]], px[best[1]]
+    return float((top[0] + bottom[0]) / 2), float(abs(bottom[1] - top[1]) / 2)
 
 
 def _placement_bounds(
