@@ -91,6 +91,49 @@ def test_a_bump_of_the_silhouette_grows_hair_into_it_only() -> None:
     assert off.max() <= 0.3 * (head.vertices[:, 1].max() - head.vertices[:, 1].min())
 
 
+def _scalp_band(head: facers.Head, lo: float, hi: float, rows: float) -> Any:
+    """Scalp vertices at lateral offsets (|x − nose|, fractions of the half width ear to ear)
+    in [lo, hi], behind the ears, within ``rows`` model units of the back of the head's
+    height."""
+    v, lm = head.vertices, head.landmarks
+    half = abs(v[lm["ear_top_L"], 0] - v[lm["ear_top_R"], 0]) / 2
+    rel = np.abs(v[:, 0] - v[lm["nose_tip"], 0]) / half
+    back = v[:, 2] < v[lm["ear_top_L"], 2] - 0.2 * half
+    mid = np.abs(v[:, 1] - v[lm["back_of_head"], 1]) < rows
+    return np.flatnonzero((rel >= lo) & (rel <= hi) & back & mid & (H.scalp_weights(head) > 0.9))
+
+
+def test_a_ponytail_stays_on_the_back_of_the_head_middle() -> None:
+    """A mass only the profiles show (nothing beside the head in the front photo) grows on the
+    midline, not round the back of the head: at ±45° it must not come out as a rounded mass."""
+    head, proj, own = _scene()
+    lm = head.landmarks
+    tail = {v: m.copy() for v, m in own.items()}
+    back = proj.normalized("left", head.vertices[[lm["back_of_head"]]])[0]
+    px = 50  # 0.42 model units, about a third of the head height
+    for v in ("left", "right"):
+        b = proj.normalized(v, head.vertices[[lm["back_of_head"]]])[0]
+        sign = 1 if b[0] > proj.normalized(v, head.vertices[[lm["nose_tip"]]])[0, 0] else -1
+        c0, c1 = sorted((int(b[0]), int(b[0]) + sign * px))
+        tail[v][int(back[1]) - 25 : int(back[1]) + 25, c0 : c1 + 1] = True
+    haired = H.grow_hair(head.vertices, head, proj, tail)
+    off = np.linalg.norm(haired.displacement, axis=1)
+    assert off[lm["back_of_head"]] > 0.5 * px / proj.scale
+    band = 15 / proj.scale
+    middle, sides = (_scalp_band(head, lo, hi, band) for lo, hi in ((0, 0.1), (0.6, 0.9)))
+    assert len(middle) and len(sides)
+    # without the rule (no midline) the sides take a share of the profiles' mass
+    height = float(head.vertices[lm["head_top"], 1] - head.vertices[lm["chin"], 1])
+    w = H.scalp_weights(head)
+    t = w * H.hair_offsets(head.vertices, head.triangles, w, proj, tail,
+                           max_offset=0.5 * height, chin=int(lm["chin"]))  # fmt: skip
+    assert np.median(t[sides]) > 0.1 * np.median(t[middle])
+    # with it the middle keeps its mass and the sides keep about PROTRUSION_KEEP of the excess
+    assert np.median(off[middle]) > 0.9 * np.median(t[middle])
+    assert np.median(off[sides]) < 0.75 * np.median(t[sides])
+    assert np.median(off[sides]) < 0.5 * np.median(off[middle])
+
+
 def test_hair_is_bounded_and_none_gives_none() -> None:
     head, proj, own = _scene()
     everything = {v: np.ones_like(m) for v, m in own.items()}

@@ -102,6 +102,15 @@ EAR_RAMP = 0.12
 WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
 STEP_PX = 1.0
+#: A profile's hair beyond what the front shows at the sides of the same vertex by more than
+#: this fraction of the head height is a mass on the back's middle (a ponytail, a bun), not
+#: hair round the head (:func:`hair_offsets`).
+PROTRUSION_SLACK = 0.05
+#: The fraction of that excess kept off the midline.
+PROTRUSION_KEEP = 0.5
+#: The half width of that mass, a fraction of the skull's half width (ear to ear): the profile's
+#: excess counts fully on the midline and not at all from this far off it.
+PROTRUSION_HALF_WIDTH = 0.5
 
 
 @dataclass(frozen=True)
@@ -240,6 +249,7 @@ def hair_offsets(
     projection: Projection, silhouettes: Mapping[str, NDArray[np.bool_]], *,
     max_offset: float, normals: NDArray[Any] | None = None,
     smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
+    midline: tuple[float, float, float] | None = None,
 ) -> NDArray[np.float64]:  # fmt: skip
     """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
     vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
@@ -249,6 +259,14 @@ def hair_offsets(
     (what ``projection.normalized`` maps to); with ``chin`` (a vertex), only its rows above
     that vertex's row count (below it a profile's silhouette holds the neck and shoulders,
     which a ray from the nape would reach).
+
+    With ``midline = (x, half_width, height)`` (model units: the head's middle column, the
+    skull's half width and its head height), a profile's thickness beyond the front's at the
+    same vertex by more than :data:`PROTRUSION_SLACK` × ``height`` is taken as a mass on the
+    back's middle: it counts fully on the midline, fading to nothing
+    :data:`PROTRUSION_HALF_WIDTH` × ``half_width`` off it (a ponytail or a bun is narrow; three
+    silhouettes cannot tell it from hair round the head, and carried round it came out as a
+    rounded mass at ±45°).
     """
     v = np.asarray(skull, np.float64)
     n_all = vertex_normals(v, triangles) if normals is None else np.asarray(normals, np.float64)
@@ -264,6 +282,7 @@ def hair_offsets(
     p, nrm = v[ids], n_all[ids]
     num = np.zeros(len(ids))
     den = np.zeros(len(ids))
+    per_view: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     hull = np.full(len(ids), np.inf)
     for view in PHOTO_VIEWS:
@@ -287,9 +306,12 @@ def hair_offsets(
         d_skull = _clearance(skull_mask, start, unit, steps) * factor
         thick = np.maximum(d_photo - d_skull, 0.0) / s
         share = (speed / s) ** 2 * seen
+        per_view[view] = (thick, share)
         num += share * thick
         den += share
         hull = np.where(seen, np.minimum(hull, d_photo / np.where(seen, speed, 1.0)), hull)
+    if midline is not None:
+        num, den = _trim_protrusion(per_view, p[:, 0], midline)
     t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     t = np.minimum(t, np.minimum(hull, max_offset))
     out[ids] = t
@@ -304,6 +326,33 @@ def hair_offsets(
             out = np.where((on > 0) & (deg > 0), 0.5 * out + 0.5 * mean, out)
         out[ids] = np.minimum(out[ids], hull)
     return np.clip(out, 0.0, max_offset)
+
+
+def _trim_protrusion(
+    per_view: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+    x: NDArray[np.float64], midline: tuple[float, float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # fmt: skip
+    """The views' weighted sums (numerator, denominator) of :func:`hair_offsets` with the
+    profiles' excess over the front's thickness (beyond the slack) kept near the midline only
+    (:func:`hair_offsets`' ``midline``)."""
+    x0, half, height = midline
+    front, f_share = per_view["front"]
+    front = np.where(f_share > 0, front, 0.0)  # a normal the front sees end on: no width seen
+    side_num = sum(per_view[v][0] * per_view[v][1] for v in ("left", "right"))
+    side_den = sum(per_view[v][1] for v in ("left", "right"))
+    side = np.where(side_den > 0, side_num / np.where(side_den > 0, side_den, 1.0), 0.0)
+    excess = np.maximum(side - front - PROTRUSION_SLACK * height, 0.0)
+    near = _smoothstep(1.0 - np.abs(x - x0) / max(PROTRUSION_HALF_WIDTH * half, 1e-9))
+    side = side - (1.0 - PROTRUSION_KEEP) * excess * (1.0 - near)
+    return f_share * front + side_den * side, f_share + side_den
+
+
+def _midline(
+    v: NDArray[np.float64], lm: Mapping[str, int], height: float
+) -> tuple[float, float, float]:
+    """(the head's middle column, the skull's half width ear to ear, its head height)."""
+    left, right = v[lm["ear_top_L"], 0], v[lm["ear_top_R"], 0]
+    return float(v[lm["nose_tip"], 0]), float(abs(left - right) / 2), height
 
 
 def grow_hair(
@@ -327,7 +376,7 @@ def grow_hair(
     normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
-                     chin=int(lm["chin"]))  # fmt: skip
+                     chin=int(lm["chin"]), midline=_midline(v, lm, height))  # fmt: skip
     t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height
