@@ -31,6 +31,19 @@ smoothed over the mesh (:data:`SMOOTHING_STEPS` Laplacian steps on the scalp), b
 skull's own projection gives zero everywhere (D_photo = D_skull); bald or short hair gives
 (near) zero.
 
+**Ponytails and buns** (:func:`hair_offsets`' ``midline``). A ponytail or a bun shows in both
+profiles as hair far behind the skull and not at all in the front photo (it hides behind the
+head); the views' weighted mean carried half of it round to the diagonals, and at ±45° every
+tied-back head came out as a rounded mass beside the neck (FRLL 007, 010, 099, 135). The
+profiles' thickness beyond the front's at the same vertex by more than
+:data:`PROTRUSION_SLACK` of the head height (hair round the head is about as thick in every
+view) now counts fully on the midline and only :data:`PROTRUSION_KEEP` of it from
+:data:`PROTRUSION_HALF_WIDTH` of the half width off it. Three silhouettes cannot tell a narrow
+mass from a wide one: curls tied back into a wide mass (013), a ponytail over one shoulder
+(014 L) or lifted off the head (087) lose what the round mass happened to cover, so half of
+the excess stays (keeping none gained more on the ponytails and lost more on those: on the
+same skulls, 88 views, IoU +0.001 with 16 views worse by more than 0.005, against +0.002 with 9).
+
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
 exporting, morphing, the studio and the texture (which projects the photos onto the hair
