@@ -43,6 +43,12 @@ mass from a wide one: curls tied back into a wide mass (013), a ponytail over on
 (014 L) or lifted off the head (087) lose what the round mass happened to cover, so half of
 the excess stays (keeping none gained more on the ponytails and lost more on those: on the
 same skulls, 88 views, IoU +0.001 with 16 views worse by more than 0.005, against +0.002 with 9).
+All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1``,
+2026-12-24): IoU 0.882 → 0.884 (median 0.889 both; 26 views better by more than 0.005, 9
+worse: 013, 014 L, 087), the IoU lost to the render behind the ear on the face's rows 0.014 →
+0.007 of the union, to the photo's hair there 0.007 → 0.010; from the crown 0.889 → 0.891;
+far-side outline 3.00 → 3.01 %; landmarks and profile line unchanged (the layer is zero on the
+face); 007 L 0.815 → 0.874, 032 R 0.863 → 0.900, 013 R 0.888 → 0.828.
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
