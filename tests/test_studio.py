@@ -432,9 +432,7 @@ def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, A
     changed = np.abs(studio.canvas().astype(int) - before.astype(int)).max(axis=2) > 8
     assert changed.sum() > 100, "the smile did not change the morph"
     _head_of(studio)
-    studio.tab("morph")
-    studio.page.click("[data-action=one-face]")
-    studio.page.wait_for_function("!window.facersStudio.views.head.state().url.includes('pair')")
+    _one_face(studio)
 
 
 def _download(studio: Studio, selector: str, folder: Path) -> Path:

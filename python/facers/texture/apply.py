@@ -40,7 +40,7 @@ def apply_texture(
     delight : bool, optional
         Texture from de-lit photos: ``True`` always (when the lights can be estimated),
         ``False`` never, ``None`` (default) when that makes the photos agree better
-        (:func:`facers.texture.delight.shading_choice`).
+        (:func:`facers.texture.delight.shading_plan`).
     warp : {"cubic", "linear"}
         The mosaic's side warps (``method="mosaic"`` only).
 
