@@ -618,6 +618,7 @@ def test_image_sequence_uses_one_camera_and_renders_the_morph(
         want = facers.render(
             (pa, pb)[i // 3], face.triangles, texture=face.texture, uv=face.uv,
             uv_triangles=facers.morph(a, b, i / 3).uv_triangles, camera=cam,
+            fade=facers.neck_fade(face),
         )  # fmt: skip
         assert np.abs(frame.astype(int) - want).max() <= 1
     # Prefetching the next texture in a thread changes nothing.
@@ -652,7 +653,8 @@ def test_direct_method_evaluates_eq9_at_the_render_samples(
 def test_direct_frames_are_the_blend_of_two_renders(
     faces: tuple[facers.Face, facers.Face],
 ) -> None:
-    # One two-texture render per frame equals the two renders blended, within rounding.
+    # One two-texture render per frame equals the two renders blended, within rounding (each
+    # render rounds once after shading and once after the neck's fade).
     a, b = faces
     both = np.concatenate([a.vertices, b.vertices])
     cam = facers.Camera.for_view("front", both, size=96, margin=0.05)
@@ -661,11 +663,14 @@ def test_direct_frames_are_the_blend_of_two_renders(
     for i, frame in enumerate(frames):
         t = i / 3
         v = (1 - t) * a.vertices + t * b.vertices
+        # the neck fades as the morph's (both faces' heights interpolated)
+        (ta, ba), (tb, bb) = facers.neck_fade(a), facers.neck_fade(b)
+        fade = ((1 - t) * ta + t * tb, (1 - t) * ba + t * bb)
         ra = facers.render(v, a.triangles, texture=a.texture, uv=a.uv, uv_triangles=corners,
-                           camera=cam).astype(float)  # fmt: skip
+                           camera=cam, fade=fade).astype(float)  # fmt: skip
         rb = facers.render(v, a.triangles, texture=b.texture, uv=b.uv, uv_triangles=corners,
-                           camera=cam).astype(float)  # fmt: skip
-        assert np.abs(frame - ((1 - t) * ra + t * rb)).max() <= 1.0, t
+                           camera=cam, fade=fade).astype(float)  # fmt: skip
+        assert np.abs(frame - ((1 - t) * ra + t * rb)).max() <= 1.5, t
 
 
 def test_two_texture_render_is_the_render_of_the_eq9_texture() -> None:

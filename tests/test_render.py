@@ -10,7 +10,7 @@ from typing import Any
 import facers
 import numpy as np
 import pytest
-from facers.render import UNLIT, view_rotation
+from facers.render import NECK_FADE, UNLIT, view_rotation
 from numpy.typing import NDArray
 
 F = NDArray[np.float64]
@@ -947,3 +947,80 @@ def test_backface_culling_is_exact_on_closed_meshes_and_opens_open_ones() -> Non
     keep = (sv[st][:, :, 2] >= -1e-9).all(1)
     inside = facers.render(sv, st[keep], size=64, view="back", cull_backfaces=True, background=0)
     assert (inside[20:44, 20:44] == 0).all()
+
+
+def _from_below(head: Any, size: int = 160) -> facers.Camera:
+    """An orthographic camera 25° below the head's front, looking up at it, framing it."""
+    a = math.radians(25.0)
+    # rows: the camera's x, y (down), z (forward) axes in model coordinates
+    rot = np.array(
+        [[1.0, 0.0, 0.0], [0.0, -math.cos(a), -math.sin(a)], [0.0, math.sin(a), -math.cos(a)]]
+    )
+    return _rotated(rot, head, size)
+
+
+def _rotated(rot: Any, head: Any, size: int) -> facers.Camera:
+    q = np.asarray(head.vertices, np.float64) @ rot.T
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    f = 0.9 * size / float((hi - lo)[:2].max())
+    centre = (lo + hi) / 2
+    t = np.array([-centre[0], -centre[1], 1.0 - lo[2]])
+    return facers.Camera(rot, t, f, np.array([(size - 1) / 2, (size - 1) / 2]), size, size)
+
+
+def test_head_fades_into_the_background_below_its_neck() -> None:
+    # Seen from below, a head's neck cut (a flat cap) would show as a disc: render(head) fades
+    # the neck into the background over neck_fade's heights, and leaves the rest as it was.
+    head = facers.load_generic()
+    cam = _from_below(head)
+    bg = (24, 24, 28)
+    faded, depth = facers.render(head, camera=cam, return_depth=True)
+    plain = facers.render(head, camera=cam, fade=False)
+    top, bottom = facers.neck_fade(head)
+    v = np.asarray(head.vertices)
+    chin = v[head.landmarks["chin"], 1]
+    assert bottom == pytest.approx(v[:, 1].min())
+    assert top == pytest.approx(bottom + NECK_FADE * (chin - bottom))
+    # each seen pixel's model height, from its depth (orthographic: p = Rᵀ(q − t))
+    rows, cols = np.nonzero(np.isfinite(depth))
+    q = np.stack([(cols - cam.principal[0]) / cam.focal, (rows - cam.principal[1]) / cam.focal,
+                  depth[rows, cols]], axis=1)  # fmt: skip
+    y = ((q - cam.translation) @ cam.rotation)[:, 1]
+    cap = y < bottom + 0.02 * (top - bottom)
+    above = y > top + 0.01
+    assert cap.sum() > 50  # the cap is in view from below ...
+    assert np.abs(faded[rows[cap], cols[cap]].astype(int) - bg).max() <= 2  # ... and hidden
+    assert (np.abs(plain[rows[cap], cols[cap]].astype(int) - bg).max(axis=1) > 20).mean() > 0.9
+    np.testing.assert_array_equal(faded[rows[above], cols[above]], plain[rows[above], cols[above]])
+    # between, a smooth blend: darker towards the cut on average
+    mid = (y > bottom + 0.3 * (top - bottom)) & (y < bottom + 0.7 * (top - bottom))
+    lum = lambda im: im[rows[mid], cols[mid]].astype(float).mean()  # noqa: E731
+    assert float(np.mean(bg)) < lum(faded) < lum(plain)
+    # a posed head's vertices with render_arguments draw as render(head) does
+    again = facers.render(head.vertices, head.triangles, camera=cam,
+                          **facers.render_arguments(head))  # fmt: skip
+    np.testing.assert_array_equal(again, faded)
+    # a plain mesh does not fade unless asked
+    same = facers.render(head.vertices, head.triangles, camera=cam)
+    np.testing.assert_array_equal(same, plain)
+
+
+@pytest.mark.parametrize(
+    ("fade", "match"),
+    [((0.0, 1.0), "top must lie above"), ((1.0,), r"\(top, bottom\)"), ("neck", r"\(top, bottom\)"),
+     ((float("nan"), 0.0), "fade")],
+)  # fmt: skip
+def test_fade_is_checked(fade: Any, match: str) -> None:
+    head = facers.load_generic()
+    with pytest.raises(facers.InputError, match=match):
+        facers.render(head, size=32, fade=fade)
+
+
+def test_neck_fade_needs_a_head() -> None:
+    v, t = np.zeros((3, 3)), np.array([[0, 1, 2]])
+    with pytest.raises(facers.InputError, match="head: expected a Head or Face"):
+        facers.neck_fade(v)
+    with pytest.raises(facers.InputError, match="head: expected a Head or Face"):
+        facers.render(v, t, size=8, fade=True)
+    with pytest.raises(facers.InputError, match="fraction"):
+        facers.neck_fade(facers.load_generic(), fraction=0.0)

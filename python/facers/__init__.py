@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from .morph import morph, morph_sequence, morph_texture, write_morph
     from .muscles import Muscle, MusclePlayer, jaw_rotate, muscle_displace, paper_muscles
     from .rbf import RBF, rbf_eval, rbf_fit
-    from .render import VIEWS, Camera, Light, render
+    from .render import VIEWS, Camera, Light, neck_fade, render, render_arguments
     from .synthetic import SyntheticSubject, synthetic_subject
     from .warp import triangulate, warp_piecewise_affine
 
@@ -56,7 +56,9 @@ _LAZY: dict[str, str] = {
         ("Muscle", "MusclePlayer", "jaw_rotate", "muscle_displace", "paper_muscles"), "muscles"
     ),
     **dict.fromkeys(("RBF", "rbf_eval", "rbf_fit"), "rbf"),
-    **dict.fromkeys(("VIEWS", "Camera", "Light", "render"), "render"),
+    **dict.fromkeys(
+        ("VIEWS", "Camera", "Light", "neck_fade", "render", "render_arguments"), "render"
+    ),
     **dict.fromkeys(("SyntheticSubject", "synthetic_subject"), "synthetic"),
     **dict.fromkeys(("triangulate", "warp_piecewise_affine"), "warp"),
 }
@@ -115,10 +117,12 @@ __all__ = [
     "morph_sequence",
     "morph_texture",
     "muscle_displace",
+    "neck_fade",
     "paper_muscles",
     "rbf_eval",
     "rbf_fit",
     "render",
+    "render_arguments",
     "synthetic_subject",
     "triangulate",
     "warp_piecewise_affine",

@@ -130,14 +130,13 @@ def _execute(task: Task) -> None:
     elif task.kind == "render":
         from ._io import write_image
         from .facefile import load
-        from .render import render
+        from .render import render, render_arguments
 
         face = load(inputs["face"])
         posed = face.pose(f["preset"], intensity=f["intensity"], jaw_deg=f["jaw"])
         image = render(
-            posed, face.triangles, view=f["view"], size=f["size"], texture=face.texture,
-            uv=face.uv, uv_triangles=face.uv_triangles,
-        )  # fmt: skip
+            posed, face.triangles, view=f["view"], size=f["size"], **render_arguments(face)
+        )
         write_image(task.output, image, "output")
     elif task.kind == "morph":
         from .facefile import load

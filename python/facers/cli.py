@@ -143,7 +143,7 @@ def cmd_express(args: argparse.Namespace) -> int:
     animated tour."""
     from ._io import write_image
     from .playback import contact_sheet, preset_tour, write_video
-    from .render import render
+    from .render import render, render_arguments
 
     head = _load_head(args)
     out = Path(args.output)
@@ -170,12 +170,9 @@ def cmd_express(args: argparse.Namespace) -> int:
             args.preset, contractions=_contractions(args.set) or None,
             intensity=args.intensity, jaw_deg=args.jaw, rule=args.rule,
         )  # fmt: skip
-        textured = getattr(head, "texture", None) is not None and head.uv is not None
-        tex = (
-            {"texture": head.texture, "uv": head.uv, "uv_triangles": head.uv_triangles}
-            if textured else {}
-        )  # fmt: skip
-        image = render(posed, head.triangles, view=args.view, size=args.size, **tex)
+        image = render(
+            posed, head.triangles, view=args.view, size=args.size, **render_arguments(head)
+        )
     write_image(out, image, "--output")
     print(f"wrote {out} ({image.shape[1]} x {image.shape[0]})")
     return 0

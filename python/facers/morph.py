@@ -90,7 +90,7 @@ from .morph_write import _morph_target as _morph_target
 from .morph_write import _png_pattern as _png_pattern
 from .morph_write import _write_pngs as _write_pngs
 from .morph_write import write_morph
-from .render import Camera, Light, render
+from .render import Camera, Light, render, render_arguments
 
 __all__ = ["MORPH_KINDS", "morph", "morph_sequence", "morph_texture", "write_morph"]
 
@@ -336,6 +336,7 @@ class _Pair:
                 f"({len(a.muscle_names)} and {len(b.muscle_names)} muscles)"
             )
         self.a, self.b = a, b
+        self.fades = [render_arguments(f).get("fade") for f in (a, b)]
         tris64 = np.asarray(a.triangles, np.int64)
         self.triangles = np.ascontiguousarray(tris64, dtype=np.uint32)
         self.va = np.ascontiguousarray(a.vertices, np.float32)
@@ -638,6 +639,15 @@ def morph_sequence(
     return _images(pair, pa, pb, ts, camera, lit, background, prefetch)
 
 
+def _fade(pair: _Pair, t: float) -> tuple[float, float] | bool:
+    """The neck's fade (:func:`facers.render.neck_fade`) of the morph at ``t``: both faces'
+    heights interpolated; none unless both have one."""
+    fa, fb = pair.fades
+    if fa is None or fb is None:
+        return False
+    return (1.0 - t) * fa[0] + t * fb[0], (1.0 - t) * fa[1] + t * fb[1]
+
+
 def _direct_images(
     pair: _Pair, pa: NDArray[np.float32], pb: NDArray[np.float32], ts: list[float],
     camera: Camera, light: Light, background: Any,
@@ -649,6 +659,7 @@ def _direct_images(
             _lerp(pa, pb, t), pair.triangles, texture=pair.ta, uv=pair.ua,
             uv_triangles=pair.corners, texture_b=pair.tb, uv_b=pair.ub,
             uv_triangles_b=pair.corners, t=t, camera=camera, light=light, background=background,
+            fade=_fade(pair, t),
         )  # fmt: skip
 
 
@@ -660,7 +671,7 @@ def _images(
     if not pair.textured:
         for t in ts:
             yield render(_lerp(pa, pb, t), pair.triangles, camera=camera, light=light,
-                         background=background)  # fmt: skip
+                         background=background, fade=_fade(pair, t))  # fmt: skip
         return
     pool = (
         ThreadPoolExecutor(max_workers=1, thread_name_prefix="facers-morph") if prefetch else None
@@ -677,6 +688,7 @@ def _images(
             yield render(
                 _lerp(pa, pb, t), pair.triangles, texture=texture, uv=pair.uv(t),
                 uv_triangles=pair.corners, camera=camera, light=light, background=background,
+                fade=_fade(pair, t),
             )  # fmt: skip
     finally:
         if pool is not None:

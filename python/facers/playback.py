@@ -19,7 +19,7 @@ from ._io import atomic_outputs, output_path
 from ._validate import as_positive
 from .errors import FacersIOError, InputError
 from .expressions import DEFAULT_RULE, PRESETS
-from .render import Camera, render
+from .render import Camera, render, render_arguments
 
 __all__ = ["contact_sheet", "preset_tour", "write_video"]
 
@@ -34,13 +34,6 @@ def _label(image: NDArray[np.uint8], text: str) -> NDArray[np.uint8]:
         _LABEL_COLOR, max(1, round(2 * scale)), cv2.LINE_AA,
     )  # fmt: skip
     return out
-
-
-def _texture_args(head: Any) -> dict[str, Any]:
-    """The head's texture, uv and per-corner table for :func:`facers.render`, if it has one."""
-    if getattr(head, "texture", None) is None or getattr(head, "uv", None) is None:
-        return {}
-    return {"texture": head.texture, "uv": head.uv, "uv_triangles": head.uv_triangles}
 
 
 def _cameras(head: Any, views: Sequence[str], size: int) -> list[Camera]:
@@ -77,7 +70,7 @@ def contact_sheet(
     (len(views)·size, len(presets)·size, 3) uint8
     """
     cams = _cameras(head, views, size)
-    tex = _texture_args(head)
+    tex = render_arguments(head)
     rows = []
     for cam in cams:
         tiles = []
@@ -132,7 +125,7 @@ def _tour(
     head: Any, presets: Sequence[str], n: int, cam: Camera, rule: str
 ) -> Iterator[NDArray[np.uint8]]:
     buf = np.empty_like(head.vertices)
-    tex = _texture_args(head)
+    tex = render_arguments(head)
     for p in presets:
         for i in range(n):
             # Up and back down within each preset's slot: 0 → 1 → 0.

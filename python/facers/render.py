@@ -32,6 +32,7 @@ identically.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, overload
 
@@ -52,7 +53,17 @@ from ._validate import (
 )
 from .errors import InputError, ShapeError
 
-__all__ = ["UNLIT", "VIEWS", "Camera", "Light", "render", "view_rotation"]
+__all__ = [
+    "NECK_FADE",
+    "UNLIT",
+    "VIEWS",
+    "Camera",
+    "Light",
+    "neck_fade",
+    "render",
+    "render_arguments",
+    "view_rotation",
+]
 
 Projection = Literal["orthographic", "perspective"]
 
@@ -75,6 +86,9 @@ _DEFAULT_SIZE = 512
 #: :class:`~facers.SizeError`): the image and its depth map take 7 bytes a pixel, 1.75 GiB at
 #: 16384².
 MAX_SIDE: int = MAX_OUTPUT_SIDE
+#: The fraction of the chin-to-cut height, from a head's neck cut up, over which
+#: :func:`neck_fade` fades the neck into the background.
+NECK_FADE = 0.5
 
 
 def view_rotation(view: str) -> NDArray[np.float64]:
@@ -380,6 +394,7 @@ def render(
     uv_b: Any = ...,
     uv_triangles_b: Any = ...,
     t: float = ...,
+    fade: tuple[float, float] | bool | None = ...,
     return_depth: Literal[False] = ...,
 ) -> NDArray[np.uint8]: ...
 @overload
@@ -404,6 +419,7 @@ def render(
     uv_b: Any = ...,
     uv_triangles_b: Any = ...,
     t: float = ...,
+    fade: tuple[float, float] | bool | None = ...,
     return_depth: Literal[True],
 ) -> tuple[NDArray[np.uint8], NDArray[np.float32]]: ...
 
@@ -429,6 +445,7 @@ def render(
     uv_b: Any = None,
     uv_triangles_b: Any = None,
     t: float = 0.0,
+    fade: tuple[float, float] | bool | None = None,
     return_depth: bool = False,
 ) -> NDArray[np.uint8] | tuple[NDArray[np.uint8], NDArray[np.float32]]:
     """Render a triangle mesh to an RGB image with a z-buffer, ambient + Lambert light.
@@ -488,6 +505,13 @@ def render(
         Per-corner indices into ``uv_b``; default: ``triangles``.
     t : float, default 0
         The weight of ``texture_b``, in [0, 1] (ignored without it).
+    fade : (top, bottom), bool or None
+        Model-frame heights ``top > bottom``: the surface fades into ``background`` from
+        ``y = top`` (opaque) down to ``y = bottom`` (gone), along a smoothstep, so that a head
+        ends without a visible cut (from slightly below, a neck's cap would show as a disc).
+        Default (None): for a Head/Face given as ``mesh``, its :func:`neck_fade`; otherwise
+        none. ``True``: ``mesh``'s :func:`neck_fade` (it must be a head); ``False``: none.
+        The depth map (``return_depth``) keeps the faded surface.
     return_depth : bool, default False
         Also return the (H, W) float32 camera-frame depth, ``inf`` where no surface is seen.
 
@@ -520,6 +544,7 @@ def render(
         "uv_triangles": uv_triangles,
         "normals": normals,
     }
+    fading = _fade_heights(mesh, triangles, fade)
     vertices, triangles = _unpack_mesh(mesh, triangles, extras)
     # The core checks finiteness and index ranges again (same errors): not scanned twice.
     v = as_float_array(vertices, "vertices", ("N", 3), core_checks=True)
@@ -543,7 +568,115 @@ def render(
     )
     if automatic and drawable == 0:
         raise _nothing_to_draw(v, view)
+    if fading is not None:
+        _fade_into(image, depth, camera, v, fading, bg)
     return (image, depth) if return_depth else image
+
+
+def neck_fade(head: Any, fraction: float = NECK_FADE) -> tuple[float, float]:
+    """The heights ``(top, bottom)`` of :func:`render`'s ``fade`` that hide ``head``'s neck
+    cut: from ``fraction`` (default :data:`NECK_FADE`) of the chin-to-cut height above the cut
+    (the head's lowest vertex) down to the cut. ``head``: a Head or Face (``.vertices`` and
+    ``.landmarks`` naming ``"chin"``)."""
+    chin_id = _chin(head)
+    if not hasattr(head, "vertices") or chin_id is None:
+        raise InputError("head: expected a Head or Face (.vertices, .landmarks with 'chin')")
+    frac = as_finite(fraction, "fraction")
+    if not 0.0 < frac <= 1.0:
+        raise InputError(f"fraction: must lie in (0, 1], got {fraction}")
+    v = np.asarray(head.vertices, np.float64)
+    bottom = float(v[:, 1].min())
+    chin = float(v[chin_id, 1])
+    if not chin > bottom:
+        raise InputError("head: its chin is not above its lowest vertex (no neck to fade)")
+    return bottom + frac * (chin - bottom), bottom
+
+
+def render_arguments(head: Any) -> dict[str, Any]:
+    """The keyword arguments of :func:`render` that draw ``head`` (a Head or Face) as
+    ``render(head)`` does, for rendering its posed vertices (``head.pose(...)``): the texture,
+    ``uv`` and ``uv_triangles`` if it has a texture, and the ``fade`` of its neck
+    (:func:`neck_fade`) if its landmarks name the chin.
+
+    ``render(face.pose("happy"), face.triangles, **render_arguments(face))`` draws the face
+    smiling as ``render(face)`` draws it neutral.
+    """
+    out: dict[str, Any] = {}
+    if getattr(head, "texture", None) is not None and getattr(head, "uv", None) is not None:
+        out.update(texture=head.texture, uv=head.uv, uv_triangles=head.uv_triangles)
+    if _chin(head) is not None:
+        out["fade"] = neck_fade(head)
+    return out
+
+
+def _chin(head: Any) -> int | None:
+    """The chin's vertex of a Head/Face-like object (``.landmarks``), or None."""
+    lm = getattr(head, "landmarks", None)
+    chin = lm.get("chin") if isinstance(lm, Mapping) else None
+    return None if chin is None else int(chin)
+
+
+def _fade_heights(mesh: Any, triangles: Any, fade: Any) -> tuple[float, float] | None:
+    """:func:`render`'s ``fade`` checked: (top, bottom) or None."""
+    if fade is None:
+        is_head = triangles is None and _chin(mesh) is not None
+        return neck_fade(mesh) if is_head else None
+    if fade is False:
+        return None
+    if fade is True:
+        return neck_fade(mesh)
+    arr = np.asarray(fade, dtype=object)
+    if arr.shape != (2,):
+        raise InputError(f"fade: expected (top, bottom) heights, a bool or None, got {fade!r}")
+    top, bottom = as_finite(arr[0], "fade"), as_finite(arr[1], "fade")
+    if not top > bottom:
+        raise InputError(f"fade: top must lie above bottom, got {fade!r}")
+    return top, bottom
+
+
+def _fade_into(
+    image: NDArray[np.uint8], depth: NDArray[np.float32], camera: Camera,
+    v: NDArray[np.float32], fade: tuple[float, float], bg: tuple[int, int, int],
+) -> None:  # fmt: skip
+    """:func:`render`'s fade, in place: each seen pixel's model height from its depth (the
+    camera's projection inverted), blended into ``bg`` below ``fade``'s top; only within the
+    image box of the vertices below it."""
+    top, bottom = fade
+    low = v[v[:, 1] < top].astype(np.float64)
+    if not len(low):
+        return
+    xy = camera.project(low)
+    if not np.isfinite(xy).all():  # perspective: a vertex behind the camera
+        c0, r0, c1, r1 = 0, 0, camera.width, camera.height
+    else:
+        c0, r0 = np.maximum(np.floor(xy.min(axis=0)).astype(int) - 1, 0)
+        c1 = min(int(np.ceil(xy[:, 0].max())) + 2, camera.width)
+        r1 = min(int(np.ceil(xy[:, 1].max())) + 2, camera.height)
+    if c0 >= c1 or r0 >= r1:
+        return
+    z = depth[r0:r1, c0:c1].astype(np.float64)
+    seen = np.isfinite(z)
+    if not seen.any():
+        return
+    rot, f = camera.rotation, camera.focal
+    # p = Rᵀ(q − t): the model height from the camera-frame point q of each pixel
+    a = rot[0, 1] * (np.arange(c0, c1) - camera.principal[0]) / f
+    b = rot[1, 1] * (np.arange(r0, r1) - camera.principal[1]) / f
+    zs = np.where(seen, z, 0.0)
+    if camera.projection == "orthographic":
+        y = a[None, :] + b[:, None] + rot[2, 1] * zs
+    else:
+        y = (a[None, :] + b[:, None] + rot[2, 1]) * zs
+    y -= float(rot[:, 1] @ camera.translation)
+    s = np.clip((y - bottom) / (top - bottom), 0.0, 1.0)
+    alpha = s * s * (3.0 - 2.0 * s)
+    blend = seen & (alpha < 1.0)
+    if not blend.any():
+        return
+    box = image[r0:r1, c0:c1]
+    w = alpha[blend][:, None]
+    mixed = w * box[blend] + (1.0 - w) * np.asarray(bg, np.float64)
+    box[blend] = np.clip(np.round(mixed), 0, 255).astype(np.uint8)
 
 
 #: A checked texture: (image, uv table, per-corner indices or None); all None without one.

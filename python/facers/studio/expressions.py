@@ -23,7 +23,7 @@ from ..errors import FacersError
 from ..expressions import PRESETS
 from ..head import Head
 from ..playback import write_video
-from ..render import Camera, render
+from ..render import Camera, render, render_arguments
 from ..tables import MUSCLE_NAMES
 from .assets import camera_from_spec
 from .state import PageState
@@ -51,9 +51,7 @@ def record_frames(
     """Frames of a pose eased in and out (neutral → pose → neutral, smoothstep), rendered by
     :func:`facers.render` with one camera; textured when the head is."""
     n = max(2, round(seconds * fps))
-    tex: dict[str, Any] = {}
-    if head.texture is not None and head.uv is not None:
-        tex = {"texture": head.texture, "uv": head.uv, "uv_triangles": head.uv_triangles}
+    tex = render_arguments(head)
     for i in range(n):
         w = _smooth(1.0 - abs(2.0 * i / (n - 1) - 1.0))
         posed = head.pose(contractions=dict(contractions) or None, jaw_deg=jaw_deg, intensity=w)

@@ -84,7 +84,7 @@ def faithfulness(
         cam = photo_camera(face, view)
         img, depth = render(
             face, camera=cam, light=photo_light(face, view), cull_backfaces=True,
-            return_depth=True,
+            fade=False, return_depth=True,
         )  # fmt: skip
         inside = np.isfinite(depth)
         if sel_v is not None:
