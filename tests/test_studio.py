@@ -8,6 +8,7 @@ Screenshots of every panel go to ``$FACERS_STUDIO_SHOTS`` when it is set (the RE
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -380,6 +381,52 @@ def test_neutral_silhouette_matches_render(
     if view == "front":
         studio.shot("head")
     studio.page.get_by_text("Orthographic", exact=True).click()
+
+
+def test_neck_fades_from_below_as_render_does(studio: Studio, faces: dict[str, Any]) -> None:
+    # From slightly below, the neck's cut would show as a disc: the view fades the neck into its
+    # background over facers.neck_fade's heights, as facers.render does.
+    from facers.studio.assets import camera_spec
+
+    _one_face(studio)
+    _head_of(studio)
+    face = facers.load(faces["a"])
+    now = studio.camera()
+    a = math.radians(25.0)
+    rot = np.array(
+        [[1.0, 0.0, 0.0], [0.0, -math.cos(a), -math.sin(a)], [0.0, math.sin(a), -math.cos(a)]]
+    )  # 25° below the front, looking up
+    q = np.asarray(face.vertices, np.float64) @ rot.T
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    f = 0.9 * min(now.width, now.height) / float((hi - lo)[:2].max())
+    centre = (lo + hi) / 2
+    cam = facers.Camera(
+        rot, np.array([-centre[0], -centre[1], 1.0 - lo[2]]), f,
+        np.array([(now.width - 1) / 2, (now.height - 1) / 2]), now.width, now.height,
+    )  # fmt: skip
+    try:
+        studio.page.evaluate(
+            "(c) => window.facersStudio.views.head.set_camera(c)", camera_spec(cam)
+        )
+        studio.page.wait_for_timeout(300)
+        studio.wait_drawn()
+        image = studio.canvas()
+    finally:
+        studio.tab("head")
+        studio.page.click("[data-view=front]")
+    want, depth = facers.render(face, camera=cam, return_depth=True)
+    plain = facers.render(face, camera=cam, fade=False)
+    assert _iou(_mask(image), _mask(want)) >= 0.95
+    # the cap, seen from below, is background in both; unfaded it would not be
+    top, bottom = facers.neck_fade(face)
+    rows, cols = np.nonzero(np.isfinite(depth))
+    pts = np.stack([(cols - cam.principal[0]) / f, (rows - cam.principal[1]) / f,
+                    depth[rows, cols]], axis=1)  # fmt: skip
+    y = ((pts - cam.translation) @ rot)[:, 1]
+    cap = y < bottom + 0.05 * (top - bottom)
+    assert cap.sum() > 100
+    assert _mask(plain)[rows[cap], cols[cap]].mean() >= 0.9  # unfaded: a disc
+    assert _mask(image)[rows[cap], cols[cap]].mean() < 0.05  # the view: background
 
 
 def test_morph_slider_ends_show_the_two_faces(studio: Studio, faces: dict[str, Any]) -> None:

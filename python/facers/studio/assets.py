@@ -34,7 +34,7 @@ from ..errors import FacersIOError, InputError
 from ..export import GlbRig, export_mesh, head_rig, split_seams, vertex_normals
 from ..head import Head
 from ..morph import morph
-from ..render import Camera
+from ..render import Camera, neck_fade
 from .session import Files
 
 __all__ = [
@@ -158,7 +158,8 @@ def face_spec(head: Head, files: Files, stem: str, version: int = 0) -> dict[str
     dict
         ``url`` (with ``?v=version``), ``muscles`` (target names, the weights' order),
         ``scales`` (contraction at weight 1), ``lines`` (feature lines as .glb vertices),
-        ``pair`` (None).
+        ``pair`` (None), ``fade`` (the neck's fade heights, :func:`facers.neck_fade`, twice:
+        the view fades the neck into its background as :func:`facers.render` does).
     """
     path = files.path(f"{stem}.glb")
     head.export(path)
@@ -169,6 +170,7 @@ def face_spec(head: Head, files: Files, stem: str, version: int = 0) -> dict[str
         "scales": muscle_scales(head),
         "lines": _line_ids(head, glb_vertex_of(head)),
         "pair": None,
+        "fade": [*neck_fade(head), *neck_fade(head)],
     }
 
 
@@ -253,4 +255,5 @@ def pair_spec(a: Head, b: Head, files: Files, stem: str, version: int = 0) -> di
         "scales": muscle_scales(a),
         "lines": _line_ids(a, vertex_of),
         "pair": pair,
+        "fade": [*neck_fade(a), *neck_fade(b)],  # A's and B's, mixed by the morph's t
     }

@@ -158,6 +158,7 @@ export default {
         polygonOffsetUnits: 1,
       });
       if (spec.pair && spec.pair.texture) await this.addSecondTexture(mesh, material, spec.pair);
+      if (spec.fade) this.fadeNeck(material, spec.fade);
       mesh.material = material;
       mesh.frustumCulled = false; // morph targets move vertices outside the neutral bounds
 
@@ -262,6 +263,35 @@ export default {
           .replace(
             "#include <map_fragment>",
             "diffuseColor *= mix(texture2D(map, vMapUv), texture2D(mapB, vUvB), blendT);",
+          );
+      };
+    },
+
+    // The neck fades into the background below its fade heights [top A, bottom A, top B,
+    // bottom B] (mixed by the morph's t), as facers.render draws it: no disc from below.
+    fadeNeck(material, fade) {
+      const before = material.onBeforeCompile;
+      const blend = this.blend;
+      const bg = (this.background || [24, 24, 28]).map((c) => c / 255);
+      const key = material.customProgramCacheKey ? material.customProgramCacheKey() : "";
+      material.customProgramCacheKey = () => key + "facers-fade";
+      material.onBeforeCompile = (shader, renderer) => {
+        before.call(material, shader, renderer);
+        shader.uniforms.fadeHeights = { value: new THREE.Vector4(...fade) };
+        shader.uniforms.fadeBackground = { value: new THREE.Vector3(...bg) };
+        shader.uniforms.fadeT = blend;
+        shader.vertexShader = shader.vertexShader
+          .replace("#include <common>", "#include <common>\nvarying float vFadeY;")
+          .replace("#include <skinning_vertex>", "#include <skinning_vertex>\nvFadeY = transformed.y;");
+        shader.fragmentShader = shader.fragmentShader
+          .replace(
+            "#include <common>",
+            "#include <common>\nvarying float vFadeY;\nuniform vec4 fadeHeights;\nuniform vec3 fadeBackground;\nuniform float fadeT;",
+          )
+          .replace(
+            "#include <dithering_fragment>",
+            "#include <dithering_fragment>\n{ vec2 h = mix(fadeHeights.xy, fadeHeights.zw, fadeT);" +
+              " float s = smoothstep(h.y, h.x, vFadeY); gl_FragColor.rgb = mix(fadeBackground, gl_FragColor.rgb, s); }",
           );
       };
     },
