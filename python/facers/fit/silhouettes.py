@@ -64,7 +64,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
@@ -90,6 +90,7 @@ __all__ = [
     "SILHOUETTE_COS",
     "SILHOUETTE_DOMINANCE",
     "SILHOUETTE_MAX_PASSES",
+    "SILHOUETTE_OUTSIDE_REACH_RATIO",
     "SILHOUETTE_REACH_RATIO",
     "SILHOUETTE_RELAXED",
     "SILHOUETTE_SPARSE",
@@ -102,6 +103,8 @@ __all__ = [
     "mask_normals",
     "match_view",
     "mesh_outline",
+    "outside_rows",
+    "outside_view",
     "profile_rows",
     "silhouette_rows",
     "view_outline",
@@ -131,6 +134,13 @@ SILHOUETTE_WIDE_REACH_RATIO = 0.1
 
 #: ... and this (dominance, cosine) instead of :data:`SILHOUETTE_DOMINANCE`, :data:`SILHOUETTE_COS`.
 SILHOUETTE_RELAXED = (1.0, 0.9)
+
+
+#: A rim vertex that projects outside the photo's silhouette is matched this far (fraction of
+#: the head height) with :data:`SILHOUETTE_RELAXED`'s tests, in every view and pass: the
+#: silhouette holds the head and its hair, so the skull never lies outside it, and walking in
+#: from outside meets the head's own edge first.
+SILHOUETTE_OUTSIDE_REACH_RATIO = 0.15
 
 
 #: Silhouette constraints stop this many head heights (pixels) below the chin: further down a
@@ -217,7 +227,9 @@ class Outline:
     """The mesh's outline in one view (:func:`mesh_outline`): the projected vertices ``p``
     (N, 2), their rounded ``rows`` and ``cols``, the rim vertices ``ids`` with the outline's
     outward normal (``nx``, ``ny``, its length ``norm``) there, and ``pick``, the rim vertices
-    kept (one per cell), as indices into ``ids``."""
+    kept (one per cell), as indices into ``ids``; ``bound``, further rim vertices (one per
+    cell, indices into ``ids``) of the parts :func:`match_view` leaves out (hair as often as
+    skull), matched only where they lie outside the silhouette (:func:`outside_rows`)."""
 
     p: NDArray[np.float64]
     rows: NDArray[np.int64]
@@ -227,6 +239,7 @@ class Outline:
     ny: NDArray[Any]
     norm: NDArray[Any]
     pick: NDArray[np.int64]
+    bound: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 def mesh_outline(
@@ -310,6 +323,7 @@ def silhouette_rows(
     min_cos: float = SILHOUETTE_COS,
     normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
     outline: Outline | None = None,
+    outside_limit: float | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
     """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
     (``normals``: :func:`mask_normals` of ``mask``, computed when not given; ``outline``:
@@ -322,8 +336,10 @@ def silhouette_rows(
     the column (x in the front photo, z in a side one); otherwise along its column, the row
     (y). Only rim vertices with a row in ``keep_rows`` (normalized pixels; the neck below the
     chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
-    open edges (the neck cut) do not. Returns (ids, (n, 3) targets, NaN where unseen, and the
-    number of rim vertices tried)."""
+    open edges (the neck cut) do not. A rim vertex that projects outside the silhouette is
+    matched within ``outside_limit`` pixels instead (default ``limit``), with the looser tests
+    of :data:`SILHOUETTE_RELAXED` (:data:`SILHOUETTE_OUTSIDE_REACH_RATIO`). Returns (ids,
+    (n, 3) targets, NaN where unseen, and the number of rim vertices tried)."""
     h, w = mask.shape
     if outline is None:
         outline = mesh_outline(view, head, v, proj, (h, w), keep_rows, cell)
@@ -333,6 +349,7 @@ def silhouette_rows(
     nx, ny, norm, pick = outline.nx, outline.ny, outline.norm, outline.pick
     hx, hy = mask_normals(mask) if normals is None else normals
     reach = max(1, math.ceil(limit))
+    out_reach = max(reach, math.ceil(limit if outside_limit is None else outside_limit))
     out_ids: list[int] = []
     fitted: list[tuple[float, float]] = []
     across_col: list[bool] = []
@@ -340,11 +357,17 @@ def silhouette_rows(
         i = int(ids[j])
         c, r = float(p[i, 0]), float(p[i, 1])
         n_mesh = np.array([nx[j], ny[j]]) / norm[j]
-        if abs(n_mesh[0]) >= dominance * abs(n_mesh[1]):
-            hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, reach)
+        # outside the silhouette (hair only adds to it): matched farther, with looser tests
+        outside = not bool(mask[int(rows[i]), int(cols[i])])
+        dom, cos, far = dominance, min_cos, reach
+        if outside:
+            dom, cos = min(dom, SILHOUETTE_RELAXED[0]), min(cos, SILHOUETTE_RELAXED[1])
+            far = out_reach
+        if abs(n_mesh[0]) >= dom * abs(n_mesh[1]):
+            hit = _mask_crossing(mask[int(rows[i])], c, 1 if nx[j] > 0 else -1, far)
             at = (hit, r)
-        elif abs(n_mesh[1]) > dominance * abs(n_mesh[0]):
-            hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, reach)
+        elif abs(n_mesh[1]) > dom * abs(n_mesh[0]):
+            hit = _mask_crossing(mask[:, int(cols[i])], r, 1 if ny[j] > 0 else -1, far)
             at = (c, hit)
         else:  # a corner of the outline: no direction to match along
             continue
@@ -354,7 +377,7 @@ def silhouette_rows(
         ci = min(max(round(at[0]), 0), w - 1)
         ri = min(max(round(at[1]), 0), h - 1)
         n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
-        if float(n_img @ n_mesh) < min_cos * float(np.hypot(*n_img)):
+        if float(n_img @ n_mesh) < cos * float(np.hypot(*n_img)):
             continue
         out_ids.append(i)
         fitted.append(at)
@@ -383,16 +406,19 @@ def view_outline(
     view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized
 ) -> Outline | None:
     """:func:`mesh_outline` of one view as :func:`match_view` matches it (the rows it keeps,
-    its cell size): computed once when a view is matched twice (plain, then relaxed)."""
+    its cell size; the rim above the rows it keeps and behind the forehead as ``bound``):
+    computed once when a view is matched twice (plain, then relaxed)."""
     kp = norm.normalized_keypoints[view]
-    outline = mesh_outline(view, head, v, proj, norm.photos[view].shape, _keep_rows(view, norm),
+    top, bottom = _keep_rows(view, norm)
+    outline = mesh_outline(view, head, v, proj, norm.photos[view].shape, (-math.inf, bottom),
                            SILHOUETTE_CELL_RATIO * norm.l_y)  # fmt: skip
     if outline is None:
         return None
-    hair = behind_forehead(view, outline.p[outline.ids[outline.pick]], kp)
+    pts = outline.p[outline.ids[outline.pick]]
+    hair = (pts[:, 1] < top) | behind_forehead(view, pts, kp)
     if not hair.any():
         return outline
-    return replace(outline, pick=outline.pick[~hair])
+    return replace(outline, pick=outline.pick[~hair], bound=outline.pick[hair])
 
 
 def _keep_rows(view: str, norm: Normalized) -> tuple[float, float]:
@@ -467,10 +493,16 @@ def match_view(
         SILHOUETTE_CELL_RATIO * norm.l_y,
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
         normals=normals, outline=outline,
+        outside_limit=max(limit, SILHOUETTE_OUTSIDE_REACH_RATIO * norm.l_y),
     )  # fmt: skip
     if len(ids):
-        keep = ~behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
+        back = behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
+        keep = ~back | _outside(outline, mask, ids)
         ids, t = ids[keep], t[keep]
+    bid, bt = outside_rows(view, head, v, proj, mask, normals, outline, limit, norm.l_y)
+    if len(bid):
+        keep = ~np.isin(bid, ids)
+        ids, t = np.concatenate([ids, bid[keep]]), np.vstack([t, bt[keep]])
     if view == "front" and kp.outline:
         ids, t = face_outline_rows(ids, t, outline, kp.outline, proj, norm.l_y)
     matched = len(ids) / max(tried, 1)
@@ -481,6 +513,64 @@ def match_view(
             keep = ~np.isin(ids, pid)
             ids, t = np.concatenate([ids[keep], pid]), np.vstack([t[keep], pt])
     return ids, t, matched
+
+
+def _outside(outline: Outline, mask: NDArray[np.bool_], ids: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Which vertices ``ids`` (of ``outline``'s projection) lie outside ``mask``."""
+    return np.asarray(~mask[outline.rows[ids], outline.cols[ids]], bool)
+
+
+def outside_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]],
+    outline: Outline,
+    limit: float,
+    l_y: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The silhouette rows of ``outline``'s ``bound`` rim (the parts :func:`match_view` leaves
+    out: hair as often as skull) where it lies **outside** the photo's silhouette: the
+    silhouette holds the head with its hair, so a skull beyond it is too big whatever the hair
+    (FRLL-50 021, 070, 082: cranium 4-9 % of the head height beyond the front silhouette on
+    each side, and beyond the profiles' at the back). Inside it, nothing (the hair's outline
+    is not the skull's). Matched as :func:`silhouette_rows` matches an outside vertex."""
+    if not len(outline.bound):
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    out = _outside(outline, mask, outline.ids[outline.bound])
+    if not out.any():
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    part = replace(outline, pick=outline.bound[out], bound=np.zeros(0, np.int64))
+    far = max(limit, SILHOUETTE_OUTSIDE_REACH_RATIO * l_y)
+    ids, t, _ = silhouette_rows(view, head, v, proj, mask, limit, (-math.inf, math.inf), 1.0,
+                                *SILHOUETTE_RELAXED, normals=normals, outline=part,
+                                outside_limit=far)  # fmt: skip
+    return ids, t
+
+
+def outside_view(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized,
+    skip: NDArray[np.int64] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:  # fmt: skip
+    """The rows of one view's whole rim (every part, down to :data:`NECK_RATIO` below the chin)
+    where the mesh ``v`` lies outside the photo's silhouette (:func:`outside_rows`), but for
+    the vertices ``skip``: the check the deformation makes once more after the shape prior
+    has reshaped the head (its cranium can come out beyond the silhouettes the passes held it
+    in)."""
+    outline = view_outline(view, head, v, proj, norm)
+    if outline is None:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    photo = norm.photos[view]
+    mask = photo.silhouette
+    normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
+    every = np.concatenate([outline.pick, outline.bound])
+    if skip is not None and len(skip):
+        every = every[~np.isin(outline.ids[every], skip)]
+    whole = replace(outline, pick=np.zeros(0, np.int64), bound=every)
+    return outside_rows(view, head, v, proj, mask, normals, whole,
+                        SILHOUETTE_REACH_RATIO * norm.l_y, norm.l_y)  # fmt: skip
 
 
 def face_outline_rows(
