@@ -117,6 +117,7 @@ from .silhouettes import (
     SILHOUETTE_SPARSE,
     SILHOUETTE_WIDE_REACH_RATIO,
     match_view,
+    outside_view,
     view_outline,
 )
 
@@ -268,8 +269,29 @@ def deform_mesh(
         if np.isfinite(np.asarray(cons.values)).any():
             fit = _prior_fit(head, cons, v1, proj.scale, sig)
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
-                v2 = interpolate(fit.vertices.astype(np.float64), rows, sig, affine)
+                base2 = fit.vertices.astype(np.float64)
+                v2 = interpolate(base2, rows, sig, affine)
+                if options.silhouettes:  # the prior's cranium beyond a silhouette: held in
+                    extra = _outside_rows(head, v2, proj, norm, silhouettes, lam)
+                    if len(extra):
+                        silhouettes = silhouettes + extra
+                        v2 = interpolate(base2, rows + extra, sig, affine)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+def _outside_rows(
+    head: Any, v: NDArray[np.float32], proj: Any, norm: Any, have: ConstraintSet, lam: float
+) -> ConstraintSet:
+    """The silhouette rows (:func:`facers.fit.silhouettes.outside_view`) of the rim of ``v``
+    outside each photo's silhouette, but for the vertices ``have`` constrains in that view."""
+    cur = np.asarray(v, np.float64)
+
+    def one(view: str, _: Any) -> ConstraintSet:
+        skip = have.ids[have.view == view]
+        sid, st = outside_view(view, head, cur, proj, norm, skip)
+        return ConstraintSet.rows(sid, st, lam, "silhouettes", view)
+
+    return ConstraintSet.concat(_parallel(one, list(PHOTO_VIEWS), cur))
 
 
 #: A thread that reads the packaged shape prior (once per process) while the deformation's
