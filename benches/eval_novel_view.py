@@ -96,6 +96,7 @@ SMALL = 84
 METRICS = {
     "IoU": ("iou", True, 1.0, ""),
     "IoU from crown": ("iou_from_crown", True, 1.0, ""),
+    "IoU at the best shift": ("iou_best", True, 1.0, ""),
     "outline": ("outline", False, 100.0, " %"),
     "NCC": ("ncc", True, 1.0, ""),
 }

@@ -67,7 +67,11 @@ render's ``head_top`` to ``chin`` rows, as ``benches/eval_frll_fit.py`` scales t
   (:func:`silhouette_losses`, a diagnostic that changes no figure): where ``iou`` is lost, per
   band of rows (above the crown, crown to brows, brows to chin) and of columns (towards the
   nose beyond the ear the view shows, the ear's, behind it), the render outside the photo's
-  silhouette and the photo's outside the render, fractions of the union.
+  silhouette and the photo's outside the render, fractions of the union. ``iou_best``
+  (:func:`best_shift_iou`, a diagnostic too): the ``iou`` at the best translation within
+  :data:`BEST_SHIFT_WINDOW` head heights of the placement, which tells a shape's error from
+  the alignment's (FRLL-50 003 R: 0.80 placed, the render a fifth of a head height off the
+  face, where the best translation gives 0.90).
 * ``outline`` (:func:`far_side_outline`): on each of the face's rows, the outermost foreground
   column of each silhouette on the side the nose points to (the far cheek, the nose, the lips,
   the chin: the edge that depth errors move), their mean absolute difference over the rows
@@ -129,9 +133,11 @@ from .metrics import (
 from .metrics import LOSS_COLUMNS as LOSS_COLUMNS
 from .metrics import LOSS_ROWS as LOSS_ROWS
 from .metrics import (
+    BEST_SHIFT_WINDOW,
     NCC_ERODE,
     appearance_ncc,
     bandpass,
+    best_shift_iou,
     far_side_outline,
     grey,
     outline_columns,
@@ -150,6 +156,7 @@ from .view import (
 )
 
 __all__ = [
+    "BEST_SHIFT_WINDOW",
     "CANDIDATE_COST",
     "CANDIDATE_SEPARATION",
     "CHAMFER_TRUNCATION",
@@ -165,6 +172,7 @@ __all__ = [
     "align_outline",
     "appearance_ncc",
     "bandpass",
+    "best_shift_iou",
     "draw_outline",
     "evaluate_three_quarter",
     "evaluate_view",

@@ -71,6 +71,68 @@ def silhouette_iou(render_mask: Any, photo_mask: Any, rows: tuple[float, float])
     return int(np.count_nonzero(a & b)) / union if union else 0.0
 
 
+#: :func:`best_shift_iou`'s search: shifts within this fraction of the head height of the
+#: given placement, first on masks reduced by :data:`BEST_SHIFT_REDUCTION`, then exact around
+#: the best.
+BEST_SHIFT_WINDOW = 0.25
+BEST_SHIFT_REDUCTION = 4
+
+
+def best_shift_iou(
+    render_mask: Any, photo_mask: Any, chin: float, head_height: float,
+    window: float = BEST_SHIFT_WINDOW,
+) -> tuple[float, tuple[int, int]]:  # fmt: skip
+    """The highest :func:`silhouette_iou` on rows ``(0, chin + dy)`` over the translations
+    ``(dx, dy)`` of ``render_mask`` (placed, with its chin at row ``chin``) within ``window`` ×
+    ``head_height`` pixels: the silhouettes' agreement when the alignment is not to blame (a
+    diagnostic; the evaluation's IoU is the placed one). Returns (IoU, (dx, dy)).
+
+    Every shift is scored at once on masks reduced :data:`BEST_SHIFT_REDUCTION` times (the
+    intersection is a correlation, computed by FFT; the union follows from the row sums), then
+    the best reduced shift is refined exactly over the full-resolution shifts it stands for."""
+    from scipy.signal import fftconvolve
+
+    a, b = _pair(render_mask, photo_mask, ("render_mask", "photo_mask"))
+    h, w = a.shape
+    a = a.copy()
+    a[max(0, min(h, math.floor(chin) + 1)) :] = False
+    if not a.any():
+        return 0.0, (0, 0)
+    f = BEST_SHIFT_REDUCTION
+    size = (max(1, w // f), max(1, h // f))
+    ra = np.asarray(cv2.resize(a.astype(np.float32), size, interpolation=cv2.INTER_AREA))
+    rb = np.asarray(cv2.resize(b.astype(np.float32), size, interpolation=cv2.INTER_AREA))
+    inter = fftconvolve(rb, ra[::-1, ::-1], mode="full")  # [i, j]: shift (j - (W-1), i - (H-1))
+    sh, sw = ra.shape
+    reach = max(1, round(window * head_height / f))
+    dys = np.arange(-reach, reach + 1)
+    dxs = np.arange(-reach, reach + 1)
+    sub = inter[np.ix_(dys + sh - 1, dxs + sw - 1)]
+    below = np.concatenate([[0.0], np.cumsum(rb.sum(axis=1))])  # photo pixels above each row
+    last = np.clip(np.floor(chin / f).astype(np.int64) + dys + 1, 0, sh)
+    union = ra.sum() + below[last][:, None] - sub
+    score = np.where(union > 0, sub / np.maximum(union, 1e-9), 0.0)
+    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
+    cy, cx = int(dys[i]) * f, int(dxs[j]) * f
+    best, at = -1.0, (0, 0)
+    rows = np.flatnonzero(a.any(axis=1))
+    cols = np.flatnonzero(a.any(axis=0))
+    crop = a[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1]
+    for dy in range(cy - f, cy + f + 1):
+        for dx in range(cx - f, cx + f + 1):
+            moved = np.zeros_like(a)
+            r0, c0 = rows[0] + dy, cols[0] + dx
+            rs, cs = max(r0, 0), max(c0, 0)
+            re, ce = min(r0 + crop.shape[0], h), min(c0 + crop.shape[1], w)
+            if rs >= re or cs >= ce:
+                continue
+            moved[rs:re, cs:ce] = crop[rs - r0 : re - r0, cs - c0 : ce - c0]
+            got = silhouette_iou(moved, b, (0, chin + dy))
+            if got > best:
+                best, at = got, (dx, dy)
+    return max(best, 0.0), at
+
+
 #: :func:`silhouette_losses`' bands of rows and of columns.
 LOSS_ROWS = ("crown", "top", "face")
 LOSS_COLUMNS = ("front", "ear", "back")

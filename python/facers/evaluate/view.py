@@ -38,6 +38,7 @@ from .metrics import (
     _mask,
     _row_range,
     appearance_ncc,
+    best_shift_iou,
     far_side_outline,
     silhouette_iou,
     silhouette_losses,
@@ -89,6 +90,12 @@ class ViewComparison:
         and columns, the render outside the photo and the photo outside the render, fractions
         of the union; they add up to 1 − ``iou``), the columns cut at the ear the view shows;
         empty for a mesh without the ears' landmarks.
+    iou_best : float
+        The IoU at the best translation near the placement (:func:`facers.evaluate.
+        best_shift_iou`): what the silhouettes would agree to were the alignment perfect
+        (a diagnostic; NaN where not computed).
+    best_shift : (int, int)
+        That translation relative to ``shift``, pixels.
     """
 
     iou: float
@@ -106,6 +113,8 @@ class ViewComparison:
     photo_mask: BoolImage
     camera: Camera
     losses: Mapping[str, float] = field(default_factory=dict)
+    iou_best: float = math.nan
+    best_shift: tuple[int, int] = (0, 0)
 
     @property
     def feature_offset(self) -> float:
@@ -133,6 +142,8 @@ class ViewComparison:
             "rows": dict(self.rows),
             "head_height_px": round(self.head_height, 2),
             "losses": {k: round(v, 6) for k, v in self.losses.items()},
+            "iou_best": num(self.iou_best),
+            "best_shift": list(self.best_shift),
         }
 
 
@@ -282,11 +293,13 @@ def evaluate_view(
     if ear is not None:
         at = {k: rows[k] + dy for k in ("head_top", "brow", "chin")}
         losses = silhouette_losses(rm, pm, at, ear, nr.nose_side)
+    iou_best, best_shift = best_shift_iou(rm, pm, chin, hh)
     return ViewComparison(
         iou=iou, iou_from_crown=iou_crown, outline=dist / hh, outline_signed=signed / hh,
         ncc=ncc, shift=(dx, dy), outline_shift=start, feature_score=score,
         rows={"top": top, "eye": round(eye), "chin": round(chin)}, head_height=float(hh),
         image=image, render_mask=rm, photo_mask=pm, camera=moved, losses=losses,
+        iou_best=iou_best, best_shift=best_shift,
     )  # fmt: skip
 
 
