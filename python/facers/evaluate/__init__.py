@@ -130,8 +130,6 @@ from .camera import (
 from .metrics import (
     BANDPASS_SIGMAS as BANDPASS_SIGMAS,
 )
-from .metrics import LOSS_COLUMNS as LOSS_COLUMNS
-from .metrics import LOSS_ROWS as LOSS_ROWS
 from .metrics import (
     BEST_SHIFT_WINDOW,
     NCC_ERODE,
@@ -144,6 +142,8 @@ from .metrics import (
     silhouette_iou,
     silhouette_losses,
 )
+from .metrics import LOSS_COLUMNS as LOSS_COLUMNS
+from .metrics import LOSS_ROWS as LOSS_ROWS
 from .metrics import BoolImage as BoolImage
 from .view import (
     SILHOUETTE_OPENING,

@@ -515,7 +515,9 @@ def match_view(
     return ids, t, matched
 
 
-def _outside(outline: Outline, mask: NDArray[np.bool_], ids: NDArray[np.int64]) -> NDArray[np.bool_]:
+def _outside(
+    outline: Outline, mask: NDArray[np.bool_], ids: NDArray[np.int64]
+) -> NDArray[np.bool_]:
     """Which vertices ``ids`` (of ``outline``'s projection) lie outside ``mask``."""
     return np.asarray(~mask[outline.rows[ids], outline.cols[ids]], bool)
 
