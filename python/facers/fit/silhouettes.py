@@ -99,6 +99,7 @@ __all__ = [
     "behind_ear",
     "behind_forehead",
     "face_outline_rows",
+    "face_side",
     "keep_rows",
     "mask_normals",
     "match_view",
@@ -324,6 +325,7 @@ def silhouette_rows(
     normals: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None,
     outline: Outline | None = None,
     outside_limit: float | None = None,
+    hold: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], int]:
     """Eq. 2 at the mesh's occluding contour in one view, against the photo's silhouette
     (``normals``: :func:`mask_normals` of ``mask``, computed when not given; ``outline``:
@@ -338,7 +340,8 @@ def silhouette_rows(
     chin ends in clothing on real photos) and a match within ``limit`` pixels count; the mesh's
     open edges (the neck cut) do not. A rim vertex that projects outside the silhouette is
     matched within ``outside_limit`` pixels instead (default ``limit``), with the looser tests
-    of :data:`SILHOUETTE_RELAXED` (:data:`SILHOUETTE_OUTSIDE_REACH_RATIO`). Returns (ids,
+    of :data:`SILHOUETTE_RELAXED` (:data:`SILHOUETTE_OUTSIDE_REACH_RATIO`), where ``hold``
+    (N,) allows it (default everywhere). Returns (ids,
     (n, 3) targets, NaN where unseen, and the number of rim vertices tried)."""
     h, w = mask.shape
     if outline is None:
@@ -358,7 +361,7 @@ def silhouette_rows(
         c, r = float(p[i, 0]), float(p[i, 1])
         n_mesh = np.array([nx[j], ny[j]]) / norm[j]
         # outside the silhouette (hair only adds to it): matched farther, with looser tests
-        outside = not bool(mask[int(rows[i]), int(cols[i])])
+        outside = not bool(mask[int(rows[i]), int(cols[i])]) and (hold is None or hold[i])
         dom, cos, far = dominance, min_cos, reach
         if outside:
             dom, cos = min(dom, SILHOUETTE_RELAXED[0]), min(cos, SILHOUETTE_RELAXED[1])
@@ -494,12 +497,13 @@ def match_view(
         *(SILHOUETTE_RELAXED if relaxed else (SILHOUETTE_DOMINANCE, SILHOUETTE_COS)),
         normals=normals, outline=outline,
         outside_limit=max(limit, SILHOUETTE_OUTSIDE_REACH_RATIO * norm.l_y),
+        hold=(hold := ~face_side(view, outline.p, kp)),
     )  # fmt: skip
     if len(ids):
         back = behind_ear(view, proj.normalized(view, v[ids]), kp, norm.l_z)
-        keep = ~back | _outside(outline, mask, ids)
+        keep = ~back | (_outside(outline, mask, ids) & hold[ids])
         ids, t = ids[keep], t[keep]
-    bid, bt = outside_rows(view, head, v, proj, mask, normals, outline, limit, norm.l_y)
+    bid, bt = outside_rows(view, head, v, proj, mask, normals, outline, limit, norm.l_y, hold)
     if len(bid):
         keep = ~np.isin(bid, ids)
         ids, t = np.concatenate([ids, bid[keep]]), np.vstack([t, bt[keep]])
@@ -532,23 +536,27 @@ def outside_rows(
     outline: Outline,
     limit: float,
     l_y: float,
+    hold: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """The silhouette rows of ``outline``'s ``bound`` rim (the parts :func:`match_view` leaves
     out: hair as often as skull) where it lies **outside** the photo's silhouette: the
     silhouette holds the head with its hair, so a skull beyond it is too big whatever the hair
     (FRLL-50 021, 070, 082: cranium 4-9 % of the head height beyond the front silhouette on
     each side, and beyond the profiles' at the back). Inside it, nothing (the hair's outline
-    is not the skull's). Matched as :func:`silhouette_rows` matches an outside vertex."""
+    is not the skull's). Matched as :func:`silhouette_rows` matches an outside vertex, where
+    ``hold`` (N,) allows it (default everywhere)."""
     if not len(outline.bound):
         return np.zeros(0, np.int64), np.zeros((0, 3))
     out = _outside(outline, mask, outline.ids[outline.bound])
+    if hold is not None:
+        out &= hold[outline.ids[outline.bound]]
     if not out.any():
         return np.zeros(0, np.int64), np.zeros((0, 3))
     part = replace(outline, pick=outline.bound[out], bound=np.zeros(0, np.int64))
     far = max(limit, SILHOUETTE_OUTSIDE_REACH_RATIO * l_y)
     ids, t, _ = silhouette_rows(view, head, v, proj, mask, limit, (-math.inf, math.inf), 1.0,
                                 *SILHOUETTE_RELAXED, normals=normals, outline=part,
-                                outside_limit=far)  # fmt: skip
+                                outside_limit=far, hold=hold)  # fmt: skip
     return ids, t
 
 
@@ -571,8 +579,22 @@ def outside_view(
     if skip is not None and len(skip):
         every = every[~np.isin(outline.ids[every], skip)]
     whole = replace(outline, pick=np.zeros(0, np.int64), bound=every)
+    hold = ~face_side(view, outline.p, norm.normalized_keypoints[view])
     return outside_rows(view, head, v, proj, mask, normals, whole,
-                        SILHOUETTE_REACH_RATIO * norm.l_y, norm.l_y)  # fmt: skip
+                        SILHOUETTE_REACH_RATIO * norm.l_y, norm.l_y, hold)  # fmt: skip
+
+
+def face_side(view: str, pts: NDArray[np.float64], kp: Keypoints) -> NDArray[np.bool_]:
+    """Which points ``pts`` (n, 2, normalized pixels) of a profile lie in front of its outer
+    eye corner (towards the nose): the face's profile, which the profile line's rows match
+    (:func:`profile_rows`) and the outside rule leaves alone (matched from farther with looser
+    tests, the rim under the nose and at the lips was pulled behind the photo's: profile line
+    1.31 → 1.53 % of the head height on FRLL-50). None in the front view."""
+    if view == "front" or not len(pts):
+        return np.zeros(len(pts), bool)
+    ec = kp["eye_corner"][0]
+    sign = 1.0 if kp["nose_tip"][0] > ec else -1.0
+    return np.asarray((pts[:, 0] - ec) * sign > 0, bool)
 
 
 def face_outline_rows(
