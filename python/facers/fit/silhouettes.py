@@ -585,16 +585,18 @@ def outside_view(
 
 
 def face_side(view: str, pts: NDArray[np.float64], kp: Keypoints) -> NDArray[np.bool_]:
-    """Which points ``pts`` (n, 2, normalized pixels) of a profile lie in front of its outer
-    eye corner (towards the nose): the face's profile, which the profile line's rows match
-    (:func:`profile_rows`) and the outside rule leaves alone (matched from farther with looser
-    tests, the rim under the nose and at the lips was pulled behind the photo's: profile line
-    1.31 → 1.53 % of the head height on FRLL-50). None in the front view."""
+    """Which points ``pts`` (n, 2, normalized pixels) the outside rule leaves alone: below the
+    chin's row (the neck: pulled in, it dragged the chin behind the photo's) and, in a
+    profile, in front of the outer eye corner (towards the nose: the face's profile, which the
+    profile line's rows match, :func:`profile_rows`). Matched from farther with looser tests,
+    the rim under the nose, at the lips and under the chin was pulled behind the photo's:
+    profile line 1.31 → 1.53 % of the head height on FRLL-50 (061 L 1.9 → 4.2 %)."""
+    below = np.asarray(pts[:, 1] > kp["chin"][1], bool) if len(pts) else np.zeros(0, bool)
     if view == "front" or not len(pts):
-        return np.zeros(len(pts), bool)
+        return below
     ec = kp["eye_corner"][0]
     sign = 1.0 if kp["nose_tip"][0] > ec else -1.0
-    return np.asarray((pts[:, 0] - ec) * sign > 0, bool)
+    return np.asarray(below | ((pts[:, 0] - ec) * sign > 0), bool)
 
 
 def face_outline_rows(
