@@ -13,9 +13,11 @@ import pytest
 from face_mutations import plain_projection
 from facers.evaluate import best_shift_iou, silhouette_iou
 from facers.fit.hair import _skull_mask
+from facers.fit.keypoints import Keypoints
 from facers.fit.photos import refine_mask, segment_foreground
 from facers.fit.silhouettes import (
     Outline,
+    face_side,
     mask_normals,
     outside_rows,
     silhouette_rows,
@@ -97,6 +99,18 @@ def test_the_parts_left_out_as_hair_count_only_outside_the_silhouette() -> None:
     # nothing left out: no rows
     ids, t = outside_rows("front", None, v, proj, mask, normals, outline, 10.0, 400.0)  # type: ignore[arg-type]
     assert len(ids) == 0 and t.shape == (0, 3)
+
+
+def test_the_outside_rule_leaves_the_face_profile_and_the_neck_alone() -> None:
+    side = Keypoints("left", {"eye_corner": (450.0, 400.0), "nose_tip": (350.0, 520.0),
+                              "chin": (430.0, 700.0), "head_top": (500.0, 100.0)})  # fmt: skip
+    pts = np.array([[300.0, 520.0], [449.0, 300.0], [460.0, 300.0], [800.0, 500.0],
+                    [600.0, 720.0]])  # fmt: skip
+    # in front of the eye corner (the nose's side, image left here) and below the chin
+    assert face_side("left", pts, side).tolist() == [True, True, False, False, True]
+    front = Keypoints("front", {"chin": (500.0, 700.0)})
+    assert face_side("front", pts, front).tolist() == [False, False, False, False, True]
+    assert face_side("front", np.zeros((0, 2)), front).shape == (0,)
 
 
 FRLL50_021 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll50" / "021"
