@@ -70,8 +70,9 @@ render's ``head_top`` to ``chin`` rows, as ``benches/eval_frll_fit.py`` scales t
   silhouette and the photo's outside the render, fractions of the union. ``iou_best``
   (:func:`best_shift_iou`, a diagnostic too): the ``iou`` at the best translation within
   :data:`BEST_SHIFT_WINDOW` head heights of the placement, which tells a shape's error from
-  the alignment's (FRLL-50 003 R: 0.80 placed, the render a fifth of a head height off the
-  face, where the best translation gives 0.90).
+  the alignment's (FRLL-50 045 L, 2026-12-24: 0.777 placed, 0.942 at a translation 0.09
+  head heights away; that photo is turned nearer 35° than 45°: rendered at 35° it is placed
+  at 0.928).
 * ``outline`` (:func:`far_side_outline`): on each of the face's rows, the outermost foreground
   column of each silhouette on the side the nose points to (the far cheek, the nose, the lips,
   the chin: the edge that depth errors move), their mean absolute difference over the rows
