@@ -58,6 +58,32 @@ lies a mean 6.5 % of the head height above and 4.9 % behind the profile's (ten s
 front keypoint ``nose_tip``, FRL's bottom of the nose, holds its row; its depth taken from the
 profile's concavity under the nose measured worse, 1.22 → 1.28 % on the first 25), and the
 row-wise measure counts the columella's run along the rows under the nose.
+
+**The skull inside the silhouettes.** Hair only adds to a photo's silhouette, so the fitted
+head never belongs outside it; but the matches' reach (:data:`SILHOUETTE_REACH_RATIO`) and the
+parts left out as hair (the cranium above the eyes where the head top was bounded by
+proportions, the back of the head behind the ear) let a head fitted too wide stay so. FRLL-50
+021 (bald): eq. 1's head, scaled by cheek keypoints at the ear lobes' row, lay 27 % outside
+the front silhouette and the fit left 14 % there (the cranium 6-9 % of the head height beyond
+it on each side; 070 and 082 alike), the shape prior then widened the back of the head beyond
+the profiles'. Now a rim vertex that projects outside the silhouette is matched from
+:data:`SILHOUETTE_OUTSIDE_REACH_RATIO` away with the relaxed tests, in every part of the
+outline (:func:`outside_rows` for the parts left out; inside them nothing is matched: the
+hair's outline is not the skull's), and once more after the shape prior
+(:func:`outside_view`), but not on a profile's face side nor below the chin
+(:func:`face_side`: matched from outside, the rim under the nose, at the lips and the neck
+dragged the profile line behind the photo's, 1.31 → 1.53 % of the head height). 021's
+projection is now 1-3 % outside its silhouettes; over the 30 input views of ten subjects
+(068 099 045 096 087 021 003 082 010 044) the fitted head's silhouette IoU with the photo's
+went 0.922 → 0.944 (021's front 0.852 → 0.973, 082's 0.854 → 0.979). At ±45° (all 50,
+``benches/eval_novel_view.py``, 2026-12-24) the IoU at the best translation
+(:func:`facers.evaluate.best_shift_iou`, the shape's agreement whatever the alignment) went
+0.912 → 0.916 (38 of 100 views better by more than 0.005, 7 worse: 003 R, 061 R, 039), the
+placed IoU 0.885 → 0.887 and the far-side outline 2.79 → 2.61 % with the face side still
+matched from outside (the figures with :func:`face_side`: ``docs`` and the report of the
+day); landmarks 2.39 % IOD and the profile line 1.31 → 1.34 % (``benches/eval_frll_fit.py
+--models``). The deformation costs about 0.5-1.5 CPU seconds more (one more match and eq. 3
+after the prior, larger solves; a loaded machine: rough).
 """
 
 from __future__ import annotations
