@@ -78,11 +78,11 @@ projection is now 1-3 % outside its silhouettes; over the 30 input views of ten 
 went 0.922 → 0.944 (021's front 0.852 → 0.973, 082's 0.854 → 0.979). At ±45° (all 50,
 ``benches/eval_novel_view.py``, 2026-12-24) the IoU at the best translation
 (:func:`facers.evaluate.best_shift_iou`, the shape's agreement whatever the alignment) went
-0.912 → 0.916 (38 of 100 views better by more than 0.005, 7 worse: 003 R, 061 R, 039), the
-placed IoU 0.885 → 0.887 and the far-side outline 2.79 → 2.61 % with the face side still
-matched from outside (the figures with :func:`face_side`: ``docs`` and the report of the
-day); landmarks 2.39 % IOD and the profile line 1.31 → 1.34 % (``benches/eval_frll_fit.py
---models``). The deformation costs about 0.5-1.5 CPU seconds more (one more match and eq. 3
+0.912 → 0.916 (median 0.913 → 0.918; 30 of 100 views better by more than 0.005, one worse:
+003 R, −0.006; 070 L, 021, 061 L, 044 R +0.03), the placed IoU 0.885 → 0.888 (median
+0.891 → 0.897) and the far-side outline 2.79 → 2.60 %; landmarks 2.39 % IOD as before, the
+profile line 1.31 → 1.34 % of the head height (``benches/eval_frll_fit.py --models``; none
+above 3 %). The deformation costs about 0.5-1.5 CPU seconds more (one more match and eq. 3
 after the prior, larger solves; a loaded machine: rough).
 """
 
