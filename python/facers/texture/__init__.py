@@ -11,6 +11,9 @@ a texture is.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
 from .apply import METHODS, apply_texture
 from .atlas import Atlas, atlas_for, make_atlas
 from .delight import (
@@ -23,18 +26,25 @@ from .delight import (
     shading_image,
 )
 from .measure import atlas_seam_ratios, faithfulness
-from .mosaic import (
-    JOIN_RAMP,
-    MAX_UV_SPAN,
-    SIDE_WARPS,
-    Mosaic,
-    apply_mosaic,
-    build_mosaic,
-    face_rows,
-    pchip,
-    seam_ratios,
-    texture_face,
-)
+
+if TYPE_CHECKING:
+    from .mosaic import (
+        JOIN_RAMP,
+        MAX_UV_SPAN,
+        SIDE_WARPS,
+        Mosaic,
+        apply_mosaic,
+        build_mosaic,
+        face_rows,
+        pchip,
+        seam_ratios,
+        texture_face,
+    )
+
+# the paper's mosaic on first use (the default atlas path does not import it)
+__getattr__, __dir__ = lazy_names(__name__, dict.fromkeys(
+    ("JOIN_RAMP", "MAX_UV_SPAN", "SIDE_WARPS", "Mosaic", "apply_mosaic", "build_mosaic",
+     "face_rows", "pchip", "seam_ratios", "texture_face"), "mosaic"))  # fmt: skip
 
 __all__ = [
     "JOIN_RAMP",

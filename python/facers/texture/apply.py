@@ -12,7 +12,7 @@ from ..face import Face
 from .compose import PhotoSource, compose
 from .delight import delit_photo, shading_plan
 from .measure import atlas_seam_ratios
-from .mosaic import SIDE_WARPS, apply_mosaic
+from .mosaic_warps import SIDE_WARPS
 
 __all__ = ["METHODS", "apply_texture"]
 
@@ -60,6 +60,8 @@ def apply_texture(
     if warp not in SIDE_WARPS:
         raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
     if method == "mosaic":
+        from .mosaic import apply_mosaic
+
         apply_mosaic(face, delight=delight, warp=warp)
         face.report["texture"]["method"] = "mosaic"
         return face

@@ -12,7 +12,6 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import minimum_filter1d
 
 from ..errors import InputError
 from ..face import Face
@@ -139,6 +138,10 @@ def _fill_smooth(values: NDArray[np.float64], what: str, lower: bool) -> NDArray
     idx = np.arange(len(values))
     filled = np.interp(idx, idx[ok], values[ok])
     if lower:
+        # here, not at the top: scipy.ndimage takes 0.2 s to import, a share of every fit's
+        # texture stage, and only the mosaic needs it
+        from scipy.ndimage import minimum_filter1d
+
         filled = minimum_filter1d(filled, SMOOTH_ROWS, mode="nearest")
     k = np.ones(SMOOTH_ROWS) / SMOOTH_ROWS
     padded = np.pad(filled, SMOOTH_ROWS // 2, mode="edge")
