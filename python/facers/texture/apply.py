@@ -6,6 +6,11 @@ from __future__ import annotations
 
 import functools
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..face import Face
@@ -13,12 +18,23 @@ from .compose import PhotoSource, compose
 from .delight import delit_photo, shading_plan
 from .measure import atlas_seam_ratios
 from .mosaic_warps import SIDE_WARPS
+from .views import VIEWS
 
 __all__ = ["METHODS", "apply_texture"]
 
 #: The texture methods: ``"atlas"`` (each texel from the photo that sees it best, in a layout
 #: fixed for the topology) and ``"mosaic"`` (the paper's eye-corner mosaic, SPEC §2).
 METHODS = ("atlas", "mosaic")
+
+
+def _photo(face: Face, planned: Future[Any], view: str) -> NDArray[np.uint8]:
+    """The photo ``view`` to texture from: de-lit by the plan ``planned`` will hold
+    (:func:`facers.texture.delight.shading_plan`), or as it is."""
+    plan = planned.result()[0]
+    if plan is None:
+        return face.photos[view]
+    lights, reference = plan
+    return delit_photo(face, lights, reference, view)
 
 
 def apply_texture(
@@ -66,16 +82,16 @@ def apply_texture(
         face.report["texture"]["method"] = "mosaic"
         return face
     t0 = time.perf_counter()
-    plan, shading, _ = shading_plan(face, delight)
-    photos: dict[str, PhotoSource] | None = None
-    if plan is not None:
-        # each de-lit photo made in its photo's thread of compose, beside the views' sampling
-        lights, reference = plan
-        photos = {
-            view: functools.partial(delit_photo, face, lights, reference, view)
-            for view in ("front", "left", "right")
+    # the shading plan (the photos' lights) in a thread of its own, beside the photos'
+    # silhouettes and the layout (which need no light); each de-lit photo is then made in
+    # its photo's thread of compose, beside the views' sampling
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        planned = pool.submit(shading_plan, face, delight)
+        photos: dict[str, PhotoSource] = {
+            view: functools.partial(_photo, face, planned, view) for view in VIEWS
         }
-    done = compose(face, photos)
+        done = compose(face, photos)
+        _, shading, _ = planned.result()
     face.texture = done.image
     face.uv = done.atlas.uv.copy()
     face.uv_triangles = done.atlas.uv_triangles.copy()

@@ -30,7 +30,7 @@ import threading
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,9 @@ from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
 from .skin import mouth_inside, skin_allowed
 from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
+
+if TYPE_CHECKING:
+    from ..fit.photos import Photo
 
 __all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "PhotoSource", "compose"]
 
@@ -194,24 +197,27 @@ def compose(
 
     src = face.photos if photos is None else photos
     n = face.n_vertices
-    # on a second core, beside the steps that hold the GIL: what depends on the topology or
-    # the texture size alone (cached: a new process's first texture only), and the detail band
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    # per photo, in threads (OpenCV, numpy and the renderer release the GIL), from the start:
+    # the person's silhouette, then the photo's bands (of the de-lit photo, made there too)
+    # while the layout is made and the views are sampled; on a second core, beside the steps
+    # that hold the GIL: what depends on the topology or the texture size alone (cached: a
+    # new process's first texture only), and the detail band
+    with (
+        ThreadPoolExecutor(max_workers=len(VIEWS)) as photo_pool,
+        ThreadPoolExecutor(max_workers=2) as pool,
+    ):
+        silhouettes, pending = _per_photo(face, src, photo_pool)
         topology = pool.submit(_topology, np.asarray(face.triangles, np.int64), n)
         atlas = atlas_for(face)
         size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
         raster = texel_raster(atlas, size)
         padding = pool.submit(lambda: raster.padding)
         lap("atlas")
-        # per photo, in threads (OpenCV, numpy and the renderer release the GIL): the
-        # person's silhouette, then the photo's bands (of the de-lit photo, made there too)
-        # while the views are sampled
-        with ThreadPoolExecutor(max_workers=len(VIEWS)) as photo_pool:
-            sil, pending = _per_photo(face, src, photo_pool)
-            lap("photos")
-            vs = view_samples(face, sil)
-            lap("views")
-            done = [p.result() for p in pending]
+        sil = {v: f.result()[1] for v, f in silhouettes.items()}
+        lap("photos")
+        vs = view_samples(face, sil)
+        lap("views")
+        done = [p.result() for p in pending]
         bands = [b for b, _ in done]
         used = {v: img for v, (_, img) in zip(VIEWS, done, strict=True)}
         lap("photo_bands")
@@ -281,27 +287,28 @@ def _coarse(
 
 def _per_photo(
     face: Face, photos: Mapping[str, PhotoSource], pool: ThreadPoolExecutor
-) -> tuple[dict[str, NDArray[np.float32] | None], list[Future[tuple[PhotoBands, Any]]]]:
-    """Per view, the person's silhouette in ``face``'s photo (:func:`photo_silhouettes`), and
-    the pending :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit, maybe
-    made in the task) with that silhouette, each with the image it was made from; the views
-    in ``pool``'s threads, both cached by the photos' contents
-    (:meth:`facers.fit.photos.Photo.derived`: a re-texture after an edit finds them)."""
+) -> tuple[dict[str, Future[tuple[Photo, Any]]], list[Future[tuple[PhotoBands, Any]]]]:
+    """Per view, the pending :class:`~facers.fit.photos.Photo` of ``face``'s photo and the
+    person's silhouette in it (:func:`photo_silhouettes`), and the pending
+    :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit, maybe made in the
+    task) with that silhouette, each with the image it was made from; in ``pool``'s threads,
+    both cached by the photos' contents (:meth:`facers.fit.photos.Photo.derived`: a
+    re-texture after an edit finds them)."""
     from ..fit.photos import Photo
     from . import blend
 
-    originals = {v: Photo.of(face.photos[v]) for v in VIEWS}
-    distances = {
-        v: pool.submit(lambda v: photo_silhouettes(face, {v: originals[v]})[v], v) for v in VIEWS
-    }
+    def distance(view: str) -> tuple[Photo, NDArray[np.float32] | None]:
+        original = Photo.of(face.photos[view])
+        return original, photo_silhouettes(face, {view: original})[view]
+
+    distances = {v: pool.submit(distance, v) for v in VIEWS}
 
     def bands(view: str) -> tuple[PhotoBands, Any]:
         given = photos[view]
         image = given() if callable(given) else given
-        original = originals[view]
+        original, dist = distances[view].result()
         photo = original if image is face.photos[view] else Photo.of(image)
-        distance = distances[view].result()
-        person = None if distance is None else np.asarray(distance > 0, bool)
+        person = None if dist is None else np.asarray(dist > 0, bool)
 
         def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
             b = photo_bands(img, person)
@@ -311,8 +318,7 @@ def _per_photo(
         detail, levels, first = photo.derived(key, make)
         return PhotoBands(detail, levels, first), image
 
-    sil = {v: distances[v].result() for v in VIEWS}
-    return sil, [pool.submit(bands, v) for v in VIEWS]
+    return distances, [pool.submit(bands, v) for v in VIEWS]
 
 
 def _quantized(density: float) -> float:

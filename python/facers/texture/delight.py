@@ -170,7 +170,7 @@ class _Views:
         normals = vertex_normals(face.vertices, face.triangles)
         views = ("front", "left", "right")
         n_cam = {v: normals @ photo_camera(face, v).rotation.T for v in views}
-        hidden = {v: hidden_from_photo(face, v) for v in views}
+        hidden = {v: hidden_from_photo(face, v, normals) for v in views}
         seen = {v: (n_cam[v][:, 2] < -LIGHT_MIN_FACING) & ~hidden[v] for v in views}
         colours = {v: _vertex_colours(face, v) for v in views}
         return cls(normals, n_cam, hidden, seen, colours)
@@ -383,17 +383,22 @@ def face_vertices(face: Face) -> NDArray[np.bool_]:
     return out
 
 
-def hidden_from_photo(face: Face, view: str) -> NDArray[np.bool_]:
+def hidden_from_photo(
+    face: Face, view: str, normals: NDArray[np.floating[Any]] | None = None
+) -> NDArray[np.bool_]:
     """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
     its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
-    half the photo's size)."""
+    half the photo's size). ``normals``: ``face``'s vertex normals, if at hand (the z-buffer
+    does not depend on them; given, the renderer does not compute its own)."""
     cam = photo_camera(face, view)
     small = Camera(
         rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
         principal=(cam.principal + 0.5) / 2 - 0.5, width=max(1, cam.width // 2),
         height=max(1, cam.height // 2),
     )  # fmt: skip
-    _, depth = render(face.vertices, face.triangles, camera=small, return_depth=True)
+    _, depth = render(
+        face.vertices, face.triangles, camera=small, normals=normals, return_depth=True
+    )
     nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))  # min over each pixel's neighbours
     xy, d = small.project(face.vertices, return_depth=True)
     c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)

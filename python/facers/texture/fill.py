@@ -79,9 +79,19 @@ def diffuse(values: NDArray[Any], step: csr_matrix, iterations: int) -> NDArray[
     """``values`` (n,) or (n, C) averaged over mesh neighbours ``iterations`` times (a heat
     diffusion: after k steps a vertex's value is a weighted mean over about √k rings)."""
     out = np.asarray(values, np.float64)
-    for _ in range(iterations):
-        out = step @ out
-    return out
+    if out.ndim != 2 or iterations <= 0:
+        for _ in range(iterations):
+            out = step @ out
+        return out
+    # one column at a time: scipy's product with one vector runs about a third faster than
+    # with a few at once (the same sums, bit for bit)
+    cols = []
+    for c in range(out.shape[1]):
+        col = np.ascontiguousarray(out[:, c])
+        for _ in range(iterations):
+            col = step @ col
+        cols.append(col)
+    return np.stack(cols, axis=1)
 
 
 def screened_fill(

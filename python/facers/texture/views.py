@@ -130,13 +130,18 @@ def angle_weight(cos: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def hidden_from(face: Face, camera: Camera, tol: float = HIDDEN_TOL) -> NDArray[np.bool_]:
+def hidden_from(
+    face: Face, camera: Camera, tol: float = HIDDEN_TOL, normals: Any = None
+) -> NDArray[np.bool_]:
     """(N,) whether each vertex is hidden from ``camera`` by another part of the mesh: its depth
     is ``tol`` behind the surface the camera sees at its pixel (a z-buffer at the camera's
     size, read bilinearly between the nearest finite depths). A vertex on a steep slope (the
     sides of the nose, seen from the front) is not hidden: its own triangles are the surface
-    there."""
-    _, depth = render(face.vertices, face.triangles, camera=camera, return_depth=True)
+    there. ``normals``: ``face``'s vertex normals, if at hand (the z-buffer does not depend on
+    them; given, the renderer does not compute its own: a third of its time)."""
+    _, depth = render(
+        face.vertices, face.triangles, camera=camera, normals=normals, return_depth=True
+    )
     xy, d = camera.project(face.vertices, return_depth=True)
     h, w = depth.shape
     c0 = np.clip(np.floor(xy[:, 0]), 0, w - 2).astype(np.int64)
@@ -309,7 +314,7 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
         cos[k] = -(normals @ cam.rotation.T)[:, 2]
         # an ear is a thin two-sided sheet: either side of it faces the camera
         cos[k, ears] = np.abs(cos[k, ears])
-        hidden[k] = hidden_from(face, cam)
+        hidden[k] = hidden_from(face, cam, normals=normals)
         pixels[k] = cam.project(face.vertices)
         dist = sil.get(view)
         if dist is not None:
