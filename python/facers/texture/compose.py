@@ -127,11 +127,15 @@ def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
         hit = _TOPOLOGY.get(key)
     if hit is not None:
         return hit
-    e = np.sort(np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]]),
-                axis=1)  # fmt: skip
-    code = np.unique(e[:, 0] * n + e[:, 1])
     adjacency = vertex_graph(triangles, n)
-    out = _Topology(np.stack([code // n, code % n], axis=1), adjacency, smoother(adjacency))
+    # each edge once, (i < j) in lexicographic order: the upper triangle of the adjacency
+    # (its rows' columns are sorted), without sorting the triangles' edges again
+    a = adjacency if adjacency.has_sorted_indices else adjacency.sorted_indices()
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(a.indptr))
+    cols = a.indices.astype(np.int64)
+    upper = cols > rows
+    edges = np.stack([rows[upper], cols[upper]], axis=1)
+    out = _Topology(edges, adjacency, smoother(adjacency))
     with _TOPOLOGY_LOCK:
         if len(_TOPOLOGY) >= 4:
             _TOPOLOGY.pop(next(iter(_TOPOLOGY)))
@@ -307,7 +311,10 @@ def _per_photo(
         given = photos[view]
         image = given() if callable(given) else given
         original, dist = distances[view].result()
-        photo = original if image is face.photos[view] else Photo.of(image)
+        # a photo made here (de-lit) is nobody else's: held as it is, not copied
+        photo = (
+            original if image is face.photos[view] else Photo.of(image, copy=not callable(given))
+        )
         person = None if dist is None else np.asarray(dist > 0, bool)
 
         def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:

@@ -140,10 +140,15 @@ def island_padding(covered: NDArray[np.bool_]) -> NDArray[np.int64] | None:
     when all or none are covered."""
     if covered.all() or not covered.any():
         return None
+    flat = np.flatnonzero(covered.ravel())
+    out: NDArray[np.int64] = flat[_nearest_labels(covered) - 1]
+    return out
+
+
+def _nearest_labels(covered: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """(H·W,) for every texel the label of the nearest covered texel of ``covered`` (H, W):
+    the covered texels numbered in row-major order from 1 (a labelled distance transform)."""
     _, labels = cv2.distanceTransformWithLabels(
         (~covered).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL
     )
-    # the labels number the covered texels in row-major order, from 1
-    flat = np.flatnonzero(covered.ravel())
-    out: NDArray[np.int64] = flat[np.asarray(labels, np.int64).ravel() - 1]
-    return out
+    return np.asarray(labels, np.int64).ravel()

@@ -25,7 +25,7 @@ from .. import _core
 from .._validate import as_float_array, as_indices
 from ..render import Camera, render
 from .atlas import Atlas
-from .fill import island_padding
+from .fill import _nearest_labels, island_padding
 
 __all__ = ["TexelRaster", "reference_texel_raster", "texel_raster"]
 
@@ -84,13 +84,19 @@ class TexelRaster:
         takes in :meth:`padded`: itself where covered, the nearest covered one in the gutters
         between islands (:func:`facers.texture.fill.island_padding`); None when every texel
         is covered or none is. Computed once per raster."""
-        src = island_padding(self.covered)
-        if src is None:
-            return None
         w, h = self.size
-        rank = np.zeros(h * w, np.int64)
-        rank[self.flat] = np.arange(len(self.flat))
-        out: NDArray[np.int64] = rank[src]
+        if len(self.flat) in (0, h * w):
+            return None
+        if len(self.flat) < 2 or bool(np.all(self.flat[1:] > self.flat[:-1])):
+            # the covered texels in row-major order (as the kernel gives them): the labels of
+            # island_padding's distance transform are their ranks, plus 1
+            out: NDArray[np.int64] = _nearest_labels(self.covered) - 1
+        else:
+            src = island_padding(self.covered)
+            assert src is not None
+            rank = np.zeros(h * w, np.int64)
+            rank[self.flat] = np.arange(len(self.flat))
+            out = rank[src]
         out.setflags(write=False)
         return out
 
