@@ -12,7 +12,12 @@
   the weights) against its numpy formulation (:func:`facers.texture.raster.reference_texel_raster`:
   a render's depth map, then numpy) on the generic head's layout at the size of a 1350² fit's
   texture, the same texels bit for bit (checked here).
-* **Seams**: the report's ``seam_ratio`` at every join (blended / plain); target ≤ 1/3.
+* **Seams**: the report's ``seam_ratio`` at every join (blended / plain); target ≤ 1/3. On the
+  synthetic subjects also the oracle's (the true mesh and cameras): the ratio's denominator is
+  the plain join's jump, which is mostly the skin's own variation between the two sample points
+  when the de-lit photos agree, and no blend takes that variation out of the numerator; so
+  the better the photos agree, the nearer the ratio comes to 1 (2026-12-24: fitted 0.40–0.57,
+  the oracle 0.50–0.88, the baked texture, whose photos disagree by their light, 0.09–0.40).
 * **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of renders through each photo's
   camera with its light (:func:`facers.texture.photo_light`; unlit for a baked texture) against
   the photo: synthetic subjects (512², with and without per-view exposure) in the face region,
@@ -83,13 +88,16 @@ def synthetic() -> None:
             fit = faithfulness(face)
             baked = faithfulness(apply_texture(face, delight=False))
             apply_texture(face)
-            oracle = faithfulness(apply_texture(oracle_face(sub)))
+            truth = apply_texture(oracle_face(sub))
+            oracle = faithfulness(truth)
             seams = _fmt(face.report["texture"]["seam_ratio"])
+            oracle_seams = _fmt(truth.report["texture"]["seam_ratio"])
             mode = face.report["texture"]["shading"]["mode"]
             mins.append(min(fit.values()))
             print(
                 f"  seed {seed} exposure {'on ' if exposure else 'off'}: fit ({mode}) {_fmt(fit)} "
-                f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams {seams}",
+                f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams {seams} (oracle "
+                f"{oracle_seams})",
                 flush=True,
             )
     print(f"  median over subjects of the worst view: {statistics.median(mins):.1f} dB")

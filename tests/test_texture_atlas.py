@@ -291,3 +291,20 @@ def test_a_profile_gives_nothing_next_to_its_profile_line() -> None:
     mirrored[:, 0] = w - 1 - px[:, 0]
     right = profile_weight(dist[:, ::-1].copy(), "right", mirrored)
     np.testing.assert_allclose(right, left)
+
+
+def test_the_atlas_path_imports_neither_the_mosaic_nor_scipy_ndimage() -> None:
+    """Importing the texture package (as the fit's texture stage does) loads neither the
+    paper's mosaic nor scipy.ndimage (about 0.2 s of every fit's stage); the mosaic's names
+    load on first use."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, facers.fit.texture, facers.texture as t\n"
+        "assert 'scipy.ndimage' not in sys.modules, 'scipy.ndimage'\n"
+        "assert 'facers.texture.mosaic' not in sys.modules, 'mosaic'\n"
+        "assert t.seam_ratios.__module__ == 'facers.texture.mosaic'\n"
+        "assert 'facers.texture.mosaic' in sys.modules\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
