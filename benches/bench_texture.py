@@ -16,8 +16,9 @@
   synthetic subjects also the oracle's (the true mesh and cameras): the ratio's denominator is
   the plain join's jump, which is mostly the skin's own variation between the two sample points
   when the de-lit photos agree, and no blend takes that variation out of the numerator; so
-  the better the photos agree, the nearer the ratio comes to 1 (2026-12-24: fitted 0.40–0.57,
-  the oracle 0.50–0.88, the baked texture, whose photos disagree by their light, 0.09–0.40).
+  the better the photos agree, the nearer the ratio comes to 1 (2026-12-24, seeds 3, 5, 7:
+  de-lit, fitted 0.40–0.57, the oracle 0.50–0.88; baked, the photos disagreeing by their
+  light, the oracle 0.09–0.40).
 * **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of renders through each photo's
   camera with its light (:func:`facers.texture.photo_light`; unlit for a baked texture) against
   the photo: synthetic subjects (512², with and without per-view exposure) in the face region,
