@@ -18,9 +18,11 @@
 Speed (the stage of a 1350² fit): the layout ships with the package, the texel raster is one
 Rust kernel, and what depends on the topology, the texture size or a photo's pixels alone is
 cached (a re-texture after an edit of the keypoints finds the photos' silhouettes and bands);
-the three photos run in threads, and the detail band, the topology and the gutters' padding on
-a second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall
-times of the steps as they run.
+the three photos run in threads from the start (their silhouettes beside the layout and, in
+:func:`facers.texture.apply_texture`, the light estimate; each de-lit photo and its bands
+beside the views' sampling), and the detail band, the topology and the gutters' padding on a
+second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall times
+of the steps as they run.
 """
 
 from __future__ import annotations
