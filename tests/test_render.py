@@ -634,6 +634,40 @@ def test_options_background_color_and_unlit() -> None:
     assert img[16, 16].max() <= 1  # light from +z, the back view sees the unlit side
 
 
+def test_highlight_is_white_where_the_normal_meets_the_half_vector() -> None:
+    """Light(specular=, shininess=) adds 255·specular·max(0, n·h)^shininess to each channel
+    (Blinn–Phong; h between the light and the camera's axis): the brightest pixel moves to
+    where the sphere's normal is h, the colour there gains the same in R, G and B, far from
+    it nothing changes, and specular=0 is the light without a highlight, bit for bit."""
+    v, t = icosphere(4)
+    dull = facers.Light(direction=(-0.5, -0.5, -1.0), ambient=0.2, diffuse=0.5)
+    shiny = facers.Light(direction=(-0.5, -0.5, -1.0), ambient=0.2, diffuse=0.5,
+                         specular=0.3, shininess=32)  # fmt: skip
+    base = (120, 60, 30)
+    cam = facers.Camera.for_view("front", v, size=97)
+    a = facers.render(v, t, camera=cam, color=base, light=dull).astype(int)
+    b = facers.render(v, t, camera=cam, color=base, light=shiny).astype(int)
+    d = b - a
+    assert (d >= 0).all()
+    # the largest gain sits where n = h: h = normalize(l + (0, 0, -1)) in the camera frame
+    h = np.array([-0.5, -0.5, -1.0]) / np.linalg.norm([-0.5, -0.5, -1.0]) + [0, 0, -1]
+    h /= np.linalg.norm(h)
+    # a unit-sphere point with camera-frame normal h: the model point (h_x, -h_y, -h_z)
+    col, row = cam.project(np.array([[h[0], -h[1], -h[2]]]))[0]
+    peak = np.unravel_index(np.argmax(d.sum(-1)), d.shape[:2])
+    assert abs(peak[0] - row) <= 2 and abs(peak[1] - col) <= 2
+    # white: every channel gains alike (up to rounding), about 255 · 0.3 at the peak
+    assert np.ptp(d[peak]) <= 1 and 70 <= d[peak].mean() <= 77
+    assert np.abs(d[80:, 60:]).max() <= 1  # the lower right faces away from h
+    zero = facers.Light(direction=(-0.5, -0.5, -1.0), ambient=0.2, diffuse=0.5, specular=0.0,
+                        shininess=32)  # fmt: skip
+    np.testing.assert_array_equal(facers.render(v, t, camera=cam, color=base, light=zero), a)
+    for bad in ({"specular": -0.1}, {"specular": float("nan")}, {"shininess": 0},
+                {"shininess": 2.5}, {"shininess": True}, {"shininess": 10**6}):  # fmt: skip
+        with pytest.raises(facers.InputError, match=next(iter(bad))):
+            facers.Light(**bad)  # type: ignore[arg-type]
+
+
 def test_mesh_objects_are_duck_typed() -> None:
     class Head:
         def __init__(self) -> None:

@@ -54,6 +54,7 @@ from ._validate import (
 from .errors import InputError, ShapeError
 
 __all__ = [
+    "MAX_SHININESS",
     "NECK_FADE",
     "UNLIT",
     "VIEWS",
@@ -82,6 +83,8 @@ _VIEW_AZIMUTH: dict[str, float | None] = {
 VIEWS: tuple[str, ...] = tuple(_VIEW_AZIMUTH)
 
 _DEFAULT_SIZE = 512
+#: Largest :attr:`Light.shininess` (a highlight narrower than a degree).
+MAX_SHININESS = 4096
 #: Largest image side :func:`render` makes, in pixels (16384; larger sizes raise
 #: :class:`~facers.SizeError`): the image and its depth map take 7 bytes a pixel, 1.75 GiB at
 #: 16384².
@@ -280,7 +283,11 @@ class Camera:
 
 @dataclass(frozen=True)
 class Light:
-    """Ambient + one directional light: ``shade = ambient + diffuse·max(0, n·l)``.
+    """Ambient + one directional light, ``shade = ambient + diffuse·max(0, n·l)``, and an
+    optional white highlight: a pixel of colour ``c`` shows
+    ``c·shade + 255·specular·max(0, n·h)^shininess`` (Blinn–Phong), ``h`` the unit half
+    vector between ``l`` and the direction towards the viewer (the camera's axis: a distant
+    viewer, for both projections).
 
     Parameters
     ----------
@@ -292,12 +299,20 @@ class Light:
         Weights of the ambient and Lambert terms. ``Light(ambient=1, diffuse=0)`` renders
         colours unshaded (the texture as is): :meth:`Light.unlit`.
     space : "camera" or "model"
+    specular : float, default 0
+        Weight of the highlight (≥ 0; 1 adds up to 255 grey levels; 0: none). A surface's
+        sheen towards a light beside the camera: :func:`facers.texture.photo_light` fits it
+        to the photos.
+    shininess : int, default 16
+        Exponent of the highlight, 1..:data:`MAX_SHININESS` (larger: a smaller spot).
     """
 
     direction: tuple[float, float, float] = (-0.4, -0.5, -1.0)
     ambient: float = 0.3
     diffuse: float = 0.75
     space: Literal["camera", "model"] = "camera"
+    specular: float = 0.0
+    shininess: int = 16
 
     def __post_init__(self) -> None:
         d = as_float_array(self.direction, "direction", (3,), np.float64)
@@ -306,6 +321,16 @@ class Light:
         object.__setattr__(self, "diffuse", as_finite(self.diffuse, "diffuse"))
         if self.space not in ("camera", "model"):
             raise InputError(f"space: expected 'camera' or 'model', got {self.space!r}")
+        spec = as_finite(self.specular, "specular")
+        if spec < 0:
+            raise InputError(f"specular: must be ≥ 0, got {spec}")
+        object.__setattr__(self, "specular", spec)
+        k = self.shininess
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise InputError(f"shininess: expected an integer, got {k!r}")
+        if not 1 <= k <= MAX_SHININESS:
+            raise InputError(f"shininess: must lie in 1..{MAX_SHININESS}, got {k}")
+        object.__setattr__(self, "shininess", int(k))
 
     @classmethod
     def unlit(cls) -> Light:
@@ -448,7 +473,8 @@ def render(
     fade: tuple[float, float] | bool | None = None,
     return_depth: bool = False,
 ) -> NDArray[np.uint8] | tuple[NDArray[np.uint8], NDArray[np.float32]]:
-    """Render a triangle mesh to an RGB image with a z-buffer, ambient + Lambert light.
+    """Render a triangle mesh to an RGB image with a z-buffer, ambient + Lambert light (and an
+    optional highlight, :class:`Light`).
 
     Parameters
     ----------
@@ -796,6 +822,8 @@ def _draw(
         uvs_b,
         ut_b,
         weight,
+        float(light.specular),
+        light.shininess,
     )
     return image, depth, drawable
 

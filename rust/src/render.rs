@@ -1,5 +1,6 @@
 //! The z-buffered preview renderer: a triangle mesh, optionally textured, seen by an
-//! orthographic or perspective camera, shaded with ambient + two-sided Lambert light.
+//! orthographic or perspective camera, shaded with ambient + two-sided Lambert light and an
+//! optional Blinn–Phong highlight.
 //!
 //! **Camera frame.** A model point `p` goes to the camera frame by `q = R·p + t` (world→camera
 //! rotation `R`, translation `t`). The camera frame is OpenCV's: `x` right, `y` down, `z`
@@ -31,6 +32,11 @@
 //! channels, RGB for 3–4, alpha ignored) or the base colour, times `shade`. With a second
 //! texture ([`render_blend`]) both are sampled at the pixel, each at its own interpolated
 //! texture coordinates, and blended `(1 − t)·A + t·B` before shading (one rounding at the end).
+//! A highlight (`Light::specular` > 0) then adds `255 · specular · max(0, n·h)^shininess` to
+//! every channel (white light, not tinted by the surface), `h` the unit half vector between `l`
+//! and the direction towards the viewer, taken as the camera's axis `(0, 0, −1)` for both
+//! projections (a distant viewer); `n` flips on back faces as for the Lambert term. The power is
+//! evaluated by repeated squaring, the same multiplications in every code path.
 //!
 //! **Parallelism.** Vertices, then triangle setup and binning into row bands (by chunks of
 //! triangles), run in parallel; each band then rasterizes its triangles: a visibility pass keeps
@@ -220,6 +226,26 @@ pub struct Light {
     pub ambient: f32,
     /// Weight of the Lambert term.
     pub diffuse: f32,
+    /// Weight of the Blinn–Phong highlight, in units of 255 grey levels (0: none).
+    pub specular: f32,
+    /// Exponent of the highlight's `max(0, n·h)`.
+    pub shininess: u32,
+}
+
+/// `x^k` by repeated squaring: the same multiplications in the scalar and vector paths.
+#[inline]
+fn powi(x: f32, k: u32) -> f32 {
+    let (mut r, mut b, mut e) = (1.0f32, x, k);
+    while e > 0 {
+        if e & 1 == 1 {
+            r *= b;
+        }
+        e >>= 1;
+        if e > 0 {
+            b *= b;
+        }
+    }
+    r
 }
 
 /// Colours and light.
@@ -492,12 +518,14 @@ fn render_with(
         }
         check_texture(&b.texture, n, n_tris, ["uv_b", "uv_triangles_b"])?;
     }
-    if !(style.light.ambient.is_finite() && style.light.diffuse.is_finite())
+    if !(style.light.ambient.is_finite()
+        && style.light.diffuse.is_finite()
+        && style.light.specular.is_finite())
         || style.light.direction.iter().any(|v| !v.is_finite())
     {
         return Err(CoreError::value(
             "light",
-            "ambient, diffuse and direction must be finite",
+            "ambient, diffuse, specular and direction must be finite",
         ));
     }
 
@@ -521,10 +549,13 @@ fn render_with(
     // At most MAX_SIDE² pixels (`Camera::validate`): no overflow.
     let mut image = mem::zeroed::<u8>("size", "the rendered image", w * h * 3)?;
     let mut depth = mem::filled("size", "the depth map", w * h, f32::INFINITY)?;
+    let direction = normalize(style.light.direction);
     let light = Light {
-        direction: normalize(style.light.direction),
+        direction,
         ..style.light
     };
+    // towards the light plus towards the (distant) viewer, the camera frame's −z
+    let half = normalize([direction[0], direction[1], direction[2] - 1.0]);
     let ctx = Shading {
         mesh,
         texture,
@@ -532,6 +563,7 @@ fn render_with(
         normals: &normals,
         style,
         light,
+        half,
     };
     let pass = Visibility {
         chunks: &chunks,
@@ -1005,6 +1037,8 @@ mod x86 {
         let l = ctx.light.direction;
         let ambient = _mm256_set1_ps(ctx.light.ambient);
         let diffuse = _mm256_set1_ps(ctx.light.diffuse);
+        let highlight_on = ctx.light.specular != 0.0;
+        let specular = _mm256_set1_ps(ctx.light.specular * 255.0);
         let zero = _mm256_setzero_ps();
         let onef = _mm256_set1_ps(1.0);
         let sign = _mm256_set1_ps(-0.0);
@@ -1087,6 +1121,31 @@ mod x86 {
                 let cos = _mm256_blendv_ps(_mm256_set1_ps(-l[2]), d, usable);
                 let lambert = _mm256_max_ps(cos, zero);
                 let shade = _mm256_add_ps(ambient, _mm256_mul_ps(diffuse, lambert));
+                // the highlight: `Shading::shade`'s operations, lane by lane
+                let highlight = highlight_on.then(|| {
+                    let h = ctx.half;
+                    let dot = _mm256_add_ps(
+                        _mm256_add_ps(
+                            _mm256_mul_ps(nx, _mm256_set1_ps(h[0])),
+                            _mm256_mul_ps(ny, _mm256_set1_ps(h[1])),
+                        ),
+                        _mm256_mul_ps(nz, _mm256_set1_ps(h[2])),
+                    );
+                    let d = _mm256_div_ps(dot, _mm256_sqrt_ps(len2));
+                    let d = _mm256_xor_ps(d, _mm256_and_ps(back, sign));
+                    let cos = _mm256_max_ps(_mm256_blendv_ps(_mm256_set1_ps(-h[2]), d, usable), zero);
+                    let (mut r, mut b, mut e) = (onef, cos, ctx.light.shininess);
+                    while e > 0 {
+                        if e & 1 == 1 {
+                            r = _mm256_mul_ps(r, b);
+                        }
+                        e >>= 1;
+                        if e > 0 {
+                            b = _mm256_mul_ps(b, b);
+                        }
+                    }
+                    _mm256_mul_ps(specular, r)
+                });
                 // SAFETY: `c` holds source triangles and their vertices; the textures were
                 // checked against the mesh and by `fits_lanes`.
                 #[allow(unsafe_code)]
@@ -1111,7 +1170,9 @@ mod x86 {
                 let max = _mm256_set1_ps(255.0);
                 let mut rgb = _mm256_setzero_si256();
                 for (k, ck) in color.into_iter().enumerate() {
-                    let v = _mm256_add_ps(_mm256_mul_ps(ck, shade), _mm256_set1_ps(0.5));
+                    let lit = _mm256_mul_ps(ck, shade);
+                    let lit = highlight.map_or(lit, |s| _mm256_add_ps(lit, s));
+                    let v = _mm256_add_ps(lit, _mm256_set1_ps(0.5));
                     let v = _mm256_min_ps(_mm256_max_ps(v, zero), max);
                     let byte = _mm256_cvttps_epi32(v);
                     rgb = _mm256_or_si256(rgb, _mm256_sllv_epi32(byte, _mm256_set1_epi32(8 * k as i32)));
@@ -1638,6 +1699,8 @@ struct Shading<'a> {
     normals: &'a [[f32; 3]],
     style: &'a Style,
     light: Light,
+    /// The highlight's unit half vector (camera frame).
+    half: [f32; 3],
 }
 
 impl Shading<'_> {
@@ -1707,16 +1770,19 @@ impl Shading<'_> {
         // max(0, n̂·l) with n̂ = ±n/|n| (flipped when seen from behind: clockwise on screen in
         // y-down pixels = the winding normal points away from the camera, so light the side we
         // see); with no usable normal, n̂ faces the camera.
-        let l = self.light.direction;
         let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
-        let cos = if len2 > 0.0 && len2.is_finite() {
-            let d = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len2.sqrt();
-            if tag & BACK != 0 { -d } else { d }
-        } else {
-            -l[2]
+        let facing = |l: [f32; 3]| {
+            if len2 > 0.0 && len2.is_finite() {
+                let d = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / len2.sqrt();
+                if tag & BACK != 0 { -d } else { d }
+            } else {
+                -l[2]
+            }
         };
-        let lambert = cos.max(0.0);
+        let lambert = facing(self.light.direction).max(0.0);
         let shade = self.light.ambient + self.light.diffuse * lambert;
+        let highlight = (self.light.specular != 0.0)
+            .then(|| self.light.specular * 255.0 * powi(facing(self.half).max(0.0), self.light.shininess));
         let color = match (self.texture, self.blend) {
             (None, _) => self.style.base_color.map(f32::from),
             (Some(tex), None) => sample(tex, tri, t, w),
@@ -1737,7 +1803,10 @@ impl Shading<'_> {
                 }
             }
         };
-        color.map(|c| to_u8(c * shade))
+        match highlight {
+            None => color.map(|c| to_u8(c * shade)),
+            Some(s) => color.map(|c| to_u8(c * shade + s)),
+        }
     }
 }
 
@@ -1798,9 +1867,61 @@ mod tests {
                 direction: [0.0, 0.0, -1.0],
                 ambient: 0.2,
                 diffuse: 0.8,
+                specular: 0.0,
+                shininess: 1,
             },
             cull_backfaces: false,
         }
+    }
+
+    /// [`style`] with a highlight, from the upper left (an odd exponent: every squaring step).
+    fn shiny() -> Style {
+        Style {
+            light: Light {
+                direction: [-0.3, -0.4, -1.0],
+                ambient: 0.2,
+                diffuse: 0.6,
+                specular: 0.35,
+                shininess: 13,
+            },
+            ..style()
+        }
+    }
+
+    #[test]
+    fn the_highlight_adds_white_where_normals_face_the_half_vector() {
+        let (v, t) = uv_sphere(48);
+        let mesh = Mesh {
+            vertices: &v,
+            triangles: &t,
+            normals: None,
+        };
+        let cam = front_camera(65, Projection::Orthographic, 3.0);
+        let mut dull = style();
+        dull.light.direction = [0.0, 0.0, -1.0];
+        let mut shiny = dull;
+        shiny.light.specular = 0.5;
+        shiny.light.shininess = 20;
+        let a = render_blend(&mesh, None, None, &cam, &dull).unwrap();
+        let b = render_blend(&mesh, None, None, &cam, &shiny).unwrap();
+        // light at the viewer: h = (0, 0, −1), the highlight at the sphere's centre
+        let at = |img: &[u8], col: usize, row: usize| img[3 * (row * 65 + col)];
+        let (c, r) = (32, 32);
+        assert_eq!(at(&b.image, c, r), 255, "200·1 + 127.5 saturates");
+        assert!(at(&b.image, c, r) > at(&a.image, c, r));
+        // far from the centre (n·h small) the lobe has faded: the same pixel within rounding
+        let (c2, r2) = (32, 32 + 24);
+        assert!(a.depth[r2 * 65 + c2].is_finite());
+        assert!(i32::from(at(&b.image, c2, r2)) - i32::from(at(&a.image, c2, r2)) <= 1);
+        // a zero weight renders exactly the image without a highlight
+        let mut zero = shiny;
+        zero.light.specular = 0.0;
+        assert_eq!(
+            render_blend(&mesh, None, None, &cam, &zero).unwrap().image,
+            a.image
+        );
+        assert_eq!(powi(0.5, 13), 0.5f32.powi(13));
+        assert_eq!(powi(0.7, 0), 1.0);
     }
 
     /// [`style`] with the texture's colours unshaded.
@@ -1810,6 +1931,8 @@ mod tests {
                 direction: [0.0, 0.0, -1.0],
                 ambient: 1.0,
                 diffuse: 0.0,
+                specular: 0.0,
+                shininess: 1,
             },
             ..style()
         }
@@ -2092,15 +2215,17 @@ mod tests {
                     triangles: &t,
                     normals: *normals,
                 };
-                let renders: Vec<Rendered> = lanes
-                    .iter()
-                    .map(|&l| render_with(&mesh, *texture, blend.as_ref(), &cam, &style(), l).unwrap())
-                    .collect();
-                for r in &renders[1..] {
-                    let at = format!("{size} {projection:?}, case {case}");
-                    assert_eq!(r.image, renders[0].image, "{at}");
-                    let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<u32>>();
-                    assert_eq!(bits(&r.depth), bits(&renders[0].depth), "{at}");
+                for (k, st) in [style(), shiny()].iter().enumerate() {
+                    let renders: Vec<Rendered> = lanes
+                        .iter()
+                        .map(|&l| render_with(&mesh, *texture, blend.as_ref(), &cam, st, l).unwrap())
+                        .collect();
+                    for r in &renders[1..] {
+                        let at = format!("{size} {projection:?}, case {case}, style {k}");
+                        assert_eq!(r.image, renders[0].image, "{at}");
+                        let bits = |d: &[f32]| d.iter().map(|z| z.to_bits()).collect::<Vec<u32>>();
+                        assert_eq!(bits(&r.depth), bits(&renders[0].depth), "{at}");
+                    }
                 }
             }
         }
@@ -2141,6 +2266,8 @@ mod tests {
                 direction: [0.0, 0.0, -1.0],
                 ambient: 1.0,
                 diffuse: 0.0,
+                specular: 0.0,
+                shininess: 1,
             };
             let out = render_blend(&mesh, Some(&texture), None, &cam, &st).unwrap();
             let c = 3 * (8 * 16 + 8);
