@@ -109,3 +109,45 @@ def test_delit_atlas_holds_at_the_three_quarter_views(
     print(f"NCC at ±45°: baked {ncc[False]}, de-lit {ncc[None]}")
     assert min(ncc[None]) >= 0.9
     assert min(b - a for a, b in zip(ncc[False], ncc[None], strict=True)) >= 0.2
+
+
+def test_a_sheen_is_fitted_and_moves_with_the_camera(
+    subject: facers.SyntheticSubject, fitted: Face, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A studio light with a highlight (Blinn–Phong, facers.Light's specular): the photos'
+    light fit finds it (the same sheen, each photo's exposure), the texture is built with it
+    taken out and photo_light puts it back, so a render at ±45° shows it where that camera
+    faces the skin, not where the input cameras did. Measured on seed 3 at 512² (a sheen of
+    30.6 grey levels, shininess 16): 26.5–27.8 grey levels and shininess 16 fitted; NCC at
+    ±45° 0.967 / 0.959, 0.938 / 0.917 with the sheen left in the texture; the same subject
+    without a sheen gets 1.2 grey levels."""
+    plain = estimate_lights(fitted)
+    assert plain is not None and max(lt.specular for lt in plain.values()) < 4.0
+    light = dataclasses.replace(STUDIO_LIGHT, specular=0.12, shininess=16)
+    shiny = facers.synthetic_subject(3, size=SIZE, light=light)
+    face = customize(shiny.front, shiny.left, shiny.right, keypoints=subject_keypoints(shiny),
+                     texture=False)  # fmt: skip
+    lights = estimate_lights(face)
+    assert lights is not None
+    gains = {v: float(np.mean(shiny.appearance["gains"][v])) for v in ("front", "left", "right")}
+    for view, lt in lights.items():
+        assert lt.shininess == 16
+        assert lt.specular == pytest.approx(255 * 0.12 * gains[view], rel=0.25)
+    # the three-quarter truth under the same light (ev.synthetic_photo lights as the studio)
+    monkeypatch.setattr(facers.synthetic, "STUDIO_LIGHT", light)
+    truths = {view: ev.synthetic_photo(shiny, 45.0 * sign)
+              for view, (sign, _) in ev.THREE_QUARTER_VIEWS.items()}  # fmt: skip
+    ncc = {}
+    for sheen in (True, False):
+        if not sheen:  # the same light without its sheen: the texture keeps it where it was
+            monkeypatch.setattr(dl, "_fit_highlight", lambda *_: (0.0, 8))
+        textured = apply_texture(_copy(face))
+        assert textured.report["texture"]["shading"]["mode"] == "delit"
+        ncc[sheen] = [ev.evaluate_three_quarter(textured, truths[v], v).ncc for v in truths]
+        if sheen:
+            lt = dl.photo_light(textured, "left")
+            assert lt.specular > 0 and lt.shininess == 16
+            assert min(faithfulness(textured).values()) >= 30.0
+    print(f"NCC at ±45°: with the sheen {ncc[True]}, without {ncc[False]}")
+    assert min(ncc[True]) >= 0.95
+    assert min(a - b for a, b in zip(ncc[True], ncc[False], strict=True)) >= 0.015

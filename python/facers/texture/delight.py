@@ -52,6 +52,7 @@ the person (kept baked).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -74,6 +75,7 @@ __all__ = [
     "delit_photos",
     "estimate_lights",
     "face_vertices",
+    "highlight_image",
     "photo_camera",
     "photo_light",
     "shading_choice",
@@ -97,6 +99,9 @@ LIGHT_TRIM_ROUNDS = 2
 LIGHT_KEEP = 0.75
 #: Fewest such vertices for an estimate; with fewer the texture keeps the photos' shading.
 LIGHT_MIN_VERTICES = 50
+#: The highlight's exponents tried (:func:`estimate_lights`): the one whose fit leaves the
+#: smallest trimmed residual over the three photos wins.
+HIGHLIGHT_EXPONENTS = (8, 16, 32)
 #: ``delight=None`` de-lights when that cuts the colour error between views
 #: (:func:`shading_errors`) by at least this fraction: FRLL-50 17–43 % (26 subjects measured),
 #: synthetic subjects at 512² with the studio's light 81–90 %, with a light fixed to the
@@ -127,16 +132,37 @@ class PhotoLight:
         Towards the light, unit, in the photo's camera frame (x right, y down, z forward).
     ambient, diffuse : float
         Grey levels.
+    specular : float
+        The sheen: grey levels added (not scaled by the albedo) where the normal is the half
+        vector ``h`` between the light and the camera, ``specular · max(0, n·h)^shininess``
+        (as :class:`facers.Light` renders it).
+    shininess : int
     """
 
     direction: tuple[float, float, float]
     ambient: float
     diffuse: float
+    specular: float = 0.0
+    shininess: int = HIGHLIGHT_EXPONENTS[0]
 
     def shade(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
-        """The shading (grey levels) at camera-frame unit normals (n, 3)."""
+        """The shading (grey levels for an albedo of 1) at camera-frame unit normals (n, 3)."""
         cos = np.asarray(normals, np.float64) @ np.asarray(self.direction, np.float64)
         out: NDArray[np.float64] = self.ambient + self.diffuse * np.maximum(cos, 0.0)
+        return out
+
+    def lobe(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        """``max(0, n·h)^shininess`` at camera-frame unit normals (n, 3)."""
+        h = np.asarray(self.direction, np.float64) - np.array([0.0, 0.0, 1.0])
+        h /= max(float(np.linalg.norm(h)), 1e-12)
+        out: NDArray[np.float64] = np.maximum(np.asarray(normals, np.float64) @ h, 0.0)
+        return out**self.shininess
+
+    def highlight(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
+        """The sheen (grey levels added) at camera-frame unit normals (n, 3)."""
+        if self.specular == 0:
+            return np.zeros(len(normals))
+        out: NDArray[np.float64] = self.specular * self.lobe(normals)
         return out
 
 
@@ -190,18 +216,54 @@ def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoL
     a left light from +0.14 behind, and the front of the face relit from that camera 47 grey
     levels too bright). Each profile's gain is the median, over the vertices both it and the
     front photo see, of the ratio of their colours with the light's shading divided out in
-    each (the albedo cancels)."""
+    each (the albedo cancels).
+
+    Then the sheen (:attr:`PhotoLight.specular`, :func:`_fit_highlight`): what the diffuse
+    light leaves at the vertices facing each camera, fitted in the three photos at once (one
+    sheen, each photo's exposure); where one fits, the diffuse light and the gains are fitted
+    again on the photos with it taken out, and the sheen once more (kept only if it still
+    fits). A sheen moves with the camera: a render at a view no photo shows puts it where
+    that view's camera faces the skin."""
     data = _Views.of(face) if views is None else views
     sel = face_vertices(face)
-    ok = sel & data.seen["front"]
-    if ok.sum() < LIGHT_MIN_VERTICES:
+    if any((sel & data.seen[v]).sum() < LIGHT_MIN_VERTICES for v in ("front", "left", "right")):
         return None
-    grey = data.colours["front"][ok].mean(axis=1)
-    a = np.column_stack([np.ones(len(grey)), data.n_cam["front"][ok]])
-    keep = np.ones(len(grey), bool)
+    grey = {v: data.colours[v].mean(axis=1) for v in ("front", "left", "right")}
+    out = _diffuse_lights(data, sel, grey, None)
+    if out is None:
+        return None
+    specular, shininess = _fit_highlight(data, sel, grey, out)
+    if specular > 0:  # the diffuse light again, on the photos with their sheen taken out
+        lit = _diffuse_lights(data, sel, grey, (specular, shininess))
+        again = (0.0, shininess) if lit is None else _fit_highlight(data, sel, grey, lit)
+        if lit is not None and again[0] > 0:
+            out, (specular, shininess) = lit, again
+    return {
+        v: dataclasses.replace(lt, specular=specular * lt.diffuse / out["front"].diffuse,
+                               shininess=shininess)
+        for v, lt in out.items()
+    }  # fmt: skip
+
+
+def _diffuse_lights(
+    data: _Views,
+    sel: NDArray[np.bool_],
+    grey: dict[str, NDArray[np.float64]],
+    sheen: tuple[float, int] | None,
+) -> dict[str, PhotoLight] | None:
+    """:func:`estimate_lights`' ambient and diffuse terms (no highlight), on the photos' grey
+    levels ``grey`` with a highlight ``sheen`` = (front's specular, shininess) taken out."""
+    ok = sel & data.seen["front"]
+    hl = {v: np.zeros(len(g)) for v, g in grey.items()}
+    if sheen is not None:
+        probe = PhotoLight((0.0, 0.0, -1.0), 0.0, 0.0, sheen[0], sheen[1])
+        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
+    front_grey = grey["front"] - hl["front"]
+    a = np.column_stack([np.ones(int(ok.sum())), data.n_cam["front"][ok]])
+    keep = np.ones(len(a), bool)
     for _ in range(LIGHT_TRIM_ROUNDS + 1):
-        coef = np.linalg.lstsq(a[keep], grey[keep], rcond=None)[0]
-        res = np.abs(a @ coef - grey)
+        coef = np.linalg.lstsq(a[keep], front_grey[ok][keep], rcond=None)[0]
+        res = np.abs(a @ coef - front_grey[ok])
         keep = res <= np.quantile(res, LIGHT_KEEP)
     diffuse = float(np.linalg.norm(coef[1:]))
     if diffuse > 1e-9:
@@ -211,22 +273,58 @@ def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoL
         direction = (0.0, 0.0, -1.0)
     front = PhotoLight(direction, float(coef[0]), diffuse)
     out = {"front": front}
+    if sheen is not None:  # the lobe about this light's half vector
+        probe = PhotoLight(direction, 0.0, 0.0, sheen[0], sheen[1])
+        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
     # the front photo's colours with its shading divided out: an albedo (times its exposure)
-    albedo = data.colours["front"].mean(axis=1) / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
+    albedo = (grey["front"] - hl["front"]) / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
     for view in ("left", "right"):
         mine = sel & data.seen[view]
-        if mine.sum() < LIGHT_MIN_VERTICES:
-            return None
-        own = data.colours[view].mean(axis=1) / np.maximum(front.shade(data.n_cam[view]), 1e-6)
+        # the colour the front photo's albedo and light predict here, before the exposure
+        predicted = albedo * front.shade(data.n_cam[view]) + hl[view]
+        own = grey[view] / np.maximum(front.shade(data.n_cam[view]), 1e-6)
         both = mine & data.seen["front"] & (albedo > 0.05)
         if both.sum() >= LIGHT_MIN_VERTICES:
-            gain = float(np.median(own[both] / albedo[both]))
+            gain = float(np.median(grey[view][both] / np.maximum(predicted[both], 1e-6)))
         else:  # too little overlap: the face region's median albedo in each
             gain = float(np.median(own[mine]) / max(float(np.median(albedo[ok])), 1e-6))
         if not (math.isfinite(gain) and gain > 0):
             return None
         out[view] = PhotoLight(direction, front.ambient * gain, front.diffuse * gain)
     return out
+
+
+def _fit_highlight(
+    data: _Views,
+    sel: NDArray[np.bool_],
+    grey: dict[str, NDArray[np.float64]],
+    lights: dict[str, PhotoLight],
+) -> tuple[float, int]:
+    """The sheen that the diffuse ``lights`` leave in the three photos: at the face region's
+    vertices each photo sees, its grey level minus its light's shading (an albedo constant over
+    the face, as the light's fit assumes) against ``gain · max(0, n·h)^k``, by least squares
+    trimmed as the light's fit (the lips, brows and eyes drop out), for each exponent of
+    :data:`HIGHLIGHT_EXPONENTS`. Returns (the front photo's specular in grey levels, ≥ 0, and
+    its exponent), the exponent leaving the smallest trimmed residual; (0, first exponent)
+    when no positive sheen fits."""
+    best = (math.inf, 0.0, HIGHLIGHT_EXPONENTS[0])
+    gains = {v: lights[v].diffuse / max(lights["front"].diffuse, 1e-12) for v in lights}
+    rows = {v: sel & data.seen[v] for v in lights}
+    resid = np.concatenate([(grey[v] - lights[v].shade(data.n_cam[v]))[rows[v]] for v in lights])
+    for k in HIGHLIGHT_EXPONENTS:
+        probe = PhotoLight(lights["front"].direction, 0.0, 0.0, 1.0, k)
+        x = np.concatenate([gains[v] * probe.lobe(data.n_cam[v])[rows[v]] for v in lights])
+        keep = np.ones(len(x), bool)
+        spec = 0.0
+        for _ in range(LIGHT_TRIM_ROUNDS + 1):
+            xx = float(x[keep] @ x[keep])
+            spec = max(float(x[keep] @ resid[keep]) / xx, 0.0) if xx > 1e-9 else 0.0
+            res = np.abs(resid - spec * x)
+            keep = res <= np.quantile(res, LIGHT_KEEP)
+        score = float(np.mean(res[keep] ** 2))
+        if spec > 0 and score < best[0]:
+            best = (score, spec, k)
+    return best[1], best[2]
 
 
 def _vertex_sources(face: Face) -> NDArray[np.str_]:
@@ -256,6 +354,7 @@ def shading_errors(
     data = _Views.of(face) if views is None else views
     names = ("front", "left", "right")
     shade = {v: lights[v].shade(data.n_cam[v]) for v in names}
+    sheen = {v: lights[v].highlight(data.n_cam[v])[:, None] for v in names}
     src = _vertex_sources(face)
     region = face_vertices(face)
     baked: list[NDArray[np.float64]] = []
@@ -270,7 +369,8 @@ def shading_errors(
             ratio = (shade[view][both] / np.maximum(shade[s][both], 1e-6))[:, None]
             seen, source = data.colours[view][both], data.colours[s][both]
             baked.append(np.abs(seen - source).mean(axis=1))
-            delit.append(np.abs(seen - source * ratio).mean(axis=1))
+            relit = (source - sheen[s][both]) * ratio + sheen[view][both]
+            delit.append(np.abs(seen - relit).mean(axis=1))
     if not baked:
         return math.inf, math.inf
     return float(np.median(np.concatenate(baked))), float(np.median(np.concatenate(delit)))
@@ -282,12 +382,7 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
     extended smoothly beyond the mesh (:func:`_fill_from_valid`), blurred by
     :data:`SHADING_BLUR` and resized to the photo's size (bilinear)."""
     cam = photo_camera(face, view)
-    k = SHADING_SCALE
-    small = Camera(
-        rotation=cam.rotation, translation=cam.translation, focal=cam.focal * k,
-        principal=(cam.principal + 0.5) * k - 0.5, width=max(1, round(cam.width * k)),
-        height=max(1, round(cam.height * k)),
-    )  # fmt: skip
+    small = _small_camera(cam)
     # rendered as a grey of 128 with the light scaled to stay below white: 1/128 steps
     top = max(light.ambient + light.diffuse, 1e-6) / 1.9
     img, depth = render(
@@ -307,16 +402,53 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
     return out
 
 
+def highlight_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32]:
+    """(H, W) the sheen (grey levels added) ``light`` gives each pixel of the photo ``view``
+    (:meth:`PhotoLight.highlight`), rendered and extended as :func:`shading_image`; zeros
+    without a highlight."""
+    cam = photo_camera(face, view)
+    if light.specular == 0:
+        return np.zeros((cam.height, cam.width), np.float32)
+    small = _small_camera(cam)
+    # the lobe alone in 1/255 steps: a black surface, only the highlight's white
+    img, depth = render(
+        face.vertices, face.triangles, camera=small, color=(0, 0, 0), background=(0, 0, 0),
+        light=Light(direction=light.direction, ambient=0.0, diffuse=0.0, space="camera",
+                    specular=1.0, shininess=light.shininess),
+        return_depth=True,
+    )  # fmt: skip
+    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(light.specular / 255.0)
+    s = fill_from_valid(s, np.isfinite(depth))
+    out: NDArray[np.float32] = np.asarray(
+        cv2.resize(s, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR), np.float32
+    )
+    return out
+
+
+def _small_camera(cam: Camera) -> Camera:
+    """``cam`` at :data:`SHADING_SCALE` of its size (the shading images' render)."""
+    k = SHADING_SCALE
+    return Camera(
+        rotation=cam.rotation, translation=cam.translation, focal=cam.focal * k,
+        principal=(cam.principal + 0.5) * k - 0.5, width=max(1, round(cam.width * k)),
+        height=max(1, round(cam.height * k)),
+    )  # fmt: skip
+
+
 def delit_photo(
     face: Face, lights: dict[str, PhotoLight], reference: float, view: str
 ) -> NDArray[np.uint8]:
-    """The normalized photo ``view`` with its light's shading divided out and the
-    ``reference`` shading multiplied in: what it would show under one ambient light of
-    ``reference`` grey levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
+    """The normalized photo ``view`` with its light's sheen taken out
+    (:func:`highlight_image`), its shading divided out and the ``reference`` shading
+    multiplied in: what it would show under one ambient light of ``reference`` grey levels
+    (the shading clamped to :data:`SHADING_RANGE` of it)."""
     lo, hi = SHADING_RANGE
     s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
     gain = np.float32(reference) / s
     photo = face.photos[view].astype(np.float32)
+    if lights[view].specular > 0:
+        sheen = highlight_image(face, view, lights[view])
+        photo = np.maximum(cv2.subtract(photo, cv2.merge([sheen, sheen, sheen])), 0.0)
     scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
     # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
     return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
@@ -347,7 +479,8 @@ def photo_light(face: Face, view: str) -> Light:
     lt = info["lights"][view]
     return Light(
         direction=tuple(lt["direction"]), ambient=lt["ambient"], diffuse=lt["diffuse"],
-        space="camera",
+        space="camera", specular=lt.get("specular", 0.0),
+        shininess=lt.get("shininess", HIGHLIGHT_EXPONENTS[0]),
     )  # fmt: skip
 
 
@@ -445,6 +578,9 @@ def shading_plan(
                     "direction": [round(c, 6) for c in lt.direction],
                     "ambient": round(lt.ambient / reference, 6),
                     "diffuse": round(lt.diffuse / reference, 6),
+                    # added, not scaled by the texture: in units of 255 grey levels
+                    "specular": round(lt.specular / 255.0, 6),
+                    "shininess": lt.shininess,
                 }
                 for view, lt in lights.items()
             }
