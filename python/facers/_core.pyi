@@ -46,6 +46,7 @@ def render_mesh(
     t: float = 0.0,
     specular: float = 0.0,
     shininess: int = 1,
+    tinted: bool = False,
 ) -> tuple[NDArray[np.uint8], NDArray[np.float32], int]:
     """Z-buffered render: vertices (N, 3) float32, triangles (T, 3) uint32, normals (N, 3) or
     None, texture (H, W, C) uint8 with uv (M, 2) float32 (per vertex, or indexed by
@@ -53,7 +54,8 @@ def render_mesh(
     (focal and principal in pixels), light direction in the camera frame; cull_backfaces skips
     triangles turning clockwise on screen; texture_b with uv_b (and uv_triangles_b) blends a second
     texture (same channel count) as (1 - t)·texture + t·texture_b before shading; specular > 0
-    adds 255·specular·max(0, n·h)^shininess to each channel (h between the light and -z).
+    adds 255·specular·max(0, n·h)^shininess to each channel (h between the light and -z), or
+    with tinted multiplies the colour by shade + specular·max(0, n·h)^shininess.
     Returns the (height, width, 3) uint8 image, the (height, width) float32 depth (inf where
     empty) and the number of triangles with an area on screen (0: nothing could be drawn). Sides
     at most MAX_OUTPUT_SIDE (else SizeError); vertices far outside the image are clipped, not

@@ -305,6 +305,10 @@ class Light:
         to the photos.
     shininess : int, default 16
         Exponent of the highlight, 1..:data:`MAX_SHININESS` (larger: a smaller spot).
+    tinted : bool, default False
+        The highlight takes the surface's colour, as part of the shading:
+        ``c·(shade + specular·max(0, n·h)^shininess)`` (a sheen fitted over a de-lit texture,
+        which keeps dark hair and eyes dark; a metal's highlight).
     """
 
     direction: tuple[float, float, float] = (-0.4, -0.5, -1.0)
@@ -313,6 +317,7 @@ class Light:
     space: Literal["camera", "model"] = "camera"
     specular: float = 0.0
     shininess: int = 16
+    tinted: bool = False
 
     def __post_init__(self) -> None:
         d = as_float_array(self.direction, "direction", (3,), np.float64)
@@ -331,6 +336,9 @@ class Light:
         if not 1 <= k <= MAX_SHININESS:
             raise InputError(f"shininess: must lie in 1..{MAX_SHININESS}, got {k}")
         object.__setattr__(self, "shininess", int(k))
+        if not isinstance(self.tinted, (bool, np.bool_)):
+            raise InputError(f"tinted: expected a bool, got {self.tinted!r}")
+        object.__setattr__(self, "tinted", bool(self.tinted))
 
     @classmethod
     def unlit(cls) -> Light:
@@ -824,6 +832,7 @@ def _draw(
         weight,
         float(light.specular),
         light.shininess,
+        light.tinted,
     )
     return image, depth, drawable
 

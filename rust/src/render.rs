@@ -36,7 +36,8 @@
 //! every channel (white light, not tinted by the surface), `h` the unit half vector between `l`
 //! and the direction towards the viewer, taken as the camera's axis `(0, 0, −1)` for both
 //! projections (a distant viewer); `n` flips on back faces as for the Lambert term. The power is
-//! evaluated by repeated squaring, the same multiplications in every code path.
+//! evaluated by repeated squaring, the same multiplications in every code path. A tinted
+//! highlight (`Light::tinted`) is part of `shade` instead: `c · (shade + specular · max(0, n·h)^k)`.
 //!
 //! **Parallelism.** Vertices, then triangle setup and binning into row bands (by chunks of
 //! triangles), run in parallel; each band then rasterizes its triangles: a visibility pass keeps
@@ -230,6 +231,9 @@ pub struct Light {
     pub specular: f32,
     /// Exponent of the highlight's `max(0, n·h)`.
     pub shininess: u32,
+    /// The highlight takes the surface's colour: `c · (shade + specular · max(0, n·h)^k)`
+    /// instead of adding white (a sheen fitted over a de-lit texture, or a metal's).
+    pub tinted: bool,
 }
 
 /// `x^k` by repeated squaring: the same multiplications in the scalar and vector paths.
@@ -1038,7 +1042,12 @@ mod x86 {
         let ambient = _mm256_set1_ps(ctx.light.ambient);
         let diffuse = _mm256_set1_ps(ctx.light.diffuse);
         let highlight_on = ctx.light.specular != 0.0;
-        let specular = _mm256_set1_ps(ctx.light.specular * 255.0);
+        let tinted = ctx.light.tinted;
+        let specular = _mm256_set1_ps(if tinted {
+            ctx.light.specular
+        } else {
+            ctx.light.specular * 255.0
+        });
         let zero = _mm256_setzero_ps();
         let onef = _mm256_set1_ps(1.0);
         let sign = _mm256_set1_ps(-0.0);
@@ -1146,6 +1155,10 @@ mod x86 {
                     }
                     _mm256_mul_ps(specular, r)
                 });
+                let (shade, highlight) = match highlight {
+                    Some(s) if tinted => (_mm256_add_ps(shade, s), None),
+                    other => (shade, other),
+                };
                 // SAFETY: `c` holds source triangles and their vertices; the textures were
                 // checked against the mesh and by `fits_lanes`.
                 #[allow(unsafe_code)]
@@ -1781,8 +1794,13 @@ impl Shading<'_> {
         };
         let lambert = facing(self.light.direction).max(0.0);
         let shade = self.light.ambient + self.light.diffuse * lambert;
-        let highlight = (self.light.specular != 0.0)
-            .then(|| self.light.specular * 255.0 * powi(facing(self.half).max(0.0), self.light.shininess));
+        let lobe =
+            (self.light.specular != 0.0).then(|| powi(facing(self.half).max(0.0), self.light.shininess));
+        let (shade, highlight) = match lobe {
+            None => (shade, None),
+            Some(p) if self.light.tinted => (shade + self.light.specular * p, None),
+            Some(p) => (shade, Some(self.light.specular * 255.0 * p)),
+        };
         let color = match (self.texture, self.blend) {
             (None, _) => self.style.base_color.map(f32::from),
             (Some(tex), None) => sample(tex, tri, t, w),
@@ -1869,6 +1887,7 @@ mod tests {
                 diffuse: 0.8,
                 specular: 0.0,
                 shininess: 1,
+                tinted: false,
             },
             cull_backfaces: false,
         }
@@ -1883,6 +1902,7 @@ mod tests {
                 diffuse: 0.6,
                 specular: 0.35,
                 shininess: 13,
+                tinted: false,
             },
             ..style()
         }
@@ -1920,6 +1940,16 @@ mod tests {
             render_blend(&mesh, None, None, &cam, &zero).unwrap().image,
             a.image
         );
+        // tinted: part of the shading, so a black surface stays black and a grey one gains
+        // its own share
+        let mut tinted = shiny;
+        tinted.light.tinted = true;
+        tinted.base_color = [0, 0, 0];
+        let black = render_blend(&mesh, None, None, &cam, &tinted).unwrap();
+        assert!(black.image.iter().all(|&b| b == 0));
+        tinted.base_color = [100, 100, 100];
+        let grey = render_blend(&mesh, None, None, &cam, &tinted).unwrap();
+        assert_eq!(at(&grey.image, c, r), 150, "100 · (0.2 + 0.8 + 0.5)");
         assert_eq!(powi(0.5, 13), 0.5f32.powi(13));
         assert_eq!(powi(0.7, 0), 1.0);
     }
@@ -1933,6 +1963,7 @@ mod tests {
                 diffuse: 0.0,
                 specular: 0.0,
                 shininess: 1,
+                tinted: false,
             },
             ..style()
         }
@@ -2215,7 +2246,9 @@ mod tests {
                     triangles: &t,
                     normals: *normals,
                 };
-                for (k, st) in [style(), shiny()].iter().enumerate() {
+                let mut tinted = shiny();
+                tinted.light.tinted = true;
+                for (k, st) in [style(), shiny(), tinted].iter().enumerate() {
                     let renders: Vec<Rendered> = lanes
                         .iter()
                         .map(|&l| render_with(&mesh, *texture, blend.as_ref(), &cam, st, l).unwrap())
@@ -2268,6 +2301,7 @@ mod tests {
                 diffuse: 0.0,
                 specular: 0.0,
                 shininess: 1,
+                tinted: false,
             };
             let out = render_blend(&mesh, Some(&texture), None, &cam, &st).unwrap();
             let c = 3 * (8 * 16 + 8);

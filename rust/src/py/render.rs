@@ -25,7 +25,7 @@ type Rendered<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>, usize
     vertices, triangles, normals, texture, uv, uv_triangles,
     rotation, translation, focal, principal, width, height, perspective, near,
     light_direction, ambient, diffuse, background, base_color, cull_backfaces,
-    texture_b=None, uv_b=None, uv_triangles_b=None, t=0.0, specular=0.0, shininess=1,
+    texture_b=None, uv_b=None, uv_triangles_b=None, t=0.0, specular=0.0, shininess=1, tinted=false,
 ))]
 fn render_mesh<'py>(
     py: Python<'py>,
@@ -55,6 +55,7 @@ fn render_mesh<'py>(
     t: f32,
     specular: f32,
     shininess: u32,
+    tinted: bool,
 ) -> PyResult<Rendered<'py>> {
     let (v, _) = slice("vertices", &vertices, &[None, Some(3)], "(N, 3)").into_py_result(py)?;
     let (tris, _) = slice("triangles", &triangles, &[None, Some(3)], "(T, 3)").into_py_result(py)?;
@@ -95,6 +96,7 @@ fn render_mesh<'py>(
         diffuse,
         specular,
         shininess,
+        tinted,
     };
     let style = Style {
         background,
