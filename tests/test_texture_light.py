@@ -121,13 +121,14 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     30.6 grey levels, shininess 16): 26.5–27.8 grey levels and shininess 16 fitted; NCC at
     ±45° 0.967 / 0.959, 0.938 / 0.917 with the sheen left in the texture; the same subject
     without a sheen gets 1.2 grey levels."""
-    plain = estimate_lights(fitted)
+    plain = estimate_lights(fitted, sheen=True)
     assert plain is not None and max(lt.specular for lt in plain.values()) < 4.0
+    assert all(lt.specular == 0 for lt in estimate_lights(fitted).values())  # type: ignore[union-attr]
     light = dataclasses.replace(STUDIO_LIGHT, specular=0.12, shininess=16)
     shiny = facers.synthetic_subject(3, size=SIZE, light=light)
     face = customize(shiny.front, shiny.left, shiny.right, keypoints=subject_keypoints(shiny),
                      texture=False)  # fmt: skip
-    lights = estimate_lights(face)
+    lights = estimate_lights(face, sheen=True)
     assert lights is not None
     gains = {v: float(np.mean(shiny.appearance["gains"][v])) for v in ("front", "left", "right")}
     for view, lt in lights.items():
@@ -141,7 +142,7 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     for sheen in (True, False):
         if not sheen:  # the same light without its sheen: the texture keeps it where it was
             monkeypatch.setattr(dl, "_fit_highlight", lambda *_: (0.0, 8))
-        textured = apply_texture(_copy(face))
+        textured = apply_texture(_copy(face), sheen=True)
         assert textured.report["texture"]["shading"]["mode"] == "delit"
         ncc[sheen] = [ev.evaluate_three_quarter(textured, truths[v], v).ncc for v in truths]
         if sheen:

@@ -75,7 +75,6 @@ __all__ = [
     "delit_photos",
     "estimate_lights",
     "face_vertices",
-    "highlight_image",
     "photo_camera",
     "photo_light",
     "shading_choice",
@@ -133,9 +132,10 @@ class PhotoLight:
     ambient, diffuse : float
         Grey levels.
     specular : float
-        The sheen: grey levels added (not scaled by the albedo) where the normal is the half
-        vector ``h`` between the light and the camera, ``specular · max(0, n·h)^shininess``
-        (as :class:`facers.Light` renders it).
+        The sheen, grey levels for an albedo of 1 where the normal is the half vector ``h``
+        between the light and the camera: the shading is
+        ``ambient + diffuse · max(0, n·l) + specular · max(0, n·h)^shininess`` (a tinted
+        highlight, as :class:`facers.Light` renders it with ``tinted=True``).
     shininess : int
     """
 
@@ -146,10 +146,11 @@ class PhotoLight:
     shininess: int = HIGHLIGHT_EXPONENTS[0]
 
     def shade(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
-        """The shading (grey levels for an albedo of 1) at camera-frame unit normals (n, 3)."""
+        """The shading (grey levels for an albedo of 1) at camera-frame unit normals (n, 3),
+        the sheen included."""
         cos = np.asarray(normals, np.float64) @ np.asarray(self.direction, np.float64)
         out: NDArray[np.float64] = self.ambient + self.diffuse * np.maximum(cos, 0.0)
-        return out
+        return out + self.highlight(normals)
 
     def lobe(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
         """``max(0, n·h)^shininess`` at camera-frame unit normals (n, 3)."""
@@ -159,7 +160,7 @@ class PhotoLight:
         return out**self.shininess
 
     def highlight(self, normals: NDArray[np.floating[Any]]) -> NDArray[np.float64]:
-        """The sheen (grey levels added) at camera-frame unit normals (n, 3)."""
+        """The sheen's part of :meth:`shade` at camera-frame unit normals (n, 3)."""
         if self.specular == 0:
             return np.zeros(len(normals))
         out: NDArray[np.float64] = self.specular * self.lobe(normals)
@@ -202,7 +203,9 @@ class _Views:
         return cls(normals, n_cam, hidden, seen, colours)
 
 
-def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoLight] | None:
+def estimate_lights(
+    face: Face, views: _Views | None = None, *, sheen: bool = False
+) -> dict[str, PhotoLight] | None:
     """Each photo's light (:class:`PhotoLight`): **one light in the camera frame, shared by the
     three photos**, each with its own exposure gain (module docstring), or None when a photo
     sees fewer than :data:`LIGHT_MIN_VERTICES` of the face region's vertices.
@@ -218,20 +221,20 @@ def estimate_lights(face: Face, views: _Views | None = None) -> dict[str, PhotoL
     front photo see, of the ratio of their colours with the light's shading divided out in
     each (the albedo cancels).
 
-    Then the sheen (:attr:`PhotoLight.specular`, :func:`_fit_highlight`): what the diffuse
-    light leaves at the vertices facing each camera, fitted in the three photos at once (one
-    sheen, each photo's exposure); where one fits, the diffuse light and the gains are fitted
-    again on the photos with it taken out, and the sheen once more (kept only if it still
-    fits). A sheen moves with the camera: a render at a view no photo shows puts it where
-    that view's camera faces the skin."""
+    With ``sheen``, then the sheen (:attr:`PhotoLight.specular`, :func:`_fit_highlight`):
+    what the diffuse light leaves at the vertices facing each camera, fitted in the three
+    photos at once (one sheen, each photo's exposure); where one fits, the diffuse light and
+    the gains are fitted again on the photos with it taken out, and the sheen once more (kept
+    only if it still fits). A sheen moves with the camera: a render at a view no photo shows
+    puts it where that view's camera faces the skin."""
     data = _Views.of(face) if views is None else views
     sel = face_vertices(face)
     if any((sel & data.seen[v]).sum() < LIGHT_MIN_VERTICES for v in ("front", "left", "right")):
         return None
     grey = {v: data.colours[v].mean(axis=1) for v in ("front", "left", "right")}
     out = _diffuse_lights(data, sel, grey, None)
-    if out is None:
-        return None
+    if out is None or not sheen:
+        return out
     specular, shininess = _fit_highlight(data, sel, grey, out)
     if specular > 0:  # the diffuse light again, on the photos with their sheen taken out
         lit = _diffuse_lights(data, sel, grey, (specular, shininess))
@@ -276,16 +279,15 @@ def _diffuse_lights(
     if sheen is not None:  # the lobe about this light's half vector
         probe = PhotoLight(direction, 0.0, 0.0, sheen[0], sheen[1])
         hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
-    # the front photo's colours with its shading divided out: an albedo (times its exposure)
-    albedo = (grey["front"] - hl["front"]) / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
+    # the front photo's colours with its shading (and sheen) divided out: an albedo (times its
+    # exposure)
+    albedo = grey["front"] / np.maximum(front.shade(data.n_cam["front"]) + hl["front"], 1e-6)
     for view in ("left", "right"):
         mine = sel & data.seen[view]
-        # the colour the front photo's albedo and light predict here, before the exposure
-        predicted = albedo * front.shade(data.n_cam[view]) + hl[view]
-        own = grey[view] / np.maximum(front.shade(data.n_cam[view]), 1e-6)
+        own = grey[view] / np.maximum(front.shade(data.n_cam[view]) + hl[view], 1e-6)
         both = mine & data.seen["front"] & (albedo > 0.05)
         if both.sum() >= LIGHT_MIN_VERTICES:
-            gain = float(np.median(grey[view][both] / np.maximum(predicted[both], 1e-6)))
+            gain = float(np.median(own[both] / albedo[both]))
         else:  # too little overlap: the face region's median albedo in each
             gain = float(np.median(own[mine]) / max(float(np.median(albedo[ok])), 1e-6))
         if not (math.isfinite(gain) and gain > 0):
@@ -354,7 +356,6 @@ def shading_errors(
     data = _Views.of(face) if views is None else views
     names = ("front", "left", "right")
     shade = {v: lights[v].shade(data.n_cam[v]) for v in names}
-    sheen = {v: lights[v].highlight(data.n_cam[v])[:, None] for v in names}
     src = _vertex_sources(face)
     region = face_vertices(face)
     baked: list[NDArray[np.float64]] = []
@@ -369,8 +370,7 @@ def shading_errors(
             ratio = (shade[view][both] / np.maximum(shade[s][both], 1e-6))[:, None]
             seen, source = data.colours[view][both], data.colours[s][both]
             baked.append(np.abs(seen - source).mean(axis=1))
-            relit = (source - sheen[s][both]) * ratio + sheen[view][both]
-            delit.append(np.abs(seen - relit).mean(axis=1))
+            delit.append(np.abs(seen - source * ratio).mean(axis=1))
     if not baked:
         return math.inf, math.inf
     return float(np.median(np.concatenate(baked))), float(np.median(np.concatenate(delit)))
@@ -384,41 +384,19 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
     cam = photo_camera(face, view)
     small = _small_camera(cam)
     # rendered as a grey of 128 with the light scaled to stay below white: 1/128 steps
-    top = max(light.ambient + light.diffuse, 1e-6) / 1.9
+    top = max(light.ambient + light.diffuse + light.specular, 1e-6) / 1.9
     img, depth = render(
         face.vertices, face.triangles, camera=small, color=(128, 128, 128),
         background=(0, 0, 0),
         light=Light(direction=light.direction, ambient=light.ambient / top,
-                    diffuse=light.diffuse / top, space="camera"),
+                    diffuse=light.diffuse / top, space="camera", specular=light.specular / top,
+                    shininess=light.shininess, tinted=True),
         return_depth=True,
     )  # fmt: skip
     s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(top / 128.0)
     s = fill_from_valid(s, np.isfinite(depth))
     if SHADING_BLUR > 0:
         s = np.asarray(cv2.GaussianBlur(s, (0, 0), SHADING_BLUR * s.shape[0]), np.float32)
-    out: NDArray[np.float32] = np.asarray(
-        cv2.resize(s, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR), np.float32
-    )
-    return out
-
-
-def highlight_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32]:
-    """(H, W) the sheen (grey levels added) ``light`` gives each pixel of the photo ``view``
-    (:meth:`PhotoLight.highlight`), rendered and extended as :func:`shading_image`; zeros
-    without a highlight."""
-    cam = photo_camera(face, view)
-    if light.specular == 0:
-        return np.zeros((cam.height, cam.width), np.float32)
-    small = _small_camera(cam)
-    # the lobe alone in 1/255 steps: a black surface, only the highlight's white
-    img, depth = render(
-        face.vertices, face.triangles, camera=small, color=(0, 0, 0), background=(0, 0, 0),
-        light=Light(direction=light.direction, ambient=0.0, diffuse=0.0, space="camera",
-                    specular=1.0, shininess=light.shininess),
-        return_depth=True,
-    )  # fmt: skip
-    s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(light.specular / 255.0)
-    s = fill_from_valid(s, np.isfinite(depth))
     out: NDArray[np.float32] = np.asarray(
         cv2.resize(s, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR), np.float32
     )
@@ -438,17 +416,13 @@ def _small_camera(cam: Camera) -> Camera:
 def delit_photo(
     face: Face, lights: dict[str, PhotoLight], reference: float, view: str
 ) -> NDArray[np.uint8]:
-    """The normalized photo ``view`` with its light's sheen taken out
-    (:func:`highlight_image`), its shading divided out and the ``reference`` shading
-    multiplied in: what it would show under one ambient light of ``reference`` grey levels
-    (the shading clamped to :data:`SHADING_RANGE` of it)."""
+    """The normalized photo ``view`` with its light's shading (sheen included) divided out and
+    the ``reference`` shading multiplied in: what it would show under one ambient light of
+    ``reference`` grey levels (the shading clamped to :data:`SHADING_RANGE` of it)."""
     lo, hi = SHADING_RANGE
     s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
     gain = np.float32(reference) / s
     photo = face.photos[view].astype(np.float32)
-    if lights[view].specular > 0:
-        sheen = highlight_image(face, view, lights[view])
-        photo = np.maximum(cv2.subtract(photo, cv2.merge([sheen, sheen, sheen])), 0.0)
     scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
     # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
     return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
@@ -480,7 +454,7 @@ def photo_light(face: Face, view: str) -> Light:
     return Light(
         direction=tuple(lt["direction"]), ambient=lt["ambient"], diffuse=lt["diffuse"],
         space="camera", specular=lt.get("specular", 0.0),
-        shininess=lt.get("shininess", HIGHLIGHT_EXPONENTS[0]),
+        shininess=lt.get("shininess", HIGHLIGHT_EXPONENTS[0]), tinted=True,
     )  # fmt: skip
 
 
@@ -541,27 +515,28 @@ def hidden_from_photo(
 
 
 def shading_choice(
-    face: Face, delight: bool | None
+    face: Face, delight: bool | None, *, sheen: bool = False
 ) -> tuple[dict[str, NDArray[np.uint8]] | None, dict[str, Any], _Views | None]:
     """The photos to texture ``face`` from and the report's ``shading`` entry: de-lit photos
     (:func:`delit_photos`) when ``delight`` is True, or None (default) and de-lighting makes
     the photos agree (:data:`DELIGHT_GAIN`), else None (the photos as they are); also the
     per-vertex view data, when computed."""
-    plan, shading, views = shading_plan(face, delight)
+    plan, shading, views = shading_plan(face, delight, sheen=sheen)
     photos = None if plan is None else delit_photos(face, *plan)
     return photos, shading, views
 
 
 def shading_plan(
-    face: Face, delight: bool | None
+    face: Face, delight: bool | None, *, sheen: bool = False
 ) -> tuple[tuple[dict[str, PhotoLight], float] | None, dict[str, Any], _Views | None]:
     """:func:`shading_choice` without making the de-lit photos: ``(lights, reference)`` for
     :func:`delit_photo` when the texture is to be de-lit (else None), the report's
-    ``shading`` entry and the per-vertex view data, when computed."""
+    ``shading`` entry and the per-vertex view data, when computed. ``sheen``: the lights
+    get a sheen (:func:`estimate_lights`)."""
     shading: dict[str, Any] = {"mode": "baked"}
     plan = None
     views = _Views.of(face) if delight is not False else None
-    lights = estimate_lights(face, views) if views is not None else None
+    lights = estimate_lights(face, views, sheen=sheen) if views is not None else None
     if views is not None and lights is not None:
         baked, delit = shading_errors(face, lights, views)
         if math.isfinite(baked) and math.isfinite(delit):
@@ -578,8 +553,7 @@ def shading_plan(
                     "direction": [round(c, 6) for c in lt.direction],
                     "ambient": round(lt.ambient / reference, 6),
                     "diffuse": round(lt.diffuse / reference, 6),
-                    # added, not scaled by the texture: in units of 255 grey levels
-                    "specular": round(lt.specular / 255.0, 6),
+                    "specular": round(lt.specular / reference, 6),
                     "shininess": lt.shininess,
                 }
                 for view, lt in lights.items()
