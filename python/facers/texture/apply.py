@@ -38,7 +38,12 @@ def _photo(face: Face, planned: Future[Any], view: str) -> NDArray[np.uint8]:
 
 
 def apply_texture(
-    face: Face, *, method: str = "atlas", delight: bool | None = None, warp: str = "cubic"
+    face: Face,
+    *,
+    method: str = "atlas",
+    delight: bool | None = None,
+    warp: str = "cubic",
+    sheen: bool = False,
 ) -> Face:
     """Give ``face`` its ``texture``, ``uv`` and per-corner ``uv_triangles`` and return it;
     ``facers.render(face)`` then draws it textured and ``face.export`` writes the texture.
@@ -59,6 +64,12 @@ def apply_texture(
         (:func:`facers.texture.delight.shading_plan`).
     warp : {"cubic", "linear"}
         The mosaic's side warps (``method="mosaic"`` only).
+    sheen : bool, default False
+        De-light with a sheen in the photos' light as well (a highlight that moves with the
+        camera, :func:`facers.texture.delight.estimate_lights`): the texture is made with it
+        divided out and :func:`facers.texture.photo_light` puts it back for any camera. On
+        FRLL-50 it lifts the three-quarter views of dark skin (096 0.16 → 0.3–0.4) but lowers
+        the input cameras' PSNR by about 0.05 dB on average: off by default.
 
     Also sets ``face.report["texture"]``: the ``method``, the texture's ``width`` and
     ``height``, the ``seam_ratio`` per join (:func:`facers.texture.measure.atlas_seam_ratios`
@@ -78,7 +89,7 @@ def apply_texture(
     if method == "mosaic":
         from .mosaic import apply_mosaic
 
-        apply_mosaic(face, delight=delight, warp=warp)
+        apply_mosaic(face, delight=delight, warp=warp, sheen=sheen)
         face.report["texture"]["method"] = "mosaic"
         return face
     t0 = time.perf_counter()
@@ -86,7 +97,7 @@ def apply_texture(
     # silhouettes and the layout (which need no light); each de-lit photo is then made in
     # its photo's thread of compose, beside the views' sampling
     with ThreadPoolExecutor(max_workers=1) as pool:
-        planned = pool.submit(shading_plan, face, delight)
+        planned = pool.submit(shading_plan, face, delight, sheen=bool(sheen))
         photos: dict[str, PhotoSource] = {
             view: functools.partial(_photo, face, planned, view) for view in VIEWS
         }

@@ -500,7 +500,9 @@ def _paint_mouth_patch(
     return float(c0 + MOUTH_PATCH // 2), float(lowest + rows // 2)
 
 
-def apply_mosaic(face: Face, *, delight: bool | None = None, warp: str = "cubic") -> Face:
+def apply_mosaic(
+    face: Face, *, delight: bool | None = None, warp: str = "cubic", sheen: bool = False
+) -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
     per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
     return it; ``facers.render(face)``
@@ -516,6 +518,8 @@ def apply_mosaic(face: Face, *, delight: bool | None = None, warp: str = "cubic"
     warp : {"cubic", "linear"}
         The side warps' map between their control columns: the monotone cubic (default) or
         the paper's piecewise-linear stretch (:data:`SIDE_WARPS`).
+    sheen : bool, default False
+        The photos' light with a sheen (:func:`facers.texture.apply_texture`).
 
     Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
     widths ``w2, w1, w3``, the :func:`seam_ratios` at both joins (rows head top to chin), the
@@ -530,7 +534,7 @@ def apply_mosaic(face: Face, *, delight: bool | None = None, warp: str = "cubic"
     t0 = time.perf_counter()
     if warp not in SIDE_WARPS:
         raise InputError(f"warp: expected one of {', '.join(SIDE_WARPS)}, got {warp!r}")
-    photos, shading, views = shading_choice(face, delight)
+    photos, shading, views = shading_choice(face, delight, sheen=sheen)
     m = build_mosaic(face, photos=photos, warp=warp)
     n = face.n_vertices
     px = _uv_pixels(face, m, normals=None if views is None else views.normals)
