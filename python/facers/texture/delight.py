@@ -48,6 +48,25 @@ than the person's, a second lip line on the far cheek from below (067 R, 068 R).
 error the choice compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90 % on
 synthetic subjects at 512², and rises by 61–316 % where the synthetic light is fixed to
 the person (kept baked).
+
+Sheen (``sheen=True``; off by default). Dark skin shows a sheen towards the camera that
+ambient plus Lambert cannot hold: in the photos, and in the three-quarter photos, the skin
+facing the camera is brighter than the diffuse light says (FRLL 096, 082: +20–30 grey levels
+where the fitted normal meets the half vector, against a render that stays flat or darkens
+there, since each photo's sheen is baked where that photo's camera faced the skin and the
+band between is left without). With ``sheen`` the light gets a Blinn–Phong lobe,
+``specular · max(0, n·h)^shininess`` in the shading (:class:`PhotoLight`,
+``facers.Light(tinted=True)``), fitted in the three photos at once on what the diffuse light
+leaves (:func:`_fit_highlight`); the photos are de-lit with it and :func:`photo_light` puts it
+back where any camera faces the skin. On synthetic subjects with a sheen it is found (seed 3:
+26.5–27.8 grey levels for 30.6, the exponent exact) and lifts the ±45° NCC 0.94 / 0.92 →
+0.97 / 0.96. On all 50 of FRLL-50 (2026-12-24, ``benches/eval_novel_view.py
+--texture-option sheen=True`` over the fits of the 04:25 run): NCC 0.585 → 0.594 (median
+0.608; 096 0.16 / 0.16 → 0.39 / 0.30, 021 0.30 → 0.46, 40 views better, 11 worse, 020 R
+0.38 → 0.19 where the alignment moves), but PSNR front / left / right 21.31 / 22.56 / 23.18 →
+21.29 / 22.48 / 23.14 dB: the cross-view colour error (:func:`shading_errors`) rises with the
+sheen on most subjects (the photos agree less with one lobe than the three-quarter photos
+suggest; 082 fits none), hence off by default.
 """
 
 from __future__ import annotations
