@@ -29,8 +29,9 @@ deformation   ``sigma``, ``affine``,  eq. 3's kernel width and affine part; the 
 hair          ``hair``, ``hair_max``  the hair layer over the skull (:mod:`facers.fit.hair`)
                                       and its bound
 texture       ``texture``,            the texture (SPEC §2): whether to build it, how (the
-              ``method``,             atlas or the paper's mosaic), de-lighting, the mosaic's
-              ``delight``, ``warp``   side-photo row warps
+              ``method``,             atlas or the paper's mosaic), de-lighting (and a sheen),
+              ``delight``, ``sheen``, the mosaic's side-photo row warps
+              ``warp``
 ============  ======================  ==========================================================
 """
 
@@ -402,6 +403,12 @@ class TextureOptions(_Options):
         "shading disagrees (auto, default), always (on) or never (off)", "choice",
         choices=(None, True, False), nullable=True,
         words={"auto": None, "on": True, "off": False},
+    )  # fmt: skip
+    sheen: bool = option(
+        False, "fit a sheen (a highlight that moves with the camera) in the photos' light, "
+        "take it out of the de-lit texture and put it back in photo_light's renders (off by "
+        "default: on FRLL-50 the 3/4 views' NCC rose 0.585 -> 0.594 and the input views' PSNR "
+        "fell 0.02-0.08 dB)", "bool",
     )  # fmt: skip
     warp: str = option(
         "cubic", "the mosaic's side-photo row warps between their control columns: a "

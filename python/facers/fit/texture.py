@@ -56,6 +56,9 @@ def texture_face(face: Face, options: TextureOptions) -> Textured | None:
     from ..texture import apply_texture
 
     work = Face(face, face.photos, face.projection, face.report, prior_weights=face.prior_weights)
-    apply_texture(work, method=options.method, delight=options.delight, warp=options.warp)
+    apply_texture(
+        work, method=options.method, delight=options.delight, warp=options.warp,
+        sheen=options.sheen,
+    )  # fmt: skip
     assert work.texture is not None and work.uv is not None and work.uv_triangles is not None
     return Textured(work.texture, work.uv, work.uv_triangles, work.report["texture"])
