@@ -653,8 +653,9 @@ def test_direct_method_evaluates_eq9_at_the_render_samples(
 def test_direct_frames_are_the_blend_of_two_renders(
     faces: tuple[facers.Face, facers.Face],
 ) -> None:
-    # One two-texture render per frame equals the two renders blended, within rounding (each
-    # render rounds once after shading and once after the neck's fade).
+    # One two-texture render per frame equals the two renders blended, within rounding: one
+    # level where the neck's fade leaves the image alone, 1.5 where each render rounds a second
+    # time after it.
     a, b = faces
     both = np.concatenate([a.vertices, b.vertices])
     cam = facers.Camera.for_view("front", both, size=96, margin=0.05)
@@ -666,11 +667,20 @@ def test_direct_frames_are_the_blend_of_two_renders(
         # the neck fades as the morph's (both faces' heights interpolated)
         (ta, ba), (tb, bb) = facers.neck_fade(a), facers.neck_fade(b)
         fade = ((1 - t) * ta + t * tb, (1 - t) * ba + t * bb)
-        ra = facers.render(v, a.triangles, texture=a.texture, uv=a.uv, uv_triangles=corners,
-                           camera=cam, fade=fade).astype(float)  # fmt: skip
-        rb = facers.render(v, a.triangles, texture=b.texture, uv=b.uv, uv_triangles=corners,
-                           camera=cam, fade=fade).astype(float)  # fmt: skip
-        assert np.abs(frame - ((1 - t) * ra + t * rb)).max() <= 1.5, t
+        ra, rb = (
+            facers.render(v, a.triangles, texture=f.texture, uv=f.uv, uv_triangles=corners,
+                          camera=cam, fade=fade).astype(float)
+            for f in (a, b)
+        )  # fmt: skip
+        plain = [
+            facers.render(v, a.triangles, texture=f.texture, uv=f.uv, uv_triangles=corners,
+                          camera=cam, fade=False).astype(float)
+            for f in (a, b)
+        ]  # fmt: skip
+        untouched = ((ra == plain[0]) & (rb == plain[1])).all(axis=2)
+        err = np.abs(frame - ((1 - t) * ra + t * rb)).max(axis=2)
+        assert err[untouched].max() <= 1.0, t
+        assert (~untouched).any() and err.max() <= 1.5, t
 
 
 def test_two_texture_render_is_the_render_of_the_eq9_texture() -> None:

@@ -90,7 +90,7 @@ from .morph_write import _morph_target as _morph_target
 from .morph_write import _png_pattern as _png_pattern
 from .morph_write import _write_pngs as _write_pngs
 from .morph_write import write_morph
-from .render import Camera, Light, render, render_arguments
+from .render import Camera, Light, neck_fade, render
 
 __all__ = ["MORPH_KINDS", "morph", "morph_sequence", "morph_texture", "write_morph"]
 
@@ -336,7 +336,7 @@ class _Pair:
                 f"({len(a.muscle_names)} and {len(b.muscle_names)} muscles)"
             )
         self.a, self.b = a, b
-        self.fades = [render_arguments(f).get("fade") for f in (a, b)]
+        self.fades = (neck_fade(a), neck_fade(b))  # every Head names its chin
         tris64 = np.asarray(a.triangles, np.int64)
         self.triangles = np.ascontiguousarray(tris64, dtype=np.uint32)
         self.va = np.ascontiguousarray(a.vertices, np.float32)
@@ -639,13 +639,11 @@ def morph_sequence(
     return _images(pair, pa, pb, ts, camera, lit, background, prefetch)
 
 
-def _fade(pair: _Pair, t: float) -> tuple[float, float] | bool:
+def _fade(pair: _Pair, t: float) -> tuple[float, float]:
     """The neck's fade (:func:`facers.render.neck_fade`) of the morph at ``t``: both faces'
-    heights interpolated; none unless both have one."""
-    fa, fb = pair.fades
-    if fa is None or fb is None:
-        return False
-    return (1.0 - t) * fa[0] + t * fb[0], (1.0 - t) * fa[1] + t * fb[1]
+    heights interpolated."""
+    (ta, ba), (tb, bb) = pair.fades
+    return (1.0 - t) * ta + t * tb, (1.0 - t) * ba + t * bb
 
 
 def _direct_images(
