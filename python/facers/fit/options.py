@@ -316,6 +316,13 @@ class ConstraintOptions(_Options):
         True, "register the ears in the profile photos (else they keep eq. 1's place)", "bool",
         off="do not register the ears in the profile photos (they keep eq. 1's place)",
     )  # fmt: skip
+    mouth_corners: bool = option(
+        False, "place the mouth corners' depth where each profile photo shows the end of the "
+        "line between the lips (eq. 1's mouth is flat: each profile's lip line lands on the "
+        "cheek at ±45°); off by default: on FRLL-50 the 3/4 views' second lip line goes, but "
+        "the profiles' PSNR falls 0.6-0.9 dB (the front photo textures the mouth's sides)",
+        "bool",
+    )  # fmt: skip
     silhouettes: bool = option(
         True, "constrain the mesh's outline in each view by the photo's silhouette", "bool",
         off="do not constrain the fit by the photos' silhouettes",
