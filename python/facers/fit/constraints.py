@@ -22,6 +22,16 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   the match puts it. A weak match (hair over the ear) is skipped. Measured at 1024², 20
   synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43 of
   eq. 1's alone (the ears were half of what was left).
+- **mouth corners** (``mouth_corners``, off by default: :class:`facers.fit.options.
+  ConstraintOptions` gives the figures): no keypoint fixes the mouth corners' depth, and
+  after eq. 1 the generic head's flat mouth puts them only 0.01-0.11 (nose tip to chin) behind
+  the lips, where the profile photos show them 0.21-0.44 behind: each profile photo's own lip
+  line then lands on the fitted cheek beside the front photo's mouth (a second lip line at
+  ±45°). In each profile the corner of the side it shows is found at the end of the line
+  between the lips (:func:`facers.fit.side_keypoints.mouth_corner`: a typical depth where the
+  line is too faint, dark skin or a beard) and constrains that corner's depth (z only: its
+  height is the front photo's keypoint's), and the mouth line's on that side from the lips'
+  front back to it along a parabola, with the keypoints' λ.
 - **snakes** (``snake_lines``; by default the eyes, :data:`SNAKE_LINES` says why):
   :func:`facers.snake.fit_snake` on the chosen feature lines in the views where each is a
   contour: lines seen from the front in the front photo; side lines in the side photo that sees
@@ -64,6 +74,7 @@ from .align import Aligned, keypoint_limit
 from .keypoints import ONLY_COL, ONLY_ROW, landmark_table
 from .mesh import component
 from .normalize import Normalized
+from .side_keypoints import MouthCorner, face_outline, mouth_corner
 
 if TYPE_CHECKING:
     from .options import ConstraintOptions
@@ -71,6 +82,9 @@ if TYPE_CHECKING:
 __all__ = [
     "EAR_LINE_STEP",
     "MAX_MOVE_RATIO",
+    "MOUTH_CORNER_NOISE",
+    "MOUTH_MIDLINE",
+    "SIDE_MOUTH_CORNER",
     "SMOOTHING",
     "SNAKE_ANCHORS",
     "SNAKE_LINES",
@@ -465,6 +479,8 @@ class Constrained:
     snakes : mapping of line -> (mapping of view -> SnakeResult)
     smoothing : mapping of source -> float
         λ per source (``smoothing``), the silhouettes' included.
+    mouth_corners : mapping of view -> MouthCorner
+        Each profile's mouth corner (``mouth_corners``; a view without one is absent).
     """
 
     aligned: Aligned
@@ -474,9 +490,11 @@ class Constrained:
     ears: Mapping[str, EarResult]
     snakes: Mapping[str, Mapping[str, SnakeResult]]
     smoothing: Mapping[str, float] = field(default_factory=dict)
+    mouth_corners: Mapping[str, MouthCorner] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "ears", MappingProxyType(dict(self.ears)))
+        object.__setattr__(self, "mouth_corners", MappingProxyType(dict(self.mouth_corners)))
         snakes = {k: MappingProxyType(dict(v)) for k, v in self.snakes.items()}
         object.__setattr__(self, "snakes", MappingProxyType(snakes))
         object.__setattr__(self, "smoothing", MappingProxyType(dict(self.smoothing)))
@@ -521,12 +539,22 @@ def constrain(aligned: Aligned, options: ConstraintOptions) -> Constrained:
                     ids_, t = rows
                     parts.append(ConstraintSet.rows(ids_, t, lam["snakes"], "snakes", view))
         parts.append(kp_rows)
+        corners: dict[str, MouthCorner] = {}
+        if options.mouth_corners:
+            for view in SIDE_VIEWS:
+                rows, corner = _mouth_corner_rows(view, base, v1, proj, norm, kp_rows)
+                if corner is not None:
+                    corners[view] = corner
+                    noise = MOUTH_CORNER_NOISE * lam["keypoints"]
+                    parts.append(ConstraintSet.rows(*rows, noise, "keypoints", view))
         found = [job.result() for job in pending]
     ears: dict[str, EarResult] = {}
     for view, (eid, et, ear) in zip(SIDE_VIEWS, found, strict=False):
         parts.append(ConstraintSet.rows(eid, et, lam["ears"], "ears", view))
         ears[view] = ear
-    return Constrained(aligned, ConstraintSet.concat(parts), used, rejected, ears, snakes, lam)
+    return Constrained(
+        aligned, ConstraintSet.concat(parts), used, rejected, ears, snakes, lam, corners
+    )
 
 
 def _anchored(
@@ -637,6 +665,72 @@ def _keypoint_rows(
         np.array([lam[k] for k in kinds], np.float64).reshape(-1), kinds, np.array(views, np.str_),
     )  # fmt: skip
     return rows, tuple(used), tuple(rejected)
+
+
+#: The mouth corners' rows' λ, a fraction of the keypoints' (``smoothing``). Measured with the
+#: corner's row alone (before the mouth line's): at the keypoints' own λ the corner went about
+#: two thirds of the way back to where the profile shows it (FRLL 001: 0.17 and 0.25 of nose
+#: tip to chin behind the lips, for 0.28 and 0.39; at a tenth of it within 0.02); on eleven
+#: FRLL-50 subjects (the ten worst at ±45° and 003), 3/4-view NCC and PSNR front / left /
+#: right, against none: 1 gave 0.389 → 0.411 and +0.52 / +0.13 / +0.29 dB; 0.3 0.411 and
+#: +0.40 / −0.26 / +0.03; 0.1 0.422 and +0.56 / −0.12 / −0.04.
+MOUTH_CORNER_NOISE = 1.0
+#: The mouth line's vertices within this fraction of the corner's distance from the midline
+#: are its midline (:func:`_mouth_corner_rows`).
+MOUTH_MIDLINE = 0.05
+#: The mouth corner each profile shows (the subject's own side).
+SIDE_MOUTH_CORNER = MappingProxyType({"left": "mouth_corner_L", "right": "mouth_corner_R"})
+
+
+def _mouth_corner_rows(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, norm: Normalized,
+    keypoints: ConstraintSet,
+) -> tuple[tuple[NDArray[np.int64], NDArray[np.float64]], MouthCorner | None]:  # fmt: skip
+    """The rows placing the depth of the mouth corner ``view`` shows
+    (:data:`SIDE_MOUTH_CORNER`) where :func:`facers.fit.side_keypoints.mouth_corner` finds
+    it in that profile, looked for at the height the front photo's keypoint gives it (eq. 1's
+    where there is none), and of the mouth line's vertices on that side: from the lips' front
+    (the profile's outline on the midline vertices' rows, what the silhouettes match them to)
+    back to the corner along a parabola across the mouth (the dental arch). With the corner's
+    row alone its pull (eq. 3's kernel spans the mouth) dragged the lips and the upper lip
+    behind the photo's: the profile line 1.24 → 1.35 % of the head height on 14 FRLL-50
+    subjects, the profiles' PSNR −0.6 / −0.4 dB on 15. z only. None where the profile has no
+    nose tip and chin or shows no face outline there."""
+    i = head.landmarks[SIDE_MOUTH_CORNER[view]]
+    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    kp = norm.normalized_keypoints[view]
+    if "nose_tip" not in kp.points or "chin" not in kp.points:
+        return empty, None
+    y = v[i, 1]
+    front = np.flatnonzero((keypoints.ids == i) & (keypoints.view == "front"))
+    if len(front) and np.isfinite(keypoints.targets[front[0], 1]):
+        y = keypoints.targets[front[0], 1]
+    row = proj.rows[view] - proj.scale * y
+    photo = norm.photos[view]
+    corner = mouth_corner(photo, view, row, kp["chin"][1] - kp["nose_tip"][1])
+    if corner is None:
+        return empty, None
+    # the mouth line on this side, from the midline (at the profile's outline on its rows)
+    # back to the corner along a parabola across the mouth (the dental arch)
+    line = np.asarray(head.feature_lines["mouth"], np.int64)
+    side = 1.0 if view == "left" else -1.0  # the subject's left is +x
+    xc = side * v[i, 0]
+    own = line[(side * v[line, 0] >= -MOUTH_MIDLINE * xc) & (side * v[line, 0] < xc)]
+    mid = own[np.abs(v[own, 0]) <= MOUTH_MIDLINE * xc]
+    cols = face_outline(photo.mask, view, proj.normalized(view, v[mid])[:, 1])
+    if xc <= 0 or not np.isfinite(cols).any():
+        t = targets(view, np.array([corner.point]), proj)
+        t[:, 1] = np.nan
+        return (np.array([i], np.int64), t), corner
+    lips = targets(view, np.array([[c, 0.0] for c in cols[np.isfinite(cols)]]), proj)[:, 2]
+    back = targets(view, np.array([corner.point]), proj)[0, 2]
+    lip_z = float(lips.max())
+    frac = np.clip(side * v[own, 0] / xc, 0.0, 1.0)
+    z = lip_z - (lip_z - back) * frac**2
+    ids = np.concatenate([[i], own]).astype(np.int64)
+    t = np.full((len(ids), 3), np.nan)
+    t[:, 2] = np.concatenate([[back], z])
+    return (ids, t), corner
 
 
 def _ear_rows(

@@ -46,16 +46,24 @@ __all__ = [
     "FACING_MIN_REDNESS",
     "FACING_SHAPE_DECISIVE",
     "FACING_SKIN_MARGIN",
+    "LIP_LINE_DRIFT",
+    "LIP_LINE_MIN_CONTRAST",
+    "LIP_LINE_REACH",
+    "MOUTH_CORNER_DEPTH",
+    "MOUTH_CORNER_TYPICAL",
     "NOSE_SKIN_FRACTION",
     "SKIN_HUE_LIMIT",
     "SKIN_REDNESS_CAP",
     "SKULL_DEPTH_RATIO",
     "SKULL_DEPTH_TYPICAL",
     "SKULL_TOP_RATIO_SIDE",
+    "MouthCorner",
     "ProfileFacing",
     "detect_side",
     "disagreeing_eye",
+    "face_outline",
     "facing",
+    "mouth_corner",
     "photo_facing",
     "profile_facing",
     "redetect_eye",
@@ -664,3 +672,161 @@ def redetect_eye(photo: Photo, kps: Mapping[str, Keypoints], view: str) -> Keypo
     if abs(_eye_height(again) - _eye_height(other)) <= EYE_SIDE_DISAGREEMENT[1]:
         return again
     return kps[view]
+
+
+# --------------------------------------------------------------------------------------------
+# The mouth's corner in profile (the lip rows of the fit, :mod:`facers.fit.constraints`)
+
+
+#: In profile the line between the lips runs from the face's outline back to the mouth's
+#: corner, behind the lips by this much in units of nose tip to chin: (least, most) for a
+#: found corner to be believed. On FRLL-50's profiles where it is found (light skin, no
+#: beard) it lies 0.21-0.44 behind the most protruding lip; the generic head's, after eq. 1,
+#: 0.01-0.11: the fitted mouth came out flat, and each profile photo's own lip line, seen
+#: further back, landed on the fitted cheek beside the front photo's mouth (a second lip line
+#: at ±45°).
+MOUTH_CORNER_DEPTH = (0.15, 0.6)
+#: The depth used where the corner is not found (dark skin, where the line is faint; a beard,
+#: whose stubble the line runs on into): the median of the corners found on FRLL-50's
+#: profiles (:func:`mouth_corner`, measured 2026-12-24).
+MOUTH_CORNER_TYPICAL = 0.34
+#: The lip line is searched for this far behind the lips and this far above and below the
+#: mouth's row (units of nose tip to chin; in the profile the lips often sit lower than the
+#: front photo's mouth row puts them, by up to a quarter: FRLL 005), ...
+LIP_LINE_REACH = (0.9, 0.05, 0.35)
+#: ... followed back from the lips while it stays within this of its first row (it never
+#: turns up into the nasolabial fold, which meets it at the corner), ...
+LIP_LINE_DRIFT = 0.1
+#: ... and believed only where its dark line (a black-hat of grey levels) is at least this
+#: strong where it leaves the lips, grey levels.
+LIP_LINE_MIN_CONTRAST = 15.0
+
+
+def face_outline(
+    mask: NDArray[np.bool_], view: str, rows: NDArray[np.float64]
+) -> NDArray[np.float64]:  # fmt: skip
+    """A profile's face outline at ``rows``: per row (rounded) the first person column from the
+    nose's side (the image's left in ``"left"``), NaN on rows outside the image or without
+    the person."""
+    h, w = mask.shape
+    r = np.round(np.asarray(rows, np.float64)).astype(np.int64)
+    inside = (r >= 0) & (r < h)
+    out = np.full(len(r), np.nan)
+    sub = mask[r[inside]]
+    any_ = sub.any(axis=1)
+    first = sub.argmax(axis=1) if view == "left" else w - 1 - sub[:, ::-1].argmax(axis=1)
+    out[np.flatnonzero(inside)[any_]] = first[any_]
+    return out
+
+
+@dataclass(frozen=True)
+class MouthCorner:
+    """A profile's mouth corner (:func:`mouth_corner`).
+
+    Attributes
+    ----------
+    point : (col, row)
+        The corner in the photo (found) or where the typical depth puts it.
+    depth : float
+        Behind the most protruding lip at the mouth's row, in units of nose tip to chin.
+    contrast : float
+        The lip line's strength where it leaves the lips (grey levels of its black-hat).
+    found : bool
+        Found in the photo (else :data:`MOUTH_CORNER_TYPICAL` behind the lips).
+    """
+
+    point: Point
+    depth: float
+    contrast: float
+    found: bool
+
+
+def mouth_corner(
+    photo: Photo, view: str, row: float, d: float
+) -> MouthCorner | None:  # fmt: skip
+    """The mouth's corner in the profile photo ``view`` (the nose to the image's left in
+    ``"left"``, as a normalized profile has it) near ``row`` (the mouth's row, e.g. the front
+    photo's mouth corners'), ``d``: nose tip to chin, rows.
+
+    The line between the lips is the strongest thin dark feature (a morphological black-hat
+    of :data:`LIP_LINE_REACH`'s size) just behind the face's outline near ``row`` (a Gaussian
+    preference around it); it is followed back from there, column by column, a row up or down
+    at a time and within :data:`LIP_LINE_DRIFT` of where it started, while it keeps a third of
+    its first strength; its end is the corner, believed when it lies within
+    :data:`MOUTH_CORNER_DEPTH` and the line is :data:`LIP_LINE_MIN_CONTRAST` strong. Otherwise
+    the corner is put :data:`MOUTH_CORNER_TYPICAL` behind the lips at ``row`` (``found``
+    False). None where the photo shows no face outline near ``row``."""
+    mask = photo.mask
+    h, w = mask.shape
+    d = max(10.0, float(d))
+    sign = -1.0 if view == "left" else 1.0  # the nose's direction along columns
+    reach, above, below = LIP_LINE_REACH
+    r0, r1 = int(max(0, row - above * d)), int(min(h, row + below * d + 1))
+    if r1 - r0 < 3:
+        return None
+    sub = mask[r0:r1]
+    any_ = sub.any(axis=1)
+    if not any_.any():
+        return None
+    # per row, the face's outline (the first person column from the nose's side)
+    first = np.where(sign < 0, sub.argmax(axis=1), w - 1 - sub[:, ::-1].argmax(axis=1))
+    outline = np.where(any_, first, np.nan).astype(np.float64)
+    front = float(np.nanmin(outline)) if sign < 0 else float(np.nanmax(outline))
+    back = front - sign * reach * d
+    ca, cb = int(max(0, min(front, back))), int(min(w, max(front, back) + 1))
+    if cb - ca < 4:
+        return None
+    k = max(3, int(0.12 * d)) | 1
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    roi = np.ascontiguousarray(photo.gray[r0:r1, ca:cb])
+    bh = cv2.GaussianBlur(
+        cv2.morphologyEx(roi, cv2.MORPH_BLACKHAT, ker), (0, 0), max(1.0, 0.012 * d)
+    )
+    inside = cv2.erode(sub[:, ca:cb].astype(np.uint8), ker) > 0
+    bh = np.where(inside, bh, 0.0).astype(np.float64)
+    if sign > 0:
+        bh = bh[:, ::-1]  # columns from the lips backwards
+    n_rows, n_cols = bh.shape
+    lips = front if sign < 0 else float(w - 1 - front)  # the lips' column in bh's order
+    lips -= ca if sign < 0 else (w - cb)
+    behind = np.nan_to_num(np.abs(outline - front), nan=float(n_cols)).astype(np.int64)
+    behind += round(lips)
+    # where the line leaves the lips: 0.03-0.2 d behind each row's outline
+    a, b = int(0.03 * d), max(int(0.03 * d) + 1, int(0.2 * d))
+    cols = np.clip(behind[:, None] + np.arange(a, b)[None, :], 0, n_cols - 1)
+    leaving = bh[np.arange(n_rows)[:, None], cols].mean(axis=1)
+    leaving[behind + b >= n_cols] = 0.0
+    rows = np.arange(n_rows) + r0
+    prefer = np.exp(-0.5 * ((rows - row - 0.1 * d) / (0.15 * d)) ** 2)
+    i0 = int(np.argmax(leaving * prefer))
+    contrast = float(leaving[i0])
+
+    def lips_at(r: float) -> int:
+        """The most protruding lip within 0.1 d of row ``r`` (bh's column)."""
+        near = np.abs(rows - r) <= 0.1 * d
+        return int(behind[near].min()) if near.any() else int(behind.min())
+
+    def typical() -> MouthCorner:
+        j = lips_at(row) + MOUTH_CORNER_TYPICAL * d
+        col = ca + j if sign < 0 else cb - 1 - j
+        return MouthCorner((float(col), float(row)), MOUTH_CORNER_TYPICAL, contrast, False)
+
+    if contrast < LIP_LINE_MIN_CONTRAST:
+        return typical()
+    drift = max(1, int(LIP_LINE_DRIFT * d))
+    start = int(behind[i0]) + b
+    i, last, last_row, weak = i0, start, i0, 0
+    for j in range(start, n_cols):
+        lo, hi = max(0, i - 1, i0 - drift), min(n_rows, i + 2, i0 + drift + 1)
+        i = lo + int(np.argmax(bh[lo:hi, j]))
+        if bh[i, j] >= contrast / 3.0:
+            last, last_row, weak = j, i, 0
+        else:
+            weak += 1
+            if weak > max(2, 0.04 * d):
+                break
+    depth = (last - lips_at(rows[i0])) / d
+    if not MOUTH_CORNER_DEPTH[0] <= depth <= MOUTH_CORNER_DEPTH[1]:
+        return typical()
+    col = ca + last if sign < 0 else cb - 1 - last
+    return MouthCorner((float(col), float(r0 + last_row)), float(depth), contrast, True)
