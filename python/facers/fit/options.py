@@ -319,8 +319,9 @@ class ConstraintOptions(_Options):
     mouth_corners: bool = option(
         False, "place the mouth corners' depth where each profile photo shows the end of the "
         "line between the lips (eq. 1's mouth is flat: each profile's lip line lands on the "
-        "cheek at ±45°); off by default: on FRLL-50 the 3/4 views' second lip line goes, but "
-        "the profiles' PSNR falls 0.6-0.9 dB (the front photo textures the mouth's sides)",
+        "cheek at ±45°); off by default: on FRLL-50 the 3/4 views' second lip line went and "
+        "their NCC rose 0.603 -> 0.616, but the profiles' PSNR fell 0.6 / 0.5 dB (the front "
+        "photo textures the mouth's sides)",
         "bool",
     )  # fmt: skip
     silhouettes: bool = option(
