@@ -65,7 +65,7 @@ from .orientation import Oriented, deciding_points, orient
 from .photos import Photo, PhotoInput, Photos, load_photos
 from .pose import pose
 from .report import fit_report
-from .texture import Textured, texture_face
+from .texture import Textured, prepare_texture, texture_face
 
 __all__ = ["STAGES", "Fit", "customize"]
 
@@ -346,6 +346,10 @@ class Fit:
         self._memo[stage] = (key, value)
         if stage == "pose" and self._options.constraints.silhouettes:
             _prefetch_silhouettes(value.normalized.photos)
+        if stage == "align":
+            # the texture's layout, raster and the photos' silhouettes while the deformation
+            # runs (queued behind the silhouettes above, which the deformation needs first)
+            prepare_texture(value, self._options.texture, _PREFETCH)
 
     def _orient(self, keys: dict[str, Any], detect: list[str]) -> None:
         """The orientation stage and, at the same time in threads, the ``detect`` stages that

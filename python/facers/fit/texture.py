@@ -4,12 +4,18 @@ photo that sees it best (``TextureOptions.method="atlas"``), or the paper's eye-
 (``"mosaic"``: side warps, joins, uv of eq. 4); both hidden by the Burt–Adelson spline, both
 de-lit when the photos' shading disagrees.
 
-:func:`texture_face` is the stage; ``TextureOptions.texture=False`` skips it.
+:func:`texture_face` is the stage; ``TextureOptions.texture=False`` skips it. What it needs of
+the head's topology, the alignment's scale and the normalized photos alone (the layout and its
+texel raster, the person's silhouettes, the mesh graph) :func:`prepare_texture` starts making
+in a background thread as soon as the alignment is known (:class:`facers.fit.Fit` calls it),
+while the deformation runs; the stage then finds it made.
 """
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -18,11 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..face import Face
+from ..projection import PHOTO_VIEWS
 
 if TYPE_CHECKING:
+    from .align import Aligned
     from .options import TextureOptions
 
-__all__ = ["Textured", "texture_face"]
+__all__ = ["Textured", "prepare_texture", "texture_face"]
 
 
 @dataclass(frozen=True)
@@ -62,3 +70,29 @@ def texture_face(face: Face, options: TextureOptions) -> Textured | None:
     )  # fmt: skip
     assert work.texture is not None and work.uv is not None and work.uv_triangles is not None
     return Textured(work.texture, work.uv, work.uv_triangles, work.report["texture"])
+
+
+def prepare_texture(
+    aligned: Aligned, options: TextureOptions, executor: Executor
+) -> Future[None] | None:
+    """Start making, in ``executor``, what the texture stage will need of a face fitted from
+    ``aligned``: what depends on the head's topology, the alignment's scale and the normalized
+    photos alone (:func:`facers.texture.compose.prepare`: the layout, its texel raster and
+    gutters, the mesh graph, the person's silhouettes in the photos). The stage then finds
+    them cached, or waits for them (nothing is made twice; the texture is the same, bit for
+    bit). None when ``options`` make no atlas texture.
+
+    The task never raises: an error there (bad input, no memory) is left for the stage, which
+    makes the value again and raises it itself, as it would without the task."""
+    if not options.texture or options.method != "atlas":
+        return None
+    from ..texture.compose import prepare
+
+    head, scale, photos = aligned.head, aligned.projection.scale, aligned.normalized.photos
+    views = {v: photos[v] for v in PHOTO_VIEWS}
+
+    def task() -> None:
+        with contextlib.suppress(Exception):
+            prepare(head, scale, views)
+
+    return executor.submit(task)

@@ -37,7 +37,6 @@ that the shipped layout is :func:`make_atlas`'s).
 from __future__ import annotations
 
 import hashlib
-import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +46,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
+from ._memo import Memo
 
 __all__ = [
     "DENSITY",
@@ -344,8 +344,7 @@ def _pack(
                  chart.astype(np.int8), vertex, width, height)  # fmt: skip
 
 
-_CACHE: dict[bytes, Atlas] = {}
-_LOCK = threading.Lock()
+_CACHE: Memo[Atlas] = Memo(4)
 
 #: The generic head's layout as shipped (:func:`write_generic_layout`): each triangle's island
 #: and chart, from which :func:`_pack` places the islands (the slow part of
@@ -409,14 +408,14 @@ def atlas_for(mesh: Any) -> Atlas:
     """The atlas of ``mesh``'s topology (a Face, a Head): for the generic head's triangles the
     layout made from the generic head (the same for every face fitted on it; shipped with the
     package, :data:`GENERIC_LAYOUT`), for any other topology the one made from ``mesh`` itself.
-    Cached in the process by the triangles."""
+    Cached in the process by the triangles (a thread asking for it while another makes it
+    waits for that one)."""
     t = np.asarray(mesh.triangles, np.int64)
     n = len(mesh.vertices)
-    key = _digest(t, n)
-    with _LOCK:
-        hit = _CACHE.get(key)
-    if hit is not None:
-        return hit
+    return _CACHE.get(_digest(t, n), lambda: _make_atlas_for(mesh, t, n))
+
+
+def _make_atlas_for(mesh: Any, t: NDArray[np.int64], n: int) -> Atlas:
     from ..head import load_generic
 
     generic = load_generic()
@@ -424,11 +423,5 @@ def atlas_for(mesh: Any) -> Atlas:
     if generic.n_vertices == n and gt.shape == t.shape and np.array_equal(gt, t):
         gv = np.asarray(generic.vertices, np.float64)
         shipped = _shipped(gv, gt)
-        out = _pack(gv, gt, *(_islands(gv, gt) if shipped is None else shipped))
-    else:
-        out = make_atlas(mesh.vertices, t)
-    with _LOCK:
-        if len(_CACHE) >= 4:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = out
-    return out
+        return _pack(gv, gt, *(_islands(gv, gt) if shipped is None else shipped))
+    return make_atlas(mesh.vertices, t)

@@ -28,7 +28,6 @@ of the steps as they run.
 from __future__ import annotations
 
 import hashlib
-import threading
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -40,6 +39,7 @@ from scipy.sparse import csr_matrix
 
 from ..face import Face
 from ..warp import warp_piecewise_affine
+from ._memo import Memo
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weight_levels, photo_bands
 from .fill import screened_fill, smoother, vertex_graph
@@ -51,7 +51,15 @@ from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
 if TYPE_CHECKING:
     from ..fit.photos import Photo
 
-__all__ = ["FILL_SMOOTHNESS", "TEXELS_PER_PIXEL", "Composed", "PhotoSource", "compose"]
+__all__ = [
+    "FILL_SMOOTHNESS",
+    "TEXELS_PER_PIXEL",
+    "Composed",
+    "PhotoSource",
+    "compose",
+    "layout",
+    "prepare",
+]
 
 #: A photo to texture from: the image, or a callable that makes it (a de-lit photo).
 PhotoSource = NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
@@ -118,17 +126,16 @@ class _Topology:
     step: csr_matrix
 
 
-_TOPOLOGY: dict[bytes, _Topology] = {}
-_TOPOLOGY_LOCK = threading.Lock()
+_TOPOLOGY: Memo[_Topology] = Memo(4)
 
 
 def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
     key = hashlib.blake2b(np.ascontiguousarray(triangles).data, digest_size=16).digest()
     key += n.to_bytes(8, "little")
-    with _TOPOLOGY_LOCK:
-        hit = _TOPOLOGY.get(key)
-    if hit is not None:
-        return hit
+    return _TOPOLOGY.get(key, lambda: _make_topology(triangles, n))
+
+
+def _make_topology(triangles: NDArray[np.int64], n: int) -> _Topology:
     adjacency = vertex_graph(triangles, n)
     # each edge once, (i < j) in lexicographic order: the upper triangle of the adjacency
     # (its rows' columns are sorted), without sorting the triangles' edges again
@@ -137,12 +144,32 @@ def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:
     cols = a.indices.astype(np.int64)
     upper = cols > rows
     edges = np.stack([rows[upper], cols[upper]], axis=1)
-    out = _Topology(edges, adjacency, smoother(adjacency))
-    with _TOPOLOGY_LOCK:
-        if len(_TOPOLOGY) >= 4:
-            _TOPOLOGY.pop(next(iter(_TOPOLOGY)))
-        _TOPOLOGY[key] = out
-    return out
+    return _Topology(edges, adjacency, smoother(adjacency))
+
+
+def layout(mesh: Any, scale: float) -> tuple[Atlas, tuple[int, int], TexelRaster]:
+    """The atlas of ``mesh``'s topology (a Face, a Head), the texture's (width, height) for
+    photos of ``scale`` pixels per model unit (:data:`TEXELS_PER_PIXEL`) and its texel raster
+    (all cached)."""
+    atlas = atlas_for(mesh)
+    size = texture_size(atlas, _quantized(scale * TEXELS_PER_PIXEL))
+    return atlas, size, texel_raster(atlas, size)
+
+
+def prepare(mesh: Any, scale: float, photos: Mapping[str, Photo]) -> None:
+    """Make, and cache, what :func:`compose` will need of a face that is not fitted yet: what
+    depends on its topology (``mesh``: the head being fitted), its photos' ``scale`` (pixels
+    per model unit) and its normalized ``photos`` (by view) alone: the layout and its texel
+    raster (:func:`layout`), the person's silhouettes in the photos
+    (:func:`facers.texture.views.photo_silhouettes`), the mesh graph and the gutters'
+    padding. The fit runs it in a background thread from its alignment on
+    (:func:`facers.fit.texture.prepare_texture`); :func:`compose` then finds them cached, or
+    waits for the thread making them (nothing is made twice; an error here is raised again
+    where :func:`compose` makes the value itself)."""
+    _, _, raster = layout(mesh, scale)
+    photo_silhouettes(None, photos)
+    _topology(np.asarray(mesh.triangles, np.int64), len(mesh.vertices))
+    raster.padding  # noqa: B018
 
 
 def _detail_terms(
@@ -214,9 +241,7 @@ def compose(
     ):
         silhouettes, pending = _per_photo(face, src, photo_pool)
         topology = pool.submit(_topology, np.asarray(face.triangles, np.int64), n)
-        atlas = atlas_for(face)
-        size = texture_size(atlas, _quantized(face.projection.scale * TEXELS_PER_PIXEL))
-        raster = texel_raster(atlas, size)
+        atlas, size, raster = layout(face, face.projection.scale)
         padding = pool.submit(lambda: raster.padding)
         lap("atlas")
         sil = {v: f.result()[1] for v, f in silhouettes.items()}

@@ -14,8 +14,7 @@ texture size only, so it is also cached.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -24,6 +23,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import as_float_array, as_indices
 from ..render import Camera, render
+from ._memo import Memo
 from .atlas import Atlas
 from .fill import _nearest_labels, island_padding
 
@@ -52,6 +52,8 @@ class TexelRaster:
     triangle: NDArray[np.int32]
     rows: NDArray[np.int32]
     bary: NDArray[np.float32]
+    _padding: list[NDArray[np.int64] | None] = field(default_factory=list, repr=False)
+    _padding_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @property
     def covered(self) -> NDArray[np.bool_]:
@@ -78,12 +80,19 @@ class TexelRaster:
         out += tmp
         return out
 
-    @cached_property
+    @property
     def padding(self) -> NDArray[np.int64] | None:
         """(H·W,) for every texel the covered texel (an index into ``flat``) whose value it
         takes in :meth:`padded`: itself where covered, the nearest covered one in the gutters
         between islands (:func:`facers.texture.fill.island_padding`); None when every texel
-        is covered or none is. Computed once per raster."""
+        is covered or none is. Computed once per raster (a thread asking for it while another
+        computes it waits)."""
+        with self._padding_lock:
+            if not self._padding:
+                self._padding.append(self._make_padding())
+            return self._padding[0]
+
+    def _make_padding(self) -> NDArray[np.int64] | None:
         w, h = self.size
         if len(self.flat) in (0, h * w):
             return None
@@ -121,29 +130,24 @@ class TexelRaster:
         return out.reshape(h, w, c)
 
 
-_CACHE: dict[tuple[int, tuple[int, int]], TexelRaster] = {}
-_LOCK = threading.Lock()
+_CACHE: Memo[TexelRaster] = Memo(4)
 
 
 def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
-    """The texels of ``atlas`` at ``size`` = (width, height) (module docstring); cached."""
-    key = (id(atlas), (int(size[0]), int(size[1])))
-    with _LOCK:
-        hit = _CACHE.get(key)
-    if hit is not None:
-        return hit
-    w, h = key[1]
+    """The texels of ``atlas`` at ``size`` = (width, height) (module docstring); cached (a
+    thread asking for it while another makes it waits for that one)."""
+    w, h = int(size[0]), int(size[1])
+    # the atlas by identity (an Atlas hashes so; atlas_for's are cached)
+    return _CACHE.get((atlas, (w, h)), lambda: _make_raster(atlas, w, h))
+
+
+def _make_raster(atlas: Atlas, w: int, h: int) -> TexelRaster:
     uv = as_float_array(atlas.uv, "uv", ("M", 2), core_checks=True)
     uvt = as_indices(
         atlas.uv_triangles, "uv_triangles", ("T", 3), len(uv), what="texture coordinates"
     )
     flat, tri, rows, bary = _core.texel_raster(uv, uvt, w, h)
-    out = TexelRaster((w, h), flat, tri, rows, bary)
-    with _LOCK:
-        if len(_CACHE) >= 4:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = out
-    return out
+    return TexelRaster((w, h), flat, tri, rows, bary)
 
 
 def reference_texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:

@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
 from ..export import vertex_normals
 from ..face import Face
 from ..fit.mesh import component
@@ -156,7 +157,7 @@ def hidden_from(
 
 
 def photo_silhouettes(
-    face: Face, photos: Mapping[str, Photo] | None = None
+    face: Face | None, photos: Mapping[str, Photo] | None = None
 ) -> dict[str, NDArray[np.float32] | None]:
     """Per photo, the distance (pixels) of each pixel inside the person's silhouette to its
     outline (0 outside), or None where the photo cannot be segmented
@@ -165,10 +166,15 @@ def photo_silhouettes(
     photos' content (:meth:`facers.fit.photos.Photo.derived`; the segmentation is the photo's
     :attr:`~facers.fit.photos.Photo.mask`, which the fit's silhouette stage made already): a
     re-texture after an edit finds them. ``photos``: :class:`~facers.fit.photos.Photo` of
-    some of ``face``'s photos, by view (the views given; default all three, made here)."""
+    some of ``face``'s photos, by view (the views given; default all three of ``face``, made
+    here; with ``photos`` given, ``face`` may be None)."""
     from ..fit.photos import Photo
 
-    views = {v: Photo.of(face.photos[v]) for v in VIEWS} if photos is None else photos
+    if photos is None:
+        if face is None:
+            raise InputError("photo_silhouettes: expected a face or its photos, got neither")
+        photos = {v: Photo.of(face.photos[v]) for v in VIEWS}
+    views = photos
     return {view: _distance(p) for view, p in views.items()}
 
 
