@@ -28,6 +28,7 @@ of the steps as they run.
 from __future__ import annotations
 
 import hashlib
+import weakref
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -166,6 +167,8 @@ def prepare(mesh: Any, scale: float, photos: Mapping[str, Photo]) -> None:
     (:func:`facers.fit.texture.prepare_texture`); :func:`compose` then finds them cached, or
     waits for the thread making them (nothing is made twice; an error here is raised again
     where :func:`compose` makes the value itself)."""
+    for photo in photos.values():
+        _KNOWN[id(photo.image)] = photo
     _, _, raster = layout(mesh, scale)
     photo_silhouettes(None, photos)
     _topology(np.asarray(mesh.triangles, np.int64), len(mesh.vertices))
@@ -324,12 +327,14 @@ def _per_photo(
     :func:`facers.texture.blend.photo_bands` of ``photos``' (maybe de-lit, maybe made in the
     task) with that silhouette, each with the image it was made from; in ``pool``'s threads,
     both cached by the photos' contents (:meth:`facers.fit.photos.Photo.derived`: a
-    re-texture after an edit finds them)."""
+    re-texture after an edit finds them) but for the bands of a photo made in the task (a
+    de-lit one: it depends on the fitted mesh, so an edit changes it; hashing its pixels to
+    look for it would cost more than the cache saves)."""
     from ..fit.photos import Photo
     from . import blend
 
     def distance(view: str) -> tuple[Photo, NDArray[np.float32] | None]:
-        original = Photo.of(face.photos[view])
+        original = _photo_of(face.photos[view])
         return original, photo_silhouettes(face, {view: original})[view]
 
     distances = {v: pool.submit(distance, v) for v in VIEWS}
@@ -338,11 +343,10 @@ def _per_photo(
         given = photos[view]
         image = given() if callable(given) else given
         original, dist = distances[view].result()
-        # a photo made here (de-lit) is nobody else's: held as it is, not copied
-        photo = (
-            original if image is face.photos[view] else Photo.of(image, copy=not callable(given))
-        )
         person = None if dist is None else np.asarray(dist > 0, bool)
+        if callable(given) and image is not face.photos[view]:
+            return photo_bands(image, person), image
+        photo = original if image is face.photos[view] else Photo.of(image)
 
         def make(img: NDArray[np.uint8]) -> tuple[Any, ...]:
             b = photo_bands(img, person)
@@ -353,6 +357,23 @@ def _per_photo(
         return PhotoBands(detail, levels, first), image
 
     return distances, [pool.submit(bands, v) for v in VIEWS]
+
+
+#: The fit's normalized photos, by their image's id (:func:`prepare` puts them here): the
+#: texture stage finds a face's :class:`~facers.fit.photos.Photo` (its content digest, the key
+#: of what is cached of it) without copying and hashing its pixels again.
+_KNOWN: weakref.WeakValueDictionary[int, Photo] = weakref.WeakValueDictionary()
+
+
+def _photo_of(image: NDArray[np.uint8]) -> Photo:
+    """The :class:`~facers.fit.photos.Photo` of ``image``: the one :func:`prepare` was given
+    whose pixels are this very (read-only) array, or one made here."""
+    from ..fit.photos import Photo
+
+    known = _KNOWN.get(id(image))
+    if known is not None and known.image is image:
+        return known
+    return Photo.of(image)
 
 
 def _quantized(density: float) -> float:
