@@ -95,10 +95,13 @@ def run_once(checkout: Path, subject: Path, out: Path) -> dict[str, Any]:
             "stages": report.get("timings_s", {}), "out": out}  # fmt: skip
 
 
+#: Report keys that hold timings (left out of ``--check``'s comparison).
+_TIMINGS = ("timings_s", "inputs", "seconds", "cpu_seconds", "steps_seconds")
+
+
 def _without_timings(obj: Any) -> Any:
     if isinstance(obj, dict):
-        return {k: _without_timings(v) for k, v in obj.items()
-                if k not in ("timings_s", "inputs", "seconds", "steps_seconds")}  # fmt: skip
+        return {k: _without_timings(v) for k, v in obj.items() if k not in _TIMINGS}
     if isinstance(obj, list):
         return [_without_timings(v) for v in obj]
     return obj
