@@ -17,8 +17,11 @@
 
 Speed (the stage of a 1350² fit): the layout ships with the package, the texel raster is one
 Rust kernel, and what depends on the topology, the texture size or a photo's pixels alone is
-cached (a re-texture after an edit of the keypoints finds the photos' silhouettes and bands);
-the three photos run in threads from the start (their silhouettes beside the layout and, in
+cached (a re-texture after an edit of the keypoints finds the photos' silhouettes and bands)
+and, in a fit, made before the stage: :func:`prepare` (the layout, the raster and its gutters,
+the mesh graph, the photos' silhouettes) runs in a background thread from the alignment on,
+beside the deformation, and the stage finds it made or waits for it (the caches are single
+flight: nothing is made twice); the three photos run in threads from the start (their silhouettes beside the layout and, in
 :func:`facers.texture.apply_texture`, the light estimate; each de-lit photo and its bands
 beside the views' sampling), and the detail band, the topology and the gutters' padding on a
 second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall times
