@@ -1,6 +1,6 @@
 """The texture stage's background preparation (:func:`facers.fit.texture.prepare_texture`): the
 layout, its texel raster, the mesh graph and the photos' silhouettes made from the alignment on,
-in a thread; the single-flight caches it fills (:class:`facers.texture._memo.Memo`). It gives
+in a thread; the single-flight caches it fills (:class:`facers._memo.Memo`). It gives
 the texture a cold stage gives, bit for bit, and an error in it surfaces where the stage uses
 the value, as a FacersError, never as a hang."""
 
@@ -15,6 +15,7 @@ from typing import Any
 import facers
 import numpy as np
 import pytest
+from facers._memo import Memo
 from facers.errors import FacersError, InputError
 from facers.fit import Fit
 from facers.fit.photos import clear_cache
@@ -23,7 +24,6 @@ from facers.fit.truth import subject_keypoints
 from facers.texture import atlas as atlas_module
 from facers.texture import compose as compose_module
 from facers.texture import raster as raster_module
-from facers.texture._memo import Memo
 
 SIZE = 384
 #: Seconds a fit of the small synthetic subject may take before the test calls it a hang.
@@ -75,7 +75,7 @@ def _within(seconds: float, call: Callable[[], Any]) -> Any:
 
 
 def test_memo_makes_a_value_once_for_threads_asking_at_once() -> None:
-    memo: Memo[int] = Memo(2)
+    memo = Memo(2)
     calls: list[int] = []
     started = threading.Event()
 
@@ -100,7 +100,7 @@ def test_memo_makes_a_value_once_for_threads_asking_at_once() -> None:
 def test_memo_error_is_not_cached_and_a_waiter_makes_the_value_itself() -> None:
     """A computation that raises while another thread waits for it: the waiter is woken and
     computes the value itself (its own error, or its value); nothing failed is cached."""
-    memo: Memo[str] = Memo(2)
+    memo = Memo(2)
     inside = threading.Event()
 
     def failing() -> str:

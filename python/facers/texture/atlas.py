@@ -45,8 +45,8 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .._memo import Memo
 from ..errors import InputError
-from ._memo import Memo
 
 __all__ = [
     "DENSITY",
@@ -344,7 +344,7 @@ def _pack(
                  chart.astype(np.int8), vertex, width, height)  # fmt: skip
 
 
-_CACHE: Memo[Atlas] = Memo(4)
+_CACHE = Memo(4)
 
 #: The generic head's layout as shipped (:func:`write_generic_layout`): each triangle's island
 #: and chart, from which :func:`_pack` places the islands (the slow part of

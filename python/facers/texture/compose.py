@@ -21,7 +21,8 @@ cached (a re-texture after an edit of the keypoints finds the photos' silhouette
 and, in a fit, made before the stage: :func:`prepare` (the layout, the raster and its gutters,
 the mesh graph, the photos' silhouettes) runs in a background thread from the alignment on,
 beside the deformation, and the stage finds it made or waits for it (the caches are single
-flight: nothing is made twice); the three photos run in threads from the start (their silhouettes beside the layout and, in
+flight: nothing is made twice). The three photos run in threads from the start (their
+silhouettes, when not made yet, beside the layout and, in
 :func:`facers.texture.apply_texture`, the light estimate; each de-lit photo and its bands
 beside the views' sampling), and the detail band, the topology and the gutters' padding on a
 second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall times
@@ -41,9 +42,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
+from .._memo import Memo
 from ..face import Face
 from ..warp import warp_piecewise_affine
-from ._memo import Memo
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weight_levels, photo_bands
 from .fill import screened_fill, smoother, vertex_graph
@@ -130,7 +131,7 @@ class _Topology:
     step: csr_matrix
 
 
-_TOPOLOGY: Memo[_Topology] = Memo(4)
+_TOPOLOGY = Memo(4)
 
 
 def _topology(triangles: NDArray[np.int64], n: int) -> _Topology:

@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
+from .._memo import Memo
 from .._validate import as_float_array, as_indices
 from ..render import Camera, render
-from ._memo import Memo
 from .atlas import Atlas
 from .fill import _nearest_labels, island_padding
 
@@ -130,7 +130,7 @@ class TexelRaster:
         return out.reshape(h, w, c)
 
 
-_CACHE: Memo[TexelRaster] = Memo(4)
+_CACHE = Memo(4)
 
 
 def texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:
