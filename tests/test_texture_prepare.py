@@ -208,3 +208,19 @@ def test_error_everywhere_surfaces_as_facers_error_not_a_hang(
     # and a Fit still works once the cause is gone
     monkeypatch.undo()
     assert _within(PATIENCE, lambda: _fit(subject).run()).texture is not None
+
+
+def test_photo_content_cache_keeps_by_bytes_least_recently_used_first_out() -> None:
+    """The photos' content cache is a Memo kept by bytes: the least recently used value goes
+    first, a value larger than the bound is not kept, and a cached array is read-only."""
+    from facers.fit.photos import _ContentCache
+
+    cache = _ContentCache(3000)
+    a = cache.get(("d", "a"), lambda: np.zeros(1000, np.uint8))
+    cache.get(("d", "b"), lambda: np.zeros(1000, np.uint8))
+    assert not a.flags.writeable
+    cache.get(("d", "a"), lambda: np.ones(1000, np.uint8))  # a hit: "a" is the newest now
+    cache.get(("d", "c"), lambda: np.zeros(1500, np.uint8))  # over the bound: "b" goes
+    assert ("d", "a") in cache and ("d", "c") in cache and ("d", "b") not in cache
+    cache.get(("d", "big"), lambda: np.zeros(4000, np.uint8))
+    assert ("d", "big") not in cache and ("d", "a") in cache

@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import hashlib
 import os
-import threading
 from collections import OrderedDict
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -36,6 +35,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .._memo import Memo
 from .._validate import as_image, size_error
 from ..errors import FacersIOError, InputError
 from ..projection import PHOTO_VIEWS, check_view
@@ -654,57 +654,42 @@ def refine_mask(photo: NDArray[np.uint8], mask: NDArray[np.bool_]) -> NDArray[np
 CACHE_BYTES = 256 * 2**20
 
 
-class _ContentCache:
+class _ContentCache(Memo):
     """Values derived from a photo's pixels, keyed by (content digest, what): least recently
     used first out, bounded by :data:`CACHE_BYTES`. Thread-safe; a value is computed outside
     the lock, once: a thread asking for a value another thread is computing waits for it (the
     fit's stages and views run in threads and ask for the same masks and face boxes). A
     computation that raises is not cached (the next caller computes again and gets the
-    error itself)."""
+    error itself): :class:`facers._memo.Memo`, kept by bytes."""
 
     def __init__(self, max_bytes: int) -> None:
+        super().__init__()
         self.max_bytes = max_bytes
-        self._items: OrderedDict[tuple[str, str], tuple[Any, int]] = OrderedDict()
+        self._lru: OrderedDict[Hashable, tuple[Any, int]] = OrderedDict()
         self._bytes = 0
-        self._lock = threading.Lock()
-        # the values being computed, by key: the computing thread and an event set when done
-        self._pending: dict[tuple[str, str], tuple[int, threading.Event]] = {}
 
-    def get(self, key: tuple[str, str], compute: Callable[[], T]) -> T:
-        me = threading.get_ident()
-        while True:
-            with self._lock:
-                hit = self._items.get(key)
-                if hit is not None:
-                    self._items.move_to_end(key)
-                    return hit[0]  # type: ignore[no-any-return]
-                pending = self._pending.get(key)
-                if pending is None or pending[0] == me:  # (a thread never waits for itself)
-                    done = threading.Event()
-                    self._pending[key] = (me, done)
-                    break
-            pending[1].wait()  # then look again: cached, or (it raised) compute it here
-        try:
-            value = compute()
-            _freeze(value)
-            size = _nbytes(value)
-            with self._lock:
-                if key not in self._items and size <= self.max_bytes:
-                    self._items[key] = (value, size)
-                    self._bytes += size
-                    while self._bytes > self.max_bytes:
-                        _, (_, dropped) = self._items.popitem(last=False)
-                        self._bytes -= dropped
-        finally:
-            with self._lock:
-                if key in self._pending and self._pending[key][1] is done:
-                    del self._pending[key]
-            done.set()
-        return value
+    def _lookup(self, key: Hashable) -> tuple[bool, Any]:
+        hit = self._lru.get(key)
+        if hit is None:
+            return False, None
+        self._lru.move_to_end(key)
+        return True, hit[0]
+
+    def _prepare(self, value: Any) -> None:
+        _freeze(value)
+
+    def _store(self, key: Hashable, value: Any) -> None:
+        size = _nbytes(value)
+        if key not in self._lru and size <= self.max_bytes:
+            self._lru[key] = (value, size)
+            self._bytes += size
+            while self._bytes > self.max_bytes:
+                _, (_, dropped) = self._lru.popitem(last=False)
+                self._bytes -= dropped
 
     def clear(self) -> None:
         with self._lock:
-            self._items.clear()
+            self._lru.clear()
             self._bytes = 0
 
 
