@@ -309,40 +309,55 @@ def test_slider_changes_weight_and_image(studio: Studio, faces: dict[str, Any]) 
     studio.shot("expressions")
 
 
+def test_preset_eases_in(browser: Any, server: str, faces: dict[str, Any]) -> None:
+    """From neutral a preset eases in over 0.6 s, steadily, to its weights. Timed on the page's
+    own clock (Playwright's, installed on a page of its own and stepped 20 ms at a time): a
+    browser starved of CPU draws every step all the same."""
+    from facers.export import head_rig
+
+    rig = head_rig(facers.load(faces["a"]))
+    weights = dict(zip(rig.extras["muscles"], rig.presets["surprise"][0], strict=True))
+    muscle = max(weights, key=lambda m: weights[m])
+    w = weights[muscle]
+    page_studio = Studio(browser, server)
+    try:
+        _head_of(page_studio)
+        page = page_studio.page
+        page.clock.install()
+        page.clock.pause_at(page.evaluate("Date.now()") + 1000)
+        page.click("[data-preset=surprise]")
+        samples = []
+        for _ in range(500):
+            page.clock.run_for(20)
+            t, x, moving = page.evaluate(
+                """(m) => { const v = window.facersStudio.views.head;
+                return [performance.now(), v.state().influences[m], !!v.animation]; }""",
+                muscle,
+            )
+            samples.append((t, x, moving))
+            if not moving and x == pytest.approx(w, abs=1e-6):
+                break
+            if not moving:
+                page.wait_for_timeout(10)  # (the preset's pose still on its way from the server)
+    finally:
+        page_studio.close()
+    s = np.array(samples, float)
+    moving = s[s[:, 2] > 0]
+    assert len(moving) >= 10, f"the ease took {len(moving)} steps of 20 ms"
+    assert moving[0, 1] < 0.5 * w, moving
+    assert np.all(np.diff(s[:, 1]) >= -1e-9), "the preset did not ease in steadily"
+    assert s[-1, 1] == pytest.approx(w, abs=1e-6)
+    between = moving[(moving[:, 1] > 0.02 * w) & (moving[:, 1] < 0.98 * w)]
+    assert len(between) >= 5, "the preset jumped to its pose"
+    assert 500 <= s[-1, 0] - moving[0, 0] <= 700  # ms: the ease lasts 0.6 s
+
+
 def test_preset_sets_table2_weights(studio: Studio, faces: dict[str, Any]) -> None:
     from facers.export import head_rig
 
     rig = head_rig(facers.load(faces["a"]))
-    # From neutral, a preset eases in: sample its strongest muscle's weight every frame.
-    weights = dict(zip(rig.extras["muscles"], rig.presets["surprise"][0], strict=True))
-    muscle = max(weights, key=lambda m: weights[m])
-    w = weights[muscle]
-    for _ in range(3):  # (a starved browser draws an ease in one or two frames: again)
-        _head_of(studio)
-        studio.page.evaluate(
-            """(m) => { const v = window.facersStudio.views.head; window.__samples = [];
-            const i = v.mesh.morphTargetDictionary[m];
-            const tick = () => { window.__samples.push([performance.now(),
-                v.mesh.morphTargetInfluences[i], !!v.animation]);
-                if (!window.__stop) requestAnimationFrame(tick); };
-            window.__stop = false; requestAnimationFrame(tick); }""",
-            muscle,
-        )
-        _head_of(studio, "surprise")
-        samples = np.array(studio.page.evaluate("window.__stop = true; window.__samples"))
-        moving = samples[samples[:, 2] > 0]
-        if len(moving) >= 4:
-            break
-    assert len(moving) >= 4, f"the browser drew the ease in {len(moving)} frames, three times"
-    assert moving[0, 1] < 0.5 * w, moving
-    assert np.all(np.diff(samples[:, 1]) >= -1e-9), "the preset did not ease in steadily"
-    assert samples[-1, 1] == pytest.approx(w, abs=1e-6)
-    between = moving[(moving[:, 1] > 0.02 * w) & (moving[:, 1] < 0.98 * w)]
-    assert len(between) >= 1, "the preset jumped to its pose"
-    assert moving[-1, 0] - moving[0, 0] > 300  # ms: the ease lasts 0.6 s
     for preset in ("surprise", "happy"):
-        if preset != "surprise":
-            _head_of(studio, preset)
+        _head_of(studio, preset)
         state = studio.state()
         weights, jaw = rig.presets[preset]
         for name, w in zip(rig.extras["muscles"], weights, strict=True):
