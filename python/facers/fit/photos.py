@@ -3,7 +3,8 @@
 A photo enters the fit here and stays the same object for as long as it is unchanged:
 
 1. :func:`load_photo` reads a path or takes an array and returns an ``(H, W, 3)`` uint8 RGB
-   image (grayscale is replicated, RGBA is composited over a plain grey, 16-bit is scaled down).
+   image as a viewer shows it (EXIF orientation applied; grayscale replicated, RGBA composited
+   over a plain grey, 16-bit scaled down).
 2. :class:`Photo` wraps it read-only with a content digest; what is derived from the pixels
    alone (the foreground mask, the silhouette, grey levels, CIELAB, the detectors' face boxes)
    is computed once per content and cached (:meth:`Photo.derived`), so a re-fit after a
@@ -114,13 +115,16 @@ def load_photo(
     Parameters
     ----------
     photo : path or array
-        A file OpenCV can decode (JPEG, PNG, TIFF, ...) or an array ``(H, W)``, ``(H, W, 1)``,
-        ``(H, W, 3)`` (RGB) or ``(H, W, 4)`` (RGBA) of uint8.
+        A file OpenCV can decode (JPEG, PNG, TIFF, WebP, ...; 8 or 16 bits) or an array
+        ``(H, W)``, ``(H, W, 1)``, ``(H, W, 3)`` (RGB) or ``(H, W, 4)`` (RGBA) of uint8 or
+        uint16.
     name : str
         What to call the photo in error messages (e.g. ``"front"``).
 
-    Grayscale is replicated to three channels; an alpha channel is composited over a plain light
-    grey (a transparent background becomes a plain one); 16-bit files are scaled to 8 bits.
+    A file's EXIF orientation is applied (a phone's photo stored sideways comes out as a viewer
+    shows it). Grayscale is replicated to three channels; an alpha channel is composited over a
+    plain light grey (a transparent background becomes a plain one); 16-bit levels are scaled to
+    8 bits.
 
     Raises
     ------
@@ -142,9 +146,11 @@ def load_photo(
             data = np.fromfile(path, dtype=np.uint8)
         except OSError as exc:
             raise UnreadableImageError(f"{name}: {path}: cannot be read ({exc})") from None
-        _check_pixels(_header_size(data), f"{name} ({path})")
-        # JPEGs (no alpha) are decoded so that their EXIF orientation is applied, as a photo
-        # viewer shows them; other formats unchanged, to keep an alpha channel.
+        header = _header(data)
+        _check_pixels(header.size, f"{name} ({path})")
+        # JPEGs (no alpha) are decoded so that OpenCV applies their EXIF orientation, as a
+        # photo viewer shows them; other formats unchanged, to keep an alpha channel and the
+        # bit depth (and the orientation of PNG and WebP applied here, which OpenCV ignores)
         jpeg = data.size > 2 and data[0] == 0xFF and data[1] == 0xD8
         flags = cv2.IMREAD_ANYCOLOR | cv2.IMREAD_ANYDEPTH if jpeg else cv2.IMREAD_UNCHANGED
         try:
@@ -163,10 +169,13 @@ def load_photo(
             raise UnreadableImageError(
                 f"{name}: {path}: not an image OpenCV can decode (JPEG, PNG, TIFF, BMP, ...)"
             )
-        if arr.dtype == np.uint16:
-            arr = (arr.astype(np.float32) / 257.0).round().astype(np.uint8)
-        elif arr.dtype != np.uint8:
-            raise UnreadableImageError(f"{name}: {path}: unsupported pixel type {arr.dtype}")
+        if not jpeg and header.format in _ORIENT_YOURSELF:
+            arr = _oriented(arr, header.orientation)
+        if arr.dtype != np.uint8 and arr.dtype != np.uint16:
+            raise UnreadableImageError(
+                f"{name}: {path}: unsupported pixel type {arr.dtype} (facers reads 8- and "
+                "16-bit images)"
+            )
         if arr.ndim == 3 and arr.shape[2] == 3:
             arr = arr[:, :, ::-1]
         elif arr.ndim == 3 and arr.shape[2] == 4:
@@ -175,6 +184,8 @@ def load_photo(
     else:
         arr = photo
         label = name
+    if isinstance(arr, np.ndarray) and arr.dtype == np.uint16:
+        arr = _to_8bit(arr)
     img = as_image(arr, label)
     h, w, c = img.shape
     _check_pixels((w, h), label)
@@ -192,10 +203,20 @@ def load_photo(
     return np.asarray(np.ascontiguousarray(img), dtype=np.uint8)
 
 
-def _header_size(data: NDArray[np.uint8]) -> tuple[int, int] | None:
-    """(width, height) from an image file's header, read without decoding it (Pillow reads the
-    header of JPEG, PNG, TIFF, WebP, BMP, GIF, PNM, ...); None if Pillow does not know the
-    format (OpenCV's decoder then has its own limit, and the decoded size is checked)."""
+@dataclass(frozen=True)
+class _Header:
+    """What an image file's header says, read by Pillow without decoding the pixels."""
+
+    size: tuple[int, int] | None  # (width, height); (pixels, 1) when only the count is known
+    format: str | None = None  # Pillow's name: "JPEG", "PNG", "WEBP", "TIFF", ...
+    orientation: int = 1  # the EXIF Orientation tag (1-8; 1 = stored as shown)
+
+
+def _header(data: NDArray[np.uint8]) -> _Header:
+    """Size, format and EXIF orientation from an image file's header, read without decoding
+    it (Pillow reads the header of JPEG, PNG, TIFF, WebP, BMP, GIF, PNM, ...); no size if
+    Pillow does not know the format (OpenCV's decoder then has its own limit, and the decoded
+    size is checked)."""
     import io
     import re
     import warnings
@@ -207,13 +228,49 @@ def _header_size(data: NDArray[np.uint8]) -> tuple[int, int] | None:
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             with Image.open(io.BytesIO(data.tobytes()), formats=None) as im:
                 width, height = im.size
-                return int(width), int(height)
+                try:
+                    orientation = int(im.getexif().get(0x0112, 1))
+                except Exception:  # a damaged EXIF block: shown as stored
+                    orientation = 1
+                return _Header((int(width), int(height)), im.format, orientation)
     except Image.DecompressionBombError as exc:  # beyond Pillow's own limit (2 x 89 M pixels)
         claimed = re.search(r"\((\d+) pixels\)", str(exc))
         n = int(claimed.group(1)) if claimed else 2 * (Image.MAX_IMAGE_PIXELS or MAX_PIXELS)
-        return n, 1
+        return _Header((n, 1))
     except Exception:  # an unknown or damaged header: left to OpenCV's decoder
-        return None
+        return _Header(None)
+
+
+#: Formats whose EXIF orientation OpenCV's decoder ignores when it keeps an alpha channel and
+#: the bit depth (``IMREAD_UNCHANGED``): :func:`load_photo` applies it itself. (It applies it
+#: to JPEG, decoded without ``IMREAD_UNCHANGED``, and to TIFF.)
+_ORIENT_YOURSELF = frozenset({"PNG", "WEBP"})
+
+
+def _oriented(arr: NDArray[Any], orientation: int) -> NDArray[Any]:
+    """Stored pixels (H, W[, C]) turned as the EXIF Orientation tag says they are shown: 2
+    mirrored, 3 turned 180°, 4 flipped, 5 transposed, 6 turned 90° clockwise, 7 transversed,
+    8 turned 90° anticlockwise (1, or a value out of range: as stored)."""
+    if orientation == 2:
+        return arr[:, ::-1]
+    if orientation == 3:
+        return arr[::-1, ::-1]
+    if orientation == 4:
+        return arr[::-1]
+    if orientation == 5:
+        return arr.swapaxes(0, 1)
+    if orientation == 6:
+        return np.rot90(arr, -1)
+    if orientation == 7:
+        return arr.swapaxes(0, 1)[::-1, ::-1]
+    if orientation == 8:
+        return np.rot90(arr, 1)
+    return arr
+
+
+def _to_8bit(arr: NDArray[np.uint16]) -> NDArray[np.uint8]:
+    """A 16-bit image's levels scaled to 8 bits (65535 -> 255)."""
+    return np.asarray((arr.astype(np.float32) / 257.0).round(), np.uint8)
 
 
 def _check_pixels(size: tuple[int, int] | None, label: str) -> None:
