@@ -46,6 +46,7 @@ __all__ = [
     "FACING_MIN_REDNESS",
     "FACING_SHAPE_DECISIVE",
     "FACING_SKIN_MARGIN",
+    "NEUTRAL_CHROMA_MAX",
     "NOSE_SKIN_FRACTION",
     "SKIN_HUE_LIMIT",
     "SKIN_REDNESS_CAP",
@@ -246,12 +247,20 @@ def _edge_redness(
     return out
 
 
+#: The backdrop's chroma (CIELAB (a*, b*) radius) :func:`_profile_lab` takes as the neutral
+#: reference up to: a grey backdrop under the camera's white balance (within 1.6 of neutral on
+#: the 100 frll50 profiles). Beyond it the backdrop is coloured (light blue, say), not grey,
+#: and the reference is the point at this radius in its direction: a blue backdrop taken as
+#: neutral made every hair on the profile's edges read as red skin.
+NEUTRAL_CHROMA_MAX = 3.0
+
+
 def _profile_lab(
     image: NDArray[np.uint8], mask: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_]]:
     """The photo in CIELAB and its mask at :func:`facers.fit.photos.work_scale`, and the
     backdrop's colour there (the median of the pixels outside the silhouette: a neutral
-    reference)."""
+    reference; its chroma at most :data:`NEUTRAL_CHROMA_MAX`)."""
     h, w = mask.shape
     s = work_scale(mask.shape)
     size = (max(1, round(w * s)), max(1, round(h * s)))
@@ -260,6 +269,9 @@ def _profile_lab(
     m = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
     outside = lab[~m]
     neutral = _f32(np.median(outside, axis=0)) if len(outside) else _f32([50.0, 0.0, 0.0])
+    chroma = float(np.hypot(neutral[1], neutral[2]))
+    if chroma > NEUTRAL_CHROMA_MAX:
+        neutral[1:] *= NEUTRAL_CHROMA_MAX / chroma
     return lab, neutral, m
 
 
