@@ -10,17 +10,20 @@ landmarks' error (eye corners, mouth corners, subnasale, chin, as in
 ``benches/eval_frll_fit.py``) against the original ``front.tem`` mapped through the variant's
 geometric transform, in % of the inter-pupil distance; and the profile line's error (the same
 measure as there) against the original profile photos' silhouettes mapped the same way, in % of
-the head height. The ``original`` variant is the photos as they are: the reference.
+the head height. The ``original`` variant is the photos as they are: the reference. (The
+variants that are JPEG files again are written at quality 95 but ``jpeg30``; re-encoding alone
+moves a fit a little: compare ``png16``, the original's pixels losslessly.)
 
-Variants: ``down640``/``down480`` (downscaled), ``up2700`` (upscaled), ``offcentre`` (45 % more
-backdrop on the left, 20 % on top: the head right of and below the centre), ``cut15`` (15 % cut
-from the photo's left), ``border`` (50 % more backdrop left and right, 40 % on top; the added
-backdrop is the edge's backdrop colour, smoothed, with noise), ``jpeg30`` (quality 30), ``grey3``/``grey1`` (3-channel grey JPEG,
-single-channel PNG), ``rgba``/``rgba_cut`` (PNG with an opaque alpha channel / a transparent
-backdrop), ``png16`` (16-bit PNG), ``exif6``/``exif8`` (pixels stored turned by 90° with an EXIF
-Orientation tag 6 / 8, as phones write them), ``dark``/``bright`` (×0.6, ×1.5 clipped),
-``blue``/``offwhite`` (the backdrop recoloured by the photo's silhouette), ``roll6`` (every photo
-rolled by 6° about its centre).
+Variants (:data:`VARIANTS`): ``down640``/``down480`` (downscaled), ``up2700`` (upscaled),
+``offcentre`` (45 % more backdrop on the left, 20 % on top: the head right of and below the
+centre), ``cut15`` (15 % cut from the photo's left), ``border`` (50 % more backdrop left and
+right, 40 % on top; the added backdrop is the edge's backdrop colour, smoothed, with noise),
+``jpeg30`` (quality 30), ``grey3``/``grey1`` (3-channel grey JPEG, single-channel PNG),
+``rgba``/``rgba_cut`` (PNG with an opaque alpha channel / a transparent backdrop), ``png16``
+(16-bit PNG), ``exif6``/``exif8`` (pixels stored turned by 90° with an EXIF Orientation tag 6
+/ 8, as phones write them; ``exif6png`` the same in a PNG), ``dark``/``bright`` (×0.6, ×1.5
+clipped), ``blue``/``offwhite`` (the backdrop recoloured by the photo's silhouette),
+``roll6`` (every photo rolled by 6° about its centre).
 
 Run: ``PYTHONPATH=python python3 benches/eval_photo_variants.py [FOLDER] [--subjects 001,005]
 [--variants down480,exif6]``. Exit status 1 when a variant fails to fit or a landmark error
@@ -30,6 +33,7 @@ exceeds twice the original's plus 2 % IOD.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import tempfile
 import time
@@ -93,7 +97,11 @@ def _padded(img: Image, left: float, top: float, right: float) -> Image:
     h, w = img.shape[:2]
     mask = segment_foreground(img)
     clean = img.copy()
-    for sl in ((slice(0, 1), slice(None)), (slice(None), slice(0, 1)), (slice(None), slice(-1, None))):
+    for sl in (
+        (slice(0, 1), slice(None)),
+        (slice(None), slice(0, 1)),
+        (slice(None), slice(-1, None)),
+    ):
         edge = clean[sl].reshape(-1, 3).astype(np.float32)
         fg = mask[sl].reshape(-1)
         if (~fg).any():
@@ -180,7 +188,10 @@ def make_variant(variant: str, src: Path, view: str, out: Path) -> Made:
         img, m, size = transform(geom, img)
     truth = img
     path = out / f"{view}.jpg"
-    if variant == "jpeg30":
+    if variant == "original":  # the file itself
+        path = out / src.name
+        shutil.copyfile(src, path)
+    elif variant == "jpeg30":
         _write_rgb(path, img, cv2.IMWRITE_JPEG_QUALITY, 30)
     elif variant == "grey3":
         grey = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
@@ -202,14 +213,16 @@ def make_variant(variant: str, src: Path, view: str, out: Path) -> Made:
     elif variant == "png16":
         path = out / f"{view}.png"
         cv2.imwrite(str(path), np.ascontiguousarray(img[:, :, ::-1]).astype(np.uint16) * 257)
-    elif variant in ("exif6", "exif8"):
+    elif variant in ("exif6", "exif8", "exif6png"):
         from PIL import Image as PILImage
 
         # Orientation 6: the stored pixels must turn 90° clockwise to display; 8: anticlockwise
-        stored = np.rot90(img, 1 if variant == "exif6" else -1)
+        stored = np.rot90(img, -1 if variant == "exif8" else 1)
         pil = PILImage.fromarray(np.ascontiguousarray(stored))
         exif = pil.getexif()
-        exif[0x0112] = 6 if variant == "exif6" else 8
+        exif[0x0112] = 8 if variant == "exif8" else 6
+        if variant == "exif6png":
+            path = out / f"{view}.png"
         pil.save(path, quality=95, exif=exif)
     elif variant in ("dark", "bright"):
         f = 0.6 if variant == "dark" else 1.5
@@ -224,8 +237,8 @@ def make_variant(variant: str, src: Path, view: str, out: Path) -> Made:
 
 VARIANTS = (
     "original", "down640", "down480", "up2700", "offcentre", "cut15", "border", "jpeg30",
-    "grey3", "grey1", "rgba", "rgba_cut", "png16", "exif6", "exif8", "dark", "bright", "blue",
-    "offwhite", "roll6",
+    "grey3", "grey1", "rgba", "rgba_cut", "png16", "exif6", "exif8", "exif6png", "dark",
+    "bright", "blue", "offwhite", "roll6",
 )  # fmt: skip
 
 

@@ -91,6 +91,14 @@ SKIN_DISTANCE = 12.0
 
 SKIN_LIGHTNESS_WEIGHT = 0.3
 
+#: A cheek whose chromaticity (CIELAB (a*, b*) / L*) is below this is a grey photo's: its
+#: colour cannot tell skin from hair, and lightness weighs :data:`GREY_LIGHTNESS_WEIGHT` in
+#: the skin's colour distance instead of :data:`SKIN_LIGHTNESS_WEIGHT`. Measured on 12 frll50
+#: fronts made grey (2026-12-24): the cheeks' mean distance to those found in colour 13.4 px
+#: with 0.3 (001's curls taken for cheek, 97 and 82 px), 6.6 px with 0.6 (worst 26 px).
+GREY_CHROMA = 0.05
+GREY_LIGHTNESS_WEIGHT = 0.6
+
 
 SKIN_RUN = 0.03
 
@@ -367,7 +375,7 @@ def _shaded_skin(
     if ref[0] <= 1.0 or float(run[:, 0].mean()) >= ref[0]:
         return False
     ref_chroma = ref[1:] / ref[0]
-    if float(np.linalg.norm(ref_chroma)) < 0.05:  # a grey photo: no colour to tell skin by
+    if float(np.linalg.norm(ref_chroma)) < GREY_CHROMA:  # a grey photo: no colour to tell skin by
         return False
     run_chroma = (run[:, 1:] / np.maximum(run[:, :1], 1.0)).mean(axis=0)
     off = float(np.linalg.norm(run_chroma - ref_chroma))
@@ -390,7 +398,10 @@ def _skin_end(
     if cheek is None:
         return None
     cols, ref, a0, a1 = cheek
-    weight = np.array([SKIN_LIGHTNESS_WEIGHT, 1.0, 1.0], np.float32)
+    # a grey photo has only lightness to tell skin from hair by
+    grey = ref[0] > 1.0 and float(np.linalg.norm(ref[1:] / ref[0])) < GREY_CHROMA
+    lightness = GREY_LIGHTNESS_WEIGHT if grey else SKIN_LIGHTNESS_WEIGHT
+    weight = np.array([lightness, 1.0, 1.0], np.float32)
     dist = np.linalg.norm((cols - ref) * weight, axis=1)
     spread = float(np.median(dist[a0:a1]))
     thr = max(SKIN_DISTANCE, 3.0 * spread)
