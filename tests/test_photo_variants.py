@@ -5,11 +5,14 @@ a fixture photo of ../shared/faces/frll (skipped when absent) or drawn here;
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
-from facers.fit.photos import load_photo
+from facers.fit.heuristic import HeuristicDetector
+from facers.fit.photos import Photo, load_photo
 from PIL import Image, ImageOps
 
 FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
@@ -44,8 +47,6 @@ def test_exif_orientation_is_applied_in_every_format(
 
 
 def test_a_16_bit_array_is_scaled_like_a_16_bit_file(tmp_path: Path) -> None:
-    import cv2
-
     img = np.random.default_rng(1).integers(0, 65536, (210, 220, 3)).astype(np.uint16)
     path = tmp_path / "p16.png"
     cv2.imwrite(str(path), img[:, :, ::-1])
@@ -53,3 +54,48 @@ def test_a_16_bit_array_is_scaled_like_a_16_bit_file(tmp_path: Path) -> None:
     from_array = load_photo(img)
     assert from_array.dtype == np.uint8 and np.array_equal(from_file, from_array)
     assert np.array_equal(load_photo(np.full((210, 220), 65535, np.uint16)), 255 + 0 * from_file)
+
+
+# ---------------------------------------------------------------------------------------------
+# Real photos made into what users' photos look like (FRLL 001: curls, a bun)
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+from eval_photo_variants import _recolour  # noqa: E402
+
+
+def _jpeg(rgb: np.ndarray, folder: Path, quality: int = 95) -> np.ndarray:
+    """``rgb`` saved as a JPEG file and loaded again."""
+    path = folder / "photo.jpg"
+    cv2.imwrite(
+        str(path), np.ascontiguousarray(rgb[:, :, ::-1]), [cv2.IMWRITE_JPEG_QUALITY, quality]
+    )
+    return load_photo(path)
+
+
+@frll
+def test_a_light_blue_backdrop_is_not_the_neutral_of_skin(tmp_path: Path) -> None:
+    """A profile on a light-blue backdrop (recoloured by its silhouette, saved as a JPEG) finds
+    the keypoints it finds on the grey one: the backdrop was the skin test's neutral, so that
+    hair read as skin (001's left profile: chin 100 px, back of head 220 px off)."""
+    img = load_photo(FRLL / "001" / "profile_left.jpg")
+    blue = _jpeg(_recolour(img, (170.0, 200.0, 235.0)), tmp_path)
+    det = HeuristicDetector()
+    a = det.detect(Photo.of(img), "left", {})
+    b = det.detect(Photo.of(blue), "left", {})
+    for name in ("nose_tip", "chin", "eye_corner", "back_of_head"):
+        assert np.hypot(*np.subtract(a[name], b[name])) <= 6.0, (name, a[name], b[name])
+
+
+@frll
+def test_a_grey_photos_cheeks_are_not_its_hair() -> None:
+    """The front made grey: its cheeks lie where the colour photo's do (within 6 % of the outer
+    eye corners' distance, 19 px), not out in the curls beside the face (97 and 82 px before
+    grey photos weighed lightness more)."""
+    img = load_photo(FRLL / "001" / "front.jpg")
+    grey = np.repeat(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)[:, :, None], 3, axis=2)
+    det = HeuristicDetector()
+    a = det.detect(Photo.of(img), "front", {})
+    b = det.detect(Photo.of(grey), "front", {})
+    span = abs(a["left_eye_outer"][0] - a["right_eye_outer"][0])
+    for name in ("left_cheek", "right_cheek"):
+        assert abs(a[name][0] - b[name][0]) <= 0.06 * span, (name, a[name], b[name])
