@@ -99,3 +99,35 @@ def test_a_grey_photos_cheeks_are_not_its_hair() -> None:
     span = abs(a["left_eye_outer"][0] - a["right_eye_outer"][0])
     for name in ("left_cheek", "right_cheek"):
         assert abs(a[name][0] - b[name][0]) <= 0.06 * span, (name, a[name], b[name])
+
+
+def _rolled(img: np.ndarray, degrees: float) -> np.ndarray:
+    h, w = img.shape[:2]
+    m = cv2.getRotationMatrix2D((w / 2, h / 2), degrees, 1.0)
+    out = cv2.warpAffine(img, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return np.asarray(out, np.uint8)
+
+
+@frll
+def test_a_rolled_front_is_levelled_by_the_normalization() -> None:
+    """A front rolled by 7°: the normalization turns it level about the eyes (the fit's head is
+    level; the face still projects onto the rolled photo), a studio front (001: 2.6°) is left
+    as it is."""
+    from facers.fit import Fit
+    from facers.fit.normalize import FRONT_LEVEL_MIN_DEG, front_roll
+
+    paths = [FRLL / "001" / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+    plain = Fit(*paths).result("normalize")
+    assert plain.transforms["front"].angle == 0.0
+    assert abs(front_roll(plain.keypoints["front"])) < FRONT_LEVEL_MIN_DEG
+    front = _rolled(load_photo(paths[0]), 7.0)
+    norm = Fit(front, *paths[1:]).result("normalize")
+    t = norm.transforms["front"]
+    # cv2's 7° turns the photo counter-clockwise: levelling it turns it back
+    assert abs(t.angle - (front_roll(plain.keypoints["front"]) - 7.0)) < 1.0, t
+    assert abs(front_roll(norm.normalized_keypoints["front"])) < 1e-6
+    # the normalized front is the rolled photo turned level: its eyes lie where the plain one's
+    # do, its chin on their row (the plain one's 2.6° turn it sideways, 15 px)
+    for name in ("right_eye_outer", "left_eye_outer", "chin"):
+        a, b = plain.normalized_keypoints["front"][name], norm.normalized_keypoints["front"][name]
+        assert abs(a[1] - b[1]) < 10.0 and abs(a[0] - b[0]) < (10.0 if "eye" in name else 25.0)

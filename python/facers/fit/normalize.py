@@ -1,7 +1,12 @@
 """Stage 3 of the fit: normalization (SPEC §1.1).
 
 The three photos are scaled so the head has the same height in each and shifted so the eye
-corners lie on one row; the side photos are centred horizontally. The front's height is its
+corners lie on one row; the side photos are centred horizontally. A front whose eye line is
+tilted by more than :data:`FRONT_LEVEL_MIN_DEG` (a head rolled for the photo) is turned level
+about the eyes' centre: the fitted head is level, and projects onto the photo as it was
+(``Face.project`` maps through the turn). On FRLL 001 rolled by 6° (all three photos,
+``benches/eval_photo_variants.py``): landmarks 1.89 → 1.05 % IOD, profile line 1.27 → 1.01 %
+(0.27 and 0.95 % unrolled). The front's height is its
 skull top to chin; each profile is scaled so the silhouette's top to the chin is as tall as the
 front's: the same two points of the head from any side (the profiles' skull tops are placed as
 the front's, :func:`facers.fit.keypoints.side_tops_from_front`), where a profile's own skull
@@ -33,7 +38,7 @@ from .photos import NoFaceError, Photo, Photos
 if TYPE_CHECKING:
     from .options import NormalizeOptions
 
-__all__ = ["MAX_HEIGHT_RATIO", "Normalized", "normalize"]
+__all__ = ["FRONT_LEVEL_MIN_DEG", "MAX_HEIGHT_RATIO", "Normalized", "front_roll", "normalize"]
 
 #: Largest accepted ratio between the head's heights (top to chin, pixels) in the three photos;
 #: beyond it the photos hardly come from one session, or a keypoint is wrong.
@@ -76,6 +81,40 @@ class Normalized:
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
 
 
+#: A front photo whose eye line is tilted by more than this (degrees: the head rolled, or the
+#: camera) is turned level about the eyes' centre by the normalization; the fit's head is level.
+#: FRLL's fronts are tilted by at most 4.5° (082; 3-4° on 087, 105, 068, 103, 005) and are left
+#: as they are.
+FRONT_LEVEL_MIN_DEG = 5.0
+
+
+def _eyes_centre(kp: Keypoints) -> tuple[float, float]:
+    names = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer")
+    pts = np.array([kp[n] for n in names], np.float64)
+    return float(pts[:, 0].mean()), float(pts[:, 1].mean())
+
+
+def front_roll(kp: Keypoints) -> float:
+    """The front photo's eye line's tilt in degrees (``cv2`` convention: the turn that levels
+    it, counter-clockwise on the screen for a line falling to the image's right), from the
+    centres of the two eyes' corners."""
+    r = np.mean([kp["right_eye_outer"], kp["right_eye_inner"]], axis=0)
+    left = np.mean([kp["left_eye_inner"], kp["left_eye_outer"]], axis=0)
+    return float(np.degrees(np.arctan2(left[1] - r[1], left[0] - r[0])))
+
+
+def _levelled(kp: Keypoints, scale: float) -> Similarity:
+    """The front's transform: ``scale``, and turned level about the eyes' centre when its roll
+    exceeds :data:`FRONT_LEVEL_MIN_DEG`."""
+    roll = front_roll(kp)
+    if abs(roll) <= FRONT_LEVEL_MIN_DEG:
+        return Similarity(scale, 0.0, 0.0)
+    c = _eyes_centre(kp)
+    turn = Similarity(scale, 0.0, 0.0, roll)
+    tx, ty = scale * np.array(c) - turn.apply([c])[0]
+    return Similarity(scale, float(tx), float(ty), roll)
+
+
 def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
     """Stage 3 (module docstring).
 
@@ -116,8 +155,12 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
     s_f = target / skull["front"]
     fh, fw = imgs["front"].shape
     out_h, out_w = max(1, round(fh * s_f)), max(1, round(fw * s_f))
-    eye_target = s_f * eye_row(kps["front"])
-    transforms: dict[str, Similarity] = {"front": Similarity(s_f, 0.0, 0.0)}
+    front = _levelled(kps["front"], s_f)
+    if front.angle == 0.0:
+        eye_target = s_f * eye_row(kps["front"])
+    else:
+        eye_target = float(front.apply([_eyes_centre(kps["front"])])[0, 1])
+    transforms: dict[str, Similarity] = {"front": front}
     for v in SIDE_VIEWS:
         s = s_f * heights["front"] / heights[v]
         ty = eye_target - s * eye_row(kps[v])
@@ -127,7 +170,7 @@ def normalize(detected: Detected, options: NormalizeOptions) -> Normalized:
     nkps: dict[str, Keypoints] = {}
     for v in PHOTO_VIEWS:
         t = transforms[v]
-        if v == "front" and s_f == 1.0:
+        if v == "front" and s_f == 1.0 and t.angle == 0.0:
             photos[v] = imgs[v]  # unchanged: the same photo (and its cached masks)
         else:
             warped = cv2.warpAffine(
