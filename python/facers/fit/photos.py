@@ -258,17 +258,17 @@ def _oriented(arr: NDArray[Any], orientation: int) -> NDArray[Any]:
     if orientation == 4:
         return arr[::-1]
     if orientation == 5:
-        return arr.swapaxes(0, 1)
+        return np.asarray(arr.swapaxes(0, 1))
     if orientation == 6:
         return np.rot90(arr, -1)
     if orientation == 7:
-        return arr.swapaxes(0, 1)[::-1, ::-1]
+        return np.asarray(arr.swapaxes(0, 1)[::-1, ::-1])
     if orientation == 8:
         return np.rot90(arr, 1)
     return arr
 
 
-def _to_8bit(arr: NDArray[np.uint16]) -> NDArray[np.uint8]:
+def _to_8bit(arr: NDArray[Any]) -> NDArray[np.uint8]:
     """A 16-bit image's levels scaled to 8 bits (65535 -> 255)."""
     return np.asarray((arr.astype(np.float32) / 257.0).round(), np.uint8)
 
