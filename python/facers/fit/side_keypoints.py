@@ -178,12 +178,19 @@ class ProfileFacing:
     by : {"skin", "shape"}
         Which evidence decided: the skin when it is clear (:data:`FACING_SKIN_MARGIN`), else the
         shape.
+    decisive : bool
+        False when neither was clear: no colour to tell skin by (a grey photo, a bald head
+        evenly lit) and a silhouette that is not decisive (:data:`FACING_SHAPE_DECISIVE`; curls
+        or a bun against a small nose). Then :func:`detect_side` takes the photo to face the way
+        the view it is given as says, and the orientation test does when the other profile
+        faces as named (:func:`facers.fit.orientation.check_orientation`).
     """
 
     nose: str
     skin: tuple[float, float]
     protrusion: tuple[float, float]
     by: str
+    decisive: bool = True
 
     def describe(self) -> str:
         """What was seen, as a phrase: e.g. "the nose points to the image's left (skin along
@@ -191,8 +198,15 @@ class ProfileFacing:
         other = "right" if self.nose == "left" else "left"
         if self.by == "skin":
             why = f"skin along the silhouette's {self.nose} edge, hair along its {other}"
-        else:
+        elif self.decisive:
             why = f"the silhouette's sharpest protrusion is on its {self.nose}"
+        elif self.nose == ("left" if self.protrusion[0] >= self.protrusion[1] else "right"):
+            why = (
+                f"the silhouette's sharpest protrusion is on its {self.nose}, not by much, and "
+                "no colour tells skin from hair"
+            )
+        else:
+            why = "as its view says: neither colour nor the silhouette's shape tells"
         return f"the nose points to the image's {self.nose} ({why})"
 
 
@@ -321,7 +335,7 @@ def profile_facing(
     elif hi - lo >= max(FACING_SKIN_MARGIN * hi, FACING_MIN_REDNESS):
         nose, by = ("left" if skin[0] > skin[1] else "right"), "skin"
     else:
-        nose, by = shape, "shape"
+        return ProfileFacing(shape, (float(skin[0]), float(skin[1])), prot, "shape", False)
     return ProfileFacing(nose, (float(skin[0]), float(skin[1])), prot, by)
 
 
@@ -551,7 +565,9 @@ def detect_side(
     gray = photo.gray
     h, w = mask.shape
     P = PointCollector(view, user)
-    nose_dir = photo_facing(photo).nose
+    facing = photo_facing(photo)
+    # a photo that does not say which way it faces faces the way its view does
+    nose_dir = facing.nose if facing.decisive or view not in ("left", "right") else view
     left, right = _boundaries(mask)
     sign = -1.0 if nose_dir == "left" else 1.0  # the nose's direction along columns
     front_e = np.nan_to_num(sign * (left if nose_dir == "left" else right), nan=-1e9)
