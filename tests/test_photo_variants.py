@@ -131,3 +131,28 @@ def test_a_rolled_front_is_levelled_by_the_normalization() -> None:
     for name in ("right_eye_outer", "left_eye_outer", "chin"):
         a, b = plain.normalized_keypoints["front"][name], norm.normalized_keypoints["front"][name]
         assert abs(a[1] - b[1]) < 10.0 and abs(a[0] - b[0]) < (10.0 if "eye" in name else 25.0)
+
+
+FRLL50 = FRLL.parent / "frll50"
+
+
+@pytest.mark.skipif(not (FRLL50 / "013").is_dir(), reason="frll50 subject 013 not present")
+def test_grey_profiles_of_curls_face_the_way_they_are_named() -> None:
+    """013's profiles made grey: no colour tells skin from hair, and the curls make the right
+    profile's silhouette protrude most at the back (shape alone: nose to the left), which was
+    refused as mirrored (and ``fix_orientation`` would have mirrored a correct photo). A lone
+    profile facing against its name on such evidence is taken as named, and its keypoints are
+    found facing that way; the same photo given as both profiles is still refused."""
+    from facers.fit import Fit, OrientationError
+
+    names = ("front.jpg", "profile_left.jpg", "profile_right.jpg")
+    grey = [cv2.cvtColor(load_photo(FRLL50 / "013" / n), cv2.COLOR_RGB2GRAY) for n in names]
+    fit = Fit(*grey)
+    kps = fit.result("keypoints")
+    assert kps.orientation.ok
+    for view in ("left", "right"):
+        kp = kps.keypoints[view]
+        towards_left = kp["nose_tip"][0] < kp["back_of_head"][0]
+        assert towards_left == (view == "left"), (view, kp["nose_tip"], kp["back_of_head"])
+    with pytest.raises(OrientationError, match="right photo looks mirrored"):
+        Fit(grey[0], grey[1], grey[1]).result("keypoints")

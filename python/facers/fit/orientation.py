@@ -362,7 +362,28 @@ def _seen(photos: Photos, user: Mapping[str, Mapping[str, Point]]) -> dict[str, 
         if isinstance(got, Exception):
             raise got
         seen[v] = got
-    return seen
+    return _as_named(seen, photos)
+
+
+def _as_named(seen: dict[str, PhotoView], photos: Photos) -> dict[str, PhotoView]:
+    """``seen`` with a lone profile that faces against its name on evidence that is not
+    decisive (:attr:`ProfileFacing.decisive`: a grey photo of curls or a bun) taken to face
+    as named, when the other profile faces as its name says: a mirrored photo is rare, and the
+    silhouette's shape alone is no evidence (it points the wrong way for 17 of frll50's 100
+    profiles, at protrusion ratios up to 3.9). Two profiles that both face against their names
+    are still swapped, and the same photo given as both profiles is still one mirrored."""
+    if photos.left.digest == photos.right.digest:
+        return seen
+    against = [v for v in SIDE_VIEWS if seen[v].kind == "profile" and seen[v].nose not in (None, v)]
+    if len(against) != 1:
+        return seen
+    v = against[0]
+    other = seen["right" if v == "left" else "left"]
+    facing = seen[v].facing
+    if facing is None or facing.decisive or other.kind != "profile":
+        return seen
+    named = ProfileFacing(v, facing.skin, facing.protrusion, facing.by, False)
+    return {**seen, v: PhotoView("profile", named, seen[v].frontal_face, seen[v].source)}
 
 
 def orient(photos: Photos, user: Mapping[str, Mapping[str, Point]], fix: bool) -> Oriented:
