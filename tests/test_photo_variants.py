@@ -156,3 +156,18 @@ def test_grey_profiles_of_curls_face_the_way_they_are_named() -> None:
         assert towards_left == (view == "left"), (view, kp["nose_tip"], kp["back_of_head"])
     with pytest.raises(OrientationError, match="right photo looks mirrored"):
         Fit(grey[0], grey[1], grey[1]).result("keypoints")
+
+
+@frll
+def test_a_grey_profiles_nose_tip_is_not_its_hair() -> None:
+    """In a grey photo the profile's skin rows are told by lightness (no colour): 001's nose
+    tip was taken 30 px off in both profiles (curls beside the face counted as skin), 045's
+    fringe for the nose (frll50, 318 px)."""
+    det = HeuristicDetector()
+    for view in ("left", "right"):
+        img = load_photo(FRLL / "001" / f"profile_{view}.jpg")
+        grey = np.repeat(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)[:, :, None], 3, axis=2)
+        a = det.detect(Photo.of(img), view, {})
+        b = det.detect(Photo.of(grey), view, {})
+        assert np.hypot(*np.subtract(a["nose_tip"], b["nose_tip"])) <= 8.0, (view, a, b)
+        assert np.hypot(*np.subtract(a["chin"], b["chin"])) <= 8.0, (view, a, b)

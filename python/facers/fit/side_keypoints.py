@@ -46,6 +46,8 @@ __all__ = [
     "FACING_MIN_REDNESS",
     "FACING_SHAPE_DECISIVE",
     "FACING_SKIN_MARGIN",
+    "GREY_SKIN_LIGHTNESS",
+    "GREY_SKIN_ROWS",
     "NEUTRAL_CHROMA_MAX",
     "NOSE_SKIN_FRACTION",
     "SKIN_HUE_LIMIT",
@@ -525,9 +527,13 @@ def _face_side_rows(
     head = rows_s <= bottom_s
     skin_ref = float(np.nanpercentile(red[head], 80)) if np.isfinite(red[head]).any() else 0.0
     skin = np.zeros(mask.shape[0], bool)
-    for r in rows_s[np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref]:
+    if skin_ref >= FACING_MIN_REDNESS or skin_ref <= 0:
+        is_skin = np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref
+    else:  # no colour (a grey photo): the face side's rows as light as its skin low in the head
+        is_skin = _skin_lightness(lab, m, rows_s, width_s, nose, bottom_s)
+    for r in rows_s[is_skin]:
         skin[round(r / s) : round((r + 1) / s)] = True  # a working row is 1/s photo rows
-    if skin_ref <= 0:
+    if not is_skin.any():
         skin[:] = True
     top = int(np.flatnonzero(mask.any(axis=1))[0])
     bottom = min(mask.shape[0] - 1, round(bottom_s / s))
@@ -549,6 +555,43 @@ def _face_side_rows(
     deepest = float(np.min(fe))
     neck = int(rows[np.argmax(fe <= deepest + NECK_WIDTH_TOLERANCE * width_s / s)])
     return top, tip, neck
+
+
+#: In a photo without colour, a profile's face-side row is skin when the lightness (CIELAB L*)
+#: of its edge band (:data:`EDGE_BAND`) lies within this many L* units of the skin's: the
+#: median of the band's over the lowest :data:`GREY_SKIN_ROWS` of the head's band (nose, lips:
+#: skin). A fringe or a quiff protruding beyond the nose differs (045 in grey: the fringe was
+#: taken for the nose tip, 200 px above it).
+GREY_SKIN_LIGHTNESS = 12.0
+GREY_SKIN_ROWS = 0.3
+
+
+def _skin_lightness(
+    lab: NDArray[np.float32], m: NDArray[np.bool_], rows: NDArray[np.intp], width: float,
+    nose: str, bottom: int,
+) -> NDArray[np.bool_]:  # fmt: skip
+    """Per row of ``rows`` (working scale), whether the face side's edge band has the skin's
+    lightness (:data:`GREY_SKIN_LIGHTNESS`); all False when the band holds too few pixels."""
+    left, right = _boundaries(m)
+    edge, inward = (left, 1) if nose == "left" else (right, -1)
+    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    e = edge[rows]
+    ok = np.isfinite(e)
+    cols = np.clip(
+        np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, m.shape[1] - 1
+    )
+    inside = m[rows[:, None], cols] & ok[:, None]
+    light = np.where(inside, lab[rows[:, None], cols, 0], np.nan)
+    enough = inside.sum(axis=1) >= 3
+    med = np.full(len(rows), np.nan)
+    if enough.any():
+        med[enough] = np.nanmedian(light[enough], axis=1)
+    top = int(rows[0])
+    low = (rows >= bottom - GREY_SKIN_ROWS * (bottom - top)) & (rows <= bottom) & enough
+    if not low.any():
+        return np.zeros(len(rows), bool)
+    ref = float(np.median(med[low]))
+    return np.asarray(np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS)
 
 
 def detect_side(
