@@ -28,6 +28,20 @@ clipped), ``blue``/``offwhite`` (the backdrop recoloured by the photo's silhouet
 Run: ``PYTHONPATH=python python3 benches/eval_photo_variants.py [FOLDER] [--subjects 001,005]
 [--variants down480,exif6]``. Exit status 1 when a variant fails to fit or a landmark error
 exceeds twice the original's plus 2 % IOD.
+
+Measured 2026-12-24 on eight FRLL-50 subjects (001, 005, 013, 021, 037, 045, 082, 096; the
+default learned front detector, in-sample: the originals' landmarks are 0.83 % IOD, profile
+1.51 %). Every variant but grey fits 8 of 8; before this bench's fixes PNGs with an EXIF
+orientation fitted 0 of 8 (refused: "the front photo shows a profile"), grey photos 6 of 8
+(013 refused as mirrored). Now (landmarks % IOD / profile % head, means over the fitted):
+down640 0.94 / 1.46, down480 1.15 / 1.23, up2700 0.68 / 1.56, offcentre 1.18 / 1.92, cut15
+0.78 / 1.61, border 0.83 / 2.16, jpeg30 0.84 / 1.93, grey3 7/8 0.66 / 1.35 (was 1.94),
+grey1 7/8 0.59 / 1.55 (was 1.93), rgba and png16 as the original, rgba_cut 0.61 / 1.37,
+exif6 0.79 / 1.58, exif8 0.64 / 1.59, exif6png 8/8 as the original, dark 0.92 / 1.70,
+bright 0.78 / 1.57, blue 0.72 / 1.70, offwhite 0.86 / 1.54, roll6 1.61 / 2.00 (was 1.82 /
+2.12). Left: 082 in grey is refused as swapped (its outline alone points both profiles the
+wrong way); the profile eye corner of 096 (dark skin) in ``jpeg30`` and ``dark`` is found
+84-109 px off (profile 4.0 and 3.9 %); 045's profile line in ``roll6`` 4.5 %.
 """
 
 from __future__ import annotations
