@@ -46,11 +46,14 @@ __all__ = [
     "FACING_MIN_REDNESS",
     "FACING_SHAPE_DECISIVE",
     "FACING_SKIN_MARGIN",
+    "GREY_SKIN_LIGHTNESS",
+    "GREY_SKIN_ROWS",
     "LIP_LINE_DRIFT",
     "LIP_LINE_MIN_CONTRAST",
     "LIP_LINE_REACH",
     "MOUTH_CORNER_DEPTH",
     "MOUTH_CORNER_TYPICAL",
+    "NEUTRAL_CHROMA_MAX",
     "NOSE_SKIN_FRACTION",
     "SKIN_HUE_LIMIT",
     "SKIN_REDNESS_CAP",
@@ -185,12 +188,19 @@ class ProfileFacing:
     by : {"skin", "shape"}
         Which evidence decided: the skin when it is clear (:data:`FACING_SKIN_MARGIN`), else the
         shape.
+    decisive : bool
+        False when neither was clear: no colour to tell skin by (a grey photo, a bald head
+        evenly lit) and a silhouette that is not decisive (:data:`FACING_SHAPE_DECISIVE`; curls
+        or a bun against a small nose). Then :func:`detect_side` takes the photo to face the way
+        the view it is given as says, and the orientation test does when the other profile
+        faces as named (:func:`facers.fit.orientation.check_orientation`).
     """
 
     nose: str
     skin: tuple[float, float]
     protrusion: tuple[float, float]
     by: str
+    decisive: bool = True
 
     def describe(self) -> str:
         """What was seen, as a phrase: e.g. "the nose points to the image's left (skin along
@@ -198,8 +208,15 @@ class ProfileFacing:
         other = "right" if self.nose == "left" else "left"
         if self.by == "skin":
             why = f"skin along the silhouette's {self.nose} edge, hair along its {other}"
-        else:
+        elif self.decisive:
             why = f"the silhouette's sharpest protrusion is on its {self.nose}"
+        elif self.nose == ("left" if self.protrusion[0] >= self.protrusion[1] else "right"):
+            why = (
+                f"the silhouette's sharpest protrusion is on its {self.nose}, not by much, and "
+                "no colour tells skin from hair"
+            )
+        else:
+            why = "as its view says: neither colour nor the silhouette's shape tells"
         return f"the nose points to the image's {self.nose} ({why})"
 
 
@@ -254,12 +271,20 @@ def _edge_redness(
     return out
 
 
+#: The backdrop's chroma (CIELAB (a*, b*) radius) :func:`_profile_lab` takes as the neutral
+#: reference up to: a grey backdrop under the camera's white balance (within 1.6 of neutral on
+#: the 100 frll50 profiles). Beyond it the backdrop is coloured (light blue, say), not grey,
+#: and the reference is the point at this radius in its direction: a blue backdrop taken as
+#: neutral made every hair on the profile's edges read as red skin.
+NEUTRAL_CHROMA_MAX = 3.0
+
+
 def _profile_lab(
     image: NDArray[np.uint8], mask: NDArray[np.bool_]
 ) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_]]:
     """The photo in CIELAB and its mask at :func:`facers.fit.photos.work_scale`, and the
     backdrop's colour there (the median of the pixels outside the silhouette: a neutral
-    reference)."""
+    reference; its chroma at most :data:`NEUTRAL_CHROMA_MAX`)."""
     h, w = mask.shape
     s = work_scale(mask.shape)
     size = (max(1, round(w * s)), max(1, round(h * s)))
@@ -268,6 +293,9 @@ def _profile_lab(
     m = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
     outside = lab[~m]
     neutral = _f32(np.median(outside, axis=0)) if len(outside) else _f32([50.0, 0.0, 0.0])
+    chroma = float(np.hypot(neutral[1], neutral[2]))
+    if chroma > NEUTRAL_CHROMA_MAX:
+        neutral[1:] *= NEUTRAL_CHROMA_MAX / chroma
     return lab, neutral, m
 
 
@@ -317,7 +345,7 @@ def profile_facing(
     elif hi - lo >= max(FACING_SKIN_MARGIN * hi, FACING_MIN_REDNESS):
         nose, by = ("left" if skin[0] > skin[1] else "right"), "skin"
     else:
-        nose, by = shape, "shape"
+        return ProfileFacing(shape, (float(skin[0]), float(skin[1])), prot, "shape", False)
     return ProfileFacing(nose, (float(skin[0]), float(skin[1])), prot, by)
 
 
@@ -507,9 +535,13 @@ def _face_side_rows(
     head = rows_s <= bottom_s
     skin_ref = float(np.nanpercentile(red[head], 80)) if np.isfinite(red[head]).any() else 0.0
     skin = np.zeros(mask.shape[0], bool)
-    for r in rows_s[np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref]:
+    if skin_ref >= FACING_MIN_REDNESS or skin_ref <= 0:
+        is_skin = np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref
+    else:  # no colour (a grey photo): the face side's rows as light as its skin low in the head
+        is_skin = _skin_lightness(lab, m, rows_s, width_s, nose, bottom_s)
+    for r in rows_s[is_skin]:
         skin[round(r / s) : round((r + 1) / s)] = True  # a working row is 1/s photo rows
-    if skin_ref <= 0:
+    if not is_skin.any():
         skin[:] = True
     top = int(np.flatnonzero(mask.any(axis=1))[0])
     bottom = min(mask.shape[0] - 1, round(bottom_s / s))
@@ -533,6 +565,43 @@ def _face_side_rows(
     return top, tip, neck
 
 
+#: In a photo without colour, a profile's face-side row is skin when the lightness (CIELAB L*)
+#: of its edge band (:data:`EDGE_BAND`) lies within this many L* units of the skin's: the
+#: median of the band's over the lowest :data:`GREY_SKIN_ROWS` of the head's band (nose, lips:
+#: skin). A fringe or a quiff protruding beyond the nose differs (045 in grey: the fringe was
+#: taken for the nose tip, 200 px above it).
+GREY_SKIN_LIGHTNESS = 12.0
+GREY_SKIN_ROWS = 0.3
+
+
+def _skin_lightness(
+    lab: NDArray[np.float32], m: NDArray[np.bool_], rows: NDArray[np.intp], width: float,
+    nose: str, bottom: int,
+) -> NDArray[np.bool_]:  # fmt: skip
+    """Per row of ``rows`` (working scale), whether the face side's edge band has the skin's
+    lightness (:data:`GREY_SKIN_LIGHTNESS`); all False when the band holds too few pixels."""
+    left, right = _boundaries(m)
+    edge, inward = (left, 1) if nose == "left" else (right, -1)
+    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    e = edge[rows]
+    ok = np.isfinite(e)
+    cols = np.clip(
+        np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, m.shape[1] - 1
+    )
+    inside = m[rows[:, None], cols] & ok[:, None]
+    light = np.where(inside, lab[rows[:, None], cols, 0], np.nan)
+    enough = inside.sum(axis=1) >= 3
+    med = np.full(len(rows), np.nan)
+    if enough.any():
+        med[enough] = np.nanmedian(light[enough], axis=1)
+    top = int(rows[0])
+    low = (rows >= bottom - GREY_SKIN_ROWS * (bottom - top)) & (rows <= bottom) & enough
+    if not low.any():
+        return np.zeros(len(rows), bool)
+    ref = float(np.median(med[low]))
+    return np.asarray(np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS)
+
+
 def detect_side(
     photo: Photo,
     view: str,
@@ -547,7 +616,9 @@ def detect_side(
     gray = photo.gray
     h, w = mask.shape
     P = PointCollector(view, user)
-    nose_dir = photo_facing(photo).nose
+    facing = photo_facing(photo)
+    # a photo that does not say which way it faces faces the way its view does
+    nose_dir = facing.nose if facing.decisive or view not in ("left", "right") else view
     left, right = _boundaries(mask)
     sign = -1.0 if nose_dir == "left" else 1.0  # the nose's direction along columns
     front_e = np.nan_to_num(sign * (left if nose_dir == "left" else right), nan=-1e9)
