@@ -13,12 +13,13 @@
   a render's depth map, then numpy) on the generic head's layout at the size of a 1350² fit's
   texture, the same texels bit for bit (checked here).
 * **Seams**: the report's ``seam_ratio`` at every join (blended / plain); target ≤ 1/3. On the
-  synthetic subjects also the oracle's (the true mesh and cameras): the ratio's denominator is
-  the plain join's jump, which is mostly the skin's own variation between the two sample points
-  when the de-lit photos agree, and no blend takes that variation out of the numerator; so
-  the better the photos agree, the nearer the ratio comes to 1 (2026-12-24, seeds 3, 5, 7:
-  de-lit, fitted 0.40–0.57, the oracle 0.50–0.88; baked, the photos disagreeing by their
-  light, the oracle 0.09–0.40).
+  synthetic subjects also the oracle's (the true mesh and cameras) and the no-jump floor
+  (:func:`facers.texture.atlas_seam_floor`: the photos' own jumps between the same points over
+  the plain join's): the ratio's denominator is the plain join's jump, which is mostly the
+  skin's own variation between the two sample points when the de-lit photos agree, and no
+  blend takes that variation out of the numerator (2026-12-24, seeds 3, 5, 7 with and without
+  exposure: fitted 0.40–0.57, every join at or under its floor of 0.52–0.71; the oracle
+  0.50–0.88).
 * **Faithfulness**: :func:`facers.texture.faithfulness`, PSNR of renders through each photo's
   camera with its light (:func:`facers.texture.photo_light`; unlit for a baked texture) against
   the photo: synthetic subjects (512², with and without per-view exposure) in the face region,
@@ -48,9 +49,10 @@ from facers.fit.photos import load_photo
 from facers.fit.truth import subject_keypoints
 from facers.head import load_generic
 from facers.projection import Projection, Similarity
-from facers.texture import apply_texture, atlas_for, faithfulness
+from facers.texture import apply_texture, atlas_for, atlas_seam_floor, faithfulness
 from facers.texture.atlas import texture_size
-from facers.texture.compose import TEXELS_PER_PIXEL, _quantized
+from facers.texture.compose import TEXELS_PER_PIXEL, _quantized, compose
+from facers.texture.delight import shading_choice
 from facers.texture.raster import reference_texel_raster
 
 SEEDS = (3, 5, 7)
@@ -73,6 +75,13 @@ def oracle_face(sub: facers.SyntheticSubject) -> Face:
         transforms=dict.fromkeys(VIEWS, ident),
     )  # fmt: skip
     return Face(sub.head, {v: sub.photo(v) for v in VIEWS}, proj, {})
+
+
+def _seam_floor(face: Face) -> dict[str, float]:
+    """:func:`facers.texture.atlas_seam_floor` of ``face``'s texture as it was made (the
+    automatic shading choice, composed again: the same texture bit for bit)."""
+    photos, _, _ = shading_choice(face, None)
+    return atlas_seam_floor(face, compose(face, photos))
 
 
 def synthetic() -> None:
@@ -98,7 +107,7 @@ def synthetic() -> None:
             print(
                 f"  seed {seed} exposure {'on ' if exposure else 'off'}: fit ({mode}) {_fmt(fit)} "
                 f"| baked {_fmt(baked)} | oracle {_fmt(oracle)} | seams {seams} (oracle "
-                f"{oracle_seams})",
+                f"{oracle_seams}; no-jump floor {_fmt(_seam_floor(face))})",
                 flush=True,
             )
     print(f"  median over subjects of the worst view: {statistics.median(mins):.1f} dB")

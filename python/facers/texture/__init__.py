@@ -25,7 +25,7 @@ from .delight import (
     shading_errors,
     shading_image,
 )
-from .measure import atlas_seam_ratios, faithfulness
+from .measure import atlas_seam_floor, atlas_seam_ratios, faithfulness
 
 if TYPE_CHECKING:
     from .mosaic import (
@@ -57,6 +57,7 @@ __all__ = [
     "apply_mosaic",
     "apply_texture",
     "atlas_for",
+    "atlas_seam_floor",
     "atlas_seam_ratios",
     "build_mosaic",
     "delit_photos",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import cv2
@@ -19,6 +20,7 @@ __all__ = [
     "PSNR_REGION_DEPTH",
     "SEAM_SIGMA",
     "SEAM_STEP",
+    "atlas_seam_floor",
     "atlas_seam_ratios",
     "faithfulness",
     "psnr_region",
@@ -125,6 +127,42 @@ def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
     the plain join's. Joins of fewer than 10 edges are left out.
 
     ``composed``: the :class:`facers.texture.compose.Composed` the texture was made from."""
+    out = {}
+    for name, s in _join_samples(face, composed).items():
+        blended = float(np.abs(s.texture[0] - s.texture[1]).mean())
+        out[name] = blended / max(s.plain_jump, 1e-9)
+    return out
+
+
+def atlas_seam_floor(face: Face, composed: Any) -> dict[str, float]:
+    """What :func:`atlas_seam_ratios` gives a join that adds no jump of its own: per join, the
+    mean of the two photos' own jumps between the same points (each photo alone on both
+    sides, where nothing switches) over the plain join's jump. The ratio's denominator is the
+    plain join's jump, which is mostly the skin's own variation between the two sample points
+    when the photos agree, and no blend takes that variation out of the numerator: a blended
+    ratio at or under this floor has added no jump to what the photos themselves show there
+    (synthetic subjects, whose de-lit photos agree closely, score about 0.45–0.6 here)."""
+    out = {}
+    for name, s in _join_samples(face, composed, own=True).items():
+        own = float(np.mean([np.abs(x[0] - x[1]).mean() for x in s.own]))
+        out[name] = own / max(s.plain_jump, 1e-9)
+    return out
+
+
+@dataclass(frozen=True)
+class _JoinSamples:
+    """Low-passed colours either side of one join: ``texture`` (the blended texture), ``own``
+    (each of the join's two photos, at both sides' points), ``plain_jump`` (the plain join's
+    mean jump: each side from its own photo)."""
+
+    texture: tuple[NDArray[np.float64], NDArray[np.float64]]
+    own: tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]
+    plain_jump: float
+
+
+def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _JoinSamples]:
+    """Per join, the samples of :class:`_JoinSamples` (``own`` only if asked: the plain
+    join needs each photo on its own side alone)."""
     t = np.asarray(face.triangles, np.int64)
     label = composed.label
     atlas = composed.atlas
@@ -154,20 +192,24 @@ def atlas_seam_ratios(face: Face, composed: Any) -> dict[str, float]:
                 sides[k].append((tri, ii, jj, ci, cj, frac))
         if not sides[0] or sum(len(x[0]) for x in sides[0]) < 10:
             continue
-        jumps = []
-        values: list[list[Any]] = [[], []]  # blended, plain; per side
-        for k, own in ((0, a), (1, b)):
+        texture: list[NDArray[np.float64]] = []
+        in_photo: dict[int, list[NDArray[np.float64]]] = {a: [], b: []}
+        for k in (0, 1):
             tri, ii, jj, ci, cj, frac = (np.concatenate(x) for x in zip(*sides[k], strict=True))
             f = frac[:, None]
             ruv = atlas.uv_triangles[tri]
             at = np.arange(len(tri))
             q = (1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]]
-            p = (1 - f) * pix[own, ii] + f * pix[own, jj]
-            values[0].append(_blurred_samples(composed.image, q, tex_sigma))
-            values[1].append(_blurred_samples(photos[own], p, SEAM_SIGMA))
-        for blended_or_plain in values:
-            jumps.append(float(np.abs(blended_or_plain[0] - blended_or_plain[1]).mean()))
-        out[name] = jumps[0] / max(jumps[1], 1e-9)
+            texture.append(_blurred_samples(composed.image, q, tex_sigma))
+            for view in (a, b) if own else ((a, b)[k],):
+                p = (1 - f) * pix[view, ii] + f * pix[view, jj]
+                in_photo[view].append(_blurred_samples(photos[view], p, SEAM_SIGMA))
+        plain = float(np.abs(in_photo[a][0] - in_photo[b][-1]).mean())
+        out[name] = _JoinSamples(
+            texture=(texture[0], texture[1]),
+            own=tuple((x[0], x[1]) for x in in_photo.values()) if own else (),
+            plain_jump=plain,
+        )
     return out
 
 
