@@ -13,7 +13,13 @@ from facers.face import Face
 from facers.fit import customize
 from facers.fit.mesh import component
 from facers.fit.truth import subject_keypoints
-from facers.texture import apply_texture, atlas_for, atlas_seam_ratios, faithfulness
+from facers.texture import (
+    apply_texture,
+    atlas_for,
+    atlas_seam_floor,
+    atlas_seam_ratios,
+    faithfulness,
+)
 from facers.texture import blend as blend_module
 from facers.texture.compose import compose
 from facers.texture.delight import photo_camera
@@ -142,6 +148,12 @@ def test_seams_are_hidden_and_a_plain_join_fails(
     # measured 2026-12-23: blended 0.05 / 0.16, unblurred 0.39 / 0.41 (not 1: the coarse bands
     # are per vertex, so even unblurred masks ramp across the triangles a join runs through)
     assert min(hard[k] for k in ratios) > SEAM_MAX
+    # the no-jump floor (the photos' own jumps there) depends on the photos and the joins only;
+    # the blended joins add no jump to it, the unblurred ones do (2026-12-24: floor 0.12 /
+    # 0.25, blended 0.09 / 0.19)
+    floor = atlas_seam_floor(face, composed)
+    assert floor == atlas_seam_floor(face, plain)
+    assert all(ratios[k] <= floor[k] < hard[k] for k in ratios)
 
 
 def test_neck_is_skin_not_clothing() -> None:
