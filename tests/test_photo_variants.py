@@ -158,6 +158,51 @@ def test_grey_profiles_of_curls_face_the_way_they_are_named() -> None:
         Fit(grey[0], grey[1], grey[1]).result("keypoints")
 
 
+GREY_BUNS = ("003", "009", "026", "064")
+
+
+@pytest.mark.skipif(
+    not all((FRLL50 / s).is_dir() for s in GREY_BUNS), reason="frll50 subjects not present"
+)
+@pytest.mark.parametrize("subject", GREY_BUNS)
+def test_grey_profiles_with_a_bun_face_the_way_they_are_named(subject: str) -> None:
+    """Grey profiles with a bun or a ponytail (003, 009, 026, 064): the hair protrudes more
+    than the nose, so the silhouette's shape alone pointed both the wrong way and the pair was
+    refused as swapped. The face's edge is smooth skin and the back of the head grainy hair:
+    each faces as named again, and the same photos given swapped are still refused."""
+    from facers.fit.orientation import OrientationError, Oriented, examine_photo, orient
+    from facers.fit.photos import Photos, as_photo
+
+    names = ("front.jpg", "profile_left.jpg", "profile_right.jpg")
+    grey = [
+        as_photo(cv2.cvtColor(load_photo(FRLL50 / subject / n), cv2.COLOR_RGB2GRAY)) for n in names
+    ]
+    for view, photo in zip(("left", "right"), grey[1:], strict=True):
+        seen = examine_photo(photo)
+        assert seen.facing is not None and seen.facing.by == "grain", seen.describe()
+        assert seen.nose == view, seen.describe()
+    oriented = orient(Photos(grey[0], grey[1], grey[2]), {}, fix=False)
+    assert isinstance(oriented, Oriented) and oriented.orientation.ok
+    with pytest.raises(OrientationError, match="look swapped"):
+        orient(Photos(grey[0], grey[2], grey[1]), {}, fix=False)
+
+
+def test_a_drawn_head_has_no_grain_to_judge_by() -> None:
+    """A flat-coloured drawn head in grey: neither edge has a photo's grain, so the shape
+    decides (the eye's edge inside the face's band is not taken for hair)."""
+    from facers.fit.side_keypoints import profile_facing
+
+    img = np.full((600, 600, 3), 200, np.uint8)
+    cv2.ellipse(img, (330, 230), (125, 150), 0, 0, 360, (120, 120, 120), -1)
+    cv2.rectangle(img, (290, 380), (400, 599), (120, 120, 120), -1)
+    face = [(230, 140), (206, 200), (206, 240), (165, 312), (205, 330), (215, 415), (330, 230)]
+    cv2.fillPoly(img, [np.array(face, np.int32)], (120, 120, 120))
+    cv2.ellipse(img, (222, 240), (12, 6), 0, 0, 360, (30, 30, 30), -1)
+    for image, nose in ((img, "left"), (np.ascontiguousarray(img[:, ::-1]), "right")):
+        got = profile_facing(image)
+        assert got.by == "shape" and got.nose == nose, got
+
+
 @frll
 def test_a_grey_profiles_nose_tip_is_not_its_hair() -> None:
     """In a grey photo the profile's skin rows are told by lightness (no colour): 001's nose

@@ -114,6 +114,8 @@ class PhotoView:
         out: dict[str, Any] = {"kind": self.kind, "source": self.source}
         if self.facing is not None:
             out.update(nose=self.facing.nose, by=self.facing.by, skin=list(self.facing.skin))
+            if self.facing.grain is not None:
+                out["grain"] = list(self.facing.grain)
         return out
 
 
@@ -382,7 +384,7 @@ def _as_named(seen: dict[str, PhotoView], photos: Photos) -> dict[str, PhotoView
     facing = seen[v].facing
     if facing is None or facing.decisive or other.kind != "profile":
         return seen
-    named = ProfileFacing(v, facing.skin, facing.protrusion, facing.by, False)
+    named = ProfileFacing(v, facing.skin, facing.protrusion, facing.by, False, facing.grain)
     return {**seen, v: PhotoView("profile", named, seen[v].frontal_face, seen[v].source)}
 
 

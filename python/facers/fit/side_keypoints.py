@@ -185,15 +185,20 @@ class ProfileFacing:
     protrusion : (float, float)
         The sharpest protrusion of the silhouette's left and right contour, in head heights
         (:func:`facing`'s evidence).
-    by : {"skin", "shape"}
-        Which evidence decided: the skin when it is clear (:data:`FACING_SKIN_MARGIN`), else the
-        shape.
+    by : {"skin", "shape", "grain"}
+        Which evidence decided: the shape when it is unambiguous, the skin when it is clear
+        (:data:`FACING_SKIN_MARGIN`); where no colour tells skin by, the smoother edge when it
+        is clearly smoother (:data:`FACING_GRAIN_DECISIVE`), else the shape.
     decisive : bool
-        False when neither was clear: no colour to tell skin by (a grey photo, a bald head
-        evenly lit) and a silhouette that is not decisive (:data:`FACING_SHAPE_DECISIVE`; curls
-        or a bun against a small nose). Then :func:`detect_side` takes the photo to face the way
-        the view it is given as says, and the orientation test does when the other profile
-        faces as named (:func:`facers.fit.orientation.check_orientation`).
+        False when nothing was clear: no colour to tell skin by (a grey photo, a bald head
+        evenly lit), a silhouette that is not decisive (:data:`FACING_SHAPE_DECISIVE`; curls
+        or a bun against a small nose), and a grain that does not agree with it. Then
+        :func:`detect_side` takes the photo to face the way the view it is given as says, and
+        the orientation test does when the other profile faces as named
+        (:func:`facers.fit.orientation.check_orientation`).
+    grain : (float, float) or None
+        The fine grain of the left and right edge's band (:func:`_edge_grain`), where it was
+        looked at (colour did not decide).
     """
 
     nose: str
@@ -201,6 +206,7 @@ class ProfileFacing:
     protrusion: tuple[float, float]
     by: str
     decisive: bool = True
+    grain: tuple[float, float] | None = None
 
     def describe(self) -> str:
         """What was seen, as a phrase: e.g. "the nose points to the image's left (skin along
@@ -208,6 +214,12 @@ class ProfileFacing:
         other = "right" if self.nose == "left" else "left"
         if self.by == "skin":
             why = f"skin along the silhouette's {self.nose} edge, hair along its {other}"
+        elif self.by == "grain":
+            why = (
+                f"no colour tells skin from hair, but the silhouette's {self.nose} edge is "
+                f"smooth like skin and its {other} grainy like hair"
+                + ("" if self.decisive else ", against the silhouette's shape")
+            )
         elif self.decisive:
             why = f"the silhouette's sharpest protrusion is on its {self.nose}"
         elif self.nose == ("left" if self.protrusion[0] >= self.protrusion[1] else "right"):
@@ -310,11 +322,17 @@ def profile_facing(
     (CIELAB a* above the backdrop's, not yellow: :func:`_edge_redness`), over the head's rows,
     is the face. The silhouette's shape (:func:`facing`) decides instead where it is
     unambiguous (:data:`FACING_SHAPE_DECISIVE`: nothing at the back of the head protrudes a
-    quarter as sharply as the nose) or where neither edge is clearly redder
-    (:data:`FACING_SKIN_MARGIN`: a grey photo, a bald head evenly lit).
+    quarter as sharply as the nose). Where neither edge is clearly redder
+    (:data:`FACING_SKIN_MARGIN`: a grey photo, a bald head evenly lit), the smoother edge is
+    the face when it is clearly smoother (:func:`_edge_grain`, :data:`FACING_GRAIN_DECISIVE`:
+    skin against hair's strands), else the shape (not decisive).
 
     On the 100 profiles of frll50 (and their mirror images) the skin decides all, each
-    correctly; the shape alone was wrong for 14 (ponytails, buns).
+    correctly; the shape alone was wrong for 14 (ponytails, buns). Made grey, 53 are decided
+    (shape or grain), all correctly; of the 47 left to the shape, 5 point the wrong way
+    (14 of 80 without the grain); the orientation test then accepts 49 of the 50 grey pairs
+    (not 082) and refuses 47 of them swapped (not 045, 082, 104), against 45 and 41 without
+    the grain.
 
     Parameters
     ----------
@@ -340,13 +358,63 @@ def profile_facing(
         prot = (0.0, 0.0)
     lo, hi = sorted(skin)
     shape = "left" if prot[0] >= prot[1] else "right"
+    redness = (float(skin[0]), float(skin[1]))
     if max(prot) >= FACING_SHAPE_DECISIVE * max(min(prot), 1e-9):
         nose, by = shape, "shape"
     elif hi - lo >= max(FACING_SKIN_MARGIN * hi, FACING_MIN_REDNESS):
         nose, by = ("left" if skin[0] > skin[1] else "right"), "skin"
     else:
-        return ProfileFacing(shape, (float(skin[0]), float(skin[1])), prot, "shape", False)
-    return ProfileFacing(nose, (float(skin[0]), float(skin[1])), prot, by)
+        # no colour to tell skin by: the skin is smoother than hair
+        grain = _edge_grain(lab, m, np.arange(top, bottom + 1), width)
+        lo_g, hi_g = sorted(grain)
+        if hi_g >= FACING_GRAIN_DECISIVE * lo_g and hi_g - lo_g >= FACING_GRAIN_MIN:
+            smooth = "left" if grain[0] < grain[1] else "right"
+            return ProfileFacing(smooth, redness, prot, "grain", smooth == shape, grain)
+        return ProfileFacing(shape, redness, prot, "shape", False, grain)
+    return ProfileFacing(nose, redness, prot, by)
+
+
+#: The photo's fine grain (:func:`_edge_grain`): its lightness less its blur by a Gaussian of
+#: this many pixels at :func:`facers.fit.photos.work_scale` (about 1.8 px of a 1350² photo).
+GRAIN_SIGMA = 0.8
+
+#: Where colour does not decide (a grey photo), the edge whose band is smoother by at least
+#: this factor is the face (skin against hair): on the 100 frll50 profiles in grey, 58 reach
+#: it and 3 of those point the wrong way (045 right, 092 both, all three against a silhouette
+#: that is decisive); the result is the same for factors 1.4-1.6. It is decisive only where
+#: the silhouette's shape agrees (a smooth face and a sharper protrusion on the same side).
+FACING_GRAIN_DECISIVE = 1.5
+#: ... and by at least this many CIELAB L* units: a drawn or rendered head has no grain at all
+#: (a photo's skin has 0.5-1.3: its pores, the sensor's noise, JPEG's blocks).
+FACING_GRAIN_MIN = 0.2
+
+
+def _edge_grain(
+    lab: NDArray[np.float32], mask: NDArray[np.bool_], rows: NDArray[np.intp], width: float
+) -> tuple[float, float]:
+    """Per side (left, right), the median over ``rows`` of the mean fine grain (the absolute
+    difference of CIELAB lightness and its blur by :data:`GRAIN_SIGMA`) in the band
+    :data:`EDGE_BAND` inside the silhouette's edge: hair (strands, curls) is grainy, skin
+    smooth. Rows whose band holds no foreground pixel are left out; ``inf`` for a side with
+    none."""
+    light = np.ascontiguousarray(lab[..., 0])
+    fine = np.abs(light - cv2.GaussianBlur(light, (0, 0), GRAIN_SIGMA))
+    left, right = _boundaries(mask)
+    w = mask.shape[1]
+    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    out = []
+    for edge, inward in ((left, 1), (right, -1)):
+        e = edge[rows]
+        ok = np.isfinite(e)
+        cols = np.clip(
+            np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, w - 1
+        )
+        rr = rows[:, None]
+        inside = mask[rr, cols] & ok[:, None]
+        n = inside.sum(axis=1)
+        per = np.where(inside, fine[rr, cols], 0.0).sum(axis=1)[n > 0] / n[n > 0]
+        out.append(float(np.median(per)) if len(per) else float("inf"))
+    return out[0], out[1]
 
 
 def _protrusions(mask: NDArray[np.bool_]) -> tuple[float, float]:
