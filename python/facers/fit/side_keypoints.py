@@ -640,11 +640,6 @@ def _face_side_rows(
 #: taken for the nose tip, 200 px above it).
 GREY_SKIN_LIGHTNESS = 12.0
 GREY_SKIN_ROWS = 0.3
-#: The face side's skin rows in a grey photo are one run ending in the reference rows, with gaps
-#: of at most this fraction of the head's band (a brow, a dark lip line): what lies above a
-#: longer gap is hair lit as light as skin above a dark fringe (101, 104 in grey: the nose tip
-#: was found in it, 450 px above the nose).
-GREY_SKIN_GAP = 0.12
 
 
 def _skin_lightness(
@@ -672,19 +667,7 @@ def _skin_lightness(
     if not low.any():
         return np.zeros(len(rows), bool)
     ref = float(np.median(med[low]))
-    skin = np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS
-    # the face's skin is one run down to the reference rows, its gaps no longer than a brow's:
-    # hair above a dark fringe, lit as light as skin, is not face
-    idx = np.flatnonzero(skin)
-    first_ref = np.flatnonzero(low & skin)
-    if len(idx) and len(first_ref):
-        gap = max(1, round(GREY_SKIN_GAP * (bottom - top)))
-        runs = np.split(idx, np.flatnonzero(np.diff(idx) > gap) + 1)
-        skin[:] = False
-        for run in runs:
-            if run[-1] >= first_ref[0]:
-                skin[run] = True
-    return np.asarray(skin)
+    return np.asarray(np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS)
 
 
 def detect_side(
