@@ -158,6 +158,32 @@ def test_grey_profiles_of_curls_face_the_way_they_are_named() -> None:
         Fit(grey[0], grey[1], grey[1]).result("keypoints")
 
 
+GREY_FRINGES = (
+    ("101", "right"),
+    ("104", "left"),
+    ("104", "right"),
+    ("092", "left"),
+    ("092", "right"),
+)
+
+
+@pytest.mark.skipif(
+    not all((FRLL50 / s).is_dir() for s, _ in GREY_FRINGES), reason="frll50 subjects not present"
+)
+@pytest.mark.parametrize(("subject", "view"), GREY_FRINGES)
+def test_a_grey_profiles_nose_tip_is_not_hair_as_light_as_skin(subject: str, view: str) -> None:
+    """In grey, hair as light as skin (above a dark fringe: 101, 104; curls: 092) had been
+    counted among the face's skin rows and the nose tip found in it, 330-650 px above the nose
+    (the fit then refused the head as a third of its height); hair is grainier than skin."""
+    det = HeuristicDetector()
+    img = load_photo(FRLL50 / subject / f"profile_{view}.jpg")
+    grey = np.repeat(cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)[:, :, None], 3, axis=2)
+    a = det.detect(Photo.of(img), view, {})
+    b = det.detect(Photo.of(grey), view, {})
+    assert np.hypot(*np.subtract(a["nose_tip"], b["nose_tip"])) <= 25.0, (a, b)
+    assert abs(a["chin"][1] - b["chin"][1]) <= 40.0, (a, b)
+
+
 GREY_BUNS = ("003", "009", "026", "064")
 
 

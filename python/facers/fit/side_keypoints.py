@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import median_filter
 
 from .._validate import as_image
 from .front_keypoints import SKULL_TOP_TYPICAL
@@ -640,6 +641,13 @@ def _face_side_rows(
 #: taken for the nose tip, 200 px above it).
 GREY_SKIN_LIGHTNESS = 12.0
 GREY_SKIN_ROWS = 0.3
+#: ... and whose band's fine grain (:func:`_edge_grain`'s, per row) is at most this many times
+#: the skin's there: hair as light as skin is grainier (curls, a fringe: 2-3.5 L* units on
+#: 092, 101, 104 in grey, whose nose tips were found in them, 300-450 px above the nose; skin
+#: 0.4-0.9, the lips' edges up to 1.4).
+GREY_SKIN_GRAIN = 2.5
+#: The rows (working scale, about 20 photo rows at 1350²) the grain's median is taken over.
+GREY_GRAIN_ROWS = 9
 
 
 def _skin_lightness(
@@ -658,16 +666,24 @@ def _skin_lightness(
     )
     inside = m[rows[:, None], cols] & ok[:, None]
     light = np.where(inside, lab[rows[:, None], cols, 0], np.nan)
+    lightness = np.ascontiguousarray(lab[..., 0])
+    fine = np.abs(lightness - cv2.GaussianBlur(lightness, (0, 0), GRAIN_SIGMA))
+    grainy = np.where(inside, fine[rows[:, None], cols], np.nan)
     enough = inside.sum(axis=1) >= 3
     med = np.full(len(rows), np.nan)
+    grain = np.full(len(rows), np.nan)
     if enough.any():
         med[enough] = np.nanmedian(light[enough], axis=1)
+        grain[enough] = np.nanmean(grainy[enough], axis=1)
     top = int(rows[0])
     low = (rows >= bottom - GREY_SKIN_ROWS * (bottom - top)) & (rows <= bottom) & enough
     if not low.any():
         return np.zeros(len(rows), bool)
     ref = float(np.median(med[low]))
-    return np.asarray(np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS)
+    # the rows' median over a few rows: one row of a curl's band can be as smooth as skin
+    rough = median_filter(np.nan_to_num(grain, nan=np.inf), size=GREY_GRAIN_ROWS, mode="nearest")
+    smooth = rough <= GREY_SKIN_GRAIN * float(np.median(grain[low]))
+    return np.asarray((np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS) & smooth)
 
 
 def detect_side(
