@@ -61,6 +61,23 @@ def render_mesh(
     at most MAX_OUTPUT_SIDE (else SizeError); vertices far outside the image are clipped, not
     dropped."""
 
+def render_depth(
+    vertices: NDArray[np.float32],
+    triangles: NDArray[np.uint32],
+    rotation: tuple[
+        tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]
+    ],
+    translation: tuple[float, float, float],
+    focal: float,
+    principal: tuple[float, float],
+    width: int,
+    height: int,
+    perspective: bool,
+    near: float,
+) -> NDArray[np.float32]:
+    """The (height, width) float32 depth map of render_mesh through the same camera (inf where
+    empty; nothing culled), bit for bit, without the image or the shading. The same errors."""
+
 # --- muscles (rust/src/py/muscle.rs; wrappers in facers.muscles) -------------------------------
 
 MUSCLE_FIELDS: int
@@ -155,6 +172,11 @@ def texel_raster(
     width x height texture (each 1..MAX_OUTPUT_SIDE): the covered texels' flat indices (K,)
     int64 (ascending), their uv triangles (K,) int32, its rows (K, 3) int32 and the texel
     centres' barycentric weights (K, 3) float32 (the renderer's coverage)."""
+
+def apply_gain(image: NDArray[np.uint8], gain: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """image (H, W, C) uint8 times gain (H, W) float32 (finite, >= 0; else NonFiniteError or
+    InputError) per pixel, in float32, rounded half to even and saturated: (H, W, C) uint8, as
+    OpenCV's convertScaleAbs(multiply(float32(image), merge([gain] * C)))."""
 
 # --- RBF interpolant (eq. 3; rust/src/py/rbf.rs) ---
 

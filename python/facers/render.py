@@ -60,6 +60,7 @@ __all__ = [
     "VIEWS",
     "Camera",
     "Light",
+    "depth_map",
     "neck_fade",
     "render",
     "render_arguments",
@@ -605,6 +606,40 @@ def render(
     if fading is not None:
         _fade_into(image, depth, camera, v, fading, bg)
     return (image, depth) if return_depth else image
+
+
+def depth_map(mesh: Any, triangles: Any = None, *, camera: Camera) -> NDArray[np.float32]:
+    """The depth map :func:`render` returns with ``return_depth=True`` through ``camera``, bit
+    for bit, without rendering the image: ``(H, W)`` float32 camera-frame depth of the nearest
+    surface, ``inf`` where none is seen. What a visibility test needs (is a point behind the
+    surface the camera sees?): a third to a half of a render's time (``benches/bench_render.py``).
+
+    ``mesh``, ``triangles``: as :func:`render` (a Head/Face, or vertices and triangles; the fade
+    of the neck does not change the depth). Raises what :func:`render` raises for them and for
+    ``camera``."""
+    vertices, triangles = _unpack_mesh(mesh, triangles, {})
+    v = as_float_array(vertices, "vertices", ("N", 3), core_checks=True)
+    tris = as_indices(triangles, "triangles", ("T", 3), len(v), core_checks=True)
+    if not isinstance(camera, Camera):
+        raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
+    rot = camera.rotation
+    depth: NDArray[np.float32] = _core.render_depth(
+        v,
+        tris,
+        (
+            (float(rot[0, 0]), float(rot[0, 1]), float(rot[0, 2])),
+            (float(rot[1, 0]), float(rot[1, 1]), float(rot[1, 2])),
+            (float(rot[2, 0]), float(rot[2, 1]), float(rot[2, 2])),
+        ),
+        (float(camera.translation[0]), float(camera.translation[1]), float(camera.translation[2])),
+        camera.focal,
+        (float(camera.principal[0]), float(camera.principal[1])),
+        camera.width,
+        camera.height,
+        camera.projection == "perspective",
+        camera.near,
+    )
+    return depth
 
 
 def neck_fade(head: Any, fraction: float = NECK_FADE) -> tuple[float, float]:

@@ -10,7 +10,8 @@
 //! - [`morph`]: triangle-based barycentric texture metamorphosis (eq. 9).
 //! - [`warp`]: piecewise-affine image warps; [`triangulate`]: constrained Delaunay triangulation.
 //! - [`render`]: the z-buffered preview renderer; [`texel`]: an atlas's texels as points of
-//!   its mesh (the renderer's coverage).
+//!   its mesh (the renderer's coverage); [`render::depth_map`]: the renderer's depth alone.
+//! - [`gain`]: a per-pixel gain on an image (the texture's de-lighting).
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
 //! Every input that Python can reach is validated and reported as [`error::CoreError`];
@@ -19,6 +20,7 @@
 //! abort; output images are limited to [`image::MAX_OUTPUT_SIDE`] pixels a side.
 
 pub mod error;
+pub mod gain;
 pub mod image;
 pub mod mem;
 pub mod morph;

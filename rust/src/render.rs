@@ -706,6 +706,34 @@ pub fn triangle_ids(mesh: &Mesh<'_>, camera: &Camera) -> Result<Vec<u32>> {
     Ok(ids)
 }
 
+/// The depth map of [`render`] through `camera` (row-major, `width · height` values): per pixel
+/// the camera-frame depth of the nearest surface, `+inf` where none is seen. The same
+/// visibility pass as a render's (nothing culled), so the same values bit for bit, without the
+/// normals, the image and the shading pass: what a visibility test (is a point behind the
+/// surface the camera sees?) needs. Errors: those of [`render`] for the mesh and camera.
+pub fn depth_map(mesh: &Mesh<'_>, camera: &Camera) -> Result<Vec<f32>> {
+    camera.validate()?;
+    check_mesh(mesh)?;
+    let prepared = prepare(mesh, camera, false)?;
+    let w = camera.width;
+    let mut depth = mem::filled("size", "the depth map", w * camera.height, f32::INFINITY)?;
+    let pass = Visibility {
+        chunks: &prepared.chunks,
+        width: w,
+        perspective: matches!(camera.projection, Projection::Perspective { .. }),
+        lanes: Lanes::detect(),
+    };
+    depth
+        .par_chunks_mut(BAND_ROWS * w)
+        .enumerate()
+        .try_for_each(|(band, dep)| {
+            let mut vis = Visible::new(dep.len())?;
+            pass.run(band, dep, &mut vis);
+            Ok(())
+        })?;
+    Ok(depth)
+}
+
 /// A chunk's failed allocation as the whole setup's: what all `n_tris` triangles need (at
 /// least one prim each), which is what the caller can act on.
 #[cold]
@@ -2003,6 +2031,44 @@ mod tests {
             // Lit from the camera: bright facets.
             assert!(out.image[3 * c] > 100);
         }
+    }
+
+    #[test]
+    fn depth_map_is_the_renders_depth_bit_for_bit() {
+        let (v, t) = uv_sphere(24);
+        // a second, nearer sphere overlapping the first: occlusion and exact ties at the seam
+        let mut v2 = v.clone();
+        v2.extend(
+            v.chunks_exact(3)
+                .flat_map(|p| [0.5 * p[0] + 0.4, 0.5 * p[1], 0.5 * p[2] - 0.6]),
+        );
+        let n = (v.len() / 3) as u32;
+        let mut t2 = t.clone();
+        t2.extend(t.iter().map(|i| i + n));
+        let mesh = Mesh {
+            vertices: &v2,
+            triangles: &t2,
+            normals: None,
+        };
+        for projection in [Projection::Orthographic, Projection::Perspective { near: 0.1 }] {
+            for size in [1, 7, 64, 129] {
+                let cam = front_camera(size, projection, 5.0);
+                let want = render(&mesh, None, &cam, &style()).unwrap().depth;
+                let got = depth_map(&mesh, &cam).unwrap();
+                assert_eq!(want.len(), got.len());
+                for (a, b) in want.iter().zip(&got) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{projection:?} at {size}");
+                }
+            }
+        }
+        // bad input: the same errors as a render's
+        let bad = Mesh {
+            vertices: &v2,
+            triangles: &[0, 1, u32::MAX],
+            normals: None,
+        };
+        let cam = front_camera(16, Projection::Orthographic, 5.0);
+        assert!(depth_map(&bad, &cam).is_err());
     }
 
     /// A closed UV sphere of radius 1, `n` rings of `2n` quads, wound counter-clockwise seen

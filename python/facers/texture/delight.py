@@ -80,16 +80,19 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _core
+from .._validate import as_float_array, as_image
 from ..errors import InputError
 from ..export import vertex_normals
 from ..face import Face
 from ..fit.mesh import skin as _skin
-from ..render import Camera, Light, render
+from ..render import Camera, Light, depth_map, render
 from .fill import fill_from_valid
 
 __all__ = [
     "DELIGHT_GAIN",
     "PhotoLight",
+    "apply_gain",
     "delit_photo",
     "delit_photos",
     "estimate_lights",
@@ -441,10 +444,27 @@ def delit_photo(
     lo, hi = SHADING_RANGE
     s = np.clip(shading_image(face, view, lights[view]), lo * reference, hi * reference)
     gain = np.float32(reference) / s
-    photo = face.photos[view].astype(np.float32)
-    scaled = cv2.multiply(photo, cv2.merge([gain, gain, gain]))
-    # rounded to nearest and saturated to 0..255 (as np.clip(np.round(...)))
-    return np.asarray(cv2.convertScaleAbs(scaled), np.uint8)
+    return apply_gain(face.photos[view], gain)
+
+
+def apply_gain(image: Any, gain: Any) -> NDArray[np.uint8]:
+    """``image`` (H, W, C) uint8 with each pixel's channels multiplied by its ``gain`` (H, W),
+    in float32, rounded to the nearest integer (ties to even) and saturated to 0..255: OpenCV's
+    ``convertScaleAbs(multiply(float32(image), merge([gain] * C)))`` bit for bit, in one pass
+    of the core (``facers._core.apply_gain``) without the float32 copies of the image and of the
+    gain per channel (``benches/bench_texture_kernels.py``: ~10x less CPU at 1350²).
+
+    Raises
+    ------
+    ShapeError
+        ``gain`` is not one value per pixel of ``image``.
+    NonFiniteError, InputError
+        A gain that is not finite, or negative (named with its pixel).
+    """
+    img = as_image(image, "image")
+    g = as_float_array(gain, "gain", img.shape[:2], core_checks=True)
+    out: NDArray[np.uint8] = _core.apply_gain(img, g)
+    return out
 
 
 def delit_photos(
@@ -514,17 +534,15 @@ def hidden_from_photo(
 ) -> NDArray[np.bool_]:
     """(N,) whether each vertex is hidden in the photo ``view`` by another part of the mesh:
     its depth is :data:`HIDDEN_TOL` behind the nearest surface around its pixel (z-buffer at
-    half the photo's size). ``normals``: ``face``'s vertex normals, if at hand (the z-buffer
-    does not depend on them; given, the renderer does not compute its own)."""
+    half the photo's size: the renderer's depth map alone, :func:`facers.render.depth_map`).
+    ``normals``: unused (the z-buffer does not depend on them)."""
     cam = photo_camera(face, view)
     small = Camera(
         rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
         principal=(cam.principal + 0.5) / 2 - 0.5, width=max(1, cam.width // 2),
         height=max(1, cam.height // 2),
     )  # fmt: skip
-    _, depth = render(
-        face.vertices, face.triangles, camera=small, normals=normals, return_depth=True
-    )
+    depth = depth_map(face.vertices, face.triangles, camera=small)
     nearest = cv2.erode(depth, np.ones((3, 3), np.uint8))  # min over each pixel's neighbours
     xy, d = small.project(face.vertices, return_depth=True)
     c = np.clip(np.round(xy[:, 0]), 0, small.width - 1).astype(np.int64)

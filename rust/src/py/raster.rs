@@ -1,5 +1,5 @@
 //! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp,
-//! constrained Delaunay triangulation, and an atlas's texels. Each borrows its inputs, runs the kernel with the GIL
+//! constrained Delaunay triangulation, an atlas's texels, and a per-pixel gain. Each borrows its inputs, runs the kernel with the GIL
 //! released and moves the result into a new numpy array.
 
 use numpy::ndarray::{Array2, Array3};
@@ -166,11 +166,31 @@ fn texel_raster<'py>(
     ))
 }
 
+/// A per-pixel gain ([`crate::gain::apply_gain`]). `image`: (H, W, C) uint8; `gain`: (H, W)
+/// float32, finite, >= 0. Returns `saturate(round_half_even(image · gain))`, (H, W, C) uint8.
+#[pyfunction]
+fn apply_gain<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray3<'py, u8>,
+    gain: PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let img = self::image("image", &image).into_py_result(py)?;
+    let (h, w, c) = (img.height(), img.width(), img.channels());
+    let (g, _) = slice("gain", &gain, &[Some(h), Some(w)], &format!("({h}, {w})")).into_py_result(py)?;
+    let out = py
+        .detach(|| guarded("apply_gain", || crate::gain::apply_gain(&img, g)))
+        .into_py_result(py)?;
+    let arr =
+        Array3::from_shape_vec((h, w, c), out).map_err(|e| to_pyerr(py, internal("the image's shape", e)))?;
+    Ok(arr.into_pyarray(py))
+}
+
 /// Adds this domain's functions to `facers._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(morph_texture, m)?)?;
     m.add_function(wrap_pyfunction!(warp_piecewise_affine, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate, m)?)?;
     m.add_function(wrap_pyfunction!(texel_raster, m)?)?;
+    m.add_function(wrap_pyfunction!(apply_gain, m)?)?;
     Ok(())
 }

@@ -1,4 +1,4 @@
-//! Bindings of [`crate::render`]: `render_mesh`.
+//! Bindings of [`crate::render`]: `render_mesh`, `render_depth`.
 //!
 //! The camera crosses the boundary as plain numbers (Python's `facers.Camera` holds them); the
 //! light direction is already in the camera frame. The optional `texture_b`, `uv_b`,
@@ -123,6 +123,54 @@ fn render_mesh<'py>(
     Ok((image.into_pyarray(py), depth.into_pyarray(py), out.drawable))
 }
 
+/// `render_depth(...)`: see `facers._core.render_depth` in `_core.pyi` (the depth map of
+/// `render_mesh` alone, [`render::depth_map`]).
+#[allow(clippy::too_many_arguments)]
+#[pyfunction]
+#[pyo3(signature = (
+    vertices, triangles, rotation, translation, focal, principal, width, height, perspective, near,
+))]
+fn render_depth<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f32>,
+    triangles: PyReadonlyArray2<'py, u32>,
+    rotation: [[f64; 3]; 3],
+    translation: [f64; 3],
+    focal: f64,
+    principal: [f64; 2],
+    width: usize,
+    height: usize,
+    perspective: bool,
+    near: f64,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let (v, _) = slice("vertices", &vertices, &[None, Some(3)], "(N, 3)").into_py_result(py)?;
+    let (tris, _) = slice("triangles", &triangles, &[None, Some(3)], "(T, 3)").into_py_result(py)?;
+    let camera = Camera {
+        rotation,
+        translation,
+        focal,
+        principal,
+        width,
+        height,
+        projection: if perspective {
+            Projection::Perspective { near }
+        } else {
+            Projection::Orthographic
+        },
+    };
+    let mesh = Mesh {
+        vertices: v,
+        triangles: tris,
+        normals: None,
+    };
+    let depth = py
+        .detach(|| guarded("render_depth", || render::depth_map(&mesh, &camera)))
+        .into_py_result(py)?;
+    let depth = Array2::from_shape_vec((height, width), depth)
+        .map_err(|e| to_pyerr(py, internal("the depth map's shape", e)))?;
+    Ok(depth.into_pyarray(py))
+}
+
 /// Adds the renderer's bindings to `facers._core`.
 /// One texture argument set (image, uv and optional per-corner indices, named by `names`),
 /// shape-checked; `None` when none is given. Any of them without the others is an error.
@@ -165,6 +213,7 @@ fn texture_arg<'a>(
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(render_mesh, m)?)?;
+    m.add_function(wrap_pyfunction!(render_depth, m)?)?;
     m.add("RENDER_MAX_SIDE", render::MAX_SIDE)?;
     Ok(())
 }

@@ -1,0 +1,97 @@
+"""The texture stage's two per-pixel kernels against what they replace, on a fit's data at 1350²:
+
+- ``facers.render.depth_map`` (the z-buffer alone: the visibility tests of
+  :func:`facers.texture.views.hidden_from` and :func:`facers.texture.delight.hidden_from_photo`,
+  six a fit) against ``facers.render(..., return_depth=True)``, which also computes the
+  normals, allocates the image and shades it, through the front photo's camera, at full and
+  at half size;
+- ``facers.texture.delight.apply_gain`` (a photo divided by its light's shading, three a fit)
+  against OpenCV's chain ``convertScaleAbs(multiply(float32(photo), merge([g, g, g])))``.
+
+Both give the same values, bit for bit (checked here before timing). CPU seconds beside the wall
+times (the kernels run on every core: on a busy machine the CPU figure is the steadier one).
+
+Run: ``python benches/bench_texture_kernels.py [SUBJECT_FOLDER]`` (default the first FRLL
+subject of ``../shared/faces/frll``; the fitted face is made once, untextured).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+import facers
+from _harness import median_seconds, report
+from facers.render import Camera, depth_map
+from facers.texture.delight import apply_gain, photo_camera
+
+HERE = Path(__file__).resolve().parents[1]
+FRLL = HERE.parent / "shared" / "faces" / "frll"
+
+
+def cpu_seconds(fn: Any, repeat: int = 15) -> float:
+    """Median process CPU seconds of ``fn()`` (all threads)."""
+    fn()
+    times = []
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        times.append(time.process_time() - c0)
+    return float(np.median(times))
+
+
+def main() -> None:
+    subjects = sorted(p for p in FRLL.iterdir() if p.is_dir())
+    folder = Path(sys.argv[1]) if len(sys.argv) > 1 else subjects[0]
+    photos = [folder / f"{v}.jpg" for v in ("front", "profile_left", "profile_right")]
+    if not all(p.exists() for p in photos):
+        photos = [folder / f"{v}.jpg" for v in ("front", "left", "right")]
+    face = facers.fit.Fit(*map(str, photos)).result("face")
+    shape = face.photos["front"].shape
+    print(f"face: {folder.name}, {len(face.vertices)} vertices, photos {shape}")
+    cam = photo_camera(face, "front")
+    half = Camera(
+        rotation=cam.rotation, translation=cam.translation, focal=cam.focal / 2,
+        principal=(cam.principal + 0.5) / 2 - 0.5, width=cam.width // 2, height=cam.height // 2,
+    )  # fmt: skip
+    normals = facers.export.vertex_normals(face.vertices, face.triangles)
+    for c in (cam, half):
+        ours = depth_map(face.vertices, face.triangles, camera=c)
+        _, theirs = facers.render(face.vertices, face.triangles, camera=c, normals=normals,
+                                  return_depth=True)  # fmt: skip
+        assert ours.tobytes() == theirs.tobytes(), "depth maps differ"
+        run_ours = lambda c=c: depth_map(face.vertices, face.triangles, camera=c)  # noqa: E731
+        run_theirs = lambda c=c: facers.render(  # noqa: E731
+            face.vertices, face.triangles, camera=c, normals=normals, return_depth=True
+        )
+        report(f"depth map {c.width}x{c.height} (wall)", median_seconds(run_ours),
+               "render(return_depth=True)", median_seconds(run_theirs))  # fmt: skip
+        report(f"depth map {c.width}x{c.height} (CPU)", cpu_seconds(run_ours),
+               "render(return_depth=True)", cpu_seconds(run_theirs))  # fmt: skip
+
+    photo = np.ascontiguousarray(face.photos["front"])
+    h, w = photo.shape[:2]
+    rng = np.random.default_rng(0)
+    gain = cv2.resize(rng.uniform(0.6, 1.8, (h // 20, w // 20)).astype(np.float32), (w, h))
+    gain[::97, ::89] = 0.5  # exact ties: x.5 rounds to even in both
+    gain[1::97, ::89] = 2.5
+
+    def opencv() -> Any:
+        scaled = cv2.multiply(photo.astype(np.float32), cv2.merge([gain, gain, gain]))
+        return cv2.convertScaleAbs(scaled)
+
+    assert apply_gain(photo, gain).tobytes() == opencv().tobytes(), "gains differ"
+    report(f"gain on a {w}x{h} photo (wall)", median_seconds(lambda: apply_gain(photo, gain)),
+           "OpenCV multiply+convertScaleAbs", median_seconds(opencv))  # fmt: skip
+    report(f"gain on a {w}x{h} photo (CPU)", cpu_seconds(lambda: apply_gain(photo, gain)),
+           "OpenCV multiply+convertScaleAbs", cpu_seconds(opencv))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
