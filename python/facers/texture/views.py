@@ -38,7 +38,7 @@ from ..errors import InputError
 from ..export import vertex_normals
 from ..face import Face
 from ..fit.mesh import component
-from ..render import Camera, render
+from ..render import Camera, depth_map
 from .delight import photo_camera
 
 if TYPE_CHECKING:
@@ -138,11 +138,9 @@ def hidden_from(
     is ``tol`` behind the surface the camera sees at its pixel (a z-buffer at the camera's
     size, read bilinearly between the nearest finite depths). A vertex on a steep slope (the
     sides of the nose, seen from the front) is not hidden: its own triangles are the surface
-    there. ``normals``: ``face``'s vertex normals, if at hand (the z-buffer does not depend on
-    them; given, the renderer does not compute its own: a third of its time)."""
-    _, depth = render(
-        face.vertices, face.triangles, camera=camera, normals=normals, return_depth=True
-    )
+    there. ``normals``: unused (the z-buffer does not depend on them; it is the renderer's
+    depth map alone, :func:`facers.render.depth_map`)."""
+    depth = depth_map(face.vertices, face.triangles, camera=camera)
     xy, d = camera.project(face.vertices, return_depth=True)
     h, w = depth.shape
     c0 = np.clip(np.floor(xy[:, 0]), 0, w - 2).astype(np.int64)
