@@ -178,6 +178,10 @@ def apply_gain(image: NDArray[np.uint8], gain: NDArray[np.float32]) -> NDArray[n
     InputError) per pixel, in float32, rounded half to even and saturated: (H, W, C) uint8, as
     OpenCV's convertScaleAbs(multiply(float32(image), merge([gain] * C)))."""
 
+def encode_png(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """The PNG file of image (H, W, C) uint8, C = 1-4 (grey, grey + alpha, RGB, RGBA): adaptive
+    row filters, fdeflate's fast DEFLATE; (n,) uint8 bytes."""
+
 # --- RBF interpolant (eq. 3; rust/src/py/rbf.rs) ---
 
 def rbf_eval(

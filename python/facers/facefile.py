@@ -77,9 +77,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _core
 from ._io import atomic_outputs, output_path, recover_outputs
 from ._validate import MAX_OUTPUT_SIDE
-from .errors import FacersIOError, InputError, RigError
+from .errors import FacersError, FacersIOError, InputError, RigError
 from .face import Face
 from .head import RIG_FORMAT, RIG_VERSION, parse_rig, rig_document
 from .projection import PHOTO_VIEWS, Projection, Similarity
@@ -265,33 +266,35 @@ def save(face: Face, path: str | os.PathLike[str]) -> Path:
     return target
 
 
-#: zlib level of the PNGs facers fit writes (photos and texture in the .face, overlays): 1 is
-#: 25 % faster than OpenCV's default 3 at 1350² for 7 % larger files.
-PNG_LEVEL = 1
+def _png(image: NDArray[np.uint8], what: str = "a photo") -> NDArray[np.uint8]:
+    """An (H, W, 3) RGB image (or grey, grey + alpha, RGBA) as PNG bytes, by the core's encoder
+    (``facers._core.encode_png``: adaptive row filters, fdeflate's fast DEFLATE made for PNG).
+    Measured 2026-12-24 on a fit's 1350² photos and overlay and its 1291 × 1509 texture
+    (``benches/bench_png.py``) against OpenCV's ``imencode`` at zlib level 1 with the "up"
+    filter, what facers wrote before: 3.6-4.7x less CPU (10-16 ms an image against 41-61 ms),
+    files 2 % smaller (the texture) to 21 % larger (a profile photo; a .face file 13 % larger);
+    decoded, the same pixels."""
+    img = np.asarray(image)
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.dtype != np.uint8 or img.ndim != 3 or not 1 <= img.shape[2] <= 4 or not img.size:
+        raise InputError(
+            f"{what}: expected an (H, W, C) uint8 image with 1-4 channels, got {img.dtype} "
+            f"{img.shape}"
+        )
+    try:
+        data: NDArray[np.uint8] = _core.encode_png(np.ascontiguousarray(img))
+    except FacersError as exc:
+        raise FacersIOError(f"cannot PNG-encode {what}: {exc}") from exc
+    return data
 
 
-def _png(
-    image: NDArray[np.uint8], what: str = "a photo", level: int = PNG_LEVEL
-) -> NDArray[np.uint8]:
-    """An RGB image as PNG bytes (zlib ``level``; every row with PNG's "up" filter: at level 1
-    on 1350² photos and overlays 0.06–0.08 s and 1.25–1.30 MB each against 0.10 s and 1.32–1.36
-    MB with libpng's adaptive choice per row, measured 2026-12-23)."""
-    bgr = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    params = [cv2.IMWRITE_PNG_COMPRESSION, level, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
-    ok, data = cv2.imencode(".png", bgr, params)
-    if not ok:
-        raise FacersIOError(f"cannot PNG-encode {what}")
-    return np.asarray(data, np.uint8).reshape(-1)
-
-
-def png_many(
-    images: Mapping[str, NDArray[np.uint8]], level: int = PNG_LEVEL
-) -> dict[str, NDArray[np.uint8]]:
-    """:func:`_png` of several images at once: OpenCV releases the GIL while it encodes, so a
-    thread per core encodes them in parallel (the face file's photos and texture, overlays)."""
+def png_many(images: Mapping[str, NDArray[np.uint8]]) -> dict[str, NDArray[np.uint8]]:
+    """:func:`_png` of several images at once: the encoder releases the GIL, so a thread per
+    core encodes them in parallel (the face file's photos and texture, overlays)."""
     workers = max(1, min(len(images), os.cpu_count() or 1))
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = {k: pool.submit(_png, img, k, level) for k, img in images.items()}
+        futures = {k: pool.submit(_png, img, k) for k, img in images.items()}
         return {k: f.result() for k, f in futures.items()}
 
 

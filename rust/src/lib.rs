@@ -11,7 +11,7 @@
 //! - [`warp`]: piecewise-affine image warps; [`triangulate`]: constrained Delaunay triangulation.
 //! - [`render`]: the z-buffered preview renderer; [`texel`]: an atlas's texels as points of
 //!   its mesh (the renderer's coverage); [`render::depth_map`]: the renderer's depth alone.
-//! - [`gain`]: a per-pixel gain on an image (the texture's de-lighting).
+//! - [`gain`]: a per-pixel gain on an image (the texture's de-lighting); [`png`]: PNG encoding.
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
 //! Every input that Python can reach is validated and reported as [`error::CoreError`];
@@ -25,6 +25,7 @@ pub mod image;
 pub mod mem;
 pub mod morph;
 pub mod muscle;
+pub mod png;
 pub mod raster;
 pub mod rbf;
 pub mod render;

@@ -1,5 +1,5 @@
 //! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp,
-//! constrained Delaunay triangulation, an atlas's texels, and a per-pixel gain. Each borrows its inputs, runs the kernel with the GIL
+//! constrained Delaunay triangulation, an atlas's texels, a per-pixel gain and PNG encoding. Each borrows its inputs, runs the kernel with the GIL
 //! released and moves the result into a new numpy array.
 
 use numpy::ndarray::{Array2, Array3};
@@ -185,6 +185,16 @@ fn apply_gain<'py>(
     Ok(arr.into_pyarray(py))
 }
 
+/// PNG bytes of `image` (H, W, C) uint8, C = 1..4 ([`crate::png::encode_png`]).
+#[pyfunction]
+fn encode_png<'py>(py: Python<'py>, image: PyReadonlyArray3<'py, u8>) -> PyResult<Bound<'py, PyArray1<u8>>> {
+    let img = self::image("image", &image).into_py_result(py)?;
+    let out = py
+        .detach(|| guarded("encode_png", || crate::png::encode_png(&img)))
+        .into_py_result(py)?;
+    Ok(out.into_pyarray(py))
+}
+
 /// Adds this domain's functions to `facers._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(morph_texture, m)?)?;
@@ -192,5 +202,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(triangulate, m)?)?;
     m.add_function(wrap_pyfunction!(texel_raster, m)?)?;
     m.add_function(wrap_pyfunction!(apply_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(encode_png, m)?)?;
     Ok(())
 }
