@@ -612,7 +612,8 @@ def depth_map(mesh: Any, triangles: Any = None, *, camera: Camera) -> NDArray[np
     """The depth map :func:`render` returns with ``return_depth=True`` through ``camera``, bit
     for bit, without rendering the image: ``(H, W)`` float32 camera-frame depth of the nearest
     surface, ``inf`` where none is seen. What a visibility test needs (is a point behind the
-    surface the camera sees?): a third to a half of a render's time (``benches/bench_render.py``).
+    surface the camera sees?), in about two thirds of a render's time
+    (``benches/bench_texture_kernels.py``).
 
     ``mesh``, ``triangles``: as :func:`render` (a Head/Face, or vertices and triangles; the fade
     of the neck does not change the depth). Raises what :func:`render` raises for them and for

@@ -452,7 +452,7 @@ def apply_gain(image: Any, gain: Any) -> NDArray[np.uint8]:
     in float32, rounded to the nearest integer (ties to even) and saturated to 0..255: OpenCV's
     ``convertScaleAbs(multiply(float32(image), merge([gain] * C)))`` bit for bit, in one pass
     of the core (``facers._core.apply_gain``) without the float32 copies of the image and of the
-    gain per channel (``benches/bench_texture_kernels.py``: ~10x less CPU at 1350²).
+    gain per channel (``benches/bench_texture_kernels.py``).
 
     Raises
     ------
