@@ -24,6 +24,20 @@ def median_seconds(fn: Callable[[], Any], *, repeat: int = 15, warmup: int = 2) 
     return statistics.median(times)
 
 
+def median_cpu_seconds(fn: Callable[[], Any], *, repeat: int = 15, warmup: int = 1) -> float:
+    """Median process CPU time (every thread's) of ``fn()`` over ``repeat`` runs after ``warmup``
+    untimed runs: on a busy machine a steadier figure than the wall time for kernels that run on
+    every core."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        times.append(time.process_time() - c0)
+    return statistics.median(times)
+
+
 def report(case: str, facers_s: float, peer: str, peer_s: float, target: str = "") -> float:
     """Print one comparison line and return the speed-up (peer time / facers time)."""
     ratio = peer_s / facers_s

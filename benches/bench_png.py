@@ -11,8 +11,6 @@ Run: ``python benches/bench_png.py [SUBJECT_FOLDER]`` (default the first FRLL su
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,23 +19,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import facers
-from _harness import report
+from _harness import median_cpu_seconds, report
 from facers.facefile import _png
 from facers.overlay import overlay
 
 HERE = Path(__file__).resolve().parents[1]
 FRLL = HERE.parent / "shared" / "faces" / "frll"
-
-
-def cpu_seconds(fn: Callable[[], Any], repeat: int = 7) -> float:
-    """Median process CPU seconds of ``fn()``."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        c0 = time.process_time()
-        fn()
-        times.append(time.process_time() - c0)
-    return float(np.median(times))
 
 
 def main() -> None:
@@ -61,8 +48,8 @@ def main() -> None:
         ours, theirs = _png(img), opencv()
         decoded = cv2.cvtColor(cv2.imdecode(ours, cv2.IMREAD_UNCHANGED), cv2.COLOR_BGR2RGB)
         assert np.array_equal(decoded, img), f"{name}: decoded pixels differ"
-        t_ours = cpu_seconds(lambda img=img: _png(img))
-        t_theirs = cpu_seconds(opencv)
+        t_ours = median_cpu_seconds(lambda img=img: _png(img))
+        t_theirs = median_cpu_seconds(opencv)
         ours_total, theirs_total = ours_total + t_ours, theirs_total + t_theirs
         h, w = img.shape[:2]
         report(f"{name} {w}x{h} (CPU; {len(ours) / 1e6:.2f} MB against {len(theirs) / 1e6:.2f})",

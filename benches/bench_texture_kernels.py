@@ -18,7 +18,6 @@ subject of ``../shared/faces/frll``; the fitted face is made once, untextured).
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -27,23 +26,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 import facers
-from _harness import median_seconds, report
+from _harness import median_cpu_seconds, median_seconds, report
 from facers.render import Camera, depth_map
 from facers.texture.delight import apply_gain, photo_camera
 
 HERE = Path(__file__).resolve().parents[1]
 FRLL = HERE.parent / "shared" / "faces" / "frll"
-
-
-def cpu_seconds(fn: Any, repeat: int = 15) -> float:
-    """Median process CPU seconds of ``fn()`` (all threads)."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        c0 = time.process_time()
-        fn()
-        times.append(time.process_time() - c0)
-    return float(np.median(times))
 
 
 def main() -> None:
@@ -72,8 +60,8 @@ def main() -> None:
         )
         report(f"depth map {c.width}x{c.height} (wall)", median_seconds(run_ours),
                "render(return_depth=True)", median_seconds(run_theirs))  # fmt: skip
-        report(f"depth map {c.width}x{c.height} (CPU)", cpu_seconds(run_ours),
-               "render(return_depth=True)", cpu_seconds(run_theirs))  # fmt: skip
+        report(f"depth map {c.width}x{c.height} (CPU)", median_cpu_seconds(run_ours),
+               "render(return_depth=True)", median_cpu_seconds(run_theirs))  # fmt: skip
 
     photo = np.ascontiguousarray(face.photos["front"])
     h, w = photo.shape[:2]
@@ -89,8 +77,8 @@ def main() -> None:
     assert apply_gain(photo, gain).tobytes() == opencv().tobytes(), "gains differ"
     report(f"gain on a {w}x{h} photo (wall)", median_seconds(lambda: apply_gain(photo, gain)),
            "OpenCV multiply+convertScaleAbs", median_seconds(opencv))  # fmt: skip
-    report(f"gain on a {w}x{h} photo (CPU)", cpu_seconds(lambda: apply_gain(photo, gain)),
-           "OpenCV multiply+convertScaleAbs", cpu_seconds(opencv))  # fmt: skip
+    report(f"gain on a {w}x{h} photo (CPU)", median_cpu_seconds(lambda: apply_gain(photo, gain)),
+           "OpenCV multiply+convertScaleAbs", median_cpu_seconds(opencv))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -623,22 +623,10 @@ def depth_map(mesh: Any, triangles: Any = None, *, camera: Camera) -> NDArray[np
     tris = as_indices(triangles, "triangles", ("T", 3), len(v), core_checks=True)
     if not isinstance(camera, Camera):
         raise InputError(f"camera: expected a facers.Camera, got {type(camera).__name__}")
-    rot = camera.rotation
     depth: NDArray[np.float32] = _core.render_depth(
         v,
         tris,
-        (
-            (float(rot[0, 0]), float(rot[0, 1]), float(rot[0, 2])),
-            (float(rot[1, 0]), float(rot[1, 1]), float(rot[1, 2])),
-            (float(rot[2, 0]), float(rot[2, 1]), float(rot[2, 2])),
-        ),
-        (float(camera.translation[0]), float(camera.translation[1]), float(camera.translation[2])),
-        camera.focal,
-        (float(camera.principal[0]), float(camera.principal[1])),
-        camera.width,
-        camera.height,
-        camera.projection == "perspective",
-        camera.near,
+        *_camera_args(camera),
     )
     return depth
 
@@ -821,6 +809,32 @@ def _checked_camera(
     return camera
 
 
+_Triple = tuple[float, float, float]
+_CameraArgs = tuple[
+    tuple[_Triple, _Triple, _Triple], _Triple, float, tuple[float, float], int, int, bool, float
+]
+
+
+def _camera_args(camera: Camera) -> _CameraArgs:
+    """``camera`` as the core's render functions take it: rotation rows, translation, focal,
+    principal point, width, height, perspective, near."""
+    rot = camera.rotation
+    return (
+        (
+            (float(rot[0, 0]), float(rot[0, 1]), float(rot[0, 2])),
+            (float(rot[1, 0]), float(rot[1, 1]), float(rot[1, 2])),
+            (float(rot[2, 0]), float(rot[2, 1]), float(rot[2, 2])),
+        ),
+        (float(camera.translation[0]), float(camera.translation[1]), float(camera.translation[2])),
+        camera.focal,
+        (float(camera.principal[0]), float(camera.principal[1])),
+        camera.width,
+        camera.height,
+        camera.projection == "perspective",
+        camera.near,
+    )
+
+
 def _draw(
     v: NDArray[np.float32],
     tris: NDArray[Any],
@@ -836,7 +850,6 @@ def _draw(
     """The core's z-buffered render of checked inputs: (image, depth, triangles drawable)."""
     tex, uvs, ut = first
     (tex_b, uvs_b, ut_b), weight = second
-    rot = camera.rotation
     image, depth, drawable = _core.render_mesh(
         v,
         tris,
@@ -844,18 +857,7 @@ def _draw(
         tex,
         uvs,
         ut,
-        (
-            (float(rot[0, 0]), float(rot[0, 1]), float(rot[0, 2])),
-            (float(rot[1, 0]), float(rot[1, 1]), float(rot[1, 2])),
-            (float(rot[2, 0]), float(rot[2, 1]), float(rot[2, 2])),
-        ),
-        (float(camera.translation[0]), float(camera.translation[1]), float(camera.translation[2])),
-        camera.focal,
-        (float(camera.principal[0]), float(camera.principal[1])),
-        camera.width,
-        camera.height,
-        camera.projection == "perspective",
-        camera.near,
+        *_camera_args(camera),
         light.camera_direction(camera),
         float(light.ambient),
         float(light.diffuse),

@@ -77,19 +77,15 @@ fn render_mesh<'py>(
     )
     .into_py_result(py)?
     .map(|texture| Blend { texture, t });
-    let camera = Camera {
+    let camera = camera(
         rotation,
         translation,
         focal,
         principal,
-        width,
-        height,
-        projection: if perspective {
-            Projection::Perspective { near }
-        } else {
-            Projection::Orthographic
-        },
-    };
+        [width, height],
+        perspective,
+        near,
+    );
     let light = Light {
         direction: light_direction,
         ambient,
@@ -145,19 +141,15 @@ fn render_depth<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let (v, _) = slice("vertices", &vertices, &[None, Some(3)], "(N, 3)").into_py_result(py)?;
     let (tris, _) = slice("triangles", &triangles, &[None, Some(3)], "(T, 3)").into_py_result(py)?;
-    let camera = Camera {
+    let camera = camera(
         rotation,
         translation,
         focal,
         principal,
-        width,
-        height,
-        projection: if perspective {
-            Projection::Perspective { near }
-        } else {
-            Projection::Orthographic
-        },
-    };
+        [width, height],
+        perspective,
+        near,
+    );
     let mesh = Mesh {
         vertices: v,
         triangles: tris,
@@ -169,6 +161,31 @@ fn render_depth<'py>(
     let depth = Array2::from_shape_vec((height, width), depth)
         .map_err(|e| to_pyerr(py, internal("the depth map's shape", e)))?;
     Ok(depth.into_pyarray(py))
+}
+
+/// The camera the bindings receive as plain numbers (`size`: width, height).
+fn camera(
+    rotation: [[f64; 3]; 3],
+    translation: [f64; 3],
+    focal: f64,
+    principal: [f64; 2],
+    size: [usize; 2],
+    perspective: bool,
+    near: f64,
+) -> Camera {
+    Camera {
+        rotation,
+        translation,
+        focal,
+        principal,
+        width: size[0],
+        height: size[1],
+        projection: if perspective {
+            Projection::Perspective { near }
+        } else {
+            Projection::Orthographic
+        },
+    }
 }
 
 /// Adds the renderer's bindings to `facers._core`.
