@@ -272,8 +272,8 @@ def _png(image: NDArray[np.uint8], what: str = "a photo") -> NDArray[np.uint8]:
     Measured 2026-12-24 on a fit's 1350² photos and overlay and its 1291 × 1509 texture
     (``benches/bench_png.py``) against OpenCV's ``imencode`` at zlib level 1 with the "up"
     filter, what facers wrote before: 3.6-4.7x less CPU (10-16 ms an image against 41-61 ms),
-    files 2 % smaller (the texture) to 21 % larger (a profile photo; a .face file 13 % larger);
-    decoded, the same pixels."""
+    files 2 % smaller (the texture) to 21 % larger (a profile photo): FRLL-50 005's .face 7.7 ->
+    8.4 MB, its five files 13.1 -> 14.9 MB; decoded, the same pixels."""
     img = np.asarray(image)
     if img.ndim == 2:
         img = img[:, :, None]
