@@ -139,3 +139,23 @@ def test_a_real_profile_line_follows_the_photo() -> None:
         mean, forehead = _profile_error(face, view, mask)
         assert mean < 0.017, (view, mean)
         assert forehead > -0.035, (view, forehead)
+
+
+FRLL50_070 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll50" / "070"
+
+
+@pytest.mark.skipif(not (FRLL50_070 / "front.jpg").is_file(), reason="FRLL-50 not present")
+def test_the_profiles_are_matched_again_on_the_shape_priors_fit() -> None:
+    """FRLL-50 070: the shape prior moves the midline's vertices along the profile, so the
+    profile line's rows matched before it put their depths on other rows (1.16 / 1.17 % of the
+    head height off the photos' profiles); matched again on the prior's fit
+    (facers.fit.deformation.PRIOR_REMATCH_VIEWS) the line lies within 1 % (0.85 / 0.84 %)."""
+    from facers.fit.deformation import PRIOR_REMATCH_VIEWS
+
+    assert set(PRIOR_REMATCH_VIEWS) == {"left", "right"}
+    photos = [FRLL50_070 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+    face = customize(*photos, texture=False)
+    assert face.prior_weights is not None  # the prior's path
+    for view, path in zip(("left", "right"), photos[1:], strict=True):
+        mean, _ = _profile_error(face, view, segment_foreground(load_photo(path, view)))
+        assert mean < 0.010, (view, mean)

@@ -91,6 +91,24 @@ synthetic subjects at 1024² (``benches/bench_customize.py``), fit/eq. 1 with tr
 55.2 → 44.5 % (the paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and
 64.4 → 57.8 % (heuristic; the paper's path 77.6 % and 56.5 %).
 
+**The profiles matched again on the prior's fit** (:data:`PRIOR_REMATCH_VIEWS`). The silhouette
+rows are matched on eq. 3's fit from eq. 1's head; the profile line's rows
+(:func:`facers.fit.silhouettes.profile_rows`) give each midline vertex the silhouette's edge on
+the row where that vertex then sat (depth only). The prior moves the midline's vertices up and
+down the profile (its nose, lips and chin are another person's), so those depths landed on
+other rows: with the prior the profile line lay 1.34 % of the head height from the photo's
+against 1.26 % without (FRLL-50, ``benches/eval_frll_fit.py --models``), the nose's stretch
+0.66 % behind it against 0.39 %. The profiles are now matched once more on the prior's fit and
+eq. 3 runs again from the prior's head (the front's rows stay: its outline is the cheeks' and
+the crown's, which the prior moves along the rows they measure). Measured on 18 FRLL-50
+subjects (the 12 worst and median three-quarter views' and the six worst profiles), profile
+line 1.58 → 1.53 % (without the prior 1.46 %; 070 1.51 / 1.48 → 0.85 / 0.78 %, 096 R 2.70 →
+2.73 %), landmarks 2.45 → 2.43 % IOD. Rows matched on all three views again measured the same
+profile (1.53 %), and on 12 subjects' three-quarter views the same IoU at the best shift
+(0.906 / 0.906; the placed IoU 0.846 → 0.851, NCC 0.598 → 0.602, PSNR through the input
+cameras +0.2 / +0.4 / +0.5 dB); the prior trusting the profile line's rows more (their λ 0.3
+in its fit alone: 1.58 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %) did not help.
+
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
@@ -271,6 +289,15 @@ def deform_mesh(
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
                 base2 = fit.vertices.astype(np.float64)
                 v2 = interpolate(base2, rows, sig, affine)
+                if options.silhouettes:  # the profiles matched again on the prior's fit
+                    cur = v2.astype(np.float64)
+                    views = list(PRIOR_REMATCH_VIEWS)
+                    for view, (sid, st, _) in zip(views, _parallel(match, views, cur), strict=True):
+                        kept[view] = ConstraintSet.rows(sid, st, lam, "silhouettes", view)
+                        counts[view] = len(sid)
+                    silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
+                    rows = fixed + silhouettes
+                    v2 = interpolate(base2, rows, sig, affine)
                 if options.silhouettes:  # the prior's cranium beyond a silhouette: held in
                     extra = _outside_rows(head, v2, proj, norm, silhouettes, lam)
                     if len(extra):
@@ -293,6 +320,10 @@ def _outside_rows(
 
     return ConstraintSet.concat(_parallel(one, list(PHOTO_VIEWS), cur))
 
+
+#: The views whose silhouette rows are matched once more on the shape prior's fit
+#: (:func:`deform_mesh`; module docstring, "The profiles matched again").
+PRIOR_REMATCH_VIEWS = ("left", "right")
 
 #: A thread that reads the packaged shape prior (once per process) while the deformation's
 #: silhouette passes run; :func:`_prior_fit` then finds it read, or waits for it.
