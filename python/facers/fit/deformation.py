@@ -100,14 +100,22 @@ other rows: with the prior the profile line lay 1.34 % of the head height from t
 against 1.26 % without (FRLL-50, ``benches/eval_frll_fit.py --models``), the nose's stretch
 0.66 % behind it against 0.39 %. The profiles are now matched once more on the prior's fit and
 eq. 3 runs again from the prior's head (the front's rows stay: its outline is the cheeks' and
-the crown's, which the prior moves along the rows they measure). Measured on 18 FRLL-50
-subjects (the 12 worst and median three-quarter views' and the six worst profiles), profile
-line 1.58 → 1.53 % (without the prior 1.46 %; 070 1.51 / 1.48 → 0.85 / 0.78 %, 096 R 2.70 →
-2.73 %), landmarks 2.45 → 2.43 % IOD. Rows matched on all three views again measured the same
-profile (1.53 %), and on 12 subjects' three-quarter views the same IoU at the best shift
-(0.906 / 0.906; the placed IoU 0.846 → 0.851, NCC 0.598 → 0.602, PSNR through the input
-cameras +0.2 / +0.4 / +0.5 dB); the prior trusting the profile line's rows more (their λ 0.3
-in its fit alone: 1.58 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %) did not help.
+the crown's, which the prior moves along the rows they measure). All 50 (``benches/
+eval_frll_fit.py ../shared/faces/frll50 --models …``, 2026-12-24, loaded machine): profile line
+1.34 → 1.29 % of the head height (median 1.27 → 1.20 %; without the prior 1.26 %), the nose's
+stretch 0.66 → 0.41 % behind the photo's (0.39 % without the prior); 070 1.51 / 1.48 → 0.86 /
+0.78 %, 103 L 1.33 → 0.82 %, 101 R 2.02 → 1.49 %, worse 020 R 1.02 → 1.57 %, 007 L 0.98 → 1.35 %,
+061 R 2.97 → 3.07 % (its worst, 2.92 % without the prior); landmarks 2.39 → 2.40 % IOD
+(per subject within 0.2 %). On the three-quarter views of the first 31 subjects
+(``benches/eval_novel_view.py``) IoU 0.890 / 0.890, far-side outline 2.48 → 2.46 %, NCC
+0.611 → 0.610, PSNR through the input cameras 22.73 / 22.49 / 23.17 → 22.76 / 22.52 / 23.35
+dB (one view worse by more than 0.005, 061 L 0.883 → 0.850; one better, 031 L 0.921 → 0.926).
+On 18 subjects (the 12 worst and median three-quarter views' and the six worst profiles) rows
+matched on all three views again measured the same profile (1.53 % against 1.53 %), and on
+12 subjects' three-quarter views the same IoU at the best shift (0.906 / 0.906; the placed
+IoU 0.846 → 0.851, NCC 0.598 → 0.602, PSNR through the input cameras +0.2 / +0.4 / +0.5 dB).
+The prior trusting the profile line's rows more did not help (their λ 0.3 in its fit alone:
+1.58 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %, 12 with the profiles matched again: 1.54 %).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
