@@ -106,10 +106,12 @@ eval_frll_fit.py ../shared/faces/frll50 --models …``, 2026-12-24, loaded machi
 stretch 0.66 → 0.41 % behind the photo's (0.39 % without the prior); 070 1.51 / 1.48 → 0.86 /
 0.78 %, 103 L 1.33 → 0.82 %, 101 R 2.02 → 1.49 %, worse 020 R 1.02 → 1.57 %, 007 L 0.98 → 1.35 %,
 061 R 2.97 → 3.07 % (its worst, 2.92 % without the prior); landmarks 2.39 → 2.40 % IOD
-(per subject within 0.2 %). On the three-quarter views of the first 31 subjects
-(``benches/eval_novel_view.py``) IoU 0.890 / 0.890, far-side outline 2.48 → 2.46 %, NCC
-0.611 → 0.610, PSNR through the input cameras 22.73 / 22.49 / 23.17 → 22.76 / 22.52 / 23.35
-dB (one view worse by more than 0.005, 061 L 0.883 → 0.850; one better, 031 L 0.921 → 0.926).
+(per subject within 0.2 %). The three-quarter views of all 50 (``benches/eval_novel_view.py
+../shared/faces/frll50 --jobs 1``): IoU 0.888 → 0.889 (at the best shift 0.916 / 0.916),
+far-side outline 2.60 → 2.47 %, NCC 0.603 → 0.600, PSNR through the input cameras 22.92 /
+22.66 / 23.22 → 22.97 / 22.80 / 23.49 dB. The NCC's loss is four views the evaluation now
+places elsewhere (its feature stage, on weak correlations: 061 L 0.35 → 0.22 moved 69 px, 066 R,
+099 R (IoU 0.815 → 0.912), 115 R); the median view's NCC rose 0.001.
 On 18 subjects (the 12 worst and median three-quarter views' and the six worst profiles) rows
 matched on all three views again measured the same profile (1.53 % against 1.53 %), and on
 12 subjects' three-quarter views the same IoU at the best shift (0.906 / 0.906; the placed
