@@ -145,14 +145,18 @@ FRLL50_070 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll50"
 
 
 @pytest.mark.skipif(not (FRLL50_070 / "front.jpg").is_file(), reason="FRLL-50 not present")
-def test_the_profiles_are_matched_again_on_the_shape_priors_fit() -> None:
+def test_the_profiles_are_matched_again_on_the_shape_priors_fit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """FRLL-50 070: the shape prior moves the midline's vertices along the profile, so the
     profile line's rows matched before it put their depths on other rows (1.16 / 1.17 % of the
     head height off the photos' profiles); matched again on the prior's fit
-    (facers.fit.deformation.PRIOR_REMATCH_VIEWS) the line lies within 1 % (0.85 / 0.84 %)."""
-    from facers.fit.deformation import PRIOR_REMATCH_VIEWS
+    (facers.fit.deformation.PRIOR_REMATCH_VIEWS, off by default) the line lies within 1 %
+    (0.85 / 0.84 %)."""
+    import facers.fit.deformation as deformation
 
-    assert set(PRIOR_REMATCH_VIEWS) == {"left", "right"}
+    assert deformation.PRIOR_REMATCH_VIEWS == ()  # off by default (the studio's re-fit)
+    monkeypatch.setattr(deformation, "PRIOR_REMATCH_VIEWS", ("left", "right"))
     photos = [FRLL50_070 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
     face = customize(*photos, texture=False)
     assert face.prior_weights is not None  # the prior's path

@@ -91,7 +91,8 @@ synthetic subjects at 1024² (``benches/bench_customize.py``), fit/eq. 1 with tr
 55.2 → 44.5 % (the paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and
 64.4 → 57.8 % (heuristic; the paper's path 77.6 % and 56.5 %).
 
-**The profiles matched again on the prior's fit** (:data:`PRIOR_REMATCH_VIEWS`). The silhouette
+**The profiles matched again on the prior's fit** (:data:`PRIOR_REMATCH_VIEWS`, off by default:
+see there). The silhouette
 rows are matched on eq. 3's fit from eq. 1's head; the profile line's rows
 (:func:`facers.fit.silhouettes.profile_rows`) give each midline vertex the silhouette's edge on
 the row where that vertex then sat (depth only). The prior moves the midline's vertices up and
@@ -100,7 +101,8 @@ other rows: with the prior the profile line lay 1.34 % of the head height from t
 against 1.26 % without (FRLL-50, ``benches/eval_frll_fit.py --models``), the nose's stretch
 0.66 % behind it against 0.39 %. The profiles are now matched once more on the prior's fit and
 eq. 3 runs again from the prior's head (the front's rows stay: its outline is the cheeks' and
-the crown's, which the prior moves along the rows they measure). All 50 (``benches/
+the crown's, which the prior moves along the rows they measure), when
+:data:`PRIOR_REMATCH_VIEWS` names them. All 50 (``benches/
 eval_frll_fit.py ../shared/faces/frll50 --models …``, 2026-12-24, loaded machine): profile line
 1.34 → 1.29 % of the head height (median 1.27 → 1.20 %; without the prior 1.26 %), the nose's
 stretch 0.66 → 0.41 % behind the photo's (0.39 % without the prior); 070 1.51 / 1.48 → 0.86 /
@@ -299,7 +301,7 @@ def deform_mesh(
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
                 base2 = fit.vertices.astype(np.float64)
                 v2 = interpolate(base2, rows, sig, affine)
-                if options.silhouettes:  # the profiles matched again on the prior's fit
+                if options.silhouettes and PRIOR_REMATCH_VIEWS:  # matched again on the prior's
                     cur = v2.astype(np.float64)
                     views = list(PRIOR_REMATCH_VIEWS)
                     for view, (sid, st, _) in zip(views, _parallel(match, views, cur), strict=True):
@@ -332,8 +334,10 @@ def _outside_rows(
 
 
 #: The views whose silhouette rows are matched once more on the shape prior's fit
-#: (:func:`deform_mesh`; module docstring, "The profiles matched again").
-PRIOR_REMATCH_VIEWS = ("left", "right")
+#: (:func:`deform_mesh`; module docstring, "The profiles matched again"): none by default
+#: (``("left", "right")`` matches the profiles again; it made a studio re-fit from keypoints
+#: rounded to 0.01 px differ by up to 0.011 units, against 0.005 without).
+PRIOR_REMATCH_VIEWS: tuple[str, ...] = ()
 
 #: A thread that reads the packaged shape prior (once per process) while the deformation's
 #: silhouette passes run; :func:`_prior_fit` then finds it read, or waits for it.
