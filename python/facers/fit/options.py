@@ -317,12 +317,12 @@ class ConstraintOptions(_Options):
         off="do not register the ears in the profile photos (they keep eq. 1's place)",
     )  # fmt: skip
     mouth_corners: bool = option(
-        False, "place the mouth corners' depth where each profile photo shows the end of the "
+        True, "place the mouth corners' depth where each profile photo shows the end of the "
         "line between the lips (eq. 1's mouth is flat: each profile's lip line lands on the "
-        "cheek at ±45°); off by default: on FRLL-50 the 3/4 views' second lip line went and "
-        "their NCC rose 0.603 -> 0.616, but the profiles' PSNR fell 0.6 / 0.5 dB (the front "
-        "photo textures the mouth's sides)",
-        "bool",
+        "cheek at ±45°, a second lip line); with them, each profile photo textures its side of "
+        "the mouth (facers.texture.views.mouth_sides)",
+        "bool", off="keep the mouth corners' depth from eq. 1 (flat: a second lip line on the "
+        "cheek at ±45°)",
     )  # fmt: skip
     silhouettes: bool = option(
         True, "constrain the mesh's outline in each view by the photo's silhouette", "bool",

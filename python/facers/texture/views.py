@@ -21,7 +21,8 @@ A photo may texture a surface point only where (:func:`view_samples`):
   a second nose and mouth on the cheek); the front photo textures what lies there.
 
 Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
-middle of the face none from the profiles (:func:`front_core`).
+middle of the face none from the profiles (:func:`front_core`), the mouth's sides none from
+the profile of the other side (:func:`mouth_sides`).
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ __all__ = [
     "BACKDROP_DISTANCE",
     "HIDDEN_TOL",
     "MIN_COS",
+    "MOUTH_MIDDLE",
     "PROFILE_FADE",
     "PROFILE_MARGIN",
     "SILHOUETTE_FADE",
@@ -57,6 +59,7 @@ __all__ = [
     "ViewSamples",
     "angle_weight",
     "front_core",
+    "mouth_sides",
     "person_distance",
     "person_mask",
     "photo_silhouettes",
@@ -91,6 +94,14 @@ PROFILE_MARGIN = 0.01
 #: −0.1 dB through each profile's camera (the profile's own features near its outline then
 #: come from the front photo); 0.01 / 0.02 costs 0.02 dB and keeps the guard.
 PROFILE_FADE = 0.02
+#: The middle of the mouth that only the front photo textures, a fraction of half the mouth's
+#: width (:func:`mouth_sides`); a profile sees it edge-on beside its profile line
+#: (:func:`profile_weight` gives nothing there already). Measured on 10 FRLL-50 subjects
+#: (001, 003, 005, 021, 044, 061, 068, 070, 082, 096) with the mouth corners' depth from the
+#: profiles: with the mouth's sides the front photo's alone, PSNR front / left / right
+#: 25.31 / 21.86 / 23.09 dB; with the sides the profiles' too, 0.5: 24.91 / 22.59 / 23.84
+#: dB, 0: 24.93 / 22.54 / 23.87 dB (3/4-view NCC within 0.002).
+MOUTH_MIDDLE = 0.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,7 +124,8 @@ class ViewSamples:
         Each vertex's (col, row) in each normalized photo.
     weight : (3, N) float64
         What each photo may give each vertex: angle weight × visible × inside, 0 for the ears
-        in the front photo.
+        in the front photo, for the profiles in the middle of the face (:func:`front_core`)
+        and for a profile on the other side's mouth (:func:`mouth_sides`).
     """
 
     normals: NDArray[np.float32]
@@ -261,12 +273,9 @@ def _ears(face: Face) -> NDArray[np.bool_]:
     return out
 
 
-def front_core(face: Face) -> NDArray[np.bool_]:
-    """(N,) the middle of the face, which only the front photo textures: between the inner eye
-    corners and the mouth corners (a tenth wider), from the chin to a little above the brows,
-    in front of the eyes' depth. There the front photo sees every point (the sides of the nose
-    steeply) and registers it by the keypoints; a profile, seen through a depth a little wrong,
-    puts its nostril or lip there as a dark smear."""
+def _middle(face: Face) -> NDArray[np.bool_]:
+    """(N,) between the inner eye corners and the mouth corners (a tenth wider), from the chin
+    to a little above the brows, in front of the eyes' depth."""
     v = np.asarray(face.vertices, np.float64)
     lm = face.landmarks
     xs = [v[lm[k], 0] for k in ("eye_inner_R", "eye_inner_L", "mouth_corner_R", "mouth_corner_L")]
@@ -278,6 +287,35 @@ def front_core(face: Face) -> NDArray[np.bool_]:
     out: NDArray[np.bool_] = (
         (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1) & (v[:, 2] > z0)
     )
+    return out
+
+
+def front_core(face: Face) -> NDArray[np.bool_]:
+    """(N,) the middle of the face, which only the front photo textures: between the inner eye
+    corners and the mouth corners (a tenth wider), from the chin to a little above the brows,
+    in front of the eyes' depth, but not the mouth's sides (:func:`mouth_sides`). There the
+    front photo sees every point (the sides of the nose steeply) and registers it by the
+    keypoints; a profile, seen through a depth a little wrong, puts its nostril or lip there
+    as a dark smear."""
+    out: NDArray[np.bool_] = _middle(face) & (mouth_sides(face) == 0)
+    return out
+
+
+def mouth_sides(face: Face) -> NDArray[np.int8]:
+    """(N,) the mouth's sides: +1 on the face's left (x beyond the mouth's middle: the ``left``
+    photo's side), −1 on its right, 0 elsewhere. They are the part of :func:`front_core`'s box
+    below the subnasale farther from the mouth's middle than :data:`MOUTH_MIDDLE` of half the
+    mouth's width. The profile of the same side may texture them, the other profile not
+    (:func:`view_samples`): the mouth corners lie deep behind the lips
+    (:class:`facers.fit.options.ConstraintOptions`' ``mouth_corners``), and a profile photo
+    faces the lip line's end there, where the front photo sees it steeply."""
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    right, left = v[lm["mouth_corner_R"], 0], v[lm["mouth_corner_L"], 0]
+    mid, half = 0.5 * (left + right), 0.5 * abs(left - right)
+    off = v[:, 0] - mid
+    side = _middle(face) & (v[:, 1] < v[lm["subnasale"], 1]) & (np.abs(off) > MOUTH_MIDDLE * half)
+    out: NDArray[np.int8] = np.where(side, np.sign(off), 0).astype(np.int8)
     return out
 
 
@@ -333,6 +371,9 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
                 inside[k] *= profile_weight(dist, view, pixels[k])
     weight = angle_weight(cos) * ~hidden * inside
     weight[0, ears] = 0.0
-    core = front_core(face) & (weight[0] > 0)
-    weight[1:, core] = 0.0
+    front = weight[0] > 0
+    weight[1:, front_core(face) & front] = 0.0
+    sides = mouth_sides(face)
+    weight[1, front & (sides < 0)] = 0.0  # the left profile not on the mouth's right side
+    weight[2, front & (sides > 0)] = 0.0
     return ViewSamples(normals, cos, hidden, inside, pixels, weight)
