@@ -4,7 +4,8 @@ After eq. 1 the generic head's mouth is nearly flat: its corners sit a few pixel
 lips in a profile, where the profile photo shows them far behind, and that photo's own lip line
 then lands on the fitted cheek beside the front photo's mouth. The fit finds each profile's
 corner (:func:`facers.fit.side_keypoints.mouth_corner`) and constrains its depth
-(``mouth_corners=True``; off by default, facers.fit.options.ConstraintOptions says why).
+(``mouth_corners``, on by default; ``facers fit --no-mouth-corners`` turns it off), and each
+profile photo textures its side of the mouth (:func:`facers.texture.views.mouth_sides`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 from facers.fit import Fit
 from facers.fit.constraints import SIDE_MOUTH_CORNER
+from facers.fit.options import ConstraintOptions, FitOptions, cli_arguments
 from facers.fit.photos import Photo
 from facers.fit.side_keypoints import MOUTH_CORNER_DEPTH, MOUTH_CORNER_TYPICAL, mouth_corner
 
@@ -65,8 +67,8 @@ def test_each_profile_shows_its_mouth_corner_behind_the_lips(subject: str) -> No
 def test_the_fitted_mouth_corners_lie_where_the_profiles_show_them() -> None:
     """Without the rows each fitted corner stays far in front of its profile's corner, near the
     lips (the flat mouth); with them it goes more than half of the way back to it."""
-    with_rows = _fit("001", mouth_corners=True)
-    without = _fit("001")  # off by default
+    with_rows = _fit("001")  # on by default
+    without = _fit("001", mouth_corners=False)
     v1 = np.asarray(with_rows.result("deformation").vertices, np.float64)
     v0 = np.asarray(without.result("deformation").vertices, np.float64)
     for view in ("left", "right"):
@@ -94,3 +96,11 @@ def test_no_lip_line_gives_the_typical_depth() -> None:
     assert found.depth == MOUTH_CORNER_TYPICAL
     lips = 120 + 0.0005 * (220 - 200) ** 2
     assert found.point[0] == pytest.approx(lips + MOUTH_CORNER_TYPICAL * 120.0, abs=2.0)
+
+
+def test_mouth_corners_are_on_by_default_and_the_cli_turns_them_off() -> None:
+    assert ConstraintOptions().mouth_corners is True
+    assert FitOptions().constraints.mouth_corners is True
+    flags = {a.flag: a for a in cli_arguments() if a.name == "mouth_corners"}
+    assert list(flags) == ["--no-mouth-corners"]
+    assert flags["--no-mouth-corners"].value(True) is False

@@ -24,7 +24,7 @@ from facers.texture import blend as blend_module
 from facers.texture.compose import compose
 from facers.texture.delight import photo_camera
 from facers.texture.selection import NONE
-from facers.texture.views import VIEWS, front_core, person_mask, view_samples
+from facers.texture.views import VIEWS, front_core, mouth_sides, person_mask, view_samples
 
 SIZE = 512
 #: The issue's bound on every join's seam ratio (blended jump over the plain join's).
@@ -127,6 +127,24 @@ def test_views_z_buffer_ears_and_middle(face: Face) -> None:
     core = front_core(face)
     assert core[face.landmarks["nose_tip"]] and core[face.landmarks["upper_lip_mid"]]
     assert vs.weight[1:, core & (vs.weight[0] > 0)].max() == 0.0
+
+
+def test_each_profile_textures_its_side_of_the_mouth(face: Face) -> None:
+    """The mouth's sides are not the front photo's alone: the profile of each side may texture
+    them (its weight there is the angle's), the other profile not."""
+    vs = view_samples(face)
+    sides = mouth_sides(face)
+    lm = face.landmarks
+    assert sides[lm["mouth_corner_L"]] == 1 and sides[lm["mouth_corner_R"]] == -1
+    assert sides[lm["upper_lip_mid"]] == 0 and sides[lm["nose_tip"]] == 0
+    assert not (front_core(face) & (sides != 0)).any()
+    front = vs.weight[0] > 0
+    for k, side in ((1, 1), (2, -1)):
+        own = (sides == side) & front
+        assert own.sum() > 20
+        # the profile gives what it sees there: the mouth's sides are not front-only
+        assert np.median(vs.weight[k, own]) > 0.2, (VIEWS[k], np.median(vs.weight[k, own]))
+        assert vs.weight[3 - k, own].max() == 0.0
 
 
 def test_seams_are_hidden_and_a_plain_join_fails(
