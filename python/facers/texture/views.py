@@ -101,8 +101,8 @@ PROFILE_FADE = 0.02
 #: profiles: with the mouth's sides the front photo's alone, PSNR front / left / right
 #: 25.31 / 21.86 / 23.09 dB; with the sides the profiles' too, 0.5: 24.91 / 22.59 / 23.84
 #: dB, 0: 24.93 / 22.54 / 23.87 dB (3/4-view NCC within 0.002); the profiles' weight there
-#: scaled by 0.7 or 0.4, or the sides ending 0.05 below the lower lip, kept up to 0.24 dB of
-#: the front's and lost the profiles' 0.3-0.6 dB each (each below 0.5's). All 50 (2026-12-24,
+#: scaled by 0.7 or 0.4, or the sides ending 0.05 below the lower lip, kept 0.24-0.34 dB of
+#: the front's and lost 0.27-0.50 dB of each profile's. All 50 (2026-12-24,
 #: `benches/eval_novel_view.py`): NCC 0.614, PSNR 23.07 / 22.78 / 23.41 dB, against 0.616,
 #: 23.37 / 22.03 / 22.70 with the mouth's sides the front's alone and 0.603, 22.92 / 22.66 /
 #: 23.22 with eq. 1's flat mouth.
