@@ -156,13 +156,19 @@ def test_silhouettes_help(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face
 ) -> None:
     """The silhouette constraints are many and bring the fit closer to the truth: by 10 % or
-    more in eq. 3 from eq. 1's mesh (the paper's path), and still with the shape prior (the
-    default; fitted to fewer rows, the prior alone already gets closer to the truth)."""
+    more in eq. 3 from eq. 1's mesh (the paper's path: no prior, no mouth corners' depth),
+    and still with the shape prior (the default; fitted to fewer rows, the prior alone
+    already gets closer to the truth)."""
     assert sum(face.report["silhouette_constraints"].values()) > 100
     photos = (subject.front, subject.left, subject.right)
     fits = {
         (prior, sil): customize(
-            *photos, keypoints=keypoints, silhouettes=sil, prior=prior, texture=False
+            *photos,
+            keypoints=keypoints,
+            silhouettes=sil,
+            prior=prior,
+            texture=False,
+            mouth_corners=prior != "none",
         )
         for prior, sil in (("none", True), ("none", False), ("ict", False))
     }
@@ -176,17 +182,22 @@ def test_fit_beats_eq1(
     subject: facers.SyntheticSubject, keypoints: dict[str, Any], face: Face, eq1: Face
 ) -> None:
     eq1_err = _rms(eq1.vertices, subject_truth(eq1, subject))
-    # the paper's path (prior="none"): measured 0.55 of eq. 1's error (subject 3, 512², true
-    # keypoints; 0.436 over 20 subjects at 1024² in benches/bench_customize.py)
+    # the paper's path (prior="none", no mouth corners' depth): measured 0.55 of eq. 1's error
+    # (subject 3, 512², true keypoints; 0.436 over 20 subjects at 1024² in
+    # benches/bench_customize.py)
     paper = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
-                      prior="none", texture=False)  # fmt: skip
+                      prior="none", mouth_corners=False, texture=False)  # fmt: skip
     assert _rms(paper.vertices, subject_truth(paper, subject)) < 0.65 * eq1_err
     # With the shape prior (the default) the rows choose none of its modes: this synthetic
     # identity is the generic head with local bumps, not one of the prior's people (fitted with
     # all of them it measured 0.74; 0.445 against the paper's 0.436 over the 20 at 1024²;
-    # facers.fit.deformation). The fit is then the paper's.
+    # facers.fit.deformation). The fit is then the one without the prior. (The default's mouth
+    # corners' depth from the profiles costs this subject: its mouth is the generic head's,
+    # flat, where real profiles show the corners deep: 0.0085 against 0.0050.)
     assert face.report["prior"]["modes"] == 0
-    np.testing.assert_array_equal(face.vertices, paper.vertices)
+    no_prior = customize(subject.front, subject.left, subject.right, keypoints=keypoints,
+                         prior="none", texture=False)  # fmt: skip
+    np.testing.assert_array_equal(face.vertices, no_prior.vertices)
 
 
 def test_smoothing_beats_exact_interpolation(
