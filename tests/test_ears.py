@@ -28,7 +28,7 @@ def aligned(subject: facers.SyntheticSubject) -> Face:
     """Eq. 1 and the alignment only: the mesh the ears are registered on."""
     return customize(
         subject.front, subject.left, subject.right, keypoints=subject_keypoints(subject),
-        landmarks=False, silhouettes=False, ears=False, texture=False,
+        landmarks=False, silhouettes=False, ears=False, mouth_corners=False, texture=False,
     )  # fmt: skip
 
 
