@@ -4,7 +4,7 @@ After eq. 1 the generic head's mouth is nearly flat: its corners sit a few pixel
 lips in a profile, where the profile photo shows them far behind, and that photo's own lip line
 then lands on the fitted cheek beside the front photo's mouth. The fit finds each profile's
 corner (:func:`facers.fit.side_keypoints.mouth_corner`) and constrains its depth
-(``mouth_corners``, on by default; ``facers fit --no-mouth-corners`` turns it off), and each
+(``mouth_corners``, off by default; ``facers fit --mouth-corners`` turns it on), and each
 profile photo textures its side of the mouth (:func:`facers.texture.views.mouth_sides`).
 """
 
@@ -49,7 +49,7 @@ def _profile_depth(fit: Fit, vertices: np.ndarray, view: str) -> tuple[float, fl
 
 @pytest.mark.parametrize("subject", ["001", "005"])
 def test_each_profile_shows_its_mouth_corner_behind_the_lips(subject: str) -> None:
-    fit = _fit(subject)
+    fit = _fit(subject, mouth_corners=True)
     norm = fit.result("normalize")
     for view in ("left", "right"):
         kp = norm.normalized_keypoints[view]
@@ -67,7 +67,7 @@ def test_each_profile_shows_its_mouth_corner_behind_the_lips(subject: str) -> No
 def test_the_fitted_mouth_corners_lie_where_the_profiles_show_them() -> None:
     """Without the rows each fitted corner stays far in front of its profile's corner, near the
     lips (the flat mouth); with them it goes more than half of the way back to it."""
-    with_rows = _fit("001")  # on by default
+    with_rows = _fit("001", mouth_corners=True)
     without = _fit("001", mouth_corners=False)
     v1 = np.asarray(with_rows.result("deformation").vertices, np.float64)
     v0 = np.asarray(without.result("deformation").vertices, np.float64)
@@ -98,9 +98,9 @@ def test_no_lip_line_gives_the_typical_depth() -> None:
     assert found.point[0] == pytest.approx(lips + MOUTH_CORNER_TYPICAL * 120.0, abs=2.0)
 
 
-def test_mouth_corners_are_on_by_default_and_the_cli_turns_them_off() -> None:
-    assert ConstraintOptions().mouth_corners is True
-    assert FitOptions().constraints.mouth_corners is True
+def test_mouth_corners_are_off_by_default_and_the_cli_turns_them_on() -> None:
+    assert ConstraintOptions().mouth_corners is False
+    assert FitOptions().constraints.mouth_corners is False
     flags = {a.flag: a for a in cli_arguments() if a.name == "mouth_corners"}
-    assert list(flags) == ["--no-mouth-corners"]
-    assert flags["--no-mouth-corners"].value(True) is False
+    assert list(flags) == ["--mouth-corners"]
+    assert flags["--mouth-corners"].value(True) is True

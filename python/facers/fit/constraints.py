@@ -22,8 +22,9 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   the match puts it. A weak match (hair over the ear) is skipped. Measured at 1024², 20
   synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43 of
   eq. 1's alone (the ears were half of what was left).
-- **mouth corners** (``mouth_corners``, on by default; the texture then lets each profile
-  photo texture its side of the mouth, :func:`facers.texture.views.mouth_sides`): no keypoint
+- **mouth corners** (``mouth_corners``, off by default: the synthetic heads' flat mouths
+  take corners too deep; the texture lets each profile photo texture its side of the mouth
+  either way, :func:`facers.texture.views.mouth_sides`): no keypoint
   fixes the mouth corners' depth, and after eq. 1 the generic head's flat mouth puts them
   only 0.01-0.11 (nose tip to chin) behind
   the lips, where the profile photos show them 0.21-0.44 behind: each profile photo's own lip
