@@ -247,6 +247,30 @@ def _head_band(mask: NDArray[np.bool_]) -> tuple[int, int, float]:
     return top, min(last, top + int(width)), width
 
 
+def _edge_band(
+    mask: NDArray[np.bool_], rows: NDArray[np.intp], width: float, side: str
+) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+    """The band :data:`EDGE_BAND` (in units of the head's ``width``) inside the silhouette's
+    ``side`` edge (``"left"`` or ``"right"``) on each of ``rows``: its columns
+    ``(len(rows), depth)`` and which of them are foreground (none on an empty row)."""
+    left, right = _boundaries(mask)
+    edge, inward = (left, 1) if side == "left" else (right, -1)
+    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    e = edge[rows]
+    ok = np.isfinite(e)
+    cols = np.clip(
+        np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, mask.shape[1] - 1
+    )
+    return cols, mask[rows[:, None], cols] & ok[:, None]
+
+
+def _fine_grain(lab: NDArray[np.float32]) -> NDArray[np.float32]:
+    """The photo's fine grain: the absolute difference of its CIELAB lightness and that
+    lightness blurred by :data:`GRAIN_SIGMA`."""
+    light = np.ascontiguousarray(lab[..., 0])
+    return _f32(np.abs(light - cv2.GaussianBlur(light, (0, 0), GRAIN_SIGMA)))
+
+
 def _edge_redness(
     lab: NDArray[np.float32],
     neutral: NDArray[np.float32],
@@ -260,18 +284,10 @@ def _edge_redness(
     [0, :data:`SKIN_REDNESS_CAP`] and weighted down where b*'s is more than
     :data:`SKIN_HUE_LIMIT` times it (yellow: blond or ginger hair). ``(len(rows), 2)``; NaN
     where the band holds under three foreground pixels."""
-    left, right = _boundaries(mask)
-    w = mask.shape[1]
-    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
     out = np.full((len(rows), 2), np.nan)
-    for k, (edge, inward) in enumerate(((left, 1), (right, -1))):
-        e = edge[rows]
-        ok = np.isfinite(e)
-        cols = np.clip(
-            np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, w - 1
-        )
+    for k, side in enumerate(("left", "right")):
+        cols, inside = _edge_band(mask, rows, width, side)
         rr = rows[:, None]
-        inside = mask[rr, cols] & ok[:, None]
         ab = np.where(inside[..., None], lab[rr, cols, 1:] - neutral[1:], np.nan)
         enough = inside.sum(axis=1) >= 3
         med = np.full((len(rows), 2), np.nan)
@@ -398,20 +414,11 @@ def _edge_grain(
     :data:`EDGE_BAND` inside the silhouette's edge: hair (strands, curls) is grainy, skin
     smooth. Rows whose band holds no foreground pixel are left out; ``inf`` for a side with
     none."""
-    light = np.ascontiguousarray(lab[..., 0])
-    fine = np.abs(light - cv2.GaussianBlur(light, (0, 0), GRAIN_SIGMA))
-    left, right = _boundaries(mask)
-    w = mask.shape[1]
-    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
+    fine = _fine_grain(lab)
     out = []
-    for edge, inward in ((left, 1), (right, -1)):
-        e = edge[rows]
-        ok = np.isfinite(e)
-        cols = np.clip(
-            np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, w - 1
-        )
+    for side in ("left", "right"):
+        cols, inside = _edge_band(mask, rows, width, side)
         rr = rows[:, None]
-        inside = mask[rr, cols] & ok[:, None]
         n = inside.sum(axis=1)
         per = np.where(inside, fine[rr, cols], 0.0).sum(axis=1)[n > 0] / n[n > 0]
         out.append(float(np.median(per)) if len(per) else float("inf"))
@@ -656,19 +663,9 @@ def _skin_lightness(
 ) -> NDArray[np.bool_]:  # fmt: skip
     """Per row of ``rows`` (working scale), whether the face side's edge band has the skin's
     lightness (:data:`GREY_SKIN_LIGHTNESS`); all False when the band holds too few pixels."""
-    left, right = _boundaries(m)
-    edge, inward = (left, 1) if nose == "left" else (right, -1)
-    depth = np.arange(max(1, round(EDGE_BAND[0] * width)), max(2, round(EDGE_BAND[1] * width)))
-    e = edge[rows]
-    ok = np.isfinite(e)
-    cols = np.clip(
-        np.nan_to_num(e, nan=0.0).astype(np.intp)[:, None] + inward * depth, 0, m.shape[1] - 1
-    )
-    inside = m[rows[:, None], cols] & ok[:, None]
+    cols, inside = _edge_band(m, rows, width, nose)
     light = np.where(inside, lab[rows[:, None], cols, 0], np.nan)
-    lightness = np.ascontiguousarray(lab[..., 0])
-    fine = np.abs(lightness - cv2.GaussianBlur(lightness, (0, 0), GRAIN_SIGMA))
-    grainy = np.where(inside, fine[rows[:, None], cols], np.nan)
+    grainy = np.where(inside, _fine_grain(lab)[rows[:, None], cols], np.nan)
     enough = inside.sum(axis=1) >= 3
     med = np.full(len(rows), np.nan)
     grain = np.full(len(rows), np.nan)
