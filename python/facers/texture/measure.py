@@ -204,6 +204,8 @@ def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _Jo
             for view in (a, b) if own else ((a, b)[k],):
                 p = (1 - f) * pix[view, ii] + f * pix[view, jj]
                 in_photo[view].append(_blurred_samples(photos[view], p, SEAM_SIGMA))
+        # the plain join: side 0 from photo a, side 1 from photo b (its last samples, whether
+        # or not b was also sampled on side 0)
         plain = float(np.abs(in_photo[a][0] - in_photo[b][-1]).mean())
         out[name] = _JoinSamples(
             texture=(texture[0], texture[1]),
