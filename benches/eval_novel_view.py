@@ -46,7 +46,10 @@ magenta | render with the photo's outline in green | both overlaid | the render 
 ``DIR/worst_outline.png`` and ``DIR/worst_ncc.png`` (the ten worst views). ``--fits DIR`` keeps
 each fit as ``DIR/<subject>.face`` with the options it was made with and reuses it when they
 match. ``--jobs N`` fits N subjects at once in spawn-started processes (default 1: each fit
-already uses every core).
+already uses every core). ``--check-eyes`` judges each view's placement by the photo's own eyes
+(OpenCV's Haar eye cascade, ``benches/_eye_check.py``): the distance from the aligned render's
+eyes to the nearest detected eye, in % of the head height, and the views where no eye was found
+near the render's.
 """
 
 from __future__ import annotations
@@ -84,6 +87,7 @@ from facers.texture import faithfulness, photo_light
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _novel_view_sheets as sheets
+from _eye_check import EYE_SEARCH, eye_placement
 
 INPUTS = ("front.jpg", "profile_left.jpg", "profile_right.jpg")
 TRUTHS = tuple(f"{v}.jpg" for v in THREE_QUARTER_VIEWS)
@@ -112,6 +116,7 @@ class Settings:
 
     yaw: float
     check_alignment: bool
+    check_eyes: bool
     fit_options: dict[str, Any]
     texture_options: dict[str, Any]
     fits: str | None
@@ -263,6 +268,8 @@ def evaluate_subject(folder: Path, s: Settings) -> Result:
                 res.tiles[view] = [sheets.failure_tile(f"{view}: {_error(exc)}", TILE, 3)]
             continue
         res.views[view] = cmp.to_json()
+        if s.check_eyes:
+            res.views[view]["eye_placement"] = eye_placement(face, cmp, photo)
         if not s.tiles:
             continue
         light = photo_light(face, side)
@@ -397,6 +404,28 @@ def summarize(results: list[Result]) -> dict[str, Any]:
             )  # fmt: skip
         out["profile alignment error"] = entry
 
+    # the placement judged by the photo's eyes (--check-eyes): the mean over the eyes found
+    eyes = [
+        (f"{r.subject}:{SHORT[k]}",
+         statistics.fmean(e for e in v["eye_placement"] if e is not None))
+        for r in results for k, v in r.views.items()
+        if k in SHORT and any(e is not None for e in v.get("eye_placement") or ())
+    ]  # fmt: skip
+    none = [
+        f"{r.subject}:{SHORT[k]}"
+        for r in results
+        for k, v in r.views.items()
+        if k in SHORT and v.get("eye_placement") and all(e is None for e in v["eye_placement"])
+    ]
+    if eyes or none:
+        xs = [x for _, x in eyes] or [math.nan]
+        out["eye placement error"] = {
+            "views": len(eyes), "no_eye_near": none,
+            "mean": statistics.fmean(xs), "median": statistics.median(xs),
+            "above_5_percent": sum(x > 0.05 for x in xs),
+            "worst": [{"view": n, "value": x} for n, x in sorted(eyes, key=lambda t: -t[1])[:5]],
+        }  # fmt: skip
+
     def key(t: tuple[str, float]) -> float:
         return t[1]
 
@@ -451,6 +480,16 @@ def _print_summary(summary: dict[str, Any]) -> None:
             f"{100 * e['median']:.2f} % of the head height over {e['profiles']} profiles; above "
             f"3 %: {e['above_3_percent']}; worst: {worst}; left out ({len(e['left_out'])}, the "
             f"fit's own PSNR there below {ALIGNMENT_CHECK_PSNR:g} dB): " + ", ".join(e["left_out"])
+        )
+    e = summary.get("eye placement error")
+    if e:
+        worst = ", ".join(f"{w['view']} {100 * w['value']:.1f} %" for w in e["worst"])
+        print(
+            f"eye placement error: mean {100 * e['mean']:.2f} %  median {100 * e['median']:.2f} %"
+            f" of the head height over {e['views']} views with an eye found; above 5 %: "
+            f"{e['above_5_percent']}; worst: {worst}; no eye found near the render's "
+            f"({len(e['no_eye_near'])}: misplaced by more than {100 * EYE_SEARCH:g} %, or not "
+            f"detected): " + ", ".join(e["no_eye_near"])
         )
     for subject, err in summary["fit_failures"].items():
         print(f"  fit failed {subject}: {err}")
@@ -559,6 +598,11 @@ def main() -> int:
         "--check-alignment", action="store_true",
         help="also align each face to its own profile photos, where the answer is known",
     )  # fmt: skip
+    ap.add_argument(
+        "--check-eyes", action="store_true",
+        help="also measure each aligned view's eyes against the photo's (OpenCV's Haar eye "
+        "cascade; benches/_eye_check.py)",
+    )  # fmt: skip
     args = ap.parse_args()
     root = Path(args.folder)
     if not root.is_dir():
@@ -584,7 +628,7 @@ def main() -> int:
     if args.fits:
         Path(args.fits).mkdir(parents=True, exist_ok=True)
     s = Settings(
-        yaw=abs(args.yaw), check_alignment=args.check_alignment,
+        yaw=abs(args.yaw), check_alignment=args.check_alignment, check_eyes=args.check_eyes,
         fit_options=_options(args.option, "--option"),
         texture_options=_options(args.texture_option, "--texture-option"), fits=args.fits,
         features=not args.no_features, placement=not args.no_placement, tiles=out is not None,

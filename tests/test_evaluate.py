@@ -210,6 +210,19 @@ def test_refine_by_features_recovers_a_small_shift_within_its_radius() -> None:
     got, _ = ev.refine_by_features(render_image, region, photo, (130, 150), 4, 300.0)
     assert got[0] >= 126  # the radius bounds the search
     assert ev.refine_by_features(render_image, ~region, photo, (5, 6), 4, 300.0)[0] == (5, 6)
+    # two regions: each correlation normalized over its own pixels, their mean decides; a
+    # small region the photo contradicts (its pixels replaced) outweighs its size
+    top, rest = region.copy(), region.copy()
+    top[20:], rest[:20] = False, False
+    got, score = ev.refine_by_features(render_image, [top, rest], photo, (124, 147), 6, 300.0)
+    assert got == (120, 150) and score > 0.9
+    other = photo.copy()
+    other[150:170, 120:240] = photo[153:173, 122:242]  # the top rows seen 2 px left, 3 up
+    alone, _ = ev.refine_by_features(render_image, rest, other, (124, 147), 6, 300.0)
+    both, _ = ev.refine_by_features(render_image, [top, rest], other, (124, 147), 6, 300.0)
+    assert alone == (120, 150) and both != alone
+    with pytest.raises(InputError, match="region"):
+        ev.refine_by_features(render_image, [], photo, (124, 147), 6, 300.0)
 
 
 def test_draw_outline_draws_the_boundary_only() -> None:
@@ -306,6 +319,30 @@ def test_the_truth_against_itself(
     # the moved camera redraws the render where the comparison put it
     img = render(truth, camera=right.camera, light=STUDIO_LIGHT)
     assert (np.abs(img.astype(int) - right.image).max(axis=2) > 40)[right.render_mask].mean() < 0.01
+
+
+def test_the_eyes_decide_the_placement(
+    truth: types.SimpleNamespace, photos: dict[str, np.ndarray], subject: facers.SyntheticSubject,
+) -> None:  # fmt: skip
+    """A lower face that lies elsewhere than the render's (the photo's mouth and jaw moved down
+    by 2 % of the head height, as a fitted jaw that protrudes or sags differs) leaves the
+    placement on the eyes: the feature stage compares only the pixels near the eyes."""
+    view = "three_quarter_left"
+    f = subject.cameras["left"].focal
+    right = ev.evaluate_view(truth, photos[view], 45, scale=f, light=STUDIO_LIGHT)
+    cut = round(right.rows["eye"] + 0.35 * (right.rows["chin"] - right.rows["eye"]))
+    drop = round(0.02 * right.head_height)
+    sagged = photos[view].copy()
+    sagged[cut + drop :] = photos[view][cut : len(sagged) - drop]
+    got = ev.evaluate_view(truth, sagged, 45, scale=f, light=STUDIO_LIGHT)
+    assert abs(got.shift[0] - right.shift[0]) <= 1 and abs(got.shift[1] - right.shift[1]) <= 1
+    # the region: both eyes' neighbourhoods inside the render, nothing near the mouth
+    nr = ev.render_novel(truth, 45, scale=f, light=STUDIO_LIGHT)
+    region = ev.view._eye_region(truth, nr.camera, nr.mask, nr.head_height)
+    rows = np.nonzero(region.any(axis=1))[0]
+    assert region.any() and not (region & ~nr.mask).any()
+    assert rows.max() < nr.rows["eye"] + ev.EYE_PATCH * nr.head_height + 1
+    assert rows.min() > nr.rows["eye"] - ev.EYE_PATCH * nr.head_height - 1
 
 
 @pytest.mark.parametrize("view", list(ev.THREE_QUARTER_VIEWS))

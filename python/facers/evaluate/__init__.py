@@ -33,12 +33,17 @@ and pitch stay as above, so a head of the wrong size or depth shows in every fig
    and 025, 8–46 % of the head height from where the fit itself puts the head; the face side
    within 2.2 %).
 2. *Features* (:func:`refine_by_features`): within :data:`FEATURE_RADIUS` of the head height
-   around each candidate, the shift at which the render's face (brows to chin) best
-   correlates with the photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils,
-   lips; not the light's gradients); the best correlation decides. The silhouette alone
-   slides along a smooth outline and leaves the eyes apart, or matches a badly fitted face
-   side to the neck; the window keeps the features from locking onto another part of the
-   photo (found up to 22 % of the head height away without it, on FRLL 005).
+   around each candidate, how well the render's face (brows to chin) correlates with the
+   photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils, lips; not the light's
+   gradients); the best candidate is kept, and around it the shift at which the face and the
+   eyes (within :data:`EYE_PATCH` of the head height of each eye's centre) correlate best,
+   the mean of the two correlations, decides. The face alone let a fitted mouth and jaw that
+   protrude more than the person's, and the shading, move renders 7–9 % of the head height
+   off the photo's eyes; the eyes alone took brows for eyes (:data:`EYE_PATCH`). The
+   silhouette alone slides along a smooth outline and leaves the eyes apart, or matches a
+   badly fitted face side to the neck; the window keeps the features from locking onto
+   another part of the photo (found up to 22 % of the head height away without it, on FRLL
+   005).
    ``features=False`` skips the stage (the silhouette's best).
 
 For a fitted face's three-quarter photo (:func:`evaluate_three_quarter`) the silhouette stage
@@ -111,6 +116,7 @@ from .align import (
     CANDIDATE_COST,
     CANDIDATE_SEPARATION,
     CHAMFER_TRUNCATION,
+    EYE_PATCH,
     FEATURE_RADIUS,
     OUTLINE_CANDIDATES,
     PLACEMENT_WINDOW,
@@ -161,6 +167,7 @@ __all__ = [
     "CANDIDATE_COST",
     "CANDIDATE_SEPARATION",
     "CHAMFER_TRUNCATION",
+    "EYE_PATCH",
     "FEATURE_RADIUS",
     "NCC_ERODE",
     "OUTLINE_CANDIDATES",

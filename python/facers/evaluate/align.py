@@ -34,6 +34,21 @@ CANDIDATE_COST = 0.2
 #: (:func:`refine_by_features`), a fraction of the head height.
 FEATURE_RADIUS = 0.1
 
+#: The feature stage's second region: the render's pixels within this many head heights of
+#: either eye's centre (:func:`facers.evaluate.evaluate_view`: the candidate is chosen by the
+#: face from the brows to the chin, the shift around it by the face and the eyes together).
+#: The eyes are where a fitted face and the photo agree best at ±45°: the face alone let a
+#: fitted mouth and jaw that protrude more than the person's, and the shading, move FRLL
+#: 096's, 099's and 003 R's renders 0.07–0.09 head heights off the photo's eyes; the eyes
+#: alone took the brows for the eyes (010 L, 033 L: 0.17–0.25 head heights too high).
+#: Judged by OpenCV's Haar eye cascade on the 100 three-quarter photos of FRLL-50
+#: (``benches/eval_novel_view.py --check-eyes``, 2026-12-24, the same fits of main 41707d4;
+#: 94 views with an eye found near the render's): the render's eyes lie a mean 2.38 % of the
+#: head height from the photo's (median 1.84 %, 7 views above 5 %) against 3.11 % (2.55 %,
+#: 11) with the face alone; IoU 0.888 → 0.895, far-side outline 2.6 → 2.2 %, NCC 0.603 →
+#: 0.584 (the face alone chose the shift at which the face's grey levels agree best).
+EYE_PATCH = 0.1
+
 #: The studio's window for the silhouette stage (:func:`facers.evaluate.evaluate_three_quarter`):
 #: how far (columns, rows; fractions of the head height) the skull's box centre may land from
 #: where the profile photo of the same camera shows it. The three-quarter photos share the
@@ -259,40 +274,61 @@ def refine_by_features(
     """The feature stage of the alignment: the shift within ``radius`` pixels (each way) of
     ``start`` at which the render's band-passed grey levels (:func:`bandpass`) inside
     ``region`` (h, w) correlate best with the photo's, and that correlation (zero-mean,
-    normalized over ``region``; :func:`cv2.matchTemplate`'s ``TM_CCOEFF_NORMED``). ``start``
-    itself where nothing can be compared (a region outside the photo, or flat)."""
-    reg = _mask(region, "region")
+    normalized over ``region``; :func:`cv2.matchTemplate`'s ``TM_CCOEFF_NORMED``). ``region``
+    may be a sequence of such masks: then the mean of their correlations decides (each
+    normalized over its own pixels, so a small region counts as much as a large one).
+    ``start`` itself where nothing can be compared (a region outside the photo, or flat)."""
     img = as_image(render_image, "render_image", channels=(3,))
     ph = as_image(photo, "photo", channels=(3,))
-    if reg.shape != img.shape[:2]:
-        raise ShapeError(f"region: shape {reg.shape} differs from render_image's")
-    if not reg.any():
-        return (int(start[0]), int(start[1])), math.nan
-    rr, cc = np.nonzero(reg)
-    r0, r1, c0, c1 = int(rr.min()), int(rr.max()) + 1, int(cc.min()), int(cc.max()) + 1
-    tpl = bandpass(img, head_height, mask=reg)[r0:r1, c0:c1]
-    tmask = reg[r0:r1, c0:c1].astype(np.float32)
+    hh = as_positive(head_height, "head_height")
+    masks = [region] if isinstance(region, np.ndarray) or not isinstance(region, (list, tuple)) \
+        else list(region)  # fmt: skip
+    regs = [_mask(m, "region") for m in masks]
+    if not regs:
+        raise InputError("region: expected a mask or a non-empty sequence of masks")
+    for reg in regs:
+        if reg.shape != img.shape[:2]:
+            raise ShapeError(f"region: shape {reg.shape} differs from render_image's")
+    x0, y0 = int(start[0]), int(start[1])
     rad = max(0, int(radius))
-    # the photo's window: every placement of the template's top-left within the radius
-    x0, y0 = int(start[0]) + c0 - rad, int(start[1]) + r0 - rad
-    th, tw = tpl.shape
-    win = np.zeros((th + 2 * rad, tw + 2 * rad), np.float32)
+    boxes = []
+    for reg in regs:
+        if reg.any():
+            rr, cc = np.nonzero(reg)
+            boxes.append((reg, int(rr.min()), int(rr.max()) + 1, int(cc.min()), int(cc.max()) + 1))
+    if not boxes:
+        return (x0, y0), math.nan
+    # the photo, band-passed where any region's placements reach (with room for the blurs)
     h, w = ph.shape[:2]
-    ys, xs = max(y0, 0), max(x0, 0)
-    ye, xe = min(y0 + win.shape[0], h), min(x0 + win.shape[1], w)
+    ya = y0 + min(b[1] for b in boxes) - rad
+    yb = y0 + max(b[2] for b in boxes) + rad
+    xa = x0 + min(b[3] for b in boxes) - rad
+    xb = x0 + max(b[4] for b in boxes) + rad
+    ys, ye, xs, xe = max(ya, 0), min(yb, h), max(xa, 0), min(xb, w)
     if ys >= ye or xs >= xe:
-        return (int(start[0]), int(start[1])), math.nan
-    # band-passed where it is needed (with room for the blurs: as the whole photo's there)
-    m = math.ceil(4 * BANDPASS_SIGMAS[1] * as_positive(head_height, "head_height"))
-    ya, xa = max(ys - m, 0), max(xs - m, 0)
-    bp = bandpass(ph[ya : min(ye + m, h), xa : min(xe + m, w)], head_height)
-    win[ys - y0 : ye - y0, xs - x0 : xe - x0] = bp[ys - ya : ye - ya, xs - xa : xe - xa]
-    score = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED, mask=tmask)
-    score[~np.isfinite(score)] = -np.inf
-    if not np.isfinite(score).any():
-        return (int(start[0]), int(start[1])), math.nan
-    i, j = np.unravel_index(int(np.argmax(score)), score.shape)
-    return (int(start[0]) + int(j) - rad, int(start[1]) + int(i) - rad), float(score[i, j])
+        return (x0, y0), math.nan
+    m = math.ceil(4 * BANDPASS_SIGMAS[1] * hh)
+    py, px = max(ys - m, 0), max(xs - m, 0)
+    bp = bandpass(ph[py : min(ye + m, h), px : min(xe + m, w)], hh)
+    win = np.zeros((yb - ya, xb - xa), np.float32)
+    win[ys - ya : ye - ya, xs - xa : xe - xa] = bp[ys - py : ye - py, xs - px : xe - px]
+    total: NDArray[np.float32] | None = None
+    for reg, r0, r1, c0, c1 in boxes:
+        tpl = bandpass(img, hh, mask=reg)[r0:r1, c0:c1]
+        tmask = reg[r0:r1, c0:c1].astype(np.float32)
+        # every placement of this template's top-left within the radius
+        oy, ox = y0 + r0 - rad - ya, x0 + c0 - rad - xa
+        sub = win[oy : oy + (r1 - r0) + 2 * rad, ox : ox + (c1 - c0) + 2 * rad]
+        score = np.asarray(
+            cv2.matchTemplate(sub, tpl, cv2.TM_CCOEFF_NORMED, mask=tmask), np.float32
+        )
+        score[~np.isfinite(score)] = -np.inf
+        total = score if total is None else np.asarray(total + score, np.float32)
+    assert total is not None
+    if not np.isfinite(total).any():
+        return (x0, y0), math.nan
+    i, j = np.unravel_index(int(np.argmax(total)), total.shape)
+    return (x0 + int(j) - rad, y0 + int(i) - rad), float(total[i, j]) / len(boxes)
 
 
 def _place(src: NDArray[Any], shape: tuple[int, ...], dx: int, dy: int, fill: Any) -> Any:

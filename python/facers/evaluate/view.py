@@ -23,6 +23,7 @@ from .align import (
     CANDIDATE_COST,
     CANDIDATE_SEPARATION,
     CHAMFER_TRUNCATION,
+    EYE_PATCH,
     FEATURE_RADIUS,
     OUTLINE_CANDIDATES,
     PLACEMENT_WINDOW,
@@ -213,7 +214,8 @@ def evaluate_view(
     light : Light, optional
         The render's light (default unlit).
     features : bool, default True
-        Refine the silhouette's shift by the features (:func:`refine_by_features`).
+        Refine the silhouette's shift by the features (:func:`refine_by_features` on the face
+        from the brows to the chin and on the eyes, :data:`EYE_PATCH`).
     erode : int
         Erosion of the common silhouette for the NCC, pixels.
     anchor : (point, pixel), optional
@@ -257,20 +259,26 @@ def evaluate_view(
     )  # fmt: skip
     start, shift, best = cands[0][0], cands[0][0], -math.inf
     if features:
-        region = nr.mask.copy()
-        lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), region.shape[0])
-        region[:lo] = False
-        region[hi:] = False
-        region = _erode(region, max(1, round(0.01 * hh)))
+        face_rows = nr.mask.copy()
+        lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), face_rows.shape[0])
+        face_rows[:lo] = False
+        face_rows[hi:] = False
+        inside = _erode(nr.mask, max(1, round(0.01 * hh)))
+        face_rows &= inside
+        radius = round(FEATURE_RADIUS * hh)
+        # the candidate whose neighbourhood the face correlates best with; then the shift
+        # there at which the face and the eyes together do (the eyes alone can take brows
+        # for eyes at another candidate: FRLL 033 L, 0.25 head heights too high)
         worst = cands[0][1] + CANDIDATE_COST * CHAMFER_TRUNCATION * hh
         for cand, cost in cands:
             if cost > worst:
                 continue
-            got, sc = refine_by_features(
-                nr.image, region, img, cand, round(FEATURE_RADIUS * hh), hh
-            )
+            _, sc = refine_by_features(nr.image, face_rows, img, cand, radius, hh)
             if math.isfinite(sc) and sc > best:
-                start, shift, best = cand, got, sc
+                start, best = cand, sc
+        if math.isfinite(best):
+            eyes = _eye_region(mesh, nr.camera, inside, hh)
+            shift, best = refine_by_features(nr.image, [face_rows, eyes], img, start, radius, hh)
     score = best if math.isfinite(best) else math.nan
     dx, dy = shift
     shape = img.shape[:2]
@@ -304,6 +312,22 @@ def evaluate_view(
 
 
 _EARS = {"L": ("ear_top_L", "ear_bottom_L"), "R": ("ear_top_R", "ear_bottom_R")}
+_EYE_CORNERS = (("eye_outer_L", "eye_inner_L"), ("eye_outer_R", "eye_inner_R"))
+
+
+def _eye_region(mesh: Any, camera: Camera, mask: BoolImage, head_height: float) -> BoolImage:
+    """The pixels of ``mask`` within :data:`EYE_PATCH` head heights of either eye's centre
+    (the mean of its corners) through ``camera``: the feature stage's second region
+    (:func:`evaluate_view`)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    lm = mesh.landmarks
+    px = camera.project(v[[lm[k] for pair in _EYE_CORNERS for k in pair]])
+    rows, cols = np.ogrid[: mask.shape[0], : mask.shape[1]]
+    near = np.zeros(mask.shape, bool)
+    for c, r in (px[0:2].mean(axis=0), px[2:4].mean(axis=0)):
+        near |= (cols - c) ** 2 + (rows - r) ** 2 <= (EYE_PATCH * head_height) ** 2
+    out: BoolImage = near & mask
+    return out
 
 
 def _shown_ear(mesh: Any, camera: Camera) -> tuple[float, float] | None:
