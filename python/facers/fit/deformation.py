@@ -142,12 +142,19 @@ from ..head import Head
 from ..projection import PHOTO_VIEWS
 from .constraints import Constrained, ConstraintSet
 from .silhouettes import (
+    PROFILE_LINE_REACH_RATIO,
+    SILHOUETTE_CELL_RATIO,
     SILHOUETTE_MAX_PASSES,
     SILHOUETTE_REACH_RATIO,
     SILHOUETTE_SPARSE,
     SILHOUETTE_WIDE_REACH_RATIO,
+    keep_rows,
+    mask_normals,
     match_view,
     outside_view,
+    ramp,
+    reread_rows,
+    soft_profile_rows,
     view_outline,
 )
 
@@ -304,9 +311,15 @@ def deform_mesh(
                 if options.silhouettes and PRIOR_REMATCH_VIEWS:  # matched again on the prior's
                     cur = v2.astype(np.float64)
                     views = list(PRIOR_REMATCH_VIEWS)
-                    for view, (sid, st, _) in zip(views, _parallel(match, views, cur), strict=True):
-                        kept[view] = ConstraintSet.rows(sid, st, lam, "silhouettes", view)
-                        counts[view] = len(sid)
+                    if PRIOR_REMATCH == "match":  # every choice made again (not continuous)
+                        matched = _parallel(match, views, cur)
+                        for view, (sid, st, _) in zip(views, matched, strict=True):
+                            kept[view] = ConstraintSet.rows(sid, st, lam, "silhouettes", view)
+                            counts[view] = len(sid)
+                    else:
+                        for view in views:
+                            kept[view] = _rematch_soft(view, kept[view], head, cur, proj, norm, lam)
+                            counts[view] = len(kept[view].ids)
                     silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
                     rows = fixed + silhouettes
                     v2 = interpolate(base2, rows, sig, affine)
@@ -316,6 +329,56 @@ def deform_mesh(
                         silhouettes = silhouettes + extra
                         v2 = interpolate(base2, rows + extra, sig, affine)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+def _rematch_soft(
+    view: str, cs: ConstraintSet, head: Head, cur: NDArray[np.float64], proj: Any, norm: Any,
+    lam: float,
+) -> ConstraintSet:  # fmt: skip
+    """A profile's silhouette rows ``cs`` (matched on eq. 3's fit) matched again on the shape
+    prior's fit ``cur`` without a discrete choice (module docstring, "The profiles matched
+    again"): the rim's row-matched targets read again on each vertex's row now
+    (:func:`facers.fit.silhouettes.reread_rows`), and the profile line's rows
+    (:func:`facers.fit.silhouettes.soft_profile_rows`, each row's λ ``lam`` over its weight)
+    in place of the rim's rows of the line in front of the eye corner from the rows kept to the
+    chin, which fade out (λ over one minus the region's weight) as the line's rows fade in."""
+    if view == "front" or not len(cs.ids):
+        return cs
+    photo = norm.photos[view]
+    mask = photo.silhouette
+    normals = photo.derived("silhouette_normals", lambda _: mask_normals(mask))
+    kp = norm.normalized_keypoints[view]
+    top = keep_rows(kp, norm.l_y)[0]
+    width = SILHOUETTE_CELL_RATIO * norm.l_y
+    limit = (0.1 if PROFILE_LINE_REACH_RATIO is None else PROFILE_LINE_REACH_RATIO) * norm.l_y
+    line = np.asarray(head.feature_lines["side_contour"], np.int64)
+    t = reread_rows(view, cur, proj, mask, normals, cs.ids, np.array(cs.targets), limit)
+    noise = np.array(cs.noise)
+    on_line = np.isfinite(t[:, 2]) & np.isnan(t[:, 1]) & np.isin(cs.ids, line)
+    ec = kp["eye_corner"][0]
+    sign = 1 if kp["nose_tip"][0] > ec else -1
+    chin = kp["chin"][1]
+    keep = np.ones(len(cs.ids), bool)
+    at = proj.normalized(view, cur[cs.ids])
+    for k in np.flatnonzero(on_line):
+        c, r = float(at[k, 0]), float(at[k, 1])
+        region = ramp((c - ec) * sign, width) * ramp(chin - r, width)
+        if np.isfinite(top):
+            region *= ramp(r - top, width)
+        if 1.0 - region < _MIN_WEIGHT:
+            keep[k] = False
+        else:
+            noise[k] = noise[k] / (1.0 - region)
+    pid, pt, pw = soft_profile_rows(view, head, cur, proj, mask, normals, kp, top, limit, width)
+    ok = pw >= _MIN_WEIGHT
+    n = int(ok.sum())
+    old = type(cs)(cs.ids[keep], t[keep], noise[keep], cs.source[keep], cs.view[keep])
+    new = type(cs)(pid[ok], pt[ok], lam / pw[ok], np.full(n, "silhouettes"), np.full(n, view))
+    return ConstraintSet.concat([old, new])
+
+
+#: A faded row (:func:`_rematch_soft`) weighing less than this is left out.
+_MIN_WEIGHT = 0.02
 
 
 def _outside_rows(
@@ -334,10 +397,14 @@ def _outside_rows(
 
 
 #: The views whose silhouette rows are matched once more on the shape prior's fit
-#: (:func:`deform_mesh`; module docstring, "The profiles matched again"): none by default
-#: (``("left", "right")`` matches the profiles again; it made a studio re-fit from keypoints
-#: rounded to 0.01 px differ by up to 0.011 units, against 0.005 without).
-PRIOR_REMATCH_VIEWS: tuple[str, ...] = ()
+#: (:func:`deform_mesh`; module docstring, "The profiles matched again"): the profiles
+#: (``()``: none, the rows matched on eq. 3's fit stay).
+PRIOR_REMATCH_VIEWS: tuple[str, ...] = ("left", "right")
+
+#: How they are matched again: ``"soft"`` (:func:`_rematch_soft`, continuous in the fit) or
+#: ``"match"`` (:func:`facers.fit.silhouettes.match_view` from scratch, every rim cell, test and
+#: row chosen again: a re-fit from keypoints rounded to 0.01 px differed by up to 0.011 units).
+PRIOR_REMATCH = "soft"
 
 #: A thread that reads the packaged shape prior (once per process) while the deformation's
 #: silhouette passes run; :func:`_prior_fit` then finds it read, or waits for it.

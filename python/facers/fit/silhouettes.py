@@ -133,7 +133,10 @@ __all__ = [
     "outside_rows",
     "outside_view",
     "profile_rows",
+    "ramp",
+    "reread_rows",
     "silhouette_rows",
+    "soft_profile_rows",
     "view_outline",
 ]
 
@@ -746,3 +749,147 @@ def profile_rows(
     t[:, 1] = np.nan
     ids, first = np.unique(np.array(out_ids, np.int64), return_index=True)
     return ids, t[first]
+
+
+def reread_rows(
+    view: str,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]],
+    ids: NDArray[np.int64],
+    t: NDArray[np.float64],
+    reach: float,
+) -> NDArray[np.float64]:
+    """A profile's row-matched silhouette targets ``t`` (n, 3: z, y NaN) of vertices ``ids``
+    read again on the mesh ``v``: each at the silhouette's edge on the vertex's row now, the
+    edge tracked from the old target's (the crossing of the same orientation nearest it within
+    ``reach`` pixels), linearly interpolated between the two pixel rows around the vertex's
+    row (continuous in ``v``). The set of rows and their directions stay; a row whose edge is
+    not found keeps its target. Other rows (y targets, front view) are returned as they were."""
+    out = np.array(t, np.float64)
+    if view == "front" or not len(ids):
+        return out
+    h, w = mask.shape
+    hx, _ = normals
+    s, c0 = proj.scale, proj.cols[view]
+    sgn = -1.0 if view == "left" else 1.0  # column = c0 + sgn * s * z
+    rows = np.flatnonzero(np.isfinite(out[:, 2]) & np.isnan(out[:, 1]))
+    if not len(rows):
+        return out
+    p = proj.normalized(view, v[ids[rows]])
+    far = max(1, math.ceil(reach))
+    for k, (c, r) in zip(rows, p, strict=True):
+        old = c0 + sgn * s * out[k, 2]
+        ri = min(max(round(r), 0), h - 1)
+        ci = min(max(round(old), 0), w - 1)
+        outward = 1 if hx[ri, ci] > 0 else -1 if hx[ri, ci] < 0 else 0
+        if not outward or not math.isfinite(c):
+            continue
+        r0 = math.floor(r)
+        f = r - r0
+        edges = []
+        for rr, wt in ((r0, 1.0 - f), (r0 + 1, f)):
+            if not 0 <= rr < h:
+                continue
+            e = _mask_crossing(mask[rr], old - 0.5 * outward, outward, far)
+            if math.isfinite(e):
+                edges.append((e, wt))
+        if not edges:
+            continue
+        wsum = sum(wt for _, wt in edges)
+        col = sum(e * wt for e, wt in edges) / wsum if wsum > 0 else edges[0][0]
+        out[k, 2] = sgn * (col - c0) / s
+    return out
+
+
+def ramp(margin: float, width: float) -> float:
+    """A test's soft pass: 0.5 at its threshold (``margin`` 0), 0 or 1 half ``width`` past it."""
+    return min(max(0.5 + margin / width, 0.0), 1.0)
+
+
+def _row_edge(mask: NDArray[np.bool_], r: float, start: float, outward: int, reach: int) -> float:
+    """:func:`_mask_crossing` on the sub-pixel row ``r``: linearly between the two pixel rows
+    around it (NaN if the edge is found on neither; one row's edge if on one only)."""
+    h = mask.shape[0]
+    r0 = math.floor(r)
+    f = r - r0
+    got = []
+    for rr, wt in ((r0, 1.0 - f), (r0 + 1, f)):
+        if 0 <= rr < h:
+            e = _mask_crossing(mask[rr], start, outward, reach)
+            if math.isfinite(e):
+                got.append((e, wt))
+    if not got:
+        return float("nan")
+    if len(got) == 1:
+        return got[0][0]
+    return got[0][0] * got[0][1] + got[1][0] * got[1][1]
+
+
+def soft_profile_rows(
+    view: str,
+    head: Head,
+    v: NDArray[np.float64],
+    proj: Projection,
+    mask: NDArray[np.bool_],
+    normals: tuple[NDArray[np.float32], NDArray[np.float32]],
+    kp: Keypoints,
+    top: float,
+    limit: float,
+    width: float,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`profile_rows` with every test soft: a line vertex's row weighs the product of
+    its tests' ramps (:func:`_ramp`, ``width`` pixels for the rows, the eye corner's column and
+    the reach, 0.3 in log ratio for the dominance tests, 0.2 in cosine for the normal test),
+    and its edge is read between the pixel rows around the vertex's (:func:`_row_edge`): the
+    rows and their weights are continuous in ``v`` (a row fades in and out instead of
+    appearing). Returns (ids, (n, 3) targets: z only, weights in (0, 1])."""
+    line = np.asarray(head.feature_lines["side_contour"], np.int64)
+    if len(line) < 3:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0)
+    p = proj.normalized(view, v[line])
+    d = np.gradient(p, axis=0)
+    ec = kp["eye_corner"][0]
+    sign = 1 if kp["nose_tip"][0] > ec else -1
+    chin = kp["chin"][1]
+    h, w = mask.shape
+    hx, hy = normals
+    reach = max(1, math.ceil(limit + width))
+    out_ids: list[int] = []
+    fitted: list[tuple[float, float]] = []
+    weights: list[float] = []
+    log_dom = math.log(SILHOUETTE_DOMINANCE)
+    for k in range(len(line)):
+        c, r = float(p[k, 0]), float(p[k, 1])
+        wt = ramp(r - top, width) if math.isfinite(top) else 1.0
+        wt *= ramp(chin - r, width) * ramp((c - ec) * sign, width)
+        dx, dy = abs(float(d[k, 0])), abs(float(d[k, 1]))
+        wt *= ramp(math.log(max(dy, 1e-12) / max(dx, 1e-12)) - log_dom, 0.3)
+        if wt <= 0:
+            continue
+        hit = _row_edge(mask, r, c, sign, reach)
+        if not math.isfinite(hit):
+            continue
+        wt *= ramp(limit - abs(hit - c), width)
+        ri = min(max(round(r), 0), h - 1)
+        ci = min(max(round(hit), 0), w - 1)
+        n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
+        if n_img[0] * sign <= 0:
+            continue
+        wt *= ramp(math.log(abs(n_img[0]) / max(abs(n_img[1]), 1e-12)) - log_dom, 0.3)
+        tangent = d[k] / max(float(np.hypot(*d[k])), 1e-12)
+        n_line = np.array([abs(tangent[1]) * sign, -tangent[0] * np.sign(tangent[1]) * sign])
+        cos = float(n_img @ n_line) / max(float(np.hypot(*n_img)), 1e-12)
+        wt *= ramp(cos - PROFILE_LINE_COS, 0.2)
+        if wt <= 0:
+            continue
+        out_ids.append(int(line[k]))
+        fitted.append((hit, r))
+        weights.append(wt)
+    if not out_ids:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0)
+    t = targets(view, np.array(fitted), proj)
+    t[:, 1] = np.nan
+    ids, first = np.unique(np.array(out_ids, np.int64), return_index=True)
+    return ids, t[first], np.asarray(weights, np.float64)[first]
