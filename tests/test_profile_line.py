@@ -4,6 +4,7 @@ profile line matched row by row to the silhouette's edge (profile_rows)."""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -20,6 +21,8 @@ from facers.fit.silhouettes import (
     keep_rows,
     mask_normals,
     profile_rows,
+    reread_rows,
+    soft_profile_rows,
 )
 from facers.projection import Projection
 
@@ -97,6 +100,74 @@ def test_the_profile_line_goes_to_the_silhouettes_edge_on_its_rows() -> None:
     assert {int(rows[i]) for i in ids} >= {340, 400, 500, 550, 570, 650, 700}
 
 
+def _slanted_mask() -> np.ndarray:
+    """A left profile's face edge running down and back: column 380 + 0.3 · (row − 250)."""
+    mask = np.zeros((900, 1000), bool)
+    for r in range(900):
+        mask[r, int(np.ceil(380.0 + 0.3 * (r - 250))) :] = True
+    return mask
+
+
+def test_the_soft_profile_rows_are_continuous_in_the_mesh() -> None:
+    """The rematch's profile line rows (soft_profile_rows): a line moved by 0.01 px moves its
+    targets and weights by about as much, where profile_rows' pixel rows jump a pixel; a vertex
+    at a test's threshold (the rows kept) weighs a half, and fades out beyond it."""
+    proj = _projection()
+    mask = _slanted_mask()
+    normals = mask_normals(mask)
+    kp = _side("anthropometric")
+    top = keep_rows(kp, L_Y)[0]
+    rows = np.arange(top - 20.0, 700.0, 7.3)
+    cols = 380.0 + 0.3 * (rows - 250) + 20.0  # 20 px behind the edge, along it
+    steps = []
+    hard = []
+    for k in range(0, 120):
+        shift = np.array([0.0, 0.01 * k])
+        head, v = _line(proj, np.column_stack([cols, rows]) + shift)
+        ids, t, w = soft_profile_rows("left", head, v, proj, mask, normals, kp, top, 60.0, 7.2)
+        hid, ht = profile_rows("left", head, v, proj, mask, normals, kp, top, 60.0)
+        steps.append((ids, t[:, 2], w))
+        hard.append((hid, ht[:, 2]))
+        assert np.isnan(t[:, :2]).all() and ((w > 0) & (w <= 1)).all()
+    for (i0, z0, w0), (i1, z1, w1) in itertools.pairwise(steps):
+        common, a, b = np.intersect1d(i0, i1, return_indices=True)
+        assert len(common) >= len(i0) - 1
+        # 0.01 px down the edge: at most 0.01 px of target (between two pixel rows whose edges
+        # are a pixel apart; model units times the scale: pixels)
+        assert np.abs(z0[a] - z1[b]).max() * proj.scale < 0.0101
+        assert np.abs(w0[a] - w1[b]).max() < 0.01
+    z_hard = [dict(zip(i.tolist(), z.tolist(), strict=True)) for i, z in hard]
+    jumps = max(abs(z_hard[k][i] - z_hard[k + 1][i]) * proj.scale for k in range(len(hard) - 1)
+                for i in z_hard[k] if i in z_hard[k + 1])  # fmt: skip
+    assert jumps > 0.9  # (the hard rows: a pixel row's edge, a pixel further on the next)
+    # the vertex nearest the rows kept: about a half; above them by more than half the ramp: out
+    head, v = _line(proj, np.column_stack([cols, rows]))
+    ids, _, w = soft_profile_rows("left", head, v, proj, mask, normals, kp, top, 60.0, 7.2)
+    weight = dict(zip(ids.tolist(), w.tolist(), strict=True))
+    assert all(rows[i] >= top - 3.6 for i in ids)
+    near = int(np.argmin(np.abs(rows - top)))
+    assert abs(weight[near] - (0.5 + (rows[near] - top) / 7.2)) < 0.05
+
+
+def test_rows_read_again_on_the_vertex_row_now() -> None:
+    """reread_rows: a row-matched target (z) read again at the vertex's row after the mesh moved
+    down 10.25 px, on the edge tracked from the old target, between the two pixel rows."""
+    proj = _projection()
+    mask = _slanted_mask()
+    _, v = _line(proj, np.array([[420.0, 400.0], [420.0, 500.0]]))
+    old = np.full((2, 3), np.nan)
+    old[:, 2] = (proj.cols["left"] - np.array([425.0, 455.0]) + 0.5) / proj.scale
+    moved = v.copy()
+    moved[:, 1] -= 10.25 / proj.scale
+    t = reread_rows("left", moved, proj, mask, mask_normals(mask), np.arange(2), old, 30.0)
+    col = proj.cols["left"] - proj.scale * t[:, 2]
+    # the mask's edge on pixel row r is at ceil(380 + 0.3 (r - 250)) - 0.5
+    edge = [np.ceil(380.0 + 0.3 * (r - 250)) - 0.5 for r in (410, 411, 510, 511)]
+    assert abs(col[0] - (0.75 * edge[0] + 0.25 * edge[1])) < 1e-6
+    assert abs(col[1] - (0.75 * edge[2] + 0.25 * edge[3])) < 1e-6
+    assert np.isnan(t[:, :2]).all()
+
+
 FRLL_025 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll" / "025"
 
 
@@ -150,16 +221,21 @@ def test_the_profiles_are_matched_again_on_the_shape_priors_fit(
 ) -> None:
     """FRLL-50 070: the shape prior moves the midline's vertices along the profile, so the
     profile line's rows matched before it put their depths on other rows (1.16 / 1.17 % of the
-    head height off the photos' profiles); matched again on the prior's fit
-    (facers.fit.deformation.PRIOR_REMATCH_VIEWS, off by default) the line lies within 1 %
-    (0.85 / 0.84 %)."""
+    head height off the photos' profiles); matched again on the prior's fit by default
+    (facers.fit.deformation.PRIOR_REMATCH "soft", continuous) the line lies within 1.1 %
+    (1.06 / 1.06 %), matched from scratch ("match", every discrete choice made again) within
+    1 % (0.85 / 0.84 %)."""
     import facers.fit.deformation as deformation
 
-    assert deformation.PRIOR_REMATCH_VIEWS == ()  # off by default (the studio's re-fit)
-    monkeypatch.setattr(deformation, "PRIOR_REMATCH_VIEWS", ("left", "right"))
+    assert deformation.PRIOR_REMATCH_VIEWS == ("left", "right")
+    assert deformation.PRIOR_REMATCH == "soft"
     photos = [FRLL50_070 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
-    face = customize(*photos, texture=False)
-    assert face.prior_weights is not None  # the prior's path
-    for view, path in zip(("left", "right"), photos[1:], strict=True):
-        mean, _ = _profile_error(face, view, segment_foreground(load_photo(path, view)))
-        assert mean < 0.010, (view, mean)
+    views = ("left", "right")
+    masks = [segment_foreground(load_photo(p, v)) for p, v in zip(photos[1:], views, strict=True)]
+    for mode, bound in (("soft", 0.011), ("match", 0.010)):
+        monkeypatch.setattr(deformation, "PRIOR_REMATCH", mode)
+        face = customize(*photos, texture=False)
+        assert face.prior_weights is not None  # the prior's path
+        for view, mask in zip(views, masks, strict=True):
+            mean, _ = _profile_error(face, view, mask)
+            assert mean < bound, (mode, view, mean)

@@ -91,35 +91,72 @@ synthetic subjects at 1024² (``benches/bench_customize.py``), fit/eq. 1 with tr
 55.2 → 44.5 % (the paper's path 43.6 %), automatic 86.8 → 78.7 % (learned front detector) and
 64.4 → 57.8 % (heuristic; the paper's path 77.6 % and 56.5 %).
 
-**The profiles matched again on the prior's fit** (:data:`PRIOR_REMATCH_VIEWS`, off by default:
-see there). The silhouette
-rows are matched on eq. 3's fit from eq. 1's head; the profile line's rows
-(:func:`facers.fit.silhouettes.profile_rows`) give each midline vertex the silhouette's edge on
-the row where that vertex then sat (depth only). The prior moves the midline's vertices up and
-down the profile (its nose, lips and chin are another person's), so those depths landed on
-other rows: with the prior the profile line lay 1.34 % of the head height from the photo's
-against 1.26 % without (FRLL-50, ``benches/eval_frll_fit.py --models``), the nose's stretch
-0.66 % behind it against 0.39 %. The profiles are now matched once more on the prior's fit and
-eq. 3 runs again from the prior's head (the front's rows stay: its outline is the cheeks' and
-the crown's, which the prior moves along the rows they measure), when
-:data:`PRIOR_REMATCH_VIEWS` names them. All 50 (``benches/
-eval_frll_fit.py ../shared/faces/frll50 --models …``, 2026-12-24, loaded machine): profile line
-1.34 → 1.29 % of the head height (median 1.27 → 1.20 %; without the prior 1.26 %), the nose's
-stretch 0.66 → 0.41 % behind the photo's (0.39 % without the prior); 070 1.51 / 1.48 → 0.86 /
-0.78 %, 103 L 1.33 → 0.82 %, 101 R 2.02 → 1.49 %, worse 020 R 1.02 → 1.57 %, 007 L 0.98 → 1.35 %,
-061 R 2.97 → 3.07 % (its worst, 2.92 % without the prior); landmarks 2.39 → 2.40 % IOD
-(per subject within 0.2 %). The three-quarter views of all 50 (``benches/eval_novel_view.py
-../shared/faces/frll50 --jobs 1``): IoU 0.888 → 0.889 (at the best shift 0.916 / 0.916),
-far-side outline 2.60 → 2.47 %, NCC 0.603 → 0.600, PSNR through the input cameras 22.92 /
-22.66 / 23.22 → 22.97 / 22.80 / 23.49 dB. The NCC's loss is four views the evaluation now
-places elsewhere (its feature stage, on weak correlations: 061 L 0.35 → 0.22 moved 69 px, 066 R,
-099 R (IoU 0.815 → 0.912), 115 R); the median view's NCC rose 0.001.
-On 18 subjects (the 12 worst and median three-quarter views' and the six worst profiles) rows
-matched on all three views again measured the same profile (1.53 % against 1.53 %), and on
-12 subjects' three-quarter views the same IoU at the best shift (0.906 / 0.906; the placed
-IoU 0.846 → 0.851, NCC 0.598 → 0.602, PSNR through the input cameras +0.2 / +0.4 / +0.5 dB).
+**The profiles matched again on the prior's fit** (:data:`PRIOR_REMATCH_VIEWS`,
+:data:`PRIOR_REMATCH`). The silhouette rows are matched on eq. 3's fit from eq. 1's head; the
+profile line's rows (:func:`facers.fit.silhouettes.profile_rows`) give each midline vertex the
+silhouette's edge on the row where that vertex then sat (depth only). The prior moves the
+midline's vertices up and down the profile (its nose, lips and chin are another person's), so
+those depths landed on other rows: with the prior the profile line lay 1.34 % of the head
+height from the photo's against 1.26 % without (FRLL-50, ``benches/eval_frll_fit.py
+--models``), the nose's stretch 0.66 % behind it against 0.39 %. So the profiles' rows are
+matched once more on the prior's fit and eq. 3 runs again from the prior's head (the front's
+rows stay: its outline is the cheeks' and the crown's, which the prior moves along the rows
+they measure), continuously in the fit (``"soft"``, :func:`_rematch_soft`): each rim row
+matched along a row keeps its vertex and reads the silhouette's edge again on the row the
+vertex now sits on (:func:`facers.fit.silhouettes.reread_rows`: the edge tracked from the old
+target, between the two pixel rows around the vertex's), and the profile line's rows are
+matched again with every test soft (:func:`facers.fit.silhouettes.soft_profile_rows`: a row's
+λ is λ over the product of its tests' ramps, so a row fades in and out instead of appearing),
+in place of the rim's rows of the line there (which fade out as they fade in).
+
+Why not simply match again (``"match"``: :func:`facers.fit.silhouettes.match_view` from
+scratch, every rim cell, test and row chosen anew)? It measured about as well (all 50: 1.29 %)
+but failed the studio's re-fit test (``tests/test_studio.py``: a fit from the same keypoints
+rounded to 0.01 px within 0.005 units at the 99th percentile): 0.0062, max 0.011. The fit is a
+chain of discrete choices (one rim vertex per cell, the reach, dominance and normal tests, the
+mask's pixel rows, inside or outside the silhouette at a pixel's centre), and at the test's
+256² photos one pixel is 0.008 model units. Traced on the test's face (synthetic seed 1, the
+studio's dragged chin; 2026-12-24): 0.005 px of keypoints tip 16 of the first pass's ~1100
+rows (three targets by a pixel), which leaves the fits up to 0.006 apart; a second full match
+on meshes that far apart tips ~50 more (rim cells' picks swapping neighbouring vertices), the
+rows that hold the prior's cranium inside the silhouettes (:func:`_outside_rows`) ~80 more, and
+0.006 becomes 0.011-0.018. Without the rematch the chain is one link shorter, and the test's
+own rounding passes (0.0030 / 0.0055) — but seven further random roundings of the same
+keypoints by ±0.005 px gave 0.0027-0.0090 at the 99th percentile (5 of 7 above 0.005) with
+main's fit (``PRIOR_REMATCH_VIEWS = ()``), 5 of 7 with the full match: the sensitivity is
+the whole fit's (chiefly the rim cells' picks in the outside rows), not the rematch's. The
+soft rematch adds no choice: the test's rounding 0.0032 / 0.0066, and the seven others the same
+as without it (0.0027-0.0090).
+
+Measured 2026-12-24, loaded machine (load 12-25 on 2 cores). All 50 (``benches/
+eval_frll_fit.py ../shared/faces/frll50 --models …``): profile line 1.34 → **1.27 %** of the
+head height (median 1.27 → 1.20 %; 1.26 % without the prior, 1.29 % with ``"match"``), the
+nose's stretch 0.66 → 0.31 % behind the photo's (0.39 % without the prior), forehead
+−0.84 → −0.81, under the nose −3.63 → −3.56, lips −1.75 → −1.74, chin −0.59 → −0.72 % signed;
+landmarks 2.39 % IOD as before; 070 R 1.48 → 0.93 %, 103 L 1.33 → 0.84 %, 101 R 2.02 → 1.56 %.
+What is left against the paper's path is one profile: 096 R 2.53 % (2.70 % before, 0.86 %
+without the prior), where the prior's head folds the throat's midline up behind the chin
+(the line's vertices under the chin lie on rows above the chin's, 14-21 % of the head height
+behind the photo's edge; no silhouette row reaches them, the rim there is the chin's); without
+it the mean would be 1.25 %. On ten subjects (061 096 021 005 070 020 007 101 103 045, chosen
+for the full match's largest changes): 1.66 % without a rematch, 1.65 % with ``"match"``, 1.60 %
+reading the rim's rows again alone, 1.56 % with the soft profile line's rows too (1.57 % reading
+the column-matched rows again as well: :data:`facers.fit.silhouettes.REREAD_COLUMNS`). The
+three-quarter views of all 50 (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1``):
+IoU 0.888 as before (at the best shift 0.916 / 0.916), far-side outline 2.6 → 2.4 %, PSNR
+through the input cameras 22.79 / 22.98 / 23.53 → 22.79 / 23.06 / 23.73 dB, NCC 0.603 → 0.599:
+the loss is
+the four views the full match lost too, which the evaluation's feature stage places 20-65 px
+elsewhere on weak correlations (feature scores 0.09-0.19) while their shape is the same (IoU at
+the best shift within 0.001): 061 L 0.355 → 0.202, 066 R 0.729 → 0.592, 099 R 0.497 → 0.405
+(placed IoU 0.815 → 0.911), 115 R 0.596 → 0.514; the median view's NCC rose 0.0005.
+Synthetic subjects (``benches/bench_customize.py``, 20 seeds at 1024², against
+``PRIOR_REMATCH_VIEWS = ()`` in the same code): fit/eq. 1 with true keypoints 44.3 → 44.4 %
+(seed 9 34.8 → 35.8 %, the others within 0.3), automatic 100.1 → 100.1 % (seed 15's automatic
+fit, 488 % either way, is a keypoint failure: its feature lines 20 px off).
 The prior trusting the profile line's rows more did not help (their λ 0.3 in its fit alone:
-1.58 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %, 12 with the profiles matched again: 1.54 %).
+1.58 % on 18 subjects against 1.53 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %, 12 with the
+profiles matched again: 1.54 %).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """

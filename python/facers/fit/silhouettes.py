@@ -761,46 +761,54 @@ def reread_rows(
     t: NDArray[np.float64],
     reach: float,
 ) -> NDArray[np.float64]:
-    """A profile's row-matched silhouette targets ``t`` (n, 3: z, y NaN) of vertices ``ids``
-    read again on the mesh ``v``: each at the silhouette's edge on the vertex's row now, the
-    edge tracked from the old target's (the crossing of the same orientation nearest it within
-    ``reach`` pixels), linearly interpolated between the two pixel rows around the vertex's
-    row (continuous in ``v``). The set of rows and their directions stay; a row whose edge is
-    not found keeps its target. Other rows (y targets, front view) are returned as they were."""
+    """A profile's silhouette targets ``t`` (n, 3) of vertices ``ids`` read again on the mesh
+    ``v``: a row-matched one (z, y NaN) at the silhouette's edge on the vertex's row now, a
+    column-matched one (y, z NaN) on its column now (when :data:`REREAD_COLUMNS`), the edge
+    tracked from the old target's (the crossing of the same orientation nearest it within
+    ``reach`` pixels), linearly between the two pixel rows (columns) around the vertex's
+    (continuous in ``v``). The set of rows and their directions stay; a row whose edge is not
+    found keeps its target. The front view's rows are returned as they were."""
     out = np.array(t, np.float64)
     if view == "front" or not len(ids):
         return out
     h, w = mask.shape
-    hx, _ = normals
-    s, c0 = proj.scale, proj.cols[view]
+    hx, hy = normals
+    s, c0, r0 = proj.scale, proj.cols[view], proj.rows[view]
     sgn = -1.0 if view == "left" else 1.0  # column = c0 + sgn * s * z
-    rows = np.flatnonzero(np.isfinite(out[:, 2]) & np.isnan(out[:, 1]))
-    if not len(rows):
-        return out
-    p = proj.normalized(view, v[ids[rows]])
+    p = proj.normalized(view, v[ids])
     far = max(1, math.ceil(reach))
-    for k, (c, r) in zip(rows, p, strict=True):
-        old = c0 + sgn * s * out[k, 2]
-        ri = min(max(round(r), 0), h - 1)
-        ci = min(max(round(old), 0), w - 1)
-        outward = 1 if hx[ri, ci] > 0 else -1 if hx[ri, ci] < 0 else 0
-        if not outward or not math.isfinite(c):
+    along_row = np.isfinite(out[:, 2]) & np.isnan(out[:, 1])
+    along_col = np.isfinite(out[:, 1]) & np.isnan(out[:, 2]) & REREAD_COLUMNS
+    for k in np.flatnonzero(along_row | along_col):
+        c, r = float(p[k, 0]), float(p[k, 1])
+        if not (math.isfinite(c) and math.isfinite(r)):
             continue
-        r0 = math.floor(r)
-        f = r - r0
-        edges = []
-        for rr, wt in ((r0, 1.0 - f), (r0 + 1, f)):
-            if not 0 <= rr < h:
-                continue
-            e = _mask_crossing(mask[rr], old - 0.5 * outward, outward, far)
-            if math.isfinite(e):
-                edges.append((e, wt))
-        if not edges:
+        if along_row[k]:
+            old = c0 + sgn * s * out[k, 2]
+            ri, ci = min(max(round(r), 0), h - 1), min(max(round(old), 0), w - 1)
+            g = float(hx[ri, ci])
+        else:
+            old = r0 - s * out[k, 1]
+            ri, ci = min(max(round(old), 0), h - 1), min(max(round(c), 0), w - 1)
+            g = float(hy[ri, ci])
+        outward = 1 if g > 0 else -1 if g < 0 else 0
+        if not outward:
             continue
-        wsum = sum(wt for _, wt in edges)
-        col = sum(e * wt for e, wt in edges) / wsum if wsum > 0 else edges[0][0]
-        out[k, 2] = sgn * (col - c0) / s
+        if along_row[k]:
+            col = _row_edge(mask, r, old - 0.5 * outward, outward, far)
+            if math.isfinite(col):
+                out[k, 2] = sgn * (col - c0) / s
+        else:
+            row = _row_edge(mask.T, c, old - 0.5 * outward, outward, far)
+            if math.isfinite(row):
+                out[k, 1] = (r0 - row) / s
     return out
+
+
+#: :func:`reread_rows` reads the column-matched targets (y) again too: off (the shape prior's
+#: rematch on ten FRLL-50 subjects, 061 096 021 005 070 020 007 101 103 045: profile line 1.57
+#: against 1.56 % of the head height; 070 1.04 / 1.02 against 1.06 / 1.06 %).
+REREAD_COLUMNS = False
 
 
 def ramp(margin: float, width: float) -> float:
