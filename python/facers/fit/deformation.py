@@ -142,7 +142,8 @@ it the mean would be 1.25 %. On ten subjects (061 096 021 005 070 020 007 101 10
 for the full match's largest changes): 1.66 % without a rematch, 1.65 % with ``"match"``, 1.60 %
 reading the rim's rows again alone, 1.56 % with the soft profile line's rows too (1.57 % reading
 the column-matched rows again as well: :data:`facers.fit.silhouettes.REREAD_COLUMNS`). The
-three-quarter views of all 50 (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1``):
+three-quarter views of all 50 (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1``,
+the evaluation's placement before it placed by the face and the eyes together):
 IoU 0.888 as before (at the best shift 0.916 / 0.916), far-side outline 2.6 → 2.4 %, PSNR
 through the input cameras 22.79 / 22.98 / 23.53 → 22.79 / 23.06 / 23.73 dB, NCC 0.603 → 0.599:
 the loss is
