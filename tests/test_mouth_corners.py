@@ -4,8 +4,10 @@ After eq. 1 the generic head's mouth is nearly flat: its corners sit a few pixel
 lips in a profile, where the profile photo shows them far behind, and that photo's own lip line
 then lands on the fitted cheek beside the front photo's mouth. The fit finds each profile's
 corner (:func:`facers.fit.side_keypoints.mouth_corner`) and constrains its depth
-(``mouth_corners``, off by default; ``facers fit --mouth-corners`` turns it on), and each
-profile photo textures its side of the mouth (:func:`facers.texture.views.mouth_sides`).
+(``mouth_corners``, on by default; ``facers fit --no-mouth-corners`` turns it off) where the
+profile shows a lip line with evidence (darker than the skin above and below it: a synthetic
+head's flat mouth shows none, and keeps eq. 1's depth), and each profile photo textures its
+side of the mouth (:func:`facers.texture.views.mouth_sides`).
 """
 
 from __future__ import annotations
@@ -18,12 +20,18 @@ from facers.fit import Fit
 from facers.fit.constraints import SIDE_MOUTH_CORNER
 from facers.fit.options import ConstraintOptions, FitOptions, cli_arguments
 from facers.fit.photos import Photo
-from facers.fit.side_keypoints import MOUTH_CORNER_DEPTH, MOUTH_CORNER_TYPICAL, mouth_corner
+from facers.fit.side_keypoints import (
+    LIP_LINE_MIN_CONTRAST,
+    LIP_LINE_MIN_DARKNESS,
+    MOUTH_CORNER_DEPTH,
+    MOUTH_CORNER_TYPICAL,
+    mouth_corner,
+)
 
 FRLL = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll"
 PHOTOS = ("front.jpg", "profile_left.jpg", "profile_right.jpg")
 
-pytestmark = pytest.mark.skipif(
+needs_frll = pytest.mark.skipif(
     not (FRLL / "001" / "front.jpg").is_file(), reason="FRLL photos not present"
 )
 
@@ -47,6 +55,7 @@ def _profile_depth(fit: Fit, vertices: np.ndarray, view: str) -> tuple[float, fl
     return sign * (corner - lip) / d, sign * (found - lip) / d
 
 
+@needs_frll
 @pytest.mark.parametrize("subject", ["001", "005"])
 def test_each_profile_shows_its_mouth_corner_behind_the_lips(subject: str) -> None:
     fit = _fit(subject, mouth_corners=True)
@@ -59,11 +68,13 @@ def test_each_profile_shows_its_mouth_corner_behind_the_lips(subject: str) -> No
         found = mouth_corner(norm.photos[view], view, row, d)
         assert found is not None and found.found, (subject, view, found)
         assert MOUTH_CORNER_DEPTH[0] + 0.05 <= found.depth <= 0.5, (subject, view, found)
+        assert found.darkness >= LIP_LINE_MIN_DARKNESS[1], (subject, view, found)
         # the corner is behind the lips: to the right of the nose in the left profile
         nose_c = kp["nose_tip"][0]
         assert (found.point[0] - nose_c) * (1 if view == "left" else -1) > 0.2 * d
 
 
+@needs_frll
 def test_the_fitted_mouth_corners_lie_where_the_profiles_show_them() -> None:
     """Without the rows each fitted corner stays far in front of its profile's corner, near the
     lips (the flat mouth); with them it goes more than half of the way back to it."""
@@ -98,9 +109,59 @@ def test_no_lip_line_gives_the_typical_depth() -> None:
     assert found.point[0] == pytest.approx(lips + MOUTH_CORNER_TYPICAL * 120.0, abs=2.0)
 
 
-def test_mouth_corners_are_off_by_default_and_the_cli_turns_them_on() -> None:
-    assert ConstraintOptions().mouth_corners is False
-    assert FitOptions().constraints.mouth_corners is False
+def test_mouth_corners_are_on_by_default_and_the_cli_turns_them_off() -> None:
+    assert ConstraintOptions().mouth_corners is True
+    assert FitOptions().constraints.mouth_corners is True
     flags = {a.flag: a for a in cli_arguments() if a.name == "mouth_corners"}
-    assert list(flags) == ["--mouth-corners"]
-    assert flags["--mouth-corners"].value(True) is True
+    assert list(flags) == ["--no-mouth-corners"]
+    assert flags["--no-mouth-corners"].value(True) is False
+
+
+def _lined_profile(line: float) -> tuple[Photo, float, float]:
+    """A profile (the nose to the left) whose lips protrude, with a thin lip line ``line`` grey
+    levels dark running 0.35 of nose tip to chin back from the lips. Returns the photo, the
+    mouth's row and nose tip to chin (rows)."""
+    h = w = 480
+    d, row = 140.0, 240.0
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float64)
+    edge = 140 + 0.004 * (rows - row) ** 2  # the lips in front at the mouth's row
+    grey = np.full((h, w), 200.0)
+    behind = cols - edge
+    grey[(np.abs(rows - row) <= 1.5) & (behind >= 0) & (behind <= 0.35 * d)] -= line
+    img = np.full((h, w, 3), 235, np.uint8)  # a plain light backdrop
+    face = (cols >= edge) & (rows > 20) & (rows < h - 20)
+    img[face] = np.stack([grey, 0.8 * grey, 0.7 * grey], axis=-1)[face].astype(np.uint8)
+    return Photo.of(img), row, d
+
+
+def test_a_lip_line_gives_the_corner_at_its_end() -> None:
+    lined, row, d = _lined_profile(40.0)
+    found = mouth_corner(lined, "left", row, d)
+    assert found is not None and found.found, found
+    assert found.darkness >= LIP_LINE_MIN_DARKNESS[1]
+    assert found.depth == pytest.approx(0.35, abs=0.05)
+    assert found.point[1] == pytest.approx(row, abs=2.0)
+
+
+def test_a_synthetic_heads_flat_mouth_takes_no_row() -> None:
+    """A synthetic head's painted lip line ends at its flat mouth's corner, a few pixels behind
+    the lips: no profile shows a line behind that (the black-hat answers the shading that
+    fades back from the lips, which was taken for one), and the fit keeps eq. 1's depth (the
+    fit with the default is the fit without the mouth corners)."""
+    import facers
+    from facers.fit.truth import subject_keypoints
+
+    sub = facers.synthetic_subject(3, size=512)
+    kp = subject_keypoints(sub)
+    on = Fit(sub.front, sub.left, sub.right, keypoints=kp, texture=False)
+    corners = on.result("constraints").mouth_corners
+    assert set(corners) == {"left", "right"}
+    # the black-hat sees a line leave the lips (the shading fading back from them) ...
+    assert max(m.contrast for m in corners.values()) >= LIP_LINE_MIN_CONTRAST, dict(corners)
+    # ... but the skin above and below it is as dark as it: no line, no corner
+    assert all(not m.found for m in corners.values()), dict(corners)
+    assert all(m.darkness < LIP_LINE_MIN_DARKNESS[1] for m in corners.values()), dict(corners)
+    off = Fit(sub.front, sub.left, sub.right, keypoints=kp, texture=False, mouth_corners=False)
+    np.testing.assert_array_equal(
+        on.result("deformation").vertices, off.result("deformation").vertices
+    )

@@ -22,18 +22,19 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   the match puts it. A weak match (hair over the ear) is skipped. Measured at 1024², 20
   synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43 of
   eq. 1's alone (the ears were half of what was left).
-- **mouth corners** (``mouth_corners``, off by default: the synthetic heads' flat mouths
-  take corners too deep; the texture lets each profile photo texture its side of the mouth
-  either way, :func:`facers.texture.views.mouth_sides`): no keypoint
+- **mouth corners** (``mouth_corners``, on by default; each profile photo textures its side
+  of the mouth either way, :func:`facers.texture.views.mouth_sides`): no keypoint
   fixes the mouth corners' depth, and after eq. 1 the generic head's flat mouth puts them
   only 0.01-0.11 (nose tip to chin) behind
   the lips, where the profile photos show them 0.21-0.44 behind: each profile photo's own lip
   line then lands on the fitted cheek beside the front photo's mouth (a second lip line at
   ±45°). In each profile the corner of the side it shows is found at the end of the line
-  between the lips (:func:`facers.fit.side_keypoints.mouth_corner`: a typical depth where the
-  line is too faint, dark skin or a beard) and constrains that corner's depth (z only: its
-  height is the front photo's keypoint's), and the mouth line's on that side from the lips'
-  front back to it along a parabola, with the keypoints' λ.
+  between the lips (:func:`facers.fit.side_keypoints.mouth_corner`) and constrains that
+  corner's depth (z only: its height is the front photo's keypoint's), and the mouth line's on
+  that side from the lips' front back to it along a parabola, with the keypoints' λ. Where the
+  profile shows no such line (too faint, dark skin or a beard; a synthetic head's flat mouth,
+  whose shading only fades back from the lips) there is no row: the depth stays eq. 1's, and
+  no line of the photo's is there to land on the cheek either.
 - **snakes** (``snake_lines``; by default the eyes, :data:`SNAKE_LINES` says why):
   :func:`facers.snake.fit_snake` on the chosen feature lines in the views where each is a
   contour: lines seen from the front in the front photo; side lines in the side photo that sees
@@ -547,6 +548,7 @@ def constrain(aligned: Aligned, options: ConstraintOptions) -> Constrained:
                 rows, corner = _mouth_corner_rows(view, base, v1, proj, norm, kp_rows)
                 if corner is not None:
                     corners[view] = corner
+                if len(rows[0]):
                     noise = MOUTH_CORNER_NOISE * lam["keypoints"]
                     parts.append(ConstraintSet.rows(*rows, noise, "keypoints", view))
         found = [job.result() for job in pending]
@@ -696,13 +698,17 @@ def _mouth_corner_rows(
     back to the corner along a parabola across the mouth (the dental arch). With the corner's
     row alone its pull (eq. 3's kernel spans the mouth) dragged the lips and the upper lip
     behind the photo's: the profile line 1.24 → 1.35 % of the head height on 14 FRLL-50
-    subjects, the profiles' PSNR −0.6 / −0.4 dB on 15. z only. None where the profile has no
-    nose tip and chin or shows no face outline there."""
+    subjects, the profiles' PSNR −0.6 / −0.4 dB on 15. z only. No rows where the corner is not
+    found (the profile shows no lip line with evidence: the depth stays eq. 1's; the corner is
+    returned, ``found`` False); None where the profile has no nose tip and chin found in it
+    (one from facial proportions gives no unit for the search: synthetic seed 15's right
+    profile, automatic keypoints, took the alar crease for the lip line; none of FRLL-50's 100
+    profiles) or shows no face outline there."""
     i = head.landmarks[SIDE_MOUTH_CORNER[view]]
     empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
     kp = norm.normalized_keypoints[view]
-    if "nose_tip" not in kp.points or "chin" not in kp.points:
-        return empty, None
+    if any(k not in kp.points or kp.from_proportions(k) for k in ("nose_tip", "chin")):
+        return empty, None  # the search's lengths are nose tip to chin: none the photo shows
     y = v[i, 1]
     front = np.flatnonzero((keypoints.ids == i) & (keypoints.view == "front"))
     if len(front) and np.isfinite(keypoints.targets[front[0], 1]):
@@ -710,8 +716,8 @@ def _mouth_corner_rows(
     row = proj.rows[view] - proj.scale * y
     photo = norm.photos[view]
     corner = mouth_corner(photo, view, row, kp["chin"][1] - kp["nose_tip"][1])
-    if corner is None:
-        return empty, None
+    if corner is None or not corner.found:
+        return empty, corner  # no line with evidence: the depth stays eq. 1's
     # the mouth line on this side, from the midline (at the profile's outline on its rows)
     # back to the corner along a parabola across the mouth (the dental arch)
     line = np.asarray(head.feature_lines["mouth"], np.int64)

@@ -317,11 +317,10 @@ class ConstraintOptions(_Options):
         off="do not register the ears in the profile photos (they keep eq. 1's place)",
     )  # fmt: skip
     mouth_corners: bool = option(
-        False, "place the mouth corners' depth where each profile photo shows the end of the "
+        True, "place the mouth corners' depth where each profile photo shows the end of the "
         "line between the lips (eq. 1's mouth is flat: each profile's lip line lands on the "
-        "cheek at ±45°, a second lip line). Off by default: on FRLL-50 it removes that line "
-        "and improves IoU, outline and NCC at ±45°, but on the synthetic heads, whose "
-        "mouths are flat, it puts the corners 0.06-0.09 too deep (fit error 1.6-1.75x)",
+        "cheek at ±45°, a second lip line); a profile without a lip line darker than the skin "
+        "above and below it keeps eq. 1's depth (facers.fit.side_keypoints.mouth_corner)",
         "bool", off="keep the mouth corners' depth from eq. 1 (flat: a second lip line on the "
         "cheek at ±45°)",
     )  # fmt: skip

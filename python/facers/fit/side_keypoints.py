@@ -51,6 +51,7 @@ __all__ = [
     "GREY_SKIN_ROWS",
     "LIP_LINE_DRIFT",
     "LIP_LINE_MIN_CONTRAST",
+    "LIP_LINE_MIN_DARKNESS",
     "LIP_LINE_REACH",
     "MOUTH_CORNER_DEPTH",
     "MOUTH_CORNER_TYPICAL",
@@ -850,8 +851,20 @@ LIP_LINE_REACH = (0.9, 0.05, 0.35)
 #: turns up into the nasolabial fold, which meets it at the corner), ...
 LIP_LINE_DRIFT = 0.1
 #: ... and believed only where its dark line (a black-hat of grey levels) is at least this
-#: strong where it leaves the lips, grey levels.
+#: strong where it leaves the lips, grey levels, ...
 LIP_LINE_MIN_CONTRAST = 15.0
+#: ... and where, behind the lips (beyond :data:`MOUTH_CORNER_DEPTH`'s least), it is a line:
+#: darker than the skin this far above and below it (units of nose tip to chin) by at least
+#: this fraction of the brighter of the two, in the median over its columns (a Weber
+#: contrast: the fissure's shadow, whatever the exposure or the skin's tone). A black-hat
+#: alone also answers a broad shading, which fades back from the lips as a line would: on the
+#: synthetic heads (:func:`facers.synthetic_subject`), whose painted lip line ends at their
+#: flat mouth's corner 0.03-0.09 behind the lips, it "found" corners 0.26-0.32 behind on 20 of
+#: 40 profiles (seeds 1, 3, ...: 0.09-0.11 model units too deep), where the skin above and
+#: below the traced line is as dark as the line (median -4 to +2 %); on FRLL-50's 100
+#: profiles the lines found had 3-46 % (measured 2026-12-24: 83 of the 88 found kept; the 5
+#: below, 025 L and R, 031 L, 036 L, 103 L, traced the lower lip's edge or stubble).
+LIP_LINE_MIN_DARKNESS = (0.05, 0.03)
 
 
 def face_outline(
@@ -884,13 +897,19 @@ class MouthCorner:
     contrast : float
         The lip line's strength where it leaves the lips (grey levels of its black-hat).
     found : bool
-        Found in the photo (else :data:`MOUTH_CORNER_TYPICAL` behind the lips).
+        Found in the photo; else the photo shows no lip line with the evidence
+        :func:`mouth_corner` asks for, ``point`` is where :data:`MOUTH_CORNER_TYPICAL` would put
+        it and the fit takes no row from it (:mod:`facers.fit.constraints`).
+    darkness : float
+        The line's median Weber contrast behind the lips (:data:`LIP_LINE_MIN_DARKNESS`; 0
+        where it was not followed).
     """
 
     point: Point
     depth: float
     contrast: float
     found: bool
+    darkness: float = 0.0
 
 
 def mouth_corner(
@@ -905,9 +924,12 @@ def mouth_corner(
     preference around it); it is followed back from there, column by column, a row up or down
     at a time and within :data:`LIP_LINE_DRIFT` of where it started, while it keeps a third of
     its first strength; its end is the corner, believed when it lies within
-    :data:`MOUTH_CORNER_DEPTH` and the line is :data:`LIP_LINE_MIN_CONTRAST` strong. Otherwise
-    the corner is put :data:`MOUTH_CORNER_TYPICAL` behind the lips at ``row`` (``found``
-    False). None where the photo shows no face outline near ``row``."""
+    :data:`MOUTH_CORNER_DEPTH`, the line is :data:`LIP_LINE_MIN_CONTRAST` strong where it
+    leaves the lips and, behind them, darker than the skin above and below it
+    (:data:`LIP_LINE_MIN_DARKNESS`). Otherwise ``found`` is False (the point where
+    :data:`MOUTH_CORNER_TYPICAL` behind the lips at ``row`` would put it, for a caller that
+    shows it: nothing in the photo says where the corner is). None where the photo shows no
+    face outline near ``row``."""
     mask = photo.mask
     h, w = mask.shape
     d = max(10.0, float(d))
@@ -968,17 +990,50 @@ def mouth_corner(
     drift = max(1, int(LIP_LINE_DRIFT * d))
     start = int(behind[i0]) + b
     i, last, last_row, weak = i0, start, i0, 0
+    path = [(j, i0) for j in range(int(behind[i0]) + a, start)]  # the part where it leaves
     for j in range(start, n_cols):
         lo, hi = max(0, i - 1, i0 - drift), min(n_rows, i + 2, i0 + drift + 1)
         i = lo + int(np.argmax(bh[lo:hi, j]))
+        path.append((j, i))
         if bh[i, j] >= contrast / 3.0:
             last, last_row, weak = j, i, 0
         else:
             weak += 1
             if weak > max(2, 0.04 * d):
                 break
-    depth = (last - lips_at(rows[i0])) / d
+    lip = lips_at(rows[i0])
+    depth = (last - lip) / d
     if not MOUTH_CORNER_DEPTH[0] <= depth <= MOUTH_CORNER_DEPTH[1]:
         return typical()
+    deep = lip + MOUTH_CORNER_DEPTH[0] * d
+    dark = _line_darkness(photo.gray, path, last, deep, r0, ca, cb, d, sign)
+    if not dark >= LIP_LINE_MIN_DARKNESS[1]:
+        found = typical()
+        return MouthCorner(found.point, found.depth, contrast, False, dark)
     col = ca + last if sign < 0 else cb - 1 - last
-    return MouthCorner((float(col), float(r0 + last_row)), float(depth), contrast, True)
+    return MouthCorner((float(col), float(r0 + last_row)), float(depth), contrast, True, dark)
+
+
+def _line_darkness(
+    gray: NDArray[np.float32], path: list[tuple[int, int]], last: int, behind: float,
+    r0: int, ca: int, cb: int, d: float, sign: float,
+) -> float:  # fmt: skip
+    """:func:`mouth_corner`'s evidence for its line: over the ``path`` (columns counted back
+    from the lips, rows from ``r0``) up to ``last`` and from ``behind`` back, the median of the
+    line's Weber contrast against the grey levels :data:`LIP_LINE_MIN_DARKNESS`'s first number
+    above and below it (their darker minus the line, over their brighter); NaN where no column
+    has both."""
+    h = gray.shape[0]
+    off = max(2, round(LIP_LINE_MIN_DARKNESS[0] * d))
+    js = np.array([j for j, _ in path if behind <= j <= last], np.int64)
+    rs = np.array([r0 + i for j, i in path if behind <= j <= last], np.int64)
+    keep = (rs - off >= 0) & (rs + off < h)
+    js, rs = js[keep], rs[keep]
+    if not len(js):
+        return float("nan")
+    cols = ca + js if sign < 0 else cb - 1 - js
+    line = gray[rs, cols].astype(np.float64)
+    up = gray[rs - off, cols].astype(np.float64)
+    down = gray[rs + off, cols].astype(np.float64)
+    weber = (np.minimum(up, down) - line) / np.maximum(np.maximum(up, down), 1.0)
+    return float(np.median(weber))
