@@ -143,7 +143,8 @@ def test_each_profile_textures_its_side_of_the_mouth(face: Face) -> None:
         own = (sides == side) & front
         assert own.sum() > 20
         # the profile gives what it sees there: the mouth's sides are not front-only (with
-        # eq. 1's flat mouth, the default, it sees 64-67 % of its side, weight 0.36 median)
+        # eq. 1's flat mouth, which a synthetic head keeps: its profiles show no lip line
+        # behind the lips, it sees 64-67 % of its side, weight 0.36 median)
         w = vs.weight[k, own]
         assert (w > 0).mean() > 0.4 and np.median(w[w > 0]) > 0.2, (VIEWS[k], w)
         assert vs.weight[3 - k, own].max() == 0.0
