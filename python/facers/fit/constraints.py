@@ -31,7 +31,8 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
   ±45°). In each profile the corner of the side it shows is found at the end of the line
   between the lips (:func:`facers.fit.side_keypoints.mouth_corner`) and constrains that
   corner's depth (z only: its height is the front photo's keypoint's), and the mouth line's on
-  that side from the lips' front back to it along a parabola, with the keypoints' λ. Where the
+  that side from the lips' front back to it along a parabola, with :data:`MOUTH_CORNER_NOISE`
+  times the keypoints' λ. Where the
   profile shows no such line (too faint, dark skin or a beard; a synthetic head's flat mouth,
   whose shading only fades back from the lips) there is no row: the depth stays eq. 1's, and
   no line of the photo's is there to land on the cheek either.
@@ -677,8 +678,14 @@ def _keypoint_rows(
 #: tip to chin behind the lips, for 0.28 and 0.39; at a tenth of it within 0.02); on eleven
 #: FRLL-50 subjects (the ten worst at ±45° and 003), 3/4-view NCC and PSNR front / left /
 #: right, against none: 1 gave 0.389 → 0.411 and +0.52 / +0.13 / +0.29 dB; 0.3 0.411 and
-#: +0.40 / −0.26 / +0.03; 0.1 0.422 and +0.56 / −0.12 / −0.04.
-MOUTH_CORNER_NOISE = 1.0
+#: +0.40 / −0.26 / +0.03; 0.1 0.422 and +0.56 / −0.12 / −0.04. With the profiles texturing
+#: their side of the mouth and on by default (only corners with a lip line's evidence), all 50
+#: (2026-12-24, ``benches/eval_novel_view.py``), against none (0.603, 22.79 / 22.98 / 23.53
+#: dB): 1 gave NCC 0.612 and PSNR 23.04 / 22.76 / 23.40 dB (the profiles' loss lies on the
+#: mouth, which now faces their cameras: where the front photo textures it, its lips sit at the
+#: front's height, on 011 some 30 px above the profile photo's), 3 gave 0.608 and 23.00 / 22.89
+#: / 23.52 dB, with no second lip line at ±45° on 001 and 003 either way.
+MOUTH_CORNER_NOISE = 3.0
 #: The mouth line's vertices within this fraction of the corner's distance from the midline
 #: are its midline (:func:`_mouth_corner_rows`).
 MOUTH_MIDLINE = 0.05
