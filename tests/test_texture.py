@@ -427,13 +427,16 @@ def test_join_is_registered_row_by_row() -> None:
     profile and the background (pale wedges at the temples). Registered row by row, the side
     strip's colour next to the join agrees with the front crop's (measured 168 → 74 grey
     levels summed over both joins and both bands; with the keypoints' correction alone; 135 → 89
-    since the profile line is matched on its rows, 2026-12-24, which leaves less to register)."""
+    since the profile line is matched on its rows, 2026-12-24, which leaves less to register).
+    On eq. 1's flat mouth (``mouth_corners=False``), the geometry the paper's mosaic was
+    measured on: with the mouth corners' depth from the profiles, which puts the join's depth at
+    the mouth rows nearer the cheek's, 146 → 103 (0.71)."""
     from facers.fit.photos import load_photo
 
     d = FRLL / "005"
     f = customize(
         load_photo(d / "front.jpg", "front"), load_photo(d / "profile_left.jpg", "left"),
-        load_photo(d / "profile_right.jpg", "right"), texture=False,
+        load_photo(d / "profile_right.jpg", "right"), texture=False, mouth_corners=False,
     )  # fmt: skip
     m = build_mosaic(f)
     flat = build_mosaic(f)
