@@ -146,3 +146,74 @@ def test_ear_reach_searches_behind_the_face() -> None:
     assert hi > 5 * -lo > 0 and up == -down
     lo_r, hi_r, _, _ = ear_reach("right", 100.0)
     assert (lo_r, hi_r) == (-hi, -lo)
+
+
+def _rendered_photo(face: Face, view: str, turn: float) -> tuple[Any, Any, Any, Any]:
+    """The mesh itself rendered (grey, shaded) as ``view``'s photo with its ear turned by
+    ``turn`` degrees about the ear's box centre in the photo's plane; the unturned points,
+    depths and ear for :func:`register_ear`."""
+    from facers.render import Camera, render
+
+    v = face.vertices.astype(np.float64)
+    proj = face.projection
+    pts = proj.normalized(view, v)
+    depth = (-1.0 if view == "left" else 1.0) * proj.scale * v[:, 0]
+    ear = _ear(face, view)
+    lo, hi = pts[ear].min(0), pts[ear].max(0)
+    c = 0.5 * (lo + hi)
+    a = np.deg2rad(turn)
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    moved = pts.copy()
+    moved[ear] = c + (pts[ear] - c) @ rot.T
+    h, w = face.photos[view].shape[:2]
+    cam = Camera(
+        rotation=np.eye(3), translation=np.zeros(3), focal=1.0, principal=np.zeros(2),
+        width=w, height=h,
+    )  # fmt: skip
+    verts = np.column_stack([moved, depth - depth.min() + 1.0]).astype(np.float32)
+    photo = render(verts, face.triangles, camera=cam, background=(0, 0, 0))
+    return photo, pts, depth, ear
+
+
+def test_register_ear_finds_a_turned_ear(aligned: Face) -> None:
+    """An ear turned in the photo's plane is found turned (the nearest angle searched), and
+    the match maps the mesh's ear onto it; with no turn searched it is found worse."""
+    photo, pts, depth, ear = _rendered_photo(aligned, "left", 10.0)
+    reach = 10.0
+    turned = register_ear(photo, pts, depth, aligned.triangles, ear, reach)
+    upright = register_ear(photo, pts, depth, aligned.triangles, ear, reach, angles=(0.0,))
+    assert turned.angle == 10.0 and abs(turned.scale - 1.0) < 0.05
+    assert turned.score > upright.score
+    lo, hi = pts[ear].min(0), pts[ear].max(0)
+    c = 0.5 * (lo + hi)
+    a = np.deg2rad(10.0)
+    truth = c + (pts[ear] - c) @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]).T
+    err = float(np.sqrt(np.mean(np.sum((turned.apply(pts[ear]) - truth) ** 2, axis=1))))
+    assert err < 2.0
+    # the angles searched are reported
+    assert turned.to_json()["angle_deg"] == 10.0
+
+
+def test_search_ear_gives_one_match_per_angle(aligned: Face) -> None:
+    from facers.ears import best_match, search_ear
+
+    photo, pts, depth, ear = _rendered_photo(aligned, "left", 0.0)
+    found = search_ear(photo, pts, depth, aligned.triangles, ear, 10.0, angles=(-5.0, 0.0, 5.0))
+    assert [m.angle for m in found] == [-5.0, 0.0, 5.0]
+    assert best_match(found).angle == 0.0
+    with pytest.raises(InputError, match="matches"):
+        best_match(())
+
+
+def test_ear_angles_turn_the_lobe_forward_in_both_profiles() -> None:
+    """Forward (the lobe towards the face) is clockwise on the screen in the left profile and
+    anticlockwise in the right: the right's angles are the left's negated, and reach farther
+    forward than back."""
+    from facers.fit.constraints import ear_angles
+
+    left, right = ear_angles("left"), ear_angles("right")
+    assert right == tuple(-a for a in left) and 0.0 in left
+    assert max(left) > -min(left) > 0
+    # a clockwise turn (positive angle) moves a point below the centre to the image's left
+    m = EarMatch((0.0, 0.0), 1.0, (0.0, 0.0), 1.0, angle=max(left))
+    assert m.apply([[0.0, 10.0]])[0, 0] < 0

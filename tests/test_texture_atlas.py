@@ -24,7 +24,17 @@ from facers.texture import blend as blend_module
 from facers.texture.compose import compose
 from facers.texture.delight import photo_camera
 from facers.texture.selection import NONE
-from facers.texture.views import VIEWS, front_core, mouth_sides, person_mask, view_samples
+from facers.texture.views import (
+    EAR_FADE,
+    EAR_MARGIN,
+    VIEWS,
+    ear_ring_weight,
+    front_core,
+    mouth_sides,
+    person_mask,
+    view_samples,
+)
+from scipy.spatial import cKDTree
 
 SIZE = 512
 #: The issue's bound on every join's seam ratio (blended jump over the plain join's).
@@ -127,6 +137,27 @@ def test_views_z_buffer_ears_and_middle(face: Face) -> None:
     core = front_core(face)
     assert core[face.landmarks["nose_tip"]] and core[face.landmarks["upper_lip_mid"]]
     assert vs.weight[1:, core & (vs.weight[0] > 0)].max() == 0.0
+
+
+def test_a_profile_textures_no_skin_around_its_ear(face: Face) -> None:
+    """A profile gives nothing to the skin within EAR_MARGIN of the ear it shows (the photo's
+    ear, larger or a little elsewhere, would be a flat second ear there at 45°), the full
+    weight beyond the fade, and keeps the ear's own vertices; the other ear's skin is not
+    its concern."""
+    vs = view_samples(face)
+    for k, (view, line) in enumerate((("left", "ear_L"), ("right", "ear_R")), start=1):
+        cam = photo_camera(face, view)
+        ring = ear_ring_weight(face, view, cam, vs.pixels[k])
+        ear = component(face, int(np.asarray(face.feature_lines[line])[0]))
+        assert np.all(ring[ear] == 1.0)
+        h = face.photos[view].shape[0]
+        q = vs.pixels[k]
+        # each vertex's pixel distance to the nearest of the ear's (the outline is nearer)
+        gap, _ = cKDTree(q[ear]).query(q)
+        near = ~ear & (gap < 0.5 * EAR_MARGIN * h)
+        assert near.any() and ring[near].max() == 0.0 and vs.weight[k, near].max() == 0.0
+        far = ~ear & (gap > (EAR_MARGIN + EAR_FADE) * h + 5)
+        assert np.all(ring[far] == 1.0)
 
 
 def test_each_profile_textures_its_side_of_the_mouth(face: Face) -> None:

@@ -16,8 +16,9 @@ deforms (eq. 2) and interpolates them (eq. 3). The sources made here:
 - **ears** (``ears``, :mod:`facers.ears`): no silhouette shows where an ear sits along the
   head, and on real faces the generic ear lands 7–22 % of the head height in front of the
   person's after eq. 1. In each profile photo the aligned mesh is rendered around the ear and
-  registered to the photo (scale and shift, by normalized cross-correlation of orientation
-  fields, searched far behind the face and little ahead: :func:`ear_reach`); every
+  registered to the photo (rotation, scale and shift, by normalized cross-correlation of
+  orientation fields, searched far behind the face and little ahead: :func:`ear_reach`, and
+  turned far forward and little back: :func:`ear_angles`); every
   :data:`EAR_LINE_STEP`-th vertex of that side's ear line is constrained in y and z to where
   the match puts it. A weak match (hair over the ear) is skipped. Measured at 1024², 20
   synthetic subjects, true keypoints: the fit's vertex error went from 0.72 to 0.43 of
@@ -85,6 +86,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "EAR_LINE_STEP",
+    "EAR_TURN_BACK",
+    "EAR_TURN_FORWARD",
+    "EAR_TURN_STEP",
     "MAX_MOVE_RATIO",
     "MOUTH_CORNER_NOISE",
     "MOUTH_MIDLINE",
@@ -135,6 +139,31 @@ def ear_reach(view: str, head_height: float) -> tuple[float, float, float, float
     if view == "left":
         return (-ahead, behind, -up, up)
     return (-behind, ahead, -up, up)
+
+
+#: The ear's rotations searched (degrees in the photo's plane, :func:`ear_angles`): up to this
+#: far forward (the lobe towards the face) ...
+EAR_TURN_FORWARD = 25.0
+#: ... and this far back, in steps of :data:`EAR_TURN_STEP`. The generic ear leans back more
+#: than people's: on the FRLL-50 profiles (its registration with rotations of ±20° on the
+#: fitted faces of main, each side's best) the person's ear was turned forward by a mean 12°
+#: (left 13.6°, right 11.2°), its lobe 4.7 % of the head height ahead of the fitted one
+#: (median) and its top 2.7 % behind; overlays of 12 subjects showed the same on every one
+#: whose ear was registered (001, 005, 013, 020, 021, 045, 068, 101, 115, 126), a symmetric
+#: search picked a backward turn on a few where the helix alone matched (005 R, 126 R).
+EAR_TURN_BACK = 5.0
+EAR_TURN_STEP = 5.0
+
+
+def ear_angles(view: str) -> tuple[float, ...]:
+    """The rotations (degrees, :func:`facers.ears.search_ear`'s ``angles``) searched for
+    ``view``'s ear (:data:`EAR_TURN_FORWARD`, :data:`EAR_TURN_BACK`): forward is a clockwise
+    turn on the screen in the left profile (the nose at the image's left), anticlockwise in
+    the right."""
+    n_fwd = round(EAR_TURN_FORWARD / EAR_TURN_STEP)
+    n_back = round(EAR_TURN_BACK / EAR_TURN_STEP)
+    turns = tuple(EAR_TURN_STEP * k for k in range(-n_back, n_fwd + 1))
+    return turns if view == "left" else tuple(0.0 - t for t in turns)
 
 
 #: Gaussian σ of the ear's orientation fields, fraction of the head height (3.5 px at 1024²).
@@ -764,7 +793,7 @@ def _ear_rows(
     try:
         match = register_ear(
             norm.photos[view].image, pts, depth, head.triangles, ear, ear_reach(view, norm.l_y),
-            blur=max(1.0, EAR_BLUR_RATIO * norm.l_y),
+            angles=ear_angles(view), blur=max(1.0, EAR_BLUR_RATIO * norm.l_y),
         )  # fmt: skip
     except InputError as exc:
         return *empty, EarResult(None, str(exc))

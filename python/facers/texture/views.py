@@ -20,6 +20,12 @@ A photo may texture a surface point only where (:func:`view_samples`):
   cheek or jaw fitted a little too wide or too deep lands on them (FRLL 067 R, 101, 025 L:
   a second nose and mouth on the cheek); the front photo textures what lies there.
 
+* **a profile is not next to the ear it shows** — a profile photo gives the skin nothing within
+  :data:`EAR_MARGIN` of the fitted ear's outline through its camera, fading in over
+  :data:`EAR_FADE` (:func:`ear_ring_weight`): the person's ear there is larger than the fitted
+  one or a little elsewhere, and the skin would take its lobe or concha, seen from 45° a flat
+  second ear beside the fitted one.
+
 Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
 middle of the face none from the profiles (:func:`front_core`), the mouth's sides none from
 the profile of the other side (:func:`mouth_sides`).
@@ -48,6 +54,8 @@ if TYPE_CHECKING:
 __all__ = [
     "BACKDROP_CHROMA",
     "BACKDROP_DISTANCE",
+    "EAR_FADE",
+    "EAR_MARGIN",
     "HIDDEN_TOL",
     "MIN_COS",
     "MOUTH_MIDDLE",
@@ -58,6 +66,7 @@ __all__ = [
     "VIEWS",
     "ViewSamples",
     "angle_weight",
+    "ear_ring_weight",
     "front_core",
     "mouth_sides",
     "person_distance",
@@ -107,6 +116,16 @@ PROFILE_FADE = 0.02
 #: 23.37 / 22.03 / 22.70 with the mouth's sides the front's alone and 0.603, 22.92 / 22.66 /
 #: 23.22 with eq. 1's flat mouth.
 MOUTH_MIDDLE = 0.5
+#: A profile photo textures no skin within this (a fraction of the photo's height) of the
+#: fitted ear's outline in that photo (:func:`ear_ring_weight`), ...
+EAR_MARGIN = 0.015
+#: ... with the weight growing to 1 over this much further out. The person's ear in the photo
+#: is larger than the fitted one and lies a little elsewhere (the generic ear's shape is not
+#: the person's; a registration is a similarity), so the skin around the fitted ear takes the
+#: photo's lobe, concha or helix: seen from 45°, where the ear stands off the head, a flat
+#: second ear beside the fitted one (FRLL 005 L, 068 R). The skin there is filled from
+#: around it (:mod:`.fill`) instead.
+EAR_FADE = 0.01
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,7 +143,8 @@ class ViewSamples:
     inside : (3, N) float64
         0 outside the person's silhouette in that photo (or within the margin), rising to 1
         inside it (:data:`SILHOUETTE_MARGIN`, :data:`SILHOUETTE_FADE`); 1 where the photo's
-        silhouette is unknown.
+        silhouette is unknown; in a profile times :func:`profile_weight` and
+        :func:`ear_ring_weight`.
     pixels : (3, N, 2) float64
         Each vertex's (col, row) in each normalized photo.
     weight : (3, N) float64
@@ -344,6 +364,32 @@ def profile_weight(
     return out
 
 
+def ear_ring_weight(
+    face: Face, view: str, camera: Camera, pixels: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """(N,) a profile photo's weight for the skin around the ear it shows (:data:`EAR_MARGIN`,
+    :data:`EAR_FADE`): 0 within the margin of the fitted ear's outline through the photo's
+    ``camera`` (``ear_L`` in the left profile, ``ear_R`` in the right), rising to 1 beyond the
+    fade; 1 for the ears' own vertices and for a face without the ear lines. ``pixels``: every
+    vertex's (col, row) through ``camera``."""
+    out = np.ones(face.n_vertices)
+    ids = face.feature_lines.get("ear_L" if view == "left" else "ear_R")
+    if ids is None or not len(ids):
+        return out
+    ear = component(face, int(np.asarray(ids)[0]))
+    tris = face.triangles[ear[face.triangles].all(axis=1)]
+    if not len(tris):
+        return out
+    shown = np.isfinite(depth_map(face.vertices, tris, camera=camera))
+    h, w = shown.shape
+    dist = cv2.distanceTransform((~shown).astype(np.uint8), cv2.DIST_L2, 3)
+    c = np.clip(np.round(pixels[:, 0]), 0, w - 1).astype(np.int64)
+    r = np.clip(np.round(pixels[:, 1]), 0, h - 1).astype(np.int64)
+    ring = np.clip((dist[r, c] - EAR_MARGIN * h) / (EAR_FADE * h), 0.0, 1.0)
+    out[~ear] = ring[~ear]
+    return out
+
+
 def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
     """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
     :func:`photo_silhouettes` of ``face``, if already computed."""
@@ -372,6 +418,8 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
             if view != "front":
                 inside[k] *= profile_weight(dist, view, pixels[k])
+        if view != "front":
+            inside[k] *= ear_ring_weight(face, view, cam, pixels[k])
     weight = angle_weight(cos) * ~hidden * inside
     weight[0, ears] = 0.0
     front = weight[0] > 0
