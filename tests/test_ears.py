@@ -211,9 +211,9 @@ def test_ear_angles_turn_the_lobe_forward_in_both_profiles() -> None:
     forward than back."""
     from facers.fit.constraints import ear_angles
 
-    left, right = ear_angles("left"), ear_angles("right")
+    left, right = ear_angles("left", 25.0, 5.0), ear_angles("right", 25.0, 5.0)
     assert right == tuple(-a for a in left) and 0.0 in left
-    assert max(left) > -min(left) > 0
+    assert max(left) == 25.0 and min(left) == -5.0
     # a clockwise turn (positive angle) moves a point below the centre to the image's left
     m = EarMatch((0.0, 0.0), 1.0, (0.0, 0.0), 1.0, angle=max(left))
     assert m.apply([[0.0, 10.0]])[0, 0] < 0

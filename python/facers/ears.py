@@ -16,10 +16,11 @@ person's ear in a profile photo at 1350². Instead the mesh's ear is registered 
 3. Each template, scaled about its centre by each of :data:`EAR_SCALES`, is matched over
    translations up to ``reach`` pixels, or over a box of them (the fit searches far behind
    the face and little ahead: :func:`facers.fit.constraints.ear_reach`), by normalized
-   cross-correlation (:func:`cv2.matchTemplate`, both channels) at half resolution (every
-   :data:`COARSE_SCALE_STEP`-th scale); the best scale and its neighbours are matched again at
-   full resolution within :data:`FINE_REACH` pixels of that peak, and the best peak is refined
-   to sub-pixel by a parabola through its neighbours. The rotation with the best peak wins.
+   cross-correlation (:func:`cv2.matchTemplate`, both channels) at half resolution (with
+   several angles every :data:`COARSE_SCALE_STEP`-th scale); the best scale and its
+   neighbours are matched again at full resolution within :data:`FINE_REACH` pixels of that
+   peak, and the best peak is refined to sub-pixel by a parabola through its neighbours. The
+   rotation with the best peak wins.
 
 The result (:class:`EarMatch`) is a similarity in the photo's plane (rotation and scale about
 the ear's centre and a shift); the fit's constraint stage turns it into eq. 2 targets (y
@@ -41,7 +42,9 @@ of the head height ahead of the fitted lobe, its top 2.7 % behind; and 21 of the
 kept eq. 1's ear, 7–15 % of the head height ahead of the person's. Seen from 45° the photo's
 lobe and concha, textured onto the skin in front of the fitted ear, made a second, flat ear
 (005 L, 068 R). With the rotations, 082's and 101's ears are found (overlays looked at), the
-lobes of 001, 013, 021, 045, 068 R lie on the person's; 005 and 126 R still short of it.
+lobes of 001, 013, 021, 045, 068 R lie on the person's; 005 and 126 R still short of it. The
+fit searches none by default yet (:data:`facers.fit.constraints.EAR_TURN_FORWARD`: the
+profile line's cost).
 """
 
 from __future__ import annotations
@@ -75,7 +78,9 @@ EAR_MIN_SCORE = 0.2
 #: The fine search's reach (pixels) around the half-resolution peak.
 FINE_REACH = 6
 
-#: The coarse search tries every this-many-th of the scales (the fine stage their neighbours).
+#: With several angles, the coarse search tries every this-many-th of the scales (the fine
+#: stage their neighbours): 0.13 s of CPU per ear for 7 angles instead of 0.2 (one angle:
+#: 0.03 s, every scale).
 COARSE_SCALE_STEP = 2
 
 #: The template is the ear's bounding box grown by this fraction on every side.
@@ -247,8 +252,9 @@ def search_ear(
         _template(pts, depth, triangles, centre, tw, th, blur)
         for (_, pts, _), (tw, th) in zip(rotated, sizes, strict=True)
     ]
+    step = COARSE_SCALE_STEP if len(angles) > 1 else 1
     return tuple(
-        _search_angle(window, half_win, t, scales, centre, box, (x0, y0), angle)
+        _search_angle(window, half_win, t, scales, centre, box, (x0, y0), angle, step)
         for t, angle in zip(templates, angles, strict=True)
     )
 
@@ -256,7 +262,7 @@ def search_ear(
 def _search_angle(
     window: NDArray[np.float32], half_win: NDArray[np.float32], template: NDArray[np.float32],
     scales: tuple[float, ...], centre: NDArray[np.float64], box: tuple[float, ...],
-    origin: tuple[int, int], angle: float,
+    origin: tuple[int, int], angle: float, coarse_step: int = 1,
 ) -> EarMatch:  # fmt: skip
     """The best match of one rotated template: every scale at half resolution over the whole
     window, then the best scale and its neighbours at full resolution, a few pixels around
@@ -264,8 +270,8 @@ def _search_angle(
     x0, y0 = origin
     th, tw = template.shape[:2]
     coarse: tuple[float, int, float, float] | None = None  # peak, scale, centre col, row
-    # every other scale: the fine stage tries each one's neighbours
-    for j, sc in list(enumerate(scales))[::COARSE_SCALE_STEP]:
+    # with several angles every other scale: the fine stage tries each one's neighbours
+    for j, sc in list(enumerate(scales))[::coarse_step]:
         sw, sh = max(2, round(0.5 * tw * sc)), max(2, round(0.5 * th * sc))
         if sw >= half_win.shape[1] or sh >= half_win.shape[0]:
             continue

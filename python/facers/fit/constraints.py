@@ -142,8 +142,8 @@ def ear_reach(view: str, head_height: float) -> tuple[float, float, float, float
 
 
 #: The ear's rotations searched (degrees in the photo's plane, :func:`ear_angles`): up to this
-#: far forward (the lobe towards the face) ...
-EAR_TURN_FORWARD = 25.0
+#: far forward (the lobe towards the face) ... (0: none, the default for now: see below)
+EAR_TURN_FORWARD = 0.0
 #: ... and this far back, in steps of :data:`EAR_TURN_STEP`. The generic ear leans back more
 #: than people's: on the FRLL-50 profiles (its registration with rotations of ±20° on the
 #: fitted faces of main, each side's best) the person's ear was turned forward by a mean 12°
@@ -151,17 +151,29 @@ EAR_TURN_FORWARD = 25.0
 #: (median) and its top 2.7 % behind; overlays of 12 subjects showed the same on every one
 #: whose ear was registered (001, 005, 013, 020, 021, 045, 068, 101, 115, 126), a symmetric
 #: search picked a backward turn on a few where the helix alone matched (005 R, 126 R).
-EAR_TURN_BACK = 5.0
+#: Turned 25° forward and 5° back (all 50, 2026-12-24, `benches/eval_novel_view.py`,
+#: `benches/eval_frll_fit.py --models`): 94 of the 100 ears registered (79 upright; 082's,
+#: 096's, 101 L's found), a mean turn of 17° forward (34 at the 25° limit); 3/4-view NCC
+#: 0.603 → 0.621, IoU 0.888 → 0.888, outline 2.6 → 2.9 % (the evaluation's feature placement
+#: moved on 61 views), PSNR 22.79 / 22.98 / 23.53 → 22.79 / 23.03 / 23.53 dB, landmarks
+#: 2.39 → 2.40 %, but the profile line 1.34 → 1.38 % (eq. 3 carries the turned ear's
+#: displacement into the face). Off by default until that is understood.
+EAR_TURN_BACK = 0.0
 EAR_TURN_STEP = 5.0
 
 
-def ear_angles(view: str) -> tuple[float, ...]:
+def ear_angles(
+    view: str, forward: float | None = None, back: float | None = None
+) -> tuple[float, ...]:
     """The rotations (degrees, :func:`facers.ears.search_ear`'s ``angles``) searched for
-    ``view``'s ear (:data:`EAR_TURN_FORWARD`, :data:`EAR_TURN_BACK`): forward is a clockwise
-    turn on the screen in the left profile (the nose at the image's left), anticlockwise in
-    the right."""
-    n_fwd = round(EAR_TURN_FORWARD / EAR_TURN_STEP)
-    n_back = round(EAR_TURN_BACK / EAR_TURN_STEP)
+    ``view``'s ear, up to ``forward`` and ``back`` degrees (default :data:`EAR_TURN_FORWARD`,
+    :data:`EAR_TURN_BACK`) in steps of :data:`EAR_TURN_STEP`: forward is a clockwise turn on
+    the screen in the left profile (the nose at the image's left), anticlockwise in the
+    right."""
+    fwd = EAR_TURN_FORWARD if forward is None else float(forward)
+    bwd = EAR_TURN_BACK if back is None else float(back)
+    n_fwd = round(fwd / EAR_TURN_STEP)
+    n_back = round(bwd / EAR_TURN_STEP)
     turns = tuple(EAR_TURN_STEP * k for k in range(-n_back, n_fwd + 1))
     return turns if view == "left" else tuple(0.0 - t for t in turns)
 
