@@ -259,12 +259,11 @@ def evaluate_view(
     )  # fmt: skip
     start, shift, best = cands[0][0], cands[0][0], -math.inf
     if features:
-        face_rows = nr.mask.copy()
+        inside = _erode(nr.mask, max(1, round(0.01 * hh)))
+        face_rows = inside.copy()
         lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), face_rows.shape[0])
         face_rows[:lo] = False
         face_rows[hi:] = False
-        inside = _erode(nr.mask, max(1, round(0.01 * hh)))
-        face_rows &= inside
         radius = round(FEATURE_RADIUS * hh)
         # the candidate whose neighbourhood the face correlates best with; then the shift
         # there at which the face and the eyes together do (the eyes alone can take brows

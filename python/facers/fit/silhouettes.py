@@ -711,15 +711,12 @@ def profile_rows(
     within ``limit`` pixels, where the photo's outline there runs up and down too and like the
     line (its normal within acos(:data:`PROFILE_LINE_COS`) of the line's; the relaxed test's
     when ``relaxed`` and looser). Returns (ids, (n, 3) targets: z only)."""
-    line = np.asarray(head.feature_lines["side_contour"], np.int64)
-    if len(line) < 3:
+    frame = _line_frame(view, head, v, proj, kp)
+    if frame is None:
         return np.zeros(0, np.int64), np.zeros((0, 3))
+    line, p, d, ec, sign = frame
     dominance = SILHOUETTE_RELAXED[0] if relaxed else SILHOUETTE_DOMINANCE
     min_cos = min(PROFILE_LINE_COS, SILHOUETTE_RELAXED[1]) if relaxed else PROFILE_LINE_COS
-    p = proj.normalized(view, v[line])
-    d = np.gradient(p, axis=0)
-    ec = kp["eye_corner"][0]
-    sign = 1 if kp["nose_tip"][0] > ec else -1  # towards the nose, in columns
     h, w = mask.shape
     hx, hy = normals
     sel = (p[:, 1] >= top) & (p[:, 1] <= kp["chin"][1]) & ((p[:, 0] - ec) * sign > 0)
@@ -737,18 +734,47 @@ def profile_rows(
         n_img = np.array([hx[ri, ci], hy[ri, ci]], np.float64)
         if abs(n_img[0]) < dominance * abs(n_img[1]) or n_img[0] * sign <= 0:
             continue  # the photo's outline runs across the row there (under the nose, the chin)
-        tangent = d[k] / max(float(np.hypot(*d[k])), 1e-12)
-        n_line = np.array([abs(tangent[1]) * sign, -tangent[0] * np.sign(tangent[1]) * sign])
-        if float(n_img @ n_line) < min_cos * float(np.hypot(*n_img)):
+        if float(n_img @ _line_normal(d[k], sign)) < min_cos * float(np.hypot(*n_img)):
             continue
         out_ids.append(int(line[k]))
         fitted.append((hit, r))
     if not out_ids:
         return np.zeros(0, np.int64), np.zeros((0, 3))
+    ids, t, first = _depth_targets(view, out_ids, fitted, proj)
+    return ids, t[first]
+
+
+def _line_frame(
+    view: str, head: Head, v: NDArray[np.float64], proj: Projection, kp: Keypoints
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], float, int] | None:
+    """The profile line (``side_contour``) as :func:`profile_rows` and
+    :func:`soft_profile_rows` walk it: its vertices, their normalized pixels in ``view``,
+    the pixels' gradient along the line, the eye corner's column and the nose's side (+1: the
+    nose towards higher columns); None for a line of fewer than 3 vertices."""
+    line = np.asarray(head.feature_lines["side_contour"], np.int64)
+    if len(line) < 3:
+        return None
+    p = proj.normalized(view, v[line])
+    ec = float(kp["eye_corner"][0])
+    return line, p, np.gradient(p, axis=0), ec, 1 if kp["nose_tip"][0] > ec else -1
+
+
+def _line_normal(d: NDArray[np.float64], sign: int) -> NDArray[np.float64]:
+    """The profile line's unit normal towards the nose's side ``sign`` where its direction
+    along the line is ``d`` (2,)."""
+    tangent = d / max(float(np.hypot(*d)), 1e-12)
+    return np.array([abs(tangent[1]) * sign, -tangent[0] * np.sign(tangent[1]) * sign])
+
+
+def _depth_targets(
+    view: str, out_ids: list[int], fitted: list[tuple[float, float]], proj: Projection
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+    """The profile line's rows as eq. 2 targets (z only) of ``out_ids`` at the photo pixels
+    ``fitted``: the distinct ids, every row's target, and each distinct id's first row."""
     t = targets(view, np.array(fitted), proj)
     t[:, 1] = np.nan
     ids, first = np.unique(np.array(out_ids, np.int64), return_index=True)
-    return ids, t[first]
+    return ids, t, first
 
 
 def reread_rows(
@@ -848,18 +874,15 @@ def soft_profile_rows(
     width: float,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
     """:func:`profile_rows` with every test soft: a line vertex's row weighs the product of
-    its tests' ramps (:func:`_ramp`, ``width`` pixels for the rows, the eye corner's column and
+    its tests' ramps (:func:`ramp`, ``width`` pixels for the rows, the eye corner's column and
     the reach, 0.3 in log ratio for the dominance tests, 0.2 in cosine for the normal test),
     and its edge is read between the pixel rows around the vertex's (:func:`_row_edge`): the
     rows and their weights are continuous in ``v`` (a row fades in and out instead of
     appearing). Returns (ids, (n, 3) targets: z only, weights in (0, 1])."""
-    line = np.asarray(head.feature_lines["side_contour"], np.int64)
-    if len(line) < 3:
+    frame = _line_frame(view, head, v, proj, kp)
+    if frame is None:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0)
-    p = proj.normalized(view, v[line])
-    d = np.gradient(p, axis=0)
-    ec = kp["eye_corner"][0]
-    sign = 1 if kp["nose_tip"][0] > ec else -1
+    line, p, d, ec, sign = frame
     chin = kp["chin"][1]
     h, w = mask.shape
     hx, hy = normals
@@ -886,9 +909,7 @@ def soft_profile_rows(
         if n_img[0] * sign <= 0:
             continue
         wt *= ramp(math.log(abs(n_img[0]) / max(abs(n_img[1]), 1e-12)) - log_dom, 0.3)
-        tangent = d[k] / max(float(np.hypot(*d[k])), 1e-12)
-        n_line = np.array([abs(tangent[1]) * sign, -tangent[0] * np.sign(tangent[1]) * sign])
-        cos = float(n_img @ n_line) / max(float(np.hypot(*n_img)), 1e-12)
+        cos = float(n_img @ _line_normal(d[k], sign)) / max(float(np.hypot(*n_img)), 1e-12)
         wt *= ramp(cos - PROFILE_LINE_COS, 0.2)
         if wt <= 0:
             continue
@@ -897,7 +918,5 @@ def soft_profile_rows(
         weights.append(wt)
     if not out_ids:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0)
-    t = targets(view, np.array(fitted), proj)
-    t[:, 1] = np.nan
-    ids, first = np.unique(np.array(out_ids, np.int64), return_index=True)
+    ids, t, first = _depth_targets(view, out_ids, fitted, proj)
     return ids, t[first], np.asarray(weights, np.float64)[first]
