@@ -683,17 +683,18 @@ def test_keypoint_drag_refits_mesh_and_view(
     again = json.loads(
         studio.page.locator("[data-role=user-keypoints]").get_attribute("data-points") or "{}"
     )
-    for view, points in user.items():  # (the JSON: every keypoint, to 0.01 px)
+    for view, points in user.items():  # (the JSON: every keypoint, to a millionth of a pixel)
         got = [again[view][n] for n in points]
-        np.testing.assert_allclose(got, list(points.values()), atol=0.006)
-    # (the JSON's pixels went through the photos' transforms and back: the same fit but for
-    # rounding, which may tip a few of the fit's discrete choices and the texture's seam)
+        np.testing.assert_allclose(got, list(points.values()), atol=1e-5)
+    # (the JSON's pixels went through the photos' transforms and back: the dragged fit again;
+    # a 0.01 px rounding tipped the fit's discrete choices by up to 0.03 units. Nearest
+    # vertices, not vertex by vertex: the .glb's vertices follow the texture's seam.)
     from scipy.spatial import cKDTree
 
     loaded_again = _glb_vertices(studio, studio.state()["url"])
     for a, b in ((loaded_again, dragged), (dragged, loaded_again)):
         d = cKDTree(b).query(a)[0]
-        assert np.quantile(d, 0.99) < 0.005 and d.max() < 0.05, (np.quantile(d, 0.99), d.max())
+        assert d.max() < 1e-4, (np.quantile(d, 0.99), d.max())
 
 
 def test_overlays_draw_wireframe_and_feature_lines(studio: Studio) -> None:

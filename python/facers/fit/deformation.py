@@ -126,7 +126,9 @@ keypoints by ±0.005 px gave 0.0027-0.0090 at the 99th percentile (5 of 7 above 
 main's fit (``PRIOR_REMATCH_VIEWS = ()``), 5 of 7 with the full match: the sensitivity is
 the whole fit's (chiefly the rim cells' picks in the outside rows), not the rematch's. The
 soft rematch adds no choice: the test's rounding 0.0032 / 0.0066, and the seven others the same
-as without it (0.0027-0.0090).
+as without it (0.0027-0.0090). Since then the studio saves keypoints to a millionth of a pixel
+(:meth:`facers.studio.session.Entry.keypoints_json`), and the test asks the saved file's fit to
+be the dragged one within 1e-4 units.
 
 Measured 2026-12-24, loaded machine (load 12-25 on 2 cores). All 50 (``benches/
 eval_frll_fit.py ../shared/faces/frll50 --models …``): profile line 1.34 → **1.27 %** of the

@@ -271,13 +271,20 @@ class Entry:
         return shown_keypoints(self.face, self.display)
 
     def keypoints_json(self) -> dict[str, dict[str, list[float]]]:
-        """All keypoints in the original photos' pixels: the ``--keypoints`` format."""
+        """All keypoints in the original photos' pixels: the ``--keypoints`` format, to a
+        millionth of a pixel.
+
+        (Not to a hundredth: the fit is a chain of discrete choices, and keypoints moved by
+        ±0.005 px tipped enough of them on the studio test's face to move vertices by up to
+        0.029 model units in three of six random roundings, so a saved file did not give back
+        the fit it was saved from; :mod:`facers.fit.deformation`, "The profiles matched
+        again".)"""
         out: dict[str, dict[str, list[float]]] = {}
         for view, points in self.keypoints().items():
             names = list(points)
             pts = _map(self.original.get(view, _IDENTITY), [points[n]["point"] for n in names])
             out[view] = {
-                n: [round(float(c), 2), round(float(r), 2)]
+                n: [round(float(c), 6), round(float(r), 6)]
                 for n, (c, r) in zip(names, pts, strict=True)
             }
         return out
