@@ -5,6 +5,8 @@ input. (The paper's eye-corner mosaic: ``test_texture.py``.)"""
 
 from __future__ import annotations
 
+import copy
+
 import facers
 import numpy as np
 import pytest
@@ -27,8 +29,14 @@ from facers.texture.selection import NONE
 from facers.texture.views import (
     EAR_FADE,
     EAR_MARGIN,
+    EYE_AHEAD,
+    EYE_FADE,
+    EYE_KEYPOINT_NEAR,
+    EYE_MAX_SHIFT,
+    EYE_REACH,
     VIEWS,
     ear_ring_weight,
+    eye_shift,
     front_core,
     mouth_sides,
     person_mask,
@@ -179,6 +187,74 @@ def test_each_profile_textures_its_side_of_the_mouth(face: Face) -> None:
         w = vs.weight[k, own]
         assert (w > 0).mean() > 0.4 and np.median(w[w > 0]) > 0.2, (VIEWS[k], w)
         assert vs.weight[3 - k, own].max() == 0.0
+
+
+def _with_eye_corner(face: Face, view: str, move: tuple[float, float] | None) -> Face:
+    """``face`` (shared geometry) with a copy of its report whose ``view`` eye-corner keypoint
+    is moved by ``move`` normalized pixels, or removed (None)."""
+    report = copy.deepcopy(face.report)
+    kps = report["keypoints"][view]
+    if move is None:
+        del kps["eye_corner"]
+    else:
+        t = face.projection.transforms[view]
+        normal = t.apply(np.asarray(kps["eye_corner"]["point"], np.float64)[None])[0]
+        kps["eye_corner"]["point"] = t.inverse().apply((normal + move)[None])[0].tolist()
+    return Face(face, face.photos, face.projection, report, prior_weights=face.prior_weights)
+
+
+def test_a_profile_is_sampled_with_its_eye_on_the_fitted_eye(face: Face) -> None:
+    """Each profile is sampled shifted near the eye it shows (eye_shift): the middle row of the
+    part of the fitted eyeball its camera sees onto the fitted outer corner's row, the column
+    by the eye-corner keypoint's offset from that corner (none without the keypoint or for one
+    far from the corner); in full around the eye, none far from it; none for an eyeball whose
+    seen part lies below the corner."""
+    vs = view_samples(face)
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    for k, (view, tag) in enumerate((("left", "L"), ("right", "R")), start=1):
+        cam = photo_camera(face, view)
+        raw = cam.project(face.vertices)
+        shift = eye_shift(face, view, cam, raw)
+        # the texture samples the photo where the views say (the front photo unshifted)
+        np.testing.assert_allclose(vs.pixels[k] - raw, shift, atol=1e-9)
+        outer, inner = v[lm[f"eye_outer_{tag}"]], v[lm[f"eye_inner_{tag}"]]
+        width = float(np.linalg.norm(outer - inner))
+        ball = component(face, int(np.argmin(np.where(
+            ~component(face, lm["nose_tip"]), np.linalg.norm(v - 0.5 * (outer + inner), axis=1),
+            np.inf,
+        ))))  # fmt: skip
+        seen = ball & ~vs.hidden[k]
+        assert 10 < seen.sum() < ball.sum()
+        middle = v[seen].mean(axis=0)
+        near = np.linalg.norm(v - middle, axis=1) < 0.1 * width
+        assert near.sum() > 3
+        corner = cam.project(outer[None])[0]
+        row = corner[1] - np.median(raw[seen, 1])
+        assert row > 0.5  # the synthetic head's eyeball, too, shows above its corner
+        kp = face.projection.transforms[view].apply(
+            np.asarray(face.report["keypoints"][view]["eye_corner"]["point"])[None]
+        )[0]
+        np.testing.assert_allclose(shift[near], [[kp[0] - corner[0], row]] * near.sum(), atol=1e-6)
+        # none beyond the reach and the fade (its widest: in front and above count more)
+        far = np.linalg.norm(v - middle, axis=1) > (EYE_REACH + EYE_FADE) * width * EYE_AHEAD
+        assert far.sum() > 0.75 * len(v) and np.all(shift[far] == 0.0)
+        # the keypoint moved: the column follows it, the row does not
+        moved = eye_shift(_with_eye_corner(face, view, (3.0, 9.0)), view, cam, raw)
+        np.testing.assert_allclose(moved[near] - shift[near], [[3.0, 0.0]] * near.sum(), atol=1e-6)
+        # no keypoint, or one far from the fitted corner (the brow): the row alone
+        for other in (None, (0.0, 2.0 * EYE_KEYPOINT_NEAR * face.projection.scale)):
+            alone = eye_shift(_with_eye_corner(face, view, other), view, cam, raw)
+            np.testing.assert_allclose(alone[near], [[0.0, row]] * near.sum(), atol=1e-6)
+        # an eyeball whose seen part lies below the corner: no shift
+        low = Face(
+            face, face.photos, face.projection, face.report, prior_weights=face.prior_weights
+        )
+        lowered = v.copy()
+        lowered[ball, 1] -= 2.0 * (row + 1.0) / face.projection.scale
+        low.vertices = lowered.astype(np.asarray(face.vertices).dtype)
+        assert np.all(eye_shift(low, view, cam, cam.project(low.vertices)) == 0.0)
+        assert EYE_MAX_SHIFT * face.projection.scale > row
 
 
 def test_seams_are_hidden_and_a_plain_join_fails(

@@ -26,6 +26,10 @@ A photo may texture a surface point only where (:func:`view_samples`):
   one or a little elsewhere, and the skin would take its lobe or concha, seen from 45° a flat
   second ear beside the fitted one.
 
+* **a profile's eye lands on the fitted eye** — near the eye it shows, a profile photo is
+  sampled shifted (:func:`eye_shift`) so the eye's opening lands on the fitted eyeball, where
+  the front photo's eye lies, and not on the lower lid beside it: a second eye at 45°.
+
 Ears take no texture from the front photo (they are edge-on to it: thin streaked slabs); the
 middle of the face none from the profiles (:func:`front_core`), the mouth's sides none from
 the profile of the other side (:func:`mouth_sides`).
@@ -56,6 +60,11 @@ __all__ = [
     "BACKDROP_DISTANCE",
     "EAR_FADE",
     "EAR_MARGIN",
+    "EYE_ABOVE",
+    "EYE_AHEAD",
+    "EYE_FADE",
+    "EYE_MAX_SHIFT",
+    "EYE_REACH",
     "HIDDEN_TOL",
     "MIN_COS",
     "MOUTH_MIDDLE",
@@ -67,6 +76,7 @@ __all__ = [
     "ViewSamples",
     "angle_weight",
     "ear_ring_weight",
+    "eye_shift",
     "front_core",
     "mouth_sides",
     "person_distance",
@@ -126,6 +136,36 @@ EAR_MARGIN = 0.015
 #: second ear beside the fitted one (FRLL 005 L, 068 R). The skin there is filled from
 #: around it (:mod:`.fill`) instead.
 EAR_FADE = 0.01
+#: A profile photo is sampled shifted near the eye it shows (:func:`eye_shift`): in full within
+#: this (a multiple of the eye's width, corner to corner) of the middle of the eyeball's part
+#: that the photo's camera sees, ...
+EYE_REACH = 0.5
+#: ... fading to none over this much further (the same unit), ...
+EYE_FADE = 0.5
+#: ... the heights above that middle and the depths in front of it counting this many times
+#: more (the shift takes the eye's opening up from the lower lid and the outer corner; the brow
+#: above and the cornea's front need none). Measured on 8 FRLL-50 subjects (003, 001, 010,
+#: 033, 005, 021, 007, 009; the row then onto the keypoint's), 3/4-view NCC and PSNR front /
+#: left / right against no shift (0.557, 23.39 / 22.08 / 23.10 dB): reach 0.35, fade 0.4,
+#: round (4 subjects): +0.003, +0.04 / −0.07 / −0.11 dB, a second eye left on most; 0.5 / 0.6,
+#: round: +0.001, +0.15 / −0.23 / −0.30; 0.5 / 0.5, 2.5 above and ahead: +0.001, +0.11 /
+#: −0.11 / −0.15; the row onto the corner's (as now): +0.004, +0.09 / −0.09 / −0.14 dB,
+#: without the keypoint's column +0.000, +0.09 / −0.06 / −0.08. No second eye left on 003 R,
+#: 001 R, 010 L, 033 L, 021 L, a faint one at 007's lower lid. All 50 (2026-12-24,
+#: ``benches/eval_novel_view.py``): NCC 0.5997 (0.5952 without), PSNR 23.08 / 22.77 / 23.46 dB
+#: (23.01 / 22.87 / 23.57), eye placement 2.33 % (2.50 %). The profiles' PSNR falls because
+#: the shifted lids no longer show, through the profile's own camera, the eye where that
+#: photo shows it: the two photos disagree on where the eye lies on the fitted lids, and a
+#: texture there can agree with one of them.
+EYE_ABOVE = 2.5
+#: (The same for the depths in front of the middle.)
+EYE_AHEAD = 2.5
+#: The largest shift (model units); a larger one (an eye fitted far off) gives none.
+EYE_MAX_SHIFT = 0.07
+#: The profile's eye-corner keypoint gives the shift's column when it lies within this (model
+#: units) of the fitted outer corner through that camera (FRLL-50: within 5–15 px of it at
+#: 1350², but on the brow of 017 and the cheek of 026, 26 and 40 px away).
+EYE_KEYPOINT_NEAR = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -390,6 +430,100 @@ def ear_ring_weight(
     return out
 
 
+def _eyeball(
+    face: Face, side: str, ears: NDArray[np.bool_] | None = None
+) -> NDArray[np.bool_] | None:
+    """(N,) the eyeball of the eye on ``side`` ("L", "R"): the mesh component, neither skin nor
+    ear, nearest the middle of that eye's corners; None for a mesh without one near.
+    ``ears``: :func:`_ears` of ``face``, if made already."""
+    from ..fit.mesh import skin
+
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    outer, inner = v[lm[f"eye_outer_{side}"]], v[lm[f"eye_inner_{side}"]]
+    other = ~skin(face) & ~(_ears(face) if ears is None else ears)
+    if not other.any():
+        return None
+    idx = np.flatnonzero(other)
+    d = np.linalg.norm(v[idx] - 0.5 * (outer + inner), axis=1)
+    if d.min() > np.linalg.norm(outer - inner):
+        return None
+    out: NDArray[np.bool_] = component(face, int(idx[np.argmin(d)]))
+    return out
+
+
+def _side_keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
+    """A keypoint of the fit report in ``view``'s normalized photo (col, row), or None."""
+    try:
+        point = face.report["keypoints"][view][name]["point"]
+        xy = np.asarray(point, np.float64).reshape(1, 2)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not np.isfinite(xy).all():
+        return None
+    out: NDArray[np.float64] = face.projection.transforms[view].apply(xy)[0]
+    return out
+
+
+def eye_shift(
+    face: Face, view: str, camera: Camera, pixels: NDArray[np.float64],
+    hidden: NDArray[np.bool_] | None = None, ears: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float64]:  # fmt: skip
+    """(N, 2) how far (pixels) from ``pixels`` (every vertex's (col, row) through the profile
+    ``view``'s ``camera``) the profile photo is sampled, so the eye it shows lands on the
+    fitted eye.
+
+    From the side the fitted eyeball shows between its lids higher than the person's eye
+    opening (FRLL-50: the generic lids cover less of the eyeball's top seen edge-on), so the
+    profile's white and iris land on the fitted lower lid and, seen from 45°, beside the
+    front photo's eye on the eyeball: a second eye. The shift takes the part of the eyeball
+    the camera sees onto the person's eye opening: the middle row of that part onto the
+    fitted outer corner's row (the fit puts the corner where the front and the profile show
+    it, and the opening seen edge-on lies about level with it; the profile's eye-corner
+    keypoint itself lies on the lashes, the lower lid or, mis-detected, the brow), the column
+    by the keypoint's offset from the fitted corner (:data:`EYE_KEYPOINT_NEAR`; 0 without
+    it). Full within :data:`EYE_REACH` eye widths of the seen part's middle, fading over
+    :data:`EYE_FADE` (:data:`EYE_ABOVE`, :data:`EYE_AHEAD`); none when that middle lies
+    below the corner or the shift exceeds :data:`EYE_MAX_SHIFT`. ``hidden``:
+    :func:`hidden_from` ``camera`` and ``ears``: the ears' vertices, if made already."""
+    out = np.zeros_like(pixels)
+    tag = "L" if view == "left" else "R"
+    ball = _eyeball(face, tag, ears)
+    if ball is None:
+        return out
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    outer, inner = v[lm[f"eye_outer_{tag}"]], v[lm[f"eye_inner_{tag}"]]
+    if hidden is None:
+        hidden = hidden_from(face, camera)
+    seen = np.flatnonzero(ball & ~hidden)
+    if not len(seen):
+        return out
+    corner = camera.project(outer[None])[0]
+    scale = face.projection.scale
+    # the row: the seen part's middle onto the outer corner's (the fit placed the corner where
+    # both photos show it, and the person's opening seen edge-on lies about level with it);
+    # the column: the keypoint's offset from the fitted corner, unless the keypoint is far
+    # from it (the brow, the cheek: a bad detection)
+    kp = _side_keypoint(face, view, "eye_corner")
+    near = kp is not None and np.hypot(*(kp - corner)) <= EYE_KEYPOINT_NEAR * scale
+    dc = float(kp[0] - corner[0]) if kp is not None and near else 0.0
+    shift = np.array([dc, corner[1] - float(np.median(pixels[seen, 1]))])
+    if shift[1] < 0.0:
+        return out
+    if np.hypot(*shift) > EYE_MAX_SHIFT * scale:
+        return out
+    width = float(np.linalg.norm(outer - inner))
+    rel = v - v[seen].mean(axis=0)
+    rel[:, 1] *= np.where(rel[:, 1] > 0, EYE_ABOVE, 1.0)
+    rel[:, 2] *= np.where(rel[:, 2] > 0, EYE_AHEAD, 1.0)
+    dist = np.linalg.norm(rel, axis=1) / width
+    fall = np.clip(1.0 - (dist - EYE_REACH) / EYE_FADE, 0.0, 1.0)
+    fall = fall * fall * (3.0 - 2.0 * fall)
+    out[:] = fall[:, None] * shift[None, :]
+    return out
+
+
 def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
     """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
     :func:`photo_silhouettes` of ``face``, if already computed."""
@@ -409,6 +543,10 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
         cos[k, ears] = np.abs(cos[k, ears])
         hidden[k] = hidden_from(face, cam, normals=normals)
         pixels[k] = cam.project(face.vertices)
+        if view != "front":
+            # the profile's eye onto the fitted one (before the silhouette tests: they look
+            # where the photo is sampled)
+            pixels[k] += eye_shift(face, view, cam, pixels[k], hidden[k], ears)
         dist = sil.get(view)
         if dist is not None:
             h, w = dist.shape
