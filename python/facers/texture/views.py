@@ -156,7 +156,9 @@ EYE_FADE = 0.5
 #: (23.01 / 22.87 / 23.57), eye placement 2.33 % (2.50 %). The profiles' PSNR falls because
 #: the shifted lids no longer show, through the profile's own camera, the eye where that
 #: photo shows it: the two photos disagree on where the eye lies on the fitted lids, and a
-#: texture there can agree with one of them.
+#: texture there can agree with one of them. On synthetic heads (``benches/bench_texture.py``:
+#: photos rendered from the generic's own lids, which the premise does not fit) the front's
+#: PSNR falls by 0.0–0.4 dB (seeds 5, 7), the profiles' within ±0.05.
 EYE_ABOVE = 2.5
 #: (The same for the depths in front of the middle.)
 EYE_AHEAD = 2.5
