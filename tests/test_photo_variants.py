@@ -242,3 +242,35 @@ def test_a_grey_profiles_nose_tip_is_not_its_hair() -> None:
         b = det.detect(Photo.of(grey), view, {})
         assert np.hypot(*np.subtract(a["nose_tip"], b["nose_tip"])) <= 8.0, (view, a, b)
         assert np.hypot(*np.subtract(a["chin"], b["chin"])) <= 8.0, (view, a, b)
+
+
+@pytest.mark.parametrize(
+    ("seed", "backdrop"),
+    [(15, None), (1, (236, 224, 228)), (3, (236, 224, 228))],
+    ids=["15-studio", "1-pink", "3-pink"],
+)
+def test_a_tinted_backdrop_keeps_a_synthetic_profiles_chin(
+    seed: int, backdrop: tuple[int, int, int] | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A synthetic right profile on a slightly tinted backdrop (the studio's under 15's white
+    balance, CIELAB chroma 3.3; a pink one, 4.8) finds its chin within 20 px of the true one,
+    however much of the tint the skin test takes for the white balance (none, up to
+    :data:`NEUTRAL_CHROMA_MAX`, all of it): when the skin's reference was the band's 80th
+    percentile (15's auburn hair) the neck's skin stood at the threshold, and each of these
+    lost its chin at one of the three (116-181 px off)."""
+    import facers
+    from facers.fit import side_keypoints
+    from facers.fit.photos import clear_cache
+    from facers.fit.truth import subject_keypoints
+
+    kw = {} if backdrop is None else {"background": backdrop}
+    sub = facers.synthetic_subject(seed, size=1024, **kw)
+    truth = np.asarray(subject_keypoints(sub)["right"]["chin"])
+    try:
+        for clip in (0.0, side_keypoints.NEUTRAL_CHROMA_MAX, np.inf):
+            monkeypatch.setattr(side_keypoints, "NEUTRAL_CHROMA_MAX", clip)
+            clear_cache()  # the profile's rows are cached by the photo's content
+            chin = HeuristicDetector().detect(Photo.of(sub.right), "right", {})["chin"]
+            assert np.hypot(*(np.asarray(chin) - truth)) <= 20.0, (clip, chin, truth)
+    finally:
+        clear_cache()

@@ -48,7 +48,6 @@ __all__ = [
     "FACING_SHAPE_DECISIVE",
     "FACING_SKIN_MARGIN",
     "GREY_SKIN_LIGHTNESS",
-    "GREY_SKIN_ROWS",
     "LIP_LINE_DRIFT",
     "LIP_LINE_MIN_CONTRAST",
     "LIP_LINE_MIN_DARKNESS",
@@ -59,6 +58,7 @@ __all__ = [
     "NOSE_SKIN_FRACTION",
     "SKIN_HUE_LIMIT",
     "SKIN_REDNESS_CAP",
+    "SKIN_ROWS",
     "SKULL_DEPTH_RATIO",
     "SKULL_DEPTH_TYPICAL",
     "SKULL_TOP_RATIO_SIDE",
@@ -580,10 +580,22 @@ def _eye_corner(
 
 
 #: The profile's nose tip is looked for among the face side's rows whose edge band is at
-#: least this fraction as red as the face side's skin (its 80th percentile over the head's
-#: rows: forehead to chin is skin on 40-60 % of them): not the hair of a fringe or a quiff
-#: (which protrudes beyond the nose on frll50's 026, 045, 092), not the T-shirt below the chin.
+#: least this fraction as red as the face side's skin (:data:`SKIN_ROWS`): not the hair of a
+#: fringe or a quiff (which protrudes beyond the nose on frll50's 026, 045, 092), not the
+#: T-shirt below the chin.
 NOSE_SKIN_FRACTION = 0.5
+
+#: The face side's skin, the reference of the skin tests of :func:`_face_side_rows` (its
+#: redness in a colour photo, its lightness and grain in a grey one): the median over the
+#: lowest this fraction of the head's band (nose, lips), which is skin whatever the hair does
+#: above it. It was the redness's 80th percentile over the whole band (forehead to chin is
+#: skin on 40-60 % of frll50's rows), which is the hair's where hair is the redder: auburn
+#: hair over a tanned skin that its hue (:data:`SKIN_HUE_LIMIT`) weighs half (synthetic 15's
+#: right profile: hair 7.8, skin 2-4), so that the skin below the chin stood at the
+#: threshold and a shift of the backdrop's chroma by 0.3 (its white balance) lost the neck
+#: and the chin (181 px off). On frll50's 100 profiles the two references give the same
+#: keypoints (068's right chin moves 1 px).
+SKIN_ROWS = 0.3
 
 
 def photo_facing(photo: Photo) -> ProfileFacing:
@@ -610,7 +622,8 @@ def _face_side_rows(
     rows_s = np.arange(top_s, min(m.shape[0], bottom_s + round(0.5 * width_s)))
     red = _edge_redness(lab, neutral, m, rows_s, width_s)[:, 0 if nose == "left" else 1]
     head = rows_s <= bottom_s
-    skin_ref = float(np.nanpercentile(red[head], 80)) if np.isfinite(red[head]).any() else 0.0
+    low = head & (rows_s >= bottom_s - SKIN_ROWS * (bottom_s - top_s)) & np.isfinite(red)
+    skin_ref = float(np.median(red[low])) if low.any() else 0.0
     skin = np.zeros(mask.shape[0], bool)
     if skin_ref >= FACING_MIN_REDNESS or skin_ref <= 0:
         is_skin = np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref
@@ -644,11 +657,10 @@ def _face_side_rows(
 
 #: In a photo without colour, a profile's face-side row is skin when the lightness (CIELAB L*)
 #: of its edge band (:data:`EDGE_BAND`) lies within this many L* units of the skin's: the
-#: median of the band's over the lowest :data:`GREY_SKIN_ROWS` of the head's band (nose, lips:
+#: median of the band's over the lowest :data:`SKIN_ROWS` of the head's band (nose, lips:
 #: skin). A fringe or a quiff protruding beyond the nose differs (045 in grey: the fringe was
 #: taken for the nose tip, 200 px above it).
 GREY_SKIN_LIGHTNESS = 12.0
-GREY_SKIN_ROWS = 0.3
 #: ... and whose band's fine grain (:func:`_edge_grain`'s, per row) is at most this many times
 #: the skin's there: hair as light as skin is grainier (curls, a fringe: 2-3.5 L* units on
 #: 092, 101, 104 in grey, whose nose tips were found in them, 300-450 px above the nose; skin
@@ -674,7 +686,7 @@ def _skin_lightness(
         med[enough] = np.nanmedian(light[enough], axis=1)
         grain[enough] = np.nanmean(grainy[enough], axis=1)
     top = int(rows[0])
-    low = (rows >= bottom - GREY_SKIN_ROWS * (bottom - top)) & (rows <= bottom) & enough
+    low = (rows >= bottom - SKIN_ROWS * (bottom - top)) & (rows <= bottom) & enough
     if not low.any():
         return np.zeros(len(rows), bool)
     ref = float(np.median(med[low]))
