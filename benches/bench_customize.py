@@ -52,6 +52,19 @@ px low, eye corners 5–14 px high; the heuristic detector's front points are 3�
 the face and neck carry 18.7 and 18.0 of the squared error's 62 % of eq. 1's (78.7 %²;
 heuristic: 5.9 and 6.7 of 33 %).
 
+2026-12-24 17:35, the same defaults: automatic 78.6 % (1.01 % of the head height, lines
+5.52 px), true keypoints 44.4 % (0.34 %, 2.18 px). From 08:18 (the backdrop's chroma clipped
+to :data:`facers.fit.side_keypoints.NEUTRAL_CHROMA_MAX`) until the profile's skin reference
+became the face's own skin (:data:`facers.fit.side_keypoints.SKIN_ROWS`) seed 15's right profile
+had lost its chin (781, 600 px for 729, 767; seed 15 487.7 %, the 20's 100.1 %, 1.31 %). The
+learned front detector's bias on these renders, by stage (20 subjects, mean signed row error
+in px, + low): its start (the mean face in OpenCV's face box) has the mouth corners at +0.7,
+the chin +5, the subnasale −21 and the eye corners −15; the cascade's first stage takes them
+to +27, +39, +16 and −7 … −18, the last to +17 … +22, +15, +12 and −5 … −14. Its spread over
+five starts is 1.2–2.2 % of the inter-pupil distance (as on photos: it is sure of it); the
+render at 1350², with noise (σ 6) or with a 5 px dark parting line painted between the lips
+moves those by under 5 px.
+
 Earlier, 2026-12-23 (before the eye snakes; with the prior: automatic 56.9 %, 0.53 % of the head
 height, lines 3.24 px; true keypoints 48.1 %, 0.37 %, 2.21 px; seed by seed the prior better on
 8 of the 20 and worse on 12).

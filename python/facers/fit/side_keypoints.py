@@ -305,7 +305,15 @@ def _edge_redness(
 #: reference up to: a grey backdrop under the camera's white balance (within 1.6 of neutral on
 #: the 100 frll50 profiles). Beyond it the backdrop is coloured (light blue, say), not grey,
 #: and the reference is the point at this radius in its direction: a blue backdrop taken as
-#: neutral made every hair on the profile's edges read as red skin.
+#: neutral made every hair on the profile's edges read as red skin. A grey backdrop under a
+#: white balance that is off is tinted too: the synthetic studio's (226, 228, 231) under each
+#: view's gains (:data:`facers.synthetic.studio.GAIN_RANGE`; nothing else lies outside its
+#: silhouettes) has a chroma of 0.4-7.2 on the 40 profiles of seeds 0-19, 16 of them above
+#: this radius. The skin tests measure against the face's own skin (:data:`SKIN_ROWS`), which
+#: the same offset moves, so their keypoints do not hang on where the radius lies (with none
+#: of the tint taken as the white balance, up to this radius, or all of it, on five tinted
+#: backdrops of chroma 1.7-6.8, each chin of seeds 0-19's 40 profiles is found within 20 px
+#: of the true one; with the band's 80th percentile as the skin, three were 116-181 px off).
 NEUTRAL_CHROMA_MAX = 3.0
 
 
@@ -625,9 +633,9 @@ def _face_side_rows(
     low = head & (rows_s >= bottom_s - SKIN_ROWS * (bottom_s - top_s)) & np.isfinite(red)
     skin_ref = float(np.median(red[low])) if low.any() else 0.0
     skin = np.zeros(mask.shape[0], bool)
-    if skin_ref >= FACING_MIN_REDNESS or skin_ref <= 0:
+    if skin_ref >= FACING_MIN_REDNESS:
         is_skin = np.nan_to_num(red, nan=0.0) >= NOSE_SKIN_FRACTION * skin_ref
-    else:  # no colour (a grey photo): the face side's rows as light as its skin low in the head
+    else:  # no colour (a grey photo, whose skin's median redness is 0): as light as its skin
         is_skin = _skin_lightness(lab, m, rows_s, width_s, nose, bottom_s)
     for r in rows_s[is_skin]:
         skin[round(r / s) : round((r + 1) / s)] = True  # a working row is 1/s photo rows
