@@ -63,7 +63,10 @@ the chin +5, the subnasale −21 and the eye corners −15; the cascade's first 
 to +27, +39, +16 and −7 … −18, the last to +17 … +22, +15, +12 and −5 … −14. Its spread over
 five starts is 1.2–2.2 % of the inter-pupil distance (as on photos: it is sure of it); the
 render at 1350², with noise (σ 6) or with a 5 px dark parting line painted between the lips
-moves those by under 5 px.
+moves those by under 5 px. Which view's keypoints cost what (the true keypoints of some views
+given, the others detected; :func:`evaluate`): true front, detected profiles 54.7 % (0.41 %,
+2.65 px); detected front, true profiles 77.3 % (0.99 %, 5.33 px): the front detector is
+nearly all of the gap between the automatic and the true-keypoint figures.
 
 Earlier, 2026-12-23 (before the eye snakes; with the prior: automatic 56.9 %, 0.53 % of the head
 height, lines 3.24 px; true keypoints 48.1 %, 0.37 %, 2.21 px; seed by seed the prior better on
