@@ -258,3 +258,47 @@ def test_a_face_with_hair_poses_and_morphs_with_one_without() -> None:
         top = lm["head_top"]
         assert bald.vertices[top, 1] < v[top, 1] < face.vertices[top, 1]
         assert np.isfinite(mid.pose("happy")).all()
+
+
+def _nape(head: facers.Head, proj: Projection) -> Any:
+    """The back of the neck: vertices behind the ears' plane, within a tenth of the head height
+    above the chin's height, near the midline."""
+    v, lm = head.vertices, head.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    ear_z = np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R")])
+    chin = v[lm["chin"], 1]
+    near = (v[:, 1] > chin + 0.02 * height) & (v[:, 1] < chin + 0.1 * height)
+    return np.flatnonzero(near & (v[:, 2] < ear_z - 0.1 * height) & (np.abs(v[:, 0]) < 0.1))
+
+
+def test_hair_hanging_behind_the_neck_grows_on_the_nape(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Long hair or a ponytail hanging behind the neck down to the chin's height (the
+    profiles show it behind the nape, the front beside the neck): the nape takes it, the
+    throat does not; without the nape's weight (the scalp's hairline alone) it did not."""
+    head, proj, own = _scene()
+    lm = head.landmarks
+    v = head.vertices
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    hang = {k: m.copy() for k, m in own.items()}
+    px = 24  # 0.2 model units behind the neck
+    for view in ("left", "right"):
+        ear = proj.normalized(view, v[[lm["ear_bottom_L" if view == "left" else "ear_bottom_R"]]])[0]
+        chin = proj.normalized(view, v[[lm["chin"]]])[0]
+        nose = proj.normalized(view, v[[lm["nose_tip"]]])[0]
+        sign = -1 if nose[0] > ear[0] else 1  # towards the back of the head
+        rows = slice(int(ear[1]), int(chin[1]) + 40)
+        cols = np.flatnonzero(own[view][int(chin[1]) - 5])
+        back = cols.min() if sign < 0 else cols.max()
+        c0, c1 = sorted((int(back), int(back) + sign * px))
+        hang[view][rows, c0 : c1 + 1] = True
+    nape = _nape(head, proj)
+    assert len(nape) > 5
+    off = np.linalg.norm(H.grow_hair(v, head, proj, hang).displacement, axis=1)
+    assert np.median(off[nape]) > 0.5 * px / proj.scale  # (0.77 of the band measured)
+    throat = np.flatnonzero((np.abs(v[:, 0]) < 0.1) & (v[:, 2] > v[lm["chin"], 2] - 0.3)
+                            & (v[:, 1] < v[lm["chin"], 1]) & (v[:, 1] > v[lm["chin"], 1] - 0.2))  # fmt: skip
+    assert len(throat) and off[throat].max() == 0.0
+    assert off.max() <= 0.5 * height
+    monkeypatch.setattr(H, "NAPE_HAIR", False)
+    before = np.linalg.norm(H.grow_hair(v, head, proj, hang).displacement, axis=1)
+    assert np.median(before[nape]) < 0.1 * np.median(off[nape])

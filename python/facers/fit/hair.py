@@ -117,6 +117,11 @@ SMOOTHING_STEPS = 12
 #: line's box, rising to 1 over :data:`EAR_RAMP` further.
 EAR_GAP = 0.06
 EAR_RAMP = 0.12
+#: The weight's rise above the hairline, a fraction of the head height (:func:`scalp_weights`).
+HAIRLINE_RAMP = 0.12
+#: Whether hair may grow down the nape (:func:`scalp_weights`; the module docstring, "Hair
+#: down the nape").
+NAPE_HAIR = True
 #: The working height of the silhouettes (:func:`work_factor`), pixels.
 WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
@@ -197,7 +202,14 @@ def scalp_weights(head: Head) -> NDArray[np.float32]:
     centre = v[[lm["ear_top_L"], lm["ear_top_R"], lm["back_of_head"]]].mean(axis=0)
     phi = np.arctan2(v[:, 0] - centre[0], v[:, 2] - centre[2])
     line = a + b * np.cos(phi) + c * np.cos(2.0 * phi)
-    w = _smoothstep((y - line) / (0.12 * height))
+    w = _smoothstep((y - line) / (HAIRLINE_RAMP * height))
+    if NAPE_HAIR:
+        ear_z = float(np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R",
+                                                      "ear_bottom_L", "ear_bottom_R")]))  # fmt: skip
+        ramp = HAIRLINE_RAMP * height
+        nape = _smoothstep((y - chin + ramp) / ramp)
+        nape *= _smoothstep((ear_z - v[:, 2]) / ramp)
+        w = np.maximum(w, nape)
     for name in ("ear_L", "ear_R"):
         ids = np.asarray(head.feature_lines[name])
         lo, hi = v[ids].min(axis=0), v[ids].max(axis=0)
