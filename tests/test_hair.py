@@ -260,7 +260,7 @@ def test_a_face_with_hair_poses_and_morphs_with_one_without() -> None:
         assert np.isfinite(mid.pose("happy")).all()
 
 
-def _nape(head: facers.Head, proj: Projection) -> Any:
+def _nape(head: facers.Head) -> Any:
     """The back of the neck: vertices behind the ears' plane, within a tenth of the head height
     above the chin's height, near the midline."""
     v, lm = head.vertices, head.landmarks
@@ -282,7 +282,8 @@ def test_hair_hanging_behind_the_neck_grows_on_the_nape(monkeypatch: pytest.Monk
     hang = {k: m.copy() for k, m in own.items()}
     px = 24  # 0.2 model units behind the neck
     for view in ("left", "right"):
-        ear = proj.normalized(view, v[[lm["ear_bottom_L" if view == "left" else "ear_bottom_R"]]])[0]
+        ear_name = "ear_bottom_L" if view == "left" else "ear_bottom_R"
+        ear = proj.normalized(view, v[[lm[ear_name]]])[0]
         chin = proj.normalized(view, v[[lm["chin"]]])[0]
         nose = proj.normalized(view, v[[lm["nose_tip"]]])[0]
         sign = -1 if nose[0] > ear[0] else 1  # towards the back of the head
@@ -291,12 +292,12 @@ def test_hair_hanging_behind_the_neck_grows_on_the_nape(monkeypatch: pytest.Monk
         back = cols.min() if sign < 0 else cols.max()
         c0, c1 = sorted((int(back), int(back) + sign * px))
         hang[view][rows, c0 : c1 + 1] = True
-    nape = _nape(head, proj)
+    nape = _nape(head)
     assert len(nape) > 5
     off = np.linalg.norm(H.grow_hair(v, head, proj, hang).displacement, axis=1)
     assert np.median(off[nape]) > 0.5 * px / proj.scale  # (0.77 of the band measured)
-    throat = np.flatnonzero((np.abs(v[:, 0]) < 0.1) & (v[:, 2] > v[lm["chin"], 2] - 0.3)
-                            & (v[:, 1] < v[lm["chin"], 1]) & (v[:, 1] > v[lm["chin"], 1] - 0.2))  # fmt: skip
+    below = (v[:, 1] < v[lm["chin"], 1]) & (v[:, 1] > v[lm["chin"], 1] - 0.2)
+    throat = np.flatnonzero((np.abs(v[:, 0]) < 0.1) & (v[:, 2] > v[lm["chin"], 2] - 0.3) & below)
     assert len(throat) and off[throat].max() == 0.0
     assert off.max() <= 0.5 * height
     monkeypatch.setattr(H, "NAPE_HAIR", False)

@@ -10,9 +10,9 @@ by the hair's thickness there (:func:`grow_hair`).
 
 **Where.** :func:`scalp_weights`: a smooth weight per vertex of the (generic) head, 1 on the
 scalp and falling to 0 at the hairline: above the forehead, down to the temples at the sides,
-to the nape at the back, 0 on the face, the ears (and around them) and the neck. It is a
-function of the head's landmarks (brows, ears, head top), so it is the same on every fit of the
-generic head.
+to the nape at the back (behind the ears, down to the chin's height), 0 on the face, the ears
+(and around them) and the neck's front and bottom. It is a function of the head's landmarks
+(brows, ears, head top), so it is the same on every fit of the generic head.
 
 **How much.** Per view (front and both profiles, orthographic through the fit's cameras), a
 scalp vertex's projection is marched outward along the projected normal until it leaves the
@@ -49,6 +49,35 @@ worse: 013, 014 L, 087), the IoU lost to the render behind the ear on the face's
 0.007 of the union, to the photo's hair there 0.007 → 0.010; from the crown 0.889 → 0.891;
 far-side outline 3.00 → 3.01 %; landmarks and profile line unchanged (the layer is zero on the
 face); 007 L 0.815 → 0.874, 032 R 0.863 → 0.900, 013 R 0.888 → 0.828.
+
+**Hair down the nape** (:data:`NAPE_HAIR`). Long hair, curls and ponytails hang behind the
+neck down to the chin and beyond; the scalp's hairline at the back lay midway between the ears'
+bottoms and the chin, so the fitted head had no hair there and, seen from ±45°, the photo's
+hair behind the neck lay outside the render on the face's rows. Diagnosed on the 15 worst
+three-quarter views of main (2026-12-24; the silhouettes' outermost columns row by row, at the
+best translation): the photo's back outline lay a median 7-16 % of the head height behind the
+render's on the rows just above the chin (013, 025, 039, 001, 014, 099: 25-48 %), the short-
+haired heads' within 3 %. Behind the ears' plane the weight is now also 1 from the chin's height
+up (:func:`scalp_weights`, rising over :data:`HAIRLINE_RAMP` both ways): the thickness there is
+measured as everywhere (the photos' silhouettes beyond the skull's, above the chin's row), so a
+short-haired nape gets (next to) none. All 50 fitted again (``benches/eval_novel_view.py
+../shared/faces/frll50 --jobs 1 --check-eyes``): IoU 0.895 → 0.900 (median 0.903 → 0.907; 46
+views better by more than 0.005, 14 worse), at the best translation 0.918 → 0.925 (left views
+0.915 → 0.922, right 0.921 → 0.929), from the crown 0.902 → 0.908; far-side outline 2.2 % both
+(median 1.7 → 1.8 %); PSNR through the input cameras 23.01 / 22.87 / 23.57 → 23.02 / 22.87 /
+23.57 dB; landmarks and profile line bit for bit (``benches/eval_frll_fit.py --faces``: the
+layer is zero in front of the ears' plane). Gains: 127 R 0.888 → 0.932, 019 R 0.868 → 0.911,
+127 L 0.881 → 0.921, 001 L 0.872 → 0.901, 007 R 0.888 → 0.917, 013 L 0.860 → 0.883. Losses,
+mostly the evaluation's placement (the feature stage correlates the rows down to the chin, the
+nape's texture among them): 029 R 0.946 → 0.896 (at the best translation 0.947 → 0.943), 029 L
+0.935 → 0.914, 021 L 0.869 → 0.852, 103 L 0.913 → 0.897. **The cost is the appearance**: NCC
+0.595 → 0.578 (17 views down by more than 0.05: 010 L 0.63 → 0.48, 001 L 0.50 → 0.37, 013 L
+0.90 → 0.80, 007 R 0.79 → 0.69): the new surface behind the neck faces away from every camera
+(the profiles see it edge on, at the silhouette's edge), so its texture is a blend of the
+outline's pixels and the fill, and the NCC's rows (eye to chin) now include it. The nape with
+the profiles' excess kept only on the midline (a narrow mass: 0 instead of
+:data:`PROTRUSION_KEEP`) measured the same on eight subjects (029 021 070 103 013 001 039 007:
+IoU 0.8876 → 0.8883, the short-haired better, the long-haired worse).
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
@@ -179,7 +208,11 @@ def scalp_weights(head: Head) -> NDArray[np.float32]:
     The hairline's height is a function of the azimuth round the head (0 in front): from
     ``brows + 0.5 × (head top − brows)`` above the forehead down to the ears' tops at the sides
     and to midway between the ears' bottoms and the chin at the back, as ``a + b cos φ +
-    c cos 2φ`` through those three; the weight rises over 0.12 of the head height above it.
+    c cos 2φ`` through those three; the weight rises over :data:`HAIRLINE_RAMP` of the head
+    height above it. With :data:`NAPE_HAIR` (module docstring, "Hair down the nape") the nape
+    too: behind the ears' plane (the mean depth of their tops and bottoms) the weight is also 1
+    from the chin's height up, each rising over :data:`HAIRLINE_RAMP` (the larger of the two
+    weights counts; a second azimuth line that low would change steeply near the neck's axis).
     Around each ear (its feature line's box, grown by 0.06 of the head height) the weight is 0,
     rising to 1 0.12 further away.
     """
@@ -204,8 +237,8 @@ def scalp_weights(head: Head) -> NDArray[np.float32]:
     line = a + b * np.cos(phi) + c * np.cos(2.0 * phi)
     w = _smoothstep((y - line) / (HAIRLINE_RAMP * height))
     if NAPE_HAIR:
-        ear_z = float(np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R",
-                                                      "ear_bottom_L", "ear_bottom_R")]))  # fmt: skip
+        ears = ("ear_top_L", "ear_top_R", "ear_bottom_L", "ear_bottom_R")
+        ear_z = float(np.mean([v[lm[k], 2] for k in ears]))
         ramp = HAIRLINE_RAMP * height
         nape = _smoothstep((y - chin + ramp) / ramp)
         nape *= _smoothstep((ear_z - v[:, 2]) / ramp)
