@@ -77,7 +77,10 @@ nape's texture among them): 029 R 0.946 → 0.896 (at the best translation 0.947
 outline's pixels and the fill, and the NCC's rows (eye to chin) now include it. The nape with
 the profiles' excess kept only on the midline (a narrow mass: 0 instead of
 :data:`PROTRUSION_KEEP`) measured the same on eight subjects (029 021 070 103 013 001 039 007:
-IoU 0.8876 → 0.8883, the short-haired better, the long-haired worse).
+IoU 0.8876 → 0.8883, the short-haired better, the long-haired worse). Nor did telling a thick
+neck from hair by colour (a profile's band beyond the skull taken as skin, and grown no hair,
+where its chroma is the cheek's and it is not dark; all 50 fitted again: IoU 0.8997 → 0.8998,
+021 L +0.008, 070 R +0.005, 029 R −0.005, NCC 0.578 → 0.579).
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
