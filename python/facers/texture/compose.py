@@ -7,7 +7,9 @@
 2. :mod:`.views` — per vertex and photo: seen (z-buffer), at what angle, inside the person's
    silhouette in that photo; ears never from the front photo;
 3. :mod:`.skin` — on the neck, photos that show clothing there give nothing (the skin above
-   continues below); inside the mouth a dark colour;
+   continues below); on the hair layer's nape, photos that show the neck's skin there give
+   nothing (the hair continues from the hair: the fill's graph is cut between the hair layer
+   and the rest); inside the mouth a dark colour;
 4. :mod:`.selection` — per vertex the photo that textures it, the joins by a seam search;
 5. :mod:`.blend` — the Burt–Adelson spline on the surface: detail per texel, the coarse bands
    per vertex, each band's photo masks blurred on the mesh to its reach;
@@ -47,10 +49,10 @@ from ..face import Face
 from ..warp import warp_piecewise_affine
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weight_levels, photo_bands
-from .fill import screened_fill, smoother, vertex_graph
+from .fill import screened_fill, smoother, vertex_graph, within_parts
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
-from .skin import mouth_inside, skin_allowed
+from .skin import hair_layer, mouth_inside, nape_skin, skin_allowed
 from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
 
 if TYPE_CHECKING:
@@ -266,6 +268,11 @@ def compose(
         allowed = skin_allowed(face, vs, blurs[:, 0])
         inside = mouth_inside(face, vs)
         allowed[:, inside] = 0.0
+        # the hair layer's nape: a profile showing the neck's skin there sees through hair that
+        # is not there (the layer's sides), so gives nothing (:func:`.skin.nape_skin`)
+        hair = hair_layer(face)
+        if hair is not None:
+            allowed[nape_skin(face, vs, blurs[:, 0], hair)] = 0.0
         topo = topology.result()
         picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
         label = select_views(picked, blurs[:, 1], topo.edges)
@@ -282,7 +289,9 @@ def compose(
         weights += list(levels_of)
         coarse, confidence = _coarse(face, blurs, weights, label, seen, vs, inside)
         lap("blend")
-        colour = screened_fill(topo.adjacency, coarse, confidence, FILL_SMOOTHNESS)
+        # the hair continues from the hair (the back of the head's), not from the neck's skin
+        graph = topo.adjacency if hair is None else within_parts(topo.adjacency, hair)
+        colour = screened_fill(graph, coarse, confidence, FILL_SMOOTHNESS)
         lap("fill")
         image = raster.interpolate(colour[atlas.vertex])
         for term in details.result():

@@ -19,6 +19,7 @@ __all__ = [
     "screened_fill",
     "smoother",
     "vertex_graph",
+    "within_parts",
 ]
 
 
@@ -92,6 +93,17 @@ def diffuse(values: NDArray[Any], step: csr_matrix, iterations: int) -> NDArray[
             col = step @ col
         cols.append(col)
     return np.stack(cols, axis=1)
+
+
+def within_parts(adjacency: csr_matrix, part: NDArray[np.bool_]) -> csr_matrix:
+    """``adjacency`` without the edges joining a vertex of ``part`` (n,) to one outside it:
+    a fill on it continues each part from its own values only (the hair's from the hair)."""
+    a = adjacency.tocoo()
+    keep = part[a.row] == part[a.col]
+    out: csr_matrix = coo_matrix(
+        (a.data[keep], (a.row[keep], a.col[keep])), shape=adjacency.shape
+    ).tocsr()
+    return out
 
 
 def screened_fill(

@@ -1,4 +1,4 @@
-"""Skin is not clothing, and the inside of the mouth is dark.
+"""Skin is not clothing, the hair layer's nape is hair, and the inside of the mouth is dark.
 
 **The neck.** The photos show the person's clothes below the neck (the FRLL studio's white
 T-shirts); the fitted neck reaches further down than the skin does. Below the chin, a photo
@@ -9,6 +9,21 @@ skin's (dark non-skin is hair or shadow and stays), or whose luma lies more than
 :data:`CLOTHING_BRIGHT` robust deviations above the skin's, whatever its chroma. Those
 vertices are then filled from the skin above them
 (:func:`facers.texture.fill.screened_fill`): the neck continues as skin.
+
+**The nape.** The hair layer (:mod:`facers.fit.hair`, "Hair down the nape") raises the back
+of the neck where the profiles show hair hanging behind it; the raised surface's sides face
+the profiles' cameras, which see through the (missing) hair there onto the neck's skin, and its
+back faces no camera. Textured from those pixels and filled from the neck beside it, the nape
+came out skin-coloured and streaky: at ±45° a swollen neck instead of hair (FRLL 010, 001,
+007, 013). A photo now gives a vertex of the hair layer (raised by more than
+:data:`HAIR_FILL_MIN` of the head height) below the ears' bottoms and behind their plane
+nothing where its colour lies less than :data:`NAPE_HAIR_SHARE` of the way from the face's
+skin colour in that photo to the hair's (the head above the ears' tops, behind their plane)
+(:func:`nape_skin`), and the fill continues the hair layer from the hair layer only
+(:func:`facers.texture.fill.within_parts`): the back of the head's hair, which the profiles
+see, and the hair the profiles show behind the neck. Measured on all 50 FRLL-50 subjects
+(``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes`` on the same fits,
+2026-12-24): see the commit's figures below (:data:`NAPE_HAIR_SHARE`).
 
 **The mouth.** No photo sees inside the mouth (the front photo shows the lips in front of it):
 skin vertices between the mouth corners, near the lips and hidden from the front camera
@@ -29,8 +44,12 @@ __all__ = [
     "CLOTHING_BRIGHT",
     "CLOTHING_CHROMA",
     "CLOTHING_LUMA",
+    "HAIR_FILL_MIN",
+    "NAPE_HAIR_SHARE",
     "clothing",
+    "hair_layer",
     "mouth_inside",
+    "nape_skin",
     "skin_allowed",
 ]
 
@@ -48,6 +67,13 @@ CLOTHING_BRIGHT = 2.0
 MOUTH_DEPTH = 0.25
 #: The rule applies below the chin landmark, less this (model units).
 CHIN_MARGIN = 0.02
+#: A vertex the hair layer raised by more than this fraction of the head height is hair
+#: (:func:`hair_layer`): the nape's test (:func:`nape_skin`) and the fill
+#: (:func:`facers.texture.compose.compose`: the hair continues from the hair).
+HAIR_FILL_MIN = 0.01
+#: A photo textures the hair layer's nape where its colour lies at least this share of the
+#: way from the face's skin colour to the hair's (:func:`nape_skin`).
+NAPE_HAIR_SHARE = 0.5
 
 
 def _ycrcb(rgb: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -101,4 +127,49 @@ def mouth_inside(face: Face, vs: ViewSamples) -> NDArray[np.bool_]:
     z0 = min(v[lm["mouth_corner_R"], 2], v[lm["mouth_corner_L"], 2]) - MOUTH_DEPTH
     box = (v[:, 0] > x0) & (v[:, 0] < x1) & (v[:, 1] > y0) & (v[:, 1] < y1) & (v[:, 2] > z0)
     out: NDArray[np.bool_] = box & vs.hidden[0] & skin_vertices(face)
+    return out
+
+
+def hair_layer(face: Face) -> NDArray[np.bool_] | None:
+    """(N,) the vertices the hair layer raised by more than :data:`HAIR_FILL_MIN` of the head
+    height (:attr:`facers.face.Face.hair`), or None for a face without the layer (or with none
+    raised)."""
+    if face.hair is None:
+        return None
+    v = np.asarray(face.skull, np.float64)
+    lm = face.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    out: NDArray[np.bool_] = np.linalg.norm(face.hair, axis=1) > HAIR_FILL_MIN * height
+    return out if out.any() else None
+
+
+def nape_skin(
+    face: Face, vs: ViewSamples, colours: NDArray[np.float64], hair: NDArray[np.bool_]
+) -> NDArray[np.bool_]:  # fmt: skip
+    """(3, N) where a photo shows skin at a vertex of the hair layer's nape (module
+    docstring, "The nape"). ``colours``: (3, N, 3) each photo's (low-passed) colour at each
+    vertex; ``hair``: (N,) :func:`hair_layer`."""
+    v = np.asarray(face.skull, np.float64)
+    lm = face.landmarks
+    ears = ("ear_top_L", "ear_top_R", "ear_bottom_L", "ear_bottom_R")
+    ear_z = float(np.mean([v[lm[k], 2] for k in ears]))
+    ear_bottom = float(np.mean([v[lm[k], 1] for k in ears[2:]]))
+    ear_top = float(np.mean([v[lm[k], 1] for k in ears[:2]]))
+    nape = hair & (v[:, 1] < ear_bottom) & (v[:, 2] < ear_z)
+    region = face_vertices(face)
+    # the hair's colour: the head above the ears' tops, behind their plane (the hair layer
+    # itself may be thin there: sleek hair)
+    crown = (v[:, 1] > ear_top) & (v[:, 2] < ear_z) & ~region
+    out = np.zeros((3, face.n_vertices), bool)
+    for k in range(3):
+        skin_ref = region & (vs.weight[k] > 0.5)
+        hair_ref = crown & (vs.weight[k] > 0.5)
+        if skin_ref.sum() < 30 or hair_ref.sum() < 30 or not nape.any():
+            continue
+        skin = np.median(colours[k, skin_ref], axis=0)
+        hair_colour = np.median(colours[k, hair_ref], axis=0)
+        # how far each colour lies from the skin's towards the hair's (0 skin, 1 hair)
+        axis = hair_colour - skin
+        share = (colours[k, nape] - skin) @ axis / max(float(axis @ axis), 1.0)
+        out[k, np.flatnonzero(nape)[share < NAPE_HAIR_SHARE]] = True
     return out
