@@ -21,9 +21,19 @@ nothing where its colour lies less than :data:`NAPE_HAIR_SHARE` of the way from 
 skin colour in that photo to the hair's (the head above the ears' tops, behind their plane)
 (:func:`nape_skin`), and the fill continues the hair layer from the hair layer only
 (:func:`facers.texture.fill.within_parts`): the back of the head's hair, which the profiles
-see, and the hair the profiles show behind the neck. Measured on all 50 FRLL-50 subjects
-(``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes`` on the same fits,
-2026-12-24): see the commit's figures below (:data:`NAPE_HAIR_SHARE`).
+see, and the hair the profiles show behind the neck. Measured on all 50 FRLL-50 subjects,
+re-textured on the same fits (``benches/eval_novel_view.py ../shared/faces/frll50 --fits ...
+--jobs 1 --check-eyes``, 2026-12-24): NCC at ±45° 0.578 → 0.590 (median 0.587 → 0.606; main
+without the nape's hair 0.595 / 0.614), 24 views better by more than 0.02, 3 worse (105 L
+0.46 → 0.42, its placement moved; 099 L 0.37 → 0.34; 003 R 0.64 → 0.61, whose nape is now
+hair-dark where the photo shows the neck between the strands); views more than 0.05 below main
+17 → 8 (010 L 0.63 / 0.48 → 0.50, 001 L 0.50 / 0.37 → 0.38, 013 L 0.90 / 0.80 → 0.83, 007 R
+0.79 / 0.69 → 0.80); IoU 0.8997 → 0.8999 (the placement; the geometry is the same), PSNR
+through the three cameras 23.02 / 22.87 / 23.57 dB unchanged. The fill from the hair alone
+(without the colour test) changed nothing (8 subjects: NCC 0.580 → 0.580): the nape's
+vertices are textured, at full weight, by the profile seeing the neck's skin through them.
+With :data:`NAPE_HAIR_SHARE` 0.75 all 50 gave NCC 0.590 (median 0.602) and IoU 0.898 (029 R's
+placement lost: 0.896 → 0.721).
 
 **The mouth.** No photo sees inside the mouth (the front photo shows the lips in front of it):
 skin vertices between the mouth corners, near the lips and hidden from the front camera
