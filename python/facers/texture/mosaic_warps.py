@@ -17,6 +17,7 @@ from ..errors import InputError
 from ..face import Face
 from ..fit.mesh import skin as _skin
 from ..warp import warp_piecewise_affine
+from .views import normalized_keypoint
 
 #: Rows over which the per-row control depths are smoothed (box filter).
 SMOOTH_ROWS = 31
@@ -349,19 +350,6 @@ def _strip_t(m: Mosaic, side: str, cols: NDArray[np.float64]) -> NDArray[np.floa
     return out
 
 
-def _keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
-    """A keypoint of the fit report in normalized pixels (col, row), or None."""
-    try:
-        point = face.report["keypoints"][view][name]["point"]
-        xy = np.asarray(point, np.float64).reshape(1, 2)
-    except (KeyError, TypeError, ValueError):
-        return None
-    if not np.isfinite(xy).all():
-        return None
-    out: NDArray[np.float64] = face.projection.transforms[view].apply(xy)[0]
-    return out
-
-
 def _join_delta(
     face: Face, m: Mosaic, side: str, mesh_name: str,
     edges: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
@@ -377,7 +365,8 @@ def _join_delta(
     s = p.scale
     height = len(m.zc[side])
     v = np.asarray(face.vertices, np.float64)[face.landmarks[mesh_name]]
-    kf, ks = _keypoint(face, "front", _FRONT_KEYPOINT[side]), _keypoint(face, side, "eye_corner")
+    kf = normalized_keypoint(face, "front", _FRONT_KEYPOINT[side])
+    ks = normalized_keypoint(face, side, "eye_corner")
     if kf is None or ks is None:
         return 0.0
     x = (kf[0] - p.cols["front"]) / s

@@ -63,6 +63,7 @@ __all__ = [
     "EYE_ABOVE",
     "EYE_AHEAD",
     "EYE_FADE",
+    "EYE_KEYPOINT_NEAR",
     "EYE_MAX_SHIFT",
     "EYE_REACH",
     "HIDDEN_TOL",
@@ -79,6 +80,7 @@ __all__ = [
     "eye_shift",
     "front_core",
     "mouth_sides",
+    "normalized_keypoint",
     "person_distance",
     "person_mask",
     "photo_silhouettes",
@@ -454,8 +456,10 @@ def _eyeball(
     return out
 
 
-def _side_keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
-    """A keypoint of the fit report in ``view``'s normalized photo (col, row), or None."""
+def normalized_keypoint(face: Face, view: str, name: str) -> NDArray[np.float64] | None:
+    """One keypoint of the fit report (``face.report["keypoints"]``), ``name`` of ``view``, in
+    the face's own (normalized) photo's pixels (col, row); None where the report lacks it or
+    it is not finite."""
     try:
         point = face.report["keypoints"][view][name]["point"]
         xy = np.asarray(point, np.float64).reshape(1, 2)
@@ -507,7 +511,7 @@ def eye_shift(
     # both photos show it, and the person's opening seen edge-on lies about level with it);
     # the column: the keypoint's offset from the fitted corner, unless the keypoint is far
     # from it (the brow, the cheek: a bad detection)
-    kp = _side_keypoint(face, view, "eye_corner")
+    kp = normalized_keypoint(face, view, "eye_corner")
     near = kp is not None and np.hypot(*(kp - corner)) <= EYE_KEYPOINT_NEAR * scale
     dc = float(kp[0] - corner[0]) if kp is not None and near else 0.0
     shift = np.array([dc, corner[1] - float(np.median(pixels[seen, 1]))])
