@@ -129,6 +129,7 @@ from numpy.typing import NDArray
 from ..export import vertex_normals
 from ..head import Head
 from ..projection import PHOTO_VIEWS, Projection
+from .mesh import ears_depth
 from .photos import fill_holes
 
 __all__ = [
@@ -240,8 +241,7 @@ def scalp_weights(head: Head) -> NDArray[np.float32]:
     line = a + b * np.cos(phi) + c * np.cos(2.0 * phi)
     w = _smoothstep((y - line) / (HAIRLINE_RAMP * height))
     if NAPE_HAIR:
-        ears = ("ear_top_L", "ear_top_R", "ear_bottom_L", "ear_bottom_R")
-        ear_z = float(np.mean([v[lm[k], 2] for k in ears]))
+        ear_z = ears_depth(v, lm)
         ramp = HAIRLINE_RAMP * height
         nape = _smoothstep((y - chin + ramp) / ramp)
         nape *= _smoothstep((ear_z - v[:, 2]) / ramp)

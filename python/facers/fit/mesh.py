@@ -65,3 +65,14 @@ def skin(head: Head) -> NDArray[np.bool_]:
 def open_boundary(head: Head) -> NDArray[np.bool_]:
     """Vertices on an edge with a single triangle (the neck cut, an eye socket's rim)."""
     return _cached("open_boundary", head, boundary_vertices)  # type: ignore[return-value]
+
+
+#: The ears' landmarks whose mean depth is the ears' plane (:func:`ears_depth`).
+EAR_LANDMARKS = ("ear_top_L", "ear_top_R", "ear_bottom_L", "ear_bottom_R")
+
+
+def ears_depth(v: NDArray[np.float64], landmarks: dict[str, int]) -> float:
+    """The depth (z) of the ears' plane: the mean of the ears' tops and bottoms. Behind it lie
+    the nape's hair (:func:`facers.fit.hair.scalp_weights`) and the vertices the texture treats
+    as the nape (:func:`facers.texture.skin.nape_skin`): the two must agree."""
+    return float(np.mean([v[landmarks[k], 2] for k in EAR_LANDMARKS]))

@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..face import Face
+from ..fit.mesh import ears_depth
 from ..fit.mesh import skin as skin_vertices
 from .delight import face_vertices
 from .views import ViewSamples
@@ -161,10 +162,9 @@ def nape_skin(
     vertex; ``hair``: (N,) :func:`hair_layer`."""
     v = np.asarray(face.skull, np.float64)
     lm = face.landmarks
-    ears = ("ear_top_L", "ear_top_R", "ear_bottom_L", "ear_bottom_R")
-    ear_z = float(np.mean([v[lm[k], 2] for k in ears]))
-    ear_bottom = float(np.mean([v[lm[k], 1] for k in ears[2:]]))
-    ear_top = float(np.mean([v[lm[k], 1] for k in ears[:2]]))
+    ear_z = ears_depth(v, lm)
+    ear_bottom = float(np.mean([v[lm[k], 1] for k in ("ear_bottom_L", "ear_bottom_R")]))
+    ear_top = float(np.mean([v[lm[k], 1] for k in ("ear_top_L", "ear_top_R")]))
     nape = hair & (v[:, 1] < ear_bottom) & (v[:, 2] < ear_z)
     region = face_vertices(face)
     # the hair's colour: the head above the ears' tops, behind their plane (the hair layer
