@@ -1,5 +1,5 @@
 """``python -m facers``: the command line."""
 
-from facers.cli import main
+from facers.cli import run
 
-raise SystemExit(main())
+run()

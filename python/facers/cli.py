@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import threading
 import time
@@ -16,7 +17,7 @@ import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from . import __version__
 from .errors import FacersError, InputError
@@ -699,5 +700,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+def run() -> NoReturn:
+    """The process's entry (``python -m facers``, the ``facers`` script): :func:`main`, then
+    exit. After ``facers fit`` the process ends at once, without the interpreter's teardown:
+    its files are written and closed by then, and tearing down what a fit leaves (some 60,000
+    objects, the extension modules, the idle prefetch threads to join) cost 0.2-0.3 s of CPU,
+    3-4 % of the command. Every other command exits as usual (the studio's and the batch's
+    cleanup runs at exit)."""
+    argv = sys.argv[1:]
+    code = main()
+    if argv[:1] == ["fit"]:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    raise SystemExit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    run()

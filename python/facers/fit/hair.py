@@ -297,16 +297,31 @@ def _clearance(
     steps: int,
 ) -> NDArray[np.float64]:  # fmt: skip
     """Pixels from each ``start`` along its unit ``direction`` to the first sample outside
-    ``mask`` (0 when the start is outside; ``steps × STEP_PX`` when it never leaves)."""
+    ``mask`` (0 when the start is outside; ``steps × STEP_PX`` when it never leaves).
+
+    The samples are taken in blocks of steps, growing, and a ray that has left is not sampled
+    further: most leave within a few steps of the skull's outline, and sampling every ray all
+    the way (the march's bound is half the head height) took 4 times as long. Each sample is
+    the same as marching every ray to its end (the same products and sums per element)."""
     h, w = mask.shape
-    k = np.arange(steps + 1, dtype=np.float64) * STEP_PX
-    cols = np.rint(start[:, None, 0] + direction[:, None, 0] * k).astype(np.int64)
-    rows = np.rint(start[:, None, 1] + direction[:, None, 1] * k).astype(np.int64)
-    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
-    hit = np.zeros(cols.shape, bool)
-    hit[inside] = mask[rows[inside], cols[inside]]
-    out = ~hit
-    first = np.where(out.any(axis=1), out.argmax(axis=1), steps + 1)
+    n = len(start)
+    first = np.full(n, steps + 1, np.int64)
+    todo = np.arange(n)
+    k0, block = 0, 8
+    while len(todo) and k0 <= steps:
+        k = np.arange(k0, min(k0 + block, steps + 1), dtype=np.float64) * STEP_PX
+        s, d = start[todo], direction[todo]
+        cols = np.rint(s[:, None, 0] + d[:, None, 0] * k).astype(np.int64)
+        rows = np.rint(s[:, None, 1] + d[:, None, 1] * k).astype(np.int64)
+        inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+        # outside the image is outside the mask: clipped indices, their samples masked out
+        hit = mask[np.clip(rows, 0, h - 1), np.clip(cols, 0, w - 1)] & inside
+        out = ~hit
+        left = out.any(axis=1)
+        first[todo[left]] = k0 + out[left].argmax(axis=1)
+        todo = todo[~left]
+        k0 += len(k)
+        block *= 2
     d = np.where(first > steps, steps * STEP_PX, (first - 0.5) * STEP_PX)
     return np.where(first == 0, 0.0, d)
 

@@ -287,6 +287,23 @@ def smooth1(x: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
     return np.asarray(out.astype(a.dtype, copy=False))
 
 
+def median1(x: NDArray[np.float64], size: int) -> NDArray[np.float64]:
+    """A 1-D profile's running median over ``size`` samples: exactly
+    ``scipy.ndimage.median_filter(x, size, mode="nearest")`` (the same window, the edge samples
+    repeated, the element of rank ``size // 2`` of each window, the input's dtype), without
+    importing ``scipy.ndimage`` (0.2 s of CPU per fit, most of it its array-API wrappers parsing
+    docstrings)."""
+    a = np.asarray(x)
+    if a.ndim != 1 or a.size == 0 or a.dtype.kind not in "fiu" or size < 1:
+        from scipy.ndimage import median_filter
+
+        return np.asarray(median_filter(a, size=size, mode="nearest"))
+    before = size // 2  # scipy's window with origin 0: size // 2 samples before the centre
+    p = np.pad(a, (before, size - 1 - before), mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(p, size)
+    return np.asarray(np.sort(windows, axis=1)[:, size // 2])
+
+
 class PointCollector:
     """Collects a detector's points, letting the user's replace the automatic ones as they are
     made (so the points derived from them follow the user's)."""

@@ -33,11 +33,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import median_filter
 
 from .._validate import as_image
 from .front_keypoints import SKULL_TOP_TYPICAL
-from .keypoints import Keypoints, Point, PointCollector, smooth1
+from .keypoints import Keypoints, Point, PointCollector, median1, smooth1
 from .photos import NoFaceError, Photo, segment_foreground, silhouette_top, work_scale
 
 __all__ = [
@@ -699,7 +698,7 @@ def _skin_lightness(
         return np.zeros(len(rows), bool)
     ref = float(np.median(med[low]))
     # the rows' median over a few rows: one row of a curl's band can be as smooth as skin
-    rough = median_filter(np.nan_to_num(grain, nan=np.inf), size=GREY_GRAIN_ROWS, mode="nearest")
+    rough = median1(np.nan_to_num(grain, nan=np.inf), GREY_GRAIN_ROWS)
     smooth = rough <= GREY_SKIN_GRAIN * float(np.median(grain[low]))
     return np.asarray((np.abs(np.nan_to_num(med, nan=-1e3) - ref) <= GREY_SKIN_LIGHTNESS) & smooth)
 
