@@ -176,10 +176,12 @@ def load_photo(
                 f"{name}: {path}: unsupported pixel type {arr.dtype} (facers reads 8- and "
                 "16-bit images)"
             )
+        # OpenCV's channels are BGR(A); its conversion, not a reversed view: copying a view
+        # with a negative stride took 20 ms a 1350² photo, cvtColor well under 1
         if arr.ndim == 3 and arr.shape[2] == 3:
-            arr = arr[:, :, ::-1]
+            arr = cv2.cvtColor(arr, cv2.COLOR_BGR2RGB)
         elif arr.ndim == 3 and arr.shape[2] == 4:
-            arr = arr[:, :, [2, 1, 0, 3]]
+            arr = cv2.cvtColor(arr, cv2.COLOR_BGRA2RGBA)
         label = f"{name} ({path})"
     else:
         arr = photo
@@ -917,4 +919,6 @@ def as_photo(photo: PhotoInput, name: str = "photo") -> Photo:
     """A :class:`Photo` from a path, an array (:func:`load_photo`) or a :class:`Photo`."""
     if isinstance(photo, Photo):
         return photo
-    return Photo.of(load_photo(photo, name))
+    # a file's pixels are decoded here and held by no one else: not copied again
+    fresh = isinstance(photo, (str, os.PathLike))
+    return Photo.of(load_photo(photo, name), copy=not fresh)
