@@ -18,7 +18,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from ._validate import as_float_array, as_indices, as_positive
 from .errors import InputError, ShapeError
-from .rbf import rbf_eval, rbf_fit, smoothing_diagonal
+from .rbf import pairwise_distances, rbf_eval, rbf_fit, smoothing_diagonal
 
 __all__ = ["DEFAULT_SIGMA_RATIO", "Constraints", "default_sigma", "deform", "global_transform"]
 
@@ -188,7 +188,10 @@ def deform(
             # Distinct vertices at one position (a seam) are one centre: average their values.
             _, first, u, lam = _merge(np.round(v[ids] / (1e-9 + 1e-6 * s), 0), u, lam)
             c = v[ids[first]]
-            gram = np.exp(-np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)) / s)
+            gram = pairwise_distances(c)  # exp(−r/σ) in place: the same values, no copies
+            np.negative(gram, out=gram)
+            gram /= s
+            np.exp(gram, out=gram)
             gram[np.diag_indices(len(c))] += lam
             coeffs = cho_solve(cho_factor(gram), u)
             out[:, k] += rbf_eval(v, c, coeffs, np.zeros(4), s)

@@ -82,6 +82,7 @@ from .._validate import as_float_array, as_indices
 from ..deform import Constraints, default_sigma
 from ..errors import FacersIOError, InputError, ShapeError
 from ..head import Head, load_generic
+from ..rbf import pairwise_distances
 from . import asset as asset_mod
 
 __all__ = [
@@ -649,7 +650,7 @@ def _row_covariances(
         cov = np.diag(variance[sel])
         if amplitude > 0 and len(sel):
             p = points[sel]
-            dist = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+            dist = pairwise_distances(p)
             cov += amplitude * np.exp(-dist / width)
         covs.append(cov)
         marginal[sel] = np.sqrt(np.diag(cov))
