@@ -219,8 +219,12 @@ def frozen(value: Any) -> NDArray[Any]:
     """A C-contiguous, truly immutable copy of an array: its memory is a ``bytes`` object, so
     ``flags.writeable`` can never be set again (numpy refuses). Index arrays made so are
     checked once and their checked copies kept (:func:`as_indices`); use it for arrays that
-    are shared and must not change (a Head's). A read-only view of it is as immutable."""
+    are shared and must not change (a Head's). A read-only view of it is as immutable, and
+    such an array is returned as it is (a new Head of a head's triangles shares them: no
+    copy, and what is cached by the array, its checks and mesh facts, is found again)."""
     arr = np.ascontiguousarray(value)
+    if arr.flags.c_contiguous and _is_frozen(arr):
+        return arr
     out: NDArray[Any] = np.frombuffer(arr.tobytes(), dtype=arr.dtype).reshape(arr.shape)
     return out
 

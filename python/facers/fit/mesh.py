@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import weakref
 from collections.abc import Callable
 
 import numpy as np
@@ -15,31 +16,52 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .._validate import _is_frozen
 from ..head import Head
 from ..prior._geometry import boundary_vertices
 
 __all__ = ["component", "open_boundary", "skin"]
 
 _CACHE: dict[tuple[str, bytes, int], NDArray[np.generic]] = {}
+#: The same values by (what, the id of a frozen triangles array): (a weak reference to the
+#: array, the vertex count, the value); an entry goes with its array.
+_BY_ARRAY: dict[tuple[str, int], tuple[weakref.ref[NDArray[np.int64]], int, NDArray[np.generic]]] = {}
 _LOCK = threading.Lock()
 
 
 def _cached(
     what: str, head: Head, compute: Callable[[NDArray[np.int64], int], NDArray[np.generic]]
 ) -> NDArray[np.generic]:
-    t = np.ascontiguousarray(head.triangles, dtype=np.int64)
+    tri = head.triangles
+    # A Head's triangles can never change (frozen): known by the array itself, without
+    # hashing their 1.3 MB again (a fit asks 26 times: 40 ms of digests)
+    fixed = _is_frozen(tri)
+    if fixed:
+        with _LOCK:
+            seen = _BY_ARRAY.get((what, id(tri)))
+        if seen is not None and seen[0]() is tri and seen[1] == head.n_vertices:
+            return seen[2]
+    t = np.ascontiguousarray(tri, dtype=np.int64)
     key = (what, hashlib.blake2b(t.data, digest_size=16).digest(), head.n_vertices)
     with _LOCK:
         hit = _CACHE.get(key)
-    if hit is not None:
-        return hit
-    out = compute(t, head.n_vertices)
-    out.setflags(write=False)
-    with _LOCK:
-        if len(_CACHE) >= 8:
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = out
-    return out
+    if hit is None:
+        hit = compute(t, head.n_vertices)
+        hit.setflags(write=False)
+        with _LOCK:
+            if len(_CACHE) >= 8:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = hit
+    if fixed:
+        ident = (what, id(tri))
+
+        def forget(_: weakref.ref[NDArray[np.int64]]) -> None:
+            with _LOCK:
+                _BY_ARRAY.pop(ident, None)
+
+        with _LOCK:
+            _BY_ARRAY[ident] = (weakref.ref(tri, forget), head.n_vertices, hit)
+    return hit
 
 
 def _labels(t: NDArray[np.int64], n: int) -> NDArray[np.generic]:

@@ -827,9 +827,11 @@ class Photo:
         img.setflags(write=False)
         if img.ndim != 3 or img.shape[2] != 3:
             raise InputError(f"photo: expected an (H, W, 3) uint8 image, got shape {img.shape}")
-        h = hashlib.blake2b(img.data, digest_size=16)
+        # SHA-256 (a key of the in-process caches only): the CPU's SHA instructions hash a
+        # 1350² photo 3 times faster than BLAKE2b, and a fit hashes five or more
+        h = hashlib.sha256(img.data)
         h.update(repr(img.shape).encode())
-        return cls(img, h.hexdigest())
+        return cls(img, h.hexdigest()[:32])
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -870,7 +872,9 @@ def _gray(image: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 
 def _lab(image: NDArray[np.uint8]) -> NDArray[np.float32]:
-    return np.asarray(cv2.cvtColor(image.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab), np.float32)
+    f = image.astype(np.float32)
+    f /= 255.0  # in place: the same quotients as ``/ 255.0``, one 22 MB array fewer at 1350²
+    return np.asarray(cv2.cvtColor(f, cv2.COLOR_RGB2Lab, dst=f), np.float32)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,95 @@
+"""The fit's faster equivalents of numpy/scipy expressions give the same numbers, bit for bit
+(issue 17: ``facers fit``'s CPU time, its outputs unchanged)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.ndimage import median_filter
+
+from facers.fit import hair
+from facers.fit.keypoints import median1
+from facers.fit.photos import _sq, row_norm
+from facers.rbf import pairwise_distances
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("size", [1, 2, 3, 4, 9, 14])
+def test_median1_is_scipys_median_filter(size: int) -> None:
+    rng = np.random.default_rng(size)
+    for n in (1, 2, 5, 40):
+        x = rng.normal(size=n)
+        x[rng.random(n) < 0.3] = np.inf  # the caller's NaN stand-in
+        got, want = median1(x, size), median_filter(x, size=size, mode="nearest")
+        assert got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)
+    ints = rng.integers(0, 50, size=30).astype(np.int32)
+    np.testing.assert_array_equal(median1(ints, size),
+                                  median_filter(ints, size=size, mode="nearest"))  # fmt: skip
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("shape", [(500, 2), (500, 3), (20, 30, 3)])
+def test_row_norm_and_squared_lengths_are_numpys(dtype: type, shape: tuple[int, ...]) -> None:
+    rng = np.random.default_rng(len(shape))
+    x = (rng.normal(size=shape) * 300).astype(dtype)
+    got = row_norm(x)
+    assert got.dtype == np.linalg.norm(x, axis=-1).dtype
+    np.testing.assert_array_equal(got, np.linalg.norm(x, axis=-1))
+    if len(shape) == 3:
+        np.testing.assert_array_equal(_sq(x.astype(np.float32)),
+                                      np.einsum("ijk,ijk->ij", *(x.astype(np.float32),) * 2))  # fmt: skip
+
+
+@pytest.mark.parametrize("m", [1, 2, 7, 300])
+def test_pairwise_distances_are_the_broadcast_sum(m: int) -> None:
+    p = np.random.default_rng(m).normal(size=(m, 3)) * 5
+    np.testing.assert_array_equal(pairwise_distances(p),
+                                  np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)))  # fmt: skip
+
+
+def _clearance_marching_every_ray(mask, start, direction, steps):  # type: ignore[no-untyped-def]
+    """The hair march as it was: every ray sampled to its end."""
+    h, w = mask.shape
+    k = np.arange(steps + 1, dtype=np.float64) * hair.STEP_PX
+    cols = np.rint(start[:, None, 0] + direction[:, None, 0] * k).astype(np.int64)
+    rows = np.rint(start[:, None, 1] + direction[:, None, 1] * k).astype(np.int64)
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    hit = np.zeros(cols.shape, bool)
+    hit[inside] = mask[rows[inside], cols[inside]]
+    out = ~hit
+    first = np.where(out.any(axis=1), out.argmax(axis=1), steps + 1)
+    d = np.where(first > steps, steps * hair.STEP_PX, (first - 0.5) * hair.STEP_PX)
+    return np.where(first == 0, 0.0, d)
+
+
+def test_the_hair_march_stops_rays_that_left_with_the_same_distances() -> None:
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[0:200, 0:240]
+    mask = ((xx - 120) ** 2 / 90.0**2 + (yy - 100) ** 2 / 70.0**2) < 1.0
+    mask[90:110, 150:230] = True  # a thin arm reaching the image's edge: rays leave the image
+    start = rng.uniform([-10, -10], [250, 210], size=(400, 2))
+    angle = rng.uniform(0, 2 * np.pi, 400)
+    direction = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    for steps in (1, 7, 8, 9, 60, 300):
+        np.testing.assert_array_equal(hair._clearance(mask, start, direction, steps),
+                                      _clearance_marching_every_ray(mask, start, direction,
+                                                                    steps))  # fmt: skip
+
+
+def test_python_m_facers_fit_exits_with_mains_status_and_its_message() -> None:
+    """``facers fit`` ends without the interpreter's teardown: the status and what it printed
+    are still the command's."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "facers", "fit", "--front", "no-such.jpg", "--left", "no.jpg",
+         "--right", "no.jpg", "-o", "out.face"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+        env={"PYTHONPATH": str(ROOT / "python"), "PATH": "/usr/bin:/bin"},
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "facers: error:" in proc.stderr and "no-such.jpg" in proc.stderr
