@@ -35,7 +35,13 @@ scipy.spatial/ndimage before the examination, the landmarks read ahead, the phot
 the pose stage on) on 018, 032, 063, 064, 001, 013, 067, 104 against that day's ``main``, at
 load average 20-29 (every wall time 3-4x the CPU time, so only the CPU and the stages say
 anything): median CPU 6.20 s against 6.55 s; the orientation and detection stages 0.5-1.6 s
-shorter, the constraints 0.3-0.5 s longer (the photos' PNGs beside them).
+shorter, the constraints 0.3-0.5 s longer (the photos' PNGs beside them). Again 2026-12-24
+21:00 (branch fastfit: no scipy.ndimage, no interpreter teardown after the fit, exact faster
+equivalents of the hair march, the backdrop's row norms, eq. 3's kernel matrix, the photos' BGR
+to RGB and digests) on all 50 of FRLL-50 against 67a9b74, at load average 12-13 (every wall
+time about twice the CPU time): outputs identical for all 50 (vertices, texture, report); median
+CPU 6.12 s against 6.79 s (median per subject 0.67 s less, 1.11x), median wall 11.4 s against
+12.7 s.
 
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``
