@@ -141,6 +141,45 @@ def test_appearance_ncc_known_answers() -> None:
         ev.appearance_ncc(a, a, inside, (0, 63), erode=-1)
 
 
+def test_appearance_ncc_regions_finds_the_region_that_loses_it() -> None:
+    """The split of :func:`appearance_ncc` by regions: on the metric's own pixels (the
+    eroded mask, the rows), the region whose render is noise has the lowest local NCC, pulls
+    the whole figure down (``without`` > 0) and is worth the most when matched; a region
+    rendered right is not."""
+    rng = np.random.default_rng(2)
+    yy, xx = np.mgrid[0:80, 0:80]
+    g = (60 + xx + 0.5 * yy + rng.normal(0, 8, (80, 80))).clip(0, 255).astype(np.uint8)
+    photo = np.dstack([g] * 3)
+    render = photo.copy()
+    regions = np.where(xx < 40, 0, 1)
+    regions[:10] = -1  # no region: left out of the split, kept in the metric
+    bad = (xx >= 40) & (yy > 30)
+    render[bad] = rng.integers(0, 255, (int(bad.sum()), 1)).astype(np.uint8)
+    regions[bad] = 2
+    inside = np.ones((80, 80), bool)
+    inside[:, 75:] = False
+    rows = (5.0, 70.0)
+    whole = ev.appearance_ncc(render, photo, inside, rows)
+    got = ev.appearance_ncc_regions(render, photo, inside, rows, regions)
+    assert set(got) == {0, 1, 2}
+    assert got[2]["local"] < 0.2 < 0.95 < got[0]["local"]
+    assert got[2]["without"] > 0.1 and got[0]["without"] < 0.0
+    assert got[2]["matched"] > max(got[0]["matched"], got[1]["matched"]) and got[2]["matched"] > 0.1
+    assert got[0]["difference"] == pytest.approx(0.0)
+    # the shares are of the metric's pixels: eroded by NCC_ERODE, rows 5..70 only
+    kept = np.zeros((80, 80), bool)
+    kept[5:71, 3:72] = True
+    share = (kept & (regions == 2)).sum() / kept.sum()
+    assert got[2]["share"] == pytest.approx(share)
+    assert sum(v["share"] for v in got.values()) == pytest.approx(1 - 5 * 69 / kept.sum())
+    # the metric is the same: a region split changes nothing of it
+    assert ev.appearance_ncc(render, photo, inside, rows) == whole
+    with pytest.raises(ShapeError, match="regions"):
+        ev.appearance_ncc_regions(render, photo, inside, rows, regions[:-1])
+    with pytest.raises(InputError, match="regions"):
+        ev.appearance_ncc_regions(render, photo, inside, rows, regions.astype(float))
+
+
 def test_align_outline_recovers_a_shift_despite_hair() -> None:
     render_mask = head_mask((300, 260), (140, 110))
     photo = np.zeros((500, 600), bool)

@@ -232,18 +232,11 @@ def _erode(mask: BoolImage, pixels: int) -> BoolImage:
     return out
 
 
-def appearance_ncc(
-    render_image: Any,
-    photo_image: Any,
-    inside: Any,
-    rows: tuple[float, float],
-    *,
-    erode: int = NCC_ERODE,
-) -> float:
-    """Zero-mean normalized cross-correlation of the two images' grey levels (:func:`grey`)
-    over the pixels of ``inside`` (H, W), eroded by ``erode`` pixels, on ``rows``
-    (inclusive). In [−1, 1]: 1 for grey levels related by a positive gain and an offset; NaN
-    when fewer than 2 pixels remain or one image is flat there."""
+def _ncc_pixels(
+    render_image: Any, photo_image: Any, inside: Any, rows: tuple[float, float], erode: Any
+) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[int, int], BoolImage]:
+    """The grey levels (render's, photo's) that :func:`appearance_ncc` correlates, the row
+    range ``(lo, hi)`` and the band's mask ``(hi − lo, W)`` selecting them (validated)."""
     a = as_image(render_image, "render_image", channels=(1, 3))
     b = as_image(photo_image, "photo_image", channels=(1, 3))
     if a.shape[:2] != b.shape[:2]:
@@ -258,13 +251,82 @@ def appearance_ncc(
     e = int(erode)
     ma = max(lo - e, 0)
     m = _erode(m[ma : hi + e], e)[lo - ma : lo - ma + (hi - lo)]
-    if np.count_nonzero(m) < 2:
-        return math.nan
+    if not m.any():
+        return np.zeros(0), np.zeros(0), (lo, hi), m
     x, y = grey(a[lo:hi][m][:, None]).ravel(), grey(b[lo:hi][m][:, None]).ravel()
+    return x, y, (lo, hi), m
+
+
+def _ncc(x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
+    if len(x) < 2:
+        return math.nan
     x = x - x.mean()
     y = y - y.mean()
     den = math.sqrt(float(np.dot(x, x)) * float(np.dot(y, y)))
     return float(np.dot(x, y)) / den if den > 0 else math.nan
+
+
+def appearance_ncc(
+    render_image: Any,
+    photo_image: Any,
+    inside: Any,
+    rows: tuple[float, float],
+    *,
+    erode: int = NCC_ERODE,
+) -> float:
+    """Zero-mean normalized cross-correlation of the two images' grey levels (:func:`grey`)
+    over the pixels of ``inside`` (H, W), eroded by ``erode`` pixels, on ``rows``
+    (inclusive). In [−1, 1]: 1 for grey levels related by a positive gain and an offset; NaN
+    when fewer than 2 pixels remain or one image is flat there."""
+    x, y, _, _ = _ncc_pixels(render_image, photo_image, inside, rows, erode)
+    return _ncc(x, y)
+
+
+def appearance_ncc_regions(
+    render_image: Any,
+    photo_image: Any,
+    inside: Any,
+    rows: tuple[float, float],
+    regions: Any,
+    *,
+    erode: int = NCC_ERODE,
+) -> dict[int, dict[str, float]]:
+    """Where :func:`appearance_ncc` is lost: its pixels split by ``regions`` (H, W) integer
+    labels (negative: no region), per label ≥ 0 present among them:
+
+    * ``share``: the fraction of the NCC's pixels in the region;
+    * ``local``: the NCC over the region's pixels alone (NaN when flat or fewer than 2);
+    * ``without``: what the NCC gains without the region's pixels (positive: the region
+      pulls the figure down by that much);
+    * ``matched``: what the whole NCC gains when the region's render is replaced by the
+      photo's grey levels brought to the render's mean and deviation over all the pixels
+      (an upper bound of what fixing the region's appearance alone is worth);
+    * ``difference``: the region's mean grey level in the render less the photo's.
+
+    The metric itself is :func:`appearance_ncc`'s, on the same pixels."""
+    x, y, (lo, hi), m = _ncc_pixels(render_image, photo_image, inside, rows, erode)
+    lab = np.asarray(regions)
+    if lab.shape != np.shape(inside):
+        raise ShapeError(f"regions: shape {lab.shape} differs from the images' {np.shape(inside)}")
+    if lab.dtype.kind not in "iu":
+        raise InputError(f"regions: expected integer labels, got dtype {lab.dtype}")
+    lab = lab[lo:hi][m]
+    whole = _ncc(x, y)
+    out: dict[int, dict[str, float]] = {}
+    sx, sy = float(x.std()), float(y.std())
+    for r in np.unique(lab[lab >= 0]):
+        sel = lab == r
+        matched = x.copy()
+        if sy > 0:
+            matched[sel] = x.mean() + (sx / sy) * (y[sel] - y.mean())
+        out[int(r)] = {
+            "share": float(sel.mean()),
+            "local": _ncc(x[sel], y[sel]),
+            "without": _ncc(x[~sel], y[~sel]) - whole,
+            "matched": _ncc(matched, y) - whole,
+            "difference": float(x[sel].mean() - y[sel].mean()),
+        }
+    return out
 
 
 def bandpass(
