@@ -67,6 +67,20 @@ back where any camera faces the skin. On synthetic subjects with a sheen it is f
 21.29 / 22.48 / 23.14 dB: the cross-view colour error (:func:`shading_errors`) rises with the
 sheen on most subjects (the photos agree less with one lobe than the three-quarter photos
 suggest; 082 fits none), hence off by default.
+
+Measured again on main 67a9b74's fits (2026-12-24 evening, ``benches/eval_novel_view.py
+../shared/faces/frll50 --fits /tmp/s10/fits --jobs 1 --check-eyes --texture-option
+sheen=True``): NCC 0.595 → 0.603 (median 0.610 → 0.614; 096 0.17 / 0.29 → 0.42 / 0.41, 021
+0.34 / 0.37 → 0.45 / 0.42, 070 +0.03, 025 +0.02 / +0.02; 8 views better by more than 0.02, 1
+worse, 020 L −0.03; 18 subjects fit no sheen and are unchanged), IoU unchanged (0.903), PSNR
+front / left / right 23.08 / 22.77 / 23.45 → 23.08 / 22.68 / 23.40 dB. Without the second
+diffuse fit (the sheen fitted on what the plain light leaves, the light kept) NCC 0.603 (median
+0.615) and 23.11 / 22.69 / 23.41 dB. The profiles' PSNR is lost on the front photo's middle
+of the face seen from the side (096, 025: the nose's side, textured from the front photo,
+which sees it at a grazing angle, and lit by the profile's lobe, which faces it): a Blinn–Phong
+lobe about the light's half vector holds the sheen the three-quarter photos show, not the one
+the profiles show on the front photo's region (the split of the NCC by region,
+``benches/ncc_regions.py``: the face region holds 71 % of the NCC's pixels and most of its loss).
 """
 
 from __future__ import annotations
