@@ -183,7 +183,8 @@ def main() -> int:
         results[name] = split_subject(root / name, fits, options)
         nccs = " ".join(f"{v['ncc']:.3f}" for v in results[name].values())
         print(f"{name}: NCC L/R {nccs}", flush=True)
-    views = [(f"{s} {k[-5:]}", v) for s, r in results.items() for k, v in r.items()]
+    side = {"three_quarter_left": "L", "three_quarter_right": "R"}
+    views = [(f"{s} {side[k]}", v) for s, r in results.items() for k, v in r.items()]
     views = [(n, v) for n, v in views if math.isfinite(v["ncc"])]
     table([v for _, v in views], "all views")
     worst = sorted(views, key=lambda nv: nv[1]["ncc"])[:10]
