@@ -134,6 +134,52 @@ def test_a_ponytail_stays_on_the_back_of_the_head_middle() -> None:
     assert np.median(off[sides]) < 0.5 * np.median(off[middle])
 
 
+def _squared(head: facers.Head, amount: float) -> Any:
+    """The generic head with its horizontal cross-sections pushed out on the diagonals (radius
+    × 1 + ``amount`` sin² 2φ about the midline and the ears' plane): squarer than the ellipse
+    through their extents."""
+    v = head.vertices.astype(np.float64).copy()
+    lm = head.landmarks
+    x0, z0 = float(v[lm["nose_tip"], 0]), H.ears_depth(v, lm)
+    phi = np.arctan2(v[:, 0] - x0, v[:, 2] - z0)
+    f = 1.0 + amount * np.sin(2.0 * phi) ** 2
+    v[:, 0] = x0 + (v[:, 0] - x0) * f
+    v[:, 2] = z0 + (v[:, 2] - z0) * f
+    return v, phi
+
+
+def test_the_hair_stays_within_the_rounded_hull(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A skull squarer than its silhouettes' ellipse under an even band of hair: the views'
+    mean carries the band onto the diagonals, where the outline at ±45° then lies beyond any
+    rounded head (the box the three silhouettes carve allows it); the rounded hull keeps the
+    diagonals' hair in, and leaves the rims each photo sees as they were."""
+    head, proj, _ = _scene()
+    skull, phi = _squared(head, 0.15)
+    px = 10
+    grown = {
+        v: _grown(H._skull_mask(skull, head.triangles, proj, v, (SIZE, SIZE)), px)
+        for v in PHOTO_VIEWS
+    }
+    w = H.scalp_weights(head)
+    lm = head.landmarks
+    y = skull[:, 1]
+    rows = np.abs(y - skull[lm["back_of_head"], 1]) < 0.15
+    behind = np.cos(phi) < 0
+    diagonal = np.flatnonzero(rows & behind & (np.abs(np.abs(np.sin(phi)) - 0.71) < 0.08)
+                              & (w > 0.9))  # fmt: skip
+    rim = np.flatnonzero(rows & behind & (np.abs(np.sin(phi)) < 0.1) & (w > 0.9))
+    assert len(diagonal) > 20 and len(rim) > 5
+    monkeypatch.setattr(H, "ROUND_HULL_EXPONENT", None)
+    box = np.linalg.norm(H.grow_hair(skull, head, proj, grown).displacement, axis=1)
+    monkeypatch.setattr(H, "ROUND_HULL_EXPONENT", 2.0)
+    round_ = np.linalg.norm(H.grow_hair(skull, head, proj, grown).displacement, axis=1)
+    band = px / proj.scale
+    assert np.median(box[diagonal]) > 0.5 * band
+    assert np.median(round_[diagonal]) < 0.4 * np.median(box[diagonal])
+    # (the rims keep most of theirs: 12 smoothing steps average them with the diagonals)
+    assert np.median(round_[rim]) > 0.8 * np.median(box[rim]) > 0.5 * band
+
+
 def test_hair_is_bounded_and_none_gives_none() -> None:
     head, proj, own = _scene()
     everything = {v: np.ones_like(m) for v, m in own.items()}

@@ -367,6 +367,11 @@ def deform_mesh(
                     extra = _outside_rows(head, v2, proj, norm, silhouettes, lam)
                     if len(extra):
                         silhouettes = silhouettes + extra
+                        if PRIOR_REFIT:
+                            cons = (rows + extra).displacements(v1)
+                            refit = _prior_fit(head, cons, v1, proj.scale, sig)
+                            if refit.modes:
+                                fit, base2 = refit, refit.vertices.astype(np.float64)
                         v2 = interpolate(base2, rows + extra, sig, affine)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
 
@@ -445,6 +450,10 @@ PRIOR_REMATCH_VIEWS: tuple[str, ...] = ("left", "right")
 #: ``"match"`` (:func:`facers.fit.silhouettes.match_view` from scratch, every rim cell, test and
 #: row chosen again: a re-fit from keypoints rounded to 0.01 px differed by up to 0.011 units).
 PRIOR_REMATCH = "soft"
+
+#: Whether the shape prior is fitted once more with the rows that hold its cranium inside the
+#: silhouettes (:func:`_outside_rows`), eq. 3 then interpolating from that fit.
+PRIOR_REFIT = True
 
 #: A thread that reads the packaged shape prior (once per process) while the deformation's
 #: silhouette passes run; :func:`_prior_fit` then finds it read, or waits for it.

@@ -168,6 +168,12 @@ PROTRUSION_KEEP = 0.5
 #: The half width of that mass, a fraction of the skull's half width (ear to ear): the profile's
 #: excess counts fully on the midline and not at all from this far off it.
 PROTRUSION_HALF_WIDTH = 0.5
+#: The exponent of the rounded hull (:func:`_round_hull`): the hair's outer surface lies within
+#: the superellipse ``|u|^p + |v|^p ≤ 1`` through each slice's silhouette extents (2: an ellipse;
+#: ``None``: the box the three silhouettes carve, unbounded on the diagonals).
+ROUND_HULL_EXPONENT: float | None = 2.0
+#: The step of :func:`_round_hull`'s march along the normals, in working pixels.
+ROUND_HULL_STEP_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -317,6 +323,7 @@ def hair_offsets(
     max_offset: float, normals: NDArray[Any] | None = None,
     smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
     midline: tuple[float, float, float] | None = None,
+    centre: tuple[float, float] | None = None,
 ) -> NDArray[np.float64]:  # fmt: skip
     """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
     vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
@@ -334,6 +341,10 @@ def hair_offsets(
     :data:`PROTRUSION_HALF_WIDTH` × ``half_width`` off it (a ponytail or a bun is narrow; three
     silhouettes cannot tell it from hair round the head, and carried round it came out as a
     rounded mass at ±45°).
+
+    With ``centre = (x, z)`` (model units: the head's midline and the ears' plane) and
+    :data:`ROUND_HULL_EXPONENT`, the thickness is also bounded by the rounded hull
+    (:func:`_round_hull`).
     """
     v = np.asarray(skull, np.float64)
     n_all = vertex_normals(v, triangles) if normals is None else np.asarray(normals, np.float64)
@@ -352,11 +363,13 @@ def hair_offsets(
     per_view: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     hull = np.full(len(ids), np.inf)
+    masks: dict[str, NDArray[np.bool_]] = {}
     for view in PHOTO_VIEWS:
         mask = np.array(np.asarray(silhouettes[view], bool)[::factor, ::factor])
         if chin is not None:
             below = int(np.ceil(projection.normalized(view, v[chin])[0, 1] / factor))
             mask[max(below, 0) :] = False
+        masks[view] = mask
         start = projection.normalized(view, p) / factor
         # the projected normal's image direction, pixels per model unit of offset
         if view == "front":
@@ -381,6 +394,13 @@ def hair_offsets(
         num, den = _trim_protrusion(per_view, p[:, 0], midline)
     t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     t = np.minimum(t, np.minimum(hull, max_offset))
+    if centre is not None and ROUND_HULL_EXPONENT is not None:
+        on = np.flatnonzero(t > 0)
+        if len(on):
+            reach = int(np.ceil(t[on].max() * s / factor / ROUND_HULL_STEP_PX))
+            bound = _round_hull(p[on], nrm[on], projection, masks, factor, centre, reach)
+            hull[on] = np.minimum(hull[on], bound)
+            t[on] = np.minimum(t[on], bound)
     out[ids] = t
     if smoothing_steps > 0:
         adj = _adjacency(triangles, len(v))
@@ -393,6 +413,58 @@ def hair_offsets(
             out = np.where((on > 0) & (deg > 0), 0.5 * out + 0.5 * mean, out)
         out[ids] = np.minimum(out[ids], hull)
     return np.clip(out, 0.0, max_offset)
+
+
+def _extents(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per row of ``mask``: its first and last foreground column (NaN on empty rows)."""
+    on = mask.any(axis=1)
+    first = np.argmax(mask, axis=1).astype(np.float64)
+    last = (mask.shape[1] - 1 - np.argmax(mask[:, ::-1], axis=1)).astype(np.float64)
+    first[~on] = np.nan
+    last[~on] = np.nan
+    return first, last
+
+
+def _round_hull(
+    p: NDArray[np.float64], nrm: NDArray[np.float64], projection: Projection,
+    masks: Mapping[str, NDArray[np.bool_]], factor: int, centre: tuple[float, float],
+    steps: int,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The largest offset (model units) along each normal ``nrm`` from ``p`` (n, 3) at which the
+    point still lies in the rounded hull: in its slice (its row in each view), with ``u`` its
+    column in the front photo from the head's midline over the silhouette's extent on that side
+    of it, and ``v`` its column in the profile of its side from the ears' plane over the
+    silhouette's extent that way (behind the ears towards the back, in front of them towards
+    the face), ``|u|^p + |v|^p ≤ 1`` for :data:`ROUND_HULL_EXPONENT` p (module docstring,
+    "Rounded hull"). Rows where a view has no foreground lie outside."""
+    x0, z0 = centre
+    expo = 2.0 if ROUND_HULL_EXPONENT is None else float(ROUND_HULL_EXPONENT)
+    s = projection.scale
+    k = np.arange(steps + 1, dtype=np.float64) * ROUND_HULL_STEP_PX * factor / s  # model units
+    q = p[:, None, :] + nrm[:, None, :] * k[None, :, None]  # (n, steps + 1, 3)
+    flat = q.reshape(-1, 3)
+    ref = np.array([[x0, 0.0, z0]])
+    ratio_sum = np.zeros(len(flat))
+    for view in PHOTO_VIEWS:
+        mask = masks[view]
+        first, last = _extents(mask)
+        px = projection.normalized(view, flat) / factor
+        c0 = projection.normalized(view, ref)[0, 0] / factor
+        rows = np.rint(px[:, 1]).astype(np.int64)
+        ok = (rows >= 0) & (rows < mask.shape[0])
+        r = np.clip(rows, 0, mask.shape[0] - 1)
+        col = px[:, 0]
+        edge = np.where(col >= c0, last[r], first[r])
+        reach = np.abs(edge - c0)
+        rel = np.where(ok & (reach > 0), np.abs(col - c0) / np.where(reach > 0, reach, 1.0), np.nan)
+        term = np.where(np.isfinite(rel), rel, np.inf) ** expo
+        if view != "front":  # the profile of the point's side (left: +x) gives its depth
+            term = np.where((flat[:, 0] >= x0) == (view == "left"), term, 0.0)
+        ratio_sum += term
+    within = (ratio_sum <= 1.0).reshape(len(p), steps + 1)
+    first_out = np.where(within.all(axis=1), steps + 1, np.argmin(within, axis=1))
+    d = np.where(first_out > steps, k[-1], (first_out - 0.5) * k[1])
+    return np.where(first_out == 0, 0.0, d)
 
 
 def _trim_protrusion(
@@ -443,7 +515,8 @@ def grow_hair(
     normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
-                     chin=int(lm["chin"]), midline=_midline(v, lm, height))  # fmt: skip
+                     chin=int(lm["chin"]), midline=_midline(v, lm, height),
+                     centre=(float(v[lm["nose_tip"], 0]), ears_depth(v, lm)))  # fmt: skip
     t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height
