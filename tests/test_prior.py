@@ -457,3 +457,45 @@ def test_customize_with_the_prior(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert (tmp_path / "p.glb").stat().st_size > 100_000
     with pytest.raises(facers.InputError, match="prior"):
         facers.customize(sub.front, sub.left, sub.right, prior="pca", texture=False)
+
+
+FRLL50_021 = Path(__file__).resolve().parents[2] / "shared" / "faces" / "frll50" / "021"
+
+
+def _diagonal_excess(v: NDArray[Any], lm: dict[str, int]) -> float:
+    """How far the back of the head's 45° diagonals reach beyond the ellipse through its width
+    and depth (about the ears' plane), on the slice midway between the eyes and the head top:
+    the ratio of the support at ±135° to the ellipse's, minus 1."""
+    v = np.asarray(v, np.float64)
+    top = v[lm["head_top"], 1]
+    eye = np.mean([v[lm[k], 1] for k in ("eye_outer_L", "eye_outer_R")])
+    ear_z = np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R", "ear_bottom_L",
+                                           "ear_bottom_R")])  # fmt: skip
+    height = top - v[lm["chin"], 1]
+    s = v[np.abs(v[:, 1] - (eye + top) / 2) < 0.01 * height]
+    b = s[s[:, 2] < ear_z] - np.array([v[lm["nose_tip"], 0], 0.0, ear_z])
+    a, d = np.abs(b[:, 0]).max(), -b[:, 2].min()
+    diag = max((b[:, 0] * sx - b[:, 2]).max() for sx in (1.0, -1.0)) / math.sqrt(2.0)
+    return float(diag / math.sqrt((a * a + d * d) / 2.0) - 1.0)
+
+
+@pytest.mark.skipif(not (FRLL50_021 / "front.jpg").is_file(), reason="FRLL-50 not present")
+def test_the_prior_is_fitted_again_with_the_rows_that_hold_the_cranium_in(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """FRLL-50 021 (bald): the prior's cranium came out beyond the profiles' silhouettes, the
+    rows that hold it in pulled its back and sides in, and eq. 3 (local, σ 0.1 of the head
+    height) left the diagonals between them where they were: the back of the head 6 % beyond
+    the ellipse through its width and depth at ±45°. Fitted again with those rows the prior
+    reshapes the whole cranium (2 %)."""
+    import facers.fit.deformation as deformation
+
+    photos = [FRLL50_021 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+    excess = {}
+    for refit in (False, True):
+        monkeypatch.setattr(deformation, "PRIOR_REFIT", refit)
+        face = facers.customize(*photos, texture=False)
+        assert face.prior_weights is not None
+        excess[refit] = _diagonal_excess(face.skull, face.landmarks)
+    assert excess[False] > 0.045, excess
+    assert excess[True] < 0.035, excess

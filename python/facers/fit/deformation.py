@@ -161,6 +161,15 @@ The prior trusting the profile line's rows more did not help (their λ 0.3 in it
 1.58 % on 18 subjects against 1.53 %; :data:`facers.prior.NOISE_PX` 3: 1.65 %, 12 with the
 profiles matched again: 1.54 %).
 
+**The prior fitted again with the rows that hold its cranium in** (:data:`PRIOR_REFIT`). Where
+the prior's head comes out beyond a silhouette (:func:`_outside_rows`: mostly the back and
+sides of the cranium, which the passes leave out as hair), those rows pulled eq. 3's fit back
+in, but only near each rim: eq. 3's kernel (σ 0.1 of the head height) fades out between the
+back and the side, so the diagonals stayed where the prior put them. FRLL-50 021 (bald): the
+back of the head 6.6 % beyond the ellipse through its width and depth at ±45°, 2.1 % when the
+prior is fitted once more with those rows and eq. 3 interpolates from that fit
+(``tests/test_prior.py``). About 0.17 CPU seconds more where there are such rows.
+
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 

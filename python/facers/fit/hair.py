@@ -82,6 +82,26 @@ neck from hair by colour (a profile's band beyond the skull taken as skin, and g
 where its chroma is the cheek's and it is not dark; all 50 fitted again: IoU 0.8997 → 0.8998,
 021 L +0.008, 070 R +0.005, 029 R −0.005, NCC 0.578 → 0.579).
 
+**Rounded hull** (:func:`_round_hull`, :data:`ROUND_HULL_EXPONENT`). The three silhouettes
+bound the hair by a box per horizontal slice, which on the diagonals reaches far beyond any
+head, and the views' weighted mean carries the rims' hair onto a skull whose diagonals can be
+squarer than a head's (eq. 3 pulls a rim in locally and leaves the diagonals between two rims
+where they were). Measured on main's fits (2026-12-24, all 100 three-quarter views, widths of
+the two silhouettes row by row, which the evaluation's placement does not change): the render
+was wider than the photo by a median 2.9 % of the head height from the head top to the brows
+and 2.2 % from the brows to the nose, and of the IoU lost, the render's pixels outside the
+photo's were half the skull's, half the hair's (0.028 and 0.028 of the union), most of them
+behind the ear. The generic head's slices between the eyes and the head top reach 0.994–1.004
+of the ellipse through their width and depth (about the midline and the ears' plane) at 45°,
+so the hair's outer surface is now held within that ellipse for each slice of the photos'
+silhouettes: a point at image column ``c`` of the front photo and ``c'`` of the profile on its
+side lies inside where ``u² + v² ≤ 1``, ``u`` = (c − the midline's column) / (the silhouette's
+extent from the midline on that side, on the point's row), ``v`` likewise from the ears' plane
+in the profile (towards the back behind it, towards the face in front of it). The rims each
+photo sees keep their hair (there ``v`` or ``u`` is 0); the diagonals keep what fits in the
+ellipse. About 0.04 CPU seconds (the march, 2 working pixels a step, only as far as each
+vertex's thickness).
+
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
 exporting, morphing, the studio and the texture (which projects the photos onto the hair
