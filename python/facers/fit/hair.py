@@ -91,16 +91,18 @@ the two silhouettes row by row, which the evaluation's placement does not change
 was wider than the photo by a median 2.9 % of the head height from the head top to the brows
 and 2.2 % from the brows to the nose, and of the IoU lost, the render's pixels outside the
 photo's were half the skull's, half the hair's (0.028 and 0.028 of the union), most of them
-behind the ear. The generic head's slices between the eyes and the head top reach 0.994–1.004
-of the ellipse through their width and depth (about the midline and the ears' plane) at 45°,
-so the hair's outer surface is now held within that ellipse for each slice of the photos'
-silhouettes: a point at image column ``c`` of the front photo and ``c'`` of the profile on its
-side lies inside where ``u² + v² ≤ 1``, ``u`` = (c − the midline's column) / (the silhouette's
-extent from the midline on that side, on the point's row), ``v`` likewise from the ears' plane
-in the profile (towards the back behind it, towards the face in front of it). The rims each
-photo sees keep their hair (there ``v`` or ``u`` is 0); the diagonals keep what fits in the
-ellipse. About 0.04 CPU seconds (the march, 2 working pixels a step, only as far as each
-vertex's thickness).
+behind the ear. Behind the ears' plane the generic head's slices between the eyes and the
+head top lie within the ellipse through their width and depth (about the midline and that
+plane; u² + v² below, the largest 1.001–1.011), so there the hair's outer surface is now held
+within that ellipse for each slice of the photos' silhouettes: a point at image column ``c`` of
+the front photo and ``c'`` of the profile on its side lies inside where ``u² + v² ≤ 1``, ``u`` =
+(c − the midline's column) / (the silhouette's extent from the midline on that side, on the
+point's row), ``v`` likewise from the ears' plane towards the back in the profile. In front of
+the plane the forehead is squarer than that ellipse (the generic's slices up to 1.13–1.19, half
+their points beyond it: the fringe and the hairline would lose their hair), and the box stays.
+The rims each photo sees keep their hair (there ``u`` or ``v`` is 0); the diagonals keep what
+fits in the ellipse. About 0.04 CPU seconds (the march, 2 working pixels a step, only as far as
+each vertex's thickness).
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
@@ -453,10 +455,10 @@ def _round_hull(
     """The largest offset (model units) along each normal ``nrm`` from ``p`` (n, 3) at which the
     point still lies in the rounded hull: in its slice (its row in each view), with ``u`` its
     column in the front photo from the head's midline over the silhouette's extent on that side
-    of it, and ``v`` its column in the profile of its side from the ears' plane over the
-    silhouette's extent that way (behind the ears towards the back, in front of them towards
-    the face), ``|u|^p + |v|^p ≤ 1`` for :data:`ROUND_HULL_EXPONENT` p (module docstring,
-    "Rounded hull"). Rows where a view has no foreground lie outside."""
+    of it, and ``v`` (behind the ears' plane; 0 in front of it) its column in the profile of
+    its side from that plane over the silhouette's extent towards the back, ``|u|^p + |v|^p ≤ 1``
+    for :data:`ROUND_HULL_EXPONENT` p (module docstring, "Rounded hull"). Rows where a view has
+    no foreground lie outside."""
     x0, z0 = centre
     expo = 2.0 if ROUND_HULL_EXPONENT is None else float(ROUND_HULL_EXPONENT)
     s = projection.scale
@@ -478,8 +480,9 @@ def _round_hull(
         reach = np.abs(edge - c0)
         rel = np.where(ok & (reach > 0), np.abs(col - c0) / np.where(reach > 0, reach, 1.0), np.nan)
         term = np.where(np.isfinite(rel), rel, np.inf) ** expo
-        if view != "front":  # the profile of the point's side (left: +x) gives its depth
-            term = np.where((flat[:, 0] >= x0) == (view == "left"), term, 0.0)
+        if view != "front":  # the profile of the point's side (left: +x), behind the ears
+            mine = ((flat[:, 0] >= x0) == (view == "left")) & (flat[:, 2] < z0)
+            term = np.where(mine, term, 0.0)
         ratio_sum += term
     within = (ratio_sum <= 1.0).reshape(len(p), steps + 1)
     first_out = np.where(within.all(axis=1), steps + 1, np.argmin(within, axis=1))
