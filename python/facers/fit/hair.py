@@ -102,7 +102,21 @@ the plane the forehead is squarer than that ellipse (the generic's slices up to 
 their points beyond it: the fringe and the hairline would lose their hair), and the box stays.
 The rims each photo sees keep their hair (there ``u`` or ``v`` is 0); the diagonals keep what
 fits in the ellipse. About 0.04 CPU seconds (the march, 2 working pixels a step, only as far as
-each vertex's thickness).
+each vertex's thickness). All 50, fitted again with it and the shape prior's refit
+(:data:`facers.fit.deformation.PRIOR_REFIT`; ``benches/eval_novel_view.py
+../shared/faces/frll50 --jobs 1 --check-eyes``, 2026-12-24): IoU 0.903 → 0.907 (median
+0.912 → 0.918; 44 views better by more than 0.005, 8 worse), at the best translation
+0.925 → 0.929; of the IoU lost, the render beyond the photo on the face's rows at the ear
+0.0141 → 0.0123 and behind it 0.0086 → 0.0065, on the top's rows at the ear 0.0105 → 0.0091;
+the photo's hair beyond the render behind the ear 0.0095 → 0.0105; far-side outline
+1.98 → 2.01 % (061 R 2.3 → 5.3 %: the evaluation's feature stage placed it 37 px and 76 px
+elsewhere on a weak correlation, 0.13; at the best translation 0.950 → 0.943); NCC
+0.595 → 0.600; PSNR through the input cameras 23.08 / 22.77 / 23.45 → 23.04 / 22.80 /
+23.48 dB. Gains 092 L 0.921 → 0.943, 070 R 0.906 → 0.925, 126 L 0.914 → 0.933, 025 R
+0.916 → 0.934; losses 087 R 0.891 → 0.872 and L 0.893 → 0.880 (a ponytail lifted off the head:
+its mass beside the midline is cut with the diagonals), 001 L 0.898 → 0.887. On 20 of them
+(001 003 007 010 013 017 021 025 026 033 039 044 045 061 063 068 070 096 103 135) the refit
+alone gave 0.8870 → 0.8884, both 0.8907.
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
