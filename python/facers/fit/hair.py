@@ -82,6 +82,42 @@ neck from hair by colour (a profile's band beyond the skull taken as skin, and g
 where its chroma is the cheek's and it is not dark; all 50 fitted again: IoU 0.8997 → 0.8998,
 021 L +0.008, 070 R +0.005, 029 R −0.005, NCC 0.578 → 0.579).
 
+**Rounded hull** (:func:`_round_hull`, :data:`ROUND_HULL_EXPONENT`). The three silhouettes
+bound the hair by a box per horizontal slice, which on the diagonals reaches far beyond any
+head, and the views' weighted mean carries the rims' hair onto a skull whose diagonals can be
+squarer than a head's (eq. 3 pulls a rim in locally and leaves the diagonals between two rims
+where they were). Measured on main's fits (2026-12-24, all 100 three-quarter views, widths of
+the two silhouettes row by row, which the evaluation's placement does not change): the render
+was wider than the photo by a median 2.9 % of the head height from the head top to the brows
+and 2.2 % from the brows to the nose, and of the IoU lost, the render's pixels outside the
+photo's were half the skull's, half the hair's (0.028 and 0.028 of the union), most of them
+behind the ear. Behind the ears' plane the generic head's slices between the eyes and the
+head top lie within the ellipse through their width and depth (about the midline and that
+plane; u² + v² below, the largest 1.001–1.011), so there the hair's outer surface is now held
+within that ellipse for each slice of the photos' silhouettes: a point at image column ``c`` of
+the front photo and ``c'`` of the profile on its side lies inside where ``u² + v² ≤ 1``, ``u`` =
+(c − the midline's column) / (the silhouette's extent from the midline on that side, on the
+point's row), ``v`` likewise from the ears' plane towards the back in the profile. In front of
+the plane the forehead is squarer than that ellipse (the generic's slices up to 1.13–1.19, half
+their points beyond it: the fringe and the hairline would lose their hair), and the box stays.
+The rims each photo sees keep their hair (there ``u`` or ``v`` is 0); the diagonals keep what
+fits in the ellipse. About 0.04 CPU seconds (the march, 2 working pixels a step, only as far as
+each vertex's thickness). All 50, fitted again with it and the shape prior's refit
+(:data:`facers.fit.deformation.PRIOR_REFIT`; ``benches/eval_novel_view.py
+../shared/faces/frll50 --jobs 1 --check-eyes``, 2026-12-24): IoU 0.903 → 0.907 (median
+0.912 → 0.918; 44 views better by more than 0.005, 8 worse), at the best translation
+0.925 → 0.929; of the IoU lost, the render beyond the photo on the face's rows at the ear
+0.0141 → 0.0123 and behind it 0.0086 → 0.0065, on the top's rows at the ear 0.0105 → 0.0091;
+the photo's hair beyond the render behind the ear 0.0095 → 0.0105; far-side outline
+1.98 → 2.01 % (061 R 2.3 → 5.3 %: the evaluation's feature stage placed it 37 px and 76 px
+elsewhere on a weak correlation, 0.13; at the best translation 0.950 → 0.943); NCC
+0.595 → 0.600; PSNR through the input cameras 23.08 / 22.77 / 23.45 → 23.04 / 22.80 /
+23.48 dB. Gains 092 L 0.921 → 0.943, 070 R 0.906 → 0.925, 126 L 0.914 → 0.933, 025 R
+0.916 → 0.934; losses 087 R 0.891 → 0.872 and L 0.893 → 0.880 (a ponytail lifted off the head:
+its mass beside the midline is cut with the diagonals), 001 L 0.898 → 0.887. On 20 of them
+(001 003 007 010 013 017 021 025 026 033 039 044 045 061 063 068 070 096 103 135) the refit
+alone gave 0.8870 → 0.8884, both 0.8907.
+
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
 exporting, morphing, the studio and the texture (which projects the photos onto the hair
@@ -168,6 +204,12 @@ PROTRUSION_KEEP = 0.5
 #: The half width of that mass, a fraction of the skull's half width (ear to ear): the profile's
 #: excess counts fully on the midline and not at all from this far off it.
 PROTRUSION_HALF_WIDTH = 0.5
+#: The exponent of the rounded hull (:func:`_round_hull`): the hair's outer surface lies within
+#: the superellipse ``|u|^p + |v|^p ≤ 1`` through each slice's silhouette extents (2: an ellipse;
+#: ``None``: the box the three silhouettes carve, unbounded on the diagonals).
+ROUND_HULL_EXPONENT: float | None = 2.0
+#: The step of :func:`_round_hull`'s march along the normals, in working pixels.
+ROUND_HULL_STEP_PX = 2.0
 
 
 @dataclass(frozen=True)
@@ -332,6 +374,7 @@ def hair_offsets(
     max_offset: float, normals: NDArray[Any] | None = None,
     smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
     midline: tuple[float, float, float] | None = None,
+    centre: tuple[float, float] | None = None,
 ) -> NDArray[np.float64]:  # fmt: skip
     """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
     vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
@@ -349,6 +392,10 @@ def hair_offsets(
     :data:`PROTRUSION_HALF_WIDTH` × ``half_width`` off it (a ponytail or a bun is narrow; three
     silhouettes cannot tell it from hair round the head, and carried round it came out as a
     rounded mass at ±45°).
+
+    With ``centre = (x, z)`` (model units: the head's midline and the ears' plane) and
+    :data:`ROUND_HULL_EXPONENT`, the thickness is also bounded by the rounded hull
+    (:func:`_round_hull`).
     """
     v = np.asarray(skull, np.float64)
     n_all = vertex_normals(v, triangles) if normals is None else np.asarray(normals, np.float64)
@@ -367,11 +414,13 @@ def hair_offsets(
     per_view: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     hull = np.full(len(ids), np.inf)
+    masks: dict[str, NDArray[np.bool_]] = {}
     for view in PHOTO_VIEWS:
         mask = np.array(np.asarray(silhouettes[view], bool)[::factor, ::factor])
         if chin is not None:
             below = int(np.ceil(projection.normalized(view, v[chin])[0, 1] / factor))
             mask[max(below, 0) :] = False
+        masks[view] = mask
         start = projection.normalized(view, p) / factor
         # the projected normal's image direction, pixels per model unit of offset
         if view == "front":
@@ -396,6 +445,13 @@ def hair_offsets(
         num, den = _trim_protrusion(per_view, p[:, 0], midline)
     t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     t = np.minimum(t, np.minimum(hull, max_offset))
+    if centre is not None and ROUND_HULL_EXPONENT is not None:
+        on = np.flatnonzero(t > 0)
+        if len(on):
+            reach = int(np.ceil(t[on].max() * s / factor / ROUND_HULL_STEP_PX))
+            bound = _round_hull(p[on], nrm[on], projection, masks, factor, centre, reach)
+            hull[on] = np.minimum(hull[on], bound)
+            t[on] = np.minimum(t[on], bound)
     out[ids] = t
     if smoothing_steps > 0:
         adj = _adjacency(triangles, len(v))
@@ -408,6 +464,59 @@ def hair_offsets(
             out = np.where((on > 0) & (deg > 0), 0.5 * out + 0.5 * mean, out)
         out[ids] = np.minimum(out[ids], hull)
     return np.clip(out, 0.0, max_offset)
+
+
+def _extents(mask: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per row of ``mask``: its first and last foreground column (NaN on empty rows)."""
+    on = mask.any(axis=1)
+    first = np.argmax(mask, axis=1).astype(np.float64)
+    last = (mask.shape[1] - 1 - np.argmax(mask[:, ::-1], axis=1)).astype(np.float64)
+    first[~on] = np.nan
+    last[~on] = np.nan
+    return first, last
+
+
+def _round_hull(
+    p: NDArray[np.float64], nrm: NDArray[np.float64], projection: Projection,
+    masks: Mapping[str, NDArray[np.bool_]], factor: int, centre: tuple[float, float],
+    steps: int,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The largest offset (model units) along each normal ``nrm`` from ``p`` (n, 3) at which the
+    point still lies in the rounded hull: in its slice (its row in each view), with ``u`` its
+    column in the front photo from the head's midline over the silhouette's extent on that side
+    of it, and ``v`` (behind the ears' plane; 0 in front of it) its column in the profile of
+    its side from that plane over the silhouette's extent towards the back, ``|u|^p + |v|^p ≤ 1``
+    for :data:`ROUND_HULL_EXPONENT` p (module docstring, "Rounded hull"). Rows where a view has
+    no foreground lie outside."""
+    x0, z0 = centre
+    expo = 2.0 if ROUND_HULL_EXPONENT is None else float(ROUND_HULL_EXPONENT)
+    s = projection.scale
+    k = np.arange(steps + 1, dtype=np.float64) * ROUND_HULL_STEP_PX * factor / s  # model units
+    q = p[:, None, :] + nrm[:, None, :] * k[None, :, None]  # (n, steps + 1, 3)
+    flat = q.reshape(-1, 3)
+    ref = np.array([[x0, 0.0, z0]])
+    ratio_sum = np.zeros(len(flat))
+    for view in PHOTO_VIEWS:
+        mask = masks[view]
+        first, last = _extents(mask)
+        px = projection.normalized(view, flat) / factor
+        c0 = projection.normalized(view, ref)[0, 0] / factor
+        rows = np.rint(px[:, 1]).astype(np.int64)
+        ok = (rows >= 0) & (rows < mask.shape[0])
+        r = np.clip(rows, 0, mask.shape[0] - 1)
+        col = px[:, 0]
+        edge = np.where(col >= c0, last[r], first[r])
+        reach = np.abs(edge - c0)
+        rel = np.where(ok & (reach > 0), np.abs(col - c0) / np.where(reach > 0, reach, 1.0), np.nan)
+        term = np.where(np.isfinite(rel), rel, np.inf) ** expo
+        if view != "front":  # the profile of the point's side (left: +x), behind the ears
+            mine = ((flat[:, 0] >= x0) == (view == "left")) & (flat[:, 2] < z0)
+            term = np.where(mine, term, 0.0)
+        ratio_sum += term
+    within = (ratio_sum <= 1.0).reshape(len(p), steps + 1)
+    first_out = np.where(within.all(axis=1), steps + 1, np.argmin(within, axis=1))
+    d = np.where(first_out > steps, k[-1], (first_out - 0.5) * k[1])
+    return np.where(first_out == 0, 0.0, d)
 
 
 def _trim_protrusion(
@@ -458,7 +567,8 @@ def grow_hair(
     normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
-                     chin=int(lm["chin"]), midline=_midline(v, lm, height))  # fmt: skip
+                     chin=int(lm["chin"]), midline=_midline(v, lm, height),
+                     centre=(float(v[lm["nose_tip"], 0]), ears_depth(v, lm)))  # fmt: skip
     t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height
