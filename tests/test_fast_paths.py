@@ -93,3 +93,37 @@ def test_python_m_facers_fit_exits_with_mains_status_and_its_message() -> None:
     )  # fmt: skip
     assert proc.returncode == 2
     assert "facers: error:" in proc.stderr and "no-such.jpg" in proc.stderr
+
+
+FRLL50 = ROOT.parent / "shared" / "faces" / "frll50"
+
+
+@pytest.mark.skipif(not (FRLL50 / "018").is_dir(), reason="frll50 subject 018 not present")
+def test_each_cascade_runs_once_per_photo(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The orientation test, the front detector and the learned landmarks' start share one run
+    of each OpenCV cascade per photo (``Photo.derived``'s ``face_box`` and ``front_eyes``): no
+    cascade sees the same image twice in a fit's keypoints. (Photos flipped so that no earlier
+    test's cache answers for them.)"""
+    import hashlib
+
+    import cv2
+
+    from facers.fit import Fit
+    from facers.fit import front_keypoints as fk
+    from facers.fit.photos import load_photo
+
+    runs: list[tuple[str, str]] = []
+    detect = fk._detect_with
+
+    def counted(name: str, image: np.ndarray, *args: object, **kwargs: object) -> object:
+        runs.append((name, hashlib.sha256(np.ascontiguousarray(image).tobytes()).hexdigest()))
+        return detect(name, image, *args, **kwargs)
+
+    monkeypatch.setattr(fk, "_detect_with", counted)
+    names = ("front.jpg", "profile_right.jpg", "profile_left.jpg")  # mirrored: left is right
+    photos = [cv2.flip(load_photo(FRLL50 / "018" / n), 1) for n in names]
+    Fit(*photos).result("keypoints")
+    assert runs, "no cascade ran"
+    assert len(set(runs)) == len(runs), sorted(runs)
+    faces = [r for r in runs if "frontalface_default" in r[0]]
+    assert len(faces) == 3, runs  # one per photo
