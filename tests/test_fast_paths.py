@@ -7,13 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from scipy.ndimage import median_filter
 
 from facers.fit import hair
 from facers.fit.keypoints import median1
-from facers.fit.photos import _sq, row_norm
+from facers.fit.photos import _sq, fill_triangles, row_norm
 from facers.rbf import pairwise_distances
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,6 +81,57 @@ def test_the_hair_march_stops_rays_that_left_with_the_same_distances() -> None:
         np.testing.assert_array_equal(hair._clearance(mask, start, direction, steps),
                                       _clearance_marching_every_ray(mask, start, direction,
                                                                     steps))  # fmt: skip
+
+
+
+def _fill_poly(shape: tuple[int, int], fixed: np.ndarray, shift: int) -> np.ndarray:
+    img = np.zeros(shape, np.uint8)
+    return cv2.fillPoly(img, list(fixed), 1, lineType=cv2.LINE_8, shift=shift)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fill_triangles_is_fillpolys_fill_of_a_folded_grid(seed: int) -> None:
+    """A grid of triangles, randomly perturbed and folded over itself (a fold makes rows where
+    an edge two triangles share lies in an even-odd hole), with vertices on the same fixed
+    coordinates and sliver triangles: the same pixels as one ``cv2.fillPoly`` call."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    gx, gy = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    x = gx + 0.3 * np.sin(3 * np.pi * gy) * gx  # folds rows over each other
+    y = gy + 0.02 * rng.normal(size=gy.shape)
+    xy = np.stack([x.ravel(), y.ravel()], 1) * [150, 120] + [20, 10]
+    xy[rng.random(len(xy)) < 0.05] = xy[0]  # vertices that coincide
+    i = np.arange(n * n).reshape(n, n)
+    quads = np.stack([i[:-1, :-1], i[:-1, 1:], i[1:, 1:], i[1:, :-1]], -1).reshape(-1, 4)
+    ids = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    ids = ids[rng.permutation(len(ids))[: int(0.9 * len(ids))]]  # holes in the mesh
+    for shift in (1, 2, 4):
+        fixed = np.round(xy[ids] * (1 << shift)).astype(np.int32)
+        shape = (150, 230)
+        np.testing.assert_array_equal(fill_triangles(shape, fixed, ids, shift),
+                                      _fill_poly(shape, fixed, shift))  # fmt: skip
+
+
+def test_fill_triangles_is_fillpolys_fill_of_the_generic_head() -> None:
+    """The generic head projected from the three photo views and obliquely, both facing sets
+    and all triangles (as the outlines and the hair stage draw them): the same pixels."""
+    from facers.head import load_generic
+
+    head = load_generic()
+    v = np.asarray(head.vertices, np.float64)
+    tri = np.asarray(head.triangles, np.int64)
+    for yaw in (0.0, 90.0, -90.0, 30.0, -55.0):
+        c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+        rot = v @ np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]])
+        px = (rot[:, :2] - rot[:, :2].min(0)) / np.ptp(rot[:, :2], 0).max() * [600, -600]
+        px += [10 - px[:, 0].min(), 10 - px[:, 1].min()]
+        fixed = np.round(px[tri] * 4).astype(np.int32)
+        e1, e2 = px[tri[:, 1]] - px[tri[:, 0]], px[tri[:, 2]] - px[tri[:, 0]]
+        facing = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0
+        for side in (facing, ~facing, np.ones(len(tri), bool)):
+            shape = (625, 625)
+            np.testing.assert_array_equal(fill_triangles(shape, fixed[side], tri[side], 2),
+                                          _fill_poly(shape, fixed[side], 2))  # fmt: skip
 
 
 def test_python_m_facers_fit_exits_with_mains_status_and_its_message() -> None:

@@ -130,7 +130,7 @@ from ..export import vertex_normals
 from ..head import Head
 from ..projection import PHOTO_VIEWS, Projection
 from .mesh import ears_depth
-from .photos import fill_holes
+from .photos import fill_holes, fill_triangles
 
 __all__ = [
     "HAIR_MODES",
@@ -269,7 +269,8 @@ def _skull_mask(
 ) -> NDArray[np.bool_]:  # fmt: skip
     """The skull's silhouette in the normalized photo of ``view`` (pixels divided by
     ``factor``, an image of ``shape``): the union of its projected triangles, holes (the eyes'
-    and mouth's openings) filled. (One ``cv2.fillPoly`` call fills by the even-odd rule, so
+    and mouth's openings) filled. (One ``cv2.fillPoly`` call (:func:`fill_triangles`, the same
+    pixels) fills by the even-odd rule, so
     overlapping triangles cancel: the triangles facing the camera and those facing away are
     drawn apart, each set then closed over the pixels of shared edges.)"""
     px = projection.normalized(view, vertices) / factor
@@ -277,11 +278,11 @@ def _skull_mask(
     e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     facing = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0
     fixed = np.round(tri * 4.0).astype(np.int32)  # 2 bits of sub-pixel precision
+    ids = np.asarray(triangles, np.int64)
     mask = np.zeros(shape, np.uint8)
     kernel = np.ones((3, 3), np.uint8)
     for side in (facing, ~facing):
-        part = np.zeros(shape, np.uint8)
-        cv2.fillPoly(part, list(fixed[side]), 1, lineType=cv2.LINE_8, shift=2)
+        part = fill_triangles(shape, fixed[side], ids[side], 2)
         mask |= np.asarray(cv2.morphologyEx(part, cv2.MORPH_CLOSE, kernel), np.uint8)
     return fill_holes(mask).astype(bool)
 

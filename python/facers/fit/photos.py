@@ -58,6 +58,7 @@ __all__ = [
     "UnreadableImageError",
     "clear_cache",
     "fill_holes",
+    "fill_triangles",
     "judge_backdrop",
     "load_photo",
     "load_photos",
@@ -310,6 +311,79 @@ def fill_holes(mask: NDArray[Any]) -> NDArray[np.uint8]:
     pad[1:-1, 1:-1] = np.asarray(mask) > 0
     cv2.floodFill(pad, np.zeros((h + 4, w + 4), np.uint8), (0, 0), 2)
     return np.asarray(pad[1:-1, 1:-1] != 2, np.uint8)
+
+
+def fill_triangles(
+    shape: tuple[int, int], fixed: NDArray[np.int32], ids: NDArray[Any], shift: int
+) -> NDArray[np.uint8]:
+    """``cv2.fillPoly`` of the triangles ``fixed`` (N, 3, 2) int32 (coordinates with ``shift``
+    fractional bits) into a zero (H, W) uint8 image of ``shape``, 8-connected, value 1 — the
+    same pixels for a third less work. ``ids`` (N, 3) are the triangles' vertex indices: an
+    edge two triangles share in opposite directions is two identical edges to ``fillPoly``
+    (its lines are drawn as before), whose two equal crossings of a row sit side by side in
+    its even-odd fill: between two spans, which then join over the same pixels (a span ends
+    at the floor of its right crossing, the next begins at the ceiling), so the fill is drawn
+    from the edges left after those pairs cancel — a mesh's outline, a few thousand edges of
+    some 65,000, chained into closed walks. (One case is left: a pair outside the spans,
+    where a fold covers the edge's both sides an even number of times, crossing a row exactly
+    on a pixel's centre: ``fillPoly`` sets that one pixel as a span of its own. The tests'
+    folded meshes and every raster of 50 FRLL-50 fits found none.) Every edge's line is drawn as
+    ``fillPoly`` draws it: rounded end points, the same direction.
+
+    Parameters
+    ----------
+    shape : (H, W)
+    fixed : (N, 3, 2) int32
+        Vertex coordinates times ``2**shift``, rounded.
+    ids : (N, 3) int
+        Vertex indices of the triangles (equal indices have equal ``fixed`` coordinates).
+    shift : int
+        Fractional bits of ``fixed`` (at least 1).
+
+    Returns
+    -------
+    (H, W) uint8
+        1 on the triangles, 0 elsewhere.
+    """
+    img = np.zeros(shape, np.uint8)
+    if len(fixed) == 0:
+        return img
+    cv2.polylines(img, (fixed + (1 << (shift - 1))) >> shift, True, 1, lineType=cv2.LINE_8)
+    t = np.asarray(ids, np.int64)
+    a, b = t.ravel(), t[:, [1, 2, 0]].ravel()  # edge k of triangle i: vertex k to vertex k+1
+    n = int(t.max()) + 1
+    und = np.minimum(a, b) * n + np.maximum(a, b)
+    order = np.argsort(und, kind="stable")
+    key = und[order]
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    # Per vertex pair, the edges one way less those the other way: what is left of the pair.
+    net = np.add.reduceat(np.where(a < b, 1, -1)[order], starts)
+    lo, hi, left = key[starts] // n, key[starts] % n, np.abs(net)
+    src = np.repeat(np.where(net > 0, lo, hi), left)
+    dst = np.repeat(np.where(net > 0, hi, lo), left)
+    if len(src) == 0:
+        return img
+    # Every vertex has as many edges left in as out: the k-th edge into a vertex is followed
+    # by the k-th edge out of it, which splits the edges into closed walks.
+    after = np.empty(len(src), np.int64)
+    after[np.argsort(dst, kind="stable")] = np.argsort(src, kind="stable")
+    coords = np.zeros((n, 2), np.int32)
+    coords[t.ravel()] = fixed.reshape(-1, 2)
+    seen = [False] * len(src)
+    walks = []
+    nxt = after.tolist()
+    for s in range(len(src)):
+        if seen[s]:
+            continue
+        walk = []
+        e = s
+        while not seen[e]:
+            seen[e] = True
+            walk.append(e)
+            e = nxt[e]
+        walks.append(coords[src[walk]])
+    cv2.fillPoly(img, walks, 1, lineType=cv2.LINE_8, shift=shift)
+    return img
 
 
 #: Border samples the backdrop's surface is fitted to by least trimmed squares: the best-fitting

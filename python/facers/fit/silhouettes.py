@@ -103,7 +103,7 @@ from .constraints import targets
 from .keypoints import Keypoints, eye_row
 from .mesh import open_boundary
 from .normalize import Normalized
-from .photos import fill_holes
+from .photos import fill_holes, fill_triangles
 
 __all__ = [
     "FACE_OUTLINE_SPAN",
@@ -308,9 +308,7 @@ def mesh_outline(
         return None
     shift = 2
     poly = np.round((p[tri[facing]] - [x0, y0]) * (1 << shift)).astype(np.int32)
-    mesh = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    cv2.fillPoly(mesh, list(poly), 1, lineType=cv2.LINE_8, shift=shift)
-    mesh = fill_holes(mesh)
+    mesh = fill_holes(fill_triangles((y1 - y0, x1 - x0), poly, tri[facing], shift))
     soft = cv2.GaussianBlur(mesh.astype(np.float32), (0, 0), 2.0)
     gx = cv2.Sobel(soft, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(soft, cv2.CV_32F, 0, 1, ksize=3)
