@@ -41,7 +41,13 @@ equivalents of the hair march, the backdrop's row norms, eq. 3's kernel matrix, 
 to RGB and digests) on all 50 of FRLL-50 against 67a9b74, at load average 12-13 (every wall
 time about twice the CPU time): outputs identical for all 50 (vertices, texture, report); median
 CPU 6.12 s against 6.79 s (median per subject 0.67 s less, 1.11x), median wall 11.4 s against
-12.7 s.
+12.7 s. Again 2026-12-24 21:33 (branch fastfit2: the outlines' and skull masks' triangles by
+``fit.photos.fill_triangles``) on 001, 013, 067, 104, 005 against 02cec24 with ``--check`` and
+one OpenCV thread, load average 7-9: outputs identical for all 5; the whole process's CPU too
+noisy at that load to show the change (1.03x and 1.13x in two runs); in process, the 16
+rasters of a fit took 0.26-0.34 s of thread CPU against 0.37-0.42 s by ``cv2.fillPoly`` (about
+0.1 s, 1.5 % of the fit). The cascades already ran once per photo (six runs a fit: the front's
+face and eyes, each profile's two face cascades), shared by ``Photo.derived``.
 
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``
