@@ -268,15 +268,10 @@ def estimate_lights(
     if any((sel & data.seen[v]).sum() < LIGHT_MIN_VERTICES for v in ("front", "left", "right")):
         return None
     grey = {v: data.colours[v].mean(axis=1) for v in ("front", "left", "right")}
-    out = _diffuse_lights(data, sel, grey, None)
+    out = _diffuse_lights(data, sel, grey)
     if out is None or not sheen:
         return out
     specular, shininess = _fit_highlight(data, sel, grey, out)
-    if specular > 0:  # the diffuse light again, on the photos with their sheen taken out
-        lit = _diffuse_lights(data, sel, grey, (specular, shininess))
-        again = (0.0, shininess) if lit is None else _fit_highlight(data, sel, grey, lit)
-        if lit is not None and again[0] > 0:
-            out, (specular, shininess) = lit, again
     return {
         v: dataclasses.replace(lt, specular=specular * lt.diffuse / out["front"].diffuse,
                                shininess=shininess)
@@ -285,24 +280,16 @@ def estimate_lights(
 
 
 def _diffuse_lights(
-    data: _Views,
-    sel: NDArray[np.bool_],
-    grey: dict[str, NDArray[np.float64]],
-    sheen: tuple[float, int] | None,
+    data: _Views, sel: NDArray[np.bool_], grey: dict[str, NDArray[np.float64]]
 ) -> dict[str, PhotoLight] | None:
     """:func:`estimate_lights`' ambient and diffuse terms (no highlight), on the photos' grey
-    levels ``grey`` with a highlight ``sheen`` = (front's specular, shininess) taken out."""
+    levels ``grey``."""
     ok = sel & data.seen["front"]
-    hl = {v: np.zeros(len(g)) for v, g in grey.items()}
-    if sheen is not None:
-        probe = PhotoLight((0.0, 0.0, -1.0), 0.0, 0.0, sheen[0], sheen[1])
-        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
-    front_grey = grey["front"] - hl["front"]
     a = np.column_stack([np.ones(int(ok.sum())), data.n_cam["front"][ok]])
     keep = np.ones(len(a), bool)
     for _ in range(LIGHT_TRIM_ROUNDS + 1):
-        coef = np.linalg.lstsq(a[keep], front_grey[ok][keep], rcond=None)[0]
-        res = np.abs(a @ coef - front_grey[ok])
+        coef = np.linalg.lstsq(a[keep], grey["front"][ok][keep], rcond=None)[0]
+        res = np.abs(a @ coef - grey["front"][ok])
         keep = res <= np.quantile(res, LIGHT_KEEP)
     diffuse = float(np.linalg.norm(coef[1:]))
     if diffuse > 1e-9:
@@ -312,15 +299,11 @@ def _diffuse_lights(
         direction = (0.0, 0.0, -1.0)
     front = PhotoLight(direction, float(coef[0]), diffuse)
     out = {"front": front}
-    if sheen is not None:  # the lobe about this light's half vector
-        probe = PhotoLight(direction, 0.0, 0.0, sheen[0], sheen[1])
-        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
-    # the front photo's colours with its shading (and sheen) divided out: an albedo (times its
-    # exposure)
-    albedo = grey["front"] / np.maximum(front.shade(data.n_cam["front"]) + hl["front"], 1e-6)
+    # the front photo's colours with its shading divided out: an albedo (times its exposure)
+    albedo = grey["front"] / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
     for view in ("left", "right"):
         mine = sel & data.seen[view]
-        own = grey[view] / np.maximum(front.shade(data.n_cam[view]) + hl[view], 1e-6)
+        own = grey[view] / np.maximum(front.shade(data.n_cam[view]), 1e-6)
         both = mine & data.seen["front"] & (albedo > 0.05)
         if both.sum() >= LIGHT_MIN_VERTICES:
             gain = float(np.median(own[both] / albedo[both]))
@@ -346,19 +329,32 @@ def _fit_highlight(
     its exponent), the exponent leaving the smallest trimmed residual; (0, first exponent)
     when no positive sheen fits."""
     best = (math.inf, 0.0, HIGHLIGHT_EXPONENTS[0])
-    gains = {v: lights[v].diffuse / max(lights["front"].diffuse, 1e-12) for v in lights}
     rows = {v: sel & data.seen[v] for v in lights}
-    resid = np.concatenate([(grey[v] - lights[v].shade(data.n_cam[v]))[rows[v]] for v in lights])
+    normals = {v: data.n_cam[v][rows[v]] for v in lights}
+    resid = np.concatenate([grey[v][rows[v]] - lights[v].shade(normals[v]) for v in lights])
+    # max(0, n·h) once (the half vector is the front light's for every exponent), each row
+    # scaled by its photo's exposure relative to the front's
+    probe = PhotoLight(lights["front"].direction, 0.0, 0.0, 1.0, 1)
+    cos = np.concatenate([probe.lobe(normals[v]) for v in lights])
+    gain = np.concatenate([
+        np.full(len(normals[v]), lights[v].diffuse / max(lights["front"].diffuse, 1e-12))
+        for v in lights
+    ])  # fmt: skip
+    # the trim keeps the residuals up to their LIGHT_KEEP quantile (numpy's linear one: the
+    # order statistic below its position, found by a partition instead of a sort)
+    at = int(math.floor(LIGHT_KEEP * (len(resid) - 1)))
     for k in HIGHLIGHT_EXPONENTS:
-        probe = PhotoLight(lights["front"].direction, 0.0, 0.0, 1.0, k)
-        x = np.concatenate([gains[v] * probe.lobe(data.n_cam[v])[rows[v]] for v in lights])
+        x = gain * cos**k
         keep = np.ones(len(x), bool)
         spec = 0.0
         for _ in range(LIGHT_TRIM_ROUNDS + 1):
-            xx = float(x[keep] @ x[keep])
-            spec = max(float(x[keep] @ resid[keep]) / xx, 0.0) if xx > 1e-9 else 0.0
+            # sums of products, not ``@``: BLAS's dot product of ~10⁴ values wakes its threads
+            # and cost 10–50 ms of CPU per fit on a loaded machine
+            xs = x[keep]
+            xx = float(np.sum(xs * xs))
+            spec = max(float(np.sum(xs * resid[keep])) / xx, 0.0) if xx > 1e-9 else 0.0
             res = np.abs(resid - spec * x)
-            keep = res <= np.quantile(res, LIGHT_KEEP)
+            keep = res <= np.partition(res, at)[at]
         score = float(np.mean(res[keep] ** 2))
         if spec > 0 and score < best[0]:
             best = (score, spec, k)
