@@ -120,10 +120,22 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     faces the skin, not where the input cameras did. Measured on seed 3 at 512² (a sheen of
     30.6 grey levels, shininess 16): 26.5–27.8 grey levels and shininess 16 fitted; NCC at
     ±45° 0.967 / 0.959, 0.938 / 0.917 with the sheen left in the texture; the same subject
-    without a sheen gets 1.2 grey levels."""
+    without a sheen gets 1.2–1.5 grey levels (the texture's default, sheen on), none with
+    sheen=False."""
     plain = estimate_lights(fitted, sheen=True)
     assert plain is not None and max(lt.specular for lt in plain.values()) < 4.0
     assert all(lt.specular == 0 for lt in estimate_lights(fitted).values())  # type: ignore[union-attr]
+    # the texture's default fits one: none to speak of on the plain subject, none when off
+    planned = dl.shading_plan(fitted, None, sheen=True)[0]
+    assert planned is not None
+    for option, most in ((None, 4.0), (False, 0.0)):
+        kw = {} if option is None else {"sheen": option}
+        textured = apply_texture(_copy(fitted), **kw)  # type: ignore[arg-type]
+        info = textured.report["texture"]["shading"]
+        # the report's light is relative to the reference shading: back to grey levels
+        spec = max(lt["specular"] for lt in info["lights"].values()) * planned[1]
+        print(f"sheen={option}: the plain subject's sheen {spec:.2f} grey levels")
+        assert spec <= most
     light = dataclasses.replace(STUDIO_LIGHT, specular=0.12, shininess=16)
     shiny = facers.synthetic_subject(3, size=SIZE, light=light)
     face = customize(shiny.front, shiny.left, shiny.right, keypoints=subject_keypoints(shiny),
@@ -131,6 +143,12 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     lights = estimate_lights(face, sheen=True)
     assert lights is not None
     gains = {v: float(np.mean(shiny.appearance["gains"][v])) for v in ("front", "left", "right")}
+    print(
+        "fitted sheen",
+        {v: round(lt.specular, 1) for v, lt in lights.items()},
+        "for",
+        {v: round(255 * 0.12 * g, 1) for v, g in gains.items()},
+    )
     for view, lt in lights.items():
         assert lt.shininess == 16
         assert lt.specular == pytest.approx(255 * 0.12 * gains[view], rel=0.25)
@@ -142,7 +160,7 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     for sheen in (True, False):
         if not sheen:  # the same light without its sheen: the texture keeps it where it was
             monkeypatch.setattr(dl, "_fit_highlight", lambda *_: (0.0, 8))
-        textured = apply_texture(_copy(face), sheen=True)
+        textured = apply_texture(_copy(face))  # the sheen is on by default
         assert textured.report["texture"]["shading"]["mode"] == "delit"
         ncc[sheen] = [ev.evaluate_three_quarter(textured, truths[v], v).ncc for v in truths]
         if sheen:

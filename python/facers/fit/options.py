@@ -413,10 +413,11 @@ class TextureOptions(_Options):
         words={"auto": None, "on": True, "off": False},
     )  # fmt: skip
     sheen: bool = option(
-        False, "fit a sheen (a highlight that moves with the camera) in the photos' light, "
-        "take it out of the de-lit texture and put it back in photo_light's renders (off by "
-        "default: on FRLL-50 the 3/4 views' NCC rose 0.585 -> 0.594 and the input views' PSNR "
-        "fell 0.02-0.08 dB)", "bool",
+        True, "fit a sheen (a highlight that moves with the camera) in the photos' light, "
+        "take it out of the de-lit texture and put it back in photo_light's renders (on "
+        "FRLL-50 the 3/4 views' NCC 0.600 -> 0.608, dark skin's most, and the profiles' PSNR "
+        "0.05-0.08 dB lower)", "bool",
+        off="no sheen: the photos' light is ambient plus diffuse only",
     )  # fmt: skip
     warp: str = option(
         "cubic", "the mosaic's side-photo row warps between their control columns: a "

@@ -43,7 +43,7 @@ def apply_texture(
     method: str = "atlas",
     delight: bool | None = None,
     warp: str = "cubic",
-    sheen: bool = False,
+    sheen: bool = True,
 ) -> Face:
     """Give ``face`` its ``texture``, ``uv`` and per-corner ``uv_triangles`` and return it;
     ``facers.render(face)`` then draws it textured and ``face.export`` writes the texture.
@@ -64,12 +64,13 @@ def apply_texture(
         (:func:`facers.texture.delight.shading_plan`).
     warp : {"cubic", "linear"}
         The mosaic's side warps (``method="mosaic"`` only).
-    sheen : bool, default False
+    sheen : bool, default True
         De-light with a sheen in the photos' light as well (a highlight that moves with the
         camera, :func:`facers.texture.delight.estimate_lights`): the texture is made with it
         divided out and :func:`facers.texture.photo_light` puts it back for any camera. On
-        FRLL-50 it lifts the three-quarter views of dark skin (096 0.16 → 0.3–0.4) but lowers
-        the input cameras' PSNR by about 0.05 dB on average: off by default.
+        FRLL-50 it lifts the three-quarter views' NCC 0.600 → 0.608, dark skin's most (096
+        0.16 / 0.30 → 0.39 / 0.40), and lowers the profiles' PSNR by 0.05–0.08 dB on average;
+        it costs a few milliseconds. ``False``: the light is ambient plus diffuse only.
 
     Also sets ``face.report["texture"]``: the ``method``, the texture's ``width`` and
     ``height``, the ``seam_ratio`` per join (:func:`facers.texture.measure.atlas_seam_ratios`

@@ -49,24 +49,24 @@ error the choice compares falls by 17–43 % de-lit on FRLL-50 (chosen), 81–90
 synthetic subjects at 512², and rises by 61–316 % where the synthetic light is fixed to
 the person (kept baked).
 
-Sheen (``sheen=True``; off by default). Dark skin shows a sheen towards the camera that
-ambient plus Lambert cannot hold: in the photos, and in the three-quarter photos, the skin
+Sheen (``apply_texture(sheen=True)``, the default). Dark skin shows a sheen towards the camera
+that ambient plus Lambert cannot hold: in the photos, and in the three-quarter photos, the skin
 facing the camera is brighter than the diffuse light says (FRLL 096, 082: +20–30 grey levels
 where the fitted normal meets the half vector, against a render that stays flat or darkens
-there, since each photo's sheen is baked where that photo's camera faced the skin and the
-band between is left without). With ``sheen`` the light gets a Blinn–Phong lobe,
+there, since each photo's sheen is baked where that photo's camera faced the skin and the band
+between is left without). With ``sheen`` the light gets a Blinn–Phong lobe,
 ``specular · max(0, n·h)^shininess`` in the shading (:class:`PhotoLight`,
 ``facers.Light(tinted=True)``), fitted in the three photos at once on what the diffuse light
-leaves (:func:`_fit_highlight`); the photos are de-lit with it and :func:`photo_light` puts it
-back where any camera faces the skin. On synthetic subjects with a sheen it is found (seed 3:
-26.5–27.8 grey levels for 30.6, the exponent exact) and lifts the ±45° NCC 0.94 / 0.92 →
-0.97 / 0.96. On all 50 of FRLL-50 (2026-12-24, ``benches/eval_novel_view.py
---texture-option sheen=True`` over the fits of the 04:25 run): NCC 0.585 → 0.594 (median
-0.608; 096 0.16 / 0.16 → 0.39 / 0.30, 021 0.30 → 0.46, 40 views better, 11 worse, 020 R
-0.38 → 0.19 where the alignment moves), but PSNR front / left / right 21.31 / 22.56 / 23.18 →
-21.29 / 22.48 / 23.14 dB: the cross-view colour error (:func:`shading_errors`) rises with the
-sheen on most subjects (the photos agree less with one lobe than the three-quarter photos
-suggest; 082 fits none), hence off by default.
+leaves (:func:`_fit_highlight`), then the diffuse light again with it taken out; the photos are
+de-lit with it and :func:`photo_light` puts it back where any camera faces the skin. On
+synthetic subjects with a sheen it is found (seed 3: 26.5–27.8 grey levels for 30.6, the
+exponent exact) and lifts the ±45° NCC 0.94 / 0.92 → 0.97 / 0.96. On all 50 of FRLL-50
+(2026-12-24, ``benches/eval_novel_view.py --texture-option sheen=True`` over the fits of the
+04:25 run): NCC 0.585 → 0.594 (median 0.608; 096 0.16 / 0.16 → 0.39 / 0.30, 021 0.30 → 0.46, 40
+views better, 11 worse, 020 R 0.38 → 0.19 where the alignment moves), but PSNR front / left /
+right 21.31 / 22.56 / 23.18 → 21.29 / 22.48 / 23.14 dB: the cross-view colour error
+(:func:`shading_errors`) rises with the sheen on most subjects (the photos agree less with one
+lobe than the three-quarter photos suggest; 082 fits none), hence it was off by default then.
 
 Measured again on main 67a9b74's fits (2026-12-24 evening, ``benches/eval_novel_view.py
 ../shared/faces/frll50 --fits /tmp/s10/fits --jobs 1 --check-eyes --texture-option
@@ -81,6 +81,20 @@ which sees it at a grazing angle, and lit by the profile's lobe, which faces it)
 lobe about the light's half vector holds the sheen the three-quarter photos show, not the one
 the profiles show on the front photo's region (the split of the NCC by region,
 ``benches/ncc_regions.py``: the face region holds 71 % of the NCC's pixels and most of its loss).
+
+On by default since 2026-12-24 21:45 (over the fits of main 4875fb2, ``benches/eval_novel_view.py
+../shared/faces/frll50 --fits /tmp/s11/fits --jobs 1 --check-eyes --texture-option
+sheen=True``): NCC 0.600 → 0.608 (median 0.622 → 0.622; 096 0.16 / 0.30 → 0.43 / 0.42, 021
+0.39 / 0.38 → 0.47 / 0.43, 070 L +0.04, 126 L +0.03, 037 R +0.03; 8 views better by more than
+0.02, 1 worse, 020 L 0.54 → 0.52: a brighter band on the jaw than the photo shows; 47
+unchanged), IoU unchanged (0.907), PSNR front / left / right 23.04 / 22.80 / 23.48 → 23.04 /
+22.71 / 23.43 dB (left: 096 −0.62, 070 −0.57, 025 −0.38, as above). Without the second diffuse
+fit: NCC 0.608 (median 0.628), 23.06 / 22.72 / 23.43 dB, but synthetic seed 3's exponent 32
+for 16. The sheen's CPU in the shading plan and the de-lit photos (median of 6 subjects,
+``time.process_time``): +0.139 s before, when each highlight fit computed the lobe at every
+vertex of the three views for every exponent, took its trim by a sort and its sums by BLAS dot
+products (which woke OpenBLAS's threads: 10–50 ms a fit on a loaded machine), +0.023 s now
+(+0.004 s of it the highlight fits).
 """
 
 from __future__ import annotations
@@ -261,17 +275,24 @@ def estimate_lights(
     what the diffuse light leaves at the vertices facing each camera, fitted in the three
     photos at once (one sheen, each photo's exposure); where one fits, the diffuse light and
     the gains are fitted again on the photos with it taken out, and the sheen once more (kept
-    only if it still fits). A sheen moves with the camera: a render at a view no photo shows
-    puts it where that view's camera faces the skin."""
+    only if it still fits): fitted once, on what the plain light leaves, it found synthetic
+    seed 3's sheen with exponent 32 for 16, the refit 16 (on FRLL-50 the NCC was the same
+    either way). A sheen moves with the camera: a render at a view no photo shows puts it
+    where that view's camera faces the skin."""
     data = _Views.of(face) if views is None else views
     sel = face_vertices(face)
     if any((sel & data.seen[v]).sum() < LIGHT_MIN_VERTICES for v in ("front", "left", "right")):
         return None
     grey = {v: data.colours[v].mean(axis=1) for v in ("front", "left", "right")}
-    out = _diffuse_lights(data, sel, grey)
+    out = _diffuse_lights(data, sel, grey, None)
     if out is None or not sheen:
         return out
     specular, shininess = _fit_highlight(data, sel, grey, out)
+    if specular > 0:  # the diffuse light again, on the photos with their sheen taken out
+        lit = _diffuse_lights(data, sel, grey, (specular, shininess))
+        again = (0.0, shininess) if lit is None else _fit_highlight(data, sel, grey, lit)
+        if lit is not None and again[0] > 0:
+            out, (specular, shininess) = lit, again
     return {
         v: dataclasses.replace(lt, specular=specular * lt.diffuse / out["front"].diffuse,
                                shininess=shininess)
@@ -280,16 +301,24 @@ def estimate_lights(
 
 
 def _diffuse_lights(
-    data: _Views, sel: NDArray[np.bool_], grey: dict[str, NDArray[np.float64]]
+    data: _Views,
+    sel: NDArray[np.bool_],
+    grey: dict[str, NDArray[np.float64]],
+    sheen: tuple[float, int] | None,
 ) -> dict[str, PhotoLight] | None:
     """:func:`estimate_lights`' ambient and diffuse terms (no highlight), on the photos' grey
-    levels ``grey``."""
+    levels ``grey`` with a highlight ``sheen`` = (front's specular, shininess) taken out."""
     ok = sel & data.seen["front"]
+    hl = {v: np.zeros(len(g)) for v, g in grey.items()}
+    if sheen is not None:
+        probe = PhotoLight((0.0, 0.0, -1.0), 0.0, 0.0, sheen[0], sheen[1])
+        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
+    front_grey = grey["front"] - hl["front"]
     a = np.column_stack([np.ones(int(ok.sum())), data.n_cam["front"][ok]])
     keep = np.ones(len(a), bool)
     for _ in range(LIGHT_TRIM_ROUNDS + 1):
-        coef = np.linalg.lstsq(a[keep], grey["front"][ok][keep], rcond=None)[0]
-        res = np.abs(a @ coef - grey["front"][ok])
+        coef = np.linalg.lstsq(a[keep], front_grey[ok][keep], rcond=None)[0]
+        res = np.abs(a @ coef - front_grey[ok])
         keep = res <= np.quantile(res, LIGHT_KEEP)
     diffuse = float(np.linalg.norm(coef[1:]))
     if diffuse > 1e-9:
@@ -299,11 +328,15 @@ def _diffuse_lights(
         direction = (0.0, 0.0, -1.0)
     front = PhotoLight(direction, float(coef[0]), diffuse)
     out = {"front": front}
-    # the front photo's colours with its shading divided out: an albedo (times its exposure)
-    albedo = grey["front"] / np.maximum(front.shade(data.n_cam["front"]), 1e-6)
+    if sheen is not None:  # the lobe about this light's half vector
+        probe = PhotoLight(direction, 0.0, 0.0, sheen[0], sheen[1])
+        hl = {v: probe.highlight(data.n_cam[v]) for v in grey}
+    # the front photo's colours with its shading (and sheen) divided out: an albedo (times its
+    # exposure)
+    albedo = grey["front"] / np.maximum(front.shade(data.n_cam["front"]) + hl["front"], 1e-6)
     for view in ("left", "right"):
         mine = sel & data.seen[view]
-        own = grey[view] / np.maximum(front.shade(data.n_cam[view]), 1e-6)
+        own = grey[view] / np.maximum(front.shade(data.n_cam[view]) + hl[view], 1e-6)
         both = mine & data.seen["front"] & (albedo > 0.05)
         if both.sum() >= LIGHT_MIN_VERTICES:
             gain = float(np.median(own[both] / albedo[both]))
@@ -342,7 +375,7 @@ def _fit_highlight(
     ])  # fmt: skip
     # the trim keeps the residuals up to their LIGHT_KEEP quantile (numpy's linear one: the
     # order statistic below its position, found by a partition instead of a sort)
-    at = int(math.floor(LIGHT_KEEP * (len(resid) - 1)))
+    at = math.floor(LIGHT_KEEP * (len(resid) - 1))
     for k in HIGHLIGHT_EXPONENTS:
         x = gain * cos**k
         keep = np.ones(len(x), bool)

@@ -501,7 +501,7 @@ def _paint_mouth_patch(
 
 
 def apply_mosaic(
-    face: Face, *, delight: bool | None = None, warp: str = "cubic", sheen: bool = False
+    face: Face, *, delight: bool | None = None, warp: str = "cubic", sheen: bool = True
 ) -> Face:
     """Give ``face`` its ``texture``, ``uv`` (3N + 1, 2; 3N without room for the mouth patch) and
     per-corner ``uv_triangles`` (module docstring; ``face.uv[:N]`` is the per-vertex uv) and
@@ -518,7 +518,7 @@ def apply_mosaic(
     warp : {"cubic", "linear"}
         The side warps' map between their control columns: the monotone cubic (default) or
         the paper's piecewise-linear stretch (:data:`SIDE_WARPS`).
-    sheen : bool, default False
+    sheen : bool, default True
         The photos' light with a sheen (:func:`facers.texture.apply_texture`).
 
     Also sets ``face.report["texture"]``: the mosaic's ``width`` and ``height``, the strip
