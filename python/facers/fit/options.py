@@ -416,7 +416,7 @@ class TextureOptions(_Options):
         True, "fit a sheen (a highlight that moves with the camera) in the photos' light, "
         "take it out of the de-lit texture and put it back in photo_light's renders (on "
         "FRLL-50 the 3/4 views' NCC 0.600 -> 0.608, dark skin's most, and the profiles' PSNR "
-        "0.05-0.08 dB lower)", "bool",
+        "0.09 / 0.05 dB lower)", "bool",
         off="no sheen: the photos' light is ambient plus diffuse only",
     )  # fmt: skip
     warp: str = option(

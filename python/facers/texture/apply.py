@@ -69,8 +69,8 @@ def apply_texture(
         camera, :func:`facers.texture.delight.estimate_lights`): the texture is made with it
         divided out and :func:`facers.texture.photo_light` puts it back for any camera. On
         FRLL-50 it lifts the three-quarter views' NCC 0.600 → 0.608, dark skin's most (096
-        0.16 / 0.30 → 0.39 / 0.40), and lowers the profiles' PSNR by 0.05–0.08 dB on average;
-        it costs a few milliseconds. ``False``: the light is ambient plus diffuse only.
+        0.16 / 0.30 → 0.43 / 0.42), and lowers the left / right profiles' PSNR by 0.09 / 0.05 dB
+        on average; it costs about 0.02 s of CPU. ``False``: the light is ambient plus diffuse only.
 
     Also sets ``face.report["texture"]``: the ``method``, the texture's ``width`` and
     ``height``, the ``seam_ratio`` per join (:func:`facers.texture.measure.atlas_seam_ratios`
