@@ -10,12 +10,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from scipy.ndimage import median_filter
-
 from facers.fit import hair
 from facers.fit.keypoints import median1
 from facers.fit.photos import _sq, fill_triangles, row_norm
 from facers.rbf import pairwise_distances
+from scipy.ndimage import median_filter
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,15 +42,15 @@ def test_row_norm_and_squared_lengths_are_numpys(dtype: type, shape: tuple[int, 
     assert got.dtype == np.linalg.norm(x, axis=-1).dtype
     np.testing.assert_array_equal(got, np.linalg.norm(x, axis=-1))
     if len(shape) == 3:
-        np.testing.assert_array_equal(_sq(x.astype(np.float32)),
-                                      np.einsum("ijk,ijk->ij", *(x.astype(np.float32),) * 2))  # fmt: skip
+        f = x.astype(np.float32)
+        np.testing.assert_array_equal(_sq(f), np.einsum("ijk,ijk->ij", f, f))
 
 
 @pytest.mark.parametrize("m", [1, 2, 7, 300])
 def test_pairwise_distances_are_the_broadcast_sum(m: int) -> None:
     p = np.random.default_rng(m).normal(size=(m, 3)) * 5
-    np.testing.assert_array_equal(pairwise_distances(p),
-                                  np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)))  # fmt: skip
+    broadcast = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+    np.testing.assert_array_equal(pairwise_distances(p), broadcast)
 
 
 def _clearance_marching_every_ray(mask, start, direction, steps):  # type: ignore[no-untyped-def]
@@ -81,7 +80,6 @@ def test_the_hair_march_stops_rays_that_left_with_the_same_distances() -> None:
         np.testing.assert_array_equal(hair._clearance(mask, start, direction, steps),
                                       _clearance_marching_every_ray(mask, start, direction,
                                                                     steps))  # fmt: skip
-
 
 
 def _fill_poly(shape: tuple[int, int], fixed: np.ndarray, shift: int) -> np.ndarray:
@@ -159,7 +157,6 @@ def test_each_cascade_runs_once_per_photo(monkeypatch: pytest.MonkeyPatch) -> No
     import hashlib
 
     import cv2
-
     from facers.fit import Fit
     from facers.fit import front_keypoints as fk
     from facers.fit.photos import load_photo

@@ -447,12 +447,12 @@ def hair_offsets(
     t = np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
     t = np.minimum(t, np.minimum(hull, max_offset))
     if centre is not None and ROUND_HULL_EXPONENT is not None:
-        on = np.flatnonzero(t > 0)
-        if len(on):
-            reach = int(np.ceil(t[on].max() * s / factor / ROUND_HULL_STEP_PX))
-            bound = _round_hull(p[on], nrm[on], projection, masks, factor, centre, reach)
-            hull[on] = np.minimum(hull[on], bound)
-            t[on] = np.minimum(t[on], bound)
+        grown = np.flatnonzero(t > 0)
+        if len(grown):
+            reach = int(np.ceil(t[grown].max() * s / factor / ROUND_HULL_STEP_PX))
+            bound = _round_hull(p[grown], nrm[grown], projection, masks, factor, centre, reach)
+            hull[grown] = np.minimum(hull[grown], bound)
+            t[grown] = np.minimum(t[grown], bound)
     out[ids] = t
     if smoothing_steps > 0:
         adj = _adjacency(triangles, len(v))

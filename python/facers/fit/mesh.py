@@ -25,7 +25,8 @@ __all__ = ["component", "open_boundary", "skin"]
 _CACHE: dict[tuple[str, bytes, int], NDArray[np.generic]] = {}
 #: The same values by (what, the id of a frozen triangles array): (a weak reference to the
 #: array, the vertex count, the value); an entry goes with its array.
-_BY_ARRAY: dict[tuple[str, int], tuple[weakref.ref[NDArray[np.int64]], int, NDArray[np.generic]]] = {}
+_Entry = tuple[weakref.ref[NDArray[np.int64]], int, NDArray[np.generic]]
+_BY_ARRAY: dict[tuple[str, int], _Entry] = {}
 _LOCK = threading.Lock()
 
 

@@ -348,7 +348,9 @@ def fill_triangles(
     img = np.zeros(shape, np.uint8)
     if len(fixed) == 0:
         return img
-    cv2.polylines(img, (fixed + (1 << (shift - 1))) >> shift, True, 1, lineType=cv2.LINE_8)
+    # an (N, 3, 2) array is N polylines to OpenCV (its stubs ask for a sequence)
+    ends = (fixed + (1 << (shift - 1))) >> shift
+    cv2.polylines(img, ends, True, 1, lineType=cv2.LINE_8)  # type: ignore[call-overload]
     t = np.asarray(ids, np.int64)
     a, b = t.ravel(), t[:, [1, 2, 0]].ravel()  # edge k of triangle i: vertex k to vertex k+1
     n = int(t.max()) + 1
@@ -503,7 +505,8 @@ def row_norm(x: NDArray[Any]) -> NDArray[Any]:
     total = sq[..., 0] + sq[..., 1]
     for i in range(2, x.shape[-1]):
         total = total + sq[..., i]
-    return np.sqrt(total)
+    out: NDArray[Any] = np.sqrt(total)
+    return out
 
 
 def _lstsq(basis: NDArray[np.float64], samples: NDArray[np.float64]) -> NDArray[np.float64]:
