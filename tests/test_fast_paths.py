@@ -179,3 +179,18 @@ def test_each_cascade_runs_once_per_photo(monkeypatch: pytest.MonkeyPatch) -> No
     assert len(set(runs)) == len(runs), sorted(runs)
     faces = [r for r in runs if "frontalface_default" in r[0]]
     assert len(faces) == 3, runs  # one per photo
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_seam_samples_of_the_whole_blur_are_the_crops_samples(seed: int) -> None:
+    # atlas_seam_ratios blurs the texture once, whole, in place of a crop per join's side
+    from facers.texture.measure import _blurred, _blurred_samples, _sample
+
+    rng = np.random.default_rng(seed)
+    h, w = 300 + 37 * seed, 260 + 53 * seed
+    image = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    sigma = 1.5 * (1.0 + 0.7 * seed)
+    whole = _blurred(image, sigma)
+    for lo, hi in (((0, 0), (w, h)), ((40, 30), (120, 200)), ((w - 50, h - 60), (w + 5, h + 3))):
+        px = rng.uniform(lo, hi, (400, 2))
+        assert np.array_equal(_sample(whole, px), _blurred_samples(image, px, sigma))

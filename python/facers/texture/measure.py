@@ -171,6 +171,9 @@ def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _Jo
     uv_px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
     tex_sigma = SEAM_SIGMA * composed.texels_per_pixel
     pix = composed.samples.pixels  # (3, N, 2)
+    # the texture blurred once, whole: every join's two sides sample most of it (a crop per
+    # side blurred it four times over); the same values as :func:`_blurred_samples`' crops
+    tex_blurred: list[NDArray[np.float32]] = []
     out = {}
     for name, (a, b) in JOINS.items():
         sides: list[list[Any]] = [[], []]  # per side: (triangle, corner i, corner j, t)
@@ -200,7 +203,9 @@ def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _Jo
             ruv = atlas.uv_triangles[tri]
             at = np.arange(len(tri))
             q = (1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]]
-            texture.append(_blurred_samples(composed.image, q, tex_sigma))
+            if not tex_blurred:
+                tex_blurred.append(_blurred(composed.image, tex_sigma))
+            texture.append(_sample(tex_blurred[0], q))
             for view in (a, b) if own else ((a, b)[k],):
                 p = (1 - f) * pix[view, ii] + f * pix[view, jj]
                 in_photo[view].append(_blurred_samples(photos[view], p, SEAM_SIGMA))
@@ -247,6 +252,12 @@ def _blurred_samples(image: NDArray[np.uint8], px: Any, sigma: float) -> NDArray
     local = xy - np.array([c0, r0], np.float32)
     out: NDArray[np.float64] = _sample(blurred, local)
     return out
+
+
+def _blurred(image: NDArray[np.uint8], sigma: float) -> NDArray[np.float32]:
+    """``image`` as float32 blurred by a Gaussian of ``sigma`` pixels, whole (what
+    :func:`_blurred_samples` samples)."""
+    return np.asarray(cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), sigma), np.float32)
 
 
 def _sample(image: Any, px: Any) -> Any:
