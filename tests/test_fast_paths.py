@@ -194,3 +194,42 @@ def test_seam_samples_of_the_whole_blur_are_the_crops_samples(seed: int) -> None
     for lo, hi in (((0, 0), (w, h)), ((40, 30), (120, 200)), ((w - 50, h - 60), (w + 5, h + 3))):
         px = rng.uniform(lo, hi, (400, 2))
         assert np.array_equal(_sample(whole, px), _blurred_samples(image, px, sigma))
+
+
+def test_padded_by_take_is_the_fancy_index_of_the_padding() -> None:
+    from facers.texture.raster import TexelRaster
+
+    rng = np.random.default_rng(5)
+    w, h = 97, 61
+    covered = np.zeros((h, w), bool)
+    covered[5:30, 4:40] = True
+    covered[35:58, 50:90] = True
+    flat = np.flatnonzero(covered.ravel())
+    k = len(flat)
+    raster = TexelRaster((w, h), flat, np.zeros(k, np.int32), np.zeros((k, 3), np.int32),
+                         np.full((k, 3), 1 / 3, np.float32))  # fmt: skip
+    for values in (rng.random((k, 3), dtype=np.float32), rng.integers(0, 256, (k, 3), np.uint8)):
+        pad = raster.padding
+        assert pad is not None
+        want = values.reshape(k, -1)[pad].reshape(h, w, -1)
+        got = raster.padded(values)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_detail_terms_take_and_scatter_add_are_the_fancy_index_expressions() -> None:
+    # compose._detail_terms' gather and compose's adding of the terms to the texels
+    rng = np.random.default_rng(6)
+    warped = rng.integers(0, 256, (5000, 3), np.uint8)
+    flat = np.sort(rng.choice(5000, 3000, replace=False))
+    on = np.flatnonzero(rng.random(3000) > 0.4)
+    want = warped[flat[on]].astype(np.float32) - 128.0
+    got = np.take(warped, np.take(flat, on), axis=0).astype(np.float32) - 128.0
+    assert np.array_equal(got, want)
+    image = rng.random((3000, 3), dtype=np.float32)
+    terms = rng.normal(size=(len(on), 3)).astype(np.float32)
+    expected = image.copy()
+    expected[on] += terms
+    g = np.take(image, on, axis=0)
+    g += terms
+    image[on] = g
+    assert np.array_equal(image, expected)
