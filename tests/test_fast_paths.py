@@ -233,3 +233,22 @@ def test_detail_terms_take_and_scatter_add_are_the_fancy_index_expressions() -> 
     g += terms
     image[on] = g
     assert np.array_equal(image, expected)
+
+
+def test_mesh_normals_are_vertex_normals_by_the_meshs_content() -> None:
+    # the shading plan and the views' sampling share one computation of the normals
+    from types import SimpleNamespace
+
+    from facers.export import vertex_normals
+    from facers.texture.delight import mesh_normals
+
+    rng = np.random.default_rng(7)
+    v = rng.normal(size=(40, 3))
+    t = np.stack([rng.permutation(40)[:3] for _ in range(60)]).astype(np.int32)
+    got = mesh_normals(SimpleNamespace(vertices=v, triangles=t))
+    assert np.array_equal(got, vertex_normals(v, t)) and not got.flags.writeable
+    assert mesh_normals(SimpleNamespace(vertices=v.copy(), triangles=t.copy())) is got
+    moved = v.copy()
+    moved[3] += 0.5
+    again = mesh_normals(SimpleNamespace(vertices=moved, triangles=t))
+    assert np.array_equal(again, vertex_normals(moved, t)) and not np.array_equal(again, got)

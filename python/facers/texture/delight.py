@@ -100,6 +100,7 @@ products (which woke OpenBLAS's threads: 10–50 ms a fit on a loaded machine), 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -109,6 +110,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
+from .._memo import Memo
 from .._validate import as_float_array, as_image
 from ..errors import InputError
 from ..export import vertex_normals
@@ -244,7 +246,7 @@ class _Views:
 
     @classmethod
     def of(cls, face: Face) -> _Views:
-        normals = vertex_normals(face.vertices, face.triangles)
+        normals = mesh_normals(face)
         views = ("front", "left", "right")
         n_cam = {v: normals @ photo_camera(face, v).rotation.T for v in views}
         hidden = {v: hidden_from_photo(face, v, normals) for v in views}
@@ -545,6 +547,28 @@ _ROTATIONS = {
     "left": np.array([[0.0, 0.0, -1.0], [0.0, -1.0, 0.0], [-1.0, 0.0, 0.0]]),
     "right": np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]),
 }
+
+
+#: :func:`mesh_normals` by the mesh's content: the shading plan's thread and the views'
+#: sampling (:func:`facers.texture.views.view_samples`) both need them, once per texture.
+_NORMALS = Memo(2)
+
+
+def mesh_normals(face: Face) -> NDArray[np.float32]:
+    """:func:`facers.export.vertex_normals` of ``face``'s mesh, cached by the vertices' and
+    triangles' content (read-only: the array is shared)."""
+    v = np.ascontiguousarray(face.vertices, np.float64)  # as vertex_normals takes them
+    t = np.ascontiguousarray(face.triangles)
+    h = hashlib.sha256(v.data)
+    h.update(repr((v.shape, t.shape, t.dtype.str)).encode())
+    h.update(t.data)
+
+    def make() -> NDArray[np.float32]:
+        out = vertex_normals(v, t)
+        out.setflags(write=False)
+        return out
+
+    return _NORMALS.get(h.hexdigest(), make)
 
 
 def photo_camera(face: Face, view: str) -> Camera:

@@ -46,11 +46,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import InputError
-from ..export import vertex_normals
 from ..face import Face
 from ..fit.mesh import component
 from ..render import Camera, depth_map
-from .delight import photo_camera
+from .delight import mesh_normals, photo_camera
 
 if TYPE_CHECKING:
     from ..fit.photos import Photo
@@ -533,7 +532,7 @@ def eye_shift(
 def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewSamples:
     """The per-vertex facts of ``face``'s three photos (module docstring). ``silhouettes``:
     :func:`photo_silhouettes` of ``face``, if already computed."""
-    normals = vertex_normals(face.vertices, face.triangles)
+    normals = mesh_normals(face)
     sil = photo_silhouettes(face) if silhouettes is None else silhouettes
     ears = _ears(face)
     n = face.n_vertices
