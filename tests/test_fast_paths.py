@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import cv2
+import facers
 import numpy as np
 import pytest
 from facers.fit import hair
@@ -17,6 +18,9 @@ from facers.rbf import pairwise_distances
 from scipy.ndimage import median_filter
 
 ROOT = Path(__file__).resolve().parents[1]
+#: Where the facers these tests import lives (the source tree with its built extension, or an
+#: installed package): the subprocess must run the same one.
+PACKAGE_ROOT = str(Path(facers.__file__).resolve().parents[1])
 
 
 @pytest.mark.parametrize("size", [1, 2, 3, 4, 9, 14])
@@ -139,7 +143,7 @@ def test_python_m_facers_fit_exits_with_mains_status_and_its_message() -> None:
         [sys.executable, "-m", "facers", "fit", "--front", "no-such.jpg", "--left", "no.jpg",
          "--right", "no.jpg", "-o", "out.face"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
-        env={"PYTHONPATH": str(ROOT / "python"), "PATH": "/usr/bin:/bin"},
+        env={"PYTHONPATH": PACKAGE_ROOT, "PATH": "/usr/bin:/bin"},
     )  # fmt: skip
     assert proc.returncode == 2
     assert "facers: error:" in proc.stderr and "no-such.jpg" in proc.stderr
