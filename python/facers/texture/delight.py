@@ -113,6 +113,7 @@ from .._validate import as_float_array, as_image
 from ..errors import InputError
 from ..export import vertex_normals
 from ..face import Face
+from ..fit.mesh import component
 from ..fit.mesh import skin as _skin
 from ..render import Camera, Light, depth_map, render
 from .fill import fill_from_valid
@@ -164,6 +165,15 @@ SHADING_BLUR = 0.0
 #: normals are wrong, in the eye sockets or at the silhouette, a small shading would inflate
 #: the photo).
 SHADING_RANGE = (0.6, 1.6)
+#: In a profile's shading image the ears are shaded as one flat surface facing the camera (unit
+#: normal (0, 0, −1) in its frame: the ear's plane lies along the side of the head, and the
+#: profile sees it head-on and lit), not by the fitted ear's normals: the ear's relief is the
+#: generic ear's, not registered to the person's, and its rim and folds, at grazing angles to
+#: the camera, divided the photo by the ambient light alone (the person's lit ear, or the hair
+#: and skin beside it, up to twice as bright as de-lit); its outer face, turned forward, kept
+#: too much of the profile's light. Rendered at ±45° the ears were 13 grey levels brighter
+#: than the photos (``benches/ncc_regions.py``; FRLL-50 on the fits of main 8c624a8).
+EAR_FLAT = True
 #: The shading images are rendered at this fraction of the photos' size and resized (they are
 #: smooth: the mesh's interpolated normals; 16 times fewer pixels to render and fill).
 SHADING_SCALE = 0.25
@@ -459,12 +469,31 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
         return_depth=True,
     )  # fmt: skip
     s: NDArray[np.float32] = img[:, :, 0].astype(np.float32) * np.float32(top / 128.0)
+    if EAR_FLAT and view != "front":
+        s[ear_pixels(face, small, depth)] = np.float32(light.shade(np.array([[0.0, 0.0, -1.0]]))[0])
     s = fill_from_valid(s, np.isfinite(depth))
     if SHADING_BLUR > 0:
         s = np.asarray(cv2.GaussianBlur(s, (0, 0), SHADING_BLUR * s.shape[0]), np.float32)
     out: NDArray[np.float32] = np.asarray(
         cv2.resize(s, (cam.width, cam.height), interpolation=cv2.INTER_LINEAR), np.float32
     )
+    return out
+
+
+def ear_pixels(face: Face, camera: Camera, depth: NDArray[np.floating[Any]]) -> NDArray[np.bool_]:
+    """(H, W) the pixels of ``camera`` (``depth``: the whole mesh's depth map through it) where
+    an ear's surface (the mesh components holding the ear feature lines) is the nearest."""
+    ears = np.zeros(face.n_vertices, bool)
+    for line in ("ear_L", "ear_R"):
+        ids = face.feature_lines.get(line)
+        if ids is not None and len(ids):
+            ears |= component(face, int(np.asarray(ids)[0]))
+    tri = np.asarray(face.triangles)
+    tri = tri[ears[tri].all(axis=1)]
+    if not len(tri):
+        return np.zeros(depth.shape, bool)
+    ear_depth = depth_map(face.vertices, tri, camera=camera)
+    out: NDArray[np.bool_] = np.isfinite(ear_depth) & (ear_depth <= depth + HIDDEN_TOL)
     return out
 
 
