@@ -8,12 +8,14 @@ import dataclasses
 import math
 
 import facers
+import cv2
 import facers.evaluate as ev
 import numpy as np
 import pytest
 from facers.face import Face
 from facers.fit import customize
 from facers.fit.truth import subject_keypoints
+from facers.render import depth_map
 from facers.synthetic import STUDIO_LIGHT
 from facers.texture import apply_texture, estimate_lights, faithfulness, shading_errors
 from facers.texture import delight as dl
@@ -154,6 +156,10 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
         assert lt.specular == pytest.approx(255 * 0.12 * gains[view], rel=0.25)
     # the three-quarter truth under the same light (ev.synthetic_photo lights as the studio)
     monkeypatch.setattr(facers.synthetic, "STUDIO_LIGHT", light)
+    # the synthetic subject's ear is the generic ear, its relief true: shaded flat (EAR_FLAT,
+    # right for photographed ears) the ears cost it 0.011 / 0.040 of NCC here, the sheen's
+    # gain the same
+    monkeypatch.setattr(dl, "EAR_FLAT", False)
     truths = {view: ev.synthetic_photo(shiny, 45.0 * sign)
               for view, (sign, _) in ev.THREE_QUARTER_VIEWS.items()}  # fmt: skip
     ncc = {}
@@ -170,3 +176,39 @@ def test_a_sheen_is_fitted_and_moves_with_the_camera(
     print(f"NCC at ±45°: with the sheen {ncc[True]}, without {ncc[False]}")
     assert min(ncc[True]) >= 0.95
     assert min(a - b for a, b in zip(ncc[True], ncc[False], strict=True)) >= 0.015
+
+
+def test_profile_shading_is_flat_over_the_ears(
+    fitted: Face, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A profile's shading image shades the ear it sees as one flat surface facing the camera
+    (EAR_FLAT): the generic ear's relief is not the person's, and de-lit by its rim's grazing
+    normals the ear came out up to twice as bright. The front photo's image is unchanged."""
+    light = dl.PhotoLight(direction=(0.0, -0.3, -0.954), ambient=0.6, diffuse=0.7)
+    flat = float(light.shade(np.array([[0.0, 0.0, -1.0]]))[0])
+    small = dl._small_camera(dl.photo_camera(fitted, "left"))
+    depth = depth_map(fitted.vertices, fitted.triangles, camera=small)
+    ear = dl.ear_pixels(fitted, small, depth)
+    assert ear.sum() > 20
+    # the ear's pixels at the full size, away from its outline (the resize blends there)
+    cam = dl.photo_camera(fitted, "left")
+    inner = cv2.erode(ear.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    big = cv2.resize(
+        inner.astype(np.uint8), (cam.width, cam.height), interpolation=cv2.INTER_NEAREST
+    )
+    big = cv2.erode(big, np.ones((9, 9), np.uint8)) > 0
+    assert big.sum() > 100
+    got = dl.shading_image(fitted, "left", light)
+    assert np.abs(got[big] - flat).max() < 0.01
+    front = dl.shading_image(fitted, "front", light)
+    monkeypatch.setattr(dl, "EAR_FLAT", False)
+    relief = dl.shading_image(fitted, "left", light)
+    assert float(np.std(relief[big])) > 0.05
+    assert np.array_equal(dl.shading_image(fitted, "front", light), front)
+    # elsewhere on the mesh the profile's shading is the mesh's (beyond it, the smooth
+    # extension reaches the ear's values)
+    away = (np.isfinite(depth) & ~ear).astype(np.uint8)
+    away = cv2.erode(away, np.ones((5, 5), np.uint8))
+    away = cv2.resize(away, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST) > 0
+    assert away.sum() > 1000
+    assert np.abs(got[away] - relief[away]).max() < 1e-4

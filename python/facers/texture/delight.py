@@ -172,7 +172,9 @@ SHADING_RANGE = (0.6, 1.6)
 #: the camera, divided the photo by the ambient light alone (the person's lit ear, or the hair
 #: and skin beside it, up to twice as bright as de-lit); its outer face, turned forward, kept
 #: too much of the profile's light. Rendered at ±45° the ears were 13 grey levels brighter
-#: than the photos (``benches/ncc_regions.py``; FRLL-50 on the fits of main 8c624a8).
+#: than the photos (``benches/ncc_regions.py``; FRLL-50 on the fits of main 8c624a8). On a
+#: synthetic subject, whose ear is the generic ear and its relief true, it costs: seed 3 with a
+#: sheen, ±45° NCC 0.967 / 0.960 → 0.956 / 0.920.
 EAR_FLAT = True
 #: The shading images are rendered at this fraction of the photos' size and resized (they are
 #: smooth: the mesh's interpolated normals; 16 times fewer pixels to render and fill).
