@@ -7,8 +7,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import facers
 import cv2
+import facers
 import facers.evaluate as ev
 import numpy as np
 import pytest
