@@ -172,7 +172,9 @@ SHADING_RANGE = (0.6, 1.6)
 #: the camera, divided the photo by the ambient light alone (the person's lit ear, or the hair
 #: and skin beside it, up to twice as bright as de-lit); its outer face, turned forward, kept
 #: too much of the profile's light. Rendered at ±45° the ears were 13 grey levels brighter
-#: than the photos (``benches/ncc_regions.py``; FRLL-50 on the fits of main 8c624a8). On a
+#: than the photos (``benches/ncc_regions.py``; FRLL-50 on the fits of main 8c624a8), −0.1
+#: shaded flat; ±45° NCC 0.608 → 0.616 (median 0.622 → 0.627; 32 views better by more than
+#: 0.01, 3 worse, 037 R −0.045), PSNR unchanged (23.04 / 22.71 / 23.43 dB). On a
 #: synthetic subject, whose ear is the generic ear and its relief true, it costs: seed 3 with a
 #: sheen, ±45° NCC 0.967 / 0.960 → 0.956 / 0.920.
 EAR_FLAT = True
