@@ -1,4 +1,4 @@
-"""The texture stage's two per-pixel kernels against what they replace, on a fit's data at 1350²:
+"""The texture stage's kernels against what they replace, on a fit's data at 1350²:
 
 - ``facers.render.depth_map`` (the z-buffer alone: the visibility tests of
   :func:`facers.texture.views.hidden_from` and :func:`facers.texture.delight.hidden_from_photo`,
@@ -6,9 +6,14 @@
   normals, allocates the image and shades it, through the front photo's camera, at full and
   at half size;
 - ``facers.texture.delight.apply_gain`` (a photo divided by its light's shading, three a fit)
-  against OpenCV's chain ``convertScaleAbs(multiply(float32(photo), merge([g, g, g])))``.
+  against OpenCV's chain ``convertScaleAbs(multiply(float32(photo), merge([g, g, g])))``;
+- ``facers.texture.fill.diffuse`` (the band masks' heat diffusion over the mesh graph, 160
+  steps of 3 masks a fit) against scipy's ``step @ col`` repeated column by column;
+- ``facers.texture.raster.TexelRaster.interpolate`` (per-vertex values at the texels, twice a
+  fit: the detail band's weights and the coarse colour) against numpy corner by corner
+  (``reference_interpolate``).
 
-Both give the same values, bit for bit (checked here before timing). CPU seconds beside the wall
+Each gives the same values, bit for bit (checked here before timing). CPU seconds beside the wall
 times (the kernels run on every core: on a busy machine the CPU figure is the steadier one).
 
 Run: ``python benches/bench_texture_kernels.py [SUBJECT_FOLDER]`` (default the first FRLL
@@ -79,6 +84,36 @@ def main() -> None:
            "OpenCV multiply+convertScaleAbs", median_seconds(opencv))  # fmt: skip
     report(f"gain on a {w}x{h} photo (CPU)", median_cpu_seconds(lambda: apply_gain(photo, gain)),
            "OpenCV multiply+convertScaleAbs", median_cpu_seconds(opencv))  # fmt: skip
+
+    # the band masks' diffusion and the texels' interpolation, on the texture's own graph and
+    # raster (what compose makes)
+    from facers.texture.compose import _topology, layout
+    from facers.texture.fill import diffuse
+    from facers.texture.raster import reference_interpolate
+
+    step = _topology(np.asarray(face.triangles, np.int64), len(face.vertices)).step
+    masks = (rng.integers(0, 3, (len(face.vertices), 3)) == 1).astype(np.float64)
+
+    def scipy_diffuse() -> Any:
+        cols = []
+        for c in range(3):
+            col = np.ascontiguousarray(masks[:, c])
+            for _ in range(160):
+                col = step @ col
+            cols.append(col)
+        return np.stack(cols, axis=1)
+
+    assert diffuse(masks, step, 160).tobytes() == scipy_diffuse().tobytes(), "diffusions differ"
+    run_diffuse = lambda: diffuse(masks, step, 160)  # noqa: E731
+    report(f"diffusion, 160 steps x 3 on {len(masks)} vertices (CPU)",
+           median_cpu_seconds(run_diffuse), "scipy column by column",
+           median_cpu_seconds(scipy_diffuse))  # fmt: skip
+    atlas, _, raster = layout(face, face.projection.scale)
+    colour = rng.uniform(0, 255, (len(atlas.uv), 3))
+    assert raster.interpolate(colour).tobytes() == reference_interpolate(raster, colour).tobytes()
+    report(f"interpolation at {len(raster.flat)} texels x 3 (CPU)",
+           median_cpu_seconds(lambda: raster.interpolate(colour)), "numpy corner by corner",
+           median_cpu_seconds(lambda: reference_interpolate(raster, colour)))  # fmt: skip
 
 
 if __name__ == "__main__":

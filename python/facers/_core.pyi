@@ -173,6 +173,35 @@ def texel_raster(
     int64 (ascending), their uv triangles (K,) int32, its rows (K, 3) int32 and the texel
     centres' barycentric weights (K, 3) float32 (the renderer's coverage)."""
 
+def interpolate_texels(
+    values: NDArray[np.float32], rows: NDArray[np.int32], bary: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """Per-row values (M, C) float32 of a uv table interpolated at texels whose triangles' rows
+    are rows (K, 3) int32 (each below M) with weights bary (K, 3) float32: (K, C) float32,
+    v[r0]*b0 + v[r1]*b1 + v[r2]*b2 summed left to right in float32."""
+
+def diffuse(
+    indptr: NDArray[np.int32],
+    indices: NDArray[np.int32],
+    data: NDArray[np.float64],
+    values: NDArray[np.float64],
+    iterations: int,
+) -> NDArray[np.float64]:
+    """values (n, C) float64 after iterations products with the (n, n) CSR matrix (indptr
+    (n + 1,) int32, indices (nnz,) int32, data (nnz,) float64): bit for bit scipy's
+    step @ col repeated per column."""
+
+def detail_band(image: NDArray[np.float32], blur: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """The detail band of image (H, W, C) float32 less its low-pass blur (same shape):
+    round(image - blur + 128) (float32, half to even) saturated, (H, W, C) uint8."""
+
+def texel_image(
+    values: NDArray[np.float32], padding: NDArray[np.int64], height: int, width: int
+) -> NDArray[np.uint8]:
+    """The texture image (height, width, C) uint8 of per-texel values (K, C) float32: pixel i
+    is texel padding[i] (padding (height * width,) int64, each below K) rounded half to even
+    and saturated."""
+
 def apply_gain(image: NDArray[np.uint8], gain: NDArray[np.float32]) -> NDArray[np.uint8]:
     """image (H, W, C) uint8 times gain (H, W) float32 (finite, >= 0; else NonFiniteError or
     InputError) per pixel, in float32, rounded half to even and saturated: (H, W, C) uint8, as

@@ -12,6 +12,9 @@
 //! - [`render`]: the z-buffered preview renderer; [`texel`]: an atlas's texels as points of
 //!   its mesh (the renderer's coverage); [`render::depth_map`]: the renderer's depth alone.
 //! - [`gain`]: a per-pixel gain on an image (the texture's de-lighting); [`png`]: PNG encoding.
+//! - [`band`]: the texture's detail band and its image from the texels, one pass each.
+//! - [`graph`]: heat diffusion of per-vertex values over a mesh's vertex graph (the texture's
+//!   band masks).
 //!
 //! Images are borrowed as [`image::ImageRef`] (row-major, interleaved channels, `u8`).
 //! Every input that Python can reach is validated and reported as [`error::CoreError`];
@@ -19,8 +22,10 @@
 //! [`mem`], fallibly: a request the machine cannot meet is a [`error::CoreError::Size`], not an
 //! abort; output images are limited to [`image::MAX_OUTPUT_SIDE`] pixels a side.
 
+pub mod band;
 pub mod error;
 pub mod gain;
+pub mod graph;
 pub mod image;
 pub mod mem;
 pub mod morph;

@@ -158,6 +158,93 @@ pub fn texel_raster(uv: &[f32], uv_triangles: &[u32], width: usize, height: usiz
     Ok(out)
 }
 
+/// Texels per parallel task of [`interpolate`].
+const INTERPOLATE_TEXELS: usize = 8192;
+
+/// Per-row values of the uv table (`M` rows of `channels` float32) interpolated at texels whose
+/// triangles' rows are `rows` (`K` triples below `M`) with weights `bary`: `(K, channels)`
+/// float32, `v[r0]·b0 + v[r1]·b1 + v[r2]·b2` summed left to right in float32 (each product
+/// rounded, no fused multiply-add): the same bits as numpy's corner-by-corner formulation
+/// (`facers.texture.raster.TexelRaster.interpolate`), in one parallel pass.
+///
+/// Errors: `values` not a multiple of `channels` long or `channels` 0, `bary` of another
+/// length than `rows`, a row outside the table ([`CoreError`] naming the argument).
+pub fn interpolate(
+    values: &[f32],
+    channels: usize,
+    rows: &[[i32; 3]],
+    bary: &[[f32; 3]],
+) -> Result<Vec<f32>> {
+    let c = channels;
+    if c == 0 || !values.len().is_multiple_of(c) {
+        return Err(CoreError::value(
+            "values",
+            format!(
+                "expected (M, C) values with C >= 1, got {} values for C = {c}",
+                values.len()
+            ),
+        ));
+    }
+    if bary.len() != rows.len() {
+        return Err(CoreError::shape(
+            "bary",
+            format!("({}, 3), one row per texel", rows.len()),
+            &[bary.len(), 3],
+        ));
+    }
+    let m = values.len() / c;
+    // one pass that vectorizes; the error path finds the row
+    if !rows
+        .iter()
+        .flatten()
+        .fold(true, |ok, &r| ok & (r >= 0) & ((r as usize) < m))
+    {
+        let bad = rows
+            .iter()
+            .flatten()
+            .find(|&&r| r < 0 || r as usize >= m)
+            .copied()
+            .unwrap_or(-1);
+        return Err(CoreError::value(
+            "rows",
+            format!("row {bad} outside the {m} values"),
+        ));
+    }
+    let mut out = mem::zeroed::<f32>("values", "the interpolated texels", rows.len() * c)?;
+    out.par_chunks_mut(INTERPOLATE_TEXELS * c)
+        .zip(rows.par_chunks(INTERPOLATE_TEXELS))
+        .zip(bary.par_chunks(INTERPOLATE_TEXELS))
+        .for_each(|((o, r), b)| match c {
+            1 => interpolate_run::<1>(values, r, b, o),
+            3 => interpolate_run::<3>(values, r, b, o),
+            _ => {
+                for ((o, r), b) in o.chunks_exact_mut(c).zip(r).zip(b) {
+                    let (v0, v1, v2) = (r[0] as usize * c, r[1] as usize * c, r[2] as usize * c);
+                    for (k, x) in o.iter_mut().enumerate() {
+                        let mut acc = values[v0 + k] * b[0];
+                        acc += values[v1 + k] * b[1];
+                        acc += values[v2 + k] * b[2];
+                        *x = acc;
+                    }
+                }
+            }
+        });
+    Ok(out)
+}
+
+#[inline(always)]
+fn interpolate_run<const C: usize>(values: &[f32], rows: &[[i32; 3]], bary: &[[f32; 3]], out: &mut [f32]) {
+    for ((o, r), b) in out.chunks_exact_mut(C).zip(rows).zip(bary) {
+        let (v0, v1, v2) = (r[0] as usize * C, r[1] as usize * C, r[2] as usize * C);
+        for k in 0..C {
+            let mut acc = values[v0 + k] * b[0];
+            acc += values[v1 + k] * b[1];
+            acc += values[v2 + k] * b[2];
+            o[k] = acc;
+        }
+    }
+}
+
 /// The barycentric weights of `p` in the triangle `a b c` (module docs), float32.
 #[inline]
 fn weights(a: [f64; 2], b: [f64; 2], c: [f64; 2], p: [f64; 2]) -> [f32; 3] {
@@ -176,6 +263,40 @@ fn weights(a: [f64; 2], b: [f64; 2], c: [f64; 2], p: [f64; 2]) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The interpolation sums corner by corner, left to right, in float32.
+    #[test]
+    fn interpolate_sums_the_corners_in_order() {
+        let values = [1.0f32, 10.0, 0.1, 20.0, 1e-3, 30.0, 7.0, 40.0];
+        let rows = [[0, 1, 2], [3, 0, 1], [2, 2, 2]];
+        let bary = [
+            [0.2f32, 0.3, 0.5],
+            [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
+            [0.7, 0.2, 0.1],
+        ];
+        let got = interpolate(&values, 2, &rows, &bary).unwrap();
+        for (t, (r, b)) in rows.iter().zip(&bary).enumerate() {
+            for k in 0..2 {
+                let want = values[r[0] as usize * 2 + k] * b[0]
+                    + values[r[1] as usize * 2 + k] * b[1]
+                    + values[r[2] as usize * 2 + k] * b[2];
+                assert_eq!(got[t * 2 + k].to_bits(), want.to_bits());
+            }
+        }
+        let got3 = interpolate(&values[..6], 3, &[[0, 1, 1]], &[[0.5, 0.25, 0.25]]).unwrap();
+        assert_eq!(
+            got3,
+            vec![
+                0.5 * 1.0 + 0.25 * 20.0 + 0.25 * 20.0,
+                5.0 + 0.25 * 1e-3 + 0.25 * 1e-3,
+                0.05 + 7.5 + 7.5
+            ]
+        );
+        assert!(interpolate(&values, 2, &[[0, 1, 4]], &[[1.0, 0.0, 0.0]]).is_err());
+        assert!(interpolate(&values, 2, &[[0, -1, 1]], &[[1.0, 0.0, 0.0]]).is_err());
+        assert!(interpolate(&values, 3, &rows, &bary).is_err());
+        assert!(interpolate(&values, 2, &rows, &bary[..2]).is_err());
+    }
 
     /// Two triangles tiling the unit square: every texel of a 4 × 4 texture is covered once,
     /// and its weights reproduce its centre.

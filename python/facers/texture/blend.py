@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
+from .. import _core
 from .fill import diffuse, fill_image
 from .selection import NONE
 
@@ -112,12 +113,14 @@ def photo_bands(photo: NDArray[np.uint8], person: NDArray[np.bool_] | None = Non
     up: NDArray[Any] = levels[0]
     for lv in range(first - 1, -1, -1):
         up = cv2.pyrUp(up, dstsize=sizes[lv])
-    # in place: the same float32 operations as clip(round(photo_f - up + 128), 0, 255)
-    d = np.subtract(photo_f, up, dtype=np.float32)
-    d += np.float32(128.0)
-    np.round(d, out=d)
-    np.clip(d, 0, 255, out=d)
-    return PhotoBands(d.astype(np.uint8), levels, first)
+    # clip(round(photo_f - up + 128), 0, 255) as uint8, the same float32 operations in one
+    # Rust pass (numpy made five over the photo)
+    h, w = photo_f.shape[:2]
+    detail = _core.detail_band(
+        np.ascontiguousarray(photo_f, np.float32).reshape(h, w, -1),
+        np.ascontiguousarray(up, np.float32).reshape(h, w, -1),
+    ).reshape(photo_f.shape)
+    return PhotoBands(detail, levels, first)
 
 
 #: :func:`without_background` extends the person's colours at this fraction of the photo's size.

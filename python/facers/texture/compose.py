@@ -44,12 +44,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
+from .. import _core
 from .._memo import Memo
 from ..face import Face
 from ..warp import warp_piecewise_affine
 from .atlas import DENSITY, Atlas, atlas_for, texture_size
 from .blend import PhotoBands, band_weight_levels, photo_bands
 from .fill import screened_fill, smoother, vertex_graph, within_parts
+from .measure import join_sides
 from .raster import TexelRaster, texel_raster
 from .selection import NONE, select_views
 from .skin import hair_layer, mouth_inside, nape_skin, skin_allowed
@@ -109,6 +111,9 @@ class Composed:
         The texture's density against the photos'.
     seconds : dict
         Each step's time.
+    seam_sides : Future, optional
+        :func:`facers.texture.measure.join_sides` of this texture, made beside the stage's last
+        steps (what the seam figure needs besides the texture itself).
     """
 
     image: NDArray[np.uint8]
@@ -122,6 +127,7 @@ class Composed:
     photos: list[NDArray[np.uint8]] = field(default_factory=list)
     texels_per_pixel: float = 1.0
     seconds: dict[str, float] = field(default_factory=dict)
+    seam_sides: Future[Any] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,6 +283,10 @@ def compose(
         topo = topology.result()
         picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
         label = select_views(picked, blurs[:, 1], topo.edges)
+        # what the report's seam figure needs of the photos (:func:`.measure.join_sides`),
+        # beside the blend and the fill
+        ref = [used[v] for v in VIEWS]
+        sides = pool.submit(join_sides, face, label, atlas, vs.pixels, ref, size)
         lap("selection")
         # the detail band wherever a photo sees the vertex; the fill (below) held, squared, by
         # a vertex a photo sees only at a grazing angle or at the person's outline but little
@@ -306,9 +316,9 @@ def compose(
         padding.result()
         out = _finish(raster, image)
         lap("gutters")
-    ref = [used[v] for v in VIEWS]
     ratio = size[0] / (atlas.width * face.projection.scale / DENSITY)
-    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds)
+    return Composed(out, atlas, raster, vs, label, allowed, colour, confidence, ref, ratio, seconds,
+                    sides)  # fmt: skip
 
 
 def _coarse(
@@ -403,7 +413,14 @@ def _quantized(density: float) -> float:
 def _finish(raster: TexelRaster, texel: NDArray[np.float32]) -> NDArray[np.uint8]:
     """The texture image: the covered texels, the gutters between islands filled from them
     (:meth:`facers.texture.raster.TexelRaster.padded`; rounded first: the same image, half
-    the work)."""
+    the work; with gutters, ``facers._core.texel_image`` does both in one pass)."""
+    pad = raster.padding
+    if pad is not None:
+        # the rounding and the gutters in one Rust pass: the same bytes
+        w, h = raster.size
+        values = np.ascontiguousarray(texel, np.float32)
+        out: NDArray[np.uint8] = _core.texel_image(values, pad, h, w)
+        return out
     colour: NDArray[np.uint8] = np.clip(np.round(texel), 0, 255).astype(np.uint8)
     return np.ascontiguousarray(raster.padded(colour))
 

@@ -10,6 +10,8 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix, csr_matrix, diags, identity
 from scipy.sparse.linalg import splu
 
+from .. import _core
+
 __all__ = [
     "diffuse",
     "fill_from_valid",
@@ -78,21 +80,28 @@ def smoother(adjacency: csr_matrix) -> csr_matrix:
 
 def diffuse(values: NDArray[Any], step: csr_matrix, iterations: int) -> NDArray[np.float64]:
     """``values`` (n,) or (n, C) averaged over mesh neighbours ``iterations`` times (a heat
-    diffusion: after k steps a vertex's value is a weighted mean over about √k rings)."""
+    diffusion: after k steps a vertex's value is a weighted mean over about √k rings).
+
+    One Rust kernel (``facers._core.diffuse``) runs the products with all the channels at once
+    and the rows in parallel, the GIL released: the same floats, bit for bit, as scipy's
+    ``step @ col`` repeated column by column (per row, the products summed from 0 in the
+    order the row stores them), in about a fifth of the time (FRLL-50's 160 steps of 3 masks
+    on 26 331 vertices: 69 ms by scipy)."""
     out = np.asarray(values, np.float64)
-    if out.ndim != 2 or iterations <= 0:
-        for _ in range(iterations):
-            out = step @ out
+    if iterations <= 0:
         return out
-    # one column at a time: scipy's product with one vector runs about a third faster than
-    # with a few at once (the same sums, bit for bit)
-    cols = []
-    for c in range(out.shape[1]):
-        col = np.ascontiguousarray(out[:, c])
+    a = step if isinstance(step, csr_matrix) else csr_matrix(step)
+    if a.nnz >= 2**31 or out.ndim not in (1, 2):
         for _ in range(iterations):
-            col = step @ col
-        cols.append(col)
-    return np.stack(cols, axis=1)
+            out = a @ out
+        return out
+    got = _core.diffuse(
+        np.asarray(a.indptr, np.int32), np.asarray(a.indices, np.int32),
+        np.ascontiguousarray(a.data, np.float64),
+        np.ascontiguousarray(out.reshape(len(out), -1)), int(iterations),
+    )  # fmt: skip
+    result: NDArray[np.float64] = got[:, 0] if out.ndim == 1 else got
+    return result
 
 
 def within_parts(adjacency: csr_matrix, part: NDArray[np.bool_]) -> csr_matrix:

@@ -20,9 +20,11 @@ __all__ = [
     "PSNR_REGION_DEPTH",
     "SEAM_SIGMA",
     "SEAM_STEP",
+    "JoinSides",
     "atlas_seam_floor",
     "atlas_seam_ratios",
     "faithfulness",
+    "join_sides",
     "psnr_region",
 ]
 
@@ -160,20 +162,30 @@ class _JoinSamples:
     plain_jump: float
 
 
-def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _JoinSamples]:
-    """Per join, the samples of :class:`_JoinSamples` (``own`` only if asked: the plain
-    join needs each photo on its own side alone)."""
+@dataclass(frozen=True)
+class JoinSides:
+    """What :func:`atlas_seam_ratios` needs of one join besides the texture: the texture
+    positions (col, row) of the points either side (``q``), the low-passed photos there
+    (``own``, only if asked) and the plain join's mean jump."""
+
+    q: tuple[NDArray[np.float64], NDArray[np.float64]]
+    own: tuple[tuple[NDArray[np.float64], NDArray[np.float64]], ...]
+    plain_jump: float
+
+
+def join_sides(
+    face: Face, label: NDArray[np.int64], atlas: Any, pixels: NDArray[np.float64],
+    photos: list[NDArray[np.uint8]], size: tuple[int, int], own: bool = False,
+) -> dict[str, JoinSides]:  # fmt: skip
+    """Per join (:data:`JOINS`), its :class:`JoinSides`: all :func:`atlas_seam_ratios`
+    computes before it looks at the texture, from ``face``'s triangles, the photo texturing
+    each vertex ``label`` (N,), the ``atlas``, the vertices' photo ``pixels`` (3, N, 2), the
+    ``photos`` textured from and the texture's ``size`` (width, height) alone. So the texture
+    stage makes it beside its last steps (:func:`facers.texture.compose.compose`); the
+    ratios are the same."""
     t = np.asarray(face.triangles, np.int64)
-    label = composed.label
-    atlas = composed.atlas
-    photos = composed.photos
-    h, w = composed.image.shape[:2]
+    w, h = size
     uv_px = np.asarray(atlas.uv, np.float64) * [w, h] - 0.5
-    tex_sigma = SEAM_SIGMA * composed.texels_per_pixel
-    pix = composed.samples.pixels  # (3, N, 2)
-    # the texture blurred once, whole: every join's two sides sample most of it (a crop per
-    # side blurred it four times over); the same values as :func:`_blurred_samples`' crops
-    tex_blurred: list[NDArray[np.float32]] = []
     out = {}
     for name, (a, b) in JOINS.items():
         sides: list[list[Any]] = [[], []]  # per side: (triangle, corner i, corner j, t)
@@ -189,34 +201,54 @@ def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _Jo
             ii, jj = np.where(flip, jj, ii), np.where(flip, ii, jj)
             ci = np.where(flip, (c + 1) % 3, c)
             cj = np.where(flip, c, (c + 1) % 3)
-            length = np.linalg.norm(pix[a, jj] - pix[a, ii], axis=1)
+            length = np.linalg.norm(pixels[a, jj] - pixels[a, ii], axis=1)
             d = np.clip(SEAM_STEP / np.maximum(length, 1e-6), 0.0, 0.5)
             for k, frac in enumerate((0.5 - d, 0.5 + d)):
                 sides[k].append((tri, ii, jj, ci, cj, frac))
         if not sides[0] or sum(len(x[0]) for x in sides[0]) < 10:
             continue
-        texture: list[NDArray[np.float64]] = []
+        qs: list[NDArray[np.float64]] = []
         in_photo: dict[int, list[NDArray[np.float64]]] = {a: [], b: []}
         for k in (0, 1):
             tri, ii, jj, ci, cj, frac = (np.concatenate(x) for x in zip(*sides[k], strict=True))
             f = frac[:, None]
             ruv = atlas.uv_triangles[tri]
             at = np.arange(len(tri))
-            q = (1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]]
-            if not tex_blurred:
-                tex_blurred.append(_blurred(composed.image, tex_sigma))
-            texture.append(_sample(tex_blurred[0], q))
+            qs.append((1 - f) * uv_px[ruv[at, ci]] + f * uv_px[ruv[at, cj]])
             for view in (a, b) if own else ((a, b)[k],):
-                p = (1 - f) * pix[view, ii] + f * pix[view, jj]
+                p = (1 - f) * pixels[view, ii] + f * pixels[view, jj]
                 in_photo[view].append(_blurred_samples(photos[view], p, SEAM_SIGMA))
         # the plain join: side 0 from photo a, side 1 from photo b (its last samples, whether
         # or not b was also sampled on side 0)
         plain = float(np.abs(in_photo[a][0] - in_photo[b][-1]).mean())
-        out[name] = _JoinSamples(
-            texture=(texture[0], texture[1]),
+        out[name] = JoinSides(
+            q=(qs[0], qs[1]),
             own=tuple((x[0], x[1]) for x in in_photo.values()) if own else (),
             plain_jump=plain,
         )
+    return out
+
+
+def _join_samples(face: Face, composed: Any, own: bool = False) -> dict[str, _JoinSamples]:
+    """Per join, the samples of :class:`_JoinSamples` (``own`` only if asked: the plain
+    join needs each photo on its own side alone). The :func:`join_sides` the texture stage
+    made beside its last steps (``composed.seam_sides``), else made here."""
+    h, w = composed.image.shape[:2]
+    made = getattr(composed, "seam_sides", None)
+    if own or made is None:
+        sides = join_sides(face, composed.label, composed.atlas, composed.samples.pixels,
+                           composed.photos, (w, h), own)  # fmt: skip
+    else:
+        sides = made.result() if hasattr(made, "result") else made
+    if not sides:
+        return {}
+    # the texture blurred once, whole: every join's two sides sample most of it (a crop per
+    # side blurred it four times over); the same values as :func:`_blurred_samples`' crops
+    blurred = _blurred(composed.image, SEAM_SIGMA * composed.texels_per_pixel)
+    out = {}
+    for name, s in sides.items():
+        texture = (_sample(blurred, s.q[0]), _sample(blurred, s.q[1]))
+        out[name] = _JoinSamples(texture=texture, own=s.own, plain_jump=s.plain_jump)
     return out
 
 

@@ -27,7 +27,7 @@ from ..render import Camera, render
 from .atlas import Atlas
 from .fill import _nearest_labels, island_padding
 
-__all__ = ["TexelRaster", "reference_texel_raster", "texel_raster"]
+__all__ = ["TexelRaster", "reference_interpolate", "reference_texel_raster", "texel_raster"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,19 +65,16 @@ class TexelRaster:
 
     def interpolate(self, values: Any) -> NDArray[np.float32]:
         """(K, C) float32: per-row values (M, C) of the atlas's ``uv`` table (or (M,)),
-        interpolated linearly at the covered texels."""
+        interpolated linearly at the covered texels: ``v[r0]·b0 + v[r1]·b1 + v[r2]·b2`` in
+        float32, left to right (one Rust pass, ``facers._core.interpolate_texels``: the same
+        bits as numpy corner by corner, :func:`reference_interpolate`, in about a fifth of the
+        time)."""
         v = np.asarray(values, np.float32)
         flat = v.ndim == 1
-        v2 = v[:, None] if flat else v
-        # corner by corner, in place: the same float32 operations as v[r0]·b0 + v[r1]·b1 + ...
-        out = np.take(v2, self.rows[:, 0], axis=0)
-        out *= self.bary[:, 0:1]
-        tmp = np.take(v2, self.rows[:, 1], axis=0)
-        tmp *= self.bary[:, 1:2]
-        out += tmp
-        np.take(v2, self.rows[:, 2], axis=0, out=tmp)
-        tmp *= self.bary[:, 2:3]
-        out += tmp
+        v2 = np.ascontiguousarray(v[:, None] if flat else v)
+        rows = np.ascontiguousarray(self.rows, np.int32)
+        bary = np.ascontiguousarray(self.bary, np.float32)
+        out: NDArray[np.float32] = _core.interpolate_texels(v2, rows, bary)
         return out
 
     @property
@@ -149,6 +146,22 @@ def _make_raster(atlas: Atlas, w: int, h: int) -> TexelRaster:
     )
     flat, tri, rows, bary = _core.texel_raster(uv, uvt, w, h)
     return TexelRaster((w, h), flat, tri, rows, bary)
+
+
+def reference_interpolate(raster: TexelRaster, values: Any) -> NDArray[np.float32]:
+    """:meth:`TexelRaster.interpolate` in numpy (corner by corner, in place): the kernel's
+    reference, which its test compares with bit for bit."""
+    v = np.asarray(values, np.float32)
+    v2 = v[:, None] if v.ndim == 1 else v
+    out = np.take(v2, raster.rows[:, 0], axis=0)
+    out *= raster.bary[:, 0:1]
+    tmp = np.take(v2, raster.rows[:, 1], axis=0)
+    tmp *= raster.bary[:, 1:2]
+    out += tmp
+    np.take(v2, raster.rows[:, 2], axis=0, out=tmp)
+    tmp *= raster.bary[:, 2:3]
+    out += tmp
+    return out
 
 
 def reference_texel_raster(atlas: Atlas, size: tuple[int, int]) -> TexelRaster:

@@ -12,6 +12,7 @@
 
 mod arrays;
 mod errors;
+mod graph;
 mod muscle;
 mod raster;
 mod rbf;
@@ -32,5 +33,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     muscle::register(m)?;
     raster::register(m)?;
     rbf::register(m)?;
+    graph::register(m)?;
     Ok(())
 }

@@ -1,9 +1,12 @@
 //! Bindings of the raster-based kernels: texture morph (eq. 9), piecewise-affine warp,
-//! constrained Delaunay triangulation, an atlas's texels, a per-pixel gain and PNG encoding. Each borrows its inputs, runs the kernel with the GIL
+//! constrained Delaunay triangulation, an atlas's texels and values interpolated at them, a
+//! per-pixel gain and PNG encoding. Each borrows its inputs, runs the kernel with the GIL
 //! released and moves the result into a new numpy array.
 
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::prelude::*;
 
 use super::arrays::{rows, slice};
@@ -166,6 +169,71 @@ fn texel_raster<'py>(
     ))
 }
 
+/// Per-row values of a uv table interpolated at texels ([`crate::texel::interpolate`]).
+/// `values`: (M, C) float32; `rows`: (K, 3) int32 rows of it; `bary`: (K, 3) float32.
+/// Returns (K, C) float32.
+#[pyfunction]
+fn interpolate_texels<'py>(
+    py: Python<'py>,
+    values: PyReadonlyArray2<'py, f32>,
+    rows: PyReadonlyArray2<'py, i32>,
+    bary: PyReadonlyArray2<'py, f32>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let (vals, shape) = slice("values", &values, &[None, None], "(M, C)").into_py_result(py)?;
+    let r = self::rows::<i32, 3>("rows", &rows, "(K, 3)").into_py_result(py)?;
+    let b = self::rows::<f32, 3>("bary", &bary, "(K, 3)").into_py_result(py)?;
+    let c = shape[1];
+    let out = py
+        .detach(|| guarded("interpolate_texels", || crate::texel::interpolate(vals, c, r, b)))
+        .into_py_result(py)?;
+    let arr = Array2::from_shape_vec((r.len(), c), out)
+        .map_err(|e| to_pyerr(py, internal("the texels' shape", e)))?;
+    Ok(arr.into_pyarray(py))
+}
+
+/// The detail band of a photo ([`crate::band::detail_band`]). `image`, `blur`: (H, W, C)
+/// float32. Returns `round(image - blur + 128)` saturated, (H, W, C) uint8.
+#[pyfunction]
+fn detail_band<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray3<'py, f32>,
+    blur: PyReadonlyArray3<'py, f32>,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (a, shape) = slice("image", &image, &[None, None, None], "(H, W, C)").into_py_result(py)?;
+    let dims: Vec<Option<usize>> = shape.iter().map(|&d| Some(d)).collect();
+    let expected = format!("({}, {}, {})", shape[0], shape[1], shape[2]);
+    let (b, _) = slice("blur", &blur, &dims, &expected).into_py_result(py)?;
+    let out = py
+        .detach(|| guarded("detail_band", || crate::band::detail_band(a, b)))
+        .into_py_result(py)?;
+    let arr = Array3::from_shape_vec((shape[0], shape[1], shape[2]), out)
+        .map_err(|e| to_pyerr(py, internal("the band's shape", e)))?;
+    Ok(arr.into_pyarray(py))
+}
+
+/// The texture image from its texels ([`crate::band::texel_image`]). `values`: (K, C) float32;
+/// `padding`: (H * W,) int64 texel per pixel; `height`, `width` with `height * width` the
+/// padding's length. Returns (H, W, C) uint8.
+#[pyfunction]
+fn texel_image<'py>(
+    py: Python<'py>,
+    values: PyReadonlyArray2<'py, f32>,
+    padding: PyReadonlyArray1<'py, i64>,
+    height: usize,
+    width: usize,
+) -> PyResult<Bound<'py, PyArray3<u8>>> {
+    let (vals, shape) = slice("values", &values, &[None, None], "(K, C)").into_py_result(py)?;
+    let n = height.saturating_mul(width);
+    let (pad, _) = slice("padding", &padding, &[Some(n)], &format!("({n},)")).into_py_result(py)?;
+    let c = shape[1];
+    let out = py
+        .detach(|| guarded("texel_image", || crate::band::texel_image(vals, c, pad)))
+        .into_py_result(py)?;
+    let arr = Array3::from_shape_vec((height, width, c), out)
+        .map_err(|e| to_pyerr(py, internal("the image's shape", e)))?;
+    Ok(arr.into_pyarray(py))
+}
+
 /// A per-pixel gain ([`crate::gain::apply_gain`]). `image`: (H, W, C) uint8; `gain`: (H, W)
 /// float32, finite, >= 0. Returns `saturate(round_half_even(image · gain))`, (H, W, C) uint8.
 #[pyfunction]
@@ -201,6 +269,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(warp_piecewise_affine, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate, m)?)?;
     m.add_function(wrap_pyfunction!(texel_raster, m)?)?;
+    m.add_function(wrap_pyfunction!(interpolate_texels, m)?)?;
+    m.add_function(wrap_pyfunction!(detail_band, m)?)?;
+    m.add_function(wrap_pyfunction!(texel_image, m)?)?;
     m.add_function(wrap_pyfunction!(apply_gain, m)?)?;
     m.add_function(wrap_pyfunction!(encode_png, m)?)?;
     Ok(())
