@@ -13,7 +13,11 @@
   fit: the detail band's weights and the coarse colour) against numpy corner by corner
   (``reference_interpolate``).
 
-Each gives the same values, bit for bit (checked here before timing). CPU seconds beside the wall
+Each gives the same values, bit for bit (checked here before timing). Measured 2026-12-24
+23:59 on FRLL-50 011 (``python3 benches/bench_texture_kernels.py ../shared/faces/frll50/011``,
+load average 12 on the 2 cores, CPU medians): the diffusion 57 ms against scipy's 88 ms (1.5x;
+38 against 64 ms on one thread), the interpolation at 1.19 million texels 10 ms against 44 ms
+(4.4x). CPU seconds beside the wall
 times (the kernels run on every core: on a busy machine the CPU figure is the steadier one).
 
 Run: ``python benches/bench_texture_kernels.py [SUBJECT_FOLDER]`` (default the first FRLL

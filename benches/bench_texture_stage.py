@@ -10,11 +10,16 @@ built in place) each subject is also run by that checkout, back to back in alter
 and the medians of the per-subject ratios baseline / this checkout are printed (on a shared
 machine, read the CPU seconds and these paired ratios: the wall times follow the load).
 
-Measured 2026-12-24 23:40-00:05 on all 50 of FRLL-50, branch texfast (the Rust band-mask
-diffusion, texel interpolation, detail band and texture image; the seam figure's photo side
-beside the blend) against the unchanged trunk, at load average 11-13 on the 2 cores (every wall
-time about 1.5-2x the CPU time): see the commit and ARCHITECTURE-free notes in
-``facers.texture.compose``'s docstring for the figures.
+Measured 2026-12-24 23:30-23:52 on all 50 of FRLL-50 (this script's method, as
+``/tmp`` scripts of the session), branch texfast (the band masks' diffusion, the values at the
+texels, the detail band and the texture image by Rust kernels; the seam figure's photo side
+beside the blend) paired with the unchanged trunk, at load average 12-13 on the 2 cores (every
+wall time 1.5-2x the CPU time, so the CPU and the ratios are the figures): CPU median 0.920 s
+(max 1.408 s) against 0.832 s (max 1.212 s), per-subject ratio 1.11x; wall median 1.537 s
+(max 3.431 s, 7 of 50 under 1 s) against 1.297 s (max 2.858 s, 10 under 1 s), per-subject
+ratio 1.14x; steps (wall medians) blend 0.233 -> 0.209 s, texels 0.127 -> 0.074 s, the rest
+within the load's noise. The textures and reports are the same bit for bit
+(``bench_fit_process.py --check``, one OpenCV thread).
 
 Run: ``python3 benches/bench_texture_stage.py [FOLDER] [--subjects 011,064] [--baseline
 ../main]``

@@ -27,8 +27,17 @@ flight: nothing is made twice). The three photos run in threads from the start (
 silhouettes, when not made yet, beside the layout and, in
 :func:`facers.texture.apply_texture`, the light estimate; each de-lit photo and its bands
 beside the views' sampling), and the detail band, the topology and the gutters' padding on a
-second core beside the steps that hold the GIL. The report's ``steps_seconds`` are wall times
-of the steps as they run.
+second core beside the steps that hold the GIL, with what the report's seam figure needs of
+the photos (:func:`facers.texture.measure.join_sides`). The per-pixel and per-vertex loops
+that numpy and scipy ran in several passes are Rust kernels giving the same bits: the band
+masks' diffusion (:func:`facers.texture.fill.diffuse`), the values at the texels
+(:meth:`facers.texture.raster.TexelRaster.interpolate`), the detail band
+(:func:`facers.texture.blend.photo_bands`) and the texture image with its gutters
+(``_finish``). On all 50 FRLL-50 fits (2026-12-24 23:30-23:52, each in a new process, paired
+with the trunk before them, load average 12-13 on 2 cores; ``benches/bench_texture_stage.py``)
+the stage's CPU went from a median 0.920 s (max 1.408 s) to 0.832 s (max 1.212 s), per subject
+1.11x less, the texture bit for bit the same. The report's ``steps_seconds`` are wall times of
+the steps as they run.
 """
 
 from __future__ import annotations

@@ -85,8 +85,8 @@ def diffuse(values: NDArray[Any], step: csr_matrix, iterations: int) -> NDArray[
     One Rust kernel (``facers._core.diffuse``) runs the products with all the channels at once
     and the rows in parallel, the GIL released: the same floats, bit for bit, as scipy's
     ``step @ col`` repeated column by column (per row, the products summed from 0 in the
-    order the row stores them), in about a fifth of the time (FRLL-50's 160 steps of 3 masks
-    on 26 331 vertices: 69 ms by scipy)."""
+    order the row stores them), in about 0.6 of the time (the texture's 160 steps of 3 masks
+    on 26 331 vertices: 64 ms by scipy, 38 ms here; 2026-12-24, FRLL-50 011, one thread)."""
     out = np.asarray(values, np.float64)
     if iterations <= 0:
         return out

@@ -67,8 +67,8 @@ class TexelRaster:
         """(K, C) float32: per-row values (M, C) of the atlas's ``uv`` table (or (M,)),
         interpolated linearly at the covered texels: ``v[r0]·b0 + v[r1]·b1 + v[r2]·b2`` in
         float32, left to right (one Rust pass, ``facers._core.interpolate_texels``: the same
-        bits as numpy corner by corner, :func:`reference_interpolate`, in about a fifth of the
-        time)."""
+        bits as numpy corner by corner, :func:`reference_interpolate`, in about a quarter of
+        the time: 1.19 million texels of 3 values 33 ms by numpy, 8-10 ms here)."""
         v = np.asarray(values, np.float32)
         flat = v.ndim == 1
         v2 = np.ascontiguousarray(v[:, None] if flat else v)
