@@ -2,7 +2,7 @@
 PY ?= python3
 SO := python/facers/_core$(shell $(PY) -c "import sysconfig; print(sysconfig.get_config_var('EXT_SUFFIX'))")
 
-.PHONY: help install dev test test-rust lint fmt bench clean
+.PHONY: help install dev pyc test test-rust lint fmt bench clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-10s %s\n", $$1, $$2}'
@@ -13,6 +13,10 @@ install:  ## pip install . (builds the Rust extension from source)
 dev:  ## build the extension in place (release) for working from the source tree
 	cargo build --release --features python --manifest-path rust/Cargo.toml
 	cp target/release/libfacers_core.so $(SO)
+	$(MAKE) pyc
+
+pyc:  ## byte-compile python/facers, as an install does (a command then skips compiling it)
+	$(PY) -m compileall -q python/facers
 
 test:  ## the Python test suite against the installed package
 	$(PY) -m pytest

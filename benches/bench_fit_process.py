@@ -4,9 +4,9 @@ Each run is a fresh ``python3 -m facers fit --front … --left … --right … -
 imports, the photos, every stage, the texture and the output files), on subjects of a folder
 laid out like ``../shared/faces/frll50`` (``<id>/front.jpg``, ``profile_left.jpg``,
 ``profile_right.jpg``). Per subject it prints the wall and CPU seconds of the process (CPU: user
-+ system of the child, all threads) and the stage timings of the fit's report
-(``timings_s``); then the medians and the maximum. The target (issues 17/18) is under 5 s wall
-for every subject at 1350².
++ system of the child, all threads; the system part, mostly page faults, beside it) and the
+stage timings of the fit's report (``timings_s``); then the medians and the maximum. The
+target (issues 17/18) is under 5 s wall for every subject at 1350².
 
 With ``--baseline PATH`` (a checkout of another revision, e.g. a git worktree of ``main``, with
 its extension built in place) every subject is also fitted by that checkout in the same run,
@@ -47,7 +47,14 @@ one OpenCV thread, load average 7-9: outputs identical for all 5; the whole proc
 noisy at that load to show the change (1.03x and 1.13x in two runs); in process, the 16
 rasters of a fit took 0.26-0.34 s of thread CPU against 0.37-0.42 s by ``cv2.fillPoly`` (about
 0.1 s, 1.5 % of the fit). The cascades already ran once per photo (six runs a fit: the front's
-face and eyes, each profile's two face cascades), shared by ``Photo.derived``.
+face and eyes, each profile's two face cascades), shared by ``Photo.derived``. Again 2026-12-24
+23:27 (branch fitfast: a ``facers fit`` process keeps the memory it frees,
+``facers.cli._keep_freed_memory``) on all 50 against ``main`` (47270fb), at load average
+12-15 (wall times about 1.6x the CPU time): median CPU 4.75 s against 5.34 s (1.12x; 0.64 s
+less per subject, less in 41 of 50; on the 16 subjects over 5 s at 21:50, 4.88 s against
+5.30 s), median wall 7.85 s against 8.80 s, the deformation stage 0.33 s shorter; outputs
+identical (``--check``, one OpenCV thread) on those 16. The system CPU (the column beside the
+CPU) is what fell: most of it is page faults, on this VM the host's as well as the guest's.
 
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``
@@ -103,7 +110,7 @@ def run_once(checkout: Path, subject: Path, out: Path) -> dict[str, Any]:
         raise SystemExit(f"{checkout}: fit of {subject.name} failed ({proc.returncode}):\n"
                          f"{err.decode(errors='replace')[-2000:]}")  # fmt: skip
     report = json.loads(face.with_suffix(".report.json").read_text())
-    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
+    return {"wall": wall, "cpu": usage.ru_utime + usage.ru_stime, "sys": usage.ru_stime,
             "stages": report.get("timings_s", {}), "out": out}  # fmt: skip
 
 
@@ -191,7 +198,8 @@ def main() -> int:
     work = Path(args.keep or tempfile.mkdtemp(prefix="bench_fit_process_"))
     rows: dict[str, list[dict[str, Any]]] = {k: [] for k in checkouts}
     stage_w = " ".join(f"{s[:11]:>11s}" for s in SHOWN)
-    print(f"{'subject':8s} {'run':9s} {'wall s':>7s} {'cpu s':>7s}  {stage_w}", flush=True)
+    print(f"{'subject':8s} {'run':9s} {'wall s':>7s} {'cpu s':>7s} {'sys s':>6s}  {stage_w}",
+          flush=True)  # fmt: skip
     try:
         for i, sid in enumerate(ids):
             for r in range(args.repeat):
@@ -205,8 +213,8 @@ def main() -> int:
                     res = got[name]
                     rows[name].append(res)
                     st = " ".join(f"{res['stages'].get(s, float('nan')):11.2f}" for s in SHOWN)
-                    print(f"{sid:8s} {name:9s} {res['wall']:7.2f} {res['cpu']:7.2f}  {st}",
-                          flush=True)  # fmt: skip
+                    print(f"{sid:8s} {name:9s} {res['wall']:7.2f} {res['cpu']:7.2f} "
+                          f"{res['sys']:6.2f}  {st}", flush=True)  # fmt: skip
                 if "baseline" in got:
                     ratio = got["baseline"]["wall"] / got["facers"]["wall"]
                     line = f"{sid:8s} ratio     baseline / facers wall {ratio:.2f}x"
@@ -223,7 +231,9 @@ def main() -> int:
             print(
                 f"{name}: median wall {statistics.median(walls):.2f} s (max {walls[worst]:.2f}"
                 f" s, {res[worst]['out'].parent.name}), median CPU "
-                f"{statistics.median(cpus):.2f} s [target: under 5 s wall for every subject]"
+                f"{statistics.median(cpus):.2f} s (system "
+                f"{statistics.median(r['sys'] for r in res):.2f} s) [target: under 5 s wall for "
+                "every subject]"
             )
             print("  median stages: " + ", ".join(f"{s} {v:.2f}" for s, v in stages.items()))
         if "baseline" in rows:

@@ -253,3 +253,36 @@ def test_mesh_normals_are_vertex_normals_by_the_meshs_content() -> None:
     moved[3] += 0.5
     again = mesh_normals(SimpleNamespace(vertices=moved, triangles=t))
     assert np.array_equal(again, vertex_normals(moved, t)) and not np.array_equal(again, got)
+
+
+_REUSE = """
+import resource, sys
+import numpy as np
+from facers.cli import _keep_freed_memory
+if sys.argv[1] == "keep":
+    assert _keep_freed_memory()
+def faults(n):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    a = np.ones(n, np.float32)  # written through: every page touched
+    del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+n = 48 << 18  # 48 MB of float32, above glibc's largest mmap threshold
+faults(n)
+print(min(faults(n) for _ in range(3)))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_a_fit_process_reuses_the_memory_it_frees_without_page_faults() -> None:
+    """``facers fit``'s allocator settings (:func:`facers.cli._keep_freed_memory`): a freed
+    photo-sized array's memory serves the next one without the kernel faulting (and zeroing)
+    its pages in again, as it does by default for every array above glibc's mmap threshold."""
+
+    def faults(mode: str) -> int:
+        out = subprocess.run([sys.executable, "-c", _REUSE, mode], capture_output=True,
+                             text=True, cwd=PACKAGE_ROOT, check=True)  # fmt: skip
+        return int(out.stdout.split()[-1])
+
+    default, kept = faults("default"), faults("keep")
+    assert default >= 20  # 48 MB in 2 MB huge pages at the fewest
+    assert kept <= default // 10, (default, kept)

@@ -700,14 +700,58 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+#: glibc's ``mallopt`` parameters (``<malloc.h>``) that :func:`_keep_freed_memory` sets.
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_MAX, _M_ARENA_MAX = -1, -2, -4, -8
+
+
+def _keep_freed_memory() -> bool:
+    """Make the C allocator keep the memory a ``facers fit`` process frees, for the process's
+    next arrays, instead of giving it back to the kernel (glibc only; elsewhere nothing).
+
+    By default glibc serves every block of 128 KB-32 MB (the threshold grows with what is
+    freed) and every larger one by a fresh ``mmap``, and unmaps it when it is freed; each of a
+    fit's many short-lived photo-sized arrays (a 1350² RGB float32 is 22 MB) then costs its
+    pages' faults and the kernel's zeroing of them again, and each thread gets an arena of its
+    own. Here: one arena, no ``mmap`` (every block from the heap, which grows by 64 MB at a
+    time) and the heap never trimmed. On this VM (Firecracker, free page reporting) a page the
+    process gives back goes back to the host, and faulting it in again costs more than zeroing
+    it. The fit computes the same (only where its arrays live changes: ``benches/
+    bench_fit_process.py --check`` with one OpenCV thread, 16 of FRLL-50's slowest subjects
+    against ``main``: identical). Measured 2026-12-24 23:27-23:45 (``python3
+    benches/bench_fit_process.py ../shared/faces/frll50 -n 50 --baseline /work/main``, at load
+    average 12-15, so only the CPU and the pairing say anything): median CPU 4.75 s against
+    5.34 s (1.12x; 0.64 s less per subject, less in 41 of 50), median wall 7.85 s against
+    8.80 s, the deformation stage 0.33 s shorter; on subject 033 (three paired runs) system
+    CPU 1.41 -> 0.75 s (the page faults 142,000 -> 81,000), user CPU unchanged; on 064, 069,
+    103 peak RSS 0.89-0.93 -> 0.70-0.74 GB (what one stage frees is what the next one uses).
+    Set for ``facers fit`` only, a short process (:func:`run`), before any thread starts (an
+    arena's limit applies to the threads started after it). Returns whether the allocator took
+    the settings."""
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    settings = ((_M_ARENA_MAX, 1), (_M_MMAP_MAX, 0), (_M_TRIM_THRESHOLD, 2**31 - 1),
+                (_M_TOP_PAD, 64 << 20))  # fmt: skip
+    return all([mallopt(param, value) == 1 for param, value in settings])
+
+
 def run() -> NoReturn:
     """The process's entry (``python -m facers``, the ``facers`` script): :func:`main`, then
     exit. After ``facers fit`` the process ends at once, without the interpreter's teardown:
     its files are written and closed by then, and tearing down what a fit leaves (some 60,000
     objects, the extension modules, the idle prefetch threads to join) cost 0.2-0.3 s of CPU,
     3-4 % of the command. Every other command exits as usual (the studio's and the batch's
-    cleanup runs at exit)."""
+    cleanup runs at exit). A ``facers fit`` process keeps the memory it frees
+    (:func:`_keep_freed_memory`)."""
     argv = sys.argv[1:]
+    if argv[:1] == ["fit"]:
+        _keep_freed_memory()
     code = main()
     if argv[:1] == ["fit"]:
         sys.stdout.flush()
