@@ -708,25 +708,29 @@ def _keep_freed_memory() -> bool:
     """Make the C allocator keep the memory a ``facers fit`` process frees, for the process's
     next arrays, instead of giving it back to the kernel (glibc only; elsewhere nothing).
 
-    By default glibc serves every block of 128 KB-32 MB (the threshold grows with what is
-    freed) and every larger one by a fresh ``mmap``, and unmaps it when it is freed; each of a
-    fit's many short-lived photo-sized arrays (a 1350² RGB float32 is 22 MB) then costs its
-    pages' faults and the kernel's zeroing of them again, and each thread gets an arena of its
-    own. Here: one arena, no ``mmap`` (every block from the heap, which grows by 64 MB at a
-    time) and the heap never trimmed. On this VM (Firecracker, free page reporting) a page the
-    process gives back goes back to the host, and faulting it in again costs more than zeroing
-    it. The fit computes the same (only where its arrays live changes: ``benches/
-    bench_fit_process.py --check`` with one OpenCV thread, 16 of FRLL-50's slowest subjects
-    against ``main``: identical). Measured 2026-12-24 23:27-23:45 (``python3
-    benches/bench_fit_process.py ../shared/faces/frll50 -n 50 --baseline /work/main``, at load
-    average 12-15, so only the CPU and the pairing say anything): median CPU 4.75 s against
-    5.34 s (1.12x; 0.64 s less per subject, less in 41 of 50), median wall 7.85 s against
-    8.80 s, the deformation stage 0.33 s shorter; on subject 033 (three paired runs) system
-    CPU 1.41 -> 0.75 s (the page faults 142,000 -> 81,000), user CPU unchanged; on 064, 069,
-    103 peak RSS 0.89-0.93 -> 0.70-0.74 GB (what one stage frees is what the next one uses).
-    Set for ``facers fit`` only, a short process (:func:`run`), before any thread starts (an
-    arena's limit applies to the threads started after it). Returns whether the allocator took
-    the settings."""
+    By default glibc serves every block above its mmap threshold (128 KB, growing with what is
+    freed up to 32 MB) by a fresh ``mmap`` and unmaps it when it is freed: each of a fit's many
+    short-lived photo-sized arrays (a 1350² RGB float32 is 22 MB) then costs its pages' faults
+    and the kernel's zeroing of them again; on this VM (Firecracker with free page reporting)
+    a page given back goes back to the host, and faulting it in again costs more still (perf:
+    11.6 % of a fit's samples in the kernel's zeroing of fresh huge pages). Here: no ``mmap``
+    (every block from a heap, grown by 64 MB at a time), the heaps never trimmed, and as many
+    arenas as cores instead of up to 8 a core, so that what one thread frees serves the
+    others (with one arena the threads of the photos' examination and detections, which run
+    at once, waited for each other: those stages took 0.2-0.3 s longer on 16 subjects, paired;
+    with two on this 2-core VM, as long as by default).
+
+    The fit computes the same (only where its arrays live changes; ``benches/
+    bench_fit_process.py --check`` with one OpenCV thread against ``main``: identical on the
+    16 subjects over 5 s at 21:50 with one arena, on 001, 020, 033, 036, 064, 103 with two).
+    Measured 2026-12-24 23:27-23:45 with one arena (``python3 benches/bench_fit_process.py
+    ../shared/faces/frll50 -n 50 --baseline /work/main``, load average 12-15, so only the CPU
+    and the pairing say anything): median CPU 4.75 s against 5.34 s (1.12x; 0.64 s less per
+    subject, less in 41 of 50), the deformation stage 0.33 s shorter; on 033 (three paired
+    runs) system CPU 1.41 -> 0.75 s (page faults 142,000 -> 81,000), user CPU unchanged; on
+    064, 069, 103 peak RSS 0.89-0.93 -> 0.70-0.74 GB. Set for ``facers fit`` only, a short
+    process (:func:`run`), before any thread starts (glibc fixes its arenas' limit at the
+    first thread's allocation). Returns whether the allocator took the settings."""
     if not sys.platform.startswith("linux"):
         return False
     import ctypes
@@ -736,7 +740,8 @@ def _keep_freed_memory() -> bool:
     except (OSError, AttributeError):  # not glibc (musl has no mallopt)
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    settings = ((_M_ARENA_MAX, 1), (_M_MMAP_MAX, 0), (_M_TRIM_THRESHOLD, 2**31 - 1),
+    arenas = max(2, os.cpu_count() or 1)
+    settings = ((_M_ARENA_MAX, arenas), (_M_MMAP_MAX, 0), (_M_TRIM_THRESHOLD, 2**31 - 1),
                 (_M_TOP_PAD, 64 << 20))  # fmt: skip
     return all([mallopt(param, value) == 1 for param, value in settings])
 
