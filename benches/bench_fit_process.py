@@ -55,6 +55,11 @@ less per subject, less in 41 of 50; on the 16 subjects over 5 s at 21:50, 4.88 s
 5.30 s), median wall 7.85 s against 8.80 s, the deformation stage 0.33 s shorter; outputs
 identical (``--check``, one OpenCV thread) on those 16. The system CPU (the column beside the
 CPU) is what fell: most of it is page faults, on this VM the host's as well as the guest's.
+With two arenas instead of one (23:54, the same 16 against ``main``, load average 5-12):
+median CPU 4.97 s against 5.55 s (0.64 s less per subject, less in 13 of 16; system 0.85 s
+against 1.13 s), median wall 6.62 s against 7.24 s (less in 14 of 16); the orientation and
+detection stages 0.1-0.2 s longer per subject, the deformation 0.32 s shorter; outputs
+identical on 001, 020, 033, 036, 064, 103.
 
 Run: ``python3 benches/bench_fit_process.py [FOLDER] [--subjects 001,013] [-n 8] [--repeat 1]
 [--baseline ../main] [--check]``

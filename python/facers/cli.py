@@ -718,7 +718,8 @@ def _keep_freed_memory() -> bool:
     arenas as cores instead of up to 8 a core, so that what one thread frees serves the
     others (with one arena the threads of the photos' examination and detections, which run
     at once, waited for each other: those stages took 0.2-0.3 s longer on 16 subjects, paired;
-    with two on this 2-core VM, as long as by default).
+    with two on this 2-core VM, 8 subjects paired, as long as with the default's 16; against
+    ``main`` still 0.1-0.2 s longer, 16 subjects, while the later stages gain more).
 
     The fit computes the same (only where its arrays live changes; ``benches/
     bench_fit_process.py --check`` with one OpenCV thread against ``main``: identical on the
@@ -728,7 +729,9 @@ def _keep_freed_memory() -> bool:
     and the pairing say anything): median CPU 4.75 s against 5.34 s (1.12x; 0.64 s less per
     subject, less in 41 of 50), the deformation stage 0.33 s shorter; on 033 (three paired
     runs) system CPU 1.41 -> 0.75 s (page faults 142,000 -> 81,000), user CPU unchanged; on
-    064, 069, 103 peak RSS 0.89-0.93 -> 0.70-0.74 GB. Set for ``facers fit`` only, a short
+    064, 069, 103 peak RSS 0.89-0.93 -> 0.70-0.74 GB. With two arenas (23:54, the 16 subjects,
+    load average 5-12): median CPU 5.55 -> 4.97 s (system 1.13 -> 0.85 s), wall 7.24 ->
+    6.62 s (less in 14 of 16), the deformation 0.32 s shorter. Set for ``facers fit`` only, a short
     process (:func:`run`), before any thread starts (glibc fixes its arenas' limit at the
     first thread's allocation). Returns whether the allocator took the settings."""
     if not sys.platform.startswith("linux"):
