@@ -64,8 +64,7 @@ def test_rows_cover_every_drawn_line_and_keypoint(fitted: facers.Face) -> None:
 def test_keypoint_rows_are_the_distance_to_their_landmark(fitted: facers.Face) -> None:
     rows = {(r.view, r.name): r for r in residuals(fitted) if r.kind == "keypoint"}
     kp = normalized_keypoints(fitted)
-    chin = fitted.landmarks["menton"]  # the front's chin keypoint's landmark (FRONT_LANDMARKS)
-    at = fitted.projection.normalized("front", fitted.vertices[chin])[0]
+    at = fitted.projection.normalized("front", fitted.vertices[fitted.landmarks["chin"]])[0]
     assert rows["front", "chin"].px == pytest.approx(
         np.hypot(*(np.array(kp["front"]["chin"]) - at))
     )

@@ -195,7 +195,7 @@ def test_feature_lines_connected(head: facers.Head) -> None:
 
 
 def test_landmarks(head: facers.Head) -> None:
-    assert set(head.landmarks) == set(head_mod.LANDMARK_NAMES) | set(head_mod.OPTIONAL_LANDMARKS)
+    assert set(head.landmarks) == set(head_mod.LANDMARK_NAMES)
     lm = {k: head.landmark(k).astype(np.float64) for k in head.landmarks}
     for k, p in lm.items():
         if k.endswith("_L"):
@@ -519,20 +519,3 @@ def test_check_connected_reports_the_first_bad_step() -> None:
     with pytest.raises(facers.RigError, match=r"vertices 2 and 3 \(positions 2 and 3\)"):
         head_mod._check_connected("l", np.array([0, 1, 2, 3, 3]), False, v, edges, 0.5)
     head_mod._check_connected("l", np.array([0, 2, 3]), False, v, edges, 8.0)  # within the gap
-
-
-def test_menton_is_the_chins_lowest_point(head: facers.Head) -> None:
-    """The ``menton`` is where a front view's face outline ends: the lowest point of the chin
-    on the midline (within 0.005; the underside is nearly flat), below and behind the ``chin``
-    (the chin's front, where a profile's contour turns onto it); eq. 1's L_y runs to it, as the
-    photos' l_y runs to the front's chin keypoint (FRL's chin, the outline's bottom)."""
-    from facers.fit.align import generic_measures
-
-    v = _v(head)
-    lm = head.landmarks
-    face = (np.abs(v[:, 0]) < 1e-6) & (v[:, 2] > 0.35) & (v[:, 1] < v[lm["lower_lip_mid"], 1])
-    lowest = v[face, 1].min()
-    assert v[lm["menton"], 1] <= lowest + 0.005
-    assert v[lm["menton"], 1] < v[lm["chin"], 1] - 0.03 and v[lm["menton"], 2] < v[lm["chin"], 2]
-    _, big_ly, _ = generic_measures(head, 0.7)
-    assert big_ly == pytest.approx(v[lm["head_top"], 1] - v[lm["menton"], 1])

@@ -113,12 +113,6 @@ LANDMARK_NAMES: tuple[str, ...] = (
     "ear_bottom_R",
 )
 
-#: Landmarks a head may name; a rig without one gets the landmark in brackets:
-#: ``menton`` (``chin``), the chin's lowest point, where a front photo's face outline ends
-#: (the front's ``chin`` keypoint, :data:`facers.fit.keypoints.FRONT_LANDMARKS`; the ``chin``
-#: itself is the chin's front, where the profiles find theirs).
-OPTIONAL_LANDMARKS: dict[str, str] = {"menton": "chin"}
-
 _VIEWS = ("front", "side")
 #: Consecutive feature-line vertices not sharing an edge may be this close (× head height).
 LINE_GAP = 0.01
@@ -774,8 +768,6 @@ def parse_rig(
     if missing:
         raise RigError(f"{source}: landmarks: missing {', '.join(missing)}")
     landmarks = {k: _as_index(v, f"{source}: landmarks.{k}", n) for k, v in lm_in.items()}
-    for name, stand_in in OPTIONAL_LANDMARKS.items():
-        landmarks.setdefault(name, landmarks[stand_in])
 
     muscles = _parse_muscles(top, source, n)
     jaw = _parse_jaw(top, source, n, jaw_weights)

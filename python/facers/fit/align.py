@@ -2,8 +2,7 @@
 
 1. **Generic measures** (:func:`generic_measures`): L_x, the generic head's cheek width
    measured as the normalization measures l_x (at the row of the cheek keypoints, the skin
-   only: ears and eyeballs excluded, the front half of the head); L_y head top to the chin's
-   lowest point (``menton``, where the front photo's chin keypoint and so l_y end); L_z nose
+   only: ears and eyeballs excluded, the front half of the head); L_y head top to chin; L_z nose
    tip to back of head along z.
 2. **Eq. 1** (:func:`facers.deform.global_transform`). The pixel measures become model units
    with ``s = l_y / L_y`` pixels per unit, so y keeps its scale and the head keeps the paper's
@@ -61,10 +60,7 @@ def generic_measures(head: Head, cheek_fraction: float) -> tuple[float, float, f
         The cheek keypoints' row as a fraction of the way from head top (0) to chin (1).
     """
     v = head.vertices.astype(np.float64)
-    # L_y to the chin's lowest point, as l_y is measured (to the front's chin keypoint); to the
-    # chin's front (``chin``, 0.05 higher on the generic head) the head came out 3 % too tall
-    lm = head.landmarks
-    top, chin = v[lm["head_top"]], v[lm.get("menton", lm["chin"])]
+    top, chin = v[head.landmarks["head_top"]], v[head.landmarks["chin"]]
     nose, back = v[head.landmarks["nose_tip"]], v[head.landmarks["back_of_head"]]
     big_ly = float(top[1] - chin[1])
     big_lz = float(nose[2] - back[2])

@@ -334,7 +334,7 @@ class PointCollector:
 # is the bottom of the nose at the nostrils (FRL's convention): the subnasale.
 FRONT_LANDMARKS = {
     "head_top": "head_top",
-    "chin": "menton",  # the bottom of the face's outline (FRL's); the profiles' is "chin"
+    "chin": "chin",
     "right_eye_outer": "eye_outer_R",
     "right_eye_inner": "eye_inner_R",
     "left_eye_inner": "eye_inner_L",

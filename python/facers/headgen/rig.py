@@ -249,29 +249,6 @@ def feature_lines(
     return {name: lines[name] for name in FEATURE_LINES}
 
 
-#: The ``menton``: going down the chin's front, the first vertex where the midline's profile
-#: drops less than this per unit it runs back (:func:`landmarks`; 14°): the chin's lowest point
-#: (y −0.562, z 0.436), where a front photo's face outline ends (FRL's templates' chin, and the
-#: front detectors'), the front's ``chin`` keypoint's landmark
-#: (:data:`facers.fit.keypoints.FRONT_LANDMARKS`). The ``chin`` (y −0.512, z 0.526) is the
-#: chin's front, 0.05 higher (3 % of the head height), where the profiles' chin is found (the
-#: corner where their contour turns from the chin's underside onto its front). The front's
-#: chin keypoint constrained the ``chin`` before, and eq. 1's L_y ran to it, against l_y to
-#: the photo's lowest point: the chin's front was pulled 0.05 down. Measured 2026-12-24 on all
-#: 50 of FRLL-50 (``benches/eval_frll_fit.py ../shared/faces/frll50 --faces DIR`` on the fits of
-#: ``benches/eval_novel_view.py ... --jobs 1 --check-eyes --fits DIR``, the packaged in-sample
-#: front detector): the chin 2.04 → 1.05 % of the inter-pupil distance from FRL's, landmarks
-#: 0.74 → 0.62 % (worst 026 2.36 → 1.34), profile line 1.35 → 1.33 % of the head height; at
-#: ±45° IoU 0.908 → 0.903 and far-side outline 2.00 → 2.12 % (at the best shift 0.929 both; the
-#: loss is two views the evaluation's feature stage now places elsewhere, 126 L 0.935 → 0.721,
-#: 068 R 0.912 → 0.754), NCC 0.616 → 0.615. Using it for the profiles' chin too (the pose's and
-#: the normalization's) turned every head's pitch about 5° down, or, with the profiles' chin
-#: found at the menton (2-4 % of the head height lower), scaled the profiles that much smaller
-#: than the front: IoU 0.900, outline 2.39 % (the render beyond the photo's outline, mean
-#: signed −0.39 → +0.67 %).
-MENTON_SLOPE = 0.25
-
-
 def landmarks(v: F, lines: dict[str, list[int]], info: dict[str, Any]) -> dict[str, int]:
     """The rig's landmarks, picked from the skin grid and from the feature lines."""
     grid_ids = info["grid"]
@@ -281,22 +258,12 @@ def landmarks(v: F, lines: dict[str, list[int]], info: dict[str, Any]) -> dict[s
     nose_row = int(np.argmax(v[fc, 2]))
     sn_rows = np.arange(nose_row + 1, m)
     subnasale = int(fc[sn_rows[int(np.argmin(v[fc[sn_rows], 2]))]])
-    # the menton: the chin's lowest point on the midline (where a front photo's face outline
-    # ends, as FRL's templates and the front detectors place the chin): walking down the
-    # front of the chin from the lips, the first vertex where the profile turns flatter than
-    # MENTON_SLOPE onto the chin's (nearly flat) underside
     chin_cand = fc[v[fc, 2] > v[fc, 2][m:].max() - 0.12]
     chin_cand = chin_cand[v[chin_cand, 1] < MOUTH_Y]
-    col = fc[m:][v[fc[m:], 1] < MOUTH_Y]
-    drop = -np.diff(v[col, 1])
-    back = np.maximum(-np.diff(v[col, 2]), 1e-9)
-    flat = np.flatnonzero((drop < MENTON_SLOPE * back) & (v[col[:-1], 2] < v[col[0], 2]))
-    menton = int(col[flat[0] + 1]) if len(flat) else int(col[int(np.argmin(v[col, 1]))])
     mid_all = np.concatenate([[info["pole"]], grid_ids[:, front], grid_ids[:, 0]])
     lm: dict[str, int] = {
         "head_top": int(mid_all[int(np.argmax(v[mid_all, 1]))]),
         "chin": int(chin_cand[int(np.argmin(v[chin_cand, 1]))]),
-        "menton": menton,
         "nose_tip": int(fc[nose_row]),
         "subnasale": subnasale,
         "back_of_head": int(grid_ids[int(np.argmin(v[grid_ids[:, 0], 2])), 0]),
