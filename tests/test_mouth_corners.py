@@ -165,3 +165,52 @@ def test_a_synthetic_heads_flat_mouth_takes_no_row() -> None:
     np.testing.assert_array_equal(
         on.result("deformation").vertices, off.result("deformation").vertices
     )
+
+
+def test_the_mouths_rows_are_local_after_the_prior() -> None:
+    """After the shape prior the mouth's keypoint rows (the front's corners in x, a profile's
+    in z) are interpolated with half eq. 3's kernel, the other rows near them held
+    (:func:`facers.fit.deformation._interpolate_local`): the corners go as far as with eq. 3
+    alone, the cheek beside them (what the three-quarter views' outline is) moves far less,
+    and the rows held stay put."""
+    from facers.fit import deformation as deformation_mod
+    from facers.fit.constraints import ConstraintSet
+    from facers.head import load_generic
+
+    head = load_generic()
+    v = head.vertices.astype(np.float64)
+    sig = 0.1 * float(np.ptp(v[:, 1]))
+    corners = [head.landmarks["mouth_corner_L"], head.landmarks["mouth_corner_R"]]
+    held = [head.landmarks[k] for k in ("chin", "nose_tip", "subnasale", "upper_lip_mid")]
+    ids = np.array(corners + corners + held, np.int64)
+    t = np.full((len(ids), 3), np.nan)
+    t[:2, 0] = v[corners, 0] * 0.85  # the front's corners 15 % nearer the midline
+    t[2:4, 2] = v[corners, 2] - 0.06  # a profile's corners 0.06 deeper
+    t[4:, :] = v[held]
+    source = np.array(["learned_keypoints"] * 2 + ["keypoints"] * 6)
+    view = np.array(["front"] * 2 + ["left", "right"] + ["front"] * 4)
+    rows = ConstraintSet(ids, t, np.ones(len(ids)), source, view)
+    local = deformation_mod._local_rows(rows, head)
+    assert local[:2, 0].all() and local[2:4, 2].all() and not local[4:].any()
+    plain = deformation_mod.interpolate(v, rows, sig, "none").astype(np.float64)
+    mine = deformation_mod._interpolate_local(v, rows, sig, "none", head).astype(np.float64)
+    for got in (plain, mine):  # the corners move inwards and back either way
+        assert (np.abs(got[corners, 0]) < np.abs(v[corners, 0]) - 0.01).all()
+        assert (got[corners, 2] < v[corners, 2] - 0.02).all()
+    moved = lambda w: np.linalg.norm(w - v, axis=1)  # noqa: E731
+    assert moved(mine)[corners].min() > 0.8 * moved(plain)[corners].min()
+    skin = np.zeros(len(v), bool)
+    skin[np.unique(head.triangles)] = True
+    d = np.min([np.linalg.norm(v - v[c], axis=1) for c in corners], axis=0)
+    cheek = skin & (d > 0.12) & (d < 0.25) & (np.abs(v[:, 0]) > np.abs(v[corners[0], 0]))
+    cheek &= v[:, 2] > 0.2
+    assert cheek.sum() > 50
+    assert moved(mine)[cheek].mean() < 0.6 * moved(plain)[cheek].mean()
+    assert moved(mine)[held].max() < moved(plain)[held].max() + 0.002
+    deformation_mod.LOCAL_MOUTH, was = False, deformation_mod.LOCAL_MOUTH
+    try:
+        np.testing.assert_array_equal(
+            deformation_mod._interpolate_local(v, rows, sig, "none", head), plain
+        )
+    finally:
+        deformation_mod.LOCAL_MOUTH = was

@@ -170,6 +170,31 @@ back of the head 6.6 % beyond the ellipse through its width and depth at ±45°,
 prior is fitted once more with those rows and eq. 3 interpolates from that fit
 (``tests/test_prior.py``). About 0.17 CPU seconds more where there are such rows.
 
+**The mouth's rows local** (:data:`LOCAL_MOUTH`, :func:`_interpolate_local`; 2026-12-25).
+After the prior, the mouth's keypoint rows (the front's mouth corners in x, each profile's
+corner and mouth line in z, :func:`facers.fit.constraints._mouth_corner_rows`) are the mouth's
+own shape, but eq. 3's kernel (σ 0.1 of the head's height, about half the mouth's width)
+carried them over the cheeks: on six FRLL-50 subjects the profiles' corners sat 4-5 % of the
+head height behind the prior's and the front's 2.5 % nearer the midline, and eq. 3 from the
+prior's head moved the lips quarter's 45° extent 0.9 % inwards while its front rim stayed and
+its midline came 2.4 % forward (x alone −0.93, z alone −0.23). So eq. 3 first interpolates
+every row but those components, then, from that fit, the mouth's rows with half the kernel,
+every other row within :data:`LOCAL_REACH` of its σ held where the first fit put it: the
+corners go where they went (the lips quarter's 45° extent −0.37 % from eq. 3, the rim and
+midline as before). All 50, three-quarter views (``benches/eval_novel_view.py
+../shared/faces/frll50 --jobs 1 --check-eyes``, fresh fits): IoU 0.9032 → 0.9056, far-side
+outline 2.12 → 1.99 % (2.05 → 1.99 % without 126 L, whose placement changed: 9.3 → 1.4 %;
+52 views better, 48 worse, median 1.59 → 1.70 %: the views whose far cheek was already
+outside go further out), NCC 0.6148 → 0.6119, PSNR 23.11 / 22.63 / 23.30 → 23.17 / 22.69 /
+23.39 dB; the outline's signed error by quarter eye to chin +0.04 / +0.08 / −0.77 / −1.08 →
++0.14 / +0.48 / −0.22 / −0.83 %. In the fit's own photos (``benches/eval_frll_fit.py
+--faces``): landmarks 0.62 → 0.61 % of the IOD, profile line 1.33 → 1.32 %. The chin
+quarter's inset is mostly the prior's: its pose and scales take the chin rows' 45° extent
+2.8 % in from eq. 1's mesh, x 2.0 % and z 2.6 % (the modes give z back, 2.1 %, not the 45°).
+Tried and left out: each height band's width and depth as extra modes of the prior (they let
+the prior follow the rims with scales that carry to the 45° cheeks): the lips quarter's 45°
+extent moved 0.5 % further in on four subjects.
+
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
@@ -356,7 +381,7 @@ def deform_mesh(
             fit = _prior_fit(head, cons, v1, proj.scale, sig)
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
                 base2 = fit.vertices.astype(np.float64)
-                v2 = interpolate(base2, rows, sig, affine)
+                v2 = _interpolate_local(base2, rows, sig, affine, head)
                 if options.silhouettes and PRIOR_REMATCH_VIEWS:  # matched again on the prior's
                     cur = v2.astype(np.float64)
                     views = list(PRIOR_REMATCH_VIEWS)
@@ -371,7 +396,7 @@ def deform_mesh(
                             counts[view] = len(kept[view].ids)
                     silhouettes = ConstraintSet.concat([kept[v] for v in PHOTO_VIEWS if v in kept])
                     rows = fixed + silhouettes
-                    v2 = interpolate(base2, rows, sig, affine)
+                    v2 = _interpolate_local(base2, rows, sig, affine, head)
                 if options.silhouettes:  # the prior's cranium beyond a silhouette: held in
                     extra = _outside_rows(head, v2, proj, norm, silhouettes, lam)
                     if len(extra):
@@ -381,8 +406,64 @@ def deform_mesh(
                             refit = _prior_fit(head, cons, v1, proj.scale, sig)
                             if refit.modes:
                                 fit, base2 = refit, refit.vertices.astype(np.float64)
-                        v2 = interpolate(base2, rows + extra, sig, affine)
+                        v2 = _interpolate_local(base2, rows + extra, sig, affine, head)
     return Deformed(v2, silhouettes, counts, passes, sig, affine, fit)
+
+
+def _interpolate_local(
+    base: NDArray[np.float64], rows: ConstraintSet, sigma: float, affine: str, head: Head
+) -> NDArray[np.float32]:
+    """Eq. 3 from the shape prior's head ``base`` with the mouth's rows local (module
+    docstring, "The mouth's rows local"): :func:`interpolate` of every row but the mouth's
+    local components (:func:`_local_rows`), then, from that fit, the mouth's rows again with
+    the kernel :data:`LOCAL_SIGMA_RATIO` × ``sigma``, every other row within reach held where
+    the first fit put it. With :data:`LOCAL_MOUTH` off, :func:`interpolate` alone."""
+    local = _local_rows(rows, head) if LOCAL_MOUTH else None
+    if local is None or not local.any():
+        return interpolate(base, rows, sigma, affine)
+    t = np.array(rows.targets)
+    keep = t.copy()
+    keep[local] = np.nan
+    first = interpolate(base, ConstraintSet(rows.ids, keep, rows.noise, rows.source, rows.view),
+                        sigma, affine).astype(np.float64)  # fmt: skip
+    small = LOCAL_SIGMA_RATIO * sigma
+    mine = local.any(axis=1)
+    centres = first[rows.ids[mine]]
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(centres).query(first[rows.ids], distance_upper_bound=LOCAL_REACH * small)[0]
+    held = np.isfinite(near)[:, None] & np.isfinite(t) & ~local
+    t2 = np.where(held, first[rows.ids], np.where(local, t, np.nan))
+    use = np.isfinite(t2).any(axis=1)
+    second = ConstraintSet(rows.ids[use], t2[use], rows.noise[use], rows.source[use],
+                           rows.view[use])  # fmt: skip
+    return interpolate(first, second, small, affine)
+
+
+def _local_rows(rows: ConstraintSet, head: Head) -> NDArray[np.bool_]:
+    """(n, 3) bool: the components of ``rows`` that are the mouth's local shape: a keypoint
+    row (any keypoint source) on the mouth line or a mouth corner, its x in the front view,
+    its z in a profile (the mouth corners' depth:
+    :func:`facers.fit.constraints._mouth_corner_rows`)."""
+    mouth = np.zeros(head.n_vertices, bool)
+    mouth[np.asarray(head.feature_lines["mouth"], np.int64)] = True
+    for name in ("mouth_corner_L", "mouth_corner_R"):
+        mouth[head.landmarks[name]] = True
+    on = mouth[rows.ids] & np.isin(rows.source, ("keypoints", "learned_keypoints",
+                                                 "user_keypoints"))  # fmt: skip
+    out = np.zeros((len(rows.ids), 3), bool)
+    out[:, 0] = on & (rows.view == "front")
+    out[:, 2] = on & (rows.view != "front")
+    out &= np.isfinite(np.asarray(rows.targets))
+    return out
+
+
+#: Whether the mouth's rows are local after the shape prior (:func:`_interpolate_local`).
+LOCAL_MOUTH = True
+#: Their kernel, a fraction of eq. 3's σ.
+LOCAL_SIGMA_RATIO = 0.5
+#: The other rows held in the second fit: those within this many of its σ of a mouth row.
+LOCAL_REACH = 3.0
 
 
 def _rematch_soft(
