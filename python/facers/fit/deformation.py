@@ -188,7 +188,10 @@ outline 2.12 → 1.99 % (2.05 → 1.99 % without 126 L, whose placement changed:
 outside go further out), NCC 0.6148 → 0.6119, PSNR 23.11 / 22.63 / 23.30 → 23.17 / 22.69 /
 23.39 dB; the outline's signed error by quarter eye to chin +0.04 / +0.08 / −0.77 / −1.08 →
 +0.14 / +0.48 / −0.22 / −0.83 %. In the fit's own photos (``benches/eval_frll_fit.py
---faces``): landmarks 0.62 → 0.61 % of the IOD, profile line 1.33 → 1.32 %. The chin
+--faces``): landmarks 0.62 → 0.61 % of the IOD, profile line 1.33 → 1.32 %. Synthetic
+(``benches/bench_customize.py --seeds 20 --size 1024``): automatic 85.3 → 84.8 % of eq. 1's
+error, true keypoints 113.5 % either way. Post-prior eq. 3 CPU 0.041 → 0.055 s median per
+fit (four subjects, paired in one process). The chin
 quarter's inset is mostly the prior's: its pose and scales take the chin rows' 45° extent
 2.8 % in from eq. 1's mesh, x 2.0 % and z 2.6 % (the modes give z back, 2.1 %, not the 45°).
 Tried and left out: each height band's width and depth as extra modes of the prior (they let
