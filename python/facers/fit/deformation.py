@@ -170,33 +170,33 @@ back of the head 6.6 % beyond the ellipse through its width and depth at ±45°,
 prior is fitted once more with those rows and eq. 3 interpolates from that fit
 (``tests/test_prior.py``). About 0.17 CPU seconds more where there are such rows.
 
-**The mouth's rows local** (:data:`LOCAL_MOUTH`, :func:`_interpolate_local`; 2026-12-25).
-After the prior, the mouth's keypoint rows (the front's mouth corners in x, each profile's
-corner and mouth line in z, :func:`facers.fit.constraints._mouth_corner_rows`) are the mouth's
-own shape, but eq. 3's kernel (σ 0.1 of the head's height, about half the mouth's width)
-carried them over the cheeks: on six FRLL-50 subjects the profiles' corners sat 4-5 % of the
-head height behind the prior's and the front's 2.5 % nearer the midline, and eq. 3 from the
-prior's head moved the lips quarter's 45° extent 0.9 % inwards while its front rim stayed and
-its midline came 2.4 % forward (x alone −0.93, z alone −0.23). So eq. 3 first interpolates
-every row but those components, then, from that fit, the mouth's rows with half the kernel,
-every other row within :data:`LOCAL_REACH` of its σ held where the first fit put it: the
-corners go where they went (the lips quarter's 45° extent −0.37 % from eq. 3, the rim and
-midline as before). All 50, three-quarter views (``benches/eval_novel_view.py
-../shared/faces/frll50 --jobs 1 --check-eyes``, fresh fits): IoU 0.9032 → 0.9056, far-side
-outline 2.12 → 1.99 % (2.05 → 1.99 % without 126 L, whose placement changed: 9.3 → 1.4 %;
-52 views better, 48 worse, median 1.59 → 1.70 %: the views whose far cheek was already
-outside go further out), NCC 0.6148 → 0.6119, PSNR 23.11 / 22.63 / 23.30 → 23.17 / 22.69 /
-23.39 dB; the outline's signed error by quarter eye to chin +0.04 / +0.08 / −0.77 / −1.08 →
-+0.14 / +0.48 / −0.22 / −0.83 %. In the fit's own photos (``benches/eval_frll_fit.py
---faces``): landmarks 0.62 → 0.61 % of the IOD, profile line 1.33 → 1.32 %. Synthetic
-(``benches/bench_customize.py --seeds 20 --size 1024``): automatic 85.3 → 84.8 % of eq. 1's
-error, true keypoints 113.5 % either way. Post-prior eq. 3 CPU 0.041 → 0.055 s median per
-fit (four subjects, paired in one process). The chin
-quarter's inset is mostly the prior's: its pose and scales take the chin rows' 45° extent
-2.8 % in from eq. 1's mesh, x 2.0 % and z 2.6 % (the modes give z back, 2.1 %, not the 45°).
-Tried and left out: each height band's width and depth as extra modes of the prior (they let
-the prior follow the rims with scales that carry to the 45° cheeks): the lips quarter's 45°
-extent moved 0.5 % further in on four subjects.
+**The mouth's rows local** (:data:`LOCAL_MOUTH`, :func:`_interpolate_local`; 2026-12-25). After
+the prior, the mouth's keypoint rows (the front's mouth corners in x, each profile's corner and
+mouth line in z, :func:`facers.fit.constraints._mouth_corner_rows`) are the mouth's own shape,
+but eq. 3's kernel (σ 0.1 of the head's height, about half the mouth's width) carried them over
+the cheeks: on six FRLL-50 subjects the profiles' corners sat 4-5 % of the head height behind
+the prior's and the front's 2.5 % nearer the midline, and eq. 3 from the prior's head moved the
+lips quarter's 45° extent 0.9 % inwards while its front rim stayed and its midline came 2.4 %
+forward (x alone −0.93, z alone −0.23). So eq. 3 first interpolates every row but those
+components, then, from that fit, the mouth's rows with half the kernel, every other row within
+:data:`LOCAL_REACH` of its σ held where the first fit put it: the corners go where they went
+(the lips quarter's 45° extent −0.37 % from eq. 3, the rim and midline as before). All 50,
+three-quarter views (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
+--check-eyes``, fresh fits, against 47270fb's fits, 2026-12-25 00:45): IoU 0.9076 → 0.9079
+(0.9290 → 0.9285 at the best shift), far-side outline 2.004 → 1.958 % (median 1.62 → 1.72 %: the
+views whose far cheek was already outside go further out, 041 L 2.8 → 3.4 %; the worst ones come
+in, 045 L 7.8 → 7.3 %), NCC 0.6163 → 0.6113, PSNR 23.04 / 22.71 / 23.43 → 23.11 / 22.76 / 23.46
+dB. Measured first on a branch whose front chin was the chin's lowest point (not on main): the
+outline's signed error by quarter eye to chin +0.04 / +0.08 / −0.77 / −1.08 → +0.14 / +0.48 /
+−0.22 / −0.83 %. Landmarks, cross-validated (``benches/eval_frll_fit.py ../shared/faces/frll50
+--models DIR``): 2.41 % of the IOD either way, profile line 1.30 → 1.29 %. Synthetic
+(``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.8 → 78.6 % of eq. 1's
+error, true keypoints 44.3 % either way. Post-prior eq. 3 CPU 0.041 → 0.055 s median per fit
+(four subjects, paired in one process). The chin quarter's inset is mostly the prior's: its pose
+and scales take the chin rows' 45° extent 2.8 % in from eq. 1's mesh, x 2.0 % and z 2.6 % (the
+modes give z back, 2.1 %, not the 45°). Tried and left out: each height band's width and depth
+as extra modes of the prior (they let the prior follow the rims with scales that carry to the
+45° cheeks): the lips quarter's 45° extent moved 0.5 % further in on four subjects.
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
