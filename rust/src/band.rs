@@ -10,7 +10,7 @@
 
 use rayon::prelude::*;
 
-use crate::error::{CoreError, Result};
+use crate::error::{CoreError, Result, check_indices, rows_of};
 use crate::mem;
 
 /// Values per parallel task.
@@ -54,26 +54,11 @@ pub fn detail_band(image: &[f32], blur: &[f32]) -> Result<Vec<u8>> {
 /// The texture image (`padding.len()` pixels of `channels` bytes) of per-texel `values` (`K`
 /// rows of `channels` float32): pixel `i` is texel `padding[i]`'s value rounded half to even
 /// and saturated. Errors: `values` not whole rows or `channels` 0, a padding index outside
-/// `0..K` ([`CoreError::Value`] naming the argument).
+/// `0..K` ([`CoreError::Value`], [`CoreError::Index`], naming the argument).
 pub fn texel_image(values: &[f32], channels: usize, padding: &[i64]) -> Result<Vec<u8>> {
     let c = channels;
-    if c == 0 || !values.len().is_multiple_of(c) {
-        return Err(CoreError::value(
-            "values",
-            format!(
-                "expected (K, C) values with C >= 1, got {} values for C = {c}",
-                values.len()
-            ),
-        ));
-    }
-    let k = (values.len() / c) as i64;
-    if !padding.iter().fold(true, |ok, &p| ok & (p >= 0) & (p < k)) {
-        let bad = padding.iter().find(|&&p| p < 0 || p >= k).copied().unwrap_or(-1);
-        return Err(CoreError::value(
-            "padding",
-            format!("texel {bad} outside the {k} texels"),
-        ));
-    }
+    let k = rows_of("values", values, c)?;
+    check_indices("padding", padding, k, "texels")?;
     let mut out = mem::zeroed::<u8>("padding", "the texture image", padding.len() * c)?;
     out.par_chunks_mut(CHUNK * c)
         .zip(padding.par_chunks(CHUNK))

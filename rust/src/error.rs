@@ -194,16 +194,44 @@ pub fn check_finite_f64(arg: &'static str, values: &[f64]) -> Result<()> {
     }
 }
 
-/// Checks that every index is below `len`.
-pub fn check_indices(arg: &'static str, indices: &[u32], len: usize, what: &'static str) -> Result<()> {
-    match indices.iter().position(|&i| i as usize >= len) {
-        None => Ok(()),
-        Some(position) => Err(CoreError::Index {
-            arg,
-            index: i64::from(indices[position]),
-            position,
-            len,
-            what,
-        }),
+/// Checks that every index is in `0..len` (unsigned or signed indices). The test runs first as
+/// one pass without an early exit, which vectorizes; only a failing array is searched again
+/// for the first offending position.
+pub fn check_indices<T: Copy + Into<i64>>(
+    arg: &'static str,
+    indices: &[T],
+    len: usize,
+    what: &'static str,
+) -> Result<()> {
+    let n = i64::try_from(len).unwrap_or(i64::MAX);
+    let inside = |i: T| {
+        let i: i64 = i.into();
+        (i >= 0) & (i < n)
+    };
+    if indices.iter().fold(true, |ok, &i| ok & inside(i)) {
+        return Ok(());
     }
+    let position = indices.iter().position(|&i| !inside(i)).unwrap_or(0);
+    Err(CoreError::Index {
+        arg,
+        index: indices[position].into(),
+        position,
+        len,
+        what,
+    })
+}
+
+/// The number of rows of `channels` values in `values` (a flattened `(K, C)` array). Errors:
+/// `channels` 0 or `values` not whole rows ([`CoreError::Value`] naming `arg`).
+pub fn rows_of<T>(arg: &'static str, values: &[T], channels: usize) -> Result<usize> {
+    if channels == 0 || !values.len().is_multiple_of(channels) {
+        return Err(CoreError::value(
+            arg,
+            format!(
+                "expected (K, C) values with C >= 1, got {} values for C = {channels}",
+                values.len()
+            ),
+        ));
+    }
+    Ok(values.len() / channels)
 }

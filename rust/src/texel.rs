@@ -18,7 +18,7 @@
 
 use rayon::prelude::*;
 
-use crate::error::{CoreError, Result, check_finite_f32, check_indices};
+use crate::error::{CoreError, Result, check_finite_f32, check_indices, rows_of};
 use crate::image::check_output_size;
 use crate::mem;
 use crate::render::{self, Camera, Mesh, NO_TRIANGLE, Projection};
@@ -176,15 +176,7 @@ pub fn interpolate(
     bary: &[[f32; 3]],
 ) -> Result<Vec<f32>> {
     let c = channels;
-    if c == 0 || !values.len().is_multiple_of(c) {
-        return Err(CoreError::value(
-            "values",
-            format!(
-                "expected (M, C) values with C >= 1, got {} values for C = {c}",
-                values.len()
-            ),
-        ));
-    }
+    let m = rows_of("values", values, c)?;
     if bary.len() != rows.len() {
         return Err(CoreError::shape(
             "bary",
@@ -192,24 +184,7 @@ pub fn interpolate(
             &[bary.len(), 3],
         ));
     }
-    let m = values.len() / c;
-    // one pass that vectorizes; the error path finds the row
-    if !rows
-        .iter()
-        .flatten()
-        .fold(true, |ok, &r| ok & (r >= 0) & ((r as usize) < m))
-    {
-        let bad = rows
-            .iter()
-            .flatten()
-            .find(|&&r| r < 0 || r as usize >= m)
-            .copied()
-            .unwrap_or(-1);
-        return Err(CoreError::value(
-            "rows",
-            format!("row {bad} outside the {m} values"),
-        ));
-    }
+    check_indices("rows", rows.as_flattened(), m, "values")?;
     let mut out = mem::zeroed::<f32>("values", "the interpolated texels", rows.len() * c)?;
     out.par_chunks_mut(INTERPOLATE_TEXELS * c)
         .zip(rows.par_chunks(INTERPOLATE_TEXELS))
