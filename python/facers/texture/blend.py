@@ -38,6 +38,7 @@ __all__ = [
     "BAND_STEPS",
     "COARSE_BANDS",
     "DETAIL_SIGMA",
+    "WIDE_STEPS",
     "PhotoBands",
     "band_weight_levels",
     "band_weights",
@@ -61,6 +62,10 @@ COARSE_BANDS = 3
 #: Diffusion steps of the label masks per band: detail, then each coarse band and the rest
 #: (about ring radius² per band: the reach doubles from band to band).
 BAND_STEPS = (1, 4, 16, 64, 160)
+#: The bands of at least this many diffusion steps (the widest: 37 px and more at 1350²)
+#: are gated by where a photo sees the person, not by the guards that keep a profile's
+#: features off the face (:func:`band_weight_levels`).
+WIDE_STEPS = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,26 +163,43 @@ def sample(image: NDArray[np.float32], pixels: NDArray[np.float64]) -> NDArray[n
 
 
 def band_weights(
-    label: NDArray[np.int64], allowed: NDArray[np.float64], step: csr_matrix
-) -> list[NDArray[np.float64]]:
+    label: NDArray[np.int64], allowed: NDArray[np.float64], step: csr_matrix,
+    wide: NDArray[np.float64] | None = None,
+) -> list[NDArray[np.float64]]:  # fmt: skip
     """Per band (:data:`BAND_STEPS`), the (3, N) weights of the photos: each photo's label mask
     diffused over the mesh that far, times where the photo may texture (``allowed``, (3, N),
-    0 where it may not), normalized over the photos (all 0 where none may)."""
-    return list(band_weight_levels(label, allowed, step))
+    0 where it may not; for the widest bands ``wide``: :func:`band_weight_levels`),
+    normalized over the photos (all 0 where none may)."""
+    return list(band_weight_levels(label, allowed, step, wide))
 
 
 def band_weight_levels(
-    label: NDArray[np.int64], allowed: NDArray[np.float64], step: csr_matrix
-) -> Iterator[NDArray[np.float64]]:
-    """:func:`band_weights` one band at a time (the detail band's first)."""
+    label: NDArray[np.int64], allowed: NDArray[np.float64], step: csr_matrix,
+    wide: NDArray[np.float64] | None = None,
+) -> Iterator[NDArray[np.float64]]:  # fmt: skip
+    """:func:`band_weights` one band at a time (the detail band's first).
+
+    ``wide`` (3, N): where each photo may give the widest bands (those of
+    :data:`WIDE_STEPS` steps or more: the light and the exposure, no feature), default
+    ``allowed``. A profile may give no detail and no feature band in the middle of the face,
+    next to its profile line or around its ear (:mod:`.views`: its features would land
+    there as a second nose, lip or ear), but its diffused mask stopping there in every band
+    at once made a hard edge across the blend: FRLL 087 R, a vertical edge on the cheek
+    beside the nose, where the profile's widest bands met the middle of the face at half
+    weight. Gated by where the photo sees the person instead, the widest bands fade as their
+    masks diffuse (on 8 FRLL-50 subjects, the blended colour's jump across the guards'
+    edges against the edges a ring away: 1.23 times as large gated by the guards, 1.11 by
+    ``wide``; ``benches/bench_texture.py``'s seams unchanged)."""
     views = allowed.shape[0]
     masks = np.stack([(label == k).astype(np.float64) for k in range(views)], axis=1)
     masks[label == NONE] = 0.0
+    narrow = allowed > 0
+    broad = narrow if wide is None else wide > 0
     done = 0
     cur = masks
     for steps in BAND_STEPS:
         cur = diffuse(cur, step, steps - done)
         done = steps
-        w = cur.T * (allowed > 0)
+        w = cur.T * (broad if steps >= WIDE_STEPS else narrow)
         total = w.sum(axis=0)
         yield np.where(total > 1e-9, w / np.maximum(total, 1e-12), 0.0)

@@ -62,8 +62,8 @@ from .blend import PhotoBands, band_weight_levels, photo_bands
 from .fill import screened_fill, smoother, vertex_graph, within_parts
 from .measure import join_sides
 from .raster import TexelRaster, texel_raster
-from .selection import NONE, select_views
-from .skin import hair_layer, mouth_inside, nape_skin, skin_allowed
+from .selection import NONE, consistency, exposure_gains, select_views
+from .skin import clothing, hair_layer, mouth_inside, nape_skin
 from .views import VIEWS, ViewSamples, photo_silhouettes, view_samples
 
 if TYPE_CHECKING:
@@ -281,16 +281,27 @@ def compose(
         # selection
         blurs = np.stack([bands[k].at(vs.pixels[k]) for k in range(len(VIEWS))])  # (3, L, N, 3)
         lap("bands")
-        allowed = skin_allowed(face, vs, blurs[:, 0])
+        dressed = clothing(face, vs, blurs[:, 0])
+        allowed = np.array(vs.weight, np.float64)
+        # where a photo may give the blend's widest bands (:data:`.blend.WIDE_STEPS`)
+        wide = np.array(vs.weight if vs.wide is None else vs.wide, np.float64)
         inside = mouth_inside(face, vs)
-        allowed[:, inside] = 0.0
+        for a in (allowed, wide):
+            a[dressed] = 0.0
+            a[:, inside] = 0.0
         # the hair layer's nape: a profile showing the neck's skin there sees through hair that
         # is not there (the layer's sides), so gives nothing (:func:`.skin.nape_skin`)
         hair = hair_layer(face)
         if hair is not None:
-            allowed[nape_skin(face, vs, blurs[:, 0], hair)] = 0.0
+            nape = nape_skin(face, vs, blurs[:, 0], hair)
+            allowed[nape] = 0.0
+            wide[nape] = 0.0
+        # where the front photo's features and a profile's disagree, the photo seeing the
+        # surface more obliquely gives them nothing (:func:`.selection.consistency`)
+        gains = exposure_gains(allowed, blurs[:, 1])
+        allowed *= consistency(allowed, blurs[:, 0] - blurs[:, 2], gains, vs.cos)
         topo = topology.result()
-        picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed)
+        picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed, wide)
         label = select_views(picked, blurs[:, 1], topo.edges)
         # what the report's seam figure needs of the photos (:func:`.measure.join_sides`),
         # beside the blend and the fill
@@ -301,7 +312,7 @@ def compose(
         # a vertex a photo sees only at a grazing angle or at the person's outline but little
         seen = np.clip(allowed.max(axis=0) / FULL_CONFIDENCE, 0.0, 1.0)
         seen[label == NONE] = 0.0
-        levels_of = band_weight_levels(label, allowed, topo.step)
+        levels_of = band_weight_levels(label, allowed, topo.step, wide)
         weights = [next(levels_of)]
         # the detail band (its masks diffused least) beside the coarse bands and the fill (the
         # warps and scipy's sparse products release the GIL)

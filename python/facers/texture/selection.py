@@ -29,11 +29,16 @@ from scipy.sparse.csgraph import maximum_flow
 from .views import VIEWS, ViewSamples
 
 __all__ = [
+    "CONSISTENT",
+    "INCONSISTENT",
     "NONE",
+    "OBLIQUE_SPAN",
     "PREFERENCE",
     "SEAM_ANGLE",
     "SEAM_BASE",
     "SEAM_COLOUR",
+    "consistency",
+    "exposure_gains",
     "select_views",
 ]
 
@@ -60,6 +65,15 @@ SEAM_COLOUR = 1.0
 #: 21.23 / 21.68 / 22.88; 1.15: 0.453, 21.04 / 21.82 / 22.99 (baked, 0.8: 0.292, 19.47 /
 #: 21.66 / 22.20): each camera's PSNR at least the baked texture's.
 PREFERENCE = (1.0, 1.15, 1.15)
+#: A profile's weight fades from full at this many times the median disagreement between
+#: its features and the front photo's (:func:`consistency`) ...
+CONSISTENT = 1.5
+#: ... to none at this many.
+INCONSISTENT = 3.0
+#: Where two photos disagree the one seeing the surface more obliquely gives way, in full
+#: where its cosine to the surface is this much below the other's over 2 (half each where
+#: they are equal).
+OBLIQUE_SPAN = 0.2
 #: Capacities are these costs times this, rounded (maximum_flow takes integers).
 _SCALE = 1000.0
 
@@ -97,6 +111,58 @@ def _mincut(
     return out
 
 
+def exposure_gains(w: NDArray[np.float64], colours: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(3, 3) per photo, the gain per channel taking its colours (``colours`` (3, N, 3)) to the
+    front photo's, from the vertices both see well (weights ``w`` (3, N) above 0.3; 1 where
+    fewer than 20 do)."""
+    gain = np.ones((3, 3))
+    for k in (1, 2):
+        both = (w[0] > 0.3) & (w[k] > 0.3)
+        if both.sum() > 20:
+            gain[k] = np.median(colours[0, both], axis=0) / np.maximum(
+                np.median(colours[k, both], axis=0), 1.0
+            )
+    return gain
+
+
+def consistency(
+    allowed: NDArray[np.float64], features: NDArray[np.float64], gains: NDArray[np.float64],
+    cos: NDArray[np.float64],
+) -> NDArray[np.float64]:  # fmt: skip
+    """(3, N) factors in [0, 1] for the photos' weights where the front photo's features and a
+    profile's disagree at a vertex both may texture (a per-vertex consistency test): the photo
+    that sees the surface more obliquely there gives way.
+
+    ``features`` (3, N, 3): each photo's band-pass colour at each vertex (the scales of lips,
+    lids and nostrils: :func:`facers.texture.compose.compose` takes the first blur less the
+    third), ``gains`` (3, 3) their exposure (:func:`exposure_gains`), ``cos`` (3, N) the
+    cosines between the surface and each photo's camera. The disagreement is the mean
+    absolute difference of the gain-matched band-pass colours, in units of its own median
+    over the vertices both photos may texture (each subject and profile its own scale: skin
+    texture, noise, the light's residue); the factor falls from 1 at :data:`CONSISTENT` of
+    it to 0 at :data:`INCONSISTENT`, for the photo whose camera faces the surface less
+    squarely (:data:`OBLIQUE_SPAN`: both, in part, where they face it alike). A fitted
+    depth a little wrong moves a feature along the surface by the error times the tangent of
+    the angle to the camera: the more oblique photo puts it farther from where it lies, and
+    where the two disagree a feature lands twice (a second lip line or lid from 45°). The
+    front photo takes the lowest factor over the profiles."""
+    out = np.ones_like(allowed)
+    matched = features * gains[:, None, :]
+    for k in range(1, allowed.shape[0]):
+        both = (allowed[0] > 0) & (allowed[k] > 0)
+        if both.sum() < 20:
+            continue
+        diff = np.abs(matched[0] - matched[k]).mean(axis=1)
+        scale = max(float(np.median(diff[both])), 1e-6)
+        x = np.clip((diff / scale - CONSISTENT) / (INCONSISTENT - CONSISTENT), 0.0, 1.0)
+        x[~both] = 0.0
+        # how much more obliquely the profile sees the surface than the front photo, 0..1
+        oblique = np.clip(0.5 + (cos[0] - cos[k]) / OBLIQUE_SPAN, 0.0, 1.0)
+        out[k] = 1.0 - x * oblique
+        out[0] = np.minimum(out[0], 1.0 - x * (1.0 - oblique))
+    return out
+
+
 def select_views(
     vs: ViewSamples, colours: NDArray[np.float64], edges: NDArray[np.int64]
 ) -> NDArray[np.int64]:
@@ -114,13 +180,7 @@ def select_views(
     score = w * np.array(PREFERENCE, np.float64)[:, None]
     label = np.where(w.max(axis=0) >= MIN_WEIGHT, np.argmax(score, axis=0), NONE)
     # exposure: each photo's colours scaled to the front's where both see the skin well
-    gain = np.ones((3, 3))
-    for k in (1, 2):
-        both = (w[0] > 0.3) & (w[k] > 0.3)
-        if both.sum() > 20:
-            gain[k] = np.median(colours[0, both], axis=0) / np.maximum(
-                np.median(colours[k, both], axis=0), 1.0
-            )
+    gain = exposure_gains(w, colours)
     matched = colours * gain[:, None, :]
     for a, b in ((0, 1), (0, 2), (1, 2)):
         cand = (w[a] >= MIN_WEIGHT) & (w[b] >= MIN_WEIGHT) & np.isin(label, (a, b))

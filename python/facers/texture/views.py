@@ -194,6 +194,12 @@ class ViewSamples:
         What each photo may give each vertex: angle weight × visible × inside, 0 for the ears
         in the front photo, for the profiles in the middle of the face (:func:`front_core`)
         and for a profile on the other side's mouth (:func:`mouth_sides`).
+    wide : (3, N) float64, optional
+        Where each photo may give the blend's widest bands (its light and exposure, no
+        feature: :data:`facers.texture.blend.WIDE_STEPS`): angle weight × visible × inside
+        the person's silhouette, without the guards that keep a profile's features off the
+        face (the middle of the face, the mouth's sides, the profile line, the ear's ring);
+        0 for the ears in the front photo. None: ``weight``.
     """
 
     normals: NDArray[np.float32]
@@ -202,6 +208,7 @@ class ViewSamples:
     inside: NDArray[np.float64]
     pixels: NDArray[np.float64]
     weight: NDArray[np.float64]
+    wide: NDArray[np.float64] | None = None
 
 
 def angle_weight(cos: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -539,6 +546,7 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
     cos = np.empty((3, n))
     hidden = np.empty((3, n), bool)
     inside = np.ones((3, n))
+    person = np.ones((3, n))
     pixels = np.empty((3, n, 2))
     for k, view in enumerate(VIEWS):
         cam = photo_camera(face, view)
@@ -559,15 +567,19 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             r = np.clip(np.round(pixels[k, :, 1]), 0, h - 1).astype(np.int64)
             margin, fade = SILHOUETTE_MARGIN * h, SILHOUETTE_FADE * h
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
+            person[k] = inside[k]
             if view != "front":
                 inside[k] *= profile_weight(dist, view, pixels[k])
         if view != "front":
             inside[k] *= ear_ring_weight(face, view, cam, pixels[k])
-    weight = angle_weight(cos) * ~hidden * inside
+    seen = angle_weight(cos) * ~hidden
+    weight = seen * inside
+    wide = seen * person
     weight[0, ears] = 0.0
+    wide[0, ears] = 0.0
     front = weight[0] > 0
     weight[1:, front_core(face) & front] = 0.0
     sides = mouth_sides(face)
     weight[1, front & (sides < 0)] = 0.0  # the left profile not on the mouth's right side
     weight[2, front & (sides > 0)] = 0.0
-    return ViewSamples(normals, cos, hidden, inside, pixels, weight)
+    return ViewSamples(normals, cos, hidden, inside, pixels, weight, wide)
