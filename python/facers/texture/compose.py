@@ -10,9 +10,12 @@
    continues below); on the hair layer's nape, photos that show the neck's skin there give
    nothing (the hair continues from the hair: the fill's graph is cut between the hair layer
    and the rest); inside the mouth a dark colour;
-4. :mod:`.selection` — per vertex the photo that textures it, the joins by a seam search;
+4. :mod:`.selection` — where the front photo's features and a profile's disagree, the photo
+   seeing the surface more obliquely gives way (a per-vertex consistency test); per vertex
+   the photo that textures it, the joins by a seam search;
 5. :mod:`.blend` — the Burt–Adelson spline on the surface: detail per texel, the coarse bands
-   per vertex, each band's photo masks blurred on the mesh to its reach;
+   per vertex, each band's photo masks blurred on the mesh to its reach (the widest bands
+   gated by where a photo sees the person, not by a profile's feature guards);
 6. :mod:`.fill` — what no photo sees well (under the chin, behind the ears, the crown, the
    neck's cap) continued smoothly from its surroundings (a screened Poisson problem on the
    mesh), and the texels between islands from the nearest island texel.

@@ -17,6 +17,13 @@ matched first, in grey levels / 10). The cut runs where both photos show the sam
 across a feature that the fitted geometry places differently in the two (a second nose on the
 cheek, a doubled jaw line). The max-flow is scipy's (:func:`scipy.sparse.csgraph.maximum_flow`,
 integer capacities).
+
+Before the search, :func:`consistency` lowers the weights where the front photo's features
+and a profile's disagree at a vertex (band-pass colours far apart: a lip line, a lid, a
+nostril that the fitted depth puts in different places in the two): the photo seeing the
+surface more obliquely there gives way, in the label and in the blend's detail and feature
+bands, so a feature is not shown twice. The seam cost above only keeps a join off such a
+feature; a feature on either side of it, one from each photo, stayed.
 """
 
 from __future__ import annotations
@@ -65,8 +72,19 @@ SEAM_COLOUR = 1.0
 #: 21.23 / 21.68 / 22.88; 1.15: 0.453, 21.04 / 21.82 / 22.99 (baked, 0.8: 0.292, 19.47 /
 #: 21.66 / 22.20): each camera's PSNR at least the baked texture's.
 PREFERENCE = (1.0, 1.15, 1.15)
-#: A profile's weight fades from full at this many times the median disagreement between
-#: its features and the front photo's (:func:`consistency`) ...
+#: A photo's weight fades from full at this many times the median disagreement between a
+#: profile's features and the front photo's (:func:`consistency`) ... Measured on 12 FRLL-50
+#: subjects (096, 005, 087, 017, 044, 061, 082, 027, 003, 021, 068, 101; with the widest
+#: bands of :data:`facers.texture.blend.WIDE_STEPS`), 3/4-view NCC and PSNR front / left /
+#: right against main (0.4809, 24.48 / 22.30 / 23.45 dB): the front photo always winning,
+#: 1.0 / 2.0: 0.4915, 27.76 / 20.51 / 21.65 dB; 1.5 / 3.0: 0.4872, 26.51 / 21.17 / 22.20;
+#: 2.0 / 4.0: 0.4802, 25.67 / 21.66 / 22.63 (a profile's cheek given to the front photo
+#: loses up to 4.7 dB through that profile's camera); the more oblique photo giving way,
+#: 1.5 / 3.0: 0.4816, 24.57 / 22.39 / 23.46 dB. All 50 (``benches/eval_novel_view.py``,
+#: main's fits, 2026-12-25): NCC 0.6113 -> 0.6113, median 0.6196 -> 0.6213 (at main's
+#: placement of each view, the texture alone: 0.6113 -> 0.6133, median 0.6214; 34 views up,
+#: 12 down, at most by 0.007; the evaluation placed 029 R 150 px higher than main did, its
+#: NCC 0.515 -> 0.301), PSNR 23.11 / 22.76 / 23.46 -> 23.21 / 22.83 / 23.50 dB.
 CONSISTENT = 1.5
 #: ... to none at this many.
 INCONSISTENT = 3.0
