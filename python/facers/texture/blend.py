@@ -187,9 +187,12 @@ def band_weight_levels(
     at once made a hard edge across the blend: FRLL 087 R, a vertical edge on the cheek
     beside the nose, where the profile's widest bands met the middle of the face at half
     weight. Gated by where the photo sees the person instead, the widest bands fade as their
-    masks diffuse (on 8 FRLL-50 subjects, the blended colour's jump across the guards'
-    edges against the edges a ring away: 1.23 times as large gated by the guards, 1.11 by
-    ``wide``; ``benches/bench_texture.py``'s seams unchanged)."""
+    masks diffuse. On 8 FRLL-50 subjects (087, 096, 061, 005, 017, 044, 003, 021), the
+    blended colour's jump across the guards' edges over the jump across the edges a ring
+    away: 1.23 on main; with the consistency test (:func:`.selection.consistency`, whose
+    faded weights are guards too) 1.31 gated by the guards, 1.23 with ``wide`` from 64
+    steps, 1.13 from 16. The seam ratios on all 50 are unchanged (front|left 0.188 -> 0.186,
+    front|right 0.189 -> 0.186, left|right 0.468 -> 0.467)."""
     views = allowed.shape[0]
     masks = np.stack([(label == k).astype(np.float64) for k in range(views)], axis=1)
     masks[label == NONE] = 0.0
