@@ -2,7 +2,7 @@
 
 **The neck.** The photos show the person's clothes below the neck (the FRLL studio's white
 T-shirts); the fitted neck reaches further down than the skin does. Below the chin, a photo
-gives no colour where it shows something bright that is not skin (:func:`skin_allowed`): a
+gives no colour where it shows something bright that is not skin (:func:`clothing`): a
 pixel whose chroma (Cr, Cb of YCrCb) lies more than :data:`CLOTHING_CHROMA` robust deviations
 from the face's skin in that photo and whose luma is at least :data:`CLOTHING_LUMA` of the
 skin's (dark non-skin is hair or shadow and stays), or whose luma lies more than
@@ -61,7 +61,6 @@ __all__ = [
     "hair_layer",
     "mouth_inside",
     "nape_skin",
-    "skin_allowed",
 ]
 
 #: Robust deviations (MAD × 1.4826) of the face's skin chroma beyond which a pixel is not skin.
@@ -114,16 +113,6 @@ def clothing(
         z = np.hypot((ycc[:, 1] - med[1]) / mad[1], (ycc[:, 2] - med[2]) / mad[2])
         tinted = (z > CLOTHING_CHROMA) & (ycc[:, 0] >= CLOTHING_LUMA * med[0])
         out[k] = below & (tinted | (ycc[:, 0] > med[0] + CLOTHING_BRIGHT * mad[0]))
-    return out
-
-
-def skin_allowed(
-    face: Face, vs: ViewSamples, colours: NDArray[np.float64]
-) -> NDArray[np.float64]:  # fmt: skip
-    """(3, N) ``vs.weight`` with the photos that show clothing at a vertex (:func:`clothing`)
-    giving it nothing."""
-    out = np.array(vs.weight, np.float64)
-    out[clothing(face, vs, colours)] = 0.0
     return out
 
 
