@@ -6,8 +6,11 @@ For every sub-folder of FOLDER holding ``front.jpg``, ``profile_left.jpg``,
 ``../shared/faces/frll50``), the face is fitted from the front and the two profiles only
 (:func:`facers.customize`) and textured (:func:`facers.texture.apply_texture`, unless the fit
 already is); then, per three-quarter view, :func:`facers.evaluate.evaluate_three_quarter`
-renders it through the profiles' camera turned by ±45°, aligns it to the photo by a translation
-(the face-side outline, then the features) and measures (definitions in :mod:`facers.evaluate`):
+renders it through the profiles' camera turned by ±45°, places it on the photo by a translation
+(near where the profile photo shows the head, the shift whose features — the face and the eyes —
+correlate best with the photo's less a penalty for a face-side outline far from the photo's:
+:func:`facers.evaluate.place`; never by the figures below) and measures (definitions in
+:mod:`facers.evaluate`):
 
 * ``IoU``: the silhouettes' intersection over union on the head's rows (top to chin);
 * ``outline``: the far-side outline (the side the nose points to), eye to chin, the mean
@@ -49,7 +52,12 @@ match. ``--jobs N`` fits N subjects at once in spawn-started processes (default 
 already uses every core). ``--check-eyes`` judges each view's placement by the photo's own eyes
 (OpenCV's Haar eye cascade, ``benches/_eye_check.py``): the distance from the aligned render's
 eyes to the nearest detected eye, in % of the head height, and the views where no eye was found
-near the render's.
+near the render's. ``--check-stability`` places each view again with the render made 0.5 %
+smaller and larger and turned 1° less and more (:data:`STABILITY_PERTURBATIONS`) and reports
+how far the render's eyes move on the photo (``placement_jump``, head heights) and the views
+where they move more than :data:`STABILITY_JUMP` (a placement that jumps between two places
+that score alike; about 5 minutes more). Every view also reports its ``placement_margin``
+(:attr:`facers.evaluate.Placement.margin`); the summary lists the five smallest.
 """
 
 from __future__ import annotations
@@ -75,6 +83,7 @@ from typing import Any
 import facers
 import numpy as np
 from facers.evaluate import (
+    RIVAL_DISTANCE,
     THREE_QUARTER_VIEWS,
     THREE_QUARTER_YAW,
     evaluate_three_quarter,
@@ -105,6 +114,12 @@ METRICS = {
     "NCC": ("ncc", True, 1.0, ""),
 }
 PSNR_VIEWS = ("front", "left", "right")
+#: ``--check-stability``: the render's perturbations, (scale factor, yaw change in degrees), and
+#: the movement of its eyes on the photo (head heights) above which a view's placement jumped.
+#: A real change of 0.5 % or 1° moves the eyes by well under 1 % of the head height.
+STABILITY_PERTURBATIONS = ((0.995, 0.0), (1.005, 0.0), (1.0, -1.0), (1.0, 1.0))
+STABILITY_JUMP = 0.02
+_EYE_CORNERS = ("eye_outer_L", "eye_inner_L", "eye_outer_R", "eye_inner_R")
 #: The alignment check (``--check-alignment``) counts a profile only where the fit reproduces
 #: it (its faithfulness there at least this, dB): elsewhere the fit's own placement is no answer.
 ALIGNMENT_CHECK_PSNR = 15.0
@@ -117,6 +132,7 @@ class Settings:
     yaw: float
     check_alignment: bool
     check_eyes: bool
+    check_stability: bool
     fit_options: dict[str, Any]
     texture_options: dict[str, Any]
     fits: str | None
@@ -236,6 +252,24 @@ def profile_alignment(face: facers.Face, folder: Path, features: bool) -> dict[s
     return out
 
 
+def placement_jump(face: facers.Face, cmp: Any, photo: np.ndarray, view: str, s: Settings) -> float:
+    """How far (head heights) the placement moves the render's eyes (the mean of the four eye
+    corners) on the photo when the render is slightly other (:data:`STABILITY_PERTURBATIONS`):
+    the largest of the perturbations' distances from ``cmp``'s."""
+    v = np.asarray(face.vertices, np.float64)[[face.landmarks[k] for k in _EYE_CORNERS]]
+    base = cmp.camera.project(v).mean(axis=0)
+    scale = photo_scale(face)
+    out = 0.0
+    for factor, turn in STABILITY_PERTURBATIONS:
+        other = evaluate_three_quarter(
+            face, photo, view, yaw=s.yaw + turn, scale=scale * factor, photo_mask=cmp.photo_mask,
+            features=s.features, placement=s.placement,
+        )  # fmt: skip
+        d = other.camera.project(v).mean(axis=0) - base
+        out = max(out, float(np.hypot(d[0], d[1])) / cmp.head_height)
+    return out
+
+
 def evaluate_subject(folder: Path, s: Settings) -> Result:
     """Fit one subject and measure both three-quarter views (errors are caught and kept)."""
     res = Result(folder.name)
@@ -270,6 +304,11 @@ def evaluate_subject(folder: Path, s: Settings) -> Result:
         res.views[view] = cmp.to_json()
         if s.check_eyes:
             res.views[view]["eye_placement"] = eye_placement(face, cmp, photo)
+        if s.check_stability:
+            try:
+                res.views[view]["placement_jump"] = placement_jump(face, cmp, photo, view, s)
+            except Exception as exc:
+                res.views[view]["placement_jump_error"] = _error(exc)
         if not s.tiles:
             continue
         light = photo_light(face, side)
@@ -426,6 +465,28 @@ def summarize(results: list[Result]) -> dict[str, Any]:
             "worst": [{"view": n, "value": x} for n, x in sorted(eyes, key=lambda t: -t[1])[:5]],
         }  # fmt: skip
 
+    # the placement's lead over its best rival (small: two places score alike), and how far it
+    # moves with a slightly other render (--check-stability)
+    views = [(f"{r.subject}:{SHORT[k]}", v) for r in results for k, v in r.views.items()
+             if k in SHORT and "error" not in v]  # fmt: skip
+    margins = [(n, v["placement_margin"]) for n, v in views
+               if v.get("placement_margin") is not None]  # fmt: skip
+    if margins:
+        xs = [x for _, x in margins]
+        smallest = sorted(margins, key=lambda t: t[1])[:5]
+        out["placement margin"] = {
+            "views": len(xs), "median": statistics.median(xs),
+            "smallest": [{"view": n, "value": x} for n, x in smallest],
+        }  # fmt: skip
+    jumps = [(n, v["placement_jump"]) for n, v in views if v.get("placement_jump") is not None]
+    if jumps:
+        xs = [x for _, x in jumps]
+        out["placement jump"] = {
+            "views": len(xs), "median": statistics.median(xs), "threshold": STABILITY_JUMP,
+            "jumped": [{"view": n, "value": x} for n, x in sorted(jumps, key=lambda t: -t[1])
+                       if x > STABILITY_JUMP],
+        }  # fmt: skip
+
     def key(t: tuple[str, float]) -> float:
         return t[1]
 
@@ -491,6 +552,19 @@ def _print_summary(summary: dict[str, Any]) -> None:
             f"({len(e['no_eye_near'])}: misplaced by more than {100 * EYE_SEARCH:g} %, or not "
             f"detected): " + ", ".join(e["no_eye_near"])
         )
+    e = summary.get("placement margin")
+    if e:
+        small = ", ".join(f"{w['view']} {w['value']:.3f}" for w in e["smallest"])
+        print(f"placement margin (the score's lead over the best shift at least "
+              f"{RIVAL_DISTANCE:g} head heights away): median {e['median']:.3f} over {e['views']} "
+              f"views; smallest: {small}")  # fmt: skip
+    e = summary.get("placement jump")
+    if e:
+        jumped = ", ".join(f"{w['view']} {100 * w['value']:.1f} %" for w in e["jumped"])
+        print(f"placement jump (the eyes' movement on the photo, render 0.5 % smaller/larger, "
+              f"1° less/more): median {100 * e['median']:.2f} % of the head height over "
+              f"{e['views']} views; above {100 * e['threshold']:g} %: {len(e['jumped'])}"
+              + (f" ({jumped})" if jumped else ""))  # fmt: skip
     for subject, err in summary["fit_failures"].items():
         print(f"  fit failed {subject}: {err}")
     for view, err in summary["view_failures"].items():
@@ -587,7 +661,7 @@ def main() -> int:
     ap.add_argument("--yaw", type=float, default=THREE_QUARTER_YAW, help="degrees (default 45)")
     ap.add_argument(
         "--no-features", action="store_true",
-        help="align by the silhouette only (no feature refinement)",
+        help="place by the face-side outline only (no features)",
     )  # fmt: skip
     ap.add_argument(
         "--no-placement", action="store_true",
@@ -602,6 +676,11 @@ def main() -> int:
         "--check-eyes", action="store_true",
         help="also measure each aligned view's eyes against the photo's (OpenCV's Haar eye "
         "cascade; benches/_eye_check.py)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--check-stability", action="store_true",
+        help="also place each view again with the render 0.5 %% smaller/larger and turned 1° "
+        "less/more, and report how far its eyes move on the photo",
     )  # fmt: skip
     args = ap.parse_args()
     root = Path(args.folder)
@@ -629,6 +708,7 @@ def main() -> int:
         Path(args.fits).mkdir(parents=True, exist_ok=True)
     s = Settings(
         yaw=abs(args.yaw), check_alignment=args.check_alignment, check_eyes=args.check_eyes,
+        check_stability=args.check_stability,
         fit_options=_options(args.option, "--option"),
         texture_options=_options(args.texture_option, "--texture-option"), fits=args.fits,
         features=not args.no_features, placement=not args.no_placement, tiles=out is not None,

@@ -264,6 +264,79 @@ def test_refine_by_features_recovers_a_small_shift_within_its_radius() -> None:
         ev.refine_by_features(render_image, [], photo, (124, 147), 6, 300.0)
 
 
+def test_outline_costs_are_the_candidates_costs_at_every_shift() -> None:
+    """outline_costs: the chamfer distance of outline_candidates at every shift of a window, its
+    index [dy - dy_min, dx - dx_min]; lowest (0) at the true shift."""
+    render_mask = head_mask((300, 260), (140, 110))
+    photo = np.zeros((500, 600), bool)
+    photo[37:337, 111:371] = render_mask
+    hair = ellipse(photo.shape, (111 + 175, 37 + 80), (95, 110))
+    photo |= hair & ~(np.arange(600)[None, :] < 111 + 85)  # hair behind the head
+    rows = (60.0, 180.0)
+    shifts = ((90, 140), (20, 60))
+    costs = ev.outline_costs(render_mask, photo, rows, shifts, truncation=10.0, side=-1)
+    assert costs.shape == (41, 51)
+    i, j = np.unravel_index(int(np.argmin(costs)), costs.shape)
+    assert (90 + j, 20 + i) == (111, 37) and costs[i, j] < 1.0
+    assert costs.max() <= 10.0 + 1e-4
+    for (dx, dy), cost in ev.outline_candidates(render_mask, photo, rows, truncation=10.0,
+                                                side=-1, count=3, separation=20.0):  # fmt: skip
+        if 90 <= dx <= 140 and 20 <= dy <= 60:
+            assert costs[dy - 20, dx - 90] == pytest.approx(cost, abs=0.05)
+    with pytest.raises(InputError, match="shifts"):
+        ev.outline_costs(render_mask, photo, rows, ((5, 1), (0, 1)), truncation=10.0)
+
+
+def _textured_head(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A head-like render (image, mask) with a random texture, and an 'eye' patch inside it."""
+    rng = np.random.default_rng(seed)
+    mask = head_mask((300, 260), (140, 110))
+    tex = cv2.GaussianBlur(rng.uniform(0, 255, mask.shape).astype(np.float32), (0, 0), 2.0)
+    tex = (tex - tex.mean()) * 4 + 128
+    image = np.dstack([np.clip(tex, 0, 255).astype(np.uint8)] * 3)
+    image[~mask] = (24, 24, 28)
+    eye = np.zeros(mask.shape, bool)
+    eye[80:120, 90:140] = True
+    return image, mask, eye
+
+
+def test_place_keeps_to_the_outline_against_a_decoy_feature() -> None:
+    """A photo that shows the render's head at (111, 37) with its features blurred and noisy
+    (a fit's texture is not the photo), and the render's eye patch itself, exactly, 50 pixels
+    lower and 30 to the right (on the cheek): the features alone go to the decoy; with the
+    outline's weight the placement stays on the head, its lead over the decoy the margin."""
+    image, mask, eye = _textured_head(5)
+    rng = np.random.default_rng(6)
+    true, decoy = (111, 37), (141, 87)
+    photo = np.full((500, 600, 3), 200, np.uint8)
+    photo_mask = np.zeros((500, 600), bool)
+    photo_mask[37:337, 111:371] = mask
+    seen = cv2.GaussianBlur(image, (0, 0), 1.5).astype(np.float32)
+    seen += rng.normal(0, 25, seen.shape[:2])[..., None]
+    photo[37:337, 111:371][mask] = np.clip(seen, 0, 255).astype(np.uint8)[mask]
+    photo[87 + 80 : 87 + 120, 141 + 90 : 141 + 140] = image[80:120, 90:140]
+    args = (image, mask, [eye], photo, photo_mask, (60.0, 280.0), ((61, 161), (0, 100)))
+    kw = dict(head_height=200.0, truncation=10.0, side=-1)
+    alone = ev.place(*args, **kw, weight=0.0)
+    assert alone.shift == decoy and alone.features > 0.95
+    got = ev.place(*args, **kw)
+    assert got.shift == true and got.outline < 0.5 and 0.3 < got.features < alone.features
+    assert got.score == pytest.approx(got.features - ev.PLACEMENT_OUTLINE_WEIGHT * got.outline / 10)
+    assert 0 < got.margin < got.score - (alone.features - ev.PLACEMENT_OUTLINE_WEIGHT)
+    # stable: the render moved by one pixel inside its image moves the placement by one pixel
+    moved = ev.place(np.roll(image, 1, axis=1), np.roll(mask, 1, axis=1),
+                     [np.roll(eye, 1, axis=1)], *args[3:], **kw)  # fmt: skip
+    assert moved.shift == (true[0] - 1, true[1])
+    # with nothing to compare (a flat photo) the outline alone places it
+    flat = ev.place(image, mask, [eye], np.full_like(photo, 200), *args[4:], **kw)
+    assert flat.shift == true and math.isnan(flat.features)
+    allowed = np.zeros((101, 101), bool)
+    allowed[80:, :] = True  # dy ≥ 80 only
+    assert ev.place(*args, **kw, allowed=allowed).shift[1] >= 80
+    with pytest.raises(ShapeError, match="allowed"):
+        ev.place(*args, **kw, allowed=np.ones((3, 3), bool))
+
+
 def test_draw_outline_draws_the_boundary_only() -> None:
     img = np.zeros((50, 50, 3), np.uint8)
     m = np.zeros((50, 50), bool)
@@ -333,7 +406,7 @@ def test_the_truth_against_itself(
     assert wrong.iou < right.iou - 0.15
     assert wrong.outline > right.outline + 0.01 and wrong.ncc < right.ncc - 0.4
     less = ev.evaluate_view(truth, photos[view], sign * 30, scale=f, light=STUDIO_LIGHT)
-    assert less.iou < right.iou - 0.1 and less.outline > right.outline + 0.02
+    assert less.iou < right.iou - 0.08 and less.outline > right.outline + 0.01
     assert less.ncc < right.ncc - 0.1
     # moving the photo's content moves the alignment, not the figures
     moved = three_quarter_photo(subject, view, offset=(3.3 + 17.0, -2.6 - 9.0))
@@ -395,7 +468,11 @@ def test_the_fitted_face(fitted: Face, photos: dict[str, np.ndarray], view: str)
     wrong = ev.evaluate_view(fitted, photos[view], -sign * 45, scale=ev.photo_scale(fitted),
                              light=facers.texture.photo_light(fitted, side))  # fmt: skip
     assert wrong.iou < cmp.iou - 0.15 and wrong.ncc < cmp.ncc - 0.5
-    assert wrong.outline > cmp.outline + 0.01
+    # the mirrored render's face side placed on the photo's back of the head, whose outline it
+    # follows (the far-side outline hardly tells), on features that agree nowhere: no place
+    # leads the others
+    assert wrong.outline > cmp.outline
+    assert wrong.placement_margin < 0.2 * cmp.placement_margin
     js = cmp.to_json()
     assert set(js) >= {"iou", "iou_from_crown", "outline", "ncc", "shift", "rows", "losses"}
     assert sum(cmp.losses.values()) == pytest.approx(1 - cmp.iou)

@@ -17,40 +17,50 @@ three-quarter photo the profiles' (same camera, same distance; :func:`photo_scal
 face keeps the pose it was fitted in (pitched to the profiles', :func:`facers.customize`), so
 the comparison adds no pitch. Nothing of the camera comes from the ground-truth photo.
 
-**Alignment**: a translation by whole pixels, in two stages, nothing else fitted (the scale, yaw
-and pitch stay as above, so a head of the wrong size or depth shows in every figure):
+**Alignment** (the *placement*, :func:`place`): a translation by whole pixels, nothing else
+fitted (the scale, yaw and pitch stay as above, so a head of the wrong size or depth shows in
+every figure), decided by one score over a window of shifts and never by the figures below:
 
-1. *Silhouette* (:func:`outline_candidates`): the render's face-side outline — the outline
-   pixels, from the brows to a tenth of the head height below the chin, whose outward normal
-   points to the side the nose points to (forehead, nose, lips, chin, the jaw's underside) —
-   moved to where it lies closest to the photo's outline by an oriented, truncated chamfer
-   distance, over every shift; the best :data:`OUTLINE_CANDIDATES` places at least
-   :data:`CANDIDATE_SEPARATION` head heights apart are kept (those within
-   :data:`CANDIDATE_COST` of the best). Only the face side: hair makes the photo's silhouette
-   larger than a head that follows the skull, so every shift that hides the render inside the
-   hair has the same IoU (its best shift put FRLL 001's face on her bun), and the whole
-   outline's chamfer matches the crown to the hair's edge (on the profiles of FRLL 005, 022
-   and 025, 8–46 % of the head height from where the fit itself puts the head; the face side
-   within 2.2 %).
-2. *Features* (:func:`refine_by_features`): within :data:`FEATURE_RADIUS` of the head height
-   around each candidate, how well the render's face (brows to chin) correlates with the
-   photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils, lips; not the light's
-   gradients); the best candidate is kept, and around it the shift at which the face and the
-   eyes (within :data:`EYE_PATCH` of the head height of each eye's centre) correlate best,
-   the mean of the two correlations, decides. The face alone let a fitted mouth and jaw that
-   protrude more than the person's, and the shading, move renders 7–9 % of the head height
-   off the photo's eyes; the eyes alone took brows for eyes (:data:`EYE_PATCH`). The
-   silhouette alone slides along a smooth outline and leaves the eyes apart, or matches a
-   badly fitted face side to the neck; the window keeps the features from locking onto
-   another part of the photo (found up to 22 % of the head height away without it, on FRLL
-   005).
-   ``features=False`` skips the stage (the silhouette's best).
+* *Features* (:func:`feature_scores`): how well the render's face (brows to chin) and, on their
+  own, its eyes (within :data:`EYE_PATCH` of the head height of each eye's centre) correlate
+  with the photo's after a band-pass (:func:`bandpass`: eyes, brows, nostrils, lips; not the
+  light's gradients), the mean of the two correlations. The face alone let a fitted mouth and
+  jaw that protrude more than the person's, and the shading, move renders 7–9 % of the head
+  height off the photo's eyes; the eyes alone took brows for eyes (:data:`EYE_PATCH`).
+* *Outline* (:func:`outline_costs`): the render's face-side outline — the outline pixels, from
+  the brows to a tenth of the head height below the chin, whose outward normal points to the
+  side the nose points to (forehead, nose, lips, chin, the jaw's underside) — against the
+  photo's outline by an oriented, truncated chamfer distance (:data:`CHAMFER_TRUNCATION`).
+  Only the face side: hair makes the photo's silhouette larger than a head that follows the
+  skull, so every shift that hides the render inside the hair has the same IoU (its best shift
+  put FRLL 001's face on her bun), and the whole outline's chamfer matches the crown to the
+  hair's edge.
+* The score: the features' correlation − :data:`PLACEMENT_OUTLINE_WEIGHT` × the chamfer
+  distance as a fraction of its truncation; its best shift is the placement, and its lead over
+  the best shift :data:`RIVAL_DISTANCE` head heights away the ``placement_margin`` (small: two
+  places score alike). The features alone find a brighter match on a cheek or in the hair
+  where the fitted face differs from the person's; the outline alone slides along a smooth
+  outline and leaves the eyes apart, or matches a badly fitted face side to the neck. Until
+  2026-12-25 the two were stages (the outline's best three places, the one whose neighbourhood
+  the face correlated best, then the face and the eyes within :data:`FEATURE_RADIUS` of it): a
+  small change of the render could swap the candidates and move the placement by a tenth of
+  the head height (FRLL 126 L, 068 R), and where the silhouette's best place was wrong (003 L:
+  0.16 head heights too high) the features could not leave it. The outline term makes the
+  far-side outline figure lower than a placement by the features alone would (both measure the
+  face side's edge): on FRLL-50, 1.87 % at the chosen weight, 2.9 % with the features alone,
+  1.3 % at weight 1 (``docs/measurements.md``); the weight was chosen by the eyes (a synthetic
+  head's true ones and FRLL's detected ones), the largest that leaves a render at the wrong yaw
+  placed by its features rather than pulled onto the photo's outline.
+  ``features=False`` places by the outline alone (:func:`outline_candidates`' best).
 
-For a fitted face's three-quarter photo (:func:`evaluate_three_quarter`) the silhouette stage
-looks only near where the profile photo of the same camera shows the head (the fitted head's
-box centre within :data:`PLACEMENT_WINDOW` of its pixel there): the studio's three-quarter
-photos share the profiles' camera height and distance, and elsewhere a face side can match
-a shoulder's outline best (FRLL 021's right view, 0.75 head heights below the head).
+For a fitted face's three-quarter photo (:func:`evaluate_three_quarter`) the window is the
+shifts that put the fitted head's box centre within :data:`PLACEMENT_WINDOW` of where the
+profile photo of the same camera shows it: the studio's three-quarter photos share the
+profiles' camera height and distance, and elsewhere a face side can match a shoulder's outline
+best (FRLL 021's right view, 0.75 head heights below the head). Without a window
+(:func:`evaluate_view` without ``anchor``) it is the shifts within :data:`FEATURE_RADIUS` of
+the outline's best :data:`OUTLINE_CANDIDATES` places (:func:`outline_candidates`: at least
+:data:`CANDIDATE_SEPARATION` head heights apart, within :data:`CANDIDATE_COST` of the best).
 
 Tried on each FRLL face against its own profile photos, where the fit's own placement is the
 answer (``benches/eval_novel_view.py --check-alignment``): see that script for the figures.
@@ -108,7 +118,7 @@ Example
 Modules
 -------
 :mod:`~facers.evaluate.camera` (the orbiting camera, the render), :mod:`~facers.evaluate.metrics`
-(IoU, outline, NCC, band-pass), :mod:`~facers.evaluate.align` (the two alignment stages),
+(IoU, outline, NCC, band-pass), :mod:`~facers.evaluate.align` (the placement and its scores),
 :mod:`~facers.evaluate.view` (one view compared, :class:`ViewComparison`).
 """
 
@@ -119,10 +129,16 @@ from .align import (
     EYE_PATCH,
     FEATURE_RADIUS,
     OUTLINE_CANDIDATES,
+    PLACEMENT_OUTLINE_WEIGHT,
     PLACEMENT_WINDOW,
+    RIVAL_DISTANCE,
+    Placement,
     align_outline,
+    feature_scores,
     mask_outline,
     outline_candidates,
+    outline_costs,
+    place,
     refine_by_features,
 )
 from .camera import (
@@ -172,11 +188,14 @@ __all__ = [
     "FEATURE_RADIUS",
     "NCC_ERODE",
     "OUTLINE_CANDIDATES",
+    "PLACEMENT_OUTLINE_WEIGHT",
     "PLACEMENT_WINDOW",
+    "RIVAL_DISTANCE",
     "SILHOUETTE_OPENING",
     "THREE_QUARTER_VIEWS",
     "THREE_QUARTER_YAW",
     "NovelRender",
+    "Placement",
     "ViewComparison",
     "align_outline",
     "appearance_ncc",
@@ -187,14 +206,17 @@ __all__ = [
     "evaluate_three_quarter",
     "evaluate_view",
     "far_side_outline",
+    "feature_scores",
     "grey",
     "mask_outline",
     "orbit_camera",
     "orbit_rotation",
     "outline_candidates",
     "outline_columns",
+    "outline_costs",
     "photo_scale",
     "photo_silhouette",
+    "place",
     "refine_by_features",
     "render_novel",
     "silhouette_iou",

@@ -29,7 +29,7 @@ from .align import (
     PLACEMENT_WINDOW,
     _place,
     outline_candidates,
-    refine_by_features,
+    place,
 )
 from .camera import _BACKGROUND, THREE_QUARTER_VIEWS, THREE_QUARTER_YAW, photo_scale, render_novel
 from .metrics import (
@@ -71,9 +71,19 @@ class ViewComparison:
         The alignment's (dx, dy): where the render's image (:func:`render_novel`) has its
         pixel (0, 0) on the photo.
     outline_shift : (int, int)
-        The silhouette stage's shift (equal to ``shift`` without the feature stage).
+        The silhouette's own best shift (:func:`facers.evaluate.outline_candidates` in the
+        window): the placement without the features (``features=False``), a diagnostic.
     feature_score : float
-        The feature stage's correlation at ``shift`` (NaN without it).
+        The features' correlation at ``shift``, the mean of the face's and the eyes' (NaN
+        without the features, or where none could be compared).
+    placement_margin : float
+        The placement's score's lead over the best shift at least
+        :data:`facers.evaluate.RIVAL_DISTANCE` head heights away
+        (:attr:`facers.evaluate.Placement.margin`): small where two places score alike (NaN
+        without the features).
+    outline_cost : float
+        The face-side outline's chamfer distance at ``shift``, a fraction of the head height
+        (truncated at :data:`facers.evaluate.CHAMFER_TRUNCATION`).
     rows : dict str → int
         Photo rows: ``top`` (the higher silhouette's top), ``eye``, ``chin``.
     head_height : float
@@ -116,11 +126,13 @@ class ViewComparison:
     losses: Mapping[str, float] = field(default_factory=dict)
     iou_best: float = math.nan
     best_shift: tuple[int, int] = (0, 0)
+    placement_margin: float = math.nan
+    outline_cost: float = math.nan
 
     @property
     def feature_offset(self) -> float:
-        """How far the feature stage moved the render, a fraction of the head height: large
-        where the features sit elsewhere than the silhouette puts them."""
+        """How far the placement lies from the silhouette's own best shift, a fraction of the
+        head height: large where the features sit elsewhere than the silhouette puts them."""
         d = np.subtract(self.shift, self.outline_shift)
         return float(np.hypot(d[0], d[1])) / self.head_height
 
@@ -140,6 +152,8 @@ class ViewComparison:
             "outline_shift": list(self.outline_shift),
             "feature_score": num(self.feature_score),
             "feature_offset": num(self.feature_offset),
+            "placement_margin": num(self.placement_margin),
+            "outline_cost": num(self.outline_cost),
             "rows": dict(self.rows),
             "head_height_px": round(self.head_height, 2),
             "losses": {k: round(v, 6) for k, v in self.losses.items()},
@@ -193,9 +207,9 @@ def evaluate_view(
     anchor: tuple[Any, Any] | None = None,
     window: tuple[float, float] = PLACEMENT_WINDOW,
 ) -> ViewComparison:
-    """Render ``mesh`` at ``yaw``, ``pitch`` and ``scale`` (:func:`render_novel`), align it to
-    ``photo`` by a translation (:func:`align_outline`, then :func:`refine_by_features`) and
-    measure it (module docstring).
+    """Render ``mesh`` at ``yaw``, ``pitch`` and ``scale`` (:func:`render_novel`), place it on
+    ``photo`` by a translation (:func:`facers.evaluate.place`: the features and the face-side
+    outline in one score) and measure it (module docstring).
 
     Parameters
     ----------
@@ -214,16 +228,17 @@ def evaluate_view(
     light : Light, optional
         The render's light (default unlit).
     features : bool, default True
-        Refine the silhouette's shift by the features (:func:`refine_by_features` on the face
-        from the brows to the chin and on the eyes, :data:`EYE_PATCH`).
+        Place by the features (the face from the brows to the chin and the eyes,
+        :data:`EYE_PATCH`) and the outline together (:func:`facers.evaluate.place`); False:
+        by the outline alone (:func:`outline_candidates`' best).
     erode : int
         Erosion of the common silhouette for the NCC, pixels.
     anchor : (point, pixel), optional
         Where the photo is expected to show a model point: ``point`` (3,) and its expected
-        photo ``pixel`` (col, row). The silhouette stage then places its candidates only
-        where they put it within ``window`` (columns, rows; fractions of the head height) of
-        that pixel; the feature stage may still move them by :data:`FEATURE_RADIUS`.
-        Default: every shift.
+        photo ``pixel`` (col, row). The placement then chooses among the shifts that put it
+        within ``window`` (columns, rows; fractions of the head height) of that pixel.
+        Default: the shifts within :data:`FEATURE_RADIUS` head heights of the outline's best
+        few (:data:`OUTLINE_CANDIDATES`, at most :data:`CANDIDATE_COST` worse than its best).
     window : (float, float)
         See ``anchor`` (:data:`PLACEMENT_WINDOW`).
 
@@ -248,37 +263,31 @@ def evaluate_view(
         raise InputError("mesh: its chin is not below its head top in this view")
     rows = nr.rows
     bounds = None if anchor is None else _placement_bounds(nr.camera, anchor, window, hh)
-    # the silhouette's best few, each refined by the features; the features choose among them
-    # (a fitted face side far from the person's can match the neck's outline best: FRLL 069
-    # and 105, right views)
+    outline_rows = (rows["brow"], rows["chin"] + 0.1 * hh)
+    tau = CHAMFER_TRUNCATION * hh
+    # the silhouette's own best (the placement without the features); without a window its
+    # best few, whose neighbourhoods the features may search (a fitted face side far from the
+    # person's can match the neck's outline best: FRLL 069 and 105, right views)
     cands = outline_candidates(
-        nr.mask, pm, (rows["brow"], rows["chin"] + 0.1 * hh),
-        truncation=CHAMFER_TRUNCATION * hh, side=nr.nose_side,
-        count=OUTLINE_CANDIDATES if features else 1, separation=CANDIDATE_SEPARATION * hh,
-        bounds=bounds,
+        nr.mask, pm, outline_rows, truncation=tau, side=nr.nose_side,
+        count=OUTLINE_CANDIDATES if features and bounds is None else 1,
+        separation=CANDIDATE_SEPARATION * hh, bounds=bounds,
     )  # fmt: skip
-    start, shift, best = cands[0][0], cands[0][0], -math.inf
+    start = shift = cands[0][0]
+    score, margin, cost = math.nan, math.nan, cands[0][1]
     if features:
         inside = _erode(nr.mask, max(1, round(0.01 * hh)))
         face_rows = inside.copy()
         lo, hi = _row_range((rows["brow"] - 0.05 * hh, rows["chin"]), face_rows.shape[0])
         face_rows[:lo] = False
         face_rows[hi:] = False
-        radius = round(FEATURE_RADIUS * hh)
-        # the candidate whose neighbourhood the face correlates best with; then the shift
-        # there at which the face and the eyes together do (the eyes alone can take brows
-        # for eyes at another candidate: FRLL 033 L, 0.25 head heights too high)
-        worst = cands[0][1] + CANDIDATE_COST * CHAMFER_TRUNCATION * hh
-        for cand, cost in cands:
-            if cost > worst:
-                continue
-            _, sc = refine_by_features(nr.image, face_rows, img, cand, radius, hh)
-            if math.isfinite(sc) and sc > best:
-                start, best = cand, sc
-        if math.isfinite(best):
-            eyes = _eye_region(mesh, nr.camera, inside, hh)
-            shift, best = refine_by_features(nr.image, [face_rows, eyes], img, start, radius, hh)
-    score = best if math.isfinite(best) else math.nan
+        eyes = _eye_region(mesh, nr.camera, inside, hh)
+        shifts, allowed = _search_shifts(bounds, cands, tau, hh)
+        p = place(
+            nr.image, nr.mask, [face_rows, eyes], img, pm, outline_rows, shifts,
+            head_height=hh, truncation=tau, side=nr.nose_side, allowed=allowed,
+        )  # fmt: skip
+        shift, score, margin, cost = p.shift, p.features, p.margin, p.outline
     dx, dy = shift
     shape = img.shape[:2]
     rm = _place(nr.mask, shape, dx, dy, False)
@@ -304,6 +313,7 @@ def evaluate_view(
     return ViewComparison(
         iou=iou, iou_from_crown=iou_crown, outline=dist / hh, outline_signed=signed / hh,
         ncc=ncc, shift=(dx, dy), outline_shift=start, feature_score=score,
+        placement_margin=margin, outline_cost=cost / hh,
         rows={"top": top, "eye": round(eye), "chin": round(chin)}, head_height=float(hh),
         image=image, render_mask=rm, photo_mask=pm, camera=moved, losses=losses,
         iou_best=iou_best, best_shift=best_shift,
@@ -345,6 +355,33 @@ def _shown_ear(mesh: Any, camera: Camera) -> tuple[float, float] | None:
     return float((top[0] + bottom[0]) / 2), float(abs(bottom[1] - top[1]) / 2)
 
 
+def _search_shifts(
+    bounds: tuple[tuple[float, float], tuple[float, float]] | None,
+    cands: list[tuple[tuple[int, int], float]], tau: float, head_height: float,
+) -> tuple[tuple[tuple[int, int], tuple[int, int]], NDArray[np.bool_] | None]:  # fmt: skip
+    """The shifts :func:`facers.evaluate.place` chooses among (its ``shifts`` and ``allowed``):
+    the window's whole-pixel shifts, or without one those within :data:`FEATURE_RADIUS` head
+    heights of the silhouette's candidates no more than :data:`CANDIDATE_COST` of the
+    truncation worse than its best."""
+    if bounds is not None:
+        out = []
+        for a, b in bounds:
+            lo, hi = math.ceil(a), math.floor(b)
+            if lo > hi:  # a window narrower than a pixel
+                lo = hi = round((a + b) / 2)
+            out.append((lo, hi))
+        return (out[0], out[1]), None
+    rad = round(FEATURE_RADIUS * head_height)
+    worst = cands[0][1] + CANDIDATE_COST * tau
+    near = [c for c, cost in cands if cost <= worst]
+    x0, x1 = min(c[0] for c in near) - rad, max(c[0] for c in near) + rad
+    y0, y1 = min(c[1] for c in near) - rad, max(c[1] for c in near) + rad
+    allowed = np.zeros((y1 - y0 + 1, x1 - x0 + 1), bool)
+    for cx, cy in near:
+        allowed[cy - rad - y0 : cy + rad - y0 + 1, cx - rad - x0 : cx + rad - x0 + 1] = True
+    return ((x0, x1), (y0, y1)), allowed
+
+
 def _placement_bounds(
     camera: Camera, anchor: tuple[Any, Any], window: tuple[float, float], head_height: float
 ) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -380,6 +417,7 @@ def evaluate_three_quarter(
     features: bool = True,
     erode: int = NCC_ERODE,
     placement: bool = True,
+    scale: float | None = None,
 ) -> ViewComparison:
     """:func:`evaluate_view` for a fitted, textured :class:`facers.Face` and its
     three-quarter photo ``view`` (a key of :data:`THREE_QUARTER_VIEWS`): the yaw's sign from
@@ -389,7 +427,9 @@ def evaluate_three_quarter(
     With ``placement`` (the default) the alignment looks for the head near where the profile
     photo of the same camera shows it: the fitted skull's box centre within
     :data:`PLACEMENT_WINDOW` of its pixel in that profile (``anchor`` of :func:`evaluate_view`);
-    ``placement=False`` searches every shift."""
+    ``placement=False`` searches every shift. ``scale`` replaces :func:`photo_scale`'s (to see
+    how the placement moves with a slightly other render: ``benches/eval_novel_view.py
+    --check-stability``)."""
     if view not in THREE_QUARTER_VIEWS:
         raise InputError(f"view: expected one of {', '.join(THREE_QUARTER_VIEWS)}, got {view!r}")
     if getattr(face, "texture", None) is None:
@@ -403,7 +443,8 @@ def evaluate_three_quarter(
         centre = (v.min(axis=0) + v.max(axis=0)) / 2
         anchor = (centre, face.project(side, centre[None])[0])
     return evaluate_view(
-        face, photo, sign * abs(as_finite(yaw, "yaw")), scale=photo_scale(face),
+        face, photo, sign * abs(as_finite(yaw, "yaw")),
+        scale=photo_scale(face) if scale is None else scale,
         photo_mask=photo_mask, light=photo_light(face, side), features=features, erode=erode,
         anchor=anchor,
     )  # fmt: skip
