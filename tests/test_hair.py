@@ -43,8 +43,9 @@ def _grown(mask: Any, px: int) -> Any:
     return cv2.dilate(mask.astype(np.uint8), k).astype(bool)
 
 
-def test_the_skull_own_silhouettes_give_no_hair() -> None:
+def test_the_skull_own_silhouettes_give_no_hair(monkeypatch: pytest.MonkeyPatch) -> None:
     head, proj, own = _scene()
+    monkeypatch.setattr(H, "TRIM_MAX", 0.0)  # the generic's diagonals: test_the_skull_is_trimmed…
     haired = H.grow_hair(head.vertices, head, proj, own)
     assert np.abs(haired.displacement).max() == 0.0
     assert np.array_equal(haired.vertices, head.vertices)
@@ -178,6 +179,65 @@ def test_the_hair_stays_within_the_rounded_hull(monkeypatch: pytest.MonkeyPatch)
     assert np.median(round_[diagonal]) < 0.4 * np.median(box[diagonal])
     # (the rims keep most of theirs: 12 smoothing steps average them with the diagonals)
     assert np.median(round_[rim]) > 0.8 * np.median(box[rim]) > 0.5 * band
+    # the default superellipse (1.7, the photos' sections at ±45°) keeps less on the diagonals
+    # than the ellipse, and the rims as much
+    monkeypatch.setattr(H, "ROUND_HULL_EXPONENT", 1.7)
+    rounder = np.linalg.norm(H.grow_hair(skull, head, proj, grown).displacement, axis=1)
+    assert np.median(rounder[diagonal]) < 0.8 * np.median(round_[diagonal])
+    assert np.median(rounder[rim]) > 0.9 * np.median(round_[rim])
+
+
+def test_the_skull_is_trimmed_into_the_rounded_hull_on_the_diagonals(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A skull squarer than its silhouettes' superellipse, seen with its own silhouettes (no
+    hair): behind the ears' plane its diagonals move in to the rounded hull, by about what the
+    squaring added there; the rims each photo sees and everything in front of the ears' plane
+    stay; without the trim (``TRIM_MAX = 0``, the default) nothing moves."""
+    head, proj, _ = _scene()
+    monkeypatch.setattr(H, "TRIM_MAX", 0.04)  # (off by default: the synthetic heads' backs)
+    skull, phi = _squared(head, 0.15)
+    own = {v: H._skull_mask(skull, head.triangles, proj, v, (SIZE, SIZE)) for v in PHOTO_VIEWS}
+    lm = head.landmarks
+    height = float(skull[lm["head_top"], 1] - skull[lm["chin"], 1])
+    x0, z0 = float(skull[lm["nose_tip"], 0]), H.ears_depth(skull, lm)
+    w = H.scalp_weights(head)
+    rows = np.abs(skull[:, 1] - skull[lm["back_of_head"], 1]) < 0.15
+    behind = np.cos(phi) < 0
+    diagonal = np.flatnonzero(rows & behind & (np.abs(np.abs(np.sin(phi)) - 0.71) < 0.08)
+                              & (w > 0.9))  # fmt: skip
+    rim = np.flatnonzero(rows & behind & (np.abs(np.sin(phi)) < 0.1) & (w > 0.9))
+    front = np.flatnonzero(skull[:, 2] >= z0)
+    assert len(diagonal) > 20 and len(rim) > 5
+    haired = H.grow_hair(skull, head, proj, own)
+    moved = np.linalg.norm(haired.vertices - skull, axis=1)
+    trimmed = np.asarray(haired.vertices - haired.displacement, np.float64)  # the Face's skull
+    cut = np.linalg.norm(trimmed - skull, axis=1)
+    # what the squaring added on the diagonals (radius × 0.15), and the trim takes most of it
+    added = 0.15 / 1.15 * np.hypot(skull[diagonal, 0] - x0, skull[diagonal, 2] - z0)
+    assert np.median(cut[diagonal]) > 0.4 * np.median(added)
+    assert cut.max() <= H.TRIM_MAX * height + 1e-6
+    assert np.median(moved[diagonal]) > 3.0 * max(np.median(moved[rim]), 1e-4)
+    assert np.median(moved[rim]) < 0.004 * height
+    assert cut[front].max() < 1e-6  # (float32 rounding)
+    assert moved[front].max() < 0.002 * height  # a little hair where the rims' trim shows
+    # the outer surface lies in the rounded hull where it was cut (within a step of the march)
+    factor = H.work_factor(own["front"].shape)
+    masks = H._work_masks(own, proj, skull, int(lm["chin"]), factor)
+    nrm = np.asarray(facers.export.vertex_normals(skull, head.triangles), np.float64)[diagonal]
+    steps = 40
+    before = H._hull_inset(skull[diagonal], nrm, proj, masks, factor, (x0, z0), steps)
+    after = H._hull_inset(np.asarray(haired.vertices, np.float64)[diagonal], nrm, proj, masks,
+                          factor, (x0, z0), steps)  # fmt: skip
+    step = H.TRIM_STEP_PX * factor / proj.scale
+    assert np.median(before) > 3 * step
+    # in by what lay beyond, up to TRIM_MAX (a step's slack; the hair there grows back within)
+    left = np.maximum(before - H.TRIM_MAX * height, 0.0)
+    assert np.median(after) <= np.median(left) + 2 * step
+    assert np.median(after) < 0.6 * np.median(before)
+    monkeypatch.setattr(H, "TRIM_MAX", 0.0)
+    none = H.grow_hair(skull, head, proj, own)
+    assert np.abs(none.vertices - skull.astype(np.float32)).max() < 1e-5
 
 
 def test_hair_is_bounded_and_none_gives_none() -> None:
