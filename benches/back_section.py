@@ -64,14 +64,16 @@ def _mask(mesh: Any, camera: Any) -> np.ndarray:
     return np.isfinite(depth)
 
 
-def measure(folder: Path, fits: Path, novel: dict[str, Any]) -> dict[str, Any]:
+def measure(
+    folder: Path, fits: Path, novel: dict[str, Any], only: set[str] | None = None
+) -> dict[str, Any]:
     """Per view ``"<subject> L|R"``: per kind (``render``, ``skull``, ``photo_eval``,
     ``photo_best``) the lists ``a``, ``b``, ``h`` (model units) at :data:`FRACTIONS`."""
     out: dict[str, Any] = {}
     for subject in novel["subjects"]:
         name = subject["subject"]
         path = fits / f"{name}.face"
-        if not path.is_file():
+        if (only and name not in only) or not path.is_file():
             continue
         face = facers.load(path)
         sk = np.asarray(face.skull, np.float64)
@@ -165,8 +167,10 @@ def main() -> int:
     ap.add_argument("--fits", type=Path, required=True)
     ap.add_argument("--novel", type=Path, required=True, help="the fits' novel_view.json")
     ap.add_argument("--out", type=Path, help="write the measures as JSON")
+    ap.add_argument("--subjects", help="comma-separated subjects (default: all)")
     args = ap.parse_args()
-    views = measure(args.folder, args.fits, json.loads(args.novel.read_text()))
+    only = set(args.subjects.split(",")) if args.subjects else None
+    views = measure(args.folder, args.fits, json.loads(args.novel.read_text()), only)
     if args.out:
         args.out.write_text(json.dumps({"fractions": FRACTIONS.tolist(), "views": views}))
     summarize(views)

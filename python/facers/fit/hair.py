@@ -119,7 +119,7 @@ its mass beside the midline is cut with the diagonals), 001 L 0.898 → 0.887. O
 (001 003 007 010 013 017 021 025 026 033 039 044 045 061 063 068 070 096 103 135) the refit
 alone gave 0.8870 → 0.8884, both 0.8907.
 
-**The skull in the rounded hull** (:func:`skull_trim`, :data:`TRIM_MAX`; the exponent 1.7).
+**The back's section at ±45°** (:data:`ROUND_HULL_EXPONENT` 1.7; :func:`skull_trim`, off).
 At ±45° the back outline is where the section is extreme along the diagonal, which no input
 photo sees. Measured on main's fits (0dc7448, 2026-12-25, all 100 three-quarter views;
 ``benches/back_section.py``): the render's back outline lay beyond the photo's by a median
@@ -136,23 +136,38 @@ skull alone, and **0.943** for the photos (0.962 at the best translation). The p
 no property of a subject that the inputs show: its left and right views correlate at r = 0.03
 (0.13 at the placement), and it correlates with ``a/b`` or the hair's thickness at the rims at
 |r| ≤ 0.35; so one exponent for everyone, the superellipse whose ``k`` (each row with its own
-``a`` and ``b``) matches the photos' at the median: p = 1.66 at the evaluation's placement, 1.75
+``a`` and ``b``) matches the photos' at the median: p = 1.66 at the evaluation's placement, 1.76
 at the best translation; :data:`ROUND_HULL_EXPONENT` is 1.7. (The three-quarter photos are
 ground truth here, used for that one population constant, as they were for the others; no fit
-sees them.) The hull bounds the hair only, and the skull's own diagonals (from the generic and
-the prior) stood out of the new hull, so the skull's scalp behind the ears' plane and above the
-chin now moves in to it too (:func:`skull_trim`): along its normal, by the distance the march
-finds (steps of :data:`TRIM_STEP_PX`), times the normal's horizontal share (the hull is a stack
-of slices; without it the apex's vanishing slices pulled ``head_top`` down by up to 1 % of the
-head height), at most :data:`TRIM_MAX` of the head height, smoothed outwards over
-:data:`TRIM_SMOOTHING_STEPS` steps and times the scalp weight; the hair is then measured on the
-trimmed skull, which is the Face's :attr:`~facers.Face.skull` (``vertices − hair``). The rims a
-photo sees move only where the skull lay outside that photo's silhouette, and the hair grows
-back there to the silhouette's edge. On 14 subjects (001 003 013 021 029 045 061 068 070 087
-096 103 126 135) the hair's hull at 1.75 alone gave IoU 0.8877 → 0.8895, with the skull's trim
-0.8905. Kept to the cranium (the exponent back to 2 and no trim below the ears' bottoms, where
-the diagonal excess was 0), all 50: 0.9095 against 0.9097 without that, not kept.
-RESULTS_PLACEHOLDER
+sees them.) All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
+--check-eyes``, 2026-12-25, against main 0dc7448's fits): IoU 0.9079 → 0.9096 (median
+0.9175 → 0.9216; 31 views better by more than 0.005, 12 worse), at the best translation
+0.9285 → 0.9301, from the crown 0.9159 → 0.9177; of the IoU lost, the render beyond the photo on
+the face's rows at the ear 0.0123 → 0.0107 and behind it 0.0064 → 0.0048, on the top's rows at
+the ear 0.0090 → 0.0080; the photo's beyond the render behind the ear 0.0105 → 0.0115 and at
+it 0.0036 → 0.0045; far-side outline 1.958 → 1.955 %; NCC 0.611 → 0.614; PSNR through the
+input cameras unchanged (23.11 / 22.76 / 23.46 dB). Gains 009 L +0.016, 092 R +0.015, 066 R
++0.014; losses 001 L −0.020 (loose curls round a bun: the photo's hair beyond the render
+already), 104 R −0.013, 069 L −0.011 (curls down the nape).
+
+The hull bounds the hair only; the skull's own diagonals (from the generic and the prior: its
+``k`` 0.98) stand out of it. :func:`skull_trim` moves the skull's scalp behind the ears' plane
+and above the chin in to the hull too, and is **off** (:data:`TRIM_MAX` 0): along its normal,
+by the distance the march finds (steps of :data:`TRIM_STEP_PX`), times the normal's horizontal
+share (the hull is a stack of slices; without it the apex's vanishing slices pulled
+``head_top`` down by up to 1 % of the head height), at most :data:`TRIM_MAX` of the head height,
+smoothed outwards over :data:`TRIM_SMOOTHING_STEPS` steps and times the scalp weight; the hair is
+then measured on the trimmed skull, which is the Face's :attr:`~facers.Face.skull`. With
+``TRIM_MAX = 0.04``, all 50 fitted again: IoU 0.9098 (median 0.9213; 41 views better than
+main's by more than 0.005, **26 worse**), at the best translation 0.9309, outline 1.921 %, NCC
+0.6145, the render's pixels beyond the photo's at the ear on the face's rows 0.0092, the
+photo's there 0.0057 (the render's ``k`` 1.00 → 0.96): the same mean as the hair's hull alone
+with twice the views worse; and the synthetic subjects (heads of the generic's family, whose
+backs are the generic's) moved off their truth: ``tests/test_customize.py::
+test_silhouettes_help``'s vertex error 0.0050 → 0.0073 (it then fails). Kept to the cranium
+(the exponent back to 2 and no trim below the ears' bottoms, where the diagonal excess was 0):
+IoU 0.9095. The three silhouettes cannot tell a square head from a round one; what is left of
+the section is the prior's and the generic's to carry.
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
@@ -244,12 +259,13 @@ PROTRUSION_HALF_WIDTH = 0.5
 #: The exponent of the rounded hull (:func:`_round_hull`): the hair's outer surface lies within
 #: the superellipse ``|u|^p + |v|^p ≤ 1`` through each slice's silhouette extents (2: an ellipse;
 #: ``None``: the box the three silhouettes carve, unbounded on the diagonals, and no skull trim).
-#: 1.7: the photos' sections at ±45° (module docstring, "The skull in the rounded hull").
+#: 1.7: the photos' sections at ±45° (module docstring, "The back's section at ±45°").
 ROUND_HULL_EXPONENT: float | None = 1.7
 #: The step of :func:`_round_hull`'s march along the normals, in working pixels.
 ROUND_HULL_STEP_PX = 2.0
 #: The skull's scalp behind the ears' plane is moved in to the rounded hull by at most this
-#: fraction of the head height (:func:`skull_trim`; 0: the skull as fitted).
+#: fraction of the head height (:func:`skull_trim`; 0, the default: the skull as fitted; 0.04
+#: measured, module docstring, "The back's section at ±45°").
 TRIM_MAX = 0.0
 #: The step of :func:`skull_trim`'s march inwards, in working pixels.
 TRIM_STEP_PX = 1.0
@@ -545,7 +561,7 @@ def skull_trim(
     (the midline's x, the ears' plane's z)), bounded by ``max_trim``, times the horizontal
     share of the normal (``1 − n_y²``), smoothed over those vertices and multiplied by the
     scalp ``weights``; 0 elsewhere and without
-    :data:`ROUND_HULL_EXPONENT` (module docstring, "The skull in the rounded hull")."""
+    :data:`ROUND_HULL_EXPONENT` (module docstring, "The back's section at ±45°")."""
     v = np.asarray(skull, np.float64)
     w = np.asarray(weights, np.float64)
     out = np.zeros(len(v))
