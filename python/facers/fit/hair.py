@@ -139,7 +139,9 @@ no property of a subject that the inputs show: its left and right views correlat
 ``a`` and ``b``) matches the photos' at the median: p = 1.66 at the evaluation's placement, 1.76
 at the best translation; :data:`ROUND_HULL_EXPONENT` is 1.7. (The three-quarter photos are
 ground truth here, used for that one population constant, as they were for the others; no fit
-sees them.) All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
+sees them. Each half of the subjects alone gives the same constant: the 25 odd-numbered in
+folder order p = 1.64 / 1.76, the 25 others 1.67 / 1.75; the IoU figures below are on the same
+50, so in-sample for this one constant.) All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
 --check-eyes``, 2026-12-25, against main 0dc7448's fits): IoU 0.9079 → 0.9096 (median
 0.9175 → 0.9216; 31 views better by more than 0.005, 12 worse), at the best translation
 0.9285 → 0.9301, from the crown 0.9159 → 0.9177; of the IoU lost, the render beyond the photo on
