@@ -26,7 +26,12 @@ rows (``top/front/render``) 0.0104 → 0.0074, to the photo beyond it there
 (``top/front/photo``) 0.0056 → 0.0100, on the face's rows ``face/front/photo`` 0.0091 → 0.0101,
 ``face/front/render`` 0.0060 → 0.0043. The mean IoU's loss is two views the evaluation's feature
 stage placed 74 and 101 px elsewhere (068 R 0.911 → 0.741, 003 R 0.897 → 0.653; at the best
-shift 0.930 → 0.942 and 0.915 → 0.918); without them 0.9096.
+shift 0.930 → 0.942 and 0.915 → 0.918); without them 0.9096. Same fits' keypoints
+(``benches/eval_frll_fit.py --faces``, not cross-validated): profile line 1.34 → 1.27 % of the
+head height (under the nose −3.93 → −3.44 %, lips −1.86 → −1.68 % signed), landmarks 0.73 →
+0.75 % of the IOD. Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``) worse:
+automatic 78.6 → 79.7 % of eq. 1's error (3–8 points on the seeds that fit modes: their
+truth is the generic head with bumps, not ICT's mean), true keypoints 44.3 % either way.
 """
 
 from __future__ import annotations
