@@ -1,5 +1,8 @@
 """The shape prior with ICT's own mean person as one more mode (issue 18: the forehead and the
-lower face at ±45°), for a bench run: an experiment, not (yet) the package's prior.
+lower face at ±45°), for a bench run: the experiment that the package's ``prior_mean="ict"``
+(the default since, :mod:`facers.prior.model`, the mean mode stored in ``ict_prior.npz``
+version 2) made a feature; kept to reproduce its figures (it prepends its own offset to the
+``mean="generic"`` basis; the packaged mode differs from it by 3.7e-5 model units at most).
 
 The packaged prior is ``generic + Σ wᵢ·Bᵢ``: ICT's modes about the *generic head*, which the
 registration (:mod:`facers.prior.build`) deformed ICT's neutral onto. ICT's PCA is about its own

@@ -36,6 +36,12 @@ def prior() -> ShapePrior:
 
 
 @pytest.fixture(scope="module")
+def ict_prior() -> ShapePrior:
+    """The prior with the mean mode first (the fit's default, ``prior_mean="ict"``)."""
+    return ShapePrior.load(mean="ict")
+
+
+@pytest.fixture(scope="module")
 def head() -> facers.Head:
     return facers.load_generic()
 
@@ -73,6 +79,64 @@ def test_packaged_prior_is_compact_and_attributed(prior: ShapePrior, head: facer
     assert 0.01 < size < 0.1
 
 
+def test_the_mean_mode_is_ict_mean_person_minus_the_generic_head(
+    prior: ShapePrior, ict_prior: ShapePrior, head: facers.Head
+) -> None:
+    """``mean="ict"``: mode 0 is the mean mode, then ICT's modes as ``mean="generic"`` has
+    them; the mean mode is mirror-symmetric and about 3.5 % of the head height (RMS)."""
+    from scipy.spatial import cKDTree
+
+    assert ict_prior.mean_mode and not prior.mean_mode
+    assert ict_prior.n_modes == prior.n_modes + 1
+    assert ShapePrior.load(mean="ict") is ict_prior  # read once per process, per mean
+    np.testing.assert_allclose(ict_prior.modes[:, :, 1:], prior.modes, atol=1e-7)
+    v = head.vertices.astype(np.float64)
+    height = float(np.ptp(v[:, 1]))
+    m0 = ict_prior.basis[0].astype(np.float64)
+    rms = float(np.sqrt((m0**2).sum(1).mean()))
+    assert 0.02 < rms / height < 0.06, rms / height
+    mirror = cKDTree(v).query(v * [-1.0, 1.0, 1.0])[1]
+    asym = m0[mirror] * [-1.0, 1.0, 1.0] - m0
+    assert float(np.sqrt((asym**2).sum(1).mean())) < 0.01 * rms
+    # ICT's modes do not hold it: their best combination leaves a quarter of it, with
+    # weights far beyond their N(0, 1) (measured: 25 %, weights up to 15)
+    all_modes = prior.basis.astype(np.float64).reshape(prior.n_modes, -1).T
+    coef = np.linalg.lstsq(all_modes, m0.reshape(-1), rcond=None)[0]
+    assert np.linalg.norm(m0.reshape(-1) - all_modes @ coef) > 0.15 * np.linalg.norm(m0)
+    assert np.abs(coef).max() > 6
+    with pytest.raises(facers.InputError, match="mean"):
+        ShapePrior.load(mean="ict-ish")
+
+
+@needs_shared
+def test_the_mean_mode_takes_the_landmarks_to_ict_mean_person(
+    ict_prior: ShapePrior, head: facers.Head
+) -> None:
+    """The generic head plus the mean mode is ICT's neutral (its mean person) moved into the
+    model frame by the build's similarity, where the transfer takes ICT's own offsets: the
+    chin, nose tip and subnasale lie 0.046–0.067 from ICT's (the similarity's residual) and
+    within 0.008 with it. The eye and mouth corners and the brows lie where the transfer
+    extends its neighbours' offsets (ICT's openings, the forehead): they move only part of the
+    way (15 landmarks: 0.057 → 0.036 mean, measured)."""
+    ict = build_mod.load_ict(SOURCE)
+    sim = ict_prior.info["similarity"]
+    s, rot = float(sim["scale_per_cm"]), np.asarray(sim["rotation"])
+    trans = np.asarray(sim["translation"])
+    ict_ids = ict.landmarks68[list(build_mod.LANDMARK_PAIRS)]
+    theirs = s * ict.neutral[ict_ids].astype(np.float64) @ rot.T + trans
+    names = list(build_mod.LANDMARK_PAIRS.values())
+    ours = np.array([head.landmarks[n] for n in names])
+    v = head.vertices.astype(np.float64)
+    w = np.zeros(ict_prior.n_modes)
+    w[0] = 1.0
+    person = ict_prior.shape(w).astype(np.float64)
+    before = np.linalg.norm(v[ours] - theirs, axis=1)
+    after = np.linalg.norm(person[ours] - theirs, axis=1)
+    mid = [names.index(n) for n in ("chin", "nose_tip", "subnasale")]
+    assert before[mid].min() > 0.04 and after[mid].max() < 0.01, (before[mid], after[mid])
+    assert after.mean() < 0.75 * before.mean(), (before.mean(), after.mean())
+
+
 def test_shape_is_mean_plus_weighted_modes(prior: ShapePrior, head: facers.Head) -> None:
     assert np.array_equal(prior.shape(np.zeros(3)), head.vertices)
     w = np.array([0.5, -1.0, 2.0])
@@ -89,9 +153,57 @@ def test_people_keep_the_topology_and_rig_valid(
     prior: ShapePrior, head: facers.Head, index: int
 ) -> None:
     name, w = _people(prior)[index]
+    _check_person(head, prior.shape(w).astype(np.float64), name)
+
+
+#: The mean mode's weights the basis keeps valid (no triangle turned over, the rig's checks),
+#: measured 2026-12-25: alone from −0.75 to 0.9, with five people of :func:`_people` (ICT's
+#: modes at up to ±3) from −0.25 to 0.5 (at 0.75 one of them turns 2 triangles over, at −0.75
+#: 2–10); the fits on FRLL-50 choose 0.42–0.76. Beyond, it is not (below).
+MEAN_MODE_ALONE = (-0.75, -0.25, 0.5, 0.9)
+MEAN_MODE_WITH_PEOPLE = (-0.25, 0.25, 0.5)
+
+
+def _mean_people(prior: ShapePrior) -> list[tuple[str, NDArray[np.float64]]]:
+    """The mean mode at :data:`MEAN_MODE_ALONE` alone and at :data:`MEAN_MODE_WITH_PEOPLE`
+    with five of :func:`_people`'s draws."""
+    out = []
+    for w0 in MEAN_MODE_ALONE:
+        w = np.zeros(prior.n_modes)
+        w[0] = w0
+        out.append((f"mean mode at {w0:+.2f}", w))
+    for w0 in MEAN_MODE_WITH_PEOPLE:
+        for name, draw in _people(prior)[:5]:
+            w = np.concatenate([[w0], draw[:-1]])
+            out.append((f"mean mode at {w0:+.2f}, {name}", w))
+    return out
+
+
+@pytest.mark.parametrize("index", range(len(MEAN_MODE_ALONE) + 5 * len(MEAN_MODE_WITH_PEOPLE)))
+def test_the_mean_mode_keeps_the_topology_and_rig_valid(
+    ict_prior: ShapePrior, head: facers.Head, index: int
+) -> None:
+    name, w = _mean_people(ict_prior)[index]
+    _check_person(head, ict_prior.shape(w).astype(np.float64), name)
+
+
+@pytest.mark.xfail(strict=True, reason="known: the mean mode at ±3 turns triangles over")
+@pytest.mark.parametrize("w0", [-3.0, 3.0])
+def test_the_mean_mode_at_three_sigma(ict_prior: ShapePrior, head: facers.Head, w0: float) -> None:
+    """Measured 2026-12-25: at −3 the chin, the ears' lobes and the upper lip turn 686
+    triangles over (at −1 eight by the brows), at +3 the ears 6 916 (their affine map of ICT's
+    ear, from +2 on; at +1.25 four by the subnasale): the mean mode is ICT's mean person, not
+    a population's spread. Strict: it fails the day it holds, to move it into the test above."""
+    w = np.zeros(ict_prior.n_modes)
+    w[0] = w0
+    _check_person(head, ict_prior.shape(w).astype(np.float64), f"mean mode at {w0:+.0f}")
+
+
+def _check_person(head: facers.Head, v: F, name: str) -> None:
+    """No triangle turned over, the rig valid, landmarks in order, lips closed, eyeballs
+    moved as wholes by their lid margins, and the muscles and jaw still pose."""
     v0 = head.vertices.astype(np.float64)
     t = head.triangles
-    v = prior.shape(w).astype(np.float64)
     # no triangle turns over
     cos = (_normals(v, t) * _normals(v0, t)).sum(1)
     assert (cos > 0).all(), f"{name}: {(cos <= 0).sum()} triangles turned over"
@@ -206,13 +318,18 @@ def _pitched(head: facers.Head, degrees: float) -> facers.Head:
 
 
 def _scene(
-    prior: ShapePrior, head: facers.Head, rng: np.random.Generator, noise: float, n: int = 1500
-) -> tuple[dict[str, Any], Constraints, F, F]:
-    """A known person, posed and scaled, seen through constraints relative to eq. 1's mesh."""
+    prior: ShapePrior, head: facers.Head, rng: np.random.Generator, noise: float, n: int = 1500,
+    w0: float | None = None,
+) -> tuple[dict[str, Any], Constraints, F, F]:  # fmt: skip
+    """A known person, posed and scaled, seen through constraints relative to eq. 1's mesh
+    (``w0``: the mean mode's weight, mode 0 of a ``mean="ict"`` prior)."""
     v = head.vertices.astype(np.float64)
     o = 0.5 * (v.min(0) + v.max(0))
     w = np.zeros(prior.n_modes)
     w[:30] = rng.standard_normal(30)
+    if w0 is not None:
+        assert prior.mean_mode
+        w[0] = w0
     scales = np.array([1.04, 1.0, 0.97])
     t = math.radians(0.8)
     rot = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
@@ -244,6 +361,28 @@ def test_map_fit_recovers_known_weights_scales_and_pose(
     assert err < 0.003 < 0.1 * start
     assert fit.residual_rms < 0.003
     json.dumps(fit.to_json())
+
+
+@pytest.mark.parametrize("w0", [0.6, -1.2, 2.0])
+def test_map_fit_recovers_the_mean_mode_weight(
+    ict_prior: ShapePrior, head: facers.Head, w0: float
+) -> None:
+    """A person ``generic + w₀·mean mode + Σ wᵢ·Bᵢ``, posed and scaled, seen through noisy
+    rows: the fit (as the customization runs it, ``select_modes``) recovers w₀ and the first
+    modes; without the mean mode (``mean="generic"``) the same rows are fitted worse."""
+    pitched = _pitched(head, 8.0)
+    known, cons, v1, truth = _scene(ict_prior, pitched, np.random.default_rng(11), noise=0.002,
+                                    w0=w0)  # fmt: skip
+    fit = ict_prior.fit(pitched, cons, reference=v1, noise=0.002, select_modes=True)
+    assert fit.mean_mode and fit.to_json()["mean"] == "ict"
+    assert fit.modes >= 30  # the person's modes (the first 30)
+    assert abs(fit.weights[0] - w0) < 0.05, fit.weights[0]
+    np.testing.assert_allclose(fit.weights[1:8], known["weights"][1:8], atol=0.3)
+    err = float(np.sqrt(((fit.vertices - truth) ** 2).sum(1).mean()))
+    generic = ShapePrior.load().fit(pitched, cons, reference=v1, noise=0.002, select_modes=True)
+    assert not generic.mean_mode and generic.to_json()["mean"] == "generic"
+    err_generic = float(np.sqrt(((generic.vertices - truth) ** 2).sum(1).mean()))
+    assert err < 0.004 and err < 0.5 * err_generic, (err, err_generic)
 
 
 def test_the_rows_choose_the_modes(prior: ShapePrior, head: facers.Head) -> None:
@@ -370,6 +509,10 @@ BAD = {
     "block": (_member("block0_sources", lambda a: a[:-1]), "block0_matrix"),
     "other head": (_set("n_vertices", 1000), "member 'rows_indptr'"),
     "other triangles": (_set("triangles_digest", "0" * 32), "other triangles"),
+    "no mean mode": (_member("mean_mode", None), "missing member 'mean_mode'"),
+    "mean mode shape": (_member("mean_mode", lambda a: a[:-1]), "member 'mean_mode'"),
+    "mean mode dtype": (_member("mean_mode", lambda a: a.astype(np.int8)), "member 'mean_mode'"),
+    "mean mode nan": (_member("mean_mode", lambda a: a * np.float16(np.nan)), "non-finite"),
 }
 
 
@@ -379,6 +522,25 @@ def test_bad_basis_files_raise(tmp_path: Path, case: str) -> None:
     path = _rewrite(tmp_path, change)
     with pytest.raises(facers.FacersIOError, match=message) as info:
         ShapePrior.load(path)
+    assert str(path) in str(info.value)
+
+
+def _version_1(header: dict[str, Any], members: dict[str, Any]) -> None:
+    """The packaged file as version 1 wrote it (main 0dc7448's): no mean mode."""
+    header["version"] = 1
+    del members["mean_mode"]
+
+
+def test_a_version_1_file_loads_without_the_mean_mode(tmp_path: Path, prior: ShapePrior) -> None:
+    """A version-1 file (no mean mode) still loads with ``mean="generic"``, the very basis
+    (the fit with ``prior_mean="generic"`` is main's); ``mean="ict"`` from it is refused with
+    a FacersIOError naming the file, not fitted without the mean mode silently."""
+    path = _rewrite(tmp_path, _version_1)
+    old = ShapePrior.load(path)
+    assert not old.mean_mode and old.n_modes == prior.n_modes
+    np.testing.assert_array_equal(old.modes, prior.modes)
+    with pytest.raises(facers.FacersIOError, match="no mean mode") as info:
+        ShapePrior.load(path, mean="ict")
     assert str(path) in str(info.value)
 
 
@@ -426,8 +588,9 @@ def test_customize_with_the_prior(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(prior_model, "_select_modes", lambda rows, *_: rows.bq.shape[2])
     face = facers.customize(sub.front, sub.left, sub.right, prior="ict", texture=False)
     report = face.report["prior"]
-    assert report["model"] == "ict" and len(report["weights"]) == 100
-    assert report["modes"] == 100
+    # the mean mode's weight first (prior_mean="ict", the default), then ICT's 100
+    assert report["model"] == "ict" and report["mean"] == "ict" and len(report["weights"]) == 101
+    assert report["modes"] == 101
     assert report["rows"] > 100 and report["residual_rms"] < 0.02
     # the weights go into the .face file: a typed member at full precision (version 5), the
     # report keeps them rounded for people
@@ -446,6 +609,17 @@ def test_customize_with_the_prior(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert ((_normals(v, t) * _normals(facers.load_generic().vertices.astype(np.float64), t))
             .sum(1) <= 0).sum() == 0  # fmt: skip
     assert np.isfinite(face.pose("happy")).all()
+    # without the mean mode: ICT's 100 weights, as every file before it had (they load and
+    # pose the same way: the .face file's K is free, the report names the mean)
+    generic = facers.customize(sub.front, sub.left, sub.right, prior_mean="generic",
+                               texture=False)  # fmt: skip
+    assert generic.report["prior"]["mean"] == "generic"
+    assert generic.prior_weights is not None and len(generic.prior_weights) == 100
+    old = facers.load(generic.save(tmp_path / "generic.face"))
+    assert old.prior_weights is not None and len(old.prior_weights) == 100
+    assert np.isfinite(old.pose("happy")).all()
+    with pytest.raises(facers.InputError, match="prior_mean"):
+        facers.customize(sub.front, sub.left, sub.right, prior_mean="mean", texture=False)
     none = facers.customize(sub.front, sub.left, sub.right, prior="none", texture=False)
     assert none.report["prior"] == {"model": "none"} and none.prior_weights is None
     # it morphs with a face fitted without the prior, and exports rigged

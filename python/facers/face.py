@@ -48,7 +48,8 @@ class Face(Head):
         Per-corner indices into ``uv``.
     prior_weights : (K,) float64 or None
         The shape prior's identity weights the fit found (:mod:`facers.prior`; ICT's
-        coefficients, N(0, 1) a priori; the model is named in ``report["prior"]["model"]``),
+        coefficients, N(0, 1) a priori; the model is named in ``report["prior"]["model"]``;
+        with ``report["prior"]["mean"] == "ict"``, the default, the first is the mean mode's),
         or None for a face fitted without a prior (``prior="none"``), a morph, or a face
         fitted before facers had one. Kept in the ``.face`` file (member ``prior_weights``,
         version 5; read from the report of version-4 files).

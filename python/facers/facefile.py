@@ -22,7 +22,9 @@ reads it), uncompressed, never holding Python objects. Its members are declared 
 ``uv_triangles``      (T, 3) int32 per-corner indices into ``uv``
 ``prior_weights``     (K,) float64, finite, within ±1000: the shape prior's identity weights
                       (a face fitted with a prior only; the model's name is the report's
-                      ``"prior"`` entry)
+                      ``"prior"`` entry; K is free: with its ``"mean": "ict"`` the first weight
+                      is the mean mode's, then ICT's 100, :mod:`facers.prior`; without
+                      ``"mean"``, or ``"generic"``, ICT's 100 alone)
 ``hair``              (N, 3) float32, finite, within ±2 model units: the hair layer's
                       displacement per vertex (:mod:`facers.fit.hair`; ``vertices`` hold the
                       skull plus it; a face with a hair layer only)

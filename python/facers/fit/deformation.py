@@ -323,7 +323,7 @@ def deform_mesh(
     """Stage 7 (module docstring): ``base`` (default eq. 1's aligned mesh) deformed to the
     constraints and, with ``options.silhouettes``, to the silhouettes."""
     if deformation.prior == "ict":
-        _READ_PRIOR.submit(_read_prior)  # read while the silhouette passes run
+        _READ_PRIOR.submit(_read_prior, deformation.prior_mean)  # read while the passes run
     aligned = constrained.aligned
     norm, head, proj = aligned.normalized, aligned.head, aligned.projection
     v1 = aligned.vertices if base is None else np.asarray(base, np.float64)
@@ -381,7 +381,7 @@ def deform_mesh(
         rows = fixed + silhouettes
         cons = rows.displacements(v1)
         if np.isfinite(np.asarray(cons.values)).any():
-            fit = _prior_fit(head, cons, v1, proj.scale, sig)
+            fit = _prior_fit(head, cons, v1, proj.scale, sig, deformation.prior_mean)
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
                 base2 = fit.vertices.astype(np.float64)
                 v2 = _interpolate_local(base2, rows, sig, affine, head)
@@ -406,7 +406,8 @@ def deform_mesh(
                         silhouettes = silhouettes + extra
                         if PRIOR_REFIT:
                             cons = (rows + extra).displacements(v1)
-                            refit = _prior_fit(head, cons, v1, proj.scale, sig)
+                            refit = _prior_fit(head, cons, v1, proj.scale, sig,
+                                               deformation.prior_mean)  # fmt: skip
                             if refit.modes:
                                 fit, base2 = refit, refit.vertices.astype(np.float64)
                         v2 = _interpolate_local(base2, rows + extra, sig, affine, head)
@@ -553,20 +554,22 @@ PRIOR_REFIT = True
 _READ_PRIOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="facers-prior")
 
 
-def _read_prior() -> None:
-    """:meth:`facers.prior.ShapePrior.load` of the packaged prior; an error is left for
-    :func:`_prior_fit` to raise (it reads the file again)."""
+def _read_prior(mean: str) -> None:
+    """:meth:`facers.prior.ShapePrior.load` of the packaged prior (``mean``: ``prior_mean``);
+    an error is left for :func:`_prior_fit` to raise (it reads the file again)."""
     from ..prior import ShapePrior
 
     with contextlib.suppress(Exception):
-        ShapePrior.load()
+        ShapePrior.load(mean=mean)
 
 
 def _prior_fit(
-    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float
-) -> PriorFit:
+    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float,
+    mean: str = "ict",
+) -> PriorFit:  # fmt: skip
     """The shape prior's MAP fit (module docstring) of the rows ``cons`` (displacements from
-    eq. 1's mesh ``v1``) for the (pitched) generic ``head``."""
+    eq. 1's mesh ``v1``) for the (pitched) generic ``head``; ``mean`` the ``prior_mean``
+    option (:meth:`facers.prior.ShapePrior.load`'s ``mean``)."""
     from ..head import load_generic
     from ..prior import NOISE_PX, ShapePrior
 
@@ -576,8 +579,9 @@ def _prior_fit(
     ):
         raise InputError("prior: 'ict' needs a head with the generic head's triangles (the "
                          "basis is on its vertices); pass prior='none'")  # fmt: skip
-    return ShapePrior.load().fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit,
-                                 sigma=sigma, select_modes=True)  # fmt: skip
+    prior = ShapePrior.load(mean=mean)
+    return prior.fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit, sigma=sigma,
+                     select_modes=True)  # fmt: skip
 
 
 def _split_planar(

@@ -25,7 +25,8 @@ constraints   ``landmarks``,          which keypoints constrain their landmarks;
               ``silhouette_passes``,
               ``smoothing``
 deformation   ``sigma``, ``affine``,  eq. 3's kernel width and affine part; the shape prior
-              ``prior``
+              ``prior``,              and its mean (ICT's mean person as a mode, or the
+              ``prior_mean``          generic head's modes alone)
 hair          ``hair``, ``hair_max``  the hair layer over the skull (:mod:`facers.fit.hair`)
                                       and its bound
 texture       ``texture``,            the texture (SPEC §2): whether to build it, how (the
@@ -374,6 +375,12 @@ class DeformOptions(_Options):
         "ict", "the statistical shape prior fitted to the constraints before eq. 3 "
         "(facers.prior): ict (ICT Face Model Light's identity modes) or none (eq. 3 on eq. 1's "
         "mesh, as the paper)", "choice", choices=("ict", "none"),
+    )  # fmt: skip
+    prior_mean: str = option(
+        "ict", "the shape prior's mean (prior=ict): ict (ICT's mean person as one more mode, "
+        "N(0, 1) like the others: on FRLL-50 at +-45 deg NCC 0.611 -> 0.666, far-side outline "
+        "1.96 -> 1.92 %) or generic (ICT's modes about the generic head alone)", "choice",
+        choices=("ict", "generic"),
     )  # fmt: skip
 
 

@@ -4,6 +4,7 @@ modes on the generic head, and their MAP fit to the fit's constraints.
 >>> from facers.prior import ShapePrior
 >>> prior = ShapePrior.load()                       # the packaged basis: K modes on N vertices
 >>> person = prior.shape(w)                          # generic + Σ wᵢ·Bᵢ, w ~ N(0, 1)
+>>> with_mean = ShapePrior.load(mean="ict")          # mode 0: ICT's mean person − generic
 >>> fit = prior.fit(head, constraints, reference=v1)  # pose, eq. 1's scales and w, MAP
 
 The basis derives from the ICT Face Model Light (ICT-FaceKit, Copyright (c) 2020 USC Institute

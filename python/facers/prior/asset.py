@@ -9,7 +9,7 @@ that takes them onto the head's; :func:`decode` rebuilds the basis in model unit
 (N, 3, K) array (the layout the fit reads: a vertex's modes side by side).
 
 ``header``           uint8, the UTF-8 bytes of a JSON object: ``"format": "facers-shape-prior"``,
-                     ``"version": 1``, ``"n_vertices"`` (the head's N), ``"triangles_digest"``
+                     ``"version": 2``, ``"n_vertices"`` (the head's N), ``"triangles_digest"``
                      and ``"vertices_digest"`` (:func:`head_digests` of the head it was made for),
                      ``"n_modes"`` K, ``"encoding"`` (``"int8"`` or ``"float16"``),
                      ``"parts"`` (names), ``"blocks"`` (name and mode of each), ``"attribution"``,
@@ -32,6 +32,13 @@ that takes them onto the head's; :func:`decode` rebuilds the basis in model unit
                      at each of its vertices (an affine map)
 ``fade``             (N,) float32: finally, each vertex's offsets are multiplied by its fade
                      (1 but towards the neck's cut)
+``mean_mode``        (V, 3) float16 (version 2): ICT's own mean person minus the generic head
+                     (the registered ICT → ICT's neutral, model units) at the same V vertices,
+                     moved onto the head by the same map as the modes: the *mean mode*
+                     (:meth:`facers.prior.ShapePrior.load`'s ``mean="ict"``). float16 rounds
+                     it by at most 6e-5 model units (0.003 % of the head height)
+
+History: version 1 had no ``mean_mode``; it is still read (then without the mean mode).
 
 The licence of the source data (MIT) is ``facers/data/ICT-FaceKit-LICENSE.txt``; it goes with
 this file wherever it goes.
@@ -55,6 +62,7 @@ __all__ = [
     "ASSET_FILE",
     "ASSET_FORMAT",
     "ASSET_VERSION",
+    "ASSET_VERSIONS_READ",
     "ATTRIBUTION",
     "LICENSE_FILE",
     "decode",
@@ -64,7 +72,9 @@ __all__ = [
 ]
 
 ASSET_FORMAT = "facers-shape-prior"
-ASSET_VERSION = 1
+ASSET_VERSION = 2
+#: The versions :func:`read` accepts (version 1: no mean mode).
+ASSET_VERSIONS_READ = (1, 2)
 ASSET_FILE = "ict_prior.npz"
 LICENSE_FILE = "ICT-FaceKit-LICENSE.txt"
 ATTRIBUTION = (
@@ -164,9 +174,10 @@ def _check(members: Mapping[str, NDArray[Any]]) -> dict[str, Any]:
     if not isinstance(header, dict) or header.get("format") != ASSET_FORMAT:
         got = header.get("format") if isinstance(header, dict) else None
         raise FacersIOError(f"not a {ASSET_FORMAT!r} file (format {got!r})")
-    if header.get("version") != ASSET_VERSION:
+    if header.get("version") not in ASSET_VERSIONS_READ:
+        reads = ", ".join(map(str, ASSET_VERSIONS_READ))
         raise FacersIOError(f"unsupported {ASSET_FORMAT} version {header.get('version')!r} "
-                            f"(this facers reads {ASSET_VERSION})")  # fmt: skip
+                            f"(this facers reads {reads})")  # fmt: skip
     try:
         n = int(header["n_vertices"])
         k = int(header["n_modes"])
@@ -187,6 +198,9 @@ def _check(members: Mapping[str, NDArray[Any]]) -> dict[str, Any]:
     if nnz and int(indices.max()) >= nv:
         raise FacersIOError(f"rows_indices refers past the {nv} stored ICT vertices")
     floats = [("modes", modes), ("mode_scale", scale), ("rows_weights", weights), ("fade", fade)]
+    if header["version"] >= 2:
+        floats.append(("mean_mode", _member(members, "mean_mode", ("float16", "float32"),
+                                            (nv, 3))))  # fmt: skip
     for i, mode in enumerate(block_modes):
         if mode not in ("add", "set"):
             raise FacersIOError(f"header: block {i} has mode {mode!r} (expected 'add' or 'set')")
@@ -212,14 +226,29 @@ def _check(members: Mapping[str, NDArray[Any]]) -> dict[str, Any]:
     return header
 
 
+def has_mean_mode(header: Mapping[str, Any]) -> bool:
+    """Whether a checked archive (:func:`read`) holds the mean mode (version 2 on)."""
+    return int(header["version"]) >= 2
+
+
 def decode(header: Mapping[str, Any], members: Mapping[str, NDArray[Any]],
-           vertices: NDArray[Any], n_modes: int | None = None) -> NDArray[np.float32]:  # fmt: skip
+           vertices: NDArray[Any], n_modes: int | None = None,
+           mean_mode: bool = False) -> NDArray[np.float32]:  # fmt: skip
     """The (N, 3, K) float32 basis in model units from a checked archive (:func:`read`), for a
     head with ``vertices`` (N, 3) (the parts' affine maps act on them); the first ``n_modes``
-    modes only when given."""
+    modes only when given. ``mean_mode``: the mean mode first, then those (K + 1 modes; a
+    version-1 file has none: :class:`FacersIOError`)."""
     k = int(header["n_modes"]) if n_modes is None else int(n_modes)
     n = int(header["n_vertices"])
     modes = members["modes"][:, :, :k].astype(np.float32) * members["mode_scale"][:k]
+    if mean_mode:
+        if not has_mean_mode(header) or "mean_mode" not in members:
+            raise FacersIOError(
+                f"a version-{header['version']} file has no mean mode (version 2 on); load it "
+                "with mean='generic'"
+            )
+        mean = members["mean_mode"].astype(np.float32)[:, :, None]
+        modes = np.concatenate([mean, modes], axis=2)
     rows = sparse.csr_matrix(
         (members["rows_weights"], members["rows_indices"].astype(np.int32),
          members["rows_indptr"]), shape=(n, modes.shape[0]),

@@ -55,6 +55,10 @@ How it is made
    rim's offsets, and each ear by the affine map that best fits the offsets of ICT's ear (so
    it keeps its shape and its place against the head). Finally the offsets fade out
    (:data:`FADE_FROM_Y`) towards the neck's cut, where ICT's neck becomes its shoulders.
+4. **The mean mode**: ICT's neutral (its mean person) after step 1's similarity minus the
+   registered ICT (which lies on the generic head), at the same ICT vertices, moved onto the
+   head by step 3's map like a mode (member ``mean_mode``, float16: 3.7e-5 model units at most
+   from the float32 offset; :class:`facers.prior.ShapePrior`'s ``mean="ict"``).
 
 Measured (the asset's header, ``"registration"`` and ``"transfer"``; model units, the head is
 2.09 high): after the similarity alone the 15 landmarks are 0.057 apart (mean; 2.7 % of the
@@ -469,6 +473,9 @@ def build(
     remap = np.full(len(ict.neutral), -1, np.int64)
     remap[used] = np.arange(len(used))
     stored, scale = asset_mod.encode_modes(modes[used], encoding)
+    # The mean mode: ICT's mean person (its neutral, similarity-aligned) minus the registered
+    # ICT (which lies on the generic head), at the same vertices, moved by the same map.
+    mean_mode = (reg.aligned - reg.vertices)[used].astype(np.float16)
     rows = tmap.rows.tocsr()
     rows.sort_indices()
     index_dtype = np.uint16
@@ -479,6 +486,7 @@ def build(
         "rows_indices": remap[rows.indices].astype(index_dtype),
         "rows_weights": rows.data.astype(np.float32),
         "fade": tmap.fade.astype(np.float32),
+        "mean_mode": mean_mode,
     }
     for i, (_, _, targets, sources, mat) in enumerate(tmap.blocks):
         arrays[f"block{i}_targets"] = targets.astype(np.int32)

@@ -6,6 +6,16 @@ vertices (:mod:`facers.prior.build`); mode i is one standard deviation of ICT's 
 the weights are ICT's own identity coefficients and a person drawn with w ~ N(0, I) is as
 plausible on facers' mesh as on ICT's.
 
+The mean mode (:meth:`ShapePrior.load`'s ``mean="ict"``, the fit's default ``prior_mean``).
+ICT's PCA is about its own neutral, ICT's mean person, and the basis's mean is the generic
+head, which differs from it most where no photo sees a head (3.5 % of the head height RMS,
+8.5 % at most; the forehead's sides lie further in and back on ICT's mean, its chin fuller).
+With ``mean="ict"`` mode 0 is that difference ("ICT's mean person minus the generic head",
+moved onto the head by the modes' own map), N(0, 1) like the rest, so that w₀ = 1 is ICT's
+mean person and the rows choose w₀ as they choose every weight (0.42–0.76 on FRLL-50). The
+basis stays valid (no triangle turned over) for w₀ alone in −0.75 … 0.9, not at ±3
+(``tests/test_prior.py``).
+
 The MAP fit (:meth:`ShapePrior.fit`)
 ------------------------------------
 Eq. 1 maps the (possibly pitched) generic head ``h`` to ``h₁ = o + diag(k₀)(h − o)``, and the
@@ -156,6 +166,9 @@ class PriorFit:
     modes : int
         The modes fitted (``select_modes``: the model the rows chose; 0: none, ``vertices``
         are eq. 1's head as it was passed in).
+    mean_mode : bool
+        Whether ``weights[0]`` is the mean mode's (:attr:`ShapePrior.mean_mode`; 1: ICT's mean
+        person), the rest ICT's coefficients.
     """
 
     vertices: NDArray[np.float32]
@@ -169,6 +182,7 @@ class PriorFit:
     outliers: int
     iterations: int
     modes: int = -1
+    mean_mode: bool = False
 
     def __post_init__(self) -> None:
         if self.modes < 0:
@@ -183,6 +197,7 @@ class PriorFit:
             "translation": [float(x) for x in self.translation],
             "rows": self.rows, "residual_rms": self.residual_rms, "outliers": self.outliers,
             "iterations": self.iterations, "modes": self.modes,
+            "mean": "ict" if self.mean_mode else "generic",
         }  # fmt: skip
 
 
@@ -222,7 +237,7 @@ def _kabsch(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float6
     return out
 
 
-_DEFAULT: dict[int | None, ShapePrior] = {}
+_DEFAULT: dict[tuple[int | None, str], ShapePrior] = {}
 _LOCK = threading.Lock()
 
 
@@ -245,6 +260,11 @@ class ShapePrior:
         Whose data the basis derives from, and its licence.
     source : str
         The file it was read from.
+    info : dict
+        The file's header.
+    mean_mode : bool
+        Whether mode 0 is the mean mode (ICT's mean person minus the generic head;
+        :meth:`load`'s ``mean="ict"``), the rest ICT's modes.
 
     Examples
     --------
@@ -259,6 +279,7 @@ class ShapePrior:
     attribution: str = ""
     source: str = ""
     info: dict[str, Any] = field(default_factory=dict)
+    mean_mode: bool = False
 
     def __post_init__(self) -> None:
         for name, dtype in (("mean", np.float32), ("triangles", np.int64),
@@ -290,7 +311,7 @@ class ShapePrior:
     @classmethod
     def load(
         cls, path: str | Path | None = None, *, head: Head | None = None,
-        n_modes: int | None = None,
+        n_modes: int | None = None, mean: str = "generic",
     ) -> ShapePrior:  # fmt: skip
         """Read a prior file (default: the packaged ICT prior, read once per process).
 
@@ -303,29 +324,39 @@ class ShapePrior:
             The head the file was made for (default :func:`facers.load_generic`): its vertex
             count and triangles must be the file's.
         n_modes : int, optional
-            Keep the first this many modes (1 … the file's).
+            Keep the first this many of ICT's modes (1 … the file's).
+        mean : {"generic", "ict"}, default "generic"
+            ``"generic"``: the modes about the generic head (ICT's 100, :attr:`mean_mode`
+            False). ``"ict"``: the *mean mode* first, ICT's mean person minus the generic head
+            (moved onto it as the modes are), then ICT's modes: K + 1 modes, all N(0, 1), so
+            that ``w₀ = 1`` is ICT's mean person and ``weights[1:]`` are ICT's coefficients
+            (the fit's default, :class:`facers.fit.options.DeformOptions`' ``prior_mean``).
 
         Raises
         ------
         FacersIOError
             A missing, truncated or corrupt file, another format or version, a member of the
-            wrong shape or dtype, or a file made for another head (the message names the file).
+            wrong shape or dtype, a file made for another head, or ``mean="ict"`` from a
+            version-1 file (it has no mean mode; the message names the file).
         """
+        if mean not in ("generic", "ict"):
+            raise InputError(f"mean: expected 'generic' or 'ict', got {mean!r}")
         if path is None and head is None:
             with _LOCK:
-                if n_modes not in _DEFAULT:
+                key = (n_modes, mean)
+                if key not in _DEFAULT:
                     ref = resources.files("facers") / "data" / asset_mod.ASSET_FILE
                     with resources.as_file(ref) as p:
-                        _DEFAULT[n_modes] = cls._read(Path(p), load_generic(), n_modes)
-                return _DEFAULT[n_modes]
+                        _DEFAULT[key] = cls._read(Path(p), load_generic(), n_modes, mean)
+                return _DEFAULT[key]
         if path is None:
             ref = resources.files("facers") / "data" / asset_mod.ASSET_FILE
             with resources.as_file(ref) as p:
-                return cls._read(Path(p), head or load_generic(), n_modes)
-        return cls._read(Path(path), head or load_generic(), n_modes)
+                return cls._read(Path(p), head or load_generic(), n_modes, mean)
+        return cls._read(Path(path), head or load_generic(), n_modes, mean)
 
     @classmethod
-    def _read(cls, path: Path, head: Head, n_modes: int | None) -> ShapePrior:
+    def _read(cls, path: Path, head: Head, n_modes: int | None, mean: str) -> ShapePrior:
         header, members = asset_mod.read(path)
         if int(header["n_vertices"]) != head.n_vertices:
             raise FacersIOError(
@@ -338,11 +369,14 @@ class ShapePrior:
         k = int(header["n_modes"])
         if n_modes is not None and not (isinstance(n_modes, int) and 1 <= n_modes <= k):
             raise InputError(f"n_modes: expected an int in 1 … {k}, got {n_modes!r}")
-        basis = asset_mod.decode(header, members, head.vertices, n_modes)
+        try:
+            basis = asset_mod.decode(header, members, head.vertices, n_modes, mean == "ict")
+        except FacersIOError as exc:
+            raise FacersIOError(f"{path}: {exc}") from None
         if not np.isfinite(basis).all():
             raise FacersIOError(f"{path}: the decoded basis holds non-finite values")
         return cls(head.vertices, head.triangles, basis, str(header.get("attribution", "")),
-                   str(path), header)  # fmt: skip
+                   str(path), header, mean_mode=mean == "ict")  # fmt: skip
 
     def license_text(self) -> str:
         """The licence of the data the packaged basis derives from (ICT-FaceKit's MIT text)."""
@@ -486,7 +520,7 @@ class ShapePrior:
                     rotation=np.eye(3), translation=t0, origin=o, rows=m,
                     residual_rms=float(np.sqrt(np.mean(resid0**2))),
                     outliers=int((np.abs(resid0) > HUBER * marginal).sum()), iterations=0,
-                    modes=0,
+                    modes=0, mean_mode=self.mean_mode,
                 )  # fmt: skip
             rows = replace(rows, bq=bq[:, :, :used])
             prior_prec, free = prior_prec[: 9 + used], free[: 9 + used]
@@ -503,7 +537,7 @@ class ShapePrior:
             vertices=verts.astype(np.float32), weights=w, scales=kk, rotation=rot,
             translation=t, origin=o, rows=m, residual_rms=rms,
             outliers=int((np.abs(resid) > HUBER * marginal).sum()) if m else 0,
-            iterations=done, modes=used,
+            iterations=done, modes=used, mean_mode=self.mean_mode,
         )  # fmt: skip
 
 
