@@ -299,6 +299,9 @@ def test_asset_equals_generator() -> None:
             np.testing.assert_array_equal(a, b, err_msg=name)
     # the int8 modes may round the other way where a value sits on a half step
     assert np.abs(built.arrays["modes"].astype(int) - members["modes"].astype(int)).max() <= 1
+    mean_step = float(np.abs(members["mean_mode"].astype(np.float64)).max()) * 2.0**-10
+    np.testing.assert_allclose(built.arrays["mean_mode"].astype(np.float64),
+                               members["mean_mode"].astype(np.float64), atol=mean_step)  # fmt: skip
     head = facers.load_generic()
     ours = asset_mod.decode(header, members, head.vertices)
     theirs = asset_mod.decode(built.header, built.arrays, head.vertices)
