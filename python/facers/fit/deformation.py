@@ -210,7 +210,10 @@ NCC 0.611 → 0.666, far-side outline 1.958 → 1.919 % (median 1.72 → 1.48 %)
 evaluation's feature stage placed 74 and 101 px off: 003 R 0.897 → 0.653, 068 R 0.911 →
 0.741), PSNR front / left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB. The same
 as ``benches/prior_mean_mode.py``'s run within 0.0016 IoU, 0.0012 outline and 0.006 NCC per
-view. ``prior_mean="generic"`` is the fit without it, bit for bit (FRLL-50 021).
+view. Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.6 →
+79.7 % of eq. 1's error (their truth is the generic head with bumps, not ICT's mean person),
+true keypoints 44.3 % either way. ``prior_mean="generic"`` is the fit without it, bit for bit
+(FRLL-50 021).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
