@@ -664,15 +664,20 @@ def test_the_prior_is_fitted_again_with_the_rows_that_hold_the_cranium_in(
     rows that hold it in pulled its back and sides in, and eq. 3 (local, σ 0.1 of the head
     height) left the diagonals between them where they were: the back of the head 6 % beyond
     the ellipse through its width and depth at ±45°. Fitted again with those rows the prior
-    reshapes the whole cranium (2 %)."""
+    reshapes the whole cranium (2 %). Measured without the mean mode (``prior_mean="generic"``):
+    with it, the default, the prior's cranium is ICT's mean person's and stays in (0.9 %
+    without the refit, 1.5 % with it, 2026-12-25)."""
     import facers.fit.deformation as deformation
 
     photos = [FRLL50_021 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
     excess = {}
     for refit in (False, True):
         monkeypatch.setattr(deformation, "PRIOR_REFIT", refit)
-        face = facers.customize(*photos, texture=False)
+        face = facers.customize(*photos, prior_mean="generic", texture=False)
         assert face.prior_weights is not None
         excess[refit] = _diagonal_excess(face.skull, face.landmarks)
     assert excess[False] > 0.045, excess
     assert excess[True] < 0.035, excess
+    face = facers.customize(*photos, texture=False)  # the mean mode, refit on
+    assert face.report["prior"]["mean"] == "ict"
+    assert _diagonal_excess(face.skull, face.landmarks) < 0.035
