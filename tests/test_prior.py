@@ -681,3 +681,28 @@ def test_the_prior_is_fitted_again_with_the_rows_that_hold_the_cranium_in(
     face = facers.customize(*photos, texture=False)  # the mean mode, refit on
     assert face.report["prior"]["mean"] == "ict"
     assert _diagonal_excess(face.skull, face.landmarks) < 0.035
+
+
+@pytest.mark.skipif(not (FRLL50_021 / "front.jpg").is_file(), reason="FRLL-50 not present")
+def test_without_the_mean_mode_the_fit_is_the_version_1_prior_s(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``prior_mean="generic"`` fits FRLL-50 021 as with a version-1 file (main 0dc7448's
+    ``ict_prior.npz``, no mean mode; against that commit's own fit of 021 bit for bit,
+    2026-12-25): the same basis, read into another array, moves float32's last bits (1e-7);
+    the default (the mean mode) fits another head, with 101 weights."""
+    import facers.prior.model as model
+
+    photos = [FRLL50_021 / f for f in ("front.jpg", "profile_left.jpg", "profile_right.jpg")]
+    generic = facers.customize(*photos, prior_mean="generic", texture=False)
+    old = ShapePrior.load(_rewrite(tmp_path, _version_1))
+    with monkeypatch.context() as m:
+        m.setattr(model.ShapePrior, "load", classmethod(lambda cls, *a, **k: old))
+        v1_fit = facers.customize(*photos, prior_mean="generic", texture=False)
+    np.testing.assert_allclose(generic.vertices, v1_fit.vertices, rtol=0, atol=1e-5)
+    assert generic.prior_weights is not None and v1_fit.prior_weights is not None
+    np.testing.assert_allclose(generic.prior_weights, v1_fit.prior_weights, rtol=0, atol=1e-4)
+    mean = facers.customize(*photos, texture=False)
+    assert mean.prior_weights is not None and len(mean.prior_weights) == 101
+    assert 0.2 < mean.prior_weights[0] < 1.0  # measured 0.70
+    assert np.abs(mean.vertices - generic.vertices).max() > 0.01
