@@ -159,7 +159,8 @@ def test_people_keep_the_topology_and_rig_valid(
 #: The mean mode's weights the basis keeps valid (no triangle turned over, the rig's checks),
 #: measured 2026-12-25: alone from −0.75 to 0.9, with five people of :func:`_people` (ICT's
 #: modes at up to ±3) from −0.25 to 0.5 (at 0.75 one of them turns 2 triangles over, at −0.75
-#: 2–10); the fits on FRLL-50 choose 0.42–0.76. Beyond, it is not (below).
+#: 2–10); the fits on FRLL-50 choose 0.36–1.17 (median 0.64; three above 0.9). Beyond, it
+#: is not (below).
 MEAN_MODE_ALONE = (-0.75, -0.25, 0.5, 0.9)
 MEAN_MODE_WITH_PEOPLE = (-0.25, 0.25, 0.5)
 

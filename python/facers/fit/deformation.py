@@ -200,19 +200,19 @@ as extra modes of the prior (they let the prior follow the rims with scales that
 
 **ICT's mean person as one more mode** (``prior_mean="ict"``, the default; 2026-12-25): the
 prior's modes are ICT's about the generic head, while ICT's PCA is about its own mean person,
-which differs from the generic head most where no photo sees a head (the forehead's sides,
-the chin at ±45°). The mean mode (:mod:`facers.prior.model`) is that difference, N(0, 1) like
-the rest, first among the modes (so in every count :data:`facers.prior.model.MODE_COUNTS`
-chooses from); the rows choose w₀ 0.42–0.76. All 50 FRLL-50 at ±45°, fresh fits against main
-0dc7448's (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes``):
-NCC 0.611 → 0.666, far-side outline 1.958 → 1.919 % (median 1.72 → 1.48 %), IoU median
-0.9175 → 0.9210 (0.9327 → 0.9385 at the best shift), mean 0.9079 → 0.9055 (two views the
-evaluation's feature stage placed 74 and 101 px off: 003 R 0.897 → 0.653, 068 R 0.911 →
-0.741), PSNR front / left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB. The same
-as ``benches/prior_mean_mode.py``'s run within 0.0016 IoU, 0.0012 outline and 0.006 NCC per
-view. Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.6 →
-79.7 % of eq. 1's error (their truth is the generic head with bumps, not ICT's mean person),
-true keypoints 44.3 % either way. ``prior_mean="generic"`` is the fit without it, bit for bit
+which differs from the generic head most where no photo sees a head (the forehead's sides, the
+chin at ±45°). The mean mode (:mod:`facers.prior.model`) is that difference, N(0, 1) like the
+rest, first among the modes (so in every count :data:`facers.prior.model.MODE_COUNTS` chooses
+from); the rows choose w₀ 0.36–1.17 (median 0.64). All 50 FRLL-50 at ±45°, fresh fits against
+main 0dc7448's (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes``):
+NCC 0.611 → 0.666, far-side outline 1.958 → 1.919 % (median 1.72 → 1.48 %), IoU median 0.9175 →
+0.9210 (0.9327 → 0.9385 at the best shift), mean 0.9079 → 0.9055 (two views the evaluation's
+feature stage placed 74 and 101 px off: 003 R 0.897 → 0.653, 068 R 0.911 → 0.741), PSNR front /
+left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB. The same as
+``benches/prior_mean_mode.py``'s run within 0.0016 IoU, 0.0012 outline and 0.006 NCC per view.
+Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.6 → 79.7 % of
+eq. 1's error (their truth is the generic head with bumps, not ICT's mean person), true
+keypoints 44.3 % either way. ``prior_mean="generic"`` is the fit without it, bit for bit
 (FRLL-50 021).
 
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).

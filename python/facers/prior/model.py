@@ -12,9 +12,10 @@ head, which differs from it most where no photo sees a head (3.5 % of the head h
 8.5 % at most; the forehead's sides lie further in and back on ICT's mean, its chin fuller).
 With ``mean="ict"`` mode 0 is that difference ("ICT's mean person minus the generic head",
 moved onto the head by the modes' own map), N(0, 1) like the rest, so that w₀ = 1 is ICT's
-mean person and the rows choose w₀ as they choose every weight (0.42–0.76 on FRLL-50). The
-basis stays valid (no triangle turned over) for w₀ alone in −0.75 … 0.9, not at ±3
-(``tests/test_prior.py``).
+mean person and the rows choose w₀ as they choose every weight (0.36–1.17 on FRLL-50, median
+0.64). The basis alone stays valid (no triangle turned over) for w₀ in −0.75 … 0.9, not at
+±3 (``tests/test_prior.py``); the fitted skulls of FRLL-50 turn 120 triangles over in 21
+heads (at most 28) against 264 in 14 (at most 82) without it.
 
 The MAP fit (:meth:`ShapePrior.fit`)
 ------------------------------------
