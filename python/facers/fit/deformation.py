@@ -198,6 +198,23 @@ modes give z back, 2.1 %, not the 45°). Tried and left out: each height band's 
 as extra modes of the prior (they let the prior follow the rims with scales that carry to the
 45° cheeks): the lips quarter's 45° extent moved 0.5 % further in on four subjects.
 
+**ICT's mean person as one more mode** (``prior_mean="ict"``, the default; 2026-12-25): the
+prior's modes are ICT's about the generic head, while ICT's PCA is about its own mean person,
+which differs from the generic head most where no photo sees a head (the forehead's sides, the
+chin at ±45°). The mean mode (:mod:`facers.prior.model`) is that difference, N(0, 1) like the
+rest, first among the modes (so in every count :data:`facers.prior.model.MODE_COUNTS` chooses
+from); the rows choose w₀ 0.36–1.17 (median 0.64). All 50 FRLL-50 at ±45°, fresh fits against
+main 0dc7448's (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes``):
+NCC 0.611 → 0.666, far-side outline 1.958 → 1.919 % (median 1.72 → 1.48 %), IoU median 0.9175 →
+0.9210 (0.9327 → 0.9385 at the best shift), mean 0.9079 → 0.9055 (two views the evaluation's
+feature stage placed 74 and 101 px off: 003 R 0.897 → 0.653, 068 R 0.911 → 0.741), PSNR front /
+left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB. The same as
+``benches/prior_mean_mode.py``'s run within 0.0016 IoU, 0.0012 outline and 0.006 NCC per view.
+Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.6 → 79.7 % of
+eq. 1's error (their truth is the generic head with bumps, not ICT's mean person), true
+keypoints 44.3 % either way. ``prior_mean="generic"`` is the fit without it, bit for bit
+(FRLL-50 021).
+
 :func:`deform_mesh` is the stage. It deforms ``base`` (default: eq. 1's aligned mesh).
 """
 
@@ -323,7 +340,7 @@ def deform_mesh(
     """Stage 7 (module docstring): ``base`` (default eq. 1's aligned mesh) deformed to the
     constraints and, with ``options.silhouettes``, to the silhouettes."""
     if deformation.prior == "ict":
-        _READ_PRIOR.submit(_read_prior)  # read while the silhouette passes run
+        _READ_PRIOR.submit(_read_prior, deformation.prior_mean)  # read while the passes run
     aligned = constrained.aligned
     norm, head, proj = aligned.normalized, aligned.head, aligned.projection
     v1 = aligned.vertices if base is None else np.asarray(base, np.float64)
@@ -381,7 +398,7 @@ def deform_mesh(
         rows = fixed + silhouettes
         cons = rows.displacements(v1)
         if np.isfinite(np.asarray(cons.values)).any():
-            fit = _prior_fit(head, cons, v1, proj.scale, sig)
+            fit = _prior_fit(head, cons, v1, proj.scale, sig, deformation.prior_mean)
             if fit.modes:  # (none: the rows chose eq. 1's head, v2 is the paper's fit)
                 base2 = fit.vertices.astype(np.float64)
                 v2 = _interpolate_local(base2, rows, sig, affine, head)
@@ -406,7 +423,8 @@ def deform_mesh(
                         silhouettes = silhouettes + extra
                         if PRIOR_REFIT:
                             cons = (rows + extra).displacements(v1)
-                            refit = _prior_fit(head, cons, v1, proj.scale, sig)
+                            refit = _prior_fit(head, cons, v1, proj.scale, sig,
+                                               deformation.prior_mean)  # fmt: skip
                             if refit.modes:
                                 fit, base2 = refit, refit.vertices.astype(np.float64)
                         v2 = _interpolate_local(base2, rows + extra, sig, affine, head)
@@ -553,20 +571,22 @@ PRIOR_REFIT = True
 _READ_PRIOR = ThreadPoolExecutor(max_workers=1, thread_name_prefix="facers-prior")
 
 
-def _read_prior() -> None:
-    """:meth:`facers.prior.ShapePrior.load` of the packaged prior; an error is left for
-    :func:`_prior_fit` to raise (it reads the file again)."""
+def _read_prior(mean: str) -> None:
+    """:meth:`facers.prior.ShapePrior.load` of the packaged prior (``mean``: ``prior_mean``);
+    an error is left for :func:`_prior_fit` to raise (it reads the file again)."""
     from ..prior import ShapePrior
 
     with contextlib.suppress(Exception):
-        ShapePrior.load()
+        ShapePrior.load(mean=mean)
 
 
 def _prior_fit(
-    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float
-) -> PriorFit:
+    head: Head, cons: Any, v1: NDArray[np.float64], px_per_unit: float, sigma: float,
+    mean: str = "ict",
+) -> PriorFit:  # fmt: skip
     """The shape prior's MAP fit (module docstring) of the rows ``cons`` (displacements from
-    eq. 1's mesh ``v1``) for the (pitched) generic ``head``."""
+    eq. 1's mesh ``v1``) for the (pitched) generic ``head``; ``mean`` the ``prior_mean``
+    option (:meth:`facers.prior.ShapePrior.load`'s ``mean``)."""
     from ..head import load_generic
     from ..prior import NOISE_PX, ShapePrior
 
@@ -576,8 +596,9 @@ def _prior_fit(
     ):
         raise InputError("prior: 'ict' needs a head with the generic head's triangles (the "
                          "basis is on its vertices); pass prior='none'")  # fmt: skip
-    return ShapePrior.load().fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit,
-                                 sigma=sigma, select_modes=True)  # fmt: skip
+    prior = ShapePrior.load(mean=mean)
+    return prior.fit(head, cons, reference=v1, noise=NOISE_PX / px_per_unit, sigma=sigma,
+                     select_modes=True)  # fmt: skip
 
 
 def _split_planar(
