@@ -378,8 +378,8 @@ class DeformOptions(_Options):
     )  # fmt: skip
     prior_mean: str = option(
         "ict", "the shape prior's mean (prior=ict): ict (ICT's mean person as one more mode, "
-        "N(0, 1) like the others: on FRLL-50 at +-45 deg NCC 0.611 -> 0.666, far-side outline "
-        "1.96 -> 1.92 percent) or generic (ICT's modes about the generic head alone)", "choice",
+        "N(0, 1) like the others; measured better on FRLL-50 at +-45 deg, docs/measurements.md) "
+        "or generic (ICT's modes about the generic head alone)", "choice",
         choices=("ict", "generic"),
     )  # fmt: skip
 
