@@ -25,10 +25,13 @@ def subject() -> facers.SyntheticSubject:
 
 @pytest.fixture(scope="module")
 def aligned(subject: facers.SyntheticSubject) -> Face:
-    """Eq. 1 and the alignment only: the mesh the ears are registered on."""
+    """Eq. 1 and the alignment only: the mesh the ears are registered on (the constraints
+    stage registers them before the shape prior, so no prior here: with the prior's mean mode
+    the few keypoint rows left move the ears off the generic's, which the synthetic ears are)."""
     return customize(
         subject.front, subject.left, subject.right, keypoints=subject_keypoints(subject),
         landmarks=False, silhouettes=False, ears=False, mouth_corners=False, texture=False,
+        prior="none",
     )  # fmt: skip
 
 
