@@ -119,38 +119,38 @@ its mass beside the midline is cut with the diagonals), 001 L 0.898 → 0.887. O
 (001 003 007 010 013 017 021 025 026 033 039 044 045 061 063 068 070 096 103 135) the refit
 alone gave 0.8870 → 0.8884, both 0.8907.
 
-**The back's section at ±45°** (:data:`ROUND_HULL_EXPONENT` 1.7; :func:`skull_trim`, off).
-At ±45° the back outline is where the section is extreme along the diagonal, which no input
-photo sees. Measured on main's fits (0dc7448, 2026-12-25, all 100 three-quarter views;
-``benches/back_section.py``): the render's back outline lay beyond the photo's by a median
-1.6 % of the head height from the head top to the brows, 2.2 % from the brows to the ears'
-tops and 1.8 % over the ears (at the evaluation's placement; the silhouettes' widths row by
-row, which no placement changes, 2.3 % and 2.6 % wider), while in the input views the same heads
-lay inside the photos' silhouettes (the front's side by 0.4–0.6 %, the profiles' back by
-1.6–2.7 %): the width and the depth were not too large, the section between them was too
-square. Per model height behind the ears' plane, with ``a`` the front's extent from the
-midline, ``b`` the profile's from the ears' plane and ``h`` the three-quarter view's extent
-along the diagonal, ``k = h / sqrt((a² + b²) / 2)`` (1: the ellipse through ``a`` and ``b``) was
-a median 1.00 for the render (the ellipse of the hull above binding the hair), 0.98 for the
-skull alone, and **0.943** for the photos (0.962 at the best translation). The photos' ``k`` is
-no property of a subject that the inputs show: its left and right views correlate at r = 0.03
-(0.13 at the placement), and it correlates with ``a/b`` or the hair's thickness at the rims at
-|r| ≤ 0.35; so one exponent for everyone, the superellipse whose ``k`` (each row with its own
-``a`` and ``b``) matches the photos' at the median: p = 1.66 at the evaluation's placement, 1.76
-at the best translation; :data:`ROUND_HULL_EXPONENT` is 1.7. (The three-quarter photos are
-ground truth here, used for that one population constant, as they were for the others; no fit
-sees them. Each half of the subjects alone gives the same constant: the 25 odd-numbered in
-folder order p = 1.64 / 1.76, the 25 others 1.67 / 1.75; the IoU figures below are on the same
-50, so in-sample for this one constant.) All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1
---check-eyes``, 2026-12-25, against main 0dc7448's fits): IoU 0.9079 → 0.9096 (median
-0.9175 → 0.9216; 31 views better by more than 0.005, 12 worse), at the best translation
-0.9285 → 0.9301, from the crown 0.9159 → 0.9177; of the IoU lost, the render beyond the photo on
-the face's rows at the ear 0.0123 → 0.0107 and behind it 0.0064 → 0.0048, on the top's rows at
-the ear 0.0090 → 0.0080; the photo's beyond the render behind the ear 0.0105 → 0.0115 and at
-it 0.0036 → 0.0045; far-side outline 1.958 → 1.955 %; NCC 0.611 → 0.614; PSNR through the
-input cameras unchanged (23.11 / 22.76 / 23.46 dB). Gains 009 L +0.016, 092 R +0.015, 066 R
-+0.014; losses 001 L −0.020 (loose curls round a bun: the photo's hair beyond the render
-already), 104 R −0.013, 069 L −0.011 (curls down the nape).
+**The back's section at ±45°** (:data:`ROUND_HULL_EXPONENT` 1.7; :func:`skull_trim`, off). At
+±45° the back outline is where the section is extreme along the diagonal, which no input photo
+sees. Measured on main's fits (0dc7448, 2026-12-25, all 100 three-quarter views;
+``benches/back_section.py``): the render's back outline lay beyond the photo's by a median 1.6 %
+of the head height from the head top to the brows, 2.2 % from the brows to the ears' tops and
+1.8 % over the ears (at the evaluation's placement; the silhouettes' widths row by row, which no
+placement changes, 2.3 % and 2.6 % wider), while in the input views the same heads lay inside
+the photos' silhouettes (the front's side by 0.4–0.6 %, the profiles' back by 1.6–2.7 %): the
+width and the depth were not too large, the section between them was too square. Per model
+height behind the ears' plane, with ``a`` the front's extent from the midline, ``b`` the
+profile's from the ears' plane and ``h`` the three-quarter view's extent along the diagonal, ``k
+= h / sqrt((a² + b²) / 2)`` (1: the ellipse through ``a`` and ``b``) was a median 1.00 for the
+render (the ellipse of the hull above binding the hair), 0.98 for the skull alone, and **0.943**
+for the photos (0.962 at the best translation). The photos' ``k`` is no property of a subject
+that the inputs show: its left and right views correlate at r = 0.03 (0.13 at the placement),
+and it correlates with ``a/b`` or the hair's thickness at the rims at |r| ≤ 0.35; so one
+exponent for everyone, the superellipse whose ``k`` (each row with its own ``a`` and ``b``)
+matches the photos' at the median: p = 1.66 at the evaluation's placement, 1.76 at the best
+translation; :data:`ROUND_HULL_EXPONENT` is 1.7. (The three-quarter photos are ground truth
+here, used for that one population constant, as they were for the others; no fit sees them. Each
+half of the subjects alone gives the same constant: the 25 odd-numbered in folder order p = 1.64
+/ 1.76, the 25 others 1.67 / 1.75; the IoU figures below are on the same 50, so in-sample for
+this one constant.) All 50, fitted again (``benches/eval_novel_view.py ../shared/faces/frll50
+--jobs 1 --check-eyes``, 2026-12-25, against main 0dc7448's fits): IoU 0.9079 → 0.9096 (median
+0.9175 → 0.9216; 31 views better by more than 0.005, 12 worse), at the best translation 0.9285 →
+0.9301, from the crown 0.9159 → 0.9177; of the IoU lost, the render beyond the photo on the
+face's rows at the ear 0.0123 → 0.0107 and behind it 0.0064 → 0.0048, on the top's rows at the
+ear 0.0090 → 0.0080; the photo's beyond the render behind the ear 0.0105 → 0.0115 and at it
+0.0036 → 0.0045; far-side outline 1.958 → 1.955 %; NCC 0.611 → 0.614; PSNR through the input
+cameras unchanged (23.11 / 22.76 / 23.46 dB). Gains 009 L +0.016, 092 R +0.015, 066 R +0.014;
+losses 001 L −0.020 (loose curls round a bun: the photo's hair beyond the render already), 104 R
+−0.013, 069 L −0.011 (curls down the nape).
 
 The hull bounds the hair only; the skull's own diagonals (from the generic and the prior: its
 ``k`` 0.98) stand out of it. :func:`skull_trim` moves the skull's scalp behind the ears' plane
