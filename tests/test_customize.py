@@ -217,9 +217,10 @@ def test_smoothing_beats_exact_interpolation(
 
 
 @pytest.mark.xfail(
-    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 44.3 % with true keypoints, "
-    "78.6 % automatic with the default learned front detector (true front keypoints with "
-    "detected profiles: 54.7 %), 57.8 % with the heuristic one "
+    reason="the issue's target (≤ 30 % of eq. 1's error) is not met: 44.0 % with true keypoints, "
+    "79.6 % automatic with the default learned front detector and the prior's mean mode "
+    "(2026-12-25; 78.6 % without the mean mode; true front keypoints with detected profiles: "
+    "54.7 %), 57.8 % with the heuristic one "
     "(20 subjects, 1024², the default prior; the paper's path 43.6 / 77.6 / 56.5 %); with true "
     "keypoints what is left is what no view observes (eq. 3 fed the true displacement at every "
     "constrained vertex: 34 %) and the rows' own error; automatically, keypoint misses (the "
