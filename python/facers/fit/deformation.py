@@ -208,8 +208,10 @@ main 0dc7448's (``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --c
 NCC 0.611 → 0.666, far-side outline 1.958 → 1.919 % (median 1.72 → 1.48 %), IoU median 0.9175 →
 0.9210 (0.9327 → 0.9385 at the best shift), mean 0.9079 → 0.9055 (two views the evaluation's
 feature stage placed 74 and 101 px off: 003 R 0.897 → 0.653, 068 R 0.911 → 0.741), PSNR front /
-left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB. The same as
-``benches/prior_mean_mode.py``'s run within 0.0016 IoU, 0.0012 outline and 0.006 NCC per view.
+left / right 23.11 / 22.76 / 23.46 → 23.82 / 23.12 / 23.74 dB (the in-process experiment that
+preceded the packaged mode, removed since, agreed within 0.0016 IoU and 0.006 NCC per view;
+``--option prior_mean=generic`` measures the fit without it). Re-placed by
+:func:`facers.evaluate.place`: IoU 0.9126, outline 1.55 %, NCC 0.672.
 Synthetic (``benches/bench_customize.py --seeds 20 --size 1024``): automatic 78.6 → 79.7 % of
 eq. 1's error (their truth is the generic head with bumps, not ICT's mean person), true
 keypoints 44.3 % either way. ``prior_mean="generic"`` is the fit without it, bit for bit
