@@ -409,3 +409,46 @@ def test_hair_hanging_behind_the_neck_grows_on_the_nape(monkeypatch: pytest.Monk
     monkeypatch.setattr(H, "NAPE_HAIR", False)
     before = np.linalg.norm(H.grow_hair(v, head, proj, hang).displacement, axis=1)
     assert np.median(before[nape]) < 0.1 * np.median(off[nape])
+
+
+def test_a_ponytail_hanging_far_behind_the_neck_is_grown_to_the_profiles_outline(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A ponytail hanging from the back of the head to below the chin, three quarters of the
+    head height behind it (FRLL 014, 087: the profiles show it 0.6-0.7 head heights behind the
+    neck): the nape grows out to it. With the former bound (half the head height) it stopped
+    short, and with the silhouettes cut at the chin's row (rather than
+    :data:`facers.fit.hair.MASK_BELOW_CHIN` below it) the rays from the nape, which point down
+    and back, left the silhouette at that row."""
+    head = facers.load_generic()
+    v = head.vertices.astype(np.float64)
+    lm = head.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    size, scale = 480, 120.0
+    proj = plain_projection(scale, size / 2, 250.0)
+    own = {k: H._skull_mask(v, head.triangles, proj, k, (size, size)) for k in PHOTO_VIEWS}
+    tail = {k: m.copy() for k, m in own.items()}
+    ear_z = float(np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R")]))
+    reach = 0.75 * height
+    for view in ("left", "right"):
+        back = proj.normalized(view, v[[lm["back_of_head"]]])[0]
+        chin = proj.normalized(view, v[[lm["chin"]]])[0]
+        ear = proj.normalized(view, np.array([[0.0, 0.0, ear_z]]))[0]
+        sign = 1 if back[0] > ear[0] else -1
+        c0, c1 = sorted((int(ear[0]), int(back[0] + sign * reach * scale)))
+        assert 0 < c0 and c1 < size - 1
+        tail[view][int(back[1]) : int(chin[1] + 0.3 * height * scale), c0 : c1 + 1] = True
+    nape = _nape(head)
+    assert len(nape) > 5
+    off = np.linalg.norm(H.grow_hair(v, head, proj, tail).displacement, axis=1)
+    assert np.median(off[nape]) > 0.6 * height  # (0.68 measured)
+    assert off.max() <= reach + 0.05 * height
+    below = (v[:, 1] < v[lm["chin"], 1]) & (v[:, 1] > v[lm["chin"], 1] - 0.2)
+    throat = np.flatnonzero((np.abs(v[:, 0]) < 0.1) & (v[:, 2] > v[lm["chin"], 2] - 0.3) & below)
+    assert len(throat) and off[throat].max() == 0.0
+    capped = H.grow_hair(v, head, proj, tail, max_fraction=0.5).displacement
+    capped = np.linalg.norm(capped, axis=1)
+    assert np.median(capped[nape]) < 0.5 * height < np.median(off[nape])
+    monkeypatch.setattr(H, "MASK_BELOW_CHIN", 0.0)
+    cut = np.linalg.norm(H.grow_hair(v, head, proj, tail).displacement, axis=1)
+    assert np.median(cut[nape]) < 0.9 * np.median(off[nape])  # (0.56 against 0.68)

@@ -220,6 +220,7 @@ from ..head import Head
 from ..projection import PHOTO_VIEWS, Projection
 from .mesh import ears_depth
 from .photos import fill_holes, fill_triangles
+from .silhouettes import NECK_RATIO
 
 __all__ = [
     "HAIR_MODES",
@@ -245,6 +246,10 @@ HAIRLINE_RAMP = 0.12
 #: Whether hair may grow down the nape (:func:`scalp_weights`; the module docstring, "Hair
 #: down the nape").
 NAPE_HAIR = True
+#: The silhouettes' rows count down to this fraction of the head height below the chin's
+#: (:data:`facers.fit.silhouettes.NECK_RATIO`, where the silhouette constraints stop: further
+#: down a photo shows clothing; module docstring, "Ponytails behind the neck").
+MASK_BELOW_CHIN = NECK_RATIO
 #: The working height of the silhouettes (:func:`work_factor`), pixels.
 WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
@@ -438,7 +443,7 @@ def hair_offsets(
     max_offset: float, normals: NDArray[Any] | None = None,
     smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
     midline: tuple[float, float, float] | None = None,
-    centre: tuple[float, float] | None = None,
+    centre: tuple[float, float] | None = None, below: float = 0.0,
 ) -> NDArray[np.float64]:  # fmt: skip
     """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
     vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
@@ -446,8 +451,8 @@ def hair_offsets(
 
     ``silhouettes[view]`` is the photo's foreground mask in the normalized photo of ``view``
     (what ``projection.normalized`` maps to); with ``chin`` (a vertex), only its rows above
-    that vertex's row count (below it a profile's silhouette holds the neck and shoulders,
-    which a ray from the nape would reach).
+    that vertex's row and ``below`` model units under it count (further down a profile's
+    silhouette holds the shoulders and clothing, which a ray from the nape would reach).
 
     With ``midline = (x, half_width, height)`` (model units: the head's middle column, the
     skull's half width and its head height), a profile's thickness beyond the front's at the
@@ -478,7 +483,7 @@ def hair_offsets(
     per_view: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     hull = np.full(len(ids), np.inf)
-    masks = _work_masks(silhouettes, projection, v, chin, factor)
+    masks = _work_masks(silhouettes, projection, v, chin, factor, below)
     for view in PHOTO_VIEWS:
         mask = masks[view]
         start = projection.normalized(view, p) / factor
@@ -521,15 +526,17 @@ def hair_offsets(
 
 def _work_masks(
     silhouettes: Mapping[str, NDArray[np.bool_]], projection: Projection,
-    v: NDArray[np.float64], chin: int | None, factor: int,
+    v: NDArray[np.float64], chin: int | None, factor: int, below: float = 0.0,
 ) -> dict[str, NDArray[np.bool_]]:  # fmt: skip
-    """The silhouettes sampled every ``factor`` pixels, without the rows below ``chin``'s."""
+    """The silhouettes sampled every ``factor`` pixels, without the rows more than ``below``
+    (model units) below ``chin``'s."""
     masks: dict[str, NDArray[np.bool_]] = {}
     for view in PHOTO_VIEWS:
         mask = np.array(np.asarray(silhouettes[view], bool)[::factor, ::factor])
         if chin is not None:
-            below = int(np.ceil(projection.normalized(view, v[chin])[0, 1] / factor))
-            mask[max(below, 0) :] = False
+            cut = v[chin] - np.array([0.0, below, 0.0])
+            last = int(np.ceil(projection.normalized(view, cut)[0, 1] / factor))
+            mask[max(last, 0) :] = False
         masks[view] = mask
     return masks
 
@@ -696,7 +703,7 @@ def _midline(
 
 def grow_hair(
     skull: NDArray[Any], head: Head, projection: Projection,
-    silhouettes: Mapping[str, NDArray[np.bool_]], mode: str = "hull", max_fraction: float = 0.5,
+    silhouettes: Mapping[str, NDArray[np.bool_]], mode: str = "hull", max_fraction: float = 1.0,
 ) -> Haired:  # fmt: skip
     """The hair layer over ``skull`` (the fitted mesh, ``head``'s topology and landmarks) from
     the photos' ``silhouettes`` through ``projection`` (module docstring); ``mode="none"``:
@@ -721,7 +728,7 @@ def grow_hair(
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
                      chin=int(lm["chin"]), midline=_midline(v, lm, height),
-                     centre=centre)  # fmt: skip
+                     centre=centre, below=MASK_BELOW_CHIN * height)  # fmt: skip
     t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height

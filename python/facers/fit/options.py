@@ -394,7 +394,7 @@ class HairOptions(_Options):
         choices=HAIR_MODES,
     )  # fmt: skip
     hair_max: float = option(
-        0.5, "the largest hair thickness, a fraction of the skull's head height (head top to "
+        1.0, "the largest hair thickness, a fraction of the skull's head height (head top to "
         "chin)",
         "float", low=0.0, high=1.0, metavar="FRACTION",
     )  # fmt: skip
