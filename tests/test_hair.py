@@ -452,3 +452,26 @@ def test_a_ponytail_hanging_far_behind_the_neck_is_grown_to_the_profiles_outline
     monkeypatch.setattr(H, "MASK_BELOW_CHIN", 0.0)
     cut = np.linalg.norm(H.grow_hair(v, head, proj, tail).displacement, axis=1)
     assert np.median(cut[nape]) < 0.9 * np.median(off[nape])  # (0.56 against 0.68)
+
+
+def test_the_shoulders_beside_the_neck_in_the_front_photo_grow_no_hair(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Below the chin the front photo shows the shoulders beside the neck: with the
+    silhouettes' rows down to :data:`facers.fit.hair.MASK_BELOW_CHIN` below the chin, the
+    front counts there only within the fitted neck, so they grow no hair on the sides of the
+    neck (FRLL 025: flaps beside the neck, textured with the shirt)."""
+    head = facers.load_generic()
+    v = head.vertices.astype(np.float64)
+    lm = head.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    size, scale = 480, 120.0
+    proj = plain_projection(scale, size / 2, 250.0)
+    own = {k: H._skull_mask(v, head.triangles, proj, k, (size, size)) for k in PHOTO_VIEWS}
+    chin = proj.normalized("front", v[[lm["chin"]]])[0]
+    own["front"][int(chin[1]) + 3 : int(chin[1] + 0.2 * height * scale), 20 : size - 20] = True
+    off = np.linalg.norm(H.grow_hair(v, head, proj, own).displacement, axis=1)
+    assert off.max() < 0.01 * height
+    monkeypatch.setattr(H, "FRONT_NECK_ONLY", False)
+    wings = np.linalg.norm(H.grow_hair(v, head, proj, own).displacement, axis=1)
+    assert wings.max() > 0.1 * height  # (0.27 measured)

@@ -171,6 +171,44 @@ test_silhouettes_help``'s vertex error 0.0050 → 0.0073 (it then fails). Kept t
 IoU 0.9095. The three silhouettes cannot tell a square head from a round one; what is left of
 the section is the prior's and the generic's to carry.
 
+**Ponytails behind the neck** (``hair_max`` 1.0, :data:`MASK_BELOW_CHIN`, :data:`FRONT_NECK_ONLY`;
+2026-12-25). At ±45° the largest loss of IoU was the photo's hair behind the ear on the face's rows
+(0.0128 of the union, all 100 views of main fa0f00c): the ponytails of 014, 087, 064, 013's curls.
+``benches/hair_regions.py`` draws the visual hull of the three input silhouettes through the
+evaluation's camera: all of that hair lies inside it (the inputs show it), and in the input profiles
+themselves the fitted head left 11.3 % of the silhouette behind the ears' plane on the face's rows
+uncovered (16 subjects; 6.8 % now). Two bounds cut it, neither from a photo: (1) the thickness bound
+``hair_max``, half the head height, which the profiles' ponytails exceed (014: 0.6-0.7 of the head
+height behind the nape; the march stopped at 0.50); it is now the head height (the option's largest
+value): the silhouettes, the visual hull along the normal and the rounded hull bound the hair; (2)
+the silhouettes cut at the chin's row: the nape's normals point down and back, and their rays left
+the profile's silhouette at that row while the ponytail hung on below it. The rows now count down to
+:data:`~facers.fit.silhouettes.NECK_RATIO` below the chin (where the silhouette constraints stop:
+further down a photo shows clothing), and there the front silhouette only within the fitted neck's:
+the shoulders beside the neck grew flaps of hair on its sides, textured with the shirt (025 R, NCC
+0.57 → 0.39), and the front never shows hair behind the neck. Measured (the hair stage alone on the
+same skulls, at the placements of main's evaluation; all 50): the bound alone IoU 0.9138 → 0.9160
+(no view worse by more than 0.005; each half of the subjects, odd/even in folder order, +0.0019 /
++0.0026), with the rows below the chin (the front's too) 0.9194 (+0.0047 / +0.0066; one view worse).
+Tried and left: the Laplacian smoothing only raising the thickness (its ridges are the ponytails;
++0.0006 more, 10 views worse: buns widened on the diagonals, 016 R), and no midline rule
+(``PROTRUSION_KEEP`` 1; +0.0003 more, 17 views worse). All 50 fitted again
+(``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes``, against fa0f00c's
+fits): IoU 0.9138 → 0.9192 (median 0.9279 → 0.9311; odd / even halves +0.0046 / +0.0062; 30 views
+better by more than 0.005, 1 worse: 135 L −0.005), at the best translation 0.9330 → 0.9387, from the
+crown 0.9216 → 0.9273; of the IoU lost, the photo's hair behind the ear on the face's rows 0.0128 →
+0.0081 and at the ear 0.0054 → 0.0040, the render's behind the ear 0.0044 → 0.0049; far-side outline
+1.55 → 1.56 %; NCC 0.675 → 0.673 (the new surface behind the neck faces away from every camera: 013
+L 0.84 → 0.76; with the front's shoulders counted 0.670, 025 R 0.39); PSNR through the input cameras
+unchanged (23.95 / 23.21 / 23.77 dB); the stage about 0.08 CPU seconds more (a loaded machine).
+Gains 013 L +0.055, 013 R +0.055, 087 R +0.051, 087 L +0.045, 064 L +0.042, 014 L +0.024. What is
+left of the photo's hair behind the ear is a ponytail off the midline (014 L: over the left
+shoulder, at ±45° far behind the render's) and curls (013 R). The IoU lost to the render beyond the
+photo at the ear column (0.009) is no hair: it correlates with the translation that would place the
+render better (r = 0.70 with its component towards the nose; 69 % of it in the 28 views whose best
+shift moves the render 1 % of the head height or more that way): the back of the head beyond the
+photo's where the face lies behind it.
+
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
 exporting, morphing, the studio and the texture (which projects the photos onto the hair
@@ -250,6 +288,9 @@ NAPE_HAIR = True
 #: (:data:`facers.fit.silhouettes.NECK_RATIO`, where the silhouette constraints stop: further
 #: down a photo shows clothing; module docstring, "Ponytails behind the neck").
 MASK_BELOW_CHIN = NECK_RATIO
+#: Below the chin the front silhouette counts only within the fitted neck's (the shoulders
+#: beside the neck are no hair; module docstring, "Ponytails behind the neck").
+FRONT_NECK_ONLY = True
 #: The working height of the silhouettes (:func:`work_factor`), pixels.
 WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
@@ -498,6 +539,14 @@ def hair_offsets(
         seen = speed > 0.05 * s
         unit = d / np.where(seen, speed, 1.0)[:, None]
         skull_mask = _skull_mask(v, triangles, projection, view, mask.shape, factor)
+        if view == "front" and chin is not None and below > 0 and FRONT_NECK_ONLY:
+            # below the chin the front shows the neck and the shoulders beside it (the hair
+            # hanging behind the neck hides behind it): there only the fitted neck's pixels
+            # count, so the front neither grows nor bounds hair (module docstring, "Ponytails
+            # behind the neck")
+            row = int(np.ceil(projection.normalized(view, v[chin])[0, 1] / factor))
+            mask = mask.copy()
+            mask[max(row, 0) :] &= skull_mask[max(row, 0) :]
         d_photo = _clearance(mask, start, unit, steps) * factor
         d_skull = _clearance(skull_mask, start, unit, steps) * factor
         thick = np.maximum(d_photo - d_skull, 0.0) / s
