@@ -409,3 +409,74 @@ def test_hair_hanging_behind_the_neck_grows_on_the_nape(monkeypatch: pytest.Monk
     monkeypatch.setattr(H, "NAPE_HAIR", False)
     before = np.linalg.norm(H.grow_hair(v, head, proj, hang).displacement, axis=1)
     assert np.median(before[nape]) < 0.1 * np.median(off[nape])
+
+
+def _forehead(head: facers.Head, lo: float, hi: float, facing: float = 0.7) -> Any:
+    """Forehead vertices in front of the ears' plane, facing forward (n_z > ``facing``) and
+    at lateral offsets |x − nose| in [lo, hi] model units, where the scalp's weight is 0 and
+    the forehead's 1 (above the brows' top by the hairline's ramp, below half way to the
+    top)."""
+    v, lm = head.vertices.astype(np.float64), head.landmarks
+    n = facers.export.vertex_normals(v, head.triangles)
+    scalp, fore = H.scalp_weights(head, "scalp"), H.scalp_weights(head, "forehead")
+    rel = np.abs(v[:, 0] - v[lm["nose_tip"], 0])
+    sel = (scalp == 0.0) & (fore == 1.0) & (n[:, 2] > facing) & (rel >= lo) & (rel <= hi)
+    return np.flatnonzero(sel & (v[:, 2] > H.ears_depth(v, lm)))
+
+
+def test_a_fringe_the_profiles_show_grows_in_front_of_the_forehead(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Hair swept forward over the forehead (a quiff, a fringe standing off it): the profiles
+    show it in front of the forehead from the brows' top up, the front photo shows nothing of
+    it. The forehead below the scalp's hairline takes it; with the scalp's hairline alone (half
+    way from the brows to the head top) it did not, and at ±45° the photo's hair lay beyond the
+    render above the forehead (FRLL 101, 104)."""
+    head, proj, own = _scene()
+    lm = head.landmarks
+    v = head.vertices
+    brows = np.concatenate([np.asarray(head.feature_lines[k]) for k in ("brow_L", "brow_R")])
+    px = 12  # 0.1 model units in front of the forehead
+    quiff = {k: m.copy() for k, m in own.items()}
+    for view in ("left", "right"):
+        nose = proj.normalized(view, v[[lm["nose_tip"]]])[0, 0]
+        eye = proj.normalized(view, v[[lm["eye_outer_L" if view == "left" else "eye_outer_R"]]])
+        sign = -1 if nose < eye[0, 0] else 1  # towards the nose
+        top = int(proj.normalized(view, v[brows])[:, 1].min())  # the brows' top row
+        grown = _grown(own[view], px)
+        cols = (np.arange(SIZE) - eye[0, 0]) * sign > 0
+        quiff[view][:top, cols] |= grown[:top, cols]
+    mid = _forehead(head, 0.0, 0.05)
+    assert len(mid) > 3
+    off = np.linalg.norm(H.grow_hair(v, head, proj, quiff).displacement, axis=1)
+    assert np.median(off[mid]) > 0.6 * px / proj.scale  # (0.9 of the band measured)
+    assert off[brows].max() == 0.0 and off[lm["nose_tip"]] == 0.0
+    monkeypatch.setattr(H, "FOREHEAD_HAIR", False)
+    before = np.linalg.norm(H.grow_hair(v, head, proj, quiff).displacement, axis=1)
+    assert before[mid].max() == 0.0
+
+
+def test_the_temples_hair_in_the_front_photo_leaves_the_forehead_bare() -> None:
+    """Hair beside the temples (the front photo's silhouette beyond the skull on the forehead's
+    rows) with a bare forehead (the profiles show the skull): the forehead's corners below the
+    scalp's hairline take none of it. With the front photo's share (its rim is the temples',
+    not the forehead's) they took a quarter of it, and at ±45° the far forehead bulged beyond the
+    photo's (FRLL 001 R, 036 R)."""
+    head, proj, own = _scene()
+    v = head.vertices.astype(np.float64)
+    lm = head.landmarks
+    height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
+    brows = np.concatenate([np.asarray(head.feature_lines[k]) for k in ("brow_L", "brow_R")])
+    px = 12
+    temples = {k: m.copy() for k, m in own.items()}
+    top = int(proj.normalized("front", v[brows])[:, 1].min())
+    temples["front"][:top] |= _grown(own["front"], px)[:top]
+    half = abs(v[lm["ear_top_L"], 0] - v[lm["ear_top_R"], 0]) / 2
+    corners = _forehead(head, 0.3 * half, half, facing=0.0)
+    assert len(corners) > 3
+    w = H.scalp_weights(head, "forehead")
+    kw: dict[str, Any] = {"max_offset": 0.5 * height, "chin": int(lm["chin"])}
+    mean_all = H.hair_offsets(v, head.triangles, w, proj, temples, **kw)
+    assert np.median(mean_all[corners]) > 0.2 * px / proj.scale
+    off = np.linalg.norm(H.grow_hair(v, head, proj, temples).displacement, axis=1)
+    assert np.median(off[corners]) < 0.05 * px / proj.scale  # (0.27 and 0.014 measured)

@@ -171,6 +171,35 @@ test_silhouettes_help``'s vertex error 0.0050 → 0.0073 (it then fails). Kept t
 IoU 0.9095. The three silhouettes cannot tell a square head from a round one; what is left of
 the section is the prior's and the generic's to carry.
 
+**The forehead's hair** (:data:`FOREHEAD_HAIR`; ``scalp_weights(head, "forehead")``). Hair
+swept forward over the forehead (a quiff, a side-swept fringe, curls above the brows) shows in
+both profiles in front of the forehead; the scalp's hairline (half way from the brows to the
+head top, weight 1 a further :data:`HAIRLINE_RAMP` up) left the upper forehead without it, and
+where a profile's head top was bounded by proportions the silhouettes match its outline as the
+skull only up to :data:`facers.fit.silhouettes.PROFILE_FOREHEAD_RATIO` of the head height above
+the eye corner: between the two neither followed the photo. At ±45° (main fa0f00c, all 100
+views) the photo's hair lay beyond the render above the forehead (IoU lost ``top/front/photo``
+0.0096 of the union; nose-side outline crown to brows −0.7 and −1.1 % of the head height; FRLL
+101, 104, 092, 067 at 0.03-0.05). The hairline above the forehead is now the brows' top (the
+highest vertex of their feature lines): no hair on the brows, and the weight passes ½ about
+where the profiles' forehead match ends (the generic: 0.16 against 0.15 head heights above the
+eye corner). Below the scalp's hairline the front photo's share of the views' mean is that
+weight (``front_share``, 0 there): its rim on those rows is the temples' (hair beside them, or a
+skull not matched above the eyes), no measure of hair in front of the forehead, and with it the
+far forehead of bare-browed heads bulged at ±45° (001 R, 036 R: a third to a quarter of the
+temples' hair carried onto the forehead's corners). The profiles' measure is the hair in front
+of the forehead's midline, which three silhouettes cannot place left or right: a fringe swept
+to one side comes out on both (026, 104 L). Where the profiles' outline is the skull's the
+thickness is zero as before. All 50, the hair grown again on main's skulls (the stage's inputs
+unchanged; ``benches/eval_novel_view.py ../shared/faces/frll50 --jobs 1 --check-eyes``,
+2026-12-25): IoU 0.9138 → 0.9149 (12 views better by more than 0.005, 2 worse; odd-numbered
+subjects in folder order 0.9093 → 0.9108, the others 0.9182 → 0.9190), at the best translation
+0.9330 → 0.9336, from the crown 0.9216 → 0.9229; of the IoU lost, ``top/front/photo`` 0.0096 →
+0.0076 and ``top/front/render`` 0.0057 → 0.0066; nose-side outline (``benches/outline_rows.py``)
+crown to brows −0.73 / −1.07 → −0.16 / −0.47 %; far-side outline 1.55 % and NCC 0.675 both;
+gains 092 L +0.017, 104 R +0.015, 045 L +0.014, 101 R +0.013, 101 L +0.012; losses 026 R
+−0.008, 104 L −0.007. Without ``front_share`` (16 subjects): IoU 0.9029 against 0.9033.
+
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
 exporting, morphing, the studio and the texture (which projects the photos onto the hair
@@ -245,6 +274,13 @@ HAIRLINE_RAMP = 0.12
 #: Whether hair may grow down the nape (:func:`scalp_weights`; the module docstring, "Hair
 #: down the nape").
 NAPE_HAIR = True
+#: Whether hair may grow in front of the forehead from the brows' top up, measured by the
+#: profiles alone below the scalp's hairline (:func:`scalp_weights`' ``hairline``; the module
+#: docstring, "The forehead's hair").
+FOREHEAD_HAIR = True
+#: :func:`scalp_weights`' hairlines above the forehead: ``"scalp"`` half way from the brows to
+#: the head top, ``"forehead"`` the brows' top.
+HAIRLINES = ("scalp", "forehead")
 #: The working height of the silhouettes (:func:`work_factor`), pixels.
 WORK_SIDE = 700
 #: The image step of the march along a projected normal, in normalized pixels.
@@ -310,12 +346,14 @@ def _smoothstep(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return t * t * (3.0 - 2.0 * t)
 
 
-def scalp_weights(head: Head) -> NDArray[np.float32]:
+def scalp_weights(head: Head, hairline: str = "scalp") -> NDArray[np.float32]:
     """The scalp's weight per vertex of ``head`` (generic topology, y up, z towards the nose):
     1 where hair grows, 0 on the face, the ears and the neck, smooth in between.
 
     The hairline's height is a function of the azimuth round the head (0 in front): from
-    ``brows + 0.5 × (head top − brows)`` above the forehead down to the ears' tops at the sides
+    ``brows + 0.5 × (head top − brows)`` above the forehead (``hairline="scalp"``; with
+    ``"forehead"`` from the brows' top, the highest vertex of the brows' feature lines: module
+    docstring, "The forehead's hair") down to the ears' tops at the sides
     and to midway between the ears' bottoms and the chin at the back, as ``a + b cos φ +
     c cos 2φ`` through those three; the weight rises over :data:`HAIRLINE_RAMP` of the head
     height above it. With :data:`NAPE_HAIR` (module docstring, "Hair down the nape") the nape
@@ -335,7 +373,12 @@ def scalp_weights(head: Head) -> NDArray[np.float32]:
                                                  "brow_outer_L", "brow_outer_R")]))  # fmt: skip
     ear_top = float(np.mean([v[lm[k], 1] for k in ("ear_top_L", "ear_top_R")]))
     ear_bottom = float(np.mean([v[lm[k], 1] for k in ("ear_bottom_L", "ear_bottom_R")]))
+    if hairline not in HAIRLINES:
+        raise ValueError(f"hairline: expected one of {', '.join(HAIRLINES)}, got {hairline!r}")
     front = brow + 0.5 * (top - brow)
+    if hairline == "forehead":
+        brows = np.concatenate([np.asarray(head.feature_lines[k]) for k in ("brow_L", "brow_R")])
+        front = float(v[brows, 1].max())
     side = ear_top
     back = 0.5 * (ear_bottom + chin)
     b = (front - back) / 2.0
@@ -438,7 +481,7 @@ def hair_offsets(
     max_offset: float, normals: NDArray[Any] | None = None,
     smoothing_steps: int = SMOOTHING_STEPS, chin: int | None = None,
     midline: tuple[float, float, float] | None = None,
-    centre: tuple[float, float] | None = None,
+    centre: tuple[float, float] | None = None, front_share: NDArray[Any] | None = None,
 ) -> NDArray[np.float64]:  # fmt: skip
     """The hair's thickness (N,) in model units along the skull's ``normals`` (default its
     vertex normals) at every vertex with a scalp weight > 0 (module docstring), before the
@@ -460,6 +503,10 @@ def hair_offsets(
     With ``centre = (x, z)`` (model units: the head's midline and the ears' plane) and
     :data:`ROUND_HULL_EXPONENT`, the thickness is also bounded by the rounded hull
     (:func:`_round_hull`).
+
+    ``front_share`` (N,) in [0, 1] scales the front view's share of each vertex's mean (None:
+    1 everywhere): :func:`grow_hair` gives it the scalp's weight, so that below the scalp's
+    hairline only the profiles measure the hair in front of the forehead.
     """
     v = np.asarray(skull, np.float64)
     n_all = vertex_normals(v, triangles) if normals is None else np.asarray(normals, np.float64)
@@ -497,6 +544,8 @@ def hair_offsets(
         d_skull = _clearance(skull_mask, start, unit, steps) * factor
         thick = np.maximum(d_photo - d_skull, 0.0) / s
         share = (speed / s) ** 2 * seen
+        if view == "front" and front_share is not None:
+            share = share * np.asarray(front_share, np.float64)[ids]
         per_view[view] = (thick, share)
         num += share * thick
         den += share
@@ -712,7 +761,10 @@ def grow_hair(
         figures.update(moved=0, mean_pct=0.0, max_pct=0.0, trimmed=0, trim_max_pct=0.0,
                        seconds=0.0, cpu_seconds=0.0)  # fmt: skip
         return Haired(v.astype(np.float32), zero, mode, figures)
-    weights = scalp_weights(head)
+    weights = scalp_weights(head, "forehead" if FOREHEAD_HAIR else "scalp")
+    # below the scalp's hairline the front photo's rim (the temples') is no measure of the hair
+    # in front of the forehead: the profiles' alone count there
+    front_share = scalp_weights(head, "scalp") if FOREHEAD_HAIR else None
     normals = np.asarray(vertex_normals(v, head.triangles), np.float64)
     centre = (float(v[lm["nose_tip"], 0]), ears_depth(v, lm))
     trim = skull_trim(v, head.triangles, weights, projection, silhouettes, normals=normals,
@@ -721,7 +773,7 @@ def grow_hair(
     t = hair_offsets(v, head.triangles, weights, projection, silhouettes,
                      max_offset=max_fraction * height, normals=normals,
                      chin=int(lm["chin"]), midline=_midline(v, lm, height),
-                     centre=centre)  # fmt: skip
+                     centre=centre, front_share=front_share)  # fmt: skip
     t *= weights
     disp = (normals * t[:, None]).astype(np.float32)
     moved = t > 1e-3 * height
