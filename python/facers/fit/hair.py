@@ -198,7 +198,12 @@ subjects in folder order 0.9093 → 0.9108, the others 0.9182 → 0.9190), at th
 0.0076 and ``top/front/render`` 0.0057 → 0.0066; nose-side outline (``benches/outline_rows.py``)
 crown to brows −0.73 / −1.07 → −0.16 / −0.47 %; far-side outline 1.55 % and NCC 0.675 both;
 gains 092 L +0.017, 104 R +0.015, 045 L +0.014, 101 R +0.013, 101 L +0.012; losses 026 R
-−0.008, 104 L −0.007. Without ``front_share`` (16 subjects): IoU 0.9029 against 0.9033.
+−0.008, 104 L −0.007. Without ``front_share`` (16 subjects): IoU 0.9029 against 0.9033. Nor
+did the front photo's colour help: no forehead hair where it shows the cheeks' skin at the
+vertex (the front keypoints' skin rule), on the same 16 subjects IoU 0.9033 → 0.9030 (the
+render beyond the photo 0.0052 → 0.0045, the photo beyond the render 0.0123 → 0.0132: 026 R
++0.005, 104 L +0.004, but 101 R −0.006, 092 L −0.006, whose hair stands off above a forehead
+the front photo shows bare).
 
 **Kept apart.** The displacement per vertex is the Face's ``hair`` ((N, 3) float32, a
 ``.face`` member since version 6): ``face.vertices`` hold skull + hair, so rendering,
