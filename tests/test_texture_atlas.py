@@ -23,8 +23,10 @@ from facers.texture import (
     faithfulness,
 )
 from facers.texture import blend as blend_module
+from facers.texture import compose as compose_module
+from facers.texture import views as views_module
 from facers.texture.compose import compose
-from facers.texture.delight import photo_camera
+from facers.texture.delight import apply_gain, photo_camera, shading_choice
 from facers.texture.selection import NONE
 from facers.texture.views import (
     EAR_FADE,
@@ -269,6 +271,10 @@ def test_seams_are_hidden_and_a_plain_join_fails(
     assert {"front|left", "front|right"} <= set(ratios)
     assert max(ratios.values()) <= SEAM_MAX
     monkeypatch.setattr(blend_module, "BAND_STEPS", (0,) * len(blend_module.BAND_STEPS))
+    # ... nor bridged by the fill where no band could blend them (a bare join), nor filled
+    # where the photos' colours near the outline are held in part (the rim)
+    monkeypatch.setattr(compose_module, "BARE_JOIN_RINGS", 0)
+    monkeypatch.setattr(views_module, "RIM_MARGIN", -1.0)
     plain = compose(face)
     assert np.array_equal(plain.label, composed.label)  # the same joins
     hard = atlas_seam_ratios(face, plain)
@@ -282,6 +288,83 @@ def test_seams_are_hidden_and_a_plain_join_fails(
     floor = atlas_seam_floor(face, composed)
     assert floor == atlas_seam_floor(face, plain)
     assert all(ratios[k] <= floor[k] < hard[k] for k in ratios)
+
+
+def test_seam_ratio_where_the_photos_agree_and_where_one_jumps(
+    other: Face, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where the de-lit photos agree (a synthetic subject without exposure differences), a
+    plain join's jump is mostly the skin's own variation between the two sample points: the
+    blended joins lie at or under the no-jump floor (``atlas_seam_floor``) and above the
+    issue's third, and the joins without the blend only a little above them; the ratio
+    there cannot tell a blend from a plain join. Given a jump to hide (the left profile made
+    15 % brighter after de-lighting), the same method's front|left join is at most a third
+    of the plain join's and the join without the blend is not: the bound can fail. Measured
+    2026-12-25 on seed 5 at 512²: agreeing, blended / floor / unblurred 0.58 / 0.88 / 0.61
+    (front|left) and 0.61 / 0.84 / 0.64 (front|right); with the jump, front|left 0.16 / 0.25 /
+    0.37."""
+    photos, shading, _ = shading_choice(other, None, sheen=True)
+    assert photos is not None and shading["mode"] == "delit"
+
+    def ratios(images: dict[str, np.ndarray]) -> tuple[dict[str, float], ...]:
+        done = compose(other, images)
+        with monkeypatch.context() as m:  # plain: no band blended, no bridge, no rim
+            m.setattr(blend_module, "BAND_STEPS", (0,) * len(blend_module.BAND_STEPS))
+            m.setattr(compose_module, "BARE_JOIN_RINGS", 0)
+            m.setattr(views_module, "RIM_MARGIN", -1.0)
+            plain = compose(other, images)
+        assert np.array_equal(plain.label, done.label)
+        return (atlas_seam_ratios(other, done), atlas_seam_floor(other, done),
+                atlas_seam_ratios(other, plain))  # fmt: skip
+
+    blended, floor, hard = ratios(photos)
+    print("agreeing: blended", blended, "floor", floor, "unblurred", hard)
+    assert {"front|left", "front|right"} <= set(blended)
+    for k in blended:
+        assert blended[k] <= floor[k] + 0.02
+        assert hard[k] - blended[k] < 0.1
+    jumped = dict(photos)
+    left = photos["left"]
+    jumped["left"] = apply_gain(left, np.full(left.shape[:2], 1.15, np.float32))
+    blended, floor, hard = ratios(jumped)
+    print("jump: blended", blended, "floor", floor, "unblurred", hard)
+    assert blended["front|left"] <= SEAM_MAX < hard["front|left"]
+
+
+def test_a_light_rim_at_the_outline_is_not_filled_across_the_back(
+    face: Face, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The profiles' colours near the person's outline (a light rim of hair strands over the
+    backdrop) are held by the fill only in part (RIM_MARGIN, RIM_FADE): with a rim 60 grey
+    levels lighter painted into both profiles within 2 % of the photo's height of the
+    outline, the filled back of the head (what no photo sees) lightens by less than half of
+    what it does with the rim held in full (the test can fail). Measured 2026-12-25 on seed 3
+    at 512²: 6.0 against 14.4 grey levels."""
+    from facers.texture.views import photo_silhouettes
+
+    sil = photo_silhouettes(face)
+    photos = {v: face.photos[v] for v in VIEWS}
+    rimmed = dict(photos)
+    for view in ("left", "right"):
+        dist = sil[view]
+        assert dist is not None
+        img = photos[view].astype(np.int16)
+        img[(dist > 0) & (dist < 0.02 * dist.shape[0])] += 60
+        rimmed[view] = np.clip(img, 0, 255).astype(np.uint8)
+    base = compose(face, photos)
+    v = np.asarray(face.vertices)
+    back = (base.label == NONE) & (v[:, 2] < np.percentile(v[:, 2], 30))
+    assert back.sum() > 100
+
+    def lift() -> float:
+        got = compose(face, rimmed).vertex_colour[back] - base.vertex_colour[back]
+        return float(np.abs(got).mean())
+
+    guarded = lift()
+    monkeypatch.setattr(views_module, "RIM_MARGIN", -1.0)
+    held = lift()
+    print(f"the back's lift from a light rim: {guarded:.2f} guarded, {held:.2f} held")
+    assert guarded < 0.5 * held
 
 
 def test_neck_is_skin_not_clothing() -> None:

@@ -138,3 +138,78 @@ def test_the_wide_bands_do_not_stop_at_a_profile_guard(face: Face) -> None:
           f"{hard:.3f} (guards)")  # fmt: skip
     assert smooth <= 0.1 < hard
     assert blend_module.BAND_STEPS[-1] >= WIDE_STEPS
+
+
+def _strip(n: int = 12) -> tuple[np.ndarray, np.ndarray]:
+    """A strip of 2 × ``n`` vertices (two rows, columns 0..n-1) in triangles: its edges (each
+    once) and the vertex adjacency."""
+    from facers.texture.fill import vertex_graph
+
+    tris = []
+    for c in range(n - 1):
+        a, b, d, e = c, c + 1, n + c, n + c + 1
+        tris += [(a, b, d), (b, e, d)]
+    t = np.array(tris, np.int64)
+    topo = _topology(t, 2 * n)
+    assert topo.adjacency.shape == vertex_graph(t, 2 * n).shape
+    return topo.edges, topo.adjacency
+
+
+def test_a_join_no_band_can_blend_is_bridged_by_the_fill() -> None:
+    """Where neither photo may give the other's side anything (no band of the spline can mix
+    them: a bare join, as where the profiles meet on a ridge at the back of the head), the
+    fill's confidence is 0 at the join and grows back over BARE_JOIN_RINGS rings; where the
+    photos overlap it is left alone."""
+    from facers.texture.compose import BARE_JOIN_RINGS, _bare_join_confidence
+
+    n = 12
+    edges, adjacency = _strip(n)
+    col = np.concatenate([np.arange(n), np.arange(n)])
+    label = np.where(col < n // 2, 1, 2).astype(np.int64)
+    allowed = np.zeros((3, 2 * n))
+    allowed[1, label == 1] = 1.0
+    allowed[2, label == 2] = 1.0
+    got = _bare_join_confidence(label, allowed, allowed.copy(), edges, adjacency)
+    ring = np.where(col < n // 2, n // 2 - 1 - col, col - n // 2)
+    want = np.where(ring < BARE_JOIN_RINGS, (ring / BARE_JOIN_RINGS) ** 2, 1.0)
+    np.testing.assert_allclose(got, want)
+    # the right photo may texture the left side's last columns as well: the spline blends
+    overlap = allowed.copy()
+    overlap[2, (col >= n // 2 - 2) & (col < n // 2)] = 0.5
+    assert np.all(_bare_join_confidence(label, overlap, allowed, edges, adjacency) == 1.0)
+    # ... or only give its widest bands there: they blend the exposure, still no bare join
+    assert np.all(_bare_join_confidence(label, allowed, overlap, edges, adjacency) == 1.0)
+
+
+def test_a_bare_join_with_a_jump_is_hidden(face: Face, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The front|left join made bare (each photo may give the other's side nothing, in no
+    band) and the left profile 15 % brighter after de-lighting: the fill bridging the join
+    keeps its seam ratio within the issue's third; a plain fill (BARE_JOIN_RINGS 0) does not
+    (the test can fail). Measured 2026-12-25 on seed 3 at 512²: 0.19 against 0.35."""
+    import dataclasses
+
+    from facers.texture import compose as compose_module
+    from facers.texture.delight import apply_gain, shading_choice
+    from facers.texture.measure import atlas_seam_ratios
+
+    photos, _, _ = shading_choice(face, None, sheen=True)
+    assert photos is not None
+    photos = dict(photos)
+    photos["left"] = apply_gain(photos["left"], np.full(photos["left"].shape[:2], 1.15, np.float32))
+    first = compose(face, photos).label.copy()
+    sample = compose_module.view_samples
+
+    def bare(f: Face, silhouettes: dict | None = None) -> object:
+        vs = sample(f, silhouettes)
+        weight, wide = vs.weight.copy(), vs.wide.copy()
+        for k, other in ((0, 1), (1, 0)):
+            weight[k, first == other] = 0.0
+            wide[k, first == other] = 0.0
+        return dataclasses.replace(vs, weight=weight, wide=wide)
+
+    monkeypatch.setattr(compose_module, "view_samples", bare)
+    bridged = atlas_seam_ratios(face, compose(face, photos))["front|left"]
+    monkeypatch.setattr(compose_module, "BARE_JOIN_RINGS", 0)
+    plain = atlas_seam_ratios(face, compose(face, photos))["front|left"]
+    print(f"bare front|left join: bridged {bridged:.3f}, plain fill {plain:.3f}")
+    assert bridged <= 1 / 3 < plain

@@ -212,3 +212,58 @@ def test_profile_shading_is_flat_over_the_ears(
     away = cv2.resize(away, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST) > 0
     assert away.sum() > 1000
     assert np.abs(got[away] - relief[away]).max() < 1e-4
+
+
+def _pitted(face: Face, radius: float = 0.03, depth: float = 0.06) -> tuple[Face, np.ndarray]:
+    """``face`` with a pit pressed into the cheek (the vertices within ``radius`` of a point
+    below the left eye moved ``depth`` back): a fold whose walls turn away from the camera
+    and the light, as a crease of a fit does; and the pit's vertices."""
+    v = np.asarray(face.vertices, np.float64).copy()
+    lm = face.landmarks
+    x, y = 0.6 * v[lm["eye_outer_L"], 0], v[lm["subnasale"], 1]
+    pit = (v[:, 2] > 0.3) & (np.hypot(v[:, 0] - x, v[:, 1] - y) < radius)
+    v[pit, 2] -= depth
+    out = _copy(face)
+    out.vertices = v.astype(np.asarray(face.vertices).dtype)
+    return out, pit
+
+
+def test_a_fold_is_de_lit_as_the_surface_around_it(
+    fitted: Face, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where the fitted surface folds and the photo does not show the fold's shading (a pit
+    pressed into the fit, not into the person), the shading image takes the normals of the
+    surface around it (FOLD_STEPS, FOLD_DARKER): the pit's darkest shading lies within 10 %
+    of the ring's around it, so the de-lit photo is not brightened there (FRLL 014's bright
+    patches at the mouth corners and under the nose). With the mesh's own normals the pit's
+    walls shade up to a third darker than the ring (the test can fail). Where the photo shows
+    the relief (the synthetic head's own), fewer than 5 % of the normals turn by 2° or more."""
+    face, pit = _pitted(fitted)
+    assert pit.sum() >= 10
+    lights = estimate_lights(fitted)
+    assert lights is not None
+    v = np.asarray(face.vertices, np.float64)
+    lm = face.landmarks
+    d = np.hypot(v[:, 0] - 0.6 * v[lm["eye_outer_L"], 0], v[:, 1] - v[lm["subnasale"], 1])
+    ring = (v[:, 2] > 0.3) & (d > 0.05) & (d < 0.08)
+    cam = dl.photo_camera(face, "front")
+
+    def darkest_over_ring() -> float:
+        s = dl.shading_image(face, "front", lights["front"])
+        at = [s[np.round(p[:, 1]).astype(int), np.round(p[:, 0]).astype(int)]
+              for p in (cam.project(v[pit]), cam.project(v[ring]))]  # fmt: skip
+        return float(np.median(at[1]) / np.percentile(at[0], 10))
+
+    got = darkest_over_ring()
+    assert got < 1.1
+    # where the photo shows the shading the mesh gives (the unfolded fit of a synthetic head,
+    # whose relief is the photos'), the mesh keeps its own normals nearly everywhere
+    for view in ("front", "left"):
+        n = dl.shading_normals(fitted, view, lights[view])
+        raw = dl.mesh_normals(fitted)
+        if n is not None:
+            turned = (n * raw).sum(axis=1) < np.cos(np.radians(2.0))
+            assert turned.mean() < 0.05, view
+    monkeypatch.setattr(dl, "FOLD_STEPS", 0)
+    assert dl.shading_normals(face, "front", lights["front"]) is None
+    assert darkest_over_ring() > 1.2

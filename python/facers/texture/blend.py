@@ -62,10 +62,15 @@ COARSE_BANDS = 3
 #: Diffusion steps of the label masks per band: detail, then each coarse band and the rest
 #: (about ring radius² per band: the reach doubles from band to band).
 BAND_STEPS = (1, 4, 16, 64, 160)
-#: The bands of at least this many diffusion steps (the widest: 37 px and more at 1350²)
-#: are gated by where a photo sees the person, not by the guards that keep a profile's
-#: features off the face (:func:`band_weight_levels`).
-WIDE_STEPS = 64
+#: The bands of at least this many diffusion steps (the widest three: the exposure, the light
+#: and the coarsest shapes, 18 px and more at 1350²) are gated by where a photo sees the
+#: person, not by the guards that keep a profile's features off the face
+#: (:func:`band_weight_levels`). 16 rather than 64 (the widest two): on all 50 FRLL-50 fits
+#: (main fa0f00c's, re-textured, ``benches/eval_novel_view.py ... --check-eyes``, 2026-12-25)
+#: NCC at ±45° 0.6754 -> 0.6760 (median 0.6837 -> 0.6842; every view within ±0.006), PSNR
+#: front / left / right 23.952 / 23.211 / 23.771 -> 23.979 / 23.223 / 23.784 dB (42 / 43 / 46
+#: of the 50 subjects up, none down by more than 0.02 dB).
+WIDE_STEPS = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,8 +196,10 @@ def band_weight_levels(
     blended colour's jump across the guards' edges over the jump across the edges a ring
     away: 1.23 on main; with the consistency test (:func:`.selection.consistency`, whose
     faded weights are guards too) 1.31 gated by the guards, 1.23 with ``wide`` from 64
-    steps, 1.13 from 16. The seam ratios on all 50 are unchanged (front|left 0.188 -> 0.186,
-    front|right 0.189 -> 0.186, left|right 0.468 -> 0.467)."""
+    steps, 1.13 from 16 (:data:`WIDE_STEPS` since 2026-12-25). The seam ratios on all 50
+    were unchanged by ``wide`` (front|left 0.188 -> 0.186, front|right 0.189 -> 0.186,
+    left|right 0.468 -> 0.467; on main fa0f00c's fits one subject has a left|right join of
+    10 edges or more, 016, 0.084)."""
     views = allowed.shape[0]
     masks = np.stack([(label == k).astype(np.float64) for k in range(views)], axis=1)
     masks[label == NONE] = 0.0

@@ -96,6 +96,9 @@ FULL_CONFIDENCE = 0.3
 FILL_SMOOTHNESS = 0.05
 #: The inside of the mouth as a fraction of the lips' colour.
 MOUTH_SHADE = 0.35
+#: Within this many rings of a join the spline cannot blend (:func:`_bare_join_confidence`)
+#: the fill's confidence falls to 0 at the join.
+BARE_JOIN_RINGS = 4
 
 
 @dataclass(eq=False)
@@ -304,7 +307,9 @@ def compose(
         gains = exposure_gains(allowed, blurs[:, 1])
         allowed *= consistency(allowed, blurs[:, 0] - blurs[:, 2], gains, vs.cos)
         topo = topology.result()
-        picked = ViewSamples(vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed, wide)
+        picked = ViewSamples(
+            vs.normals, vs.cos, vs.hidden, vs.inside, vs.pixels, allowed, wide, vs.rim
+        )
         label = select_views(picked, blurs[:, 1], topo.edges)
         # what the report's seam figure needs of the photos (:func:`.measure.join_sides`),
         # beside the blend and the fill
@@ -322,6 +327,9 @@ def compose(
         details = pool.submit(_details, weights[0] * seen, atlas, raster, bands, vs)
         weights += list(levels_of)
         coarse, confidence = _coarse(face, blurs, weights, label, seen, vs, inside)
+        # a join the spline cannot blend (neither photo may texture the other's side) is
+        # bridged by the fill
+        confidence *= _bare_join_confidence(label, allowed, wide, topo.edges, topo.adjacency)
         lap("blend")
         # the hair continues from the hair (the back of the head's), not from the neck's skin
         graph = topo.adjacency if hair is None else within_parts(topo.adjacency, hair)
@@ -358,8 +366,9 @@ def _coarse(
         coarse += np.einsum("kn,knc->nc", weights[lv + 1], band)
     confidence = seen**2
     # ... and one near the person's outline in the photo texturing it (hair strands over the
-    # backdrop: greyish) hardly
-    own = vs.inside[np.clip(label, 0, None), np.arange(len(label))]
+    # backdrop: greyish; the rim of lighter hair the coarse bands carry inwards) hardly
+    at = (np.clip(label, 0, None), np.arange(len(label)))
+    own = vs.inside[at] if vs.rim is None else np.minimum(vs.inside[at], vs.rim[at])
     confidence *= own**2
     confidence[label == NONE] = 0.0
     if inside.any():
@@ -368,6 +377,41 @@ def _coarse(
         coarse[inside] = MOUTH_SHADE * shade
         confidence[inside] = 1.0
     return coarse, confidence
+
+
+def _bare_join_confidence(
+    label: NDArray[np.int64], allowed: NDArray[np.float64], wide: NDArray[np.float64],
+    edges: NDArray[np.int64], adjacency: csr_matrix,
+) -> NDArray[np.float64]:  # fmt: skip
+    """(N,) factors in [0, 1] for the fill's confidence near the bare joins: the mesh edges
+    between vertices textured by different photos where neither photo may give the other's
+    vertex anything, neither a band of its own (``allowed`` (3, N) 0 there) nor the widest
+    bands (``wide`` 0), so no band of the spline can mix them and the join is a plain one.
+    0 at such a join's vertices, ``(ring / BARE_JOIN_RINGS)²`` up to :data:`BARE_JOIN_RINGS`
+    rings away, 1 beyond: the fill (:func:`.fill.screened_fill`) continues the colours from
+    either side across it, as it does across what no photo sees. At the back of the head the
+    profiles meet at a join like this where the fitted head has a ridge along its middle
+    (each profile sees its own side only): FRLL 011's left|right join on fits of 2026-12-25
+    02:07 (``/tmp/backhead/fits``) showed the two profiles' hair 10-15 grey levels apart, its
+    seam ratio 0.59 against the no-jump floor's 0.45 (0.25 bridged)."""
+    a, b = label[edges[:, 0]], label[edges[:, 1]]
+    join = (a != b) & (a >= 0) & (b >= 0)
+    i, j = edges[join, 0], edges[join, 1]
+    gives = (allowed > 0) | (wide > 0)
+    bare = ~gives[b[join], i] & ~gives[a[join], j]
+    out = np.ones(len(label))
+    if BARE_JOIN_RINGS <= 0 or not bare.any():
+        return out
+    near = np.zeros(len(label), bool)
+    near[i[bare]] = True
+    near[j[bare]] = True
+    out[near] = 0.0
+    for ring in range(1, BARE_JOIN_RINGS):
+        grown = (adjacency @ near.astype(np.float64)) > 0
+        new = grown & ~near
+        out[new] = (ring / BARE_JOIN_RINGS) ** 2
+        near |= grown
+    return out
 
 
 def _per_photo(

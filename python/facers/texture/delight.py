@@ -118,7 +118,7 @@ from ..face import Face
 from ..fit.mesh import component
 from ..fit.mesh import skin as _skin
 from ..render import Camera, Light, depth_map, render
-from .fill import fill_from_valid
+from .fill import diffuse, fill_from_valid
 
 __all__ = [
     "DELIGHT_GAIN",
@@ -183,6 +183,19 @@ EAR_FLAT = True
 #: The shading images are rendered at this fraction of the photos' size and resized (they are
 #: smooth: the mesh's interpolated normals; 16 times fewer pixels to render and fill).
 SHADING_SCALE = 0.25
+#: The shading images take, where the fitted surface folds and the photo does not show the
+#: fold's shading (:func:`shading_normals`), the normals of the surface around instead of its
+#: own: the mean normal over this many steps of a diffusion on the mesh (about 3 rings). A
+#: fold's faces turn away from the light that the person's skin there faces, and dividing
+#: the photo by their shading brightened it by up to 1 / :data:`SHADING_RANGE`'s 0.6: bright
+#: patches at the mouth corners and under the nose (FRLL 014), shown wherever another light or
+#: camera meets the fold.
+FOLD_STEPS = 8
+#: A vertex the light shades darker than the mean normal around it by the first of these
+#: (a fraction) starts to count as folded, in full from the second.
+FOLD_DARKER = (0.05, 0.15)
+#: The photo's grey is compared at this blur (a fraction of its height: about 3 px at 1350²).
+FOLD_PHOTO_SIGMA = 0.002
 
 
 @dataclass(frozen=True)
@@ -468,7 +481,7 @@ def shading_image(face: Face, view: str, light: PhotoLight) -> NDArray[np.float3
     top = max(light.ambient + light.diffuse + light.specular, 1e-6) / 1.9
     img, depth = render(
         face.vertices, face.triangles, camera=small, color=(128, 128, 128),
-        background=(0, 0, 0),
+        background=(0, 0, 0), normals=shading_normals(face, view, light),
         light=Light(direction=light.direction, ambient=light.ambient / top,
                     diffuse=light.diffuse / top, space="camera", specular=light.specular / top,
                     shininess=light.shininess, tinted=True),
@@ -585,6 +598,51 @@ _ROTATIONS = {
 #: :func:`mesh_normals` by the mesh's content: the shading plan's thread and the views'
 #: sampling (:func:`facers.texture.views.view_samples`) both need them, once per texture.
 _NORMALS = Memo(2)
+
+
+def shading_normals(face: Face, view: str, light: PhotoLight) -> NDArray[np.float32] | None:
+    """(N, 3) the normals :func:`shading_image` shades ``face``'s mesh with through the photo
+    ``view``'s camera in its ``light``: the mesh's own (:func:`mesh_normals`), but turned
+    towards the mean normal around (:data:`FOLD_STEPS` steps of a diffusion on the mesh) where
+    that light shades the vertex darker than the surface around it by :data:`FOLD_DARKER` or
+    more (a fold: a crease at a mouth corner, a nostril's rim folded under the nose) and the
+    photo does not show it darker (its grey at the vertex over the mean grey around): in full
+    where the photo is as bright there as around, not at all where it is as dark as the
+    shading says (real relief, a shadow, or a darker albedo). None: the mesh's own
+    everywhere (:data:`FOLD_STEPS` 0), as the renderer makes them."""
+    if FOLD_STEPS <= 0:
+        return None
+    from .compose import _topology
+
+    raw = np.asarray(mesh_normals(face), np.float64)
+    step = _topology(np.asarray(face.triangles, np.int64), len(raw)).step
+    mean = diffuse(raw, step, FOLD_STEPS)
+    mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
+    cam = photo_camera(face, view)
+    rot = np.asarray(cam.rotation, np.float64)
+    own = light.shade(raw @ rot.T)
+    pred = own / np.maximum(light.shade(mean @ rot.T), 1e-6)
+    lo, hi = FOLD_DARKER
+    dark = np.clip((1.0 - pred - lo) / (hi - lo), 0.0, 1.0)
+    if not dark.any():
+        return None
+    # what the photo shows: its grey at each vertex over the mean grey around it
+    photo = np.asarray(face.photos[view])
+    grey = cv2.cvtColor(np.ascontiguousarray(photo), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    grey = np.asarray(cv2.GaussianBlur(grey, (0, 0), FOLD_PHOTO_SIGMA * grey.shape[0]), np.float32)
+    xy = cam.project(face.vertices).astype(np.float32).reshape(-1, 1, 2)
+    at = cv2.remap(grey, xy[:, :, 0].copy(), xy[:, :, 1].copy(), cv2.INTER_LINEAR,
+                   borderMode=cv2.BORDER_REPLICATE).reshape(-1).astype(np.float64)  # fmt: skip
+    around = diffuse(at, step, FOLD_STEPS)
+    obs = at / np.maximum(around, 1.0)
+    shown = np.clip((obs - pred) / np.maximum(1.0 - pred, 1e-6), 0.0, 1.0)
+    w = (dark * shown * (raw @ rot.T[:, 2] < 0))[:, None]
+    if not w.any():
+        return None
+    out = raw * (1.0 - w) + mean * w
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+    folded: NDArray[np.float32] = out.astype(np.float32)
+    return folded
 
 
 def mesh_normals(face: Face) -> NDArray[np.float32]:

@@ -49,7 +49,7 @@ from ..errors import InputError
 from ..face import Face
 from ..fit.mesh import component
 from ..render import Camera, depth_map
-from .delight import mesh_normals, photo_camera
+from .delight import face_vertices, mesh_normals, photo_camera
 
 if TYPE_CHECKING:
     from ..fit.photos import Photo
@@ -70,6 +70,8 @@ __all__ = [
     "MOUTH_MIDDLE",
     "PROFILE_FADE",
     "PROFILE_MARGIN",
+    "RIM_FADE",
+    "RIM_MARGIN",
     "SILHOUETTE_FADE",
     "SILHOUETTE_MARGIN",
     "VIEWS",
@@ -100,6 +102,17 @@ FULL_COS = 0.75
 SILHOUETTE_MARGIN = 0.003
 #: ... with the weight growing to 1 over this much further in.
 SILHOUETTE_FADE = 0.012
+#: The colours a photo gives outside the face region within :data:`RIM_MARGIN` plus this (a
+#: fraction of the photo's height) of the person's outline in it are held by the fill only in
+#: part, from none to full over this (:attr:`ViewSamples.rim`): the outline's
+#: pixels are lighter than the surface within, hair's most (strands over the backdrop, their
+#: sheen at a grazing angle), and the coarse bands, blurred over 20–40 px at 1350², carry that
+#: rim some 40 px in. Held in full, the profiles' rim at the back of the head was filled
+#: across the strip that neither profile sees as a light band down the back (FRLL 014, 011:
+#: grey levels about 50 against the hair's 25 beside it).
+RIM_FADE = 0.03
+#: ... and none within this of the outline.
+RIM_MARGIN = 0.015
 #: A profile photo textures nothing within this (a fraction of the photo's height) of the
 #: person's outline on the face's side (the profile line: forehead, nose, lips, chin), ...
 PROFILE_MARGIN = 0.01
@@ -200,6 +213,12 @@ class ViewSamples:
         the person's silhouette, without the guards that keep a profile's features off the
         face (the middle of the face, the mouth's sides, the profile line, the ear's ring);
         0 for the ears in the front photo. None: ``weight``.
+    rim : (3, N) float64, optional
+        How far inside the person's silhouette in each photo each vertex lands, 0 at the
+        outline rising to 1 at :data:`RIM_FADE` of the photo's height (1 where the photo's
+        silhouette is unknown): the fill's confidence in the colour a photo gives there
+        (:func:`facers.texture.compose.compose`); 1 in the face region
+        (:func:`facers.texture.delight.face_vertices`). None: 1 everywhere.
     """
 
     normals: NDArray[np.float32]
@@ -209,6 +228,7 @@ class ViewSamples:
     pixels: NDArray[np.float64]
     weight: NDArray[np.float64]
     wide: NDArray[np.float64] | None = None
+    rim: NDArray[np.float64] | None = None
 
 
 def angle_weight(cos: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -547,6 +567,7 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
     hidden = np.empty((3, n), bool)
     inside = np.ones((3, n))
     person = np.ones((3, n))
+    rim = np.ones((3, n))
     pixels = np.empty((3, n, 2))
     for k, view in enumerate(VIEWS):
         cam = photo_camera(face, view)
@@ -568,10 +589,14 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
             margin, fade = SILHOUETTE_MARGIN * h, SILHOUETTE_FADE * h
             inside[k] = np.clip((dist[r, c] - margin) / fade, 0.0, 1.0)
             person[k] = inside[k]
+            rim[k] = np.clip((dist[r, c] - RIM_MARGIN * h) / (RIM_FADE * h), 0.0, 1.0)
             if view != "front":
                 inside[k] *= profile_weight(dist, view, pixels[k])
         if view != "front":
             inside[k] *= ear_ring_weight(face, view, cam, pixels[k])
+    # the face region's outline in a profile is its profile line, guarded already
+    # (:data:`PROFILE_MARGIN`); the rim is the hair's and the back's
+    rim[:, face_vertices(face)] = 1.0
     seen = angle_weight(cos) * ~hidden
     weight = seen * inside
     wide = seen * person
@@ -582,4 +607,4 @@ def view_samples(face: Face, silhouettes: dict[str, Any] | None = None) -> ViewS
     sides = mouth_sides(face)
     weight[1, front & (sides < 0)] = 0.0  # the left profile not on the mouth's right side
     weight[2, front & (sides > 0)] = 0.0
-    return ViewSamples(normals, cos, hidden, inside, pixels, weight, wide)
+    return ViewSamples(normals, cos, hidden, inside, pixels, weight, wide, rim)
