@@ -2,8 +2,7 @@
 (:func:`facers.texture.atlas_seam_ratios`), the no-jump floor
 (:func:`facers.texture.atlas_seam_floor`), the labels' counts and the texture stage's CPU
 seconds (``time.process_time``, every thread, one process: the first subject pays its cold
-caches); then the joins' mean,
-maximum and count above the issue's third, per kind of join.
+caches); then the joins' mean, maximum and count above the issue's third, per kind of join.
 
 Run: ``PYTHONPATH=python python3 benches/bench_seams.py FITS_DIR OUT.json [001,011]`` (FITS_DIR
 holds ``<subject>.face`` fits, e.g. ``benches/eval_novel_view.py --fits``' cache).
