@@ -26,13 +26,15 @@ SIZE = 320
 
 
 @functools.cache
-def _scene() -> tuple[facers.Head, Projection, dict[str, Any]]:
-    """The generic head, orthographic cameras (120 px per model unit) and its own
-    silhouettes."""
+def _scene(
+    size: int = SIZE, centre_row: float = 190.0
+) -> tuple[facers.Head, Projection, dict[str, Any]]:
+    """The generic head, orthographic ``size``² cameras (120 px per model unit, the origin at
+    ``(size / 2, centre_row)``) and its own silhouettes."""
     head = facers.load_generic()
-    proj = plain_projection(120.0, SIZE / 2, 190.0)
+    proj = plain_projection(120.0, size / 2, centre_row)
     own = {
-        v: H._skull_mask(head.vertices.astype(np.float64), head.triangles, proj, v, (SIZE, SIZE))
+        v: H._skull_mask(head.vertices.astype(np.float64), head.triangles, proj, v, (size, size))
         for v in PHOTO_VIEWS
     }
     return head, proj, own
@@ -420,13 +422,11 @@ def test_a_ponytail_hanging_far_behind_the_neck_is_grown_to_the_profiles_outline
     short, and with the silhouettes cut at the chin's row (rather than
     :data:`facers.fit.hair.MASK_BELOW_CHIN` below it) the rays from the nape, which point down
     and back, left the silhouette at that row."""
-    head = facers.load_generic()
+    size, scale = 480, 120.0
+    head, proj, own = _scene(size, 250.0)
     v = head.vertices.astype(np.float64)
     lm = head.landmarks
     height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
-    size, scale = 480, 120.0
-    proj = plain_projection(scale, size / 2, 250.0)
-    own = {k: H._skull_mask(v, head.triangles, proj, k, (size, size)) for k in PHOTO_VIEWS}
     tail = {k: m.copy() for k, m in own.items()}
     ear_z = float(np.mean([v[lm[k], 2] for k in ("ear_top_L", "ear_top_R")]))
     reach = 0.75 * height
@@ -461,13 +461,11 @@ def test_the_shoulders_beside_the_neck_in_the_front_photo_grow_no_hair(
     silhouettes' rows down to :data:`facers.fit.hair.MASK_BELOW_CHIN` below the chin, the
     front counts there only within the fitted neck, so they grow no hair on the sides of the
     neck (FRLL 025: flaps beside the neck, textured with the shirt)."""
-    head = facers.load_generic()
+    size, scale = 480, 120.0
+    head, proj, own = _scene(size, 250.0)
     v = head.vertices.astype(np.float64)
     lm = head.landmarks
     height = float(v[lm["head_top"], 1] - v[lm["chin"], 1])
-    size, scale = 480, 120.0
-    proj = plain_projection(scale, size / 2, 250.0)
-    own = {k: H._skull_mask(v, head.triangles, proj, k, (size, size)) for k in PHOTO_VIEWS}
     chin = proj.normalized("front", v[[lm["chin"]]])[0]
     own["front"][int(chin[1]) + 3 : int(chin[1] + 0.2 * height * scale), 20 : size - 20] = True
     off = np.linalg.norm(H.grow_hair(v, head, proj, own).displacement, axis=1)
