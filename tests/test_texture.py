@@ -429,7 +429,7 @@ def test_join_is_registered_row_by_row() -> None:
     levels summed over both joins and both bands; with the keypoints' correction alone; 135 → 89
     since the profile line is matched on its rows, 2026-12-24, which leaves less to register;
     135 → 94 (0.696) on main fa0f00c, 137 → 96 (0.702) with the hair layer on the forehead
-    under the fringe (:data:`facers.fit.hair.FOREHEAD_HAIR`), 2026-12-25: bound 0.72).
+    under the fringe (:data:`facers.fit.hair.FOREHEAD_HAIR`), 2026-12-25: bound 0.71).
     On eq. 1's flat mouth (``mouth_corners=False``), the geometry the paper's mosaic was
     measured on: with the mouth corners' depth from the profiles, which puts the join's depth at
     the mouth rows nearer the cheek's, 146 → 103 (0.71)."""
@@ -459,7 +459,7 @@ def test_join_is_registered_row_by_row() -> None:
             before = texture._warp_side(f, flat, side, total)
             unregistered += np.abs(before[rows, js] - front).mean()
     print(f"join colour difference: {unregistered:.0f} -> {registered:.0f}")
-    assert registered <= 0.72 * unregistered
+    assert registered <= 0.71 * unregistered
 
 
 def test_piecewise_linear_side_warp(face: Face) -> None:

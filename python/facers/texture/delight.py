@@ -616,8 +616,7 @@ def shading_normals(face: Face, view: str, light: PhotoLight) -> NDArray[np.floa
 
     raw = np.asarray(mesh_normals(face), np.float64)
     step = _topology(np.asarray(face.triangles, np.int64), len(raw)).step
-    mean = diffuse(raw, step, FOLD_STEPS)
-    mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
+    mean = _MEAN_NORMALS.get(f"{_mesh_key(face)}:{FOLD_STEPS}", lambda: _mean_normals(raw, step))
     cam = photo_camera(face, view)
     rot = np.asarray(cam.rotation, np.float64)
     own = light.shade(raw @ rot.T)
@@ -645,21 +644,40 @@ def shading_normals(face: Face, view: str, light: PhotoLight) -> NDArray[np.floa
     return folded
 
 
-def mesh_normals(face: Face) -> NDArray[np.float32]:
-    """:func:`facers.export.vertex_normals` of ``face``'s mesh, cached by the vertices' and
-    triangles' content (read-only: the array is shared)."""
-    v = np.ascontiguousarray(face.vertices, np.float64)  # as vertex_normals takes them
+#: :func:`shading_normals`' mean normals around each vertex, the same for every view.
+_MEAN_NORMALS = Memo(2)
+
+
+def _mean_normals(raw: NDArray[np.float64], step: Any) -> NDArray[np.float64]:
+    """The unit mean of ``raw`` normals over :data:`FOLD_STEPS` steps of the diffusion
+    ``step`` (read-only: the array is shared)."""
+    mean = diffuse(raw, step, FOLD_STEPS)
+    mean /= np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
+    mean.setflags(write=False)
+    return mean
+
+
+def _mesh_key(face: Face) -> str:
+    """A digest of ``face``'s vertices (as float64) and triangles: the caches' key."""
+    v = np.ascontiguousarray(face.vertices, np.float64)
     t = np.ascontiguousarray(face.triangles)
     h = hashlib.sha256(v.data)
     h.update(repr((v.shape, t.shape, t.dtype.str)).encode())
     h.update(t.data)
+    return h.hexdigest()
+
+
+def mesh_normals(face: Face) -> NDArray[np.float32]:
+    """:func:`facers.export.vertex_normals` of ``face``'s mesh, cached by the vertices' and
+    triangles' content (read-only: the array is shared)."""
 
     def make() -> NDArray[np.float32]:
-        out = vertex_normals(v, t)
+        v = np.ascontiguousarray(face.vertices, np.float64)  # as vertex_normals takes them
+        out = vertex_normals(v, np.ascontiguousarray(face.triangles))
         out.setflags(write=False)
         return out
 
-    return _NORMALS.get(h.hexdigest(), make)
+    return _NORMALS.get(_mesh_key(face), make)
 
 
 def photo_camera(face: Face, view: str) -> Camera:
